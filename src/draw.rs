@@ -1,0 +1,1 @@
+//! draw (in progress)

@@ -1,0 +1,30 @@
+//! # exocal — subject-specific kinematic calibration of hand exoskeletons
+//!
+//! The library owns the science; the `exocal` binary only parses the command line and
+//! calls one function per subcommand. Module map (section numbers refer to `SPEC.md`):
+//!
+//! - [`geometry`]: planar vectors, circle intersection `meet`, angle wrapping (§1).
+//! - [`device`]: the device description TOML (constants, nominal links, range of motion) (§2.6).
+//! - [`model`]: the RRPR and RRRR loops and the digit model: forward, inverse, fingertip (§2).
+//! - [`links`]: the virtual-links JSON file that `calibrate` writes and `track` reads (§7).
+//! - [`recording`]: the exoskeleton CSV recording: checked reader (file or stream) and writer (§7).
+//! - [`track`]: sensor angles → joint angles and fingertips, row by row (§7).
+//! - [`c3d`]: the C3D motion-capture format, reader and writer (§6).
+//! - [`plot`]: figure primitives over plotters with an embedded font.
+//! - [`draw`]: the linkage drawing (paper Fig. 2).
+//! - [`sensitivity`]: the fingertip sensitivity to each virtual link (§6, paper Fig. 4).
+
+pub mod c3d;
+pub mod device;
+pub mod draw;
+pub mod error;
+pub mod geometry;
+pub mod links;
+pub mod model;
+pub mod plot;
+pub mod recording;
+pub mod sensitivity;
+pub mod track;
+pub mod util;
+
+pub use error::{Error, Result};

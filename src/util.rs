@@ -1,0 +1,94 @@
+//! Small shared helpers: atomic file output (nothing half-written), TOML/JSON loading
+//! with errors that name the file.
+
+use crate::error::{Error, Result};
+use serde::de::DeserializeOwned;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Read a whole file, naming it in the error.
+pub fn read_to_string(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}
+
+/// Parse a TOML file into `T`; unknown keys are rejected where `T` says
+/// `deny_unknown_fields`, and the message names the file and the key.
+pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = read_to_string(path)?;
+    toml::from_str(&text).map_err(|e| Error::bad_input(path, format!("invalid TOML: {e}")))
+}
+
+/// Parse a JSON file into `T`, naming the file, line and column on failure.
+pub fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = read_to_string(path)?;
+    serde_json::from_str(&text).map_err(|e| Error::bad_input(path, format!("invalid JSON: {e}")))
+}
+
+/// A file written through a temporary sibling and renamed into place on [`commit`],
+/// so a failed stage never leaves a half-written output behind.
+///
+/// [`commit`]: AtomicFile::commit
+pub struct AtomicFile {
+    target: PathBuf,
+    tmp: PathBuf,
+    writer: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl AtomicFile {
+    /// Create the temporary file next to `target` (creating parent folders).
+    pub fn create(target: &Path) -> Result<Self> {
+        if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
+        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let tmp = target.with_file_name(format!(".{name}.tmp{}", std::process::id()));
+        let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        Ok(AtomicFile { target: target.to_path_buf(), tmp, writer: Some(std::io::BufWriter::new(file)) })
+    }
+
+    /// The buffered writer.
+    pub fn writer(&mut self) -> &mut std::io::BufWriter<std::fs::File> {
+        self.writer.as_mut().expect("AtomicFile used after commit")
+    }
+
+    /// Flush and rename into place.
+    pub fn commit(mut self) -> Result<()> {
+        let mut w = self.writer.take().expect("AtomicFile committed twice");
+        w.flush().map_err(|e| Error::io(&self.tmp, e))?;
+        drop(w);
+        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::io(&self.target, e))
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.writer().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.writer().flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.writer.is_some() {
+            self.writer = None;
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Write `bytes` to `path` atomically.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    f.writer().write_all(bytes).map_err(|e| Error::io(path, e))?;
+    f.commit()
+}
+
+/// Serialize `value` as pretty JSON to `path` atomically.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(value)
+        .map_err(|e| Error::Usage(format!("cannot serialize {}: {e}", path.display())))?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
