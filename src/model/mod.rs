@@ -1,1 +1,14 @@
-//! model (in progress)
+//! The kinematic model of SPEC.md §2: the proximal RRPR loop ([`rrpr`]), the RRRR loops
+//! ([`rrrr`]) and a digit built from them ([`digit`]) — forward, inverse, fingertip —
+//! plus the derivatives of the forward model with respect to the virtual links
+//! ([`jacobian`], forward-mode automatic differentiation through `num-dual`).
+
+pub mod digit;
+pub mod jacobian;
+pub mod rrpr;
+pub mod rrrr;
+
+pub use digit::{DigitKind, DigitModel, Forward, InverseError, Points, Sensors};
+
+#[cfg(test)]
+mod tests;
