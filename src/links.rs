@@ -1,1 +1,130 @@
-//! links (in progress)
+//! The virtual-links file (SPEC.md §7): JSON written by `calibrate` (and by
+//! `links --nominal`), read by `track`.
+//!
+//! ```json
+//! {"device": "maestro-twin",
+//!  "digits": {"index": {"links_mm": [x1, y1, x2, y2, x3, y3], "segments_mm": [L1, L2, L3]},
+//!             "thumb": {"links_mm": [x1, y1, x2, y2, x3, y3, x4, y4], "segments_mm": [L1, L2, L3]}}}
+//! ```
+//! Extra keys (diagnostics, weights, cost) are kept and written back. A digit absent
+//! from the file is not tracked. For the thumb `segments_mm[1]` is the L2 that places J3.
+
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::model::DigitModel;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One digit's links.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct DigitLinks {
+    /// Virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) [mm].
+    pub links_mm: Vec<f64>,
+    /// Segment lengths (L1, L2, L3) [mm], for the fingertip (and the thumb's J3).
+    pub segments_mm: [f64; 3],
+    /// Anything else (diagnostics, weights, cost, …).
+    #[serde(flatten)]
+    pub extra: serde_json::Map<String, serde_json::Value>,
+}
+
+/// The links file.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct LinksFile {
+    /// Name of the device these links are for.
+    pub device: String,
+    /// Links per digit name.
+    pub digits: BTreeMap<String, DigitLinks>,
+    /// Other top-level keys.
+    #[serde(flatten)]
+    pub extra: serde_json::Map<String, serde_json::Value>,
+}
+
+impl DigitLinks {
+    /// Check against the digit model: link count, finite values, positive lengths
+    /// (x2 = L1, y2 = c1, segments).
+    pub fn check(&self, model: &DigitModel) -> std::result::Result<(), String> {
+        let n = model.kind.n_links();
+        if self.links_mm.len() != n {
+            return Err(format!(
+                "digit '{}': links_mm must have {n} values ({}), found {}",
+                model.name,
+                model.kind.link_names().join(", "),
+                self.links_mm.len()
+            ));
+        }
+        let names = model.kind.link_names();
+        for (v, name) in self.links_mm.iter().zip(names) {
+            if !v.is_finite() {
+                return Err(format!("digit '{}': link {name} is not finite ({v})", model.name));
+            }
+        }
+        for (i, name) in [(2, "x2 (segment-1 length)"), (3, "y2 (track offset)")] {
+            if self.links_mm[i] <= 0.0 {
+                return Err(format!("digit '{}': link {name} must be a positive length, found {}", model.name, self.links_mm[i]));
+            }
+        }
+        for (i, s) in self.segments_mm.iter().enumerate() {
+            if !(s.is_finite() && *s > 0.0) {
+                return Err(format!("digit '{}': segments_mm[{i}] must be a positive length, found {s}", model.name));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl LinksFile {
+    /// Read and check a links file against the device: every digit must exist in the
+    /// device and pass [`DigitLinks::check`].
+    pub fn load(path: &Path, device: &Device) -> Result<LinksFile> {
+        let file: LinksFile = crate::util::load_json(path)?;
+        if file.digits.is_empty() {
+            return Err(Error::bad_input(path, "the links file has no digits"));
+        }
+        for (name, d) in &file.digits {
+            let model = device.digit(name).map_err(|m| Error::bad_input(path, m))?;
+            d.check(model).map_err(|m| Error::bad_input(path, m))?;
+        }
+        Ok(file)
+    }
+
+    /// The nominal (uncalibrated) links of every digit of the device, with segment
+    /// lengths from the hand length (Buchholz ratios in the device file), or the device's
+    /// reference segments when no hand length is given.
+    pub fn nominal(device: &Device, hand_length_cm: Option<f64>) -> LinksFile {
+        let digits = device
+            .digits
+            .iter()
+            .map(|(name, m)| {
+                let segments_mm = match hand_length_cm {
+                    Some(hl) => m.segments_for_hand(hl),
+                    None => m.nominal_segments,
+                };
+                let mut extra = serde_json::Map::new();
+                extra.insert("source".into(), "nominal".into());
+                (name.clone(), DigitLinks { links_mm: m.nominal_links.clone(), segments_mm, extra })
+            })
+            .collect();
+        let mut extra = serde_json::Map::new();
+        if let Some(hl) = hand_length_cm {
+            extra.insert("hand_length_cm".into(), hl.into());
+        }
+        LinksFile { device: device.name.clone(), digits, extra }
+    }
+
+    /// Write atomically as pretty JSON.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        crate::util::write_json(path, self)
+    }
+}
+
+/// `exocal links --device FILE --nominal [--hand-length-cm X] --out FILE`.
+pub fn run_nominal(device_path: &Path, hand_length_cm: Option<f64>, out: &Path) -> Result<()> {
+    let device = Device::load(device_path)?;
+    if let Some(hl) = hand_length_cm {
+        if !(hl.is_finite() && hl > 0.0) {
+            return Err(Error::Usage(format!("--hand-length-cm must be a positive number, found {hl}")));
+        }
+    }
+    LinksFile::nominal(&device, hand_length_cm).save(out)
+}

@@ -1,1 +1,305 @@
-//! recording (in progress)
+//! The exoskeleton recording (SPEC.md §7): CSV with a header row, `time_s` (seconds,
+//! strictly increasing), optional `sync` (0/1), then `<digit>_<sensor>` in degrees.
+//!
+//! A recording may hold only some digits; a digit whose prefix appears must have all
+//! of its sensors. Columns that are not part of the contract (an abduction sensor, motor
+//! currents, …) are ignored and listed in [`Schema::ignored`] so the caller can print one
+//! notice. The reader streams ([`ExoReader`], one row at a time, for `track -`) or loads
+//! a whole file ([`ExoRecording::read`]). Errors name the file, the line and the column.
+//! Inside the library angles are radians: the reader converts.
+
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::model::{DigitKind, Sensors};
+use std::collections::{BTreeMap, HashSet};
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+/// Where a digit's sensors sit in the row.
+#[derive(Clone, Debug)]
+pub struct DigitColumns {
+    /// Digit name.
+    pub name: String,
+    /// Digit kind.
+    pub kind: DigitKind,
+    /// Column index of each sensor, in the device's sensor order.
+    pub columns: Vec<usize>,
+}
+
+/// The checked header of a recording.
+#[derive(Clone, Debug)]
+pub struct Schema {
+    /// All header names, in file order.
+    pub columns: Vec<String>,
+    /// Column of `time_s`.
+    pub time: usize,
+    /// Column of `sync`, if present.
+    pub sync: Option<usize>,
+    /// Digits present, in device (name) order.
+    pub digits: Vec<DigitColumns>,
+    /// Columns outside the contract, ignored.
+    pub ignored: Vec<String>,
+    /// Whether each column is parsed (time, sync, digit sensors).
+    parsed: Vec<bool>,
+}
+
+impl Schema {
+    /// Check a header line against the device.
+    pub fn from_header(header: &str, device: &Device, path: &Path) -> Result<Schema> {
+        let columns: Vec<String> = header.trim_end_matches(['\r', '\n']).split(',').map(|c| c.trim().to_string()).collect();
+        let mut seen = HashSet::new();
+        for (i, c) in columns.iter().enumerate() {
+            if c.is_empty() {
+                return Err(Error::bad_input(path, format!("line 1, column {}: empty column name in the header", i + 1)));
+            }
+            if !seen.insert(c.as_str()) {
+                return Err(Error::bad_input(path, format!("line 1, column {} '{c}': duplicated column", i + 1)));
+            }
+        }
+        let find = |name: &str| columns.iter().position(|c| c == name);
+        let time = find("time_s").ok_or_else(|| Error::bad_input(path, "line 1: missing column 'time_s'"))?;
+        let sync = find("sync");
+        let mut parsed = vec![false; columns.len()];
+        parsed[time] = true;
+        if let Some(s) = sync {
+            parsed[s] = true;
+        }
+        let mut digits = Vec::new();
+        for (name, model) in &device.digits {
+            let prefix = format!("{name}_");
+            let has_any = model.sensors.iter().any(|s| find(&format!("{prefix}{s}")).is_some());
+            if !has_any {
+                continue;
+            }
+            let mut cols = Vec::new();
+            for s in &model.sensors {
+                let col = format!("{prefix}{s}");
+                let i = find(&col).ok_or_else(|| {
+                    Error::bad_input(path, format!("line 1: missing column '{col}' (digit '{name}' needs {})", model.sensors.iter().map(|s| format!("{prefix}{s}")).collect::<Vec<_>>().join(", ")))
+                })?;
+                parsed[i] = true;
+                cols.push(i);
+            }
+            digits.push(DigitColumns { name: name.clone(), kind: model.kind, columns: cols });
+        }
+        let ignored = columns.iter().zip(&parsed).filter(|(_, p)| !**p).map(|(c, _)| c.clone()).collect();
+        Ok(Schema { columns, time, sync, digits, ignored, parsed })
+    }
+
+    /// The digit's columns, if the recording has it.
+    pub fn digit(&self, name: &str) -> Option<&DigitColumns> {
+        self.digits.iter().find(|d| d.name == name)
+    }
+
+    /// One notice line about ignored columns, if any.
+    pub fn ignored_notice(&self, path: &Path) -> Option<String> {
+        (!self.ignored.is_empty()).then(|| {
+            format!("notice: {}: ignoring {} column(s) outside the recording contract: {}", path.display(), self.ignored.len(), self.ignored.join(", "))
+        })
+    }
+}
+
+/// A streaming reader of an exo recording: checks each row as it is read.
+pub struct ExoReader<R> {
+    reader: R,
+    schema: Schema,
+    path: PathBuf,
+    line: usize,
+    last_time: f64,
+    buf: String,
+    values: Vec<f64>,
+}
+
+impl<R: BufRead> ExoReader<R> {
+    /// Read and check the header. `path` is used in messages (`-` for stdin).
+    pub fn new(mut reader: R, device: &Device, path: &Path) -> Result<Self> {
+        let mut header = String::new();
+        let n = reader.read_line(&mut header).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            return Err(Error::bad_input(path, "empty file: expected a header row starting with time_s"));
+        }
+        let header = header.trim_start_matches('\u{feff}');
+        let schema = Schema::from_header(header, device, path)?;
+        let ncol = schema.columns.len();
+        Ok(ExoReader { reader, schema, path: path.to_path_buf(), line: 1, last_time: f64::NEG_INFINITY, buf: String::new(), values: vec![0.0; ncol] })
+    }
+
+    /// The header.
+    pub fn schema(&self) -> &Schema {
+        &self.schema
+    }
+
+    /// The current line number (1 = header).
+    pub fn line(&self) -> usize {
+        self.line
+    }
+
+    /// Next data row as values in column order (degrees as in the file; ignored
+    /// columns are 0). `None` at the end of input. Blank lines are skipped.
+    pub fn next_row(&mut self) -> Option<Result<&[f64]>> {
+        loop {
+            self.buf.clear();
+            match self.reader.read_line(&mut self.buf) {
+                Ok(0) => return None,
+                Ok(_) => {}
+                Err(e) => return Some(Err(Error::io(&self.path, e))),
+            }
+            self.line += 1;
+            if !self.buf.trim().is_empty() {
+                break;
+            }
+        }
+        Some(self.parse_current())
+    }
+
+    fn parse_current(&mut self) -> Result<&[f64]> {
+        let text = self.buf.trim_end_matches(['\r', '\n']);
+        let ncol = self.schema.columns.len();
+        let mut n = 0;
+        for (i, cell) in text.split(',').enumerate() {
+            if i >= ncol {
+                return Err(Error::bad_input(&self.path, format!("line {}: {} cells, the header has {ncol} columns", self.line, text.split(',').count())));
+            }
+            n = i + 1;
+            if !self.schema.parsed[i] {
+                continue;
+            }
+            let cell = cell.trim();
+            let v: f64 = cell.parse().map_err(|_| {
+                Error::bad_input(&self.path, format!("line {}, column {} '{}': expected a number, found '{cell}'", self.line, i + 1, self.schema.columns[i]))
+            })?;
+            if !v.is_finite() {
+                return Err(Error::bad_input(&self.path, format!("line {}, column {} '{}': expected a finite number, found {cell}", self.line, i + 1, self.schema.columns[i])));
+            }
+            self.values[i] = v;
+        }
+        if n != ncol {
+            return Err(Error::bad_input(&self.path, format!("line {}: {n} cells, the header has {ncol} columns", self.line)));
+        }
+        let t = self.values[self.schema.time];
+        if t <= self.last_time {
+            return Err(Error::bad_input(
+                &self.path,
+                format!("line {}, column {} 'time_s': time must increase strictly, found {t} after {}", self.line, self.schema.time + 1, self.last_time),
+            ));
+        }
+        self.last_time = t;
+        Ok(&self.values)
+    }
+}
+
+/// Sensor readings of one digit from a row, degrees → radians.
+#[inline]
+pub fn row_sensors(row: &[f64], d: &DigitColumns) -> Sensors {
+    let r = |k: usize| row[d.columns[k]].to_radians();
+    match d.kind {
+        DigitKind::Finger => Sensors { alpha2: r(0), beta2: r(1), gamma2: 0.0, delta1: r(2), delta2: r(3) },
+        DigitKind::Thumb => Sensors { alpha2: r(0), beta2: r(1), gamma2: r(2), delta1: r(3), delta2: r(4) },
+    }
+}
+
+/// A whole exo recording in memory (radians).
+#[derive(Clone, Debug)]
+pub struct ExoRecording {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// Sample times [s], strictly increasing.
+    pub time_s: Vec<f64>,
+    /// The sync line (0/1), if recorded.
+    pub sync: Option<Vec<f64>>,
+    /// Sensor readings per digit present [rad].
+    pub digits: BTreeMap<String, Vec<Sensors>>,
+    /// Columns that were ignored.
+    pub ignored: Vec<String>,
+}
+
+impl ExoRecording {
+    /// Read and check a whole recording.
+    pub fn read(path: &Path, device: &Device) -> Result<ExoRecording> {
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        let mut rd = ExoReader::new(std::io::BufReader::with_capacity(1 << 16, file), device, path)?;
+        let schema = rd.schema().clone();
+        let mut time_s = Vec::new();
+        let mut sync = schema.sync.map(|_| Vec::new());
+        let mut digits: BTreeMap<String, Vec<Sensors>> = schema.digits.iter().map(|d| (d.name.clone(), Vec::new())).collect();
+        while let Some(row) = rd.next_row() {
+            let row = row?;
+            time_s.push(row[schema.time]);
+            if let (Some(s), Some(col)) = (sync.as_mut(), schema.sync) {
+                s.push(row[col]);
+            }
+            for d in &schema.digits {
+                digits.get_mut(&d.name).expect("digit listed in schema").push(row_sensors(row, d));
+            }
+        }
+        if time_s.is_empty() {
+            return Err(Error::bad_input(path, "no data rows after the header"));
+        }
+        Ok(ExoRecording { path: path.to_path_buf(), time_s, sync, digits, ignored: schema.ignored })
+    }
+
+    /// The digit's readings, or an error naming the file.
+    pub fn digit(&self, name: &str) -> Result<&[Sensors]> {
+        self.digits
+            .get(name)
+            .map(Vec::as_slice)
+            .ok_or_else(|| Error::bad_input(&self.path, format!("the recording has no columns for digit '{name}'")))
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.time_s.len()
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.time_s.is_empty()
+    }
+}
+
+/// Append a float as its shortest round-trip decimal.
+#[inline]
+pub fn push_f64(out: &mut Vec<u8>, v: f64) {
+    let mut b = ryu::Buffer::new();
+    let s = if v.is_finite() { b.format_finite(v) } else { "NaN" };
+    let s = s.strip_suffix(".0").unwrap_or(s);
+    out.extend_from_slice(s.as_bytes());
+}
+
+/// Write an exo recording (degrees in the file; `digits` holds radians) atomically.
+/// `digits`: (name, kind, readings) in the order the columns should appear.
+pub fn write_exo_csv(path: &Path, time_s: &[f64], sync: Option<&[f64]>, digits: &[(&str, DigitKind, &[Sensors])], device: &Device) -> Result<()> {
+    let mut out = crate::util::AtomicFile::create(path)?;
+    let mut line: Vec<u8> = Vec::with_capacity(256);
+    line.extend_from_slice(b"time_s");
+    if sync.is_some() {
+        line.extend_from_slice(b",sync");
+    }
+    for (name, _, _) in digits {
+        let model = device.digit(name).map_err(Error::Usage)?;
+        for s in &model.sensors {
+            line.extend_from_slice(format!(",{name}_{s}").as_bytes());
+        }
+    }
+    line.push(b'\n');
+    for i in 0..time_s.len() {
+        push_f64(&mut line, time_s[i]);
+        if let Some(s) = sync {
+            line.push(b',');
+            push_f64(&mut line, s[i]);
+        }
+        for (_, kind, readings) in digits {
+            for v in readings[i].to_vec(*kind) {
+                line.push(b',');
+                push_f64(&mut line, v.to_degrees());
+            }
+        }
+        line.push(b'\n');
+        if line.len() > 1 << 16 {
+            out.writer().write_all(&line).map_err(|e| Error::io(path, e))?;
+            line.clear();
+        }
+    }
+    out.writer().write_all(&line).map_err(|e| Error::io(path, e))?;
+    out.commit()
+}

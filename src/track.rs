@@ -1,1 +1,147 @@
-//! track (in progress)
+//! `exocal track` (SPEC.md §7): an exo recording (file or stdin stream) and a links file
+//! → joint angles, fingertips, redundant-sensor residuals and closure, one output row per
+//! input row.
+//!
+//! Output columns, per digit in the links file (name order): index/middle
+//! `<d>_mcp_deg, <d>_pip_deg, <d>_tip_x_mm, <d>_tip_y_mm, <d>_delta1_res_deg,
+//! <d>_delta2_res_deg, <d>_closed`; thumb `thumb_cmc_deg, thumb_mcp_deg, thumb_ip_deg,
+//! thumb_tip_x_mm, thumb_tip_y_mm, thumb_delta1_res_deg, thumb_delta2p_res_deg,
+//! thumb_closed`. Joint and sensor names come from the device file. `*_res_deg` is the
+//! predicted minus the measured redundant sensor, wrapped to (−180°, 180°]. Numbers are
+//! shortest round-trip decimals. With `--input -` every row is written and flushed as
+//! soon as it is read; to a file, the output appears only when the whole input was good.
+
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::geometry::wrap;
+use crate::links::{DigitLinks, LinksFile};
+use crate::model::DigitModel;
+use crate::recording::{push_f64, row_sensors, DigitColumns, ExoReader};
+use std::io::{BufRead, Write};
+use std::path::Path;
+
+/// What a tracking run did.
+#[derive(Clone, Debug, Default)]
+pub struct TrackStats {
+    /// Rows tracked.
+    pub rows: usize,
+    /// Rows in which some digit's linkage did not close.
+    pub rows_not_closed: usize,
+    /// A notice about ignored input columns, if any.
+    pub notice: Option<String>,
+}
+
+struct Tracked<'a> {
+    model: &'a DigitModel,
+    links: &'a DigitLinks,
+    cols: DigitColumns,
+}
+
+/// The output header for the tracked digits.
+fn header(tracked: &[Tracked]) -> String {
+    let mut h = String::from("time_s");
+    for t in tracked {
+        let d = &t.model.name;
+        for j in &t.model.joints {
+            h.push_str(&format!(",{d}_{j}_deg"));
+        }
+        h.push_str(&format!(",{d}_tip_x_mm,{d}_tip_y_mm"));
+        for s in &t.model.sensors[t.model.sensors.len() - 2..] {
+            h.push_str(&format!(",{d}_{s}_res_deg"));
+        }
+        h.push_str(&format!(",{d}_closed"));
+    }
+    h.push('\n');
+    h
+}
+
+/// Track a stream: read rows from `input`, write rows to `output`. `input_name` names
+/// the input in messages. With `flush_each_row`, every row is flushed as written.
+pub fn track_stream<R: BufRead, W: Write>(
+    device: &Device,
+    links: &LinksFile,
+    input: R,
+    input_name: &Path,
+    output: &mut W,
+    output_name: &Path,
+    flush_each_row: bool,
+) -> Result<TrackStats> {
+    let mut reader = ExoReader::new(input, device, input_name)?;
+    let schema = reader.schema().clone();
+    let mut tracked = Vec::new();
+    for (name, dl) in &links.digits {
+        let model = device.digit(name).map_err(Error::Usage)?;
+        let cols = schema.digit(name).cloned().ok_or_else(|| {
+            Error::bad_input(input_name, format!("line 1: the links file has digit '{name}' but the recording has no '{name}_*' columns"))
+        })?;
+        tracked.push(Tracked { model, links: dl, cols });
+    }
+    let io = |e| Error::io(output_name, e);
+    output.write_all(header(&tracked).as_bytes()).map_err(io)?;
+    let mut stats = TrackStats { notice: schema.ignored_notice(input_name), ..Default::default() };
+    let mut line = Vec::with_capacity(512);
+    while let Some(row) = reader.next_row() {
+        let row = row?;
+        line.clear();
+        push_f64(&mut line, row[schema.time]);
+        let mut all_closed = true;
+        for t in &tracked {
+            let s = row_sensors(row, &t.cols);
+            let f = t.model.forward(&t.links.links_mm, t.links.segments_mm[1], &s);
+            for j in 0..t.model.kind.n_joints() {
+                line.push(b',');
+                push_f64(&mut line, f.theta[j].to_degrees());
+            }
+            let tip = t.model.fingertip(&f.theta, &t.links.segments_mm);
+            line.push(b',');
+            push_f64(&mut line, tip.x);
+            line.push(b',');
+            push_f64(&mut line, tip.y);
+            line.push(b',');
+            push_f64(&mut line, wrap(f.delta_hat[0] - s.delta1).to_degrees());
+            line.push(b',');
+            push_f64(&mut line, wrap(f.delta_hat[1] - s.delta2).to_degrees());
+            line.extend_from_slice(if f.closed { b",1" } else { b",0" });
+            all_closed &= f.closed;
+        }
+        line.push(b'\n');
+        output.write_all(&line).map_err(io)?;
+        if flush_each_row {
+            output.flush().map_err(io)?;
+        }
+        stats.rows += 1;
+        stats.rows_not_closed += usize::from(!all_closed);
+    }
+    output.flush().map_err(io)?;
+    Ok(stats)
+}
+
+/// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-]`.
+pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str) -> Result<TrackStats> {
+    let device = Device::load(device_path)?;
+    let links = LinksFile::load(links_path, &device)?;
+    let stream = input == "-";
+    let in_name = Path::new(input);
+    let run_with = |rd: &mut dyn BufRead| -> Result<TrackStats> {
+        if output == "-" {
+            let stdout = std::io::stdout();
+            let mut w = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+            track_stream(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream)
+        } else {
+            let out_path = Path::new(output);
+            let mut f = crate::util::AtomicFile::create(out_path)?;
+            let stats = track_stream(&device, &links, rd, in_name, f.writer(), out_path, stream)?;
+            f.commit()?;
+            Ok(stats)
+        }
+    };
+    if stream {
+        let stdin = std::io::stdin();
+        let mut lock = stdin.lock();
+        run_with(&mut lock)
+    } else {
+        let file = std::fs::File::open(in_name).map_err(|e| Error::io(in_name, e))?;
+        let mut rd = std::io::BufReader::with_capacity(1 << 16, file);
+        run_with(&mut rd)
+    }
+}
