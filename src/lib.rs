@@ -24,6 +24,7 @@ pub mod model;
 pub mod plot;
 pub mod recording;
 pub mod sensitivity;
+pub mod study;
 pub mod track;
 pub mod util;
 

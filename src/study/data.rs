@@ -1,0 +1,110 @@
+//! The in-memory data one subject contributes to the study (SPEC.md §4): the two
+//! calibration phases (exo only) and the tracking trials with mocap references,
+//! already synchronised and resampled to the mocap frames.
+//!
+//! Produced by the ingest/sync stages (`BUILD/<subject>/…` artifacts → [`SubjectData`]);
+//! consumed by the weight search and the validation. No pipeline stage reads the twin's
+//! `truth/`.
+
+use crate::model::Sensors;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// One calibration phase of one digit: exo readings only [rad], decimated (100 Hz default).
+#[derive(Clone, Debug, Default)]
+pub struct PhaseData {
+    /// Sample times on the exo clock [s].
+    pub time_s: Vec<f64>,
+    /// Sensor readings [rad].
+    pub sensors: Vec<Sensors>,
+}
+
+/// One digit's calibration recordings.
+#[derive(Clone, Debug, Default)]
+pub struct CalibrationData {
+    /// Phase φ1: flat hand, static.
+    pub flat: PhaseData,
+    /// Phase φ2: isolated MCP flexion.
+    pub mcp: PhaseData,
+}
+
+/// Which tracking task a trial is (SPEC.md §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    /// (i) thumb MCP + IP flexion.
+    ThumbFlexion,
+    /// (ii) index MCP flexion with PIP extended.
+    IndexMcp,
+    /// (iii) index MCP + PIP flexion.
+    IndexMcpPip,
+}
+
+impl Task {
+    /// The digit the task is scored on.
+    pub fn digit(self) -> &'static str {
+        match self {
+            Task::ThumbFlexion => "thumb",
+            Task::IndexMcp | Task::IndexMcpPip => "index",
+        }
+    }
+}
+
+/// One tracking trial of one digit, on the mocap frames where the mocap is valid.
+#[derive(Clone, Debug)]
+pub struct TrackingTrial {
+    /// Trial name (e.g. `index_mcp_pip_r3`).
+    pub name: String,
+    /// The task.
+    pub task: Task,
+    /// Repetition number (1-based).
+    pub repetition: usize,
+    /// Mocap frame times on the mocap clock [s] (valid frames only).
+    pub time_s: Vec<f64>,
+    /// Exo sensor readings interpolated to those frames (exo time = mocap time + offset) [rad].
+    pub sensors: Vec<Sensors>,
+    /// Mocap joint angles at those frames [rad]: finger (MCP, PIP, 0), thumb (CMC, MCP, IP).
+    pub mocap_theta: Vec<[f64; 3]>,
+    /// Mocap fingertip in the digit plane relative to the base joint [mm].
+    pub mocap_tip: Vec<[f64; 2]>,
+}
+
+/// Sync result of one trial (also written to `BUILD/<subject>/sync.json`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SyncResult {
+    /// Trial name.
+    pub trial: String,
+    /// Mocap start minus exo start [s].
+    pub offset_s: f64,
+    /// `"ttl"`, `"xcorr"` or `"none"` (static trial without TTL: offset 0).
+    pub method: String,
+    /// Quality figure: TTL edge count agreement (1.0) or peak normalised correlation.
+    pub quality: f64,
+}
+
+/// Everything the study needs from one subject.
+#[derive(Clone, Debug)]
+pub struct SubjectData {
+    /// Subject id (e.g. `S1`).
+    pub id: String,
+    /// Hand length [cm].
+    pub hand_length_cm: f64,
+    /// Hand width [cm].
+    pub hand_width_cm: f64,
+    /// Calibration recordings per digit (`index`, `middle`, `thumb`).
+    pub calibration: BTreeMap<String, CalibrationData>,
+    /// Segment lengths per digit from the static mocap trial (median inter-marker
+    /// distance) [mm]; digits without markers (middle) use anthropometry.
+    pub segments_mm: BTreeMap<String, [f64; 3]>,
+    /// Tracking trials, all digits, in recording order.
+    pub tracking: Vec<TrackingTrial>,
+    /// Sync results per trial.
+    pub sync: Vec<SyncResult>,
+}
+
+impl SubjectData {
+    /// The tracking trials scored for `digit`.
+    pub fn trials_for<'a>(&'a self, digit: &'a str) -> impl Iterator<Item = &'a TrackingTrial> + 'a {
+        self.tracking.iter().filter(move |t| t.task.digit() == digit)
+    }
+}
