@@ -1,1 +1,171 @@
-//! sensitivity (in progress)
+//! The sensitivity analysis of SPEC.md §6 (paper Fig. 4): how far the estimated
+//! fingertip moves when one virtual link of the index model is wrong.
+//!
+//! Sensor readings come from the nominal model (inverse, nominal links) along a motion
+//! that flexes MCP 0 → 70° and PIP 0 → 80° together (`samples` poses, linear in both).
+//! Each link x1 … y3 is scaled by (1 + p) for p = −10 % … +10 % in 2 % steps (settings),
+//! the readings are run through the forward model with the perturbed links, and the
+//! fingertip (nominal segment lengths) is compared with the nominal one: mean and max
+//! deviation [mm], plus the number of samples whose linkage did not close.
+
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::model::{DigitModel, Sensors};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Settings of the analysis (a `[sensitivity]` table of the pipeline file).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SensitivitySettings {
+    /// Digit to analyse.
+    pub digit: String,
+    /// Perturbations [%], e.g. −10 … 10.
+    pub perturbations_pct: Vec<f64>,
+    /// End of the MCP ramp [deg] (from 0).
+    pub mcp_end_deg: f64,
+    /// End of the PIP ramp [deg] (from 0).
+    pub pip_end_deg: f64,
+    /// Number of poses along the motion.
+    pub samples: usize,
+}
+
+impl Default for SensitivitySettings {
+    fn default() -> Self {
+        SensitivitySettings {
+            digit: "index".into(),
+            perturbations_pct: (-5..=5).map(|k| 2.0 * k as f64).collect(),
+            mcp_end_deg: 70.0,
+            pip_end_deg: 80.0,
+            samples: 200,
+        }
+    }
+}
+
+/// One link at one perturbation.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct Point {
+    /// Perturbation [%].
+    pub perturbation_pct: f64,
+    /// Mean fingertip deviation over the motion [mm].
+    pub mean_mm: f64,
+    /// Max fingertip deviation [mm].
+    pub max_mm: f64,
+    /// Samples whose linkage did not close.
+    pub not_closed: usize,
+}
+
+/// The curve of one link.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct LinkCurve {
+    /// Link name (x1 … y3).
+    pub link: String,
+    /// Nominal value [mm].
+    pub nominal_mm: f64,
+    /// One point per perturbation.
+    pub points: Vec<Point>,
+}
+
+/// The whole analysis.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct Sensitivity {
+    /// Device name.
+    pub device: String,
+    /// Digit analysed.
+    pub digit: String,
+    /// Settings used.
+    pub settings: SensitivitySettings,
+    /// Segment lengths of the fingertip [mm].
+    pub segments_mm: [f64; 3],
+    /// One curve per link.
+    pub links: Vec<LinkCurve>,
+}
+
+/// Run the analysis on `model`.
+pub fn analyse(device_name: &str, model: &DigitModel, settings: &SensitivitySettings) -> std::result::Result<Sensitivity, String> {
+    if settings.samples < 2 {
+        return Err(format!("sensitivity: samples must be >= 2, found {}", settings.samples));
+    }
+    let nominal = &model.nominal_links;
+    let l2 = model.nominal_segments[1];
+    let segments = model.nominal_segments;
+    let mut readings: Vec<(Sensors, [f64; 2])> = Vec::with_capacity(settings.samples);
+    for i in 0..settings.samples {
+        let u = i as f64 / (settings.samples - 1) as f64;
+        let mut theta = vec![0.0; model.kind.n_joints()];
+        theta[0] = (u * settings.mcp_end_deg).to_radians();
+        if model.kind == crate::model::DigitKind::Thumb {
+            theta[0] = model.psi0;
+            theta[1] = (u * settings.mcp_end_deg).to_radians();
+            theta[2] = (u * settings.pip_end_deg).to_radians();
+        } else {
+            theta[1] = (u * settings.pip_end_deg).to_radians();
+        }
+        let s = model.inverse(nominal, l2, &theta).map_err(|e| format!("nominal model at pose {i}: {e}"))?;
+        let f = model.forward(nominal, l2, &s);
+        let tip = model.fingertip(&f.theta, &segments);
+        readings.push((s, [tip.x, tip.y]));
+    }
+    let mut curves = Vec::new();
+    for (j, name) in model.kind.link_names().iter().enumerate() {
+        let mut points = Vec::new();
+        for &pct in &settings.perturbations_pct {
+            let mut links = nominal.clone();
+            links[j] *= 1.0 + pct / 100.0;
+            let (mut sum, mut max, mut not_closed) = (0.0, 0.0f64, 0);
+            for (s, tip0) in &readings {
+                let f = model.forward(&links, l2, s);
+                let tip = model.fingertip(&f.theta, &segments);
+                let dev = ((tip.x - tip0[0]).powi(2) + (tip.y - tip0[1]).powi(2)).sqrt();
+                sum += dev;
+                max = max.max(dev);
+                not_closed += usize::from(!f.closed);
+            }
+            points.push(Point { perturbation_pct: pct, mean_mm: sum / readings.len() as f64, max_mm: max, not_closed });
+        }
+        curves.push(LinkCurve { link: name.to_string(), nominal_mm: nominal[j], points });
+    }
+    Ok(Sensitivity {
+        device: device_name.to_string(),
+        digit: model.name.clone(),
+        settings: settings.clone(),
+        segments_mm: segments,
+        links: curves,
+    })
+}
+
+/// `exocal sensitivity --device FILE --out FILE.json [--figure STEM]`.
+pub fn run(device_path: &Path, settings: &SensitivitySettings, out: &Path) -> Result<Sensitivity> {
+    let device = Device::load(device_path)?;
+    let model = device.digit(&settings.digit).map_err(|m| Error::bad_input(device_path, m))?;
+    let result = analyse(&device.name, model, settings).map_err(|m| Error::bad_input(device_path, m))?;
+    crate::util::write_json(out, &result)?;
+    Ok(result)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_perturbation_gives_zero_deviation_and_spec_magnitudes_hold() {
+        let dev = crate::model::tests::twin_device();
+        let s = analyse(&dev.name, dev.digit("index").unwrap(), &SensitivitySettings::default()).unwrap();
+        assert_eq!(s.links.len(), 6);
+        let at = |link: &str, pct: f64| s.links.iter().find(|c| c.link == link).unwrap().points.iter().find(|p| p.perturbation_pct == pct).unwrap().clone();
+        for c in &s.links {
+            let z = at(&c.link, 0.0);
+            assert!(z.max_mm < 1e-9 && z.not_closed == 0, "{} at 0 %: {z:?}", c.link);
+            // Monotone growth away from zero on the negative side.
+            assert!(at(&c.link, -10.0).max_mm > at(&c.link, -2.0).max_mm, "{}", c.link);
+        }
+        // SPEC.md §6 (independent implementation): x1 −10 % up to ≈ 36 mm (mean ≈ 17),
+        // y1 < 9 mm, x3 ≈ 1 mm, x2 ≈ 38 mm, y3 ≈ 27 mm.
+        let x1 = at("x1", -10.0);
+        assert!((x1.max_mm - 36.0).abs() < 2.0 && (x1.mean_mm - 17.0).abs() < 2.0, "{x1:?}");
+        assert!(at("y1", -10.0).max_mm < 9.0);
+        assert!((at("x3", -10.0).max_mm - 1.0).abs() < 0.6);
+        assert!((at("x2", -10.0).max_mm - 38.0).abs() < 3.0, "{:?}", at("x2", -10.0));
+        assert!((at("y3", -10.0).max_mm - 27.0).abs() < 3.0, "{:?}", at("y3", -10.0));
+    }
+}

@@ -11,4 +11,4 @@ pub mod rrrr;
 pub use digit::{DigitKind, DigitModel, Forward, InverseError, Points, Sensors};
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -1,0 +1,234 @@
+//! Integration tests that run the `exocal` binary (STYLE.md: a temp dir plus a command
+//! runner that checks exit codes and output).
+
+use exocal::device::Device;
+use exocal::links::LinksFile;
+use exocal::model::{DigitKind, Sensors};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn device_path() -> PathBuf {
+    root().join("pipelines/devices/maestro-twin.toml")
+}
+
+fn exocal(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_exocal")).args(args).output().expect("run exocal")
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// Poses along a flex–extend path for every digit, and the recording built from them
+/// with the inverse model and the given links.
+fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec<(String, Vec<[f64; 3]>)> {
+    let mut poses = Vec::new();
+    let mut readings: Vec<(String, DigitKind, Vec<Sensors>)> = Vec::new();
+    for (name, dl) in &links.digits {
+        let m = dev.digit(name).unwrap();
+        let mut th = Vec::new();
+        let mut rs = Vec::new();
+        for i in 0..n {
+            let u = i as f64 / (n - 1) as f64;
+            let theta: Vec<f64> = m
+                .rom
+                .iter()
+                .enumerate()
+                .map(|(j, &(lo, hi))| lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::PI * (u * (1.0 + j as f64))).cos()))
+                .collect();
+            let s = m.inverse(&dl.links_mm, dl.segments_mm[1], &theta).unwrap();
+            let mut t3 = [0.0; 3];
+            t3[..theta.len()].copy_from_slice(&theta);
+            th.push(t3);
+            rs.push(s);
+        }
+        poses.push((name.clone(), th));
+        readings.push((name.clone(), m.kind, rs));
+    }
+    let time: Vec<f64> = (0..n).map(|i| i as f64 * 0.002).collect();
+    let sync: Vec<f64> = (0..n).map(|i| if i > n / 2 { 1.0 } else { 0.0 }).collect();
+    let refs: Vec<(&str, DigitKind, &[Sensors])> = readings.iter().map(|(a, k, r)| (a.as_str(), *k, r.as_slice())).collect();
+    exocal::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
+    poses
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let rows = lines.map(|l| l.split(',').map(|c| c.parse().unwrap()).collect()).collect();
+    (header, rows)
+}
+
+#[test]
+fn track_returns_the_poses_the_recording_was_built_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = Device::load(&device_path()).unwrap();
+    let mut links = LinksFile::nominal(&dev, Some(18.5));
+    // Not the nominal links: track must use the file's links.
+    links.digits.get_mut("index").unwrap().links_mm[0] += 2.0;
+    links.digits.get_mut("thumb").unwrap().links_mm[5] -= 1.0;
+    let links_path = dir.path().join("links.json");
+    links.save(&links_path).unwrap();
+    let rec = dir.path().join("rec.csv");
+    let poses = build_recording(&dev, &links, 400, &rec);
+    let out = dir.path().join("out.csv");
+    let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", p(&rec), "--output", p(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (header, rows) = read_csv(&out);
+    assert_eq!(rows.len(), 400);
+    assert_eq!(header[0], "time_s");
+    for (name, th) in &poses {
+        let m = dev.digit(name).unwrap();
+        let segs = links.digits[name].segments_mm;
+        for (j, joint) in m.joints.iter().enumerate() {
+            let col = header.iter().position(|h| *h == format!("{name}_{joint}_deg")).unwrap();
+            for (r, row) in rows.iter().enumerate() {
+                assert!((row[col] - th[r][j].to_degrees()).abs() < 1e-6, "{name} {joint} row {r}: {} vs {}", row[col], th[r][j].to_degrees());
+            }
+        }
+        let cx = header.iter().position(|h| *h == format!("{name}_tip_x_mm")).unwrap();
+        let closed = header.iter().position(|h| *h == format!("{name}_closed")).unwrap();
+        let res = header.iter().position(|h| *h == format!("{name}_delta1_res_deg")).unwrap();
+        for (r, row) in rows.iter().enumerate() {
+            let tip = m.fingertip(&th[r], &segs);
+            assert!((row[cx] - tip.x).abs() < 1e-6 && (row[cx + 1] - tip.y).abs() < 1e-6);
+            assert_eq!(row[closed], 1.0);
+            // Readings written to shortest round-trip degrees: residuals are rounding only.
+            assert!(row[res].abs() < 1e-9 && row[res + 1].abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn track_streams_a_row_out_per_row_in() {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = Device::load(&device_path()).unwrap();
+    let mut links = LinksFile::nominal(&dev, None);
+    links.digits.retain(|k, _| k == "index");
+    let links_path = dir.path().join("links.json");
+    links.save(&links_path).unwrap();
+    let rec = dir.path().join("rec.csv");
+    build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
+    let text = std::fs::read_to_string(&rec).unwrap();
+    let mut lines = text.lines();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_exocal"))
+        .args(["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let mut stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+    use std::io::BufRead;
+    writeln!(stdin, "{}", lines.next().unwrap()).unwrap();
+    for _ in 0..3 {
+        writeln!(stdin, "{}", lines.next().unwrap()).unwrap();
+        stdin.flush().unwrap();
+    }
+    // Header plus three rows must arrive while stdin is still open.
+    let mut got = Vec::new();
+    for _ in 0..4 {
+        let mut l = String::new();
+        stdout.read_line(&mut l).unwrap();
+        got.push(l);
+    }
+    assert!(got[0].starts_with("time_s,index_mcp_deg,index_pip_deg,index_tip_x_mm"));
+    assert!(!got[0].contains("thumb"), "only the links file's digits are tracked");
+    assert_eq!(got[3].split(',').count(), 8);
+    drop(stdin);
+    let status = child.wait().unwrap();
+    assert!(status.success());
+}
+
+/// Run track on a recording with a corrupted cell and check exit 2, the message, and no output.
+fn expect_track_error(csv: &str, want: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = Device::load(&device_path()).unwrap();
+    let links_path = dir.path().join("links.json");
+    let mut links = LinksFile::nominal(&dev, None);
+    links.digits.retain(|k, _| k == "index");
+    links.save(&links_path).unwrap();
+    let rec = dir.path().join("bad.csv");
+    std::fs::write(&rec, csv).unwrap();
+    let out = dir.path().join("out.csv");
+    let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", p(&rec), "--output", p(&out)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.csv"), "{err}");
+    for w in want {
+        assert!(err.contains(w), "expected '{w}' in: {err}");
+    }
+    assert!(!out.exists(), "nothing may be written on bad input");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "no temporary file left behind");
+}
+
+const HEADER: &str = "time_s,sync,index_alpha2,index_beta2,index_delta1,index_delta2";
+
+#[test]
+fn track_rejects_bad_recordings_naming_file_row_and_column() {
+    let good = "0.000,0,-0.87,34.37,117.70,61.20\n0.002,0,-0.80,34.40,117.70,61.20\n";
+    expect_track_error(&format!("time_s,sync,index_alpha2,index_beta2,index_delta1\n0,0,1,2,3\n"), &["missing column 'index_delta2'"]);
+    expect_track_error(&format!("{HEADER},index_beta2\n0,0,1,2,3,4,5\n"), &["line 1", "column 7", "duplicated"]);
+    expect_track_error(&format!("{HEADER}\n{good}0.004,0,abc,34.4,117.7,61.2\n"), &["line 4", "column 3 'index_alpha2'", "expected a number"]);
+    expect_track_error(&format!("{HEADER}\n{good}0.004,0,NaN,34.4,117.7,61.2\n"), &["line 4", "finite"]);
+    expect_track_error(&format!("{HEADER}\n{good}0.004,0,inf,34.4,117.7,61.2\n"), &["line 4", "finite"]);
+    expect_track_error(&format!("{HEADER}\n{good}0.001,0,-0.8,34.4,117.7,61.2\n"), &["line 4", "time_s", "increase"]);
+    expect_track_error(&format!("{HEADER}\n{good}0.004,0,-0.8,34.4\n"), &["line 4", "cells"]);
+    expect_track_error("time_s,thumb_alpha2\n0,1\n", &["missing column"]);
+    // The links file has index; the recording has only the thumb's columns.
+    expect_track_error("time_s,thumb_alpha2,thumb_beta2,thumb_gamma2,thumb_delta1,thumb_delta2p\n0,1,2,3,4,5\n", &["digit 'index'"]);
+}
+
+#[test]
+fn track_rejects_bad_links_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = Device::load(&device_path()).unwrap();
+    let rec = dir.path().join("rec.csv");
+    build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
+    let cases: Vec<(Box<dyn Fn(&mut LinksFile)>, &str)> = vec![
+        (Box::new(|l| { l.digits.get_mut("index").unwrap().links_mm.pop(); }), "links_mm must have 6 values"),
+        (Box::new(|l| l.digits.get_mut("thumb").unwrap().links_mm[2] = -4.0), "x2 (segment-1 length) must be a positive length"),
+        (Box::new(|l| l.digits.get_mut("index").unwrap().segments_mm[1] = -1.0), "segments_mm[1] must be a positive length"),
+        (Box::new(|l| { let d = l.digits["index"].clone(); l.digits.insert("pinky".into(), d); }), "no digit 'pinky'"),
+    ];
+    for (i, (edit, want)) in cases.iter().enumerate() {
+        let mut links = LinksFile::nominal(&dev, None);
+        edit(&mut links);
+        let lp = dir.path().join(format!("links{i}.json"));
+        links.save(&lp).unwrap();
+        let out = dir.path().join("out.csv");
+        let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&lp), "--input", p(&rec), "--output", p(&out)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(&format!("links{i}.json")) && err.contains(want), "case {i}: {err}");
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn track_ignores_extra_columns_with_one_notice() {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = Device::load(&device_path()).unwrap();
+    let links_path = dir.path().join("links.json");
+    let mut links = LinksFile::nominal(&dev, None);
+    links.digits.retain(|k, _| k == "index");
+    links.save(&links_path).unwrap();
+    let rec = dir.path().join("rec.csv");
+    std::fs::write(&rec, format!("{HEADER},index_abduction,motor_current_1\n0,0,-0.87,34.37,117.7,61.2,3.5,n/a\n0.002,1,-0.87,34.37,117.7,61.2,3.5,0.1\n")).unwrap();
+    let out = dir.path().join("out.csv");
+    let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", p(&rec), "--output", p(&out)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.matches("notice").count(), 1, "{err}");
+    assert!(err.contains("index_abduction") && err.contains("motor_current_1"));
+    let (_, rows) = read_csv(&out);
+    assert_eq!(rows.len(), 2);
+    assert!(rows[0][1].abs() < 0.05, "flat nominal readings give MCP ≈ 0°, got {}", rows[0][1]);
+}
