@@ -1,1 +1,0 @@
-//! plot (in progress)

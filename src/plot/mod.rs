@@ -1,0 +1,332 @@
+//! Figure primitives: line panels, grouped bar charts and equal-aspect mechanism scenes,
+//! each written as SVG and PNG from the same drawing code (SPEC.md §6, "Figures the
+//! report must hold").
+//!
+//! The module owns how a figure looks, not what it shows: callers (the report, the
+//! linkage drawing, the sensitivity analysis) build a [`Figure`], a [`BarChart`] or a
+//! [`Scene`] from their numbers, with units in the axis labels ("Fingertip deviation
+//! (mm)"), and call [`save_figure`], [`save_bars`] or [`save_scene`] with a file stem;
+//! `stem.svg` and `stem.png` are written atomically (temporary sibling, then rename).
+//!
+//! Text is set in DejaVu Sans embedded in the binary (no system fonts); it is registered
+//! with plotters once, under the family name [`FONT_FAMILY`]. Drawing is generic over the
+//! plotters backend through [`Render`], so the SVG and the PNG cannot drift apart.
+//!
+//! Data rules, the same for every kind of figure: a point with a NaN or infinite
+//! coordinate is skipped and breaks the line; a range not given is computed from the
+//! finite data with a 5 % margin, constant data get a symmetric span around the value,
+//! and no data at all get `0..1`; lines are clipped to a range that is given.
+//! Inconsistent inputs (an empty or reversed range, a bar group whose value count is not
+//! the category count, a zero canvas size) are reported as [`Error::Usage`] naming the
+//! figure and the numbers; empty inputs draw an empty, labelled frame.
+//!
+//! ```no_run
+//! use exocal::plot::{palette, save_figure, Figure, Panel, Series};
+//! let sine: Vec<(f64, f64)> = (0..50).map(|i| (i as f64, (i as f64 / 8.0).sin())).collect();
+//! let panel = Panel::new("Sine", "Time (s)", "Angle (rad)")
+//!     .with(Series::line("measured", sine.clone(), palette(0)))
+//!     .with(Series::line("model", sine, palette(1)).dashed());
+//! let fig = Figure::new("Demo", vec![panel], 1);
+//! let written = save_figure(&fig, std::path::Path::new("out/demo")).unwrap();
+//! assert_eq!(written.len(), 2); // out/demo.svg, out/demo.png
+//! ```
+
+mod axis;
+mod bars;
+mod scene;
+mod xy;
+
+pub use bars::{BarChart, BarGroup};
+pub use plotters::style::RGBColor;
+pub use scene::{LegendEntry, Scene, SceneLine, ScenePoint};
+pub use xy::{Figure, Panel, Series};
+
+use crate::error::{Error, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
+
+/// The font family name under which the embedded DejaVu Sans is registered.
+pub const FONT_FAMILY: &str = "sans-serif";
+
+/// How a series or a legend entry is stroked.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LineStyle {
+    /// A continuous line.
+    #[default]
+    Solid,
+    /// Long dashes (about 6 + 3·width px on, 4 + 2·width px off).
+    Dashed,
+    /// Short dashes that read as dots.
+    Dotted,
+    /// A filled circle at every point, no line.
+    MarkersOnly,
+    /// A continuous line with a filled circle at every point.
+    LineAndMarkers,
+}
+
+/// Which corner of the plotting area holds the legend box.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Corner {
+    #[default]
+    UpperRight,
+    UpperLeft,
+    LowerRight,
+    LowerLeft,
+}
+
+impl Corner {
+    fn position(self) -> SeriesLabelPosition {
+        match self {
+            Corner::UpperRight => SeriesLabelPosition::UpperRight,
+            Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Corner::LowerRight => SeriesLabelPosition::LowerRight,
+            Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
+        }
+    }
+}
+
+/// The Okabe–Ito qualitative palette (colour-blind safe), black last so that it stays
+/// free for reference curves such as a mean.
+pub const OKABE_ITO: [RGBColor; 8] = [
+    RGBColor(0, 114, 178),   // blue
+    RGBColor(213, 94, 0),    // vermillion
+    RGBColor(0, 158, 115),   // bluish green
+    RGBColor(230, 159, 0),   // orange
+    RGBColor(204, 121, 167), // reddish purple
+    RGBColor(86, 180, 233),  // sky blue
+    RGBColor(240, 228, 66),  // yellow
+    RGBColor(0, 0, 0),       // black
+];
+
+/// Colour number `i` of the qualitative palette ([`OKABE_ITO`]), cycling after 8.
+pub fn palette(i: usize) -> RGBColor {
+    OKABE_ITO[i % OKABE_ITO.len()]
+}
+
+/// Something that draws itself onto any plotters backend: the three figure kinds.
+///
+/// [`save_figure`], [`save_bars`] and [`save_scene`] call it twice, once on an SVG and
+/// once on a bitmap backend; it is public so a caller can also draw onto an area of its
+/// own. Call [`Render::check`] first: `draw` assumes checked input.
+pub trait Render {
+    /// What the figure is called in error messages.
+    fn name(&self) -> String;
+    /// Reject inconsistent input, naming the figure and the numbers.
+    fn check(&self) -> Result<()>;
+    /// The canvas size in pixels (width, height), the same for SVG and PNG.
+    fn canvas_size(&self) -> (u32, u32);
+    /// Draw onto `root`, which has [`Render::canvas_size`].
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
+}
+
+/// The result of a drawing call on backend `DB`.
+pub type DrawResult<DB> = std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Write `fig` as `stem.svg` and `stem.png`; returns the two paths, SVG first.
+pub fn save_figure(fig: &Figure, stem: &Path) -> Result<Vec<PathBuf>> {
+    save(fig, stem)
+}
+
+/// Write a grouped bar chart as `stem.svg` and `stem.png`; returns the two paths.
+pub fn save_bars(chart: &BarChart, stem: &Path) -> Result<Vec<PathBuf>> {
+    save(chart, stem)
+}
+
+/// Write an equal-aspect scene as `stem.svg` and `stem.png`; returns the two paths.
+pub fn save_scene(scene: &Scene, stem: &Path) -> Result<Vec<PathBuf>> {
+    save(scene, stem)
+}
+
+/// Register the embedded fonts with plotters, once per process.
+pub fn ensure_fonts() -> Result<()> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font(FONT_FAMILY, FontStyle::Normal, dejavu::sans::regular()).is_ok()
+            && plotters::style::register_font(FONT_FAMILY, FontStyle::Bold, dejavu::sans::bold()).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Usage("the embedded DejaVu Sans font could not be loaded".into()))
+    }
+}
+
+/// Draw `item` to `stem.svg` and `stem.png`, each through a temporary sibling.
+pub fn save<R: Render>(item: &R, stem: &Path) -> Result<Vec<PathBuf>> {
+    ensure_fonts()?;
+    item.check()?;
+    let svg_path = with_suffix(stem, "svg")?;
+    let png_path = with_suffix(stem, "png")?;
+    let size = item.canvas_size();
+
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        item.draw(&root).and_then(|()| root.present()).map_err(|e| draw_error(item, &svg_path, e))?;
+    }
+    crate::util::write_atomic(&svg_path, svg.as_bytes())?;
+
+    // The bitmap backend encodes by file extension, so the temporary name ends in .png.
+    static SERIAL: AtomicUsize = AtomicUsize::new(0);
+    let name = png_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = png_path.with_file_name(format!(
+        ".{name}.tmp{}-{}.png",
+        std::process::id(),
+        SERIAL.fetch_add(1, Ordering::Relaxed)
+    ));
+    let drawn = {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        item.draw(&root).and_then(|()| root.present())
+    };
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(draw_error(item, &png_path, e));
+    }
+    if let Err(e) = std::fs::rename(&tmp, &png_path) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(&png_path, e));
+    }
+    Ok(vec![svg_path, png_path])
+}
+
+/// `stem` with `.ext` appended (not substituted: `fig.v2` → `fig.v2.svg`); parent
+/// folders are created.
+fn with_suffix(stem: &Path, ext: &str) -> Result<PathBuf> {
+    if stem.file_name().is_none() {
+        return Err(Error::Usage(format!("figure path {:?} has no file name", stem.display().to_string())));
+    }
+    if let Some(parent) = stem.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    let mut s: OsString = stem.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    Ok(PathBuf::from(s))
+}
+
+fn draw_error<R: Render, E: std::error::Error + Send + Sync>(
+    item: &R,
+    path: &Path,
+    e: DrawingAreaErrorKind<E>,
+) -> Error {
+    Error::Usage(format!("cannot draw {} to {}: {e}", item.name(), path.display()))
+}
+
+/// Fonts, sizes and strokes shared by the three figure kinds.
+mod theme {
+    use super::FONT_FAMILY;
+    use plotters::prelude::*;
+
+    pub const GRID: RGBColor = RGBColor(225, 225, 225);
+    pub const TITLE_HEIGHT: u32 = 48;
+    pub const MARGIN: u32 = 14;
+    pub const X_LABEL_AREA: u32 = 58;
+    pub const Y_LABEL_AREA: u32 = 84;
+    pub const LEGEND_GLYPH: i32 = 28;
+
+    fn font(size: f64, style: FontStyle) -> TextStyle<'static> {
+        FontDesc::new(FontFamily::Name(FONT_FAMILY), size, style).color(&BLACK)
+    }
+    pub fn figure_title() -> TextStyle<'static> {
+        font(28.0, FontStyle::Bold)
+    }
+    pub fn caption() -> TextStyle<'static> {
+        font(24.0, FontStyle::Normal)
+    }
+    pub fn axis_desc() -> TextStyle<'static> {
+        font(20.0, FontStyle::Normal)
+    }
+    pub fn tick() -> TextStyle<'static> {
+        font(17.0, FontStyle::Normal)
+    }
+    pub fn legend() -> TextStyle<'static> {
+        font(17.0, FontStyle::Normal)
+    }
+    pub fn annotation() -> TextStyle<'static> {
+        font(17.0, FontStyle::Normal)
+    }
+}
+
+/// Draw `title` centred in a band of [`theme::TITLE_HEIGHT`] at the top of `root` and
+/// return the area below it (all of `root` when the title is empty).
+fn title_band<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+) -> std::result::Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    if title.is_empty() {
+        return Ok(root.clone());
+    }
+    let (top, body) = root.split_vertically(theme::TITLE_HEIGHT);
+    let (w, h) = top.dim_in_pixel();
+    let style = theme::figure_title().pos(plotters::style::text_anchor::Pos::new(
+        plotters::style::text_anchor::HPos::Center,
+        plotters::style::text_anchor::VPos::Center,
+    ));
+    top.draw(&Text::new(title.to_string(), (w as i32 / 2, h as i32 / 2), style))?;
+    Ok(body)
+}
+
+/// Register a legend entry on `chart` (an empty series carrying the label and a glyph
+/// in the entry's colour and stroke). Empty labels are skipped.
+fn legend_entry<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    label: &str,
+    color: RGBColor,
+    style: LineStyle,
+    width: u32,
+) -> DrawResult<DB>
+where
+    DB: DrawingBackend + 'a,
+    X: plotters::coord::ranged1d::Ranged,
+    Y: plotters::coord::ranged1d::Ranged,
+{
+    if label.is_empty() {
+        return Ok(());
+    }
+    let stroke = color.stroke_width(width.max(1));
+    let (dash, gap) = dash_pattern(style, width);
+    let l = theme::LEGEND_GLYPH;
+    let r = marker_radius(width);
+    let anno = chart.draw_series(std::iter::empty::<Circle<(X::ValueType, Y::ValueType), i32>>())?;
+    anno.label(label);
+    match style {
+        LineStyle::Solid => {
+            anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + l, y)], stroke));
+        }
+        LineStyle::Dashed | LineStyle::Dotted => {
+            anno.legend(move |(x, y)| plotters::element::DashedPathElement::new(vec![(x, y), (x + l, y)], dash, gap, stroke));
+        }
+        LineStyle::MarkersOnly => {
+            anno.legend(move |(x, y)| Circle::new((x + l / 2, y), r, color.filled()));
+        }
+        LineStyle::LineAndMarkers => {
+            anno.legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (l, 0)], stroke)
+                    + Circle::new((l / 2, 0), r, color.filled())
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Dash and gap lengths in pixels for a stroke of `width`.
+fn dash_pattern(style: LineStyle, width: u32) -> (i32, i32) {
+    let w = width.max(1) as i32;
+    match style {
+        LineStyle::Dotted => (w.max(2), 2 * w + 3),
+        _ => (6 + 3 * w, 4 + 2 * w),
+    }
+}
+
+/// Marker radius in pixels for a stroke of `width`.
+fn marker_radius(width: u32) -> i32 {
+    width.max(1) as i32 + 2
+}
+
+#[cfg(test)]
+mod tests;

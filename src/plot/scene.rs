@@ -1,0 +1,225 @@
+//! Mechanism drawings: segments, joints and labels in millimetres, equal aspect ratio
+//! (one millimetre is as long on x as on y), for the linkage and the virtual hand.
+
+use super::axis::{auto_span, extent, Rect, TickFormat};
+use super::{dash_pattern, legend_entry, theme, title_band, Corner, DrawResult, LineStyle, Render};
+use crate::error::{Error, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// A segment `from → to` [mm]; `label` is written beside its midpoint.
+#[derive(Clone, Debug)]
+pub struct SceneLine {
+    pub from: (f64, f64),
+    pub to: (f64, f64),
+    pub color: RGBColor,
+    /// Stroke width [px].
+    pub width: u32,
+    pub dashed: bool,
+    pub label: Option<String>,
+}
+
+/// A joint or marker at `at` [mm], a filled circle of `radius` [px] with a black rim;
+/// `label` (if not empty) is written above right of it.
+#[derive(Clone, Debug)]
+pub struct ScenePoint {
+    pub at: (f64, f64),
+    pub label: String,
+    pub color: RGBColor,
+    pub radius: u32,
+}
+
+/// A legend line of a scene (the scene's segments carry no legend of their own).
+#[derive(Clone, Debug)]
+pub struct LegendEntry {
+    pub label: String,
+    pub color: RGBColor,
+    pub style: LineStyle,
+    pub width: u32,
+}
+
+/// An equal-aspect drawing in millimetres.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub title: String,
+    pub lines: Vec<SceneLine>,
+    pub points: Vec<ScenePoint>,
+    /// Axis labels with units, e.g. "x (mm)".
+    pub x_label: String,
+    pub y_label: String,
+    pub legend: Vec<LegendEntry>,
+    pub legend_at: Corner,
+    /// Canvas size [px]; the data range is widened on one axis to keep the aspect equal.
+    pub size: (u32, u32),
+}
+
+impl Scene {
+    /// Default canvas size [px].
+    pub const SIZE: (u32, u32) = (900, 800);
+
+    /// An empty scene with axes labelled "x (mm)" and "y (mm)".
+    pub fn new(title: impl Into<String>) -> Self {
+        Scene {
+            title: title.into(),
+            lines: Vec::new(),
+            points: Vec::new(),
+            x_label: "x (mm)".into(),
+            y_label: "y (mm)".into(),
+            legend: Vec::new(),
+            legend_at: Corner::UpperRight,
+            size: Self::SIZE,
+        }
+    }
+
+    /// Add a segment.
+    pub fn line(&mut self, from: (f64, f64), to: (f64, f64), color: RGBColor, width: u32, dashed: bool) -> &mut Self {
+        self.lines.push(SceneLine { from, to, color, width, dashed, label: None });
+        self
+    }
+
+    /// Add consecutive segments through `points` (a finger chain, say).
+    pub fn polyline(&mut self, points: &[(f64, f64)], color: RGBColor, width: u32, dashed: bool) -> &mut Self {
+        for w in points.windows(2) {
+            self.line(w[0], w[1], color, width, dashed);
+        }
+        self
+    }
+
+    /// Add a labelled point.
+    pub fn point(&mut self, at: (f64, f64), label: impl Into<String>, color: RGBColor, radius: u32) -> &mut Self {
+        self.points.push(ScenePoint { at, label: label.into(), color, radius });
+        self
+    }
+
+    /// The extent of every finite segment end and point, each side widened by 8 % of the
+    /// larger span (at least 5 mm); `None` when there is nothing finite.
+    fn bounds(&self) -> Option<Rect> {
+        let ends = || {
+            self.lines
+                .iter()
+                .filter(|l| finite(l.from) && finite(l.to))
+                .flat_map(|l| [l.from, l.to])
+                .chain(self.points.iter().map(|p| p.at).filter(|p| finite(*p)))
+        };
+        let x = extent(ends().map(|p| p.0))?;
+        let y = extent(ends().map(|p| p.1))?;
+        let pad = (0.08 * (x.1 - x.0).max(y.1 - y.0)).max(5.0);
+        Some(Rect { x: (x.0 - pad, x.1 + pad), y: (y.0 - pad, y.1 + pad) })
+    }
+}
+
+fn finite(p: (f64, f64)) -> bool {
+    p.0.is_finite() && p.1.is_finite()
+}
+
+impl Render for Scene {
+    fn name(&self) -> String {
+        format!("scene \"{}\"", self.title)
+    }
+
+    fn check(&self) -> Result<()> {
+        if self.size.0 == 0 || self.size.1 == 0 {
+            return Err(Error::Usage(format!(
+                "scene \"{}\": size {}×{} px has a zero side",
+                self.title, self.size.0, self.size.1
+            )));
+        }
+        Ok(())
+    }
+
+    fn canvas_size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let body = title_band(root, &self.title)?;
+        let build = |r: Rect| {
+            ChartBuilder::on(&body)
+                .margin(theme::MARGIN)
+                .margin_right(2 * theme::MARGIN)
+                .x_label_area_size(theme::X_LABEL_AREA)
+                .y_label_area_size(theme::Y_LABEL_AREA)
+                .build_cartesian_2d(r.x.0..r.x.1, r.y.0..r.y.1)
+        };
+        let data = self.bounds().unwrap_or(Rect { x: auto_span(None), y: auto_span(None) });
+        // Measure the plotting area (building a chart draws nothing), then widen the data
+        // range on one axis so that both have the same millimetres per pixel.
+        let (pw, ph) = build(data)?.plotting_area().dim_in_pixel();
+        let (pw, ph) = (pw.max(1) as f64, ph.max(1) as f64);
+        let (dx, dy) = (data.x.1 - data.x.0, data.y.1 - data.y.0);
+        let mm_per_px = (dx / pw).max(dy / ph);
+        let centre = (0.5 * (data.x.0 + data.x.1), 0.5 * (data.y.0 + data.y.1));
+        let (hx, hy) = (0.5 * pw * mm_per_px, 0.5 * ph * mm_per_px);
+        let view = Rect { x: (centre.0 - hx, centre.0 + hx), y: (centre.1 - hy, centre.1 + hy) };
+        let mut chart = build(view)?;
+
+        let (xf, yf) = (TickFormat::new(view.x, 10), TickFormat::new(view.y, 10));
+        chart
+            .configure_mesh()
+            .x_labels(10)
+            .y_labels(10)
+            .x_label_formatter(&|v| xf.format(*v))
+            .y_label_formatter(&|v| yf.format(*v))
+            .x_desc(self.x_label.as_str())
+            .y_desc(self.y_label.as_str())
+            .label_style(theme::tick())
+            .axis_desc_style(theme::axis_desc())
+            .bold_line_style(theme::GRID)
+            .light_line_style(TRANSPARENT)
+            .axis_style(BLACK)
+            .draw()?;
+
+        for l in self.lines.iter().filter(|l| finite(l.from) && finite(l.to)) {
+            let stroke = l.color.stroke_width(l.width.max(1));
+            if l.dashed {
+                let (dash, gap) = dash_pattern(LineStyle::Dashed, l.width);
+                chart.draw_series(DashedLineSeries::new([l.from, l.to], dash, gap, stroke))?;
+            } else {
+                chart.draw_series([PathElement::new(vec![l.from, l.to], stroke)])?;
+            }
+        }
+        for p in self.points.iter().filter(|p| finite(p.at)) {
+            let r = p.radius.max(1) as i32;
+            chart.draw_series([
+                Circle::new(p.at, r, p.color.filled()),
+                Circle::new(p.at, r, BLACK.stroke_width(1)),
+            ])?;
+        }
+        // Labels last, so that no segment covers them.
+        let label_style = theme::annotation();
+        for l in self.lines.iter().filter(|l| finite(l.from) && finite(l.to)) {
+            let Some(text) = l.label.as_deref().filter(|t| !t.is_empty()) else { continue };
+            let mid = (0.5 * (l.from.0 + l.to.0), 0.5 * (l.from.1 + l.to.1));
+            // Offset 12 px along the segment's normal, on the upper side (pixel y grows down).
+            let (dx, dy) = (l.to.0 - l.from.0, l.to.1 - l.from.1);
+            let len = dx.hypot(dy);
+            let (nx, ny) = if len > 0.0 { (-dy / len, dx / len) } else { (0.0, 1.0) };
+            let (nx, ny) = if ny < 0.0 || (ny == 0.0 && nx < 0.0) { (-nx, -ny) } else { (nx, ny) };
+            let off = ((12.0 * nx).round() as i32, (-12.0 * ny).round() as i32);
+            let style = label_style.clone().pos(Pos::new(HPos::Center, VPos::Center));
+            chart.draw_series([EmptyElement::at(mid) + Text::new(text.to_string(), off, style)])?;
+        }
+        for p in self.points.iter().filter(|p| finite(p.at) && !p.label.is_empty()) {
+            let r = p.radius.max(1) as i32;
+            let style = label_style.clone().pos(Pos::new(HPos::Left, VPos::Bottom));
+            chart.draw_series([EmptyElement::at(p.at) + Text::new(p.label.clone(), (r + 3, -r - 3), style)])?;
+        }
+        for e in &self.legend {
+            legend_entry(&mut chart, &e.label, e.color, e.style, e.width)?;
+        }
+        if self.legend.iter().any(|e| !e.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .position(self.legend_at.position())
+                .legend_area_size(theme::LEGEND_GLYPH + 8)
+                .margin(10)
+                .label_font(theme::legend())
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,260 @@
+//! Line panels and multi-panel figures.
+
+use super::axis::{auto_span, extent, valid_span, Rect, Span, TickFormat};
+use super::{dash_pattern, legend_entry, marker_radius, theme, title_band, Corner, DrawResult, LineStyle, Render};
+use crate::error::{Error, Result};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// One curve of a panel: `points` are `(x, y)` in the panel's data units; a point with a
+/// NaN or infinite coordinate is skipped and breaks the line.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend text; an empty label gives no legend entry.
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    pub color: RGBColor,
+    pub style: LineStyle,
+    /// Stroke width [px].
+    pub width: u32,
+}
+
+impl Series {
+    /// A solid line, 2 px wide.
+    pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+        Series { label: label.into(), points, color, style: LineStyle::Solid, width: 2 }
+    }
+
+    /// This series stroked with `style`.
+    pub fn style(mut self, style: LineStyle) -> Self {
+        self.style = style;
+        self
+    }
+
+    /// This series dashed.
+    pub fn dashed(self) -> Self {
+        self.style(LineStyle::Dashed)
+    }
+
+    /// This series dotted.
+    pub fn dotted(self) -> Self {
+        self.style(LineStyle::Dotted)
+    }
+
+    /// Markers only, no line.
+    pub fn markers(self) -> Self {
+        self.style(LineStyle::MarkersOnly)
+    }
+
+    /// This series with a stroke `width` [px].
+    pub fn width(mut self, width: u32) -> Self {
+        self.width = width;
+        self
+    }
+}
+
+/// One plot: axes with labels (units in the label text), series, optional legend.
+#[derive(Clone, Debug, Default)]
+pub struct Panel {
+    pub title: String,
+    /// Axis label with its unit, e.g. "Perturbation (%)".
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    /// Fixed x range; `None` for the data extent plus a 5 % margin.
+    pub x_range: Option<(f64, f64)>,
+    pub y_range: Option<(f64, f64)>,
+    /// Draw a legend box with one entry per labelled series.
+    pub legend: bool,
+    pub legend_at: Corner,
+}
+
+impl Panel {
+    /// An empty panel with a legend in the upper right corner and automatic ranges.
+    pub fn new(title: impl Into<String>, x_label: impl Into<String>, y_label: impl Into<String>) -> Self {
+        Panel {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            legend: true,
+            ..Panel::default()
+        }
+    }
+
+    /// This panel with `series` added.
+    pub fn with(mut self, series: Series) -> Self {
+        self.series.push(series);
+        self
+    }
+
+    /// The axis ranges that will be drawn: the given ones, else the extent of the finite
+    /// data (restricted to the other axis' given range) with a 5 % margin.
+    pub fn ranges(&self) -> (Span, Span) {
+        let pts = || self.series.iter().flat_map(|s| s.points.iter().copied());
+        let inside = |v: f64, r: Option<Span>| r.is_none_or(|(lo, hi)| v >= lo && v <= hi);
+        let x = self.x_range.unwrap_or_else(|| {
+            auto_span(extent(pts().filter(|p| p.1.is_finite() && inside(p.1, self.y_range)).map(|p| p.0)))
+        });
+        let y = self.y_range.unwrap_or_else(|| {
+            auto_span(extent(pts().filter(|p| p.0.is_finite() && inside(p.0, self.x_range)).map(|p| p.1)))
+        });
+        (x, y)
+    }
+
+    fn check(&self, figure: &str, index: usize) -> Result<()> {
+        for (axis, range) in [("x_range", self.x_range), ("y_range", self.y_range)] {
+            if let Some(r) = range.filter(|r| !valid_span(*r)) {
+                return Err(Error::Usage(format!(
+                    "figure \"{figure}\", panel {index} (\"{}\"): {axis} ({}, {}) must be finite with lower < upper",
+                    self.title, r.0, r.1
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Draw the panel (axes, grid, series, legend) filling `area`.
+    pub fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        const X_TICKS: usize = 8;
+        const Y_TICKS: usize = 8;
+        let (xr, yr) = self.ranges();
+        let mut builder = ChartBuilder::on(area);
+        builder
+            .margin(theme::MARGIN)
+            .margin_right(2 * theme::MARGIN)
+            .x_label_area_size(theme::X_LABEL_AREA)
+            .y_label_area_size(theme::Y_LABEL_AREA);
+        if !self.title.is_empty() {
+            builder.caption(&self.title, theme::caption());
+        }
+        let mut chart = builder.build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
+        let (xf, yf) = (TickFormat::new(xr, X_TICKS), TickFormat::new(yr, Y_TICKS));
+        chart
+            .configure_mesh()
+            .x_labels(X_TICKS)
+            .y_labels(Y_TICKS)
+            .x_label_formatter(&|v| xf.format(*v))
+            .y_label_formatter(&|v| yf.format(*v))
+            .x_desc(self.x_label.as_str())
+            .y_desc(self.y_label.as_str())
+            .label_style(theme::tick())
+            .axis_desc_style(theme::axis_desc())
+            .bold_line_style(theme::GRID)
+            .light_line_style(TRANSPARENT)
+            .axis_style(BLACK)
+            .draw()?;
+        let clip = Rect { x: xr, y: yr };
+        for s in &self.series {
+            draw_series(&mut chart, s, &clip)?;
+        }
+        if self.legend {
+            for s in &self.series {
+                legend_entry(&mut chart, &s.label, s.color, s.style, s.width)?;
+            }
+            if self.series.iter().any(|s| !s.label.is_empty()) {
+                chart
+                    .configure_series_labels()
+                    .position(self.legend_at.position())
+                    .legend_area_size(theme::LEGEND_GLYPH + 8)
+                    .margin(10)
+                    .label_font(theme::legend())
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()?;
+            }
+        }
+        Ok(())
+    }
+}
+
+type XyChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Stroke one series: its finite runs clipped to the plotting area, in its style.
+fn draw_series<DB: DrawingBackend>(chart: &mut XyChart<'_, DB>, s: &Series, clip: &Rect) -> DrawResult<DB> {
+    let stroke = s.color.stroke_width(s.width.max(1));
+    let dot = s.color.filled();
+    let r = marker_radius(s.width);
+    let (dash, gap) = dash_pattern(s.style, s.width);
+    let with_markers = matches!(s.style, LineStyle::MarkersOnly | LineStyle::LineAndMarkers);
+    for run in clip.runs(&s.points) {
+        match (s.style, run.len()) {
+            (LineStyle::MarkersOnly, _) => {}
+            // An isolated sample, which no line would show.
+            (_, 1) if !with_markers => {
+                chart.draw_series(run.into_iter().map(|p| Circle::new(p, r, dot)))?;
+            }
+            (_, 1) => {}
+            (LineStyle::Solid | LineStyle::LineAndMarkers, _) => {
+                chart.draw_series(LineSeries::new(run, stroke))?;
+            }
+            (LineStyle::Dashed | LineStyle::Dotted, _) => {
+                chart.draw_series(DashedLineSeries::new(run, dash, gap, stroke))?;
+            }
+        }
+    }
+    if with_markers {
+        let samples = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && clip.contains(*p));
+        chart.draw_series(samples.map(|p| Circle::new(p, r, dot)))?;
+    }
+    Ok(())
+}
+
+/// Several panels on a grid, row by row, under an optional figure title.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    pub title: String,
+    pub panels: Vec<Panel>,
+    /// Panels per row (0 is taken as 1).
+    pub columns: usize,
+    /// Size of one panel [px]; the canvas is `columns × rows` panels plus the title band.
+    pub panel_size: (u32, u32),
+}
+
+impl Figure {
+    /// Default panel size: 800 × 560 px, so two columns give a 1600 px wide PNG.
+    pub const PANEL_SIZE: (u32, u32) = (800, 560);
+
+    /// A figure of `panels` laid out in `columns`, panels of [`Figure::PANEL_SIZE`].
+    pub fn new(title: impl Into<String>, panels: Vec<Panel>, columns: usize) -> Self {
+        Figure { title: title.into(), panels, columns, panel_size: Self::PANEL_SIZE }
+    }
+
+    fn grid(&self) -> (usize, usize) {
+        let cols = self.columns.max(1).min(self.panels.len().max(1));
+        let rows = self.panels.len().div_ceil(cols).max(1);
+        (rows, cols)
+    }
+}
+
+impl Render for Figure {
+    fn name(&self) -> String {
+        format!("figure \"{}\"", self.title)
+    }
+
+    fn check(&self) -> Result<()> {
+        if self.panel_size.0 == 0 || self.panel_size.1 == 0 {
+            return Err(Error::Usage(format!(
+                "figure \"{}\": panel size {}×{} px has a zero side",
+                self.title, self.panel_size.0, self.panel_size.1
+            )));
+        }
+        self.panels.iter().enumerate().try_for_each(|(i, p)| p.check(&self.title, i))
+    }
+
+    fn canvas_size(&self) -> (u32, u32) {
+        let (rows, cols) = self.grid();
+        let title = if self.title.is_empty() { 0 } else { theme::TITLE_HEIGHT };
+        (cols as u32 * self.panel_size.0, rows as u32 * self.panel_size.1 + title)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let body = title_band(root, &self.title)?;
+        let (rows, cols) = self.grid();
+        for (panel, area) in self.panels.iter().zip(body.split_evenly((rows, cols))) {
+            panel.draw_on(&area)?;
+        }
+        Ok(())
+    }
+}
