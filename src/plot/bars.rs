@@ -148,7 +148,11 @@ impl Render for BarChart {
         let yf = TickFormat::new(yr, 8);
         let name = |v: &f64| {
             let i = v.round();
-            if i >= 0.0 { self.categories.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
+            if i >= 0.0 {
+                self.categories.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
         };
         chart
             .configure_mesh()

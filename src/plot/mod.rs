@@ -111,7 +111,8 @@ pub fn palette(i: usize) -> RGBColor {
 ///
 /// [`save_figure`], [`save_bars`] and [`save_scene`] call it twice, once on an SVG and
 /// once on a bitmap backend; it is public so a caller can also draw onto an area of its
-/// own. Call [`Render::check`] first: `draw` assumes checked input.
+/// own. Call [`ensure_fonts`] and [`Render::check`] first: `draw` assumes registered
+/// fonts and checked input.
 pub trait Render {
     /// What the figure is called in error messages.
     fn name(&self) -> String;
@@ -298,7 +299,9 @@ where
             anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + l, y)], stroke));
         }
         LineStyle::Dashed | LineStyle::Dotted => {
-            anno.legend(move |(x, y)| plotters::element::DashedPathElement::new(vec![(x, y), (x + l, y)], dash, gap, stroke));
+            anno.legend(move |(x, y)| {
+                plotters::element::DashedPathElement::new(vec![(x, y), (x + l, y)], dash, gap, stroke)
+            });
         }
         LineStyle::MarkersOnly => {
             anno.legend(move |(x, y)| Circle::new((x + l / 2, y), r, color.filled()));

@@ -182,10 +182,7 @@ impl Render for Scene {
         }
         for p in self.points.iter().filter(|p| finite(p.at)) {
             let r = p.radius.max(1) as i32;
-            chart.draw_series([
-                Circle::new(p.at, r, p.color.filled()),
-                Circle::new(p.at, r, BLACK.stroke_width(1)),
-            ])?;
+            chart.draw_series([Circle::new(p.at, r, p.color.filled()), Circle::new(p.at, r, BLACK.stroke_width(1))])?;
         }
         // Labels last, so that no segment covers them.
         let label_style = theme::annotation();

@@ -52,6 +52,15 @@ fn has_text(svg: &str, text: &str) -> bool {
     svg.contains(&format!(">\n{text}\n</text>"))
 }
 
+/// Copy the files to `$EXOCAL_PLOT_KEEP`, if set, to look at them.
+fn keep(written: &[PathBuf]) {
+    if let Ok(dir) = std::env::var("EXOCAL_PLOT_KEEP") {
+        for p in written {
+            std::fs::copy(p, Path::new(&dir).join(p.file_name().unwrap())).unwrap();
+        }
+    }
+}
+
 /// Check the PNG signature and return the IHDR width and height.
 fn png_size(bytes: &[u8]) -> (u32, u32) {
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
@@ -61,10 +70,12 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 }
 
 fn sine(n: usize, phase: f64) -> Vec<(f64, f64)> {
-    (0..n).map(|i| {
-        let t = i as f64 * 0.1;
-        (t, 30.0 * (t + phase).sin())
-    }).collect()
+    (0..n)
+        .map(|i| {
+            let t = i as f64 * 0.1;
+            (t, 30.0 * (t + phase).sin())
+        })
+        .collect()
 }
 
 fn two_panel_figure() -> Figure {
@@ -86,11 +97,7 @@ fn two_panel_figure_writes_svg_and_png_with_titles_labels_legend_and_dashes() {
     assert_eq!(written, vec![dir.path().join("sub/fig9.svg"), dir.path().join("sub/fig9.png")]);
 
     let svg = std::fs::read_to_string(&written[0]).unwrap();
-    if let Ok(keep) = std::env::var("EXOCAL_PLOT_KEEP") {
-        for p in &written {
-            std::fs::copy(p, Path::new(&keep).join(p.file_name().unwrap())).unwrap();
-        }
-    }
+    keep(&written);
     assert!(svg.starts_with("<svg"), "{}", &svg[..80]);
     assert!(svg.trim_end().ends_with("</svg>"));
     for text in [
@@ -155,14 +162,22 @@ fn empty_constant_and_nan_only_series_do_not_panic() {
         Panel::new("empty series", "x (mm)", "y (mm)").with(Series::line("none", vec![], palette(0))),
         Panel::new("constant", "x", "y").with(Series::line("c", vec![(1.0, 5.0), (2.0, 5.0), (3.0, 5.0)], palette(1))),
         Panel::new("one point", "x", "y").with(Series::line("p", vec![(2.0, 2.0)], palette(2)).dashed()),
-        Panel::new("all NaN", "x", "y").with(Series::line("nan", vec![(f64::NAN, 1.0), (2.0, f64::INFINITY)], palette(3))),
+        Panel::new("all NaN", "x", "y").with(Series::line(
+            "nan",
+            vec![(f64::NAN, 1.0), (2.0, f64::INFINITY)],
+            palette(3),
+        )),
         Panel::new("no series", "", ""),
-        Panel { legend: false, ..Panel::new("zero constant", "x", "y").with(Series::line("", vec![(0.0, 0.0); 3], palette(4))) },
+        Panel {
+            legend: false,
+            ..Panel::new("zero constant", "x", "y").with(Series::line("", vec![(0.0, 0.0); 3], palette(4)))
+        },
     ];
     assert_eq!(panels[1].ranges(), ((0.9, 3.1), (4.5, 5.5)));
     assert_eq!(panels[3].ranges(), ((0.0, 1.0), (0.0, 1.0)));
     let fig = Figure::new("Degenerate", panels, 3);
     let written = save_figure(&fig, &dir.path().join("degenerate")).unwrap();
+    keep(&written);
     assert!(std::fs::read_to_string(&written[0]).unwrap().contains("zero constant"));
     // A lone sample is shown as a dot.
     let (buf, _, _) = render_rgb(&fig);
@@ -208,7 +223,12 @@ fn mae_bars() -> BarChart {
         "Change in MAE (mm)",
         vec!["Index".into(), "Middle".into(), "Thumb".into()],
         vec![
-            BarGroup { label: "Even".into(), values: vec![-2.5, 1.0, 3.0], errors: Some(vec![0.5, 0.2, 0.0]), color: palette(0) },
+            BarGroup {
+                label: "Even".into(),
+                values: vec![-2.5, 1.0, 3.0],
+                errors: Some(vec![0.5, 0.2, 0.0]),
+                color: palette(0),
+            },
             BarGroup { label: "Optimal".into(), values: vec![-4.0, f64::NAN, 2.0], errors: None, color: palette(1) },
         ],
     )
@@ -221,6 +241,7 @@ fn bars_with_negative_values_reach_below_zero() {
     assert!(lo < -4.0 && hi > 3.0, "{lo}..{hi}");
     let dir = tempfile::tempdir().unwrap();
     let written = save_bars(&chart, &dir.path().join("fig7")).unwrap();
+    keep(&written);
     let svg = std::fs::read_to_string(&written[0]).unwrap();
     for text in ["Fingertip MAE per method", "Change in MAE (mm)", "Index", "Middle", "Thumb", "Even", "Optimal"] {
         assert!(has_text(&svg, text), "no <text> {text:?}");
@@ -236,7 +257,9 @@ fn bars_with_negative_values_reach_below_zero() {
     let (buf, w, _) = render_rgb(&chart);
     // The first category's bars are negative: coloured pixels below the zero line.
     let zero_row = (0..buf.len() / 3 / w as usize)
-        .find(|&y| (0..w as usize).filter(|&x| buf[(y * w as usize + x) * 3..][..3] == [0, 0, 0]).count() > w as usize / 2)
+        .find(|&y| {
+            (0..w as usize).filter(|&x| buf[(y * w as usize + x) * 3..][..3] == [0, 0, 0]).count() > w as usize / 2
+        })
         .expect("a zero line");
     let below = buf[(zero_row + 5) * w as usize * 3..].chunks_exact(3).filter(|p| p == &[213, 94, 0]).count();
     assert!(below > 1000, "zero line at row {zero_row}, {below} vermillion pixels below");
@@ -248,7 +271,12 @@ fn bar_chart_edge_cases() {
     let empty = BarChart::new("Empty", "MAE (mm)", vec![], vec![]);
     assert_eq!(empty.value_range(), (0.0, 1.0));
     save_bars(&empty, &dir.path().join("empty")).unwrap();
-    let zeros = BarChart::new("Zeros", "y", vec!["a".into()], vec![BarGroup { label: String::new(), values: vec![0.0], errors: None, color: palette(0) }]);
+    let zeros = BarChart::new(
+        "Zeros",
+        "y",
+        vec!["a".into()],
+        vec![BarGroup { label: String::new(), values: vec![0.0], errors: None, color: palette(0) }],
+    );
     save_bars(&zeros, &dir.path().join("zeros")).unwrap();
 
     let mut bad = mae_bars();
@@ -262,14 +290,27 @@ fn scene_has_equal_aspect_and_labels() {
     let mut scene = Scene::new("Linkage at a pose");
     // A 100 mm × 20 mm rectangle: equal aspect means 5:1 in pixels as well.
     scene.polyline(&[(0.0, 0.0), (100.0, 0.0), (100.0, 20.0), (0.0, 20.0), (0.0, 0.0)], palette(0), 3, false);
-    scene.lines.push(SceneLine { from: (0.0, 0.0), to: (50.0, 60.0), color: palette(1), width: 2, dashed: true, label: Some("x1".into()) });
+    scene.lines.push(SceneLine {
+        from: (0.0, 0.0),
+        to: (50.0, 60.0),
+        color: palette(1),
+        width: 2,
+        dashed: true,
+        label: Some("x1".into()),
+    });
     scene.point((0.0, 0.0), "MCP", palette(2), 6).point((50.0, 60.0), "Fingertip", palette(3), 5);
     scene.point((f64::NAN, 0.0), "lost", palette(3), 5);
     scene.legend.push(LegendEntry { label: "calibrated".into(), color: palette(0), style: LineStyle::Solid, width: 3 });
-    scene.legend.push(LegendEntry { label: "uncalibrated".into(), color: palette(1), style: LineStyle::Dashed, width: 2 });
+    scene.legend.push(LegendEntry {
+        label: "uncalibrated".into(),
+        color: palette(1),
+        style: LineStyle::Dashed,
+        width: 2,
+    });
 
     let dir = tempfile::tempdir().unwrap();
     let written = save_scene(&scene, &dir.path().join("fig2")).unwrap();
+    keep(&written);
     let svg = std::fs::read_to_string(&written[0]).unwrap();
     for text in ["Linkage at a pose", "x (mm)", "y (mm)", "x1", "MCP", "Fingertip", "calibrated", "uncalibrated"] {
         assert!(has_text(&svg, text), "no <text> {text:?}");
@@ -292,7 +333,12 @@ fn scene_has_equal_aspect_and_labels() {
 
 #[test]
 fn palette_is_distinct_and_cycles() {
-    let first: std::collections::HashSet<_> = (0..8).map(|i| { let c = palette(i); (c.0, c.1, c.2) }).collect();
+    let first: std::collections::HashSet<_> = (0..8)
+        .map(|i| {
+            let c = palette(i);
+            (c.0, c.1, c.2)
+        })
+        .collect();
     assert_eq!(first.len(), 8);
     assert_eq!(palette(8), palette(0));
 }
@@ -307,8 +353,13 @@ fn timing_six_panel_figure() {
         .map(|k| {
             let mut p = Panel::new(format!("link {k}"), "Perturbation (%)", "Fingertip deviation (mm)");
             for s in 0..4 {
-                let pts = (0..=10).map(|i| (-10.0 + 2.0 * i as f64, (s + k) as f64 * (i as f64 - 5.0).powi(2))).collect();
-                p.series.push(Series::line(format!("series {s}"), pts, palette(s)).style(if s % 2 == 0 { LineStyle::LineAndMarkers } else { LineStyle::Dashed }));
+                let pts =
+                    (0..=10).map(|i| (-10.0 + 2.0 * i as f64, (s + k) as f64 * (i as f64 - 5.0).powi(2))).collect();
+                p.series.push(Series::line(format!("series {s}"), pts, palette(s)).style(if s % 2 == 0 {
+                    LineStyle::LineAndMarkers
+                } else {
+                    LineStyle::Dashed
+                }));
             }
             p.series.push(Series::line("trajectory", sine(500, k as f64), palette(5)));
             p
@@ -324,4 +375,24 @@ fn timing_six_panel_figure() {
     let per = t.elapsed().as_secs_f64() / n as f64;
     let (w, h) = fig.canvas_size();
     println!("six-panel figure {w}×{h}: {:.0} ms per save (SVG + PNG)", per * 1e3);
+}
+
+#[test]
+fn dotted_and_marker_styles_and_stem_suffix() {
+    let pts: Vec<(f64, f64)> = (0..=10).map(|i| (i as f64, (i * i) as f64)).collect();
+    let mut with_gap = pts.clone();
+    with_gap[3] = (f64::NAN, f64::NAN);
+    let panel = Panel::new("styles", "Perturbation (%)", "Deviation (mm)")
+        .with(Series::line("dotted", pts.clone(), palette(0)).dotted())
+        .with(Series::line("markers", with_gap, palette(1)).markers().width(1));
+    let fig = Figure::new("", vec![panel], 1);
+    let dir = tempfile::tempdir().unwrap();
+    let written = save_figure(&fig, &dir.path().join("fig.v2")).unwrap();
+    assert_eq!(written[0].file_name().unwrap(), "fig.v2.svg", "the stem's dot is kept");
+    let svg = std::fs::read_to_string(&written[0]).unwrap();
+    assert!(polylines(&svg, palette(0)).len() > 40, "dots are many short strokes");
+    assert!(polylines(&svg, palette(1)).is_empty(), "markers only: no line");
+    // Ten finite samples plus the legend glyph.
+    let fill = format!("fill=\"#{:02X}{:02X}{:02X}\"", palette(1).0, palette(1).1, palette(1).2);
+    assert_eq!(svg.split("<circle").skip(1).filter(|c| c.split("/>").next().unwrap().contains(&fill)).count(), 11);
 }

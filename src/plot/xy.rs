@@ -114,7 +114,8 @@ impl Panel {
         Ok(())
     }
 
-    /// Draw the panel (axes, grid, series, legend) filling `area`.
+    /// Draw the panel (axes, grid, series, legend) filling `area`; the fonts must be
+    /// registered ([`super::ensure_fonts`]) and the ranges valid.
     pub fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         const X_TICKS: usize = 8;
         const Y_TICKS: usize = 8;
