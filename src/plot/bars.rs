@@ -1,6 +1,6 @@
 //! Grouped bar charts: one cluster of bars per category, one bar per group.
 
-use super::axis::{extent, valid_span, Span, TickFormat};
+use super::axis::{extent, valid_span, TickFormat};
 use super::{theme, title_band, Corner, DrawResult, Render};
 use crate::error::{Error, Result};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
@@ -61,7 +61,7 @@ impl BarChart {
 
     /// The value range that will be drawn: the given one, else one that holds zero and
     /// every finite bar end and error-bar end, with 8 % head room away from zero.
-    pub fn value_range(&self) -> Span {
+    pub fn value_range(&self) -> (f64, f64) {
         if let Some(r) = self.y_range {
             return r;
         }

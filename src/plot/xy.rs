@@ -90,7 +90,7 @@ impl Panel {
 
     /// The axis ranges that will be drawn: the given ones, else the extent of the finite
     /// data (restricted to the other axis' given range) with a 5 % margin.
-    pub fn ranges(&self) -> (Span, Span) {
+    pub fn ranges(&self) -> ((f64, f64), (f64, f64)) {
         let pts = || self.series.iter().flat_map(|s| s.points.iter().copied());
         let inside = |v: f64, r: Option<Span>| r.is_none_or(|(lo, hi)| v >= lo && v <= hi);
         let x = self.x_range.unwrap_or_else(|| {
