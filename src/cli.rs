@@ -42,6 +42,42 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Draw one digit's linkage and finger at a pose (SVG and PNG).
+    Draw {
+        /// Device description (TOML).
+        #[arg(long)]
+        device: PathBuf,
+        /// Links file (JSON); the device's nominal links when omitted.
+        #[arg(long)]
+        links: Option<PathBuf>,
+        /// Digit to draw (index, middle, thumb).
+        #[arg(long, default_value = "index")]
+        digit: String,
+        /// Joint angles in degrees, comma separated, in the device's joint order.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with = "sensors_deg")]
+        joints_deg: Option<Vec<f64>>,
+        /// Sensor readings in degrees, comma separated, in the device's sensor order.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        sensors_deg: Option<Vec<f64>>,
+        /// Output file stem: STEM.svg and STEM.png are written.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Fingertip sensitivity to each virtual link (SPEC §6, paper Fig. 4).
+    Sensitivity {
+        /// Device description (TOML).
+        #[arg(long)]
+        device: PathBuf,
+        /// Pipeline file whose [sensitivity] table holds the settings (defaults otherwise).
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
+        /// Output JSON.
+        #[arg(long)]
+        out: PathBuf,
+        /// Figure file stem (STEM.svg, STEM.png).
+        #[arg(long)]
+        figure: Option<PathBuf>,
+    },
 }
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
@@ -61,6 +97,25 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 return Err(exocal::Error::Usage("links: only --nominal is supported; calibrated links come from `exocal calibrate`".into()));
             }
             exocal::links::run_nominal(&device, hand_length_cm, &out)
+        }
+        Command::Draw { device, links, digit, joints_deg, sensors_deg, out } => {
+            let pose = match (joints_deg, sensors_deg) {
+                (Some(j), None) => exocal::draw::PoseInput::JointsDeg(j),
+                (None, Some(s)) => exocal::draw::PoseInput::SensorsDeg(s),
+                _ => return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into())),
+            };
+            for f in exocal::draw::run(&device, links.as_deref(), &digit, &pose, &out)? {
+                println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Sensitivity { device, pipeline, out, figure } => {
+            let settings = match pipeline {
+                Some(p) => exocal::sensitivity::settings_from_pipeline(&p)?,
+                None => Default::default(),
+            };
+            exocal::sensitivity::run(&device, &settings, &out, figure.as_deref())?;
+            Ok(())
         }
     }
 }

@@ -11,6 +11,7 @@
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::{DigitModel, Sensors};
+use crate::plot::{palette, save_figure, Figure, Panel, Series};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -134,11 +135,46 @@ pub fn analyse(device_name: &str, model: &DigitModel, settings: &SensitivitySett
     })
 }
 
-/// `exocal sensitivity --device FILE --out FILE.json [--figure STEM]`.
-pub fn run(device_path: &Path, settings: &SensitivitySettings, out: &Path) -> Result<Sensitivity> {
+/// The six-panel figure (paper Fig. 4): per link, mean and max fingertip deviation
+/// against the perturbation; a panel title notes samples that did not close.
+pub fn figure(s: &Sensitivity) -> Figure {
+    let panels = s
+        .links
+        .iter()
+        .map(|c| {
+            let not_closed: usize = c.points.iter().map(|p| p.not_closed).sum();
+            let title = if not_closed > 0 {
+                format!("{} (nominal {:.1} mm; {not_closed} samples not closed)", c.link, c.nominal_mm)
+            } else {
+                format!("{} (nominal {:.1} mm)", c.link, c.nominal_mm)
+            };
+            Panel::new(title, "Perturbation (%)", "Fingertip deviation (mm)")
+                .with(Series::line("max", c.points.iter().map(|p| (p.perturbation_pct, p.max_mm)).collect(), palette(1)).style(crate::plot::LineStyle::LineAndMarkers))
+                .with(Series::line("mean", c.points.iter().map(|p| (p.perturbation_pct, p.mean_mm)).collect(), palette(0)).style(crate::plot::LineStyle::LineAndMarkers))
+        })
+        .collect();
+    Figure::new(format!("Fingertip sensitivity to each virtual link ({}, {})", s.digit, s.device), panels, 3)
+}
+
+/// Read the `[sensitivity]` table of a pipeline file, if it has one (other tables are
+/// the study's and are checked there).
+pub fn settings_from_pipeline(path: &Path) -> Result<SensitivitySettings> {
+    let text = crate::util::read_to_string(path)?;
+    let value: toml::Table = toml::from_str(&text).map_err(|e| Error::bad_input(path, format!("invalid TOML: {e}")))?;
+    match value.get("sensitivity") {
+        None => Ok(SensitivitySettings::default()),
+        Some(v) => v.clone().try_into().map_err(|e| Error::bad_input(path, format!("[sensitivity]: {e}"))),
+    }
+}
+
+/// `exocal sensitivity --device FILE [--pipeline FILE] --out FILE.json [--figure STEM]`.
+pub fn run(device_path: &Path, settings: &SensitivitySettings, out: &Path, figure_stem: Option<&Path>) -> Result<Sensitivity> {
     let device = Device::load(device_path)?;
     let model = device.digit(&settings.digit).map_err(|m| Error::bad_input(device_path, m))?;
     let result = analyse(&device.name, model, settings).map_err(|m| Error::bad_input(device_path, m))?;
+    if let Some(stem) = figure_stem {
+        save_figure(&figure(&result), stem)?;
+    }
     crate::util::write_json(out, &result)?;
     Ok(result)
 }
