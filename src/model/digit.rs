@@ -234,6 +234,16 @@ impl DigitModel {
         })
     }
 
+    /// Whether sensor `k`'s reading [rad] lies inside its mechanical range. The reading is
+    /// first wrapped to within ±180° of the range's centre, so a range may cross ±180°
+    /// (the thumb's δ2' does) and a wrapped reading of such a sensor is still accepted.
+    pub fn sensor_in_range(&self, k: usize, value: f64) -> bool {
+        let (lo, hi) = self.sensor_range[k];
+        let centre = 0.5 * (lo + hi);
+        let v = wrap(value - centre) + centre;
+        (lo..=hi).contains(&v)
+    }
+
     /// Anthropometric segment lengths for a hand length [cm] → [mm].
     pub fn segments_for_hand(&self, hand_length_cm: f64) -> [f64; 3] {
         let hl_mm = hand_length_cm * 10.0;

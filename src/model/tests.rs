@@ -156,3 +156,23 @@ proptest! {
         fd_check(m, &links, 35.0, &theta);
     }
 }
+
+#[test]
+fn every_pose_in_range_reads_inside_the_mechanical_range() {
+    let dev = twin_device();
+    for m in dev.digits.values() {
+        for theta in rom_grid(m, 15) {
+            let s = m.inverse(&m.nominal_links, nominal_l2(m), &theta).unwrap().to_vec(m.kind);
+            for (k, v) in s.iter().enumerate() {
+                assert!(m.sensor_in_range(k, *v), "{} {} = {:.1}° at {theta:?}", m.name, m.sensors[k], v.to_degrees());
+            }
+        }
+        // A reading 90° past the upper end stop is outside.
+        let (_, hi) = m.sensor_range[0];
+        assert!(!m.sensor_in_range(0, hi + 1.5));
+    }
+    // The thumb's δ2' range crosses ±180°: −170° and +170° (= −190°) are both inside.
+    let t = dev.digit("thumb").unwrap();
+    assert!(t.sensor_in_range(4, (-170f64).to_radians()) && t.sensor_in_range(4, 170f64.to_radians()));
+    assert!(!t.sensor_in_range(4, 0.0));
+}
