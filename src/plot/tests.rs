@@ -2,7 +2,6 @@
 //! pixel checks) and their content is inspected.
 
 use super::*;
-use std::time::Instant;
 
 /// Render `item` into an RGB buffer through the same drawing code as the PNG.
 fn render_rgb<R: Render>(item: &R) -> (Vec<u8>, u32, u32) {
@@ -341,40 +340,6 @@ fn palette_is_distinct_and_cycles() {
         .collect();
     assert_eq!(first.len(), 8);
     assert_eq!(palette(8), palette(0));
-}
-
-/// Not a check: prints how long a six-panel figure (the sensitivity figure's shape)
-/// takes to write. Run with `cargo test --release plot::tests::timing -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn timing_six_panel_figure() {
-    let dir = tempfile::tempdir().unwrap();
-    let panels: Vec<Panel> = (0..6)
-        .map(|k| {
-            let mut p = Panel::new(format!("link {k}"), "Perturbation (%)", "Fingertip deviation (mm)");
-            for s in 0..4 {
-                let pts =
-                    (0..=10).map(|i| (-10.0 + 2.0 * i as f64, (s + k) as f64 * (i as f64 - 5.0).powi(2))).collect();
-                p.series.push(Series::line(format!("series {s}"), pts, palette(s)).style(if s % 2 == 0 {
-                    LineStyle::LineAndMarkers
-                } else {
-                    LineStyle::Dashed
-                }));
-            }
-            p.series.push(Series::line("trajectory", sine(500, k as f64), palette(5)));
-            p
-        })
-        .collect();
-    let fig = Figure::new("Sensitivity", panels, 2);
-    save_figure(&fig, &dir.path().join("warm")).unwrap();
-    let n = 5;
-    let t = Instant::now();
-    for i in 0..n {
-        save_figure(&fig, &dir.path().join(format!("six{i}"))).unwrap();
-    }
-    let per = t.elapsed().as_secs_f64() / n as f64;
-    let (w, h) = fig.canvas_size();
-    println!("six-panel figure {w}×{h}: {:.0} ms per save (SVG + PNG)", per * 1e3);
 }
 
 #[test]
