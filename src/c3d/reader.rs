@@ -1,0 +1,316 @@
+//! Decoding a whole C3D file (header, parameters, data) into a [`C3d`].
+//!
+//! Which source wins when the header and the parameters disagree:
+//!
+//! - point count, scale, data start, rate: the POINT parameter if present, else the header;
+//! - frame count: POINT:FRAMES (int16 read as unsigned, or float); when it is absent or
+//!   saturated (65535) TRIAL:ACTUAL_START_FIELD/ACTUAL_END_FIELD (32-bit, two words),
+//!   else the header's last − first + 1. If the data section ends exactly on a frame
+//!   boundary before the declared count (the NDI Optotrak sample declares 1149 frames
+//!   and holds 29), the frames present are read; a file that ends inside a frame is an
+//!   error;
+//! - first frame: TRIAL:ACTUAL_START_FIELD if present, else header word 4;
+//! - analog samples per frame: header word 3 / ANALOG:USED when that divides evenly,
+//!   else ANALOG:RATE / POINT:RATE; the analog rate is ANALOG:RATE, else point rate ×
+//!   samples per frame (BTS writes no ANALOG:RATE).
+//!
+//! Validity of a point sample (frame, marker): invalid when the residual word is negative
+//! (−1 as written by most systems, −32768 as written by Codamotion), when a coordinate is
+//! NaN or infinite, or, in integer files, when a coordinate word is −32768. The residual
+//! word's low byte is the residual (unsigned, 0–255: values ≥ 128 are valid) and its high
+//! byte the camera mask. A point at exactly (0, 0, 0) with a non-negative residual is kept
+//! as valid: the residual word is the format's validity flag, and in every sample file
+//! all exact-zero points already carry a negative residual, so no other evidence asks
+//! for treating zeros as gaps.
+
+use super::error::C3dError;
+use super::params::{arr2, arr4, slice, NumKind, Params, Processor};
+use super::C3d;
+
+/// Size of a C3D block in bytes.
+pub(crate) const BLOCK: usize = 512;
+
+/// Millimetres per unit of POINT:UNITS (case-insensitive), or `None` if unknown.
+pub(crate) fn mm_per_unit(units: &str) -> Option<f64> {
+    match units.trim().to_ascii_lowercase().as_str() {
+        "mm" | "millimeter" | "millimeters" | "millimetre" | "millimetres" => Some(1.0),
+        "cm" => Some(10.0),
+        "dm" => Some(100.0),
+        "m" | "meter" | "meters" | "metre" | "metres" => Some(1000.0),
+        "in" | "inch" | "inches" => Some(25.4),
+        _ => None,
+    }
+}
+
+pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
+    // --- header and parameter-section block header ---------------------------------
+    if bytes.len() < BLOCK {
+        return Err(C3dError::header(
+            file,
+            format!("file has {} bytes, a C3D header needs {BLOCK}", bytes.len()),
+        ));
+    }
+    if bytes[1] != 0x50 {
+        return Err(C3dError::header(
+            file,
+            format!("byte 2 is 0x{:02X}, expected 0x50 (not a C3D file)", bytes[1]),
+        ));
+    }
+    let param_block = bytes[0] as usize;
+    if param_block == 0 {
+        return Err(C3dError::header(file, "byte 1 gives parameter block 0, expected a block number ≥ 1"));
+    }
+    let pstart = (param_block - 1) * BLOCK;
+    let Some(phead) = slice(bytes, pstart, 4) else {
+        return Err(C3dError::header(
+            file,
+            format!(
+                "parameter section at block {param_block} (byte {pstart}) is past the end of the file ({} bytes)",
+                bytes.len()
+            ),
+        ));
+    };
+    let processor = Processor::from_code(phead[3]).ok_or_else(|| {
+        C3dError::param(
+            file,
+            "",
+            "",
+            format!(
+                "processor type byte is {} at block {param_block}, expected 84 (Intel), 85 (DEC) or 86 (MIPS); \
+                 is the parameter-block number in header byte 1 right?",
+                phead[3]
+            ),
+        )
+    })?;
+    let p = processor;
+    let hword = |w: usize| p.i16(arr2(bytes, 2 * (w - 1)).unwrap_or_default());
+    let hfloat = |w: usize| p.f32(arr4(bytes, 2 * (w - 1)).unwrap_or_default()) as f64;
+    let h_points = hword(2) as u16 as usize;
+    let h_analog_total = hword(3) as u16 as usize;
+    let h_first = hword(4) as u16 as usize;
+    let h_last = hword(5) as u16 as usize;
+    let h_scale = hfloat(7);
+    let h_data_start = hword(9) as u16 as usize;
+    let h_analog_spf = hword(10) as u16 as usize;
+    let h_rate = hfloat(11);
+
+    let params = Params::parse(bytes, pstart, p, file)?;
+
+    // --- POINT -----------------------------------------------------------------------
+    let count = |v: f64, group: &str, name: &str| -> Result<usize, C3dError> {
+        if v.is_finite() && v >= 0.0 && v <= u32::MAX as f64 {
+            Ok(v.round() as usize)
+        } else {
+            Err(C3dError::param(file, group, name, format!("is {v}, expected a count ≥ 0")))
+        }
+    };
+    let n_points = match params.scalar("POINT", "USED", true, file)? {
+        Some(v) => count(v, "POINT", "USED")?,
+        None => h_points,
+    };
+    let scale = params.scalar("POINT", "SCALE", false, file)?.unwrap_or(h_scale);
+    if !scale.is_finite() || scale == 0.0 {
+        return Err(C3dError::param(
+            file,
+            "POINT",
+            "SCALE",
+            format!("is {scale}, expected a non-zero number (negative: float data, positive: integer data)"),
+        ));
+    }
+    let is_float = scale < 0.0;
+    let data_start = match params.scalar("POINT", "DATA_START", true, file)? {
+        Some(v) if v >= 1.0 => count(v, "POINT", "DATA_START")?,
+        _ => h_data_start,
+    };
+    let rate = params.scalar("POINT", "RATE", false, file)?.unwrap_or(h_rate);
+
+    let trial_field = |name: &str| -> Result<Option<usize>, C3dError> {
+        Ok(match params.numbers("TRIAL", name, file)? {
+            Some((_, [lo, hi, ..])) => Some((*lo as i64 as u16 as usize) + ((*hi as i64 as u16 as usize) << 16)),
+            Some((_, [lo])) => Some(*lo as i64 as u16 as usize),
+            _ => None,
+        })
+    };
+    let trial_start = trial_field("ACTUAL_START_FIELD")?;
+    let trial_end = trial_field("ACTUAL_END_FIELD")?;
+    let trial_frames = match (trial_start, trial_end) {
+        (Some(s), Some(e)) if e >= s => Some(e - s + 1),
+        _ => None,
+    };
+    let declared_frames = match params.scalar("POINT", "FRAMES", true, file)? {
+        Some(v) => {
+            let n = count(v, "POINT", "FRAMES")?;
+            match trial_frames {
+                Some(t) if n >= 65535 && t > n => t,
+                _ => n,
+            }
+        }
+        None => trial_frames.unwrap_or(if h_last >= h_first { h_last - h_first + 1 } else { 0 }),
+    };
+    let first_frame = trial_start.unwrap_or(h_first).min(u32::MAX as usize) as u32;
+
+    let units_raw = params.strings("POINT", "UNITS", file)?.and_then(|s| s.first().cloned()).unwrap_or_default();
+    let units_assumed = units_raw.is_empty();
+    let units = if units_assumed { "mm".to_string() } else { units_raw };
+    let unit_mm = mm_per_unit(&units).ok_or_else(|| {
+        C3dError::param(file, "POINT", "UNITS", format!("is \"{units}\", expected mm, cm or m"))
+    })?;
+
+    let mut labels = params.strings_continued("POINT", "LABELS", file)?.unwrap_or_default();
+    labels.truncate(n_points);
+    while labels.len() < n_points {
+        labels.push(format!("POINT{}", labels.len() + 1));
+    }
+
+    // --- ANALOG ----------------------------------------------------------------------
+    let n_analog = match params.scalar("ANALOG", "USED", true, file)? {
+        Some(v) => count(v, "ANALOG", "USED")?,
+        None if h_analog_spf > 0 && h_analog_total % h_analog_spf == 0 => h_analog_total / h_analog_spf,
+        None => 0,
+    };
+    let analog_rate_param = params.scalar("ANALOG", "RATE", false, file)?;
+    let need_rate = declared_frames > 0 || n_analog > 0;
+    if need_rate && !(rate.is_finite() && rate > 0.0) {
+        return Err(C3dError::param(file, "POINT", "RATE", format!("is {rate}, expected a positive rate in Hz")));
+    }
+    let spf = if n_analog == 0 {
+        0
+    } else if h_analog_total > 0 && h_analog_total % n_analog == 0 {
+        h_analog_total / n_analog
+    } else if let Some(ar) = analog_rate_param.filter(|r| r.is_finite() && *r > 0.0) {
+        (ar / rate).round().max(1.0) as usize
+    } else if h_analog_spf > 0 {
+        h_analog_spf
+    } else {
+        return Err(C3dError::param(
+            file,
+            "ANALOG",
+            "RATE",
+            format!("{n_analog} analog channels but neither ANALOG:RATE nor the header give samples per frame"),
+        ));
+    };
+    let analog_rate_hz = if n_analog == 0 {
+        analog_rate_param.filter(|r| r.is_finite()).unwrap_or(0.0)
+    } else {
+        analog_rate_param.filter(|r| r.is_finite() && *r > 0.0).unwrap_or(rate * spf as f64)
+    };
+    let mut analog_labels = if n_analog > 0 {
+        params.strings_continued("ANALOG", "LABELS", file)?.unwrap_or_default()
+    } else {
+        Vec::new()
+    };
+    analog_labels.truncate(n_analog);
+    while analog_labels.len() < n_analog {
+        analog_labels.push(format!("ANALOG{}", analog_labels.len() + 1));
+    }
+    let unsigned = params
+        .strings("ANALOG", "FORMAT", file)?
+        .and_then(|s| s.first())
+        .is_some_and(|f| f.eq_ignore_ascii_case("UNSIGNED"));
+    let (mut a_scale, mut a_offset, mut gen_scale) = (Vec::new(), Vec::new(), 1.0);
+    if n_analog > 0 {
+        a_scale = params.numbers_continued("ANALOG", "SCALE", file)?.map(|(_, v)| v).unwrap_or_default();
+        a_offset = match params.numbers_continued("ANALOG", "OFFSET", file)? {
+            Some((NumKind::Int16, v)) if unsigned => v.into_iter().map(|o| if o < 0.0 { o + 65536.0 } else { o }).collect(),
+            Some((_, v)) => v,
+            None => Vec::new(),
+        };
+        gen_scale = params.scalar("ANALOG", "GEN_SCALE", false, file)?.unwrap_or(1.0);
+    }
+
+    let manufacturer = ["COMPANY", "SOFTWARE"]
+        .iter()
+        .find_map(|name| {
+            params
+                .strings("MANUFACTURER", name, file)
+                .ok()
+                .flatten()
+                .map(|s| s.join(" ").trim().to_string())
+                .filter(|s| !s.is_empty())
+        });
+
+    // --- data section ------------------------------------------------------------------
+    let word = if is_float { 4 } else { 2 };
+    let frame_bytes = (n_points * 4 + n_analog * spf) * word;
+    let frames = if frame_bytes == 0 || declared_frames == 0 {
+        declared_frames
+    } else {
+        if data_start == 0 {
+            return Err(C3dError::param(file, "POINT", "DATA_START", "is 0, expected a block number ≥ 1"));
+        }
+        let dstart = (data_start - 1) * BLOCK;
+        let available = bytes.len().saturating_sub(dstart);
+        let whole = available / frame_bytes;
+        if whole >= declared_frames {
+            declared_frames
+        } else if available % frame_bytes == 0 && whole > 0 {
+            whole
+        } else {
+            return Err(C3dError::data(
+                file,
+                whole + 1,
+                format!(
+                    "file ends early: {declared_frames} frames of {frame_bytes} bytes from block {data_start} \
+                     (byte {dstart}) need {} bytes, the file has {}",
+                    dstart as u128 + declared_frames as u128 * frame_bytes as u128,
+                    bytes.len()
+                ),
+            ));
+        }
+    };
+
+    let mut points: Vec<Option<[f64; 3]>> = Vec::with_capacity(frames.min(bytes.len()) * n_points);
+    let mut analog: Vec<Vec<f64>> = (0..n_analog).map(|_| Vec::with_capacity(frames * spf)).collect();
+    if frame_bytes > 0 && frames > 0 {
+        let dstart = (data_start - 1) * BLOCK;
+        let data = &bytes[dstart..dstart + frames * frame_bytes];
+        let a_scale_of = |c: usize| a_scale.get(c).copied().unwrap_or(1.0) * gen_scale;
+        let a_offset_of = |c: usize| a_offset.get(c).copied().unwrap_or(0.0);
+        let ch_scale: Vec<f64> = (0..n_analog).map(a_scale_of).collect();
+        let ch_offset: Vec<f64> = (0..n_analog).map(a_offset_of).collect();
+        for frame in data.chunks_exact(frame_bytes) {
+            let (pts, ana) = frame.split_at(n_points * 4 * word);
+            if is_float {
+                for q in pts.chunks_exact(16) {
+                    let v = |k: usize| p.f32([q[4 * k], q[4 * k + 1], q[4 * k + 2], q[4 * k + 3]]);
+                    let (x, y, z, r) = (v(0), v(1), v(2), v(3));
+                    let valid = r >= 0.0 && x.is_finite() && y.is_finite() && z.is_finite();
+                    points.push(valid.then(|| [x as f64 * unit_mm, y as f64 * unit_mm, z as f64 * unit_mm]));
+                }
+                for (i, q) in ana.chunks_exact(4).enumerate() {
+                    let c = i % n_analog;
+                    let raw = p.f32([q[0], q[1], q[2], q[3]]) as f64;
+                    analog[c].push((raw - ch_offset[c]) * ch_scale[c]);
+                }
+            } else {
+                let s_mm = scale * unit_mm;
+                for q in pts.chunks_exact(8) {
+                    let v = |k: usize| p.i16([q[2 * k], q[2 * k + 1]]);
+                    let (x, y, z, r) = (v(0), v(1), v(2), v(3));
+                    let valid = r >= 0 && x != i16::MIN && y != i16::MIN && z != i16::MIN;
+                    points.push(valid.then(|| [x as f64 * s_mm, y as f64 * s_mm, z as f64 * s_mm]));
+                }
+                for (i, q) in ana.chunks_exact(2).enumerate() {
+                    let c = i % n_analog;
+                    let raw = if unsigned { p.u16([q[0], q[1]]) as f64 } else { p.i16([q[0], q[1]]) as f64 };
+                    analog[c].push((raw - ch_offset[c]) * ch_scale[c]);
+                }
+            }
+        }
+    }
+
+    Ok(C3d {
+        labels,
+        point_rate_hz: rate,
+        first_frame,
+        frames,
+        points,
+        units,
+        units_assumed,
+        analog_labels,
+        analog_rate_hz,
+        analog,
+        processor,
+        manufacturer,
+    })
+}
