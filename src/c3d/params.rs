@@ -145,12 +145,20 @@ impl Params {
     /// Parse the parameter section that starts at byte `start` (its 4-byte block header
     /// already checked by the caller). Records are followed through the "next record"
     /// offsets until an offset of 0, a name length of 0 or the end of the file.
-    pub(crate) fn parse(bytes: &[u8], start: usize, p: Processor, file: &str) -> Result<Params, C3dError> {
+    ///
+    /// A record that would start at or past `end` (the end of the section as the block
+    /// count and the data start give it) ends the section: the MIPS Vicon 370 sample's
+    /// last record points far into the data section. A record inside the section that
+    /// runs past the end of the file is an error (truncated file).
+    pub(crate) fn parse(bytes: &[u8], start: usize, end: usize, p: Processor, file: &str) -> Result<Params, C3dError> {
         let mut group_names: HashMap<u8, String> = HashMap::new();
         let mut pending: Vec<(u8, String, Param)> = Vec::new();
         let mut at = start + 4;
         let mut count = 0usize;
         loop {
+            if at >= end {
+                break;
+            }
             let Some(head) = slice(bytes, at, 2) else {
                 return Err(C3dError::param(
                     file,
@@ -374,7 +382,7 @@ mod tests {
         p.extend_from_slice(b"MOVIE_ID");
         p.extend_from_slice(&0u16.to_le_bytes());
         p.extend_from_slice(&[(-1i8) as u8, 2, 32, 0, 0]);
-        let params = Params::parse(&section(&p), 0, Processor::Intel, "t").unwrap();
+        let params = Params::parse(&section(&p), 0, 512, Processor::Intel, "t").unwrap();
         assert_eq!(params.strings("POINT", "MOVIE_ID", "t").unwrap().unwrap().len(), 0);
     }
 
@@ -384,7 +392,7 @@ mod tests {
         p.extend_from_slice(b"USED");
         p.extend_from_slice(&0u16.to_le_bytes());
         p.extend_from_slice(&[2, 1, 10, 0, 0]); // int16 [10] but only 2 data bytes
-        let params = Params::parse(&section(&p), 0, Processor::Intel, "t").unwrap();
+        let params = Params::parse(&section(&p), 0, 512, Processor::Intel, "t").unwrap();
         let err = params.scalar("POINT", "USED", true, "t").unwrap_err().to_string();
         assert!(err.contains("group POINT, parameter USED"), "{err}");
     }

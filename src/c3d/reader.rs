@@ -94,7 +94,15 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     let h_analog_spf = hword(10) as u16 as usize;
     let h_rate = hfloat(11);
 
-    let params = Params::parse(bytes, pstart, p, file)?;
+    // End of the parameter section: its block count (byte 3 of its first block) or, if
+    // that is 0 or shorter, the header's data start.
+    let by_count = pstart + phead[2] as usize * BLOCK;
+    let by_data = if h_data_start > param_block { (h_data_start - 1) * BLOCK } else { 0 };
+    let pend = match by_count.max(by_data) {
+        e if e > pstart => e,
+        _ => bytes.len(),
+    };
+    let params = Params::parse(bytes, pstart, pend, p, file)?;
 
     // --- POINT -----------------------------------------------------------------------
     let count = |v: f64, group: &str, name: &str| -> Result<usize, C3dError> {
