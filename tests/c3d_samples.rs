@@ -748,3 +748,29 @@ fn inspect_text_and_json() {
     let err = inspect::summarize(&exo).unwrap_err().to_string();
     assert!(err.contains("exo.csv") && err.contains("line 3"), "{err}");
 }
+
+#[test]
+fn more_than_65535_frames_round_trip_through_trial_fields() {
+    let frames = 70_000;
+    let c = C3d {
+        labels: vec!["M".into()],
+        point_rate_hz: 1000.0,
+        first_frame: 1,
+        frames,
+        points: (0..frames).map(|f| (f % 1000 != 0).then(|| [f as f64, 1.0, 2.0])).collect(),
+        units: "mm".into(),
+        units_assumed: false,
+        analog_labels: vec![],
+        analog_rate_hz: 0.0,
+        analog: vec![],
+        processor: Processor::Intel,
+        manufacturer: None,
+    };
+    let bytes = c.to_bytes();
+    // The header's 16-bit last frame saturates; TRIAL:ACTUAL_END_FIELD carries the count.
+    assert_eq!(u16::from_le_bytes([bytes[8], bytes[9]]), 65535);
+    let back = C3d::from_bytes(&bytes, "long").unwrap();
+    assert_eq!(back.frames, frames);
+    assert_eq!(back.point(69_999, 0), Some([69_999.0, 1.0, 2.0]));
+    assert_eq!(back.gaps_per_marker(), vec![70]);
+}
