@@ -36,6 +36,9 @@ mod raw {
         sign * (0.5 + frac / 16_777_216.0) * 2f64.powi(exp - 128)
     }
 
+    /// (group, name, type, dims, data bytes).
+    pub type RawParam = (String, String, i8, Vec<usize>, Vec<u8>);
+
     impl Raw {
         pub fn load(path: &std::path::Path) -> Raw {
             let bytes = std::fs::read(path).unwrap();
@@ -106,7 +109,7 @@ mod raw {
         }
 
         /// Walk the parameter section and return (group, name, type, dims, data bytes).
-        pub fn params(&self) -> Vec<(String, String, i8, Vec<usize>, Vec<u8>)> {
+        pub fn params(&self) -> Vec<RawParam> {
             let mut groups = std::collections::BTreeMap::new();
             let mut out = Vec::new();
             let start = (self.bytes[0] as usize - 1) * 512;
@@ -250,7 +253,7 @@ fn check_points_against_raw(file: &str, mm_per_unit: f64) {
     let n = c.labels.len();
     let mut gaps = vec![0usize; n];
     for f in 0..c.frames {
-        for m in 0..n {
+        for (m, gap) in gaps.iter_mut().enumerate() {
             let (xyz, _) = r.point(f, m);
             if r.valid(f, m) {
                 let got = c.point(f, m).unwrap_or_else(|| panic!("{file} frame {f} marker {m} should be valid"));
@@ -258,7 +261,7 @@ fn check_points_against_raw(file: &str, mm_per_unit: f64) {
                     assert!((got[k] - xyz[k] * mm_per_unit).abs() < 1e-3, "{file} f{f} m{m}: {got:?} vs {xyz:?}");
                 }
             } else {
-                gaps[m] += 1;
+                *gap += 1;
                 assert_eq!(c.point(f, m), None, "{file} frame {f} marker {m} should be a gap");
             }
         }
@@ -757,7 +760,7 @@ fn more_than_65535_frames_round_trip_through_trial_fields() {
         point_rate_hz: 1000.0,
         first_frame: 1,
         frames,
-        points: (0..frames).map(|f| (f % 1000 != 0).then(|| [f as f64, 1.0, 2.0])).collect(),
+        points: (0..frames).map(|f| (f % 1000 != 0).then_some([f as f64, 1.0, 2.0])).collect(),
         units: "mm".into(),
         units_assumed: false,
         analog_labels: vec![],

@@ -112,8 +112,15 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
             Err(C3dError::param(file, group, name, format!("is {v}, expected a count ≥ 0")))
         }
     };
+    // The header holds counts in 16 bits: more markers or channels cannot be described.
+    let used = |v: f64, group: &str| -> Result<usize, C3dError> {
+        match count(v, group, "USED")? {
+            n if n <= u16::MAX as usize => Ok(n),
+            n => Err(C3dError::param(file, group, "USED", format!("is {n}, expected at most 65535"))),
+        }
+    };
     let n_points = match params.scalar("POINT", "USED", true, file)? {
-        Some(v) => count(v, "POINT", "USED")?,
+        Some(v) => used(v, "POINT")?,
         None => h_points,
     };
     let scale = params.scalar("POINT", "SCALE", false, file)?.unwrap_or(h_scale);
@@ -172,8 +179,8 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
 
     // --- ANALOG ----------------------------------------------------------------------
     let n_analog = match params.scalar("ANALOG", "USED", true, file)? {
-        Some(v) => count(v, "ANALOG", "USED")?,
-        None if h_analog_spf > 0 && h_analog_total % h_analog_spf == 0 => h_analog_total / h_analog_spf,
+        Some(v) => used(v, "ANALOG")?,
+        None if h_analog_spf > 0 && h_analog_total.is_multiple_of(h_analog_spf) => h_analog_total / h_analog_spf,
         None => 0,
     };
     let analog_rate_param = params.scalar("ANALOG", "RATE", false, file)?;
@@ -183,7 +190,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     }
     let spf = if n_analog == 0 {
         0
-    } else if h_analog_total > 0 && h_analog_total % n_analog == 0 {
+    } else if h_analog_total > 0 && h_analog_total.is_multiple_of(n_analog) {
         h_analog_total / n_analog
     } else if let Some(ar) = analog_rate_param.filter(|r| r.is_finite() && *r > 0.0) {
         (ar / rate).round().max(1.0) as usize
@@ -197,6 +204,14 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
             format!("{n_analog} analog channels but neither ANALOG:RATE nor the header give samples per frame"),
         ));
     };
+    if spf > u16::MAX as usize {
+        return Err(C3dError::param(
+            file,
+            "ANALOG",
+            "RATE",
+            format!("gives {spf} analog samples per point frame, expected at most 65535"),
+        ));
+    }
     let analog_rate_hz = if n_analog == 0 {
         analog_rate_param.filter(|r| r.is_finite()).unwrap_or(0.0)
     } else {
@@ -239,7 +254,10 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
 
     // --- data section ------------------------------------------------------------------
     let word = if is_float { 4 } else { 2 };
-    let frame_bytes = (n_points * 4 + n_analog * spf) * word;
+    // Counts are at most 2^32 each, so this cannot overflow 64-bit arithmetic.
+    let frame_bytes = (n_points as u64 * 4 + n_analog as u64 * spf as u64) * word as u64;
+    let frame_bytes = usize::try_from(frame_bytes)
+        .map_err(|_| C3dError::param(file, "POINT", "USED", format!("a frame of {frame_bytes} bytes is too large")))?;
     let frames = if frame_bytes == 0 || declared_frames == 0 {
         declared_frames
     } else {
@@ -251,7 +269,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
         let whole = available / frame_bytes;
         if whole >= declared_frames {
             declared_frames
-        } else if available % frame_bytes == 0 && whole > 0 {
+        } else if available.is_multiple_of(frame_bytes) && whole > 0 {
             whole
         } else {
             return Err(C3dError::data(
@@ -283,7 +301,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
                     let v = |k: usize| p.f32([q[4 * k], q[4 * k + 1], q[4 * k + 2], q[4 * k + 3]]);
                     let (x, y, z, r) = (v(0), v(1), v(2), v(3));
                     let valid = r >= 0.0 && x.is_finite() && y.is_finite() && z.is_finite();
-                    points.push(valid.then(|| [x as f64 * unit_mm, y as f64 * unit_mm, z as f64 * unit_mm]));
+                    points.push(valid.then_some([x as f64 * unit_mm, y as f64 * unit_mm, z as f64 * unit_mm]));
                 }
                 for (i, q) in ana.chunks_exact(4).enumerate() {
                     let c = i % n_analog;
@@ -296,7 +314,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
                     let v = |k: usize| p.i16([q[2 * k], q[2 * k + 1]]);
                     let (x, y, z, r) = (v(0), v(1), v(2), v(3));
                     let valid = r >= 0 && x != i16::MIN && y != i16::MIN && z != i16::MIN;
-                    points.push(valid.then(|| [x as f64 * s_mm, y as f64 * s_mm, z as f64 * s_mm]));
+                    points.push(valid.then_some([x as f64 * s_mm, y as f64 * s_mm, z as f64 * s_mm]));
                 }
                 for (i, q) in ana.chunks_exact(2).enumerate() {
                     let c = i % n_analog;

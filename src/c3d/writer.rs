@@ -129,10 +129,15 @@ fn clip(s: &str) -> &str {
 
 /// Analog samples per point frame implied by the two rates (≥ 1 when there are channels).
 pub(crate) fn analog_per_frame(c: &C3d) -> usize {
-    if c.analog.is_empty() || !(c.point_rate_hz > 0.0) || !c.analog_rate_hz.is_finite() {
-        return if c.analog.is_empty() { 0 } else { 1 };
+    if c.analog.is_empty() {
+        return 0;
     }
-    (c.analog_rate_hz / c.point_rate_hz).round().max(1.0) as usize
+    let ratio = c.analog_rate_hz / c.point_rate_hz;
+    if !ratio.is_finite() {
+        return 1;
+    }
+    // Saturating float→int cast; capped so an absurd ratio cannot blow up an allocation.
+    ratio.round().clamp(1.0, 65535.0) as usize
 }
 
 /// Why `c` cannot be written faithfully, if it cannot.
