@@ -47,7 +47,11 @@ mod raw {
         }
         pub fn i16(&self, at: usize) -> i16 {
             let b = [self.bytes[at], self.bytes[at + 1]];
-            if self.proc == 86 { i16::from_be_bytes(b) } else { i16::from_le_bytes(b) }
+            if self.proc == 86 {
+                i16::from_be_bytes(b)
+            } else {
+                i16::from_le_bytes(b)
+            }
         }
         pub fn f32(&self, at: usize) -> f64 {
             let b = &self.bytes[at..at + 4];
@@ -74,7 +78,11 @@ mod raw {
             self.scale() < 0.0
         }
         pub fn width(&self) -> usize {
-            if self.is_float() { 4 } else { 2 }
+            if self.is_float() {
+                4
+            } else {
+                2
+            }
         }
         pub fn data_start(&self) -> usize {
             (self.word(9) as usize - 1) * 512
@@ -105,7 +113,11 @@ mod raw {
         /// Raw analog word `k` of `frame` (sample-major, channel-minor).
         pub fn analog(&self, frame: usize, k: usize) -> f64 {
             let at = self.data_start() + frame * self.frame_bytes() + (self.points() * 4 + k) * self.width();
-            if self.is_float() { self.f32(at) } else { self.i16(at) as f64 }
+            if self.is_float() {
+                self.f32(at)
+            } else {
+                self.i16(at) as f64
+            }
         }
 
         /// Walk the parameter section and return (group, name, type, dims, data bytes).
@@ -154,18 +166,22 @@ mod raw {
         pub fn numbers(&self, group: &str, name: &str) -> Vec<f64> {
             let Some((ty, _, data)) = self.param(group, name) else { return vec![] };
             match ty {
-                2 => (0..data.len() / 2).map(|i| {
-                    let b = [data[2 * i], data[2 * i + 1]];
-                    (if self.proc == 86 { i16::from_be_bytes(b) } else { i16::from_le_bytes(b) }) as f64
-                }).collect(),
-                4 => (0..data.len() / 4).map(|i| {
-                    let b = &data[4 * i..4 * i + 4];
-                    match self.proc {
-                        84 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                        86 => f32::from_be_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                        _ => dec_float(b),
-                    }
-                }).collect(),
+                2 => (0..data.len() / 2)
+                    .map(|i| {
+                        let b = [data[2 * i], data[2 * i + 1]];
+                        (if self.proc == 86 { i16::from_be_bytes(b) } else { i16::from_le_bytes(b) }) as f64
+                    })
+                    .collect(),
+                4 => (0..data.len() / 4)
+                    .map(|i| {
+                        let b = &data[4 * i..4 * i + 4];
+                        match self.proc {
+                            84 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                            86 => f32::from_be_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                            _ => dec_float(b),
+                        }
+                    })
+                    .collect(),
                 _ => data.iter().map(|&b| b as f64).collect(),
             }
         }
@@ -284,7 +300,8 @@ fn gap_counts_for_named_markers() {
         let c = C3d::read(&sample(file)).unwrap();
         let gaps = c.gaps_per_marker();
         for m in [0, c.labels.len() - 1] {
-            let raw_gaps = (0..c.frames).filter(|&f| r.point(f, m).1 < 0.0 || r.point(f, m).0.iter().any(|v| v.is_nan())).count();
+            let raw_gaps =
+                (0..c.frames).filter(|&f| r.point(f, m).1 < 0.0 || r.point(f, m).0.iter().any(|v| v.is_nan())).count();
             assert_eq!(gaps[m], raw_gaps, "{file} marker {}", c.labels[m]);
         }
     }
@@ -323,7 +340,12 @@ fn vicon370_encodings_agree() {
 
 #[test]
 fn analog_scaling_matches_independent_decoding() {
-    for file in ["vicon370_pc_real.c3d", "vicon370_dec_int.c3d", "ist_motionmonitor_GaitWithEMG.c3d", "codamotion_gaitwands_20150204.c3d"] {
+    for file in [
+        "vicon370_pc_real.c3d",
+        "vicon370_dec_int.c3d",
+        "ist_motionmonitor_GaitWithEMG.c3d",
+        "codamotion_gaitwands_20150204.c3d",
+    ] {
         let r = raw::Raw::load(&sample(file));
         let c = C3d::read(&sample(file)).unwrap();
         let scale = r.numbers("ANALOG", "SCALE");
@@ -336,7 +358,10 @@ fn analog_scaling_matches_independent_decoding() {
                 for ch in [0, n / 2, n - 1] {
                     let want = (r.analog(f, s * n + ch) - offset[ch]) * scale[ch] * gen;
                     let got = c.analog[ch][f * spf + s];
-                    assert!((got - want).abs() < 1e-9 * want.abs().max(1.0), "{file} ch {ch} frame {f}: {got} vs {want}");
+                    assert!(
+                        (got - want).abs() < 1e-9 * want.abs().max(1.0),
+                        "{file} ch {ch} frame {f}: {got} vs {want}"
+                    );
                 }
             }
         }
@@ -429,7 +454,8 @@ fn synthetic() -> C3d {
         for m in 0..3 {
             let gap = (m == 1 && (10..20).contains(&f)) || (m == 2 && f % 7 == 3);
             let t = f as f64 / 120.0;
-            points.push((!gap).then(|| [100.0 * m as f64 + t.sin() * 12.345, -250.5 + t, 1234.5678 * (m as f64 + 1.0)]));
+            points
+                .push((!gap).then(|| [100.0 * m as f64 + t.sin() * 12.345, -250.5 + t, 1234.5678 * (m as f64 + 1.0)]));
         }
     }
     let spf = 10;
@@ -644,7 +670,13 @@ impl Rng {
 #[test]
 fn corrupted_and_truncated_files_never_panic() {
     let mut rng = Rng(0x5EED_C3D0);
-    for file in ["vicon370_pc_real.c3d", "vicon370_dec_int.c3d", "vicon370_sgi_real.c3d", "ndi_optotrak_ezc3d.c3d", "bts_dynamic.c3d"] {
+    for file in [
+        "vicon370_pc_real.c3d",
+        "vicon370_dec_int.c3d",
+        "vicon370_sgi_real.c3d",
+        "ndi_optotrak_ezc3d.c3d",
+        "bts_dynamic.c3d",
+    ] {
         let bytes = std::fs::read(sample(file)).unwrap();
         // Truncations at every 37th offset of the header and parameters, and through the data.
         let param_end = (bytes[16] as usize - 1) * 512 + 64;
@@ -734,7 +766,16 @@ fn inspect_text_and_json() {
     let text = inspect::render_text(&s);
     assert!(text.contains("assumed") && text.contains("frames: 296 at 100 Hz"), "{text}");
     let json = serde_json::to_value(&s).unwrap();
-    for key in ["markers", "labels", "frames", "point_rate_hz", "analog_channels", "analog_rate_hz", "units", "gaps_per_marker"] {
+    for key in [
+        "markers",
+        "labels",
+        "frames",
+        "point_rate_hz",
+        "analog_channels",
+        "analog_rate_hz",
+        "units",
+        "gaps_per_marker",
+    ] {
         assert!(json.get(key).is_some(), "{key}");
     }
     assert_eq!(json["units_assumed"], true);

@@ -66,7 +66,10 @@ pub fn summarize(path: &Path) -> Result<Summary> {
         }
     }
     let text = String::from_utf8(bytes).map_err(|e| {
-        Error::bad_input(path, format!("neither a C3D file nor UTF-8 CSV text (invalid UTF-8 at byte {})", e.utf8_error().valid_up_to()))
+        Error::bad_input(
+            path,
+            format!("neither a C3D file nor UTF-8 CSV text (invalid UTF-8 at byte {})", e.utf8_error().valid_up_to()),
+        )
     })?;
     summarize_csv(&text, path)
 }

@@ -177,15 +177,13 @@ impl Params {
             }
             let gid = head[1] as i8;
             count += 1;
-            let record_err = |what: &str| {
-                C3dError::param(file, "", "", format!("record {count} at byte {at}: {what}"))
-            };
+            let record_err = |what: &str| C3dError::param(file, "", "", format!("record {count} at byte {at}: {what}"));
             let name_raw =
                 slice(bytes, at + 2, name_len).ok_or_else(|| record_err("name runs past the end of the file"))?;
             let name = decode_text(name_raw).to_ascii_uppercase();
             let off_at = at + 2 + name_len;
-            let off = arr2(bytes, off_at)
-                .ok_or_else(|| record_err("next-record offset runs past the end of the file"))?;
+            let off =
+                arr2(bytes, off_at).ok_or_else(|| record_err("next-record offset runs past the end of the file"))?;
             // Offsets are signed in the format, but a negative one would loop; some
             // writers exceed 32767 for big records, so read it as unsigned.
             let off = p.u16(off) as usize;
@@ -234,9 +232,7 @@ impl Params {
         match self.value(group, name, file)? {
             None => Ok(None),
             Some(Value::Numbers { kind, values }) => Ok(Some((*kind, values))),
-            Some(Value::Chars(_)) => {
-                Err(C3dError::param(file, group, name, "holds characters, expected a number"))
-            }
+            Some(Value::Chars(_)) => Err(C3dError::param(file, group, name, "holds characters, expected a number")),
         }
     }
 
@@ -265,7 +261,12 @@ impl Params {
 
     /// `NAME`, `NAME2`, `NAME3`, … concatenated (the continuation convention for label
     /// lists longer than 255 entries), as strings.
-    pub(crate) fn strings_continued(&self, group: &str, name: &str, file: &str) -> Result<Option<Vec<String>>, C3dError> {
+    pub(crate) fn strings_continued(
+        &self,
+        group: &str,
+        name: &str,
+        file: &str,
+    ) -> Result<Option<Vec<String>>, C3dError> {
         let Some(first) = self.strings(group, name, file)? else { return Ok(None) };
         let mut all = first.to_vec();
         for k in 2.. {
@@ -278,7 +279,12 @@ impl Params {
     }
 
     /// `NAME`, `NAME2`, … concatenated, as numbers.
-    pub(crate) fn numbers_continued(&self, group: &str, name: &str, file: &str) -> Result<Option<(NumKind, Vec<f64>)>, C3dError> {
+    pub(crate) fn numbers_continued(
+        &self,
+        group: &str,
+        name: &str,
+        file: &str,
+    ) -> Result<Option<(NumKind, Vec<f64>)>, C3dError> {
         let Some((kind, first)) = self.numbers(group, name, file)? else { return Ok(None) };
         let mut all = first.to_vec();
         for k in 2.. {
@@ -298,7 +304,12 @@ fn parse_param(bytes: &[u8], at: usize, end: usize, p: Processor) -> Param {
         let &[ty, ndims, ..] = window else { return Err("record ends before its type and dimensions".to_string()) };
         let ty = ty as i8;
         let ndims = ndims as usize;
-        let dims: Vec<usize> = window.get(2..2 + ndims).ok_or("dimensions run past the end of the record")?.iter().map(|&d| d as usize).collect();
+        let dims: Vec<usize> = window
+            .get(2..2 + ndims)
+            .ok_or("dimensions run past the end of the record")?
+            .iter()
+            .map(|&d| d as usize)
+            .collect();
         let elem = match ty {
             -1 | 1 => 1,
             2 => 2,

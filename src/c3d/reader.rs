@@ -45,16 +45,10 @@ pub(crate) fn mm_per_unit(units: &str) -> Option<f64> {
 pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     // --- header and parameter-section block header ---------------------------------
     if bytes.len() < BLOCK {
-        return Err(C3dError::header(
-            file,
-            format!("file has {} bytes, a C3D header needs {BLOCK}", bytes.len()),
-        ));
+        return Err(C3dError::header(file, format!("file has {} bytes, a C3D header needs {BLOCK}", bytes.len())));
     }
     if bytes[1] != 0x50 {
-        return Err(C3dError::header(
-            file,
-            format!("byte 2 is 0x{:02X}, expected 0x50 (not a C3D file)", bytes[1]),
-        ));
+        return Err(C3dError::header(file, format!("byte 2 is 0x{:02X}, expected 0x50 (not a C3D file)", bytes[1])));
     }
     let param_block = bytes[0] as usize;
     if param_block == 0 {
@@ -167,9 +161,8 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     let units_raw = params.strings("POINT", "UNITS", file)?.and_then(|s| s.first().cloned()).unwrap_or_default();
     let units_assumed = units_raw.is_empty();
     let units = if units_assumed { "mm".to_string() } else { units_raw };
-    let unit_mm = mm_per_unit(&units).ok_or_else(|| {
-        C3dError::param(file, "POINT", "UNITS", format!("is \"{units}\", expected mm, cm or m"))
-    })?;
+    let unit_mm = mm_per_unit(&units)
+        .ok_or_else(|| C3dError::param(file, "POINT", "UNITS", format!("is \"{units}\", expected mm, cm or m")))?;
 
     let mut labels = params.strings_continued("POINT", "LABELS", file)?.unwrap_or_default();
     labels.truncate(n_points);
@@ -217,11 +210,8 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     } else {
         analog_rate_param.filter(|r| r.is_finite() && *r > 0.0).unwrap_or(rate * spf as f64)
     };
-    let mut analog_labels = if n_analog > 0 {
-        params.strings_continued("ANALOG", "LABELS", file)?.unwrap_or_default()
-    } else {
-        Vec::new()
-    };
+    let mut analog_labels =
+        if n_analog > 0 { params.strings_continued("ANALOG", "LABELS", file)?.unwrap_or_default() } else { Vec::new() };
     analog_labels.truncate(n_analog);
     while analog_labels.len() < n_analog {
         analog_labels.push(format!("ANALOG{}", analog_labels.len() + 1));
@@ -234,23 +224,23 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     if n_analog > 0 {
         a_scale = params.numbers_continued("ANALOG", "SCALE", file)?.map(|(_, v)| v).unwrap_or_default();
         a_offset = match params.numbers_continued("ANALOG", "OFFSET", file)? {
-            Some((NumKind::Int16, v)) if unsigned => v.into_iter().map(|o| if o < 0.0 { o + 65536.0 } else { o }).collect(),
+            Some((NumKind::Int16, v)) if unsigned => {
+                v.into_iter().map(|o| if o < 0.0 { o + 65536.0 } else { o }).collect()
+            }
             Some((_, v)) => v,
             None => Vec::new(),
         };
         gen_scale = params.scalar("ANALOG", "GEN_SCALE", false, file)?.unwrap_or(1.0);
     }
 
-    let manufacturer = ["COMPANY", "SOFTWARE"]
-        .iter()
-        .find_map(|name| {
-            params
-                .strings("MANUFACTURER", name, file)
-                .ok()
-                .flatten()
-                .map(|s| s.join(" ").trim().to_string())
-                .filter(|s| !s.is_empty())
-        });
+    let manufacturer = ["COMPANY", "SOFTWARE"].iter().find_map(|name| {
+        params
+            .strings("MANUFACTURER", name, file)
+            .ok()
+            .flatten()
+            .map(|s| s.join(" ").trim().to_string())
+            .filter(|s| !s.is_empty())
+    });
 
     // --- data section ------------------------------------------------------------------
     let word = if is_float { 4 } else { 2 };
