@@ -63,6 +63,22 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Describe a recording (C3D or CSV): markers, frames, rates, analog channels, units, gaps.
+    Inspect {
+        /// The recording.
+        file: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Export a C3D file's markers to CSV (millimetres, gaps as empty cells).
+    Export {
+        /// The C3D file.
+        file: PathBuf,
+        /// Output CSV.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Fingertip sensitivity to each virtual link (SPEC §6, paper Fig. 4).
     Sensitivity {
         /// Device description (TOML).
@@ -109,6 +125,17 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             }
             Ok(())
         }
+        Command::Inspect { file, json } => {
+            let summary = exocal::c3d::inspect::summarize(&file)?;
+            if json {
+                let text = serde_json::to_string_pretty(&summary).map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
+                println!("{text}");
+            } else {
+                print!("{}", exocal::c3d::inspect::render_text(&summary));
+            }
+            Ok(())
+        }
+        Command::Export { file, out } => exocal::c3d::export_csv(&file, &out),
         Command::Sensitivity { device, pipeline, out, figure } => {
             let settings = match pipeline {
                 Some(p) => exocal::sensitivity::settings_from_pipeline(&p)?,

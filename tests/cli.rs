@@ -232,3 +232,64 @@ fn track_ignores_extra_columns_with_one_notice() {
     assert_eq!(rows.len(), 2);
     assert!(rows[0][1].abs() < 0.05, "flat nominal readings give MCP ≈ 0°, got {}", rows[0][1]);
 }
+
+fn samples() -> PathBuf {
+    root().join("../shared/c3d-samples")
+}
+
+#[test]
+fn inspect_and_export_a_vendor_file_in_metres_come_out_in_millimetres() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = samples().join("ist_motionmonitor_GaitWithEMG.c3d");
+    let o = exocal(&["inspect", p(&file), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["markers"], 24);
+    assert_eq!(v["frames"], 134);
+    assert_eq!(v["point_rate_hz"], 60.0);
+    assert_eq!(v["analog_rate_hz"], 1080.0);
+    assert_eq!(v["analog_channels"].as_array().unwrap().len(), 32);
+    let out = dir.path().join("m.csv");
+    let o = exocal(&["export", p(&file), "--out", p(&out)]);
+    assert!(o.status.success());
+    let c3d = exocal::c3d::C3d::read(&file).unwrap();
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 3 * 24);
+    assert!(header[1].ends_with("_x_mm"));
+    // Row 10, the first marker with a value: the CSV holds the reader's millimetres,
+    // and those are 1000 × the metres a person reads off the file (hip markers ~ 1 m up).
+    let row: Vec<&str> = lines.nth(10).unwrap().split(',').collect();
+    let m = (0..24).find(|&k| c3d.point(10, k).is_some()).unwrap();
+    let want = c3d.point(10, m).unwrap();
+    for (axis, w) in want.iter().enumerate() {
+        let got: f64 = row[1 + 3 * m + axis].parse().unwrap();
+        assert!((got - w).abs() < 1e-9);
+    }
+    assert!(want.iter().any(|c| c.abs() > 100.0), "millimetres, not metres: {want:?}");
+}
+
+#[test]
+fn bad_c3d_files_exit_2_naming_the_file_and_section() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(samples().join("vicon370_pc_real.c3d")).unwrap();
+    let truncated = dir.path().join("truncated.c3d");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let mut bad_pointer = bytes.clone();
+    bad_pointer[0] = 200;
+    let pointer = dir.path().join("pointer.c3d");
+    std::fs::write(&pointer, &bad_pointer).unwrap();
+    let not_c3d = dir.path().join("notes.c3d");
+    std::fs::write(&not_c3d, b"this is not a motion capture file at all, just text").unwrap();
+    for (file, want) in [(&truncated, "C3D data section"), (&pointer, "C3D"), (&not_c3d, "C3D header")] {
+        let o = exocal(&["inspect", p(file)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(file.file_name().unwrap().to_str().unwrap()) && err.contains(want), "{err}");
+        let out = dir.path().join("out.csv");
+        let o = exocal(&["export", p(file), "--out", p(&out)]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(!out.exists());
+    }
+}
