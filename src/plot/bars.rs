@@ -1,7 +1,7 @@
 //! Grouped bar charts: one cluster of bars per category, one bar per group.
 
 use super::axis::{extent, valid_span, TickFormat};
-use super::{theme, title_band, Corner, DrawResult, Render};
+use super::{legend_box, theme, title_band, Corner, DrawResult, Render};
 use crate::error::{Error, Result};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
 use plotters::coord::Shift;
@@ -202,15 +202,7 @@ impl Render for BarChart {
             chart.draw_series([PathElement::new(vec![(-0.5, 0.0), (n as f64 - 0.5, 0.0)], BLACK.stroke_width(1))])?;
         }
         if self.groups.iter().any(|g| !g.label.is_empty()) {
-            chart
-                .configure_series_labels()
-                .position(self.legend_at.position())
-                .legend_area_size(theme::LEGEND_GLYPH + 8)
-                .margin(10)
-                .label_font(theme::legend())
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+            legend_box(&mut chart, self.legend_at)?;
         }
         Ok(())
     }

@@ -273,6 +273,22 @@ fn title_band<DB: DrawingBackend>(
 
 /// Register a legend entry on `chart` (an empty series carrying the label and a glyph
 /// in the entry's colour and stroke). Empty labels are skipped.
+/// The legend box every kind of figure uses, at `corner`.
+fn legend_box<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    corner: Corner,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .position(corner.position())
+        .legend_area_size(theme::LEGEND_GLYPH + 8)
+        .margin(10)
+        .label_font(theme::legend())
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+}
+
 fn legend_entry<'a, DB, X, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     label: &str,

@@ -2,7 +2,7 @@
 //! (one millimetre is as long on x as on y), for the linkage and the virtual hand.
 
 use super::axis::{auto_span, extent, Rect, TickFormat};
-use super::{dash_pattern, legend_entry, theme, title_band, Corner, DrawResult, LineStyle, Render};
+use super::{legend_box, dash_pattern, legend_entry, theme, title_band, Corner, DrawResult, LineStyle, Render};
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -207,15 +207,7 @@ impl Render for Scene {
             legend_entry(&mut chart, &e.label, e.color, e.style, e.width)?;
         }
         if self.legend.iter().any(|e| !e.label.is_empty()) {
-            chart
-                .configure_series_labels()
-                .position(self.legend_at.position())
-                .legend_area_size(theme::LEGEND_GLYPH + 8)
-                .margin(10)
-                .label_font(theme::legend())
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+            legend_box(&mut chart, self.legend_at)?;
         }
         Ok(())
     }

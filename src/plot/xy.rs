@@ -1,7 +1,7 @@
 //! Line panels and multi-panel figures.
 
 use super::axis::{auto_span, extent, valid_span, Rect, Span, TickFormat};
-use super::{dash_pattern, legend_entry, marker_radius, theme, title_band, Corner, DrawResult, LineStyle, Render};
+use super::{legend_box, dash_pattern, legend_entry, marker_radius, theme, title_band, Corner, DrawResult, LineStyle, Render};
 use crate::error::{Error, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -154,15 +154,7 @@ impl Panel {
                 legend_entry(&mut chart, &s.label, s.color, s.style, s.width)?;
             }
             if self.series.iter().any(|s| !s.label.is_empty()) {
-                chart
-                    .configure_series_labels()
-                    .position(self.legend_at.position())
-                    .legend_area_size(theme::LEGEND_GLYPH + 8)
-                    .margin(10)
-                    .label_font(theme::legend())
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()?;
+                legend_box(&mut chart, self.legend_at)?;
             }
         }
         Ok(())
