@@ -21,10 +21,12 @@ pub mod error;
 pub mod geometry;
 pub mod links;
 pub mod model;
+pub mod mocap;
 pub mod plot;
 pub mod recording;
 pub mod sensitivity;
 pub mod study;
+pub mod sync;
 pub mod track;
 pub mod util;
 

@@ -1,0 +1,238 @@
+//! Exo ↔ mocap clock synchronisation (SPEC.md §5 "Streams", §6 `sync`, §7 `sync.json`).
+//!
+//! The offset of a trial is `offset_s` = mocap start minus exo start: a mocap frame at
+//! mocap time `t` was recorded at exo time `t + offset_s`.
+//!
+//! - TTL, when both streams recorded the sync line: the exo edge is the first row whose
+//!   `sync` ≥ 0.5 after a row below it ([`exo_rising_edge`]); the mocap edge is the first
+//!   upward crossing of half the pulse height (2.5 V of a 5 V TTL) of the analog `SYNC`
+//!   channel, interpolated linearly between the two analog samples around it
+//!   ([`analog_rising_edge`]); `offset = t_exo_edge − t_mocap_edge`, quality 1.
+//! - Otherwise cross-correlation ([`xcorr_offset`]) of the uncalibrated exo MCP angle
+//!   (nominal links, `DigitModel::forward`) with the mocap MCP angle: for each lag τ on a
+//!   grid of the mocap frame period, the exo angle is interpolated linearly at
+//!   `t_j + τ` for every valid mocap frame `t_j` inside the exo span, and the zero-mean
+//!   normalised correlation (Pearson r) of the two is computed; lags where fewer than
+//!   half the valid mocap frames overlap the exo span are skipped. The peak is refined
+//!   by a parabola through it and its neighbours ([`parabolic_peak`]). The search window
+//!   is `[lag_min, lag_max]` = [−3 s, +3 s] by default, which holds the twin's 0.2–2.0 s
+//!   offsets with a margin; quality = the peak r.
+//! - A static (flat) trial without TTL has nothing to correlate: offset 0, method
+//!   `"none"`, quality 0 and a warning.
+
+/// The exo sync edge: time [s] of the first row with `sync ≥ 0.5` that follows a row
+/// below 0.5. `None` without such a transition.
+pub fn exo_rising_edge(time_s: &[f64], sync: &[f64]) -> Option<f64> {
+    (1..sync.len().min(time_s.len())).find(|&i| sync[i - 1] < 0.5 && sync[i] >= 0.5).map(|i| time_s[i])
+}
+
+/// The first upward crossing of `level` by `samples` (sampled at `rate_hz`, sample 0 at
+/// time 0), interpolated linearly between the samples around it [s]:
+/// `t = (i − 1 + (level − x(i−1))/(x(i) − x(i−1)))/rate`. `None` without a crossing.
+pub fn analog_rising_edge(samples: &[f64], rate_hz: f64, level: f64) -> Option<f64> {
+    if !(rate_hz > 0.0) {
+        return None;
+    }
+    (1..samples.len()).find(|&i| samples[i - 1] < level && samples[i] >= level).map(|i| {
+        let (a, b) = (samples[i - 1], samples[i]);
+        ((i - 1) as f64 + (level - a) / (b - a)) / rate_hz
+    })
+}
+
+/// Vertex of the parabola through `(−1, y0)`, `(0, y1)`, `(1, y2)`: offset
+/// `δ = (y0 − y2) / (2(y0 − 2y1 + y2))` in (−1, 1) (0 when the three are collinear or the
+/// vertex would fall outside) and the value there `y1 − (y0 − y2)·δ/4`.
+pub fn parabolic_peak(y0: f64, y1: f64, y2: f64) -> (f64, f64) {
+    let den = y0 - 2.0 * y1 + y2;
+    if !(den.abs() > 1e-300) {
+        return (0.0, y1);
+    }
+    let d = 0.5 * (y0 - y2) / den;
+    if !(d.abs() < 1.0) {
+        return (0.0, y1);
+    }
+    (d, y1 - 0.25 * (y0 - y2) * d)
+}
+
+/// Linear interpolation of `(t, y)` at `x`; `None` outside `[t[0], t[n−1]]`.
+/// `t` must be strictly increasing.
+pub fn interp(t: &[f64], y: &[f64], x: f64) -> Option<f64> {
+    let n = t.len().min(y.len());
+    if n == 0 || !(x >= t[0]) || !(x <= t[n - 1]) {
+        return None;
+    }
+    if n == 1 {
+        return Some(y[0]);
+    }
+    let i = t[..n].partition_point(|&v| v <= x).clamp(1, n - 1);
+    let (t0, t1) = (t[i - 1], t[i]);
+    let u = if t1 > t0 { (x - t0) / (t1 - t0) } else { 0.0 };
+    Some(y[i - 1] + u * (y[i] - y[i - 1]))
+}
+
+/// Pearson correlation of two equally long series; `None` when either is constant.
+pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
+    let n = a.len().min(b.len());
+    if n < 3 {
+        return None;
+    }
+    let ma = a[..n].iter().sum::<f64>() / n as f64;
+    let mb = b[..n].iter().sum::<f64>() / n as f64;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (x, y) = (a[i] - ma, b[i] - mb);
+        sab += x * y;
+        saa += x * x;
+        sbb += y * y;
+    }
+    if !(saa > 1e-300 && sbb > 1e-300) {
+        return None;
+    }
+    Some(sab / (saa * sbb).sqrt())
+}
+
+/// Result of a cross-correlation search.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct XcorrPeak {
+    /// Offset: exo time = mocap time + offset [s].
+    pub offset_s: f64,
+    /// Peak normalised correlation (parabola vertex value, ≤ 1 up to rounding).
+    pub r: f64,
+}
+
+/// Cross-correlation offset search (see the module docs).
+///
+/// * `exo_t`, `exo_y` — exo times [s] (strictly increasing) and the exo signal
+/// * `mocap_t`, `mocap_y` — valid mocap frame times [s] (mocap clock) and the mocap signal
+/// * `step_s` — lag grid step (the mocap frame period) [s]
+/// * `lag_min_s`, `lag_max_s` — search window [s]
+///
+/// `None` when no lag has enough overlap or a signal is constant.
+pub fn xcorr_offset(
+    exo_t: &[f64],
+    exo_y: &[f64],
+    mocap_t: &[f64],
+    mocap_y: &[f64],
+    step_s: f64,
+    lag_min_s: f64,
+    lag_max_s: f64,
+) -> Option<XcorrPeak> {
+    if !(step_s > 0.0) || !(lag_max_s >= lag_min_s) || mocap_t.len() < 3 || exo_t.len() < 2 {
+        return None;
+    }
+    let n_lags = ((lag_max_s - lag_min_s) / step_s).floor() as usize + 1;
+    let min_overlap = mocap_t.len().div_ceil(2).max(3);
+    let mut a = Vec::with_capacity(mocap_t.len());
+    let mut b = Vec::with_capacity(mocap_t.len());
+    let mut r = vec![f64::NAN; n_lags];
+    for (k, slot) in r.iter_mut().enumerate() {
+        let lag = lag_min_s + k as f64 * step_s;
+        a.clear();
+        b.clear();
+        for (&t, &y) in mocap_t.iter().zip(mocap_y) {
+            if let Some(x) = interp(exo_t, exo_y, t + lag) {
+                a.push(x);
+                b.push(y);
+            }
+        }
+        if a.len() >= min_overlap {
+            if let Some(c) = pearson(&a, &b) {
+                *slot = c;
+            }
+        }
+    }
+    let (best, &rb) = r.iter().enumerate().filter(|(_, v)| v.is_finite()).max_by(|x, y| x.1.total_cmp(y.1))?;
+    let (d, peak) = if best > 0 && best + 1 < n_lags && r[best - 1].is_finite() && r[best + 1].is_finite() {
+        parabolic_peak(r[best - 1], rb, r[best + 1])
+    } else {
+        (0.0, rb)
+    };
+    Some(XcorrPeak { offset_s: lag_min_s + (best as f64 + d) * step_s, r: peak })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exo_edge_is_the_first_high_row_after_a_low_one() {
+        let t: Vec<f64> = (0..10).map(|i| i as f64 * 0.002).collect();
+        let s = [1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0];
+        assert_eq!(exo_rising_edge(&t, &s), Some(t[4]));
+        assert_eq!(exo_rising_edge(&t, &[0.0; 10]), None);
+    }
+
+    #[test]
+    fn analog_crossing_is_interpolated_between_samples() {
+        // A ramp crossing 2.5 V exactly at t = 0.0123 s, sampled at 1200 Hz.
+        let rate = 1200.0;
+        let t_edge = 0.0123;
+        let x: Vec<f64> =
+            (0..100).map(|i| (((i as f64 / rate) - t_edge) * 1000.0 + 2.5).clamp(0.0, 5.0)).collect();
+        let t = analog_rising_edge(&x, rate, 2.5).unwrap();
+        assert!((t - t_edge).abs() < 1e-12, "{t}");
+        // A step between samples 14 and 15 crosses at their midpoint.
+        let mut step = vec![0.0; 30];
+        for v in &mut step[15..] {
+            *v = 5.0;
+        }
+        assert!((analog_rising_edge(&step, rate, 2.5).unwrap() - 14.5 / rate).abs() < 1e-15);
+        assert_eq!(analog_rising_edge(&[0.0; 5], rate, 2.5), None);
+    }
+
+    #[test]
+    fn parabolic_peak_recovers_a_parabola_vertex() {
+        let f = |x: f64| 3.0 - 2.0 * (x - 0.3) * (x - 0.3);
+        let (d, v) = parabolic_peak(f(-1.0), f(0.0), f(1.0));
+        assert!((d - 0.3).abs() < 1e-12 && (v - 3.0).abs() < 1e-12);
+        assert_eq!(parabolic_peak(1.0, 1.0, 1.0), (0.0, 1.0));
+    }
+
+    #[test]
+    fn xcorr_recovers_a_known_shift_to_under_a_millisecond() {
+        // Exo at 500 Hz over 8 s: two minimum-jerk flex-extend bumps of different height.
+        let mj = |u: f64| {
+            let u = u.clamp(0.0, 1.0);
+            10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5)
+        };
+        let sig = |t: f64| {
+            let bump = |t0: f64, amp: f64| {
+                let u = (t - t0) / 1.5;
+                if u < 1.0 {
+                    amp * mj(u)
+                } else {
+                    amp * (1.0 - mj(u - 1.0))
+                }
+            };
+            bump(1.0, 1.2) + bump(4.5, 0.8)
+        };
+        let exo_t: Vec<f64> = (0..4000).map(|i| i as f64 / 500.0).collect();
+        let exo_y: Vec<f64> = exo_t.iter().map(|&t| 0.9 * sig(t) + 0.1).collect();
+        for &offset in &[0.2, 0.7371, 1.2345, 2.0] {
+            // Mocap at 120 Hz starting `offset` s after the exo, 5.5 s long, with a gap.
+            let mut mt = Vec::new();
+            let mut my = Vec::new();
+            for j in 0..660 {
+                if (300..320).contains(&j) {
+                    continue;
+                }
+                let t = j as f64 / 120.0;
+                mt.push(t);
+                my.push(sig(t + offset));
+            }
+            let p = xcorr_offset(&exo_t, &exo_y, &mt, &my, 1.0 / 120.0, -3.0, 3.0).unwrap();
+            assert!((p.offset_s - offset).abs() < 1e-3, "offset {offset}: found {}", p.offset_s);
+            assert!(p.r > 0.999);
+        }
+    }
+
+    #[test]
+    fn interp_is_linear_and_refuses_outside() {
+        let t = [0.0, 1.0, 3.0];
+        let y = [0.0, 2.0, 6.0];
+        assert_eq!(interp(&t, &y, 2.0), Some(4.0));
+        assert_eq!(interp(&t, &y, 3.0), Some(6.0));
+        assert_eq!(interp(&t, &y, -0.1), None);
+        assert_eq!(interp(&t, &y, 3.1), None);
+    }
+}
