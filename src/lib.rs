@@ -14,11 +14,13 @@
 //! - [`draw`]: the linkage drawing (paper Fig. 2).
 //! - [`sensitivity`]: the fingertip sensitivity to each virtual link (§6, paper Fig. 4).
 
+pub mod artifacts;
 pub mod c3d;
 pub mod device;
 pub mod draw;
 pub mod error;
 pub mod geometry;
+pub mod ingest;
 pub mod links;
 pub mod model;
 pub mod mocap;

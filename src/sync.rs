@@ -20,6 +20,159 @@
 //! - A static (flat) trial without TTL has nothing to correlate: offset 0, method
 //!   `"none"`, quality 0 and a warning.
 
+
+use crate::artifacts::{self, Role, Summary, Table, TrialSummary};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::model::Sensors;
+use crate::study::data::{SyncResult, Task};
+use rayon::prelude::*;
+use std::path::Path;
+
+/// Settings of the sync stage.
+#[derive(Clone, Copy, Debug)]
+pub struct SyncSettings {
+    /// Analog crossing level [V] (half of the 5 V TTL).
+    pub ttl_level_v: f64,
+    /// Cross-correlation search window [s].
+    pub lag_min_s: f64,
+    pub lag_max_s: f64,
+}
+
+impl Default for SyncSettings {
+    fn default() -> Self {
+        SyncSettings { ttl_level_v: 2.5, lag_min_s: -3.0, lag_max_s: 3.0 }
+    }
+}
+
+/// Outcome of `exocal sync`.
+#[derive(Debug, Default)]
+pub struct SyncReport {
+    /// Subjects and their results.
+    pub subjects: Vec<(String, Vec<SyncResult>)>,
+    /// Warnings, one line each.
+    pub warnings: Vec<String>,
+}
+
+/// Run `exocal sync`: every subject of `build` → `BUILD/<subject>/sync.json`.
+/// `device` overrides the device file recorded by ingest in `summary.json`.
+pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
+    let subjects = artifacts::list_subjects(build);
+    if subjects.is_empty() {
+        return Err(Error::bad_input(build, "no ingested subjects (expected BUILD/<subject>/summary.json; run `exocal ingest` first)"));
+    }
+    let cli_device = device.map(Device::load).transpose()?;
+    let settings = SyncSettings::default();
+    let results: Vec<Result<(String, Vec<SyncResult>, Vec<String>)>> = subjects
+        .par_iter()
+        .map(|s| {
+            let dir = artifacts::subject_dir(build, s);
+            let summary: Summary = crate::util::load_json(&artifacts::summary_path(&dir))?;
+            let dev = match &cli_device {
+                Some(d) => d.clone(),
+                None => Device::load(&summary.device_file)?,
+            };
+            let (res, warn) = sync_subject(&dir, &summary, &dev, &settings)?;
+            crate::util::write_json(&artifacts::sync_path(&dir), &res)?;
+            Ok((s.clone(), res, warn.into_iter().map(|w| format!("{s}: {w}")).collect()))
+        })
+        .collect();
+    let mut report = SyncReport::default();
+    for r in results {
+        let (s, res, w) = r?;
+        report.subjects.push((s, res));
+        report.warnings.extend(w);
+    }
+    Ok(report)
+}
+
+/// Sync every trial of one ingested subject. Returns the results and warnings.
+pub fn sync_subject(dir: &Path, summary: &Summary, device: &Device, st: &SyncSettings) -> Result<(Vec<SyncResult>, Vec<String>)> {
+    let mut out = Vec::new();
+    let mut warnings = Vec::new();
+    for t in &summary.trials {
+        let (r, w) = sync_trial(dir, t, device, st)?;
+        out.push(r);
+        warnings.extend(w);
+    }
+    Ok((out, warnings))
+}
+
+/// The digit and mocap column whose MCP angle drives the cross-correlation of a trial:
+/// thumb tasks → thumb MCP (θ2); index tasks and the MCP-flexion trial → index MCP (θ1).
+fn xcorr_signal(t: &TrialSummary) -> (&'static str, usize, &'static str) {
+    match t.task {
+        Some(Task::ThumbFlexion) => ("thumb", 1, "thumb_mcp_rad"),
+        _ => ("index", 0, "index_mcp_rad"),
+    }
+}
+
+/// Sync one trial (see the module docs).
+pub fn sync_trial(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettings) -> Result<(SyncResult, Vec<String>)> {
+    let exo_p = artifacts::exo_path(dir, &t.name);
+    let exo = Table::read(&exo_p)?;
+    let exo_time = exo.f64("time_s", &exo_p)?;
+    let mut warnings = Vec::new();
+    if let (Some(sync), true) = (exo.f64_opt("sync"), t.mocap_has_sync) {
+        let sp = artifacts::mocap_sync_path(dir, &t.name);
+        let ms = Table::read(&sp)?;
+        let mt = ms.f64("time_s", &sp)?;
+        let mv = ms.f64("sync_v", &sp)?;
+        let rate = if mt.len() >= 2 { (mt.len() - 1) as f64 / (mt[mt.len() - 1] - mt[0]) } else { 0.0 };
+        match (exo_rising_edge(exo_time, sync), analog_rising_edge(mv, rate, st.ttl_level_v).map(|x| x + mt.first().copied().unwrap_or(0.0))) {
+            (Some(te), Some(tm)) => {
+                return Ok((SyncResult { trial: t.name.clone(), offset_s: te - tm, method: "ttl".into(), quality: 1.0 }, warnings));
+            }
+            (e, m) => warnings.push(format!(
+                "trial '{}': sync line recorded but no rising edge found in the {} — falling back to cross-correlation",
+                t.name,
+                if e.is_none() { "exo 'sync' column" } else if m.is_none() { "mocap SYNC channel" } else { "streams" }
+            )),
+        }
+    }
+    if t.role == Role::Flat {
+        warnings.push(format!("trial '{}': static trial without TTL sync: offset 0 (method \"none\")", t.name));
+        return Ok((SyncResult { trial: t.name.clone(), offset_s: 0.0, method: "none".into(), quality: 0.0 }, warnings));
+    }
+    let (digit, joint, col) = xcorr_signal(t);
+    let model = device.digit(digit).map_err(|m| Error::bad_input(&exo_p, m))?;
+    let prefix = format!("{digit}_");
+    let cols: Vec<&[f64]> =
+        model.sensors.iter().map(|s| exo.f64(&format!("{prefix}{s}_rad"), &exo_p)).collect::<Result<_>>()?;
+    let l2 = model.nominal_segments[1];
+    let exo_y: Vec<f64> = (0..exo_time.len())
+        .map(|i| {
+            let v: Vec<f64> = cols.iter().map(|c| c[i]).collect();
+            let s = Sensors::from_slice(model.kind, &v);
+            model.forward(&model.nominal_links, l2, &s).theta[joint]
+        })
+        .collect();
+    let mp = artifacts::mocap_path(dir, &t.name);
+    let mocap = Table::read(&mp)?;
+    let mtime = mocap.f64("time_s", &mp)?;
+    let valid = mocap.bool(&format!("{digit}_valid"), &mp)?;
+    let my = mocap.f64(col, &mp)?;
+    let (mut mt, mut mv) = (Vec::new(), Vec::new());
+    for i in 0..mtime.len() {
+        if valid[i] {
+            mt.push(mtime[i]);
+            mv.push(my[i]);
+        }
+    }
+    let step = 1.0 / t.mocap_rate_hz;
+    match xcorr_offset(exo_time, &exo_y, &mt, &mv, step, st.lag_min_s, st.lag_max_s) {
+        Some(p) => Ok((SyncResult { trial: t.name.clone(), offset_s: p.offset_s, method: "xcorr".into(), quality: p.r }, warnings)),
+        None if t.role == Role::Task => Err(Error::bad_input(
+            &mp,
+            format!("trial '{}': no TTL sync and cross-correlation impossible ({} valid '{digit}' frames, or a constant signal)", t.name, mt.len()),
+        )),
+        None => {
+            warnings.push(format!("trial '{}': no TTL and cross-correlation impossible: offset 0 (method \"none\")", t.name));
+            Ok((SyncResult { trial: t.name.clone(), offset_s: 0.0, method: "none".into(), quality: 0.0 }, warnings))
+        }
+    }
+}
+
 /// The exo sync edge: time [s] of the first row with `sync ≥ 0.5` that follows a row
 /// below 0.5. `None` without such a transition.
 pub fn exo_rising_edge(time_s: &[f64], sync: &[f64]) -> Option<f64> {

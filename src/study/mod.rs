@@ -2,3 +2,4 @@
 //! per-subject data that ingest and sync prepare ([`data`]).
 
 pub mod data;
+pub mod load;

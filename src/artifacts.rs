@@ -1,0 +1,236 @@
+//! The BUILD artifacts that `ingest` writes and `sync` and the study read (SPEC.md §6, §7):
+//! their layout, the Parquet tables (polars) and `summary.json`.
+//!
+//! ```text
+//! BUILD/<subject>/summary.json            Summary
+//! BUILD/<subject>/exo/<trial>.parquet     time_s, [sync], <digit>_<sensor>_rad
+//! BUILD/<subject>/mocap/<trial>.parquet   time_s (mocap clock), per digit with markers:
+//!                                         <digit>_valid, <digit>_<joint>_rad (finger mcp, pip, dip;
+//!                                         thumb cmc, mcp, ip), <digit>_tip_x_mm, <digit>_tip_y_mm
+//! BUILD/<subject>/mocap/<trial>_sync.parquet  time_s (mocap clock), sync_v (raw analog SYNC)
+//! BUILD/<subject>/sync.json               [SyncResult]
+//! ```
+
+use crate::error::{Error, Result};
+use crate::mocap::GapStats;
+use crate::study::data::Task;
+use polars::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// `BUILD/<subject>`.
+pub fn subject_dir(build: &Path, subject: &str) -> PathBuf {
+    build.join(subject)
+}
+/// `<subject dir>/exo/<trial>.parquet`.
+pub fn exo_path(dir: &Path, trial: &str) -> PathBuf {
+    dir.join("exo").join(format!("{trial}.parquet"))
+}
+/// `<subject dir>/mocap/<trial>.parquet`.
+pub fn mocap_path(dir: &Path, trial: &str) -> PathBuf {
+    dir.join("mocap").join(format!("{trial}.parquet"))
+}
+/// `<subject dir>/mocap/<trial>_sync.parquet`.
+pub fn mocap_sync_path(dir: &Path, trial: &str) -> PathBuf {
+    dir.join("mocap").join(format!("{trial}_sync.parquet"))
+}
+/// `<subject dir>/summary.json`.
+pub fn summary_path(dir: &Path) -> PathBuf {
+    dir.join("summary.json")
+}
+/// `<subject dir>/sync.json`.
+pub fn sync_path(dir: &Path) -> PathBuf {
+    dir.join("sync.json")
+}
+
+/// Role of a trial in the protocol.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Phase φ1: flat hand, static (also the static trial for segment lengths).
+    Flat,
+    /// Phase φ2: isolated MCP flexion.
+    Mcp,
+    /// A tracking task.
+    Task,
+}
+
+/// One trial in `summary.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TrialSummary {
+    pub name: String,
+    pub role: Role,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<Task>,
+    pub repetition: usize,
+    /// Source files (as found in the dataset).
+    pub exo_file: PathBuf,
+    pub mocap_file: PathBuf,
+    /// Exo rows and whether the exo recorded the sync line.
+    pub exo_rows: usize,
+    pub exo_has_sync: bool,
+    /// Mocap frames, frame rate [Hz], units in the C3D file, analog SYNC present.
+    pub mocap_frames: usize,
+    pub mocap_rate_hz: f64,
+    pub mocap_units: String,
+    pub mocap_has_sync: bool,
+    /// Valid frames per digit after gap filling.
+    pub valid_frames: BTreeMap<String, usize>,
+    /// Whether each digit's plane came from the fit (false: reference plane).
+    pub plane_fitted: BTreeMap<String, bool>,
+    /// Gap statistics per marker (our marker names).
+    pub gaps: BTreeMap<String, GapStats>,
+}
+
+/// `BUILD/<subject>/summary.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    pub subject: String,
+    pub hand_length_cm: f64,
+    pub hand_width_cm: f64,
+    /// Device name and the device file ingest validated against.
+    pub device: String,
+    pub device_file: PathBuf,
+    /// Segment lengths (L1, L2, L3) per digit [mm]: from the static trial (median
+    /// inter-joint distance after the skin-offset correction) for digits with markers,
+    /// anthropometry otherwise.
+    pub segments_mm: BTreeMap<String, [f64; 3]>,
+    /// Where each digit's segments came from: `"static:<trial>"` or `"anthropometry"`.
+    pub segments_source: BTreeMap<String, String>,
+    pub trials: Vec<TrialSummary>,
+    pub warnings: Vec<String>,
+}
+
+/// A column of a [`Table`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Col {
+    F64(Vec<f64>),
+    Bool(Vec<bool>),
+}
+
+/// Named columns of equal length, written to / read from Parquet.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Table {
+    pub columns: Vec<(String, Col)>,
+}
+
+impl Table {
+    /// Append a float column.
+    pub fn push_f64(&mut self, name: impl Into<String>, v: Vec<f64>) {
+        self.columns.push((name.into(), Col::F64(v)));
+    }
+    /// Append a boolean column.
+    pub fn push_bool(&mut self, name: impl Into<String>, v: Vec<bool>) {
+        self.columns.push((name.into(), Col::Bool(v)));
+    }
+    /// A float column, or an error naming `path` and the column.
+    pub fn f64(&self, name: &str, path: &Path) -> Result<&[f64]> {
+        match self.columns.iter().find(|(n, _)| n == name) {
+            Some((_, Col::F64(v))) => Ok(v),
+            Some(_) => Err(Error::bad_input(path, format!("column '{name}': expected float values"))),
+            None => Err(Error::bad_input(path, format!("missing column '{name}'"))),
+        }
+    }
+    /// A float column if present.
+    pub fn f64_opt(&self, name: &str) -> Option<&[f64]> {
+        self.columns.iter().find_map(|(n, c)| match c {
+            Col::F64(v) if n == name => Some(v.as_slice()),
+            _ => None,
+        })
+    }
+    /// A boolean column, or an error naming `path` and the column.
+    pub fn bool(&self, name: &str, path: &Path) -> Result<&[bool]> {
+        match self.columns.iter().find(|(n, _)| n == name) {
+            Some((_, Col::Bool(v))) => Ok(v),
+            Some(_) => Err(Error::bad_input(path, format!("column '{name}': expected boolean values"))),
+            None => Err(Error::bad_input(path, format!("missing column '{name}'"))),
+        }
+    }
+    /// Row count (0 without columns).
+    pub fn rows(&self) -> usize {
+        self.columns.first().map(|(_, c)| match c {
+            Col::F64(v) => v.len(),
+            Col::Bool(v) => v.len(),
+        }).unwrap_or(0)
+    }
+
+    /// Write as Parquet, atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let cols: Vec<Column> = self
+            .columns
+            .iter()
+            .map(|(n, c)| match c {
+                Col::F64(v) => Column::new(n.as_str().into(), v.as_slice()),
+                Col::Bool(v) => Column::new(n.as_str().into(), v.as_slice()),
+            })
+            .collect();
+        let mut df = DataFrame::new(cols).map_err(|e| Error::bad_input(path, format!("cannot build table: {e}")))?;
+        let mut buf = Vec::new();
+        ParquetWriter::new(&mut buf)
+            .finish(&mut df)
+            .map_err(|e| Error::bad_input(path, format!("cannot encode Parquet: {e}")))?;
+        crate::util::write_atomic(path, &buf)
+    }
+
+    /// Read a Parquet file of float and boolean columns (nulls are refused).
+    pub fn read(path: &Path) -> Result<Table> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let df = ParquetReader::new(std::io::Cursor::new(bytes))
+            .finish()
+            .map_err(|e| Error::bad_input(path, format!("invalid Parquet: {e}")))?;
+        let mut t = Table::default();
+        for c in df.get_columns() {
+            let name = c.name().to_string();
+            let nulls = || Error::bad_input(path, format!("column '{name}': null values"));
+            match c.dtype() {
+                DataType::Float64 => {
+                    let ca = c.f64().map_err(|e| Error::bad_input(path, e.to_string()))?;
+                    let v: Option<Vec<f64>> = ca.into_iter().collect();
+                    t.push_f64(name.clone(), v.ok_or_else(nulls)?);
+                }
+                DataType::Boolean => {
+                    let ca = c.bool().map_err(|e| Error::bad_input(path, e.to_string()))?;
+                    let v: Option<Vec<bool>> = ca.into_iter().collect();
+                    t.push_bool(name.clone(), v.ok_or_else(nulls)?);
+                }
+                other => return Err(Error::bad_input(path, format!("column '{name}': unexpected type {other}"))),
+            }
+        }
+        Ok(t)
+    }
+}
+
+/// Subjects in a BUILD directory (folders with a `summary.json`), sorted.
+pub fn list_subjects(build: &Path) -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir(build)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.path().join("summary.json").is_file())
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    out.sort();
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parquet_table_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a/t.parquet");
+        let mut t = Table::default();
+        t.push_f64("time_s", vec![0.0, 0.5, 1.0 / 3.0]);
+        t.push_bool("index_valid", vec![true, false, true]);
+        t.push_f64("x", vec![-1e-300, 7.25, f64::MAX]);
+        t.write(&p).unwrap();
+        let back = Table::read(&p).unwrap();
+        assert_eq!(back, t);
+        assert_eq!(back.rows(), 3);
+        assert!(back.f64("missing", &p).unwrap_err().to_string().contains("missing column 'missing'"));
+    }
+}

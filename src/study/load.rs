@@ -1,0 +1,150 @@
+//! BUILD artifacts → [`SubjectData`] (SPEC.md §3 calibration data, §4 tracking trials).
+//!
+//! Reads `summary.json`, `sync.json` and the Parquet tables that `ingest` and `sync`
+//! wrote ([`crate::artifacts`]):
+//! - calibration phases per digit from the `flat` and `mcp` trials: exo readings only,
+//!   decimated to `decimate_hz` (every `round(rate/decimate_hz)`-th sample, the exo
+//!   rate estimated from its time column);
+//! - tracking trials (role `task`), on the mocap frames where the task's digit is valid:
+//!   exo sensors interpolated linearly at exo time = mocap time + `offset_s`; frames
+//!   outside the exo span are dropped;
+//! - segment lengths from `summary.json` (static trial, else anthropometry).
+
+use crate::artifacts::{self, Role, Summary, Table};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::model::Sensors;
+use crate::study::data::{CalibrationData, PhaseData, SubjectData, SyncResult, TrackingTrial};
+use crate::sync::interp;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Subjects in a BUILD directory, sorted.
+pub fn list_subjects(build: &Path) -> Vec<String> {
+    artifacts::list_subjects(build)
+}
+
+/// Sensor columns of a digit from an exo table [rad], in device channel order.
+fn sensor_columns<'a>(exo: &'a Table, digit: &str, device: &Device, path: &Path) -> Result<Vec<&'a [f64]>> {
+    let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
+    model.sensors.iter().map(|s| exo.f64(&format!("{digit}_{s}_rad"), path)).collect()
+}
+
+fn has_digit(exo: &Table, digit: &str, device: &Device) -> bool {
+    device
+        .digits
+        .get(digit)
+        .and_then(|m| m.sensors.first())
+        .is_some_and(|s| exo.f64_opt(&format!("{digit}_{s}_rad")).is_some())
+}
+
+/// Load one subject (see the module docs).
+pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f64) -> Result<SubjectData> {
+    if !(decimate_hz > 0.0) {
+        return Err(Error::Usage(format!("decimation rate must be > 0 Hz, found {decimate_hz}")));
+    }
+    let dir = artifacts::subject_dir(build, subject);
+    let sp = artifacts::summary_path(&dir);
+    let summary: Summary = crate::util::load_json(&sp)?;
+    let syp = artifacts::sync_path(&dir);
+    let sync: Vec<SyncResult> = crate::util::load_json(&syp)?;
+    let mut calibration: BTreeMap<String, CalibrationData> = BTreeMap::new();
+    let mut tracking = Vec::new();
+    for t in &summary.trials {
+        let ep = artifacts::exo_path(&dir, &t.name);
+        match t.role {
+            Role::Flat | Role::Mcp => {
+                let exo = Table::read(&ep)?;
+                let time = exo.f64("time_s", &ep)?;
+                let step = decimation_step(time, decimate_hz);
+                for (digit, model) in &device.digits {
+                    if !has_digit(&exo, digit, device) {
+                        continue;
+                    }
+                    let cols = sensor_columns(&exo, digit, device, &ep)?;
+                    let mut ph = PhaseData::default();
+                    for i in (0..time.len()).step_by(step) {
+                        let v: Vec<f64> = cols.iter().map(|c| c[i]).collect();
+                        ph.time_s.push(time[i]);
+                        ph.sensors.push(Sensors::from_slice(model.kind, &v));
+                    }
+                    let cd = calibration.entry(digit.clone()).or_default();
+                    if t.role == Role::Flat { cd.flat = ph } else { cd.mcp = ph }
+                }
+            }
+            Role::Task => {
+                let Some(task) = t.task else {
+                    return Err(Error::bad_input(&sp, format!("trial '{}': role task without a task", t.name)));
+                };
+                let s = sync.iter().find(|s| s.trial == t.name).ok_or_else(|| {
+                    Error::bad_input(&syp, format!("no sync result for trial '{}' (run `exocal sync`)", t.name))
+                })?;
+                let digit = task.digit();
+                let model = device.digit(digit).map_err(|m| Error::bad_input(&ep, m))?;
+                let exo = Table::read(&ep)?;
+                let etime = exo.f64("time_s", &ep)?;
+                let cols = sensor_columns(&exo, digit, device, &ep)?;
+                let mp = artifacts::mocap_path(&dir, &t.name);
+                let mocap = Table::read(&mp)?;
+                let mtime = mocap.f64("time_s", &mp)?;
+                let valid = mocap.bool(&format!("{digit}_valid"), &mp)?;
+                let joints: Vec<&[f64]> = crate::ingest::joint_columns(model)
+                    .iter()
+                    .map(|j| mocap.f64(&format!("{digit}_{j}_rad"), &mp))
+                    .collect::<Result<_>>()?;
+                let tx = mocap.f64(&format!("{digit}_tip_x_mm"), &mp)?;
+                let ty = mocap.f64(&format!("{digit}_tip_y_mm"), &mp)?;
+                let mut tr = TrackingTrial {
+                    name: t.name.clone(),
+                    task,
+                    repetition: t.repetition,
+                    time_s: vec![],
+                    sensors: vec![],
+                    mocap_theta: vec![],
+                    mocap_tip: vec![],
+                };
+                let mut v = vec![0.0; cols.len()];
+                'frames: for f in 0..mtime.len() {
+                    if !valid[f] {
+                        continue;
+                    }
+                    let te = mtime[f] + s.offset_s;
+                    for (k, c) in cols.iter().enumerate() {
+                        match interp(etime, c, te) {
+                            Some(x) => v[k] = x,
+                            None => continue 'frames,
+                        }
+                    }
+                    tr.time_s.push(mtime[f]);
+                    tr.sensors.push(Sensors::from_slice(model.kind, &v));
+                    // Finger: (MCP, PIP, 0) — the DIP column is reported, not modelled.
+                    let th = match model.kind {
+                        crate::model::DigitKind::Finger => [joints[0][f], joints[1][f], 0.0],
+                        crate::model::DigitKind::Thumb => [joints[0][f], joints[1][f], joints[2][f]],
+                    };
+                    tr.mocap_theta.push(th);
+                    tr.mocap_tip.push([tx[f], ty[f]]);
+                }
+                tracking.push(tr);
+            }
+        }
+    }
+    Ok(SubjectData {
+        id: summary.subject.clone(),
+        hand_length_cm: summary.hand_length_cm,
+        hand_width_cm: summary.hand_width_cm,
+        calibration,
+        segments_mm: summary.segments_mm.clone(),
+        tracking,
+        sync,
+    })
+}
+
+/// Every how many samples to keep for `target_hz` (at least 1).
+fn decimation_step(time: &[f64], target_hz: f64) -> usize {
+    if time.len() < 2 {
+        return 1;
+    }
+    let rate = (time.len() - 1) as f64 / (time[time.len() - 1] - time[0]);
+    ((rate / target_hz).round() as usize).max(1)
+}
