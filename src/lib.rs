@@ -13,6 +13,7 @@
 //! - [`plot`]: figure primitives over plotters with an embedded font.
 //! - [`draw`]: the linkage drawing (paper Fig. 2).
 //! - [`sensitivity`]: the fingertip sensitivity to each virtual link (§6, paper Fig. 4).
+//! - [`twin`]: the digital twin, a deterministic simulator of the whole experiment (§5).
 
 pub mod c3d;
 pub mod device;
@@ -26,6 +27,7 @@ pub mod recording;
 pub mod sensitivity;
 pub mod study;
 pub mod track;
+pub mod twin;
 pub mod util;
 
 pub use error::{Error, Result};

@@ -1,0 +1,503 @@
+//! The cohort description (SPEC.md §5, §6 "Cohort description"): subjects, anthropometry,
+//! donning, the six unmodelled error sources (each with an `enabled` switch), streams,
+//! sync line, markers, lab motion and trajectories.
+//!
+//! Parsed with `deny_unknown_fields` everywhere (an unknown key is an error naming the
+//! file, the key and its line) and checked once in [`Cohort::load`]: every length and
+//! standard deviation must be finite and non-negative (lengths and rates positive), every
+//! range ordered, subject ids unique. Past the loader the twin relies on these invariants.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// One subject (SPEC.md §5, paper Table II).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SubjectSpec {
+    /// Subject id (`S1` … `S7`), also the folder name.
+    pub id: String,
+    /// Hand length [cm].
+    pub hand_length_cm: f64,
+    /// Hand width [cm].
+    pub hand_width_cm: f64,
+}
+
+/// Buchholz et al. (1992) segment ratios (fractions of hand length) and their spread.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Anthropometry {
+    /// Index (L1, L2, L3) / HL.
+    pub index: [f64; 3],
+    /// Middle (L1, L2, L3) / HL.
+    pub middle: [f64; 3],
+    /// Thumb (L1, L2, L3) / HL.
+    pub thumb: [f64; 3],
+    /// Individual variation: each length × (1 + N(0, σ)), σ dimensionless.
+    pub variation_sd: f64,
+}
+
+/// The donning of the device: how the true virtual links scatter around the nominal ones.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Donning {
+    /// v1 = nominal + N(0, σ) per axis [mm].
+    pub v1_sd_mm: f64,
+    /// (x3, y3), (x4, y4) = nominal + N(0, σ) per axis [mm].
+    pub attachment_sd_mm: f64,
+    /// y2 = `y2_base_mm` × HW / `y2_reference_width_mm` + N(0, `y2_sd_mm`) [mm].
+    pub y2_base_mm: f64,
+    /// Reference hand width of the y2 model [mm].
+    pub y2_reference_width_mm: f64,
+    /// σ of y2 [mm].
+    pub y2_sd_mm: f64,
+    /// Give up (bad cohort) after this many re-donnings of one subject.
+    pub max_redraws: u32,
+}
+
+/// Error source 1: the flat hand is not exactly the reference pose (per subject).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlatPoseError {
+    pub enabled: bool,
+    /// Index and middle MCP offset N(mean, sd) [deg].
+    pub mcp_mean_deg: f64,
+    pub mcp_sd_deg: f64,
+    /// Index and middle PIP offset [deg].
+    pub pip_mean_deg: f64,
+    pub pip_sd_deg: f64,
+    /// Thumb CMC, MCP, IP offsets [deg].
+    pub thumb_cmc_mean_deg: f64,
+    pub thumb_cmc_sd_deg: f64,
+    pub thumb_mcp_mean_deg: f64,
+    pub thumb_mcp_sd_deg: f64,
+    pub thumb_ip_mean_deg: f64,
+    pub thumb_ip_sd_deg: f64,
+}
+
+/// Error source 2: imperfect isolation in φ2 (PIP / IP co-flex with the MCP).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoflexionError {
+    pub enabled: bool,
+    /// PIP gain on the MCP flexion (index, middle).
+    pub finger_ratio: f64,
+    /// IP gain on the thumb MCP flexion.
+    pub thumb_ratio: f64,
+    /// N(0, σ) per flexion cycle, scaled by the cycle's profile [deg].
+    pub sd_deg: f64,
+}
+
+/// Error source 3: interface tilting during flexion, on δ2 (thumb δ2').
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TiltError {
+    pub enabled: bool,
+    /// δ2 gains `gain` × (MCP − flat MCP).
+    pub gain: f64,
+    /// Plus N(0, σ) per sample [deg].
+    pub sd_deg: f64,
+}
+
+/// Error source 4: soft-tissue compression, c1_eff = c1 − A·sin(MCP).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompressionError {
+    pub enabled: bool,
+    /// A [mm].
+    pub amplitude_mm: f64,
+}
+
+/// Error source 5: sensor noise and quantisation, every sensor channel.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorError {
+    pub enabled: bool,
+    /// N(0, σ) per sample and channel [deg].
+    pub noise_sd_deg: f64,
+    /// ADC resolution: step = 360° / 2^bits; 0 = no quantisation.
+    pub quantization_bits: u32,
+}
+
+/// Error source 6: slippage of v1 after calibration (random walk, one step per trial).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlippageError {
+    pub enabled: bool,
+    /// N(0, σ) per axis per step [mm].
+    pub step_sd_mm: f64,
+}
+
+/// The six error sources of SPEC.md §5.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Errors {
+    pub flat_pose: FlatPoseError,
+    pub coflexion: CoflexionError,
+    pub tilting: TiltError,
+    pub compression: CompressionError,
+    pub sensor: SensorError,
+    pub slippage: SlippageError,
+}
+
+impl Errors {
+    /// Turn every source off (tests).
+    pub fn disable_all(&mut self) {
+        self.flat_pose.enabled = false;
+        self.coflexion.enabled = false;
+        self.tilting.enabled = false;
+        self.compression.enabled = false;
+        self.sensor.enabled = false;
+        self.slippage.enabled = false;
+    }
+}
+
+/// Streams and the sync line.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Streams {
+    /// Exoskeleton sample rate [Hz].
+    pub exo_hz: f64,
+    /// Mocap point rate [Hz].
+    pub mocap_hz: f64,
+    /// Mocap analog rate [Hz] (an integer multiple of `mocap_hz`).
+    pub analog_hz: f64,
+    /// Mocap start after the exo start, uniform in [lo, hi] [s].
+    pub mocap_delay_s: [f64; 2],
+    /// TTL edge at mocap start + U(lo, hi), on the exo's next sample [s].
+    pub sync_after_mocap_s: [f64; 2],
+    /// Pulse length [s].
+    pub sync_pulse_s: f64,
+    /// TTL high level [V].
+    pub sync_volts: f64,
+    /// Linear rise (and fall) time, centred on the edge [s].
+    pub sync_rise_s: f64,
+    /// Analog noise N(0, σ) [V].
+    pub sync_noise_v: f64,
+    /// Subjects whose sync line is missing (no `sync` column, no `SYNC` channel).
+    pub subjects_without_sync: Vec<String>,
+}
+
+/// Occlusion gaps.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gaps {
+    /// Gaps per second of recording, per hand or index marker (Poisson).
+    pub rate_per_s: f64,
+    /// Gaps per second per thumb marker.
+    pub thumb_rate_per_s: f64,
+    /// Gap length, uniform in [min, max] frames.
+    pub min_frames: u32,
+    pub max_frames: u32,
+}
+
+/// Marker set and placement (SPEC.md §5 "Default placement"), hand frame H [mm].
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Markers {
+    /// Prefix of every label in the file (e.g. `"S1:"` as some systems write); "" none.
+    pub label_prefix: String,
+    pub hand_o_mm: [f64; 3],
+    pub hand_x_mm: [f64; 3],
+    pub hand_y_mm: [f64; 3],
+    /// Index plane z [mm] (digit frame = H shifted along Z).
+    pub index_plane_z_mm: f64,
+    /// Middle plane z [mm] (no markers; reported in subject.json).
+    pub middle_plane_z_mm: f64,
+    /// Thumb CMC in H [mm].
+    pub thumb_cmc_mm: [f64; 3],
+    /// Thumb plane = H XY plane turned by this angle about H's X axis [deg].
+    pub thumb_plane_tilt_deg: f64,
+    /// Joint markers sit this far along the segment's dorsal normal [mm].
+    pub skin_offset_mm: f64,
+    /// Marker noise N(0, σ) per axis [mm].
+    pub noise_sd_mm: f64,
+    pub gaps: Gaps,
+}
+
+/// Where the hand sits in the lab and how it moves.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Lab {
+    /// H origin in the lab at rest [mm].
+    pub origin_mm: [f64; 3],
+    /// H orientation at rest: rotations about lab X, Y, Z (applied X, then Y, then Z) [deg].
+    pub rotation_deg: [f64; 3],
+    /// Slow motion: rotation about each lab axis within ±this [deg].
+    pub motion_rotation_deg: f64,
+    /// Slow motion: translation along each lab axis within ±this [mm].
+    pub motion_translation_mm: f64,
+    /// Frequencies of the two sines per component, uniform in [lo, hi] [Hz].
+    pub motion_frequency_hz: [f64; 2],
+}
+
+/// Peak amplitude ranges of one task [deg], drawn per repetition.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskPeaks {
+    pub mcp_peak_deg: [f64; 2],
+    /// PIP (index tasks) or IP (thumb task).
+    pub distal_peak_deg: [f64; 2],
+}
+
+/// Trial durations and motions (SPEC.md §5 "Trajectories").
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Trajectories {
+    /// Reference flat pose [deg]: index and middle (MCP, PIP), thumb (CMC, MCP, IP).
+    pub flat_finger_deg: [f64; 2],
+    pub flat_thumb_deg: [f64; 3],
+    /// Static flat trial [s].
+    pub flat_s: f64,
+    /// φ2 MCP trial [s] and its number of flexion cycles.
+    pub mcp_s: f64,
+    pub mcp_cycles: u32,
+    /// φ2 peak MCP per cycle [deg]: index and middle, thumb.
+    pub mcp_finger_peak_deg: [f64; 2],
+    pub mcp_thumb_peak_deg: [f64; 2],
+    /// Task repetition length [s] and repetitions per task.
+    pub task_s: f64,
+    pub repetitions: u32,
+    pub thumb_flexion: TaskPeaks,
+    pub index_mcp: TaskPeaks,
+    pub index_mcp_pip: TaskPeaks,
+}
+
+/// The cohort file.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CohortSpec {
+    /// Master seed.
+    pub seed: u64,
+    /// Device description, relative to the cohort file.
+    pub device: PathBuf,
+    pub subjects: Vec<SubjectSpec>,
+    pub anthropometry: Anthropometry,
+    pub donning: Donning,
+    pub errors: Errors,
+    pub streams: Streams,
+    pub markers: Markers,
+    pub lab: Lab,
+    pub trajectories: Trajectories,
+}
+
+/// A checked cohort and where it came from.
+#[derive(Clone, Debug)]
+pub struct Cohort {
+    /// The cohort file.
+    pub path: PathBuf,
+    /// The device file, resolved against the cohort file's folder.
+    pub device_path: PathBuf,
+    pub spec: CohortSpec,
+}
+
+/// Collects the first failed check as "key: message".
+struct Checker(Option<String>);
+
+impl Checker {
+    fn fail(&mut self, key: &str, msg: String) {
+        if self.0.is_none() {
+            self.0 = Some(format!("key `{key}`: {msg}"));
+        }
+    }
+    fn finite(&mut self, key: &str, v: f64) {
+        if !v.is_finite() {
+            self.fail(key, format!("expected a finite number, found {v}"));
+        }
+    }
+    /// A length, standard deviation or amplitude: finite and ≥ 0.
+    fn nonneg(&mut self, key: &str, v: f64) {
+        if !(v.is_finite() && v >= 0.0) {
+            self.fail(key, format!("expected a non-negative value, found {v}"));
+        }
+    }
+    /// A length, duration or rate that must be > 0.
+    fn positive(&mut self, key: &str, v: f64) {
+        if !(v.is_finite() && v > 0.0) {
+            self.fail(key, format!("expected a positive value, found {v}"));
+        }
+    }
+    /// [lo, hi] with lo ≤ hi, both finite; `nonneg` also requires lo ≥ 0.
+    fn range(&mut self, key: &str, r: [f64; 2], nonneg: bool) {
+        if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) || (nonneg && r[0] < 0.0) {
+            let what = if nonneg { "[low, high] with 0 <= low <= high" } else { "[low, high] with low <= high" };
+            self.fail(key, format!("expected {what}, found [{}, {}]", r[0], r[1]));
+        }
+    }
+    fn vec3(&mut self, key: &str, v: [f64; 3]) {
+        if v.iter().any(|x| !x.is_finite()) {
+            self.fail(key, format!("expected finite coordinates, found {v:?}"));
+        }
+    }
+}
+
+impl CohortSpec {
+    /// Check every value; the error names the key and what was expected.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        let mut c = Checker(None);
+        if self.subjects.is_empty() {
+            c.fail("subjects", "expected at least one [[subjects]] entry".into());
+        }
+        let mut ids = std::collections::HashSet::new();
+        for (i, s) in self.subjects.iter().enumerate() {
+            let ok_id = !s.id.is_empty() && s.id.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-');
+            if !ok_id {
+                c.fail(&format!("subjects[{i}].id"), format!("expected letters, digits, '_' or '-' (a folder name), found '{}'", s.id));
+            }
+            if !ids.insert(s.id.as_str()) {
+                c.fail(&format!("subjects[{i}].id"), format!("duplicated subject id '{}'", s.id));
+            }
+            c.positive(&format!("subjects[{i}].hand_length_cm"), s.hand_length_cm);
+            c.positive(&format!("subjects[{i}].hand_width_cm"), s.hand_width_cm);
+        }
+        let a = &self.anthropometry;
+        for (name, r) in [("index", a.index), ("middle", a.middle), ("thumb", a.thumb)] {
+            for (k, v) in r.iter().enumerate() {
+                c.positive(&format!("anthropometry.{name}[{k}]"), *v);
+            }
+        }
+        c.nonneg("anthropometry.variation_sd", a.variation_sd);
+        if a.variation_sd >= 0.25 {
+            c.fail("anthropometry.variation_sd", format!("expected < 0.25 (a relative spread), found {}", a.variation_sd));
+        }
+        let d = &self.donning;
+        c.nonneg("donning.v1_sd_mm", d.v1_sd_mm);
+        c.nonneg("donning.attachment_sd_mm", d.attachment_sd_mm);
+        c.positive("donning.y2_base_mm", d.y2_base_mm);
+        c.positive("donning.y2_reference_width_mm", d.y2_reference_width_mm);
+        c.nonneg("donning.y2_sd_mm", d.y2_sd_mm);
+        let e = &self.errors;
+        let f = &e.flat_pose;
+        for (k, v) in [
+            ("mcp_mean_deg", f.mcp_mean_deg),
+            ("pip_mean_deg", f.pip_mean_deg),
+            ("thumb_cmc_mean_deg", f.thumb_cmc_mean_deg),
+            ("thumb_mcp_mean_deg", f.thumb_mcp_mean_deg),
+            ("thumb_ip_mean_deg", f.thumb_ip_mean_deg),
+        ] {
+            c.finite(&format!("errors.flat_pose.{k}"), v);
+        }
+        for (k, v) in [
+            ("mcp_sd_deg", f.mcp_sd_deg),
+            ("pip_sd_deg", f.pip_sd_deg),
+            ("thumb_cmc_sd_deg", f.thumb_cmc_sd_deg),
+            ("thumb_mcp_sd_deg", f.thumb_mcp_sd_deg),
+            ("thumb_ip_sd_deg", f.thumb_ip_sd_deg),
+        ] {
+            c.nonneg(&format!("errors.flat_pose.{k}"), v);
+        }
+        c.finite("errors.coflexion.finger_ratio", e.coflexion.finger_ratio);
+        c.finite("errors.coflexion.thumb_ratio", e.coflexion.thumb_ratio);
+        c.nonneg("errors.coflexion.sd_deg", e.coflexion.sd_deg);
+        c.finite("errors.tilting.gain", e.tilting.gain);
+        c.nonneg("errors.tilting.sd_deg", e.tilting.sd_deg);
+        c.nonneg("errors.compression.amplitude_mm", e.compression.amplitude_mm);
+        c.nonneg("errors.sensor.noise_sd_deg", e.sensor.noise_sd_deg);
+        if e.sensor.quantization_bits > 32 {
+            c.fail("errors.sensor.quantization_bits", format!("expected 0..=32, found {}", e.sensor.quantization_bits));
+        }
+        c.nonneg("errors.slippage.step_sd_mm", e.slippage.step_sd_mm);
+        let s = &self.streams;
+        c.positive("streams.exo_hz", s.exo_hz);
+        c.positive("streams.mocap_hz", s.mocap_hz);
+        c.positive("streams.analog_hz", s.analog_hz);
+        if s.mocap_hz > 0.0 && s.analog_hz > 0.0 {
+            let ratio = s.analog_hz / s.mocap_hz;
+            if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
+                c.fail("streams.analog_hz", format!("expected an integer multiple of streams.mocap_hz ({}), found {}", s.mocap_hz, s.analog_hz));
+            }
+        }
+        c.range("streams.mocap_delay_s", s.mocap_delay_s, true);
+        c.range("streams.sync_after_mocap_s", s.sync_after_mocap_s, true);
+        c.positive("streams.sync_pulse_s", s.sync_pulse_s);
+        c.positive("streams.sync_volts", s.sync_volts);
+        c.nonneg("streams.sync_rise_s", s.sync_rise_s);
+        c.nonneg("streams.sync_noise_v", s.sync_noise_v);
+        for (i, id) in s.subjects_without_sync.iter().enumerate() {
+            if !self.subjects.iter().any(|x| &x.id == id) {
+                c.fail(&format!("streams.subjects_without_sync[{i}]"), format!("no subject with id '{id}'"));
+            }
+        }
+        let m = &self.markers;
+        c.vec3("markers.hand_o_mm", m.hand_o_mm);
+        c.vec3("markers.hand_x_mm", m.hand_x_mm);
+        c.vec3("markers.hand_y_mm", m.hand_y_mm);
+        c.vec3("markers.thumb_cmc_mm", m.thumb_cmc_mm);
+        c.finite("markers.index_plane_z_mm", m.index_plane_z_mm);
+        c.finite("markers.middle_plane_z_mm", m.middle_plane_z_mm);
+        c.finite("markers.thumb_plane_tilt_deg", m.thumb_plane_tilt_deg);
+        c.nonneg("markers.skin_offset_mm", m.skin_offset_mm);
+        c.nonneg("markers.noise_sd_mm", m.noise_sd_mm);
+        c.nonneg("markers.gaps.rate_per_s", m.gaps.rate_per_s);
+        c.nonneg("markers.gaps.thumb_rate_per_s", m.gaps.thumb_rate_per_s);
+        if m.gaps.min_frames == 0 || m.gaps.min_frames > m.gaps.max_frames {
+            c.fail("markers.gaps.min_frames", format!("expected 1 <= min_frames <= max_frames, found {} and {}", m.gaps.min_frames, m.gaps.max_frames));
+        }
+        let collinear = {
+            let sub = |p: [f64; 3], q: [f64; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+            let (u, v) = (sub(m.hand_x_mm, m.hand_o_mm), sub(m.hand_y_mm, m.hand_o_mm));
+            let cr = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+            (cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]).sqrt() < 1.0
+        };
+        if collinear {
+            c.fail("markers.hand_y_mm", "the three hand markers are (nearly) collinear: they cannot define the hand frame".into());
+        }
+        let l = &self.lab;
+        c.vec3("lab.origin_mm", l.origin_mm);
+        c.vec3("lab.rotation_deg", l.rotation_deg);
+        c.nonneg("lab.motion_rotation_deg", l.motion_rotation_deg);
+        c.nonneg("lab.motion_translation_mm", l.motion_translation_mm);
+        c.range("lab.motion_frequency_hz", l.motion_frequency_hz, true);
+        let t = &self.trajectories;
+        for (k, v) in t.flat_finger_deg.iter().enumerate() {
+            c.finite(&format!("trajectories.flat_finger_deg[{k}]"), *v);
+        }
+        for (k, v) in t.flat_thumb_deg.iter().enumerate() {
+            c.finite(&format!("trajectories.flat_thumb_deg[{k}]"), *v);
+        }
+        c.positive("trajectories.flat_s", t.flat_s);
+        c.positive("trajectories.mcp_s", t.mcp_s);
+        c.positive("trajectories.task_s", t.task_s);
+        if t.mcp_cycles == 0 {
+            c.fail("trajectories.mcp_cycles", "expected at least 1".into());
+        }
+        if t.repetitions == 0 {
+            c.fail("trajectories.repetitions", "expected at least 1".into());
+        }
+        c.range("trajectories.mcp_finger_peak_deg", t.mcp_finger_peak_deg, false);
+        c.range("trajectories.mcp_thumb_peak_deg", t.mcp_thumb_peak_deg, false);
+        for (name, p) in [("thumb_flexion", &t.thumb_flexion), ("index_mcp", &t.index_mcp), ("index_mcp_pip", &t.index_mcp_pip)] {
+            c.range(&format!("trajectories.{name}.mcp_peak_deg"), p.mcp_peak_deg, false);
+            c.range(&format!("trajectories.{name}.distal_peak_deg"), p.distal_peak_deg, false);
+        }
+        // Every recording must be long enough for the mocap to start and see the TTL pulse.
+        let shortest = t.flat_s.min(t.mcp_s).min(t.task_s);
+        let latest = s.mocap_delay_s[1] + s.sync_after_mocap_s[1] + s.sync_pulse_s + 2.0 / s.exo_hz.max(1e-9);
+        if c.0.is_none() && shortest <= latest {
+            c.fail(
+                "trajectories.flat_s",
+                format!("the shortest trial ({shortest} s) must outlast the latest TTL pulse end (mocap delay + sync delay + pulse = {latest} s)"),
+            );
+        }
+        match c.0 {
+            Some(m) => Err(m),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Cohort {
+    /// Load and check a cohort file; the device path is resolved against its folder.
+    pub fn load(path: &Path) -> Result<Cohort> {
+        let spec: CohortSpec = crate::util::load_toml(path)?;
+        spec.check().map_err(|m| Error::bad_input(path, m))?;
+        let dir = path.parent().unwrap_or(Path::new(""));
+        let device_path = dir.join(&spec.device);
+        Ok(Cohort { path: path.to_path_buf(), device_path, spec })
+    }
+
+    /// Whether subject `id` has the sync line.
+    pub fn has_sync(&self, id: &str) -> bool {
+        !self.spec.streams.subjects_without_sync.iter().any(|s| s == id)
+    }
+}
