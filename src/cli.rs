@@ -42,6 +42,15 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Simulate the twin cohort: exo CSVs, mocap C3Ds, truth and manifest under DIR.
+    Simulate {
+        /// Cohort description (TOML).
+        #[arg(long)]
+        cohort: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
@@ -61,6 +70,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 return Err(exocal::Error::Usage("links: only --nominal is supported; calibrated links come from `exocal calibrate`".into()));
             }
             exocal::links::run_nominal(&device, hand_length_cm, &out)
+        }
+        Command::Simulate { cohort, out } => {
+            let s = exocal::twin::run(&cohort, &out)?;
+            let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
+            eprintln!("simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}", s.subjects, s.files, s.bytes, out.display());
+            Ok(())
         }
     }
 }
