@@ -55,23 +55,35 @@ fn one() -> usize {
     1
 }
 
-/// A digit plane entry of `subject.json` (hand frame H): either a unit `normal`, or the
-/// H XY plane turned by `tilt_deg` about H's X axis. Other keys are ignored.
+/// A digit plane entry of `subject.json` (hand frame H). The normal is, in order of
+/// precedence: `normal`; `x_axis × y_axis` (the twin writes these); the H XY plane
+/// turned by `tilt_about_x_deg` (or `tilt_deg`) about H's X axis; +Z_H. Other keys
+/// (`origin_mm`) are ignored: only the plane's orientation is used.
 #[derive(Clone, Debug, Default, Deserialize)]
 pub struct PlaneEntry {
     #[serde(default)]
     pub normal: Option<[f64; 3]>,
     #[serde(default)]
-    pub tilt_deg: Option<f64>,
+    pub x_axis: Option<[f64; 3]>,
+    #[serde(default)]
+    pub y_axis: Option<[f64; 3]>,
+    #[serde(default, alias = "tilt_deg")]
+    pub tilt_about_x_deg: Option<f64>,
 }
 
 impl PlaneEntry {
-    /// The plane normal in H (default +Z_H).
+    /// The plane normal in H (see the type docs).
     pub fn normal(&self) -> Vector3<f64> {
-        if let Some(n) = self.normal {
-            return Vector3::new(n[0], n[1], n[2]);
+        let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+        if let Some(n) = self.normal.map(v).and_then(|n| n.try_normalize(1e-12)) {
+            return n;
         }
-        let tilt = self.tilt_deg.unwrap_or(0.0).to_radians();
+        if let (Some(x), Some(y)) = (self.x_axis, self.y_axis) {
+            if let Some(n) = v(x).cross(&v(y)).try_normalize(1e-12) {
+                return n;
+            }
+        }
+        let tilt = self.tilt_about_x_deg.unwrap_or(0.0).to_radians();
         Rotation3::from_axis_angle(&Vector3::x_axis(), tilt) * Vector3::z()
     }
 }
@@ -133,7 +145,8 @@ pub fn dataset_subjects(dataset: &Path) -> Result<Vec<String>> {
 }
 
 /// Resolve the device: `--device`, else `subject.json`'s `device` as a path relative to
-/// the subject folder, the dataset, or the working directory.
+/// the subject folder, the dataset, or the working directory, else as a device name
+/// `pipelines/devices/<name>.toml` (relative to the working directory).
 fn resolve_device(cli: Option<&Path>, sf: &SubjectFile, subject_dir: &Path, dataset: &Path, sj: &Path) -> Result<PathBuf> {
     if let Some(p) = cli {
         return Ok(p.to_path_buf());
@@ -141,9 +154,9 @@ fn resolve_device(cli: Option<&Path>, sf: &SubjectFile, subject_dir: &Path, data
     let Some(d) = &sf.device else {
         return Err(Error::bad_input(sj, "no 'device' key: pass --device FILE"));
     };
-    let cands = [subject_dir.join(d), dataset.join(d), PathBuf::from(d)];
+    let cands = [subject_dir.join(d), dataset.join(d), PathBuf::from(d), Path::new("pipelines/devices").join(format!("{d}.toml"))];
     cands.into_iter().find(|p| p.is_file()).ok_or_else(|| {
-        Error::bad_input(sj, format!("'device': \"{d}\" is not a device file (looked beside subject.json, in the dataset and the working directory); pass --device FILE"))
+        Error::bad_input(sj, format!("'device': \"{d}\" is not a device file (looked beside subject.json, in the dataset, the working directory and pipelines/devices/); pass --device FILE"))
     })
 }
 
