@@ -51,6 +51,30 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Dataset (DIR/<subject>/subject.json, exo CSV, C3D) → checked per-trial artifacts in BUILD.
+    Ingest {
+        /// Dataset folder.
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Output BUILD folder (BUILD/<subject>/…).
+        #[arg(long)]
+        out: PathBuf,
+        /// Device description (TOML); default: subject.json's `device`.
+        #[arg(long)]
+        device: Option<PathBuf>,
+        /// Ingest the good subjects even when some fail (the exit status is still 2).
+        #[arg(long)]
+        keep_going: bool,
+    },
+    /// Exo ↔ mocap clock offsets (TTL, else cross-correlation) → BUILD/<subject>/sync.json.
+    Sync {
+        /// BUILD folder written by `ingest`.
+        #[arg(long)]
+        build: PathBuf,
+        /// Device description (TOML); default: the one ingest used.
+        #[arg(long)]
+        device: Option<PathBuf>,
+    },
 }
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
@@ -70,6 +94,32 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 return Err(exocal::Error::Usage("links: only --nominal is supported; calibrated links come from `exocal calibrate`".into()));
             }
             exocal::links::run_nominal(&device, hand_length_cm, &out)
+        }
+        Command::Ingest { dataset, out, device, keep_going } => {
+            let r = exocal::ingest::run(&dataset, &out, device.as_deref(), keep_going)?;
+            for w in &r.warnings {
+                eprintln!("warning: {w}");
+            }
+            eprintln!("ingested {} subject(s) into {}", r.ingested.len(), out.display());
+            if r.failed.is_empty() {
+                return Ok(());
+            }
+            for (s, e) in &r.failed {
+                eprintln!("error: subject {s}: {e}");
+            }
+            let names: Vec<&str> = r.failed.iter().map(|(s, _)| s.as_str()).collect();
+            Err(exocal::Error::Usage(format!("{} subject(s) failed and were not ingested: {}", names.len(), names.join(", "))))
+        }
+        Command::Sync { build, device } => {
+            let r = exocal::sync::run(&build, device.as_deref())?;
+            for w in &r.warnings {
+                eprintln!("warning: {w}");
+            }
+            for (s, res) in &r.subjects {
+                let n = |m: &str| res.iter().filter(|x| x.method == m).count();
+                eprintln!("{s}: {} trial(s): ttl {}, xcorr {}, none {}", res.len(), n("ttl"), n("xcorr"), n("none"));
+            }
+            Ok(())
         }
         Command::Simulate { cohort, out } => {
             let s = exocal::twin::run(&cohort, &out)?;
