@@ -37,11 +37,13 @@ pub struct SyncSettings {
     /// Cross-correlation search window [s].
     pub lag_min_s: f64,
     pub lag_max_s: f64,
+    /// Add the mocap distal joint (index PIP, thumb IP) as a second regressor.
+    pub distal_regressor: bool,
 }
 
 impl Default for SyncSettings {
     fn default() -> Self {
-        SyncSettings { ttl_level_v: 2.5, lag_min_s: -3.0, lag_max_s: 3.0 }
+        SyncSettings { ttl_level_v: 2.5, lag_min_s: -3.0, lag_max_s: 3.0, distal_regressor: std::env::var_os("EXOCAL_XCORR_MCP_ONLY").is_none() }
     }
 }
 
@@ -100,10 +102,10 @@ pub fn sync_subject(dir: &Path, summary: &Summary, device: &Device, st: &SyncSet
 
 /// The digit and mocap column whose MCP angle drives the cross-correlation of a trial:
 /// thumb tasks → thumb MCP (θ2); index tasks and the MCP-flexion trial → index MCP (θ1).
-fn xcorr_signal(t: &TrialSummary) -> (&'static str, usize, &'static str) {
+fn xcorr_signal(t: &TrialSummary) -> (&'static str, usize, &'static str, &'static str) {
     match t.task {
-        Some(Task::ThumbFlexion) => ("thumb", 1, "thumb_mcp_rad"),
-        _ => ("index", 0, "index_mcp_rad"),
+        Some(Task::ThumbFlexion) => ("thumb", 1, "thumb_mcp_rad", "thumb_ip_rad"),
+        _ => ("index", 0, "index_mcp_rad", "index_pip_rad"),
     }
 }
 
@@ -134,7 +136,7 @@ pub fn sync_trial(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettin
         warnings.push(format!("trial '{}': static trial without TTL sync: offset 0 (method \"none\")", t.name));
         return Ok((SyncResult { trial: t.name.clone(), offset_s: 0.0, method: "none".into(), quality: 0.0 }, warnings));
     }
-    let (digit, joint, col) = xcorr_signal(t);
+    let (digit, joint, col, distal) = xcorr_signal(t);
     let model = device.digit(digit).map_err(|m| Error::bad_input(&exo_p, m))?;
     let prefix = format!("{digit}_");
     let cols: Vec<&[f64]> =
@@ -151,16 +153,31 @@ pub fn sync_trial(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettin
     let mocap = Table::read(&mp)?;
     let mtime = mocap.f64("time_s", &mp)?;
     let valid = mocap.bool(&format!("{digit}_valid"), &mp)?;
-    let my = mocap.f64(col, &mp)?;
-    let (mut mt, mut mv) = (Vec::new(), Vec::new());
+    let mut names = vec![col.to_string()];
+    if st.distal_regressor {
+        names.push(distal.to_string());
+    }
+    let ys: Vec<&[f64]> = names.iter().map(|c| mocap.f64(c, &mp)).collect::<Result<_>>()?;
+    let mut mt = Vec::new();
+    let mut mv: Vec<Vec<f64>> = vec![Vec::new(); ys.len()];
     for i in 0..mtime.len() {
         if valid[i] {
             mt.push(mtime[i]);
-            mv.push(my[i]);
+            for (v, y) in mv.iter_mut().zip(&ys) {
+                v.push(y[i]);
+            }
         }
     }
+    if mv.len() == 2 {
+        // Second-order terms: the uncalibrated MCP is a smooth nonlinear function of the pose.
+        let (m, d) = (mv[0].clone(), mv[1].clone());
+        mv.push(m.iter().map(|x| x * x).collect());
+        mv.push(d.iter().map(|x| x * x).collect());
+        mv.push(m.iter().zip(&d).map(|(x, y)| x * y).collect());
+    }
+    let refs: Vec<&[f64]> = mv.iter().map(Vec::as_slice).collect();
     let step = 1.0 / t.mocap_rate_hz;
-    match xcorr_offset(exo_time, &exo_y, &mt, &mv, step, st.lag_min_s, st.lag_max_s) {
+    match xcorr_offset_multi(exo_time, &exo_y, &mt, &refs, step, st.lag_min_s, st.lag_max_s) {
         Some(p) => Ok((SyncResult { trial: t.name.clone(), offset_s: p.offset_s, method: "xcorr".into(), quality: p.r }, warnings)),
         None if t.role == Role::Task => Err(Error::bad_input(
             &mp,
@@ -253,7 +270,7 @@ pub struct XcorrPeak {
     pub r: f64,
 }
 
-/// Cross-correlation offset search (see the module docs).
+/// Cross-correlation offset search with one mocap signal (see the module docs).
 ///
 /// * `exo_t`, `exo_y` — exo times [s] (strictly increasing) and the exo signal
 /// * `mocap_t`, `mocap_y` — valid mocap frame times [s] (mocap clock) and the mocap signal
@@ -270,38 +287,118 @@ pub fn xcorr_offset(
     lag_min_s: f64,
     lag_max_s: f64,
 ) -> Option<XcorrPeak> {
-    if !(step_s > 0.0) || !(lag_max_s >= lag_min_s) || mocap_t.len() < 3 || exo_t.len() < 2 {
+    xcorr_offset_multi(exo_t, exo_y, mocap_t, &[mocap_y], step_s, lag_min_s, lag_max_s)
+}
+
+/// Multiple correlation of `y` on the regressors `xs` (with intercept): `R = sqrt(R²)` of
+/// the least-squares fit `y ≈ c0 + Σ ck·xk`. With one regressor it is |Pearson r|
+/// (signed: r itself). `None` when `y` or the regressors are (nearly) constant.
+pub fn multiple_correlation(y: &[f64], xs: &[Vec<f64>]) -> Option<f64> {
+    if xs.len() == 1 {
+        return pearson(y, &xs[0]);
+    }
+    let n = y.len();
+    let k = xs.len();
+    if n < k + 2 {
+        return None;
+    }
+    let my = y.iter().sum::<f64>() / n as f64;
+    let mx: Vec<f64> = xs.iter().map(|x| x.iter().sum::<f64>() / n as f64).collect();
+    let mut a = nalgebra::DMatrix::<f64>::zeros(k, k);
+    let mut b = nalgebra::DVector::<f64>::zeros(k);
+    let mut syy = 0.0;
+    for i in 0..n {
+        let dy = y[i] - my;
+        syy += dy * dy;
+        for p in 0..k {
+            let dp = xs[p][i] - mx[p];
+            b[p] += dp * dy;
+            for q in 0..k {
+                a[(p, q)] += dp * (xs[q][i] - mx[q]);
+            }
+        }
+    }
+    if !(syy > 1e-300) {
+        return None;
+    }
+    let c = a.clone().cholesky()?.solve(&b);
+    let r2 = (c.dot(&b) / syy).clamp(0.0, 1.0);
+    Some(r2.sqrt())
+}
+
+/// Cross-correlation offset search against several mocap signals. The lag is found on
+/// the whole window with the first signal alone (Pearson r, robust); it is then refined
+/// within ±`REFINE_LAGS` grid steps by the multiple correlation
+/// ([`multiple_correlation`]) on all signals, and by a parabola through the refined peak.
+/// The extra regressors absorb the uncalibrated model's mixing of the distal joint into
+/// its MCP estimate, a pose-dependent distortion that otherwise shifts the peak by a few
+/// ms; they are not used for the coarse search, where they could explain a wrong lag.
+/// The refinement uses one fixed set of mocap frames (those inside the exo span at every
+/// lag it tries), so the sample set does not change with the lag.
+pub fn xcorr_offset_multi(
+    exo_t: &[f64],
+    exo_y: &[f64],
+    mocap_t: &[f64],
+    mocap_ys: &[&[f64]],
+    step_s: f64,
+    lag_min_s: f64,
+    lag_max_s: f64,
+) -> Option<XcorrPeak> {
+    if !(step_s > 0.0) || !(lag_max_s >= lag_min_s) || mocap_t.len() < 3 || exo_t.len() < 2 || mocap_ys.is_empty() {
         return None;
     }
     let n_lags = ((lag_max_s - lag_min_s) / step_s).floor() as usize + 1;
     let min_overlap = mocap_t.len().div_ceil(2).max(3);
-    let mut a = Vec::with_capacity(mocap_t.len());
-    let mut b = Vec::with_capacity(mocap_t.len());
-    let mut r = vec![f64::NAN; n_lags];
-    for (k, slot) in r.iter_mut().enumerate() {
+    let (e0, e1) = (exo_t[0], exo_t[exo_t.len() - 1]);
+    // `keep`: frames usable at every lag of the range (a fixed sample set for the refinement).
+    let corr_at = |k: usize, ys: &[&[f64]], keep: Option<(f64, f64)>| -> Option<f64> {
         let lag = lag_min_s + k as f64 * step_s;
-        a.clear();
-        b.clear();
-        for (&t, &y) in mocap_t.iter().zip(mocap_y) {
+        let mut a = Vec::with_capacity(mocap_t.len());
+        let mut b: Vec<Vec<f64>> = vec![Vec::with_capacity(mocap_t.len()); ys.len()];
+        for (j, &t) in mocap_t.iter().enumerate() {
+            if let Some((lo, hi)) = keep {
+                if !(t + lo >= e0 && t + hi <= e1) {
+                    continue;
+                }
+            }
             if let Some(x) = interp(exo_t, exo_y, t + lag) {
                 a.push(x);
-                b.push(y);
+                for (bb, y) in b.iter_mut().zip(ys) {
+                    bb.push(y[j]);
+                }
             }
         }
-        if a.len() >= min_overlap {
-            if let Some(c) = pearson(&a, &b) {
-                *slot = c;
-            }
+        (a.len() >= min_overlap).then(|| multiple_correlation(&a, &b)).flatten()
+    };
+    let r: Vec<f64> = (0..n_lags).map(|k| corr_at(k, &mocap_ys[..1], None).unwrap_or(f64::NAN)).collect();
+    let (mut best, &rb) = r.iter().enumerate().filter(|(_, v)| v.is_finite()).max_by(|x, y| x.1.total_cmp(y.1))?;
+    let mut rr: Vec<f64> = r.clone();
+    if mocap_ys.len() > 1 {
+        let lo = best.saturating_sub(REFINE_LAGS + 1);
+        let hi = (best + REFINE_LAGS + 1).min(n_lags - 1);
+        rr = vec![f64::NAN; n_lags];
+        let keep = Some((lag_min_s + lo as f64 * step_s, lag_min_s + hi as f64 * step_s));
+        for (k, slot) in rr.iter_mut().enumerate().take(hi + 1).skip(lo) {
+            *slot = corr_at(k, mocap_ys, keep).unwrap_or(f64::NAN);
+        }
+        let inner = best.saturating_sub(REFINE_LAGS)..=(best + REFINE_LAGS).min(n_lags - 1);
+        if let Some(k) = inner.filter(|&k| rr[k].is_finite()).max_by(|&x, &y| rr[x].total_cmp(&rr[y])) {
+            best = k;
+        } else {
+            rr = r.clone();
         }
     }
-    let (best, &rb) = r.iter().enumerate().filter(|(_, v)| v.is_finite()).max_by(|x, y| x.1.total_cmp(y.1))?;
-    let (d, peak) = if best > 0 && best + 1 < n_lags && r[best - 1].is_finite() && r[best + 1].is_finite() {
-        parabolic_peak(r[best - 1], rb, r[best + 1])
+    let rb = if rr[best].is_finite() { rr[best] } else { rb };
+    let (d, peak) = if best > 0 && best + 1 < n_lags && rr[best - 1].is_finite() && rr[best + 1].is_finite() {
+        parabolic_peak(rr[best - 1], rb, rr[best + 1])
     } else {
         (0.0, rb)
     };
     Some(XcorrPeak { offset_s: lag_min_s + (best as f64 + d) * step_s, r: peak })
 }
+
+/// Grid steps either side of the coarse peak searched by the multi-signal refinement.
+pub const REFINE_LAGS: usize = 15;
 
 #[cfg(test)]
 mod tests {
