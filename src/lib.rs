@@ -13,19 +13,25 @@
 //! - [`plot`]: figure primitives over plotters with an embedded font.
 //! - [`draw`]: the linkage drawing (paper Fig. 2).
 //! - [`sensitivity`]: the fingertip sensitivity to each virtual link (§6, paper Fig. 4).
+//! - [`twin`]: the digital twin, a deterministic simulator of the whole experiment (§5).
 
+pub mod artifacts;
 pub mod c3d;
 pub mod device;
 pub mod draw;
 pub mod error;
 pub mod geometry;
+pub mod ingest;
 pub mod links;
 pub mod model;
+pub mod mocap;
 pub mod plot;
 pub mod recording;
 pub mod sensitivity;
 pub mod study;
+pub mod sync;
 pub mod track;
+pub mod twin;
 pub mod util;
 
 pub use error::{Error, Result};
