@@ -76,12 +76,42 @@ pub fn quantize_deg(x_deg: f64, bits: u32) -> f64 {
     (x_deg / q).round() * q
 }
 
+/// A radian value whose `to_degrees()` is exactly `deg` where one exists within a few
+/// ulps of `deg.to_radians()`, so a quantised reading is written to the CSV (degrees) as
+/// the exact multiple of the ADC step.
+pub fn rad_for_deg(deg: f64) -> f64 {
+    let r = deg.to_radians();
+    let mut lo = r;
+    let mut hi = r;
+    for _ in 0..4 {
+        if lo.to_degrees() == deg {
+            return lo;
+        }
+        if hi.to_degrees() == deg {
+            return hi;
+        }
+        lo = lo.next_down();
+        hi = hi.next_up();
+    }
+    r
+}
+
+/// The model's angles are wrapped to (−π, π]; a potentiometer reports its own
+/// continuous range (e.g. δ1 in [0°, 240°]). Return `x`, `x + 2π` or `x − 2π`, whichever
+/// lies in `range` [rad], or `None` when none does.
+#[inline]
+pub fn into_range(x: f64, range: (f64, f64)) -> Option<f64> {
+    let tau = std::f64::consts::TAU;
+    [x, x + tau, x - tau].into_iter().find(|y| (range.0..=range.1).contains(y))
+}
+
 /// Why a sample cannot be produced with this donning (→ re-don).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Unreachable {
     /// The inverse model refuses the pose.
     NotClosed(InverseError),
-    /// A reading falls outside the sensor's mechanical range (channel index).
+    /// A reading falls outside the sensor's mechanical range, even shifted by ±360°
+    /// (channel index).
     OutOfRange(usize),
 }
 
@@ -123,13 +153,11 @@ impl ReadingModel<'_> {
         if e.sensor.enabled {
             for x in v.iter_mut() {
                 let deg = x.to_degrees() + normal(noise_rng, 0.0, e.sensor.noise_sd_deg);
-                *x = quantize_deg(deg, e.sensor.quantization_bits).to_radians();
+                *x = rad_for_deg(quantize_deg(deg, e.sensor.quantization_bits));
             }
         }
-        for (k, (x, r)) in v.iter().zip(&self.model.sensor_range).enumerate() {
-            if !(r.0..=r.1).contains(x) {
-                return Err(Unreachable::OutOfRange(k));
-            }
+        for (k, (x, r)) in v.iter_mut().zip(&self.model.sensor_range).enumerate() {
+            *x = into_range(*x, *r).ok_or(Unreachable::OutOfRange(k))?;
         }
         Ok(Sensors::from_slice(kind, &v))
     }

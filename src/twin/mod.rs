@@ -52,7 +52,9 @@
 //!   independent steps per digit.
 //! - Redraws: a donning (links and slippage walk, all three digits together) is drawn
 //!   again when any exo sample of any trial cannot close (inverse refuses) or a reading
-//!   falls outside the sensor's mechanical range (ingest would reject the file).
+//!   falls outside the sensor's mechanical range (ingest would reject the file). Readings
+//!   are written in the sensor's own range (`sensor_range_deg` of the device file), not
+//!   wrapped to (−180°, 180°]: a δ1 of 190° is written as 190°, not −170°.
 //! - Streams: the exo records `round(duration·500)` samples at `i/500 s`. The mocap starts
 //!   at D ~ U(0.2, 2.0) s (own draw per trial) and records until the last exo sample, so
 //!   it misses the first D seconds of every trial. The TTL target `D + U(0.3, 0.8) s` is
