@@ -45,16 +45,10 @@ pub(crate) fn mm_per_unit(units: &str) -> Option<f64> {
 pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     // --- header and parameter-section block header ---------------------------------
     if bytes.len() < BLOCK {
-        return Err(C3dError::header(
-            file,
-            format!("file has {} bytes, a C3D header needs {BLOCK}", bytes.len()),
-        ));
+        return Err(C3dError::header(file, format!("file has {} bytes, a C3D header needs {BLOCK}", bytes.len())));
     }
     if bytes[1] != 0x50 {
-        return Err(C3dError::header(
-            file,
-            format!("byte 2 is 0x{:02X}, expected 0x50 (not a C3D file)", bytes[1]),
-        ));
+        return Err(C3dError::header(file, format!("byte 2 is 0x{:02X}, expected 0x50 (not a C3D file)", bytes[1])));
     }
     let param_block = bytes[0] as usize;
     if param_block == 0 {
@@ -112,8 +106,15 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
             Err(C3dError::param(file, group, name, format!("is {v}, expected a count ≥ 0")))
         }
     };
+    // The header holds counts in 16 bits: more markers or channels cannot be described.
+    let used = |v: f64, group: &str| -> Result<usize, C3dError> {
+        match count(v, group, "USED")? {
+            n if n <= u16::MAX as usize => Ok(n),
+            n => Err(C3dError::param(file, group, "USED", format!("is {n}, expected at most 65535"))),
+        }
+    };
     let n_points = match params.scalar("POINT", "USED", true, file)? {
-        Some(v) => count(v, "POINT", "USED")?,
+        Some(v) => used(v, "POINT")?,
         None => h_points,
     };
     let scale = params.scalar("POINT", "SCALE", false, file)?.unwrap_or(h_scale);
@@ -160,9 +161,8 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     let units_raw = params.strings("POINT", "UNITS", file)?.and_then(|s| s.first().cloned()).unwrap_or_default();
     let units_assumed = units_raw.is_empty();
     let units = if units_assumed { "mm".to_string() } else { units_raw };
-    let unit_mm = mm_per_unit(&units).ok_or_else(|| {
-        C3dError::param(file, "POINT", "UNITS", format!("is \"{units}\", expected mm, cm or m"))
-    })?;
+    let unit_mm = mm_per_unit(&units)
+        .ok_or_else(|| C3dError::param(file, "POINT", "UNITS", format!("is \"{units}\", expected mm, cm or m")))?;
 
     let mut labels = params.strings_continued("POINT", "LABELS", file)?.unwrap_or_default();
     labels.truncate(n_points);
@@ -172,8 +172,8 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
 
     // --- ANALOG ----------------------------------------------------------------------
     let n_analog = match params.scalar("ANALOG", "USED", true, file)? {
-        Some(v) => count(v, "ANALOG", "USED")?,
-        None if h_analog_spf > 0 && h_analog_total % h_analog_spf == 0 => h_analog_total / h_analog_spf,
+        Some(v) => used(v, "ANALOG")?,
+        None if h_analog_spf > 0 && h_analog_total.is_multiple_of(h_analog_spf) => h_analog_total / h_analog_spf,
         None => 0,
     };
     let analog_rate_param = params.scalar("ANALOG", "RATE", false, file)?;
@@ -183,7 +183,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     }
     let spf = if n_analog == 0 {
         0
-    } else if h_analog_total > 0 && h_analog_total % n_analog == 0 {
+    } else if h_analog_total > 0 && h_analog_total.is_multiple_of(n_analog) {
         h_analog_total / n_analog
     } else if let Some(ar) = analog_rate_param.filter(|r| r.is_finite() && *r > 0.0) {
         (ar / rate).round().max(1.0) as usize
@@ -197,16 +197,21 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
             format!("{n_analog} analog channels but neither ANALOG:RATE nor the header give samples per frame"),
         ));
     };
+    if spf > u16::MAX as usize {
+        return Err(C3dError::param(
+            file,
+            "ANALOG",
+            "RATE",
+            format!("gives {spf} analog samples per point frame, expected at most 65535"),
+        ));
+    }
     let analog_rate_hz = if n_analog == 0 {
         analog_rate_param.filter(|r| r.is_finite()).unwrap_or(0.0)
     } else {
         analog_rate_param.filter(|r| r.is_finite() && *r > 0.0).unwrap_or(rate * spf as f64)
     };
-    let mut analog_labels = if n_analog > 0 {
-        params.strings_continued("ANALOG", "LABELS", file)?.unwrap_or_default()
-    } else {
-        Vec::new()
-    };
+    let mut analog_labels =
+        if n_analog > 0 { params.strings_continued("ANALOG", "LABELS", file)?.unwrap_or_default() } else { Vec::new() };
     analog_labels.truncate(n_analog);
     while analog_labels.len() < n_analog {
         analog_labels.push(format!("ANALOG{}", analog_labels.len() + 1));
@@ -219,27 +224,30 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
     if n_analog > 0 {
         a_scale = params.numbers_continued("ANALOG", "SCALE", file)?.map(|(_, v)| v).unwrap_or_default();
         a_offset = match params.numbers_continued("ANALOG", "OFFSET", file)? {
-            Some((NumKind::Int16, v)) if unsigned => v.into_iter().map(|o| if o < 0.0 { o + 65536.0 } else { o }).collect(),
+            Some((NumKind::Int16, v)) if unsigned => {
+                v.into_iter().map(|o| if o < 0.0 { o + 65536.0 } else { o }).collect()
+            }
             Some((_, v)) => v,
             None => Vec::new(),
         };
         gen_scale = params.scalar("ANALOG", "GEN_SCALE", false, file)?.unwrap_or(1.0);
     }
 
-    let manufacturer = ["COMPANY", "SOFTWARE"]
-        .iter()
-        .find_map(|name| {
-            params
-                .strings("MANUFACTURER", name, file)
-                .ok()
-                .flatten()
-                .map(|s| s.join(" ").trim().to_string())
-                .filter(|s| !s.is_empty())
-        });
+    let manufacturer = ["COMPANY", "SOFTWARE"].iter().find_map(|name| {
+        params
+            .strings("MANUFACTURER", name, file)
+            .ok()
+            .flatten()
+            .map(|s| s.join(" ").trim().to_string())
+            .filter(|s| !s.is_empty())
+    });
 
     // --- data section ------------------------------------------------------------------
     let word = if is_float { 4 } else { 2 };
-    let frame_bytes = (n_points * 4 + n_analog * spf) * word;
+    // Counts are at most 2^32 each, so this cannot overflow 64-bit arithmetic.
+    let frame_bytes = (n_points as u64 * 4 + n_analog as u64 * spf as u64) * word as u64;
+    let frame_bytes = usize::try_from(frame_bytes)
+        .map_err(|_| C3dError::param(file, "POINT", "USED", format!("a frame of {frame_bytes} bytes is too large")))?;
     let frames = if frame_bytes == 0 || declared_frames == 0 {
         declared_frames
     } else {
@@ -251,7 +259,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
         let whole = available / frame_bytes;
         if whole >= declared_frames {
             declared_frames
-        } else if available % frame_bytes == 0 && whole > 0 {
+        } else if available.is_multiple_of(frame_bytes) && whole > 0 {
             whole
         } else {
             return Err(C3dError::data(
@@ -283,7 +291,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
                     let v = |k: usize| p.f32([q[4 * k], q[4 * k + 1], q[4 * k + 2], q[4 * k + 3]]);
                     let (x, y, z, r) = (v(0), v(1), v(2), v(3));
                     let valid = r >= 0.0 && x.is_finite() && y.is_finite() && z.is_finite();
-                    points.push(valid.then(|| [x as f64 * unit_mm, y as f64 * unit_mm, z as f64 * unit_mm]));
+                    points.push(valid.then_some([x as f64 * unit_mm, y as f64 * unit_mm, z as f64 * unit_mm]));
                 }
                 for (i, q) in ana.chunks_exact(4).enumerate() {
                     let c = i % n_analog;
@@ -296,7 +304,7 @@ pub(crate) fn read(bytes: &[u8], file: &str) -> Result<C3d, C3dError> {
                     let v = |k: usize| p.i16([q[2 * k], q[2 * k + 1]]);
                     let (x, y, z, r) = (v(0), v(1), v(2), v(3));
                     let valid = r >= 0 && x != i16::MIN && y != i16::MIN && z != i16::MIN;
-                    points.push(valid.then(|| [x as f64 * s_mm, y as f64 * s_mm, z as f64 * s_mm]));
+                    points.push(valid.then_some([x as f64 * s_mm, y as f64 * s_mm, z as f64 * s_mm]));
                 }
                 for (i, q) in ana.chunks_exact(2).enumerate() {
                     let c = i % n_analog;
