@@ -17,9 +17,9 @@ use std::path::{Path, PathBuf};
 pub struct SubjectSpec {
     /// Subject id (`S1` … `S7`), also the folder name.
     pub id: String,
-    /// Hand length [cm].
+    /// Hand length \[cm\].
     pub hand_length_cm: f64,
-    /// Hand width [cm].
+    /// Hand width \[cm\].
     pub hand_width_cm: f64,
 }
 
@@ -41,15 +41,15 @@ pub struct Anthropometry {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Donning {
-    /// v1 = nominal + N(0, σ) per axis [mm].
+    /// v1 = nominal + N(0, σ) per axis \[mm\].
     pub v1_sd_mm: f64,
-    /// (x3, y3), (x4, y4) = nominal + N(0, σ) per axis [mm].
+    /// (x3, y3), (x4, y4) = nominal + N(0, σ) per axis \[mm\].
     pub attachment_sd_mm: f64,
-    /// y2 = `y2_base_mm` × HW / `y2_reference_width_mm` + N(0, `y2_sd_mm`) [mm].
+    /// y2 = `y2_base_mm` × HW / `y2_reference_width_mm` + N(0, `y2_sd_mm`) \[mm\].
     pub y2_base_mm: f64,
-    /// Reference hand width of the y2 model [mm].
+    /// Reference hand width of the y2 model \[mm\].
     pub y2_reference_width_mm: f64,
-    /// σ of y2 [mm].
+    /// σ of y2 \[mm\].
     pub y2_sd_mm: f64,
     /// Give up (bad cohort) after this many re-donnings of one subject.
     pub max_redraws: u32,
@@ -60,13 +60,13 @@ pub struct Donning {
 #[serde(deny_unknown_fields)]
 pub struct FlatPoseError {
     pub enabled: bool,
-    /// Index and middle MCP offset N(mean, sd) [deg].
+    /// Index and middle MCP offset N(mean, sd) \[deg\].
     pub mcp_mean_deg: f64,
     pub mcp_sd_deg: f64,
-    /// Index and middle PIP offset [deg].
+    /// Index and middle PIP offset \[deg\].
     pub pip_mean_deg: f64,
     pub pip_sd_deg: f64,
-    /// Thumb CMC, MCP, IP offsets [deg].
+    /// Thumb CMC, MCP, IP offsets \[deg\].
     pub thumb_cmc_mean_deg: f64,
     pub thumb_cmc_sd_deg: f64,
     pub thumb_mcp_mean_deg: f64,
@@ -84,7 +84,7 @@ pub struct CoflexionError {
     pub finger_ratio: f64,
     /// IP gain on the thumb MCP flexion.
     pub thumb_ratio: f64,
-    /// N(0, σ) per flexion cycle, scaled by the cycle's profile [deg].
+    /// N(0, σ) per flexion cycle, scaled by the cycle's profile \[deg\].
     pub sd_deg: f64,
 }
 
@@ -95,7 +95,7 @@ pub struct TiltError {
     pub enabled: bool,
     /// δ2 gains `gain` × (MCP − flat MCP).
     pub gain: f64,
-    /// Plus N(0, σ) per sample [deg].
+    /// Plus N(0, σ) per sample \[deg\].
     pub sd_deg: f64,
 }
 
@@ -104,7 +104,7 @@ pub struct TiltError {
 #[serde(deny_unknown_fields)]
 pub struct CompressionError {
     pub enabled: bool,
-    /// A [mm].
+    /// A \[mm\].
     pub amplitude_mm: f64,
 }
 
@@ -113,7 +113,7 @@ pub struct CompressionError {
 #[serde(deny_unknown_fields)]
 pub struct SensorError {
     pub enabled: bool,
-    /// N(0, σ) per sample and channel [deg].
+    /// N(0, σ) per sample and channel \[deg\].
     pub noise_sd_deg: f64,
     /// ADC resolution: step = 360° / 2^bits; 0 = no quantisation.
     pub quantization_bits: u32,
@@ -124,7 +124,7 @@ pub struct SensorError {
 #[serde(deny_unknown_fields)]
 pub struct SlippageError {
     pub enabled: bool,
-    /// N(0, σ) per axis per step [mm].
+    /// N(0, σ) per axis per step \[mm\].
     pub step_sd_mm: f64,
 }
 
@@ -156,23 +156,23 @@ impl Errors {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Streams {
-    /// Exoskeleton sample rate [Hz].
+    /// Exoskeleton sample rate \[Hz\].
     pub exo_hz: f64,
-    /// Mocap point rate [Hz].
+    /// Mocap point rate \[Hz\].
     pub mocap_hz: f64,
-    /// Mocap analog rate [Hz] (an integer multiple of `mocap_hz`).
+    /// Mocap analog rate \[Hz\] (an integer multiple of `mocap_hz`).
     pub analog_hz: f64,
-    /// Mocap start after the exo start, uniform in [lo, hi] [s].
+    /// Mocap start after the exo start, uniform in \[lo, hi\] \[s\].
     pub mocap_delay_s: [f64; 2],
-    /// TTL edge at mocap start + U(lo, hi), on the exo's next sample [s].
+    /// TTL edge at mocap start + U(lo, hi), on the exo's next sample \[s\].
     pub sync_after_mocap_s: [f64; 2],
-    /// Pulse length [s].
+    /// Pulse length \[s\].
     pub sync_pulse_s: f64,
-    /// TTL high level [V].
+    /// TTL high level \[V\].
     pub sync_volts: f64,
-    /// Linear rise (and fall) time, centred on the edge [s].
+    /// Linear rise (and fall) time, centred on the edge \[s\].
     pub sync_rise_s: f64,
-    /// Analog noise N(0, σ) [V].
+    /// Analog noise N(0, σ) \[V\].
     pub sync_noise_v: f64,
     /// Subjects whose sync line is missing (no `sync` column, no `SYNC` channel).
     pub subjects_without_sync: Vec<String>,
@@ -186,12 +186,12 @@ pub struct Gaps {
     pub rate_per_s: f64,
     /// Gaps per second per thumb marker.
     pub thumb_rate_per_s: f64,
-    /// Gap length, uniform in [min, max] frames.
+    /// Gap length, uniform in \[min, max\] frames.
     pub min_frames: u32,
     pub max_frames: u32,
 }
 
-/// Marker set and placement (SPEC.md §5 "Default placement"), hand frame H [mm].
+/// Marker set and placement (SPEC.md §5 "Default placement"), hand frame H \[mm\].
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Markers {
@@ -200,17 +200,17 @@ pub struct Markers {
     pub hand_o_mm: [f64; 3],
     pub hand_x_mm: [f64; 3],
     pub hand_y_mm: [f64; 3],
-    /// Index plane z [mm] (digit frame = H shifted along Z).
+    /// Index plane z \[mm\] (digit frame = H shifted along Z).
     pub index_plane_z_mm: f64,
-    /// Middle plane z [mm] (no markers; reported in subject.json).
+    /// Middle plane z \[mm\] (no markers; reported in subject.json).
     pub middle_plane_z_mm: f64,
-    /// Thumb CMC in H [mm].
+    /// Thumb CMC in H \[mm\].
     pub thumb_cmc_mm: [f64; 3],
-    /// Thumb plane = H XY plane turned by this angle about H's X axis [deg].
+    /// Thumb plane = H XY plane turned by this angle about H's X axis \[deg\].
     pub thumb_plane_tilt_deg: f64,
-    /// Joint markers sit this far along the segment's dorsal normal [mm].
+    /// Joint markers sit this far along the segment's dorsal normal \[mm\].
     pub skin_offset_mm: f64,
-    /// Marker noise N(0, σ) per axis [mm].
+    /// Marker noise N(0, σ) per axis \[mm\].
     pub noise_sd_mm: f64,
     pub gaps: Gaps,
 }
@@ -219,19 +219,19 @@ pub struct Markers {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Lab {
-    /// H origin in the lab at rest [mm].
+    /// H origin in the lab at rest \[mm\].
     pub origin_mm: [f64; 3],
-    /// H orientation at rest: rotations about lab X, Y, Z (applied X, then Y, then Z) [deg].
+    /// H orientation at rest: rotations about lab X, Y, Z (applied X, then Y, then Z) \[deg\].
     pub rotation_deg: [f64; 3],
-    /// Slow motion: rotation about each lab axis within ±this [deg].
+    /// Slow motion: rotation about each lab axis within ±this \[deg\].
     pub motion_rotation_deg: f64,
-    /// Slow motion: translation along each lab axis within ±this [mm].
+    /// Slow motion: translation along each lab axis within ±this \[mm\].
     pub motion_translation_mm: f64,
-    /// Frequencies of the two sines per component, uniform in [lo, hi] [Hz].
+    /// Frequencies of the two sines per component, uniform in \[lo, hi\] \[Hz\].
     pub motion_frequency_hz: [f64; 2],
 }
 
-/// Peak amplitude ranges of one task [deg], drawn per repetition.
+/// Peak amplitude ranges of one task \[deg\], drawn per repetition.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskPeaks {
@@ -244,18 +244,18 @@ pub struct TaskPeaks {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Trajectories {
-    /// Reference flat pose [deg]: index and middle (MCP, PIP), thumb (CMC, MCP, IP).
+    /// Reference flat pose \[deg\]: index and middle (MCP, PIP), thumb (CMC, MCP, IP).
     pub flat_finger_deg: [f64; 2],
     pub flat_thumb_deg: [f64; 3],
-    /// Static flat trial [s].
+    /// Static flat trial \[s\].
     pub flat_s: f64,
-    /// φ2 MCP trial [s] and its number of flexion cycles.
+    /// φ2 MCP trial \[s\] and its number of flexion cycles.
     pub mcp_s: f64,
     pub mcp_cycles: u32,
-    /// φ2 peak MCP per cycle [deg]: index and middle, thumb.
+    /// φ2 peak MCP per cycle \[deg\]: index and middle, thumb.
     pub mcp_finger_peak_deg: [f64; 2],
     pub mcp_thumb_peak_deg: [f64; 2],
-    /// Task repetition length [s] and repetitions per task.
+    /// Task repetition length \[s\] and repetitions per task.
     pub task_s: f64,
     pub repetitions: u32,
     pub thumb_flexion: TaskPeaks,
@@ -317,7 +317,7 @@ impl Checker {
             self.fail(key, format!("expected a positive value, found {v}"));
         }
     }
-    /// [lo, hi] with lo ≤ hi, both finite; `nonneg` also requires lo ≥ 0.
+    /// \[lo, hi\] with lo ≤ hi, both finite; `nonneg` also requires lo ≥ 0.
     fn range(&mut self, key: &str, r: [f64; 2], nonneg: bool) {
         if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) || (nonneg && r[0] < 0.0) {
             let what = if nonneg { "[low, high] with 0 <= low <= high" } else { "[low, high] with low <= high" };
@@ -342,7 +342,10 @@ impl CohortSpec {
         for (i, s) in self.subjects.iter().enumerate() {
             let ok_id = !s.id.is_empty() && s.id.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-');
             if !ok_id {
-                c.fail(&format!("subjects[{i}].id"), format!("expected letters, digits, '_' or '-' (a folder name), found '{}'", s.id));
+                c.fail(
+                    &format!("subjects[{i}].id"),
+                    format!("expected letters, digits, '_' or '-' (a folder name), found '{}'", s.id),
+                );
             }
             if !ids.insert(s.id.as_str()) {
                 c.fail(&format!("subjects[{i}].id"), format!("duplicated subject id '{}'", s.id));
@@ -358,7 +361,10 @@ impl CohortSpec {
         }
         c.nonneg("anthropometry.variation_sd", a.variation_sd);
         if a.variation_sd >= 0.25 {
-            c.fail("anthropometry.variation_sd", format!("expected < 0.25 (a relative spread), found {}", a.variation_sd));
+            c.fail(
+                "anthropometry.variation_sd",
+                format!("expected < 0.25 (a relative spread), found {}", a.variation_sd),
+            );
         }
         let d = &self.donning;
         c.nonneg("donning.v1_sd_mm", d.v1_sd_mm);
@@ -404,7 +410,10 @@ impl CohortSpec {
         if s.mocap_hz > 0.0 && s.analog_hz > 0.0 {
             let ratio = s.analog_hz / s.mocap_hz;
             if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() < 1.0 {
-                c.fail("streams.analog_hz", format!("expected an integer multiple of streams.mocap_hz ({}), found {}", s.mocap_hz, s.analog_hz));
+                c.fail(
+                    "streams.analog_hz",
+                    format!("expected an integer multiple of streams.mocap_hz ({}), found {}", s.mocap_hz, s.analog_hz),
+                );
             }
         }
         c.range("streams.mocap_delay_s", s.mocap_delay_s, true);
@@ -431,7 +440,13 @@ impl CohortSpec {
         c.nonneg("markers.gaps.rate_per_s", m.gaps.rate_per_s);
         c.nonneg("markers.gaps.thumb_rate_per_s", m.gaps.thumb_rate_per_s);
         if m.gaps.min_frames == 0 || m.gaps.min_frames > m.gaps.max_frames {
-            c.fail("markers.gaps.min_frames", format!("expected 1 <= min_frames <= max_frames, found {} and {}", m.gaps.min_frames, m.gaps.max_frames));
+            c.fail(
+                "markers.gaps.min_frames",
+                format!(
+                    "expected 1 <= min_frames <= max_frames, found {} and {}",
+                    m.gaps.min_frames, m.gaps.max_frames
+                ),
+            );
         }
         let collinear = {
             let sub = |p: [f64; 3], q: [f64; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
@@ -440,7 +455,10 @@ impl CohortSpec {
             (cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]).sqrt() < 1.0
         };
         if collinear {
-            c.fail("markers.hand_y_mm", "the three hand markers are (nearly) collinear: they cannot define the hand frame".into());
+            c.fail(
+                "markers.hand_y_mm",
+                "the three hand markers are (nearly) collinear: they cannot define the hand frame".into(),
+            );
         }
         let l = &self.lab;
         c.vec3("lab.origin_mm", l.origin_mm);
@@ -466,7 +484,9 @@ impl CohortSpec {
         }
         c.range("trajectories.mcp_finger_peak_deg", t.mcp_finger_peak_deg, false);
         c.range("trajectories.mcp_thumb_peak_deg", t.mcp_thumb_peak_deg, false);
-        for (name, p) in [("thumb_flexion", &t.thumb_flexion), ("index_mcp", &t.index_mcp), ("index_mcp_pip", &t.index_mcp_pip)] {
+        for (name, p) in
+            [("thumb_flexion", &t.thumb_flexion), ("index_mcp", &t.index_mcp), ("index_mcp_pip", &t.index_mcp_pip)]
+        {
             c.range(&format!("trajectories.{name}.mcp_peak_deg"), p.mcp_peak_deg, false);
             c.range(&format!("trajectories.{name}.distal_peak_deg"), p.distal_peak_deg, false);
         }

@@ -22,9 +22,9 @@ use rand_chacha::ChaCha8Rng;
 /// The true geometry of one digit for one donning.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrueDigit {
-    /// True segment lengths (L1, L2, L3) [mm].
+    /// True segment lengths (L1, L2, L3) \[mm\].
     pub segments_mm: [f64; 3],
-    /// True virtual links at donning (x1, y1, x2 = L1, y2 = c1, x3, y3[, x4, y4]) [mm].
+    /// True virtual links at donning (x1, y1, x2 = L1, y2 = c1, x3, y3[, x4, y4]) \[mm\].
     pub links_mm: Vec<f64>,
 }
 
@@ -36,7 +36,13 @@ pub fn draw_segments(ratios: &[f64; 3], hand_length_cm: f64, sd: f64, rng: &mut 
 
 /// True links of one donning: `v1 = nominal + N(0, σ_v1)` per axis, `x2 = L1`,
 /// `y2 = y2_base · HW / HW_ref + N(0, σ_y2)`, attachments `nominal + N(0, σ_att)` per axis.
-pub fn draw_links(spec: &CohortSpec, model: &DigitModel, segments: &[f64; 3], hand_width_cm: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
+pub fn draw_links(
+    spec: &CohortSpec,
+    model: &DigitModel,
+    segments: &[f64; 3],
+    hand_width_cm: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<f64> {
     let d = &spec.donning;
     let nom = &model.nominal_links;
     let mut l = nom.clone();
@@ -50,7 +56,7 @@ pub fn draw_links(spec: &CohortSpec, model: &DigitModel, segments: &[f64; 3], ha
     l
 }
 
-/// Slippage (source 6): the v1 offset of each trial in recording order [mm]. Trials 0 and
+/// Slippage (source 6): the v1 offset of each trial in recording order \[mm\]. Trials 0 and
 /// 1 (the calibration phases) have none; each later trial adds one N(0, σ) step per axis.
 pub fn slippage_walk(spec: &CohortSpec, n_trials: usize, rng: &mut ChaCha8Rng) -> Vec<[f64; 2]> {
     let s = &spec.errors.slippage;
@@ -98,7 +104,7 @@ pub fn rad_for_deg(deg: f64) -> f64 {
 
 /// The model's angles are wrapped to (−π, π]; a potentiometer reports its own
 /// continuous range (e.g. δ1 in [0°, 240°]). Return `x`, `x + 2π` or `x − 2π`, whichever
-/// lies in `range` [rad], or `None` when none does.
+/// lies in `range` \[rad\], or `None` when none does.
 #[inline]
 pub fn into_range(x: f64, range: (f64, f64)) -> Option<f64> {
     let tau = std::f64::consts::TAU;
@@ -119,19 +125,25 @@ pub enum Unreachable {
 pub struct ReadingModel<'a> {
     pub spec: &'a CohortSpec,
     pub model: &'a DigitModel,
-    /// Links of this trial (slippage applied) [mm].
+    /// Links of this trial (slippage applied) \[mm\].
     pub links: Vec<f64>,
-    /// L2 that places J3 (thumb) [mm].
+    /// L2 that places J3 (thumb) \[mm\].
     pub l2: f64,
 }
 
 impl ReadingModel<'_> {
-    /// The exo reading [rad] at one sample.
+    /// The exo reading \[rad\] at one sample.
     ///
-    /// * `theta` — the digit's true modelled joints [rad] (finger MCP, PIP; thumb CMC, MCP, IP)
-    /// * `mcp_flex` — the MCP flexion above the flat pose [rad] (tilting)
+    /// * `theta` — the digit's true modelled joints \[rad\] (finger MCP, PIP; thumb CMC, MCP, IP)
+    /// * `mcp_flex` — the MCP flexion above the flat pose \[rad\] (tilting)
     /// * `tilt_rng`, `noise_rng` — the streams of sources 3 and 5
-    pub fn reading(&self, theta: &[f64], mcp_flex: f64, tilt_rng: &mut ChaCha8Rng, noise_rng: &mut ChaCha8Rng) -> Result<Sensors, Unreachable> {
+    pub fn reading(
+        &self,
+        theta: &[f64],
+        mcp_flex: f64,
+        tilt_rng: &mut ChaCha8Rng,
+        noise_rng: &mut ChaCha8Rng,
+    ) -> Result<Sensors, Unreachable> {
         let e = &self.spec.errors;
         let kind = self.model.kind;
         let mcp = match kind {

@@ -17,7 +17,7 @@
 //!   so the gap draws do not shift the noise);
 //! - gaps: per marker a Poisson number of gaps (rate × recorded seconds; thumb markers
 //!   their own, higher rate), each at a uniform start frame with a uniform length in
-//!   [min, max] frames, clipped to the recording; a gap that would leave all three hand
+//!   \[min, max\] frames, clipped to the recording; a gap that would leave all three hand
 //!   markers missing in some frame is not placed.
 //!
 //! Time: mocap frame f is at exo time `D + f/rate` (D = mocap start after exo start);
@@ -40,8 +40,9 @@ use rand_distr::{Distribution, Poisson};
 use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// Marker names in file order: hand cluster, index, thumb.
-pub const MARKERS: [&str; 11] =
-    ["HAND_O", "HAND_X", "HAND_Y", "IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP", "THB_CMC", "THB_MCP", "THB_IP", "THB_TIP"];
+pub const MARKERS: [&str; 11] = [
+    "HAND_O", "HAND_X", "HAND_Y", "IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP", "THB_CMC", "THB_MCP", "THB_IP", "THB_TIP",
+];
 
 /// Label of the sync channel.
 pub const SYNC_LABEL: &str = "SYNC";
@@ -127,7 +128,7 @@ impl Placement {
     }
 }
 
-/// The four joint markers of a digit in its plane [mm]: base, J2, J3 and tip, each
+/// The four joint markers of a digit in its plane \[mm\]: base, J2, J3 and tip, each
 /// `skin` along `e(φ + π/2)` of the segment starting there (tip: the distal phalanx).
 pub fn digit_markers(model: &DigitModel, theta: &[f64; 3], segments: &[f64; 3], skin: f64) -> [V2<f64>; 4] {
     let j = model.full_joints(theta);
@@ -139,8 +140,15 @@ pub fn digit_markers(model: &DigitModel, theta: &[f64; 3], segments: &[f64; 3], 
     [sk[0] + n(phi1), sk[1] + n(phi2), sk[2] + n(phi3), sk[3] + n(phi3)]
 }
 
-/// The noise-free marker positions in H at one pose [mm], in [`MARKERS`] order.
-pub fn markers_in_h(place: &Placement, index: &DigitModel, thumb: &DigitModel, pose: &[f64; 7], seg_index: &[f64; 3], seg_thumb: &[f64; 3]) -> [Vector3<f64>; 11] {
+/// The noise-free marker positions in H at one pose \[mm\], in [`MARKERS`] order.
+pub fn markers_in_h(
+    place: &Placement,
+    index: &DigitModel,
+    thumb: &DigitModel,
+    pose: &[f64; 7],
+    seg_index: &[f64; 3],
+    seg_thumb: &[f64; 3],
+) -> [Vector3<f64>; 11] {
     let ti = [pose[INDEX[0]], pose[INDEX[1]], 0.0];
     let tt = [pose[THUMB[0]], pose[THUMB[1]], pose[THUMB[2]]];
     let mi = digit_markers(index, &ti, seg_index, place.skin);
@@ -168,13 +176,13 @@ pub struct MocapInput<'a> {
     pub thumb: &'a DigitModel,
     pub true_index: &'a TrueDigit,
     pub true_thumb: &'a TrueDigit,
-    /// Mocap start after exo start [s].
+    /// Mocap start after exo start \[s\].
     pub offset_s: f64,
-    /// Last exo sample time [s]: the mocap records until then.
+    /// Last exo sample time \[s\]: the mocap records until then.
     pub exo_end_s: f64,
-    /// Exo time of the TTL edge, when the subject has the sync line [s].
+    /// Exo time of the TTL edge, when the subject has the sync line \[s\].
     pub ttl_exo_s: Option<f64>,
-    /// Pulse length as the exo emits it [s].
+    /// Pulse length as the exo emits it \[s\].
     pub pulse_s: f64,
 }
 
@@ -187,7 +195,13 @@ pub fn frame_count(offset_s: f64, exo_end_s: f64, rate_hz: f64) -> usize {
 }
 
 /// Simulate one trial's mocap. `rng_*`: lab motion, marker noise, gaps, analog noise.
-pub fn simulate(inp: &MocapInput, rng_lab: &mut ChaCha8Rng, rng_noise: &mut ChaCha8Rng, rng_gaps: &mut ChaCha8Rng, rng_analog: &mut ChaCha8Rng) -> C3d {
+pub fn simulate(
+    inp: &MocapInput,
+    rng_lab: &mut ChaCha8Rng,
+    rng_noise: &mut ChaCha8Rng,
+    rng_gaps: &mut ChaCha8Rng,
+    rng_analog: &mut ChaCha8Rng,
+) -> C3d {
     let spec = inp.spec;
     let st = &spec.streams;
     let mk = &spec.markers;
@@ -200,7 +214,8 @@ pub fn simulate(inp: &MocapInput, rng_lab: &mut ChaCha8Rng, rng_noise: &mut ChaC
     for f in 0..frames {
         let t = inp.offset_s + f as f64 / rate;
         let pose = inp.plan.pose(t);
-        let h = markers_in_h(&place, inp.index, inp.thumb, &pose, &inp.true_index.segments_mm, &inp.true_thumb.segments_mm);
+        let h =
+            markers_in_h(&place, inp.index, inp.thumb, &pose, &inp.true_index.segments_mm, &inp.true_thumb.segments_mm);
         let (r, tr) = lab.at(t);
         for p in h.iter() {
             let q = r * p + tr;
@@ -217,7 +232,11 @@ pub fn simulate(inp: &MocapInput, rng_lab: &mut ChaCha8Rng, rng_noise: &mut ChaC
     for (m, name) in MARKERS.iter().enumerate() {
         let r = if name.starts_with("THB_") { mk.gaps.thumb_rate_per_s } else { mk.gaps.rate_per_s };
         let lambda = r * seconds;
-        let n = if lambda > 0.0 && frames > 0 { Poisson::new(lambda).map(|p| p.sample(rng_gaps) as usize).unwrap_or(0) } else { 0 };
+        let n = if lambda > 0.0 && frames > 0 {
+            Poisson::new(lambda).map(|p| p.sample(rng_gaps) as usize).unwrap_or(0)
+        } else {
+            0
+        };
         for _ in 0..n {
             let start = rng_gaps.random_range(0..frames);
             let len = rng_gaps.random_range(mk.gaps.min_frames..=mk.gaps.max_frames) as usize;

@@ -12,7 +12,7 @@
 //!                                        marker placement, digit planes, trial list
 //! DIR/<subject>/exo/<trial>.csv          SPEC §7 exo recording (`sync` column unless the
 //!                                        subject has no sync line)
-//! DIR/<subject>/mocap/<trial>.c3d        markers [mm] + analog SYNC [V]
+//! DIR/<subject>/mocap/<trial>.c3d        markers \[mm\] + analog SYNC \[V\]
 //! DIR/<subject>/truth/<trial>.json       tests only: mocap_offset_s, true links and
 //!                                        segments per digit, redraws
 //! DIR/<subject>/truth/<trial>_angles.csv tests only: true joint angles at the exo samples
@@ -125,9 +125,14 @@ pub fn stream_rng(seed: u64, subject: usize, stream: Stream, item: u32, attempt:
 pub fn digit_models<'a>(device: &'a Device, device_path: &Path) -> Result<[&'a DigitModel; 3]> {
     let mut out = Vec::new();
     for (name, kind) in DIGITS.iter().zip([DigitKind::Finger, DigitKind::Finger, DigitKind::Thumb]) {
-        let m = device.digit(name).map_err(|m| Error::bad_input(device_path, format!("the twin needs digit '{name}': {m}")))?;
+        let m = device
+            .digit(name)
+            .map_err(|m| Error::bad_input(device_path, format!("the twin needs digit '{name}': {m}")))?;
         if m.kind != kind {
-            return Err(Error::bad_input(device_path, format!("digit '{name}' must be of kind {kind:?}, found {:?}", m.kind)));
+            return Err(Error::bad_input(
+                device_path,
+                format!("digit '{name}' must be of kind {kind:?}, found {:?}", m.kind),
+            ));
         }
         out.push(m);
     }
@@ -139,7 +144,7 @@ pub fn digit_models<'a>(device: &'a Device, device_path: &Path) -> Result<[&'a D
 pub struct Timing {
     /// Number of exo samples.
     pub n: usize,
-    /// Mocap start minus exo start [s].
+    /// Mocap start minus exo start \[s\].
     pub offset_s: f64,
     /// Exo row where the TTL goes high, and its length in rows (sync subjects).
     pub ttl: Option<(usize, usize)>,
@@ -149,15 +154,15 @@ pub struct Timing {
 pub struct TrialOut {
     pub plan: TrialPlan,
     pub timing: Timing,
-    /// Exo sample times [s].
+    /// Exo sample times \[s\].
     pub time_s: Vec<f64>,
     /// The `sync` column (sync subjects).
     pub sync: Option<Vec<f64>>,
-    /// Exo readings [rad] per digit, [`DIGITS`] order.
+    /// Exo readings \[rad\] per digit, [`DIGITS`] order.
     pub readings: [Vec<Sensors>; 3],
-    /// True joint angles at the exo samples [rad].
+    /// True joint angles at the exo samples \[rad\].
     pub angles: Vec<Pose>,
-    /// True links of this trial (slippage applied, before compression) per digit [mm].
+    /// True links of this trial (slippage applied, before compression) per digit \[mm\].
     pub links_mm: [Vec<f64>; 3],
     pub mocap: C3d,
 }
@@ -174,7 +179,16 @@ pub struct SubjectOut {
 }
 
 /// Exo stream of one trial for one donning; `Err` when the donning cannot reach a pose.
-fn exo_trial(spec: &CohortSpec, subject: usize, models: &[&DigitModel; 3], trial_index: usize, plan: &TrialPlan, links: &[Vec<f64>; 3], l2: [f64; 3], n: usize) -> std::result::Result<([Vec<Sensors>; 3], Vec<Pose>), (String, Unreachable)> {
+fn exo_trial(
+    spec: &CohortSpec,
+    subject: usize,
+    models: &[&DigitModel; 3],
+    trial_index: usize,
+    plan: &TrialPlan,
+    links: &[Vec<f64>; 3],
+    l2: [f64; 3],
+    n: usize,
+) -> std::result::Result<([Vec<Sensors>; 3], Vec<Pose>), (String, Unreachable)> {
     let seed = spec.seed;
     let rate = spec.streams.exo_hz;
     let mut readings: [Vec<Sensors>; 3] = Default::default();
@@ -192,7 +206,9 @@ fn exo_trial(spec: &CohortSpec, subject: usize, models: &[&DigitModel; 3], trial
                 1 => MIDDLE.iter().map(|&j| pose[j]).collect(),
                 _ => THUMB.iter().map(|&j| pose[j]).collect(),
             };
-            let r = rm.reading(&theta, flex, &mut tilt, &mut noise).map_err(|u| (format!("{} sample {i} digit {}", plan.name, DIGITS[d]), u))?;
+            let r = rm
+                .reading(&theta, flex, &mut tilt, &mut noise)
+                .map_err(|u| (format!("{} sample {i} digit {}", plan.name, DIGITS[d]), u))?;
             out.push(r);
         }
         readings[d] = out;
@@ -201,14 +217,19 @@ fn exo_trial(spec: &CohortSpec, subject: usize, models: &[&DigitModel; 3], trial
 }
 
 /// Simulate one subject (index into the cohort's subject list) in memory.
-pub fn simulate_subject(cohort: &Cohort, models: &[&DigitModel; 3], subject: usize) -> std::result::Result<SubjectOut, String> {
+pub fn simulate_subject(
+    cohort: &Cohort,
+    models: &[&DigitModel; 3],
+    subject: usize,
+) -> std::result::Result<SubjectOut, String> {
     let spec = &cohort.spec;
     let seed = spec.seed;
     let s = &spec.subjects[subject];
     let has_sync = cohort.has_sync(&s.id);
     let a = &spec.anthropometry;
     let mut rng = stream_rng(seed, subject, Stream::Anatomy, 0, 0);
-    let segments = [a.index, a.middle, a.thumb].map(|r| errors::draw_segments(&r, s.hand_length_cm, a.variation_sd, &mut rng));
+    let segments =
+        [a.index, a.middle, a.thumb].map(|r| errors::draw_segments(&r, s.hand_length_cm, a.variation_sd, &mut rng));
     let flat = trajectories::flat_pose(spec, &mut stream_rng(seed, subject, Stream::FlatPose, 0, 0));
     let plans = trajectories::plan_trials(
         spec,
@@ -239,8 +260,15 @@ pub fn simulate_subject(cohort: &Cohort, models: &[&DigitModel; 3], subject: usi
             segments_mm: segments[d],
             links_mm: errors::draw_links(spec, models[d], &segments[d], s.hand_width_cm, &mut rd),
         });
-        let walks: Vec<Vec<[f64; 2]>> =
-            (0..3).map(|d| errors::slippage_walk(spec, plans.len(), &mut stream_rng(seed, subject, Stream::Slippage, d as u32, attempt))).collect();
+        let walks: Vec<Vec<[f64; 2]>> = (0..3)
+            .map(|d| {
+                errors::slippage_walk(
+                    spec,
+                    plans.len(),
+                    &mut stream_rng(seed, subject, Stream::Slippage, d as u32, attempt),
+                )
+            })
+            .collect();
         let mut trials = Vec::with_capacity(plans.len());
         let mut failed = None;
         for (k, plan) in plans.iter().enumerate() {
@@ -269,7 +297,9 @@ pub fn simulate_subject(cohort: &Cohort, models: &[&DigitModel; 3], subject: usi
             .enumerate()
             .map(|(k, ((readings, angles, links), (plan, timing)))| {
                 let time_s: Vec<f64> = (0..timing.n).map(|i| i as f64 / st.exo_hz).collect();
-                let sync = timing.ttl.map(|(row, len)| (0..timing.n).map(|i| if i >= row && i < row + len { 1.0 } else { 0.0 }).collect());
+                let sync = timing.ttl.map(|(row, len)| {
+                    (0..timing.n).map(|i| if i >= row && i < row + len { 1.0 } else { 0.0 }).collect()
+                });
                 let item = k as u32;
                 let inp = mocap::MocapInput {
                     spec,
@@ -290,7 +320,16 @@ pub fn simulate_subject(cohort: &Cohort, models: &[&DigitModel; 3], subject: usi
                     &mut stream_rng(seed, subject, Stream::Gaps, item, 0),
                     &mut stream_rng(seed, subject, Stream::Analog, item, 0),
                 );
-                TrialOut { plan: plan.clone(), timing: timing.clone(), time_s, sync, readings, angles, links_mm: links, mocap }
+                TrialOut {
+                    plan: plan.clone(),
+                    timing: timing.clone(),
+                    time_s,
+                    sync,
+                    readings,
+                    angles,
+                    links_mm: links,
+                    mocap,
+                }
             })
             .collect();
         return Ok(SubjectOut { spec: s.clone(), has_sync, redraws: attempt, truth, trials });

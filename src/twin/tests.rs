@@ -92,7 +92,11 @@ fn same_seed_gives_identical_files_other_seed_differs_thread_count_irrelevant() 
     assert_eq!(files.len(), s.files);
     let paths: Vec<&str> = files.iter().map(|f| f["path"].as_str().unwrap()).collect();
     assert!(paths.windows(2).all(|w| w[0] < w[1]), "manifest sorted");
-    let e = super::writer::ManifestEntry { path: paths[5].into(), bytes: files[5]["bytes"].as_u64().unwrap(), sha256: files[5]["sha256"].as_str().unwrap().into() };
+    let e = super::writer::ManifestEntry {
+        path: paths[5].into(),
+        bytes: files[5]["bytes"].as_u64().unwrap(),
+        sha256: files[5]["sha256"].as_str().unwrap().into(),
+    };
     let bytes = std::fs::read(a.join(&e.path)).unwrap();
     assert_eq!(bytes.len() as u64, e.bytes);
     // Another seed (two subjects suffice).
@@ -110,7 +114,11 @@ fn same_seed_gives_identical_files_other_seed_differs_thread_count_irrelevant() 
     let d2 = dir.path().join("d");
     super::writer::write_all(&same, &dv, &sim(&same), &d2).unwrap();
     for f in ["S1/exo/flat.csv", "S1/mocap/index_mcp_r1.c3d", "S2/truth/flat.json"] {
-        assert_eq!(std::fs::read(d2.join(f)).unwrap(), std::fs::read(a.join(f)).unwrap(), "{f}: subset of the cohort is the same data");
+        assert_eq!(
+            std::fs::read(d2.join(f)).unwrap(),
+            std::fs::read(a.join(f)).unwrap(),
+            "{f}: subset of the cohort is the same data"
+        );
         assert_ne!(std::fs::read(c.join(f)).unwrap(), std::fs::read(a.join(f)).unwrap(), "{f}: other seed, other data");
     }
 }
@@ -167,11 +175,14 @@ fn error_free_exo_is_the_inverse_and_markers_sit_at_joints_plus_skin() {
     let mut checked_markers = 0;
     for name in ["mcp_flexion", "index_mcp_pip_r2", "thumb_flex_r4"] {
         let exo = ExoRecording::read(&sub.join(format!("exo/{name}.csv")), &dev).unwrap();
-        let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(sub.join(format!("truth/{name}.json"))).unwrap()).unwrap();
+        let truth: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(sub.join(format!("truth/{name}.json"))).unwrap()).unwrap();
         let angles = std::fs::read_to_string(sub.join(format!("truth/{name}_angles.csv"))).unwrap();
-        let rows: Vec<Vec<f64>> = angles.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+        let rows: Vec<Vec<f64>> =
+            angles.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
         assert_eq!(rows.len(), exo.len());
-        let vec_of = |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+        let vec_of =
+            |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
         for (d, dname) in DIGITS.iter().enumerate() {
             let links = vec_of(&truth["digits"][dname]["links_mm"]);
             let segs = vec_of(&truth["digits"][dname]["segments_mm"]);
@@ -212,7 +223,8 @@ fn error_free_exo_is_the_inverse_and_markers_sit_at_joints_plus_skin() {
             let dt = t - V3::new(400.0, 250.0, 900.0);
             assert!(dt.amax() <= 10.0 + 1e-3, "frame {f}: translation {dt:?}");
             let pose = plan.pose(offset + f as f64 / 120.0);
-            let exp = expected_markers(&pose, &s1.truth[0].segments_mm, &s1.truth[2].segments_mm, models[0].k_dip, &c.spec);
+            let exp =
+                expected_markers(&pose, &s1.truth[0].segments_mm, &s1.truth[2].segments_mm, models[0].k_dip, &c.spec);
             for (k, e) in exp.iter().enumerate().skip(3) {
                 let got = r.transpose() * (pt(k) - t);
                 let err = (got - v(*e)).norm();
@@ -293,7 +305,9 @@ fn tilting_adds_the_stated_gain_and_noise_on_delta2_only() {
         let y = reading_diffs(&a, &b, d, kind, ch_d2);
         let x: Vec<f64> = b
             .iter()
-            .flat_map(|s| s.trials.iter().flat_map(|t| t.angles.iter().map(move |p| t.plan.mcp_flexion(p)[d].to_degrees())))
+            .flat_map(|s| {
+                s.trials.iter().flat_map(|t| t.angles.iter().map(move |p| t.plan.mcp_flexion(p)[d].to_degrees()))
+            })
             .collect();
         let (slope, res) = regress(&x, &y);
         assert!((slope - 0.15).abs() < 0.005, "digit {d}: slope {slope}");
@@ -354,7 +368,11 @@ fn compression_reduces_c1_by_the_stated_amount() {
                 l[3] -= 1.5 * p[0].sin();
                 let want = models[0].inverse(&l, 0.0, &theta).unwrap();
                 let got = ta.readings[0][i];
-                assert!((want.alpha2 - got.alpha2).abs() < 1e-12 && (want.beta2 - got.beta2).abs() < 1e-12, "{} sample {i}", ta.plan.name);
+                assert!(
+                    (want.alpha2 - got.alpha2).abs() < 1e-12 && (want.beta2 - got.beta2).abs() < 1e-12,
+                    "{} sample {i}",
+                    ta.plan.name
+                );
                 max_effect = max_effect.max((got.alpha2 - tb.readings[0][i].alpha2).abs().to_degrees());
                 if p[0].abs() < 1e-12 {
                     assert_eq!(got.alpha2, tb.readings[0][i].alpha2);
@@ -396,7 +414,8 @@ fn slippage_walks_v1_with_the_stated_step_after_calibration() {
 fn flat_pose_offsets_have_the_stated_mean_and_sd() {
     let c = cohort();
     let mut rng = stream_rng(7, 0, Stream::FlatPose, 0, 0);
-    let draws: Vec<[f64; 7]> = (0..20000).map(|_| trajectories::flat_pose(&c.spec, &mut rng).map(f64::to_degrees)).collect();
+    let draws: Vec<[f64; 7]> =
+        (0..20000).map(|_| trajectories::flat_pose(&c.spec, &mut rng).map(f64::to_degrees)).collect();
     let want = [(-3.0, 4.0), (0.0, 2.0), (-3.0, 4.0), (0.0, 2.0), (70.0, 5.0), (0.0, 3.0), (-2.0, 3.0)];
     for (j, (m0, s0)) in want.iter().enumerate() {
         let v: Vec<f64> = draws.iter().map(|d| d[j]).collect();
@@ -443,7 +462,13 @@ fn sync_pulse_is_seen_by_both_streams_and_missing_for_s4() {
             assert_eq!(ch.len(), t.mocap.frames * 10);
             let j = ch.iter().position(|v| *v >= 2.5).unwrap();
             let tc = (j as f64 - 1.0 + (2.5 - ch[j - 1]) / (ch[j] - ch[j - 1])) / 1200.0;
-            assert!((t_exo - tc - offset).abs() < 5e-4, "{} {}: edge error {} s", s.spec.id, t.plan.name, t_exo - tc - offset);
+            assert!(
+                (t_exo - tc - offset).abs() < 5e-4,
+                "{} {}: edge error {} s",
+                s.spec.id,
+                t.plan.name,
+                t_exo - tc - offset
+            );
             // The mocap records until the exo ends.
             let last = offset + (t.mocap.frames - 1) as f64 / 120.0;
             let exo_end = *t.time_s.last().unwrap();
@@ -462,7 +487,12 @@ fn gaps_are_invalid_points_thumb_more_often_never_the_whole_hand_cluster() {
             let n = m.labels.len();
             total += m.frames;
             for f in 0..m.frames {
-                assert!((0..3).any(|k| m.points[f * n + k].is_some()), "{} {} frame {f}: hand cluster all missing", s.spec.id, t.plan.name);
+                assert!(
+                    (0..3).any(|k| m.points[f * n + k].is_some()),
+                    "{} {} frame {f}: hand cluster all missing",
+                    s.spec.id,
+                    t.plan.name
+                );
                 index += (3..7).filter(|&k| m.points[f * n + k].is_none()).count();
                 thumb += (7..11).filter(|&k| m.points[f * n + k].is_none()).count();
             }
@@ -486,7 +516,10 @@ fn gaps_are_invalid_points_thumb_more_often_never_the_whole_hand_cluster() {
             }
         }
     }
-    assert!(index > 0 && thumb as f64 > 2.0 * index as f64, "thumb {thumb} vs index {index} missing samples over {total} frames");
+    assert!(
+        index > 0 && thumb as f64 > 2.0 * index as f64,
+        "thumb {thumb} vs index {index} missing samples over {total} frames"
+    );
 }
 
 fn write_cohort(dir: &Path, text: &str) -> PathBuf {
@@ -500,7 +533,8 @@ fn bad_cohort_names_file_and_key_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(COHORT).unwrap();
     let dev = std::fs::canonicalize("pipelines/devices/maestro-twin.toml").unwrap();
-    let text = text.replace("\"../../pipelines/devices/maestro-twin.toml\"", &format!("{:?}", dev.display().to_string()));
+    let text =
+        text.replace("\"../../pipelines/devices/maestro-twin.toml\"", &format!("{:?}", dev.display().to_string()));
     let out = dir.path().join("out");
     // Unknown key.
     let p = write_cohort(dir.path(), &text.replace("amplitude_mm = 1.5", "amplitude_mm = 1.5\namplitude_typo = 2"));
@@ -512,7 +546,10 @@ fn bad_cohort_names_file_and_key_and_writes_nothing() {
     // Negative length.
     let p = write_cohort(dir.path(), &text.replacen("hand_length_cm = 17.2", "hand_length_cm = -17.2", 1));
     let msg = run(&p, &out).unwrap_err().to_string();
-    assert!(msg.contains(&p.display().to_string()) && msg.contains("subjects[1].hand_length_cm") && msg.contains("-17.2"), "{msg}");
+    assert!(
+        msg.contains(&p.display().to_string()) && msg.contains("subjects[1].hand_length_cm") && msg.contains("-17.2"),
+        "{msg}"
+    );
     let p = write_cohort(dir.path(), &text.replace("skin_offset_mm = 3.0", "skin_offset_mm = -3.0"));
     let msg = run(&p, &out).unwrap_err().to_string();
     assert!(msg.contains("markers.skin_offset_mm"), "{msg}");

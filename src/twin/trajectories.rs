@@ -2,10 +2,10 @@
 //! "Trajectories", §3 phases, §4 tasks), with error sources 1 (flat-pose offsets) and
 //! 2 (co-flexion in φ2) folded into the poses, since both change what the hand really does.
 //!
-//! A pose is the seven true joint angles [rad] in [`JOINTS`] order. Every trial is
+//! A pose is the seven true joint angles \[rad\] in [`JOINTS`] order. Every trial is
 //! `pose(t) = flat + Σ_c A_c · s_c(t)`: the subject's true flat pose plus, in each
 //! flexion cycle `c`, a peak amplitude vector `A_c` times the cycle's flex–extend
-//! profile `s(u) = m(1 − |2u − 1|)`, `u` the phase within the cycle in [0, 1] and
+//! profile `s(u) = m(1 − |2u − 1|)`, `u` the phase within the cycle in \[0, 1\] and
 //! `m(τ) = 10τ³ − 15τ⁴ + 6τ⁵` the minimum-jerk blend (zero velocity and acceleration at
 //! rest and at the peak). The profile spans the whole cycle: the digit leaves the flat pose
 //! at once and is back at it at the cycle's end.
@@ -18,7 +18,8 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 /// Joint names of a pose, in order (also the truth CSV columns, with `_deg`).
-pub const JOINTS: [&str; 7] = ["index_mcp", "index_pip", "middle_mcp", "middle_pip", "thumb_cmc", "thumb_mcp", "thumb_ip"];
+pub const JOINTS: [&str; 7] =
+    ["index_mcp", "index_pip", "middle_mcp", "middle_pip", "thumb_cmc", "thumb_mcp", "thumb_ip"];
 
 /// Pose index of each digit's modelled joints: index (MCP, PIP), middle (MCP, PIP),
 /// thumb (CMC, MCP, IP).
@@ -26,7 +27,7 @@ pub const INDEX: [usize; 2] = [0, 1];
 pub const MIDDLE: [usize; 2] = [2, 3];
 pub const THUMB: [usize; 3] = [4, 5, 6];
 
-/// The seven true joint angles [rad].
+/// The seven true joint angles \[rad\].
 pub type Pose = [f64; 7];
 
 /// The role of a trial in the protocol.
@@ -51,15 +52,15 @@ pub struct TrialPlan {
     pub task: Option<Task>,
     /// 1-based repetition (1 for the calibration trials).
     pub repetition: u32,
-    /// Exo recording length [s].
+    /// Exo recording length \[s\].
     pub duration_s: f64,
-    /// The subject's true flat pose [rad].
+    /// The subject's true flat pose \[rad\].
     pub flat: Pose,
-    /// Peak amplitude per cycle, added to `flat` [rad]; cycles share the trial equally.
+    /// Peak amplitude per cycle, added to `flat` \[rad\]; cycles share the trial equally.
     pub cycles: Vec<Pose>,
 }
 
-/// Minimum-jerk blend `m(τ) = 10τ³ − 15τ⁴ + 6τ⁵`, τ clamped to [0, 1].
+/// Minimum-jerk blend `m(τ) = 10τ³ − 15τ⁴ + 6τ⁵`, τ clamped to \[0, 1\].
 #[inline]
 pub fn min_jerk(tau: f64) -> f64 {
     let t = tau.clamp(0.0, 1.0);
@@ -67,7 +68,7 @@ pub fn min_jerk(tau: f64) -> f64 {
 }
 
 impl TrialPlan {
-    /// Which cycle `t` [s] falls in, and the flex–extend profile value there (0 at rest,
+    /// Which cycle `t` \[s\] falls in, and the flex–extend profile value there (0 at rest,
     /// 1 at the peak). Outside [0, duration] the digit is at rest.
     #[inline]
     pub fn profile(&self, t: f64) -> (usize, f64) {
@@ -81,7 +82,7 @@ impl TrialPlan {
         (c, min_jerk(1.0 - (2.0 * u - 1.0).abs()))
     }
 
-    /// The true pose at exo time `t` [s] → [rad].
+    /// The true pose at exo time `t` \[s\] → \[rad\].
     #[inline]
     pub fn pose(&self, t: f64) -> Pose {
         let (c, s) = self.profile(t);
@@ -94,7 +95,7 @@ impl TrialPlan {
         p
     }
 
-    /// The MCP flexion above the flat pose at `t`, per digit (index, middle, thumb) [rad]
+    /// The MCP flexion above the flat pose at `t`, per digit (index, middle, thumb) \[rad\]
     /// (thumb: θ2; its CMC stays put).
     #[inline]
     pub fn mcp_flexion(&self, pose: &Pose) -> [f64; 3] {
@@ -181,7 +182,15 @@ pub fn plan_trials(spec: &CohortSpec, flat: Pose, amp: &mut ChaCha8Rng, cof: &mu
         }
         cycles.push(a);
     }
-    trials.push(TrialPlan { name: "mcp_flexion".into(), role: Role::Mcp, task: None, repetition: 1, duration_s: t.mcp_s, flat, cycles });
+    trials.push(TrialPlan {
+        name: "mcp_flexion".into(),
+        role: Role::Mcp,
+        task: None,
+        repetition: 1,
+        duration_s: t.mcp_s,
+        flat,
+        cycles,
+    });
     let tasks: [(&str, Task, &TaskPeaks, usize, usize); 3] = [
         ("thumb_flex", Task::ThumbFlexion, &t.thumb_flexion, 5, 6),
         ("index_mcp", Task::IndexMcp, &t.index_mcp, 0, 1),

@@ -39,7 +39,7 @@ pub struct Summary {
     pub subjects: usize,
     /// Files written, manifest excluded.
     pub files: usize,
-    /// Their total size [bytes].
+    /// Their total size \[bytes\].
     pub bytes: u64,
     /// Re-donnings per subject.
     pub redraws: Vec<(String, u32)>,
@@ -81,7 +81,7 @@ struct SubjectMeta {
 struct DigitTruth {
     links_mm: Vec<f64>,
     segments_mm: [f64; 3],
-    /// Links at donning, before slippage [mm].
+    /// Links at donning, before slippage \[mm\].
     donning_links_mm: Vec<f64>,
 }
 
@@ -106,13 +106,23 @@ fn json_bytes<T: Serialize>(v: &T) -> Vec<u8> {
 fn subject_meta(cohort: &Cohort, device: &Device, s: &SubjectOut) -> SubjectMeta {
     let m = &cohort.spec.markers;
     let tau = m.thumb_plane_tilt_deg.to_radians();
-    let flat_plane = |z: f64| Plane { origin_mm: [0.0, 0.0, z], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0], tilt_about_x_deg: 0.0 };
+    let flat_plane = |z: f64| Plane {
+        origin_mm: [0.0, 0.0, z],
+        x_axis: [1.0, 0.0, 0.0],
+        y_axis: [0.0, 1.0, 0.0],
+        tilt_about_x_deg: 0.0,
+    };
     let mut digit_planes = BTreeMap::new();
     digit_planes.insert("index".to_string(), flat_plane(m.index_plane_z_mm));
     digit_planes.insert("middle".to_string(), flat_plane(m.middle_plane_z_mm));
     digit_planes.insert(
         "thumb".to_string(),
-        Plane { origin_mm: m.thumb_cmc_mm, x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, tau.cos(), tau.sin()], tilt_about_x_deg: m.thumb_plane_tilt_deg },
+        Plane {
+            origin_mm: m.thumb_cmc_mm,
+            x_axis: [1.0, 0.0, 0.0],
+            y_axis: [0.0, tau.cos(), tau.sin()],
+            tilt_about_x_deg: m.thumb_plane_tilt_deg,
+        },
     );
     SubjectMeta {
         subject: s.spec.id.clone(),
@@ -120,7 +130,10 @@ fn subject_meta(cohort: &Cohort, device: &Device, s: &SubjectOut) -> SubjectMeta
         hand_width_cm: s.spec.hand_width_cm,
         device: device.name.clone(),
         marker_map: MARKERS.iter().map(|n| (n.to_string(), format!("{}{n}", m.label_prefix))).collect(),
-        hand_markers_mm: [("HAND_O", m.hand_o_mm), ("HAND_X", m.hand_x_mm), ("HAND_Y", m.hand_y_mm)].into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        hand_markers_mm: [("HAND_O", m.hand_o_mm), ("HAND_X", m.hand_x_mm), ("HAND_Y", m.hand_y_mm)]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
         digit_planes,
         skin_offset_mm: m.skin_offset_mm,
         trials: s
@@ -153,7 +166,11 @@ fn trial_truth(device: &Device, s: &SubjectOut, t: &TrialOut, exo_hz: f64) -> Tr
             .map(|(d, name)| {
                 (
                     name.to_string(),
-                    DigitTruth { links_mm: t.links_mm[d].clone(), segments_mm: s.truth[d].segments_mm, donning_links_mm: s.truth[d].links_mm.clone() },
+                    DigitTruth {
+                        links_mm: t.links_mm[d].clone(),
+                        segments_mm: s.truth[d].segments_mm,
+                        donning_links_mm: s.truth[d].links_mm.clone(),
+                    },
                 )
             })
             .collect(),
@@ -226,7 +243,10 @@ pub fn write_all(cohort: &Cohort, device: &Device, subjects: &[SubjectOut], out:
     rels.sort();
     let entries: Vec<Result<ManifestEntry>> = rels.par_iter().map(|r| entry(out, r)).collect();
     let entries: Vec<ManifestEntry> = entries.into_iter().collect::<Result<_>>()?;
-    crate::util::write_atomic(&out.join("manifest.json"), &json_bytes(&Manifest { seed: cohort.spec.seed, files: &entries }))?;
+    crate::util::write_atomic(
+        &out.join("manifest.json"),
+        &json_bytes(&Manifest { seed: cohort.spec.seed, files: &entries }),
+    )?;
     Ok(Summary {
         subjects: subjects.len(),
         files: entries.len(),
