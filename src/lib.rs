@@ -12,9 +12,12 @@
 //! - [`c3d`]: the C3D motion-capture format, reader and writer (§6).
 //! - [`plot`]: figure primitives over plotters with an embedded font.
 //! - [`draw`]: the linkage drawing (paper Fig. 2).
+//! - [`calibrate`]: the calibration problem, the LM solver and identifiability (§3).
+//! - [`study`]: weight search, averaging and validation (§4).
 //! - [`sensitivity`]: the fingertip sensitivity to each virtual link (§6, paper Fig. 4).
 
 pub mod c3d;
+pub mod calibrate;
 pub mod device;
 pub mod draw;
 pub mod error;

@@ -1,0 +1,105 @@
+//! Calibration of the virtual links from the two-phase protocol (SPEC.md §3).
+//!
+//! - [`input`]: calibration recordings → [`CalibrationData`](crate::study::data::CalibrationData)
+//!   (decimation, length and stillness checks).
+//! - [`problem`]: the weighted least-squares problem: residuals `sqrt(w_k/N_phase)·Δ`, the
+//!   prior rows, and their exact Jacobian (dual numbers).
+//! - [`lm`]: a Levenberg–Marquardt solver for any [`lm::LeastSquares`] problem.
+//! - [`diagnostics`]: identifiability at the optimum (singular values, standard errors,
+//!   correlated pairs, near-null directions).
+//! - [`synthetic`]: noise-free protocol and tracking data from the inverse model, for tests
+//!   and benches.
+//! - [`run`]: the `exocal calibrate` command.
+//!
+//! The problem is apart from the solver (STYLE.md): [`calibrate_digit`] is the one place
+//! that puts them together with the settings of the pipeline file.
+
+pub mod diagnostics;
+pub mod input;
+pub mod lm;
+pub mod problem;
+pub mod run;
+pub mod synthetic;
+
+use crate::model::DigitModel;
+use crate::study::data::CalibrationData;
+use serde::{Deserialize, Serialize};
+
+pub use diagnostics::Identifiability;
+pub use input::InputChecks;
+pub use lm::{Criterion, LmResult, SolverSettings, Termination};
+pub use problem::{CalibrationProblem, Prior, PriorSettings};
+
+/// Everything a calibration needs besides its data and weights (pipeline file,
+/// `[study.calibration]`; the defaults equal `pipelines/paper.toml`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationSettings {
+    /// Rate the calibration recordings are decimated to [Hz].
+    pub decimate_hz: f64,
+    /// Solver tolerances.
+    pub solver: SolverSettings,
+    /// The prior on the links (SPEC.md §3).
+    pub prior: PriorSettings,
+    /// Checks on the calibration recordings.
+    pub checks: InputChecks,
+}
+
+impl Default for CalibrationSettings {
+    fn default() -> Self {
+        CalibrationSettings {
+            decimate_hz: 100.0,
+            solver: SolverSettings::default(),
+            prior: PriorSettings::default(),
+            checks: InputChecks::default(),
+        }
+    }
+}
+
+impl CalibrationSettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0) {
+            return Err(format!("decimate_hz must be a positive rate, found {}", self.decimate_hz));
+        }
+        self.solver.check()?;
+        self.prior.check()?;
+        self.checks.check()
+    }
+}
+
+/// One digit's calibration: the solver's result and the identifiability at the optimum.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Calibration {
+    /// Calibrated virtual links [mm].
+    pub links_mm: Vec<f64>,
+    /// The solver's report (final cost includes the prior rows).
+    pub solve: LmResult,
+    /// Data part of the final cost: `Σ_k w_k·mean_i Δ_k²` (the paper's f) [rad²].
+    pub data_cost: f64,
+    /// Samples whose linkage did not close at the optimum.
+    pub not_closed: usize,
+}
+
+/// Calibrate one digit from the nominal links (SPEC.md §3).
+///
+/// * `weights` — one per cost term (6 finger, 8 thumb), ≥ 0
+/// * `hand_length_cm` — anchors the x2 prior (Buchholz ratio × hand length)
+/// * `l2` — thumb segment-2 length that places J3 [mm] (ignored for a finger)
+pub fn calibrate_digit(
+    model: &DigitModel,
+    data: &CalibrationData,
+    weights: &[f64],
+    hand_length_cm: f64,
+    l2: f64,
+    settings: &CalibrationSettings,
+) -> Calibration {
+    let prior = Prior::new(model, hand_length_cm, &settings.prior);
+    let problem = CalibrationProblem::new(model, data, weights, prior, l2);
+    let solve = lm::solve(&problem, &model.nominal_links, &settings.solver);
+    let (data_cost, not_closed) = problem.data_cost(&solve.x);
+    Calibration { links_mm: solve.x.clone(), solve, data_cost, not_closed }
+}
+
+#[cfg(test)]
+pub(crate) mod tests;

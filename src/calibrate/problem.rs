@@ -1,0 +1,424 @@
+//! The calibration problem of SPEC.md §3: weighted residuals of the two protocol phases
+//! plus prior rows, with their exact Jacobian.
+//!
+//! Residual rows, in this order:
+//! 1. phase φ1 (flat), for each sample i and each φ1 term k: `sqrt(w_k/N_φ1)·Δ_k^(i)`;
+//! 2. phase φ2 (MCP flexion), likewise with `N_φ2`;
+//! 3. one prior row per link j: `sqrt(λ_j)·(p_j − p̄_j)/σ_j`.
+//!
+//! `Δθ = wrap(θ̂ − θ_ref)`, `Δδ = wrap(δ̂ − δ_meas)` [rad]. So `‖r‖²` is
+//! `Σ_k w_k·mean_i(Δ_k²)` (the paper's f, each phase a mean) plus the prior's share; with
+//! λ = 0 everywhere it is the paper's cost exactly.
+//!
+//! Terms (weight index k = 1…K in this order):
+//! - index/middle: φ1 Δθ1 (ref 0), φ1 Δθ2 (0), φ1 Δδ1, φ1 Δδ2, φ2 Δθ2 (0), φ2 Δδ1;
+//! - thumb: φ1 Δθ1 (ref ψ0 = 70°), φ1 Δθ2 (0), φ1 Δθ3 (0), φ1 Δδ1, φ1 Δδ2',
+//!   φ2 Δθ3 (0), φ2 Δδ1, φ2 Δδ2'.
+//!
+//! The Jacobian comes from [`forward_grad`] (forward-mode dual numbers, exact to rounding).
+
+use super::lm::LeastSquares;
+use crate::geometry::wrap;
+use crate::model::jacobian::forward_grad;
+use crate::model::{DigitKind, DigitModel, Sensors};
+use crate::study::data::CalibrationData;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// Prior settings (pipeline file `[study.calibration.prior]`, SPEC.md §3).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PriorSettings {
+    /// σ of the x2 (segment-1 length) prior as a fraction of its anthropometric mean.
+    pub x2_sigma_fraction: f64,
+    /// λ of the x2 prior.
+    pub x2_lambda: f64,
+    /// σ of every other link's prior, around its nominal value [mm].
+    pub other_sigma_mm: f64,
+    /// λ of every other link's prior.
+    pub other_lambda: f64,
+}
+
+impl Default for PriorSettings {
+    fn default() -> Self {
+        PriorSettings { x2_sigma_fraction: 0.04, x2_lambda: 1.0, other_sigma_mm: 5.0, other_lambda: 1e-6 }
+    }
+}
+
+impl PriorSettings {
+    /// The paper's cost exactly: no prior.
+    pub fn none() -> Self {
+        PriorSettings { x2_lambda: 0.0, other_lambda: 0.0, ..Self::default() }
+    }
+
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("prior.{name} must be > 0, found {v}"))
+            }
+        };
+        let nonneg = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("prior.{name} must be >= 0, found {v}"))
+            }
+        };
+        pos("x2_sigma_fraction", self.x2_sigma_fraction)?;
+        pos("other_sigma_mm", self.other_sigma_mm)?;
+        nonneg("x2_lambda", self.x2_lambda)?;
+        nonneg("other_lambda", self.other_lambda)
+    }
+}
+
+/// The resolved prior of one digit: per link mean p̄ [mm], σ [mm] and λ.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Prior {
+    pub mean_mm: Vec<f64>,
+    pub sigma_mm: Vec<f64>,
+    pub lambda: Vec<f64>,
+}
+
+impl Prior {
+    /// x2: p̄ = Buchholz ratio × hand length (`segments_for_hand(hl)[0]`), σ = fraction of
+    /// it; every other link: p̄ = nominal, σ = `other_sigma_mm`.
+    pub fn new(model: &DigitModel, hand_length_cm: f64, s: &PriorSettings) -> Prior {
+        let n = model.kind.n_links();
+        let mut mean_mm = model.nominal_links.clone();
+        let mut sigma_mm = vec![s.other_sigma_mm; n];
+        let mut lambda = vec![s.other_lambda; n];
+        let l1 = model.segments_for_hand(hand_length_cm)[0];
+        mean_mm[2] = l1;
+        sigma_mm[2] = s.x2_sigma_fraction * l1;
+        lambda[2] = s.x2_lambda;
+        Prior { mean_mm, sigma_mm, lambda }
+    }
+
+    /// No prior rows at all (λ = 0): the paper's cost.
+    pub fn none(model: &DigitModel) -> Prior {
+        let n = model.kind.n_links();
+        Prior { mean_mm: model.nominal_links.clone(), sigma_mm: vec![1.0; n], lambda: vec![0.0; n] }
+    }
+
+    /// Row scale `sqrt(λ_j)/σ_j` [1/mm].
+    fn scale(&self, j: usize) -> f64 {
+        self.lambda[j].sqrt() / self.sigma_mm[j]
+    }
+}
+
+/// What a cost term compares.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Quantity {
+    /// Joint angle slot j against a constant reference [rad].
+    Theta(usize, f64),
+    /// Redundant sensor j (0: δ1, 1: δ2 or δ2') against its measurement.
+    Delta(usize),
+}
+
+/// Which phase a term belongs to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    Flat,
+    Mcp,
+}
+
+/// The term table of SPEC.md §3 for a digit, in weight order.
+fn terms(model: &DigitModel) -> Vec<(Phase, Quantity)> {
+    use Phase::*;
+    use Quantity::*;
+    match model.kind {
+        DigitKind::Finger => {
+            vec![(Flat, Theta(0, 0.0)), (Flat, Theta(1, 0.0)), (Flat, Delta(0)), (Flat, Delta(1)), (Mcp, Theta(1, 0.0)), (Mcp, Delta(0))]
+        }
+        DigitKind::Thumb => vec![
+            (Flat, Theta(0, model.psi0)),
+            (Flat, Theta(1, 0.0)),
+            (Flat, Theta(2, 0.0)),
+            (Flat, Delta(0)),
+            (Flat, Delta(1)),
+            (Mcp, Theta(2, 0.0)),
+            (Mcp, Delta(0)),
+            (Mcp, Delta(1)),
+        ],
+    }
+}
+
+/// Number of cost terms (weights) of a digit kind: 6 finger, 8 thumb.
+pub fn n_terms(kind: DigitKind) -> usize {
+    match kind {
+        DigitKind::Finger => 6,
+        DigitKind::Thumb => 8,
+    }
+}
+
+/// Human-readable names of the cost terms, in weight order (for reports).
+pub fn term_names(kind: DigitKind) -> &'static [&'static str] {
+    match kind {
+        DigitKind::Finger => &["phi1 theta1", "phi1 theta2", "phi1 delta1", "phi1 delta2", "phi2 theta2", "phi2 delta1"],
+        DigitKind::Thumb => &[
+            "phi1 theta1",
+            "phi1 theta2",
+            "phi1 theta3",
+            "phi1 delta1",
+            "phi1 delta2p",
+            "phi2 theta3",
+            "phi2 delta1",
+            "phi2 delta2p",
+        ],
+    }
+}
+
+/// One term ready to evaluate: what it compares and its row scale `sqrt(w_k/N_phase)`.
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    q: Quantity,
+    scale: f64,
+}
+
+/// The calibration problem of one digit: borrows the model and the two phases' data.
+#[derive(Clone, Debug)]
+pub struct CalibrationProblem<'a> {
+    model: &'a DigitModel,
+    data: &'a CalibrationData,
+    flat_terms: Vec<Term>,
+    mcp_terms: Vec<Term>,
+    prior: Prior,
+    l2: f64,
+}
+
+#[inline(always)]
+fn term_value(q: Quantity, theta: &[f64; 3], delta_hat: &[f64; 2], s: &Sensors) -> f64 {
+    match q {
+        Quantity::Theta(j, r) => wrap(theta[j] - r),
+        Quantity::Delta(0) => wrap(delta_hat[0] - s.delta1),
+        Quantity::Delta(_) => wrap(delta_hat[1] - s.delta2),
+    }
+}
+
+impl<'a> CalibrationProblem<'a> {
+    /// Build the problem. `weights` must have one non-negative entry per term (checked
+    /// at the edge: [`check_weights`]); an empty phase contributes no rows.
+    pub fn new(model: &'a DigitModel, data: &'a CalibrationData, weights: &[f64], prior: Prior, l2: f64) -> Self {
+        debug_assert_eq!(weights.len(), n_terms(model.kind));
+        let (nf, nm) = (data.flat.sensors.len().max(1) as f64, data.mcp.sensors.len().max(1) as f64);
+        let mut flat_terms = Vec::new();
+        let mut mcp_terms = Vec::new();
+        for ((phase, q), w) in terms(model).into_iter().zip(weights) {
+            match phase {
+                Phase::Flat => flat_terms.push(Term { q, scale: (w / nf).sqrt() }),
+                Phase::Mcp => mcp_terms.push(Term { q, scale: (w / nm).sqrt() }),
+            }
+        }
+        CalibrationProblem { model, data, flat_terms, mcp_terms, prior, l2 }
+    }
+
+    /// The digit model.
+    pub fn model(&self) -> &DigitModel {
+        self.model
+    }
+
+    /// Number of data rows (without the prior rows).
+    pub fn n_data_rows(&self) -> usize {
+        self.data.flat.sensors.len() * self.flat_terms.len() + self.data.mcp.sensors.len() * self.mcp_terms.len()
+    }
+
+    fn phases(&self) -> [(&[Sensors], &[Term]); 2] {
+        [(&self.data.flat.sensors, &self.flat_terms), (&self.data.mcp.sensors, &self.mcp_terms)]
+    }
+
+    /// Data cost `Σ_k w_k·mean_i Δ_k²` [rad²] and the number of samples that did not close.
+    pub fn data_cost(&self, x: &[f64]) -> (f64, usize) {
+        let mut cost = 0.0;
+        let mut open = 0;
+        for (samples, terms) in self.phases() {
+            for s in samples {
+                let f = self.model.forward(x, self.l2, s);
+                open += usize::from(!f.closed);
+                for t in terms {
+                    let r = t.scale * term_value(t.q, &f.theta, &f.delta_hat, s);
+                    cost += r * r;
+                }
+            }
+        }
+        (cost, open)
+    }
+
+    fn prior_cost(&self, x: &[f64]) -> f64 {
+        (0..x.len()).map(|j| (self.prior.scale(j) * (x[j] - self.prior.mean_mm[j])).powi(2)).sum()
+    }
+
+    /// Weighted data Jacobian (rows in residual order, without the prior rows) [rad/mm].
+    pub fn data_jacobian(&self, x: &[f64]) -> DMatrix<f64> {
+        let n = x.len();
+        let mut j = DMatrix::zeros(self.n_data_rows(), n);
+        let mut row = 0;
+        let mut put = |g: &[f64], scale: f64| {
+            for c in 0..n {
+                j[(row, c)] = scale * g[c];
+            }
+            row += 1;
+        };
+        match self.model.kind {
+            DigitKind::Finger => self.for_each_grad::<6>(x, |_, g, t| put(g, t.scale)),
+            DigitKind::Thumb => self.for_each_grad::<8>(x, |_, g, t| put(g, t.scale)),
+        }
+        j
+    }
+
+    /// Prior rows of the Jacobian: diagonal `sqrt(λ_j)/σ_j` [1/mm].
+    pub fn prior_jacobian(&self) -> DMatrix<f64> {
+        let n = self.prior.lambda.len();
+        DMatrix::from_fn(n, n, |r, c| if r == c { self.prior.scale(r) } else { 0.0 })
+    }
+
+    /// Calls `f(Δ, ∂Δ/∂links, term)` for every data row, in residual order.
+    #[inline(always)]
+    fn for_each_grad<const N: usize>(&self, x: &[f64], mut f: impl FnMut(f64, &[f64; N], &Term)) {
+        for (samples, terms) in self.phases() {
+            if terms.iter().all(|t| t.scale == 0.0) {
+                continue_rows::<N>(samples.len(), terms, &mut f);
+                continue;
+            }
+            for s in samples {
+                let fg = forward_grad::<N>(self.model, x, self.l2, s);
+                for t in terms {
+                    let v = term_value(t.q, &fg.value.theta, &fg.value.delta_hat, s);
+                    let g = match t.q {
+                        Quantity::Theta(j, _) => &fg.d_theta[j],
+                        Quantity::Delta(j) => &fg.d_delta[j],
+                    };
+                    f(v, g, t);
+                }
+            }
+        }
+    }
+
+    fn normal_eq<const N: usize>(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
+        let mut a = [[0.0f64; N]; N];
+        let mut b = [0.0f64; N];
+        let mut cost = 0.0;
+        let mut open = 0;
+        for (samples, terms) in self.phases() {
+            if terms.iter().all(|t| t.scale == 0.0) {
+                // Zero rows: only closure matters.
+                for s in samples {
+                    open += usize::from(!self.model.forward(x, self.l2, s).closed);
+                }
+                continue;
+            }
+            for s in samples {
+                let fg = forward_grad::<N>(self.model, x, self.l2, s);
+                open += usize::from(!fg.value.closed);
+                for t in terms {
+                    if t.scale == 0.0 {
+                        continue;
+                    }
+                    let r = t.scale * term_value(t.q, &fg.value.theta, &fg.value.delta_hat, s);
+                    let g = match t.q {
+                        Quantity::Theta(j, _) => &fg.d_theta[j],
+                        Quantity::Delta(j) => &fg.d_delta[j],
+                    };
+                    cost += r * r;
+                    for p in 0..N {
+                        let gp = t.scale * g[p];
+                        b[p] += gp * r;
+                        for q in p..N {
+                            a[p][q] += gp * t.scale * g[q];
+                        }
+                    }
+                }
+            }
+        }
+        for p in 0..N {
+            let sp = self.prior.scale(p);
+            let rp = sp * (x[p] - self.prior.mean_mm[p]);
+            cost += rp * rp;
+            b[p] += sp * rp;
+            a[p][p] += sp * sp;
+        }
+        for p in 0..N {
+            jtr[p] = b[p];
+            for q in p..N {
+                jtj[(p, q)] = a[p][q];
+                jtj[(q, p)] = a[p][q];
+            }
+        }
+        (cost, open)
+    }
+}
+
+/// Emit zero-scale rows for a phase whose weights are all zero (keeps row order).
+#[inline(always)]
+fn continue_rows<const N: usize>(n: usize, terms: &[Term], f: &mut impl FnMut(f64, &[f64; N], &Term)) {
+    let zero = [0.0; N];
+    for _ in 0..n {
+        for t in terms {
+            f(0.0, &zero, t);
+        }
+    }
+}
+
+impl LeastSquares for CalibrationProblem<'_> {
+    fn n_params(&self) -> usize {
+        self.model.kind.n_links()
+    }
+
+    fn n_residuals(&self) -> usize {
+        self.n_data_rows() + self.n_params()
+    }
+
+    fn residuals(&self, x: &[f64], r: &mut [f64]) -> usize {
+        let mut row = 0;
+        let mut open = 0;
+        for (samples, terms) in self.phases() {
+            for s in samples {
+                let f = self.model.forward(x, self.l2, s);
+                open += usize::from(!f.closed);
+                for t in terms {
+                    r[row] = t.scale * term_value(t.q, &f.theta, &f.delta_hat, s);
+                    row += 1;
+                }
+            }
+        }
+        for j in 0..x.len() {
+            r[row + j] = self.prior.scale(j) * (x[j] - self.prior.mean_mm[j]);
+        }
+        open
+    }
+
+    fn cost(&self, x: &[f64]) -> (f64, usize) {
+        let (c, open) = self.data_cost(x);
+        (c + self.prior_cost(x), open)
+    }
+
+    fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
+        match self.model.kind {
+            DigitKind::Finger => self.normal_eq::<6>(x, jtj, jtr),
+            DigitKind::Thumb => self.normal_eq::<8>(x, jtj, jtr),
+        }
+    }
+
+    fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {
+        let d = self.data_jacobian(x);
+        let p = self.prior_jacobian();
+        let mut j = DMatrix::zeros(d.nrows() + p.nrows(), x.len());
+        j.rows_mut(0, d.nrows()).copy_from(&d);
+        j.rows_mut(d.nrows(), p.nrows()).copy_from(&p);
+        j
+    }
+}
+
+/// Check a weight vector for a digit: K entries, finite, ≥ 0. The message names the digit.
+pub fn check_weights(model: &DigitModel, w: &[f64]) -> Result<(), String> {
+    let k = n_terms(model.kind);
+    if w.len() != k {
+        return Err(format!("digit '{}': expected {k} weights ({}), found {}", model.name, term_names(model.kind).join(", "), w.len()));
+    }
+    if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
+        return Err(format!("digit '{}': weight w{} must be a finite number >= 0, found {v}", model.name, i + 1));
+    }
+    Ok(())
+}

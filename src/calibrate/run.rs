@@ -1,0 +1,151 @@
+//! `exocal calibrate` (SPEC.md §7): the two phase recordings of one donning → a links
+//! file with diagnostics (cost, iterations, termination, identifiability, weights).
+//!
+//! Every digit present in the device and in both recordings is calibrated. Weights come
+//! from an optional JSON file `{"index": [6 numbers], "middle": […], "thumb": [8 numbers]}`;
+//! a digit missing from it gets even weights (all 1). Settings (decimation, solver, prior,
+//! checks) come from the pipeline file's `[study.calibration]` when one is given, else the
+//! defaults (the values of `pipelines/paper.toml`).
+
+use super::{calibrate_digit, diagnostics, problem, CalibrationProblem, CalibrationSettings, Prior};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::links::{DigitLinks, LinksFile};
+use crate::recording::ExoRecording;
+use crate::study::data::CalibrationData;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Arguments of `exocal calibrate`.
+#[derive(Clone, Debug)]
+pub struct CalibrateArgs<'a> {
+    pub device: &'a Path,
+    pub flat: &'a Path,
+    pub mcp: &'a Path,
+    pub weights: Option<&'a Path>,
+    pub hand_length_cm: Option<f64>,
+    pub pipeline: Option<&'a Path>,
+    pub out: &'a Path,
+}
+
+/// One line per calibrated digit, for the terminal.
+#[derive(Clone, Debug)]
+pub struct DigitSummary {
+    pub digit: String,
+    pub cost: f64,
+    pub iterations: usize,
+    pub termination: super::Termination,
+    pub near_null: Vec<String>,
+    pub not_closed: usize,
+}
+
+/// Read a weights file: per digit of the device, K non-negative numbers.
+pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec<f64>>> {
+    let v: serde_json::Value = crate::util::load_json(path)?;
+    let obj = v.as_object().ok_or_else(|| {
+        Error::bad_input(path, "expected a JSON object {\"index\": [6 numbers], \"middle\": [...], \"thumb\": [8 numbers]}")
+    })?;
+    let mut out = BTreeMap::new();
+    for (digit, val) in obj {
+        let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
+        let arr = val
+            .as_array()
+            .ok_or_else(|| Error::bad_input(path, format!("digit '{digit}': expected an array of weights, found {val}")))?;
+        let mut w = Vec::with_capacity(arr.len());
+        for (i, x) in arr.iter().enumerate() {
+            let f = x
+                .as_f64()
+                .ok_or_else(|| Error::bad_input(path, format!("digit '{digit}': weight w{} must be a number, found {x}", i + 1)))?;
+            w.push(f);
+        }
+        problem::check_weights(model, &w).map_err(|m| Error::bad_input(path, m))?;
+        out.insert(digit.clone(), w);
+    }
+    Ok(out)
+}
+
+/// Calibration settings from a pipeline file, or the defaults.
+pub fn load_settings(pipeline: Option<&Path>) -> Result<CalibrationSettings> {
+    match pipeline {
+        Some(p) => Ok(crate::study::settings::Pipeline::load(p)?.study.calibration),
+        None => Ok(CalibrationSettings::default()),
+    }
+}
+
+/// Run `exocal calibrate`; writes the links file atomically.
+pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
+    let device = Device::load(args.device)?;
+    let settings = load_settings(args.pipeline)?;
+    if let Some(hl) = args.hand_length_cm {
+        if !(hl.is_finite() && hl > 0.0) {
+            return Err(Error::Usage(format!("--hand-length-cm must be a positive number, found {hl}")));
+        }
+    }
+    let weights = match args.weights {
+        Some(p) => load_weights(p, &device)?,
+        None => BTreeMap::new(),
+    };
+    let flat = ExoRecording::read(args.flat, &device)?;
+    let mcp = ExoRecording::read(args.mcp, &device)?;
+    let digits: Vec<&String> = device.digits.keys().filter(|d| flat.digits.contains_key(*d) && mcp.digits.contains_key(*d)).collect();
+    if digits.is_empty() {
+        return Err(Error::bad_input(
+            args.flat,
+            format!(
+                "no digit of device '{}' ({}) has columns in both {} and {}",
+                device.name,
+                device.digits.keys().cloned().collect::<Vec<_>>().join(", "),
+                args.flat.display(),
+                args.mcp.display()
+            ),
+        ));
+    }
+    let mut out = BTreeMap::new();
+    let mut summary = Vec::new();
+    for digit in digits {
+        let model = &device.digits[digit];
+        let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
+        super::input::check_data(&data, digit, &flat, &mcp, &settings.checks)?;
+        let w = weights.get(digit).cloned().unwrap_or_else(|| vec![1.0; problem::n_terms(model.kind)]);
+        let hl = args.hand_length_cm.unwrap_or(model.reference_hand_length_cm);
+        let segments_mm = match args.hand_length_cm {
+            Some(h) => model.segments_for_hand(h),
+            None => model.nominal_segments,
+        };
+        let l2 = segments_mm[1];
+        let cal = calibrate_digit(model, &data, &w, hl, l2, &settings);
+        let prior = Prior::new(model, hl, &settings.prior);
+        let problem = CalibrationProblem::new(model, &data, &w, prior.clone(), l2);
+        let ident = diagnostics::identifiability(&problem, &cal.links_mm);
+        let mut extra = serde_json::Map::new();
+        extra.insert("source".into(), "calibrate".into());
+        extra.insert("cost".into(), cal.solve.cost.into());
+        extra.insert("data_cost".into(), cal.data_cost.into());
+        extra.insert("initial_cost".into(), cal.solve.initial_cost.into());
+        extra.insert("iterations".into(), cal.solve.iterations.into());
+        extra.insert("termination".into(), serde_json::to_value(cal.solve.termination).unwrap_or_default());
+        extra.insert("termination_text".into(), cal.solve.termination.to_string().into());
+        extra.insert("not_closed_samples".into(), cal.not_closed.into());
+        extra.insert("samples".into(), serde_json::json!({"flat": data.flat.sensors.len(), "mcp": data.mcp.sensors.len()}));
+        extra.insert("weights".into(), serde_json::to_value(&w).unwrap_or_default());
+        extra.insert("prior".into(), serde_json::to_value(&prior).unwrap_or_default());
+        extra.insert("identifiability".into(), serde_json::to_value(&ident).unwrap_or_default());
+        summary.push(DigitSummary {
+            digit: digit.clone(),
+            cost: cal.solve.cost,
+            iterations: cal.solve.iterations,
+            termination: cal.solve.termination,
+            near_null: ident.near_null.iter().map(|d| d.description.clone()).collect(),
+            not_closed: cal.not_closed,
+        });
+        out.insert(digit.clone(), DigitLinks { links_mm: cal.links_mm, segments_mm, extra });
+    }
+    let mut extra = serde_json::Map::new();
+    if let Some(hl) = args.hand_length_cm {
+        extra.insert("hand_length_cm".into(), hl.into());
+    }
+    extra.insert("flat_recording".into(), args.flat.display().to_string().into());
+    extra.insert("mcp_recording".into(), args.mcp.display().to_string().into());
+    LinksFile { device: device.name.clone(), digits: out, extra }.save(args.out)?;
+    Ok(summary)
+}

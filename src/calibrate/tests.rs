@@ -1,0 +1,269 @@
+//! Tier-2 (exact Jacobian vs finite differences) and tier-3 (recovery) tests of the
+//! calibration (STYLE.md "Tests"), plus a comparison with a quasi-Newton solve (the
+//! paper's fminunc) and the input checks.
+
+use super::lm::LeastSquares;
+use super::synthetic::{protocol, Perturbation, ProtocolShape};
+use super::*;
+use crate::device::Device;
+use crate::model::DigitModel;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+pub(crate) fn twin_device() -> Device {
+    Device::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/devices/maestro-twin.toml")).unwrap()
+}
+
+/// True links of a synthetic donning (nominal plus offsets of a few mm).
+pub(crate) fn true_links(m: &DigitModel) -> Vec<f64> {
+    let off: &[f64] = match m.kind {
+        crate::model::DigitKind::Finger => &[2.5, -2.0, 1.5, 0.8, 1.2, -1.2],
+        crate::model::DigitKind::Thumb => &[2.0, -1.5, 1.0, 0.6, 1.0, -1.0, 0.8, -1.0],
+    };
+    m.nominal_links.iter().zip(off).map(|(a, b)| a + b).collect()
+}
+
+fn settings(prior: PriorSettings) -> CalibrationSettings {
+    CalibrationSettings { prior, ..CalibrationSettings::default() }
+}
+
+fn noisy() -> Perturbation {
+    Perturbation {
+        flat_offset: [(-3f64).to_radians(), 1.5f64.to_radians(), 0.0],
+        coflex: 0.08,
+        noise_rad: 0.15f64.to_radians(),
+        seed: 7,
+    }
+}
+
+const L2: f64 = 35.0;
+const HL: f64 = 18.5;
+
+#[test]
+fn index_recovery_without_prior_fixes_all_but_x2_minus_x3() {
+    let dev = twin_device();
+    let m = dev.digit("index").unwrap();
+    let truth = true_links(m);
+    let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
+    let cal = calibrate_digit(m, &data, &[1.0; 6], HL, L2, &settings(PriorSettings::none()));
+    let x = &cal.links_mm;
+    assert!(cal.solve.cost < 1e-10, "cost {} ({:?})", cal.solve.cost, cal.solve);
+    assert!(cal.solve.termination.converged(), "{:?}", cal.solve.termination);
+    for i in [0, 1, 3, 5] {
+        assert!((x[i] - truth[i]).abs() < 0.05, "link {i}: {} vs {}", x[i], truth[i]);
+    }
+    assert!(((x[2] + x[4]) - (truth[2] + truth[4])).abs() < 0.05, "x2 + x3: {x:?} vs {truth:?}");
+    let problem = CalibrationProblem::new(m, &data, &[1.0; 6], Prior::none(m), L2);
+    let id = diagnostics::identifiability(&problem, x);
+    assert_eq!(id.near_null.len(), 1, "{id:#?}");
+    assert_eq!(id.near_null[0].description, "x2 − x3", "{id:#?}");
+    assert!(id.standard_errors_mm.is_none(), "singular without a prior: {id:#?}");
+    // Every other direction is well determined.
+    let sv = &id.singular_values;
+    assert!(sv[4] / sv[0] > 1e-4, "{sv:?}");
+}
+
+#[test]
+fn thumb_recovery_without_prior_fixes_all_but_x1_plus_x2() {
+    let dev = twin_device();
+    let m = dev.digit("thumb").unwrap();
+    let truth = true_links(m);
+    let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
+    let cal = calibrate_digit(m, &data, &[1.0; 8], HL, L2, &settings(PriorSettings::none()));
+    let x = &cal.links_mm;
+    assert!(cal.solve.cost < 1e-10, "cost {} ({:?})", cal.solve.cost, cal.solve);
+    for i in [1, 3, 4, 5, 6, 7] {
+        assert!((x[i] - truth[i]).abs() < 0.05, "link {i}: {x:?} vs {truth:?}");
+    }
+    assert!(((x[0] - x[2]) - (truth[0] - truth[2])).abs() < 0.05, "x1 − x2: {x:?} vs {truth:?}");
+    let problem = CalibrationProblem::new(m, &data, &[1.0; 8], Prior::none(m), L2);
+    let id = diagnostics::identifiability(&problem, x);
+    assert_eq!(id.near_null.len(), 1, "{id:#?}");
+    assert_eq!(id.near_null[0].description, "x1 + x2", "{id:#?}");
+}
+
+#[test]
+fn default_prior_anchors_x2_and_keeps_determined_combinations() {
+    let dev = twin_device();
+    for (digit, k) in [("index", 6), ("thumb", 8)] {
+        let m = dev.digit(digit).unwrap();
+        let truth = true_links(m);
+        let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
+        let w = vec![1.0; k];
+        let cal = calibrate_digit(m, &data, &w, HL, L2, &CalibrationSettings::default());
+        let x = &cal.links_mm;
+        let anthro = m.segments_for_hand(HL)[0];
+        assert!((x[2] - anthro).abs() < 0.5, "{digit}: x2 {} vs anthropometric {anthro}", x[2]);
+        assert!(cal.solve.termination.converged(), "{digit}: {:?}", cal.solve);
+        let (det, combo): (Vec<usize>, Box<dyn Fn(&[f64]) -> f64>) = if k == 6 {
+            (vec![0, 1, 3, 5], Box::new(|v: &[f64]| v[2] + v[4]))
+        } else {
+            (vec![1, 3, 4, 5, 6, 7], Box::new(|v: &[f64]| v[0] - v[2]))
+        };
+        for i in det {
+            assert!((x[i] - truth[i]).abs() < 0.05, "{digit} link {i}: {x:?} vs {truth:?}");
+        }
+        assert!((combo(x) - combo(&truth)).abs() < 0.05, "{digit}: {x:?} vs {truth:?}");
+        // With the prior rows the standard errors exist; the data Jacobian still has the
+        // free direction.
+        let problem = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &PriorSettings::default()), L2);
+        let id = diagnostics::identifiability(&problem, x);
+        let se = id.standard_errors_mm.as_ref().expect("invertible with the prior");
+        assert!(se.iter().all(|v| v.is_finite()), "{digit}: {se:?}");
+        let free = if k == 6 { "x2 − x3" } else { "x1 + x2" };
+        assert_eq!(id.near_null.iter().map(|d| d.description.as_str()).collect::<Vec<_>>(), vec![free], "{digit}");
+        eprintln!("{digit}: correlated pairs {:?}, sv {:?}", id.correlated_pairs, id.singular_values);
+    }
+}
+
+#[test]
+fn exact_jacobian_matches_finite_differences() {
+    let dev = twin_device();
+    for digit in ["index", "thumb"] {
+        let m = dev.digit(digit).unwrap();
+        let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+        let k = problem::n_terms(m.kind);
+        let w: Vec<f64> = (0..k).map(|i| 0.5 + i as f64).collect();
+        let p = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &PriorSettings::default()), L2);
+        let x = m.nominal_links.clone();
+        let j = p.jacobian(&x);
+        let nr = p.n_residuals();
+        let h = 1e-5;
+        let mut worst: f64 = 0.0;
+        for c in 0..x.len() {
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[c] += h;
+            xm[c] -= h;
+            let (mut rp, mut rm) = (vec![0.0; nr], vec![0.0; nr]);
+            p.residuals(&xp, &mut rp);
+            p.residuals(&xm, &mut rm);
+            let col_scale = (0..nr).map(|r| j[(r, c)].abs()).fold(0.0, f64::max);
+            for r in 0..nr {
+                let fd = (rp[r] - rm[r]) / (2.0 * h);
+                worst = worst.max((fd - j[(r, c)]).abs() / col_scale);
+            }
+        }
+        assert!(worst < 1e-6, "{digit}: worst relative Jacobian error {worst}");
+        // The normal equations agree with the full Jacobian.
+        let n = x.len();
+        let mut a = nalgebra::DMatrix::zeros(n, n);
+        let mut g = nalgebra::DVector::zeros(n);
+        let (cost, _) = p.normal_equations(&x, &mut a, &mut g);
+        let mut r = vec![0.0; nr];
+        p.residuals(&x, &mut r);
+        let rv = nalgebra::DVector::from_vec(r);
+        assert!((cost - rv.norm_squared()).abs() < 1e-12 * cost.max(1e-300));
+        assert!((a - j.transpose() * &j).amax() < 1e-9 * (j.transpose() * &j).amax());
+        assert!((g - j.transpose() * rv).amax() < 1e-12);
+    }
+}
+
+/// The paper's solver family: BFGS with a Moré–Thuente line search on `‖r‖²`.
+struct Fminunc<'a, 'b>(&'a CalibrationProblem<'b>);
+
+impl argmin::core::CostFunction for Fminunc<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.0.cost(x).0)
+    }
+}
+
+impl argmin::core::Gradient for Fminunc<'_, '_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, x: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        let n = x.len();
+        let mut a = nalgebra::DMatrix::zeros(n, n);
+        let mut g = nalgebra::DVector::zeros(n);
+        self.0.normal_equations(x, &mut a, &mut g);
+        Ok(g.iter().map(|v| 2.0 * v).collect())
+    }
+}
+
+#[test]
+fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
+    use argmin::core::Executor;
+    use argmin::solver::linesearch::MoreThuenteLineSearch;
+    use argmin::solver::quasinewton::BFGS;
+    let dev = twin_device();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut worst_gain: f64 = f64::NEG_INFINITY;
+    for draw in 0..20 {
+        let digit = if draw % 2 == 0 { "index" } else { "thumb" };
+        let m = dev.digit(digit).unwrap();
+        let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+        let w: Vec<f64> = (0..problem::n_terms(m.kind)).map(|_| rng.random_range(0.0..10.0)).collect();
+        let s = CalibrationSettings::default();
+        let ours = calibrate_digit(m, &data, &w, HL, L2, &s);
+        let p = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &s.prior), L2);
+        let n = m.nominal_links.len();
+        let eye: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
+        let solver = BFGS::new(MoreThuenteLineSearch::new()).with_tolerance_grad(1e-14).unwrap().with_tolerance_cost(1e-16).unwrap();
+        let res = Executor::new(Fminunc(&p), solver)
+            .configure(|st| st.param(m.nominal_links.clone()).inv_hessian(eye).max_iters(2000))
+            .run();
+        let Ok(res) = res else { continue };
+        let bfgs = res.state().get_best_cost();
+        // How much lower BFGS got, relative to our cost (positive = BFGS better).
+        let gain = (ours.solve.cost - bfgs) / ours.solve.cost;
+        worst_gain = worst_gain.max(gain);
+        assert!(gain <= 1e-8, "draw {draw} ({digit}, w = {w:?}): BFGS {bfgs:e} < LM {:e} ({:?})", ours.solve.cost, ours.solve);
+    }
+    eprintln!("largest relative BFGS improvement over LM: {worst_gain:e}");
+}
+
+#[test]
+fn lm_rejects_steps_that_do_not_close_and_reports_status() {
+    let dev = twin_device();
+    let m = dev.digit("index").unwrap();
+    let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+    let s = CalibrationSettings {
+        solver: SolverSettings { max_iter: 2, ..SolverSettings::default() },
+        ..CalibrationSettings::default()
+    };
+    let cal = calibrate_digit(m, &data, &[1.0; 6], HL, L2, &s);
+    assert_eq!(cal.solve.termination, Termination::MaxIterations);
+    assert_eq!(cal.solve.iterations, 2);
+    assert!(cal.solve.cost < cal.solve.initial_cost);
+    // Every accepted point closes (the start closes).
+    let full = calibrate_digit(m, &data, &[1.0; 6], HL, L2, &CalibrationSettings::default());
+    assert_eq!(full.not_closed, 0);
+    assert!(full.solve.cost <= cal.solve.cost);
+}
+
+#[test]
+fn bad_weights_are_refused_naming_the_digit() {
+    let dev = twin_device();
+    let m = dev.digit("thumb").unwrap();
+    let e = problem::check_weights(m, &[1.0; 6]).unwrap_err();
+    assert!(e.contains("thumb") && e.contains("expected 8"), "{e}");
+    let e = problem::check_weights(m, &[1.0, 1.0, -0.5, 1.0, 1.0, 1.0, 1.0, 1.0]).unwrap_err();
+    assert!(e.contains("w3") && e.contains("-0.5"), "{e}");
+    assert!(problem::check_weights(m, &[0.0; 8]).is_ok());
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("w.json");
+    std::fs::write(&f, r#"{"index": [1, 2, 3, 4, 5, 6], "thumb": [1, 2, 3]}"#).unwrap();
+    let e = run::load_weights(&f, &dev).unwrap_err().to_string();
+    assert!(e.contains("w.json") && e.contains("thumb") && e.contains("found 3"), "{e}");
+    std::fs::write(&f, r#"{"index": [1, 2, 3, 4, 5, 6]}"#).unwrap();
+    assert_eq!(run::load_weights(&f, &dev).unwrap()["index"], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+}
+
+#[test]
+fn input_checks_refuse_short_and_moving_flat_phases() {
+    let dev = twin_device();
+    let m = dev.digit("index").unwrap();
+    let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
+    let c = InputChecks::default();
+    assert!(input::check_phase(&data.flat, &c, true).is_ok());
+    assert!(input::check_phase(&data.mcp, &c, false).is_ok());
+    let e = input::check_phase(&data.mcp, &c, true).unwrap_err();
+    assert!(e.contains("not static"), "{e}");
+    let mut short = data.flat.clone();
+    short.time_s.truncate(40);
+    short.sensors.truncate(40);
+    let e = input::check_phase(&short, &c, true).unwrap_err();
+    assert!(e.contains("too short") && e.contains("40 samples"), "{e}");
+}

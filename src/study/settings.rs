@@ -1,0 +1,75 @@
+//! The pipeline file (SPEC.md §6, `pipelines/paper.toml`): which cohort and device, the
+//! study's seed, sample count and weight range (§4), and the calibration settings (§3).
+//! Parsed with `deny_unknown_fields`: a misspelt key is an error naming the file.
+//!
+//! ```toml
+//! cohort = "datasets/maestro-twin/cohort.toml"
+//! device = "pipelines/devices/maestro-twin.toml"
+//! [study]
+//! seed = 20260201
+//! samples = 500
+//! weight_range = [0.0, 10.0]
+//! [study.calibration]
+//! decimate_hz = 100.0
+//! [study.calibration.solver]  # gtol, xtol, ftol, max_iter, initial_damping
+//! [study.calibration.prior]   # x2_sigma_fraction, x2_lambda, other_sigma_mm, other_lambda
+//! [study.calibration.checks]  # min_duration_s, min_samples, flat_max_alpha2_range_deg
+//! ```
+//! Paths are relative to the working directory (`make` runs from the repository root).
+
+use crate::calibrate::CalibrationSettings;
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Settings of the weight search, averaging and validation (SPEC.md §4).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StudySettings {
+    /// Seed of every random draw of the study.
+    pub seed: u64,
+    /// Weight vectors drawn per subject and digit.
+    pub samples: usize,
+    /// Each weight is drawn uniformly in [low, high].
+    pub weight_range: [f64; 2],
+    /// Subjects to run (ids); absent = every subject of the cohort.
+    #[serde(default)]
+    pub subjects: Option<Vec<String>>,
+    /// Calibration settings.
+    pub calibration: CalibrationSettings,
+}
+
+impl StudySettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        if self.samples == 0 {
+            return Err("study.samples must be >= 1".into());
+        }
+        let [lo, hi] = self.weight_range;
+        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
+            return Err(format!("study.weight_range must be [low, high] with 0 <= low < high, found [{lo}, {hi}]"));
+        }
+        self.calibration.check().map_err(|m| format!("study.calibration.{m}"))
+    }
+}
+
+/// The pipeline file.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    /// Cohort description (TOML).
+    pub cohort: PathBuf,
+    /// Device description (TOML).
+    pub device: PathBuf,
+    /// Study settings.
+    pub study: StudySettings,
+}
+
+impl Pipeline {
+    /// Load and check a pipeline file.
+    pub fn load(path: &Path) -> Result<Pipeline> {
+        let p: Pipeline = crate::util::load_toml(path)?;
+        p.study.check().map_err(|m| Error::bad_input(path, m))?;
+        Ok(p)
+    }
+}
