@@ -73,3 +73,43 @@ impl Pipeline {
         Ok(p)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo(p: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+    }
+
+    #[test]
+    fn pipeline_files_parse_and_paper_calibration_equals_defaults() {
+        let paper = Pipeline::load(&repo("pipelines/paper.toml")).unwrap();
+        assert_eq!(paper.study.samples, 500);
+        assert_eq!(paper.study.weight_range, [0.0, 10.0]);
+        assert_eq!(paper.study.subjects, None);
+        // The CLI's defaults (no --pipeline) are the paper's settings.
+        assert_eq!(paper.study.calibration, CalibrationSettings::default());
+        let ci = Pipeline::load(&repo("pipelines/ci.toml")).unwrap();
+        assert_eq!(ci.study.samples, 50);
+        assert_eq!(ci.study.subjects.as_ref().map(Vec::len), Some(3));
+        assert_eq!(ci.study.calibration, paper.study.calibration);
+        assert_eq!((ci.study.seed, &ci.cohort, &ci.device), (paper.study.seed, &paper.cohort, &paper.device));
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_ranges_are_refused_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = std::fs::read_to_string(repo("pipelines/paper.toml")).unwrap();
+        let f = dir.path().join("p.toml");
+        std::fs::write(&f, text.replace("samples = 500", "sample = 500")).unwrap();
+        let e = Pipeline::load(&f).unwrap_err().to_string();
+        assert!(e.contains("p.toml") && e.contains("sample"), "{e}");
+        std::fs::write(&f, text.replace("weight_range = [0.0, 10.0]", "weight_range = [5.0, 1.0]")).unwrap();
+        let e = Pipeline::load(&f).unwrap_err().to_string();
+        assert!(e.contains("p.toml") && e.contains("weight_range"), "{e}");
+        std::fs::write(&f, text.replace("max_iter = 200", "max_iter = 0")).unwrap();
+        let e = Pipeline::load(&f).unwrap_err().to_string();
+        assert!(e.contains("solver.max_iter"), "{e}");
+    }
+}
