@@ -39,6 +39,20 @@ pub struct DigitSummary {
     pub not_closed: usize,
 }
 
+impl DigitSummary {
+    /// `index: cost 1.2e-4 after 9 iterations, converged (…); free direction(s): x2 − x3`.
+    pub fn line(&self) -> String {
+        let mut s = format!("{}: cost {:.3e} after {} iterations, {}", self.digit, self.cost, self.iterations, self.termination);
+        if !self.near_null.is_empty() {
+            s.push_str(&format!("; not determined by the recordings (held by the prior): {}", self.near_null.join(", ")));
+        }
+        if self.not_closed > 0 {
+            s.push_str(&format!("; warning: {} samples do not close", self.not_closed));
+        }
+        s
+    }
+}
+
 /// Read a weights file: per digit of the device, K non-negative numbers.
 pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec<f64>>> {
     let v: serde_json::Value = crate::util::load_json(path)?;

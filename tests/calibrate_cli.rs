@@ -1,0 +1,100 @@
+//! `exocal calibrate` end to end (SPEC.md §7): recordings written from known links,
+//! calibrated back through the binary; bad inputs exit 2 naming the file.
+
+use exocal::calibrate::synthetic::{protocol, Perturbation, ProtocolShape};
+use exocal::device::Device;
+use exocal::links::LinksFile;
+use exocal::recording::write_exo_csv;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn device_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/devices/maestro-twin.toml")
+}
+
+/// Writes flat.csv and mcp.csv (index + thumb, 500 Hz) from links offset from nominal.
+fn write_recordings(dir: &Path, flat_motion_deg: f64, flat_seconds: f64) -> Device {
+    let dev = Device::load(&device_path()).unwrap();
+    let mut phases = Vec::new();
+    for (name, off) in [("index", vec![2.0, -1.5, 0.0, 0.8, 1.0, -1.0]), ("thumb", vec![1.5, -1.0, 0.0, 0.5, 0.8, -0.8, 0.6, -0.6])] {
+        let m = dev.digit(name).unwrap();
+        let mut links: Vec<f64> = m.nominal_links.iter().zip(&off).map(|(a, b)| a + b).collect();
+        links[2] = m.segments_for_hand(18.5)[0];
+        let mut shape = ProtocolShape::for_kind(m.kind);
+        shape.rate_hz = 500.0;
+        shape.flat_s = flat_seconds;
+        let l2 = m.segments_for_hand(18.5)[1];
+        let mut data = protocol(m, &links, l2, &shape, &Perturbation::default()).unwrap();
+        for (i, s) in data.flat.sensors.iter_mut().enumerate() {
+            s.alpha2 += flat_motion_deg.to_radians() * (i as f64 / 100.0).sin();
+        }
+        phases.push((name, m.kind, data));
+    }
+    for (file, flat) in [("flat.csv", true), ("mcp.csv", false)] {
+        let p = |d: &exocal::study::data::CalibrationData| if flat { d.flat.clone() } else { d.mcp.clone() };
+        let ph: Vec<_> = phases.iter().map(|(n, k, d)| (*n, *k, p(d))).collect();
+        let digits: Vec<_> = ph.iter().map(|(n, k, d)| (*n, *k, d.sensors.as_slice())).collect();
+        write_exo_csv(&dir.join(file), &ph[0].2.time_s, None, &digits, &dev).unwrap();
+    }
+    dev
+}
+
+fn calibrate(dir: &Path, extra: &[&str]) -> std::process::Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_exocal"));
+    c.arg("calibrate").arg("--device").arg(device_path());
+    c.arg("--flat").arg(dir.join("flat.csv")).arg("--mcp").arg(dir.join("mcp.csv"));
+    c.arg("--hand-length-cm").arg("18.5").arg("--out").arg(dir.join("links.json"));
+    c.args(extra);
+    c.output().unwrap()
+}
+
+#[test]
+fn calibrate_writes_links_with_diagnostics() {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = write_recordings(dir.path(), 0.0, 3.0);
+    let out = calibrate(dir.path(), &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("index:") && stderr.contains("x2 − x3"), "{stderr}");
+    let links = LinksFile::load(&dir.path().join("links.json"), &dev).unwrap();
+    assert_eq!(links.digits.keys().collect::<Vec<_>>(), vec!["index", "thumb"]);
+    let idx = &links.digits["index"];
+    let m = dev.digit("index").unwrap();
+    // True y1 = nominal − 1.5 mm comes back.
+    assert!((idx.links_mm[1] - (m.nominal_links[1] - 1.5)).abs() < 0.05, "{:?}", idx.links_mm);
+    // (to 1 ulp: serde_json without `float_roundtrip` may parse the last bit differently)
+    let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * y.abs());
+    assert!(close(idx.segments_mm, m.segments_for_hand(18.5)), "{:?}", idx.segments_mm);
+    for key in ["cost", "iterations", "termination", "identifiability", "weights", "data_cost"] {
+        assert!(idx.extra.contains_key(key), "missing {key}: {:?}", idx.extra.keys());
+    }
+    assert_eq!(idx.extra["samples"]["flat"], 300, "500 Hz decimated to 100 Hz");
+    assert_eq!(idx.extra["weights"], serde_json::json!([1.0, 1.0, 1.0, 1.0, 1.0, 1.0]));
+    assert!(close(links.digits["thumb"].segments_mm, dev.digit("thumb").unwrap().segments_for_hand(18.5)));
+}
+
+#[test]
+fn calibrate_refuses_bad_weights_short_and_moving_recordings() {
+    let dir = tempfile::tempdir().unwrap();
+    write_recordings(dir.path(), 0.0, 3.0);
+    let w = dir.path().join("weights.json");
+    std::fs::write(&w, r#"{"thumb": [1, 1, 1, 1, 1, 1, 1]}"#).unwrap();
+    let out = calibrate(dir.path(), &["--weights", w.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("weights.json") && stderr.contains("thumb"), "{stderr}");
+    assert!(!dir.path().join("links.json").exists(), "nothing written on error");
+
+    write_recordings(dir.path(), 0.0, 0.5);
+    let out = calibrate(dir.path(), &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("flat.csv") && stderr.contains("too short"), "{stderr}");
+
+    write_recordings(dir.path(), 5.0, 3.0);
+    let out = calibrate(dir.path(), &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("flat.csv") && stderr.contains("not static"), "{stderr}");
+    assert!(!dir.path().join("links.json").exists());
+}
