@@ -27,6 +27,30 @@ enum Command {
         #[arg(long, default_value = "-")]
         output: String,
     },
+    /// Calibrate the virtual links from the two protocol recordings of one donning (SPEC §3).
+    Calibrate {
+        /// Device description (TOML).
+        #[arg(long)]
+        device: PathBuf,
+        /// Phase φ1 recording: flat hand, static (exo CSV).
+        #[arg(long)]
+        flat: PathBuf,
+        /// Phase φ2 recording: isolated MCP flexion (exo CSV).
+        #[arg(long)]
+        mcp: PathBuf,
+        /// Weights JSON {"index": [6], "middle": [6], "thumb": [8]}; missing digit: all 1.
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Hand length [cm]: segment lengths and the x2 prior (default: the device's reference hand).
+        #[arg(long)]
+        hand_length_cm: Option<f64>,
+        /// Pipeline file whose [study.calibration] settings to use (default: built-in = paper.toml).
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
+        /// Output links file (JSON) with diagnostics.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Write a links file.
     Links {
         /// Device description (TOML).
@@ -53,6 +77,21 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             }
             if stats.rows_not_closed > 0 {
                 eprintln!("warning: {} of {} rows had a linkage that did not close (see *_closed)", stats.rows_not_closed, stats.rows);
+            }
+            Ok(())
+        }
+        Command::Calibrate { device, flat, mcp, weights, hand_length_cm, pipeline, out } => {
+            let args = exocal::calibrate::run::CalibrateArgs {
+                device: &device,
+                flat: &flat,
+                mcp: &mcp,
+                weights: weights.as_deref(),
+                hand_length_cm,
+                pipeline: pipeline.as_deref(),
+                out: &out,
+            };
+            for d in exocal::calibrate::run::run(&args)? {
+                eprintln!("{}", d.line());
             }
             Ok(())
         }
