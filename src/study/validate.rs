@@ -1,0 +1,227 @@
+//! Validation (SPEC.md §4): per subject, calibrate with even weights (all 1), the averaged
+//! optimal weights and the leave-one-subject-out weights; with those and the uncalibrated
+//! (nominal) links, estimate the tracking trials; per joint MAE [deg] and fingertip MAE
+//! [mm], averaged over the repetitions: thumb MCP, IP, tip; index MCP, PIP, tip.
+//!
+//! Table II numbers: percent change `100·(MAE_uncal − MAE_method)/MAE_uncal` per subject;
+//! the Avg row is the percent change of the cohort-mean MAEs (not the mean of the rows).
+//! All methods use the subject's thumb L2 (a subject constant, not a virtual link).
+
+use super::average::AverageResults;
+use super::data::SubjectData;
+use super::evaluate::{self, SCORED_DIGITS};
+use super::search::{check_subject, l2_for, select};
+use super::settings::StudySettings;
+use crate::calibrate::{calibrate_digit, problem::n_terms, Termination};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The six numbers of a method (SPEC.md §7 `subjects[].mae.<method>.*`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Mae {
+    pub thumb_mcp_deg: f64,
+    pub thumb_ip_deg: f64,
+    pub thumb_tip_mm: f64,
+    pub index_mcp_deg: f64,
+    pub index_pip_deg: f64,
+    pub index_tip_mm: f64,
+}
+
+impl Mae {
+    fn as_array(&self) -> [f64; 6] {
+        [self.thumb_mcp_deg, self.thumb_ip_deg, self.thumb_tip_mm, self.index_mcp_deg, self.index_pip_deg, self.index_tip_mm]
+    }
+    fn from_array(a: [f64; 6]) -> Mae {
+        Mae { thumb_mcp_deg: a[0], thumb_ip_deg: a[1], thumb_tip_mm: a[2], index_mcp_deg: a[3], index_pip_deg: a[4], index_tip_mm: a[5] }
+    }
+    /// `100·(uncal − self)/uncal`, field by field [%].
+    pub fn percent_change_from(&self, uncal: &Mae) -> Mae {
+        let (u, m) = (uncal.as_array(), self.as_array());
+        Mae::from_array(std::array::from_fn(|i| 100.0 * (u[i] - m[i]) / u[i]))
+    }
+    fn mean<'a>(rows: impl Iterator<Item = &'a Mae>) -> Mae {
+        let mut s = [0.0; 6];
+        let mut n = 0usize;
+        for r in rows {
+            for (a, b) in s.iter_mut().zip(r.as_array()) {
+                *a += b;
+            }
+            n += 1;
+        }
+        Mae::from_array(s.map(|v| v / n.max(1) as f64))
+    }
+}
+
+/// MAE per method.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct MethodMae {
+    pub uncalibrated: Mae,
+    pub even: Mae,
+    pub optimal: Mae,
+    pub loso: Mae,
+}
+
+/// Percent change relative to uncalibrated per calibrated method.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct MethodPercent {
+    pub even: Mae,
+    pub optimal: Mae,
+    pub loso: Mae,
+}
+
+impl MethodMae {
+    fn percent(&self) -> MethodPercent {
+        MethodPercent {
+            even: self.even.percent_change_from(&self.uncalibrated),
+            optimal: self.optimal.percent_change_from(&self.uncalibrated),
+            loso: self.loso.percent_change_from(&self.uncalibrated),
+        }
+    }
+}
+
+/// One calibration made for the validation.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MethodCalibration {
+    pub weights: Vec<f64>,
+    pub links_mm: Vec<f64>,
+    pub cost: f64,
+    pub iterations: usize,
+    pub termination: Termination,
+}
+
+/// One subject's validation.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SubjectValidation {
+    pub subject: String,
+    pub hand_length_cm: f64,
+    pub hand_width_cm: f64,
+    pub mae: MethodMae,
+    /// Table II entries [%].
+    pub percent_change: MethodPercent,
+    /// Calibrations per method (`even`, `optimal`, `loso`) and digit.
+    pub calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>>,
+    /// Tracking frames whose linkage did not close, per method, summed over digits.
+    pub frames_not_closed: BTreeMap<String, usize>,
+}
+
+/// The validation stage's output.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ValidationResults {
+    pub subjects: Vec<SubjectValidation>,
+    /// Cohort-mean MAE per method.
+    pub cohort_mean_mae: MethodMae,
+    /// Table II Avg row: percent change of the cohort-mean MAEs [%].
+    pub cohort_percent_change: MethodPercent,
+    /// Mean hand length and width of the subjects [cm].
+    pub mean_hand_length_cm: f64,
+    pub mean_hand_width_cm: f64,
+    /// Wall time of the stage [s].
+    pub wall_time_s: f64,
+}
+
+fn put(mae: &mut Mae, digit: &str, e: &evaluate::DigitErrors) {
+    match digit {
+        "thumb" => {
+            mae.thumb_mcp_deg = e.joint_mae_deg[0];
+            mae.thumb_ip_deg = e.joint_mae_deg[1];
+            mae.thumb_tip_mm = e.tip_mae_mm;
+        }
+        _ => {
+            mae.index_mcp_deg = e.joint_mae_deg[0];
+            mae.index_pip_deg = e.joint_mae_deg[1];
+            mae.index_tip_mm = e.tip_mae_mm;
+        }
+    }
+}
+
+/// Validate every selected subject with even, optimal (averaged) and LOSO weights.
+pub fn run_validate(subjects: &[SubjectData], device: &Device, settings: &StudySettings, average: &AverageResults) -> Result<ValidationResults> {
+    let start = std::time::Instant::now();
+    settings.check().map_err(Error::Usage)?;
+    let chosen = select(subjects, settings)?;
+    for s in &chosen {
+        for d in SCORED_DIGITS {
+            check_subject(s, d)?;
+            let w = average.weights.get(d).ok_or_else(|| Error::Usage(format!("average results have no digit '{d}'")))?;
+            if !w.loso.contains_key(&s.id) {
+                return Err(Error::Usage(format!("average results have no leave-one-out weights for subject {} ({d})", s.id)));
+            }
+        }
+    }
+    let rows: Vec<Result<SubjectValidation>> = chosen
+        .par_iter()
+        .map(|s| {
+            let mut mae = MethodMae::default();
+            let mut calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>> = BTreeMap::new();
+            let mut not_closed: BTreeMap<String, usize> = BTreeMap::new();
+            for d in SCORED_DIGITS {
+                let m = device.digit(d).map_err(Error::Usage)?;
+                let aw = &average.weights[d];
+                let l2 = l2_for(s, m);
+                let seg = evaluate::segments(s, m);
+                let methods: [(&str, Option<Vec<f64>>); 4] = [
+                    ("uncalibrated", None),
+                    ("even", Some(vec![1.0; n_terms(m.kind)])),
+                    ("optimal", Some(aw.mean.clone())),
+                    ("loso", Some(aw.loso[&s.id].clone())),
+                ];
+                for (name, w) in methods {
+                    let links = match w {
+                        None => m.nominal_links.clone(),
+                        Some(w) => {
+                            let c = calibrate_digit(m, &s.calibration[d], &w, s.hand_length_cm, l2, &settings.calibration);
+                            calibrations.entry(name.to_string()).or_default().insert(
+                                d.to_string(),
+                                MethodCalibration {
+                                    weights: w,
+                                    links_mm: c.links_mm.clone(),
+                                    cost: c.solve.cost,
+                                    iterations: c.solve.iterations,
+                                    termination: c.solve.termination,
+                                },
+                            );
+                            c.links_mm
+                        }
+                    };
+                    let e = evaluate::errors(m, &links, l2, &seg, s.trials_for(d));
+                    *not_closed.entry(name.to_string()).or_default() += e.frames_not_closed;
+                    let slot = match name {
+                        "uncalibrated" => &mut mae.uncalibrated,
+                        "even" => &mut mae.even,
+                        "optimal" => &mut mae.optimal,
+                        _ => &mut mae.loso,
+                    };
+                    put(slot, d, &e);
+                }
+            }
+            Ok(SubjectValidation {
+                subject: s.id.clone(),
+                hand_length_cm: s.hand_length_cm,
+                hand_width_cm: s.hand_width_cm,
+                percent_change: mae.percent(),
+                mae,
+                calibrations,
+                frames_not_closed: not_closed,
+            })
+        })
+        .collect();
+    let subjects_out = rows.into_iter().collect::<Result<Vec<_>>>()?;
+    let cohort = MethodMae {
+        uncalibrated: Mae::mean(subjects_out.iter().map(|s| &s.mae.uncalibrated)),
+        even: Mae::mean(subjects_out.iter().map(|s| &s.mae.even)),
+        optimal: Mae::mean(subjects_out.iter().map(|s| &s.mae.optimal)),
+        loso: Mae::mean(subjects_out.iter().map(|s| &s.mae.loso)),
+    };
+    let n = subjects_out.len().max(1) as f64;
+    Ok(ValidationResults {
+        mean_hand_length_cm: subjects_out.iter().map(|s| s.hand_length_cm).sum::<f64>() / n,
+        mean_hand_width_cm: subjects_out.iter().map(|s| s.hand_width_cm).sum::<f64>() / n,
+        cohort_percent_change: cohort.percent(),
+        cohort_mean_mae: cohort,
+        subjects: subjects_out,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
+}
