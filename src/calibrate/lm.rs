@@ -156,6 +156,7 @@ pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings) -> Lm
         return finish(x, f, 0, 0, Termination::Stalled, open);
     }
     let mut m = DMatrix::zeros(n, n);
+    let (mut a_trial, mut g_trial) = (DMatrix::zeros(n, n), DVector::zeros(n));
     loop {
         if g.amax() <= s.gtol {
             return finish(x, f, iterations, accepted, Termination::Converged { criterion: Criterion::Gradient }, open);
@@ -187,16 +188,19 @@ pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings) -> Lm
             return finish(x, f, iterations, accepted, Termination::Converged { criterion: Criterion::Step }, open);
         }
         let xn = &x + &h;
-        let (fn_, open_n) = problem.cost(xn.as_slice());
+        // One pass at the trial point gives its cost and, if accepted, its normal equations
+        // (rejections are rare, so a separate cost-only pass would cost more than it saves).
+        let (fn_, open_n) = problem.normal_equations(xn.as_slice(), &mut a_trial, &mut g_trial);
         let predicted = -(2.0 * h.dot(&g) + h.dot(&(&a * &h)));
         let rho = if fn_.is_finite() && open_n <= open && predicted > 0.0 { (f - fn_) / predicted } else { -1.0 };
         if rho > 0.0 {
             let decrease = f - fn_;
             let f_old = f;
             x = xn;
-            let (f2, o2) = problem.normal_equations(x.as_slice(), &mut a, &mut g);
-            f = f2;
-            open = o2;
+            std::mem::swap(&mut a, &mut a_trial);
+            std::mem::swap(&mut g, &mut g_trial);
+            f = fn_;
+            open = open_n;
             accepted += 1;
             mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
             nu = 2.0;
