@@ -156,15 +156,10 @@ pub fn figure(s: &Sensitivity) -> Figure {
     Figure::new(format!("Fingertip sensitivity to each virtual link ({}, {})", s.digit, s.device), panels, 3)
 }
 
-/// Read the `[sensitivity]` table of a pipeline file, if it has one (other tables are
-/// the study's and are checked there).
+/// The `[sensitivity]` table of a pipeline file (defaults when it has none); the whole
+/// file is checked as the study reads it.
 pub fn settings_from_pipeline(path: &Path) -> Result<SensitivitySettings> {
-    let text = crate::util::read_to_string(path)?;
-    let value: toml::Table = toml::from_str(&text).map_err(|e| Error::bad_input(path, format!("invalid TOML: {e}")))?;
-    match value.get("sensitivity") {
-        None => Ok(SensitivitySettings::default()),
-        Some(v) => v.clone().try_into().map_err(|e| Error::bad_input(path, format!("[sensitivity]: {e}"))),
-    }
+    Ok(crate::study::settings::Pipeline::load(path)?.sensitivity)
 }
 
 /// `exocal sensitivity --device FILE [--pipeline FILE] --out FILE.json [--figure STEM]`.
