@@ -13,6 +13,7 @@
 //! - [`plot`]: figure primitives over plotters with an embedded font.
 //! - [`draw`]: the linkage drawing (paper Fig. 2).
 //! - [`sensitivity`]: the fingertip sensitivity to each virtual link (§6, paper Fig. 4).
+//! - [`report`]: the summary schema, tables, figures and `index.html` of `exocal report` (§4, §6, §7).
 
 pub mod c3d;
 pub mod device;
@@ -23,6 +24,7 @@ pub mod links;
 pub mod model;
 pub mod plot;
 pub mod recording;
+pub mod report;
 pub mod sensitivity;
 pub mod study;
 pub mod track;

@@ -1,0 +1,112 @@
+//! `reports/index.html`: one self-contained page (inline CSS, no network resources) with
+//! every table rendered as HTML and every figure as `<img src="figures/STEM.svg">`,
+//! relative to the page, with a caption each and the paper's numbers beside ours.
+
+use super::figures::FigureEntry;
+use super::summary::Summary;
+use super::tables::{html_escape, Table};
+use std::fmt::Write as _;
+
+const CSS: &str = "body{font-family:'DejaVu Sans',Helvetica,Arial,sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}
+h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ccc}
+table{border-collapse:collapse;margin:0.5em 0;font-size:0.85em}
+th,td{border:1px solid #bbb;padding:2px 6px}th{background:#f0f0f0}
+td.num{text-align:right;font-variant-numeric:tabular-nums}td.neg{color:#c00}
+tfoot td{font-weight:bold;border-top:2px solid #444}
+.wide{overflow-x:auto}figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}
+figcaption{font-size:0.9em;color:#444;max-width:1100px}p.files{font-size:0.85em}
+";
+
+/// A table section: heading, a sentence, the table, links to its files.
+pub struct TableSection<'a> {
+    pub id: &'a str,
+    pub heading: String,
+    pub text: String,
+    pub table: &'a Table,
+    /// File names relative to the page.
+    pub files: Vec<String>,
+}
+
+/// The page. `data` lists the summary and sensitivity files as (path shown, link): an
+/// empty link shows the path as text only (the file is not beside the page).
+pub fn page(s: &Summary, tables: &[TableSection<'_>], figures: &[FigureEntry], data: &[(String, String)]) -> String {
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>exocal report: {}</title>\n<style>\n{CSS}</style>\n</head>\n<body>\n",
+        html_escape(&s.settings.pipeline)
+    );
+    let _ = writeln!(h, "<h1>exocal report: pipeline <code>{}</code></h1>", html_escape(&s.settings.pipeline));
+    let _ = writeln!(
+        h,
+        "<p>{} subjects; seed {}; {} weight draws per subject and digit; device <code>{}</code>. Every number on this page comes from {}; percent changes are <i>100·(MAE<sub>uncal</sub> − MAE<sub>method</sub>)/MAE<sub>uncal</sub></i>, positive = better, negatives in red as in the paper. The Avg rows are the percent change of the cohort-mean MAEs (SPEC §4), not the mean of the rows.</p>",
+        s.subjects.len(),
+        s.settings.seed,
+        s.settings.draws,
+        html_escape(&s.settings.device),
+        data.iter()
+            .map(|(shown, link)| if link.is_empty() {
+                format!("<code>{}</code>", html_escape(shown))
+            } else {
+                format!("<a href=\"{0}\">{0}</a>", html_escape(link))
+            })
+            .collect::<Vec<_>>()
+            .join(" and ")
+    );
+    h.push_str("<nav><p>");
+    let links: Vec<String> = tables
+        .iter()
+        .map(|t| format!("<a href=\"#{}\">{}</a>", t.id, html_escape(&t.heading)))
+        .chain(figures.iter().map(|f| format!("<a href=\"#{}\">{}</a>", f.stem, html_escape(&figure_heading(f)))))
+        .collect();
+    h.push_str(&links.join(" · "));
+    h.push_str("</p></nav>\n");
+
+    for t in tables {
+        let _ = writeln!(h, "<h2 id=\"{}\">{}</h2>", t.id, html_escape(&t.heading));
+        if !t.text.is_empty() {
+            let _ = writeln!(h, "<p>{}</p>", html_escape(&t.text));
+        }
+        let _ = writeln!(h, "<div class=\"wide\">\n{}</div>", t.table.to_html());
+        if !t.files.is_empty() {
+            let files: Vec<String> =
+                t.files.iter().map(|f| format!("<a href=\"{0}\">{0}</a>", html_escape(f))).collect();
+            let _ = writeln!(h, "<p class=\"files\">Files: {}</p>", files.join(", "));
+        }
+    }
+    for f in figures {
+        let svg = format!("figures/{}.svg", f.stem);
+        let png = format!("figures/{}.png", f.stem);
+        let _ = writeln!(
+            h,
+            "<h2 id=\"{}\">{}</h2>\n<figure>\n<img src=\"{svg}\" alt=\"{}\">\n<figcaption>{} <a href=\"{png}\">PNG</a></figcaption>\n</figure>",
+            f.stem,
+            html_escape(&figure_heading(f)),
+            html_escape(&f.stem),
+            html_escape(&f.caption)
+        );
+    }
+    if !s.timings_s.is_empty() {
+        h.push_str("<h2 id=\"timings\">Stage timings</h2>\n<table>\n<thead><tr><th>Stage</th><th>Wall time (s)</th></tr></thead>\n<tbody>\n");
+        for (k, v) in &s.timings_s {
+            let _ = writeln!(
+                h,
+                "<tr><td>{}</td><td class=\"num\">{}</td></tr>",
+                html_escape(k),
+                super::tables::fmt_num(*v, 2)
+            );
+        }
+        h.push_str("</tbody>\n</table>\n");
+    }
+    h.push_str("</body>\n</html>\n");
+    h
+}
+
+fn figure_heading(f: &FigureEntry) -> String {
+    let name = f.stem.replace('_', " ");
+    if f.paper_figure.is_empty() {
+        format!("{name} (beyond the paper)")
+    } else {
+        format!("{name} [paper {}]", f.paper_figure)
+    }
+}

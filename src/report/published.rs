@@ -1,0 +1,98 @@
+//! The paper's published numbers (`pipelines/paper-published.toml`): Table II and the
+//! averages its text states, read at report time and shown beside exocal's own numbers.
+//! External facts, never golden values.
+
+use super::summary::{Metrics, Summary};
+use crate::error::{Error, Result};
+use serde::Deserialize;
+use std::path::Path;
+
+/// One row of the published Table II.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedRow {
+    /// Subject id (`S1` …); absent for the Avg row.
+    #[serde(default)]
+    pub id: String,
+    pub hand_length_cm: f64,
+    pub hand_width_cm: f64,
+    /// Percent change with even weights [%].
+    pub even: Metrics,
+    /// Percent change with optimal weights [%].
+    pub optimal: Metrics,
+}
+
+/// The published Table II.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedTable2 {
+    pub subjects: Vec<PublishedRow>,
+    pub avg: PublishedRow,
+}
+
+/// A number the paper's text states, with the summary values it compares to.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Claim {
+    pub what: String,
+    pub paper: f64,
+    pub unit: String,
+    pub quote: String,
+    #[serde(default)]
+    pub note: String,
+    /// JSON pointers into the summary; ours is their mean.
+    pub ours: Vec<String>,
+}
+
+/// The whole file.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Published {
+    pub source: String,
+    pub table2: PublishedTable2,
+    #[serde(default)]
+    pub claims: Vec<Claim>,
+}
+
+impl Published {
+    /// Read the file; errors name it and the key.
+    pub fn load(path: &Path) -> Result<Published> {
+        let p: Published = crate::util::load_toml(path)?;
+        for c in &p.claims {
+            if c.ours.is_empty() {
+                return Err(Error::bad_input(
+                    path,
+                    format!("claim \"{}\": `ours` is empty, expected JSON pointers into the summary", c.what),
+                ));
+            }
+        }
+        Ok(p)
+    }
+
+    /// The published row of subject `id`.
+    pub fn row(&self, id: &str) -> Option<&PublishedRow> {
+        self.table2.subjects.iter().find(|r| r.id == id)
+    }
+}
+
+impl Claim {
+    /// Our value: the mean of the summary numbers its pointers name; an error names the
+    /// pointer that does not lead to a number.
+    pub fn ours(&self, summary: &Summary, published: &Path) -> Result<f64> {
+        let value = serde_json::to_value(summary).map_err(|e| Error::Usage(format!("summary to JSON: {e}")))?;
+        let mut sum = 0.0;
+        for p in &self.ours {
+            match value.pointer(p) {
+                Some(serde_json::Value::Number(n)) => sum += n.as_f64().unwrap_or(f64::NAN),
+                Some(serde_json::Value::Null) => sum += f64::NAN,
+                _ => {
+                    return Err(Error::bad_input(
+                        published,
+                        format!("claim \"{}\": pointer {p} does not name a number of the summary", self.what),
+                    ))
+                }
+            }
+        }
+        Ok(sum / self.ours.len() as f64)
+    }
+}

@@ -1,0 +1,722 @@
+//! `reports/summary.json`: every number the report's tables and figures show (SPEC.md §7).
+//!
+//! The study stages fill a [`Summary`] through [`Summary::from_parts`] (plain Rust inputs;
+//! the percent changes, the cohort means and the mean weights are computed here, once);
+//! `exocal report` reads it back with [`Summary::load`], which parses strictly (a missing
+//! or unknown key is an error naming the file) and then checks the file for internal
+//! consistency ([`Summary::check`]): the percent changes must be those of the MAEs, the
+//! cohort block that of the subjects, the mean weights the mean of the per-subject optima.
+//!
+//! Numbers that are not finite (a percent change against a zero baseline, a draw that
+//! could not be scored) are written as JSON `null` and read back as NaN.
+
+use crate::error::{Error, Result};
+use crate::study::data::{SyncResult, Task};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The schema tag written into every summary.
+pub const SCHEMA: &str = "exocal-summary/1";
+
+/// `f64` fields that may be NaN: written as `null`, `null` read as NaN.
+mod nan_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// `Vec<f64>` fields whose entries may be NaN (see [`nan_null`]).
+mod nan_null_vec {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        v.iter().map(|x| x.is_finite().then_some(*x)).collect::<Vec<_>>().serialize(s)
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(Vec::<Option<f64>>::deserialize(d)?.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+    }
+}
+
+/// One of the six evaluated quantities of SPEC.md §4, in Table II's column order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Metric {
+    ThumbMcp,
+    ThumbIp,
+    ThumbTip,
+    IndexMcp,
+    IndexPip,
+    IndexTip,
+}
+
+impl Metric {
+    /// All six, in Table II's order.
+    pub const ALL: [Metric; 6] =
+        [Metric::ThumbMcp, Metric::ThumbIp, Metric::ThumbTip, Metric::IndexMcp, Metric::IndexPip, Metric::IndexTip];
+
+    /// The JSON key (`thumb_mcp_deg` …), SPEC.md §7.
+    pub fn key(self) -> &'static str {
+        match self {
+            Metric::ThumbMcp => "thumb_mcp_deg",
+            Metric::ThumbIp => "thumb_ip_deg",
+            Metric::ThumbTip => "thumb_tip_mm",
+            Metric::IndexMcp => "index_mcp_deg",
+            Metric::IndexPip => "index_pip_deg",
+            Metric::IndexTip => "index_tip_mm",
+        }
+    }
+    /// `"thumb"` or `"index"`.
+    pub fn digit(self) -> &'static str {
+        match self {
+            Metric::ThumbMcp | Metric::ThumbIp | Metric::ThumbTip => "thumb",
+            _ => "index",
+        }
+    }
+    /// The joint or tip label as the paper writes it: `MCP`, `IP`, `PIP`, `Tip`.
+    pub fn part(self) -> &'static str {
+        match self {
+            Metric::ThumbMcp | Metric::IndexMcp => "MCP",
+            Metric::ThumbIp => "IP",
+            Metric::IndexPip => "PIP",
+            Metric::ThumbTip | Metric::IndexTip => "Tip",
+        }
+    }
+    /// `"Thumb MCP"` …
+    pub fn label(self) -> String {
+        let d = if self.digit() == "thumb" { "Thumb" } else { "Index" };
+        format!("{d} {}", self.part())
+    }
+    /// Unit of its MAE: `"deg"` for joints, `"mm"` for fingertips.
+    pub fn unit(self) -> &'static str {
+        if self.is_tip() {
+            "mm"
+        } else {
+            "deg"
+        }
+    }
+    /// Whether it is a fingertip position error.
+    pub fn is_tip(self) -> bool {
+        matches!(self, Metric::ThumbTip | Metric::IndexTip)
+    }
+}
+
+/// A value per evaluated quantity: MAEs (deg, mm) or percent changes (%), keyed as in
+/// SPEC.md §7 in both cases.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Metrics {
+    #[serde(with = "nan_null")]
+    pub thumb_mcp_deg: f64,
+    #[serde(with = "nan_null")]
+    pub thumb_ip_deg: f64,
+    #[serde(with = "nan_null")]
+    pub thumb_tip_mm: f64,
+    #[serde(with = "nan_null")]
+    pub index_mcp_deg: f64,
+    #[serde(with = "nan_null")]
+    pub index_pip_deg: f64,
+    #[serde(with = "nan_null")]
+    pub index_tip_mm: f64,
+}
+
+impl Metrics {
+    /// Build from a function of the metric.
+    pub fn from_fn(mut f: impl FnMut(Metric) -> f64) -> Metrics {
+        Metrics {
+            thumb_mcp_deg: f(Metric::ThumbMcp),
+            thumb_ip_deg: f(Metric::ThumbIp),
+            thumb_tip_mm: f(Metric::ThumbTip),
+            index_mcp_deg: f(Metric::IndexMcp),
+            index_pip_deg: f(Metric::IndexPip),
+            index_tip_mm: f(Metric::IndexTip),
+        }
+    }
+    /// The value of `m`.
+    pub fn get(&self, m: Metric) -> f64 {
+        match m {
+            Metric::ThumbMcp => self.thumb_mcp_deg,
+            Metric::ThumbIp => self.thumb_ip_deg,
+            Metric::ThumbTip => self.thumb_tip_mm,
+            Metric::IndexMcp => self.index_mcp_deg,
+            Metric::IndexPip => self.index_pip_deg,
+            Metric::IndexTip => self.index_tip_mm,
+        }
+    }
+    /// The six values in Table II's order.
+    pub fn values(&self) -> [f64; 6] {
+        Metric::ALL.map(|m| self.get(m))
+    }
+    /// Percent change relative to a baseline, per metric:
+    /// `100·(MAE_uncal − MAE_method)/MAE_uncal` [%] (SPEC.md §4); positive = better.
+    /// NaN where the baseline is zero or not finite.
+    pub fn pct_change(uncalibrated: &Metrics, method: &Metrics) -> Metrics {
+        Metrics::from_fn(|m| pct_change(uncalibrated.get(m), method.get(m)))
+    }
+    /// The arithmetic mean over `items` per metric (NaN for none).
+    pub fn mean<'a>(items: impl IntoIterator<Item = &'a Metrics> + Clone) -> Metrics {
+        Metrics::from_fn(|m| mean(items.clone().into_iter().map(|x| x.get(m))))
+    }
+}
+
+/// `100·(uncal − method)/uncal` [%]; NaN when `uncal` is zero or either is not finite.
+pub fn pct_change(uncal: f64, method: f64) -> f64 {
+    if uncal != 0.0 && uncal.is_finite() && method.is_finite() {
+        100.0 * (uncal - method) / uncal
+    } else {
+        f64::NAN
+    }
+}
+
+/// Arithmetic mean (NaN for no values).
+pub fn mean(values: impl IntoIterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for v in values {
+        s += v;
+        n += 1;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / n as f64
+    }
+}
+
+/// A calibration method compared in the study (SPEC.md §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Method {
+    /// The nominal virtual links, unchanged.
+    Uncalibrated,
+    /// Calibrated with all weights 1.
+    Even,
+    /// Calibrated with the cohort-mean optimal weights (in-sample).
+    Optimal,
+    /// Calibrated with the mean of the other subjects' optimal weights.
+    Loso,
+}
+
+impl Method {
+    /// All four, in report order.
+    pub const ALL: [Method; 4] = [Method::Uncalibrated, Method::Even, Method::Optimal, Method::Loso];
+    /// The three calibrated ones (the percent-change columns).
+    pub const CALIBRATED: [Method; 3] = [Method::Even, Method::Optimal, Method::Loso];
+    /// JSON key.
+    pub fn key(self) -> &'static str {
+        match self {
+            Method::Uncalibrated => "uncalibrated",
+            Method::Even => "even",
+            Method::Optimal => "optimal",
+            Method::Loso => "loso",
+        }
+    }
+    /// Label in tables and legends (the paper's "Even", "Opt.").
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::Uncalibrated => "Uncalibrated",
+            Method::Even => "Even",
+            Method::Optimal => "Opt.",
+            Method::Loso => "LOSO",
+        }
+    }
+}
+
+/// MAEs per method: `mae.{uncalibrated, even, optimal, loso}`.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MaeByMethod {
+    pub uncalibrated: Metrics,
+    pub even: Metrics,
+    pub optimal: Metrics,
+    pub loso: Metrics,
+}
+
+impl MaeByMethod {
+    /// The MAEs of `m`.
+    pub fn get(&self, m: Method) -> &Metrics {
+        match m {
+            Method::Uncalibrated => &self.uncalibrated,
+            Method::Even => &self.even,
+            Method::Optimal => &self.optimal,
+            Method::Loso => &self.loso,
+        }
+    }
+    /// Percent changes of the calibrated methods against the uncalibrated MAEs.
+    pub fn pct_change(&self) -> PctByMethod {
+        PctByMethod {
+            even: Metrics::pct_change(&self.uncalibrated, &self.even),
+            optimal: Metrics::pct_change(&self.uncalibrated, &self.optimal),
+            loso: Metrics::pct_change(&self.uncalibrated, &self.loso),
+        }
+    }
+}
+
+/// Percent changes per calibrated method: `pct_change.{even, optimal, loso}` [%].
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PctByMethod {
+    pub even: Metrics,
+    pub optimal: Metrics,
+    pub loso: Metrics,
+}
+
+impl PctByMethod {
+    /// The percent changes of `m`; `None` for [`Method::Uncalibrated`].
+    pub fn get(&self, m: Method) -> Option<&Metrics> {
+        match m {
+            Method::Uncalibrated => None,
+            Method::Even => Some(&self.even),
+            Method::Optimal => Some(&self.optimal),
+            Method::Loso => Some(&self.loso),
+        }
+    }
+}
+
+/// One value per scored digit: `{thumb, index}`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ByDigit<T> {
+    pub thumb: T,
+    pub index: T,
+}
+
+impl<T> ByDigit<T> {
+    /// `("thumb", &thumb), ("index", &index)`.
+    pub fn iter(&self) -> [(&'static str, &T); 2] {
+        [("thumb", &self.thumb), ("index", &self.index)]
+    }
+}
+
+/// Best-so-far score after each draw [deg], NaN-safe in JSON.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(transparent)]
+pub struct Curve(#[serde(with = "nan_null_vec")] pub Vec<f64>);
+
+/// A pair of strongly correlated links at a calibration's optimum.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CorrelatedPair {
+    pub a: String,
+    pub b: String,
+    pub correlation: f64,
+}
+
+/// The identifiability summary of one digit's calibration (SPEC.md §3), at the
+/// validation's optimal-weight calibration.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Identifiability {
+    /// Link names in parameter order (`x1`, `y1`, …).
+    pub links: Vec<String>,
+    /// Singular values of the weighted data Jacobian, descending.
+    pub singular_values: Vec<f64>,
+    /// `σ_max/σ_min`; `null` when σ_min = 0.
+    pub condition_number: Option<f64>,
+    /// Parameter standard errors [mm] by link name; empty when `JᵀJ` is singular.
+    pub standard_errors_mm: BTreeMap<String, f64>,
+    /// Pairs with |correlation| > 0.95.
+    pub correlated_pairs: Vec<CorrelatedPair>,
+    /// Near-null directions as text, e.g. `x2 − x3`.
+    pub near_null: Vec<String>,
+}
+
+/// Calibrated virtual links [mm]: `links.{even, optimal}.{index, thumb}`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LinksByMethod {
+    pub even: ByDigit<Vec<f64>>,
+    pub optimal: ByDigit<Vec<f64>>,
+}
+
+/// One subject's results.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SubjectSummary {
+    pub id: String,
+    pub hand_length_cm: f64,
+    pub hand_width_cm: f64,
+    /// MAE per method [deg | mm], averaged over the repetitions.
+    pub mae: MaeByMethod,
+    /// Percent change per calibrated method [%].
+    pub pct_change: PctByMethod,
+    /// Sync result per trial.
+    pub sync: Vec<SyncResult>,
+    /// Best-so-far weight-search score after each draw [deg].
+    pub best_score_by_draw: ByDigit<Curve>,
+    pub identifiability: ByDigit<Identifiability>,
+    pub links: LinksByMethod,
+}
+
+/// Cohort block: means over subjects, and the percent change of the means (SPEC.md §4:
+/// the Avg row is NOT the mean of the per-subject percent changes).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Cohort {
+    #[serde(with = "nan_null")]
+    pub hand_length_cm: f64,
+    #[serde(with = "nan_null")]
+    pub hand_width_cm: f64,
+    /// Cohort-mean MAE per method.
+    pub mae: MaeByMethod,
+    /// `100·(mean MAE_uncal − mean MAE_method)/mean MAE_uncal`.
+    pub pct_change: PctByMethod,
+}
+
+/// One digit's weights: each subject's optimum (in `subjects` order) and their mean.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct WeightSet {
+    pub per_subject: Vec<Vec<f64>>,
+    pub mean: Vec<f64>,
+}
+
+/// One evaluated joint of one trial, per method [deg], on the trial's frames.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JointTrace {
+    /// `mcp`, `ip`, `pip`.
+    pub joint: String,
+    #[serde(with = "nan_null_vec")]
+    pub mocap_deg: Vec<f64>,
+    #[serde(with = "nan_null_vec")]
+    pub uncalibrated_deg: Vec<f64>,
+    #[serde(with = "nan_null_vec")]
+    pub even_deg: Vec<f64>,
+    #[serde(with = "nan_null_vec")]
+    pub optimal_deg: Vec<f64>,
+}
+
+/// One repetition of one task (paper Fig. 9).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TaskTrajectory {
+    pub task: Task,
+    pub trial: String,
+    pub repetition: usize,
+    /// Frame times [s] from the trial start.
+    pub time_s: Vec<f64>,
+    pub joints: Vec<JointTrace>,
+}
+
+/// The trajectories of one subject (default S6), one repetition per task.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Trajectories {
+    pub subject: String,
+    pub tasks: Vec<TaskTrajectory>,
+}
+
+/// One digit's finger skeleton (base, J2, J3, tip) in the hand frame's XY plane [mm],
+/// per source, at one frame (paper Fig. 10).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PinchDigit {
+    /// Trial the frame comes from.
+    pub trial: String,
+    /// Frame time in that trial [s].
+    pub time_s: f64,
+    pub mocap_mm: [[f64; 2]; 4],
+    pub uncalibrated_mm: [[f64; 2]; 4],
+    pub calibrated_mm: [[f64; 2]; 4],
+}
+
+/// The virtual hand in a pinch: index and thumb skeletons for mocap, uncalibrated and
+/// calibrated (optimal weights) estimates, in the hand frame H (SPEC.md §5).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Pinch {
+    pub subject: String,
+    /// How the frame was chosen (e.g. "peak flexion of each digit's task").
+    pub note: String,
+    pub index: PinchDigit,
+    pub thumb: PinchDigit,
+}
+
+/// A digit plane placed in the hand frame H: points `(x, y)` of the digit frame map to
+/// `origin + x·x_axis + y·y_axis` in H [mm] (SPEC.md §5 "Default placement").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DigitPlane {
+    pub origin_mm: [f64; 3],
+    pub x_axis: [f64; 3],
+    pub y_axis: [f64; 3],
+}
+
+impl DigitPlane {
+    /// The index plane: H's XY plane through the index MCP (the origin of H).
+    pub const INDEX: DigitPlane = DigitPlane { origin_mm: [0.0; 3], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] };
+
+    /// A plane through `origin_mm` whose X axis is H's X and whose Y axis is H's Y turned
+    /// by `tilt_deg` about H's X axis (the thumb: CMC (−55, −5, 25), 40°).
+    pub fn tilted(origin_mm: [f64; 3], tilt_deg: f64) -> DigitPlane {
+        let t = tilt_deg.to_radians();
+        DigitPlane { origin_mm, x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, t.cos(), t.sin()] }
+    }
+
+    /// Digit-frame points (base, J2, J3, tip) → their orthogonal projection on H's XY
+    /// plane [mm], as drawn in Fig. 10.
+    pub fn project(&self, points: &[[f64; 2]; 4]) -> [[f64; 2]; 4] {
+        points.map(|[x, y]| {
+            [
+                self.origin_mm[0] + x * self.x_axis[0] + y * self.y_axis[0],
+                self.origin_mm[1] + x * self.x_axis[1] + y * self.y_axis[1],
+            ]
+        })
+    }
+}
+
+/// Study settings the report states.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    /// Pipeline name (e.g. `paper`).
+    pub pipeline: String,
+    pub seed: u64,
+    /// Weight draws per subject and digit.
+    pub draws: usize,
+    /// Device description file, for the linkage drawing (relative to the working folder).
+    pub device: String,
+    /// Pose of the linkage drawing (paper Fig. 2) per digit [deg], device joint order.
+    pub linkage_pose_deg: ByDigit<Vec<f64>>,
+}
+
+/// The whole summary (SPEC.md §7).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Summary {
+    /// Always [`SCHEMA`].
+    pub schema: String,
+    pub settings: Settings,
+    pub subjects: Vec<SubjectSummary>,
+    pub cohort: Cohort,
+    pub weights: ByDigit<WeightSet>,
+    pub trajectories: Trajectories,
+    pub pinch: Pinch,
+    /// Wall time per stage [s].
+    pub timings_s: BTreeMap<String, f64>,
+}
+
+/// One subject's inputs to [`Summary::from_parts`].
+#[derive(Clone, Debug)]
+pub struct SubjectParts {
+    pub id: String,
+    pub hand_length_cm: f64,
+    pub hand_width_cm: f64,
+    /// MAE per method [deg | mm].
+    pub mae: MaeByMethod,
+    pub sync: Vec<SyncResult>,
+    /// Best-so-far score after each draw [deg].
+    pub best_score_by_draw: ByDigit<Vec<f64>>,
+    pub identifiability: ByDigit<Identifiability>,
+    pub links: LinksByMethod,
+    /// This subject's optimal weights per digit (the weight-search winner).
+    pub optimal_weights: ByDigit<Vec<f64>>,
+}
+
+/// Everything the study stages hand to [`Summary::from_parts`].
+#[derive(Clone, Debug)]
+pub struct StudyParts {
+    pub settings: Settings,
+    pub subjects: Vec<SubjectParts>,
+    pub trajectories: Trajectories,
+    pub pinch: Pinch,
+    pub timings_s: BTreeMap<String, f64>,
+}
+
+/// Relative agreement used by [`Summary::check`] for derived numbers.
+const TOL: f64 = 1e-6;
+
+fn close(a: f64, b: f64) -> bool {
+    (a.is_nan() && b.is_nan()) || (a - b).abs() <= TOL * (1.0 + a.abs().max(b.abs()))
+}
+
+impl Summary {
+    /// Assemble a summary: per-subject percent changes, the cohort means and their
+    /// percent changes, and the mean weights are computed here. The result passes
+    /// [`Summary::check`]; inconsistent inputs (no subjects, weight vectors of unequal
+    /// length, …) are [`Error::Usage`].
+    pub fn from_parts(parts: StudyParts) -> Result<Summary> {
+        let mean_weights = |get: fn(&ByDigit<Vec<f64>>) -> &Vec<f64>| -> Vec<f64> {
+            let k = parts.subjects.first().map_or(0, |s| get(&s.optimal_weights).len());
+            (0..k)
+                .map(|i| {
+                    mean(parts.subjects.iter().map(|s| get(&s.optimal_weights).get(i).copied().unwrap_or(f64::NAN)))
+                })
+                .collect()
+        };
+        let weights = ByDigit {
+            thumb: WeightSet {
+                per_subject: parts.subjects.iter().map(|s| s.optimal_weights.thumb.clone()).collect(),
+                mean: mean_weights(|w| &w.thumb),
+            },
+            index: WeightSet {
+                per_subject: parts.subjects.iter().map(|s| s.optimal_weights.index.clone()).collect(),
+                mean: mean_weights(|w| &w.index),
+            },
+        };
+        let subjects: Vec<SubjectSummary> = parts
+            .subjects
+            .into_iter()
+            .map(|s| SubjectSummary {
+                pct_change: s.mae.pct_change(),
+                id: s.id,
+                hand_length_cm: s.hand_length_cm,
+                hand_width_cm: s.hand_width_cm,
+                mae: s.mae,
+                sync: s.sync,
+                best_score_by_draw: ByDigit {
+                    thumb: Curve(s.best_score_by_draw.thumb),
+                    index: Curve(s.best_score_by_draw.index),
+                },
+                identifiability: s.identifiability,
+                links: s.links,
+            })
+            .collect();
+        let summary = Summary {
+            schema: SCHEMA.into(),
+            settings: parts.settings,
+            cohort: cohort_of(&subjects),
+            subjects,
+            weights,
+            trajectories: parts.trajectories,
+            pinch: parts.pinch,
+            timings_s: parts.timings_s,
+        };
+        summary.check().map_err(|m| Error::Usage(format!("summary from the study stages: {m}")))?;
+        Ok(summary)
+    }
+
+    /// Read and check `reports/summary.json`; every error names the file.
+    pub fn load(path: &Path) -> Result<Summary> {
+        let s: Summary = crate::util::load_json(path)?;
+        s.check().map_err(|m| Error::bad_input(path, m))?;
+        Ok(s)
+    }
+
+    /// Write atomically as pretty JSON.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        crate::util::write_json(path, self)
+    }
+
+    /// The subject with `id`.
+    pub fn subject(&self, id: &str) -> Option<&SubjectSummary> {
+        self.subjects.iter().find(|s| s.id == id)
+    }
+
+    /// Internal consistency; the message says which key and what was expected.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        if self.schema != SCHEMA {
+            return Err(format!("schema is \"{}\", expected \"{SCHEMA}\"", self.schema));
+        }
+        if self.subjects.is_empty() {
+            return Err("subjects: empty, expected at least one subject".into());
+        }
+        let mut ids = std::collections::BTreeSet::new();
+        for (i, s) in self.subjects.iter().enumerate() {
+            if !ids.insert(&s.id) {
+                return Err(format!("subjects[{i}].id \"{}\" appears twice", s.id));
+            }
+            check_pct(&s.mae, &s.pct_change, &format!("subjects[{i}] ({})", s.id))?;
+        }
+        let expected = cohort_of(&self.subjects);
+        for (name, a, b) in [
+            ("hand_length_cm", self.cohort.hand_length_cm, expected.hand_length_cm),
+            ("hand_width_cm", self.cohort.hand_width_cm, expected.hand_width_cm),
+        ] {
+            if !close(a, b) {
+                return Err(format!("cohort.{name} is {a}, expected the subjects' mean {b}"));
+            }
+        }
+        for m in Method::ALL {
+            for k in Metric::ALL {
+                let (a, b) = (self.cohort.mae.get(m).get(k), expected.mae.get(m).get(k));
+                if !close(a, b) {
+                    return Err(format!("cohort.mae.{}.{} is {a}, expected the subjects' mean {b}", m.key(), k.key()));
+                }
+            }
+        }
+        check_pct(&self.cohort.mae, &self.cohort.pct_change, "cohort")?;
+        let n = self.subjects.len();
+        for (digit, w) in self.weights.iter() {
+            if w.per_subject.len() != n {
+                return Err(format!("weights.{digit}.per_subject has {} rows for {n} subjects", w.per_subject.len()));
+            }
+            for (i, row) in w.per_subject.iter().enumerate() {
+                if row.len() != w.mean.len() {
+                    return Err(format!(
+                        "weights.{digit}.per_subject[{i}] has {} weights, mean has {}",
+                        row.len(),
+                        w.mean.len()
+                    ));
+                }
+            }
+            for (k, &m) in w.mean.iter().enumerate() {
+                let e = mean(w.per_subject.iter().map(|r| r[k]));
+                if !close(m, e) {
+                    return Err(format!("weights.{digit}.mean[{k}] is {m}, expected the per-subject mean {e}"));
+                }
+            }
+        }
+        for (t, task) in self.trajectories.tasks.iter().enumerate() {
+            let n = task.time_s.len();
+            for j in &task.joints {
+                for (name, v) in [
+                    ("mocap_deg", &j.mocap_deg),
+                    ("uncalibrated_deg", &j.uncalibrated_deg),
+                    ("even_deg", &j.even_deg),
+                    ("optimal_deg", &j.optimal_deg),
+                ] {
+                    if v.len() != n {
+                        return Err(format!(
+                            "trajectories.tasks[{t}] ({}) joint {} {name} has {} samples for {n} times",
+                            task.trial,
+                            j.joint,
+                            v.len()
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_pct(mae: &MaeByMethod, pct: &PctByMethod, place: &str) -> std::result::Result<(), String> {
+    let expected = mae.pct_change();
+    for m in Method::CALIBRATED {
+        for k in Metric::ALL {
+            let (a, b) = (pct.get(m).map_or(f64::NAN, |p| p.get(k)), expected.get(m).map_or(f64::NAN, |p| p.get(k)));
+            if !close(a, b) {
+                return Err(format!(
+                    "{place}.pct_change.{}.{} is {a}, expected 100·(uncal − {})/uncal of its MAEs = {b}",
+                    m.key(),
+                    k.key(),
+                    m.key()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The cohort block of `subjects`: mean hand size, mean MAEs, percent change of the means.
+pub fn cohort_of(subjects: &[SubjectSummary]) -> Cohort {
+    let maes: Vec<&MaeByMethod> = subjects.iter().map(|s| &s.mae).collect();
+    let m = |f: fn(&MaeByMethod) -> &Metrics| Metrics::mean(maes.iter().map(|x| f(x)));
+    let mae = MaeByMethod {
+        uncalibrated: m(|x| &x.uncalibrated),
+        even: m(|x| &x.even),
+        optimal: m(|x| &x.optimal),
+        loso: m(|x| &x.loso),
+    };
+    Cohort {
+        hand_length_cm: mean(subjects.iter().map(|s| s.hand_length_cm)),
+        hand_width_cm: mean(subjects.iter().map(|s| s.hand_width_cm)),
+        pct_change: mae.pct_change(),
+        mae,
+    }
+}

@@ -1,0 +1,489 @@
+//! Report tests on a small synthetic summary whose numbers come from simple formulas.
+
+use super::summary::*;
+use super::*;
+use crate::study::data::{SyncResult, Task};
+use std::collections::BTreeMap;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Uncalibrated MAE of subject `i`, metric number `k`: `5 + k + 2i` (deg | mm).
+fn uncal(i: usize, k: usize) -> f64 {
+    5.0 + k as f64 + 2.0 * i as f64
+}
+/// Even: `uncal·(0.8 − 0.25i)` (subject 2 gets worse than uncalibrated: a red entry).
+fn even(i: usize, k: usize) -> f64 {
+    uncal(i, k) * (0.8 + 0.25 * i as f64 * if i == 2 { 1.0 } else { -0.5 })
+}
+fn optimal(i: usize, k: usize) -> f64 {
+    uncal(i, k) * (0.5 + 0.05 * (i * k) as f64)
+}
+fn loso(i: usize, k: usize) -> f64 {
+    optimal(i, k) * 1.1
+}
+
+fn metrics(f: impl Fn(usize) -> f64) -> Metrics {
+    let mut k = 0;
+    Metrics::from_fn(|_| {
+        k += 1;
+        f(k - 1)
+    })
+}
+
+fn skeleton(base: [f64; 2], angle_deg: f64, scale: f64) -> [[f64; 2]; 4] {
+    let mut p = [base; 4];
+    let mut a = 0.0f64;
+    for s in 1..4 {
+        a -= angle_deg.to_radians();
+        p[s] = [p[s - 1][0] + scale * 40.0 / s as f64 * a.cos(), p[s - 1][1] + scale * 40.0 / s as f64 * a.sin()];
+    }
+    p
+}
+
+fn ident(links: &[&str], null: &[&str]) -> Identifiability {
+    Identifiability {
+        links: links.iter().map(|s| s.to_string()).collect(),
+        singular_values: (0..links.len()).map(|j| 10f64.powi(-(j as i32))).collect(),
+        condition_number: if null.is_empty() { Some(10f64.powi(links.len() as i32 - 1)) } else { None },
+        standard_errors_mm: links.iter().enumerate().map(|(j, l)| (l.to_string(), 0.1 * (j + 1) as f64)).collect(),
+        correlated_pairs: vec![CorrelatedPair { a: "x2".into(), b: "x3".into(), correlation: -0.99 }],
+        near_null: null.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+pub(crate) fn synthetic_parts() -> StudyParts {
+    let ids = ["S1", "S2", "S3"];
+    let subjects = (0..3)
+        .map(|i| SubjectParts {
+            id: ids[i].into(),
+            hand_length_cm: 17.0 + i as f64,
+            hand_width_cm: 8.0 + 0.5 * i as f64,
+            mae: MaeByMethod {
+                uncalibrated: metrics(|k| uncal(i, k)),
+                even: metrics(|k| even(i, k)),
+                optimal: metrics(|k| optimal(i, k)),
+                loso: metrics(|k| loso(i, k)),
+            },
+            sync: (1..=2)
+                .map(|r| SyncResult {
+                    trial: format!("index_mcp_r{r}"),
+                    offset_s: 0.5 + 0.1 * i as f64 + 0.01 * r as f64,
+                    method: if i == 1 { "xcorr".into() } else { "ttl".into() },
+                    quality: if i == 1 { 0.9 } else { 1.0 },
+                })
+                .collect(),
+            best_score_by_draw: ByDigit {
+                thumb: (0..40).map(|d| 8.0 + i as f64 + 20.0 / (1 + d / 4) as f64).collect(),
+                index: (0..40).map(|d| 4.0 + i as f64 + 10.0 / (1 + d / 5) as f64).collect(),
+            },
+            identifiability: ByDigit {
+                thumb: ident(&["x1", "y1", "x2", "y2", "x3", "y3", "x4", "y4"], &["x1 − x2"]),
+                index: ident(&["x1", "y1", "x2", "y2", "x3", "y3"], &["x2 − x3"]),
+            },
+            links: LinksByMethod {
+                even: ByDigit { thumb: vec![-38.0; 8], index: vec![-38.0 + i as f64; 6] },
+                optimal: ByDigit { thumb: vec![-37.0; 8], index: vec![-37.0 + i as f64; 6] },
+            },
+            optimal_weights: ByDigit {
+                thumb: (0..8).map(|k| ((i + k) % 10) as f64 + 0.5).collect(),
+                index: (0..6).map(|k| ((2 * i + k) % 10) as f64 + 0.25).collect(),
+            },
+        })
+        .collect();
+    let time_s: Vec<f64> = (0..480).map(|f| f as f64 / 120.0).collect();
+    let trace = |joint: &str, amp: f64| {
+        let mocap: Vec<f64> = time_s.iter().map(|t| amp * (std::f64::consts::PI * t / 4.0).sin().powi(2)).collect();
+        JointTrace {
+            joint: joint.into(),
+            uncalibrated_deg: mocap.iter().map(|v| 1.2 * v + 3.0).collect(),
+            even_deg: mocap.iter().map(|v| 1.1 * v).collect(),
+            optimal_deg: mocap.iter().map(|v| 1.02 * v).collect(),
+            mocap_deg: mocap,
+        }
+    };
+    let trajectories = Trajectories {
+        subject: "S3".into(),
+        tasks: vec![
+            TaskTrajectory {
+                task: Task::ThumbFlexion,
+                trial: "thumb_flexion_r1".into(),
+                repetition: 1,
+                time_s: time_s.clone(),
+                joints: vec![trace("mcp", 47.0), trace("ip", 65.0)],
+            },
+            TaskTrajectory {
+                task: Task::IndexMcpPip,
+                trial: "index_mcp_pip_r1".into(),
+                repetition: 1,
+                time_s: time_s.clone(),
+                joints: vec![trace("mcp", 60.0), trace("pip", 75.0)],
+            },
+        ],
+    };
+    let thumb_plane = DigitPlane::tilted([-55.0, -5.0, 25.0], 40.0);
+    let pinch = Pinch {
+        subject: "S3".into(),
+        note: "Synthetic test frame.".into(),
+        index: PinchDigit {
+            trial: "index_mcp_pip_r1".into(),
+            time_s: 2.0,
+            mocap_mm: skeleton([0.0, 0.0], 30.0, 1.0),
+            uncalibrated_mm: skeleton([0.0, 0.0], 20.0, 1.0),
+            calibrated_mm: skeleton([0.0, 0.0], 28.0, 1.0),
+        },
+        thumb: PinchDigit {
+            trial: "thumb_flexion_r1".into(),
+            time_s: 2.0,
+            mocap_mm: thumb_plane.project(&skeleton([0.0, 0.0], -10.0, 1.2)),
+            uncalibrated_mm: thumb_plane.project(&skeleton([0.0, 0.0], -2.0, 1.2)),
+            calibrated_mm: thumb_plane.project(&skeleton([0.0, 0.0], -8.0, 1.2)),
+        },
+    };
+    StudyParts {
+        settings: Settings {
+            pipeline: "synthetic".into(),
+            seed: 7,
+            draws: 40,
+            device: root().join("pipelines/devices/maestro-twin.toml").display().to_string(),
+            linkage_pose_deg: ByDigit { thumb: vec![70.0, 30.0, 40.0], index: vec![40.0, 50.0] },
+        },
+        subjects,
+        trajectories,
+        pinch,
+        timings_s: BTreeMap::from([("search".to_string(), 12.5), ("validate".to_string(), 3.25)]),
+    }
+}
+
+fn synthetic() -> Summary {
+    Summary::from_parts(synthetic_parts()).unwrap()
+}
+
+fn small_sensitivity() -> Sensitivity {
+    let dev = crate::model::tests::twin_device();
+    let settings = crate::sensitivity::SensitivitySettings { samples: 20, ..Default::default() };
+    crate::sensitivity::analyse(&dev.name, dev.digit("index").unwrap(), &settings).unwrap()
+}
+
+/// Write the synthetic inputs into `dir` and run the report into `dir/out`.
+fn run_in(dir: &Path) -> (Summary, Vec<PathBuf>) {
+    let s = synthetic();
+    let sp = dir.join("summary.json");
+    s.save(&sp).unwrap();
+    let sens = dir.join("sensitivity.json");
+    crate::util::write_json(&sens, &small_sensitivity()).unwrap();
+    let files = run(&sp, &sens, &dir.join("out"), &root().join("pipelines/paper-published.toml")).unwrap();
+    (s, files)
+}
+
+#[test]
+fn from_parts_computes_percent_changes_cohort_means_and_mean_weights() {
+    let s = synthetic();
+    for (i, x) in s.subjects.iter().enumerate() {
+        for (k, m) in Metric::ALL.iter().enumerate() {
+            let want = 100.0 * (uncal(i, k) - even(i, k)) / uncal(i, k);
+            assert!((x.pct_change.even.get(*m) - want).abs() < 1e-12, "{} {m:?}", x.id);
+            let want = 100.0 * (uncal(i, k) - loso(i, k)) / uncal(i, k);
+            assert!((x.pct_change.loso.get(*m) - want).abs() < 1e-12);
+        }
+    }
+    // Subject S3 is worse with even weights than uncalibrated: a negative entry.
+    assert!(s.subjects[2].pct_change.even.thumb_mcp_deg < 0.0);
+    for (k, m) in Metric::ALL.iter().enumerate() {
+        let mu = (0..3).map(|i| uncal(i, k)).sum::<f64>() / 3.0;
+        let mo = (0..3).map(|i| optimal(i, k)).sum::<f64>() / 3.0;
+        assert!((s.cohort.mae.uncalibrated.get(*m) - mu).abs() < 1e-12);
+        let avg = 100.0 * (mu - mo) / mu;
+        assert!((s.cohort.pct_change.optimal.get(*m) - avg).abs() < 1e-9);
+        // … which is not the mean of the rows (SPEC.md §4) for these numbers.
+        let rows = s.subjects.iter().map(|x| x.pct_change.optimal.get(*m)).sum::<f64>() / 3.0;
+        if k > 0 {
+            assert!((rows - avg).abs() > 0.1, "{m:?}: {rows} vs {avg}");
+        }
+    }
+    assert!((s.cohort.hand_length_cm - 18.0).abs() < 1e-12 && (s.cohort.hand_width_cm - 8.5).abs() < 1e-12);
+    // Thumb w1 of the three subjects: 0.5, 1.5, 2.5.
+    assert!((s.weights.thumb.mean[0] - 1.5).abs() < 1e-12);
+    assert_eq!(s.weights.index.per_subject.len(), 3);
+    assert_eq!(s.weights.index.mean.len(), 6);
+}
+
+#[test]
+fn summary_round_trips_and_keeps_the_contract_keys() {
+    let s = synthetic();
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("summary.json");
+    s.save(&p).unwrap();
+    // serde_json parses floats to within an ulp (no `float_roundtrip` feature): compare
+    // the two as JSON values, numbers to a relative 1e-14.
+    let back = serde_json::to_value(Summary::load(&p).unwrap()).unwrap();
+    assert_json_close(&back, &serde_json::to_value(&s).unwrap(), "");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    for ptr in [
+        "/subjects/0/mae/uncalibrated/thumb_mcp_deg",
+        "/subjects/0/mae/loso/index_tip_mm",
+        "/subjects/1/pct_change/optimal/index_pip_deg",
+        "/subjects/1/sync/0/offset_s",
+        "/subjects/1/sync/0/method",
+        "/subjects/2/best_score_by_draw/thumb/39",
+        "/subjects/2/identifiability/index/near_null/0",
+        "/subjects/2/links/optimal/thumb/7",
+        "/cohort/pct_change/even/thumb_ip_deg",
+        "/weights/thumb/per_subject/2/7",
+        "/weights/index/mean/5",
+        "/trajectories/tasks/0/joints/1/optimal_deg/479",
+        "/pinch/thumb/calibrated_mm/3/1",
+        "/timings_s/search",
+        "/settings/seed",
+    ] {
+        assert!(v.pointer(ptr).is_some_and(|x| !x.is_null()), "missing {ptr}");
+    }
+    assert_eq!(v.pointer("/trajectories/tasks/1/task").unwrap(), "index_mcp_pip");
+}
+
+#[test]
+fn nan_is_written_as_null_and_read_back() {
+    let mut parts = synthetic_parts();
+    parts.subjects[0].mae.uncalibrated.thumb_ip_deg = 0.0; // percent change undefined
+    parts.subjects[0].best_score_by_draw.index[0] = f64::INFINITY;
+    let s = Summary::from_parts(parts).unwrap();
+    assert!(s.subjects[0].pct_change.even.thumb_ip_deg.is_nan());
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("summary.json");
+    s.save(&p).unwrap();
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(text.contains("\"thumb_ip_deg\": null"));
+    let back = Summary::load(&p).unwrap();
+    assert!(back.subjects[0].pct_change.optimal.thumb_ip_deg.is_nan());
+    assert!(back.subjects[0].best_score_by_draw.index.0[0].is_nan());
+    // The table shows it as a dash, the CSV as an empty cell.
+    let t = tables::table2(&back);
+    assert!(t.to_markdown().lines().nth(2).unwrap().contains("—"));
+}
+
+#[test]
+fn bad_summary_is_an_error_naming_the_file_and_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("broken-summary.json");
+    let mut v = serde_json::to_value(synthetic()).unwrap();
+    v["subjects"][1]["mae"]["even"].as_object_mut().unwrap().remove("index_pip_deg");
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let e = Summary::load(&p).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("broken-summary.json") && msg.contains("index_pip_deg"), "{msg}");
+    assert_eq!(e.exit_code(), 2);
+
+    // A hand-edited percent change that no longer matches its MAEs.
+    let mut v = serde_json::to_value(synthetic()).unwrap();
+    v["subjects"][0]["pct_change"]["optimal"]["thumb_tip_mm"] = serde_json::json!(99.0);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let msg = Summary::load(&p).unwrap_err().to_string();
+    assert!(
+        msg.contains("broken-summary.json") && msg.contains("subjects[0] (S1).pct_change.optimal.thumb_tip_mm"),
+        "{msg}"
+    );
+
+    // Nothing is written when the summary is bad.
+    let out = dir.path().join("out");
+    let sens = dir.path().join("sensitivity.json");
+    crate::util::write_json(&sens, &small_sensitivity()).unwrap();
+    assert!(run(&p, &sens, &out, &root().join("pipelines/paper-published.toml")).is_err());
+    assert!(!out.exists());
+}
+
+#[test]
+fn published_numbers_load_and_match_the_papers_table() {
+    let p = Published::load(&root().join("pipelines/paper-published.toml")).unwrap();
+    assert_eq!(p.table2.subjects.len(), 7);
+    let s1 = p.row("S1").unwrap();
+    assert_eq!((s1.hand_length_cm, s1.even.thumb_mcp_deg, s1.optimal.index_tip_mm), (17.0, -74.7, 78.1));
+    assert_eq!((p.table2.avg.hand_length_cm, p.table2.avg.optimal.index_tip_mm), (17.6, 71.5));
+    // SPEC.md §4: the printed Avg hand length is not the rows' mean (17.9 cm).
+    let mean_len = p.table2.subjects.iter().map(|r| r.hand_length_cm).sum::<f64>() / 7.0;
+    assert!((mean_len - 17.857).abs() < 1e-3);
+    assert_eq!(p.claims.len(), 3);
+}
+
+fn assert_json_close(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+    use serde_json::Value as V;
+    match (a, b) {
+        (V::Number(x), V::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!((x - y).abs() <= 1e-14 * x.abs().max(y.abs()), "{at}: {x} vs {y}");
+        }
+        (V::Array(x), V::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}");
+            for (i, (u, v)) in x.iter().zip(y).enumerate() {
+                assert_json_close(u, v, &format!("{at}/{i}"));
+            }
+        }
+        (V::Object(x), V::Object(y)) => {
+            assert_eq!(x.keys().collect::<Vec<_>>(), y.keys().collect::<Vec<_>>(), "{at}");
+            for (k, u) in x {
+                assert_json_close(u, &y[k], &format!("{at}/{k}"));
+            }
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
+}
+
+fn parse_csv(text: &str) -> Vec<Vec<String>> {
+    text.lines().map(|l| l.split(',').map(str::to_string).collect()).collect()
+}
+
+#[test]
+fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, files) = run_in(dir.path());
+    let out = dir.path().join("out");
+    for f in &files {
+        assert!(f.exists(), "{f:?} listed but missing");
+    }
+
+    // Table II CSV: the Avg row is the percent change of the cohort means, computed here
+    // from the formulas, and one row per subject.
+    let csv = parse_csv(&std::fs::read_to_string(out.join("table2.csv")).unwrap());
+    assert_eq!(csv.len(), 1 + 3 + 1);
+    assert_eq!(
+        csv[0][..5],
+        ["subject", "hand_length_cm", "hand_width_cm", "thumb_mcp_even_pct", "thumb_mcp_optimal_pct"]
+    );
+    let avg = &csv[4];
+    assert_eq!(avg[0], "Avg");
+    assert!((avg[1].parse::<f64>().unwrap() - 18.0).abs() < 1e-12);
+    for k in 0..6 {
+        let mu = (0..3).map(|i| uncal(i, k)).sum::<f64>() / 3.0;
+        let me = (0..3).map(|i| even(i, k)).sum::<f64>() / 3.0;
+        let mo = (0..3).map(|i| optimal(i, k)).sum::<f64>() / 3.0;
+        let got_e: f64 = avg[3 + 2 * k].parse().unwrap();
+        let got_o: f64 = avg[4 + 2 * k].parse().unwrap();
+        assert!((got_e - 100.0 * (mu - me) / mu).abs() < 1e-9, "metric {k}: {got_e}");
+        assert!((got_o - 100.0 * (mu - mo) / mu).abs() < 1e-9, "metric {k}: {got_o}");
+    }
+    // Subject rows carry their own values.
+    let s3_even_mcp: f64 = csv[3][3].parse().unwrap();
+    assert!((s3_even_mcp - 100.0 * (uncal(2, 0) - even(2, 0)) / uncal(2, 0)).abs() < 1e-9);
+
+    // LaTeX: a tabular, one row per subject, the Avg row bold, the red entry.
+    let tex = std::fs::read_to_string(out.join("table2.tex")).unwrap();
+    assert!(tex.contains("\\begin{tabular}") && tex.contains("\\end{tabular}"));
+    for id in ["S1", "S2", "S3"] {
+        assert_eq!(tex.lines().filter(|l| l.starts_with(&format!("{id} &"))).count(), 1, "{id}");
+    }
+    assert!(tex.contains("\\textbf{Avg}") && tex.contains("\\textcolor{red}{-"));
+    let md = std::fs::read_to_string(out.join("table2.md")).unwrap();
+    assert_eq!(md.lines().filter(|l| l.starts_with("| S") && !l.starts_with("| Sub")).count(), 3);
+    assert!(md.contains("| **Avg** | **18.0** | **8.5** |"));
+
+    // Beside the paper: our entry and the paper's published one in the same row.
+    let vs = std::fs::read_to_string(out.join("table2_vs_paper.md")).unwrap();
+    let s1 = vs.lines().find(|l| l.starts_with("| S1 |")).unwrap();
+    assert!(
+        s1.contains("| -74.7 |")
+            && s1.contains(&format!("| {} |", tables::fmt_num(s.subjects[0].pct_change.even.thumb_mcp_deg, 1)))
+    );
+    assert!(vs.lines().find(|l| l.starts_with("| **Avg**")).unwrap().contains("**17.6**"));
+    let claims = std::fs::read_to_string(out.join("paper_claims.md")).unwrap();
+    assert!(claims.contains("71.5") && claims.contains(&tables::fmt_num(s.cohort.pct_change.optimal.index_tip_mm, 1)));
+
+    let ident = std::fs::read_to_string(out.join("identifiability.md")).unwrap();
+    assert!(ident.contains("x2 − x3") && ident.contains("x1 − x2") && ident.contains("x2–x3 (-0.990)"));
+    let sync = std::fs::read_to_string(out.join("sync.md")).unwrap();
+    assert_eq!(sync.lines().filter(|l| l.starts_with("| S") && !l.starts_with("| Subject")).count(), 6);
+    assert!(sync.contains("| S2 | index_mcp_r1 | 0.6100 | xcorr | 0.900 |"));
+    let cohort = parse_csv(&std::fs::read_to_string(out.join("cohort_mae.csv")).unwrap());
+    let mean_uncal_thumb_mcp: f64 = cohort[1][2].parse().unwrap();
+    assert!((mean_uncal_thumb_mcp - 7.0).abs() < 1e-12); // (5 + 7 + 9)/3
+
+    // Figures: valid SVG and PNG, non-trivial, with titles and legend entries.
+    let figs = out.join("figures");
+    let expect: &[(&str, &[&str])] = &[
+        ("fig2_linkage_index", &["Index linkage", "MCP 40°", "virtual links"]),
+        ("fig2_linkage_thumb", &["Thumb linkage", "CMC 70°", "A3"]),
+        ("fig4_sensitivity", &["Fingertip sensitivity", "Perturbation (%)", "mean", "max"]),
+        ("fig6_weights", &["Thumb weights", "Index weights", "Weight index k", "S1", "S3", "mean"]),
+        (
+            "fig7_mae_average",
+            &[
+                "Joint angle MAE",
+                "Fingertip position MAE",
+                "MAE (deg)",
+                "MAE (mm)",
+                "Uncalibrated",
+                "Even",
+                "Opt.",
+                "Thumb IP",
+                "Index PIP",
+            ],
+        ),
+        ("fig8_mae_subjects", &["Thumb MCP MAE per subject", "Index Tip MAE per subject", "S2", "Opt."]),
+        (
+            "fig9_trajectories",
+            &["subject S3", "Time (s)", "IP angle (deg)", "PIP angle (deg)", "mocap", "Uncalibrated"],
+        ),
+        ("fig10_pinch", &["pinch, subject S3", "mocap", "uncalibrated", "calibrated (optimal weights)", "index tip"]),
+        ("convergence", &["Thumb weight search", "Weight draws", "Best score so far"]),
+        ("loso_vs_insample", &["leave-one-subject-out", "LOSO", "MAE change vs uncalibrated (%)"]),
+    ];
+    for (stem, texts) in expect {
+        let svg = std::fs::read_to_string(figs.join(format!("{stem}.svg"))).unwrap();
+        assert!(svg.trim_start().starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}");
+        assert!(svg.len() > 5_000, "{stem}: {} bytes", svg.len());
+        for t in *texts {
+            assert!(svg.contains(t), "{stem}.svg lacks {t:?}");
+        }
+        let png = std::fs::read(figs.join(format!("{stem}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000, "{stem}.png: {} bytes", png.len());
+    }
+
+    // index.html: self-contained, every src/href resolves to a file.
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(!html.contains("http://") && !html.contains("https://") && html.contains("<style>"));
+    let mut refs = 0;
+    for attr in ["src=\"", "href=\""] {
+        for piece in html.split(attr).skip(1) {
+            let target = &piece[..piece.find('"').unwrap()];
+            if target.starts_with('#') {
+                assert!(html.contains(&format!("id=\"{}\"", &target[1..])), "anchor {target}");
+                continue;
+            }
+            assert!(out.join(target).is_file(), "index.html references missing {target}");
+            refs += 1;
+        }
+    }
+    assert!(refs >= 20, "{refs}");
+    for (stem, _) in expect {
+        assert!(html.contains(&format!("src=\"figures/{stem}.svg\"")), "{stem}");
+    }
+    assert!(html.contains("<td class=\"num neg\">") && html.contains("-74.7"));
+}
+
+#[test]
+fn same_summary_gives_byte_identical_tables_and_page() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (_, fa) = run_in(a.path());
+    let (_, fb) = run_in(b.path());
+    assert_eq!(fa.len(), fb.len());
+    for (x, y) in fa.iter().zip(&fb) {
+        assert_eq!(x.file_name(), y.file_name());
+        let ext = x.extension().unwrap().to_string_lossy();
+        if ["md", "csv", "tex", "svg"].contains(&ext.as_ref()) {
+            assert!(std::fs::read(x).unwrap() == std::fs::read(y).unwrap(), "{x:?} differs");
+        }
+    }
+    // The page differs only where it names the input paths (different temp folders);
+    // both link the inputs beside them.
+    let page = std::fs::read_to_string(a.path().join("out/index.html")).unwrap();
+    assert!(!page.contains("href=\"summary.json\"")); // the summary is not in out/
+}
+
+#[test]
+fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
+    let p = DigitPlane::tilted([-55.0, -5.0, 25.0], 40.0);
+    let q = p.project(&[[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [3.0, 4.0]]);
+    assert_eq!(q[0], [-55.0, -5.0]);
+    assert_eq!(q[1], [-45.0, -5.0]);
+    assert!((q[2][1] - (-5.0 + 10.0 * 40f64.to_radians().cos())).abs() < 1e-12);
+    assert_eq!(DigitPlane::INDEX.project(&[[1.0, 2.0]; 4])[3], [1.0, 2.0]);
+}
