@@ -158,7 +158,8 @@ impl Table {
     /// GitHub-flavoured Markdown; footer rows in bold.
     pub fn to_markdown(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "| {} |", self.columns.iter().map(Self::header_label).collect::<Vec<_>>().join(" | "));
+        let heads: Vec<String> = self.columns.iter().map(|c| Self::header_label(c).replace('|', "\\|")).collect();
+        let _ = writeln!(s, "| {} |", heads.join(" | "));
         let _ = writeln!(
             s,
             "|{}|",

@@ -487,3 +487,14 @@ fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
     assert!((q[2][1] - (-5.0 + 10.0 * 40f64.to_radians().cos())).abs() < 1e-12);
     assert_eq!(DigitPlane::INDEX.project(&[[1.0, 2.0]; 4])[3], [1.0, 2.0]);
 }
+
+/// `cargo test --release --lib report::tests::inspect -- --ignored`: the synthetic report
+/// under `target/report-synthetic/` for a look by eye.
+#[test]
+#[ignore]
+fn inspect() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/report-synthetic");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (_, files) = run_in(&dir);
+    assert!(!files.is_empty());
+}
