@@ -78,6 +78,21 @@ enum Command {
         #[arg(long)]
         figure: Option<PathBuf>,
     },
+    /// Tables, figures and index.html from the study summary (SPEC §4, §6, §7).
+    Report {
+        /// Study summary (JSON) written by the study stages.
+        #[arg(long, default_value = "reports/summary.json")]
+        summary: PathBuf,
+        /// Sensitivity analysis (JSON) from `exocal sensitivity`.
+        #[arg(long, default_value = "reports/sensitivity.json")]
+        sensitivity: PathBuf,
+        /// The paper's published numbers (TOML).
+        #[arg(long, default_value = "pipelines/paper-published.toml")]
+        published: PathBuf,
+        /// Output folder (tables, figures/, index.html).
+        #[arg(long, default_value = "reports")]
+        out: PathBuf,
+    },
 }
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
@@ -115,6 +130,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 None => Default::default(),
             };
             exocal::sensitivity::run(&device, &settings, &out, figure.as_deref())?;
+            Ok(())
+        }
+        Command::Report { summary, sensitivity, published, out } => {
+            for f in exocal::report::run(&summary, &sensitivity, &out, &published)? {
+                println!("{}", f.display());
+            }
             Ok(())
         }
     }
