@@ -146,7 +146,7 @@ fn method_groups(s: &Summary, metrics: &[Metric], methods: &[Method]) -> Vec<Bar
         .collect()
 }
 
-/// [Fig. 7] Cohort-mean MAE per method: joints [deg] left, fingertips [mm] right;
+/// [Fig. 7] Cohort-mean MAE per method: joints (deg) left, fingertips (mm) right;
 /// whiskers ± one standard deviation over subjects.
 pub fn mae_average(s: &Summary) -> ChartGrid {
     let methods = [Method::Uncalibrated, Method::Even, Method::Optimal];
@@ -236,7 +236,8 @@ pub fn pinch(s: &Summary) -> Scene {
     let p = &s.pinch;
     let mut sc = Scene::new(format!("Virtual hand in a pinch, subject {}", p.subject));
     let digits: [(&str, &PinchDigit); 2] = [("index", &p.index), ("thumb", &p.thumb)];
-    let sources: [(&str, RGBColor, fn(&PinchDigit) -> &[[f64; 2]; 4]); 3] = [
+    type Pick = fn(&PinchDigit) -> &[[f64; 2]; 4];
+    let sources: [(&str, RGBColor, Pick); 3] = [
         ("mocap", MOCAP, |d| &d.mocap_mm),
         ("uncalibrated", PINCH_UNCALIBRATED, |d| &d.uncalibrated_mm),
         ("calibrated (optimal weights)", PINCH_CALIBRATED, |d| &d.calibrated_mm),
@@ -294,7 +295,7 @@ pub fn convergence(s: &Summary) -> Figure {
     Figure::new(format!("Weight-search convergence ({} draws per subject and digit)", s.settings.draws), panels, 2)
 }
 
-/// Beyond the paper: cohort MAE change [%] with even, in-sample optimal and
+/// Beyond the paper: cohort MAE change (%) with even, in-sample optimal and
 /// leave-one-subject-out weights, per joint and tip.
 pub fn loso_vs_insample(s: &Summary) -> BarChart {
     let mut c = BarChart::new(

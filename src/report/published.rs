@@ -16,9 +16,9 @@ pub struct PublishedRow {
     pub id: String,
     pub hand_length_cm: f64,
     pub hand_width_cm: f64,
-    /// Percent change with even weights [%].
+    /// Percent change with even weights (%).
     pub even: Metrics,
-    /// Percent change with optimal weights [%].
+    /// Percent change with optimal weights (%).
     pub optimal: Metrics,
 }
 

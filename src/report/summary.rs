@@ -154,7 +154,7 @@ impl Metrics {
         Metric::ALL.map(|m| self.get(m))
     }
     /// Percent change relative to a baseline, per metric:
-    /// `100·(MAE_uncal − MAE_method)/MAE_uncal` [%] (SPEC.md §4); positive = better.
+    /// `100·(MAE_uncal − MAE_method)/MAE_uncal` (%) (SPEC.md §4); positive = better.
     /// NaN where the baseline is zero or not finite.
     pub fn pct_change(uncalibrated: &Metrics, method: &Metrics) -> Metrics {
         Metrics::from_fn(|m| pct_change(uncalibrated.get(m), method.get(m)))
@@ -165,7 +165,7 @@ impl Metrics {
     }
 }
 
-/// `100·(uncal − method)/uncal` [%]; NaN when `uncal` is zero or either is not finite.
+/// `100·(uncal − method)/uncal` (%); NaN when `uncal` is zero or either is not finite.
 pub fn pct_change(uncal: f64, method: f64) -> f64 {
     if uncal != 0.0 && uncal.is_finite() && method.is_finite() {
         100.0 * (uncal - method) / uncal
@@ -256,7 +256,7 @@ impl MaeByMethod {
     }
 }
 
-/// Percent changes per calibrated method: `pct_change.{even, optimal, loso}` [%].
+/// Percent changes per calibrated method: `pct_change.{even, optimal, loso}` (%).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PctByMethod {
@@ -292,7 +292,7 @@ impl<T> ByDigit<T> {
     }
 }
 
-/// Best-so-far score after each draw [deg], NaN-safe in JSON.
+/// Best-so-far score after each draw (deg), NaN-safe in JSON.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
 #[serde(transparent)]
 pub struct Curve(#[serde(with = "nan_null_vec")] pub Vec<f64>);
@@ -317,7 +317,7 @@ pub struct Identifiability {
     pub singular_values: Vec<f64>,
     /// `σ_max/σ_min`; `null` when σ_min = 0.
     pub condition_number: Option<f64>,
-    /// Parameter standard errors [mm] by link name; empty when `JᵀJ` is singular.
+    /// Parameter standard errors (mm) by link name; empty when `JᵀJ` is singular.
     pub standard_errors_mm: BTreeMap<String, f64>,
     /// Pairs with |correlation| > 0.95.
     pub correlated_pairs: Vec<CorrelatedPair>,
@@ -325,7 +325,7 @@ pub struct Identifiability {
     pub near_null: Vec<String>,
 }
 
-/// Calibrated virtual links [mm]: `links.{even, optimal}.{index, thumb}`.
+/// Calibrated virtual links (mm): `links.{even, optimal}.{index, thumb}`.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
 pub struct LinksByMethod {
@@ -340,13 +340,13 @@ pub struct SubjectSummary {
     pub id: String,
     pub hand_length_cm: f64,
     pub hand_width_cm: f64,
-    /// MAE per method [deg | mm], averaged over the repetitions.
+    /// MAE per method (deg | mm), averaged over the repetitions.
     pub mae: MaeByMethod,
-    /// Percent change per calibrated method [%].
+    /// Percent change per calibrated method (%).
     pub pct_change: PctByMethod,
     /// Sync result per trial.
     pub sync: Vec<SyncResult>,
-    /// Best-so-far weight-search score after each draw [deg].
+    /// Best-so-far weight-search score after each draw (deg).
     pub best_score_by_draw: ByDigit<Curve>,
     pub identifiability: ByDigit<Identifiability>,
     pub links: LinksByMethod,
@@ -375,7 +375,7 @@ pub struct WeightSet {
     pub mean: Vec<f64>,
 }
 
-/// One evaluated joint of one trial, per method [deg], on the trial's frames.
+/// One evaluated joint of one trial, per method (deg), on the trial's frames.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct JointTrace {
@@ -398,7 +398,7 @@ pub struct TaskTrajectory {
     pub task: Task,
     pub trial: String,
     pub repetition: usize,
-    /// Frame times [s] from the trial start.
+    /// Frame times (s) from the trial start.
     pub time_s: Vec<f64>,
     pub joints: Vec<JointTrace>,
 }
@@ -411,14 +411,14 @@ pub struct Trajectories {
     pub tasks: Vec<TaskTrajectory>,
 }
 
-/// One digit's finger skeleton (base, J2, J3, tip) in the hand frame's XY plane [mm],
+/// One digit's finger skeleton (base, J2, J3, tip) in the hand frame's XY plane (mm),
 /// per source, at one frame (paper Fig. 10).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PinchDigit {
     /// Trial the frame comes from.
     pub trial: String,
-    /// Frame time in that trial [s].
+    /// Frame time in that trial (s).
     pub time_s: f64,
     pub mocap_mm: [[f64; 2]; 4],
     pub uncalibrated_mm: [[f64; 2]; 4],
@@ -438,7 +438,7 @@ pub struct Pinch {
 }
 
 /// A digit plane placed in the hand frame H: points `(x, y)` of the digit frame map to
-/// `origin + x·x_axis + y·y_axis` in H [mm] (SPEC.md §5 "Default placement").
+/// `origin + x·x_axis + y·y_axis` in H (mm) (SPEC.md §5 "Default placement").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DigitPlane {
     pub origin_mm: [f64; 3],
@@ -457,8 +457,13 @@ impl DigitPlane {
         DigitPlane { origin_mm, x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, t.cos(), t.sin()] }
     }
 
+    /// [`DigitPlane::project`] for the output of `DigitModel::skeleton`.
+    pub fn project_skeleton(&self, skeleton: &[crate::geometry::V2<f64>; 4]) -> [[f64; 2]; 4] {
+        self.project(&skeleton.map(|v| [v.x, v.y]))
+    }
+
     /// Digit-frame points (base, J2, J3, tip) → their orthogonal projection on H's XY
-    /// plane [mm], as drawn in Fig. 10.
+    /// plane (mm), as drawn in Fig. 10.
     pub fn project(&self, points: &[[f64; 2]; 4]) -> [[f64; 2]; 4] {
         points.map(|[x, y]| {
             [
@@ -480,7 +485,7 @@ pub struct Settings {
     pub draws: usize,
     /// Device description file, for the linkage drawing (relative to the working folder).
     pub device: String,
-    /// Pose of the linkage drawing (paper Fig. 2) per digit [deg], device joint order.
+    /// Pose of the linkage drawing (paper Fig. 2) per digit (deg), device joint order.
     pub linkage_pose_deg: ByDigit<Vec<f64>>,
 }
 
@@ -496,7 +501,7 @@ pub struct Summary {
     pub weights: ByDigit<WeightSet>,
     pub trajectories: Trajectories,
     pub pinch: Pinch,
-    /// Wall time per stage [s].
+    /// Wall time per stage (s).
     pub timings_s: BTreeMap<String, f64>,
 }
 
@@ -506,10 +511,10 @@ pub struct SubjectParts {
     pub id: String,
     pub hand_length_cm: f64,
     pub hand_width_cm: f64,
-    /// MAE per method [deg | mm].
+    /// MAE per method (deg | mm).
     pub mae: MaeByMethod,
     pub sync: Vec<SyncResult>,
-    /// Best-so-far score after each draw [deg].
+    /// Best-so-far score after each draw (deg).
     pub best_score_by_draw: ByDigit<Vec<f64>>,
     pub identifiability: ByDigit<Identifiability>,
     pub links: LinksByMethod,

@@ -410,7 +410,7 @@ pub fn table2_vs_paper(s: &Summary, p: &Published) -> Table {
     }
 }
 
-/// Cohort-mean absolute MAEs per method [deg | mm], with the subjects' standard
+/// Cohort-mean absolute MAEs per method (deg | mm), with the subjects' standard
 /// deviation in brackets in a second column per method.
 pub fn cohort_mae(s: &Summary) -> Table {
     let mut columns = vec![Column::text("Quantity", "quantity"), Column::text("Unit", "unit")];
@@ -535,7 +535,7 @@ fn sci(v: f64) -> String {
     }
 }
 
-/// Sync per subject and trial: offset (mocap start − exo start) [s], method, quality.
+/// Sync per subject and trial: offset (mocap start − exo start) (s), method, quality.
 pub fn sync(s: &Summary) -> Table {
     let columns = vec![
         Column::text("Subject", "subject"),

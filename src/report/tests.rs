@@ -444,8 +444,8 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
     for attr in ["src=\"", "href=\""] {
         for piece in html.split(attr).skip(1) {
             let target = &piece[..piece.find('"').unwrap()];
-            if target.starts_with('#') {
-                assert!(html.contains(&format!("id=\"{}\"", &target[1..])), "anchor {target}");
+            if let Some(anchor) = target.strip_prefix('#') {
+                assert!(html.contains(&format!("id=\"{anchor}\"")), "anchor {target}");
                 continue;
             }
             assert!(out.join(target).is_file(), "index.html references missing {target}");
@@ -486,6 +486,11 @@ fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
     assert_eq!(q[1], [-45.0, -5.0]);
     assert!((q[2][1] - (-5.0 + 10.0 * 40f64.to_radians().cos())).abs() < 1e-12);
     assert_eq!(DigitPlane::INDEX.project(&[[1.0, 2.0]; 4])[3], [1.0, 2.0]);
+    let dev = crate::model::tests::twin_device();
+    let m = dev.digit("thumb").unwrap();
+    let sk = m.skeleton(&[70f64.to_radians(), 0.0, 0.0], &m.nominal_segments);
+    let q = p.project_skeleton(&sk);
+    assert!((q[3][0] - (-55.0 + sk[3].x)).abs() < 1e-12 && (q[3][1] - (-5.0 + sk[3].y * 40f64.to_radians().cos())).abs() < 1e-12);
 }
 
 /// `cargo test --release --lib report::tests::inspect -- --ignored`: the synthetic report
