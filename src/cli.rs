@@ -151,6 +151,21 @@ enum Command {
         #[arg(long)]
         device: Option<PathBuf>,
     },
+    /// Tables, figures and index.html from the study summary (SPEC §4, §6, §7).
+    Report {
+        /// Study summary (JSON) written by the study stages.
+        #[arg(long, default_value = "reports/summary.json")]
+        summary: PathBuf,
+        /// Sensitivity analysis (JSON) from `exocal sensitivity`.
+        #[arg(long, default_value = "reports/sensitivity.json")]
+        sensitivity: PathBuf,
+        /// The paper's published numbers (TOML).
+        #[arg(long, default_value = "pipelines/paper-published.toml")]
+        published: PathBuf,
+        /// Output folder (tables, figures/, index.html).
+        #[arg(long, default_value = "reports")]
+        out: PathBuf,
+    },
 }
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
@@ -246,6 +261,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             let s = exocal::twin::run(&cohort, &out)?;
             let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
             eprintln!("simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}", s.subjects, s.files, s.bytes, out.display());
+            Ok(())
+        }
+        Command::Report { summary, sensitivity, published, out } => {
+            for f in exocal::report::run(&summary, &sensitivity, &out, &published)? {
+                println!("{}", f.display());
+            }
             Ok(())
         }
     }

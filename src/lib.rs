@@ -16,6 +16,7 @@
 //! - [`study`]: weight search, averaging and validation (§4).
 //! - [`sensitivity`]: the fingertip sensitivity to each virtual link (§6, paper Fig. 4).
 //! - [`twin`]: the digital twin, a deterministic simulator of the whole experiment (§5).
+//! - [`report`]: the summary schema, tables, figures and `index.html` of `exocal report` (§4, §6, §7).
 
 pub mod artifacts;
 pub mod c3d;
@@ -30,6 +31,7 @@ pub mod model;
 pub mod mocap;
 pub mod plot;
 pub mod recording;
+pub mod report;
 pub mod sensitivity;
 pub mod study;
 pub mod sync;
