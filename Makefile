@@ -30,14 +30,36 @@ $(EXOCAL): $(SOURCES)
 	$(CARGO) build --release --locked
 	@touch $@
 
+COHORT   := datasets/maestro-twin/cohort.toml
+RECORDINGS := datasets/maestro-twin/recordings
+PUBLISHED := pipelines/paper-published.toml
+
+# simulate → ingest → sync → search → average → validate → sensitivity → report
+$(RECORDINGS)/manifest.json: $(EXOCAL) $(COHORT) $(DEVICE)
+	$(call timed,simulate,rm -rf $(RECORDINGS) && $(EXOCAL) simulate --cohort $(COHORT) --out $(RECORDINGS))
+
+$(BUILD)/ingest.stamp: $(RECORDINGS)/manifest.json
+	$(call timed,ingest,rm -rf $(BUILD)/subjects && $(EXOCAL) ingest --dataset $(RECORDINGS) --out $(BUILD)/subjects --device $(DEVICE) && touch $@)
+
+$(BUILD)/sync.stamp: $(BUILD)/ingest.stamp
+	$(call timed,sync,$(EXOCAL) sync --build $(BUILD)/subjects --device $(DEVICE) && touch $@)
+
+$(BUILD)/search.json: $(BUILD)/sync.stamp $(PIPELINE)
+	$(call timed,search,$(EXOCAL) search --build $(BUILD)/subjects --pipeline $(PIPELINE) --out $@)
+
+$(BUILD)/average.json: $(BUILD)/search.json
+	$(call timed,average,$(EXOCAL) average --search $< --out $@)
+
+$(REPORTS)/summary.json: $(BUILD)/average.json $(BUILD)/search.json $(PIPELINE)
+	$(call timed,validate,$(EXOCAL) validate --build $(BUILD)/subjects --pipeline $(PIPELINE) --search $(BUILD)/search.json --average $(BUILD)/average.json --out $(BUILD)/validate.json --summary $@)
+
 $(REPORTS)/sensitivity.json: $(EXOCAL) $(DEVICE) $(PIPELINE)
-	$(call timed,sensitivity,$(EXOCAL) sensitivity --device $(DEVICE) --pipeline $(PIPELINE) --out $@ --figure $(REPORTS)/figures/sensitivity)
+	$(call timed,sensitivity,$(EXOCAL) sensitivity --device $(DEVICE) --pipeline $(PIPELINE) --out $@)
 
-$(REPORTS)/figures/linkage_index.svg: $(EXOCAL) $(DEVICE)
-	$(call timed,draw,$(EXOCAL) draw --device $(DEVICE) --digit index --joints-deg 40$(COMMA)50 --out $(REPORTS)/figures/linkage_index && \
-	  $(EXOCAL) draw --device $(DEVICE) --digit thumb --joints-deg 70$(COMMA)30$(COMMA)40 --out $(REPORTS)/figures/linkage_thumb)
+$(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED)
+	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)
 
-reproduce: $(REPORTS)/sensitivity.json $(REPORTS)/figures/linkage_index.svg
+reproduce: $(REPORTS)/index.html
 	@$(MAKE) --no-print-directory timings
 
 timings:

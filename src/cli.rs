@@ -151,6 +151,51 @@ enum Command {
         #[arg(long)]
         device: Option<PathBuf>,
     },
+    /// Weight search (SPEC §4): per subject and digit, seeded weight draws scored against mocap.
+    Search {
+        /// BUILD folder written by `ingest` and `sync`.
+        #[arg(long)]
+        build: PathBuf,
+        /// Pipeline file (TOML).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// Output JSON.
+        #[arg(long)]
+        out: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Average the per-subject optimal weights (and leave-one-subject-out means).
+    Average {
+        /// Search results (JSON).
+        #[arg(long)]
+        search: PathBuf,
+        /// Output JSON.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Validate uncalibrated, even, optimal and LOSO weights; writes the study summary.
+    Validate {
+        /// BUILD folder written by `ingest` and `sync`.
+        #[arg(long)]
+        build: PathBuf,
+        /// Pipeline file (TOML).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// Search results (JSON).
+        #[arg(long)]
+        search: PathBuf,
+        /// Average results (JSON).
+        #[arg(long)]
+        average: PathBuf,
+        /// Output JSON (validation details).
+        #[arg(long)]
+        out: PathBuf,
+        /// The study summary (JSON) the report reads.
+        #[arg(long, default_value = "reports/summary.json")]
+        summary: PathBuf,
+    },
     /// Tables, figures and index.html from the study summary (SPEC §4, §6, §7).
     Report {
         /// Study summary (JSON) written by the study stages.
@@ -261,6 +306,20 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             let s = exocal::twin::run(&cohort, &out)?;
             let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
             eprintln!("simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}", s.subjects, s.files, s.bytes, out.display());
+            Ok(())
+        }
+        Command::Search { build, pipeline, out, quiet } => {
+            let r = exocal::study::stages::search(&build, &pipeline, &out, !quiet)?;
+            eprintln!("search: {} subject(s) × {} draws in {:.1} s → {}", r.subjects.len(), r.samples, r.wall_time_s, out.display());
+            Ok(())
+        }
+        Command::Average { search, out } => {
+            exocal::study::stages::average(&search, &out)?;
+            Ok(())
+        }
+        Command::Validate { build, pipeline, search, average, out, summary } => {
+            let r = exocal::study::stages::validate(&build, &pipeline, &search, &average, &out, &summary)?;
+            eprintln!("validate: {} subject(s) in {:.1} s → {}, {}", r.subjects.len(), r.wall_time_s, out.display(), summary.display());
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {

@@ -306,6 +306,28 @@ impl DigitModel {
         }
     }
 
+    /// Joint angles only (θ1, θ2, θ3) [rad]: [`forward`](Self::forward) without the
+    /// redundant-sensor predictions and the loops' middle joints, for scoring many
+    /// candidates. Same values as `forward(..).theta`.
+    #[inline]
+    pub fn joint_angles(&self, links: &[f64], l2: f64, s: &Sensors) -> [f64; 3] {
+        let v1 = V2::new(links[0], links[1]);
+        let lp1 = rrpr::forward(v1, self.b1, links[3], s.alpha2);
+        let phi1 = lp1.phi1;
+        let j2 = e(phi1).scale(links[2]);
+        let (d2, a2) = self.loop2;
+        let (a2_pt, phi2, _) = rrrr::attachment(lp1.p, d2, a2, s.beta2, j2, V2::new(links[4], links[5]));
+        let theta3 = match (self.kind, self.loop3) {
+            (DigitKind::Thumb, Some((d3, a3))) => {
+                let j3 = j2 + e(phi2).scale(l2);
+                let (_, phi3, _) = rrrr::attachment(a2_pt, d3, a3, s.gamma2, j3, V2::new(links[6], links[7]));
+                wrap(phi2 - phi3)
+            }
+            _ => 0.0,
+        };
+        [wrap(self.psi0 - phi1), wrap(phi1 - phi2), theta3]
+    }
+
     /// Inverse model (SPEC.md §2.4): joint angles [rad] → sensor readings [rad], for the
     /// digital twin. `theta` holds (MCP, PIP) for a finger, (CMC, MCP, IP) for the thumb.
     /// Refuses a pose that does not close.

@@ -30,12 +30,19 @@ pub struct Rrrr<T> {
 /// * `v` — attachment in the segment's frame [mm]
 #[inline(always)]
 pub fn forward<T: Real>(s: V2<T>, d: f64, a_len: f64, input: T, j: V2<T>, v: V2<T>) -> Rrrr<T> {
+    let (a, phi, gap_a) = attachment(s, d, a_len, input, j, v);
+    let mr = meet(s, c(d), a, c(a_len));
+    Rrrr { a, r: mr.point, phi, gap_mm: gap_a + mr.gap_mm }
+}
+
+/// The attachment A and the segment angle φ only (the first half of [`forward`]), for
+/// callers that need joint angles but not the middle joint R: `(A, φ, gap_mm)`.
+#[inline(always)]
+pub fn attachment<T: Real>(s: V2<T>, d: f64, a_len: f64, input: T, j: V2<T>, v: V2<T>) -> (V2<T>, T, f64) {
     let e_sa = (c::<T>(d * d + a_len * a_len) - input.cos() * (2.0 * d * a_len)).sqrt();
     let ma = meet(s, e_sa, j, v.norm());
     let a = ma.point;
-    let phi = (a - j).angle() - v.angle();
-    let mr = meet(s, c(d), a, c(a_len));
-    Rrrr { a, r: mr.point, phi, gap_mm: ma.gap_mm + mr.gap_mm }
+    (a, (a - j).angle() - v.angle(), ma.gap_mm)
 }
 
 /// Inverse RRRR: with the segment at `φ`, `A = J + rot(φ)·v`, `R = meet(S, d, A, a)`,

@@ -65,6 +65,7 @@ fn forward_inverts_inverse_over_the_range_of_motion() {
             let s = m.inverse(&m.nominal_links, l2, &theta).unwrap_or_else(|e| panic!("{} {theta:?}: {e}", m.name));
             let f = m.forward(&m.nominal_links, l2, &s);
             assert!(f.closed, "{} {theta:?} not closed (gap {})", m.name, f.gap_mm);
+            assert_eq!(m.joint_angles(&m.nominal_links, l2, &s), f.theta, "joint_angles is forward's theta");
             for (j, &t) in theta.iter().enumerate() {
                 assert!((f.theta[j] - t).abs() < 1e-9, "{} joint {j} at {theta:?}: {}", m.name, f.theta[j]);
             }

@@ -297,14 +297,8 @@ impl<T> ByDigit<T> {
 #[serde(transparent)]
 pub struct Curve(#[serde(with = "nan_null_vec")] pub Vec<f64>);
 
-/// A pair of strongly correlated links at a calibration's optimum.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct CorrelatedPair {
-    pub a: String,
-    pub b: String,
-    pub correlation: f64,
-}
+/// A pair of strongly correlated links at a calibration's optimum (the calibration's own type).
+pub use crate::calibrate::diagnostics::CorrelatedPair;
 
 /// The identifiability summary of one digit's calibration (SPEC.md §3), at the
 /// validation's optimal-weight calibration.

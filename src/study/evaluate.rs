@@ -40,9 +40,9 @@ pub fn score<'a>(model: &DigitModel, links: &[f64], l2: f64, trials: impl Iterat
     for t in trials {
         let mut acc = [0.0; 2];
         for (s, m) in t.sensors.iter().zip(&t.mocap_theta) {
-            let f = model.forward(links, l2, s);
+            let theta = model.joint_angles(links, l2, s);
             for (a, &j) in acc.iter_mut().zip(&slots) {
-                *a += (f.theta[j] - m[j]).abs();
+                *a += (theta[j] - m[j]).abs();
             }
         }
         let frames = t.sensors.len().max(1) as f64;

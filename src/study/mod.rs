@@ -9,6 +9,7 @@ pub mod evaluate;
 pub mod load;
 pub mod search;
 pub mod settings;
+pub mod stages;
 pub mod validate;
 
 #[cfg(test)]

@@ -66,6 +66,46 @@ pub struct Pipeline {
     /// The sensitivity analysis (SPEC.md §6); defaults when absent.
     #[serde(default)]
     pub sensitivity: crate::sensitivity::SensitivitySettings,
+    /// What the report shows (subject of Fig. 9/10, poses, planes); defaults when absent.
+    #[serde(default)]
+    pub report: ReportSettings,
+}
+
+/// Joint angles per drawn digit [deg].
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PosePerDigit {
+    pub index: Vec<f64>,
+    pub thumb: Vec<f64>,
+}
+
+/// The `[report]` table: choices of what the figures show.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ReportSettings {
+    /// Subject of the trajectory and pinch figures (paper Fig. 9, 10); the first
+    /// validated subject when absent from the data.
+    pub trajectory_subject: String,
+    /// Repetition shown in those figures.
+    pub trajectory_repetition: usize,
+    /// Pose of the linkage drawing (paper Fig. 2) [deg], device joint order.
+    pub linkage_pose_deg: PosePerDigit,
+    /// The thumb plane in the hand frame for the pinch figure (SPEC.md §5): through this
+    /// point [mm], H's XY plane turned by the tilt about H's X axis [deg].
+    pub thumb_plane_origin_mm: [f64; 3],
+    pub thumb_plane_tilt_deg: f64,
+}
+
+impl Default for ReportSettings {
+    fn default() -> Self {
+        ReportSettings {
+            trajectory_subject: "S6".into(),
+            trajectory_repetition: 1,
+            linkage_pose_deg: PosePerDigit { index: vec![40.0, 50.0], thumb: vec![70.0, 30.0, 40.0] },
+            thumb_plane_origin_mm: [-55.0, -5.0, 25.0],
+            thumb_plane_tilt_deg: 40.0,
+        }
+    }
 }
 
 impl Pipeline {

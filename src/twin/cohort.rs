@@ -257,6 +257,9 @@ pub struct Trajectories {
     pub mcp_thumb_peak_deg: [f64; 2],
     /// Task repetition length \[s\] and repetitions per task.
     pub task_s: f64,
+    /// Rest at the flat pose recorded before each task's motion \[s\]: longer than the
+    /// latest mocap start, so the mocap sees every motion whole.
+    pub task_lead_in_s: f64,
     pub repetitions: u32,
     pub thumb_flexion: TaskPeaks,
     pub index_mcp: TaskPeaks,
@@ -476,6 +479,9 @@ impl CohortSpec {
         c.positive("trajectories.flat_s", t.flat_s);
         c.positive("trajectories.mcp_s", t.mcp_s);
         c.positive("trajectories.task_s", t.task_s);
+        if !(t.task_lead_in_s.is_finite() && t.task_lead_in_s >= 0.0) {
+            c.fail("trajectories.task_lead_in_s", format!("expected a value >= 0, found {}", t.task_lead_in_s));
+        }
         if t.mcp_cycles == 0 {
             c.fail("trajectories.mcp_cycles", "expected at least 1".into());
         }

@@ -54,6 +54,9 @@ pub struct TrialPlan {
     pub repetition: u32,
     /// Exo recording length \[s\].
     pub duration_s: f64,
+    /// Rest at the flat pose before the motion starts \[s\] (tasks: so that the mocap,
+    /// which starts up to 2 s after the exo, sees the whole motion).
+    pub lead_in_s: f64,
     /// The subject's true flat pose \[rad\].
     pub flat: Pose,
     /// Peak amplitude per cycle, added to `flat` \[rad\]; cycles share the trial equally.
@@ -69,14 +72,16 @@ pub fn min_jerk(tau: f64) -> f64 {
 
 impl TrialPlan {
     /// Which cycle `t` \[s\] falls in, and the flex–extend profile value there (0 at rest,
-    /// 1 at the peak). Outside [0, duration] the digit is at rest.
+    /// 1 at the peak). Before the lead-in ends and after the recording the digit is at rest.
     #[inline]
     pub fn profile(&self, t: f64) -> (usize, f64) {
         let n = self.cycles.len();
-        if n == 0 || !(0.0..=self.duration_s).contains(&t) {
+        let motion_s = self.duration_s - self.lead_in_s;
+        let t = t - self.lead_in_s;
+        if n == 0 || !(0.0..=motion_s).contains(&t) {
             return (0, 0.0);
         }
-        let tc = self.duration_s / n as f64;
+        let tc = motion_s / n as f64;
         let c = ((t / tc).floor() as usize).min(n - 1);
         let u = (t - c as f64 * tc) / tc;
         (c, min_jerk(1.0 - (2.0 * u - 1.0).abs()))
@@ -166,6 +171,7 @@ pub fn plan_trials(spec: &CohortSpec, flat: Pose, amp: &mut ChaCha8Rng, cof: &mu
         task: None,
         repetition: 1,
         duration_s: t.flat_s,
+        lead_in_s: 0.0,
         flat,
         cycles: vec![],
     }];
@@ -188,6 +194,7 @@ pub fn plan_trials(spec: &CohortSpec, flat: Pose, amp: &mut ChaCha8Rng, cof: &mu
         task: None,
         repetition: 1,
         duration_s: t.mcp_s,
+        lead_in_s: 0.0,
         flat,
         cycles,
     });
@@ -206,7 +213,8 @@ pub fn plan_trials(spec: &CohortSpec, flat: Pose, amp: &mut ChaCha8Rng, cof: &mu
                 role: Role::Task,
                 task: Some(task),
                 repetition: r,
-                duration_s: t.task_s,
+                duration_s: t.task_lead_in_s + t.task_s,
+                lead_in_s: t.task_lead_in_s,
                 flat,
                 cycles: vec![a],
             });
@@ -230,6 +238,7 @@ mod tests {
             task: None,
             repetition: 1,
             duration_s: 4.0,
+            lead_in_s: 0.0,
             flat: [0.0; 7],
             cycles: vec![[1.0; 7]],
         };

@@ -1,0 +1,253 @@
+//! The study stages as files in, files out (SPEC.md §6), so `make` can track them:
+//!
+//! - `exocal search --build BUILD --pipeline P --out build/search.json`
+//! - `exocal average --search build/search.json --out build/average.json`
+//! - `exocal validate --build BUILD --pipeline P --search … --average … --out build/validate.json
+//!   --summary reports/summary.json`
+//!
+//! The subjects come from the ingest/sync artifacts (`BUILD/<subject>/…`, loaded with
+//! [`super::load::load_subject`]); no stage reads the twin's `truth/`. `validate` also
+//! assembles `reports/summary.json` (the report's [`Summary`]): per-subject MAEs and
+//! Table II numbers, weights, sync, identifiability at the optimal-weight calibration,
+//! the weight-search convergence curves, the trajectories of one subject (Fig. 9) and
+//! the virtual-hand pinch frame (Fig. 10), with the wall time of each study stage.
+
+use super::average::{run_average, AverageResults};
+use super::data::{SubjectData, Task, TrackingTrial};
+use super::evaluate::segments;
+use super::load::{list_subjects, load_subject};
+use super::search::{run_search, SearchResults};
+use super::settings::{Pipeline, ReportSettings};
+use super::validate::{run_validate, Mae, ValidationResults};
+use crate::calibrate::diagnostics;
+use crate::calibrate::problem::{CalibrationProblem, Prior};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::model::DigitModel;
+use crate::report::summary::{
+    ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Metrics, Pinch, PinchDigit, Settings,
+    StudyParts, Summary, SubjectParts, TaskTrajectory, Trajectories,
+};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Every subject of a BUILD folder (or the pipeline's selection), loaded in parallel,
+/// in name order.
+pub fn load_subjects(build: &Path, pipeline: &Pipeline, device: &Device) -> Result<Vec<SubjectData>> {
+    let mut ids = list_subjects(build);
+    if let Some(sel) = &pipeline.study.subjects {
+        for id in sel {
+            if !ids.contains(id) {
+                return Err(Error::bad_input(build, format!("the pipeline selects subject '{id}' but BUILD has {}", ids.join(", "))));
+            }
+        }
+        ids.retain(|i| sel.contains(i));
+    }
+    if ids.is_empty() {
+        return Err(Error::bad_input(build, "no ingested subjects (run `exocal ingest` and `exocal sync` first)"));
+    }
+    let decimate = pipeline.study.calibration.decimate_hz;
+    ids.par_iter().map(|id| load_subject(build, id, device, decimate)).collect()
+}
+
+/// `exocal search`.
+pub fn search(build: &Path, pipeline_path: &Path, out: &Path, progress: bool) -> Result<SearchResults> {
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let device = Device::load(&pipeline.device)?;
+    let subjects = load_subjects(build, &pipeline, &device)?;
+    let results = run_search(&subjects, &device, &pipeline.study, progress)?;
+    crate::util::write_json(out, &results)?;
+    Ok(results)
+}
+
+/// `exocal average`.
+pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
+    let search: SearchResults = crate::util::load_json(search_path)?;
+    let results = run_average(&search).map_err(|e| Error::bad_input(search_path, e.to_string()))?;
+    crate::util::write_json(out, &results)?;
+    Ok(results)
+}
+
+fn metrics(m: &Mae) -> Metrics {
+    Metrics {
+        thumb_mcp_deg: m.thumb_mcp_deg,
+        thumb_ip_deg: m.thumb_ip_deg,
+        thumb_tip_mm: m.thumb_tip_mm,
+        index_mcp_deg: m.index_mcp_deg,
+        index_pip_deg: m.index_pip_deg,
+        index_tip_mm: m.index_tip_mm,
+    }
+}
+
+/// The calibrated links of `method` for `digit` in a validation row.
+fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: &str) -> Result<&'a [f64]> {
+    v.calibrations
+        .get(method)
+        .and_then(|m| m.get(digit))
+        .map(|c| c.links_mm.as_slice())
+        .ok_or_else(|| Error::Usage(format!("validation of {} has no '{method}' calibration for {digit}", v.subject)))
+}
+
+/// Identifiability at the optimal-weight calibration, in the summary's form.
+fn identifiability(model: &DigitModel, s: &SubjectData, pipeline: &Pipeline, weights: &[f64], links: &[f64]) -> Result<Identifiability> {
+    let data = s.calibration.get(&model.name).ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
+    let l2 = segments(s, model)[1];
+    let prior = Prior::new(model, s.hand_length_cm, &pipeline.study.calibration.prior);
+    let problem = CalibrationProblem::new(model, data, weights, prior, l2);
+    let d = diagnostics::identifiability(&problem, links);
+    let standard_errors_mm = match &d.standard_errors_mm {
+        Some(se) => d.links.iter().cloned().zip(se.iter().copied()).collect(),
+        None => BTreeMap::new(),
+    };
+    Ok(Identifiability {
+        links: d.links.clone(),
+        singular_values: d.singular_values.clone(),
+        condition_number: d.condition_number,
+        standard_errors_mm,
+        correlated_pairs: d.correlated_pairs.clone(),
+        near_null: d.near_null.iter().map(|n| n.description.clone()).collect(),
+    })
+}
+
+/// Joint angles [deg] of the evaluated joints of a trial, estimated with `links`.
+fn estimate(model: &DigitModel, links: &[f64], l2: f64, trial: &TrackingTrial, slot: usize) -> Vec<f64> {
+    trial.sensors.iter().map(|s| model.forward(links, l2, s).theta[slot].to_degrees()).collect()
+}
+
+/// Fig. 9: one repetition of each task of `subject`, mocap and three estimates.
+fn trajectories(s: &SubjectData, device: &Device, v: &super::validate::SubjectValidation, rs: &ReportSettings) -> Result<Trajectories> {
+    let mut tasks = Vec::new();
+    for task in [Task::ThumbFlexion, Task::IndexMcp, Task::IndexMcpPip] {
+        let Some(trial) = s.tracking.iter().find(|t| t.task == task && t.repetition == rs.trajectory_repetition) else {
+            continue;
+        };
+        let digit = task.digit();
+        let model = device.digit(digit).map_err(Error::Usage)?;
+        let l2 = segments(s, model)[1];
+        let nominal = &model.nominal_links;
+        let even = method_links(v, "even", digit)?;
+        let optimal = method_links(v, "optimal", digit)?;
+        let joints = super::evaluate::evaluated_slots(model.kind)
+            .iter()
+            .map(|&slot| JointTrace {
+                joint: model.joints[slot].clone(),
+                mocap_deg: trial.mocap_theta.iter().map(|t| t[slot].to_degrees()).collect(),
+                uncalibrated_deg: estimate(model, nominal, l2, trial, slot),
+                even_deg: estimate(model, even, l2, trial, slot),
+                optimal_deg: estimate(model, optimal, l2, trial, slot),
+            })
+            .collect();
+        tasks.push(TaskTrajectory { task, trial: trial.name.clone(), repetition: trial.repetition, time_s: trial.time_s.clone(), joints });
+    }
+    Ok(Trajectories { subject: s.id.clone(), tasks })
+}
+
+/// Fig. 10: each digit at the frame of its task where the mocap shows the most flexion.
+fn pinch_digit(s: &SubjectData, model: &DigitModel, task: Task, calibrated: &[f64], plane: &DigitPlane, rs: &ReportSettings) -> Result<PinchDigit> {
+    let trial = s
+        .tracking
+        .iter()
+        .find(|t| t.task == task && t.repetition == rs.trajectory_repetition)
+        .ok_or_else(|| Error::Usage(format!("subject {}: no {task:?} trial repetition {} for the pinch figure", s.id, rs.trajectory_repetition)))?;
+    let flexion = |t: &[f64; 3]| t.iter().sum::<f64>() - if model.kind == crate::model::DigitKind::Thumb { t[0] } else { 0.0 };
+    let k = (0..trial.mocap_theta.len())
+        .max_by(|&a, &b| flexion(&trial.mocap_theta[a]).total_cmp(&flexion(&trial.mocap_theta[b])))
+        .ok_or_else(|| Error::Usage(format!("subject {}: trial {} has no valid frame", s.id, trial.name)))?;
+    let seg = segments(s, model);
+    let sk = |theta: &[f64; 3]| plane.project_skeleton(&model.skeleton(theta, &seg));
+    let est = |links: &[f64]| model.forward(links, seg[1], &trial.sensors[k]).theta;
+    Ok(PinchDigit {
+        trial: trial.name.clone(),
+        time_s: trial.time_s[k],
+        mocap_mm: sk(&trial.mocap_theta[k]),
+        uncalibrated_mm: sk(&est(&model.nominal_links)),
+        calibrated_mm: sk(&est(calibrated)),
+    })
+}
+
+/// `exocal validate`: the validation, then `summary.json` from every study stage.
+pub fn validate(build: &Path, pipeline_path: &Path, search_path: &Path, average_path: &Path, out: &Path, summary_path: &Path) -> Result<ValidationResults> {
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let device = Device::load(&pipeline.device)?;
+    let search: SearchResults = crate::util::load_json(search_path)?;
+    let average: AverageResults = crate::util::load_json(average_path)?;
+    let subjects = load_subjects(build, &pipeline, &device)?;
+    let results = run_validate(&subjects, &device, &pipeline.study, &average)?;
+    let rs = &pipeline.report;
+    let mut parts = Vec::new();
+    for v in &results.subjects {
+        let s = subjects.iter().find(|s| s.id == v.subject).ok_or_else(|| Error::Usage(format!("validated subject {} not loaded", v.subject)))?;
+        let ss = search
+            .subjects
+            .iter()
+            .find(|x| x.subject == v.subject)
+            .ok_or_else(|| Error::bad_input(search_path, format!("no search results for subject {}", v.subject)))?;
+        let digit_search = |d: &str| ss.digits.get(d).ok_or_else(|| Error::bad_input(search_path, format!("subject {}: no search for {d}", v.subject)));
+        let mut ident = Vec::new();
+        for d in ["thumb", "index"] {
+            let model = device.digit(d).map_err(Error::Usage)?;
+            let w = &average.weights.get(d).ok_or_else(|| Error::bad_input(average_path, format!("no weights for {d}")))?.mean;
+            ident.push(identifiability(model, s, &pipeline, w, method_links(v, "optimal", d)?)?);
+        }
+        let index_ident = ident.pop().expect("two digits");
+        let thumb_ident = ident.pop().expect("two digits");
+        parts.push(SubjectParts {
+            id: v.subject.clone(),
+            hand_length_cm: v.hand_length_cm,
+            hand_width_cm: v.hand_width_cm,
+            mae: MaeByMethod {
+                uncalibrated: metrics(&v.mae.uncalibrated),
+                even: metrics(&v.mae.even),
+                optimal: metrics(&v.mae.optimal),
+                loso: metrics(&v.mae.loso),
+            },
+            sync: s.sync.clone(),
+            best_score_by_draw: ByDigit { thumb: digit_search("thumb")?.best_so_far_deg.clone(), index: digit_search("index")?.best_so_far_deg.clone() },
+            identifiability: ByDigit { thumb: thumb_ident, index: index_ident },
+            links: LinksByMethod {
+                even: ByDigit { thumb: method_links(v, "even", "thumb")?.to_vec(), index: method_links(v, "even", "index")?.to_vec() },
+                optimal: ByDigit { thumb: method_links(v, "optimal", "thumb")?.to_vec(), index: method_links(v, "optimal", "index")?.to_vec() },
+            },
+            optimal_weights: ByDigit { thumb: digit_search("thumb")?.best_weights.clone(), index: digit_search("index")?.best_weights.clone() },
+        });
+    }
+    let focus_id = if results.subjects.iter().any(|v| v.subject == rs.trajectory_subject) {
+        rs.trajectory_subject.clone()
+    } else {
+        results.subjects[0].subject.clone()
+    };
+    let focus = subjects.iter().find(|s| s.id == focus_id).expect("validated subject is loaded");
+    let fv = results.subjects.iter().find(|v| v.subject == focus_id).expect("focus subject validated");
+    let thumb_plane = DigitPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg);
+    let pinch = Pinch {
+        subject: focus_id.clone(),
+        note: format!(
+            "each digit at the frame of greatest mocap flexion in repetition {} of its task (thumb: thumb flexion; index: MCP+PIP flexion); calibrated = averaged optimal weights",
+            rs.trajectory_repetition
+        ),
+        index: pinch_digit(focus, device.digit("index").map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &DigitPlane::INDEX, rs)?,
+        thumb: pinch_digit(focus, device.digit("thumb").map_err(Error::Usage)?, Task::ThumbFlexion, method_links(fv, "optimal", "thumb")?, &thumb_plane, rs)?,
+    };
+    let mut timings_s = BTreeMap::new();
+    timings_s.insert("search".to_string(), search.wall_time_s);
+    timings_s.insert("average".to_string(), average.wall_time_s);
+    timings_s.insert("validate".to_string(), results.wall_time_s);
+    let name = pipeline_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let summary = Summary::from_parts(StudyParts {
+        settings: Settings {
+            pipeline: name,
+            seed: pipeline.study.seed,
+            draws: pipeline.study.samples,
+            device: pipeline.device.display().to_string(),
+            linkage_pose_deg: ByDigit { thumb: rs.linkage_pose_deg.thumb.clone(), index: rs.linkage_pose_deg.index.clone() },
+        },
+        subjects: parts,
+        trajectories: trajectories(focus, &device, fv, rs)?,
+        pinch,
+        timings_s,
+    })?;
+    crate::util::write_json(out, &results)?;
+    summary.save(summary_path)?;
+    Ok(results)
+}
