@@ -1,0 +1,143 @@
+//! The reduced study (`pipelines/ci.toml`: 3 subjects, 50 draws) run end to end through
+//! the binary, stage by stage as `make reproduce` runs them, and checked against golden
+//! values produced by this code and committed in `tests/golden/ci_summary.json`.
+//!
+//! Regenerate the golden file after an intended change of results with
+//! `EXOCAL_BLESS=1 cargo test --release --test pipeline` and commit it with the change.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run(args: &[&str], threads: Option<&str>) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_exocal"));
+    cmd.current_dir(root()).args(args);
+    if let Some(t) = threads {
+        cmd.env("RAYON_NUM_THREADS", t);
+    }
+    let o = cmd.output().expect("run exocal");
+    assert!(o.status.success(), "exocal {args:?} failed:\n{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Drop the keys that are allowed to differ between runs (wall times).
+fn strip_timings(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            m.remove("timings_s");
+            m.remove("wall_time_s");
+            for x in m.values_mut() {
+                strip_timings(x);
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(strip_timings),
+        _ => {}
+    }
+}
+
+/// Field-by-field comparison with a relative tolerance on numbers; collects readable
+/// differences (`subjects[2].mae.even.index_pip_deg: 7.81 vs golden 7.79`).
+fn compare(path: &str, got: &Value, want: &Value, tol: f64, diffs: &mut Vec<String>) {
+    match (got, want) {
+        (Value::Number(a), Value::Number(b)) => {
+            let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+            if (a - b).abs() > tol * (1.0 + a.abs().max(b.abs())) {
+                diffs.push(format!("{path}: {a} vs golden {b}"));
+            }
+        }
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, bv) in b {
+                match a.get(k) {
+                    Some(av) => compare(&format!("{path}.{k}"), av, bv, tol, diffs),
+                    None => diffs.push(format!("{path}.{k}: missing")),
+                }
+            }
+            for k in a.keys().filter(|k| !b.contains_key(*k)) {
+                diffs.push(format!("{path}.{k}: not in the golden file"));
+            }
+        }
+        (Value::Array(a), Value::Array(b)) if a.len() == b.len() => {
+            for (i, (av, bv)) in a.iter().zip(b).enumerate() {
+                compare(&format!("{path}[{i}]"), av, bv, tol, diffs);
+            }
+        }
+        (a, b) if a == b => {}
+        (a, b) => diffs.push(format!("{path}: {} vs golden {}", short(a), short(b))),
+    }
+}
+
+fn short(v: &Value) -> String {
+    let t = v.to_string();
+    if t.len() > 80 { format!("{}…", &t[..80]) } else { t }
+}
+
+fn load(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn reduced_study_matches_golden_values_and_ignores_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (rec, build) = (d.join("recordings"), d.join("build"));
+    let device = "pipelines/devices/maestro-twin.toml";
+    let pipeline = "pipelines/ci.toml";
+    run(&["simulate", "--cohort", "datasets/maestro-twin/cohort.toml", "--out", s(&rec)], None);
+    run(&["ingest", "--dataset", s(&rec), "--out", s(&build), "--device", device], None);
+    run(&["sync", "--build", s(&build), "--device", device], None);
+    let mut searches = Vec::new();
+    for threads in ["1", "2"] {
+        let out = d.join(format!("search{threads}.json"));
+        run(&["search", "--build", s(&build), "--pipeline", pipeline, "--out", s(&out), "--quiet"], Some(threads));
+        searches.push(out);
+    }
+    let (mut a, mut b) = (load(&searches[0]), load(&searches[1]));
+    strip_timings(&mut a);
+    strip_timings(&mut b);
+    assert!(a == b, "search results differ between 1 and 2 threads");
+    let average = d.join("average.json");
+    run(&["average", "--search", s(&searches[1]), "--out", s(&average)], None);
+    let mut summaries = Vec::new();
+    for threads in ["1", "2"] {
+        let summary = d.join(format!("summary{threads}.json"));
+        let validate = d.join(format!("validate{threads}.json"));
+        run(
+            &["validate", "--build", s(&build), "--pipeline", pipeline, "--search", s(&searches[1]), "--average", s(&average), "--out", s(&validate), "--summary", s(&summary)],
+            Some(threads),
+        );
+        summaries.push(summary);
+    }
+    let (mut got, mut other) = (load(&summaries[1]), load(&summaries[0]));
+    strip_timings(&mut got);
+    strip_timings(&mut other);
+    assert!(got == other, "summary.json differs between 1 and 2 threads (timings aside)");
+
+    // The report renders from it.
+    let reports = d.join("reports");
+    run(&["sensitivity", "--device", device, "--pipeline", pipeline, "--out", s(&d.join("sensitivity.json"))], None);
+    run(
+        &["report", "--summary", s(&summaries[1]), "--sensitivity", s(&d.join("sensitivity.json")), "--published", "pipelines/paper-published.toml", "--out", s(&reports)],
+        None,
+    );
+    let html = std::fs::read_to_string(reports.join("index.html")).unwrap();
+    assert!(html.contains("Table II"));
+
+    let golden_path = root().join("tests/golden/ci_summary.json");
+    if std::env::var_os("EXOCAL_BLESS").is_some() {
+        std::fs::create_dir_all(golden_path.parent().unwrap()).unwrap();
+        std::fs::write(&golden_path, serde_json::to_string_pretty(&got).unwrap() + "\n").unwrap();
+        return;
+    }
+    let want = load(&golden_path);
+    let mut diffs = Vec::new();
+    compare("summary", &got, &want, 1e-6, &mut diffs);
+    assert!(diffs.is_empty(), "{} differences from {}:\n{}", diffs.len(), golden_path.display(), diffs.join("\n"));
+    assert_eq!(got["subjects"].as_array().unwrap().len(), 3);
+}
