@@ -3,7 +3,8 @@
 //! - `exocal search --build BUILD --pipeline P --out build/search.json`
 //! - `exocal average --search build/search.json --out build/average.json`
 //! - `exocal validate --build BUILD --pipeline P --search … --average … --out build/validate.json
-//!   --summary reports/summary.json`
+//!   --summary reports/summary.json` (also `reports/optimal_weights.json`, the averaged
+//!   weights in the form `exocal calibrate --weights` reads)
 //!
 //! The subjects come from the ingest/sync artifacts (`BUILD/<subject>/…`, loaded with
 //! [`super::load::load_subject`]); no stage reads the twin's `truth/`. `validate` also
@@ -166,6 +167,17 @@ fn pinch_digit(s: &SubjectData, model: &DigitModel, task: Task, calibrated: &[f6
     })
 }
 
+/// The averaged optimal weights in the form `exocal calibrate --weights` reads:
+/// `{"index": [6], "middle": [6], "thumb": [8]}`. The middle finger has the index's model
+/// and no mocap to search with, so it gets the index's weights.
+pub fn weights_file(average: &AverageResults) -> BTreeMap<String, Vec<f64>> {
+    let mut w: BTreeMap<String, Vec<f64>> = average.weights.iter().map(|(d, dw)| (d.clone(), dw.mean.clone())).collect();
+    if let Some(index) = w.get("index").cloned() {
+        w.entry("middle".into()).or_insert(index);
+    }
+    w
+}
+
 /// `exocal validate`: the validation, then `summary.json` from every study stage.
 pub fn validate(build: &Path, pipeline_path: &Path, search_path: &Path, average_path: &Path, out: &Path, summary_path: &Path) -> Result<ValidationResults> {
     let pipeline = Pipeline::load(pipeline_path)?;
@@ -249,5 +261,6 @@ pub fn validate(build: &Path, pipeline_path: &Path, search_path: &Path, average_
     })?;
     crate::util::write_json(out, &results)?;
     summary.save(summary_path)?;
+    crate::util::write_json(&summary_path.with_file_name("optimal_weights.json"), &weights_file(&average))?;
     Ok(results)
 }
