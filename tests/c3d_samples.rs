@@ -524,6 +524,59 @@ fn round_trip_synthetic_with_gaps_and_sync() {
 }
 
 #[test]
+fn round_trip_written_in_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("metres.c3d");
+    let mut c = synthetic();
+    c.units = "m".into();
+    c.write(&path).unwrap();
+    // The raw file: POINT:UNITS "m", POINT:SCALE −0.001 (parameter and header), and the
+    // stored floats are the millimetres / 1000.
+    let r = raw::Raw::load(&path);
+    assert_eq!(r.strings("POINT", "UNITS"), vec!["m".to_string()]);
+    assert_eq!(r.numbers("POINT", "SCALE"), vec![-0.001f32 as f64]);
+    assert_eq!(r.scale(), -0.001f32 as f64);
+    let mut checked = 0;
+    for f in 0..c.frames {
+        for m in 0..c.labels.len() {
+            assert_eq!(r.valid(f, m), c.point(f, m).is_some(), "f{f} m{m}");
+            if let Some(p) = c.point(f, m) {
+                let (xyz, _) = r.point(f, m);
+                for k in 0..3 {
+                    assert_eq!(xyz[k], (p[k] / 1000.0) as f32 as f64, "f{f} m{m} axis {k}");
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, c.frames * 3 - 17);
+    // Read back: the same millimetres (to f32 precision of the metres), unit "m".
+    let back = C3d::read(&path).unwrap();
+    assert_eq!(back.units, "m");
+    assert!(!back.units_assumed);
+    assert_eq!(back.gaps_per_marker(), vec![0, 10, 7]);
+    for (p, q) in c.points.iter().zip(&back.points) {
+        match (p, q) {
+            (Some(p), Some(q)) => {
+                for k in 0..3 {
+                    assert!((p[k] - q[k]).abs() < 1e-4, "{p:?} vs {q:?}");
+                }
+            }
+            (None, None) => {}
+            _ => panic!("validity differs: {p:?} vs {q:?}"),
+        }
+    }
+    // cm likewise; a unit the reader does not know is refused.
+    c.units = "cm".into();
+    let cm = C3d::from_bytes(&c.to_bytes(), "cm").unwrap();
+    assert_eq!(cm.units, "cm");
+    assert!((cm.point(0, 2).unwrap()[2] - c.point(0, 2).unwrap()[2]).abs() < 1e-3);
+    c.units = "furlong".into();
+    let err = c.write(&dir.path().join("furlong.c3d")).unwrap_err().to_string();
+    assert!(err.contains("furlong.c3d") && err.contains("units"), "{err}");
+}
+
+#[test]
 fn round_trip_more_than_255_markers_and_large_frame_numbers() {
     let mut c = synthetic();
     c.labels = (0..300).map(|i| format!("M{i}")).collect();
@@ -541,7 +594,8 @@ fn round_trip_of_every_sample() {
         let a = C3d::read(&sample(file)).unwrap();
         let b = C3d::from_bytes(&a.to_bytes(), file).unwrap_or_else(|e| panic!("{e}"));
         assert_same_to_f32(&a, &b);
-        assert_eq!(b.units, "mm");
+        // Written in the unit read (mm when it was missing).
+        assert_eq!(b.units, a.units, "{file}");
         // And again: a file we wrote is stable under another pass.
         assert_eq!(b.to_bytes(), C3d::from_bytes(&b.to_bytes(), file).unwrap().to_bytes(), "{file}");
     }

@@ -312,25 +312,13 @@ fn lab_layout_with_renamed_markers_and_metres() {
         c.labels = c.labels.iter().map(|l| rename(l)).collect();
         let out = sdir.join(format!("rec/{trial}.c3d"));
         if metres {
-            for p in c.points.iter_mut().flatten() {
-                for v in p.iter_mut() {
-                    *v /= 1000.0;
-                }
-            }
+            // Written in metres: the writer converts the in-memory millimetres.
             c.units = "m".into();
         }
-        let mut bytes = c.to_bytes();
-        if metres {
-            // The C3D writer always writes POINT:UNITS "mm" (reported to the lead): patch the
-            // two characters of the parameter's data after its name to "m ".
-            let at = bytes.windows(5).position(|w| w == b"UNITS").unwrap();
-            let mm = at + bytes[at..].windows(2).position(|w| w == b"mm").unwrap();
-            bytes[mm + 1] = b' ';
-        }
-        std::fs::write(&out, &bytes).unwrap();
+        c.write(&out).unwrap();
         if metres {
             let back = C3d::read(&out).unwrap();
-            assert_eq!(back.units.trim(), "m", "the C3D writer must keep POINT:UNITS");
+            assert_eq!(back.units, "m", "the C3D writer must keep POINT:UNITS");
         }
     }
     let markers = ["HAND_O", "HAND_X", "HAND_Y", "IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP", "THB_CMC", "THB_MCP", "THB_IP", "THB_TIP"];

@@ -61,6 +61,7 @@ pub struct C3d {
     /// `None` = gap / invalid sample.
     pub points: Vec<Option<[f64; 3]>>,
     /// POINT:UNITS as found in the file (`"mm"` if absent); `points` are in mm regardless.
+    /// [`write`](C3d::write) writes the file in this unit.
     pub units: String,
     /// True when POINT:UNITS was missing or empty and millimetres were assumed.
     pub units_assumed: bool,
@@ -132,12 +133,16 @@ impl C3d {
         gaps
     }
 
-    /// Write an Intel-float C3D file (processor 84, POINT:SCALE −1, groups POINT, ANALOG,
-    /// TRIAL, MANUFACTURER), units mm, gaps as residual −1 with coordinates 0; the file is
+    /// Write an Intel-float C3D file (processor 84, groups POINT, ANALOG, TRIAL,
+    /// MANUFACTURER) in the unit `units` names (mm, cm or m; empty: mm): POINT:UNITS is
+    /// `units`, the coordinates are the in-memory millimetres converted to that unit and
+    /// POINT:SCALE is −(1 mm in that unit), so [`read`](C3d::read) gives back the same
+    /// millimetres (to f32 precision). Gaps as residual −1 with coordinates 0; the file is
     /// written through a temporary sibling and renamed, so nothing half-written is left.
     ///
     /// Fails when the value is inconsistent (point or analog sample counts that do not
-    /// match `frames`, an analog rate that is not a whole multiple of the point rate, …).
+    /// match `frames`, an analog rate that is not a whole multiple of the point rate, a
+    /// unit the reader does not know, …).
     /// MANUFACTURER:COMPANY is `manufacturer` when set; SOFTWARE is `exocal`.
     pub fn write(&self, path: &Path) -> Result<(), C3dError> {
         let name = path.display().to_string();

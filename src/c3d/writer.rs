@@ -1,11 +1,13 @@
-//! Encoding a [`C3d`] as an Intel-float C3D file (processor 84, POINT:SCALE = −1).
+//! Encoding a [`C3d`] as an Intel-float C3D file (processor 84, POINT:SCALE negative).
 //!
 //! Layout: block 1 the header, blocks 2… the parameter section (groups POINT, ANALOG,
-//! TRIAL, MANUFACTURER), then the data section: per frame, per marker x, y, z [mm] and the
-//! residual word as f32 (0 valid, −1 invalid with coordinates 0), then the analog samples
-//! (sample-major, channel-minor) as f32 with ANALOG:SCALE 1, OFFSET 0, GEN_SCALE 1.
+//! TRIAL, MANUFACTURER), then the data section: per frame, per marker x, y, z in the unit
+//! of [`C3d::units`] (mm, cm or m, converted from the in-memory millimetres; POINT:SCALE
+//! = −1 mm in that unit, so −1 for mm, −0.001 for m) and the residual word as f32 (0 valid,
+//! −1 invalid with coordinates 0), then the analog samples (sample-major, channel-minor) as
+//! f32 with ANALOG:SCALE 1, OFFSET 0, GEN_SCALE 1.
 
-use super::reader::BLOCK;
+use super::reader::{mm_per_unit, BLOCK};
 use super::C3d;
 
 /// Entries per parameter before the `NAME2`, `NAME3`, … continuation (a dimension is one byte).
@@ -140,9 +142,31 @@ pub(crate) fn analog_per_frame(c: &C3d) -> usize {
     ratio.round().clamp(1.0, 65535.0) as usize
 }
 
+/// The POINT:UNITS string to write and millimetres per unit: `c.units` when the reader's
+/// unit table knows it, millimetres when it is empty (as the reader assumes) or unknown
+/// ([`check`] rejects an unknown unit before a file is written).
+fn file_units(c: &C3d) -> (&str, f64) {
+    if c.units.trim().is_empty() {
+        return ("mm", 1.0);
+    }
+    match mm_per_unit(&c.units) {
+        Some(mm) => (clip(&c.units), mm),
+        None => ("mm", 1.0),
+    }
+}
+
+/// POINT:SCALE for float data in a unit of `mm_per_unit` millimetres: negative (float
+/// data), magnitude 1 mm expressed in that unit (1 for mm, 0.001 for m).
+fn point_scale(mm_per_unit: f64) -> f32 {
+    -(1.0 / mm_per_unit) as f32
+}
+
 /// Why `c` cannot be written faithfully, if it cannot.
 pub(crate) fn check(c: &C3d) -> Result<(), String> {
     let n = c.labels.len();
+    if !c.units.trim().is_empty() && mm_per_unit(&c.units).is_none() {
+        return Err(format!("units \"{}\", expected mm, cm or m", c.units));
+    }
     if c.points.len() != c.frames * n {
         return Err(format!(
             "{} point samples for {} frames × {n} markers (expected {})",
@@ -198,6 +222,7 @@ fn parameter_section(c: &C3d, data_start: usize) -> (Vec<u8>, usize) {
     let spf = analog_per_frame(c);
     let first = c.first_frame as usize;
     let last = (first + c.frames).saturating_sub(1).max(first);
+    let (units, mm) = file_units(c);
     let mut w = ParamWriter::new();
     w.group(POINT, "POINT");
     w.group(ANALOG, "ANALOG");
@@ -207,9 +232,9 @@ fn parameter_section(c: &C3d, data_start: usize) -> (Vec<u8>, usize) {
     w.int16(POINT, "USED", &[c.labels.len().min(65535) as u16], true);
     w.int16(POINT, "FRAMES", &[c.frames.min(65535) as u16], true);
     w.int16(POINT, "DATA_START", &[data_start.min(65535) as u16], true);
-    w.float(POINT, "SCALE", -1.0);
+    w.float(POINT, "SCALE", point_scale(mm));
     w.float(POINT, "RATE", c.point_rate_hz as f32);
-    w.text(POINT, "UNITS", "mm");
+    w.text(POINT, "UNITS", units);
     if !c.labels.is_empty() {
         w.texts(POINT, "LABELS", &c.labels);
         w.texts(POINT, "DESCRIPTIONS", &vec![String::new(); c.labels.len()]);
@@ -243,6 +268,7 @@ pub(crate) fn to_bytes(c: &C3d) -> Vec<u8> {
     let n = c.labels.len();
     let spf = analog_per_frame(c);
     let n_analog = c.analog.len();
+    let (_, mm) = file_units(c);
     // The data start depends on the parameter section's length, which depends on the
     // data start only through a fixed-size field: two passes settle it.
     let (_, blocks) = parameter_section(c, 1);
@@ -262,7 +288,7 @@ pub(crate) fn to_bytes(c: &C3d) -> Vec<u8> {
     put16(10, spf.min(65535) as u16);
     header[0] = 2;
     header[1] = 0x50;
-    header[12..16].copy_from_slice(&(-1.0f32).to_le_bytes());
+    header[12..16].copy_from_slice(&point_scale(mm).to_le_bytes());
     header[20..24].copy_from_slice(&(c.point_rate_hz as f32).to_le_bytes());
 
     let frame_bytes = (n * 4 + n_analog * spf) * 4;
@@ -274,7 +300,7 @@ pub(crate) fn to_bytes(c: &C3d) -> Vec<u8> {
         for m in 0..n {
             match c.points.get(f * n + m).copied().flatten().filter(|p| p.iter().all(|v| v.is_finite())) {
                 Some([x, y, z]) => {
-                    for v in [x as f32, y as f32, z as f32, 0.0] {
+                    for v in [(x / mm) as f32, (y / mm) as f32, (z / mm) as f32, 0.0] {
                         put(&mut out, v);
                     }
                 }
