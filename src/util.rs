@@ -92,3 +92,26 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     text.push('\n');
     write_atomic(path, text.as_bytes())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// serde_json's `float_roundtrip` feature: every written f64 reads back bit-identical
+    /// (without it about one value in ten in [0, 1000) comes back one ulp off).
+    #[test]
+    fn json_f64_round_trip_is_bit_identical() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut values: Vec<f64> = (0..20_000).map(|_| rng.random::<f64>() * 1000.0).collect();
+        values.extend((0..20_000).map(|_| f64::from_bits(rng.random::<u64>())).filter(|v| v.is_finite()));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("floats.json");
+        write_json(&path, &values).unwrap();
+        let back: Vec<f64> = load_json(&path).unwrap();
+        assert_eq!(back.len(), values.len());
+        let off = values.iter().zip(&back).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+        assert_eq!(off, 0, "{off} of {} values changed in the JSON round trip", values.len());
+    }
+}
