@@ -70,7 +70,7 @@ pub struct TrialSummary {
     /// Exo rows and whether the exo recorded the sync line.
     pub exo_rows: usize,
     pub exo_has_sync: bool,
-    /// Mocap frames, frame rate [Hz], units in the C3D file, analog SYNC present.
+    /// Mocap frames, frame rate \[Hz\], units in the C3D file, analog SYNC present.
     pub mocap_frames: usize,
     pub mocap_rate_hz: f64,
     pub mocap_units: String,
@@ -92,7 +92,7 @@ pub struct Summary {
     /// Device name and the device file ingest validated against.
     pub device: String,
     pub device_file: PathBuf,
-    /// Segment lengths (L1, L2, L3) per digit [mm]: from the static trial (median
+    /// Segment lengths (L1, L2, L3) per digit \[mm\]: from the static trial (median
     /// inter-joint distance after the skin-offset correction) for digits with markers,
     /// anthropometry otherwise.
     pub segments_mm: BTreeMap<String, [f64; 3]>,

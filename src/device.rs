@@ -17,17 +17,17 @@ use std::path::Path;
 pub struct DigitSpec {
     /// `"finger"` (index, middle: RRPR + one RRRR) or `"thumb"` (RRPR + two RRRR).
     pub kind: DigitKind,
-    /// ψ0: absolute angle of segment 1 at θ1 = 0 [deg].
+    /// ψ0: absolute angle of segment 1 at θ1 = 0 \[deg\].
     pub psi0_deg: f64,
-    /// Exo link b1 [mm].
+    /// Exo link b1 \[mm\].
     pub b1_mm: f64,
-    /// (d_k, a_k) of each RRRR loop, k = 2 (and 3 for the thumb) [mm].
+    /// (d_k, a_k) of each RRRR loop, k = 2 (and 3 for the thumb) \[mm\].
     pub loops_mm: Vec<[f64; 2]>,
-    /// Nominal virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) [mm].
+    /// Nominal virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) \[mm\].
     pub nominal_links_mm: Vec<f64>,
-    /// Nominal segment lengths (L1, L2, L3) for the device's reference hand [mm].
+    /// Nominal segment lengths (L1, L2, L3) for the device's reference hand \[mm\].
     pub nominal_segments_mm: [f64; 3],
-    /// Hand length of the reference hand the nominal values are for [cm].
+    /// Hand length of the reference hand the nominal values are for \[cm\].
     pub reference_hand_length_cm: f64,
     /// Anthropometric segment lengths as fractions of hand length (Buchholz et al. 1992).
     pub segment_ratios: [f64; 3],
@@ -36,12 +36,12 @@ pub struct DigitSpec {
     pub k_dip: f64,
     /// Joint names in model order (finger: mcp, pip; thumb: cmc, mcp, ip).
     pub joints: Vec<String>,
-    /// Range of motion per joint [deg].
+    /// Range of motion per joint \[deg\].
     pub rom_deg: Vec<[f64; 2]>,
     /// Sensor channel names in recording order (finger: alpha2, beta2, delta1, delta2;
     /// thumb: alpha2, beta2, gamma2, delta1, delta2p).
     pub sensors: Vec<String>,
-    /// Mechanical range of each sensor [deg]; a recording outside it is rejected by ingest.
+    /// Mechanical range of each sensor \[deg\]; a recording outside it is rejected by ingest.
     pub sensor_range_deg: Vec<[f64; 2]>,
 }
 

@@ -18,15 +18,15 @@ use std::path::{Path, PathBuf};
 /// How the pose to draw is given.
 #[derive(Clone, Debug)]
 pub enum PoseInput {
-    /// Joint angles [deg] in the device's joint order.
+    /// Joint angles \[deg\] in the device's joint order.
     JointsDeg(Vec<f64>),
-    /// Sensor readings [deg] in the device's sensor order.
+    /// Sensor readings \[deg\] in the device's sensor order.
     SensorsDeg(Vec<f64>),
 }
 
 /// Everything needed to draw one digit.
 pub struct Drawing {
-    /// Joint angles [rad] (three slots).
+    /// Joint angles \[rad\] (three slots).
     pub theta: [f64; 3],
     /// Linkage points.
     pub points: Points<f64>,

@@ -20,7 +20,7 @@ pub fn c<T: Real>(x: f64) -> T {
     T::from(x)
 }
 
-/// A point or vector in a digit's plane [mm].
+/// A point or vector in a digit's plane \[mm\].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct V2<T> {
     pub x: T,
@@ -58,7 +58,7 @@ impl<T: Real> V2<T> {
         self.norm2().sqrt()
     }
 
-    /// Direction angle `atan2(y, x)` [rad].
+    /// Direction angle `atan2(y, x)` \[rad\].
     #[inline(always)]
     pub fn angle(&self) -> T {
         self.y.atan2(self.x)
@@ -76,7 +76,7 @@ impl<T: Real> V2<T> {
         self.x * o.y - self.y * o.x
     }
 
-    /// `rot(a)·self`: rotate counter-clockwise by `a` [rad].
+    /// `rot(a)·self`: rotate counter-clockwise by `a` \[rad\].
     #[inline(always)]
     pub fn rotate(&self, a: T) -> Self {
         let (s, co) = a.sin_cos();
@@ -129,7 +129,7 @@ pub fn e<T: Real>(a: T) -> V2<T> {
     V2 { x: co, y: s }
 }
 
-/// `wrap(a)`: the same angle in (−π, π] [rad]. The shift is decided on the real part.
+/// `wrap(a)`: the same angle in (−π, π] \[rad\]. The shift is decided on the real part.
 #[inline(always)]
 pub fn wrap<T: Real>(a: T) -> T {
     let r = a.re();
@@ -145,7 +145,7 @@ pub fn wrap<T: Real>(a: T) -> T {
     out
 }
 
-/// Signed angle from `u` to `v` in (−π, π] [rad].
+/// Signed angle from `u` to `v` in (−π, π] \[rad\].
 #[inline(always)]
 pub fn signed_angle<T: Real>(u: V2<T>, v: V2<T>) -> T {
     u.cross(v).atan2(u.dot(v))
@@ -154,9 +154,9 @@ pub fn signed_angle<T: Real>(u: V2<T>, v: V2<T>) -> T {
 /// Result of a circle intersection: the point and how far the circles are from meeting.
 #[derive(Clone, Copy, Debug)]
 pub struct Meet<T> {
-    /// The intersection left of C0→C1, or the nearest configuration when none exists [mm].
+    /// The intersection left of C0→C1, or the nearest configuration when none exists \[mm\].
     pub point: V2<T>,
-    /// 0 when the circles meet; otherwise the distance by which they miss [mm].
+    /// 0 when the circles meet; otherwise the distance by which they miss \[mm\].
     pub gap_mm: f64,
 }
 

@@ -100,12 +100,12 @@ pub struct SubjectFile {
     /// Our marker name → the label in the C3D files (identity for names not listed).
     #[serde(default)]
     pub marker_map: BTreeMap<String, String>,
-    /// Cluster placement in H [mm]: `HAND_O`, `HAND_X`, `HAND_Y`.
+    /// Cluster placement in H \[mm\]: `HAND_O`, `HAND_X`, `HAND_Y`.
     pub hand_markers_mm: BTreeMap<String, [f64; 3]>,
     /// Digit planes in H by digit name.
     #[serde(default)]
     pub digit_planes: BTreeMap<String, PlaneEntry>,
-    /// Skin offset of the joint markers [mm].
+    /// Skin offset of the joint markers \[mm\].
     #[serde(default = "default_offset")]
     pub skin_offset_mm: f64,
     /// Analog sync channel label.

@@ -19,9 +19,9 @@ use std::path::Path;
 /// One digit's links.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct DigitLinks {
-    /// Virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) [mm].
+    /// Virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) \[mm\].
     pub links_mm: Vec<f64>,
-    /// Segment lengths (L1, L2, L3) [mm], for the fingertip (and the thumb's J3).
+    /// Segment lengths (L1, L2, L3) \[mm\], for the fingertip (and the thumb's J3).
     pub segments_mm: [f64; 3],
     /// Anything else (diagnostics, weights, cost, …).
     #[serde(flatten)]

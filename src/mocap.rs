@@ -19,14 +19,14 @@
 //!    [`correct_offsets`] iterates angles → normals → joint centres;
 //! 5. angles: `φk = atan2(J(k+1) − Jk)`, `θ1 = wrap(ψ0 − φ1)`, `θ2 = wrap(φ1 − φ2)`,
 //!    `θ3 = wrap(φ2 − φ3)` (finger: θ3 is the DIP, reported, not modelled); fingertip =
-//!    tip − base joint in the digit plane [mm].
+//!    tip − base joint in the digit plane \[mm\].
 
 use crate::geometry::{wrap, V2};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::BTreeMap;
 use std::f64::consts::FRAC_PI_2;
 
-/// A 3-D point [mm].
+/// A 3-D point \[mm\].
 pub type P3 = [f64; 3];
 
 /// The names of the hand cluster markers, in the order HAND_O, HAND_X, HAND_Y.
@@ -45,7 +45,7 @@ fn v3(p: P3) -> Vector3<f64> {
 pub struct Rigid {
     /// Rotation H → lab.
     pub rot: Matrix3<f64>,
-    /// Translation: the origin of H in the lab [mm].
+    /// Translation: the origin of H in the lab \[mm\].
     pub trans: Vector3<f64>,
 }
 
@@ -97,11 +97,11 @@ pub fn kabsch(model: &[P3], measured: &[P3]) -> Option<Rigid> {
 /// A least-squares plane through points.
 #[derive(Clone, Copy, Debug)]
 pub struct PlaneFit {
-    /// Centroid [mm].
+    /// Centroid \[mm\].
     pub centroid: Vector3<f64>,
     /// Unit normal (the direction of least spread; sign arbitrary).
     pub normal: Vector3<f64>,
-    /// RMS spread along the three principal directions, largest first [mm].
+    /// RMS spread along the three principal directions, largest first \[mm\].
     pub spread_mm: [f64; 3],
 }
 
@@ -159,7 +159,7 @@ impl DigitPlane {
         Some(DigitPlane { normal, ex, ey, fitted })
     }
 
-    /// In-plane coordinates (X, Y) of a point in H [mm] (the out-of-plane part is dropped).
+    /// In-plane coordinates (X, Y) of a point in H \[mm\] (the out-of-plane part is dropped).
     pub fn project(&self, p: &Vector3<f64>) -> V2<f64> {
         V2::new(p.dot(&self.ex), p.dot(&self.ey))
     }
@@ -289,7 +289,7 @@ fn fit_cubic(pts: &[(f64, P3)], centre: f64, scale: f64) -> Option<[[f64; 4]; 3]
     out.iter().flatten().all(|v| v.is_finite()).then_some(out)
 }
 
-/// Joint centres from the four in-plane markers of a digit (base, J2, J3, tip) [mm].
+/// Joint centres from the four in-plane markers of a digit (base, J2, J3, tip) \[mm\].
 ///
 /// Marker k sits `offset_mm` along `e(φ_seg + π/2)` of the segment that starts at joint k
 /// (segments 1, 2, 3 for markers 0, 1, 2; the tip marker uses segment 3). Starting from
@@ -307,13 +307,13 @@ pub fn correct_offsets(markers: &[V2<f64>; 4], offset_mm: f64, iterations: usize
     j
 }
 
-/// Absolute segment angles `φk = atan2(J(k+1) − Jk)` [rad].
+/// Absolute segment angles `φk = atan2(J(k+1) − Jk)` \[rad\].
 pub fn segment_angles(j: &[V2<f64>; 4]) -> [f64; 3] {
     [(j[1] - j[0]).angle(), (j[2] - j[1]).angle(), (j[3] - j[2]).angle()]
 }
 
 /// Joint angles from segment angles (SPEC.md §1): `θ1 = wrap(ψ0 − φ1)`,
-/// `θ2 = wrap(φ1 − φ2)`, `θ3 = wrap(φ2 − φ3)` [rad].
+/// `θ2 = wrap(φ1 − φ2)`, `θ3 = wrap(φ2 − φ3)` \[rad\].
 pub fn joint_angles(phi: &[f64; 3], psi0: f64) -> [f64; 3] {
     [wrap(psi0 - phi[0]), wrap(phi[0] - phi[1]), wrap(phi[1] - phi[2])]
 }
@@ -327,18 +327,18 @@ pub struct DigitSetup {
     pub markers: [Vec<Option<P3>>; 4],
     /// Reference plane normal in H (orients the fit; used when the fit is undetermined).
     pub reference_normal: Vector3<f64>,
-    /// ψ0 of the digit [rad].
+    /// ψ0 of the digit \[rad\].
     pub psi0: f64,
 }
 
 /// Settings of the marker processing.
 #[derive(Clone, Copy, Debug)]
 pub struct MocapSettings {
-    /// Skin offset of the joint markers [mm].
+    /// Skin offset of the joint markers \[mm\].
     pub skin_offset_mm: f64,
     /// Offset-correction iterations.
     pub iterations: usize,
-    /// Below this second principal spread [mm] the plane fit is undetermined.
+    /// Below this second principal spread \[mm\] the plane fit is undetermined.
     pub min_plane_spread_mm: f64,
 }
 
@@ -353,18 +353,18 @@ impl Default for MocapSettings {
 pub struct DigitTrack {
     /// Frame valid (hand frame and all four markers available).
     pub valid: Vec<bool>,
-    /// Joint angles [rad]: finger (MCP, PIP, DIP), thumb (CMC, MCP, IP); 0 where invalid.
+    /// Joint angles \[rad\]: finger (MCP, PIP, DIP), thumb (CMC, MCP, IP); 0 where invalid.
     pub theta: Vec<[f64; 3]>,
-    /// Fingertip relative to the base joint, digit plane [mm]; 0 where invalid.
+    /// Fingertip relative to the base joint, digit plane \[mm\]; 0 where invalid.
     pub tip: Vec<[f64; 2]>,
-    /// Segment lengths between corrected joint centres [mm]; 0 where invalid.
+    /// Segment lengths between corrected joint centres \[mm\]; 0 where invalid.
     pub segments: Vec<[f64; 3]>,
     /// The plane used.
     pub plane: Option<DigitPlane>,
 }
 
 impl DigitTrack {
-    /// Median segment lengths over the valid frames [mm]; `None` without valid frames.
+    /// Median segment lengths over the valid frames \[mm\]; `None` without valid frames.
     pub fn median_segments(&self) -> Option<[f64; 3]> {
         let mut out = [0.0; 3];
         for (k, o) in out.iter_mut().enumerate() {

@@ -203,11 +203,11 @@ pub fn row_sensors(row: &[f64], d: &DigitColumns) -> Sensors {
 pub struct ExoRecording {
     /// The file it came from.
     pub path: PathBuf,
-    /// Sample times [s], strictly increasing.
+    /// Sample times \[s\], strictly increasing.
     pub time_s: Vec<f64>,
     /// The sync line (0/1), if recorded.
     pub sync: Option<Vec<f64>>,
-    /// Sensor readings per digit present [rad].
+    /// Sensor readings per digit present \[rad\].
     pub digits: BTreeMap<String, Vec<Sensors>>,
     /// Columns that were ignored.
     pub ignored: Vec<String>,

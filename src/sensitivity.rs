@@ -6,7 +6,7 @@
 //! Each link x1 … y3 is scaled by (1 + p) for p = −10 % … +10 % in 2 % steps (settings),
 //! the readings are run through the forward model with the perturbed links, and the
 //! fingertip (nominal segment lengths) is compared with the nominal one: mean and max
-//! deviation [mm], plus the number of samples whose linkage did not close.
+//! deviation \[mm\], plus the number of samples whose linkage did not close.
 
 use crate::device::Device;
 use crate::error::{Error, Result};
@@ -21,11 +21,11 @@ use std::path::Path;
 pub struct SensitivitySettings {
     /// Digit to analyse.
     pub digit: String,
-    /// Perturbations [%], e.g. −10 … 10.
+    /// Perturbations \[%\], e.g. −10 … 10.
     pub perturbations_pct: Vec<f64>,
-    /// End of the MCP ramp [deg] (from 0).
+    /// End of the MCP ramp \[deg\] (from 0).
     pub mcp_end_deg: f64,
-    /// End of the PIP ramp [deg] (from 0).
+    /// End of the PIP ramp \[deg\] (from 0).
     pub pip_end_deg: f64,
     /// Number of poses along the motion.
     pub samples: usize,
@@ -46,11 +46,11 @@ impl Default for SensitivitySettings {
 /// One link at one perturbation.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct Point {
-    /// Perturbation [%].
+    /// Perturbation \[%\].
     pub perturbation_pct: f64,
-    /// Mean fingertip deviation over the motion [mm].
+    /// Mean fingertip deviation over the motion \[mm\].
     pub mean_mm: f64,
-    /// Max fingertip deviation [mm].
+    /// Max fingertip deviation \[mm\].
     pub max_mm: f64,
     /// Samples whose linkage did not close.
     pub not_closed: usize,
@@ -61,7 +61,7 @@ pub struct Point {
 pub struct LinkCurve {
     /// Link name (x1 … y3).
     pub link: String,
-    /// Nominal value [mm].
+    /// Nominal value \[mm\].
     pub nominal_mm: f64,
     /// One point per perturbation.
     pub points: Vec<Point>,
@@ -76,7 +76,7 @@ pub struct Sensitivity {
     pub digit: String,
     /// Settings used.
     pub settings: SensitivitySettings,
-    /// Segment lengths of the fingertip [mm].
+    /// Segment lengths of the fingertip \[mm\].
     pub segments_mm: [f64; 3],
     /// One curve per link.
     pub links: Vec<LinkCurve>,

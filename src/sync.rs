@@ -32,9 +32,9 @@ use std::path::Path;
 /// Settings of the sync stage.
 #[derive(Clone, Copy, Debug)]
 pub struct SyncSettings {
-    /// Analog crossing level [V] (half of the 5 V TTL).
+    /// Analog crossing level \[V\] (half of the 5 V TTL).
     pub ttl_level_v: f64,
-    /// Cross-correlation search window [s].
+    /// Cross-correlation search window \[s\].
     pub lag_min_s: f64,
     pub lag_max_s: f64,
     /// Add the mocap distal joint (index PIP, thumb IP) as a second regressor.
@@ -190,14 +190,14 @@ pub fn sync_trial(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettin
     }
 }
 
-/// The exo sync edge: time [s] of the first row with `sync ≥ 0.5` that follows a row
+/// The exo sync edge: time \[s\] of the first row with `sync ≥ 0.5` that follows a row
 /// below 0.5. `None` without such a transition.
 pub fn exo_rising_edge(time_s: &[f64], sync: &[f64]) -> Option<f64> {
     (1..sync.len().min(time_s.len())).find(|&i| sync[i - 1] < 0.5 && sync[i] >= 0.5).map(|i| time_s[i])
 }
 
 /// The first upward crossing of `level` by `samples` (sampled at `rate_hz`, sample 0 at
-/// time 0), interpolated linearly between the samples around it [s]:
+/// time 0), interpolated linearly between the samples around it \[s\]:
 /// `t = (i − 1 + (level − x(i−1))/(x(i) − x(i−1)))/rate`. `None` without a crossing.
 pub fn analog_rising_edge(samples: &[f64], rate_hz: f64, level: f64) -> Option<f64> {
     if !(rate_hz > 0.0) {
@@ -264,7 +264,7 @@ pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
 /// Result of a cross-correlation search.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct XcorrPeak {
-    /// Offset: exo time = mocap time + offset [s].
+    /// Offset: exo time = mocap time + offset \[s\].
     pub offset_s: f64,
     /// Peak normalised correlation (parabola vertex value, ≤ 1 up to rounding).
     pub r: f64,
@@ -272,10 +272,10 @@ pub struct XcorrPeak {
 
 /// Cross-correlation offset search with one mocap signal (see the module docs).
 ///
-/// * `exo_t`, `exo_y` — exo times [s] (strictly increasing) and the exo signal
-/// * `mocap_t`, `mocap_y` — valid mocap frame times [s] (mocap clock) and the mocap signal
-/// * `step_s` — lag grid step (the mocap frame period) [s]
-/// * `lag_min_s`, `lag_max_s` — search window [s]
+/// * `exo_t`, `exo_y` — exo times \[s\] (strictly increasing) and the exo signal
+/// * `mocap_t`, `mocap_y` — valid mocap frame times \[s\] (mocap clock) and the mocap signal
+/// * `step_s` — lag grid step (the mocap frame period) \[s\]
+/// * `lag_min_s`, `lag_max_s` — search window \[s\]
 ///
 /// `None` when no lag has enough overlap or a signal is constant.
 pub fn xcorr_offset(

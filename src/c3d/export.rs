@@ -42,7 +42,7 @@ pub(crate) fn csv_field(s: &str) -> Cow<'_, str> {
 ///
 /// Columns: `time_s`, then `<label>_x_mm, <label>_y_mm, <label>_z_mm` per marker in file
 /// order (repeated labels made unique by [`unique_labels`]). Row `i` is the file's `i`-th
-/// frame at `time_s = i / point_rate_hz` [s], so the first frame of the file is at 0
+/// frame at `time_s = i / point_rate_hz` \[s\], so the first frame of the file is at 0
 /// whatever its frame number. Coordinates in millimetres whatever the file's unit,
 /// written as the shortest decimal that reads back to the same f64; a gap is three
 /// empty cells. The output is written atomically.

@@ -26,11 +26,11 @@ pub struct Summary {
     pub labels: Vec<String>,
     /// Number of frames (CSV: data rows).
     pub frames: usize,
-    /// Point rate [Hz] (CSV: estimated from `time_s`, 0 if there is none).
+    /// Point rate \[Hz\] (CSV: estimated from `time_s`, 0 if there is none).
     pub point_rate_hz: f64,
     /// Analog channel labels (C3D only).
     pub analog_channels: Vec<String>,
-    /// Analog rate [Hz] (C3D only; 0 without channels).
+    /// Analog rate \[Hz\] (C3D only; 0 without channels).
     pub analog_rate_hz: f64,
     /// Units of the marker coordinates as found (C3D POINT:UNITS; CSV `mm` from the
     /// column names, empty when there are no marker columns).

@@ -51,13 +51,13 @@ use std::path::Path;
 pub struct C3d {
     /// Point labels, trimmed, one per marker (as in the file: may repeat).
     pub labels: Vec<String>,
-    /// Point (marker) frame rate [Hz].
+    /// Point (marker) frame rate \[Hz\].
     pub point_rate_hz: f64,
     /// Number of the first frame as the file counts it (usually 1).
     pub first_frame: u32,
     /// Number of frames.
     pub frames: usize,
-    /// Marker positions [mm], frame-major: `points[frame * labels.len() + marker]`;
+    /// Marker positions \[mm\], frame-major: `points[frame * labels.len() + marker]`;
     /// `None` = gap / invalid sample.
     pub points: Vec<Option<[f64; 3]>>,
     /// POINT:UNITS as found in the file (`"mm"` if absent); `points` are in mm regardless.
@@ -67,7 +67,7 @@ pub struct C3d {
     pub units_assumed: bool,
     /// Analog channel labels, trimmed.
     pub analog_labels: Vec<String>,
-    /// Analog sample rate [Hz] (0 when there are no channels and the file gives none).
+    /// Analog sample rate \[Hz\] (0 when there are no channels and the file gives none).
     pub analog_rate_hz: f64,
     /// Analog samples, channel-major: `analog[channel][sample]`, scaled to the channel's
     /// units: `(raw − ANALOG:OFFSET) · ANALOG:SCALE · ANALOG:GEN_SCALE`.
@@ -99,7 +99,7 @@ impl C3d {
         reader::read(bytes, name)
     }
 
-    /// The position [mm] of `marker` at `frame` (0-based), `None` for a gap or out of range.
+    /// The position \[mm\] of `marker` at `frame` (0-based), `None` for a gap or out of range.
     pub fn point(&self, frame: usize, marker: usize) -> Option<[f64; 3]> {
         if marker >= self.labels.len() || frame >= self.frames {
             return None;

@@ -43,7 +43,7 @@ pub struct Identifiability {
     pub singular_values: Vec<f64>,
     /// `σ_max/σ_min` of the data Jacobian (+∞ as `None` when σ_min = 0).
     pub condition_number: Option<f64>,
-    /// Standard errors [mm] from `s²(JᵀJ)⁻¹` with the prior rows; `None` if singular.
+    /// Standard errors \[mm\] from `s²(JᵀJ)⁻¹` with the prior rows; `None` if singular.
     pub standard_errors_mm: Option<Vec<f64>>,
     /// What the standard errors were computed from.
     pub standard_errors_basis: String,

@@ -11,11 +11,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct InputChecks {
-    /// Minimum duration of each phase [s].
+    /// Minimum duration of each phase \[s\].
     pub min_duration_s: f64,
     /// Minimum samples of each phase after decimation.
     pub min_samples: usize,
-    /// Maximum range (max − min) of the α2 sensor over the flat phase [deg].
+    /// Maximum range (max − min) of the α2 sensor over the flat phase \[deg\].
     pub flat_max_alpha2_range_deg: f64,
 }
 

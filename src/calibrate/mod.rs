@@ -1,6 +1,6 @@
 //! Calibration of the virtual links from the two-phase protocol (SPEC.md §3).
 //!
-//! - [`input`]: calibration recordings → [`CalibrationData`](crate::study::data::CalibrationData)
+//! - [`input`]: calibration recordings → [`CalibrationData`]
 //!   (decimation, length and stillness checks).
 //! - [`problem`]: the weighted least-squares problem: residuals `sqrt(w_k/N_phase)·Δ`, the
 //!   prior rows, and their exact Jacobian (dual numbers).
@@ -35,7 +35,7 @@ pub use problem::{CalibrationProblem, Prior, PriorSettings};
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationSettings {
-    /// Rate the calibration recordings are decimated to [Hz].
+    /// Rate the calibration recordings are decimated to \[Hz\].
     pub decimate_hz: f64,
     /// Solver tolerances.
     pub solver: SolverSettings,
@@ -71,11 +71,11 @@ impl CalibrationSettings {
 /// One digit's calibration: the solver's result and the identifiability at the optimum.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Calibration {
-    /// Calibrated virtual links [mm].
+    /// Calibrated virtual links \[mm\].
     pub links_mm: Vec<f64>,
     /// The solver's report (final cost includes the prior rows).
     pub solve: LmResult,
-    /// Data part of the final cost: `Σ_k w_k·mean_i Δ_k²` (the paper's f) [rad²].
+    /// Data part of the final cost: `Σ_k w_k·mean_i Δ_k²` (the paper's f) \[rad²\].
     pub data_cost: f64,
     /// Samples whose linkage did not close at the optimum.
     pub not_closed: usize,
@@ -85,7 +85,7 @@ pub struct Calibration {
 ///
 /// * `weights` — one per cost term (6 finger, 8 thumb), ≥ 0
 /// * `hand_length_cm` — anchors the x2 prior (Buchholz ratio × hand length)
-/// * `l2` — thumb segment-2 length that places J3 [mm] (ignored for a finger)
+/// * `l2` — thumb segment-2 length that places J3 \[mm\] (ignored for a finger)
 pub fn calibrate_digit(
     model: &DigitModel,
     data: &CalibrationData,

@@ -6,7 +6,7 @@
 //! 2. phase φ2 (MCP flexion), likewise with `N_φ2`;
 //! 3. one prior row per link j: `sqrt(λ_j)·(p_j − p̄_j)/σ_j`.
 //!
-//! `Δθ = wrap(θ̂ − θ_ref)`, `Δδ = wrap(δ̂ − δ_meas)` [rad]. So `‖r‖²` is
+//! `Δθ = wrap(θ̂ − θ_ref)`, `Δδ = wrap(δ̂ − δ_meas)` \[rad\]. So `‖r‖²` is
 //! `Σ_k w_k·mean_i(Δ_k²)` (the paper's f, each phase a mean) plus the prior's share; with
 //! λ = 0 everywhere it is the paper's cost exactly.
 //!
@@ -33,7 +33,7 @@ pub struct PriorSettings {
     pub x2_sigma_fraction: f64,
     /// λ of the x2 prior.
     pub x2_lambda: f64,
-    /// σ of every other link's prior, around its nominal value [mm].
+    /// σ of every other link's prior, around its nominal value \[mm\].
     pub other_sigma_mm: f64,
     /// λ of every other link's prior.
     pub other_lambda: f64,
@@ -74,7 +74,7 @@ impl PriorSettings {
     }
 }
 
-/// The resolved prior of one digit: per link mean p̄ [mm], σ [mm] and λ.
+/// The resolved prior of one digit: per link mean p̄ \[mm\], σ \[mm\] and λ.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Prior {
     pub mean_mm: Vec<f64>,
@@ -103,7 +103,7 @@ impl Prior {
         Prior { mean_mm: model.nominal_links.clone(), sigma_mm: vec![1.0; n], lambda: vec![0.0; n] }
     }
 
-    /// Row scale `sqrt(λ_j)/σ_j` [1/mm].
+    /// Row scale `sqrt(λ_j)/σ_j` \[1/mm\].
     fn scale(&self, j: usize) -> f64 {
         self.lambda[j].sqrt() / self.sigma_mm[j]
     }
@@ -112,7 +112,7 @@ impl Prior {
 /// What a cost term compares.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Quantity {
-    /// Joint angle slot j against a constant reference [rad].
+    /// Joint angle slot j against a constant reference \[rad\].
     Theta(usize, f64),
     /// Redundant sensor j (0: δ1, 1: δ2 or δ2') against its measurement.
     Delta(usize),
@@ -229,7 +229,7 @@ impl<'a> CalibrationProblem<'a> {
         [(&self.data.flat.sensors, &self.flat_terms), (&self.data.mcp.sensors, &self.mcp_terms)]
     }
 
-    /// Data cost `Σ_k w_k·mean_i Δ_k²` [rad²] and the number of samples that did not close.
+    /// Data cost `Σ_k w_k·mean_i Δ_k²` \[rad²\] and the number of samples that did not close.
     pub fn data_cost(&self, x: &[f64]) -> (f64, usize) {
         let mut cost = 0.0;
         let mut open = 0;
@@ -250,7 +250,7 @@ impl<'a> CalibrationProblem<'a> {
         (0..x.len()).map(|j| (self.prior.scale(j) * (x[j] - self.prior.mean_mm[j])).powi(2)).sum()
     }
 
-    /// Weighted data Jacobian (rows in residual order, without the prior rows) [rad/mm].
+    /// Weighted data Jacobian (rows in residual order, without the prior rows) \[rad/mm\].
     pub fn data_jacobian(&self, x: &[f64]) -> DMatrix<f64> {
         let n = x.len();
         let mut j = DMatrix::zeros(self.n_data_rows(), n);
@@ -268,7 +268,7 @@ impl<'a> CalibrationProblem<'a> {
         j
     }
 
-    /// Prior rows of the Jacobian: diagonal `sqrt(λ_j)/σ_j` [1/mm].
+    /// Prior rows of the Jacobian: diagonal `sqrt(λ_j)/σ_j` \[1/mm\].
     pub fn prior_jacobian(&self) -> DMatrix<f64> {
         let n = self.prior.lambda.len();
         DMatrix::from_fn(n, n, |r, c| if r == c { self.prior.scale(r) } else { 0.0 })

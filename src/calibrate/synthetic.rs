@@ -12,11 +12,11 @@ use rand_distr::{Distribution, Normal};
 /// Departures from the ideal protocol (all zero: noise-free, references exact).
 #[derive(Clone, Debug, Default)]
 pub struct Perturbation {
-    /// Offsets of the held flat pose from the references, per joint slot [rad].
+    /// Offsets of the held flat pose from the references, per joint slot \[rad\].
     pub flat_offset: [f64; 3],
     /// PIP (thumb IP) co-flexion per unit MCP during φ2.
     pub coflex: f64,
-    /// Sensor noise σ [rad] (seeded).
+    /// Sensor noise σ \[rad\] (seeded).
     pub noise_rad: f64,
     /// Seed of the noise.
     pub seed: u64,
@@ -29,7 +29,7 @@ pub struct ProtocolShape {
     pub flat_s: f64,
     pub mcp_s: f64,
     pub cycles: f64,
-    /// Peak MCP flexion in φ2 [rad].
+    /// Peak MCP flexion in φ2 \[rad\].
     pub mcp_peak: f64,
 }
 
@@ -44,7 +44,7 @@ impl ProtocolShape {
     }
 }
 
-/// Reference pose (flat) of a digit: finger (0, 0, 0), thumb (ψ0, 0, 0) [rad].
+/// Reference pose (flat) of a digit: finger (0, 0, 0), thumb (ψ0, 0, 0) \[rad\].
 pub fn flat_pose(model: &DigitModel) -> [f64; 3] {
     match model.kind {
         DigitKind::Finger => [0.0; 3],

@@ -52,7 +52,7 @@ impl DigitKind {
     }
 }
 
-/// The sensor readings of one digit at one sample [rad]. For a finger `gamma2` is unused
+/// The sensor readings of one digit at one sample \[rad\]. For a finger `gamma2` is unused
 /// and `delta2` is δ2; for the thumb `delta2` is δ2'.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sensors {
@@ -83,17 +83,17 @@ impl Sensors {
 /// The joints, exo points and closure of one forward solve.
 #[derive(Clone, Copy, Debug)]
 pub struct Forward<T> {
-    /// Joint angles [rad]: finger (MCP, PIP, unused), thumb (CMC, MCP, IP).
+    /// Joint angles \[rad\]: finger (MCP, PIP, unused), thumb (CMC, MCP, IP).
     pub theta: [T; 3],
-    /// Absolute segment angles φ1, φ2, φ3 [rad] (finger φ3 unused here; see [`fingertip`]).
+    /// Absolute segment angles φ1, φ2, φ3 \[rad\] (finger φ3 unused here; see [`DigitModel::fingertip`]).
     pub phi: [T; 3],
-    /// Predicted redundant sensors δ̂1 and δ̂2 (finger) or δ̂2' (thumb) [rad].
+    /// Predicted redundant sensors δ̂1 and δ̂2 (finger) or δ̂2' (thumb) \[rad\].
     pub delta_hat: [T; 2],
     /// True when every loop closed.
     pub closed: bool,
-    /// Sum of the loops' closure gaps [mm] (0 when closed).
+    /// Sum of the loops' closure gaps \[mm\] (0 when closed).
     pub gap_mm: f64,
-    /// Linkage points, digit frame [mm].
+    /// Linkage points, digit frame \[mm\].
     pub points: Points<T>,
 }
 
@@ -130,31 +130,31 @@ pub struct DigitModel {
     /// Digit name (`index`, `middle`, `thumb`).
     pub name: String,
     pub kind: DigitKind,
-    /// ψ0 [rad].
+    /// ψ0 \[rad\].
     pub psi0: f64,
-    /// Exo link b1 [mm].
+    /// Exo link b1 \[mm\].
     pub b1: f64,
-    /// (d2, a2) [mm].
+    /// (d2, a2) \[mm\].
     pub loop2: (f64, f64),
-    /// (d3, a3) [mm], thumb only.
+    /// (d3, a3) \[mm\], thumb only.
     pub loop3: Option<(f64, f64)>,
     /// DIP/PIP coupling (fingers).
     pub k_dip: f64,
-    /// Nominal virtual links [mm].
+    /// Nominal virtual links \[mm\].
     pub nominal_links: Vec<f64>,
-    /// Nominal segments (L1, L2, L3) for the reference hand [mm].
+    /// Nominal segments (L1, L2, L3) for the reference hand \[mm\].
     pub nominal_segments: [f64; 3],
-    /// Reference hand length [cm].
+    /// Reference hand length \[cm\].
     pub reference_hand_length_cm: f64,
     /// Segment lengths as fractions of hand length.
     pub segment_ratios: [f64; 3],
     /// Joint names.
     pub joints: Vec<String>,
-    /// Range of motion per joint [rad].
+    /// Range of motion per joint \[rad\].
     pub rom: Vec<(f64, f64)>,
     /// Sensor channel names.
     pub sensors: Vec<String>,
-    /// Mechanical sensor ranges [rad].
+    /// Mechanical sensor ranges \[rad\].
     pub sensor_range: Vec<(f64, f64)>,
 }
 
@@ -234,7 +234,7 @@ impl DigitModel {
         })
     }
 
-    /// Whether sensor `k`'s reading [rad] lies inside its mechanical range. The reading is
+    /// Whether sensor `k`'s reading \[rad\] lies inside its mechanical range. The reading is
     /// first wrapped to within ±180° of the range's centre, so a range may cross ±180°
     /// (the thumb's δ2' does) and a wrapped reading of such a sensor is still accepted.
     pub fn sensor_in_range(&self, k: usize, value: f64) -> bool {
@@ -244,7 +244,7 @@ impl DigitModel {
         (lo..=hi).contains(&v)
     }
 
-    /// Anthropometric segment lengths for a hand length [cm] → [mm].
+    /// Anthropometric segment lengths for a hand length \[cm\] → \[mm\].
     pub fn segments_for_hand(&self, hand_length_cm: f64) -> [f64; 3] {
         let hl_mm = hand_length_cm * 10.0;
         [self.segment_ratios[0] * hl_mm, self.segment_ratios[1] * hl_mm, self.segment_ratios[2] * hl_mm]
@@ -252,10 +252,10 @@ impl DigitModel {
 
     /// Forward model (SPEC.md §2.1–2.3): sensor angles → joint angles.
     ///
-    /// * `links` — virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) [mm], any [`Real`]
+    /// * `links` — virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) \[mm\], any [`Real`]
     ///   scalar (dual numbers give derivatives with respect to the links)
-    /// * `l2` — segment-2 length that places J3 (thumb; ignored for a finger) [mm]
-    /// * `s` — sensor readings [rad]; δ1, δ2 are not used (they are predicted)
+    /// * `l2` — segment-2 length that places J3 (thumb; ignored for a finger) \[mm\]
+    /// * `s` — sensor readings \[rad\]; δ1, δ2 are not used (they are predicted)
     ///
     /// Never returns NaN for finite inputs: where a loop cannot close the nearest
     /// configuration is returned with `closed = false` and the gap in mm.
@@ -306,7 +306,7 @@ impl DigitModel {
         }
     }
 
-    /// Joint angles only (θ1, θ2, θ3) [rad]: [`forward`](Self::forward) without the
+    /// Joint angles only (θ1, θ2, θ3) \[rad\]: [`forward`](Self::forward) without the
     /// redundant-sensor predictions and the loops' middle joints, for scoring many
     /// candidates. Same values as `forward(..).theta`.
     #[inline]
@@ -328,7 +328,7 @@ impl DigitModel {
         [wrap(self.psi0 - phi1), wrap(phi1 - phi2), theta3]
     }
 
-    /// Inverse model (SPEC.md §2.4): joint angles [rad] → sensor readings [rad], for the
+    /// Inverse model (SPEC.md §2.4): joint angles \[rad\] → sensor readings \[rad\], for the
     /// digital twin. `theta` holds (MCP, PIP) for a finger, (CMC, MCP, IP) for the thumb.
     /// Refuses a pose that does not close.
     pub fn inverse(&self, links: &[f64], l2: f64, theta: &[f64]) -> Result<Sensors, InverseError> {
@@ -371,7 +371,7 @@ impl DigitModel {
         Ok((sensors, points))
     }
 
-    /// Full joint angles (θ1, θ2, θ3) [rad] from the modelled ones: a finger's DIP is
+    /// Full joint angles (θ1, θ2, θ3) \[rad\] from the modelled ones: a finger's DIP is
     /// `k_dip·θ2` (SPEC.md §2.5).
     #[inline]
     pub fn full_joints(&self, theta: &[f64; 3]) -> [f64; 3] {
@@ -381,11 +381,11 @@ impl DigitModel {
         }
     }
 
-    /// Fingertip in the digit plane relative to the base joint (SPEC.md §2.5) [mm]:
+    /// Fingertip in the digit plane relative to the base joint (SPEC.md §2.5) \[mm\]:
     /// `tip = L1·e(φ1) + L2·e(φ2) + L3·e(φ3)`, `φ1 = ψ0 − θ1`, `φ2 = φ1 − θ2`,
     /// `φ3 = φ2 − θ3` (thumb) or `φ2 − k_dip·θ2` (finger).
     ///
-    /// * `theta` — modelled joint angles [rad]; `segments` — (L1, L2, L3) [mm]
+    /// * `theta` — modelled joint angles \[rad\]; `segments` — (L1, L2, L3) \[mm\]
     #[inline]
     pub fn fingertip(&self, theta: &[f64; 3], segments: &[f64; 3]) -> V2<f64> {
         let j = self.full_joints(theta);
@@ -395,7 +395,7 @@ impl DigitModel {
         e(phi1).scale(segments[0]) + e(phi2).scale(segments[1]) + e(phi3).scale(segments[2])
     }
 
-    /// Positions of the digit's joints and tip (base, J2, J3, tip) for drawing [mm].
+    /// Positions of the digit's joints and tip (base, J2, J3, tip) for drawing \[mm\].
     pub fn skeleton(&self, theta: &[f64; 3], segments: &[f64; 3]) -> [V2<f64>; 4] {
         let j = self.full_joints(theta);
         let phi1 = self.psi0 - j[0];

@@ -25,9 +25,9 @@ pub fn grad<const N: usize>(x: &DualSVec64<N>) -> [f64; N] {
 pub struct ForwardGrad<const N: usize> {
     /// The forward solve on real parts.
     pub value: Forward<f64>,
-    /// ∂θ_j/∂links for the three joint slots [rad/mm].
+    /// ∂θ_j/∂links for the three joint slots \[rad/mm\].
     pub d_theta: [[f64; N]; 3],
-    /// ∂δ̂_j/∂links [rad/mm].
+    /// ∂δ̂_j/∂links \[rad/mm\].
     pub d_delta: [[f64; N]; 2],
 }
 

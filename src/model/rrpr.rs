@@ -11,22 +11,22 @@ use crate::geometry::{c, e, Real, V2};
 /// Solution of the proximal loop.
 #[derive(Clone, Copy, Debug)]
 pub struct Rrpr<T> {
-    /// Slider joint P, end of exo link b1 [mm].
+    /// Slider joint P, end of exo link b1 \[mm\].
     pub p: V2<T>,
-    /// Absolute angle of segment 1 [rad].
+    /// Absolute angle of segment 1 \[rad\].
     pub phi1: T,
-    /// Slide of P along segment 1 [mm].
+    /// Slide of P along segment 1 \[mm\].
     pub d1: T,
-    /// 0 when the loop closes; else `c1 − |P|` [mm] (P inside the track's offset circle).
+    /// 0 when the loop closes; else `c1 − |P|` \[mm\] (P inside the track's offset circle).
     pub gap_mm: f64,
 }
 
 /// Forward RRPR: `P = v1 + b1·e(α2)`, `d1 = sqrt(max(|P|² − c1², 0))`,
 /// `φ1 = atan2(P) − atan2(c1, d1)`.
 ///
-/// * `v1` — exo base joint O relative to the digit's base joint [mm]
-/// * `b1` — exo link length [mm]; `c1` — track offset above segment 1 [mm]
-/// * `alpha2` — sensor angle of link b1 [rad]
+/// * `v1` — exo base joint O relative to the digit's base joint \[mm\]
+/// * `b1` — exo link length \[mm\]; `c1` — track offset above segment 1 \[mm\]
+/// * `alpha2` — sensor angle of link b1 \[rad\]
 ///
 /// Where `|P| < c1` the loop cannot close: `d1` is clamped to 0 (finite, continuous)
 /// and the gap is reported.

@@ -11,13 +11,13 @@ use crate::geometry::{c, meet, signed_angle, Real, V2};
 /// Solution of one RRRR loop.
 #[derive(Clone, Copy, Debug)]
 pub struct Rrrr<T> {
-    /// Attachment A on the distal segment [mm].
+    /// Attachment A on the distal segment \[mm\].
     pub a: V2<T>,
-    /// Middle joint R between exo links d and a [mm].
+    /// Middle joint R between exo links d and a \[mm\].
     pub r: V2<T>,
-    /// Absolute angle of the distal segment [rad].
+    /// Absolute angle of the distal segment \[rad\].
     pub phi: T,
-    /// 0 when the loop closes, else the miss distance of its circle intersections [mm].
+    /// 0 when the loop closes, else the miss distance of its circle intersections \[mm\].
     pub gap_mm: f64,
 }
 
@@ -25,9 +25,9 @@ pub struct Rrrr<T> {
 /// `e = sqrt(d² + a² − 2·d·a·cos(input))` (distance S–A),
 /// `A = meet(S, e, J, |v|)`, `φ = atan2(A − J) − atan2(v)`, `R = meet(S, d, A, a)`.
 ///
-/// * `s` — start point S [mm]; `d`, `a_len` — exo link lengths [mm]
-/// * `input` — sensor angle at R [rad]; `j` — proximal joint of the segment [mm]
-/// * `v` — attachment in the segment's frame [mm]
+/// * `s` — start point S \[mm\]; `d`, `a_len` — exo link lengths \[mm\]
+/// * `input` — sensor angle at R \[rad\]; `j` — proximal joint of the segment \[mm\]
+/// * `v` — attachment in the segment's frame \[mm\]
 #[inline(always)]
 pub fn forward<T: Real>(s: V2<T>, d: f64, a_len: f64, input: T, j: V2<T>, v: V2<T>) -> Rrrr<T> {
     let (a, phi, gap_a) = attachment(s, d, a_len, input, j, v);

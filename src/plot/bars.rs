@@ -32,12 +32,12 @@ pub struct BarChart {
     /// Fixed value range; `None` for zero and the data (bars ± errors) plus a margin.
     pub y_range: Option<(f64, f64)>,
     pub legend_at: Corner,
-    /// Canvas size [px].
+    /// Canvas size \[px\].
     pub size: (u32, u32),
 }
 
 impl BarChart {
-    /// Default canvas size [px].
+    /// Default canvas size \[px\].
     pub const SIZE: (u32, u32) = (1000, 600);
 
     /// A chart of `groups` over `categories`, zero line on, legend upper right.

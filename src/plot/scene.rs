@@ -8,19 +8,19 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-/// A segment `from → to` [mm]; `label` is written beside its midpoint.
+/// A segment `from → to` \[mm\]; `label` is written beside its midpoint.
 #[derive(Clone, Debug)]
 pub struct SceneLine {
     pub from: (f64, f64),
     pub to: (f64, f64),
     pub color: RGBColor,
-    /// Stroke width [px].
+    /// Stroke width \[px\].
     pub width: u32,
     pub dashed: bool,
     pub label: Option<String>,
 }
 
-/// A joint or marker at `at` [mm], a filled circle of `radius` [px] with a black rim;
+/// A joint or marker at `at` \[mm\], a filled circle of `radius` \[px\] with a black rim;
 /// `label` (if not empty) is written above right of it.
 #[derive(Clone, Debug)]
 pub struct ScenePoint {
@@ -50,12 +50,12 @@ pub struct Scene {
     pub y_label: String,
     pub legend: Vec<LegendEntry>,
     pub legend_at: Corner,
-    /// Canvas size [px]; the data range is widened on one axis to keep the aspect equal.
+    /// Canvas size \[px\]; the data range is widened on one axis to keep the aspect equal.
     pub size: (u32, u32),
 }
 
 impl Scene {
-    /// Default canvas size [px].
+    /// Default canvas size \[px\].
     pub const SIZE: (u32, u32) = (900, 800);
 
     /// An empty scene with axes labelled "x (mm)" and "y (mm)".

@@ -16,7 +16,7 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     pub color: RGBColor,
     pub style: LineStyle,
-    /// Stroke width [px].
+    /// Stroke width \[px\].
     pub width: u32,
 }
 
@@ -47,7 +47,7 @@ impl Series {
         self.style(LineStyle::MarkersOnly)
     }
 
-    /// This series with a stroke `width` [px].
+    /// This series with a stroke `width` \[px\].
     pub fn width(mut self, width: u32) -> Self {
         self.width = width;
         self
@@ -200,7 +200,7 @@ pub struct Figure {
     pub panels: Vec<Panel>,
     /// Panels per row (0 is taken as 1).
     pub columns: usize,
-    /// Size of one panel [px]; the canvas is `columns × rows` panels plus the title band.
+    /// Size of one panel \[px\]; the canvas is `columns × rows` panels plus the title band.
     pub panel_size: (u32, u32),
 }
 

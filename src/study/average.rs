@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 pub struct SubjectWeights {
     pub subject: String,
     pub weights: Vec<f64>,
-    /// Its search score [deg].
+    /// Its search score \[deg\].
     pub score_deg: f64,
 }
 
@@ -31,7 +31,7 @@ pub struct DigitWeights {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct AverageResults {
     pub weights: BTreeMap<String, DigitWeights>,
-    /// Wall time of the stage [s].
+    /// Wall time of the stage \[s\].
     pub wall_time_s: f64,
 }
 

@@ -10,12 +10,12 @@ use crate::model::Sensors;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// One calibration phase of one digit: exo readings only [rad], decimated (100 Hz default).
+/// One calibration phase of one digit: exo readings only \[rad\], decimated (100 Hz default).
 #[derive(Clone, Debug, Default)]
 pub struct PhaseData {
-    /// Sample times on the exo clock [s].
+    /// Sample times on the exo clock \[s\].
     pub time_s: Vec<f64>,
-    /// Sensor readings [rad].
+    /// Sensor readings \[rad\].
     pub sensors: Vec<Sensors>,
 }
 
@@ -59,13 +59,13 @@ pub struct TrackingTrial {
     pub task: Task,
     /// Repetition number (1-based).
     pub repetition: usize,
-    /// Mocap frame times on the mocap clock [s] (valid frames only).
+    /// Mocap frame times on the mocap clock \[s\] (valid frames only).
     pub time_s: Vec<f64>,
-    /// Exo sensor readings interpolated to those frames (exo time = mocap time + offset) [rad].
+    /// Exo sensor readings interpolated to those frames (exo time = mocap time + offset) \[rad\].
     pub sensors: Vec<Sensors>,
-    /// Mocap joint angles at those frames [rad]: finger (MCP, PIP, 0), thumb (CMC, MCP, IP).
+    /// Mocap joint angles at those frames \[rad\]: finger (MCP, PIP, 0), thumb (CMC, MCP, IP).
     pub mocap_theta: Vec<[f64; 3]>,
-    /// Mocap fingertip in the digit plane relative to the base joint [mm].
+    /// Mocap fingertip in the digit plane relative to the base joint \[mm\].
     pub mocap_tip: Vec<[f64; 2]>,
 }
 
@@ -74,7 +74,7 @@ pub struct TrackingTrial {
 pub struct SyncResult {
     /// Trial name.
     pub trial: String,
-    /// Mocap start minus exo start [s].
+    /// Mocap start minus exo start \[s\].
     pub offset_s: f64,
     /// `"ttl"`, `"xcorr"` or `"none"` (static trial without TTL: offset 0).
     pub method: String,
@@ -87,14 +87,14 @@ pub struct SyncResult {
 pub struct SubjectData {
     /// Subject id (e.g. `S1`).
     pub id: String,
-    /// Hand length [cm].
+    /// Hand length \[cm\].
     pub hand_length_cm: f64,
-    /// Hand width [cm].
+    /// Hand width \[cm\].
     pub hand_width_cm: f64,
     /// Calibration recordings per digit (`index`, `middle`, `thumb`).
     pub calibration: BTreeMap<String, CalibrationData>,
     /// Segment lengths per digit from the static mocap trial (median inter-marker
-    /// distance) [mm]; digits without markers (middle) use anthropometry.
+    /// distance) \[mm\]; digits without markers (middle) use anthropometry.
     pub segments_mm: BTreeMap<String, [f64; 3]>,
     /// Tracking trials, all digits, in recording order.
     pub tracking: Vec<TrackingTrial>,

@@ -1,5 +1,5 @@
 //! Tracking errors of a set of links on a subject's tracking trials (SPEC.md §4): per
-//! joint MAE [deg] and fingertip MAE [mm], each the mean over trials of the per-trial
+//! joint MAE \[deg\] and fingertip MAE \[mm\], each the mean over trials of the per-trial
 //! mean absolute error over the trial's (valid) mocap frames.
 //!
 //! Evaluated joints: index MCP and PIP (slots 0, 1), thumb MCP and IP (slots 1, 2). The
@@ -23,9 +23,9 @@ pub fn evaluated_slots(kind: DigitKind) -> [usize; 2] {
 /// Errors of one set of links on one digit's trials.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct DigitErrors {
-    /// MAE per evaluated joint (index: MCP, PIP; thumb: MCP, IP) [deg].
+    /// MAE per evaluated joint (index: MCP, PIP; thumb: MCP, IP) \[deg\].
     pub joint_mae_deg: [f64; 2],
-    /// Fingertip MAE [mm].
+    /// Fingertip MAE \[mm\].
     pub tip_mae_mm: f64,
     /// Trials averaged.
     pub trials: usize,
@@ -33,7 +33,7 @@ pub struct DigitErrors {
     pub frames_not_closed: usize,
 }
 
-/// Score only: mean over evaluated joints of the joint MAE [deg] (no fingertip).
+/// Score only: mean over evaluated joints of the joint MAE \[deg\] (no fingertip).
 pub fn score<'a>(model: &DigitModel, links: &[f64], l2: f64, trials: impl Iterator<Item = &'a TrackingTrial>) -> f64 {
     let slots = evaluated_slots(model.kind);
     let (mut sum, mut n) = ([0.0; 2], 0usize);

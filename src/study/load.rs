@@ -24,7 +24,7 @@ pub fn list_subjects(build: &Path) -> Vec<String> {
     artifacts::list_subjects(build)
 }
 
-/// Sensor columns of a digit from an exo table [rad], in device channel order.
+/// Sensor columns of a digit from an exo table \[rad\], in device channel order.
 fn sensor_columns<'a>(exo: &'a Table, digit: &str, device: &Device, path: &Path) -> Result<Vec<&'a [f64]>> {
     let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
     model.sensors.iter().map(|s| exo.f64(&format!("{digit}_{s}_rad"), path)).collect()

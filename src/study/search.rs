@@ -1,6 +1,6 @@
 //! The weight search of SPEC.md §4: per subject and scored digit, `samples` weight
 //! vectors `w_k ~ U[low, high]`; calibrate with each, estimate the subject's tracking
-//! trials of that digit, score = mean over the evaluated joints of the MAE [deg]; the
+//! trials of that digit, score = mean over the evaluated joints of the MAE \[deg\]; the
 //! lowest score wins (ties: the lowest draw index).
 //!
 //! Determinism: the draws of (subject, digit) come from `ChaCha8Rng::seed_from_u64(seed)`
@@ -28,15 +28,15 @@ use std::collections::BTreeMap;
 pub struct DigitSearch {
     /// Index of the winning draw (0-based).
     pub best_draw: usize,
-    /// Its score [deg].
+    /// Its score \[deg\].
     pub best_score_deg: f64,
     /// Its weights.
     pub best_weights: Vec<f64>,
-    /// The links it calibrates to [mm].
+    /// The links it calibrates to \[mm\].
     pub best_links_mm: Vec<f64>,
-    /// Score of every draw [deg].
+    /// Score of every draw \[deg\].
     pub scores_deg: Vec<f64>,
-    /// Best score so far per draw index [deg] (convergence curve).
+    /// Best score so far per draw index \[deg\] (convergence curve).
     pub best_so_far_deg: Vec<f64>,
     /// Draws whose calibration did not converge (still scored).
     pub not_converged: usize,
@@ -56,7 +56,7 @@ pub struct SearchResults {
     pub samples: usize,
     pub weight_range: [f64; 2],
     pub subjects: Vec<SubjectSearch>,
-    /// Wall time of the stage [s] (not part of the comparison of two runs).
+    /// Wall time of the stage \[s\] (not part of the comparison of two runs).
     pub wall_time_s: f64,
 }
 

@@ -71,7 +71,7 @@ pub struct Pipeline {
     pub report: ReportSettings,
 }
 
-/// Joint angles per drawn digit [deg].
+/// Joint angles per drawn digit \[deg\].
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PosePerDigit {
@@ -88,10 +88,10 @@ pub struct ReportSettings {
     pub trajectory_subject: String,
     /// Repetition shown in those figures.
     pub trajectory_repetition: usize,
-    /// Pose of the linkage drawing (paper Fig. 2) [deg], device joint order.
+    /// Pose of the linkage drawing (paper Fig. 2) \[deg\], device joint order.
     pub linkage_pose_deg: PosePerDigit,
     /// The thumb plane in the hand frame for the pinch figure (SPEC.md §5): through this
-    /// point [mm], H's XY plane turned by the tilt about H's X axis [deg].
+    /// point \[mm\], H's XY plane turned by the tilt about H's X axis \[deg\].
     pub thumb_plane_origin_mm: [f64; 3],
     pub thumb_plane_tilt_deg: f64,
 }

@@ -1,7 +1,7 @@
 //! Validation (SPEC.md §4): per subject, calibrate with even weights (all 1), the averaged
 //! optimal weights and the leave-one-subject-out weights; with those and the uncalibrated
-//! (nominal) links, estimate the tracking trials; per joint MAE [deg] and fingertip MAE
-//! [mm], averaged over the repetitions: thumb MCP, IP, tip; index MCP, PIP, tip.
+//! (nominal) links, estimate the tracking trials; per joint MAE \[deg\] and fingertip MAE
+//! \[mm\], averaged over the repetitions: thumb MCP, IP, tip; index MCP, PIP, tip.
 //!
 //! Table II numbers: percent change `100·(MAE_uncal − MAE_method)/MAE_uncal` per subject;
 //! the Avg row is the percent change of the cohort-mean MAEs (not the mean of the rows).
@@ -37,7 +37,7 @@ impl Mae {
     fn from_array(a: [f64; 6]) -> Mae {
         Mae { thumb_mcp_deg: a[0], thumb_ip_deg: a[1], thumb_tip_mm: a[2], index_mcp_deg: a[3], index_pip_deg: a[4], index_tip_mm: a[5] }
     }
-    /// `100·(uncal − self)/uncal`, field by field [%].
+    /// `100·(uncal − self)/uncal`, field by field \[%\].
     pub fn percent_change_from(&self, uncal: &Mae) -> Mae {
         let (u, m) = (uncal.as_array(), self.as_array());
         Mae::from_array(std::array::from_fn(|i| 100.0 * (u[i] - m[i]) / u[i]))
@@ -99,7 +99,7 @@ pub struct SubjectValidation {
     pub hand_length_cm: f64,
     pub hand_width_cm: f64,
     pub mae: MethodMae,
-    /// Table II entries [%].
+    /// Table II entries \[%\].
     pub percent_change: MethodPercent,
     /// Calibrations per method (`even`, `optimal`, `loso`) and digit.
     pub calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>>,
@@ -113,12 +113,12 @@ pub struct ValidationResults {
     pub subjects: Vec<SubjectValidation>,
     /// Cohort-mean MAE per method.
     pub cohort_mean_mae: MethodMae,
-    /// Table II Avg row: percent change of the cohort-mean MAEs [%].
+    /// Table II Avg row: percent change of the cohort-mean MAEs \[%\].
     pub cohort_percent_change: MethodPercent,
-    /// Mean hand length and width of the subjects [cm].
+    /// Mean hand length and width of the subjects \[cm\].
     pub mean_hand_length_cm: f64,
     pub mean_hand_width_cm: f64,
-    /// Wall time of the stage [s].
+    /// Wall time of the stage \[s\].
     pub wall_time_s: f64,
 }
 
