@@ -1,7 +1,7 @@
 //! Grouped bar charts: one cluster of bars per category, one bar per group.
 
 use super::axis::{extent, valid_span, TickFormat};
-use super::{legend_box, theme, title_band, Corner, DrawResult, Render};
+use super::{chart_builder, check_size, legend_box, mesh_look, theme, title_band, Corner, DrawResult, Render};
 use crate::error::{Error, Result};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
 use plotters::coord::Shift;
@@ -112,9 +112,7 @@ impl Render for BarChart {
 
     fn check(&self) -> Result<()> {
         let fail = |msg: String| Err(Error::Usage(format!("bar chart \"{}\": {msg}", self.title)));
-        if self.size.0 == 0 || self.size.1 == 0 {
-            return fail(format!("size {}×{} px has a zero side", self.size.0, self.size.1));
-        }
+        check_size(&self.name(), "size", self.size)?;
         if let Some(r) = self.y_range.filter(|r| !valid_span(*r)) {
             return fail(format!("y_range ({}, {}) must be finite with lower < upper", r.0, r.1));
         }
@@ -139,12 +137,7 @@ impl Render for BarChart {
         let body = title_band(root, &self.title)?;
         let n = self.categories.len().max(1);
         let yr = self.value_range();
-        let mut chart = ChartBuilder::on(&body)
-            .margin(theme::MARGIN)
-            .margin_right(2 * theme::MARGIN)
-            .x_label_area_size(theme::X_LABEL_AREA)
-            .y_label_area_size(theme::Y_LABEL_AREA)
-            .build_cartesian_2d(CategoryAxis { n }, yr.0..yr.1)?;
+        let mut chart = chart_builder(&body).build_cartesian_2d(CategoryAxis { n }, yr.0..yr.1)?;
         let yf = TickFormat::new(yr, 8);
         let name = |v: &f64| {
             let i = v.round();
@@ -154,20 +147,17 @@ impl Render for BarChart {
                 String::new()
             }
         };
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n)
-            .y_labels(8)
-            .x_label_formatter(&name)
-            .y_label_formatter(&|v| yf.format(*v))
-            .y_desc(self.y_label.as_str())
-            .label_style(theme::tick())
-            .axis_desc_style(theme::axis_desc())
-            .bold_line_style(theme::GRID)
-            .light_line_style(TRANSPARENT)
-            .axis_style(BLACK)
-            .draw()?;
+        mesh_look(
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_labels(n)
+                .y_labels(8)
+                .x_label_formatter(&name)
+                .y_label_formatter(&|v| yf.format(*v))
+                .y_desc(self.y_label.as_str()),
+        )
+        .draw()?;
 
         let clamp = |v: f64| v.clamp(yr.0, yr.1);
         let slot = 0.8 / self.groups.len().max(1) as f64;

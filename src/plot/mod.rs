@@ -42,6 +42,8 @@ pub use scene::{LegendEntry, Scene, SceneLine, ScenePoint};
 pub use xy::{Figure, Panel, Series};
 
 use crate::error::{Error, Result};
+use plotters::chart::MeshStyle;
+use plotters::coord::ranged1d::Ranged;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ffi::OsString;
@@ -271,8 +273,38 @@ fn title_band<DB: DrawingBackend>(
     Ok(body)
 }
 
-/// Register a legend entry on `chart` (an empty series carrying the label and a glyph
-/// in the entry's colour and stroke). Empty labels are skipped.
+/// `Err` naming the figure (`name`, as [`Render::name`] gives it) when a side of the
+/// canvas or panel `size` \[px\] is zero; `what` names the size ("size", "panel size").
+fn check_size(name: &str, what: &str, size: (u32, u32)) -> Result<()> {
+    if size.0 == 0 || size.1 == 0 {
+        return Err(Error::Usage(format!("{name}: {what} {}×{} px has a zero side", size.0, size.1)));
+    }
+    Ok(())
+}
+
+/// A chart builder on `area` with the margins and label areas every kind of figure uses.
+fn chart_builder<'a, 'b, DB: DrawingBackend>(area: &'a DrawingArea<DB, Shift>) -> ChartBuilder<'a, 'b, DB> {
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .margin(theme::MARGIN)
+        .margin_right(2 * theme::MARGIN)
+        .x_label_area_size(theme::X_LABEL_AREA)
+        .y_label_area_size(theme::Y_LABEL_AREA);
+    builder
+}
+
+/// The mesh look every kind of figure uses: tick and axis-label fonts, a light grey grid
+/// at the labelled ticks only, black axes.
+fn mesh_look<'m, 'a, 'b, X: Ranged, Y: Ranged, DB: DrawingBackend>(
+    mesh: &'m mut MeshStyle<'a, 'b, X, Y, DB>,
+) -> &'m mut MeshStyle<'a, 'b, X, Y, DB> {
+    mesh.label_style(theme::tick())
+        .axis_desc_style(theme::axis_desc())
+        .bold_line_style(theme::GRID)
+        .light_line_style(TRANSPARENT)
+        .axis_style(BLACK)
+}
+
 /// The legend box every kind of figure uses, at `corner`.
 fn legend_box<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
@@ -289,6 +321,8 @@ fn legend_box<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
         .draw()
 }
 
+/// Register a legend entry on `chart` (an empty series carrying the label and a glyph
+/// in the entry's colour and stroke). Empty labels are skipped.
 fn legend_entry<'a, DB, X, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     label: &str,

@@ -2,8 +2,11 @@
 //! (one millimetre is as long on x as on y), for the linkage and the virtual hand.
 
 use super::axis::{auto_span, extent, Rect, TickFormat};
-use super::{legend_box, dash_pattern, legend_entry, theme, title_band, Corner, DrawResult, LineStyle, Render};
-use crate::error::{Error, Result};
+use super::{
+    chart_builder, check_size, dash_pattern, legend_box, legend_entry, mesh_look, theme, title_band, Corner,
+    DrawResult, LineStyle, Render,
+};
+use crate::error::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -119,13 +122,7 @@ impl Render for Scene {
     }
 
     fn check(&self) -> Result<()> {
-        if self.size.0 == 0 || self.size.1 == 0 {
-            return Err(Error::Usage(format!(
-                "scene \"{}\": size {}×{} px has a zero side",
-                self.title, self.size.0, self.size.1
-            )));
-        }
-        Ok(())
+        check_size(&self.name(), "size", self.size)
     }
 
     fn canvas_size(&self) -> (u32, u32) {
@@ -135,14 +132,7 @@ impl Render for Scene {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
         let body = title_band(root, &self.title)?;
-        let build = |r: Rect| {
-            ChartBuilder::on(&body)
-                .margin(theme::MARGIN)
-                .margin_right(2 * theme::MARGIN)
-                .x_label_area_size(theme::X_LABEL_AREA)
-                .y_label_area_size(theme::Y_LABEL_AREA)
-                .build_cartesian_2d(r.x.0..r.x.1, r.y.0..r.y.1)
-        };
+        let build = |r: Rect| chart_builder(&body).build_cartesian_2d(r.x.0..r.x.1, r.y.0..r.y.1);
         let data = self.bounds().unwrap_or(Rect { x: auto_span(None), y: auto_span(None) });
         // Measure the plotting area (building a chart draws nothing), then widen the data
         // range on one axis so that both have the same millimetres per pixel.
@@ -156,20 +146,17 @@ impl Render for Scene {
         let mut chart = build(view)?;
 
         let (xf, yf) = (TickFormat::new(view.x, 10), TickFormat::new(view.y, 10));
-        chart
-            .configure_mesh()
-            .x_labels(10)
-            .y_labels(10)
-            .x_label_formatter(&|v| xf.format(*v))
-            .y_label_formatter(&|v| yf.format(*v))
-            .x_desc(self.x_label.as_str())
-            .y_desc(self.y_label.as_str())
-            .label_style(theme::tick())
-            .axis_desc_style(theme::axis_desc())
-            .bold_line_style(theme::GRID)
-            .light_line_style(TRANSPARENT)
-            .axis_style(BLACK)
-            .draw()?;
+        mesh_look(
+            chart
+                .configure_mesh()
+                .x_labels(10)
+                .y_labels(10)
+                .x_label_formatter(&|v| xf.format(*v))
+                .y_label_formatter(&|v| yf.format(*v))
+                .x_desc(self.x_label.as_str())
+                .y_desc(self.y_label.as_str()),
+        )
+        .draw()?;
 
         for l in self.lines.iter().filter(|l| finite(l.from) && finite(l.to)) {
             let stroke = l.color.stroke_width(l.width.max(1));

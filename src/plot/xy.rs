@@ -1,7 +1,10 @@
 //! Line panels and multi-panel figures.
 
 use super::axis::{auto_span, extent, valid_span, Rect, Span, TickFormat};
-use super::{legend_box, dash_pattern, legend_entry, marker_radius, theme, title_band, Corner, DrawResult, LineStyle, Render};
+use super::{
+    chart_builder, check_size, dash_pattern, legend_box, legend_entry, marker_radius, mesh_look, theme, title_band,
+    Corner, DrawResult, LineStyle, Render,
+};
 use crate::error::{Error, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -120,31 +123,23 @@ impl Panel {
         const X_TICKS: usize = 8;
         const Y_TICKS: usize = 8;
         let (xr, yr) = self.ranges();
-        let mut builder = ChartBuilder::on(area);
-        builder
-            .margin(theme::MARGIN)
-            .margin_right(2 * theme::MARGIN)
-            .x_label_area_size(theme::X_LABEL_AREA)
-            .y_label_area_size(theme::Y_LABEL_AREA);
+        let mut builder = chart_builder(area);
         if !self.title.is_empty() {
             builder.caption(&self.title, theme::caption());
         }
         let mut chart = builder.build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
         let (xf, yf) = (TickFormat::new(xr, X_TICKS), TickFormat::new(yr, Y_TICKS));
-        chart
-            .configure_mesh()
-            .x_labels(X_TICKS)
-            .y_labels(Y_TICKS)
-            .x_label_formatter(&|v| xf.format(*v))
-            .y_label_formatter(&|v| yf.format(*v))
-            .x_desc(self.x_label.as_str())
-            .y_desc(self.y_label.as_str())
-            .label_style(theme::tick())
-            .axis_desc_style(theme::axis_desc())
-            .bold_line_style(theme::GRID)
-            .light_line_style(TRANSPARENT)
-            .axis_style(BLACK)
-            .draw()?;
+        mesh_look(
+            chart
+                .configure_mesh()
+                .x_labels(X_TICKS)
+                .y_labels(Y_TICKS)
+                .x_label_formatter(&|v| xf.format(*v))
+                .y_label_formatter(&|v| yf.format(*v))
+                .x_desc(self.x_label.as_str())
+                .y_desc(self.y_label.as_str()),
+        )
+        .draw()?;
         let clip = Rect { x: xr, y: yr };
         for s in &self.series {
             draw_series(&mut chart, s, &clip)?;
@@ -226,12 +221,7 @@ impl Render for Figure {
     }
 
     fn check(&self) -> Result<()> {
-        if self.panel_size.0 == 0 || self.panel_size.1 == 0 {
-            return Err(Error::Usage(format!(
-                "figure \"{}\": panel size {}×{} px has a zero side",
-                self.title, self.panel_size.0, self.panel_size.1
-            )));
-        }
+        check_size(&self.name(), "panel size", self.panel_size)?;
         self.panels.iter().enumerate().try_for_each(|(i, p)| p.check(&self.title, i))
     }
 
