@@ -232,22 +232,34 @@ impl<'a> CalibrationProblem<'a> {
     /// Data cost `Σ_k w_k·mean_i Δ_k²` \[rad²\] and the number of samples that did not close.
     pub fn data_cost(&self, x: &[f64]) -> (f64, usize) {
         let mut cost = 0.0;
-        let mut open = 0;
-        for (samples, terms) in self.phases() {
-            for s in samples {
-                let f = self.model.forward(x, self.l2, s);
-                open += usize::from(!f.closed);
-                for t in terms {
-                    let r = t.scale * term_value(t.q, &f.theta, &f.delta_hat, s);
-                    cost += r * r;
-                }
-            }
-        }
+        let open = self.for_each_residual(x, |r| cost += r * r);
         (cost, open)
     }
 
+    /// Calls `f(sqrt(w_k/N)·Δ)` for every data row, in residual order (the forward
+    /// solve without derivatives); returns the number of samples that did not close.
+    #[inline(always)]
+    fn for_each_residual(&self, x: &[f64], mut f: impl FnMut(f64)) -> usize {
+        let mut open = 0;
+        for (samples, terms) in self.phases() {
+            for s in samples {
+                let fw = self.model.forward(x, self.l2, s);
+                open += usize::from(!fw.closed);
+                for t in terms {
+                    f(t.scale * term_value(t.q, &fw.theta, &fw.delta_hat, s));
+                }
+            }
+        }
+        open
+    }
+
+    /// Prior residual of link `j`: `sqrt(λ_j)/σ_j · (x_j − p̄_j)`.
+    fn prior_residual(&self, x: &[f64], j: usize) -> f64 {
+        self.prior.scale(j) * (x[j] - self.prior.mean_mm[j])
+    }
+
     fn prior_cost(&self, x: &[f64]) -> f64 {
-        (0..x.len()).map(|j| (self.prior.scale(j) * (x[j] - self.prior.mean_mm[j])).powi(2)).sum()
+        (0..x.len()).map(|j| self.prior_residual(x, j).powi(2)).sum()
     }
 
     /// Weighted data Jacobian (rows in residual order, without the prior rows) \[rad/mm\].
@@ -334,7 +346,7 @@ impl<'a> CalibrationProblem<'a> {
         }
         for p in 0..N {
             let sp = self.prior.scale(p);
-            let rp = sp * (x[p] - self.prior.mean_mm[p]);
+            let rp = self.prior_residual(x, p);
             cost += rp * rp;
             b[p] += sp * rp;
             a[p][p] += sp * sp;
@@ -372,19 +384,12 @@ impl LeastSquares for CalibrationProblem<'_> {
 
     fn residuals(&self, x: &[f64], r: &mut [f64]) -> usize {
         let mut row = 0;
-        let mut open = 0;
-        for (samples, terms) in self.phases() {
-            for s in samples {
-                let f = self.model.forward(x, self.l2, s);
-                open += usize::from(!f.closed);
-                for t in terms {
-                    r[row] = t.scale * term_value(t.q, &f.theta, &f.delta_hat, s);
-                    row += 1;
-                }
-            }
-        }
+        let open = self.for_each_residual(x, |v| {
+            r[row] = v;
+            row += 1;
+        });
         for j in 0..x.len() {
-            r[row + j] = self.prior.scale(j) * (x[j] - self.prior.mean_mm[j]);
+            r[row + j] = self.prior_residual(x, j);
         }
         open
     }
