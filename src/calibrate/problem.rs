@@ -6,7 +6,7 @@
 //! 2. phase φ2 (MCP flexion), likewise with `N_φ2`;
 //! 3. one prior row per link j: `sqrt(λ_j)·(p_j − p̄_j)/σ_j`.
 //!
-//! `Δθ = wrap(θ̂ − θ_ref)`, `Δδ = wrap(δ̂ − δ_meas)` [rad]. So `‖r‖²` is
+//! `Δθ = wrap(θ̂ − θ_ref)`, `Δδ = wrap(δ̂ − δ_meas)` \[rad\]. So `‖r‖²` is
 //! `Σ_k w_k·mean_i(Δ_k²)` (the paper's f, each phase a mean) plus the prior's share; with
 //! λ = 0 everywhere it is the paper's cost exactly.
 //!
@@ -33,7 +33,7 @@ pub struct PriorSettings {
     pub x2_sigma_fraction: f64,
     /// λ of the x2 prior.
     pub x2_lambda: f64,
-    /// σ of every other link's prior, around its nominal value [mm].
+    /// σ of every other link's prior, around its nominal value \[mm\].
     pub other_sigma_mm: f64,
     /// λ of every other link's prior.
     pub other_lambda: f64,
@@ -74,7 +74,7 @@ impl PriorSettings {
     }
 }
 
-/// The resolved prior of one digit: per link mean p̄ [mm], σ [mm] and λ.
+/// The resolved prior of one digit: per link mean p̄ \[mm\], σ \[mm\] and λ.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Prior {
     pub mean_mm: Vec<f64>,
@@ -103,7 +103,7 @@ impl Prior {
         Prior { mean_mm: model.nominal_links.clone(), sigma_mm: vec![1.0; n], lambda: vec![0.0; n] }
     }
 
-    /// Row scale `sqrt(λ_j)/σ_j` [1/mm].
+    /// Row scale `sqrt(λ_j)/σ_j` \[1/mm\].
     fn scale(&self, j: usize) -> f64 {
         self.lambda[j].sqrt() / self.sigma_mm[j]
     }
@@ -112,7 +112,7 @@ impl Prior {
 /// What a cost term compares.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Quantity {
-    /// Joint angle slot j against a constant reference [rad].
+    /// Joint angle slot j against a constant reference \[rad\].
     Theta(usize, f64),
     /// Redundant sensor j (0: δ1, 1: δ2 or δ2') against its measurement.
     Delta(usize),
@@ -229,28 +229,40 @@ impl<'a> CalibrationProblem<'a> {
         [(&self.data.flat.sensors, &self.flat_terms), (&self.data.mcp.sensors, &self.mcp_terms)]
     }
 
-    /// Data cost `Σ_k w_k·mean_i Δ_k²` [rad²] and the number of samples that did not close.
+    /// Data cost `Σ_k w_k·mean_i Δ_k²` \[rad²\] and the number of samples that did not close.
     pub fn data_cost(&self, x: &[f64]) -> (f64, usize) {
         let mut cost = 0.0;
-        let mut open = 0;
-        for (samples, terms) in self.phases() {
-            for s in samples {
-                let f = self.model.forward(x, self.l2, s);
-                open += usize::from(!f.closed);
-                for t in terms {
-                    let r = t.scale * term_value(t.q, &f.theta, &f.delta_hat, s);
-                    cost += r * r;
-                }
-            }
-        }
+        let open = self.for_each_residual(x, |r| cost += r * r);
         (cost, open)
     }
 
-    fn prior_cost(&self, x: &[f64]) -> f64 {
-        (0..x.len()).map(|j| (self.prior.scale(j) * (x[j] - self.prior.mean_mm[j])).powi(2)).sum()
+    /// Calls `f(sqrt(w_k/N)·Δ)` for every data row, in residual order (the forward
+    /// solve without derivatives); returns the number of samples that did not close.
+    #[inline(always)]
+    fn for_each_residual(&self, x: &[f64], mut f: impl FnMut(f64)) -> usize {
+        let mut open = 0;
+        for (samples, terms) in self.phases() {
+            for s in samples {
+                let fw = self.model.forward(x, self.l2, s);
+                open += usize::from(!fw.closed);
+                for t in terms {
+                    f(t.scale * term_value(t.q, &fw.theta, &fw.delta_hat, s));
+                }
+            }
+        }
+        open
     }
 
-    /// Weighted data Jacobian (rows in residual order, without the prior rows) [rad/mm].
+    /// Prior residual of link `j`: `sqrt(λ_j)/σ_j · (x_j − p̄_j)`.
+    fn prior_residual(&self, x: &[f64], j: usize) -> f64 {
+        self.prior.scale(j) * (x[j] - self.prior.mean_mm[j])
+    }
+
+    fn prior_cost(&self, x: &[f64]) -> f64 {
+        (0..x.len()).map(|j| self.prior_residual(x, j).powi(2)).sum()
+    }
+
+    /// Weighted data Jacobian (rows in residual order, without the prior rows) \[rad/mm\].
     pub fn data_jacobian(&self, x: &[f64]) -> DMatrix<f64> {
         let n = x.len();
         let mut j = DMatrix::zeros(self.n_data_rows(), n);
@@ -268,7 +280,7 @@ impl<'a> CalibrationProblem<'a> {
         j
     }
 
-    /// Prior rows of the Jacobian: diagonal `sqrt(λ_j)/σ_j` [1/mm].
+    /// Prior rows of the Jacobian: diagonal `sqrt(λ_j)/σ_j` \[1/mm\].
     pub fn prior_jacobian(&self) -> DMatrix<f64> {
         let n = self.prior.lambda.len();
         DMatrix::from_fn(n, n, |r, c| if r == c { self.prior.scale(r) } else { 0.0 })
@@ -334,7 +346,7 @@ impl<'a> CalibrationProblem<'a> {
         }
         for p in 0..N {
             let sp = self.prior.scale(p);
-            let rp = sp * (x[p] - self.prior.mean_mm[p]);
+            let rp = self.prior_residual(x, p);
             cost += rp * rp;
             b[p] += sp * rp;
             a[p][p] += sp * sp;
@@ -372,19 +384,12 @@ impl LeastSquares for CalibrationProblem<'_> {
 
     fn residuals(&self, x: &[f64], r: &mut [f64]) -> usize {
         let mut row = 0;
-        let mut open = 0;
-        for (samples, terms) in self.phases() {
-            for s in samples {
-                let f = self.model.forward(x, self.l2, s);
-                open += usize::from(!f.closed);
-                for t in terms {
-                    r[row] = t.scale * term_value(t.q, &f.theta, &f.delta_hat, s);
-                    row += 1;
-                }
-            }
-        }
+        let open = self.for_each_residual(x, |v| {
+            r[row] = v;
+            row += 1;
+        });
         for j in 0..x.len() {
-            r[row + j] = self.prior.scale(j) * (x[j] - self.prior.mean_mm[j]);
+            r[row + j] = self.prior_residual(x, j);
         }
         open
     }
