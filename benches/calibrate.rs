@@ -29,7 +29,10 @@ fn bench(c: &mut Criterion) {
         let data = protocol(m, &links, seg[1], &ProtocolShape::for_kind(m.kind), &pert).unwrap();
         let w: Vec<f64> = (0..k).map(|i| 1.0 + (i as f64 * 1.7) % 9.0).collect();
         let r = calibrate_digit(m, &data, &w, hl, seg[1], &settings);
-        eprintln!("{digit}: {} iterations ({} accepted), {}", r.solve.iterations, r.solve.accepted, r.solve.termination);
+        eprintln!(
+            "{digit}: {} iterations ({} accepted), {}",
+            r.solve.iterations, r.solve.accepted, r.solve.termination
+        );
         c.bench_function(&format!("calibrate_{digit}"), |b| {
             b.iter(|| calibrate_digit(m, black_box(&data), black_box(&w), hl, seg[1], &settings))
         });

@@ -9,7 +9,8 @@ fn six_panels(c: &mut Criterion) {
         .map(|k| {
             let mut p = Panel::new(format!("link {k}"), "Perturbation (%)", "Fingertip deviation (mm)");
             for s in 0..4 {
-                let pts = (0..=10).map(|i| (-10.0 + 2.0 * i as f64, (s + k) as f64 * (i as f64 - 5.0).powi(2))).collect();
+                let pts =
+                    (0..=10).map(|i| (-10.0 + 2.0 * i as f64, (s + k) as f64 * (i as f64 - 5.0).powi(2))).collect();
                 let style = if s % 2 == 0 { LineStyle::LineAndMarkers } else { LineStyle::Dashed };
                 p.series.push(Series::line(format!("series {s}"), pts, palette(s)).style(style));
             }

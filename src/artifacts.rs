@@ -149,10 +149,13 @@ impl Table {
     }
     /// Row count (0 without columns).
     pub fn rows(&self) -> usize {
-        self.columns.first().map(|(_, c)| match c {
-            Col::F64(v) => v.len(),
-            Col::Bool(v) => v.len(),
-        }).unwrap_or(0)
+        self.columns
+            .first()
+            .map(|(_, c)| match c {
+                Col::F64(v) => v.len(),
+                Col::Bool(v) => v.len(),
+            })
+            .unwrap_or(0)
     }
 
     /// Write as Parquet, atomically.

@@ -221,7 +221,10 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 eprintln!("{n}");
             }
             if stats.rows_not_closed > 0 {
-                eprintln!("warning: {} of {} rows had a linkage that did not close (see *_closed)", stats.rows_not_closed, stats.rows);
+                eprintln!(
+                    "warning: {} of {} rows had a linkage that did not close (see *_closed)",
+                    stats.rows_not_closed, stats.rows
+                );
             }
             Ok(())
         }
@@ -242,7 +245,9 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         }
         Command::Links { device, nominal, hand_length_cm, out } => {
             if !nominal {
-                return Err(exocal::Error::Usage("links: only --nominal is supported; calibrated links come from `exocal calibrate`".into()));
+                return Err(exocal::Error::Usage(
+                    "links: only --nominal is supported; calibrated links come from `exocal calibrate`".into(),
+                ));
             }
             exocal::links::run_nominal(&device, hand_length_cm, &out)
         }
@@ -250,7 +255,9 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             let pose = match (joints_deg, sensors_deg) {
                 (Some(j), None) => exocal::draw::PoseInput::JointsDeg(j),
                 (None, Some(s)) => exocal::draw::PoseInput::SensorsDeg(s),
-                _ => return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into())),
+                _ => {
+                    return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into()))
+                }
             };
             for f in exocal::draw::run(&device, links.as_deref(), &digit, &pose, &out)? {
                 println!("{}", f.display());
@@ -260,7 +267,8 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         Command::Inspect { file, json } => {
             let summary = exocal::c3d::inspect::summarize(&file)?;
             if json {
-                let text = serde_json::to_string_pretty(&summary).map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
+                let text = serde_json::to_string_pretty(&summary)
+                    .map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
                 println!("{text}");
             } else {
                 print!("{}", exocal::c3d::inspect::render_text(&summary));
@@ -289,7 +297,11 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 eprintln!("error: subject {s}: {e}");
             }
             let names: Vec<&str> = r.failed.iter().map(|(s, _)| s.as_str()).collect();
-            Err(exocal::Error::Usage(format!("{} subject(s) failed and were not ingested: {}", names.len(), names.join(", "))))
+            Err(exocal::Error::Usage(format!(
+                "{} subject(s) failed and were not ingested: {}",
+                names.len(),
+                names.join(", ")
+            )))
         }
         Command::Sync { build, device } => {
             let r = exocal::sync::run(&build, device.as_deref())?;
@@ -305,12 +317,24 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         Command::Simulate { cohort, out } => {
             let s = exocal::twin::run(&cohort, &out)?;
             let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
-            eprintln!("simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}", s.subjects, s.files, s.bytes, out.display());
+            eprintln!(
+                "simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}",
+                s.subjects,
+                s.files,
+                s.bytes,
+                out.display()
+            );
             Ok(())
         }
         Command::Search { build, pipeline, out, quiet } => {
             let r = exocal::study::stages::search(&build, &pipeline, &out, !quiet)?;
-            eprintln!("search: {} subject(s) × {} draws in {:.1} s → {}", r.subjects.len(), r.samples, r.wall_time_s, out.display());
+            eprintln!(
+                "search: {} subject(s) × {} draws in {:.1} s → {}",
+                r.subjects.len(),
+                r.samples,
+                r.wall_time_s,
+                out.display()
+            );
             Ok(())
         }
         Command::Average { search, out } => {
@@ -319,7 +343,13 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         }
         Command::Validate { build, pipeline, search, average, out, summary } => {
             let r = exocal::study::stages::validate(&build, &pipeline, &search, &average, &out, &summary)?;
-            eprintln!("validate: {} subject(s) in {:.1} s → {}, {}", r.subjects.len(), r.wall_time_s, out.display(), summary.display());
+            eprintln!(
+                "validate: {} subject(s) in {:.1} s → {}, {}",
+                r.subjects.len(),
+                r.wall_time_s,
+                out.display(),
+                summary.display()
+            );
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {

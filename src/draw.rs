@@ -37,21 +37,40 @@ pub struct Drawing {
 }
 
 /// Solve the pose for drawing.
-pub fn solve(model: &DigitModel, links: &[f64], segments: &[f64; 3], pose: &PoseInput) -> std::result::Result<Drawing, String> {
+pub fn solve(
+    model: &DigitModel,
+    links: &[f64],
+    segments: &[f64; 3],
+    pose: &PoseInput,
+) -> std::result::Result<Drawing, String> {
     let (theta, points, closed) = match pose {
         PoseInput::JointsDeg(j) => {
             if j.len() != model.kind.n_joints() {
-                return Err(format!("digit '{}' needs {} joint angles ({}), found {}", model.name, model.kind.n_joints(), model.joints.join(", "), j.len()));
+                return Err(format!(
+                    "digit '{}' needs {} joint angles ({}), found {}",
+                    model.name,
+                    model.kind.n_joints(),
+                    model.joints.join(", "),
+                    j.len()
+                ));
             }
             let th: Vec<f64> = j.iter().map(|d| d.to_radians()).collect();
-            let (_, pts) = model.inverse_points(links, segments[1], &th).map_err(|e| format!("digit '{}' at {j:?}°: {e}", model.name))?;
+            let (_, pts) = model
+                .inverse_points(links, segments[1], &th)
+                .map_err(|e| format!("digit '{}' at {j:?}°: {e}", model.name))?;
             let mut t = [0.0; 3];
             t[..th.len()].copy_from_slice(&th);
             (t, pts, true)
         }
         PoseInput::SensorsDeg(s) => {
             if s.len() != model.kind.n_sensors() {
-                return Err(format!("digit '{}' needs {} sensor readings ({}), found {}", model.name, model.kind.n_sensors(), model.sensors.join(", "), s.len()));
+                return Err(format!(
+                    "digit '{}' needs {} sensor readings ({}), found {}",
+                    model.name,
+                    model.kind.n_sensors(),
+                    model.sensors.join(", "),
+                    s.len()
+                ));
             }
             let rad: Vec<f64> = s.iter().map(|d| d.to_radians()).collect();
             let f = model.forward(links, segments[1], &Sensors::from_slice(model.kind, &rad));
@@ -103,18 +122,26 @@ pub fn scene(model: &DigitModel, d: &Drawing, title: &str) -> Scene {
 }
 
 /// `exocal draw --device FILE [--links FILE] --digit NAME (--joints-deg …|--sensors-deg …) --out STEM`.
-pub fn run(device_path: &Path, links_path: Option<&Path>, digit: &str, pose: &PoseInput, out: &Path) -> Result<Vec<PathBuf>> {
+pub fn run(
+    device_path: &Path,
+    links_path: Option<&Path>,
+    digit: &str,
+    pose: &PoseInput,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
     let device = Device::load(device_path)?;
     let model = device.digit(digit).map_err(|m| Error::bad_input(device_path, m))?;
     let links = match links_path {
         Some(p) => LinksFile::load(p, &device)?,
         None => LinksFile::nominal(&device, None),
     };
-    let dl = links.digits.get(digit).ok_or_else(|| {
-        Error::bad_input(links_path.unwrap_or(device_path), format!("no links for digit '{digit}'"))
-    })?;
+    let dl = links
+        .digits
+        .get(digit)
+        .ok_or_else(|| Error::bad_input(links_path.unwrap_or(device_path), format!("no links for digit '{digit}'")))?;
     let d = solve(model, &dl.links_mm, &dl.segments_mm, pose).map_err(Error::Usage)?;
-    let joints: Vec<String> = model.joints.iter().zip(d.theta).map(|(j, t)| format!("{} {:.1}°", j.to_uppercase(), t.to_degrees())).collect();
+    let joints: Vec<String> =
+        model.joints.iter().zip(d.theta).map(|(j, t)| format!("{} {:.1}°", j.to_uppercase(), t.to_degrees())).collect();
     let title = format!("{} linkage ({}){}", digit, joints.join(", "), if d.closed { "" } else { ", NOT CLOSED" });
     save_scene(&scene(model, &d, &title), out)
 }
@@ -154,7 +181,8 @@ mod tests {
         .unwrap();
         assert_eq!(files.len(), 2);
         let svg = std::fs::read_to_string(&files[0]).unwrap();
-        for label in ["O", "P", "J2", "R2", "A2", "tip", "B (MCP)", "exoskeleton links", "virtual links", "MCP 40.0°"] {
+        for label in ["O", "P", "J2", "R2", "A2", "tip", "B (MCP)", "exoskeleton links", "virtual links", "MCP 40.0°"]
+        {
             assert!(svg.contains(label), "missing {label}");
         }
         assert!(dev.digits.contains_key("index"));

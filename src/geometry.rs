@@ -173,10 +173,7 @@ pub fn meet<T: Real>(c0: V2<T>, r0: T, c1: V2<T>, r1: T) -> Meet<T> {
     let d_vec = c1 - c0;
     let d2 = d_vec.norm2();
     if d2.re() <= 1e-300 {
-        return Meet {
-            point: c0 + V2::new(r0, c(0.0)),
-            gap_mm: (r0.re() - r1.re()).abs(),
-        };
+        return Meet { point: c0 + V2::new(r0, c(0.0)), gap_mm: (r0.re() - r1.re()).abs() };
     }
     let d = d2.sqrt();
     let u = d_vec.scale(d.recip());

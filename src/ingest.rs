@@ -22,7 +22,7 @@ use crate::artifacts::{self, Role, Summary, Table, TrialSummary};
 use crate::c3d::C3d;
 use crate::device::Device;
 use crate::error::{Error, Result};
-use crate::mocap::{self, DigitSetup, GapStats, MocapSettings, P3, DIGIT_MARKERS, HAND_MARKERS};
+use crate::mocap::{self, DigitSetup, GapStats, MocapSettings, DIGIT_MARKERS, HAND_MARKERS, P3};
 use crate::recording::ExoRecording;
 use crate::study::data::Task;
 use nalgebra::{Rotation3, Vector3};
@@ -147,14 +147,25 @@ pub fn dataset_subjects(dataset: &Path) -> Result<Vec<String>> {
 /// Resolve the device: `--device`, else `subject.json`'s `device` as a path relative to
 /// the subject folder, the dataset, or the working directory, else as a device name
 /// `pipelines/devices/<name>.toml` (relative to the working directory).
-fn resolve_device(cli: Option<&Path>, sf: &SubjectFile, subject_dir: &Path, dataset: &Path, sj: &Path) -> Result<PathBuf> {
+fn resolve_device(
+    cli: Option<&Path>,
+    sf: &SubjectFile,
+    subject_dir: &Path,
+    dataset: &Path,
+    sj: &Path,
+) -> Result<PathBuf> {
     if let Some(p) = cli {
         return Ok(p.to_path_buf());
     }
     let Some(d) = &sf.device else {
         return Err(Error::bad_input(sj, "no 'device' key: pass --device FILE"));
     };
-    let cands = [subject_dir.join(d), dataset.join(d), PathBuf::from(d), Path::new("pipelines/devices").join(format!("{d}.toml"))];
+    let cands = [
+        subject_dir.join(d),
+        dataset.join(d),
+        PathBuf::from(d),
+        Path::new("pipelines/devices").join(format!("{d}.toml")),
+    ];
     cands.into_iter().find(|p| p.is_file()).ok_or_else(|| {
         Error::bad_input(sj, format!("'device': \"{d}\" is not a device file (looked beside subject.json, in the dataset, the working directory and pipelines/devices/); pass --device FILE"))
     })
@@ -193,7 +204,11 @@ pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) 
             let _ = std::fs::remove_dir_all(tmp);
         }
         let (s, e) = report.failed.remove(0);
-        let more = if report.failed.is_empty() { String::new() } else { format!(" (and {} more subject(s) failed)", report.failed.len()) };
+        let more = if report.failed.is_empty() {
+            String::new()
+        } else {
+            format!(" (and {} more subject(s) failed)", report.failed.len())
+        };
         return Err(prefix_error(e, &format!("subject {s}"), &more));
     }
     for (s, tmp) in staged {
@@ -254,11 +269,17 @@ fn ingest_subject(
 fn check_subject_file(sf: &SubjectFile, sj: &Path) -> Result<()> {
     for h in HAND_MARKERS {
         if !sf.hand_markers_mm.contains_key(h) {
-            return Err(Error::bad_input(sj, format!("hand_markers_mm: missing '{h}' (expected HAND_O, HAND_X, HAND_Y in mm in the hand frame)")));
+            return Err(Error::bad_input(
+                sj,
+                format!("hand_markers_mm: missing '{h}' (expected HAND_O, HAND_X, HAND_Y in mm in the hand frame)"),
+            ));
         }
     }
     if !(sf.skin_offset_mm.is_finite() && sf.skin_offset_mm >= 0.0) {
-        return Err(Error::bad_input(sj, format!("skin_offset_mm: expected a length >= 0, found {}", sf.skin_offset_mm)));
+        return Err(Error::bad_input(
+            sj,
+            format!("skin_offset_mm: expected a length >= 0, found {}", sf.skin_offset_mm),
+        ));
     }
     if sf.trials.is_empty() {
         return Err(Error::bad_input(sj, "trials: empty list"));
@@ -290,7 +311,8 @@ struct TrialOut {
 
 fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Path, tmp: &Path) -> Result<Summary> {
     let settings = MocapSettings { skin_offset_mm: sf.skin_offset_mm, ..MocapSettings::default() };
-    let trials: Vec<Result<TrialOut>> = sf.trials.par_iter().map(|t| ingest_trial(sf, t, sdir, device, &settings)).collect();
+    let trials: Vec<Result<TrialOut>> =
+        sf.trials.par_iter().map(|t| ingest_trial(sf, t, sdir, device, &settings)).collect();
     let mut outs = Vec::with_capacity(trials.len());
     for r in trials {
         outs.push(r?);
@@ -310,7 +332,9 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
                 segments.insert(name.clone(), model.segments_for_hand(sf.hand_length_cm));
                 source.insert(name.clone(), "anthropometry".into());
                 if DIGIT_MARKERS.iter().any(|(d, _)| d == name) {
-                    warnings.push(format!("digit '{name}': no static (flat) trial with valid markers; segment lengths from hand length"));
+                    warnings.push(format!(
+                        "digit '{name}': no static (flat) trial with valid markers; segment lengths from hand length"
+                    ));
                 }
             }
         }
@@ -369,7 +393,13 @@ pub fn check_sensor_ranges(rec: &ExoRecording, device: &Device) -> Result<()> {
     Ok(())
 }
 
-fn ingest_trial(sf: &SubjectFile, t: &TrialEntry, sdir: &Path, device: &Device, settings: &MocapSettings) -> Result<TrialOut> {
+fn ingest_trial(
+    sf: &SubjectFile,
+    t: &TrialEntry,
+    sdir: &Path,
+    device: &Device,
+    settings: &MocapSettings,
+) -> Result<TrialOut> {
     let exo_path = sdir.join(&t.exo);
     if !exo_path.is_file() {
         return Err(Error::bad_input(&exo_path, format!("trial '{}': exo recording not found", t.name)));
@@ -398,7 +428,10 @@ fn ingest_trial(sf: &SubjectFile, t: &TrialEntry, sdir: &Path, device: &Device, 
     }
     let c3d = C3d::read(&mocap_path)?;
     if !(c3d.point_rate_hz > 0.0 && c3d.point_rate_hz.is_finite()) {
-        return Err(Error::bad_input(&mocap_path, format!("POINT:RATE: expected a positive frame rate, found {}", c3d.point_rate_hz)));
+        return Err(Error::bad_input(
+            &mocap_path,
+            format!("POINT:RATE: expected a positive frame rate, found {}", c3d.point_rate_hz),
+        ));
     }
     if c3d.frames == 0 {
         return Err(Error::bad_input(&mocap_path, "no frames"));
@@ -408,7 +441,13 @@ fn ingest_trial(sf: &SubjectFile, t: &TrialEntry, sdir: &Path, device: &Device, 
         let label = sf.marker_map.get(ours).map(String::as_str).unwrap_or(ours);
         let idx = c3d.marker_index(label).ok_or_else(|| {
             let via = if label != ours { format!(" (label '{label}' via marker_map)") } else { String::new() };
-            Error::bad_input(&mocap_path, format!("POINT:LABELS: required marker '{ours}'{via} not found; the file has: {}", c3d.labels.join(", ")))
+            Error::bad_input(
+                &mocap_path,
+                format!(
+                    "POINT:LABELS: required marker '{ours}'{via} not found; the file has: {}",
+                    c3d.labels.join(", ")
+                ),
+            )
         })?;
         let mut s: Vec<Option<P3>> = (0..c3d.frames).map(|f| c3d.point(f, idx)).collect();
         let missing = s.iter().filter(|p| p.is_none()).count();

@@ -61,7 +61,10 @@ impl DigitLinks {
         }
         for (i, name) in [(2, "x2 (segment-1 length)"), (3, "y2 (track offset)")] {
             if self.links_mm[i] <= 0.0 {
-                return Err(format!("digit '{}': link {name} must be a positive length, found {}", model.name, self.links_mm[i]));
+                return Err(format!(
+                    "digit '{}': link {name} must be a positive length, found {}",
+                    model.name, self.links_mm[i]
+                ));
             }
         }
         for (i, s) in self.segments_mm.iter().enumerate() {

@@ -170,9 +170,8 @@ impl DigitPlane {
 /// reference plane (normal `reference`).
 pub fn digit_plane(points: &[Vector3<f64>], reference: Vector3<f64>, min_spread_mm: f64) -> Option<DigitPlane> {
     match fit_plane(points) {
-        Some(f) if f.spread_mm[1] >= min_spread_mm => {
-            DigitPlane::from_normal(f.normal, reference, true).or_else(|| DigitPlane::from_normal(reference, reference, false))
-        }
+        Some(f) if f.spread_mm[1] >= min_spread_mm => DigitPlane::from_normal(f.normal, reference, true)
+            .or_else(|| DigitPlane::from_normal(reference, reference, false)),
         _ => DigitPlane::from_normal(reference, reference, false),
     }
 }
@@ -391,7 +390,11 @@ pub fn hand_frames(hand_model: &[P3; 3], hand: &[Vec<Option<P3>>; 3]) -> Vec<Opt
     let n = hand[0].len();
     (0..n)
         .map(|f| {
-            let m = [hand[0].get(f).copied().flatten()?, hand[1].get(f).copied().flatten()?, hand[2].get(f).copied().flatten()?];
+            let m = [
+                hand[0].get(f).copied().flatten()?,
+                hand[1].get(f).copied().flatten()?,
+                hand[2].get(f).copied().flatten()?,
+            ];
             kabsch(hand_model, &m)
         })
         .collect()
@@ -471,7 +474,8 @@ mod tests {
         let mirrored: Vec<P3> = meas.iter().map(|q| [-q[0], q[1], q[2]]).collect();
         assert!((kabsch(&model, &mirrored).unwrap().rot.determinant() - 1.0).abs() < 1e-12);
         // Collinear model: refused.
-        assert!(kabsch(&[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], &[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]).is_none());
+        assert!(kabsch(&[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], &[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+            .is_none());
     }
 
     #[test]
@@ -482,7 +486,8 @@ mod tests {
         let pts: Vec<Vector3<f64>> = (0..200)
             .map(|i| {
                 let a = i as f64 * 0.05;
-                tilt * Vector3::new(40.0 * a.cos(), 30.0 * a.sin(), noise.sample(&mut rng)) + Vector3::new(-55.0, -5.0, 25.0)
+                tilt * Vector3::new(40.0 * a.cos(), 30.0 * a.sin(), noise.sample(&mut rng))
+                    + Vector3::new(-55.0, -5.0, 25.0)
             })
             .collect();
         let want = tilt * Vector3::z();
@@ -517,7 +522,10 @@ mod tests {
         }
         s[60] = None; // 1 frame: filled
         let st = fill_gaps(&mut s, 10);
-        assert_eq!(st, GapStats { missing_frames: 25, gaps_filled: 2, frames_filled: 11, gaps_left: 2, frames_left: 14 });
+        assert_eq!(
+            st,
+            GapStats { missing_frames: 25, gaps_filled: 2, frames_filled: 11, gaps_left: 2, frames_left: 14 }
+        );
         assert!(s[0..3].iter().all(Option::is_none) && s[40..51].iter().all(Option::is_none));
         let mut max_err: f64 = 0.0;
         for i in (20..30).chain(60..61) {

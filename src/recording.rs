@@ -46,11 +46,15 @@ pub struct Schema {
 impl Schema {
     /// Check a header line against the device.
     pub fn from_header(header: &str, device: &Device, path: &Path) -> Result<Schema> {
-        let columns: Vec<String> = header.trim_end_matches(['\r', '\n']).split(',').map(|c| c.trim().to_string()).collect();
+        let columns: Vec<String> =
+            header.trim_end_matches(['\r', '\n']).split(',').map(|c| c.trim().to_string()).collect();
         let mut seen = HashSet::new();
         for (i, c) in columns.iter().enumerate() {
             if c.is_empty() {
-                return Err(Error::bad_input(path, format!("line 1, column {}: empty column name in the header", i + 1)));
+                return Err(Error::bad_input(
+                    path,
+                    format!("line 1, column {}: empty column name in the header", i + 1),
+                ));
             }
             if !seen.insert(c.as_str()) {
                 return Err(Error::bad_input(path, format!("line 1, column {} '{c}': duplicated column", i + 1)));
@@ -75,7 +79,13 @@ impl Schema {
             for s in &model.sensors {
                 let col = format!("{prefix}{s}");
                 let i = find(&col).ok_or_else(|| {
-                    Error::bad_input(path, format!("line 1: missing column '{col}' (digit '{name}' needs {})", model.sensors.iter().map(|s| format!("{prefix}{s}")).collect::<Vec<_>>().join(", ")))
+                    Error::bad_input(
+                        path,
+                        format!(
+                            "line 1: missing column '{col}' (digit '{name}' needs {})",
+                            model.sensors.iter().map(|s| format!("{prefix}{s}")).collect::<Vec<_>>().join(", ")
+                        ),
+                    )
                 })?;
                 parsed[i] = true;
                 cols.push(i);
@@ -94,7 +104,12 @@ impl Schema {
     /// One notice line about ignored columns, if any.
     pub fn ignored_notice(&self, path: &Path) -> Option<String> {
         (!self.ignored.is_empty()).then(|| {
-            format!("notice: {}: ignoring {} column(s) outside the recording contract: {}", path.display(), self.ignored.len(), self.ignored.join(", "))
+            format!(
+                "notice: {}: ignoring {} column(s) outside the recording contract: {}",
+                path.display(),
+                self.ignored.len(),
+                self.ignored.join(", ")
+            )
         })
     }
 }
@@ -121,7 +136,15 @@ impl<R: BufRead> ExoReader<R> {
         let header = header.trim_start_matches('\u{feff}');
         let schema = Schema::from_header(header, device, path)?;
         let ncol = schema.columns.len();
-        Ok(ExoReader { reader, schema, path: path.to_path_buf(), line: 1, last_time: f64::NEG_INFINITY, buf: String::new(), values: vec![0.0; ncol] })
+        Ok(ExoReader {
+            reader,
+            schema,
+            path: path.to_path_buf(),
+            line: 1,
+            last_time: f64::NEG_INFINITY,
+            buf: String::new(),
+            values: vec![0.0; ncol],
+        })
     }
 
     /// The header.
@@ -158,7 +181,10 @@ impl<R: BufRead> ExoReader<R> {
         let mut n = 0;
         for (i, cell) in text.split(',').enumerate() {
             if i >= ncol {
-                return Err(Error::bad_input(&self.path, format!("line {}: {} cells, the header has {ncol} columns", self.line, text.split(',').count())));
+                return Err(Error::bad_input(
+                    &self.path,
+                    format!("line {}: {} cells, the header has {ncol} columns", self.line, text.split(',').count()),
+                ));
             }
             n = i + 1;
             if !self.schema.parsed[i] {
@@ -166,21 +192,45 @@ impl<R: BufRead> ExoReader<R> {
             }
             let cell = cell.trim();
             let v: f64 = cell.parse().map_err(|_| {
-                Error::bad_input(&self.path, format!("line {}, column {} '{}': expected a number, found '{cell}'", self.line, i + 1, self.schema.columns[i]))
+                Error::bad_input(
+                    &self.path,
+                    format!(
+                        "line {}, column {} '{}': expected a number, found '{cell}'",
+                        self.line,
+                        i + 1,
+                        self.schema.columns[i]
+                    ),
+                )
             })?;
             if !v.is_finite() {
-                return Err(Error::bad_input(&self.path, format!("line {}, column {} '{}': expected a finite number, found {cell}", self.line, i + 1, self.schema.columns[i])));
+                return Err(Error::bad_input(
+                    &self.path,
+                    format!(
+                        "line {}, column {} '{}': expected a finite number, found {cell}",
+                        self.line,
+                        i + 1,
+                        self.schema.columns[i]
+                    ),
+                ));
             }
             self.values[i] = v;
         }
         if n != ncol {
-            return Err(Error::bad_input(&self.path, format!("line {}: {n} cells, the header has {ncol} columns", self.line)));
+            return Err(Error::bad_input(
+                &self.path,
+                format!("line {}: {n} cells, the header has {ncol} columns", self.line),
+            ));
         }
         let t = self.values[self.schema.time];
         if t <= self.last_time {
             return Err(Error::bad_input(
                 &self.path,
-                format!("line {}, column {} 'time_s': time must increase strictly, found {t} after {}", self.line, self.schema.time + 1, self.last_time),
+                format!(
+                    "line {}, column {} 'time_s': time must increase strictly, found {t} after {}",
+                    self.line,
+                    self.schema.time + 1,
+                    self.last_time
+                ),
             ));
         }
         self.last_time = t;
@@ -221,7 +271,8 @@ impl ExoRecording {
         let schema = rd.schema().clone();
         let mut time_s = Vec::new();
         let mut sync = schema.sync.map(|_| Vec::new());
-        let mut digits: BTreeMap<String, Vec<Sensors>> = schema.digits.iter().map(|d| (d.name.clone(), Vec::new())).collect();
+        let mut digits: BTreeMap<String, Vec<Sensors>> =
+            schema.digits.iter().map(|d| (d.name.clone(), Vec::new())).collect();
         while let Some(row) = rd.next_row() {
             let row = row?;
             time_s.push(row[schema.time]);
@@ -268,7 +319,13 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
 
 /// Write an exo recording (degrees in the file; `digits` holds radians) atomically.
 /// `digits`: (name, kind, readings) in the order the columns should appear.
-pub fn write_exo_csv(path: &Path, time_s: &[f64], sync: Option<&[f64]>, digits: &[(&str, DigitKind, &[Sensors])], device: &Device) -> Result<()> {
+pub fn write_exo_csv(
+    path: &Path,
+    time_s: &[f64],
+    sync: Option<&[f64]>,
+    digits: &[(&str, DigitKind, &[Sensors])],
+    device: &Device,
+) -> Result<()> {
     let mut out = crate::util::AtomicFile::create(path)?;
     let mut line: Vec<u8> = Vec::with_capacity(256);
     line.extend_from_slice(b"time_s");

@@ -83,7 +83,11 @@ pub struct Sensitivity {
 }
 
 /// Run the analysis on `model`.
-pub fn analyse(device_name: &str, model: &DigitModel, settings: &SensitivitySettings) -> std::result::Result<Sensitivity, String> {
+pub fn analyse(
+    device_name: &str,
+    model: &DigitModel,
+    settings: &SensitivitySettings,
+) -> std::result::Result<Sensitivity, String> {
     if settings.samples < 2 {
         return Err(format!("sensitivity: samples must be >= 2, found {}", settings.samples));
     }
@@ -149,8 +153,18 @@ pub fn figure(s: &Sensitivity) -> Figure {
                 format!("{} (nominal {:.1} mm)", c.link, c.nominal_mm)
             };
             Panel::new(title, "Perturbation (%)", "Fingertip deviation (mm)")
-                .with(Series::line("max", c.points.iter().map(|p| (p.perturbation_pct, p.max_mm)).collect(), palette(1)).style(crate::plot::LineStyle::LineAndMarkers))
-                .with(Series::line("mean", c.points.iter().map(|p| (p.perturbation_pct, p.mean_mm)).collect(), palette(0)).style(crate::plot::LineStyle::LineAndMarkers))
+                .with(
+                    Series::line("max", c.points.iter().map(|p| (p.perturbation_pct, p.max_mm)).collect(), palette(1))
+                        .style(crate::plot::LineStyle::LineAndMarkers),
+                )
+                .with(
+                    Series::line(
+                        "mean",
+                        c.points.iter().map(|p| (p.perturbation_pct, p.mean_mm)).collect(),
+                        palette(0),
+                    )
+                    .style(crate::plot::LineStyle::LineAndMarkers),
+                )
         })
         .collect();
     Figure::new(format!("Fingertip sensitivity to each virtual link ({}, {})", s.digit, s.device), panels, 3)
@@ -163,7 +177,12 @@ pub fn settings_from_pipeline(path: &Path) -> Result<SensitivitySettings> {
 }
 
 /// `exocal sensitivity --device FILE [--pipeline FILE] --out FILE.json [--figure STEM]`.
-pub fn run(device_path: &Path, settings: &SensitivitySettings, out: &Path, figure_stem: Option<&Path>) -> Result<Sensitivity> {
+pub fn run(
+    device_path: &Path,
+    settings: &SensitivitySettings,
+    out: &Path,
+    figure_stem: Option<&Path>,
+) -> Result<Sensitivity> {
     let device = Device::load(device_path)?;
     let model = device.digit(&settings.digit).map_err(|m| Error::bad_input(device_path, m))?;
     let result = analyse(&device.name, model, settings).map_err(|m| Error::bad_input(device_path, m))?;
@@ -183,7 +202,17 @@ mod tests {
         let dev = crate::model::tests::twin_device();
         let s = analyse(&dev.name, dev.digit("index").unwrap(), &SensitivitySettings::default()).unwrap();
         assert_eq!(s.links.len(), 6);
-        let at = |link: &str, pct: f64| s.links.iter().find(|c| c.link == link).unwrap().points.iter().find(|p| p.perturbation_pct == pct).unwrap().clone();
+        let at = |link: &str, pct: f64| {
+            s.links
+                .iter()
+                .find(|c| c.link == link)
+                .unwrap()
+                .points
+                .iter()
+                .find(|p| p.perturbation_pct == pct)
+                .unwrap()
+                .clone()
+        };
         for c in &s.links {
             let z = at(&c.link, 0.0);
             assert!(z.max_mm < 1e-9 && z.not_closed == 0, "{} at 0 %: {z:?}", c.link);

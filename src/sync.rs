@@ -20,7 +20,6 @@
 //! - A static (flat) trial without TTL has nothing to correlate: offset 0, method
 //!   `"none"`, quality 0 and a warning.
 
-
 use crate::artifacts::{self, Role, Summary, Table, TrialSummary};
 use crate::device::Device;
 use crate::error::{Error, Result};
@@ -43,7 +42,12 @@ pub struct SyncSettings {
 
 impl Default for SyncSettings {
     fn default() -> Self {
-        SyncSettings { ttl_level_v: 2.5, lag_min_s: -3.0, lag_max_s: 3.0, distal_regressor: std::env::var_os("EXOCAL_XCORR_MCP_ONLY").is_none() }
+        SyncSettings {
+            ttl_level_v: 2.5,
+            lag_min_s: -3.0,
+            lag_max_s: 3.0,
+            distal_regressor: std::env::var_os("EXOCAL_XCORR_MCP_ONLY").is_none(),
+        }
     }
 }
 
@@ -61,7 +65,10 @@ pub struct SyncReport {
 pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
     let subjects = artifacts::list_subjects(build);
     if subjects.is_empty() {
-        return Err(Error::bad_input(build, "no ingested subjects (expected BUILD/<subject>/summary.json; run `exocal ingest` first)"));
+        return Err(Error::bad_input(
+            build,
+            "no ingested subjects (expected BUILD/<subject>/summary.json; run `exocal ingest` first)",
+        ));
     }
     let cli_device = device.map(Device::load).transpose()?;
     let settings = SyncSettings::default();
@@ -89,7 +96,12 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
 }
 
 /// Sync every trial of one ingested subject. Returns the results and warnings.
-pub fn sync_subject(dir: &Path, summary: &Summary, device: &Device, st: &SyncSettings) -> Result<(Vec<SyncResult>, Vec<String>)> {
+pub fn sync_subject(
+    dir: &Path,
+    summary: &Summary,
+    device: &Device,
+    st: &SyncSettings,
+) -> Result<(Vec<SyncResult>, Vec<String>)> {
     let mut out = Vec::new();
     let mut warnings = Vec::new();
     for t in &summary.trials {
@@ -110,7 +122,12 @@ fn xcorr_signal(t: &TrialSummary) -> (&'static str, usize, &'static str, &'stati
 }
 
 /// Sync one trial (see the module docs).
-pub fn sync_trial(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettings) -> Result<(SyncResult, Vec<String>)> {
+pub fn sync_trial(
+    dir: &Path,
+    t: &TrialSummary,
+    device: &Device,
+    st: &SyncSettings,
+) -> Result<(SyncResult, Vec<String>)> {
     let exo_p = artifacts::exo_path(dir, &t.name);
     let exo = Table::read(&exo_p)?;
     let exo_time = exo.f64("time_s", &exo_p)?;
@@ -121,20 +138,31 @@ pub fn sync_trial(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettin
         let mt = ms.f64("time_s", &sp)?;
         let mv = ms.f64("sync_v", &sp)?;
         let rate = if mt.len() >= 2 { (mt.len() - 1) as f64 / (mt[mt.len() - 1] - mt[0]) } else { 0.0 };
-        match (exo_rising_edge(exo_time, sync), analog_rising_edge(mv, rate, st.ttl_level_v).map(|x| x + mt.first().copied().unwrap_or(0.0))) {
+        match (
+            exo_rising_edge(exo_time, sync),
+            analog_rising_edge(mv, rate, st.ttl_level_v).map(|x| x + mt.first().copied().unwrap_or(0.0)),
+        ) {
             (Some(te), Some(tm)) => {
-                return Ok((SyncResult { trial: t.name.clone(), offset_s: te - tm, method: "ttl".into(), quality: 1.0 }, warnings));
+                return Ok((
+                    SyncResult { trial: t.name.clone(), offset_s: te - tm, method: "ttl".into(), quality: 1.0 },
+                    warnings,
+                ));
             }
-            (e, m) => warnings.push(format!(
+            (e, m) => {
+                warnings.push(format!(
                 "trial '{}': sync line recorded but no rising edge found in the {} — falling back to cross-correlation",
                 t.name,
                 if e.is_none() { "exo 'sync' column" } else if m.is_none() { "mocap SYNC channel" } else { "streams" }
-            )),
+            ))
+            }
         }
     }
     if t.role == Role::Flat {
         warnings.push(format!("trial '{}': static trial without TTL sync: offset 0 (method \"none\")", t.name));
-        return Ok((SyncResult { trial: t.name.clone(), offset_s: 0.0, method: "none".into(), quality: 0.0 }, warnings));
+        return Ok((
+            SyncResult { trial: t.name.clone(), offset_s: 0.0, method: "none".into(), quality: 0.0 },
+            warnings,
+        ));
     }
     let (digit, joint, col, distal) = xcorr_signal(t);
     let model = device.digit(digit).map_err(|m| Error::bad_input(&exo_p, m))?;
@@ -417,8 +445,7 @@ mod tests {
         // A ramp crossing 2.5 V exactly at t = 0.0123 s, sampled at 1200 Hz.
         let rate = 1200.0;
         let t_edge = 0.0123;
-        let x: Vec<f64> =
-            (0..100).map(|i| (((i as f64 / rate) - t_edge) * 1000.0 + 2.5).clamp(0.0, 5.0)).collect();
+        let x: Vec<f64> = (0..100).map(|i| (((i as f64 / rate) - t_edge) * 1000.0 + 2.5).clamp(0.0, 5.0)).collect();
         let t = analog_rising_edge(&x, rate, 2.5).unwrap();
         assert!((t - t_edge).abs() < 1e-12, "{t}");
         // A step between samples 14 and 15 crosses at their midpoint.

@@ -72,7 +72,10 @@ pub fn track_stream<R: BufRead, W: Write>(
     for (name, dl) in &links.digits {
         let model = device.digit(name).map_err(Error::Usage)?;
         let cols = schema.digit(name).cloned().ok_or_else(|| {
-            Error::bad_input(input_name, format!("line 1: the links file has digit '{name}' but the recording has no '{name}_*' columns"))
+            Error::bad_input(
+                input_name,
+                format!("line 1: the links file has digit '{name}' but the recording has no '{name}_*' columns"),
+            )
         })?;
         tracked.push(Tracked { model, links: dl, cols });
     }

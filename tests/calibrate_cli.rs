@@ -16,7 +16,9 @@ fn device_path() -> PathBuf {
 fn write_recordings(dir: &Path, flat_motion_deg: f64, flat_seconds: f64) -> Device {
     let dev = Device::load(&device_path()).unwrap();
     let mut phases = Vec::new();
-    for (name, off) in [("index", vec![2.0, -1.5, 0.0, 0.8, 1.0, -1.0]), ("thumb", vec![1.5, -1.0, 0.0, 0.5, 0.8, -0.8, 0.6, -0.6])] {
+    for (name, off) in
+        [("index", vec![2.0, -1.5, 0.0, 0.8, 1.0, -1.0]), ("thumb", vec![1.5, -1.0, 0.0, 0.5, 0.8, -0.8, 0.6, -0.6])]
+    {
         let m = dev.digit(name).unwrap();
         let mut links: Vec<f64> = m.nominal_links.iter().zip(&off).map(|(a, b)| a + b).collect();
         links[2] = m.segments_for_hand(18.5)[0];

@@ -39,7 +39,9 @@ fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec
                 .rom
                 .iter()
                 .enumerate()
-                .map(|(j, &(lo, hi))| lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::PI * (u * (1.0 + j as f64))).cos()))
+                .map(|(j, &(lo, hi))| {
+                    lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::PI * (u * (1.0 + j as f64))).cos())
+                })
                 .collect();
             let s = m.inverse(&dl.links_mm, dl.segments_mm[1], &theta).unwrap();
             let mut t3 = [0.0; 3];
@@ -52,7 +54,8 @@ fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec
     }
     let time: Vec<f64> = (0..n).map(|i| i as f64 * 0.002).collect();
     let sync: Vec<f64> = (0..n).map(|i| if i > n / 2 { 1.0 } else { 0.0 }).collect();
-    let refs: Vec<(&str, DigitKind, &[Sensors])> = readings.iter().map(|(a, k, r)| (a.as_str(), *k, r.as_slice())).collect();
+    let refs: Vec<(&str, DigitKind, &[Sensors])> =
+        readings.iter().map(|(a, k, r)| (a.as_str(), *k, r.as_slice())).collect();
     exocal::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
     poses
 }
@@ -78,7 +81,17 @@ fn track_returns_the_poses_the_recording_was_built_from() {
     let rec = dir.path().join("rec.csv");
     let poses = build_recording(&dev, &links, 400, &rec);
     let out = dir.path().join("out.csv");
-    let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", p(&rec), "--output", p(&out)]);
+    let o = exocal(&[
+        "track",
+        "--device",
+        p(&device_path()),
+        "--links",
+        p(&links_path),
+        "--input",
+        p(&rec),
+        "--output",
+        p(&out),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (header, rows) = read_csv(&out);
     assert_eq!(rows.len(), 400);
@@ -89,7 +102,12 @@ fn track_returns_the_poses_the_recording_was_built_from() {
         for (j, joint) in m.joints.iter().enumerate() {
             let col = header.iter().position(|h| *h == format!("{name}_{joint}_deg")).unwrap();
             for (r, row) in rows.iter().enumerate() {
-                assert!((row[col] - th[r][j].to_degrees()).abs() < 1e-6, "{name} {joint} row {r}: {} vs {}", row[col], th[r][j].to_degrees());
+                assert!(
+                    (row[col] - th[r][j].to_degrees()).abs() < 1e-6,
+                    "{name} {joint} row {r}: {} vs {}",
+                    row[col],
+                    th[r][j].to_degrees()
+                );
             }
         }
         let cx = header.iter().position(|h| *h == format!("{name}_tip_x_mm")).unwrap();
@@ -158,7 +176,17 @@ fn expect_track_error(csv: &str, want: &[&str]) {
     let rec = dir.path().join("bad.csv");
     std::fs::write(&rec, csv).unwrap();
     let out = dir.path().join("out.csv");
-    let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", p(&rec), "--output", p(&out)]);
+    let o = exocal(&[
+        "track",
+        "--device",
+        p(&device_path()),
+        "--links",
+        p(&links_path),
+        "--input",
+        p(&rec),
+        "--output",
+        p(&out),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("bad.csv"), "{err}");
@@ -174,16 +202,25 @@ const HEADER: &str = "time_s,sync,index_alpha2,index_beta2,index_delta1,index_de
 #[test]
 fn track_rejects_bad_recordings_naming_file_row_and_column() {
     let good = "0.000,0,-0.87,34.37,117.70,61.20\n0.002,0,-0.80,34.40,117.70,61.20\n";
-    expect_track_error(&format!("time_s,sync,index_alpha2,index_beta2,index_delta1\n0,0,1,2,3\n"), &["missing column 'index_delta2'"]);
+    expect_track_error(
+        &format!("time_s,sync,index_alpha2,index_beta2,index_delta1\n0,0,1,2,3\n"),
+        &["missing column 'index_delta2'"],
+    );
     expect_track_error(&format!("{HEADER},index_beta2\n0,0,1,2,3,4,5\n"), &["line 1", "column 7", "duplicated"]);
-    expect_track_error(&format!("{HEADER}\n{good}0.004,0,abc,34.4,117.7,61.2\n"), &["line 4", "column 3 'index_alpha2'", "expected a number"]);
+    expect_track_error(
+        &format!("{HEADER}\n{good}0.004,0,abc,34.4,117.7,61.2\n"),
+        &["line 4", "column 3 'index_alpha2'", "expected a number"],
+    );
     expect_track_error(&format!("{HEADER}\n{good}0.004,0,NaN,34.4,117.7,61.2\n"), &["line 4", "finite"]);
     expect_track_error(&format!("{HEADER}\n{good}0.004,0,inf,34.4,117.7,61.2\n"), &["line 4", "finite"]);
     expect_track_error(&format!("{HEADER}\n{good}0.001,0,-0.8,34.4,117.7,61.2\n"), &["line 4", "time_s", "increase"]);
     expect_track_error(&format!("{HEADER}\n{good}0.004,0,-0.8,34.4\n"), &["line 4", "cells"]);
     expect_track_error("time_s,thumb_alpha2\n0,1\n", &["missing column"]);
     // The links file has index; the recording has only the thumb's columns.
-    expect_track_error("time_s,thumb_alpha2,thumb_beta2,thumb_gamma2,thumb_delta1,thumb_delta2p\n0,1,2,3,4,5\n", &["digit 'index'"]);
+    expect_track_error(
+        "time_s,thumb_alpha2,thumb_beta2,thumb_gamma2,thumb_delta1,thumb_delta2p\n0,1,2,3,4,5\n",
+        &["digit 'index'"],
+    );
 }
 
 #[test]
@@ -193,10 +230,27 @@ fn track_rejects_bad_links_files() {
     let rec = dir.path().join("rec.csv");
     build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
     let cases: Vec<(Box<dyn Fn(&mut LinksFile)>, &str)> = vec![
-        (Box::new(|l| { l.digits.get_mut("index").unwrap().links_mm.pop(); }), "links_mm must have 6 values"),
-        (Box::new(|l| l.digits.get_mut("thumb").unwrap().links_mm[2] = -4.0), "x2 (segment-1 length) must be a positive length"),
-        (Box::new(|l| l.digits.get_mut("index").unwrap().segments_mm[1] = -1.0), "segments_mm[1] must be a positive length"),
-        (Box::new(|l| { let d = l.digits["index"].clone(); l.digits.insert("pinky".into(), d); }), "no digit 'pinky'"),
+        (
+            Box::new(|l| {
+                l.digits.get_mut("index").unwrap().links_mm.pop();
+            }),
+            "links_mm must have 6 values",
+        ),
+        (
+            Box::new(|l| l.digits.get_mut("thumb").unwrap().links_mm[2] = -4.0),
+            "x2 (segment-1 length) must be a positive length",
+        ),
+        (
+            Box::new(|l| l.digits.get_mut("index").unwrap().segments_mm[1] = -1.0),
+            "segments_mm[1] must be a positive length",
+        ),
+        (
+            Box::new(|l| {
+                let d = l.digits["index"].clone();
+                l.digits.insert("pinky".into(), d);
+            }),
+            "no digit 'pinky'",
+        ),
     ];
     for (i, (edit, want)) in cases.iter().enumerate() {
         let mut links = LinksFile::nominal(&dev, None);
@@ -204,7 +258,17 @@ fn track_rejects_bad_links_files() {
         let lp = dir.path().join(format!("links{i}.json"));
         links.save(&lp).unwrap();
         let out = dir.path().join("out.csv");
-        let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&lp), "--input", p(&rec), "--output", p(&out)]);
+        let o = exocal(&[
+            "track",
+            "--device",
+            p(&device_path()),
+            "--links",
+            p(&lp),
+            "--input",
+            p(&rec),
+            "--output",
+            p(&out),
+        ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(&format!("links{i}.json")) && err.contains(want), "case {i}: {err}");
@@ -223,7 +287,17 @@ fn track_ignores_extra_columns_with_one_notice() {
     let rec = dir.path().join("rec.csv");
     std::fs::write(&rec, format!("{HEADER},index_abduction,motor_current_1\n0,0,-0.87,34.37,117.7,61.2,3.5,n/a\n0.002,1,-0.87,34.37,117.7,61.2,3.5,0.1\n")).unwrap();
     let out = dir.path().join("out.csv");
-    let o = exocal(&["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", p(&rec), "--output", p(&out)]);
+    let o = exocal(&[
+        "track",
+        "--device",
+        p(&device_path()),
+        "--links",
+        p(&links_path),
+        "--input",
+        p(&rec),
+        "--output",
+        p(&out),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert_eq!(err.matches("notice").count(), 1, "{err}");

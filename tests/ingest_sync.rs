@@ -26,10 +26,22 @@ fn simulate(dir: &Path, subjects: &[&str]) -> PathBuf {
     let mut v: toml::Table = toml::from_str(&text).unwrap();
     v.insert("device".into(), toml::Value::String(device_path().display().to_string()));
     if !subjects.is_empty() {
-        let subs = v["subjects"].as_array().unwrap().iter().filter(|s| subjects.contains(&s["id"].as_str().unwrap())).cloned().collect();
+        let subs = v["subjects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|s| subjects.contains(&s["id"].as_str().unwrap()))
+            .cloned()
+            .collect();
         v.insert("subjects".into(), toml::Value::Array(subs));
         let streams = v.get_mut("streams").unwrap().as_table_mut().unwrap();
-        let without: Vec<toml::Value> = streams["subjects_without_sync"].as_array().unwrap().iter().filter(|s| subjects.contains(&s.as_str().unwrap())).cloned().collect();
+        let without: Vec<toml::Value> = streams["subjects_without_sync"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|s| subjects.contains(&s.as_str().unwrap()))
+            .cloned()
+            .collect();
         streams.insert("subjects_without_sync".into(), toml::Value::Array(without));
     }
     let cohort = dir.join("cohort.toml");
@@ -54,7 +66,10 @@ fn read_csv(path: &Path) -> BTreeMap<String, Vec<f64>> {
 }
 
 fn truth_json(data: &Path, subject: &str, trial: &str) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(data.join(subject).join("truth").join(format!("{trial}.json"))).unwrap()).unwrap()
+    serde_json::from_str(
+        &std::fs::read_to_string(data.join(subject).join("truth").join(format!("{trial}.json"))).unwrap(),
+    )
+    .unwrap()
 }
 
 #[test]
@@ -69,7 +84,11 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
     assert!(rep.failed.is_empty());
     let t1 = std::time::Instant::now();
     exocal::sync::run(&build, None).unwrap();
-    eprintln!("ingest {:.2} s, sync {:.2} s (7 subjects x 40 files)", t_ingest.as_secs_f64(), t1.elapsed().as_secs_f64());
+    eprintln!(
+        "ingest {:.2} s, sync {:.2} s (7 subjects x 40 files)",
+        t_ingest.as_secs_f64(),
+        t1.elapsed().as_secs_f64()
+    );
     let dev = device();
     let (mut max_ttl, mut max_xcorr): (f64, f64) = (0.0, 0.0);
     let (mut n_xcorr, mut n_xcorr_5ms) = (0, 0);
@@ -86,10 +105,9 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
                 ("S4", _) => {
                     assert_eq!(r.method, "xcorr", "{s} {}", r.trial);
                     eprintln!("{s} {}: xcorr error {:.3} ms r {:.5}", r.trial, err * 1e3, r.quality);
-                    // Known limitation (reported): a trial whose mocap starts late sees only
-                    // part of the single flex-extend, and the uncalibrated model's distortion
-                    // then shifts the peak (twin S4: 2 of 19 trials at 13 and 66 ms).
-                    assert!(err < 0.1, "{s} {}: xcorr offset {} vs truth {truth}", r.trial, r.offset_s);
+                    // Issue 4: within 5 ms by cross-correlation (the tasks' rest lead-in lets
+                    // the mocap see every motion whole).
+                    assert!(err < 5e-3, "{s} {}: xcorr offset {} vs truth {truth}", r.trial, r.offset_s);
                     n_xcorr += 1;
                     if err < 5e-3 {
                         n_xcorr_5ms += 1;
@@ -120,7 +138,12 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
             let mt = m.f64("time_s", &mp).unwrap();
             for (digit, joints) in [("index", vec!["mcp", "pip"]), ("thumb", vec!["cmc", "mcp", "ip"])] {
                 let model = &dev.digits[digit];
-                let seg: Vec<f64> = tj["digits"][digit]["segments_mm"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+                let seg: Vec<f64> = tj["digits"][digit]["segments_mm"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
                 let seg = [seg[0], seg[1], seg[2]];
                 let valid = m.bool(&format!("{digit}_valid"), &mp).unwrap();
                 for f in 0..mt.len() {
@@ -142,7 +165,10 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
                         th[k] = truth[k].to_radians();
                     }
                     let tip = model.fingertip(&th, &seg);
-                    let (x, y) = (m.f64(&format!("{digit}_tip_x_mm"), &mp).unwrap()[f], m.f64(&format!("{digit}_tip_y_mm"), &mp).unwrap()[f]);
+                    let (x, y) = (
+                        m.f64(&format!("{digit}_tip_x_mm"), &mp).unwrap()[f],
+                        m.f64(&format!("{digit}_tip_y_mm"), &mp).unwrap()[f],
+                    );
                     add(format!("{digit}_tip_mm"), ((x - tip.x).powi(2) + (y - tip.y).powi(2)).sqrt());
                 }
             }
@@ -165,9 +191,13 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
             }
         }
     }
-    eprintln!("max |offset - truth|: TTL {:.3} ms, xcorr {:.3} ms; xcorr within 5 ms: {n_xcorr_5ms}/{n_xcorr}", max_ttl * 1e3, max_xcorr * 1e3);
+    eprintln!(
+        "max |offset - truth|: TTL {:.3} ms, xcorr {:.3} ms; xcorr within 5 ms: {n_xcorr_5ms}/{n_xcorr}",
+        max_ttl * 1e3,
+        max_xcorr * 1e3
+    );
     assert_eq!(n_xcorr, 19);
-    assert!(n_xcorr_5ms >= 17, "xcorr within 5 ms: {n_xcorr_5ms}/{n_xcorr}");
+    assert_eq!(n_xcorr_5ms, n_xcorr, "xcorr within 5 ms: {n_xcorr_5ms}/{n_xcorr}");
 
     // The loader: calibration phases decimated to 100 Hz, tracking trials on valid frames.
     let sd = exocal::study::load::load_subject(&build, "S1", &dev, 100.0).unwrap();
@@ -232,7 +262,11 @@ fn bad_input_names_file_and_place_and_leaves_no_artifact() {
     let dev = dev.to_str().unwrap();
     type Breaker = Box<dyn Fn(&Path)>;
     let cases: Vec<(&str, Breaker, Vec<&str>)> = vec![
-        ("missing exo", Box::new(|d: &Path| std::fs::remove_file(d.join("S1/exo/index_mcp_r2.csv")).unwrap()), vec!["index_mcp_r2.csv", "exo recording not found"]),
+        (
+            "missing exo",
+            Box::new(|d: &Path| std::fs::remove_file(d.join("S1/exo/index_mcp_r2.csv")).unwrap()),
+            vec!["index_mcp_r2.csv", "exo recording not found"],
+        ),
         (
             "missing marker",
             Box::new(|d: &Path| edit_c3d(&d.join("S1/mocap/thumb_flex_r1.c3d"), |c| c.labels[3] = "XYZ".into())),
@@ -251,8 +285,16 @@ fn bad_input_names_file_and_place_and_leaves_no_artifact() {
             }),
             vec!["index_mcp_pip_r3.c3d", "IDX_PIP", "at least half"],
         ),
-        ("time backwards", Box::new(|d: &Path| edit_exo(&d.join("S1/exo/flat.csv"), 11, "time_s", "0.001")), vec!["flat.csv", "line 12", "time_s", "increase"]),
-        ("NaN sensor", Box::new(|d: &Path| edit_exo(&d.join("S1/exo/mcp_flexion.csv"), 20, "thumb_beta2", "NaN")), vec!["mcp_flexion.csv", "line 21", "thumb_beta2", "finite"]),
+        (
+            "time backwards",
+            Box::new(|d: &Path| edit_exo(&d.join("S1/exo/flat.csv"), 11, "time_s", "0.001")),
+            vec!["flat.csv", "line 12", "time_s", "increase"],
+        ),
+        (
+            "NaN sensor",
+            Box::new(|d: &Path| edit_exo(&d.join("S1/exo/mcp_flexion.csv"), 20, "thumb_beta2", "NaN")),
+            vec!["mcp_flexion.csv", "line 21", "thumb_beta2", "finite"],
+        ),
         (
             "out of range",
             Box::new(|d: &Path| edit_exo(&d.join("S1/exo/index_mcp_r1.csv"), 30, "index_delta1", "250")),
@@ -272,13 +314,19 @@ fn bad_input_names_file_and_place_and_leaves_no_artifact() {
         for n in &needles {
             assert!(err.contains(n), "{what}: '{n}' not in: {err}");
         }
-        assert!(!build.join("S1").exists() && !build.join("S2").exists(), "{what}: artifacts written without --keep-going");
+        assert!(
+            !build.join("S1").exists() && !build.join("S2").exists(),
+            "{what}: artifacts written without --keep-going"
+        );
         assert!(std::fs::read_dir(&build).unwrap().next().is_none(), "{what}: leftovers in BUILD");
         let (code, err) = run(&["ingest", "--dataset", d, "--out", b, "--device", dev, "--keep-going"]);
         assert_eq!(code, 2, "{what} --keep-going: {err}");
         assert!(err.contains("subject S1") && err.contains(needles[0]), "{what}: {err}");
         assert!(!build.join("S1").exists(), "{what}: failed subject has artifacts");
-        assert!(build.join("S2/summary.json").is_file() && build.join("S2/mocap/flat.parquet").is_file(), "{what}: S2 not ingested");
+        assert!(
+            build.join("S2/summary.json").is_file() && build.join("S2/mocap/flat.parquet").is_file(),
+            "{what}: S2 not ingested"
+        );
         assert_eq!(artifacts::list_subjects(&build), vec!["S2".to_string()]);
     }
 }
@@ -321,8 +369,12 @@ fn lab_layout_with_renamed_markers_and_metres() {
             assert_eq!(back.units, "m", "the C3D writer must keep POINT:UNITS");
         }
     }
-    let markers = ["HAND_O", "HAND_X", "HAND_Y", "IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP", "THB_CMC", "THB_MCP", "THB_IP", "THB_TIP"];
-    let map: serde_json::Map<String, serde_json::Value> = markers.iter().map(|m| (m.to_string(), serde_json::Value::String(rename(m)))).collect();
+    let markers = [
+        "HAND_O", "HAND_X", "HAND_Y", "IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP", "THB_CMC", "THB_MCP", "THB_IP",
+        "THB_TIP",
+    ];
+    let map: serde_json::Map<String, serde_json::Value> =
+        markers.iter().map(|m| (m.to_string(), serde_json::Value::String(rename(m)))).collect();
     let sj = serde_json::json!({
         "subject": "P01", "hand_length_cm": 18.0, "hand_width_cm": 9.5,
         "marker_map": map,

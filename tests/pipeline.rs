@@ -75,7 +75,11 @@ fn compare(path: &str, got: &Value, want: &Value, tol: f64, diffs: &mut Vec<Stri
 
 fn short(v: &Value) -> String {
     let t = v.to_string();
-    if t.len() > 80 { format!("{}…", &t[..80]) } else { t }
+    if t.len() > 80 {
+        format!("{}…", &t[..80])
+    } else {
+        t
+    }
 }
 
 fn load(path: &Path) -> Value {
@@ -109,7 +113,21 @@ fn reduced_study_matches_golden_values_and_ignores_thread_count() {
         let summary = d.join(format!("summary{threads}.json"));
         let validate = d.join(format!("validate{threads}.json"));
         run(
-            &["validate", "--build", s(&build), "--pipeline", pipeline, "--search", s(&searches[1]), "--average", s(&average), "--out", s(&validate), "--summary", s(&summary)],
+            &[
+                "validate",
+                "--build",
+                s(&build),
+                "--pipeline",
+                pipeline,
+                "--search",
+                s(&searches[1]),
+                "--average",
+                s(&average),
+                "--out",
+                s(&validate),
+                "--summary",
+                s(&summary),
+            ],
             Some(threads),
         );
         summaries.push(summary);
@@ -123,7 +141,17 @@ fn reduced_study_matches_golden_values_and_ignores_thread_count() {
     let reports = d.join("reports");
     run(&["sensitivity", "--device", device, "--pipeline", pipeline, "--out", s(&d.join("sensitivity.json"))], None);
     run(
-        &["report", "--summary", s(&summaries[1]), "--sensitivity", s(&d.join("sensitivity.json")), "--published", "pipelines/paper-published.toml", "--out", s(&reports)],
+        &[
+            "report",
+            "--summary",
+            s(&summaries[1]),
+            "--sensitivity",
+            s(&d.join("sensitivity.json")),
+            "--published",
+            "pipelines/paper-published.toml",
+            "--out",
+            s(&reports),
+        ],
         None,
     );
     let html = std::fs::read_to_string(reports.join("index.html")).unwrap();

@@ -98,7 +98,11 @@ pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64]) -> Identifia
                 let scale = if big > 0.0 { first.signum() / big } else { 1.0 };
                 let vector: Vec<f64> = row.iter().map(|v| v * scale).collect();
                 let description = describe(&vector, names);
-                near_null.push(NullDirection { relative_singular_value: if smax > 0.0 { s / smax } else { 0.0 }, vector, description });
+                near_null.push(NullDirection {
+                    relative_singular_value: if smax > 0.0 { s / smax } else { 0.0 },
+                    vector,
+                    description,
+                });
             }
         }
     }
@@ -127,7 +131,11 @@ pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64]) -> Identifia
                     if den > 0.0 {
                         let c = cov[(a, b)] / den;
                         if c.abs() > 0.95 {
-                            correlated_pairs.push(CorrelatedPair { a: names[a].into(), b: names[b].into(), correlation: c });
+                            correlated_pairs.push(CorrelatedPair {
+                                a: names[a].into(),
+                                b: names[b].into(),
+                                correlation: c,
+                            });
                         }
                     }
                 }

@@ -32,7 +32,10 @@ impl InputChecks {
             return Err(format!("checks.min_duration_s must be >= 0, found {}", self.min_duration_s));
         }
         if !(self.flat_max_alpha2_range_deg.is_finite() && self.flat_max_alpha2_range_deg > 0.0) {
-            return Err(format!("checks.flat_max_alpha2_range_deg must be > 0, found {}", self.flat_max_alpha2_range_deg));
+            return Err(format!(
+                "checks.flat_max_alpha2_range_deg must be > 0, found {}",
+                self.flat_max_alpha2_range_deg
+            ));
         }
         Ok(())
     }
@@ -61,7 +64,12 @@ impl CalibrationData {
     /// One digit's calibration data from the flat-hand (φ1) and MCP-flexion (φ2)
     /// recordings, each decimated to `decimate_hz` (SPEC.md §3). Errors name the file
     /// when it has no columns for the digit.
-    pub fn from_recordings(flat: &ExoRecording, mcp: &ExoRecording, digit: &str, decimate_hz: f64) -> Result<CalibrationData> {
+    pub fn from_recordings(
+        flat: &ExoRecording,
+        mcp: &ExoRecording,
+        digit: &str,
+        decimate_hz: f64,
+    ) -> Result<CalibrationData> {
         Ok(CalibrationData { flat: decimate(flat, digit, decimate_hz)?, mcp: decimate(mcp, digit, decimate_hz)? })
     }
 }
@@ -77,7 +85,10 @@ pub fn check_phase(p: &PhaseData, checks: &InputChecks, flat: bool) -> std::resu
         ));
     }
     if flat {
-        let (lo, hi) = p.sensors.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| (lo.min(s.alpha2), hi.max(s.alpha2)));
+        let (lo, hi) = p
+            .sensors
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| (lo.min(s.alpha2), hi.max(s.alpha2)));
         let range = (hi - lo).to_degrees();
         if range > checks.flat_max_alpha2_range_deg {
             return Err(format!(
@@ -90,7 +101,15 @@ pub fn check_phase(p: &PhaseData, checks: &InputChecks, flat: bool) -> std::resu
 }
 
 /// Check both phases of one digit; errors name the file and the digit.
-pub fn check_data(data: &CalibrationData, digit: &str, flat: &ExoRecording, mcp: &ExoRecording, checks: &InputChecks) -> Result<()> {
-    check_phase(&data.flat, checks, true).map_err(|m| Error::bad_input(&flat.path, format!("digit '{digit}', flat phase: {m}")))?;
-    check_phase(&data.mcp, checks, false).map_err(|m| Error::bad_input(&mcp.path, format!("digit '{digit}', MCP-flexion phase: {m}")))
+pub fn check_data(
+    data: &CalibrationData,
+    digit: &str,
+    flat: &ExoRecording,
+    mcp: &ExoRecording,
+    checks: &InputChecks,
+) -> Result<()> {
+    check_phase(&data.flat, checks, true)
+        .map_err(|m| Error::bad_input(&flat.path, format!("digit '{digit}', flat phase: {m}")))?;
+    check_phase(&data.mcp, checks, false)
+        .map_err(|m| Error::bad_input(&mcp.path, format!("digit '{digit}', MCP-flexion phase: {m}")))
 }

@@ -62,7 +62,9 @@ impl Default for SolverSettings {
 impl SolverSettings {
     /// Check ranges; the message names the key.
     pub fn check(&self) -> Result<(), String> {
-        for (name, v) in [("gtol", self.gtol), ("xtol", self.xtol), ("ftol", self.ftol), ("initial_damping", self.initial_damping)] {
+        for (name, v) in
+            [("gtol", self.gtol), ("xtol", self.xtol), ("ftol", self.ftol), ("initial_damping", self.initial_damping)]
+        {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("solver.{name} must be a finite number >= 0, found {v}"));
             }

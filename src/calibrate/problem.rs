@@ -131,7 +131,14 @@ fn terms(model: &DigitModel) -> Vec<(Phase, Quantity)> {
     use Quantity::*;
     match model.kind {
         DigitKind::Finger => {
-            vec![(Flat, Theta(0, 0.0)), (Flat, Theta(1, 0.0)), (Flat, Delta(0)), (Flat, Delta(1)), (Mcp, Theta(1, 0.0)), (Mcp, Delta(0))]
+            vec![
+                (Flat, Theta(0, 0.0)),
+                (Flat, Theta(1, 0.0)),
+                (Flat, Delta(0)),
+                (Flat, Delta(1)),
+                (Mcp, Theta(1, 0.0)),
+                (Mcp, Delta(0)),
+            ]
         }
         DigitKind::Thumb => vec![
             (Flat, Theta(0, model.psi0)),
@@ -157,7 +164,9 @@ pub fn n_terms(kind: DigitKind) -> usize {
 /// Human-readable names of the cost terms, in weight order (for reports).
 pub fn term_names(kind: DigitKind) -> &'static [&'static str] {
     match kind {
-        DigitKind::Finger => &["phi1 theta1", "phi1 theta2", "phi1 delta1", "phi1 delta2", "phi2 theta2", "phi2 delta1"],
+        DigitKind::Finger => {
+            &["phi1 theta1", "phi1 theta2", "phi1 delta1", "phi1 delta2", "phi2 theta2", "phi2 delta1"]
+        }
         DigitKind::Thumb => &[
             "phi1 theta1",
             "phi1 theta2",
@@ -420,7 +429,12 @@ impl LeastSquares for CalibrationProblem<'_> {
 pub fn check_weights(model: &DigitModel, w: &[f64]) -> Result<(), String> {
     let k = n_terms(model.kind);
     if w.len() != k {
-        return Err(format!("digit '{}': expected {k} weights ({}), found {}", model.name, term_names(model.kind).join(", "), w.len()));
+        return Err(format!(
+            "digit '{}': expected {k} weights ({}), found {}",
+            model.name,
+            term_names(model.kind).join(", "),
+            w.len()
+        ));
     }
     if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
         return Err(format!("digit '{}': weight w{} must be a finite number >= 0, found {v}", model.name, i + 1));

@@ -42,9 +42,15 @@ pub struct DigitSummary {
 impl DigitSummary {
     /// `index: cost 1.2e-4 after 9 iterations, converged (…); free direction(s): x2 − x3`.
     pub fn line(&self) -> String {
-        let mut s = format!("{}: cost {:.3e} after {} iterations, {}", self.digit, self.cost, self.iterations, self.termination);
+        let mut s = format!(
+            "{}: cost {:.3e} after {} iterations, {}",
+            self.digit, self.cost, self.iterations, self.termination
+        );
         if !self.near_null.is_empty() {
-            s.push_str(&format!("; not determined by the recordings (held by the prior): {}", self.near_null.join(", ")));
+            s.push_str(&format!(
+                "; not determined by the recordings (held by the prior): {}",
+                self.near_null.join(", ")
+            ));
         }
         if self.not_closed > 0 {
             s.push_str(&format!("; warning: {} samples do not close", self.not_closed));
@@ -57,19 +63,22 @@ impl DigitSummary {
 pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec<f64>>> {
     let v: serde_json::Value = crate::util::load_json(path)?;
     let obj = v.as_object().ok_or_else(|| {
-        Error::bad_input(path, "expected a JSON object {\"index\": [6 numbers], \"middle\": [...], \"thumb\": [8 numbers]}")
+        Error::bad_input(
+            path,
+            "expected a JSON object {\"index\": [6 numbers], \"middle\": [...], \"thumb\": [8 numbers]}",
+        )
     })?;
     let mut out = BTreeMap::new();
     for (digit, val) in obj {
         let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
-        let arr = val
-            .as_array()
-            .ok_or_else(|| Error::bad_input(path, format!("digit '{digit}': expected an array of weights, found {val}")))?;
+        let arr = val.as_array().ok_or_else(|| {
+            Error::bad_input(path, format!("digit '{digit}': expected an array of weights, found {val}"))
+        })?;
         let mut w = Vec::with_capacity(arr.len());
         for (i, x) in arr.iter().enumerate() {
-            let f = x
-                .as_f64()
-                .ok_or_else(|| Error::bad_input(path, format!("digit '{digit}': weight w{} must be a number, found {x}", i + 1)))?;
+            let f = x.as_f64().ok_or_else(|| {
+                Error::bad_input(path, format!("digit '{digit}': weight w{} must be a number, found {x}", i + 1))
+            })?;
             w.push(f);
         }
         problem::check_weights(model, &w).map_err(|m| Error::bad_input(path, m))?;
@@ -101,7 +110,8 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
     };
     let flat = ExoRecording::read(args.flat, &device)?;
     let mcp = ExoRecording::read(args.mcp, &device)?;
-    let digits: Vec<&String> = device.digits.keys().filter(|d| flat.digits.contains_key(*d) && mcp.digits.contains_key(*d)).collect();
+    let digits: Vec<&String> =
+        device.digits.keys().filter(|d| flat.digits.contains_key(*d) && mcp.digits.contains_key(*d)).collect();
     if digits.is_empty() {
         return Err(Error::bad_input(
             args.flat,
@@ -140,7 +150,10 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         extra.insert("termination".into(), serde_json::to_value(cal.solve.termination).unwrap_or_default());
         extra.insert("termination_text".into(), cal.solve.termination.to_string().into());
         extra.insert("not_closed_samples".into(), cal.not_closed.into());
-        extra.insert("samples".into(), serde_json::json!({"flat": data.flat.sensors.len(), "mcp": data.mcp.sensors.len()}));
+        extra.insert(
+            "samples".into(),
+            serde_json::json!({"flat": data.flat.sensors.len(), "mcp": data.mcp.sensors.len()}),
+        );
         extra.insert("weights".into(), serde_json::to_value(&w).unwrap_or_default());
         extra.insert("prior".into(), serde_json::to_value(&prior).unwrap_or_default());
         extra.insert("identifiability".into(), serde_json::to_value(&ident).unwrap_or_default());

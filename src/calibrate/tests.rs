@@ -200,7 +200,11 @@ fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
         let p = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &s.prior), L2);
         let n = m.nominal_links.len();
         let eye: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
-        let solver = BFGS::new(MoreThuenteLineSearch::new()).with_tolerance_grad(1e-14).unwrap().with_tolerance_cost(1e-16).unwrap();
+        let solver = BFGS::new(MoreThuenteLineSearch::new())
+            .with_tolerance_grad(1e-14)
+            .unwrap()
+            .with_tolerance_cost(1e-16)
+            .unwrap();
         let res = Executor::new(Fminunc(&p), solver)
             .configure(|st| st.param(m.nominal_links.clone()).inv_hessian(eye).max_iters(2000))
             .run();
@@ -209,7 +213,12 @@ fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
         // How much lower BFGS got, relative to our cost (positive = BFGS better).
         let gain = (ours.solve.cost - bfgs) / ours.solve.cost;
         worst_gain = worst_gain.max(gain);
-        assert!(gain <= 1e-8, "draw {draw} ({digit}, w = {w:?}): BFGS {bfgs:e} < LM {:e} ({:?})", ours.solve.cost, ours.solve);
+        assert!(
+            gain <= 1e-8,
+            "draw {draw} ({digit}, w = {w:?}): BFGS {bfgs:e} < LM {:e} ({:?})",
+            ours.solve.cost,
+            ours.solve
+        );
     }
     eprintln!("largest relative BFGS improvement over LM: {worst_gain:e}");
 }

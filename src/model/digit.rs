@@ -173,7 +173,10 @@ impl DigitModel {
         check_positive("b1_mm", d.b1_mm)?;
         let want_loops = kind.n_joints() - 1;
         if d.loops_mm.len() != want_loops {
-            return Err(format!("loops_mm must list {want_loops} (d, a) pair(s) for a {kind:?}, found {}", d.loops_mm.len()));
+            return Err(format!(
+                "loops_mm must list {want_loops} (d, a) pair(s) for a {kind:?}, found {}",
+                d.loops_mm.len()
+            ));
         }
         for (k, l) in d.loops_mm.iter().enumerate() {
             check_positive(&format!("loops_mm[{k}] d"), l[0])?;
@@ -336,7 +339,12 @@ impl DigitModel {
     }
 
     /// [`inverse`](Self::inverse), also returning the linkage points.
-    pub fn inverse_points(&self, links: &[f64], l2: f64, theta: &[f64]) -> Result<(Sensors, Points<f64>), InverseError> {
+    pub fn inverse_points(
+        &self,
+        links: &[f64],
+        l2: f64,
+        theta: &[f64],
+    ) -> Result<(Sensors, Points<f64>), InverseError> {
         let v1 = V2::new(links[0], links[1]);
         let (l1, c1) = (links[2], links[3]);
         let v2 = V2::new(links[4], links[5]);

@@ -4,8 +4,8 @@
 //! against central finite differences in the tests.
 
 use super::{DigitModel, Forward, Sensors};
-use num_dual::{Derivative, DualNum, DualSVec64};
 use nalgebra::{Const, U1};
+use num_dual::{Derivative, DualNum, DualSVec64};
 
 /// Lift links into dual numbers seeded with the unit directions.
 #[inline]

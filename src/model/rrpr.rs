@@ -35,11 +35,7 @@ pub fn forward<T: Real>(v1: V2<T>, b1: f64, c1: T, alpha2: T) -> Rrpr<T> {
     let p = v1 + e(alpha2).scale(c(b1));
     let w2 = p.norm2();
     let d1sq = w2 - c1 * c1;
-    let (d1, gap_mm) = if d1sq.re() > 0.0 {
-        (d1sq.sqrt(), 0.0)
-    } else {
-        (c(0.0), c1.re() - w2.re().sqrt())
-    };
+    let (d1, gap_mm) = if d1sq.re() > 0.0 { (d1sq.sqrt(), 0.0) } else { (c(0.0), c1.re() - w2.re().sqrt()) };
     let phi1 = p.angle() - c1.atan2(d1);
     Rrpr { p, phi1, d1, gap_mm }
 }

@@ -40,17 +40,11 @@ fn nominal_flat_hand_readings_match_spec() {
 
 /// A dense grid over the digit's range of motion (every joint, `n` steps each).
 fn rom_grid(m: &DigitModel, n: usize) -> Vec<Vec<f64>> {
-    let axes: Vec<Vec<f64>> = m
-        .rom
-        .iter()
-        .map(|&(lo, hi)| (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect())
-        .collect();
+    let axes: Vec<Vec<f64>> =
+        m.rom.iter().map(|&(lo, hi)| (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()).collect();
     let mut out = vec![vec![]];
     for axis in axes {
-        out = out
-            .into_iter()
-            .flat_map(|p| axis.iter().map(move |&a| [p.clone(), vec![a]].concat()))
-            .collect();
+        out = out.into_iter().flat_map(|p| axis.iter().map(move |&a| [p.clone(), vec![a]].concat())).collect();
     }
     out
 }
@@ -133,11 +127,21 @@ fn fd_check(m: &DigitModel, links: &[f64], l2: f64, theta: &[f64]) {
         }
         for j in 0..m.kind.n_joints() {
             let fd = (fp.theta[j] - fm.theta[j]) / (2.0 * h);
-            assert!((fd - d_theta[j][i]).abs() < 1e-6 * (1.0 + fd.abs()), "{} dθ{j}/dlink{i}: ad {} fd {fd}", m.name, d_theta[j][i]);
+            assert!(
+                (fd - d_theta[j][i]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "{} dθ{j}/dlink{i}: ad {} fd {fd}",
+                m.name,
+                d_theta[j][i]
+            );
         }
         for j in 0..2 {
             let fd = (fp.delta_hat[j] - fm.delta_hat[j]) / (2.0 * h);
-            assert!((fd - d_delta[j][i]).abs() < 1e-6 * (1.0 + fd.abs()), "{} dδ{j}/dlink{i}: ad {} fd {fd}", m.name, d_delta[j][i]);
+            assert!(
+                (fd - d_delta[j][i]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "{} dδ{j}/dlink{i}: ad {} fd {fd}",
+                m.name,
+                d_delta[j][i]
+            );
         }
     }
 }

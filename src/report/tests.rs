@@ -490,16 +490,8 @@ fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
     let m = dev.digit("thumb").unwrap();
     let sk = m.skeleton(&[70f64.to_radians(), 0.0, 0.0], &m.nominal_segments);
     let q = p.project_skeleton(&sk);
-    assert!((q[3][0] - (-55.0 + sk[3].x)).abs() < 1e-12 && (q[3][1] - (-5.0 + sk[3].y * 40f64.to_radians().cos())).abs() < 1e-12);
-}
-
-/// `cargo test --release --lib report::tests::inspect -- --ignored`: the synthetic report
-/// under `target/report-synthetic/` for a look by eye.
-#[test]
-#[ignore]
-fn inspect() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/report-synthetic");
-    std::fs::create_dir_all(&dir).unwrap();
-    let (_, files) = run_in(&dir);
-    assert!(!files.is_empty());
+    assert!(
+        (q[3][0] - (-55.0 + sk[3].x)).abs() < 1e-12
+            && (q[3][1] - (-5.0 + sk[3].y * 40f64.to_radians().cos())).abs() < 1e-12
+    );
 }

@@ -61,14 +61,26 @@ pub fn run_average(search: &SearchResults) -> Result<AverageResults> {
     for d in digits {
         let mut per_subject = Vec::new();
         for s in &search.subjects {
-            let ds = s.digits.get(&d).ok_or_else(|| Error::Usage(format!("search results: subject {} has no digit '{d}'", s.subject)))?;
-            per_subject.push(SubjectWeights { subject: s.subject.clone(), weights: ds.best_weights.clone(), score_deg: ds.best_score_deg });
+            let ds = s
+                .digits
+                .get(&d)
+                .ok_or_else(|| Error::Usage(format!("search results: subject {} has no digit '{d}'", s.subject)))?;
+            per_subject.push(SubjectWeights {
+                subject: s.subject.clone(),
+                weights: ds.best_weights.clone(),
+                score_deg: ds.best_score_deg,
+            });
         }
         let k = per_subject[0].weights.len();
         let mean = mean_of(per_subject.iter().map(|p| &p.weights), k);
         let loso = per_subject
             .iter()
-            .map(|p| (p.subject.clone(), mean_of(per_subject.iter().filter(|q| q.subject != p.subject).map(|q| &q.weights), k)))
+            .map(|p| {
+                (
+                    p.subject.clone(),
+                    mean_of(per_subject.iter().filter(|q| q.subject != p.subject).map(|q| &q.weights), k),
+                )
+            })
             .collect();
         weights.insert(d, DigitWeights { per_subject, mean, loso });
     }

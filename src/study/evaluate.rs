@@ -56,7 +56,13 @@ pub fn score<'a>(model: &DigitModel, links: &[f64], l2: f64, trials: impl Iterat
 }
 
 /// Joint and fingertip errors; the fingertip uses `segments` (the subject's, SPEC.md §2.5).
-pub fn errors<'a>(model: &DigitModel, links: &[f64], l2: f64, segments: &[f64; 3], trials: impl Iterator<Item = &'a TrackingTrial>) -> DigitErrors {
+pub fn errors<'a>(
+    model: &DigitModel,
+    links: &[f64],
+    l2: f64,
+    segments: &[f64; 3],
+    trials: impl Iterator<Item = &'a TrackingTrial>,
+) -> DigitErrors {
     let slots = evaluated_slots(model.kind);
     let mut out = DigitErrors::default();
     for t in trials {

@@ -69,7 +69,11 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                         ph.sensors.push(Sensors::from_slice(model.kind, &v));
                     }
                     let cd = calibration.entry(digit.clone()).or_default();
-                    if t.role == Role::Flat { cd.flat = ph } else { cd.mcp = ph }
+                    if t.role == Role::Flat {
+                        cd.flat = ph
+                    } else {
+                        cd.mcp = ph
+                    }
                 }
             }
             Role::Task => {

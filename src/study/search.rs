@@ -109,7 +109,12 @@ pub(crate) fn l2_for(s: &SubjectData, model: &crate::model::DigitModel) -> f64 {
 }
 
 /// Run the weight search over the selected subjects (SPEC.md §4).
-pub fn run_search(subjects: &[SubjectData], device: &Device, settings: &StudySettings, progress: bool) -> Result<SearchResults> {
+pub fn run_search(
+    subjects: &[SubjectData],
+    device: &Device,
+    settings: &StudySettings,
+    progress: bool,
+) -> Result<SearchResults> {
     let start = std::time::Instant::now();
     settings.check().map_err(Error::Usage)?;
     let chosen = select(subjects, settings)?;
@@ -126,10 +131,16 @@ pub fn run_search(subjects: &[SubjectData], device: &Device, settings: &StudySet
     // All draws up front, then one flat parallel map over (subject, digit, draw).
     let draws: Vec<Vec<Vec<Vec<f64>>>> = chosen
         .iter()
-        .map(|s| models.iter().map(|m| draw_weights(settings.seed, &s.id, &m.name, n_terms(m.kind), n, settings.weight_range)).collect())
+        .map(|s| {
+            models
+                .iter()
+                .map(|m| draw_weights(settings.seed, &s.id, &m.name, n_terms(m.kind), n, settings.weight_range))
+                .collect()
+        })
         .collect();
-    let jobs: Vec<(usize, usize, usize)> =
-        (0..chosen.len()).flat_map(|si| (0..models.len()).flat_map(move |di| (0..n).map(move |k| (si, di, k)))).collect();
+    let jobs: Vec<(usize, usize, usize)> = (0..chosen.len())
+        .flat_map(|si| (0..models.len()).flat_map(move |di| (0..n).map(move |k| (si, di, k))))
+        .collect();
     let bar = progress_bar(jobs.len() as u64, progress);
     let cal = &settings.calibration;
     let outcomes: Vec<(f64, bool)> = jobs
@@ -195,7 +206,8 @@ pub(crate) fn progress_bar(len: u64, progress: bool) -> indicatif::ProgressBar {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template("search {bar:40} {pos}/{len} calibrations ({eta} left)") {
+    if let Ok(style) = indicatif::ProgressStyle::with_template("search {bar:40} {pos}/{len} calibrations ({eta} left)")
+    {
         bar.set_style(style);
     }
     bar

@@ -27,7 +27,7 @@ use crate::error::{Error, Result};
 use crate::model::DigitModel;
 use crate::report::summary::{
     ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Metrics, Pinch, PinchDigit, Settings,
-    StudyParts, Summary, SubjectParts, TaskTrajectory, Trajectories,
+    StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -40,7 +40,10 @@ pub fn load_subjects(build: &Path, pipeline: &Pipeline, device: &Device) -> Resu
     if let Some(sel) = &pipeline.study.subjects {
         for id in sel {
             if !ids.contains(id) {
-                return Err(Error::bad_input(build, format!("the pipeline selects subject '{id}' but BUILD has {}", ids.join(", "))));
+                return Err(Error::bad_input(
+                    build,
+                    format!("the pipeline selects subject '{id}' but BUILD has {}", ids.join(", ")),
+                ));
             }
         }
         ids.retain(|i| sel.contains(i));
@@ -91,8 +94,17 @@ fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, dig
 }
 
 /// Identifiability at the optimal-weight calibration, in the summary's form.
-fn identifiability(model: &DigitModel, s: &SubjectData, pipeline: &Pipeline, weights: &[f64], links: &[f64]) -> Result<Identifiability> {
-    let data = s.calibration.get(&model.name).ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
+fn identifiability(
+    model: &DigitModel,
+    s: &SubjectData,
+    pipeline: &Pipeline,
+    weights: &[f64],
+    links: &[f64],
+) -> Result<Identifiability> {
+    let data = s
+        .calibration
+        .get(&model.name)
+        .ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
     let l2 = segments(s, model)[1];
     let prior = Prior::new(model, s.hand_length_cm, &pipeline.study.calibration.prior);
     let problem = CalibrationProblem::new(model, data, weights, prior, l2);
@@ -117,7 +129,12 @@ fn estimate(model: &DigitModel, links: &[f64], l2: f64, trial: &TrackingTrial, s
 }
 
 /// Fig. 9: one repetition of each task of `subject`, mocap and three estimates.
-fn trajectories(s: &SubjectData, device: &Device, v: &super::validate::SubjectValidation, rs: &ReportSettings) -> Result<Trajectories> {
+fn trajectories(
+    s: &SubjectData,
+    device: &Device,
+    v: &super::validate::SubjectValidation,
+    rs: &ReportSettings,
+) -> Result<Trajectories> {
     let mut tasks = Vec::new();
     for task in [Task::ThumbFlexion, Task::IndexMcp, Task::IndexMcpPip] {
         let Some(trial) = s.tracking.iter().find(|t| t.task == task && t.repetition == rs.trajectory_repetition) else {
@@ -139,19 +156,35 @@ fn trajectories(s: &SubjectData, device: &Device, v: &super::validate::SubjectVa
                 optimal_deg: estimate(model, optimal, l2, trial, slot),
             })
             .collect();
-        tasks.push(TaskTrajectory { task, trial: trial.name.clone(), repetition: trial.repetition, time_s: trial.time_s.clone(), joints });
+        tasks.push(TaskTrajectory {
+            task,
+            trial: trial.name.clone(),
+            repetition: trial.repetition,
+            time_s: trial.time_s.clone(),
+            joints,
+        });
     }
     Ok(Trajectories { subject: s.id.clone(), tasks })
 }
 
 /// Fig. 10: each digit at the frame of its task where the mocap shows the most flexion.
-fn pinch_digit(s: &SubjectData, model: &DigitModel, task: Task, calibrated: &[f64], plane: &DigitPlane, rs: &ReportSettings) -> Result<PinchDigit> {
-    let trial = s
-        .tracking
-        .iter()
-        .find(|t| t.task == task && t.repetition == rs.trajectory_repetition)
-        .ok_or_else(|| Error::Usage(format!("subject {}: no {task:?} trial repetition {} for the pinch figure", s.id, rs.trajectory_repetition)))?;
-    let flexion = |t: &[f64; 3]| t.iter().sum::<f64>() - if model.kind == crate::model::DigitKind::Thumb { t[0] } else { 0.0 };
+fn pinch_digit(
+    s: &SubjectData,
+    model: &DigitModel,
+    task: Task,
+    calibrated: &[f64],
+    plane: &DigitPlane,
+    rs: &ReportSettings,
+) -> Result<PinchDigit> {
+    let trial =
+        s.tracking.iter().find(|t| t.task == task && t.repetition == rs.trajectory_repetition).ok_or_else(|| {
+            Error::Usage(format!(
+                "subject {}: no {task:?} trial repetition {} for the pinch figure",
+                s.id, rs.trajectory_repetition
+            ))
+        })?;
+    let flexion =
+        |t: &[f64; 3]| t.iter().sum::<f64>() - if model.kind == crate::model::DigitKind::Thumb { t[0] } else { 0.0 };
     let k = (0..trial.mocap_theta.len())
         .max_by(|&a, &b| flexion(&trial.mocap_theta[a]).total_cmp(&flexion(&trial.mocap_theta[b])))
         .ok_or_else(|| Error::Usage(format!("subject {}: trial {} has no valid frame", s.id, trial.name)))?;
@@ -171,7 +204,8 @@ fn pinch_digit(s: &SubjectData, model: &DigitModel, task: Task, calibrated: &[f6
 /// `{"index": [6], "middle": [6], "thumb": [8]}`. The middle finger has the index's model
 /// and no mocap to search with, so it gets the index's weights.
 pub fn weights_file(average: &AverageResults) -> BTreeMap<String, Vec<f64>> {
-    let mut w: BTreeMap<String, Vec<f64>> = average.weights.iter().map(|(d, dw)| (d.clone(), dw.mean.clone())).collect();
+    let mut w: BTreeMap<String, Vec<f64>> =
+        average.weights.iter().map(|(d, dw)| (d.clone(), dw.mean.clone())).collect();
     if let Some(index) = w.get("index").cloned() {
         w.entry("middle".into()).or_insert(index);
     }
@@ -179,7 +213,14 @@ pub fn weights_file(average: &AverageResults) -> BTreeMap<String, Vec<f64>> {
 }
 
 /// `exocal validate`: the validation, then `summary.json` from every study stage.
-pub fn validate(build: &Path, pipeline_path: &Path, search_path: &Path, average_path: &Path, out: &Path, summary_path: &Path) -> Result<ValidationResults> {
+pub fn validate(
+    build: &Path,
+    pipeline_path: &Path,
+    search_path: &Path,
+    average_path: &Path,
+    out: &Path,
+    summary_path: &Path,
+) -> Result<ValidationResults> {
     let pipeline = Pipeline::load(pipeline_path)?;
     let device = Device::load(&pipeline.device)?;
     let search: SearchResults = crate::util::load_json(search_path)?;
@@ -189,17 +230,28 @@ pub fn validate(build: &Path, pipeline_path: &Path, search_path: &Path, average_
     let rs = &pipeline.report;
     let mut parts = Vec::new();
     for v in &results.subjects {
-        let s = subjects.iter().find(|s| s.id == v.subject).ok_or_else(|| Error::Usage(format!("validated subject {} not loaded", v.subject)))?;
+        let s = subjects
+            .iter()
+            .find(|s| s.id == v.subject)
+            .ok_or_else(|| Error::Usage(format!("validated subject {} not loaded", v.subject)))?;
         let ss = search
             .subjects
             .iter()
             .find(|x| x.subject == v.subject)
             .ok_or_else(|| Error::bad_input(search_path, format!("no search results for subject {}", v.subject)))?;
-        let digit_search = |d: &str| ss.digits.get(d).ok_or_else(|| Error::bad_input(search_path, format!("subject {}: no search for {d}", v.subject)));
+        let digit_search = |d: &str| {
+            ss.digits
+                .get(d)
+                .ok_or_else(|| Error::bad_input(search_path, format!("subject {}: no search for {d}", v.subject)))
+        };
         let mut ident = Vec::new();
         for d in ["thumb", "index"] {
             let model = device.digit(d).map_err(Error::Usage)?;
-            let w = &average.weights.get(d).ok_or_else(|| Error::bad_input(average_path, format!("no weights for {d}")))?.mean;
+            let w = &average
+                .weights
+                .get(d)
+                .ok_or_else(|| Error::bad_input(average_path, format!("no weights for {d}")))?
+                .mean;
             ident.push(identifiability(model, s, &pipeline, w, method_links(v, "optimal", d)?)?);
         }
         let index_ident = ident.pop().expect("two digits");
@@ -215,13 +267,25 @@ pub fn validate(build: &Path, pipeline_path: &Path, search_path: &Path, average_
                 loso: metrics(&v.mae.loso),
             },
             sync: s.sync.clone(),
-            best_score_by_draw: ByDigit { thumb: digit_search("thumb")?.best_so_far_deg.clone(), index: digit_search("index")?.best_so_far_deg.clone() },
+            best_score_by_draw: ByDigit {
+                thumb: digit_search("thumb")?.best_so_far_deg.clone(),
+                index: digit_search("index")?.best_so_far_deg.clone(),
+            },
             identifiability: ByDigit { thumb: thumb_ident, index: index_ident },
             links: LinksByMethod {
-                even: ByDigit { thumb: method_links(v, "even", "thumb")?.to_vec(), index: method_links(v, "even", "index")?.to_vec() },
-                optimal: ByDigit { thumb: method_links(v, "optimal", "thumb")?.to_vec(), index: method_links(v, "optimal", "index")?.to_vec() },
+                even: ByDigit {
+                    thumb: method_links(v, "even", "thumb")?.to_vec(),
+                    index: method_links(v, "even", "index")?.to_vec(),
+                },
+                optimal: ByDigit {
+                    thumb: method_links(v, "optimal", "thumb")?.to_vec(),
+                    index: method_links(v, "optimal", "index")?.to_vec(),
+                },
             },
-            optimal_weights: ByDigit { thumb: digit_search("thumb")?.best_weights.clone(), index: digit_search("index")?.best_weights.clone() },
+            optimal_weights: ByDigit {
+                thumb: digit_search("thumb")?.best_weights.clone(),
+                index: digit_search("index")?.best_weights.clone(),
+            },
         });
     }
     let focus_id = if results.subjects.iter().any(|v| v.subject == rs.trajectory_subject) {
@@ -252,7 +316,10 @@ pub fn validate(build: &Path, pipeline_path: &Path, search_path: &Path, average_
             seed: pipeline.study.seed,
             draws: pipeline.study.samples,
             device: pipeline.device.display().to_string(),
-            linkage_pose_deg: ByDigit { thumb: rs.linkage_pose_deg.thumb.clone(), index: rs.linkage_pose_deg.index.clone() },
+            linkage_pose_deg: ByDigit {
+                thumb: rs.linkage_pose_deg.thumb.clone(),
+                index: rs.linkage_pose_deg.index.clone(),
+            },
         },
         subjects: parts,
         trajectories: trajectories(focus, &device, fv, rs)?,

@@ -25,16 +25,25 @@ fn subject(dev: &Device, k: usize) -> SubjectData {
         let m = dev.digit(d).unwrap();
         let seg = m.segments_for_hand(hl);
         let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-        let mut links: Vec<f64> =
-            m.nominal_links.iter().enumerate().map(|(i, v)| v + sign * (0.5 + 0.3 * k as f64) * ((i * 7 + k) as f64).sin()).collect();
+        let mut links: Vec<f64> = m
+            .nominal_links
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + sign * (0.5 + 0.3 * k as f64) * ((i * 7 + k) as f64).sin())
+            .collect();
         links[2] = seg[0];
         let pert = Perturbation {
-            flat_offset: [(-2.0 - k as f64).to_radians() * if d == "index" { 1.0 } else { 0.0 }, 1f64.to_radians(), 0.5f64.to_radians()],
+            flat_offset: [
+                (-2.0 - k as f64).to_radians() * if d == "index" { 1.0 } else { 0.0 },
+                1f64.to_radians(),
+                0.5f64.to_radians(),
+            ],
             coflex: 0.08,
             noise_rad: 0.1f64.to_radians(),
             seed: 100 + k as u64,
         };
-        calibration.insert(d.to_string(), protocol(m, &links, seg[1], &ProtocolShape::for_kind(m.kind), &pert).unwrap());
+        calibration
+            .insert(d.to_string(), protocol(m, &links, seg[1], &ProtocolShape::for_kind(m.kind), &pert).unwrap());
         tracking.extend(tracking_trials(m, &links, seg[1], &seg, 4, 2.0, 60.0).unwrap());
         segments_mm.insert(d.to_string(), seg);
     }
@@ -50,7 +59,13 @@ fn subject(dev: &Device, k: usize) -> SubjectData {
 }
 
 fn settings(samples: usize) -> StudySettings {
-    StudySettings { seed: 42, samples, weight_range: [0.0, 10.0], subjects: None, calibration: CalibrationSettings::default() }
+    StudySettings {
+        seed: 42,
+        samples,
+        weight_range: [0.0, 10.0],
+        subjects: None,
+        calibration: CalibrationSettings::default(),
+    }
 }
 
 fn strip_time(mut r: SearchResults) -> SearchResults {
@@ -78,7 +93,10 @@ fn search_is_independent_of_the_thread_count() {
             assert_eq!(ds.best_draw, ds.scores_deg.iter().position(|v| *v == min).unwrap());
             assert!(ds.best_so_far_deg.windows(2).all(|w| w[1] <= w[0]));
             assert_eq!(*ds.best_so_far_deg.last().unwrap(), min);
-            assert_eq!(ds.best_weights, draw_weights(42, &subj.subject, d, ds.best_weights.len(), 6, [0.0, 10.0])[ds.best_draw]);
+            assert_eq!(
+                ds.best_weights,
+                draw_weights(42, &subj.subject, d, ds.best_weights.len(), 6, [0.0, 10.0])[ds.best_draw]
+            );
             // The scores differ between draws: the weights matter with these errors.
             let max = ds.scores_deg.iter().copied().fold(0.0, f64::max);
             assert!(max - min > 1e-3, "{d}: {:?}", ds.scores_deg);
@@ -138,7 +156,8 @@ fn validation_improves_on_uncalibrated_and_table_ii_uses_cohort_means() {
     let want = 100.0 * (c.uncalibrated.index_pip_deg - c.optimal.index_pip_deg) / c.uncalibrated.index_pip_deg;
     assert!((v.cohort_percent_change.optimal.index_pip_deg - want).abs() < 1e-9);
     let s0 = &v.subjects[0];
-    let want = 100.0 * (s0.mae.uncalibrated.thumb_mcp_deg - s0.mae.even.thumb_mcp_deg) / s0.mae.uncalibrated.thumb_mcp_deg;
+    let want =
+        100.0 * (s0.mae.uncalibrated.thumb_mcp_deg - s0.mae.even.thumb_mcp_deg) / s0.mae.uncalibrated.thumb_mcp_deg;
     assert!((s0.percent_change.even.thumb_mcp_deg - want).abs() < 1e-9);
     // The even-weights calibration is the one `calibrate` makes with even weights.
     assert_eq!(s0.calibrations["even"]["index"].weights, vec![1.0; 6]);
@@ -155,10 +174,27 @@ fn validation_improves_on_uncalibrated_and_table_ii_uses_cohort_means() {
 
 #[test]
 fn percent_change_is_relative_to_uncalibrated() {
-    let u = Mae { thumb_mcp_deg: 10.0, thumb_ip_deg: 20.0, thumb_tip_mm: 4.0, index_mcp_deg: 5.0, index_pip_deg: 8.0, index_tip_mm: 2.0 };
-    let m = Mae { thumb_mcp_deg: 5.0, thumb_ip_deg: 25.0, thumb_tip_mm: 1.0, index_mcp_deg: 5.0, index_pip_deg: 2.0, index_tip_mm: 0.5 };
+    let u = Mae {
+        thumb_mcp_deg: 10.0,
+        thumb_ip_deg: 20.0,
+        thumb_tip_mm: 4.0,
+        index_mcp_deg: 5.0,
+        index_pip_deg: 8.0,
+        index_tip_mm: 2.0,
+    };
+    let m = Mae {
+        thumb_mcp_deg: 5.0,
+        thumb_ip_deg: 25.0,
+        thumb_tip_mm: 1.0,
+        index_mcp_deg: 5.0,
+        index_pip_deg: 2.0,
+        index_tip_mm: 0.5,
+    };
     let p = m.percent_change_from(&u);
-    assert_eq!([p.thumb_mcp_deg, p.thumb_ip_deg, p.thumb_tip_mm, p.index_mcp_deg, p.index_pip_deg, p.index_tip_mm], [50.0, -25.0, 75.0, 0.0, 75.0, 75.0]);
+    assert_eq!(
+        [p.thumb_mcp_deg, p.thumb_ip_deg, p.thumb_tip_mm, p.index_mcp_deg, p.index_pip_deg, p.index_tip_mm],
+        [50.0, -25.0, 75.0, 0.0, 75.0, 75.0]
+    );
 }
 
 #[test]

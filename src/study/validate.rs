@@ -32,10 +32,24 @@ pub struct Mae {
 
 impl Mae {
     fn as_array(&self) -> [f64; 6] {
-        [self.thumb_mcp_deg, self.thumb_ip_deg, self.thumb_tip_mm, self.index_mcp_deg, self.index_pip_deg, self.index_tip_mm]
+        [
+            self.thumb_mcp_deg,
+            self.thumb_ip_deg,
+            self.thumb_tip_mm,
+            self.index_mcp_deg,
+            self.index_pip_deg,
+            self.index_tip_mm,
+        ]
     }
     fn from_array(a: [f64; 6]) -> Mae {
-        Mae { thumb_mcp_deg: a[0], thumb_ip_deg: a[1], thumb_tip_mm: a[2], index_mcp_deg: a[3], index_pip_deg: a[4], index_tip_mm: a[5] }
+        Mae {
+            thumb_mcp_deg: a[0],
+            thumb_ip_deg: a[1],
+            thumb_tip_mm: a[2],
+            index_mcp_deg: a[3],
+            index_pip_deg: a[4],
+            index_tip_mm: a[5],
+        }
     }
     /// `100·(uncal − self)/uncal`, field by field \[%\].
     pub fn percent_change_from(&self, uncal: &Mae) -> Mae {
@@ -138,16 +152,25 @@ fn put(mae: &mut Mae, digit: &str, e: &evaluate::DigitErrors) {
 }
 
 /// Validate every selected subject with even, optimal (averaged) and LOSO weights.
-pub fn run_validate(subjects: &[SubjectData], device: &Device, settings: &StudySettings, average: &AverageResults) -> Result<ValidationResults> {
+pub fn run_validate(
+    subjects: &[SubjectData],
+    device: &Device,
+    settings: &StudySettings,
+    average: &AverageResults,
+) -> Result<ValidationResults> {
     let start = std::time::Instant::now();
     settings.check().map_err(Error::Usage)?;
     let chosen = select(subjects, settings)?;
     for s in &chosen {
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
-            let w = average.weights.get(d).ok_or_else(|| Error::Usage(format!("average results have no digit '{d}'")))?;
+            let w =
+                average.weights.get(d).ok_or_else(|| Error::Usage(format!("average results have no digit '{d}'")))?;
             if !w.loso.contains_key(&s.id) {
-                return Err(Error::Usage(format!("average results have no leave-one-out weights for subject {} ({d})", s.id)));
+                return Err(Error::Usage(format!(
+                    "average results have no leave-one-out weights for subject {} ({d})",
+                    s.id
+                )));
             }
         }
     }
@@ -172,7 +195,8 @@ pub fn run_validate(subjects: &[SubjectData], device: &Device, settings: &StudyS
                     let links = match w {
                         None => m.nominal_links.clone(),
                         Some(w) => {
-                            let c = calibrate_digit(m, &s.calibration[d], &w, s.hand_length_cm, l2, &settings.calibration);
+                            let c =
+                                calibrate_digit(m, &s.calibration[d], &w, s.hand_length_cm, l2, &settings.calibration);
                             calibrations.entry(name.to_string()).or_default().insert(
                                 d.to_string(),
                                 MethodCalibration {
