@@ -109,7 +109,7 @@ impl Metric {
 
 /// A value per evaluated quantity: MAEs (deg, mm) or percent changes (%), keyed as in
 /// SPEC.md §7 in both cases.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Metrics {
     #[serde(with = "nan_null")]

@@ -19,14 +19,14 @@ use super::evaluate::segments;
 use super::load::{list_subjects, load_subject};
 use super::search::{run_search, SearchResults};
 use super::settings::{Pipeline, ReportSettings};
-use super::validate::{run_validate, Mae, ValidationResults};
+use super::validate::{run_validate, ValidationResults};
 use crate::calibrate::diagnostics;
 use crate::calibrate::problem::{CalibrationProblem, Prior};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::DigitModel;
 use crate::report::summary::{
-    ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Metrics, Pinch, PinchDigit, Settings,
+    ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Pinch, PinchDigit, Settings,
     StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
@@ -37,6 +37,9 @@ use std::path::Path;
 /// in name order.
 pub fn load_subjects(build: &Path, pipeline: &Pipeline, device: &Device) -> Result<Vec<SubjectData>> {
     let mut ids = list_subjects(build);
+    if ids.is_empty() {
+        return Err(Error::bad_input(build, "no ingested subjects (run `exocal ingest` and `exocal sync` first)"));
+    }
     if let Some(sel) = &pipeline.study.subjects {
         for id in sel {
             if !ids.contains(id) {
@@ -47,9 +50,6 @@ pub fn load_subjects(build: &Path, pipeline: &Pipeline, device: &Device) -> Resu
             }
         }
         ids.retain(|i| sel.contains(i));
-    }
-    if ids.is_empty() {
-        return Err(Error::bad_input(build, "no ingested subjects (run `exocal ingest` and `exocal sync` first)"));
     }
     let decimate = pipeline.study.calibration.decimate_hz;
     ids.par_iter().map(|id| load_subject(build, id, device, decimate)).collect()
@@ -73,16 +73,6 @@ pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
     Ok(results)
 }
 
-fn metrics(m: &Mae) -> Metrics {
-    Metrics {
-        thumb_mcp_deg: m.thumb_mcp_deg,
-        thumb_ip_deg: m.thumb_ip_deg,
-        thumb_tip_mm: m.thumb_tip_mm,
-        index_mcp_deg: m.index_mcp_deg,
-        index_pip_deg: m.index_pip_deg,
-        index_tip_mm: m.index_tip_mm,
-    }
-}
 
 /// The calibrated links of `method` for `digit` in a validation row.
 fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: &str) -> Result<&'a [f64]> {
@@ -260,12 +250,7 @@ pub fn validate(
             id: v.subject.clone(),
             hand_length_cm: v.hand_length_cm,
             hand_width_cm: v.hand_width_cm,
-            mae: MaeByMethod {
-                uncalibrated: metrics(&v.mae.uncalibrated),
-                even: metrics(&v.mae.even),
-                optimal: metrics(&v.mae.optimal),
-                loso: metrics(&v.mae.loso),
-            },
+            mae: MaeByMethod { uncalibrated: v.mae.uncalibrated, even: v.mae.even, optimal: v.mae.optimal, loso: v.mae.loso },
             sync: s.sync.clone(),
             best_score_by_draw: ByDigit {
                 thumb: digit_search("thumb")?.best_so_far_deg.clone(),

@@ -190,7 +190,7 @@ fn percent_change_is_relative_to_uncalibrated() {
         index_pip_deg: 2.0,
         index_tip_mm: 0.5,
     };
-    let p = m.percent_change_from(&u);
+    let p = Mae::pct_change(&u, &m);
     assert_eq!(
         [p.thumb_mcp_deg, p.thumb_ip_deg, p.thumb_tip_mm, p.index_mcp_deg, p.index_pip_deg, p.index_tip_mm],
         [50.0, -25.0, 75.0, 0.0, 75.0, 75.0]

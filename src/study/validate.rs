@@ -19,55 +19,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// The six numbers of a method (SPEC.md §7 `subjects[].mae.<method>.*`).
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct Mae {
-    pub thumb_mcp_deg: f64,
-    pub thumb_ip_deg: f64,
-    pub thumb_tip_mm: f64,
-    pub index_mcp_deg: f64,
-    pub index_pip_deg: f64,
-    pub index_tip_mm: f64,
-}
-
-impl Mae {
-    fn as_array(&self) -> [f64; 6] {
-        [
-            self.thumb_mcp_deg,
-            self.thumb_ip_deg,
-            self.thumb_tip_mm,
-            self.index_mcp_deg,
-            self.index_pip_deg,
-            self.index_tip_mm,
-        ]
-    }
-    fn from_array(a: [f64; 6]) -> Mae {
-        Mae {
-            thumb_mcp_deg: a[0],
-            thumb_ip_deg: a[1],
-            thumb_tip_mm: a[2],
-            index_mcp_deg: a[3],
-            index_pip_deg: a[4],
-            index_tip_mm: a[5],
-        }
-    }
-    /// `100·(uncal − self)/uncal`, field by field \[%\].
-    pub fn percent_change_from(&self, uncal: &Mae) -> Mae {
-        let (u, m) = (uncal.as_array(), self.as_array());
-        Mae::from_array(std::array::from_fn(|i| 100.0 * (u[i] - m[i]) / u[i]))
-    }
-    fn mean<'a>(rows: impl Iterator<Item = &'a Mae>) -> Mae {
-        let mut s = [0.0; 6];
-        let mut n = 0usize;
-        for r in rows {
-            for (a, b) in s.iter_mut().zip(r.as_array()) {
-                *a += b;
-            }
-            n += 1;
-        }
-        Mae::from_array(s.map(|v| v / n.max(1) as f64))
-    }
-}
+/// The six numbers of a method (SPEC.md §7 `subjects[].mae.<method>.*`): the summary's
+/// [`Metrics`](crate::report::summary::Metrics).
+pub use crate::report::summary::Metrics as Mae;
 
 /// MAE per method.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
@@ -89,9 +43,9 @@ pub struct MethodPercent {
 impl MethodMae {
     fn percent(&self) -> MethodPercent {
         MethodPercent {
-            even: self.even.percent_change_from(&self.uncalibrated),
-            optimal: self.optimal.percent_change_from(&self.uncalibrated),
-            loso: self.loso.percent_change_from(&self.uncalibrated),
+            even: Mae::pct_change(&self.uncalibrated, &self.even),
+            optimal: Mae::pct_change(&self.uncalibrated, &self.optimal),
+            loso: Mae::pct_change(&self.uncalibrated, &self.loso),
         }
     }
 }
