@@ -872,3 +872,49 @@ fn more_than_65535_frames_round_trip_through_trial_fields() {
     assert_eq!(back.point(69_999, 0), Some([69_999.0, 1.0, 2.0]));
     assert_eq!(back.gaps_per_marker(), vec![70]);
 }
+
+/// The files we write load the same in c3dio, an independent reader (issue 3): labels,
+/// counts, rates, every coordinate to f32 precision, gaps as invalid points (negative
+/// residual) and the analog channels. The synthetic file has the twin's shape (markers
+/// at 120 Hz with gaps, a `SYNC` channel at 1200 Hz).
+#[test]
+fn files_we_write_read_the_same_in_c3dio() {
+    let dir = tempfile::tempdir().unwrap();
+    let ours = synthetic();
+    let path = dir.path().join("twin_like.c3d");
+    ours.write(&path).unwrap();
+    let other = c3dio::C3d::load(path.to_str().unwrap()).expect("c3dio loads our file");
+    let labels: Vec<String> = other.points.labels.iter().map(|l| l.trim().to_string()).collect();
+    assert_eq!(labels, ours.labels);
+    assert_eq!(other.points.frame_rate, 120.0);
+    assert_eq!(other.points.points.rows(), ours.frames);
+    assert_eq!(other.points.points.cols(), ours.labels.len());
+    let mut gaps = 0;
+    for f in 0..ours.frames {
+        for m in 0..ours.labels.len() {
+            let p = &other.points.points[(f, m)];
+            match ours.point(f, m) {
+                Some(want) => {
+                    assert!(p.residual >= 0.0, "frame {f} marker {m}: c3dio sees a gap");
+                    for k in 0..3 {
+                        assert!((p.point[k] as f64 - want[k]).abs() <= 1e-6 * want[k].abs().max(1.0) * 8.0, "frame {f} marker {m}");
+                    }
+                }
+                None => {
+                    assert!(p.residual < 0.0, "frame {f} marker {m}: gap must read as invalid");
+                    gaps += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(gaps, ours.gaps_per_marker().iter().sum::<usize>());
+    let alabels: Vec<String> = other.analog.labels.iter().map(|l| l.trim().to_string()).collect();
+    assert_eq!(alabels, ours.analog_labels);
+    assert_eq!(other.analog.rate, 1200.0);
+    assert_eq!(other.analog.analog.rows(), ours.analog[0].len());
+    for (c, channel) in ours.analog.iter().enumerate() {
+        for (s, want) in channel.iter().enumerate() {
+            assert!((other.analog.analog[(s, c)] - want).abs() < 1e-6, "analog {c} sample {s}");
+        }
+    }
+}

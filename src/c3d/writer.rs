@@ -247,6 +247,9 @@ fn parameter_section(c: &C3d, data_start: usize) -> (Vec<u8>, usize) {
     if !c.analog.is_empty() {
         w.texts(ANALOG, "LABELS", &c.analog_labels);
         w.texts(ANALOG, "DESCRIPTIONS", &vec![String::new(); c.analog.len()]);
+        // The in-memory type carries no analog units; the twin's channels are volts.
+        // ANALOG:UNITS is a standard parameter (c3dio refuses a file without it).
+        w.texts(ANALOG, "UNITS", &vec!["V".to_string(); c.analog.len()]);
         w.floats(ANALOG, "SCALE", &vec![1.0; c.analog.len()]);
         w.int16s(ANALOG, "OFFSET", &vec![0; c.analog.len()]);
     }
