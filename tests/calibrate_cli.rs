@@ -87,6 +87,18 @@ fn calibrate_refuses_bad_weights_short_and_moving_recordings() {
     assert!(stderr.contains("weights.json") && stderr.contains("thumb"), "{stderr}");
     assert!(!dir.path().join("links.json").exists(), "nothing written on error");
 
+    // A digit the device does not have.
+    std::fs::write(&w, r#"{"pinky": [1, 1, 1, 1, 1, 1]}"#).unwrap();
+    let out = calibrate(dir.path(), &["--weights", w.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("weights.json") && stderr.contains("no digit 'pinky'"), "{stderr}");
+    // Negative weights.
+    std::fs::write(&w, r#"{"index": [1, 1, -1, 1, 1, 1]}"#).unwrap();
+    let out = calibrate(dir.path(), &["--weights", w.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!dir.path().join("links.json").exists());
+
     write_recordings(dir.path(), 0.0, 0.5);
     let out = calibrate(dir.path(), &[]);
     let stderr = String::from_utf8_lossy(&out.stderr);
