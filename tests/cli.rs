@@ -24,6 +24,20 @@ fn p(path: &Path) -> &str {
     path.to_str().unwrap()
 }
 
+/// `exocal track` with the twin device, file in and file out.
+fn track(links: &Path, input: &Path, output: &Path) -> std::process::Output {
+    exocal(&["track", "--device", p(&device_path()), "--links", p(links), "--input", p(input), "--output", p(output)])
+}
+
+/// A links file with only the index's nominal links, in `dir`.
+fn index_only_links(dir: &Path, dev: &Device) -> PathBuf {
+    let path = dir.join("links.json");
+    let mut links = LinksFile::nominal(dev, None);
+    links.digits.retain(|k, _| k == "index");
+    links.save(&path).unwrap();
+    path
+}
+
 /// Poses along a flex–extend path for every digit, and the recording built from them
 /// with the inverse model and the given links.
 fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec<(String, Vec<[f64; 3]>)> {
@@ -81,17 +95,7 @@ fn track_returns_the_poses_the_recording_was_built_from() {
     let rec = dir.path().join("rec.csv");
     let poses = build_recording(&dev, &links, 400, &rec);
     let out = dir.path().join("out.csv");
-    let o = exocal(&[
-        "track",
-        "--device",
-        p(&device_path()),
-        "--links",
-        p(&links_path),
-        "--input",
-        p(&rec),
-        "--output",
-        p(&out),
-    ]);
+    let o = track(&links_path, &rec, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (header, rows) = read_csv(&out);
     assert_eq!(rows.len(), 400);
@@ -127,10 +131,7 @@ fn track_returns_the_poses_the_recording_was_built_from() {
 fn track_streams_a_row_out_per_row_in() {
     let dir = tempfile::tempdir().unwrap();
     let dev = Device::load(&device_path()).unwrap();
-    let mut links = LinksFile::nominal(&dev, None);
-    links.digits.retain(|k, _| k == "index");
-    let links_path = dir.path().join("links.json");
-    links.save(&links_path).unwrap();
+    let links_path = index_only_links(dir.path(), &dev);
     let rec = dir.path().join("rec.csv");
     build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
     let text = std::fs::read_to_string(&rec).unwrap();
@@ -169,24 +170,11 @@ fn track_streams_a_row_out_per_row_in() {
 fn expect_track_error(csv: &str, want: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let dev = Device::load(&device_path()).unwrap();
-    let links_path = dir.path().join("links.json");
-    let mut links = LinksFile::nominal(&dev, None);
-    links.digits.retain(|k, _| k == "index");
-    links.save(&links_path).unwrap();
+    let links_path = index_only_links(dir.path(), &dev);
     let rec = dir.path().join("bad.csv");
     std::fs::write(&rec, csv).unwrap();
     let out = dir.path().join("out.csv");
-    let o = exocal(&[
-        "track",
-        "--device",
-        p(&device_path()),
-        "--links",
-        p(&links_path),
-        "--input",
-        p(&rec),
-        "--output",
-        p(&out),
-    ]);
+    let o = track(&links_path, &rec, &out);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("bad.csv"), "{err}");
@@ -258,17 +246,7 @@ fn track_rejects_bad_links_files() {
         let lp = dir.path().join(format!("links{i}.json"));
         links.save(&lp).unwrap();
         let out = dir.path().join("out.csv");
-        let o = exocal(&[
-            "track",
-            "--device",
-            p(&device_path()),
-            "--links",
-            p(&lp),
-            "--input",
-            p(&rec),
-            "--output",
-            p(&out),
-        ]);
+        let o = track(&lp, &rec, &out);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(&format!("links{i}.json")) && err.contains(want), "case {i}: {err}");
@@ -280,24 +258,11 @@ fn track_rejects_bad_links_files() {
 fn track_ignores_extra_columns_with_one_notice() {
     let dir = tempfile::tempdir().unwrap();
     let dev = Device::load(&device_path()).unwrap();
-    let links_path = dir.path().join("links.json");
-    let mut links = LinksFile::nominal(&dev, None);
-    links.digits.retain(|k, _| k == "index");
-    links.save(&links_path).unwrap();
+    let links_path = index_only_links(dir.path(), &dev);
     let rec = dir.path().join("rec.csv");
     std::fs::write(&rec, format!("{HEADER},index_abduction,motor_current_1\n0,0,-0.87,34.37,117.7,61.2,3.5,n/a\n0.002,1,-0.87,34.37,117.7,61.2,3.5,0.1\n")).unwrap();
     let out = dir.path().join("out.csv");
-    let o = exocal(&[
-        "track",
-        "--device",
-        p(&device_path()),
-        "--links",
-        p(&links_path),
-        "--input",
-        p(&rec),
-        "--output",
-        p(&out),
-    ]);
+    let o = track(&links_path, &rec, &out);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert_eq!(err.matches("notice").count(), 1, "{err}");
