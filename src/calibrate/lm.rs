@@ -55,7 +55,7 @@ pub struct SolverSettings {
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        SolverSettings { gtol: 1e-12, xtol: 1e-10, ftol: 1e-12, max_iter: 200, initial_damping: 1e-3 }
+        SolverSettings { gtol: 1e-12, xtol: 1e-8, ftol: 1e-9, max_iter: 200, initial_damping: 1e-3 }
     }
 }
 
