@@ -276,3 +276,49 @@ fn input_checks_refuse_short_and_moving_flat_phases() {
     let e = input::check_phase(&short, &c, true).unwrap_err();
     assert!(e.contains("too short") && e.contains("40 samples"), "{e}");
 }
+
+/// Issue 5's recovery test on the twin's own calibration trials: with every twin error
+/// off and λ = 0, the flat and MCP-flexion recordings give back the true links that the
+/// protocol determines (index x1, y1, y2, y3, x2 + x3; thumb y1, y2, x3, y3, x4, y4,
+/// x1 − x2) within 0.05 mm, at a cost below 1e-10.
+#[test]
+fn recovery_from_the_twins_error_free_calibration_trials() {
+    use crate::study::data::{CalibrationData, PhaseData};
+    use crate::twin::cohort::Cohort;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut c = Cohort::load(&root.join("datasets/maestro-twin/cohort.toml")).unwrap();
+    c.spec.errors.disable_all();
+    c.spec.subjects.truncate(2);
+    let ids: Vec<String> = c.spec.subjects.iter().map(|s| s.id.clone()).collect();
+    c.spec.streams.subjects_without_sync.retain(|id| ids.contains(id));
+    let dev = Device::load(&c.device_path).unwrap();
+    let subjects = crate::twin::simulate_cohort(&c, &dev).unwrap();
+    let decimate = 5; // 500 Hz → 100 Hz
+    for s in &subjects {
+        let trial = |name: &str| s.trials.iter().find(|t| t.plan.name == name).unwrap();
+        let (flat, mcp) = (trial("flat"), trial("mcp_flexion"));
+        for (d, digit) in crate::twin::DIGITS.iter().enumerate() {
+            let m = dev.digit(digit).unwrap();
+            let phase = |t: &crate::twin::TrialOut| PhaseData {
+                time_s: t.time_s.iter().step_by(decimate).copied().collect(),
+                sensors: t.readings[d].iter().step_by(decimate).copied().collect(),
+            };
+            let data = CalibrationData { flat: phase(flat), mcp: phase(mcp) };
+            let truth = &flat.links_mm[d];
+            assert_eq!(truth, &mcp.links_mm[d], "no slippage between the two calibration trials");
+            let l2 = s.truth[d].segments_mm[1];
+            let w = vec![1.0; problem::n_terms(m.kind)];
+            let cal = calibrate_digit(m, &data, &w, s.spec.hand_length_cm, l2, &settings(PriorSettings::none()));
+            let x = &cal.links_mm;
+            assert!(cal.solve.cost < 1e-10, "{} {digit}: cost {}", s.spec.id, cal.solve.cost);
+            let (exact, combo): (&[usize], f64) = match m.kind {
+                crate::model::DigitKind::Finger => (&[0, 1, 3, 5], (x[2] + x[4]) - (truth[2] + truth[4])),
+                crate::model::DigitKind::Thumb => (&[1, 3, 4, 5, 6, 7], (x[0] - x[2]) - (truth[0] - truth[2])),
+            };
+            for &i in exact {
+                assert!((x[i] - truth[i]).abs() < 0.05, "{} {digit} link {i}: {} vs {}", s.spec.id, x[i], truth[i]);
+            }
+            assert!(combo.abs() < 0.05, "{} {digit}: determined combination off by {combo}", s.spec.id);
+        }
+    }
+}
