@@ -13,7 +13,7 @@
 
 use crate::error::{Error, Result};
 use crate::mocap::GapStats;
-use crate::study::data::Task;
+use crate::protocol::Task;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

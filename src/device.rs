@@ -67,14 +67,6 @@ pub struct Device {
     pub digits: BTreeMap<String, DigitModel>,
 }
 
-/// Sensor names each digit kind must have, in order.
-pub fn required_sensors(kind: DigitKind) -> &'static [&'static str] {
-    match kind {
-        DigitKind::Finger => &["alpha2", "beta2", "delta1", "delta2"],
-        DigitKind::Thumb => &["alpha2", "beta2", "gamma2", "delta1", "delta2p"],
-    }
-}
-
 impl Device {
     /// Load and check a device TOML file.
     pub fn load(path: &Path) -> Result<Device> {
@@ -89,7 +81,7 @@ impl Device {
             return Err("no [digits.*] table".into());
         }
         for (name, d) in spec.digits {
-            let model = DigitModel::from_spec(&name, &d).map_err(|m| format!("digit '{name}': {m}"))?;
+            let model = digit_model(&name, &d).map_err(|m| format!("digit '{name}': {m}"))?;
             digits.insert(name, model);
         }
         Ok(Device { name: spec.name, digits })
@@ -104,5 +96,83 @@ impl Device {
                 self.digits.keys().cloned().collect::<Vec<_>>().join(", ")
             )
         })
+    }
+}
+
+/// Check one digit's description and build its model.
+fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, String> {
+    let kind = d.kind;
+    check_positive("b1_mm", d.b1_mm)?;
+    let want_loops = kind.n_joints() - 1;
+    if d.loops_mm.len() != want_loops {
+        return Err(format!(
+            "loops_mm must list {want_loops} (d, a) pair(s) for a {kind:?}, found {}",
+            d.loops_mm.len()
+        ));
+    }
+    for (k, l) in d.loops_mm.iter().enumerate() {
+        check_positive(&format!("loops_mm[{k}] d"), l[0])?;
+        check_positive(&format!("loops_mm[{k}] a"), l[1])?;
+    }
+    if d.nominal_links_mm.len() != kind.n_links() {
+        return Err(format!(
+            "nominal_links_mm must have {} values for a {kind:?}, found {}",
+            kind.n_links(),
+            d.nominal_links_mm.len()
+        ));
+    }
+    if d.nominal_links_mm.iter().any(|v| !v.is_finite()) {
+        return Err("nominal_links_mm has a non-finite value".into());
+    }
+    check_positive("nominal_links_mm x2 (segment-1 length)", d.nominal_links_mm[2])?;
+    for (i, s) in d.nominal_segments_mm.iter().enumerate() {
+        check_positive(&format!("nominal_segments_mm[{i}]"), *s)?;
+    }
+    for (i, s) in d.segment_ratios.iter().enumerate() {
+        check_positive(&format!("segment_ratios[{i}]"), *s)?;
+    }
+    check_positive("reference_hand_length_cm", d.reference_hand_length_cm)?;
+    if d.joints.len() != kind.n_joints() || d.rom_deg.len() != kind.n_joints() {
+        return Err(format!("joints and rom_deg must have {} entries", kind.n_joints()));
+    }
+    let want = kind.sensor_names();
+    if d.sensors.iter().map(String::as_str).ne(want.iter().copied()) {
+        return Err(format!("sensors must be {want:?}, found {:?}", d.sensors));
+    }
+    if d.sensor_range_deg.len() != want.len() {
+        return Err(format!("sensor_range_deg must have {} entries", want.len()));
+    }
+    let ordered = |r: &[f64; 2]| r[0].is_finite() && r[1].is_finite() && r[0] < r[1];
+    if !d.rom_deg.iter().all(ordered) || !d.sensor_range_deg.iter().all(ordered) {
+        return Err("every range must be [low, high] with low < high".into());
+    }
+    if kind == DigitKind::Finger && !(d.k_dip.is_finite() && d.k_dip >= 0.0) {
+        return Err(format!("k_dip must be >= 0, found {}", d.k_dip));
+    }
+    let rad = |r: &[f64; 2]| (r[0].to_radians(), r[1].to_radians());
+    Ok(DigitModel {
+        name: name.to_string(),
+        kind,
+        psi0: d.psi0_deg.to_radians(),
+        b1: d.b1_mm,
+        loop2: (d.loops_mm[0][0], d.loops_mm[0][1]),
+        loop3: d.loops_mm.get(1).map(|l| (l[0], l[1])),
+        k_dip: d.k_dip,
+        nominal_links: d.nominal_links_mm.clone(),
+        nominal_segments: d.nominal_segments_mm,
+        reference_hand_length_cm: d.reference_hand_length_cm,
+        segment_ratios: d.segment_ratios,
+        joints: d.joints.clone(),
+        rom: d.rom_deg.iter().map(rad).collect(),
+        sensors: d.sensors.clone(),
+        sensor_range: d.sensor_range_deg.iter().map(rad).collect(),
+    })
+}
+
+fn check_positive(what: &str, v: f64) -> std::result::Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{what} must be a positive length, found {v}"))
     }
 }

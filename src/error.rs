@@ -26,9 +26,11 @@ pub enum Error {
     /// Inconsistent or invalid arguments or settings not tied to one file.
     #[error("{0}")]
     Usage(String),
-    /// A C3D file could not be read or written.
+    /// A file format's own error (e.g. [`C3dError`](crate::c3d::C3dError)), converted by
+    /// `From` in the module that owns the format; its message already names the file and
+    /// the place in it.
     #[error(transparent)]
-    C3d(#[from] crate::c3d::C3dError),
+    Format(Box<dyn std::error::Error + Send + Sync + 'static>),
     /// The work ran but a check it performs failed (exit status 1).
     #[error("check failed: {0}")]
     CheckFailed(String),

@@ -13,35 +13,9 @@ use crate::error::{Error, Result};
 use crate::model::{DigitModel, Sensors};
 use crate::plot::{palette, save_figure, Figure, Panel, Series};
 use serde::{Deserialize, Serialize};
+
+pub use crate::settings::SensitivitySettings;
 use std::path::Path;
-
-/// Settings of the analysis (a `[sensitivity]` table of the pipeline file).
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct SensitivitySettings {
-    /// Digit to analyse.
-    pub digit: String,
-    /// Perturbations \[%\], e.g. −10 … 10.
-    pub perturbations_pct: Vec<f64>,
-    /// End of the MCP ramp \[deg\] (from 0).
-    pub mcp_end_deg: f64,
-    /// End of the PIP ramp \[deg\] (from 0).
-    pub pip_end_deg: f64,
-    /// Number of poses along the motion.
-    pub samples: usize,
-}
-
-impl Default for SensitivitySettings {
-    fn default() -> Self {
-        SensitivitySettings {
-            digit: "index".into(),
-            perturbations_pct: (-5..=5).map(|k| 2.0 * k as f64).collect(),
-            mcp_end_deg: 70.0,
-            pip_end_deg: 80.0,
-            samples: 200,
-        }
-    }
-}
 
 /// One link at one perturbation.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -173,7 +147,7 @@ pub fn figure(s: &Sensitivity) -> Figure {
 /// The `[sensitivity]` table of a pipeline file (defaults when it has none); the whole
 /// file is checked as the study reads it.
 pub fn settings_from_pipeline(path: &Path) -> Result<SensitivitySettings> {
-    Ok(crate::study::settings::Pipeline::load(path)?.sensitivity)
+    Ok(crate::settings::Pipeline::load(path)?.sensitivity)
 }
 
 /// `exocal sensitivity --device FILE [--pipeline FILE] --out FILE.json [--figure STEM]`.

@@ -24,7 +24,7 @@ use crate::artifacts::{self, Role, Summary, Table, TrialSummary};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::Sensors;
-use crate::study::data::{SyncResult, Task};
+use crate::protocol::{SyncResult, Task};
 use rayon::prelude::*;
 use std::path::Path;
 

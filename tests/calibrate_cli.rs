@@ -33,7 +33,7 @@ fn write_recordings(dir: &Path, flat_motion_deg: f64, flat_seconds: f64) -> Devi
         phases.push((name, m.kind, data));
     }
     for (file, flat) in [("flat.csv", true), ("mcp.csv", false)] {
-        let p = |d: &exocal::study::data::CalibrationData| if flat { d.flat.clone() } else { d.mcp.clone() };
+        let p = |d: &exocal::protocol::CalibrationData| if flat { d.flat.clone() } else { d.mcp.clone() };
         let ph: Vec<_> = phases.iter().map(|(n, k, d)| (*n, *k, p(d))).collect();
         let digits: Vec<_> = ph.iter().map(|(n, k, d)| (*n, *k, d.sensors.as_slice())).collect();
         write_exo_csv(&dir.join(file), &ph[0].2.time_s, None, &digits, &dev).unwrap();

@@ -4,7 +4,7 @@
 use exocal::artifacts::{self, Summary, Table};
 use exocal::c3d::C3d;
 use exocal::device::Device;
-use exocal::study::data::SyncResult;
+use exocal::protocol::SyncResult;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -53,3 +53,9 @@ impl C3dError {
         C3dError::Write { file: file.to_string(), message: message.into() }
     }
 }
+
+impl From<C3dError> for crate::error::Error {
+    fn from(e: C3dError) -> Self {
+        crate::error::Error::Format(Box::new(e))
+    }
+}

@@ -3,43 +3,10 @@
 //! be trusted with them (long enough; the flat phase really static).
 
 use crate::error::{Error, Result};
+use crate::protocol::{CalibrationData, PhaseData};
 use crate::recording::ExoRecording;
-use crate::study::data::{CalibrationData, PhaseData};
-use serde::{Deserialize, Serialize};
 
-/// Checks on calibration recordings (pipeline file `[study.calibration.checks]`).
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct InputChecks {
-    /// Minimum duration of each phase \[s\].
-    pub min_duration_s: f64,
-    /// Minimum samples of each phase after decimation.
-    pub min_samples: usize,
-    /// Maximum range (max − min) of the α2 sensor over the flat phase \[deg\].
-    pub flat_max_alpha2_range_deg: f64,
-}
-
-impl Default for InputChecks {
-    fn default() -> Self {
-        InputChecks { min_duration_s: 1.0, min_samples: 50, flat_max_alpha2_range_deg: 3.0 }
-    }
-}
-
-impl InputChecks {
-    /// Check ranges; the message names the key.
-    pub fn check(&self) -> std::result::Result<(), String> {
-        if !(self.min_duration_s.is_finite() && self.min_duration_s >= 0.0) {
-            return Err(format!("checks.min_duration_s must be >= 0, found {}", self.min_duration_s));
-        }
-        if !(self.flat_max_alpha2_range_deg.is_finite() && self.flat_max_alpha2_range_deg > 0.0) {
-            return Err(format!(
-                "checks.flat_max_alpha2_range_deg must be > 0, found {}",
-                self.flat_max_alpha2_range_deg
-            ));
-        }
-        Ok(())
-    }
-}
+pub use crate::settings::InputChecks;
 
 /// Keep every k-th sample, `k = max(1, round(rate / decimate_hz))`, the rate estimated
 /// from the median sample interval.

@@ -21,6 +21,8 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+pub use crate::settings::SolverSettings;
+
 /// A least-squares problem: residuals, cost and normal equations at a point.
 pub trait LeastSquares {
     /// Number of parameters n.
@@ -35,48 +37,6 @@ pub trait LeastSquares {
     fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize);
     /// The full Jacobian (m×n).
     fn jacobian(&self, x: &[f64]) -> DMatrix<f64>;
-}
-
-/// Solver tolerances (pipeline file `[study.calibration.solver]`).
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct SolverSettings {
-    /// Gradient tolerance on `‖Jᵀr‖∞`.
-    pub gtol: f64,
-    /// Relative step tolerance.
-    pub xtol: f64,
-    /// Relative cost-decrease tolerance.
-    pub ftol: f64,
-    /// Maximum number of trial steps.
-    pub max_iter: usize,
-    /// Initial damping μ0 (relative to the Marquardt scaling).
-    pub initial_damping: f64,
-}
-
-impl Default for SolverSettings {
-    fn default() -> Self {
-        SolverSettings { gtol: 1e-12, xtol: 1e-8, ftol: 1e-9, max_iter: 200, initial_damping: 1e-3 }
-    }
-}
-
-impl SolverSettings {
-    /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
-        for (name, v) in
-            [("gtol", self.gtol), ("xtol", self.xtol), ("ftol", self.ftol), ("initial_damping", self.initial_damping)]
-        {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("solver.{name} must be a finite number >= 0, found {v}"));
-            }
-        }
-        if self.initial_damping == 0.0 {
-            return Err("solver.initial_damping must be > 0".into());
-        }
-        if self.max_iter == 0 {
-            return Err("solver.max_iter must be >= 1".into());
-        }
-        Ok(())
-    }
 }
 
 /// Which convergence test fired.

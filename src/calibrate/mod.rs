@@ -22,51 +22,14 @@ pub mod run;
 pub mod synthetic;
 
 use crate::model::DigitModel;
-use crate::study::data::CalibrationData;
+use crate::protocol::CalibrationData;
 use serde::{Deserialize, Serialize};
 
+pub use crate::settings::CalibrationSettings;
 pub use diagnostics::Identifiability;
 pub use input::InputChecks;
 pub use lm::{Criterion, LmResult, SolverSettings, Termination};
 pub use problem::{CalibrationProblem, Prior, PriorSettings};
-
-/// Everything a calibration needs besides its data and weights (pipeline file,
-/// `[study.calibration]`; the defaults equal `pipelines/paper.toml`).
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct CalibrationSettings {
-    /// Rate the calibration recordings are decimated to \[Hz\].
-    pub decimate_hz: f64,
-    /// Solver tolerances.
-    pub solver: SolverSettings,
-    /// The prior on the links (SPEC.md §3).
-    pub prior: PriorSettings,
-    /// Checks on the calibration recordings.
-    pub checks: InputChecks,
-}
-
-impl Default for CalibrationSettings {
-    fn default() -> Self {
-        CalibrationSettings {
-            decimate_hz: 100.0,
-            solver: SolverSettings::default(),
-            prior: PriorSettings::default(),
-            checks: InputChecks::default(),
-        }
-    }
-}
-
-impl CalibrationSettings {
-    /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
-        if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0) {
-            return Err(format!("decimate_hz must be a positive rate, found {}", self.decimate_hz));
-        }
-        self.solver.check()?;
-        self.prior.check()?;
-        self.checks.check()
-    }
-}
 
 /// One digit's calibration: the solver's result and the identifiability at the optimum.
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -21,58 +21,11 @@ use super::lm::LeastSquares;
 use crate::geometry::wrap;
 use crate::model::jacobian::forward_grad;
 use crate::model::{DigitKind, DigitModel, Sensors};
-use crate::study::data::CalibrationData;
+use crate::protocol::CalibrationData;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-/// Prior settings (pipeline file `[study.calibration.prior]`, SPEC.md §3).
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct PriorSettings {
-    /// σ of the x2 (segment-1 length) prior as a fraction of its anthropometric mean.
-    pub x2_sigma_fraction: f64,
-    /// λ of the x2 prior.
-    pub x2_lambda: f64,
-    /// σ of every other link's prior, around its nominal value \[mm\].
-    pub other_sigma_mm: f64,
-    /// λ of every other link's prior.
-    pub other_lambda: f64,
-}
-
-impl Default for PriorSettings {
-    fn default() -> Self {
-        PriorSettings { x2_sigma_fraction: 0.04, x2_lambda: 1.0, other_sigma_mm: 5.0, other_lambda: 1e-6 }
-    }
-}
-
-impl PriorSettings {
-    /// The paper's cost exactly: no prior.
-    pub fn none() -> Self {
-        PriorSettings { x2_lambda: 0.0, other_lambda: 0.0, ..Self::default() }
-    }
-
-    /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
-        let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("prior.{name} must be > 0, found {v}"))
-            }
-        };
-        let nonneg = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("prior.{name} must be >= 0, found {v}"))
-            }
-        };
-        pos("x2_sigma_fraction", self.x2_sigma_fraction)?;
-        pos("other_sigma_mm", self.other_sigma_mm)?;
-        nonneg("x2_lambda", self.x2_lambda)?;
-        nonneg("other_lambda", self.other_lambda)
-    }
-}
+pub use crate::settings::PriorSettings;
 
 /// The resolved prior of one digit: per link mean p̄ \[mm\], σ \[mm\] and λ.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -11,8 +11,8 @@ use super::{calibrate_digit, diagnostics, problem, CalibrationProblem, Calibrati
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::links::{DigitLinks, LinksFile};
+use crate::protocol::CalibrationData;
 use crate::recording::ExoRecording;
-use crate::study::data::CalibrationData;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -90,7 +90,7 @@ pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec
 /// Calibration settings from a pipeline file, or the defaults.
 pub fn load_settings(pipeline: Option<&Path>) -> Result<CalibrationSettings> {
     match pipeline {
-        Some(p) => Ok(crate::study::settings::Pipeline::load(p)?.study.calibration),
+        Some(p) => Ok(crate::settings::Pipeline::load(p)?.study.calibration),
         None => Ok(CalibrationSettings::default()),
     }
 }

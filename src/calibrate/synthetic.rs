@@ -4,7 +4,7 @@
 //! tracking repetitions of 4 s, a minimum-jerk flex–extend from the flat pose.
 
 use crate::model::{DigitKind, DigitModel, InverseError, Sensors};
-use crate::study::data::{CalibrationData, PhaseData, Task, TrackingTrial};
+use crate::protocol::{CalibrationData, PhaseData, Task, TrackingTrial};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

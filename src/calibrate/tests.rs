@@ -283,7 +283,7 @@ fn input_checks_refuse_short_and_moving_flat_phases() {
 /// x1 − x2) within 0.05 mm, at a cost below 1e-10.
 #[test]
 fn recovery_from_the_twins_error_free_calibration_trials() {
-    use crate::study::data::{CalibrationData, PhaseData};
+    use crate::protocol::{CalibrationData, PhaseData};
     use crate::twin::cohort::Cohort;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut c = Cohort::load(&root.join("datasets/maestro-twin/cohort.toml")).unwrap();

@@ -6,7 +6,6 @@
 //! absolute angle `φ1 = ψ0 − θ1`, `φk = φ(k−1) − θk`, so flexion is positive.
 
 use super::{rrpr, rrrr};
-use crate::device::{required_sensors, DigitSpec};
 use crate::geometry::{c, e, wrap, Real, V2};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
@@ -41,6 +40,14 @@ impl DigitKind {
         match self {
             DigitKind::Finger => 4,
             DigitKind::Thumb => 5,
+        }
+    }
+    /// Sensor channel names in recording order (finger: alpha2, beta2, delta1, delta2;
+    /// thumb: alpha2, beta2, gamma2, delta1, delta2p).
+    pub fn sensor_names(self) -> &'static [&'static str] {
+        match self {
+            DigitKind::Finger => &["alpha2", "beta2", "delta1", "delta2"],
+            DigitKind::Thumb => &["alpha2", "beta2", "gamma2", "delta1", "delta2p"],
         }
     }
     /// Names of the virtual links, for messages and reports.
@@ -158,85 +165,7 @@ pub struct DigitModel {
     pub sensor_range: Vec<(f64, f64)>,
 }
 
-fn check_positive(what: &str, v: f64) -> Result<(), String> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(format!("{what} must be a positive length, found {v}"))
-    }
-}
-
 impl DigitModel {
-    /// Check one digit's description.
-    pub fn from_spec(name: &str, d: &DigitSpec) -> Result<DigitModel, String> {
-        let kind = d.kind;
-        check_positive("b1_mm", d.b1_mm)?;
-        let want_loops = kind.n_joints() - 1;
-        if d.loops_mm.len() != want_loops {
-            return Err(format!(
-                "loops_mm must list {want_loops} (d, a) pair(s) for a {kind:?}, found {}",
-                d.loops_mm.len()
-            ));
-        }
-        for (k, l) in d.loops_mm.iter().enumerate() {
-            check_positive(&format!("loops_mm[{k}] d"), l[0])?;
-            check_positive(&format!("loops_mm[{k}] a"), l[1])?;
-        }
-        if d.nominal_links_mm.len() != kind.n_links() {
-            return Err(format!(
-                "nominal_links_mm must have {} values for a {kind:?}, found {}",
-                kind.n_links(),
-                d.nominal_links_mm.len()
-            ));
-        }
-        if d.nominal_links_mm.iter().any(|v| !v.is_finite()) {
-            return Err("nominal_links_mm has a non-finite value".into());
-        }
-        check_positive("nominal_links_mm x2 (segment-1 length)", d.nominal_links_mm[2])?;
-        for (i, s) in d.nominal_segments_mm.iter().enumerate() {
-            check_positive(&format!("nominal_segments_mm[{i}]"), *s)?;
-        }
-        for (i, s) in d.segment_ratios.iter().enumerate() {
-            check_positive(&format!("segment_ratios[{i}]"), *s)?;
-        }
-        check_positive("reference_hand_length_cm", d.reference_hand_length_cm)?;
-        if d.joints.len() != kind.n_joints() || d.rom_deg.len() != kind.n_joints() {
-            return Err(format!("joints and rom_deg must have {} entries", kind.n_joints()));
-        }
-        let want = required_sensors(kind);
-        if d.sensors.iter().map(String::as_str).ne(want.iter().copied()) {
-            return Err(format!("sensors must be {want:?}, found {:?}", d.sensors));
-        }
-        if d.sensor_range_deg.len() != want.len() {
-            return Err(format!("sensor_range_deg must have {} entries", want.len()));
-        }
-        let ordered = |r: &[f64; 2]| r[0].is_finite() && r[1].is_finite() && r[0] < r[1];
-        if !d.rom_deg.iter().all(ordered) || !d.sensor_range_deg.iter().all(ordered) {
-            return Err("every range must be [low, high] with low < high".into());
-        }
-        if kind == DigitKind::Finger && !(d.k_dip.is_finite() && d.k_dip >= 0.0) {
-            return Err(format!("k_dip must be >= 0, found {}", d.k_dip));
-        }
-        let rad = |r: &[f64; 2]| (r[0].to_radians(), r[1].to_radians());
-        Ok(DigitModel {
-            name: name.to_string(),
-            kind,
-            psi0: d.psi0_deg.to_radians(),
-            b1: d.b1_mm,
-            loop2: (d.loops_mm[0][0], d.loops_mm[0][1]),
-            loop3: d.loops_mm.get(1).map(|l| (l[0], l[1])),
-            k_dip: d.k_dip,
-            nominal_links: d.nominal_links_mm.clone(),
-            nominal_segments: d.nominal_segments_mm,
-            reference_hand_length_cm: d.reference_hand_length_cm,
-            segment_ratios: d.segment_ratios,
-            joints: d.joints.clone(),
-            rom: d.rom_deg.iter().map(rad).collect(),
-            sensors: d.sensors.clone(),
-            sensor_range: d.sensor_range_deg.iter().map(rad).collect(),
-        })
-    }
-
     /// Whether sensor `k`'s reading \[rad\] lies inside its mechanical range. The reading is
     /// first wrapped to within ±180° of the range's centre, so a range may cross ±180°
     /// (the thumb's δ2' does) and a wrapped reading of such a sensor is still accepted.

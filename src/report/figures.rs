@@ -12,13 +12,13 @@
 //! - beyond the paper: `convergence` (best weight-search score vs draws) and
 //!   `loso_vs_insample` (cohort MAE change, Even / Opt. / LOSO).
 
-use super::summary::{Method, Metric, PinchDigit, Summary};
 use crate::error::{Error, Result};
 use crate::plot::{
     palette, BarChart, BarGroup, Corner, DrawResult, Figure, LegendEntry, LineStyle, Panel, RGBColor, Render, Scene,
     Series,
 };
 use crate::sensitivity::Sensitivity;
+use crate::study::summary::{Method, Metric, PinchDigit, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::{DrawingArea, DrawingBackend};
 use std::path::{Path, PathBuf};

@@ -3,8 +3,8 @@
 //! relative to the page, with a caption each and the paper's numbers beside ours.
 
 use super::figures::FigureEntry;
-use super::summary::Summary;
 use super::tables::{html_escape, Table};
+use crate::study::summary::Summary;
 use std::fmt::Write as _;
 
 const CSS: &str = "body{font-family:'DejaVu Sans',Helvetica,Arial,sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}

@@ -1,5 +1,5 @@
 //! `exocal report` (SPEC.md §4, §6, §7): every table and figure of the study, drawn from
-//! `reports/summary.json` ([`summary::Summary`], whose schema this module owns) and
+//! `reports/summary.json` ([`Summary`], whose schema the study owns in [`crate::study::summary`]; this module reads it and draws it) and
 //! `reports/sensitivity.json`, with the paper's published numbers
 //! (`pipelines/paper-published.toml`, [`published`]) beside ours, gathered in one
 //! self-contained `reports/index.html`.
@@ -17,11 +17,10 @@
 pub mod figures;
 pub mod html;
 pub mod published;
-pub mod summary;
 pub mod tables;
 
+pub use crate::study::summary::Summary;
 pub use published::Published;
-pub use summary::Summary;
 
 use crate::error::Result;
 use crate::sensitivity::Sensitivity;

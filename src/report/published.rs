@@ -2,8 +2,8 @@
 //! averages its text states, read at report time and shown beside exocal's own numbers.
 //! External facts, never golden values.
 
-use super::summary::{Metrics, Summary};
 use crate::error::{Error, Result};
+use crate::study::summary::{Metrics, Summary};
 use serde::Deserialize;
 use std::path::Path;
 

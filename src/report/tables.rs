@@ -5,8 +5,8 @@
 //! `BTreeMap` order, the summary's subject order).
 
 use super::published::Published;
-use super::summary::{Method, Metric, Summary};
 use crate::error::Result;
+use crate::study::summary::{Method, Metric, Summary};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -343,7 +343,7 @@ pub fn table2_loso(s: &Summary) -> Table {
 fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> Table {
     let mut columns = hand_columns();
     columns.extend(pct_columns(methods));
-    let row = |label: &str, hl: f64, hw: f64, pct: &super::summary::PctByMethod| -> Vec<Cell> {
+    let row = |label: &str, hl: f64, hw: f64, pct: &crate::study::summary::PctByMethod| -> Vec<Cell> {
         let mut r: Vec<Cell> = vec![label.into(), hl.into(), hw.into()];
         for m in Metric::ALL {
             for meth in methods {
@@ -377,7 +377,7 @@ pub fn table2_vs_paper(s: &Summary, p: &Published) -> Table {
         }
     }
     let row = |label: &str,
-               ours: (f64, f64, &super::summary::PctByMethod),
+               ours: (f64, f64, &crate::study::summary::PctByMethod),
                paper: Option<&super::published::PublishedRow>|
      -> Vec<Cell> {
         let nan = f64::NAN;

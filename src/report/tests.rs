@@ -1,8 +1,8 @@
 //! Report tests on a small synthetic summary whose numbers come from simple formulas.
 
-use super::summary::*;
 use super::*;
-use crate::study::data::{SyncResult, Task};
+use crate::protocol::{SyncResult, Task};
+use crate::study::summary::*;
 use std::collections::BTreeMap;
 
 fn root() -> PathBuf {

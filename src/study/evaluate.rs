@@ -6,7 +6,7 @@
 //! search's score is the mean of the evaluated joints' MAE.
 
 use crate::model::{DigitKind, DigitModel};
-use crate::study::data::{SubjectData, TrackingTrial};
+use crate::protocol::{SubjectData, TrackingTrial};
 use serde::{Deserialize, Serialize};
 
 /// The scored digits (SPEC.md §4: thumb on task (i), index on tasks (ii) and (iii)).

@@ -14,7 +14,7 @@ use crate::artifacts::{self, Role, Summary, Table};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::Sensors;
-use crate::study::data::{CalibrationData, PhaseData, SubjectData, SyncResult, TrackingTrial};
+use crate::protocol::{CalibrationData, PhaseData, SubjectData, SyncResult, TrackingTrial};
 use crate::sync::interp;
 use std::collections::BTreeMap;
 use std::path::Path;

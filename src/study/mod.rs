@@ -1,15 +1,15 @@
 //! The study of SPEC.md §4: the weight search ([`search`]), averaging ([`average`]) and
 //! validation ([`validate`]) with the tracking errors of [`evaluate`], over the
-//! per-subject data that ingest and sync prepare ([`data`]), with the settings of the
-//! pipeline file ([`settings`]).
+//! per-subject data that ingest and sync prepare ([`crate::protocol::SubjectData`], loaded
+//! by [`load`]), with the settings of the pipeline file ([`crate::settings`]). The study
+//! owns its output schema, `reports/summary.json` ([`summary`]); `report` reads it.
 
 pub mod average;
-pub mod data;
 pub mod evaluate;
 pub mod load;
 pub mod search;
-pub mod settings;
 pub mod stages;
+pub mod summary;
 pub mod validate;
 
 #[cfg(test)]

@@ -9,12 +9,12 @@
 //! draw index) — not on the thread count, the cohort's order, or which subjects run.
 //! The calibrations run in parallel (rayon) and are collected in draw order.
 
-use super::data::SubjectData;
 use super::evaluate::{self, SCORED_DIGITS};
-use super::settings::StudySettings;
 use crate::calibrate::{calibrate_digit, problem::n_terms};
 use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::protocol::SubjectData;
+use crate::settings::StudySettings;
 use rand::distr::{Distribution, Uniform};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -14,18 +14,18 @@
 //! the virtual-hand pinch frame (Fig. 10), with the wall time of each study stage.
 
 use super::average::{run_average, AverageResults};
-use super::data::{SubjectData, Task, TrackingTrial};
 use super::evaluate::segments;
 use super::load::{list_subjects, load_subject};
 use super::search::{run_search, SearchResults};
-use super::settings::{Pipeline, ReportSettings};
 use super::validate::{run_validate, ValidationResults};
 use crate::calibrate::diagnostics;
 use crate::calibrate::problem::{CalibrationProblem, Prior};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::DigitModel;
-use crate::report::summary::{
+use crate::protocol::{SubjectData, Task, TrackingTrial};
+use crate::settings::{Pipeline, ReportSettings};
+use crate::study::summary::{
     ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Pinch, PinchDigit, Settings,
     StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
@@ -72,7 +72,6 @@ pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
     crate::util::write_json(out, &results)?;
     Ok(results)
 }
-
 
 /// The calibrated links of `method` for `digit` in a validation row.
 fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: &str) -> Result<&'a [f64]> {
@@ -250,7 +249,12 @@ pub fn validate(
             id: v.subject.clone(),
             hand_length_cm: v.hand_length_cm,
             hand_width_cm: v.hand_width_cm,
-            mae: MaeByMethod { uncalibrated: v.mae.uncalibrated, even: v.mae.even, optimal: v.mae.optimal, loso: v.mae.loso },
+            mae: MaeByMethod {
+                uncalibrated: v.mae.uncalibrated,
+                even: v.mae.even,
+                optimal: v.mae.optimal,
+                loso: v.mae.loso,
+            },
             sync: s.sync.clone(),
             best_score_by_draw: ByDigit {
                 thumb: digit_search("thumb")?.best_so_far_deg.clone(),

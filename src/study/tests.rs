@@ -1,13 +1,13 @@
 //! Tests of the study stages on small synthetic cohorts built with the inverse model.
 
 use super::average::run_average;
-use super::data::SubjectData;
 use super::search::{draw_weights, run_search, SearchResults};
-use super::settings::StudySettings;
 use super::validate::{run_validate, Mae};
 use crate::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
 use crate::calibrate::CalibrationSettings;
 use crate::device::Device;
+use crate::protocol::SubjectData;
+use crate::settings::StudySettings;
 use std::collections::BTreeMap;
 
 fn device() -> Device {

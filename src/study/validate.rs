@@ -8,20 +8,20 @@
 //! All methods use the subject's thumb L2 (a subject constant, not a virtual link).
 
 use super::average::AverageResults;
-use super::data::SubjectData;
 use super::evaluate::{self, SCORED_DIGITS};
 use super::search::{check_subject, l2_for, select};
-use super::settings::StudySettings;
 use crate::calibrate::{calibrate_digit, problem::n_terms, Termination};
 use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::protocol::SubjectData;
+use crate::settings::StudySettings;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The six numbers of a method (SPEC.md §7 `subjects[].mae.<method>.*`): the summary's
-/// [`Metrics`](crate::report::summary::Metrics).
-pub use crate::report::summary::Metrics as Mae;
+/// [`Metrics`](crate::study::summary::Metrics).
+pub use crate::study::summary::Metrics as Mae;
 
 /// MAE per method.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]

@@ -11,7 +11,7 @@
 //! at once and is back at it at the cycle's end.
 
 use super::cohort::{CohortSpec, TaskPeaks};
-use crate::study::data::Task;
+use crate::protocol::Task;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

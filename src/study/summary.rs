@@ -11,7 +11,7 @@
 //! could not be scored) are written as JSON `null` and read back as NaN.
 
 use crate::error::{Error, Result};
-use crate::study::data::{SyncResult, Task};
+use crate::protocol::{SyncResult, Task};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
