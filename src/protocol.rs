@@ -1,9 +1,11 @@
-//! The in-memory data one subject contributes to the study (SPEC.md §4): the two
-//! calibration phases (exo only) and the tracking trials with mocap references,
-//! already synchronised and resampled to the mocap frames.
+//! The protocol's nouns (SPEC.md §3–§5), shared by every stage below the study: the
+//! tracking [`Task`]s, the calibration phases ([`PhaseData`], [`CalibrationData`], exo
+//! only), the tracking trials with their mocap references ([`TrackingTrial`]), the exo–mocap
+//! [`SyncResult`] and everything one subject contributes to the study ([`SubjectData`]).
 //!
-//! Produced by the ingest/sync stages (`BUILD/<subject>/…` artifacts → [`SubjectData`]);
-//! consumed by the weight search and the validation. No pipeline stage reads the twin's
+//! Produced by the ingest/sync stages (`BUILD/<subject>/…` artifacts → [`SubjectData`]) and
+//! the twin; consumed by calibration, the weight search and the validation. This module
+//! holds types only and imports nothing above the model. No pipeline stage reads the twin's
 //! `truth/`.
 
 use crate::model::Sensors;
