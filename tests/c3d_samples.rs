@@ -1,4 +1,4 @@
-//! The C3D reader against the 13 real sample files of `shared/c3d-samples`, the writer
+//! The C3D reader against the 13 real sample files vendored in `tests/data/c3d/` (provenance and licences in its README.md), the writer
 //! by round trip, and bad input (truncated, corrupted, not C3D).
 //!
 //! Golden values come from an independent decoding written here (`raw`): header words
@@ -9,7 +9,7 @@
 use exocal::c3d::{export_csv, inspect, C3d, Processor};
 use std::path::{Path, PathBuf};
 
-const SAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/c3d-samples");
+const SAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/c3d");
 
 fn sample(name: &str) -> PathBuf {
     Path::new(SAMPLES).join(name)
