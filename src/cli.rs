@@ -1,6 +1,10 @@
 //! Command-line definitions (SPEC.md §7). One library call per subcommand; no science here.
+//!
+//! One convention for every command: `-o/--out` names the output (`--output` is an alias),
+//! `-` is standard input or output wherever a single file is read or written, `-q/--quiet`,
+//! `-v/--verbose` and `-j/--threads` are global, data go to stdout and messages to stderr.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -8,6 +12,25 @@ use std::path::PathBuf;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// No progress bars and no notices on stderr (warnings and errors still appear).
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// More detail on stderr (e.g. every file written); repeat for more.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Worker threads for parallel stages (default: RAYON_NUM_THREADS, else all cores).
+    /// Results do not depend on it.
+    #[arg(short = 'j', long, global = true, value_name = "N")]
+    threads: Option<usize>,
+}
+
+/// A notice on stderr, unless `--quiet`.
+macro_rules! info {
+    ($($t:tt)*) => {
+        if !exocal::progress::quiet() {
+            eprintln!($($t)*);
+        }
+    };
 }
 
 #[derive(Subcommand)]
@@ -21,21 +44,21 @@ enum Command {
         #[arg(long)]
         links: PathBuf,
         /// Exo recording CSV, or `-` for stdin (streams: a row out per row in).
-        #[arg(long, default_value = "-")]
+        #[arg(short, long, default_value = "-")]
         input: String,
         /// Output CSV, or `-` for stdout.
-        #[arg(long, default_value = "-")]
-        output: String,
+        #[arg(short, long, visible_alias = "output", default_value = "-")]
+        out: String,
     },
     /// Calibrate the virtual links from the two protocol recordings of one donning (SPEC §3).
     Calibrate {
         /// Device description (TOML).
         #[arg(long)]
         device: PathBuf,
-        /// Phase φ1 recording: flat hand, static (exo CSV).
+        /// Phase φ1 recording: flat hand, static (exo CSV; `-`: stdin).
         #[arg(long)]
         flat: PathBuf,
-        /// Phase φ2 recording: isolated MCP flexion (exo CSV).
+        /// Phase φ2 recording: isolated MCP flexion (exo CSV; `-`: stdin).
         #[arg(long)]
         mcp: PathBuf,
         /// Weights JSON {"index": [6], "middle": [6], "thumb": [8]}; missing digit: all 1.
@@ -47,8 +70,8 @@ enum Command {
         /// Pipeline file whose [study.calibration] settings to use (default: built-in = paper.toml).
         #[arg(long)]
         pipeline: Option<PathBuf>,
-        /// Output links file (JSON) with diagnostics.
-        #[arg(long)]
+        /// Output links file (JSON) with diagnostics (`-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
     /// Write a links file.
@@ -62,8 +85,8 @@ enum Command {
         /// Hand length for the segment lengths (Buchholz ratios) [cm].
         #[arg(long)]
         hand_length_cm: Option<f64>,
-        /// Output links file (JSON).
-        #[arg(long)]
+        /// Output links file (JSON; `-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
     /// Draw one digit's linkage and finger at a pose (SVG and PNG).
@@ -84,12 +107,12 @@ enum Command {
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         sensors_deg: Option<Vec<f64>>,
         /// Output file stem: STEM.svg and STEM.png are written.
-        #[arg(long)]
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
     /// Describe a recording (C3D or CSV): markers, frames, rates, analog channels, units, gaps.
     Inspect {
-        /// The recording.
+        /// The recording (`-`: stdin).
         file: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -97,10 +120,10 @@ enum Command {
     },
     /// Export a C3D file's markers to CSV (millimetres, gaps as empty cells).
     Export {
-        /// The C3D file.
+        /// The C3D file (`-`: stdin).
         file: PathBuf,
-        /// Output CSV.
-        #[arg(long)]
+        /// Output CSV (`-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
     /// Fingertip sensitivity to each virtual link (SPEC §6, paper Fig. 4).
@@ -111,8 +134,8 @@ enum Command {
         /// Pipeline file whose [sensitivity] table holds the settings (defaults otherwise).
         #[arg(long)]
         pipeline: Option<PathBuf>,
-        /// Output JSON.
-        #[arg(long)]
+        /// Output JSON (`-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
         /// Figure file stem (STEM.svg, STEM.png).
         #[arg(long)]
@@ -124,7 +147,7 @@ enum Command {
         #[arg(long)]
         cohort: PathBuf,
         /// Output folder.
-        #[arg(long)]
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
     /// Dataset (DIR/<subject>/subject.json, exo CSV, C3D) → checked per-trial artifacts in BUILD.
@@ -133,7 +156,7 @@ enum Command {
         #[arg(long)]
         dataset: PathBuf,
         /// Output BUILD folder (BUILD/<subject>/…).
-        #[arg(long)]
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
         /// Device description (TOML); default: subject.json's `device`.
         #[arg(long)]
@@ -159,20 +182,17 @@ enum Command {
         /// Pipeline file (TOML).
         #[arg(long)]
         pipeline: PathBuf,
-        /// Output JSON.
-        #[arg(long)]
+        /// Output JSON (`-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
     },
     /// Average the per-subject optimal weights (and leave-one-subject-out means).
     Average {
-        /// Search results (JSON).
+        /// Search results (JSON; `-`: stdin).
         #[arg(long)]
         search: PathBuf,
-        /// Output JSON.
-        #[arg(long)]
+        /// Output JSON (`-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
     /// Validate uncalibrated, even, optimal and LOSO weights; writes the study summary.
@@ -189,8 +209,8 @@ enum Command {
         /// Average results (JSON).
         #[arg(long)]
         average: PathBuf,
-        /// Output JSON (validation details).
-        #[arg(long)]
+        /// Output JSON (validation details; `-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
         /// The study summary (JSON) the report reads.
         #[arg(long, default_value = "reports/summary.json")]
@@ -208,17 +228,28 @@ enum Command {
         #[arg(long, default_value = "pipelines/paper-published.toml")]
         published: PathBuf,
         /// Output folder (tables, figures/, index.html).
-        #[arg(long, default_value = "reports")]
+        #[arg(short, long, visible_alias = "output", default_value = "reports")]
         out: PathBuf,
+    },
+    /// Print a shell completion script to stdout (e.g. `exocal completions bash > ~/.local/share/bash-completion/completions/exocal`).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff) to stdout, or write exocal.1 and one page per subcommand into a folder.
+    Man {
+        /// Output folder for exocal.1 and exocal-<command>.1 (default: exocal.1 on stdout).
+        #[arg(short, long, visible_alias = "output")]
+        out: Option<PathBuf>,
     },
 }
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
     match cmd {
-        Command::Track { device, links, input, output } => {
-            let stats = exocal::track::run(&device, &links, &input, &output)?;
+        Command::Track { device, links, input, out } => {
+            let stats = exocal::track::run(&device, &links, &input, &out)?;
             if let Some(n) = &stats.notice {
-                eprintln!("{n}");
+                info!("{n}");
             }
             if stats.rows_not_closed > 0 {
                 eprintln!(
@@ -239,7 +270,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 out: &out,
             };
             for d in exocal::calibrate::run::run(&args)? {
-                eprintln!("{}", d.line());
+                info!("{}", d.line());
             }
             Ok(())
         }
@@ -259,9 +290,9 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                     return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into()))
                 }
             };
-            for f in exocal::draw::run(&device, links.as_deref(), &digit, &pose, &out)? {
-                println!("{}", f.display());
-            }
+            let files = exocal::draw::run(&device, links.as_deref(), &digit, &pose, &out)?;
+            let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+            info!("draw: wrote {}", names.join(", "));
             Ok(())
         }
         Command::Inspect { file, json } => {
@@ -289,7 +320,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             for w in &r.warnings {
                 eprintln!("warning: {w}");
             }
-            eprintln!("ingested {} subject(s) into {}", r.ingested.len(), out.display());
+            info!("ingested {} subject(s) into {}", r.ingested.len(), out.display());
             if r.failed.is_empty() {
                 return Ok(());
             }
@@ -310,14 +341,14 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             }
             for (s, res) in &r.subjects {
                 let n = |m: &str| res.iter().filter(|x| x.method == m).count();
-                eprintln!("{s}: {} trial(s): ttl {}, xcorr {}, none {}", res.len(), n("ttl"), n("xcorr"), n("none"));
+                info!("{s}: {} trial(s): ttl {}, xcorr {}, none {}", res.len(), n("ttl"), n("xcorr"), n("none"));
             }
             Ok(())
         }
         Command::Simulate { cohort, out } => {
             let s = exocal::twin::run(&cohort, &out)?;
             let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
-            eprintln!(
+            info!(
                 "simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}",
                 s.subjects,
                 s.files,
@@ -326,9 +357,9 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             );
             Ok(())
         }
-        Command::Search { build, pipeline, out, quiet } => {
-            let r = exocal::study::stages::search(&build, &pipeline, &out, !quiet)?;
-            eprintln!(
+        Command::Search { build, pipeline, out } => {
+            let r = exocal::study::stages::search(&build, &pipeline, &out, !exocal::progress::quiet())?;
+            info!(
                 "search: {} subject(s) × {} draws in {:.1} s → {}",
                 r.subjects.len(),
                 r.samples,
@@ -343,7 +374,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         }
         Command::Validate { build, pipeline, search, average, out, summary } => {
             let r = exocal::study::stages::validate(&build, &pipeline, &search, &average, &out, &summary)?;
-            eprintln!(
+            info!(
                 "validate: {} subject(s) in {:.1} s → {}, {}",
                 r.subjects.len(),
                 r.wall_time_s,
@@ -353,12 +384,47 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {
-            for f in exocal::report::run(&summary, &sensitivity, &out, &published)? {
-                println!("{}", f.display());
+            let files = exocal::report::run(&summary, &sensitivity, &out, &published)?;
+            if exocal::progress::verbose() > 0 {
+                for f in &files {
+                    eprintln!("{}", f.display());
+                }
             }
+            info!("report: {} file(s) → {}", files.len(), out.join("index.html").display());
             Ok(())
         }
+        Command::Completions { shell } => {
+            let mut cmd = Cli::command();
+            let mut buf = Vec::new();
+            clap_complete::generate(shell, &mut cmd, "exocal", &mut buf);
+            exocal::util::write_atomic(std::path::Path::new("-"), &buf)
+        }
+        Command::Man { out } => man_pages(out.as_deref()),
     }
+}
+
+/// The man page of `exocal` (stdout), or of it and every subcommand (into `dir`).
+fn man_pages(dir: Option<&std::path::Path>) -> exocal::Result<()> {
+    let cmd = Cli::command();
+    let render = |c: clap::Command, title: &str| -> exocal::Result<Vec<u8>> {
+        let mut buf = Vec::new();
+        clap_mangen::Man::new(c)
+            .title(title.to_string())
+            .render(&mut buf)
+            .map_err(|e| exocal::Error::Usage(format!("man: {e}")))?;
+        Ok(buf)
+    };
+    let Some(dir) = dir.filter(|d| !exocal::util::is_stdio(d)) else {
+        return exocal::util::write_atomic(std::path::Path::new("-"), &render(cmd, "exocal")?);
+    };
+    exocal::util::write_atomic(&dir.join("exocal.1"), &render(cmd.clone(), "exocal")?)?;
+    for sub in cmd.get_subcommands() {
+        let name = format!("exocal-{}", sub.get_name());
+        let page = sub.clone().version(env!("CARGO_PKG_VERSION"));
+        exocal::util::write_atomic(&dir.join(format!("{name}.1")), &render(page, &name)?)?;
+    }
+    info!("man: pages in {}", dir.display());
+    Ok(())
 }
 
 /// Parse, run, report; returns the exit status.
@@ -371,6 +437,13 @@ pub fn main() -> i32 {
             return code;
         }
     };
+    exocal::progress::set_level(cli.quiet, cli.verbose);
+    if let Some(n) = cli.threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+            eprintln!("error: --threads {n}: {e}");
+            return 2;
+        }
+    }
     match dispatch(cli.command) {
         Ok(()) => 0,
         Err(e) => {

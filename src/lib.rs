@@ -9,7 +9,7 @@
 //!
 //! Floor 0 — [`error`]: the crate error and its exit statuses (§7; each format converts its
 //! own error into it); [`geometry`]: planar vectors, circle intersection `meet`, angle
-//! wrapping (§1).
+//! wrapping (§1); [`progress`]: the quiet/verbose level and terminal progress bars.
 //!
 //! Floor 1 — [`util`]: atomic file output, TOML/JSON loading that names the file;
 //! [`model`]: the RRPR and RRRR loops and the digit model: forward, inverse, fingertip (§2).
@@ -49,6 +49,7 @@ pub mod links;
 pub mod mocap;
 pub mod model;
 pub mod plot;
+pub mod progress;
 pub mod protocol;
 pub mod recording;
 pub mod report;

@@ -266,8 +266,7 @@ pub struct ExoRecording {
 impl ExoRecording {
     /// Read and check a whole recording.
     pub fn read(path: &Path, device: &Device) -> Result<ExoRecording> {
-        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-        let mut rd = ExoReader::new(std::io::BufReader::with_capacity(1 << 16, file), device, path)?;
+        let mut rd = ExoReader::new(crate::util::open_read(path)?, device, path)?;
         let schema = rd.schema().clone();
         let mut time_s = Vec::new();
         let mut sync = schema.sync.map(|_| Vec::new());

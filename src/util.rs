@@ -6,8 +6,36 @@ use serde::de::DeserializeOwned;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Read a whole file, naming it in the error.
+/// `-` as a file name: standard input when read, standard output when written.
+pub fn is_stdio(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Read a whole file (`-`: standard input), naming it in the error.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    if is_stdio(path) {
+        let mut buf = Vec::new();
+        std::io::Read::read_to_end(&mut std::io::stdin().lock(), &mut buf).map_err(|e| Error::io(path, e))?;
+        return Ok(buf);
+    }
+    std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
+/// Open a file (`-`: standard input) for buffered reading, naming it in the error.
+pub fn open_read(path: &Path) -> Result<Box<dyn std::io::BufRead>> {
+    if is_stdio(path) {
+        return Ok(Box::new(std::io::BufReader::with_capacity(1 << 16, std::io::stdin())));
+    }
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    Ok(Box::new(std::io::BufReader::with_capacity(1 << 16, file)))
+}
+
+/// Read a whole file (`-`: standard input), naming it in the error.
 pub fn read_to_string(path: &Path) -> Result<String> {
+    if is_stdio(path) {
+        let bytes = read_bytes(path)?;
+        return String::from_utf8(bytes).map_err(|_| Error::bad_input(path, "standard input is not UTF-8 text"));
+    }
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
 }
 
@@ -78,8 +106,12 @@ impl Drop for AtomicFile {
     }
 }
 
-/// Write `bytes` to `path` atomically.
+/// Write `bytes` to `path` atomically (`-`: to standard output).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    if is_stdio(path) {
+        let mut out = std::io::stdout().lock();
+        return out.write_all(bytes).and_then(|()| out.flush()).map_err(|e| Error::io(path, e));
+    }
     let mut f = AtomicFile::create(path)?;
     f.writer().write_all(bytes).map_err(|e| Error::io(path, e))?;
     f.commit()

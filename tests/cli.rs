@@ -26,7 +26,7 @@ fn p(path: &Path) -> &str {
 
 /// `exocal track` with the twin device, file in and file out.
 fn track(links: &Path, input: &Path, output: &Path) -> std::process::Output {
-    exocal(&["track", "--device", p(&device_path()), "--links", p(links), "--input", p(input), "--output", p(output)])
+    exocal(&["track", "--device", p(&device_path()), "--links", p(links), "--input", p(input), "--out", p(output)])
 }
 
 /// A links file with only the index's nominal links, in `dir`.
@@ -273,7 +273,7 @@ fn track_ignores_extra_columns_with_one_notice() {
 }
 
 fn samples() -> PathBuf {
-    root().join("../shared/c3d-samples")
+    root().join("tests/data/c3d")
 }
 
 #[test]

@@ -8,7 +8,7 @@ use std::path::Path;
 
 /// The floors of `src/lib.rs`, bottom up. A new module must be placed here.
 const FLOORS: &[&[&str]] = &[
-    &["error", "geometry"],
+    &["error", "geometry", "progress"],
     &["util", "model"],
     &["settings", "device", "protocol", "c3d", "plot", "mocap"],
     &["links", "recording"],

@@ -45,9 +45,13 @@ pub(crate) fn csv_field(s: &str) -> Cow<'_, str> {
 /// frame at `time_s = i / point_rate_hz` \[s\], so the first frame of the file is at 0
 /// whatever its frame number. Coordinates in millimetres whatever the file's unit,
 /// written as the shortest decimal that reads back to the same f64; a gap is three
-/// empty cells. The output is written atomically.
+/// empty cells. The output is written atomically; `-` writes to standard output.
 pub fn export_csv(c3d_path: &Path, out: &Path) -> Result<()> {
     let c3d = C3d::read(c3d_path)?;
+    if crate::util::is_stdio(out) {
+        let mut w = std::io::BufWriter::new(std::io::stdout().lock());
+        return write_csv(&c3d, &mut w).and_then(|()| w.flush()).map_err(|e| Error::io(out, e));
+    }
     let mut file = AtomicFile::create(out)?;
     write_csv(&c3d, file.writer()).map_err(|e| Error::io(out, e))?;
     file.commit()

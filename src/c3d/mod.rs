@@ -79,10 +79,17 @@ pub struct C3d {
 }
 
 impl C3d {
-    /// Read a C3D file. Errors name the file and the C3D section.
+    /// Read a C3D file (`-`: standard input). Errors name the file and the C3D section.
     pub fn read(path: &Path) -> Result<C3d, C3dError> {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| C3dError::Io { file: name.clone(), source })?;
+        let bytes = if crate::util::is_stdio(path) {
+            let mut buf = Vec::new();
+            std::io::Read::read_to_end(&mut std::io::stdin().lock(), &mut buf)
+                .map_err(|source| C3dError::Io { file: name.clone(), source })?;
+            buf
+        } else {
+            std::fs::read(path).map_err(|source| C3dError::Io { file: name.clone(), source })?
+        };
         Self::from_bytes(&bytes, &name)
     }
 

@@ -199,16 +199,10 @@ pub fn run_search(
     })
 }
 
-/// A progress bar on stderr, hidden when not wanted or stderr is not a terminal.
+/// A progress bar on stderr, hidden when not wanted, when `-q` or when stderr is not a terminal.
 pub(crate) fn progress_bar(len: u64, progress: bool) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    if !progress || !std::io::stderr().is_terminal() {
+    if !progress {
         return indicatif::ProgressBar::hidden();
     }
-    let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template("search {bar:40} {pos}/{len} calibrations ({eta} left)")
-    {
-        bar.set_style(style);
-    }
-    bar
+    crate::progress::bar(len, "search", "calibrations")
 }
