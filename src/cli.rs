@@ -185,6 +185,19 @@ enum Command {
         /// Output JSON (`-`: stdout).
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
+        /// Run only shard I of N (1-based) of the work units and write a partial result
+        /// for `exocal merge` to --out.
+        #[arg(long, value_name = "I/N", value_parser = exocal::study::shard::Shard::parse)]
+        shard: Option<exocal::study::shard::Shard>,
+    },
+    /// Merge a complete set of `search --shard` files (any order) into the search results.
+    Merge {
+        /// The shard files, one per shard 1/N … N/N.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Output JSON (the search results; `-`: stdout).
+        #[arg(short, long, visible_alias = "output")]
+        out: PathBuf,
     },
     /// Average the per-subject optimal weights (and leave-one-subject-out means).
     Average {
@@ -357,7 +370,29 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             );
             Ok(())
         }
-        Command::Search { build, pipeline, out } => {
+        Command::Search { build, pipeline, out, shard: Some(shard) } => {
+            let r = exocal::study::stages::search_shard(&build, &pipeline, shard, &out, !exocal::progress::quiet())?;
+            let draws: usize = r.units.iter().map(|u| u.end - u.start).sum();
+            info!(
+                "search: shard {shard}: {} unit(s), {draws} calibrations in {:.1} s → {}",
+                r.units.len(),
+                r.wall_time_s,
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Merge { shards, out } => {
+            let r = exocal::study::merge::merge_files(&shards, &out)?;
+            info!(
+                "merge: {} shard(s), {} subject(s) × {} draws → {}",
+                shards.len(),
+                r.subjects.len(),
+                r.samples,
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Search { build, pipeline, out, shard: None } => {
             let r = exocal::study::stages::search(&build, &pipeline, &out, !exocal::progress::quiet())?;
             info!(
                 "search: {} subject(s) × {} draws in {:.1} s → {}",

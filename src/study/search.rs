@@ -4,12 +4,16 @@
 //! lowest score wins (ties: the lowest draw index).
 //!
 //! Determinism: the draws of (subject, digit) come from `ChaCha8Rng::seed_from_u64(seed)`
-//! on stream `u64(sha256("<subject id>/<digit>")[..8])`, all `samples` vectors generated
-//! sequentially up front, so each draw's weights depend only on (seed, subject id, digit,
-//! draw index) — not on the thread count, the cohort's order, or which subjects run.
-//! The calibrations run in parallel (rayon) and are collected in draw order.
+//! on stream `u64(sha256("<subject id>/<digit>")[..8])`, the `samples` vectors drawn
+//! in sequence, so each draw's weights depend only on (seed, subject id, digit, draw
+//! index) — not on the thread count, the cohort's order, which subjects run or how the
+//! search is split into shards (a shard seeks to its first draw). The calibrations run
+//! in parallel (rayon) and are collected in draw order; [`run_search`] is the whole
+//! search as one shard ([`run_search_shard`]), assembled as `exocal merge` assembles
+//! many.
 
 use super::evaluate::{self, SCORED_DIGITS};
+use super::shard::{Provenance, SearchShard, Shard, UnitResult};
 use crate::calibrate::{calibrate_digit, problem::n_terms};
 use crate::device::Device;
 use crate::error::{Error, Result};
@@ -68,10 +72,25 @@ pub fn stream_id(subject: &str, digit: &str) -> u64 {
 
 /// The `n` weight vectors of (subject, digit), `k` weights each, uniform in `range`.
 pub fn draw_weights(seed: u64, subject: &str, digit: &str, k: usize, n: usize, range: [f64; 2]) -> Vec<Vec<f64>> {
+    draw_weights_range(seed, subject, digit, k, 0..n, range)
+}
+
+/// The weight vectors `draws` of (subject, digit): the same as `draw_weights(…)[draws]`
+/// without generating the draws before them. Each weight takes one `u64` (two ChaCha
+/// words) of the stream, so draw `j` starts at word `2·k·j`.
+pub fn draw_weights_range(
+    seed: u64,
+    subject: &str,
+    digit: &str,
+    k: usize,
+    draws: std::ops::Range<usize>,
+    range: [f64; 2],
+) -> Vec<Vec<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream_id(subject, digit));
+    rng.set_word_pos(2 * k as u128 * draws.start as u128);
     let u = Uniform::new_inclusive(range[0], range[1]).expect("range checked by StudySettings::check");
-    (0..n).map(|_| (0..k).map(|_| u.sample(&mut rng)).collect()).collect()
+    draws.map(|_| (0..k).map(|_| u.sample(&mut rng)).collect()).collect()
 }
 
 /// The subjects the settings select, in the given order; an unknown id is an error.
@@ -108,13 +127,45 @@ pub(crate) fn l2_for(s: &SubjectData, model: &crate::model::DigitModel) -> f64 {
     evaluate::segments(s, model)[1]
 }
 
-/// Run the weight search over the selected subjects (SPEC.md §4).
+/// Run the weight search over the selected subjects (SPEC.md §4): the whole search as
+/// one shard, assembled exactly as [`super::merge`] assembles a set of shards.
 pub fn run_search(
     subjects: &[SubjectData],
     device: &Device,
     settings: &StudySettings,
     progress: bool,
 ) -> Result<SearchResults> {
+    let start = std::time::Instant::now();
+    let part = run_search_shard(subjects, device, settings, Shard::WHOLE, progress)?;
+    let units: Vec<&UnitResult> = part.units.iter().collect();
+    let mut results = super::merge::assemble(&part, &units).map_err(Error::Usage)?;
+    results.wall_time_s = start.elapsed().as_secs_f64();
+    Ok(results)
+}
+
+/// The winning draw of `scores` and the best score so far per draw: NaN never wins,
+/// ties keep the lower index (all NaN: draw 0).
+pub fn best_so_far(scores: &[f64]) -> (usize, Vec<f64>) {
+    let mut best = 0;
+    let mut curve = Vec::with_capacity(scores.len());
+    for (k, &v) in scores.iter().enumerate() {
+        if v < scores[best] || scores[best].is_nan() && !v.is_nan() {
+            best = k;
+        }
+        curve.push(scores[best]);
+    }
+    (best, curve)
+}
+
+/// Run the work units of one shard of the search (module [`super::shard`]): every
+/// selected subject is checked, only the shard's draws are calibrated and scored.
+pub fn run_search_shard(
+    subjects: &[SubjectData],
+    device: &Device,
+    settings: &StudySettings,
+    shard: Shard,
+    progress: bool,
+) -> Result<SearchShard> {
     let start = std::time::Instant::now();
     settings.check().map_err(Error::Usage)?;
     let chosen = select(subjects, settings)?;
@@ -128,28 +179,45 @@ pub fn run_search(
         }
     }
     let n = settings.samples;
-    // All draws up front, then one flat parallel map over (subject, digit, draw).
-    let draws: Vec<Vec<Vec<Vec<f64>>>> = chosen
+    let ids: Vec<String> = chosen.iter().map(|s| s.id.clone()).collect();
+    let units = super::shard::plan(&ids, &SCORED_DIGITS, n, shard);
+    // (subject, model) of each unit and its draws, then one flat parallel map over
+    // (unit, draw).
+    let at: Vec<(usize, usize)> = units
         .iter()
-        .map(|s| {
-            models
-                .iter()
-                .map(|m| draw_weights(settings.seed, &s.id, &m.name, n_terms(m.kind), n, settings.weight_range))
-                .collect()
+        .map(|u| {
+            let si = ids.iter().position(|i| *i == u.subject).expect("planned from ids");
+            let di = SCORED_DIGITS.iter().position(|d| *d == u.digit).expect("planned from SCORED_DIGITS");
+            (si, di)
         })
         .collect();
-    let jobs: Vec<(usize, usize, usize)> = (0..chosen.len())
-        .flat_map(|si| (0..models.len()).flat_map(move |di| (0..n).map(move |k| (si, di, k))))
+    let draws: Vec<Vec<Vec<f64>>> = units
+        .iter()
+        .zip(&at)
+        .map(|(u, &(si, di))| {
+            let m = models[di];
+            draw_weights_range(
+                settings.seed,
+                &chosen[si].id,
+                &m.name,
+                n_terms(m.kind),
+                u.start..u.end,
+                settings.weight_range,
+            )
+        })
         .collect();
+    let jobs: Vec<(usize, usize)> =
+        (0..units.len()).flat_map(|ui| (0..units[ui].end - units[ui].start).map(move |k| (ui, k))).collect();
     let bar = progress_bar(jobs.len() as u64, progress);
     let cal = &settings.calibration;
     let outcomes: Vec<(f64, bool)> = jobs
         .par_iter()
-        .map(|&(si, di, k)| {
+        .map(|&(ui, k)| {
+            let (si, di) = at[ui];
             let s = chosen[si];
             let m = models[di];
             let l2 = l2_for(s, m);
-            let c = calibrate_digit(m, &s.calibration[&m.name], &draws[si][di][k], s.hand_length_cm, l2, cal);
+            let c = calibrate_digit(m, &s.calibration[&m.name], &draws[ui][k], s.hand_length_cm, l2, cal);
             let score = evaluate::score(m, &c.links_mm, l2, s.trials_for(&m.name));
             bar.inc(1);
             (score, c.solve.termination.converged())
@@ -158,43 +226,37 @@ pub fn run_search(
     bar.finish_and_clear();
     let mut out = Vec::new();
     let mut it = outcomes.into_iter();
-    for (si, s) in chosen.iter().enumerate() {
-        let mut digits = BTreeMap::new();
-        for (di, m) in models.iter().enumerate() {
-            let block: Vec<(f64, bool)> = it.by_ref().take(n).collect();
-            let scores: Vec<f64> = block.iter().map(|b| b.0).collect();
-            let mut best = 0;
-            let mut best_so_far = Vec::with_capacity(n);
-            for (k, &v) in scores.iter().enumerate() {
-                // NaN never wins; ties keep the lower index.
-                if v < scores[best] || scores[best].is_nan() && !v.is_nan() {
-                    best = k;
-                }
-                best_so_far.push(scores[best]);
-            }
-            let w = draws[si][di][best].clone();
-            let l2 = l2_for(s, m);
-            let c = calibrate_digit(m, &s.calibration[&m.name], &w, s.hand_length_cm, l2, cal);
-            digits.insert(
-                m.name.clone(),
-                DigitSearch {
-                    best_draw: best,
-                    best_score_deg: scores[best],
-                    best_weights: w,
-                    best_links_mm: c.links_mm,
-                    scores_deg: scores,
-                    best_so_far_deg: best_so_far,
-                    not_converged: block.iter().filter(|b| !b.1).count(),
-                },
-            );
-        }
-        out.push(SubjectSearch { subject: s.id.clone(), digits });
+    for (ui, u) in units.iter().enumerate() {
+        let (si, di) = at[ui];
+        let (s, m) = (chosen[si], models[di]);
+        let block: Vec<(f64, bool)> = it.by_ref().take(u.end - u.start).collect();
+        let scores: Vec<f64> = block.iter().map(|b| b.0).collect();
+        let (best, _) = best_so_far(&scores);
+        let w = draws[ui][best].clone();
+        let l2 = l2_for(s, m);
+        let c = calibrate_digit(m, &s.calibration[&m.name], &w, s.hand_length_cm, l2, cal);
+        out.push(UnitResult {
+            subject: u.subject.clone(),
+            digit: u.digit.clone(),
+            start: u.start,
+            end: u.end,
+            scores_deg: scores,
+            not_converged: block.iter().filter(|b| !b.1).count(),
+            best_draw: u.start + best,
+            best_weights: w,
+            best_links_mm: c.links_mm,
+        });
     }
-    Ok(SearchResults {
+    Ok(SearchShard {
+        format: super::shard::FORMAT.to_string(),
+        shard,
+        provenance: Provenance::default(),
         seed: settings.seed,
         samples: n,
         weight_range: settings.weight_range,
-        subjects: out,
+        subjects: ids,
+        digits: SCORED_DIGITS.iter().map(|d| d.to_string()).collect(),
+        units: out,
         wall_time_s: start.elapsed().as_secs_f64(),
     })
 }

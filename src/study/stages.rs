@@ -1,6 +1,8 @@
 //! The study stages as files in, files out (SPEC.md §6), so `make` can track them:
 //!
-//! - `exocal search --build BUILD --pipeline P --out build/search.json`
+//! - `exocal search --build BUILD --pipeline P --out build/search.json`, or split:
+//!   `exocal search … --shard I/N --out shard-I.json` for each `I`, then
+//!   `exocal merge shard-*.json --out build/search.json` ([`super::merge`])
 //! - `exocal average --search build/search.json --out build/average.json`
 //! - `exocal validate --build BUILD --pipeline P --search … --average … --out build/validate.json
 //!   --summary reports/summary.json` (also `reports/optimal_weights.json`, the averaged
@@ -16,7 +18,8 @@
 use super::average::{run_average, AverageResults};
 use super::evaluate::segments;
 use super::load::{list_subjects, load_subject};
-use super::search::{run_search, SearchResults};
+use super::search::{run_search, run_search_shard, SearchResults};
+use super::shard::{Provenance, SearchShard, Shard};
 use super::validate::{run_validate, ValidationResults};
 use crate::calibrate::diagnostics;
 use crate::calibrate::problem::{CalibrationProblem, Prior};
@@ -63,6 +66,24 @@ pub fn search(build: &Path, pipeline_path: &Path, out: &Path, progress: bool) ->
     let results = run_search(&subjects, &device, &pipeline.study, progress)?;
     crate::util::write_json(out, &results)?;
     Ok(results)
+}
+
+/// `exocal search --shard I/N`: the shard's work units ([`super::shard`]) → a partial
+/// result file for `exocal merge`.
+pub fn search_shard(
+    build: &Path,
+    pipeline_path: &Path,
+    shard: Shard,
+    out: &Path,
+    progress: bool,
+) -> Result<SearchShard> {
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let device = Device::load(&pipeline.device)?;
+    let subjects = load_subjects(build, &pipeline, &device)?;
+    let mut part = run_search_shard(&subjects, &device, &pipeline.study, shard, progress)?;
+    part.provenance = Provenance::compute(&pipeline, build, &part.subjects)?;
+    crate::util::write_json(out, &part)?;
+    Ok(part)
 }
 
 /// `exocal average`.

@@ -1,0 +1,288 @@
+//! `exocal merge`: a complete set of search shards ([`super::shard`]) → the `search.json`
+//! a single-process `exocal search` writes, field for field (its `wall_time_s` is the sum
+//! of the shards' wall times).
+//!
+//! The set is refused (exit status 2, nothing written) unless every shard file carries
+//! the same format, provenance (study settings and device, input data, exocal binary),
+//! seed, draws, weight range, subjects and shard count; each shard `1/N … N/N` is given
+//! exactly once (the message names the missing ones); and each file's units are exactly
+//! those its shard plans. The shards may be given in any order. The winner of each
+//! (subject, digit) is chosen over the concatenated scores with the rule of the whole
+//! search ([`super::search::best_so_far`]); its weights and links come from the shard
+//! that ran it.
+
+use super::search::{best_so_far, DigitSearch, SearchResults, SubjectSearch};
+use super::shard::{plan, SearchShard, Shard, UnitResult};
+use crate::error::{Error, Result};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Assemble units that tile every (subject, digit) of `meta` (draws `0..samples`, no
+/// gap, no overlap) into the search results; `wall_time_s` is left at 0.
+pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Result<SearchResults, String> {
+    let n = meta.samples;
+    let mut subjects = Vec::new();
+    for sid in &meta.subjects {
+        let mut digits = BTreeMap::new();
+        for d in &meta.digits {
+            let mut mine: Vec<&UnitResult> =
+                units.iter().copied().filter(|u| &u.subject == sid && &u.digit == d).collect();
+            mine.sort_by_key(|u| u.start);
+            let mut next = 0;
+            for u in &mine {
+                if u.start != next {
+                    return Err(format!(
+                        "subject {sid}, {d}: draws {}..{} {}",
+                        next.min(u.start),
+                        next.max(u.start),
+                        if u.start > next { "are in no shard" } else { "are in two shards" }
+                    ));
+                }
+                next = u.end;
+            }
+            if next != n {
+                return Err(format!("subject {sid}, {d}: draws {next}..{n} are in no shard"));
+            }
+            let scores: Vec<f64> = mine.iter().flat_map(|u| u.scores_deg.iter().copied()).collect();
+            let (best, curve) = best_so_far(&scores);
+            let owner = mine.iter().find(|u| (u.start..u.end).contains(&best)).expect("tiled above");
+            if owner.best_draw != best {
+                return Err(format!(
+                    "subject {sid}, {d}: the unit of draws {}..{} names draw {} its best, the scores say {best}",
+                    owner.start, owner.end, owner.best_draw
+                ));
+            }
+            digits.insert(
+                d.clone(),
+                DigitSearch {
+                    best_draw: best,
+                    best_score_deg: scores[best],
+                    best_weights: owner.best_weights.clone(),
+                    best_links_mm: owner.best_links_mm.clone(),
+                    scores_deg: scores,
+                    best_so_far_deg: curve,
+                    not_converged: mine.iter().map(|u| u.not_converged).sum(),
+                },
+            );
+        }
+        subjects.push(SubjectSearch { subject: sid.clone(), digits });
+    }
+    Ok(SearchResults { seed: meta.seed, samples: n, weight_range: meta.weight_range, subjects, wall_time_s: 0.0 })
+}
+
+/// Check that `parts` (file, shard) form one complete, consistent set and merge them.
+pub fn merge_shards(parts: &[(PathBuf, SearchShard)]) -> Result<SearchResults> {
+    let Some((ref_path, first)) = parts.first() else {
+        return Err(Error::Usage("merge: no shard files given".into()));
+    };
+    let count = first.shard.count;
+    for (path, s) in &parts[1..] {
+        let differ = |what: &str, a: String, b: String| {
+            Error::bad_input(
+                path,
+                format!(
+                    "{what} {a} differs from {b} in {}: shards of different runs cannot be merged",
+                    ref_path.display()
+                ),
+            )
+        };
+        let (p, q) = (&s.provenance, &first.provenance);
+        if p.pipeline_sha256 != q.pipeline_sha256 {
+            return Err(differ("pipeline hash", p.pipeline_sha256.clone(), q.pipeline_sha256.clone()));
+        }
+        if p.data_sha256 != q.data_sha256 {
+            return Err(differ("input data hash", p.data_sha256.clone(), q.data_sha256.clone()));
+        }
+        if p.exocal != q.exocal {
+            return Err(differ("exocal build", p.exocal.clone(), q.exocal.clone()));
+        }
+        if s.shard.count != count {
+            return Err(differ("shard count", s.shard.count.to_string(), count.to_string()));
+        }
+        if s.seed != first.seed || s.samples != first.samples || s.weight_range != first.weight_range {
+            return Err(differ(
+                "seed/draws/weight range",
+                format!("{}/{}/{:?}", s.seed, s.samples, s.weight_range),
+                format!("{}/{}/{:?}", first.seed, first.samples, first.weight_range),
+            ));
+        }
+        if s.subjects != first.subjects || s.digits != first.digits {
+            return Err(differ(
+                "subjects × digits",
+                format!("{:?} × {:?}", s.subjects, s.digits),
+                format!("{:?} × {:?}", first.subjects, first.digits),
+            ));
+        }
+    }
+    let mut by_index: BTreeMap<usize, (&Path, &SearchShard)> = BTreeMap::new();
+    for (path, s) in parts {
+        if let Some((other, _)) = by_index.insert(s.shard.index, (path, s)) {
+            return Err(Error::Usage(format!(
+                "merge: shard {} is given twice ({} and {})",
+                s.shard,
+                other.display(),
+                path.display()
+            )));
+        }
+    }
+    let missing: Vec<String> =
+        (1..=count).filter(|i| !by_index.contains_key(i)).map(|i| Shard { index: i, count }.to_string()).collect();
+    if !missing.is_empty() {
+        return Err(Error::Usage(format!(
+            "merge: incomplete set, missing shard(s) {} ({} of {count} given)",
+            missing.join(", "),
+            by_index.len()
+        )));
+    }
+    for (path, s) in by_index.values() {
+        let digits: Vec<&str> = s.digits.iter().map(|d| d.as_str()).collect();
+        let want = plan(&s.subjects, &digits, s.samples, s.shard);
+        let got: Vec<(&str, &str, usize, usize)> =
+            s.units.iter().map(|u| (u.subject.as_str(), u.digit.as_str(), u.start, u.end)).collect();
+        let want: Vec<(&str, &str, usize, usize)> =
+            want.iter().map(|u| (u.subject.as_str(), u.digit.as_str(), u.start, u.end)).collect();
+        if got != want {
+            return Err(Error::bad_input(path, format!("shard {} holds units {got:?}, its plan is {want:?}", s.shard)));
+        }
+    }
+    let units: Vec<&UnitResult> = by_index.values().flat_map(|(_, s)| s.units.iter()).collect();
+    let mut results = assemble(first, &units).map_err(|m| Error::Usage(format!("merge: {m}")))?;
+    results.wall_time_s = by_index.values().map(|(_, s)| s.wall_time_s).sum();
+    Ok(results)
+}
+
+/// `exocal merge SHARD… --out search.json`: load, check, merge, write atomically.
+pub fn merge_files(paths: &[PathBuf], out: &Path) -> Result<SearchResults> {
+    let mut parts = Vec::new();
+    for p in paths {
+        parts.push((p.clone(), SearchShard::load(p)?));
+    }
+    let results = merge_shards(&parts)?;
+    crate::util::write_json(out, &results)?;
+    Ok(results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::shard::{Provenance, FORMAT};
+
+    /// A synthetic search: 2 subjects × 2 digits × `samples` draws, scores from a formula
+    /// with ties and NaNs, cut into `n` shards exactly as the planner cuts it.
+    fn shards(samples: usize, n: usize) -> Vec<(PathBuf, SearchShard)> {
+        let subjects = vec!["S1".to_string(), "S2".to_string()];
+        let digits = ["index", "thumb"];
+        let score = |s: usize, d: usize, k: usize| match (s + d + k) % 5 {
+            0 => f64::NAN,
+            _ => 3.0 + ((k * 7 + s * 3 + d) % 4) as f64,
+        };
+        (1..=n)
+            .map(|i| {
+                let shard = Shard::new(i, n).unwrap();
+                let units = plan(&subjects, &digits, samples, shard)
+                    .into_iter()
+                    .map(|u| {
+                        let si = subjects.iter().position(|x| *x == u.subject).unwrap();
+                        let di = digits.iter().position(|x| *x == u.digit).unwrap();
+                        let scores: Vec<f64> = (u.start..u.end).map(|k| score(si, di, k)).collect();
+                        let (b, _) = best_so_far(&scores);
+                        let best = u.start + b;
+                        UnitResult {
+                            subject: u.subject,
+                            digit: u.digit,
+                            start: u.start,
+                            end: u.end,
+                            scores_deg: scores,
+                            not_converged: (u.start..u.end).filter(|k| k % 3 == 0).count(),
+                            best_draw: best,
+                            best_weights: vec![best as f64; 3],
+                            best_links_mm: vec![10.0 + best as f64],
+                        }
+                    })
+                    .collect();
+                let part = SearchShard {
+                    format: FORMAT.into(),
+                    shard,
+                    provenance: Provenance { pipeline_sha256: "p".into(), data_sha256: "d".into(), exocal: "x".into() },
+                    seed: 7,
+                    samples,
+                    weight_range: [0.0, 10.0],
+                    subjects: subjects.clone(),
+                    digits: digits.iter().map(|d| d.to_string()).collect(),
+                    units,
+                    wall_time_s: 1.0,
+                };
+                (PathBuf::from(format!("shard-{i}.json")), part)
+            })
+            .collect()
+    }
+
+    fn json(r: &SearchResults) -> String {
+        let mut r = r.clone();
+        r.wall_time_s = 0.0;
+        serde_json::to_string(&r).unwrap()
+    }
+
+    #[test]
+    fn any_split_in_any_order_merges_to_the_whole() {
+        let samples = 9;
+        let whole = merge_shards(&shards(samples, 1)).unwrap();
+        // The whole: draw-by-draw best with the search's own rule.
+        let d = &whole.subjects[1].digits["thumb"];
+        let (b, curve) = best_so_far(&d.scores_deg);
+        assert_eq!((d.best_draw, &d.best_so_far_deg), (b, &curve));
+        assert_eq!(d.best_links_mm, vec![10.0 + b as f64]);
+        for n in [2, 3, 4, 7, 36, 40] {
+            let mut parts = shards(samples, n);
+            parts.reverse();
+            let k = parts.len();
+            parts.swap(0, k / 2);
+            let merged = merge_shards(&parts).unwrap();
+            assert_eq!(json(&merged), json(&whole), "N = {n}");
+            assert_eq!(merged.wall_time_s, n as f64);
+        }
+    }
+
+    #[test]
+    fn an_incomplete_set_names_the_missing_shards() {
+        let mut parts = shards(9, 5);
+        parts.remove(3);
+        parts.remove(1);
+        let e = merge_shards(&parts).unwrap_err().to_string();
+        assert!(e.contains("missing shard(s) 2/5, 4/5"), "{e}");
+        let mut parts = shards(9, 3);
+        parts.push(parts[0].clone());
+        let e = merge_shards(&parts).unwrap_err().to_string();
+        assert!(e.contains("shard 1/3 is given twice"), "{e}");
+    }
+
+    #[test]
+    fn an_inconsistent_set_is_refused() {
+        let mut parts = shards(9, 3);
+        parts[2].1.provenance.data_sha256 = "other".into();
+        let e = merge_shards(&parts).unwrap_err().to_string();
+        assert!(e.contains("shard-3.json") && e.contains("input data hash"), "{e}");
+
+        let mut parts = shards(9, 3);
+        parts[1].1.provenance.pipeline_sha256 = "other".into();
+        assert!(merge_shards(&parts).unwrap_err().to_string().contains("pipeline hash"));
+
+        // Shards of two different splits.
+        let mut parts = shards(9, 3);
+        parts[1] = shards(9, 4).remove(1);
+        assert!(merge_shards(&parts).unwrap_err().to_string().contains("shard count 4 differs"));
+
+        // A unit that overlaps its neighbour's draws.
+        let mut parts = shards(9, 3);
+        parts[1].1.units[0].start -= 1;
+        parts[1].1.units[0].scores_deg.insert(0, 1.0);
+        let e = merge_shards(&parts).unwrap_err().to_string();
+        assert!(e.contains("shard-2.json") && e.contains("its plan is"), "{e}");
+
+        // Assembling units with a gap names the draws.
+        let parts = shards(9, 3);
+        let units: Vec<&UnitResult> = parts[0].1.units.iter().chain(&parts[2].1.units).collect();
+        let e = assemble(&parts[0].1, &units).unwrap_err();
+        assert!(e.contains("are in no shard"), "{e}");
+    }
+}
