@@ -4,6 +4,7 @@
 #   make reproduce   simulate → ingest → sync → search → average → validate → sensitivity → report
 #   make test        the test suite (what CI runs)
 #   make bench       criterion benches
+#   make slurm       the study as SLURM jobs (pipelines/slurm/cluster.conf); make test-slurm
 
 SHELL    := /bin/bash
 CARGO    ?= cargo
@@ -24,7 +25,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench timings clean-build
+.PHONY: reproduce test bench timings clean-build slurm test-slurm
 
 $(EXOCAL): $(SOURCES)
 	$(CARGO) build --release --locked
@@ -44,8 +45,16 @@ $(BUILD)/ingest.stamp: $(RECORDINGS)/manifest.json
 $(BUILD)/sync.stamp: $(BUILD)/ingest.stamp
 	$(call timed,sync,$(EXOCAL) sync --build $(BUILD)/subjects --device $(DEVICE) && touch $@)
 
-$(BUILD)/search.json: $(BUILD)/sync.stamp $(PIPELINE)
-	$(call timed,search,$(EXOCAL) search --build $(BUILD)/subjects --pipeline $(PIPELINE) --out $@)
+# The search in SHARDS shards (`make -j` runs them in parallel), merged into search.json
+# exactly as one process would write it; timing lines search-IofN and merge.
+SHARDS ?= 2
+SHARD_FILES := $(foreach i,$(shell seq 1 $(SHARDS)),$(BUILD)/shards/search-$(i)of$(SHARDS).json)
+
+$(BUILD)/shards/search-%of$(SHARDS).json: $(BUILD)/sync.stamp $(PIPELINE)
+	$(call timed,search-$*of$(SHARDS),$(EXOCAL) search --build $(BUILD)/subjects --pipeline $(PIPELINE) --shard $*/$(SHARDS) --out $@ --quiet)
+
+$(BUILD)/search.json: $(SHARD_FILES)
+	$(call timed,merge,$(EXOCAL) merge $^ --out $@)
 
 $(BUILD)/average.json: $(BUILD)/search.json
 	$(call timed,average,$(EXOCAL) average --search $< --out $@)
@@ -71,6 +80,17 @@ test:
 
 bench:
 	$(CARGO) bench --locked
+
+# The study on a SLURM cluster (pipelines/slurm/): submit the dependency chain, print job ids.
+CLUSTER_CONF ?= pipelines/slurm/cluster.conf
+
+slurm: $(EXOCAL)
+	@pipelines/slurm/submit.sh $(CLUSTER_CONF)
+
+# A single-node SLURM cluster on this machine runs the reduced study; its summary must
+# equal a local run's. Installs slurm-wlm and munge with apt-get if missing (needs root).
+test-slurm: $(EXOCAL)
+	pipelines/slurm/test-slurm.sh
 
 clean-build:
 	rm -rf $(BUILD)
