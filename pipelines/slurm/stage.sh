@@ -31,7 +31,7 @@ search)
     i=${SLURM_ARRAY_TASK_ID:?the search stage runs as an array job (--array=1-SHARDS)}
     mkdir -p "$BUILD/shards"
     "$EXOCAL" search --build "$BUILD/subjects" --pipeline "$PIPELINE" --shard "$i/$SHARDS" \
-        --out "$(shard_file "$i")" --quiet
+        --out "$(shard_file "$i")"
     ;;
 merge)
     files=()
