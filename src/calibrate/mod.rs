@@ -29,7 +29,7 @@ pub use crate::settings::CalibrationSettings;
 pub use diagnostics::Identifiability;
 pub use input::InputChecks;
 pub use lm::{Criterion, LmResult, SolverSettings, Termination};
-pub use problem::{CalibrationProblem, Prior, PriorSettings};
+pub use problem::{CalibrationProblem, PreparedData, Prior, PriorSettings};
 
 /// One digit's calibration: the solver's result and the identifiability at the optimum.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -58,9 +58,31 @@ pub fn calibrate_digit(
     settings: &CalibrationSettings,
 ) -> Calibration {
     let prior = Prior::new(model, hand_length_cm, &settings.prior);
-    let problem = CalibrationProblem::new(model, data, weights, prior, l2);
+    finish(model, CalibrationProblem::new(model, data, weights, prior, l2), settings)
+}
+
+/// [`calibrate_digit`] with the recordings' sensor-only terms computed once
+/// (`PreparedData::new(model, data)`), for many weight draws on the same recordings.
+/// Same result as [`calibrate_digit`].
+pub fn calibrate_prepared(
+    model: &DigitModel,
+    data: &CalibrationData,
+    pre: &PreparedData,
+    weights: &[f64],
+    hand_length_cm: f64,
+    l2: f64,
+    settings: &CalibrationSettings,
+) -> Calibration {
+    let prior = Prior::new(model, hand_length_cm, &settings.prior);
+    finish(model, CalibrationProblem::with_prepared(model, data, pre, weights, prior, l2), settings)
+}
+
+/// Solve from the nominal links; the data cost is the final cost less the prior's share
+/// (no extra pass over the samples).
+fn finish(model: &DigitModel, problem: CalibrationProblem<'_>, settings: &CalibrationSettings) -> Calibration {
     let solve = lm::solve(&problem, &model.nominal_links, &settings.solver);
-    let (data_cost, not_closed) = problem.data_cost(&solve.x);
+    let data_cost = solve.cost - problem.prior_cost(&solve.x);
+    let not_closed = solve.not_closed;
     Calibration { links_mm: solve.x.clone(), solve, data_cost, not_closed }
 }
 

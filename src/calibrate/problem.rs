@@ -15,15 +15,21 @@
 //! - thumb: φ1 Δθ1 (ref ψ0 = 70°), φ1 Δθ2 (0), φ1 Δθ3 (0), φ1 Δδ1, φ1 Δδ2',
 //!   φ2 Δθ3 (0), φ2 Δδ1, φ2 Δδ2'.
 //!
-//! The Jacobian comes from [`forward_grad`] (forward-mode dual numbers, exact to rounding).
+//! The solver's passes (cost and normal equations) run on [`fast::eval`]: sensor-only
+//! terms are precomputed once per recording ([`PreparedData`], shared by every weight
+//! draw through [`CalibrationProblem::with_prepared`]), link-only terms once per
+//! evaluation. [`CalibrationProblem::data_jacobian`] (the diagnostics) comes from
+//! [`forward_grad`] (forward-mode dual numbers), the oracle the fast path is tested against.
 
 use super::lm::LeastSquares;
 use crate::geometry::wrap;
+use crate::model::fast::{self, Links, Need, SamplePre};
 use crate::model::jacobian::forward_grad;
 use crate::model::{DigitKind, DigitModel, Sensors};
 use crate::protocol::CalibrationData;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 pub use crate::settings::PriorSettings;
 
@@ -140,15 +146,52 @@ struct Term {
     scale: f64,
 }
 
+/// The sensor-only terms of one digit's two calibration phases ([`fast::SamplePre`] per
+/// sample): compute once per recording, share across weight draws.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PreparedData {
+    flat: Vec<SamplePre>,
+    mcp: Vec<SamplePre>,
+}
+
+impl PreparedData {
+    /// Precompute the sensor-only terms of `data` for `model`.
+    pub fn new(model: &DigitModel, data: &CalibrationData) -> PreparedData {
+        PreparedData { flat: fast::prepare(model, &data.flat.sensors), mcp: fast::prepare(model, &data.mcp.sensors) }
+    }
+}
+
 /// The calibration problem of one digit: borrows the model and the two phases' data.
 #[derive(Clone, Debug)]
 pub struct CalibrationProblem<'a> {
     model: &'a DigitModel,
     data: &'a CalibrationData,
+    pre: Cow<'a, PreparedData>,
     flat_terms: Vec<Term>,
     mcp_terms: Vec<Term>,
     prior: Prior,
     l2: f64,
+}
+
+/// The outputs the nonzero terms of a phase need (θ1, θ2, θ3, δ̂1, δ̂2).
+fn needs(terms: &[Term]) -> Need {
+    let mut need = [false; 5];
+    for t in terms.iter().filter(|t| t.scale != 0.0) {
+        match t.q {
+            Quantity::Theta(j, _) => need[j] = true,
+            Quantity::Delta(j) => need[3 + j] = true,
+        }
+    }
+    Need(need)
+}
+
+/// A term's value and gradient from a fast-kernel output.
+#[inline(always)]
+fn fast_term<'o, const N: usize>(q: Quantity, o: &'o fast::Out<N>, s: &SamplePre) -> (f64, &'o [f64; N]) {
+    match q {
+        Quantity::Theta(j, r) => (wrap(o.theta[j].v - r), &o.theta[j].d),
+        Quantity::Delta(j) => (wrap(o.delta[j].v - s.delta_meas[j]), &o.delta[j].d),
+    }
 }
 
 #[inline(always)]
@@ -164,6 +207,32 @@ impl<'a> CalibrationProblem<'a> {
     /// Build the problem. `weights` must have one non-negative entry per term (checked
     /// at the edge: [`check_weights`]); an empty phase contributes no rows.
     pub fn new(model: &'a DigitModel, data: &'a CalibrationData, weights: &[f64], prior: Prior, l2: f64) -> Self {
+        Self::build(model, data, Cow::Owned(PreparedData::new(model, data)), weights, prior, l2)
+    }
+
+    /// [`new`](Self::new) with the sensor-only terms already computed
+    /// (`PreparedData::new(model, data)`), for many problems on the same recordings.
+    pub fn with_prepared(
+        model: &'a DigitModel,
+        data: &'a CalibrationData,
+        pre: &'a PreparedData,
+        weights: &[f64],
+        prior: Prior,
+        l2: f64,
+    ) -> Self {
+        debug_assert_eq!(pre.flat.len(), data.flat.sensors.len());
+        debug_assert_eq!(pre.mcp.len(), data.mcp.sensors.len());
+        Self::build(model, data, Cow::Borrowed(pre), weights, prior, l2)
+    }
+
+    fn build(
+        model: &'a DigitModel,
+        data: &'a CalibrationData,
+        pre: Cow<'a, PreparedData>,
+        weights: &[f64],
+        prior: Prior,
+        l2: f64,
+    ) -> Self {
         debug_assert_eq!(weights.len(), n_terms(model.kind));
         let (nf, nm) = (data.flat.sensors.len().max(1) as f64, data.mcp.sensors.len().max(1) as f64);
         let mut flat_terms = Vec::new();
@@ -174,7 +243,7 @@ impl<'a> CalibrationProblem<'a> {
                 Phase::Mcp => mcp_terms.push(Term { q, scale: (w / nm).sqrt() }),
             }
         }
-        CalibrationProblem { model, data, flat_terms, mcp_terms, prior, l2 }
+        CalibrationProblem { model, data, pre, flat_terms, mcp_terms, prior, l2 }
     }
 
     /// The digit model.
@@ -198,17 +267,19 @@ impl<'a> CalibrationProblem<'a> {
         (cost, open)
     }
 
-    /// Calls `f(sqrt(w_k/N)·Δ)` for every data row, in residual order (the forward
+    /// Calls `f(sqrt(w_k/N)·Δ)` for every data row, in residual order (the fast forward
     /// solve without derivatives); returns the number of samples that did not close.
     #[inline(always)]
     fn for_each_residual(&self, x: &[f64], mut f: impl FnMut(f64)) -> usize {
+        let lk = Links::<0>::new(self.model, x, self.l2);
         let mut open = 0;
-        for (samples, terms) in self.phases() {
+        for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
+            let need = Need([true; 5]);
             for s in samples {
-                let fw = self.model.forward(x, self.l2, s);
-                open += usize::from(!fw.closed);
+                let o = fast::eval(&lk, s, need);
+                open += usize::from(!o.closed);
                 for t in terms {
-                    f(t.scale * term_value(t.q, &fw.theta, &fw.delta_hat, s));
+                    f(t.scale * fast_term(t.q, &o, s).0);
                 }
             }
         }
@@ -220,7 +291,8 @@ impl<'a> CalibrationProblem<'a> {
         self.prior.scale(j) * (x[j] - self.prior.mean_mm[j])
     }
 
-    fn prior_cost(&self, x: &[f64]) -> f64 {
+    /// The prior's share of the cost `Σ_j λ_j·((x_j − p̄_j)/σ_j)²`.
+    pub fn prior_cost(&self, x: &[f64]) -> f64 {
         (0..x.len()).map(|j| self.prior_residual(x, j).powi(2)).sum()
     }
 
@@ -271,36 +343,36 @@ impl<'a> CalibrationProblem<'a> {
     }
 
     fn normal_eq<const N: usize>(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
+        let lk = Links::<N>::new(self.model, x, self.l2);
+        let lk0 = Links::<0>::new(self.model, x, self.l2);
         let mut a = [[0.0f64; N]; N];
         let mut b = [0.0f64; N];
         let mut cost = 0.0;
         let mut open = 0;
-        for (samples, terms) in self.phases() {
-            if terms.iter().all(|t| t.scale == 0.0) {
+        for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
+            let need = needs(terms);
+            if need.0 == [false; 5] {
                 // Zero rows: only closure matters.
-                for s in samples {
-                    open += usize::from(!self.model.forward(x, self.l2, s).closed);
+                for s in samples.iter() {
+                    open += usize::from(!fast::eval(&lk0, s, need).closed);
                 }
                 continue;
             }
-            for s in samples {
-                let fg = forward_grad::<N>(self.model, x, self.l2, s);
-                open += usize::from(!fg.value.closed);
+            for s in samples.iter() {
+                let o = fast::eval(&lk, s, need);
+                open += usize::from(!o.closed);
                 for t in terms {
                     if t.scale == 0.0 {
                         continue;
                     }
-                    let r = t.scale * term_value(t.q, &fg.value.theta, &fg.value.delta_hat, s);
-                    let g = match t.q {
-                        Quantity::Theta(j, _) => &fg.d_theta[j],
-                        Quantity::Delta(j) => &fg.d_delta[j],
-                    };
+                    let (v, g) = fast_term(t.q, &o, s);
+                    let r = t.scale * v;
                     cost += r * r;
+                    let gs: [f64; N] = std::array::from_fn(|p| t.scale * g[p]);
                     for p in 0..N {
-                        let gp = t.scale * g[p];
-                        b[p] += gp * r;
+                        b[p] += gs[p] * r;
                         for q in p..N {
-                            a[p][q] += gp * t.scale * g[q];
+                            a[p][q] += gs[p] * gs[q];
                         }
                     }
                 }

@@ -322,3 +322,50 @@ fn recovery_from_the_twins_error_free_calibration_trials() {
         }
     }
 }
+
+/// The solver's fast normal equations equal `JᵀJ`, `Jᵀr` and `‖r‖²` built from the
+/// dual-number Jacobian (the oracle) to 1e-12 relative, at the nominal links and at
+/// perturbed ones; calibrate_prepared gives calibrate_digit's result exactly.
+#[test]
+fn fast_normal_equations_match_the_dual_number_oracle() {
+    let dev = twin_device();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for digit in ["index", "middle", "thumb"] {
+        let m = dev.digit(digit).unwrap();
+        let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+        let k = problem::n_terms(m.kind);
+        let w: Vec<f64> = (0..k).map(|_| rng.random_range(0.0..10.0)).collect();
+        let p = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &PriorSettings::default()), L2);
+        let n = m.nominal_links.len();
+        for trial in 0..5 {
+            let x: Vec<f64> = m.nominal_links.iter().map(|v| v + rng.random_range(-1.5..1.5) * trial as f64).collect();
+            let j = p.jacobian(&x);
+            let mut r = vec![0.0; p.n_residuals()];
+            let open_r = p.residuals(&x, &mut r);
+            let rv = nalgebra::DVector::from_vec(r);
+            // Residuals from the dual-number forward model, too.
+            let f = |s: &crate::model::Sensors| m.forward(&x, L2, s);
+            let open_dual = data.flat.sensors.iter().chain(&data.mcp.sensors).filter(|s| !f(s).closed).count();
+            assert_eq!(open_r, open_dual, "{digit} trial {trial}");
+            let mut a = nalgebra::DMatrix::zeros(n, n);
+            let mut g = nalgebra::DVector::zeros(n);
+            let (cost, open) = p.normal_equations(&x, &mut a, &mut g);
+            assert_eq!(open, open_dual);
+            let jtj = j.transpose() * &j;
+            let jtr = j.transpose() * &rv;
+            assert!((cost - rv.norm_squared()).abs() <= 1e-12 * cost, "{digit}: cost {cost} vs {}", rv.norm_squared());
+            assert!((&a - &jtj).amax() <= 1e-12 * jtj.amax(), "{digit}: JtJ off by {}", (&a - &jtj).amax());
+            assert!((&g - &jtr).amax() <= 1e-12 * jtr.amax().max(1e-300), "{digit}: Jtr off by {}", (&g - &jtr).amax());
+        }
+        let settings = CalibrationSettings::default();
+        let a = calibrate_digit(m, &data, &w, HL, L2, &settings);
+        let pre = PreparedData::new(m, &data);
+        let b = calibrate_prepared(m, &data, &pre, &w, HL, L2, &settings);
+        assert_eq!(a.links_mm, b.links_mm);
+        assert_eq!(a.solve.cost, b.solve.cost);
+        // The data cost (final cost less the prior) equals a fresh pass.
+        let (dc, open) = p.data_cost(&a.links_mm);
+        assert!((a.data_cost - dc).abs() <= 1e-12 * a.solve.cost, "{digit}: {} vs {dc}", a.data_cost);
+        assert_eq!(open, a.not_closed);
+    }
+}

@@ -4,6 +4,7 @@
 //! ([`jacobian`], forward-mode automatic differentiation through `num-dual`).
 
 pub mod digit;
+pub mod fast;
 pub mod jacobian;
 pub mod rrpr;
 pub mod rrrr;

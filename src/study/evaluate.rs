@@ -5,6 +5,7 @@
 //! Evaluated joints: index MCP and PIP (slots 0, 1), thumb MCP and IP (slots 1, 2). The
 //! search's score is the mean of the evaluated joints' MAE.
 
+use crate::model::fast::{self, Links, Need, SamplePre};
 use crate::model::{DigitKind, DigitModel};
 use crate::protocol::{SubjectData, TrackingTrial};
 use serde::{Deserialize, Serialize};
@@ -46,6 +47,52 @@ pub fn score<'a>(model: &DigitModel, links: &[f64], l2: f64, trials: impl Iterat
             }
         }
         let frames = t.sensors.len().max(1) as f64;
+        for k in 0..2 {
+            sum[k] += acc[k] / frames;
+        }
+        n += 1;
+    }
+    let n = n.max(1) as f64;
+    0.5 * (sum[0] + sum[1]).to_degrees() / n
+}
+
+/// A digit's tracking trials with the sensor-only terms precomputed and the mocap angles
+/// of the evaluated joints, for scoring many candidate links ([`score_prepared`]).
+#[derive(Clone, Debug)]
+pub struct PreparedTrials {
+    trials: Vec<(Vec<SamplePre>, Vec<[f64; 2]>)>,
+}
+
+impl PreparedTrials {
+    /// Precompute `trials` for `model`.
+    pub fn new<'a>(model: &DigitModel, trials: impl Iterator<Item = &'a TrackingTrial>) -> PreparedTrials {
+        let slots = evaluated_slots(model.kind);
+        let trials = trials
+            .map(|t| {
+                (fast::prepare(model, &t.sensors), t.mocap_theta.iter().map(|m| [m[slots[0]], m[slots[1]]]).collect())
+            })
+            .collect();
+        PreparedTrials { trials }
+    }
+}
+
+/// [`score`] on prepared trials: the same score, computed by the fast kernel.
+pub fn score_prepared(model: &DigitModel, trials: &PreparedTrials, links: &[f64], l2: f64) -> f64 {
+    let slots = evaluated_slots(model.kind);
+    let mut need = [false; 5];
+    need[slots[0]] = true;
+    need[slots[1]] = true;
+    let need = Need(need);
+    let lk = Links::<0>::new(model, links, l2);
+    let (mut sum, mut n) = ([0.0; 2], 0usize);
+    for (pre, mocap) in &trials.trials {
+        let mut acc = [0.0; 2];
+        for (s, m) in pre.iter().zip(mocap) {
+            let o = fast::eval(&lk, s, need);
+            acc[0] += (o.theta[slots[0]].v - m[0]).abs();
+            acc[1] += (o.theta[slots[1]].v - m[1]).abs();
+        }
+        let frames = pre.len().max(1) as f64;
         for k in 0..2 {
             sum[k] += acc[k] / frames;
         }

@@ -14,7 +14,7 @@
 
 use super::evaluate::{self, SCORED_DIGITS};
 use super::shard::{Provenance, SearchShard, Shard, UnitResult};
-use crate::calibrate::{calibrate_digit, problem::n_terms};
+use crate::calibrate::{calibrate_prepared, problem::n_terms, PreparedData};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::protocol::SubjectData;
@@ -208,33 +208,38 @@ pub fn run_search_shard(
         .collect();
     let jobs: Vec<(usize, usize)> =
         (0..units.len()).flat_map(|ui| (0..units[ui].end - units[ui].start).map(move |k| (ui, k))).collect();
+    // Sensor-only terms once per unit (subject, digit): the recordings do not change per draw.
+    let prepared: Vec<(PreparedData, evaluate::PreparedTrials)> = at
+        .par_iter()
+        .map(|&(si, di)| {
+            let (s, m) = (chosen[si], models[di]);
+            (PreparedData::new(m, &s.calibration[&m.name]), evaluate::PreparedTrials::new(m, s.trials_for(&m.name)))
+        })
+        .collect();
     let bar = progress_bar(jobs.len() as u64, progress);
     let cal = &settings.calibration;
-    let outcomes: Vec<(f64, bool)> = jobs
+    let outcomes: Vec<(f64, bool, Vec<f64>)> = jobs
         .par_iter()
         .map(|&(ui, k)| {
             let (si, di) = at[ui];
             let s = chosen[si];
             let m = models[di];
             let l2 = l2_for(s, m);
-            let c = calibrate_digit(m, &s.calibration[&m.name], &draws[ui][k], s.hand_length_cm, l2, cal);
-            let score = evaluate::score(m, &c.links_mm, l2, s.trials_for(&m.name));
+            let (pre, trials) = &prepared[ui];
+            let c = calibrate_prepared(m, &s.calibration[&m.name], pre, &draws[ui][k], s.hand_length_cm, l2, cal);
+            let score = evaluate::score_prepared(m, trials, &c.links_mm, l2);
             bar.inc(1);
-            (score, c.solve.termination.converged())
+            (score, c.solve.termination.converged(), c.links_mm)
         })
         .collect();
     bar.finish_and_clear();
     let mut out = Vec::new();
     let mut it = outcomes.into_iter();
     for (ui, u) in units.iter().enumerate() {
-        let (si, di) = at[ui];
-        let (s, m) = (chosen[si], models[di]);
-        let block: Vec<(f64, bool)> = it.by_ref().take(u.end - u.start).collect();
+        let block: Vec<(f64, bool, Vec<f64>)> = it.by_ref().take(u.end - u.start).collect();
         let scores: Vec<f64> = block.iter().map(|b| b.0).collect();
         let (best, _) = best_so_far(&scores);
         let w = draws[ui][best].clone();
-        let l2 = l2_for(s, m);
-        let c = calibrate_digit(m, &s.calibration[&m.name], &w, s.hand_length_cm, l2, cal);
         out.push(UnitResult {
             subject: u.subject.clone(),
             digit: u.digit.clone(),
@@ -244,7 +249,7 @@ pub fn run_search_shard(
             not_converged: block.iter().filter(|b| !b.1).count(),
             best_draw: u.start + best,
             best_weights: w,
-            best_links_mm: c.links_mm,
+            best_links_mm: block[best].2.clone(),
         });
     }
     Ok(SearchShard {

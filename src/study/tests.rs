@@ -209,3 +209,30 @@ fn missing_data_and_unknown_subjects_are_errors() {
     let e = run_search(std::slice::from_ref(&s), &dev, &settings(2), false).unwrap_err().to_string();
     assert!(e.contains("S1") && e.contains("thumb"), "{e}");
 }
+
+/// The search's prepared scoring (fast kernel) equals `score` (the model's
+/// `joint_angles`) to 1e-12 deg, for index and thumb, at nominal and perturbed links.
+#[test]
+fn prepared_score_equals_score() {
+    use super::evaluate::{score, score_prepared, PreparedTrials};
+    let dev = device();
+    for digit in ["index", "thumb"] {
+        let m = dev.digit(digit).unwrap();
+        let seg = m.segments_for_hand(18.0);
+        let mut truth = m.nominal_links.clone();
+        truth[0] += 1.5;
+        truth[5] -= 1.0;
+        let trials = tracking_trials(m, &truth, seg[1], &seg, 3, 2.0, 60.0).unwrap();
+        let pre = PreparedTrials::new(m, trials.iter());
+        for (k, dx) in [0.0, 0.7, -1.3, 2.9].iter().enumerate() {
+            let mut links = m.nominal_links.clone();
+            let n = links.len();
+            links[k % n] += dx;
+            links[(3 * k + 1) % n] -= 0.5 * dx;
+            let want = score(m, &links, seg[1], trials.iter());
+            let got = score_prepared(m, &pre, &links, seg[1]);
+            assert!(want > 0.01, "{digit}: score {want} too small to tell");
+            assert!((got - want).abs() < 1e-12, "{digit} {k}: {got} vs {want}");
+        }
+    }
+}
