@@ -342,6 +342,23 @@ impl<'a> CalibrationProblem<'a> {
         }
     }
 
+    /// [`normal_eq`](Self::normal_eq) compiled for AVX2 (wider vectors for the gradient
+    /// arrays; no FMA contraction, so the result is bit-identical to the generic build).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn normal_equations_avx2(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
+        self.normal_equations_generic(x, jtj, jtr)
+    }
+
+    #[inline(always)]
+    fn normal_equations_generic(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
+        match self.model.kind {
+            DigitKind::Finger => self.normal_eq::<6>(x, jtj, jtr),
+            DigitKind::Thumb => self.normal_eq::<8>(x, jtj, jtr),
+        }
+    }
+
+    #[inline(always)]
     fn normal_eq<const N: usize>(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
         let lk = Links::<N>::new(self.model, x, self.l2);
         let lk0 = Links::<0>::new(self.model, x, self.l2);
@@ -434,10 +451,12 @@ impl LeastSquares for CalibrationProblem<'_> {
     }
 
     fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        match self.model.kind {
-            DigitKind::Finger => self.normal_eq::<6>(x, jtj, jtr),
-            DigitKind::Thumb => self.normal_eq::<8>(x, jtj, jtr),
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.normal_equations_avx2(x, jtj, jtr) };
         }
+        self.normal_equations_generic(x, jtj, jtr)
     }
 
     fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {

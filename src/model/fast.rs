@@ -119,10 +119,59 @@ impl<const N: usize> Mul for Jet<N> {
     }
 }
 
+/// `atan(x)` for `x ≥ 0` (Cephes `atan`: range reduction at tan(3π/8) and 0.66, then a
+/// 4/5 rational approximation; peak relative error ≈ 2e-16).
+#[inline(always)]
+fn atan_pos(x: f64) -> f64 {
+    const T3P8: f64 = 2.414_213_562_373_095;
+    const MOREBITS: f64 = 6.123_233_995_736_766e-17;
+    const P: [f64; 5] = [
+        -8.750_608_600_031_904e-1,
+        -1.615_753_718_733_365e1,
+        -7.500_855_792_314_705e1,
+        -1.228_866_684_490_136_2e2,
+        -6.485_021_904_942_025e1,
+    ];
+    const Q: [f64; 5] = [
+        2.485_846_490_142_306_4e1,
+        1.650_270_098_316_988_5e2,
+        4.328_810_604_912_902_5e2,
+        4.853_903_996_359_137e2,
+        1.945_506_571_482_614e2,
+    ];
+    let (y0, x, more) = if x > T3P8 {
+        (std::f64::consts::FRAC_PI_2, -1.0 / x, MOREBITS)
+    } else if x <= 0.66 {
+        (0.0, x, 0.0)
+    } else {
+        (std::f64::consts::FRAC_PI_4, (x - 1.0) / (x + 1.0), 0.5 * MOREBITS)
+    };
+    let z = x * x;
+    let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
+    let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
+    y0 + (x * (z * p / q) + x + more)
+}
+
+/// `atan2(y, x)` in (−π, π] (the libm result to a few ulp); zero or non-finite
+/// arguments go to `f64::atan2`, so signed zeros and infinities behave as there.
+#[inline(always)]
+pub fn fast_atan2(y: f64, x: f64) -> f64 {
+    if x == 0.0 || y == 0.0 || !(x.is_finite() && y.is_finite()) {
+        return y.atan2(x);
+    }
+    let a = atan_pos((y / x).abs());
+    match (x < 0.0, y < 0.0) {
+        (false, false) => a,
+        (false, true) => -a,
+        (true, false) => std::f64::consts::PI - a,
+        (true, true) => a - std::f64::consts::PI,
+    }
+}
+
 /// `atan2(y, x)` with gradient `(x·∇y − y·∇x)/(x² + y²)`.
 #[inline(always)]
 fn atan2<const N: usize>(y: Jet<N>, x: Jet<N>) -> Jet<N> {
-    let v = y.v.atan2(x.v);
+    let v = fast_atan2(y.v, x.v);
     let r = 1.0 / (x.v * x.v + y.v * y.v);
     let (a, b) = (x.v * r, y.v * r);
     let mut d = [0.0; N];
@@ -485,6 +534,25 @@ mod tests {
             }
         }
         Ok(())
+    }
+
+    #[test]
+    fn fast_atan2_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_000 {
+            let t = i as f64 * 0.000_031_4159 - 3.2;
+            for r in [1e-3, 0.7, 1.0, 13.0, 4.5e4] {
+                let (y, x) = (r * t.sin(), r * t.cos());
+                worst = worst.max((fast_atan2(y, x) - y.atan2(x)).abs());
+                worst = worst.max((fast_atan2(y, 3.0 * x) - y.atan2(3.0 * x)).abs());
+            }
+        }
+        assert!(worst < 1e-15, "worst {worst:e}");
+        for (y, x) in [(0.0, -1.0), (-0.0, -1.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 0.0), (-2.0, f64::INFINITY)] {
+            assert_eq!(fast_atan2(y, x).to_bits(), f64::atan2(y, x).to_bits(), "({y}, {x})");
+        }
+        // (−π, π]: the negative real axis approached from above gives +π − tiny.
+        assert!(fast_atan2(1e-300, -1.0) > 3.14159);
     }
 
     proptest! {
