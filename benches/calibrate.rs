@@ -1,15 +1,23 @@
-//! Calibration benches (targets: index ≤ 5 ms, thumb ≤ 10 ms, one candidate's scoring on
-//! a subject's tracking trials ≤ 2 ms). Synthetic data from the inverse model: flat 3 s,
-//! MCP flexion 3 cycles over 8 s, 100 Hz; tracking 12 trials × 4 s × 120 Hz.
+//! Calibration benches (issue 11 targets: one index calibration ≤ 0.75 ms, one thumb
+//! ≤ 1.5 ms; scoring one candidate on a subject's tracking trials). Synthetic data from
+//! the inverse model: flat 3 s, MCP flexion 3 cycles over 8 s, 100 Hz (index 300 + 800
+//! samples); tracking 12 trials × 4 s × 120 Hz.
+//!
+//! Each run also writes the two calibration problems it times to
+//! `target/bench-problems/{index,thumb}.json` (device constants, samples, weights, prior,
+//! and exocal's solution), which `benches/scipy_peer.sh` solves with SciPy's LM.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use exocal::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
-use exocal::calibrate::{calibrate_digit, CalibrationSettings};
+use exocal::calibrate::{calibrate_digit, calibrate_prepared, CalibrationSettings, PreparedData, Prior};
 use exocal::device::Device;
+use exocal::study::evaluate::{score, score_prepared, PreparedTrials};
+use serde_json::json;
 use std::path::Path;
 
 fn bench(c: &mut Criterion) {
-    let dev = Device::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/devices/maestro-twin.toml")).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dev = Device::load(&root.join("pipelines/devices/maestro-twin.toml")).unwrap();
     let pert = Perturbation {
         flat_offset: [(-3f64).to_radians(), 1.5f64.to_radians(), 0.5f64.to_radians()],
         coflex: 0.08,
@@ -18,6 +26,8 @@ fn bench(c: &mut Criterion) {
     };
     let settings = CalibrationSettings::default();
     let hl = 18.0;
+    let out_dir = root.join("target/bench-problems");
+    std::fs::create_dir_all(&out_dir).unwrap();
     for (digit, k) in [("index", 6), ("thumb", 8)] {
         let m = dev.digit(digit).unwrap();
         let seg = m.segments_for_hand(hl);
@@ -30,11 +40,33 @@ fn bench(c: &mut Criterion) {
         let w: Vec<f64> = (0..k).map(|i| 1.0 + (i as f64 * 1.7) % 9.0).collect();
         let r = calibrate_digit(m, &data, &w, hl, seg[1], &settings);
         eprintln!(
-            "{digit}: {} iterations ({} accepted), {}",
-            r.solve.iterations, r.solve.accepted, r.solve.termination
+            "{digit}: {} iterations ({} accepted), {}, cost {:.6e}",
+            r.solve.iterations, r.solve.accepted, r.solve.termination, r.solve.cost
         );
+        let sensors = |v: &[exocal::model::Sensors]| -> Vec<[f64; 5]> {
+            v.iter().map(|s| [s.alpha2, s.beta2, s.gamma2, s.delta1, s.delta2]).collect()
+        };
+        let problem = json!({
+            "digit": digit,
+            "kind": if k == 6 { "finger" } else { "thumb" },
+            "b1": m.b1, "psi0": m.psi0, "loop2": [m.loop2.0, m.loop2.1],
+            "loop3": m.loop3.map(|(d, a)| vec![d, a]),
+            "l2": seg[1],
+            "nominal_links": m.nominal_links,
+            "weights": w,
+            "prior": Prior::new(m, hl, &settings.prior),
+            "flat": sensors(&data.flat.sensors),
+            "mcp": sensors(&data.mcp.sensors),
+            "solver": settings.solver,
+            "exocal": {"links": r.links_mm, "cost": r.solve.cost, "iterations": r.solve.iterations},
+        });
+        std::fs::write(out_dir.join(format!("{digit}.json")), serde_json::to_string(&problem).unwrap()).unwrap();
         c.bench_function(&format!("calibrate_{digit}"), |b| {
             b.iter(|| calibrate_digit(m, black_box(&data), black_box(&w), hl, seg[1], &settings))
+        });
+        let pre = PreparedData::new(m, &data);
+        c.bench_function(&format!("calibrate_prepared_{digit}"), |b| {
+            b.iter(|| calibrate_prepared(m, black_box(&data), &pre, black_box(&w), hl, seg[1], &settings))
         });
     }
     let m = dev.digit("index").unwrap();
@@ -42,8 +74,10 @@ fn bench(c: &mut Criterion) {
     let trials = tracking_trials(m, &m.nominal_links, seg[1], &seg, 12, 4.0, 120.0).unwrap();
     let mut cand = m.nominal_links.clone();
     cand[0] += 1.0;
-    c.bench_function("score_index_12x4s_120hz", |b| {
-        b.iter(|| exocal::study::evaluate::score(m, black_box(&cand), seg[1], trials.iter()))
+    c.bench_function("score_index_12x4s_120hz", |b| b.iter(|| score(m, black_box(&cand), seg[1], trials.iter())));
+    let pre = PreparedTrials::new(m, trials.iter());
+    c.bench_function("score_prepared_index_12x4s_120hz", |b| {
+        b.iter(|| score_prepared(m, &pre, black_box(&cand), seg[1]))
     });
 }
 
