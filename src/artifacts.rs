@@ -102,6 +102,106 @@ pub struct Summary {
     pub warnings: Vec<String>,
 }
 
+/// Plausible hand length \[cm\] (adult hands are 15–22 cm; margins both ways), checked in
+/// `subject.json` by ingest and in `summary.json` on every load.
+pub const HAND_LENGTH_CM: (f64, f64) = (8.0, 30.0);
+/// Plausible hand width \[cm\].
+pub const HAND_WIDTH_CM: (f64, f64) = (4.0, 15.0);
+/// Most trials one subject may have.
+pub const MAX_TRIALS: usize = 10_000;
+/// Largest repetition number of a trial.
+pub const MAX_REPETITION: usize = 1_000;
+/// Largest plausible clock offset between the streams \[s\].
+pub const MAX_OFFSET_S: f64 = 3600.0;
+
+/// A trial name that can be a file name (no separator, not hidden, not empty).
+pub fn valid_trial_name(name: &str) -> bool {
+    !name.is_empty() && !name.contains(['/', '\\', '\0']) && !name.starts_with('.')
+}
+
+impl Summary {
+    /// Load `BUILD/<subject>/summary.json` and check it like user input: the subject id
+    /// matches its folder, hand size plausible, segment lengths finite and positive, trial
+    /// names unique file names, counts and rates in range. Errors name the file and field.
+    pub fn load(build: &Path, subject: &str) -> Result<Summary> {
+        let path = summary_path(&subject_dir(build, subject));
+        let s: Summary = crate::util::load_json(&path)?;
+        s.check(subject).map_err(|m| Error::bad_input(&path, m))?;
+        Ok(s)
+    }
+
+    /// The checks of [`Summary::load`]; the message names the field.
+    pub fn check(&self, folder: &str) -> std::result::Result<(), String> {
+        use crate::util::{check_count, check_range};
+        if self.subject != folder {
+            return Err(format!("subject: \"{}\" differs from its folder \"{folder}\"", self.subject));
+        }
+        check_range("hand_length_cm", self.hand_length_cm, HAND_LENGTH_CM.0, HAND_LENGTH_CM.1, " cm")?;
+        check_range("hand_width_cm", self.hand_width_cm, HAND_WIDTH_CM.0, HAND_WIDTH_CM.1, " cm")?;
+        for (d, seg) in &self.segments_mm {
+            if !seg.iter().all(|v| v.is_finite() && *v > 0.0 && *v < 1000.0) {
+                return Err(format!("segments_mm.{d}: expected three lengths in (0, 1000) mm, found {seg:?}"));
+            }
+        }
+        check_count("trials (their number)", self.trials.len() as u64, 1, MAX_TRIALS as u64)?;
+        let mut names = std::collections::HashSet::new();
+        for (i, t) in self.trials.iter().enumerate() {
+            if !valid_trial_name(&t.name) {
+                return Err(format!("trials[{i}].name: '{}' cannot be a file name", t.name));
+            }
+            if !names.insert(t.name.as_str()) {
+                return Err(format!("trials[{i}].name: duplicated trial '{}'", t.name));
+            }
+            check_count(&format!("trials[{i}].repetition"), t.repetition as u64, 1, MAX_REPETITION as u64)?;
+            check_range(&format!("trials[{i}].mocap_rate_hz"), t.mocap_rate_hz, 1e-3, 1e5, " Hz")?;
+            if t.role == Role::Task && t.task.is_none() {
+                return Err(format!("trials[{i}] '{}': role \"task\" needs a 'task'", t.name));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Load `BUILD/<subject>/sync.json` and check it against the subject's trials: one
+/// result per trial name known to `summary`, offsets finite and within ±[`MAX_OFFSET_S`],
+/// method `ttl`, `xcorr` or `none`, quality finite in \[−1, 1\].
+pub fn load_sync(build: &Path, summary: &Summary) -> Result<Vec<crate::protocol::SyncResult>> {
+    let path = sync_path(&subject_dir(build, &summary.subject));
+    let v: Vec<crate::protocol::SyncResult> = crate::util::load_json(&path)?;
+    let mut seen = std::collections::HashSet::new();
+    for (i, r) in v.iter().enumerate() {
+        let bad = |m: String| Error::bad_input(&path, format!("[{i}] (trial '{}'): {m}", r.trial));
+        if !summary.trials.iter().any(|t| t.name == r.trial) {
+            return Err(bad(format!("trial: not a trial of subject {} (summary.json)", summary.subject)));
+        }
+        if !seen.insert(r.trial.as_str()) {
+            return Err(bad("trial: listed twice".into()));
+        }
+        crate::util::check_range("offset_s", r.offset_s, -MAX_OFFSET_S, MAX_OFFSET_S, " s").map_err(bad)?;
+        crate::util::check_range("quality", r.quality, -1.0, 1.0, "").map_err(bad)?;
+        if !matches!(r.method.as_str(), "ttl" | "xcorr" | "none") {
+            return Err(bad(format!("method: expected \"ttl\", \"xcorr\" or \"none\", found \"{}\"", r.method)));
+        }
+    }
+    Ok(v)
+}
+
+/// Check a time column read from a BUILD table: finite and strictly increasing.
+pub fn check_time(time: &[f64], path: &Path) -> Result<()> {
+    for (i, w) in time.windows(2).enumerate() {
+        if !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0]) {
+            return Err(Error::bad_input(
+                path,
+                format!("column 'time_s', rows {} and {}: expected finite, strictly increasing times, found {} then {}", i + 1, i + 2, w[0], w[1]),
+            ));
+        }
+    }
+    if time.len() == 1 && !time[0].is_finite() {
+        return Err(Error::bad_input(path, "column 'time_s', row 1: expected a finite time"));
+    }
+    Ok(())
+}
+
 /// A column of a [`Table`].
 #[derive(Clone, Debug, PartialEq)]
 pub enum Col {

@@ -49,6 +49,9 @@ enum Command {
         /// Output CSV, or `-` for stdout.
         #[arg(short, long, visible_alias = "output", default_value = "-")]
         out: String,
+        /// Live input (`-`): stop at the first bad row instead of skipping it with a warning.
+        #[arg(long)]
+        strict: bool,
     },
     /// Calibrate the virtual links from the two protocol recordings of one donning (SPEC §3).
     Calibrate {
@@ -259,10 +262,13 @@ enum Command {
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
     match cmd {
-        Command::Track { device, links, input, out } => {
-            let stats = exocal::track::run(&device, &links, &input, &out)?;
+        Command::Track { device, links, input, out, strict } => {
+            let stats = exocal::track::run(&device, &links, &input, &out, strict)?;
             if let Some(n) = &stats.notice {
                 info!("{n}");
+            }
+            if stats.bad_rows > 0 {
+                eprintln!("warning: {} bad input row(s) skipped (use --strict to stop at the first)", stats.bad_rows);
             }
             if stats.rows_not_closed > 0 {
                 eprintln!(
@@ -313,9 +319,9 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             if json {
                 let text = serde_json::to_string_pretty(&summary)
                     .map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
-                println!("{text}");
+                exocal::util::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
             } else {
-                print!("{}", exocal::c3d::inspect::render_text(&summary));
+                exocal::util::write_atomic(std::path::Path::new("-"), exocal::c3d::inspect::render_text(&summary).as_bytes())?;
             }
             Ok(())
         }
@@ -348,7 +354,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             )))
         }
         Command::Sync { build, device } => {
-            let r = exocal::sync::run(&build, device.as_deref())?;
+            let r = exocal::sync::run_checked(&build, device.as_deref())?;
             for w in &r.warnings {
                 eprintln!("warning: {w}");
             }
@@ -462,6 +468,7 @@ fn man_pages(dir: Option<&std::path::Path>) -> exocal::Result<()> {
     Ok(())
 }
 
+
 /// Parse, run, report; returns the exit status.
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
@@ -481,6 +488,9 @@ pub fn main() -> i32 {
     }
     match dispatch(cli.command) {
         Ok(()) => 0,
+        // A closed stdout (`exocal inspect --json | head`) ends the command quietly with
+        // status 0, as ripgrep does: the reader has what it wanted.
+        Err(e) if exocal::util::is_broken_pipe(&e) => 0,
         Err(e) => {
             // Library messages already carry their causes (file, place, what was expected).
             eprintln!("error: {e}");

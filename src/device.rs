@@ -80,6 +80,9 @@ impl Device {
         if spec.digits.is_empty() {
             return Err("no [digits.*] table".into());
         }
+        if spec.digits.len() > MAX_DIGITS {
+            return Err(format!("digits: at most {MAX_DIGITS} [digits.*] tables, found {}", spec.digits.len()));
+        }
         for (name, d) in spec.digits {
             let model = digit_model(&name, &d).map_err(|m| format!("digit '{name}': {m}"))?;
             digits.insert(name, model);
@@ -98,6 +101,13 @@ impl Device {
         })
     }
 }
+
+/// Most digits a device may describe.
+pub const MAX_DIGITS: usize = 16;
+/// Every length of a device (links, loops, segments) is below this \[mm\].
+pub const MAX_LENGTH_MM: f64 = 1000.0;
+/// Plausible reference hand length \[cm\] (the range `subject.json` allows).
+pub const HAND_LENGTH_CM: (f64, f64) = (8.0, 30.0);
 
 /// Check one digit's description and build its model.
 fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, String> {
@@ -148,6 +158,26 @@ fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, Str
     }
     if kind == DigitKind::Finger && !(d.k_dip.is_finite() && d.k_dip >= 0.0) {
         return Err(format!("k_dip must be >= 0, found {}", d.k_dip));
+    }
+    let lengths = std::iter::once(("b1_mm", d.b1_mm))
+        .chain(d.loops_mm.iter().flatten().map(|v| ("loops_mm", *v)))
+        .chain(d.nominal_links_mm.iter().map(|v| ("nominal_links_mm", *v)))
+        .chain(d.nominal_segments_mm.iter().map(|v| ("nominal_segments_mm", *v)));
+    for (key, v) in lengths {
+        if v.abs() >= MAX_LENGTH_MM {
+            return Err(format!("{key}: every length must be below {MAX_LENGTH_MM} mm, found {v}"));
+        }
+    }
+    let (lo, hi) = HAND_LENGTH_CM;
+    if !(d.reference_hand_length_cm >= lo && d.reference_hand_length_cm <= hi) {
+        return Err(format!("reference_hand_length_cm must be in [{lo}, {hi}] cm, found {}", d.reference_hand_length_cm));
+    }
+    if !d.psi0_deg.is_finite() || !(d.k_dip.abs() <= 10.0) && kind == DigitKind::Finger {
+        return Err(format!("psi0_deg must be finite and k_dip in [0, 10], found {} and {}", d.psi0_deg, d.k_dip));
+    }
+    let in_turn = |r: &[f64; 2]| r[0] >= -720.0 && r[1] <= 720.0;
+    if !d.rom_deg.iter().all(in_turn) || !d.sensor_range_deg.iter().all(in_turn) {
+        return Err("rom_deg and sensor_range_deg must lie within [-720°, 720°]".into());
     }
     let rad = |r: &[f64; 2]| (r[0].to_radians(), r[1].to_radians());
     Ok(DigitModel {

@@ -102,11 +102,10 @@ pub struct SubjectFile {
     pub marker_map: BTreeMap<String, String>,
     /// Cluster placement in H \[mm\]: `HAND_O`, `HAND_X`, `HAND_Y`.
     pub hand_markers_mm: BTreeMap<String, [f64; 3]>,
-    /// Digit planes in H by digit name.
-    #[serde(default)]
+    /// Digit planes in H by digit name (required; a digit with markers that is not
+    /// listed gets H's XY plane, with a warning).
     pub digit_planes: BTreeMap<String, PlaneEntry>,
-    /// Skin offset of the joint markers \[mm\].
-    #[serde(default = "default_offset")]
+    /// Skin offset of the joint markers \[mm\] (required).
     pub skin_offset_mm: f64,
     /// Analog sync channel label.
     #[serde(default)]
@@ -114,9 +113,9 @@ pub struct SubjectFile {
     pub trials: Vec<TrialEntry>,
 }
 
-fn default_offset() -> f64 {
-    3.0
-}
+pub use crate::artifacts::{HAND_LENGTH_CM, HAND_WIDTH_CM, MAX_REPETITION, MAX_TRIALS};
+/// Largest skin offset of a joint marker \[mm\].
+pub const MAX_SKIN_OFFSET_MM: f64 = 30.0;
 
 /// Outcome of an ingest run.
 #[derive(Debug)]
@@ -180,7 +179,7 @@ pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) 
         devices.insert(p.to_path_buf(), Device::load(p)?);
     }
     let devices = std::sync::Mutex::new(devices);
-    let results: Vec<(String, Result<(PathBuf, Summary)>)> = subjects
+    let results: Vec<(String, Result<(crate::util::AtomicDir, Summary)>)> = subjects
         .par_iter()
         .map(|s| {
             let r = ingest_subject(dataset, s, out, device, &devices);
@@ -200,9 +199,7 @@ pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) 
         }
     }
     if any_failed && !keep_going {
-        for (_, tmp) in &staged {
-            let _ = std::fs::remove_dir_all(tmp);
-        }
+        drop(staged); // removes the temporary subject folders
         let (s, e) = report.failed.remove(0);
         let more = if report.failed.is_empty() {
             String::new()
@@ -212,11 +209,7 @@ pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) 
         return Err(prefix_error(e, &format!("subject {s}"), &more));
     }
     for (s, tmp) in staged {
-        let target = artifacts::subject_dir(out, &s);
-        if target.exists() {
-            std::fs::remove_dir_all(&target).map_err(|e| Error::io(&target, e))?;
-        }
-        std::fs::rename(&tmp, &target).map_err(|e| Error::io(&target, e))?;
+        tmp.commit()?;
         report.ingested.push(s);
     }
     Ok(report)
@@ -238,7 +231,7 @@ fn ingest_subject(
     out: &Path,
     device_cli: Option<&Path>,
     devices: &std::sync::Mutex<BTreeMap<PathBuf, Device>>,
-) -> Result<(PathBuf, Summary)> {
+) -> Result<(crate::util::AtomicDir, Summary)> {
     let sdir = dataset.join(subject);
     let sj = sdir.join("subject.json");
     let sf: SubjectFile = crate::util::load_json(&sj)?;
@@ -251,47 +244,60 @@ fn ingest_subject(
         }
         g[&device_file].clone()
     };
-    check_subject_file(&sf, &sj)?;
-    let tmp = out.join(format!(".{subject}.tmp{}", std::process::id()));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    }
-    let r = ingest_into(&sf, &sdir, &device, &device_file, &tmp);
-    match r {
-        Ok(s) => Ok((tmp, s)),
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&tmp);
-            Err(e)
-        }
-    }
+    check_subject_file(&sf, &sj, subject)?;
+    // Built in a hidden temporary folder, removed on any error (and by the next run if
+    // this one is killed), renamed onto BUILD/<subject> only when every subject passed.
+    let tmp = crate::util::AtomicDir::create(&artifacts::subject_dir(out, subject))?;
+    let s = ingest_into(&sf, &sdir, &device, &device_file, tmp.path())?;
+    Ok((tmp, s))
 }
 
-fn check_subject_file(sf: &SubjectFile, sj: &Path) -> Result<()> {
+fn check_subject_file(sf: &SubjectFile, sj: &Path, folder: &str) -> Result<()> {
+    let bad = |m: String| Error::bad_input(sj, m);
+    if sf.subject != folder {
+        return Err(bad(format!(
+            "subject: \"{}\" differs from its folder name \"{folder}\" (the BUILD folder and the study use one id)",
+            sf.subject
+        )));
+    }
+    let (lo, hi) = HAND_LENGTH_CM;
+    crate::util::check_range("hand_length_cm", sf.hand_length_cm, lo, hi, " cm").map_err(bad)?;
+    let (lo, hi) = HAND_WIDTH_CM;
+    crate::util::check_range("hand_width_cm", sf.hand_width_cm, lo, hi, " cm").map_err(bad)?;
     for h in HAND_MARKERS {
-        if !sf.hand_markers_mm.contains_key(h) {
-            return Err(Error::bad_input(
-                sj,
-                format!("hand_markers_mm: missing '{h}' (expected HAND_O, HAND_X, HAND_Y in mm in the hand frame)"),
-            ));
+        match sf.hand_markers_mm.get(h) {
+            None => {
+                return Err(bad(format!(
+                    "hand_markers_mm: missing '{h}' (expected HAND_O, HAND_X, HAND_Y in mm in the hand frame)"
+                )))
+            }
+            Some(p) if p.iter().any(|v| !v.is_finite()) => {
+                return Err(bad(format!("hand_markers_mm.{h}: expected finite coordinates, found {p:?}")))
+            }
+            Some(_) => {}
         }
     }
-    if !(sf.skin_offset_mm.is_finite() && sf.skin_offset_mm >= 0.0) {
-        return Err(Error::bad_input(
-            sj,
-            format!("skin_offset_mm: expected a length >= 0, found {}", sf.skin_offset_mm),
-        ));
+    for (d, pl) in &sf.digit_planes {
+        let vals = pl.normal.iter().chain(&pl.x_axis).chain(&pl.y_axis).flatten().chain(&pl.tilt_about_x_deg);
+        if vals.clone().any(|v| !v.is_finite()) {
+            return Err(bad(format!("digit_planes.{d}: expected finite numbers")));
+        }
     }
+    crate::util::check_range("skin_offset_mm", sf.skin_offset_mm, 0.0, MAX_SKIN_OFFSET_MM, " mm").map_err(bad)?;
     if sf.trials.is_empty() {
         return Err(Error::bad_input(sj, "trials: empty list"));
     }
+    crate::util::check_count("trials (their number)", sf.trials.len() as u64, 1, MAX_TRIALS as u64).map_err(bad)?;
     let mut seen = std::collections::HashSet::new();
     for (i, t) in sf.trials.iter().enumerate() {
         if !seen.insert(&t.name) {
             return Err(Error::bad_input(sj, format!("trials[{i}]: duplicated trial name '{}'", t.name)));
         }
-        if t.name.is_empty() || t.name.contains(['/', '\\']) || t.name.starts_with('.') {
+        if !artifacts::valid_trial_name(&t.name) {
             return Err(Error::bad_input(sj, format!("trials[{i}]: trial name '{}' cannot be a file name", t.name)));
         }
+        crate::util::check_count(&format!("trials[{i}].repetition"), t.repetition as u64, 1, MAX_REPETITION as u64)
+            .map_err(bad)?;
         if t.role == Role::Task && t.task.is_none() {
             return Err(Error::bad_input(sj, format!("trials[{i}] '{}': role \"task\" needs a 'task'", t.name)));
         }
@@ -337,6 +343,11 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
                     ));
                 }
             }
+        }
+    }
+    for (digit, _) in DIGIT_MARKERS {
+        if !sf.digit_planes.contains_key(digit) {
+            warnings.push(format!("digit_planes has no '{digit}': its reference plane is H's XY plane"));
         }
     }
     for o in &outs {

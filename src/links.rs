@@ -84,6 +84,12 @@ impl LinksFile {
         if file.digits.is_empty() {
             return Err(Error::bad_input(path, "the links file has no digits"));
         }
+        if file.device != device.name {
+            return Err(Error::bad_input(
+                path,
+                format!("device: the links are for device '{}', the device file is '{}'", file.device, device.name),
+            ));
+        }
         for (name, d) in &file.digits {
             let model = device.digit(name).map_err(|m| Error::bad_input(path, m))?;
             d.check(model).map_err(|m| Error::bad_input(path, m))?;

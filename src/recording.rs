@@ -165,6 +165,11 @@ impl<R: BufRead> ExoReader<R> {
             match self.reader.read_line(&mut self.buf) {
                 Ok(0) => return None,
                 Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
+                    // The line was consumed; it is a bad row, not a broken input.
+                    self.line += 1;
+                    return Some(Err(Error::bad_input(&self.path, format!("line {}: not UTF-8 text", self.line))));
+                }
                 Err(e) => return Some(Err(Error::io(&self.path, e))),
             }
             self.line += 1;

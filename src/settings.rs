@@ -25,6 +25,19 @@ use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// Most weight vectors a study may draw per subject and digit (`study.samples`): the paper
+/// draws 500 (≈ 24 s for 7 subjects on 2 cores), so this bounds a search to about a day.
+pub const MAX_SAMPLES: usize = 100_000;
+/// Most subjects a pipeline may select.
+pub const MAX_SUBJECTS: usize = 10_000;
+/// Most solver iterations (`solver.max_iter`).
+pub const MAX_ITER: usize = 100_000;
+/// Highest decimation rate \[Hz\].
+pub const MAX_RATE_HZ: f64 = 100_000.0;
+/// Most poses and perturbations of the sensitivity analysis.
+pub const MAX_SENSITIVITY_SAMPLES: usize = 1_000_000;
+pub const MAX_PERTURBATIONS: usize = 1_000;
+
 /// Settings of the weight search, averaging and validation (SPEC.md §4).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -47,6 +60,10 @@ impl StudySettings {
     pub fn check(&self) -> Result<(), String> {
         if self.samples == 0 {
             return Err("study.samples must be >= 1".into());
+        }
+        crate::util::check_count("study.samples", self.samples as u64, 1, MAX_SAMPLES as u64)?;
+        if let Some(ids) = &self.subjects {
+            crate::util::check_count("study.subjects (their number)", ids.len() as u64, 1, MAX_SUBJECTS as u64)?;
         }
         let [lo, hi] = self.weight_range;
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
@@ -111,11 +128,28 @@ impl Default for ReportSettings {
     }
 }
 
+impl ReportSettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        crate::util::check_count("report.trajectory_repetition", self.trajectory_repetition as u64, 1, 1_000)?;
+        let finite = |key: &str, v: &[f64]| match v.iter().find(|x| !x.is_finite()) {
+            Some(x) => Err(format!("report.{key}: expected finite numbers, found {x}")),
+            None => Ok(()),
+        };
+        finite("linkage_pose_deg.index", &self.linkage_pose_deg.index)?;
+        finite("linkage_pose_deg.thumb", &self.linkage_pose_deg.thumb)?;
+        finite("thumb_plane_origin_mm", &self.thumb_plane_origin_mm)?;
+        finite("thumb_plane_tilt_deg", &[self.thumb_plane_tilt_deg])
+    }
+}
+
 impl Pipeline {
     /// Load and check a pipeline file.
     pub fn load(path: &Path) -> Result<Pipeline> {
         let p: Pipeline = crate::util::load_toml(path)?;
         p.study.check().map_err(|m| Error::bad_input(path, m))?;
+        p.sensitivity.check().map_err(|m| Error::bad_input(path, m))?;
+        p.report.check().map_err(|m| Error::bad_input(path, m))?;
         Ok(p)
     }
 }
@@ -149,8 +183,8 @@ impl Default for CalibrationSettings {
 impl CalibrationSettings {
     /// Check ranges; the message names the key.
     pub fn check(&self) -> Result<(), String> {
-        if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0) {
-            return Err(format!("decimate_hz must be a positive rate, found {}", self.decimate_hz));
+        if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0 && self.decimate_hz <= MAX_RATE_HZ) {
+            return Err(format!("decimate_hz must be a rate in (0, {MAX_RATE_HZ}] Hz, found {}", self.decimate_hz));
         }
         self.solver.check()?;
         self.prior.check()?;
@@ -196,6 +230,7 @@ impl SolverSettings {
         if self.max_iter == 0 {
             return Err("solver.max_iter must be >= 1".into());
         }
+        crate::util::check_count("solver.max_iter", self.max_iter as u64, 1, MAX_ITER as u64)?;
         Ok(())
     }
 }
@@ -273,6 +308,8 @@ impl InputChecks {
         if !(self.min_duration_s.is_finite() && self.min_duration_s >= 0.0) {
             return Err(format!("checks.min_duration_s must be >= 0, found {}", self.min_duration_s));
         }
+        crate::util::check_range("checks.min_duration_s", self.min_duration_s, 0.0, 86_400.0, " s")?;
+        crate::util::check_count("checks.min_samples", self.min_samples as u64, 0, 100_000_000)?;
         if !(self.flat_max_alpha2_range_deg.is_finite() && self.flat_max_alpha2_range_deg > 0.0) {
             return Err(format!(
                 "checks.flat_max_alpha2_range_deg must be > 0, found {}",
@@ -297,6 +334,24 @@ pub struct SensitivitySettings {
     pub pip_end_deg: f64,
     /// Number of poses along the motion.
     pub samples: usize,
+}
+
+impl SensitivitySettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        crate::util::check_count("sensitivity.samples", self.samples as u64, 2, MAX_SENSITIVITY_SAMPLES as u64)?;
+        crate::util::check_count(
+            "sensitivity.perturbations_pct (their number)",
+            self.perturbations_pct.len() as u64,
+            1,
+            MAX_PERTURBATIONS as u64,
+        )?;
+        for (i, v) in self.perturbations_pct.iter().enumerate() {
+            crate::util::check_range(&format!("sensitivity.perturbations_pct[{i}]"), *v, -99.0, 1000.0, " %")?;
+        }
+        crate::util::check_range("sensitivity.mcp_end_deg", self.mcp_end_deg, -360.0, 360.0, "°")?;
+        crate::util::check_range("sensitivity.pip_end_deg", self.pip_end_deg, -360.0, 360.0, "°")
+    }
 }
 
 impl Default for SensitivitySettings {

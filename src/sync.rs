@@ -38,6 +38,9 @@ pub struct SyncSettings {
     pub lag_max_s: f64,
     /// Add the mocap distal joint (index PIP, thumb IP) as a second regressor.
     pub distal_regressor: bool,
+    /// Lowest acceptable cross-correlation peak r; below it `sync` fails its check
+    /// (exit status 1). The twin's trials reach r > 0.999.
+    pub min_quality: f64,
 }
 
 impl Default for SyncSettings {
@@ -47,6 +50,7 @@ impl Default for SyncSettings {
             lag_min_s: -3.0,
             lag_max_s: 3.0,
             distal_regressor: std::env::var_os("EXOCAL_XCORR_MCP_ONLY").is_none(),
+            min_quality: 0.9,
         }
     }
 }
@@ -76,7 +80,7 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
         .par_iter()
         .map(|s| {
             let dir = artifacts::subject_dir(build, s);
-            let summary: Summary = crate::util::load_json(&artifacts::summary_path(&dir))?;
+            let summary = Summary::load(build, s)?;
             let dev = match &cli_device {
                 Some(d) => d.clone(),
                 None => Device::load(&summary.device_file)?,
@@ -91,6 +95,34 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
         let (s, res, w) = r?;
         report.subjects.push((s, res));
         report.warnings.extend(w);
+    }
+    Ok(report)
+}
+
+/// The trials whose cross-correlation peak is below `min_quality`, as `subject/trial (r = …)`.
+pub fn low_quality(report: &SyncReport, min_quality: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    for (s, res) in &report.subjects {
+        for r in res.iter().filter(|r| r.method == "xcorr" && !(r.quality >= min_quality)) {
+            out.push(format!("{s}/{} (r = {:.3})", r.trial, r.quality));
+        }
+    }
+    out
+}
+
+/// `exocal sync` with its quality check: every subject's `sync.json` is written, then a
+/// cross-correlation whose peak r is below [`SyncSettings::min_quality`] fails the check
+/// ([`Error::CheckFailed`], exit status 1): the offsets of those trials are not to be trusted.
+pub fn run_checked(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
+    let report = run(build, device)?;
+    let min = SyncSettings::default().min_quality;
+    let low = low_quality(&report, min);
+    if !low.is_empty() {
+        return Err(Error::CheckFailed(format!(
+            "sync: cross-correlation quality below {min} in {} trial(s): {} (sync.json written; check those recordings or record the TTL line)",
+            low.len(),
+            low.join(", ")
+        )));
     }
     Ok(report)
 }

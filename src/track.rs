@@ -8,8 +8,22 @@
 //! thumb_tip_x_mm, thumb_tip_y_mm, thumb_delta1_res_deg, thumb_delta2p_res_deg,
 //! thumb_closed`. Joint and sensor names come from the device file. `*_res_deg` is the
 //! predicted minus the measured redundant sensor, wrapped to (−180°, 180°]. Numbers are
-//! shortest round-trip decimals. With `--input -` every row is written and flushed as
-//! soon as it is read; to a file, the output appears only when the whole input was good.
+//! shortest round-trip decimals.
+//!
+//! File input is all or nothing: a bad row is an error (exit 2) and the output file
+//! appears only when the whole input was good. Live input (`--input -`) serves a
+//! teleoperation loop, which wants the stream to go on: every row is written and flushed
+//! as soon as it is read, and a bad row (a NaN or empty cell, a wrong cell count, a time
+//! that does not increase, bytes that are not UTF-8) is skipped with a warning on stderr
+//! naming its line — no output row, so the consumer holds its last good estimate — and
+//! the next good row goes on. `--strict` makes live input stop at the first bad row like
+//! a file. With `--output FILE` a live stream is written straight into FILE (created
+//! once the header is good) and flushed row by row; SIGINT or SIGTERM end the run after
+//! the row being written, so FILE always ends with a complete row (exit status 128 + the
+//! signal number, as a shell reports a signal).
+//!
+//! A digit of the recording that the links file lacks is not tracked; the notice says so.
+//! The links file must be made for the `--device` (its `device` name).
 
 use crate::device::Device;
 use crate::error::{Error, Result};
@@ -27,9 +41,14 @@ pub struct TrackStats {
     pub rows: usize,
     /// Rows in which some digit's linkage did not close.
     pub rows_not_closed: usize,
-    /// A notice about ignored input columns, if any.
+    /// A notice about ignored input columns or untracked digits, if any.
     pub notice: Option<String>,
+    /// Live input: bad rows skipped (see the module docs).
+    pub bad_rows: usize,
 }
+
+/// Most bad-row warnings printed one by one; later ones are only counted.
+const MAX_ROW_WARNINGS: usize = 20;
 
 struct Tracked<'a> {
     model: &'a DigitModel,
@@ -56,7 +75,8 @@ fn header(tracked: &[Tracked]) -> String {
 }
 
 /// Track a stream: read rows from `input`, write rows to `output`. `input_name` names
-/// the input in messages. With `flush_each_row`, every row is flushed as written.
+/// the input in messages. With `flush_each_row` (live input), every row is flushed as
+/// written, and a bad row is skipped with a warning unless `strict` (module docs).
 pub fn track_stream<R: BufRead, W: Write>(
     device: &Device,
     links: &LinksFile,
@@ -65,7 +85,9 @@ pub fn track_stream<R: BufRead, W: Write>(
     output: &mut W,
     output_name: &Path,
     flush_each_row: bool,
+    strict: bool,
 ) -> Result<TrackStats> {
+    let tolerant = flush_each_row && !strict;
     let mut reader = ExoReader::new(input, device, input_name)?;
     let schema = reader.schema().clone();
     let mut tracked = Vec::new();
@@ -79,12 +101,38 @@ pub fn track_stream<R: BufRead, W: Write>(
         })?;
         tracked.push(Tracked { model, links: dl, cols });
     }
+    let untracked: Vec<&str> =
+        schema.digits.iter().map(|d| d.name.as_str()).filter(|d| !links.digits.contains_key(*d)).collect();
+    let untracked_notice = (!untracked.is_empty()).then(|| {
+        format!(
+            "notice: {}: digit(s) {} recorded but not in the links file: not tracked",
+            input_name.display(),
+            untracked.join(", ")
+        )
+    });
+    let notice = match (schema.ignored_notice(input_name), untracked_notice) {
+        (Some(a), Some(b)) => Some(format!("{a}\n{b}")),
+        (a, b) => a.or(b),
+    };
     let io = |e| Error::io(output_name, e);
     output.write_all(header(&tracked).as_bytes()).map_err(io)?;
-    let mut stats = TrackStats { notice: schema.ignored_notice(input_name), ..Default::default() };
+    if flush_each_row {
+        output.flush().map_err(io)?;
+    }
+    let mut stats = TrackStats { notice, ..Default::default() };
     let mut line = Vec::with_capacity(512);
     while let Some(row) = reader.next_row() {
-        let row = row?;
+        let row = match row {
+            Ok(r) => r,
+            Err(e) if tolerant && !matches!(e, Error::Io { .. }) => {
+                stats.bad_rows += 1;
+                if stats.bad_rows <= MAX_ROW_WARNINGS {
+                    eprintln!("warning: row skipped: {e}");
+                }
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
         line.clear();
         push_f64(&mut line, row[schema.time]);
         let mut all_closed = true;
@@ -119,8 +167,8 @@ pub fn track_stream<R: BufRead, W: Write>(
     Ok(stats)
 }
 
-/// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-]`.
-pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str) -> Result<TrackStats> {
+/// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-] [--strict]`.
+pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str, strict: bool) -> Result<TrackStats> {
     let device = Device::load(device_path)?;
     let links = LinksFile::load(links_path, &device)?;
     let stream = input == "-";
@@ -129,11 +177,15 @@ pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str) -> 
         if output == "-" {
             let stdout = std::io::stdout();
             let mut w = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
-            track_stream(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream)
+            track_stream(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict)
+        } else if stream {
+            let out_path = Path::new(output);
+            let mut w = crate::util::LiveFile::create(out_path)?;
+            track_stream(&device, &links, rd, in_name, &mut w, out_path, true, strict)
         } else {
             let out_path = Path::new(output);
             let mut f = crate::util::AtomicFile::create(out_path)?;
-            let stats = track_stream(&device, &links, rd, in_name, f.writer(), out_path, stream)?;
+            let stats = track_stream(&device, &links, rd, in_name, f.writer(), out_path, false, strict)?;
             f.commit()?;
             Ok(stats)
         }

@@ -1,10 +1,27 @@
-//! Small shared helpers: atomic file output (nothing half-written), TOML/JSON loading
-//! with errors that name the file.
+//! Small shared helpers: atomic file output (nothing half-written, nothing left behind),
+//! TOML/JSON loading with errors that name the file, and bounds on counts read from files.
+//!
+//! # Atomic output
+//! Every output of every stage goes through one mechanism:
+//! - a file is written into a hidden temporary sibling `.NAME.tmp<pid>-<n>` and renamed
+//!   into place on commit ([`AtomicFile`], [`write_atomic`], [`TempPath`]); on every error
+//!   path, including a failed flush or rename, the temporary is removed (`Drop`);
+//! - a command with several outputs commits them all or none ([`commit_all`]): each old
+//!   target is set aside first and put back if a later rename fails;
+//! - a folder (a simulated dataset, an ingested subject) is built in a hidden temporary
+//!   sibling folder and renamed into place at the end ([`AtomicDir`]), so a full disk or
+//!   an error leaves nothing partial;
+//! - temporaries left by a killed run (`.NAME.tmp<pid>…`, `.NAME.bak<pid>…`,
+//!   `.NAME.old<pid>…`, whose process `<pid>` is gone) are removed by the next run that
+//!   writes into the same folder ([`remove_stale_temps`]).
 
 use crate::error::{Error, Result};
 use serde::de::DeserializeOwned;
+use std::collections::HashSet;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 /// `-` as a file name: standard input when read, standard output when written.
 pub fn is_stdio(path: &Path) -> bool {
@@ -52,26 +69,181 @@ pub fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
     serde_json::from_str(&text).map_err(|e| Error::bad_input(path, format!("invalid JSON: {e}")))
 }
 
+/// Check a count read from a file against its allowed range `[lo, hi]`; the message names
+/// the key and the range (the caller adds the file).
+pub fn check_count(key: &str, v: u64, lo: u64, hi: u64) -> std::result::Result<(), String> {
+    if v < lo || v > hi {
+        return Err(format!("{key} must be in {lo}..={hi}, found {v}"));
+    }
+    Ok(())
+}
+
+/// Check a number read from a file is finite and inside `[lo, hi]`; `unit` follows the
+/// numbers in the message (e.g. `" Hz"`).
+pub fn check_range(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> std::result::Result<(), String> {
+    if !(v.is_finite() && v >= lo && v <= hi) {
+        return Err(format!("{key} must be in [{lo}, {hi}]{unit}, found {v}"));
+    }
+    Ok(())
+}
+
+static SERIAL: AtomicUsize = AtomicUsize::new(0);
+
+/// The hidden temporary sibling of `target`: `.NAME.<kind><pid>-<n><ext>` (`kind` is
+/// `tmp`, `bak` or `old`; `ext` keeps an extension some writers need, e.g. `.png`).
+fn sibling(target: &Path, kind: &str, ext: &str) -> PathBuf {
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let n = SERIAL.fetch_add(1, Ordering::Relaxed);
+    target.with_file_name(format!(".{name}.{kind}{}-{n}{ext}", std::process::id()))
+}
+
+/// The process id in a temporary name made by this module, if `name` is one.
+fn temp_owner(name: &str) -> Option<u32> {
+    if !name.starts_with('.') {
+        return None;
+    }
+    for kind in [".tmp", ".bak", ".old"] {
+        if let Some(at) = name.rfind(kind) {
+            let digits: String = name[at + kind.len()..].chars().take_while(char::is_ascii_digit).collect();
+            let rest = &name[at + kind.len() + digits.len()..];
+            if !digits.is_empty() && (rest.is_empty() || rest.starts_with('-')) {
+                return digits.parse().ok();
+            }
+        }
+    }
+    None
+}
+
+/// Whether process `pid` is alive. Where that cannot be told (no `/proc`), it is
+/// assumed alive, so nothing is removed.
+pub fn process_alive(pid: u32) -> bool {
+    if pid == std::process::id() {
+        return true;
+    }
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return true;
+    }
+    proc.join(pid.to_string()).exists()
+}
+
+/// Remove the temporaries of killed runs in `dir` (see the module docs): hidden entries
+/// named by this module whose process is gone. Returns the paths removed. Errors are
+/// ignored (a folder that cannot be read has nothing to clean).
+pub fn remove_stale_temps(dir: &Path) -> Vec<PathBuf> {
+    let mut removed = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else { return removed };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = temp_owner(&name) else { continue };
+        if process_alive(pid) {
+            continue;
+        }
+        let p = e.path();
+        let gone = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+        if gone.is_ok() {
+            removed.push(p);
+        }
+    }
+    removed
+}
+
+/// [`remove_stale_temps`] once per folder and process.
+fn clean_once(dir: &Path) {
+    static DONE: Mutex<Option<HashSet<PathBuf>>> = Mutex::new(None);
+    let key = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir.to_path_buf() };
+    let first = {
+        let mut g = DONE.lock().unwrap_or_else(|p| p.into_inner());
+        g.get_or_insert_with(HashSet::new).insert(key.clone())
+    };
+    if first {
+        remove_stale_temps(&key);
+    }
+}
+
+/// Refuse an output path that is an existing folder or has no file name; create its
+/// parent folders and clean the stale temporaries there.
+fn prepare_target(target: &Path) -> Result<()> {
+    if target.file_name().is_none() {
+        return Err(Error::Usage(format!("output path '{}' has no file name", target.display())));
+    }
+    if target.is_dir() {
+        return Err(Error::bad_input(target, "is a folder; expected the path of a file to write"));
+    }
+    let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    clean_once(parent);
+    Ok(())
+}
+
+/// A temporary sibling path of a target, removed on drop unless [`persist`]ed (renamed
+/// onto the target). For writers that want a path rather than a `Write` (the PNG encoder).
+///
+/// [`persist`]: TempPath::persist
+pub struct TempPath {
+    target: PathBuf,
+    tmp: PathBuf,
+    done: bool,
+}
+
+impl TempPath {
+    /// A fresh temporary name beside `target`, ending in `ext` (e.g. `".png"`, or `""`).
+    pub fn new(target: &Path, ext: &str) -> Result<Self> {
+        prepare_target(target)?;
+        Ok(TempPath { target: target.to_path_buf(), tmp: sibling(target, "tmp", ext), done: false })
+    }
+
+    /// The temporary path to write.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Rename onto the target (the temporary is removed if that fails).
+    pub fn persist(mut self) -> Result<()> {
+        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::io(&self.target, e))?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for TempPath {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
 /// A file written through a temporary sibling and renamed into place on [`commit`],
-/// so a failed stage never leaves a half-written output behind.
+/// so a failed stage never leaves a half-written output behind: on every error path
+/// (a failed write, flush or rename, an early return, a panic) the temporary is removed.
 ///
 /// [`commit`]: AtomicFile::commit
 pub struct AtomicFile {
     target: PathBuf,
     tmp: PathBuf,
     writer: Option<std::io::BufWriter<std::fs::File>>,
+    committed: bool,
 }
 
 impl AtomicFile {
-    /// Create the temporary file next to `target` (creating parent folders).
+    /// Create the temporary file next to `target` (creating parent folders). An existing
+    /// folder at `target` is refused before anything is created.
     pub fn create(target: &Path) -> Result<Self> {
-        if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-        }
-        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let tmp = target.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-        let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        Ok(AtomicFile { target: target.to_path_buf(), tmp, writer: Some(std::io::BufWriter::new(file)) })
+        prepare_target(target)?;
+        let tmp = sibling(target, "tmp", "");
+        let file = std::fs::File::create(&tmp).map_err(|e| Error::io(target, e))?;
+        Ok(AtomicFile {
+            target: target.to_path_buf(),
+            tmp,
+            writer: Some(std::io::BufWriter::new(file)),
+            committed: false,
+        })
+    }
+
+    /// The path this file is committed to.
+    pub fn target(&self) -> &Path {
+        &self.target
     }
 
     /// The buffered writer.
@@ -79,12 +251,22 @@ impl AtomicFile {
         self.writer.as_mut().expect("AtomicFile used after commit")
     }
 
-    /// Flush and rename into place.
+    /// Flush the buffer and close the file (errors name the target).
+    fn finish(&mut self) -> Result<()> {
+        if let Some(mut w) = self.writer.take() {
+            w.flush().map_err(|e| Error::io(&self.target, e))?;
+            let f = w.into_inner().map_err(|e| Error::io(&self.target, e.into_error()))?;
+            drop(f);
+        }
+        Ok(())
+    }
+
+    /// Flush and rename into place. On failure the temporary is removed.
     pub fn commit(mut self) -> Result<()> {
-        let mut w = self.writer.take().expect("AtomicFile committed twice");
-        w.flush().map_err(|e| Error::io(&self.tmp, e))?;
-        drop(w);
-        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::io(&self.target, e))
+        self.finish()?;
+        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::io(&self.target, e))?;
+        self.committed = true;
+        Ok(())
     }
 }
 
@@ -99,9 +281,204 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.writer.is_some() {
+        if !self.committed {
             self.writer = None;
             let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Commit several outputs all or none: every file is flushed first (any failure: none is
+/// committed); then each existing target is set aside (`.NAME.bak<pid>`) and the new
+/// file renamed in; if a rename fails, the files already renamed are put back as they
+/// were. On success the set-aside old files are removed.
+pub fn commit_all(mut files: Vec<AtomicFile>) -> Result<()> {
+    for f in &mut files {
+        f.finish()?;
+    }
+    // (target, backup of the old target if there was one) of each file renamed so far.
+    let mut done: Vec<(PathBuf, Option<PathBuf>)> = Vec::new();
+    let mut failure = None;
+    for f in &mut files {
+        let backup = if f.target.exists() {
+            let b = sibling(&f.target, "bak", "");
+            if let Err(e) = std::fs::rename(&f.target, &b) {
+                failure = Some(Error::io(&f.target, e));
+                break;
+            }
+            Some(b)
+        } else {
+            None
+        };
+        match std::fs::rename(&f.tmp, &f.target) {
+            Ok(()) => {
+                f.committed = true;
+                done.push((f.target.clone(), backup));
+            }
+            Err(e) => {
+                if let Some(b) = &backup {
+                    let _ = std::fs::rename(b, &f.target);
+                }
+                failure = Some(Error::io(&f.target, e));
+                break;
+            }
+        }
+    }
+    match failure {
+        None => {
+            for (_, b) in done {
+                if let Some(b) = b {
+                    let _ = std::fs::remove_file(b);
+                }
+            }
+            Ok(())
+        }
+        Some(err) => {
+            for (target, b) in done.into_iter().rev() {
+                match b {
+                    Some(b) => {
+                        let _ = std::fs::rename(&b, &target);
+                    }
+                    None => {
+                        let _ = std::fs::remove_file(&target);
+                    }
+                }
+            }
+            Err(err)
+        }
+    }
+}
+
+/// A folder built in a hidden temporary sibling (`.NAME.tmp<pid>-<n>`) and renamed into
+/// place on [`commit`]; removed with everything in it on drop otherwise.
+///
+/// [`commit`]: AtomicDir::commit
+pub struct AtomicDir {
+    target: PathBuf,
+    tmp: PathBuf,
+    committed: bool,
+}
+
+impl AtomicDir {
+    /// Create the temporary folder beside `target` (creating the parent, cleaning the
+    /// stale temporaries there).
+    pub fn create(target: &Path) -> Result<Self> {
+        if target.file_name().is_none() {
+            return Err(Error::Usage(format!("output folder '{}' has no name", target.display())));
+        }
+        let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        clean_once(parent);
+        let tmp = sibling(target, "tmp", "");
+        std::fs::create_dir(&tmp).map_err(|e| Error::io(target, e))?;
+        Ok(AtomicDir { target: target.to_path_buf(), tmp, committed: false })
+    }
+
+    /// The temporary folder to fill.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// The folder this one becomes.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Rename into place; an existing target folder is replaced (moved aside first and
+    /// removed after the rename; put back if the rename fails).
+    pub fn commit(mut self) -> Result<()> {
+        let old = if self.target.exists() {
+            let o = sibling(&self.target, "old", "");
+            std::fs::rename(&self.target, &o).map_err(|e| Error::io(&self.target, e))?;
+            Some(o)
+        } else {
+            None
+        };
+        if let Err(e) = std::fs::rename(&self.tmp, &self.target) {
+            if let Some(o) = &old {
+                let _ = std::fs::rename(o, &self.target);
+            }
+            return Err(Error::io(&self.target, e));
+        }
+        self.committed = true;
+        if let Some(o) = old {
+            let _ = std::fs::remove_dir_all(&o).or_else(|_| std::fs::remove_file(&o));
+        }
+        Ok(())
+    }
+}
+
+impl Drop for AtomicDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
+
+/// The output file of a live stream (`track --input - --output FILE`): the one output
+/// that is not atomic, because its reader wants the rows as they come. It is created at
+/// the first write (a stream refused at its header leaves no file), written in place, and
+/// flushed whenever the writer flushes (row by row). SIGINT and SIGTERM are caught while it
+/// exists: the handler waits for the row being written, flushes, and exits with status
+/// 128 + the signal number, so the file always ends with a complete row.
+pub struct LiveFile {
+    inner: std::sync::Arc<Mutex<LiveInner>>,
+}
+
+struct LiveInner {
+    path: PathBuf,
+    file: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl LiveInner {
+    fn file(&mut self) -> std::io::Result<&mut std::io::BufWriter<std::fs::File>> {
+        if self.file.is_none() {
+            self.file = Some(std::io::BufWriter::new(std::fs::File::create(&self.path)?));
+        }
+        Ok(self.file.as_mut().expect("just created"))
+    }
+}
+
+impl LiveFile {
+    /// Prepare `path` (refusing a folder, creating parents) and install the signal
+    /// handler; the file itself is created at the first write.
+    pub fn create(path: &Path) -> Result<Self> {
+        prepare_target(path)?;
+        let inner = std::sync::Arc::new(Mutex::new(LiveInner { path: path.to_path_buf(), file: None }));
+        let sigs = [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM];
+        let mut signals = signal_hook::iterator::Signals::new(sigs)
+            .map_err(|e| Error::Usage(format!("cannot install the SIGINT/SIGTERM handler: {e}")))?;
+        let shared = inner.clone();
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                let mut g = shared.lock().unwrap_or_else(|p| p.into_inner());
+                if let Some(f) = g.file.as_mut() {
+                    let _ = f.flush();
+                }
+                std::process::exit(128 + sig);
+            }
+        });
+        Ok(LiveFile { inner })
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, LiveInner> {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+impl Write for LiveFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.lock().file()?.write(buf)
+    }
+    /// One lock for the whole buffer: a signal never lands inside a row.
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.lock().file()?.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self.lock().file.as_mut() {
+            Some(f) => f.flush(),
+            None => Ok(()),
         }
     }
 }
@@ -117,12 +494,31 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     f.commit()
 }
 
-/// Serialize `value` as pretty JSON to `path` atomically.
-pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+/// `value` as pretty JSON with a final newline.
+pub fn json_bytes<T: serde::Serialize>(path: &Path, value: &T) -> Result<Vec<u8>> {
     let mut text = serde_json::to_string_pretty(value)
         .map_err(|e| Error::Usage(format!("cannot serialize {}: {e}", path.display())))?;
     text.push('\n');
-    write_atomic(path, text.as_bytes())
+    Ok(text.into_bytes())
+}
+
+/// Serialize `value` as pretty JSON to `path` atomically.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    write_atomic(path, &json_bytes(path, value)?)
+}
+
+/// An [`AtomicFile`] for `path` holding `value` as pretty JSON, not yet committed (for
+/// [`commit_all`]).
+pub fn staged_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<AtomicFile> {
+    let bytes = json_bytes(path, value)?;
+    let mut f = AtomicFile::create(path)?;
+    f.writer().write_all(&bytes).map_err(|e| Error::io(path, e))?;
+    Ok(f)
+}
+
+/// Whether an error is a write to a closed pipe (the reader of our stdout went away).
+pub fn is_broken_pipe(e: &Error) -> bool {
+    matches!(e, Error::Io { source, .. } if source.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
 #[cfg(test)]

@@ -9,11 +9,12 @@
 //!   correlated pairs, near-null directions).
 //! - [`synthetic`]: noise-free protocol and tracking data from the inverse model, for tests
 //!   and benches.
-//! - [`run`]: the `exocal calibrate` command.
+//! - [`run`]: the `exocal calibrate` command; [`checks`]: its identifiability checks (exit 1).
 //!
 //! The problem is apart from the solver (STYLE.md): [`calibrate_digit`] is the one place
 //! that puts them together with the settings of the pipeline file.
 
+pub mod checks;
 pub mod diagnostics;
 pub mod input;
 pub mod lm;

@@ -126,6 +126,7 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
     }
     let mut out = BTreeMap::new();
     let mut summary = Vec::new();
+    let mut check_failures = Vec::new();
     for digit in digits {
         let model = &device.digits[digit];
         let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
@@ -141,6 +142,8 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         let prior = Prior::new(model, hl, &settings.prior);
         let problem = CalibrationProblem::new(model, &data, &w, prior.clone(), l2);
         let ident = diagnostics::identifiability(&problem, &cal.links_mm);
+        let failed = super::checks::failed_checks(model, &data, &prior, &ident);
+        check_failures.extend(failed.iter().map(|m| format!("{digit}: {m}")));
         let mut extra = serde_json::Map::new();
         extra.insert("source".into(), "calibrate".into());
         extra.insert("cost".into(), cal.solve.cost.into());
@@ -157,6 +160,7 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         extra.insert("weights".into(), serde_json::to_value(&w).unwrap_or_default());
         extra.insert("prior".into(), serde_json::to_value(&prior).unwrap_or_default());
         extra.insert("identifiability".into(), serde_json::to_value(&ident).unwrap_or_default());
+        extra.insert("checks_failed".into(), serde_json::to_value(&failed).unwrap_or_default());
         summary.push(DigitSummary {
             digit: digit.clone(),
             cost: cal.solve.cost,
@@ -174,5 +178,14 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
     extra.insert("flat_recording".into(), args.flat.display().to_string().into());
     extra.insert("mcp_recording".into(), args.mcp.display().to_string().into());
     LinksFile { device: device.name.clone(), digits: out, extra }.save(args.out)?;
+    if !check_failures.is_empty() {
+        let lines: Vec<String> = summary.iter().map(DigitSummary::line).collect();
+        return Err(crate::Error::CheckFailed(format!(
+            "calibrate: the recordings do not determine the links ({}); {} was written with its diagnostics (checks_failed) but is not to be trusted\n  {}",
+            check_failures.join("; "),
+            args.out.display(),
+            lines.join("\n  ")
+        )));
+    }
     Ok(summary)
 }

@@ -48,7 +48,6 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
 /// The font family name under which the embedded DejaVu Sans is registered.
@@ -174,25 +173,13 @@ pub fn save<R: Render>(item: &R, stem: &Path) -> Result<Vec<PathBuf>> {
     crate::util::write_atomic(&svg_path, svg.as_bytes())?;
 
     // The bitmap backend encodes by file extension, so the temporary name ends in .png.
-    static SERIAL: AtomicUsize = AtomicUsize::new(0);
-    let name = png_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = png_path.with_file_name(format!(
-        ".{name}.tmp{}-{}.png",
-        std::process::id(),
-        SERIAL.fetch_add(1, Ordering::Relaxed)
-    ));
+    let tmp = crate::util::TempPath::new(&png_path, ".png")?;
     let drawn = {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
         item.draw(&root).and_then(|()| root.present())
     };
-    if let Err(e) = drawn {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(draw_error(item, &png_path, e));
-    }
-    if let Err(e) = std::fs::rename(&tmp, &png_path) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(&png_path, e));
-    }
+    drawn.map_err(|e| draw_error(item, &png_path, e))?;
+    tmp.persist()?;
     Ok(vec![svg_path, png_path])
 }
 

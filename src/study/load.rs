@@ -45,9 +45,15 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
     }
     let dir = artifacts::subject_dir(build, subject);
     let sp = artifacts::summary_path(&dir);
-    let summary: Summary = crate::util::load_json(&sp)?;
+    let summary = Summary::load(build, subject)?;
+    if summary.device != device.name {
+        return Err(Error::bad_input(
+            &sp,
+            format!("device: ingested with device '{}', the pipeline's device is '{}'", summary.device, device.name),
+        ));
+    }
     let syp = artifacts::sync_path(&dir);
-    let sync: Vec<SyncResult> = crate::util::load_json(&syp)?;
+    let sync: Vec<SyncResult> = artifacts::load_sync(build, &summary)?;
     let mut calibration: BTreeMap<String, CalibrationData> = BTreeMap::new();
     let mut tracking = Vec::new();
     for t in &summary.trials {
@@ -56,6 +62,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
             Role::Flat | Role::Mcp => {
                 let exo = Table::read(&ep)?;
                 let time = exo.f64("time_s", &ep)?;
+                artifacts::check_time(time, &ep)?;
                 let step = decimation_step(time, decimate_hz);
                 for (digit, model) in &device.digits {
                     if !has_digit(&exo, digit, device) {
@@ -87,10 +94,12 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                 let model = device.digit(digit).map_err(|m| Error::bad_input(&ep, m))?;
                 let exo = Table::read(&ep)?;
                 let etime = exo.f64("time_s", &ep)?;
+                artifacts::check_time(etime, &ep)?;
                 let cols = sensor_columns(&exo, digit, device, &ep)?;
                 let mp = artifacts::mocap_path(&dir, &t.name);
                 let mocap = Table::read(&mp)?;
                 let mtime = mocap.f64("time_s", &mp)?;
+                artifacts::check_time(mtime, &mp)?;
                 let valid = mocap.bool(&format!("{digit}_valid"), &mp)?;
                 let joints: Vec<&[f64]> = crate::ingest::joint_columns(model)
                     .iter()

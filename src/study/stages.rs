@@ -88,7 +88,7 @@ pub fn search_shard(
 
 /// `exocal average`.
 pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
-    let search: SearchResults = crate::util::load_json(search_path)?;
+    let search = super::checks::load_search(search_path, None)?;
     let results = run_average(&search).map_err(|e| Error::bad_input(search_path, e.to_string()))?;
     crate::util::write_json(out, &results)?;
     Ok(results)
@@ -233,8 +233,27 @@ pub fn validate(
 ) -> Result<ValidationResults> {
     let pipeline = Pipeline::load(pipeline_path)?;
     let device = Device::load(&pipeline.device)?;
-    let search: SearchResults = crate::util::load_json(search_path)?;
-    let average: AverageResults = crate::util::load_json(average_path)?;
+    // The outputs are created first (a bad path fails before minutes of work) and
+    // committed together at the end, all or none.
+    let optimal_path = summary_path.with_file_name("optimal_weights.json");
+    if out == summary_path || out == optimal_path.as_path() {
+        return Err(Error::Usage(format!(
+            "validate: --out {} would overwrite the study summary or optimal_weights.json beside it",
+            out.display()
+        )));
+    }
+    let mut outputs = [out, summary_path, optimal_path.as_path()]
+        .into_iter()
+        .map(crate::util::AtomicFile::create)
+        .collect::<Result<Vec<_>>>()?;
+    let range = pipeline.study.weight_range;
+    let search = super::checks::load_search(search_path, Some(&device))?;
+    let average = super::checks::load_average(average_path, Some(&device), range)?;
+    let validated: Vec<String> = match &pipeline.study.subjects {
+        Some(ids) => ids.clone(),
+        None => list_subjects(build),
+    };
+    super::checks::check_consistent(&search, search_path, &average, average_path, range, &validated)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let results = run_validate(&subjects, &device, &pipeline.study, &average)?;
     let rs = &pipeline.report;
@@ -336,8 +355,15 @@ pub fn validate(
         pinch,
         timings_s,
     })?;
-    crate::util::write_json(out, &results)?;
-    summary.save(summary_path)?;
-    crate::util::write_json(&summary_path.with_file_name("optimal_weights.json"), &weights_file(&average))?;
+    let bytes = [
+        crate::util::json_bytes(out, &results)?,
+        crate::util::json_bytes(summary_path, &summary)?,
+        crate::util::json_bytes(&optimal_path, &weights_file(&average))?,
+    ];
+    for (f, b) in outputs.iter_mut().zip(&bytes) {
+        let target = f.target().to_path_buf();
+        std::io::Write::write_all(f.writer(), b).map_err(|e| Error::io(target, e))?;
+    }
+    crate::util::commit_all(outputs)?;
     Ok(results)
 }

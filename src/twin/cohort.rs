@@ -334,10 +334,41 @@ impl Checker {
     }
 }
 
+/// Upper bounds of the cohort's counts, rates and durations, checked before anything is
+/// allocated so that no cohort file can make `simulate` abort on a failed allocation or
+/// run without end. Each is far above the paper's cohort (7 subjects, 500 Hz exo, 6
+/// repetitions, 1000 redraws).
+pub mod bounds {
+    /// Subjects.
+    pub const SUBJECTS: usize = 1_000;
+    /// Stream rates \[Hz\]: exo, mocap points, mocap analog.
+    pub const EXO_HZ: f64 = 10_000.0;
+    pub const MOCAP_HZ: f64 = 10_000.0;
+    pub const ANALOG_HZ: f64 = 100_000.0;
+    /// Any duration or delay \[s\].
+    pub const DURATION_S: f64 = 600.0;
+    /// Repetitions per task, flexion cycles of φ2.
+    pub const REPETITIONS: u32 = 100;
+    pub const MCP_CYCLES: u32 = 100;
+    /// Donning redraws per subject.
+    pub const MAX_REDRAWS: u32 = 10_000;
+    /// Occlusion gap rate \[1/s\] and length \[frames\].
+    pub const GAP_RATE_PER_S: f64 = 100.0;
+    pub const GAP_FRAMES: u32 = 100_000;
+    /// Lab motion frequency \[Hz\].
+    pub const MOTION_HZ: f64 = 1_000.0;
+    /// Samples of the whole cohort (every subject and trial): exo rows, mocap frames,
+    /// analog samples per channel (≈ 20× the paper's cohort; memory stays below a few GB).
+    pub const TOTAL_EXO_SAMPLES: f64 = 1.0e7;
+    pub const TOTAL_MOCAP_FRAMES: f64 = 1.0e7;
+    pub const TOTAL_ANALOG_SAMPLES: f64 = 5.0e7;
+}
+
 impl CohortSpec {
     /// Check every value; the error names the key and what was expected.
     pub fn check(&self) -> std::result::Result<(), String> {
         let mut c = Checker(None);
+        self.check_bounds(&mut c);
         if self.subjects.is_empty() {
             c.fail("subjects", "expected at least one [[subjects]] entry".into());
         }
@@ -508,6 +539,61 @@ impl CohortSpec {
         match c.0 {
             Some(m) => Err(m),
             None => Ok(()),
+        }
+    }
+}
+
+impl CohortSpec {
+    /// The upper bounds of [`bounds`]; the message names the key and the allowed range.
+    fn check_bounds(&self, c: &mut Checker) {
+        let mut at_most = |key: &str, v: f64, hi: f64, unit: &str| {
+            if v.is_finite() && v > hi {
+                c.fail(key, format!("expected at most {hi}{unit}, found {v}{unit}"));
+            }
+        };
+        at_most("subjects (their number)", self.subjects.len() as f64, bounds::SUBJECTS as f64, "");
+        let s = &self.streams;
+        at_most("streams.exo_hz", s.exo_hz, bounds::EXO_HZ, " Hz");
+        at_most("streams.mocap_hz", s.mocap_hz, bounds::MOCAP_HZ, " Hz");
+        at_most("streams.analog_hz", s.analog_hz, bounds::ANALOG_HZ, " Hz");
+        at_most("streams.mocap_delay_s", s.mocap_delay_s[1], bounds::DURATION_S, " s");
+        at_most("streams.sync_after_mocap_s", s.sync_after_mocap_s[1], bounds::DURATION_S, " s");
+        at_most("streams.sync_pulse_s", s.sync_pulse_s, bounds::DURATION_S, " s");
+        at_most("streams.sync_rise_s", s.sync_rise_s, bounds::DURATION_S, " s");
+        let t = &self.trajectories;
+        at_most("trajectories.flat_s", t.flat_s, bounds::DURATION_S, " s");
+        at_most("trajectories.mcp_s", t.mcp_s, bounds::DURATION_S, " s");
+        at_most("trajectories.task_s", t.task_s, bounds::DURATION_S, " s");
+        at_most("trajectories.task_lead_in_s", t.task_lead_in_s, bounds::DURATION_S, " s");
+        at_most("trajectories.repetitions", t.repetitions as f64, bounds::REPETITIONS as f64, "");
+        at_most("trajectories.mcp_cycles", t.mcp_cycles as f64, bounds::MCP_CYCLES as f64, "");
+        at_most("donning.max_redraws", self.donning.max_redraws as f64, bounds::MAX_REDRAWS as f64, "");
+        let g = &self.markers.gaps;
+        at_most("markers.gaps.rate_per_s", g.rate_per_s, bounds::GAP_RATE_PER_S, " /s");
+        at_most("markers.gaps.thumb_rate_per_s", g.thumb_rate_per_s, bounds::GAP_RATE_PER_S, " /s");
+        at_most("markers.gaps.max_frames", g.max_frames as f64, bounds::GAP_FRAMES as f64, "");
+        at_most("lab.motion_frequency_hz", self.lab.motion_frequency_hz[1], bounds::MOTION_HZ, " Hz");
+        if c.0.is_some() {
+            return;
+        }
+        // The whole cohort's samples: subjects × (flat + mcp + 3 tasks × repetitions).
+        let n = self.subjects.len() as f64;
+        let seconds =
+            n * (t.flat_s + t.mcp_s + 3.0 * t.repetitions as f64 * (t.task_lead_in_s + t.task_s));
+        for (key, rate, max) in [
+            ("streams.exo_hz", s.exo_hz, bounds::TOTAL_EXO_SAMPLES),
+            ("streams.mocap_hz", s.mocap_hz, bounds::TOTAL_MOCAP_FRAMES),
+            ("streams.analog_hz", s.analog_hz, bounds::TOTAL_ANALOG_SAMPLES),
+        ] {
+            let total = seconds * rate;
+            if total.is_finite() && total > max {
+                c.fail(
+                    key,
+                    format!(
+                        "the cohort would hold {total:.3e} samples at {rate} Hz over {seconds:.0} s of recordings (subjects × trials × durations), at most {max:.0e} allowed"
+                    ),
+                );
+            }
         }
     }
 }

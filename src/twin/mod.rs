@@ -346,11 +346,35 @@ pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOu
 }
 
 /// `exocal simulate --cohort FILE --out DIR`: load and check the cohort and its device,
-/// simulate everything in memory, then write the files (each atomically) and the manifest.
-/// On bad input nothing is written.
+/// simulate everything in memory, then write the files and the manifest into a hidden
+/// temporary folder beside DIR that is renamed onto DIR at the end
+/// ([`crate::util::AtomicDir`]). On bad input, an error or a full disk nothing is left
+/// behind (a killed run's temporary folder is removed by the next run). An existing DIR
+/// is replaced only when it is an earlier simulation (it holds `manifest.json`) or empty.
 pub fn run(cohort_path: &Path, out: &Path) -> Result<Summary> {
     let cohort = Cohort::load(cohort_path)?;
     let device = Device::load(&cohort.device_path)?;
+    check_out_dir(out)?;
     let subjects = simulate_cohort(&cohort, &device)?;
-    writer::write_all(&cohort, &device, &subjects, out)
+    let dir = crate::util::AtomicDir::create(out)?;
+    let summary = writer::write_all(&cohort, &device, &subjects, dir.path())?;
+    dir.commit()?;
+    Ok(summary)
+}
+
+/// Refuse to replace a folder that is not an earlier simulation.
+fn check_out_dir(out: &Path) -> Result<()> {
+    if out.is_file() {
+        return Err(Error::bad_input(out, "is a file; expected the folder to simulate into"));
+    }
+    if out.is_dir() && !out.join("manifest.json").is_file() {
+        let mut rd = std::fs::read_dir(out).map_err(|e| Error::io(out, e))?;
+        if rd.next().is_some() {
+            return Err(Error::bad_input(
+                out,
+                "is a folder that is not an earlier simulation (no manifest.json): refusing to replace it; choose a new or empty folder",
+            ));
+        }
+    }
+    Ok(())
 }

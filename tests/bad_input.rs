@@ -1,0 +1,969 @@
+//! The bad-input suite (issue 10): one table of cases over every subcommand — usage, every
+//! file type (device and cohort and pipeline TOML, links/weights/subject/BUILD/search/
+//! average JSON, exo CSV, C3D, Parquet), truncations, live streams, closed pipes, kills,
+//! stale temporaries and a full disk (a 2 MB tmpfs when the test can mount one as root,
+//! else those cases are skipped with a message).
+//!
+//! Each case runs the binary and asserts its exit status, words its stderr must hold
+//! (file, key, line), paths that must not exist afterwards, and that no temporary
+//! (`.NAME.tmp<pid>…`) is left in its folder. All cases run; the failures are listed
+//! together.
+
+use exocal::artifacts::{self, Table};
+use exocal::c3d::C3d;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn device() -> PathBuf {
+    Path::new(ROOT).join("pipelines/devices/maestro-twin.toml")
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// The shared fixture: a two-subject twin (S1 with a TTL line, S4 without), ingested,
+/// synced, searched with 2 draws, averaged; a nominal links file; a pipeline.
+struct Fx {
+    dir: PathBuf,
+    cohort: PathBuf,
+    data: PathBuf,
+    build: PathBuf,
+    pipeline: PathBuf,
+    search: PathBuf,
+    average: PathBuf,
+    links: PathBuf,
+    flat: PathBuf,
+    mcp: PathBuf,
+    c3d: PathBuf,
+    tmpfs: Option<PathBuf>,
+}
+
+fn cohort_text(subjects: &[&str], edit: impl FnOnce(&mut toml::Table)) -> String {
+    let text = std::fs::read_to_string(Path::new(ROOT).join("datasets/maestro-twin/cohort.toml")).unwrap();
+    let mut v: toml::Table = toml::from_str(&text).unwrap();
+    v.insert("device".into(), toml::Value::String(s(&device())));
+    let subs = v["subjects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|x| subjects.contains(&x["id"].as_str().unwrap()))
+        .cloned()
+        .collect();
+    v.insert("subjects".into(), toml::Value::Array(subs));
+    let streams = v.get_mut("streams").unwrap().as_table_mut().unwrap();
+    let without: Vec<toml::Value> = streams["subjects_without_sync"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|x| subjects.contains(&x.as_str().unwrap()))
+        .cloned()
+        .collect();
+    streams.insert("subjects_without_sync".into(), toml::Value::Array(without));
+    edit(&mut v);
+    toml::to_string(&v).unwrap()
+}
+
+fn set(v: &mut toml::Table, path: &str, val: toml::Value) {
+    let mut t = v;
+    let parts: Vec<&str> = path.split('.').collect();
+    for p in &parts[..parts.len() - 1] {
+        t = t.get_mut(*p).unwrap().as_table_mut().unwrap();
+    }
+    t.insert(parts[parts.len() - 1].to_string(), val);
+}
+
+/// Mount a 2 MB tmpfs (root only); None when that is not possible.
+fn mount_tmpfs(dir: &Path) -> Option<PathBuf> {
+    let m = dir.join("tmpfs");
+    std::fs::create_dir_all(&m).ok()?;
+    let ok = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=2m", "tmpfs", &s(&m)])
+        .stderr(Stdio::null())
+        .status()
+        .map(|st| st.success())
+        .unwrap_or(false);
+    ok.then_some(m)
+}
+
+impl Fx {
+    fn new() -> Fx {
+        let dir = std::env::temp_dir().join(format!("exocal-bad-input-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let cohort = dir.join("cohort.toml");
+        std::fs::write(&cohort, cohort_text(&["S1", "S4"], |_| {})).unwrap();
+        let data = dir.join("data");
+        exocal::twin::run(&cohort, &data).unwrap();
+        let build = dir.join("build");
+        exocal::ingest::run(&data, &build, Some(&device()), false).unwrap();
+        exocal::sync::run(&build, None).unwrap();
+        let ptext = std::fs::read_to_string(Path::new(ROOT).join("pipelines/ci.toml")).unwrap();
+        let ptext = ptext
+            .replace("samples = 50", "samples = 2")
+            .replace("subjects = [\"S1\", \"S4\", \"S6\"]", "subjects = [\"S1\", \"S4\"]")
+            .replace("device = \"pipelines/devices/maestro-twin.toml\"", &format!("device = {:?}", s(&device())));
+        let pipeline = dir.join("pipeline.toml");
+        std::fs::write(&pipeline, ptext).unwrap();
+        let search = dir.join("search.json");
+        exocal::study::stages::search(&build, &pipeline, &search, false).unwrap();
+        let average = dir.join("average.json");
+        exocal::study::stages::average(&search, &average).unwrap();
+        let links = dir.join("links.json");
+        let dev = exocal::device::Device::load(&device()).unwrap();
+        exocal::links::LinksFile::nominal(&dev, None).save(&links).unwrap();
+        let tmpfs = mount_tmpfs(&dir);
+        if let Some(m) = &tmpfs {
+            // Leave about 100 kB free: every stage's output is larger.
+            let _ = std::fs::write(m.join("filler"), vec![0u8; 2 * 1024 * 1024 - 100 * 1024]);
+        }
+        Fx {
+            flat: data.join("S1/exo/flat.csv"),
+            mcp: data.join("S1/exo/mcp_flexion.csv"),
+            c3d: data.join("S1/mocap/flat.c3d"),
+            dir,
+            cohort,
+            data,
+            build,
+            pipeline,
+            search,
+            average,
+            links,
+            tmpfs,
+        }
+    }
+}
+
+impl Drop for Fx {
+    fn drop(&mut self) {
+        if let Some(m) = &self.tmpfs {
+            let _ = Command::new("umount").arg(m).status();
+        }
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// What happens to stdout.
+#[derive(Clone, Copy, PartialEq)]
+enum Stdout {
+    Capture,
+    /// The reader goes away at once (`| head -0`).
+    Closed,
+}
+
+/// One row of the table.
+struct Case {
+    stage: &'static str,
+    name: String,
+    args: Vec<String>,
+    stdin: Option<Vec<u8>>,
+    stdout: Stdout,
+    /// Kill the process (SIGKILL) after this long.
+    kill_after: Option<Duration>,
+    code: i32,
+    stderr_has: Vec<String>,
+    absent: Vec<PathBuf>,
+    /// The folder that must hold no temporary afterwards.
+    dir: PathBuf,
+    /// Extra check on (stdout, stderr).
+    check: Option<Box<dyn Fn(&str, &str) -> Result<(), String> + Send + Sync>>,
+    skip: Option<String>,
+}
+
+/// The table under construction: each case gets its own folder.
+struct Table_ {
+    fx: Fx,
+    cases: Vec<Case>,
+}
+
+impl Table_ {
+    /// A fresh folder for the next case.
+    fn dir(&self) -> PathBuf {
+        let d = self.fx.dir.join("cases").join(self.cases.len().to_string());
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn add(&mut self, stage: &'static str, name: &str, args: Vec<String>, code: i32, stderr_has: &[&str]) -> &mut Case {
+        let dir = self.fx.dir.join("cases").join(self.cases.len().to_string());
+        std::fs::create_dir_all(&dir).unwrap();
+        self.cases.push(Case {
+            stage,
+            name: name.to_string(),
+            args,
+            stdin: None,
+            stdout: Stdout::Capture,
+            kill_after: None,
+            code,
+            stderr_has: stderr_has.iter().map(|x| x.to_string()).collect(),
+            absent: vec![],
+            dir,
+            check: None,
+            skip: None,
+        });
+        self.cases.last_mut().unwrap()
+    }
+}
+
+impl Case {
+    fn absent(&mut self, p: &Path) -> &mut Self {
+        self.absent.push(p.to_path_buf());
+        self
+    }
+    fn stdin(&mut self, b: Vec<u8>) -> &mut Self {
+        self.stdin = Some(b);
+        self
+    }
+    fn closed_stdout(&mut self) -> &mut Self {
+        self.stdout = Stdout::Closed;
+        self
+    }
+    fn check(&mut self, f: impl Fn(&str, &str) -> Result<(), String> + Send + Sync + 'static) -> &mut Self {
+        self.check = Some(Box::new(f));
+        self
+    }
+    fn in_dir(&mut self, d: &Path) -> &mut Self {
+        self.dir = d.to_path_buf();
+        self
+    }
+}
+
+fn args(a: &[&str]) -> Vec<String> {
+    a.iter().map(|x| x.to_string()).collect()
+}
+
+/// Write `text` to `dir/name` and return the path.
+fn put(dir: &Path, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
+    let p = dir.join(name);
+    if let Some(parent) = p.parent() {
+        std::fs::create_dir_all(parent).unwrap();
+    }
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap()
+}
+
+/// A pid that is not running (a child that has exited).
+fn dead_pid() -> u32 {
+    let mut c = Command::new("true").spawn().unwrap();
+    let pid = c.id();
+    c.wait().unwrap();
+    pid
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+/// Temporaries left anywhere under `dir`.
+fn leftovers(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else { return out };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let p = e.path();
+        if name.starts_with('.') && (name.contains(".tmp") || name.contains(".bak") || name.contains(".old")) {
+            out.push(p.clone());
+        }
+        if p.is_dir() && !name.starts_with('.') {
+            out.extend(leftovers(&p));
+        }
+    }
+    out
+}
+
+fn run_case(c: &Case) -> Result<(), String> {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_exocal"));
+    cmd.args(&c.args).current_dir(ROOT).stdin(if c.stdin.is_some() { Stdio::piped() } else { Stdio::null() });
+    cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
+    let mut child = cmd.spawn().map_err(|e| format!("spawn: {e}"))?;
+    let mut out_pipe = child.stdout.take();
+    if c.stdout == Stdout::Closed {
+        drop(out_pipe.take());
+    }
+    let feeder = c.stdin.clone().map(|bytes| {
+        let mut w = child.stdin.take().unwrap();
+        std::thread::spawn(move || {
+            let _ = w.write_all(&bytes);
+        })
+    });
+    let mut err_pipe = child.stderr.take().unwrap();
+    let err_reader = std::thread::spawn(move || {
+        let mut e = String::new();
+        let _ = err_pipe.read_to_string(&mut e);
+        e
+    });
+    let out_reader = out_pipe.map(|mut p| {
+        std::thread::spawn(move || {
+            let mut o = Vec::new();
+            let _ = p.read_to_end(&mut o);
+            o
+        })
+    });
+    let code = match c.kill_after {
+        Some(d) => {
+            std::thread::sleep(d);
+            let _ = child.kill();
+            child.wait().map_err(|e| e.to_string())?;
+            -9
+        }
+        None => {
+            let deadline = std::time::Instant::now() + Duration::from_secs(60);
+            loop {
+                if let Some(st) = child.try_wait().map_err(|e| e.to_string())? {
+                    break st.code().unwrap_or(-1);
+                }
+                if std::time::Instant::now() > deadline {
+                    let _ = child.kill();
+                    return Err("did not end within 60 s (hang)".into());
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+    };
+    if let Some(f) = feeder {
+        let _ = f.join();
+    }
+    let stderr = err_reader.join().unwrap_or_default();
+    let stdout = out_reader.map(|r| String::from_utf8_lossy(&r.join().unwrap_or_default()).into_owned()).unwrap_or_default();
+    if c.kill_after.is_none() && code != c.code {
+        return Err(format!("exit status {code}, expected {}; stderr: {}", c.code, stderr.trim()));
+    }
+    if stderr.contains("panicked") {
+        return Err(format!("panic: {stderr}"));
+    }
+    for w in &c.stderr_has {
+        if !stderr.contains(w.as_str()) {
+            return Err(format!("stderr lacks {w:?}: {}", stderr.trim()));
+        }
+    }
+    for p in &c.absent {
+        if p.exists() {
+            return Err(format!("{} exists (half-written or not rolled back)", p.display()));
+        }
+    }
+    let left = leftovers(&c.dir);
+    if c.kill_after.is_none() && !left.is_empty() {
+        return Err(format!("temporaries left behind: {left:?}"));
+    }
+    if let Some(f) = &c.check {
+        f(&stdout, &stderr)?;
+    }
+    Ok(())
+}
+
+/// Every case, built over the fixture.
+fn table() -> Table_ {
+    let fx = Fx::new();
+    let mut t = Table_ { fx, cases: vec![] };
+    let dev = s(&device());
+    let links = s(&t.fx.links);
+    let flat = t.fx.flat.clone();
+    let mcp = t.fx.mcp.clone();
+
+    // ---- usage -------------------------------------------------------------------------
+    t.add("usage", "no subcommand", args(&[]), 2, &["Usage"]);
+    t.add("usage", "unknown subcommand", args(&["frobnicate"]), 2, &["frobnicate"]);
+    t.add("usage", "track without --device", args(&["track", "--links", &links]), 2, &["--device"]);
+    t.add("usage", "calibrate unknown flag", args(&["calibrate", "--bogus"]), 2, &["--bogus"]);
+    let d = t.dir();
+    t.add(
+        "usage",
+        "draw with joints and sensors",
+        args(&["draw", "--device", &dev, "--joints-deg", "1,2", "--sensors-deg", "1,2,3,4", "--out", &s(&d.join("x"))]),
+        2,
+        &["cannot be used with"],
+    );
+    t.add("usage", "links without --nominal", args(&["links", "--device", &dev, "--out", "/nonexistent/x.json"]), 2, &["--nominal"]);
+    let d = t.dir();
+    t.add("usage", "draw unknown digit", args(&["draw", "--device", &dev, "--digit", "pinky", "--joints-deg", "1,2", "--out", &s(&d.join("x"))]), 2, &["pinky"])
+        .absent(&d.join("x.svg"));
+    let d = t.dir();
+    t.add("usage", "draw wrong joint count", args(&["draw", "--device", &dev, "--joints-deg", "1,2,3,4,5", "--out", &s(&d.join("x"))]), 2, &[])
+        .absent(&d.join("x.svg"));
+    t.add("usage", "track missing input file", args(&["track", "--device", &dev, "--links", &links, "--input", "/nonexistent/in.csv"]), 2, &["/nonexistent/in.csv"]);
+    t.add("usage", "inspect missing file", args(&["inspect", "/nonexistent/a.c3d"]), 2, &["/nonexistent/a.c3d"]);
+    let d = t.dir();
+    std::fs::create_dir_all(d.join("isdir.json")).unwrap();
+    t.add("usage", "links --out is a folder", args(&["links", "--device", &dev, "--nominal", "--out", &s(&d.join("isdir.json"))]), 2, &["isdir.json", "is a folder"]);
+    let d = t.dir();
+    std::fs::create_dir_all(d.join("m.csv")).unwrap();
+    t.add("usage", "export --out is a folder", args(&["export", &s(&t.fx.c3d), "--out", &s(&d.join("m.csv"))]), 2, &["is a folder"]);
+    let d = t.dir();
+    t.add("usage", "links negative hand length", args(&["links", "--device", &dev, "--nominal", "--hand-length-cm", "-5", "--out", &s(&d.join("l.json"))]), 2, &["hand-length"])
+        .absent(&d.join("l.json"));
+    let d = t.dir();
+    t.add("usage", "calibrate NaN hand length", args(&["calibrate", "--device", &dev, "--flat", &s(&flat), "--mcp", &s(&mcp), "--hand-length-cm", "NaN", "--out", &s(&d.join("c.json"))]), 2, &["hand-length"])
+        .absent(&d.join("c.json"));
+
+    // ---- device TOML (via links --nominal) -------------------------------------------
+    let dtext = read(&device());
+    let device_cases: Vec<(&str, String, &[&str])> = vec![
+        ("empty file", String::new(), &["invalid TOML"]),
+        ("truncated", dtext[..dtext.len() / 2].to_string(), &["dev.toml"]),
+        ("unknown key", dtext.replacen("b1_mm", "b1_typo_mm = 1.0\nb1_mm", 1), &["b1_typo_mm"]),
+        ("negative b1", dtext.replacen("b1_mm = ", "b1_mm = -", 1), &["b1_mm"]),
+        ("absurd b1", regex_replace_first(&dtext, "b1_mm = ", "b1_mm = 1e300 #"), &["b1_mm", "below"]),
+        ("absurd reference hand", regex_replace_first(&dtext, "reference_hand_length_cm = ", "reference_hand_length_cm = 1e9 #"), &["reference_hand_length_cm"]),
+        ("binary garbage", "\u{0}\u{1}\u{2}garbage\u{ff}".to_string(), &["dev.toml"]),
+        ("range reversed", regex_replace_first(&dtext, "rom_deg = [[", "rom_deg = [[500, 0], [0, 1], ["), &["dev.toml"]),
+    ];
+    for (name, text, want) in device_cases {
+        let d = t.dir();
+        let p = put(&d, "dev.toml", text);
+        t.add("device", name, args(&["links", "--device", &s(&p), "--nominal", "--out", &s(&d.join("l.json"))]), 2, want)
+            .absent(&d.join("l.json"));
+    }
+    t.add("device", "missing file", args(&["links", "--device", "/nonexistent/dev.toml", "--nominal", "--out", "/nonexistent/l.json"]), 2, &["/nonexistent/dev.toml"]);
+
+    // ---- links JSON (via track) ------------------------------------------------------
+    let ltext = read(&t.fx.links);
+    let lv: serde_json::Value = serde_json::from_str(&ltext).unwrap();
+    let mut other = lv.clone();
+    other["device"] = "another-exo".into();
+    let mut short = lv.clone();
+    short["digits"]["index"]["links_mm"] = serde_json::json!([1.0, 2.0]);
+    let mut negx2 = lv.clone();
+    negx2["digits"]["index"]["links_mm"][2] = serde_json::json!(-40.0);
+    let mut unknown = lv.clone();
+    unknown["digits"]["pinky"] = lv["digits"]["index"].clone();
+    let mut none = lv.clone();
+    none["digits"] = serde_json::json!({});
+    let links_cases: Vec<(&str, String, &[&str])> = vec![
+        ("empty file", String::new(), &["invalid JSON"]),
+        ("truncated", ltext[..ltext.len() / 2].to_string(), &["invalid JSON"]),
+        ("made for another device", other.to_string(), &["another-exo", "device"]),
+        ("wrong link count", short.to_string(), &["l.json"]),
+        ("negative x2", negx2.to_string(), &["x2"]),
+        ("digit the device lacks", unknown.to_string(), &["pinky"]),
+        ("no digits", none.to_string(), &["no digits"]),
+        ("NaN literal", ltext.replacen("[", "[NaN, ", 1), &["invalid JSON"]),
+    ];
+    for (name, text, want) in links_cases {
+        let d = t.dir();
+        let p = put(&d, "l.json", text);
+        let out = d.join("out.csv");
+        t.add("track", &format!("links: {name}"), args(&["track", "--device", &dev, "--links", &s(&p), "--input", &s(&flat), "--output", &s(&out)]), 2, want)
+            .absent(&out);
+    }
+
+    // ---- exo CSV (file input to track: all or nothing) ---------------------------------
+    let ftext = read(&flat);
+    let lines: Vec<&str> = ftext.lines().collect();
+    let header = lines[0];
+    let ncol = header.split(',').count();
+    let row = |i: usize, col: usize, v: &str| -> String {
+        let mut l: Vec<String> = lines.iter().take(40).map(|x| x.to_string()).collect();
+        let mut cells: Vec<String> = l[i].split(',').map(str::to_string).collect();
+        cells[col] = v.to_string();
+        l[i] = cells.join(",");
+        l.join("\n") + "\n"
+    };
+    let first40 = lines.iter().take(40).cloned().collect::<Vec<_>>().join("\n") + "\n";
+    let csv_cases: Vec<(&str, Vec<u8>, Vec<String>)> = vec![
+        ("empty file", vec![], vec!["empty file".into()]),
+        ("no time_s column", first40.replacen("time_s", "t", 1).into_bytes(), vec!["time_s".into()]),
+        ("duplicated column", first40.replacen("sync", "time_s", 1).into_bytes(), vec!["duplicated".into()]),
+        ("NaN cell", row(5, 2, "NaN").into_bytes(), vec!["line 6".into(), "column 3".into()]),
+        ("empty cell", row(7, 3, "").into_bytes(), vec!["line 8".into()]),
+        ("text cell", row(9, 4, "abc").into_bytes(), vec!["line 10".into(), "abc".into()]),
+        ("time going back", row(10, 0, "0").into_bytes(), vec!["line 11".into(), "increase".into()]),
+        ("extra cell", first40.replacen(&format!("{}\n", lines[3]), &format!("{},1\n", lines[3]), 1).into_bytes(), vec!["line 4".into(), format!("{ncol} columns")]),
+        ("missing cells", first40.replacen(&format!("{}\n", lines[3]), "0.1,0,1\n", 1).into_bytes(), vec!["line 4".into()]),
+        ("truncated mid-row", first40[..first40.len() - 30].as_bytes().to_vec(), vec!["line 40".into()]),
+        ("not UTF-8", { let mut b = first40.clone().into_bytes(); let at = b.iter().position(|&c| c == b'\n').unwrap() + 3; b[at] = 0xff; b }, vec!["line 2".into(), "UTF-8".into()]),
+        ("digit missing a sensor", first40.replacen("index_delta2", "index_other", 1).into_bytes(), vec!["index_delta2".into()]),
+        ("infinite value", row(12, 5, "inf").into_bytes(), vec!["finite".into()]),
+    ];
+    for (name, bytes, want) in csv_cases {
+        let d = t.dir();
+        let p = put(&d, "in.csv", bytes);
+        let out = d.join("out.csv");
+        let w: Vec<&str> = want.iter().map(String::as_str).collect();
+        t.add("exo csv", name, args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&out)]), 2, &w)
+            .absent(&out);
+    }
+    let d = t.dir();
+    let p = put(&d, "in.csv", format!("\u{feff}{}", first40.replace('\n', "\r\n")));
+    t.add("exo csv", "BOM and CRLF are accepted", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&d.join("o.csv"))]), 0, &[]);
+
+    // ---- track: live input, device/links mismatch, closed stdout ----------------------
+    let live = |bad: &str| -> Vec<u8> {
+        let mut l: Vec<String> = lines.iter().take(12).map(|x| x.to_string()).collect();
+        l.insert(6, bad.to_string());
+        (l.join("\n") + "\n").into_bytes()
+    };
+    let nan_row = {
+        let mut c: Vec<String> = lines[5].split(',').map(str::to_string).collect();
+        c[0] = "0.0101".into();
+        c[2] = "NaN".into();
+        c.join(",")
+    };
+    let count_rows = |want: usize| {
+        move |out: &str, _: &str| {
+            let n = out.lines().count();
+            if n == want { Ok(()) } else { Err(format!("{n} output lines, expected {want}")) }
+        }
+    };
+    for (name, bad) in [
+        ("NaN cell", nan_row.clone()),
+        ("empty cells", ",".repeat(ncol - 1)),
+        ("wrong cell count", "0.5,1,2".to_string()),
+        ("time going back", lines[2].to_string()),
+        ("text", "hello".to_string()),
+    ] {
+        t.add("track live", &format!("bad row skipped: {name}"), args(&["track", "--device", &dev, "--links", &links, "--input", "-"]), 0, &["row skipped", "line 7", "1 bad input row"])
+            .stdin(live(&bad))
+            .check(count_rows(12));
+    }
+    t.add("track live", "--strict stops at a bad row", args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--strict"]), 2, &["line 7"])
+        .stdin(live(&nan_row));
+    let d = t.dir();
+    let out = d.join("live.csv");
+    t.add("track live", "bad header: no output file", args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out)]), 2, &["time_s"])
+        .stdin(b"a,b,c\n1,2,3\n".to_vec())
+        .absent(&out);
+    let d = t.dir();
+    let out = d.join("live.csv");
+    let out2 = out.clone();
+    t.add("track live", "--output FILE gets every good row", args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out)]), 0, &["1 bad input row"])
+        .stdin(live(&nan_row))
+        .check(move |_, _| {
+            let n = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?.lines().count();
+            if n == 12 { Ok(()) } else { Err(format!("{n} lines in the live output file, expected 12")) }
+        });
+    let d = t.dir();
+    let mut lv2 = lv.clone();
+    lv2["digits"].as_object_mut().unwrap().remove("middle");
+    let p = put(&d, "l.json", lv2.to_string());
+    t.add("track", "recorded digit not in links: notice", args(&["track", "--device", &dev, "--links", &s(&p), "--input", &s(&flat), "--output", &s(&d.join("o.csv"))]), 0, &["middle", "not in the links file"]);
+    let d = t.dir();
+    let p = put(&d, "in.csv", first40.lines().map(|l| l.split(',').take(6).collect::<Vec<_>>().join(",")).collect::<Vec<_>>().join("\n") + "\n");
+    t.add("track", "links digit not recorded", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&d.join("o.csv"))]), 2, &["middle"])
+        .absent(&d.join("o.csv"));
+    let d = t.dir();
+    std::fs::create_dir_all(d.join("o.csv")).unwrap();
+    t.add("track", "--output is a folder", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&flat), "--output", &s(&d.join("o.csv"))]), 2, &["is a folder"]);
+    t.add("track", "stdout closed (| head)", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&flat)]), 0, &[])
+        .closed_stdout()
+        .check(|_, e| if e.trim().is_empty() { Ok(()) } else { Err(format!("stderr not quiet: {e}")) });
+    t.add("track live", "stdout closed", args(&["track", "--device", &dev, "--links", &links, "--input", "-"]), 0, &[])
+        .stdin(ftext.clone().into_bytes())
+        .closed_stdout()
+        .check(|_, e| if e.trim().is_empty() { Ok(()) } else { Err(format!("stderr not quiet: {e}")) });
+    t.add("inspect", "--json into a closed pipe", args(&["inspect", &s(&t.fx.c3d), "--json"]), 0, &[])
+        .closed_stdout()
+        .check(|_, e| if e.trim().is_empty() { Ok(()) } else { Err(format!("stderr not quiet: {e}")) });
+    t.add("inspect", "text into a closed pipe", args(&["inspect", &s(&flat)]), 0, &[]).closed_stdout();
+
+    // ---- calibrate ------------------------------------------------------------------
+    let cal = |out: &Path, f: &Path, m: &Path, extra: &[&str]| -> Vec<String> {
+        let mut a = args(&["calibrate", "--device", &dev, "--flat", &s(f), "--mcp", &s(m), "--out", &s(out)]);
+        a.extend(extra.iter().map(|x| x.to_string()));
+        a
+    };
+    let d = t.dir();
+    t.add("calibrate", "MCP phase without motion: check fails", cal(&d.join("c.json"), &flat, &flat, &[]), 1, &["no motion", "check failed"]);
+    let d = t.dir();
+    let p0 = put(&d, "p0.toml", read(&t.fx.pipeline).replace("x2_lambda = 1.0", "x2_lambda = 0.0").replace("other_lambda = 1e-6", "other_lambda = 0.0"));
+    t.add("calibrate", "free direction not pinned by the prior", cal(&d.join("c.json"), &flat, &mcp, &["--pipeline", &s(&p0)]), 1, &["determined neither", "x1 + x2"]);
+    let d = t.dir();
+    t.add("calibrate", "flat phase that moves", cal(&d.join("c.json"), &mcp, &mcp, &[]), 2, &["not static"]).absent(&d.join("c.json"));
+    let d = t.dir();
+    let short = put(&d, "short.csv", lines.iter().take(10).cloned().collect::<Vec<_>>().join("\n") + "\n");
+    t.add("calibrate", "phase too short", cal(&d.join("c.json"), &short, &mcp, &[]), 2, &["too short"]).absent(&d.join("c.json"));
+    let d = t.dir();
+    let ho = put(&d, "h.csv", format!("{header}\n"));
+    t.add("calibrate", "header only", cal(&d.join("c.json"), &ho, &mcp, &[]), 2, &["no data rows"]).absent(&d.join("c.json"));
+    for (name, text, want) in [
+        ("weights wrong length", r#"{"index": [1, 2]}"#, "expected 6 weights"),
+        ("weights negative", r#"{"index": [1, 1, 1, -1, 1, 1]}"#, "w4"),
+        ("weights not JSON", "{index: 1", "invalid JSON"),
+        ("weights unknown digit", r#"{"pinky": [1, 1, 1, 1, 1, 1]}"#, "pinky"),
+        ("weights not numbers", r#"{"index": ["a", 1, 1, 1, 1, 1]}"#, "must be a number"),
+    ] {
+        let d = t.dir();
+        let w = put(&d, "w.json", text);
+        t.add("calibrate", name, cal(&d.join("c.json"), &flat, &mcp, &["--weights", &s(&w)]), 2, &[want]).absent(&d.join("c.json"));
+    }
+
+    // ---- pipeline TOML (via sensitivity --pipeline and search) -------------------------
+    let ptext = read(&t.fx.pipeline);
+    let pipeline_cases: Vec<(&str, String, &str)> = vec![
+        ("samples in the billions", ptext.replace("samples = 2", "samples = 4000000000"), "study.samples must be in 1..=100000"),
+        ("samples zero", ptext.replace("samples = 2", "samples = 0"), "study.samples"),
+        ("max_iter absurd", ptext.replace("max_iter = 200", "max_iter = 9000000000"), "solver.max_iter"),
+        ("decimate_hz absurd", ptext.replace("decimate_hz = 100.0", "decimate_hz = 1e12"), "decimate_hz"),
+        ("weight_range reversed", ptext.replace("weight_range = [0.0, 10.0]", "weight_range = [10.0, 0.0]"), "weight_range"),
+        ("unknown key", ptext.replace("samples = 2", "samples = 2\nsampels = 3"), "sampels"),
+        ("truncated", ptext[..ptext.len() / 3].to_string(), "pipeline.toml"),
+        ("min_samples absurd", ptext.replace("min_samples = 50", "min_samples = 9000000000"), "checks.min_samples"),
+        ("sensitivity samples absurd", format!("{ptext}\n[sensitivity]\ndigit = \"index\"\nperturbations_pct = [1.0]\nmcp_end_deg = 70.0\npip_end_deg = 80.0\nsamples = 1000000000000\n"), "sensitivity.samples"),
+        ("sensitivity no perturbations", format!("{ptext}\n[sensitivity]\ndigit = \"index\"\nperturbations_pct = []\nmcp_end_deg = 70.0\npip_end_deg = 80.0\nsamples = 20\n"), "perturbations_pct"),
+    ];
+    for (name, text, want) in pipeline_cases {
+        let d = t.dir();
+        let p = put(&d, "pipeline.toml", text);
+        let out = d.join("sens.json");
+        t.add("pipeline", name, args(&["sensitivity", "--device", &dev, "--pipeline", &s(&p), "--out", &s(&out)]), 2, &[want, "pipeline.toml"])
+            .absent(&out);
+    }
+    let d = t.dir();
+    let p = put(&d, "pipeline.toml", ptext.replace("subjects = [\"S1\", \"S4\"]", "subjects = [\"S1\", \"S9\"]"));
+    t.add("search", "pipeline selects an unknown subject", args(&["search", "--build", &s(&t.fx.build), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]), 2, &["S9"])
+        .absent(&d.join("s.json"));
+    let d = t.dir();
+    let p = put(&d, "pipeline.toml", ptext.replace("trajectory_subject", "trajectory_subject").replace("[study]", "[report]\ntrajectory_subject = \"S1\"\ntrajectory_repetition = 0\nlinkage_pose_deg = { index = [1.0, 2.0], thumb = [1.0, 2.0, 3.0] }\nthumb_plane_origin_mm = [0.0, 0.0, 0.0]\nthumb_plane_tilt_deg = 0.0\n\n[study]"));
+    t.add("pipeline", "report repetition 0", args(&["search", "--build", &s(&t.fx.build), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]), 2, &["trajectory_repetition"])
+        .absent(&d.join("s.json"));
+
+    // ---- cohort TOML (simulate) ------------------------------------------------------
+    let cohort_cases: Vec<(&str, &str, toml::Value, &str)> = vec![
+        ("repetitions in the billions", "trajectories.repetitions", toml::Value::Integer(4_000_000_000), "trajectories.repetitions"),
+        ("mcp_cycles in the billions", "trajectories.mcp_cycles", toml::Value::Integer(4_000_000_000), "trajectories.mcp_cycles"),
+        ("exo rate absurd", "streams.exo_hz", toml::Value::Float(1e9), "streams.exo_hz"),
+        ("analog rate absurd", "streams.analog_hz", toml::Value::Float(1.2e12), "streams.analog_hz"),
+        ("flat trial a year long", "trajectories.flat_s", toml::Value::Float(3.2e7), "trajectories.flat_s"),
+        ("max_redraws in the billions", "donning.max_redraws", toml::Value::Integer(4_000_000_000), "donning.max_redraws"),
+        ("gap rate absurd", "markers.gaps.rate_per_s", toml::Value::Float(1e9), "markers.gaps.rate_per_s"),
+        ("gap length absurd", "markers.gaps.max_frames", toml::Value::Integer(4_000_000_000), "markers.gaps"),
+        ("whole cohort too large", "trajectories.task_s", toml::Value::Float(590.0), "samples"),
+        ("negative rate", "streams.mocap_hz", toml::Value::Float(-120.0), "streams.mocap_hz"),
+        ("unknown key", "streams.exo_rate", toml::Value::Float(1.0), "exo_rate"),
+        ("missing device", "device", toml::Value::String("/nonexistent/dev.toml".into()), "/nonexistent/dev.toml"),
+        ("no subjects", "subjects", toml::Value::Array(vec![]), "subjects"),
+    ];
+    for (name, key, val, want) in cohort_cases {
+        let d = t.dir();
+        let p = put(&d, "cohort.toml", cohort_text(&["S1", "S2", "S3"], |v| set(v, key, val)));
+        let out = d.join("data");
+        t.add("cohort", name, args(&["simulate", "--cohort", &s(&p), "--out", &s(&out)]), 2, &[want])
+            .absent(&out);
+    }
+    let d = t.dir();
+    let ctext = read(&t.fx.cohort);
+    let p = put(&d, "cohort.toml", &ctext[..ctext.len() / 2]);
+    t.add("cohort", "truncated", args(&["simulate", "--cohort", &s(&p), "--out", &s(&d.join("data"))]), 2, &["cohort.toml"]).absent(&d.join("data"));
+    let d = t.dir();
+    put(&d, "mine/notes.txt", "keep me");
+    t.add("simulate", "--out is a folder of other files", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&d.join("mine"))]), 2, &["not an earlier simulation"])
+        .check({
+            let keep = d.join("mine/notes.txt");
+            move |_, _| if keep.exists() { Ok(()) } else { Err("the user's file was removed".into()) }
+        });
+    let d = t.dir();
+    let f = put(&d, "afile", "x");
+    t.add("simulate", "--out is a file", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&f)]), 2, &["is a file"]);
+
+    // ---- subject.json (ingest) -------------------------------------------------------
+    let sj_path = t.fx.data.join("S1/subject.json");
+    let sj: serde_json::Value = serde_json::from_str(&read(&sj_path)).unwrap();
+    let subject_cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &[&str])> = vec![
+        ("negative hand length", Box::new(|v| v["hand_length_cm"] = (-18.0).into()), &["hand_length_cm", "subject.json"]),
+        ("hand length of a giant", Box::new(|v| v["hand_length_cm"] = 1000.0.into()), &["hand_length_cm", "subject.json"]),
+        ("hand width zero", Box::new(|v| v["hand_width_cm"] = 0.0.into()), &["hand_width_cm", "subject.json"]),
+        ("no digit_planes", Box::new(|v| { v.as_object_mut().unwrap().remove("digit_planes"); }), &["digit_planes", "subject.json"]),
+        ("no skin_offset_mm", Box::new(|v| { v.as_object_mut().unwrap().remove("skin_offset_mm"); }), &["skin_offset_mm", "subject.json"]),
+        ("skin offset absurd", Box::new(|v| v["skin_offset_mm"] = 500.0.into()), &["skin_offset_mm", "subject.json"]),
+        ("subject id differs from folder", Box::new(|v| v["subject"] = "S9".into()), &["folder", "subject.json"]),
+        ("repetition zero", Box::new(|v| v["trials"][2]["repetition"] = 0.into()), &["repetition", "subject.json"]),
+        ("trial name escapes the folder", Box::new(|v| v["trials"][0]["name"] = "../../escape".into()), &["file name", "subject.json"]),
+        ("no trials", Box::new(|v| v["trials"] = serde_json::json!([])), &["trials", "subject.json"]),
+        ("hand marker missing", Box::new(|v| { v["hand_markers_mm"].as_object_mut().unwrap().remove("HAND_X"); }), &["HAND_X", "subject.json"]),
+        ("exo file missing", Box::new(|v| v["trials"][0]["exo"] = "exo/none.csv".into()), &["not found"]),
+    ];
+    for (name, edit, want) in subject_cases {
+        let d = t.dir();
+        let ds = d.join("data");
+        copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+        let mut v = sj.clone();
+        edit(&mut v);
+        put(&ds, "S1/subject.json", v.to_string());
+        let out = d.join("build");
+        t.add("subject.json", name, args(&["ingest", "--dataset", &s(&ds), "--out", &s(&out), "--device", &dev]), 2, want)
+            .absent(&out.join("S1"));
+    }
+    let d = t.dir();
+    let ds = d.join("data");
+    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    let st = read(&sj_path);
+    put(&ds, "S1/subject.json", &st[..st.len() / 2]);
+    t.add("subject.json", "truncated", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["subject.json", "invalid JSON"])
+        .absent(&d.join("build/S1"));
+
+    // ---- C3D and exo files inside a dataset (ingest) ---------------------------------
+    let c3d_bytes = std::fs::read(&t.fx.c3d).unwrap();
+    let c3d_cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("C3D truncated to half", c3d_bytes[..c3d_bytes.len() / 2].to_vec(), "flat.c3d"),
+        ("C3D empty", vec![], "flat.c3d"),
+        ("C3D header only", c3d_bytes[..512].to_vec(), "flat.c3d"),
+        ("C3D garbage", (0..4096u32).map(|i| (i * 2654435761u32 >> 24) as u8).collect(), "flat.c3d"),
+    ];
+    for (name, bytes, want) in c3d_cases {
+        let d = t.dir();
+        let ds = d.join("data");
+        copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+        put(&ds, "S1/mocap/flat.c3d", bytes);
+        t.add("c3d", name, args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &[want])
+            .absent(&d.join("build/S1"));
+    }
+    let d = t.dir();
+    let ds = d.join("data");
+    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    let mut c = C3d::read(&ds.join("S1/mocap/flat.c3d")).unwrap();
+    c.labels = c.labels.iter().map(|l| if l.contains("IDX_TIP") { "SOMETHING".to_string() } else { l.clone() }).collect();
+    c.write(&ds.join("S1/mocap/flat.c3d")).unwrap();
+    t.add("c3d", "required marker missing", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["IDX_TIP", "POINT:LABELS"])
+        .absent(&d.join("build/S1"));
+    let d = t.dir();
+    let ds = d.join("data");
+    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    put(&ds, "S1/exo/flat.csv", row(5, 2, "400"));
+    t.add("exo csv", "sensor outside its mechanical range (ingest)", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["mechanical range", "line 6"])
+        .absent(&d.join("build/S1"));
+    let d = t.dir();
+    let ds = d.join("data");
+    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    put(&ds, "S1/exo/mcp_flexion.csv", row(5, 2, "NaN"));
+    t.add("exo csv", "NaN in a dataset recording (ingest)", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["mcp_flexion.csv", "line 6"])
+        .absent(&d.join("build/S1"));
+
+    // ---- BUILD artifacts (sync, search) ---------------------------------------------
+    let build_case = |t: &mut Table_, name: &str, stage: &'static str, edit: &dyn Fn(&Path), cmd: &str, want: &[&str]| {
+        let d = t.dir();
+        let b = d.join("build");
+        copy_dir(&t.fx.build, &b);
+        edit(&b);
+        let a = match cmd {
+            "sync" => args(&["sync", "--build", &s(&b)]),
+            _ => args(&["search", "--build", &s(&b), "--pipeline", &s(&t.fx.pipeline), "--out", &s(&d.join("s.json"))]),
+        };
+        t.add(stage, name, a, 2, want).absent(&d.join("s.json"));
+    };
+    type Edit = Box<dyn Fn(&Path)>;
+    let json_edit = |rel: &'static str, f: fn(&mut serde_json::Value)| -> Edit {
+        Box::new(move |b: &Path| {
+            let p = b.join(rel);
+            let mut v: serde_json::Value = serde_json::from_str(&read(&p)).unwrap();
+            f(&mut v);
+            std::fs::write(&p, v.to_string()).unwrap();
+        })
+    };
+    let build_cases: Vec<(&str, &'static str, Edit, &str, Vec<&str>)> = vec![
+        ("summary.json truncated", "build", Box::new(|b: &Path| { let p = b.join("S1/summary.json"); let x = read(&p); std::fs::write(&p, &x[..x.len() / 2]).unwrap(); }), "sync", vec!["summary.json", "invalid JSON"]),
+        ("summary.json hand length zero", "build", json_edit("S1/summary.json", |v| v["hand_length_cm"] = 0.0.into()), "search", vec!["summary.json", "hand_length_cm"]),
+        ("summary.json trial name escapes", "build", json_edit("S1/summary.json", |v| v["trials"][0]["name"] = "../../x".into()), "sync", vec!["summary.json", "file name"]),
+        ("summary.json another device", "build", json_edit("S1/summary.json", |v| v["device"] = "other".into()), "search", vec!["summary.json", "device"]),
+        ("summary.json negative segment", "build", json_edit("S1/summary.json", |v| v["segments_mm"]["index"][0] = (-3.0).into()), "search", vec!["segments_mm.index"]),
+        ("sync.json offset absurd", "build", json_edit("S1/sync.json", |v| v[3]["offset_s"] = 1e9.into()), "search", vec!["sync.json", "offset_s"]),
+        ("sync.json unknown trial", "build", json_edit("S1/sync.json", |v| v[3]["trial"] = "nope".into()), "search", vec!["sync.json", "nope"]),
+        ("sync.json missing", "build", Box::new(|b: &Path| std::fs::remove_file(b.join("S1/sync.json")).unwrap()), "search", vec!["sync.json"]),
+        ("exo parquet truncated", "parquet", Box::new(|b: &Path| { let p = artifacts::exo_path(&b.join("S1"), "flat"); let x = std::fs::read(&p).unwrap(); std::fs::write(&p, &x[..x.len() / 2]).unwrap(); }), "search", vec!["flat.parquet"]),
+        ("mocap parquet garbage", "parquet", Box::new(|b: &Path| std::fs::write(artifacts::mocap_path(&b.join("S1"), "thumb_flex_r1"), b"PAR1 not really").unwrap()), "search", vec!["thumb_flex_r1.parquet"]),
+        ("exo parquet missing a column", "parquet", Box::new(|b: &Path| { let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion"); let mut t = Table::read(&p).unwrap(); t.columns.retain(|(n, _)| n != "time_s"); t.write(&p).unwrap(); }), "search", vec!["time_s"]),
+        ("exo parquet time not increasing", "parquet", Box::new(|b: &Path| { let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion"); let mut t = Table::read(&p).unwrap(); if let exocal::artifacts::Col::F64(v) = &mut t.columns[0].1 { v[10] = v[3]; } t.write(&p).unwrap(); }), "search", vec!["time_s", "increasing"]),
+    ];
+    for (name, stage, edit, cmd, want) in build_cases {
+        build_case(&mut t, name, stage, &*edit, cmd, &want);
+    }
+    let d = t.dir();
+    let b = d.join("build");
+    copy_dir(&t.fx.build, &b);
+    for trial in ["index_mcp_r1", "index_mcp_r2"] {
+        let p = artifacts::mocap_path(&b.join("S4"), trial);
+        let mut tb = Table::read(&p).unwrap();
+        for (n, c) in tb.columns.iter_mut() {
+            if let (true, exocal::artifacts::Col::F64(v)) = (n.starts_with("index_") && n.ends_with("_rad"), c) {
+                for (k, x) in v.iter_mut().enumerate() {
+                    *x = ((k * 7919) % 97) as f64 / 97.0;
+                }
+            }
+        }
+        tb.write(&p).unwrap();
+    }
+    t.add("sync", "cross-correlation below the quality threshold: check fails", args(&["sync", "--build", &s(&b)]), 1, &["quality below 0.9", "S4/index_mcp_r1"]);
+
+    // ---- search.json (average) -------------------------------------------------------
+    let sv: serde_json::Value = serde_json::from_str(&read(&t.fx.search)).unwrap();
+    let search_cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+        ("weights negative", Box::new(|v| v["subjects"][0]["digits"]["index"]["best_weights"][0] = (-1.0).into()), "outside the weight range"),
+        ("weights of the wrong length", Box::new(|v| { v["subjects"][1]["digits"]["index"]["best_weights"].as_array_mut().unwrap().pop(); }), "expected 6 weights"),
+        ("samples zero", Box::new(|v| v["samples"] = 0.into()), "samples"),
+        ("scores per draw missing", Box::new(|v| { v["subjects"][0]["digits"]["thumb"]["scores_deg"].as_array_mut().unwrap().pop(); }), "scores"),
+        ("subjects with different digits", Box::new(|v| { v["subjects"][1]["digits"].as_object_mut().unwrap().remove("thumb"); }), "same digits"),
+        ("duplicated subject", Box::new(|v| v["subjects"][1]["subject"] = v["subjects"][0]["subject"].clone()), "duplicated"),
+        ("best draw out of range", Box::new(|v| v["subjects"][0]["digits"]["index"]["best_draw"] = 99.into()), "best_draw"),
+        ("one subject only", Box::new(|v| { v["subjects"].as_array_mut().unwrap().pop(); }), "at least 2 subjects"),
+    ];
+    for (name, edit, want) in search_cases {
+        let d = t.dir();
+        let mut v = sv.clone();
+        edit(&mut v);
+        let p = put(&d, "search.json", v.to_string());
+        let out = d.join("average.json");
+        t.add("search.json", name, args(&["average", "--search", &s(&p), "--out", &s(&out)]), 2, &[want, "search.json"]).absent(&out);
+    }
+    let d = t.dir();
+    let st = read(&t.fx.search);
+    let p = put(&d, "search.json", &st[..st.len() / 2]);
+    t.add("search.json", "truncated", args(&["average", "--search", &s(&p), "--out", &s(&d.join("a.json"))]), 2, &["search.json", "invalid JSON"]).absent(&d.join("a.json"));
+
+    // ---- average.json and validate's outputs ----------------------------------------
+    let av: serde_json::Value = serde_json::from_str(&read(&t.fx.average)).unwrap();
+    let validate = |d: &Path, search: &Path, average: &Path, pipeline: &Path| -> Vec<String> {
+        args(&[
+            "validate", "--build", &s(&t.fx.build), "--pipeline", &s(pipeline), "--search", &s(search), "--average", &s(average),
+            "--out", &s(&d.join("v.json")), "--summary", &s(&d.join("rep/summary.json")),
+        ])
+    };
+    let average_cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+        ("negative weights fail fast", Box::new(|v| v["weights"]["index"]["mean"][0] = (-3.0).into()), "outside the weight range"),
+        ("weights above the range", Box::new(|v| v["weights"]["thumb"]["mean"][1] = 11.0.into()), "outside the weight range"),
+        ("mean of the wrong length", Box::new(|v| { v["weights"]["thumb"]["mean"].as_array_mut().unwrap().push(1.0.into()); }), "expected 8 weights"),
+        ("leave-one-out entry missing", Box::new(|v| { v["weights"]["index"]["loso"].as_object_mut().unwrap().remove("S4"); }), "S4"),
+        ("loso for a stranger", Box::new(|v| { let x = v["weights"]["index"]["loso"]["S1"].clone(); v["weights"]["index"]["loso"]["S9"] = x; }), "S9"),
+        ("digit missing", Box::new(|v| { v["weights"].as_object_mut().unwrap().remove("thumb"); }), "digits"),
+        ("per-subject weights NaN-like", Box::new(|v| v["weights"]["index"]["per_subject"][0]["weights"][0] = 1e308.into()), "outside the weight range"),
+    ];
+    for (name, edit, want) in average_cases {
+        let d = t.dir();
+        let mut v = av.clone();
+        edit(&mut v);
+        let p = put(&d, "average.json", v.to_string());
+        let a = validate(&d, &t.fx.search, &p, &t.fx.pipeline);
+        t.add("average.json", name, a, 2, &[want, "average.json"]).absent(&d.join("v.json")).absent(&d.join("rep/summary.json"));
+    }
+    let d = t.dir();
+    let p = put(&d, "pipeline.toml", ptext.replace("weight_range = [0.0, 10.0]", "weight_range = [0.0, 20.0]"));
+    let a = validate(&d, &t.fx.search, &t.fx.average, &p);
+    t.add("validate", "pipeline weight range differs from the search's", a, 2, &["weight_range", "search.json"]).absent(&d.join("v.json"));
+    let d = t.dir();
+    std::fs::create_dir_all(d.join("rep/summary.json")).unwrap();
+    let a = validate(&d, &t.fx.search, &t.fx.average, &t.fx.pipeline);
+    t.add("validate", "--summary is a folder: --out not written", a, 2, &["is a folder"]).absent(&d.join("v.json"));
+    let d = t.dir();
+    put(&d, "rep", "a file where the summary's folder should be");
+    let a = validate(&d, &t.fx.search, &t.fx.average, &t.fx.pipeline);
+    t.add("validate", "--summary under a file: --out not written", a, 2, &["rep"]).absent(&d.join("v.json"));
+    let d = t.dir();
+    let mut a = validate(&d, &t.fx.search, &t.fx.average, &t.fx.pipeline);
+    let n = a.len();
+    a[n - 1] = s(&d.join("v.json"));
+    t.add("validate", "--summary equals --out", a, 2, &["overwrite"]).absent(&d.join("v.json"));
+
+    // ---- kills and stale temporaries -------------------------------------------------
+    let pid = dead_pid();
+    let d = t.dir();
+    let stale = put(&d, &format!(".l.json.tmp{pid}-0"), "half");
+    let live_tmp = put(&d, &format!(".other.json.tmp{}-0", std::process::id()), "in use");
+    t.add("kills", "stale temp file of a killed run is removed", args(&["links", "--device", &dev, "--nominal", "--out", &s(&d.join("l.json"))]), 0, &[])
+        .absent(&stale)
+        .in_dir(&d.join("none"))
+        .check(move |_, _| if live_tmp.exists() { Ok(()) } else { Err("a live process's temporary was removed".into()) });
+    let d = t.dir();
+    let ds = d.join("data");
+    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    let stale_dir = d.join(format!("build/.S1.tmp{pid}-3"));
+    put(&stale_dir, "exo/flat.parquet", "half");
+    t.add("kills", "stale subject folder of a killed ingest is removed", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 0, &[])
+        .absent(&stale_dir);
+    let d = t.dir();
+    let stale_sim = d.join(format!(".data.tmp{pid}-0"));
+    put(&stale_sim, "S1/subject.json", "{");
+    let small = put(&d, "cohort.toml", cohort_text(&["S1"], |v| set(v, "trajectories.repetitions", toml::Value::Integer(1))));
+    t.add("kills", "stale dataset folder of a killed simulate is removed", args(&["simulate", "--cohort", &s(&small), "--out", &s(&d.join("data"))]), 0, &[])
+        .absent(&stale_sim);
+    let d = t.dir();
+    let c = t.add("kills", "simulate killed mid-run leaves no partial dataset", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&d.join("data"))]), 0, &[]);
+    c.kill_after = Some(Duration::from_millis(300));
+    c.absent(&d.join("data"));
+    let d = t.dir();
+    let b = d.join("build");
+    copy_dir(&t.fx.build, &b);
+    let p = put(&d, "pipeline.toml", ptext.replace("samples = 2", "samples = 200"));
+    let c = t.add("kills", "search killed mid-run leaves no output", args(&["search", "--build", &s(&b), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]), 0, &[]);
+    c.kill_after = Some(Duration::from_millis(400));
+    c.absent(&d.join("s.json"));
+
+    // ---- full disk (a 2 MB tmpfs) ----------------------------------------------------
+    let tmpfs = t.fx.tmpfs.clone();
+    let full = |name: &str| tmpfs.as_ref().map(|m| m.join(name)).unwrap_or_else(|| PathBuf::from("/nonexistent-tmpfs").join(name));
+    let skip = tmpfs.is_none().then(|| "cannot mount a tmpfs (not root?): full-disk case skipped".to_string());
+    let out = full("data");
+    t.add("full disk", "simulate on a full disk leaves nothing", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&out)]), 2, &["No space left"])
+        .absent(&out)
+        .in_dir(&full(""))
+        .skip = skip.clone();
+    let out = full("build");
+    t.add("full disk", "ingest on a full disk leaves nothing", args(&["ingest", "--dataset", &s(&t.fx.data), "--out", &s(&out), "--device", &dev]), 2, &["No space left"])
+        .absent(&out.join("S1"))
+        .absent(&out.join("S4"))
+        .in_dir(&full(""))
+        .skip = skip.clone();
+    let out = full("angles.csv");
+    t.add("full disk", "track on a full disk leaves nothing", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&t.fx.data.join("S1/exo/thumb_flex_r1.csv")), "--output", &s(&out)]), 2, &["No space left"])
+        .absent(&out)
+        .in_dir(&full(""))
+        .skip = skip;
+    t
+}
+
+/// Poor man's regex: replace the first occurrence of `from` and the rest of its line.
+fn regex_replace_first(text: &str, from: &str, to: &str) -> String {
+    text.replacen(from, to, 1)
+}
+
+#[test]
+fn every_stage_survives_bad_input() {
+    let t = table();
+    // The full-disk cases fill the tmpfs: run them one at a time, after the others.
+    let (disk, rest): (Vec<&Case>, Vec<&Case>) = t.cases.iter().partition(|c| c.stage == "full disk");
+    let results: std::sync::Mutex<Vec<(usize, String)>> = std::sync::Mutex::new(vec![]);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|sc| {
+        for _ in 0..3 {
+            sc.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let Some(c) = rest.get(i) else { break };
+                if let Err(e) = run_case(c) {
+                    results.lock().unwrap().push((i, format!("[{}] {}: {e}", c.stage, c.name)));
+                }
+            });
+        }
+    });
+    let mut failures: Vec<String> = results.into_inner().unwrap().into_iter().map(|x| x.1).collect();
+    let mut skipped = 0;
+    for c in disk {
+        if let Some(why) = &c.skip {
+            eprintln!("skipped [{}] {}: {why}", c.stage, c.name);
+            skipped += 1;
+            continue;
+        }
+        if let Err(e) = run_case(c) {
+            failures.push(format!("[{}] {}: {e}", c.stage, c.name));
+        }
+    }
+    let mut by_stage: std::collections::BTreeMap<&str, usize> = Default::default();
+    for c in &t.cases {
+        *by_stage.entry(c.stage).or_default() += 1;
+    }
+    eprintln!("bad-input cases by stage ({} in all, {skipped} skipped): {by_stage:?}", t.cases.len());
+    assert!(t.cases.len() >= 100, "the table has {} cases", t.cases.len());
+    assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), t.cases.len(), failures.join("\n"));
+}
