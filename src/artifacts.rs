@@ -192,7 +192,13 @@ pub fn check_time(time: &[f64], path: &Path) -> Result<()> {
         if !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0]) {
             return Err(Error::bad_input(
                 path,
-                format!("column 'time_s', rows {} and {}: expected finite, strictly increasing times, found {} then {}", i + 1, i + 2, w[0], w[1]),
+                format!(
+                    "column 'time_s', rows {} and {}: expected finite, strictly increasing times, found {} then {}",
+                    i + 1,
+                    i + 2,
+                    w[0],
+                    w[1]
+                ),
             ));
         }
     }

@@ -170,7 +170,10 @@ fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, Str
     }
     let (lo, hi) = HAND_LENGTH_CM;
     if !(d.reference_hand_length_cm >= lo && d.reference_hand_length_cm <= hi) {
-        return Err(format!("reference_hand_length_cm must be in [{lo}, {hi}] cm, found {}", d.reference_hand_length_cm));
+        return Err(format!(
+            "reference_hand_length_cm must be in [{lo}, {hi}] cm, found {}",
+            d.reference_hand_length_cm
+        ));
     }
     if !d.psi0_deg.is_finite() || !(d.k_dip.abs() <= 10.0) && kind == DigitKind::Finger {
         return Err(format!("psi0_deg must be finite and k_dip in [0, 10], found {} and {}", d.psi0_deg, d.k_dip));

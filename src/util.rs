@@ -328,7 +328,7 @@ pub fn commit_all(mut files: Vec<AtomicFile>) -> Result<()> {
         None => {
             for (_, b) in done {
                 if let Some(b) = b {
-                    let _ = std::fs::remove_file(b);
+                    let _ = std::fs::remove_file(&b).or_else(|_| std::fs::remove_dir_all(&b));
                 }
             }
             Ok(())
@@ -541,5 +541,103 @@ mod tests {
         assert_eq!(back.len(), values.len());
         let off = values.iter().zip(&back).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
         assert_eq!(off, 0, "{off} of {} values changed in the JSON round trip", values.len());
+    }
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> =
+            std::fs::read_dir(dir).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn temp_names_carry_the_pid_and_only_ours_are_parsed() {
+        assert_eq!(temp_owner(".a.json.tmp123-4"), Some(123));
+        assert_eq!(temp_owner(".fig.png.tmp77-0.png"), Some(77));
+        assert_eq!(temp_owner(".S1.old9-1"), Some(9));
+        assert_eq!(temp_owner(".S1.tmp42"), Some(42));
+        assert_eq!(temp_owner("a.json.tmp123-4"), None);
+        assert_eq!(temp_owner(".notes.tmpx"), None);
+        assert_eq!(temp_owner(".tmp.txt"), None);
+    }
+
+    #[test]
+    fn failed_commit_removes_the_temporary_and_a_folder_target_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("out.json")).unwrap();
+        let e = AtomicFile::create(&dir.path().join("out.json")).err().unwrap().to_string();
+        assert!(e.contains("out.json") && e.contains("is a folder"), "{e}");
+        // A rename that fails (the target became a non-empty folder meanwhile).
+        let target = dir.path().join("late.json");
+        let mut f = AtomicFile::create(&target).unwrap();
+        f.writer().write_all(b"{}").unwrap();
+        std::fs::create_dir_all(target.join("x")).unwrap();
+        assert!(f.commit().is_err());
+        assert_eq!(names(dir.path()), vec!["late.json", "out.json"], "temporary left behind");
+        // Dropped without commit: nothing.
+        let g = AtomicFile::create(&dir.path().join("never.json")).unwrap();
+        drop(g);
+        assert_eq!(names(dir.path()), vec!["late.json", "out.json"]);
+    }
+
+    #[test]
+    fn commit_all_is_all_or_none() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.json"), dir.path().join("b.json"));
+        std::fs::write(&a, "old a").unwrap();
+        let mut fa = AtomicFile::create(&a).unwrap();
+        fa.writer().write_all(b"new a").unwrap();
+        let mut fb = AtomicFile::create(&b).unwrap();
+        fb.writer().write_all(b"new b").unwrap();
+        // b's rename will fail: its temporary vanished (as on a full or lost disk).
+        std::fs::remove_file(&fb.tmp).unwrap();
+        assert!(commit_all(vec![fa, fb]).is_err());
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a", "a was not rolled back");
+        assert_eq!(names(dir.path()), vec!["a.json"], "temporaries or backups left, or b committed");
+        let mut fa = AtomicFile::create(&a).unwrap();
+        fa.writer().write_all(b"new a").unwrap();
+        let mut fb = AtomicFile::create(&b).unwrap();
+        fb.writer().write_all(b"new b").unwrap();
+        commit_all(vec![fa, fb]).unwrap();
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a");
+        assert_eq!(std::fs::read_to_string(&b).unwrap(), "new b");
+        assert_eq!(names(dir.path()), vec!["a.json", "b.json"]);
+    }
+
+    #[test]
+    fn stale_temporaries_of_dead_processes_are_removed_and_live_ones_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let me = std::process::id();
+        for n in [format!(".a.json.tmp{dead}-0"), format!(".b.json.tmp{me}-0"), "keep.json".into(), ".hidden".into()] {
+            std::fs::write(dir.path().join(n), "x").unwrap();
+        }
+        std::fs::create_dir_all(dir.path().join(format!(".S1.tmp{dead}-2/exo"))).unwrap();
+        let removed = remove_stale_temps(dir.path());
+        assert_eq!(removed.len(), 2, "{removed:?}");
+        assert_eq!(
+            names(dir.path()),
+            vec![".b.json.tmp".to_string() + &me.to_string() + "-0", ".hidden".into(), "keep.json".into()]
+        );
+    }
+
+    #[test]
+    fn atomic_dir_replaces_the_target_only_on_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("data");
+        std::fs::create_dir_all(&target).unwrap();
+        std::fs::write(target.join("old.txt"), "old").unwrap();
+        let d = AtomicDir::create(&target).unwrap();
+        std::fs::write(d.path().join("new.txt"), "new").unwrap();
+        drop(d);
+        assert_eq!(names(&target), vec!["old.txt"]);
+        assert_eq!(names(dir.path()), vec!["data"]);
+        let d = AtomicDir::create(&target).unwrap();
+        std::fs::write(d.path().join("new.txt"), "new").unwrap();
+        d.commit().unwrap();
+        assert_eq!(names(&target), vec!["new.txt"]);
+        assert_eq!(names(dir.path()), vec!["data"]);
     }
 }

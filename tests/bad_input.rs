@@ -104,7 +104,7 @@ impl Fx {
         exocal::sync::run(&build, None).unwrap();
         let ptext = std::fs::read_to_string(Path::new(ROOT).join("pipelines/ci.toml")).unwrap();
         let ptext = ptext
-            .replace("samples = 50", "samples = 2")
+            .replace("\nsamples = 50\n", "\nsamples = 2\n")
             .replace("subjects = [\"S1\", \"S4\", \"S6\"]", "subjects = [\"S1\", \"S4\"]")
             .replace("device = \"pipelines/devices/maestro-twin.toml\"", &format!("device = {:?}", s(&device())));
         let pipeline = dir.join("pipeline.toml");
@@ -341,7 +341,8 @@ fn run_case(c: &Case) -> Result<(), String> {
         let _ = f.join();
     }
     let stderr = err_reader.join().unwrap_or_default();
-    let stdout = out_reader.map(|r| String::from_utf8_lossy(&r.join().unwrap_or_default()).into_owned()).unwrap_or_default();
+    let stdout =
+        out_reader.map(|r| String::from_utf8_lossy(&r.join().unwrap_or_default()).into_owned()).unwrap_or_default();
     if c.kill_after.is_none() && code != c.code {
         return Err(format!("exit status {code}, expected {}; stderr: {}", c.code, stderr.trim()));
     }
@@ -390,27 +391,87 @@ fn table() -> Table_ {
         2,
         &["cannot be used with"],
     );
-    t.add("usage", "links without --nominal", args(&["links", "--device", &dev, "--out", "/nonexistent/x.json"]), 2, &["--nominal"]);
+    t.add(
+        "usage",
+        "links without --nominal",
+        args(&["links", "--device", &dev, "--out", "/nonexistent/x.json"]),
+        2,
+        &["--nominal"],
+    );
     let d = t.dir();
-    t.add("usage", "draw unknown digit", args(&["draw", "--device", &dev, "--digit", "pinky", "--joints-deg", "1,2", "--out", &s(&d.join("x"))]), 2, &["pinky"])
-        .absent(&d.join("x.svg"));
+    t.add(
+        "usage",
+        "draw unknown digit",
+        args(&["draw", "--device", &dev, "--digit", "pinky", "--joints-deg", "1,2", "--out", &s(&d.join("x"))]),
+        2,
+        &["pinky"],
+    )
+    .absent(&d.join("x.svg"));
     let d = t.dir();
-    t.add("usage", "draw wrong joint count", args(&["draw", "--device", &dev, "--joints-deg", "1,2,3,4,5", "--out", &s(&d.join("x"))]), 2, &[])
-        .absent(&d.join("x.svg"));
-    t.add("usage", "track missing input file", args(&["track", "--device", &dev, "--links", &links, "--input", "/nonexistent/in.csv"]), 2, &["/nonexistent/in.csv"]);
+    t.add(
+        "usage",
+        "draw wrong joint count",
+        args(&["draw", "--device", &dev, "--joints-deg", "1,2,3,4,5", "--out", &s(&d.join("x"))]),
+        2,
+        &[],
+    )
+    .absent(&d.join("x.svg"));
+    t.add(
+        "usage",
+        "track missing input file",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "/nonexistent/in.csv"]),
+        2,
+        &["/nonexistent/in.csv"],
+    );
     t.add("usage", "inspect missing file", args(&["inspect", "/nonexistent/a.c3d"]), 2, &["/nonexistent/a.c3d"]);
     let d = t.dir();
     std::fs::create_dir_all(d.join("isdir.json")).unwrap();
-    t.add("usage", "links --out is a folder", args(&["links", "--device", &dev, "--nominal", "--out", &s(&d.join("isdir.json"))]), 2, &["isdir.json", "is a folder"]);
+    t.add(
+        "usage",
+        "links --out is a folder",
+        args(&["links", "--device", &dev, "--nominal", "--out", &s(&d.join("isdir.json"))]),
+        2,
+        &["isdir.json", "is a folder"],
+    );
     let d = t.dir();
     std::fs::create_dir_all(d.join("m.csv")).unwrap();
-    t.add("usage", "export --out is a folder", args(&["export", &s(&t.fx.c3d), "--out", &s(&d.join("m.csv"))]), 2, &["is a folder"]);
+    t.add(
+        "usage",
+        "export --out is a folder",
+        args(&["export", &s(&t.fx.c3d), "--out", &s(&d.join("m.csv"))]),
+        2,
+        &["is a folder"],
+    );
     let d = t.dir();
-    t.add("usage", "links negative hand length", args(&["links", "--device", &dev, "--nominal", "--hand-length-cm", "-5", "--out", &s(&d.join("l.json"))]), 2, &["hand-length"])
-        .absent(&d.join("l.json"));
+    t.add(
+        "usage",
+        "links negative hand length",
+        args(&["links", "--device", &dev, "--nominal", "--hand-length-cm=-5", "--out", &s(&d.join("l.json"))]),
+        2,
+        &["hand-length"],
+    )
+    .absent(&d.join("l.json"));
     let d = t.dir();
-    t.add("usage", "calibrate NaN hand length", args(&["calibrate", "--device", &dev, "--flat", &s(&flat), "--mcp", &s(&mcp), "--hand-length-cm", "NaN", "--out", &s(&d.join("c.json"))]), 2, &["hand-length"])
-        .absent(&d.join("c.json"));
+    t.add(
+        "usage",
+        "calibrate NaN hand length",
+        args(&[
+            "calibrate",
+            "--device",
+            &dev,
+            "--flat",
+            &s(&flat),
+            "--mcp",
+            &s(&mcp),
+            "--hand-length-cm",
+            "NaN",
+            "--out",
+            &s(&d.join("c.json")),
+        ]),
+        2,
+        &["hand-length"],
+    )
+    .absent(&d.join("c.json"));
 
     // ---- device TOML (via links --nominal) -------------------------------------------
     let dtext = read(&device());
@@ -420,17 +481,37 @@ fn table() -> Table_ {
         ("unknown key", dtext.replacen("b1_mm", "b1_typo_mm = 1.0\nb1_mm", 1), &["b1_typo_mm"]),
         ("negative b1", dtext.replacen("b1_mm = ", "b1_mm = -", 1), &["b1_mm"]),
         ("absurd b1", regex_replace_first(&dtext, "b1_mm = ", "b1_mm = 1e300 #"), &["b1_mm", "below"]),
-        ("absurd reference hand", regex_replace_first(&dtext, "reference_hand_length_cm = ", "reference_hand_length_cm = 1e9 #"), &["reference_hand_length_cm"]),
+        (
+            "absurd reference hand",
+            regex_replace_first(&dtext, "reference_hand_length_cm = ", "reference_hand_length_cm = 1e9 #"),
+            &["reference_hand_length_cm"],
+        ),
         ("binary garbage", "\u{0}\u{1}\u{2}garbage\u{ff}".to_string(), &["dev.toml"]),
-        ("range reversed", regex_replace_first(&dtext, "rom_deg = [[", "rom_deg = [[500, 0], [0, 1], ["), &["dev.toml"]),
+        (
+            "range reversed",
+            regex_replace_first(&dtext, "rom_deg = [[", "rom_deg = [[500, 0], [0, 1], ["),
+            &["dev.toml"],
+        ),
     ];
     for (name, text, want) in device_cases {
         let d = t.dir();
         let p = put(&d, "dev.toml", text);
-        t.add("device", name, args(&["links", "--device", &s(&p), "--nominal", "--out", &s(&d.join("l.json"))]), 2, want)
-            .absent(&d.join("l.json"));
+        t.add(
+            "device",
+            name,
+            args(&["links", "--device", &s(&p), "--nominal", "--out", &s(&d.join("l.json"))]),
+            2,
+            want,
+        )
+        .absent(&d.join("l.json"));
     }
-    t.add("device", "missing file", args(&["links", "--device", "/nonexistent/dev.toml", "--nominal", "--out", "/nonexistent/l.json"]), 2, &["/nonexistent/dev.toml"]);
+    t.add(
+        "device",
+        "missing file",
+        args(&["links", "--device", "/nonexistent/dev.toml", "--nominal", "--out", "/nonexistent/l.json"]),
+        2,
+        &["/nonexistent/dev.toml"],
+    );
 
     // ---- links JSON (via track) ------------------------------------------------------
     let ltext = read(&t.fx.links);
@@ -459,8 +540,14 @@ fn table() -> Table_ {
         let d = t.dir();
         let p = put(&d, "l.json", text);
         let out = d.join("out.csv");
-        t.add("track", &format!("links: {name}"), args(&["track", "--device", &dev, "--links", &s(&p), "--input", &s(&flat), "--output", &s(&out)]), 2, want)
-            .absent(&out);
+        t.add(
+            "track",
+            &format!("links: {name}"),
+            args(&["track", "--device", &dev, "--links", &s(&p), "--input", &s(&flat), "--output", &s(&out)]),
+            2,
+            want,
+        )
+        .absent(&out);
     }
 
     // ---- exo CSV (file input to track: all or nothing) ---------------------------------
@@ -484,11 +571,32 @@ fn table() -> Table_ {
         ("empty cell", row(7, 3, "").into_bytes(), vec!["line 8".into()]),
         ("text cell", row(9, 4, "abc").into_bytes(), vec!["line 10".into(), "abc".into()]),
         ("time going back", row(10, 0, "0").into_bytes(), vec!["line 11".into(), "increase".into()]),
-        ("extra cell", first40.replacen(&format!("{}\n", lines[3]), &format!("{},1\n", lines[3]), 1).into_bytes(), vec!["line 4".into(), format!("{ncol} columns")]),
-        ("missing cells", first40.replacen(&format!("{}\n", lines[3]), "0.1,0,1\n", 1).into_bytes(), vec!["line 4".into()]),
+        (
+            "extra cell",
+            first40.replacen(&format!("{}\n", lines[3]), &format!("{},1\n", lines[3]), 1).into_bytes(),
+            vec!["line 4".into(), format!("{ncol} columns")],
+        ),
+        (
+            "missing cells",
+            first40.replacen(&format!("{}\n", lines[3]), "0.1,0,1\n", 1).into_bytes(),
+            vec!["line 4".into()],
+        ),
         ("truncated mid-row", first40[..first40.len() - 30].as_bytes().to_vec(), vec!["line 40".into()]),
-        ("not UTF-8", { let mut b = first40.clone().into_bytes(); let at = b.iter().position(|&c| c == b'\n').unwrap() + 3; b[at] = 0xff; b }, vec!["line 2".into(), "UTF-8".into()]),
-        ("digit missing a sensor", first40.replacen("index_delta2", "index_other", 1).into_bytes(), vec!["index_delta2".into()]),
+        (
+            "not UTF-8",
+            {
+                let mut b = first40.clone().into_bytes();
+                let at = b.iter().position(|&c| c == b'\n').unwrap() + 3;
+                b[at] = 0xff;
+                b
+            },
+            vec!["line 2".into(), "UTF-8".into()],
+        ),
+        (
+            "digit missing a sensor",
+            first40.replacen("index_delta2", "index_other", 1).into_bytes(),
+            vec!["index_delta2".into()],
+        ),
         ("infinite value", row(12, 5, "inf").into_bytes(), vec!["finite".into()]),
     ];
     for (name, bytes, want) in csv_cases {
@@ -496,12 +604,24 @@ fn table() -> Table_ {
         let p = put(&d, "in.csv", bytes);
         let out = d.join("out.csv");
         let w: Vec<&str> = want.iter().map(String::as_str).collect();
-        t.add("exo csv", name, args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&out)]), 2, &w)
-            .absent(&out);
+        t.add(
+            "exo csv",
+            name,
+            args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&out)]),
+            2,
+            &w,
+        )
+        .absent(&out);
     }
     let d = t.dir();
     let p = put(&d, "in.csv", format!("\u{feff}{}", first40.replace('\n', "\r\n")));
-    t.add("exo csv", "BOM and CRLF are accepted", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&d.join("o.csv"))]), 0, &[]);
+    t.add(
+        "exo csv",
+        "BOM and CRLF are accepted",
+        args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&d.join("o.csv"))]),
+        0,
+        &[],
+    );
 
     // ---- track: live input, device/links mismatch, closed stdout ----------------------
     let live = |bad: &str| -> Vec<u8> {
@@ -518,7 +638,11 @@ fn table() -> Table_ {
     let count_rows = |want: usize| {
         move |out: &str, _: &str| {
             let n = out.lines().count();
-            if n == want { Ok(()) } else { Err(format!("{n} output lines, expected {want}")) }
+            if n == want {
+                Ok(())
+            } else {
+                Err(format!("{n} output lines, expected {want}"))
+            }
         }
     };
     for (name, bad) in [
@@ -528,41 +652,98 @@ fn table() -> Table_ {
         ("time going back", lines[2].to_string()),
         ("text", "hello".to_string()),
     ] {
-        t.add("track live", &format!("bad row skipped: {name}"), args(&["track", "--device", &dev, "--links", &links, "--input", "-"]), 0, &["row skipped", "line 7", "1 bad input row"])
-            .stdin(live(&bad))
-            .check(count_rows(12));
+        t.add(
+            "track live",
+            &format!("bad row skipped: {name}"),
+            args(&["track", "--device", &dev, "--links", &links, "--input", "-"]),
+            0,
+            &["row skipped", "line 7", "1 bad input row"],
+        )
+        .stdin(live(&bad))
+        .check(count_rows(12));
     }
-    t.add("track live", "--strict stops at a bad row", args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--strict"]), 2, &["line 7"])
-        .stdin(live(&nan_row));
+    t.add(
+        "track live",
+        "--strict stops at a bad row",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--strict"]),
+        2,
+        &["line 7"],
+    )
+    .stdin(live(&nan_row));
     let d = t.dir();
     let out = d.join("live.csv");
-    t.add("track live", "bad header: no output file", args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out)]), 2, &["time_s"])
-        .stdin(b"a,b,c\n1,2,3\n".to_vec())
-        .absent(&out);
+    t.add(
+        "track live",
+        "bad header: no output file",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out)]),
+        2,
+        &["time_s"],
+    )
+    .stdin(b"a,b,c\n1,2,3\n".to_vec())
+    .absent(&out);
     let d = t.dir();
     let out = d.join("live.csv");
     let out2 = out.clone();
-    t.add("track live", "--output FILE gets every good row", args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out)]), 0, &["1 bad input row"])
-        .stdin(live(&nan_row))
-        .check(move |_, _| {
-            let n = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?.lines().count();
-            if n == 12 { Ok(()) } else { Err(format!("{n} lines in the live output file, expected 12")) }
-        });
+    t.add(
+        "track live",
+        "--output FILE gets every good row",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out)]),
+        0,
+        &["1 bad input row"],
+    )
+    .stdin(live(&nan_row))
+    .check(move |_, _| {
+        let n = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?.lines().count();
+        if n == 12 {
+            Ok(())
+        } else {
+            Err(format!("{n} lines in the live output file, expected 12"))
+        }
+    });
     let d = t.dir();
     let mut lv2 = lv.clone();
     lv2["digits"].as_object_mut().unwrap().remove("middle");
     let p = put(&d, "l.json", lv2.to_string());
-    t.add("track", "recorded digit not in links: notice", args(&["track", "--device", &dev, "--links", &s(&p), "--input", &s(&flat), "--output", &s(&d.join("o.csv"))]), 0, &["middle", "not in the links file"]);
+    t.add(
+        "track",
+        "recorded digit not in links: notice",
+        args(&["track", "--device", &dev, "--links", &s(&p), "--input", &s(&flat), "--output", &s(&d.join("o.csv"))]),
+        0,
+        &["middle", "not in the links file"],
+    );
     let d = t.dir();
-    let p = put(&d, "in.csv", first40.lines().map(|l| l.split(',').take(6).collect::<Vec<_>>().join(",")).collect::<Vec<_>>().join("\n") + "\n");
-    t.add("track", "links digit not recorded", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&d.join("o.csv"))]), 2, &["middle"])
-        .absent(&d.join("o.csv"));
+    let p = put(
+        &d,
+        "in.csv",
+        first40.lines().map(|l| l.split(',').take(6).collect::<Vec<_>>().join(",")).collect::<Vec<_>>().join("\n")
+            + "\n",
+    );
+    t.add(
+        "track",
+        "links digit not recorded",
+        args(&["track", "--device", &dev, "--links", &links, "--input", &s(&p), "--output", &s(&d.join("o.csv"))]),
+        2,
+        &["middle"],
+    )
+    .absent(&d.join("o.csv"));
     let d = t.dir();
     std::fs::create_dir_all(d.join("o.csv")).unwrap();
-    t.add("track", "--output is a folder", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&flat), "--output", &s(&d.join("o.csv"))]), 2, &["is a folder"]);
-    t.add("track", "stdout closed (| head)", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&flat)]), 0, &[])
-        .closed_stdout()
-        .check(|_, e| if e.trim().is_empty() { Ok(()) } else { Err(format!("stderr not quiet: {e}")) });
+    t.add(
+        "track",
+        "--output is a folder",
+        args(&["track", "--device", &dev, "--links", &links, "--input", &s(&flat), "--output", &s(&d.join("o.csv"))]),
+        2,
+        &["is a folder"],
+    );
+    t.add(
+        "track",
+        "stdout closed (| head)",
+        args(&["track", "--device", &dev, "--links", &links, "--input", &s(&flat)]),
+        0,
+        &[],
+    )
+    .closed_stdout()
+    .check(|_, e| if e.trim().is_empty() { Ok(()) } else { Err(format!("stderr not quiet: {e}")) });
     t.add("track live", "stdout closed", args(&["track", "--device", &dev, "--links", &links, "--input", "-"]), 0, &[])
         .stdin(ftext.clone().into_bytes())
         .closed_stdout()
@@ -579,18 +760,39 @@ fn table() -> Table_ {
         a
     };
     let d = t.dir();
-    t.add("calibrate", "MCP phase without motion: check fails", cal(&d.join("c.json"), &flat, &flat, &[]), 1, &["no motion", "check failed"]);
+    t.add(
+        "calibrate",
+        "MCP phase without motion: check fails",
+        cal(&d.join("c.json"), &flat, &flat, &[]),
+        1,
+        &["no motion", "check failed"],
+    );
     let d = t.dir();
-    let p0 = put(&d, "p0.toml", read(&t.fx.pipeline).replace("x2_lambda = 1.0", "x2_lambda = 0.0").replace("other_lambda = 1e-6", "other_lambda = 0.0"));
-    t.add("calibrate", "free direction not pinned by the prior", cal(&d.join("c.json"), &flat, &mcp, &["--pipeline", &s(&p0)]), 1, &["determined neither", "x1 + x2"]);
+    let p0 = put(
+        &d,
+        "p0.toml",
+        read(&t.fx.pipeline)
+            .replace("x2_lambda = 1.0", "x2_lambda = 0.0")
+            .replace("other_lambda = 1e-6", "other_lambda = 0.0"),
+    );
+    t.add(
+        "calibrate",
+        "free direction not pinned by the prior",
+        cal(&d.join("c.json"), &flat, &mcp, &["--pipeline", &s(&p0)]),
+        1,
+        &["determined neither", "x1 + x2"],
+    );
     let d = t.dir();
-    t.add("calibrate", "flat phase that moves", cal(&d.join("c.json"), &mcp, &mcp, &[]), 2, &["not static"]).absent(&d.join("c.json"));
+    t.add("calibrate", "flat phase that moves", cal(&d.join("c.json"), &mcp, &mcp, &[]), 2, &["not static"])
+        .absent(&d.join("c.json"));
     let d = t.dir();
     let short = put(&d, "short.csv", lines.iter().take(10).cloned().collect::<Vec<_>>().join("\n") + "\n");
-    t.add("calibrate", "phase too short", cal(&d.join("c.json"), &short, &mcp, &[]), 2, &["too short"]).absent(&d.join("c.json"));
+    t.add("calibrate", "phase too short", cal(&d.join("c.json"), &short, &mcp, &[]), 2, &["too short"])
+        .absent(&d.join("c.json"));
     let d = t.dir();
     let ho = put(&d, "h.csv", format!("{header}\n"));
-    t.add("calibrate", "header only", cal(&d.join("c.json"), &ho, &mcp, &[]), 2, &["no data rows"]).absent(&d.join("c.json"));
+    t.add("calibrate", "header only", cal(&d.join("c.json"), &ho, &mcp, &[]), 2, &["no data rows"])
+        .absent(&d.join("c.json"));
     for (name, text, want) in [
         ("weights wrong length", r#"{"index": [1, 2]}"#, "expected 6 weights"),
         ("weights negative", r#"{"index": [1, 1, 1, -1, 1, 1]}"#, "w4"),
@@ -600,18 +802,19 @@ fn table() -> Table_ {
     ] {
         let d = t.dir();
         let w = put(&d, "w.json", text);
-        t.add("calibrate", name, cal(&d.join("c.json"), &flat, &mcp, &["--weights", &s(&w)]), 2, &[want]).absent(&d.join("c.json"));
+        t.add("calibrate", name, cal(&d.join("c.json"), &flat, &mcp, &["--weights", &s(&w)]), 2, &[want])
+            .absent(&d.join("c.json"));
     }
 
     // ---- pipeline TOML (via sensitivity --pipeline and search) -------------------------
     let ptext = read(&t.fx.pipeline);
     let pipeline_cases: Vec<(&str, String, &str)> = vec![
-        ("samples in the billions", ptext.replace("samples = 2", "samples = 4000000000"), "study.samples must be in 1..=100000"),
-        ("samples zero", ptext.replace("samples = 2", "samples = 0"), "study.samples"),
+        ("samples in the billions", ptext.replace("\nsamples = 2\n", "\nsamples = 4000000000\n"), "study.samples must be in 1..=100000"),
+        ("samples zero", ptext.replace("\nsamples = 2\n", "\nsamples = 0\n"), "study.samples"),
         ("max_iter absurd", ptext.replace("max_iter = 200", "max_iter = 9000000000"), "solver.max_iter"),
         ("decimate_hz absurd", ptext.replace("decimate_hz = 100.0", "decimate_hz = 1e12"), "decimate_hz"),
         ("weight_range reversed", ptext.replace("weight_range = [0.0, 10.0]", "weight_range = [10.0, 0.0]"), "weight_range"),
-        ("unknown key", ptext.replace("samples = 2", "samples = 2\nsampels = 3"), "sampels"),
+        ("unknown key", ptext.replace("\nsamples = 2\n", "\nsamples = 2\nsampels = 3\n"), "sampels"),
         ("truncated", ptext[..ptext.len() / 3].to_string(), "pipeline.toml"),
         ("min_samples absurd", ptext.replace("min_samples = 50", "min_samples = 9000000000"), "checks.min_samples"),
         ("sensitivity samples absurd", format!("{ptext}\n[sensitivity]\ndigit = \"index\"\nperturbations_pct = [1.0]\nmcp_end_deg = 70.0\npip_end_deg = 80.0\nsamples = 1000000000000\n"), "sensitivity.samples"),
@@ -621,26 +824,59 @@ fn table() -> Table_ {
         let d = t.dir();
         let p = put(&d, "pipeline.toml", text);
         let out = d.join("sens.json");
-        t.add("pipeline", name, args(&["sensitivity", "--device", &dev, "--pipeline", &s(&p), "--out", &s(&out)]), 2, &[want, "pipeline.toml"])
-            .absent(&out);
+        t.add(
+            "pipeline",
+            name,
+            args(&["sensitivity", "--device", &dev, "--pipeline", &s(&p), "--out", &s(&out)]),
+            2,
+            &[want, "pipeline.toml"],
+        )
+        .absent(&out);
     }
     let d = t.dir();
     let p = put(&d, "pipeline.toml", ptext.replace("subjects = [\"S1\", \"S4\"]", "subjects = [\"S1\", \"S9\"]"));
-    t.add("search", "pipeline selects an unknown subject", args(&["search", "--build", &s(&t.fx.build), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]), 2, &["S9"])
-        .absent(&d.join("s.json"));
+    t.add(
+        "search",
+        "pipeline selects an unknown subject",
+        args(&["search", "--build", &s(&t.fx.build), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]),
+        2,
+        &["S9"],
+    )
+    .absent(&d.join("s.json"));
     let d = t.dir();
     let p = put(&d, "pipeline.toml", ptext.replace("trajectory_subject", "trajectory_subject").replace("[study]", "[report]\ntrajectory_subject = \"S1\"\ntrajectory_repetition = 0\nlinkage_pose_deg = { index = [1.0, 2.0], thumb = [1.0, 2.0, 3.0] }\nthumb_plane_origin_mm = [0.0, 0.0, 0.0]\nthumb_plane_tilt_deg = 0.0\n\n[study]"));
-    t.add("pipeline", "report repetition 0", args(&["search", "--build", &s(&t.fx.build), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]), 2, &["trajectory_repetition"])
-        .absent(&d.join("s.json"));
+    t.add(
+        "pipeline",
+        "report repetition 0",
+        args(&["search", "--build", &s(&t.fx.build), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]),
+        2,
+        &["trajectory_repetition"],
+    )
+    .absent(&d.join("s.json"));
 
     // ---- cohort TOML (simulate) ------------------------------------------------------
     let cohort_cases: Vec<(&str, &str, toml::Value, &str)> = vec![
-        ("repetitions in the billions", "trajectories.repetitions", toml::Value::Integer(4_000_000_000), "trajectories.repetitions"),
-        ("mcp_cycles in the billions", "trajectories.mcp_cycles", toml::Value::Integer(4_000_000_000), "trajectories.mcp_cycles"),
+        (
+            "repetitions in the billions",
+            "trajectories.repetitions",
+            toml::Value::Integer(4_000_000_000),
+            "trajectories.repetitions",
+        ),
+        (
+            "mcp_cycles in the billions",
+            "trajectories.mcp_cycles",
+            toml::Value::Integer(4_000_000_000),
+            "trajectories.mcp_cycles",
+        ),
         ("exo rate absurd", "streams.exo_hz", toml::Value::Float(1e9), "streams.exo_hz"),
         ("analog rate absurd", "streams.analog_hz", toml::Value::Float(1.2e12), "streams.analog_hz"),
         ("flat trial a year long", "trajectories.flat_s", toml::Value::Float(3.2e7), "trajectories.flat_s"),
-        ("max_redraws in the billions", "donning.max_redraws", toml::Value::Integer(4_000_000_000), "donning.max_redraws"),
+        (
+            "max_redraws in the billions",
+            "donning.max_redraws",
+            toml::Value::Integer(4_000_000_000),
+            "donning.max_redraws",
+        ),
         ("gap rate absurd", "markers.gaps.rate_per_s", toml::Value::Float(1e9), "markers.gaps.rate_per_s"),
         ("gap length absurd", "markers.gaps.max_frames", toml::Value::Integer(4_000_000_000), "markers.gaps"),
         ("whole cohort too large", "trajectories.task_s", toml::Value::Float(590.0), "samples"),
@@ -653,39 +889,87 @@ fn table() -> Table_ {
         let d = t.dir();
         let p = put(&d, "cohort.toml", cohort_text(&["S1", "S2", "S3"], |v| set(v, key, val)));
         let out = d.join("data");
-        t.add("cohort", name, args(&["simulate", "--cohort", &s(&p), "--out", &s(&out)]), 2, &[want])
-            .absent(&out);
+        t.add("cohort", name, args(&["simulate", "--cohort", &s(&p), "--out", &s(&out)]), 2, &[want]).absent(&out);
     }
     let d = t.dir();
     let ctext = read(&t.fx.cohort);
     let p = put(&d, "cohort.toml", &ctext[..ctext.len() / 2]);
-    t.add("cohort", "truncated", args(&["simulate", "--cohort", &s(&p), "--out", &s(&d.join("data"))]), 2, &["cohort.toml"]).absent(&d.join("data"));
+    t.add(
+        "cohort",
+        "truncated",
+        args(&["simulate", "--cohort", &s(&p), "--out", &s(&d.join("data"))]),
+        2,
+        &["cohort.toml"],
+    )
+    .absent(&d.join("data"));
     let d = t.dir();
     put(&d, "mine/notes.txt", "keep me");
-    t.add("simulate", "--out is a folder of other files", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&d.join("mine"))]), 2, &["not an earlier simulation"])
-        .check({
-            let keep = d.join("mine/notes.txt");
-            move |_, _| if keep.exists() { Ok(()) } else { Err("the user's file was removed".into()) }
-        });
+    t.add(
+        "simulate",
+        "--out is a folder of other files",
+        args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&d.join("mine"))]),
+        2,
+        &["not an earlier simulation"],
+    )
+    .check({
+        let keep = d.join("mine/notes.txt");
+        move |_, _| if keep.exists() { Ok(()) } else { Err("the user's file was removed".into()) }
+    });
     let d = t.dir();
     let f = put(&d, "afile", "x");
-    t.add("simulate", "--out is a file", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&f)]), 2, &["is a file"]);
+    t.add(
+        "simulate",
+        "--out is a file",
+        args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&f)]),
+        2,
+        &["is a file"],
+    );
 
     // ---- subject.json (ingest) -------------------------------------------------------
     let sj_path = t.fx.data.join("S1/subject.json");
     let sj: serde_json::Value = serde_json::from_str(&read(&sj_path)).unwrap();
     let subject_cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &[&str])> = vec![
-        ("negative hand length", Box::new(|v| v["hand_length_cm"] = (-18.0).into()), &["hand_length_cm", "subject.json"]),
-        ("hand length of a giant", Box::new(|v| v["hand_length_cm"] = 1000.0.into()), &["hand_length_cm", "subject.json"]),
+        (
+            "negative hand length",
+            Box::new(|v| v["hand_length_cm"] = (-18.0).into()),
+            &["hand_length_cm", "subject.json"],
+        ),
+        (
+            "hand length of a giant",
+            Box::new(|v| v["hand_length_cm"] = 1000.0.into()),
+            &["hand_length_cm", "subject.json"],
+        ),
         ("hand width zero", Box::new(|v| v["hand_width_cm"] = 0.0.into()), &["hand_width_cm", "subject.json"]),
-        ("no digit_planes", Box::new(|v| { v.as_object_mut().unwrap().remove("digit_planes"); }), &["digit_planes", "subject.json"]),
-        ("no skin_offset_mm", Box::new(|v| { v.as_object_mut().unwrap().remove("skin_offset_mm"); }), &["skin_offset_mm", "subject.json"]),
+        (
+            "no digit_planes",
+            Box::new(|v| {
+                v.as_object_mut().unwrap().remove("digit_planes");
+            }),
+            &["digit_planes", "subject.json"],
+        ),
+        (
+            "no skin_offset_mm",
+            Box::new(|v| {
+                v.as_object_mut().unwrap().remove("skin_offset_mm");
+            }),
+            &["skin_offset_mm", "subject.json"],
+        ),
         ("skin offset absurd", Box::new(|v| v["skin_offset_mm"] = 500.0.into()), &["skin_offset_mm", "subject.json"]),
         ("subject id differs from folder", Box::new(|v| v["subject"] = "S9".into()), &["folder", "subject.json"]),
         ("repetition zero", Box::new(|v| v["trials"][2]["repetition"] = 0.into()), &["repetition", "subject.json"]),
-        ("trial name escapes the folder", Box::new(|v| v["trials"][0]["name"] = "../../escape".into()), &["file name", "subject.json"]),
+        (
+            "trial name escapes the folder",
+            Box::new(|v| v["trials"][0]["name"] = "../../escape".into()),
+            &["file name", "subject.json"],
+        ),
         ("no trials", Box::new(|v| v["trials"] = serde_json::json!([])), &["trials", "subject.json"]),
-        ("hand marker missing", Box::new(|v| { v["hand_markers_mm"].as_object_mut().unwrap().remove("HAND_X"); }), &["HAND_X", "subject.json"]),
+        (
+            "hand marker missing",
+            Box::new(|v| {
+                v["hand_markers_mm"].as_object_mut().unwrap().remove("HAND_X");
+            }),
+            &["HAND_X", "subject.json"],
+        ),
         ("exo file missing", Box::new(|v| v["trials"][0]["exo"] = "exo/none.csv".into()), &["not found"]),
     ];
     for (name, edit, want) in subject_cases {
@@ -696,16 +980,28 @@ fn table() -> Table_ {
         edit(&mut v);
         put(&ds, "S1/subject.json", v.to_string());
         let out = d.join("build");
-        t.add("subject.json", name, args(&["ingest", "--dataset", &s(&ds), "--out", &s(&out), "--device", &dev]), 2, want)
-            .absent(&out.join("S1"));
+        t.add(
+            "subject.json",
+            name,
+            args(&["ingest", "--dataset", &s(&ds), "--out", &s(&out), "--device", &dev]),
+            2,
+            want,
+        )
+        .absent(&out.join("S1"));
     }
     let d = t.dir();
     let ds = d.join("data");
     copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let st = read(&sj_path);
     put(&ds, "S1/subject.json", &st[..st.len() / 2]);
-    t.add("subject.json", "truncated", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["subject.json", "invalid JSON"])
-        .absent(&d.join("build/S1"));
+    t.add(
+        "subject.json",
+        "truncated",
+        args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]),
+        2,
+        &["subject.json", "invalid JSON"],
+    )
+    .absent(&d.join("build/S1"));
 
     // ---- C3D and exo files inside a dataset (ingest) ---------------------------------
     let c3d_bytes = std::fs::read(&t.fx.c3d).unwrap();
@@ -720,32 +1016,62 @@ fn table() -> Table_ {
         let ds = d.join("data");
         copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
         put(&ds, "S1/mocap/flat.c3d", bytes);
-        t.add("c3d", name, args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &[want])
-            .absent(&d.join("build/S1"));
+        t.add(
+            "c3d",
+            name,
+            args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]),
+            2,
+            &[want],
+        )
+        .absent(&d.join("build/S1"));
     }
     let d = t.dir();
     let ds = d.join("data");
     copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let mut c = C3d::read(&ds.join("S1/mocap/flat.c3d")).unwrap();
-    c.labels = c.labels.iter().map(|l| if l.contains("IDX_TIP") { "SOMETHING".to_string() } else { l.clone() }).collect();
+    c.labels =
+        c.labels.iter().map(|l| if l.contains("IDX_TIP") { "SOMETHING".to_string() } else { l.clone() }).collect();
     c.write(&ds.join("S1/mocap/flat.c3d")).unwrap();
-    t.add("c3d", "required marker missing", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["IDX_TIP", "POINT:LABELS"])
-        .absent(&d.join("build/S1"));
+    t.add(
+        "c3d",
+        "required marker missing",
+        args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]),
+        2,
+        &["IDX_TIP", "POINT:LABELS"],
+    )
+    .absent(&d.join("build/S1"));
     let d = t.dir();
     let ds = d.join("data");
     copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
-    put(&ds, "S1/exo/flat.csv", row(5, 2, "400"));
-    t.add("exo csv", "sensor outside its mechanical range (ingest)", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["mechanical range", "line 6"])
-        .absent(&d.join("build/S1"));
+    put(&ds, "S1/exo/flat.csv", row(5, 2, "-150"));
+    t.add(
+        "exo csv",
+        "sensor outside its mechanical range (ingest)",
+        args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]),
+        2,
+        &["mechanical range", "line 6"],
+    )
+    .absent(&d.join("build/S1"));
     let d = t.dir();
     let ds = d.join("data");
     copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     put(&ds, "S1/exo/mcp_flexion.csv", row(5, 2, "NaN"));
-    t.add("exo csv", "NaN in a dataset recording (ingest)", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 2, &["mcp_flexion.csv", "line 6"])
-        .absent(&d.join("build/S1"));
+    t.add(
+        "exo csv",
+        "NaN in a dataset recording (ingest)",
+        args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]),
+        2,
+        &["mcp_flexion.csv", "line 6"],
+    )
+    .absent(&d.join("build/S1"));
 
     // ---- BUILD artifacts (sync, search) ---------------------------------------------
-    let build_case = |t: &mut Table_, name: &str, stage: &'static str, edit: &dyn Fn(&Path), cmd: &str, want: &[&str]| {
+    let build_case = |t: &mut Table_,
+                      name: &str,
+                      stage: &'static str,
+                      edit: &dyn Fn(&Path),
+                      cmd: &str,
+                      want: &[&str]| {
         let d = t.dir();
         let b = d.join("build");
         copy_dir(&t.fx.build, &b);
@@ -766,18 +1092,112 @@ fn table() -> Table_ {
         })
     };
     let build_cases: Vec<(&str, &'static str, Edit, &str, Vec<&str>)> = vec![
-        ("summary.json truncated", "build", Box::new(|b: &Path| { let p = b.join("S1/summary.json"); let x = read(&p); std::fs::write(&p, &x[..x.len() / 2]).unwrap(); }), "sync", vec!["summary.json", "invalid JSON"]),
-        ("summary.json hand length zero", "build", json_edit("S1/summary.json", |v| v["hand_length_cm"] = 0.0.into()), "search", vec!["summary.json", "hand_length_cm"]),
-        ("summary.json trial name escapes", "build", json_edit("S1/summary.json", |v| v["trials"][0]["name"] = "../../x".into()), "sync", vec!["summary.json", "file name"]),
-        ("summary.json another device", "build", json_edit("S1/summary.json", |v| v["device"] = "other".into()), "search", vec!["summary.json", "device"]),
-        ("summary.json negative segment", "build", json_edit("S1/summary.json", |v| v["segments_mm"]["index"][0] = (-3.0).into()), "search", vec!["segments_mm.index"]),
-        ("sync.json offset absurd", "build", json_edit("S1/sync.json", |v| v[3]["offset_s"] = 1e9.into()), "search", vec!["sync.json", "offset_s"]),
-        ("sync.json unknown trial", "build", json_edit("S1/sync.json", |v| v[3]["trial"] = "nope".into()), "search", vec!["sync.json", "nope"]),
-        ("sync.json missing", "build", Box::new(|b: &Path| std::fs::remove_file(b.join("S1/sync.json")).unwrap()), "search", vec!["sync.json"]),
-        ("exo parquet truncated", "parquet", Box::new(|b: &Path| { let p = artifacts::exo_path(&b.join("S1"), "flat"); let x = std::fs::read(&p).unwrap(); std::fs::write(&p, &x[..x.len() / 2]).unwrap(); }), "search", vec!["flat.parquet"]),
-        ("mocap parquet garbage", "parquet", Box::new(|b: &Path| std::fs::write(artifacts::mocap_path(&b.join("S1"), "thumb_flex_r1"), b"PAR1 not really").unwrap()), "search", vec!["thumb_flex_r1.parquet"]),
-        ("exo parquet missing a column", "parquet", Box::new(|b: &Path| { let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion"); let mut t = Table::read(&p).unwrap(); t.columns.retain(|(n, _)| n != "time_s"); t.write(&p).unwrap(); }), "search", vec!["time_s"]),
-        ("exo parquet time not increasing", "parquet", Box::new(|b: &Path| { let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion"); let mut t = Table::read(&p).unwrap(); if let exocal::artifacts::Col::F64(v) = &mut t.columns[0].1 { v[10] = v[3]; } t.write(&p).unwrap(); }), "search", vec!["time_s", "increasing"]),
+        (
+            "summary.json truncated",
+            "build",
+            Box::new(|b: &Path| {
+                let p = b.join("S1/summary.json");
+                let x = read(&p);
+                std::fs::write(&p, &x[..x.len() / 2]).unwrap();
+            }),
+            "sync",
+            vec!["summary.json", "invalid JSON"],
+        ),
+        (
+            "summary.json hand length zero",
+            "build",
+            json_edit("S1/summary.json", |v| v["hand_length_cm"] = 0.0.into()),
+            "search",
+            vec!["summary.json", "hand_length_cm"],
+        ),
+        (
+            "summary.json trial name escapes",
+            "build",
+            json_edit("S1/summary.json", |v| v["trials"][0]["name"] = "../../x".into()),
+            "sync",
+            vec!["summary.json", "file name"],
+        ),
+        (
+            "summary.json another device",
+            "build",
+            json_edit("S1/summary.json", |v| v["device"] = "other".into()),
+            "search",
+            vec!["summary.json", "device"],
+        ),
+        (
+            "summary.json negative segment",
+            "build",
+            json_edit("S1/summary.json", |v| v["segments_mm"]["index"][0] = (-3.0).into()),
+            "search",
+            vec!["segments_mm.index"],
+        ),
+        (
+            "sync.json offset absurd",
+            "build",
+            json_edit("S1/sync.json", |v| v[3]["offset_s"] = 1e9.into()),
+            "search",
+            vec!["sync.json", "offset_s"],
+        ),
+        (
+            "sync.json unknown trial",
+            "build",
+            json_edit("S1/sync.json", |v| v[3]["trial"] = "nope".into()),
+            "search",
+            vec!["sync.json", "nope"],
+        ),
+        (
+            "sync.json missing",
+            "build",
+            Box::new(|b: &Path| std::fs::remove_file(b.join("S1/sync.json")).unwrap()),
+            "search",
+            vec!["sync.json"],
+        ),
+        (
+            "exo parquet truncated",
+            "parquet",
+            Box::new(|b: &Path| {
+                let p = artifacts::exo_path(&b.join("S1"), "flat");
+                let x = std::fs::read(&p).unwrap();
+                std::fs::write(&p, &x[..x.len() / 2]).unwrap();
+            }),
+            "search",
+            vec!["flat.parquet"],
+        ),
+        (
+            "mocap parquet garbage",
+            "parquet",
+            Box::new(|b: &Path| {
+                std::fs::write(artifacts::mocap_path(&b.join("S1"), "thumb_flex_r1"), b"PAR1 not really").unwrap()
+            }),
+            "search",
+            vec!["thumb_flex_r1.parquet"],
+        ),
+        (
+            "exo parquet missing a column",
+            "parquet",
+            Box::new(|b: &Path| {
+                let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion");
+                let mut t = Table::read(&p).unwrap();
+                t.columns.retain(|(n, _)| n != "time_s");
+                t.write(&p).unwrap();
+            }),
+            "search",
+            vec!["time_s"],
+        ),
+        (
+            "exo parquet time not increasing",
+            "parquet",
+            Box::new(|b: &Path| {
+                let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion");
+                let mut t = Table::read(&p).unwrap();
+                if let exocal::artifacts::Col::F64(v) = &mut t.columns[0].1 {
+                    v[10] = v[3];
+                }
+                t.write(&p).unwrap();
+            }),
+            "search",
+            vec!["time_s", "increasing"],
+        ),
     ];
     for (name, stage, edit, cmd, want) in build_cases {
         build_case(&mut t, name, stage, &*edit, cmd, &want);
@@ -797,19 +1217,61 @@ fn table() -> Table_ {
         }
         tb.write(&p).unwrap();
     }
-    t.add("sync", "cross-correlation below the quality threshold: check fails", args(&["sync", "--build", &s(&b)]), 1, &["quality below 0.9", "S4/index_mcp_r1"]);
+    t.add(
+        "sync",
+        "cross-correlation below the quality threshold: check fails",
+        args(&["sync", "--build", &s(&b)]),
+        1,
+        &["quality below 0.9", "S4/index_mcp_r1"],
+    );
 
     // ---- search.json (average) -------------------------------------------------------
     let sv: serde_json::Value = serde_json::from_str(&read(&t.fx.search)).unwrap();
     let search_cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
-        ("weights negative", Box::new(|v| v["subjects"][0]["digits"]["index"]["best_weights"][0] = (-1.0).into()), "outside the weight range"),
-        ("weights of the wrong length", Box::new(|v| { v["subjects"][1]["digits"]["index"]["best_weights"].as_array_mut().unwrap().pop(); }), "expected 6 weights"),
+        (
+            "weights negative",
+            Box::new(|v| v["subjects"][0]["digits"]["index"]["best_weights"][0] = (-1.0).into()),
+            "outside the weight range",
+        ),
+        (
+            "weights of the wrong length",
+            Box::new(|v| {
+                v["subjects"][1]["digits"]["index"]["best_weights"].as_array_mut().unwrap().pop();
+            }),
+            "expected 6 weights",
+        ),
         ("samples zero", Box::new(|v| v["samples"] = 0.into()), "samples"),
-        ("scores per draw missing", Box::new(|v| { v["subjects"][0]["digits"]["thumb"]["scores_deg"].as_array_mut().unwrap().pop(); }), "scores"),
-        ("subjects with different digits", Box::new(|v| { v["subjects"][1]["digits"].as_object_mut().unwrap().remove("thumb"); }), "same digits"),
-        ("duplicated subject", Box::new(|v| v["subjects"][1]["subject"] = v["subjects"][0]["subject"].clone()), "duplicated"),
-        ("best draw out of range", Box::new(|v| v["subjects"][0]["digits"]["index"]["best_draw"] = 99.into()), "best_draw"),
-        ("one subject only", Box::new(|v| { v["subjects"].as_array_mut().unwrap().pop(); }), "at least 2 subjects"),
+        (
+            "scores per draw missing",
+            Box::new(|v| {
+                v["subjects"][0]["digits"]["thumb"]["scores_deg"].as_array_mut().unwrap().pop();
+            }),
+            "scores",
+        ),
+        (
+            "subjects with different digits",
+            Box::new(|v| {
+                v["subjects"][1]["digits"].as_object_mut().unwrap().remove("thumb");
+            }),
+            "same digits",
+        ),
+        (
+            "duplicated subject",
+            Box::new(|v| v["subjects"][1]["subject"] = v["subjects"][0]["subject"].clone()),
+            "duplicated",
+        ),
+        (
+            "best draw out of range",
+            Box::new(|v| v["subjects"][0]["digits"]["index"]["best_draw"] = 99.into()),
+            "best_draw",
+        ),
+        (
+            "one subject only",
+            Box::new(|v| {
+                v["subjects"].as_array_mut().unwrap().pop();
+            }),
+            "at least 2 subjects",
+        ),
     ];
     for (name, edit, want) in search_cases {
         let d = t.dir();
@@ -817,52 +1279,119 @@ fn table() -> Table_ {
         edit(&mut v);
         let p = put(&d, "search.json", v.to_string());
         let out = d.join("average.json");
-        t.add("search.json", name, args(&["average", "--search", &s(&p), "--out", &s(&out)]), 2, &[want, "search.json"]).absent(&out);
+        t.add(
+            "search.json",
+            name,
+            args(&["average", "--search", &s(&p), "--out", &s(&out)]),
+            2,
+            &[want, "search.json"],
+        )
+        .absent(&out);
     }
     let d = t.dir();
     let st = read(&t.fx.search);
     let p = put(&d, "search.json", &st[..st.len() / 2]);
-    t.add("search.json", "truncated", args(&["average", "--search", &s(&p), "--out", &s(&d.join("a.json"))]), 2, &["search.json", "invalid JSON"]).absent(&d.join("a.json"));
+    t.add(
+        "search.json",
+        "truncated",
+        args(&["average", "--search", &s(&p), "--out", &s(&d.join("a.json"))]),
+        2,
+        &["search.json", "invalid JSON"],
+    )
+    .absent(&d.join("a.json"));
 
     // ---- average.json and validate's outputs ----------------------------------------
     let av: serde_json::Value = serde_json::from_str(&read(&t.fx.average)).unwrap();
+    let build_dir = t.fx.build.clone();
+    let (fsearch, faverage, fpipeline) = (t.fx.search.clone(), t.fx.average.clone(), t.fx.pipeline.clone());
     let validate = |d: &Path, search: &Path, average: &Path, pipeline: &Path| -> Vec<String> {
         args(&[
-            "validate", "--build", &s(&t.fx.build), "--pipeline", &s(pipeline), "--search", &s(search), "--average", &s(average),
-            "--out", &s(&d.join("v.json")), "--summary", &s(&d.join("rep/summary.json")),
+            "validate",
+            "--build",
+            &s(&build_dir),
+            "--pipeline",
+            &s(pipeline),
+            "--search",
+            &s(search),
+            "--average",
+            &s(average),
+            "--out",
+            &s(&d.join("v.json")),
+            "--summary",
+            &s(&d.join("rep/summary.json")),
         ])
     };
     let average_cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
-        ("negative weights fail fast", Box::new(|v| v["weights"]["index"]["mean"][0] = (-3.0).into()), "outside the weight range"),
-        ("weights above the range", Box::new(|v| v["weights"]["thumb"]["mean"][1] = 11.0.into()), "outside the weight range"),
-        ("mean of the wrong length", Box::new(|v| { v["weights"]["thumb"]["mean"].as_array_mut().unwrap().push(1.0.into()); }), "expected 8 weights"),
-        ("leave-one-out entry missing", Box::new(|v| { v["weights"]["index"]["loso"].as_object_mut().unwrap().remove("S4"); }), "S4"),
-        ("loso for a stranger", Box::new(|v| { let x = v["weights"]["index"]["loso"]["S1"].clone(); v["weights"]["index"]["loso"]["S9"] = x; }), "S9"),
-        ("digit missing", Box::new(|v| { v["weights"].as_object_mut().unwrap().remove("thumb"); }), "digits"),
-        ("per-subject weights NaN-like", Box::new(|v| v["weights"]["index"]["per_subject"][0]["weights"][0] = 1e308.into()), "outside the weight range"),
+        (
+            "negative weights fail fast",
+            Box::new(|v| v["weights"]["index"]["mean"][0] = (-3.0).into()),
+            "outside the weight range",
+        ),
+        (
+            "weights above the range",
+            Box::new(|v| v["weights"]["thumb"]["mean"][1] = 11.0.into()),
+            "outside the weight range",
+        ),
+        (
+            "mean of the wrong length",
+            Box::new(|v| {
+                v["weights"]["thumb"]["mean"].as_array_mut().unwrap().push(1.0.into());
+            }),
+            "expected 8 weights",
+        ),
+        (
+            "leave-one-out entry missing",
+            Box::new(|v| {
+                v["weights"]["index"]["loso"].as_object_mut().unwrap().remove("S4");
+            }),
+            "S4",
+        ),
+        (
+            "loso for a stranger",
+            Box::new(|v| {
+                let x = v["weights"]["index"]["loso"]["S1"].clone();
+                v["weights"]["index"]["loso"]["S9"] = x;
+            }),
+            "S9",
+        ),
+        (
+            "digit missing",
+            Box::new(|v| {
+                v["weights"].as_object_mut().unwrap().remove("thumb");
+            }),
+            "digits",
+        ),
+        (
+            "per-subject weights NaN-like",
+            Box::new(|v| v["weights"]["index"]["per_subject"][0]["weights"][0] = 1e308.into()),
+            "outside the weight range",
+        ),
     ];
     for (name, edit, want) in average_cases {
         let d = t.dir();
         let mut v = av.clone();
         edit(&mut v);
         let p = put(&d, "average.json", v.to_string());
-        let a = validate(&d, &t.fx.search, &p, &t.fx.pipeline);
-        t.add("average.json", name, a, 2, &[want, "average.json"]).absent(&d.join("v.json")).absent(&d.join("rep/summary.json"));
+        let a = validate(&d, &fsearch, &p, &fpipeline);
+        t.add("average.json", name, a, 2, &[want, "average.json"])
+            .absent(&d.join("v.json"))
+            .absent(&d.join("rep/summary.json"));
     }
     let d = t.dir();
     let p = put(&d, "pipeline.toml", ptext.replace("weight_range = [0.0, 10.0]", "weight_range = [0.0, 20.0]"));
-    let a = validate(&d, &t.fx.search, &t.fx.average, &p);
-    t.add("validate", "pipeline weight range differs from the search's", a, 2, &["weight_range", "search.json"]).absent(&d.join("v.json"));
+    let a = validate(&d, &fsearch, &faverage, &p);
+    t.add("validate", "pipeline weight range differs from the search's", a, 2, &["weight_range", "search.json"])
+        .absent(&d.join("v.json"));
     let d = t.dir();
     std::fs::create_dir_all(d.join("rep/summary.json")).unwrap();
-    let a = validate(&d, &t.fx.search, &t.fx.average, &t.fx.pipeline);
+    let a = validate(&d, &fsearch, &faverage, &fpipeline);
     t.add("validate", "--summary is a folder: --out not written", a, 2, &["is a folder"]).absent(&d.join("v.json"));
     let d = t.dir();
     put(&d, "rep", "a file where the summary's folder should be");
-    let a = validate(&d, &t.fx.search, &t.fx.average, &t.fx.pipeline);
+    let a = validate(&d, &fsearch, &faverage, &fpipeline);
     t.add("validate", "--summary under a file: --out not written", a, 2, &["rep"]).absent(&d.join("v.json"));
     let d = t.dir();
-    let mut a = validate(&d, &t.fx.search, &t.fx.average, &t.fx.pipeline);
+    let mut a = validate(&d, &fsearch, &faverage, &fpipeline);
     let n = a.len();
     a[n - 1] = s(&d.join("v.json"));
     t.add("validate", "--summary equals --out", a, 2, &["overwrite"]).absent(&d.join("v.json"));
@@ -872,55 +1401,116 @@ fn table() -> Table_ {
     let d = t.dir();
     let stale = put(&d, &format!(".l.json.tmp{pid}-0"), "half");
     let live_tmp = put(&d, &format!(".other.json.tmp{}-0", std::process::id()), "in use");
-    t.add("kills", "stale temp file of a killed run is removed", args(&["links", "--device", &dev, "--nominal", "--out", &s(&d.join("l.json"))]), 0, &[])
-        .absent(&stale)
-        .in_dir(&d.join("none"))
-        .check(move |_, _| if live_tmp.exists() { Ok(()) } else { Err("a live process's temporary was removed".into()) });
+    t.add(
+        "kills",
+        "stale temp file of a killed run is removed",
+        args(&["links", "--device", &dev, "--nominal", "--out", &s(&d.join("l.json"))]),
+        0,
+        &[],
+    )
+    .absent(&stale)
+    .in_dir(&d.join("none"))
+    .check(move |_, _| if live_tmp.exists() { Ok(()) } else { Err("a live process's temporary was removed".into()) });
     let d = t.dir();
     let ds = d.join("data");
     copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let stale_dir = d.join(format!("build/.S1.tmp{pid}-3"));
     put(&stale_dir, "exo/flat.parquet", "half");
-    t.add("kills", "stale subject folder of a killed ingest is removed", args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]), 0, &[])
-        .absent(&stale_dir);
+    t.add(
+        "kills",
+        "stale subject folder of a killed ingest is removed",
+        args(&["ingest", "--dataset", &s(&ds), "--out", &s(&d.join("build")), "--device", &dev]),
+        0,
+        &[],
+    )
+    .absent(&stale_dir);
     let d = t.dir();
     let stale_sim = d.join(format!(".data.tmp{pid}-0"));
     put(&stale_sim, "S1/subject.json", "{");
-    let small = put(&d, "cohort.toml", cohort_text(&["S1"], |v| set(v, "trajectories.repetitions", toml::Value::Integer(1))));
-    t.add("kills", "stale dataset folder of a killed simulate is removed", args(&["simulate", "--cohort", &s(&small), "--out", &s(&d.join("data"))]), 0, &[])
-        .absent(&stale_sim);
+    let small =
+        put(&d, "cohort.toml", cohort_text(&["S1"], |v| set(v, "trajectories.repetitions", toml::Value::Integer(1))));
+    t.add(
+        "kills",
+        "stale dataset folder of a killed simulate is removed",
+        args(&["simulate", "--cohort", &s(&small), "--out", &s(&d.join("data"))]),
+        0,
+        &[],
+    )
+    .absent(&stale_sim);
     let d = t.dir();
-    let c = t.add("kills", "simulate killed mid-run leaves no partial dataset", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&d.join("data"))]), 0, &[]);
+    let c = t.add(
+        "kills",
+        "simulate killed mid-run leaves no partial dataset",
+        args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&d.join("data"))]),
+        0,
+        &[],
+    );
     c.kill_after = Some(Duration::from_millis(300));
     c.absent(&d.join("data"));
     let d = t.dir();
     let b = d.join("build");
     copy_dir(&t.fx.build, &b);
-    let p = put(&d, "pipeline.toml", ptext.replace("samples = 2", "samples = 200"));
-    let c = t.add("kills", "search killed mid-run leaves no output", args(&["search", "--build", &s(&b), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]), 0, &[]);
+    let p = put(&d, "pipeline.toml", ptext.replace("\nsamples = 2\n", "\nsamples = 200\n"));
+    let c = t.add(
+        "kills",
+        "search killed mid-run leaves no output",
+        args(&["search", "--build", &s(&b), "--pipeline", &s(&p), "--out", &s(&d.join("s.json"))]),
+        0,
+        &[],
+    );
     c.kill_after = Some(Duration::from_millis(400));
     c.absent(&d.join("s.json"));
 
     // ---- full disk (a 2 MB tmpfs) ----------------------------------------------------
     let tmpfs = t.fx.tmpfs.clone();
-    let full = |name: &str| tmpfs.as_ref().map(|m| m.join(name)).unwrap_or_else(|| PathBuf::from("/nonexistent-tmpfs").join(name));
+    let full = |name: &str| {
+        tmpfs.as_ref().map(|m| m.join(name)).unwrap_or_else(|| PathBuf::from("/nonexistent-tmpfs").join(name))
+    };
     let skip = tmpfs.is_none().then(|| "cannot mount a tmpfs (not root?): full-disk case skipped".to_string());
     let out = full("data");
-    t.add("full disk", "simulate on a full disk leaves nothing", args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&out)]), 2, &["No space left"])
-        .absent(&out)
-        .in_dir(&full(""))
-        .skip = skip.clone();
+    t.add(
+        "full disk",
+        "simulate on a full disk leaves nothing",
+        args(&["simulate", "--cohort", &s(&t.fx.cohort), "--out", &s(&out)]),
+        2,
+        &["No space left"],
+    )
+    .absent(&out)
+    .in_dir(&full(""))
+    .skip = skip.clone();
     let out = full("build");
-    t.add("full disk", "ingest on a full disk leaves nothing", args(&["ingest", "--dataset", &s(&t.fx.data), "--out", &s(&out), "--device", &dev]), 2, &["No space left"])
-        .absent(&out.join("S1"))
-        .absent(&out.join("S4"))
-        .in_dir(&full(""))
-        .skip = skip.clone();
+    t.add(
+        "full disk",
+        "ingest on a full disk leaves nothing",
+        args(&["ingest", "--dataset", &s(&t.fx.data), "--out", &s(&out), "--device", &dev]),
+        2,
+        &["No space left"],
+    )
+    .absent(&out.join("S1"))
+    .absent(&out.join("S4"))
+    .in_dir(&full(""))
+    .skip = skip.clone();
     let out = full("angles.csv");
-    t.add("full disk", "track on a full disk leaves nothing", args(&["track", "--device", &dev, "--links", &links, "--input", &s(&t.fx.data.join("S1/exo/thumb_flex_r1.csv")), "--output", &s(&out)]), 2, &["No space left"])
-        .absent(&out)
-        .in_dir(&full(""))
-        .skip = skip;
+    t.add(
+        "full disk",
+        "track on a full disk leaves nothing",
+        args(&[
+            "track",
+            "--device",
+            &dev,
+            "--links",
+            &links,
+            "--input",
+            &s(&t.fx.data.join("S1/exo/thumb_flex_r1.csv")),
+            "--output",
+            &s(&out),
+        ]),
+        2,
+        &["No space left"],
+    )
+    .absent(&out)
+    .in_dir(&full(""))
+    .skip = skip;
     t
 }
 

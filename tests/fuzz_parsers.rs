@@ -162,7 +162,11 @@ fn parse_parquet(bytes: &[u8], name: &str) {
 fn search_json() -> String {
     let w6 = "[1,2,3,4,5,6]";
     let w8 = "[1,2,3,4,5,6,7,8]";
-    let d = |w: &str| format!(r#"{{"best_draw":0,"best_score_deg":1.5,"best_weights":{w},"best_links_mm":[1,2,3,4,5,6],"scores_deg":[1.5,2.0],"best_so_far_deg":[1.5,1.5],"not_converged":0}}"#);
+    let d = |w: &str| {
+        format!(
+            r#"{{"best_draw":0,"best_score_deg":1.5,"best_weights":{w},"best_links_mm":[1,2,3,4,5,6],"scores_deg":[1.5,2.0],"best_so_far_deg":[1.5,1.5],"not_converged":0}}"#
+        )
+    };
     format!(
         r#"{{"seed":1,"samples":2,"weight_range":[0,10],"subjects":[{{"subject":"S1","digits":{{"index":{},"thumb":{}}}}},{{"subject":"S2","digits":{{"index":{},"thumb":{}}}}}],"wall_time_s":0.1}}"#,
         d(w6),

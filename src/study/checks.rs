@@ -36,10 +36,7 @@ fn check_vector(key: &str, w: &[f64], len: Option<usize>, range: [f64; 2]) -> st
         return Err(format!("{key}: empty weight vector"));
     }
     if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= range[0] && **v <= range[1])) {
-        return Err(format!(
-            "{key}[{i}]: weight {v} is outside the weight range [{}, {}]",
-            range[0], range[1]
-        ));
+        return Err(format!("{key}[{i}]: weight {v} is outside the weight range [{}, {}]", range[0], range[1]));
     }
     Ok(())
 }

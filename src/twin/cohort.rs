@@ -578,8 +578,7 @@ impl CohortSpec {
         }
         // The whole cohort's samples: subjects × (flat + mcp + 3 tasks × repetitions).
         let n = self.subjects.len() as f64;
-        let seconds =
-            n * (t.flat_s + t.mcp_s + 3.0 * t.repetitions as f64 * (t.task_lead_in_s + t.task_s));
+        let seconds = n * (t.flat_s + t.mcp_s + 3.0 * t.repetitions as f64 * (t.task_lead_in_s + t.task_s));
         for (key, rate, max) in [
             ("streams.exo_hz", s.exo_hz, bounds::TOTAL_EXO_SAMPLES),
             ("streams.mocap_hz", s.mocap_hz, bounds::TOTAL_MOCAP_FRAMES),
