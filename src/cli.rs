@@ -321,7 +321,10 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                     .map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
                 exocal::util::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
             } else {
-                exocal::util::write_atomic(std::path::Path::new("-"), exocal::c3d::inspect::render_text(&summary).as_bytes())?;
+                exocal::util::write_atomic(
+                    std::path::Path::new("-"),
+                    exocal::c3d::inspect::render_text(&summary).as_bytes(),
+                )?;
             }
             Ok(())
         }
@@ -467,7 +470,6 @@ fn man_pages(dir: Option<&std::path::Path>) -> exocal::Result<()> {
     info!("man: pages in {}", dir.display());
     Ok(())
 }
-
 
 /// Parse, run, report; returns the exit status.
 pub fn main() -> i32 {

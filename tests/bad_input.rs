@@ -164,6 +164,8 @@ struct Case {
     stdout: Stdout,
     /// Kill the process (SIGKILL) after this long.
     kill_after: Option<Duration>,
+    /// Send SIGINT after this long, stdin still open (a live stream stopped by Ctrl-C).
+    interrupt_after: Option<Duration>,
     code: i32,
     stderr_has: Vec<String>,
     absent: Vec<PathBuf>,
@@ -198,6 +200,7 @@ impl Table_ {
             stdin: None,
             stdout: Stdout::Capture,
             kill_after: None,
+            interrupt_after: None,
             code,
             stderr_has: stderr_has.iter().map(|x| x.to_string()).collect(),
             absent: vec![],
@@ -297,12 +300,23 @@ fn run_case(c: &Case) -> Result<(), String> {
     if c.stdout == Stdout::Closed {
         drop(out_pipe.take());
     }
+    let (hold_tx, hold_rx) = std::sync::mpsc::channel::<()>();
+    let hold = c.interrupt_after.is_some();
     let feeder = c.stdin.clone().map(|bytes| {
         let mut w = child.stdin.take().unwrap();
         std::thread::spawn(move || {
             let _ = w.write_all(&bytes);
+            let _ = w.flush();
+            if hold {
+                // Keep the stream open until the process has been interrupted.
+                let _ = hold_rx.recv();
+            }
         })
     });
+    if let Some(d) = c.interrupt_after {
+        std::thread::sleep(d);
+        let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    }
     let mut err_pipe = child.stderr.take().unwrap();
     let err_reader = std::thread::spawn(move || {
         let mut e = String::new();
@@ -337,6 +351,7 @@ fn run_case(c: &Case) -> Result<(), String> {
             }
         }
     };
+    drop(hold_tx);
     if let Some(f) = feeder {
         let _ = f.join();
     }
@@ -700,6 +715,27 @@ fn table() -> Table_ {
             Err(format!("{n} lines in the live output file, expected 12"))
         }
     });
+    let d = t.dir();
+    let out = d.join("live.csv");
+    let out2 = out.clone();
+    let c = t.add(
+        "track live",
+        "SIGINT leaves a complete, readable --output FILE",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out)]),
+        130,
+        &[],
+    );
+    c.stdin(live(&nan_row)).check(move |_, _| {
+        let text = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?;
+        let n = text.lines().count();
+        let cells: Vec<usize> = text.lines().map(|l| l.split(',').count()).collect();
+        if n == 12 && text.ends_with('\n') && cells.iter().all(|&k| k == cells[0]) {
+            Ok(())
+        } else {
+            Err(format!("{n} lines (expected 12), cells per line {cells:?}"))
+        }
+    });
+    c.interrupt_after = Some(Duration::from_millis(700));
     let d = t.dir();
     let mut lv2 = lv.clone();
     lv2["digits"].as_object_mut().unwrap().remove("middle");
