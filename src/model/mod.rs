@@ -1,7 +1,9 @@
 //! The kinematic model of SPEC.md §2: the proximal RRPR loop ([`rrpr`]), the RRRR loops
 //! ([`rrrr`]) and a digit built from them ([`digit`]) — forward, inverse, fingertip —
 //! plus the derivatives of the forward model with respect to the virtual links
-//! ([`jacobian`], forward-mode automatic differentiation through `num-dual`).
+//! ([`jacobian`], forward-mode automatic differentiation through `num-dual`), and the
+//! calibration's and search's hot path ([`fast`]: the same values and derivatives with the
+//! sensor-only and link-only work hoisted out of the per-sample loop).
 
 pub mod digit;
 pub mod fast;
