@@ -22,7 +22,8 @@
 //! embedded font; [`mocap`]: markers → hand frame, digit planes, joint angles, fingertips.
 //!
 //! Floor 3 — device files: [`links`]: the virtual-links JSON that `calibrate` writes and
-//! `track` reads (§7); [`recording`]: the exoskeleton CSV recording (§7).
+//! `track` reads (§7); [`recording`]: the exoskeleton CSV recording (§7); [`adapt`]: the
+//! online slippage filter on the redundant-sensor residuals (beyond the paper).
 //!
 //! Floor 4 — stages over one recording or digit: [`track`] (§7); [`draw`] (paper Fig. 2);
 //! [`sensitivity`] (§6, paper Fig. 4); [`calibrate`]: the calibration problem, the LM solver
@@ -37,6 +38,7 @@
 //!
 //! Floor 7 — [`report`]: tables, figures and `index.html` drawn from the summary (§4, §6, §7).
 
+pub mod adapt;
 pub mod artifacts;
 pub mod c3d;
 pub mod calibrate;

@@ -53,6 +53,9 @@ pub struct StudySettings {
     pub subjects: Option<Vec<String>>,
     /// Calibration settings.
     pub calibration: CalibrationSettings,
+    /// The adaptive tracker (method "adaptive"); defaults when absent.
+    #[serde(default)]
+    pub adapt: AdaptSettings,
 }
 
 impl StudySettings {
@@ -69,7 +72,8 @@ impl StudySettings {
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
             return Err(format!("study.weight_range must be [low, high] with 0 <= low < high, found [{lo}, {hi}]"));
         }
-        self.calibration.check().map_err(|m| format!("study.calibration.{m}"))
+        self.calibration.check().map_err(|m| format!("study.calibration.{m}"))?;
+        self.adapt.check().map_err(|m| format!("study.{m}"))
     }
 }
 
@@ -403,5 +407,76 @@ mod tests {
         std::fs::write(&f, text.replace("max_iter = 200", "max_iter = 0")).unwrap();
         let e = Pipeline::load(&f).unwrap_err().to_string();
         assert!(e.contains("solver.max_iter"), "{e}");
+    }
+}
+
+/// The adaptive tracker's settings (pipeline file `[study.adapt]`, and `track --adapt`
+/// with the defaults; see `crate::adapt` for the derivation). Defaults are the twin's
+/// slippage model (SPEC.md §5 source 6) and residual sizes measured on twin tracking.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdaptSettings {
+    /// Links the filter adapts (one or two names), default `["x1", "y1"]` (v1).
+    pub links: Vec<String>,
+    /// Slippage random-walk step per axis per trial \[mm\] (twin: 0.7).
+    pub step_sd_mm: f64,
+    /// Duration over which one step accrues \[s\] (a tracking trial, 6.5 s).
+    pub step_interval_s: f64,
+    /// Standard error of an adapted link at calibration when the links file has none \[mm\].
+    pub prior_sd_mm: f64,
+    /// Residual noise of δ1 and δ2 (δ2') as seen by the filter \[deg\].
+    pub residual_sd_deg: [f64; 2],
+    /// Correlation time of the residuals \[s\]: one residual's worth of information per τ.
+    pub residual_correlation_s: f64,
+    /// Rows whose innovation is beyond this many standard deviations do not update.
+    pub gate_sigma: f64,
+    /// Rows update only where every joint lies within its calibration range widened by
+    /// this margin \[deg\] (the residual baseline is known only there).
+    pub pose_margin_deg: f64,
+}
+
+impl Default for AdaptSettings {
+    fn default() -> Self {
+        AdaptSettings {
+            links: vec!["x1".into(), "y1".into()],
+            step_sd_mm: 0.7,
+            step_interval_s: 6.5,
+            prior_sd_mm: 0.5,
+            residual_sd_deg: [1.0, 1.0],
+            residual_correlation_s: 1.0,
+            gate_sigma: 6.0,
+            pose_margin_deg: 0.0,
+        }
+    }
+}
+
+impl AdaptSettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        if self.links.is_empty() || self.links.len() > 2 {
+            return Err(format!("adapt.links must name one or two links, found {}", self.links.len()));
+        }
+        for (name, v) in [
+            ("step_sd_mm", self.step_sd_mm),
+            ("prior_sd_mm", self.prior_sd_mm),
+            ("residual_sd_deg[0]", self.residual_sd_deg[0]),
+            ("residual_sd_deg[1]", self.residual_sd_deg[1]),
+            ("pose_margin_deg", self.pose_margin_deg),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("adapt.{name} must be a finite number >= 0, found {v}"));
+            }
+        }
+        for (name, v) in [
+            ("step_interval_s", self.step_interval_s),
+            ("residual_correlation_s", self.residual_correlation_s),
+            ("gate_sigma", self.gate_sigma),
+            ("residual_sd_deg (smallest)", self.residual_sd_deg[0].min(self.residual_sd_deg[1])),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("adapt.{name} must be > 0, found {v}"));
+            }
+        }
+        Ok(())
     }
 }

@@ -11,7 +11,7 @@ const FLOORS: &[&[&str]] = &[
     &["error", "geometry", "progress"],
     &["util", "model"],
     &["settings", "device", "protocol", "c3d", "plot", "mocap"],
-    &["links", "recording"],
+    &["links", "recording", "adapt"],
     &["track", "draw", "sensitivity", "calibrate", "artifacts", "twin"],
     &["ingest", "sync"],
     &["study"],

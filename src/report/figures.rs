@@ -30,6 +30,7 @@ pub fn method_color(m: Method) -> RGBColor {
         Method::Even => palette(0),
         Method::Optimal => palette(2),
         Method::Loso => palette(3),
+        Method::Adaptive => palette(4),
     }
 }
 
@@ -149,7 +150,7 @@ fn method_groups(s: &Summary, metrics: &[Metric], methods: &[Method]) -> Vec<Bar
 /// [Fig. 7] Cohort-mean MAE per method: joints (deg) left, fingertips (mm) right;
 /// whiskers ± one standard deviation over subjects.
 pub fn mae_average(s: &Summary) -> ChartGrid {
-    let methods = [Method::Uncalibrated, Method::Even, Method::Optimal];
+    let methods = [Method::Uncalibrated, Method::Even, Method::Optimal, Method::Adaptive];
     let joints = [Metric::ThumbMcp, Metric::ThumbIp, Metric::IndexMcp, Metric::IndexPip];
     let tips = [Metric::ThumbTip, Metric::IndexTip];
     let n = s.subjects.len();
@@ -174,7 +175,7 @@ pub fn mae_average(s: &Summary) -> ChartGrid {
 /// [Fig. 8] Per-subject MAE: one chart per joint and tip, subjects as categories,
 /// methods as groups.
 pub fn mae_subjects(s: &Summary) -> ChartGrid {
-    let methods = [Method::Uncalibrated, Method::Even, Method::Optimal];
+    let methods = [Method::Uncalibrated, Method::Even, Method::Optimal, Method::Adaptive];
     let charts = Metric::ALL
         .iter()
         .map(|&k| {

@@ -12,8 +12,11 @@
 //! - `cohort_mae.{md,csv}`, `mae_subjects.csv`: absolute MAEs;
 //! - `paper_claims.md`: numbers the paper's text states, beside ours;
 //! - `identifiability.md`, `sync.{md,csv}`;
+//! - beyond the paper, [`adaptive`]: `adaptive_mae.{md,csv}` (Adaptive vs Opt. per subject)
+//!   and `adaptive_observability.{md,csv}` (which links the redundant residuals determine);
 //! - `figures/*.svg|png` ([`figures`]) and `index.html` ([`html`]).
 
+pub mod adaptive;
 pub mod figures;
 pub mod html;
 pub mod published;
@@ -80,6 +83,8 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
     let ident = tables::identifiability(&s);
     let sync = tables::sync(&s);
     let long = tables::mae_long(&s);
+    let adapt_obs = adaptive::observability(&s);
+    let adapt_mae = adaptive::mae(&s);
 
     let f_t2 = write_table(out_dir, "table2", &t2, ALL, &mut written)?;
     let f_t2p = write_table(out_dir, "table2_vs_paper", &t2p, ALL, &mut written)?;
@@ -89,6 +94,8 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
     f_cohort.extend(write_table(out_dir, "mae_subjects", &long, CSV, &mut written)?);
     let f_ident = write_table(out_dir, "identifiability", &ident, MD, &mut written)?;
     let f_sync = write_table(out_dir, "sync", &sync, MD_CSV, &mut written)?;
+    let f_adapt_obs = write_table(out_dir, "adaptive_observability", &adapt_obs, MD_CSV, &mut written)?;
+    let f_adapt_mae = write_table(out_dir, "adaptive_mae", &adapt_mae, MD_CSV, &mut written)?;
 
     let figs = figures::write_all(&s, summary, &sens, &out_dir.join("figures"))?;
     written.extend(figs.iter().flat_map(|f| f.files.iter().cloned()));
@@ -142,6 +149,20 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
             text: "Per trial: offset = mocap start minus exo start, method (ttl, xcorr or none) and its quality figure.".into(),
             table: &sync,
             files: f_sync,
+        },
+        html::TableSection {
+            id: "adaptive_mae",
+            heading: "Beyond the paper: following strap slippage online (Adaptive vs Opt.)".into(),
+            text: "The optimal-weight calibration with v1 = (x1, y1) re-estimated online from the redundant sensors by an extended Kalman filter (no mocap); Δ % = 100·(Opt − Adaptive)/Opt, positive = Adaptive better. Synthetic twin subjects.".into(),
+            table: &adapt_mae,
+            files: f_adapt_mae,
+        },
+        html::TableSection {
+            id: "adaptive_observability",
+            heading: "Beyond the paper: which links the redundant residuals determine".into(),
+            text: "Standard deviation (mm) to which one 1-s window of redundant residuals determines each direction (singular values of the windowed residual Jacobian with the filter's weighting), median over subjects; rest = every driving sensor moves < 1° in the window. ∞: not determined.".into(),
+            table: &adapt_obs,
+            files: f_adapt_obs,
         },
     ];
     let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir));

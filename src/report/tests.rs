@@ -20,6 +20,9 @@ fn even(i: usize, k: usize) -> f64 {
 fn optimal(i: usize, k: usize) -> f64 {
     uncal(i, k) * (0.5 + 0.05 * (i * k) as f64)
 }
+fn adaptive(i: usize, k: usize) -> f64 {
+    optimal(i, k) * 0.8
+}
 fn loso(i: usize, k: usize) -> f64 {
     optimal(i, k) * 1.1
 }
@@ -65,6 +68,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
                 even: metrics(|k| even(i, k)),
                 optimal: metrics(|k| optimal(i, k)),
                 loso: metrics(|k| loso(i, k)),
+                adaptive: metrics(|k| adaptive(i, k)),
             },
             sync: (1..=2)
                 .map(|r| SyncResult {
@@ -153,6 +157,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
         trajectories,
         pinch,
         timings_s: BTreeMap::from([("search".to_string(), 12.5), ("validate".to_string(), 3.25)]),
+        adaptive: Default::default(),
     }
 }
 

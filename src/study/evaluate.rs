@@ -6,7 +6,7 @@
 //! search's score is the mean of the evaluated joints' MAE.
 
 use crate::model::fast::{self, Links, Need, SamplePre};
-use crate::model::{DigitKind, DigitModel};
+use crate::model::{DigitKind, DigitModel, Forward, Sensors};
 use crate::protocol::{SubjectData, TrackingTrial};
 use serde::{Deserialize, Serialize};
 
@@ -110,12 +110,24 @@ pub fn errors<'a>(
     segments: &[f64; 3],
     trials: impl Iterator<Item = &'a TrackingTrial>,
 ) -> DigitErrors {
+    errors_by(model, segments, trials, |_, _, s| model.forward(links, l2, s))
+}
+
+/// [`errors`] with the forward solve of each frame given by `estimate(trial, time, sensors)`,
+/// called in trial and frame order (an online estimator such as `crate::adapt` keeps its
+/// state across calls).
+pub fn errors_by<'a>(
+    model: &DigitModel,
+    segments: &[f64; 3],
+    trials: impl Iterator<Item = &'a TrackingTrial>,
+    mut estimate: impl FnMut(&TrackingTrial, f64, &Sensors) -> Forward<f64>,
+) -> DigitErrors {
     let slots = evaluated_slots(model.kind);
     let mut out = DigitErrors::default();
     for t in trials {
         let (mut acc, mut tip) = ([0.0; 2], 0.0);
-        for ((s, m), mt) in t.sensors.iter().zip(&t.mocap_theta).zip(&t.mocap_tip) {
-            let f = model.forward(links, l2, s);
+        for (((s, m), mt), &time) in t.sensors.iter().zip(&t.mocap_theta).zip(&t.mocap_tip).zip(&t.time_s) {
+            let f = estimate(t, time, s);
             out.frames_not_closed += usize::from(!f.closed);
             for (a, &j) in acc.iter_mut().zip(&slots) {
                 *a += (f.theta[j] - m[j]).abs();

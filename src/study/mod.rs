@@ -1,11 +1,13 @@
 //! The study of SPEC.md §4: the weight search ([`search`]), averaging ([`average`]) and
-//! validation ([`validate`]) with the tracking errors of [`evaluate`], over the
+//! validation ([`validate`]) with the tracking errors of [`evaluate`] (and, beyond the
+//! paper, the online-adapted method and its observability analysis, [`adaptive`]), over the
 //! per-subject data that ingest and sync prepare ([`crate::protocol::SubjectData`], loaded
 //! by [`load`]; the intermediate artifacts checked on load by [`checks`]), with the
 //! settings of the pipeline file ([`crate::settings`]). The study owns its output schema,
 //! `reports/summary.json` ([`summary`]); `report` reads it. The search can be split into
 //! shards for a cluster ([`shard`]) and merged back exactly ([`merge`]).
 
+pub mod adaptive;
 pub mod average;
 pub mod checks;
 pub mod evaluate;

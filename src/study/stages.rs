@@ -294,6 +294,7 @@ pub fn validate(
                 even: v.mae.even,
                 optimal: v.mae.optimal,
                 loso: v.mae.loso,
+                adaptive: v.mae.adaptive,
             },
             sync: s.sync.clone(),
             best_score_by_draw: ByDigit {
@@ -354,6 +355,21 @@ pub fn validate(
         trajectories: trajectories(focus, &device, fv, rs)?,
         pinch,
         timings_s,
+        adaptive: crate::study::summary::AdaptiveSummary {
+            settings: pipeline.study.adapt.clone(),
+            subjects: results
+                .subjects
+                .iter()
+                .map(|v| crate::study::summary::AdaptiveSubject {
+                    id: v.subject.clone(),
+                    observability: v.observability.clone(),
+                    states: ByDigit {
+                        thumb: v.adaptive_states.get("thumb").cloned().unwrap_or_default(),
+                        index: v.adaptive_states.get("index").cloned().unwrap_or_default(),
+                    },
+                })
+                .collect(),
+        },
     })?;
     let bytes = [
         crate::util::json_bytes(out, &results)?,

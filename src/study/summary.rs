@@ -199,13 +199,16 @@ pub enum Method {
     Optimal,
     /// Calibrated with the mean of the other subjects' optimal weights.
     Loso,
+    /// Beyond the paper: the optimal-weight calibration, with v1 followed online from the
+    /// redundant sensors over the donning's trials (`crate::adapt`).
+    Adaptive,
 }
 
 impl Method {
-    /// All four, in report order.
-    pub const ALL: [Method; 4] = [Method::Uncalibrated, Method::Even, Method::Optimal, Method::Loso];
-    /// The three calibrated ones (the percent-change columns).
-    pub const CALIBRATED: [Method; 3] = [Method::Even, Method::Optimal, Method::Loso];
+    /// All five, in report order.
+    pub const ALL: [Method; 5] = [Method::Uncalibrated, Method::Even, Method::Optimal, Method::Loso, Method::Adaptive];
+    /// The calibrated ones (the percent-change columns).
+    pub const CALIBRATED: [Method; 4] = [Method::Even, Method::Optimal, Method::Loso, Method::Adaptive];
     /// JSON key.
     pub fn key(self) -> &'static str {
         match self {
@@ -213,6 +216,7 @@ impl Method {
             Method::Even => "even",
             Method::Optimal => "optimal",
             Method::Loso => "loso",
+            Method::Adaptive => "adaptive",
         }
     }
     /// Label in tables and legends (the paper's "Even", "Opt.").
@@ -222,11 +226,12 @@ impl Method {
             Method::Even => "Even",
             Method::Optimal => "Opt.",
             Method::Loso => "LOSO",
+            Method::Adaptive => "Adaptive",
         }
     }
 }
 
-/// MAEs per method: `mae.{uncalibrated, even, optimal, loso}`.
+/// MAEs per method: `mae.{uncalibrated, even, optimal, loso, adaptive}`.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct MaeByMethod {
@@ -234,6 +239,7 @@ pub struct MaeByMethod {
     pub even: Metrics,
     pub optimal: Metrics,
     pub loso: Metrics,
+    pub adaptive: Metrics,
 }
 
 impl MaeByMethod {
@@ -244,6 +250,7 @@ impl MaeByMethod {
             Method::Even => &self.even,
             Method::Optimal => &self.optimal,
             Method::Loso => &self.loso,
+            Method::Adaptive => &self.adaptive,
         }
     }
     /// Percent changes of the calibrated methods against the uncalibrated MAEs.
@@ -252,17 +259,19 @@ impl MaeByMethod {
             even: Metrics::pct_change(&self.uncalibrated, &self.even),
             optimal: Metrics::pct_change(&self.uncalibrated, &self.optimal),
             loso: Metrics::pct_change(&self.uncalibrated, &self.loso),
+            adaptive: Metrics::pct_change(&self.uncalibrated, &self.adaptive),
         }
     }
 }
 
-/// Percent changes per calibrated method: `pct_change.{even, optimal, loso}` (%).
+/// Percent changes per calibrated method: `pct_change.{even, optimal, loso, adaptive}` (%).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PctByMethod {
     pub even: Metrics,
     pub optimal: Metrics,
     pub loso: Metrics,
+    pub adaptive: Metrics,
 }
 
 impl PctByMethod {
@@ -273,6 +282,7 @@ impl PctByMethod {
             Method::Even => Some(&self.even),
             Method::Optimal => Some(&self.optimal),
             Method::Loso => Some(&self.loso),
+            Method::Adaptive => Some(&self.adaptive),
         }
     }
 }
@@ -497,6 +507,26 @@ pub struct Summary {
     pub pinch: Pinch,
     /// Wall time per stage (s).
     pub timings_s: BTreeMap<String, f64>,
+    /// Beyond the paper: the adaptive method's settings, observability and filter states.
+    #[serde(default)]
+    pub adaptive: AdaptiveSummary,
+}
+
+/// The adaptive method's block of the summary (`crate::adapt`, `study::adaptive`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveSummary {
+    pub settings: crate::settings::AdaptSettings,
+    pub subjects: Vec<AdaptiveSubject>,
+}
+
+/// One subject's observability rows and end-of-trial filter states.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveSubject {
+    pub id: String,
+    pub observability: Vec<super::adaptive::Observability>,
+    pub states: ByDigit<Vec<super::adaptive::TrialState>>,
 }
 
 /// One subject's inputs to [`Summary::from_parts`].
@@ -524,6 +554,7 @@ pub struct StudyParts {
     pub trajectories: Trajectories,
     pub pinch: Pinch,
     pub timings_s: BTreeMap<String, f64>,
+    pub adaptive: AdaptiveSummary,
 }
 
 /// Relative agreement used by [`Summary::check`] for derived numbers.
@@ -584,6 +615,7 @@ impl Summary {
             trajectories: parts.trajectories,
             pinch: parts.pinch,
             timings_s: parts.timings_s,
+            adaptive: parts.adaptive,
         };
         summary.check().map_err(|m| Error::Usage(format!("summary from the study stages: {m}")))?;
         Ok(summary)
@@ -711,6 +743,7 @@ pub fn cohort_of(subjects: &[SubjectSummary]) -> Cohort {
         even: m(|x| &x.even),
         optimal: m(|x| &x.optimal),
         loso: m(|x| &x.loso),
+        adaptive: m(|x| &x.adaptive),
     };
     Cohort {
         hand_length_cm: mean(subjects.iter().map(|s| s.hand_length_cm)),

@@ -65,6 +65,7 @@ fn settings(samples: usize) -> StudySettings {
         weight_range: [0.0, 10.0],
         subjects: None,
         calibration: CalibrationSettings::default(),
+        adapt: Default::default(),
     }
 }
 

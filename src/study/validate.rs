@@ -7,6 +7,7 @@
 //! the Avg row is the percent change of the cohort-mean MAEs (not the mean of the rows).
 //! All methods use the subject's thumb L2 (a subject constant, not a virtual link).
 
+use super::adaptive::{Observability, TrialState};
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
 use super::search::{check_subject, l2_for, select};
@@ -30,6 +31,8 @@ pub struct MethodMae {
     pub even: Mae,
     pub optimal: Mae,
     pub loso: Mae,
+    /// Beyond the paper: the optimal calibration followed online (`crate::adapt`).
+    pub adaptive: Mae,
 }
 
 /// Percent change relative to uncalibrated per calibrated method.
@@ -38,6 +41,7 @@ pub struct MethodPercent {
     pub even: Mae,
     pub optimal: Mae,
     pub loso: Mae,
+    pub adaptive: Mae,
 }
 
 impl MethodMae {
@@ -46,6 +50,7 @@ impl MethodMae {
             even: Mae::pct_change(&self.uncalibrated, &self.even),
             optimal: Mae::pct_change(&self.uncalibrated, &self.optimal),
             loso: Mae::pct_change(&self.uncalibrated, &self.loso),
+            adaptive: Mae::pct_change(&self.uncalibrated, &self.adaptive),
         }
     }
 }
@@ -73,6 +78,12 @@ pub struct SubjectValidation {
     pub calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>>,
     /// Tracking frames whose linkage did not close, per method, summed over digits.
     pub frames_not_closed: BTreeMap<String, usize>,
+    /// The adaptive filter's state at the end of each trial, per digit.
+    #[serde(default)]
+    pub adaptive_states: BTreeMap<String, Vec<TrialState>>,
+    /// Observability of the links from the redundant residuals (per digit, task, phase).
+    #[serde(default)]
+    pub observability: Vec<Observability>,
 }
 
 /// The validation stage's output.
@@ -134,6 +145,8 @@ pub fn run_validate(
             let mut mae = MethodMae::default();
             let mut calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>> = BTreeMap::new();
             let mut not_closed: BTreeMap<String, usize> = BTreeMap::new();
+            let mut adaptive_states = BTreeMap::new();
+            let mut observability = Vec::new();
             for d in SCORED_DIGITS {
                 let m = device.digit(d).map_err(Error::Usage)?;
                 let aw = &average.weights[d];
@@ -173,6 +186,13 @@ pub fn run_validate(
                         _ => &mut mae.loso,
                     };
                     put(slot, d, &e);
+                    if name == "optimal" {
+                        let run = super::adaptive::run(m, s, &links, l2, &seg, &settings.adapt)?;
+                        *not_closed.entry("adaptive".to_string()).or_default() += run.errors.frames_not_closed;
+                        put(&mut mae.adaptive, d, &run.errors);
+                        adaptive_states.insert(d.to_string(), run.states);
+                        observability.extend(super::adaptive::observability_of(m, s, &links, l2, &settings.adapt));
+                    }
                 }
             }
             Ok(SubjectValidation {
@@ -183,6 +203,8 @@ pub fn run_validate(
                 mae,
                 calibrations,
                 frames_not_closed: not_closed,
+                adaptive_states,
+                observability,
             })
         })
         .collect();
@@ -192,6 +214,7 @@ pub fn run_validate(
         even: Mae::mean(subjects_out.iter().map(|s| &s.mae.even)),
         optimal: Mae::mean(subjects_out.iter().map(|s| &s.mae.optimal)),
         loso: Mae::mean(subjects_out.iter().map(|s| &s.mae.loso)),
+        adaptive: Mae::mean(subjects_out.iter().map(|s| &s.mae.adaptive)),
     };
     let n = subjects_out.len().max(1) as f64;
     Ok(ValidationResults {

@@ -1,0 +1,157 @@
+//! Beyond the paper: the adaptive method's tables — the observability of the links from
+//! the redundant residuals (`adaptive_observability`) and the adaptive MAE beside the
+//! static optimal-weight calibration per subject (`adaptive_mae`).
+
+use super::tables::{Cell, Column, Table};
+use crate::calibrate::diagnostics::describe;
+use crate::study::adaptive::{Observability, UNDETERMINED_MM};
+use crate::study::summary::{Method, Metric, Summary};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn link_names(digit: &str) -> &'static [&'static str] {
+    if digit == "thumb" {
+        &["x1", "y1", "x2", "y2", "x3", "y3", "x4", "y4"]
+    } else {
+        &["x1", "y1", "x2", "y2", "x3", "y3"]
+    }
+}
+
+/// Observability per digit, task and phase: medians over subjects of the per-window
+/// standard deviations (1-s windows, the filter's weighting).
+pub fn observability(s: &Summary) -> Table {
+    let mut columns = vec![
+        Column::text("Digit", "digit"),
+        Column::text("Task", "task"),
+        Column::text("Phase", "phase"),
+        Column::num("Windows", "windows", 0),
+    ];
+    columns.push(Column { group: "v1 (x1, y1), mm per 1-s window".into(), ..Column::num("best", "v1_best_sd_mm", 2) });
+    columns
+        .push(Column { group: "v1 (x1, y1), mm per 1-s window".into(), ..Column::num("worst", "v1_worst_sd_mm", 2) });
+    columns.push(Column::text("worst v1 direction", "v1_worst_direction"));
+    for k in 0..4 {
+        columns.push(Column {
+            group: "all links, mm per 1-s window".into(),
+            ..Column::num(&format!("σ{}", k + 1), &format!("all_sd{}_mm", k + 1), 2)
+        });
+    }
+    columns.push(Column::text("best-determined direction (all links)", "best_direction"));
+    let mut keys: Vec<(String, String, String)> = Vec::new();
+    for sub in &s.adaptive.subjects {
+        for o in &sub.observability {
+            let k = (o.digit.clone(), format!("{:?}", o.task), o.phase.clone());
+            if !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+    }
+    let rows = keys
+        .iter()
+        .map(|(d, t, p)| {
+            let obs: Vec<&Observability> = s
+                .adaptive
+                .subjects
+                .iter()
+                .flat_map(|x| x.observability.iter())
+                .filter(|o| &o.digit == d && &format!("{:?}", o.task) == t && &o.phase == p)
+                .collect();
+            let col = |f: &dyn Fn(&Observability) -> f64| median(obs.iter().map(|o| f(o)).collect());
+            let mut r: Vec<Cell> = vec![
+                d.as_str().into(),
+                task_name(t).into(),
+                p.as_str().into(),
+                (obs.iter().map(|o| o.windows).sum::<usize>() as f64).into(),
+                col(&|o| o.adapted_sd_mm.first().copied().unwrap_or(f64::NAN)).into(),
+                col(&|o| o.adapted_sd_mm.last().copied().unwrap_or(f64::NAN)).into(),
+            ];
+            let wd = mean_direction(obs.iter().map(|o| o.weakest_adapted_direction.as_slice()));
+            r.push(describe(&wd, &["x1", "y1"]).into());
+            for k in 0..4 {
+                let v = col(&|o| o.all_sd_mm.get(k).copied().unwrap_or(f64::NAN));
+                r.push(if v >= UNDETERMINED_MM { f64::INFINITY.into() } else { v.into() });
+            }
+            let bd = mean_direction(obs.iter().map(|o| o.best_direction.as_slice()));
+            r.push(describe(&bd, link_names(d)).into());
+            r
+        })
+        .collect();
+    Table {
+        title: "Observability of the links from the redundant residuals (twin, synthetic subjects)".into(),
+        columns,
+        rows,
+        footer: vec![],
+    }
+}
+
+fn task_name(debug: &str) -> &'static str {
+    match debug {
+        "ThumbFlexion" => "thumb flexion",
+        "IndexMcp" => "index MCP",
+        _ => "index MCP+PIP",
+    }
+}
+
+/// The mean of unit directions after aligning their signs with the first, scaled so the
+/// largest |component| is 1.
+fn mean_direction<'a>(dirs: impl Iterator<Item = &'a [f64]>) -> Vec<f64> {
+    let mut acc: Vec<f64> = Vec::new();
+    for d in dirs {
+        if acc.is_empty() {
+            acc = vec![0.0; d.len()];
+        }
+        let dot: f64 = acc.iter().zip(d).map(|(a, b)| a * b).sum();
+        let s = if dot < 0.0 { -1.0 } else { 1.0 };
+        for (a, b) in acc.iter_mut().zip(d) {
+            *a += s * b;
+        }
+    }
+    let m = acc.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if m > 0.0 {
+        let k = acc.iter().position(|x| x.abs() >= 0.05 * m).unwrap_or(0);
+        let s = if acc[k] < 0.0 { -1.0 } else { 1.0 };
+        acc.iter_mut().for_each(|x| *x *= s / m);
+    }
+    acc
+}
+
+/// Per subject: Opt. and Adaptive MAE and the change of Adaptive against Opt. (%), with
+/// the cohort means and the change of the means as footer.
+pub fn mae(s: &Summary) -> Table {
+    let mut columns = vec![Column::text("Subject", "subject")];
+    for k in Metric::ALL {
+        let g = format!("{} ({})", k.label(), k.unit());
+        columns.push(Column { group: g.clone(), ..Column::num("Opt.", &format!("{}_optimal", k.key()), 2) });
+        columns.push(Column { group: g.clone(), ..Column::num("Adapt.", &format!("{}_adaptive", k.key()), 2) });
+        columns.push(Column { group: g, ..Column::pct("", "Δ %", &format!("{}_change_pct", k.key())) });
+    }
+    let row = |id: &str, mae: &crate::study::summary::MaeByMethod| {
+        let mut r: Vec<Cell> = vec![id.into()];
+        for k in Metric::ALL {
+            let (o, a) = (mae.get(Method::Optimal).get(k), mae.get(Method::Adaptive).get(k));
+            r.push(o.into());
+            r.push(a.into());
+            r.push((100.0 * (o - a) / o).into());
+        }
+        r
+    };
+    Table {
+        title: "Adaptive (v1 followed online) vs static Opt. calibration, MAE per subject (twin, synthetic subjects)"
+            .into(),
+        columns,
+        rows: s.subjects.iter().map(|x| row(&x.id, &x.mae)).collect(),
+        footer: vec![row("Mean", &s.cohort.mae)],
+    }
+}
