@@ -52,6 +52,14 @@ enum Command {
         /// Live input (`-`): stop at the first bad row instead of skipping it with a warning.
         #[arg(long)]
         strict: bool,
+        /// Follow strap slippage online: adapt v1 from the redundant sensors (needs a links
+        /// file from `calibrate`); adds the adapted links and their sd per digit.
+        #[arg(long)]
+        adapt: bool,
+        /// With --adapt: tracking trials recorded since the calibration (each adds one
+        /// slippage step to the prior's variance).
+        #[arg(long, default_value_t = 1.0)]
+        adapt_trials: f64,
     },
     /// Calibrate the virtual links from the two protocol recordings of one donning (SPEC §3).
     Calibrate {
@@ -262,8 +270,13 @@ enum Command {
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
     match cmd {
-        Command::Track { device, links, input, out, strict } => {
-            let stats = exocal::track::run(&device, &links, &input, &out, strict)?;
+        Command::Track { device, links, input, out, strict, adapt, adapt_trials } => {
+            if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
+                return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
+            }
+            let settings = exocal::settings::AdaptSettings::default();
+            let adapt = adapt.then_some((&settings, adapt_trials));
+            let stats = exocal::track::run_adapt(&device, &links, &input, &out, strict, adapt)?;
             if let Some(n) = &stats.notice {
                 info!("{n}");
             }

@@ -443,7 +443,7 @@ impl Default for AdaptSettings {
             step_interval_s: 6.5,
             prior_sd_mm: 0.5,
             residual_sd_deg: [1.0, 1.0],
-            residual_correlation_s: 1.0,
+            residual_correlation_s: 2.0,
             gate_sigma: 6.0,
             pose_margin_deg: 0.0,
         }

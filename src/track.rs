@@ -22,15 +22,23 @@
 //! the row being written, so FILE always ends with a complete row (exit status 128 + the
 //! signal number, as a shell reports a signal).
 //!
+//! With `--adapt` (beyond the paper) each digit's rows go through a [`crate::adapt`]
+//! filter that follows v1 from the redundant residuals: the joint angles, tips and
+//! residuals are those of the adapted links, and per digit four columns follow
+//! `<d>_closed`: `<d>_x1_mm, <d>_y1_mm` (the adapted links) and `<d>_x1_sd_mm,
+//! <d>_y1_sd_mm` (their standard deviations). Constant memory, bounded work per row.
+//!
 //! A digit of the recording that the links file lacks is not tracked; the notice says so.
 //! The links file must be made for the `--device` (its `device` name).
 
+use crate::adapt::{Adapter, Baseline};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::geometry::wrap;
 use crate::links::{DigitLinks, LinksFile};
 use crate::model::DigitModel;
 use crate::recording::{push_f64, row_sensors, DigitColumns, ExoReader};
+use crate::settings::AdaptSettings;
 use std::io::{BufRead, Write};
 use std::path::Path;
 
@@ -54,6 +62,7 @@ struct Tracked<'a> {
     model: &'a DigitModel,
     links: &'a DigitLinks,
     cols: DigitColumns,
+    adapter: Option<Adapter<'a>>,
 }
 
 /// The output header for the tracked digits.
@@ -69,6 +78,15 @@ fn header(tracked: &[Tracked]) -> String {
             h.push_str(&format!(",{d}_{s}_res_deg"));
         }
         h.push_str(&format!(",{d}_closed"));
+        if let Some(a) = &t.adapter {
+            let names = t.model.kind.link_names();
+            for i in a.adapted() {
+                h.push_str(&format!(",{d}_{}_mm", names[*i]));
+            }
+            for i in a.adapted() {
+                h.push_str(&format!(",{d}_{}_sd_mm", names[*i]));
+            }
+        }
     }
     h.push('\n');
     h
@@ -87,6 +105,57 @@ pub fn track_stream<R: BufRead, W: Write>(
     flush_each_row: bool,
     strict: bool,
 ) -> Result<TrackStats> {
+    track_stream_adapt(device, links, input, input_name, output, output_name, flush_each_row, strict, None)
+}
+
+/// The adaptive filter of one digit from its links file entry: the residual baseline
+/// (`adapt_baseline`, written by `calibrate`) and the calibration's standard errors of
+/// the adapted links (`identifiability.standard_errors_mm`, else the settings' prior).
+fn adapter_for<'a>(
+    model: &'a DigitModel,
+    dl: &'a DigitLinks,
+    settings: &AdaptSettings,
+    trials: f64,
+    links_name: &Path,
+) -> Result<Adapter<'a>> {
+    let d = &model.name;
+    let baseline: Baseline = match dl.extra.get("adapt_baseline") {
+        Some(v) => serde_json::from_value(v.clone())
+            .map_err(|e| Error::bad_input(links_name, format!("digit '{d}': key adapt_baseline: {e}")))?,
+        None => {
+            return Err(Error::bad_input(
+                links_name,
+                format!("digit '{d}': --adapt needs the key adapt_baseline, which `exocal calibrate` writes"),
+            ))
+        }
+    };
+    let idx = crate::adapt::adapted_indices(model, &settings.links).map_err(Error::Usage)?;
+    let se: Option<Vec<f64>> = dl
+        .extra
+        .get("identifiability")
+        .and_then(|i| i.get("standard_errors_mm"))
+        .and_then(|v| serde_json::from_value(v.clone()).ok());
+    let prior: Vec<f64> = idx
+        .iter()
+        .map(|&i| se.as_ref().and_then(|s| s.get(i).copied()).filter(|x| x.is_finite()).unwrap_or(settings.prior_sd_mm))
+        .collect();
+    Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings).map_err(Error::Usage)
+}
+
+/// [`track_stream`] with an optional online adaptation of the links (`--adapt`): the
+/// filter's settings, the tracking trials since calibration and the links file's name.
+#[allow(clippy::too_many_arguments)]
+pub fn track_stream_adapt<R: BufRead, W: Write>(
+    device: &Device,
+    links: &LinksFile,
+    input: R,
+    input_name: &Path,
+    output: &mut W,
+    output_name: &Path,
+    flush_each_row: bool,
+    strict: bool,
+    adapt: Option<(&AdaptSettings, f64, &Path)>,
+) -> Result<TrackStats> {
     let tolerant = flush_each_row && !strict;
     let mut reader = ExoReader::new(input, device, input_name)?;
     let schema = reader.schema().clone();
@@ -99,7 +168,11 @@ pub fn track_stream<R: BufRead, W: Write>(
                 format!("line 1: the links file has digit '{name}' but the recording has no '{name}_*' columns"),
             )
         })?;
-        tracked.push(Tracked { model, links: dl, cols });
+        let adapter = match adapt {
+            Some((settings, trials, links_name)) => Some(adapter_for(model, dl, settings, trials, links_name)?),
+            None => None,
+        };
+        tracked.push(Tracked { model, links: dl, cols, adapter });
     }
     let untracked: Vec<&str> =
         schema.digits.iter().map(|d| d.name.as_str()).filter(|d| !links.digits.contains_key(*d)).collect();
@@ -136,9 +209,13 @@ pub fn track_stream<R: BufRead, W: Write>(
         line.clear();
         push_f64(&mut line, row[schema.time]);
         let mut all_closed = true;
-        for t in &tracked {
+        let time = row[schema.time];
+        for t in tracked.iter_mut() {
             let s = row_sensors(row, &t.cols);
-            let f = t.model.forward(&t.links.links_mm, t.links.segments_mm[1], &s);
+            let f = match t.adapter.as_mut() {
+                Some(a) => a.step(time, &s).forward,
+                None => t.model.forward(&t.links.links_mm, t.links.segments_mm[1], &s),
+            };
             for j in 0..t.model.kind.n_joints() {
                 line.push(b',');
                 push_f64(&mut line, f.theta[j].to_degrees());
@@ -154,6 +231,17 @@ pub fn track_stream<R: BufRead, W: Write>(
             push_f64(&mut line, wrap(f.delta_hat[1] - s.delta2).to_degrees());
             line.extend_from_slice(if f.closed { b",1" } else { b",0" });
             all_closed &= f.closed;
+            if let Some(a) = &t.adapter {
+                let (_, sd) = a.offset_and_sd();
+                for i in a.adapted() {
+                    line.push(b',');
+                    push_f64(&mut line, a.links()[*i]);
+                }
+                for k in 0..a.n_adapted() {
+                    line.push(b',');
+                    push_f64(&mut line, sd[k]);
+                }
+            }
         }
         line.push(b'\n');
         output.write_all(&line).map_err(io)?;
@@ -169,6 +257,20 @@ pub fn track_stream<R: BufRead, W: Write>(
 
 /// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-] [--strict]`.
 pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str, strict: bool) -> Result<TrackStats> {
+    run_adapt(device_path, links_path, input, output, strict, None)
+}
+
+/// [`run`], with `--adapt` when `adapt` holds the filter's settings and the tracking
+/// trials recorded since the calibration (`--adapt-trials`).
+pub fn run_adapt(
+    device_path: &Path,
+    links_path: &Path,
+    input: &str,
+    output: &str,
+    strict: bool,
+    adapt: Option<(&AdaptSettings, f64)>,
+) -> Result<TrackStats> {
+    let adapt = adapt.map(|(a, k)| (a, k, links_path));
     let device = Device::load(device_path)?;
     let links = LinksFile::load(links_path, &device)?;
     let stream = input == "-";
@@ -177,15 +279,15 @@ pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str, str
         if output == "-" {
             let stdout = std::io::stdout();
             let mut w = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
-            track_stream(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict)
+            track_stream_adapt(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict, adapt)
         } else if stream {
             let out_path = Path::new(output);
             let mut w = crate::util::LiveFile::create(out_path)?;
-            track_stream(&device, &links, rd, in_name, &mut w, out_path, true, strict)
+            track_stream_adapt(&device, &links, rd, in_name, &mut w, out_path, true, strict, adapt)
         } else {
             let out_path = Path::new(output);
             let mut f = crate::util::AtomicFile::create(out_path)?;
-            let stats = track_stream(&device, &links, rd, in_name, f.writer(), out_path, false, strict)?;
+            let stats = track_stream_adapt(&device, &links, rd, in_name, f.writer(), out_path, false, strict, adapt)?;
             f.commit()?;
             Ok(stats)
         }

@@ -40,8 +40,11 @@ use serde::{Deserialize, Serialize};
 pub struct Baseline {
     pub offset_rad: [f64; 2],
     pub slope: [f64; 2],
-    /// Range of each modelled joint over the calibration recordings \[rad\]: the poses
-    /// the baseline was learnt on (rows outside it, widened by the margin, do not update).
+    /// Range of each modelled joint's estimate over the calibration recordings \[rad\]:
+    /// the poses the baseline was learnt on. A row updates only where every joint
+    /// estimate lies within its range widened by the margin and by two standard
+    /// deviations of the estimate due to the adapted links' uncertainty (slippage shifts
+    /// the estimates too).
     pub joint_range_rad: [[f64; 2]; 3],
 }
 
@@ -67,9 +70,9 @@ impl Baseline {
             if !f.closed {
                 continue;
             }
-            for (r, th) in range.iter_mut().zip(&f.theta) {
-                r[0] = r[0].min(*th);
-                r[1] = r[1].max(*th);
+            for (r, x) in range.iter_mut().zip(f.theta) {
+                r[0] = r[0].min(x);
+                r[1] = r[1].max(x);
             }
             let t = f.theta[slot];
             let r = [wrap(f.delta_hat[0] - s.delta1), wrap(f.delta_hat[1] - s.delta2)];
@@ -94,13 +97,11 @@ impl Baseline {
         b
     }
 
-    /// Whether a pose lies within the calibrated joint ranges widened by `margin` \[rad\].
+    /// Whether joint `j`'s estimate lies within its calibrated range widened by `margin` \[rad\].
     #[inline]
-    pub fn covers(&self, theta: &[f64; 3], n_joints: usize, margin: f64) -> bool {
-        (0..n_joints).all(|j| {
-            let [lo, hi] = self.joint_range_rad[j];
-            theta[j] >= lo - margin && theta[j] <= hi + margin
-        })
+    pub fn covers(&self, j: usize, theta: f64, margin: f64) -> bool {
+        let [lo, hi] = self.joint_range_rad[j];
+        theta >= lo - margin && theta <= hi + margin
     }
 
     /// The baseline residual at a pose.
@@ -272,9 +273,13 @@ impl<'a> Adapter<'a> {
         if !f.closed {
             return false;
         }
-        let theta = [f.theta[0].re(), f.theta[1].re(), f.theta[2].re()];
-        if !self.baseline.covers(&theta, self.model.kind.n_joints(), self.margin) {
-            return false;
+        for j in 0..self.model.kind.n_joints() {
+            let g = f.theta[j].eps.clone().unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
+            let g = Vector2::new(g[0], g[1]);
+            let sd = (g.transpose() * self.p * g)[0].max(0.0).sqrt();
+            if !self.baseline.covers(j, f.theta[j].re(), self.margin + 2.0 * sd) {
+                return false;
+            }
         }
         let b = self.baseline.at(f.theta[mcp_slot(self.model.kind)].re());
         let meas = [s.delta1, s.delta2];

@@ -161,6 +161,10 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         extra.insert("prior".into(), serde_json::to_value(&prior).unwrap_or_default());
         extra.insert("identifiability".into(), serde_json::to_value(&ident).unwrap_or_default());
         extra.insert("checks_failed".into(), serde_json::to_value(&failed).unwrap_or_default());
+        // The residual the calibrated links leave on these recordings: `track --adapt` follows
+        // only the change from it (crate::adapt).
+        let baseline = crate::adapt::Baseline::fit(model, &cal.links_mm, l2, &data);
+        extra.insert("adapt_baseline".into(), serde_json::to_value(baseline).unwrap_or_default());
         summary.push(DigitSummary {
             digit: digit.clone(),
             cost: cal.solve.cost,
