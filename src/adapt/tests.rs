@@ -3,8 +3,118 @@
 use super::*;
 use crate::calibrate::{calibrate_digit, CalibrationSettings};
 use crate::device::Device;
-use crate::protocol::SubjectData;
+use crate::protocol::{CalibrationData, SubjectData, TrackingTrial};
 use std::path::Path;
+
+fn twin_device() -> Device {
+    crate::calibrate::tests::twin_device()
+}
+
+/// Noise-free synthetic donning of `digit`: the protocol at the true links, then an MCP
+/// flexion trial (task ii, inside the calibrated poses) at the true links with v1 slipped.
+fn slipped(digit: &str, slip: [f64; 2]) -> (Device, Vec<f64>, f64, CalibrationData, Vec<TrackingTrial>) {
+    use crate::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
+    let dev = twin_device();
+    let m = dev.digit(digit).unwrap().clone();
+    let seg = m.nominal_segments;
+    let links = m.nominal_links.clone();
+    let pert = Perturbation { flat_offset: [0.0; 3], coflex: 0.0, noise_rad: 0.0, seed: 1 };
+    let cal = protocol(&m, &links, seg[1], &ProtocolShape::for_kind(m.kind), &pert).unwrap();
+    let mut moved = links.clone();
+    moved[0] += slip[0];
+    moved[1] += slip[1];
+    let trials = tracking_trials(&m, &moved, seg[1], &seg, 1, 4.0, 120.0).unwrap();
+    (dev, links, seg[1], cal, trials)
+}
+
+#[test]
+fn the_filter_finds_a_slip_of_v1_from_the_redundant_sensors_alone() {
+    let settings = AdaptSettings::default();
+    for (digit, slip) in [("index", [1.5, -1.0]), ("thumb", [-1.0, 0.8])] {
+        let (dev, links, l2, cal, mut trials) = slipped(digit, slip);
+        if digit == "thumb" {
+            // The thumb task flexes the IP beyond the calibrated poses (the gate holds the
+            // state there): follow the thumb at rest, where both directions are seen.
+            let m = dev.digit(digit).unwrap();
+            let mut moved = links.clone();
+            moved[0] += slip[0];
+            moved[1] += slip[1];
+            let th = crate::calibrate::synthetic::flat_pose(m);
+            let s = m.inverse(&moved, l2, &th).unwrap();
+            let t = &mut trials[0];
+            t.sensors.iter_mut().for_each(|x| *x = s);
+            t.mocap_theta.iter_mut().for_each(|x| *x = th);
+        }
+        let m = dev.digit(digit).unwrap();
+        let base = Baseline::fit(m, &links, l2, &cal);
+        // Noise-free data at the calibrated links: no residual to learn.
+        assert!(base.offset_rad.iter().chain(&base.slope).all(|x| x.abs() < 1e-9), "{digit}: {base:?}");
+        let mut ad = Adapter::new(m, &links, l2, base, &[0.3, 0.3], 4.0, &settings).unwrap();
+        let t = &trials[0];
+        let mut first_err = None;
+        let mut last_err = 0.0;
+        for (s, (&time, th)) in t.sensors.iter().zip(t.time_s.iter().zip(&t.mocap_theta)) {
+                let f = ad.step(time, s).forward;
+            let e = (f.theta[1] - th[1]).abs().to_degrees();
+            first_err.get_or_insert(e);
+            last_err = e;
+        }
+        let (a, sd) = ad.offset_and_sd();
+        assert!((a[0] - slip[0]).abs() < 0.1 && (a[1] - slip[1]).abs() < 0.1, "{digit}: estimate {a:?}, slip {slip:?}");
+        assert!(sd[0] < 0.5 && sd[1] < 0.5, "{digit}: sd {sd:?}");
+        assert!(last_err < 0.1 && first_err.unwrap() > 5.0 * last_err, "{digit}: {first_err:?} → {last_err}");
+        let (rows, updates) = ad.counts();
+        assert_eq!(rows, t.sensors.len());
+        assert!(updates > rows / 2, "{digit}: {updates} of {rows} rows updated");
+    }
+}
+
+#[test]
+fn without_slip_the_filter_stays_at_the_calibration() {
+    let settings = AdaptSettings::default();
+    let (dev, links, l2, cal, trials) = slipped("index", [0.0, 0.0]);
+    let m = dev.digit("index").unwrap();
+    let base = Baseline::fit(m, &links, l2, &cal);
+    let mut ad = Adapter::new(m, &links, l2, base, &[0.3, 0.3], 4.0, &settings).unwrap();
+    for (s, &time) in trials[0].sensors.iter().zip(&trials[0].time_s) {
+        ad.step(time, s);
+    }
+    let (a, _) = ad.offset_and_sd();
+    assert!(a[0].abs() < 1e-6 && a[1].abs() < 1e-6, "{a:?}");
+}
+
+#[test]
+fn the_prior_and_process_noise_follow_the_slippage_model() {
+    let settings = AdaptSettings::default();
+    let (dev, links, l2, _, _) = slipped("index", [0.0, 0.0]);
+    let m = dev.digit("index").unwrap();
+    let mut ad = Adapter::new(m, &links, l2, Baseline::default(), &[0.3, 0.4], 2.0, &settings).unwrap();
+    let (_, sd) = ad.offset_and_sd();
+    assert!((sd[0] - (0.09f64 + 2.0 * 0.49).sqrt()).abs() < 1e-12);
+    assert!((sd[1] - (0.16f64 + 2.0 * 0.49).sqrt()).abs() < 1e-12);
+    ad.new_recording(3.0, &settings);
+    let (_, sd) = ad.offset_and_sd();
+    assert!((sd[0] - (0.09f64 + 5.0 * 0.49).sqrt()).abs() < 1e-12);
+    // A reading far outside the calibrated poses never updates, but time adds σ²·dt/T.
+    let far = m.inverse(&links, l2, &[1.2, 1.3]).unwrap();
+    ad.step(0.0, &far);
+    let r = ad.step(0.5, &far);
+    assert!(!r.updated);
+    let (a, sd) = ad.offset_and_sd();
+    assert_eq!(a, [0.0, 0.0]);
+    assert!((sd[0] - (0.09f64 + 5.0 * 0.49 + 0.49 * 0.5 / 6.5).sqrt()).abs() < 1e-9, "{sd:?}");
+}
+
+#[test]
+fn adapted_links_are_named_by_the_settings() {
+    let dev = twin_device();
+    let m = dev.digit("thumb").unwrap();
+    assert_eq!(adapted_indices(m, &["x1".into(), "y1".into()]).unwrap(), vec![0, 1]);
+    assert_eq!(adapted_indices(m, &["y4".into()]).unwrap(), vec![7]);
+    let e = adapted_indices(m, &["z9".into()]).unwrap_err();
+    assert!(e.contains("no link 'z9'"), "{e}");
+    assert!(adapted_indices(m, &[]).is_err());
+}
 
 fn mae_trial(m: &DigitModel, seg: &[f64; 3], t: &crate::protocol::TrackingTrial, f: &[Forward<f64>]) -> [f64; 3] {
     let slots = crate::study::evaluate::evaluated_slots(m.kind);
