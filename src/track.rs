@@ -75,9 +75,24 @@ fn header(tracked: &[Tracked]) -> String {
 }
 
 /// Track a stream: read rows from `input`, write rows to `output`. `input_name` names
-/// the input in messages. With `flush_each_row` (live input), every row is flushed as
-/// written, and a bad row is skipped with a warning unless `strict` (module docs).
+/// the input in messages. With `flush_each_row`, every row is flushed as written. Every
+/// bad row is an error (see [`track_stream_live`] for the tolerant policy).
 pub fn track_stream<R: BufRead, W: Write>(
+    device: &Device,
+    links: &LinksFile,
+    input: R,
+    input_name: &Path,
+    output: &mut W,
+    output_name: &Path,
+    flush_each_row: bool,
+) -> Result<TrackStats> {
+    track_stream_live(device, links, input, input_name, output, output_name, flush_each_row, true)
+}
+
+/// [`track_stream`] with the live-input policy: with `flush_each_row` (live input) a bad
+/// row is skipped with a warning unless `strict` (module docs).
+#[allow(clippy::too_many_arguments)]
+pub fn track_stream_live<R: BufRead, W: Write>(
     device: &Device,
     links: &LinksFile,
     input: R,
@@ -177,15 +192,15 @@ pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str, str
         if output == "-" {
             let stdout = std::io::stdout();
             let mut w = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
-            track_stream(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict)
+            track_stream_live(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict)
         } else if stream {
             let out_path = Path::new(output);
             let mut w = crate::util::LiveFile::create(out_path)?;
-            track_stream(&device, &links, rd, in_name, &mut w, out_path, true, strict)
+            track_stream_live(&device, &links, rd, in_name, &mut w, out_path, true, strict)
         } else {
             let out_path = Path::new(output);
             let mut f = crate::util::AtomicFile::create(out_path)?;
-            let stats = track_stream(&device, &links, rd, in_name, f.writer(), out_path, false, strict)?;
+            let stats = track_stream_live(&device, &links, rd, in_name, f.writer(), out_path, false, strict)?;
             f.commit()?;
             Ok(stats)
         }
