@@ -1,15 +1,23 @@
-//! The BUILD artifacts that `ingest` writes and `sync` and the study read (SPEC.md §6, §7):
+//! The BUILD artifacts that `ingest` writes and `sync` and the study read (docs/formats.md §6, §7):
 //! their layout, the Parquet tables (polars) and `summary.json`.
 //!
 //! ```text
 //! BUILD/<subject>/summary.json            Summary
-//! BUILD/<subject>/exo/<trial>.parquet     time_s, [sync], <digit>_<sensor>_rad
+//! BUILD/<subject>/exo/<trial>.parquet     time_s, sync (null when not recorded), <digit>_<sensor>_deg
 //! BUILD/<subject>/mocap/<trial>.parquet   time_s (mocap clock), per digit with markers:
-//!                                         <digit>_valid, <digit>_<joint>_rad (finger mcp, pip, dip;
-//!                                         thumb cmc, mcp, ip), <digit>_tip_x_mm, <digit>_tip_y_mm
+//!                                         <digit>_<joint>_deg (finger mcp, pip, dip; thumb cmc,
+//!                                         mcp, ip), <digit>_tip_x_mm, <digit>_tip_y_mm; null where
+//!                                         the markers had a gap
 //! BUILD/<subject>/mocap/<trial>_sync.parquet  time_s (mocap clock), sync_v (raw analog SYNC)
 //! BUILD/<subject>/sync.json               [SyncResult]
 //! ```
+//!
+//! Every float column is nullable: a NaN in memory is a null in the file and back, so a
+//! gap is never a number (docs/formats.md §6). Angles are degrees in the files, as in the
+//! CSVs; [`Table::radians`] reads them for the model. Each file carries key-value
+//! metadata: the tool and its version, the subject, the trial and the units.
+
+pub mod parquet_kv;
 
 use crate::error::{Error, Result};
 use crate::mocap::GapStats;
@@ -83,13 +91,29 @@ pub struct TrialSummary {
     pub gaps: BTreeMap<String, GapStats>,
 }
 
+/// The copy of the device description in `BUILD/<subject>/`.
+pub const DEVICE_FILE: &str = "device.toml";
+
+/// Where a summary's numbers came from: the tool and the sha256 of every input file.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Provenance {
+    /// `exocal <version>`.
+    pub tool: String,
+    /// Input file (relative to the subject folder; `device`, `subject.json`) → sha256 hex.
+    pub inputs_sha256: BTreeMap<String, String>,
+}
+
 /// `BUILD/<subject>/summary.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
+    /// Tool version and input hashes.
+    #[serde(default)]
+    pub provenance: Provenance,
     pub subject: String,
     pub hand_length_cm: f64,
     pub hand_width_cm: f64,
-    /// Device name and the device file ingest validated against.
+    /// Device name and the device file ingest validated against: its copy in the
+    /// subject folder ([`DEVICE_FILE`]), relative to it.
     pub device: String,
     pub device_file: PathBuf,
     /// Segment lengths (L1, L2, L3) per digit \[mm\]: from the static trial (median
@@ -245,6 +269,15 @@ impl Table {
             _ => None,
         })
     }
+    /// A `<name>_deg` column in radians (the files store degrees), or an error naming
+    /// `path` and the column.
+    pub fn radians(&self, name: &str, path: &Path) -> Result<Vec<f64>> {
+        Ok(self.f64(&format!("{name}_deg"), path)?.iter().map(|d| d.to_radians()).collect())
+    }
+    /// Whether each row of a float column holds a value (false: null, a gap).
+    pub fn present(&self, name: &str, path: &Path) -> Result<Vec<bool>> {
+        Ok(self.f64(name, path)?.iter().map(|v| !v.is_nan()).collect())
+    }
     /// A boolean column, or an error naming `path` and the column.
     pub fn bool(&self, name: &str, path: &Path) -> Result<&[bool]> {
         match self.columns.iter().find(|(n, _)| n == name) {
@@ -264,25 +297,28 @@ impl Table {
             .unwrap_or(0)
     }
 
-    /// Write as Parquet, atomically.
-    pub fn write(&self, path: &Path) -> Result<()> {
+    /// Write as Parquet, atomically; NaN floats are written as nulls, `metadata` as the
+    /// file's key-value metadata.
+    pub fn write(&self, path: &Path, metadata: &[(String, String)]) -> Result<()> {
         let cols: Vec<Column> = self
             .columns
             .iter()
             .map(|(n, c)| match c {
-                Col::F64(v) => Column::new(n.as_str().into(), v.as_slice()),
+                Col::F64(v) => {
+                    let opt: Vec<Option<f64>> = v.iter().map(|x| (!x.is_nan()).then_some(*x)).collect();
+                    Column::new(n.as_str().into(), opt)
+                }
                 Col::Bool(v) => Column::new(n.as_str().into(), v.as_slice()),
             })
             .collect();
-        let mut df = DataFrame::new(cols).map_err(|e| Error::bad_input(path, format!("cannot build table: {e}")))?;
-        let mut buf = Vec::new();
-        ParquetWriter::new(&mut buf)
-            .finish(&mut df)
+        let df = DataFrame::new(cols).map_err(|e| Error::bad_input(path, format!("cannot build table: {e}")))?;
+        let buf = crate::artifacts::parquet_kv::encode(df, metadata)
             .map_err(|e| Error::bad_input(path, format!("cannot encode Parquet: {e}")))?;
         crate::util::write_atomic(path, &buf)
     }
 
-    /// Read a Parquet file of float and boolean columns (nulls are refused).
+    /// Read a Parquet file of float and boolean columns (float nulls read as NaN; boolean
+    /// nulls are refused).
     pub fn read(path: &Path) -> Result<Table> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let df = ParquetReader::new(std::io::Cursor::new(bytes))
@@ -295,8 +331,7 @@ impl Table {
             match c.dtype() {
                 DataType::Float64 => {
                     let ca = c.f64().map_err(|e| Error::bad_input(path, e.to_string()))?;
-                    let v: Option<Vec<f64>> = ca.into_iter().collect();
-                    t.push_f64(name.clone(), v.ok_or_else(nulls)?);
+                    t.push_f64(name.clone(), ca.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect());
                 }
                 DataType::Boolean => {
                     let ca = c.bool().map_err(|e| Error::bad_input(path, e.to_string()))?;
@@ -336,10 +371,33 @@ mod tests {
         t.push_f64("time_s", vec![0.0, 0.5, 1.0 / 3.0]);
         t.push_bool("index_valid", vec![true, false, true]);
         t.push_f64("x", vec![-1e-300, 7.25, f64::MAX]);
-        t.write(&p).unwrap();
+        t.write(&p, &[]).unwrap();
         let back = Table::read(&p).unwrap();
         assert_eq!(back, t);
         assert_eq!(back.rows(), 3);
         assert!(back.f64("missing", &p).unwrap_err().to_string().contains("missing column 'missing'"));
+    }
+
+    #[test]
+    fn nan_is_written_as_null_and_metadata_travels_in_the_footer() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.parquet");
+        let mut t = Table::default();
+        t.push_f64("index_mcp_deg", vec![1.5, f64::NAN, -2.0, f64::NAN]);
+        let meta = vec![("exocal.subject".to_string(), "S4".to_string()), ("exocal.units".into(), "deg".into())];
+        t.write(&p, &meta).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        let df = ParquetReader::new(std::io::Cursor::new(bytes.clone())).finish().unwrap();
+        let col = df.column("index_mcp_deg").unwrap();
+        assert_eq!(col.null_count(), 2, "gaps must be nulls in the file");
+        assert_eq!(col.f64().unwrap().get(2), Some(-2.0));
+        let kv = parquet_kv::read_metadata(&bytes).unwrap();
+        for (k, v) in &meta {
+            assert!(kv.iter().any(|(a, b)| a == k && b == v), "{k} missing from {kv:?}");
+        }
+        let back = Table::read(&p).unwrap();
+        let v = back.f64("index_mcp_deg", &p).unwrap();
+        assert!(v[1].is_nan() && v[3].is_nan() && v[0] == 1.5);
+        assert_eq!(back.present("index_mcp_deg", &p).unwrap(), vec![true, false, true, false]);
     }
 }

@@ -1,4 +1,4 @@
-//! Command-line definitions (SPEC.md §7). One library call per subcommand; no science here.
+//! Command-line definitions (docs/formats.md §7). One library call per subcommand; no science here.
 //!
 //! One convention for every command: `-o/--out` names the output (`--output` is an alias),
 //! `-` is standard input or output wherever a single file is read or written, `-q/--quiet`,
@@ -61,7 +61,7 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         adapt_trials: f64,
     },
-    /// Calibrate the virtual links from the two protocol recordings of one donning (SPEC §3).
+    /// Calibrate the virtual links from the two protocol recordings of one donning (docs/protocol.md §3).
     Calibrate {
         /// Device description (TOML).
         #[arg(long)]
@@ -137,7 +137,7 @@ enum Command {
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
-    /// Fingertip sensitivity to each virtual link (SPEC §6, paper Fig. 4).
+    /// Fingertip sensitivity to each virtual link (docs/formats.md §6, paper Fig. 4).
     Sensitivity {
         /// Device description (TOML).
         #[arg(long)]
@@ -185,7 +185,7 @@ enum Command {
         #[arg(long)]
         device: Option<PathBuf>,
     },
-    /// Weight search (SPEC §4): per subject and digit, seeded weight draws scored against mocap.
+    /// Weight search (docs/protocol.md §4): per subject and digit, seeded weight draws scored against mocap.
     Search {
         /// BUILD folder written by `ingest` and `sync`.
         #[arg(long)]
@@ -240,17 +240,19 @@ enum Command {
         #[arg(long, default_value = "reports/summary.json")]
         summary: PathBuf,
     },
-    /// Tables, figures and index.html from the study summary (SPEC §4, §6, §7).
+    /// Tables, figures and index.html from the study summary (docs/protocol.md §4, docs/formats.md §6, §7).
     Report {
         /// Study summary (JSON) written by the study stages.
         #[arg(long, default_value = "reports/summary.json")]
         summary: PathBuf,
-        /// Sensitivity analysis (JSON) from `exocal sensitivity`.
-        #[arg(long, default_value = "reports/sensitivity.json")]
-        sensitivity: PathBuf,
-        /// The paper's published numbers (TOML).
-        #[arg(long, default_value = "pipelines/paper-published.toml")]
-        published: PathBuf,
+        /// Sensitivity analysis (JSON) from `exocal sensitivity` [default: reports/sensitivity.json
+        /// if it exists; else the Fig. 4 section is omitted].
+        #[arg(long)]
+        sensitivity: Option<PathBuf>,
+        /// The paper's published numbers (TOML) [default: pipelines/paper-published.toml if it
+        /// exists; else the comparisons with the paper are omitted].
+        #[arg(long)]
+        published: Option<PathBuf>,
         /// Output folder (tables, figures/, index.html).
         #[arg(short, long, visible_alias = "output", default_value = "reports")]
         out: PathBuf,
@@ -441,7 +443,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {
-            let files = exocal::report::run(&summary, &sensitivity, &out, &published)?;
+            let or_default = |given: Option<PathBuf>, default: &str| {
+                given.or_else(|| Some(PathBuf::from(default)).filter(|p| p.is_file()))
+            };
+            let sensitivity = or_default(sensitivity, "reports/sensitivity.json");
+            let published = or_default(published, "pipelines/paper-published.toml");
+            let files = exocal::report::run(&summary, sensitivity.as_deref(), &out, published.as_deref())?;
             if exocal::progress::verbose() > 0 {
                 for f in &files {
                     eprintln!("{}", f.display());

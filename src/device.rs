@@ -1,4 +1,4 @@
-//! The device description (SPEC.md §2.6, §6): exo link lengths, nominal virtual links,
+//! The device description (docs/model.md §2.6, docs/formats.md §6): exo link lengths, nominal virtual links,
 //! ψ0, the DIP coupling, range of motion, sensor channel names and mechanical ranges.
 //!
 //! Loaded from TOML (`pipelines/devices/*.toml`) and checked once here ("validate at

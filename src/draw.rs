@@ -3,7 +3,7 @@
 //!
 //! The pose is given as joint angles (solved with the inverse model, so the drawing also
 //! shows whether the linkage closes there) or as one row of sensor readings (solved with
-//! the forward model). Points carry SPEC.md's labels: the base joint B (MCP; thumb CMC),
+//! the forward model). Points carry the labels of docs/model.md §2: the base joint B (MCP; thumb CMC),
 //! O, P, J2, R2, A2 and for the thumb J3, R3, A3; the finger is drawn from the
 //! fingertip model with the links file's segment lengths.
 

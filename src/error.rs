@@ -1,4 +1,4 @@
-//! The crate-wide error type and its mapping to exit statuses (SPEC.md §7).
+//! The crate-wide error type and its mapping to exit statuses (docs/formats.md §7).
 //!
 //! Every area has its own `thiserror` enum; this one gathers them so the CLI can map an
 //! error to an exit status: [`Error::CheckFailed`] → 1, everything else (bad input,

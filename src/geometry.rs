@@ -1,4 +1,4 @@
-//! Planar geometry for the digit models (SPEC.md §1): 2-D vectors, the unit vector
+//! Planar geometry for the digit models (docs/model.md §1): 2-D vectors, the unit vector
 //! `e(a)`, angle wrapping and the circle intersection `meet` that every loop uses.
 //!
 //! Everything is generic over [`Real`], so the same code runs on plain `f64` (tracking,
@@ -161,7 +161,7 @@ pub struct Meet<T> {
 }
 
 /// `X = meet(C0, r0, C1, r1)`: the intersection of circles (C0, r0) and (C1, r1) that lies
-/// LEFT of the directed line C0→C1 (SPEC.md §1):
+/// LEFT of the directed line C0→C1 (docs/model.md §1):
 /// `D = |C1 − C0|`, `u = (C1 − C0)/D`, `n = (−u.y, u.x)`,
 /// `s = clamp((r0² − r1² + D²)/(2D), −r0, r0)`, `h = sqrt(r0² − s²)`, `X = C0 + s·u + h·n`.
 ///

@@ -1,9 +1,9 @@
-//! `exocal ingest` (SPEC.md §6): a dataset directory → checked, typed per-trial artifacts
+//! `exocal ingest` (docs/formats.md §6): a dataset directory → checked, typed per-trial artifacts
 //! under `BUILD/<subject>/` ([`crate::artifacts`]).
 //!
 //! Dataset layout (what the twin writes and what a lab provides for its own recordings):
 //! `DIR/<subject>/subject.json` ([`SubjectFile`]) lists the trials, each with an exo CSV
-//! (SPEC.md §7) and a C3D file. Per trial ingest
+//! (docs/formats.md §7) and a C3D file. Per trial ingest
 //! - reads the exo CSV with [`ExoRecording::read`] (schema, strictly increasing time,
 //!   finite values) and checks every sensor against the device's mechanical range;
 //! - reads the C3D, maps our marker names to the file's labels (`marker_map`), refuses a
@@ -31,7 +31,7 @@ use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Gaps up to this many frames are filled (SPEC.md §6).
+/// Gaps up to this many frames are filled (docs/formats.md §6).
 pub const MAX_FILL_FRAMES: usize = 10;
 /// Name of the analog sync channel in the C3D files unless `subject.json` says otherwise.
 pub const DEFAULT_SYNC_CHANNEL: &str = "SYNC";
@@ -355,18 +355,44 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
     }
     for o in &outs {
         let n = &o.summary.name;
-        o.exo.write(&artifacts::exo_path(tmp, n))?;
-        o.mocap.write(&artifacts::mocap_path(tmp, n))?;
+        let meta = |kind: &str, units: &str| -> Vec<(String, String)> {
+            vec![
+                ("exocal.tool".into(), format!("exocal {}", env!("CARGO_PKG_VERSION"))),
+                ("exocal.table".into(), kind.into()),
+                ("exocal.subject".into(), sf.subject.clone()),
+                ("exocal.trial".into(), n.clone()),
+                ("exocal.units".into(), units.into()),
+                ("exocal.nulls".into(), "null = not recorded (exo sync) or a mocap gap".into()),
+            ]
+        };
+        o.exo.write(&artifacts::exo_path(tmp, n), &meta("exo", "time_s s; sync 0/1; *_deg degrees"))?;
+        let mocap_units = "time_s s (mocap clock); *_deg degrees; *_mm millimetres (digit plane, from the base joint)";
+        o.mocap.write(&artifacts::mocap_path(tmp, n), &meta("mocap", mocap_units))?;
         if let Some(s) = &o.sync {
-            s.write(&artifacts::mocap_sync_path(tmp, n))?;
+            s.write(&artifacts::mocap_sync_path(tmp, n), &meta("mocap_sync", "time_s s (mocap clock); sync_v volts"))?;
+        }
+    }
+    // The device travels with the artifacts, so `sync` and the study find it from anywhere.
+    let device_text = crate::util::read_to_string(device_file)?;
+    crate::util::write_atomic(&tmp.join(artifacts::DEVICE_FILE), device_text.as_bytes())?;
+    let mut inputs = BTreeMap::new();
+    inputs.insert("subject.json".to_string(), crate::util::sha256_file(&sdir.join("subject.json"))?);
+    inputs.insert("device".to_string(), crate::util::sha256_hex(device_text.as_bytes()));
+    for t in &sf.trials {
+        for f in [&t.exo, &t.mocap] {
+            inputs.insert(f.display().to_string(), crate::util::sha256_file(&sdir.join(f))?);
         }
     }
     let summary = Summary {
+        provenance: artifacts::Provenance {
+            tool: format!("exocal {}", env!("CARGO_PKG_VERSION")),
+            inputs_sha256: inputs,
+        },
         subject: sf.subject.clone(),
         hand_length_cm: sf.hand_length_cm,
         hand_width_cm: sf.hand_width_cm,
         device: device.name.clone(),
-        device_file: std::fs::canonicalize(device_file).unwrap_or_else(|_| device_file.to_path_buf()),
+        device_file: PathBuf::from(artifacts::DEVICE_FILE),
         segments_mm: segments,
         segments_source: source,
         trials: outs.into_iter().map(|o| o.summary).collect(),
@@ -423,13 +449,13 @@ fn ingest_trial(
     }
     let mut exo = Table::default();
     exo.push_f64("time_s", rec.time_s.clone());
-    if let Some(s) = &rec.sync {
-        exo.push_f64("sync", s.clone());
-    }
+    // One schema for every subject: `sync` is always there, null when not recorded.
+    exo.push_f64("sync", rec.sync.clone().unwrap_or_else(|| vec![f64::NAN; rec.time_s.len()]));
     for (name, readings) in &rec.digits {
         let model = device.digit(name).map_err(|m| Error::bad_input(&exo_path, m))?;
         for (k, sensor) in model.sensors.iter().enumerate() {
-            exo.push_f64(format!("{name}_{sensor}_rad"), readings.iter().map(|s| s.to_vec(model.kind)[k]).collect());
+            let deg = readings.iter().map(|s| s.to_vec(model.kind)[k].to_degrees()).collect();
+            exo.push_f64(format!("{name}_{sensor}_deg"), deg);
         }
     }
 
@@ -491,12 +517,14 @@ fn ingest_trial(
     for (digit, tr) in &tracks {
         let model = device.digit(digit).map_err(|m| Error::bad_input(&mocap_path, m))?;
         let joints = joint_columns(model);
-        mocap_t.push_bool(format!("{digit}_valid"), tr.valid.clone());
+        // A frame without a valid marker set is null in every column of the digit.
+        let gap = |i: usize, v: f64| if tr.valid[i] { v } else { f64::NAN };
         for (k, j) in joints.iter().enumerate() {
-            mocap_t.push_f64(format!("{digit}_{j}_rad"), tr.theta.iter().map(|th| th[k]).collect());
+            let deg = tr.theta.iter().enumerate().map(|(i, th)| gap(i, th[k].to_degrees())).collect();
+            mocap_t.push_f64(format!("{digit}_{j}_deg"), deg);
         }
-        mocap_t.push_f64(format!("{digit}_tip_x_mm"), tr.tip.iter().map(|p| p[0]).collect());
-        mocap_t.push_f64(format!("{digit}_tip_y_mm"), tr.tip.iter().map(|p| p[1]).collect());
+        mocap_t.push_f64(format!("{digit}_tip_x_mm"), tr.tip.iter().enumerate().map(|(i, p)| gap(i, p[0])).collect());
+        mocap_t.push_f64(format!("{digit}_tip_y_mm"), tr.tip.iter().enumerate().map(|(i, p)| gap(i, p[1])).collect());
         let nv = tr.valid.iter().filter(|v| **v).count();
         valid_frames.insert(digit.clone(), nv);
         plane_fitted.insert(digit.clone(), tr.plane.map(|p| p.fitted).unwrap_or(false));

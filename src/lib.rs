@@ -1,7 +1,8 @@
 //! # exocal — subject-specific kinematic calibration of hand exoskeletons
 //!
 //! The library owns the science; the `exocal` binary only parses the command line and
-//! calls one function per subcommand. Section numbers (§) refer to `SPEC.md`.
+//! calls one function per subcommand. Section numbers (§) refer to the docs in `docs/`: §1–§2
+//! `docs/model.md`, §3–§4 `docs/protocol.md`, §5 `docs/twin.md`, §6–§7 `docs/formats.md`.
 //!
 //! The modules are in floors, nouns low and verbs high: a module imports only from floors
 //! below its own, so no two modules import each other and a value followed from the CLI

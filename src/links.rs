@@ -1,4 +1,4 @@
-//! The virtual-links file (SPEC.md §7): JSON written by `calibrate` (and by
+//! The virtual-links file (docs/formats.md §7): JSON written by `calibrate` (and by
 //! `links --nominal`), read by `track`.
 //!
 //! ```json

@@ -1,4 +1,4 @@
-//! Motion capture → joint angles and fingertips (SPEC.md §5 "Mocap markers", "Default
+//! Motion capture → joint angles and fingertips (docs/twin.md §5 "Mocap markers", "Default
 //! placement"; §6 `ingest`). Pure functions on marker arrays; no file I/O (that is
 //! [`crate::ingest`]).
 //!
@@ -32,7 +32,7 @@ pub type P3 = [f64; 3];
 /// The names of the hand cluster markers, in the order HAND_O, HAND_X, HAND_Y.
 pub const HAND_MARKERS: [&str; 3] = ["HAND_O", "HAND_X", "HAND_Y"];
 
-/// The joint markers of each digit with mocap (SPEC.md §5), base joint first.
+/// The joint markers of each digit with mocap (docs/twin.md §5), base joint first.
 pub const DIGIT_MARKERS: [(&str, [&str; 4]); 2] =
     [("index", ["IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP"]), ("thumb", ["THB_CMC", "THB_MCP", "THB_IP", "THB_TIP"])];
 
@@ -311,7 +311,7 @@ pub fn segment_angles(j: &[V2<f64>; 4]) -> [f64; 3] {
     [(j[1] - j[0]).angle(), (j[2] - j[1]).angle(), (j[3] - j[2]).angle()]
 }
 
-/// Joint angles from segment angles (SPEC.md §1): `θ1 = wrap(ψ0 − φ1)`,
+/// Joint angles from segment angles (docs/model.md §1): `θ1 = wrap(ψ0 − φ1)`,
 /// `θ2 = wrap(φ1 − φ2)`, `θ3 = wrap(φ2 − φ3)` \[rad\].
 pub fn joint_angles(phi: &[f64; 3], psi0: f64) -> [f64; 3] {
     [wrap(psi0 - phi[0]), wrap(phi[0] - phi[1]), wrap(phi[1] - phi[2])]

@@ -1,4 +1,4 @@
-//! The protocol's nouns (SPEC.md §3–§5), shared by every stage below the study: the
+//! The protocol's nouns (docs/protocol.md §3–docs/twin.md §5), shared by every stage below the study: the
 //! tracking [`Task`]s, the calibration phases ([`PhaseData`], [`CalibrationData`], exo
 //! only), the tracking trials with their mocap references ([`TrackingTrial`]), the exo–mocap
 //! [`SyncResult`] and everything one subject contributes to the study ([`SubjectData`]).
@@ -30,7 +30,7 @@ pub struct CalibrationData {
     pub mcp: PhaseData,
 }
 
-/// Which tracking task a trial is (SPEC.md §4).
+/// Which tracking task a trial is (docs/protocol.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Task {

@@ -1,4 +1,4 @@
-//! The exoskeleton recording (SPEC.md §7): CSV with a header row, `time_s` (seconds,
+//! The exoskeleton recording (docs/formats.md §7): CSV with a header row, `time_s` (seconds,
 //! strictly increasing), optional `sync` (0/1), then `<digit>_<sensor>` in degrees.
 //!
 //! A recording may hold only some digits; a digit whose prefix appears must have all

@@ -1,4 +1,4 @@
-//! The sensitivity analysis of SPEC.md §6 (paper Fig. 4): how far the estimated
+//! The sensitivity analysis of docs/formats.md §6 (paper Fig. 4): how far the estimated
 //! fingertip moves when one virtual link of the index model is wrong.
 //!
 //! Sensor readings come from the nominal model (inverse, nominal links) along a motion
@@ -193,7 +193,7 @@ mod tests {
             // Monotone growth away from zero on the negative side.
             assert!(at(&c.link, -10.0).max_mm > at(&c.link, -2.0).max_mm, "{}", c.link);
         }
-        // SPEC.md §6 (independent implementation): x1 −10 % up to ≈ 36 mm (mean ≈ 17),
+        // docs/formats.md §6 (independent implementation): x1 −10 % up to ≈ 36 mm (mean ≈ 17),
         // y1 < 9 mm, x3 ≈ 1 mm, x2 ≈ 38 mm, y3 ≈ 27 mm.
         let x1 = at("x1", -10.0);
         assert!((x1.max_mm - 36.0).abs() < 2.0 && (x1.mean_mm - 17.0).abs() < 2.0, "{x1:?}");

@@ -1,4 +1,4 @@
-//! The settings files' schema (SPEC.md §6): the pipeline file (`pipelines/*.toml`) with
+//! The settings files' schema (docs/formats.md §6): the pipeline file (`pipelines/*.toml`) with
 //! the study's seed, sample count and weight range (§4), the calibration settings (§3:
 //! solver, prior, input checks), the sensitivity analysis and the report's choices.
 //!
@@ -7,8 +7,8 @@
 //! of them. Parsed with `deny_unknown_fields`: a misspelt key is an error naming the file.
 //!
 //! ```toml
-//! cohort = "datasets/maestro-twin/cohort.toml"
-//! device = "pipelines/devices/maestro-twin.toml"
+//! cohort = "../datasets/maestro-twin/cohort.toml"   # optional: no stage reads it
+//! device = "devices/maestro-twin.toml"              # required by search and validate
 //! [study]
 //! seed = 20260201
 //! samples = 500
@@ -19,7 +19,8 @@
 //! [study.calibration.prior]   # x2_sigma_fraction, x2_lambda, other_sigma_mm, other_lambda
 //! [study.calibration.checks]  # min_duration_s, min_samples, flat_max_alpha2_range_deg
 //! ```
-//! Paths are relative to the working directory (`make` runs from the repository root).
+//! Paths inside the file are relative to the file's own folder (absolute paths are kept),
+//! so a pipeline runs the same from any working directory.
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -38,7 +39,7 @@ pub const MAX_RATE_HZ: f64 = 100_000.0;
 pub const MAX_SENSITIVITY_SAMPLES: usize = 1_000_000;
 pub const MAX_PERTURBATIONS: usize = 1_000;
 
-/// Settings of the weight search, averaging and validation (SPEC.md §4).
+/// Settings of the weight search, averaging and validation (docs/protocol.md §4).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StudySettings {
@@ -51,7 +52,8 @@ pub struct StudySettings {
     /// Subjects to run (ids); absent = every subject of the cohort.
     #[serde(default)]
     pub subjects: Option<Vec<String>>,
-    /// Calibration settings.
+    /// Calibration settings; the defaults (those of `pipelines/paper.toml`) when absent.
+    #[serde(default)]
     pub calibration: CalibrationSettings,
     /// The adaptive tracker (method "adaptive"); defaults when absent.
     #[serde(default)]
@@ -81,13 +83,20 @@ impl StudySettings {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Pipeline {
-    /// Cohort description (TOML).
-    pub cohort: PathBuf,
-    /// Device description (TOML).
-    pub device: PathBuf,
+    /// Cohort description (TOML) the recordings were simulated from; documentation only,
+    /// optional (a lab's dataset has none). Resolved against the pipeline file's folder.
+    #[serde(default)]
+    pub cohort: Option<PathBuf>,
+    /// Device description (TOML), resolved against the pipeline file's folder; required
+    /// by the stages that model the device (`search`, `validate`), see [`Pipeline::device`].
+    #[serde(default)]
+    pub device: Option<PathBuf>,
+    /// The file this pipeline was read from (not a key of the file).
+    #[serde(skip)]
+    pub source: PathBuf,
     /// Study settings.
     pub study: StudySettings,
-    /// The sensitivity analysis (SPEC.md §6); defaults when absent.
+    /// The sensitivity analysis (docs/formats.md §6); defaults when absent.
     #[serde(default)]
     pub sensitivity: SensitivitySettings,
     /// What the report shows (subject of Fig. 9/10, poses, planes); defaults when absent.
@@ -114,7 +123,7 @@ pub struct ReportSettings {
     pub trajectory_repetition: usize,
     /// Pose of the linkage drawing (paper Fig. 2) \[deg\], device joint order.
     pub linkage_pose_deg: PosePerDigit,
-    /// The thumb plane in the hand frame for the pinch figure (SPEC.md §5): through this
+    /// The thumb plane in the hand frame for the pinch figure (docs/twin.md §5): through this
     /// point \[mm\], H's XY plane turned by the tilt about H's X axis \[deg\].
     pub thumb_plane_origin_mm: [f64; 3],
     pub thumb_plane_tilt_deg: f64,
@@ -150,11 +159,27 @@ impl ReportSettings {
 impl Pipeline {
     /// Load and check a pipeline file.
     pub fn load(path: &Path) -> Result<Pipeline> {
-        let p: Pipeline = crate::util::load_toml(path)?;
+        let mut p: Pipeline = crate::util::load_toml(path)?;
         p.study.check().map_err(|m| Error::bad_input(path, m))?;
         p.sensitivity.check().map_err(|m| Error::bad_input(path, m))?;
         p.report.check().map_err(|m| Error::bad_input(path, m))?;
+        let base = path.parent().unwrap_or(Path::new(""));
+        let resolve = |f: &mut Option<PathBuf>| {
+            if let Some(rel) = f.as_mut().filter(|f| f.is_relative()) {
+                *rel = base.join(&*rel);
+            }
+        };
+        resolve(&mut p.cohort);
+        resolve(&mut p.device);
+        p.source = path.to_path_buf();
         Ok(p)
+    }
+
+    /// The device file, or an error naming the pipeline file and the missing key.
+    pub fn device(&self) -> Result<&Path> {
+        self.device.as_deref().ok_or_else(|| {
+            Error::bad_input(&self.source, "key 'device' (the device description TOML) is required by this stage")
+        })
     }
 }
 
@@ -167,7 +192,7 @@ pub struct CalibrationSettings {
     pub decimate_hz: f64,
     /// Solver tolerances.
     pub solver: SolverSettings,
-    /// The prior on the links (SPEC.md §3).
+    /// The prior on the links (docs/protocol.md §3).
     pub prior: PriorSettings,
     /// Checks on the calibration recordings.
     pub checks: InputChecks,
@@ -239,7 +264,7 @@ impl SolverSettings {
     }
 }
 
-/// Prior settings (pipeline file `[study.calibration.prior]`, SPEC.md §3).
+/// Prior settings (pipeline file `[study.calibration.prior]`, docs/protocol.md §3).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PriorSettings {
@@ -412,7 +437,7 @@ mod tests {
 
 /// The adaptive tracker's settings (pipeline file `[study.adapt]`, and `track --adapt`
 /// with the defaults; see `crate::adapt` for the derivation). Defaults are the twin's
-/// slippage model (SPEC.md §5 source 6) and residual sizes measured on twin tracking.
+/// slippage model (docs/twin.md §5 source 6) and residual sizes measured on twin tracking.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdaptSettings {

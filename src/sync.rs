@@ -1,4 +1,4 @@
-//! Exo ↔ mocap clock synchronisation (SPEC.md §5 "Streams", §6 `sync`, §7 `sync.json`).
+//! Exo ↔ mocap clock synchronisation (docs/twin.md §5 "Streams", §6 `sync`, §7 `sync.json`).
 //!
 //! The offset of a trial is `offset_s` = mocap start minus exo start: a mocap frame at
 //! mocap time `t` was recorded at exo time `t + offset_s`.
@@ -83,7 +83,7 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
             let summary = Summary::load(build, s)?;
             let dev = match &cli_device {
                 Some(d) => d.clone(),
-                None => Device::load(&summary.device_file)?,
+                None => Device::load(&dir.join(&summary.device_file))?,
             };
             let (res, warn) = sync_subject(&dir, &summary, &dev, &settings)?;
             crate::util::write_json(&artifacts::sync_path(&dir), &res)?;
@@ -148,8 +148,8 @@ pub fn sync_subject(
 /// thumb tasks → thumb MCP (θ2); index tasks and the MCP-flexion trial → index MCP (θ1).
 fn xcorr_signal(t: &TrialSummary) -> (&'static str, usize, &'static str, &'static str) {
     match t.task {
-        Some(Task::ThumbFlexion) => ("thumb", 1, "thumb_mcp_rad", "thumb_ip_rad"),
-        _ => ("index", 0, "index_mcp_rad", "index_pip_rad"),
+        Some(Task::ThumbFlexion) => ("thumb", 1, "thumb_mcp", "thumb_ip"),
+        _ => ("index", 0, "index_mcp", "index_pip"),
     }
 }
 
@@ -164,7 +164,8 @@ pub fn sync_trial(
     let exo = Table::read(&exo_p)?;
     let exo_time = exo.f64("time_s", &exo_p)?;
     let mut warnings = Vec::new();
-    if let (Some(sync), true) = (exo.f64_opt("sync"), t.mocap_has_sync) {
+    let recorded = exo.f64_opt("sync").filter(|s| s.iter().any(|v| !v.is_nan()));
+    if let (Some(sync), true) = (recorded, t.mocap_has_sync) {
         let sp = artifacts::mocap_sync_path(dir, &t.name);
         let ms = Table::read(&sp)?;
         let mt = ms.f64("time_s", &sp)?;
@@ -199,8 +200,8 @@ pub fn sync_trial(
     let (digit, joint, col, distal) = xcorr_signal(t);
     let model = device.digit(digit).map_err(|m| Error::bad_input(&exo_p, m))?;
     let prefix = format!("{digit}_");
-    let cols: Vec<&[f64]> =
-        model.sensors.iter().map(|s| exo.f64(&format!("{prefix}{s}_rad"), &exo_p)).collect::<Result<_>>()?;
+    let cols: Vec<Vec<f64>> =
+        model.sensors.iter().map(|s| exo.radians(&format!("{prefix}{s}"), &exo_p)).collect::<Result<_>>()?;
     let l2 = model.nominal_segments[1];
     let exo_y: Vec<f64> = (0..exo_time.len())
         .map(|i| {
@@ -212,12 +213,12 @@ pub fn sync_trial(
     let mp = artifacts::mocap_path(dir, &t.name);
     let mocap = Table::read(&mp)?;
     let mtime = mocap.f64("time_s", &mp)?;
-    let valid = mocap.bool(&format!("{digit}_valid"), &mp)?;
+    let valid = mocap.present(&format!("{digit}_tip_x_mm"), &mp)?;
     let mut names = vec![col.to_string()];
     if st.distal_regressor {
         names.push(distal.to_string());
     }
-    let ys: Vec<&[f64]> = names.iter().map(|c| mocap.f64(c, &mp)).collect::<Result<_>>()?;
+    let ys: Vec<Vec<f64>> = names.iter().map(|c| mocap.radians(c, &mp)).collect::<Result<_>>()?;
     let mut mt = Vec::new();
     let mut mv: Vec<Vec<f64>> = vec![Vec::new(); ys.len()];
     for i in 0..mtime.len() {

@@ -1,4 +1,4 @@
-//! `exocal track` (SPEC.md §7): an exo recording (file or stdin stream) and a links file
+//! `exocal track` (docs/formats.md §7): an exo recording (file or stdin stream) and a links file
 //! → joint angles, fingertips, redundant-sensor residuals and closure, one output row per
 //! input row.
 //!

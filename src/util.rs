@@ -483,6 +483,38 @@ impl Write for LiveFile {
     }
 }
 
+/// The sha256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The sha256 of a file's contents, naming the file on error.
+pub fn sha256_file(path: &Path) -> Result<String> {
+    Ok(sha256_hex(&read_bytes(path)?))
+}
+
+/// A path as it should appear in a summary: as given when relative, else relative to the
+/// working directory (with `..` steps where needed), so no summary holds an absolute path.
+pub fn display_relative(path: &Path) -> String {
+    if path.is_relative() {
+        return path.display().to_string();
+    }
+    let (Ok(cwd), Ok(target)) = (std::env::current_dir().and_then(|c| c.canonicalize()), path.canonicalize()) else {
+        return path.display().to_string();
+    };
+    let (a, b): (Vec<_>, Vec<_>) = (cwd.components().collect(), target.components().collect());
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut rel = PathBuf::new();
+    for _ in common..a.len() {
+        rel.push("..");
+    }
+    for c in &b[common..] {
+        rel.push(c);
+    }
+    rel.display().to_string()
+}
+
 /// Write `bytes` to `path` atomically (`-`: to standard output).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if is_stdio(path) {

@@ -1215,7 +1215,7 @@ fn table() -> Table_ {
                 let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion");
                 let mut t = Table::read(&p).unwrap();
                 t.columns.retain(|(n, _)| n != "time_s");
-                t.write(&p).unwrap();
+                t.write(&p, &[]).unwrap();
             }),
             "search",
             vec!["time_s"],
@@ -1229,7 +1229,7 @@ fn table() -> Table_ {
                 if let exocal::artifacts::Col::F64(v) = &mut t.columns[0].1 {
                     v[10] = v[3];
                 }
-                t.write(&p).unwrap();
+                t.write(&p, &[]).unwrap();
             }),
             "search",
             vec!["time_s", "increasing"],
@@ -1245,13 +1245,13 @@ fn table() -> Table_ {
         let p = artifacts::mocap_path(&b.join("S4"), trial);
         let mut tb = Table::read(&p).unwrap();
         for (n, c) in tb.columns.iter_mut() {
-            if let (true, exocal::artifacts::Col::F64(v)) = (n.starts_with("index_") && n.ends_with("_rad"), c) {
+            if let (true, exocal::artifacts::Col::F64(v)) = (n.starts_with("index_") && n.ends_with("_deg"), c) {
                 for (k, x) in v.iter_mut().enumerate() {
                     *x = ((k * 7919) % 97) as f64 / 97.0;
                 }
             }
         }
-        tb.write(&p).unwrap();
+        tb.write(&p, &[]).unwrap();
     }
     t.add(
         "sync",

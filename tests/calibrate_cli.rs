@@ -1,4 +1,4 @@
-//! `exocal calibrate` end to end (SPEC.md §7): recordings written from known links,
+//! `exocal calibrate` end to end (docs/formats.md §7): recordings written from known links,
 //! calibrated back through the binary; bad inputs exit 2 naming the file.
 
 use exocal::calibrate::synthetic::{protocol, Perturbation, ProtocolShape};

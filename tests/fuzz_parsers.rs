@@ -65,7 +65,7 @@ fn seeds() -> &'static Seeds {
         t.push_f64("time_s", vec![0.0, 0.1, 0.2]);
         t.push_bool("index_valid", vec![true, false, true]);
         let pq = dir.join("seed.parquet");
-        t.write(&pq).unwrap();
+        t.write(&pq, &[]).unwrap();
         let parquet = std::fs::read(&pq).unwrap();
         Seeds { csv: csv.into_bytes(), c3d, parquet, dir }
     })

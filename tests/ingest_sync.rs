@@ -145,7 +145,12 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
                     .map(|x| x.as_f64().unwrap())
                     .collect();
                 let seg = [seg[0], seg[1], seg[2]];
-                let valid = m.bool(&format!("{digit}_valid"), &mp).unwrap();
+                // Gaps are nulls (NaN in memory) in every column of the digit, never numbers.
+                let valid = m.present(&format!("{digit}_tip_x_mm"), &mp).unwrap();
+                for j in joints.iter() {
+                    assert_eq!(m.present(&format!("{digit}_{j}_deg"), &mp).unwrap(), valid, "{digit}_{j}_deg gaps");
+                }
+                assert_eq!(valid.iter().filter(|v| **v).count(), t.valid_frames[digit]);
                 for f in 0..mt.len() {
                     if !valid[f] {
                         continue;
@@ -160,7 +165,7 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
                     };
                     let mut th = [0.0; 3];
                     for (k, j) in joints.iter().enumerate() {
-                        let est = m.f64(&format!("{digit}_{j}_rad"), &mp).unwrap()[f].to_degrees();
+                        let est = m.f64(&format!("{digit}_{j}_deg"), &mp).unwrap()[f];
                         add(format!("{digit}_{j}_deg"), (est - truth[k]).abs());
                         th[k] = truth[k].to_radians();
                     }
@@ -216,10 +221,10 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
     let ep = artifacts::exo_path(&artifacts::subject_dir(&build, "S1"), &tr.name);
     let exo = Table::read(&ep).unwrap();
     let digit = tr.task.digit();
-    let alpha = exo.f64(&format!("{digit}_alpha2_rad"), &ep).unwrap();
+    let alpha = exo.radians(&format!("{digit}_alpha2"), &ep).unwrap();
     let et = exo.f64("time_s", &ep).unwrap();
     let mid = tr.time_s.len() / 2;
-    let want = exocal::sync::interp(et, alpha, tr.time_s[mid] + off).unwrap();
+    let want = exocal::sync::interp(et, &alpha, tr.time_s[mid] + off).unwrap();
     assert!((tr.sensors[mid].alpha2 - want).abs() < 1e-12);
     assert!(tr.time_s.len() > 200 && tr.time_s.len() == tr.mocap_theta.len() && tr.mocap_tip.len() == tr.time_s.len());
     assert!(tr.time_s.iter().all(|&t| t + off >= et[0] && t + off <= *et.last().unwrap()));
@@ -399,13 +404,13 @@ fn lab_layout_with_renamed_markers_and_metres() {
     let a = Table::read(&artifacts::mocap_path(&bdir, "pinch2")).unwrap();
     let b = Table::read(&artifacts::mocap_path(&tb.join("S3"), "index_mcp_pip_r2")).unwrap();
     let (pa, pb) = (bdir.join("a"), bdir.join("b"));
-    for col in ["index_mcp_rad", "index_pip_rad", "index_tip_x_mm", "thumb_ip_rad"] {
+    for col in ["index_mcp_deg", "index_pip_deg", "index_tip_x_mm", "thumb_ip_deg"] {
         let (x, y) = (a.f64(col, &pa).unwrap(), b.f64(col, &pb).unwrap());
-        let max = x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-        let tol = if col.ends_with("_mm") { 1e-3 } else { 1e-4 };
+        assert_eq!(a.present(col, &pa).unwrap(), b.present(col, &pb).unwrap(), "{col}: gaps differ");
+        let max = x.iter().zip(y).filter(|(p, _)| !p.is_nan()).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        let tol = if col.ends_with("_mm") { 1e-3 } else { 6e-3 };
         assert!(max < tol, "{col}: max difference {max}");
     }
-    assert_eq!(a.bool("index_valid", &pa).unwrap(), b.bool("index_valid", &pb).unwrap());
     // The static trial named "static" gives the segments.
     assert_eq!(summary.segments_source["index"], "static:static");
     let tw: Summary = exocal::util::load_json(&artifacts::summary_path(&tb.join("S3"))).unwrap();

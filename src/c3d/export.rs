@@ -1,4 +1,4 @@
-//! `exocal export FILE.c3d --out FILE.csv` (SPEC.md §7): marker trajectories as CSV.
+//! `exocal export FILE.c3d --out FILE.csv` (docs/formats.md §7): marker trajectories as CSV.
 
 use super::C3d;
 use crate::error::{Error, Result};

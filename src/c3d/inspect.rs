@@ -1,4 +1,4 @@
-//! `exocal inspect FILE [--json]` (SPEC.md §7): what a C3D or CSV recording holds.
+//! `exocal inspect FILE [--json]` (docs/formats.md §7): what a C3D or CSV recording holds.
 //!
 //! A C3D file is recognised by its extension (`.c3d`, any case) or, for other
 //! extensions, by its content (byte 2 = 0x50 and a decodable C3D); anything else is read

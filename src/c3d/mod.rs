@@ -1,5 +1,5 @@
 //! The C3D motion-capture format: our own reader and writer, the `inspect` summary and
-//! the CSV export (SPEC.md §5 mocap stream, §6 "Mocap recording", §7 `exocal inspect` and
+//! the CSV export (docs/twin.md §5 mocap stream, §6 "Mocap recording", §7 `exocal inspect` and
 //! `exocal export`).
 //!
 //! This module owns everything about the C3D file layout: the three processor encodings

@@ -1,4 +1,4 @@
-//! Identifiability at the optimum (SPEC.md §3): singular values and condition number of
+//! Identifiability at the optimum (docs/protocol.md §3): singular values and condition number of
 //! the weighted data Jacobian, standard errors from `s²(JᵀJ)⁻¹`, strongly correlated
 //! parameter pairs and the near-null directions.
 //!

@@ -1,4 +1,4 @@
-//! Calibration recordings → [`CalibrationData`] (SPEC.md §3): the exo recordings of the
+//! Calibration recordings → [`CalibrationData`] (docs/protocol.md §3): the exo recordings of the
 //! two phases, decimated to 100 Hz (configurable), and the checks that a calibration can
 //! be trusted with them (long enough; the flat phase really static).
 
@@ -29,7 +29,7 @@ pub fn decimate(rec: &ExoRecording, digit: &str, decimate_hz: f64) -> Result<Pha
 
 impl CalibrationData {
     /// One digit's calibration data from the flat-hand (φ1) and MCP-flexion (φ2)
-    /// recordings, each decimated to `decimate_hz` (SPEC.md §3). Errors name the file
+    /// recordings, each decimated to `decimate_hz` (docs/protocol.md §3). Errors name the file
     /// when it has no columns for the digit.
     pub fn from_recordings(
         flat: &ExoRecording,

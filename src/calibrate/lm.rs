@@ -1,5 +1,5 @@
 //! A Levenberg–Marquardt solver for small nonlinear least-squares problems
-//! (SPEC.md §3: "a Levenberg–Marquardt … solve on residuals `sqrt(w_k/N_phase)·Δ`").
+//! (docs/protocol.md §3: "a Levenberg–Marquardt … solve on residuals `sqrt(w_k/N_phase)·Δ`").
 //!
 //! Minimises `F(x) = ‖r(x)‖²`. Each iteration solves the damped normal equations
 //! `(JᵀJ + μ·D)·h = −Jᵀr` by Cholesky, with Marquardt scaling `D = diag(d_j)`,

@@ -1,4 +1,4 @@
-//! Calibration of the virtual links from the two-phase protocol (SPEC.md §3).
+//! Calibration of the virtual links from the two-phase protocol (docs/protocol.md §3).
 //!
 //! - [`input`]: calibration recordings → [`CalibrationData`]
 //!   (decimation, length and stillness checks).
@@ -45,7 +45,7 @@ pub struct Calibration {
     pub not_closed: usize,
 }
 
-/// Calibrate one digit from the nominal links (SPEC.md §3).
+/// Calibrate one digit from the nominal links (docs/protocol.md §3).
 ///
 /// * `weights` — one per cost term (6 finger, 8 thumb), ≥ 0
 /// * `hand_length_cm` — anchors the x2 prior (Buchholz ratio × hand length)

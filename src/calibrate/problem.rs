@@ -1,4 +1,4 @@
-//! The calibration problem of SPEC.md §3: weighted residuals of the two protocol phases
+//! The calibration problem of docs/protocol.md §3: weighted residuals of the two protocol phases
 //! plus prior rows, with their exact Jacobian.
 //!
 //! Residual rows, in this order:
@@ -84,7 +84,7 @@ enum Phase {
     Mcp,
 }
 
-/// The term table of SPEC.md §3 for a digit, in weight order.
+/// The term table of docs/protocol.md §3 for a digit, in weight order.
 fn terms(model: &DigitModel) -> Vec<(Phase, Quantity)> {
     use Phase::*;
     use Quantity::*;

@@ -1,4 +1,4 @@
-//! `exocal calibrate` (SPEC.md §7): the two phase recordings of one donning → a links
+//! `exocal calibrate` (docs/formats.md §7): the two phase recordings of one donning → a links
 //! file with diagnostics (cost, iterations, termination, identifiability, weights).
 //!
 //! Every digit present in the device and in both recordings is calibrated. Weights come

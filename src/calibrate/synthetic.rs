@@ -1,5 +1,5 @@
 //! Synthetic protocol and tracking data from the inverse model, for tests and benches
-//! (the full digital twin of SPEC.md §5 lives elsewhere). Shapes follow SPEC.md §5:
+//! (the full digital twin of docs/twin.md §5 lives elsewhere). Shapes follow docs/twin.md §5:
 //! flat 3 s static; three MCP flexion cycles (finger to ~70°, thumb to ~45°) over 8 s;
 //! tracking repetitions of 4 s, a minimum-jerk flex–extend from the flat pose.
 
@@ -72,7 +72,7 @@ fn add_noise(s: &mut Sensors, rng: &mut ChaCha8Rng, n: &Normal<f64>) {
     s.delta2 += n.sample(rng);
 }
 
-/// Two-phase calibration data from known links (SPEC.md §3 protocol).
+/// Two-phase calibration data from known links (docs/protocol.md §3 protocol).
 pub fn protocol(
     model: &DigitModel,
     links: &[f64],

@@ -1,4 +1,4 @@
-//! A digit built from its loops (SPEC.md §2): forward (sensor angles → joint angles,
+//! A digit built from its loops (docs/model.md §2): forward (sensor angles → joint angles,
 //! predicted redundant sensors, closure), inverse (joint angles → sensor angles, for the
 //! twin) and the fingertip (§2.5).
 //!
@@ -104,7 +104,7 @@ pub struct Forward<T> {
     pub points: Points<T>,
 }
 
-/// Named points of the linkage (labels as in SPEC.md and the drawing).
+/// Named points of the linkage (labels as in docs/model.md §2 and the drawing).
 #[derive(Clone, Copy, Debug)]
 pub struct Points<T> {
     /// O: exo base joint.
@@ -182,7 +182,7 @@ impl DigitModel {
         [self.segment_ratios[0] * hl_mm, self.segment_ratios[1] * hl_mm, self.segment_ratios[2] * hl_mm]
     }
 
-    /// Forward model (SPEC.md §2.1–2.3): sensor angles → joint angles.
+    /// Forward model (docs/model.md §2.1–2.3): sensor angles → joint angles.
     ///
     /// * `links` — virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) \[mm\], any [`Real`]
     ///   scalar (dual numbers give derivatives with respect to the links)
@@ -260,7 +260,7 @@ impl DigitModel {
         [wrap(self.psi0 - phi1), wrap(phi1 - phi2), theta3]
     }
 
-    /// Inverse model (SPEC.md §2.4): joint angles \[rad\] → sensor readings \[rad\], for the
+    /// Inverse model (docs/model.md §2.4): joint angles \[rad\] → sensor readings \[rad\], for the
     /// digital twin. `theta` holds (MCP, PIP) for a finger, (CMC, MCP, IP) for the thumb.
     /// Refuses a pose that does not close.
     pub fn inverse(&self, links: &[f64], l2: f64, theta: &[f64]) -> Result<Sensors, InverseError> {
@@ -309,7 +309,7 @@ impl DigitModel {
     }
 
     /// Full joint angles (θ1, θ2, θ3) \[rad\] from the modelled ones: a finger's DIP is
-    /// `k_dip·θ2` (SPEC.md §2.5).
+    /// `k_dip·θ2` (docs/model.md §2.5).
     #[inline]
     pub fn full_joints(&self, theta: &[f64; 3]) -> [f64; 3] {
         match self.kind {
@@ -318,7 +318,7 @@ impl DigitModel {
         }
     }
 
-    /// Fingertip in the digit plane relative to the base joint (SPEC.md §2.5) \[mm\]:
+    /// Fingertip in the digit plane relative to the base joint (docs/model.md §2.5) \[mm\]:
     /// `tip = L1·e(φ1) + L2·e(φ2) + L3·e(φ3)`, `φ1 = ψ0 − θ1`, `φ2 = φ1 − θ2`,
     /// `φ3 = φ2 − θ3` (thumb) or `φ2 − k_dip·θ2` (finger).
     ///

@@ -1,4 +1,4 @@
-//! The kinematic model of SPEC.md §2: the proximal RRPR loop ([`rrpr`]), the RRRR loops
+//! The kinematic model of docs/model.md §2: the proximal RRPR loop ([`rrpr`]), the RRRR loops
 //! ([`rrrr`]) and a digit built from them ([`digit`]) — forward, inverse, fingertip —
 //! plus the derivatives of the forward model with respect to the virtual links
 //! ([`jacobian`], forward-mode automatic differentiation through `num-dual`), and the

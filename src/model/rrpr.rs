@@ -1,4 +1,4 @@
-//! The proximal loop (RRPR), every digit (SPEC.md §2.1 forward, §2.4 inverse).
+//! The proximal loop (RRPR), every digit (docs/model.md §2.1 forward, §2.4 inverse).
 //!
 //! The exo base joint O sits at `v1 = (x1, y1)` from the digit's base joint. Exo link
 //! `b1` turns about O by the sensor angle `α2` and ends at the slider joint

@@ -1,4 +1,4 @@
-//! The four-bar loops (RRRR): loop 2 every digit, loop 3 thumb only (SPEC.md §2.2, §2.4).
+//! The four-bar loops (RRRR): loop 2 every digit, loop 3 thumb only (docs/model.md §2.2, §2.4).
 //!
 //! From the loop's start point S (loop 2: the slider joint P; loop 3: the attachment
 //! A2) exo link `d` runs to the middle joint R and exo link `a` from R to the attachment

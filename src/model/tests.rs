@@ -24,7 +24,7 @@ fn nominal_flat_hand_readings_match_spec() {
     let index = dev.digit("index").unwrap();
     let s = index.inverse(&index.nominal_links, 0.0, &[0.0, 0.0]).unwrap();
     let got = [deg(s.alpha2), deg(s.beta2), deg(s.delta1), deg(s.delta2)];
-    // SPEC.md §2.6 (values printed to 0.01°).
+    // docs/model.md §2.6 (values printed to 0.01°).
     let want = [-0.87, 34.37, 117.70, 61.20];
     for (g, w) in got.iter().zip(want) {
         assert!((g - w).abs() < 0.006, "index flat: got {got:?}, want {want:?}");

@@ -1,5 +1,5 @@
 //! Figure primitives: line panels, grouped bar charts and equal-aspect mechanism scenes,
-//! each written as SVG and PNG from the same drawing code (SPEC.md §6, "Figures the
+//! each written as SVG and PNG from the same drawing code (docs/formats.md §6, "Figures the
 //! report must hold").
 //!
 //! The module owns how a figure looks, not what it shows: callers (the report, the

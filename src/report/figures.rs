@@ -1,4 +1,4 @@
-//! The report's figures (SPEC.md §6, paper figure numbers in brackets), each built from
+//! The report's figures (docs/formats.md §6, paper figure numbers in brackets), each built from
 //! the summary (and `sensitivity.json`) as a [`crate::plot`] value by a pure function,
 //! then written as SVG + PNG under `reports/figures/` by [`write_all`]:
 //!
@@ -324,7 +324,13 @@ pub fn loso_vs_insample(s: &Summary) -> BarChart {
 /// Write every figure under `dir` (`dir/STEM.svg`, `dir/STEM.png`). The device for the
 /// linkage drawing is `settings.device` of the summary, resolved against the working
 /// folder; errors name the file.
-pub fn write_all(s: &Summary, summary_path: &Path, sens: &Sensitivity, dir: &Path) -> Result<Vec<FigureEntry>> {
+pub fn write_all(
+    s: &Summary,
+    summary_path: &Path,
+    sens: Option<&Sensitivity>,
+    dir: &Path,
+    notes: &mut Vec<String>,
+) -> Result<Vec<FigureEntry>> {
     use crate::plot::{save, save_bars, save_figure, save_scene};
     let mut out = Vec::new();
     let mut push = |stem: &str, paper: &str, caption: String, files: Vec<PathBuf>| {
@@ -333,9 +339,18 @@ pub fn write_all(s: &Summary, summary_path: &Path, sens: &Sensitivity, dir: &Pat
     let stem = |name: &str| dir.join(name);
 
     let device_path = PathBuf::from(&s.settings.device);
-    let device = crate::device::Device::load(&device_path)?;
-    for (digit, pose) in [("index", &s.settings.linkage_pose_deg.index), ("thumb", &s.settings.linkage_pose_deg.thumb)]
-    {
+    let device = if device_path.is_file() {
+        Some(crate::device::Device::load(&device_path)?)
+    } else {
+        notes.push(format!(
+            "The device file {} named in the summary is not found from this folder: the linkage drawings (Fig. 2) are omitted.",
+            device_path.display()
+        ));
+        None
+    };
+    let poses = [("index", &s.settings.linkage_pose_deg.index), ("thumb", &s.settings.linkage_pose_deg.thumb)];
+    for (digit, pose) in poses.into_iter().filter(|_| device.is_some()) {
+        let device = device.as_ref().expect("filtered on is_some");
         let scene = linkage(&device, digit, pose)
             .map_err(|m| Error::bad_input(summary_path, format!("settings.linkage_pose_deg.{digit}: {m}")))?;
         let name = format!("fig2_linkage_{digit}");
@@ -350,15 +365,17 @@ pub fn write_all(s: &Summary, summary_path: &Path, sens: &Sensitivity, dir: &Pat
             files,
         );
     }
-    push(
-        "fig4_sensitivity",
-        "Fig. 4",
-        format!(
-            "Fingertip deviation (mean and max over an MCP 0–{:.0}°, PIP 0–{:.0}° motion, mm) when one virtual link of the {} model is perturbed by the given percentage.",
-            sens.settings.mcp_end_deg, sens.settings.pip_end_deg, sens.digit
-        ),
-        save_figure(&sensitivity(sens), &stem("fig4_sensitivity"))?,
-    );
+    if let Some(sens) = sens {
+        push(
+            "fig4_sensitivity",
+            "Fig. 4",
+            format!(
+                "Fingertip deviation (mean and max over an MCP 0–{:.0}°, PIP 0–{:.0}° motion, mm) when one virtual link of the {} model is perturbed by the given percentage.",
+                sens.settings.mcp_end_deg, sens.settings.pip_end_deg, sens.digit
+            ),
+            save_figure(&sensitivity(sens), &stem("fig4_sensitivity"))?,
+        );
+    }
     push(
         "fig6_weights",
         "Fig. 6",

@@ -29,7 +29,13 @@ pub struct TableSection<'a> {
 
 /// The page. `data` lists the summary and sensitivity files as (path shown, link): an
 /// empty link shows the path as text only (the file is not beside the page).
-pub fn page(s: &Summary, tables: &[TableSection<'_>], figures: &[FigureEntry], data: &[(String, String)]) -> String {
+pub fn page(
+    s: &Summary,
+    tables: &[TableSection<'_>],
+    figures: &[FigureEntry],
+    data: &[(String, String)],
+    notes: &[String],
+) -> String {
     let mut h = String::new();
     let _ = write!(
         h,
@@ -39,7 +45,7 @@ pub fn page(s: &Summary, tables: &[TableSection<'_>], figures: &[FigureEntry], d
     let _ = writeln!(h, "<h1>exocal report: pipeline <code>{}</code></h1>", html_escape(&s.settings.pipeline));
     let _ = writeln!(
         h,
-        "<p>{} subjects; seed {}; {} weight draws per subject and digit; device <code>{}</code>. Every number on this page comes from {}; percent changes are <i>100·(MAE<sub>uncal</sub> − MAE<sub>method</sub>)/MAE<sub>uncal</sub></i>, positive = better, negatives in red as in the paper. The Avg rows are the percent change of the cohort-mean MAEs (SPEC §4), not the mean of the rows.</p>",
+        "<p>{} subjects; seed {}; {} weight draws per subject and digit; device <code>{}</code>. Every number on this page comes from {}; percent changes are <i>100·(MAE<sub>uncal</sub> − MAE<sub>method</sub>)/MAE<sub>uncal</sub></i>, positive = better, negatives in red as in the paper. The Avg rows are the percent change of the cohort-mean MAEs (docs/protocol.md §4), not the mean of the rows.</p>",
         s.subjects.len(),
         s.settings.seed,
         s.settings.draws,
@@ -53,6 +59,9 @@ pub fn page(s: &Summary, tables: &[TableSection<'_>], figures: &[FigureEntry], d
             .collect::<Vec<_>>()
             .join(" and ")
     );
+    for n in notes {
+        let _ = writeln!(h, "<p class=\"note\">Note: {}</p>", html_escape(n));
+    }
     h.push_str("<nav><p>");
     let links: Vec<String> = tables
         .iter()

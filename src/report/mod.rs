@@ -1,4 +1,4 @@
-//! `exocal report` (SPEC.md §4, §6, §7): every table and figure of the study, drawn from
+//! `exocal report` (docs/protocol.md §4, docs/formats.md §6, §7): every table and figure of the study, drawn from
 //! `reports/summary.json` ([`Summary`], whose schema the study owns in [`crate::study::summary`]; this module reads it and draws it) and
 //! `reports/sensitivity.json`, with the paper's published numbers
 //! (`pipelines/paper-published.toml`, [`published`]) beside ours, gathered in one
@@ -66,18 +66,35 @@ fn write_table(out_dir: &Path, stem: &str, t: &Table, f: Formats, written: &mut 
     Ok(names)
 }
 
-/// `exocal report --summary FILE --sensitivity FILE --published FILE --out DIR`: write
-/// every table, figure and `index.html` under `out_dir`; returns the files written, in
-/// writing order. Inputs are read and checked before anything is written.
-pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path) -> Result<Vec<PathBuf>> {
+/// `exocal report --summary FILE [--sensitivity FILE] [--published FILE] --out DIR`:
+/// write every table, figure and `index.html` under `out_dir`; returns the files
+/// written, in writing order. Inputs are read and checked before anything is written.
+/// Without a sensitivity analysis the Fig. 4 section is omitted, without the paper's
+/// published numbers the comparison tables are; the page says so.
+pub fn run(
+    summary: &Path,
+    sensitivity: Option<&Path>,
+    out_dir: &Path,
+    published: Option<&Path>,
+) -> Result<Vec<PathBuf>> {
     let s = Summary::load(summary)?;
-    let sens: Sensitivity = crate::util::load_json(sensitivity)?;
-    let paper = Published::load(published)?;
+    let sens: Option<Sensitivity> = sensitivity.map(crate::util::load_json).transpose()?;
+    let paper = published.map(Published::load).transpose()?;
+    let mut notes = Vec::new();
+    if sens.is_none() {
+        notes.push("No sensitivity analysis was given (exocal sensitivity → --sensitivity FILE): the Fig. 4 section is omitted.".to_string());
+    }
+    if paper.is_none() {
+        notes.push("No published numbers were given (--published FILE, e.g. pipelines/paper-published.toml): the comparisons with the paper are omitted.".to_string());
+    }
     let mut written = Vec::new();
 
     let t2 = tables::table2(&s);
-    let t2p = tables::table2_vs_paper(&s, &paper);
-    let claims = tables::claims(&s, &paper, published)?;
+    let t2p = paper.as_ref().map(|paper| tables::table2_vs_paper(&s, paper));
+    let claims = match (&paper, published) {
+        (Some(paper), Some(path)) => Some(tables::claims(&s, paper, path)?),
+        _ => None,
+    };
     let loso = tables::table2_loso(&s);
     let cohort = tables::cohort_mae(&s);
     let ident = tables::identifiability(&s);
@@ -87,8 +104,14 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
     let adapt_mae = adaptive::mae(&s);
 
     let f_t2 = write_table(out_dir, "table2", &t2, ALL, &mut written)?;
-    let f_t2p = write_table(out_dir, "table2_vs_paper", &t2p, ALL, &mut written)?;
-    let f_claims = write_table(out_dir, "paper_claims", &claims, MD, &mut written)?;
+    let f_t2p = match &t2p {
+        Some(t) => write_table(out_dir, "table2_vs_paper", t, ALL, &mut written)?,
+        None => Vec::new(),
+    };
+    let f_claims = match &claims {
+        Some(t) => write_table(out_dir, "paper_claims", t, MD, &mut written)?,
+        None => Vec::new(),
+    };
     let f_loso = write_table(out_dir, "table2_loso", &loso, MD_CSV, &mut written)?;
     let mut f_cohort = write_table(out_dir, "cohort_mae", &cohort, MD_CSV, &mut written)?;
     f_cohort.extend(write_table(out_dir, "mae_subjects", &long, CSV, &mut written)?);
@@ -97,30 +120,16 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
     let f_adapt_obs = write_table(out_dir, "adaptive_observability", &adapt_obs, MD_CSV, &mut written)?;
     let f_adapt_mae = write_table(out_dir, "adaptive_mae", &adapt_mae, MD_CSV, &mut written)?;
 
-    let figs = figures::write_all(&s, summary, &sens, &out_dir.join("figures"))?;
+    let figs = figures::write_all(&s, summary, sens.as_ref(), &out_dir.join("figures"), &mut notes)?;
     written.extend(figs.iter().flat_map(|f| f.files.iter().cloned()));
 
-    let sections = vec![
+    let mut sections = vec![
         html::TableSection {
             id: "table2",
             heading: "Table II: MAE change relative to uncalibrated (%)".into(),
             text: "Per subject hand length and width and the percent change of MAE with even-weighted (Even) and optimal-weighted (Opt.) calibration; Avg = percent change of the cohort-mean MAEs with the cohort-mean hand size.".into(),
             table: &t2,
             files: f_t2,
-        },
-        html::TableSection {
-            id: "table2_vs_paper",
-            heading: "Table II beside the paper's published values".into(),
-            text: format!("Ours and the paper's ({}) side by side. The paper's Avg hand length (17.6 cm) is not the mean of its rows (17.9 cm); ours is computed.", paper.source),
-            table: &t2p,
-            files: f_t2p,
-        },
-        html::TableSection {
-            id: "paper_claims",
-            heading: "Numbers in the paper's text".into(),
-            text: "Averages the paper states in its text, beside ours.".into(),
-            table: &claims,
-            files: f_claims,
         },
         html::TableSection {
             id: "table2_loso",
@@ -139,7 +148,7 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
         html::TableSection {
             id: "identifiability",
             heading: "Identifiability of the virtual links".into(),
-            text: "At each subject's optimal-weight calibration: singular values and condition number of the weighted data Jacobian, near-null directions (what the protocol cannot determine), strongly correlated link pairs, standard errors (SPEC §3).".into(),
+            text: "At each subject's optimal-weight calibration: singular values and condition number of the weighted data Jacobian, near-null directions (what the protocol cannot determine), strongly correlated link pairs, standard errors (docs/protocol.md §3).".into(),
             table: &ident,
             files: f_ident,
         },
@@ -165,7 +174,27 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
             files: f_adapt_obs,
         },
     ];
-    let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir));
+    // The paper comparisons follow Table II when the published numbers were given.
+    if let (Some(t2p), Some(claims), Some(paper_source)) = (&t2p, &claims, paper.as_ref().map(|p| &p.source)) {
+        let extra = vec![
+        html::TableSection {
+            id: "table2_vs_paper",
+            heading: "Table II beside the paper's published values".into(),
+            text: format!("Ours and the paper's ({}) side by side. The paper's Avg hand length (17.6 cm) is not the mean of its rows (17.9 cm); ours is computed.", paper_source),
+            table: t2p,
+            files: f_t2p,
+        },
+        html::TableSection {
+            id: "paper_claims",
+            heading: "Numbers in the paper's text".into(),
+            text: "Averages the paper states in its text, beside ours.".into(),
+            table: claims,
+            files: f_claims,
+        },
+        ];
+        sections.splice(1..1, extra);
+    }
+    let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes);
     let index = out_dir.join("index.html");
     write_atomic(&index, page.as_bytes())?;
     written.push(index);
@@ -174,9 +203,9 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
 
 /// The data files the page can link to: a file is linked (by its name) only where it
 /// sits in `out_dir`, so every link of the page resolves.
-fn data_links(summary: &Path, sensitivity: &Path, out_dir: &Path) -> Vec<(String, String)> {
-    [summary, sensitivity]
-        .iter()
+fn data_links(summary: &Path, sensitivity: Option<&Path>, out_dir: &Path) -> Vec<(String, String)> {
+    std::iter::once(summary)
+        .chain(sensitivity)
         .map(|p| {
             let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             let inside = match (p.canonicalize(), out_dir.join(&name).canonicalize()) {

@@ -1,4 +1,4 @@
-//! The report's tables (SPEC.md §4, §6): Table II as Markdown, CSV and LaTeX, the same
+//! The report's tables (docs/protocol.md §4, docs/formats.md §6): Table II as Markdown, CSV and LaTeX, the same
 //! beside the paper's published numbers, the LOSO column, cohort MAEs, identifiability,
 //! sync. Every table is a [`Table`] built from the summary and rendered by one of four
 //! writers, so the formats cannot disagree; output is deterministic (fixed decimals,
@@ -326,12 +326,12 @@ fn hand_columns() -> Vec<Column> {
 
 /// Table II: per subject hand length and width and the percent change of MAE (Even,
 /// Opt.) for thumb MCP, IP, Tip and index MCP, PIP, Tip; the Avg row is the percent
-/// change of the cohort-mean MAEs (SPEC.md §4), with the cohort-mean hand size.
+/// change of the cohort-mean MAEs (docs/protocol.md §4), with the cohort-mean hand size.
 pub fn table2(s: &Summary) -> Table {
     pct_table(s, "Table II: MAE change relative to the uncalibrated model (%)", &[Method::Even, Method::Optimal])
 }
 
-/// The LOSO column beside the in-sample "Opt." column (beyond the paper, SPEC.md §4).
+/// The LOSO column beside the in-sample "Opt." column (beyond the paper, docs/protocol.md §4).
 pub fn table2_loso(s: &Summary) -> Table {
     pct_table(
         s,
@@ -468,7 +468,7 @@ pub fn sample_sd(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
 }
 
-/// Identifiability at each subject's optimal-weight calibration (SPEC.md §3).
+/// Identifiability at each subject's optimal-weight calibration (docs/protocol.md §3).
 pub fn identifiability(s: &Summary) -> Table {
     let columns = vec![
         Column::text("Subject", "subject"),

@@ -178,7 +178,7 @@ fn run_in(dir: &Path) -> (Summary, Vec<PathBuf>) {
     s.save(&sp).unwrap();
     let sens = dir.join("sensitivity.json");
     crate::util::write_json(&sens, &small_sensitivity()).unwrap();
-    let files = run(&sp, &sens, &dir.join("out"), &root().join("pipelines/paper-published.toml")).unwrap();
+    let files = run(&sp, Some(&sens), &dir.join("out"), Some(&root().join("pipelines/paper-published.toml"))).unwrap();
     (s, files)
 }
 
@@ -201,7 +201,7 @@ fn from_parts_computes_percent_changes_cohort_means_and_mean_weights() {
         assert!((s.cohort.mae.uncalibrated.get(*m) - mu).abs() < 1e-12);
         let avg = 100.0 * (mu - mo) / mu;
         assert!((s.cohort.pct_change.optimal.get(*m) - avg).abs() < 1e-9);
-        // … which is not the mean of the rows (SPEC.md §4) for these numbers.
+        // … which is not the mean of the rows (docs/protocol.md §4) for these numbers.
         let rows = s.subjects.iter().map(|x| x.pct_change.optimal.get(*m)).sum::<f64>() / 3.0;
         if k > 0 {
             assert!((rows - avg).abs() > 0.1, "{m:?}: {rows} vs {avg}");
@@ -293,7 +293,7 @@ fn bad_summary_is_an_error_naming_the_file_and_the_key() {
     let out = dir.path().join("out");
     let sens = dir.path().join("sensitivity.json");
     crate::util::write_json(&sens, &small_sensitivity()).unwrap();
-    assert!(run(&p, &sens, &out, &root().join("pipelines/paper-published.toml")).is_err());
+    assert!(run(&p, Some(&sens), &out, Some(&root().join("pipelines/paper-published.toml"))).is_err());
     assert!(!out.exists());
 }
 
@@ -304,7 +304,7 @@ fn published_numbers_load_and_match_the_papers_table() {
     let s1 = p.row("S1").unwrap();
     assert_eq!((s1.hand_length_cm, s1.even.thumb_mcp_deg, s1.optimal.index_tip_mm), (17.0, -74.7, 78.1));
     assert_eq!((p.table2.avg.hand_length_cm, p.table2.avg.optimal.index_tip_mm), (17.6, 71.5));
-    // SPEC.md §4: the printed Avg hand length is not the rows' mean (17.9 cm).
+    // docs/protocol.md §4: the printed Avg hand length is not the rows' mean (17.9 cm).
     let mean_len = p.table2.subjects.iter().map(|r| r.hand_length_cm).sum::<f64>() / 7.0;
     assert!((mean_len - 17.857).abs() < 1e-3);
     assert_eq!(p.claims.len(), 3);

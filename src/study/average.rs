@@ -1,4 +1,4 @@
-//! Averaging of the per-subject optimal weights (SPEC.md §4): the arithmetic mean over
+//! Averaging of the per-subject optimal weights (docs/protocol.md §4): the arithmetic mean over
 //! subjects is the "optimal" weight vector; beyond the paper, the leave-one-subject-out
 //! (LOSO) mean for subject s is the mean over the other subjects.
 

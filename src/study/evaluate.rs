@@ -1,4 +1,4 @@
-//! Tracking errors of a set of links on a subject's tracking trials (SPEC.md §4): per
+//! Tracking errors of a set of links on a subject's tracking trials (docs/protocol.md §4): per
 //! joint MAE \[deg\] and fingertip MAE \[mm\], each the mean over trials of the per-trial
 //! mean absolute error over the trial's (valid) mocap frames.
 //!
@@ -10,7 +10,7 @@ use crate::model::{DigitKind, DigitModel, Forward, Sensors};
 use crate::protocol::{SubjectData, TrackingTrial};
 use serde::{Deserialize, Serialize};
 
-/// The scored digits (SPEC.md §4: thumb on task (i), index on tasks (ii) and (iii)).
+/// The scored digits (docs/protocol.md §4: thumb on task (i), index on tasks (ii) and (iii)).
 pub const SCORED_DIGITS: [&str; 2] = ["index", "thumb"];
 
 /// Joint slots evaluated for a digit kind.
@@ -102,7 +102,7 @@ pub fn score_prepared(model: &DigitModel, trials: &PreparedTrials, links: &[f64]
     0.5 * (sum[0] + sum[1]).to_degrees() / n
 }
 
-/// Joint and fingertip errors; the fingertip uses `segments` (the subject's, SPEC.md §2.5).
+/// Joint and fingertip errors; the fingertip uses `segments` (the subject's, docs/model.md §2.5).
 pub fn errors<'a>(
     model: &DigitModel,
     links: &[f64],

@@ -1,4 +1,4 @@
-//! BUILD artifacts → [`SubjectData`] (SPEC.md §3 calibration data, §4 tracking trials).
+//! BUILD artifacts → [`SubjectData`] (docs/protocol.md §3 calibration data, §4 tracking trials).
 //!
 //! Reads `summary.json`, `sync.json` and the Parquet tables that `ingest` and `sync`
 //! wrote ([`crate::artifacts`]):
@@ -25,9 +25,9 @@ pub fn list_subjects(build: &Path) -> Vec<String> {
 }
 
 /// Sensor columns of a digit from an exo table \[rad\], in device channel order.
-fn sensor_columns<'a>(exo: &'a Table, digit: &str, device: &Device, path: &Path) -> Result<Vec<&'a [f64]>> {
+fn sensor_columns(exo: &Table, digit: &str, device: &Device, path: &Path) -> Result<Vec<Vec<f64>>> {
     let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
-    model.sensors.iter().map(|s| exo.f64(&format!("{digit}_{s}_rad"), path)).collect()
+    model.sensors.iter().map(|s| exo.radians(&format!("{digit}_{s}"), path)).collect()
 }
 
 fn has_digit(exo: &Table, digit: &str, device: &Device) -> bool {
@@ -35,7 +35,7 @@ fn has_digit(exo: &Table, digit: &str, device: &Device) -> bool {
         .digits
         .get(digit)
         .and_then(|m| m.sensors.first())
-        .is_some_and(|s| exo.f64_opt(&format!("{digit}_{s}_rad")).is_some())
+        .is_some_and(|s| exo.f64_opt(&format!("{digit}_{s}_deg")).is_some())
 }
 
 /// Load one subject (see the module docs).
@@ -100,10 +100,10 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                 let mocap = Table::read(&mp)?;
                 let mtime = mocap.f64("time_s", &mp)?;
                 artifacts::check_time(mtime, &mp)?;
-                let valid = mocap.bool(&format!("{digit}_valid"), &mp)?;
-                let joints: Vec<&[f64]> = crate::ingest::joint_columns(model)
+                let valid = mocap.present(&format!("{digit}_tip_x_mm"), &mp)?;
+                let joints: Vec<Vec<f64>> = crate::ingest::joint_columns(model)
                     .iter()
-                    .map(|j| mocap.f64(&format!("{digit}_{j}_rad"), &mp))
+                    .map(|j| mocap.radians(&format!("{digit}_{j}"), &mp))
                     .collect::<Result<_>>()?;
                 let tx = mocap.f64(&format!("{digit}_tip_x_mm"), &mp)?;
                 let ty = mocap.f64(&format!("{digit}_tip_y_mm"), &mp)?;

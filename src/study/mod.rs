@@ -1,4 +1,4 @@
-//! The study of SPEC.md §4: the weight search ([`search`]), averaging ([`average`]) and
+//! The study of docs/protocol.md §4: the weight search ([`search`]), averaging ([`average`]) and
 //! validation ([`validate`]) with the tracking errors of [`evaluate`] (and, beyond the
 //! paper, the online-adapted method and its observability analysis, [`adaptive`]), over the
 //! per-subject data that ingest and sync prepare ([`crate::protocol::SubjectData`], loaded

@@ -1,4 +1,4 @@
-//! The weight search of SPEC.md §4: per subject and scored digit, `samples` weight
+//! The weight search of docs/protocol.md §4: per subject and scored digit, `samples` weight
 //! vectors `w_k ~ U[low, high]`; calibrate with each, estimate the subject's tracking
 //! trials of that digit, score = mean over the evaluated joints of the MAE \[deg\]; the
 //! lowest score wins (ties: the lowest draw index).
@@ -127,7 +127,7 @@ pub(crate) fn l2_for(s: &SubjectData, model: &crate::model::DigitModel) -> f64 {
     evaluate::segments(s, model)[1]
 }
 
-/// Run the weight search over the selected subjects (SPEC.md §4): the whole search as
+/// Run the weight search over the selected subjects (docs/protocol.md §4): the whole search as
 /// one shard, assembled exactly as [`super::merge`] assembles a set of shards.
 pub fn run_search(
     subjects: &[SubjectData],

@@ -1,7 +1,7 @@
 //! Splitting the weight search into shards (`exocal search --shard I/N`): the work units,
 //! which shard runs which, and the partial result file a shard writes.
 //!
-//! The search of SPEC.md §4 is a flat list of calibrations: for each selected subject
+//! The search of docs/protocol.md §4 is a flat list of calibrations: for each selected subject
 //! (pipeline order), each scored digit ([`SCORED_DIGITS`] order) and each draw
 //! `0..samples`. Shard `I` of `N` (1-based) takes the contiguous slice
 //! `[⌊T(I−1)/N⌋, ⌊T·I/N⌋)` of that list (`T` = its length), cut into work units at the
@@ -124,7 +124,7 @@ impl Provenance {
         let study = serde_json::to_string(&pipeline.study)
             .map_err(|e| Error::Usage(format!("cannot serialize the study settings: {e}")))?;
         h.update(study.as_bytes());
-        h.update(read(&pipeline.device)?);
+        h.update(read(pipeline.device()?)?);
         let pipeline_sha256 = hex(&h.finalize());
         let mut h = Sha256::new();
         let mut ids = ids.to_vec();

@@ -1,4 +1,4 @@
-//! The study stages as files in, files out (SPEC.md §6), so `make` can track them:
+//! The study stages as files in, files out (docs/formats.md §6), so `make` can track them:
 //!
 //! - `exocal search --build BUILD --pipeline P --out build/search.json`, or split:
 //!   `exocal search … --shard I/N --out shard-I.json` for each `I`, then
@@ -61,7 +61,7 @@ pub fn load_subjects(build: &Path, pipeline: &Pipeline, device: &Device) -> Resu
 /// `exocal search`.
 pub fn search(build: &Path, pipeline_path: &Path, out: &Path, progress: bool) -> Result<SearchResults> {
     let pipeline = Pipeline::load(pipeline_path)?;
-    let device = Device::load(&pipeline.device)?;
+    let device = Device::load(pipeline.device()?)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let results = run_search(&subjects, &device, &pipeline.study, progress)?;
     crate::util::write_json(out, &results)?;
@@ -78,7 +78,7 @@ pub fn search_shard(
     progress: bool,
 ) -> Result<SearchShard> {
     let pipeline = Pipeline::load(pipeline_path)?;
-    let device = Device::load(&pipeline.device)?;
+    let device = Device::load(pipeline.device()?)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let mut part = run_search_shard(&subjects, &device, &pipeline.study, shard, progress)?;
     part.provenance = Provenance::compute(&pipeline, build, &part.subjects)?;
@@ -232,7 +232,7 @@ pub fn validate(
     summary_path: &Path,
 ) -> Result<ValidationResults> {
     let pipeline = Pipeline::load(pipeline_path)?;
-    let device = Device::load(&pipeline.device)?;
+    let device = Device::load(pipeline.device()?)?;
     // The outputs are created first (a bad path fails before minutes of work) and
     // committed together at the end, all or none.
     let optimal_path = summary_path.with_file_name("optimal_weights.json");
@@ -345,7 +345,7 @@ pub fn validate(
             pipeline: name,
             seed: pipeline.study.seed,
             draws: pipeline.study.samples,
-            device: pipeline.device.display().to_string(),
+            device: crate::util::display_relative(pipeline.device()?),
             linkage_pose_deg: ByDigit {
                 thumb: rs.linkage_pose_deg.thumb.clone(),
                 index: rs.linkage_pose_deg.index.clone(),

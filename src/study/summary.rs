@@ -1,4 +1,4 @@
-//! `reports/summary.json`: every number the report's tables and figures show (SPEC.md §7).
+//! `reports/summary.json`: every number the report's tables and figures show (docs/formats.md §7).
 //!
 //! The study stages fill a [`Summary`] through [`Summary::from_parts`] (plain Rust inputs;
 //! the percent changes, the cohort means and the mean weights are computed here, once);
@@ -45,7 +45,7 @@ mod nan_null_vec {
     }
 }
 
-/// One of the six evaluated quantities of SPEC.md §4, in Table II's column order.
+/// One of the six evaluated quantities of docs/protocol.md §4, in Table II's column order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Metric {
     ThumbMcp,
@@ -61,7 +61,7 @@ impl Metric {
     pub const ALL: [Metric; 6] =
         [Metric::ThumbMcp, Metric::ThumbIp, Metric::ThumbTip, Metric::IndexMcp, Metric::IndexPip, Metric::IndexTip];
 
-    /// The JSON key (`thumb_mcp_deg` …), SPEC.md §7.
+    /// The JSON key (`thumb_mcp_deg` …), docs/formats.md §7.
     pub fn key(self) -> &'static str {
         match self {
             Metric::ThumbMcp => "thumb_mcp_deg",
@@ -108,7 +108,7 @@ impl Metric {
 }
 
 /// A value per evaluated quantity: MAEs (deg, mm) or percent changes (%), keyed as in
-/// SPEC.md §7 in both cases.
+/// docs/formats.md §7 in both cases.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Metrics {
@@ -154,7 +154,7 @@ impl Metrics {
         Metric::ALL.map(|m| self.get(m))
     }
     /// Percent change relative to a baseline, per metric:
-    /// `100·(MAE_uncal − MAE_method)/MAE_uncal` (%) (SPEC.md §4); positive = better.
+    /// `100·(MAE_uncal − MAE_method)/MAE_uncal` (%) (docs/protocol.md §4); positive = better.
     /// NaN where the baseline is zero or not finite.
     pub fn pct_change(uncalibrated: &Metrics, method: &Metrics) -> Metrics {
         Metrics::from_fn(|m| pct_change(uncalibrated.get(m), method.get(m)))
@@ -188,7 +188,7 @@ pub fn mean(values: impl IntoIterator<Item = f64>) -> f64 {
     }
 }
 
-/// A calibration method compared in the study (SPEC.md §4).
+/// A calibration method compared in the study (docs/protocol.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Method {
     /// The nominal virtual links, unchanged.
@@ -310,7 +310,7 @@ pub struct Curve(#[serde(with = "nan_null_vec")] pub Vec<f64>);
 /// A pair of strongly correlated links at a calibration's optimum (the calibration's own type).
 pub use crate::calibrate::diagnostics::CorrelatedPair;
 
-/// The identifiability summary of one digit's calibration (SPEC.md §3), at the
+/// The identifiability summary of one digit's calibration (docs/protocol.md §3), at the
 /// validation's optimal-weight calibration.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
@@ -356,7 +356,7 @@ pub struct SubjectSummary {
     pub links: LinksByMethod,
 }
 
-/// Cohort block: means over subjects, and the percent change of the means (SPEC.md §4:
+/// Cohort block: means over subjects, and the percent change of the means (docs/protocol.md §4:
 /// the Avg row is NOT the mean of the per-subject percent changes).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -430,7 +430,7 @@ pub struct PinchDigit {
 }
 
 /// The virtual hand in a pinch: index and thumb skeletons for mocap, uncalibrated and
-/// calibrated (optimal weights) estimates, in the hand frame H (SPEC.md §5).
+/// calibrated (optimal weights) estimates, in the hand frame H (docs/twin.md §5).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Pinch {
@@ -442,7 +442,7 @@ pub struct Pinch {
 }
 
 /// A digit plane placed in the hand frame H: points `(x, y)` of the digit frame map to
-/// `origin + x·x_axis + y·y_axis` in H (mm) (SPEC.md §5 "Default placement").
+/// `origin + x·x_axis + y·y_axis` in H (mm) (docs/twin.md §5 "Default placement").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DigitPlane {
     pub origin_mm: [f64; 3],
@@ -493,7 +493,7 @@ pub struct Settings {
     pub linkage_pose_deg: ByDigit<Vec<f64>>,
 }
 
-/// The whole summary (SPEC.md §7).
+/// The whole summary (docs/formats.md §7).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Summary {

@@ -1,4 +1,4 @@
-//! Validation (SPEC.md §4): per subject, calibrate with even weights (all 1), the averaged
+//! Validation (docs/protocol.md §4): per subject, calibrate with even weights (all 1), the averaged
 //! optimal weights and the leave-one-subject-out weights; with those and the uncalibrated
 //! (nominal) links, estimate the tracking trials; per joint MAE \[deg\] and fingertip MAE
 //! \[mm\], averaged over the repetitions: thumb MCP, IP, tip; index MCP, PIP, tip.
@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// The six numbers of a method (SPEC.md §7 `subjects[].mae.<method>.*`): the summary's
+/// The six numbers of a method (docs/formats.md §7 `subjects[].mae.<method>.*`): the summary's
 /// [`Metrics`](crate::study::summary::Metrics).
 pub use crate::study::summary::Metrics as Mae;
 

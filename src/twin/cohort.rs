@@ -1,4 +1,4 @@
-//! The cohort description (SPEC.md §5, §6 "Cohort description"): subjects, anthropometry,
+//! The cohort description (docs/twin.md §5, docs/formats.md §6 "Cohort description"): subjects, anthropometry,
 //! donning, the six unmodelled error sources (each with an `enabled` switch), streams,
 //! sync line, markers, lab motion and trajectories.
 //!
@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// One subject (SPEC.md §5, paper Table II).
+/// One subject (docs/twin.md §5, paper Table II).
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SubjectSpec {
@@ -128,7 +128,7 @@ pub struct SlippageError {
     pub step_sd_mm: f64,
 }
 
-/// The six error sources of SPEC.md §5.
+/// The six error sources of docs/twin.md §5.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Errors {
@@ -191,7 +191,7 @@ pub struct Gaps {
     pub max_frames: u32,
 }
 
-/// Marker set and placement (SPEC.md §5 "Default placement"), hand frame H \[mm\].
+/// Marker set and placement (docs/twin.md §5 "Default placement"), hand frame H \[mm\].
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Markers {
@@ -240,7 +240,7 @@ pub struct TaskPeaks {
     pub distal_peak_deg: [f64; 2],
 }
 
-/// Trial durations and motions (SPEC.md §5 "Trajectories").
+/// Trial durations and motions (docs/twin.md §5 "Trajectories").
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Trajectories {

@@ -1,5 +1,5 @@
 //! The true hand and donning, and the errors the model does not know that act on the
-//! exoskeleton's readings (SPEC.md §5): the true segment lengths and virtual links,
+//! exoskeleton's readings (docs/twin.md §5): the true segment lengths and virtual links,
 //! slippage (source 6), and per sample interface tilting (3), soft-tissue compression (4),
 //! sensor noise and quantisation (5). Sources 1 and 2 change the true motion and live
 //! in [`super::trajectories`].
@@ -7,7 +7,7 @@
 //! The exo reading of one digit at one sample is
 //! ```text
 //! links'  = links_trial with c1 → c1 − A·sin(θ_MCP)              (4)
-//! s       = DigitModel::inverse(links', L2, θ_true)               (SPEC §2.4)
+//! s       = DigitModel::inverse(links', L2, θ_true)               (docs/model.md §2.4)
 //! δ2     += g·(θ_MCP − θ_MCP,flat) + N(0, σ_tilt)                  (3; thumb δ2')
 //! s_k    += N(0, σ_sensor);  s_k = q·round(s_k / q), q = 360°/2^bits   (5, every channel)
 //! ```

@@ -1,4 +1,4 @@
-//! The twin's motion capture (SPEC.md §5 "Mocap markers", "Default placement",
+//! The twin's motion capture (docs/twin.md §5 "Mocap markers", "Default placement",
 //! "Streams"): marker trajectories in the lab frame and the analog `SYNC` channel, as a
 //! [`C3d`] value.
 //!

@@ -1,4 +1,4 @@
-//! The digital twin (SPEC.md §5, §7 `exocal simulate`): a deterministic simulator of the
+//! The digital twin (docs/twin.md §5, docs/formats.md §7 `exocal simulate`): a deterministic simulator of the
 //! whole experiment — a cohort of hands wearing the exoskeleton, recorded by the exo
 //! (CSV, §7) and by motion capture (C3D, §6), with the errors the model does not know.
 //!
@@ -10,7 +10,7 @@
 //! DIR/manifest.json                      every file written: path, bytes, SHA-256 (sorted)
 //! DIR/<subject>/subject.json             what a lab writes: hand size, device, marker map,
 //!                                        marker placement, digit planes, trial list
-//! DIR/<subject>/exo/<trial>.csv          SPEC §7 exo recording (`sync` column unless the
+//! DIR/<subject>/exo/<trial>.csv          docs/formats.md §7 exo recording (`sync` column unless the
 //!                                        subject has no sync line)
 //! DIR/<subject>/mocap/<trial>.c3d        markers \[mm\] + analog SYNC \[V\]
 //! DIR/<subject>/truth/<trial>.json       tests only: mocap_offset_s, true links and
@@ -27,7 +27,7 @@
 //! leaves every other draw unchanged (the tests rely on this). Same seed → byte-identical
 //! files.
 //!
-//! # Modelling choices where SPEC.md is silent
+//! # Modelling choices where docs/twin.md is silent
 //! - Segment lengths: each of L1, L2, L3 of each digit gets its own (1 + N(0, 0.04)) draw.
 //!   Middle finger: its own segments, links and errors, recorded in every exo CSV, no markers.
 //! - y2 uses the same model (14 mm × HW/84 mm + N(0, 0.8 mm)) for every digit.

@@ -1,4 +1,4 @@
-//! The protocol's trials and the true joint-angle trajectories (SPEC.md §5
+//! The protocol's trials and the true joint-angle trajectories (docs/twin.md §5
 //! "Trajectories", §3 phases, §4 tasks), with error sources 1 (flat-pose offsets) and
 //! 2 (co-flexion in φ2) folded into the poses, since both change what the hand really does.
 //!

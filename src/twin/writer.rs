@@ -1,4 +1,4 @@
-//! Writing the twin's dataset (SPEC.md §7 `exocal simulate`): per subject `subject.json`,
+//! Writing the twin's dataset (docs/formats.md §7 `exocal simulate`): per subject `subject.json`,
 //! `exo/*.csv`, `mocap/*.c3d`, `truth/*`, and `DIR/manifest.json` (every file written,
 //! relative path with `/`, size and SHA-256, sorted by path). Each file goes through a
 //! temporary sibling and a rename (`AtomicFile`), so nothing is ever half-written.
