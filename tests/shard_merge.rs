@@ -49,7 +49,12 @@ fn pipeline(dir: &Path, name: &str, seed: u64) -> PathBuf {
     let text = ci
         .replace("samples = 50", "samples = 5")
         .replace("subjects = [\"S1\", \"S4\", \"S6\"]", "subjects = [\"S4\", \"S1\"]")
-        .replace("seed = 20260201", &format!("seed = {seed}"));
+        .replace("seed = 20260201", &format!("seed = {seed}"))
+        // Paths in a pipeline file are relative to it: point the copy at the repo's device.
+        .replace(
+            "device = \"devices/maestro-twin.toml\"",
+            &format!("device = {:?}", root().join("pipelines/devices/maestro-twin.toml").display().to_string()),
+        );
     assert!(text.contains("samples = 5\n") && text.contains("[\"S4\", \"S1\"]"), "pipelines/ci.toml changed shape");
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
