@@ -99,6 +99,10 @@ pub const DEVICE_FILE: &str = "device.toml";
 pub struct Provenance {
     /// `exocal <version>`.
     pub tool: String,
+    /// What the recordings are: the dataset folder's name, and for the digital twin (a
+    /// `manifest.json` with a `seed` beside the subjects) its cohort seed.
+    #[serde(default)]
+    pub dataset: String,
     /// Input file (relative to the subject folder; `device`, `subject.json`) → sha256 hex.
     pub inputs_sha256: BTreeMap<String, String>,
 }

@@ -137,7 +137,7 @@ enum Command {
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
-    /// Fingertip sensitivity to each virtual link (docs/formats.md §6, paper Fig. 4).
+    /// Fingertip sensitivity to each virtual link (docs/model.md §2.6, paper Fig. 4).
     Sensitivity {
         /// Device description (TOML).
         #[arg(long)]

@@ -179,13 +179,16 @@ pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) 
         devices.insert(p.to_path_buf(), Device::load(p)?);
     }
     let devices = std::sync::Mutex::new(devices);
+    let bar = crate::progress::bar(subjects.len() as u64, "ingest", "subjects");
     let results: Vec<(String, Result<(crate::util::AtomicDir, Summary)>)> = subjects
         .par_iter()
         .map(|s| {
             let r = ingest_subject(dataset, s, out, device, &devices);
+            bar.inc(1);
             (s.clone(), r)
         })
         .collect();
+    bar.finish_and_clear();
     let any_failed = results.iter().any(|(_, r)| r.is_err());
     let mut report = IngestReport { ingested: vec![], failed: vec![], warnings: vec![] };
     let mut staged = Vec::new();
@@ -386,6 +389,7 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
     let summary = Summary {
         provenance: artifacts::Provenance {
             tool: format!("exocal {}", env!("CARGO_PKG_VERSION")),
+            dataset: dataset_description(sdir.parent().unwrap_or(Path::new(""))),
             inputs_sha256: inputs,
         },
         subject: sf.subject.clone(),
@@ -400,6 +404,25 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
     };
     crate::util::write_json(&artifacts::summary_path(tmp), &summary)?;
     Ok(summary)
+}
+
+/// What a dataset is, for the report: its folder name, and for the digital twin (whose
+/// `manifest.json` holds the cohort seed) that it is synthetic, with the seed.
+fn dataset_description(dataset: &Path) -> String {
+    let name = std::fs::canonicalize(dataset)
+        .ok()
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| dataset.display().to_string());
+    let seed = std::fs::read_to_string(dataset.join("manifest.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.get("seed").and_then(serde_json::Value::as_u64));
+    match seed {
+        Some(seed) => format!(
+            "the digital twin: synthetic subjects standing in for human recordings, cohort seed {seed} (dataset '{name}')"
+        ),
+        None => format!("recorded dataset '{name}'"),
+    }
 }
 
 /// Check every sensor against the device's mechanical range (rows are 1-based data rows).

@@ -1,4 +1,4 @@
-//! The sensitivity analysis of docs/formats.md §6 (paper Fig. 4): how far the estimated
+//! The sensitivity analysis of docs/model.md §2.6 (paper Fig. 4): how far the estimated
 //! fingertip moves when one virtual link of the index model is wrong.
 //!
 //! Sensor readings come from the nominal model (inverse, nominal links) along a motion

@@ -96,7 +96,7 @@ pub struct Pipeline {
     pub source: PathBuf,
     /// Study settings.
     pub study: StudySettings,
-    /// The sensitivity analysis (docs/formats.md §6); defaults when absent.
+    /// The sensitivity analysis (docs/model.md §2.6); defaults when absent.
     #[serde(default)]
     pub sensitivity: SensitivitySettings,
     /// What the report shows (subject of Fig. 9/10, poses, planes); defaults when absent.

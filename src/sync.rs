@@ -76,8 +76,10 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
     }
     let cli_device = device.map(Device::load).transpose()?;
     let settings = SyncSettings::default();
+    let bar = crate::progress::bar(subjects.len() as u64, "sync", "subjects");
     let results: Vec<Result<(String, Vec<SyncResult>, Vec<String>)>> = subjects
         .par_iter()
+        .inspect(|_| bar.inc(1))
         .map(|s| {
             let dir = artifacts::subject_dir(build, s);
             let summary = Summary::load(build, s)?;
@@ -90,6 +92,7 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
             Ok((s.clone(), res, warn.into_iter().map(|w| format!("{s}: {w}")).collect()))
         })
         .collect();
+    bar.finish_and_clear();
     let mut report = SyncReport::default();
     for r in results {
         let (s, res, w) = r?;

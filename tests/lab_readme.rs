@@ -121,6 +121,7 @@ fn readme_lab_section_runs_as_written_from_any_folder() {
     assert!(!text.contains(&tmp.path().display().to_string()), "the summary holds an absolute path");
     let page = std::fs::read_to_string(work.join("reports/index.html")).unwrap();
     assert!(page.contains("Fig. 4 section is omitted") && page.contains("comparisons with the paper are omitted"));
+    assert!(page.contains("<b>Data: recorded dataset 'lab data'.</b>"), "the page must say what the data are");
     assert!(work.join("reports/table2.md").is_file() && !work.join("reports/table2_vs_paper.md").exists());
     let bsum: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(work.join("build/subjects/P01/summary.json")).unwrap()).unwrap();

@@ -32,6 +32,8 @@ fn strip_timings(v: &mut Value) {
     match v {
         Value::Object(m) => {
             m.remove("timings_s");
+            // Provenance (tool version, input hashes) is not a result.
+            m.remove("provenance");
             m.remove("wall_time_s");
             for x in m.values_mut() {
                 strip_timings(x);

@@ -59,6 +59,16 @@ pub fn page(
             .collect::<Vec<_>>()
             .join(" and ")
     );
+    let dataset = if s.provenance.dataset.is_empty() {
+        "not stated in this summary (written before exocal recorded it)".to_string()
+    } else {
+        s.provenance.dataset.clone()
+    };
+    let _ = writeln!(h, "<p class=\"data\"><b>Data: {}.</b>", html_escape(&dataset));
+    if s.provenance.dataset.contains("digital twin") {
+        h.push_str(" The subjects are simulated (docs/twin.md): these numbers show that the method and the software behave as the paper describes, not how accurate the method is on human hands.");
+    }
+    h.push_str("</p>\n");
     for n in notes {
         let _ = writeln!(h, "<p class=\"note\">Note: {}</p>", html_escape(n));
     }
@@ -76,7 +86,17 @@ pub fn page(
         if !t.text.is_empty() {
             let _ = writeln!(h, "<p>{}</p>", html_escape(&t.text));
         }
-        let _ = writeln!(h, "<div class=\"wide\">\n{}</div>", t.table.to_html());
+        // Long tables are folded: the page stays readable, the numbers stay one click away.
+        if t.table.rows.len() > 20 {
+            let _ = writeln!(
+                h,
+                "<details><summary>Show the {} rows</summary>\n<div class=\"wide\">\n{}</div>\n</details>",
+                t.table.rows.len(),
+                t.table.to_html()
+            );
+        } else {
+            let _ = writeln!(h, "<div class=\"wide\">\n{}</div>", t.table.to_html());
+        }
         if !t.files.is_empty() {
             let files: Vec<String> =
                 t.files.iter().map(|f| format!("<a href=\"{0}\">{0}</a>", html_escape(f))).collect();
@@ -112,10 +132,21 @@ pub fn page(
 }
 
 fn figure_heading(f: &FigureEntry) -> String {
-    let name = f.stem.replace('_', " ");
+    let words = match f.stem.as_str() {
+        "fig2_linkage_index" => "The index linkage at a pose",
+        "fig2_linkage_thumb" => "The thumb linkage at a pose",
+        "fig4_sensitivity" => "Fingertip sensitivity to each virtual link",
+        "fig6_weights" => "Optimal cost weights per subject",
+        "fig7_mae_average" => "Tracking error averaged over subjects",
+        "fig8_mae_subjects" => "Tracking error per subject",
+        "fig9_trajectories" => "Joint trajectories of one subject",
+        "fig10_pinch" => "The virtual hand in a pinch",
+        other => other,
+    };
+    let name = words.to_string();
     if f.paper_figure.is_empty() {
         format!("{name} (beyond the paper)")
     } else {
-        format!("{name} [paper {}]", f.paper_figure)
+        format!("{name} (paper {})", f.paper_figure)
     }
 }

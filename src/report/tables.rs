@@ -209,25 +209,26 @@ impl Table {
     pub fn to_latex(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "% {} (written by exocal report; needs booktabs and xcolor)", self.title);
-        let spec: String = self.group_runs().iter().map(|(_, n)| "c".repeat(*n)).collect::<Vec<_>>().join("|");
+        // booktabs: no vertical rules; groups are marked by \cmidrule under their heading.
+        let spec: String = self.columns.iter().map(|c| if c.numeric { 'r' } else { 'l' }).collect();
         let _ = writeln!(s, "\\begin{{tabular}}{{{spec}}}");
         let _ = writeln!(s, "\\toprule");
         let runs = self.group_runs();
         if runs.iter().any(|(g, _)| !g.is_empty()) {
-            let last = runs.len() - 1;
-            let heads: Vec<String> = runs
-                .iter()
-                .enumerate()
-                .map(|(i, (g, n))| {
-                    let bar = if i < last { "|" } else { "" };
-                    if *n == 1 && g.is_empty() {
-                        String::new()
-                    } else {
-                        format!("\\multicolumn{{{n}}}{{c{bar}}}{{\\textbf{{{}}}}}", latex_escape(g))
-                    }
-                })
-                .collect();
+            let mut heads = Vec::new();
+            let mut rules = Vec::new();
+            let mut first = 1;
+            for (g, n) in &runs {
+                if g.is_empty() {
+                    heads.extend(std::iter::repeat_n(String::new(), *n));
+                } else {
+                    heads.push(format!("\\multicolumn{{{n}}}{{c}}{{\\textbf{{{}}}}}", latex_escape(g)));
+                    rules.push(format!("\\cmidrule(lr){{{first}-{}}}", first + n - 1));
+                }
+                first += n;
+            }
             let _ = writeln!(s, "{} \\\\", heads.join(" & "));
+            let _ = writeln!(s, "{}", rules.join(" "));
         }
         let labels: Vec<String> =
             self.columns.iter().map(|c| format!("\\textbf{{{}}}", latex_escape(&c.label))).collect();

@@ -158,6 +158,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
         pinch,
         timings_s: BTreeMap::from([("search".to_string(), 12.5), ("validate".to_string(), 3.25)]),
         adaptive: Default::default(),
+        provenance: Default::default(),
     }
 }
 
@@ -499,4 +500,24 @@ fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
         (q[3][0] - (-55.0 + sk[3].x)).abs() < 1e-12
             && (q[3][1] - (-5.0 + sk[3].y * 40f64.to_radians().cos())).abs() < 1e-12
     );
+}
+
+/// booktabs style: no vertical rule anywhere, group headings with \cmidrule, every row
+/// with one cell per column; and the page says what the data are and folds long tables.
+#[test]
+fn latex_tables_have_no_vertical_rules_and_rows_fill_the_columns() {
+    let s = synthetic();
+    for t in [tables::table2(&s), tables::table2_loso(&s), tables::cohort_mae(&s)] {
+        let tex = t.to_latex();
+        let spec_line = tex.lines().find(|l| l.starts_with("\\begin{tabular}")).unwrap();
+        assert!(!spec_line.contains('|'), "vertical rule in {spec_line}");
+        assert!(!tex.contains("{c|}") && !tex.contains("|}"), "vertical rule in a \\multicolumn:\n{tex}");
+        let ncols = t.columns.len();
+        assert_eq!(spec_line.trim_start_matches("\\begin{tabular}{").trim_end_matches('}').len(), ncols);
+        for line in tex.lines().filter(|l| l.ends_with("\\\\") && !l.contains("\\multicolumn")) {
+            assert_eq!(line.matches(" & ").count(), ncols - 1, "{line}");
+        }
+        assert!(tex.contains("\\toprule") && tex.contains("\\bottomrule"));
+    }
+    assert!(tables::table2(&s).to_latex().contains("\\cmidrule(lr){4-5}"));
 }

@@ -370,6 +370,7 @@ pub fn validate(
                 })
                 .collect(),
         },
+        provenance: study_provenance(build, &pipeline, &[pipeline_path, search_path, average_path], &subjects)?,
     })?;
     let bytes = [
         crate::util::json_bytes(out, &results)?,
@@ -382,4 +383,38 @@ pub fn validate(
     }
     crate::util::commit_all(outputs)?;
     Ok(results)
+}
+
+/// The study summary's provenance: tool, dataset (from the BUILD summaries), the pipeline's
+/// settings and the sha256 of every input file (names as given, never made absolute).
+fn study_provenance(
+    build: &Path,
+    pipeline: &Pipeline,
+    files: &[&Path],
+    subjects: &[SubjectData],
+) -> Result<crate::study::summary::Provenance> {
+    let mut inputs = BTreeMap::new();
+    for f in files.iter().copied().chain(std::iter::once(pipeline.device()?)) {
+        inputs.insert(crate::util::display_relative(f), crate::util::sha256_file(f)?);
+    }
+    let mut datasets = Vec::new();
+    for s in subjects {
+        let p = crate::artifacts::summary_path(&crate::artifacts::subject_dir(build, &s.id));
+        inputs.insert(format!("BUILD/{}/summary.json", s.id), crate::util::sha256_file(&p)?);
+        let b: crate::artifacts::Summary = crate::util::load_json(&p)?;
+        if !b.provenance.dataset.is_empty() && !datasets.contains(&b.provenance.dataset) {
+            datasets.push(b.provenance.dataset);
+        }
+    }
+    let mut shown = pipeline.clone();
+    for f in [&mut shown.device, &mut shown.cohort].into_iter().flatten() {
+        *f = std::path::PathBuf::from(crate::util::display_relative(f));
+    }
+    let settings = serde_json::to_value(&shown).map_err(|e| Error::Usage(format!("pipeline settings: {e}")))?;
+    Ok(crate::study::summary::Provenance {
+        tool: format!("exocal {}", env!("CARGO_PKG_VERSION")),
+        dataset: datasets.join("; "),
+        pipeline: settings,
+        inputs_sha256: inputs,
+    })
 }

@@ -493,12 +493,30 @@ pub struct Settings {
     pub linkage_pose_deg: ByDigit<Vec<f64>>,
 }
 
+/// Where a study summary's numbers came from (docs/formats.md §6).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// `exocal <version>`.
+    pub tool: String,
+    /// What the data are (from ingest): the twin with its cohort seed, or the lab dataset.
+    pub dataset: String,
+    /// The pipeline file's settings as the study used them.
+    pub pipeline: serde_json::Value,
+    /// Input file → sha256: the pipeline file, the device, the search and average results
+    /// and every subject's BUILD summary (which holds its own inputs' hashes).
+    pub inputs_sha256: BTreeMap<String, String>,
+}
+
 /// The whole summary (docs/formats.md §7).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Summary {
     /// Always [`SCHEMA`].
     pub schema: String,
+    /// Tool version, dataset, settings and input hashes (absent in older summaries).
+    #[serde(default)]
+    pub provenance: Provenance,
     pub settings: Settings,
     pub subjects: Vec<SubjectSummary>,
     pub cohort: Cohort,
@@ -555,6 +573,8 @@ pub struct StudyParts {
     pub pinch: Pinch,
     pub timings_s: BTreeMap<String, f64>,
     pub adaptive: AdaptiveSummary,
+    /// Tool version, dataset, settings and input hashes.
+    pub provenance: Provenance,
 }
 
 /// Relative agreement used by [`Summary::check`] for derived numbers.
@@ -607,6 +627,7 @@ impl Summary {
             })
             .collect();
         let summary = Summary {
+            provenance: parts.provenance,
             schema: SCHEMA.into(),
             settings: parts.settings,
             cohort: cohort_of(&subjects),

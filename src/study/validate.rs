@@ -139,8 +139,10 @@ pub fn run_validate(
             }
         }
     }
+    let bar = crate::progress::bar(chosen.len() as u64, "validate", "subjects");
     let rows: Vec<Result<SubjectValidation>> = chosen
         .par_iter()
+        .inspect(|_| bar.inc(1))
         .map(|s| {
             let mut mae = MethodMae::default();
             let mut calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>> = BTreeMap::new();
@@ -208,6 +210,7 @@ pub fn run_validate(
             })
         })
         .collect();
+    bar.finish_and_clear();
     let subjects_out = rows.into_iter().collect::<Result<Vec<_>>>()?;
     let cohort = MethodMae {
         uncalibrated: Mae::mean(subjects_out.iter().map(|s| &s.mae.uncalibrated)),

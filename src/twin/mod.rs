@@ -340,8 +340,13 @@ pub fn simulate_subject(
 /// Simulate every subject of a checked cohort in memory (parallel, in subject order).
 pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOut>> {
     let models = digit_models(device, &cohort.device_path)?;
-    let out: Vec<std::result::Result<SubjectOut, String>> =
-        (0..cohort.spec.subjects.len()).into_par_iter().map(|k| simulate_subject(cohort, &models, k)).collect();
+    let bar = crate::progress::bar(cohort.spec.subjects.len() as u64, "simulate", "subjects");
+    let out: Vec<std::result::Result<SubjectOut, String>> = (0..cohort.spec.subjects.len())
+        .into_par_iter()
+        .inspect(|_| bar.inc(1))
+        .map(|k| simulate_subject(cohort, &models, k))
+        .collect();
+    bar.finish_and_clear();
     out.into_iter().map(|r| r.map_err(|m| Error::bad_input(&cohort.path, m))).collect()
 }
 
