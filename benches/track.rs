@@ -75,6 +75,7 @@ fn bench(c: &mut Criterion) {
                 &mut sink,
                 Path::new("<sink>"),
                 false,
+                false,
             )
             .unwrap();
             assert_eq!(stats.rows, ROWS);

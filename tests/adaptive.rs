@@ -31,8 +31,8 @@ fn cohort(dir: &Path, slippage: bool, all: bool) -> (PathBuf, PathBuf) {
     let text = std::fs::read_to_string(root().join("datasets/maestro-twin/cohort.toml")).unwrap();
     let device = root().join("pipelines/devices/maestro-twin.toml");
     let mut out = String::new();
-    let mut skip = false;
     for block in text.split("\n\n") {
+        let skip;
         if block.starts_with("[[subjects]]") {
             skip = !(all || block.contains("\"S1\"") || block.contains("\"S3\""));
         } else {
