@@ -25,7 +25,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench timings clean-build slurm test-slurm
+.PHONY: reproduce test bench timings clean-build twin-check slurm test-slurm
 
 $(EXOCAL): $(SOURCES)
 	$(CARGO) build --release --locked
@@ -91,6 +91,11 @@ slurm: $(EXOCAL)
 # equal a local run's. Installs slurm-wlm and munge with apt-get if missing (needs root).
 test-slurm: $(EXOCAL)
 	pipelines/slurm/test-slurm.sh
+
+# Twin validation (reads the twin's truth/, so it is no pipeline stage): the adaptive
+# filter's v1 estimate against the true slip → reports/figures/adaptive_drift.{svg,png}.
+twin-check: $(REPORTS)/summary.json
+	$(CARGO) test --release --locked --test twin_check -- --ignored --nocapture
 
 clean-build:
 	rm -rf $(BUILD)
