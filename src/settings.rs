@@ -40,6 +40,166 @@ pub struct StudySettings {
     pub subjects: Option<Vec<String>>,
     /// Calibration settings.
     pub calibration: CalibrationSettings,
+    /// The uncalibrated baseline (`[study.baseline]`); defaults when absent.
+    #[serde(default)]
+    pub baseline: BaselineSettings,
+    /// How tracking frames are scored (`[study.scoring]`); defaults when absent.
+    #[serde(default)]
+    pub scoring: ScoringSettings,
+}
+
+/// Which thumb L2 (segment 2, which places J3) the uncalibrated baseline is given
+/// (`[study.baseline] thumb_l2`). The calibrated methods always use the measured one.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ThumbL2 {
+    /// The subject's L2 from the static mocap trial (the default: what every method knows).
+    #[default]
+    Measured,
+    /// The anthropometric ratio of the device file × hand length (0.196 × HL).
+    Anthropometric,
+    /// The device's nominal L2 for its reference hand (35 mm).
+    Nominal,
+}
+
+impl ThumbL2 {
+    /// All three, in report order.
+    pub const ALL: [ThumbL2; 3] = [ThumbL2::Measured, ThumbL2::Anthropometric, ThumbL2::Nominal];
+    /// The setting's spelling.
+    pub fn key(self) -> &'static str {
+        match self {
+            ThumbL2::Measured => "measured",
+            ThumbL2::Anthropometric => "anthropometric",
+            ThumbL2::Nominal => "nominal",
+        }
+    }
+}
+
+/// The uncalibrated baseline (`[study.baseline]`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct BaselineSettings {
+    /// `"measured"` (default), `"anthropometric"` or `"nominal"`.
+    #[serde(default)]
+    pub thumb_l2: ThumbL2,
+}
+
+/// Scoring of tracking frames (`[study.scoring]`): besides all frames, the MAE "during
+/// motion" counts only the frames where the digit's MCP (mocap) is more than
+/// `motion_threshold_deg` from its median over the trial's first `rest_window_s` seconds
+/// of mocap (the rest before the motion).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ScoringSettings {
+    /// \[deg\], default 5.
+    pub motion_threshold_deg: f64,
+    /// \[s\], default 1.
+    pub rest_window_s: f64,
+}
+
+impl Default for ScoringSettings {
+    fn default() -> Self {
+        ScoringSettings { motion_threshold_deg: 5.0, rest_window_s: 1.0 }
+    }
+}
+
+impl ScoringSettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.motion_threshold_deg.is_finite() && self.motion_threshold_deg >= 0.0) {
+            return Err(format!(
+                "study.scoring.motion_threshold_deg must be >= 0, found {}",
+                self.motion_threshold_deg
+            ));
+        }
+        if !(self.rest_window_s.is_finite() && self.rest_window_s > 0.0) {
+            return Err(format!("study.scoring.rest_window_s must be > 0, found {}", self.rest_window_s));
+        }
+        Ok(())
+    }
+
+    /// The rule in words (for the report).
+    pub fn describe(&self) -> String {
+        format!(
+            "frames whose mocap MCP angle (thumb: MCP, index: MCP) differs by more than {}° from its median over the first {} s of the trial's mocap",
+            self.motion_threshold_deg, self.rest_window_s
+        )
+    }
+}
+
+/// The statistics of the study (`[statistics]`, issue 13); defaults when absent.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StatisticsSettings {
+    /// Subject-bootstrap resamples per interval (seeded by `study.seed`), default 10000.
+    pub bootstrap_resamples: usize,
+}
+
+impl Default for StatisticsSettings {
+    fn default() -> Self {
+        StatisticsSettings { bootstrap_resamples: 10_000 }
+    }
+}
+
+/// Several twin cohorts that differ only in the cohort seed (`[cohorts]`), and the
+/// error budget (`[error_budget]`); defaults when absent.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CohortsSettings {
+    /// Number of cohorts N (default 5).
+    pub count: usize,
+    /// Their seeds; default (empty): the cohort file's seed + k, k = 0 … N−1 (cohort 0 is
+    /// the main study's cohort).
+    #[serde(default)]
+    pub seeds: Vec<u64>,
+    /// Weight draws per subject and digit in these runs; absent: `study.samples`.
+    #[serde(default)]
+    pub samples: Option<usize>,
+}
+
+impl Default for CohortsSettings {
+    fn default() -> Self {
+        CohortsSettings { count: 5, seeds: Vec::new(), samples: None }
+    }
+}
+
+impl CohortsSettings {
+    /// The seeds of the N cohorts, given the cohort file's seed.
+    pub fn seeds_for(&self, base: u64) -> Vec<u64> {
+        if self.seeds.is_empty() {
+            (0..self.count as u64).map(|k| base.wrapping_add(k)).collect()
+        } else {
+            self.seeds.clone()
+        }
+    }
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        if self.count == 0 {
+            return Err("cohorts.count must be >= 1".into());
+        }
+        if !self.seeds.is_empty() && self.seeds.len() != self.count {
+            return Err(format!("cohorts.seeds has {} seeds for cohorts.count = {}", self.seeds.len(), self.count));
+        }
+        if self.samples == Some(0) {
+            return Err("cohorts.samples must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// The error budget (`[error_budget]`): the study re-run with each unmodelled twin error
+/// source off and each alone.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ErrorBudgetSettings {
+    /// Weight draws per subject and digit in these runs (default 100).
+    pub samples: usize,
+}
+
+impl Default for ErrorBudgetSettings {
+    fn default() -> Self {
+        ErrorBudgetSettings { samples: 100 }
+    }
 }
 
 impl StudySettings {
@@ -52,6 +212,7 @@ impl StudySettings {
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
             return Err(format!("study.weight_range must be [low, high] with 0 <= low < high, found [{lo}, {hi}]"));
         }
+        self.scoring.check()?;
         self.calibration.check().map_err(|m| format!("study.calibration.{m}"))
     }
 }
@@ -72,6 +233,15 @@ pub struct Pipeline {
     /// What the report shows (subject of Fig. 9/10, poses, planes); defaults when absent.
     #[serde(default)]
     pub report: ReportSettings,
+    /// Bootstrap and tests (issue 13); defaults when absent.
+    #[serde(default)]
+    pub statistics: StatisticsSettings,
+    /// Several twin cohorts (issue 13); defaults when absent.
+    #[serde(default)]
+    pub cohorts: CohortsSettings,
+    /// The error budget (issue 13); defaults when absent.
+    #[serde(default)]
+    pub error_budget: ErrorBudgetSettings,
 }
 
 /// Joint angles per drawn digit \[deg\].
@@ -116,6 +286,13 @@ impl Pipeline {
     pub fn load(path: &Path) -> Result<Pipeline> {
         let p: Pipeline = crate::util::load_toml(path)?;
         p.study.check().map_err(|m| Error::bad_input(path, m))?;
+        p.cohorts.check().map_err(|m| Error::bad_input(path, m))?;
+        if p.statistics.bootstrap_resamples == 0 {
+            return Err(Error::bad_input(path, "statistics.bootstrap_resamples must be >= 1"));
+        }
+        if p.error_budget.samples == 0 {
+            return Err(Error::bad_input(path, "error_budget.samples must be >= 1"));
+        }
         Ok(p)
     }
 }

@@ -12,12 +12,15 @@
 //! - `cohort_mae.{md,csv}`, `mae_subjects.csv`: absolute MAEs;
 //! - `paper_claims.md`: numbers the paper's text states, beside ours;
 //! - `identifiability.md`, `sync.{md,csv}`;
+//! - `statistics`, `table2_avg_ci`, `baselines`, `mae_motion`, `frames_not_closed`
+//!   (`.md`, `.csv`; [`uncertainty`]): what the study can claim;
 //! - `figures/*.svg|png` ([`figures`]) and `index.html` ([`html`]).
 
 pub mod figures;
 pub mod html;
 pub mod published;
 pub mod tables;
+pub mod uncertainty;
 
 pub use crate::study::summary::Summary;
 pub use published::Published;
@@ -89,6 +92,16 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
     f_cohort.extend(write_table(out_dir, "mae_subjects", &long, CSV, &mut written)?);
     let f_ident = write_table(out_dir, "identifiability", &ident, MD, &mut written)?;
     let f_sync = write_table(out_dir, "sync", &sync, MD_CSV, &mut written)?;
+    let stats = uncertainty::statistics(&s);
+    let avg_ci = uncertainty::avg_ci(&s, &paper);
+    let baselines = uncertainty::baselines(&s);
+    let motion = uncertainty::mae_motion(&s);
+    let not_closed = uncertainty::frames_not_closed(&s);
+    let f_stats = write_table(out_dir, "statistics", &stats, MD_CSV, &mut written)?;
+    let f_avg_ci = write_table(out_dir, "table2_avg_ci", &avg_ci, MD_CSV, &mut written)?;
+    let f_baselines = write_table(out_dir, "baselines", &baselines, MD_CSV, &mut written)?;
+    let f_motion = write_table(out_dir, "mae_motion", &motion, MD_CSV, &mut written)?;
+    let f_not_closed = write_table(out_dir, "frames_not_closed", &not_closed, MD_CSV, &mut written)?;
 
     let figs = figures::write_all(&s, summary, &sens, &out_dir.join("figures"))?;
     written.extend(figs.iter().flat_map(|f| f.files.iter().cloned()));
@@ -107,6 +120,41 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
             text: format!("Ours and the paper's ({}) side by side. The paper's Avg hand length (17.6 cm) is not the mean of its rows (17.9 cm); ours is computed.", paper.source),
             table: &t2p,
             files: f_t2p,
+        },
+        html::TableSection {
+            id: "table2_avg_ci",
+            heading: "Table II Avg row with 95 % intervals".into(),
+            text: format!("The twin is a synthetic stand-in for human subjects. Each Avg cell with a subject-bootstrap 95 % interval ({} resamples of the {} subjects; seed {}): a cell whose interval is wide says one cohort of this size does not pin it down; the paper's value inside the interval means the twin does not contradict it.", s.settings.bootstrap_resamples, s.subjects.len(), s.settings.seed),
+            table: &avg_ci,
+            files: f_avg_ci,
+        },
+        html::TableSection {
+            id: "frames_not_closed",
+            heading: "Frames that do not close".into(),
+            text: "Beside Table II: per subject and method, the scored frames whose linkage does not close; the model clamps them and they are scored as they are, which inflates mostly the uncalibrated baseline.".into(),
+            table: &not_closed,
+            files: f_not_closed,
+        },
+        html::TableSection {
+            id: "statistics",
+            heading: "Does weight optimisation matter? Paired comparisons".into(),
+            text: "Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference whose interval contains 0 is a tie. Twin cohort (synthetic).".into(),
+            table: &stats,
+            files: f_stats,
+        },
+        html::TableSection {
+            id: "baselines",
+            heading: "The uncalibrated baseline's thumb L2".into(),
+            text: format!("The paper does not say which thumb L2 its uncalibrated model used; the choice alone moves the thumb reductions. This study uses \"{}\" (pipeline [study.baseline] thumb_l2); the calibrated methods always use the measured L2.", s.settings.baseline_thumb_l2),
+            table: &baselines,
+            files: f_baselines,
+        },
+        html::TableSection {
+            id: "mae_motion",
+            heading: "MAE during motion only".into(),
+            text: format!("Each task trial starts with a rest; all-frames MAE mixes it in. Motion = {}.", s.settings.motion_rule),
+            table: &motion,
+            files: f_motion,
         },
         html::TableSection {
             id: "paper_claims",

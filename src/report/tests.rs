@@ -53,6 +53,33 @@ fn ident(links: &[&str], null: &[&str]) -> Identifiability {
     }
 }
 
+/// Scoring details of synthetic subject `i`: motion MAEs 10 % above the all-frames ones,
+/// the measured baseline equal to `mae.uncalibrated`, the others 20 % / 50 % worse on the thumb.
+pub(crate) fn synthetic_scoring(i: usize) -> crate::study::scoring::SubjectScoring {
+    let up = |f: fn(usize, usize) -> f64, x: f64| metrics(move |k| x * f(i, k));
+    // Metric numbers 0..3 are the thumb's (Table II order).
+    let thumb_worse = |x: f64| metrics(move |k| if k < 3 { x * uncal(i, k) } else { uncal(i, k) });
+    crate::study::scoring::SubjectScoring {
+        mae_motion: MaeByMethod {
+            uncalibrated: up(uncal, 1.1),
+            even: up(even, 1.1),
+            optimal: up(optimal, 1.1),
+            loso: up(loso, 1.1),
+        },
+        frames: ByDigit { thumb: 2000, index: 4000 },
+        motion_frames: ByDigit { thumb: 1500, index: 3000 },
+        frames_not_closed: [("uncalibrated", 100 * i), ("even", 0), ("optimal", i), ("loso", 0)]
+            .into_iter()
+            .map(|(k, n)| (k.to_string(), ByDigit { thumb: n, index: n / 2 }))
+            .collect(),
+        uncalibrated_by_thumb_l2: BTreeMap::from([
+            ("measured".to_string(), thumb_worse(1.0)),
+            ("anthropometric".to_string(), thumb_worse(1.2)),
+            ("nominal".to_string(), thumb_worse(1.5)),
+        ]),
+    }
+}
+
 pub(crate) fn synthetic_parts() -> StudyParts {
     let ids = ["S1", "S2", "S3"];
     let subjects = (0..3)
@@ -90,6 +117,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
                 thumb: (0..8).map(|k| ((i + k) % 10) as f64 + 0.5).collect(),
                 index: (0..6).map(|k| ((2 * i + k) % 10) as f64 + 0.25).collect(),
             },
+            scoring: synthetic_scoring(i),
         })
         .collect();
     let time_s: Vec<f64> = (0..480).map(|f| f as f64 / 120.0).collect();
@@ -148,6 +176,9 @@ pub(crate) fn synthetic_parts() -> StudyParts {
             draws: 40,
             device: root().join("pipelines/devices/maestro-twin.toml").display().to_string(),
             linkage_pose_deg: ByDigit { thumb: vec![70.0, 30.0, 40.0], index: vec![40.0, 50.0] },
+            bootstrap_resamples: 200,
+            baseline_thumb_l2: "measured".into(),
+            motion_rule: "synthetic".into(),
         },
         subjects,
         trajectories,
@@ -246,6 +277,7 @@ fn summary_round_trips_and_keeps_the_contract_keys() {
 fn nan_is_written_as_null_and_read_back() {
     let mut parts = synthetic_parts();
     parts.subjects[0].mae.uncalibrated.thumb_ip_deg = 0.0; // percent change undefined
+    parts.subjects[0].scoring.uncalibrated_by_thumb_l2.get_mut("measured").unwrap().thumb_ip_deg = 0.0;
     parts.subjects[0].best_score_by_draw.index[0] = f64::INFINITY;
     let s = Summary::from_parts(parts).unwrap();
     assert!(s.subjects[0].pct_change.even.thumb_ip_deg.is_nan());

@@ -3,10 +3,13 @@
 //! mean absolute error over the trial's (valid) mocap frames.
 //!
 //! Evaluated joints: index MCP and PIP (slots 0, 1), thumb MCP and IP (slots 1, 2). The
-//! search's score is the mean of the evaluated joints' MAE.
+//! search's score is the mean of the evaluated joints' MAE. [`errors`] also reports the
+//! MAEs over the frames during motion only ([`in_motion`]) and counts the frames whose
+//! linkage does not close.
 
 use crate::model::{DigitKind, DigitModel};
 use crate::protocol::{SubjectData, TrackingTrial};
+use crate::settings::ScoringSettings;
 use serde::{Deserialize, Serialize};
 
 /// The scored digits (SPEC.md §4: thumb on task (i), index on tasks (ii) and (iii)).
@@ -31,6 +34,46 @@ pub struct DigitErrors {
     pub trials: usize,
     /// Frames whose linkage did not close (their clamped estimate is still scored).
     pub frames_not_closed: usize,
+    /// Frames scored (all trials).
+    pub frames: usize,
+    /// The same MAEs over the frames during motion only ([`in_motion`]); trials without
+    /// such frames are left out of the mean \[deg\].
+    pub motion_joint_mae_deg: [f64; 2],
+    /// Fingertip MAE during motion \[mm\].
+    pub motion_tip_mae_mm: f64,
+    /// Frames during motion (all trials).
+    pub motion_frames: usize,
+}
+
+/// The mocap joint slot whose motion marks a digit as moving: the MCP (finger θ1, thumb θ2).
+pub fn motion_slot(kind: DigitKind) -> usize {
+    match kind {
+        DigitKind::Finger => 0,
+        DigitKind::Thumb => 1,
+    }
+}
+
+/// Which frames of a trial are during motion (issue 13): the digit's mocap MCP differs by
+/// more than `motion_threshold_deg` from its median over the first `rest_window_s` of the
+/// trial's mocap frames (the rest before the task's motion).
+pub fn in_motion(kind: DigitKind, trial: &TrackingTrial, scoring: &ScoringSettings) -> Vec<bool> {
+    let slot = motion_slot(kind);
+    let Some(&t0) = trial.time_s.first() else { return Vec::new() };
+    let mut rest: Vec<f64> = trial
+        .time_s
+        .iter()
+        .zip(&trial.mocap_theta)
+        .filter(|(t, _)| **t - t0 < scoring.rest_window_s)
+        .map(|(_, m)| m[slot])
+        .collect();
+    rest.sort_by(f64::total_cmp);
+    let median = match rest.len() {
+        0 => trial.mocap_theta[0][slot],
+        n if n % 2 == 1 => rest[n / 2],
+        n => 0.5 * (rest[n / 2 - 1] + rest[n / 2]),
+    };
+    let threshold = scoring.motion_threshold_deg.to_radians();
+    trial.mocap_theta.iter().map(|m| (m[slot] - median).abs() > threshold).collect()
 }
 
 /// Score only: mean over evaluated joints of the joint MAE \[deg\] (no fingertip).
@@ -56,25 +99,39 @@ pub fn score<'a>(model: &DigitModel, links: &[f64], l2: f64, trials: impl Iterat
 }
 
 /// Joint and fingertip errors; the fingertip uses `segments` (the subject's, SPEC.md §2.5).
+/// Also the MAEs during motion only ([`in_motion`] with `scoring`).
 pub fn errors<'a>(
     model: &DigitModel,
     links: &[f64],
     l2: f64,
     segments: &[f64; 3],
+    scoring: &ScoringSettings,
     trials: impl Iterator<Item = &'a TrackingTrial>,
 ) -> DigitErrors {
     let slots = evaluated_slots(model.kind);
     let mut out = DigitErrors::default();
+    let mut motion_trials = 0usize;
     for t in trials {
+        let moving = in_motion(model.kind, t, scoring);
         let (mut acc, mut tip) = ([0.0; 2], 0.0);
-        for ((s, m), mt) in t.sensors.iter().zip(&t.mocap_theta).zip(&t.mocap_tip) {
+        let (mut macc, mut mtip, mut mn) = ([0.0; 2], 0.0, 0usize);
+        for (((s, m), mt), &mv) in t.sensors.iter().zip(&t.mocap_theta).zip(&t.mocap_tip).zip(&moving) {
             let f = model.forward(links, l2, s);
             out.frames_not_closed += usize::from(!f.closed);
-            for (a, &j) in acc.iter_mut().zip(&slots) {
-                *a += (f.theta[j] - m[j]).abs();
-            }
             let p = model.fingertip(&f.theta, segments);
-            tip += (p.x - mt[0]).hypot(p.y - mt[1]);
+            let e_tip = (p.x - mt[0]).hypot(p.y - mt[1]);
+            tip += e_tip;
+            for (k, &j) in slots.iter().enumerate() {
+                let e = (f.theta[j] - m[j]).abs();
+                acc[k] += e;
+                if mv {
+                    macc[k] += e;
+                }
+            }
+            if mv {
+                mtip += e_tip;
+                mn += 1;
+            }
         }
         let frames = t.sensors.len().max(1) as f64;
         for k in 0..2 {
@@ -82,11 +139,24 @@ pub fn errors<'a>(
         }
         out.tip_mae_mm += tip / frames;
         out.trials += 1;
+        out.frames += t.sensors.len();
+        if mn > 0 {
+            for k in 0..2 {
+                out.motion_joint_mae_deg[k] += (macc[k] / mn as f64).to_degrees();
+            }
+            out.motion_tip_mae_mm += mtip / mn as f64;
+            out.motion_frames += mn;
+            motion_trials += 1;
+        }
     }
     let n = out.trials.max(1) as f64;
     out.joint_mae_deg[0] /= n;
     out.joint_mae_deg[1] /= n;
     out.tip_mae_mm /= n;
+    let nm = if motion_trials == 0 { f64::NAN } else { motion_trials as f64 };
+    out.motion_joint_mae_deg[0] /= nm;
+    out.motion_joint_mae_deg[1] /= nm;
+    out.motion_tip_mae_mm /= nm;
     out
 }
 

@@ -10,9 +10,11 @@ pub mod average;
 pub mod evaluate;
 pub mod load;
 pub mod merge;
+pub mod scoring;
 pub mod search;
 pub mod shard;
 pub mod stages;
+pub mod statistics;
 pub mod summary;
 pub mod validate;
 

@@ -18,6 +18,7 @@
 use super::average::{run_average, AverageResults};
 use super::evaluate::segments;
 use super::load::{list_subjects, load_subject};
+use super::scoring::SubjectScoring;
 use super::search::{run_search, run_search_shard, SearchResults};
 use super::shard::{Provenance, SearchShard, Shard};
 use super::validate::{run_validate, ValidationResults};
@@ -222,6 +223,26 @@ pub fn weights_file(average: &AverageResults) -> BTreeMap<String, Vec<f64>> {
     w
 }
 
+/// A validation row's scoring details in the summary's form.
+fn subject_scoring(v: &super::validate::SubjectValidation) -> SubjectScoring {
+    let per_digit = |m: &BTreeMap<String, usize>| ByDigit {
+        thumb: m.get("thumb").copied().unwrap_or(0),
+        index: m.get("index").copied().unwrap_or(0),
+    };
+    SubjectScoring {
+        mae_motion: MaeByMethod {
+            uncalibrated: v.mae_motion.uncalibrated,
+            even: v.mae_motion.even,
+            optimal: v.mae_motion.optimal,
+            loso: v.mae_motion.loso,
+        },
+        frames: per_digit(&v.frames),
+        motion_frames: per_digit(&v.motion_frames),
+        frames_not_closed: v.frames_not_closed.iter().map(|(k, m)| (k.clone(), per_digit(m))).collect(),
+        uncalibrated_by_thumb_l2: v.uncalibrated_by_thumb_l2.clone(),
+    }
+}
+
 /// `exocal validate`: the validation, then `summary.json` from every study stage.
 pub fn validate(
     build: &Path,
@@ -296,6 +317,7 @@ pub fn validate(
                 thumb: digit_search("thumb")?.best_weights.clone(),
                 index: digit_search("index")?.best_weights.clone(),
             },
+            scoring: subject_scoring(v),
         });
     }
     let focus_id = if results.subjects.iter().any(|v| v.subject == rs.trajectory_subject) {
@@ -330,6 +352,9 @@ pub fn validate(
                 thumb: rs.linkage_pose_deg.thumb.clone(),
                 index: rs.linkage_pose_deg.index.clone(),
             },
+            bootstrap_resamples: pipeline.statistics.bootstrap_resamples,
+            baseline_thumb_l2: pipeline.study.baseline.thumb_l2.key().to_string(),
+            motion_rule: pipeline.study.scoring.describe(),
         },
         subjects: parts,
         trajectories: trajectories(focus, &device, fv, rs)?,

@@ -10,6 +10,8 @@
 //! Numbers that are not finite (a percent change against a zero baseline, a draw that
 //! could not be scored) are written as JSON `null` and read back as NaN.
 
+use super::scoring::{CohortScoring, SubjectScoring};
+use super::statistics::{AvgRowCi, Comparison};
 use crate::error::{Error, Result};
 use crate::protocol::{SyncResult, Task};
 use serde::{Deserialize, Serialize};
@@ -227,7 +229,7 @@ impl Method {
 }
 
 /// MAEs per method: `mae.{uncalibrated, even, optimal, loso}`.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct MaeByMethod {
     pub uncalibrated: Metrics,
@@ -344,6 +346,8 @@ pub struct SubjectSummary {
     pub best_score_by_draw: ByDigit<Curve>,
     pub identifiability: ByDigit<Identifiability>,
     pub links: LinksByMethod,
+    /// Motion-only MAEs, frame counts, baselines (issue 13).
+    pub scoring: SubjectScoring,
 }
 
 /// Cohort block: means over subjects, and the percent change of the means (SPEC.md §4:
@@ -481,6 +485,12 @@ pub struct Settings {
     pub device: String,
     /// Pose of the linkage drawing (paper Fig. 2) per digit (deg), device joint order.
     pub linkage_pose_deg: ByDigit<Vec<f64>>,
+    /// Subject-bootstrap resamples of every interval in `statistics` and `table2_avg_ci95`.
+    pub bootstrap_resamples: usize,
+    /// The uncalibrated baseline's thumb L2: `measured`, `anthropometric` or `nominal`.
+    pub baseline_thumb_l2: String,
+    /// The rule that selects the frames during motion.
+    pub motion_rule: String,
 }
 
 /// The whole summary (SPEC.md §7).
@@ -495,6 +505,13 @@ pub struct Summary {
     pub weights: ByDigit<WeightSet>,
     pub trajectories: Trajectories,
     pub pinch: Pinch,
+    /// Paired comparisons per metric (issue 13; field names are a contract):
+    /// `{comparison, metric, mean_diff, ci95, sign_test_p, wilcoxon_p, n}`.
+    pub statistics: Vec<Comparison>,
+    /// Subject-bootstrap 95 % intervals of every Table II Avg-row cell (%).
+    pub table2_avg_ci95: AvgRowCi,
+    /// Cohort means of the subjects' scoring details.
+    pub cohort_scoring: CohortScoring,
     /// Wall time per stage (s).
     pub timings_s: BTreeMap<String, f64>,
 }
@@ -514,6 +531,8 @@ pub struct SubjectParts {
     pub links: LinksByMethod,
     /// This subject's optimal weights per digit (the weight-search winner).
     pub optimal_weights: ByDigit<Vec<f64>>,
+    /// Motion-only MAEs, frame counts, baselines (issue 13).
+    pub scoring: SubjectScoring,
 }
 
 /// Everything the study stages hand to [`Summary::from_parts`].
@@ -573,8 +592,10 @@ impl Summary {
                 },
                 identifiability: s.identifiability,
                 links: s.links,
+                scoring: s.scoring,
             })
             .collect();
+        let (statistics, table2_avg_ci95, cohort_scoring) = derived_statistics(&parts.settings, &subjects);
         let summary = Summary {
             schema: SCHEMA.into(),
             settings: parts.settings,
@@ -583,6 +604,9 @@ impl Summary {
             weights,
             trajectories: parts.trajectories,
             pinch: parts.pinch,
+            statistics,
+            table2_avg_ci95,
+            cohort_scoring,
             timings_s: parts.timings_s,
         };
         summary.check().map_err(|m| Error::Usage(format!("summary from the study stages: {m}")))?;
@@ -660,6 +684,7 @@ impl Summary {
                 }
             }
         }
+        self.check_statistics()?;
         for (t, task) in self.trajectories.tasks.iter().enumerate() {
             let n = task.time_s.len();
             for j in &task.joints {
@@ -677,6 +702,78 @@ impl Summary {
                             v.len()
                         ));
                     }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The statistics, Avg-row intervals and cohort scoring of `subjects` (issue 13).
+fn derived_statistics(settings: &Settings, subjects: &[SubjectSummary]) -> (Vec<Comparison>, AvgRowCi, CohortScoring) {
+    let maes: Vec<&MaeByMethod> = subjects.iter().map(|s| &s.mae).collect();
+    let (seed, n) = (settings.seed, settings.bootstrap_resamples);
+    let scoring: Vec<(&MaeByMethod, &SubjectScoring)> = subjects.iter().map(|s| (&s.mae, &s.scoring)).collect();
+    (
+        super::statistics::comparisons(seed, n, &maes),
+        super::statistics::avg_row_ci(seed, n, &maes),
+        CohortScoring::of(&scoring),
+    )
+}
+
+impl Summary {
+    /// `statistics`, `table2_avg_ci95` and `cohort_scoring` must be those of the subjects
+    /// (recomputed with the recorded seed and resamples), and each subject's uncalibrated
+    /// MAEs those of the recorded baseline choice.
+    fn check_statistics(&self) -> std::result::Result<(), String> {
+        let (stats, ci, scoring) = derived_statistics(&self.settings, &self.subjects);
+        if stats.len() != self.statistics.len() {
+            return Err(format!("statistics has {} entries, expected {}", self.statistics.len(), stats.len()));
+        }
+        for (i, (a, b)) in self.statistics.iter().zip(&stats).enumerate() {
+            let same = a.comparison == b.comparison
+                && a.metric == b.metric
+                && a.n == b.n
+                && [(a.mean_diff, b.mean_diff), (a.ci95[0], b.ci95[0]), (a.ci95[1], b.ci95[1])]
+                    .iter()
+                    .chain(&[(a.sign_test_p, b.sign_test_p), (a.wilcoxon_p, b.wilcoxon_p)])
+                    .all(|(x, y)| close(*x, *y));
+            if !same {
+                return Err(format!(
+                    "statistics[{i}] ({} {}) is {a:?}, expected from the subjects {b:?}",
+                    a.comparison, a.metric
+                ));
+            }
+        }
+        for m in Method::CALIBRATED {
+            for k in Metric::ALL {
+                let (a, b) = (self.table2_avg_ci95.get(m).map(|c| c.get(k)), ci.get(m).map(|c| c.get(k)));
+                let ok = matches!((a, b), (Some(a), Some(b)) if close(a[0], b[0]) && close(a[1], b[1]));
+                if !ok {
+                    return Err(format!("table2_avg_ci95.{}.{} is {a:?}, expected {b:?}", m.key(), k.key()));
+                }
+            }
+        }
+        let same_metrics = |a: &Metrics, b: &Metrics| Metric::ALL.iter().all(|&k| close(a.get(k), b.get(k)));
+        let maps_same = |a: &BTreeMap<String, Metrics>, b: &BTreeMap<String, Metrics>| {
+            a.len() == b.len() && a.iter().zip(b).all(|((ka, va), (kb, vb))| ka == kb && same_metrics(va, vb))
+        };
+        let c = &self.cohort_scoring;
+        let ok = Method::ALL.iter().all(|&m| same_metrics(c.mae_motion.get(m), scoring.mae_motion.get(m)))
+            && maps_same(&c.uncalibrated_by_thumb_l2, &scoring.uncalibrated_by_thumb_l2)
+            && maps_same(&c.optimal_pct_change_by_thumb_l2, &scoring.optimal_pct_change_by_thumb_l2)
+            && same_metrics(&c.optimal_pct_change_motion, &scoring.optimal_pct_change_motion);
+        if !ok {
+            return Err("cohort_scoring is not the subjects' means (recomputed)".into());
+        }
+        for (i, s) in self.subjects.iter().enumerate() {
+            match s.scoring.uncalibrated_by_thumb_l2.get(&self.settings.baseline_thumb_l2) {
+                Some(u) if same_metrics(u, &s.mae.uncalibrated) => {}
+                other => {
+                    return Err(format!(
+                        "subjects[{i}] ({}).scoring.uncalibrated_by_thumb_l2.{} is {other:?}, expected mae.uncalibrated (the baseline the settings name)",
+                        s.id, self.settings.baseline_thumb_l2
+                    ))
                 }
             }
         }

@@ -65,6 +65,8 @@ fn settings(samples: usize) -> StudySettings {
         weight_range: [0.0, 10.0],
         subjects: None,
         calibration: CalibrationSettings::default(),
+        baseline: Default::default(),
+        scoring: Default::default(),
     }
 }
 

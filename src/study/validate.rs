@@ -5,7 +5,10 @@
 //!
 //! Table II numbers: percent change `100·(MAE_uncal − MAE_method)/MAE_uncal` per subject;
 //! the Avg row is the percent change of the cohort-mean MAEs (not the mean of the rows).
-//! All methods use the subject's thumb L2 (a subject constant, not a virtual link).
+//! The calibrated methods use the subject's measured thumb L2 (a subject constant, not a
+//! virtual link); the uncalibrated baseline uses `[study.baseline] thumb_l2` (measured by
+//! default) and is also scored with each of the three choices. Every MAE is also computed
+//! over the frames during motion only, and the frames that do not close are counted.
 
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
@@ -14,7 +17,7 @@ use crate::calibrate::{calibrate_digit, problem::n_terms, Termination};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::protocol::SubjectData;
-use crate::settings::StudySettings;
+use crate::settings::{StudySettings, ThumbL2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -71,8 +74,17 @@ pub struct SubjectValidation {
     pub percent_change: MethodPercent,
     /// Calibrations per method (`even`, `optimal`, `loso`) and digit.
     pub calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>>,
-    /// Tracking frames whose linkage did not close, per method, summed over digits.
-    pub frames_not_closed: BTreeMap<String, usize>,
+    /// Tracking frames whose linkage did not close, per method and digit.
+    pub frames_not_closed: BTreeMap<String, BTreeMap<String, usize>>,
+    /// MAE per method over the frames during motion only (`[study.scoring]`).
+    pub mae_motion: MethodMae,
+    /// Tracking frames scored, per digit.
+    pub frames: BTreeMap<String, usize>,
+    /// Of those, frames during motion, per digit.
+    pub motion_frames: BTreeMap<String, usize>,
+    /// The uncalibrated MAEs with each choice of the baseline's thumb L2
+    /// (`measured`, `anthropometric`, `nominal`); `mae.uncalibrated` is the pipeline's choice.
+    pub uncalibrated_by_thumb_l2: BTreeMap<String, Mae>,
 }
 
 /// The validation stage's output.
@@ -90,18 +102,36 @@ pub struct ValidationResults {
     pub wall_time_s: f64,
 }
 
-fn put(mae: &mut Mae, digit: &str, e: &evaluate::DigitErrors) {
+fn put(mae: &mut Mae, digit: &str, joints: [f64; 2], tip: f64) {
     match digit {
         "thumb" => {
-            mae.thumb_mcp_deg = e.joint_mae_deg[0];
-            mae.thumb_ip_deg = e.joint_mae_deg[1];
-            mae.thumb_tip_mm = e.tip_mae_mm;
+            mae.thumb_mcp_deg = joints[0];
+            mae.thumb_ip_deg = joints[1];
+            mae.thumb_tip_mm = tip;
         }
         _ => {
-            mae.index_mcp_deg = e.joint_mae_deg[0];
-            mae.index_pip_deg = e.joint_mae_deg[1];
-            mae.index_tip_mm = e.tip_mae_mm;
+            mae.index_mcp_deg = joints[0];
+            mae.index_pip_deg = joints[1];
+            mae.index_tip_mm = tip;
         }
+    }
+}
+
+/// The thumb L2 a baseline choice gives the uncalibrated model \[mm\] (fingers ignore L2).
+pub fn baseline_l2(s: &SubjectData, m: &crate::model::DigitModel, choice: ThumbL2) -> f64 {
+    match choice {
+        ThumbL2::Measured => l2_for(s, m),
+        ThumbL2::Anthropometric => m.segments_for_hand(s.hand_length_cm)[1],
+        ThumbL2::Nominal => m.nominal_segments[1],
+    }
+}
+
+fn slot<'a>(mae: &'a mut MethodMae, name: &str) -> &'a mut Mae {
+    match name {
+        "uncalibrated" => &mut mae.uncalibrated,
+        "even" => &mut mae.even,
+        "optimal" => &mut mae.optimal,
+        _ => &mut mae.loso,
     }
 }
 
@@ -132,13 +162,28 @@ pub fn run_validate(
         .par_iter()
         .map(|s| {
             let mut mae = MethodMae::default();
+            let mut mae_motion = MethodMae::default();
             let mut calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>> = BTreeMap::new();
-            let mut not_closed: BTreeMap<String, usize> = BTreeMap::new();
+            let mut not_closed: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
+            let (mut frames, mut motion_frames) = (BTreeMap::new(), BTreeMap::new());
+            let mut by_l2: BTreeMap<String, Mae> = BTreeMap::new();
+            let scoring = &settings.scoring;
             for d in SCORED_DIGITS {
                 let m = device.digit(d).map_err(Error::Usage)?;
                 let aw = &average.weights[d];
                 let l2 = l2_for(s, m);
                 let seg = evaluate::segments(s, m);
+                for choice in ThumbL2::ALL {
+                    let e = evaluate::errors(
+                        m,
+                        &m.nominal_links,
+                        baseline_l2(s, m, choice),
+                        &seg,
+                        scoring,
+                        s.trials_for(d),
+                    );
+                    put(by_l2.entry(choice.key().to_string()).or_default(), d, e.joint_mae_deg, e.tip_mae_mm);
+                }
                 let methods: [(&str, Option<Vec<f64>>); 4] = [
                     ("uncalibrated", None),
                     ("even", Some(vec![1.0; n_terms(m.kind)])),
@@ -164,15 +209,13 @@ pub fn run_validate(
                             c.links_mm
                         }
                     };
-                    let e = evaluate::errors(m, &links, l2, &seg, s.trials_for(d));
-                    *not_closed.entry(name.to_string()).or_default() += e.frames_not_closed;
-                    let slot = match name {
-                        "uncalibrated" => &mut mae.uncalibrated,
-                        "even" => &mut mae.even,
-                        "optimal" => &mut mae.optimal,
-                        _ => &mut mae.loso,
-                    };
-                    put(slot, d, &e);
+                    let l2 = if name == "uncalibrated" { baseline_l2(s, m, settings.baseline.thumb_l2) } else { l2 };
+                    let e = evaluate::errors(m, &links, l2, &seg, scoring, s.trials_for(d));
+                    not_closed.entry(name.to_string()).or_default().insert(d.to_string(), e.frames_not_closed);
+                    frames.insert(d.to_string(), e.frames);
+                    motion_frames.insert(d.to_string(), e.motion_frames);
+                    put(slot(&mut mae, name), d, e.joint_mae_deg, e.tip_mae_mm);
+                    put(slot(&mut mae_motion, name), d, e.motion_joint_mae_deg, e.motion_tip_mae_mm);
                 }
             }
             Ok(SubjectValidation {
@@ -183,6 +226,10 @@ pub fn run_validate(
                 mae,
                 calibrations,
                 frames_not_closed: not_closed,
+                mae_motion,
+                frames,
+                motion_frames,
+                uncalibrated_by_thumb_l2: by_l2,
             })
         })
         .collect();
