@@ -2,6 +2,8 @@
 # depends on it. `make reproduce` runs every stage and prints a timing line per stage.
 #
 #   make reproduce   simulate → ingest → sync → search → average → validate → sensitivity → report
+#   make cohorts     the study on N twin cohorts (seeds) → reports/cohorts.json (minutes)
+#   make error-budget  each twin error source off / alone → reports/error_budget.json (minutes)
 #   make test        the test suite (what CI runs)
 #   make bench       criterion benches
 #   make slurm       the study as SLURM jobs (pipelines/slurm/cluster.conf); make test-slurm
@@ -25,7 +27,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench timings clean-build slurm test-slurm
+.PHONY: reproduce test bench timings clean-build slurm test-slurm cohorts error-budget
 
 $(EXOCAL): $(SOURCES)
 	$(CARGO) build --release --locked
@@ -67,6 +69,22 @@ $(REPORTS)/sensitivity.json: $(EXOCAL) $(DEVICE) $(PIPELINE)
 
 $(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED)
 	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)
+
+# Beyond the paper (issue 13): the study on N twin cohorts differing only in the cohort
+# seed (pipeline [cohorts]) and the error budget (pipeline [error_budget]); each reruns
+# simulate → … → validate per run (a timing line per run and stage on stderr) and then
+# the report, which picks up reports/cohorts.json and reports/error_budget.json.
+$(REPORTS)/cohorts.json: $(EXOCAL) $(COHORT) $(DEVICE) $(PIPELINE)
+	$(call timed,cohorts,$(EXOCAL) cohorts --pipeline $(PIPELINE) --work $(BUILD)/cohorts --out $@)
+
+$(REPORTS)/error_budget.json: $(EXOCAL) $(COHORT) $(DEVICE) $(PIPELINE)
+	$(call timed,error-budget,$(EXOCAL) error-budget --pipeline $(PIPELINE) --work $(BUILD)/error_budget --out $@)
+
+cohorts: $(REPORTS)/cohorts.json $(REPORTS)/index.html
+	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html timings
+
+error-budget: $(REPORTS)/error_budget.json $(REPORTS)/index.html
+	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html timings
 
 reproduce: $(REPORTS)/index.html
 	@$(MAKE) --no-print-directory timings

@@ -229,6 +229,30 @@ enum Command {
         #[arg(long, default_value = "reports/summary.json")]
         summary: PathBuf,
     },
+    /// The study on N twin cohorts differing only in the cohort seed (pipeline `[cohorts]`).
+    Cohorts {
+        /// Pipeline file (TOML).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// Work folder (one sub-folder per cohort).
+        #[arg(long, default_value = "build/cohorts")]
+        work: PathBuf,
+        /// Output JSON.
+        #[arg(long, default_value = "reports/cohorts.json")]
+        out: PathBuf,
+    },
+    /// The error budget: the study with each twin error source off, and each alone.
+    ErrorBudget {
+        /// Pipeline file (TOML).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// Work folder (one sub-folder per variant).
+        #[arg(long, default_value = "build/error_budget")]
+        work: PathBuf,
+        /// Output JSON.
+        #[arg(long, default_value = "reports/error_budget.json")]
+        out: PathBuf,
+    },
     /// Tables, figures and index.html from the study summary (SPEC §4, §6, §7).
     Report {
         /// Study summary (JSON) written by the study stages.
@@ -416,6 +440,16 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 out.display(),
                 summary.display()
             );
+            Ok(())
+        }
+        Command::Cohorts { pipeline, work, out } => {
+            let r = exocal::study::variants::cohorts(&pipeline, &work, &out)?;
+            eprintln!("cohorts: {} cohort(s) × {} draws → {}", r.cohorts.len(), r.samples, out.display());
+            Ok(())
+        }
+        Command::ErrorBudget { pipeline, work, out } => {
+            let r = exocal::study::variants::error_budget(&pipeline, &work, &out)?;
+            eprintln!("error-budget: {} variant(s) × {} draws → {}", r.variants.len(), r.samples, out.display());
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {

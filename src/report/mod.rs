@@ -21,6 +21,7 @@ pub mod html;
 pub mod published;
 pub mod tables;
 pub mod uncertainty;
+pub mod variants;
 
 pub use crate::study::summary::Summary;
 pub use published::Published;
@@ -103,7 +104,28 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
     let f_motion = write_table(out_dir, "mae_motion", &motion, MD_CSV, &mut written)?;
     let f_not_closed = write_table(out_dir, "frames_not_closed", &not_closed, MD_CSV, &mut written)?;
 
-    let figs = figures::write_all(&s, summary, &sens, &out_dir.join("figures"))?;
+    let mut figs = figures::write_all(&s, summary, &sens, &out_dir.join("figures"))?;
+    figs.extend(variants::write_figures(summary, &paper, &out_dir.join("figures"))?);
+    let cohorts_path = crate::study::variants::beside(summary, "cohorts.json");
+    let cohorts = if cohorts_path.is_file() {
+        Some(variants::cohorts_table(&crate::study::variants::load_cohorts(&cohorts_path)?, &paper))
+    } else {
+        None
+    };
+    let budget_path = crate::study::variants::beside(summary, "error_budget.json");
+    let budget = if budget_path.is_file() {
+        Some(variants::budget_table(&crate::study::variants::load_error_budget(&budget_path)?))
+    } else {
+        None
+    };
+    let f_cohorts = match &cohorts {
+        Some(t) => write_table(out_dir, "cohorts", t, MD_CSV, &mut written)?,
+        None => Vec::new(),
+    };
+    let f_budget = match &budget {
+        Some(t) => write_table(out_dir, "error_budget", t, MD_CSV, &mut written)?,
+        None => Vec::new(),
+    };
     written.extend(figs.iter().flat_map(|f| f.files.iter().cloned()));
 
     let sections = vec![
@@ -192,6 +214,25 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
             files: f_sync,
         },
     ];
+    let mut sections = sections;
+    if let Some(t) = &cohorts {
+        sections.push(html::TableSection {
+            id: "cohorts",
+            heading: "Table II Avg row on several twin cohorts".into(),
+            text: "Beyond the paper: the study re-run on twin cohorts (synthetic) that differ only in the cohort seed (make cohorts; fewer draws than the main study, pipeline [cohorts]).".into(),
+            table: t,
+            files: f_cohorts,
+        });
+    }
+    if let Some(t) = &budget {
+        sections.push(html::TableSection {
+            id: "error_budget",
+            heading: "Error budget".into(),
+            text: "Beyond the paper: which unmodelled twin error source limits the calibration (make error-budget; pipeline [error_budget]). Synthetic twin.".into(),
+            table: t,
+            files: f_budget,
+        });
+    }
     let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir));
     let index = out_dir.join("index.html");
     write_atomic(&index, page.as_bytes())?;

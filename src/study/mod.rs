@@ -17,6 +17,7 @@ pub mod stages;
 pub mod statistics;
 pub mod summary;
 pub mod validate;
+pub mod variants;
 
 #[cfg(test)]
 mod tests;

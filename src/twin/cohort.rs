@@ -119,13 +119,30 @@ pub struct SensorError {
     pub quantization_bits: u32,
 }
 
-/// Error source 6: slippage of v1 after calibration (random walk, one step per trial).
+/// Error source 6: slippage of v1 after calibration (random walk, one step per trial or
+/// per task block).
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SlippageError {
     pub enabled: bool,
     /// N(0, σ) per axis per step \[mm\].
     pub step_sd_mm: f64,
+    /// When a step is taken: `"trial"` (before every task trial, the default, SPEC.md §5)
+    /// or `"block"` (before the first trial of each task block only: the device slips
+    /// when the hand changes task, not between repetitions).
+    #[serde(default)]
+    pub granularity: SlippageGranularity,
+}
+
+/// How often the slippage walk steps.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SlippageGranularity {
+    /// One step before every task trial (18 per donning).
+    #[default]
+    Trial,
+    /// One step before each task block (3 per donning).
+    Block,
 }
 
 /// The six error sources of SPEC.md §5.

@@ -56,14 +56,26 @@ pub fn draw_links(
     l
 }
 
-/// Slippage (source 6): the v1 offset of each trial in recording order \[mm\]. Trials 0 and
-/// 1 (the calibration phases) have none; each later trial adds one N(0, σ) step per axis.
-pub fn slippage_walk(spec: &CohortSpec, n_trials: usize, rng: &mut ChaCha8Rng) -> Vec<[f64; 2]> {
+/// Slippage (source 6): the v1 offset of each trial in recording order \[mm\], given each
+/// trial's task (`None` for the calibration phases). Trials 0 and 1 (the calibration
+/// phases) have none; with `granularity = "trial"` each later trial adds one N(0, σ) step
+/// per axis, with `"block"` only the first trial of each run of one task does.
+pub fn slippage_walk(
+    spec: &CohortSpec,
+    tasks: &[Option<crate::protocol::Task>],
+    rng: &mut ChaCha8Rng,
+) -> Vec<[f64; 2]> {
     let s = &spec.errors.slippage;
+    let n_trials = tasks.len();
     let mut out = Vec::with_capacity(n_trials);
     let mut off = [0.0, 0.0];
     for k in 0..n_trials {
-        if k >= 2 && s.enabled {
+        let steps = k >= 2
+            && match s.granularity {
+                super::cohort::SlippageGranularity::Trial => true,
+                super::cohort::SlippageGranularity::Block => k == 2 || tasks[k] != tasks[k - 1],
+            };
+        if s.enabled && steps {
             off[0] += normal(rng, 0.0, s.step_sd_mm);
             off[1] += normal(rng, 0.0, s.step_sd_mm);
         }

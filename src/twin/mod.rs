@@ -264,7 +264,7 @@ pub fn simulate_subject(
             .map(|d| {
                 errors::slippage_walk(
                     spec,
-                    plans.len(),
+                    &plans.iter().map(|p| p.task).collect::<Vec<_>>(),
                     &mut stream_rng(seed, subject, Stream::Slippage, d as u32, attempt),
                 )
             })
@@ -349,8 +349,14 @@ pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOu
 /// simulate everything in memory, then write the files (each atomically) and the manifest.
 /// On bad input nothing is written.
 pub fn run(cohort_path: &Path, out: &Path) -> Result<Summary> {
-    let cohort = Cohort::load(cohort_path)?;
+    run_cohort(&Cohort::load(cohort_path)?, out)
+}
+
+/// [`run`] for a cohort already loaded (and possibly varied in memory: another seed,
+/// other error sources enabled), e.g. by the multi-cohort study and the error budget.
+pub fn run_cohort(cohort: &Cohort, out: &Path) -> Result<Summary> {
+    cohort.spec.check().map_err(|m| Error::bad_input(&cohort.path, m))?;
     let device = Device::load(&cohort.device_path)?;
-    let subjects = simulate_cohort(&cohort, &device)?;
-    writer::write_all(&cohort, &device, &subjects, out)
+    let subjects = simulate_cohort(cohort, &device)?;
+    writer::write_all(cohort, &device, &subjects, out)
 }

@@ -411,6 +411,36 @@ fn slippage_walks_v1_with_the_stated_step_after_calibration() {
 }
 
 #[test]
+fn block_slippage_steps_once_per_task_block() {
+    let c = variant(|s| {
+        s.errors.disable_all();
+        s.errors.slippage.enabled = true;
+        s.errors.slippage.granularity = super::cohort::SlippageGranularity::Block;
+    });
+    let out = sim(&c);
+    let mut steps = vec![];
+    for s in &out {
+        for d in 0..3 {
+            let l: Vec<&Vec<f64>> = s.trials.iter().map(|t| &t.links_mm[d]).collect();
+            assert_eq!(l[0], l[1], "no slippage between the calibration phases");
+            // Recording order: flat, mcp, 6 thumb, 6 index_mcp, 6 index_mcp_pip.
+            for k in 2..l.len() {
+                let first_of_block = k == 2 || k == 8 || k == 14;
+                let moved = l[k][0] != l[k - 1][0] || l[k][1] != l[k - 1][1];
+                assert_eq!(moved, first_of_block, "trial {k}: moved {moved}");
+                if first_of_block {
+                    steps.push(l[k][0] - l[k - 1][0]);
+                    steps.push(l[k][1] - l[k - 1][1]);
+                }
+            }
+        }
+    }
+    assert_eq!(steps.len(), 7 * 3 * 3 * 2);
+    let (_, sd) = mean_sd(&steps);
+    assert!((sd - 0.7).abs() < 0.2, "step sd {sd}");
+}
+
+#[test]
 fn flat_pose_offsets_have_the_stated_mean_and_sd() {
     let c = cohort();
     let mut rng = stream_rng(7, 0, Stream::FlatPose, 0, 0);

@@ -1,0 +1,278 @@
+//! The study on several twin cohorts and the error budget (issue 13), each a loop over the
+//! existing stages — `simulate → ingest → sync → search → average → validate`, the same
+//! library functions the stage commands call — on a cohort varied in memory, one work
+//! folder per run under `--work` (recordings, BUILD, stage files, its `summary.json`):
+//!
+//! - `exocal cohorts`: N cohorts that differ only in the cohort seed (`[cohorts]` of the
+//!   pipeline file: `count`, `seeds`, `samples`) → `reports/cohorts.json`
+//!   `{cohorts: [{seed, avg_percent_change: {even, optimal, loso}, cohort_mean_mae}]}`;
+//! - `exocal error-budget`: the cohort with every unmodelled error source on, all off, each
+//!   one off and each one alone (`[error_budget] samples` draws) →
+//!   `reports/error_budget.json` `{variants: [{name, sources_enabled, cohort_mean_mae:
+//!   {method: {metric: value}}}]}`.
+//!
+//! A stage's wall time is printed per run (`cohort 20260114 search 12.3 s`) and recorded.
+//! The twin is a synthetic stand-in for human subjects; so are these cohorts.
+
+use super::summary::{Metrics, Summary};
+use crate::error::{Error, Result};
+use crate::settings::Pipeline;
+use crate::twin::cohort::{Cohort, Errors};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The six unmodelled error sources of the twin, in the cohort file's order.
+pub const SOURCES: [&str; 6] = ["flat_pose", "coflexion", "tilting", "compression", "sensor", "slippage"];
+
+/// Switch source `name` of `e` on or off.
+pub fn set_source(e: &mut Errors, name: &str, on: bool) -> Result<()> {
+    match name {
+        "flat_pose" => e.flat_pose.enabled = on,
+        "coflexion" => e.coflexion.enabled = on,
+        "tilting" => e.tilting.enabled = on,
+        "compression" => e.compression.enabled = on,
+        "sensor" => e.sensor.enabled = on,
+        "slippage" => e.slippage.enabled = on,
+        _ => return Err(Error::Usage(format!("unknown error source '{name}' (known: {})", SOURCES.join(", ")))),
+    }
+    Ok(())
+}
+
+/// The sources enabled in `e`.
+pub fn enabled_sources(e: &Errors) -> Vec<String> {
+    let on = [
+        e.flat_pose.enabled,
+        e.coflexion.enabled,
+        e.tilting.enabled,
+        e.compression.enabled,
+        e.sensor.enabled,
+        e.slippage.enabled,
+    ];
+    SOURCES.iter().zip(on).filter(|(_, on)| *on).map(|(s, _)| s.to_string()).collect()
+}
+
+/// Avg-row percent changes (%) of one run.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AvgPercent {
+    pub even: Metrics,
+    pub optimal: Metrics,
+    pub loso: Metrics,
+}
+
+/// One cohort of `reports/cohorts.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CohortResult {
+    /// The cohort seed (the cohort file's `seed`, replaced).
+    pub seed: u64,
+    /// Table II Avg row per method (%).
+    pub avg_percent_change: AvgPercent,
+    /// Cohort-mean MAE per method (`uncalibrated`, `even`, `optimal`, `loso`).
+    pub cohort_mean_mae: BTreeMap<String, Metrics>,
+    /// Wall time per stage (s).
+    pub timings_s: BTreeMap<String, f64>,
+}
+
+/// `reports/cohorts.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CohortsFile {
+    pub pipeline: String,
+    /// Weight draws per subject and digit in every run.
+    pub samples: usize,
+    pub cohorts: Vec<CohortResult>,
+}
+
+/// One variant of `reports/error_budget.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BudgetVariant {
+    /// `all`, `none`, `no_<source>`, `only_<source>`.
+    pub name: String,
+    pub sources_enabled: Vec<String>,
+    /// Cohort-mean MAE per method and metric.
+    pub cohort_mean_mae: BTreeMap<String, Metrics>,
+    /// Wall time per stage (s).
+    pub timings_s: BTreeMap<String, f64>,
+}
+
+/// `reports/error_budget.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ErrorBudgetFile {
+    pub pipeline: String,
+    pub cohort_seed: u64,
+    pub samples: usize,
+    pub variants: Vec<BudgetVariant>,
+}
+
+/// The error-budget variants: (name, enabled sources).
+pub fn budget_variants() -> Vec<(String, Vec<&'static str>)> {
+    let mut v = vec![("all".to_string(), SOURCES.to_vec()), ("none".to_string(), vec![])];
+    for s in SOURCES {
+        v.push((format!("no_{s}"), SOURCES.iter().copied().filter(|x| *x != s).collect()));
+    }
+    for s in SOURCES {
+        v.push((format!("only_{s}"), vec![s]));
+    }
+    v
+}
+
+fn timed<T>(label: &str, stage: &str, times: &mut BTreeMap<String, f64>, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    let t = Instant::now();
+    let r = f()?;
+    let s = t.elapsed().as_secs_f64();
+    eprintln!("{label:<24} {stage:<9} {s:8.3} s");
+    times.insert(stage.to_string(), s);
+    Ok(r)
+}
+
+/// Run the study stages on `cohort` in `work` with `samples` draws; the summary and
+/// the stage times.
+pub fn run_study(
+    label: &str,
+    cohort: &Cohort,
+    pipeline: &Pipeline,
+    samples: usize,
+    work: &Path,
+) -> Result<(Summary, BTreeMap<String, f64>)> {
+    let mut times = BTreeMap::new();
+    let rec = work.join("recordings");
+    let build = work.join("subjects");
+    for d in [&rec, &build] {
+        if d.exists() {
+            std::fs::remove_dir_all(d).map_err(|e| Error::io(d, e))?;
+        }
+    }
+    std::fs::create_dir_all(work).map_err(|e| Error::io(work, e))?;
+    let mut p = pipeline.clone();
+    p.study.samples = samples;
+    let pipeline_path = work.join("pipeline.toml");
+    let text = toml::to_string(&p).map_err(|e| Error::Usage(format!("pipeline for {label}: {e}")))?;
+    crate::util::write_atomic(&pipeline_path, text.as_bytes())?;
+    let device = Some(pipeline.device.as_path());
+    timed(label, "simulate", &mut times, || crate::twin::run_cohort(cohort, &rec))?;
+    timed(label, "ingest", &mut times, || {
+        let r = crate::ingest::run(&rec, &build, device, false)?;
+        if r.failed.is_empty() {
+            Ok(())
+        } else {
+            Err(Error::Usage(format!("{label}: ingest failed for {:?}", r.failed)))
+        }
+    })?;
+    timed(label, "sync", &mut times, || crate::sync::run(&build, device).map(|_| ()))?;
+    let (search, average) = (work.join("search.json"), work.join("average.json"));
+    timed(label, "search", &mut times, || super::stages::search(&build, &pipeline_path, &search, false).map(|_| ()))?;
+    timed(label, "average", &mut times, || super::stages::average(&search, &average).map(|_| ()))?;
+    let summary = work.join("summary.json");
+    timed(label, "validate", &mut times, || {
+        super::stages::validate(&build, &pipeline_path, &search, &average, &work.join("validate.json"), &summary)
+            .map(|_| ())
+    })?;
+    // The run's recordings and artifacts are large and rebuilt from the seed: keep the
+    // stage files and the summary only.
+    for d in [&rec, &build] {
+        std::fs::remove_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
+    Ok((Summary::load(&summary)?, times))
+}
+
+fn method_maes(s: &Summary) -> BTreeMap<String, Metrics> {
+    super::summary::Method::ALL.iter().map(|m| (m.key().to_string(), *s.cohort.mae.get(*m))).collect()
+}
+
+fn pipeline_name(path: &Path) -> String {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+/// `exocal cohorts --pipeline P --work DIR --out reports/cohorts.json`.
+pub fn cohorts(pipeline_path: &Path, work: &Path, out: &Path) -> Result<CohortsFile> {
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let base = Cohort::load(&pipeline.cohort)?;
+    let samples = pipeline.cohorts.samples.unwrap_or(pipeline.study.samples);
+    let mut results = Vec::new();
+    for seed in pipeline.cohorts.seeds_for(base.spec.seed) {
+        let mut c = base.clone();
+        c.spec.seed = seed;
+        let label = format!("cohort {seed}");
+        let (s, timings_s) = run_study(&label, &c, &pipeline, samples, &work.join(format!("seed-{seed}")))?;
+        let p = &s.cohort.pct_change;
+        results.push(CohortResult {
+            seed,
+            avg_percent_change: AvgPercent { even: p.even, optimal: p.optimal, loso: p.loso },
+            cohort_mean_mae: method_maes(&s),
+            timings_s,
+        });
+    }
+    let file = CohortsFile { pipeline: pipeline_name(pipeline_path), samples, cohorts: results };
+    crate::util::write_json(out, &file)?;
+    Ok(file)
+}
+
+/// `exocal error-budget --pipeline P --work DIR --out reports/error_budget.json`.
+pub fn error_budget(pipeline_path: &Path, work: &Path, out: &Path) -> Result<ErrorBudgetFile> {
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let base = Cohort::load(&pipeline.cohort)?;
+    let samples = pipeline.error_budget.samples;
+    let mut variants = Vec::new();
+    for (name, on) in budget_variants() {
+        let mut c = base.clone();
+        for s in SOURCES {
+            set_source(&mut c.spec.errors, s, on.contains(&s))?;
+        }
+        let (s, timings_s) = run_study(&format!("budget {name}"), &c, &pipeline, samples, &work.join(&name))?;
+        variants.push(BudgetVariant {
+            sources_enabled: enabled_sources(&c.spec.errors),
+            name,
+            cohort_mean_mae: method_maes(&s),
+            timings_s,
+        });
+    }
+    let file =
+        ErrorBudgetFile { pipeline: pipeline_name(pipeline_path), cohort_seed: base.spec.seed, samples, variants };
+    crate::util::write_json(out, &file)?;
+    Ok(file)
+}
+
+/// Read `reports/cohorts.json` (report side); errors name the file.
+pub fn load_cohorts(path: &Path) -> Result<CohortsFile> {
+    crate::util::load_json(path)
+}
+
+/// Read `reports/error_budget.json` (report side); errors name the file.
+pub fn load_error_budget(path: &Path) -> Result<ErrorBudgetFile> {
+    crate::util::load_json(path)
+}
+
+/// Where the report looks for the two files: beside the summary.
+pub fn beside(summary: &Path, name: &str) -> PathBuf {
+    summary.with_file_name(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn budget_variants_turn_each_source_off_and_on_alone() {
+        let v = budget_variants();
+        assert_eq!(v.len(), 2 + 2 * SOURCES.len());
+        assert_eq!(v[0], ("all".to_string(), SOURCES.to_vec()));
+        assert!(v[1].1.is_empty());
+        let no_tilt = v.iter().find(|x| x.0 == "no_tilting").unwrap();
+        assert_eq!(no_tilt.1.len(), 5);
+        assert!(!no_tilt.1.contains(&"tilting"));
+        assert_eq!(v.iter().find(|x| x.0 == "only_slippage").unwrap().1, vec!["slippage"]);
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut c = Cohort::load(&root.join("datasets/maestro-twin/cohort.toml")).unwrap();
+        for s in SOURCES {
+            set_source(&mut c.spec.errors, s, s == "sensor").unwrap();
+        }
+        assert_eq!(enabled_sources(&c.spec.errors), vec!["sensor"]);
+        assert!(c.spec.errors.sensor.enabled && !c.spec.errors.slippage.enabled && !c.spec.errors.flat_pose.enabled);
+        assert!(set_source(&mut c.spec.errors, "gravity", true).is_err());
+    }
+}
