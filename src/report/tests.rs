@@ -527,3 +527,33 @@ fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
             && (q[3][1] - (-5.0 + sk[3].y * 40f64.to_radians().cos())).abs() < 1e-12
     );
 }
+
+#[test]
+fn statistics_are_in_the_summary_and_recomputed_on_load() {
+    let s = synthetic();
+    assert_eq!(s.statistics.len(), 3 * 6);
+    let oe = s.statistics.iter().find(|c| c.comparison == "opt-even" && c.metric == "index_pip_deg").unwrap();
+    let want: f64 = (0..3).map(|i| optimal(i, 4) - even(i, 4)).sum::<f64>() / 3.0;
+    assert!((oe.mean_diff - want).abs() < 1e-12, "{} vs {want}", oe.mean_diff);
+    assert_eq!(oe.n, 3);
+    assert!(oe.ci95[0] <= oe.mean_diff && oe.mean_diff <= oe.ci95[1]);
+    // The measured baseline is the default, the nominal one the worst (1.5 × uncal).
+    let b = super::uncertainty::baselines(&s);
+    assert_eq!(b.rows[0][1], super::tables::Cell::from("default"));
+    let nominal_ip = s.cohort_scoring.uncalibrated_by_thumb_l2["nominal"].thumb_ip_deg;
+    assert!((nominal_ip - 1.5 * s.cohort.mae.uncalibrated.thumb_ip_deg).abs() < 1e-9);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("summary.json");
+    s.save(&p).unwrap();
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["statistics"][3]["wilcoxon_p"] = serde_json::json!(0.123);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let msg = Summary::load(&p).unwrap_err().to_string();
+    assert!(msg.contains("summary.json") && msg.contains("statistics[3]"), "{msg}");
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["table2_avg_ci95"]["optimal"]["index_tip_mm"][0] = serde_json::json!(-99.0);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let msg = Summary::load(&p).unwrap_err().to_string();
+    assert!(msg.contains("table2_avg_ci95.optimal.index_tip_mm"), "{msg}");
+}

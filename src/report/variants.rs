@@ -61,8 +61,10 @@ pub fn cohorts_table(c: &CohortsFile, p: &Published) -> Table {
     }
 }
 
-fn seed_color(i: usize) -> RGBColor {
-    palette(3 + i)
+/// Cohort colours: greys from light to dark, so the paper's black bar stands apart.
+fn seed_color(i: usize, n: usize) -> RGBColor {
+    let v = (210.0 - 130.0 * i as f64 / n.max(2).saturating_sub(1) as f64) as u8;
+    RGBColor(v, v, v)
 }
 
 /// `figures/cohorts_avg`: per method, each Avg cell across the cohorts beside the paper's.
@@ -87,7 +89,7 @@ pub fn cohorts_figure(c: &CohortsFile, p: &Published) -> ChartGrid {
                         })
                         .collect(),
                     errors: None,
-                    color: seed_color(i),
+                    color: seed_color(i, c.cohorts.len()),
                 })
                 .collect();
             groups.push(BarGroup {
@@ -97,7 +99,7 @@ pub fn cohorts_figure(c: &CohortsFile, p: &Published) -> ChartGrid {
                     .map(|&k| if m == Method::Even { p.table2.avg.even.get(k) } else { p.table2.avg.optimal.get(k) })
                     .collect(),
                 errors: None,
-                color: RGBColor(0, 0, 0),
+                color: palette(0),
             });
             let mut chart = BarChart::new(
                 format!("Table II Avg, {} weights: {} twin cohorts vs paper", m.label(), c.cohorts.len()),
@@ -167,12 +169,12 @@ pub fn budget_figure(b: &ErrorBudgetFile) -> ChartGrid {
                     })
                     .collect(),
             );
-            c.size = (1400, 520);
-            c.legend_at = Corner::UpperLeft;
+            c.size = (1900, 480);
+            c.legend_at = Corner::UpperRight;
             c
         })
         .collect();
-    ChartGrid { name: "error budget".into(), charts, columns: 2 }
+    ChartGrid { name: "error budget".into(), charts, columns: 1 }
 }
 
 /// Write the cohort and error-budget figures that have their input beside `summary`.
@@ -184,7 +186,7 @@ pub fn write_figures(summary: &Path, p: &Published, dir: &Path) -> Result<Vec<Fi
         let files = crate::plot::save(&cohorts_figure(&c, p), &dir.join("cohorts_avg"))?;
         out.push(FigureEntry {
             stem: "cohorts_avg".into(),
-            caption: format!("Beyond the paper: each Table II Avg cell (Even and Opt. weights) on {} twin cohorts (synthetic) that differ only in the cohort seed ({} draws each), beside the paper's value (black). The spread between cohorts is the uncertainty of a one-cohort Table II.", c.cohorts.len(), c.samples),
+            caption: format!("Beyond the paper: each Table II Avg cell (Even and Opt. weights) on {} twin cohorts (synthetic) that differ only in the cohort seed ({} draws each), beside the paper's value (blue). The spread between cohorts is the uncertainty of a one-cohort Table II.", c.cohorts.len(), c.samples),
             paper_figure: String::new(),
             files,
         });
