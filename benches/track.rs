@@ -75,7 +75,6 @@ fn bench(c: &mut Criterion) {
                 &mut sink,
                 Path::new("<sink>"),
                 false,
-                false,
             )
             .unwrap();
             assert_eq!(stats.rows, ROWS);

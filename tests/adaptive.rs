@@ -77,8 +77,9 @@ fn compare(build: &Path, ids: &[&str]) -> Vec<(String, String, evaluate::DigitEr
             let w = weights[d].clone();
             assert_eq!(w.len(), n_terms(m.kind));
             let cal = calibrate_digit(m, &s.calibration[d], &w, s.hand_length_cm, l2, &CalibrationSettings::default());
-            let stat = evaluate::errors(m, &cal.links_mm, l2, &seg, s.trials_for(d));
-            let run = adaptive::run(m, &s, &cal.links_mm, l2, &seg, &AdaptSettings::default()).unwrap();
+            let stat = evaluate::errors(m, &cal.links_mm, l2, &seg, &Default::default(), s.trials_for(d));
+            let run =
+                adaptive::run(m, &s, &cal.links_mm, l2, &seg, &Default::default(), &AdaptSettings::default()).unwrap();
             out.push((sid.to_string(), d.to_string(), stat, run));
         }
     }

@@ -54,7 +54,7 @@ fn the_filter_finds_a_slip_of_v1_from_the_redundant_sensors_alone() {
         let mut first_err = None;
         let mut last_err = 0.0;
         for (s, (&time, th)) in t.sensors.iter().zip(t.time_s.iter().zip(&t.mocap_theta)) {
-                let f = ad.step(time, s).forward;
+            let f = ad.step(time, s).forward;
             let e = (f.theta[1] - th[1]).abs().to_degrees();
             first_err.get_or_insert(e);
             last_err = e;

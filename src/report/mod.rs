@@ -14,6 +14,8 @@
 //! - `identifiability.md`, `sync.{md,csv}`;
 //! - beyond the paper, [`adaptive`]: `adaptive_mae.{md,csv}` (Adaptive vs Opt. per subject)
 //!   and `adaptive_observability.{md,csv}` (which links the redundant residuals determine);
+//! - `statistics`, `table2_avg_ci`, `baselines`, `mae_motion`, `frames_not_closed`
+//!   (`.md`, `.csv`; [`uncertainty`]): what the study can claim;
 //! - `figures/*.svg|png` ([`figures`]) and `index.html` ([`html`]).
 
 pub mod adaptive;
@@ -21,6 +23,8 @@ pub mod figures;
 pub mod html;
 pub mod published;
 pub mod tables;
+pub mod uncertainty;
+pub mod variants;
 
 pub use crate::study::summary::Summary;
 pub use published::Published;
@@ -119,8 +123,45 @@ pub fn run(
     let f_sync = write_table(out_dir, "sync", &sync, MD_CSV, &mut written)?;
     let f_adapt_obs = write_table(out_dir, "adaptive_observability", &adapt_obs, MD_CSV, &mut written)?;
     let f_adapt_mae = write_table(out_dir, "adaptive_mae", &adapt_mae, MD_CSV, &mut written)?;
+    let stats = uncertainty::statistics(&s);
+    let avg_ci = paper.as_ref().map(|p| uncertainty::avg_ci(&s, p));
+    let baselines = uncertainty::baselines(&s);
+    let motion = uncertainty::mae_motion(&s);
+    let not_closed = uncertainty::frames_not_closed(&s);
+    let f_stats = write_table(out_dir, "statistics", &stats, MD_CSV, &mut written)?;
+    let f_avg_ci = match &avg_ci {
+        Some(t) => write_table(out_dir, "table2_avg_ci", t, MD_CSV, &mut written)?,
+        None => Vec::new(),
+    };
+    let f_baselines = write_table(out_dir, "baselines", &baselines, MD_CSV, &mut written)?;
+    let f_motion = write_table(out_dir, "mae_motion", &motion, MD_CSV, &mut written)?;
+    let f_not_closed = write_table(out_dir, "frames_not_closed", &not_closed, MD_CSV, &mut written)?;
 
-    let figs = figures::write_all(&s, summary, sens.as_ref(), &out_dir.join("figures"), &mut notes)?;
+    let mut figs = figures::write_all(&s, summary, sens.as_ref(), &out_dir.join("figures"), &mut notes)?;
+    if let Some(p) = &paper {
+        figs.extend(variants::write_figures(summary, p, &out_dir.join("figures"))?);
+    }
+    let cohorts_path = crate::study::variants::beside(summary, "cohorts.json");
+    let cohorts = match &paper {
+        Some(p) if cohorts_path.is_file() => {
+            Some(variants::cohorts_table(&crate::study::variants::load_cohorts(&cohorts_path)?, p))
+        }
+        _ => None,
+    };
+    let budget_path = crate::study::variants::beside(summary, "error_budget.json");
+    let budget = if budget_path.is_file() {
+        Some(variants::budget_table(&crate::study::variants::load_error_budget(&budget_path)?))
+    } else {
+        None
+    };
+    let f_cohorts = match &cohorts {
+        Some(t) => write_table(out_dir, "cohorts", t, MD_CSV, &mut written)?,
+        None => Vec::new(),
+    };
+    let f_budget = match &budget {
+        Some(t) => write_table(out_dir, "error_budget", t, MD_CSV, &mut written)?,
+        None => Vec::new(),
+    };
     written.extend(figs.iter().flat_map(|f| f.files.iter().cloned()));
 
     let mut sections = vec![
@@ -130,6 +171,34 @@ pub fn run(
             text: "Per subject hand length and width and the percent change of MAE with even-weighted (Even) and optimal-weighted (Opt.) calibration; Avg = percent change of the cohort-mean MAEs with the cohort-mean hand size.".into(),
             table: &t2,
             files: f_t2,
+        },
+        html::TableSection {
+            id: "frames_not_closed",
+            heading: "Frames that do not close".into(),
+            text: "Beside Table II: per subject and method, the scored frames whose linkage does not close; the model clamps them and they are scored as they are, which inflates mostly the uncalibrated baseline.".into(),
+            table: &not_closed,
+            files: f_not_closed,
+        },
+        html::TableSection {
+            id: "statistics",
+            heading: "Does weight optimisation matter? Paired comparisons".into(),
+            text: "Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference whose interval contains 0 is a tie. Twin cohort (synthetic).".into(),
+            table: &stats,
+            files: f_stats,
+        },
+        html::TableSection {
+            id: "baselines",
+            heading: "The uncalibrated baseline's thumb L2".into(),
+            text: format!("The paper does not say which thumb L2 its uncalibrated model used; the choice alone moves the thumb reductions. This study uses \"{}\" (pipeline [study.baseline] thumb_l2); the calibrated methods always use the measured L2.", s.settings.baseline_thumb_l2),
+            table: &baselines,
+            files: f_baselines,
+        },
+        html::TableSection {
+            id: "mae_motion",
+            heading: "MAE during motion only".into(),
+            text: format!("Each task trial starts with a rest; all-frames MAE mixes it in. Motion = {}.", s.settings.motion_rule),
+            table: &motion,
+            files: f_motion,
         },
         html::TableSection {
             id: "table2_loso",
@@ -192,7 +261,35 @@ pub fn run(
             files: f_claims,
         },
         ];
+        let mut extra = extra;
+        if let Some(t) = &avg_ci {
+            extra.insert(1, html::TableSection {
+                id: "table2_avg_ci",
+                heading: "Table II Avg row with 95 % intervals".into(),
+                text: format!("The twin is a synthetic stand-in for human subjects. Each Avg cell with a subject-bootstrap 95 % interval ({} resamples of the {} subjects; seed {}): a cell whose interval is wide says one cohort of this size does not pin it down; the paper's value inside the interval means the twin does not contradict it.", s.settings.bootstrap_resamples, s.subjects.len(), s.settings.seed),
+                table: t,
+                files: f_avg_ci,
+            });
+        }
         sections.splice(1..1, extra);
+    }
+    if let Some(t) = &cohorts {
+        sections.push(html::TableSection {
+            id: "cohorts",
+            heading: "Table II Avg row on several twin cohorts".into(),
+            text: "Beyond the paper: the study re-run on twin cohorts (synthetic) that differ only in the cohort seed (make cohorts; fewer draws than the main study, pipeline [cohorts]).".into(),
+            table: t,
+            files: f_cohorts,
+        });
+    }
+    if let Some(t) = &budget {
+        sections.push(html::TableSection {
+            id: "error_budget",
+            heading: "Error budget".into(),
+            text: "Beyond the paper: which unmodelled twin error source limits the calibration (make error-budget; pipeline [error_budget]). Synthetic twin.".into(),
+            table: t,
+            files: f_budget,
+        });
     }
     let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes);
     let index = out_dir.join("index.html");

@@ -56,6 +56,34 @@ fn ident(links: &[&str], null: &[&str]) -> Identifiability {
     }
 }
 
+/// Scoring details of synthetic subject `i`: motion MAEs 10 % above the all-frames ones,
+/// the measured baseline equal to `mae.uncalibrated`, the others 20 % / 50 % worse on the thumb.
+pub(crate) fn synthetic_scoring(i: usize) -> crate::study::scoring::SubjectScoring {
+    let up = |f: fn(usize, usize) -> f64, x: f64| metrics(move |k| x * f(i, k));
+    // Metric numbers 0..3 are the thumb's (Table II order).
+    let thumb_worse = |x: f64| metrics(move |k| if k < 3 { x * uncal(i, k) } else { uncal(i, k) });
+    crate::study::scoring::SubjectScoring {
+        mae_motion: MaeByMethod {
+            uncalibrated: up(uncal, 1.1),
+            even: up(even, 1.1),
+            optimal: up(optimal, 1.1),
+            loso: up(loso, 1.1),
+            adaptive: up(optimal, 1.1),
+        },
+        frames: ByDigit { thumb: 2000, index: 4000 },
+        motion_frames: ByDigit { thumb: 1500, index: 3000 },
+        frames_not_closed: [("uncalibrated", 100 * i), ("even", 0), ("optimal", i), ("loso", 0)]
+            .into_iter()
+            .map(|(k, n)| (k.to_string(), ByDigit { thumb: n, index: n / 2 }))
+            .collect(),
+        uncalibrated_by_thumb_l2: BTreeMap::from([
+            ("measured".to_string(), thumb_worse(1.0)),
+            ("anthropometric".to_string(), thumb_worse(1.2)),
+            ("nominal".to_string(), thumb_worse(1.5)),
+        ]),
+    }
+}
+
 pub(crate) fn synthetic_parts() -> StudyParts {
     let ids = ["S1", "S2", "S3"];
     let subjects = (0..3)
@@ -94,6 +122,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
                 thumb: (0..8).map(|k| ((i + k) % 10) as f64 + 0.5).collect(),
                 index: (0..6).map(|k| ((2 * i + k) % 10) as f64 + 0.25).collect(),
             },
+            scoring: synthetic_scoring(i),
         })
         .collect();
     let time_s: Vec<f64> = (0..480).map(|f| f as f64 / 120.0).collect();
@@ -152,6 +181,9 @@ pub(crate) fn synthetic_parts() -> StudyParts {
             draws: 40,
             device: root().join("pipelines/devices/maestro-twin.toml").display().to_string(),
             linkage_pose_deg: ByDigit { thumb: vec![70.0, 30.0, 40.0], index: vec![40.0, 50.0] },
+            bootstrap_resamples: 200,
+            baseline_thumb_l2: "measured".into(),
+            motion_rule: "synthetic".into(),
         },
         subjects,
         trajectories,
@@ -252,6 +284,7 @@ fn summary_round_trips_and_keeps_the_contract_keys() {
 fn nan_is_written_as_null_and_read_back() {
     let mut parts = synthetic_parts();
     parts.subjects[0].mae.uncalibrated.thumb_ip_deg = 0.0; // percent change undefined
+    parts.subjects[0].scoring.uncalibrated_by_thumb_l2.get_mut("measured").unwrap().thumb_ip_deg = 0.0;
     parts.subjects[0].best_score_by_draw.index[0] = f64::INFINITY;
     let s = Summary::from_parts(parts).unwrap();
     assert!(s.subjects[0].pct_change.even.thumb_ip_deg.is_nan());
@@ -520,4 +553,34 @@ fn latex_tables_have_no_vertical_rules_and_rows_fill_the_columns() {
         assert!(tex.contains("\\toprule") && tex.contains("\\bottomrule"));
     }
     assert!(tables::table2(&s).to_latex().contains("\\cmidrule(lr){4-5}"));
+}
+
+#[test]
+fn statistics_are_in_the_summary_and_recomputed_on_load() {
+    let s = synthetic();
+    assert_eq!(s.statistics.len(), crate::study::statistics::COMPARISONS.len() * 6);
+    let oe = s.statistics.iter().find(|c| c.comparison == "opt-even" && c.metric == "index_pip_deg").unwrap();
+    let want: f64 = (0..3).map(|i| optimal(i, 4) - even(i, 4)).sum::<f64>() / 3.0;
+    assert!((oe.mean_diff - want).abs() < 1e-12, "{} vs {want}", oe.mean_diff);
+    assert_eq!(oe.n, 3);
+    assert!(oe.ci95[0] <= oe.mean_diff && oe.mean_diff <= oe.ci95[1]);
+    // The measured baseline is the default, the nominal one the worst (1.5 × uncal).
+    let b = super::uncertainty::baselines(&s);
+    assert_eq!(b.rows[0][1], super::tables::Cell::from("default"));
+    let nominal_ip = s.cohort_scoring.uncalibrated_by_thumb_l2["nominal"].thumb_ip_deg;
+    assert!((nominal_ip - 1.5 * s.cohort.mae.uncalibrated.thumb_ip_deg).abs() < 1e-9);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("summary.json");
+    s.save(&p).unwrap();
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["statistics"][3]["wilcoxon_p"] = serde_json::json!(0.123);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let msg = Summary::load(&p).unwrap_err().to_string();
+    assert!(msg.contains("summary.json") && msg.contains("statistics[3]"), "{msg}");
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["table2_avg_ci95"]["optimal"]["index_tip_mm"][0] = serde_json::json!(-99.0);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let msg = Summary::load(&p).unwrap_err().to_string();
+    assert!(msg.contains("table2_avg_ci95.optimal.index_tip_mm"), "{msg}");
 }

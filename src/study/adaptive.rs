@@ -46,6 +46,7 @@ pub fn run(
     links: &[f64],
     l2: f64,
     segments: &[f64; 3],
+    scoring: &crate::settings::ScoringSettings,
     settings: &AdaptSettings,
 ) -> Result<AdaptiveRun> {
     let d = model.name.as_str();
@@ -76,7 +77,7 @@ pub fn run(
             updates: ups - counts.1,
         });
     };
-    let errors = evaluate::errors_by(model, segments, subject.trials_for(d), |t: &TrackingTrial, time, s| {
+    let errors = evaluate::errors_by(model, segments, scoring, subject.trials_for(d), |t: &TrackingTrial, time, s| {
         if current.as_deref() != Some(t.name.as_str()) {
             if let Some(name) = current.take() {
                 finish(&ad, name, counts, &mut out);

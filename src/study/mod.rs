@@ -13,11 +13,14 @@ pub mod checks;
 pub mod evaluate;
 pub mod load;
 pub mod merge;
+pub mod scoring;
 pub mod search;
 pub mod shard;
 pub mod stages;
+pub mod statistics;
 pub mod summary;
 pub mod validate;
+pub mod variants;
 
 #[cfg(test)]
 mod tests;

@@ -66,6 +66,8 @@ fn settings(samples: usize) -> StudySettings {
         subjects: None,
         calibration: CalibrationSettings::default(),
         adapt: Default::default(),
+        baseline: Default::default(),
+        scoring: Default::default(),
     }
 }
 

@@ -264,7 +264,7 @@ pub fn simulate_subject(
             .map(|d| {
                 errors::slippage_walk(
                     spec,
-                    plans.len(),
+                    &plans.iter().map(|p| p.task).collect::<Vec<_>>(),
                     &mut stream_rng(seed, subject, Stream::Slippage, d as u32, attempt),
                 )
             })
@@ -358,11 +358,19 @@ pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOu
 /// is replaced only when it is an earlier simulation (it holds `manifest.json`) or empty.
 pub fn run(cohort_path: &Path, out: &Path) -> Result<Summary> {
     let cohort = Cohort::load(cohort_path)?;
-    let device = Device::load(&cohort.device_path)?;
     check_out_dir(out)?;
-    let subjects = simulate_cohort(&cohort, &device)?;
+    run_cohort(&cohort, out)
+}
+
+/// [`run`] for a cohort already loaded (and possibly varied in memory: another seed,
+/// other error sources enabled), e.g. by the multi-cohort study and the error budget.
+/// The dataset is written into a temporary folder renamed into place at the end.
+pub fn run_cohort(cohort: &Cohort, out: &Path) -> Result<Summary> {
+    cohort.spec.check().map_err(|m| Error::bad_input(&cohort.path, m))?;
+    let device = Device::load(&cohort.device_path)?;
+    let subjects = simulate_cohort(cohort, &device)?;
     let dir = crate::util::AtomicDir::create(out)?;
-    let summary = writer::write_all(&cohort, &device, &subjects, dir.path())?;
+    let summary = writer::write_all(cohort, &device, &subjects, dir.path())?;
     dir.commit()?;
     Ok(summary)
 }
