@@ -801,7 +801,11 @@ impl Summary {
         for m in Method::CALIBRATED {
             for k in Metric::ALL {
                 let (a, b) = (self.table2_avg_ci95.get(m).map(|c| c.get(k)), ci.get(m).map(|c| c.get(k)));
-                let ok = matches!((a, b), (Some(a), Some(b)) if close(a[0], b[0]) && close(a[1], b[1]));
+                let ok = match (a, b) {
+                    (Some(a), Some(b)) => close(a[0], b[0]) && close(a[1], b[1]),
+                    (None, None) => true, // a method without an Avg-row interval (adaptive)
+                    _ => false,
+                };
                 if !ok {
                     return Err(format!("table2_avg_ci95.{}.{} is {a:?}, expected {b:?}", m.key(), k.key()));
                 }
