@@ -1,7 +1,8 @@
 # exocal — the paper study as Make targets over stage files: an edit reruns only what
 # depends on it. `make reproduce` runs every stage and prints a timing line per stage.
 #
-#   make reproduce   simulate → ingest → sync → search → average → validate → sensitivity → report
+#   make reproduce   simulate → ingest → sync → search → average → validate → sensitivity → twin-check → report,
+#                    and the paper-exact configuration: pe-search → pe-average → pe-validate → pe-gap → pe-report
 #   make test        the test suite (what CI runs)
 #   make bench       criterion benches
 #   make slurm       the study as SLURM jobs (pipelines/slurm/cluster.conf); make test-slurm
@@ -65,10 +66,37 @@ $(REPORTS)/summary.json: $(BUILD)/average.json $(BUILD)/search.json $(PIPELINE)
 $(REPORTS)/sensitivity.json: $(EXOCAL) $(DEVICE) $(PIPELINE)
 	$(call timed,sensitivity,$(EXOCAL) sensitivity --device $(DEVICE) --pipeline $(PIPELINE) --out $@)
 
-$(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED)
+# The twin self-check of the standard errors (reads the twin's truth/, not a pipeline stage).
+$(REPORTS)/twin_check.json: $(REPORTS)/summary.json $(RECORDINGS)/manifest.json
+	$(call timed,twin-check,$(EXOCAL) twin-check --build $(BUILD)/subjects --dataset $(RECORDINGS) --pipeline $(PIPELINE) --weights $(REPORTS)/optimal_weights.json --out $@)
+
+# The paper's own configuration (pipelines/paper-exact.toml) beside ours, and where its solver stopped.
+PAPER_EXACT := pipelines/paper-exact.toml
+PE_BUILD    := $(BUILD)/paper-exact
+PE_REPORTS  := $(REPORTS)/paper-exact
+
+$(PE_BUILD)/search.json: $(BUILD)/sync.stamp $(PAPER_EXACT)
+	@mkdir -p $(PE_BUILD)
+	$(call timed,pe-search,$(EXOCAL) search --build $(BUILD)/subjects --pipeline $(PAPER_EXACT) --out $@)
+
+$(PE_BUILD)/average.json: $(PE_BUILD)/search.json
+	$(call timed,pe-average,$(EXOCAL) average --search $< --out $@)
+
+$(PE_REPORTS)/summary.json: $(PE_BUILD)/average.json $(PE_BUILD)/search.json $(PAPER_EXACT)
+	@mkdir -p $(PE_REPORTS)
+	$(call timed,pe-validate,$(EXOCAL) validate --build $(BUILD)/subjects --pipeline $(PAPER_EXACT) --search $(PE_BUILD)/search.json --average $(PE_BUILD)/average.json --out $(PE_BUILD)/validate.json --summary $@)
+
+$(PE_REPORTS)/solver_gap.json: $(PE_BUILD)/average.json $(PE_BUILD)/search.json $(PAPER_EXACT)
+	@mkdir -p $(PE_REPORTS)
+	$(call timed,pe-gap,$(EXOCAL) solver-gap --build $(BUILD)/subjects --pipeline $(PAPER_EXACT) --search $(PE_BUILD)/search.json --average $(PE_BUILD)/average.json --out $@)
+
+$(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(PE_REPORTS)/solver_gap.json $(PUBLISHED)
+	$(call timed,pe-report,$(EXOCAL) paper-exact-report --summary $(REPORTS)/summary.json --paper-exact $(PE_REPORTS)/summary.json --gap $(PE_REPORTS)/solver_gap.json --published $(PUBLISHED) --out $@ > /dev/null)
+
+$(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(REPORTS)/twin_check.json
 	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)
 
-reproduce: $(REPORTS)/index.html
+reproduce: $(REPORTS)/index.html $(REPORTS)/paper_exact.md
 	@$(MAKE) --no-print-directory timings
 
 timings:

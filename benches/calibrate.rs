@@ -36,6 +36,14 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("calibrate_{digit}"), |b| {
             b.iter(|| calibrate_digit(m, black_box(&data), black_box(&w), hl, seg[1], &settings))
         });
+        // argmin's overhead (issue 12): the same LM through argmin's Executor and as a plain loop.
+        let p = exocal::calibrate::problem_for(m, &data, &w, hl, seg[1], &settings);
+        c.bench_function(&format!("lm_argmin_{digit}"), |b| {
+            b.iter(|| exocal::calibrate::lm::solve(&p, black_box(&m.nominal_links), &settings.solver, false))
+        });
+        c.bench_function(&format!("lm_direct_{digit}"), |b| {
+            b.iter(|| exocal::calibrate::lm::solve_direct(&p, black_box(&m.nominal_links), &settings.solver))
+        });
     }
     let m = dev.digit("index").unwrap();
     let seg = m.segments_for_hand(hl);

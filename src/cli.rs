@@ -229,6 +229,60 @@ enum Command {
         #[arg(long, default_value = "reports/summary.json")]
         summary: PathBuf,
     },
+    /// Where the configured solver stopped vs the minimum of the same cost (paper-exact analysis).
+    SolverGap {
+        /// BUILD folder written by `ingest` and `sync`.
+        #[arg(long)]
+        build: PathBuf,
+        /// Pipeline file (TOML), e.g. pipelines/paper-exact.toml.
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// Search results (JSON) of that pipeline.
+        #[arg(long)]
+        search: PathBuf,
+        /// Average results (JSON) of that pipeline.
+        #[arg(long)]
+        average: PathBuf,
+        /// Output JSON.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Twin self-check: calibrated links within 2 SE of the twin's truth (reads truth/; not a pipeline stage).
+    TwinCheck {
+        /// BUILD folder written by `ingest` and `sync`.
+        #[arg(long)]
+        build: PathBuf,
+        /// The twin dataset (with truth/), as written by `simulate`.
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Pipeline file (TOML) whose calibration settings to use.
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// Weights JSON (default: even weights).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Output JSON (a Markdown section is written beside it).
+        #[arg(long, default_value = "reports/twin_check.json")]
+        out: PathBuf,
+    },
+    /// The paper-exact configuration beside ours: reports/paper_exact.md.
+    PaperExactReport {
+        /// Summary of our configuration.
+        #[arg(long, default_value = "reports/summary.json")]
+        summary: PathBuf,
+        /// Summary of the paper-exact configuration.
+        #[arg(long, default_value = "reports/paper-exact/summary.json")]
+        paper_exact: PathBuf,
+        /// `exocal solver-gap` output of the paper-exact configuration.
+        #[arg(long, default_value = "reports/paper-exact/solver_gap.json")]
+        gap: PathBuf,
+        /// The paper's published numbers (TOML).
+        #[arg(long, default_value = "pipelines/paper-published.toml")]
+        published: PathBuf,
+        /// Output Markdown file.
+        #[arg(long, default_value = "reports/paper_exact.md")]
+        out: PathBuf,
+    },
     /// Tables, figures and index.html from the study summary (SPEC §4, §6, §7).
     Report {
         /// Study summary (JSON) written by the study stages.
@@ -416,6 +470,31 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 out.display(),
                 summary.display()
             );
+            Ok(())
+        }
+        Command::SolverGap { build, pipeline, search, average, out } => {
+            let r = exocal::study::solver_gap::solver_gap(&build, &pipeline, &search, &average, &out)?;
+            for (d, b) in &r.by_digit {
+                eprintln!(
+                    "{d}: {} of {} draws stopped more than 1 % above the minimum; {} minima not finite",
+                    b.stopped_short, b.draws, b.min_not_finite
+                );
+            }
+            Ok(())
+        }
+        Command::TwinCheck { build, dataset, pipeline, weights, out } => {
+            let r = exocal::selfcheck::run(&build, &dataset, &pipeline, weights.as_deref(), &out)?;
+            eprintln!(
+                "twin self-check: {} of {} links within 2 SE of the truth ({:.0} %)",
+                r.overall.covered,
+                r.overall.total,
+                100.0 * r.overall.fraction
+            );
+            Ok(())
+        }
+        Command::PaperExactReport { summary, paper_exact, gap, published, out } => {
+            exocal::report::paper_exact::run(&summary, &paper_exact, &gap, &published, &out)?;
+            println!("{}", out.display());
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {

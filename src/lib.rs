@@ -35,7 +35,9 @@
 //! Floor 6 — [`study`]: weight search, averaging, validation and their output schema, the
 //! summary (§4).
 //!
-//! Floor 7 — [`report`]: tables, figures and `index.html` drawn from the summary (§4, §6, §7).
+//! Floor 7 — [`report`]: tables, figures and `index.html` drawn from the summary (§4, §6, §7);
+//! [`selfcheck`]: the twin self-check against the twin's ground truth (`truth/`), the one
+//! place outside the tests that reads it, never part of a pipeline stage's inputs.
 
 pub mod artifacts;
 pub mod c3d;
@@ -53,6 +55,7 @@ pub mod progress;
 pub mod protocol;
 pub mod recording;
 pub mod report;
+pub mod selfcheck;
 pub mod sensitivity;
 pub mod settings;
 pub mod study;

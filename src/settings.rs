@@ -15,7 +15,9 @@
 //! weight_range = [0.0, 10.0]
 //! [study.calibration]
 //! decimate_hz = 100.0
-//! [study.calibration.solver]  # gtol, xtol, ftol, max_iter, initial_damping
+//! normalisation = "per_phase_mean"   # or "single_mean" (the paper's one 1/N)
+//! [study.calibration.solver]  # method = "lm" | "bfgs"; LM: gtol, xtol, ftol, max_iter, initial_damping
+//! [study.calibration.solver.bfgs]  # fminunc-like: optimality/step/function tolerances, limits, gradient
 //! [study.calibration.prior]   # x2_sigma_fraction, x2_lambda, other_sigma_mm, other_lambda
 //! [study.calibration.checks]  # min_duration_s, min_samples, flat_max_alpha2_range_deg
 //! ```
@@ -127,7 +129,10 @@ impl Pipeline {
 pub struct CalibrationSettings {
     /// Rate the calibration recordings are decimated to \[Hz\].
     pub decimate_hz: f64,
-    /// Solver tolerances.
+    /// How the data rows are averaged (default: per-phase means).
+    #[serde(default)]
+    pub normalisation: Normalisation,
+    /// Solver choice and tolerances.
     pub solver: SolverSettings,
     /// The prior on the links (SPEC.md §3).
     pub prior: PriorSettings,
@@ -139,6 +144,7 @@ impl Default for CalibrationSettings {
     fn default() -> Self {
         CalibrationSettings {
             decimate_hz: 100.0,
+            normalisation: Normalisation::default(),
             solver: SolverSettings::default(),
             prior: PriorSettings::default(),
             checks: InputChecks::default(),
@@ -158,10 +164,108 @@ impl CalibrationSettings {
     }
 }
 
-/// Solver tolerances (pipeline file `[study.calibration.solver]`).
+/// How the data rows of the cost are averaged (`[study.calibration] normalisation`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Normalisation {
+    /// Each phase contributes the mean over its own samples: `Σ_k w_k·mean_{i∈φ(k)} Δ²`
+    /// (SPEC.md §3; a longer recording does not outweigh the other phase). The default.
+    #[default]
+    PerPhaseMean,
+    /// The paper's single `1/N` over both phases' samples, `N = N_φ1 + N_φ2`:
+    /// `(1/N)·Σ_k w_k·Σ_{i∈φ(k)} Δ²` (paper Eqs. 3–4 read with one sum over all samples).
+    SingleMean,
+}
+
+/// Which solver minimises the calibration cost (`[study.calibration.solver] method`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverMethod {
+    /// exocal's Levenberg–Marquardt with closure-aware step rejection (the default).
+    #[default]
+    Lm,
+    /// argmin's BFGS with a Moré–Thuente line search, stopped like MATLAB `fminunc`'s
+    /// quasi-Newton algorithm (the paper's solver family).
+    Bfgs,
+}
+
+/// How the BFGS solver gets its gradient.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientSource {
+    /// Exact (dual numbers), each evaluation counted once.
+    #[default]
+    Exact,
+    /// Forward differences with fminunc's default step `sqrt(eps)·max(|x_j|, 1)`; each
+    /// gradient costs `n` extra cost evaluations, counted against the evaluation limit
+    /// (fminunc's default when no gradient is supplied).
+    ForwardDifference,
+}
+
+/// The BFGS solver's stopping rules (`[study.calibration.solver.bfgs]`), named after
+/// MATLAB `fminunc`'s options; the defaults are fminunc's quasi-Newton defaults. The
+/// mapping is documented where they are applied (`calibrate::bfgs`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BfgsSettings {
+    /// `OptimalityTolerance`: stop when `‖∇f‖∞ ≤ tol·max(1, ‖∇f(x0)‖∞)` (default 1e-6).
+    pub optimality_tolerance: f64,
+    /// `StepTolerance`: stop when `‖x_k − x_{k−1}‖₂ < tol·(1 + ‖x_{k−1}‖₂)` (default 1e-6).
+    pub step_tolerance: f64,
+    /// `FunctionTolerance`: stop when `|f_k − f_{k−1}| < tol·max(1, |f_{k−1}|)`; 0 turns
+    /// the test off (default 0: the brief's four fminunc limits; see `calibrate::bfgs`).
+    pub function_tolerance: f64,
+    /// `MaxIterations` (default 400).
+    pub max_iterations: usize,
+    /// `MaxFunctionEvaluations` per parameter: the limit is this × n (default 100).
+    pub max_function_evaluations_per_param: usize,
+    /// Exact or forward-difference gradient (default exact).
+    pub gradient: GradientSource,
+}
+
+impl Default for BfgsSettings {
+    fn default() -> Self {
+        BfgsSettings {
+            optimality_tolerance: 1e-6,
+            step_tolerance: 1e-6,
+            function_tolerance: 0.0,
+            max_iterations: 400,
+            max_function_evaluations_per_param: 100,
+            gradient: GradientSource::Exact,
+        }
+    }
+}
+
+impl BfgsSettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("optimality_tolerance", self.optimality_tolerance),
+            ("step_tolerance", self.step_tolerance),
+            ("function_tolerance", self.function_tolerance),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("solver.bfgs.{name} must be a finite number >= 0, found {v}"));
+            }
+        }
+        if self.max_iterations == 0 {
+            return Err("solver.bfgs.max_iterations must be >= 1".into());
+        }
+        if self.max_function_evaluations_per_param == 0 {
+            return Err("solver.bfgs.max_function_evaluations_per_param must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Solver choice and tolerances (pipeline file `[study.calibration.solver]`). `gtol` …
+/// `initial_damping` are the Levenberg–Marquardt solver's; `bfgs` the BFGS solver's.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSettings {
+    /// `"lm"` (default) or `"bfgs"`.
+    #[serde(default)]
+    pub method: SolverMethod,
     /// Gradient tolerance on `‖Jᵀr‖∞`.
     pub gtol: f64,
     /// Relative step tolerance.
@@ -172,11 +276,22 @@ pub struct SolverSettings {
     pub max_iter: usize,
     /// Initial damping μ0 (relative to the Marquardt scaling).
     pub initial_damping: f64,
+    /// BFGS stopping rules (used when `method = "bfgs"`); fminunc's defaults when absent.
+    #[serde(default)]
+    pub bfgs: BfgsSettings,
 }
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        SolverSettings { gtol: 1e-12, xtol: 1e-8, ftol: 1e-9, max_iter: 200, initial_damping: 1e-3 }
+        SolverSettings {
+            method: SolverMethod::Lm,
+            gtol: 1e-12,
+            xtol: 1e-8,
+            ftol: 1e-9,
+            max_iter: 200,
+            initial_damping: 1e-3,
+            bfgs: BfgsSettings::default(),
+        }
     }
 }
 
@@ -196,7 +311,7 @@ impl SolverSettings {
         if self.max_iter == 0 {
             return Err("solver.max_iter must be >= 1".into());
         }
-        Ok(())
+        self.bfgs.check()
     }
 }
 

@@ -15,7 +15,7 @@ const FLOORS: &[&[&str]] = &[
     &["track", "draw", "sensitivity", "calibrate", "artifacts", "twin"],
     &["ingest", "sync"],
     &["study"],
-    &["report"],
+    &["report", "selfcheck"],
 ];
 
 fn floor_of() -> BTreeMap<&'static str, usize> {

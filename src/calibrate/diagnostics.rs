@@ -4,10 +4,27 @@
 //!
 //! - The singular values, the condition number and the near-null directions are those of
 //!   the **data** Jacobian alone (no prior rows): they say what the protocol determines.
-//! - The standard errors and correlations use the Jacobian **with** the prior rows (so
-//!   that `JᵀJ` is invertible when the data leave a direction free) and
-//!   `s² = ‖r_data‖² / (m − n)`, `m` the number of data rows with a non-zero weight.
-//!   Where even that `JᵀJ` is singular (λ = 0 on a free direction) they are `None`.
+//! - The standard errors and correlations are those of the *estimator* (the weighted
+//!   least-squares solution with its prior), a sandwich covariance `A⁻¹·B·A⁻¹`, with data
+//!   and prior rows on the one scale of the cost:
+//!   - `A = Σ_rows J_rowᵀJ_row + diag(p_j)` — the Gauss–Newton Hessian of the cost (half),
+//!     data rows `sqrt(c_k)·∂Δ/∂x` (`c_k = w_k/N_phase`, or `w_k/N`), prior rows
+//!     `p_j = λ_j/σ_j²` (λ_j already scaled by the mean weight);
+//!   - `B = Σ_k c_k·ŝ_k²·(N_k/N_eff,k)·Σ_{i} J_rowᵀJ_row + diag(p_j²·σ_j²)` — the variance
+//!     of the cost's half-gradient when term k's residuals have variance `ŝ_k²` with
+//!     `N_eff,k` effectively independent samples, and the prior mean p̄_j is off by σ_j
+//!     (σ is the prior's stated uncertainty, λ only its strength);
+//!   - `ŝ_k² = mean_i Δ_k,i² · M/(M − n)` from the **unscaled** residuals Δ \[rad\] of term k
+//!     (M data rows with a non-zero weight, n links);
+//!   - `N_eff,k = N_k / (1 + 2·Σ_{L≥1} ρ_L)`, ρ_L the (uncentred) autocorrelation of term
+//!     k's residual series at lag L, summed while positive (Geyer's initial positive
+//!     sequence), clamped to [1, N_k]. Uncentred, so a residual that is a constant bias over
+//!     a static phase counts as about one observation, not N.
+//!
+//!   Why a sandwich, not `s²(JᵀJ)⁻¹`: the weights are not inverse noise variances, so the
+//!   weighted solution is not the posterior mode of a model with those variances; the
+//!   sandwich is the estimator's covariance whatever the weights. Where `A` is singular
+//!   (λ = 0 on a free direction) the standard errors are `None`.
 
 use super::lm::LeastSquares;
 use super::problem::CalibrationProblem;
@@ -47,6 +64,9 @@ pub struct Identifiability {
     pub standard_errors_mm: Option<Vec<f64>>,
     /// What the standard errors were computed from.
     pub standard_errors_basis: String,
+    /// Effective sample size `N_eff,k` per cost term (weight order; 0 for a zero weight).
+    #[serde(default)]
+    pub effective_samples: Vec<f64>,
     /// Pairs with |correlation| > 0.95 (from the same covariance).
     pub correlated_pairs: Vec<CorrelatedPair>,
     /// Right singular vectors with σ < 1e-6·σ_max.
@@ -106,50 +126,110 @@ pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64]) -> Identifia
             }
         }
     }
-    // Standard errors with the prior rows.
-    let j = problem.jacobian(x);
-    let mut r = vec![0.0; problem.n_residuals()];
-    problem.residuals(x, &mut r);
-    let m_data = problem.n_data_rows();
-    let rows_used = (0..m_data).filter(|&i| jd.row(i).iter().any(|v| *v != 0.0)).count();
-    let rss: f64 = r[..m_data].iter().map(|v| v * v).sum();
-    let dof = rows_used.saturating_sub(n).max(1) as f64;
-    let s2 = rss / dof;
-    let jtj: DMatrix<f64> = j.transpose() * &j;
-    let jsvd = j.svd(false, false);
-    let jmax = jsvd.singular_values.max();
-    let jmin = jsvd.singular_values.min();
+    // Standard errors: the sandwich covariance of the estimator (module documentation).
+    let (cov, effective_samples) = sandwich(problem, x, &jd);
     let mut standard_errors_mm = None;
     let mut correlated_pairs = Vec::new();
-    if jmin > 1e-10 * jmax {
-        if let Some(inv) = jtj.try_inverse() {
-            let cov = inv * s2;
-            let se: Vec<f64> = (0..n).map(|i| cov[(i, i)].max(0.0).sqrt()).collect();
-            for a in 0..n {
-                for b in a + 1..n {
-                    let den = (cov[(a, a)] * cov[(b, b)]).sqrt();
-                    if den > 0.0 {
-                        let c = cov[(a, b)] / den;
-                        if c.abs() > 0.95 {
-                            correlated_pairs.push(CorrelatedPair {
-                                a: names[a].into(),
-                                b: names[b].into(),
-                                correlation: c,
-                            });
-                        }
+    if let Some(cov) = cov {
+        let se: Vec<f64> = (0..n).map(|i| cov[(i, i)].max(0.0).sqrt()).collect();
+        for a in 0..n {
+            for b in a + 1..n {
+                let den = (cov[(a, a)] * cov[(b, b)]).sqrt();
+                if den > 0.0 {
+                    let c = cov[(a, b)] / den;
+                    if c.abs() > 0.95 {
+                        correlated_pairs.push(CorrelatedPair {
+                            a: names[a].into(),
+                            b: names[b].into(),
+                            correlation: c,
+                        });
                     }
                 }
             }
-            standard_errors_mm = Some(se);
         }
+        standard_errors_mm = Some(se);
     }
     Identifiability {
         links: names.iter().map(|s| s.to_string()).collect(),
         singular_values: sv,
         condition_number,
         standard_errors_mm,
-        standard_errors_basis: "s²(JᵀJ)⁻¹ with J the weighted data Jacobian plus the prior rows, s² = ‖r_data‖²/(m − n) over the non-zero-weight data rows".into(),
+        standard_errors_basis: "sandwich A⁻¹BA⁻¹ of the weighted estimator: A = JᵀJ + prior, B from unscaled per-term residual variances × N/N_eff (uncentred autocorrelation) + prior-mean uncertainty σ".into(),
+        effective_samples,
         correlated_pairs,
         near_null,
+    }
+}
+
+/// Effective sample size of a residual series: `N/(1 + 2·Σ ρ_L)` with the uncentred
+/// autocorrelation ρ_L summed while positive, clamped to [1, N] (module documentation).
+pub fn effective_sample_size(series: &[f64]) -> f64 {
+    let n = series.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let r0: f64 = series.iter().map(|v| v * v).sum();
+    if r0 <= 0.0 {
+        return n as f64;
+    }
+    let mut tau = 1.0;
+    for lag in 1..n {
+        let rho = series[..n - lag].iter().zip(&series[lag..]).map(|(a, b)| a * b).sum::<f64>() / r0;
+        if rho <= 0.0 {
+            break;
+        }
+        tau += 2.0 * rho;
+    }
+    (n as f64 / tau).clamp(1.0, n as f64)
+}
+
+/// The sandwich covariance `A⁻¹BA⁻¹` \[mm²\] (`None` where A is singular) and `N_eff` per term.
+fn sandwich(problem: &CalibrationProblem<'_>, x: &[f64], jd: &DMatrix<f64>) -> (Option<DMatrix<f64>>, Vec<f64>) {
+    let n = x.len();
+    let mut r = vec![0.0; problem.n_residuals()];
+    problem.residuals(x, &mut r);
+    let layout = problem.row_layout();
+    let rows_used: usize = layout.iter().map(|(ns, sc)| ns * sc.iter().filter(|s| **s > 0.0).count()).sum();
+    let dof_factor = rows_used as f64 / rows_used.saturating_sub(n).max(1) as f64;
+    let mut a = DMatrix::<f64>::zeros(n, n);
+    let mut b = DMatrix::<f64>::zeros(n, n);
+    let mut effective = Vec::new();
+    let mut base = 0;
+    for (samples, scales) in &layout {
+        let k = scales.len();
+        for (t, &sc) in scales.iter().enumerate() {
+            if sc <= 0.0 || *samples == 0 {
+                effective.push(0.0);
+                continue;
+            }
+            let rows: Vec<usize> = (0..*samples).map(|i| base + i * k + t).collect();
+            let delta: Vec<f64> = rows.iter().map(|&row| r[row] / sc).collect();
+            let neff = effective_sample_size(&delta);
+            effective.push(neff);
+            let s2 = delta.iter().map(|d| d * d).sum::<f64>() / *samples as f64 * dof_factor;
+            let mut gtg = DMatrix::<f64>::zeros(n, n);
+            for &row in &rows {
+                let jr = jd.row(row);
+                gtg += jr.transpose() * jr;
+            }
+            a += &gtg;
+            b += gtg * (s2 * sc * sc * (*samples as f64 / neff));
+        }
+        base += samples * k;
+    }
+    let prior = problem.prior();
+    for j in 0..n {
+        let p = prior.lambda[j] / (prior.sigma_mm[j] * prior.sigma_mm[j]);
+        a[(j, j)] += p;
+        b[(j, j)] += p * p * prior.sigma_mm[j] * prior.sigma_mm[j];
+    }
+    let svd = a.clone().svd(false, false);
+    let (amax, amin) = (svd.singular_values.max(), svd.singular_values.min());
+    if !(amin > 1e-12 * amax) {
+        return (None, effective);
+    }
+    match a.try_inverse() {
+        Some(ai) => (Some(&ai * b * &ai), effective),
+        None => (None, effective),
     }
 }

@@ -4,16 +4,29 @@
 //!   (decimation, length and stillness checks).
 //! - [`problem`]: the weighted least-squares problem: residuals `sqrt(w_k/N_phase)·Δ`, the
 //!   prior rows, and their exact Jacobian (dual numbers).
-//! - [`lm`]: a Levenberg–Marquardt solver for any [`lm::LeastSquares`] problem.
+//! - [`lm`]: a Levenberg–Marquardt solver for any [`lm::LeastSquares`] problem, as an
+//!   argmin `Solver` run by argmin's `Executor`.
+//! - [`bfgs`]: argmin's BFGS with a Moré–Thuente line search, stopped like MATLAB
+//!   `fminunc` (the paper's solver), for the same problems.
 //! - [`diagnostics`]: identifiability at the optimum (singular values, standard errors,
 //!   correlated pairs, near-null directions).
 //! - [`synthetic`]: noise-free protocol and tracking data from the inverse model, for tests
 //!   and benches.
 //! - [`run`]: the `exocal calibrate` command.
 //!
-//! The problem is apart from the solver (STYLE.md): [`calibrate_digit`] is the one place
-//! that puts them together with the settings of the pipeline file.
+//! The problem is apart from the solver (STYLE.md): [`problem_for`] builds the problem
+//! from the settings of the pipeline file (normalisation, prior scaled to the weights) and
+//! [`calibrate_digit`] solves it with the chosen solver.
+//!
+//! **Prior strength and the weights' scale.** The data part of the cost scales with the
+//! weights (averaged weights have a mean of ≈ 5, even weights 1), the prior rows do not;
+//! so that the prior means the same thing whatever the scale of `w`, its λ_j are
+//! multiplied by the mean weight `w̄ = mean_k w_k` (1 if all weights are 0). That is the
+//! same minimiser as normalising the weights to mean 1 before they meet the prior, but
+//! keeps the data cost the paper's `f` with the weights as drawn; the weights are
+//! written to every output as drawn, the effective λ into the links file's `prior`.
 
+pub mod bfgs;
 pub mod diagnostics;
 pub mod input;
 pub mod lm;
@@ -25,7 +38,7 @@ use crate::model::DigitModel;
 use crate::protocol::CalibrationData;
 use serde::{Deserialize, Serialize};
 
-pub use crate::settings::CalibrationSettings;
+pub use crate::settings::{CalibrationSettings, Normalisation, SolverMethod};
 pub use diagnostics::Identifiability;
 pub use input::InputChecks;
 pub use lm::{Criterion, LmResult, SolverSettings, Termination};
@@ -38,10 +51,64 @@ pub struct Calibration {
     pub links_mm: Vec<f64>,
     /// The solver's report (final cost includes the prior rows).
     pub solve: LmResult,
-    /// Data part of the final cost: `Σ_k w_k·mean_i Δ_k²` (the paper's f) \[rad²\].
+    /// Data part of the final cost: `Σ_k w_k·mean_i Δ_k²` (the paper's f; with
+    /// `single_mean` one 1/N over both phases) \[rad²\].
     pub data_cost: f64,
     /// Samples whose linkage did not close at the optimum.
     pub not_closed: usize,
+}
+
+/// The mean weight `w̄` the prior is scaled by (1 when every weight is 0).
+pub fn mean_weight(weights: &[f64]) -> f64 {
+    let m = weights.iter().sum::<f64>() / weights.len().max(1) as f64;
+    if m > 0.0 && m.is_finite() {
+        m
+    } else {
+        1.0
+    }
+}
+
+/// The resolved prior of a calibration: [`Prior::new`] with every λ multiplied by the
+/// mean weight (module documentation).
+pub fn prior_for(model: &DigitModel, hand_length_cm: f64, weights: &[f64], settings: &CalibrationSettings) -> Prior {
+    let mut prior = Prior::new(model, hand_length_cm, &settings.prior);
+    let wbar = mean_weight(weights);
+    for l in &mut prior.lambda {
+        *l *= wbar;
+    }
+    prior
+}
+
+/// The calibration problem of the settings: weights, prior scaled to the weights, and
+/// the normalisation (per-phase means, or one 1/N over both phases).
+pub fn problem_for<'a>(
+    model: &'a DigitModel,
+    data: &'a CalibrationData,
+    weights: &[f64],
+    hand_length_cm: f64,
+    l2: f64,
+    settings: &CalibrationSettings,
+) -> CalibrationProblem<'a> {
+    let prior = prior_for(model, hand_length_cm, weights, settings);
+    let problem = CalibrationProblem::new(model, data, weights, prior, l2);
+    match settings.normalisation {
+        Normalisation::PerPhaseMean => problem,
+        Normalisation::SingleMean => {
+            // Row scale sqrt(w/N_phase) → sqrt(w/N): multiply by sqrt(N_phase/N).
+            let (nf, nm) = (data.flat.sensors.len() as f64, data.mcp.sensors.len() as f64);
+            let n = (nf + nm).max(1.0);
+            problem.rescale_phases((nf.max(1.0) / n).sqrt(), (nm.max(1.0) / n).sqrt())
+        }
+    }
+}
+
+/// Solve a calibration problem from `x0` with the settings' solver; `log` records the
+/// cost after each iteration (argmin observer).
+pub fn solve(problem: &CalibrationProblem<'_>, x0: &[f64], settings: &CalibrationSettings, log: bool) -> LmResult {
+    match settings.solver.method {
+        SolverMethod::Lm => lm::solve(problem, x0, &settings.solver, log),
+        SolverMethod::Bfgs => bfgs::solve(problem, x0, &settings.solver.bfgs, log),
+    }
 }
 
 /// Calibrate one digit from the nominal links (SPEC.md §3).
@@ -57,9 +124,21 @@ pub fn calibrate_digit(
     l2: f64,
     settings: &CalibrationSettings,
 ) -> Calibration {
-    let prior = Prior::new(model, hand_length_cm, &settings.prior);
-    let problem = CalibrationProblem::new(model, data, weights, prior, l2);
-    let solve = lm::solve(&problem, &model.nominal_links, &settings.solver);
+    calibrate_digit_logged(model, data, weights, hand_length_cm, l2, settings, false)
+}
+
+/// [`calibrate_digit`], optionally with the cost trace of every iteration.
+pub fn calibrate_digit_logged(
+    model: &DigitModel,
+    data: &CalibrationData,
+    weights: &[f64],
+    hand_length_cm: f64,
+    l2: f64,
+    settings: &CalibrationSettings,
+    log: bool,
+) -> Calibration {
+    let problem = problem_for(model, data, weights, hand_length_cm, l2, settings);
+    let solve = solve(&problem, &model.nominal_links, settings, log);
     let (data_cost, not_closed) = problem.data_cost(&solve.x);
     Calibration { links_mm: solve.x.clone(), solve, data_cost, not_closed }
 }

@@ -177,6 +177,32 @@ impl<'a> CalibrationProblem<'a> {
         CalibrationProblem { model, data, flat_terms, mcp_terms, prior, l2 }
     }
 
+    /// Multiply the row scales of the φ1 (flat) and φ2 (MCP) terms by `flat` and `mcp`
+    /// (e.g. the paper's single 1/N over both phases, `calibrate::problem_for`).
+    pub fn rescale_phases(mut self, flat: f64, mcp: f64) -> Self {
+        for t in &mut self.flat_terms {
+            t.scale *= flat;
+        }
+        for t in &mut self.mcp_terms {
+            t.scale *= mcp;
+        }
+        self
+    }
+
+    /// Row layout of the data rows, per phase in residual order: (samples, row scale
+    /// `sqrt(c_k)` of each of the phase's terms, in term order). For the diagnostics.
+    pub fn row_layout(&self) -> [(usize, Vec<f64>); 2] {
+        [
+            (self.data.flat.sensors.len(), self.flat_terms.iter().map(|t| t.scale).collect()),
+            (self.data.mcp.sensors.len(), self.mcp_terms.iter().map(|t| t.scale).collect()),
+        ]
+    }
+
+    /// The resolved prior.
+    pub fn prior(&self) -> &Prior {
+        &self.prior
+    }
+
     /// The digit model.
     pub fn model(&self) -> &DigitModel {
         self.model

@@ -6,8 +6,17 @@
 //! a digit missing from it gets even weights (all 1). Settings (decimation, solver, prior,
 //! checks) come from the pipeline file's `[study.calibration]` when one is given, else the
 //! defaults (the values of `pipelines/paper.toml`).
+//!
+//! Provenance: the links file records what produced it — `tool` (name, version),
+//! `hand_length_cm` used and `hand_length_default` (true when `--hand-length-cm` was not
+//! given: the device's reference hand, also said on stderr), `weights_file` and its
+//! `weights_sha256` (null when even weights), `pipeline` and `calibration_settings`
+//! (normalisation, solver, prior as applied); per digit the solver's report (cost,
+//! iterations, evaluations, termination, `cost_by_iteration` from argmin's observer), the
+//! weights as given, the prior as applied (λ scaled by the mean weight) and the
+//! identifiability with its standard errors.
 
-use super::{calibrate_digit, diagnostics, problem, CalibrationProblem, CalibrationSettings, Prior};
+use super::{calibrate_digit_logged, diagnostics, problem, problem_for, CalibrationSettings};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::links::{DigitLinks, LinksFile};
@@ -126,20 +135,22 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
     }
     let mut out = BTreeMap::new();
     let mut summary = Vec::new();
+    let mut hand_lengths = BTreeMap::new();
     for digit in digits {
         let model = &device.digits[digit];
         let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
         super::input::check_data(&data, digit, &flat, &mcp, &settings.checks)?;
         let w = weights.get(digit).cloned().unwrap_or_else(|| vec![1.0; problem::n_terms(model.kind)]);
         let hl = args.hand_length_cm.unwrap_or(model.reference_hand_length_cm);
+        hand_lengths.insert(digit.clone(), hl);
         let segments_mm = match args.hand_length_cm {
             Some(h) => model.segments_for_hand(h),
             None => model.nominal_segments,
         };
         let l2 = segments_mm[1];
-        let cal = calibrate_digit(model, &data, &w, hl, l2, &settings);
-        let prior = Prior::new(model, hl, &settings.prior);
-        let problem = CalibrationProblem::new(model, &data, &w, prior.clone(), l2);
+        let cal = calibrate_digit_logged(model, &data, &w, hl, l2, &settings, true);
+        let problem = problem_for(model, &data, &w, hl, l2, &settings);
+        let prior = problem.prior().clone();
         let ident = diagnostics::identifiability(&problem, &cal.links_mm);
         let mut extra = serde_json::Map::new();
         extra.insert("source".into(), "calibrate".into());
@@ -147,6 +158,8 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         extra.insert("data_cost".into(), cal.data_cost.into());
         extra.insert("initial_cost".into(), cal.solve.initial_cost.into());
         extra.insert("iterations".into(), cal.solve.iterations.into());
+        extra.insert("evaluations".into(), cal.solve.evaluations.into());
+        extra.insert("cost_by_iteration".into(), serde_json::to_value(&cal.solve.cost_trace).unwrap_or_default());
         extra.insert("termination".into(), serde_json::to_value(cal.solve.termination).unwrap_or_default());
         extra.insert("termination_text".into(), cal.solve.termination.to_string().into());
         extra.insert("not_closed_samples".into(), cal.not_closed.into());
@@ -168,11 +181,51 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         out.insert(digit.clone(), DigitLinks { links_mm: cal.links_mm, segments_mm, extra });
     }
     let mut extra = serde_json::Map::new();
-    if let Some(hl) = args.hand_length_cm {
-        extra.insert("hand_length_cm".into(), hl.into());
+    extra.insert("tool".into(), serde_json::json!({"name": "exocal", "version": env!("CARGO_PKG_VERSION")}));
+    let used: Vec<f64> = hand_lengths.values().copied().collect();
+    let hl_used: serde_json::Value = match args.hand_length_cm {
+        Some(hl) => hl.into(),
+        None if used.windows(2).all(|p| p[0] == p[1]) => used.first().copied().unwrap_or(f64::NAN).into(),
+        None => serde_json::to_value(&hand_lengths).unwrap_or_default(),
+    };
+    if args.hand_length_cm.is_none() {
+        eprintln!(
+            "calibrate: no --hand-length-cm given; assumed the device's reference hand length {} cm (segments and x2 prior)",
+            hl_used
+        );
     }
+    extra.insert("hand_length_cm".into(), hl_used);
+    extra.insert("hand_length_default".into(), args.hand_length_cm.is_none().into());
+    match args.weights {
+        Some(p) => {
+            let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
+            extra.insert("weights_file".into(), p.display().to_string().into());
+            extra.insert("weights_sha256".into(), sha256_hex(&bytes).into());
+        }
+        None => {
+            extra.insert("weights_file".into(), serde_json::Value::Null);
+            extra.insert("weights_sha256".into(), serde_json::Value::Null);
+        }
+    }
+    extra.insert("pipeline".into(), args.pipeline.map(|p| p.display().to_string()).into());
+    extra.insert(
+        "calibration_settings".into(),
+        serde_json::json!({
+            "normalisation": settings.normalisation,
+            "solver": settings.solver,
+            "prior": settings.prior,
+            "prior_lambda_scaled_by_mean_weight": true,
+            "decimate_hz": settings.decimate_hz,
+        }),
+    );
     extra.insert("flat_recording".into(), args.flat.display().to_string().into());
     extra.insert("mcp_recording".into(), args.mcp.display().to_string().into());
     LinksFile { device: device.name.clone(), digits: out, extra }.save(args.out)?;
     Ok(summary)
+}
+
+/// Lower-case hex SHA-256 of some bytes.
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }

@@ -159,34 +159,17 @@ fn exact_jacobian_matches_finite_differences() {
     }
 }
 
-/// The paper's solver family: BFGS with a Moré–Thuente line search on `‖r‖²`.
-struct Fminunc<'a, 'b>(&'a CalibrationProblem<'b>);
-
-impl argmin::core::CostFunction for Fminunc<'_, '_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        Ok(self.0.cost(x).0)
-    }
-}
-
-impl argmin::core::Gradient for Fminunc<'_, '_> {
-    type Param = Vec<f64>;
-    type Gradient = Vec<f64>;
-    fn gradient(&self, x: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
-        let n = x.len();
-        let mut a = nalgebra::DMatrix::zeros(n, n);
-        let mut g = nalgebra::DVector::zeros(n);
-        self.0.normal_equations(x, &mut a, &mut g);
-        Ok(g.iter().map(|v| 2.0 * v).collect())
-    }
-}
-
 #[test]
 fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
-    use argmin::core::Executor;
-    use argmin::solver::linesearch::MoreThuenteLineSearch;
-    use argmin::solver::quasinewton::BFGS;
+    // argmin's BFGS (the paper's solver family) with tolerances far tighter than fminunc's.
+    let tight = crate::settings::BfgsSettings {
+        optimality_tolerance: 1e-14,
+        step_tolerance: 1e-14,
+        function_tolerance: 0.0,
+        max_iterations: 2000,
+        max_function_evaluations_per_param: 10_000,
+        gradient: crate::settings::GradientSource::Exact,
+    };
     let dev = twin_device();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut worst_gain: f64 = f64::NEG_INFINITY;
@@ -197,25 +180,16 @@ fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
         let w: Vec<f64> = (0..problem::n_terms(m.kind)).map(|_| rng.random_range(0.0..10.0)).collect();
         let s = CalibrationSettings::default();
         let ours = calibrate_digit(m, &data, &w, HL, L2, &s);
-        let p = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &s.prior), L2);
-        let n = m.nominal_links.len();
-        let eye: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
-        let solver = BFGS::new(MoreThuenteLineSearch::new())
-            .with_tolerance_grad(1e-14)
-            .unwrap()
-            .with_tolerance_cost(1e-16)
-            .unwrap();
-        let res = Executor::new(Fminunc(&p), solver)
-            .configure(|st| st.param(m.nominal_links.clone()).inv_hessian(eye).max_iters(2000))
-            .run();
-        let Ok(res) = res else { continue };
-        let bfgs = res.state().get_best_cost();
+        let p = super::problem_for(m, &data, &w, HL, L2, &s);
+        let res = super::bfgs::solve(&p, &m.nominal_links, &tight, false);
+        assert!(res.iterations > 0, "draw {draw}: BFGS did not iterate: {res:?}");
         // How much lower BFGS got, relative to our cost (positive = BFGS better).
-        let gain = (ours.solve.cost - bfgs) / ours.solve.cost;
+        let gain = (ours.solve.cost - res.cost) / ours.solve.cost;
         worst_gain = worst_gain.max(gain);
         assert!(
             gain <= 1e-8,
-            "draw {draw} ({digit}, w = {w:?}): BFGS {bfgs:e} < LM {:e} ({:?})",
+            "draw {draw} ({digit}, w = {w:?}): BFGS {:e} < LM {:e} ({:?})",
+            res.cost,
             ours.solve.cost,
             ours.solve
         );
@@ -321,4 +295,92 @@ fn recovery_from_the_twins_error_free_calibration_trials() {
             assert!(combo.abs() < 0.05, "{} {digit}: determined combination off by {combo}", s.spec.id);
         }
     }
+}
+
+#[test]
+fn prior_strength_does_not_depend_on_the_scale_of_the_weights() {
+    // w and 5·w are the same weighting: with the prior scaled by the mean weight they give
+    // the same links (before issue 12 the prior was 5× weaker against 5·w).
+    let dev = twin_device();
+    let m = dev.digit("index").unwrap();
+    let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+    let s = CalibrationSettings::default();
+    let w = vec![1.0, 2.0, 0.5, 3.0, 1.5, 0.8];
+    let w5: Vec<f64> = w.iter().map(|v| 5.0 * v).collect();
+    let a = calibrate_digit(m, &data, &w, HL, L2, &s);
+    let b = calibrate_digit(m, &data, &w5, HL, L2, &s);
+    for (x, y) in a.links_mm.iter().zip(&b.links_mm) {
+        assert!((x - y).abs() < 1e-5, "{:?} vs {:?}", a.links_mm, b.links_mm);
+    }
+    assert!((b.data_cost / a.data_cost - 5.0).abs() < 1e-6, "data cost keeps the weights as drawn");
+    assert_eq!(prior_for(m, HL, &w5, &s).lambda[2], 5.0 * prior_for(m, HL, &w, &s).lambda[2] / mean_weight(&w));
+}
+
+#[test]
+fn single_mean_normalisation_is_one_over_the_total_sample_count() {
+    let dev = twin_device();
+    let m = dev.digit("index").unwrap();
+    let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+    let (nf, nm) = (data.flat.sensors.len() as f64, data.mcp.sensors.len() as f64);
+    assert!(nf != nm, "the test needs phases of different length");
+    let w = vec![1.0, 2.0, 0.5, 3.0, 1.5, 0.8];
+    let mut s = CalibrationSettings::default();
+    let x = m.nominal_links.clone();
+    let per_phase = problem_for(m, &data, &w, HL, L2, &s);
+    s.normalisation = Normalisation::SingleMean;
+    let single = problem_for(m, &data, &w, HL, L2, &s);
+    // Split per phase with weights of one phase only: per-phase mean × N_phase/N.
+    let wf = vec![1.0, 2.0, 0.5, 3.0, 0.0, 0.0];
+    let wm = vec![0.0, 0.0, 0.0, 0.0, 1.5, 0.8];
+    s.normalisation = Normalisation::PerPhaseMean;
+    let cf = problem_for(m, &data, &wf, HL, L2, &s).data_cost(&x).0;
+    let cm = problem_for(m, &data, &wm, HL, L2, &s).data_cost(&x).0;
+    assert!((per_phase.data_cost(&x).0 - (cf + cm)).abs() < 1e-12);
+    let want = (cf * nf + cm * nm) / (nf + nm);
+    assert!((single.data_cost(&x).0 - want).abs() < 1e-12 * want, "{} vs {want}", single.data_cost(&x).0);
+}
+
+#[test]
+fn effective_sample_size_of_bias_noise_and_alternation() {
+    use super::diagnostics::effective_sample_size;
+    // A constant bias over a static phase is about one observation.
+    assert!(effective_sample_size(&[0.01; 400]) < 1.01);
+    // Alternating residuals: no positive correlation, every sample counts.
+    let alt: Vec<f64> = (0..400).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+    assert_eq!(effective_sample_size(&alt), 400.0);
+    // White noise: close to N; AR(1) with φ = 0.9: about N·(1 − φ)/(1 + φ) ≈ N/19.
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let white: Vec<f64> = (0..4000).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let nw = effective_sample_size(&white);
+    assert!(nw > 2500.0, "{nw}");
+    let mut ar = vec![0.0f64; 4000];
+    for i in 1..ar.len() {
+        ar[i] = 0.9 * ar[i - 1] + white[i];
+    }
+    let na = effective_sample_size(&ar);
+    assert!((100.0..420.0).contains(&na), "{na}");
+}
+
+#[test]
+fn bfgs_runs_through_argmin_with_fminunc_limits_and_lm_logs_its_costs() {
+    let dev = twin_device();
+    let m = dev.digit("index").unwrap();
+    let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+    let w = vec![1.0; 6];
+    let mut s = CalibrationSettings::default();
+    let lm = calibrate_digit_logged(m, &data, &w, HL, L2, &s, true);
+    assert!(lm.solve.termination.converged());
+    assert_eq!(lm.solve.cost_trace.len(), lm.solve.iterations, "one observed cost per argmin iteration");
+    assert!((lm.solve.cost_trace.last().unwrap() - lm.solve.cost).abs() <= 1e-15);
+    let ev = lm.solve.evaluations as usize;
+    assert!(ev >= lm.solve.iterations && ev <= lm.solve.iterations + 1, "{:?}", lm.solve);
+    s.solver.method = SolverMethod::Bfgs;
+    s.solver.bfgs.max_function_evaluations_per_param = 2; // 12 evaluations
+    let b = calibrate_digit(m, &data, &w, HL, L2, &s);
+    assert_eq!(b.solve.termination, Termination::MaxEvaluations, "{:?}", b.solve);
+    assert!(b.solve.evaluations >= 12 && b.solve.cost < b.solve.initial_cost);
+    s.solver.bfgs.max_function_evaluations_per_param = 100;
+    s.solver.bfgs.max_iterations = 3;
+    let c = calibrate_digit(m, &data, &w, HL, L2, &s);
+    assert_eq!((c.solve.termination, c.solve.iterations), (Termination::MaxIterations, 3));
 }

@@ -12,10 +12,13 @@
 //! - `cohort_mae.{md,csv}`, `mae_subjects.csv`: absolute MAEs;
 //! - `paper_claims.md`: numbers the paper's text states, beside ours;
 //! - `identifiability.md`, `sync.{md,csv}`;
+//! - (separately, `exocal paper-exact-report`, [`paper_exact`]) `paper_exact.md`: the
+//!   paper's configuration beside ours;
 //! - `figures/*.svg|png` ([`figures`]) and `index.html` ([`html`]).
 
 pub mod figures;
 pub mod html;
+pub mod paper_exact;
 pub mod published;
 pub mod tables;
 
@@ -88,6 +91,13 @@ pub fn run(summary: &Path, sensitivity: &Path, out_dir: &Path, published: &Path)
     let mut f_cohort = write_table(out_dir, "cohort_mae", &cohort, MD_CSV, &mut written)?;
     f_cohort.extend(write_table(out_dir, "mae_subjects", &long, CSV, &mut written)?);
     let f_ident = write_table(out_dir, "identifiability", &ident, MD, &mut written)?;
+    // The twin self-check (reports/twin_check.md from `exocal twin-check`), when present.
+    let twin = summary.with_file_name("twin_check.md");
+    if let Ok(section) = std::fs::read_to_string(&twin) {
+        let path = out_dir.join("identifiability.md");
+        let text = format!("# {}\n\n{}{}", ident.title, ident.to_markdown(), section);
+        write_atomic(&path, text.as_bytes())?;
+    }
     let f_sync = write_table(out_dir, "sync", &sync, MD_CSV, &mut written)?;
 
     let figs = figures::write_all(&s, summary, &sens, &out_dir.join("figures"))?;

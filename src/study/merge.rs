@@ -62,6 +62,8 @@ pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Resul
                     scores_deg: scores,
                     best_so_far_deg: curve,
                     not_converged: mine.iter().map(|u| u.not_converged).sum(),
+                    draw_costs: mine.iter().flat_map(|u| u.draw_costs.iter().copied()).collect(),
+                    draw_links_mm: mine.iter().flat_map(|u| u.draw_links_mm.iter().cloned()).collect(),
                 },
             );
         }
@@ -197,6 +199,8 @@ mod tests {
                             best_draw: best,
                             best_weights: vec![best as f64; 3],
                             best_links_mm: vec![10.0 + best as f64],
+                            draw_costs: Vec::new(),
+                            draw_links_mm: Vec::new(),
                         }
                     })
                     .collect();

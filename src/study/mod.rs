@@ -12,6 +12,7 @@ pub mod load;
 pub mod merge;
 pub mod search;
 pub mod shard;
+pub mod solver_gap;
 pub mod stages;
 pub mod summary;
 pub mod validate;

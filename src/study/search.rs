@@ -44,6 +44,13 @@ pub struct DigitSearch {
     pub best_so_far_deg: Vec<f64>,
     /// Draws whose calibration did not converge (still scored).
     pub not_converged: usize,
+    /// Final cost of every draw's calibration (where its solver stopped) \[rad²\].
+    #[serde(default)]
+    pub draw_costs: Vec<f64>,
+    /// Calibrated links of every draw \[mm\] (the solver-gap stage compares them with the
+    /// minimum of the same cost).
+    #[serde(default)]
+    pub draw_links_mm: Vec<Vec<f64>>,
 }
 
 /// One subject's searches, per digit.
@@ -210,7 +217,7 @@ pub fn run_search_shard(
         (0..units.len()).flat_map(|ui| (0..units[ui].end - units[ui].start).map(move |k| (ui, k))).collect();
     let bar = progress_bar(jobs.len() as u64, progress);
     let cal = &settings.calibration;
-    let outcomes: Vec<(f64, bool)> = jobs
+    let outcomes: Vec<(f64, bool, f64, Vec<f64>)> = jobs
         .par_iter()
         .map(|&(ui, k)| {
             let (si, di) = at[ui];
@@ -220,7 +227,7 @@ pub fn run_search_shard(
             let c = calibrate_digit(m, &s.calibration[&m.name], &draws[ui][k], s.hand_length_cm, l2, cal);
             let score = evaluate::score(m, &c.links_mm, l2, s.trials_for(&m.name));
             bar.inc(1);
-            (score, c.solve.termination.converged())
+            (score, c.solve.termination.converged(), c.solve.cost, c.links_mm)
         })
         .collect();
     bar.finish_and_clear();
@@ -229,7 +236,7 @@ pub fn run_search_shard(
     for (ui, u) in units.iter().enumerate() {
         let (si, di) = at[ui];
         let (s, m) = (chosen[si], models[di]);
-        let block: Vec<(f64, bool)> = it.by_ref().take(u.end - u.start).collect();
+        let block: Vec<(f64, bool, f64, Vec<f64>)> = it.by_ref().take(u.end - u.start).collect();
         let scores: Vec<f64> = block.iter().map(|b| b.0).collect();
         let (best, _) = best_so_far(&scores);
         let w = draws[ui][best].clone();
@@ -245,6 +252,8 @@ pub fn run_search_shard(
             best_draw: u.start + best,
             best_weights: w,
             best_links_mm: c.links_mm,
+            draw_costs: block.iter().map(|b| b.2).collect(),
+            draw_links_mm: block.into_iter().map(|b| b.3).collect(),
         });
     }
     Ok(SearchShard {

@@ -198,6 +198,12 @@ pub struct UnitResult {
     pub best_weights: Vec<f64>,
     /// The links it calibrates to \[mm\].
     pub best_links_mm: Vec<f64>,
+    /// Final cost of each draw's calibration (where the solver stopped) \[rad²\].
+    #[serde(default)]
+    pub draw_costs: Vec<f64>,
+    /// Calibrated links of each draw \[mm\].
+    #[serde(default)]
+    pub draw_links_mm: Vec<Vec<f64>>,
 }
 
 /// A shard's partial result file.
@@ -339,6 +345,8 @@ mod tests {
             best_draw: 1,
             best_weights: vec![1.0],
             best_links_mm: vec![2.0],
+            draw_costs: vec![0.5, 0.25],
+            draw_links_mm: vec![vec![1.0], vec![2.0]],
         };
         let text = serde_json::to_string(&u).unwrap();
         assert!(text.contains("[null,1.5]"), "{text}");

@@ -22,7 +22,6 @@ use super::search::{run_search, run_search_shard, SearchResults};
 use super::shard::{Provenance, SearchShard, Shard};
 use super::validate::{run_validate, ValidationResults};
 use crate::calibrate::diagnostics;
-use crate::calibrate::problem::{CalibrationProblem, Prior};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::DigitModel;
@@ -116,8 +115,8 @@ fn identifiability(
         .get(&model.name)
         .ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
     let l2 = segments(s, model)[1];
-    let prior = Prior::new(model, s.hand_length_cm, &pipeline.study.calibration.prior);
-    let problem = CalibrationProblem::new(model, data, weights, prior, l2);
+    let problem =
+        crate::calibrate::problem_for(model, data, weights, s.hand_length_cm, l2, &pipeline.study.calibration);
     let d = diagnostics::identifiability(&problem, links);
     let standard_errors_mm = match &d.standard_errors_mm {
         Some(se) => d.links.iter().cloned().zip(se.iter().copied()).collect(),

@@ -1,0 +1,239 @@
+//! The paper's solver family (SPEC.md §3: "the paper used MATLAB `fminunc`
+//! (quasi-Newton)"): argmin's BFGS with a Moré–Thuente line search, run by argmin's
+//! [`Executor`], minimising `F(x) = ‖r(x)‖²` of any [`LeastSquares`] problem, stopped by
+//! the rules of `fminunc`'s quasi-Newton algorithm.
+//!
+//! Mapping of MATLAB `fminunc` options (R2016a+ names, quasi-Newton defaults) onto
+//! [`BfgsSettings`] and how each is applied after every iteration (and the first one at
+//! the start point):
+//!
+//! | fminunc option | default | here | test |
+//! |---|---|---|---|
+//! | `OptimalityTolerance` | 1e-6 | `optimality_tolerance` | `‖∇F(x_k)‖∞ ≤ tol·max(1, ‖∇F(x_0)‖∞)` (fminunc's *relative* first-order optimality) → `Converged{Gradient}` |
+//! | `StepTolerance` | 1e-6 | `step_tolerance` | `‖x_k − x_{k−1}‖₂ < tol·(1 + ‖x_{k−1}‖₂)` → `Converged{Step}` |
+//! | `FunctionTolerance` | 1e-6 | `function_tolerance` (default 0 = off) | `|F_k − F_{k−1}| < tol·max(1, |F_{k−1}|)` → `Converged{Cost}` |
+//! | `MaxIterations` | 400 | `max_iterations` | argmin's `max_iters` → `MaxIterations` |
+//! | `MaxFunctionEvaluations` | 100·n | `max_function_evaluations_per_param`·n | cost evaluations (+ n per forward-difference gradient) → `MaxEvaluations` |
+//! | `SpecifyObjectiveGradient` | false (forward differences) | `gradient` | `exact` (dual numbers) or `forward_difference` (step `sqrt(eps)·max(|x_j|, 1)`) |
+//!
+//! Differences from fminunc that remain: the line search is Moré–Thuente (argmin
+//! defaults: c1 = 1e-4, c2 = 0.9) instead of fminunc's cubic interpolation; the initial
+//! inverse Hessian is the identity. `FunctionTolerance` is kept but off by default: the
+//! brief that introduced this solver maps only the four limits above. The units of the
+//! cost matter for the absolute part of the optimality test: `F` is in rad² (SPEC.md §3),
+//! so for every calibration of the study `max(1, ‖∇F(x_0)‖∞) = 1` and the optimality test
+//! is `‖∇F‖∞ ≤ 1e-6` rad²/mm.
+//!
+//! The solver knows nothing about linkage closure (fminunc does not): a line-search
+//! trial point where some samples do not close is scored with the clamped forward model
+//! like any other. A line-search failure (e.g. a non-descent direction after a poor
+//! BFGS update) ends the solve as `Stalled` at the last accepted point.
+
+use super::lm::{termination_from, CostLog, LeastSquares, LmResult, Termination};
+use crate::settings::{BfgsSettings, GradientSource};
+use argmin::core::observers::ObserverMode;
+use argmin::core::{CostFunction, Executor, Gradient, IterState, Problem, Solver, State, TerminationStatus, KV};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::BFGS;
+use nalgebra::{DMatrix, DVector};
+
+/// `F(x) = ‖r(x)‖²` and its gradient `2·Jᵀr` for argmin.
+struct Objective<'a, P: LeastSquares> {
+    problem: &'a P,
+    gradient: GradientSource,
+}
+
+impl<P: LeastSquares> CostFunction for Objective<'_, P> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.problem.cost(x).0)
+    }
+}
+
+impl<P: LeastSquares> Gradient for Objective<'_, P> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, x: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        let n = x.len();
+        match self.gradient {
+            GradientSource::Exact => {
+                let mut a = DMatrix::zeros(n, n);
+                let mut g = DVector::zeros(n);
+                self.problem.normal_equations(x, &mut a, &mut g);
+                Ok(g.iter().map(|v| 2.0 * v).collect())
+            }
+            GradientSource::ForwardDifference => {
+                let f0 = self.problem.cost(x).0;
+                let mut xp = x.clone();
+                Ok((0..n)
+                    .map(|j| {
+                        let h = f64::EPSILON.sqrt() * x[j].abs().max(1.0) * if x[j] < 0.0 { -1.0 } else { 1.0 };
+                        xp[j] = x[j] + h;
+                        let fj = self.problem.cost(&xp).0;
+                        xp[j] = x[j];
+                        (fj - f0) / (xp[j] + h - xp[j])
+                    })
+                    .collect())
+            }
+        }
+    }
+}
+
+/// argmin state of the BFGS solve: parameters, gradient, inverse Hessian as `Vec`s.
+type BfgsState = IterState<Vec<f64>, Vec<f64>, (), Vec<Vec<f64>>, (), f64>;
+type Inner = BFGS<MoreThuenteLineSearch<Vec<f64>, Vec<f64>, f64>, f64>;
+
+/// argmin's BFGS with fminunc's stopping rules (module documentation).
+struct FminuncBfgs {
+    bfgs: Inner,
+    settings: BfgsSettings,
+    /// `max(1, ‖∇F(x_0)‖∞)`.
+    gradient_scale: f64,
+    /// Cost evaluations per gradient evaluation (0 exact, n forward differences).
+    evals_per_gradient: u64,
+    max_evaluations: u64,
+    status: Option<Termination>,
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+fn l2(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+impl FminuncBfgs {
+    fn evaluations(&self, state: &BfgsState) -> u64 {
+        let c = state.get_func_counts();
+        c.get("cost_count").copied().unwrap_or(0)
+            + self.evals_per_gradient * c.get("gradient_count").copied().unwrap_or(0)
+    }
+}
+
+impl<O> Solver<O, BfgsState> for FminuncBfgs
+where
+    O: CostFunction<Param = Vec<f64>, Output = f64> + Gradient<Param = Vec<f64>, Gradient = Vec<f64>>,
+{
+    const NAME: &'static str = "BFGS (argmin, More-Thuente), fminunc stopping rules";
+
+    fn init(
+        &mut self,
+        problem: &mut Problem<O>,
+        state: BfgsState,
+    ) -> Result<(BfgsState, Option<KV>), argmin::core::Error> {
+        let (state, kv) = self.bfgs.init(problem, state)?;
+        self.gradient_scale = state.get_gradient().map(|g| inf_norm(g)).unwrap_or(0.0).max(1.0);
+        if !state.get_cost().is_finite() {
+            self.status = Some(Termination::Stalled);
+        }
+        Ok((state, kv))
+    }
+
+    fn next_iter(
+        &mut self,
+        problem: &mut Problem<O>,
+        state: BfgsState,
+    ) -> Result<(BfgsState, Option<KV>), argmin::core::Error> {
+        let backup = state.clone();
+        match self.bfgs.next_iter(problem, state) {
+            Ok((st, kv))
+                if st.get_cost().is_finite() && st.get_param().is_some_and(|p| p.iter().all(|v| v.is_finite())) =>
+            {
+                Ok((st, kv))
+            }
+            // A failed line search (or a non-finite point): stop at the last good point.
+            _ => {
+                self.status = Some(Termination::Stalled);
+                Ok((backup, None))
+            }
+        }
+    }
+
+    fn terminate(&mut self, state: &BfgsState) -> TerminationStatus {
+        use super::lm::Criterion;
+        if self.status.is_none() {
+            let s = &self.settings;
+            if let Some(g) = state.get_gradient() {
+                if inf_norm(g) <= s.optimality_tolerance * self.gradient_scale {
+                    self.status = Some(Termination::Converged { criterion: Criterion::Gradient });
+                }
+            }
+            if self.status.is_none() {
+                if let (Some(x), Some(xp)) = (state.get_param(), state.get_prev_param()) {
+                    let step: Vec<f64> = x.iter().zip(xp).map(|(a, b)| a - b).collect();
+                    if l2(&step) < s.step_tolerance * (1.0 + l2(xp)) {
+                        self.status = Some(Termination::Converged { criterion: Criterion::Step });
+                    }
+                }
+            }
+            if self.status.is_none() && s.function_tolerance > 0.0 {
+                let (f, fp) = (state.get_cost(), state.get_prev_cost());
+                if fp.is_finite() && (f - fp).abs() < s.function_tolerance * fp.abs().max(1.0) {
+                    self.status = Some(Termination::Converged { criterion: Criterion::Cost });
+                }
+            }
+            if self.status.is_none() && self.evaluations(state) >= self.max_evaluations {
+                self.status = Some(Termination::MaxEvaluations);
+            }
+        }
+        match self.status {
+            Some(Termination::Converged { .. }) => {
+                TerminationStatus::Terminated(argmin::core::TerminationReason::SolverConverged)
+            }
+            Some(t) => TerminationStatus::Terminated(argmin::core::TerminationReason::SolverExit(t.to_string())),
+            None => TerminationStatus::NotTerminated,
+        }
+    }
+}
+
+/// Minimise `‖r(x)‖²` from `x0` with BFGS under fminunc's stopping rules (module
+/// documentation); `log` attaches a [`CostLog`] observer. `iterations` counts BFGS
+/// iterations (each an accepted line-search step), `evaluations` cost evaluations as
+/// fminunc counts them.
+pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &BfgsSettings, log: bool) -> LmResult {
+    let n = x0.len();
+    let (initial_cost, _) = problem.cost(x0);
+    let solver = FminuncBfgs {
+        bfgs: BFGS::new(MoreThuenteLineSearch::new()),
+        settings: s.clone(),
+        gradient_scale: 1.0,
+        evals_per_gradient: match s.gradient {
+            GradientSource::Exact => 0,
+            GradientSource::ForwardDifference => n as u64,
+        },
+        max_evaluations: (s.max_function_evaluations_per_param * n) as u64,
+        status: None,
+    };
+    let eye: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect()).collect();
+    let cost_log = CostLog::default();
+    let mut exec = Executor::new(Objective { problem, gradient: s.gradient }, solver)
+        .configure(|st| st.param(x0.to_vec()).inv_hessian(eye).max_iters(s.max_iterations as u64))
+        .timer(false);
+    if log {
+        exec = exec.add_observer(cost_log.clone(), ObserverMode::Always);
+    }
+    let (x, iterations, termination, evaluations) = match exec.run() {
+        Ok(mut res) => {
+            let termination = termination_from(res.state.get_termination_reason(), res.solver.status);
+            let evaluations = res.solver.evaluations(&res.state);
+            let iterations = res.state.get_iter() as usize;
+            let x = res.state.take_param().unwrap_or_else(|| x0.to_vec());
+            (x, iterations, termination, evaluations)
+        }
+        Err(_) => (x0.to_vec(), 0, Termination::Stalled, 1),
+    };
+    let (cost, not_closed) = problem.cost(&x);
+    LmResult {
+        x,
+        cost,
+        initial_cost,
+        iterations,
+        accepted: iterations,
+        termination,
+        not_closed,
+        evaluations,
+        cost_trace: cost_log.take(),
+    }
+}

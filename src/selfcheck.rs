@@ -1,0 +1,204 @@
+//! The twin self-check (`exocal twin-check`): are the calibration's standard errors true?
+//! For every subject, digit and link of the digital twin, the calibrated value is compared
+//! with the twin's ground truth (the donning's true virtual links in
+//! `DATASET/<subject>/truth/flat.json`) and counted as covered when it is within 2
+//! standard errors. This is the one place outside the tests that reads the twin's
+//! `truth/`; it is **not** a pipeline stage (no stage reads its output; the report appends
+//! its Markdown, `twin_check.md`, to `identifiability.md`, labelled "twin self-check against ground truth, not available for real
+//! recordings"), and it cannot be run on real recordings, which have no truth.
+//!
+//! The calibrations are those of `exocal calibrate` with the pipeline's settings and the
+//! given weights file (even weights when none), on the ingested calibration phases.
+
+use crate::calibrate::{calibrate_digit, diagnostics, problem::n_terms, problem_for, run::load_weights};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::settings::Pipeline;
+use crate::study::evaluate::segments;
+use crate::study::stages::load_subjects;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// What the check is, in the words the report shows.
+pub const LABEL: &str = "twin self-check against ground truth, not available for real recordings";
+
+/// One subject, digit and link.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Case {
+    pub subject: String,
+    pub digit: String,
+    pub link: String,
+    pub calibrated_mm: f64,
+    pub truth_mm: f64,
+    /// Standard error \[mm\]; `None` where the covariance is singular (counted as not covered).
+    pub se_mm: Option<f64>,
+    pub within_2se: bool,
+}
+
+/// Coverage of a group of cases.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Coverage {
+    pub covered: usize,
+    pub total: usize,
+    pub fraction: f64,
+    /// Median standard error and median |calibrated − truth| \[mm\].
+    pub median_se_mm: f64,
+    pub median_abs_error_mm: f64,
+}
+
+/// The self-check's output (`reports/twin_check.json`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct TwinCheck {
+    pub label: String,
+    pub pipeline: String,
+    pub weights: String,
+    pub overall: Coverage,
+    pub by_digit: BTreeMap<String, Coverage>,
+    pub by_link: BTreeMap<String, Coverage>,
+    pub cases: Vec<Case>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len();
+    if m % 2 == 1 {
+        v[m / 2]
+    } else {
+        0.5 * (v[m / 2 - 1] + v[m / 2])
+    }
+}
+
+fn coverage<'a>(cases: impl Iterator<Item = &'a Case> + Clone) -> Coverage {
+    let total = cases.clone().count();
+    let covered = cases.clone().filter(|c| c.within_2se).count();
+    Coverage {
+        covered,
+        total,
+        fraction: covered as f64 / total.max(1) as f64,
+        median_se_mm: median(cases.clone().filter_map(|c| c.se_mm).collect()),
+        median_abs_error_mm: median(cases.map(|c| (c.calibrated_mm - c.truth_mm).abs()).collect()),
+    }
+}
+
+/// The true links of a subject's calibration donning, per digit, from `truth/flat.json`.
+fn truth_links(dataset: &Path, subject: &str) -> Result<BTreeMap<String, Vec<f64>>> {
+    let path = dataset.join(subject).join("truth").join("flat.json");
+    let v: serde_json::Value = crate::util::load_json(&path)?;
+    let digits = v["digits"].as_object().ok_or_else(|| Error::bad_input(&path, "no 'digits' object"))?;
+    let mut out = BTreeMap::new();
+    for (d, x) in digits {
+        let links = x["donning_links_mm"]
+            .as_array()
+            .ok_or_else(|| Error::bad_input(&path, format!("digits.{d}: no 'donning_links_mm' array")))?
+            .iter()
+            .map(|n| {
+                n.as_f64().ok_or_else(|| Error::bad_input(&path, format!("digits.{d}.donning_links_mm: not a number")))
+            })
+            .collect::<Result<Vec<f64>>>()?;
+        out.insert(d.clone(), links);
+    }
+    Ok(out)
+}
+
+/// Run the self-check over every ingested subject of `build` whose truth is in `dataset`.
+pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: Option<&Path>) -> Result<TwinCheck> {
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let device = Device::load(&pipeline.device)?;
+    let subjects = load_subjects(build, &pipeline, &device)?;
+    let w = match weights {
+        Some(p) => load_weights(p, &device)?,
+        None => BTreeMap::new(),
+    };
+    let cal = &pipeline.study.calibration;
+    let mut cases = Vec::new();
+    for s in &subjects {
+        let truth = truth_links(dataset, &s.id)?;
+        for (d, data) in &s.calibration {
+            let (Ok(model), Some(t)) = (device.digit(d), truth.get(d)) else { continue };
+            let wd = w.get(d).cloned().unwrap_or_else(|| vec![1.0; n_terms(model.kind)]);
+            let l2 = segments(s, model)[1];
+            let c = calibrate_digit(model, data, &wd, s.hand_length_cm, l2, cal);
+            let problem = problem_for(model, data, &wd, s.hand_length_cm, l2, cal);
+            let ident = diagnostics::identifiability(&problem, &c.links_mm);
+            for (j, name) in model.kind.link_names().iter().enumerate() {
+                let se = ident.standard_errors_mm.as_ref().map(|v| v[j]);
+                let err = (c.links_mm[j] - t[j]).abs();
+                cases.push(Case {
+                    subject: s.id.clone(),
+                    digit: d.clone(),
+                    link: name.to_string(),
+                    calibrated_mm: c.links_mm[j],
+                    truth_mm: t[j],
+                    se_mm: se,
+                    within_2se: se.is_some_and(|se| err <= 2.0 * se),
+                });
+            }
+        }
+    }
+    let mut by_digit = BTreeMap::new();
+    let mut by_link = BTreeMap::new();
+    let digits: std::collections::BTreeSet<String> = cases.iter().map(|c| c.digit.clone()).collect();
+    for d in digits {
+        by_digit.insert(d.clone(), coverage(cases.iter().filter(|c| c.digit == d)));
+    }
+    let links: std::collections::BTreeSet<String> = cases.iter().map(|c| format!("{} {}", c.digit, c.link)).collect();
+    for l in links {
+        by_link.insert(l.clone(), coverage(cases.iter().filter(|c| format!("{} {}", c.digit, c.link) == l)));
+    }
+    Ok(TwinCheck {
+        label: LABEL.into(),
+        pipeline: pipeline_path.display().to_string(),
+        weights: weights.map_or("even (all 1)".to_string(), |p| p.display().to_string()),
+        overall: coverage(cases.iter()),
+        by_digit,
+        by_link,
+        cases,
+    })
+}
+
+/// `exocal twin-check`: run and write the JSON.
+pub fn run(build: &Path, dataset: &Path, pipeline: &Path, weights: Option<&Path>, out: &Path) -> Result<TwinCheck> {
+    let r = twin_check(build, dataset, pipeline, weights)?;
+    crate::util::write_json(out, &r)?;
+    crate::util::write_atomic(&out.with_extension("md"), markdown_section(&r).as_bytes())?;
+    Ok(r)
+}
+
+/// The Markdown section written beside the JSON (`twin_check.md`), which the report
+/// appends to `identifiability.md` when it sits beside the summary.
+pub fn markdown_section(v: &TwinCheck) -> String {
+    let mut o = format!(
+        "\n## Standard errors: {}\n\nCalibrated links within 2 standard errors of the twin's true links \
+         (pipeline `{}`, weights {}): **{} of {} = {:.0} %** (target ≥ 80 %).\n\n\
+         | digit | covered | median SE (mm) | median \\|error\\| (mm) |\n|---|---:|---:|---:|\n",
+        v.label,
+        v.pipeline,
+        v.weights,
+        v.overall.covered,
+        v.overall.total,
+        100.0 * v.overall.fraction
+    );
+    for (d, c) in &v.by_digit {
+        o.push_str(&format!(
+            "| {d} | {}/{} ({:.0} %) | {:.2} | {:.2} |\n",
+            c.covered,
+            c.total,
+            100.0 * c.fraction,
+            c.median_se_mm,
+            c.median_abs_error_mm
+        ));
+    }
+    o.push_str("\n| link | covered | median SE (mm) | median \\|error\\| (mm) |\n|---|---:|---:|---:|\n");
+    for (l, c) in &v.by_link {
+        o.push_str(&format!(
+            "| {l} | {}/{} | {:.2} | {:.2} |\n",
+            c.covered, c.total, c.median_se_mm, c.median_abs_error_mm
+        ));
+    }
+    o
+}

@@ -1,0 +1,495 @@
+//! Where the solver stopped versus where the minimum is (issue 12): the paper's
+//! configuration (`pipelines/paper-exact.toml`: fminunc-like BFGS, no prior, one 1/N)
+//! beside the minimum of the *same* cost, found by the Levenberg–Marquardt solver with
+//! the pipeline's LM tolerances from the same nominal start.
+//!
+//! Hypothesis under test: a quasi-Newton solver with fminunc's default tolerances stops
+//! short of the minimum (≈ 3 % above it on an index problem, measured with Octave
+//! `fminunc` and SciPy BFGS) in the free valley of the links (index `x2 − x3`, thumb
+//! `x1 + x2`, SPEC.md §3), so under the paper's configuration the weights act through
+//! *where the solver stops* as well as through the cost.
+//!
+//! `exocal solver-gap --build B --pipeline P --search S --average A --out F` reads the
+//! search's per-draw stopping points (`draw_costs`, `draw_links_mm`) and for every draw
+//! and for the even and the averaged optimal weights:
+//! - solves the same cost to its minimum (LM); a draw *stopped short* when its cost is
+//!   above that minimum by more than 1 % ([`STOPPED_SHORT_REL`]);
+//! - places both points on the free direction ([`free_coordinate`]). Without a prior the
+//!   minimum may wander along the valley or not exist (the thumb's): a minimum counts as
+//!   *finite* only when LM converged and every link is within [`FINITE_LINK_MM`] of 0;
+//!   otherwise it is reported as not finite, with the coordinate LM had reached (never NaN);
+//! - scores both (the search's score) and, for even and optimal weights, computes the
+//!   validation MAEs at both, so the paper-exact Opt − Even gap splits into the part that
+//!   stays at the minimum and the part due to where the solver stopped, per subject
+//!   (paired) with [`PairedDiff`].
+//!
+//! The twin is a synthetic stand-in for human subjects; no stage reads its `truth/`.
+
+use super::average::AverageResults;
+use super::evaluate::{self, SCORED_DIGITS};
+use super::search::{check_subject, draw_weights, l2_for, select, SearchResults};
+use super::summary::Metrics;
+use crate::calibrate::{problem::n_terms, problem_for, CalibrationSettings, SolverMethod};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::model::{DigitKind, DigitModel};
+use crate::protocol::SubjectData;
+use crate::settings::Pipeline;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A stopping point whose cost is above the minimum by more than this (relative) stopped short.
+pub const STOPPED_SHORT_REL: f64 = 0.01;
+/// A minimum with any |link| beyond this \[mm\] is not a finite minimum of a hand.
+pub const FINITE_LINK_MM: f64 = 500.0;
+
+/// The free direction of a digit kind's links (SPEC.md §3) and its name.
+pub fn free_direction(kind: DigitKind) -> &'static str {
+    match kind {
+        DigitKind::Finger => "x2 − x3",
+        DigitKind::Thumb => "x1 + x2",
+    }
+}
+
+/// Position along the free direction \[mm\]: index `x2 − x3`, thumb `x1 + x2`.
+pub fn free_coordinate(kind: DigitKind, links: &[f64]) -> f64 {
+    match kind {
+        DigitKind::Finger => links[2] - links[4],
+        DigitKind::Thumb => links[0] + links[2],
+    }
+}
+
+/// Mean, spread and 95 % interval of per-subject paired differences.
+///
+/// `ci95` is the two-sided Student-t interval of the mean; `tie` is true when it
+/// contains 0 (the difference is not larger than its uncertainty). Written here for
+/// the solver-gap analysis; meant to be merged with `study::statistics`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PairedDiff {
+    pub n: usize,
+    pub mean: f64,
+    /// Sample standard deviation of the differences (0 for n < 2).
+    pub sd: f64,
+    pub ci95: [f64; 2],
+    pub tie: bool,
+}
+
+/// Two-sided 97.5 % quantile of Student's t with `df` degrees of freedom (table to 30, then normal).
+fn t975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    ];
+    if df == 0 {
+        f64::INFINITY
+    } else {
+        T.get(df - 1).copied().unwrap_or(1.96)
+    }
+}
+
+impl PairedDiff {
+    /// From the per-subject differences (non-finite entries are left out).
+    pub fn of(d: &[f64]) -> PairedDiff {
+        let v: Vec<f64> = d.iter().copied().filter(|x| x.is_finite()).collect();
+        let n = v.len();
+        let mean = if n > 0 { v.iter().sum::<f64>() / n as f64 } else { 0.0 };
+        let sd = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
+        let half = if n > 1 { t975(n - 1) * sd / (n as f64).sqrt() } else { f64::INFINITY };
+        let ci95 = [mean - half, mean + half];
+        // An infinite interval (n < 2) is written as the mean on both sides and is a tie.
+        let ci95 = if half.is_finite() { ci95 } else { [mean, mean] };
+        PairedDiff { n, mean, sd, ci95, tie: !half.is_finite() || (ci95[0] <= 0.0 && ci95[1] >= 0.0) }
+    }
+}
+
+/// One calibration at the stopping point and at the minimum of the same cost.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct StopVsMin {
+    /// Cost where the configured solver stopped and at the LM minimum \[rad²\].
+    pub cost_stop: f64,
+    pub cost_min: f64,
+    /// `cost_stop > (1 + 1 %)·cost_min`.
+    pub stopped_short: bool,
+    /// Position along the free direction \[mm\].
+    pub free_stop_mm: f64,
+    pub free_min_mm: f64,
+    /// Whether the minimum is finite (LM converged, every |link| ≤ [`FINITE_LINK_MM`]).
+    pub min_finite: bool,
+    /// Search score \[deg\] at both.
+    pub score_stop_deg: f64,
+    pub score_min_deg: f64,
+}
+
+/// Even or optimal weights of one subject and digit, at the stop and at the minimum.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MethodGap {
+    pub weights: Vec<f64>,
+    pub at: StopVsMin,
+    pub links_stop_mm: Vec<f64>,
+    pub links_min_mm: Vec<f64>,
+    /// Validation errors (joint MAE deg, tip mm) at both.
+    pub errors_stop: evaluate::DigitErrors,
+    pub errors_min: evaluate::DigitErrors,
+    pub termination_stop: String,
+    pub termination_min: String,
+}
+
+/// One subject and digit.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct DigitGap {
+    /// Every draw of the search.
+    pub draws: Vec<StopVsMin>,
+    pub even: MethodGap,
+    pub optimal: MethodGap,
+}
+
+/// One subject.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SubjectGap {
+    pub subject: String,
+    pub digits: BTreeMap<String, DigitGap>,
+}
+
+/// Cohort summary of one digit over all draws.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct DigitDrawSummary {
+    pub free_direction: String,
+    pub draws: usize,
+    pub stopped_short: usize,
+    /// Median relative excess `cost_stop/cost_min − 1` over the draws.
+    pub median_excess: f64,
+    /// Draws whose minimum is not finite.
+    pub min_not_finite: usize,
+    /// Median and range of the free coordinate at the stops and at the (finite) minima \[mm\].
+    pub free_stop_mm: [f64; 3],
+    pub free_min_mm: [f64; 3],
+    /// Across-draw standard deviation of the score, averaged over subjects \[deg\]: how
+    /// much the weights move the score at the stop and at the minimum.
+    pub score_sd_stop_deg: f64,
+    pub score_sd_min_deg: f64,
+}
+
+/// The Opt − Even gap of one quantity split into the part at the minimum and the
+/// solver's part, per subject paired (negative = optimal weights better).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct GapSplit {
+    /// Metric key (`thumb_mcp_deg` …).
+    pub metric: String,
+    /// Opt − Even where the solver stopped (the paper-exact run's gap).
+    pub at_stop: PairedDiff,
+    /// Opt − Even with the same weights solved to the minimum.
+    pub at_min: PairedDiff,
+    /// The difference: the part due to where the solver stopped.
+    pub solver_part: PairedDiff,
+}
+
+/// The stage's output.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SolverGapResults {
+    pub pipeline: String,
+    pub solver: String,
+    pub reference: String,
+    pub subjects: Vec<SubjectGap>,
+    pub by_digit: BTreeMap<String, DigitDrawSummary>,
+    pub gap: Vec<GapSplit>,
+    pub wall_time_s: f64,
+}
+
+fn median_range(mut v: Vec<f64>) -> [f64; 3] {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return [0.0; 3];
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len();
+    let med = if m % 2 == 1 { v[m / 2] } else { 0.5 * (v[m / 2 - 1] + v[m / 2]) };
+    [med, v[0], v[m - 1]]
+}
+
+fn sd(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let m = v.iter().sum::<f64>() / n as f64;
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+}
+
+/// The reference solve: the same problem, LM to the minimum.
+fn reference_settings(cal: &CalibrationSettings) -> CalibrationSettings {
+    let mut s = cal.clone();
+    s.solver.method = SolverMethod::Lm;
+    s
+}
+
+struct Ctx<'a> {
+    model: &'a DigitModel,
+    subject: &'a SubjectData,
+    cal: &'a CalibrationSettings,
+    reference: &'a CalibrationSettings,
+}
+
+impl Ctx<'_> {
+    fn l2(&self) -> f64 {
+        l2_for(self.subject, self.model)
+    }
+
+    /// The LM minimum of the cost of `w`: links, cost, converged.
+    fn minimum(&self, w: &[f64]) -> (Vec<f64>, f64, String, bool) {
+        let data = &self.subject.calibration[&self.model.name];
+        let p = problem_for(self.model, data, w, self.subject.hand_length_cm, self.l2(), self.reference);
+        let r = crate::calibrate::solve(&p, &self.model.nominal_links, self.reference, false);
+        let finite = r.termination.converged() && r.x.iter().all(|v| v.is_finite() && v.abs() <= FINITE_LINK_MM);
+        (r.x, r.cost, r.termination.to_string(), finite)
+    }
+
+    fn compare(&self, links_stop: &[f64], cost_stop: f64, w: &[f64]) -> (StopVsMin, Vec<f64>, String) {
+        let (links_min, cost_min, term_min, min_finite) = self.minimum(w);
+        let kind = self.model.kind;
+        let score = |l: &[f64]| evaluate::score(self.model, l, self.l2(), self.subject.trials_for(&self.model.name));
+        let at = StopVsMin {
+            cost_stop,
+            cost_min,
+            stopped_short: cost_stop > (1.0 + STOPPED_SHORT_REL) * cost_min,
+            free_stop_mm: free_coordinate(kind, links_stop),
+            free_min_mm: free_coordinate(kind, &links_min),
+            min_finite,
+            score_stop_deg: score(links_stop),
+            score_min_deg: score(&links_min),
+        };
+        (at, links_min, term_min)
+    }
+
+    fn method(&self, w: Vec<f64>) -> MethodGap {
+        let data = &self.subject.calibration[&self.model.name];
+        let c =
+            crate::calibrate::calibrate_digit(self.model, data, &w, self.subject.hand_length_cm, self.l2(), self.cal);
+        let (at, links_min, termination_min) = self.compare(&c.links_mm, c.solve.cost, &w);
+        let seg = evaluate::segments(self.subject, self.model);
+        let err =
+            |l: &[f64]| evaluate::errors(self.model, l, self.l2(), &seg, self.subject.trials_for(&self.model.name));
+        MethodGap {
+            errors_stop: err(&c.links_mm),
+            errors_min: err(&links_min),
+            weights: w,
+            at,
+            links_stop_mm: c.links_mm,
+            links_min_mm: links_min,
+            termination_stop: c.solve.termination.to_string(),
+            termination_min,
+        }
+    }
+}
+
+fn put(m: &mut Metrics, digit: &str, e: &evaluate::DigitErrors) {
+    if digit == "thumb" {
+        m.thumb_mcp_deg = e.joint_mae_deg[0];
+        m.thumb_ip_deg = e.joint_mae_deg[1];
+        m.thumb_tip_mm = e.tip_mae_mm;
+    } else {
+        m.index_mcp_deg = e.joint_mae_deg[0];
+        m.index_pip_deg = e.joint_mae_deg[1];
+        m.index_tip_mm = e.tip_mae_mm;
+    }
+}
+
+fn metric_values(m: &Metrics) -> [(&'static str, f64); 6] {
+    [
+        ("thumb_mcp_deg", m.thumb_mcp_deg),
+        ("thumb_ip_deg", m.thumb_ip_deg),
+        ("thumb_tip_mm", m.thumb_tip_mm),
+        ("index_mcp_deg", m.index_mcp_deg),
+        ("index_pip_deg", m.index_pip_deg),
+        ("index_tip_mm", m.index_tip_mm),
+    ]
+}
+
+/// Run the analysis (module documentation) over the pipeline's subjects.
+pub fn run_solver_gap(
+    subjects: &[SubjectData],
+    device: &Device,
+    pipeline: &Pipeline,
+    pipeline_name: &str,
+    search: &SearchResults,
+    average: &AverageResults,
+) -> Result<SolverGapResults> {
+    let start = std::time::Instant::now();
+    let settings = &pipeline.study;
+    settings.check().map_err(Error::Usage)?;
+    let chosen = select(subjects, settings)?;
+    let cal = &settings.calibration;
+    let reference = reference_settings(cal);
+    let mut jobs = Vec::new();
+    for s in &chosen {
+        let ss = search
+            .subjects
+            .iter()
+            .find(|x| x.subject == s.id)
+            .ok_or_else(|| Error::Usage(format!("search results have no subject {}", s.id)))?;
+        for d in SCORED_DIGITS {
+            check_subject(s, d)?;
+            let ds = ss.digits.get(d).ok_or_else(|| Error::Usage(format!("search of {}: no digit {d}", s.id)))?;
+            if ds.draw_links_mm.len() != search.samples || ds.draw_costs.len() != search.samples {
+                return Err(Error::Usage(format!(
+                    "search of {} ({d}) has no per-draw stopping points (draw_links_mm); rerun `exocal search`",
+                    s.id
+                )));
+            }
+            if !average.weights.contains_key(d) {
+                return Err(Error::Usage(format!("average results have no digit '{d}'")));
+            }
+            jobs.push((*s, d, ds));
+        }
+    }
+    let rows: Vec<Result<(String, String, DigitGap)>> = jobs
+        .par_iter()
+        .map(|&(s, d, ds)| {
+            let model = device.digit(d).map_err(Error::Usage)?;
+            let ctx = Ctx { model, subject: s, cal, reference: &reference };
+            let draws_w =
+                draw_weights(settings.seed, &s.id, d, n_terms(model.kind), search.samples, search.weight_range);
+            let draws = draws_w
+                .iter()
+                .enumerate()
+                .map(|(k, w)| ctx.compare(&ds.draw_links_mm[k], ds.draw_costs[k], w).0)
+                .collect();
+            let even = ctx.method(vec![1.0; n_terms(model.kind)]);
+            let optimal = ctx.method(average.weights[d].mean.clone());
+            Ok((s.id.clone(), d.to_string(), DigitGap { draws, even, optimal }))
+        })
+        .collect();
+    let mut out: Vec<SubjectGap> =
+        chosen.iter().map(|s| SubjectGap { subject: s.id.clone(), digits: BTreeMap::new() }).collect();
+    for r in rows {
+        let (sid, d, g) = r?;
+        if let Some(sg) = out.iter_mut().find(|x| x.subject == sid) {
+            sg.digits.insert(d, g);
+        }
+    }
+    let mut by_digit = BTreeMap::new();
+    for d in SCORED_DIGITS {
+        let kind = device.digit(d).map_err(Error::Usage)?.kind;
+        let all: Vec<&StopVsMin> = out.iter().flat_map(|s| s.digits[d].draws.iter()).collect();
+        let excess: Vec<f64> = all.iter().map(|a| a.cost_stop / a.cost_min - 1.0).collect();
+        let per_subject_sd = |f: &dyn Fn(&StopVsMin) -> f64| {
+            let v: Vec<f64> = out.iter().map(|s| sd(&s.digits[d].draws.iter().map(f).collect::<Vec<_>>())).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
+        by_digit.insert(
+            d.to_string(),
+            DigitDrawSummary {
+                free_direction: free_direction(kind).into(),
+                draws: all.len(),
+                stopped_short: all.iter().filter(|a| a.stopped_short).count(),
+                median_excess: median_range(excess)[0],
+                min_not_finite: all.iter().filter(|a| !a.min_finite).count(),
+                free_stop_mm: median_range(all.iter().map(|a| a.free_stop_mm).collect()),
+                free_min_mm: median_range(all.iter().filter(|a| a.min_finite).map(|a| a.free_min_mm).collect()),
+                score_sd_stop_deg: per_subject_sd(&|a| a.score_stop_deg),
+                score_sd_min_deg: per_subject_sd(&|a| a.score_min_deg),
+            },
+        );
+    }
+    // Per subject Opt − Even at the stop and at the minimum, per metric.
+    let mut stop_gap: Vec<Metrics> = Vec::new();
+    let mut min_gap: Vec<Metrics> = Vec::new();
+    for s in &out {
+        let (mut es, mut os, mut em, mut om) =
+            (Metrics::default(), Metrics::default(), Metrics::default(), Metrics::default());
+        for d in SCORED_DIGITS {
+            let g = &s.digits[d];
+            put(&mut es, d, &g.even.errors_stop);
+            put(&mut os, d, &g.optimal.errors_stop);
+            put(&mut em, d, &g.even.errors_min);
+            put(&mut om, d, &g.optimal.errors_min);
+        }
+        let diff = |a: &Metrics, b: &Metrics| {
+            let (va, vb) = (metric_values(a), metric_values(b));
+            let mut m = Metrics::default();
+            let v: Vec<f64> = va.iter().zip(&vb).map(|(x, y)| x.1 - y.1).collect();
+            m.thumb_mcp_deg = v[0];
+            m.thumb_ip_deg = v[1];
+            m.thumb_tip_mm = v[2];
+            m.index_mcp_deg = v[3];
+            m.index_pip_deg = v[4];
+            m.index_tip_mm = v[5];
+            m
+        };
+        stop_gap.push(diff(&os, &es));
+        min_gap.push(diff(&om, &em));
+    }
+    let gap = (0..6)
+        .map(|i| {
+            let at_stop: Vec<f64> = stop_gap.iter().map(|m| metric_values(m)[i].1).collect();
+            let at_min: Vec<f64> = min_gap.iter().map(|m| metric_values(m)[i].1).collect();
+            let part: Vec<f64> = at_stop.iter().zip(&at_min).map(|(a, b)| a - b).collect();
+            GapSplit {
+                metric: metric_values(&Metrics::default())[i].0.to_string(),
+                at_stop: PairedDiff::of(&at_stop),
+                at_min: PairedDiff::of(&at_min),
+                solver_part: PairedDiff::of(&part),
+            }
+        })
+        .collect();
+    Ok(SolverGapResults {
+        pipeline: pipeline_name.to_string(),
+        solver: format!("{:?}", cal.solver.method).to_lowercase(),
+        reference: format!(
+            "Levenberg-Marquardt (gtol {:e}, xtol {:e}, ftol {:e}, max_iter {}) on the same cost from the same nominal start",
+            reference.solver.gtol, reference.solver.xtol, reference.solver.ftol, reference.solver.max_iter
+        ),
+        subjects: out,
+        by_digit,
+        gap,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// `exocal solver-gap`.
+pub fn solver_gap(
+    build: &Path,
+    pipeline_path: &Path,
+    search_path: &Path,
+    average_path: &Path,
+    out: &Path,
+) -> Result<SolverGapResults> {
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let device = Device::load(&pipeline.device)?;
+    let search: SearchResults = crate::util::load_json(search_path)?;
+    let average: AverageResults = crate::util::load_json(average_path)?;
+    let subjects = super::stages::load_subjects(build, &pipeline, &device)?;
+    let name = pipeline_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let r = run_solver_gap(&subjects, &device, &pipeline, &name, &search, &average)?;
+    crate::util::write_json(out, &r)?;
+    Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paired_diff_is_a_tie_only_when_its_interval_covers_zero() {
+        // mean 1, sd 0.1, n 4: t(3) = 3.182 → half width 0.159: not a tie.
+        let d = PairedDiff::of(&[0.9, 1.0, 1.1, 1.0]);
+        assert!((d.mean - 1.0).abs() < 1e-12 && (d.sd - 0.08165).abs() < 1e-4, "{d:?}");
+        assert!((d.ci95[1] - d.ci95[0] - 2.0 * 3.182 * d.sd / 2.0).abs() < 1e-9);
+        assert!(!d.tie);
+        // Same mean, larger spread: a tie.
+        let t = PairedDiff::of(&[-1.0, 3.0, -0.5, 2.5]);
+        assert!((t.mean - 1.0).abs() < 1e-12 && t.tie, "{t:?}");
+        // NaN entries are left out, a single value is a tie with a degenerate interval.
+        let one = PairedDiff::of(&[f64::NAN, 2.0]);
+        assert_eq!((one.n, one.mean, one.ci95, one.tie), (1, 2.0, [2.0, 2.0], true));
+    }
+
+    #[test]
+    fn free_coordinates_are_the_documented_combinations() {
+        let l = [-34.0, 14.0, 45.0, 13.0, 6.0, 25.0, 2.0, 12.0];
+        assert_eq!(free_coordinate(DigitKind::Finger, &l[..6]), 39.0);
+        assert_eq!(free_coordinate(DigitKind::Thumb, &l), 11.0);
+        assert_eq!(median_range(vec![3.0, f64::NAN, 1.0, 2.0, 10.0]), [2.5, 1.0, 10.0]);
+    }
+}
