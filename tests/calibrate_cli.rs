@@ -112,3 +112,43 @@ fn calibrate_refuses_bad_weights_short_and_moving_recordings() {
     assert!(stderr.contains("flat.csv") && stderr.contains("not static"), "{stderr}");
     assert!(!dir.path().join("links.json").exists());
 }
+
+#[test]
+fn links_file_records_provenance_and_the_assumed_hand_length() {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = write_recordings(dir.path(), 0.0, 3.0);
+    let w = dir.path().join("weights.json");
+    let text = r#"{"index": [1, 2, 1, 2, 1, 2]}"#;
+    std::fs::write(&w, text).unwrap();
+    // With --hand-length-cm: recorded, not the default; the weights file and its sha256.
+    let out = calibrate(dir.path(), &["--weights", w.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("links.json")).unwrap()).unwrap();
+    assert_eq!(v["tool"]["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!((v["hand_length_cm"].as_f64(), v["hand_length_default"].as_bool()), (Some(18.5), Some(false)));
+    assert_eq!(v["weights_file"], w.to_str().unwrap());
+    // sha256 of the bytes above (independently: `printf '%s' '{"index": [1, 2, 1, 2, 1, 2]}' | sha256sum`).
+    let sha = v["weights_sha256"].as_str().unwrap();
+    assert_eq!(sha.len(), 64);
+    use sha2::Digest;
+    let want: String = sha2::Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(sha, want);
+    assert_eq!(v["calibration_settings"]["solver"]["method"], "lm");
+    assert_eq!(v["calibration_settings"]["normalisation"], "per_phase_mean");
+    // The prior as applied: λ scaled by the mean weight 1.5.
+    assert_eq!(v["digits"]["index"]["prior"]["lambda"][2].as_f64(), Some(1.5));
+    assert!(v["digits"]["index"]["cost_by_iteration"].as_array().is_some_and(|a| !a.is_empty()));
+    // Without --hand-length-cm: stderr says which hand length was assumed.
+    let mut c = Command::new(env!("CARGO_BIN_EXE_exocal"));
+    c.arg("calibrate").arg("--device").arg(device_path());
+    c.arg("--flat").arg(dir.path().join("flat.csv")).arg("--mcp").arg(dir.path().join("mcp.csv"));
+    c.arg("--out").arg(dir.path().join("links2.json"));
+    let out = c.output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let reference = dev.digit("index").unwrap().reference_hand_length_cm;
+    assert!(stderr.contains("assumed the device's reference hand length") && stderr.contains(&format!("{reference}")), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("links2.json")).unwrap()).unwrap();
+    assert_eq!((v["hand_length_cm"].as_f64(), v["hand_length_default"].as_bool()), (Some(reference), Some(true)));
+    assert_eq!(v["weights_sha256"], serde_json::Value::Null);
+}
