@@ -132,6 +132,10 @@ pub struct CalibrationSettings {
     /// How the data rows are averaged (default: per-phase means).
     #[serde(default)]
     pub normalisation: Normalisation,
+    /// Uncertainty (sd) of the protocol's joint references — flat hand 0°, thumb CMC ψ0,
+    /// extended PIP/IP 0° — used only by the standard errors \[deg\] (default 3).
+    #[serde(default = "default_reference_sd_deg")]
+    pub reference_sd_deg: f64,
     /// Solver choice and tolerances.
     pub solver: SolverSettings,
     /// The prior on the links (SPEC.md §3).
@@ -145,6 +149,7 @@ impl Default for CalibrationSettings {
         CalibrationSettings {
             decimate_hz: 100.0,
             normalisation: Normalisation::default(),
+            reference_sd_deg: default_reference_sd_deg(),
             solver: SolverSettings::default(),
             prior: PriorSettings::default(),
             checks: InputChecks::default(),
@@ -152,9 +157,16 @@ impl Default for CalibrationSettings {
     }
 }
 
+fn default_reference_sd_deg() -> f64 {
+    3.0
+}
+
 impl CalibrationSettings {
     /// Check ranges; the message names the key.
     pub fn check(&self) -> Result<(), String> {
+        if !(self.reference_sd_deg.is_finite() && self.reference_sd_deg >= 0.0) {
+            return Err(format!("reference_sd_deg must be a finite number >= 0, found {}", self.reference_sd_deg));
+        }
         if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0) {
             return Err(format!("decimate_hz must be a positive rate, found {}", self.decimate_hz));
         }

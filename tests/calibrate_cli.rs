@@ -147,7 +147,10 @@ fn links_file_records_provenance_and_the_assumed_hand_length() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     let reference = dev.digit("index").unwrap().reference_hand_length_cm;
-    assert!(stderr.contains("assumed the device's reference hand length") && stderr.contains(&format!("{reference}")), "{stderr}");
+    assert!(
+        stderr.contains("assumed the device's reference hand length") && stderr.contains(&format!("{reference}")),
+        "{stderr}"
+    );
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("links2.json")).unwrap()).unwrap();
     assert_eq!((v["hand_length_cm"].as_f64(), v["hand_length_default"].as_bool()), (Some(reference), Some(true)));
     assert_eq!(v["weights_sha256"], serde_json::Value::Null);

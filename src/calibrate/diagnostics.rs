@@ -10,10 +10,14 @@
 //!   - `A = Σ_rows J_rowᵀJ_row + diag(p_j)` — the Gauss–Newton Hessian of the cost (half),
 //!     data rows `sqrt(c_k)·∂Δ/∂x` (`c_k = w_k/N_phase`, or `w_k/N`), prior rows
 //!     `p_j = λ_j/σ_j²` (λ_j already scaled by the mean weight);
-//!   - `B = Σ_k c_k·ŝ_k²·(N_k/N_eff,k)·Σ_{i} J_rowᵀJ_row + diag(p_j²·σ_j²)` — the variance
-//!     of the cost's half-gradient when term k's residuals have variance `ŝ_k²` with
-//!     `N_eff,k` effectively independent samples, and the prior mean p̄_j is off by σ_j
-//!     (σ is the prior's stated uncertainty, λ only its strength);
+//!   - `B = Σ_k c_k·ŝ_k²·(N_k/N_eff,k)·Σ_{i} J_rowᵀJ_row + Σ_{k∈θ} σ_ref²·u_k·u_kᵀ +
+//!     diag(p_j²·σ_j²)` — the variance of the cost's half-gradient when term k's residuals
+//!     have variance `ŝ_k²` with `N_eff,k` effectively independent samples; when each joint
+//!     reference of the protocol (flat hand 0°, thumb CMC ψ0, extended PIP/IP 0°) is itself
+//!     off by an unknown constant of sd σ_ref (`reference_sd_deg`, pipeline file), with
+//!     `u_k = sqrt(c_k)·Σ_i J_row` — an error the fit absorbs, so no residual shows it;
+//!     and when the prior mean p̄_j is off by σ_j (σ is the prior's stated uncertainty,
+//!     λ only its strength);
 //!   - `ŝ_k² = mean_i Δ_k,i² · M/(M − n)` from the **unscaled** residuals Δ \[rad\] of term k
 //!     (M data rows with a non-zero weight, n links);
 //!   - `N_eff,k = N_k / (1 + 2·Σ_{L≥1} ρ_L)`, ρ_L the (uncentred) autocorrelation of term
@@ -94,8 +98,9 @@ pub fn describe(vector: &[f64], names: &[&str]) -> String {
     out
 }
 
-/// The identifiability summary at `x` (usually the optimum).
-pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64]) -> Identifiability {
+/// The identifiability summary at `x` (usually the optimum); `reference_sd_rad` is the
+/// uncertainty of the protocol's joint references (σ_ref, module documentation).
+pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64], reference_sd_rad: f64) -> Identifiability {
     let names = problem.model().kind.link_names();
     let n = x.len();
     let jd = problem.data_jacobian(x);
@@ -127,7 +132,7 @@ pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64]) -> Identifia
         }
     }
     // Standard errors: the sandwich covariance of the estimator (module documentation).
-    let (cov, effective_samples) = sandwich(problem, x, &jd);
+    let (cov, effective_samples) = sandwich(problem, x, &jd, reference_sd_rad);
     let mut standard_errors_mm = None;
     let mut correlated_pairs = Vec::new();
     if let Some(cov) = cov {
@@ -154,7 +159,7 @@ pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64]) -> Identifia
         singular_values: sv,
         condition_number,
         standard_errors_mm,
-        standard_errors_basis: "sandwich A⁻¹BA⁻¹ of the weighted estimator: A = JᵀJ + prior, B from unscaled per-term residual variances × N/N_eff (uncentred autocorrelation) + prior-mean uncertainty σ".into(),
+        standard_errors_basis: format!("sandwich A⁻¹BA⁻¹ of the weighted estimator: A = JᵀJ + prior, B from unscaled per-term residual variances × N/N_eff (uncentred autocorrelation) + joint-reference uncertainty {:.2}° + prior-mean uncertainty σ", reference_sd_rad.to_degrees()),
         effective_samples,
         correlated_pairs,
         near_null,
@@ -184,12 +189,17 @@ pub fn effective_sample_size(series: &[f64]) -> f64 {
 }
 
 /// The sandwich covariance `A⁻¹BA⁻¹` \[mm²\] (`None` where A is singular) and `N_eff` per term.
-fn sandwich(problem: &CalibrationProblem<'_>, x: &[f64], jd: &DMatrix<f64>) -> (Option<DMatrix<f64>>, Vec<f64>) {
+fn sandwich(
+    problem: &CalibrationProblem<'_>,
+    x: &[f64],
+    jd: &DMatrix<f64>,
+    reference_sd_rad: f64,
+) -> (Option<DMatrix<f64>>, Vec<f64>) {
     let n = x.len();
     let mut r = vec![0.0; problem.n_residuals()];
     problem.residuals(x, &mut r);
     let layout = problem.row_layout();
-    let rows_used: usize = layout.iter().map(|(ns, sc)| ns * sc.iter().filter(|s| **s > 0.0).count()).sum();
+    let rows_used: usize = layout.iter().map(|(ns, sc)| ns * sc.iter().filter(|s| s.0 > 0.0).count()).sum();
     let dof_factor = rows_used as f64 / rows_used.saturating_sub(n).max(1) as f64;
     let mut a = DMatrix::<f64>::zeros(n, n);
     let mut b = DMatrix::<f64>::zeros(n, n);
@@ -197,7 +207,7 @@ fn sandwich(problem: &CalibrationProblem<'_>, x: &[f64], jd: &DMatrix<f64>) -> (
     let mut base = 0;
     for (samples, scales) in &layout {
         let k = scales.len();
-        for (t, &sc) in scales.iter().enumerate() {
+        for (t, &(sc, is_reference)) in scales.iter().enumerate() {
             if sc <= 0.0 || *samples == 0 {
                 effective.push(0.0);
                 continue;
@@ -208,9 +218,16 @@ fn sandwich(problem: &CalibrationProblem<'_>, x: &[f64], jd: &DMatrix<f64>) -> (
             effective.push(neff);
             let s2 = delta.iter().map(|d| d * d).sum::<f64>() / *samples as f64 * dof_factor;
             let mut gtg = DMatrix::<f64>::zeros(n, n);
+            let mut u = DMatrix::<f64>::zeros(1, n);
             for &row in &rows {
                 let jr = jd.row(row);
                 gtg += jr.transpose() * jr;
+                u += jr;
+            }
+            if is_reference {
+                // sqrt(c)·Σ_i J_row: the half-gradient's response to a constant reference error.
+                let u = u * sc;
+                b += u.transpose() * &u * (reference_sd_rad * reference_sd_rad);
             }
             a += &gtg;
             b += gtg * (s2 * sc * sc * (*samples as f64 / neff));

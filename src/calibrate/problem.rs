@@ -189,13 +189,12 @@ impl<'a> CalibrationProblem<'a> {
         self
     }
 
-    /// Row layout of the data rows, per phase in residual order: (samples, row scale
-    /// `sqrt(c_k)` of each of the phase's terms, in term order). For the diagnostics.
-    pub fn row_layout(&self) -> [(usize, Vec<f64>); 2] {
-        [
-            (self.data.flat.sensors.len(), self.flat_terms.iter().map(|t| t.scale).collect()),
-            (self.data.mcp.sensors.len(), self.mcp_terms.iter().map(|t| t.scale).collect()),
-        ]
+    /// Row layout of the data rows, per phase in residual order: (samples, per term in
+    /// term order its row scale `sqrt(c_k)` and whether it compares a joint angle with a
+    /// constant protocol reference). For the diagnostics.
+    pub fn row_layout(&self) -> [(usize, Vec<(f64, bool)>); 2] {
+        let terms = |ts: &[Term]| ts.iter().map(|t| (t.scale, matches!(t.q, Quantity::Theta(..)))).collect();
+        [(self.data.flat.sensors.len(), terms(&self.flat_terms)), (self.data.mcp.sensors.len(), terms(&self.mcp_terms))]
     }
 
     /// The resolved prior.

@@ -151,7 +151,7 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         let cal = calibrate_digit_logged(model, &data, &w, hl, l2, &settings, true);
         let problem = problem_for(model, &data, &w, hl, l2, &settings);
         let prior = problem.prior().clone();
-        let ident = diagnostics::identifiability(&problem, &cal.links_mm);
+        let ident = diagnostics::identifiability(&problem, &cal.links_mm, settings.reference_sd_deg.to_radians());
         let mut extra = serde_json::Map::new();
         extra.insert("source".into(), "calibrate".into());
         extra.insert("cost".into(), cal.solve.cost.into());
