@@ -91,7 +91,7 @@ $(PE_REPORTS)/solver_gap.json: $(PE_BUILD)/average.json $(PE_BUILD)/search.json 
 	$(call timed,pe-gap,$(EXOCAL) solver-gap --build $(BUILD)/subjects --pipeline $(PAPER_EXACT) --search $(PE_BUILD)/search.json --average $(PE_BUILD)/average.json --out $@)
 
 $(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(PE_REPORTS)/solver_gap.json $(PUBLISHED)
-	$(call timed,pe-report,$(EXOCAL) paper-exact-report --summary $(REPORTS)/summary.json --paper-exact $(PE_REPORTS)/summary.json --gap $(PE_REPORTS)/solver_gap.json --published $(PUBLISHED) --out $@ > /dev/null)
+	$(call timed,pe-report,$(EXOCAL) paper-exact-report --summary $(REPORTS)/summary.json --paper-exact $(PE_REPORTS)/summary.json --gap $(PE_REPORTS)/solver_gap.json --published $(PUBLISHED) --out $@)
 
 $(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(REPORTS)/twin_check.json
 	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)

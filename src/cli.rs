@@ -244,7 +244,7 @@ enum Command {
         #[arg(long)]
         average: PathBuf,
         /// Output JSON.
-        #[arg(long)]
+        #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
     /// Twin self-check: calibrated links within 2 SE of the twin's truth (reads truth/; not a pipeline stage).
@@ -262,7 +262,7 @@ enum Command {
         #[arg(long)]
         weights: Option<PathBuf>,
         /// Output JSON (a Markdown section is written beside it).
-        #[arg(long, default_value = "reports/twin_check.json")]
+        #[arg(short, long, visible_alias = "output", default_value = "reports/twin_check.json")]
         out: PathBuf,
     },
     /// The paper-exact configuration beside ours: reports/paper_exact.md.
@@ -280,7 +280,7 @@ enum Command {
         #[arg(long, default_value = "pipelines/paper-published.toml")]
         published: PathBuf,
         /// Output Markdown file.
-        #[arg(long, default_value = "reports/paper_exact.md")]
+        #[arg(short, long, visible_alias = "output", default_value = "reports/paper_exact.md")]
         out: PathBuf,
     },
     /// Tables, figures and index.html from the study summary (SPEC §4, §6, §7).
@@ -494,7 +494,6 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         }
         Command::PaperExactReport { summary, paper_exact, gap, published, out } => {
             exocal::report::paper_exact::run(&summary, &paper_exact, &gap, &published, &out)?;
-            println!("{}", out.display());
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {

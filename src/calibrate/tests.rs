@@ -313,7 +313,8 @@ fn prior_strength_does_not_depend_on_the_scale_of_the_weights() {
         assert!((x - y).abs() < 1e-5, "{:?} vs {:?}", a.links_mm, b.links_mm);
     }
     assert!((b.data_cost / a.data_cost - 5.0).abs() < 1e-6, "data cost keeps the weights as drawn");
-    assert_eq!(prior_for(m, HL, &w5, &s).lambda[2], 5.0 * prior_for(m, HL, &w, &s).lambda[2] / mean_weight(&w));
+    let (l1, l5) = (prior_for(m, HL, &w, &s).lambda[2], prior_for(m, HL, &w5, &s).lambda[2]);
+    assert!((l1 - mean_weight(&w)).abs() < 1e-12 && (l5 - 5.0 * l1).abs() < 1e-12, "{l1} {l5}");
 }
 
 #[test]
