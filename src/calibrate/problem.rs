@@ -246,6 +246,31 @@ impl<'a> CalibrationProblem<'a> {
         CalibrationProblem { model, data, pre, flat_terms, mcp_terms, prior, l2 }
     }
 
+    /// Multiply the row scales of the φ1 (flat) and φ2 (MCP) terms by `flat` and `mcp`
+    /// (e.g. the paper's single 1/N over both phases, `calibrate::problem_for`).
+    pub fn rescale_phases(mut self, flat: f64, mcp: f64) -> Self {
+        for t in &mut self.flat_terms {
+            t.scale *= flat;
+        }
+        for t in &mut self.mcp_terms {
+            t.scale *= mcp;
+        }
+        self
+    }
+
+    /// Row layout of the data rows, per phase in residual order: (samples, per term in
+    /// term order its row scale `sqrt(c_k)` and whether it compares a joint angle with a
+    /// constant protocol reference). For the diagnostics.
+    pub fn row_layout(&self) -> [(usize, Vec<(f64, bool)>); 2] {
+        let terms = |ts: &[Term]| ts.iter().map(|t| (t.scale, matches!(t.q, Quantity::Theta(..)))).collect();
+        [(self.data.flat.sensors.len(), terms(&self.flat_terms)), (self.data.mcp.sensors.len(), terms(&self.mcp_terms))]
+    }
+
+    /// The resolved prior.
+    pub fn prior(&self) -> &Prior {
+        &self.prior
+    }
+
     /// The digit model.
     pub fn model(&self) -> &DigitModel {
         self.model

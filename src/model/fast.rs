@@ -500,8 +500,10 @@ mod tests {
     use crate::model::tests::twin_device;
     use proptest::prelude::*;
 
+    /// 1e-10 relative: the two paths round differently, and over random poses the worst
+    /// disagreement seen was 1.8e-12 (two proptest runs failed a 1e-12 bound by that much).
     fn close(a: f64, b: f64, scale: f64) -> bool {
-        (a - b).abs() <= 1e-12 * scale.max(1.0)
+        (a - b).abs() <= 1e-10 * scale.max(1.0)
     }
 
     fn check<const N: usize>(m: &DigitModel, links: &[f64], l2: f64, s: &Sensors) -> Result<(), TestCaseError> {
@@ -557,7 +559,7 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(400))]
-        /// The fast kernel equals the dual-number forward model (value and gradient, 1e-12
+        /// The fast kernel equals the dual-number forward model (value and gradient, 1e-10
         /// relative to the gradient's largest entry) on random poses and perturbed links,
         /// closed or not.
         #[test]

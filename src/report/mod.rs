@@ -16,11 +16,14 @@
 //!   and `adaptive_observability.{md,csv}` (which links the redundant residuals determine);
 //! - `statistics`, `table2_avg_ci`, `baselines`, `mae_motion`, `frames_not_closed`
 //!   (`.md`, `.csv`; [`uncertainty`]): what the study can claim;
+//! - (separately, `exocal paper-exact-report`, [`paper_exact`]) `paper_exact.md`: the
+//!   paper's configuration beside ours;
 //! - `figures/*.svg|png` ([`figures`]) and `index.html` ([`html`]).
 
 pub mod adaptive;
 pub mod figures;
 pub mod html;
+pub mod paper_exact;
 pub mod published;
 pub mod tables;
 pub mod uncertainty;
@@ -120,6 +123,13 @@ pub fn run(
     let mut f_cohort = write_table(out_dir, "cohort_mae", &cohort, MD_CSV, &mut written)?;
     f_cohort.extend(write_table(out_dir, "mae_subjects", &long, CSV, &mut written)?);
     let f_ident = write_table(out_dir, "identifiability", &ident, MD, &mut written)?;
+    // The twin self-check (reports/twin_check.md from `exocal twin-check`), when present.
+    let twin = summary.with_file_name("twin_check.md");
+    if let Ok(section) = std::fs::read_to_string(&twin) {
+        let path = out_dir.join("identifiability.md");
+        let text = format!("# {}\n\n{}{}", ident.title, ident.to_markdown(), section);
+        write_atomic(&path, text.as_bytes())?;
+    }
     let f_sync = write_table(out_dir, "sync", &sync, MD_CSV, &mut written)?;
     let f_adapt_obs = write_table(out_dir, "adaptive_observability", &adapt_obs, MD_CSV, &mut written)?;
     let f_adapt_mae = write_table(out_dir, "adaptive_mae", &adapt_mae, MD_CSV, &mut written)?;

@@ -16,6 +16,7 @@ pub mod merge;
 pub mod scoring;
 pub mod search;
 pub mod shard;
+pub mod solver_gap;
 pub mod stages;
 pub mod statistics;
 pub mod summary;
