@@ -325,9 +325,11 @@ impl Table {
     /// nulls are refused).
     pub fn read(path: &Path) -> Result<Table> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        let df = ParquetReader::new(std::io::Cursor::new(bytes))
-            .finish()
-            .map_err(|e| Error::bad_input(path, format!("invalid Parquet: {e}")))?;
+        // The Parquet decoder asserts on some malformed files instead of returning an
+        // error; such a file is bad input like any other, not a crash.
+        let decoded = std::panic::catch_unwind(|| ParquetReader::new(std::io::Cursor::new(bytes)).finish())
+            .map_err(|_| Error::bad_input(path, "invalid Parquet: the decoder failed on malformed data"))?;
+        let df = decoded.map_err(|e| Error::bad_input(path, format!("invalid Parquet: {e}")))?;
         let mut t = Table::default();
         for c in df.get_columns() {
             let name = c.name().to_string();

@@ -106,7 +106,7 @@ impl Fx {
         let ptext = ptext
             .replace("\nsamples = 50\n", "\nsamples = 2\n")
             .replace("subjects = [\"S1\", \"S4\", \"S6\"]", "subjects = [\"S1\", \"S4\"]")
-            .replace("device = \"pipelines/devices/maestro-twin.toml\"", &format!("device = {:?}", s(&device())));
+            .replace("device = \"devices/maestro-twin.toml\"", &format!("device = {:?}", s(&device())));
         let pipeline = dir.join("pipeline.toml");
         std::fs::write(&pipeline, ptext).unwrap();
         let search = dir.join("search.json");

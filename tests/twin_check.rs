@@ -35,7 +35,8 @@ fn adaptive_drift_figure_against_the_twin_truth() {
             seg[1],
             &CalibrationSettings::default(),
         );
-        let run = adaptive::run(m, &s, &cal.links_mm, seg[1], &seg, &Default::default(), &AdaptSettings::default()).unwrap();
+        let run =
+            adaptive::run(m, &s, &cal.links_mm, seg[1], &seg, &Default::default(), &AdaptSettings::default()).unwrap();
         for (axis, name) in [(0usize, "x1"), (1, "y1")] {
             let (mut truth, mut est, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for (k, (trial, frames)) in run.frames.iter().enumerate() {

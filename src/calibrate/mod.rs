@@ -168,7 +168,12 @@ pub fn calibrate_prepared(
 
 /// Solve from the nominal links with the settings' solver; the data cost is the final cost
 /// less the prior's share (no extra pass over the samples).
-fn finish(model: &DigitModel, problem: CalibrationProblem<'_>, settings: &CalibrationSettings, log: bool) -> Calibration {
+fn finish(
+    model: &DigitModel,
+    problem: CalibrationProblem<'_>,
+    settings: &CalibrationSettings,
+    log: bool,
+) -> Calibration {
     let solve = solve(&problem, &model.nominal_links, settings, log);
     let data_cost = solve.cost - problem.prior_cost(&solve.x);
     let not_closed = solve.not_closed;

@@ -268,8 +268,16 @@ impl Ctx<'_> {
             crate::calibrate::calibrate_digit(self.model, data, &w, self.subject.hand_length_cm, self.l2(), self.cal);
         let (at, links_min, termination_min) = self.compare(&c.links_mm, c.solve.cost, &w);
         let seg = evaluate::segments(self.subject, self.model);
-        let err =
-            |l: &[f64]| evaluate::errors(self.model, l, self.l2(), &seg, &Default::default(), self.subject.trials_for(&self.model.name));
+        let err = |l: &[f64]| {
+            evaluate::errors(
+                self.model,
+                l,
+                self.l2(),
+                &seg,
+                &Default::default(),
+                self.subject.trials_for(&self.model.name),
+            )
+        };
         MethodGap {
             errors_stop: err(&c.links_mm),
             errors_min: err(&links_min),
