@@ -421,7 +421,7 @@ impl CalibrationSettings {
 #[serde(rename_all = "snake_case")]
 pub enum Normalisation {
     /// Each phase contributes the mean over its own samples: `Σ_k w_k·mean_{i∈φ(k)} Δ²`
-    /// (SPEC.md §3; a longer recording does not outweigh the other phase). The default.
+    /// (docs/protocol.md §3; a longer recording does not outweigh the other phase). The default.
     #[default]
     PerPhaseMean,
     /// The paper's single `1/N` over both phases' samples, `N = N_φ1 + N_φ2`:

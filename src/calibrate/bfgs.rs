@@ -1,4 +1,4 @@
-//! The paper's solver family (SPEC.md §3: "the paper used MATLAB `fminunc`
+//! The paper's solver family (docs/protocol.md §3: "the paper used MATLAB `fminunc`
 //! (quasi-Newton)"): argmin's BFGS with a Moré–Thuente line search, run by argmin's
 //! [`Executor`], minimising `F(x) = ‖r(x)‖²` of any [`LeastSquares`] problem, stopped by
 //! the rules of `fminunc`'s quasi-Newton algorithm.
@@ -20,7 +20,7 @@
 //! defaults: c1 = 1e-4, c2 = 0.9) instead of fminunc's cubic interpolation; the initial
 //! inverse Hessian is the identity. `FunctionTolerance` is kept but off by default: the
 //! brief that introduced this solver maps only the four limits above. The units of the
-//! cost matter for the absolute part of the optimality test: `F` is in rad² (SPEC.md §3),
+//! cost matter for the absolute part of the optimality test: `F` is in rad² (docs/protocol.md §3),
 //! so for every calibration of the study `max(1, ‖∇F(x_0)‖∞) = 1` and the optimality test
 //! is `‖∇F‖∞ ≤ 1e-6` rad²/mm.
 //!

@@ -6,7 +6,7 @@
 //! Hypothesis under test: a quasi-Newton solver with fminunc's default tolerances stops
 //! short of the minimum (≈ 3 % above it on an index problem, measured with Octave
 //! `fminunc` and SciPy BFGS) in the free valley of the links (index `x2 − x3`, thumb
-//! `x1 + x2`, SPEC.md §3), so under the paper's configuration the weights act through
+//! `x1 + x2`, docs/protocol.md §3), so under the paper's configuration the weights act through
 //! *where the solver stops* as well as through the cost.
 //!
 //! `exocal solver-gap --build B --pipeline P --search S --average A --out F` reads the
@@ -45,7 +45,7 @@ pub const STOPPED_SHORT_REL: f64 = 0.01;
 /// A minimum with any |link| beyond this \[mm\] is not a finite minimum of a hand.
 pub const FINITE_LINK_MM: f64 = 500.0;
 
-/// The free direction of a digit kind's links (SPEC.md §3) and its name.
+/// The free direction of a digit kind's links (docs/protocol.md §3) and its name.
 pub fn free_direction(kind: DigitKind) -> &'static str {
     match kind {
         DigitKind::Finger => "x2 − x3",

@@ -127,7 +127,7 @@ pub struct SlippageError {
     pub enabled: bool,
     /// N(0, σ) per axis per step \[mm\].
     pub step_sd_mm: f64,
-    /// When a step is taken: `"trial"` (before every task trial, the default, SPEC.md §5)
+    /// When a step is taken: `"trial"` (before every task trial, the default, docs/twin.md §5)
     /// or `"block"` (before the first trial of each task block only: the device slips
     /// when the hand changes task, not between repetitions).
     #[serde(default)]
