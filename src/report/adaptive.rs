@@ -4,22 +4,8 @@
 
 use super::tables::{Cell, Column, Table};
 use crate::calibrate::diagnostics::describe;
-use crate::study::adaptive::{Observability, UNDETERMINED_MM};
+use crate::study::adaptive::{median, Observability, UNDETERMINED_MM};
 use crate::study::summary::{Method, Metric, Summary};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
 
 fn link_names(digit: &str) -> &'static [&'static str] {
     if digit == "thumb" {
@@ -68,7 +54,9 @@ pub fn observability(s: &Summary) -> Table {
                 .flat_map(|x| x.observability.iter())
                 .filter(|o| &o.digit == d && &format!("{:?}", o.task) == t && &o.phase == p)
                 .collect();
-            let col = |f: &dyn Fn(&Observability) -> f64| median(obs.iter().map(|o| f(o)).collect());
+            let col = |f: &dyn Fn(&Observability) -> f64| {
+                median(obs.iter().map(|o| f(o)).filter(|x| x.is_finite()).collect())
+            };
             let mut r: Vec<Cell> = vec![
                 d.as_str().into(),
                 task_name(t).into(),

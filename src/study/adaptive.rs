@@ -133,7 +133,8 @@ pub struct Observability {
     pub weakest_adapted_direction: Vec<f64>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of `v` (NaN for none; the mean of the middle two for an even count).
+pub fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
