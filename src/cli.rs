@@ -60,6 +60,10 @@ enum Command {
         /// slippage step to the prior's variance).
         #[arg(long, default_value_t = 1.0)]
         adapt_trials: f64,
+        /// With --adapt: pipeline file whose `[study.adapt]` settings the filter uses
+        /// (default: the built-in defaults, those of `pipelines/paper.toml`).
+        #[arg(long, requires = "adapt")]
+        pipeline: Option<PathBuf>,
     },
     /// Calibrate the virtual links from the two protocol recordings of one donning (docs/protocol.md §3).
     Calibrate {
@@ -350,11 +354,14 @@ enum Command {
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
     match cmd {
-        Command::Track { device, links, input, out, strict, adapt, adapt_trials } => {
+        Command::Track { device, links, input, out, strict, adapt, adapt_trials, pipeline } => {
             if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
                 return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
             }
-            let settings = exocal::settings::AdaptSettings::default();
+            let settings = match &pipeline {
+                Some(p) => exocal::settings::Pipeline::load(p)?.study.adapt,
+                None => exocal::settings::AdaptSettings::default(),
+            };
             let adapt = adapt.then_some((&settings, adapt_trials));
             let stats = exocal::track::run_adapt(&device, &links, &input, &out, strict, adapt)?;
             if let Some(n) = &stats.notice {

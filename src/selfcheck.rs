@@ -124,7 +124,7 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
             let l2 = segments(s, model)[1];
             let c = calibrate_digit(model, data, &wd, s.hand_length_cm, l2, cal);
             let problem = problem_for(model, data, &wd, s.hand_length_cm, l2, cal);
-            let ident = diagnostics::identifiability(&problem, &c.links_mm, cal.reference_sd_deg.to_radians());
+            let ident = diagnostics::identifiability(&problem, &c.links_mm, &diagnostics::Unmodelled::from_settings(cal));
             for (j, name) in model.kind.link_names().iter().enumerate() {
                 let se = ident.standard_errors_mm.as_ref().map(|v| v[j]);
                 let err = (c.links_mm[j] - t[j]).abs();

@@ -376,6 +376,11 @@ pub struct CalibrationSettings {
     /// extended PIP/IP 0° — used only by the standard errors \[deg\] (default 3).
     #[serde(default = "default_reference_sd_deg")]
     pub reference_sd_deg: f64,
+    /// Uncertainty (sd) of the gain of an unmodelled error proportional to the MCP angle in
+    /// each φ2 term (co-flexion, interface tilting, tissue compression), used only by the
+    /// standard errors \[rad/rad\] (default 0.1).
+    #[serde(default = "default_mcp_gain_sd")]
+    pub mcp_gain_sd: f64,
     /// Solver choice and tolerances.
     pub solver: SolverSettings,
     /// The prior on the links (docs/protocol.md §3).
@@ -390,6 +395,7 @@ impl Default for CalibrationSettings {
             decimate_hz: 100.0,
             normalisation: Normalisation::default(),
             reference_sd_deg: default_reference_sd_deg(),
+            mcp_gain_sd: default_mcp_gain_sd(),
             solver: SolverSettings::default(),
             prior: PriorSettings::default(),
             checks: InputChecks::default(),
@@ -401,11 +407,18 @@ fn default_reference_sd_deg() -> f64 {
     3.0
 }
 
+fn default_mcp_gain_sd() -> f64 {
+    0.1
+}
+
 impl CalibrationSettings {
     /// Check ranges; the message names the key.
     pub fn check(&self) -> Result<(), String> {
         if !(self.reference_sd_deg.is_finite() && self.reference_sd_deg >= 0.0) {
             return Err(format!("reference_sd_deg must be a finite number >= 0, found {}", self.reference_sd_deg));
+        }
+        if !(self.mcp_gain_sd.is_finite() && (0.0..=10.0).contains(&self.mcp_gain_sd)) {
+            return Err(format!("mcp_gain_sd must be a finite number in [0, 10], found {}", self.mcp_gain_sd));
         }
         if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0 && self.decimate_hz <= MAX_RATE_HZ) {
             return Err(format!("decimate_hz must be a rate in (0, {MAX_RATE_HZ}] Hz, found {}", self.decimate_hz));

@@ -162,8 +162,9 @@ struct Case {
     args: Vec<String>,
     stdin: Option<Vec<u8>>,
     stdout: Stdout,
-    /// Kill the process (SIGKILL) after this long.
-    kill_after: Option<Duration>,
+    /// Kill the process (SIGKILL): after this long, or (`Kill::MidRun`) as soon as one of its
+    /// temporaries exists in the case folder, so the kill lands mid-run however fast the machine.
+    kill_after: Option<Kill>,
     /// Send SIGINT after this long, stdin still open (a live stream stopped by Ctrl-C).
     interrupt_after: Option<Duration>,
     code: i32,
@@ -174,6 +175,13 @@ struct Case {
     /// Extra check on (stdout, stderr).
     check: Option<Box<dyn Fn(&str, &str) -> Result<(), String> + Send + Sync>>,
     skip: Option<String>,
+}
+
+/// When a killed case is killed.
+#[derive(Clone, Copy)]
+enum Kill {
+    After(Duration),
+    MidRun,
 }
 
 /// The table under construction: each case gets its own folder.
@@ -331,8 +339,24 @@ fn run_case(c: &Case) -> Result<(), String> {
         })
     });
     let code = match c.kill_after {
-        Some(d) => {
+        Some(Kill::After(d)) => {
             std::thread::sleep(d);
+            let _ = child.kill();
+            child.wait().map_err(|e| e.to_string())?;
+            -9
+        }
+        Some(Kill::MidRun) => {
+            let deadline = std::time::Instant::now() + Duration::from_secs(60);
+            while leftovers(&c.dir).is_empty() {
+                if child.try_wait().map_err(|e| e.to_string())?.is_some() {
+                    return Err("ended before any temporary appeared: the case cannot kill it mid-run".into());
+                }
+                if std::time::Instant::now() > deadline {
+                    let _ = child.kill();
+                    return Err("no temporary within 60 s (hang)".into());
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
             let _ = child.kill();
             child.wait().map_err(|e| e.to_string())?;
             -9
@@ -1481,7 +1505,7 @@ fn table() -> Table_ {
         0,
         &[],
     );
-    c.kill_after = Some(Duration::from_millis(300));
+    c.kill_after = Some(Kill::MidRun);
     c.absent(&d.join("data"));
     let d = t.dir();
     let b = d.join("build");
@@ -1494,7 +1518,7 @@ fn table() -> Table_ {
         0,
         &[],
     );
-    c.kill_after = Some(Duration::from_millis(400));
+    c.kill_after = Some(Kill::After(Duration::from_millis(400)));
     c.absent(&d.join("s.json"));
 
     // ---- full disk (a 2 MB tmpfs) ----------------------------------------------------

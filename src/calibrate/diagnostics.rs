@@ -16,6 +16,12 @@
 //!     reference of the protocol (flat hand 0°, thumb CMC ψ0, extended PIP/IP 0°) is itself
 //!     off by an unknown constant of sd σ_ref (`reference_sd_deg`, pipeline file), with
 //!     `u_k = sqrt(c_k)·Σ_i J_row` — an error the fit absorbs, so no residual shows it;
+//!     `+ Σ_{k∈φ2} σ_g²·g_k·g_kᵀ` with `g_k = sqrt(c_k)·Σ_i J_row·q_i`, `q_i` the model's MCP
+//!     angle at φ2 sample i: each φ2 term's residual may carry an unmodelled error
+//!     proportional to the MCP angle, of unknown gain with sd σ_g (`mcp_gain_sd`, pipeline
+//!     file) — what PIP/IP co-flexion, the interface tilting with flexion and soft-tissue
+//!     compression do (docs/twin.md §5.3, errors 2–4); like the reference error it is
+//!     systematic within the recording, so no residual autocorrelation reveals it;
 //!     and when the prior mean p̄_j is off by σ_j (σ is the prior's stated uncertainty,
 //!     λ only its strength);
 //!   - `ŝ_k² = mean_i Δ_k,i² · M/(M − n)` from the **unscaled** residuals Δ \[rad\] of term k
@@ -98,9 +104,30 @@ pub fn describe(vector: &[f64], names: &[&str]) -> String {
     out
 }
 
-/// The identifiability summary at `x` (usually the optimum); `reference_sd_rad` is the
-/// uncertainty of the protocol's joint references (σ_ref, module documentation).
-pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64], reference_sd_rad: f64) -> Identifiability {
+/// The sizes of the errors the model does not know about, as the standard errors assume
+/// them (a stated, "type B" uncertainty: no residual can show a constant or a
+/// motion-proportional error, the fit absorbs it; module documentation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Unmodelled {
+    /// σ_ref: sd of each protocol joint reference \[rad\].
+    pub reference_sd_rad: f64,
+    /// σ_g: sd of the gain of an error proportional to the MCP angle in each φ2 term \[rad/rad\].
+    pub mcp_gain_sd: f64,
+}
+
+impl Unmodelled {
+    /// No unmodelled error: the standard errors of the residual noise and the prior alone.
+    pub const NONE: Unmodelled = Unmodelled { reference_sd_rad: 0.0, mcp_gain_sd: 0.0 };
+
+    /// The pipeline's `reference_sd_deg` and `mcp_gain_sd`.
+    pub fn from_settings(s: &crate::settings::CalibrationSettings) -> Unmodelled {
+        Unmodelled { reference_sd_rad: s.reference_sd_deg.to_radians(), mcp_gain_sd: s.mcp_gain_sd }
+    }
+}
+
+/// The identifiability summary at `x` (usually the optimum), with standard errors that
+/// include the stated unmodelled errors `u` (module documentation).
+pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64], u: &Unmodelled) -> Identifiability {
     let names = problem.model().kind.link_names();
     let n = x.len();
     let jd = problem.data_jacobian(x);
@@ -132,7 +159,7 @@ pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64], reference_sd
         }
     }
     // Standard errors: the sandwich covariance of the estimator (module documentation).
-    let (cov, effective_samples) = sandwich(problem, x, &jd, reference_sd_rad);
+    let (cov, effective_samples) = sandwich(problem, x, &jd, u);
     let mut standard_errors_mm = None;
     let mut correlated_pairs = Vec::new();
     if let Some(cov) = cov {
@@ -159,7 +186,7 @@ pub fn identifiability(problem: &CalibrationProblem<'_>, x: &[f64], reference_sd
         singular_values: sv,
         condition_number,
         standard_errors_mm,
-        standard_errors_basis: format!("sandwich A⁻¹BA⁻¹ of the weighted estimator: A = JᵀJ + prior, B from unscaled per-term residual variances × N/N_eff (uncentred autocorrelation) + joint-reference uncertainty {:.2}° + prior-mean uncertainty σ", reference_sd_rad.to_degrees()),
+        standard_errors_basis: format!("sandwich A⁻¹BA⁻¹ of the weighted estimator: A = JᵀJ + prior, B from unscaled per-term residual variances × N/N_eff (uncentred autocorrelation) + joint-reference uncertainty {:.2}° + MCP-proportional error of gain sd {} in the φ2 terms + prior-mean uncertainty σ", u.reference_sd_rad.to_degrees(), u.mcp_gain_sd),
         effective_samples,
         correlated_pairs,
         near_null,
@@ -193,8 +220,10 @@ fn sandwich(
     problem: &CalibrationProblem<'_>,
     x: &[f64],
     jd: &DMatrix<f64>,
-    reference_sd_rad: f64,
+    un: &Unmodelled,
 ) -> (Option<DMatrix<f64>>, Vec<f64>) {
+    let reference_sd_rad = un.reference_sd_rad;
+    let q = problem.mcp_phase_angles(x);
     let n = x.len();
     let mut r = vec![0.0; problem.n_residuals()];
     problem.residuals(x, &mut r);
@@ -205,7 +234,7 @@ fn sandwich(
     let mut b = DMatrix::<f64>::zeros(n, n);
     let mut effective = Vec::new();
     let mut base = 0;
-    for (samples, scales) in &layout {
+    for (phase, (samples, scales)) in layout.iter().enumerate() {
         let k = scales.len();
         for (t, &(sc, is_reference)) in scales.iter().enumerate() {
             if sc <= 0.0 || *samples == 0 {
@@ -219,10 +248,19 @@ fn sandwich(
             let s2 = delta.iter().map(|d| d * d).sum::<f64>() / *samples as f64 * dof_factor;
             let mut gtg = DMatrix::<f64>::zeros(n, n);
             let mut u = DMatrix::<f64>::zeros(1, n);
-            for &row in &rows {
+            let mut g = DMatrix::<f64>::zeros(1, n);
+            for (i, &row) in rows.iter().enumerate() {
                 let jr = jd.row(row);
                 gtg += jr.transpose() * jr;
                 u += jr;
+                if phase == 1 {
+                    g += jr * q[i];
+                }
+            }
+            if phase == 1 && un.mcp_gain_sd > 0.0 {
+                // sqrt(c)·Σ_i J_row·q_i: the half-gradient's response to an error g·q_i.
+                let g = g * sc;
+                b += g.transpose() * &g * (un.mcp_gain_sd * un.mcp_gain_sd);
             }
             if is_reference {
                 // sqrt(c)·Σ_i J_row: the half-gradient's response to a constant reference error.

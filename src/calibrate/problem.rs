@@ -266,6 +266,18 @@ impl<'a> CalibrationProblem<'a> {
         [(self.data.flat.sensors.len(), terms(&self.flat_terms)), (self.data.mcp.sensors.len(), terms(&self.mcp_terms))]
     }
 
+    /// The model's MCP angle \[rad\] at `x` for each φ2 (MCP flexion) sample, in sample
+    /// order: θ1 for index and middle, θ2 for the thumb (whose CMC stays put). For the
+    /// diagnostics' motion-proportional error (`diagnostics` module documentation).
+    pub fn mcp_phase_angles(&self, x: &[f64]) -> Vec<f64> {
+        let lk = Links::<0>::new(self.model, x, self.l2);
+        let slot = match self.model.kind {
+            DigitKind::Finger => 0,
+            DigitKind::Thumb => 1,
+        };
+        self.pre.mcp.iter().map(|s| fast::eval(&lk, s, Need([true; 5])).theta[slot].v).collect()
+    }
+
     /// The resolved prior.
     pub fn prior(&self) -> &Prior {
         &self.prior

@@ -152,7 +152,7 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         let cal = calibrate_digit_logged(model, &data, &w, hl, l2, &settings, true);
         let problem = problem_for(model, &data, &w, hl, l2, &settings);
         let prior = problem.prior().clone();
-        let ident = diagnostics::identifiability(&problem, &cal.links_mm, settings.reference_sd_deg.to_radians());
+        let ident = diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(&settings));
         let failed = super::checks::failed_checks(model, &data, &prior, &ident);
         check_failures.extend(failed.iter().map(|m| format!("{digit}: {m}")));
         let mut extra = serde_json::Map::new();

@@ -55,7 +55,7 @@ fn index_recovery_without_prior_fixes_all_but_x2_minus_x3() {
     }
     assert!(((x[2] + x[4]) - (truth[2] + truth[4])).abs() < 0.05, "x2 + x3: {x:?} vs {truth:?}");
     let problem = CalibrationProblem::new(m, &data, &[1.0; 6], Prior::none(m), L2);
-    let id = diagnostics::identifiability(&problem, x, 0.0);
+    let id = diagnostics::identifiability(&problem, x, &diagnostics::Unmodelled::NONE);
     assert_eq!(id.near_null.len(), 1, "{id:#?}");
     assert_eq!(id.near_null[0].description, "x2 − x3", "{id:#?}");
     assert!(id.standard_errors_mm.is_none(), "singular without a prior: {id:#?}");
@@ -78,7 +78,7 @@ fn thumb_recovery_without_prior_fixes_all_but_x1_plus_x2() {
     }
     assert!(((x[0] - x[2]) - (truth[0] - truth[2])).abs() < 0.05, "x1 − x2: {x:?} vs {truth:?}");
     let problem = CalibrationProblem::new(m, &data, &[1.0; 8], Prior::none(m), L2);
-    let id = diagnostics::identifiability(&problem, x, 0.0);
+    let id = diagnostics::identifiability(&problem, x, &diagnostics::Unmodelled::NONE);
     assert_eq!(id.near_null.len(), 1, "{id:#?}");
     assert_eq!(id.near_null[0].description, "x1 + x2", "{id:#?}");
 }
@@ -108,7 +108,7 @@ fn default_prior_anchors_x2_and_keeps_determined_combinations() {
         // With the prior rows the standard errors exist; the data Jacobian still has the
         // free direction.
         let problem = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &PriorSettings::default()), L2);
-        let id = diagnostics::identifiability(&problem, x, 0.0);
+        let id = diagnostics::identifiability(&problem, x, &diagnostics::Unmodelled::NONE);
         let se = id.standard_errors_mm.as_ref().expect("invertible with the prior");
         assert!(se.iter().all(|v| v.is_finite()), "{digit}: {se:?}");
         let free = if k == 6 { "x2 − x3" } else { "x1 + x2" };

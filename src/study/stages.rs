@@ -118,7 +118,7 @@ fn identifiability(
     let l2 = segments(s, model)[1];
     let problem =
         crate::calibrate::problem_for(model, data, weights, s.hand_length_cm, l2, &pipeline.study.calibration);
-    let d = diagnostics::identifiability(&problem, links, pipeline.study.calibration.reference_sd_deg.to_radians());
+    let d = diagnostics::identifiability(&problem, links, &diagnostics::Unmodelled::from_settings(&pipeline.study.calibration));
     let standard_errors_mm = match &d.standard_errors_mm {
         Some(se) => d.links.iter().cloned().zip(se.iter().copied()).collect(),
         None => BTreeMap::new(),
