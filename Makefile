@@ -30,8 +30,11 @@ SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
 .PHONY: reproduce test bench timings clean-build twin-check slurm test-slurm cohorts error-budget
 
+# Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
+# included) for the binary and the tests, so `make reproduce` and `make test` share one build
+# of every dependency instead of compiling polars twice.
 $(EXOCAL): $(SOURCES)
-	$(CARGO) build --release --locked
+	$(CARGO) test --release --locked --no-run
 	@touch $@
 
 COHORT   := datasets/maestro-twin/cohort.toml

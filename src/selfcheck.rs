@@ -34,12 +34,19 @@ pub struct Case {
     /// Standard error \[mm\]; `None` where the covariance is singular (counted as not covered).
     pub se_mm: Option<f64>,
     pub within_2se: bool,
+    /// Within 1 standard error (about 68 % of cases if the errors were normal with that sd).
+    #[serde(default)]
+    pub within_1se: bool,
 }
 
 /// Coverage of a group of cases.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct Coverage {
+    /// Cases within 2 standard errors (about 95 % if the standard errors were exact).
     pub covered: usize,
+    /// Cases within 1 standard error (about 68 %): above it, the standard errors are conservative.
+    #[serde(default)]
+    pub covered_1se: usize,
     pub total: usize,
     pub fraction: f64,
     /// Median standard error and median |calibrated − truth| \[mm\].
@@ -56,7 +63,39 @@ pub struct TwinCheck {
     pub overall: Coverage,
     pub by_digit: BTreeMap<String, Coverage>,
     pub by_link: BTreeMap<String, Coverage>,
+    /// Coverage under other assumed sizes of the unmodelled errors (the same calibrations,
+    /// only the standard errors change): how much the coverage owes to those assumptions.
+    #[serde(default)]
+    pub assumptions: Vec<Assumption>,
     pub cases: Vec<Case>,
+}
+
+/// Coverage with the standard errors computed under one assumption about the errors the
+/// model does not know about (`diagnostics::Unmodelled`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Assumption {
+    pub reference_sd_deg: f64,
+    pub mcp_gain_sd: f64,
+    /// True for the pipeline's own setting (the one the cases above use).
+    pub pipeline: bool,
+    pub covered: usize,
+    pub covered_1se: usize,
+    pub total: usize,
+}
+
+/// The assumption grid of the sweep: σ_ref ∈ {0, the pipeline's}, σ_g ∈ {0, 0.05, 0.1, 0.2}
+/// and the pipeline's own (deduplicated, in that order).
+fn assumption_grid(own: diagnostics::Unmodelled) -> Vec<diagnostics::Unmodelled> {
+    let mut grid = Vec::new();
+    for r in [0.0, own.reference_sd_rad] {
+        for g in [0.0, 0.05, 0.1, 0.2, own.mcp_gain_sd] {
+            let u = diagnostics::Unmodelled { reference_sd_rad: r, mcp_gain_sd: g };
+            if !grid.contains(&u) {
+                grid.push(u);
+            }
+        }
+    }
+    grid
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -78,6 +117,7 @@ fn coverage<'a>(cases: impl Iterator<Item = &'a Case> + Clone) -> Coverage {
     let covered = cases.clone().filter(|c| c.within_2se).count();
     Coverage {
         covered,
+        covered_1se: cases.clone().filter(|c| c.within_1se).count(),
         total,
         fraction: covered as f64 / total.max(1) as f64,
         median_se_mm: median(cases.clone().filter_map(|c| c.se_mm).collect()),
@@ -115,6 +155,9 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
         None => BTreeMap::new(),
     };
     let cal = &pipeline.study.calibration;
+    let own = diagnostics::Unmodelled::from_settings(cal);
+    let grid = assumption_grid(own);
+    let mut swept = vec![(0usize, 0usize, 0usize); grid.len()];
     let mut cases = Vec::new();
     for s in &subjects {
         let truth = truth_links(dataset, &s.id)?;
@@ -124,7 +167,17 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
             let l2 = segments(s, model)[1];
             let c = calibrate_digit(model, data, &wd, s.hand_length_cm, l2, cal);
             let problem = problem_for(model, data, &wd, s.hand_length_cm, l2, cal);
-            let ident = diagnostics::identifiability(&problem, &c.links_mm, &diagnostics::Unmodelled::from_settings(cal));
+            let ident = diagnostics::identifiability(&problem, &c.links_mm, &own);
+            for (u, tally) in grid.iter().zip(&mut swept) {
+                let se = diagnostics::identifiability(&problem, &c.links_mm, u).standard_errors_mm;
+                for j in 0..t.len().min(c.links_mm.len()) {
+                    let err = (c.links_mm[j] - t[j]).abs();
+                    let sej = se.as_ref().map(|v| v[j]);
+                    tally.0 += usize::from(sej.is_some_and(|se| err <= 2.0 * se));
+                    tally.1 += usize::from(sej.is_some_and(|se| err <= se));
+                    tally.2 += 1;
+                }
+            }
             for (j, name) in model.kind.link_names().iter().enumerate() {
                 let se = ident.standard_errors_mm.as_ref().map(|v| v[j]);
                 let err = (c.links_mm[j] - t[j]).abs();
@@ -136,6 +189,7 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
                     truth_mm: t[j],
                     se_mm: se,
                     within_2se: se.is_some_and(|se| err <= 2.0 * se),
+                    within_1se: se.is_some_and(|se| err <= se),
                 });
             }
         }
@@ -157,6 +211,18 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
         overall: coverage(cases.iter()),
         by_digit,
         by_link,
+        assumptions: grid
+            .iter()
+            .zip(&swept)
+            .map(|(u, &(covered, covered_1se, total))| Assumption {
+                reference_sd_deg: u.reference_sd_rad.to_degrees(),
+                mcp_gain_sd: u.mcp_gain_sd,
+                pipeline: *u == own,
+                covered,
+                covered_1se,
+                total,
+            })
+            .collect(),
         cases,
     })
 }
@@ -174,14 +240,18 @@ pub fn run(build: &Path, dataset: &Path, pipeline: &Path, weights: Option<&Path>
 pub fn markdown_section(v: &TwinCheck) -> String {
     let mut o = format!(
         "\n## Standard errors: {}\n\nCalibrated links within 2 standard errors of the twin's true links \
-         (pipeline `{}`, weights {}): **{} of {} = {:.0} %** (target ≥ 80 %).\n\n\
+         (pipeline `{}`, weights {}): **{} of {} = {:.0} %** (target ≥ 80 %; exact standard errors of \
+         normal errors: 95 %); within 1 standard error: {} of {} = {:.0} % (exact: 68 %).\n\n\
          | digit | covered | median SE (mm) | median \\|error\\| (mm) |\n|---|---:|---:|---:|\n",
         v.label,
         v.pipeline,
         v.weights,
         v.overall.covered,
         v.overall.total,
-        100.0 * v.overall.fraction
+        100.0 * v.overall.fraction,
+        v.overall.covered_1se,
+        v.overall.total,
+        100.0 * v.overall.covered_1se as f64 / v.overall.total.max(1) as f64,
     );
     for (d, c) in &v.by_digit {
         o.push_str(&format!(
@@ -199,6 +269,29 @@ pub fn markdown_section(v: &TwinCheck) -> String {
             "| {l} | {}/{} | {:.2} | {:.2} |\n",
             c.covered, c.total, c.median_se_mm, c.median_abs_error_mm
         ));
+    }
+    if !v.assumptions.is_empty() {
+        o.push_str(
+            "\nThe coverage rests on the stated sizes of the errors the model does not know about \
+             (`reference_sd_deg`, `mcp_gain_sd`; docs/protocol.md §3): no residual shows a constant or \
+             motion-proportional error, the fit absorbs it. The same calibrations under other assumed sizes:\n\n\
+             | reference sd (°) | MCP-gain sd | within 2 SE | within 1 SE |\n|---:|---:|---:|---:|\n",
+        );
+        for a in &v.assumptions {
+            let pct = |k: usize| 100.0 * k as f64 / a.total.max(1) as f64;
+            o.push_str(&format!(
+                "| {:.1} | {:.2}{} | {}/{} ({:.0} %) | {}/{} ({:.0} %) |\n",
+                a.reference_sd_deg,
+                a.mcp_gain_sd,
+                if a.pipeline { " (pipeline)" } else { "" },
+                a.covered,
+                a.total,
+                pct(a.covered),
+                a.covered_1se,
+                a.total,
+                pct(a.covered_1se)
+            ));
+        }
     }
     o
 }

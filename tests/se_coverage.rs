@@ -1,9 +1,9 @@
 //! The twin self-check (issue 12): standard errors that mean what they say. On the twin's
 //! own recordings (tests may read `truth/`), the calibrated links of every subject and
 //! digit against the true links. Issue 12's target is ≥ 80 % within 2 standard errors;
-//! the sandwich standard errors reach 66–70 % (41 % before: `s²(JᵀJ)⁻¹` on scaled
-//! residuals). The test holds the level reached (≥ 60 %) so it cannot silently fall back;
-//! the shortfall is stated in reports/identifiability.md and the README.
+//! the sandwich standard errors with the stated unmodelled errors (reference and
+//! MCP-proportional gain) reach ~99 % (66 % with the reference error alone, 41 % with
+//! `s²(JᵀJ)⁻¹` on scaled residuals), and ~61 % within 1 SE, so they are not merely inflated.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -48,7 +48,17 @@ fn calibrated_links_are_within_two_standard_errors_of_the_truth() {
     assert_eq!(total, 3 * 20, "{}", v["overall"]);
     let fraction = v["overall"]["fraction"].as_f64().unwrap();
     eprintln!("twin self-check coverage: {fraction} ({})", v["overall"]);
-    assert!(fraction >= 0.6, "coverage {fraction} < 0.6: {}", v["by_link"]);
+    assert!(fraction >= 0.8, "coverage {fraction} < 0.8: {}", v["by_link"]);
+    // Not inflated: within one standard error no more often than exact standard errors of
+    // normal errors would be by a wide margin (68 %).
+    let one = v["overall"]["covered_1se"].as_f64().unwrap() / total as f64;
+    assert!(one <= 0.85, "{one} of the links within 1 SE: standard errors inflated");
+    // The sweep holds the pipeline's own assumption and shows what the coverage owes to it.
+    let sweep = v["assumptions"].as_array().unwrap();
+    let own = sweep.iter().find(|a| a["pipeline"].as_bool() == Some(true)).unwrap();
+    assert_eq!(own["covered"].as_u64(), v["overall"]["covered"].as_u64());
+    let none = sweep.iter().find(|a| a["reference_sd_deg"] == 0.0 && a["mcp_gain_sd"] == 0.0).unwrap();
+    assert!(none["covered"].as_u64() < own["covered"].as_u64(), "{sweep:?}");
     // True, not merely huge: the median standard error stays within a few times the
     // median error (a covariance inflated to cover everything would fail this).
     let (se, err) =

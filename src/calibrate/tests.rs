@@ -114,6 +114,18 @@ fn default_prior_anchors_x2_and_keeps_determined_combinations() {
         let free = if k == 6 { "x2 − x3" } else { "x1 + x2" };
         assert_eq!(id.near_null.iter().map(|d| d.description.as_str()).collect::<Vec<_>>(), vec![free], "{digit}");
         eprintln!("{digit}: correlated pairs {:?}, sv {:?}", id.correlated_pairs, id.singular_values);
+        // The stated unmodelled errors only add to B (positive semi-definite terms), so no
+        // standard error shrinks, and the MCP-proportional term widens at least one link.
+        let widen = |u: diagnostics::Unmodelled| {
+            diagnostics::identifiability(&problem, x, &u).standard_errors_mm.expect("invertible with the prior")
+        };
+        let gain = widen(diagnostics::Unmodelled { reference_sd_rad: 0.0, mcp_gain_sd: 0.1 });
+        let both = widen(diagnostics::Unmodelled { reference_sd_rad: 3f64.to_radians(), mcp_gain_sd: 0.1 });
+        for j in 0..k.min(se.len()) {
+            assert!(gain[j] >= se[j] * (1.0 - 1e-12), "{digit} link {j}: {} < {}", gain[j], se[j]);
+            assert!(both[j] >= gain[j] * (1.0 - 1e-12), "{digit} link {j}: {} < {}", both[j], gain[j]);
+        }
+        assert!(gain.iter().zip(se).any(|(g, s)| *g > 1.1 * s), "{digit}: {gain:?} vs {se:?}");
     }
 }
 
