@@ -4,7 +4,7 @@
 //! `-` is standard input or output wherever a single file is read or written, `-q/--quiet`,
 //! `-v/--verbose` and `-j/--threads` are global, data go to stdout and messages to stderr.
 
-use clap::{CommandFactory, Parser, Subcommand};
+use clap::{Args, CommandFactory, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -225,18 +225,8 @@ enum Command {
     },
     /// Validate uncalibrated, even, optimal and LOSO weights; writes the study summary.
     Validate {
-        /// BUILD folder written by `ingest` and `sync`.
-        #[arg(long)]
-        build: PathBuf,
-        /// Pipeline file (TOML).
-        #[arg(long)]
-        pipeline: PathBuf,
-        /// Search results (JSON).
-        #[arg(long)]
-        search: PathBuf,
-        /// Average results (JSON).
-        #[arg(long)]
-        average: PathBuf,
+        #[command(flatten)]
+        inputs: StudyInputs,
         /// Output JSON (validation details; `-`: stdout).
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
@@ -270,18 +260,9 @@ enum Command {
     },
     /// Where the configured solver stopped vs the minimum of the same cost (paper-exact analysis).
     SolverGap {
-        /// BUILD folder written by `ingest` and `sync`.
-        #[arg(long)]
-        build: PathBuf,
-        /// Pipeline file (TOML), e.g. pipelines/paper-exact.toml.
-        #[arg(long)]
-        pipeline: PathBuf,
-        /// Search results (JSON) of that pipeline.
-        #[arg(long)]
-        search: PathBuf,
-        /// Average results (JSON) of that pipeline.
-        #[arg(long)]
-        average: PathBuf,
+        // pipeline: e.g. pipelines/paper-exact.toml; search and average of that pipeline.
+        #[command(flatten)]
+        inputs: StudyInputs,
         /// Output JSON.
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
@@ -350,6 +331,23 @@ enum Command {
         #[arg(short, long, visible_alias = "output")]
         out: Option<PathBuf>,
     },
+}
+
+/// What the study stages after the search read (`validate`, `solver-gap`).
+#[derive(Args)]
+struct StudyInputs {
+    /// BUILD folder written by `ingest` and `sync`.
+    #[arg(long)]
+    build: PathBuf,
+    /// Pipeline file (TOML).
+    #[arg(long)]
+    pipeline: PathBuf,
+    /// Search results (JSON) of that pipeline.
+    #[arg(long)]
+    search: PathBuf,
+    /// Average results (JSON) of that pipeline.
+    #[arg(long)]
+    average: PathBuf,
 }
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
@@ -516,7 +514,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             exocal::study::stages::average(&search, &out)?;
             Ok(())
         }
-        Command::Validate { build, pipeline, search, average, out, summary } => {
+        Command::Validate { inputs: StudyInputs { build, pipeline, search, average }, out, summary } => {
             let r = exocal::study::stages::validate(&build, &pipeline, &search, &average, &out, &summary)?;
             info!(
                 "validate: {} subject(s) in {:.1} s → {}, {}",
@@ -537,7 +535,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             eprintln!("error-budget: {} variant(s) × {} draws → {}", r.variants.len(), r.samples, out.display());
             Ok(())
         }
-        Command::SolverGap { build, pipeline, search, average, out } => {
+        Command::SolverGap { inputs: StudyInputs { build, pipeline, search, average }, out } => {
             let r = exocal::study::solver_gap::solver_gap(&build, &pipeline, &search, &average, &out)?;
             for (d, b) in &r.by_digit {
                 eprintln!(

@@ -9,6 +9,8 @@
 //! (`.NAME.tmp<pid>…`) is left in its folder. All cases run; the failures are listed
 //! together.
 
+mod common;
+
 use exocal::artifacts::{self, Table};
 use exocal::c3d::C3d;
 use std::io::{Read, Write};
@@ -44,26 +46,7 @@ struct Fx {
 }
 
 fn cohort_text(subjects: &[&str], edit: impl FnOnce(&mut toml::Table)) -> String {
-    let text = std::fs::read_to_string(Path::new(ROOT).join("datasets/maestro-twin/cohort.toml")).unwrap();
-    let mut v: toml::Table = toml::from_str(&text).unwrap();
-    v.insert("device".into(), toml::Value::String(s(&device())));
-    let subs = v["subjects"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|x| subjects.contains(&x["id"].as_str().unwrap()))
-        .cloned()
-        .collect();
-    v.insert("subjects".into(), toml::Value::Array(subs));
-    let streams = v.get_mut("streams").unwrap().as_table_mut().unwrap();
-    let without: Vec<toml::Value> = streams["subjects_without_sync"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|x| subjects.contains(&x.as_str().unwrap()))
-        .cloned()
-        .collect();
-    streams.insert("subjects_without_sync".into(), toml::Value::Array(without));
+    let mut v = common::cohort_subset(&device(), subjects);
     edit(&mut v);
     toml::to_string(&v).unwrap()
 }

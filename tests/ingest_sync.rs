@@ -1,6 +1,8 @@
 //! `ingest` → `sync` → `study::load` against the digital twin's truth (read here only,
 //! never by a stage), a lab's own dataset layout, and bad input through the binary.
 
+mod common;
+
 use exocal::artifacts::{self, Summary, Table};
 use exocal::c3d::C3d;
 use exocal::device::Device;
@@ -22,28 +24,7 @@ fn device() -> Device {
 /// Write the twin's default cohort (device path made absolute) and simulate it into `dir`.
 /// `subjects`: keep only these ids (all when empty).
 fn simulate(dir: &Path, subjects: &[&str]) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(ROOT).join("datasets/maestro-twin/cohort.toml")).unwrap();
-    let mut v: toml::Table = toml::from_str(&text).unwrap();
-    v.insert("device".into(), toml::Value::String(device_path().display().to_string()));
-    if !subjects.is_empty() {
-        let subs = v["subjects"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|s| subjects.contains(&s["id"].as_str().unwrap()))
-            .cloned()
-            .collect();
-        v.insert("subjects".into(), toml::Value::Array(subs));
-        let streams = v.get_mut("streams").unwrap().as_table_mut().unwrap();
-        let without: Vec<toml::Value> = streams["subjects_without_sync"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|s| subjects.contains(&s.as_str().unwrap()))
-            .cloned()
-            .collect();
-        streams.insert("subjects_without_sync".into(), toml::Value::Array(without));
-    }
+    let v = common::cohort_subset(&device_path(), subjects);
     let cohort = dir.join("cohort.toml");
     std::fs::write(&cohort, toml::to_string(&v).unwrap()).unwrap();
     let data = dir.join("data");

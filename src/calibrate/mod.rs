@@ -133,20 +133,7 @@ pub fn calibrate_digit(
     l2: f64,
     settings: &CalibrationSettings,
 ) -> Calibration {
-    calibrate_digit_logged(model, data, weights, hand_length_cm, l2, settings, false)
-}
-
-/// [`calibrate_digit`], optionally with the cost trace of every iteration.
-pub fn calibrate_digit_logged(
-    model: &DigitModel,
-    data: &CalibrationData,
-    weights: &[f64],
-    hand_length_cm: f64,
-    l2: f64,
-    settings: &CalibrationSettings,
-    log: bool,
-) -> Calibration {
-    finish(model, problem_for(model, data, weights, hand_length_cm, l2, settings), settings, log)
+    solve_problem(model, &problem_for(model, data, weights, hand_length_cm, l2, settings), settings, false)
 }
 
 /// [`calibrate_digit`] with the recordings' sensor-only terms computed once
@@ -163,18 +150,19 @@ pub fn calibrate_prepared(
 ) -> Calibration {
     let prior = prior_for(model, hand_length_cm, weights, settings);
     let problem = normalise(CalibrationProblem::with_prepared(model, data, pre, weights, prior, l2), data, settings);
-    finish(model, problem, settings, false)
+    solve_problem(model, &problem, settings, false)
 }
 
-/// Solve from the nominal links with the settings' solver; the data cost is the final cost
-/// less the prior's share (no extra pass over the samples).
-fn finish(
+/// Solve `problem` (from [`problem_for`]) from the nominal links with the settings' solver,
+/// with the cost trace of every iteration when `log`; the data cost is the final cost less
+/// the prior's share (no extra pass over the samples).
+pub fn solve_problem(
     model: &DigitModel,
-    problem: CalibrationProblem<'_>,
+    problem: &CalibrationProblem<'_>,
     settings: &CalibrationSettings,
     log: bool,
 ) -> Calibration {
-    let solve = solve(&problem, &model.nominal_links, settings, log);
+    let solve = solve(problem, &model.nominal_links, settings, log);
     let data_cost = solve.cost - problem.prior_cost(&solve.x);
     let not_closed = solve.not_closed;
     Calibration { links_mm: solve.x.clone(), solve, data_cost, not_closed }

@@ -16,7 +16,7 @@
 //! weights as given, the prior as applied (λ scaled by the mean weight) and the
 //! identifiability with its standard errors.
 
-use super::{calibrate_digit_logged, diagnostics, problem, problem_for, CalibrationSettings};
+use super::{diagnostics, problem, problem_for, solve_problem, CalibrationSettings};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::links::{DigitLinks, LinksFile};
@@ -149,8 +149,8 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
             None => model.nominal_segments,
         };
         let l2 = segments_mm[1];
-        let cal = calibrate_digit_logged(model, &data, &w, hl, l2, &settings, true);
         let problem = problem_for(model, &data, &w, hl, l2, &settings);
+        let cal = solve_problem(model, &problem, &settings, true);
         let prior = problem.prior().clone();
         let ident = diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(&settings));
         let failed = super::checks::failed_checks(model, &data, &prior, &ident);

@@ -429,7 +429,7 @@ fn bfgs_runs_through_argmin_with_fminunc_limits_and_lm_logs_its_costs() {
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
     let w = vec![1.0; 6];
     let mut s = CalibrationSettings::default();
-    let lm = calibrate_digit_logged(m, &data, &w, HL, L2, &s, true);
+    let lm = solve_problem(m, &problem_for(m, &data, &w, HL, L2, &s), &s, true);
     assert!(lm.solve.termination.converged());
     assert_eq!(lm.solve.cost_trace.len(), lm.solve.iterations, "one observed cost per argmin iteration");
     assert!((lm.solve.cost_trace.last().unwrap() - lm.solve.cost).abs() <= 1e-15);
