@@ -31,7 +31,8 @@ fn pd(d: &PairedDiff, dec: usize) -> String {
 fn opt_minus_even(s: &Summary, m: Metric) -> PairedDiff {
     let v: Vec<f64> =
         s.subjects.iter().map(|x| x.mae.get(Method::Optimal).get(m) - x.mae.get(Method::Even).get(m)).collect();
-    PairedDiff::of(&v)
+    let st = &s.settings;
+    PairedDiff::of(st.seed, st.bootstrap_resamples, &format!("paper-exact/opt-even/{}", m.key()), &v)
 }
 
 fn avg_pp(s: &Summary, m: Metric) -> f64 {
@@ -75,7 +76,7 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         o,
         "Avg row of Table II, Opt. minus Even in percentage points (positive = optimal weights better), and the \
          per-subject paired MAE difference Opt − Even (deg | mm; negative = optimal better) as mean ± sd \
-         [95 % t-interval]; *tie* = the interval contains 0.\n"
+         [95 % subject-bootstrap interval]; *tie* = the interval contains 0.\n"
     );
     let _ = writeln!(
         o,
@@ -149,7 +150,7 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         o,
         "Per subject, Opt − Even MAE (deg | mm; negative = optimal better) with the paper-exact solver's \
          stopping points, with the same weights solved to the minimum, and their difference (the part due to \
-         where the solver stopped); mean ± sd [95 % t-interval] over the subjects.\n"
+         where the solver stopped); mean ± sd [95 % subject-bootstrap interval] over the subjects.\n"
     );
     let _ =
         writeln!(o, "| quantity | at the stops (paper-exact) | at the minima (stays) | due to the stopping point |");

@@ -63,9 +63,10 @@ pub fn free_coordinate(kind: DigitKind, links: &[f64]) -> f64 {
 
 /// Mean, spread and 95 % interval of per-subject paired differences.
 ///
-/// `ci95` is the two-sided Student-t interval of the mean; `tie` is true when it
-/// contains 0 (the difference is not larger than its uncertainty). Written here for
-/// the solver-gap analysis; meant to be merged with `study::statistics`.
+/// `ci95` is the subject-bootstrap percentile interval of the mean, the same method (and
+/// seeding: the study seed, a stream per named quantity) as every interval of
+/// `study::statistics`; `tie` is true when it contains 0 (the difference is not larger than
+/// its uncertainty).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct PairedDiff {
     pub n: usize,
@@ -76,31 +77,24 @@ pub struct PairedDiff {
     pub tie: bool,
 }
 
-/// Two-sided 97.5 % quantile of Student's t with `df` degrees of freedom (table to 30, then normal).
-fn t975(df: usize) -> f64 {
-    const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
-    ];
-    if df == 0 {
-        f64::INFINITY
-    } else {
-        T.get(df - 1).copied().unwrap_or(1.96)
-    }
-}
-
 impl PairedDiff {
-    /// From the per-subject differences (non-finite entries are left out).
-    pub fn of(d: &[f64]) -> PairedDiff {
+    /// From the per-subject differences (non-finite entries are left out), with `resamples`
+    /// bootstrap resamples of the stream `name` of `seed`.
+    pub fn of(seed: u64, resamples: usize, name: &str, d: &[f64]) -> PairedDiff {
         let v: Vec<f64> = d.iter().copied().filter(|x| x.is_finite()).collect();
         let n = v.len();
         let mean = if n > 0 { v.iter().sum::<f64>() / n as f64 } else { 0.0 };
         let sd = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
-        let half = if n > 1 { t975(n - 1) * sd / (n as f64).sqrt() } else { f64::INFINITY };
-        let ci95 = [mean - half, mean + half];
-        // An infinite interval (n < 2) is written as the mean on both sides and is a tie.
-        let ci95 = if half.is_finite() { ci95 } else { [mean, mean] };
-        PairedDiff { n, mean, sd, ci95, tie: !half.is_finite() || (ci95[0] <= 0.0 && ci95[1] >= 0.0) }
+        let ci = super::statistics::bootstrap_ci(seed, name, n, resamples, |idx| {
+            idx.iter().map(|&i| v[i]).sum::<f64>() / idx.len() as f64
+        });
+        // Fewer than two subjects: no interval; written as the mean on both sides, a tie.
+        let (ci95, tie) = if n < 2 || !(ci[0].is_finite() && ci[1].is_finite()) {
+            ([mean, mean], true)
+        } else {
+            (ci, ci[0] <= 0.0 && ci[1] >= 0.0)
+        };
+        PairedDiff { n, mean, sd, ci95, tie }
     }
 }
 
@@ -403,6 +397,7 @@ pub fn run_solver_gap(
     // Per subject Opt − Even at the stop and at the minimum, per metric.
     let mut stop_gap: Vec<Metrics> = Vec::new();
     let mut min_gap: Vec<Metrics> = Vec::new();
+    let (seed, resamples) = (settings.seed, pipeline.statistics.bootstrap_resamples);
     for s in &out {
         let (mut es, mut os, mut em, mut om) =
             (Metrics::default(), Metrics::default(), Metrics::default(), Metrics::default());
@@ -413,31 +408,21 @@ pub fn run_solver_gap(
             put(&mut em, d, &g.even.errors_min);
             put(&mut om, d, &g.optimal.errors_min);
         }
-        let diff = |a: &Metrics, b: &Metrics| {
-            let (va, vb) = (metric_values(a), metric_values(b));
-            let mut m = Metrics::default();
-            let v: Vec<f64> = va.iter().zip(&vb).map(|(x, y)| x.1 - y.1).collect();
-            m.thumb_mcp_deg = v[0];
-            m.thumb_ip_deg = v[1];
-            m.thumb_tip_mm = v[2];
-            m.index_mcp_deg = v[3];
-            m.index_pip_deg = v[4];
-            m.index_tip_mm = v[5];
-            m
-        };
-        stop_gap.push(diff(&os, &es));
-        min_gap.push(diff(&om, &em));
+        stop_gap.push(super::statistics::diff(&os, &es));
+        min_gap.push(super::statistics::diff(&om, &em));
     }
     let gap = (0..6)
         .map(|i| {
             let at_stop: Vec<f64> = stop_gap.iter().map(|m| metric_values(m)[i].1).collect();
             let at_min: Vec<f64> = min_gap.iter().map(|m| metric_values(m)[i].1).collect();
             let part: Vec<f64> = at_stop.iter().zip(&at_min).map(|(a, b)| a - b).collect();
+            let metric = metric_values(&Metrics::default())[i].0.to_string();
+            let paired = |what: &str, d: &[f64]| PairedDiff::of(seed, resamples, &format!("solver-gap/{what}/{metric}"), d);
             GapSplit {
-                metric: metric_values(&Metrics::default())[i].0.to_string(),
-                at_stop: PairedDiff::of(&at_stop),
-                at_min: PairedDiff::of(&at_min),
-                solver_part: PairedDiff::of(&part),
+                at_stop: paired("at-stop", &at_stop),
+                at_min: paired("at-min", &at_min),
+                solver_part: paired("solver-part", &part),
+                metric,
             }
         })
         .collect();
@@ -480,16 +465,21 @@ mod tests {
 
     #[test]
     fn paired_diff_is_a_tie_only_when_its_interval_covers_zero() {
-        // mean 1, sd 0.1, n 4: t(3) = 3.182 → half width 0.159: not a tie.
-        let d = PairedDiff::of(&[0.9, 1.0, 1.1, 1.0]);
+        // mean 1, sd 0.08: every bootstrap mean lies within [0.9, 1.1]: not a tie.
+        let d = PairedDiff::of(7, 2000, "t", &[0.9, 1.0, 1.1, 1.0]);
         assert!((d.mean - 1.0).abs() < 1e-12 && (d.sd - 0.08165).abs() < 1e-4, "{d:?}");
-        assert!((d.ci95[1] - d.ci95[0] - 2.0 * 3.182 * d.sd / 2.0).abs() < 1e-9);
+        assert!(d.ci95[0] >= 0.9 && d.ci95[1] <= 1.1 && d.ci95[0] < d.ci95[1], "{d:?}");
         assert!(!d.tie);
+        // The interval is that of study::statistics (same seed and stream, same bounds).
+        let same = crate::study::statistics::bootstrap_ci(7, "t", 4, 2000, |idx| {
+            idx.iter().map(|&i| [0.9, 1.0, 1.1, 1.0][i]).sum::<f64>() / idx.len() as f64
+        });
+        assert_eq!(d.ci95, same);
         // Same mean, larger spread: a tie.
-        let t = PairedDiff::of(&[-1.0, 3.0, -0.5, 2.5]);
+        let t = PairedDiff::of(7, 2000, "t", &[-1.0, 3.0, -0.5, 2.5]);
         assert!((t.mean - 1.0).abs() < 1e-12 && t.tie, "{t:?}");
         // NaN entries are left out, a single value is a tie with a degenerate interval.
-        let one = PairedDiff::of(&[f64::NAN, 2.0]);
+        let one = PairedDiff::of(7, 2000, "t", &[f64::NAN, 2.0]);
         assert_eq!((one.n, one.mean, one.ci95, one.tie), (1, 2.0, [2.0, 2.0], true));
     }
 
