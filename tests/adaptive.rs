@@ -199,6 +199,41 @@ fn with_slippage_the_filter_follows_the_true_slip() {
     );
     let n_in = std::fs::read_to_string(&input).unwrap().lines().count();
     assert_eq!(text.lines().count(), n_in);
+    // --pipeline: the filter takes [study.adapt] from the pipeline file. The paper pipeline
+    // holds the defaults (same output); a pipeline that adapts x1 only drops the y1 columns;
+    // a bad [study.adapt] is exit 2 naming the file.
+    let track_with = |pipeline: &Path, out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_exocal"))
+            .args(["track", "--device", &d, "--links", links.to_str().unwrap(), "--input"])
+            .arg(&input)
+            .arg("--out")
+            .arg(out)
+            .args(["--adapt", "--adapt-trials", "9", "--pipeline"])
+            .arg(pipeline)
+            .output()
+            .unwrap()
+    };
+    let same = dir.join("same.csv");
+    let o = track_with(&root().join("pipelines/paper.toml"), &same);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(&same).unwrap(), text, "paper.toml's [study.adapt] are the defaults");
+    let paper = std::fs::read_to_string(root().join("pipelines/paper.toml")).unwrap();
+    let x1_only = root().join("pipelines").join(format!(".adapt-x1-{}.toml", std::process::id()));
+    let bad = root().join("pipelines").join(format!(".adapt-bad-{}.toml", std::process::id()));
+    std::fs::write(&x1_only, format!("{paper}\n[study.adapt]\nlinks = [\"x1\"]\n")).unwrap();
+    std::fs::write(&bad, format!("{paper}\n[study.adapt]\nlinks = []\n")).unwrap();
+    let x1_out = dir.join("x1.csv");
+    let o = track_with(&x1_only, &x1_out);
+    let o_bad = track_with(&bad, &dir.join("bad.csv"));
+    std::fs::remove_file(&x1_only).ok();
+    std::fs::remove_file(&bad).ok();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let h = std::fs::read_to_string(&x1_out).unwrap().lines().next().unwrap().to_string();
+    assert!(h.contains("index_x1_mm") && !h.contains("index_y1_mm"), "{h}");
+    assert_eq!(o_bad.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&o_bad.stderr);
+    assert!(msg.contains(".adapt-bad-") && msg.contains("adapt.links"), "{msg}");
+    assert!(!dir.join("bad.csv").exists());
     // A links file without the residual baseline (nominal links): exit 2, file named.
     let nominal = dir.join("nominal.json");
     exocal(&["links", "--device", &d, "--nominal", "--out", nominal.to_str().unwrap()]);

@@ -18,11 +18,12 @@ use std::path::Path;
 
 fn pd(d: &PairedDiff, dec: usize) -> String {
     format!(
-        "{} ± {} [{}, {}]{}",
+        "{} ± {} [{}, {}] p {}{}",
         fmt_num(d.mean, dec),
         fmt_num(d.sd, dec),
         fmt_num(d.ci95[0], dec),
         fmt_num(d.ci95[1], dec),
+        fmt_num(d.wilcoxon_p, 3),
         if d.tie { " tie" } else { "" }
     )
 }
@@ -76,7 +77,7 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         o,
         "Avg row of Table II, Opt. minus Even in percentage points (positive = optimal weights better), and the \
          per-subject paired MAE difference Opt − Even (deg | mm; negative = optimal better) as mean ± sd \
-         [95 % subject-bootstrap interval]; *tie* = the interval contains 0.\n"
+         [95 % subject-bootstrap interval] and the Wilcoxon signed-rank p; *tie* = the interval contains 0 (with 7 subjects the percentile bootstrap is on the narrow side: read p beside it).\n"
     );
     let _ = writeln!(
         o,
@@ -150,7 +151,7 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         o,
         "Per subject, Opt − Even MAE (deg | mm; negative = optimal better) with the paper-exact solver's \
          stopping points, with the same weights solved to the minimum, and their difference (the part due to \
-         where the solver stopped); mean ± sd [95 % subject-bootstrap interval] over the subjects.\n"
+         where the solver stopped); mean ± sd [95 % subject-bootstrap interval] and Wilcoxon p over the subjects.\n"
     );
     let _ =
         writeln!(o, "| quantity | at the stops (paper-exact) | at the minima (stays) | due to the stopping point |");

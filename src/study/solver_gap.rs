@@ -75,6 +75,11 @@ pub struct PairedDiff {
     pub sd: f64,
     pub ci95: [f64; 2],
     pub tie: bool,
+    /// Wilcoxon signed-rank test, two-sided (exact for small n), as in `study::statistics`:
+    /// with 7 subjects the percentile bootstrap is narrow (it ignores the t quantile), so
+    /// the report shows this beside the interval.
+    #[serde(default)]
+    pub wilcoxon_p: f64,
 }
 
 impl PairedDiff {
@@ -94,7 +99,7 @@ impl PairedDiff {
         } else {
             (ci, ci[0] <= 0.0 && ci[1] >= 0.0)
         };
-        PairedDiff { n, mean, sd, ci95, tie }
+        PairedDiff { n, mean, sd, ci95, tie, wilcoxon_p: super::statistics::wilcoxon_p(&v) }
     }
 }
 
