@@ -192,7 +192,7 @@ pub fn run(
         html::TableSection {
             id: "statistics",
             heading: "Does weight optimisation matter? Paired comparisons".into(),
-            text: "Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference whose interval contains 0 is a tie. Twin cohort (synthetic).".into(),
+            text: "Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference is resolved only when its interval excludes 0 and the Wilcoxon p is below 0.05 (with 7 subjects the percentile bootstrap is narrow); otherwise it is a tie. Twin cohort (synthetic).".into(),
             table: &stats,
             files: f_stats,
         },

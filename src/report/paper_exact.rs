@@ -77,7 +77,7 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         o,
         "Avg row of Table II, Opt. minus Even in percentage points (positive = optimal weights better), and the \
          per-subject paired MAE difference Opt − Even (deg | mm; negative = optimal better) as mean ± sd \
-         [95 % subject-bootstrap interval] and the Wilcoxon signed-rank p; *tie* = the interval contains 0 (with 7 subjects the percentile bootstrap is on the narrow side: read p beside it).\n"
+         [95 % subject-bootstrap interval] and the Wilcoxon signed-rank p; *tie* = the interval contains 0 or p ≥ 0.05 (with 7 subjects the percentile bootstrap is on the narrow side, so both must resolve a difference, as in the statistics).\n"
     );
     let _ = writeln!(
         o,

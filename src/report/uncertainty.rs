@@ -8,14 +8,17 @@ use super::published::Published;
 use super::tables::{Cell, Column, Table};
 use crate::study::summary::{Method, Metric, Summary};
 
-/// The reading of one comparison: "tie" when the 95 % interval contains 0.
+/// The reading of one comparison: "tie" when the 95 % interval contains 0 or the
+/// Wilcoxon test does not resolve it (`Comparison::resolved`).
 pub fn verdict(c: &crate::study::statistics::Comparison) -> String {
     let (a, b) = match c.comparison.split_once('-') {
         Some((a, b)) => (a, b),
         None => (c.comparison.as_str(), "other"),
     };
-    if !c.resolved() {
+    if c.ci95[0] <= 0.0 && c.ci95[1] >= 0.0 {
         "tie (CI contains 0)".into()
+    } else if !c.resolved() {
+        "tie (Wilcoxon p ≥ 0.05)".into()
     } else if c.ci95[1] < 0.0 {
         format!("{a} better")
     } else {

@@ -65,8 +65,8 @@ pub fn free_coordinate(kind: DigitKind, links: &[f64]) -> f64 {
 ///
 /// `ci95` is the subject-bootstrap percentile interval of the mean, the same method (and
 /// seeding: the study seed, a stream per named quantity) as every interval of
-/// `study::statistics`; `tie` is true when it contains 0 (the difference is not larger than
-/// its uncertainty).
+/// `study::statistics`; `tie` is true unless the difference is resolved by the rule of
+/// `statistics::resolved` (interval excludes 0 and Wilcoxon p < 0.05).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct PairedDiff {
     pub n: usize,
@@ -97,7 +97,7 @@ impl PairedDiff {
         let (ci95, tie) = if n < 2 || !(ci[0].is_finite() && ci[1].is_finite()) {
             ([mean, mean], true)
         } else {
-            (ci, ci[0] <= 0.0 && ci[1] >= 0.0)
+            (ci, !super::statistics::resolved(ci, super::statistics::wilcoxon_p(&v)))
         };
         PairedDiff { n, mean, sd, ci95, tie, wilcoxon_p: super::statistics::wilcoxon_p(&v) }
     }
@@ -469,17 +469,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn paired_diff_is_a_tie_only_when_its_interval_covers_zero() {
-        // mean 1, sd 0.08: every bootstrap mean lies within [0.9, 1.1]: not a tie.
-        let d = PairedDiff::of(7, 2000, "t", &[0.9, 1.0, 1.1, 1.0]);
-        assert!((d.mean - 1.0).abs() < 1e-12 && (d.sd - 0.08165).abs() < 1e-4, "{d:?}");
+    fn paired_diff_is_a_tie_unless_interval_and_rank_test_resolve_it() {
+        // mean 1, six positive differences: every bootstrap mean lies within [0.9, 1.1] and
+        // the exact Wilcoxon p is 2/64: not a tie.
+        let v = [0.9, 1.0, 1.1, 1.0, 0.95, 1.05];
+        let d = PairedDiff::of(7, 2000, "t", &v);
+        assert!((d.mean - 1.0).abs() < 1e-12 && (d.sd - 0.07071).abs() < 1e-4, "{d:?}");
         assert!(d.ci95[0] >= 0.9 && d.ci95[1] <= 1.1 && d.ci95[0] < d.ci95[1], "{d:?}");
-        assert!(!d.tie);
+        assert!((d.wilcoxon_p - 2.0 / 64.0).abs() < 1e-12 && !d.tie, "{d:?}");
         // The interval is that of study::statistics (same seed and stream, same bounds).
-        let same = crate::study::statistics::bootstrap_ci(7, "t", 4, 2000, |idx| {
-            idx.iter().map(|&i| [0.9, 1.0, 1.1, 1.0][i]).sum::<f64>() / idx.len() as f64
+        let same = crate::study::statistics::bootstrap_ci(7, "t", 6, 2000, |idx| {
+            idx.iter().map(|&i| v[i]).sum::<f64>() / idx.len() as f64
         });
         assert_eq!(d.ci95, same);
+        // Four positive differences: the interval excludes 0, but p = 2/16: a tie.
+        let four = PairedDiff::of(7, 2000, "t", &v[..4]);
+        assert!(four.ci95[0] > 0.0 && four.tie, "{four:?}");
         // Same mean, larger spread: a tie.
         let t = PairedDiff::of(7, 2000, "t", &[-1.0, 3.0, -0.5, 2.5]);
         assert!((t.mean - 1.0).abs() < 1e-12 && t.tie, "{t:?}");

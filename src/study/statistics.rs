@@ -66,10 +66,18 @@ pub struct Comparison {
 }
 
 impl Comparison {
-    /// Whether the 95 % interval excludes zero (otherwise the two methods tie).
+    /// Whether the difference is resolved: the 95 % interval excludes zero **and** the
+    /// Wilcoxon signed-rank test agrees (p < 0.05). Otherwise the two methods tie. Both
+    /// are asked because with a handful of subjects the percentile bootstrap is narrow (it
+    /// has no t quantile), while the exact rank test cannot go below p = 2/2ⁿ.
     pub fn resolved(&self) -> bool {
-        self.ci95[0] > 0.0 || self.ci95[1] < 0.0
+        resolved(self.ci95, self.wilcoxon_p)
     }
+}
+
+/// The rule of [`Comparison::resolved`] on an interval and a Wilcoxon p.
+pub fn resolved(ci95: [f64; 2], wilcoxon_p: f64) -> bool {
+    (ci95[0] > 0.0 || ci95[1] < 0.0) && wilcoxon_p < 0.05
 }
 
 /// A 95 % interval per metric: `{thumb_mcp_deg: [lo, hi], …}`.
@@ -478,7 +486,9 @@ mod tests {
         // Opt − Even: −1, −0.5, −1 → mean −5/6; all negative: sign p = 2/8, Wilcoxon p = 2/8.
         assert!(close(oe.mean_diff, -5.0 / 6.0, 1e-12));
         assert!(close(oe.sign_test_p, 0.25, 1e-15) && close(oe.wilcoxon_p, 0.25, 1e-15));
-        assert!(oe.ci95[0] >= -1.0 - 1e-12 && oe.ci95[1] <= -0.5 + 1e-12 && oe.resolved());
+        assert!(oe.ci95[0] >= -1.0 - 1e-12 && oe.ci95[1] <= -0.5 + 1e-12);
+        // The interval excludes 0, but three subjects cannot resolve a rank test: a tie.
+        assert!(!oe.resolved());
         let lo = c.iter().find(|x| x.comparison == "loso-opt" && x.metric == "index_tip_mm").unwrap();
         // LOSO − Opt: 0.5, 0.5, 0.2.
         assert!(close(lo.mean_diff, 0.4, 1e-12));
