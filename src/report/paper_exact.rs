@@ -33,7 +33,8 @@ fn opt_minus_even(s: &Summary, m: Metric) -> PairedDiff {
     let v: Vec<f64> =
         s.subjects.iter().map(|x| x.mae.get(Method::Optimal).get(m) - x.mae.get(Method::Even).get(m)).collect();
     let st = &s.settings;
-    PairedDiff::of(st.seed, st.bootstrap_resamples, &format!("paper-exact/opt-even/{}", m.key()), &v)
+    // The stream `statistics::compare` uses for opt-even: the interval equals statistics.md's.
+    PairedDiff::of(st.seed, st.bootstrap_resamples, &format!("opt-even/{}", m.key()), &v)
 }
 
 fn avg_pp(s: &Summary, m: Metric) -> f64 {
