@@ -11,7 +11,7 @@
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::{DigitModel, Sensors};
-use crate::plot::{palette, save_figure, Figure, Panel, Series};
+use crate::plot::{palette, save_figure, Figure, LegendEntry, Panel, Series};
 use serde::{Deserialize, Serialize};
 
 pub use crate::settings::SensitivitySettings;
@@ -114,19 +114,28 @@ pub fn analyse(
 }
 
 /// The six-panel figure (paper Fig. 4): per link, mean and max fingertip deviation
-/// against the perturbation; a panel title notes samples that did not close.
+/// against the perturbation, on one y-scale shared by every panel (so the panels compare
+/// at a glance); a panel title states the link's nominal length and notes samples that
+/// did not close.
 pub fn figure(s: &Sensitivity) -> Figure {
+    let top = s
+        .links
+        .iter()
+        .flat_map(|c| c.points.iter().flat_map(|p| [p.max_mm, p.mean_mm]))
+        .filter(|v| v.is_finite())
+        .fold(0.0_f64, f64::max);
+    let y_range = (top > 0.0).then_some((-0.03 * top, 1.05 * top));
     let panels = s
         .links
         .iter()
         .map(|c| {
             let not_closed: usize = c.points.iter().map(|p| p.not_closed).sum();
             let title = if not_closed > 0 {
-                format!("{} (nominal {:.1} mm; {not_closed} samples not closed)", c.link, c.nominal_mm)
+                format!("{}, nominal {:.1} mm ({not_closed} samples not closed)", c.link, c.nominal_mm)
             } else {
-                format!("{} (nominal {:.1} mm)", c.link, c.nominal_mm)
+                format!("{}, nominal {:.1} mm", c.link, c.nominal_mm)
             };
-            Panel::new(title, "Perturbation (%)", "Fingertip deviation (mm)")
+            let mut p = Panel::new(title, "Perturbation of the link (%)", "Fingertip deviation (mm)")
                 .with(
                     Series::line("max", c.points.iter().map(|p| (p.perturbation_pct, p.max_mm)).collect(), palette(1))
                         .style(crate::plot::LineStyle::LineAndMarkers),
@@ -138,10 +147,26 @@ pub fn figure(s: &Sensitivity) -> Figure {
                         palette(0),
                     )
                     .style(crate::plot::LineStyle::LineAndMarkers),
-                )
+                );
+            p.y_range = y_range;
+            p.legend = false;
+            p
         })
         .collect();
-    Figure::new(format!("Fingertip sensitivity to each virtual link ({}, {})", s.digit, s.device), panels, 3)
+    let mut fig = Figure::new(
+        format!("Fingertip sensitivity to each virtual link ({}, {}; one y-scale for all panels)", s.digit, s.device),
+        panels,
+        3,
+    );
+    for (label, color) in [("max over the motion", palette(1)), ("mean over the motion", palette(0))] {
+        fig.legend.push(LegendEntry {
+            label: label.into(),
+            color,
+            style: crate::plot::LineStyle::LineAndMarkers,
+            width: 2,
+        });
+    }
+    fig
 }
 
 /// The `[sensitivity]` table of a pipeline file (defaults when it has none); the whole

@@ -354,6 +354,104 @@ where
     Ok(())
 }
 
+/// Vertical pitch of a row of the figure-wide legend band \[px\].
+const LEGEND_ROW: u32 = 30;
+
+/// The width a legend entry takes in the legend band \[px\]: glyph, gap, label text
+/// (estimated at 9 px a character, so the layout needs no backend) and spacing.
+fn legend_entry_width(e: &LegendEntry) -> u32 {
+    theme::LEGEND_GLYPH as u32 + 8 + 9 * e.label.chars().count() as u32 + 28
+}
+
+/// The legend band's rows for a canvas `width` px wide: entries filled greedily, left to
+/// right, empty labels skipped.
+fn legend_rows(entries: &[LegendEntry], width: u32) -> Vec<Vec<&LegendEntry>> {
+    let room = width.saturating_sub(4 * theme::MARGIN).max(1);
+    let mut rows: Vec<Vec<&LegendEntry>> = Vec::new();
+    let mut used = 0;
+    for e in entries.iter().filter(|e| !e.label.is_empty()) {
+        let w = legend_entry_width(e);
+        match rows.last_mut() {
+            Some(row) if used + w <= room => {
+                row.push(e);
+                used += w;
+            }
+            _ => {
+                rows.push(vec![e]);
+                used = w;
+            }
+        }
+    }
+    rows
+}
+
+/// Height of the figure-wide legend band for `entries` on a canvas `width` px wide
+/// (0 without entries).
+fn legend_band_height(entries: &[LegendEntry], width: u32) -> u32 {
+    let rows = legend_rows(entries, width).len() as u32;
+    if rows == 0 {
+        0
+    } else {
+        rows * LEGEND_ROW + 12
+    }
+}
+
+/// Draw `entries` as a centred legend band at the top of `area` and return the area
+/// below it (all of `area` without entries).
+fn legend_band<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[LegendEntry],
+) -> std::result::Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let (w, _) = area.dim_in_pixel();
+    let h = legend_band_height(entries, w);
+    if h == 0 {
+        return Ok(area.clone());
+    }
+    let (band, body) = area.split_vertically(h);
+    let text = theme::legend().pos(plotters::style::text_anchor::Pos::new(
+        plotters::style::text_anchor::HPos::Left,
+        plotters::style::text_anchor::VPos::Center,
+    ));
+    for (r, row) in legend_rows(entries, w).iter().enumerate() {
+        let total: u32 = row.iter().map(|e| legend_entry_width(e)).sum();
+        let mut x = (w.saturating_sub(total) / 2) as i32;
+        let y = 6 + r as i32 * LEGEND_ROW as i32 + LEGEND_ROW as i32 / 2;
+        for e in row {
+            draw_glyph(&band, (x, y), e.color, e.style, e.width)?;
+            band.draw(&Text::new(e.label.clone(), (x + theme::LEGEND_GLYPH + 8, y), text.clone()))?;
+            x += legend_entry_width(e) as i32;
+        }
+    }
+    Ok(body)
+}
+
+/// Draw a legend glyph (a stroke in `style`, markers as a dot) starting at pixel `at` of
+/// `area`, [`theme::LEGEND_GLYPH`] px long.
+fn draw_glyph<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    at: (i32, i32),
+    color: RGBColor,
+    style: LineStyle,
+    width: u32,
+) -> DrawResult<DB> {
+    let (x, y) = at;
+    let l = theme::LEGEND_GLYPH;
+    let stroke = color.stroke_width(width.max(1));
+    let (dash, gap) = dash_pattern(style, width);
+    let r = marker_radius(width);
+    match style {
+        LineStyle::Solid => area.draw(&PathElement::new(vec![(x, y), (x + l, y)], stroke)),
+        LineStyle::Dashed | LineStyle::Dotted => {
+            area.draw(&plotters::element::DashedPathElement::new(vec![(x, y), (x + l, y)], dash, gap, stroke))
+        }
+        LineStyle::MarkersOnly => area.draw(&Circle::new((x + l / 2, y), r, color.filled())),
+        LineStyle::LineAndMarkers => {
+            area.draw(&PathElement::new(vec![(x, y), (x + l, y)], stroke))?;
+            area.draw(&Circle::new((x + l / 2, y), r, color.filled()))
+        }
+    }
+}
+
 /// Dash and gap lengths in pixels for a stroke of `width`.
 fn dash_pattern(style: LineStyle, width: u32) -> (i32, i32) {
     let w = width.max(1) as i32;

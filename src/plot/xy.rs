@@ -2,10 +2,11 @@
 
 use super::axis::{auto_span, extent, valid_span, Rect, Span, TickFormat};
 use super::{
-    chart_builder, check_size, dash_pattern, legend_box, legend_entry, marker_radius, mesh_look, theme, title_band,
-    Corner, DrawResult, LineStyle, Render,
+    chart_builder, check_size, dash_pattern, legend_band, legend_band_height, legend_box, legend_entry, marker_radius,
+    mesh_look, theme, title_band, Corner, DrawResult, LegendEntry, LineStyle, Render,
 };
 use crate::error::{Error, Result};
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -71,6 +72,9 @@ pub struct Panel {
     /// Draw a legend box with one entry per labelled series.
     pub legend: bool,
     pub legend_at: Corner,
+    /// Ticks at these x positions with these labels (e.g. category names at 1, 2, …);
+    /// empty for numeric ticks placed automatically.
+    pub x_ticks: Vec<(f64, String)>,
 }
 
 impl Panel {
@@ -127,14 +131,23 @@ impl Panel {
         if !self.title.is_empty() {
             builder.caption(&self.title, theme::caption());
         }
-        let mut chart = builder.build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
+        let ticks: Vec<f64> = self.x_ticks.iter().map(|t| t.0).filter(|t| *t >= xr.0 && *t <= xr.1).collect();
+        let x_axis = XAxis { linear: (xr.0..xr.1).into(), ticks: (!self.x_ticks.is_empty()).then_some(ticks) };
+        let mut chart = builder.build_cartesian_2d(x_axis, yr.0..yr.1)?;
         let (xf, yf) = (TickFormat::new(xr, X_TICKS), TickFormat::new(yr, Y_TICKS));
+        let x_label = |v: &f64| {
+            if self.x_ticks.is_empty() {
+                return xf.format(*v);
+            }
+            let near = |t: &&(f64, String)| (t.0 - v).abs() <= 1e-9 * (xr.1 - xr.0);
+            self.x_ticks.iter().find(near).map(|t| t.1.clone()).unwrap_or_default()
+        };
         mesh_look(
             chart
                 .configure_mesh()
-                .x_labels(X_TICKS)
+                .x_labels(if self.x_ticks.is_empty() { X_TICKS } else { self.x_ticks.len() })
                 .y_labels(Y_TICKS)
-                .x_label_formatter(&|v| xf.format(*v))
+                .x_label_formatter(&x_label)
                 .y_label_formatter(&|v| yf.format(*v))
                 .x_desc(self.x_label.as_str())
                 .y_desc(self.y_label.as_str()),
@@ -156,7 +169,35 @@ impl Panel {
     }
 }
 
-type XyChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+/// A panel's x axis: linear over its range, with plotters' ticks or the given ones.
+#[derive(Clone)]
+struct XAxis {
+    linear: RangedCoordf64,
+    /// Tick positions when given ([`Panel::x_ticks`]).
+    ticks: Option<Vec<f64>>,
+}
+
+impl Ranged for XAxis {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.linear.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        match &self.ticks {
+            Some(t) => t.clone(),
+            None => self.linear.key_points(hint),
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.linear.range()
+    }
+}
+
+type XyChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<XAxis, RangedCoordf64>>;
 
 /// Stroke one series: its finite runs clipped to the plotting area, in its style.
 fn draw_series<DB: DrawingBackend>(chart: &mut XyChart<'_, DB>, s: &Series, clip: &Rect) -> DrawResult<DB> {
@@ -195,8 +236,12 @@ pub struct Figure {
     pub panels: Vec<Panel>,
     /// Panels per row (0 is taken as 1).
     pub columns: usize,
-    /// Size of one panel \[px\]; the canvas is `columns × rows` panels plus the title band.
+    /// Size of one panel \[px\]; the canvas is `columns × rows` panels plus the title band
+    /// and the legend band.
     pub panel_size: (u32, u32),
+    /// One legend for the whole figure, in a band under the title, clear of the data
+    /// (for panels that all show the same series; set their own `legend` to false).
+    pub legend: Vec<LegendEntry>,
 }
 
 impl Figure {
@@ -205,7 +250,7 @@ impl Figure {
 
     /// A figure of `panels` laid out in `columns`, panels of [`Figure::PANEL_SIZE`].
     pub fn new(title: impl Into<String>, panels: Vec<Panel>, columns: usize) -> Self {
-        Figure { title: title.into(), panels, columns, panel_size: Self::PANEL_SIZE }
+        Figure { title: title.into(), panels, columns, panel_size: Self::PANEL_SIZE, legend: Vec::new() }
     }
 
     fn grid(&self) -> (usize, usize) {
@@ -228,12 +273,13 @@ impl Render for Figure {
     fn canvas_size(&self) -> (u32, u32) {
         let (rows, cols) = self.grid();
         let title = if self.title.is_empty() { 0 } else { theme::TITLE_HEIGHT };
-        (cols as u32 * self.panel_size.0, rows as u32 * self.panel_size.1 + title)
+        let width = cols as u32 * self.panel_size.0;
+        (width, rows as u32 * self.panel_size.1 + title + legend_band_height(&self.legend, width))
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
-        let body = title_band(root, &self.title)?;
+        let body = legend_band(&title_band(root, &self.title)?, &self.legend)?;
         let (rows, cols) = self.grid();
         for (panel, area) in self.panels.iter().zip(body.split_evenly((rows, cols))) {
             panel.draw_on(&area)?;

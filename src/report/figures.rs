@@ -3,11 +3,11 @@
 //! then written as SVG + PNG under `reports/figures/` by [`write_all`]:
 //!
 //! - `fig2_linkage_index`, `fig2_linkage_thumb`: the linkage at a pose [Fig. 2];
-//! - `fig4_sensitivity`: six panels of fingertip deviation vs link perturbation [Fig. 4];
-//! - `fig6_weights`: per-subject optimal weights and their mean (dashed black) [Fig. 6];
+//! - `fig4_sensitivity`: six panels of fingertip deviation vs link perturbation, one y-scale [Fig. 4];
+//! - `fig6_weights`: per-subject optimal weights (points per named cost term) and their mean [Fig. 6];
 //! - `fig7_mae_average`: cohort-mean joint (deg) and fingertip (mm) MAE per method [Fig. 7];
 //! - `fig8_mae_subjects`: per-subject MAE, one chart per joint and tip [Fig. 8];
-//! - `fig9_trajectories`: one subject's trajectories, mocap vs the three models [Fig. 9];
+//! - `fig9_trajectories`: one subject's trajectories, mocap vs the four methods [Fig. 9];
 //! - `fig10_pinch`: the virtual hand in a pinch, mocap / uncalibrated / calibrated [Fig. 10];
 //! - beyond the paper: `convergence` (best weight-search score vs draws) and
 //!   `loso_vs_insample` (cohort MAE change, Even / Opt. / LOSO).
@@ -94,29 +94,71 @@ pub fn sensitivity(s: &Sensitivity) -> Figure {
     crate::sensitivity::figure(s)
 }
 
-/// [Fig. 6] Optimal weights per subject (x = weight index, y = weight), mean dashed black.
+/// The reader's name of a cost term of [`crate::calibrate::problem::term_names`]: the compared
+/// quantity and the phase, e.g. `phi1 theta1` → "θ1 flat", `phi2 delta2p` → "δ2′ MCP"
+/// (phase φ1 = flat hand, φ2 = MCP flexion).
+pub fn term_label(name: &str) -> String {
+    let (phase, q) = name.split_once(' ').unwrap_or(("", name));
+    let phase = match phase {
+        "phi1" => "flat",
+        "phi2" => "MCP",
+        other => other,
+    };
+    let q = q.replace("theta", "θ").replace("delta", "δ").replace('p', "′");
+    format!("{q} {phase}").trim().to_string()
+}
+
+/// [Fig. 6] Optimal weights per subject and their mean, one category per named cost
+/// term: subjects as points (side by side within a term, no joining lines), the mean as
+/// a black bar across the term.
 pub fn weights(s: &Summary) -> Figure {
+    use crate::model::DigitKind;
     let panels = s
         .weights
         .iter()
         .into_iter()
         .map(|(digit, w)| {
             let k = w.mean.len();
+            let kind = if digit == "thumb" { DigitKind::Thumb } else { DigitKind::Finger };
+            let names = crate::calibrate::problem::term_names(kind);
             let mut p = Panel::new(
                 format!("{} weights ({} subjects)", capital(digit), w.per_subject.len()),
-                "Weight index k (w_k)",
+                "Cost term (flat = phase φ1, flat hand; MCP = phase φ2, MCP flexion)",
                 "Weight w_k (-)",
             );
+            let n = w.per_subject.len().max(1) as f64;
+            let dodge = |i: usize| if n > 1.0 { 0.6 * (i as f64 / (n - 1.0) - 0.5) } else { 0.0 };
             for (i, (row, subj)) in w.per_subject.iter().zip(&s.subjects).enumerate() {
-                p = p
-                    .with(Series::line(subj.id.clone(), indexed(row), palette(i % 7)).style(LineStyle::LineAndMarkers));
+                let pts = row.iter().enumerate().map(|(c, &y)| ((c + 1) as f64 + dodge(i), y)).collect();
+                p = p.with(Series::line(subj.id.clone(), pts, palette(i % 7)).markers().width(3));
             }
-            p = p.with(Series::line("mean", indexed(&w.mean), MOCAP).dashed().width(4));
+            let mut bars = Vec::with_capacity(3 * k);
+            for (c, &m) in w.mean.iter().enumerate() {
+                let x = (c + 1) as f64;
+                bars.extend([(x - 0.4, m), (x + 0.4, m), (f64::NAN, f64::NAN)]);
+            }
+            p = p.with(Series::line("mean", bars, MOCAP).width(4));
             p.x_range = Some((0.5, k as f64 + 0.5));
+            p.legend = false;
+            p.x_ticks = (0..k)
+                .map(|c| ((c + 1) as f64, names.get(c).map_or_else(|| format!("w{}", c + 1), |t| term_label(t))))
+                .collect();
             p
         })
         .collect();
-    Figure::new("Subject-specific optimal weights and their mean", panels, 2)
+    let mut fig = Figure::new("Subject-specific optimal weights and their mean", panels, 2);
+    fig.panel_size = (900, 600);
+    let n = s.weights.iter().into_iter().map(|(_, w)| w.per_subject.len()).max().unwrap_or(0);
+    for (i, subj) in s.subjects.iter().take(n).enumerate() {
+        fig.legend.push(LegendEntry {
+            label: subj.id.clone(),
+            color: palette(i % 7),
+            style: LineStyle::MarkersOnly,
+            width: 3,
+        });
+    }
+    fig.legend.push(LegendEntry { label: "mean".into(), color: MOCAP, style: LineStyle::Solid, width: 4 });
+    fig
 }
 
 fn indexed(v: &[f64]) -> Vec<(f64, f64)> {
@@ -200,35 +242,98 @@ pub fn mae_subjects(s: &Summary) -> ChartGrid {
     ChartGrid { name: "per-subject MAE".into(), charts, columns: 3 }
 }
 
+/// How Fig. 9 draws each method: stroke, width; drawn in this order, so the wide solid
+/// Opt. lies under the thinner dashed Even and dotted Adaptive and all three stay
+/// visible where they coincide.
+const TRACE_STYLE: [(Method, LineStyle, u32); 4] = [
+    (Method::Uncalibrated, LineStyle::Dashed, 2),
+    (Method::Optimal, LineStyle::Solid, 5),
+    (Method::Even, LineStyle::Dashed, 2),
+    (Method::Adaptive, LineStyle::Dotted, 3),
+];
+
+/// `(t, v)` points with a NaN point wherever consecutive frame times are more than 1.5
+/// frame intervals (the median) apart, so the line breaks at dropped frames (mocap
+/// gaps) instead of bridging them; NaN values break it too.
+pub fn points_with_gaps(time_s: &[f64], v: &[f64]) -> Vec<(f64, f64)> {
+    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).filter(|d| d.is_finite() && *d > 0.0).collect();
+    steps.sort_by(f64::total_cmp);
+    let limit = steps.get(steps.len() / 2).map_or(f64::INFINITY, |m| 1.5 * m);
+    let mut out = Vec::with_capacity(v.len() + 8);
+    for (k, (&t, &y)) in time_s.iter().zip(v).enumerate() {
+        if k > 0 && t - time_s[k - 1] > limit {
+            out.push((f64::NAN, f64::NAN));
+        }
+        out.push((t, y));
+    }
+    out
+}
+
+/// The frames at which a trace is drawn, in trace order.
+fn picked(time_s: &[f64], v: &[f64], frames: &[usize]) -> Vec<(f64, f64)> {
+    frames.iter().filter_map(|&k| Some((*time_s.get(k)?, *v.get(k)?))).collect()
+}
+
 /// [Fig. 9] One subject's trajectories: a panel per task and evaluated joint, mocap
-/// (black) against the uncalibrated, even- and optimal-weight estimates.
+/// (black) against the uncalibrated, Even, Opt. and adaptive estimates (the adaptive one
+/// when the summary holds it); dropped frames break the lines; frames whose linkage did
+/// not close (clamped estimates) carry a marker in the method's colour; one legend for
+/// the figure, above the panels.
 pub fn trajectories(s: &Summary) -> Figure {
     let mut panels = Vec::new();
+    let mut shown: Vec<(Method, bool)> = Vec::new();
+    let note = |shown: &mut Vec<(Method, bool)>, m: Method, clamped: bool| match shown.iter_mut().find(|x| x.0 == m) {
+        Some(x) => x.1 |= clamped,
+        None => shown.push((m, clamped)),
+    };
     for t in &s.trajectories.tasks {
         for j in &t.joints {
-            let pts = |v: &[f64]| t.time_s.iter().zip(v).map(|(&x, &y)| (x, y)).collect::<Vec<_>>();
             let digit = t.task.digit();
             let mut p = Panel::new(
                 format!("{} {}, trial {}", capital(digit), j.joint.to_uppercase(), t.trial),
                 "Time (s)",
                 format!("{} angle (deg)", j.joint.to_uppercase()),
             )
-            .with(Series::line("mocap", pts(&j.mocap_deg), MOCAP).width(3))
-            .with(
-                Series::line(
-                    Method::Uncalibrated.label(),
-                    pts(&j.uncalibrated_deg),
-                    method_color(Method::Uncalibrated),
-                )
-                .dashed(),
-            )
-            .with(Series::line(Method::Even.label(), pts(&j.even_deg), method_color(Method::Even)).dotted().width(3))
-            .with(Series::line(Method::Optimal.label(), pts(&j.optimal_deg), method_color(Method::Optimal)).width(2));
-            p.legend_at = Corner::UpperLeft;
+            .with(Series::line("mocap", points_with_gaps(&t.time_s, &j.mocap_deg), MOCAP).width(2));
+            for (m, style, width) in TRACE_STYLE {
+                let v: &[f64] = match m {
+                    Method::Uncalibrated => &j.uncalibrated_deg,
+                    Method::Even => &j.even_deg,
+                    Method::Optimal => &j.optimal_deg,
+                    _ => &j.adaptive_deg,
+                };
+                if v.is_empty() {
+                    continue;
+                }
+                let clamped = t.frames_not_closed.get(m.key()).map_or(&[][..], |f| f.as_slice());
+                note(&mut shown, m, !clamped.is_empty());
+                p = p.with(
+                    Series::line(m.label(), points_with_gaps(&t.time_s, v), method_color(m)).style(style).width(width),
+                );
+                if !clamped.is_empty() {
+                    p = p.with(Series::line("", picked(&t.time_s, v, clamped), method_color(m)).markers().width(1));
+                }
+            }
+            p.legend = false;
             panels.push(p);
         }
     }
-    Figure::new(format!("Tracking of subject {}: mocap vs estimates", s.trajectories.subject), panels, 2)
+    let mut fig = Figure::new(format!("Tracking of subject {}: mocap vs estimates", s.trajectories.subject), panels, 2);
+    fig.legend.push(LegendEntry { label: "mocap".into(), color: MOCAP, style: LineStyle::Solid, width: 2 });
+    for (m, style, width) in TRACE_STYLE {
+        if shown.iter().any(|x| x.0 == m) {
+            fig.legend.push(LegendEntry { label: m.label().into(), color: method_color(m), style, width });
+        }
+    }
+    for (m, _) in shown.iter().filter(|x| x.1) {
+        fig.legend.push(LegendEntry {
+            label: format!("{}: linkage not closed (clamped)", m.label()),
+            color: method_color(*m),
+            style: LineStyle::MarkersOnly,
+            width: 1,
+        });
+    }
+    fig
 }
 
 /// [Fig. 10] The virtual hand in a pinch, in the hand frame's XY plane: mocap black,
@@ -370,7 +475,7 @@ pub fn write_all(
             "fig4_sensitivity",
             "Fig. 4",
             format!(
-                "Fingertip deviation (mean and max over an MCP 0–{:.0}°, PIP 0–{:.0}° motion, mm) when one virtual link of the {} model is perturbed by the given percentage.",
+                "Fingertip deviation (mean and max over an MCP 0–{:.0}°, PIP 0–{:.0}° motion, mm) when one virtual link of the {} model is perturbed by the given percentage of its nominal length (in each panel title); all panels share one y-scale, so the panels compare directly.",
                 sens.settings.mcp_end_deg, sens.settings.pip_end_deg, sens.digit
             ),
             save_figure(&sensitivity(sens), &stem("fig4_sensitivity"))?,
@@ -379,7 +484,7 @@ pub fn write_all(
     push(
         "fig6_weights",
         "Fig. 6",
-        "Each subject's optimal weights (the best of the random draws) for thumb (w1…w8) and index (w1…w6); the dashed black line is their mean, the weights used for validation.".into(),
+        "Each subject's optimal weights (the best of the random draws), one point per subject and cost term (θ = joint angle, δ = redundant sensor; flat = phase φ1, flat hand; MCP = phase φ2, MCP flexion), thumb w1…w8 and index w1…w6; the black bar is their mean, the weights used for validation.".into(),
         save_figure(&weights(s), &stem("fig6_weights"))?,
     );
     push(
@@ -399,7 +504,7 @@ pub fn write_all(
         "fig9_trajectories",
         "Fig. 9",
         format!(
-            "Subject {}: motion-capture joint angles (black) against the uncalibrated, even-weight and optimal-weight estimates, one repetition per task.",
+            "Subject {}: motion-capture joint angles (black) against the uncalibrated, even-weight, optimal-weight and adaptive estimates, one repetition per task. Lines break where frames were dropped (mocap gaps); dots mark frames whose linkage did not close, where the model clamps the estimate.",
             s.trajectories.subject
         ),
         save_figure(&trajectories(s), &stem("fig9_trajectories"))?,

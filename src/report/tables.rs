@@ -361,53 +361,58 @@ fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> Table {
     }
 }
 
-/// Table II beside the paper's published Table II: per entry "ours" and "paper"
-/// columns; subjects matched by id (a subject the paper lacks gets "—").
+/// Table II beside the paper's published entries, long enough to read: per subject (and
+/// the Avg footer) four rows, method (Even, Opt.) × source (ours, paper), with the hand
+/// size and the six percent changes as columns (11 columns instead of one per method,
+/// quantity and source); subjects matched by id (a subject the paper lacks gets "—").
 pub fn table2_vs_paper(s: &Summary, p: &Published) -> Table {
-    let mut columns = vec![Column::text("Sub", "subject")];
-    for (g, k) in [("Length (cm)", "hand_length_cm"), ("Width (cm)", "hand_width_cm")] {
-        columns.push(Column { group: g.into(), ..Column::num("ours", &format!("{k}_ours"), 1) });
-        columns.push(Column { group: g.into(), ..Column::num("paper", &format!("{k}_paper"), 1) });
-    }
+    let mut columns =
+        vec![Column::text("Sub", "subject"), Column::text("Method", "method"), Column::text("Source", "source")];
+    columns.push(Column::num("Length (cm)", "hand_length_cm", 1));
+    columns.push(Column::num("Width (cm)", "hand_width_cm", 1));
     for m in Metric::ALL {
-        for meth in [Method::Even, Method::Optimal] {
-            let g = format!("{} {} (%)", m.label(), meth.label());
-            let k = format!("{}_{}_pct", m.key().rsplit_once('_').map_or(m.key(), |x| x.0), meth.key());
-            columns.push(Column::pct(&g, "ours", &format!("{k}_ours")));
-            columns.push(Column::pct(&g, "paper", &format!("{k}_paper")));
-        }
+        let label = m.label();
+        let (digit, quantity) = label.split_once(' ').unwrap_or(("", label.as_str()));
+        let key = format!("{}_pct", m.key().rsplit_once('_').map_or(m.key(), |x| x.0));
+        columns.push(Column::pct(&format!("{digit} (%)"), quantity, &key));
     }
-    let row = |label: &str,
-               ours: (f64, f64, &crate::study::summary::PctByMethod),
-               paper: Option<&super::published::PublishedRow>|
-     -> Vec<Cell> {
+    let rows = |label: &str,
+                ours: (f64, f64, &crate::study::summary::PctByMethod),
+                paper: Option<&super::published::PublishedRow>|
+     -> Vec<Vec<Cell>> {
         let nan = f64::NAN;
-        let mut r: Vec<Cell> = vec![label.into()];
-        r.push(ours.0.into());
-        r.push(paper.map_or(nan, |x| x.hand_length_cm).into());
-        r.push(ours.1.into());
-        r.push(paper.map_or(nan, |x| x.hand_width_cm).into());
-        for m in Metric::ALL {
-            r.push(ours.2.even.get(m).into());
-            r.push(paper.map_or(nan, |x| x.even.get(m)).into());
-            r.push(ours.2.optimal.get(m).into());
-            r.push(paper.map_or(nan, |x| x.optimal.get(m)).into());
+        let mut out = Vec::new();
+        for meth in [Method::Even, Method::Optimal] {
+            let mut r: Vec<Cell> = vec![label.into(), meth.label().into(), "ours".into(), ours.0.into(), ours.1.into()];
+            let pct = if meth == Method::Even { &ours.2.even } else { &ours.2.optimal };
+            r.extend(Metric::ALL.iter().map(|&m| Cell::from(pct.get(m))));
+            out.push(r);
+            let mut r: Vec<Cell> = vec![label.into(), meth.label().into(), "paper".into()];
+            r.push(paper.map_or(nan, |x| x.hand_length_cm).into());
+            r.push(paper.map_or(nan, |x| x.hand_width_cm).into());
+            r.extend(Metric::ALL.iter().map(|&m| {
+                Cell::from(paper.map_or(nan, |x| if meth == Method::Even { x.even.get(m) } else { x.optimal.get(m) }))
+            }));
+            out.push(r);
         }
-        r
+        out
     };
     Table {
-        title: format!("Table II, ours beside the paper's ({})", p.source),
+        title: format!(
+            "Table II, ours beside the paper's ({}): MAE change relative to the uncalibrated model (%)",
+            p.source
+        ),
         columns,
         rows: s
             .subjects
             .iter()
-            .map(|x| row(&x.id, (x.hand_length_cm, x.hand_width_cm, &x.pct_change), p.row(&x.id)))
+            .flat_map(|x| rows(&x.id, (x.hand_length_cm, x.hand_width_cm, &x.pct_change), p.row(&x.id)))
             .collect(),
-        footer: vec![row(
+        footer: rows(
             "Avg",
             (s.cohort.hand_length_cm, s.cohort.hand_width_cm, &s.cohort.pct_change),
             Some(&p.table2.avg),
-        )],
+        ),
     }
 }
 

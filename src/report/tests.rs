@@ -125,7 +125,8 @@ pub(crate) fn synthetic_parts() -> StudyParts {
             scoring: synthetic_scoring(i),
         })
         .collect();
-    let time_s: Vec<f64> = (0..480).map(|f| f as f64 / 120.0).collect();
+    // 480 frames at 120 Hz with 30 frames dropped after frame 199 (a mocap gap).
+    let time_s: Vec<f64> = (0..480).map(|f| (f + if f >= 200 { 30 } else { 0 }) as f64 / 120.0).collect();
     let trace = |joint: &str, amp: f64| {
         let mocap: Vec<f64> = time_s.iter().map(|t| amp * (std::f64::consts::PI * t / 4.0).sin().powi(2)).collect();
         JointTrace {
@@ -133,6 +134,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
             uncalibrated_deg: mocap.iter().map(|v| 1.2 * v + 3.0).collect(),
             even_deg: mocap.iter().map(|v| 1.1 * v).collect(),
             optimal_deg: mocap.iter().map(|v| 1.02 * v).collect(),
+            adaptive_deg: mocap.iter().map(|v| 1.01 * v).collect(),
             mocap_deg: mocap,
         }
     };
@@ -145,6 +147,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
                 repetition: 1,
                 time_s: time_s.clone(),
                 joints: vec![trace("mcp", 47.0), trace("ip", 65.0)],
+                frames_not_closed: BTreeMap::new(),
             },
             TaskTrajectory {
                 task: Task::IndexMcpPip,
@@ -152,6 +155,8 @@ pub(crate) fn synthetic_parts() -> StudyParts {
                 repetition: 1,
                 time_s: time_s.clone(),
                 joints: vec![trace("mcp", 60.0), trace("pip", 75.0)],
+                // The uncalibrated linkage opens at the peak (frames 300–339).
+                frames_not_closed: BTreeMap::from([("uncalibrated".to_string(), (300..340).collect())]),
             },
         ],
     };
@@ -417,12 +422,15 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
 
     // Beside the paper: our entry and the paper's published one in the same row.
     let vs = std::fs::read_to_string(out.join("table2_vs_paper.md")).unwrap();
-    let s1 = vs.lines().find(|l| l.starts_with("| S1 |")).unwrap();
-    assert!(
-        s1.contains("| -74.7 |")
-            && s1.contains(&format!("| {} |", tables::fmt_num(s.subjects[0].pct_change.even.thumb_mcp_deg, 1)))
-    );
-    assert!(vs.lines().find(|l| l.starts_with("| **Avg**")).unwrap().contains("**17.6**"));
+    let row = |sub: &str, method: &str, source: &str| {
+        let head = format!("| {sub} | {method} | {source} |");
+        vs.lines().find(|l| l.starts_with(&head)).unwrap_or_else(|| panic!("no row {head}")).to_string()
+    };
+    assert!(row("S1", "Even", "paper").contains("| -74.7 |"));
+    let ours = tables::fmt_num(s.subjects[0].pct_change.even.thumb_mcp_deg, 1);
+    assert!(row("S1", "Even", "ours").contains(&format!("| 17.0 | 8.0 | {ours} |")));
+    assert!(row("**Avg**", "**Even**", "**paper**").contains("**17.6**"));
+    assert_eq!(vs.lines().filter(|l| l.starts_with("| S")).count(), 1 + 3 * 4);
     let claims = std::fs::read_to_string(out.join("paper_claims.md")).unwrap();
     assert!(claims.contains("71.5") && claims.contains(&tables::fmt_num(s.cohort.pct_change.optimal.index_tip_mm, 1)));
 
@@ -440,8 +448,8 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
     let expect: &[(&str, &[&str])] = &[
         ("fig2_linkage_index", &["Index linkage", "MCP 40°", "virtual links"]),
         ("fig2_linkage_thumb", &["Thumb linkage", "CMC 70°", "A3"]),
-        ("fig4_sensitivity", &["Fingertip sensitivity", "Perturbation (%)", "mean", "max"]),
-        ("fig6_weights", &["Thumb weights", "Index weights", "Weight index k", "S1", "S3", "mean"]),
+        ("fig4_sensitivity", &["Fingertip sensitivity", "one y-scale", "x1, nominal", "Perturbation of the link (%)", "mean", "max"]),
+        ("fig6_weights", &["Thumb weights", "Index weights", "Cost term", "θ1 flat", "δ2′ MCP", "δ1 MCP", "S1", "S3", "mean"]),
         (
             "fig7_mae_average",
             &[
@@ -459,7 +467,18 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
         ("fig8_mae_subjects", &["Thumb MCP MAE per subject", "Index Tip MAE per subject", "S2", "Opt."]),
         (
             "fig9_trajectories",
-            &["subject S3", "Time (s)", "IP angle (deg)", "PIP angle (deg)", "mocap", "Uncalibrated"],
+            &[
+                "subject S3",
+                "Time (s)",
+                "IP angle (deg)",
+                "PIP angle (deg)",
+                "mocap",
+                "Uncalibrated",
+                "Even",
+                "Opt.",
+                "Adaptive",
+                "Uncalibrated: linkage not closed (clamped)",
+            ],
         ),
         ("fig10_pinch", &["pinch, subject S3", "mocap", "uncalibrated", "calibrated (optimal weights)", "index tip"]),
         ("convergence", &["Thumb weight search", "Weight draws", "Best score so far"]),
@@ -583,4 +602,219 @@ fn statistics_are_in_the_summary_and_recomputed_on_load() {
     std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
     let msg = Summary::load(&p).unwrap_err().to_string();
     assert!(msg.contains("table2_avg_ci95.optimal.index_tip_mm"), "{msg}");
+}
+
+/// Fig. 9 (issue 14): dropped frames break every trace, clamped frames are marked and
+/// named in the legend, all four methods are drawn (Opt. under Even and Adaptive, in
+/// different strokes) and the legend sits in a band of its own, off the panels.
+#[test]
+fn fig9_breaks_at_gaps_marks_clamped_frames_and_keeps_the_legend_off_the_data() {
+    let s = synthetic();
+    let fig = figures::trajectories(&s);
+    assert_eq!(fig.panels.len(), 4);
+    assert!(fig.panels.iter().all(|p| !p.legend), "a legend box inside a panel covers data");
+    let labels: Vec<&str> = fig.legend.iter().map(|e| e.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        ["mocap", "Uncalibrated", "Opt.", "Even", "Adaptive", "Uncalibrated: linkage not closed (clamped)"]
+    );
+    for p in &fig.panels {
+        let traces: Vec<_> = p.series.iter().filter(|x| !x.label.is_empty()).collect();
+        assert_eq!(traces.len(), 5, "{}", p.title);
+        for t in &traces {
+            // 480 samples and one break, after the 200th (t = 199/120 s, next 230/120 s).
+            assert_eq!(t.points.len(), 481, "{} {}", p.title, t.label);
+            let breaks: Vec<usize> = (0..t.points.len()).filter(|&k| t.points[k].0.is_nan()).collect();
+            assert_eq!(breaks, [200], "{} {}", p.title, t.label);
+            assert!(t.points[199].0 < t.points[201].0);
+        }
+        let at = |l: &str| p.series.iter().position(|x| x.label == l).unwrap();
+        assert!(at("Opt.") < at("Even") && at("Opt.") < at("Adaptive"), "Opt. must be drawn under Even");
+        let (opt, even) = (&p.series[at("Opt.")], &p.series[at("Even")]);
+        assert!(opt.width > even.width && opt.style != even.style);
+    }
+    // The index task has 40 clamped uncalibrated frames: one unlabelled marker series
+    // per joint panel at exactly those frames; the thumb panels have none.
+    let task = &s.trajectories.tasks[1];
+    for p in &fig.panels[2..] {
+        let marks: Vec<_> = p.series.iter().filter(|x| x.label.is_empty()).collect();
+        assert_eq!(marks.len(), 1, "{}", p.title);
+        assert_eq!(marks[0].style, crate::plot::LineStyle::MarkersOnly);
+        assert_eq!(marks[0].points.len(), 40);
+        assert_eq!(marks[0].points[0].0, task.time_s[300]);
+        assert_eq!(marks[0].color, figures::method_color(Method::Uncalibrated));
+    }
+    assert!(fig.panels[..2].iter().all(|p| p.series.iter().all(|x| !x.label.is_empty())));
+
+    // The SVG: each trace is two polylines (one per side of the gap), not one.
+    let dir = tempfile::tempdir().unwrap();
+    let files = crate::plot::save_figure(&fig, &dir.path().join("fig9")).unwrap();
+    let svg = std::fs::read_to_string(&files[0]).unwrap();
+    let opt = format!("stroke=\"#{:02X}{:02X}{:02X}\"", 0, 158, 115);
+    let polylines = svg.lines().filter(|l| l.contains("<polyline") && l.contains(&opt)).count();
+    // Two per panel, plus the legend glyph.
+    assert_eq!(polylines, 2 * fig.panels.len() + 1, "Opt. polylines in the SVG");
+}
+
+/// `points_with_gaps` breaks only where frames are missing, whatever the frame rate.
+#[test]
+fn points_with_gaps_breaks_at_dropped_frames_only() {
+    let t: Vec<f64> = [0.0, 0.01, 0.02, 0.03, 0.10, 0.11, 0.12].to_vec();
+    let v = vec![1.0; t.len()];
+    let p = figures::points_with_gaps(&t, &v);
+    assert_eq!(p.len(), 8);
+    assert!(p[4].0.is_nan() && p[5] == (0.10, 1.0));
+    assert_eq!(figures::points_with_gaps(&t[..4], &v[..4]).len(), 4);
+    assert!(figures::points_with_gaps(&[], &[]).is_empty());
+    assert_eq!(figures::points_with_gaps(&[1.0], &[2.0]), [(1.0, 2.0)]);
+}
+
+/// Fig. 6 (issue 14): a category per named cost term, subjects as points (no line joins
+/// two categories), the mean as a bar within each category; the legend off the panels.
+#[test]
+fn fig6_draws_named_terms_as_categories_without_joining_lines() {
+    let s = synthetic();
+    let fig = figures::weights(&s);
+    let names: Vec<Vec<&str>> =
+        fig.panels.iter().map(|p| p.x_ticks.iter().map(|t| t.1.as_str()).collect()).collect();
+    assert_eq!(names[0], ["θ1 flat", "θ2 flat", "θ3 flat", "δ1 flat", "δ2′ flat", "θ3 MCP", "δ1 MCP", "δ2′ MCP"]);
+    assert_eq!(names[1], ["θ1 flat", "θ2 flat", "δ1 flat", "δ2 flat", "θ2 MCP", "δ1 MCP"]);
+    for p in &fig.panels {
+        assert!(!p.legend);
+        for x in &p.series {
+            if x.style == crate::plot::LineStyle::MarkersOnly {
+                continue;
+            }
+            // A drawn line never spans from one category to the next.
+            for w in x.points.windows(2).filter(|w| w[0].0.is_finite() && w[1].0.is_finite()) {
+                assert!((w[1].0 - w[0].0).abs() < 1.0, "{}: {} joins {:?}", p.title, x.label, w);
+                assert_eq!(w[0].0.round(), w[1].0.round(), "{}: {} crosses a category", p.title, x.label);
+            }
+        }
+        let subjects: Vec<_> = p.series.iter().filter(|x| x.label.starts_with('S')).collect();
+        assert_eq!(subjects.len(), 3);
+        assert!(subjects.iter().all(|x| x.style == crate::plot::LineStyle::MarkersOnly));
+        // Subjects sit side by side within a category, not on top of each other.
+        assert!(subjects[0].points[0].0 < subjects[1].points[0].0 && subjects[1].points[0].0 < subjects[2].points[0].0);
+        assert!(subjects.iter().all(|x| (x.points[0].0 - 1.0).abs() < 0.5));
+    }
+    let legend: Vec<&str> = fig.legend.iter().map(|e| e.label.as_str()).collect();
+    assert_eq!(legend, ["S1", "S2", "S3", "mean"]);
+    assert_eq!(figures::term_label("phi2 delta2p"), "δ2′ MCP");
+}
+
+/// Fig. 4 (issue 14): one y-scale for all six panels, holding every value, and the
+/// nominal link length in each panel title.
+#[test]
+fn fig4_panels_share_one_axis_range_and_state_the_nominal_links() {
+    let sens = small_sensitivity();
+    let fig = figures::sensitivity(&sens);
+    assert_eq!(fig.panels.len(), 6);
+    let ranges: Vec<_> = fig.panels.iter().map(|p| p.ranges().1).collect();
+    assert!(ranges.iter().all(|r| *r == ranges[0]), "{ranges:?}");
+    let top = sens.links.iter().flat_map(|c| c.points.iter().map(|p| p.max_mm)).fold(0.0, f64::max);
+    assert!(ranges[0].0 <= 0.0 && ranges[0].1 >= top && ranges[0].1 < 1.1 * top, "{:?} vs {top}", ranges[0]);
+    for (p, c) in fig.panels.iter().zip(&sens.links) {
+        assert!(p.title.starts_with(&format!("{}, nominal {:.1} mm", c.link, c.nominal_mm)), "{}", p.title);
+    }
+}
+
+/// Every `.tex` the report writes: booktabs rules, no vertical rule, balanced braces,
+/// one cell per column in every row; and it compiles in a minimal document with
+/// pdflatex when pdflatex is installed (else the compile step is skipped, saying so).
+#[test]
+fn every_latex_table_is_booktabs_and_compiles_in_a_minimal_document() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, files) = run_in(dir.path());
+    let tex: Vec<&PathBuf> = files.iter().filter(|f| f.extension().is_some_and(|e| e == "tex")).collect();
+    assert!(tex.len() >= 2, "{tex:?}");
+    for f in &tex {
+        let src = std::fs::read_to_string(f).unwrap();
+        let name = f.display();
+        let spec_line = src.lines().find(|l| l.starts_with("\\begin{tabular}")).unwrap();
+        let spec = spec_line.trim_start_matches("\\begin{tabular}{").trim_end_matches('}');
+        assert!(!spec.contains('|') && !src.contains("|}") && !src.contains("\\hline"), "{name}: vertical rule");
+        if f.ends_with("table2_vs_paper.tex") {
+            // Was 29 (a column per quantity, method and source).
+            assert_eq!(spec.len(), 11, "{name}: {} columns", spec.len());
+        }
+        for rule in ["\\toprule", "\\midrule", "\\bottomrule", "\\end{tabular}"] {
+            assert!(src.contains(rule), "{name} lacks {rule}");
+        }
+        let body: String = src.lines().filter(|l| !l.starts_with('%')).collect::<Vec<_>>().join("\n");
+        let mut depth = 0i64;
+        let mut prev = ' ';
+        for c in body.chars() {
+            if prev != '\\' {
+                depth += match c {
+                    '{' => 1,
+                    '}' => -1,
+                    _ => 0,
+                };
+            }
+            assert!(depth >= 0, "{name}: unbalanced braces");
+            prev = if prev == '\\' { ' ' } else { c };
+        }
+        assert_eq!(depth, 0, "{name}: unbalanced braces");
+        for line in body.lines().filter(|l| l.ends_with("\\\\") && !l.contains("\\multicolumn")) {
+            assert_eq!(line.matches(" & ").count() + 1, spec.len(), "{name}: {line}");
+        }
+    }
+    let have = std::process::Command::new("pdflatex").arg("--version").output().is_ok_and(|o| o.status.success());
+    if !have {
+        println!("SKIPPED the pdflatex compile of {} tables: pdflatex is not installed (source checks ran)", tex.len());
+        return;
+    }
+    let work = dir.path().join("latex");
+    std::fs::create_dir_all(&work).unwrap();
+    let mut doc = String::from("\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage{xcolor}\n\\begin{document}\n");
+    for f in &tex {
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        std::fs::copy(f, work.join(&name)).unwrap();
+        doc.push_str(&format!("\\input{{{name}}}\n\n"));
+    }
+    doc.push_str("\\end{document}\n");
+    std::fs::write(work.join("doc.tex"), doc).unwrap();
+    let o = std::process::Command::new("pdflatex")
+        .current_dir(&work)
+        .args(["-interaction=nonstopmode", "-halt-on-error", "-no-shell-escape", "doc.tex"])
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && work.join("doc.pdf").is_file(), "pdflatex failed:\n{log}");
+    assert!(!log.contains("Undefined control sequence") && !log.contains("Missing"), "{log}");
+}
+
+/// A summary written before issue 16 (no adaptive trace, no clamped frames) still loads
+/// and draws Fig. 9 without the adaptive method; inconsistent new fields are refused.
+#[test]
+fn fig9_fields_are_optional_and_checked() {
+    let s = synthetic();
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("summary.json");
+    s.save(&p).unwrap();
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for task in v["trajectories"]["tasks"].as_array_mut().unwrap() {
+        task.as_object_mut().unwrap().remove("frames_not_closed");
+        for j in task["joints"].as_array_mut().unwrap() {
+            j.as_object_mut().unwrap().remove("adaptive_deg");
+        }
+    }
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let old = Summary::load(&p).unwrap();
+    let fig = figures::trajectories(&old);
+    let labels: Vec<&str> = fig.legend.iter().map(|e| e.label.as_str()).collect();
+    assert_eq!(labels, ["mocap", "Uncalibrated", "Opt.", "Even"]);
+
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["trajectories"]["tasks"][1]["frames_not_closed"]["uncalibrated"][0] = serde_json::json!(480);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let msg = Summary::load(&p).unwrap_err().to_string();
+    assert!(msg.contains("frames_not_closed.uncalibrated names frame 480 of 480"), "{msg}");
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["trajectories"]["tasks"][0]["joints"][0]["adaptive_deg"] = serde_json::json!([1.0, 2.0]);
+    std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let msg = Summary::load(&p).unwrap_err().to_string();
+    assert!(msg.contains("adaptive_deg has 2 samples for 480 times"), "{msg}");
 }

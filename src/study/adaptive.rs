@@ -36,6 +36,9 @@ pub struct AdaptiveRun {
     pub errors: DigitErrors,
     /// Per-frame estimate of the adapted links' offsets and sd, per trial \[mm\].
     pub frames: Vec<(String, Vec<[f64; 4]>)>,
+    /// Per-frame estimate per trial: joint angles \[rad\] and whether the linkage closed
+    /// (the adaptive trace of the report's Fig. 9).
+    pub estimates: Vec<(String, Vec<([f64; 3], bool)>)>,
     pub states: Vec<TrialState>,
 }
 
@@ -87,11 +90,15 @@ pub fn run(
             counts = ad.counts();
             current = Some(t.name.clone());
             out.frames.push((t.name.clone(), Vec::with_capacity(t.sensors.len())));
+            out.estimates.push((t.name.clone(), Vec::with_capacity(t.sensors.len())));
         }
         let r = ad.step(time, s);
         let (a, sd) = ad.offset_and_sd();
         if let Some((_, v)) = out.frames.last_mut() {
             v.push([a[0], a[1], sd[0], sd[1]]);
+        }
+        if let Some((_, v)) = out.estimates.last_mut() {
+            v.push((r.forward.theta, r.forward.closed));
         }
         r.forward
     });

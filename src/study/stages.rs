@@ -133,19 +133,37 @@ fn identifiability(
     })
 }
 
-/// Joint angles [deg] of the evaluated joints of a trial, estimated with `links`.
-fn estimate(model: &DigitModel, links: &[f64], l2: f64, trial: &TrackingTrial, slot: usize) -> Vec<f64> {
-    trial.sensors.iter().map(|s| model.forward(links, l2, s).theta[slot].to_degrees()).collect()
+/// One estimate of a trial: the forward solve of every frame with `links`.
+fn solve_frames(model: &DigitModel, links: &[f64], l2: f64, trial: &TrackingTrial) -> Vec<([f64; 3], bool)> {
+    trial
+        .sensors
+        .iter()
+        .map(|s| {
+            let f = model.forward(links, l2, s);
+            (f.theta, f.closed)
+        })
+        .collect()
 }
 
-/// Fig. 9: one repetition of each task of `subject`, mocap and three estimates.
+/// Joint `slot` of per-frame estimates, in degrees.
+fn slot_deg(frames: &[([f64; 3], bool)], slot: usize) -> Vec<f64> {
+    frames.iter().map(|(t, _)| t[slot].to_degrees()).collect()
+}
+
+/// Fig. 9: one repetition of each task of `subject`, mocap and the estimates of the
+/// uncalibrated model (with the study's baseline L2, as scored), even and optimal
+/// weights and the adaptive method (the optimal-weight calibration with v1 followed
+/// online over the subject's trials, as validate scores it); per method, the frames
+/// whose linkage did not close.
 fn trajectories(
     s: &SubjectData,
     device: &Device,
     v: &super::validate::SubjectValidation,
+    study: &crate::settings::StudySettings,
     rs: &ReportSettings,
 ) -> Result<Trajectories> {
     let mut tasks = Vec::new();
+    let mut adaptive: BTreeMap<&str, super::adaptive::AdaptiveRun> = BTreeMap::new();
     for task in [Task::ThumbFlexion, Task::IndexMcp, Task::IndexMcpPip] {
         let Some(trial) = s.tracking.iter().find(|t| t.task == task && t.repetition == rs.trajectory_repetition) else {
             continue;
@@ -153,17 +171,39 @@ fn trajectories(
         let digit = task.digit();
         let model = device.digit(digit).map_err(Error::Usage)?;
         let l2 = segments(s, model)[1];
-        let nominal = &model.nominal_links;
-        let even = method_links(v, "even", digit)?;
         let optimal = method_links(v, "optimal", digit)?;
+        if !adaptive.contains_key(digit) {
+            let seg = segments(s, model);
+            let run = super::adaptive::run(model, s, optimal, l2, &seg, &study.scoring, &study.adapt)?;
+            adaptive.insert(digit, run);
+        }
+        let adaptive_frames = adaptive
+            .get(digit)
+            .and_then(|r| r.estimates.iter().find(|(name, _)| *name == trial.name))
+            .map(|(_, f)| f.clone())
+            .filter(|f| f.len() == trial.sensors.len())
+            .unwrap_or_default();
+        let baseline = super::validate::baseline_l2(s, model, study.baseline.thumb_l2);
+        let methods = [
+            ("uncalibrated", solve_frames(model, &model.nominal_links, baseline, trial)),
+            ("even", solve_frames(model, method_links(v, "even", digit)?, l2, trial)),
+            ("optimal", solve_frames(model, optimal, l2, trial)),
+            ("adaptive", adaptive_frames),
+        ];
+        let frames_not_closed = methods
+            .iter()
+            .map(|(name, f)| (name.to_string(), f.iter().enumerate().filter(|(_, x)| !x.1).map(|(k, _)| k).collect()))
+            .filter(|(_, k): &(String, Vec<usize>)| !k.is_empty())
+            .collect();
         let joints = super::evaluate::evaluated_slots(model.kind)
             .iter()
             .map(|&slot| JointTrace {
                 joint: model.joints[slot].clone(),
                 mocap_deg: trial.mocap_theta.iter().map(|t| t[slot].to_degrees()).collect(),
-                uncalibrated_deg: estimate(model, nominal, l2, trial, slot),
-                even_deg: estimate(model, even, l2, trial, slot),
-                optimal_deg: estimate(model, optimal, l2, trial, slot),
+                uncalibrated_deg: slot_deg(&methods[0].1, slot),
+                even_deg: slot_deg(&methods[1].1, slot),
+                optimal_deg: slot_deg(&methods[2].1, slot),
+                adaptive_deg: slot_deg(&methods[3].1, slot),
             })
             .collect();
         tasks.push(TaskTrajectory {
@@ -172,6 +212,7 @@ fn trajectories(
             repetition: trial.repetition,
             time_s: trial.time_s.clone(),
             joints,
+            frames_not_closed,
         });
     }
     Ok(Trajectories { subject: s.id.clone(), tasks })
@@ -377,7 +418,7 @@ pub fn validate(
             motion_rule: pipeline.study.scoring.describe(),
         },
         subjects: parts,
-        trajectories: trajectories(focus, &device, fv, rs)?,
+        trajectories: trajectories(focus, &device, fv, &pipeline.study, rs)?,
         pinch,
         timings_s,
         adaptive: crate::study::summary::AdaptiveSummary {

@@ -397,6 +397,9 @@ pub struct JointTrace {
     pub even_deg: Vec<f64>,
     #[serde(with = "nan_null_vec")]
     pub optimal_deg: Vec<f64>,
+    /// The adaptive method's estimate (issue 16); empty in summaries written before it.
+    #[serde(default, with = "nan_null_vec", skip_serializing_if = "Vec::is_empty")]
+    pub adaptive_deg: Vec<f64>,
 }
 
 /// One repetition of one task (paper Fig. 9).
@@ -409,6 +412,11 @@ pub struct TaskTrajectory {
     /// Frame times (s) from the trial start.
     pub time_s: Vec<f64>,
     pub joints: Vec<JointTrace>,
+    /// Per method key (`uncalibrated`, `even`, `optimal`, `adaptive`), the indices of the
+    /// frames whose linkage did not close (the model clamped the estimate); methods with
+    /// none are absent. Empty in summaries written before it.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub frames_not_closed: BTreeMap<String, Vec<usize>>,
 }
 
 /// The trajectories of one subject (default S6), one repetition per task.
@@ -746,8 +754,9 @@ impl Summary {
                     ("uncalibrated_deg", &j.uncalibrated_deg),
                     ("even_deg", &j.even_deg),
                     ("optimal_deg", &j.optimal_deg),
+                    ("adaptive_deg", &j.adaptive_deg),
                 ] {
-                    if v.len() != n {
+                    if v.len() != n && !(name == "adaptive_deg" && v.is_empty()) {
                         return Err(format!(
                             "trajectories.tasks[{t}] ({}) joint {} {name} has {} samples for {n} times",
                             task.trial,
@@ -755,6 +764,14 @@ impl Summary {
                             v.len()
                         ));
                     }
+                }
+            }
+            for (method, frames) in &task.frames_not_closed {
+                if let Some(&k) = frames.iter().find(|&&k| k >= n) {
+                    return Err(format!(
+                        "trajectories.tasks[{t}] ({}) frames_not_closed.{method} names frame {k} of {n}",
+                        task.trial
+                    ));
                 }
             }
         }
