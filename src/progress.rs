@@ -42,3 +42,16 @@ pub fn bar(len: u64, what: &str, unit: &str) -> indicatif::ProgressBar {
     }
     bar
 }
+
+/// A progress bar over `len` bytes of input on stderr (e.g. a recording being read),
+/// labelled `what`; hidden when quiet or stderr is not a terminal, like [`bar`].
+pub fn bytes_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    let bar = bar(len, what, "");
+    if !bar.is_hidden() {
+        let template = format!("{what:<11} {{bar:40}} {{bytes}}/{{total_bytes}} ({{eta}} left)");
+        if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+            bar.set_style(style);
+        }
+    }
+    bar
+}

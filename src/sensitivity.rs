@@ -86,9 +86,13 @@ pub fn analyse(
         readings.push((s, [tip.x, tip.y]));
     }
     let mut curves = Vec::new();
-    for (j, name) in model.kind.link_names().iter().enumerate() {
+    let names = model.kind.link_names();
+    let steps = (names.len() * settings.perturbations_pct.len()) as u64;
+    let bar = crate::progress::bar(steps, "sensitivity", "perturbations");
+    for (j, name) in names.iter().enumerate() {
         let mut points = Vec::new();
         for &pct in &settings.perturbations_pct {
+            bar.inc(1);
             let mut links = nominal.clone();
             links[j] *= 1.0 + pct / 100.0;
             let (mut sum, mut max, mut not_closed) = (0.0, 0.0f64, 0);
@@ -104,6 +108,7 @@ pub fn analyse(
         }
         curves.push(LinkCurve { link: name.to_string(), nominal_mm: nominal[j], points });
     }
+    bar.finish_and_clear();
     Ok(Sensitivity {
         device: device_name.to_string(),
         digit: model.name.clone(),

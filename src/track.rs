@@ -313,7 +313,12 @@ pub fn run_adapt(
         run_with(&mut lock)
     } else {
         let file = std::fs::File::open(in_name).map_err(|e| Error::io(in_name, e))?;
-        let mut rd = std::io::BufReader::with_capacity(1 << 16, file);
-        run_with(&mut rd)
+        // A file of known size gets a progress bar over its bytes (terminal only).
+        let size = file.metadata().map(|m| m.len()).unwrap_or(0);
+        let bar = crate::progress::bytes_bar(size, "track");
+        let mut rd = std::io::BufReader::with_capacity(1 << 16, bar.wrap_read(file));
+        let stats = run_with(&mut rd);
+        bar.finish_and_clear();
+        stats
     }
 }

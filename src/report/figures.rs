@@ -438,12 +438,17 @@ pub fn write_all(
 ) -> Result<Vec<FigureEntry>> {
     use crate::plot::{save, save_bars, save_figure, save_scene};
     let mut out = Vec::new();
+    // Eight figures always, the two linkage drawings with the device, Fig. 4 with the
+    // sensitivity analysis (a progress bar on a terminal only).
+    let device_path = PathBuf::from(&s.settings.device);
+    let total = 8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some());
+    let bar = crate::progress::bar(total, "report", "figures");
     let mut push = |stem: &str, paper: &str, caption: String, files: Vec<PathBuf>| {
+        bar.inc(1);
         out.push(FigureEntry { stem: stem.into(), caption, paper_figure: paper.into(), files });
     };
     let stem = |name: &str| dir.join(name);
 
-    let device_path = PathBuf::from(&s.settings.device);
     let device = if device_path.is_file() {
         Some(crate::device::Device::load(&device_path)?)
     } else {
@@ -530,5 +535,6 @@ pub fn write_all(
         "Beyond the paper: cohort MAE change relative to uncalibrated with even weights, the in-sample mean optimal weights, and leave-one-subject-out weights (each subject validated with the mean of the other subjects' optima).".into(),
         save_bars(&loso_vs_insample(s), &stem("loso_vs_insample"))?,
     );
+    bar.finish_and_clear();
     Ok(out)
 }
