@@ -765,6 +765,16 @@ fn every_latex_table_is_booktabs_and_compiles_in_a_minimal_document() {
         println!("SKIPPED the pdflatex compile of {} tables: pdflatex is not installed (source checks ran)", tex.len());
         return;
     }
+    for sty in ["booktabs.sty", "xcolor.sty"] {
+        let found = std::process::Command::new("kpsewhich")
+            .arg(sty)
+            .output()
+            .is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
+        if !found {
+            println!("SKIPPED the pdflatex compile: {sty} is not installed (texlive-latex-recommended; source checks ran)");
+            return;
+        }
+    }
     let work = dir.path().join("latex");
     std::fs::create_dir_all(&work).unwrap();
     let mut doc = String::from("\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage{xcolor}\n\\begin{document}\n");
