@@ -30,15 +30,17 @@ pub struct TrialState {
     pub updates: usize,
 }
 
+/// One frame's estimate: joint angles \[rad\] and whether the linkage closed.
+pub type FrameEstimate = ([f64; 3], bool);
+
 /// One digit's adaptive run over a subject's trials.
 #[derive(Clone, Debug, Default)]
 pub struct AdaptiveRun {
     pub errors: DigitErrors,
     /// Per-frame estimate of the adapted links' offsets and sd, per trial \[mm\].
     pub frames: Vec<(String, Vec<[f64; 4]>)>,
-    /// Per-frame estimate per trial: joint angles \[rad\] and whether the linkage closed
-    /// (the adaptive trace of the report's Fig. 9).
-    pub estimates: Vec<(String, Vec<([f64; 3], bool)>)>,
+    /// Per-frame estimate per trial (the adaptive trace of the report's Fig. 9).
+    pub estimates: Vec<(String, Vec<FrameEstimate>)>,
     pub states: Vec<TrialState>,
 }
 

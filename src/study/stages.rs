@@ -15,6 +15,7 @@
 //! the weight-search convergence curves, the trajectories of one subject (Fig. 9) and
 //! the virtual-hand pinch frame (Fig. 10), with the wall time of each study stage.
 
+use super::adaptive::FrameEstimate;
 use super::average::{run_average, AverageResults};
 use super::evaluate::segments;
 use super::load::{list_subjects, load_subject};
@@ -134,7 +135,7 @@ fn identifiability(
 }
 
 /// One estimate of a trial: the forward solve of every frame with `links`.
-fn solve_frames(model: &DigitModel, links: &[f64], l2: f64, trial: &TrackingTrial) -> Vec<([f64; 3], bool)> {
+fn solve_frames(model: &DigitModel, links: &[f64], l2: f64, trial: &TrackingTrial) -> Vec<FrameEstimate> {
     trial
         .sensors
         .iter()
@@ -146,7 +147,7 @@ fn solve_frames(model: &DigitModel, links: &[f64], l2: f64, trial: &TrackingTria
 }
 
 /// Joint `slot` of per-frame estimates, in degrees.
-fn slot_deg(frames: &[([f64; 3], bool)], slot: usize) -> Vec<f64> {
+fn slot_deg(frames: &[FrameEstimate], slot: usize) -> Vec<f64> {
     frames.iter().map(|(t, _)| t[slot].to_degrees()).collect()
 }
 
