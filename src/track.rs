@@ -94,7 +94,8 @@ fn header(tracked: &[Tracked]) -> String {
 
 /// Track a stream: read rows from `input`, write rows to `output`. `input_name` names
 /// the input in messages. With `flush_each_row`, every row is flushed as written. Every
-/// bad row is an error (see [`track_stream_live`] for the tolerant policy).
+/// bad row is an error ([`track_stream_adapt`] has the tolerant live-input policy and the
+/// online adaptation).
 pub fn track_stream<R: BufRead, W: Write>(
     device: &Device,
     links: &LinksFile,
@@ -104,23 +105,7 @@ pub fn track_stream<R: BufRead, W: Write>(
     output_name: &Path,
     flush_each_row: bool,
 ) -> Result<TrackStats> {
-    track_stream_live(device, links, input, input_name, output, output_name, flush_each_row, true)
-}
-
-/// [`track_stream`] with the live-input policy: with `flush_each_row` (live input) a bad
-/// row is skipped with a warning unless `strict` (module docs).
-#[allow(clippy::too_many_arguments)]
-pub fn track_stream_live<R: BufRead, W: Write>(
-    device: &Device,
-    links: &LinksFile,
-    input: R,
-    input_name: &Path,
-    output: &mut W,
-    output_name: &Path,
-    flush_each_row: bool,
-    strict: bool,
-) -> Result<TrackStats> {
-    track_stream_adapt(device, links, input, input_name, output, output_name, flush_each_row, strict, None)
+    track_stream_adapt(device, links, input, input_name, output, output_name, flush_each_row, true, None)
 }
 
 /// The adaptive filter of one digit from its links file entry: the residual baseline
@@ -157,8 +142,10 @@ fn adapter_for<'a>(
     Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings).map_err(Error::Usage)
 }
 
-/// [`track_stream`] with an optional online adaptation of the links (`--adapt`): the
-/// filter's settings, the tracking trials since calibration and the links file's name.
+/// [`track_stream`] with the live-input policy — with `flush_each_row` (live input) a bad
+/// row is skipped with a warning unless `strict` (module docs) — and an optional online
+/// adaptation of the links (`--adapt`): the filter's settings, the tracking trials since
+/// calibration and the links file's name.
 #[allow(clippy::too_many_arguments)]
 pub fn track_stream_adapt<R: BufRead, W: Write>(
     device: &Device,
