@@ -62,6 +62,8 @@ pub enum Role {
     Mcp,
     /// A tracking task.
     Task,
+    /// A pinch gesture (thumb and index tips meet): carried for the figures, never scored.
+    Pinch,
 }
 
 /// One trial in `summary.json`.

@@ -71,6 +71,22 @@ pub struct TrackingTrial {
     pub mocap_tip: Vec<[f64; 2]>,
 }
 
+/// A pinch trial (docs/twin.md §5.4): every digit's exo readings and the mocap joint angles
+/// of the digits with markers, on the mocap frames where all of those are valid. Carried for
+/// the figures only: no score, weight search or statistic reads it.
+#[derive(Clone, Debug, Default)]
+pub struct PinchTrial {
+    /// Trial name (`pinch`).
+    pub name: String,
+    /// Mocap frame times on the mocap clock \[s\] (valid frames only).
+    pub time_s: Vec<f64>,
+    /// Exo readings interpolated to those frames, per digit (`index`, `middle`, `thumb`) \[rad\].
+    pub sensors: BTreeMap<String, Vec<Sensors>>,
+    /// Mocap joint angles at those frames per digit with markers (`index`, `thumb`) \[rad\]:
+    /// finger (MCP, PIP, 0), thumb (CMC, MCP, IP).
+    pub mocap_theta: BTreeMap<String, Vec<[f64; 3]>>,
+}
+
 /// Sync result of one trial (also written to `BUILD/<subject>/sync.json`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SyncResult {
@@ -102,6 +118,8 @@ pub struct SubjectData {
     pub tracking: Vec<TrackingTrial>,
     /// Sync results per trial.
     pub sync: Vec<SyncResult>,
+    /// Pinch trials (role `pinch`), in recording order; never scored.
+    pub pinch: Vec<PinchTrial>,
 }
 
 impl SubjectData {

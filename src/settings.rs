@@ -299,6 +299,14 @@ pub struct ReportSettings {
     /// point \[mm\], H's XY plane turned by the tilt about H's X axis \[deg\].
     pub thumb_plane_origin_mm: [f64; 3],
     pub thumb_plane_tilt_deg: f64,
+    /// The middle finger's plane for the pinch figure: parallel to the index plane at this
+    /// z in the hand frame \[mm\] (docs/twin.md §5.6: −20).
+    #[serde(default = "default_middle_plane_z_mm")]
+    pub middle_plane_z_mm: f64,
+}
+
+fn default_middle_plane_z_mm() -> f64 {
+    -20.0
 }
 
 impl Default for ReportSettings {
@@ -309,6 +317,7 @@ impl Default for ReportSettings {
             linkage_pose_deg: PosePerDigit { index: vec![40.0, 50.0], thumb: vec![70.0, 30.0, 40.0] },
             thumb_plane_origin_mm: [-55.0, -5.0, 25.0],
             thumb_plane_tilt_deg: 40.0,
+            middle_plane_z_mm: default_middle_plane_z_mm(),
         }
     }
 }
@@ -324,7 +333,8 @@ impl ReportSettings {
         finite("linkage_pose_deg.index", &self.linkage_pose_deg.index)?;
         finite("linkage_pose_deg.thumb", &self.linkage_pose_deg.thumb)?;
         finite("thumb_plane_origin_mm", &self.thumb_plane_origin_mm)?;
-        finite("thumb_plane_tilt_deg", &[self.thumb_plane_tilt_deg])
+        finite("thumb_plane_tilt_deg", &[self.thumb_plane_tilt_deg])?;
+        finite("middle_plane_z_mm", &[self.middle_plane_z_mm])
     }
 }
 

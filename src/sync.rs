@@ -243,7 +243,7 @@ pub fn sync_trial(
     let step = 1.0 / t.mocap_rate_hz;
     match xcorr_offset_multi(exo_time, &exo_y, &mt, &refs, step, st.lag_min_s, st.lag_max_s) {
         Some(p) => Ok((SyncResult { trial: t.name.clone(), offset_s: p.offset_s, method: "xcorr".into(), quality: p.r }, warnings)),
-        None if t.role == Role::Task => Err(Error::bad_input(
+        None if matches!(t.role, Role::Task | Role::Pinch) => Err(Error::bad_input(
             &mp,
             format!("trial '{}': no TTL sync and cross-correlation impossible ({} valid '{digit}' frames, or a constant signal)", t.name, mt.len()),
         )),

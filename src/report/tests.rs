@@ -193,6 +193,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
         subjects,
         trajectories,
         pinch,
+        pinch_gesture: None,
         timings_s: BTreeMap::from([("search".to_string(), 12.5), ("validate".to_string(), 3.25)]),
         adaptive: Default::default(),
         provenance: Default::default(),

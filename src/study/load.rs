@@ -8,13 +8,15 @@
 //! - tracking trials (role `task`), on the mocap frames where the task's digit is valid:
 //!   exo sensors interpolated linearly at exo time = mocap time + `offset_s`; frames
 //!   outside the exo span are dropped;
+//! - pinch trials (role `pinch`), every exo digit and the mocap angles of the digits with
+//!   markers on the frames where all of them are valid, for the figures only (never scored);
 //! - segment lengths from `summary.json` (static trial, else anthropometry).
 
 use crate::artifacts::{self, Role, Summary, Table};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::Sensors;
-use crate::protocol::{CalibrationData, PhaseData, SubjectData, SyncResult, TrackingTrial};
+use crate::protocol::{CalibrationData, PhaseData, PinchTrial, SubjectData, SyncResult, TrackingTrial};
 use crate::sync::interp;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -56,6 +58,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
     let sync: Vec<SyncResult> = artifacts::load_sync(build, &summary)?;
     let mut calibration: BTreeMap<String, CalibrationData> = BTreeMap::new();
     let mut tracking = Vec::new();
+    let mut pinch = Vec::new();
     for t in &summary.trials {
         let ep = artifacts::exo_path(&dir, &t.name);
         match t.role {
@@ -140,6 +143,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                 }
                 tracking.push(tr);
             }
+            Role::Pinch => pinch.push(load_pinch(&dir, t, &sync, &syp, device)?),
         }
     }
     Ok(SubjectData {
@@ -150,7 +154,81 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
         segments_mm: summary.segments_mm.clone(),
         tracking,
         sync,
+        pinch,
     })
+}
+
+/// A pinch trial: the frames where every digit with markers (the digits whose tip column
+/// the mocap table has, with at least one value) is valid and every exo digit can be interpolated.
+fn load_pinch(
+    dir: &Path,
+    t: &artifacts::TrialSummary,
+    sync: &[SyncResult],
+    syp: &Path,
+    device: &Device,
+) -> Result<PinchTrial> {
+    let s = sync.iter().find(|s| s.trial == t.name).ok_or_else(|| {
+        Error::bad_input(syp, format!("no sync result for trial '{}' (run `exocal sync`)", t.name))
+    })?;
+    let ep = artifacts::exo_path(dir, &t.name);
+    let exo = Table::read(&ep)?;
+    let etime = exo.f64("time_s", &ep)?;
+    artifacts::check_time(etime, &ep)?;
+    let mp = artifacts::mocap_path(dir, &t.name);
+    let mocap = Table::read(&mp)?;
+    let mtime = mocap.f64("time_s", &mp)?;
+    artifacts::check_time(mtime, &mp)?;
+    let mut exo_digits = Vec::new();
+    for (digit, model) in &device.digits {
+        if has_digit(&exo, digit, device) {
+            exo_digits.push((digit.clone(), model, sensor_columns(&exo, digit, device, &ep)?));
+        }
+    }
+    let mut marked = Vec::new();
+    for (digit, model) in &device.digits {
+        if mocap.f64_opt(&format!("{digit}_tip_x_mm")).is_none() {
+            continue;
+        }
+        let valid = mocap.present(&format!("{digit}_tip_x_mm"), &mp)?;
+        if !valid.iter().any(|&v| v) {
+            continue;
+        }
+        let joints: Vec<Vec<f64>> = crate::ingest::joint_columns(model)
+            .iter()
+            .map(|j| mocap.radians(&format!("{digit}_{j}"), &mp))
+            .collect::<Result<_>>()?;
+        marked.push((digit.clone(), model.kind, valid, joints));
+    }
+    let mut out = PinchTrial { name: t.name.clone(), ..PinchTrial::default() };
+    'frames: for f in 0..mtime.len() {
+        if marked.iter().any(|(_, _, valid, _)| !valid[f]) {
+            continue;
+        }
+        let te = mtime[f] + s.offset_s;
+        let mut readings = Vec::with_capacity(exo_digits.len());
+        for (_, model, cols) in &exo_digits {
+            let mut v = Vec::with_capacity(cols.len());
+            for c in cols {
+                match interp(etime, c, te) {
+                    Some(x) => v.push(x),
+                    None => continue 'frames,
+                }
+            }
+            readings.push(Sensors::from_slice(model.kind, &v));
+        }
+        out.time_s.push(mtime[f]);
+        for ((digit, _, _), r) in exo_digits.iter().zip(readings) {
+            out.sensors.entry(digit.clone()).or_default().push(r);
+        }
+        for (digit, kind, _, joints) in &marked {
+            let th = match kind {
+                crate::model::DigitKind::Finger => [joints[0][f], joints[1][f], 0.0],
+                crate::model::DigitKind::Thumb => [joints[0][f], joints[1][f], joints[2][f]],
+            };
+            out.mocap_theta.entry(digit.clone()).or_default().push(th);
+        }
+    }
+    Ok(out)
 }
 
 /// Every how many samples to keep for `target_hz` (at least 1).

@@ -30,7 +30,8 @@ use crate::model::DigitModel;
 use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{Pipeline, ReportSettings};
 use crate::study::summary::{
-    ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Pinch, PinchDigit, Settings,
+    ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Pinch, PinchDigit, PinchGesture,
+    PinchHand, Settings,
     StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
@@ -252,6 +253,87 @@ fn pinch_digit(
     })
 }
 
+/// Fig. 10 from the recorded pinch (docs/protocol.md §4.1): at the pinch trial's valid mocap
+/// frame with the smallest mocap thumb–index tip distance (the tips only come together in
+/// the hold), every digit's skeleton in the hand frame H for mocap, uncalibrated (nominal
+/// links) and calibrated (averaged optimal weights; the middle finger, which has no mocap to
+/// search with, the index's) estimates, with each source's tip-to-tip distance. `None`
+/// when the subject has no pinch trial with index and thumb mocap.
+fn pinch_gesture(
+    s: &SubjectData,
+    device: &Device,
+    v: &super::validate::SubjectValidation,
+    average: &AverageResults,
+    pipeline: &Pipeline,
+) -> Result<Option<PinchGesture>> {
+    let Some(trial) = s.pinch.first() else { return Ok(None) };
+    let rs = &pipeline.report;
+    let plane = |d: &str| match d {
+        "thumb" => DigitPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg),
+        "middle" => DigitPlane::parallel(rs.middle_plane_z_mm),
+        _ => DigitPlane::INDEX,
+    };
+    let (Ok(index), Ok(thumb)) = (device.digit("index"), device.digit("thumb")) else { return Ok(None) };
+    let (Some(mi), Some(mt)) = (trial.mocap_theta.get("index"), trial.mocap_theta.get("thumb")) else {
+        return Ok(None);
+    };
+    let skeleton = |m: &DigitModel, theta: &[f64; 3]| plane(&m.name).to_h(&m.skeleton(theta, &segments(s, m)));
+    let distance = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let Some(k) = (0..mi.len().min(mt.len()))
+        .map(|f| (f, distance(skeleton(index, &mi[f])[3], skeleton(thumb, &mt[f])[3])))
+        .filter(|(_, d)| d.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(f, _)| f)
+    else {
+        return Ok(None);
+    };
+    let hand = |digits_mm: BTreeMap<String, [[f64; 3]; 4]>| {
+        let tip_distance_mm = match (digits_mm.get("index"), digits_mm.get("thumb")) {
+            (Some(i), Some(t)) => Some(distance(i[3], t[3])).filter(|d| d.is_finite()),
+            _ => None,
+        };
+        PinchHand { digits_mm, tip_distance_mm }
+    };
+    let mocap = hand(
+        trial
+            .mocap_theta
+            .iter()
+            .filter_map(|(d, th)| Some((d.clone(), skeleton(device.digit(d).ok()?, th.get(k)?))))
+            .collect(),
+    );
+    let (mut uncalibrated, mut calibrated) = (BTreeMap::new(), BTreeMap::new());
+    let index_weights = average.weights.get("index").map(|w| w.mean.clone());
+    for (d, readings) in &trial.sensors {
+        let (Ok(m), Some(r)) = (device.digit(d), readings.get(k)) else { continue };
+        let l2 = super::search::l2_for(s, m);
+        let base_l2 = super::validate::baseline_l2(s, m, pipeline.study.baseline.thumb_l2);
+        uncalibrated.insert(d.clone(), skeleton(m, &m.forward(&m.nominal_links, base_l2, r).theta));
+        let links = match method_links(v, "optimal", d) {
+            Ok(l) => l.to_vec(),
+            Err(_) => match (s.calibration.get(d), &index_weights) {
+                (Some(data), Some(w)) if m.kind == crate::model::DigitKind::Finger => {
+                    crate::calibrate::calibrate_digit(m, data, w, s.hand_length_cm, l2, &pipeline.study.calibration)
+                        .links_mm
+                }
+                _ => continue,
+            },
+        };
+        calibrated.insert(d.clone(), skeleton(m, &m.forward(&links, l2, r).theta));
+    }
+    Ok(Some(PinchGesture {
+        subject: s.id.clone(),
+        trial: trial.name.clone(),
+        time_s: trial.time_s[k],
+        note: format!(
+            "the valid mocap frame of trial '{}' with the smallest mocap thumb-index tip distance (in the hold); skeletons from each source's joint angles and the static-trial segment lengths, placed in the hand frame by the report's digit planes (index z = 0 mm, middle z = {} mm, thumb through {:?} mm turned {}° about X); uncalibrated = nominal links, calibrated = averaged optimal weights (middle: the index's weights); the mocap has no middle-finger markers",
+            trial.name, rs.middle_plane_z_mm, rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg
+        ),
+        mocap,
+        uncalibrated: hand(uncalibrated),
+        calibrated: hand(calibrated),
+    }))
+}
+
 /// The averaged optimal weights in the form `exocal calibrate --weights` reads:
 /// `{"index": [6], "middle": [6], "thumb": [8]}`. The middle finger has the index's model
 /// and no mocap to search with, so it gets the index's weights.
@@ -421,6 +503,7 @@ pub fn validate(
         subjects: parts,
         trajectories: trajectories(focus, &device, fv, &pipeline.study, rs)?,
         pinch,
+        pinch_gesture: pinch_gesture(focus, &device, fv, &average, &pipeline)?,
         timings_s,
         adaptive: crate::study::summary::AdaptiveSummary {
             settings: pipeline.study.adapt.clone(),

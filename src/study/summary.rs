@@ -453,6 +453,36 @@ pub struct Pinch {
     pub thumb: PinchDigit,
 }
 
+/// One source's hand at the pinch instant, in the hand frame H (docs/twin.md §5.6).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PinchHand {
+    /// Per digit (`index`, `middle`, `thumb`), its base joint, J2, J3 and tip in H \[mm\];
+    /// a digit the source does not have (mocap: the middle finger has no markers) is absent.
+    pub digits_mm: BTreeMap<String, [[f64; 3]; 4]>,
+    /// Distance from the thumb tip to the index tip \[mm\] (absent without both).
+    #[serde(default)]
+    pub tip_distance_mm: Option<f64>,
+}
+
+/// The recorded pinch gesture at one instant (paper Fig. 10): mocap, uncalibrated and
+/// calibrated (averaged optimal weights) hands in H, with their tip-to-tip distances.
+/// Never scored.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PinchGesture {
+    pub subject: String,
+    /// The pinch trial.
+    pub trial: String,
+    /// Mocap frame time in that trial \[s\].
+    pub time_s: f64,
+    /// How the instant was chosen and what each source is.
+    pub note: String,
+    pub mocap: PinchHand,
+    pub uncalibrated: PinchHand,
+    pub calibrated: PinchHand,
+}
+
 /// A digit plane placed in the hand frame H: points `(x, y)` of the digit frame map to
 /// `origin + x·x_axis + y·y_axis` in H (mm) (docs/twin.md §5 "Default placement").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -471,6 +501,16 @@ impl DigitPlane {
     pub fn tilted(origin_mm: [f64; 3], tilt_deg: f64) -> DigitPlane {
         let t = tilt_deg.to_radians();
         DigitPlane { origin_mm, x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, t.cos(), t.sin()] }
+    }
+
+    /// A plane parallel to the index plane at height `z_mm` along H's Z (the middle finger).
+    pub fn parallel(z_mm: f64) -> DigitPlane {
+        DigitPlane { origin_mm: [0.0, 0.0, z_mm], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] }
+    }
+
+    /// Digit-frame points → H, in 3-D \[mm\].
+    pub fn to_h(&self, skeleton: &[crate::geometry::V2<f64>; 4]) -> [[f64; 3]; 4] {
+        skeleton.map(|v| std::array::from_fn(|k| self.origin_mm[k] + v.x * self.x_axis[k] + v.y * self.y_axis[k]))
     }
 
     /// [`DigitPlane::project`] for the output of `DigitModel::skeleton`.
@@ -541,6 +581,10 @@ pub struct Summary {
     pub weights: ByDigit<WeightSet>,
     pub trajectories: Trajectories,
     pub pinch: Pinch,
+    /// The recorded pinch gesture (Fig. 10), when the data have a pinch trial (absent in
+    /// older summaries).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pinch_gesture: Option<PinchGesture>,
     /// Paired comparisons per metric (issue 13; field names are a contract):
     /// `{comparison, metric, mean_diff, ci95, sign_test_p, wilcoxon_p, n}`.
     pub statistics: Vec<Comparison>,
@@ -598,6 +642,8 @@ pub struct StudyParts {
     pub subjects: Vec<SubjectParts>,
     pub trajectories: Trajectories,
     pub pinch: Pinch,
+    /// The recorded pinch gesture, when there is one.
+    pub pinch_gesture: Option<PinchGesture>,
     pub timings_s: BTreeMap<String, f64>,
     pub adaptive: AdaptiveSummary,
     /// Tool version, dataset, settings and input hashes.
@@ -664,6 +710,7 @@ impl Summary {
             weights,
             trajectories: parts.trajectories,
             pinch: parts.pinch,
+            pinch_gesture: parts.pinch_gesture,
             statistics,
             table2_avg_ci95,
             cohort_scoring,

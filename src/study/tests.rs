@@ -55,6 +55,7 @@ fn subject(dev: &Device, k: usize) -> SubjectData {
         segments_mm,
         tracking,
         sync: Vec::new(),
+        pinch: Vec::new(),
     }
 }
 

@@ -281,6 +281,32 @@ pub struct Trajectories {
     pub thumb_flexion: TaskPeaks,
     pub index_mcp: TaskPeaks,
     pub index_mcp_pip: TaskPeaks,
+    /// The pinch gesture recorded after the tasks (not scored); absent in older cohort
+    /// files, which then get the defaults.
+    #[serde(default)]
+    pub pinch: PinchSpec,
+}
+
+/// The pinch trial (docs/twin.md §5.4): thumb and index flex from the flat pose until the
+/// true fingertips meet in the hand frame, hold, and release; the middle finger stays flat.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PinchSpec {
+    /// Record the pinch trial at all.
+    pub enabled: bool,
+    /// Index MCP flexion at the pinch, drawn per subject \[deg\] (above the flat MCP); the
+    /// index PIP and the thumb MCP and IP are then solved so that the tips meet.
+    pub index_mcp_deg: [f64; 2],
+    /// Flexion (and, equally long, release) time \[s\].
+    pub move_s: f64,
+    /// Time the tips stay together \[s\].
+    pub hold_s: f64,
+}
+
+impl Default for PinchSpec {
+    fn default() -> Self {
+        PinchSpec { enabled: true, index_mcp_deg: [8.0, 16.0], move_s: 1.5, hold_s: 2.0 }
+    }
 }
 
 /// The cohort file.
@@ -544,6 +570,14 @@ impl CohortSpec {
             c.range(&format!("trajectories.{name}.mcp_peak_deg"), p.mcp_peak_deg, false);
             c.range(&format!("trajectories.{name}.distal_peak_deg"), p.distal_peak_deg, false);
         }
+        let pin = &t.pinch;
+        c.range("trajectories.pinch.index_mcp_deg", pin.index_mcp_deg, false);
+        if !(pin.move_s > 0.0) {
+            c.fail("trajectories.pinch.move_s", format!("expected a time > 0 s, found {}", pin.move_s));
+        }
+        if !(pin.hold_s >= 0.0) {
+            c.fail("trajectories.pinch.hold_s", format!("expected a time ≥ 0 s, found {}", pin.hold_s));
+        }
         // Every recording must be long enough for the mocap to start and see the TTL pulse.
         let shortest = t.flat_s.min(t.mcp_s).min(t.task_s);
         let latest = s.mocap_delay_s[1] + s.sync_after_mocap_s[1] + s.sync_pulse_s + 2.0 / s.exo_hz.max(1e-9);
@@ -582,6 +616,8 @@ impl CohortSpec {
         at_most("trajectories.mcp_s", t.mcp_s, bounds::DURATION_S, " s");
         at_most("trajectories.task_s", t.task_s, bounds::DURATION_S, " s");
         at_most("trajectories.task_lead_in_s", t.task_lead_in_s, bounds::DURATION_S, " s");
+        at_most("trajectories.pinch.move_s", t.pinch.move_s, bounds::DURATION_S, " s");
+        at_most("trajectories.pinch.hold_s", t.pinch.hold_s, bounds::DURATION_S, " s");
         at_most("trajectories.repetitions", t.repetitions as f64, bounds::REPETITIONS as f64, "");
         at_most("trajectories.mcp_cycles", t.mcp_cycles as f64, bounds::MCP_CYCLES as f64, "");
         at_most("donning.max_redraws", self.donning.max_redraws as f64, bounds::MAX_REDRAWS as f64, "");
@@ -593,9 +629,11 @@ impl CohortSpec {
         if c.0.is_some() {
             return;
         }
-        // The whole cohort's samples: subjects × (flat + mcp + 3 tasks × repetitions).
+        // The whole cohort's samples: subjects × (flat + mcp + 3 tasks × repetitions + pinch).
         let n = self.subjects.len() as f64;
-        let seconds = n * (t.flat_s + t.mcp_s + 3.0 * t.repetitions as f64 * (t.task_lead_in_s + t.task_s));
+        let pinch_s = if t.pinch.enabled { t.task_lead_in_s + 2.0 * t.pinch.move_s + t.pinch.hold_s } else { 0.0 };
+        let seconds =
+            n * (t.flat_s + t.mcp_s + 3.0 * t.repetitions as f64 * (t.task_lead_in_s + t.task_s) + pinch_s);
         for (key, rate, max) in [
             ("streams.exo_hz", s.exo_hz, bounds::TOTAL_EXO_SAMPLES),
             ("streams.mocap_hz", s.mocap_hz, bounds::TOTAL_MOCAP_FRAMES),

@@ -119,11 +119,13 @@ impl Placement {
         }
     }
 
-    fn index_to_h(&self, p: V2<f64>) -> Vector3<f64> {
+    /// A point of the index plane → H \[mm\].
+    pub fn index_to_h(&self, p: V2<f64>) -> Vector3<f64> {
         Vector3::new(p.x, p.y, self.index_z)
     }
 
-    fn thumb_to_h(&self, p: V2<f64>) -> Vector3<f64> {
+    /// A point of the thumb plane → H \[mm\].
+    pub fn thumb_to_h(&self, p: V2<f64>) -> Vector3<f64> {
         self.thumb_cmc + Vector3::x() * p.x + self.thumb_y * p.y
     }
 }

@@ -68,6 +68,7 @@
 pub mod cohort;
 pub mod errors;
 pub mod mocap;
+pub mod pinch;
 pub mod trajectories;
 mod writer;
 
@@ -108,6 +109,9 @@ pub enum Stream {
     MarkerNoise = 11,
     Gaps = 12,
     Analog = 13,
+    /// The pinch trial's index MCP (its own stream, so that adding the pinch left every
+    /// other draw unchanged).
+    Pinch = 14,
 }
 
 /// The generator of one stream: seed bytes = (seed, subject, stream, item, attempt).
@@ -231,12 +235,25 @@ pub fn simulate_subject(
     let segments =
         [a.index, a.middle, a.thumb].map(|r| errors::draw_segments(&r, s.hand_length_cm, a.variation_sd, &mut rng));
     let flat = trajectories::flat_pose(spec, &mut stream_rng(seed, subject, Stream::FlatPose, 0, 0));
-    let plans = trajectories::plan_trials(
+    let mut plans = trajectories::plan_trials(
         spec,
         flat,
         &mut stream_rng(seed, subject, Stream::Amplitudes, 0, 0),
         &mut stream_rng(seed, subject, Stream::Coflexion, 0, 0),
     );
+    if spec.trajectories.pinch.enabled {
+        // Recorded last, so every earlier trial keeps its index in the per-trial streams.
+        plans.push(
+            pinch::plan(
+                spec,
+                flat,
+                (models[0], models[2]),
+                (&segments[0], &segments[2]),
+                &mut stream_rng(seed, subject, Stream::Pinch, 0, 0),
+            )
+            .map_err(|m| format!("subject {}: {m}", s.id))?,
+        );
+    }
     let st = &spec.streams;
     let timings: Vec<Timing> = plans
         .iter()

@@ -40,6 +40,8 @@ pub enum Role {
     Mcp,
     /// A tracking task repetition.
     Task,
+    /// The pinch gesture: thumb and index tips meet, hold, release (not scored).
+    Pinch,
 }
 
 /// One planned trial: its name, place in the protocol, length and true motion.
@@ -61,6 +63,8 @@ pub struct TrialPlan {
     pub flat: Pose,
     /// Peak amplitude per cycle, added to `flat` \[rad\]; cycles share the trial equally.
     pub cycles: Vec<Pose>,
+    /// Time each cycle holds its peak \[s\] (0: flex–extend without a hold; the pinch).
+    pub hold_s: f64,
 }
 
 /// Minimum-jerk blend `m(τ) = 10τ³ − 15τ⁴ + 6τ⁵`, τ clamped to \[0, 1\].
@@ -83,7 +87,22 @@ impl TrialPlan {
         }
         let tc = motion_s / n as f64;
         let c = ((t / tc).floor() as usize).min(n - 1);
-        let u = (t - c as f64 * tc) / tc;
+        let tin = t - c as f64 * tc;
+        if self.hold_s > 0.0 {
+            // Flex for `move`, hold the peak for `hold_s`, extend for `move`.
+            let mv = 0.5 * (tc - self.hold_s).max(0.0);
+            let s = if tin < mv {
+                min_jerk(tin / mv)
+            } else if tin <= mv + self.hold_s {
+                1.0
+            } else if mv > 0.0 {
+                min_jerk((tc - tin) / mv)
+            } else {
+                0.0
+            };
+            return (c, s);
+        }
+        let u = tin / tc;
         (c, min_jerk(1.0 - (2.0 * u - 1.0).abs()))
     }
 
@@ -174,6 +193,7 @@ pub fn plan_trials(spec: &CohortSpec, flat: Pose, amp: &mut ChaCha8Rng, cof: &mu
         lead_in_s: 0.0,
         flat,
         cycles: vec![],
+        hold_s: 0.0,
     }];
     let mut cycles = Vec::new();
     for _ in 0..t.mcp_cycles {
@@ -197,6 +217,7 @@ pub fn plan_trials(spec: &CohortSpec, flat: Pose, amp: &mut ChaCha8Rng, cof: &mu
         lead_in_s: 0.0,
         flat,
         cycles,
+        hold_s: 0.0,
     });
     let tasks: [(&str, Task, &TaskPeaks, usize, usize); 3] = [
         ("thumb_flex", Task::ThumbFlexion, &t.thumb_flexion, 5, 6),
@@ -217,6 +238,7 @@ pub fn plan_trials(spec: &CohortSpec, flat: Pose, amp: &mut ChaCha8Rng, cof: &mu
                 lead_in_s: t.task_lead_in_s,
                 flat,
                 cycles: vec![a],
+                hold_s: 0.0,
             });
         }
     }
@@ -241,6 +263,7 @@ mod tests {
             lead_in_s: 0.0,
             flat: [0.0; 7],
             cycles: vec![[1.0; 7]],
+            hold_s: 0.0,
         };
         assert_eq!(plan.profile(0.0).1, 0.0);
         assert!((plan.profile(2.0).1 - 1.0).abs() < 1e-15);
