@@ -38,7 +38,7 @@ mod xy;
 
 pub use bars::{BarChart, BarGroup};
 pub use plotters::style::RGBColor;
-pub use scene::{LegendEntry, Scene, SceneLine, ScenePoint};
+pub use scene::{LegendEntry, Scene, SceneLine, ScenePoint, SceneRow};
 pub use xy::{Figure, Panel, Series};
 
 use crate::error::{Error, Result};
@@ -141,6 +141,11 @@ pub fn save_bars(chart: &BarChart, stem: &Path) -> Result<Vec<PathBuf>> {
 /// Write an equal-aspect scene as `stem.svg` and `stem.png`; returns the two paths.
 pub fn save_scene(scene: &Scene, stem: &Path) -> Result<Vec<PathBuf>> {
     save(scene, stem)
+}
+
+/// Save a [`SceneRow`] as SVG and PNG (see [`save`]).
+pub fn save_scene_row(row: &SceneRow, stem: &Path) -> Result<Vec<PathBuf>> {
+    save(row, stem)
 }
 
 /// Register the embedded fonts with plotters, once per process.

@@ -132,6 +132,14 @@ impl Render for Scene {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
         let body = title_band(root, &self.title)?;
+        self.draw_body(&body)
+    }
+}
+
+impl Scene {
+    /// The equal-aspect chart of the scene on `body` (everything but the title).
+    fn draw_body<DB: DrawingBackend>(&self, body: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let body = body.clone();
         let build = |r: Rect| chart_builder(&body).build_cartesian_2d(r.x.0..r.x.1, r.y.0..r.y.1);
         let data = self.bounds().unwrap_or(Rect { x: auto_span(None), y: auto_span(None) });
         // Measure the plotting area (building a chart draws nothing), then widen the data
@@ -195,6 +203,89 @@ impl Render for Scene {
         }
         if self.legend.iter().any(|e| !e.label.is_empty()) {
             legend_box(&mut chart, self.legend_at)?;
+        }
+        Ok(())
+    }
+}
+
+/// Scenes side by side under one title (e.g. two orthographic views of one hand), each
+/// panel captioned with its scene's title, and below them a band with the legend and
+/// notes, so that neither covers the data. The scenes' own legends are not drawn.
+#[derive(Clone, Debug)]
+pub struct SceneRow {
+    pub title: String,
+    pub scenes: Vec<Scene>,
+    pub legend: Vec<LegendEntry>,
+    /// Lines of text under the legend (e.g. measured distances).
+    pub notes: Vec<String>,
+    /// Canvas size \[px\].
+    pub size: (u32, u32),
+}
+
+/// Height of a panel caption, a legend row and a note line \[px\].
+const CAPTION_H: u32 = 36;
+const ROW_H: u32 = 30;
+
+impl Render for SceneRow {
+    fn name(&self) -> String {
+        format!("scene row \"{}\"", self.title)
+    }
+
+    fn check(&self) -> Result<()> {
+        check_size(&self.name(), "size", self.size)?;
+        if self.scenes.is_empty() {
+            return Err(crate::error::Error::Usage(format!("{}: no scenes", self.name())));
+        }
+        Ok(())
+    }
+
+    fn canvas_size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let body = title_band(root, &self.title)?;
+        let rows = u32::from(!self.legend.is_empty()) + self.notes.len() as u32;
+        let band_h = (rows * ROW_H + if rows > 0 { 12 } else { 0 }).min(body.dim_in_pixel().1 / 2);
+        let (panels, band) = body.split_vertically(body.dim_in_pixel().1 - band_h);
+        let n = self.scenes.len().max(1);
+        for (scene, area) in self.scenes.iter().zip(panels.split_evenly((1, n))) {
+            let (top, chart) = area.split_vertically(CAPTION_H);
+            let (w, h) = top.dim_in_pixel();
+            let style = theme::caption().pos(Pos::new(HPos::Center, VPos::Center));
+            top.draw(&Text::new(scene.title.clone(), (w as i32 / 2, h as i32 / 2), style))?;
+            let mut bare = scene.clone();
+            bare.legend.clear();
+            bare.draw_body(&chart)?;
+        }
+        // Legend: a short stroke in each entry's colour and style, then its label, in one row.
+        let text = theme::legend().pos(Pos::new(HPos::Left, VPos::Center));
+        let mut x = 24i32;
+        let y = (ROW_H / 2) as i32;
+        for e in self.legend.iter().filter(|e| !e.label.is_empty()) {
+            let stroke = e.color.stroke_width(e.width.max(1));
+            let len = 44i32;
+            match e.style {
+                LineStyle::Dashed | LineStyle::Dotted => {
+                    let (on, off) = dash_pattern(e.style, e.width);
+                    let mut a = x;
+                    while a < x + len {
+                        let b = (a + on).min(x + len);
+                        band.draw(&PathElement::new(vec![(a, y), (b, y)], stroke))?;
+                        a = b + off;
+                    }
+                }
+                _ => band.draw(&PathElement::new(vec![(x, y), (x + len, y)], stroke))?,
+            }
+            band.draw(&Text::new(e.label.clone(), (x + len + 8, y), text.clone()))?;
+            let (tw, _) = band.estimate_text_size(&e.label, &text).unwrap_or((9 * e.label.len() as u32, 0));
+            x += len + 8 + tw as i32 + 32;
+        }
+        let first = if self.legend.is_empty() { 0 } else { 1 };
+        for (k, note) in self.notes.iter().enumerate() {
+            let yk = ((first + k) as u32 * ROW_H + ROW_H / 2) as i32;
+            band.draw(&Text::new(note.clone(), (24, yk), theme::annotation().pos(Pos::new(HPos::Left, VPos::Center))))?;
         }
         Ok(())
     }

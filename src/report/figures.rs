@@ -8,20 +8,26 @@
 //! - `fig7_mae_average`: cohort-mean joint (deg) and fingertip (mm) MAE per method [Fig. 7];
 //! - `fig8_mae_subjects`: per-subject MAE, one chart per joint and tip [Fig. 8];
 //! - `fig9_trajectories`: one subject's trajectories, mocap vs the four methods [Fig. 9];
-//! - `fig10_pinch`: the virtual hand in a pinch, mocap / uncalibrated / calibrated [Fig. 10];
+//! - `fig10_pinch`: the recorded pinch gesture in the hand frame, side and top views, mocap /
+//!   uncalibrated / calibrated with their tip-to-tip distances [Fig. 10];
 //! - beyond the paper: `convergence` (best weight-search score vs draws) and
 //!   `loso_vs_insample` (cohort MAE change, Even / Opt. / LOSO).
 
 use crate::error::{Error, Result};
 use crate::plot::{
     palette, BarChart, BarGroup, Corner, DrawResult, Figure, LegendEntry, LineStyle, Panel, RGBColor, Render, Scene,
-    Series,
+    SceneRow, Series,
 };
 use crate::sensitivity::Sensitivity;
-use crate::study::summary::{Method, Metric, PinchDigit, Summary};
+use crate::study::summary::{Method, Metric, PinchDigit, PinchGesture, PinchHand, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::{DrawingArea, DrawingBackend};
 use std::path::{Path, PathBuf};
+
+/// A distance for a caption: `12.3 mm`, or `n/a`.
+fn mm(d: Option<f64>) -> String {
+    d.map_or("n/a".to_string(), |d| format!("{d:.1} mm"))
+}
 
 /// The colour of a method in every figure (mocap is black).
 pub fn method_color(m: Method) -> RGBColor {
@@ -336,11 +342,72 @@ pub fn trajectories(s: &Summary) -> Figure {
     fig
 }
 
-/// [Fig. 10] The virtual hand in a pinch, in the hand frame's XY plane: mocap black,
-/// uncalibrated red, calibrated green; index and thumb chains from base to tip.
-pub fn pinch(s: &Summary) -> Scene {
+/// [Fig. 10] The recorded pinch gesture at one instant ([`PinchGesture`]), every digit in
+/// the hand frame H in two orthographic views side by side — side (x distal, y dorsal) and
+/// top (x distal, z radial) — mocap black solid, uncalibrated red dashed, calibrated
+/// (optimal weights) green solid; each source's thumb–index tip distance is in its legend
+/// entry. Summaries without a recorded pinch get [`pinch_from_tasks`] instead.
+pub fn pinch(s: &Summary) -> SceneRow {
+    let Some(g) = &s.pinch_gesture else { return pinch_from_tasks(s) };
+    type Pick = fn(&PinchGesture) -> &PinchHand;
+    let sources: [(&str, RGBColor, LineStyle, u32, Pick); 3] = [
+        ("mocap", MOCAP, LineStyle::Solid, 5, |g| &g.mocap),
+        ("uncalibrated", PINCH_UNCALIBRATED, LineStyle::Dashed, 3, |g| &g.uncalibrated),
+        ("calibrated (optimal weights)", PINCH_CALIBRATED, LineStyle::Solid, 3, |g| &g.calibrated),
+    ];
+    let views: [(&str, usize, &str); 2] =
+        [("side view (x-y)", 1, "y, dorsal (mm)"), ("top view (x-z)", 2, "z, radial (mm)")];
+    let scenes = views
+        .iter()
+        .map(|&(title, axis, y_label)| {
+            let mut sc = Scene::new(title);
+            // Mocap tips that (nearly) meet get one label between them, not two on top of each other.
+            let together = g.mocap.tip_distance_mm.is_some_and(|d| d < 8.0);
+            for (name, color, style, width, get) in sources {
+                for (digit, pts) in &get(g).digits_mm {
+                    let xy: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[axis])).collect();
+                    sc.polyline(&xy, color, width, style == LineStyle::Dashed);
+                    for (i, q) in xy.iter().enumerate() {
+                        // Tip labels once per digit: on the mocap, or the calibrated middle.
+                        let label = match (i, name, digit.as_str()) {
+                            (3, "mocap", "index") if together => "thumb + index tips".to_string(),
+                            (3, "mocap", "thumb") if together => String::new(),
+                            (3, "mocap", d) => format!("{d} tip"),
+                            (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
+                            _ => String::new(),
+                        };
+                        sc.point(*q, label, color, 4);
+                    }
+                }
+            }
+            sc.x_label = "x, distal (mm)".into();
+            sc.y_label = y_label.into();
+            sc
+        })
+        .collect();
+    let legend = sources
+        .iter()
+        .map(|&(name, color, style, width, get)| {
+            let d = get(g).tip_distance_mm.map_or("n/a".to_string(), |d| format!("{d:.1} mm"));
+            LegendEntry { label: format!("{name}: thumb-index tips {d}"), color, style, width }
+        })
+        .collect();
+    SceneRow {
+        title: format!("Pinch gesture, subject {} at {:.2} s, digital twin (synthetic)", g.subject, g.time_s),
+        scenes,
+        legend,
+        notes: vec![
+            "Hand frame H: origin index MCP, x distal, y dorsal, z radial; the middle finger has no markers (no mocap).".into(),
+        ],
+        size: (1600, 820),
+    }
+}
+
+/// The older Fig. 10 for summaries without a recorded pinch: index and thumb each at the
+/// frame of greatest flexion of its own task, projected on H's XY plane.
+pub fn pinch_from_tasks(s: &Summary) -> SceneRow {
     let p = &s.pinch;
-    let mut sc = Scene::new(format!("Virtual hand in a pinch, subject {}", p.subject));
+    let mut sc = Scene::new("side view (x-y), digits from different trials");
     let digits: [(&str, &PinchDigit); 2] = [("index", &p.index), ("thumb", &p.thumb)];
     type Pick = fn(&PinchDigit) -> &[[f64; 2]; 4];
     let sources: [(&str, RGBColor, Pick); 3] = [
@@ -348,6 +415,7 @@ pub fn pinch(s: &Summary) -> Scene {
         ("uncalibrated", PINCH_UNCALIBRATED, |d| &d.uncalibrated_mm),
         ("calibrated (optimal weights)", PINCH_CALIBRATED, |d| &d.calibrated_mm),
     ];
+    let mut legend = Vec::new();
     for (name, color, get) in sources {
         for (digit, d) in digits {
             let pts: Vec<(f64, f64)> = get(d).iter().map(|q| (q[0], q[1])).collect();
@@ -357,12 +425,17 @@ pub fn pinch(s: &Summary) -> Scene {
                 sc.point(*q, label, color, 4);
             }
         }
-        sc.legend.push(LegendEntry { label: name.into(), color, style: LineStyle::Solid, width: 4 });
+        legend.push(LegendEntry { label: name.into(), color, style: LineStyle::Solid, width: 4 });
     }
     sc.x_label = "x, distal (mm)".into();
     sc.y_label = "y, dorsal (mm)".into();
-    sc.legend_at = Corner::LowerLeft;
-    sc
+    SceneRow {
+        title: format!("Virtual hand in a pinch, subject {}", p.subject),
+        scenes: vec![sc],
+        legend,
+        notes: vec![],
+        size: Scene::SIZE,
+    }
 }
 
 /// [Fig. 2] The linkage of `digit` of the device at `pose_deg` with its nominal links.
@@ -517,11 +590,23 @@ pub fn write_all(
     push(
         "fig10_pinch",
         "Fig. 10",
-        format!(
-            "Index and thumb of subject {} in the hand frame's XY plane (mm): mocap (black), uncalibrated (red), calibrated with optimal weights (green). {}",
-            s.pinch.subject, s.pinch.note
-        ),
-        save_scene(&pinch(s), &stem("fig10_pinch"))?,
+        match &s.pinch_gesture {
+            Some(g) => format!(
+                "Digital twin (synthetic): the recorded pinch of subject {} (trial '{}', {:.2} s), every digit in the hand frame H (mm), side and top views: mocap (black), uncalibrated (red, dashed), calibrated with optimal weights (green); thumb-index tip distance mocap {}, uncalibrated {}, calibrated {}. The pinch is not scored. Instant and sources: {}.",
+                g.subject,
+                g.trial,
+                g.time_s,
+                mm(g.mocap.tip_distance_mm),
+                mm(g.uncalibrated.tip_distance_mm),
+                mm(g.calibrated.tip_distance_mm),
+                g.note
+            ),
+            None => format!(
+                "Index and thumb of subject {} in the hand frame's XY plane (mm): mocap (black), uncalibrated (red), calibrated with optimal weights (green). {}",
+                s.pinch.subject, s.pinch.note
+            ),
+        },
+        save(&pinch(s), &stem("fig10_pinch"))?,
     );
     push(
         "convergence",

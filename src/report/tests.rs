@@ -179,6 +179,29 @@ pub(crate) fn synthetic_parts() -> StudyParts {
             calibrated_mm: thumb_plane.project(&skeleton([0.0, 0.0], -8.0, 1.2)),
         },
     };
+    // A recorded pinch: each source's skeletons placed in H by the report's planes; the
+    // tip distances come from the points (the study stage computes them the same way).
+    let to_h = |plane: &DigitPlane, pts: [[f64; 2]; 4]| plane.to_h(&pts.map(|[x, y]| crate::geometry::V2::new(x, y)));
+    let hand = |index_deg: f64, thumb_deg: f64, with_middle: bool| {
+        let mut digits_mm = BTreeMap::new();
+        digits_mm.insert("index".to_string(), to_h(&DigitPlane::INDEX, skeleton([0.0, 0.0], index_deg, 1.0)));
+        digits_mm.insert("thumb".to_string(), to_h(&thumb_plane, skeleton([0.0, 0.0], thumb_deg, 1.2)));
+        if with_middle {
+            digits_mm.insert("middle".to_string(), to_h(&DigitPlane::parallel(-20.0), skeleton([0.0, 0.0], 5.0, 1.1)));
+        }
+        let (i, t) = (digits_mm["index"][3], digits_mm["thumb"][3]);
+        let d = ((i[0] - t[0]).powi(2) + (i[1] - t[1]).powi(2) + (i[2] - t[2]).powi(2)).sqrt();
+        PinchHand { digits_mm, tip_distance_mm: Some(d) }
+    };
+    let pinch_gesture = Some(PinchGesture {
+        subject: "S3".into(),
+        trial: "pinch".into(),
+        time_s: 4.25,
+        note: "Synthetic test instant.".into(),
+        mocap: hand(30.0, 20.0, false),
+        uncalibrated: hand(20.0, 10.0, true),
+        calibrated: hand(28.0, 18.0, true),
+    });
     StudyParts {
         settings: Settings {
             pipeline: "synthetic".into(),
@@ -193,7 +216,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
         subjects,
         trajectories,
         pinch,
-        pinch_gesture: None,
+        pinch_gesture,
         timings_s: BTreeMap::from([("search".to_string(), 12.5), ("validate".to_string(), 3.25)]),
         adaptive: Default::default(),
         provenance: Default::default(),
@@ -278,6 +301,8 @@ fn summary_round_trips_and_keeps_the_contract_keys() {
         "/weights/index/mean/5",
         "/trajectories/tasks/0/joints/1/optimal_deg/479",
         "/pinch/thumb/calibrated_mm/3/1",
+        "/pinch_gesture/calibrated/digits_mm/middle/3/2",
+        "/pinch_gesture/mocap/tip_distance_mm",
         "/timings_s/search",
         "/settings/seed",
     ] {
@@ -481,7 +506,22 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
                 "Uncalibrated: linkage not closed (clamped)",
             ],
         ),
-        ("fig10_pinch", &["pinch, subject S3", "mocap", "uncalibrated", "calibrated (optimal weights)", "index tip"]),
+        (
+            "fig10_pinch",
+            &[
+                "Pinch gesture, subject S3 at 4.25 s, digital twin (synthetic)",
+                "side view (x-y)",
+                "top view (x-z)",
+                "mocap: thumb-index tips",
+                "uncalibrated: thumb-index tips",
+                "calibrated (optimal weights): thumb-index tips",
+                "index tip",
+                "thumb tip",
+                "middle tip",
+                "z, radial (mm)",
+                " mm",
+            ],
+        ),
         ("convergence", &["Thumb weight search", "Weight draws", "Best score so far"]),
         ("loso_vs_insample", &["leave-one-subject-out", "LOSO", "MAE change vs uncalibrated (%)"]),
     ];
@@ -828,4 +868,34 @@ fn fig9_fields_are_optional_and_checked() {
     std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
     let msg = Summary::load(&p).unwrap_err().to_string();
     assert!(msg.contains("adaptive_deg has 2 samples for 480 times"), "{msg}");
+#[test]
+fn fig10_falls_back_to_the_task_frames_without_a_recorded_pinch() {
+    let mut parts = synthetic_parts();
+    parts.pinch_gesture = None;
+    let s = Summary::from_parts(parts).unwrap();
+    let row = figures::pinch(&s);
+    assert_eq!(row.scenes.len(), 1);
+    assert!(row.title.contains("Virtual hand in a pinch, subject S3"), "{}", row.title);
+    // An older summary (no `pinch_gesture` key) still loads, and writes no such key back.
+    let mut v = serde_json::to_value(&s).unwrap();
+    assert!(v.get("pinch_gesture").is_none());
+    v.as_object_mut().unwrap().remove("pinch_gesture");
+    let back: Summary = serde_json::from_value(v).unwrap();
+    assert_eq!(back.pinch_gesture, None);
+}
+
+#[test]
+fn fig10_shows_the_recorded_pinch_in_two_views_with_its_distances() {
+    let s = synthetic();
+    let g = s.pinch_gesture.as_ref().unwrap();
+    let row = figures::pinch(&s);
+    assert_eq!(row.scenes.len(), 2);
+    // Every source's distance, as computed, in its legend entry.
+    for (entry, hand) in row.legend.iter().zip([&g.mocap, &g.uncalibrated, &g.calibrated]) {
+        assert!(entry.label.ends_with(&format!("{:.1} mm", hand.tip_distance_mm.unwrap())), "{}", entry.label);
+    }
+    // The three sources differ in colour, and the uncalibrated one also in line style.
+    let colours: std::collections::BTreeSet<_> = row.legend.iter().map(|e| (e.color.0, e.color.1, e.color.2)).collect();
+    assert_eq!(colours.len(), 3);
+    assert!(row.scenes[0].lines.iter().any(|l| l.dashed) && row.scenes[0].lines.iter().any(|l| !l.dashed));
 }

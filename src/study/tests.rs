@@ -240,3 +240,33 @@ fn prepared_score_equals_score() {
         }
     }
 }
+
+#[test]
+fn a_pinch_trial_enters_no_search_score_or_validation() {
+    let dev = device();
+    let plain: Vec<SubjectData> = (0..3).map(|k| subject(&dev, k)).collect();
+    // The same subjects with a pinch trial whose readings and mocap are far from the truth:
+    // were it scored anywhere, the numbers below would move.
+    let with_pinch: Vec<SubjectData> = plain
+        .iter()
+        .map(|s| {
+            let mut s = s.clone();
+            let t = &s.tracking[0];
+            let digit = t.task.digit().to_string();
+            let mut p = crate::protocol::PinchTrial { name: "pinch".into(), time_s: t.time_s.clone(), ..Default::default() };
+            p.sensors.insert(digit.clone(), t.sensors.iter().map(|x| crate::model::Sensors { alpha2: x.alpha2 + 0.5, ..*x }).collect());
+            p.mocap_theta.insert(digit, t.mocap_theta.iter().map(|m| [m[0] + 1.0, m[1] - 1.0, m[2]]).collect());
+            s.pinch.push(p);
+            s
+        })
+        .collect();
+    let s = settings(4);
+    let run = |subjects: &[SubjectData]| {
+        let search = strip_time(run_search(subjects, &dev, &s, false).unwrap());
+        let avg = run_average(&search).unwrap();
+        let mut v = run_validate(subjects, &dev, &s, &avg).unwrap();
+        v.wall_time_s = 0.0;
+        (serde_json::to_value(&search).unwrap(), serde_json::to_value(&v).unwrap())
+    };
+    assert_eq!(run(&plain), run(&with_pinch));
+}

@@ -593,3 +593,49 @@ fn bad_cohort_names_file_and_key_and_writes_nothing() {
 fn quantize_helper_matches_the_adc() {
     assert_eq!(quantize_deg(360.0 / 4096.0 * 7.4, 12), 360.0 / 4096.0 * 7.0);
 }
+
+#[test]
+fn pinch_tips_meet_in_truth_during_the_hold_and_leave_every_other_recording_unchanged() {
+    let c = cohort();
+    let dev = device(&c);
+    let models = digit_models(&dev, &c.device_path).unwrap();
+    let place = mocap::Placement::new(&c.spec);
+    let with = sim(&c);
+    let without = sim(&variant(|s| s.trajectories.pinch.enabled = false));
+    let t = &c.spec.trajectories;
+    let (lead, mv, hold) = (t.task_lead_in_s, t.pinch.move_s, t.pinch.hold_s);
+    for (a, b) in with.iter().zip(&without) {
+        // The pinch is one more trial, recorded last; every other trial is the same.
+        assert_eq!(a.trials.len(), b.trials.len() + 1, "{}", a.spec.id);
+        assert_eq!(a.redraws, b.redraws);
+        for (ta, tb) in a.trials.iter().zip(&b.trials) {
+            assert_eq!(ta.angles, tb.angles, "{} {}", a.spec.id, ta.plan.name);
+            assert_eq!(ta.mocap.points, tb.mocap.points, "{} {}", a.spec.id, ta.plan.name);
+            for d in 0..3 {
+                assert!(ta.readings[d] == tb.readings[d], "{} {} digit {d}", a.spec.id, ta.plan.name);
+            }
+        }
+        let p = a.trials.last().unwrap();
+        assert_eq!((p.plan.name.as_str(), p.plan.role, p.plan.task), (pinch::TRIAL, trajectories::Role::Pinch, None));
+        let seg = |d: usize| a.truth[d].segments_mm;
+        let gap = |pose: &trajectories::Pose| {
+            let [i, th] = pinch::tips_in_h(&place, models[0], models[2], pose, &seg(0), &seg(2));
+            (i - th).norm()
+        };
+        let (mut held, mut worst, mut rest) = (0, 0.0f64, f64::INFINITY);
+        for (time, pose) in p.time_s.iter().zip(&p.angles) {
+            if *time > lead + mv && *time < lead + mv + hold {
+                held += 1;
+                worst = worst.max(gap(pose));
+            }
+            if *time < lead {
+                rest = rest.min(gap(pose));
+            }
+            // The middle finger stays in its flat pose.
+            assert_eq!([pose[2], pose[3]], [p.plan.flat[2], p.plan.flat[3]]);
+        }
+        assert!(held as f64 > 0.9 * hold * c.spec.streams.exo_hz, "{held} hold samples");
+        assert!(worst < 1.0, "{}: true tips {worst} mm apart in the hold", a.spec.id);
+        assert!(rest > 30.0, "{}: tips only {rest} mm apart at rest", a.spec.id);
+    }
+}
