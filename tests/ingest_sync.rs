@@ -182,7 +182,8 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
         max_ttl * 1e3,
         max_xcorr * 1e3
     );
-    assert_eq!(n_xcorr, 19);
+    // S4: the φ2 trial, 18 task repetitions and the pinch.
+    assert_eq!(n_xcorr, 20);
     assert_eq!(n_xcorr_5ms, n_xcorr, "xcorr within 5 ms: {n_xcorr_5ms}/{n_xcorr}");
 
     // The loader: calibration phases decimated to 100 Hz, tracking trials on valid frames.
@@ -196,6 +197,16 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
     }
     assert_eq!(sd.tracking.len(), 18);
     assert_eq!(sd.trials_for("thumb").count(), 6);
+    // The pinch is carried beside the tracking trials, never among them: every exo digit,
+    // the mocap of the digits with markers, on the frames where both are valid.
+    assert!(sd.tracking.iter().all(|t| t.name != "pinch"));
+    assert_eq!(sd.pinch.len(), 1);
+    let p = &sd.pinch[0];
+    assert_eq!(p.sensors.keys().map(String::as_str).collect::<Vec<_>>(), ["index", "middle", "thumb"]);
+    assert_eq!(p.mocap_theta.keys().map(String::as_str).collect::<Vec<_>>(), ["index", "thumb"]);
+    assert!(p.time_s.len() > 300, "{} pinch frames", p.time_s.len());
+    assert!(p.sensors.values().all(|v| v.len() == p.time_s.len()));
+    assert!(p.mocap_theta.values().all(|v| v.len() == p.time_s.len()));
     // Interpolated sensors agree with the exo table at exo time = mocap time + offset.
     let tr = &sd.tracking[0];
     let off = sd.sync.iter().find(|r| r.trial == tr.name).unwrap().offset_s;

@@ -81,7 +81,8 @@ fn same_seed_gives_identical_files_other_seed_differs_thread_count_irrelevant() 
     let s = run(Path::new(COHORT), &a).unwrap();
     eprintln!("full cohort: {:?}, {} files, {} bytes, redraws {:?}", t0.elapsed(), s.files, s.bytes, s.redraws);
     assert_eq!(s.subjects, 7);
-    assert_eq!(s.files, 7 * (1 + 20 * 4));
+    // subject.json + 4 files per trial: 2 calibration trials, 18 task repetitions, the pinch.
+    assert_eq!(s.files, 7 * (1 + 21 * 4));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     pool.install(|| run(Path::new(COHORT), &b)).unwrap();
     let ma = std::fs::read(a.join("manifest.json")).unwrap();
@@ -404,7 +405,8 @@ fn slippage_walks_v1_with_the_stated_step_after_calibration() {
             }
         }
     }
-    assert_eq!(steps.len(), 7 * 3 * 18 * 2);
+    // 18 task repetitions and the pinch, each a step.
+    assert_eq!(steps.len(), 7 * 3 * 19 * 2);
     let (m, sd) = mean_sd(&steps);
     assert!((sd - 0.7).abs() < 0.1, "step sd {sd}");
     assert!(m.abs() < 0.1, "step mean {m}");
@@ -423,9 +425,9 @@ fn block_slippage_steps_once_per_task_block() {
         for d in 0..3 {
             let l: Vec<&Vec<f64>> = s.trials.iter().map(|t| &t.links_mm[d]).collect();
             assert_eq!(l[0], l[1], "no slippage between the calibration phases");
-            // Recording order: flat, mcp, 6 thumb, 6 index_mcp, 6 index_mcp_pip.
+            // Recording order: flat, mcp, 6 thumb, 6 index_mcp, 6 index_mcp_pip, pinch.
             for k in 2..l.len() {
-                let first_of_block = k == 2 || k == 8 || k == 14;
+                let first_of_block = k == 2 || k == 8 || k == 14 || k == 20;
                 let moved = l[k][0] != l[k - 1][0] || l[k][1] != l[k - 1][1];
                 assert_eq!(moved, first_of_block, "trial {k}: moved {moved}");
                 if first_of_block {
@@ -435,7 +437,7 @@ fn block_slippage_steps_once_per_task_block() {
             }
         }
     }
-    assert_eq!(steps.len(), 7 * 3 * 3 * 2);
+    assert_eq!(steps.len(), 7 * 3 * 4 * 2);
     let (_, sd) = mean_sd(&steps);
     assert!((sd - 0.7).abs() < 0.2, "step sd {sd}");
 }
