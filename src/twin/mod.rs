@@ -3,8 +3,9 @@
 //! (CSV, §7) and by motion capture (C3D, §6), with the errors the model does not know.
 //!
 //! Files ([`cohort`] the cohort TOML, [`trajectories`] protocol and true motion with error
-//! sources 1–2, [`errors`] true hand, donning and error sources 3–6, [`mocap`] markers and
-//! the sync channel, `writer` files and manifest):
+//! sources 1–2, [`pinch`] the pinch pose where the true tips meet, [`errors`] true hand,
+//! donning and error sources 3–6, [`mocap`] markers and the sync channel, `writer` files and
+//! manifest):
 //!
 //! ```text
 //! DIR/manifest.json                      every file written: path, bytes, SHA-256 (sorted)
@@ -48,8 +49,11 @@
 //! - Sensor noise and quantisation (source 5) act on all 4 (5) channels of every digit,
 //!   noise first, then `q·round(x/q)` in degrees, q = 360°/4096.
 //! - Slippage (source 6): recording order is flat, mcp_flexion, thumb_flex_r1..6,
-//!   index_mcp_r1..6, index_mcp_pip_r1..6; the first step comes before thumb_flex_r1,
-//!   independent steps per digit.
+//!   index_mcp_r1..6, index_mcp_pip_r1..6, pinch; the first step comes before thumb_flex_r1,
+//!   independent steps per digit (the pinch gets one more step).
+//! - Pinch ([`pinch`]): recorded last so that every earlier trial keeps its index in the
+//!   per-trial streams; its index MCP comes from its own stream ([`Stream::Pinch`]). Its
+//!   poses count for the donning's reachability like every other trial's.
 //! - Redraws: a donning (links and slippage walk, all three digits together) is drawn
 //!   again when any exo sample of any trial cannot close (inverse refuses) or a reading
 //!   falls outside the sensor's mechanical range (ingest would reject the file). Readings
