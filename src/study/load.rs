@@ -167,9 +167,10 @@ fn load_pinch(
     syp: &Path,
     device: &Device,
 ) -> Result<PinchTrial> {
-    let s = sync.iter().find(|s| s.trial == t.name).ok_or_else(|| {
-        Error::bad_input(syp, format!("no sync result for trial '{}' (run `exocal sync`)", t.name))
-    })?;
+    let s = sync
+        .iter()
+        .find(|s| s.trial == t.name)
+        .ok_or_else(|| Error::bad_input(syp, format!("no sync result for trial '{}' (run `exocal sync`)", t.name)))?;
     let ep = artifacts::exo_path(dir, &t.name);
     let exo = Table::read(&ep)?;
     let etime = exo.f64("time_s", &ep)?;

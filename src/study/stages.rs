@@ -31,8 +31,7 @@ use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{Pipeline, ReportSettings};
 use crate::study::summary::{
     ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Pinch, PinchDigit, PinchGesture,
-    PinchHand, Settings,
-    StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
+    PinchHand, Settings, StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -278,7 +277,8 @@ fn pinch_gesture(
         return Ok(None);
     };
     let skeleton = |m: &DigitModel, theta: &[f64; 3]| plane(&m.name).to_h(&m.skeleton(theta, &segments(s, m)));
-    let distance = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let distance =
+        |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
     let Some(k) = (0..mi.len().min(mt.len()))
         .map(|f| (f, distance(skeleton(index, &mi[f])[3], skeleton(thumb, &mt[f])[3])))
         .filter(|(_, d)| d.is_finite())

@@ -253,8 +253,12 @@ fn a_pinch_trial_enters_no_search_score_or_validation() {
             let mut s = s.clone();
             let t = &s.tracking[0];
             let digit = t.task.digit().to_string();
-            let mut p = crate::protocol::PinchTrial { name: "pinch".into(), time_s: t.time_s.clone(), ..Default::default() };
-            p.sensors.insert(digit.clone(), t.sensors.iter().map(|x| crate::model::Sensors { alpha2: x.alpha2 + 0.5, ..*x }).collect());
+            let mut p =
+                crate::protocol::PinchTrial { name: "pinch".into(), time_s: t.time_s.clone(), ..Default::default() };
+            p.sensors.insert(
+                digit.clone(),
+                t.sensors.iter().map(|x| crate::model::Sensors { alpha2: x.alpha2 + 0.5, ..*x }).collect(),
+            );
             p.mocap_theta.insert(digit, t.mocap_theta.iter().map(|m| [m[0] + 1.0, m[1] - 1.0, m[2]]).collect());
             s.pinch.push(p);
             s

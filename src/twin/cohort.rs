@@ -632,8 +632,7 @@ impl CohortSpec {
         // The whole cohort's samples: subjects × (flat + mcp + 3 tasks × repetitions + pinch).
         let n = self.subjects.len() as f64;
         let pinch_s = if t.pinch.enabled { t.task_lead_in_s + 2.0 * t.pinch.move_s + t.pinch.hold_s } else { 0.0 };
-        let seconds =
-            n * (t.flat_s + t.mcp_s + 3.0 * t.repetitions as f64 * (t.task_lead_in_s + t.task_s) + pinch_s);
+        let seconds = n * (t.flat_s + t.mcp_s + 3.0 * t.repetitions as f64 * (t.task_lead_in_s + t.task_s) + pinch_s);
         for (key, rate, max) in [
             ("streams.exo_hz", s.exo_hz, bounds::TOTAL_EXO_SAMPLES),
             ("streams.mocap_hz", s.mocap_hz, bounds::TOTAL_MOCAP_FRAMES),

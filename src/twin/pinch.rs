@@ -70,9 +70,8 @@ pub fn solve(
         if r.norm() < 1e-9 {
             let lo = |k: usize| flat[k] - rad(10.0);
             let hi = |k: usize| flat[k] + rad(130.0);
-            let ok = [(u[0], INDEX[1]), (u[1], THUMB[1]), (u[2], THUMB[2])]
-                .iter()
-                .all(|&(v, k)| v >= lo(k) && v <= hi(k));
+            let ok =
+                [(u[0], INDEX[1]), (u[1], THUMB[1]), (u[2], THUMB[2])].iter().all(|&(v, k)| v >= lo(k) && v <= hi(k));
             return ok.then(|| pose_of(&u));
         }
         let h = 1e-6;
@@ -112,9 +111,7 @@ pub fn plan(
     let p = &t.pinch;
     let place = Placement::new(spec);
     let drawn = uniform(rng, p.index_mcp_deg);
-    let candidates = std::iter::once(drawn)
-        .chain(p.index_mcp_deg)
-        .chain((0..=40).step_by(2).map(f64::from));
+    let candidates = std::iter::once(drawn).chain(p.index_mcp_deg).chain((0..=40).step_by(2).map(f64::from));
     let pose = candidates
         .filter_map(|mcp_deg| {
             solve(&place, models.0, models.1, &flat, flat[INDEX[0]] + mcp_deg.to_radians(), segments.0, segments.1)
