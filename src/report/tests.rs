@@ -868,6 +868,8 @@ fn fig9_fields_are_optional_and_checked() {
     std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
     let msg = Summary::load(&p).unwrap_err().to_string();
     assert!(msg.contains("adaptive_deg has 2 samples for 480 times"), "{msg}");
+}
+
 #[test]
 fn fig10_falls_back_to_the_task_frames_without_a_recorded_pinch() {
     let mut parts = synthetic_parts();
