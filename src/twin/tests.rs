@@ -81,7 +81,8 @@ fn same_seed_gives_identical_files_other_seed_differs_thread_count_irrelevant() 
     let s = run(Path::new(COHORT), &a).unwrap();
     eprintln!("full cohort: {:?}, {} files, {} bytes, redraws {:?}", t0.elapsed(), s.files, s.bytes, s.redraws);
     assert_eq!(s.subjects, 7);
-    assert_eq!(s.files, 7 * (1 + 20 * 4));
+    // subject.json + 4 files per trial: 2 calibration trials, 18 task repetitions, the pinch.
+    assert_eq!(s.files, 7 * (1 + 21 * 4));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     pool.install(|| run(Path::new(COHORT), &b)).unwrap();
     let ma = std::fs::read(a.join("manifest.json")).unwrap();
@@ -404,7 +405,8 @@ fn slippage_walks_v1_with_the_stated_step_after_calibration() {
             }
         }
     }
-    assert_eq!(steps.len(), 7 * 3 * 18 * 2);
+    // 18 task repetitions and the pinch, each a step.
+    assert_eq!(steps.len(), 7 * 3 * 19 * 2);
     let (m, sd) = mean_sd(&steps);
     assert!((sd - 0.7).abs() < 0.1, "step sd {sd}");
     assert!(m.abs() < 0.1, "step mean {m}");
@@ -423,9 +425,9 @@ fn block_slippage_steps_once_per_task_block() {
         for d in 0..3 {
             let l: Vec<&Vec<f64>> = s.trials.iter().map(|t| &t.links_mm[d]).collect();
             assert_eq!(l[0], l[1], "no slippage between the calibration phases");
-            // Recording order: flat, mcp, 6 thumb, 6 index_mcp, 6 index_mcp_pip.
+            // Recording order: flat, mcp, 6 thumb, 6 index_mcp, 6 index_mcp_pip, pinch.
             for k in 2..l.len() {
-                let first_of_block = k == 2 || k == 8 || k == 14;
+                let first_of_block = k == 2 || k == 8 || k == 14 || k == 20;
                 let moved = l[k][0] != l[k - 1][0] || l[k][1] != l[k - 1][1];
                 assert_eq!(moved, first_of_block, "trial {k}: moved {moved}");
                 if first_of_block {
@@ -435,7 +437,7 @@ fn block_slippage_steps_once_per_task_block() {
             }
         }
     }
-    assert_eq!(steps.len(), 7 * 3 * 3 * 2);
+    assert_eq!(steps.len(), 7 * 3 * 4 * 2);
     let (_, sd) = mean_sd(&steps);
     assert!((sd - 0.7).abs() < 0.2, "step sd {sd}");
 }
@@ -592,4 +594,50 @@ fn bad_cohort_names_file_and_key_and_writes_nothing() {
 #[test]
 fn quantize_helper_matches_the_adc() {
     assert_eq!(quantize_deg(360.0 / 4096.0 * 7.4, 12), 360.0 / 4096.0 * 7.0);
+}
+
+#[test]
+fn pinch_tips_meet_in_truth_during_the_hold_and_leave_every_other_recording_unchanged() {
+    let c = cohort();
+    let dev = device(&c);
+    let models = digit_models(&dev, &c.device_path).unwrap();
+    let place = mocap::Placement::new(&c.spec);
+    let with = sim(&c);
+    let without = sim(&variant(|s| s.trajectories.pinch.enabled = false));
+    let t = &c.spec.trajectories;
+    let (lead, mv, hold) = (t.task_lead_in_s, t.pinch.move_s, t.pinch.hold_s);
+    for (a, b) in with.iter().zip(&without) {
+        // The pinch is one more trial, recorded last; every other trial is the same.
+        assert_eq!(a.trials.len(), b.trials.len() + 1, "{}", a.spec.id);
+        assert_eq!(a.redraws, b.redraws);
+        for (ta, tb) in a.trials.iter().zip(&b.trials) {
+            assert_eq!(ta.angles, tb.angles, "{} {}", a.spec.id, ta.plan.name);
+            assert_eq!(ta.mocap.points, tb.mocap.points, "{} {}", a.spec.id, ta.plan.name);
+            for d in 0..3 {
+                assert!(ta.readings[d] == tb.readings[d], "{} {} digit {d}", a.spec.id, ta.plan.name);
+            }
+        }
+        let p = a.trials.last().unwrap();
+        assert_eq!((p.plan.name.as_str(), p.plan.role, p.plan.task), (pinch::TRIAL, trajectories::Role::Pinch, None));
+        let seg = |d: usize| a.truth[d].segments_mm;
+        let gap = |pose: &trajectories::Pose| {
+            let [i, th] = pinch::tips_in_h(&place, models[0], models[2], pose, &seg(0), &seg(2));
+            (i - th).norm()
+        };
+        let (mut held, mut worst, mut rest) = (0, 0.0f64, f64::INFINITY);
+        for (time, pose) in p.time_s.iter().zip(&p.angles) {
+            if *time > lead + mv && *time < lead + mv + hold {
+                held += 1;
+                worst = worst.max(gap(pose));
+            }
+            if *time < lead {
+                rest = rest.min(gap(pose));
+            }
+            // The middle finger stays in its flat pose.
+            assert_eq!([pose[2], pose[3]], [p.plan.flat[2], p.plan.flat[3]]);
+        }
+        assert!(held as f64 > 0.9 * hold * c.spec.streams.exo_hz, "{held} hold samples");
+        assert!(worst < 1.0, "{}: true tips {worst} mm apart in the hold", a.spec.id);
+        assert!(rest > 30.0, "{}: tips only {rest} mm apart at rest", a.spec.id);
+    }
 }
