@@ -184,7 +184,7 @@ impl<R: BufRead> ExoReader<R> {
         let text = self.buf.trim_end_matches(['\r', '\n']);
         let ncol = self.schema.columns.len();
         let mut n = 0;
-        for (i, cell) in text.split(',').enumerate() {
+        for (i, cell) in text.as_bytes().split(|&b| b == b',').enumerate() {
             if i >= ncol {
                 return Err(Error::bad_input(
                     &self.path,
@@ -195,30 +195,12 @@ impl<R: BufRead> ExoReader<R> {
             if !self.schema.parsed[i] {
                 continue;
             }
-            let cell = cell.trim();
-            let v: f64 = cell.parse().map_err(|_| {
-                Error::bad_input(
-                    &self.path,
-                    format!(
-                        "line {}, column {} '{}': expected a number, found '{cell}'",
-                        self.line,
-                        i + 1,
-                        self.schema.columns[i]
-                    ),
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(Error::bad_input(
-                    &self.path,
-                    format!(
-                        "line {}, column {} '{}': expected a finite number, found {cell}",
-                        self.line,
-                        i + 1,
-                        self.schema.columns[i]
-                    ),
-                ));
-            }
-            self.values[i] = v;
+            self.values[i] = match parse_plain_f64(cell) {
+                Some(v) => v,
+                // Anything else (spaces, `inf`, `1e999`, text) takes the general path and
+                // its messages; `parse_plain_f64` accepts only what it would accept alike.
+                None => parse_cell_general(cell, &self.path, self.line, i, &self.schema.columns[i])?,
+            };
         }
         if n != ncol {
             return Err(Error::bad_input(
@@ -241,6 +223,140 @@ impl<R: BufRead> ExoReader<R> {
         self.last_time = t;
         Ok(&self.values)
     }
+}
+
+/// The general cell parser: trims, parses as `f64::from_str` does and requires a finite
+/// value; errors name the line and the column.
+fn parse_cell_general(cell: &[u8], path: &Path, line: usize, i: usize, column: &str) -> Result<f64> {
+    // The line was checked to be UTF-8 and ',' is ASCII, so the cell is UTF-8 too.
+    let cell = std::str::from_utf8(cell).unwrap_or_default().trim();
+    let v: f64 = cell.parse().map_err(|_| {
+        Error::bad_input(
+            path,
+            format!("line {line}, column {} '{column}': expected a number, found '{cell}'", i + 1),
+        )
+    })?;
+    if !v.is_finite() {
+        return Err(Error::bad_input(
+            path,
+            format!("line {line}, column {} '{column}': expected a finite number, found {cell}", i + 1),
+        ));
+    }
+    Ok(v)
+}
+
+/// Exact powers of ten as `f64` (10^0 … 10^22 are all representable).
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18,
+    1e19, 1e20, 1e21, 1e22,
+];
+
+/// The fast path of the recording's number parser: a plain decimal
+/// `[+-]?digits[.digits][(e|E)[+-]?digits]` (at least one mantissa digit), as the
+/// recorders and [`push_f64`] write them, to the same correctly rounded `f64` that
+/// `f64::from_str` gives. `None` for anything else (spaces, `inf`, `nan`, an empty cell,
+/// text) and for a non-finite result: the caller then takes the general path, so the
+/// accepted inputs and the error messages are those of `f64::from_str`.
+///
+/// Short mantissas (≤ 2^53, |exponent| ≤ 22) are exact by Clinger's fast path (one
+/// correctly rounded multiplication or division of two exact values); the rest go to
+/// `fast_float2` (Eisel–Lemire with a correct fallback), given the validated text.
+#[inline]
+pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
+    let mut k = 0;
+    let neg = match cell.first() {
+        Some(b'-') => {
+            k = 1;
+            true
+        }
+        Some(b'+') => {
+            k = 1;
+            false
+        }
+        _ => false,
+    };
+    let mut mant: u64 = 0;
+    let mut digits = 0usize; // significant digits accumulated (leading zeros skipped)
+    let mut seen = 0usize; // mantissa digits seen, zeros included
+    let mut exp10: i64 = 0;
+    let mut exact = true; // mant holds every significant digit
+    while k < cell.len() && cell[k].is_ascii_digit() {
+        let d = u64::from(cell[k] - b'0');
+        if mant != 0 || d != 0 {
+            if digits < 19 {
+                mant = mant * 10 + d;
+                digits += 1;
+            } else {
+                exact = false;
+            }
+        }
+        if !exact {
+            exp10 += 1;
+        }
+        seen += 1;
+        k += 1;
+    }
+    if k < cell.len() && cell[k] == b'.' {
+        k += 1;
+        while k < cell.len() && cell[k].is_ascii_digit() {
+            let d = u64::from(cell[k] - b'0');
+            if mant != 0 || d != 0 {
+                if digits < 19 {
+                    mant = mant * 10 + d;
+                    digits += 1;
+                    exp10 -= 1;
+                } else {
+                    exact = false;
+                }
+            } else {
+                exp10 -= 1;
+            }
+            seen += 1;
+            k += 1;
+        }
+    }
+    if seen == 0 {
+        return None;
+    }
+    if k < cell.len() && (cell[k] == b'e' || cell[k] == b'E') {
+        k += 1;
+        let eneg = match cell.get(k) {
+            Some(b'-') => {
+                k += 1;
+                true
+            }
+            Some(b'+') => {
+                k += 1;
+                false
+            }
+            _ => false,
+        };
+        let start = k;
+        let mut e: i64 = 0;
+        while k < cell.len() && cell[k].is_ascii_digit() {
+            e = (e * 10 + i64::from(cell[k] - b'0')).min(1 << 40);
+            k += 1;
+        }
+        if k == start {
+            return None;
+        }
+        exp10 += if eneg { -e } else { e };
+    }
+    if k != cell.len() {
+        return None;
+    }
+    let v = if exact && mant <= 1 << 53 && (-22..=22).contains(&exp10) {
+        let m = mant as f64;
+        let v = if exp10 < 0 { m / POW10[(-exp10) as usize] } else { m * POW10[exp10 as usize] };
+        if neg {
+            -v
+        } else {
+            v
+        }
+    } else {
+        fast_float2::parse::<f64, _>(cell).ok()?
+    };
+    v.is_finite().then_some(v)
 }
 
 /// Sensor readings of one digit from a row, degrees → radians.
@@ -315,10 +431,23 @@ impl ExoRecording {
 /// Append a float as its shortest round-trip decimal.
 #[inline]
 pub fn push_f64(out: &mut Vec<u8>, v: f64) {
-    let mut b = ryu::Buffer::new();
-    let s = if v.is_finite() { b.format_finite(v) } else { "NaN" };
+    if !v.is_finite() {
+        out.extend_from_slice(b"NaN");
+        return;
+    }
+    let mut b = zmij::Buffer::new();
+    let s = b.format_finite(v);
     let s = s.strip_suffix(".0").unwrap_or(s);
-    out.extend_from_slice(s.as_bytes());
+    // zmij writes ryu's digits and layout except a positive exponent's sign (`1e+16`
+    // where ryu, and so our files, have `1e16`).
+    match s.split_once("e+") {
+        Some((m, e)) => {
+            out.extend_from_slice(m.as_bytes());
+            out.push(b'e');
+            out.extend_from_slice(e.as_bytes());
+        }
+        None => out.extend_from_slice(s.as_bytes()),
+    }
 }
 
 /// Write an exo recording (degrees in the file; `digits` holds radians) atomically.
@@ -363,4 +492,84 @@ pub fn write_exo_csv(
     }
     out.writer().write_all(&line).map_err(|e| Error::io(path, e))?;
     out.commit()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{parse_plain_f64, push_f64};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The reference printer: ryu, as `push_f64` was written before zmij.
+    fn ryu_text(v: f64) -> String {
+        let mut b = ryu::Buffer::new();
+        let s = if v.is_finite() { b.format_finite(v) } else { "NaN" };
+        s.strip_suffix(".0").unwrap_or(s).to_string()
+    }
+
+    fn zmij_text(v: f64) -> String {
+        let mut out = Vec::new();
+        push_f64(&mut out, v);
+        String::from_utf8(out).unwrap()
+    }
+
+    /// `parse_plain_f64` is `str::parse` where it answers, bit for bit.
+    fn check_parse(s: &str) {
+        if let Some(v) = parse_plain_f64(s.as_bytes()) {
+            let r: f64 = s.parse().unwrap_or_else(|_| panic!("fast path accepted '{s}', from_str rejects it"));
+            assert_eq!(v.to_bits(), r.to_bits(), "'{s}'");
+        }
+    }
+
+    #[test]
+    fn printing_is_ryus() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let special = [0.0, -0.0, 1.0, -1.0, 1e16, 1e17, 1.5e300, 1e-7, 5e-324, f64::MAX, f64::MIN_POSITIVE, 123456.0, 0.1, f64::NAN, f64::INFINITY];
+        for v in special {
+            assert_eq!(zmij_text(v), ryu_text(v), "{v:e}");
+        }
+        for _ in 0..200_000 {
+            let bits = f64::from_bits(rng.random::<u64>());
+            let angle = rng.random_range(-360.0..360.0f64);
+            let small = angle * 10f64.powi(rng.random_range(-20..20));
+            for v in [bits, angle, small, angle.round()] {
+                assert_eq!(zmij_text(v), ryu_text(v), "{v:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn parsing_is_from_str() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for s in [
+            "0", "-0", "+0", "1", "-1.5", "0.0", "00012.5000", "1e5", "1E-5", "1e", "e5", ".", "-", "+", ".5", "5.",
+            "-.5", "1.e3", "1e+3", "1e-400", "1e400", "-1e400", "inf", "NaN", "", " 1", "1 ", "1,0", "1..2", "1e5.5",
+            "9007199254740992", "9007199254740993", "123456789012345678901234567890", "0.000000000000000000000000001",
+            "1e-22", "1e22", "1e23", "4.9e-324", "2.2250738585072014e-308", "1.7976931348623157e308",
+            "1.7976931348623159e308", "0x10", "1_0", "١",
+        ] {
+            check_parse(s);
+        }
+        assert_eq!(parse_plain_f64(b"45.720890625351466"), Some(45.720890625351466));
+        assert_eq!(parse_plain_f64(b"1e400"), None, "non-finite goes to the general path");
+        assert_eq!(parse_plain_f64(b" 1"), None, "spaces go to the general path");
+        for _ in 0..200_000 {
+            // What the recorders write: shortest round-trip decimals …
+            let v = f64::from_bits(rng.random::<u64>());
+            let a = rng.random_range(-360.0..360.0f64) * 10f64.powi(rng.random_range(-12..12));
+            for v in [v, a] {
+                let s = ryu_text(v);
+                check_parse(&s);
+                if v.is_finite() {
+                    assert_eq!(parse_plain_f64(s.as_bytes()).map(f64::to_bits), Some(v.to_bits()), "{s}");
+                }
+            }
+            // … and other decimals: fixed precision, long mantissas, odd exponents.
+            check_parse(&format!("{:.*}", rng.random_range(0..25), a));
+            let digits: String = (0..rng.random_range(1..40)).map(|_| char::from(b'0' + rng.random_range(0..10u8))).collect();
+            let cut = rng.random_range(0..=digits.len());
+            check_parse(&format!("{}.{}e{}", &digits[..cut], &digits[cut..], rng.random_range(-340..340)));
+            check_parse(&format!("-{}{}", &digits[..cut], &digits[cut..]));
+        }
+    }
 }
