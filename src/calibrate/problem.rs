@@ -459,31 +459,12 @@ impl<'a> CalibrationProblem<'a> {
     /// and its check in the tests (equal to rounding). Not used by the solver.
     #[doc(hidden)]
     pub fn normal_equations_per_row(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { self.normal_equations_per_row_avx2(x, jtj, jtr) };
-        }
-        self.normal_equations_per_row_generic(x, jtj, jtr)
-    }
-
-    /// [`normal_equations_per_row`](Self::normal_equations_per_row) compiled for AVX2, as the
-    /// solver's pass is: a fair peer.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn normal_equations_per_row_avx2(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        self.normal_equations_per_row_generic(x, jtj, jtr)
-    }
-
-    #[inline(always)]
-    fn normal_equations_per_row_generic(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
         match self.model.kind {
             DigitKind::Finger => self.normal_eq_per_row::<6>(x, jtj, jtr),
             DigitKind::Thumb => self.normal_eq_per_row::<8>(x, jtj, jtr),
         }
     }
 
-    #[inline(always)]
     fn normal_eq_per_row<const N: usize>(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
         let lk = Links::<N>::new(self.model, x, self.l2);
         let lk0 = Links::<0>::new(self.model, x, self.l2);
