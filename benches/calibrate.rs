@@ -9,7 +9,6 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use exocal::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
-use exocal::calibrate::lm::LeastSquares;
 use exocal::calibrate::{calibrate_digit, calibrate_prepared, CalibrationSettings, PreparedData, Prior};
 use exocal::device::Device;
 use exocal::study::evaluate::{score, score_prepared, PreparedTrials};
@@ -76,16 +75,6 @@ fn bench(c: &mut Criterion) {
         });
         c.bench_function(&format!("lm_direct_{digit}"), |b| {
             b.iter(|| exocal::calibrate::lm::solve_direct(&p, black_box(&m.nominal_links), &settings.solver))
-        });
-        // One pass of the normal equations (issue 11): blocks of rows (the solver's) against
-        // one rank-1 update per row (the previous code), in the same run.
-        let n = m.nominal_links.len();
-        let (mut a, mut g) = (nalgebra::DMatrix::zeros(n, n), nalgebra::DVector::zeros(n));
-        c.bench_function(&format!("normal_eq_blocked_{digit}"), |b| {
-            b.iter(|| p.normal_equations(black_box(&m.nominal_links), &mut a, &mut g))
-        });
-        c.bench_function(&format!("normal_eq_per_row_{digit}"), |b| {
-            b.iter(|| p.normal_equations_per_row(black_box(&m.nominal_links), &mut a, &mut g))
         });
     }
     let m = dev.digit("index").unwrap();

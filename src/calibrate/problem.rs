@@ -399,75 +399,6 @@ impl<'a> CalibrationProblem<'a> {
     fn normal_eq<const N: usize>(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
         let lk = Links::<N>::new(self.model, x, self.l2);
         let lk0 = Links::<0>::new(self.model, x, self.l2);
-        let mut acc = BlockAccumulator::<N>::new();
-        let mut open = 0;
-        for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
-            let need = needs(terms);
-            if need.0 == [false; 5] {
-                // Zero rows: only closure matters.
-                for s in samples.iter() {
-                    open += usize::from(!fast::eval(&lk0, s, need).closed);
-                }
-                continue;
-            }
-            for s in samples.iter() {
-                let o = fast::eval(&lk, s, need);
-                open += usize::from(!o.closed);
-                for t in terms {
-                    if t.scale == 0.0 {
-                        continue;
-                    }
-                    let (v, g) = fast_term(t.q, &o, s);
-                    acc.push(t.scale * v, g, t.scale);
-                }
-            }
-        }
-        let (mut a, mut b, mut cost) = acc.finish();
-        self.add_prior_and_store(x, &mut a, &mut b, &mut cost, jtj, jtr);
-        (cost, open)
-    }
-
-    /// The prior rows' share, then `JᵀJ` (both triangles) and `Jᵀr` into the outputs.
-    #[inline(always)]
-    fn add_prior_and_store<const N: usize>(
-        &self,
-        x: &[f64],
-        a: &mut [[f64; N]; N],
-        b: &mut [f64; N],
-        cost: &mut f64,
-        jtj: &mut DMatrix<f64>,
-        jtr: &mut DVector<f64>,
-    ) {
-        for p in 0..N {
-            let sp = self.prior.scale(p);
-            let rp = self.prior_residual(x, p);
-            *cost += rp * rp;
-            b[p] += sp * rp;
-            a[p][p] += sp * sp;
-        }
-        for p in 0..N {
-            jtr[p] = b[p];
-            for q in p..N {
-                jtj[(p, q)] = a[p][q];
-                jtj[(q, p)] = a[p][q];
-            }
-        }
-    }
-
-    /// The normal equations by one rank-1 update per residual row, as before the block
-    /// accumulation (issue 11): the peer of `normal_equations` in `benches/calibrate.rs`
-    /// and its check in the tests (equal to rounding). Not used by the solver.
-    #[doc(hidden)]
-    pub fn normal_equations_per_row(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        match self.model.kind {
-            DigitKind::Finger => self.normal_eq_per_row::<6>(x, jtj, jtr),
-            DigitKind::Thumb => self.normal_eq_per_row::<8>(x, jtj, jtr),
-        }
-    }
-
-    fn normal_eq_per_row<const N: usize>(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        let lk = Links::<N>::new(self.model, x, self.l2);
-        let lk0 = Links::<0>::new(self.model, x, self.l2);
         let mut a = [[0.0f64; N]; N];
         let mut b = [0.0f64; N];
         let mut cost = 0.0;
@@ -475,6 +406,7 @@ impl<'a> CalibrationProblem<'a> {
         for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
             let need = needs(terms);
             if need.0 == [false; 5] {
+                // Zero rows: only closure matters.
                 for s in samples.iter() {
                     open += usize::from(!fast::eval(&lk0, s, need).closed);
                 }
@@ -500,92 +432,22 @@ impl<'a> CalibrationProblem<'a> {
                 }
             }
         }
-        self.add_prior_and_store(x, &mut a, &mut b, &mut cost, jtj, jtr);
+        for p in 0..N {
+            let sp = self.prior.scale(p);
+            let rp = self.prior_residual(x, p);
+            cost += rp * rp;
+            b[p] += sp * rp;
+            a[p][p] += sp * sp;
+        }
+        for p in 0..N {
+            jtr[p] = b[p];
+            for q in p..N {
+                jtj[(p, q)] = a[p][q];
+                jtj[(q, p)] = a[p][q];
+            }
+        }
         (cost, open)
     }
-}
-
-/// Rows buffered per block of [`BlockAccumulator`].
-const BLOCK: usize = 64;
-/// Independent partial sums per dot product (one AVX2 register pair of f64).
-const LANES: usize = 8;
-
-/// `JᵀJ`, `Jᵀr` and `rᵀr` accumulated over blocks of residual rows (issue 11): rows are
-/// buffered column-wise (structure of arrays, `BLOCK` rows per parameter), and each full
-/// block adds, per upper-triangle entry, one dot product of two columns, summed in
-/// `LANES` fixed partial sums the compiler turns into vector instructions. The order of
-/// the additions is fixed by the row order alone, so the result is deterministic (and
-/// equal to the per-row updates up to rounding).
-struct BlockAccumulator<const N: usize> {
-    g: [[f64; BLOCK]; N],
-    r: [f64; BLOCK],
-    len: usize,
-    a: [[f64; N]; N],
-    b: [f64; N],
-    cost: f64,
-}
-
-impl<const N: usize> BlockAccumulator<N> {
-    #[inline(always)]
-    fn new() -> Self {
-        BlockAccumulator { g: [[0.0; BLOCK]; N], r: [0.0; BLOCK], len: 0, a: [[0.0; N]; N], b: [0.0; N], cost: 0.0 }
-    }
-
-    /// Add the row `scale·grad` with residual `r`.
-    #[inline(always)]
-    fn push(&mut self, r: f64, grad: &[f64; N], scale: f64) {
-        let k = self.len;
-        self.r[k] = r;
-        for p in 0..N {
-            self.g[p][k] = scale * grad[p];
-        }
-        self.len += 1;
-        if self.len == BLOCK {
-            self.flush();
-        }
-    }
-
-    /// Fold the buffered rows into the sums (a partial block is padded with zero rows,
-    /// which add exactly nothing).
-    #[inline(always)]
-    fn flush(&mut self) {
-        if self.len == 0 {
-            return;
-        }
-        for k in self.len..BLOCK {
-            self.r[k] = 0.0;
-            for p in 0..N {
-                self.g[p][k] = 0.0;
-            }
-        }
-        self.cost += dot(&self.r, &self.r);
-        for p in 0..N {
-            self.b[p] += dot(&self.g[p], &self.r);
-            for q in p..N {
-                self.a[p][q] += dot(&self.g[p], &self.g[q]);
-            }
-        }
-        self.len = 0;
-    }
-
-    /// The sums: upper triangle of `JᵀJ`, `Jᵀr`, `rᵀr`.
-    #[inline(always)]
-    fn finish(mut self) -> ([[f64; N]; N], [f64; N], f64) {
-        self.flush();
-        (self.a, self.b, self.cost)
-    }
-}
-
-/// `Σ u_k·v_k` over one block in `LANES` partial sums added pairwise at the end.
-#[inline(always)]
-fn dot(u: &[f64; BLOCK], v: &[f64; BLOCK]) -> f64 {
-    let mut s = [0.0f64; LANES];
-    for (cu, cv) in u.chunks_exact(LANES).zip(v.chunks_exact(LANES)) {
-        for l in 0..LANES {
-            s[l] += cu[l] * cv[l];
-        }
-    }
-    ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]))
 }
 
 /// Emit zero-scale rows for a phase whose weights are all zero (keeps row order).

@@ -310,42 +310,6 @@ fn recovery_from_the_twins_error_free_calibration_trials() {
     }
 }
 
-/// The block-accumulated normal equations (the solver's) equal the per-row rank-1
-/// updates to rounding (1e-13 relative), for every digit, with a phase's weights all
-/// zero too, and the count of open samples is the same.
-#[test]
-fn blocked_normal_equations_equal_the_per_row_updates() {
-    let dev = twin_device();
-    let mut rng = ChaCha8Rng::seed_from_u64(21);
-    for digit in ["index", "middle", "thumb"] {
-        let m = dev.digit(digit).unwrap();
-        let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
-        let k = problem::n_terms(m.kind);
-        let n = m.nominal_links.len();
-        for case in 0..4 {
-            let mut w: Vec<f64> = (0..k).map(|_| rng.random_range(0.0..10.0)).collect();
-            if case == 1 {
-                w[0] = 0.0; // a zero-weight term
-            }
-            if case == 2 {
-                let n_flat = if m.kind == crate::model::DigitKind::Thumb { 5 } else { 4 };
-                w[n_flat..].iter_mut().for_each(|v| *v = 0.0); // the MCP phase off
-            }
-            let p = CalibrationProblem::new(m, &data, &w, Prior::new(m, HL, &PriorSettings::default()), L2);
-            let x: Vec<f64> = m.nominal_links.iter().map(|v| v + rng.random_range(-1.5..1.5) * case as f64).collect();
-            let (mut a, mut g) = (nalgebra::DMatrix::zeros(n, n), nalgebra::DVector::zeros(n));
-            let (mut a1, mut g1) = (nalgebra::DMatrix::zeros(n, n), nalgebra::DVector::zeros(n));
-            let (cost, open) = p.normal_equations(&x, &mut a, &mut g);
-            let (cost1, open1) = p.normal_equations_per_row(&x, &mut a1, &mut g1);
-            assert_eq!(open, open1, "{digit} case {case}");
-            assert!((cost - cost1).abs() <= 1e-13 * cost1, "{digit} case {case}: cost {cost} vs {cost1}");
-            assert!((&a - &a1).amax() <= 1e-13 * a1.amax(), "{digit} case {case}: JtJ off by {}", (&a - &a1).amax());
-            assert!((&g - &g1).amax() <= 1e-13 * g1.amax().max(1e-300), "{digit} case {case}: Jtr off by {}", (&g - &g1).amax());
-            assert_eq!(a, a.transpose(), "{digit}: JtJ symmetric");
-        }
-    }
-}
-
 /// The solver's fast normal equations equal `JᵀJ`, `Jᵀr` and `‖r‖²` built from the
 /// dual-number Jacobian (the oracle) to 1e-12 relative, at the nominal links and at
 /// perturbed ones; calibrate_prepared gives calibrate_digit's result exactly.
