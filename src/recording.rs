@@ -440,13 +440,14 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
     let s = s.strip_suffix(".0").unwrap_or(s);
     // zmij writes ryu's digits and layout except a positive exponent's sign (`1e+16`
     // where ryu, and so our files, have `1e16`).
-    match s.split_once("e+") {
-        Some((m, e)) => {
-            out.extend_from_slice(m.as_bytes());
-            out.push(b'e');
-            out.extend_from_slice(e.as_bytes());
+    // (A byte scan: `split_once("e+")` builds a substring searcher per call.)
+    let s = s.as_bytes();
+    match s.iter().position(|&b| b == b'+') {
+        Some(p) => {
+            out.extend_from_slice(&s[..p]);
+            out.extend_from_slice(&s[p + 1..]);
         }
-        None => out.extend_from_slice(s.as_bytes()),
+        None => out.extend_from_slice(s),
     }
 }
 
