@@ -9,7 +9,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use exocal::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
-use exocal::calibrate::{calibrate_digit, calibrate_prepared, CalibrationSettings, PreparedData, Prior};
+use exocal::calibrate::{calibrate_digit, calibrate_prepared, CalibrationSettings, PreparedData};
 use exocal::device::Device;
 use exocal::study::evaluate::{score, score_prepared, PreparedTrials};
 use serde_json::json;
@@ -54,7 +54,8 @@ fn bench(c: &mut Criterion) {
             "l2": seg[1],
             "nominal_links": m.nominal_links,
             "weights": w,
-            "prior": Prior::new(m, hl, &settings.prior),
+            // The prior the calibration uses (scaled by the mean weight), not the unscaled one.
+            "prior": exocal::calibrate::prior_for(m, hl, &w, &settings),
             "flat": sensors(&data.flat.sensors),
             "mcp": sensors(&data.mcp.sensors),
             "solver": settings.solver,
