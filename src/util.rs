@@ -161,9 +161,25 @@ fn clean_once(dir: &Path) {
     }
 }
 
-/// Refuse an output path that is an existing folder or has no file name; create its
-/// parent folders and clean the stale temporaries there.
+/// Refuse an output path that is an existing folder, an existing device, pipe or socket
+/// (the rename would replace it — `/dev/null` would become a file), or has no file name;
+/// create its parent folders and clean the stale temporaries there (in [`prepare_in_place`]).
 fn prepare_target(target: &Path) -> Result<()> {
+    prepare_in_place(target)?;
+    if std::fs::metadata(target).is_ok_and(|m| !m.is_file()) {
+        return Err(Error::bad_input(
+            target,
+            "is not a regular file (a device, pipe or socket): outputs are written to a temporary file \
+             and renamed over the target, which would replace it; write to a file, or to `-` (standard \
+             output) and redirect",
+        ));
+    }
+    Ok(())
+}
+
+/// [`prepare_target`] for an output written in place ([`LiveFile`]): a device or a named
+/// pipe is a fine target there (a live stream into a FIFO), only a folder is refused.
+fn prepare_in_place(target: &Path) -> Result<()> {
     if target.file_name().is_none() {
         return Err(Error::Usage(format!("output path '{}' has no file name", target.display())));
     }
@@ -444,7 +460,7 @@ impl LiveFile {
     /// Prepare `path` (refusing a folder, creating parents) and install the signal
     /// handler; the file itself is created at the first write.
     pub fn create(path: &Path) -> Result<Self> {
-        prepare_target(path)?;
+        prepare_in_place(path)?;
         let inner = std::sync::Arc::new(Mutex::new(LiveInner { path: path.to_path_buf(), file: None }));
         let sigs = [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM];
         let mut signals = signal_hook::iterator::Signals::new(sigs)

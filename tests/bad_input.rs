@@ -402,6 +402,20 @@ fn table() -> Table_ {
 
     // ---- usage -------------------------------------------------------------------------
     t.add("usage", "no subcommand", args(&[]), 2, &["Usage"]);
+    t.add(
+        "usage",
+        "--out a device is refused, not replaced by a file",
+        args(&["links", "--device", &dev, "--nominal", "--out", "/dev/null"]),
+        2,
+        &["/dev/null", "not a regular file"],
+    )
+    .check(|_, _| {
+        use std::os::unix::fs::FileTypeExt;
+        match std::fs::metadata("/dev/null") {
+            Ok(m) if m.file_type().is_char_device() => Ok(()),
+            _ => Err("/dev/null is no longer a character device".into()),
+        }
+    });
     t.add("usage", "unknown subcommand", args(&["frobnicate"]), 2, &["frobnicate"]);
     t.add("usage", "track without --device", args(&["track", "--links", &links]), 2, &["--device"]);
     t.add("usage", "calibrate unknown flag", args(&["calibrate", "--bogus"]), 2, &["--bogus"]);

@@ -195,11 +195,16 @@ fn ln_choose(n: usize, k: usize) -> f64 {
     (0..k).map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln()).sum()
 }
 
+/// A paired difference no larger than this (deg | mm) is a zero for the sign and Wilcoxon
+/// tests: two methods that give the same estimate differ only by rounding (~1e-15), and
+/// counting its sign would let any change of rounding flip a p-value.
+pub const ZERO_DIFF: f64 = 1e-9;
+
 /// Exact two-sided sign test of the non-zero values of `diffs` (NaN ignored); 1 when
 /// every difference is zero.
 pub fn sign_test_p(diffs: &[f64]) -> f64 {
-    let pos = diffs.iter().filter(|&&d| d > 0.0).count();
-    let neg = diffs.iter().filter(|&&d| d < 0.0).count();
+    let pos = diffs.iter().filter(|&&d| d > ZERO_DIFF).count();
+    let neg = diffs.iter().filter(|&&d| d < -ZERO_DIFF).count();
     let n = pos + neg;
     if n == 0 {
         return 1.0;
@@ -232,7 +237,7 @@ fn ranks(v: &[f64]) -> Vec<f64> {
 /// Wilcoxon signed-rank test, two-sided, of the non-zero values of `diffs` (NaN
 /// ignored); 1 when every difference is zero. See the module text for the method.
 pub fn wilcoxon_p(diffs: &[f64]) -> f64 {
-    let d: Vec<f64> = diffs.iter().copied().filter(|x| x.is_finite() && *x != 0.0).collect();
+    let d: Vec<f64> = diffs.iter().copied().filter(|x| x.is_finite() && x.abs() > ZERO_DIFF).collect();
     let n = d.len();
     if n == 0 {
         return 1.0;
@@ -369,6 +374,18 @@ pub fn diff(a: &Metrics, b: &Metrics) -> Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rounding_noise_is_a_zero_difference() {
+        // Two methods with the same estimates differ by ~1e-15: every test says "no difference".
+        let noise = [1.2e-15, -3.0e-16, 8.0e-16, 2.0e-15, -1.0e-15, 4.0e-16, 6.0e-16];
+        assert_eq!(sign_test_p(&noise), 1.0);
+        assert_eq!(wilcoxon_p(&noise), 1.0);
+        // A real difference among them still counts.
+        let mut d = noise;
+        d[0] = 0.3;
+        assert_eq!(sign_test_p(&d), 1.0, "one non-zero difference: p = 1 (two-sided, n = 1)");
+    }
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol
