@@ -280,38 +280,35 @@ pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
     let mut seen = 0usize; // mantissa digits seen, zeros included
     let mut exp10: i64 = 0;
     let mut exact = true; // mant holds every significant digit
-    while k < cell.len() && cell[k].is_ascii_digit() {
-        let d = u64::from(cell[k] - b'0');
-        if mant != 0 || d != 0 {
-            if digits < 19 {
-                mant = mant * 10 + d;
-                digits += 1;
-            } else {
-                exact = false;
+    // One mantissa digit. Leading zeros are not significant (a fraction one lowers the
+    // exponent); a significant digit is kept while 19 fit (a fraction one lowers the
+    // exponent), else dropped (an integer one raises it).
+    let mut digit = |d: u64, fraction: bool| {
+        let significant = mant != 0 || d != 0;
+        if significant && digits < 19 {
+            mant = mant * 10 + d;
+            digits += 1;
+            if fraction {
+                exp10 -= 1;
             }
-        }
-        if !exact {
-            exp10 += 1;
+        } else if significant {
+            exact = false;
+            if !fraction {
+                exp10 += 1;
+            }
+        } else if fraction {
+            exp10 -= 1;
         }
         seen += 1;
+    };
+    while k < cell.len() && cell[k].is_ascii_digit() {
+        digit(u64::from(cell[k] - b'0'), false);
         k += 1;
     }
     if k < cell.len() && cell[k] == b'.' {
         k += 1;
         while k < cell.len() && cell[k].is_ascii_digit() {
-            let d = u64::from(cell[k] - b'0');
-            if mant != 0 || d != 0 {
-                if digits < 19 {
-                    mant = mant * 10 + d;
-                    digits += 1;
-                    exp10 -= 1;
-                } else {
-                    exact = false;
-                }
-            } else {
-                exp10 -= 1;
-            }
-            seen += 1;
+            digit(u64::from(cell[k] - b'0'), true);
             k += 1;
         }
     }
