@@ -157,6 +157,7 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
     let cal = &pipeline.study.calibration;
     let own = diagnostics::Unmodelled::from_settings(cal);
     let grid = assumption_grid(own);
+    let own_at = grid.iter().position(|u| *u == own).expect("the grid holds the pipeline's own assumption");
     let mut swept = vec![(0usize, 0usize, 0usize); grid.len()];
     let mut cases = Vec::new();
     for s in &subjects {
@@ -167,9 +168,12 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
             let l2 = segments(s, model)[1];
             let c = calibrate_digit(model, data, &wd, s.hand_length_cm, l2, cal);
             let problem = problem_for(model, data, &wd, s.hand_length_cm, l2, cal);
-            let ident = diagnostics::identifiability(&problem, &c.links_mm, &own);
-            for (u, tally) in grid.iter().zip(&mut swept) {
-                let se = diagnostics::identifiability(&problem, &c.links_mm, u).standard_errors_mm;
+            // One identifiability per assumption of the grid; the pipeline's own is among them.
+            let swept_se: Vec<Option<Vec<f64>>> = grid
+                .iter()
+                .map(|u| diagnostics::identifiability(&problem, &c.links_mm, u).standard_errors_mm)
+                .collect();
+            for (se, tally) in swept_se.iter().zip(&mut swept) {
                 for j in 0..t.len().min(c.links_mm.len()) {
                     let err = (c.links_mm[j] - t[j]).abs();
                     let sej = se.as_ref().map(|v| v[j]);
@@ -178,8 +182,9 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
                     tally.2 += 1;
                 }
             }
+            let own_se = &swept_se[own_at];
             for (j, name) in model.kind.link_names().iter().enumerate() {
-                let se = ident.standard_errors_mm.as_ref().map(|v| v[j]);
+                let se = own_se.as_ref().map(|v| v[j]);
                 let err = (c.links_mm[j] - t[j]).abs();
                 cases.push(Case {
                     subject: s.id.clone(),
