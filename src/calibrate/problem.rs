@@ -23,7 +23,7 @@
 
 use super::lm::LeastSquares;
 use crate::geometry::wrap;
-use crate::model::fast::{self, Links, Need, SamplePre};
+use crate::model::fast::{self, Block, FingerJets, Links, Need, ThumbJets, Values};
 use crate::model::jacobian::forward_grad;
 use crate::model::{DigitKind, DigitModel, Sensors};
 use crate::protocol::CalibrationData;
@@ -146,12 +146,12 @@ struct Term {
     scale: f64,
 }
 
-/// The sensor-only terms of one digit's two calibration phases ([`fast::SamplePre`] per
-/// sample): compute once per recording, share across weight draws.
+/// The sensor-only terms of one digit's two calibration phases ([`fast::Prepared`]):
+/// compute once per recording, share across weight draws.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PreparedData {
-    flat: Vec<SamplePre>,
-    mcp: Vec<SamplePre>,
+    flat: fast::Prepared,
+    mcp: fast::Prepared,
 }
 
 impl PreparedData {
@@ -185,13 +185,15 @@ fn needs(terms: &[Term]) -> Need {
     Need(need)
 }
 
-/// A term's value and gradient from a fast-kernel output.
+/// A term's value and gradient in lane `l` of a fast-kernel output for block `b`.
 #[inline(always)]
-fn fast_term<'o, const N: usize>(q: Quantity, o: &'o fast::Out<N>, s: &SamplePre) -> (f64, &'o [f64; N]) {
-    match q {
-        Quantity::Theta(j, r) => (wrap(o.theta[j].v - r), &o.theta[j].d),
-        Quantity::Delta(j) => (wrap(o.delta[j].v - s.delta_meas[j]), &o.delta[j].d),
-    }
+fn fast_term<const N: usize>(q: Quantity, o: &fast::Out<N>, b: &Block, l: usize) -> (f64, [f64; N]) {
+    let (jet, meas) = match q {
+        Quantity::Theta(j, r) => (&o.theta[j], r),
+        Quantity::Delta(j) => (&o.delta[j], b.delta_meas[j].0[l]),
+    };
+    let (v, g) = jet.lane(l);
+    (wrap(v - meas), g)
 }
 
 #[inline(always)]
@@ -270,12 +272,17 @@ impl<'a> CalibrationProblem<'a> {
     /// order: θ1 for index and middle, θ2 for the thumb (whose CMC stays put). For the
     /// diagnostics' motion-proportional error (`diagnostics` module documentation).
     pub fn mcp_phase_angles(&self, x: &[f64]) -> Vec<f64> {
-        let lk = Links::<0>::new(self.model, x, self.l2);
+        let lk = Values::new(self.model, x, self.l2);
         let slot = match self.model.kind {
             DigitKind::Finger => 0,
             DigitKind::Thumb => 1,
         };
-        self.pre.mcp.iter().map(|s| fast::eval(&lk, s, Need([true; 5])).theta[slot].v).collect()
+        let mut out = Vec::with_capacity(self.pre.mcp.len());
+        for (b, lanes) in self.pre.mcp.blocks() {
+            let o = fast::eval(&lk, b, Need([true; 5]));
+            out.extend_from_slice(&o.theta[slot].v.0[..lanes]);
+        }
+        out
     }
 
     /// The resolved prior.
@@ -308,15 +315,17 @@ impl<'a> CalibrationProblem<'a> {
     /// solve without derivatives); returns the number of samples that did not close.
     #[inline(always)]
     fn for_each_residual(&self, x: &[f64], mut f: impl FnMut(f64)) -> usize {
-        let lk = Links::<0>::new(self.model, x, self.l2);
+        let lk = Values::new(self.model, x, self.l2);
         let mut open = 0;
         for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
             let need = Need([true; 5]);
-            for s in samples {
-                let o = fast::eval(&lk, s, need);
-                open += usize::from(!o.closed);
-                for t in terms {
-                    f(t.scale * fast_term(t.q, &o, s).0);
+            for (b, lanes) in samples.blocks() {
+                let o = fast::eval(&lk, b, need);
+                for l in 0..lanes {
+                    open += usize::from(!o.closed.0[l]);
+                    for t in terms {
+                        f(t.scale * fast_term(t.q, &o, b, l).0);
+                    }
                 }
             }
         }
@@ -384,69 +393,126 @@ impl<'a> CalibrationProblem<'a> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn normal_equations_avx2(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        self.normal_equations_generic(x, jtj, jtr)
+        self.normal_equations_generic::<true>(x, jtj, jtr)
     }
 
     #[inline(always)]
-    fn normal_equations_generic(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
+    fn normal_equations_generic<const AVX: bool>(
+        &self,
+        x: &[f64],
+        jtj: &mut DMatrix<f64>,
+        jtr: &mut DVector<f64>,
+    ) -> (f64, usize) {
         match self.model.kind {
-            DigitKind::Finger => self.normal_eq::<6>(x, jtj, jtr),
-            DigitKind::Thumb => self.normal_eq::<8>(x, jtj, jtr),
+            DigitKind::Finger => self.normal_eq::<6, 4, 6, AVX>(&FingerJets::new(self.model, x, self.l2), x, jtj, jtr),
+            DigitKind::Thumb => self.normal_eq::<8, 4, 6, AVX>(&ThumbJets::new(self.model, x, self.l2), x, jtj, jtr),
         }
     }
 
     #[inline(always)]
-    fn normal_eq<const N: usize>(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        let lk = Links::<N>::new(self.model, x, self.l2);
-        let lk0 = Links::<0>::new(self.model, x, self.l2);
-        let mut a = [[0.0f64; N]; N];
-        let mut b = [0.0f64; N];
+    fn normal_eq<const N: usize, const L1: usize, const L2: usize, const AVX: bool>(
+        &self,
+        lk: &Links<N, L1, L2>,
+        x: &[f64],
+        jtj: &mut DMatrix<f64>,
+        jtr: &mut DVector<f64>,
+    ) -> (f64, usize) {
+        let lk0 = Values::new(self.model, x, self.l2);
+        let mut a = [[0.0; 8]; N];
+        let mut b = [0.0; 8];
         let mut cost = 0.0;
         let mut open = 0;
         for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
             let need = needs(terms);
             if need.0 == [false; 5] {
                 // Zero rows: only closure matters.
-                for s in samples.iter() {
-                    open += usize::from(!fast::eval(&lk0, s, need).closed);
+                for (blk, lanes) in samples.blocks() {
+                    let closed = fast::eval(&lk0, blk, need).closed;
+                    open += closed.0[..lanes].iter().filter(|&&c| !c).count();
                 }
                 continue;
             }
-            for s in samples.iter() {
-                let o = fast::eval(&lk, s, need);
-                open += usize::from(!o.closed);
-                for t in terms {
-                    if t.scale == 0.0 {
-                        continue;
-                    }
-                    let (v, g) = fast_term(t.q, &o, s);
-                    let r = t.scale * v;
-                    cost += r * r;
-                    let gs: [f64; N] = std::array::from_fn(|p| t.scale * g[p]);
-                    for p in 0..N {
-                        b[p] += gs[p] * r;
-                        for q in p..N {
-                            a[p][q] += gs[p] * gs[q];
+            // Lanes are accumulated in sample order: the sums are those of a per-sample loop.
+            for (blk, lanes) in samples.blocks() {
+                let o = fast::eval(lk, blk, need);
+                for l in 0..lanes {
+                    open += usize::from(!o.closed.0[l]);
+                    for t in terms {
+                        if t.scale == 0.0 {
+                            continue;
                         }
+                        let (v, g) = fast_term(t.q, &o, blk, l);
+                        let r = t.scale * v;
+                        cost += r * r;
+                        let mut gs = [0.0; 8];
+                        for p in 0..N {
+                            gs[p] = t.scale * g[p];
+                        }
+                        rank_one::<N, AVX>(&mut a, &mut b, &gs, r);
                     }
                 }
             }
         }
+        let mut bb: [f64; N] = std::array::from_fn(|p| b[p]);
+        let mut aa: [[f64; N]; N] = std::array::from_fn(|p| std::array::from_fn(|q| a[p][q]));
         for p in 0..N {
             let sp = self.prior.scale(p);
             let rp = self.prior_residual(x, p);
             cost += rp * rp;
-            b[p] += sp * rp;
-            a[p][p] += sp * sp;
+            bb[p] += sp * rp;
+            aa[p][p] += sp * sp;
         }
         for p in 0..N {
-            jtr[p] = b[p];
+            jtr[p] = bb[p];
             for q in p..N {
-                jtj[(p, q)] = a[p][q];
-                jtj[(q, p)] = a[p][q];
+                jtj[(p, q)] = aa[p][q];
+                jtj[(q, p)] = aa[p][q];
             }
         }
         (cost, open)
+    }
+}
+
+/// Adds one Jacobian row `gs` (N ≤ 8 entries, zero-padded) with residual `r` to `JᵀJ`
+/// (`a`, whole rows: the lower half holds the same products, `gs[q]·gs[p] = gs[p]·gs[q]`,
+/// and is not read) and `Jᵀr` (`b`). Each entry is its own sum in row order, so the result
+/// is that of a scalar loop over the upper triangle, bit for bit. `AVX` (only inside an
+/// AVX2-enabled caller) does it with 4-wide vector instructions, multiply then add (no FMA).
+#[inline(always)]
+fn rank_one<const N: usize, const AVX: bool>(a: &mut [[f64; 8]; N], b: &mut [f64; 8], gs: &[f64; 8], r: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX {
+        // SAFETY: AVX is true only in `normal_equations_avx2`, which runs after the CPU was
+        // found to have AVX2; loads and stores stay inside the 8-entry arrays.
+        unsafe { rank_one_avx2(a, b, gs, r) };
+        return;
+    }
+    for p in 0..8 {
+        b[p] += gs[p] * r;
+    }
+    for p in 0..N {
+        for q in 0..8 {
+            a[p][q] += gs[p] * gs[q];
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn rank_one_avx2<const N: usize>(a: &mut [[f64; 8]; N], b: &mut [f64; 8], gs: &[f64; 8], r: f64) {
+    use std::arch::x86_64::*;
+    let g0 = _mm256_loadu_pd(gs.as_ptr());
+    let g1 = _mm256_loadu_pd(gs.as_ptr().add(4));
+    let rv = _mm256_set1_pd(r);
+    let bp = b.as_mut_ptr();
+    _mm256_storeu_pd(bp, _mm256_add_pd(_mm256_loadu_pd(bp), _mm256_mul_pd(g0, rv)));
+    _mm256_storeu_pd(bp.add(4), _mm256_add_pd(_mm256_loadu_pd(bp.add(4)), _mm256_mul_pd(g1, rv)));
+    for p in 0..N {
+        let gp = _mm256_set1_pd(gs[p]);
+        let row = a[p].as_mut_ptr();
+        _mm256_storeu_pd(row, _mm256_add_pd(_mm256_loadu_pd(row), _mm256_mul_pd(gp, g0)));
+        _mm256_storeu_pd(row.add(4), _mm256_add_pd(_mm256_loadu_pd(row.add(4)), _mm256_mul_pd(gp, g1)));
     }
 }
 
@@ -493,7 +559,7 @@ impl LeastSquares for CalibrationProblem<'_> {
             // SAFETY: the CPU has AVX2 (checked just above).
             return unsafe { self.normal_equations_avx2(x, jtj, jtr) };
         }
-        self.normal_equations_generic(x, jtj, jtr)
+        self.normal_equations_generic::<false>(x, jtj, jtr)
     }
 
     fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {

@@ -7,7 +7,7 @@
 //! MAEs over the frames during motion only ([`in_motion`]) and counts the frames whose
 //! linkage does not close.
 
-use crate::model::fast::{self, Links, Need, SamplePre};
+use crate::model::fast::{self, Need, Values};
 use crate::model::{DigitKind, DigitModel, Forward, Sensors};
 use crate::protocol::{SubjectData, TrackingTrial};
 use crate::settings::ScoringSettings;
@@ -103,7 +103,7 @@ pub fn score<'a>(model: &DigitModel, links: &[f64], l2: f64, trials: impl Iterat
 /// of the evaluated joints, for scoring many candidate links ([`score_prepared`]).
 #[derive(Clone, Debug)]
 pub struct PreparedTrials {
-    trials: Vec<(Vec<SamplePre>, Vec<[f64; 2]>)>,
+    trials: Vec<(fast::Prepared, Vec<[f64; 2]>)>,
 }
 
 impl PreparedTrials {
@@ -119,21 +119,41 @@ impl PreparedTrials {
     }
 }
 
-/// [`score`] on prepared trials: the same score, computed by the fast kernel.
+/// [`score`] on prepared trials: the same score, computed by the fast kernel (compiled
+/// for AVX2 where the CPU has it; the same result either way).
 pub fn score_prepared(model: &DigitModel, trials: &PreparedTrials, links: &[f64], l2: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { score_prepared_avx2(model, trials, links, l2) };
+    }
+    score_prepared_generic(model, trials, links, l2)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn score_prepared_avx2(model: &DigitModel, trials: &PreparedTrials, links: &[f64], l2: f64) -> f64 {
+    score_prepared_generic(model, trials, links, l2)
+}
+
+#[inline(always)]
+fn score_prepared_generic(model: &DigitModel, trials: &PreparedTrials, links: &[f64], l2: f64) -> f64 {
     let slots = evaluated_slots(model.kind);
     let mut need = [false; 5];
     need[slots[0]] = true;
     need[slots[1]] = true;
     let need = Need(need);
-    let lk = Links::<0>::new(model, links, l2);
+    let lk = Values::new(model, links, l2);
     let (mut sum, mut n) = ([0.0; 2], 0usize);
     for (pre, mocap) in &trials.trials {
         let mut acc = [0.0; 2];
-        for (s, m) in pre.iter().zip(mocap) {
-            let o = fast::eval(&lk, s, need);
-            acc[0] += (o.theta[slots[0]].v - m[0]).abs();
-            acc[1] += (o.theta[slots[1]].v - m[1]).abs();
+        // Lanes in frame order: the sums are those of a per-frame loop.
+        for ((b, lanes), m) in pre.blocks().zip(mocap.chunks(fast::LANES)) {
+            let o = fast::eval(&lk, b, need);
+            for l in 0..lanes {
+                acc[0] += (o.theta[slots[0]].v.0[l] - m[l][0]).abs();
+                acc[1] += (o.theta[slots[1]].v.0[l] - m[l][1]).abs();
+            }
         }
         let frames = pre.len().max(1) as f64;
         for k in 0..2 {
