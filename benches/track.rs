@@ -1,22 +1,28 @@
 //! `track` throughput (issue 11 target: ≥ 1,000,000 rows/s of 3 digits from a file):
-//! 100,000 rows of index, middle and thumb readings (inverse model over a smooth motion,
-//! written by `write_exo_csv` as the twin writes them), tracked from memory to a sink,
-//! so the bench times parsing, the forward model and formatting, not the disk.
+//! index, middle and thumb readings (inverse model over a smooth motion, written by
+//! `write_exo_csv` as the twin writes them), tracked from memory to a sink — sequential
+//! ([`track_stream`], the live-input path) and chunked in parallel ([`track_chunked`], the
+//! file-input path) — so the bench times parsing, the forward model and formatting, not
+//! the disk. It also leaves `target/bench-track/input_1m.csv` (1,000,000 rows) and
+//! `target/bench-track/links.json` (nominal links) for timing the CLI:
+//! `time target/release/exocal track --device pipelines/devices/maestro-twin.toml
+//! --links target/bench-track/links.json --input target/bench-track/input_1m.csv
+//! --output /tmp/track_1m.csv`.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use exocal::device::Device;
-use exocal::links::{DigitLinks, LinksFile};
+use exocal::links::LinksFile;
 use exocal::model::Sensors;
 use exocal::recording::write_exo_csv;
-use exocal::track::track_stream;
-use std::path::Path;
+use exocal::track::{track_chunked, track_stream, DEFAULT_CHUNK_BYTES};
+use std::path::{Path, PathBuf};
 
-const ROWS: usize = 100_000;
-
-fn bench(c: &mut Criterion) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dev = Device::load(&root.join("pipelines/devices/maestro-twin.toml")).unwrap();
-    let time: Vec<f64> = (0..ROWS).map(|i| i as f64 / 120.0).collect();
+/// Write `rows` rows of 3-digit readings to `path` (once: an existing file is kept).
+fn write_input(dev: &Device, rows: usize, path: &Path) {
+    if path.exists() {
+        return;
+    }
+    let time: Vec<f64> = (0..rows).map(|i| i as f64 / 120.0).collect();
     let mut readings: Vec<(&str, exocal::model::DigitKind, Vec<Sensors>)> = Vec::new();
     for name in ["index", "middle", "thumb"] {
         let m = dev.digit(name).unwrap();
@@ -38,48 +44,64 @@ fn bench(c: &mut Criterion) {
             .collect();
         readings.push((name, m.kind, v));
     }
-    let dir = root.join("target/bench-track");
-    std::fs::create_dir_all(&dir).unwrap();
-    let csv = dir.join("input.csv");
     let digits: Vec<(&str, exocal::model::DigitKind, &[Sensors])> =
         readings.iter().map(|(n, k, v)| (*n, *k, v.as_slice())).collect();
-    write_exo_csv(&csv, &time, None, &digits, &dev).unwrap();
-    let input = std::fs::read(&csv).unwrap();
-    let links = LinksFile {
-        device: dev.name.clone(),
-        digits: dev
-            .digits
-            .iter()
-            .map(|(n, m)| {
-                let dl = DigitLinks {
-                    links_mm: m.nominal_links.clone(),
-                    segments_mm: m.nominal_segments,
-                    extra: Default::default(),
-                };
-                (n.clone(), dl)
-            })
-            .collect(),
-        extra: Default::default(),
-    };
+    write_exo_csv(path, &time, None, &digits, dev).unwrap();
+}
+
+fn bench(c: &mut Criterion) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dev = Device::load(&root.join("pipelines/devices/maestro-twin.toml")).unwrap();
+    let dir = root.join("target/bench-track");
+    std::fs::create_dir_all(&dir).unwrap();
+    let links = LinksFile::nominal(&dev, None);
+    links.save(&dir.join("links.json")).unwrap();
+    let inputs: Vec<(usize, PathBuf)> =
+        vec![(100_000, dir.join("input.csv")), (1_000_000, dir.join("input_1m.csv"))];
     let mut g = c.benchmark_group("track");
-    g.throughput(Throughput::Elements(ROWS as u64));
     g.sample_size(10);
-    g.bench_function("track_100k_rows_3_digits", |b| {
-        b.iter(|| {
-            let mut sink = std::io::sink();
-            let stats = track_stream(
-                &dev,
-                &links,
-                black_box(input.as_slice()),
-                Path::new("input.csv"),
-                &mut sink,
-                Path::new("<sink>"),
-                false,
-            )
-            .unwrap();
-            assert_eq!(stats.rows, ROWS);
-        })
-    });
+    for (rows, csv) in &inputs {
+        // Rewritten each run for the small case (cheap), kept for the large one.
+        if *rows == 100_000 {
+            let _ = std::fs::remove_file(csv);
+        }
+        write_input(&dev, *rows, csv);
+        let input = std::fs::read(csv).unwrap();
+        let k = rows / 1000;
+        g.throughput(Throughput::Elements(*rows as u64));
+        g.bench_function(format!("track_{k}k_rows_3_digits"), |b| {
+            b.iter(|| {
+                let mut sink = std::io::sink();
+                let stats = track_stream(
+                    &dev,
+                    &links,
+                    black_box(input.as_slice()),
+                    Path::new("input.csv"),
+                    &mut sink,
+                    Path::new("<sink>"),
+                    false,
+                )
+                .unwrap();
+                assert_eq!(stats.rows, *rows);
+            })
+        });
+        g.bench_function(format!("track_chunked_{k}k_rows_3_digits"), |b| {
+            b.iter(|| {
+                let mut sink = std::io::sink();
+                let stats = track_chunked(
+                    &dev,
+                    &links,
+                    black_box(input.as_slice()),
+                    Path::new("input.csv"),
+                    &mut sink,
+                    Path::new("<sink>"),
+                    DEFAULT_CHUNK_BYTES,
+                )
+                .unwrap();
+                assert_eq!(stats.rows, *rows);
+            })
+        });
+    }
     g.finish();
 }
 

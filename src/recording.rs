@@ -182,47 +182,62 @@ impl<R: BufRead> ExoReader<R> {
 
     fn parse_current(&mut self) -> Result<&[f64]> {
         let text = self.buf.trim_end_matches(['\r', '\n']);
-        let ncol = self.schema.columns.len();
-        let mut n = 0;
-        for (i, cell) in text.as_bytes().split(|&b| b == b',').enumerate() {
-            if i >= ncol {
-                return Err(Error::bad_input(
-                    &self.path,
-                    format!("line {}: {} cells, the header has {ncol} columns", self.line, text.split(',').count()),
-                ));
-            }
-            n = i + 1;
-            if !self.schema.parsed[i] {
-                continue;
-            }
-            self.values[i] = match parse_plain_f64(cell) {
-                Some(v) => v,
-                // Anything else (spaces, `inf`, `1e999`, text) takes the general path and
-                // its messages; `parse_plain_f64` accepts only what it would accept alike.
-                None => parse_cell_general(cell, &self.path, self.line, i, &self.schema.columns[i])?,
-            };
-        }
-        if n != ncol {
-            return Err(Error::bad_input(
-                &self.path,
-                format!("line {}: {n} cells, the header has {ncol} columns", self.line),
-            ));
-        }
-        let t = self.values[self.schema.time];
-        if t <= self.last_time {
-            return Err(Error::bad_input(
-                &self.path,
-                format!(
-                    "line {}, column {} 'time_s': time must increase strictly, found {t} after {}",
-                    self.line,
-                    self.schema.time + 1,
-                    self.last_time
-                ),
-            ));
-        }
+        let t = parse_row(text, &self.schema, &self.path, self.line, self.last_time, &mut self.values)?;
         self.last_time = t;
         Ok(&self.values)
     }
+
+    /// The reader past the header and the rows read so far (for a caller that reads
+    /// the rest itself, as `track` does for a file).
+    pub fn into_inner(self) -> R {
+        self.reader
+    }
+}
+
+/// Parse and check one data row (its text without the line ending) of line number
+/// `line` into `values` (column order, degrees as in the file; ignored columns are left
+/// as they are), requiring its time to be after `last_time`. Returns the row's time.
+/// [`ExoReader`] reads every row through this; errors name the file, line and column.
+pub fn parse_row(text: &str, schema: &Schema, path: &Path, line: usize, last_time: f64, values: &mut [f64]) -> Result<f64> {
+    let ncol = schema.columns.len();
+    let mut n = 0;
+    for (i, cell) in text.as_bytes().split(|&b| b == b',').enumerate() {
+        if i >= ncol {
+            return Err(Error::bad_input(
+                path,
+                format!("line {line}: {} cells, the header has {ncol} columns", text.split(',').count()),
+            ));
+        }
+        n = i + 1;
+        if !schema.parsed[i] {
+            continue;
+        }
+        values[i] = match parse_plain_f64(cell) {
+            Some(v) => v,
+            // Anything else (spaces, `inf`, `1e999`, text) takes the general path and
+            // its messages; `parse_plain_f64` accepts only what it would accept alike.
+            None => parse_cell_general(cell, path, line, i, &schema.columns[i])?,
+        };
+    }
+    if n != ncol {
+        return Err(Error::bad_input(path, format!("line {line}: {n} cells, the header has {ncol} columns")));
+    }
+    let t = values[schema.time];
+    if t <= last_time {
+        return Err(time_order_error(schema, path, line, t, last_time));
+    }
+    Ok(t)
+}
+
+/// The error of a row at `line` whose time `t` does not come after `last_time`.
+pub fn time_order_error(schema: &Schema, path: &Path, line: usize, t: f64, last_time: f64) -> Error {
+    Error::bad_input(
+        path,
+        format!(
+            "line {line}, column {} 'time_s': time must increase strictly, found {t} after {last_time}",
+            schema.time + 1
+        ),
+    )
 }
 
 /// The general cell parser: trims, parses as `f64::from_str` does and requires a finite

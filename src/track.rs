@@ -36,10 +36,10 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::geometry::wrap;
 use crate::links::{DigitLinks, LinksFile};
-use crate::model::DigitModel;
-use crate::recording::{push_f64, row_sensors, DigitColumns, ExoReader};
+use crate::model::{DigitModel, Forward, Sensors};
+use crate::recording::{parse_row, push_f64, row_sensors, time_order_error, DigitColumns, ExoReader, Schema};
 use crate::settings::AdaptSettings;
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
 use std::path::Path;
 
 /// What a tracking run did.
@@ -142,25 +142,15 @@ fn adapter_for<'a>(
     Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings).map_err(Error::Usage)
 }
 
-/// [`track_stream`] with the live-input policy — with `flush_each_row` (live input) a bad
-/// row is skipped with a warning unless `strict` (module docs) — and an optional online
-/// adaptation of the links (`--adapt`): the filter's settings, the tracking trials since
-/// calibration and the links file's name.
-#[allow(clippy::too_many_arguments)]
-pub fn track_stream_adapt<R: BufRead, W: Write>(
-    device: &Device,
-    links: &LinksFile,
-    input: R,
+/// The tracked digits of a recording (links file order) and the notice about ignored
+/// columns and untracked digits, if any.
+fn prepare<'a>(
+    device: &'a Device,
+    links: &'a LinksFile,
+    schema: &Schema,
     input_name: &Path,
-    output: &mut W,
-    output_name: &Path,
-    flush_each_row: bool,
-    strict: bool,
-    adapt: Option<(&AdaptSettings, f64, &Path)>,
-) -> Result<TrackStats> {
-    let tolerant = flush_each_row && !strict;
-    let mut reader = ExoReader::new(input, device, input_name)?;
-    let schema = reader.schema().clone();
+    adapt: Option<(&'a AdaptSettings, f64, &'a Path)>,
+) -> Result<(Vec<Tracked<'a>>, Option<String>)> {
     let mut tracked = Vec::new();
     for (name, dl) in &links.digits {
         let model = device.digit(name).map_err(Error::Usage)?;
@@ -189,6 +179,49 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
         (Some(a), Some(b)) => Some(format!("{a}\n{b}")),
         (a, b) => a.or(b),
     };
+    Ok((tracked, notice))
+}
+
+/// Append one digit's output columns (up to `<d>_closed`) for its readings `s` and
+/// forward solution `f`.
+#[inline]
+fn push_digit(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, f: &Forward<f64>) {
+    for j in 0..t.model.kind.n_joints() {
+        line.push(b',');
+        push_f64(line, f.theta[j].to_degrees());
+    }
+    let tip = t.model.fingertip(&f.theta, &t.links.segments_mm);
+    line.push(b',');
+    push_f64(line, tip.x);
+    line.push(b',');
+    push_f64(line, tip.y);
+    line.push(b',');
+    push_f64(line, wrap(f.delta_hat[0] - s.delta1).to_degrees());
+    line.push(b',');
+    push_f64(line, wrap(f.delta_hat[1] - s.delta2).to_degrees());
+    line.extend_from_slice(if f.closed { b",1" } else { b",0" });
+}
+
+/// [`track_stream`] with the live-input policy — with `flush_each_row` (live input) a bad
+/// row is skipped with a warning unless `strict` (module docs) — and an optional online
+/// adaptation of the links (`--adapt`): the filter's settings, the tracking trials since
+/// calibration and the links file's name.
+#[allow(clippy::too_many_arguments)]
+pub fn track_stream_adapt<R: BufRead, W: Write>(
+    device: &Device,
+    links: &LinksFile,
+    input: R,
+    input_name: &Path,
+    output: &mut W,
+    output_name: &Path,
+    flush_each_row: bool,
+    strict: bool,
+    adapt: Option<(&AdaptSettings, f64, &Path)>,
+) -> Result<TrackStats> {
+    let tolerant = flush_each_row && !strict;
+    let mut reader = ExoReader::new(input, device, input_name)?;
+    let schema = reader.schema().clone();
+    let (mut tracked, notice) = prepare(device, links, &schema, input_name, adapt)?;
     let io = |e| Error::io(output_name, e);
     output.write_all(header(&tracked).as_bytes()).map_err(io)?;
     if flush_each_row {
@@ -218,20 +251,7 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
                 Some(a) => a.step(time, &s).forward,
                 None => t.model.forward(&t.links.links_mm, t.links.segments_mm[1], &s),
             };
-            for j in 0..t.model.kind.n_joints() {
-                line.push(b',');
-                push_f64(&mut line, f.theta[j].to_degrees());
-            }
-            let tip = t.model.fingertip(&f.theta, &t.links.segments_mm);
-            line.push(b',');
-            push_f64(&mut line, tip.x);
-            line.push(b',');
-            push_f64(&mut line, tip.y);
-            line.push(b',');
-            push_f64(&mut line, wrap(f.delta_hat[0] - s.delta1).to_degrees());
-            line.push(b',');
-            push_f64(&mut line, wrap(f.delta_hat[1] - s.delta2).to_degrees());
-            line.extend_from_slice(if f.closed { b",1" } else { b",0" });
+            push_digit(&mut line, t, &s, &f);
             all_closed &= f.closed;
             if let Some(a) = &t.adapter {
                 let (_, sd) = a.offset_and_sd();
@@ -252,6 +272,266 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
         }
         stats.rows += 1;
         stats.rows_not_closed += usize::from(!all_closed);
+    }
+    output.flush().map_err(io)?;
+    Ok(stats)
+}
+
+/// Bytes of input per chunk of [`track_chunked`] (whole lines; about 4,000 rows of three
+/// digits).
+pub const DEFAULT_CHUNK_BYTES: usize = 1 << 20;
+
+/// What one chunk of whole input lines gave ([`track_chunk`]).
+struct ChunkOut {
+    /// The chunk's input bytes, handed back for reuse.
+    input: Vec<u8>,
+    /// The output rows up to the chunk's first bad row.
+    out: Vec<u8>,
+    /// Rows in `out`.
+    rows: usize,
+    /// Rows in `out` in which some digit did not close.
+    not_closed: usize,
+    /// The line and time of the chunk's first row, if it parsed: its time was not yet
+    /// checked against the previous chunk's last.
+    first: Option<(usize, f64)>,
+    /// The time of the chunk's last good row (−∞ when none).
+    last_time: f64,
+    /// The chunk's first bad row.
+    err: Option<Error>,
+}
+
+/// Track one chunk of whole lines, the first being line `first_line`, into `out`
+/// (cleared): the rows up to the first bad one, as [`track_stream`] writes them, with
+/// the time checked from the chunk's first row on.
+fn track_chunk(
+    tracked: &[Tracked],
+    schema: &Schema,
+    path: &Path,
+    input: Vec<u8>,
+    first_line: usize,
+    mut out: Vec<u8>,
+) -> ChunkOut {
+    out.clear();
+    let mut c =
+        ChunkOut { input: Vec::new(), out: Vec::new(), rows: 0, not_closed: 0, first: None, last_time: f64::NEG_INFINITY, err: None };
+    let mut values = vec![0.0; schema.columns.len()];
+    let mut line_no = first_line - 1;
+    // One line (with its '\n', if any) as text, or `None` when it is not UTF-8.
+    let mut one = |text: Option<&str>| -> bool {
+        line_no += 1;
+        let Some(text) = text else {
+            c.err = Some(Error::bad_input(path, format!("line {line_no}: not UTF-8 text")));
+            return false;
+        };
+        // ExoReader skips a line that is blank once trimmed; a leading digit or sign is
+        // never blank.
+        if !text.as_bytes().first().is_some_and(u8::is_ascii_graphic) && text.trim().is_empty() {
+            return true;
+        }
+        let text = text.trim_end_matches(['\r', '\n']);
+        let t = match parse_row(text, schema, path, line_no, c.last_time, &mut values) {
+            Ok(t) => t,
+            Err(e) => {
+                c.err = Some(e);
+                return false;
+            }
+        };
+        if c.first.is_none() {
+            c.first = Some((line_no, t));
+        }
+        c.last_time = t;
+        push_f64(&mut out, t);
+        let mut all_closed = true;
+        for tr in tracked {
+            let s = row_sensors(&values, &tr.cols);
+            let f = tr.model.forward(&tr.links.links_mm, tr.links.segments_mm[1], &s);
+            push_digit(&mut out, tr, &s, &f);
+            all_closed &= f.closed;
+        }
+        out.push(b'\n');
+        c.rows += 1;
+        c.not_closed += usize::from(!all_closed);
+        true
+    };
+    match std::str::from_utf8(&input) {
+        Ok(text) => {
+            for l in text.split_inclusive('\n') {
+                if !one(Some(l)) {
+                    break;
+                }
+            }
+        }
+        Err(_) => {
+            for l in input.split_inclusive(|&b| b == b'\n') {
+                if !one(std::str::from_utf8(l).ok()) {
+                    break;
+                }
+            }
+        }
+    }
+    c.out = out;
+    c.input = input;
+    c
+}
+
+/// Read the next chunk of whole lines into `buf` (cleared): `carry` (the unfinished line
+/// of the previous read) and then at least `chunk_bytes` bytes, cut after the last '\n'
+/// (the rest goes back into `carry`); at the end of input, everything left. Returns
+/// false when there is nothing left.
+fn read_chunk<R: Read>(input: &mut R, carry: &mut Vec<u8>, buf: &mut Vec<u8>, chunk_bytes: usize) -> std::io::Result<bool> {
+    buf.clear();
+    buf.append(carry);
+    let mut scanned = 0;
+    loop {
+        // Up to the chunk size, then (a line longer than a chunk) on by at most 64 KiB.
+        let want = if buf.len() < chunk_bytes { chunk_bytes - buf.len() } else { chunk_bytes.min(1 << 16) };
+        let n = input.by_ref().take(want as u64).read_to_end(buf)?;
+        if n == 0 {
+            return Ok(!buf.is_empty());
+        }
+        if buf.len() >= chunk_bytes {
+            if let Some(p) = buf[scanned..].iter().rposition(|&b| b == b'\n') {
+                carry.extend_from_slice(&buf[scanned + p + 1..]);
+                buf.truncate(scanned + p + 1);
+                return Ok(true);
+            }
+            // One line longer than a chunk: read on to its end.
+            scanned = buf.len();
+        }
+    }
+}
+
+/// [`track_stream`] for file input, in parallel: the rows are read in chunks of whole
+/// lines (`chunk_bytes` each, at least), tracked on the rayon pool and written strictly
+/// in input order, so the output and the error (the first bad row in file order, with
+/// its line) are those of [`track_stream`] whatever the thread count or chunk size.
+/// Without flushing row by row and without adaptation (both are sequential).
+pub fn track_chunked<R: BufRead, W: Write>(
+    device: &Device,
+    links: &LinksFile,
+    input: R,
+    input_name: &Path,
+    output: &mut W,
+    output_name: &Path,
+    chunk_bytes: usize,
+) -> Result<TrackStats> {
+    track_chunked_on(None, device, links, input, input_name, output, output_name, chunk_bytes)
+}
+
+/// `rayon::in_place_scope` on `pool` (`None`: the current or global pool).
+fn in_place_scope_on<'scope, OP, T>(pool: Option<&rayon::ThreadPool>, op: OP) -> T
+where
+    OP: FnOnce(&rayon::Scope<'scope>) -> T,
+{
+    match pool {
+        Some(p) => p.in_place_scope(op),
+        None => rayon::in_place_scope(op),
+    }
+}
+
+/// [`track_chunked`] on `pool` (`None`: the current or global rayon pool).
+#[allow(clippy::too_many_arguments)]
+fn track_chunked_on<R: BufRead, W: Write>(
+    pool: Option<&rayon::ThreadPool>,
+    device: &Device,
+    links: &LinksFile,
+    input: R,
+    input_name: &Path,
+    output: &mut W,
+    output_name: &Path,
+    chunk_bytes: usize,
+) -> Result<TrackStats> {
+    let reader = ExoReader::new(input, device, input_name)?;
+    let schema = reader.schema().clone();
+    let first_line = reader.line() + 1;
+    let mut input = reader.into_inner();
+    let (tracked, notice) = prepare(device, links, &schema, input_name, None)?;
+    let io = |e| Error::io(output_name, e);
+    output.write_all(header(&tracked).as_bytes()).map_err(io)?;
+    let mut stats = TrackStats { notice, ..Default::default() };
+    let chunk_bytes = chunk_bytes.max(1);
+    // Chunks in flight: enough to keep every worker busy while this thread reads and
+    // writes, few enough to bound the memory.
+    let threads = pool.map_or_else(rayon::current_num_threads, rayon::ThreadPool::current_num_threads);
+    let max_in_flight = 2 * threads + 2;
+    // A pool thread must not block waiting for its own pool: there, chunks run inline.
+    let inline = rayon::current_thread_index().is_some();
+    let (tracked, schema) = (&tracked, &schema);
+    let (tx, rx) = std::sync::mpsc::channel::<(usize, ChunkOut)>();
+    let mut carry = Vec::new();
+    let mut free_in: Vec<Vec<u8>> = Vec::new();
+    let mut free_out: Vec<Vec<u8>> = Vec::new();
+    let mut read_err: Option<Error> = None;
+    let mut eof = false;
+    let (mut sent, mut written) = (0usize, 0usize);
+    let mut line = first_line;
+    let mut last_time = f64::NEG_INFINITY;
+    let mut pending = std::collections::BTreeMap::new();
+    in_place_scope_on(pool, |scope| -> Result<()> {
+        loop {
+            while !eof && sent - written < max_in_flight {
+                let mut buf = free_in.pop().unwrap_or_default();
+                match read_chunk(&mut input, &mut carry, &mut buf, chunk_bytes) {
+                    Ok(true) => {}
+                    Ok(false) => {
+                        eof = true;
+                        break;
+                    }
+                    Err(e) => {
+                        read_err = Some(Error::io(input_name, e));
+                        eof = true;
+                        break;
+                    }
+                }
+                let start = line;
+                line += buf.iter().filter(|&&b| b == b'\n').count();
+                let out = free_out.pop().unwrap_or_default();
+                let i = sent;
+                sent += 1;
+                if inline {
+                    pending.insert(i, track_chunk(tracked, schema, input_name, buf, start, out));
+                } else {
+                    let tx = tx.clone();
+                    scope.spawn(move |_| {
+                        // The receiver outlives the scope; a failed send cannot happen.
+                        let _ = tx.send((i, track_chunk(tracked, schema, input_name, buf, start, out)));
+                    });
+                }
+            }
+            if written == sent {
+                return Ok(());
+            }
+            if !pending.contains_key(&written) {
+                match rx.recv() {
+                    Ok((i, c)) => {
+                        pending.insert(i, c);
+                    }
+                    Err(_) => return Err(Error::Usage("track: a worker stopped without its result".into())),
+                }
+            }
+            while let Some(c) = pending.remove(&written) {
+                written += 1;
+                if let Some((l, t)) = c.first {
+                    if t <= last_time {
+                        return Err(time_order_error(schema, input_name, l, t, last_time));
+                    }
+                }
+                output.write_all(&c.out).map_err(io)?;
+                stats.rows += c.rows;
+                stats.rows_not_closed += c.not_closed;
+                if let Some(e) = c.err {
+                    return Err(e);
+                }
+                if c.first.is_some() {
+                    last_time = c.last_time;
+                }
+                free_in.push(c.input);
+                free_out.push(c.out);
+            }
+        }
+    })?;
+    if let Some(e) = read_err {
+        return Err(e);
     }
     output.flush().map_err(io)?;
     Ok(stats)
@@ -281,7 +561,11 @@ pub fn run_adapt(
         if output == "-" {
             let stdout = std::io::stdout();
             let mut w = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
-            track_stream_adapt(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict, adapt)
+            if stream || adapt.is_some() {
+                track_stream_adapt(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict, adapt)
+            } else {
+                track_chunked(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), DEFAULT_CHUNK_BYTES)
+            }
         } else if stream {
             let out_path = Path::new(output);
             let mut w = crate::util::LiveFile::create(out_path)?;
@@ -289,7 +573,10 @@ pub fn run_adapt(
         } else {
             let out_path = Path::new(output);
             let mut f = crate::util::AtomicFile::create(out_path)?;
-            let stats = track_stream_adapt(&device, &links, rd, in_name, f.writer(), out_path, false, strict, adapt)?;
+            let stats = match adapt {
+                None => track_chunked(&device, &links, rd, in_name, f.writer(), out_path, DEFAULT_CHUNK_BYTES)?,
+                Some(_) => track_stream_adapt(&device, &links, rd, in_name, f.writer(), out_path, false, strict, adapt)?,
+            };
             f.commit()?;
             Ok(stats)
         }
@@ -307,5 +594,180 @@ pub fn run_adapt(
         let stats = run_with(&mut rd);
         bar.finish_and_clear();
         stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The chunked, parallel file path against the sequential one: same bytes, same
+    //! first error, whatever the chunk size and thread count.
+    use super::{track_chunked_on, track_stream};
+    use crate::device::Device;
+    use crate::links::LinksFile;
+    use crate::recording::push_f64;
+    use std::path::Path;
+
+    fn device() -> Device {
+        Device::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/devices/maestro-twin.toml")).unwrap()
+    }
+
+    /// A recording of `rows` rows of index, middle and thumb readings (the inverse model
+    /// over a smooth motion, some poses out of reach so that some rows do not close),
+    /// one line per row, as `write_exo_csv` writes them.
+    fn recording(dev: &Device, rows: usize) -> Vec<String> {
+        let digits = ["index", "middle", "thumb"];
+        let mut header = String::from("time_s");
+        for d in digits {
+            for s in &dev.digit(d).unwrap().sensors {
+                header.push_str(&format!(",{d}_{s}"));
+            }
+        }
+        let mut lines = vec![header];
+        for i in 0..rows {
+            let t = i as f64 / 120.0;
+            let mut line = Vec::new();
+            push_f64(&mut line, t);
+            for d in digits {
+                let m = dev.digit(d).unwrap();
+                let theta: Vec<f64> = m
+                    .rom
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &(lo, hi))| lo + (hi - lo) * (0.5 + 0.45 * (t * (3.0 + j as f64)).sin()))
+                    .collect();
+                let s = m.inverse(&m.nominal_links, m.nominal_segments[1], &theta).unwrap();
+                for (k, v) in s.to_vec(m.kind).into_iter().enumerate() {
+                    line.push(b',');
+                    // Every 7th row, one reading pushed off so that its loop may not close.
+                    let off = if i % 7 == 0 && k == 0 { 40.0 } else { 0.0 };
+                    push_f64(&mut line, v.to_degrees() + off);
+                }
+            }
+            lines.push(String::from_utf8(line).unwrap());
+        }
+        lines
+    }
+
+    /// The sequential path's output (what it wrote, up to an error) and its result.
+    fn sequential(dev: &Device, links: &LinksFile, input: &[u8]) -> (Vec<u8>, String) {
+        let mut out = Vec::new();
+        let r = track_stream(dev, links, input, Path::new("in.csv"), &mut out, Path::new("out.csv"), false);
+        (out, r.map(|s| format!("{} rows, {} not closed", s.rows, s.rows_not_closed)).unwrap_or_else(|e| e.to_string()))
+    }
+
+    /// The chunked path's, on a pool of `threads` threads with chunks of `chunk` bytes.
+    fn chunked(dev: &Device, links: &LinksFile, input: &[u8], threads: usize, chunk: usize) -> (Vec<u8>, String) {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut out = Vec::new();
+        let r = track_chunked_on(Some(&pool), dev, links, input, Path::new("in.csv"), &mut out, Path::new("out.csv"), chunk);
+        (out, r.map(|s| format!("{} rows, {} not closed", s.rows, s.rows_not_closed)).unwrap_or_else(|e| e.to_string()))
+    }
+
+    /// Chunk sizes from one byte (a chunk per line) to more than the input.
+    const CHUNKS: [usize; 6] = [1, 97, 600, 4096, 20_000, 1 << 20];
+
+    #[test]
+    fn chunked_output_is_the_sequential_output_for_any_chunk_and_thread_count() {
+        let dev = device();
+        let links = LinksFile::nominal(&dev, None);
+        let lines = recording(&dev, 400);
+        let mut text = lines.join("\n");
+        text.push('\n');
+        let want = sequential(&dev, &links, text.as_bytes());
+        assert!(want.1.starts_with("400 rows"), "{}", want.1);
+        assert!(!want.1.ends_with(" 0 not closed"), "some rows do not close: {}", want.1);
+        assert!(text.len() > 20 * 4096, "several chunks of 4096 bytes");
+        // Blank lines, CRLF endings and a last line without its newline are read alike.
+        let mut odd = lines[..200].join("\r\n");
+        odd.push_str("\n\n  \n\u{a0}\n");
+        odd.push_str(&lines[200..].join("\n"));
+        let want_odd = sequential(&dev, &links, odd.as_bytes());
+        assert_eq!(want_odd.0, want.0, "same rows as the plain file");
+        for threads in [1, 2] {
+            for chunk in CHUNKS {
+                assert!(chunked(&dev, &links, text.as_bytes(), threads, chunk) == want, "threads {threads}, chunk {chunk}");
+                assert!(chunked(&dev, &links, odd.as_bytes(), threads, chunk) == want_odd, "odd: threads {threads}, chunk {chunk}");
+            }
+        }
+    }
+
+    #[test]
+    fn chunked_reports_the_first_bad_row_in_file_order() {
+        let dev = device();
+        let links = LinksFile::nominal(&dev, None);
+        let lines = recording(&dev, 300);
+        // (data row, bad line): line numbers count the header as line 1.
+        let bad: Vec<(usize, String)> = vec![
+            (250, "0.5,1,2".into()),                                            // too few cells
+            (251, format!("{},NaN", lines[252])),                                // too many cells
+            (260, lines[260].replacen(",", ",x", 1)),                            // not a number
+            (270, lines[270].split(',').enumerate().map(|(i, c)| if i == 3 { "1e999" } else { c }).collect::<Vec<_>>().join(",")), // not finite
+            (280, lines[279].clone()),                                           // time repeats
+            (290, lines[200].clone()),                                           // time goes back
+        ];
+        for (row, bad_line) in &bad {
+            let mut l = lines.clone();
+            l[*row] = bad_line.clone();
+            let mut text = l.join("\n").into_bytes();
+            text.push(b'\n');
+            let want = sequential(&dev, &links, &text);
+            assert!(want.1.contains(&format!("line {}", row + 1)), "{}", want.1);
+            for threads in [1, 2] {
+                for chunk in CHUNKS {
+                    assert!(chunked(&dev, &links, &text, threads, chunk) == want, "row {row}, threads {threads}, chunk {chunk}");
+                }
+            }
+        }
+        // Two bad rows: the first is reported, whichever chunk finishes first.
+        let mut l = lines.clone();
+        l[150] = "1e999".into();
+        l[20] = lines[20].clone() + ","; // an empty last cell
+        let mut text = l.join("\n").into_bytes();
+        text.extend_from_slice(b"\n\xff\xfe\n");
+        let want = sequential(&dev, &links, &text);
+        assert!(want.1.contains("line 21"), "{}", want.1);
+        for chunk in CHUNKS {
+            assert!(chunked(&dev, &links, &text, 2, chunk) == want, "chunk {chunk}");
+        }
+        // Bytes that are not UTF-8, in a later chunk.
+        let mut text = lines.join("\n").into_bytes();
+        text.extend_from_slice(b"\n1e9,\xff\n");
+        let want = sequential(&dev, &links, &text);
+        assert!(want.1.contains("line 302: not UTF-8"), "{}", want.1);
+        for chunk in CHUNKS {
+            assert!(chunked(&dev, &links, &text, 2, chunk) == want, "utf-8, chunk {chunk}");
+        }
+    }
+
+    #[test]
+    fn chunked_checks_the_time_across_chunk_boundaries() {
+        let dev = device();
+        let links = LinksFile::nominal(&dev, None);
+        let lines = recording(&dev, 40);
+        // Row 21 repeats row 20's time; chunks of exactly the first 20 rows' bytes end
+        // right before it, so the repeat is the first row of the second chunk.
+        let mut l = lines.clone();
+        l[21] = lines[20].clone();
+        let mut text = l.join("\n").into_bytes();
+        text.push(b'\n');
+        let boundary: usize = l[..21].iter().map(|s| s.len() + 1).sum::<usize>() - l[0].len() - 1;
+        let want = sequential(&dev, &links, &text);
+        assert!(want.1.contains("line 22") && want.1.contains("increase"), "{}", want.1);
+        for threads in [1, 2] {
+            for chunk in [1, boundary, boundary - 1, boundary + 1] {
+                assert!(chunked(&dev, &links, &text, threads, chunk) == want, "threads {threads}, chunk {chunk}");
+            }
+        }
+        // A blank line at the boundary: the check spans it.
+        let mut l = lines.clone();
+        l[21] = lines[20].clone();
+        l.insert(21, String::new());
+        let mut text = l.join("\n").into_bytes();
+        text.push(b'\n');
+        let want = sequential(&dev, &links, &text);
+        assert!(want.1.contains("line 23") && want.1.contains("increase"), "{}", want.1);
+        for chunk in [1, boundary, boundary + 1] {
+            assert!(chunked(&dev, &links, &text, 2, chunk) == want, "blank, chunk {chunk}");
+        }
     }
 }
