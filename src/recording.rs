@@ -200,8 +200,13 @@ impl<R: BufRead> ExoReader<R> {
 /// [`ExoReader`] reads every row through this; errors name the file, line and column.
 pub fn parse_row(text: &str, schema: &Schema, path: &Path, line: usize, last_time: f64, values: &mut [f64]) -> Result<f64> {
     let ncol = schema.columns.len();
+    let b = text.as_bytes();
+    // The cells are those of `text.split(',')`, found in the same pass as their numbers.
+    let comma = |from: usize| b[from..].iter().position(|&c| c == b',').map_or(b.len(), |p| from + p);
     let mut n = 0;
-    for (i, cell) in text.as_bytes().split(|&b| b == b',').enumerate() {
+    let mut pos = 0;
+    loop {
+        let i = n;
         if i >= ncol {
             return Err(Error::bad_input(
                 path,
@@ -209,15 +214,32 @@ pub fn parse_row(text: &str, schema: &Schema, path: &Path, line: usize, last_tim
             ));
         }
         n = i + 1;
-        if !schema.parsed[i] {
-            continue;
-        }
-        values[i] = match parse_plain_f64(cell) {
-            Some(v) => v,
-            // Anything else (spaces, `inf`, `1e999`, text) takes the general path and
-            // its messages; `parse_plain_f64` accepts only what it would accept alike.
-            None => parse_cell_general(cell, path, line, i, &schema.columns[i])?,
+        let end = if !schema.parsed[i] {
+            comma(pos)
+        } else {
+            match parse_plain_prefix(&b[pos..]) {
+                Some((v, len)) if b.get(pos + len).is_none_or(|&c| c == b',') => {
+                    values[i] = v;
+                    pos + len
+                }
+                _ => {
+                    let end = comma(pos);
+                    let cell = &b[pos..end];
+                    values[i] = match parse_plain_f64(cell) {
+                        Some(v) => v,
+                        // Anything else (spaces, `inf`, `1e999`, text) takes the general path
+                        // and its messages; `parse_plain_f64` accepts only what it would
+                        // accept alike.
+                        None => parse_cell_general(cell, path, line, i, &schema.columns[i])?,
+                    };
+                    end
+                }
+            }
         };
+        if end == b.len() {
+            break;
+        }
+        pos = end + 1;
     }
     if n != ncol {
         return Err(Error::bad_input(path, format!("line {line}: {n} cells, the header has {ncol} columns")));
@@ -278,8 +300,147 @@ const POW10: [f64; 23] = [
 /// `fast_float2` (Eisel–Lemire with a correct fallback), given the validated text.
 #[inline]
 pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
+    match parse_plain_prefix(cell) {
+        Some((v, k)) if k == cell.len() => Some(v),
+        _ => None,
+    }
+}
+
+/// The mantissa of a decimal being parsed ([`parse_plain_prefix`]).
+struct Mantissa {
+    /// The significant digits kept.
+    mant: u64,
+    /// Significant digits kept (leading zeros skipped).
+    digits: usize,
+    /// Mantissa digits seen, zeros included.
+    seen: usize,
+    /// The decimal exponent of `mant`'s last digit.
+    exp10: i64,
+    /// Whether `mant` holds every significant digit.
+    exact: bool,
+}
+
+impl Mantissa {
+    /// One mantissa digit. Leading zeros are not significant (a fraction one lowers the
+    /// exponent); a significant digit is kept while 19 fit (a fraction one lowers the
+    /// exponent), else dropped (an integer one raises it).
+    #[inline]
+    fn digit(&mut self, d: u64, fraction: bool) {
+        let significant = self.mant != 0 || d != 0;
+        if significant && self.digits < 19 {
+            self.mant = self.mant * 10 + d;
+            self.digits += 1;
+            if fraction {
+                self.exp10 -= 1;
+            }
+        } else if significant {
+            self.exact = false;
+            if !fraction {
+                self.exp10 += 1;
+            }
+        } else if fraction {
+            self.exp10 -= 1;
+        }
+        self.seen += 1;
+    }
+
+    /// The run of digits of `s` from `k` (integer or fraction part); returns where it
+    /// ends. Eight digits go at once while they all fit in 19: each is then kept or a
+    /// leading zero, so the digit step would move the exponent by one per digit in the
+    /// fraction and not at all before it, and `digits` is `mant`'s decimal length.
+    #[inline]
+    fn run(&mut self, s: &[u8], mut k: usize, fraction: bool) -> usize {
+        while self.digits <= 11 {
+            let Some(v) = eight_digits(s, k) else { break };
+            self.mant = self.mant * 100_000_000 + v;
+            self.digits = decimal_len(self.mant);
+            self.seen += 8;
+            if fraction {
+                self.exp10 -= 8;
+            }
+            k += 8;
+        }
+        while k < s.len() && s[k].is_ascii_digit() {
+            self.digit(u64::from(s[k] - b'0'), fraction);
+            k += 1;
+        }
+        k
+    }
+}
+
+/// The value of the eight ASCII digits at `s[k..k + 8]`, if they are eight digits.
+#[inline]
+fn eight_digits(s: &[u8], k: usize) -> Option<u64> {
+    let b: [u8; 8] = s.get(k..k + 8)?.try_into().ok()?;
+    let v = u64::from_le_bytes(b);
+    // Every byte in b'0'..=b'9': no byte borrows below '0' or carries past '9'.
+    let lo = v.wrapping_sub(0x3030_3030_3030_3030);
+    let hi = v.wrapping_add(0x4646_4646_4646_4646);
+    if (lo | hi) & 0x8080_8080_8080_8080 != 0 {
+        return None;
+    }
+    // Pairs, then quads, then the eight (most significant digit first in the text).
+    let v = lo.wrapping_mul(10).wrapping_add(lo >> 8);
+    let v1 = (v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32));
+    let v2 = ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32));
+    Some(u64::from((v1.wrapping_add(v2) >> 32) as u32))
+}
+
+/// Decimal digits of `m` (0 for 0).
+#[inline]
+fn decimal_len(m: u64) -> usize {
+    m.checked_ilog10().map_or(0, |l| l as usize + 1)
+}
+
+/// `mant / 10^k` correctly rounded (ties to even) for `2^53 < mant < 2^64` and
+/// `k ≤ 22`, where one floating division is not exact: the quotient of the rounded
+/// operands is within a few units in the last place, and the exact comparison of
+/// `mant / 10^k` with the midpoints next to the candidate (integers in 128 bits) moves
+/// it to the right one. `None` in the rare cases this does not cover (a candidate at
+/// the edge of its binade, a comparison that would not fit in 128 bits).
+#[inline]
+fn div_pow10_exact(mant: u64, k: usize) -> Option<f64> {
+    let q = mant as f64 / POW10[k];
+    let bits = q.to_bits();
+    let be = ((bits >> 52) & 0x7ff) as i64;
+    if be == 0 || be == 0x7ff {
+        return None;
+    }
+    let e = be - 1075; // q = m · 2^e
+    let mut m = (bits & ((1 << 52) - 1)) | (1 << 52);
+    // x = mant / P against (2m ± 1) · 2^(e−1): mant · 2^(1−e) against (2m ± 1) · P.
+    let sh = 1 - e;
+    let x = u128::from(mant);
+    if !(0..128).contains(&sh) || x.leading_zeros() < sh as u32 {
+        return None;
+    }
+    let x = x << sh;
+    let p = 10u128.pow(k as u32);
+    for _ in 0..4 {
+        let up = (2 * u128::from(m) + 1).checked_mul(p)?;
+        let down = (2 * u128::from(m) - 1).checked_mul(p)?;
+        if x > up || (x == up && m & 1 == 1) {
+            m += 1;
+        } else if x < down || (x == down && m & 1 == 1) {
+            m -= 1;
+        } else {
+            return (m > 1 << 52 && m < (1 << 53) - 1).then(|| f64::from_bits(((be as u64) << 52) | (m & ((1 << 52) - 1))));
+        }
+        if m <= 1 << 52 || m >= (1 << 53) - 1 {
+            return None;
+        }
+    }
+    None
+}
+
+/// [`parse_plain_f64`] of the longest plain-decimal prefix of `s`: the value and the
+/// prefix's length, or `None` where [`parse_plain_f64`] of that prefix would be `None`
+/// (no mantissa digit, an exponent without digits, a non-finite value). For a cell
+/// that ends where the prefix does, this is [`parse_plain_f64`] of the cell.
+#[inline]
+pub fn parse_plain_prefix(s: &[u8]) -> Option<(f64, usize)> {
     let mut k = 0;
-    let neg = match cell.first() {
+    let neg = match s.first() {
         Some(b'-') => {
             k = 1;
             true
@@ -290,49 +451,18 @@ pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
         }
         _ => false,
     };
-    let mut mant: u64 = 0;
-    let mut digits = 0usize; // significant digits accumulated (leading zeros skipped)
-    let mut seen = 0usize; // mantissa digits seen, zeros included
-    let mut exp10: i64 = 0;
-    let mut exact = true; // mant holds every significant digit
-    // One mantissa digit. Leading zeros are not significant (a fraction one lowers the
-    // exponent); a significant digit is kept while 19 fit (a fraction one lowers the
-    // exponent), else dropped (an integer one raises it).
-    let mut digit = |d: u64, fraction: bool| {
-        let significant = mant != 0 || d != 0;
-        if significant && digits < 19 {
-            mant = mant * 10 + d;
-            digits += 1;
-            if fraction {
-                exp10 -= 1;
-            }
-        } else if significant {
-            exact = false;
-            if !fraction {
-                exp10 += 1;
-            }
-        } else if fraction {
-            exp10 -= 1;
-        }
-        seen += 1;
-    };
-    while k < cell.len() && cell[k].is_ascii_digit() {
-        digit(u64::from(cell[k] - b'0'), false);
-        k += 1;
+    let mut m = Mantissa { mant: 0, digits: 0, seen: 0, exp10: 0, exact: true };
+    k = m.run(s, k, false);
+    if k < s.len() && s[k] == b'.' {
+        k = m.run(s, k + 1, true);
     }
-    if k < cell.len() && cell[k] == b'.' {
-        k += 1;
-        while k < cell.len() && cell[k].is_ascii_digit() {
-            digit(u64::from(cell[k] - b'0'), true);
-            k += 1;
-        }
-    }
-    if seen == 0 {
+    if m.seen == 0 {
         return None;
     }
-    if k < cell.len() && (cell[k] == b'e' || cell[k] == b'E') {
+    let mut exp10 = m.exp10;
+    if k < s.len() && (s[k] == b'e' || s[k] == b'E') {
         k += 1;
-        let eneg = match cell.get(k) {
+        let eneg = match s.get(k) {
             Some(b'-') => {
                 k += 1;
                 true
@@ -345,8 +475,8 @@ pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
         };
         let start = k;
         let mut e: i64 = 0;
-        while k < cell.len() && cell[k].is_ascii_digit() {
-            e = (e * 10 + i64::from(cell[k] - b'0')).min(1 << 40);
+        while k < s.len() && s[k].is_ascii_digit() {
+            e = (e * 10 + i64::from(s[k] - b'0')).min(1 << 40);
             k += 1;
         }
         if k == start {
@@ -354,21 +484,17 @@ pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
         }
         exp10 += if eneg { -e } else { e };
     }
-    if k != cell.len() {
-        return None;
-    }
-    let v = if exact && mant <= 1 << 53 && (-22..=22).contains(&exp10) {
-        let m = mant as f64;
-        let v = if exp10 < 0 { m / POW10[(-exp10) as usize] } else { m * POW10[exp10 as usize] };
-        if neg {
-            -v
-        } else {
-            v
-        }
+    let mant = m.mant;
+    let sign = |v: f64| if neg { -v } else { v };
+    let v = if m.exact && mant <= 1 << 53 && (-22..=22).contains(&exp10) {
+        let f = mant as f64;
+        sign(if exp10 < 0 { f / POW10[(-exp10) as usize] } else { f * POW10[exp10 as usize] })
+    } else if let Some(v) = (m.exact && (-22..=0).contains(&exp10)).then(|| div_pow10_exact(mant, (-exp10) as usize)).flatten() {
+        sign(v)
     } else {
-        fast_float2::parse::<f64, _>(cell).ok()?
+        fast_float2::parse::<f64, _>(&s[..k]).ok()?
     };
-    v.is_finite().then_some(v)
+    v.is_finite().then_some((v, k))
 }
 
 /// Sensor readings of one digit from a row, degrees → radians.
@@ -548,6 +674,47 @@ mod tests {
             for v in [bits, angle, small, angle.round()] {
                 assert_eq!(zmij_text(v), ryu_text(v), "{v:e}");
             }
+        }
+    }
+
+    /// Long mantissas (2^53 … 2^64, the 17-digit shortest decimals of most angles) with
+    /// up to 22 fraction digits take the exact-division path: every one is from_str's,
+    /// ties (odd integers above 2^53) included; and a prefix ends where the cell does.
+    #[test]
+    fn long_mantissas_are_from_str() {
+        use super::parse_plain_prefix;
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for _ in 0..300_000 {
+            let m: u64 = rng.random_range((1u64 << 53)..u64::MAX);
+            let m = m / 10u64.pow(rng.random_range(0..3));
+            let s = m.to_string();
+            let cut = rng.random_range(0..=s.len());
+            let k = s.len() - cut;
+            for t in [format!("{}.{}", &s[..cut], &s[cut..]), format!("{m}e-{}", rng.random_range(0..=22)), s.clone()] {
+                check_parse(&t);
+                let r: f64 = t.parse().unwrap();
+                assert_eq!(parse_plain_f64(t.as_bytes()).map(f64::to_bits), Some(r.to_bits()), "{t} ({k} fraction digits)");
+                let row = format!("{t},1.5");
+                assert_eq!(parse_plain_prefix(row.as_bytes()).map(|(v, n)| (v.to_bits(), n)), Some((r.to_bits(), t.len())), "{row}");
+            }
+        }
+        // The exact division itself answers right, and always up to 19 fraction digits
+        // below 2^52 (beyond, the comparison may not fit in 128 bits: fast_float2 answers).
+        for _ in 0..100_000 {
+            let m: u64 = rng.random_range((1u64 << 53) + 1..u64::MAX);
+            let k = rng.random_range(0..=22);
+            match super::div_pow10_exact(m, k) {
+                Some(v) => assert_eq!(v.to_bits(), format!("{m}e-{k}").parse::<f64>().unwrap().to_bits(), "{m}e-{k}"),
+                None => assert!(k > 19 || m / 10u64.pow(k as u32) >= 1 << 52, "{m}e-{k} not answered"),
+            }
+        }
+        // Exact halves between doubles: odd multiples of 2^(e-1) written as integers.
+        for _ in 0..100_000 {
+            let e = rng.random_range(1..11u32);
+            let m: u64 = rng.random_range((1u64 << 52)..(1u64 << 53));
+            let Some(half) = (2 * m + 1).checked_mul(1 << (e - 1)) else { continue };
+            check_parse(&half.to_string());
+            check_parse(&format!("{half}.000"));
         }
     }
 
