@@ -578,8 +578,13 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
     let s = s.strip_suffix(".0").unwrap_or(s);
     // zmij writes ryu's digits and layout except a positive exponent's sign (`1e+16`
     // where ryu, and so our files, have `1e16`).
-    // (A byte scan: `split_once("e+")` builds a substring searcher per call.)
+    // (A byte scan: `split_once("e+")` builds a substring searcher per call; below 1e15
+    // no exponent is positive, so there is nothing to scan for.)
     let s = s.as_bytes();
+    if v.abs() < 1e15 {
+        out.extend_from_slice(s);
+        return;
+    }
     match s.iter().position(|&b| b == b'+') {
         Some(p) => {
             out.extend_from_slice(&s[..p]);
@@ -663,7 +668,7 @@ mod tests {
     #[test]
     fn printing_is_ryus() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let special = [0.0, -0.0, 1.0, -1.0, 1e16, 1e17, 1.5e300, 1e-7, 5e-324, f64::MAX, f64::MIN_POSITIVE, 123456.0, 0.1, f64::NAN, f64::INFINITY];
+        let special = [0.0, -0.0, 1.0, -1.0, 1e15, 9.999999999999999e14, -1e15, 5e15, 9.999999999999998e15, 1e16, -1e16, 1e17, 1.5e300, 1e-7, 5e-324, f64::MAX, f64::MIN_POSITIVE, 123456.0, 0.1, f64::NAN, f64::INFINITY];
         for v in special {
             assert_eq!(zmij_text(v), ryu_text(v), "{v:e}");
         }
