@@ -296,8 +296,10 @@ const POW10: [f64; 23] = [
 /// accepted inputs and the error messages are those of `f64::from_str`.
 ///
 /// Short mantissas (≤ 2^53, |exponent| ≤ 22) are exact by Clinger's fast path (one
-/// correctly rounded multiplication or division of two exact values); the rest go to
-/// `fast_float2` (Eisel–Lemire with a correct fallback), given the validated text.
+/// correctly rounded multiplication or division of two exact values); longer exact ones
+/// (up to 19 digits, at most 19 fraction digits) by an exact comparison with the
+/// neighbouring midpoints ([`div_pow10_exact`]); the rest go to `fast_float2`
+/// (Eisel–Lemire with a correct fallback), given the validated text.
 #[inline]
 pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
     match parse_plain_prefix(cell) {

@@ -11,7 +11,9 @@
 //! shortest round-trip decimals.
 //!
 //! File input is all or nothing: a bad row is an error (exit 2) and the output file
-//! appears only when the whole input was good. Live input (`--input -`) serves a
+//! appears only when the whole input was good. Without `--adapt` a file is tracked in
+//! parallel chunks of whole lines written in input order ([`track_chunked`]): the same
+//! bytes and the same first bad row as row by row, whatever the thread count. Live input (`--input -`) serves a
 //! teleoperation loop, which wants the stream to go on: every row is written and flushed
 //! as soon as it is read, and a bad row (a NaN or empty cell, a wrong cell count, a time
 //! that does not increase, bytes that are not UTF-8) is skipped with a warning on stderr
