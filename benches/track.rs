@@ -56,8 +56,7 @@ fn bench(c: &mut Criterion) {
     std::fs::create_dir_all(&dir).unwrap();
     let links = LinksFile::nominal(&dev, None);
     links.save(&dir.join("links.json")).unwrap();
-    let inputs: Vec<(usize, PathBuf)> =
-        vec![(100_000, dir.join("input.csv")), (1_000_000, dir.join("input_1m.csv"))];
+    let inputs: Vec<(usize, PathBuf)> = vec![(100_000, dir.join("input.csv")), (1_000_000, dir.join("input_1m.csv"))];
     let mut g = c.benchmark_group("track");
     g.sample_size(10);
     for (rows, csv) in &inputs {

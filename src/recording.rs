@@ -198,7 +198,14 @@ impl<R: BufRead> ExoReader<R> {
 /// `line` into `values` (column order, degrees as in the file; ignored columns are left
 /// as they are), requiring its time to be after `last_time`. Returns the row's time.
 /// [`ExoReader`] reads every row through this; errors name the file, line and column.
-pub fn parse_row(text: &str, schema: &Schema, path: &Path, line: usize, last_time: f64, values: &mut [f64]) -> Result<f64> {
+pub fn parse_row(
+    text: &str,
+    schema: &Schema,
+    path: &Path,
+    line: usize,
+    last_time: f64,
+    values: &mut [f64],
+) -> Result<f64> {
     let ncol = schema.columns.len();
     let b = text.as_bytes();
     // The cells are those of `text.split(',')`, found in the same pass as their numbers.
@@ -426,7 +433,8 @@ fn div_pow10_exact(mant: u64, k: usize) -> Option<f64> {
         } else if x < down || (x == down && m & 1 == 1) {
             m -= 1;
         } else {
-            return (m > 1 << 52 && m < (1 << 53) - 1).then(|| f64::from_bits(((be as u64) << 52) | (m & ((1 << 52) - 1))));
+            return (m > 1 << 52 && m < (1 << 53) - 1)
+                .then(|| f64::from_bits(((be as u64) << 52) | (m & ((1 << 52) - 1))));
         }
         if m <= 1 << 52 || m >= (1 << 53) - 1 {
             return None;
@@ -491,7 +499,9 @@ pub fn parse_plain_prefix(s: &[u8]) -> Option<(f64, usize)> {
     let v = if m.exact && mant <= 1 << 53 && (-22..=22).contains(&exp10) {
         let f = mant as f64;
         sign(if exp10 < 0 { f / POW10[(-exp10) as usize] } else { f * POW10[exp10 as usize] })
-    } else if let Some(v) = (m.exact && (-22..=0).contains(&exp10)).then(|| div_pow10_exact(mant, (-exp10) as usize)).flatten() {
+    } else if let Some(v) =
+        (m.exact && (-22..=0).contains(&exp10)).then(|| div_pow10_exact(mant, (-exp10) as usize)).flatten()
+    {
         sign(v)
     } else {
         fast_float2::parse::<f64, _>(&s[..k]).ok()?
@@ -670,7 +680,10 @@ mod tests {
     #[test]
     fn printing_is_ryus() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let special = [0.0, -0.0, 1.0, -1.0, 1e15, 9.999999999999999e14, -1e15, 5e15, 9.999999999999998e15, 1e16, -1e16, 1e17, 1.5e300, 1e-7, 5e-324, f64::MAX, f64::MIN_POSITIVE, 123456.0, 0.1, f64::NAN, f64::INFINITY];
+        let special = [
+            0.0, -0.0, 1.0, -1.0, 1e15, 9.999999999999999e14, -1e15, 5e15, 9.999999999999998e15, 1e16, -1e16, 1e17,
+            1.5e300, 1e-7, 5e-324, f64::MAX, f64::MIN_POSITIVE, 123456.0, 0.1, f64::NAN, f64::INFINITY,
+        ];
         for v in special {
             assert_eq!(zmij_text(v), ryu_text(v), "{v:e}");
         }

@@ -314,8 +314,15 @@ fn track_chunk(
     mut out: Vec<u8>,
 ) -> ChunkOut {
     out.clear();
-    let mut c =
-        ChunkOut { input: Vec::new(), out: Vec::new(), rows: 0, not_closed: 0, first: None, last_time: f64::NEG_INFINITY, err: None };
+    let mut c = ChunkOut {
+        input: Vec::new(),
+        out: Vec::new(),
+        rows: 0,
+        not_closed: 0,
+        first: None,
+        last_time: f64::NEG_INFINITY,
+        err: None,
+    };
     let mut values = vec![0.0; schema.columns.len()];
     let mut line_no = first_line - 1;
     // One line (with its '\n', if any) as text, or `None` when it is not UTF-8.
@@ -380,7 +387,12 @@ fn track_chunk(
 /// of the previous read) and then at least `chunk_bytes` bytes, cut after the last '\n'
 /// (the rest goes back into `carry`); at the end of input, everything left. Returns
 /// false when there is nothing left.
-fn read_chunk<R: Read>(input: &mut R, carry: &mut Vec<u8>, buf: &mut Vec<u8>, chunk_bytes: usize) -> std::io::Result<bool> {
+fn read_chunk<R: Read>(
+    input: &mut R,
+    carry: &mut Vec<u8>,
+    buf: &mut Vec<u8>,
+    chunk_bytes: usize,
+) -> std::io::Result<bool> {
     buf.clear();
     buf.append(carry);
     let mut scanned = 0;
@@ -577,7 +589,9 @@ pub fn run_adapt(
             let mut f = crate::util::AtomicFile::create(out_path)?;
             let stats = match adapt {
                 None => track_chunked(&device, &links, rd, in_name, f.writer(), out_path, DEFAULT_CHUNK_BYTES)?,
-                Some(_) => track_stream_adapt(&device, &links, rd, in_name, f.writer(), out_path, false, strict, adapt)?,
+                Some(_) => {
+                    track_stream_adapt(&device, &links, rd, in_name, f.writer(), out_path, false, strict, adapt)?
+                }
             };
             f.commit()?;
             Ok(stats)
@@ -661,7 +675,16 @@ mod tests {
     fn chunked(dev: &Device, links: &LinksFile, input: &[u8], threads: usize, chunk: usize) -> (Vec<u8>, String) {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let mut out = Vec::new();
-        let r = track_chunked_on(Some(&pool), dev, links, input, Path::new("in.csv"), &mut out, Path::new("out.csv"), chunk);
+        let r = track_chunked_on(
+            Some(&pool),
+            dev,
+            links,
+            input,
+            Path::new("in.csv"),
+            &mut out,
+            Path::new("out.csv"),
+            chunk,
+        );
         (out, r.map(|s| format!("{} rows, {} not closed", s.rows, s.rows_not_closed)).unwrap_or_else(|e| e.to_string()))
     }
 
@@ -687,8 +710,14 @@ mod tests {
         assert_eq!(want_odd.0, want.0, "same rows as the plain file");
         for threads in [1, 2] {
             for chunk in CHUNKS {
-                assert!(chunked(&dev, &links, text.as_bytes(), threads, chunk) == want, "threads {threads}, chunk {chunk}");
-                assert!(chunked(&dev, &links, odd.as_bytes(), threads, chunk) == want_odd, "odd: threads {threads}, chunk {chunk}");
+                assert!(
+                    chunked(&dev, &links, text.as_bytes(), threads, chunk) == want,
+                    "threads {threads}, chunk {chunk}"
+                );
+                assert!(
+                    chunked(&dev, &links, odd.as_bytes(), threads, chunk) == want_odd,
+                    "odd: threads {threads}, chunk {chunk}"
+                );
             }
         }
     }
@@ -700,12 +729,20 @@ mod tests {
         let lines = recording(&dev, 300);
         // (data row, bad line): line numbers count the header as line 1.
         let bad: Vec<(usize, String)> = vec![
-            (250, "0.5,1,2".into()),                                            // too few cells
-            (251, format!("{},NaN", lines[252])),                                // too many cells
-            (260, lines[260].replacen(",", ",x", 1)),                            // not a number
-            (270, lines[270].split(',').enumerate().map(|(i, c)| if i == 3 { "1e999" } else { c }).collect::<Vec<_>>().join(",")), // not finite
-            (280, lines[279].clone()),                                           // time repeats
-            (290, lines[200].clone()),                                           // time goes back
+            (250, "0.5,1,2".into()),                  // too few cells
+            (251, format!("{},NaN", lines[252])),     // too many cells
+            (260, lines[260].replacen(",", ",x", 1)), // not a number
+            (
+                270,
+                lines[270]
+                    .split(',')
+                    .enumerate()
+                    .map(|(i, c)| if i == 3 { "1e999" } else { c })
+                    .collect::<Vec<_>>()
+                    .join(","),
+            ), // not finite
+            (280, lines[279].clone()),                // time repeats
+            (290, lines[200].clone()),                // time goes back
         ];
         for (row, bad_line) in &bad {
             let mut l = lines.clone();
@@ -716,7 +753,10 @@ mod tests {
             assert!(want.1.contains(&format!("line {}", row + 1)), "{}", want.1);
             for threads in [1, 2] {
                 for chunk in CHUNKS {
-                    assert!(chunked(&dev, &links, &text, threads, chunk) == want, "row {row}, threads {threads}, chunk {chunk}");
+                    assert!(
+                        chunked(&dev, &links, &text, threads, chunk) == want,
+                        "row {row}, threads {threads}, chunk {chunk}"
+                    );
                 }
             }
         }
