@@ -369,6 +369,18 @@ impl Mantissa {
             }
             k += 8;
         }
+        // Past the first significant digit, while they fit, every digit is kept.
+        if self.mant != 0 {
+            while self.digits < 19 && k < s.len() && s[k].is_ascii_digit() {
+                self.mant = self.mant * 10 + u64::from(s[k] - b'0');
+                self.digits += 1;
+                self.seen += 1;
+                if fraction {
+                    self.exp10 -= 1;
+                }
+                k += 1;
+            }
+        }
         while k < s.len() && s[k].is_ascii_digit() {
             self.digit(u64::from(s[k] - b'0'), fraction);
             k += 1;
