@@ -332,3 +332,41 @@ fn bad_c3d_files_exit_2_naming_the_file_and_section() {
         assert!(!out.exists());
     }
 }
+
+/// A file of more than one parallel chunk (1 MiB each): the same bytes with 1 or 2
+/// threads and to stdout, and a bad row in the last chunk is reported by its line with
+/// no output file left behind.
+#[test]
+fn track_of_a_multi_chunk_file_is_thread_count_independent() {
+    let dir = tempfile::tempdir().unwrap();
+    let dev = Device::load(&device_path()).unwrap();
+    let links = LinksFile::nominal(&dev, None);
+    let links_path = dir.path().join("links.json");
+    links.save(&links_path).unwrap();
+    let rec = dir.path().join("rec.csv");
+    build_recording(&dev, &links, 12_000, &rec);
+    assert!(std::fs::metadata(&rec).unwrap().len() > 2 << 20, "at least three chunks");
+    let d = device_path();
+    let run = |threads: &str, out: &str| {
+        let o = exocal(&["-j", threads, "track", "--device", p(&d), "--links", p(&links_path), "-i", p(&rec), "-o", out]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o.stdout
+    };
+    let (one, two) = (dir.path().join("one.csv"), dir.path().join("two.csv"));
+    run("1", p(&one));
+    run("2", p(&two));
+    let want = std::fs::read(&one).unwrap();
+    assert_eq!(want.iter().filter(|&&b| b == b'\n').count(), 12_001);
+    assert!(std::fs::read(&two).unwrap() == want, "1 vs 2 threads");
+    assert!(run("2", "-") == want, "stdout");
+    // A repeated time in the last chunk.
+    let text = std::fs::read_to_string(&rec).unwrap();
+    let last = text.lines().last().unwrap().to_string();
+    std::fs::write(&rec, format!("{text}{last}\n")).unwrap();
+    let out = dir.path().join("bad.csv");
+    let o = exocal(&["-j", "2", "track", "--device", p(&d), "--links", p(&links_path), "-i", p(&rec), "-o", p(&out)]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("line 12002") && err.contains("increase"), "{err}");
+    assert!(!out.exists(), "no output on error");
+}
