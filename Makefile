@@ -51,9 +51,10 @@ $(BUILD)/ingest.stamp: $(RECORDINGS)/manifest.json
 $(BUILD)/sync.stamp: $(BUILD)/ingest.stamp
 	$(call timed,sync,$(EXOCAL) sync --build $(BUILD)/subjects --device $(DEVICE) && touch $@)
 
-# The search in SHARDS shards (`make -j` runs them in parallel), merged into search.json
-# exactly as one process would write it; timing lines search-IofN and merge.
-SHARDS ?= 2
+# The search in SHARDS shards, merged into search.json exactly as one process would write
+# it; timing lines search-IofN and merge. One process by default: it already uses every
+# core (rayon), and each extra shard reloads the subjects.
+SHARDS ?= 1
 SHARD_FILES := $(foreach i,$(shell seq 1 $(SHARDS)),$(BUILD)/shards/search-$(i)of$(SHARDS).json)
 
 $(BUILD)/shards/search-%of$(SHARDS).json: $(BUILD)/sync.stamp $(PIPELINE)
@@ -120,9 +121,15 @@ error-budget: $(REPORTS)/error_budget.json $(REPORTS)/index.html
 reproduce: $(REPORTS)/index.html $(REPORTS)/paper_exact.md
 	@$(MAKE) --no-print-directory timings
 
+# Per stage, then the default study (pipelines/paper.toml) and the paper-exact
+# configuration, each summed over its stages (cohorts and error-budget stand alone).
 timings:
 	@echo "stage timings (wall, this run or the last run that rebuilt the stage):"
 	@cat $(TIMINGS)/*.txt 2>/dev/null || true
+	@cat $(TIMINGS)/*.txt 2>/dev/null | awk -v of="of$(SHARDS)$$" '$$1 ~ /^pe-/ { pe += $$2; next } \
+	  $$1 ~ /^search-/ && $$1 !~ of { next } \
+	  $$1 != "cohorts" && $$1 != "error-budget" { study += $$2 } \
+	  END { printf "%-28s %7.3f s\n%-28s %7.3f s\n", "default study (paper.toml)", study, "paper-exact configuration", pe }'
 
 test:
 	$(CARGO) test --release --locked
