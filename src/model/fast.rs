@@ -28,6 +28,10 @@
 //! Every quantity is a [`Jet`]: a value and its gradient with respect to the N links
 //! (N = 0 gives the plain values: the gradient arrays vanish at compile time).
 
+// Indexed loops over the gradient arrays: the iterator forms (`from_fn`, zips) were not
+// always inlined into the AVX2 callers, which made the kernel twice as slow.
+#![allow(clippy::needless_range_loop)]
+
 use super::{DigitKind, DigitModel, Sensors};
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -822,7 +826,7 @@ mod tests {
     fn atan2_v_matches_libm() {
         let mut worst: f64 = 0.0;
         for i in 0..50_000 {
-            let t = i as f64 * 0.000_125_6637 - 3.2;
+            let t = i as f64 * 0.000_125_663_7 - 3.2;
             for r in [1e-3, 0.7, 1.0, 13.0, 4.5e4] {
                 let y = V4(std::array::from_fn(|l| r * (t + l as f64 * 3.1e-5).sin()));
                 let x = V4(std::array::from_fn(|l| (1.0 + 2.0 * (l % 2) as f64) * r * (t + l as f64 * 3.1e-5).cos()));

@@ -150,9 +150,9 @@ fn score_prepared_generic(model: &DigitModel, trials: &PreparedTrials, links: &[
         // Lanes in frame order: the sums are those of a per-frame loop.
         for ((b, lanes), m) in pre.blocks().zip(mocap.chunks(fast::LANES)) {
             let o = fast::eval(&lk, b, need);
-            for l in 0..lanes {
-                acc[0] += (o.theta[slots[0]].v.0[l] - m[l][0]).abs();
-                acc[1] += (o.theta[slots[1]].v.0[l] - m[l][1]).abs();
+            for (l, m) in m.iter().enumerate().take(lanes) {
+                acc[0] += (o.theta[slots[0]].v.0[l] - m[0]).abs();
+                acc[1] += (o.theta[slots[1]].v.0[l] - m[1]).abs();
             }
         }
         let frames = pre.len().max(1) as f64;
