@@ -147,17 +147,88 @@ struct Term {
 }
 
 /// The sensor-only terms of one digit's two calibration phases ([`fast::Prepared`]):
-/// compute once per recording, share across weight draws.
+/// compute once per recording, share across weight draws. Optionally also the unweighted
+/// rows at a common start ([`PreparedData::with_start`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PreparedData {
     flat: fast::Prepared,
     mcp: fast::Prepared,
+    start: Option<StartRows>,
+}
+
+/// The unweighted data rows at one point of link space: per phase, for each sample and
+/// each of the phase's terms (term order), the residual before its row scale and its
+/// gradient (`[Δ, ∂Δ/∂x…]`, zero-padded to 8 links), and the samples that did not close.
+/// Weights only scale rows, so every weight draw's first normal equations at this point
+/// come from these rows with the same arithmetic as from the kernel.
+#[derive(Clone, Debug, PartialEq)]
+struct StartRows {
+    x: Vec<f64>,
+    l2: f64,
+    rows: [Vec<[f64; 9]>; 2],
+    open: [usize; 2],
 }
 
 impl PreparedData {
     /// Precompute the sensor-only terms of `data` for `model`.
     pub fn new(model: &DigitModel, data: &CalibrationData) -> PreparedData {
-        PreparedData { flat: fast::prepare(model, &data.flat.sensors), mcp: fast::prepare(model, &data.mcp.sensors) }
+        PreparedData {
+            flat: fast::prepare(model, &data.flat.sensors),
+            mcp: fast::prepare(model, &data.mcp.sensors),
+            start: None,
+        }
+    }
+
+    /// Also keep the unweighted rows at `x0` (with `l2`): every problem on these data that
+    /// starts there (the weight search: all draws start from the nominal links) then gets
+    /// its first normal equations without a pass of the kernel, bit for bit the same.
+    pub fn with_start(mut self, model: &DigitModel, x0: &[f64], l2: f64) -> PreparedData {
+        let (rows, open) = match model.kind {
+            DigitKind::Finger => self.rows_at(model, &FingerJets::new(model, x0, l2)),
+            DigitKind::Thumb => self.rows_at(model, &ThumbJets::new(model, x0, l2)),
+        };
+        self.start = Some(StartRows { x: x0.to_vec(), l2, rows, open });
+        self
+    }
+
+    /// True when the rows at `x` (with `l2`) are kept (bitwise equal point).
+    pub fn has_start(&self, x: &[f64], l2: f64) -> bool {
+        self.start_at(x, l2).is_some()
+    }
+
+    fn start_at(&self, x: &[f64], l2: f64) -> Option<&StartRows> {
+        self.start.as_ref().filter(|st| {
+            st.l2.to_bits() == l2.to_bits()
+                && st.x.len() == x.len()
+                && st.x.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits())
+        })
+    }
+
+    fn rows_at<const N: usize, const L1: usize, const L2: usize>(
+        &self,
+        model: &DigitModel,
+        lk: &Links<N, L1, L2>,
+    ) -> ([Vec<[f64; 9]>; 2], [usize; 2]) {
+        let all = terms(model);
+        let mut rows = [Vec::new(), Vec::new()];
+        let mut open = [0; 2];
+        for (k, (phase, pre)) in [(Phase::Flat, &self.flat), (Phase::Mcp, &self.mcp)].into_iter().enumerate() {
+            let qs: Vec<Quantity> = all.iter().filter(|(p, _)| *p == phase).map(|&(_, q)| q).collect();
+            for (blk, lanes) in pre.blocks() {
+                let o = fast::eval(lk, blk, Need([true; 5]));
+                for l in 0..lanes {
+                    open[k] += usize::from(!o.closed.0[l]);
+                    for &q in &qs {
+                        let (v, g) = fast_term(q, &o, blk, l);
+                        let mut row = [0.0; 9];
+                        row[0] = v;
+                        row[1..=N].copy_from_slice(&g);
+                        rows[k].push(row);
+                    }
+                }
+            }
+        }
+        (rows, open)
     }
 }
 
@@ -422,7 +493,29 @@ impl<'a> CalibrationProblem<'a> {
         let mut b = [0.0; 8];
         let mut cost = 0.0;
         let mut open = 0;
-        for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
+        let start = self.pre.start_at(x, self.l2);
+        for (k, (samples, terms)) in
+            [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)].into_iter().enumerate()
+        {
+            if let Some(st) = start {
+                // The kept rows at this point, weighted and accumulated in the same order.
+                for sample in st.rows[k].chunks(terms.len().max(1)) {
+                    for (t, row) in terms.iter().zip(sample) {
+                        if t.scale == 0.0 {
+                            continue;
+                        }
+                        let r = t.scale * row[0];
+                        cost += r * r;
+                        let mut gs = [0.0; 8];
+                        for p in 0..N {
+                            gs[p] = t.scale * row[1 + p];
+                        }
+                        rank_one::<N, AVX>(&mut a, &mut b, &gs, r);
+                    }
+                }
+                open += st.open[k];
+                continue;
+            }
             let need = needs(terms);
             if need.0 == [false; 5] {
                 // Zero rows: only closure matters.

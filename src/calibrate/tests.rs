@@ -350,6 +350,27 @@ fn fast_normal_equations_match_the_dual_number_oracle() {
         let b = calibrate_prepared(m, &data, &pre, &w, HL, L2, &settings);
         assert_eq!(a.links_mm, b.links_mm);
         assert_eq!(a.solve.cost, b.solve.cost);
+        // The rows kept at the start give the same normal equations there, bit for bit, and
+        // so the same calibration; another point or another l2 does not use them.
+        let started = PreparedData::new(m, &data).with_start(m, &m.nominal_links, L2);
+        assert!(started.has_start(&m.nominal_links, L2));
+        assert!(!started.has_start(&m.nominal_links, L2 + 1.0));
+        assert!(!pre.has_start(&m.nominal_links, L2));
+        let mut x1 = m.nominal_links.clone();
+        x1[0] += 1e-9;
+        assert!(!started.has_start(&x1, L2));
+        let prior = Prior::new(m, HL, &PriorSettings::default());
+        let plain = CalibrationProblem::with_prepared(m, &data, &pre, &w, prior.clone(), L2);
+        let kept = CalibrationProblem::with_prepared(m, &data, &started, &w, prior, L2);
+        let eq = |p: &CalibrationProblem<'_>| {
+            let mut a = nalgebra::DMatrix::zeros(n, n);
+            let mut g = nalgebra::DVector::zeros(n);
+            let (cost, open) = p.normal_equations(&m.nominal_links, &mut a, &mut g);
+            (a, g, cost.to_bits(), open)
+        };
+        assert_eq!(eq(&plain), eq(&kept), "{digit}");
+        let c = calibrate_prepared(m, &data, &started, &w, HL, L2, &settings);
+        assert_eq!((&a.links_mm, a.solve.cost.to_bits()), (&c.links_mm, c.solve.cost.to_bits()), "{digit}");
         // The data cost (final cost less the prior) equals a fresh pass.
         let (dc, open) = p.data_cost(&a.links_mm);
         assert!((a.data_cost - dc).abs() <= 1e-12 * a.solve.cost, "{digit}: {} vs {dc}", a.data_cost);

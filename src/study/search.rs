@@ -220,7 +220,9 @@ pub fn run_search_shard(
         .par_iter()
         .map(|&(si, di)| {
             let (s, m) = (chosen[si], models[di]);
-            (PreparedData::new(m, &s.calibration[&m.name]), evaluate::PreparedTrials::new(m, s.trials_for(&m.name)))
+            // Every draw starts from the nominal links: their unweighted rows there once.
+            let pre = PreparedData::new(m, &s.calibration[&m.name]).with_start(m, &m.nominal_links, l2_for(s, m));
+            (pre, evaluate::PreparedTrials::new(m, s.trials_for(&m.name)))
         })
         .collect();
     let bar = progress_bar(jobs.len() as u64, progress);
