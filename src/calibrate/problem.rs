@@ -377,6 +377,24 @@ impl<'a> CalibrationProblem<'a> {
 
     /// Data cost `Σ_k w_k·mean_i Δ_k²` \[rad²\] and the number of samples that did not close.
     pub fn data_cost(&self, x: &[f64]) -> (f64, usize) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.data_cost_avx2(x) };
+        }
+        self.data_cost_generic(x)
+    }
+
+    /// [`data_cost`](Self::data_cost) compiled for AVX2 (the kernel's 4-wide lanes in one
+    /// register; no FMA contraction, so the result is bit-identical to the generic build).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn data_cost_avx2(&self, x: &[f64]) -> (f64, usize) {
+        self.data_cost_generic(x)
+    }
+
+    #[inline(always)]
+    fn data_cost_generic(&self, x: &[f64]) -> (f64, usize) {
         let mut cost = 0.0;
         let open = self.for_each_residual(x, |r| cost += r * r);
         (cost, open)
@@ -389,7 +407,8 @@ impl<'a> CalibrationProblem<'a> {
         let lk = Values::new(self.model, x, self.l2);
         let mut open = 0;
         for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
-            let need = Need([true; 5]);
+            // Only the outputs of nonzero terms: a zero-scale row is 0·Δ = ±0 whatever Δ.
+            let need = needs(terms);
             for (b, lanes) in samples.blocks() {
                 let o = fast::eval(&lk, b, need);
                 for l in 0..lanes {
