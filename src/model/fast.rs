@@ -691,7 +691,6 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(
 ) -> Out<N> {
     let zero = Jet::cst(0.0);
     let vzero = V4::splat(0.0);
-    let mut out = Out { theta: [zero; 3], delta: [zero; 2], closed: M4([true; LANES]) };
     // Loop 1 (RRPR): φ1 = arg(P) − atan2(c1, d1) = arg(P·(d1 − i·c1)).
     let p = Cx::new(lk.x1.add_c(s.pb[0]), lk.y1.add_c(s.pb[1]));
     let w2 = p.norm2();
@@ -702,21 +701,16 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(
     let q = p * Cx::new(d1, -lk.c1);
     // |q| = |P|·sqrt(d1² + c1²) = |P|² when closed.
     let e1 = if closed1.all() { q.scale(w2.recip()) } else { Cx::sel(closed1, q.scale(w2.recip()), q.unit()) };
-    if need.0[0] {
-        out.theta[0] = q.conj().mul_c(lk.psi0).arg().widen();
-    }
+    let theta0 = if need.0[0] { q.conj().mul_c(lk.psi0).arg().widen() } else { zero };
     // Loop 2 (RRRR) from P to A2 on segment 2.
     let j2 = e1.scale(lk.l1).widen::<L2>();
     let (p, e1) = (p.widen::<L2>(), e1.widen::<L2>());
     let (ap, gap_a) = attach(j2 - p, s.esa2, &lk.v2);
     gap = gap + (gap_a + s.gap_r);
     let e2 = segment_dir(p + ap - j2, &lk.v2, gap_a.eq(vzero));
-    if need.0[1] {
-        out.theta[1] = (e1 * e2.conj()).arg().widen();
-    }
-    if need.0[3] {
-        out.delta[0] = ap.mul_c(s.dl1).arg().widen();
-    }
+    let theta1 = if need.0[1] { (e1 * e2.conj()).arg().widen() } else { zero };
+    let delta0 = if need.0[3] { ap.mul_c(s.dl1).arg().widen() } else { zero };
+    let (mut theta2, mut delta1) = (zero, zero);
     if lk.thumb {
         // Loop 3 (RRRR) from A2 to A3 on segment 3.
         let (p, ap, j2, e2) = (p.widen::<N>(), ap.widen::<N>(), j2.widen::<N>(), e2.widen::<N>());
@@ -726,18 +720,17 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(
         gap = gap + gap3;
         if need.0[2] {
             let e3 = segment_dir(a2 + a3a2 - j3, &lk.v3, gap3.eq(vzero));
-            out.theta[2] = (e2 * e3.conj()).arg();
+            theta2 = (e2 * e3.conj()).arg();
         }
         if need.0[4] {
             // δ̂2' = arg(R3 − A2) − arg(R2 − A2).
-            out.delta[1] = (a3a2.mul_c(s.m3) * ap.mul_c(s.k2).conj()).arg();
+            delta1 = (a3a2.mul_c(s.m3) * ap.mul_c(s.k2).conj()).arg();
         }
     } else if need.0[4] {
         // δ̂2 = arg(R2 − A2) − φ2 − π/2.
-        out.delta[1] = (ap.mul_c(s.k2) * e2.conj()).arg().widen();
+        delta1 = (ap.mul_c(s.k2) * e2.conj()).arg().widen();
     }
-    out.closed = gap.eq(vzero);
-    out
+    Out { theta: [theta0, theta1, theta2], delta: [delta0, delta1], closed: gap.eq(vzero) }
 }
 
 #[cfg(test)]
