@@ -684,11 +684,7 @@ fn segment_dir<const N: usize>(a_minus_j: Cx<N>, v: &LinkVec<N>, closed: M4) -> 
 
 /// The forward solve of one block of samples (see the module documentation).
 #[inline(always)]
-pub fn eval<const N: usize, const L1: usize, const L2: usize>(
-    lk: &Links<N, L1, L2>,
-    s: &Block,
-    need: Need,
-) -> Out<N> {
+pub fn eval<const N: usize, const L1: usize, const L2: usize>(lk: &Links<N, L1, L2>, s: &Block, need: Need) -> Out<N> {
     let zero = Jet::cst(0.0);
     let vzero = V4::splat(0.0);
     // Loop 1 (RRPR): φ1 = arg(P) − atan2(c1, d1) = arg(P·(d1 − i·c1)).
@@ -767,7 +763,8 @@ mod tests {
             let pairs = (0..n_theta)
                 .map(|j| (got.theta[j].lane(l), val.theta[j].v.0[l], want.value.theta[j], want.d_theta[j]))
                 .chain(
-                    (0..2).map(|j| (got.delta[j].lane(l), val.delta[j].v.0[l], want.value.delta_hat[j], want.d_delta[j])),
+                    (0..2)
+                        .map(|j| (got.delta[j].lane(l), val.delta[j].v.0[l], want.value.delta_hat[j], want.d_delta[j])),
                 );
             for (k, ((gv, gd), v0, wv, wd)) in pairs.enumerate() {
                 prop_assert!(close(gv, wv, 1.0), "lane {l} output {k}: value {gv} vs {wv}");
@@ -794,7 +791,12 @@ mod tests {
 
     /// The kernel on one sample alone: lane `l` of a block equals lane 0 of a block holding
     /// only that sample, bit for bit (lanes do not interact; padding is harmless).
-    fn lanes_independent<const N: usize, const L1: usize, const L2: usize>(m: &DigitModel, links: &[f64], l2: f64, samples: &[Sensors]) {
+    fn lanes_independent<const N: usize, const L1: usize, const L2: usize>(
+        m: &DigitModel,
+        links: &[f64],
+        l2: f64,
+        samples: &[Sensors],
+    ) {
         let need = Need([true; 5]);
         let lk = Links::<N, L1, L2>::new(m, links, l2);
         let pre = prepare(m, samples);
