@@ -14,7 +14,7 @@ use exocal::device::Device;
 use exocal::links::LinksFile;
 use exocal::model::Sensors;
 use exocal::recording::write_exo_csv;
-use exocal::track::{track_chunked, track_stream, DEFAULT_CHUNK_BYTES};
+use exocal::track::{track_chunked, track_stream, TrackStats, DEFAULT_CHUNK_BYTES};
 use std::path::{Path, PathBuf};
 
 /// Write `rows` rows of 3-digit readings to `path` (once: an existing file is kept).
@@ -68,37 +68,20 @@ fn bench(c: &mut Criterion) {
         let input = std::fs::read(csv).unwrap();
         let k = rows / 1000;
         g.throughput(Throughput::Elements(*rows as u64));
-        g.bench_function(format!("track_{k}k_rows_3_digits"), |b| {
-            b.iter(|| {
-                let mut sink = std::io::sink();
-                let stats = track_stream(
-                    &dev,
-                    &links,
-                    black_box(input.as_slice()),
-                    Path::new("input.csv"),
-                    &mut sink,
-                    Path::new("<sink>"),
-                    false,
-                )
-                .unwrap();
-                assert_eq!(stats.rows, *rows);
-            })
+        let mut bench = |name: String, run: &dyn Fn(&mut std::io::Sink) -> exocal::error::Result<TrackStats>| {
+            g.bench_function(name, |b| {
+                b.iter(|| {
+                    let stats = run(&mut std::io::sink()).unwrap();
+                    assert_eq!(stats.rows, *rows);
+                })
+            });
+        };
+        let (input, name) = (input.as_slice(), Path::new("input.csv"));
+        bench(format!("track_{k}k_rows_3_digits"), &|sink| {
+            track_stream(&dev, &links, black_box(input), name, sink, Path::new("<sink>"), false)
         });
-        g.bench_function(format!("track_chunked_{k}k_rows_3_digits"), |b| {
-            b.iter(|| {
-                let mut sink = std::io::sink();
-                let stats = track_chunked(
-                    &dev,
-                    &links,
-                    black_box(input.as_slice()),
-                    Path::new("input.csv"),
-                    &mut sink,
-                    Path::new("<sink>"),
-                    DEFAULT_CHUNK_BYTES,
-                )
-                .unwrap();
-                assert_eq!(stats.rows, *rows);
-            })
+        bench(format!("track_chunked_{k}k_rows_3_digits"), &|sink| {
+            track_chunked(&dev, &links, black_box(input), name, sink, Path::new("<sink>"), DEFAULT_CHUNK_BYTES)
         });
     }
     g.finish();

@@ -520,16 +520,9 @@ impl<'a> CalibrationProblem<'a> {
                 // The kept rows at this point, weighted and accumulated in the same order.
                 for sample in st.rows[k].chunks(terms.len().max(1)) {
                     for (t, row) in terms.iter().zip(sample) {
-                        if t.scale == 0.0 {
-                            continue;
+                        if t.scale != 0.0 {
+                            add_row::<N, AVX>(&mut a, &mut b, &mut cost, t.scale, row[0], &row[1..]);
                         }
-                        let r = t.scale * row[0];
-                        cost += r * r;
-                        let mut gs = [0.0; 8];
-                        for p in 0..N {
-                            gs[p] = t.scale * row[1 + p];
-                        }
-                        rank_one::<N, AVX>(&mut a, &mut b, &gs, r);
                     }
                 }
                 open += st.open[k];
@@ -554,13 +547,7 @@ impl<'a> CalibrationProblem<'a> {
                             continue;
                         }
                         let (v, g) = fast_term(t.q, &o, blk, l);
-                        let r = t.scale * v;
-                        cost += r * r;
-                        let mut gs = [0.0; 8];
-                        for p in 0..N {
-                            gs[p] = t.scale * g[p];
-                        }
-                        rank_one::<N, AVX>(&mut a, &mut b, &gs, r);
+                        add_row::<N, AVX>(&mut a, &mut b, &mut cost, t.scale, v, &g);
                     }
                 }
             }
@@ -583,6 +570,26 @@ impl<'a> CalibrationProblem<'a> {
         }
         (cost, open)
     }
+}
+
+/// Adds the data row of one term, residual `v` and gradient `g` (first N entries) before
+/// its row scale `scale`, to the cost, `JᵀJ` and `Jᵀr` ([`rank_one`]).
+#[inline(always)]
+fn add_row<const N: usize, const AVX: bool>(
+    a: &mut [[f64; 8]; N],
+    b: &mut [f64; 8],
+    cost: &mut f64,
+    scale: f64,
+    v: f64,
+    g: &[f64],
+) {
+    let r = scale * v;
+    *cost += r * r;
+    let mut gs = [0.0; 8];
+    for p in 0..N {
+        gs[p] = scale * g[p];
+    }
+    rank_one::<N, AVX>(a, b, &gs, r);
 }
 
 /// Adds one Jacobian row `gs` (N ≤ 8 entries, zero-padded) with residual `r` to `JᵀJ`
@@ -699,4 +706,45 @@ pub fn check_weights(model: &DigitModel, w: &[f64]) -> Result<(), String> {
         return Err(format!("digit '{}': weight w{} must be a finite number >= 0, found {v}", model.name, i + 1));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calibrate::synthetic::{protocol, Perturbation, ProtocolShape};
+    use crate::model::tests::twin_device;
+
+    /// The kept start rows are what the normal equations use there: with the kernel's
+    /// blocks swapped for another recording's, the equations at the start are still those
+    /// of the original data, and anywhere else those of the other recording.
+    #[test]
+    fn normal_equations_at_the_start_come_from_the_kept_rows() {
+        let dev = twin_device();
+        for digit in ["index", "thumb"] {
+            let m = dev.digit(digit).unwrap();
+            let l2 = m.nominal_segments[1];
+            let pert = |seed| Perturbation { noise_rad: 0.2f64.to_radians(), seed, ..Perturbation::default() };
+            let shape = ProtocolShape::for_kind(m.kind);
+            let data = protocol(m, &m.nominal_links, l2, &shape, &pert(1)).unwrap();
+            let other = protocol(m, &m.nominal_links, l2, &shape, &pert(2)).unwrap();
+            let w: Vec<f64> = (0..n_terms(m.kind)).map(|k| 1.0 + k as f64).collect();
+            let x0 = &m.nominal_links;
+            let mut x1 = x0.clone();
+            x1[1] += 0.5;
+            let n = x0.len();
+            let eq = |pre: &PreparedData, d: &CalibrationData, x: &[f64]| {
+                let p = CalibrationProblem::with_prepared(m, d, pre, &w, Prior::none(m), l2);
+                let (mut a, mut g) = (DMatrix::zeros(n, n), DVector::zeros(n));
+                let (cost, open) = p.normal_equations(x, &mut a, &mut g);
+                (a, g, cost.to_bits(), open)
+            };
+            let mut swapped = PreparedData::new(m, &data).with_start(m, x0, l2);
+            let theirs = PreparedData::new(m, &other);
+            (swapped.flat, swapped.mcp) = (theirs.flat.clone(), theirs.mcp.clone());
+            let ours = PreparedData::new(m, &data);
+            assert_eq!(eq(&swapped, &data, x0), eq(&ours, &data, x0), "{digit}: at the start");
+            assert_ne!(eq(&ours, &data, x0), eq(&theirs, &other, x0), "{digit}: the recordings differ");
+            assert_eq!(eq(&swapped, &other, &x1), eq(&theirs, &other, &x1), "{digit}: elsewhere");
+        }
+    }
 }
