@@ -573,7 +573,7 @@ impl<'a> CalibrationProblem<'a> {
 }
 
 /// Adds the data row of one term, residual `v` and gradient `g` (first N entries) before
-/// its row scale `scale`, to the cost, `JᵀJ` and `Jᵀr` ([`rank_one`]).
+/// its row scale `scale`, to the cost, `JᵀJ` and `Jᵀr` (the AVX2 build: [`rank_one_avx2`]).
 #[inline(always)]
 fn add_row<const N: usize, const AVX: bool>(
     a: &mut [[f64; 8]; N],
@@ -585,26 +585,18 @@ fn add_row<const N: usize, const AVX: bool>(
 ) {
     let r = scale * v;
     *cost += r * r;
-    let mut gs = [0.0; 8];
-    for p in 0..N {
-        gs[p] = scale * g[p];
-    }
-    rank_one::<N, AVX>(a, b, &gs, r);
-}
-
-/// Adds one Jacobian row `gs` (N ≤ 8 entries, zero-padded) with residual `r` to `JᵀJ`
-/// (`a`, whole rows: the lower half holds the same products, `gs[q]·gs[p] = gs[p]·gs[q]`,
-/// and is not read) and `Jᵀr` (`b`). Each entry is its own sum in row order, so the result
-/// is that of a scalar loop over the upper triangle, bit for bit. `AVX` (only inside an
-/// AVX2-enabled caller) does it with 4-wide vector instructions, multiply then add (no FMA).
-#[inline(always)]
-fn rank_one<const N: usize, const AVX: bool>(a: &mut [[f64; 8]; N], b: &mut [f64; 8], gs: &[f64; 8], r: f64) {
     #[cfg(target_arch = "x86_64")]
     if AVX {
         // SAFETY: AVX is true only in `normal_equations_avx2`, which runs after the CPU was
-        // found to have AVX2; loads and stores stay inside the 8-entry arrays.
-        unsafe { rank_one_avx2(a, b, gs, r) };
+        // found to have AVX2; `g` has at least N entries (checked) and the stores stay inside
+        // the 8-entry rows.
+        assert!(g.len() >= N);
+        unsafe { rank_one_avx2::<N>(a, b, g, scale, r) };
         return;
+    }
+    let mut gs = [0.0; 8];
+    for p in 0..N {
+        gs[p] = scale * g[p];
     }
     for p in 0..8 {
         b[p] += gs[p] * r;
@@ -616,19 +608,33 @@ fn rank_one<const N: usize, const AVX: bool>(a: &mut [[f64; 8]; N], b: &mut [f64
     }
 }
 
+/// [`add_row`]'s accumulation with 4-wide vector instructions: the Jacobian row
+/// `gs = scale·g` (N ≤ 8 entries, zero-padded) and residual `r` are added to `JᵀJ` (`a`,
+/// whole rows: the lower half holds the same products, `gs[q]·gs[p] = gs[p]·gs[q]`, and is
+/// not read) and `Jᵀr` (`b`). Each entry is its own sum in row order, multiply then add
+/// (no FMA), so the result is that of the scalar loop over the upper triangle, bit for
+/// bit. `gs` is built in registers (each entry is the same product `scale·g[p]`): written
+/// to memory as scalars and read back as vectors, it stalled on store forwarding.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn rank_one_avx2<const N: usize>(a: &mut [[f64; 8]; N], b: &mut [f64; 8], gs: &[f64; 8], r: f64) {
+unsafe fn rank_one_avx2<const N: usize>(a: &mut [[f64; 8]; N], b: &mut [f64; 8], g: &[f64], scale: f64, r: f64) {
     use std::arch::x86_64::*;
-    let g0 = _mm256_loadu_pd(gs.as_ptr());
-    let g1 = _mm256_loadu_pd(gs.as_ptr().add(4));
+    let at = |p: usize| if p < N { *g.get_unchecked(p) } else { 0.0 };
+    let sv = _mm256_set1_pd(scale);
+    let g0 = _mm256_mul_pd(_mm256_set_pd(at(3), at(2), at(1), at(0)), sv);
+    let g1 = _mm256_mul_pd(_mm256_set_pd(at(7), at(6), at(5), at(4)), sv);
     let rv = _mm256_set1_pd(r);
     let bp = b.as_mut_ptr();
     _mm256_storeu_pd(bp, _mm256_add_pd(_mm256_loadu_pd(bp), _mm256_mul_pd(g0, rv)));
     _mm256_storeu_pd(bp.add(4), _mm256_add_pd(_mm256_loadu_pd(bp.add(4)), _mm256_mul_pd(g1, rv)));
+    // Broadcasts read `gs` back from memory (load ports, not the shuffle port); whole-vector
+    // stores forward to them.
+    let mut gs = [0.0; 8];
+    _mm256_storeu_pd(gs.as_mut_ptr(), g0);
+    _mm256_storeu_pd(gs.as_mut_ptr().add(4), g1);
     for p in 0..N {
-        let gp = _mm256_set1_pd(gs[p]);
+        let gp = _mm256_broadcast_sd(&gs[p]);
         let row = a[p].as_mut_ptr();
         _mm256_storeu_pd(row, _mm256_add_pd(_mm256_loadu_pd(row), _mm256_mul_pd(gp, g0)));
         _mm256_storeu_pd(row.add(4), _mm256_add_pd(_mm256_loadu_pd(row.add(4)), _mm256_mul_pd(gp, g1)));
