@@ -15,7 +15,11 @@
 //! Every float column is nullable: a NaN in memory is a null in the file and back, so a
 //! gap is never a number (docs/formats.md §6). Angles are degrees in the files, as in the
 //! CSVs; [`Table::radians`] reads them for the model. Each file carries key-value
-//! metadata: the tool and its version, the subject, the trial and the units.
+//! metadata: the tool and its version, the subject, the trial and the units. The tables are
+//! written uncompressed: BUILD is a local scratch directory (77 MB for the twin cohort
+//! against 22 MB with zstd), and every stage that loads the subjects (sync, search,
+//! validate, …) then spends no time creating zstd contexts and decompressing pages
+//! (`sync` 0.40 → 0.33 s, `validate` 0.60 → 0.46 s on the twin cohort).
 
 pub mod parquet_kv;
 

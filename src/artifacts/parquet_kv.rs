@@ -9,7 +9,8 @@ pub fn encode(mut df: DataFrame, metadata: &[(String, String)]) -> PolarsResult<
     df.align_chunks();
     let mut buf = Vec::new();
     {
-        let mut batched = ParquetWriter::new(&mut buf).batched(df.schema())?;
+        let mut batched =
+            ParquetWriter::new(&mut buf).with_compression(ParquetCompression::Uncompressed).batched(df.schema())?;
         batched.write_batch(&df)?;
         let kv: Vec<KeyValue> =
             metadata.iter().map(|(k, v)| KeyValue { key: k.clone(), value: Some(v.clone()) }).collect();

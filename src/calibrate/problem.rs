@@ -610,8 +610,8 @@ fn add_row<const N: usize, const AVX: bool>(
 
 /// [`add_row`]'s accumulation with 4-wide vector instructions: the Jacobian row
 /// `gs = scale·g` (N ≤ 8 entries, zero-padded) and residual `r` are added to `JᵀJ` (`a`,
-/// whole rows: the lower half holds the same products, `gs[q]·gs[p] = gs[p]·gs[q]`, and is
-/// not read) and `Jᵀr` (`b`). Each entry is its own sum in row order, multiply then add
+/// in 4-column halves from the one holding the diagonal on: below the diagonal it holds the
+/// same products, `gs[q]·gs[p] = gs[p]·gs[q]`, or nothing, and is not read) and `Jᵀr` (`b`). Each entry is its own sum in row order, multiply then add
 /// (no FMA), so the result is that of the scalar loop over the upper triangle, bit for
 /// bit. `gs` is built in registers (each entry is the same product `scale·g[p]`): written
 /// to memory as scalars and read back as vectors, it stalled on store forwarding.
@@ -636,7 +636,10 @@ unsafe fn rank_one_avx2<const N: usize>(a: &mut [[f64; 8]; N], b: &mut [f64; 8],
     for p in 0..N {
         let gp = _mm256_broadcast_sd(&gs[p]);
         let row = a[p].as_mut_ptr();
-        _mm256_storeu_pd(row, _mm256_add_pd(_mm256_loadu_pd(row), _mm256_mul_pd(gp, g0)));
+        // Rows 4… skip columns 0–3: all below the diagonal.
+        if p < 4 {
+            _mm256_storeu_pd(row, _mm256_add_pd(_mm256_loadu_pd(row), _mm256_mul_pd(gp, g0)));
+        }
         _mm256_storeu_pd(row.add(4), _mm256_add_pd(_mm256_loadu_pd(row.add(4)), _mm256_mul_pd(gp, g1)));
     }
 }

@@ -692,7 +692,8 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(lk: &Links<N, L1, 
     let w2 = p.norm2();
     let d1sq = w2 - lk.c1 * lk.c1;
     let closed1 = d1sq.v.gt(vzero);
-    let mut gap = closed1.sel(vzero, lk.c1.v - w2.v.sqrt());
+    // The gap's square root only where some lane is open (closed lanes select zero).
+    let mut gap = if closed1.all() { vzero } else { closed1.sel(vzero, lk.c1.v - w2.v.sqrt()) };
     let d1 = if closed1.all() { d1sq.sqrt() } else { Jet::sel(closed1, d1sq.sqrt(), Jet::cst(0.0)) };
     let q = p * Cx::new(d1, -lk.c1);
     // |q| = |P|·sqrt(d1² + c1²) = |P|² when closed.
