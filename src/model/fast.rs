@@ -91,6 +91,10 @@ impl V4 {
     fn eq(self, o: V4) -> M4 {
         self.cmp(o, |a, b| a == b)
     }
+    #[inline(always)]
+    fn ne(self, o: V4) -> M4 {
+        self.cmp(o, |a, b| a != b)
+    }
 }
 
 impl M4 {
@@ -103,6 +107,12 @@ impl M4 {
     #[inline(always)]
     pub fn any(self) -> bool {
         self.0.iter().any(|&b| b)
+    }
+    /// Lane-wise and.
+    #[inline(always)]
+    fn and(self, o: M4) -> M4 {
+        let (a, b) = (self.0, o.0);
+        M4([a[0] & b[0], a[1] & b[1], a[2] & b[2], a[3] & b[3]])
     }
     /// `a` where the lane is true, else `b`.
     #[inline(always)]
@@ -313,10 +323,15 @@ pub fn atan2_v(y: V4, x: V4) -> V4 {
     let a = y0 + (r * (z * p / q) + r + more);
     let (xn, yn) = (x.lt(s(0.0)), y.lt(s(0.0)));
     let mut out = xn.sel(yn.sel(a - s(PI), s(PI) - a), yn.sel(-a, a));
-    for l in 0..LANES {
-        let (yl, xl) = (y.0[l], x.0[l]);
-        if xl == 0.0 || yl == 0.0 || !(xl.is_finite() && yl.is_finite()) {
-            out.0[l] = yl.atan2(xl);
+    // Zero, infinite or NaN arguments (`|v| < ∞` is false for ±∞ and NaN), found with vector
+    // compares; the common block has none.
+    let inf = s(f64::INFINITY);
+    let ordinary = x.abs().lt(inf).and(y.abs().lt(inf)).and(x.ne(s(0.0))).and(y.ne(s(0.0)));
+    if !ordinary.all() {
+        for l in 0..LANES {
+            if !ordinary.0[l] {
+                out.0[l] = y.0[l].atan2(x.0[l]);
+            }
         }
     }
     out
@@ -834,7 +849,18 @@ mod tests {
         }
         assert!(worst < 1e-15, "worst {worst:e}");
         // Special lanes next to ordinary ones behave as libm, bit for bit.
-        let specials = [(0.0, -1.0), (-0.0, -1.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 0.0), (-2.0, f64::INFINITY)];
+        let specials = [
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+            (-2.0, f64::INFINITY),
+            (1.0, f64::NEG_INFINITY),
+            (f64::INFINITY, f64::INFINITY),
+            (f64::NAN, 1.0),
+            (1.0, f64::NAN),
+        ];
         for &(ys, xs) in &specials {
             let got = atan2_v(V4([0.3, ys, -0.7, 2.0]), V4([1.0, xs, -0.2, -5.0]));
             assert_eq!(got.0[1].to_bits(), f64::atan2(ys, xs).to_bits(), "({ys}, {xs})");
