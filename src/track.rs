@@ -36,9 +36,10 @@
 use crate::adapt::{Adapter, Baseline};
 use crate::device::Device;
 use crate::error::{Error, Result};
-use crate::geometry::wrap;
+use crate::geometry::{wrap, V2};
 use crate::links::{DigitLinks, LinksFile};
-use crate::model::{DigitModel, Forward, Sensors};
+use crate::model::fast::{self, Block, Pose, Values, LANES};
+use crate::model::{DigitKind, DigitModel, Forward, Sensors};
 use crate::recording::{parse_row, push_f64, row_sensors, time_order_error, DigitColumns, ExoReader, Schema};
 use crate::settings::AdaptSettings;
 use std::io::{BufRead, Read, Write};
@@ -65,6 +66,8 @@ struct Tracked<'a> {
     links: &'a DigitLinks,
     cols: DigitColumns,
     adapter: Option<Adapter<'a>>,
+    /// The links for the four-lane kernel ([`push_rows`]).
+    values: Values,
 }
 
 /// The output header for the tracked digits.
@@ -166,7 +169,8 @@ fn prepare<'a>(
             Some((settings, trials, links_name)) => Some(adapter_for(model, dl, settings, trials, links_name)?),
             None => None,
         };
-        tracked.push(Tracked { model, links: dl, cols, adapter });
+        let values = Values::new(model, &dl.links_mm, dl.segments_mm[1]);
+        tracked.push(Tracked { model, links: dl, cols, adapter, values });
     }
     let untracked: Vec<&str> =
         schema.digits.iter().map(|d| d.name.as_str()).filter(|d| !links.digits.contains_key(*d)).collect();
@@ -204,6 +208,78 @@ fn push_digit(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, f: &Forward<f64>) {
     line.extend_from_slice(if f.closed { b",1" } else { b",0" });
 }
 
+/// Append one digit's output columns (up to `<d>_closed`) for lane `l` of its block's
+/// [`Pose`] and the lane's readings `s`: [`push_digit`]'s columns from the four-lane
+/// kernel. The fingertip comes from the kernel's segment directions (a finger's distal
+/// one is `e(φ2)` turned by `−k_dip·θ2`), the same point as
+/// [`DigitModel::fingertip`] of the joint angles to rounding.
+#[inline]
+fn push_digit_lane(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, p: &Pose, l: usize) {
+    let theta = |j: usize| p.out.theta[j].v.0[l];
+    for j in 0..t.model.kind.n_joints() {
+        line.push(b',');
+        push_f64(line, theta(j).to_degrees());
+    }
+    let e = |k: usize| V2::new(p.e[k][0].0[l], p.e[k][1].0[l]);
+    let (e1, e2) = (e(0), e(1));
+    let e3 = match t.model.kind {
+        DigitKind::Thumb => e(2),
+        DigitKind::Finger => {
+            let (sn, cs) = (t.model.k_dip * theta(1)).sin_cos();
+            V2::new(e2.x * cs + e2.y * sn, e2.y * cs - e2.x * sn)
+        }
+    };
+    let seg = &t.links.segments_mm;
+    let tip = e1.scale(seg[0]) + e2.scale(seg[1]) + e3.scale(seg[2]);
+    line.push(b',');
+    push_f64(line, tip.x);
+    line.push(b',');
+    push_f64(line, tip.y);
+    line.push(b',');
+    push_f64(line, wrap(p.out.delta[0].v.0[l] - s.delta1).to_degrees());
+    line.push(b',');
+    push_f64(line, wrap(p.out.delta[1].v.0[l] - s.delta2).to_degrees());
+    line.extend_from_slice(if p.out.closed.0[l] { b",1" } else { b",0" });
+}
+
+/// Append the output rows of `n` (1 to [`LANES`]) parsed rows, `rows` holding each
+/// row's values in column order one row after the other, tracked together by the
+/// four-lane kernel ([`fast::pose`]; each lane is the value of its row alone, so the
+/// bytes do not depend on how rows are grouped). `scratch` is reused between calls.
+/// Returns the rows in which some digit did not close.
+fn push_rows(
+    tracked: &[Tracked],
+    schema: &Schema,
+    rows: &[f64],
+    n: usize,
+    scratch: &mut Vec<(Pose, [Sensors; LANES])>,
+    out: &mut Vec<u8>,
+) -> usize {
+    let ncol = schema.columns.len();
+    let n = n.clamp(1, LANES);
+    scratch.clear();
+    for t in tracked {
+        let mut s = [Sensors::default(); LANES];
+        for (l, sl) in s.iter_mut().enumerate().take(n) {
+            *sl = row_sensors(&rows[l * ncol..(l + 1) * ncol], &t.cols);
+        }
+        let block = Block::from_sensors(t.model, &s[..n]);
+        scratch.push((fast::pose(&t.values, &block), s));
+    }
+    let mut not_closed = 0;
+    for l in 0..n {
+        push_f64(out, rows[l * ncol + schema.time]);
+        let mut all_closed = true;
+        for (t, (p, s)) in tracked.iter().zip(scratch.iter()) {
+            push_digit_lane(out, t, &s[l], p, l);
+            all_closed &= p.out.closed.0[l];
+        }
+        out.push(b'\n');
+        not_closed += usize::from(!all_closed);
+    }
+    not_closed
+}
+
 /// [`track_stream`] with the live-input policy — with `flush_each_row` (live input) a bad
 /// row is skipped with a warning unless `strict` (module docs) — and an optional online
 /// adaptation of the links (`--adapt`): the filter's settings, the tracking trials since
@@ -231,6 +307,8 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
     }
     let mut stats = TrackStats { notice, ..Default::default() };
     let mut line = Vec::with_capacity(512);
+    let adapting = tracked.iter().any(|t| t.adapter.is_some());
+    let mut scratch = Vec::with_capacity(tracked.len());
     while let Some(row) = reader.next_row() {
         let row = match row {
             Ok(r) => r,
@@ -244,6 +322,16 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
             Err(e) => return Err(e),
         };
         line.clear();
+        if !adapting {
+            // The kernel on a block of one row: the bytes the file path writes.
+            stats.rows_not_closed += push_rows(&tracked, &schema, row, 1, &mut scratch, &mut line);
+            output.write_all(&line).map_err(io)?;
+            if flush_each_row {
+                output.flush().map_err(io)?;
+            }
+            stats.rows += 1;
+            continue;
+        }
         push_f64(&mut line, row[schema.time]);
         let mut all_closed = true;
         let time = row[schema.time];
@@ -323,7 +411,11 @@ fn track_chunk(
         last_time: f64::NEG_INFINITY,
         err: None,
     };
-    let mut values = vec![0.0; schema.columns.len()];
+    // Rows are parsed into blocks of LANES and tracked a block at a time.
+    let ncol = schema.columns.len();
+    let mut block = vec![0.0; LANES * ncol];
+    let mut n = 0;
+    let mut scratch = Vec::with_capacity(tracked.len());
     let mut line_no = first_line - 1;
     // One line (with its '\n', if any) as text, or `None` when it is not UTF-8.
     let mut one = |text: Option<&str>| -> bool {
@@ -338,7 +430,7 @@ fn track_chunk(
             return true;
         }
         let text = text.trim_end_matches(['\r', '\n']);
-        let t = match parse_row(text, schema, path, line_no, c.last_time, &mut values) {
+        let t = match parse_row(text, schema, path, line_no, c.last_time, &mut block[n * ncol..(n + 1) * ncol]) {
             Ok(t) => t,
             Err(e) => {
                 c.err = Some(e);
@@ -349,17 +441,12 @@ fn track_chunk(
             c.first = Some((line_no, t));
         }
         c.last_time = t;
-        push_f64(&mut out, t);
-        let mut all_closed = true;
-        for tr in tracked {
-            let s = row_sensors(&values, &tr.cols);
-            let f = tr.model.forward(&tr.links.links_mm, tr.links.segments_mm[1], &s);
-            push_digit(&mut out, tr, &s, &f);
-            all_closed &= f.closed;
-        }
-        out.push(b'\n');
         c.rows += 1;
-        c.not_closed += usize::from(!all_closed);
+        n += 1;
+        if n == LANES {
+            c.not_closed += push_rows(tracked, schema, &block, n, &mut scratch, &mut out);
+            n = 0;
+        }
         true
     };
     match std::str::from_utf8(&input) {
@@ -377,6 +464,10 @@ fn track_chunk(
                 }
             }
         }
+    }
+    // The rows of an unfinished block (also those before a bad row).
+    if n > 0 {
+        c.not_closed += push_rows(tracked, schema, &block, n, &mut scratch, &mut out);
     }
     c.out = out;
     c.input = input;
@@ -413,6 +504,27 @@ fn read_chunk<R: Read>(
             scanned = buf.len();
         }
     }
+}
+
+/// The number of b'\n' in `b`: 64 bytes at a time into 64 byte counters (vector
+/// registers), summed every 255 blocks before they can overflow. (A plain
+/// `filter().count()` went a few bytes per step and took 5 % of a file's tracking, on
+/// the thread that also reads and writes.)
+fn count_newlines(b: &[u8]) -> usize {
+    let mut blocks = b.chunks_exact(64);
+    let mut n = 0;
+    let mut acc = [0u8; 64];
+    for (i, block) in blocks.by_ref().enumerate() {
+        for (a, &x) in acc.iter_mut().zip(block) {
+            *a += u8::from(x == b'\n');
+        }
+        if i % 255 == 254 {
+            n += acc.iter().map(|&a| usize::from(a)).sum::<usize>();
+            acc = [0; 64];
+        }
+    }
+    n += acc.iter().map(|&a| usize::from(a)).sum::<usize>();
+    n + blocks.remainder().iter().filter(|&&x| x == b'\n').count()
 }
 
 /// [`track_stream`] for file input, in parallel: the rows are read in chunks of whole
@@ -498,7 +610,7 @@ fn track_chunked_on<R: BufRead, W: Write>(
                     }
                 }
                 let start = line;
-                line += buf.iter().filter(|&&b| b == b'\n').count();
+                line += count_newlines(&buf);
                 let out = free_out.pop().unwrap_or_default();
                 let i = sent;
                 sent += 1;
@@ -617,10 +729,11 @@ pub fn run_adapt(
 mod tests {
     //! The chunked, parallel file path against the sequential one: same bytes, same
     //! first error, whatever the chunk size and thread count.
-    use super::{track_chunked_on, track_stream};
+    use super::{count_newlines, track_chunked_on, track_stream, LANES};
     use crate::device::Device;
+    use crate::geometry::wrap;
     use crate::links::LinksFile;
-    use crate::recording::push_f64;
+    use crate::recording::{push_f64, row_sensors, ExoReader};
     use std::path::Path;
 
     fn device() -> Device {
@@ -690,6 +803,79 @@ mod tests {
 
     /// Chunk sizes from one byte (a chunk per line) to more than the input.
     const CHUNKS: [usize; 6] = [1, 97, 600, 4096, 20_000, 1 << 20];
+
+    #[test]
+    fn newlines_are_counted() {
+        let mut b: Vec<u8> = (0..20_000u32).map(|i| if i % 7 == 0 || i % 61 == 3 { b'\n' } else { b'x' }).collect();
+        // Runs of newlines longer than the counters' 255 blocks of 64.
+        b.extend(std::iter::repeat_n(b'\n', 64 * 300 + 5));
+        for start in [0, 1, 63, 64, 65, 1000] {
+            for end in [start, start + 1, start + 64, start + 129, b.len() - 1, b.len()] {
+                let s = &b[start..end.min(b.len())];
+                assert_eq!(count_newlines(s), s.iter().filter(|&&x| x == b'\n').count(), "{start}..{end}");
+            }
+        }
+    }
+
+    /// The four-lane kernel's output (file and live paths) against the scalar model —
+    /// `forward`, `fingertip` and the wrapped residuals — on every row of a recording in
+    /// which some rows do not close, blocks of four mixing closed and open rows: the
+    /// same closure flags, and every number within 1e-12 (degrees or mm).
+    #[test]
+    fn kernel_output_is_the_scalar_model_to_1e_12() {
+        let dev = device();
+        let mut links = LinksFile::nominal(&dev, None);
+        // Not only the nominal links.
+        links.digits.get_mut("index").unwrap().links_mm[0] += 1.5;
+        links.digits.get_mut("thumb").unwrap().links_mm[4] -= 0.7;
+        let lines = recording(&dev, 3000);
+        let mut text = lines.join("\n");
+        text.push('\n');
+        let (out, r) = chunked(&dev, &links, text.as_bytes(), 2, 1 << 20);
+        assert!(r.starts_with("3000 rows"), "{r}");
+        assert!(sequential(&dev, &links, text.as_bytes()) == (out.clone(), r.clone()), "live path: same bytes");
+        let out = String::from_utf8(out).unwrap();
+        let mut reader = ExoReader::new(text.as_bytes(), &dev, Path::new("in.csv")).unwrap();
+        let schema = reader.schema().clone();
+        let (mut open, mut mixed_blocks, mut block_open) = (0, 0, [false; LANES]);
+        let mut worst: f64 = 0.0;
+        for (r, got) in out.lines().skip(1).enumerate() {
+            let row = reader.next_row().unwrap().unwrap().to_vec();
+            let cells: Vec<f64> = got.split(',').map(|c| c.parse().unwrap()).collect();
+            assert_eq!(cells[0].to_bits(), row[schema.time].to_bits());
+            let mut k = 1;
+            let mut row_open = false;
+            for (name, dl) in &links.digits {
+                let m = dev.digit(name).unwrap();
+                let s = row_sensors(&row, schema.digit(name).unwrap());
+                let f = m.forward(&dl.links_mm, dl.segments_mm[1], &s);
+                let tip = m.fingertip(&f.theta, &dl.segments_mm);
+                let mut want: Vec<f64> = f.theta[..m.kind.n_joints()].iter().map(|t| t.to_degrees()).collect();
+                want.extend([tip.x, tip.y]);
+                want.extend([
+                    wrap(f.delta_hat[0] - s.delta1).to_degrees(),
+                    wrap(f.delta_hat[1] - s.delta2).to_degrees(),
+                ]);
+                for (j, w) in want.iter().enumerate() {
+                    let d = (cells[k + j] - w).abs();
+                    worst = worst.max(d);
+                    assert!(d <= 1e-12, "row {r} {name} column {j}: {} vs {w}", cells[k + j]);
+                }
+                k += want.len();
+                assert_eq!(cells[k], f64::from(u8::from(f.closed)), "row {r} {name}: closure");
+                k += 1;
+                row_open |= !f.closed;
+            }
+            assert_eq!(k, cells.len());
+            open += usize::from(row_open);
+            block_open[r % LANES] = row_open;
+            if r % LANES == LANES - 1 && block_open.iter().any(|&o| o) && !block_open.iter().all(|&o| o) {
+                mixed_blocks += 1;
+            }
+        }
+        assert!(open >= 100 && mixed_blocks >= 100, "{open} open rows, {mixed_blocks} mixed blocks");
+        eprintln!("kernel vs scalar: worst difference {worst:e} over 3000 rows ({open} open)");
+    }
 
     #[test]
     fn chunked_output_is_the_sequential_output_for_any_chunk_and_thread_count() {

@@ -540,6 +540,21 @@ impl Block {
     }
 }
 
+impl Block {
+    /// The sensor-only terms of one to four samples (missing lanes repeat the last
+    /// sample), without the allocations of [`prepare`]: the block [`prepare`] would make
+    /// of them, bit for bit. `samples` must not be empty.
+    pub fn from_sensors(model: &DigitModel, samples: &[Sensors]) -> Block {
+        debug_assert!((1..=LANES).contains(&samples.len()));
+        let mut pre = [SamplePre::default(); LANES];
+        let n = samples.len().min(LANES);
+        for (p, s) in pre.iter_mut().zip(&samples[..n]) {
+            *p = SamplePre::new(model, s);
+        }
+        Block::new(&pre[..n.max(1)])
+    }
+}
+
 /// Sensor-only terms of a recording's samples, in blocks of [`LANES`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Prepared {
@@ -700,6 +715,36 @@ fn segment_dir<const N: usize>(a_minus_j: Cx<N>, v: &LinkVec<N>, closed: M4) -> 
 /// The forward solve of one block of samples (see the module documentation).
 #[inline(always)]
 pub fn eval<const N: usize, const L1: usize, const L2: usize>(lk: &Links<N, L1, L2>, s: &Block, need: Need) -> Out<N> {
+    eval_dirs(lk, s, need).0
+}
+
+/// One block's joint angles, redundant-sensor predictions and closure ([`Out`], values
+/// only) and the segments' unit vectors, for tracking ([`pose`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Pose {
+    /// θ, δ̂ and closure, as [`eval`] gives them with every output asked for.
+    pub out: Out<0>,
+    /// `e(φ1)`, `e(φ2)` and (thumb) `e(φ3)` per lane, as (cos, sin); a finger's `e(φ3)`
+    /// is zero (its DIP is coupled: [`DigitModel::fingertip`]).
+    pub e: [[V4; 2]; 3],
+}
+
+/// [`eval`] of every output on values-only links, with the segments' unit vectors
+/// (for the fingertip without `sin`/`cos`). `out` is [`eval`]'s, bit for bit.
+#[inline]
+pub fn pose(lk: &Values, s: &Block) -> Pose {
+    let (out, e) = eval_dirs(lk, s, Need([true; 5]));
+    Pose { out, e: e.map(|c| [c.re.v, c.im.v]) }
+}
+
+/// [`eval`] and the unit vectors `e(φ1)`, `e(φ2)`, `e(φ3)` (`e(φ3)` only for the thumb
+/// when θ3 is asked for, else zero).
+#[inline(always)]
+fn eval_dirs<const N: usize, const L1: usize, const L2: usize>(
+    lk: &Links<N, L1, L2>,
+    s: &Block,
+    need: Need,
+) -> (Out<N>, [Cx<N>; 3]) {
     let zero = Jet::cst(0.0);
     let vzero = V4::splat(0.0);
     // Loop 1 (RRPR): φ1 = arg(P) − atan2(c1, d1) = arg(P·(d1 − i·c1)).
@@ -723,6 +768,7 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(lk: &Links<N, L1, 
     let theta1 = if need.0[1] { (e1 * e2.conj()).arg().widen() } else { zero };
     let delta0 = if need.0[3] { ap.mul_c(s.dl1).arg().widen() } else { zero };
     let (mut theta2, mut delta1) = (zero, zero);
+    let mut e3 = Cx::new(zero, zero);
     if lk.thumb {
         // Loop 3 (RRRR) from A2 to A3 on segment 3.
         let (p, ap, j2, e2) = (p.widen::<N>(), ap.widen::<N>(), j2.widen::<N>(), e2.widen::<N>());
@@ -731,7 +777,7 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(lk: &Links<N, L1, 
         let (a3a2, gap3) = attach(j3 - a2, s.esa3, &lk.v3);
         gap = gap + gap3;
         if need.0[2] {
-            let e3 = segment_dir(a2 + a3a2 - j3, &lk.v3, gap3.eq(vzero));
+            e3 = segment_dir(a2 + a3a2 - j3, &lk.v3, gap3.eq(vzero));
             theta2 = (e2 * e3.conj()).arg();
         }
         if need.0[4] {
@@ -742,7 +788,8 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(lk: &Links<N, L1, 
         // δ̂2 = arg(R2 − A2) − φ2 − π/2.
         delta1 = (ap.mul_c(s.k2) * e2.conj()).arg().widen();
     }
-    Out { theta: [theta0, theta1, theta2], delta: [delta0, delta1], closed: gap.eq(vzero) }
+    let out = Out { theta: [theta0, theta1, theta2], delta: [delta0, delta1], closed: gap.eq(vzero) };
+    (out, [e1.widen(), e2.widen(), e3])
 }
 
 #[cfg(test)]
