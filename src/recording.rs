@@ -275,10 +275,7 @@ fn parse_cell_general(cell: &[u8], path: &Path, line: usize, i: usize, column: &
     // The line was checked to be UTF-8 and ',' is ASCII, so the cell is UTF-8 too.
     let cell = std::str::from_utf8(cell).unwrap_or_default().trim();
     let v: f64 = cell.parse().map_err(|_| {
-        Error::bad_input(
-            path,
-            format!("line {line}, column {} '{column}': expected a number, found '{cell}'", i + 1),
-        )
+        Error::bad_input(path, format!("line {line}, column {} '{column}': expected a number, found '{cell}'", i + 1))
     })?;
     if !v.is_finite() {
         return Err(Error::bad_input(
@@ -291,8 +288,8 @@ fn parse_cell_general(cell: &[u8], path: &Path, line: usize, i: usize, column: &
 
 /// Exact powers of ten as `f64` (10^0 … 10^22 are all representable).
 const POW10: [f64; 23] = [
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18,
-    1e19, 1e20, 1e21, 1e22,
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
 ];
 
 /// The fast path of the recording's number parser: a plain decimal
@@ -461,6 +458,9 @@ fn div_pow10_exact(mant: u64, k: usize) -> Option<f64> {
 /// that ends where the prefix does, this is [`parse_plain_f64`] of the cell.
 #[inline]
 pub fn parse_plain_prefix(s: &[u8]) -> Option<(f64, usize)> {
+    if let Some(r) = parse_short_decimal(s) {
+        return Some(r);
+    }
     let mut k = 0;
     let neg = match s.first() {
         Some(b'-') => {
@@ -519,6 +519,57 @@ pub fn parse_plain_prefix(s: &[u8]) -> Option<(f64, usize)> {
         fast_float2::parse::<f64, _>(&s[..k]).ok()?
     };
     v.is_finite().then_some((v, k))
+}
+
+/// [`parse_plain_prefix`] of the common short form, `[+-]?digits[.digits]` of at most 19
+/// digits (leading zeros included) not followed by a digit, `.`, `e` or `E`: the digits
+/// as one integer (eight at a time where they can) over the power of ten of the fraction
+/// digits, by Clinger's fast path or [`div_pow10_exact`]. `None` where the general parser
+/// must answer (it gives the same value: both are the correctly rounded quotient).
+#[inline(always)]
+fn parse_short_decimal(s: &[u8]) -> Option<(f64, usize)> {
+    let neg = s.first() == Some(&b'-');
+    let mut k = usize::from(neg || s.first() == Some(&b'+'));
+    let digit = |k: usize| s.get(k).map(|c| c.wrapping_sub(b'0')).filter(|&d| d < 10);
+    let int_start = k;
+    let mut mant: u64 = 0;
+    while let Some(d) = digit(k) {
+        if k - int_start >= 19 {
+            return None;
+        }
+        mant = mant * 10 + u64::from(d);
+        k += 1;
+    }
+    let int_digits = k - int_start;
+    if int_digits == 0 {
+        return None;
+    }
+    let mut frac = 0;
+    if s.get(k) == Some(&b'.') {
+        k += 1;
+        let frac_start = k;
+        while int_digits + (k - frac_start) + 8 <= 19 {
+            let Some(v) = eight_digits(s, k) else { break };
+            mant = mant * 100_000_000 + v;
+            k += 8;
+        }
+        while let Some(d) = digit(k) {
+            if int_digits + (k - frac_start) >= 19 {
+                return None;
+            }
+            mant = mant * 10 + u64::from(d);
+            k += 1;
+        }
+        frac = k - frac_start;
+        if frac == 0 || frac > 22 {
+            return None;
+        }
+    }
+    if matches!(s.get(k), Some(b'e' | b'E' | b'.')) {
+        return None;
+    }
+    let v = if mant <= 1 << 53 { mant as f64 / POW10[frac] } else { div_pow10_exact(mant, frac)? };
+    Some((if neg { -v } else { v }, k))
 }
 
 /// Sensor readings of one digit from a row, degrees → radians.
@@ -606,7 +657,7 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
     // no exponent is positive, so there is nothing to scan for.)
     let s = s.as_bytes();
     if v.abs() < 1e15 {
-        out.extend_from_slice(s);
+        push_short(out, s);
         return;
     }
     match s.iter().position(|&b| b == b'+') {
@@ -616,6 +667,36 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
         }
         None => out.extend_from_slice(s),
     }
+}
+
+/// `out.extend_from_slice(s)` for a number's text (at most 24 bytes here) by copies of
+/// fixed sizes (two overlapping ones of the largest power of two not above its length)
+/// and one 32-byte append, with no call to `memcpy`, which was 5 % of `track`.
+#[inline(always)]
+fn push_short(out: &mut Vec<u8>, s: &[u8]) {
+    let n = s.len();
+    if n > 32 {
+        out.extend_from_slice(s);
+        return;
+    }
+    let mut t = [0u8; 32];
+    if n >= 16 {
+        t[..16].copy_from_slice(&s[..16]);
+        t[n - 16..n].copy_from_slice(&s[n - 16..]);
+    } else if n >= 8 {
+        t[..8].copy_from_slice(&s[..8]);
+        t[n - 8..n].copy_from_slice(&s[n - 8..]);
+    } else if n >= 4 {
+        t[..4].copy_from_slice(&s[..4]);
+        t[n - 4..n].copy_from_slice(&s[n - 4..]);
+    } else if n > 0 {
+        t[0] = s[0];
+        t[n - 1] = s[n - 1];
+        t[n / 2] = s[n / 2];
+    }
+    let end = out.len() + n;
+    out.extend_from_slice(&t);
+    out.truncate(end);
 }
 
 /// Write an exo recording (degrees in the file; `digits` holds radians) atomically.
@@ -693,8 +774,27 @@ mod tests {
     fn printing_is_ryus() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let special = [
-            0.0, -0.0, 1.0, -1.0, 1e15, 9.999999999999999e14, -1e15, 5e15, 9.999999999999998e15, 1e16, -1e16, 1e17,
-            1.5e300, 1e-7, 5e-324, f64::MAX, f64::MIN_POSITIVE, 123456.0, 0.1, f64::NAN, f64::INFINITY,
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e15,
+            9.999999999999999e14,
+            -1e15,
+            5e15,
+            9.999999999999998e15,
+            1e16,
+            -1e16,
+            1e17,
+            1.5e300,
+            1e-7,
+            5e-324,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            123456.0,
+            0.1,
+            f64::NAN,
+            f64::INFINITY,
         ];
         for v in special {
             assert_eq!(zmij_text(v), ryu_text(v), "{v:e}");
@@ -725,9 +825,17 @@ mod tests {
             for t in [format!("{}.{}", &s[..cut], &s[cut..]), format!("{m}e-{}", rng.random_range(0..=22)), s.clone()] {
                 check_parse(&t);
                 let r: f64 = t.parse().unwrap();
-                assert_eq!(parse_plain_f64(t.as_bytes()).map(f64::to_bits), Some(r.to_bits()), "{t} ({k} fraction digits)");
+                assert_eq!(
+                    parse_plain_f64(t.as_bytes()).map(f64::to_bits),
+                    Some(r.to_bits()),
+                    "{t} ({k} fraction digits)"
+                );
                 let row = format!("{t},1.5");
-                assert_eq!(parse_plain_prefix(row.as_bytes()).map(|(v, n)| (v.to_bits(), n)), Some((r.to_bits(), t.len())), "{row}");
+                assert_eq!(
+                    parse_plain_prefix(row.as_bytes()).map(|(v, n)| (v.to_bits(), n)),
+                    Some((r.to_bits(), t.len())),
+                    "{row}"
+                );
             }
         }
         // The exact division itself answers right, and always up to 19 fraction digits
@@ -754,11 +862,50 @@ mod tests {
     fn parsing_is_from_str() {
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         for s in [
-            "0", "-0", "+0", "1", "-1.5", "0.0", "00012.5000", "1e5", "1E-5", "1e", "e5", ".", "-", "+", ".5", "5.",
-            "-.5", "1.e3", "1e+3", "1e-400", "1e400", "-1e400", "inf", "NaN", "", " 1", "1 ", "1,0", "1..2", "1e5.5",
-            "9007199254740992", "9007199254740993", "123456789012345678901234567890", "0.000000000000000000000000001",
-            "1e-22", "1e22", "1e23", "4.9e-324", "2.2250738585072014e-308", "1.7976931348623157e308",
-            "1.7976931348623159e308", "0x10", "1_0", "١",
+            "0",
+            "-0",
+            "+0",
+            "1",
+            "-1.5",
+            "0.0",
+            "00012.5000",
+            "1e5",
+            "1E-5",
+            "1e",
+            "e5",
+            ".",
+            "-",
+            "+",
+            ".5",
+            "5.",
+            "-.5",
+            "1.e3",
+            "1e+3",
+            "1e-400",
+            "1e400",
+            "-1e400",
+            "inf",
+            "NaN",
+            "",
+            " 1",
+            "1 ",
+            "1,0",
+            "1..2",
+            "1e5.5",
+            "9007199254740992",
+            "9007199254740993",
+            "123456789012345678901234567890",
+            "0.000000000000000000000000001",
+            "1e-22",
+            "1e22",
+            "1e23",
+            "4.9e-324",
+            "2.2250738585072014e-308",
+            "1.7976931348623157e308",
+            "1.7976931348623159e308",
+            "0x10",
+            "1_0",
+            "١",
         ] {
             check_parse(s);
         }
@@ -778,10 +925,23 @@ mod tests {
             }
             // … and other decimals: fixed precision, long mantissas, odd exponents.
             check_parse(&format!("{:.*}", rng.random_range(0..25), a));
-            let digits: String = (0..rng.random_range(1..40)).map(|_| char::from(b'0' + rng.random_range(0..10u8))).collect();
+            let digits: String =
+                (0..rng.random_range(1..40)).map(|_| char::from(b'0' + rng.random_range(0..10u8))).collect();
             let cut = rng.random_range(0..=digits.len());
             check_parse(&format!("{}.{}e{}", &digits[..cut], &digits[cut..], rng.random_range(-340..340)));
             check_parse(&format!("-{}{}", &digits[..cut], &digits[cut..]));
+            // Plain decimals of up to 25 digits (the short form's 19 and beyond), alone
+            // and as the prefix of a row.
+            let d = &digits[..digits.len().min(rng.random_range(1..26))];
+            let cut = rng.random_range(0..=d.len());
+            for t in [format!("{}.{}", &d[..cut], &d[cut..]), format!("-{}.{}", &d[..cut], &d[cut..]), d.to_string()] {
+                check_parse(&t);
+                if let Ok(r) = t.parse::<f64>() {
+                    let row = format!("{t},2");
+                    let got = super::parse_plain_prefix(row.as_bytes()).map(|(v, n)| (v.to_bits(), n));
+                    assert_eq!(got, Some((r.to_bits(), t.len())), "{row}");
+                }
+            }
         }
     }
 }
