@@ -404,6 +404,17 @@ fn eight_digits(s: &[u8], k: usize) -> Option<u64> {
     Some(u64::from((v1.wrapping_add(v2) >> 32) as u32))
 }
 
+/// `10^k` as `u128`, k ≤ 22 ([`div_pow10_exact`]).
+const POW10_U128: [u128; 23] = {
+    let mut t = [1u128; 23];
+    let mut k = 1;
+    while k < 23 {
+        t[k] = t[k - 1] * 10;
+        k += 1;
+    }
+    t
+};
+
 /// Decimal digits of `m` (0 for 0).
 #[inline]
 fn decimal_len(m: u64) -> usize {
@@ -433,10 +444,12 @@ fn div_pow10_exact(mant: u64, k: usize) -> Option<f64> {
         return None;
     }
     let x = x << sh;
-    let p = 10u128.pow(k as u32);
+    let p = POW10_U128[k];
     for _ in 0..4 {
-        let up = (2 * u128::from(m) + 1).checked_mul(p)?;
-        let down = (2 * u128::from(m) - 1).checked_mul(p)?;
+        // No overflow: 2^52 ≤ m < 2^53 here and p ≤ 10^22 < 2^74, so (2m + 1)·p < 2^128
+        // (a checked 128-bit product is a library call).
+        let up = (2 * u128::from(m) + 1) * p;
+        let down = up - 2 * p;
         if x > up || (x == up && m & 1 == 1) {
             m += 1;
         } else if x < down || (x == down && m & 1 == 1) {
@@ -670,8 +683,10 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
 }
 
 /// `out.extend_from_slice(s)` for a number's text (at most 24 bytes here) by copies of
-/// fixed sizes (two overlapping ones of the largest power of two not above its length)
-/// and one 32-byte append, with no call to `memcpy`, which was 5 % of `track`.
+/// fixed sizes, with no call to `memcpy` (which was 5 % of `track`): 32 zero bytes are
+/// appended, `s` is copied over them as two overlapping pieces of the largest power of
+/// two not above its length, and the rest is cut off. (Through a buffer on the stack
+/// instead, the overlapping stores stalled the load that read them back.)
 #[inline(always)]
 fn push_short(out: &mut Vec<u8>, s: &[u8]) {
     let n = s.len();
@@ -679,7 +694,9 @@ fn push_short(out: &mut Vec<u8>, s: &[u8]) {
         out.extend_from_slice(s);
         return;
     }
-    let mut t = [0u8; 32];
+    let start = out.len();
+    out.extend_from_slice(&[0u8; 32]);
+    let t = &mut out[start..start + 32];
     if n >= 16 {
         t[..16].copy_from_slice(&s[..16]);
         t[n - 16..n].copy_from_slice(&s[n - 16..]);
@@ -694,9 +711,7 @@ fn push_short(out: &mut Vec<u8>, s: &[u8]) {
         t[n - 1] = s[n - 1];
         t[n / 2] = s[n / 2];
     }
-    let end = out.len() + n;
-    out.extend_from_slice(&t);
-    out.truncate(end);
+    out.truncate(start + n);
 }
 
 /// Write an exo recording (degrees in the file; `digits` holds radians) atomically.
