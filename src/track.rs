@@ -8,7 +8,11 @@
 //! thumb_tip_x_mm, thumb_tip_y_mm, thumb_delta1_res_deg, thumb_delta2p_res_deg,
 //! thumb_closed`. Joint and sensor names come from the device file. `*_res_deg` is the
 //! predicted minus the measured redundant sensor, wrapped to (−180°, 180°]. Numbers are
-//! shortest round-trip decimals.
+//! shortest round-trip decimals. Without `--adapt` the numbers come from the four-lane
+//! kernel ([`crate::model::fast`], rows four at a time; each row's values are those of
+//! the row alone), within 1e-12 (degrees, mm) of [`DigitModel::forward`] and
+//! [`DigitModel::fingertip`] but not always their last bits; `--adapt` tracks through
+//! `forward`.
 //!
 //! File input is all or nothing: a bad row is an error (exit 2) and the output file
 //! appears only when the whole input was good. Without `--adapt` a file is tracked in
