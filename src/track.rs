@@ -313,6 +313,32 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
     let mut line = Vec::with_capacity(512);
     let adapting = tracked.iter().any(|t| t.adapter.is_some());
     let mut scratch = Vec::with_capacity(tracked.len());
+    // Without adaptation rows go through the kernel, row by row when each is flushed,
+    // else in blocks of LANES (the same bytes: each lane is its row alone), `pending`
+    // holding the block's rows so far.
+    let ncol = schema.columns.len();
+    let block_rows = if flush_each_row { 1 } else { LANES };
+    let mut pending = vec![0.0; LANES * ncol];
+    let mut n = 0;
+    let write_pending = |tracked: &[Tracked],
+                         n: usize,
+                         pending: &[f64],
+                         scratch: &mut Vec<(Pose, [Sensors; LANES])>,
+                         line: &mut Vec<u8>,
+                         stats: &mut TrackStats,
+                         out: &mut W|
+     -> Result<()> {
+        if n > 0 {
+            line.clear();
+            stats.rows_not_closed += push_rows(tracked, &schema, pending, n, scratch, line);
+            out.write_all(line).map_err(io)?;
+            if flush_each_row {
+                out.flush().map_err(io)?;
+            }
+            stats.rows += n;
+        }
+        Ok(())
+    };
     while let Some(row) = reader.next_row() {
         let row = match row {
             Ok(r) => r,
@@ -323,19 +349,22 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
                 }
                 continue;
             }
-            Err(e) => return Err(e),
-        };
-        line.clear();
-        if !adapting {
-            // The kernel on a block of one row: the bytes the file path writes.
-            stats.rows_not_closed += push_rows(&tracked, &schema, row, 1, &mut scratch, &mut line);
-            output.write_all(&line).map_err(io)?;
-            if flush_each_row {
-                output.flush().map_err(io)?;
+            Err(e) => {
+                // The rows before the bad one are written, as row by row.
+                write_pending(&tracked, n, &pending, &mut scratch, &mut line, &mut stats, output)?;
+                return Err(e);
             }
-            stats.rows += 1;
+        };
+        if !adapting {
+            pending[n * ncol..(n + 1) * ncol].copy_from_slice(row);
+            n += 1;
+            if n == block_rows {
+                write_pending(&tracked, n, &pending, &mut scratch, &mut line, &mut stats, output)?;
+                n = 0;
+            }
             continue;
         }
+        line.clear();
         push_f64(&mut line, row[schema.time]);
         let mut all_closed = true;
         let time = row[schema.time];
@@ -367,6 +396,7 @@ pub fn track_stream_adapt<R: BufRead, W: Write>(
         stats.rows += 1;
         stats.rows_not_closed += usize::from(!all_closed);
     }
+    write_pending(&tracked, n, &pending, &mut scratch, &mut line, &mut stats, output)?;
     output.flush().map_err(io)?;
     Ok(stats)
 }
@@ -892,6 +922,12 @@ mod tests {
         assert!(want.1.starts_with("400 rows"), "{}", want.1);
         assert!(!want.1.ends_with(" 0 not closed"), "some rows do not close: {}", want.1);
         assert!(text.len() > 20 * 4096, "several chunks of 4096 bytes");
+        // Flushed row by row (the live path: blocks of one row), the same bytes as in
+        // blocks of four.
+        let mut live = Vec::new();
+        track_stream(&dev, &links, text.as_bytes(), Path::new("in.csv"), &mut live, Path::new("out.csv"), true)
+            .unwrap();
+        assert!(live == want.0, "row by row");
         // Blank lines, CRLF endings and a last line without its newline are read alike.
         let mut odd = lines[..200].join("\r\n");
         odd.push_str("\n\n  \n\u{a0}\n");
