@@ -243,7 +243,7 @@ fn push_digit_lane(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, p: &Pose, l: us
     push_f64(line, wrap(p.out.delta[0].v.0[l] - s.delta1).to_degrees());
     line.push(b',');
     push_f64(line, wrap(p.out.delta[1].v.0[l] - s.delta2).to_degrees());
-    line.extend_from_slice(if p.out.closed.0[l] { b",1" } else { b",0" });
+    line.extend_from_slice(if p.out.closed.lane(l) { b",1" } else { b",0" });
 }
 
 /// Append the output rows of `n` (1 to [`LANES`]) parsed rows, `rows` holding each
@@ -276,7 +276,7 @@ fn push_rows(
         let mut all_closed = true;
         for (t, (p, s)) in tracked.iter().zip(scratch.iter()) {
             push_digit_lane(out, t, &s[l], p, l);
-            all_closed &= p.out.closed.0[l];
+            all_closed &= p.out.closed.lane(l);
         }
         out.push(b'\n');
         not_closed += usize::from(!all_closed);

@@ -217,7 +217,7 @@ impl PreparedData {
             for (blk, lanes) in pre.blocks() {
                 let o = fast::eval(lk, blk, Need([true; 5]));
                 for l in 0..lanes {
-                    open[k] += usize::from(!o.closed.0[l]);
+                    open[k] += usize::from(!o.closed.lane(l));
                     for &q in &qs {
                         let (v, g) = fast_term(q, &o, blk, l);
                         let mut row = [0.0; 9];
@@ -412,7 +412,7 @@ impl<'a> CalibrationProblem<'a> {
             for (b, lanes) in samples.blocks() {
                 let o = fast::eval(&lk, b, need);
                 for l in 0..lanes {
-                    open += usize::from(!o.closed.0[l]);
+                    open += usize::from(!o.closed.lane(l));
                     for t in terms {
                         f(t.scale * fast_term(t.q, &o, b, l).0);
                     }
@@ -533,7 +533,7 @@ impl<'a> CalibrationProblem<'a> {
                 // Zero rows: only closure matters.
                 for (blk, lanes) in samples.blocks() {
                     let closed = fast::eval(&lk0, blk, need).closed;
-                    open += closed.0[..lanes].iter().filter(|&&c| !c).count();
+                    open += closed.lanes()[..lanes].iter().filter(|&&c| !c).count();
                 }
                 continue;
             }
@@ -541,7 +541,7 @@ impl<'a> CalibrationProblem<'a> {
             for (blk, lanes) in samples.blocks() {
                 let o = fast::eval(lk, blk, need);
                 for l in 0..lanes {
-                    open += usize::from(!o.closed.0[l]);
+                    open += usize::from(!o.closed.lane(l));
                     for t in terms {
                         if t.scale == 0.0 {
                             continue;

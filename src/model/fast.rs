@@ -42,9 +42,11 @@ pub const LANES: usize = 4;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct V4(pub [f64; LANES]);
 
-/// A per-lane condition.
+/// A per-lane condition, as a bit mask per lane (all ones: true, zero: false), so that
+/// compares and selects stay vector instructions (with `[bool; 4]` lanes LLVM moved the
+/// value-only kernel to 2-wide and scalar code). Read a lane with [`M4::lane`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct M4(pub [bool; LANES]);
+pub struct M4([u64; LANES]);
 
 impl V4 {
     /// The same value in every lane.
@@ -65,7 +67,8 @@ impl V4 {
     #[inline(always)]
     fn cmp(self, o: V4, f: impl Fn(f64, f64) -> bool) -> M4 {
         let (a, b) = (self.0, o.0);
-        M4([f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2]), f(a[3], b[3])])
+        let m = |c: bool| if c { u64::MAX } else { 0 };
+        M4([m(f(a[0], b[0])), m(f(a[1], b[1])), m(f(a[2], b[2])), m(f(a[3], b[3]))])
     }
     #[inline(always)]
     fn sqrt(self) -> V4 {
@@ -98,15 +101,29 @@ impl V4 {
 }
 
 impl M4 {
+    /// The condition per lane.
+    pub fn from_lanes(c: [bool; LANES]) -> M4 {
+        M4(c.map(|c| if c { u64::MAX } else { 0 }))
+    }
+    /// Lane `l`'s condition.
+    #[inline(always)]
+    pub fn lane(self, l: usize) -> bool {
+        self.0[l] != 0
+    }
+    /// The conditions of the lanes.
+    #[inline(always)]
+    pub fn lanes(self) -> [bool; LANES] {
+        self.0.map(|m| m != 0)
+    }
     /// True in every lane.
     #[inline(always)]
     pub fn all(self) -> bool {
-        self.0.iter().all(|&b| b)
+        (self.0[0] & self.0[1] & self.0[2] & self.0[3]) != 0
     }
     /// True in some lane.
     #[inline(always)]
     pub fn any(self) -> bool {
-        self.0.iter().any(|&b| b)
+        (self.0[0] | self.0[1] | self.0[2] | self.0[3]) != 0
     }
     /// Lane-wise and.
     #[inline(always)]
@@ -114,16 +131,12 @@ impl M4 {
         let (a, b) = (self.0, o.0);
         M4([a[0] & b[0], a[1] & b[1], a[2] & b[2], a[3] & b[3]])
     }
-    /// `a` where the lane is true, else `b`.
+    /// `a` where the lane is true, else `b` (by bits: the selected value unchanged).
     #[inline(always)]
     fn sel(self, a: V4, b: V4) -> V4 {
         let (m, a, b) = (self.0, a.0, b.0);
-        V4([
-            if m[0] { a[0] } else { b[0] },
-            if m[1] { a[1] } else { b[1] },
-            if m[2] { a[2] } else { b[2] },
-            if m[3] { a[3] } else { b[3] },
-        ])
+        let s = |i: usize| f64::from_bits((a[i].to_bits() & m[i]) | (b[i].to_bits() & !m[i]));
+        V4([s(0), s(1), s(2), s(3)])
     }
 }
 
@@ -329,7 +342,7 @@ pub fn atan2_v(y: V4, x: V4) -> V4 {
     let ordinary = x.abs().lt(inf).and(y.abs().lt(inf)).and(x.ne(s(0.0))).and(y.ne(s(0.0)));
     if !ordinary.all() {
         for l in 0..LANES {
-            if !ordinary.0[l] {
+            if !ordinary.lane(l) {
                 out.0[l] = y.0[l].atan2(x.0[l]);
             }
         }
@@ -821,7 +834,7 @@ mod tests {
         prop_assert_eq!(got.closed, val.closed);
         for (l, s) in samples.iter().enumerate() {
             let want = forward_grad::<N>(m, links, l2, s);
-            prop_assert_eq!(got.closed.0[l], want.value.closed, "lane {}", l);
+            prop_assert_eq!(got.closed.lane(l), want.value.closed, "lane {}", l);
             let n_theta = m.kind.n_joints();
             let pairs = (0..n_theta)
                 .map(|j| (got.theta[j].lane(l), val.theta[j].v.0[l], want.value.theta[j], want.d_theta[j]))
@@ -835,7 +848,7 @@ mod tests {
                 if wd.iter().any(|x| x.is_nan()) {
                     // num-dual's atan2(c1, 0) divides by zero where loop 1 is open (d1 clamped
                     // to 0); the fast kernel's gradient there is that of the clamped branch.
-                    prop_assert!(!got.closed.0[l] && gd.iter().all(|x| x.is_finite()));
+                    prop_assert!(!got.closed.lane(l) && gd.iter().all(|x| x.is_finite()));
                     continue;
                 }
                 let scale = wd.iter().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -868,7 +881,7 @@ mod tests {
         for (l, s) in samples.iter().enumerate() {
             let one = prepare(m, std::slice::from_ref(s));
             let alone = eval(&lk, one.blocks().next().unwrap().0, need);
-            assert_eq!(all.closed.0[l], alone.closed.0[0]);
+            assert_eq!(all.closed.lane(l), alone.closed.lane(0));
             for (a, b) in all.theta.iter().chain(&all.delta).zip(alone.theta.iter().chain(&alone.delta)) {
                 let (av, ad) = a.lane(l);
                 let (bv, bd) = b.lane(0);
@@ -992,7 +1005,7 @@ mod tests {
                         lanes_independent::<8, 4, 6>(m, &links, l2, &samples);
                         check::<8, 4, 6>(m, &links, l2, &samples).unwrap()
                     };
-                    open += closed.0.iter().filter(|&&c| !c).count();
+                    open += closed.lanes().iter().filter(|&&c| !c).count();
                     mixed += usize::from(closed.any() && !closed.all());
                 }
             }

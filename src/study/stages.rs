@@ -81,8 +81,16 @@ pub fn search_shard(
     let pipeline = Pipeline::load(pipeline_path)?;
     let device = Device::load(pipeline.device()?)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
-    let mut part = run_search_shard(&subjects, &device, &pipeline.study, shard, progress)?;
-    part.provenance = Provenance::compute(&pipeline, build, &part.subjects)?;
+    // The provenance hashes every BUILD file of the selected subjects and the binary
+    // (≈ 110 MB for the twin cohort): alongside the search, not after it.
+    let ids: Vec<String> = super::search::select(&subjects, &pipeline.study)?.iter().map(|s| s.id.clone()).collect();
+    let (part, provenance) = rayon::join(
+        || run_search_shard(&subjects, &device, &pipeline.study, shard, progress),
+        || Provenance::compute(&pipeline, build, &ids),
+    );
+    let mut part = part?;
+    debug_assert_eq!(part.subjects, ids);
+    part.provenance = provenance?;
     crate::util::write_json(out, &part)?;
     Ok(part)
 }
