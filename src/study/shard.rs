@@ -129,6 +129,8 @@ impl Provenance {
         let mut h = Sha256::new();
         let mut ids = ids.to_vec();
         ids.sort();
+        // One buffer for every file: a fresh allocation per file faulted its pages in again.
+        let mut bytes = Vec::new();
         for id in &ids {
             let dir = build.join(id);
             let mut files = Vec::new();
@@ -136,7 +138,7 @@ impl Provenance {
             files.sort();
             for f in files {
                 let rel = f.strip_prefix(build).unwrap_or(&f).to_string_lossy().replace('\\', "/");
-                let bytes = read(&f)?;
+                read_into(&f, &mut bytes)?;
                 h.update((rel.len() as u64).to_le_bytes());
                 h.update(rel.as_bytes());
                 h.update((bytes.len() as u64).to_le_bytes());
@@ -155,6 +157,13 @@ impl Provenance {
 
 fn read(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
+/// The contents of `path` into `buf` (cleared first).
+fn read_into(path: &Path, buf: &mut Vec<u8>) -> Result<()> {
+    use std::io::Read;
+    buf.clear();
+    std::fs::File::open(path).and_then(|mut f| f.read_to_end(buf)).map(|_| ()).map_err(|e| Error::io(path, e))
 }
 
 fn hex(bytes: &[u8]) -> String {
