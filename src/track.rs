@@ -192,58 +192,61 @@ fn prepare<'a>(
     Ok((tracked, notice))
 }
 
-/// Append one digit's output columns (up to `<d>_closed`) for its readings `s` and
-/// forward solution `f`.
+/// Append one digit's output columns (up to `<d>_closed`): the joint angles \[rad\] (the
+/// digit's joints of `theta`), the fingertip, the predicted redundant sensors `delta_hat`
+/// less the readings `s` (wrapped) and the closure flag.
 #[inline]
-fn push_digit(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, f: &Forward<f64>) {
-    for j in 0..t.model.kind.n_joints() {
+fn push_columns(
+    line: &mut Vec<u8>,
+    t: &Tracked,
+    s: &Sensors,
+    theta: &[f64; 3],
+    tip: V2<f64>,
+    delta_hat: [f64; 2],
+    closed: bool,
+) {
+    for th in &theta[..t.model.kind.n_joints()] {
         line.push(b',');
-        push_f64(line, f.theta[j].to_degrees());
+        push_f64(line, th.to_degrees());
     }
-    let tip = t.model.fingertip(&f.theta, &t.links.segments_mm);
     line.push(b',');
     push_f64(line, tip.x);
     line.push(b',');
     push_f64(line, tip.y);
     line.push(b',');
-    push_f64(line, wrap(f.delta_hat[0] - s.delta1).to_degrees());
+    push_f64(line, wrap(delta_hat[0] - s.delta1).to_degrees());
     line.push(b',');
-    push_f64(line, wrap(f.delta_hat[1] - s.delta2).to_degrees());
-    line.extend_from_slice(if f.closed { b",1" } else { b",0" });
+    push_f64(line, wrap(delta_hat[1] - s.delta2).to_degrees());
+    line.extend_from_slice(if closed { b",1" } else { b",0" });
 }
 
-/// Append one digit's output columns (up to `<d>_closed`) for lane `l` of its block's
-/// [`Pose`] and the lane's readings `s`: [`push_digit`]'s columns from the four-lane
-/// kernel. The fingertip comes from the kernel's segment directions (a finger's distal
-/// one is `e(φ2)` turned by `−k_dip·θ2`), the same point as
-/// [`DigitModel::fingertip`] of the joint angles to rounding.
+/// [`push_columns`] for the readings `s` and their forward solution `f`.
+#[inline]
+fn push_digit(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, f: &Forward<f64>) {
+    let tip = t.model.fingertip(&f.theta, &t.links.segments_mm);
+    push_columns(line, t, s, &f.theta, tip, f.delta_hat, f.closed);
+}
+
+/// [`push_columns`] for lane `l` of its block's [`Pose`] and the lane's readings `s`. The
+/// fingertip comes from the kernel's segment directions (a finger's distal one is `e(φ2)`
+/// turned by `−k_dip·θ2`), the same point as [`DigitModel::fingertip`] of the joint angles
+/// to rounding.
 #[inline]
 fn push_digit_lane(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, p: &Pose, l: usize) {
-    let theta = |j: usize| p.out.theta[j].v.0[l];
-    for j in 0..t.model.kind.n_joints() {
-        line.push(b',');
-        push_f64(line, theta(j).to_degrees());
-    }
+    let theta = [0, 1, 2].map(|j| p.out.theta[j].v.0[l]);
     let e = |k: usize| V2::new(p.e[k][0].0[l], p.e[k][1].0[l]);
     let (e1, e2) = (e(0), e(1));
     let e3 = match t.model.kind {
         DigitKind::Thumb => e(2),
         DigitKind::Finger => {
-            let (sn, cs) = (t.model.k_dip * theta(1)).sin_cos();
+            let (sn, cs) = (t.model.k_dip * theta[1]).sin_cos();
             V2::new(e2.x * cs + e2.y * sn, e2.y * cs - e2.x * sn)
         }
     };
     let seg = &t.links.segments_mm;
     let tip = e1.scale(seg[0]) + e2.scale(seg[1]) + e3.scale(seg[2]);
-    line.push(b',');
-    push_f64(line, tip.x);
-    line.push(b',');
-    push_f64(line, tip.y);
-    line.push(b',');
-    push_f64(line, wrap(p.out.delta[0].v.0[l] - s.delta1).to_degrees());
-    line.push(b',');
-    push_f64(line, wrap(p.out.delta[1].v.0[l] - s.delta2).to_degrees());
-    line.extend_from_slice(if p.out.closed.lane(l) { b",1" } else { b",0" });
+    let delta_hat = [p.out.delta[0].v.0[l], p.out.delta[1].v.0[l]];
+    push_columns(line, t, s, &theta, tip, delta_hat, p.out.closed.lane(l));
 }
 
 /// Append the output rows of `n` (1 to [`LANES`]) parsed rows, `rows` holding each
