@@ -521,7 +521,8 @@ impl<'a> CalibrationProblem<'a> {
                 for sample in st.rows[k].chunks(terms.len().max(1)) {
                     for (t, row) in terms.iter().zip(sample) {
                         if t.scale != 0.0 {
-                            add_row::<N, AVX>(&mut a, &mut b, &mut cost, t.scale, row[0], &row[1..]);
+                            let g: [f64; N] = std::array::from_fn(|p| row[1 + p]);
+                            add_row::<N, AVX>(&mut a, &mut b, &mut cost, t.scale, row[0], &g);
                         }
                     }
                 }
@@ -572,7 +573,7 @@ impl<'a> CalibrationProblem<'a> {
     }
 }
 
-/// Adds the data row of one term, residual `v` and gradient `g` (first N entries) before
+/// Adds the data row of one term, residual `v` and gradient `g` before
 /// its row scale `scale`, to the cost, `JᵀJ` and `Jᵀr` (the AVX2 build: [`rank_one_avx2`]).
 #[inline(always)]
 fn add_row<const N: usize, const AVX: bool>(
@@ -581,16 +582,14 @@ fn add_row<const N: usize, const AVX: bool>(
     cost: &mut f64,
     scale: f64,
     v: f64,
-    g: &[f64],
+    g: &[f64; N],
 ) {
     let r = scale * v;
     *cost += r * r;
     #[cfg(target_arch = "x86_64")]
     if AVX {
         // SAFETY: AVX is true only in `normal_equations_avx2`, which runs after the CPU was
-        // found to have AVX2; `g` has at least N entries (checked) and the stores stay inside
-        // the 8-entry rows.
-        assert!(g.len() >= N);
+        // found to have AVX2; the stores stay inside the 8-entry rows.
         unsafe { rank_one_avx2::<N>(a, b, g, scale, r) };
         return;
     }
@@ -611,16 +610,17 @@ fn add_row<const N: usize, const AVX: bool>(
 /// [`add_row`]'s accumulation with 4-wide vector instructions: the Jacobian row
 /// `gs = scale·g` (N ≤ 8 entries, zero-padded) and residual `r` are added to `JᵀJ` (`a`,
 /// in 4-column halves from the one holding the diagonal on: below the diagonal it holds the
-/// same products, `gs[q]·gs[p] = gs[p]·gs[q]`, or nothing, and is not read) and `Jᵀr` (`b`). Each entry is its own sum in row order, multiply then add
-/// (no FMA), so the result is that of the scalar loop over the upper triangle, bit for
-/// bit. `gs` is built in registers (each entry is the same product `scale·g[p]`): written
+/// same products, `gs[q]·gs[p] = gs[p]·gs[q]`, or nothing, and is not read) and `Jᵀr`
+/// (`b`). Each entry is its own sum in row order, multiply then add (no FMA), so the result
+/// is that of the scalar loop over the upper triangle, bit for bit. `gs` is built in registers (each entry is the same product `scale·g[p]`): written
 /// to memory as scalars and read back as vectors, it stalled on store forwarding.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn rank_one_avx2<const N: usize>(a: &mut [[f64; 8]; N], b: &mut [f64; 8], g: &[f64], scale: f64, r: f64) {
+unsafe fn rank_one_avx2<const N: usize>(a: &mut [[f64; 8]; N], b: &mut [f64; 8], g: &[f64; N], scale: f64, r: f64) {
     use std::arch::x86_64::*;
-    let at = |p: usize| if p < N { *g.get_unchecked(p) } else { 0.0 };
+    // Entries past N are zero.
+    let at = |p: usize| if p < N { g[p] } else { 0.0 };
     let sv = _mm256_set1_pd(scale);
     let g0 = _mm256_mul_pd(_mm256_set_pd(at(3), at(2), at(1), at(0)), sv);
     let g1 = _mm256_mul_pd(_mm256_set_pd(at(7), at(6), at(5), at(4)), sv);

@@ -101,10 +101,6 @@ impl V4 {
 }
 
 impl M4 {
-    /// The condition per lane.
-    pub fn from_lanes(c: [bool; LANES]) -> M4 {
-        M4(c.map(|c| if c { u64::MAX } else { 0 }))
-    }
     /// Lane `l`'s condition.
     #[inline(always)]
     pub fn lane(self, l: usize) -> bool {
