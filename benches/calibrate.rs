@@ -8,9 +8,11 @@
 //! and exocal's solution), which `benches/scipy_peer.sh` solves with SciPy's LM.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use exocal::calibrate::problem::PreparedData;
 use exocal::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
-use exocal::calibrate::{calibrate_digit, calibrate_prepared, CalibrationSettings, PreparedData};
-use exocal::device::Device;
+use exocal::calibrate::DigitInput;
+use exocal::formats::device::Device;
+use exocal::settings::CalibrationSettings;
 use exocal::study::evaluate::{score, score_prepared, PreparedTrials};
 use serde_json::json;
 use std::path::Path;
@@ -38,7 +40,7 @@ fn bench(c: &mut Criterion) {
         links[5] -= 1.0;
         let data = protocol(m, &links, seg[1], &ProtocolShape::for_kind(m.kind), &pert).unwrap();
         let w: Vec<f64> = (0..k).map(|i| 1.0 + (i as f64 * 1.7) % 9.0).collect();
-        let r = calibrate_digit(m, &data, &w, hl, seg[1], &settings);
+        let r = DigitInput::new(m, &data, hl, seg[1], &settings).calibrate(&w);
         eprintln!(
             "{digit}: {} iterations ({} accepted), {}, cost {:.6e}",
             r.solve.iterations, r.solve.accepted, r.solve.termination, r.solve.cost
@@ -63,19 +65,18 @@ fn bench(c: &mut Criterion) {
         });
         std::fs::write(out_dir.join(format!("{digit}.json")), serde_json::to_string(&problem).unwrap()).unwrap();
         c.bench_function(&format!("calibrate_{digit}"), |b| {
-            b.iter(|| calibrate_digit(m, black_box(&data), black_box(&w), hl, seg[1], &settings))
+            b.iter(|| DigitInput::new(m, black_box(&data), hl, seg[1], &settings).calibrate(black_box(&w)))
         });
         let pre = PreparedData::new(m, &data);
         c.bench_function(&format!("calibrate_prepared_{digit}"), |b| {
-            b.iter(|| calibrate_prepared(m, black_box(&data), &pre, black_box(&w), hl, seg[1], &settings))
+            b.iter(|| {
+                DigitInput::new(m, black_box(&data), hl, seg[1], &settings).calibrate_prepared(&pre, black_box(&w))
+            })
         });
-        // argmin's overhead (issue 12): the same LM through argmin's Executor and as a plain loop.
-        let p = exocal::calibrate::problem_for(m, &data, &w, hl, seg[1], &settings);
+        // The LM solve alone, through argmin's Executor.
+        let p = exocal::calibrate::DigitInput::new(m, &data, hl, seg[1], &settings).problem(&w);
         c.bench_function(&format!("lm_argmin_{digit}"), |b| {
             b.iter(|| exocal::calibrate::lm::solve(&p, black_box(&m.nominal_links), &settings.solver, false))
-        });
-        c.bench_function(&format!("lm_direct_{digit}"), |b| {
-            b.iter(|| exocal::calibrate::lm::solve_direct(&p, black_box(&m.nominal_links), &settings.solver))
         });
     }
     let m = dev.digit("index").unwrap();

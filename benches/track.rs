@@ -10,11 +10,11 @@
 //! --output /tmp/track_1m.csv`.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use exocal::device::Device;
-use exocal::links::LinksFile;
+use exocal::formats::device::Device;
+use exocal::formats::links::LinksFile;
+use exocal::formats::recording::write_exo_csv;
 use exocal::model::Sensors;
-use exocal::recording::write_exo_csv;
-use exocal::track::{track_chunked, track_stream, TrackStats, DEFAULT_CHUNK_BYTES};
+use exocal::stages::track::{track_chunked, track_stream, TrackOptions, TrackStats, DEFAULT_CHUNK_BYTES};
 use std::path::{Path, PathBuf};
 
 /// Write `rows` rows of 3-digit readings to `path` (once: an existing file is kept).
@@ -76,12 +76,11 @@ fn bench(c: &mut Criterion) {
                 })
             });
         };
-        let (input, name) = (input.as_slice(), Path::new("input.csv"));
-        bench(format!("track_{k}k_rows_3_digits"), &|sink| {
-            track_stream(&dev, &links, black_box(input), name, sink, Path::new("<sink>"), false)
-        });
+        let input = input.as_slice();
+        let opts = TrackOptions::file(Path::new("input.csv"), Path::new("<sink>"));
+        bench(format!("track_{k}k_rows_3_digits"), &|sink| track_stream(&dev, &links, black_box(input), sink, &opts));
         bench(format!("track_chunked_{k}k_rows_3_digits"), &|sink| {
-            track_chunked(&dev, &links, black_box(input), name, sink, Path::new("<sink>"), DEFAULT_CHUNK_BYTES)
+            track_chunked(&dev, &links, black_box(input), sink, &opts, DEFAULT_CHUNK_BYTES)
         });
     }
     g.finish();

@@ -361,7 +361,15 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 None => exocal::settings::AdaptSettings::default(),
             };
             let adapt = adapt.then_some((&settings, adapt_trials));
-            let stats = exocal::track::run_adapt(&device, &links, &input, &out, strict, adapt)?;
+            let args = exocal::stages::track::TrackArgs {
+                device: &device,
+                links: &links,
+                input: &input,
+                output: &out,
+                strict,
+                adapt,
+            };
+            let stats = exocal::stages::track::run(&args)?;
             if let Some(n) = &stats.notice {
                 info!("{n}");
             }
@@ -397,46 +405,46 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                     "links: only --nominal is supported; calibrated links come from `exocal calibrate`".into(),
                 ));
             }
-            exocal::links::run_nominal(&device, hand_length_cm, &out)
+            exocal::formats::links::run_nominal(&device, hand_length_cm, &out)
         }
         Command::Draw { device, links, digit, joints_deg, sensors_deg, out } => {
             let pose = match (joints_deg, sensors_deg) {
-                (Some(j), None) => exocal::draw::PoseInput::JointsDeg(j),
-                (None, Some(s)) => exocal::draw::PoseInput::SensorsDeg(s),
+                (Some(j), None) => exocal::stages::draw::PoseInput::JointsDeg(j),
+                (None, Some(s)) => exocal::stages::draw::PoseInput::SensorsDeg(s),
                 _ => {
                     return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into()))
                 }
             };
-            let files = exocal::draw::run(&device, links.as_deref(), &digit, &pose, &out)?;
+            let files = exocal::stages::draw::run(&device, links.as_deref(), &digit, &pose, &out)?;
             let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
             info!("draw: wrote {}", names.join(", "));
             Ok(())
         }
         Command::Inspect { file, json } => {
-            let summary = exocal::c3d::inspect::summarize(&file)?;
+            let summary = exocal::formats::c3d::inspect::summarize(&file)?;
             if json {
                 let text = serde_json::to_string_pretty(&summary)
                     .map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
-                exocal::util::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
+                exocal::files::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
             } else {
-                exocal::util::write_atomic(
+                exocal::files::write_atomic(
                     std::path::Path::new("-"),
-                    exocal::c3d::inspect::render_text(&summary).as_bytes(),
+                    exocal::formats::c3d::inspect::render_text(&summary).as_bytes(),
                 )?;
             }
             Ok(())
         }
-        Command::Export { file, out } => exocal::c3d::export_csv(&file, &out),
+        Command::Export { file, out } => exocal::formats::c3d::export_csv(&file, &out),
         Command::Sensitivity { device, pipeline, out, figure } => {
             let settings = match pipeline {
-                Some(p) => exocal::sensitivity::settings_from_pipeline(&p)?,
+                Some(p) => exocal::stages::sensitivity::settings_from_pipeline(&p)?,
                 None => Default::default(),
             };
-            exocal::sensitivity::run(&device, &settings, &out, figure.as_deref())?;
+            exocal::stages::sensitivity::run(&device, &settings, &out, figure.as_deref())?;
             Ok(())
         }
         Command::Ingest { dataset, out, device, keep_going } => {
-            let r = exocal::ingest::run(&dataset, &out, device.as_deref(), keep_going)?;
+            let r = exocal::stages::ingest::run(&dataset, &out, device.as_deref(), keep_going)?;
             for w in &r.warnings {
                 eprintln!("warning: {w}");
             }
@@ -455,7 +463,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             )))
         }
         Command::Sync { build, device } => {
-            let r = exocal::sync::run_checked(&build, device.as_deref())?;
+            let r = exocal::stages::sync::run_checked(&build, device.as_deref())?;
             for w in &r.warnings {
                 eprintln!("warning: {w}");
             }
@@ -578,7 +586,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             let mut cmd = Cli::command();
             let mut buf = Vec::new();
             clap_complete::generate(shell, &mut cmd, "exocal", &mut buf);
-            exocal::util::write_atomic(std::path::Path::new("-"), &buf)
+            exocal::files::write_atomic(std::path::Path::new("-"), &buf)
         }
         Command::Man { out } => man_pages(out.as_deref()),
     }
@@ -595,14 +603,14 @@ fn man_pages(dir: Option<&std::path::Path>) -> exocal::Result<()> {
             .map_err(|e| exocal::Error::Usage(format!("man: {e}")))?;
         Ok(buf)
     };
-    let Some(dir) = dir.filter(|d| !exocal::util::is_stdio(d)) else {
-        return exocal::util::write_atomic(std::path::Path::new("-"), &render(cmd, "exocal")?);
+    let Some(dir) = dir.filter(|d| !exocal::files::is_stdio(d)) else {
+        return exocal::files::write_atomic(std::path::Path::new("-"), &render(cmd, "exocal")?);
     };
-    exocal::util::write_atomic(&dir.join("exocal.1"), &render(cmd.clone(), "exocal")?)?;
+    exocal::files::write_atomic(&dir.join("exocal.1"), &render(cmd.clone(), "exocal")?)?;
     for sub in cmd.get_subcommands() {
         let name = format!("exocal-{}", sub.get_name());
         let page = sub.clone().version(env!("CARGO_PKG_VERSION"));
-        exocal::util::write_atomic(&dir.join(format!("{name}.1")), &render(page, &name)?)?;
+        exocal::files::write_atomic(&dir.join(format!("{name}.1")), &render(page, &name)?)?;
     }
     info!("man: pages in {}", dir.display());
     Ok(())
@@ -629,7 +637,7 @@ pub fn main() -> i32 {
         Ok(()) => 0,
         // A closed stdout (`exocal inspect --json | head`) ends the command quietly with
         // status 0, as ripgrep does: the reader has what it wanted.
-        Err(e) if exocal::util::is_broken_pipe(&e) => 0,
+        Err(e) if exocal::files::is_broken_pipe(&e) => 0,
         Err(e) => {
             // Library messages already carry their causes (file, place, what was expected).
             eprintln!("error: {e}");

@@ -26,7 +26,7 @@ pub enum Error {
     /// Inconsistent or invalid arguments or settings not tied to one file.
     #[error("{0}")]
     Usage(String),
-    /// A file format's own error (e.g. [`C3dError`](crate::c3d::C3dError)), converted by
+    /// A file format's own error (e.g. [`C3dError`](crate::formats::c3d::C3dError)), converted by
     /// `From` in the module that owns the format; its message already names the file and
     /// the place in it.
     #[error(transparent)]

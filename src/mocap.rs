@@ -1,6 +1,6 @@
 //! Motion capture → joint angles and fingertips (docs/twin.md §5 "Mocap markers", "Default
 //! placement"; §6 `ingest`). Pure functions on marker arrays; no file I/O (that is
-//! [`crate::ingest`]).
+//! [`crate::stages::ingest`]).
 //!
 //! Per trial:
 //! 1. gaps of at most `max_gap` frames are filled per coordinate by a cubic Hermite

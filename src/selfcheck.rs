@@ -10,9 +10,9 @@
 //! The calibrations are those of `exocal calibrate` with the pipeline's settings and the
 //! given weights file (even weights when none), on the ingested calibration phases.
 
-use crate::calibrate::{calibrate_digit, diagnostics, problem::n_terms, problem_for, run::load_weights};
-use crate::device::Device;
+use crate::calibrate::{diagnostics, problem::n_terms, run::load_weights, DigitInput};
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::settings::Pipeline;
 use crate::study::evaluate::segments;
 use crate::study::stages::load_subjects;
@@ -128,7 +128,7 @@ fn coverage<'a>(cases: impl Iterator<Item = &'a Case> + Clone) -> Coverage {
 /// The true links of a subject's calibration donning, per digit, from `truth/flat.json`.
 fn truth_links(dataset: &Path, subject: &str) -> Result<BTreeMap<String, Vec<f64>>> {
     let path = dataset.join(subject).join("truth").join("flat.json");
-    let v: serde_json::Value = crate::util::load_json(&path)?;
+    let v: serde_json::Value = crate::files::load_json(&path)?;
     let digits = v["digits"].as_object().ok_or_else(|| Error::bad_input(&path, "no 'digits' object"))?;
     let mut out = BTreeMap::new();
     for (d, x) in digits {
@@ -166,8 +166,8 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
             let (Ok(model), Some(t)) = (device.digit(d), truth.get(d)) else { continue };
             let wd = w.get(d).cloned().unwrap_or_else(|| vec![1.0; n_terms(model.kind)]);
             let l2 = segments(s, model)[1];
-            let c = calibrate_digit(model, data, &wd, s.hand_length_cm, l2, cal);
-            let problem = problem_for(model, data, &wd, s.hand_length_cm, l2, cal);
+            let c = DigitInput::new(model, data, s.hand_length_cm, l2, cal).calibrate(&wd);
+            let problem = DigitInput::new(model, data, s.hand_length_cm, l2, cal).problem(&wd);
             // One identifiability per assumption of the grid; the pipeline's own is among them.
             let swept_se: Vec<Option<Vec<f64>>> = grid
                 .iter()
@@ -235,8 +235,8 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
 /// `exocal twin-check`: run and write the JSON.
 pub fn run(build: &Path, dataset: &Path, pipeline: &Path, weights: Option<&Path>, out: &Path) -> Result<TwinCheck> {
     let r = twin_check(build, dataset, pipeline, weights)?;
-    crate::util::write_json(out, &r)?;
-    crate::util::write_atomic(&out.with_extension("md"), markdown_section(&r).as_bytes())?;
+    crate::files::write_json(out, &r)?;
+    crate::files::write_atomic(&out.with_extension("md"), markdown_section(&r).as_bytes())?;
     Ok(r)
 }
 

@@ -228,9 +228,9 @@ impl StudySettings {
         if self.samples == 0 {
             return Err("study.samples must be >= 1".into());
         }
-        crate::util::check_count("study.samples", self.samples as u64, 1, MAX_SAMPLES as u64)?;
+        crate::files::check_count("study.samples", self.samples as u64, 1, MAX_SAMPLES as u64)?;
         if let Some(ids) = &self.subjects {
-            crate::util::check_count("study.subjects (their number)", ids.len() as u64, 1, MAX_SUBJECTS as u64)?;
+            crate::files::check_count("study.subjects (their number)", ids.len() as u64, 1, MAX_SUBJECTS as u64)?;
         }
         let [lo, hi] = self.weight_range;
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
@@ -325,7 +325,7 @@ impl Default for ReportSettings {
 impl ReportSettings {
     /// Check ranges; the message names the key.
     pub fn check(&self) -> Result<(), String> {
-        crate::util::check_count("report.trajectory_repetition", self.trajectory_repetition as u64, 1, 1_000)?;
+        crate::files::check_count("report.trajectory_repetition", self.trajectory_repetition as u64, 1, 1_000)?;
         let finite = |key: &str, v: &[f64]| match v.iter().find(|x| !x.is_finite()) {
             Some(x) => Err(format!("report.{key}: expected finite numbers, found {x}")),
             None => Ok(()),
@@ -341,7 +341,7 @@ impl ReportSettings {
 impl Pipeline {
     /// Load and check a pipeline file.
     pub fn load(path: &Path) -> Result<Pipeline> {
-        let mut p: Pipeline = crate::util::load_toml(path)?;
+        let mut p: Pipeline = crate::files::load_toml(path)?;
         p.study.check().map_err(|m| Error::bad_input(path, m))?;
         p.sensitivity.check().map_err(|m| Error::bad_input(path, m))?;
         p.report.check().map_err(|m| Error::bad_input(path, m))?;
@@ -586,7 +586,7 @@ impl SolverSettings {
         if self.max_iter == 0 {
             return Err("solver.max_iter must be >= 1".into());
         }
-        crate::util::check_count("solver.max_iter", self.max_iter as u64, 1, MAX_ITER as u64)?;
+        crate::files::check_count("solver.max_iter", self.max_iter as u64, 1, MAX_ITER as u64)?;
         self.bfgs.check()
     }
 }
@@ -664,8 +664,8 @@ impl InputChecks {
         if !(self.min_duration_s.is_finite() && self.min_duration_s >= 0.0) {
             return Err(format!("checks.min_duration_s must be >= 0, found {}", self.min_duration_s));
         }
-        crate::util::check_range("checks.min_duration_s", self.min_duration_s, 0.0, 86_400.0, " s")?;
-        crate::util::check_count("checks.min_samples", self.min_samples as u64, 0, 100_000_000)?;
+        crate::files::check_range("checks.min_duration_s", self.min_duration_s, 0.0, 86_400.0, " s")?;
+        crate::files::check_count("checks.min_samples", self.min_samples as u64, 0, 100_000_000)?;
         if !(self.flat_max_alpha2_range_deg.is_finite() && self.flat_max_alpha2_range_deg > 0.0) {
             return Err(format!(
                 "checks.flat_max_alpha2_range_deg must be > 0, found {}",
@@ -695,18 +695,18 @@ pub struct SensitivitySettings {
 impl SensitivitySettings {
     /// Check ranges; the message names the key.
     pub fn check(&self) -> Result<(), String> {
-        crate::util::check_count("sensitivity.samples", self.samples as u64, 2, MAX_SENSITIVITY_SAMPLES as u64)?;
-        crate::util::check_count(
+        crate::files::check_count("sensitivity.samples", self.samples as u64, 2, MAX_SENSITIVITY_SAMPLES as u64)?;
+        crate::files::check_count(
             "sensitivity.perturbations_pct (their number)",
             self.perturbations_pct.len() as u64,
             1,
             MAX_PERTURBATIONS as u64,
         )?;
         for (i, v) in self.perturbations_pct.iter().enumerate() {
-            crate::util::check_range(&format!("sensitivity.perturbations_pct[{i}]"), *v, -99.0, 1000.0, " %")?;
+            crate::files::check_range(&format!("sensitivity.perturbations_pct[{i}]"), *v, -99.0, 1000.0, " %")?;
         }
-        crate::util::check_range("sensitivity.mcp_end_deg", self.mcp_end_deg, -360.0, 360.0, "°")?;
-        crate::util::check_range("sensitivity.pip_end_deg", self.pip_end_deg, -360.0, 360.0, "°")
+        crate::files::check_range("sensitivity.mcp_end_deg", self.mcp_end_deg, -360.0, 360.0, "°")?;
+        crate::files::check_range("sensitivity.pip_end_deg", self.pip_end_deg, -360.0, 360.0, "°")
     }
 }
 

@@ -8,9 +8,10 @@
 //! - `track --adapt` adds the adapted-link columns and refuses a links file without the
 //!   calibration's residual baseline.
 
-use exocal::calibrate::{calibrate_digit, problem::n_terms, CalibrationSettings};
-use exocal::device::Device;
+use exocal::calibrate::{problem::n_terms, DigitInput};
+use exocal::formats::device::Device;
 use exocal::settings::AdaptSettings;
+use exocal::settings::CalibrationSettings;
 use exocal::study::{adaptive, evaluate, load::load_subject};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -76,7 +77,8 @@ fn compare(build: &Path, ids: &[&str]) -> Vec<(String, String, evaluate::DigitEr
             let l2 = seg[1];
             let w = weights[d].clone();
             assert_eq!(w.len(), n_terms(m.kind));
-            let cal = calibrate_digit(m, &s.calibration[d], &w, s.hand_length_cm, l2, &CalibrationSettings::default());
+            let cal = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, l2, &CalibrationSettings::default())
+                .calibrate(&w);
             let stat = evaluate::errors(m, &cal.links_mm, l2, &seg, &Default::default(), s.trials_for(d));
             let run =
                 adaptive::run(m, &s, &cal.links_mm, l2, &seg, &Default::default(), &AdaptSettings::default()).unwrap();

@@ -11,8 +11,8 @@
 
 mod common;
 
-use exocal::artifacts::{self, Table};
-use exocal::c3d::C3d;
+use exocal::formats::artifacts::{self, Table};
+use exocal::formats::c3d::C3d;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -83,8 +83,8 @@ impl Fx {
         let data = dir.join("data");
         exocal::twin::run(&cohort, &data).unwrap();
         let build = dir.join("build");
-        exocal::ingest::run(&data, &build, Some(&device()), false).unwrap();
-        exocal::sync::run(&build, None).unwrap();
+        exocal::stages::ingest::run(&data, &build, Some(&device()), false).unwrap();
+        exocal::stages::sync::run(&build, None).unwrap();
         let ptext = std::fs::read_to_string(Path::new(ROOT).join("pipelines/ci.toml")).unwrap();
         let ptext = ptext
             .replace("\nsamples = 50\n", "\nsamples = 2\n")
@@ -97,8 +97,8 @@ impl Fx {
         let average = dir.join("average.json");
         exocal::study::stages::average(&search, &average).unwrap();
         let links = dir.join("links.json");
-        let dev = exocal::device::Device::load(&device()).unwrap();
-        exocal::links::LinksFile::nominal(&dev, None).save(&links).unwrap();
+        let dev = exocal::formats::device::Device::load(&device()).unwrap();
+        exocal::formats::links::LinksFile::nominal(&dev, None).save(&links).unwrap();
         let tmpfs = mount_tmpfs(&dir);
         if let Some(m) = &tmpfs {
             // Leave about 100 kB free: every stage's output is larger.
@@ -1247,7 +1247,7 @@ fn table() -> Table_ {
             Box::new(|b: &Path| {
                 let p = artifacts::exo_path(&b.join("S1"), "mcp_flexion");
                 let mut t = Table::read(&p).unwrap();
-                if let exocal::artifacts::Col::F64(v) = &mut t.columns[0].1 {
+                if let exocal::formats::artifacts::Col::F64(v) = &mut t.columns[0].1 {
                     v[10] = v[3];
                 }
                 t.write(&p, &[]).unwrap();
@@ -1266,7 +1266,8 @@ fn table() -> Table_ {
         let p = artifacts::mocap_path(&b.join("S4"), trial);
         let mut tb = Table::read(&p).unwrap();
         for (n, c) in tb.columns.iter_mut() {
-            if let (true, exocal::artifacts::Col::F64(v)) = (n.starts_with("index_") && n.ends_with("_deg"), c) {
+            if let (true, exocal::formats::artifacts::Col::F64(v)) = (n.starts_with("index_") && n.ends_with("_deg"), c)
+            {
                 for (k, x) in v.iter_mut().enumerate() {
                     *x = ((k * 7919) % 97) as f64 / 97.0;
                 }

@@ -6,7 +6,7 @@
 //! computed byte offsets, DEC floats decoded bit by bit. Counts and rates are MANIFEST.txt
 //! facts, typed in.
 
-use exocal::c3d::{export_csv, inspect, C3d, Processor};
+use exocal::formats::c3d::{export_csv, inspect, C3d, Processor};
 use std::path::{Path, PathBuf};
 
 const SAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/c3d");

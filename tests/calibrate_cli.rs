@@ -2,9 +2,9 @@
 //! calibrated back through the binary; bad inputs exit 2 naming the file.
 
 use exocal::calibrate::synthetic::{protocol, Perturbation, ProtocolShape};
-use exocal::device::Device;
-use exocal::links::LinksFile;
-use exocal::recording::write_exo_csv;
+use exocal::formats::device::Device;
+use exocal::formats::links::LinksFile;
+use exocal::formats::recording::write_exo_csv;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

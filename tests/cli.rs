@@ -1,8 +1,8 @@
 //! Integration tests that run the `exocal` binary (STYLE.md: a temp dir plus a command
 //! runner that checks exit codes and output).
 
-use exocal::device::Device;
-use exocal::links::LinksFile;
+use exocal::formats::device::Device;
+use exocal::formats::links::LinksFile;
 use exocal::model::{DigitKind, Sensors};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -70,7 +70,7 @@ fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec
     let sync: Vec<f64> = (0..n).map(|i| if i > n / 2 { 1.0 } else { 0.0 }).collect();
     let refs: Vec<(&str, DigitKind, &[Sensors])> =
         readings.iter().map(|(a, k, r)| (a.as_str(), *k, r.as_slice())).collect();
-    exocal::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
+    exocal::formats::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
     poses
 }
 
@@ -291,7 +291,7 @@ fn inspect_and_export_a_vendor_file_in_metres_come_out_in_millimetres() {
     let out = dir.path().join("m.csv");
     let o = exocal(&["export", p(&file), "--out", p(&out)]);
     assert!(o.status.success());
-    let c3d = exocal::c3d::C3d::read(&file).unwrap();
+    let c3d = exocal::formats::c3d::C3d::read(&file).unwrap();
     let text = std::fs::read_to_string(&out).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -348,7 +348,8 @@ fn track_of_a_multi_chunk_file_is_thread_count_independent() {
     assert!(std::fs::metadata(&rec).unwrap().len() > 2 << 20, "at least three chunks");
     let d = device_path();
     let run = |threads: &str, out: &str| {
-        let o = exocal(&["-j", threads, "track", "--device", p(&d), "--links", p(&links_path), "-i", p(&rec), "-o", out]);
+        let o =
+            exocal(&["-j", threads, "track", "--device", p(&d), "--links", p(&links_path), "-i", p(&rec), "-o", out]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         o.stdout
     };

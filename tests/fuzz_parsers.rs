@@ -4,8 +4,8 @@
 //! tables — must give a value or an error, never a panic. proptest reports the shrunk
 //! input of any panic.
 
-use exocal::device::{Device, DeviceSpec};
-use exocal::recording::ExoReader;
+use exocal::formats::device::{Device, DeviceSpec};
+use exocal::formats::recording::ExoReader;
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -46,7 +46,7 @@ fn seeds() -> &'static Seeds {
             }
             csv.push('\n');
         }
-        let c = exocal::c3d::C3d {
+        let c = exocal::formats::c3d::C3d {
             labels: vec!["A".into(), "B".into()],
             point_rate_hz: 100.0,
             first_frame: 1,
@@ -57,11 +57,11 @@ fn seeds() -> &'static Seeds {
             analog_labels: vec!["SYNC".into()],
             analog_rate_hz: 200.0,
             analog: vec![vec![0.0, 5.0, 5.0, 0.0, 0.0, 0.0]],
-            processor: exocal::c3d::Processor::Intel,
+            processor: exocal::formats::c3d::Processor::Intel,
             manufacturer: None,
         };
         let c3d = c.to_bytes();
-        let mut t = exocal::artifacts::Table::default();
+        let mut t = exocal::formats::artifacts::Table::default();
         t.push_f64("time_s", vec![0.0, 0.1, 0.2]);
         t.push_bool("index_valid", vec![true, false, true]);
         let pq = dir.join("seed.parquet");
@@ -111,7 +111,7 @@ fn parse_csv(bytes: &[u8]) {
 }
 
 fn parse_c3d(bytes: &[u8]) {
-    if let Ok(c) = exocal::c3d::C3d::from_bytes(bytes, "fuzz.c3d") {
+    if let Ok(c) = exocal::formats::c3d::C3d::from_bytes(bytes, "fuzz.c3d") {
         let _ = (c.frames, c.labels.len());
     }
 }
@@ -130,18 +130,18 @@ fn parse_toml(text: &str) {
 
 fn parse_json(text: &str) {
     let dev = device();
-    if let Ok(l) = serde_json::from_str::<exocal::links::LinksFile>(text) {
+    if let Ok(l) = serde_json::from_str::<exocal::formats::links::LinksFile>(text) {
         for (name, d) in &l.digits {
             if let Ok(m) = dev.digit(name) {
                 let _ = d.check(m);
             }
         }
     }
-    let _ = serde_json::from_str::<exocal::ingest::SubjectFile>(text);
-    if let Ok(s) = serde_json::from_str::<exocal::artifacts::Summary>(text) {
+    let _ = serde_json::from_str::<exocal::stages::ingest::SubjectFile>(text);
+    if let Ok(s) = serde_json::from_str::<exocal::formats::artifacts::Summary>(text) {
         let _ = s.check("S1");
     }
-    if let Ok(s) = serde_json::from_str::<exocal::study::search::SearchResults>(text) {
+    if let Ok(s) = serde_json::from_str::<exocal::study::results::SearchResults>(text) {
         let _ = exocal::study::checks::check_search(&s, Some(dev));
         if exocal::study::checks::check_search(&s, Some(dev)).is_ok() {
             let _ = exocal::study::average::run_average(&s);
@@ -155,7 +155,7 @@ fn parse_json(text: &str) {
 fn parse_parquet(bytes: &[u8], name: &str) {
     let p = seeds().dir.join(name);
     std::fs::write(&p, bytes).unwrap();
-    let _ = exocal::artifacts::Table::read(&p);
+    let _ = exocal::formats::artifacts::Table::read(&p);
 }
 
 /// A small search result as JSON, the seed of the JSON mutations.
@@ -220,14 +220,14 @@ proptest! {
 /// The JSON seed itself is a valid search result (so the mutations start from one).
 #[test]
 fn json_seed_is_a_valid_search() {
-    let s: exocal::study::search::SearchResults = serde_json::from_str(&search_json()).unwrap();
+    let s: exocal::study::results::SearchResults = serde_json::from_str(&search_json()).unwrap();
     exocal::study::checks::check_search(&s, Some(device())).unwrap();
     let a = exocal::study::average::run_average(&s).unwrap();
     assert_eq!(a.weights["index"].mean, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
     exocal::study::checks::check_average(&a, Some(device()), [0.0, 10.0]).unwrap();
     // …and a mutation the checks must refuse: a negative weight.
     let bad = search_json().replacen("[1,2,3,4,5,6]", "[-1,2,3,4,5,6]", 1);
-    let s: exocal::study::search::SearchResults = serde_json::from_str(&bad).unwrap();
+    let s: exocal::study::results::SearchResults = serde_json::from_str(&bad).unwrap();
     let e = exocal::study::checks::check_search(&s, Some(device())).unwrap_err();
     assert!(e.contains("best_weights[0]") && e.contains("outside the weight range"), "{e}");
 }

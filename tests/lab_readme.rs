@@ -3,7 +3,7 @@
 //! repository nor the dataset, on a lab-style copy of two twin subjects (renamed
 //! markers through `marker_map`, one C3D in metres, no `truth/`, no cohort file).
 
-use exocal::c3d::C3d;
+use exocal::formats::c3d::C3d;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -134,12 +134,12 @@ fn readme_lab_section_runs_as_written_from_any_folder() {
     assert!(bsum["provenance"]["tool"].as_str().unwrap().starts_with("exocal "));
     let hashes = bsum["provenance"]["inputs_sha256"].as_object().unwrap();
     let flat = std::fs::read(dataset.join("P01/exo/flat.csv")).unwrap();
-    assert_eq!(hashes["exo/flat.csv"].as_str().unwrap(), exocal::util::sha256_hex(&flat));
+    assert_eq!(hashes["exo/flat.csv"].as_str().unwrap(), exocal::files::sha256_hex(&flat));
     assert!(work.join("build/subjects/P01/device.toml").is_file());
     // One exo schema across subjects: P02 (the twin's S4) has no sync line, yet a `sync` column.
     let cols = |s: &str| {
         let p = work.join(format!("build/subjects/{s}/exo/flat.parquet"));
-        let t = exocal::artifacts::Table::read(&p).unwrap();
+        let t = exocal::formats::artifacts::Table::read(&p).unwrap();
         let sync_recorded = t.present("sync", &p).unwrap().iter().any(|v| *v);
         (t.columns.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(), sync_recorded)
     };

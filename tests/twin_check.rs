@@ -5,10 +5,11 @@
 //! (`cargo test --release --test twin_check -- --ignored`). Subject: `EXOCAL_TWIN_SUBJECT`
 //! (default S6).
 
-use exocal::calibrate::{calibrate_digit, CalibrationSettings};
-use exocal::device::Device;
+use exocal::calibrate::DigitInput;
+use exocal::formats::device::Device;
 use exocal::plot::{save_figure, Figure, Panel, RGBColor, Series};
 use exocal::settings::AdaptSettings;
+use exocal::settings::CalibrationSettings;
 use exocal::study::{adaptive, evaluate, load::load_subject};
 use std::path::PathBuf;
 
@@ -27,14 +28,8 @@ fn adaptive_drift_figure_against_the_twin_truth() {
     for d in ["index", "thumb"] {
         let m = dev.digit(d).unwrap();
         let seg = evaluate::segments(&s, m);
-        let cal = calibrate_digit(
-            m,
-            &s.calibration[d],
-            &weights[d],
-            s.hand_length_cm,
-            seg[1],
-            &CalibrationSettings::default(),
-        );
+        let cal = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, seg[1], &CalibrationSettings::default())
+            .calibrate(&weights[d]);
         let run =
             adaptive::run(m, &s, &cal.links_mm, seg[1], &seg, &Default::default(), &AdaptSettings::default()).unwrap();
         for (axis, name) in [(0usize, "x1"), (1, "y1")] {

@@ -1,9 +1,10 @@
 //! Tests of the adaptive filter.
 
 use super::*;
-use crate::calibrate::{calibrate_digit, CalibrationSettings};
-use crate::device::Device;
+use crate::calibrate::DigitInput;
+use crate::formats::device::Device;
 use crate::protocol::{CalibrationData, SubjectData, TrackingTrial};
+use crate::settings::CalibrationSettings;
 use std::path::Path;
 
 fn twin_device() -> Device {
@@ -138,7 +139,7 @@ fn explore_twin() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dev = Device::load(&root.join("pipelines/devices/maestro-twin.toml")).unwrap();
     let w: std::collections::BTreeMap<String, Vec<f64>> =
-        crate::util::load_json(&root.join("reports/optimal_weights.json")).unwrap();
+        crate::files::load_json(&root.join("reports/optimal_weights.json")).unwrap();
     let mut settings = AdaptSettings::default();
     if let Ok(v) = std::env::var("EXPLORE_MARGIN") {
         settings.pose_margin_deg = v.parse().unwrap();
@@ -158,8 +159,8 @@ fn explore_twin() {
             let m = dev.digit(d).unwrap();
             let l2 = crate::study::search::l2_for(&s, m);
             let seg = crate::study::evaluate::segments(&s, m);
-            let cal =
-                calibrate_digit(m, &s.calibration[d], &w[d], s.hand_length_cm, l2, &CalibrationSettings::default());
+            let cal = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, l2, &CalibrationSettings::default())
+                .calibrate(&w[d]);
             let base = Baseline::fit(m, &cal.links_mm, l2, &s.calibration[d]);
             let mut ad = Adapter::new(m, &cal.links_mm, l2, base, &[0.5, 0.5], 0.0, &settings).unwrap();
             let mut last_k = 1usize;
@@ -173,7 +174,7 @@ fn explore_twin() {
                 ad.new_recording((k - last_k) as f64, &settings);
                 last_k = k;
                 let truth: serde_json::Value =
-                    crate::util::load_json(&rec.join(format!("{sid}/truth/{}.json", t.name))).unwrap();
+                    crate::files::load_json(&rec.join(format!("{sid}/truth/{}.json", t.name))).unwrap();
                 let tl: Vec<f64> = serde_json::from_value(truth["digits"][d]["links_mm"].clone()).unwrap();
                 let dl: Vec<f64> = serde_json::from_value(truth["digits"][d]["donning_links_mm"].clone()).unwrap();
                 let mut oracle = cal.links_mm.clone();

@@ -29,7 +29,7 @@
 //! like any other. A line-search failure (e.g. a non-descent direction after a poor
 //! BFGS update) ends the solve as `Stalled` at the last accepted point.
 
-use super::lm::{termination_from, CostLog, LeastSquares, LmResult, Termination};
+use super::solver::{termination_from, CostLog, LeastSquares, SolveResult, Termination};
 use crate::settings::{BfgsSettings, GradientSource};
 use argmin::core::observers::ObserverMode;
 use argmin::core::{CostFunction, Executor, Gradient, IterState, Problem, Solver, State, TerminationStatus, KV};
@@ -152,7 +152,7 @@ where
     }
 
     fn terminate(&mut self, state: &BfgsState) -> TerminationStatus {
-        use super::lm::Criterion;
+        use super::solver::Criterion;
         if self.status.is_none() {
             let s = &self.settings;
             if let Some(g) = state.get_gradient() {
@@ -192,7 +192,7 @@ where
 /// documentation); `log` attaches a [`CostLog`] observer. `iterations` counts BFGS
 /// iterations (each an accepted line-search step), `evaluations` cost evaluations as
 /// fminunc counts them.
-pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &BfgsSettings, log: bool) -> LmResult {
+pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &BfgsSettings, log: bool) -> SolveResult {
     let n = x0.len();
     let (initial_cost, _) = problem.cost(x0);
     let solver = FminuncBfgs {
@@ -225,7 +225,7 @@ pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &BfgsSettings, log: bo
         Err(_) => (x0.to_vec(), 0, Termination::Stalled, 1),
     };
     let (cost, not_closed) = problem.cost(&x);
-    LmResult {
+    SolveResult {
         x,
         cost,
         initial_cost,

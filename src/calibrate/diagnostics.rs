@@ -36,8 +36,8 @@
 //!   sandwich is the estimator's covariance whatever the weights. Where `A` is singular
 //!   (λ = 0 on a free direction) the standard errors are `None`.
 
-use super::lm::LeastSquares;
 use super::problem::CalibrationProblem;
+use super::solver::LeastSquares;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 

@@ -3,10 +3,9 @@
 //! be trusted with them (long enough; the flat phase really static).
 
 use crate::error::{Error, Result};
+use crate::formats::recording::ExoRecording;
 use crate::protocol::{CalibrationData, PhaseData};
-use crate::recording::ExoRecording;
-
-pub use crate::settings::InputChecks;
+use crate::settings::InputChecks;
 
 /// Keep every k-th sample, `k = max(1, round(rate / decimate_hz))`, the rate estimated
 /// from the median sample interval.

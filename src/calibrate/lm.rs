@@ -25,139 +25,14 @@
 //! - `MaxIterations`: `max_iter` accepted-or-rejected trial steps;
 //! - `Stalled`: the damping blew up (μ > 1e30) without an acceptable step, or F is not finite.
 
-use argmin::core::observers::{Observe, ObserverMode};
-use argmin::core::{Executor, IterState, Problem, Solver, State, TerminationReason, TerminationStatus, KV};
+use super::solver::{reason, termination_from, CostLog, Criterion, LeastSquares, SolveResult, Termination};
+use crate::settings::SolverSettings;
+use argmin::core::observers::ObserverMode;
+use argmin::core::{Executor, IterState, Problem, Solver, State, TerminationStatus, KV};
 use nalgebra::{DMatrix, DVector};
-use serde::{Deserialize, Serialize};
-use std::sync::{Arc, Mutex};
-
-pub use crate::settings::SolverSettings;
-
-/// A least-squares problem: residuals, cost and normal equations at a point.
-pub trait LeastSquares {
-    /// Number of parameters n.
-    fn n_params(&self) -> usize;
-    /// Number of residual rows m.
-    fn n_residuals(&self) -> usize;
-    /// Residuals into `r` (length m); returns the number of samples that did not close.
-    fn residuals(&self, x: &[f64], r: &mut [f64]) -> usize;
-    /// `(‖r‖², not-closed count)`.
-    fn cost(&self, x: &[f64]) -> (f64, usize);
-    /// Fill `JᵀJ` (n×n) and `Jᵀr` (n); returns `(‖r‖², not-closed count)`.
-    fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize);
-    /// The full Jacobian (m×n).
-    fn jacobian(&self, x: &[f64]) -> DMatrix<f64>;
-}
-
-impl<T: LeastSquares + ?Sized> LeastSquares for &T {
-    fn n_params(&self) -> usize {
-        (**self).n_params()
-    }
-    fn n_residuals(&self) -> usize {
-        (**self).n_residuals()
-    }
-    fn residuals(&self, x: &[f64], r: &mut [f64]) -> usize {
-        (**self).residuals(x, r)
-    }
-    fn cost(&self, x: &[f64]) -> (f64, usize) {
-        (**self).cost(x)
-    }
-    fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
-        (**self).normal_equations(x, jtj, jtr)
-    }
-    fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {
-        (**self).jacobian(x)
-    }
-}
-
-/// Which convergence test fired.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Criterion {
-    Gradient,
-    Step,
-    Cost,
-}
-
-/// Why the solver stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Termination {
-    Converged {
-        criterion: Criterion,
-    },
-    MaxIterations,
-    /// The function-evaluation limit was reached (BFGS: fminunc's `MaxFunctionEvaluations`).
-    MaxEvaluations,
-    Stalled,
-}
-
-impl Termination {
-    /// True for `Converged{…}`.
-    pub fn converged(&self) -> bool {
-        matches!(self, Termination::Converged { .. })
-    }
-}
-
-impl std::fmt::Display for Termination {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Termination::Converged { criterion } => write!(f, "converged ({criterion:?} tolerance)"),
-            Termination::MaxIterations => write!(f, "maximum iterations reached"),
-            Termination::MaxEvaluations => write!(f, "maximum function evaluations reached"),
-            Termination::Stalled => write!(f, "stalled (no acceptable step)"),
-        }
-    }
-}
-
-/// The solver's report.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct LmResult {
-    /// Final parameters.
-    pub x: Vec<f64>,
-    /// Final cost `‖r‖²`.
-    pub cost: f64,
-    /// Initial cost.
-    pub initial_cost: f64,
-    /// Trial steps taken (accepted + rejected).
-    pub iterations: usize,
-    /// Accepted steps.
-    pub accepted: usize,
-    /// Why it stopped.
-    pub termination: Termination,
-    /// Samples not closed at the final point.
-    pub not_closed: usize,
-    /// Cost evaluations (argmin's counters; for LM one per normal-equations pass).
-    #[serde(default)]
-    pub evaluations: u64,
-    /// Cost after each iteration, from the [`CostLog`] observer (empty when not logged).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub cost_trace: Vec<f64>,
-}
 
 /// The argmin state the LM solver runs in: parameters `Vec<f64>`, cost `f64`.
 pub type LmState = IterState<Vec<f64>, (), (), (), (), f64>;
-
-/// argmin observer that records the cost after every iteration (the progress log that
-/// `exocal calibrate` writes into the links file).
-#[derive(Clone, Debug, Default)]
-pub struct CostLog(pub Arc<Mutex<Vec<f64>>>);
-
-impl<I: State<Float = f64>> Observe<I> for CostLog {
-    fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), argmin::core::Error> {
-        if let Ok(mut v) = self.0.lock() {
-            v.push(state.get_cost());
-        }
-        Ok(())
-    }
-}
-
-impl CostLog {
-    /// The recorded costs.
-    pub fn take(&self) -> Vec<f64> {
-        self.0.lock().map(|mut v| std::mem::take(&mut *v)).unwrap_or_default()
-    }
-}
 
 /// The Levenberg–Marquardt solver as an argmin [`Solver`] (see the module documentation).
 /// It keeps the normal equations, the Marquardt scaling and the damping between
@@ -208,26 +83,6 @@ impl LevenbergMarquardt {
         g: &mut DVector<f64>,
     ) -> Result<(f64, usize), argmin::core::Error> {
         problem.problem("cost_count", |p| Ok(p.normal_equations(x.as_slice(), a, g)))
-    }
-}
-
-fn reason(t: Termination) -> TerminationReason {
-    match t {
-        Termination::Converged { .. } => TerminationReason::SolverConverged,
-        Termination::MaxIterations => TerminationReason::MaxItersReached,
-        Termination::MaxEvaluations => TerminationReason::SolverExit("maximum function evaluations".into()),
-        Termination::Stalled => TerminationReason::SolverExit("stalled".into()),
-    }
-}
-
-/// Map argmin's termination reason onto ours; `own` is what the solver itself decided.
-pub(crate) fn termination_from(reason: Option<&TerminationReason>, own: Option<Termination>) -> Termination {
-    match (reason, own) {
-        (Some(TerminationReason::MaxItersReached), _) => Termination::MaxIterations,
-        (Some(TerminationReason::SolverConverged), Some(t @ Termination::Converged { .. })) => t,
-        (Some(TerminationReason::SolverConverged), _) => Termination::Converged { criterion: Criterion::Gradient },
-        (Some(TerminationReason::SolverExit(_)), Some(t)) => t,
-        _ => Termination::Stalled,
     }
 }
 
@@ -330,8 +185,8 @@ impl<P: LeastSquares> Solver<P, LmState> for LevenbergMarquardt {
 
 /// Minimise `‖r(x)‖²` from `x0` with [`LevenbergMarquardt`] through argmin's
 /// [`Executor`] (see the module documentation); `log` attaches a [`CostLog`] observer
-/// and returns its trace in [`LmResult::cost_trace`].
-pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings, log: bool) -> LmResult {
+/// and returns its trace in [`SolveResult::cost_trace`].
+pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings, log: bool) -> SolveResult {
     let cost_log = CostLog::default();
     let mut exec = Executor::new(problem, LevenbergMarquardt::new(s))
         .configure(|st| st.param(x0.to_vec()).max_iters(s.max_iter as u64))
@@ -343,7 +198,7 @@ pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings, log: 
         Ok(res) => {
             let lm = &res.solver;
             let termination = termination_from(res.state.get_termination_reason(), lm.status);
-            LmResult {
+            SolveResult {
                 x: lm.x.as_slice().to_vec(),
                 cost: lm.f,
                 initial_cost: lm.initial_cost,
@@ -359,7 +214,7 @@ pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings, log: 
         // reported as a stalled solve at the start.
         Err(_) => {
             let (cost, not_closed) = problem.cost(x0);
-            LmResult {
+            SolveResult {
                 x: x0.to_vec(),
                 cost,
                 initial_cost: cost,
@@ -369,95 +224,6 @@ pub fn solve<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings, log: 
                 not_closed,
                 evaluations: 1,
                 cost_trace: Vec::new(),
-            }
-        }
-    }
-}
-
-/// The same solver as a plain loop, without argmin (kept to measure argmin's overhead:
-/// `benches/calibrate.rs`, `lm_direct` vs `lm_argmin`).
-pub fn solve_direct<P: LeastSquares>(problem: &P, x0: &[f64], s: &SolverSettings) -> LmResult {
-    let n = problem.n_params();
-    let mut x = DVector::from_column_slice(x0);
-    let mut a = DMatrix::zeros(n, n);
-    let mut g = DVector::zeros(n);
-    let (mut f, mut open) = problem.normal_equations(x.as_slice(), &mut a, &mut g);
-    let initial_cost = f;
-    let mut d: DVector<f64> = a.diagonal();
-    let mut mu = s.initial_damping;
-    let mut nu = 2.0;
-    let (mut iterations, mut accepted) = (0, 0);
-    let finish = |x: DVector<f64>, f, iterations, accepted, termination, open| LmResult {
-        x: x.as_slice().to_vec(),
-        cost: f,
-        initial_cost,
-        iterations,
-        accepted,
-        termination,
-        not_closed: open,
-        evaluations: 0,
-        cost_trace: Vec::new(),
-    };
-    if !f.is_finite() {
-        return finish(x, f, 0, 0, Termination::Stalled, open);
-    }
-    let mut m = DMatrix::zeros(n, n);
-    let (mut a_trial, mut g_trial) = (DMatrix::zeros(n, n), DVector::zeros(n));
-    loop {
-        if g.amax() <= s.gtol {
-            return finish(x, f, iterations, accepted, Termination::Converged { criterion: Criterion::Gradient }, open);
-        }
-        if iterations >= s.max_iter {
-            return finish(x, f, iterations, accepted, Termination::MaxIterations, open);
-        }
-        iterations += 1;
-        for j in 0..n {
-            d[j] = d[j].max(a[(j, j)]);
-        }
-        let floor = 1e-12 * d.max().max(f64::MIN_POSITIVE);
-        m.copy_from(&a);
-        for j in 0..n {
-            m[(j, j)] += mu * d[j].max(floor);
-        }
-        let h = match m.clone().cholesky() {
-            Some(ch) => ch.solve(&(-&g)),
-            None => {
-                mu *= nu;
-                nu *= 2.0;
-                if mu > 1e30 {
-                    return finish(x, f, iterations, accepted, Termination::Stalled, open);
-                }
-                continue;
-            }
-        };
-        if h.norm() <= s.xtol * (x.norm() + s.xtol) {
-            return finish(x, f, iterations, accepted, Termination::Converged { criterion: Criterion::Step }, open);
-        }
-        let xn = &x + &h;
-        // One pass at the trial point gives its cost and, if accepted, its normal equations
-        // (rejections are rare, so a separate cost-only pass would cost more than it saves).
-        let (fn_, open_n) = problem.normal_equations(xn.as_slice(), &mut a_trial, &mut g_trial);
-        let predicted = -(2.0 * h.dot(&g) + h.dot(&(&a * &h)));
-        let rho = if fn_.is_finite() && open_n <= open && predicted > 0.0 { (f - fn_) / predicted } else { -1.0 };
-        if rho > 0.0 {
-            let decrease = f - fn_;
-            let f_old = f;
-            x = xn;
-            std::mem::swap(&mut a, &mut a_trial);
-            std::mem::swap(&mut g, &mut g_trial);
-            f = fn_;
-            open = open_n;
-            accepted += 1;
-            mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
-            nu = 2.0;
-            if decrease <= s.ftol * f_old {
-                return finish(x, f, iterations, accepted, Termination::Converged { criterion: Criterion::Cost }, open);
-            }
-        } else {
-            mu *= nu;
-            nu *= 2.0;
-            if mu > 1e30 || !mu.is_finite() {
-                return finish(x, f, iterations, accepted, Termination::Stalled, open);
             }
         }
     }

@@ -30,20 +30,19 @@ pub mod bfgs;
 pub mod checks;
 pub mod diagnostics;
 pub mod input;
+mod kernels;
 pub mod lm;
 pub mod problem;
 pub mod run;
+pub mod solver;
 pub mod synthetic;
 
 use crate::model::DigitModel;
 use crate::protocol::CalibrationData;
+use crate::settings::{CalibrationSettings, Normalisation, SolverMethod};
+use problem::{CalibrationProblem, PreparedData, Prior};
 use serde::{Deserialize, Serialize};
-
-pub use crate::settings::{CalibrationSettings, Normalisation, SolverMethod};
-pub use diagnostics::Identifiability;
-pub use input::InputChecks;
-pub use lm::{Criterion, LmResult, SolverSettings, Termination};
-pub use problem::{CalibrationProblem, PreparedData, Prior, PriorSettings};
+use solver::SolveResult;
 
 /// One digit's calibration: the solver's result and the identifiability at the optimum.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -51,7 +50,7 @@ pub struct Calibration {
     /// Calibrated virtual links \[mm\].
     pub links_mm: Vec<f64>,
     /// The solver's report (final cost includes the prior rows).
-    pub solve: LmResult,
+    pub solve: SolveResult,
     /// Data part of the final cost: `Σ_k w_k·mean_i Δ_k²` (the paper's f; with
     /// `single_mean` one 1/N over both phases) \[rad²\].
     pub data_cost: f64,
@@ -80,20 +79,6 @@ pub fn prior_for(model: &DigitModel, hand_length_cm: f64, weights: &[f64], setti
     prior
 }
 
-/// The calibration problem of the settings: weights, prior scaled to the weights, and
-/// the normalisation (per-phase means, or one 1/N over both phases).
-pub fn problem_for<'a>(
-    model: &'a DigitModel,
-    data: &'a CalibrationData,
-    weights: &[f64],
-    hand_length_cm: f64,
-    l2: f64,
-    settings: &CalibrationSettings,
-) -> CalibrationProblem<'a> {
-    let prior = prior_for(model, hand_length_cm, weights, settings);
-    normalise(CalibrationProblem::new(model, data, weights, prior, l2), data, settings)
-}
-
 /// Apply the settings' cost normalisation to a problem built with per-phase means.
 fn normalise<'a>(
     problem: CalibrationProblem<'a>,
@@ -113,47 +98,66 @@ fn normalise<'a>(
 
 /// Solve a calibration problem from `x0` with the settings' solver; `log` records the
 /// cost after each iteration (argmin observer).
-pub fn solve(problem: &CalibrationProblem<'_>, x0: &[f64], settings: &CalibrationSettings, log: bool) -> LmResult {
+pub fn solve(problem: &CalibrationProblem<'_>, x0: &[f64], settings: &CalibrationSettings, log: bool) -> SolveResult {
     match settings.solver.method {
         SolverMethod::Lm => lm::solve(problem, x0, &settings.solver, log),
         SolverMethod::Bfgs => bfgs::solve(problem, x0, &settings.solver.bfgs, log),
     }
 }
 
-/// Calibrate one digit from the nominal links (docs/protocol.md §3).
-///
-/// * `weights` — one per cost term (6 finger, 8 thumb), ≥ 0
-/// * `hand_length_cm` — anchors the x2 prior (Buchholz ratio × hand length)
-/// * `l2` — thumb segment-2 length that places J3 \[mm\] (ignored for a finger)
-pub fn calibrate_digit(
-    model: &DigitModel,
-    data: &CalibrationData,
-    weights: &[f64],
-    hand_length_cm: f64,
-    l2: f64,
-    settings: &CalibrationSettings,
-) -> Calibration {
-    solve_problem(model, &problem_for(model, data, weights, hand_length_cm, l2, settings), settings, false)
+/// One digit's calibration inputs (docs/protocol.md §3): its model, the two phases'
+/// recordings, the subject's hand length (anchors the x2 prior, Buchholz ratio × hand
+/// length), the thumb segment-2 length `l2` that places J3 \[mm\] (ignored for a finger)
+/// and the settings. The weights (one per cost term: 6 finger, 8 thumb, ≥ 0) are given
+/// per call, so one input serves every draw of the weight search.
+#[derive(Clone, Copy, Debug)]
+pub struct DigitInput<'a> {
+    pub model: &'a DigitModel,
+    pub data: &'a CalibrationData,
+    pub hand_length_cm: f64,
+    pub l2: f64,
+    pub settings: &'a CalibrationSettings,
 }
 
-/// [`calibrate_digit`] with the recordings' sensor-only terms computed once
-/// (`PreparedData::new(model, data)`), for many weight draws on the same recordings.
-/// Same result as [`calibrate_digit`].
-pub fn calibrate_prepared(
-    model: &DigitModel,
-    data: &CalibrationData,
-    pre: &PreparedData,
-    weights: &[f64],
-    hand_length_cm: f64,
-    l2: f64,
-    settings: &CalibrationSettings,
-) -> Calibration {
-    let prior = prior_for(model, hand_length_cm, weights, settings);
-    let problem = normalise(CalibrationProblem::with_prepared(model, data, pre, weights, prior, l2), data, settings);
-    solve_problem(model, &problem, settings, false)
+impl<'a> DigitInput<'a> {
+    /// The inputs of one digit's calibration.
+    pub fn new(
+        model: &'a DigitModel,
+        data: &'a CalibrationData,
+        hand_length_cm: f64,
+        l2: f64,
+        settings: &'a CalibrationSettings,
+    ) -> Self {
+        DigitInput { model, data, hand_length_cm, l2, settings }
+    }
+
+    /// The calibration problem of the settings: weights, prior scaled to the weights, and
+    /// the normalisation (per-phase means, or one 1/N over both phases).
+    pub fn problem(&self, weights: &[f64]) -> CalibrationProblem<'a> {
+        let prior = prior_for(self.model, self.hand_length_cm, weights, self.settings);
+        normalise(CalibrationProblem::new(self.model, self.data, weights, prior, self.l2), self.data, self.settings)
+    }
+
+    /// [`problem`](Self::problem) with the recordings' sensor-only terms computed once
+    /// (`PreparedData::new(model, data)`), for many weight draws on the same recordings.
+    pub fn problem_prepared(&self, pre: &'a PreparedData, weights: &[f64]) -> CalibrationProblem<'a> {
+        let prior = prior_for(self.model, self.hand_length_cm, weights, self.settings);
+        let problem = CalibrationProblem::with_prepared(self.model, self.data, pre, weights, prior, self.l2);
+        normalise(problem, self.data, self.settings)
+    }
+
+    /// Calibrate the digit from the nominal links with these weights.
+    pub fn calibrate(&self, weights: &[f64]) -> Calibration {
+        solve_problem(self.model, &self.problem(weights), self.settings, false)
+    }
+
+    /// [`calibrate`](Self::calibrate) on prepared data: the same result, faster.
+    pub fn calibrate_prepared(&self, pre: &'a PreparedData, weights: &[f64]) -> Calibration {
+        solve_problem(self.model, &self.problem_prepared(pre, weights), self.settings, false)
+    }
 }
 
-/// Solve `problem` (from [`problem_for`]) from the nominal links with the settings' solver,
+/// Solve `problem` (from [`DigitInput::problem`]) from the nominal links with the settings' solver,
 /// with the cost trace of every iteration when `log`; the data cost is the final cost less
 /// the prior's share (no extra pass over the samples).
 pub fn solve_problem(

@@ -16,12 +16,13 @@
 //! weights as given, the prior as applied (λ scaled by the mean weight) and the
 //! identifiability with its standard errors.
 
-use super::{diagnostics, problem, problem_for, solve_problem, CalibrationSettings};
-use crate::device::Device;
+use super::{diagnostics, problem, solve_problem, DigitInput};
 use crate::error::{Error, Result};
-use crate::links::{DigitLinks, LinksFile};
+use crate::formats::device::Device;
+use crate::formats::links::{DigitLinks, LinksFile};
+use crate::formats::recording::ExoRecording;
 use crate::protocol::CalibrationData;
-use crate::recording::ExoRecording;
+use crate::settings::CalibrationSettings;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -43,7 +44,7 @@ pub struct DigitSummary {
     pub digit: String,
     pub cost: f64,
     pub iterations: usize,
-    pub termination: super::Termination,
+    pub termination: super::solver::Termination,
     pub near_null: Vec<String>,
     pub not_closed: usize,
 }
@@ -70,7 +71,7 @@ impl DigitSummary {
 
 /// Read a weights file: per digit of the device, K non-negative numbers.
 pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec<f64>>> {
-    let v: serde_json::Value = crate::util::load_json(path)?;
+    let v: serde_json::Value = crate::files::load_json(path)?;
     let obj = v.as_object().ok_or_else(|| {
         Error::bad_input(
             path,
@@ -149,10 +150,11 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
             None => model.nominal_segments,
         };
         let l2 = segments_mm[1];
-        let problem = problem_for(model, &data, &w, hl, l2, &settings);
+        let problem = DigitInput::new(model, &data, hl, l2, &settings).problem(&w);
         let cal = solve_problem(model, &problem, &settings, true);
         let prior = problem.prior().clone();
-        let ident = diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(&settings));
+        let ident =
+            diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(&settings));
         let failed = super::checks::failed_checks(model, &data, &prior, &ident);
         check_failures.extend(failed.iter().map(|m| format!("{digit}: {m}")));
         let mut extra = serde_json::Map::new();

@@ -2,11 +2,13 @@
 //! calibration (STYLE.md "Tests"), plus a comparison with a quasi-Newton solve (the
 //! paper's fminunc) and the input checks.
 
-use super::lm::LeastSquares;
+use super::solver::LeastSquares;
 use super::synthetic::{protocol, Perturbation, ProtocolShape};
 use super::*;
-use crate::device::Device;
+use crate::calibrate::solver::Termination;
+use crate::formats::device::Device;
 use crate::model::DigitModel;
+use crate::settings::{InputChecks, PriorSettings, SolverSettings};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -46,7 +48,7 @@ fn index_recovery_without_prior_fixes_all_but_x2_minus_x3() {
     let m = dev.digit("index").unwrap();
     let truth = true_links(m);
     let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
-    let cal = calibrate_digit(m, &data, &[1.0; 6], HL, L2, &settings(PriorSettings::none()));
+    let cal = DigitInput::new(m, &data, HL, L2, &settings(PriorSettings::none())).calibrate(&[1.0; 6]);
     let x = &cal.links_mm;
     assert!(cal.solve.cost < 1e-10, "cost {} ({:?})", cal.solve.cost, cal.solve);
     assert!(cal.solve.termination.converged(), "{:?}", cal.solve.termination);
@@ -70,7 +72,7 @@ fn thumb_recovery_without_prior_fixes_all_but_x1_plus_x2() {
     let m = dev.digit("thumb").unwrap();
     let truth = true_links(m);
     let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
-    let cal = calibrate_digit(m, &data, &[1.0; 8], HL, L2, &settings(PriorSettings::none()));
+    let cal = DigitInput::new(m, &data, HL, L2, &settings(PriorSettings::none())).calibrate(&[1.0; 8]);
     let x = &cal.links_mm;
     assert!(cal.solve.cost < 1e-10, "cost {} ({:?})", cal.solve.cost, cal.solve);
     for i in [1, 3, 4, 5, 6, 7] {
@@ -91,7 +93,7 @@ fn default_prior_anchors_x2_and_keeps_determined_combinations() {
         let truth = true_links(m);
         let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
         let w = vec![1.0; k];
-        let cal = calibrate_digit(m, &data, &w, HL, L2, &CalibrationSettings::default());
+        let cal = DigitInput::new(m, &data, HL, L2, &CalibrationSettings::default()).calibrate(&w);
         let x = &cal.links_mm;
         let anthro = m.segments_for_hand(HL)[0];
         assert!((x[2] - anthro).abs() < 0.5, "{digit}: x2 {} vs anthropometric {anthro}", x[2]);
@@ -192,8 +194,8 @@ fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
         let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
         let w: Vec<f64> = (0..problem::n_terms(m.kind)).map(|_| rng.random_range(0.0..10.0)).collect();
         let s = CalibrationSettings::default();
-        let ours = calibrate_digit(m, &data, &w, HL, L2, &s);
-        let p = super::problem_for(m, &data, &w, HL, L2, &s);
+        let ours = DigitInput::new(m, &data, HL, L2, &s).calibrate(&w);
+        let p = DigitInput::new(m, &data, HL, L2, &s).problem(&w);
         let res = super::bfgs::solve(&p, &m.nominal_links, &tight, false);
         assert!(res.iterations > 0, "draw {draw}: BFGS did not iterate: {res:?}");
         // How much lower BFGS got, relative to our cost (positive = BFGS better).
@@ -219,12 +221,12 @@ fn lm_rejects_steps_that_do_not_close_and_reports_status() {
         solver: SolverSettings { max_iter: 2, ..SolverSettings::default() },
         ..CalibrationSettings::default()
     };
-    let cal = calibrate_digit(m, &data, &[1.0; 6], HL, L2, &s);
+    let cal = DigitInput::new(m, &data, HL, L2, &s).calibrate(&[1.0; 6]);
     assert_eq!(cal.solve.termination, Termination::MaxIterations);
     assert_eq!(cal.solve.iterations, 2);
     assert!(cal.solve.cost < cal.solve.initial_cost);
     // Every accepted point closes (the start closes).
-    let full = calibrate_digit(m, &data, &[1.0; 6], HL, L2, &CalibrationSettings::default());
+    let full = DigitInput::new(m, &data, HL, L2, &CalibrationSettings::default()).calibrate(&[1.0; 6]);
     assert_eq!(full.not_closed, 0);
     assert!(full.solve.cost <= cal.solve.cost);
 }
@@ -295,7 +297,8 @@ fn recovery_from_the_twins_error_free_calibration_trials() {
             assert_eq!(truth, &mcp.links_mm[d], "no slippage between the two calibration trials");
             let l2 = s.truth[d].segments_mm[1];
             let w = vec![1.0; problem::n_terms(m.kind)];
-            let cal = calibrate_digit(m, &data, &w, s.spec.hand_length_cm, l2, &settings(PriorSettings::none()));
+            let cal =
+                DigitInput::new(m, &data, s.spec.hand_length_cm, l2, &settings(PriorSettings::none())).calibrate(&w);
             let x = &cal.links_mm;
             assert!(cal.solve.cost < 1e-10, "{} {digit}: cost {}", s.spec.id, cal.solve.cost);
             let (exact, combo): (&[usize], f64) = match m.kind {
@@ -312,7 +315,7 @@ fn recovery_from_the_twins_error_free_calibration_trials() {
 
 /// The solver's fast normal equations equal `JᵀJ`, `Jᵀr` and `‖r‖²` built from the
 /// dual-number Jacobian (the oracle) to 1e-12 relative, at the nominal links and at
-/// perturbed ones; calibrate_prepared gives calibrate_digit's result exactly.
+/// perturbed ones; DigitInput gives calibrate_digit's result exactly.
 #[test]
 fn fast_normal_equations_match_the_dual_number_oracle() {
     let dev = twin_device();
@@ -345,9 +348,9 @@ fn fast_normal_equations_match_the_dual_number_oracle() {
             assert!((&g - &jtr).amax() <= 1e-12 * jtr.amax().max(1e-300), "{digit}: Jtr off by {}", (&g - &jtr).amax());
         }
         let settings = CalibrationSettings::default();
-        let a = calibrate_digit(m, &data, &w, HL, L2, &settings);
+        let a = DigitInput::new(m, &data, HL, L2, &settings).calibrate(&w);
         let pre = PreparedData::new(m, &data);
-        let b = calibrate_prepared(m, &data, &pre, &w, HL, L2, &settings);
+        let b = DigitInput::new(m, &data, HL, L2, &settings).calibrate_prepared(&pre, &w);
         assert_eq!(a.links_mm, b.links_mm);
         assert_eq!(a.solve.cost, b.solve.cost);
         // The rows kept at the start give the same normal equations there, bit for bit, and
@@ -369,7 +372,7 @@ fn fast_normal_equations_match_the_dual_number_oracle() {
             (a, g, cost.to_bits(), open)
         };
         assert_eq!(eq(&plain), eq(&kept), "{digit}");
-        let c = calibrate_prepared(m, &data, &started, &w, HL, L2, &settings);
+        let c = DigitInput::new(m, &data, HL, L2, &settings).calibrate_prepared(&started, &w);
         assert_eq!((&a.links_mm, a.solve.cost.to_bits()), (&c.links_mm, c.solve.cost.to_bits()), "{digit}");
         // The data cost (final cost less the prior) equals a fresh pass.
         let (dc, open) = p.data_cost(&a.links_mm);
@@ -388,8 +391,8 @@ fn prior_strength_does_not_depend_on_the_scale_of_the_weights() {
     let s = CalibrationSettings::default();
     let w = vec![1.0, 2.0, 0.5, 3.0, 1.5, 0.8];
     let w5: Vec<f64> = w.iter().map(|v| 5.0 * v).collect();
-    let a = calibrate_digit(m, &data, &w, HL, L2, &s);
-    let b = calibrate_digit(m, &data, &w5, HL, L2, &s);
+    let a = DigitInput::new(m, &data, HL, L2, &s).calibrate(&w);
+    let b = DigitInput::new(m, &data, HL, L2, &s).calibrate(&w5);
     for (x, y) in a.links_mm.iter().zip(&b.links_mm) {
         assert!((x - y).abs() < 1e-5, "{:?} vs {:?}", a.links_mm, b.links_mm);
     }
@@ -406,17 +409,16 @@ fn single_mean_normalisation_is_one_over_the_total_sample_count() {
     let (nf, nm) = (data.flat.sensors.len() as f64, data.mcp.sensors.len() as f64);
     assert!(nf != nm, "the test needs phases of different length");
     let w = vec![1.0, 2.0, 0.5, 3.0, 1.5, 0.8];
-    let mut s = CalibrationSettings::default();
+    let s = CalibrationSettings::default();
     let x = m.nominal_links.clone();
-    let per_phase = problem_for(m, &data, &w, HL, L2, &s);
-    s.normalisation = Normalisation::SingleMean;
-    let single = problem_for(m, &data, &w, HL, L2, &s);
+    let per_phase = DigitInput::new(m, &data, HL, L2, &s).problem(&w);
+    let s_single = CalibrationSettings { normalisation: Normalisation::SingleMean, ..s.clone() };
+    let single = DigitInput::new(m, &data, HL, L2, &s_single).problem(&w);
     // Split per phase with weights of one phase only: per-phase mean × N_phase/N.
     let wf = vec![1.0, 2.0, 0.5, 3.0, 0.0, 0.0];
     let wm = vec![0.0, 0.0, 0.0, 0.0, 1.5, 0.8];
-    s.normalisation = Normalisation::PerPhaseMean;
-    let cf = problem_for(m, &data, &wf, HL, L2, &s).data_cost(&x).0;
-    let cm = problem_for(m, &data, &wm, HL, L2, &s).data_cost(&x).0;
+    let cf = DigitInput::new(m, &data, HL, L2, &s).problem(&wf).data_cost(&x).0;
+    let cm = DigitInput::new(m, &data, HL, L2, &s).problem(&wm).data_cost(&x).0;
     assert!((per_phase.data_cost(&x).0 - (cf + cm)).abs() < 1e-12);
     let want = (cf * nf + cm * nm) / (nf + nm);
     assert!((single.data_cost(&x).0 - want).abs() < 1e-12 * want, "{} vs {want}", single.data_cost(&x).0);
@@ -450,7 +452,7 @@ fn bfgs_runs_through_argmin_with_fminunc_limits_and_lm_logs_its_costs() {
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
     let w = vec![1.0; 6];
     let mut s = CalibrationSettings::default();
-    let lm = solve_problem(m, &problem_for(m, &data, &w, HL, L2, &s), &s, true);
+    let lm = solve_problem(m, &DigitInput::new(m, &data, HL, L2, &s).problem(&w), &s, true);
     assert!(lm.solve.termination.converged());
     assert_eq!(lm.solve.cost_trace.len(), lm.solve.iterations, "one observed cost per argmin iteration");
     assert!((lm.solve.cost_trace.last().unwrap() - lm.solve.cost).abs() <= 1e-15);
@@ -458,11 +460,11 @@ fn bfgs_runs_through_argmin_with_fminunc_limits_and_lm_logs_its_costs() {
     assert!(ev >= lm.solve.iterations && ev <= lm.solve.iterations + 1, "{:?}", lm.solve);
     s.solver.method = SolverMethod::Bfgs;
     s.solver.bfgs.max_function_evaluations_per_param = 2; // 12 evaluations
-    let b = calibrate_digit(m, &data, &w, HL, L2, &s);
+    let b = DigitInput::new(m, &data, HL, L2, &s).calibrate(&w);
     assert_eq!(b.solve.termination, Termination::MaxEvaluations, "{:?}", b.solve);
     assert!(b.solve.evaluations >= 12 && b.solve.cost < b.solve.initial_cost);
     s.solver.bfgs.max_function_evaluations_per_param = 100;
     s.solver.bfgs.max_iterations = 3;
-    let c = calibrate_digit(m, &data, &w, HL, L2, &s);
+    let c = DigitInput::new(m, &data, HL, L2, &s).calibrate(&w);
     assert_eq!((c.solve.termination, c.solve.iterations), (Termination::MaxIterations, 3));
 }

@@ -5,7 +5,7 @@
 //! calibration's and search's hot path ([`fast`]: the same values and derivatives with the
 //! sensor-only and link-only work hoisted out of the per-sample loop).
 
-pub mod digit;
+mod digit;
 pub mod fast;
 pub mod jacobian;
 pub mod rrpr;

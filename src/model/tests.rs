@@ -2,7 +2,7 @@
 
 use super::jacobian::forward_grad;
 use super::*;
-use crate::device::Device;
+use crate::formats::device::Device;
 use proptest::prelude::*;
 use std::path::Path;
 

@@ -175,10 +175,10 @@ pub fn save<R: Render>(item: &R, stem: &Path) -> Result<Vec<PathBuf>> {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         item.draw(&root).and_then(|()| root.present()).map_err(|e| draw_error(item, &svg_path, e))?;
     }
-    crate::util::write_atomic(&svg_path, svg.as_bytes())?;
+    crate::files::write_atomic(&svg_path, svg.as_bytes())?;
 
     // The bitmap backend encodes by file extension, so the temporary name ends in .png.
-    let tmp = crate::util::TempPath::new(&png_path, ".png")?;
+    let tmp = crate::files::TempPath::new(&png_path, ".png")?;
     let drawn = {
         let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
         item.draw(&root).and_then(|()| root.present())

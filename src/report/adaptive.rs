@@ -5,7 +5,8 @@
 use super::tables::{Cell, Column, Table};
 use crate::calibrate::diagnostics::describe;
 use crate::study::adaptive::{median, Observability, UNDETERMINED_MM};
-use crate::study::summary::{Method, Metric, Summary};
+use crate::study::metrics::{Method, Metric};
+use crate::study::summary::Summary;
 
 fn link_names(digit: &str) -> &'static [&'static str] {
     if digit == "thumb" {
@@ -125,7 +126,7 @@ pub fn mae(s: &Summary) -> Table {
         columns.push(Column { group: g.clone(), ..Column::num("Adapt.", &format!("{}_adaptive", k.key()), 2) });
         columns.push(Column { group: g, ..Column::pct("", "Δ %", &format!("{}_change_pct", k.key())) });
     }
-    let row = |id: &str, mae: &crate::study::summary::MaeByMethod| {
+    let row = |id: &str, mae: &crate::study::metrics::MaeByMethod| {
         let mut r: Vec<Cell> = vec![id.into()];
         for k in Metric::ALL {
             let (o, a) = (mae.get(Method::Optimal).get(k), mae.get(Method::Adaptive).get(k));

@@ -18,8 +18,9 @@ use crate::plot::{
     palette, BarChart, BarGroup, Corner, DrawResult, Figure, LegendEntry, LineStyle, Panel, RGBColor, Render, Scene,
     SceneRow, Series,
 };
-use crate::sensitivity::Sensitivity;
-use crate::study::summary::{Method, Metric, PinchDigit, PinchGesture, PinchHand, Summary};
+use crate::stages::sensitivity::Sensitivity;
+use crate::study::metrics::{Method, Metric};
+use crate::study::summary::{PinchDigit, PinchGesture, PinchHand, Summary};
 use plotters::coord::Shift;
 use plotters::prelude::{DrawingArea, DrawingBackend};
 use std::path::{Path, PathBuf};
@@ -95,9 +96,9 @@ pub struct FigureEntry {
     pub files: Vec<PathBuf>,
 }
 
-/// [Fig. 4] The sensitivity figure of [`crate::sensitivity::figure`].
+/// [Fig. 4] The sensitivity figure of [`crate::stages::sensitivity::figure`].
 pub fn sensitivity(s: &Sensitivity) -> Figure {
-    crate::sensitivity::figure(s)
+    crate::stages::sensitivity::figure(s)
 }
 
 /// The reader's name of a cost term of [`crate::calibrate::problem::term_names`]: the compared
@@ -439,18 +440,22 @@ pub fn pinch_from_tasks(s: &Summary) -> SceneRow {
 }
 
 /// [Fig. 2] The linkage of `digit` of the device at `pose_deg` with its nominal links.
-pub fn linkage(device: &crate::device::Device, digit: &str, pose_deg: &[f64]) -> std::result::Result<Scene, String> {
+pub fn linkage(
+    device: &crate::formats::device::Device,
+    digit: &str,
+    pose_deg: &[f64],
+) -> std::result::Result<Scene, String> {
     let model = device.digit(digit)?;
-    let d = crate::draw::solve(
+    let d = crate::stages::draw::solve(
         model,
         &model.nominal_links,
         &model.nominal_segments,
-        &crate::draw::PoseInput::JointsDeg(pose_deg.to_vec()),
+        &crate::stages::draw::PoseInput::JointsDeg(pose_deg.to_vec()),
     )?;
     let joints: Vec<String> =
         model.joints.iter().zip(d.theta).map(|(j, t)| format!("{} {:.0}°", j.to_uppercase(), t.to_degrees())).collect();
     let title = format!("{} linkage, nominal {} ({})", capital(digit), device.name, joints.join(", "));
-    Ok(crate::draw::scene(model, &d, &title))
+    Ok(crate::stages::draw::scene(model, &d, &title))
 }
 
 /// Beyond the paper: best score so far (mean joint MAE, deg) against the number of
@@ -523,7 +528,7 @@ pub fn write_all(
     let stem = |name: &str| dir.join(name);
 
     let device = if device_path.is_file() {
-        Some(crate::device::Device::load(&device_path)?)
+        Some(crate::formats::device::Device::load(&device_path)?)
     } else {
         notes.push(format!(
             "The device file {} named in the summary is not found from this folder: the linkage drawings (Fig. 2) are omitted.",

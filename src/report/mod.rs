@@ -29,12 +29,11 @@ pub mod tables;
 pub mod uncertainty;
 pub mod variants;
 
-pub use crate::study::summary::Summary;
-pub use published::Published;
-
 use crate::error::Result;
-use crate::sensitivity::Sensitivity;
-use crate::util::write_atomic;
+use crate::files::write_atomic;
+use crate::stages::sensitivity::Sensitivity;
+use crate::study::summary::Summary;
+use published::Published;
 use std::path::{Path, PathBuf};
 use tables::Table;
 
@@ -85,7 +84,7 @@ pub fn run(
     published: Option<&Path>,
 ) -> Result<Vec<PathBuf>> {
     let s = Summary::load(summary)?;
-    let sens: Option<Sensitivity> = sensitivity.map(crate::util::load_json).transpose()?;
+    let sens: Option<Sensitivity> = sensitivity.map(crate::files::load_json).transpose()?;
     let paper = published.map(Published::load).transpose()?;
     let mut notes = Vec::new();
     if sens.is_none() {

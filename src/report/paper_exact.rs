@@ -8,11 +8,11 @@
 
 use super::published::Published;
 use super::tables::{fmt_num, table2_vs_paper};
-use super::Summary;
 use crate::error::Result;
+use crate::files::write_atomic;
+use crate::study::metrics::{Method, Metric};
 use crate::study::solver_gap::{PairedDiff, SolverGapResults};
-use crate::study::summary::{Method, Metric};
-use crate::util::write_atomic;
+use crate::study::summary::Summary;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -249,7 +249,7 @@ fn verdict(ours: &Summary, exact: &Summary, gap: &SolverGapResults) -> String {
 pub fn run(summary: &Path, paper_exact: &Path, gap: &Path, published: &Path, out: &Path) -> Result<()> {
     let ours = Summary::load(summary)?;
     let exact = Summary::load(paper_exact)?;
-    let g: SolverGapResults = crate::util::load_json(gap)?;
+    let g: SolverGapResults = crate::files::load_json(gap)?;
     let paper = Published::load(published)?;
     write_atomic(out, markdown(&ours, &exact, &g, &paper).as_bytes())
 }

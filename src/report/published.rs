@@ -3,7 +3,8 @@
 //! External facts, never golden values.
 
 use crate::error::{Error, Result};
-use crate::study::summary::{Metrics, Summary};
+use crate::study::metrics::Metrics;
+use crate::study::summary::Summary;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -57,7 +58,7 @@ pub struct Published {
 impl Published {
     /// Read the file; errors name it and the key.
     pub fn load(path: &Path) -> Result<Published> {
-        let p: Published = crate::util::load_toml(path)?;
+        let p: Published = crate::files::load_toml(path)?;
         for c in &p.claims {
             if c.ours.is_empty() {
                 return Err(Error::bad_input(

@@ -6,7 +6,8 @@
 
 use super::published::Published;
 use crate::error::Result;
-use crate::study::summary::{Method, Metric, Summary};
+use crate::study::metrics::{Method, Metric};
+use crate::study::summary::Summary;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -344,7 +345,7 @@ pub fn table2_loso(s: &Summary) -> Table {
 fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> Table {
     let mut columns = hand_columns();
     columns.extend(pct_columns(methods));
-    let row = |label: &str, hl: f64, hw: f64, pct: &crate::study::summary::PctByMethod| -> Vec<Cell> {
+    let row = |label: &str, hl: f64, hw: f64, pct: &crate::study::metrics::PctByMethod| -> Vec<Cell> {
         let mut r: Vec<Cell> = vec![label.into(), hl.into(), hw.into()];
         for m in Metric::ALL {
             for meth in methods {
@@ -377,7 +378,7 @@ pub fn table2_vs_paper(s: &Summary, p: &Published) -> Table {
         columns.push(Column::pct(&format!("{digit} (%)"), quantity, &key));
     }
     let rows = |label: &str,
-                ours: (f64, f64, &crate::study::summary::PctByMethod),
+                ours: (f64, f64, &crate::study::metrics::PctByMethod),
                 paper: Option<&super::published::PublishedRow>|
      -> Vec<Vec<Cell>> {
         let nan = f64::NAN;

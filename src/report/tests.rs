@@ -1,7 +1,9 @@
 //! Report tests on a small synthetic summary whose numbers come from simple formulas.
 
 use super::*;
+use crate::calibrate::diagnostics::CorrelatedPair;
 use crate::protocol::{SyncResult, Task};
+use crate::study::metrics::{ByDigit, MaeByMethod, Method, Metric, Metrics};
 use crate::study::summary::*;
 use std::collections::BTreeMap;
 
@@ -229,8 +231,8 @@ fn synthetic() -> Summary {
 
 fn small_sensitivity() -> Sensitivity {
     let dev = crate::model::tests::twin_device();
-    let settings = crate::sensitivity::SensitivitySettings { samples: 20, ..Default::default() };
-    crate::sensitivity::analyse(&dev.name, dev.digit("index").unwrap(), &settings).unwrap()
+    let settings = crate::settings::SensitivitySettings { samples: 20, ..Default::default() };
+    crate::stages::sensitivity::analyse(&dev.name, dev.digit("index").unwrap(), &settings).unwrap()
 }
 
 /// Write the synthetic inputs into `dir` and run the report into `dir/out`.
@@ -239,7 +241,7 @@ fn run_in(dir: &Path) -> (Summary, Vec<PathBuf>) {
     let sp = dir.join("summary.json");
     s.save(&sp).unwrap();
     let sens = dir.join("sensitivity.json");
-    crate::util::write_json(&sens, &small_sensitivity()).unwrap();
+    crate::files::write_json(&sens, &small_sensitivity()).unwrap();
     let files = run(&sp, Some(&sens), &dir.join("out"), Some(&root().join("pipelines/paper-published.toml"))).unwrap();
     (s, files)
 }
@@ -357,7 +359,7 @@ fn bad_summary_is_an_error_naming_the_file_and_the_key() {
     // Nothing is written when the summary is bad.
     let out = dir.path().join("out");
     let sens = dir.path().join("sensitivity.json");
-    crate::util::write_json(&sens, &small_sensitivity()).unwrap();
+    crate::files::write_json(&sens, &small_sensitivity()).unwrap();
     assert!(run(&p, Some(&sens), &out, Some(&root().join("pipelines/paper-published.toml"))).is_err());
     assert!(!out.exists());
 }
@@ -474,8 +476,14 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
     let expect: &[(&str, &[&str])] = &[
         ("fig2_linkage_index", &["Index linkage", "MCP 40°", "virtual links"]),
         ("fig2_linkage_thumb", &["Thumb linkage", "CMC 70°", "A3"]),
-        ("fig4_sensitivity", &["Fingertip sensitivity", "one y-scale", "x1, nominal", "Perturbation of the link (%)", "mean", "max"]),
-        ("fig6_weights", &["Thumb weights", "Index weights", "Cost term", "θ1 flat", "δ2′ MCP", "δ1 MCP", "S1", "S3", "mean"]),
+        (
+            "fig4_sensitivity",
+            &["Fingertip sensitivity", "one y-scale", "x1, nominal", "Perturbation of the link (%)", "mean", "max"],
+        ),
+        (
+            "fig6_weights",
+            &["Thumb weights", "Index weights", "Cost term", "θ1 flat", "δ2′ MCP", "δ1 MCP", "S1", "S3", "mean"],
+        ),
         (
             "fig7_mae_average",
             &[
@@ -716,8 +724,7 @@ fn points_with_gaps_breaks_at_dropped_frames_only() {
 fn fig6_draws_named_terms_as_categories_without_joining_lines() {
     let s = synthetic();
     let fig = figures::weights(&s);
-    let names: Vec<Vec<&str>> =
-        fig.panels.iter().map(|p| p.x_ticks.iter().map(|t| t.1.as_str()).collect()).collect();
+    let names: Vec<Vec<&str>> = fig.panels.iter().map(|p| p.x_ticks.iter().map(|t| t.1.as_str()).collect()).collect();
     assert_eq!(names[0], ["θ1 flat", "θ2 flat", "θ3 flat", "δ1 flat", "δ2′ flat", "θ3 MCP", "δ1 MCP", "δ2′ MCP"]);
     assert_eq!(names[1], ["θ1 flat", "θ2 flat", "δ1 flat", "δ2 flat", "θ2 MCP", "δ1 MCP"]);
     for p in &fig.panels {
@@ -812,13 +819,16 @@ fn every_latex_table_is_booktabs_and_compiles_in_a_minimal_document() {
             .output()
             .is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
         if !found {
-            println!("SKIPPED the pdflatex compile: {sty} is not installed (texlive-latex-recommended; source checks ran)");
+            println!(
+                "SKIPPED the pdflatex compile: {sty} is not installed (texlive-latex-recommended; source checks ran)"
+            );
             return;
         }
     }
     let work = dir.path().join("latex");
     std::fs::create_dir_all(&work).unwrap();
-    let mut doc = String::from("\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage{xcolor}\n\\begin{document}\n");
+    let mut doc =
+        String::from("\\documentclass{article}\n\\usepackage{booktabs}\n\\usepackage{xcolor}\n\\begin{document}\n");
     for f in &tex {
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         std::fs::copy(f, work.join(&name)).unwrap();

@@ -6,7 +6,8 @@
 
 use super::published::Published;
 use super::tables::{Cell, Column, Table};
-use crate::study::summary::{Method, Metric, Summary};
+use crate::study::metrics::{Method, Metric};
+use crate::study::summary::Summary;
 
 /// The reading of one comparison: "tie" when the 95 % interval contains 0 or the
 /// Wilcoxon test does not resolve it (`Comparison::resolved`).

@@ -12,7 +12,7 @@ use super::published::Published;
 use super::tables::{Cell, Column, Table};
 use crate::error::Result;
 use crate::plot::{palette, BarChart, BarGroup, Corner, RGBColor};
-use crate::study::summary::{Method, Metric};
+use crate::study::metrics::{Method, Metric};
 use crate::study::variants::{CohortsFile, ErrorBudgetFile};
 use std::path::Path;
 

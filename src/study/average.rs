@@ -2,7 +2,7 @@
 //! subjects is the "optimal" weight vector; beyond the paper, the leave-one-subject-out
 //! (LOSO) mean for subject s is the mean over the other subjects.
 
-use super::search::SearchResults;
+use super::results::SearchResults;
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

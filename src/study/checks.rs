@@ -15,15 +15,15 @@
 //!   present in the LOSO weights.
 
 use super::average::AverageResults;
-use super::search::SearchResults;
+use super::results::SearchResults;
 use crate::calibrate::problem::n_terms;
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
+use crate::settings::MAX_SAMPLES;
 use std::collections::BTreeSet;
 use std::path::Path;
 
 /// Largest `samples` (draws per subject and digit) a pipeline or search file may ask for.
-pub use crate::settings::MAX_SAMPLES;
 
 /// Weights of one vector: `len` entries (when given), finite, inside `range`.
 fn check_vector(key: &str, w: &[f64], len: Option<usize>, range: [f64; 2]) -> std::result::Result<(), String> {
@@ -51,7 +51,7 @@ fn terms(device: Option<&Device>, digit: &str) -> std::result::Result<Option<usi
 
 /// Check a search result (see the module docs). `device` fixes the term counts.
 pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::Result<(), String> {
-    crate::util::check_count("samples", s.samples as u64, 1, MAX_SAMPLES as u64)?;
+    crate::files::check_count("samples", s.samples as u64, 1, MAX_SAMPLES as u64)?;
     let [lo, hi] = s.weight_range;
     if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
         return Err(format!("weight_range: expected [low, high] with 0 <= low < high, found [{lo}, {hi}]"));
@@ -139,14 +139,14 @@ pub fn check_average(a: &AverageResults, device: Option<&Device>, range: [f64; 2
 
 /// Load and check `search.json`.
 pub fn load_search(path: &Path, device: Option<&Device>) -> Result<SearchResults> {
-    let s: SearchResults = crate::util::load_json(path)?;
+    let s: SearchResults = crate::files::load_json(path)?;
     check_search(&s, device).map_err(|m| Error::bad_input(path, m))?;
     Ok(s)
 }
 
 /// Load and check `average.json` against the weight range.
 pub fn load_average(path: &Path, device: Option<&Device>, range: [f64; 2]) -> Result<AverageResults> {
-    let a: AverageResults = crate::util::load_json(path)?;
+    let a: AverageResults = crate::files::load_json(path)?;
     check_average(&a, device, range).map_err(|m| Error::bad_input(path, m))?;
     Ok(a)
 }

@@ -1,7 +1,7 @@
 //! BUILD artifacts → [`SubjectData`] (docs/protocol.md §3 calibration data, §4 tracking trials).
 //!
 //! Reads `summary.json`, `sync.json` and the Parquet tables that `ingest` and `sync`
-//! wrote ([`crate::artifacts`]):
+//! wrote ([`crate::formats::artifacts`]):
 //! - calibration phases per digit from the `flat` and `mcp` trials: exo readings only,
 //!   decimated to `decimate_hz` (every `round(rate/decimate_hz)`-th sample, the exo
 //!   rate estimated from its time column);
@@ -12,12 +12,12 @@
 //!   markers on the frames where all of them are valid, for the figures only (never scored);
 //! - segment lengths from `summary.json` (static trial, else anthropometry).
 
-use crate::artifacts::{self, Role, Summary, Table};
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::artifacts::{self, Role, Summary, Table};
+use crate::formats::device::Device;
 use crate::model::Sensors;
 use crate::protocol::{CalibrationData, PhaseData, PinchTrial, SubjectData, SyncResult, TrackingTrial};
-use crate::sync::interp;
+use crate::stages::sync::interp;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -104,7 +104,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                 let mtime = mocap.f64("time_s", &mp)?;
                 artifacts::check_time(mtime, &mp)?;
                 let valid = mocap.present(&format!("{digit}_tip_x_mm"), &mp)?;
-                let joints: Vec<Vec<f64>> = crate::ingest::joint_columns(model)
+                let joints: Vec<Vec<f64>> = crate::stages::ingest::joint_columns(model)
                     .iter()
                     .map(|j| mocap.radians(&format!("{digit}_{j}"), &mp))
                     .collect::<Result<_>>()?;
@@ -194,7 +194,7 @@ fn load_pinch(
         if !valid.iter().any(|&v| v) {
             continue;
         }
-        let joints: Vec<Vec<f64>> = crate::ingest::joint_columns(model)
+        let joints: Vec<Vec<f64>> = crate::stages::ingest::joint_columns(model)
             .iter()
             .map(|j| mocap.radians(&format!("{digit}_{j}"), &mp))
             .collect::<Result<_>>()?;

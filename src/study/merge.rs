@@ -8,69 +8,14 @@
 //! exactly once (the message names the missing ones); and each file's units are exactly
 //! those its shard plans. The shards may be given in any order. The winner of each
 //! (subject, digit) is chosen over the concatenated scores with the rule of the whole
-//! search ([`super::search::best_so_far`]); its weights and links come from the shard
+//! search ([`super::results::best_so_far`]); its weights and links come from the shard
 //! that ran it.
 
-use super::search::{best_so_far, DigitSearch, SearchResults, SubjectSearch};
+use super::results::{assemble, SearchResults};
 use super::shard::{plan, SearchShard, Shard, UnitResult};
 use crate::error::{Error, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// Assemble units that tile every (subject, digit) of `meta` (draws `0..samples`, no
-/// gap, no overlap) into the search results; `wall_time_s` is left at 0.
-pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Result<SearchResults, String> {
-    let n = meta.samples;
-    let mut subjects = Vec::new();
-    for sid in &meta.subjects {
-        let mut digits = BTreeMap::new();
-        for d in &meta.digits {
-            let mut mine: Vec<&UnitResult> =
-                units.iter().copied().filter(|u| &u.subject == sid && &u.digit == d).collect();
-            mine.sort_by_key(|u| u.start);
-            let mut next = 0;
-            for u in &mine {
-                if u.start != next {
-                    return Err(format!(
-                        "subject {sid}, {d}: draws {}..{} {}",
-                        next.min(u.start),
-                        next.max(u.start),
-                        if u.start > next { "are in no shard" } else { "are in two shards" }
-                    ));
-                }
-                next = u.end;
-            }
-            if next != n {
-                return Err(format!("subject {sid}, {d}: draws {next}..{n} are in no shard"));
-            }
-            let scores: Vec<f64> = mine.iter().flat_map(|u| u.scores_deg.iter().copied()).collect();
-            let (best, curve) = best_so_far(&scores);
-            let owner = mine.iter().find(|u| (u.start..u.end).contains(&best)).expect("tiled above");
-            if owner.best_draw != best {
-                return Err(format!(
-                    "subject {sid}, {d}: the unit of draws {}..{} names draw {} its best, the scores say {best}",
-                    owner.start, owner.end, owner.best_draw
-                ));
-            }
-            digits.insert(
-                d.clone(),
-                DigitSearch {
-                    best_draw: best,
-                    best_score_deg: scores[best],
-                    best_weights: owner.best_weights.clone(),
-                    best_links_mm: owner.best_links_mm.clone(),
-                    scores_deg: scores,
-                    best_so_far_deg: curve,
-                    not_converged: mine.iter().map(|u| u.not_converged).sum(),
-                    draw_costs: mine.iter().flat_map(|u| u.draw_costs.iter().copied()).collect(),
-                    draw_links_mm: mine.iter().flat_map(|u| u.draw_links_mm.iter().cloned()).collect(),
-                },
-            );
-        }
-        subjects.push(SubjectSearch { subject: sid.clone(), digits });
-    }
-    Ok(SearchResults { seed: meta.seed, samples: n, weight_range: meta.weight_range, subjects, wall_time_s: 0.0 })
-}
 
 /// Check that `parts` (file, shard) form one complete, consistent set and merge them.
 pub fn merge_shards(parts: &[(PathBuf, SearchShard)]) -> Result<SearchResults> {
@@ -160,13 +105,14 @@ pub fn merge_files(paths: &[PathBuf], out: &Path) -> Result<SearchResults> {
         parts.push((p.clone(), SearchShard::load(p)?));
     }
     let results = merge_shards(&parts)?;
-    crate::util::write_json(out, &results)?;
+    crate::files::write_json(out, &results)?;
     Ok(results)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::results::best_so_far;
     use crate::study::shard::{Provenance, FORMAT};
 
     /// A synthetic search: 2 subjects × 2 digits × `samples` draws, scores from a formula

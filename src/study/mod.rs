@@ -13,6 +13,8 @@ pub mod checks;
 pub mod evaluate;
 pub mod load;
 pub mod merge;
+pub mod metrics;
+pub mod results;
 pub mod scoring;
 pub mod search;
 pub mod shard;

@@ -3,7 +3,7 @@
 //! frames whose linkage does not close per method, and the uncalibrated MAEs with each
 //! choice of the baseline's thumb L2; per cohort their means ([`CohortScoring::of`]).
 
-use super::summary::{ByDigit, MaeByMethod, Metrics};
+use super::metrics::{ByDigit, MaeByMethod, Metrics};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

@@ -13,63 +13,19 @@
 //! many.
 
 use super::evaluate::{self, SCORED_DIGITS};
+use super::results::{assemble, best_so_far, SearchResults};
 use super::shard::{Provenance, SearchShard, Shard, UnitResult};
-use crate::calibrate::{calibrate_prepared, problem::n_terms, PreparedData};
-use crate::device::Device;
+use crate::calibrate::problem::{n_terms, PreparedData};
+use crate::calibrate::DigitInput;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::protocol::SubjectData;
 use crate::settings::StudySettings;
 use rand::distr::{Distribution, Uniform};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::collections::BTreeMap;
-
-/// The search of one subject and digit.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct DigitSearch {
-    /// Index of the winning draw (0-based).
-    pub best_draw: usize,
-    /// Its score \[deg\].
-    pub best_score_deg: f64,
-    /// Its weights.
-    pub best_weights: Vec<f64>,
-    /// The links it calibrates to \[mm\].
-    pub best_links_mm: Vec<f64>,
-    /// Score of every draw \[deg\].
-    pub scores_deg: Vec<f64>,
-    /// Best score so far per draw index \[deg\] (convergence curve).
-    pub best_so_far_deg: Vec<f64>,
-    /// Draws whose calibration did not converge (still scored).
-    pub not_converged: usize,
-    /// Final cost of every draw's calibration (where its solver stopped) \[rad²\].
-    #[serde(default)]
-    pub draw_costs: Vec<f64>,
-    /// Calibrated links of every draw \[mm\] (the solver-gap stage compares them with the
-    /// minimum of the same cost).
-    #[serde(default)]
-    pub draw_links_mm: Vec<Vec<f64>>,
-}
-
-/// One subject's searches, per digit.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct SubjectSearch {
-    pub subject: String,
-    pub digits: BTreeMap<String, DigitSearch>,
-}
-
-/// The search stage's output.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct SearchResults {
-    pub seed: u64,
-    pub samples: usize,
-    pub weight_range: [f64; 2],
-    pub subjects: Vec<SubjectSearch>,
-    /// Wall time of the stage \[s\] (not part of the comparison of two runs).
-    pub wall_time_s: f64,
-}
 
 /// The ChaCha stream of a (subject, digit).
 pub fn stream_id(subject: &str, digit: &str) -> u64 {
@@ -145,23 +101,9 @@ pub fn run_search(
     let start = std::time::Instant::now();
     let part = run_search_shard(subjects, device, settings, Shard::WHOLE, progress)?;
     let units: Vec<&UnitResult> = part.units.iter().collect();
-    let mut results = super::merge::assemble(&part, &units).map_err(Error::Usage)?;
+    let mut results = assemble(&part, &units).map_err(Error::Usage)?;
     results.wall_time_s = start.elapsed().as_secs_f64();
     Ok(results)
-}
-
-/// The winning draw of `scores` and the best score so far per draw: NaN never wins,
-/// ties keep the lower index (all NaN: draw 0).
-pub fn best_so_far(scores: &[f64]) -> (usize, Vec<f64>) {
-    let mut best = 0;
-    let mut curve = Vec::with_capacity(scores.len());
-    for (k, &v) in scores.iter().enumerate() {
-        if v < scores[best] || scores[best].is_nan() && !v.is_nan() {
-            best = k;
-        }
-        curve.push(scores[best]);
-    }
-    (best, curve)
 }
 
 /// Run the work units of one shard of the search (module [`super::shard`]): every
@@ -235,7 +177,8 @@ pub fn run_search_shard(
             let m = models[di];
             let l2 = l2_for(s, m);
             let (pre, trials) = &prepared[ui];
-            let c = calibrate_prepared(m, &s.calibration[&m.name], pre, &draws[ui][k], s.hand_length_cm, l2, cal);
+            let c = DigitInput::new(m, &s.calibration[&m.name], s.hand_length_cm, l2, cal)
+                .calibrate_prepared(pre, &draws[ui][k]);
             let score = evaluate::score_prepared(m, trials, &c.links_mm, l2);
             bar.inc(1);
             (score, c.solve.termination.converged(), c.solve.cost, c.links_mm)

@@ -240,7 +240,7 @@ impl SearchShard {
     /// Read a shard file: strict parse, format tag and unit shapes checked; errors name
     /// the file.
     pub fn load(path: &Path) -> Result<SearchShard> {
-        let s: SearchShard = crate::util::load_json(path)?;
+        let s: SearchShard = crate::files::load_json(path)?;
         if s.format != FORMAT {
             return Err(Error::bad_input(path, format!("format '{}', expected '{FORMAT}'", s.format)));
         }

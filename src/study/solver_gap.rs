@@ -27,14 +27,16 @@
 
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
-use super::search::{check_subject, draw_weights, l2_for, select, SearchResults};
-use super::summary::Metrics;
-use crate::calibrate::{problem::n_terms, problem_for, CalibrationSettings, SolverMethod};
-use crate::device::Device;
+use super::metrics::Metrics;
+use super::results::SearchResults;
+use super::search::{check_subject, draw_weights, l2_for, select};
+use crate::calibrate::{problem::n_terms, DigitInput};
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::model::{DigitKind, DigitModel};
 use crate::protocol::SubjectData;
 use crate::settings::Pipeline;
+use crate::settings::{CalibrationSettings, SolverMethod};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -238,7 +240,7 @@ impl Ctx<'_> {
     /// The LM minimum of the cost of `w`: links, cost, converged.
     fn minimum(&self, w: &[f64]) -> (Vec<f64>, f64, String, bool) {
         let data = &self.subject.calibration[&self.model.name];
-        let p = problem_for(self.model, data, w, self.subject.hand_length_cm, self.l2(), self.reference);
+        let p = DigitInput::new(self.model, data, self.subject.hand_length_cm, self.l2(), self.reference).problem(w);
         let r = crate::calibrate::solve(&p, &self.model.nominal_links, self.reference, false);
         let finite = r.termination.converged() && r.x.iter().all(|v| v.is_finite() && v.abs() <= FINITE_LINK_MM);
         (r.x, r.cost, r.termination.to_string(), finite)
@@ -263,8 +265,8 @@ impl Ctx<'_> {
 
     fn method(&self, w: Vec<f64>) -> MethodGap {
         let data = &self.subject.calibration[&self.model.name];
-        let c =
-            crate::calibrate::calibrate_digit(self.model, data, &w, self.subject.hand_length_cm, self.l2(), self.cal);
+        let c = crate::calibrate::DigitInput::new(self.model, data, self.subject.hand_length_cm, self.l2(), self.cal)
+            .calibrate(&w);
         let (at, links_min, termination_min) = self.compare(&c.links_mm, c.solve.cost, &w);
         let seg = evaluate::segments(self.subject, self.model);
         let err = |l: &[f64]| {
@@ -422,7 +424,8 @@ pub fn run_solver_gap(
             let at_min: Vec<f64> = min_gap.iter().map(|m| metric_values(m)[i].1).collect();
             let part: Vec<f64> = at_stop.iter().zip(&at_min).map(|(a, b)| a - b).collect();
             let metric = metric_values(&Metrics::default())[i].0.to_string();
-            let paired = |what: &str, d: &[f64]| PairedDiff::of(seed, resamples, &format!("solver-gap/{what}/{metric}"), d);
+            let paired =
+                |what: &str, d: &[f64]| PairedDiff::of(seed, resamples, &format!("solver-gap/{what}/{metric}"), d);
             GapSplit {
                 at_stop: paired("at-stop", &at_stop),
                 at_min: paired("at-min", &at_min),
@@ -455,12 +458,12 @@ pub fn solver_gap(
 ) -> Result<SolverGapResults> {
     let pipeline = Pipeline::load(pipeline_path)?;
     let device = Device::load(pipeline.device()?)?;
-    let search: SearchResults = crate::util::load_json(search_path)?;
-    let average: AverageResults = crate::util::load_json(average_path)?;
+    let search: SearchResults = crate::files::load_json(search_path)?;
+    let average: AverageResults = crate::files::load_json(average_path)?;
     let subjects = super::stages::load_subjects(build, &pipeline, &device)?;
     let name = pipeline_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let r = run_solver_gap(&subjects, &device, &pipeline, &name, &search, &average)?;
-    crate::util::write_json(out, &r)?;
+    crate::files::write_json(out, &r)?;
     Ok(r)
 }
 

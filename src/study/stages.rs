@@ -19,19 +19,21 @@ use super::adaptive::FrameEstimate;
 use super::average::{run_average, AverageResults};
 use super::evaluate::segments;
 use super::load::{list_subjects, load_subject};
+use super::results::SearchResults;
 use super::scoring::SubjectScoring;
-use super::search::{run_search, run_search_shard, SearchResults};
+use super::search::{run_search, run_search_shard};
 use super::shard::{Provenance, SearchShard, Shard};
 use super::validate::{run_validate, ValidationResults};
 use crate::calibrate::diagnostics;
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::model::DigitModel;
 use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{Pipeline, ReportSettings};
+use crate::study::metrics::{ByDigit, MaeByMethod};
 use crate::study::summary::{
-    ByDigit, DigitPlane, Identifiability, JointTrace, LinksByMethod, MaeByMethod, Pinch, PinchDigit, PinchGesture,
-    PinchHand, Settings, StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
+    DigitPlane, Identifiability, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand, Settings,
+    StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -65,7 +67,7 @@ pub fn search(build: &Path, pipeline_path: &Path, out: &Path, progress: bool) ->
     let device = Device::load(pipeline.device()?)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let results = run_search(&subjects, &device, &pipeline.study, progress)?;
-    crate::util::write_json(out, &results)?;
+    crate::files::write_json(out, &results)?;
     Ok(results)
 }
 
@@ -91,7 +93,7 @@ pub fn search_shard(
     let mut part = part?;
     debug_assert_eq!(part.subjects, ids);
     part.provenance = provenance?;
-    crate::util::write_json(out, &part)?;
+    crate::files::write_json(out, &part)?;
     Ok(part)
 }
 
@@ -99,7 +101,7 @@ pub fn search_shard(
 pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
     let search = super::checks::load_search(search_path, None)?;
     let results = run_average(&search).map_err(|e| Error::bad_input(search_path, e.to_string()))?;
-    crate::util::write_json(out, &results)?;
+    crate::files::write_json(out, &results)?;
     Ok(results)
 }
 
@@ -125,9 +127,13 @@ fn identifiability(
         .get(&model.name)
         .ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
     let l2 = segments(s, model)[1];
-    let problem =
-        crate::calibrate::problem_for(model, data, weights, s.hand_length_cm, l2, &pipeline.study.calibration);
-    let d = diagnostics::identifiability(&problem, links, &diagnostics::Unmodelled::from_settings(&pipeline.study.calibration));
+    let problem = crate::calibrate::DigitInput::new(model, data, s.hand_length_cm, l2, &pipeline.study.calibration)
+        .problem(weights);
+    let d = diagnostics::identifiability(
+        &problem,
+        links,
+        &diagnostics::Unmodelled::from_settings(&pipeline.study.calibration),
+    );
     let standard_errors_mm = match &d.standard_errors_mm {
         Some(se) => d.links.iter().cloned().zip(se.iter().copied()).collect(),
         None => BTreeMap::new(),
@@ -320,7 +326,8 @@ fn pinch_gesture(
             Ok(l) => l.to_vec(),
             Err(_) => match (s.calibration.get(d), &index_weights) {
                 (Some(data), Some(w)) if m.kind == crate::model::DigitKind::Finger => {
-                    crate::calibrate::calibrate_digit(m, data, w, s.hand_length_cm, l2, &pipeline.study.calibration)
+                    crate::calibrate::DigitInput::new(m, data, s.hand_length_cm, l2, &pipeline.study.calibration)
+                        .calibrate(w)
                         .links_mm
                 }
                 _ => continue,
@@ -397,7 +404,7 @@ pub fn validate(
     }
     let mut outputs = [out, summary_path, optimal_path.as_path()]
         .into_iter()
-        .map(crate::util::AtomicFile::create)
+        .map(crate::files::AtomicFile::create)
         .collect::<Result<Vec<_>>>()?;
     let range = pipeline.study.weight_range;
     let search = super::checks::load_search(search_path, Some(&device))?;
@@ -499,7 +506,7 @@ pub fn validate(
             pipeline: name,
             seed: pipeline.study.seed,
             draws: pipeline.study.samples,
-            device: crate::util::display_relative(pipeline.device()?),
+            device: crate::files::display_relative(pipeline.device()?),
             linkage_pose_deg: ByDigit {
                 thumb: rs.linkage_pose_deg.thumb.clone(),
                 index: rs.linkage_pose_deg.index.clone(),
@@ -531,15 +538,15 @@ pub fn validate(
         provenance: study_provenance(build, &pipeline, &[pipeline_path, search_path, average_path], &subjects)?,
     })?;
     let bytes = [
-        crate::util::json_bytes(out, &results)?,
-        crate::util::json_bytes(summary_path, &summary)?,
-        crate::util::json_bytes(&optimal_path, &weights_file(&average))?,
+        crate::files::json_bytes(out, &results)?,
+        crate::files::json_bytes(summary_path, &summary)?,
+        crate::files::json_bytes(&optimal_path, &weights_file(&average))?,
     ];
     for (f, b) in outputs.iter_mut().zip(&bytes) {
         let target = f.target().to_path_buf();
         std::io::Write::write_all(f.writer(), b).map_err(|e| Error::io(target, e))?;
     }
-    crate::util::commit_all(outputs)?;
+    crate::files::commit_all(outputs)?;
     Ok(results)
 }
 
@@ -553,20 +560,20 @@ fn study_provenance(
 ) -> Result<crate::study::summary::Provenance> {
     let mut inputs = BTreeMap::new();
     for f in files.iter().copied().chain(std::iter::once(pipeline.device()?)) {
-        inputs.insert(crate::util::display_relative(f), crate::util::sha256_file(f)?);
+        inputs.insert(crate::files::display_relative(f), crate::files::sha256_file(f)?);
     }
     let mut datasets = Vec::new();
     for s in subjects {
-        let p = crate::artifacts::summary_path(&crate::artifacts::subject_dir(build, &s.id));
-        inputs.insert(format!("BUILD/{}/summary.json", s.id), crate::util::sha256_file(&p)?);
-        let b: crate::artifacts::Summary = crate::util::load_json(&p)?;
+        let p = crate::formats::artifacts::summary_path(&crate::formats::artifacts::subject_dir(build, &s.id));
+        inputs.insert(format!("BUILD/{}/summary.json", s.id), crate::files::sha256_file(&p)?);
+        let b: crate::formats::artifacts::Summary = crate::files::load_json(&p)?;
         if !b.provenance.dataset.is_empty() && !datasets.contains(&b.provenance.dataset) {
             datasets.push(b.provenance.dataset);
         }
     }
     let mut shown = pipeline.clone();
     for f in [&mut shown.device, &mut shown.cohort].into_iter().flatten() {
-        *f = std::path::PathBuf::from(crate::util::display_relative(f));
+        *f = std::path::PathBuf::from(crate::files::display_relative(f));
     }
     let settings = serde_json::to_value(&shown).map_err(|e| Error::Usage(format!("pipeline settings: {e}")))?;
     Ok(crate::study::summary::Provenance {

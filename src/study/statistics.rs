@@ -26,7 +26,7 @@
 //!
 //! `n` of an entry is the number of subjects; the tests use the non-zero differences only.
 
-use super::summary::{MaeByMethod, Method, Metric, Metrics};
+use super::metrics::{MaeByMethod, Method, Metric, Metrics, PerMetric};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -80,55 +80,18 @@ pub fn resolved(ci95: [f64; 2], wilcoxon_p: f64) -> bool {
     (ci95[0] > 0.0 || ci95[1] < 0.0) && wilcoxon_p < 0.05
 }
 
-/// A 95 % interval per metric: `{thumb_mcp_deg: [lo, hi], …}`.
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct MetricsCi {
-    pub thumb_mcp_deg: [f64; 2],
-    pub thumb_ip_deg: [f64; 2],
-    pub thumb_tip_mm: [f64; 2],
-    pub index_mcp_deg: [f64; 2],
-    pub index_pip_deg: [f64; 2],
-    pub index_tip_mm: [f64; 2],
-}
-
-impl MetricsCi {
-    /// Build from a function of the metric.
-    pub fn from_fn(mut f: impl FnMut(Metric) -> [f64; 2]) -> MetricsCi {
-        MetricsCi {
-            thumb_mcp_deg: f(Metric::ThumbMcp),
-            thumb_ip_deg: f(Metric::ThumbIp),
-            thumb_tip_mm: f(Metric::ThumbTip),
-            index_mcp_deg: f(Metric::IndexMcp),
-            index_pip_deg: f(Metric::IndexPip),
-            index_tip_mm: f(Metric::IndexTip),
-        }
-    }
-    /// The interval of `m`.
-    pub fn get(&self, m: Metric) -> [f64; 2] {
-        match m {
-            Metric::ThumbMcp => self.thumb_mcp_deg,
-            Metric::ThumbIp => self.thumb_ip_deg,
-            Metric::ThumbTip => self.thumb_tip_mm,
-            Metric::IndexMcp => self.index_mcp_deg,
-            Metric::IndexPip => self.index_pip_deg,
-            Metric::IndexTip => self.index_tip_mm,
-        }
-    }
-}
-
 /// Subject-bootstrap 95 % intervals of the Table II Avg row (%), per calibrated method.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct AvgRowCi {
-    pub even: MetricsCi,
-    pub optimal: MetricsCi,
-    pub loso: MetricsCi,
+    pub even: PerMetric<[f64; 2]>,
+    pub optimal: PerMetric<[f64; 2]>,
+    pub loso: PerMetric<[f64; 2]>,
 }
 
 impl AvgRowCi {
     /// The intervals of `m`; `None` for [`Method::Uncalibrated`].
-    pub fn get(&self, m: Method) -> Option<&MetricsCi> {
+    pub fn get(&self, m: Method) -> Option<&PerMetric<[f64; 2]>> {
         match m {
             Method::Uncalibrated | Method::Adaptive => None,
             Method::Even => Some(&self.even),
@@ -354,12 +317,12 @@ pub fn comparisons(seed: u64, resamples: usize, maes: &[&MaeByMethod]) -> Vec<Co
 pub fn avg_row_ci(seed: u64, resamples: usize, maes: &[&MaeByMethod]) -> AvgRowCi {
     let n = maes.len();
     let cell = |method: Method| {
-        MetricsCi::from_fn(|m| {
+        PerMetric::from_fn(|m| {
             let name = format!("avg/{}/{}", method.key(), m.key());
             bootstrap_ci(seed, &name, n, resamples, |idx| {
                 let u = mean_at(&maes.iter().map(|x| x.uncalibrated.get(m)).collect::<Vec<_>>(), idx);
                 let v = mean_at(&maes.iter().map(|x| x.get(method).get(m)).collect::<Vec<_>>(), idx);
-                super::summary::pct_change(u, v)
+                super::metrics::pct_change(u, v)
             })
         })
     };

@@ -1,12 +1,14 @@
 //! Tests of the study stages on small synthetic cohorts built with the inverse model.
 
 use super::average::run_average;
-use super::search::{draw_weights, run_search, SearchResults};
-use super::validate::{run_validate, Mae};
+use super::metrics::Metrics;
+use super::results::SearchResults;
+use super::search::{draw_weights, run_search};
+use super::validate::run_validate;
 use crate::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
-use crate::calibrate::CalibrationSettings;
-use crate::device::Device;
+use crate::formats::device::Device;
 use crate::protocol::SubjectData;
+use crate::settings::CalibrationSettings;
 use crate::settings::StudySettings;
 use std::collections::BTreeMap;
 
@@ -178,7 +180,7 @@ fn validation_improves_on_uncalibrated_and_table_ii_uses_cohort_means() {
 
 #[test]
 fn percent_change_is_relative_to_uncalibrated() {
-    let u = Mae {
+    let u = Metrics {
         thumb_mcp_deg: 10.0,
         thumb_ip_deg: 20.0,
         thumb_tip_mm: 4.0,
@@ -186,7 +188,7 @@ fn percent_change_is_relative_to_uncalibrated() {
         index_pip_deg: 8.0,
         index_tip_mm: 2.0,
     };
-    let m = Mae {
+    let m = Metrics {
         thumb_mcp_deg: 5.0,
         thumb_ip_deg: 25.0,
         thumb_tip_mm: 1.0,
@@ -194,7 +196,7 @@ fn percent_change_is_relative_to_uncalibrated() {
         index_pip_deg: 2.0,
         index_tip_mm: 0.5,
     };
-    let p = Mae::pct_change(&u, &m);
+    let p = Metrics::pct_change(&u, &m);
     assert_eq!(
         [p.thumb_mcp_deg, p.thumb_ip_deg, p.thumb_tip_mm, p.index_mcp_deg, p.index_pip_deg, p.index_tip_mm],
         [50.0, -25.0, 75.0, 0.0, 75.0, 75.0]

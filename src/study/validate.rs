@@ -13,50 +13,17 @@
 use super::adaptive::{Observability, TrialState};
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
+use super::metrics::{MaeByMethod, Metrics, PctByMethod};
 use super::search::{check_subject, l2_for, select};
-use crate::calibrate::{calibrate_digit, problem::n_terms, Termination};
-use crate::device::Device;
+use crate::calibrate::solver::Termination;
+use crate::calibrate::{problem::n_terms, DigitInput};
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::protocol::SubjectData;
 use crate::settings::{StudySettings, ThumbL2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-
-/// The six numbers of a method (docs/formats.md §7 `subjects[].mae.<method>.*`): the summary's
-/// [`Metrics`](crate::study::summary::Metrics).
-pub use crate::study::summary::Metrics as Mae;
-
-/// MAE per method.
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct MethodMae {
-    pub uncalibrated: Mae,
-    pub even: Mae,
-    pub optimal: Mae,
-    pub loso: Mae,
-    /// Beyond the paper: the optimal calibration followed online (`crate::adapt`).
-    pub adaptive: Mae,
-}
-
-/// Percent change relative to uncalibrated per calibrated method.
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct MethodPercent {
-    pub even: Mae,
-    pub optimal: Mae,
-    pub loso: Mae,
-    pub adaptive: Mae,
-}
-
-impl MethodMae {
-    fn percent(&self) -> MethodPercent {
-        MethodPercent {
-            even: Mae::pct_change(&self.uncalibrated, &self.even),
-            optimal: Mae::pct_change(&self.uncalibrated, &self.optimal),
-            loso: Mae::pct_change(&self.uncalibrated, &self.loso),
-            adaptive: Mae::pct_change(&self.uncalibrated, &self.adaptive),
-        }
-    }
-}
 
 /// One calibration made for the validation.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -74,22 +41,22 @@ pub struct SubjectValidation {
     pub subject: String,
     pub hand_length_cm: f64,
     pub hand_width_cm: f64,
-    pub mae: MethodMae,
+    pub mae: MaeByMethod,
     /// Table II entries \[%\].
-    pub percent_change: MethodPercent,
+    pub percent_change: PctByMethod,
     /// Calibrations per method (`even`, `optimal`, `loso`) and digit.
     pub calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>>,
     /// Tracking frames whose linkage did not close, per method and digit.
     pub frames_not_closed: BTreeMap<String, BTreeMap<String, usize>>,
     /// MAE per method over the frames during motion only (`[study.scoring]`).
-    pub mae_motion: MethodMae,
+    pub mae_motion: MaeByMethod,
     /// Tracking frames scored, per digit.
     pub frames: BTreeMap<String, usize>,
     /// Of those, frames during motion, per digit.
     pub motion_frames: BTreeMap<String, usize>,
     /// The uncalibrated MAEs with each choice of the baseline's thumb L2
     /// (`measured`, `anthropometric`, `nominal`); `mae.uncalibrated` is the pipeline's choice.
-    pub uncalibrated_by_thumb_l2: BTreeMap<String, Mae>,
+    pub uncalibrated_by_thumb_l2: BTreeMap<String, Metrics>,
     /// The adaptive filter's state at the end of each trial, per digit.
     #[serde(default)]
     pub adaptive_states: BTreeMap<String, Vec<TrialState>>,
@@ -103,9 +70,9 @@ pub struct SubjectValidation {
 pub struct ValidationResults {
     pub subjects: Vec<SubjectValidation>,
     /// Cohort-mean MAE per method.
-    pub cohort_mean_mae: MethodMae,
+    pub cohort_mean_mae: MaeByMethod,
     /// Table II Avg row: percent change of the cohort-mean MAEs \[%\].
-    pub cohort_percent_change: MethodPercent,
+    pub cohort_percent_change: PctByMethod,
     /// Mean hand length and width of the subjects \[cm\].
     pub mean_hand_length_cm: f64,
     pub mean_hand_width_cm: f64,
@@ -113,7 +80,7 @@ pub struct ValidationResults {
     pub wall_time_s: f64,
 }
 
-fn put(mae: &mut Mae, digit: &str, joints: [f64; 2], tip: f64) {
+fn put(mae: &mut Metrics, digit: &str, joints: [f64; 2], tip: f64) {
     match digit {
         "thumb" => {
             mae.thumb_mcp_deg = joints[0];
@@ -137,7 +104,7 @@ pub fn baseline_l2(s: &SubjectData, m: &crate::model::DigitModel, choice: ThumbL
     }
 }
 
-fn slot<'a>(mae: &'a mut MethodMae, name: &str) -> &'a mut Mae {
+fn slot<'a>(mae: &'a mut MaeByMethod, name: &str) -> &'a mut Metrics {
     match name {
         "uncalibrated" => &mut mae.uncalibrated,
         "even" => &mut mae.even,
@@ -175,12 +142,12 @@ pub fn run_validate(
         .par_iter()
         .inspect(|_| bar.inc(1))
         .map(|s| {
-            let mut mae = MethodMae::default();
-            let mut mae_motion = MethodMae::default();
+            let mut mae = MaeByMethod::default();
+            let mut mae_motion = MaeByMethod::default();
             let mut calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>> = BTreeMap::new();
             let mut not_closed: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
             let (mut frames, mut motion_frames) = (BTreeMap::new(), BTreeMap::new());
-            let mut by_l2: BTreeMap<String, Mae> = BTreeMap::new();
+            let mut by_l2: BTreeMap<String, Metrics> = BTreeMap::new();
             let scoring = &settings.scoring;
             let mut adaptive_states = BTreeMap::new();
             let mut observability = Vec::new();
@@ -210,8 +177,8 @@ pub fn run_validate(
                     let links = match w {
                         None => m.nominal_links.clone(),
                         Some(w) => {
-                            let c =
-                                calibrate_digit(m, &s.calibration[d], &w, s.hand_length_cm, l2, &settings.calibration);
+                            let c = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, l2, &settings.calibration)
+                                .calibrate(&w);
                             calibrations.entry(name.to_string()).or_default().insert(
                                 d.to_string(),
                                 MethodCalibration {
@@ -250,7 +217,7 @@ pub fn run_validate(
                 subject: s.id.clone(),
                 hand_length_cm: s.hand_length_cm,
                 hand_width_cm: s.hand_width_cm,
-                percent_change: mae.percent(),
+                percent_change: mae.pct_change(),
                 mae,
                 calibrations,
                 frames_not_closed: not_closed,
@@ -265,18 +232,18 @@ pub fn run_validate(
         .collect();
     bar.finish_and_clear();
     let subjects_out = rows.into_iter().collect::<Result<Vec<_>>>()?;
-    let cohort = MethodMae {
-        uncalibrated: Mae::mean(subjects_out.iter().map(|s| &s.mae.uncalibrated)),
-        even: Mae::mean(subjects_out.iter().map(|s| &s.mae.even)),
-        optimal: Mae::mean(subjects_out.iter().map(|s| &s.mae.optimal)),
-        loso: Mae::mean(subjects_out.iter().map(|s| &s.mae.loso)),
-        adaptive: Mae::mean(subjects_out.iter().map(|s| &s.mae.adaptive)),
+    let cohort = MaeByMethod {
+        uncalibrated: Metrics::mean(subjects_out.iter().map(|s| &s.mae.uncalibrated)),
+        even: Metrics::mean(subjects_out.iter().map(|s| &s.mae.even)),
+        optimal: Metrics::mean(subjects_out.iter().map(|s| &s.mae.optimal)),
+        loso: Metrics::mean(subjects_out.iter().map(|s| &s.mae.loso)),
+        adaptive: Metrics::mean(subjects_out.iter().map(|s| &s.mae.adaptive)),
     };
     let n = subjects_out.len().max(1) as f64;
     Ok(ValidationResults {
         mean_hand_length_cm: subjects_out.iter().map(|s| s.hand_length_cm).sum::<f64>() / n,
         mean_hand_width_cm: subjects_out.iter().map(|s| s.hand_width_cm).sum::<f64>() / n,
-        cohort_percent_change: cohort.percent(),
+        cohort_percent_change: cohort.pct_change(),
         cohort_mean_mae: cohort,
         subjects: subjects_out,
         wall_time_s: start.elapsed().as_secs_f64(),

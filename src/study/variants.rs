@@ -14,7 +14,9 @@
 //! A stage's wall time is printed per run (`cohort 20260114 search 12.3 s`) and recorded.
 //! The twin is a synthetic stand-in for human subjects; so are these cohorts.
 
-use super::summary::{Metrics, Summary};
+use super::summary::Summary;
+
+use super::metrics::Metrics;
 use crate::error::{Error, Result};
 use crate::settings::Pipeline;
 use crate::twin::cohort::{Cohort, Errors};
@@ -156,18 +158,18 @@ pub fn run_study(
     }
     let pipeline_path = work.join("pipeline.toml");
     let text = toml::to_string(&p).map_err(|e| Error::Usage(format!("pipeline for {label}: {e}")))?;
-    crate::util::write_atomic(&pipeline_path, text.as_bytes())?;
+    crate::files::write_atomic(&pipeline_path, text.as_bytes())?;
     let device = Some(pipeline.device()?);
     timed(label, "simulate", &mut times, || crate::twin::run_cohort(cohort, &rec))?;
     timed(label, "ingest", &mut times, || {
-        let r = crate::ingest::run(&rec, &build, device, false)?;
+        let r = crate::stages::ingest::run(&rec, &build, device, false)?;
         if r.failed.is_empty() {
             Ok(())
         } else {
             Err(Error::Usage(format!("{label}: ingest failed for {:?}", r.failed)))
         }
     })?;
-    timed(label, "sync", &mut times, || crate::sync::run(&build, device).map(|_| ()))?;
+    timed(label, "sync", &mut times, || crate::stages::sync::run(&build, device).map(|_| ()))?;
     let (search, average) = (work.join("search.json"), work.join("average.json"));
     timed(label, "search", &mut times, || super::stages::search(&build, &pipeline_path, &search, false).map(|_| ()))?;
     timed(label, "average", &mut times, || super::stages::average(&search, &average).map(|_| ()))?;
@@ -185,7 +187,7 @@ pub fn run_study(
 }
 
 fn method_maes(s: &Summary) -> BTreeMap<String, Metrics> {
-    super::summary::Method::ALL.iter().map(|m| (m.key().to_string(), *s.cohort.mae.get(*m))).collect()
+    super::metrics::Method::ALL.iter().map(|m| (m.key().to_string(), *s.cohort.mae.get(*m))).collect()
 }
 
 fn pipeline_name(path: &Path) -> String {
@@ -212,7 +214,7 @@ pub fn cohorts(pipeline_path: &Path, work: &Path, out: &Path) -> Result<CohortsF
         });
     }
     let file = CohortsFile { pipeline: pipeline_name(pipeline_path), samples, cohorts: results };
-    crate::util::write_json(out, &file)?;
+    crate::files::write_json(out, &file)?;
     Ok(file)
 }
 
@@ -237,18 +239,18 @@ pub fn error_budget(pipeline_path: &Path, work: &Path, out: &Path) -> Result<Err
     }
     let file =
         ErrorBudgetFile { pipeline: pipeline_name(pipeline_path), cohort_seed: base.spec.seed, samples, variants };
-    crate::util::write_json(out, &file)?;
+    crate::files::write_json(out, &file)?;
     Ok(file)
 }
 
 /// Read `reports/cohorts.json` (report side); errors name the file.
 pub fn load_cohorts(path: &Path) -> Result<CohortsFile> {
-    crate::util::load_json(path)
+    crate::files::load_json(path)
 }
 
 /// Read `reports/error_budget.json` (report side); errors name the file.
 pub fn load_error_budget(path: &Path) -> Result<ErrorBudgetFile> {
-    crate::util::load_json(path)
+    crate::files::load_json(path)
 }
 
 /// Where the report looks for the two files: beside the summary.

@@ -654,7 +654,7 @@ impl CohortSpec {
 impl Cohort {
     /// Load and check a cohort file; the device path is resolved against its folder.
     pub fn load(path: &Path) -> Result<Cohort> {
-        let spec: CohortSpec = crate::util::load_toml(path)?;
+        let spec: CohortSpec = crate::files::load_toml(path)?;
         spec.check().map_err(|m| Error::bad_input(path, m))?;
         let dir = path.parent().unwrap_or(Path::new(""));
         let device_path = dir.join(&spec.device);

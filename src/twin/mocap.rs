@@ -30,7 +30,7 @@
 use super::cohort::CohortSpec;
 use super::errors::TrueDigit;
 use super::trajectories::{normal, uniform, TrialPlan, INDEX, THUMB};
-use crate::c3d::{C3d, Processor};
+use crate::formats::c3d::{C3d, Processor};
 use crate::geometry::{e, V2};
 use crate::model::DigitModel;
 use nalgebra::{Rotation3, Vector3};

@@ -79,9 +79,9 @@ mod writer;
 #[cfg(test)]
 mod tests;
 
-use crate::c3d::C3d;
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::c3d::C3d;
+use crate::formats::device::Device;
 use crate::model::{DigitKind, DigitModel, Sensors};
 use cohort::{Cohort, CohortSpec, SubjectSpec};
 use errors::{ReadingModel, TrueDigit, Unreachable};
@@ -374,7 +374,7 @@ pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOu
 /// `exocal simulate --cohort FILE --out DIR`: load and check the cohort and its device,
 /// simulate everything in memory, then write the files and the manifest into a hidden
 /// temporary folder beside DIR that is renamed onto DIR at the end
-/// ([`crate::util::AtomicDir`]). On bad input, an error or a full disk nothing is left
+/// ([`crate::files::AtomicDir`]). On bad input, an error or a full disk nothing is left
 /// behind (a killed run's temporary folder is removed by the next run). An existing DIR
 /// is replaced only when it is an earlier simulation (it holds `manifest.json`) or empty.
 pub fn run(cohort_path: &Path, out: &Path) -> Result<Summary> {
@@ -390,7 +390,7 @@ pub fn run_cohort(cohort: &Cohort, out: &Path) -> Result<Summary> {
     cohort.spec.check().map_err(|m| Error::bad_input(&cohort.path, m))?;
     let device = Device::load(&cohort.device_path)?;
     let subjects = simulate_cohort(cohort, &device)?;
-    let dir = crate::util::AtomicDir::create(out)?;
+    let dir = crate::files::AtomicDir::create(out)?;
     let summary = writer::write_all(cohort, &device, &subjects, dir.path())?;
     dir.commit()?;
     Ok(summary)

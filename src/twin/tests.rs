@@ -5,8 +5,8 @@
 use super::cohort::{Cohort, CohortSpec};
 use super::errors::{into_range, quantize_deg};
 use super::*;
-use crate::c3d::C3d;
-use crate::recording::ExoRecording;
+use crate::formats::c3d::C3d;
+use crate::formats::recording::ExoRecording;
 use std::path::{Path, PathBuf};
 
 const COHORT: &str = "datasets/maestro-twin/cohort.toml";

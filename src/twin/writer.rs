@@ -7,10 +7,10 @@ use super::cohort::Cohort;
 use super::mocap::MARKERS;
 use super::trajectories::{Role, JOINTS};
 use super::{SubjectOut, TrialOut, DIGITS};
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
+use crate::formats::recording::{push_f64, write_exo_csv};
 use crate::protocol::Task;
-use crate::recording::{push_f64, write_exo_csv};
 use rayon::prelude::*;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
@@ -201,7 +201,7 @@ fn write_subject(cohort: &Cohort, device: &Device, s: &SubjectOut, out: &Path) -
     let dir = out.join(id);
     let mut written = Vec::new();
     let mut put = |rel: String, bytes: &[u8]| -> Result<()> {
-        crate::util::write_atomic(&dir.join(&rel), bytes)?;
+        crate::files::write_atomic(&dir.join(&rel), bytes)?;
         written.push(format!("{id}/{rel}"));
         Ok(())
     };
@@ -243,7 +243,7 @@ pub fn write_all(cohort: &Cohort, device: &Device, subjects: &[SubjectOut], out:
     rels.sort();
     let entries: Vec<Result<ManifestEntry>> = rels.par_iter().map(|r| entry(out, r)).collect();
     let entries: Vec<ManifestEntry> = entries.into_iter().collect::<Result<_>>()?;
-    crate::util::write_atomic(
+    crate::files::write_atomic(
         &out.join("manifest.json"),
         &json_bytes(&Manifest { seed: cohort.spec.seed, files: &entries }),
     )?;

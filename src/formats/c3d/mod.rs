@@ -13,7 +13,7 @@
 //! (and repeated on [`C3d::from_bytes`]).
 //!
 //! ```
-//! use exocal::c3d::{C3d, Processor};
+//! use exocal::formats::c3d::{C3d, Processor};
 //! let c = C3d {
 //!     labels: vec!["HAND_O".into()],
 //!     point_rate_hz: 120.0,
@@ -82,7 +82,7 @@ impl C3d {
     /// Read a C3D file (`-`: standard input). Errors name the file and the C3D section.
     pub fn read(path: &Path) -> Result<C3d, C3dError> {
         let name = path.display().to_string();
-        let bytes = if crate::util::is_stdio(path) {
+        let bytes = if crate::files::is_stdio(path) {
             let mut buf = Vec::new();
             std::io::Read::read_to_end(&mut std::io::stdin().lock(), &mut buf)
                 .map_err(|source| C3dError::Io { file: name.clone(), source })?;
@@ -154,7 +154,7 @@ impl C3d {
     pub fn write(&self, path: &Path) -> Result<(), C3dError> {
         let name = path.display().to_string();
         writer::check(self).map_err(|m| C3dError::write(&name, m))?;
-        crate::util::write_atomic(path, &self.to_bytes()).map_err(|e| match e {
+        crate::files::write_atomic(path, &self.to_bytes()).map_err(|e| match e {
             crate::Error::Io { source, .. } => C3dError::Io { file: name.clone(), source },
             other => C3dError::write(&name, other.to_string()),
         })

@@ -70,7 +70,7 @@ pub struct Device {
 impl Device {
     /// Load and check a device TOML file.
     pub fn load(path: &Path) -> Result<Device> {
-        let spec: DeviceSpec = crate::util::load_toml(path)?;
+        let spec: DeviceSpec = crate::files::load_toml(path)?;
         Device::from_spec(spec).map_err(|m| Error::bad_input(path, m))
     }
 

@@ -38,13 +38,13 @@
 //! The links file must be made for the `--device` (its `device` name).
 
 use crate::adapt::{Adapter, Baseline};
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
+use crate::formats::links::{DigitLinks, LinksFile};
+use crate::formats::recording::{parse_row, push_f64, row_sensors, time_order_error, DigitColumns, ExoReader, Schema};
 use crate::geometry::{wrap, V2};
-use crate::links::{DigitLinks, LinksFile};
 use crate::model::fast::{self, Block, Pose, Values, LANES};
 use crate::model::{DigitKind, DigitModel, Forward, Sensors};
-use crate::recording::{parse_row, push_f64, row_sensors, time_order_error, DigitColumns, ExoReader, Schema};
 use crate::settings::AdaptSettings;
 use std::io::{BufRead, Read, Write};
 use std::path::Path;
@@ -101,20 +101,37 @@ fn header(tracked: &[Tracked]) -> String {
     h
 }
 
-/// Track a stream: read rows from `input`, write rows to `output`. `input_name` names
-/// the input in messages. With `flush_each_row`, every row is flushed as written. Every
-/// bad row is an error ([`track_stream_adapt`] has the tolerant live-input policy and the
-/// online adaptation).
-pub fn track_stream<R: BufRead, W: Write>(
-    device: &Device,
-    links: &LinksFile,
-    input: R,
-    input_name: &Path,
-    output: &mut W,
-    output_name: &Path,
-    flush_each_row: bool,
-) -> Result<TrackStats> {
-    track_stream_adapt(device, links, input, input_name, output, output_name, flush_each_row, true, None)
+/// How a tracking run treats its input and output (module docs).
+#[derive(Clone, Copy, Debug)]
+pub struct TrackOptions<'a> {
+    /// The input's name in messages.
+    pub input_name: &'a Path,
+    /// The output's name in messages.
+    pub output_name: &'a Path,
+    /// Live input: every row is flushed as written, and a bad row is skipped with a
+    /// warning unless `strict`.
+    pub live: bool,
+    /// Live input stops at the first bad row, like a file.
+    pub strict: bool,
+    /// `--adapt`: follow v1 online ([`crate::adapt`]).
+    pub adapt: Option<Adaptation<'a>>,
+}
+
+impl<'a> TrackOptions<'a> {
+    /// File-like tracking (every bad row an error, no flushing, no adaptation).
+    pub fn file(input_name: &'a Path, output_name: &'a Path) -> Self {
+        TrackOptions { input_name, output_name, live: false, strict: true, adapt: None }
+    }
+}
+
+/// The online adaptation of `--adapt`: the filter's settings, the tracking trials
+/// recorded since the calibration (`--adapt-trials`) and the links file's name (for
+/// messages about its baseline).
+#[derive(Clone, Copy, Debug)]
+pub struct Adaptation<'a> {
+    pub settings: &'a AdaptSettings,
+    pub trials: f64,
+    pub links_name: &'a Path,
 }
 
 /// The adaptive filter of one digit from its links file entry: the residual baseline
@@ -158,7 +175,7 @@ fn prepare<'a>(
     links: &'a LinksFile,
     schema: &Schema,
     input_name: &Path,
-    adapt: Option<(&'a AdaptSettings, f64, &'a Path)>,
+    adapt: Option<Adaptation<'a>>,
 ) -> Result<(Vec<Tracked<'a>>, Option<String>)> {
     let mut tracked = Vec::new();
     for (name, dl) in &links.digits {
@@ -170,7 +187,7 @@ fn prepare<'a>(
             )
         })?;
         let adapter = match adapt {
-            Some((settings, trials, links_name)) => Some(adapter_for(model, dl, settings, trials, links_name)?),
+            Some(a) => Some(adapter_for(model, dl, a.settings, a.trials, a.links_name)?),
             None => None,
         };
         let values = Values::new(model, &dl.links_mm, dl.segments_mm[1]);
@@ -287,22 +304,16 @@ fn push_rows(
     not_closed
 }
 
-/// [`track_stream`] with the live-input policy — with `flush_each_row` (live input) a bad
-/// row is skipped with a warning unless `strict` (module docs) — and an optional online
-/// adaptation of the links (`--adapt`): the filter's settings, the tracking trials since
-/// calibration and the links file's name.
-#[allow(clippy::too_many_arguments)]
-pub fn track_stream_adapt<R: BufRead, W: Write>(
+/// Track a stream: read rows from `input`, write rows to `output`, one row at a time,
+/// with the live-input policy and the online adaptation of `opts` (module docs).
+pub fn track_stream<R: BufRead, W: Write>(
     device: &Device,
     links: &LinksFile,
     input: R,
-    input_name: &Path,
     output: &mut W,
-    output_name: &Path,
-    flush_each_row: bool,
-    strict: bool,
-    adapt: Option<(&AdaptSettings, f64, &Path)>,
+    opts: &TrackOptions<'_>,
 ) -> Result<TrackStats> {
+    let TrackOptions { input_name, output_name, live: flush_each_row, strict, adapt } = *opts;
     let tolerant = flush_each_row && !strict;
     let mut reader = ExoReader::new(input, device, input_name)?;
     let schema = reader.schema().clone();
@@ -573,12 +584,11 @@ pub fn track_chunked<R: BufRead, W: Write>(
     device: &Device,
     links: &LinksFile,
     input: R,
-    input_name: &Path,
     output: &mut W,
-    output_name: &Path,
+    opts: &TrackOptions<'_>,
     chunk_bytes: usize,
 ) -> Result<TrackStats> {
-    track_chunked_on(None, device, links, input, input_name, output, output_name, chunk_bytes)
+    track_chunked_on(None, device, links, input, output, opts, chunk_bytes)
 }
 
 /// `rayon::in_place_scope` on `pool` (`None`: the current or global pool).
@@ -593,17 +603,16 @@ where
 }
 
 /// [`track_chunked`] on `pool` (`None`: the current or global rayon pool).
-#[allow(clippy::too_many_arguments)]
 fn track_chunked_on<R: BufRead, W: Write>(
     pool: Option<&rayon::ThreadPool>,
     device: &Device,
     links: &LinksFile,
     input: R,
-    input_name: &Path,
     output: &mut W,
-    output_name: &Path,
+    opts: &TrackOptions<'_>,
     chunk_bytes: usize,
 ) -> Result<TrackStats> {
+    let (input_name, output_name) = (opts.input_name, opts.output_name);
     let reader = ExoReader::new(input, device, input_name)?;
     let schema = reader.schema().clone();
     let first_line = reader.line() + 1;
@@ -700,47 +709,50 @@ fn track_chunked_on<R: BufRead, W: Write>(
     Ok(stats)
 }
 
-/// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-] [--strict]`.
-pub fn run(device_path: &Path, links_path: &Path, input: &str, output: &str, strict: bool) -> Result<TrackStats> {
-    run_adapt(device_path, links_path, input, output, strict, None)
+/// `exocal track`'s arguments: the device and links files, the input and output
+/// (`-` for stdin, stdout), `--strict`, and `--adapt` (the filter's settings and the
+/// tracking trials recorded since the calibration, `--adapt-trials`).
+#[derive(Clone, Copy, Debug)]
+pub struct TrackArgs<'a> {
+    pub device: &'a Path,
+    pub links: &'a Path,
+    pub input: &'a str,
+    pub output: &'a str,
+    pub strict: bool,
+    pub adapt: Option<(&'a AdaptSettings, f64)>,
 }
 
-/// [`run`], with `--adapt` when `adapt` holds the filter's settings and the tracking
-/// trials recorded since the calibration (`--adapt-trials`).
-pub fn run_adapt(
-    device_path: &Path,
-    links_path: &Path,
-    input: &str,
-    output: &str,
-    strict: bool,
-    adapt: Option<(&AdaptSettings, f64)>,
-) -> Result<TrackStats> {
-    let adapt = adapt.map(|(a, k)| (a, k, links_path));
+/// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-] [--strict]
+/// [--adapt …]`.
+pub fn run(args: &TrackArgs<'_>) -> Result<TrackStats> {
+    let TrackArgs { device: device_path, links: links_path, input, output, strict, adapt } = *args;
+    let adapt = adapt.map(|(settings, trials)| Adaptation { settings, trials, links_name: links_path });
     let device = Device::load(device_path)?;
     let links = LinksFile::load(links_path, &device)?;
     let stream = input == "-";
     let in_name = Path::new(input);
     let run_with = |rd: &mut dyn BufRead| -> Result<TrackStats> {
+        let opts = |output_name| TrackOptions { input_name: in_name, output_name, live: stream, strict, adapt };
         if output == "-" {
             let stdout = std::io::stdout();
             let mut w = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+            let opts = opts(Path::new("<stdout>"));
             if stream || adapt.is_some() {
-                track_stream_adapt(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), stream, strict, adapt)
+                track_stream(&device, &links, rd, &mut w, &opts)
             } else {
-                track_chunked(&device, &links, rd, in_name, &mut w, Path::new("<stdout>"), DEFAULT_CHUNK_BYTES)
+                track_chunked(&device, &links, rd, &mut w, &opts, DEFAULT_CHUNK_BYTES)
             }
         } else if stream {
             let out_path = Path::new(output);
-            let mut w = crate::util::LiveFile::create(out_path)?;
-            track_stream_adapt(&device, &links, rd, in_name, &mut w, out_path, true, strict, adapt)
+            let mut w = crate::files::LiveFile::create(out_path)?;
+            track_stream(&device, &links, rd, &mut w, &opts(out_path))
         } else {
             let out_path = Path::new(output);
-            let mut f = crate::util::AtomicFile::create(out_path)?;
+            let mut f = crate::files::AtomicFile::create(out_path)?;
+            let opts = opts(out_path);
             let stats = match adapt {
-                None => track_chunked(&device, &links, rd, in_name, f.writer(), out_path, DEFAULT_CHUNK_BYTES)?,
-                Some(_) => {
-                    track_stream_adapt(&device, &links, rd, in_name, f.writer(), out_path, false, strict, adapt)?
-                }
+                None => track_chunked(&device, &links, rd, f.writer(), &opts, DEFAULT_CHUNK_BYTES)?,
+                Some(_) => track_stream(&device, &links, rd, f.writer(), &opts)?,
             };
             f.commit()?;
             Ok(stats)
@@ -766,11 +778,11 @@ pub fn run_adapt(
 mod tests {
     //! The chunked, parallel file path against the sequential one: same bytes, same
     //! first error, whatever the chunk size and thread count.
-    use super::{count_newlines, track_chunked_on, track_stream, LANES};
-    use crate::device::Device;
+    use super::{count_newlines, track_chunked_on, track_stream, TrackOptions, LANES};
+    use crate::formats::device::Device;
+    use crate::formats::links::LinksFile;
+    use crate::formats::recording::{push_f64, row_sensors, ExoReader};
     use crate::geometry::wrap;
-    use crate::links::LinksFile;
-    use crate::recording::{push_f64, row_sensors, ExoReader};
     use std::path::Path;
 
     fn device() -> Device {
@@ -817,7 +829,8 @@ mod tests {
     /// The sequential path's output (what it wrote, up to an error) and its result.
     fn sequential(dev: &Device, links: &LinksFile, input: &[u8]) -> (Vec<u8>, String) {
         let mut out = Vec::new();
-        let r = track_stream(dev, links, input, Path::new("in.csv"), &mut out, Path::new("out.csv"), false);
+        let r =
+            track_stream(dev, links, input, &mut out, &TrackOptions::file(Path::new("in.csv"), Path::new("out.csv")));
         (out, r.map(|s| format!("{} rows, {} not closed", s.rows, s.rows_not_closed)).unwrap_or_else(|e| e.to_string()))
     }
 
@@ -825,16 +838,8 @@ mod tests {
     fn chunked(dev: &Device, links: &LinksFile, input: &[u8], threads: usize, chunk: usize) -> (Vec<u8>, String) {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let mut out = Vec::new();
-        let r = track_chunked_on(
-            Some(&pool),
-            dev,
-            links,
-            input,
-            Path::new("in.csv"),
-            &mut out,
-            Path::new("out.csv"),
-            chunk,
-        );
+        let opts = TrackOptions::file(Path::new("in.csv"), Path::new("out.csv"));
+        let r = track_chunked_on(Some(&pool), dev, links, input, &mut out, &opts, chunk);
         (out, r.map(|s| format!("{} rows, {} not closed", s.rows, s.rows_not_closed)).unwrap_or_else(|e| e.to_string()))
     }
 
@@ -928,8 +933,8 @@ mod tests {
         // Flushed row by row (the live path: blocks of one row), the same bytes as in
         // blocks of four.
         let mut live = Vec::new();
-        track_stream(&dev, &links, text.as_bytes(), Path::new("in.csv"), &mut live, Path::new("out.csv"), true)
-            .unwrap();
+        let opts = TrackOptions { live: true, ..TrackOptions::file(Path::new("in.csv"), Path::new("out.csv")) };
+        track_stream(&dev, &links, text.as_bytes(), &mut live, &opts).unwrap();
         assert!(live == want.0, "row by row");
         // Blank lines, CRLF endings and a last line without its newline are read alike.
         let mut odd = lines[..200].join("\r\n");

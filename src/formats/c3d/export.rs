@@ -2,7 +2,7 @@
 
 use super::C3d;
 use crate::error::{Error, Result};
-use crate::util::AtomicFile;
+use crate::files::AtomicFile;
 use std::borrow::Cow;
 use std::io::Write;
 use std::path::Path;
@@ -48,7 +48,7 @@ pub(crate) fn csv_field(s: &str) -> Cow<'_, str> {
 /// empty cells. The output is written atomically; `-` writes to standard output.
 pub fn export_csv(c3d_path: &Path, out: &Path) -> Result<()> {
     let c3d = C3d::read(c3d_path)?;
-    if crate::util::is_stdio(out) {
+    if crate::files::is_stdio(out) {
         let mut w = std::io::BufWriter::new(std::io::stdout().lock());
         return write_csv(&c3d, &mut w).and_then(|()| w.flush()).map_err(|e| Error::io(out, e));
     }

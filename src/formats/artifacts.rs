@@ -159,14 +159,14 @@ impl Summary {
     /// names unique file names, counts and rates in range. Errors name the file and field.
     pub fn load(build: &Path, subject: &str) -> Result<Summary> {
         let path = summary_path(&subject_dir(build, subject));
-        let s: Summary = crate::util::load_json(&path)?;
+        let s: Summary = crate::files::load_json(&path)?;
         s.check(subject).map_err(|m| Error::bad_input(&path, m))?;
         Ok(s)
     }
 
     /// The checks of [`Summary::load`]; the message names the field.
     pub fn check(&self, folder: &str) -> std::result::Result<(), String> {
-        use crate::util::{check_count, check_range};
+        use crate::files::{check_count, check_range};
         if self.subject != folder {
             return Err(format!("subject: \"{}\" differs from its folder \"{folder}\"", self.subject));
         }
@@ -201,7 +201,7 @@ impl Summary {
 /// method `ttl`, `xcorr` or `none`, quality finite in \[−1, 1\].
 pub fn load_sync(build: &Path, summary: &Summary) -> Result<Vec<crate::protocol::SyncResult>> {
     let path = sync_path(&subject_dir(build, &summary.subject));
-    let v: Vec<crate::protocol::SyncResult> = crate::util::load_json(&path)?;
+    let v: Vec<crate::protocol::SyncResult> = crate::files::load_json(&path)?;
     let mut seen = std::collections::HashSet::new();
     for (i, r) in v.iter().enumerate() {
         let bad = |m: String| Error::bad_input(&path, format!("[{i}] (trial '{}'): {m}", r.trial));
@@ -211,8 +211,8 @@ pub fn load_sync(build: &Path, summary: &Summary) -> Result<Vec<crate::protocol:
         if !seen.insert(r.trial.as_str()) {
             return Err(bad("trial: listed twice".into()));
         }
-        crate::util::check_range("offset_s", r.offset_s, -MAX_OFFSET_S, MAX_OFFSET_S, " s").map_err(bad)?;
-        crate::util::check_range("quality", r.quality, -1.0, 1.0, "").map_err(bad)?;
+        crate::files::check_range("offset_s", r.offset_s, -MAX_OFFSET_S, MAX_OFFSET_S, " s").map_err(bad)?;
+        crate::files::check_range("quality", r.quality, -1.0, 1.0, "").map_err(bad)?;
         if !matches!(r.method.as_str(), "ttl" | "xcorr" | "none") {
             return Err(bad(format!("method: expected \"ttl\", \"xcorr\" or \"none\", found \"{}\"", r.method)));
         }
@@ -322,9 +322,9 @@ impl Table {
             })
             .collect();
         let df = DataFrame::new(cols).map_err(|e| Error::bad_input(path, format!("cannot build table: {e}")))?;
-        let buf = crate::artifacts::parquet_kv::encode(df, metadata)
+        let buf = crate::formats::artifacts::parquet_kv::encode(df, metadata)
             .map_err(|e| Error::bad_input(path, format!("cannot encode Parquet: {e}")))?;
-        crate::util::write_atomic(path, &buf)
+        crate::files::write_atomic(path, &buf)
     }
 
     /// Read a Parquet file of float and boolean columns (float nulls read as NaN; boolean

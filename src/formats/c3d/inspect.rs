@@ -53,7 +53,7 @@ pub struct Summary {
 
 /// Summarise a C3D or CSV recording.
 pub fn summarize(path: &Path) -> Result<Summary> {
-    let bytes = crate::util::read_bytes(path)?;
+    let bytes = crate::files::read_bytes(path)?;
     let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     let name = path.display().to_string();
     let looks_c3d = bytes.len() >= 512 && bytes[1] == 0x50;

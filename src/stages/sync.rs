@@ -20,9 +20,9 @@
 //! - A static (flat) trial without TTL has nothing to correlate: offset 0, method
 //!   `"none"`, quality 0 and a warning.
 
-use crate::artifacts::{self, Role, Summary, Table, TrialSummary};
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::artifacts::{self, Role, Summary, Table, TrialSummary};
+use crate::formats::device::Device;
 use crate::model::Sensors;
 use crate::protocol::{SyncResult, Task};
 use rayon::prelude::*;
@@ -88,7 +88,7 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
                 None => Device::load(&dir.join(&summary.device_file))?,
             };
             let (res, warn) = sync_subject(&dir, &summary, &dev, &settings)?;
-            crate::util::write_json(&artifacts::sync_path(&dir), &res)?;
+            crate::files::write_json(&artifacts::sync_path(&dir), &res)?;
             Ok((s.clone(), res, warn.into_iter().map(|w| format!("{s}: {w}")).collect()))
         })
         .collect();

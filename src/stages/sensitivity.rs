@@ -8,13 +8,13 @@
 //! fingertip (nominal segment lengths) is compared with the nominal one: mean and max
 //! deviation \[mm\], plus the number of samples whose linkage did not close.
 
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::model::{DigitModel, Sensors};
 use crate::plot::{palette, save_figure, Figure, LegendEntry, Panel, Series};
+use crate::settings::SensitivitySettings;
 use serde::{Deserialize, Serialize};
 
-pub use crate::settings::SensitivitySettings;
 use std::path::Path;
 
 /// One link at one perturbation.
@@ -193,7 +193,7 @@ pub fn run(
     if let Some(stem) = figure_stem {
         save_figure(&figure(&result), stem)?;
     }
-    crate::util::write_json(out, &result)?;
+    crate::files::write_json(out, &result)?;
     Ok(result)
 }
 

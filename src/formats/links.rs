@@ -9,8 +9,8 @@
 //! Extra keys (diagnostics, weights, cost) are kept and written back. A digit absent
 //! from the file is not tracked. For the thumb `segments_mm[1]` is the L2 that places J3.
 
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::model::DigitModel;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -80,7 +80,7 @@ impl LinksFile {
     /// Read and check a links file against the device: every digit must exist in the
     /// device and pass [`DigitLinks::check`].
     pub fn load(path: &Path, device: &Device) -> Result<LinksFile> {
-        let file: LinksFile = crate::util::load_json(path)?;
+        let file: LinksFile = crate::files::load_json(path)?;
         if file.digits.is_empty() {
             return Err(Error::bad_input(path, "the links file has no digits"));
         }
@@ -123,7 +123,7 @@ impl LinksFile {
 
     /// Write atomically as pretty JSON.
     pub fn save(&self, path: &Path) -> Result<()> {
-        crate::util::write_json(path, self)
+        crate::files::write_json(path, self)
     }
 }
 

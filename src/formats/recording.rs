@@ -8,8 +8,8 @@
 //! a whole file ([`ExoRecording::read`]). Errors name the file, the line and the column.
 //! Inside the library angles are radians: the reader converts.
 
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
 use crate::model::{DigitKind, Sensors};
 use std::collections::{BTreeMap, HashSet};
 use std::io::{BufRead, Write};
@@ -613,7 +613,7 @@ pub struct ExoRecording {
 impl ExoRecording {
     /// Read and check a whole recording.
     pub fn read(path: &Path, device: &Device) -> Result<ExoRecording> {
-        let mut rd = ExoReader::new(crate::util::open_read(path)?, device, path)?;
+        let mut rd = ExoReader::new(crate::files::open_read(path)?, device, path)?;
         let schema = rd.schema().clone();
         let mut time_s = Vec::new();
         let mut sync = schema.sync.map(|_| Vec::new());
@@ -723,7 +723,7 @@ pub fn write_exo_csv(
     digits: &[(&str, DigitKind, &[Sensors])],
     device: &Device,
 ) -> Result<()> {
-    let mut out = crate::util::AtomicFile::create(path)?;
+    let mut out = crate::files::AtomicFile::create(path)?;
     let mut line: Vec<u8> = Vec::with_capacity(256);
     line.extend_from_slice(b"time_s");
     if sync.is_some() {

@@ -1,5 +1,5 @@
 //! `exocal ingest` (docs/formats.md §6): a dataset directory → checked, typed per-trial artifacts
-//! under `BUILD/<subject>/` ([`crate::artifacts`]).
+//! under `BUILD/<subject>/` ([`crate::formats::artifacts`]).
 //!
 //! Dataset layout (what the twin writes and what a lab provides for its own recordings):
 //! `DIR/<subject>/subject.json` ([`SubjectFile`]) lists the trials, each with an exo CSV
@@ -18,13 +18,15 @@
 //! the run still fails (exit 2) when any subject failed. The subject folder `truth/`
 //! that the twin writes is never read.
 
-use crate::artifacts::{self, Role, Summary, Table, TrialSummary};
-use crate::c3d::C3d;
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::artifacts::{
+    self, Role, Summary, Table, TrialSummary, HAND_LENGTH_CM, HAND_WIDTH_CM, MAX_REPETITION, MAX_TRIALS,
+};
+use crate::formats::c3d::C3d;
+use crate::formats::device::Device;
+use crate::formats::recording::ExoRecording;
 use crate::mocap::{self, DigitSetup, GapStats, MocapSettings, DIGIT_MARKERS, HAND_MARKERS, P3};
 use crate::protocol::Task;
-use crate::recording::ExoRecording;
 use nalgebra::{Rotation3, Vector3};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -113,7 +115,6 @@ pub struct SubjectFile {
     pub trials: Vec<TrialEntry>,
 }
 
-pub use crate::artifacts::{HAND_LENGTH_CM, HAND_WIDTH_CM, MAX_REPETITION, MAX_TRIALS};
 /// Largest skin offset of a joint marker \[mm\].
 pub const MAX_SKIN_OFFSET_MM: f64 = 30.0;
 
@@ -180,7 +181,7 @@ pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) 
     }
     let devices = std::sync::Mutex::new(devices);
     let bar = crate::progress::bar(subjects.len() as u64, "ingest", "subjects");
-    let results: Vec<(String, Result<(crate::util::AtomicDir, Summary)>)> = subjects
+    let results: Vec<(String, Result<(crate::files::AtomicDir, Summary)>)> = subjects
         .par_iter()
         .map(|s| {
             let r = ingest_subject(dataset, s, out, device, &devices);
@@ -234,10 +235,10 @@ fn ingest_subject(
     out: &Path,
     device_cli: Option<&Path>,
     devices: &std::sync::Mutex<BTreeMap<PathBuf, Device>>,
-) -> Result<(crate::util::AtomicDir, Summary)> {
+) -> Result<(crate::files::AtomicDir, Summary)> {
     let sdir = dataset.join(subject);
     let sj = sdir.join("subject.json");
-    let sf: SubjectFile = crate::util::load_json(&sj)?;
+    let sf: SubjectFile = crate::files::load_json(&sj)?;
     let device_file = resolve_device(device_cli, &sf, &sdir, dataset, &sj)?;
     let device = {
         let mut g = devices.lock().unwrap_or_else(|p| p.into_inner());
@@ -250,7 +251,7 @@ fn ingest_subject(
     check_subject_file(&sf, &sj, subject)?;
     // Built in a hidden temporary folder, removed on any error (and by the next run if
     // this one is killed), renamed onto BUILD/<subject> only when every subject passed.
-    let tmp = crate::util::AtomicDir::create(&artifacts::subject_dir(out, subject))?;
+    let tmp = crate::files::AtomicDir::create(&artifacts::subject_dir(out, subject))?;
     let s = ingest_into(&sf, &sdir, &device, &device_file, tmp.path())?;
     Ok((tmp, s))
 }
@@ -264,9 +265,9 @@ fn check_subject_file(sf: &SubjectFile, sj: &Path, folder: &str) -> Result<()> {
         )));
     }
     let (lo, hi) = HAND_LENGTH_CM;
-    crate::util::check_range("hand_length_cm", sf.hand_length_cm, lo, hi, " cm").map_err(bad)?;
+    crate::files::check_range("hand_length_cm", sf.hand_length_cm, lo, hi, " cm").map_err(bad)?;
     let (lo, hi) = HAND_WIDTH_CM;
-    crate::util::check_range("hand_width_cm", sf.hand_width_cm, lo, hi, " cm").map_err(bad)?;
+    crate::files::check_range("hand_width_cm", sf.hand_width_cm, lo, hi, " cm").map_err(bad)?;
     for h in HAND_MARKERS {
         match sf.hand_markers_mm.get(h) {
             None => {
@@ -286,11 +287,11 @@ fn check_subject_file(sf: &SubjectFile, sj: &Path, folder: &str) -> Result<()> {
             return Err(bad(format!("digit_planes.{d}: expected finite numbers")));
         }
     }
-    crate::util::check_range("skin_offset_mm", sf.skin_offset_mm, 0.0, MAX_SKIN_OFFSET_MM, " mm").map_err(bad)?;
+    crate::files::check_range("skin_offset_mm", sf.skin_offset_mm, 0.0, MAX_SKIN_OFFSET_MM, " mm").map_err(bad)?;
     if sf.trials.is_empty() {
         return Err(Error::bad_input(sj, "trials: empty list"));
     }
-    crate::util::check_count("trials (their number)", sf.trials.len() as u64, 1, MAX_TRIALS as u64).map_err(bad)?;
+    crate::files::check_count("trials (their number)", sf.trials.len() as u64, 1, MAX_TRIALS as u64).map_err(bad)?;
     let mut seen = std::collections::HashSet::new();
     for (i, t) in sf.trials.iter().enumerate() {
         if !seen.insert(&t.name) {
@@ -299,7 +300,7 @@ fn check_subject_file(sf: &SubjectFile, sj: &Path, folder: &str) -> Result<()> {
         if !artifacts::valid_trial_name(&t.name) {
             return Err(Error::bad_input(sj, format!("trials[{i}]: trial name '{}' cannot be a file name", t.name)));
         }
-        crate::util::check_count(&format!("trials[{i}].repetition"), t.repetition as u64, 1, MAX_REPETITION as u64)
+        crate::files::check_count(&format!("trials[{i}].repetition"), t.repetition as u64, 1, MAX_REPETITION as u64)
             .map_err(bad)?;
         if t.role == Role::Task && t.task.is_none() {
             return Err(Error::bad_input(sj, format!("trials[{i}] '{}': role \"task\" needs a 'task'", t.name)));
@@ -376,14 +377,14 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
         }
     }
     // The device travels with the artifacts, so `sync` and the study find it from anywhere.
-    let device_text = crate::util::read_to_string(device_file)?;
-    crate::util::write_atomic(&tmp.join(artifacts::DEVICE_FILE), device_text.as_bytes())?;
+    let device_text = crate::files::read_to_string(device_file)?;
+    crate::files::write_atomic(&tmp.join(artifacts::DEVICE_FILE), device_text.as_bytes())?;
     let mut inputs = BTreeMap::new();
-    inputs.insert("subject.json".to_string(), crate::util::sha256_file(&sdir.join("subject.json"))?);
-    inputs.insert("device".to_string(), crate::util::sha256_hex(device_text.as_bytes()));
+    inputs.insert("subject.json".to_string(), crate::files::sha256_file(&sdir.join("subject.json"))?);
+    inputs.insert("device".to_string(), crate::files::sha256_hex(device_text.as_bytes()));
     for t in &sf.trials {
         for f in [&t.exo, &t.mocap] {
-            inputs.insert(f.display().to_string(), crate::util::sha256_file(&sdir.join(f))?);
+            inputs.insert(f.display().to_string(), crate::files::sha256_file(&sdir.join(f))?);
         }
     }
     let summary = Summary {
@@ -402,7 +403,7 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
         trials: outs.into_iter().map(|o| o.summary).collect(),
         warnings,
     };
-    crate::util::write_json(&artifacts::summary_path(tmp), &summary)?;
+    crate::files::write_json(&artifacts::summary_path(tmp), &summary)?;
     Ok(summary)
 }
 

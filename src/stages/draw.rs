@@ -7,10 +7,10 @@
 //! O, P, J2, R2, A2 and for the thumb J3, R3, A3; the finger is drawn from the
 //! fingertip model with the links file's segment lengths.
 
-use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::device::Device;
+use crate::formats::links::LinksFile;
 use crate::geometry::V2;
-use crate::links::LinksFile;
 use crate::model::{DigitKind, DigitModel, Points, Sensors};
 use crate::plot::{palette, save_scene, LegendEntry, LineStyle, Scene};
 use std::path::{Path, PathBuf};

@@ -1,0 +1,14 @@
+//! The files exocal reads and writes, each checked at the edge so code past the reader
+//! relies on its invariants (docs/formats.md §6–§7).
+//!
+//! In floor order: [`device`], the device description TOML (constants, nominal links,
+//! ranges, §2.6); [`links`], the virtual-links JSON that `calibrate` writes and `track`
+//! reads (§7); [`recording`], the exoskeleton CSV (§7); [`c3d`], the C3D motion-capture
+//! format, reader and writer (§6); [`artifacts`], the per-trial BUILD artifacts (Parquet
+//! tables and summaries) that `ingest` writes and the study reads (§6, §7).
+
+pub mod artifacts;
+pub mod c3d;
+pub mod device;
+pub mod links;
+pub mod recording;
