@@ -179,6 +179,9 @@ enum Command {
         /// Ingest the good subjects even when some fail (the exit status is still 2).
         #[arg(long)]
         keep_going: bool,
+        /// Pipeline file (TOML) whose `[mocap]` table sets the marker processing; default: the defaults.
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
     },
     /// Exo ↔ mocap clock offsets (TTL, else cross-correlation) → BUILD/<subject>/sync.json.
     Sync {
@@ -188,6 +191,9 @@ enum Command {
         /// Device description (TOML); default: the one ingest used.
         #[arg(long)]
         device: Option<PathBuf>,
+        /// Pipeline file (TOML) whose `[sync]` table sets the TTL level, lag window and quality bound; default: the defaults.
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
     },
     /// Weight search (docs/protocol.md §4): per subject and digit, seeded weight draws scored against mocap.
     Search {
@@ -443,8 +449,13 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             exocal::stages::sensitivity::run(&device, &settings, &out, figure.as_deref())?;
             Ok(())
         }
-        Command::Ingest { dataset, out, device, keep_going } => {
-            let r = exocal::stages::ingest::run(&dataset, &out, device.as_deref(), keep_going)?;
+        Command::Ingest { dataset, out, device, keep_going, pipeline } => {
+            let mocap = pipeline
+                .map(|p| exocal::settings::Pipeline::load(&p))
+                .transpose()?
+                .map(|p| p.mocap)
+                .unwrap_or_default();
+            let r = exocal::stages::ingest::run(&dataset, &out, device.as_deref(), keep_going, &mocap)?;
             for w in &r.warnings {
                 eprintln!("warning: {w}");
             }
@@ -462,8 +473,11 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 names.join(", ")
             )))
         }
-        Command::Sync { build, device } => {
-            let r = exocal::stages::sync::run_checked(&build, device.as_deref())?;
+        Command::Sync { build, device, pipeline } => {
+            let settings =
+                pipeline.map(|p| exocal::settings::Pipeline::load(&p)).transpose()?.map(|p| p.sync).unwrap_or_default();
+            let r = exocal::stages::sync::run(&build, device.as_deref(), &settings)?;
+            r.check(settings.min_quality)?;
             for w in &r.warnings {
                 eprintln!("warning: {w}");
             }

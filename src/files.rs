@@ -499,36 +499,61 @@ impl Write for LiveFile {
     }
 }
 
+/// Bytes as lower-case hex.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// The sha256 of `bytes`, lower-case hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
-    sha2::Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+    hex(&sha2::Sha256::digest(bytes))
+}
+
+/// The keys that hold wall times in exocal's JSON outputs; [`sha256_json_timeless`] leaves
+/// them out.
+pub const TIMING_KEYS: [&str; 2] = ["wall_time_s", "timings_s"];
+
+/// The sha256 of a JSON file's content without its wall times (every object key of
+/// [`TIMING_KEYS`], at any depth), over its compact serialisation: the hash of what a
+/// stage computed, equal for two runs on the same inputs however long each took.
+pub fn sha256_json_timeless(path: &Path) -> Result<String> {
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for k in TIMING_KEYS {
+                    m.remove(k);
+                }
+                m.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let bytes = read_bytes(path)?;
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&bytes).map_err(|e| Error::bad_input(path, format!("line {}: {e}", e.line())))?;
+    strip(&mut v);
+    let compact = serde_json::to_vec(&v).map_err(|e| Error::bad_input(path, e.to_string()))?;
+    Ok(sha256_hex(&compact))
+}
+
+/// `path` relative to the folder `base` when both resolve on this machine and `path` lies
+/// below it (`devices/x.toml` for `pipelines/devices/x.toml` against `pipelines`), else
+/// `path` as given: a name that does not depend on the working folder.
+pub fn relative_to(path: &Path, base: &Path) -> String {
+    let (Ok(p), Ok(b)) = (path.canonicalize(), base.canonicalize()) else {
+        return path.display().to_string();
+    };
+    match p.strip_prefix(&b) {
+        Ok(rel) => rel.to_string_lossy().replace('\\', "/"),
+        Err(_) => path.display().to_string(),
+    }
 }
 
 /// The sha256 of a file's contents, naming the file on error.
 pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(sha256_hex(&read_bytes(path)?))
-}
-
-/// A path as it should appear in a summary: as given when relative, else relative to the
-/// working directory (with `..` steps where needed), so no summary holds an absolute path.
-pub fn display_relative(path: &Path) -> String {
-    if path.is_relative() {
-        return path.display().to_string();
-    }
-    let (Ok(cwd), Ok(target)) = (std::env::current_dir().and_then(|c| c.canonicalize()), path.canonicalize()) else {
-        return path.display().to_string();
-    };
-    let (a, b): (Vec<_>, Vec<_>) = (cwd.components().collect(), target.components().collect());
-    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
-    let mut rel = PathBuf::new();
-    for _ in common..a.len() {
-        rel.push("..");
-    }
-    for c in &b[common..] {
-        rel.push(c);
-    }
-    rel.display().to_string()
 }
 
 /// Write `bytes` to `path` atomically (`-`: to standard output).
@@ -553,15 +578,6 @@ pub fn json_bytes<T: serde::Serialize>(path: &Path, value: &T) -> Result<Vec<u8>
 /// Serialize `value` as pretty JSON to `path` atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, &json_bytes(path, value)?)
-}
-
-/// An [`AtomicFile`] for `path` holding `value` as pretty JSON, not yet committed (for
-/// [`commit_all`]).
-pub fn staged_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<AtomicFile> {
-    let bytes = json_bytes(path, value)?;
-    let mut f = AtomicFile::create(path)?;
-    f.writer().write_all(&bytes).map_err(|e| Error::io(path, e))?;
-    Ok(f)
 }
 
 /// Whether an error is a write to a closed pipe (the reader of our stdout went away).

@@ -34,12 +34,6 @@ impl<T: Real> V2<T> {
         V2 { x, y }
     }
 
-    /// Lift a plain vector into the scalar type.
-    #[inline(always)]
-    pub fn lift(v: V2<f64>) -> Self {
-        V2 { x: c(v.x), y: c(v.y) }
-    }
-
     /// The real part (drops derivatives).
     #[inline(always)]
     pub fn re(&self) -> V2<f64> {

@@ -10,7 +10,9 @@
 //!
 //! Floor 0 — [`error`]: the crate error and its exit statuses (§7; each format converts its
 //! own error into it); [`geometry`]: planar vectors, circle intersection `meet`, angle
-//! wrapping (§1); [`progress`]: the quiet/verbose level and terminal progress bars.
+//! wrapping (§1); [`progress`]: the quiet/verbose level and terminal progress bars;
+//! [`seeds`]: named random streams (a seed from a name by SHA-256); [`series`]: linear
+//! interpolation of sampled time series.
 //!
 //! Floor 1 — [`files`]: atomic file output, TOML/JSON loading that names the file;
 //! [`model`]: the RRPR and RRRR loops and the digit model: forward, inverse, fingertip (§2).
@@ -18,24 +20,25 @@
 //! Floor 2 — shared nouns: [`settings`]: the pipeline file's schema — study, calibration,
 //! sensitivity, report, sync, mocap, adaptive filter (§6); [`protocol`]: tasks, calibration
 //! phases and data, tracking trials, sync results, one subject's study data (§3–§5);
-//! [`plot`]: figure primitives over plotters with an embedded font; [`mocap`]: markers →
-//! hand frame, digit planes, joint angles, fingertips.
+//! [`plot`]: figure primitives over plotters with an embedded font.
 //!
-//! Floor 3 — [`formats`]: every file format exocal reads and writes (device TOML, links
+//! Floor 3 — [`mocap`]: markers → hand frame, digit planes, joint angles, fingertips.
+//!
+//! Floor 4 — [`formats`]: every file format exocal reads and writes (device TOML, links
 //! JSON, exo CSV, C3D, BUILD artifacts; §6–§7); [`adapt`]: the online slippage filter on
 //! the redundant-sensor residuals (beyond the paper).
 //!
-//! Floor 4 — the methods over one digit: [`calibrate`]: the calibration problem, its
+//! Floor 5 — the methods over one digit: [`calibrate`]: the calibration problem, its
 //! solvers and identifiability (§3); [`twin`]: the digital twin, a deterministic simulator
 //! of the whole experiment (§5).
 //!
-//! Floor 5 — [`stages`]: one subcommand each over a device, recording or dataset (ingest,
+//! Floor 6 — [`stages`]: one subcommand each over a device, recording or dataset (ingest,
 //! sync, track, draw, sensitivity; §6–§7).
 //!
-//! Floor 6 — [`study`]: weight search, averaging, validation and their output schema, the
+//! Floor 7 — [`study`]: weight search, averaging, validation and their output schema, the
 //! summary (§4).
 //!
-//! Floor 7 — [`report`]: tables, figures and `index.html` drawn from the summary (§4, §6, §7);
+//! Floor 8 — [`report`]: tables, figures and `index.html` drawn from the summary (§4, §6, §7);
 //! [`selfcheck`]: the twin self-check against the twin's ground truth (`truth/`), the one
 //! place outside the tests that reads it, never part of a pipeline stage's inputs.
 //!
@@ -54,7 +57,9 @@ pub mod plot;
 pub mod progress;
 pub mod protocol;
 pub mod report;
+pub mod seeds;
 pub mod selfcheck;
+pub mod series;
 pub mod settings;
 pub mod stages;
 pub mod study;

@@ -22,6 +22,7 @@
 //!    tip − base joint in the digit plane \[mm\].
 
 use crate::geometry::{wrap, V2};
+use crate::settings::MocapSettings;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::BTreeMap;
 use std::f64::consts::FRAC_PI_2;
@@ -53,10 +54,6 @@ impl Rigid {
     /// Lab → H: `p_H = Rᵀ(p_lab − t)`.
     pub fn to_local(&self, p: P3) -> Vector3<f64> {
         self.rot.transpose() * (v3(p) - self.trans)
-    }
-    /// H → lab: `R·p_H + t`.
-    pub fn to_lab(&self, p: Vector3<f64>) -> Vector3<f64> {
-        self.rot * p + self.trans
     }
 }
 
@@ -328,23 +325,6 @@ pub struct DigitSetup {
     pub reference_normal: Vector3<f64>,
     /// ψ0 of the digit \[rad\].
     pub psi0: f64,
-}
-
-/// Settings of the marker processing.
-#[derive(Clone, Copy, Debug)]
-pub struct MocapSettings {
-    /// Skin offset of the joint markers \[mm\].
-    pub skin_offset_mm: f64,
-    /// Offset-correction iterations.
-    pub iterations: usize,
-    /// Below this second principal spread \[mm\] the plane fit is undetermined.
-    pub min_plane_spread_mm: f64,
-}
-
-impl Default for MocapSettings {
-    fn default() -> Self {
-        MocapSettings { skin_offset_mm: 3.0, iterations: 3, min_plane_spread_mm: 3.0 }
-    }
 }
 
 /// One digit over one trial, per frame.

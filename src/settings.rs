@@ -274,6 +274,67 @@ pub struct Pipeline {
     /// The error budget (issue 13); defaults when absent.
     #[serde(default)]
     pub error_budget: ErrorBudgetSettings,
+    /// The sync stage; defaults when absent (and not written when default).
+    #[serde(default, skip_serializing_if = "SyncSettings::is_default")]
+    pub sync: SyncSettings,
+    /// The ingest stage's marker processing; defaults when absent (and not written when default).
+    #[serde(default, skip_serializing_if = "MocapSettings::is_default")]
+    pub mocap: MocapSettings,
+}
+
+/// The `[sync]` table: how `exocal sync` finds the exo–mocap offsets (docs/formats.md §6).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SyncSettings {
+    /// Analog crossing level \[V\] (half of the 5 V TTL).
+    pub ttl_level_v: f64,
+    /// Cross-correlation search window \[s\].
+    pub lag_min_s: f64,
+    pub lag_max_s: f64,
+    /// Add the mocap distal joint (index PIP, thumb IP) as a second regressor of the
+    /// cross-correlation (`false`: the MCP alone).
+    pub distal_regressor: bool,
+    /// Lowest acceptable cross-correlation peak r; below it `sync` fails its check
+    /// (exit status 1). The twin's trials reach r > 0.999.
+    pub min_quality: f64,
+}
+
+impl SyncSettings {
+    fn is_default(&self) -> bool {
+        *self == SyncSettings::default()
+    }
+}
+
+impl Default for SyncSettings {
+    fn default() -> Self {
+        SyncSettings { ttl_level_v: 2.5, lag_min_s: -3.0, lag_max_s: 3.0, distal_regressor: true, min_quality: 0.9 }
+    }
+}
+
+/// The `[mocap]` table: the marker processing of `exocal ingest` (docs/formats.md §6). The
+/// skin offset of the joint markers is the subject's (`subject.json`), not a setting.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct MocapSettings {
+    /// Skin offset of the joint markers \[mm\] (set per subject by ingest).
+    #[serde(skip)]
+    pub skin_offset_mm: f64,
+    /// Offset-correction iterations.
+    pub iterations: usize,
+    /// Below this second principal spread \[mm\] the plane fit is undetermined.
+    pub min_plane_spread_mm: f64,
+}
+
+impl MocapSettings {
+    fn is_default(&self) -> bool {
+        *self == MocapSettings::default()
+    }
+}
+
+impl Default for MocapSettings {
+    fn default() -> Self {
+        MocapSettings { skin_offset_mm: 3.0, iterations: 3, min_plane_spread_mm: 3.0 }
+    }
 }
 
 /// Joint angles per drawn digit \[deg\].

@@ -83,8 +83,8 @@ impl Fx {
         let data = dir.join("data");
         exocal::twin::run(&cohort, &data).unwrap();
         let build = dir.join("build");
-        exocal::stages::ingest::run(&data, &build, Some(&device()), false).unwrap();
-        exocal::stages::sync::run(&build, None).unwrap();
+        exocal::stages::ingest::run(&data, &build, Some(&device()), false, &Default::default()).unwrap();
+        exocal::stages::sync::run(&build, None, &Default::default()).unwrap();
         let ptext = std::fs::read_to_string(Path::new(ROOT).join("pipelines/ci.toml")).unwrap();
         let ptext = ptext
             .replace("\nsamples = 50\n", "\nsamples = 2\n")

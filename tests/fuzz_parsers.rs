@@ -138,7 +138,7 @@ fn parse_json(text: &str) {
         }
     }
     let _ = serde_json::from_str::<exocal::stages::ingest::SubjectFile>(text);
-    if let Ok(s) = serde_json::from_str::<exocal::formats::artifacts::Summary>(text) {
+    if let Ok(s) = serde_json::from_str::<exocal::formats::artifacts::IngestSummary>(text) {
         let _ = s.check("S1");
     }
     if let Ok(s) = serde_json::from_str::<exocal::study::results::SearchResults>(text) {

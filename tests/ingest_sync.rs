@@ -3,7 +3,7 @@
 
 mod common;
 
-use exocal::formats::artifacts::{self, Summary, Table};
+use exocal::formats::artifacts::{self, IngestSummary, Table};
 use exocal::formats::c3d::C3d;
 use exocal::formats::device::Device;
 use exocal::protocol::SyncResult;
@@ -59,12 +59,12 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
     let data = simulate(tmp.path(), &[]);
     let build = tmp.path().join("build");
     let t0 = std::time::Instant::now();
-    let rep = exocal::stages::ingest::run(&data, &build, Some(&device_path()), false).unwrap();
+    let rep = exocal::stages::ingest::run(&data, &build, Some(&device_path()), false, &Default::default()).unwrap();
     let t_ingest = t0.elapsed();
     assert_eq!(rep.ingested.len(), 7);
     assert!(rep.failed.is_empty());
     let t1 = std::time::Instant::now();
-    exocal::stages::sync::run(&build, None).unwrap();
+    exocal::stages::sync::run(&build, None, &Default::default()).unwrap();
     eprintln!(
         "ingest {:.2} s, sync {:.2} s (7 subjects x 40 files)",
         t_ingest.as_secs_f64(),
@@ -75,7 +75,7 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
     let (mut n_xcorr, mut n_xcorr_5ms) = (0, 0);
     for s in exocal::study::load::list_subjects(&build) {
         let dir = artifacts::subject_dir(&build, &s);
-        let summary: Summary = exocal::files::load_json(&artifacts::summary_path(&dir)).unwrap();
+        let summary: IngestSummary = exocal::files::load_json(&artifacts::summary_path(&dir)).unwrap();
         let sync: Vec<SyncResult> = exocal::files::load_json(&artifacts::sync_path(&dir)).unwrap();
         // Sync offsets against the truth.
         for r in &sync {
@@ -139,7 +139,7 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
                     let te = mt[f] + offset;
                     let Some(truth): Option<Vec<f64>> = joints
                         .iter()
-                        .map(|j| exocal::stages::sync::interp(&ang["time_s"], &ang[&format!("{digit}_{j}_deg")], te))
+                        .map(|j| exocal::series::interp(&ang["time_s"], &ang[&format!("{digit}_{j}_deg")], te))
                         .collect()
                     else {
                         continue;
@@ -216,7 +216,7 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
     let alpha = exo.radians(&format!("{digit}_alpha2"), &ep).unwrap();
     let et = exo.f64("time_s", &ep).unwrap();
     let mid = tr.time_s.len() / 2;
-    let want = exocal::stages::sync::interp(et, &alpha, tr.time_s[mid] + off).unwrap();
+    let want = exocal::series::interp(et, &alpha, tr.time_s[mid] + off).unwrap();
     assert!((tr.sensors[mid].alpha2 - want).abs() < 1e-12);
     assert!(tr.time_s.len() > 200 && tr.time_s.len() == tr.mocap_theta.len() && tr.mocap_tip.len() == tr.time_s.len());
     assert!(tr.time_s.iter().all(|&t| t + off >= et[0] && t + off <= *et.last().unwrap()));
@@ -385,14 +385,14 @@ fn lab_layout_with_renamed_markers_and_metres() {
     });
     std::fs::write(sdir.join("subject.json"), serde_json::to_string_pretty(&sj).unwrap()).unwrap();
     let build = tmp.path().join("build");
-    let rep = exocal::stages::ingest::run(&lab, &build, Some(&device_path()), false).unwrap();
+    let rep = exocal::stages::ingest::run(&lab, &build, Some(&device_path()), false, &Default::default()).unwrap();
     assert_eq!(rep.ingested, vec!["P01".to_string()]);
     let bdir = build.join("P01");
-    let summary: Summary = exocal::files::load_json(&artifacts::summary_path(&bdir)).unwrap();
+    let summary: IngestSummary = exocal::files::load_json(&artifacts::summary_path(&bdir)).unwrap();
     assert_eq!(summary.trials[1].mocap_units.trim(), "m");
     // The lab's ingest equals the twin's ingest of the same recordings (mm vs m, names).
     let tb = tmp.path().join("twin_build");
-    exocal::stages::ingest::run(&twin, &tb, Some(&device_path()), false).unwrap();
+    exocal::stages::ingest::run(&twin, &tb, Some(&device_path()), false, &Default::default()).unwrap();
     let a = Table::read(&artifacts::mocap_path(&bdir, "pinch2")).unwrap();
     let b = Table::read(&artifacts::mocap_path(&tb.join("S3"), "index_mcp_pip_r2")).unwrap();
     let (pa, pb) = (bdir.join("a"), bdir.join("b"));
@@ -405,12 +405,12 @@ fn lab_layout_with_renamed_markers_and_metres() {
     }
     // The static trial named "static" gives the segments.
     assert_eq!(summary.segments_source["index"], "static:static");
-    let tw: Summary = exocal::files::load_json(&artifacts::summary_path(&tb.join("S3"))).unwrap();
+    let tw: IngestSummary = exocal::files::load_json(&artifacts::summary_path(&tb.join("S3"))).unwrap();
     for k in 0..3 {
         assert!((summary.segments_mm["index"][k] - tw.segments_mm["index"][k]).abs() < 1e-3);
     }
     // Sync + load work on the lab layout.
-    exocal::stages::sync::run(&build, None).unwrap();
+    exocal::stages::sync::run(&build, None, &Default::default()).unwrap();
     let sd = exocal::study::load::load_subject(&build, "P01", &device(), 100.0).unwrap();
     assert_eq!(sd.tracking.len(), 1);
     assert_eq!(sd.tracking[0].repetition, 2);

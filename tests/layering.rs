@@ -8,9 +8,10 @@ use std::path::Path;
 
 /// The floors of `src/lib.rs`, bottom up. A new module must be placed here.
 const FLOORS: &[&[&str]] = &[
-    &["error", "geometry", "progress"],
+    &["error", "geometry", "progress", "seeds", "series"],
     &["files", "model"],
-    &["settings", "protocol", "plot", "mocap"],
+    &["settings", "protocol", "plot"],
+    &["mocap"],
     &["formats", "adapt"],
     &["calibrate", "twin"],
     &["stages"],

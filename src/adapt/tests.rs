@@ -157,7 +157,7 @@ fn explore_twin() {
         let s: SubjectData = crate::study::load::load_subject(&build, sid, &dev, 100.0).unwrap();
         for d in ["index", "thumb"] {
             let m = dev.digit(d).unwrap();
-            let l2 = crate::study::search::l2_for(&s, m);
+            let l2 = crate::study::load::l2_for(&s, m);
             let seg = crate::study::evaluate::segments(&s, m);
             let cal = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, l2, &CalibrationSettings::default())
                 .calibrate(&w[d]);

@@ -210,7 +210,7 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         Some(p) => {
             let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
             extra.insert("weights_file".into(), p.display().to_string().into());
-            extra.insert("weights_sha256".into(), sha256_hex(&bytes).into());
+            extra.insert("weights_sha256".into(), crate::files::sha256_hex(&bytes).into());
         }
         None => {
             extra.insert("weights_file".into(), serde_json::Value::Null);
@@ -241,10 +241,4 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
         )));
     }
     Ok(summary)
-}
-
-/// Lower-case hex SHA-256 of some bytes.
-fn sha256_hex(bytes: &[u8]) -> String {
-    use sha2::{Digest, Sha256};
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }

@@ -2,7 +2,7 @@
 //! their layout, the Parquet tables (polars) and `summary.json`.
 //!
 //! ```text
-//! BUILD/<subject>/summary.json            Summary
+//! BUILD/<subject>/summary.json            IngestSummary
 //! BUILD/<subject>/exo/<trial>.parquet     time_s, sync (null when not recorded), <digit>_<sensor>_deg
 //! BUILD/<subject>/mocap/<trial>.parquet   time_s (mocap clock), per digit with markers:
 //!                                         <digit>_<joint>_deg (finger mcp, pip, dip; thumb cmc,
@@ -102,7 +102,7 @@ pub const DEVICE_FILE: &str = "device.toml";
 
 /// Where a summary's numbers came from: the tool and the sha256 of every input file.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct Provenance {
+pub struct IngestProvenance {
     /// `exocal <version>`.
     pub tool: String,
     /// What the recordings are: the dataset folder's name, and for the digital twin (a
@@ -115,10 +115,10 @@ pub struct Provenance {
 
 /// `BUILD/<subject>/summary.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Summary {
+pub struct IngestSummary {
     /// Tool version and input hashes.
     #[serde(default)]
-    pub provenance: Provenance,
+    pub provenance: IngestProvenance,
     pub subject: String,
     pub hand_length_cm: f64,
     pub hand_width_cm: f64,
@@ -153,18 +153,18 @@ pub fn valid_trial_name(name: &str) -> bool {
     !name.is_empty() && !name.contains(['/', '\\', '\0']) && !name.starts_with('.')
 }
 
-impl Summary {
+impl IngestSummary {
     /// Load `BUILD/<subject>/summary.json` and check it like user input: the subject id
     /// matches its folder, hand size plausible, segment lengths finite and positive, trial
     /// names unique file names, counts and rates in range. Errors name the file and field.
-    pub fn load(build: &Path, subject: &str) -> Result<Summary> {
+    pub fn load(build: &Path, subject: &str) -> Result<IngestSummary> {
         let path = summary_path(&subject_dir(build, subject));
-        let s: Summary = crate::files::load_json(&path)?;
+        let s: IngestSummary = crate::files::load_json(&path)?;
         s.check(subject).map_err(|m| Error::bad_input(&path, m))?;
         Ok(s)
     }
 
-    /// The checks of [`Summary::load`]; the message names the field.
+    /// The checks of [`IngestSummary::load`]; the message names the field.
     pub fn check(&self, folder: &str) -> std::result::Result<(), String> {
         use crate::files::{check_count, check_range};
         if self.subject != folder {
@@ -199,7 +199,7 @@ impl Summary {
 /// Load `BUILD/<subject>/sync.json` and check it against the subject's trials: one
 /// result per trial name known to `summary`, offsets finite and within ±[`MAX_OFFSET_S`],
 /// method `ttl`, `xcorr` or `none`, quality finite in \[−1, 1\].
-pub fn load_sync(build: &Path, summary: &Summary) -> Result<Vec<crate::protocol::SyncResult>> {
+pub fn load_sync(build: &Path, summary: &IngestSummary) -> Result<Vec<crate::protocol::SyncResult>> {
     let path = sync_path(&subject_dir(build, &summary.subject));
     let v: Vec<crate::protocol::SyncResult> = crate::files::load_json(&path)?;
     let mut seen = std::collections::HashSet::new();
@@ -369,6 +369,16 @@ pub fn list_subjects(build: &Path) -> Vec<String> {
         .collect();
     out.sort();
     out
+}
+
+/// Joint column names of a digit in the mocap table: the device's joints, plus `dip` for
+/// a finger (reported, not modelled).
+pub fn joint_columns(model: &crate::model::DigitModel) -> Vec<String> {
+    let mut j = model.joints.clone();
+    if model.kind == crate::model::DigitKind::Finger {
+        j.push("dip".into());
+    }
+    j
 }
 
 #[cfg(test)]

@@ -143,11 +143,6 @@ pub fn save_scene(scene: &Scene, stem: &Path) -> Result<Vec<PathBuf>> {
     save(scene, stem)
 }
 
-/// Save a [`SceneRow`] as SVG and PNG (see [`save`]).
-pub fn save_scene_row(row: &SceneRow, stem: &Path) -> Result<Vec<PathBuf>> {
-    save(row, stem)
-}
-
 /// Register the embedded fonts with plotters, once per process.
 pub fn ensure_fonts() -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();

@@ -2,7 +2,7 @@
 //! the redundant residuals (`adaptive_observability`) and the adaptive MAE beside the
 //! static optimal-weight calibration per subject (`adaptive_mae`).
 
-use super::tables::{Cell, Column, Table};
+use super::tables::{Cell, Column, ReportTable};
 use crate::calibrate::diagnostics::describe;
 use crate::study::adaptive::{median, Observability, UNDETERMINED_MM};
 use crate::study::metrics::{Method, Metric};
@@ -18,7 +18,7 @@ fn link_names(digit: &str) -> &'static [&'static str] {
 
 /// Observability per digit, task and phase: medians over subjects of the per-window
 /// standard deviations (1-s windows, the filter's weighting).
-pub fn observability(s: &Summary) -> Table {
+pub fn observability(s: &Summary) -> ReportTable {
     let mut columns = vec![
         Column::text("Digit", "digit"),
         Column::text("Task", "task"),
@@ -77,7 +77,7 @@ pub fn observability(s: &Summary) -> Table {
             r
         })
         .collect();
-    Table {
+    ReportTable {
         title: "Observability of the links from the redundant residuals (twin, synthetic subjects)".into(),
         columns,
         rows,
@@ -118,7 +118,7 @@ fn mean_direction<'a>(dirs: impl Iterator<Item = &'a [f64]>) -> Vec<f64> {
 
 /// Per subject: Opt. and Adaptive MAE and the change of Adaptive against Opt. (%), with
 /// the cohort means and the change of the means as footer.
-pub fn mae(s: &Summary) -> Table {
+pub fn mae(s: &Summary) -> ReportTable {
     let mut columns = vec![Column::text("Subject", "subject")];
     for k in Metric::ALL {
         let g = format!("{} ({})", k.label(), k.unit());
@@ -136,7 +136,7 @@ pub fn mae(s: &Summary) -> Table {
         }
         r
     };
-    Table {
+    ReportTable {
         title: "Adaptive (v1 followed online) vs static Opt. calibration, MAE per subject (twin, synthetic subjects)"
             .into(),
         columns,

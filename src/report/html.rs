@@ -3,7 +3,7 @@
 //! relative to the page, with a caption each and the paper's numbers beside ours.
 
 use super::figures::FigureEntry;
-use super::tables::{html_escape, Table};
+use super::tables::{html_escape, ReportTable};
 use crate::study::summary::Summary;
 use std::fmt::Write as _;
 
@@ -22,7 +22,7 @@ pub struct TableSection<'a> {
     pub id: &'a str,
     pub heading: String,
     pub text: String,
-    pub table: &'a Table,
+    pub table: &'a ReportTable,
     /// File names relative to the page.
     pub files: Vec<String>,
 }
@@ -115,18 +115,9 @@ pub fn page(
             html_escape(&f.caption)
         );
     }
-    if !s.timings_s.is_empty() {
-        h.push_str("<h2 id=\"timings\">Stage timings</h2>\n<table>\n<thead><tr><th>Stage</th><th>Wall time (s)</th></tr></thead>\n<tbody>\n");
-        for (k, v) in &s.timings_s {
-            let _ = writeln!(
-                h,
-                "<tr><td>{}</td><td class=\"num\">{}</td></tr>",
-                html_escape(k),
-                super::tables::fmt_num(*v, 2)
-            );
-        }
-        h.push_str("</tbody>\n</table>\n");
-    }
+    h.push_str(
+        "<h2 id=\"timings\">Stage timings</h2>\n<p>The wall time of each study stage is in <code>timings.json</code>, written by <code>exocal validate</code> beside <code>summary.json</code>; it differs from run to run, so it is kept out of every other file of the report.</p>\n",
+    );
     h.push_str("</body>\n</html>\n");
     h
 }

@@ -35,7 +35,7 @@ use crate::stages::sensitivity::Sensitivity;
 use crate::study::summary::Summary;
 use published::Published;
 use std::path::{Path, PathBuf};
-use tables::Table;
+use tables::ReportTable;
 
 /// Which formats a table is written in.
 #[derive(Clone, Copy)]
@@ -50,7 +50,13 @@ const MD_CSV: Formats = Formats { md: true, csv: true, tex: false };
 const MD: Formats = Formats { md: true, csv: false, tex: false };
 const CSV: Formats = Formats { md: false, csv: true, tex: false };
 
-fn write_table(out_dir: &Path, stem: &str, t: &Table, f: Formats, written: &mut Vec<PathBuf>) -> Result<Vec<String>> {
+fn write_table(
+    out_dir: &Path,
+    stem: &str,
+    t: &ReportTable,
+    f: Formats,
+    written: &mut Vec<PathBuf>,
+) -> Result<Vec<String>> {
     let mut names = Vec::new();
     let mut put = |ext: &str, text: String| -> Result<()> {
         let name = format!("{stem}.{ext}");

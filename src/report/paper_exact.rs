@@ -64,9 +64,10 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         "| draws per subject and digit | {} | {} (the first {} of the same streams) |",
         ours.settings.draws, exact.settings.draws, exact.settings.draws
     );
-    let t = |s: &Summary, k: &str| s.timings_s.get(k).map_or("—".to_string(), |v| format!("{v:.1} s"));
-    let _ = writeln!(o, "| search wall time | {} | {} |", t(ours, "search"), t(exact, "search"));
-    let _ = writeln!(o, "| solver-gap stage | — | {:.1} s |\n", gap.wall_time_s);
+    let _ = writeln!(
+        o,
+        "\nWall times are in `timings.json` and `paper-exact/timings.json` (they differ from run to run).\n"
+    );
 
     for (name, s) in [("ours", ours), ("paper-exact", exact)] {
         let tb = table2_vs_paper(s, paper);

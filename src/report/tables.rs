@@ -73,7 +73,7 @@ impl From<f64> for Cell {
 
 /// A table: body rows, then footer rows (the Avg row) drawn below a rule and in bold.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Table {
+pub struct ReportTable {
     pub title: String,
     pub columns: Vec<Column>,
     pub rows: Vec<Vec<Cell>>,
@@ -123,7 +123,7 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-impl Table {
+impl ReportTable {
     fn shown(&self, col: usize, cell: &Cell) -> String {
         match cell {
             Cell::Text(t) => t.clone(),
@@ -329,12 +329,12 @@ fn hand_columns() -> Vec<Column> {
 /// Table II: per subject hand length and width and the percent change of MAE (Even,
 /// Opt.) for thumb MCP, IP, Tip and index MCP, PIP, Tip; the Avg row is the percent
 /// change of the cohort-mean MAEs (docs/protocol.md §4), with the cohort-mean hand size.
-pub fn table2(s: &Summary) -> Table {
+pub fn table2(s: &Summary) -> ReportTable {
     pct_table(s, "Table II: MAE change relative to the uncalibrated model (%)", &[Method::Even, Method::Optimal])
 }
 
 /// The LOSO column beside the in-sample "Opt." column (beyond the paper, docs/protocol.md §4).
-pub fn table2_loso(s: &Summary) -> Table {
+pub fn table2_loso(s: &Summary) -> ReportTable {
     pct_table(
         s,
         "MAE change (%): in-sample optimal weights vs leave-one-subject-out weights",
@@ -342,7 +342,7 @@ pub fn table2_loso(s: &Summary) -> Table {
     )
 }
 
-fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> Table {
+fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> ReportTable {
     let mut columns = hand_columns();
     columns.extend(pct_columns(methods));
     let row = |label: &str, hl: f64, hw: f64, pct: &crate::study::metrics::PctByMethod| -> Vec<Cell> {
@@ -354,7 +354,7 @@ fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> Table {
         }
         r
     };
-    Table {
+    ReportTable {
         title: title.into(),
         columns,
         rows: s.subjects.iter().map(|x| row(&x.id, x.hand_length_cm, x.hand_width_cm, &x.pct_change)).collect(),
@@ -366,7 +366,7 @@ fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> Table {
 /// the Avg footer) four rows, method (Even, Opt.) × source (ours, paper), with the hand
 /// size and the six percent changes as columns (11 columns instead of one per method,
 /// quantity and source); subjects matched by id (a subject the paper lacks gets "—").
-pub fn table2_vs_paper(s: &Summary, p: &Published) -> Table {
+pub fn table2_vs_paper(s: &Summary, p: &Published) -> ReportTable {
     let mut columns =
         vec![Column::text("Sub", "subject"), Column::text("Method", "method"), Column::text("Source", "source")];
     columns.push(Column::num("Length (cm)", "hand_length_cm", 1));
@@ -398,7 +398,7 @@ pub fn table2_vs_paper(s: &Summary, p: &Published) -> Table {
         }
         out
     };
-    Table {
+    ReportTable {
         title: format!(
             "Table II, ours beside the paper's ({}): MAE change relative to the uncalibrated model (%)",
             p.source
@@ -419,7 +419,7 @@ pub fn table2_vs_paper(s: &Summary, p: &Published) -> Table {
 
 /// Cohort-mean absolute MAEs per method (deg | mm), with the subjects' standard
 /// deviation in brackets in a second column per method.
-pub fn cohort_mae(s: &Summary) -> Table {
+pub fn cohort_mae(s: &Summary) -> ReportTable {
     let mut columns = vec![Column::text("Quantity", "quantity"), Column::text("Unit", "unit")];
     for m in Method::ALL {
         columns.push(Column { group: m.label().into(), ..Column::num("mean", &format!("{}_mean", m.key()), 2) });
@@ -437,11 +437,11 @@ pub fn cohort_mae(s: &Summary) -> Table {
             r
         })
         .collect();
-    Table { title: "Cohort-mean MAE per method (absolute)".into(), columns, rows, footer: vec![] }
+    ReportTable { title: "Cohort-mean MAE per method (absolute)".into(), columns, rows, footer: vec![] }
 }
 
 /// Per-subject MAEs in long form: subject, method, quantity, unit, MAE.
-pub fn mae_long(s: &Summary) -> Table {
+pub fn mae_long(s: &Summary) -> ReportTable {
     let columns = vec![
         Column::text("Subject", "subject"),
         Column::text("Method", "method"),
@@ -463,7 +463,7 @@ pub fn mae_long(s: &Summary) -> Table {
             }
         }
     }
-    Table { title: "Per-subject MAE".into(), columns, rows, footer: vec![] }
+    ReportTable { title: "Per-subject MAE".into(), columns, rows, footer: vec![] }
 }
 
 /// Sample standard deviation (n − 1); NaN for fewer than two values.
@@ -476,7 +476,7 @@ pub fn sample_sd(v: &[f64]) -> f64 {
 }
 
 /// Identifiability at each subject's optimal-weight calibration (docs/protocol.md §3).
-pub fn identifiability(s: &Summary) -> Table {
+pub fn identifiability(s: &Summary) -> ReportTable {
     let columns = vec![
         Column::text("Subject", "subject"),
         Column::text("Digit", "digit"),
@@ -520,7 +520,7 @@ pub fn identifiability(s: &Summary) -> Table {
             ]);
         }
     }
-    Table {
+    ReportTable {
         title: "Identifiability of the virtual links at the optimal-weight calibration".into(),
         columns,
         rows,
@@ -543,7 +543,7 @@ fn sci(v: f64) -> String {
 }
 
 /// Sync per subject and trial: offset (mocap start − exo start) (s), method, quality.
-pub fn sync(s: &Summary) -> Table {
+pub fn sync(s: &Summary) -> ReportTable {
     let columns = vec![
         Column::text("Subject", "subject"),
         Column::text("Trial", "trial"),
@@ -566,11 +566,11 @@ pub fn sync(s: &Summary) -> Table {
             })
         })
         .collect();
-    Table { title: "Synchronisation of mocap and exoskeleton per trial".into(), columns, rows, footer: vec![] }
+    ReportTable { title: "Synchronisation of mocap and exoskeleton per trial".into(), columns, rows, footer: vec![] }
 }
 
 /// The paper's numbers from its text beside ours.
-pub fn claims(s: &Summary, p: &Published, published_path: &Path) -> Result<Table> {
+pub fn claims(s: &Summary, p: &Published, published_path: &Path) -> Result<ReportTable> {
     let columns = vec![
         Column::text("Quantity", "quantity"),
         Column::text("Unit", "unit"),
@@ -590,5 +590,5 @@ pub fn claims(s: &Summary, p: &Published, published_path: &Path) -> Result<Table
             c.note.as_str().into(),
         ]);
     }
-    Ok(Table { title: "Numbers stated in the paper's text, beside ours".into(), columns, rows, footer: vec![] })
+    Ok(ReportTable { title: "Numbers stated in the paper's text, beside ours".into(), columns, rows, footer: vec![] })
 }

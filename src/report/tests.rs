@@ -47,8 +47,8 @@ fn skeleton(base: [f64; 2], angle_deg: f64, scale: f64) -> [[f64; 2]; 4] {
     p
 }
 
-fn ident(links: &[&str], null: &[&str]) -> Identifiability {
-    Identifiability {
+fn ident(links: &[&str], null: &[&str]) -> IdentifiabilitySummary {
+    IdentifiabilitySummary {
         links: links.iter().map(|s| s.to_string()).collect(),
         singular_values: (0..links.len()).map(|j| 10f64.powi(-(j as i32))).collect(),
         condition_number: if null.is_empty() { Some(10f64.powi(links.len() as i32 - 1)) } else { None },
@@ -62,7 +62,7 @@ fn ident(links: &[&str], null: &[&str]) -> Identifiability {
 /// the measured baseline equal to `mae.uncalibrated`, the others 20 % / 50 % worse on the thumb.
 pub(crate) fn synthetic_scoring(i: usize) -> crate::study::scoring::SubjectScoring {
     let up = |f: fn(usize, usize) -> f64, x: f64| metrics(move |k| x * f(i, k));
-    // Metric numbers 0..3 are the thumb's (Table II order).
+    // Metric numbers 0..3 are the thumb's (ReportTable II order).
     let thumb_worse = |x: f64| metrics(move |k| if k < 3 { x * uncal(i, k) } else { uncal(i, k) });
     crate::study::scoring::SubjectScoring {
         mae_motion: MaeByMethod {
@@ -162,7 +162,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
             },
         ],
     };
-    let thumb_plane = DigitPlane::tilted([-55.0, -5.0, 25.0], 40.0);
+    let thumb_plane = PinchPlane::tilted([-55.0, -5.0, 25.0], 40.0);
     let pinch = Pinch {
         subject: "S3".into(),
         note: "Synthetic test frame.".into(),
@@ -183,13 +183,13 @@ pub(crate) fn synthetic_parts() -> StudyParts {
     };
     // A recorded pinch: each source's skeletons placed in H by the report's planes; the
     // tip distances come from the points (the study stage computes them the same way).
-    let to_h = |plane: &DigitPlane, pts: [[f64; 2]; 4]| plane.to_h(&pts.map(|[x, y]| crate::geometry::V2::new(x, y)));
+    let to_h = |plane: &PinchPlane, pts: [[f64; 2]; 4]| plane.to_h(&pts.map(|[x, y]| crate::geometry::V2::new(x, y)));
     let hand = |index_deg: f64, thumb_deg: f64, with_middle: bool| {
         let mut digits_mm = BTreeMap::new();
-        digits_mm.insert("index".to_string(), to_h(&DigitPlane::INDEX, skeleton([0.0, 0.0], index_deg, 1.0)));
+        digits_mm.insert("index".to_string(), to_h(&PinchPlane::INDEX, skeleton([0.0, 0.0], index_deg, 1.0)));
         digits_mm.insert("thumb".to_string(), to_h(&thumb_plane, skeleton([0.0, 0.0], thumb_deg, 1.2)));
         if with_middle {
-            digits_mm.insert("middle".to_string(), to_h(&DigitPlane::parallel(-20.0), skeleton([0.0, 0.0], 5.0, 1.1)));
+            digits_mm.insert("middle".to_string(), to_h(&PinchPlane::parallel(-20.0), skeleton([0.0, 0.0], 5.0, 1.1)));
         }
         let (i, t) = (digits_mm["index"][3], digits_mm["thumb"][3]);
         let d = ((i[0] - t[0]).powi(2) + (i[1] - t[1]).powi(2) + (i[2] - t[2]).powi(2)).sqrt();
@@ -219,7 +219,6 @@ pub(crate) fn synthetic_parts() -> StudyParts {
         trajectories,
         pinch,
         pinch_gesture,
-        timings_s: BTreeMap::from([("search".to_string(), 12.5), ("validate".to_string(), 3.25)]),
         adaptive: Default::default(),
         provenance: Default::default(),
     }
@@ -305,7 +304,6 @@ fn summary_round_trips_and_keeps_the_contract_keys() {
         "/pinch/thumb/calibrated_mm/3/1",
         "/pinch_gesture/calibrated/digits_mm/middle/3/2",
         "/pinch_gesture/mocap/tip_distance_mm",
-        "/timings_s/search",
         "/settings/seed",
     ] {
         assert!(v.pointer(ptr).is_some_and(|x| !x.is_null()), "missing {ptr}");
@@ -587,12 +585,12 @@ fn same_summary_gives_byte_identical_tables_and_page() {
 
 #[test]
 fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
-    let p = DigitPlane::tilted([-55.0, -5.0, 25.0], 40.0);
+    let p = PinchPlane::tilted([-55.0, -5.0, 25.0], 40.0);
     let q = p.project(&[[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [3.0, 4.0]]);
     assert_eq!(q[0], [-55.0, -5.0]);
     assert_eq!(q[1], [-45.0, -5.0]);
     assert!((q[2][1] - (-5.0 + 10.0 * 40f64.to_radians().cos())).abs() < 1e-12);
-    assert_eq!(DigitPlane::INDEX.project(&[[1.0, 2.0]; 4])[3], [1.0, 2.0]);
+    assert_eq!(PinchPlane::INDEX.project(&[[1.0, 2.0]; 4])[3], [1.0, 2.0]);
     let dev = crate::model::tests::twin_device();
     let m = dev.digit("thumb").unwrap();
     let sk = m.skeleton(&[70f64.to_radians(), 0.0, 0.0], &m.nominal_segments);

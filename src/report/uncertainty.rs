@@ -5,7 +5,7 @@
 //! not close per method. Every table says the cohort is the synthetic twin.
 
 use super::published::Published;
-use super::tables::{Cell, Column, Table};
+use super::tables::{Cell, Column, ReportTable};
 use crate::study::metrics::{Method, Metric};
 use crate::study::summary::Summary;
 
@@ -28,7 +28,7 @@ pub fn verdict(c: &crate::study::statistics::Comparison) -> String {
 }
 
 /// `statistics.{md,csv}`: every paired comparison.
-pub fn statistics(s: &Summary) -> Table {
+pub fn statistics(s: &Summary) -> ReportTable {
     let columns = vec![
         Column::text("Comparison", "comparison"),
         Column::text("Quantity", "metric"),
@@ -60,7 +60,7 @@ pub fn statistics(s: &Summary) -> Table {
             ]
         })
         .collect();
-    Table {
+    ReportTable {
         title: format!(
             "Paired per-subject MAE differences (twin cohort, synthetic; {} subjects; {} bootstrap resamples, seed {})",
             s.subjects.len(),
@@ -74,7 +74,7 @@ pub fn statistics(s: &Summary) -> Table {
 }
 
 /// `table2_avg_ci.{md,csv}`: every Avg-row cell with its 95 % interval and the paper's value.
-pub fn avg_ci(s: &Summary, p: &Published) -> Table {
+pub fn avg_ci(s: &Summary, p: &Published) -> ReportTable {
     let columns = vec![
         Column::text("Method", "method"),
         Column::text("Quantity", "metric"),
@@ -114,7 +114,7 @@ pub fn avg_ci(s: &Summary, p: &Published) -> Table {
             ]);
         }
     }
-    Table {
+    ReportTable {
         title: "Table II Avg row with subject-bootstrap 95 % intervals (twin cohort, synthetic)".into(),
         columns,
         rows,
@@ -124,7 +124,7 @@ pub fn avg_ci(s: &Summary, p: &Published) -> Table {
 
 /// `baselines.md`: the uncalibrated thumb under each thumb-L2 choice and the Opt. Avg row
 /// it gives.
-pub fn baselines(s: &Summary) -> Table {
+pub fn baselines(s: &Summary) -> ReportTable {
     let thumb = [Metric::ThumbMcp, Metric::ThumbIp, Metric::ThumbTip];
     let mut columns = vec![Column::text("Baseline thumb L2", "thumb_l2"), Column::text("Used", "default")];
     for k in thumb {
@@ -152,7 +152,7 @@ pub fn baselines(s: &Summary) -> Table {
             r
         })
         .collect();
-    Table {
+    ReportTable {
         title: "Uncalibrated thumb baseline by its L2: measured (static mocap), anthropometric (ratio × hand length), nominal (device); twin cohort, synthetic".into(),
         columns,
         rows,
@@ -161,7 +161,7 @@ pub fn baselines(s: &Summary) -> Table {
 }
 
 /// `mae_motion.{md,csv}`: cohort-mean MAE over all frames and during motion only.
-pub fn mae_motion(s: &Summary) -> Table {
+pub fn mae_motion(s: &Summary) -> ReportTable {
     let mut columns = vec![Column::text("Quantity", "quantity"), Column::text("Unit", "unit")];
     for m in Method::ALL {
         columns.push(Column { group: m.label().into(), ..Column::num("all", &format!("{}_all", m.key()), 2) });
@@ -195,7 +195,7 @@ pub fn mae_motion(s: &Summary) -> Table {
             r
         })
         .collect();
-    Table {
+    ReportTable {
         title: format!(
             "Cohort-mean MAE, all frames and during motion only (twin cohort, synthetic; motion = {}; {:.0} % of thumb and {:.0} % of index frames)",
             s.settings.motion_rule,
@@ -210,7 +210,7 @@ pub fn mae_motion(s: &Summary) -> Table {
 
 /// `frames_not_closed.{md,csv}`: per subject and method, the scored frames whose linkage
 /// does not close (their clamped estimate is scored), thumb and index.
-pub fn frames_not_closed(s: &Summary) -> Table {
+pub fn frames_not_closed(s: &Summary) -> ReportTable {
     let mut columns = vec![
         Column::text("Sub", "subject"),
         Column::num("thumb frames", "thumb_frames", 0),
@@ -238,7 +238,7 @@ pub fn frames_not_closed(s: &Summary) -> Table {
     }
     let mut foot: Vec<Cell> = vec!["Total".into()];
     foot.extend(total.into_iter().map(Cell::from));
-    Table {
+    ReportTable {
         title: "Scored tracking frames whose linkage does not close, per method (clamped estimates, still scored; twin cohort, synthetic)".into(),
         columns,
         rows,

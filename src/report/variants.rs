@@ -9,7 +9,7 @@
 
 use super::figures::{method_color, ChartGrid, FigureEntry};
 use super::published::Published;
-use super::tables::{Cell, Column, Table};
+use super::tables::{Cell, Column, ReportTable};
 use crate::error::Result;
 use crate::plot::{palette, BarChart, BarGroup, Corner, RGBColor};
 use crate::study::metrics::{Method, Metric};
@@ -17,7 +17,7 @@ use crate::study::variants::{CohortsFile, ErrorBudgetFile};
 use std::path::Path;
 
 /// `cohorts.{md,csv}`.
-pub fn cohorts_table(c: &CohortsFile, p: &Published) -> Table {
+pub fn cohorts_table(c: &CohortsFile, p: &Published) -> ReportTable {
     let mut columns = vec![Column::text("Method", "method"), Column::text("Quantity", "metric")];
     for r in &c.cohorts {
         columns.push(Column::pct("seed", &r.seed.to_string(), &format!("seed_{}", r.seed)));
@@ -49,7 +49,7 @@ pub fn cohorts_table(c: &CohortsFile, p: &Published) -> Table {
             rows.push(row);
         }
     }
-    Table {
+    ReportTable {
         title: format!(
             "Table II Avg row (%) on {} twin cohorts (synthetic) differing only in the cohort seed; {} draws per subject and digit",
             c.cohorts.len(),
@@ -116,7 +116,7 @@ pub fn cohorts_figure(c: &CohortsFile, p: &Published) -> ChartGrid {
 }
 
 /// `error_budget.{md,csv}`: one row per variant and method, a column per metric.
-pub fn budget_table(b: &ErrorBudgetFile) -> Table {
+pub fn budget_table(b: &ErrorBudgetFile) -> ReportTable {
     let mut columns = vec![
         Column::text("Variant", "variant"),
         Column::text("Sources on", "sources"),
@@ -134,7 +134,7 @@ pub fn budget_table(b: &ErrorBudgetFile) -> Table {
             rows.push(row);
         }
     }
-    Table {
+    ReportTable {
         title: format!(
             "Error budget: cohort-mean MAE with each unmodelled twin error source off, and each alone (twin cohort seed {}, synthetic; {} draws)",
             b.cohort_seed, b.samples

@@ -20,13 +20,14 @@
 
 use crate::error::{Error, Result};
 use crate::formats::artifacts::{
-    self, Role, Summary, Table, TrialSummary, HAND_LENGTH_CM, HAND_WIDTH_CM, MAX_REPETITION, MAX_TRIALS,
+    self, IngestSummary, Role, Table, TrialSummary, HAND_LENGTH_CM, HAND_WIDTH_CM, MAX_REPETITION, MAX_TRIALS,
 };
 use crate::formats::c3d::C3d;
 use crate::formats::device::Device;
 use crate::formats::recording::ExoRecording;
-use crate::mocap::{self, DigitSetup, GapStats, MocapSettings, DIGIT_MARKERS, HAND_MARKERS, P3};
+use crate::mocap::{self, DigitSetup, GapStats, DIGIT_MARKERS, HAND_MARKERS, P3};
 use crate::protocol::Task;
+use crate::settings::MocapSettings;
 use nalgebra::{Rotation3, Vector3};
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -172,7 +173,13 @@ fn resolve_device(
 }
 
 /// Run `exocal ingest`.
-pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) -> Result<IngestReport> {
+pub fn run(
+    dataset: &Path,
+    out: &Path,
+    device: Option<&Path>,
+    keep_going: bool,
+    mocap: &MocapSettings,
+) -> Result<IngestReport> {
     let subjects = dataset_subjects(dataset)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut devices: BTreeMap<PathBuf, Device> = BTreeMap::new();
@@ -181,10 +188,10 @@ pub fn run(dataset: &Path, out: &Path, device: Option<&Path>, keep_going: bool) 
     }
     let devices = std::sync::Mutex::new(devices);
     let bar = crate::progress::bar(subjects.len() as u64, "ingest", "subjects");
-    let results: Vec<(String, Result<(crate::files::AtomicDir, Summary)>)> = subjects
+    let results: Vec<(String, Result<(crate::files::AtomicDir, IngestSummary)>)> = subjects
         .par_iter()
         .map(|s| {
-            let r = ingest_subject(dataset, s, out, device, &devices);
+            let r = ingest_subject(dataset, s, out, device, &devices, mocap);
             bar.inc(1);
             (s.clone(), r)
         })
@@ -235,7 +242,8 @@ fn ingest_subject(
     out: &Path,
     device_cli: Option<&Path>,
     devices: &std::sync::Mutex<BTreeMap<PathBuf, Device>>,
-) -> Result<(crate::files::AtomicDir, Summary)> {
+    mocap: &MocapSettings,
+) -> Result<(crate::files::AtomicDir, IngestSummary)> {
     let sdir = dataset.join(subject);
     let sj = sdir.join("subject.json");
     let sf: SubjectFile = crate::files::load_json(&sj)?;
@@ -252,7 +260,7 @@ fn ingest_subject(
     // Built in a hidden temporary folder, removed on any error (and by the next run if
     // this one is killed), renamed onto BUILD/<subject> only when every subject passed.
     let tmp = crate::files::AtomicDir::create(&artifacts::subject_dir(out, subject))?;
-    let s = ingest_into(&sf, &sdir, &device, &device_file, tmp.path())?;
+    let s = ingest_into(&sf, &sdir, &device, &device_file, tmp.path(), mocap)?;
     Ok((tmp, s))
 }
 
@@ -319,8 +327,15 @@ struct TrialOut {
     warnings: Vec<String>,
 }
 
-fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Path, tmp: &Path) -> Result<Summary> {
-    let settings = MocapSettings { skin_offset_mm: sf.skin_offset_mm, ..MocapSettings::default() };
+fn ingest_into(
+    sf: &SubjectFile,
+    sdir: &Path,
+    device: &Device,
+    device_file: &Path,
+    tmp: &Path,
+    mocap: &MocapSettings,
+) -> Result<IngestSummary> {
+    let settings = MocapSettings { skin_offset_mm: sf.skin_offset_mm, ..*mocap };
     let trials: Vec<Result<TrialOut>> =
         sf.trials.par_iter().map(|t| ingest_trial(sf, t, sdir, device, &settings)).collect();
     let mut outs = Vec::with_capacity(trials.len());
@@ -387,8 +402,8 @@ fn ingest_into(sf: &SubjectFile, sdir: &Path, device: &Device, device_file: &Pat
             inputs.insert(f.display().to_string(), crate::files::sha256_file(&sdir.join(f))?);
         }
     }
-    let summary = Summary {
-        provenance: artifacts::Provenance {
+    let summary = IngestSummary {
+        provenance: artifacts::IngestProvenance {
             tool: format!("exocal {}", env!("CARGO_PKG_VERSION")),
             dataset: dataset_description(sdir.parent().unwrap_or(Path::new(""))),
             inputs_sha256: inputs,
@@ -540,7 +555,7 @@ fn ingest_trial(
     let mut plane_fitted = BTreeMap::new();
     for (digit, tr) in &tracks {
         let model = device.digit(digit).map_err(|m| Error::bad_input(&mocap_path, m))?;
-        let joints = joint_columns(model);
+        let joints = artifacts::joint_columns(model);
         // A frame without a valid marker set is null in every column of the digit.
         let gap = |i: usize, v: f64| if tr.valid[i] { v } else { f64::NAN };
         for (k, j) in joints.iter().enumerate() {
@@ -586,14 +601,4 @@ fn ingest_trial(
         gaps,
     };
     Ok(TrialOut { summary, exo, mocap: mocap_t, sync, tracks, warnings })
-}
-
-/// Joint column names of a digit in the mocap table: the device's joints, plus `dip` for
-/// a finger (reported, not modelled).
-pub fn joint_columns(model: &crate::model::DigitModel) -> Vec<String> {
-    let mut j = model.joints.clone();
-    if model.kind == crate::model::DigitKind::Finger {
-        j.push("dip".into());
-    }
-    j
 }

@@ -21,39 +21,14 @@
 //!   `"none"`, quality 0 and a warning.
 
 use crate::error::{Error, Result};
-use crate::formats::artifacts::{self, Role, Summary, Table, TrialSummary};
+use crate::formats::artifacts::{self, IngestSummary, Role, Table, TrialSummary};
 use crate::formats::device::Device;
 use crate::model::Sensors;
 use crate::protocol::{SyncResult, Task};
+use crate::series::interp;
+use crate::settings::SyncSettings;
 use rayon::prelude::*;
 use std::path::Path;
-
-/// Settings of the sync stage.
-#[derive(Clone, Copy, Debug)]
-pub struct SyncSettings {
-    /// Analog crossing level \[V\] (half of the 5 V TTL).
-    pub ttl_level_v: f64,
-    /// Cross-correlation search window \[s\].
-    pub lag_min_s: f64,
-    pub lag_max_s: f64,
-    /// Add the mocap distal joint (index PIP, thumb IP) as a second regressor.
-    pub distal_regressor: bool,
-    /// Lowest acceptable cross-correlation peak r; below it `sync` fails its check
-    /// (exit status 1). The twin's trials reach r > 0.999.
-    pub min_quality: f64,
-}
-
-impl Default for SyncSettings {
-    fn default() -> Self {
-        SyncSettings {
-            ttl_level_v: 2.5,
-            lag_min_s: -3.0,
-            lag_max_s: 3.0,
-            distal_regressor: std::env::var_os("EXOCAL_XCORR_MCP_ONLY").is_none(),
-            min_quality: 0.9,
-        }
-    }
-}
 
 /// Outcome of `exocal sync`.
 #[derive(Debug, Default)]
@@ -66,7 +41,7 @@ pub struct SyncReport {
 
 /// Run `exocal sync`: every subject of `build` → `BUILD/<subject>/sync.json`.
 /// `device` overrides the device file recorded by ingest in `summary.json`.
-pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
+pub fn run(build: &Path, device: Option<&Path>, settings: &SyncSettings) -> Result<SyncReport> {
     let subjects = artifacts::list_subjects(build);
     if subjects.is_empty() {
         return Err(Error::bad_input(
@@ -75,19 +50,18 @@ pub fn run(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
         ));
     }
     let cli_device = device.map(Device::load).transpose()?;
-    let settings = SyncSettings::default();
     let bar = crate::progress::bar(subjects.len() as u64, "sync", "subjects");
     let results: Vec<Result<(String, Vec<SyncResult>, Vec<String>)>> = subjects
         .par_iter()
         .inspect(|_| bar.inc(1))
         .map(|s| {
             let dir = artifacts::subject_dir(build, s);
-            let summary = Summary::load(build, s)?;
+            let summary = IngestSummary::load(build, s)?;
             let dev = match &cli_device {
                 Some(d) => d.clone(),
                 None => Device::load(&dir.join(&summary.device_file))?,
             };
-            let (res, warn) = sync_subject(&dir, &summary, &dev, &settings)?;
+            let (res, warn) = sync_subject(&dir, &summary, &dev, settings)?;
             crate::files::write_json(&artifacts::sync_path(&dir), &res)?;
             Ok((s.clone(), res, warn.into_iter().map(|w| format!("{s}: {w}")).collect()))
         })
@@ -113,27 +87,28 @@ pub fn low_quality(report: &SyncReport, min_quality: f64) -> Vec<String> {
     out
 }
 
-/// `exocal sync` with its quality check: every subject's `sync.json` is written, then a
-/// cross-correlation whose peak r is below [`SyncSettings::min_quality`] fails the check
-/// ([`Error::CheckFailed`], exit status 1): the offsets of those trials are not to be trusted.
-pub fn run_checked(build: &Path, device: Option<&Path>) -> Result<SyncReport> {
-    let report = run(build, device)?;
-    let min = SyncSettings::default().min_quality;
-    let low = low_quality(&report, min);
-    if !low.is_empty() {
-        return Err(Error::CheckFailed(format!(
-            "sync: cross-correlation quality below {min} in {} trial(s): {} (sync.json written; check those recordings or record the TTL line)",
+impl SyncReport {
+    /// The quality check of `exocal sync`: a cross-correlation whose peak r is below
+    /// `min_quality` ([`SyncSettings::min_quality`]) fails ([`Error::CheckFailed`], exit
+    /// status 1): the offsets of those trials are not to be trusted. The `sync.json` files
+    /// are written before the check, so a lab can look at them.
+    pub fn check(&self, min_quality: f64) -> Result<()> {
+        let low = low_quality(self, min_quality);
+        if low.is_empty() {
+            return Ok(());
+        }
+        Err(Error::CheckFailed(format!(
+            "sync: cross-correlation quality below {min_quality} in {} trial(s): {} (sync.json written; check those recordings or record the TTL line)",
             low.len(),
             low.join(", ")
-        )));
+        )))
     }
-    Ok(report)
 }
 
 /// Sync every trial of one ingested subject. Returns the results and warnings.
 pub fn sync_subject(
     dir: &Path,
-    summary: &Summary,
+    summary: &IngestSummary,
     device: &Device,
     st: &SyncSettings,
 ) -> Result<(Vec<SyncResult>, Vec<String>)> {
@@ -286,22 +261,6 @@ pub fn parabolic_peak(y0: f64, y1: f64, y2: f64) -> (f64, f64) {
         return (0.0, y1);
     }
     (d, y1 - 0.25 * (y0 - y2) * d)
-}
-
-/// Linear interpolation of `(t, y)` at `x`; `None` outside `[t[0], t[n−1]]`.
-/// `t` must be strictly increasing.
-pub fn interp(t: &[f64], y: &[f64], x: f64) -> Option<f64> {
-    let n = t.len().min(y.len());
-    if n == 0 || !(x >= t[0]) || !(x <= t[n - 1]) {
-        return None;
-    }
-    if n == 1 {
-        return Some(y[0]);
-    }
-    let i = t[..n].partition_point(|&v| v <= x).clamp(1, n - 1);
-    let (t0, t1) = (t[i - 1], t[i]);
-    let u = if t1 > t0 { (x - t0) / (t1 - t0) } else { 0.0 };
-    Some(y[i - 1] + u * (y[i] - y[i - 1]))
 }
 
 /// Pearson correlation of two equally long series; `None` when either is constant.
@@ -537,15 +496,5 @@ mod tests {
             assert!((p.offset_s - offset).abs() < 1e-3, "offset {offset}: found {}", p.offset_s);
             assert!(p.r > 0.999);
         }
-    }
-
-    #[test]
-    fn interp_is_linear_and_refuses_outside() {
-        let t = [0.0, 1.0, 3.0];
-        let y = [0.0, 2.0, 6.0];
-        assert_eq!(interp(&t, &y, 2.0), Some(4.0));
-        assert_eq!(interp(&t, &y, 3.0), Some(6.0));
-        assert_eq!(interp(&t, &y, -0.1), None);
-        assert_eq!(interp(&t, &y, 3.1), None);
     }
 }

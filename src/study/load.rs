@@ -13,11 +13,12 @@
 //! - segment lengths from `summary.json` (static trial, else anthropometry).
 
 use crate::error::{Error, Result};
-use crate::formats::artifacts::{self, Role, Summary, Table};
+use crate::formats::artifacts::{self, IngestSummary, Role, Table};
 use crate::formats::device::Device;
 use crate::model::Sensors;
 use crate::protocol::{CalibrationData, PhaseData, PinchTrial, SubjectData, SyncResult, TrackingTrial};
-use crate::stages::sync::interp;
+use crate::series::interp;
+use crate::settings::StudySettings;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -47,7 +48,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
     }
     let dir = artifacts::subject_dir(build, subject);
     let sp = artifacts::summary_path(&dir);
-    let summary = Summary::load(build, subject)?;
+    let summary = IngestSummary::load(build, subject)?;
     if summary.device != device.name {
         return Err(Error::bad_input(
             &sp,
@@ -104,7 +105,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                 let mtime = mocap.f64("time_s", &mp)?;
                 artifacts::check_time(mtime, &mp)?;
                 let valid = mocap.present(&format!("{digit}_tip_x_mm"), &mp)?;
-                let joints: Vec<Vec<f64>> = crate::stages::ingest::joint_columns(model)
+                let joints: Vec<Vec<f64>> = artifacts::joint_columns(model)
                     .iter()
                     .map(|j| mocap.radians(&format!("{digit}_{j}"), &mp))
                     .collect::<Result<_>>()?;
@@ -194,7 +195,7 @@ fn load_pinch(
         if !valid.iter().any(|&v| v) {
             continue;
         }
-        let joints: Vec<Vec<f64>> = crate::stages::ingest::joint_columns(model)
+        let joints: Vec<Vec<f64>> = artifacts::joint_columns(model)
             .iter()
             .map(|j| mocap.radians(&format!("{digit}_{j}"), &mp))
             .collect::<Result<_>>()?;
@@ -239,4 +240,38 @@ fn decimation_step(time: &[f64], target_hz: f64) -> usize {
     }
     let rate = (time.len() - 1) as f64 / (time[time.len() - 1] - time[0]);
     ((rate / target_hz).round() as usize).max(1)
+}
+
+/// The subjects the settings select, in the given order; an unknown id is an error.
+pub fn select<'a>(subjects: &'a [SubjectData], settings: &StudySettings) -> Result<Vec<&'a SubjectData>> {
+    match &settings.subjects {
+        None => Ok(subjects.iter().collect()),
+        Some(ids) => ids
+            .iter()
+            .map(|id| {
+                subjects.iter().find(|s| &s.id == id).ok_or_else(|| {
+                    Error::Usage(format!(
+                        "the pipeline selects subject '{id}', the data have {}",
+                        subjects.iter().map(|s| s.id.as_str()).collect::<Vec<_>>().join(", ")
+                    ))
+                })
+            })
+            .collect(),
+    }
+}
+
+/// Check a subject has what the study needs for a digit.
+pub fn check_subject(s: &SubjectData, digit: &str) -> Result<()> {
+    if !s.calibration.contains_key(digit) {
+        return Err(Error::Usage(format!("subject {}: no calibration recordings for digit '{digit}'", s.id)));
+    }
+    if s.trials_for(digit).next().is_none() {
+        return Err(Error::Usage(format!("subject {}: no tracking trials scored on digit '{digit}'", s.id)));
+    }
+    Ok(())
+}
+
+/// L2 of the thumb (subject's segment 2), or the segment from hand length.
+pub fn l2_for(s: &SubjectData, model: &crate::model::DigitModel) -> f64 {
+    super::evaluate::segments(s, model)[1]
 }

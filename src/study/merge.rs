@@ -113,7 +113,7 @@ pub fn merge_files(paths: &[PathBuf], out: &Path) -> Result<SearchResults> {
 mod tests {
     use super::*;
     use crate::study::results::best_so_far;
-    use crate::study::shard::{Provenance, FORMAT};
+    use crate::study::shard::{ShardProvenance, FORMAT};
 
     /// A synthetic search: 2 subjects × 2 digits × `samples` draws, scores from a formula
     /// with ties and NaNs, cut into `n` shards exactly as the planner cuts it.
@@ -153,7 +153,11 @@ mod tests {
                 let part = SearchShard {
                     format: FORMAT.into(),
                     shard,
-                    provenance: Provenance { pipeline_sha256: "p".into(), data_sha256: "d".into(), exocal: "x".into() },
+                    provenance: ShardProvenance {
+                        pipeline_sha256: "p".into(),
+                        data_sha256: "d".into(),
+                        exocal: "x".into(),
+                    },
                     seed: 7,
                     samples,
                     weight_range: [0.0, 10.0],

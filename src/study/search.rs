@@ -13,8 +13,9 @@
 //! many.
 
 use super::evaluate::{self, SCORED_DIGITS};
+use super::load::{check_subject, l2_for, select};
 use super::results::{assemble, best_so_far, SearchResults};
-use super::shard::{Provenance, SearchShard, Shard, UnitResult};
+use super::shard::{SearchShard, Shard, ShardProvenance, UnitResult};
 use crate::calibrate::problem::{n_terms, PreparedData};
 use crate::calibrate::DigitInput;
 use crate::error::{Error, Result};
@@ -25,12 +26,10 @@ use rand::distr::{Distribution, Uniform};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use sha2::{Digest, Sha256};
 
 /// The ChaCha stream of a (subject, digit).
 pub fn stream_id(subject: &str, digit: &str) -> u64 {
-    let h = Sha256::digest(format!("{subject}/{digit}").as_bytes());
-    u64::from_le_bytes(h[..8].try_into().expect("sha256 has 32 bytes"))
+    crate::seeds::stream_of(&format!("{subject}/{digit}"))
 }
 
 /// The `n` weight vectors of (subject, digit), `k` weights each, uniform in `range`.
@@ -54,40 +53,6 @@ pub fn draw_weights_range(
     rng.set_word_pos(2 * k as u128 * draws.start as u128);
     let u = Uniform::new_inclusive(range[0], range[1]).expect("range checked by StudySettings::check");
     draws.map(|_| (0..k).map(|_| u.sample(&mut rng)).collect()).collect()
-}
-
-/// The subjects the settings select, in the given order; an unknown id is an error.
-pub fn select<'a>(subjects: &'a [SubjectData], settings: &StudySettings) -> Result<Vec<&'a SubjectData>> {
-    match &settings.subjects {
-        None => Ok(subjects.iter().collect()),
-        Some(ids) => ids
-            .iter()
-            .map(|id| {
-                subjects.iter().find(|s| &s.id == id).ok_or_else(|| {
-                    Error::Usage(format!(
-                        "the pipeline selects subject '{id}', the data have {}",
-                        subjects.iter().map(|s| s.id.as_str()).collect::<Vec<_>>().join(", ")
-                    ))
-                })
-            })
-            .collect(),
-    }
-}
-
-/// Check a subject has what the study needs for a digit.
-pub(crate) fn check_subject(s: &SubjectData, digit: &str) -> Result<()> {
-    if !s.calibration.contains_key(digit) {
-        return Err(Error::Usage(format!("subject {}: no calibration recordings for digit '{digit}'", s.id)));
-    }
-    if s.trials_for(digit).next().is_none() {
-        return Err(Error::Usage(format!("subject {}: no tracking trials scored on digit '{digit}'", s.id)));
-    }
-    Ok(())
-}
-
-/// L2 of the thumb (subject's segment 2), or the segment from hand length.
-pub(crate) fn l2_for(s: &SubjectData, model: &crate::model::DigitModel) -> f64 {
-    evaluate::segments(s, model)[1]
 }
 
 /// Run the weight search over the selected subjects (docs/protocol.md §4): the whole search as
@@ -209,7 +174,7 @@ pub fn run_search_shard(
     Ok(SearchShard {
         format: super::shard::FORMAT.to_string(),
         shard,
-        provenance: Provenance::default(),
+        provenance: ShardProvenance::default(),
         seed: settings.seed,
         samples: n,
         weight_range: settings.weight_range,

@@ -12,7 +12,7 @@
 //! ([`super::search::draw_weights_range`]).
 //!
 //! A shard's file ([`SearchShard`]) holds every score of its units, each unit's best draw
-//! with its weights and links, and the [`Provenance`] of the run (hashes of the study
+//! with its weights and links, and the [`ShardProvenance`] of the run (hashes of the study
 //! settings and device, of the input data, of the exocal binary), which
 //! [`super::merge`] checks before it combines a set of shards into the `search.json` of a
 //! single-process run.
@@ -108,7 +108,7 @@ pub fn plan(subjects: &[String], digits: &[&str], samples: usize, shard: Shard) 
 /// What a shard was computed from; every shard of a set must agree on all of it.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Provenance {
+pub struct ShardProvenance {
     /// SHA-256 of the pipeline's `[study]` settings (canonical JSON) and the device file.
     pub pipeline_sha256: String,
     /// SHA-256 of the input data: every file of the selected subjects' BUILD folders.
@@ -117,15 +117,15 @@ pub struct Provenance {
     pub exocal: String,
 }
 
-impl Provenance {
+impl ShardProvenance {
     /// The provenance of a shard of `pipeline` over the subjects `ids` of `build`.
-    pub fn compute(pipeline: &Pipeline, build: &Path, ids: &[String]) -> Result<Provenance> {
+    pub fn compute(pipeline: &Pipeline, build: &Path, ids: &[String]) -> Result<ShardProvenance> {
         let mut h = Sha256::new();
         let study = serde_json::to_string(&pipeline.study)
             .map_err(|e| Error::Usage(format!("cannot serialize the study settings: {e}")))?;
         h.update(study.as_bytes());
         h.update(read(pipeline.device()?)?);
-        let pipeline_sha256 = hex(&h.finalize());
+        let pipeline_sha256 = crate::files::hex(&h.finalize());
         let mut h = Sha256::new();
         let mut ids = ids.to_vec();
         ids.sort();
@@ -145,13 +145,13 @@ impl Provenance {
                 h.update(&bytes);
             }
         }
-        let data_sha256 = hex(&h.finalize());
+        let data_sha256 = crate::files::hex(&h.finalize());
         let exe = std::env::current_exe()
             .ok()
             .and_then(|p| std::fs::read(p).ok())
-            .map(|b| hex(&Sha256::digest(&b)))
+            .map(|b| crate::files::sha256_hex(&b))
             .unwrap_or_else(|| "unknown".into());
-        Ok(Provenance { pipeline_sha256, data_sha256, exocal: format!("{} {exe}", env!("CARGO_PKG_VERSION")) })
+        Ok(ShardProvenance { pipeline_sha256, data_sha256, exocal: format!("{} {exe}", env!("CARGO_PKG_VERSION")) })
     }
 }
 
@@ -164,10 +164,6 @@ fn read_into(path: &Path, buf: &mut Vec<u8>) -> Result<()> {
     use std::io::Read;
     buf.clear();
     std::fs::File::open(path).and_then(|mut f| f.read_to_end(buf)).map(|_| ()).map_err(|e| Error::io(path, e))
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Every file under `dir`, recursively (hidden files, e.g. half-written temporaries, skipped).
@@ -222,7 +218,7 @@ pub struct SearchShard {
     /// [`FORMAT`].
     pub format: String,
     pub shard: Shard,
-    pub provenance: Provenance,
+    pub provenance: ShardProvenance,
     pub seed: u64,
     pub samples: usize,
     pub weight_range: [f64; 2],

@@ -27,9 +27,10 @@
 
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
+use super::load::{check_subject, l2_for, select};
 use super::metrics::Metrics;
 use super::results::SearchResults;
-use super::search::{check_subject, draw_weights, l2_for, select};
+use super::search::draw_weights;
 use crate::calibrate::{problem::n_terms, DigitInput};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
@@ -195,6 +196,9 @@ pub struct SolverGapResults {
     pub subjects: Vec<SubjectGap>,
     pub by_digit: BTreeMap<String, DigitDrawSummary>,
     pub gap: Vec<GapSplit>,
+    /// Wall time of the stage (s); not written (the make timing line has it), so the file
+    /// is a function of its inputs only.
+    #[serde(skip_serializing, default)]
     pub wall_time_s: f64,
 }
 

@@ -22,7 +22,7 @@ use super::load::{list_subjects, load_subject};
 use super::results::SearchResults;
 use super::scoring::SubjectScoring;
 use super::search::{run_search, run_search_shard};
-use super::shard::{Provenance, SearchShard, Shard};
+use super::shard::{SearchShard, Shard, ShardProvenance};
 use super::validate::{run_validate, ValidationResults};
 use crate::calibrate::diagnostics;
 use crate::error::{Error, Result};
@@ -32,8 +32,8 @@ use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{Pipeline, ReportSettings};
 use crate::study::metrics::{ByDigit, MaeByMethod};
 use crate::study::summary::{
-    DigitPlane, Identifiability, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand, Settings,
-    StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
+    IdentifiabilitySummary, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand, PinchPlane,
+    Settings, StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -85,10 +85,10 @@ pub fn search_shard(
     let subjects = load_subjects(build, &pipeline, &device)?;
     // The provenance hashes every BUILD file of the selected subjects and the binary
     // (≈ 110 MB for the twin cohort): alongside the search, not after it.
-    let ids: Vec<String> = super::search::select(&subjects, &pipeline.study)?.iter().map(|s| s.id.clone()).collect();
+    let ids: Vec<String> = super::load::select(&subjects, &pipeline.study)?.iter().map(|s| s.id.clone()).collect();
     let (part, provenance) = rayon::join(
         || run_search_shard(&subjects, &device, &pipeline.study, shard, progress),
-        || Provenance::compute(&pipeline, build, &ids),
+        || ShardProvenance::compute(&pipeline, build, &ids),
     );
     let mut part = part?;
     debug_assert_eq!(part.subjects, ids);
@@ -114,14 +114,14 @@ fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, dig
         .ok_or_else(|| Error::Usage(format!("validation of {} has no '{method}' calibration for {digit}", v.subject)))
 }
 
-/// Identifiability at the optimal-weight calibration, in the summary's form.
+/// IdentifiabilitySummary at the optimal-weight calibration, in the summary's form.
 fn identifiability(
     model: &DigitModel,
     s: &SubjectData,
     pipeline: &Pipeline,
     weights: &[f64],
     links: &[f64],
-) -> Result<Identifiability> {
+) -> Result<IdentifiabilitySummary> {
     let data = s
         .calibration
         .get(&model.name)
@@ -138,7 +138,7 @@ fn identifiability(
         Some(se) => d.links.iter().cloned().zip(se.iter().copied()).collect(),
         None => BTreeMap::new(),
     };
-    Ok(Identifiability {
+    Ok(IdentifiabilitySummary {
         links: d.links.clone(),
         singular_values: d.singular_values.clone(),
         condition_number: d.condition_number,
@@ -239,7 +239,7 @@ fn pinch_digit(
     model: &DigitModel,
     task: Task,
     calibrated: &[f64],
-    plane: &DigitPlane,
+    plane: &PinchPlane,
     rs: &ReportSettings,
 ) -> Result<PinchDigit> {
     let trial =
@@ -282,9 +282,9 @@ fn pinch_gesture(
     let Some(trial) = s.pinch.first() else { return Ok(None) };
     let rs = &pipeline.report;
     let plane = |d: &str| match d {
-        "thumb" => DigitPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg),
-        "middle" => DigitPlane::parallel(rs.middle_plane_z_mm),
-        _ => DigitPlane::INDEX,
+        "thumb" => PinchPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg),
+        "middle" => PinchPlane::parallel(rs.middle_plane_z_mm),
+        _ => PinchPlane::INDEX,
     };
     let (Ok(index), Ok(thumb)) = (device.digit("index"), device.digit("thumb")) else { return Ok(None) };
     let (Some(mi), Some(mt)) = (trial.mocap_theta.get("index"), trial.mocap_theta.get("thumb")) else {
@@ -319,7 +319,7 @@ fn pinch_gesture(
     let index_weights = average.weights.get("index").map(|w| w.mean.clone());
     for (d, readings) in &trial.sensors {
         let (Ok(m), Some(r)) = (device.digit(d), readings.get(k)) else { continue };
-        let l2 = super::search::l2_for(s, m);
+        let l2 = super::load::l2_for(s, m);
         let base_l2 = super::validate::baseline_l2(s, m, pipeline.study.baseline.thumb_l2);
         uncalibrated.insert(d.clone(), skeleton(m, &m.forward(&m.nominal_links, base_l2, r).theta));
         let links = match method_links(v, "optimal", d) {
@@ -396,13 +396,14 @@ pub fn validate(
     // The outputs are created first (a bad path fails before minutes of work) and
     // committed together at the end, all or none.
     let optimal_path = summary_path.with_file_name("optimal_weights.json");
-    if out == summary_path || out == optimal_path.as_path() {
+    let timings_path = summary_path.with_file_name("timings.json");
+    if out == summary_path || out == optimal_path.as_path() || out == timings_path.as_path() {
         return Err(Error::Usage(format!(
-            "validate: --out {} would overwrite the study summary or optimal_weights.json beside it",
+            "validate: --out {} would overwrite the study summary, optimal_weights.json or timings.json beside it",
             out.display()
         )));
     }
-    let mut outputs = [out, summary_path, optimal_path.as_path()]
+    let mut outputs = [out, summary_path, optimal_path.as_path(), timings_path.as_path()]
         .into_iter()
         .map(crate::files::AtomicFile::create)
         .collect::<Result<Vec<_>>>()?;
@@ -486,16 +487,18 @@ pub fn validate(
     };
     let focus = subjects.iter().find(|s| s.id == focus_id).expect("validated subject is loaded");
     let fv = results.subjects.iter().find(|v| v.subject == focus_id).expect("focus subject validated");
-    let thumb_plane = DigitPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg);
+    let thumb_plane = PinchPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg);
     let pinch = Pinch {
         subject: focus_id.clone(),
         note: format!(
             "each digit at the frame of greatest mocap flexion in repetition {} of its task (thumb: thumb flexion; index: MCP+PIP flexion); calibrated = averaged optimal weights",
             rs.trajectory_repetition
         ),
-        index: pinch_digit(focus, device.digit("index").map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &DigitPlane::INDEX, rs)?,
+        index: pinch_digit(focus, device.digit("index").map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &PinchPlane::INDEX, rs)?,
         thumb: pinch_digit(focus, device.digit("thumb").map_err(Error::Usage)?, Task::ThumbFlexion, method_links(fv, "optimal", "thumb")?, &thumb_plane, rs)?,
     };
+    // Wall times go to a file of their own (`timings.json` beside the summary): every other
+    // output is a function of the inputs only.
     let mut timings_s = BTreeMap::new();
     timings_s.insert("search".to_string(), search.wall_time_s);
     timings_s.insert("average".to_string(), average.wall_time_s);
@@ -506,7 +509,7 @@ pub fn validate(
             pipeline: name,
             seed: pipeline.study.seed,
             draws: pipeline.study.samples,
-            device: crate::files::display_relative(pipeline.device()?),
+            device: crate::files::relative_to(pipeline.device()?, pipeline.source.parent().unwrap_or(Path::new(""))),
             linkage_pose_deg: ByDigit {
                 thumb: rs.linkage_pose_deg.thumb.clone(),
                 index: rs.linkage_pose_deg.index.clone(),
@@ -519,7 +522,6 @@ pub fn validate(
         trajectories: trajectories(focus, &device, fv, &pipeline.study, rs)?,
         pinch,
         pinch_gesture: pinch_gesture(focus, &device, fv, &average, &pipeline)?,
-        timings_s,
         adaptive: crate::study::summary::AdaptiveSummary {
             settings: pipeline.study.adapt.clone(),
             subjects: results
@@ -535,12 +537,18 @@ pub fn validate(
                 })
                 .collect(),
         },
-        provenance: study_provenance(build, &pipeline, &[pipeline_path, search_path, average_path], &subjects)?,
+        provenance: study_provenance(
+            build,
+            &pipeline,
+            &[("pipeline", pipeline_path), ("search", search_path), ("average", average_path)],
+            &subjects,
+        )?,
     })?;
     let bytes = [
         crate::files::json_bytes(out, &results)?,
         crate::files::json_bytes(summary_path, &summary)?,
         crate::files::json_bytes(&optimal_path, &weights_file(&average))?,
+        crate::files::json_bytes(&timings_path, &timings_s)?,
     ];
     for (f, b) in outputs.iter_mut().zip(&bytes) {
         let target = f.target().to_path_buf();
@@ -551,29 +559,41 @@ pub fn validate(
 }
 
 /// The study summary's provenance: tool, dataset (from the BUILD summaries), the pipeline's
-/// settings and the sha256 of every input file (names as given, never made absolute).
+/// settings and the sha256 of every input, a function of the inputs only (docs/formats.md
+/// §7): each input is named by its role (`pipeline`, `search`, `average`, `device`,
+/// `BUILD/<subject>/summary.json`), never by a path that depends on where the command ran,
+/// and the JSON inputs are hashed without their wall times ([`crate::files::sha256_json_timeless`]),
+/// so two runs on the same inputs, from any folder or machine, write the same provenance.
 fn study_provenance(
     build: &Path,
     pipeline: &Pipeline,
-    files: &[&Path],
+    files: &[(&str, &Path)],
     subjects: &[SubjectData],
 ) -> Result<crate::study::summary::Provenance> {
     let mut inputs = BTreeMap::new();
-    for f in files.iter().copied().chain(std::iter::once(pipeline.device()?)) {
-        inputs.insert(crate::files::display_relative(f), crate::files::sha256_file(f)?);
+    for &(role, f) in files {
+        let sha = if f.extension().is_some_and(|e| e == "json") {
+            crate::files::sha256_json_timeless(f)?
+        } else {
+            crate::files::sha256_file(f)?
+        };
+        inputs.insert(role.to_string(), sha);
     }
+    inputs.insert("device".to_string(), crate::files::sha256_file(pipeline.device()?)?);
     let mut datasets = Vec::new();
     for s in subjects {
         let p = crate::formats::artifacts::summary_path(&crate::formats::artifacts::subject_dir(build, &s.id));
         inputs.insert(format!("BUILD/{}/summary.json", s.id), crate::files::sha256_file(&p)?);
-        let b: crate::formats::artifacts::Summary = crate::files::load_json(&p)?;
+        let b: crate::formats::artifacts::IngestSummary = crate::files::load_json(&p)?;
         if !b.provenance.dataset.is_empty() && !datasets.contains(&b.provenance.dataset) {
             datasets.push(b.provenance.dataset);
         }
     }
+    // The pipeline's paths as the file has them: relative to its own folder.
     let mut shown = pipeline.clone();
+    let folder = pipeline.source.parent().unwrap_or(Path::new(""));
     for f in [&mut shown.device, &mut shown.cohort].into_iter().flatten() {
-        *f = std::path::PathBuf::from(crate::files::display_relative(f));
+        *f = std::path::PathBuf::from(crate::files::relative_to(f, folder));
     }
     let settings = serde_json::to_value(&shown).map_err(|e| Error::Usage(format!("pipeline settings: {e}")))?;
     Ok(crate::study::summary::Provenance {

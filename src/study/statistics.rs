@@ -30,7 +30,6 @@ use super::metrics::{MaeByMethod, Method, Metric, Metrics, PerMetric};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 /// Largest number of non-zero differences for which the Wilcoxon p-value is exact.
 pub const WILCOXON_EXACT_MAX_N: usize = 50;
@@ -103,8 +102,7 @@ impl AvgRowCi {
 
 /// The ChaCha stream of a named interval.
 fn stream(name: &str) -> u64 {
-    let h = Sha256::digest(format!("statistics/{name}").as_bytes());
-    u64::from_le_bytes(h[..8].try_into().expect("sha256 has 32 bytes"))
+    crate::seeds::stream_of(&format!("statistics/{name}"))
 }
 
 /// The `q`-quantile (0 ≤ q ≤ 1) of sorted values, linear between order statistics

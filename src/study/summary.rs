@@ -45,7 +45,7 @@ pub struct Curve(#[serde(with = "nan_null_vec")] pub Vec<f64>);
 /// validation's optimal-weight calibration.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
-pub struct Identifiability {
+pub struct IdentifiabilitySummary {
     /// Link names in parameter order (`x1`, `y1`, …).
     pub links: Vec<String>,
     /// Singular values of the weighted data Jacobian, descending.
@@ -83,7 +83,7 @@ pub struct SubjectSummary {
     pub sync: Vec<SyncResult>,
     /// Best-so-far weight-search score after each draw (deg).
     pub best_score_by_draw: ByDigit<Curve>,
-    pub identifiability: ByDigit<Identifiability>,
+    pub identifiability: ByDigit<IdentifiabilitySummary>,
     pub links: LinksByMethod,
     /// Motion-only MAEs, frame counts, baselines (issue 13).
     pub scoring: SubjectScoring,
@@ -93,7 +93,7 @@ pub struct SubjectSummary {
 /// the Avg row is NOT the mean of the per-subject percent changes).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct Cohort {
+pub struct CohortSummary {
     #[serde(with = "nan_null")]
     pub hand_length_cm: f64,
     #[serde(with = "nan_null")]
@@ -215,26 +215,26 @@ pub struct PinchGesture {
 /// A digit plane placed in the hand frame H: points `(x, y)` of the digit frame map to
 /// `origin + x·x_axis + y·y_axis` in H (mm) (docs/twin.md §5 "Default placement").
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DigitPlane {
+pub struct PinchPlane {
     pub origin_mm: [f64; 3],
     pub x_axis: [f64; 3],
     pub y_axis: [f64; 3],
 }
 
-impl DigitPlane {
+impl PinchPlane {
     /// The index plane: H's XY plane through the index MCP (the origin of H).
-    pub const INDEX: DigitPlane = DigitPlane { origin_mm: [0.0; 3], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] };
+    pub const INDEX: PinchPlane = PinchPlane { origin_mm: [0.0; 3], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] };
 
     /// A plane through `origin_mm` whose X axis is H's X and whose Y axis is H's Y turned
     /// by `tilt_deg` about H's X axis (the thumb: CMC (−55, −5, 25), 40°).
-    pub fn tilted(origin_mm: [f64; 3], tilt_deg: f64) -> DigitPlane {
+    pub fn tilted(origin_mm: [f64; 3], tilt_deg: f64) -> PinchPlane {
         let t = tilt_deg.to_radians();
-        DigitPlane { origin_mm, x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, t.cos(), t.sin()] }
+        PinchPlane { origin_mm, x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, t.cos(), t.sin()] }
     }
 
     /// A plane parallel to the index plane at height `z_mm` along H's Z (the middle finger).
-    pub fn parallel(z_mm: f64) -> DigitPlane {
-        DigitPlane { origin_mm: [0.0, 0.0, z_mm], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] }
+    pub fn parallel(z_mm: f64) -> PinchPlane {
+        PinchPlane { origin_mm: [0.0, 0.0, z_mm], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] }
     }
 
     /// Digit-frame points → H, in 3-D \[mm\].
@@ -242,7 +242,7 @@ impl DigitPlane {
         skeleton.map(|v| std::array::from_fn(|k| self.origin_mm[k] + v.x * self.x_axis[k] + v.y * self.y_axis[k]))
     }
 
-    /// [`DigitPlane::project`] for the output of `DigitModel::skeleton`.
+    /// [`PinchPlane::project`] for the output of `DigitModel::skeleton`.
     pub fn project_skeleton(&self, skeleton: &[crate::geometry::V2<f64>; 4]) -> [[f64; 2]; 4] {
         self.project(&skeleton.map(|v| [v.x, v.y]))
     }
@@ -306,7 +306,7 @@ pub struct Summary {
     pub provenance: Provenance,
     pub settings: Settings,
     pub subjects: Vec<SubjectSummary>,
-    pub cohort: Cohort,
+    pub cohort: CohortSummary,
     pub weights: ByDigit<WeightSet>,
     pub trajectories: Trajectories,
     pub pinch: Pinch,
@@ -321,8 +321,6 @@ pub struct Summary {
     pub table2_avg_ci95: AvgRowCi,
     /// Cohort means of the subjects' scoring details.
     pub cohort_scoring: CohortScoring,
-    /// Wall time per stage (s).
-    pub timings_s: BTreeMap<String, f64>,
     /// Beyond the paper: the adaptive method's settings, observability and filter states.
     #[serde(default)]
     pub adaptive: AdaptiveSummary,
@@ -356,7 +354,7 @@ pub struct SubjectParts {
     pub sync: Vec<SyncResult>,
     /// Best-so-far score after each draw (deg).
     pub best_score_by_draw: ByDigit<Vec<f64>>,
-    pub identifiability: ByDigit<Identifiability>,
+    pub identifiability: ByDigit<IdentifiabilitySummary>,
     pub links: LinksByMethod,
     /// This subject's optimal weights per digit (the weight-search winner).
     pub optimal_weights: ByDigit<Vec<f64>>,
@@ -373,7 +371,6 @@ pub struct StudyParts {
     pub pinch: Pinch,
     /// The recorded pinch gesture, when there is one.
     pub pinch_gesture: Option<PinchGesture>,
-    pub timings_s: BTreeMap<String, f64>,
     pub adaptive: AdaptiveSummary,
     /// Tool version, dataset, settings and input hashes.
     pub provenance: Provenance,
@@ -443,7 +440,6 @@ impl Summary {
             statistics,
             table2_avg_ci95,
             cohort_scoring,
-            timings_s: parts.timings_s,
             adaptive: parts.adaptive,
         };
         summary.check().map_err(|m| Error::Usage(format!("summary from the study stages: {m}")))?;
@@ -650,7 +646,7 @@ fn check_pct(mae: &MaeByMethod, pct: &PctByMethod, place: &str) -> std::result::
 }
 
 /// The cohort block of `subjects`: mean hand size, mean MAEs, percent change of the means.
-pub fn cohort_of(subjects: &[SubjectSummary]) -> Cohort {
+pub fn cohort_of(subjects: &[SubjectSummary]) -> CohortSummary {
     let maes: Vec<&MaeByMethod> = subjects.iter().map(|s| &s.mae).collect();
     let m = |f: fn(&MaeByMethod) -> &Metrics| Metrics::mean(maes.iter().map(|x| f(x)));
     let mae = MaeByMethod {
@@ -660,7 +656,7 @@ pub fn cohort_of(subjects: &[SubjectSummary]) -> Cohort {
         loso: m(|x| &x.loso),
         adaptive: m(|x| &x.adaptive),
     };
-    Cohort {
+    CohortSummary {
         hand_length_cm: mean(subjects.iter().map(|s| s.hand_length_cm)),
         hand_width_cm: mean(subjects.iter().map(|s| s.hand_width_cm)),
         pct_change: mae.pct_change(),

@@ -13,8 +13,8 @@
 use super::adaptive::{Observability, TrialState};
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
+use super::load::{check_subject, l2_for, select};
 use super::metrics::{MaeByMethod, Metrics, PctByMethod};
-use super::search::{check_subject, l2_for, select};
 use crate::calibrate::solver::Termination;
 use crate::calibrate::{problem::n_terms, DigitInput};
 use crate::error::{Error, Result};

@@ -162,14 +162,14 @@ pub fn run_study(
     let device = Some(pipeline.device()?);
     timed(label, "simulate", &mut times, || crate::twin::run_cohort(cohort, &rec))?;
     timed(label, "ingest", &mut times, || {
-        let r = crate::stages::ingest::run(&rec, &build, device, false)?;
+        let r = crate::stages::ingest::run(&rec, &build, device, false, &pipeline.mocap)?;
         if r.failed.is_empty() {
             Ok(())
         } else {
             Err(Error::Usage(format!("{label}: ingest failed for {:?}", r.failed)))
         }
     })?;
-    timed(label, "sync", &mut times, || crate::stages::sync::run(&build, device).map(|_| ()))?;
+    timed(label, "sync", &mut times, || crate::stages::sync::run(&build, device, &pipeline.sync).map(|_| ()))?;
     let (search, average) = (work.join("search.json"), work.join("average.json"));
     timed(label, "search", &mut times, || super::stages::search(&build, &pipeline_path, &search, false).map(|_| ()))?;
     timed(label, "average", &mut times, || super::stages::average(&search, &average).map(|_| ()))?;

@@ -260,7 +260,7 @@ pub struct TaskPeaks {
 /// Trial durations and motions (docs/twin.md §5 "Trajectories").
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct Trajectories {
+pub struct TrajectorySpec {
     /// Reference flat pose \[deg\]: index and middle (MCP, PIP), thumb (CMC, MCP, IP).
     pub flat_finger_deg: [f64; 2],
     pub flat_thumb_deg: [f64; 3],
@@ -324,7 +324,7 @@ pub struct CohortSpec {
     pub streams: Streams,
     pub markers: Markers,
     pub lab: Lab,
-    pub trajectories: Trajectories,
+    pub trajectories: TrajectorySpec,
 }
 
 /// A checked cohort and where it came from.

@@ -91,7 +91,7 @@ use rayon::prelude::*;
 use std::path::Path;
 use trajectories::{uniform, Pose, TrialPlan, INDEX, MIDDLE, THUMB};
 
-pub use writer::{ManifestEntry, Summary};
+pub use writer::{ManifestEntry, SimulationSummary};
 
 /// The digits the twin simulates, in column order.
 pub const DIGITS: [&str; 3] = ["index", "middle", "thumb"];
@@ -377,7 +377,7 @@ pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOu
 /// ([`crate::files::AtomicDir`]). On bad input, an error or a full disk nothing is left
 /// behind (a killed run's temporary folder is removed by the next run). An existing DIR
 /// is replaced only when it is an earlier simulation (it holds `manifest.json`) or empty.
-pub fn run(cohort_path: &Path, out: &Path) -> Result<Summary> {
+pub fn run(cohort_path: &Path, out: &Path) -> Result<SimulationSummary> {
     let cohort = Cohort::load(cohort_path)?;
     check_out_dir(out)?;
     run_cohort(&cohort, out)
@@ -386,7 +386,7 @@ pub fn run(cohort_path: &Path, out: &Path) -> Result<Summary> {
 /// [`run`] for a cohort already loaded (and possibly varied in memory: another seed,
 /// other error sources enabled), e.g. by the multi-cohort study and the error budget.
 /// The dataset is written into a temporary folder renamed into place at the end.
-pub fn run_cohort(cohort: &Cohort, out: &Path) -> Result<Summary> {
+pub fn run_cohort(cohort: &Cohort, out: &Path) -> Result<SimulationSummary> {
     cohort.spec.check().map_err(|m| Error::bad_input(&cohort.path, m))?;
     let device = Device::load(&cohort.device_path)?;
     let subjects = simulate_cohort(cohort, &device)?;

@@ -13,7 +13,6 @@ use crate::formats::recording::{push_f64, write_exo_csv};
 use crate::protocol::Task;
 use rayon::prelude::*;
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -35,7 +34,7 @@ struct Manifest<'a> {
 
 /// What `simulate` did.
 #[derive(Clone, Debug)]
-pub struct Summary {
+pub struct SimulationSummary {
     pub subjects: usize,
     /// Files written, manifest excluded.
     pub files: usize,
@@ -227,13 +226,12 @@ fn write_subject(cohort: &Cohort, device: &Device, s: &SubjectOut, out: &Path) -
 fn entry(out: &Path, rel: &str) -> Result<ManifestEntry> {
     let path = out.join(rel);
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    let digest = Sha256::digest(&bytes);
-    let sha256 = digest.iter().map(|b| format!("{b:02x}")).collect();
+    let sha256 = crate::files::sha256_hex(&bytes);
     Ok(ManifestEntry { path: rel.to_string(), bytes: bytes.len() as u64, sha256 })
 }
 
 /// Write every subject (in parallel) and the manifest.
-pub fn write_all(cohort: &Cohort, device: &Device, subjects: &[SubjectOut], out: &Path) -> Result<Summary> {
+pub fn write_all(cohort: &Cohort, device: &Device, subjects: &[SubjectOut], out: &Path) -> Result<SimulationSummary> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let lists: Vec<Result<Vec<String>>> = subjects.par_iter().map(|s| write_subject(cohort, device, s, out)).collect();
     let mut rels = Vec::new();
@@ -247,7 +245,7 @@ pub fn write_all(cohort: &Cohort, device: &Device, subjects: &[SubjectOut], out:
         &out.join("manifest.json"),
         &json_bytes(&Manifest { seed: cohort.spec.seed, files: &entries }),
     )?;
-    Ok(Summary {
+    Ok(SimulationSummary {
         subjects: subjects.len(),
         files: entries.len(),
         bytes: entries.iter().map(|e| e.bytes).sum(),

@@ -15,7 +15,7 @@ use std::path::Path;
 
 /// The summary `inspect` prints (as text or JSON).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Summary {
+pub struct Inspection {
     /// The file as given.
     pub file: String,
     /// `"c3d"` or `"csv"`.
@@ -52,7 +52,7 @@ pub struct Summary {
 }
 
 /// Summarise a C3D or CSV recording.
-pub fn summarize(path: &Path) -> Result<Summary> {
+pub fn summarize(path: &Path) -> Result<Inspection> {
     let bytes = crate::files::read_bytes(path)?;
     let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     let name = path.display().to_string();
@@ -75,9 +75,9 @@ pub fn summarize(path: &Path) -> Result<Summary> {
 }
 
 /// The summary of a decoded C3D recording; `file` names it.
-pub fn summarize_c3d(c: &C3d, file: &str) -> Summary {
+pub fn summarize_c3d(c: &C3d, file: &str) -> Inspection {
     let gaps = c.gaps_per_marker();
-    Summary {
+    Inspection {
         file: file.to_string(),
         format: "c3d".into(),
         markers: c.labels.len(),
@@ -118,7 +118,7 @@ fn split_csv(line: &str) -> Vec<String> {
     fields
 }
 
-fn summarize_csv(text: &str, path: &Path) -> Result<Summary> {
+fn summarize_csv(text: &str, path: &Path) -> Result<Inspection> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let Some((_, header)) = lines.next() else {
         return Err(Error::bad_input(path, "empty file, expected a CSV header row"));
@@ -167,7 +167,7 @@ fn summarize_csv(text: &str, path: &Path) -> Result<Summary> {
         labels.push(label.to_string());
         gaps.insert(label.to_string(), g);
     }
-    Ok(Summary {
+    Ok(Inspection {
         file: path.display().to_string(),
         format: "csv".into(),
         markers: labels.len(),
@@ -188,7 +188,7 @@ fn summarize_csv(text: &str, path: &Path) -> Result<Summary> {
 }
 
 /// A human-readable rendering of a summary.
-pub fn render_text(s: &Summary) -> String {
+pub fn render_text(s: &Inspection) -> String {
     let mut t = String::new();
     let _ = writeln!(t, "file: {}", s.file);
     match s.format.as_str() {
