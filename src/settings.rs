@@ -785,6 +785,13 @@ pub struct AdaptSettings {
     /// Rows update only where every joint lies within its calibration range widened by
     /// this margin \[deg\] (the residual baseline is known only there).
     pub pose_margin_deg: f64,
+    /// The guard (`crate::adapt::guard`): a row's estimate uses the adapted links only
+    /// while following v1 is both significant and consistent, else the static links.
+    pub guard: bool,
+    /// The guard's window of evaluated rows \[s\] (the slippage step interval, one trial).
+    pub guard_window_s: f64,
+    /// One-sided normal quantile of the guard's tests (2.326: 1 % false alarms).
+    pub guard_z: f64,
 }
 
 impl Default for AdaptSettings {
@@ -798,6 +805,9 @@ impl Default for AdaptSettings {
             residual_correlation_s: 2.0,
             gate_sigma: 6.0,
             pose_margin_deg: 0.0,
+            guard: true,
+            guard_window_s: 6.5,
+            guard_z: 2.326,
         }
     }
 }
@@ -823,6 +833,8 @@ impl AdaptSettings {
             ("step_interval_s", self.step_interval_s),
             ("residual_correlation_s", self.residual_correlation_s),
             ("gate_sigma", self.gate_sigma),
+            ("guard_window_s", self.guard_window_s),
+            ("guard_z", self.guard_z),
             ("residual_sd_deg (smallest)", self.residual_sd_deg[0].min(self.residual_sd_deg[1])),
         ] {
             if !(v.is_finite() && v > 0.0) {

@@ -1,8 +1,8 @@
 //! The adaptive method on small twin cohorts (beyond the paper), through the binary for
 //! simulate/ingest/sync and the library for calibration and tracking:
 //! - with the slippage error source disabled (`[errors.slippage] enabled = false`), the
-//!   adaptive MAE is no worse than the static calibration's by more than 0.1° on every
-//!   evaluated joint (no drift of its own);
+//!   adaptive MAE is no worse than the static calibration's by more than 0.1° (0.1 mm) on
+//!   every subject, evaluated joint and tip (no drift of its own, issue 27);
 //! - with slippage on (S1, S3), the filter's v1 follows the twin's true slip (truth read
 //!   here, in a test) to within 60 % of the slip's size (MAE changes printed, not bounded);
 //! - `track --adapt` adds the adapted-link columns and refuses a links file without the
@@ -102,10 +102,13 @@ fn without_slippage_the_adaptive_method_does_not_drift() {
                 "{sid} {d} joint {k}: static {:.3}°, adaptive {:.3}°",
                 stat.joint_mae_deg[k], run.errors.joint_mae_deg[k]
             );
-            // Per subject the change is reported, not bounded (S1's index PIP: +0.66°); the
-            // criterion is the cohort mean below.
-            assert!(diff <= 1.0, "{sid} {d} joint {k}: adaptive worse by {diff:.3}°");
+            // Issue 27: no drift of its own on any subject (the guard holds the static links
+            // unless following v1 is significant and consistent).
+            assert!(diff <= 0.1, "{sid} {d} joint {k}: adaptive worse by {diff:.3}°");
         }
+        let tip = run.errors.tip_mae_mm - stat.tip_mae_mm;
+        eprintln!("{sid} {d} tip: static {:.3} mm, adaptive {:.3} mm", stat.tip_mae_mm, run.errors.tip_mae_mm);
+        assert!(tip <= 0.1, "{sid} {d} tip: adaptive worse by {tip:.3} mm");
         for st in &run.states {
             moved = moved.max(st.offset_mm[0].abs()).max(st.offset_mm[1].abs());
         }
@@ -196,7 +199,8 @@ fn with_slippage_the_filter_follows_the_true_slip() {
     let text = std::fs::read_to_string(&out).unwrap();
     let header = text.lines().next().unwrap();
     assert!(
-        header.contains("index_closed,index_x1_mm,index_y1_mm,index_x1_sd_mm,index_y1_sd_mm,middle_mcp_deg"),
+        header
+            .contains("index_closed,index_x1_mm,index_y1_mm,index_x1_sd_mm,index_y1_sd_mm,index_follow,middle_mcp_deg"),
         "{header}"
     );
     let n_in = std::fs::read_to_string(&input).unwrap().lines().count();

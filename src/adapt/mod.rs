@@ -24,7 +24,17 @@
 //!
 //! Prior: a = 0 with covariance `P0 = diag(σ_cal²) + k·σ_s²`, σ_cal the calibration's
 //! standard errors of the adapted links and k the trials since calibration. Work per row:
-//! one dual forward (2 derivatives), one real forward, a 2×2 update: constant memory.
+//! one dual forward (2 derivatives), one real forward, a 2×2 update: constant memory
+//! (with the guard one more real forward at the static links).
+//!
+//! # The guard
+//! A row's estimate uses the adapted links only while following v1 is both significant
+//! and consistent with the residuals' noise over a window of evaluated rows, else the
+//! static links ([`guard`], docs/model.md §8.1); the state keeps running meanwhile.
+
+pub mod guard;
+
+use guard::{Decision, Guard};
 
 use crate::geometry::wrap;
 use crate::model::{DigitKind, DigitModel, Forward, Sensors};
@@ -130,10 +140,21 @@ pub fn adapted_indices(model: &DigitModel, names: &[String]) -> Result<Vec<usize
 /// One row's outcome.
 #[derive(Clone, Copy, Debug)]
 pub struct AdaptRow {
-    /// The forward solve at the updated links.
+    /// The row's estimate: the forward solve at the updated links when the guard follows,
+    /// at the static (calibrated) links when it holds.
     pub forward: Forward<f64>,
     /// Whether this row updated the state.
     pub updated: bool,
+    /// What the guard decided for this row ([`Decision::Follow`] without a guard).
+    pub decision: Decision,
+}
+
+/// Rows by the guard's decision: followed, held for no change, held as unexplained.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GuardCounts {
+    pub followed: usize,
+    pub no_change: usize,
+    pub unexplained: usize,
 }
 
 /// The filter state of one digit (see the module documentation).
@@ -155,6 +176,10 @@ pub struct Adapter<'a> {
     last_time: Option<f64>,
     rows: usize,
     updates: usize,
+    /// Degrees of freedom per second of evaluated rows (2/τ, two redundant sensors).
+    dof_per_s: f64,
+    guard: Option<Guard>,
+    guard_counts: GuardCounts,
 }
 
 impl<'a> Adapter<'a> {
@@ -200,6 +225,9 @@ impl<'a> Adapter<'a> {
             last_time: None,
             rows: 0,
             updates: 0,
+            dof_per_s: 2.0 / tau,
+            guard: settings.guard.then(|| Guard::new(settings.guard_window_s, settings.guard_z, m)),
+            guard_counts: GuardCounts::default(),
         })
     }
 
@@ -239,7 +267,18 @@ impl<'a> Adapter<'a> {
         (self.rows, self.updates)
     }
 
-    /// Feed one row at time `t` \[s\]; returns the forward solve at the updated links.
+    /// Rows by the guard's decision (all followed without a guard).
+    pub fn guard_counts(&self) -> GuardCounts {
+        self.guard_counts
+    }
+
+    /// The guard's windowed sums (static, filter) and their degrees of freedom, if guarded.
+    pub fn guard_sums(&self) -> Option<(f64, f64, f64)> {
+        self.guard.as_ref().map(Guard::sums)
+    }
+
+    /// Feed one row at time `t` \[s\]; returns the row's estimate (at the updated links
+    /// when the guard follows, else at the static links) and the guard's decision.
     pub fn step(&mut self, t: f64, s: &Sensors) -> AdaptRow {
         self.rows += 1;
         let dt = match self.last_time {
@@ -255,8 +294,36 @@ impl<'a> Adapter<'a> {
             }
             updated = self.update(dt, s);
         }
-        let forward = self.model.forward(&self.links, self.l2, s);
-        AdaptRow { forward, updated }
+        let decision = self.guard.as_ref().map_or(Decision::Follow, Guard::decision);
+        let c = &mut self.guard_counts;
+        let links = match decision {
+            Decision::Follow => {
+                c.followed += 1;
+                &self.links
+            }
+            Decision::NoChange => {
+                c.no_change += 1;
+                &self.calibrated
+            }
+            Decision::Unexplained => {
+                c.unexplained += 1;
+                &self.calibrated
+            }
+        };
+        let forward = self.model.forward(links, self.l2, s);
+        AdaptRow { forward, updated, decision }
+    }
+
+    /// The guard's `q0` of a row: the residual change at the static links, normalised by
+    /// the row noise (None where the static linkage does not close).
+    fn static_nis(&self, s: &Sensors, r: &Matrix2<f64>) -> Option<f64> {
+        let f = self.model.forward(&self.calibrated, self.l2, s);
+        if !f.closed {
+            return None;
+        }
+        let b = self.baseline.at(f.theta[mcp_slot(self.model.kind)]);
+        let meas = [s.delta1, s.delta2];
+        Some((0..2).map(|j| (wrap(f.delta_hat[j] - meas[j]) - b[j]).powi(2) / r[(j, j)]).sum())
     }
 
     fn update(&mut self, dt: f64, s: &Sensors) -> bool {
@@ -295,8 +362,17 @@ impl<'a> Adapter<'a> {
         let r = Matrix2::new(self.r_var_s[0] / dt, 0.0, 0.0, self.r_var_s[1] / dt);
         let sm = h * self.p * h.transpose() + r;
         let Some(si) = sm.try_inverse() else { return false };
+        let nis = (z.transpose() * si * z)[0];
+        if self.guard.is_some() {
+            if let Some(q0) = self.static_nis(s, &r) {
+                let dof = self.dof_per_s * dt;
+                if let Some(g) = self.guard.as_mut() {
+                    g.add(dt, dof, q0, nis);
+                }
+            }
+        }
         // Gate on the innovation's Mahalanobis distance.
-        if (z.transpose() * si * z)[0] > self.gate2 {
+        if nis > self.gate2 {
             return false;
         }
         let k = self.p * h.transpose() * si;

@@ -54,8 +54,11 @@ fn the_filter_finds_a_slip_of_v1_from_the_redundant_sensors_alone() {
         let t = &trials[0];
         let mut first_err = None;
         let mut last_err = 0.0;
+        let mut last_decision = None;
         for (s, (&time, th)) in t.sensors.iter().zip(t.time_s.iter().zip(&t.mocap_theta)) {
-            let f = ad.step(time, s).forward;
+            let r = ad.step(time, s);
+            last_decision = Some(r.decision);
+            let f = r.forward;
             let e = (f.theta[1] - th[1]).abs().to_degrees();
             first_err.get_or_insert(e);
             last_err = e;
@@ -67,7 +70,88 @@ fn the_filter_finds_a_slip_of_v1_from_the_redundant_sensors_alone() {
         let (rows, updates) = ad.counts();
         assert_eq!(rows, t.sensors.len());
         assert!(updates > rows / 2, "{digit}: {updates} of {rows} rows updated");
+        // The guard needs one correlation time of evidence (ν ≥ 2), then follows.
+        let g = ad.guard_counts();
+        assert!(g.followed > rows / 4, "{digit}: the guard followed on {g:?}");
+        assert_eq!(last_decision, Some(guard::Decision::Follow), "{digit}: {g:?}");
     }
+}
+
+/// Like [`slipped`], with arbitrary links moved: `(index, mm)` pairs.
+fn moved(digit: &str, by: &[(usize, f64)]) -> (Device, Vec<f64>, f64, CalibrationData, Vec<TrackingTrial>) {
+    use crate::calibrate::synthetic::tracking_trials;
+    let (dev, links, l2, cal, _) = slipped(digit, [0.0, 0.0]);
+    let m = dev.digit(digit).unwrap().clone();
+    let mut moved = links.clone();
+    for &(i, d) in by {
+        moved[i] += d;
+    }
+    let seg = m.nominal_segments;
+    let trials = tracking_trials(&m, &moved, l2, &seg, 1, 4.0, 120.0).unwrap();
+    (dev, links, l2, cal, trials)
+}
+
+#[test]
+fn chi2_quantiles_are_within_a_percent_of_the_exact_ones() {
+    // Exact: χ²_2 at 99 % is −2·ln(0.01); χ²_1 and χ²_10 from the standard tables.
+    for (nu, exact) in [(1.0, 6.6349), (2.0, -2.0 * 0.01f64.ln()), (10.0, 23.2093)] {
+        let q = guard::chi2_quantile(nu, 2.326);
+        assert!((q / exact - 1.0).abs() < 0.01, "ν = {nu}: {q} vs {exact}");
+    }
+}
+
+#[test]
+fn the_guard_follows_only_a_significant_and_consistent_change() {
+    use guard::{Decision, Guard};
+    // 1-s rows, τ = 1 s: 2 dof per row; window 10 s (ν → ~20).
+    let run = |q0: f64, q1: f64, rows: usize| {
+        let mut g = Guard::new(10.0, 2.326, 2);
+        for _ in 0..rows {
+            g.add(1.0, 2.0, q0, q1);
+        }
+        g.decision()
+    };
+    // No evidence yet (ν < 2): static.
+    assert_eq!(run(50.0, 2.0, 0), Decision::NoChange);
+    // The static links leave large residuals, v1 explains them down to noise: follow.
+    assert_eq!(run(10.0, 2.0, 30), Decision::Follow);
+    // v1 explains little more than the static links: static.
+    assert_eq!(run(2.2, 2.0, 30), Decision::NoChange);
+    // Whatever v1 does, the residuals stay above their noise: static, unexplained.
+    assert_eq!(run(10.0, 5.0, 30), Decision::Unexplained);
+    let mut g = Guard::new(10.0, 2.326, 2);
+    g.add(1.0, 2.0, 10.0, 2.0);
+    let (s0, s1, nu) = g.sums();
+    assert_eq!((s0, s1, nu), (10.0, 2.0, 2.0));
+}
+
+#[test]
+fn a_change_that_v1_does_not_explain_is_not_followed() {
+    // The attachment on segment 2 moved (y3 + 3 mm), v1 did not: the filter's v1 cannot
+    // explain the residuals, and the guard keeps the static links on nearly every row.
+    let settings = AdaptSettings::default();
+    let (dev, links, l2, cal, trials) = moved("index", &[(5, 3.0)]);
+    let m = dev.digit("index").unwrap();
+    let base = Baseline::fit(m, &links, l2, &cal);
+    let mut ad = Adapter::new(m, &links, l2, base, &[0.3, 0.3], 4.0, &settings).unwrap();
+    // The 4-s trial three times over (12 s of MCP flexions): enough evidence for the guard.
+    let t = &trials[0];
+    let span = t.time_s.last().unwrap() - t.time_s[0] + 0.01;
+    let mut last = None;
+    for rep in 0..3 {
+        for (s, &time) in t.sensors.iter().zip(&t.time_s) {
+            let r = ad.step(time + rep as f64 * span, s);
+            if r.decision != guard::Decision::Follow {
+                assert_eq!(r.forward.theta, m.forward(&links, l2, s).theta, "a held row is the static estimate");
+            }
+            last = Some(r.decision);
+        }
+    }
+    let g = ad.guard_counts();
+    let n = 3 * t.sensors.len();
+    assert_eq!(g.followed + g.no_change + g.unexplained, n);
+    assert!(g.unexplained > 0 && last == Some(guard::Decision::Unexplained), "{g:?}, sums {:?}", ad.guard_sums());
+    assert!(g.followed * 10 < n, "{g:?}");
 }
 
 #[test]

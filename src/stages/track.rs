@@ -30,13 +30,16 @@
 //!
 //! With `--adapt` (beyond the paper) each digit's rows go through a [`crate::adapt`]
 //! filter that follows v1 from the redundant residuals: the joint angles, tips and
-//! residuals are those of the adapted links, and per digit four columns follow
-//! `<d>_closed`: `<d>_x1_mm, <d>_y1_mm` (the adapted links) and `<d>_x1_sd_mm,
-//! <d>_y1_sd_mm` (their standard deviations). Constant memory, bounded work per row.
+//! residuals are those of the links the filter's guard chose for the row, and per digit
+//! five columns follow `<d>_closed`: `<d>_x1_mm, <d>_y1_mm` (the filter's adapted links),
+//! `<d>_x1_sd_mm, <d>_y1_sd_mm` (their standard deviations) and `<d>_follow` (1 when the
+//! row's estimate used the adapted links, 0 when the guard held the calibrated ones:
+//! `crate::adapt::guard`). Constant memory, bounded work per row.
 //!
 //! A digit of the recording that the links file lacks is not tracked; the notice says so.
 //! The links file must be made for the `--device` (its `device` name).
 
+use crate::adapt::guard::Decision;
 use crate::adapt::{Adapter, Baseline};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
@@ -95,6 +98,7 @@ fn header(tracked: &[Tracked]) -> String {
             for i in a.adapted() {
                 h.push_str(&format!(",{d}_{}_sd_mm", names[*i]));
             }
+            h.push_str(&format!(",{d}_follow"));
         }
     }
     h.push('\n');
@@ -384,9 +388,12 @@ pub fn track_stream<R: BufRead, W: Write>(
         let time = row[schema.time];
         for t in tracked.iter_mut() {
             let s = row_sensors(row, &t.cols);
-            let f = match t.adapter.as_mut() {
-                Some(a) => a.step(time, &s).forward,
-                None => t.model.forward(&t.links.links_mm, t.links.segments_mm[1], &s),
+            let (f, follow) = match t.adapter.as_mut() {
+                Some(a) => {
+                    let r = a.step(time, &s);
+                    (r.forward, r.decision == Decision::Follow)
+                }
+                None => (t.model.forward(&t.links.links_mm, t.links.segments_mm[1], &s), false),
             };
             push_digit(&mut line, t, &s, &f);
             all_closed &= f.closed;
@@ -400,6 +407,7 @@ pub fn track_stream<R: BufRead, W: Write>(
                     line.push(b',');
                     push_f64(&mut line, sd[k]);
                 }
+                line.extend_from_slice(if follow { b",1" } else { b",0" });
             }
         }
         line.push(b'\n');

@@ -6,10 +6,12 @@
 //! Between two trials of a digit the filter adds one slippage step per tracking trial
 //! recorded in between (any digit's, in `SubjectData::tracking` order; the first trial
 //! counts the steps since the calibration). The scored estimate of a frame is the
-//! filter's after that frame's update (causal: no later frame is used).
+//! filter's after that frame's update (causal: no later frame is used), at the adapted
+//! links where the guard follows and at the static Opt. links where it holds; each
+//! trial's [`TrialState`] says how often and why it held.
 
 use super::evaluate::{self, DigitErrors};
-use crate::adapt::{observability, Adapter, Baseline};
+use crate::adapt::{observability, Adapter, Baseline, GuardCounts};
 use crate::error::Result;
 use crate::model::{DigitModel, Sensors};
 use crate::protocol::{SubjectData, Task, TrackingTrial};
@@ -25,9 +27,20 @@ pub struct TrialState {
     pub offset_mm: [f64; 2],
     /// Its standard deviation \[mm\].
     pub sd_mm: [f64; 2],
-    /// Frames seen and frames that updated the state.
+    /// Frames seen and frames that updated the state (the others lay outside the
+    /// calibrated poses or did not close).
     pub frames: usize,
     pub updates: usize,
+    /// Frames whose estimate used the adapted links, and frames the guard held at the
+    /// static links, by reason (`crate::adapt::guard`): following v1 explained no
+    /// significantly more (`held_no_change`), or the residuals' change was not explained
+    /// by v1 (`held_unexplained`). The three add up to `frames`.
+    #[serde(default)]
+    pub followed: usize,
+    #[serde(default)]
+    pub held_no_change: usize,
+    #[serde(default)]
+    pub held_unexplained: usize,
 }
 
 /// One frame's estimate: joint angles \[rad\] and whether the linkage closed.
@@ -70,16 +83,20 @@ pub fn run(
     let mut out = AdaptiveRun::default();
     let mut k = 0usize;
     let mut current: Option<String> = None;
-    let mut counts = (0usize, 0usize);
-    let finish = |ad: &Adapter, name: String, counts: (usize, usize), out: &mut AdaptiveRun| {
+    let mut counts = ((0usize, 0usize), GuardCounts::default());
+    let finish = |ad: &Adapter, name: String, counts: ((usize, usize), GuardCounts), out: &mut AdaptiveRun| {
         let (a, sd) = ad.offset_and_sd();
         let (rows, ups) = ad.counts();
+        let g = ad.guard_counts();
         out.states.push(TrialState {
             trial: name,
             offset_mm: a,
             sd_mm: sd,
-            frames: rows - counts.0,
-            updates: ups - counts.1,
+            frames: rows - counts.0 .0,
+            updates: ups - counts.0 .1,
+            followed: g.followed - counts.1.followed,
+            held_no_change: g.no_change - counts.1.no_change,
+            held_unexplained: g.unexplained - counts.1.unexplained,
         });
     };
     let errors = evaluate::errors_by(model, segments, scoring, subject.trials_for(d), |t: &TrackingTrial, time, s| {
@@ -89,7 +106,7 @@ pub fn run(
             }
             ad.new_recording(steps.get(k).copied().unwrap_or(1.0), settings);
             k += 1;
-            counts = ad.counts();
+            counts = (ad.counts(), ad.guard_counts());
             current = Some(t.name.clone());
             out.frames.push((t.name.clone(), Vec::with_capacity(t.sensors.len())));
             out.estimates.push((t.name.clone(), Vec::with_capacity(t.sensors.len())));
