@@ -5,6 +5,7 @@
 #                    and the paper-exact configuration: pe-search → pe-average → pe-validate → pe-gap → pe-report
 #   make cohorts     the study on N twin cohorts (seeds) → reports/cohorts.json (minutes)
 #   make error-budget  each twin error source off / alone → reports/error_budget.json (minutes)
+#   make adaptive-no-slippage  the adaptive filter with slippage off → reports/adaptive_no_slippage.json
 #   make test        the test suite (what CI runs)
 #   make bench       criterion benches
 #   make slurm       the study as SLURM jobs (pipelines/slurm/cluster.conf); make test-slurm
@@ -28,7 +29,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench timings clean-build twin-check slurm test-slurm cohorts error-budget
+.PHONY: reproduce test bench timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -112,6 +113,14 @@ $(REPORTS)/cohorts.json: $(EXOCAL) $(COHORT) $(DEVICE) $(PIPELINE)
 $(REPORTS)/error_budget.json: $(EXOCAL) $(COHORT) $(DEVICE) $(PIPELINE)
 	$(call timed,error-budget,$(EXOCAL) error-budget --pipeline $(PIPELINE) --work $(BUILD)/error_budget --out $@)
 
+# The adaptive filter with the twin's slippage off (issue 27): adaptive − Opt. per subject,
+# bound 0.1° / 0.1 mm (exit 1 above it) → reports/adaptive_no_slippage.json, and the report.
+$(REPORTS)/adaptive_no_slippage.json: $(EXOCAL) $(COHORT) $(DEVICE) $(PIPELINE)
+	$(call timed,adaptive-no-slippage,$(EXOCAL) adaptive-no-slippage --pipeline $(PIPELINE) --work $(BUILD)/adaptive_no_slippage --out $@)
+
+adaptive-no-slippage: $(REPORTS)/adaptive_no_slippage.json $(REPORTS)/index.html
+	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html timings
+
 cohorts: $(REPORTS)/cohorts.json $(REPORTS)/index.html
 	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html timings
 
@@ -128,7 +137,7 @@ timings:
 	@cat $(TIMINGS)/*.txt 2>/dev/null || true
 	@cat $(TIMINGS)/*.txt 2>/dev/null | awk -v of="of$(SHARDS)$$" '$$1 ~ /^pe-/ { pe += $$2; next } \
 	  $$1 ~ /^search-/ && $$1 !~ of { next } \
-	  $$1 != "cohorts" && $$1 != "error-budget" { study += $$2 } \
+	  $$1 != "cohorts" && $$1 != "error-budget" && $$1 != "adaptive-no-slippage" { study += $$2 } \
 	  END { printf "%-28s %7.3f s\n%-28s %7.3f s\n", "default study (paper.toml)", study, "paper-exact configuration", pe }'
 
 test:

@@ -258,6 +258,18 @@ enum Command {
         #[arg(long, default_value = "reports/error_budget.json")]
         out: PathBuf,
     },
+    /// The adaptive method with the twin's slippage off: its change against Opt. per subject (bound 0.1).
+    AdaptiveNoSlippage {
+        /// Pipeline file (TOML).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// Work folder.
+        #[arg(long, default_value = "build/adaptive_no_slippage")]
+        work: PathBuf,
+        /// Output JSON.
+        #[arg(long, default_value = "reports/adaptive_no_slippage.json")]
+        out: PathBuf,
+    },
     /// Where the configured solver stopped vs the minimum of the same cost (paper-exact analysis).
     SolverGap {
         // pipeline: e.g. pipelines/paper-exact.toml; search and average of that pipeline.
@@ -541,6 +553,17 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         Command::ErrorBudget { pipeline, work, out } => {
             let r = exocal::study::variants::error_budget(&pipeline, &work, &out)?;
             eprintln!("error-budget: {} variant(s) × {} draws → {}", r.variants.len(), r.samples, out.display());
+            Ok(())
+        }
+        Command::AdaptiveNoSlippage { pipeline, work, out } => {
+            let r = exocal::study::variants::no_slippage(&pipeline, &work, &out)?;
+            eprintln!(
+                "adaptive-no-slippage: worst adaptive − Opt. {:+.3} (bound {}) over {} subject(s) → {}",
+                r.worst_change,
+                r.bound,
+                r.subjects.len(),
+                out.display()
+            );
             Ok(())
         }
         Command::SolverGap { inputs: StudyInputs { build, pipeline, search, average }, out } => {

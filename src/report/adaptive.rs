@@ -5,7 +5,7 @@
 use super::tables::{Cell, Column, Table};
 use crate::calibrate::diagnostics::describe;
 use crate::study::adaptive::{median, Observability, UNDETERMINED_MM};
-use crate::study::metrics::{Method, Metric};
+use crate::study::metrics::{worst_increase, Method, Metric};
 use crate::study::summary::Summary;
 
 fn link_names(digit: &str) -> &'static [&'static str] {
@@ -116,7 +116,8 @@ fn mean_direction<'a>(dirs: impl Iterator<Item = &'a [f64]>) -> Vec<f64> {
     acc
 }
 
-/// Per subject: Opt. and Adaptive MAE and the change of Adaptive against Opt. (%), with
+/// Per subject: Opt. and Adaptive MAE and the change of Adaptive against Opt. (%), and
+/// the subject's worst change (the largest Adaptive − Opt. over the six quantities), with
 /// the cohort means and the change of the means as footer.
 pub fn mae(s: &Summary) -> Table {
     let mut columns = vec![Column::text("Subject", "subject")];
@@ -126,6 +127,9 @@ pub fn mae(s: &Summary) -> Table {
         columns.push(Column { group: g.clone(), ..Column::num("Adapt.", &format!("{}_adaptive", k.key()), 2) });
         columns.push(Column { group: g, ..Column::pct("", "Δ %", &format!("{}_change_pct", k.key())) });
     }
+    let g = "worst change (Adapt. − Opt.)".to_string();
+    columns.push(Column { group: g.clone(), ..Column::num("° or mm", "worst_change", 2) });
+    columns.push(Column { group: g, ..Column::text("in", "worst_change_metric") });
     let row = |id: &str, mae: &crate::study::metrics::MaeByMethod| {
         let mut r: Vec<Cell> = vec![id.into()];
         for k in Metric::ALL {
@@ -134,13 +138,102 @@ pub fn mae(s: &Summary) -> Table {
             r.push(a.into());
             r.push((100.0 * (o - a) / o).into());
         }
+        let (w, k) = worst_increase(mae.get(Method::Optimal), mae.get(Method::Adaptive));
+        r.push(w.into());
+        r.push(format!("{} ({})", k.label(), k.unit()).into());
         r
     };
     Table {
-        title: "Adaptive (v1 followed online) vs static Opt. calibration, MAE per subject (twin, synthetic subjects)"
+        title: "Adaptive (v1 followed online, guarded) vs static Opt. calibration, MAE per subject (twin, synthetic subjects)"
             .into(),
         columns,
         rows: s.subjects.iter().map(|x| row(&x.id, &x.mae)).collect(),
         footer: vec![row("Mean", &s.cohort.mae)],
+    }
+}
+
+/// Per subject, digit and tracking trial: how often the guard followed v1 and why it held
+/// the static links (`crate::adapt::guard`), with the filter's v1 offset at the trial's end.
+pub fn guard(s: &Summary) -> Table {
+    let pct = |label: &str, key: &str| Column::num(label, key, 1);
+    let columns = vec![
+        Column::text("Subject", "subject"),
+        Column::text("Digit", "digit"),
+        Column::text("Trial", "trial"),
+        Column::num("Frames", "frames", 0),
+        pct("updated %", "updated_pct"),
+        pct("followed %", "followed_pct"),
+        pct("held: no change %", "held_no_change_pct"),
+        pct("held: unexplained %", "held_unexplained_pct"),
+        Column::num("x1 offset (mm)", "x1_offset_mm", 2),
+        Column::num("y1 offset (mm)", "y1_offset_mm", 2),
+    ];
+    let mut rows = Vec::new();
+    for sub in &s.adaptive.subjects {
+        for (d, states) in [("thumb", &sub.states.thumb), ("index", &sub.states.index)] {
+            for t in states {
+                let n = t.frames.max(1) as f64;
+                let p = |x: usize| 100.0 * x as f64 / n;
+                rows.push(vec![
+                    sub.id.as_str().into(),
+                    d.into(),
+                    t.trial.as_str().into(),
+                    (t.frames as f64).into(),
+                    p(t.updates).into(),
+                    p(t.followed).into(),
+                    p(t.held_no_change).into(),
+                    p(t.held_unexplained).into(),
+                    t.offset_mm[0].into(),
+                    t.offset_mm[1].into(),
+                ]);
+            }
+        }
+    }
+    Table {
+        title: "The adaptive filter's guard per tracking trial: followed or held, and why (twin, synthetic subjects)"
+            .into(),
+        columns,
+        rows,
+        footer: vec![],
+    }
+}
+
+/// `adaptive_no_slippage`: per subject, Opt. and Adaptive MAE with the twin's slippage
+/// off and the worst change against the bound (`exocal adaptive-no-slippage`).
+pub fn no_slippage(f: &crate::study::variants::NoSlippageFile) -> Table {
+    let mut columns = vec![Column::text("Subject", "subject")];
+    for k in Metric::ALL {
+        let g = format!("{} ({})", k.label(), k.unit());
+        columns.push(Column { group: g.clone(), ..Column::num("Opt.", &format!("{}_optimal", k.key()), 3) });
+        columns.push(Column { group: g, ..Column::num("Adapt.", &format!("{}_adaptive", k.key()), 3) });
+    }
+    columns.push(Column::num("worst change (° or mm)", "worst_change", 3));
+    columns.push(Column::text("in", "worst_metric"));
+    let rows = f
+        .subjects
+        .iter()
+        .map(|x| {
+            let mut r: Vec<Cell> = vec![x.id.as_str().into()];
+            for k in Metric::ALL {
+                r.push(x.optimal.get(k).into());
+                r.push(x.adaptive.get(k).into());
+            }
+            r.push(x.worst_change.into());
+            r.push(x.worst_metric.as_str().into());
+            r
+        })
+        .collect();
+    Table {
+        title: format!(
+            "Adaptive vs Opt. with the twin's slippage off (synthetic subjects; cohort seed {}, {} draws): worst change {:+.3}, bound {} — {}",
+            f.cohort_seed,
+            f.samples,
+            f.worst_change,
+            f.bound,
+            if f.within_bound { "kept" } else { "exceeded" }
+        ),
+        columns,
+        rows,
+        footer: vec![],
     }
 }

@@ -12,8 +12,9 @@
 //! - `cohort_mae.{md,csv}`, `mae_subjects.csv`: absolute MAEs;
 //! - `paper_claims.md`: numbers the paper's text states, beside ours;
 //! - `identifiability.md`, `sync.{md,csv}`;
-//! - beyond the paper, [`adaptive`]: `adaptive_mae.{md,csv}` (Adaptive vs Opt. per subject)
-//!   and `adaptive_observability.{md,csv}` (which links the redundant residuals determine);
+//! - beyond the paper, [`adaptive`]: `adaptive_mae.{md,csv}` (Adaptive vs Opt. per subject),
+//!   `adaptive_guard.{md,csv}` (per trial, when the filter followed and why it held) and
+//!   `adaptive_observability.{md,csv}` (which links the redundant residuals determine);
 //! - `statistics`, `table2_avg_ci`, `baselines`, `mae_motion`, `frames_not_closed`
 //!   (`.md`, `.csv`; [`uncertainty`]): what the study can claim;
 //! - (separately, `exocal paper-exact-report`, [`paper_exact`]) `paper_exact.md`: the
@@ -108,6 +109,7 @@ pub fn run(
     let long = tables::mae_long(&s);
     let adapt_obs = adaptive::observability(&s);
     let adapt_mae = adaptive::mae(&s);
+    let adapt_guard = adaptive::guard(&s);
 
     let f_t2 = write_table(out_dir, "table2", &t2, ALL, &mut written)?;
     let f_t2p = match &t2p {
@@ -132,6 +134,17 @@ pub fn run(
     let f_sync = write_table(out_dir, "sync", &sync, MD_CSV, &mut written)?;
     let f_adapt_obs = write_table(out_dir, "adaptive_observability", &adapt_obs, MD_CSV, &mut written)?;
     let f_adapt_mae = write_table(out_dir, "adaptive_mae", &adapt_mae, MD_CSV, &mut written)?;
+    let f_adapt_guard = write_table(out_dir, "adaptive_guard", &adapt_guard, MD_CSV, &mut written)?;
+    let no_slip_path = crate::study::variants::beside(summary, "adaptive_no_slippage.json");
+    let no_slip = if no_slip_path.is_file() {
+        Some(adaptive::no_slippage(&crate::study::variants::load_no_slippage(&no_slip_path)?))
+    } else {
+        None
+    };
+    let f_no_slip = match &no_slip {
+        Some(t) => write_table(out_dir, "adaptive_no_slippage", t, MD_CSV, &mut written)?,
+        None => Vec::new(),
+    };
     let stats = uncertainty::statistics(&s);
     let avg_ci = paper.as_ref().map(|p| uncertainty::avg_ci(&s, p));
     let baselines = uncertainty::baselines(&s);
@@ -240,9 +253,16 @@ pub fn run(
         html::TableSection {
             id: "adaptive_mae",
             heading: "Beyond the paper: following strap slippage online (Adaptive vs Opt.)".into(),
-            text: "The optimal-weight calibration with v1 = (x1, y1) re-estimated online from the redundant sensors by an extended Kalman filter (no mocap); Δ % = 100·(Opt − Adaptive)/Opt, positive = Adaptive better. Synthetic twin subjects.".into(),
+            text: "The optimal-weight calibration with v1 = (x1, y1) re-estimated online from the redundant sensors by an extended Kalman filter (no mocap), guarded: a frame uses the adapted v1 only while following it explains the redundant residuals significantly better than the static links and consistently with their noise, else the static Opt. links; Δ % = 100·(Opt − Adaptive)/Opt, positive = Adaptive better; worst change = the subject's largest Adaptive − Opt. over the six quantities. Synthetic twin subjects, a stand-in for human ones.".into(),
             table: &adapt_mae,
             files: f_adapt_mae,
+        },
+        html::TableSection {
+            id: "adaptive_guard",
+            heading: "Beyond the paper: when the adaptive filter followed v1, and why it held".into(),
+            text: "Per tracking trial: the frames that updated the filter (the others lie outside the calibrated poses), the frames whose estimate used the adapted v1, and those held at the static links because following v1 explained no significantly more (no change) or because the residuals' change was not explained by v1 (unexplained); the filter's v1 offset at the trial's end. Synthetic twin subjects.".into(),
+            table: &adapt_guard,
+            files: f_adapt_guard,
         },
         html::TableSection {
             id: "adaptive_observability",
@@ -289,6 +309,15 @@ pub fn run(
             text: "Beyond the paper: the study re-run on twin cohorts (synthetic) that differ only in the cohort seed (make cohorts; fewer draws than the main study, pipeline [cohorts]).".into(),
             table: t,
             files: f_cohorts,
+        });
+    }
+    if let Some(t) = &no_slip {
+        sections.push(html::TableSection {
+            id: "adaptive_no_slippage",
+            heading: "Beyond the paper: the adaptive method with slippage off".into(),
+            text: "The study re-run on the twin with its slippage source off (make adaptive-no-slippage): what the guarded filter does when there is nothing to follow. Every subject and quantity must stay within 0.1° / 0.1 mm of the static Opt. calibration. Synthetic twin subjects, a stand-in for human ones.".into(),
+            table: t,
+            files: f_no_slip,
         });
     }
     if let Some(t) = &budget {

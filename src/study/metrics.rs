@@ -108,6 +108,18 @@ impl Metric {
     }
 }
 
+/// The largest increase `to − from` over the six quantities (° or mm; positive = `to`
+/// worse) and the quantity it is in (the first on ties).
+pub fn worst_increase(from: &Metrics, to: &Metrics) -> (f64, Metric) {
+    Metric::ALL.into_iter().map(|k| (to.get(k) - from.get(k), k)).fold((f64::NEG_INFINITY, Metric::ALL[0]), |w, x| {
+        if x.0 > w.0 {
+            x
+        } else {
+            w
+        }
+    })
+}
+
 /// A value per evaluated quantity, keyed as in docs/formats.md §7: MAEs (deg, mm) and
 /// percent changes (%) as [`Metrics`] (`PerMetric<f64>`), 95 % intervals as
 /// `PerMetric<[f64; 2]>`. Non-finite values are written as `null` and read back as NaN.

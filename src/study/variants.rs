@@ -9,7 +9,11 @@
 //! - `exocal error-budget`: the cohort with every unmodelled error source on, all off, each
 //!   one off and each one alone (`[error_budget] samples` draws) →
 //!   `reports/error_budget.json` `{variants: [{name, sources_enabled, cohort_mean_mae:
-//!   {method: {metric: value}}}]}`.
+//!   {method: {metric: value}}}]}`;
+//! - `exocal adaptive-no-slippage`: the cohort with the slippage source off, the adaptive
+//!   method against the static Opt. per subject (issue 27: no drift of its own) →
+//!   `reports/adaptive_no_slippage.json` `{bound, worst_change, within_bound, subjects:
+//!   [{id, optimal, adaptive, worst_change, worst_metric}]}`.
 //!
 //! A stage's wall time is printed per run (`cohort 20260114 search 12.3 s`) and recorded.
 //! The twin is a synthetic stand-in for human subjects; so are these cohorts.
@@ -241,6 +245,86 @@ pub fn error_budget(pipeline_path: &Path, work: &Path, out: &Path) -> Result<Err
         ErrorBudgetFile { pipeline: pipeline_name(pipeline_path), cohort_seed: base.spec.seed, samples, variants };
     crate::files::write_json(out, &file)?;
     Ok(file)
+}
+
+/// One subject of `reports/adaptive_no_slippage.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NoSlippageSubject {
+    pub id: String,
+    /// MAE of the static Opt. calibration and of the adaptive method (° or mm).
+    pub optimal: Metrics,
+    pub adaptive: Metrics,
+    /// The largest Adaptive − Opt. over the six quantities (° or mm) and its quantity key.
+    pub worst_change: f64,
+    pub worst_metric: String,
+}
+
+/// `reports/adaptive_no_slippage.json`: the adaptive method's drift of its own.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NoSlippageFile {
+    pub pipeline: String,
+    pub cohort_seed: u64,
+    pub samples: usize,
+    /// The bound every subject and quantity must keep (issue 27) \[° or mm\].
+    pub bound: f64,
+    pub subjects: Vec<NoSlippageSubject>,
+    /// The largest change over subjects and quantities, and whether it keeps the bound.
+    pub worst_change: f64,
+    pub within_bound: bool,
+    pub timings_s: BTreeMap<String, f64>,
+}
+
+/// The bound of the no-slippage check: adaptive − Opt. at most this on every subject and
+/// quantity \[° or mm\] (issue 27: the filter must not drift on its own).
+pub const NO_SLIPPAGE_BOUND: f64 = 0.1;
+
+/// `exocal adaptive-no-slippage --pipeline P --work DIR --out reports/adaptive_no_slippage.json`:
+/// the study on the pipeline's cohort with the slippage source off (every other source
+/// on, `[error_budget] samples` draws), and per subject the adaptive method's change
+/// against the static Opt. calibration. The file is written either way; a change above
+/// [`NO_SLIPPAGE_BOUND`] is then a failed check (exit status 1).
+pub fn no_slippage(pipeline_path: &Path, work: &Path, out: &Path) -> Result<NoSlippageFile> {
+    use super::metrics::Method;
+    let pipeline = Pipeline::load(pipeline_path)?;
+    let mut c = Cohort::load(cohort_of(&pipeline)?)?;
+    set_source(&mut c.spec.errors, "slippage", false)?;
+    let samples = pipeline.error_budget.samples;
+    let (s, timings_s) = run_study("no slippage", &c, &pipeline, samples, work)?;
+    let subjects: Vec<NoSlippageSubject> = s
+        .subjects
+        .iter()
+        .map(|x| {
+            let (o, a) = (*x.mae.get(Method::Optimal), *x.mae.get(Method::Adaptive));
+            let (worst_change, k) = super::metrics::worst_increase(&o, &a);
+            NoSlippageSubject { id: x.id.clone(), optimal: o, adaptive: a, worst_change, worst_metric: k.key().into() }
+        })
+        .collect();
+    let worst = subjects.iter().map(|x| x.worst_change).fold(f64::NEG_INFINITY, f64::max);
+    let file = NoSlippageFile {
+        pipeline: pipeline_name(pipeline_path),
+        cohort_seed: c.spec.seed,
+        samples,
+        bound: NO_SLIPPAGE_BOUND,
+        subjects,
+        worst_change: worst,
+        within_bound: worst <= NO_SLIPPAGE_BOUND,
+        timings_s,
+    };
+    crate::files::write_json(out, &file)?;
+    if !file.within_bound {
+        return Err(Error::CheckFailed(format!(
+            "{}: with slippage off the adaptive method is worse than Opt. by {worst:.3} (bound {NO_SLIPPAGE_BOUND})",
+            out.display()
+        )));
+    }
+    Ok(file)
+}
+
+/// Read `reports/adaptive_no_slippage.json` (report side); errors name the file.
+pub fn load_no_slippage(path: &Path) -> Result<NoSlippageFile> {
+    crate::files::load_json(path)
 }
 
 /// Read `reports/cohorts.json` (report side); errors name the file.
