@@ -78,6 +78,11 @@ def make_residuals(p):
     prior = p["prior"]
     pm, ps = np.array(prior["mean_mm"]), np.sqrt(np.array(prior["lambda"])) / np.array(prior["sigma_mm"])
 
+    # "per_phase_mean" (default): each phase its own 1/N_phase; "single_mean": the paper's
+    # one 1/N over both phases (pipelines/paper-exact.toml).
+    single = p.get("normalisation", "per_phase_mean") == "single_mean"
+    n_all = max(len(data["flat"]) + len(data["mcp"]), 1)
+
     def residuals(x):
         rows = []
         for ph in ("flat", "mcp"):
@@ -87,7 +92,7 @@ def make_residuals(p):
             for (tph, q, j, ref), w in zip(tt, p["weights"]):
                 if tph != ph:
                     continue
-                scale = np.sqrt(w / max(len(s), 1))
+                scale = np.sqrt(w / (n_all if single else max(len(s), 1)))
                 v = wrap(th[j] - ref) if q == "t" else wrap(de[j] - s[:, 3 + j])
                 cols.append(scale * v)
             rows.append(np.stack(cols, axis=1).ravel())  # sample-major, as exocal

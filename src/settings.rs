@@ -17,7 +17,7 @@
 //! decimate_hz = 100.0
 //! normalisation = "per_phase_mean"   # or "single_mean" (the paper's one 1/N)
 //! [study.calibration.solver]  # method = "lm" | "bfgs"; LM: gtol, xtol, ftol, max_iter, initial_damping
-//! [study.calibration.solver.bfgs]  # fminunc-like: optimality/step/function tolerances, limits, gradient
+//! [study.calibration.solver.bfgs]  # fminunc-like: optimality/step/function tolerances, limits, gradient, line_search
 //! [study.calibration.prior]   # x2_sigma_fraction, x2_lambda, other_sigma_mm, other_lambda
 //! [study.calibration.checks]  # min_duration_s, min_samples, flat_max_alpha2_range_deg
 //! ```
@@ -477,6 +477,29 @@ pub enum GradientSource {
     ForwardDifference,
 }
 
+/// The BFGS solver's line search (`[study.calibration.solver.bfgs] line_search`); both
+/// are documented, with the evidence for each, in `calibrate::bfgs`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LineSearchKind {
+    /// argmin's Moré–Thuente (strong Wolfe, c1 = 1e-4, c2 = 0.9; a gradient at every
+    /// trial point, first trial α = 1). The default.
+    #[default]
+    MoreThuente,
+    /// exocal's cost-only backtracking with quadratic then cubic interpolation, the first
+    /// trial step from the previous iteration's decrease, and a curvature safeguard on the
+    /// BFGS update (closer to `fminunc`'s documented line search).
+    Interpolating,
+}
+
+impl LineSearchKind {
+    /// True for the default (kept out of serialized settings, so outputs written before
+    /// the key existed keep their bytes).
+    pub fn is_default(&self) -> bool {
+        *self == LineSearchKind::default()
+    }
+}
+
 /// The BFGS solver's stopping rules (`[study.calibration.solver.bfgs]`), named after
 /// MATLAB `fminunc`'s options; the defaults are fminunc's quasi-Newton defaults. The
 /// mapping is documented where they are applied (`calibrate::bfgs`).
@@ -496,6 +519,9 @@ pub struct BfgsSettings {
     pub max_function_evaluations_per_param: usize,
     /// Exact or forward-difference gradient (default exact).
     pub gradient: GradientSource,
+    /// `"more_thuente"` (default) or `"interpolating"`.
+    #[serde(default, skip_serializing_if = "LineSearchKind::is_default")]
+    pub line_search: LineSearchKind,
 }
 
 impl Default for BfgsSettings {
@@ -507,6 +533,7 @@ impl Default for BfgsSettings {
             max_iterations: 400,
             max_function_evaluations_per_param: 100,
             gradient: GradientSource::Exact,
+            line_search: LineSearchKind::MoreThuente,
         }
     }
 }

@@ -6,8 +6,8 @@
 //!   prior rows, and their exact Jacobian (dual numbers).
 //! - [`lm`]: a Levenberg–Marquardt solver for any [`lm::LeastSquares`] problem, as an
 //!   argmin `Solver` run by argmin's `Executor`.
-//! - [`bfgs`]: argmin's BFGS with a Moré–Thuente line search, stopped like MATLAB
-//!   `fminunc` (the paper's solver), for the same problems.
+//! - [`bfgs`]: argmin's BFGS with a Moré–Thuente or an interpolating line search
+//!   ([`linesearch`]), stopped like MATLAB `fminunc` (the paper's solver), for the same problems.
 //! - [`diagnostics`]: identifiability at the optimum (singular values, standard errors,
 //!   correlated pairs, near-null directions).
 //! - [`synthetic`]: noise-free protocol and tracking data from the inverse model, for tests
@@ -31,6 +31,7 @@ pub mod checks;
 pub mod diagnostics;
 pub mod input;
 mod kernels;
+pub mod linesearch;
 pub mod lm;
 pub mod problem;
 pub mod run;

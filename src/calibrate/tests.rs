@@ -184,6 +184,7 @@ fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
         max_iterations: 300,
         max_function_evaluations_per_param: 200,
         gradient: crate::settings::GradientSource::Exact,
+        line_search: crate::settings::LineSearchKind::MoreThuente,
     };
     let dev = twin_device();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -467,4 +468,39 @@ fn bfgs_runs_through_argmin_with_fminunc_limits_and_lm_logs_its_costs() {
     s.solver.bfgs.max_iterations = 3;
     let c = DigitInput::new(m, &data, HL, L2, &s).calibrate(&w);
     assert_eq!((c.solve.termination, c.solve.iterations), (Termination::MaxIterations, 3));
+}
+
+/// Why argmin's BFGS with Moré–Thuente spends 2n + 1 evaluations per iteration with
+/// forward differences although it takes about one trial per iteration: every trial
+/// evaluates cost and gradient, and argmin's BFGS evaluates the gradient again at the
+/// accepted point. The interpolating line search evaluates only the cost at trials, so
+/// the accepted point's gradient is the one gradient of the iteration.
+#[test]
+fn line_searches_spend_evaluations_as_documented() {
+    let dev = twin_device();
+    let m = dev.digit("index").unwrap();
+    let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
+    let s = CalibrationSettings::default();
+    let p = DigitInput::new(m, &data, HL, L2, &s).problem(&[1.0, 2.0, 3.0, 1.0, 2.0, 3.0]);
+    let n = m.nominal_links.len() as u64;
+    let mut b = crate::settings::BfgsSettings {
+        gradient: crate::settings::GradientSource::ForwardDifference,
+        max_function_evaluations_per_param: 40,
+        ..Default::default()
+    };
+    let (mt, c) = super::bfgs::solve_counted(&p, &m.nominal_links, &b, false);
+    let it = mt.iterations as u64;
+    assert!(it > 3 && mt.cost < mt.initial_cost, "{mt:?}");
+    assert_eq!(c.gradient_calls, c.cost_calls + it, "a gradient per trial plus one per iteration: {c:?}");
+    assert_eq!(mt.evaluations, c.cost_calls + n * c.gradient_calls);
+    assert!(mt.evaluations >= (2 * n + 1) * it, "{mt:?}");
+    b.line_search = crate::settings::LineSearchKind::Interpolating;
+    let (ip, c) = super::bfgs::solve_counted(&p, &m.nominal_links, &b, false);
+    let it = ip.iterations as u64;
+    assert_eq!(c.gradient_calls, 1 + it, "one gradient per iteration: {c:?}");
+    assert!(c.cost_calls > it, "at least one trial per iteration: {c:?}");
+    assert_eq!(ip.evaluations, c.cost_calls + n * c.gradient_calls);
+    // Same budget: about twice the iterations, and a cost no worse than Moré–Thuente's.
+    assert!(ip.iterations as f64 >= 1.5 * mt.iterations as f64, "{} vs {}", ip.iterations, mt.iterations);
+    assert!(ip.cost <= mt.cost * (1.0 + 1e-9) && ip.cost < ip.initial_cost, "{} vs {}", ip.cost, mt.cost);
 }
