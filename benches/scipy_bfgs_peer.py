@@ -68,8 +68,8 @@ def solve(p):
     scale = max(1.0, float(np.max(np.abs(g0))))
     state = {"x": x0.copy(), "rule": "MaxIterations"}
 
-    def cb(res):
-        x = res.x
+    def cb(intermediate_result):  # SciPy passes the OptimizeResult to a parameter of this name
+        x = intermediate_result.x
         if np.linalg.norm(x - state["x"]) < s["step_tolerance"] * (1.0 + np.linalg.norm(state["x"])):
             state["rule"] = "StepTolerance"
             state["x"] = x.copy()
@@ -103,7 +103,6 @@ def main():
     for fp in probs:
         p = json.loads(fp.read_text())
         x, cost, rule, nfev, nit, scale = solve(p)
-        assert scale == 1.0 or True
         cmin = p["exocal"]["cost"]
         mt, ip = p["exocal_bfgs"]["MoreThuente"], p["exocal_bfgs"]["Interpolating"]
         ex = lambda c: f"{100 * (c / cmin - 1):.2f} %"

@@ -55,13 +55,17 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
     );
     let _ = writeln!(o, "## Configurations\n");
     let _ = writeln!(o, "| | ours | paper-exact |\n|---|---|---|");
-    let _ = writeln!(o, "| solver | Levenberg–Marquardt to the minimum (argmin Executor) | BFGS + Moré–Thuente (argmin), fminunc quasi-Newton stopping rules: OptimalityTolerance 1e-6, StepTolerance 1e-6, MaxIterations 400, MaxFunctionEvaluations 100·n |");
+    let _ = writeln!(
+        o,
+        "| solver | Levenberg–Marquardt to the minimum (argmin Executor) | BFGS + {} (argmin), fminunc quasi-Newton stopping rules: OptimalityTolerance 1e-6, StepTolerance 1e-6, MaxIterations 400, MaxFunctionEvaluations 100·n |",
+        line_search_label(exact)
+    );
     let _ = writeln!(o, "| cost | per-phase means | the paper's single 1/N over both phases |");
     let _ = writeln!(o, "| prior | x2 ~ anthropometry (σ 4 %), λ scaled by the mean weight | none |");
     let _ = writeln!(o, "| start | nominal links | nominal links |");
     let _ = writeln!(
         o,
-        "| draws per subject and digit | {} | {} (the first {} of the same streams) |",
+        "| draws per subject and digit | {} | {} (the first {} of the same streams as ours) |",
         ours.settings.draws, exact.settings.draws, exact.settings.draws
     );
     let t = |s: &Summary, k: &str| s.timings_s.get(k).map_or("—".to_string(), |v| format!("{v:.1} s"));
@@ -172,6 +176,16 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
     );
     o.push_str(&verdict(ours, exact, gap));
     o
+}
+
+/// The paper-exact run's line search as the summary's provenance records it (the key is
+/// absent for the default, Moré–Thuente).
+fn line_search_label(s: &Summary) -> &'static str {
+    let key = &s.provenance.pipeline["study"]["calibration"]["solver"]["bfgs"]["line_search"];
+    match key.as_str() {
+        Some("interpolating") => "the interpolating line search (quadratic/cubic, first step from the previous decrease)",
+        _ => "Moré–Thuente",
+    }
 }
 
 /// The generated verdict paragraph.
