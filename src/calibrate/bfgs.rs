@@ -90,17 +90,23 @@ impl<P: LeastSquares> Gradient for Objective<'_, P> {
                 Ok(g.iter().map(|v| 2.0 * v).collect())
             }
             GradientSource::ForwardDifference => {
-                let f0 = self.problem.cost(x).0;
-                let mut xp = x.clone();
-                Ok((0..n)
-                    .map(|j| {
-                        let h = f64::EPSILON.sqrt() * x[j].abs().max(1.0) * if x[j] < 0.0 { -1.0 } else { 1.0 };
-                        xp[j] = x[j] + h;
-                        let fj = self.problem.cost(&xp).0;
-                        xp[j] = x[j];
-                        (fj - f0) / (xp[j] + h - xp[j])
-                    })
-                    .collect())
+                // x and its n forward points in one pass over the data (bit for bit n + 1
+                // separate cost passes); `x` itself is the iterate, whose cost fminunc
+                // already has, so only the n forward points are counted.
+                let h: Vec<f64> = x
+                    .iter()
+                    .map(|&v| f64::EPSILON.sqrt() * v.abs().max(1.0) * if v < 0.0 { -1.0 } else { 1.0 })
+                    .collect();
+                let mut points = Vec::with_capacity(n + 1);
+                points.push(x.clone());
+                for j in 0..n {
+                    let mut xp = x.clone();
+                    xp[j] = x[j] + h[j];
+                    points.push(xp);
+                }
+                let mut f = vec![0.0; n + 1];
+                self.problem.costs(&points, &mut f);
+                Ok((0..n).map(|j| (f[j + 1] - f[0]) / (points[j + 1][j] - x[j])).collect())
             }
         }
     }

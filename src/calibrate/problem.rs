@@ -400,6 +400,47 @@ impl<'a> CalibrationProblem<'a> {
         (cost, open)
     }
 
+    /// [`data_cost`](Self::data_cost) plus the prior's share at every point of `xs`, in one
+    /// pass over the samples (each block's sensor terms loaded once for all points); each
+    /// entry is accumulated in the order of [`LeastSquares::cost`], so bit for bit equal.
+    pub fn costs_batched(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.costs_avx2(xs, out) };
+        }
+        self.costs_generic(xs, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn costs_avx2(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        self.costs_generic(xs, out)
+    }
+
+    #[inline(always)]
+    fn costs_generic(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        let lks: Vec<Values> = xs.iter().map(|x| Values::new(self.model, x, self.l2)).collect();
+        out.iter_mut().for_each(|o| *o = 0.0);
+        for (samples, terms) in [(&self.pre.flat, &self.flat_terms), (&self.pre.mcp, &self.mcp_terms)] {
+            let need = needs(terms);
+            for (b, lanes) in samples.blocks() {
+                for (lk, cost) in lks.iter().zip(out.iter_mut()) {
+                    let o = fast::eval(lk, b, need);
+                    for l in 0..lanes {
+                        for t in terms {
+                            let r = t.scale * fast_term(t.q, &o, b, l).0;
+                            *cost += r * r;
+                        }
+                    }
+                }
+            }
+        }
+        for (x, cost) in xs.iter().zip(out.iter_mut()) {
+            *cost += self.prior_cost(x);
+        }
+    }
+
     /// Calls `f(sqrt(w_k/N)·Δ)` for every data row, in residual order (the fast forward
     /// solve without derivatives); returns the number of samples that did not close.
     #[inline(always)]
@@ -610,6 +651,10 @@ impl LeastSquares for CalibrationProblem<'_> {
         (c + self.prior_cost(x), open)
     }
 
+    fn costs(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        self.costs_batched(xs, out)
+    }
+
     fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
@@ -683,6 +728,32 @@ mod tests {
             assert_eq!(eq(&swapped, &data, x0), eq(&ours, &data, x0), "{digit}: at the start");
             assert_ne!(eq(&ours, &data, x0), eq(&theirs, &other, x0), "{digit}: the recordings differ");
             assert_eq!(eq(&swapped, &other, &x1), eq(&theirs, &other, &x1), "{digit}: elsewhere");
+        }
+    }
+
+    /// The batched pass of a forward-difference gradient gives each point's cost bit for
+    /// bit as a cost pass of its own, with a prior and both phases' terms.
+    #[test]
+    fn batched_costs_equal_single_cost_passes_bit_for_bit() {
+        let dev = twin_device();
+        for digit in ["index", "thumb"] {
+            let m = dev.digit(digit).unwrap();
+            let l2 = m.nominal_segments[1];
+            let pert = Perturbation { noise_rad: 0.2f64.to_radians(), seed: 5, ..Perturbation::default() };
+            let data = protocol(m, &m.nominal_links, l2, &ProtocolShape::for_kind(m.kind), &pert).unwrap();
+            let w: Vec<f64> = (0..n_terms(m.kind)).map(|k| 0.5 + k as f64).collect();
+            let mut prior = Prior::none(m);
+            prior.lambda = vec![0.3; m.nominal_links.len()];
+            let p = CalibrationProblem::new(m, &data, &w, prior, l2);
+            let xs: Vec<Vec<f64>> = (0..5)
+                .map(|i| m.nominal_links.iter().enumerate().map(|(j, v)| v + 0.7 * ((i * 7 + j) % 5) as f64).collect())
+                .collect();
+            let mut got = vec![f64::NAN; xs.len()];
+            p.costs(&xs, &mut got);
+            for (x, g) in xs.iter().zip(&got) {
+                assert_eq!(g.to_bits(), p.cost(x).0.to_bits(), "{digit}");
+            }
+            assert!(got.windows(2).any(|v| v[0] != v[1]), "{digit}: the points differ");
         }
     }
 }

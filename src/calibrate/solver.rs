@@ -20,6 +20,16 @@ pub trait LeastSquares {
     fn residuals(&self, x: &[f64], r: &mut [f64]) -> usize;
     /// `(‖r‖², not-closed count)`.
     fn cost(&self, x: &[f64]) -> (f64, usize);
+    /// `‖r‖²` at each of `xs` into `out` (same length), each bit for bit what [`cost`]
+    /// gives: a forward-difference gradient's n + 1 points in one pass over the data
+    /// where the problem can do that (the default calls [`cost`] per point).
+    ///
+    /// [`cost`]: LeastSquares::cost
+    fn costs(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        for (x, o) in xs.iter().zip(out) {
+            *o = self.cost(x).0;
+        }
+    }
     /// Fill `JᵀJ` (n×n) and `Jᵀr` (n); returns `(‖r‖², not-closed count)`.
     fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize);
     /// The full Jacobian (m×n).
@@ -38,6 +48,9 @@ impl<T: LeastSquares + ?Sized> LeastSquares for &T {
     }
     fn cost(&self, x: &[f64]) -> (f64, usize) {
         (**self).cost(x)
+    }
+    fn costs(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        (**self).costs(xs, out)
     }
     fn normal_equations(&self, x: &[f64], jtj: &mut DMatrix<f64>, jtr: &mut DVector<f64>) -> (f64, usize) {
         (**self).normal_equations(x, jtj, jtr)
