@@ -172,7 +172,11 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         "Hypothesis: a quasi-Newton solver with fminunc's default tolerances stops ≈ 3 % above the minimum in the \
          free valley, so under the paper's configuration the weights act through where the solver stops, not only \
          through the cost — which could explain why the paper's Opt. beats Even by 10–24 points while on the twin, \
-         with our configuration, they tie.\n"
+         with our configuration, they tie. Where a BFGS solve stops depends on its line search, which fminunc \
+         documents only loosely; the run above uses the line search named in the configuration table, and \
+         `benches/scipy_bfgs_peer.md` compares both of exocal's line searches with SciPy's BFGS under the same \
+         rules (docs/protocol.md §3). A difference counts as resolved only when its 95 % interval excludes 0 and \
+         Wilcoxon p < 0.05; otherwise it is a tie.\n"
     );
     o.push_str(&verdict(ours, exact, gap));
     o
