@@ -13,4 +13,5 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$VENV/bin/pip" install --quiet numpy scipy
 fi
 "$VENV/bin/python" -c 'import numpy, scipy; print(f"numpy {numpy.__version__}, scipy {scipy.__version__}")'
-exec "$VENV/bin/python" benches/scipy_peer.py "$@"
+# benches/scipy_bfgs_peer.sh runs its own script in the same venv.
+exec "$VENV/bin/python" "${SCIPY_PEER_SCRIPT:-benches/scipy_peer.py}" "$@"
