@@ -55,13 +55,17 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
     );
     let _ = writeln!(o, "## Configurations\n");
     let _ = writeln!(o, "| | ours | paper-exact |\n|---|---|---|");
-    let _ = writeln!(o, "| solver | Levenberg–Marquardt to the minimum (argmin Executor) | BFGS + Moré–Thuente (argmin), fminunc quasi-Newton stopping rules: OptimalityTolerance 1e-6, StepTolerance 1e-6, MaxIterations 400, MaxFunctionEvaluations 100·n |");
+    let _ = writeln!(
+        o,
+        "| solver | Levenberg–Marquardt to the minimum (argmin Executor) | BFGS + {} (argmin), fminunc quasi-Newton stopping rules: OptimalityTolerance 1e-6, StepTolerance 1e-6, MaxIterations 400, MaxFunctionEvaluations 100·n |",
+        line_search_label(exact)
+    );
     let _ = writeln!(o, "| cost | per-phase means | the paper's single 1/N over both phases |");
     let _ = writeln!(o, "| prior | x2 ~ anthropometry (σ 4 %), λ scaled by the mean weight | none |");
     let _ = writeln!(o, "| start | nominal links | nominal links |");
     let _ = writeln!(
         o,
-        "| draws per subject and digit | {} | {} (the first {} of the same streams) |",
+        "| draws per subject and digit | {} | {} (the first {} of the same streams as ours) |",
         ours.settings.draws, exact.settings.draws, exact.settings.draws
     );
     let _ = writeln!(
@@ -169,10 +173,24 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
         "Hypothesis: a quasi-Newton solver with fminunc's default tolerances stops ≈ 3 % above the minimum in the \
          free valley, so under the paper's configuration the weights act through where the solver stops, not only \
          through the cost — which could explain why the paper's Opt. beats Even by 10–24 points while on the twin, \
-         with our configuration, they tie.\n"
+         with our configuration, they tie. Where a BFGS solve stops depends on its line search, which fminunc \
+         documents only loosely; the run above uses the line search named in the configuration table, and \
+         `benches/scipy_bfgs_peer.md` compares both of exocal's line searches with SciPy's BFGS under the same \
+         rules (docs/protocol.md §3). A difference counts as resolved only when its 95 % interval excludes 0 and \
+         Wilcoxon p < 0.05; otherwise it is a tie.\n"
     );
     o.push_str(&verdict(ours, exact, gap));
     o
+}
+
+/// The paper-exact run's line search as the summary's provenance records it (the key is
+/// absent for the default, Moré–Thuente).
+fn line_search_label(s: &Summary) -> &'static str {
+    let key = &s.provenance.pipeline["study"]["calibration"]["solver"]["bfgs"]["line_search"];
+    match key.as_str() {
+        Some("interpolating") => "the interpolating line search (quadratic/cubic, first step from the previous decrease)",
+        _ => "Moré–Thuente",
+    }
 }
 
 /// The generated verdict paragraph.
