@@ -1,9 +1,14 @@
 //! Grouped bar charts: one cluster of bars per category, one bar per group.
 
 use super::axis::{extent, valid_span, TickFormat};
-use super::{chart_builder, check_size, legend_box, mesh_look, theme, title_band, Corner, DrawResult, Render};
+use super::layout::{self, Mark, PixelRect};
+use super::{
+    chart_builder, check_size, draw_legend, mesh_look, place_legend, plot_rect, px, title_band, Corner, DrawResult,
+    Glyph, LegendItem, Render,
+};
 use crate::error::{Error, Result};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
@@ -137,7 +142,19 @@ impl Render for BarChart {
         let body = title_band(root, &self.title)?;
         let n = self.categories.len().max(1);
         let yr = self.value_range();
-        let mut chart = chart_builder(&body).build_cartesian_2d(CategoryAxis { n }, yr.0..yr.1)?;
+        let items: Vec<LegendItem> = self
+            .groups
+            .iter()
+            .filter(|g| !g.label.is_empty())
+            .map(|g| LegendItem { label: g.label.clone(), glyph: Glyph::Swatch(g.color) })
+            .collect();
+        let build = |a: &DrawingArea<DB, Shift>| {
+            let chart = chart_builder(a).build_cartesian_2d(CategoryAxis { n }, yr.0..yr.1)?;
+            let marks = self.marks(&chart);
+            Ok((plot_rect(&chart), marks))
+        };
+        let (chart_area, legend_at) = place_legend(&body, &items, self.legend_at, build)?;
+        let mut chart = chart_builder(&chart_area).build_cartesian_2d(CategoryAxis { n }, yr.0..yr.1)?;
         let yf = TickFormat::new(yr, 8);
         let name = |v: &f64| {
             let i = v.round();
@@ -167,13 +184,7 @@ impl Render for BarChart {
                 let x0 = left(i) + 0.05 * slot;
                 Rectangle::new([(x0, clamp(0.0)), (x0 + 0.9 * slot, clamp(v))], group.color.filled())
             });
-            let anno = chart.draw_series(bars)?;
-            if !group.label.is_empty() {
-                let c = group.color;
-                anno.label(group.label.as_str()).legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 7), (x + theme::LEGEND_GLYPH - 8, y + 7)], c.filled())
-                });
-            }
+            chart.draw_series(bars)?;
             if let Some(errors) = &group.errors {
                 let whisker = BLACK.stroke_width(2);
                 let bars = group.values.iter().zip(errors).enumerate();
@@ -191,9 +202,49 @@ impl Render for BarChart {
         if self.horizontal_line_at_zero && yr.0 < 0.0 && yr.1 > 0.0 {
             chart.draw_series([PathElement::new(vec![(-0.5, 0.0), (n as f64 - 0.5, 0.0)], BLACK.stroke_width(1))])?;
         }
-        if self.groups.iter().any(|g| !g.label.is_empty()) {
-            legend_box(&mut chart, self.legend_at)?;
+        layout::marks(&self.marks(&chart));
+        if let Some(r) = legend_at {
+            draw_legend(root, r, &items)?;
         }
         Ok(())
+    }
+}
+
+impl BarChart {
+    /// What [`Render::draw`] draws on `chart` in canvas pixels: each bar's box, each
+    /// whisker's three strokes, the zero line.
+    fn marks<DB: DrawingBackend>(
+        &self,
+        chart: &ChartContext<'_, DB, Cartesian2d<CategoryAxis, RangedCoordf64>>,
+    ) -> Vec<Mark> {
+        let yr = self.value_range();
+        let n = self.categories.len().max(1);
+        let at = |x: f64, y: f64| px(chart.backend_coord(&(x, y)));
+        let clamp = |v: f64| v.clamp(yr.0, yr.1);
+        let slot = 0.8 / self.groups.len().max(1) as f64;
+        let mut out = Vec::new();
+        for (g, group) in self.groups.iter().enumerate() {
+            let left = |i: usize| i as f64 - 0.4 + g as f64 * slot;
+            for (i, &v) in group.values.iter().enumerate().filter(|(_, v)| v.is_finite()) {
+                let x0 = left(i) + 0.05 * slot;
+                out.push(Mark::Area(PixelRect::spanning(at(x0, clamp(0.0)), at(x0 + 0.9 * slot, clamp(v)))));
+            }
+            let Some(errors) = &group.errors else { continue };
+            for (i, (&v, &e)) in group.values.iter().zip(errors).enumerate() {
+                if !(v.is_finite() && e.is_finite() && e != 0.0) {
+                    continue;
+                }
+                let (xm, cap) = (left(i) + 0.5 * slot, 0.2 * slot);
+                let (lo, hi) = (clamp(v - e.abs()), clamp(v + e.abs()));
+                for (a, b) in [((xm, lo), (xm, hi)), ((xm - cap, lo), (xm + cap, lo)), ((xm - cap, hi), (xm + cap, hi))]
+                {
+                    out.push(Mark::Segment { a: at(a.0, a.1), b: at(b.0, b.1), half_width: 1.0 });
+                }
+            }
+        }
+        if self.horizontal_line_at_zero && yr.0 < 0.0 && yr.1 > 0.0 {
+            out.push(Mark::Segment { a: at(-0.5, 0.0), b: at(n as f64 - 0.5, 0.0), half_width: 0.5 });
+        }
+        out
     }
 }

@@ -33,6 +33,7 @@
 
 mod axis;
 mod bars;
+pub mod layout;
 mod scene;
 mod xy;
 
@@ -42,6 +43,7 @@ pub use scene::{LegendEntry, Scene, SceneLine, ScenePoint, SceneRow};
 pub use xy::{Figure, Panel, Series};
 
 use crate::error::{Error, Result};
+use layout::{Mark, PixelRect};
 use plotters::chart::MeshStyle;
 use plotters::coord::ranged1d::Ranged;
 use plotters::coord::Shift;
@@ -69,7 +71,8 @@ pub enum LineStyle {
     LineAndMarkers,
 }
 
-/// Which corner of the plotting area holds the legend box.
+/// The corner of the plotting area a legend box would rather take; it takes another
+/// corner, or a strip beside the plotting area, when this one would cover data.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Corner {
     #[default]
@@ -79,19 +82,11 @@ pub enum Corner {
     LowerLeft,
 }
 
-impl Corner {
-    fn position(self) -> SeriesLabelPosition {
-        match self {
-            Corner::UpperRight => SeriesLabelPosition::UpperRight,
-            Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
-            Corner::LowerRight => SeriesLabelPosition::LowerRight,
-            Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
-        }
-    }
-}
-
-/// The Okabe–Ito qualitative palette (colour-blind safe), black last so that it stays
-/// free for reference curves such as a mean.
+/// The qualitative palette: Okabe–Ito (colour-blind safe) with its yellow, which is
+/// faint on white, replaced by Paul Tol's wine; black last so that it stays free for
+/// reference curves such as a mean. Every pair stays at least ΔE*ab 15 apart, and every
+/// colour 35 from the white background, under simulated protanopia, deuteranopia and
+/// tritanopia (checked in the tests; docs/formats.md §6).
 pub const OKABE_ITO: [RGBColor; 8] = [
     RGBColor(0, 114, 178),   // blue
     RGBColor(213, 94, 0),    // vermillion
@@ -99,7 +94,7 @@ pub const OKABE_ITO: [RGBColor; 8] = [
     RGBColor(230, 159, 0),   // orange
     RGBColor(204, 121, 167), // reddish purple
     RGBColor(86, 180, 233),  // sky blue
-    RGBColor(240, 228, 66),  // yellow
+    RGBColor(136, 34, 85),   // wine (Tol), for Okabe–Ito's yellow
     RGBColor(0, 0, 0),       // black
 ];
 
@@ -162,7 +157,8 @@ pub fn ensure_fonts() -> Result<()> {
     }
 }
 
-/// Draw `item` to `stem.svg` and `stem.png`, each through a temporary sibling.
+/// Draw `item` to `stem.svg` and `stem.png`, each through a temporary sibling. The SVG
+/// pass is recorded ([`layout::record`]) and its layout handed to [`layout::collect`].
 pub fn save<R: Render>(item: &R, stem: &Path) -> Result<Vec<PathBuf>> {
     ensure_fonts()?;
     item.check()?;
@@ -171,10 +167,13 @@ pub fn save<R: Render>(item: &R, stem: &Path) -> Result<Vec<PathBuf>> {
     let size = item.canvas_size();
 
     let mut svg = String::new();
-    {
+    let name = stem.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (drawn, drew) = layout::record(&name, size, || {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        item.draw(&root).and_then(|()| root.present()).map_err(|e| draw_error(item, &svg_path, e))?;
-    }
+        item.draw(&root).and_then(|()| root.present())
+    });
+    drawn.map_err(|e| draw_error(item, &svg_path, e))?;
+    layout::saved(drew);
     crate::files::write_atomic(&svg_path, svg.as_bytes())?;
 
     // The bitmap backend encodes by file extension, so the temporary name ends in .png.
@@ -297,66 +296,152 @@ fn mesh_look<'m, 'a, 'b, X: Ranged, Y: Ranged, DB: DrawingBackend>(
         .axis_style(BLACK)
 }
 
-/// The legend box every kind of figure uses, at `corner`.
-fn legend_box<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
-    chart: &mut ChartContext<'a, DB, CT>,
-    corner: Corner,
-) -> DrawResult<DB> {
-    chart
-        .configure_series_labels()
-        .position(corner.position())
-        .legend_area_size(theme::LEGEND_GLYPH + 8)
-        .margin(10)
-        .label_font(theme::legend())
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
+/// What a legend line shows before its label: a stroke as its series is drawn, or a
+/// filled swatch for a bar group.
+#[derive(Clone, Copy, Debug)]
+enum Glyph {
+    Stroke { color: RGBColor, style: LineStyle, width: u32 },
+    Swatch(RGBColor),
 }
 
-/// Register a legend entry on `chart` (an empty series carrying the label and a glyph
-/// in the entry's colour and stroke). Empty labels are skipped.
-fn legend_entry<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    label: &str,
-    color: RGBColor,
-    style: LineStyle,
-    width: u32,
-) -> DrawResult<DB>
+/// One line of a legend box.
+#[derive(Clone, Debug)]
+struct LegendItem {
+    label: String,
+    glyph: Glyph,
+}
+
+/// Inner padding of a legend box and the pitch of its lines \[px\].
+const LEGEND_PAD: f64 = 10.0;
+const LEGEND_LINE: f64 = 26.0;
+/// Distance of a legend box from the plotting area's edges \[px\].
+const LEGEND_INSET: f64 = 10.0;
+
+/// The pixel box of a chart's plotting area on the canvas.
+fn plot_rect<DB: DrawingBackend, CT: plotters::coord::CoordTranslate>(chart: &ChartContext<'_, DB, CT>) -> PixelRect {
+    let (x, y) = chart.plotting_area().get_pixel_range();
+    PixelRect { x0: x.start as f64, y0: y.start as f64, x1: x.end as f64, y1: y.end as f64 }
+}
+
+/// A canvas pixel of a chart as `f64`.
+fn px(p: (i32, i32)) -> (f64, f64) {
+    (p.0 as f64, p.1 as f64)
+}
+
+/// Width and height of the legend box for `items` \[px\], text measured on `area`'s backend.
+fn legend_size<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, items: &[LegendItem]) -> (f64, f64) {
+    let font = theme::legend();
+    let text = items
+        .iter()
+        .map(|i| area.estimate_text_size(&i.label, &font).map_or(9 * i.label.chars().count() as u32, |(w, _)| w))
+        .max()
+        .unwrap_or(0);
+    (
+        2.0 * LEGEND_PAD + theme::LEGEND_GLYPH as f64 + 8.0 + text as f64,
+        2.0 * LEGEND_PAD + LEGEND_LINE * items.len() as f64,
+    )
+}
+
+/// The legend box of `size` in `corner` of the plotting area `plot`, [`LEGEND_INSET`] from its edges.
+fn corner_rect(plot: PixelRect, size: (f64, f64), corner: Corner) -> PixelRect {
+    let left = plot.x0 + LEGEND_INSET;
+    let right = plot.x1 - LEGEND_INSET - size.0;
+    let top = plot.y0 + LEGEND_INSET;
+    let bottom = plot.y1 - LEGEND_INSET - size.1;
+    let (x, y) = match corner {
+        Corner::UpperLeft => (left, top),
+        Corner::UpperRight => (right, top),
+        Corner::LowerLeft => (left, bottom),
+        Corner::LowerRight => (right, bottom),
+    };
+    PixelRect { x0: x, y0: y, x1: x + size.0, y1: y + size.1 }
+}
+
+/// The legend box in the first corner of `plot`, `preferred` first, then the other upper
+/// corner and the lower ones, that fits inside the plotting area and touches no mark
+/// (with 3 px of air); `None` when every corner covers data.
+fn free_corner(plot: PixelRect, size: (f64, f64), marks: &[Mark], preferred: Corner) -> Option<PixelRect> {
+    let order = [preferred, Corner::UpperRight, Corner::UpperLeft, Corner::LowerRight, Corner::LowerLeft];
+    order.into_iter().map(|c| corner_rect(plot, size, c)).find(|r| {
+        r.x0 >= plot.x0 && r.y0 >= plot.y0 && r.x1 <= plot.x1 && r.y1 <= plot.y1 && {
+            let air = r.grown(3.0);
+            !marks.iter().any(|m| m.meets(&air))
+        }
+    })
+}
+
+/// Where a chart and its legend go on `area`. `plan` builds the chart on an area without
+/// drawing and returns its plotting area and marks \[canvas px\]. The legend goes in a
+/// corner free of data ([`free_corner`]); when none is free, the chart is narrowed and
+/// the legend stands in a strip to the right of the plotting area. Returns the area to
+/// draw the chart on and the legend box (`None` without items).
+fn place_legend<DB, F>(
+    area: &DrawingArea<DB, Shift>,
+    items: &[LegendItem],
+    preferred: Corner,
+    plan: F,
+) -> std::result::Result<(DrawingArea<DB, Shift>, Option<PixelRect>), DrawingAreaErrorKind<DB::ErrorType>>
 where
-    DB: DrawingBackend + 'a,
-    X: plotters::coord::ranged1d::Ranged,
-    Y: plotters::coord::ranged1d::Ranged,
+    DB: DrawingBackend,
+    F: Fn(&DrawingArea<DB, Shift>) -> std::result::Result<(PixelRect, Vec<Mark>), DrawingAreaErrorKind<DB::ErrorType>>,
 {
-    if label.is_empty() {
-        return Ok(());
+    if items.is_empty() {
+        return Ok((area.clone(), None));
     }
-    let stroke = color.stroke_width(width.max(1));
-    let (dash, gap) = dash_pattern(style, width);
-    let l = theme::LEGEND_GLYPH;
-    let r = marker_radius(width);
-    let anno = chart.draw_series(std::iter::empty::<Circle<(X::ValueType, Y::ValueType), i32>>())?;
-    anno.label(label);
-    match style {
-        LineStyle::Solid => {
-            anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + l, y)], stroke));
-        }
-        LineStyle::Dashed | LineStyle::Dotted => {
-            anno.legend(move |(x, y)| {
-                plotters::element::DashedPathElement::new(vec![(x, y), (x + l, y)], dash, gap, stroke)
-            });
-        }
-        LineStyle::MarkersOnly => {
-            anno.legend(move |(x, y)| Circle::new((x + l / 2, y), r, color.filled()));
-        }
-        LineStyle::LineAndMarkers => {
-            anno.legend(move |(x, y)| {
-                EmptyElement::at((x, y))
-                    + PathElement::new(vec![(0, 0), (l, 0)], stroke)
-                    + Circle::new((l / 2, 0), r, color.filled())
-            });
-        }
+    let size = legend_size(area, items);
+    let (plot, marks) = plan(area)?;
+    if let Some(r) = free_corner(plot, size, &marks, preferred) {
+        return Ok((area.clone(), Some(r)));
     }
+    let (w, _) = area.dim_in_pixel();
+    let strip = (size.0 + LEGEND_INSET) as u32;
+    let (left, right) = area.split_horizontally(w.saturating_sub(strip).max(w / 2));
+    let (plot, _) = plan(&left)?;
+    let x0 = right.get_base_pixel().0 as f64;
+    Ok((left, Some(PixelRect { x0, y0: plot.y0, x1: x0 + size.0, y1: plot.y0 + size.1 })))
+}
+
+/// Draw a legend box at `r` (canvas pixels) on `area` and record it in the layout.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    r: PixelRect,
+    items: &[LegendItem],
+) -> DrawResult<DB> {
+    let base = area.get_base_pixel();
+    let local = |x: f64, y: f64| ((x - base.0 as f64).round() as i32, (y - base.1 as f64).round() as i32);
+    let (a, b) = (local(r.x0, r.y0), local(r.x1, r.y1));
+    area.draw(&Rectangle::new([a, b], WHITE.filled()))?;
+    area.draw(&Rectangle::new([a, b], BLACK.stroke_width(1)))?;
+    let text = theme::legend().pos(plotters::style::text_anchor::Pos::new(
+        plotters::style::text_anchor::HPos::Left,
+        plotters::style::text_anchor::VPos::Center,
+    ));
+    for (i, item) in items.iter().enumerate() {
+        let y = a.1 + (LEGEND_PAD + LEGEND_LINE * (i as f64 + 0.5)) as i32;
+        let x = a.0 + LEGEND_PAD as i32;
+        match item.glyph {
+            Glyph::Stroke { color, style, width } => draw_glyph(area, (x, y), color, style, width)?,
+            Glyph::Swatch(c) => {
+                area.draw(&Rectangle::new([(x, y - 7), (x + theme::LEGEND_GLYPH - 8, y + 7)], c.filled()))?
+            }
+        }
+        area.draw(&Text::new(item.label.clone(), (x + theme::LEGEND_GLYPH + 8, y), text.clone()))?;
+    }
+    layout::legend(r);
     Ok(())
+}
+
+/// Draw `title` centred at the top of `area` in the caption font and return the area
+/// below it (all of `area` when the title is empty): the band plotters' chart caption
+/// takes, drawn apart so that building a chart draws nothing.
+fn caption_band<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+) -> std::result::Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    if title.is_empty() {
+        return Ok(area.clone());
+    }
+    area.titled(title, theme::caption())
 }
 
 /// Vertical pitch of a row of the figure-wide legend band \[px\].
@@ -421,6 +506,9 @@ fn legend_band<DB: DrawingBackend>(
         let total: u32 = row.iter().map(|e| legend_entry_width(e)).sum();
         let mut x = (w.saturating_sub(total) / 2) as i32;
         let y = 6 + r as i32 * LEGEND_ROW as i32 + LEGEND_ROW as i32 / 2;
+        let base = band.get_base_pixel();
+        let (x0, y0) = ((base.0 + x - 6) as f64, (base.1 + y) as f64 - 0.5 * LEGEND_ROW as f64);
+        layout::legend(PixelRect { x0, y0, x1: x0 + total as f64, y1: y0 + LEGEND_ROW as f64 });
         for e in row {
             draw_glyph(&band, (x, y), e.color, e.style, e.width)?;
             band.draw(&Text::new(e.label.clone(), (x + theme::LEGEND_GLYPH + 8, y), text.clone()))?;

@@ -2,11 +2,13 @@
 //! (one millimetre is as long on x as on y), for the linkage and the virtual hand.
 
 use super::axis::{auto_span, extent, Rect, TickFormat};
+use super::layout::{self, Mark, PixelRect};
 use super::{
-    chart_builder, check_size, dash_pattern, legend_box, legend_entry, mesh_look, theme, title_band, Corner,
-    DrawResult, LineStyle, Render,
+    chart_builder, check_size, dash_pattern, draw_legend, mesh_look, place_legend, plot_rect, px, theme, title_band,
+    Corner, DrawResult, Glyph, LegendItem, LineStyle, Render,
 };
 use crate::error::Result;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -137,21 +139,60 @@ impl Render for Scene {
 }
 
 impl Scene {
-    /// The equal-aspect chart of the scene on `body` (everything but the title).
-    fn draw_body<DB: DrawingBackend>(&self, body: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
-        let body = body.clone();
-        let build = |r: Rect| chart_builder(&body).build_cartesian_2d(r.x.0..r.x.1, r.y.0..r.y.1);
+    /// The data range drawn on `body`: the scene's extent widened on one axis so that
+    /// both axes have the same millimetres per pixel (building a chart draws nothing).
+    fn view_on<DB: DrawingBackend>(
+        &self,
+        body: &DrawingArea<DB, Shift>,
+    ) -> std::result::Result<Rect, DrawingAreaErrorKind<DB::ErrorType>> {
         let data = self.bounds().unwrap_or(Rect { x: auto_span(None), y: auto_span(None) });
-        // Measure the plotting area (building a chart draws nothing), then widen the data
-        // range on one axis so that both have the same millimetres per pixel.
-        let (pw, ph) = build(data)?.plotting_area().dim_in_pixel();
+        let (pw, ph) = chart_builder(body)
+            .build_cartesian_2d(data.x.0..data.x.1, data.y.0..data.y.1)?
+            .plotting_area()
+            .dim_in_pixel();
         let (pw, ph) = (pw.max(1) as f64, ph.max(1) as f64);
         let (dx, dy) = (data.x.1 - data.x.0, data.y.1 - data.y.0);
         let mm_per_px = (dx / pw).max(dy / ph);
         let centre = (0.5 * (data.x.0 + data.x.1), 0.5 * (data.y.0 + data.y.1));
         let (hx, hy) = (0.5 * pw * mm_per_px, 0.5 * ph * mm_per_px);
-        let view = Rect { x: (centre.0 - hx, centre.0 + hx), y: (centre.1 - hy, centre.1 + hy) };
-        let mut chart = build(view)?;
+        Ok(Rect { x: (centre.0 - hx, centre.0 + hx), y: (centre.1 - hy, centre.1 + hy) })
+    }
+
+    /// What the scene draws on `chart` in canvas pixels: segments and joint discs.
+    fn marks<DB: DrawingBackend>(
+        &self,
+        chart: &ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    ) -> Vec<Mark> {
+        let at = |p: (f64, f64)| px(chart.backend_coord(&p));
+        let lines = self.lines.iter().filter(|l| finite(l.from) && finite(l.to));
+        let mut out: Vec<Mark> =
+            lines.flat_map(|l| layout::segments(&[at(l.from), at(l.to)], l.width).collect::<Vec<_>>()).collect();
+        out.extend(
+            self.points.iter().filter(|p| finite(p.at)).map(|p| layout::disc(at(p.at), p.radius.max(1) as f64 + 1.0)),
+        );
+        out
+    }
+
+    /// The equal-aspect chart of the scene on `body` (everything but the title); the
+    /// legend takes a corner free of the drawing, or a strip beside it.
+    fn draw_body<DB: DrawingBackend>(&self, body: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let items: Vec<LegendItem> = self
+            .legend
+            .iter()
+            .filter(|e| !e.label.is_empty())
+            .map(|e| LegendItem {
+                label: e.label.clone(),
+                glyph: Glyph::Stroke { color: e.color, style: e.style, width: e.width },
+            })
+            .collect();
+        let plan = |a: &DrawingArea<DB, Shift>| {
+            let view = self.view_on(a)?;
+            let chart = chart_builder(a).build_cartesian_2d(view.x.0..view.x.1, view.y.0..view.y.1)?;
+            Ok((plot_rect(&chart), self.marks(&chart)))
+        };
+        let (area, legend_at) = place_legend(body, &items, self.legend_at, plan)?;
+        let view = self.view_on(&area)?;
+        let mut chart = chart_builder(&area).build_cartesian_2d(view.x.0..view.x.1, view.y.0..view.y.1)?;
 
         let (xf, yf) = (TickFormat::new(view.x, 10), TickFormat::new(view.y, 10));
         mesh_look(
@@ -198,11 +239,9 @@ impl Scene {
             let style = label_style.clone().pos(Pos::new(HPos::Left, VPos::Bottom));
             chart.draw_series([EmptyElement::at(p.at) + Text::new(p.label.clone(), (r + 3, -r - 3), style)])?;
         }
-        for e in &self.legend {
-            legend_entry(&mut chart, &e.label, e.color, e.style, e.width)?;
-        }
-        if self.legend.iter().any(|e| !e.label.is_empty()) {
-            legend_box(&mut chart, self.legend_at)?;
+        layout::marks(&self.marks(&chart));
+        if let Some(r) = legend_at {
+            draw_legend(body, r, &items)?;
         }
         Ok(())
     }
@@ -222,7 +261,7 @@ pub struct SceneRow {
     pub size: (u32, u32),
 }
 
-/// Height of a panel caption, a legend row and a note line \[px\].
+/// Height of a panel caption \[px\] and of a legend row and a note line.
 const CAPTION_H: u32 = 36;
 const ROW_H: u32 = 30;
 
@@ -261,6 +300,11 @@ impl Render for SceneRow {
         }
         // Legend: a short stroke in each entry's colour and style, then its label, in one row.
         let text = theme::legend().pos(Pos::new(HPos::Left, VPos::Center));
+        if self.legend.iter().any(|e| !e.label.is_empty()) {
+            let (base, (w, _)) = (band.get_base_pixel(), band.dim_in_pixel());
+            let (x0, y0) = (base.0 as f64 + 20.0, base.1 as f64);
+            layout::legend(PixelRect { x0, y0, x1: x0 + w as f64 - 40.0, y1: y0 + ROW_H as f64 });
+        }
         let mut x = 24i32;
         let y = (ROW_H / 2) as i32;
         for e in self.legend.iter().filter(|e| !e.label.is_empty()) {

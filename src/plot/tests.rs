@@ -361,3 +361,60 @@ fn dotted_and_marker_styles_and_stem_suffix() {
     let fill = format!("fill=\"#{:02X}{:02X}{:02X}\"", palette(1).0, palette(1).1, palette(1).2);
     assert_eq!(svg.split("<circle").skip(1).filter(|c| c.split("/>").next().unwrap().contains(&fill)).count(), 11);
 }
+
+/// sRGB (0–255) → CIELAB (D65), for colour differences.
+fn lab(linear: [f64; 3]) -> [f64; 3] {
+    let [r, g, b] = linear.map(|v| v.clamp(0.0, 1.0));
+    let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
+    let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
+    let f = |t: f64| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
+    [116.0 * f(y) - 16.0, 500.0 * (f(x) - f(y)), 200.0 * (f(y) - f(z))]
+}
+
+/// `c` as seen with a colour-vision deficiency: the Machado, Oliveira & Fernandes (2009)
+/// matrices at severity 1, applied to linear RGB, then CIELAB.
+fn seen(c: RGBColor, m: &[[f64; 3]; 3]) -> [f64; 3] {
+    let lin = |v: u8| {
+        let v = v as f64 / 255.0;
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let l = [lin(c.0), lin(c.1), lin(c.2)];
+    lab(std::array::from_fn(|i| (0..3).map(|j| m[i][j] * l[j]).sum()))
+}
+
+/// Traces stay apart for readers with the common colour-vision deficiencies: every pair
+/// of palette colours at least ΔE*ab 15 apart and every colour at least 35 from the white
+/// background, in normal vision and simulated protanopia, deuteranopia and tritanopia.
+/// (Okabe–Ito's yellow, 22 from white under tritanopia, failed the second rule; Tol's wine replaces it.)
+#[test]
+fn palette_stays_distinct_under_simulated_colour_vision_deficiencies() {
+    let vision: [(&str, [[f64; 3]; 3]); 4] = [
+        ("normal", [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        ("protan", [[0.152286, 1.052583, -0.204868], [0.114503, 0.786281, 0.099216], [-0.003882, -0.048116, 1.051998]]),
+        ("deutan", [[0.367322, 0.860646, -0.227968], [0.280085, 0.672501, 0.047413], [-0.011820, 0.042940, 0.968881]]),
+        ("tritan", [[1.255528, -0.076749, -0.178779], [-0.078411, 0.930809, 0.147602], [0.004733, 0.691367, 0.303900]]),
+    ];
+    let de = |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    let white = RGBColor(255, 255, 255);
+    for (name, m) in &vision {
+        for i in 0..8 {
+            let d = de(seen(palette(i), m), seen(white, m));
+            assert!(d >= 35.0, "{name}: colour {i} {:?} only {d:.1} from white", palette(i));
+            for j in i + 1..8 {
+                let d = de(seen(palette(i), m), seen(palette(j), m));
+                assert!(d >= 15.0, "{name}: colours {i} and {j} only ΔE {d:.1} apart");
+            }
+        }
+    }
+    // The simulation is not the identity: deuteranopia brings red and green together.
+    let (red, green) = (RGBColor(200, 0, 0), RGBColor(0, 140, 0));
+    assert!(
+        de(seen(red, &vision[2].1), seen(green, &vision[2].1))
+            < 0.5 * de(seen(red, &vision[0].1), seen(green, &vision[0].1))
+    );
+}

@@ -1,9 +1,11 @@
 //! Line panels and multi-panel figures.
 
 use super::axis::{auto_span, extent, valid_span, Rect, Span, TickFormat};
+use super::layout::{self, Mark};
 use super::{
-    chart_builder, check_size, dash_pattern, legend_band, legend_band_height, legend_box, legend_entry, marker_radius,
-    mesh_look, theme, title_band, Corner, DrawResult, LegendEntry, LineStyle, Render,
+    caption_band, chart_builder, check_size, dash_pattern, draw_legend, legend_band, legend_band_height, marker_radius,
+    mesh_look, place_legend, plot_rect, px, theme, title_band, Corner, DrawResult, Glyph, LegendEntry, LegendItem,
+    LineStyle, Render,
 };
 use crate::error::{Error, Result};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
@@ -121,19 +123,49 @@ impl Panel {
         Ok(())
     }
 
-    /// Draw the panel (axes, grid, series, legend) filling `area`; the fonts must be
-    /// registered ([`super::ensure_fonts`]) and the ranges valid.
+    /// The chart of this panel on `area` (no caption; building draws nothing).
+    fn build<'a, DB: DrawingBackend>(
+        &self,
+        area: &'a DrawingArea<DB, Shift>,
+    ) -> std::result::Result<XyChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+        let (xr, yr) = self.ranges();
+        let ticks: Vec<f64> = self.x_ticks.iter().map(|t| t.0).filter(|t| *t >= xr.0 && *t <= xr.1).collect();
+        let x_axis = XAxis { linear: (xr.0..xr.1).into(), ticks: (!self.x_ticks.is_empty()).then_some(ticks) };
+        chart_builder(area).build_cartesian_2d(x_axis, yr.0..yr.1)
+    }
+
+    /// What the series draw on `chart`, in canvas pixels.
+    fn marks<DB: DrawingBackend>(&self, chart: &XyChart<'_, DB>) -> Vec<Mark> {
+        let (xr, yr) = self.ranges();
+        let clip = Rect { x: xr, y: yr };
+        self.series.iter().flat_map(|s| series_marks(chart, s, &clip)).collect()
+    }
+
+    /// Draw the panel (caption, axes, grid, series, legend) filling `area`; the fonts must
+    /// be registered ([`super::ensure_fonts`]) and the ranges valid. The legend takes a
+    /// corner free of data, or a strip beside the plot ([`super::place_legend`]).
     pub fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         const X_TICKS: usize = 8;
         const Y_TICKS: usize = 8;
         let (xr, yr) = self.ranges();
-        let mut builder = chart_builder(area);
-        if !self.title.is_empty() {
-            builder.caption(&self.title, theme::caption());
-        }
-        let ticks: Vec<f64> = self.x_ticks.iter().map(|t| t.0).filter(|t| *t >= xr.0 && *t <= xr.1).collect();
-        let x_axis = XAxis { linear: (xr.0..xr.1).into(), ticks: (!self.x_ticks.is_empty()).then_some(ticks) };
-        let mut chart = builder.build_cartesian_2d(x_axis, yr.0..yr.1)?;
+        let body = caption_band(area, &self.title)?;
+        let items: Vec<LegendItem> = if self.legend {
+            self.series
+                .iter()
+                .filter(|s| !s.label.is_empty())
+                .map(|s| LegendItem {
+                    label: s.label.clone(),
+                    glyph: Glyph::Stroke { color: s.color, style: s.style, width: s.width },
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (chart_area, legend_at) = place_legend(&body, &items, self.legend_at, |a| {
+            let chart = self.build(a)?;
+            Ok((plot_rect(&chart), self.marks(&chart)))
+        })?;
+        let mut chart = self.build(&chart_area)?;
         let (xf, yf) = (TickFormat::new(xr, X_TICKS), TickFormat::new(yr, Y_TICKS));
         let x_label = |v: &f64| {
             if self.x_ticks.is_empty() {
@@ -157,13 +189,9 @@ impl Panel {
         for s in &self.series {
             draw_series(&mut chart, s, &clip)?;
         }
-        if self.legend {
-            for s in &self.series {
-                legend_entry(&mut chart, &s.label, s.color, s.style, s.width)?;
-            }
-            if self.series.iter().any(|s| !s.label.is_empty()) {
-                legend_box(&mut chart, self.legend_at)?;
-            }
+        layout::marks(&self.marks(&chart));
+        if let Some(r) = legend_at {
+            draw_legend(area, r, &items)?;
         }
         Ok(())
     }
@@ -227,6 +255,31 @@ fn draw_series<DB: DrawingBackend>(chart: &mut XyChart<'_, DB>, s: &Series, clip
         chart.draw_series(samples.map(|p| Circle::new(p, r, dot)))?;
     }
     Ok(())
+}
+
+/// The marks [`draw_series`] draws for `s`, in canvas pixels: each stroked run as
+/// segments, each marker (and isolated sample) as its disc's box.
+fn series_marks<DB: DrawingBackend>(chart: &XyChart<'_, DB>, s: &Series, clip: &Rect) -> Vec<Mark> {
+    let at = |p: (f64, f64)| px(chart.backend_coord(&p));
+    let r = marker_radius(s.width) as f64;
+    let with_markers = matches!(s.style, LineStyle::MarkersOnly | LineStyle::LineAndMarkers);
+    let mut out = Vec::new();
+    for run in clip.runs(&s.points) {
+        match (s.style, run.len()) {
+            (LineStyle::MarkersOnly, _) => {}
+            (_, 1) if !with_markers => out.push(layout::disc(at(run[0]), r)),
+            (_, 1) => {}
+            _ => {
+                let pixels: Vec<(f64, f64)> = run.into_iter().map(at).collect();
+                out.extend(layout::segments(&pixels, s.width));
+            }
+        }
+    }
+    if with_markers {
+        let samples = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && clip.contains(*p));
+        out.extend(samples.map(|p| layout::disc(at(p), r)));
+    }
+    out
 }
 
 /// Several panels on a grid, row by row, under an optional figure title.

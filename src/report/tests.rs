@@ -911,3 +911,74 @@ fn fig10_shows_the_recorded_pinch_in_two_views_with_its_distances() {
     assert_eq!(colours.len(), 3);
     assert!(row.scenes[0].lines.iter().any(|l| l.dashed) && row.scenes[0].lines.iter().any(|l| !l.dashed));
 }
+
+/// Every legend box of every figure the report writes, on the synthetic summary and on
+/// the study's own `reports/summary.json` (with the cohorts and error-budget files beside
+/// it), touches no drawn mark: no point, line segment, bar, whisker or band edge. The
+/// plot layer records what each saved figure drew ([`crate::plot::layout::collect`]), so
+/// a figure added to the report later is checked without being named here.
+#[test]
+fn no_legend_covers_data_in_any_report_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, synthetic_layouts) = crate::plot::layout::collect(|| run_in(dir.path()));
+    let study = tempfile::tempdir().unwrap();
+    for name in ["summary.json", "sensitivity.json", "cohorts.json", "error_budget.json"] {
+        std::fs::copy(root().join("reports").join(name), study.path().join(name)).unwrap();
+    }
+    let (written, study_layouts) = crate::plot::layout::collect(|| {
+        run(
+            &study.path().join("summary.json"),
+            Some(&study.path().join("sensitivity.json")),
+            &study.path().join("out"),
+            Some(&root().join("pipelines/paper-published.toml")),
+        )
+    });
+    let written = written.unwrap();
+    let pngs = written.iter().filter(|p| p.extension().is_some_and(|e| e == "png")).count();
+    assert_eq!(study_layouts.len(), pngs, "one layout per figure written");
+    assert!(
+        study_layouts.iter().any(|l| l.name == "cohorts_avg") && study_layouts.iter().any(|l| l.name == "error_budget")
+    );
+    let mut with_legend = 0;
+    for l in synthetic_layouts.iter().chain(&study_layouts) {
+        assert!(!l.marks.is_empty(), "{}: no marks recorded", l.name);
+        with_legend += usize::from(!l.legends.is_empty());
+        let hits = l.legend_overlaps();
+        assert!(hits.is_empty(), "{}: {} marks under a legend, first {:?}", l.name, hits.len(), hits.first());
+    }
+    assert!(with_legend >= 20, "only {with_legend} figures have a legend");
+}
+
+/// The check itself fails on a legend that covers data: a panel whose every corner holds
+/// data gets its legend beside the plot, and a layout with a box over a mark is reported.
+#[test]
+fn a_legend_over_data_is_moved_beside_the_plot_and_would_be_caught() {
+    use crate::plot::layout::{Layout, Mark, PixelRect};
+    use crate::plot::{palette, Figure, Panel, Series};
+    // Lines through all four corners: no corner is free.
+    let cross = |a: f64| vec![(0.0, a), (1.0, 1.0 - a)];
+    let p = Panel::new("crossed", "x (-)", "y (-)")
+        .with(Series::line("rising", cross(0.0), palette(0)))
+        .with(Series::line("falling", cross(1.0), palette(1)))
+        .with(Series::line("top", vec![(0.0, 1.0), (1.0, 1.0)], palette(2)))
+        .with(Series::line("bottom", vec![(0.0, 0.0), (1.0, 0.0)], palette(3)));
+    let dir = tempfile::tempdir().unwrap();
+    let (_, layouts) = crate::plot::layout::collect(|| {
+        crate::plot::save_figure(&Figure::new("X", vec![p], 1), &dir.path().join("x")).unwrap()
+    });
+    let l = &layouts[0];
+    assert_eq!(l.legends.len(), 1);
+    assert!(l.legend_overlaps().is_empty());
+    let right_of_data = l.marks.iter().all(|m| match m {
+        Mark::Segment { a, b, .. } => a.0.max(b.0) < l.legends[0].x0,
+        Mark::Area(r) => r.x1 < l.legends[0].x0,
+    });
+    assert!(right_of_data, "the legend stands right of every mark: {:?}", l.legends[0]);
+    let bad = Layout {
+        name: "bad".into(),
+        size: (100, 100),
+        marks: vec![Mark::Segment { a: (0.0, 50.0), b: (100.0, 50.0), half_width: 1.0 }],
+        legends: vec![PixelRect { x0: 10.0, y0: 40.0, x1: 30.0, y1: 49.5 }],
+    };
+    assert_eq!(bad.legend_overlaps().len(), 1, "a stroke 1 px wide reaches 49");
+}
