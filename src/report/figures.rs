@@ -130,7 +130,7 @@ pub fn weights(s: &Summary) -> Figure {
             let names = crate::calibrate::problem::term_names(kind);
             let mut p = Panel::new(
                 format!("{} weights ({} subjects)", capital(digit), w.per_subject.len()),
-                "Cost term (flat = phase φ1, flat hand; MCP = phase φ2, MCP flexion)",
+                format!("Cost term w1…w{k} as in the paper (flat = phase φ1; MCP = phase φ2)"),
                 "Weight w_k (-)",
             );
             let n = w.per_subject.len().max(1) as f64;
@@ -148,7 +148,10 @@ pub fn weights(s: &Summary) -> Figure {
             p.x_range = Some((0.5, k as f64 + 0.5));
             p.legend = false;
             p.x_ticks = (0..k)
-                .map(|c| ((c + 1) as f64, names.get(c).map_or_else(|| format!("w{}", c + 1), |t| term_label(t))))
+                .map(|c| {
+                    let w = format!("w{}", c + 1);
+                    ((c + 1) as f64, names.get(c).map_or_else(|| w.clone(), |t| format!("{w} {}", term_label(t))))
+                })
                 .collect();
             p
         })
@@ -579,7 +582,7 @@ pub fn write_all(
     push(
         "fig8_mae_subjects",
         "Fig. 8",
-        "Per-subject MAE of each evaluated joint (deg) and fingertip (mm), uncalibrated vs even vs optimal weights."
+        "Per-subject MAE of each evaluated joint (deg) and fingertip (mm): uncalibrated, even weights, optimal weights and Adaptive (optimal weights with v1 followed online)."
             .into(),
         save(&mae_subjects(s), &stem("fig8_mae_subjects"))?,
     );
@@ -616,15 +619,38 @@ pub fn write_all(
     push(
         "convergence",
         "",
-        "Beyond the paper: the weight search's best score (mean joint MAE over the evaluated joints, deg) after each draw, per subject; a flat tail means more draws would change little.".into(),
+        {
+            let late = late_drops(s);
+            format!("Beyond the paper: the weight search's best score (mean joint MAE over the evaluated joints, deg) after each draw, per subject. The curves are not flat at the end: {late}, so more draws could still lower some subjects' scores.")
+        },
         save_figure(&convergence(s), &stem("convergence"))?,
     );
     push(
         "loso_vs_insample",
         "",
-        "Beyond the paper: cohort MAE change relative to uncalibrated with even weights, the in-sample mean optimal weights, and leave-one-subject-out weights (each subject validated with the mean of the other subjects' optima).".into(),
+        "Beyond the paper: cohort MAE change relative to uncalibrated with even weights, the in-sample mean optimal weights, leave-one-subject-out weights (each subject validated with the mean of the other subjects' optima) and Adaptive (the optimal weights with v1 followed online).".into(),
         save_bars(&loso_vs_insample(s), &stem("loso_vs_insample"))?,
     );
     bar.finish_and_clear();
     Ok(out)
+}
+
+/// Where the weight searches still improved in their last fifth: "the best score still
+/// fell after draw N in K of M subject–digit searches (latest at draw L)", from the
+/// summary's best-score curves; "no search improved in its last fifth" otherwise.
+pub fn late_drops(s: &Summary) -> String {
+    let curves: Vec<&Vec<f64>> =
+        s.subjects.iter().flat_map(|x| [&x.best_score_by_draw.thumb.0, &x.best_score_by_draw.index.0]).collect();
+    let n = curves.iter().map(|c| c.len()).max().unwrap_or(0);
+    let from = n - n / 5;
+    let last_drop = |c: &Vec<f64>| (1..c.len()).rev().find(|&k| c[k] < c[k - 1]).map(|k| k + 1);
+    let late: Vec<usize> = curves.iter().filter_map(|c| last_drop(c)).filter(|&k| k > from).collect();
+    match late.iter().max() {
+        None => format!("no search improved after draw {from}"),
+        Some(latest) => format!(
+            "the best score still fell after draw {from} in {} of {} subject–digit searches (the latest drop at draw {latest})",
+            late.len(),
+            curves.len()
+        ),
+    }
 }

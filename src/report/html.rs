@@ -28,13 +28,15 @@ pub struct TableSection<'a> {
 }
 
 /// The page. `data` lists the summary and sensitivity files as (path shown, link): an
-/// empty link shows the path as text only (the file is not beside the page).
+/// empty link shows the path as text only (the file is not beside the page); `further`
+/// lists other files beside the page, written by other commands, as (name, what it is).
 pub fn page(
     s: &Summary,
     tables: &[TableSection<'_>],
     figures: &[FigureEntry],
     data: &[(String, String)],
     notes: &[String],
+    further: &[(String, String)],
 ) -> String {
     let mut h = String::new();
     let _ = write!(
@@ -42,7 +44,7 @@ pub fn page(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>exocal report: {}</title>\n<style>\n{CSS}</style>\n</head>\n<body>\n",
         html_escape(&s.settings.pipeline)
     );
-    let _ = writeln!(h, "<h1>exocal report: pipeline <code>{}</code></h1>", html_escape(&s.settings.pipeline));
+    let _ = writeln!(h, "<h1>exocal report: the study of pipeline file <code>{}</code></h1>", html_escape(&s.settings.pipeline));
     let _ = writeln!(
         h,
         "<p>{} subjects; seed {}; {} weight draws per subject and digit; device <code>{}</code>. Every number on this page comes from {}; percent changes are <i>100·(MAE<sub>uncal</sub> − MAE<sub>method</sub>)/MAE<sub>uncal</sub></i>, positive = better, negatives in red as in the paper. The Avg rows are the percent change of the cohort-mean MAEs (docs/protocol.md §4), not the mean of the rows.</p>",
@@ -76,10 +78,17 @@ pub fn page(
     let links: Vec<String> = tables
         .iter()
         .map(|t| format!("<a href=\"#{}\">{}</a>", t.id, html_escape(&t.heading)))
-        .chain(figures.iter().map(|f| format!("<a href=\"#{}\">{}</a>", f.stem, html_escape(&figure_heading(f)))))
+        .chain(figures.iter().map(|f| format!("<a href=\"#{}\">{}</a>", figure_id(f), html_escape(&figure_heading(f)))))
         .collect();
     h.push_str(&links.join(" · "));
     h.push_str("</p></nav>\n");
+    if !further.is_empty() {
+        let items: Vec<String> = further
+            .iter()
+            .map(|(file, what)| format!("<a href=\"{0}\">{0}</a> ({1})", html_escape(file), html_escape(what)))
+            .collect();
+        let _ = writeln!(h, "<p class=\"files\">Further files: {}.</p>", items.join("; "));
+    }
 
     for t in tables {
         let _ = writeln!(h, "<h2 id=\"{}\">{}</h2>", t.id, html_escape(&t.heading));
@@ -109,7 +118,7 @@ pub fn page(
         let _ = writeln!(
             h,
             "<h2 id=\"{}\">{}</h2>\n<figure>\n<img src=\"{svg}\" alt=\"{}\">\n<figcaption>{} <a href=\"{png}\">PNG</a></figcaption>\n</figure>",
-            f.stem,
+            figure_id(f),
             html_escape(&figure_heading(f)),
             html_escape(&f.stem),
             html_escape(&f.caption)
@@ -141,6 +150,11 @@ fn figure_heading(f: &FigureEntry) -> String {
         "fig8_mae_subjects" => "Tracking error per subject",
         "fig9_trajectories" => "Joint trajectories of one subject",
         "fig10_pinch" => "The virtual hand in a pinch",
+        "convergence" => "How fast the weight search converges",
+        "loso_vs_insample" => "In-sample vs leave-one-subject-out weights",
+        "cohorts_avg" => "Table II Avg row on several twin cohorts",
+        "error_budget" => "Which twin error source limits the calibration",
+        "adaptive_drift" => "The adaptive filter following strap slippage",
         other => other,
     };
     let name = words.to_string();
@@ -149,4 +163,10 @@ fn figure_heading(f: &FigureEntry) -> String {
     } else {
         format!("{name} (paper {})", f.paper_figure)
     }
+}
+
+/// A figure's anchor on the page: `fig-STEM`, apart from the tables' ids (a table and a
+/// figure may share a stem, as `error_budget` does).
+fn figure_id(f: &FigureEntry) -> String {
+    format!("fig-{}", f.stem)
 }

@@ -300,11 +300,27 @@ pub fn run(
             files: f_budget,
         });
     }
-    let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes);
+    let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes, &further_files(out_dir));
     let index = out_dir.join("index.html");
     write_atomic(&index, page.as_bytes())?;
     written.push(index);
     Ok(written)
+}
+
+/// Files other commands write beside the page, linked when present so that every
+/// generated file is reachable from `index.html`: the twin self-check, the paper-exact
+/// comparison, the adaptive filter's drift figure (`make twin-check`).
+fn further_files(out_dir: &Path) -> Vec<(String, String)> {
+    [
+        ("twin_check.md", "the twin self-check of the standard errors against the twin's truth, exocal twin-check"),
+        ("paper_exact.md", "the paper's own configuration beside ours, exocal paper-exact-report"),
+        ("figures/adaptive_drift.svg", "the adaptive filter's v1 estimate against the twin's true slip, make twin-check"),
+        ("figures/adaptive_drift.png", "the same as PNG"),
+    ]
+    .into_iter()
+    .filter(|(f, _)| out_dir.join(f).is_file())
+    .map(|(f, w)| (f.to_string(), w.to_string()))
+    .collect()
 }
 
 /// The data files the page can link to: a file is linked (by its name) only where it

@@ -725,8 +725,12 @@ fn fig6_draws_named_terms_as_categories_without_joining_lines() {
     let s = synthetic();
     let fig = figures::weights(&s);
     let names: Vec<Vec<&str>> = fig.panels.iter().map(|p| p.x_ticks.iter().map(|t| t.1.as_str()).collect()).collect();
-    assert_eq!(names[0], ["θ1 flat", "θ2 flat", "θ3 flat", "δ1 flat", "δ2′ flat", "θ3 MCP", "δ1 MCP", "δ2′ MCP"]);
-    assert_eq!(names[1], ["θ1 flat", "θ2 flat", "δ1 flat", "δ2 flat", "θ2 MCP", "δ1 MCP"]);
+    // The paper's w1…w8 first (its text names weights by number), then the term.
+    assert_eq!(
+        names[0],
+        ["w1 θ1 flat", "w2 θ2 flat", "w3 θ3 flat", "w4 δ1 flat", "w5 δ2′ flat", "w6 θ3 MCP", "w7 δ1 MCP", "w8 δ2′ MCP"]
+    );
+    assert_eq!(names[1], ["w1 θ1 flat", "w2 θ2 flat", "w3 δ1 flat", "w4 δ2 flat", "w5 θ2 MCP", "w6 δ1 MCP"]);
     for p in &fig.panels {
         assert!(!p.legend);
         for x in &p.series {

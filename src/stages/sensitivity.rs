@@ -136,7 +136,9 @@ pub fn figure(s: &Sensitivity) -> Figure {
         .map(|c| {
             let not_closed: usize = c.points.iter().map(|p| p.not_closed).sum();
             let title = if not_closed > 0 {
-                format!("{}, nominal {:.1} mm ({not_closed} samples not closed)", c.link, c.nominal_mm)
+                // Of every pose of the motion at every perturbation of this link.
+                let of = c.points.len() * s.settings.samples;
+                format!("{}, nominal {:.1} mm ({not_closed} of {of} samples not closed)", c.link, c.nominal_mm)
             } else {
                 format!("{}, nominal {:.1} mm", c.link, c.nominal_mm)
             };
