@@ -64,6 +64,18 @@ enum Command {
         /// (default: the built-in defaults, those of `pipelines/paper.toml`).
         #[arg(long, requires = "adapt")]
         pipeline: Option<PathBuf>,
+        /// Read the exo stream from the LSL stream of this name instead of --input (channel
+        /// labels = the exo CSV's columns; time_s = the sample's LSL timestamp).
+        #[arg(long, value_name = "NAME", conflicts_with = "input")]
+        lsl_in: Option<String>,
+        /// Publish joint angles and fingertips as an LSL outlet of this name instead of
+        /// writing --out (the exo sample's timestamp carried over with --lsl-in).
+        #[arg(long, value_name = "NAME", conflicts_with = "out")]
+        lsl_out: Option<String>,
+        /// With --lsl-in: seconds to wait for the stream and for each sample before
+        /// stopping with an error.
+        #[arg(long, value_name = "S", default_value_t = 5.0)]
+        lsl_timeout: f64,
     },
     /// Calibrate the virtual links from the two protocol recordings of one donning (docs/protocol.md §3).
     Calibrate {
@@ -352,7 +364,7 @@ struct StudyInputs {
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
     match cmd {
-        Command::Track { device, links, input, out, strict, adapt, adapt_trials, pipeline } => {
+        Command::Track { device, links, input, out, strict, adapt, adapt_trials, pipeline, lsl_in, lsl_out, lsl_timeout } => {
             if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
                 return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
             }
@@ -368,6 +380,11 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 output: &out,
                 strict,
                 adapt,
+                lsl: exocal::stages::track::LslArgs {
+                    input: lsl_in.as_deref(),
+                    output: lsl_out.as_deref(),
+                    timeout_s: lsl_timeout,
+                },
             };
             let stats = exocal::stages::track::run(&args)?;
             if let Some(n) = &stats.notice {

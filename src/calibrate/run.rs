@@ -105,32 +105,125 @@ pub fn load_settings(pipeline: Option<&Path>) -> Result<CalibrationSettings> {
     }
 }
 
+/// Where the weights came from, for the links file's provenance (`weights_file`,
+/// `weights_sha256`).
+#[derive(Clone, Debug)]
+pub struct WeightsSource {
+    /// The file's name as given (or a description of an in-memory source).
+    pub file: String,
+    /// SHA-256 of the file's bytes (or of the in-memory weights as JSON).
+    pub sha256: String,
+}
+
+/// What one calibration of a donning is computed from: the device, the two phase
+/// recordings (from files or from memory), the weights (per digit; a digit missing gets
+/// even weights), the hand length, the settings and, for the provenance, where the
+/// weights and the settings came from.
+#[derive(Clone, Debug)]
+pub struct CalibrateInputs<'a> {
+    pub device: &'a Device,
+    pub flat: &'a ExoRecording,
+    pub mcp: &'a ExoRecording,
+    pub weights: &'a BTreeMap<String, Vec<f64>>,
+    pub weights_source: Option<WeightsSource>,
+    pub hand_length_cm: Option<f64>,
+    pub settings: &'a CalibrationSettings,
+    /// The pipeline file's name, when the settings came from one.
+    pub pipeline: Option<&'a Path>,
+}
+
+/// A calibration: the links file (not yet written), one summary line per digit, the
+/// checks that failed (the links are then not to be trusted) and the notice about an
+/// assumed hand length, if any.
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    pub links: LinksFile,
+    pub summary: Vec<DigitSummary>,
+    pub check_failures: Vec<String>,
+    pub notice: Option<String>,
+}
+
+impl Calibration {
+    /// The error `calibrate` exits with when a check failed (status 1), naming where the
+    /// links were written (`out`).
+    pub fn check_error(&self, out: &str) -> Option<Error> {
+        if self.check_failures.is_empty() {
+            return None;
+        }
+        let lines: Vec<String> = self.summary.iter().map(DigitSummary::line).collect();
+        Some(Error::CheckFailed(format!(
+            "calibrate: the recordings do not determine the links ({}); {out} was written with its diagnostics (checks_failed) but is not to be trusted\n  {}",
+            self.check_failures.join("; "),
+            lines.join("\n  ")
+        )))
+    }
+}
+
+/// Check a hand length given on the command line or by a caller.
+pub fn check_hand_length(hand_length_cm: Option<f64>) -> Result<()> {
+    match hand_length_cm {
+        Some(hl) if !(hl.is_finite() && hl > 0.0) => {
+            Err(Error::Usage(format!("--hand-length-cm must be a positive number, found {hl}")))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The weights' provenance for a weights file: its name and the SHA-256 of its bytes.
+pub fn weights_file_source(path: &Path) -> Result<WeightsSource> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(WeightsSource { file: path.display().to_string(), sha256: sha256_hex(&bytes) })
+}
+
 /// Run `exocal calibrate`; writes the links file atomically.
 pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
     let device = Device::load(args.device)?;
     let settings = load_settings(args.pipeline)?;
-    if let Some(hl) = args.hand_length_cm {
-        if !(hl.is_finite() && hl > 0.0) {
-            return Err(Error::Usage(format!("--hand-length-cm must be a positive number, found {hl}")));
-        }
-    }
-    let weights = match args.weights {
-        Some(p) => load_weights(p, &device)?,
-        None => BTreeMap::new(),
+    check_hand_length(args.hand_length_cm)?;
+    let (weights, weights_source) = match args.weights {
+        Some(p) => (load_weights(p, &device)?, Some(weights_file_source(p)?)),
+        None => (BTreeMap::new(), None),
     };
     let flat = ExoRecording::read(args.flat, &device)?;
     let mcp = ExoRecording::read(args.mcp, &device)?;
+    let inputs = CalibrateInputs {
+        device: &device,
+        flat: &flat,
+        mcp: &mcp,
+        weights: &weights,
+        weights_source,
+        hand_length_cm: args.hand_length_cm,
+        settings: &settings,
+        pipeline: args.pipeline,
+    };
+    let cal = calibrate(&inputs)?;
+    if let Some(n) = &cal.notice {
+        eprintln!("{n}");
+    }
+    cal.links.save(args.out)?;
+    match cal.check_error(&args.out.display().to_string()) {
+        Some(e) => Err(e),
+        None => Ok(cal.summary),
+    }
+}
+
+/// Calibrate every digit present in the device and in both recordings (module docs);
+/// writes nothing.
+pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<Calibration> {
+    let CalibrateInputs { device, flat, mcp, weights, ref weights_source, hand_length_cm, settings, pipeline } =
+        *inputs;
+    check_hand_length(hand_length_cm)?;
     let digits: Vec<&String> =
         device.digits.keys().filter(|d| flat.digits.contains_key(*d) && mcp.digits.contains_key(*d)).collect();
     if digits.is_empty() {
         return Err(Error::bad_input(
-            args.flat,
+            &flat.path,
             format!(
                 "no digit of device '{}' ({}) has columns in both {} and {}",
                 device.name,
                 device.digits.keys().cloned().collect::<Vec<_>>().join(", "),
-                args.flat.display(),
-                args.mcp.display()
+                flat.path.display(),
+                mcp.path.display()
             ),
         ));
     }
@@ -140,21 +233,21 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
     let mut hand_lengths = BTreeMap::new();
     for digit in digits {
         let model = &device.digits[digit];
-        let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
-        super::input::check_data(&data, digit, &flat, &mcp, &settings.checks)?;
+        let data = CalibrationData::from_recordings(flat, mcp, digit, settings.decimate_hz)?;
+        super::input::check_data(&data, digit, flat, mcp, &settings.checks)?;
         let w = weights.get(digit).cloned().unwrap_or_else(|| vec![1.0; problem::n_terms(model.kind)]);
-        let hl = args.hand_length_cm.unwrap_or(model.reference_hand_length_cm);
+        let hl = hand_length_cm.unwrap_or(model.reference_hand_length_cm);
         hand_lengths.insert(digit.clone(), hl);
-        let segments_mm = match args.hand_length_cm {
+        let segments_mm = match hand_length_cm {
             Some(h) => model.segments_for_hand(h),
             None => model.nominal_segments,
         };
         let l2 = segments_mm[1];
         let problem = DigitInput::new(model, &data, hl, l2, &settings).problem(&w);
-        let cal = solve_problem(model, &problem, &settings, true);
+        let cal = solve_problem(model, &problem, settings, true);
         let prior = problem.prior().clone();
         let ident =
-            diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(&settings));
+            diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(settings));
         let failed = super::checks::failed_checks(model, &data, &prior, &ident);
         check_failures.extend(failed.iter().map(|m| format!("{digit}: {m}")));
         let mut extra = serde_json::Map::new();
@@ -193,31 +286,30 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
     let mut extra = serde_json::Map::new();
     extra.insert("tool".into(), serde_json::json!({"name": "exocal", "version": env!("CARGO_PKG_VERSION")}));
     let used: Vec<f64> = hand_lengths.values().copied().collect();
-    let hl_used: serde_json::Value = match args.hand_length_cm {
+    let hl_used: serde_json::Value = match hand_length_cm {
         Some(hl) => hl.into(),
         None if used.windows(2).all(|p| p[0] == p[1]) => used.first().copied().unwrap_or(f64::NAN).into(),
         None => serde_json::to_value(&hand_lengths).unwrap_or_default(),
     };
-    if args.hand_length_cm.is_none() {
-        eprintln!(
+    let notice = hand_length_cm.is_none().then(|| {
+        format!(
             "calibrate: no --hand-length-cm given; assumed the device's reference hand length {} cm (segments and x2 prior)",
             hl_used
-        );
-    }
+        )
+    });
     extra.insert("hand_length_cm".into(), hl_used);
-    extra.insert("hand_length_default".into(), args.hand_length_cm.is_none().into());
-    match args.weights {
-        Some(p) => {
-            let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
-            extra.insert("weights_file".into(), p.display().to_string().into());
-            extra.insert("weights_sha256".into(), sha256_hex(&bytes).into());
+    extra.insert("hand_length_default".into(), hand_length_cm.is_none().into());
+    match weights_source {
+        Some(w) => {
+            extra.insert("weights_file".into(), w.file.clone().into());
+            extra.insert("weights_sha256".into(), w.sha256.clone().into());
         }
         None => {
             extra.insert("weights_file".into(), serde_json::Value::Null);
             extra.insert("weights_sha256".into(), serde_json::Value::Null);
         }
     }
-    extra.insert("pipeline".into(), args.pipeline.map(|p| p.display().to_string()).into());
+    extra.insert("pipeline".into(), pipeline.map(|p| p.display().to_string()).into());
     extra.insert(
         "calibration_settings".into(),
         serde_json::json!({
@@ -228,19 +320,10 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
             "decimate_hz": settings.decimate_hz,
         }),
     );
-    extra.insert("flat_recording".into(), args.flat.display().to_string().into());
-    extra.insert("mcp_recording".into(), args.mcp.display().to_string().into());
-    LinksFile { device: device.name.clone(), digits: out, extra }.save(args.out)?;
-    if !check_failures.is_empty() {
-        let lines: Vec<String> = summary.iter().map(DigitSummary::line).collect();
-        return Err(crate::Error::CheckFailed(format!(
-            "calibrate: the recordings do not determine the links ({}); {} was written with its diagnostics (checks_failed) but is not to be trusted\n  {}",
-            check_failures.join("; "),
-            args.out.display(),
-            lines.join("\n  ")
-        )));
-    }
-    Ok(summary)
+    extra.insert("flat_recording".into(), flat.path.display().to_string().into());
+    extra.insert("mcp_recording".into(), mcp.path.display().to_string().into());
+    let links = LinksFile { device: device.name.clone(), digits: out, extra };
+    Ok(Calibration { links, summary, check_failures, notice })
 }
 
 /// Lower-case hex SHA-256 of some bytes.

@@ -635,6 +635,67 @@ impl ExoRecording {
         Ok(ExoRecording { path: path.to_path_buf(), time_s, sync, digits, ignored: schema.ignored })
     }
 
+    /// A recording held in memory as named columns (the exo CSV's header names, each
+    /// column one number per sample, angles in degrees as in the file), checked as
+    /// [`ExoRecording::read`] checks a file: the same header rules, finite numbers, a time
+    /// that increases strictly. `name` stands for the file in messages, which name the
+    /// row (1 = the first sample) and the column. For callers that hold the samples
+    /// already (the Python package's DataFrames and arrays).
+    pub fn from_columns(name: &Path, columns: &[(String, Vec<f64>)], device: &Device) -> Result<ExoRecording> {
+        if let Some((c, _)) = columns.iter().find(|(c, _)| c.contains([',', '\n', '\r'])) {
+            return Err(Error::bad_input(name, format!("column '{c}': a column name cannot hold a comma or line break")));
+        }
+        let header: Vec<&str> = columns.iter().map(|(c, _)| c.as_str()).collect();
+        let schema = Schema::from_header(&header.join(","), device, name)?;
+        let rows = columns.first().map_or(0, |(_, v)| v.len());
+        if let Some((c, v)) = columns.iter().find(|(_, v)| v.len() != rows) {
+            return Err(Error::bad_input(
+                name,
+                format!("column '{c}': {} values, column '{}' has {rows}", v.len(), columns[0].0),
+            ));
+        }
+        if rows == 0 {
+            return Err(Error::bad_input(name, "no data rows"));
+        }
+        let mut row = vec![0.0; columns.len()];
+        let mut time_s = Vec::with_capacity(rows);
+        let mut sync = schema.sync.map(|_| Vec::with_capacity(rows));
+        let mut digits: BTreeMap<String, Vec<Sensors>> =
+            schema.digits.iter().map(|d| (d.name.clone(), Vec::with_capacity(rows))).collect();
+        let mut last_time = f64::NEG_INFINITY;
+        for r in 0..rows {
+            for (i, (c, v)) in columns.iter().enumerate() {
+                if schema.parsed[i] && !v[r].is_finite() {
+                    return Err(Error::bad_input(
+                        name,
+                        format!("row {}, column {} '{c}': expected a finite number, found {}", r + 1, i + 1, v[r]),
+                    ));
+                }
+                row[i] = v[r];
+            }
+            let t = row[schema.time];
+            if t <= last_time {
+                return Err(Error::bad_input(
+                    name,
+                    format!(
+                        "row {}, column {} 'time_s': time must increase strictly, found {t} after {last_time}",
+                        r + 1,
+                        schema.time + 1
+                    ),
+                ));
+            }
+            last_time = t;
+            time_s.push(t);
+            if let (Some(s), Some(col)) = (sync.as_mut(), schema.sync) {
+                s.push(row[col]);
+            }
+            for d in &schema.digits {
+                digits.get_mut(&d.name).expect("digit listed in schema").push(row_sensors(&row, d));
+            }
+        }
+        Ok(ExoRecording { path: name.to_path_buf(), time_s, sync, digits, ignored: schema.ignored })
+    }
+
     /// The digit's readings, or an error naming the file.
     pub fn digit(&self, name: &str) -> Result<&[Sensors]> {
         self.digits

@@ -41,7 +41,10 @@ use crate::adapt::{Adapter, Baseline};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
 use crate::formats::links::{DigitLinks, LinksFile};
-use crate::formats::recording::{parse_row, push_f64, row_sensors, time_order_error, DigitColumns, ExoReader, Schema};
+use crate::formats::lsl::{Lsl, LslSink, LslSource, OutletInfo, IRREGULAR_RATE};
+use crate::formats::recording::{
+    parse_row, push_f64, row_sensors, time_order_error, DigitColumns, ExoReader, ExoRecording, Schema,
+};
 use crate::geometry::{wrap, V2};
 use crate::model::fast::{self, Block, Pose, Values, LANES};
 use crate::model::{DigitKind, DigitModel, Forward, Sensors};
@@ -74,19 +77,25 @@ struct Tracked<'a> {
     values: Values,
 }
 
+/// One digit's output column names up to `<d>_closed` (module docs).
+pub fn digit_columns(model: &DigitModel) -> Vec<String> {
+    let d = &model.name;
+    let mut c: Vec<String> = model.joints.iter().map(|j| format!("{d}_{j}_deg")).collect();
+    c.extend([format!("{d}_tip_x_mm"), format!("{d}_tip_y_mm")]);
+    c.extend(model.sensors[model.sensors.len() - 2..].iter().map(|s| format!("{d}_{s}_res_deg")));
+    c.push(format!("{d}_closed"));
+    c
+}
+
 /// The output header for the tracked digits.
 fn header(tracked: &[Tracked]) -> String {
     let mut h = String::from("time_s");
     for t in tracked {
         let d = &t.model.name;
-        for j in &t.model.joints {
-            h.push_str(&format!(",{d}_{j}_deg"));
+        for c in digit_columns(t.model) {
+            h.push(',');
+            h.push_str(&c);
         }
-        h.push_str(&format!(",{d}_tip_x_mm,{d}_tip_y_mm"));
-        for s in &t.model.sensors[t.model.sensors.len() - 2..] {
-            h.push_str(&format!(",{d}_{s}_res_deg"));
-        }
-        h.push_str(&format!(",{d}_closed"));
         if let Some(a) = &t.adapter {
             let names = t.model.kind.link_names();
             for i in a.adapted() {
@@ -250,20 +259,27 @@ fn push_digit(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, f: &Forward<f64>) {
 /// to rounding.
 #[inline]
 fn push_digit_lane(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, p: &Pose, l: usize) {
+    let (theta, tip, delta_hat) = lane_pose(t.model, &t.links.segments_mm, p, l);
+    push_columns(line, t, s, &theta, tip, delta_hat, p.out.closed.lane(l));
+}
+
+/// Lane `l` of a block's [`Pose`]: the joint angles \[rad\], the fingertip \[mm\] from the
+/// kernel's segment directions (a finger's distal one is `e(φ2)` turned by `−k_dip·θ2`)
+/// and the predicted redundant sensors \[rad\].
+#[inline]
+fn lane_pose(model: &DigitModel, seg: &[f64; 3], p: &Pose, l: usize) -> ([f64; 3], V2<f64>, [f64; 2]) {
     let theta = [0, 1, 2].map(|j| p.out.theta[j].v.0[l]);
     let e = |k: usize| V2::new(p.e[k][0].0[l], p.e[k][1].0[l]);
     let (e1, e2) = (e(0), e(1));
-    let e3 = match t.model.kind {
+    let e3 = match model.kind {
         DigitKind::Thumb => e(2),
         DigitKind::Finger => {
-            let (sn, cs) = (t.model.k_dip * theta[1]).sin_cos();
+            let (sn, cs) = (model.k_dip * theta[1]).sin_cos();
             V2::new(e2.x * cs + e2.y * sn, e2.y * cs - e2.x * sn)
         }
     };
-    let seg = &t.links.segments_mm;
     let tip = e1.scale(seg[0]) + e2.scale(seg[1]) + e3.scale(seg[2]);
-    let delta_hat = [p.out.delta[0].v.0[l], p.out.delta[1].v.0[l]];
-    push_columns(line, t, s, &theta, tip, delta_hat, p.out.closed.lane(l));
+    (theta, tip, [p.out.delta[0].v.0[l], p.out.delta[1].v.0[l]])
 }
 
 /// Append the output rows of `n` (1 to [`LANES`]) parsed rows, `rows` holding each
@@ -413,6 +429,85 @@ pub fn track_stream<R: BufRead, W: Write>(
     write_pending(&tracked, n, &pending, &mut scratch, &mut line, &mut stats, output)?;
     output.flush().map_err(io)?;
     Ok(stats)
+}
+
+/// Tracked columns in memory: the names of `exocal track`'s output columns (`time_s`,
+/// then per digit [`digit_columns`]) and one vector of values per column, the numbers
+/// `exocal track` prints (degrees, mm; `<d>_closed` as 1 or 0).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrackTable {
+    pub columns: Vec<String>,
+    pub values: Vec<Vec<f64>>,
+    /// Rows in which some digit's linkage did not close.
+    pub rows_not_closed: usize,
+    /// A notice about ignored input columns or untracked digits, if any.
+    pub notice: Option<String>,
+}
+
+/// Rows per parallel task of [`track_table`].
+const TABLE_CHUNK_ROWS: usize = 8192;
+
+/// [`track_stream`] for a recording held in memory (the Python package's `track`): every
+/// digit of the links file through the four-lane kernel, chunks of rows in parallel on
+/// the rayon pool and gathered in row order, so the values are those of `exocal track`
+/// without `--adapt`, bit for bit, whatever the thread count.
+pub fn track_table(device: &Device, links: &LinksFile, rec: &ExoRecording) -> Result<TrackTable> {
+    use rayon::prelude::*;
+    let mut table = TrackTable { columns: vec!["time_s".into()], values: vec![rec.time_s.clone()], ..Default::default() };
+    let mut open = vec![false; rec.len()];
+    for (name, dl) in &links.digits {
+        let model = device.digit(name).map_err(Error::Usage)?;
+        let sensors = rec.digits.get(name).ok_or_else(|| {
+            Error::bad_input(&rec.path, format!("the links file has digit '{name}' but the recording has no '{name}_*' columns"))
+        })?;
+        let values = Values::new(model, &dl.links_mm, dl.segments_mm[1]);
+        let names = digit_columns(model);
+        let nj = model.kind.n_joints();
+        let chunks: Vec<Vec<Vec<f64>>> = sensors
+            .par_chunks(TABLE_CHUNK_ROWS)
+            .map(|chunk| {
+                let mut cols: Vec<Vec<f64>> = names.iter().map(|_| Vec::with_capacity(chunk.len())).collect();
+                for block in chunk.chunks(LANES) {
+                    let p = fast::pose(&values, &Block::from_sensors(model, block));
+                    for (l, s) in block.iter().enumerate() {
+                        let (theta, tip, delta_hat) = lane_pose(model, &dl.segments_mm, &p, l);
+                        let row = theta[..nj].iter().map(|t| t.to_degrees()).chain([
+                            tip.x,
+                            tip.y,
+                            wrap(delta_hat[0] - s.delta1).to_degrees(),
+                            wrap(delta_hat[1] - s.delta2).to_degrees(),
+                            f64::from(u8::from(p.out.closed.lane(l))),
+                        ]);
+                        for (c, v) in cols.iter_mut().zip(row) {
+                            c.push(v);
+                        }
+                    }
+                }
+                cols
+            })
+            .collect();
+        let mut cols: Vec<Vec<f64>> = names.iter().map(|_| Vec::with_capacity(rec.len())).collect();
+        for chunk in chunks {
+            for (c, part) in cols.iter_mut().zip(chunk) {
+                c.extend_from_slice(&part);
+            }
+        }
+        for (o, &closed) in open.iter_mut().zip(cols.last().expect("the closure column")) {
+            *o |= closed == 0.0;
+        }
+        table.columns.extend(names);
+        table.values.extend(cols);
+    }
+    table.rows_not_closed = open.iter().filter(|&&o| o).count();
+    let untracked: Vec<&str> = rec.digits.keys().map(String::as_str).filter(|d| !links.digits.contains_key(*d)).collect();
+    table.notice = (!untracked.is_empty()).then(|| {
+        format!(
+            "notice: {}: digit(s) {} recorded but not in the links file: not tracked",
+            rec.path.display(),
+            untracked.join(", ")
+        )
+    });
+    Ok(table)
 }
 
 /// Bytes of input per chunk of [`track_chunked`] (whole lines; about 4,000 rows of three
@@ -710,8 +805,9 @@ fn track_chunked_on<R: BufRead, W: Write>(
 }
 
 /// `exocal track`'s arguments: the device and links files, the input and output
-/// (`-` for stdin, stdout), `--strict`, and `--adapt` (the filter's settings and the
-/// tracking trials recorded since the calibration, `--adapt-trials`).
+/// (`-` for stdin, stdout), `--strict`, `--adapt` (the filter's settings and the
+/// tracking trials recorded since the calibration, `--adapt-trials`) and the LSL
+/// streams in place of the input or the output ([`LslArgs`]).
 #[derive(Clone, Copy, Debug)]
 pub struct TrackArgs<'a> {
     pub device: &'a Path,
@@ -720,20 +816,66 @@ pub struct TrackArgs<'a> {
     pub output: &'a str,
     pub strict: bool,
     pub adapt: Option<(&'a AdaptSettings, f64)>,
+    pub lsl: LslArgs<'a>,
+}
+
+/// `--lsl-in NAME` (read the exo stream from LSL instead of `input`), `--lsl-out NAME`
+/// (publish the output as an LSL outlet instead of writing `output`) and
+/// `--lsl-timeout S` (how long to wait for the stream and for each sample), see
+/// [`crate::formats::lsl`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LslArgs<'a> {
+    pub input: Option<&'a str>,
+    pub output: Option<&'a str>,
+    pub timeout_s: f64,
+}
+
+/// What the outlet of `--lsl-out` says about the links it tracks with: the device, the
+/// links file's name and SHA-256, its top-level provenance keys (JSON) and exocal's
+/// version.
+fn outlet_provenance(links_path: &Path, links: &LinksFile) -> Result<Vec<(String, String)>> {
+    let bytes = std::fs::read(links_path).map_err(|e| Error::io(links_path, e))?;
+    Ok(vec![
+        ("version".into(), env!("CARGO_PKG_VERSION").into()),
+        ("device".into(), links.device.clone()),
+        ("links_file".into(), links_path.display().to_string()),
+        ("links_sha256".into(), crate::files::sha256_hex(&bytes)),
+        ("links_digits".into(), links.digits.keys().cloned().collect::<Vec<_>>().join(",")),
+        ("links_provenance".into(), serde_json::Value::Object(links.extra.clone()).to_string()),
+    ])
 }
 
 /// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-] [--strict]
-/// [--adapt …]`.
+/// [--adapt …] [--lsl-in NAME] [--lsl-out NAME] [--lsl-timeout S]`.
 pub fn run(args: &TrackArgs<'_>) -> Result<TrackStats> {
-    let TrackArgs { device: device_path, links: links_path, input, output, strict, adapt } = *args;
+    let TrackArgs { device: device_path, links: links_path, input, output, strict, adapt, lsl } = *args;
     let adapt = adapt.map(|(settings, trials)| Adaptation { settings, trials, links_name: links_path });
+    if lsl.input.is_some() && !(lsl.timeout_s.is_finite() && lsl.timeout_s > 0.0) {
+        return Err(Error::Usage(format!("--lsl-timeout must be a positive number of seconds, found {}", lsl.timeout_s)));
+    }
     let device = Device::load(device_path)?;
     let links = LinksFile::load(links_path, &device)?;
-    let stream = input == "-";
-    let in_name = Path::new(input);
-    let run_with = |rd: &mut dyn BufRead| -> Result<TrackStats> {
+    let lsl_in_name = lsl.input.map(|n| format!("lsl:{n}"));
+    let lsl_out_name = lsl.output.map(|n| format!("lsl:{n}"));
+    let stream = input == "-" || lsl.input.is_some();
+    let in_name = Path::new(lsl_in_name.as_deref().unwrap_or(input));
+    let lib = match (lsl.input, lsl.output) {
+        (None, None) => None,
+        _ => Some(Lsl::load()?),
+    };
+    let run_with = |rd: &mut dyn BufRead, nominal_rate_hz: f64| -> Result<TrackStats> {
         let opts = |output_name| TrackOptions { input_name: in_name, output_name, live: stream, strict, adapt };
-        if output == "-" {
+        if let (Some(name), Some(lib)) = (lsl.output, &lib) {
+            let info = OutletInfo {
+                name: name.to_string(),
+                nominal_rate_hz,
+                provenance: outlet_provenance(links_path, &links)?,
+                time_is_lsl_clock: lsl.input.is_some(),
+            };
+            let mut sink = LslSink::new(lib.clone(), info);
+            let out_name = Path::new(lsl_out_name.as_deref().unwrap_or_default());
+            track_stream(&device, &links, rd, &mut sink, &opts(out_name))
+        } else if output == "-" {
             let stdout = std::io::stdout();
             let mut w = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
             let opts = opts(Path::new("<stdout>"));
@@ -758,17 +900,21 @@ pub fn run(args: &TrackArgs<'_>) -> Result<TrackStats> {
             Ok(stats)
         }
     };
-    if stream {
+    if let (Some(name), Some(lib)) = (lsl.input, &lib) {
+        let mut source = LslSource::open(lib.clone(), name, lsl.timeout_s)?;
+        let rate = source.nominal_rate_hz;
+        run_with(&mut source, rate)
+    } else if stream {
         let stdin = std::io::stdin();
         let mut lock = stdin.lock();
-        run_with(&mut lock)
+        run_with(&mut lock, IRREGULAR_RATE)
     } else {
         let file = std::fs::File::open(in_name).map_err(|e| Error::io(in_name, e))?;
         // A file of known size gets a progress bar over its bytes (terminal only).
         let size = file.metadata().map(|m| m.len()).unwrap_or(0);
         let bar = crate::progress::bytes_bar(size, "track");
         let mut rd = std::io::BufReader::with_capacity(1 << 16, bar.wrap_read(file));
-        let stats = run_with(&mut rd);
+        let stats = run_with(&mut rd, IRREGULAR_RATE);
         bar.finish_and_clear();
         stats
     }
