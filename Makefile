@@ -28,7 +28,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench timings clean-build twin-check slurm test-slurm cohorts error-budget
+.PHONY: reproduce test bench bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -131,8 +131,18 @@ timings:
 	  $$1 != "cohorts" && $$1 != "error-budget" { study += $$2 } \
 	  END { printf "%-28s %7.3f s\n%-28s %7.3f s\n", "default study (paper.toml)", study, "paper-exact configuration", pe }'
 
+# The Rust suite, then the Python package and the LSL loopback tests (a venv under
+# target/ with maturin, numpy, pandas, polars, pytest and pylsl from PyPI; the wheel
+# built from source): scripts/python-test.sh.
 test:
 	$(CARGO) test --release --locked
+	scripts/python-test.sh
+
+# The Python benches: exocal.track throughput (1 M rows) and the LSL latency at 500 Hz.
+bench-python: $(EXOCAL)
+	scripts/python-test.sh --co -q > /dev/null
+	target/py/bin/python python/bench/track_throughput.py
+	LSLAPICFG=python/tests/lsl_api.cfg target/py/bin/python python/bench/lsl_latency.py
 
 bench:
 	$(CARGO) bench --locked

@@ -136,14 +136,14 @@ pub struct CalibrateInputs<'a> {
 /// checks that failed (the links are then not to be trusted) and the notice about an
 /// assumed hand length, if any.
 #[derive(Clone, Debug)]
-pub struct Calibration {
+pub struct CalibrateOutput {
     pub links: LinksFile,
     pub summary: Vec<DigitSummary>,
     pub check_failures: Vec<String>,
     pub notice: Option<String>,
 }
 
-impl Calibration {
+impl CalibrateOutput {
     /// The error `calibrate` exits with when a check failed (status 1), naming where the
     /// links were written (`out`).
     pub fn check_error(&self, out: &str) -> Option<Error> {
@@ -209,7 +209,7 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<Vec<DigitSummary>> {
 
 /// Calibrate every digit present in the device and in both recordings (module docs);
 /// writes nothing.
-pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<Calibration> {
+pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
     let CalibrateInputs { device, flat, mcp, weights, ref weights_source, hand_length_cm, settings, pipeline } =
         *inputs;
     check_hand_length(hand_length_cm)?;
@@ -323,7 +323,7 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<Calibration> {
     extra.insert("flat_recording".into(), flat.path.display().to_string().into());
     extra.insert("mcp_recording".into(), mcp.path.display().to_string().into());
     let links = LinksFile { device: device.name.clone(), digits: out, extra };
-    Ok(Calibration { links, summary, check_failures, notice })
+    Ok(CalibrateOutput { links, summary, check_failures, notice })
 }
 
 /// Lower-case hex SHA-256 of some bytes.

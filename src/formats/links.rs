@@ -81,20 +81,40 @@ impl LinksFile {
     /// device and pass [`DigitLinks::check`].
     pub fn load(path: &Path, device: &Device) -> Result<LinksFile> {
         let file: LinksFile = crate::files::load_json(path)?;
-        if file.digits.is_empty() {
+        file.check(device, path)?;
+        Ok(file)
+    }
+
+    /// Links file text (as [`LinksFile::load`] reads it, from memory), checked the same
+    /// way; `name` stands for the file in messages.
+    pub fn from_json(text: &str, name: &Path, device: &Device) -> Result<LinksFile> {
+        let file: LinksFile = serde_json::from_str(text).map_err(|e| Error::bad_input(name, e.to_string()))?;
+        file.check(device, name)?;
+        Ok(file)
+    }
+
+    /// The checks of [`LinksFile::load`]: some digits, made for `device`, every digit
+    /// in the device and passing [`DigitLinks::check`]. `path` names the file in messages.
+    pub fn check(&self, device: &Device, path: &Path) -> Result<()> {
+        if self.digits.is_empty() {
             return Err(Error::bad_input(path, "the links file has no digits"));
         }
-        if file.device != device.name {
+        if self.device != device.name {
             return Err(Error::bad_input(
                 path,
-                format!("device: the links are for device '{}', the device file is '{}'", file.device, device.name),
+                format!("device: the links are for device '{}', the device file is '{}'", self.device, device.name),
             ));
         }
-        for (name, d) in &file.digits {
+        for (name, d) in &self.digits {
             let model = device.digit(name).map_err(|m| Error::bad_input(path, m))?;
             d.check(model).map_err(|m| Error::bad_input(path, m))?;
         }
-        Ok(file)
+        Ok(())
+    }
+
+    /// The file's bytes as [`LinksFile::save`] writes them (pretty JSON, final newline).
+    pub fn to_json_bytes(&self) -> Result<Vec<u8>> {
+        crate::files::json_bytes(Path::new("links"), self)
     }
 
     /// The nominal (uncalibrated) links of every digit of the device, with segment

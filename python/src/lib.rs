@@ -1,0 +1,385 @@
+//! `exocal._exocal`: the Python extension over the exocal library (PyO3, abi3; issue 24,
+//! README "Use from Python"). Nothing here computes: each function converts Python
+//! values to the library's types, calls one library entry point and converts back.
+//!
+//! - `Device.load` → [`exocal::formats::device::Device::load`];
+//! - `calibrate` → [`exocal::calibrate::run::calibrate`] over recordings read by
+//!   [`ExoRecording::read`] (a path) or [`ExoRecording::from_columns`] (columns);
+//! - `Links` → [`LinksFile`] (its JSON is [`exocal::files::json_bytes`], the CLI's bytes);
+//! - `track` → [`exocal::stages::track::track_table`] (the four-lane kernel), the GIL
+//!   released while it runs;
+//! - `read_c3d` → [`exocal::formats::c3d::C3d::read`].
+//!
+//! Errors: an I/O error on a named file is `OSError`, anything else about the input is
+//! `ValueError`, each with the CLI's message. DataFrames and dicts are turned into
+//! columns by the pure-Python layer (`exocal/__init__.py`).
+
+use exocal::calibrate::run::{self as cal, CalibrateInputs, WeightsSource};
+use exocal::formats::c3d::{C3d, C3dError};
+use exocal::formats::device::Device as LibDevice;
+use exocal::formats::links::LinksFile;
+use exocal::formats::recording::ExoRecording;
+use exocal::Error;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1};
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The library's error as a Python exception with the CLI's message.
+fn py_err(e: Error) -> PyErr {
+    match e {
+        Error::Io { .. } => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// A JSON value as a Python object (through the `json` module: dicts, lists, floats).
+fn json_to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<PyObject> {
+    let text = serde_json::to_string(v).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+}
+
+/// A device description (the device TOML), checked.
+#[pyclass(module = "exocal", frozen)]
+struct Device {
+    inner: LibDevice,
+    path: PathBuf,
+}
+
+#[pymethods]
+impl Device {
+    /// Load and check a device description (TOML), e.g. `pipelines/devices/maestro-twin.toml`.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Device> {
+        Ok(Device { inner: LibDevice::load(&path).map_err(py_err)?, path })
+    }
+
+    /// The device's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    /// The digits the device has, in name order.
+    #[getter]
+    fn digits(&self) -> Vec<String> {
+        self.inner.digits.keys().cloned().collect()
+    }
+
+    /// The exo CSV's sensor columns of a digit (`<digit>_<sensor>`), in the device's order.
+    fn sensor_columns(&self, digit: &str) -> PyResult<Vec<String>> {
+        let m = self.inner.digit(digit).map_err(PyValueError::new_err)?;
+        Ok(m.sensors.iter().map(|s| format!("{digit}_{s}")).collect())
+    }
+
+    /// The file it was loaded from.
+    #[getter]
+    fn path(&self) -> PathBuf {
+        self.path.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Device({:?}, digits={:?})", self.inner.name, self.digits())
+    }
+}
+
+/// A links file: the calibrated (or nominal) virtual links per digit, their standard
+/// errors, the calibration's diagnostics and its provenance.
+#[pyclass(module = "exocal", frozen)]
+struct Links {
+    inner: LinksFile,
+    /// The device the links were checked against (what `track` needs beside them).
+    device: LibDevice,
+}
+
+#[pymethods]
+impl Links {
+    /// The device the links are for.
+    #[getter]
+    fn device(&self) -> String {
+        self.inner.device.clone()
+    }
+
+    /// Per digit, the virtual links x1, y1, x2, y2, x3, y3[, x4, y4] [mm].
+    #[getter]
+    fn links(&self) -> BTreeMap<String, Vec<f64>> {
+        self.inner.digits.iter().map(|(d, l)| (d.clone(), l.links_mm.clone())).collect()
+    }
+
+    /// Per digit, the segment lengths L1, L2, L3 [mm].
+    #[getter]
+    fn segments(&self) -> BTreeMap<String, Vec<f64>> {
+        self.inner.digits.iter().map(|(d, l)| (d.clone(), l.segments_mm.to_vec())).collect()
+    }
+
+    /// Per digit, the standard errors of the links [mm] (NaN where not identifiable);
+    /// absent for links that were not calibrated.
+    #[getter]
+    fn standard_errors(&self) -> BTreeMap<String, Vec<f64>> {
+        self.inner
+            .digits
+            .iter()
+            .filter_map(|(d, l)| {
+                let se = l.extra.get("identifiability")?.get("standard_errors_mm")?.as_array()?;
+                Some((d.clone(), se.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect()))
+            })
+            .collect()
+    }
+
+    /// Per digit, everything the calibration recorded beside the links (cost,
+    /// iterations, termination, identifiability, weights, prior, checks_failed, …).
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, l) in &self.inner.digits {
+            d.set_item(name, json_to_py(py, &serde_json::Value::Object(l.extra.clone()))?)?;
+        }
+        Ok(d)
+    }
+
+    /// What produced the links (tool, hand length, weights file and hash, pipeline,
+    /// settings, recordings).
+    #[getter]
+    fn provenance(&self, py: Python<'_>) -> PyResult<PyObject> {
+        json_to_py(py, &serde_json::Value::Object(self.inner.extra.clone()))
+    }
+
+    /// The checks that failed, `digit: message` (empty when the links can be trusted).
+    #[getter]
+    fn checks_failed(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for (d, l) in &self.inner.digits {
+            if let Some(a) = l.extra.get("checks_failed").and_then(|v| v.as_array()) {
+                out.extend(a.iter().map(|m| format!("{d}: {}", m.as_str().unwrap_or_default())));
+            }
+        }
+        out
+    }
+
+    /// The links file's text, byte for byte what `exocal calibrate` writes.
+    fn to_json(&self) -> PyResult<String> {
+        let bytes = self.inner.to_json_bytes().map_err(py_err)?;
+        String::from_utf8(bytes).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Links from a links file's text, checked against the device.
+    #[staticmethod]
+    fn from_json(text: &str, device: &Device) -> PyResult<Links> {
+        let inner = LinksFile::from_json(text, Path::new("<json>"), &device.inner).map_err(py_err)?;
+        Ok(Links { inner, device: device.inner.clone() })
+    }
+
+    /// Read and check a links file.
+    #[staticmethod]
+    fn load(path: PathBuf, device: &Device) -> PyResult<Links> {
+        Ok(Links { inner: LinksFile::load(&path, &device.inner).map_err(py_err)?, device: device.inner.clone() })
+    }
+
+    /// The nominal (uncalibrated) links of every digit of the device.
+    #[staticmethod]
+    #[pyo3(signature = (device, hand_length_cm=None))]
+    fn nominal(device: &Device, hand_length_cm: Option<f64>) -> PyResult<Links> {
+        cal::check_hand_length(hand_length_cm).map_err(py_err)?;
+        Ok(Links { inner: LinksFile::nominal(&device.inner, hand_length_cm), device: device.inner.clone() })
+    }
+
+    /// Write the links file atomically (the bytes of `to_json`).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.inner.save(&path).map_err(py_err)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Links(device={:?}, digits={:?})", self.inner.device, self.inner.digits.keys().collect::<Vec<_>>())
+    }
+}
+
+/// A recording given as a path, or as `(name, [(column, float64 array), …])`.
+fn recording(device: &LibDevice, rec: &Bound<'_, PyAny>) -> PyResult<ExoRecording> {
+    if let Ok(path) = rec.extract::<PathBuf>() {
+        return ExoRecording::read(&path, device).map_err(py_err);
+    }
+    let (name, cols): (String, Vec<(String, PyReadonlyArray1<'_, f64>)>) = rec.extract()?;
+    let columns: Vec<(String, Vec<f64>)> = cols.into_iter().map(|(c, a)| (c, a.as_array().to_vec())).collect();
+    ExoRecording::from_columns(Path::new(&name), &columns, device).map_err(py_err)
+}
+
+/// The weights as a path to a weights file or a dict digit → weights.
+fn weights(
+    device: &LibDevice,
+    w: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(BTreeMap<String, Vec<f64>>, Option<WeightsSource>)> {
+    let Some(w) = w else { return Ok((BTreeMap::new(), None)) };
+    if let Ok(path) = w.extract::<PathBuf>() {
+        let map = cal::load_weights(&path, device).map_err(py_err)?;
+        return Ok((map, Some(cal::weights_file_source(&path).map_err(py_err)?)));
+    }
+    let map: BTreeMap<String, Vec<f64>> = w.extract()?;
+    // Checked as a weights file is, under the name the provenance gives it.
+    let text = serde_json::to_string(&map).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let name = "<weights dict>";
+    for (digit, v) in &map {
+        let model = device.digit(digit).map_err(|m| py_err(Error::bad_input(name, m)))?;
+        exocal::calibrate::problem::check_weights(model, v).map_err(|m| py_err(Error::bad_input(name, m)))?;
+    }
+    Ok((map, Some(WeightsSource { file: name.into(), sha256: exocal::files::sha256_hex(text.as_bytes()) })))
+}
+
+/// `exocal.calibrate`'s core: see `exocal/__init__.py`. Returns the links and, when a
+/// check failed, the CLI's message about it.
+#[pyfunction]
+#[pyo3(signature = (device, flat, mcp, weights=None, hand_length_cm=None, pipeline=None))]
+fn calibrate_recordings(
+    py: Python<'_>,
+    device: &Device,
+    flat: &Bound<'_, PyAny>,
+    mcp: &Bound<'_, PyAny>,
+    weights: Option<&Bound<'_, PyAny>>,
+    hand_length_cm: Option<f64>,
+    pipeline: Option<PathBuf>,
+) -> PyResult<(Links, Option<String>, Option<String>)> {
+    let dev = &device.inner;
+    let settings = cal::load_settings(pipeline.as_deref()).map_err(py_err)?;
+    cal::check_hand_length(hand_length_cm).map_err(py_err)?;
+    let (w, weights_source) = self::weights(dev, weights)?;
+    let flat = recording(dev, flat)?;
+    let mcp = recording(dev, mcp)?;
+    let inputs = CalibrateInputs {
+        device: dev,
+        flat: &flat,
+        mcp: &mcp,
+        weights: &w,
+        weights_source,
+        hand_length_cm,
+        settings: &settings,
+        pipeline: pipeline.as_deref(),
+    };
+    let out = py.detach(|| cal::calibrate(&inputs)).map_err(py_err)?;
+    let failed = out.check_error("the returned links").map(|e| e.to_string());
+    Ok((Links { inner: out.links, device: dev.clone() }, failed, out.notice))
+}
+
+/// `exocal.track`'s core: the columns of a recording → the names and values of `exocal
+/// track`'s output columns, and its notice (ignored columns, untracked digits).
+#[pyfunction]
+fn track_columns<'py>(
+    py: Python<'py>,
+    links: &Links,
+    recording: &Bound<'py, PyAny>,
+) -> PyResult<(Vec<String>, Bound<'py, PyList>, usize, Option<String>)> {
+    let rec = self::recording(&links.device, recording)?;
+    let table = py
+        .detach(|| exocal::stages::track::track_table(&links.device, &links.inner, &rec))
+        .map_err(py_err)?;
+    let arrays = PyList::empty(py);
+    for v in table.values {
+        arrays.append(v.into_pyarray(py))?;
+    }
+    Ok((table.columns, arrays, table.rows_not_closed, table.notice))
+}
+
+/// A C3D recording: marker trajectories (mm, NaN in gaps) and analog channels.
+#[pyclass(module = "exocal", frozen)]
+struct C3dRecording {
+    inner: C3d,
+}
+
+#[pymethods]
+impl C3dRecording {
+    /// Marker labels, one per marker (as in the file: may repeat).
+    #[getter]
+    fn labels(&self) -> Vec<String> {
+        self.inner.labels.clone()
+    }
+    /// Point (marker) frame rate [Hz].
+    #[getter]
+    fn point_rate_hz(&self) -> f64 {
+        self.inner.point_rate_hz
+    }
+    /// Analog sample rate [Hz] (0 when there are no channels).
+    #[getter]
+    fn analog_rate_hz(&self) -> f64 {
+        self.inner.analog_rate_hz
+    }
+    /// The first frame's number as the file counts it.
+    #[getter]
+    fn first_frame(&self) -> u32 {
+        self.inner.first_frame
+    }
+    /// POINT:UNITS as found in the file (points are in mm regardless).
+    #[getter]
+    fn units(&self) -> String {
+        self.inner.units.clone()
+    }
+    /// Analog channel labels.
+    #[getter]
+    fn analog_labels(&self) -> Vec<String> {
+        self.inner.analog_labels.clone()
+    }
+    /// Points as a frames × markers × 3 float64 array [mm], NaN in gaps.
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let (f, m) = (self.inner.frames, self.inner.labels.len());
+        let flat: Vec<f64> = self.inner.points.iter().flat_map(|p| p.unwrap_or([f64::NAN; 3])).collect();
+        flat.into_pyarray(py).reshape([f, m, 3])
+    }
+    /// Analog samples as a channels × samples float64 array (scaled to the channels' units).
+    #[getter]
+    fn analog<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.analog.first().map_or(0, Vec::len);
+        let flat: Vec<f64> = self.inner.analog.iter().flatten().copied().collect();
+        flat.into_pyarray(py).reshape([self.inner.analog.len(), n])
+    }
+    /// Frame times [s] from the first frame (frame index / point rate).
+    #[getter]
+    fn time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let r = self.inner.point_rate_hz;
+        (0..self.inner.frames).map(|i| i as f64 / r).collect::<Vec<_>>().into_pyarray(py)
+    }
+    /// Markers as a pandas DataFrame: a row per frame (index time_s), columns (marker, axis) [mm], NaN in gaps.
+    fn to_pandas(slf: &Bound<'_, Self>) -> PyResult<PyObject> {
+        Ok(slf.py().import("exocal")?.getattr("_c3d_to_pandas")?.call1((slf,))?.unbind())
+    }
+    /// Analog channels as a pandas DataFrame: a row per analog sample, a column per channel.
+    fn analog_to_pandas(slf: &Bound<'_, Self>) -> PyResult<PyObject> {
+        Ok(slf.py().import("exocal")?.getattr("_c3d_analog_to_pandas")?.call1((slf,))?.unbind())
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "C3dRecording({} frames × {} markers at {} Hz, {} analog channels)",
+            self.inner.frames,
+            self.inner.labels.len(),
+            self.inner.point_rate_hz,
+            self.inner.analog_labels.len()
+        )
+    }
+}
+
+/// Read a C3D file (Intel, DEC or MIPS; integer or float).
+#[pyfunction]
+fn read_c3d(path: PathBuf) -> PyResult<C3dRecording> {
+    match C3d::read(&path) {
+        Ok(inner) => Ok(C3dRecording { inner }),
+        Err(e @ C3dError::Io { .. }) => Err(PyOSError::new_err(e.to_string())),
+        Err(e) => Err(PyValueError::new_err(e.to_string())),
+    }
+}
+
+/// The library's version.
+#[pyfunction]
+fn version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}
+
+#[pymodule]
+fn _exocal(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Device>()?;
+    m.add_class::<Links>()?;
+    m.add_class::<C3dRecording>()?;
+    m.add_function(wrap_pyfunction!(calibrate_recordings, m)?)?;
+    m.add_function(wrap_pyfunction!(track_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(read_c3d, m)?)?;
+    m.add_function(wrap_pyfunction!(version, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,32 @@
+"""Shared fixtures: the repository, the exocal binary, a twin dataset simulated once per
+session, and the loopback-only LSL configuration."""
+
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+EXOCAL = Path(os.environ.get("EXOCAL_BIN", ROOT / "target" / "release" / "exocal"))
+DEVICE = ROOT / "pipelines" / "devices" / "maestro-twin.toml"
+LSL_CFG = Path(__file__).with_name("lsl_api.cfg")
+
+# liblsl reads its configuration when first loaded: discovery and data stay on loopback.
+os.environ["LSLAPICFG"] = str(LSL_CFG)
+
+
+def run_exocal(*args, cwd=None, check=True, **kw):
+    """Run the exocal binary; returns the CompletedProcess (text mode)."""
+    p = subprocess.run([str(EXOCAL), *map(str, args)], cwd=cwd, capture_output=True, text=True, stdin=subprocess.DEVNULL, **kw)
+    if check and p.returncode != 0:
+        raise AssertionError(f"exocal {' '.join(map(str, args))} exited {p.returncode}: {p.stderr}")
+    return p
+
+
+@pytest.fixture(scope="session")
+def sim(tmp_path_factory):
+    """The twin cohort (datasets/maestro-twin/cohort.toml), simulated once: DIR/S1/exo/*.csv, …"""
+    out = tmp_path_factory.mktemp("twin") / "rec"
+    run_exocal("--quiet", "simulate", "--cohort", ROOT / "datasets/maestro-twin/cohort.toml", "--out", out)
+    return out

@@ -1,0 +1,157 @@
+"""The Python package against the command line: same links bytes, same tracked numbers,
+same messages, and C3D reading."""
+
+import json
+import math
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import polars as pl
+import pytest
+
+import exocal
+from conftest import DEVICE, ROOT, run_exocal
+
+FLAT, MCP = "S1/exo/flat.csv", "S1/exo/mcp_flexion.csv"
+
+
+@pytest.fixture(scope="module")
+def device():
+    return exocal.Device.load(DEVICE)
+
+
+@pytest.fixture(scope="module")
+def cli_links(sim):
+    """`exocal calibrate` on S1's recordings (paths relative to the dataset)."""
+    run_exocal("--quiet", "calibrate", "--device", DEVICE, "--flat", FLAT, "--mcp", MCP, "--hand-length-cm", "18.5",
+               "--out", "links-cli.json", cwd=sim)
+    return (sim / "links-cli.json").read_text()
+
+
+def test_device_load_names_digits_and_columns(device):
+    assert device.name == "maestro-twin"
+    assert device.digits == ["index", "middle", "thumb"]
+    assert device.sensor_columns("index")[0].startswith("index_")
+    with pytest.raises(ValueError, match="digit 'pinky'"):
+        device.sensor_columns("pinky")
+
+
+def test_calibrate_from_paths_is_the_cli_links_file_byte_for_byte(sim, device, cli_links, monkeypatch):
+    monkeypatch.chdir(sim)
+    links = exocal.calibrate(device, FLAT, MCP, hand_length_cm=18.5)
+    assert links.to_json() == cli_links
+    back = exocal.Links.from_json(links.to_json(), device)
+    assert back.to_json() == cli_links
+    links.save("links-py.json")
+    assert (sim / "links-py.json").read_text() == cli_links
+    assert set(links.links) == {"index", "middle", "thumb"}
+    assert len(links.links["thumb"]) == 8 and len(links.standard_errors["index"]) == 6
+    assert links.provenance["tool"]["name"] == "exocal"
+    assert links.provenance["flat_recording"] == FLAT
+    assert links.diagnostics["index"]["iterations"] >= 1
+    assert links.checks_failed == []
+
+
+def test_calibrate_from_dataframes_and_dicts_gives_the_same_links(sim, device, cli_links):
+    want = json.loads(cli_links)["digits"]
+    flat = pd.read_csv(sim / FLAT, float_precision="round_trip")
+    mcp = pd.read_csv(sim / MCP, float_precision="round_trip")
+    for f, m in [
+        (flat, mcp),
+        (pl.from_pandas(flat), pl.from_pandas(mcp)),
+        ({c: flat[c].to_numpy() for c in flat.columns}, {c: mcp[c].to_numpy() for c in mcp.columns}),
+    ]:
+        links = exocal.calibrate(device, f, m, hand_length_cm=18.5)
+        for d, dl in want.items():
+            assert links.links[d] == dl["links_mm"], (type(f), d)
+        assert links.provenance["flat_recording"] == "<flat>"
+
+
+def test_calibrate_weights_as_a_file_and_as_a_dict(sim, device, tmp_path, monkeypatch):
+    w = {"index": [1, 2, 1, 1, 1, 1]}
+    (tmp_path / "w.json").write_text(json.dumps(w))
+    monkeypatch.chdir(sim)
+    a = exocal.calibrate(device, FLAT, MCP, weights=tmp_path / "w.json", hand_length_cm=18.5)
+    b = exocal.calibrate(device, FLAT, MCP, weights=w, hand_length_cm=18.5)
+    assert a.links == b.links
+    assert a.diagnostics["index"]["weights"] == [1, 2, 1, 1, 1, 1]
+    assert b.provenance["weights_file"] == "<weights dict>" and len(b.provenance["weights_sha256"]) == 64
+    with pytest.raises(ValueError, match="weight"):
+        exocal.calibrate(device, FLAT, MCP, weights={"index": [1, 2]})
+
+
+def test_track_is_exocal_track_to_1e_12(sim, device, cli_links, tmp_path):
+    links = exocal.Links.from_json(cli_links, device)
+    rec = sim / "S1/exo/index_mcp_pip_r1.csv"
+    (tmp_path / "links.json").write_text(cli_links)
+    run_exocal("--quiet", "track", "--device", DEVICE, "--links", tmp_path / "links.json", "-i", rec, "-o", tmp_path / "out.csv")
+    cli = pd.read_csv(tmp_path / "out.csv", float_precision="round_trip")
+    df = pd.read_csv(rec, float_precision="round_trip")
+    for sensors in [rec, df, pl.from_pandas(df), {c: df[c].to_numpy() for c in df.columns}]:
+        got = exocal.track(links, sensors)
+        assert list(got) == list(cli.columns)
+        for c in cli.columns:
+            assert got[c].dtype == np.float64 and len(got[c]) == len(cli)
+            np.testing.assert_allclose(got[c], cli[c].to_numpy(), rtol=0, atol=1e-12, err_msg=c)
+    assert len(cli) > 100
+
+
+def test_bad_input_raises_with_the_cli_messages(sim, device, tmp_path):
+    with pytest.raises(OSError, match="no-such.csv"):
+        exocal.calibrate(device, tmp_path / "no-such.csv", sim / MCP)
+    df = pd.read_csv(sim / FLAT)
+    df.iloc[2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"<flat>: row 3, column 2 '.*': expected a finite number"):
+        exocal.calibrate(device, df, sim / MCP)
+    bad_time = {"time_s": np.array([0.0, 0.0]), **{c: np.zeros(2) for c in device.sensor_columns("index")}}
+    with pytest.raises(ValueError, match="row 2, column 1 'time_s': time must increase strictly"):
+        exocal.track(exocal.Links.nominal(device), bad_time)
+    with pytest.raises(ValueError, match="missing column 'index_"):
+        exocal.track(exocal.Links.nominal(device), {"time_s": np.arange(3.0), "index_alpha2": np.zeros(3)})
+    with pytest.raises(ValueError, match="the links file has digit 'thumb' but the recording has no 'thumb_\\*' columns"):
+        exocal.track(exocal.Links.nominal(device), {"time_s": np.arange(3.0), **{c: np.zeros(3) for c in device.sensor_columns("index")}})
+    with pytest.raises(ValueError, match="device: the links are for device 'other'"):
+        exocal.Links.from_json(json.dumps({"device": "other", "digits": {"index": {"links_mm": [0] * 6, "segments_mm": [1, 1, 1]}}}), device)
+    with pytest.raises(ValueError, match="--hand-length-cm must be a positive number"):
+        exocal.calibrate(device, sim / FLAT, sim / MCP, hand_length_cm=-1.0)
+    with pytest.raises(TypeError, match="expected a path"):
+        exocal.track(exocal.Links.nominal(device), 42)
+
+
+def test_read_c3d_points_gaps_and_analog_match_exocal_export(tmp_path):
+    path = ROOT / "tests/data/c3d/ist_motionmonitor_GaitWithEMG.c3d"
+    c = exocal.read_c3d(path)
+    frames, markers = c.points.shape[:2]
+    assert c.points.shape == (frames, len(c.labels), 3) and frames > 10
+    assert c.analog.shape[0] == len(c.analog_labels) > 0 and c.analog_rate_hz > 0 and c.point_rate_hz > 0
+    run_exocal("--quiet", "export", path, "--out", tmp_path / "m.csv")
+    exp = pd.read_csv(tmp_path / "m.csv")
+    values = exp.drop(columns=[col for col in exp.columns if not re.search(r"_[xyz](_mm)?$", col)]).to_numpy()
+    np.testing.assert_allclose(c.points.reshape(frames, -1), values, rtol=0, atol=1e-9, equal_nan=True)
+    df = c.to_pandas()
+    assert df.shape == (frames, 3 * markers) and df.index.name == "time_s"
+    assert np.isnan(c.points).sum() == exp.isna().sum().sum()
+    assert c.analog_to_pandas().shape == (c.analog.shape[1], len(c.analog_labels))
+    with pytest.raises(OSError, match="nothing.c3d"):
+        exocal.read_c3d(tmp_path / "nothing.c3d")
+    (tmp_path / "bad.c3d").write_bytes(b"\x02\x50" + b"\x00" * 10)
+    with pytest.raises(ValueError, match="bad.c3d: C3D header"):
+        exocal.read_c3d(tmp_path / "bad.c3d")
+
+
+def test_readme_python_example_runs(sim, monkeypatch):
+    """The README's "Use from Python" example, as printed there, in the twin dataset."""
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Use from Python"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert 5 <= len(code.strip().splitlines()) <= 12
+    monkeypatch.chdir(sim)
+    monkeypatch.setenv("EXOCAL_DEVICE", str(DEVICE))
+    scope = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    angles = scope["angles"]
+    assert isinstance(angles, pd.DataFrame) and len(angles) > 100
+    assert {"index_mcp_deg", "index_tip_x_mm", "thumb_ip_deg"} <= set(angles.columns)
