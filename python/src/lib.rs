@@ -36,7 +36,7 @@ fn py_err(e: Error) -> PyErr {
 }
 
 /// A JSON value as a Python object (through the `json` module: dicts, lists, floats).
-fn json_to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<PyObject> {
+fn json_to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<Py<PyAny>> {
     let text = serde_json::to_string(v).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
 }
@@ -142,7 +142,7 @@ impl Links {
     /// What produced the links (tool, hand length, weights file and hash, pipeline,
     /// settings, recordings).
     #[getter]
-    fn provenance(&self, py: Python<'_>) -> PyResult<PyObject> {
+    fn provenance(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
         json_to_py(py, &serde_json::Value::Object(self.inner.extra.clone()))
     }
 
@@ -338,11 +338,11 @@ impl C3dRecording {
         (0..self.inner.frames).map(|i| i as f64 / r).collect::<Vec<_>>().into_pyarray(py)
     }
     /// Markers as a pandas DataFrame: a row per frame (index time_s), columns (marker, axis) [mm], NaN in gaps.
-    fn to_pandas(slf: &Bound<'_, Self>) -> PyResult<PyObject> {
+    fn to_pandas(slf: &Bound<'_, Self>) -> PyResult<Py<PyAny>> {
         Ok(slf.py().import("exocal")?.getattr("_c3d_to_pandas")?.call1((slf,))?.unbind())
     }
     /// Analog channels as a pandas DataFrame: a row per analog sample, a column per channel.
-    fn analog_to_pandas(slf: &Bound<'_, Self>) -> PyResult<PyObject> {
+    fn analog_to_pandas(slf: &Bound<'_, Self>) -> PyResult<Py<PyAny>> {
         Ok(slf.py().import("exocal")?.getattr("_c3d_analog_to_pandas")?.call1((slf,))?.unbind())
     }
     fn __repr__(&self) -> String {

@@ -3,6 +3,7 @@ session, and the loopback-only LSL configuration."""
 
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,8 @@ LSL_CFG = Path(__file__).with_name("lsl_api.cfg")
 
 # liblsl reads its configuration when first loaded: discovery and data stay on loopback.
 os.environ["LSLAPICFG"] = str(LSL_CFG)
+# exocal finds liblsl in the pylsl package of this interpreter (the test venv).
+os.environ["EXOCAL_PYTHON"] = sys.executable
 
 
 def run_exocal(*args, cwd=None, check=True, **kw):
