@@ -65,7 +65,7 @@ def pull(inlet, n):
 def setup(sim, tmp_path_factory):
     d = tmp_path_factory.mktemp("lsl")
     run_exocal("--quiet", "links", "--device", DEVICE, "--nominal", "--out", d / "links.json")
-    rec = pd.read_csv(sim / "S1/exo/index_mcp_pip_r1.csv")
+    rec = pd.read_csv(sim / "S1/exo/index_mcp_pip_r1.csv", float_precision="round_trip")
     cols = [c for c in rec.columns if c != "time_s"]
     return d / "links.json", rec, cols, d
 
@@ -109,7 +109,7 @@ def test_every_sample_arrives_in_order_with_its_timestamp_and_the_cli_numbers(se
             for i in range(n):
                 f.write(",".join(repr(float(v)) for v in [sent[i], *rec[cols].iloc[i]]) + "\n")
         run_exocal("--quiet", "track", "--device", DEVICE, "--links", links, "-i", tmp_path / "in.csv", "-o", tmp_path / "o.csv")
-        want = pd.read_csv(tmp_path / "o.csv")
+        want = pd.read_csv(tmp_path / "o.csv", float_precision="round_trip")
         assert list(want.columns[1:]) == labels
         np.testing.assert_array_equal(np.array([s for _, s in got]), want[labels].to_numpy())
     finally:

@@ -57,8 +57,8 @@ def test_calibrate_from_paths_is_the_cli_links_file_byte_for_byte(sim, device, c
 
 def test_calibrate_from_dataframes_and_dicts_gives_the_same_links(sim, device, cli_links):
     want = json.loads(cli_links)["digits"]
-    flat = pd.read_csv(sim / FLAT)
-    mcp = pd.read_csv(sim / MCP)
+    flat = pd.read_csv(sim / FLAT, float_precision="round_trip")
+    mcp = pd.read_csv(sim / MCP, float_precision="round_trip")
     for f, m in [
         (flat, mcp),
         (pl.from_pandas(flat), pl.from_pandas(mcp)),
@@ -88,8 +88,8 @@ def test_track_is_exocal_track_to_1e_12(sim, device, cli_links, tmp_path):
     rec = sim / "S1/exo/index_mcp_pip_r1.csv"
     (tmp_path / "links.json").write_text(cli_links)
     run_exocal("--quiet", "track", "--device", DEVICE, "--links", tmp_path / "links.json", "-i", rec, "-o", tmp_path / "out.csv")
-    cli = pd.read_csv(tmp_path / "out.csv")
-    df = pd.read_csv(rec)
+    cli = pd.read_csv(tmp_path / "out.csv", float_precision="round_trip")
+    df = pd.read_csv(rec, float_precision="round_trip")
     for sensors in [rec, df, pl.from_pandas(df), {c: df[c].to_numpy() for c in df.columns}]:
         got = exocal.track(links, sensors)
         assert list(got) == list(cli.columns)
