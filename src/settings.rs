@@ -274,6 +274,68 @@ pub struct Pipeline {
     /// The error budget (issue 13); defaults when absent.
     #[serde(default)]
     pub error_budget: ErrorBudgetSettings,
+    /// The extended protocol's design and study (issue 23, docs/protocol.md §3.3); defaults
+    /// when absent, and then not written into a summary's provenance (so files without the
+    /// table keep their bytes).
+    #[serde(default, skip_serializing_if = "ExtendedSettings::is_default")]
+    pub extended: ExtendedSettings,
+}
+
+/// The `[extended]` table (docs/protocol.md §3.3): the planned motions of the candidate
+/// phases, the sizes of the errors the design assumes for them, and the extended study.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExtendedSettings {
+    /// Isolated PIP flexion: peak PIP angle above the flat pose, MCP held at 0 \[deg\].
+    pub pip_flexion_peak_deg: f64,
+    /// Full fist: peak (MCP, PIP) above the flat pose \[deg\].
+    pub fist_peak_deg: [f64; 2],
+    /// Thumb opposition: peak (CMC, MCP) above the flat pose, IP held at 0 \[deg\].
+    pub opposition_peak_deg: [f64; 2],
+    /// Flex–extend cycles of a planned phase.
+    pub cycles: usize,
+    /// Length of a planned phase \[s\].
+    pub duration_s: f64,
+    /// Sample rate of a planned phase (the calibration's decimated rate) \[Hz\].
+    pub rate_hz: f64,
+    /// sd of each new phase's joint reference (a held joint is not exactly where the
+    /// protocol says) \[deg\].
+    pub reference_sd_deg: f64,
+    /// sd of the gain of an error proportional to the moving joint's angle in each new
+    /// term (the held joint drifting, co-flexion, the interface tilting) \[rad/rad\].
+    pub gain_sd: f64,
+    /// Sensor noise assumed for a planned phase, white \[deg\].
+    pub sensor_sd_deg: f64,
+    /// Which candidates the extended study calibrates with: `"chosen"` (per digit, the one
+    /// whose design gives the smallest free-direction standard error) or a list of names.
+    pub phases: Vec<String>,
+    /// Weight vectors drawn per subject and digit in the extended search.
+    pub samples: usize,
+}
+
+impl Default for ExtendedSettings {
+    fn default() -> Self {
+        ExtendedSettings {
+            pip_flexion_peak_deg: 80.0,
+            fist_peak_deg: [75.0, 85.0],
+            opposition_peak_deg: [25.0, 35.0],
+            cycles: 3,
+            duration_s: 8.0,
+            rate_hz: 100.0,
+            reference_sd_deg: 3.0,
+            gain_sd: 0.1,
+            sensor_sd_deg: 0.15,
+            phases: vec!["chosen".into()],
+            samples: 500,
+        }
+    }
+}
+
+impl ExtendedSettings {
+    /// True when every setting is its default.
+    pub fn is_default(&self) -> bool {
+        *self == ExtendedSettings::default()
+    }
 }
 
 /// Joint angles per drawn digit \[deg\].

@@ -215,13 +215,16 @@ pub fn effective_sample_size(series: &[f64]) -> f64 {
     (n as f64 / tau).clamp(1.0, n as f64)
 }
 
-/// The sandwich covariance `A⁻¹BA⁻¹` \[mm²\] (`None` where A is singular) and `N_eff` per term.
-fn sandwich(
+/// The data rows' share of the sandwich: `A` (the Gauss–Newton Hessian of the data cost,
+/// half) and `B` (the variance of its half-gradient) without the prior rows, and `N_eff` per
+/// term (module documentation). For the protocol design, which stacks other phases' shares
+/// on these (`super::extended`).
+pub fn data_information(
     problem: &CalibrationProblem<'_>,
     x: &[f64],
     jd: &DMatrix<f64>,
     un: &Unmodelled,
-) -> (Option<DMatrix<f64>>, Vec<f64>) {
+) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
     let reference_sd_rad = un.reference_sd_rad;
     let q = problem.mcp_phase_angles(x);
     let n = x.len();
@@ -272,19 +275,33 @@ fn sandwich(
         }
         base += samples * k;
     }
+    (a, b, effective)
+}
+
+/// The sandwich covariance `A⁻¹BA⁻¹` \[mm²\] (`None` where A is singular) and `N_eff` per term.
+fn sandwich(
+    problem: &CalibrationProblem<'_>,
+    x: &[f64],
+    jd: &DMatrix<f64>,
+    un: &Unmodelled,
+) -> (Option<DMatrix<f64>>, Vec<f64>) {
+    let (mut a, mut b, effective) = data_information(problem, x, jd, un);
+    let n = x.len();
     let prior = problem.prior();
     for j in 0..n {
         let p = prior.lambda[j] / (prior.sigma_mm[j] * prior.sigma_mm[j]);
         a[(j, j)] += p;
         b[(j, j)] += p * p * prior.sigma_mm[j] * prior.sigma_mm[j];
     }
+    (covariance(a, &b), effective)
+}
+
+/// `A⁻¹BA⁻¹` \[mm²\], or `None` where `A` is singular (σ_min ≤ 1e-12·σ_max).
+pub fn covariance(a: DMatrix<f64>, b: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let svd = a.clone().svd(false, false);
     let (amax, amin) = (svd.singular_values.max(), svd.singular_values.min());
     if !(amin > 1e-12 * amax) {
-        return (None, effective);
+        return None;
     }
-    match a.try_inverse() {
-        Some(ai) => (Some(&ai * b * &ai), effective),
-        None => (None, effective),
-    }
+    a.try_inverse().map(|ai| &ai * b * &ai)
 }

@@ -10,6 +10,9 @@
 //!   `fminunc` (the paper's solver), for the same problems.
 //! - [`diagnostics`]: identifiability at the optimum (singular values, standard errors,
 //!   correlated pairs, near-null directions).
+//! - [`extended`]: beyond the paper (docs/protocol.md §3.3): candidate phases that leave no
+//!   link free, the information each adds (the protocol design) and the calibration
+//!   problem with their terms.
 //! - [`synthetic`]: noise-free protocol and tracking data from the inverse model, for tests
 //!   and benches.
 //! - [`run`]: the `exocal calibrate` command; [`checks`]: its identifiability checks (exit 1).
@@ -29,6 +32,7 @@
 pub mod bfgs;
 pub mod checks;
 pub mod diagnostics;
+pub mod extended;
 pub mod input;
 mod kernels;
 pub mod lm;
