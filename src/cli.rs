@@ -164,6 +164,9 @@ enum Command {
         /// Output folder.
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
+        /// Override the cohort file's `protocol` ("paper" or "extended"; docs/twin.md §5.8).
+        #[arg(long, value_parser = ["paper", "extended"])]
+        protocol: Option<String>,
     },
     /// Dataset (DIR/<subject>/subject.json, exo CSV, C3D) → checked per-trial artifacts in BUILD.
     Ingest {
@@ -473,8 +476,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             }
             Ok(())
         }
-        Command::Simulate { cohort, out } => {
-            let s = exocal::twin::run(&cohort, &out)?;
+        Command::Simulate { cohort, out, protocol } => {
+            let protocol = protocol.map(|p| match p.as_str() {
+                "extended" => exocal::twin::cohort::Protocol::Extended,
+                _ => exocal::twin::cohort::Protocol::Paper,
+            });
+            let s = exocal::twin::run(&cohort, &out, protocol)?;
             let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
             info!(
                 "simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}",

@@ -81,7 +81,7 @@ impl Fx {
         let cohort = dir.join("cohort.toml");
         std::fs::write(&cohort, cohort_text(&["S1", "S4"], |_| {})).unwrap();
         let data = dir.join("data");
-        exocal::twin::run(&cohort, &data).unwrap();
+        exocal::twin::run(&cohort, &data, None).unwrap();
         let build = dir.join("build");
         exocal::stages::ingest::run(&data, &build, Some(&device()), false).unwrap();
         exocal::stages::sync::run(&build, None).unwrap();

@@ -325,6 +325,76 @@ pub struct CohortSpec {
     pub markers: Markers,
     pub lab: Lab,
     pub trajectories: Trajectories,
+    /// Which calibration protocol the twin records (docs/twin.md §5.8): the paper's two
+    /// phases (default) or also the extended protocol's new phases.
+    #[serde(default)]
+    pub protocol: Protocol,
+    /// The new phases' motions and errors (docs/twin.md §5.8); used with `protocol = "extended"`.
+    #[serde(default)]
+    pub extended: ExtendedPhases,
+}
+
+/// The calibration protocol the twin records.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Protocol {
+    /// φ1 flat hand and φ2 MCP flexion only (docs/protocol.md §3).
+    #[default]
+    Paper,
+    /// Also `pip_flexion`, `fist` and `opposition` (docs/protocol.md §3.3).
+    Extended,
+}
+
+/// The pre-registered model of the extended protocol's new phases (docs/twin.md §5.8);
+/// angles \[deg\], times \[s\], lengths \[mm\].
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExtendedPhases {
+    pub duration_s: f64,
+    pub cycles: usize,
+    /// `pip_flexion`: index and middle PIP peak above flat.
+    pub pip_peak_deg: [f64; 2],
+    /// `fist`: MCP and PIP peaks above flat.
+    pub fist_mcp_peak_deg: [f64; 2],
+    pub fist_pip_peak_deg: [f64; 2],
+    /// `opposition`: thumb CMC and MCP peaks above flat.
+    pub opposition_cmc_peak_deg: [f64; 2],
+    pub opposition_mcp_peak_deg: [f64; 2],
+    /// Held-joint co-flexion per unit of the driving peak: the held MCP in `pip_flexion`,
+    /// the held IP in `opposition`; and its per-cycle sd.
+    pub held_finger_ratio: f64,
+    pub held_thumb_ratio: f64,
+    pub held_sd_deg: f64,
+    /// Tremor: amplitude and frequency range of a sinusoid per joint of a moving digit.
+    pub tremor_amplitude_deg: f64,
+    pub tremor_hz: [f64; 2],
+    /// v1 offset per axis during each new phase (not carried into later trials).
+    pub slip_sd_mm: f64,
+    /// Where a donning cannot reach a peak: scale factor per retry, and the retries.
+    pub shortfall_factor: f64,
+    pub shortfall_retries: u32,
+}
+
+impl Default for ExtendedPhases {
+    fn default() -> Self {
+        ExtendedPhases {
+            duration_s: 8.0,
+            cycles: 3,
+            pip_peak_deg: [70.0, 85.0],
+            fist_mcp_peak_deg: [65.0, 80.0],
+            fist_pip_peak_deg: [75.0, 90.0],
+            opposition_cmc_peak_deg: [20.0, 30.0],
+            opposition_mcp_peak_deg: [25.0, 40.0],
+            held_finger_ratio: 0.08,
+            held_thumb_ratio: 0.10,
+            held_sd_deg: 1.0,
+            tremor_amplitude_deg: 0.5,
+            tremor_hz: [8.0, 12.0],
+            slip_sd_mm: 0.7,
+            shortfall_factor: 0.9,
+            shortfall_retries: 20,
+        }
+    }
 }
 
 /// A checked cohort and where it came from.

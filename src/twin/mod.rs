@@ -71,6 +71,7 @@
 
 pub mod cohort;
 pub mod errors;
+pub mod extended;
 pub mod mocap;
 pub mod pinch;
 pub mod trajectories;
@@ -116,6 +117,12 @@ pub enum Stream {
     /// The pinch trial's index MCP (its own stream, so that adding the pinch left every
     /// other draw unchanged).
     Pinch = 14,
+    /// The extended protocol's new phases (docs/twin.md §5.8), each its own stream so that
+    /// every paper trial's draws are unchanged: peaks, held-joint drift, strap slip, tremor.
+    ExtendedAmplitudes = 15,
+    ExtendedDrift = 16,
+    ExtendedSlip = 17,
+    ExtendedTremor = 18,
 }
 
 /// The generator of one stream: seed bytes = (seed, subject, stream, item, attempt).
@@ -184,6 +191,8 @@ pub struct SubjectOut {
     /// The true hand and donning per digit (links at donning).
     pub truth: [TrueDigit; 3],
     pub trials: Vec<TrialOut>,
+    /// The extended protocol's new phases (docs/twin.md §5.8; empty with `protocol = "paper"`).
+    pub phases: Vec<extended::PhaseOut>,
 }
 
 /// Exo stream of one trial for one donning; `Err` when the donning cannot reach a pose.
@@ -353,7 +362,11 @@ pub fn simulate_subject(
                 }
             })
             .collect();
-        return Ok(SubjectOut { spec: s.clone(), has_sync, redraws: attempt, truth, trials });
+        let mut out = SubjectOut { spec: s.clone(), has_sync, redraws: attempt, truth, trials, phases: vec![] };
+        if spec.protocol == cohort::Protocol::Extended {
+            out.phases = extended::simulate_phases(spec, models, subject, &out).map_err(|m| format!("subject {}: {m}", s.id))?;
+        }
+        return Ok(out);
     }
     Err(format!("subject {}: none of {} donnings reaches every protocol pose (last: {last_failure}); check [donning] and the device", s.id, max + 1))
 }
@@ -377,8 +390,13 @@ pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOu
 /// ([`crate::files::AtomicDir`]). On bad input, an error or a full disk nothing is left
 /// behind (a killed run's temporary folder is removed by the next run). An existing DIR
 /// is replaced only when it is an earlier simulation (it holds `manifest.json`) or empty.
-pub fn run(cohort_path: &Path, out: &Path) -> Result<Summary> {
-    let cohort = Cohort::load(cohort_path)?;
+///
+/// `protocol` overrides the cohort file's `protocol` key (docs/twin.md §5.8) when given.
+pub fn run(cohort_path: &Path, out: &Path, protocol: Option<cohort::Protocol>) -> Result<Summary> {
+    let mut cohort = Cohort::load(cohort_path)?;
+    if let Some(p) = protocol {
+        cohort.spec.protocol = p;
+    }
     check_out_dir(out)?;
     run_cohort(&cohort, out)
 }

@@ -75,6 +75,16 @@ struct SubjectMeta {
     digit_planes: BTreeMap<String, Plane>,
     skin_offset_mm: f64,
     trials: Vec<TrialEntry>,
+    /// The extended protocol's new phases (exo only; docs/twin.md §5.8), absent otherwise.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    calibration_phases: Vec<PhaseEntry>,
+}
+
+#[derive(Serialize)]
+struct PhaseEntry {
+    name: String,
+    candidate: String,
+    exo: String,
 }
 
 #[derive(Serialize)]
@@ -148,6 +158,11 @@ fn subject_meta(cohort: &Cohort, device: &Device, s: &SubjectOut) -> SubjectMeta
                 mocap: format!("mocap/{}.c3d", t.plan.name),
             })
             .collect(),
+        calibration_phases: s
+            .phases
+            .iter()
+            .map(|p| PhaseEntry { name: p.name.clone(), candidate: p.name.clone(), exo: format!("exo/{}.csv", p.name) })
+            .collect(),
     }
 }
 
@@ -178,13 +193,17 @@ fn trial_truth(device: &Device, s: &SubjectOut, t: &TrialOut, exo_hz: f64) -> Tr
 }
 
 fn angles_csv(t: &TrialOut) -> Vec<u8> {
-    let mut b = Vec::with_capacity(t.angles.len() * 100);
+    pose_csv(&t.time_s, &t.angles)
+}
+
+fn pose_csv(time_s: &[f64], angles: &[super::trajectories::Pose]) -> Vec<u8> {
+    let mut b = Vec::with_capacity(angles.len() * 100);
     b.extend_from_slice(b"time_s");
     for j in JOINTS {
         b.extend_from_slice(format!(",{j}_deg").as_bytes());
     }
     b.push(b'\n');
-    for (time, pose) in t.time_s.iter().zip(&t.angles) {
+    for (time, pose) in time_s.iter().zip(angles) {
         push_f64(&mut b, *time);
         for v in pose {
             b.push(b',');
@@ -215,6 +234,15 @@ fn write_subject(cohort: &Cohort, device: &Device, s: &SubjectOut, out: &Path) -
         t.mocap.write(&mocap_path)?;
         put(format!("truth/{name}.json"), &json_bytes(&trial_truth(device, s, t, cohort.spec.streams.exo_hz)))?;
         put(format!("truth/{name}_angles.csv"), &angles_csv(t))?;
+    }
+    for p in &s.phases {
+        let digits: Vec<(&str, crate::model::DigitKind, &[crate::model::Sensors])> =
+            DIGITS.iter().enumerate().map(|(d, n)| (*n, device.digits[*n].kind, p.readings[d].as_slice())).collect();
+        write_exo_csv(&dir.join(format!("exo/{}.csv", p.name)), &p.time_s, None, &digits, device)?;
+        put(format!("truth/{}_angles.csv", p.name), &pose_csv(&p.time_s, &p.angles))?;
+    }
+    for p in &s.phases {
+        written.push(format!("{id}/exo/{}.csv", p.name));
     }
     for t in &s.trials {
         written.push(format!("{id}/exo/{}.csv", t.plan.name));
