@@ -28,7 +28,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench timings clean-build twin-check slurm test-slurm cohorts error-budget
+.PHONY: reproduce test bench timings clean-build twin-check slurm test-slurm cohorts error-budget extended
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -133,6 +133,24 @@ timings:
 
 test:
 	$(CARGO) test --release --locked
+
+# Beyond the paper (issue 23, docs/protocol.md §3.3): the twin recorded with the extended
+# protocol (docs/twin.md §5.8), ingested and synced, then the design, search, average and
+# validation against the paper protocol's optimal weights → reports/protocol.{json,md}.
+EXT_BUILD := $(BUILD)/extended
+EXTENDED  := pipelines/extended.toml
+
+$(EXT_BUILD)/recordings/manifest.json: $(EXOCAL) $(COHORT) $(DEVICE)
+	$(call timed,ext-simulate,rm -rf $(EXT_BUILD)/recordings && $(EXOCAL) simulate --cohort $(COHORT) --protocol extended --out $(EXT_BUILD)/recordings)
+
+$(EXT_BUILD)/sync.stamp: $(EXT_BUILD)/recordings/manifest.json
+	$(call timed,ext-ingest,rm -rf $(EXT_BUILD)/subjects && $(EXOCAL) ingest --dataset $(EXT_BUILD)/recordings --out $(EXT_BUILD)/subjects --device $(DEVICE) && $(EXOCAL) sync --build $(EXT_BUILD)/subjects --device $(DEVICE) && touch $@)
+
+$(REPORTS)/protocol.json: $(EXT_BUILD)/sync.stamp $(EXTENDED) $(REPORTS)/optimal_weights.json
+	$(call timed,ext-study,$(EXOCAL) extended --build $(EXT_BUILD)/subjects --dataset $(EXT_BUILD)/recordings --pipeline $(EXTENDED) --paper-weights $(REPORTS)/optimal_weights.json --out $(REPORTS))
+
+extended: $(REPORTS)/protocol.json
+	@cat $(TIMINGS)/ext-*.txt
 
 bench:
 	$(CARGO) bench --locked

@@ -89,6 +89,47 @@ enum Command {
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
+    /// Beyond the paper (docs/protocol.md §3.3): rank the candidate extra calibration phases
+    /// by the information they would add to these two recordings (no motion capture).
+    DesignProtocol {
+        /// Device description (TOML).
+        #[arg(long)]
+        device: PathBuf,
+        /// Phase φ1 recording: flat hand (exo CSV).
+        #[arg(long)]
+        flat: PathBuf,
+        /// Phase φ2 recording: isolated MCP flexion (exo CSV).
+        #[arg(long)]
+        mcp: PathBuf,
+        /// Hand length [cm] (default: the device's reference hand).
+        #[arg(long)]
+        hand_length_cm: Option<f64>,
+        /// Pipeline file ([study.calibration], [extended]; default: built-in).
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
+        /// Output design (JSON).
+        #[arg(short, long, visible_alias = "output")]
+        out: PathBuf,
+    },
+    /// Beyond the paper: the extended protocol on the twin (design, search, average,
+    /// validation against the paper protocol) → reports/protocol.{json,md} and its figure.
+    Extended {
+        /// BUILD of the extended twin dataset (ingested and synced).
+        #[arg(long)]
+        build: PathBuf,
+        /// The extended twin dataset (`simulate --protocol extended`).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Pipeline file (pipelines/extended.toml).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// The paper study's averaged optimal weights (reports/optimal_weights.json).
+        #[arg(long)]
+        paper_weights: PathBuf,
+        /// Reports folder.
+        #[arg(short, long, visible_alias = "output")]
+        out: PathBuf,
+    },
     /// Write a links file.
     Links {
         /// Device description (TOML).
@@ -399,6 +440,32 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             };
             for d in exocal::calibrate::run::run(&args)? {
                 info!("{}", d.line());
+            }
+            Ok(())
+        }
+        Command::DesignProtocol { device, flat, mcp, hand_length_cm, pipeline, out } => {
+            let args = exocal::study::protocol_design::DesignArgs {
+                device: &device,
+                flat: &flat,
+                mcp: &mcp,
+                pipeline: pipeline.as_deref(),
+                hand_length_cm,
+                out: &out,
+            };
+            for line in exocal::study::protocol_design::design_protocol(&args)? {
+                info!("{line}");
+            }
+            Ok(())
+        }
+        Command::Extended { build, dataset, pipeline, paper_weights, out } => {
+            let args = exocal::study::protocol_design::ExtendedArgs {
+                build: &build,
+                dataset: &dataset,
+                pipeline: &pipeline,
+                paper_weights: &paper_weights,
+            };
+            for line in exocal::report::protocol::run(&args, &out)? {
+                info!("{line}");
             }
             Ok(())
         }

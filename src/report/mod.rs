@@ -24,6 +24,7 @@ pub mod adaptive;
 pub mod figures;
 pub mod html;
 pub mod paper_exact;
+pub mod protocol;
 pub mod published;
 pub mod tables;
 pub mod uncertainty;

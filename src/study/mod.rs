@@ -14,6 +14,7 @@ pub mod evaluate;
 pub mod load;
 pub mod merge;
 pub mod metrics;
+pub mod protocol_design;
 pub mod results;
 pub mod scoring;
 pub mod search;

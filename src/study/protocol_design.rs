@@ -1,0 +1,453 @@
+//! Beyond the paper (issue 23, docs/protocol.md §3.3): choosing the extra calibration phase
+//! by information, and the study of the extended protocol on the twin.
+//!
+//! - [`design_protocol`] (`exocal design-protocol`): a lab's device file and its two phase
+//!   recordings → per digit, the paper calibration (even weights, with the prior), then the
+//!   information each candidate phase would add ([`crate::calibrate::extended::design_digit`]),
+//!   ranked by the standard error along the paper's free direction without a prior.
+//! - [`run_extended`] (`exocal extended`, `make extended`): on the twin recorded with
+//!   `protocol = "extended"` (docs/twin.md §5.8): the design per subject and digit from the
+//!   exo data alone, the chosen phase per digit (smallest cohort-mean free-direction standard
+//!   error), the weight search over the paper's and the new terms (`[extended] samples` draws
+//!   per subject and digit, seeded like §4's, with the prior), the average, and the
+//!   validation: per subject the extended protocol with even and with averaged optimal
+//!   weights (with and without the prior) against the paper protocol with its optimal
+//!   weights (`--paper-weights`, the study's `optimal_weights.json`), every MAE of §4, and
+//!   per metric the paired difference extended − paper under the study's one rule (95 %
+//!   subject-bootstrap CI excludes 0 and Wilcoxon p < 0.05, else a tie).
+//!
+//! The twin is a synthetic stand-in for human subjects; so is every number here.
+
+use super::evaluate::{self, PreparedTrials};
+use super::search::{draw_weights, l2_for};
+use super::statistics;
+use crate::calibrate::diagnostics::Unmodelled;
+use crate::calibrate::extended::{self, design_digit, Candidate, DigitDesign, ExtendedProblem, ExtraPhase};
+use crate::calibrate::problem::{n_terms, PreparedData, Prior};
+use crate::calibrate::{lm, prior_for, DigitInput};
+use crate::error::{Error, Result};
+use crate::formats::device::Device;
+use crate::formats::recording::ExoRecording;
+use crate::protocol::{CalibrationData, SubjectData};
+use crate::settings::{CalibrationSettings, Pipeline};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The scored digits of the extended study, and the metrics of `reports/protocol.json`.
+pub const DIGITS: [&str; 2] = ["index", "thumb"];
+pub const METRICS: [&str; 6] =
+    ["thumb_mcp_deg", "thumb_ip_deg", "thumb_tip_mm", "index_mcp_deg", "index_pip_deg", "index_tip_mm"];
+
+/// Per scored digit a number.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct PerDigit {
+    pub index: Option<f64>,
+    pub thumb: Option<f64>,
+}
+
+impl PerDigit {
+    fn set(&mut self, digit: &str, v: Option<f64>) {
+        match digit {
+            "index" => self.index = v,
+            _ => self.thumb = v,
+        }
+    }
+}
+
+/// One candidate of `reports/protocol.json`: cohort means over the twin subjects (the digit
+/// a phase does not move keeps the paper protocol's value; `null`: not analysed).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CandidateRow {
+    pub name: String,
+    pub digits: Vec<String>,
+    pub free_direction_se_mm: PerDigit,
+    pub min_singular_value: PerDigit,
+}
+
+/// The free-direction standard errors without a prior, paper and extended protocol.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FreeSe {
+    pub paper_no_prior: PerDigit,
+    pub extended_no_prior: PerDigit,
+}
+
+/// One metric's comparison (cohort-mean MAEs; `mean_diff` extended − paper, Opt. weights).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MetricComparison {
+    pub paper_opt: f64,
+    pub extended_opt: f64,
+    pub extended_even: f64,
+    pub mean_diff: f64,
+    pub ci95: [f64; 2],
+    pub wilcoxon_p: f64,
+    pub n: usize,
+}
+
+/// `reports/protocol.json`, exactly the issue's schema.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ProtocolResults {
+    pub candidates: Vec<CandidateRow>,
+    pub chosen: Vec<String>,
+    pub free_direction_se_mm: FreeSe,
+    pub comparison: BTreeMap<String, MetricComparison>,
+}
+
+/// Per subject: its designs and MAEs per method (what `reports/protocol.md` shows beyond the JSON).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SubjectExtended {
+    pub subject: String,
+    pub designs: Vec<DigitDesign>,
+    /// Recorded phases: the free-direction SE without a prior per digit \[mm\].
+    pub recorded_free_se_mm: PerDigit,
+    /// method (`paper_opt`, `extended_opt`, `extended_even`, `extended_opt_no_prior`) → metric → MAE.
+    pub mae: BTreeMap<String, BTreeMap<String, f64>>,
+}
+
+/// Everything the extended study computed: the JSON and the details.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ExtendedStudy {
+    pub results: ProtocolResults,
+    pub subjects: Vec<SubjectExtended>,
+    /// Averaged optimal weights of the extended protocol per digit, with their names.
+    pub weights: BTreeMap<String, (Vec<String>, Vec<f64>)>,
+    /// The scale factor each subject's wearer reached per new phase is not known to the
+    /// pipeline; recorded here: the phases' sample counts per subject and digit.
+    pub samples: BTreeMap<String, BTreeMap<String, usize>>,
+}
+
+/// The paper calibration the design starts from: even weights, the pipeline's prior.
+fn paper_links(model: &crate::model::DigitModel, data: &CalibrationData, hl: f64, l2: f64, s: &CalibrationSettings) -> Vec<f64> {
+    DigitInput::new(model, data, hl, l2, s).calibrate(&vec![1.0; n_terms(model.kind)]).links_mm
+}
+
+/// Arguments of `exocal design-protocol`.
+#[derive(Clone, Debug)]
+pub struct DesignArgs<'a> {
+    pub device: &'a Path,
+    pub flat: &'a Path,
+    pub mcp: &'a Path,
+    pub pipeline: Option<&'a Path>,
+    pub hand_length_cm: Option<f64>,
+    pub out: &'a Path,
+}
+
+/// `exocal design-protocol`: the design of every digit of the device present in both
+/// recordings, written as JSON `{"digits": [DigitDesign]}`; returns one line per digit
+/// and candidate, ranked (smallest free-direction standard error first).
+pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
+    let device = Device::load(args.device)?;
+    let pipeline = match args.pipeline {
+        Some(p) => Some(Pipeline::load(p)?),
+        None => None,
+    };
+    let settings = pipeline.as_ref().map(|p| p.study.calibration.clone()).unwrap_or_default();
+    let ext = pipeline.as_ref().map(|p| p.extended.clone()).unwrap_or_default();
+    if let Some(hl) = args.hand_length_cm {
+        if !(hl.is_finite() && hl > 0.0) {
+            return Err(Error::Usage(format!("--hand-length-cm must be a positive number, found {hl}")));
+        }
+    }
+    let flat = ExoRecording::read(args.flat, &device)?;
+    let mcp = ExoRecording::read(args.mcp, &device)?;
+    let mut designs = Vec::new();
+    for (digit, model) in &device.digits {
+        if !(flat.digits.contains_key(digit) && mcp.digits.contains_key(digit)) {
+            continue;
+        }
+        let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
+        crate::calibrate::input::check_data(&data, digit, &flat, &mcp, &settings.checks)?;
+        let hl = args.hand_length_cm.unwrap_or(model.reference_hand_length_cm);
+        let l2 = args.hand_length_cm.map(|h| model.segments_for_hand(h)).unwrap_or(model.nominal_segments)[1];
+        let x = paper_links(model, &data, hl, l2, &settings);
+        designs.push(design_digit(model, &data, &x, l2, &Unmodelled::from_settings(&settings), &ext));
+    }
+    if designs.is_empty() {
+        return Err(Error::bad_input(args.flat, format!("no digit of device '{}' has columns in both recordings", device.name)));
+    }
+    crate::files::write_json(args.out, &serde_json::json!({ "digits": designs }))?;
+    let mut lines = Vec::new();
+    for d in &designs {
+        let mut ranked: Vec<_> = d.designs.iter().collect();
+        ranked.sort_by(|a, b| se_key(a.free_direction_se_mm).total_cmp(&se_key(b.free_direction_se_mm)));
+        for (r, p) in ranked.iter().enumerate() {
+            lines.push(format!(
+                "{} #{}: {:<12} free direction {} SE {} mm, sigma_min {:.3e}",
+                d.digit,
+                r + 1,
+                p.phases,
+                d.free_direction,
+                p.free_direction_se_mm.map(|v| format!("{v:.2}")).unwrap_or_else(|| "inf".into()),
+                p.min_singular_value
+            ));
+        }
+    }
+    Ok(lines)
+}
+
+fn se_key(v: Option<f64>) -> f64 {
+    v.filter(|v| v.is_finite()).unwrap_or(f64::INFINITY)
+}
+
+/// Arguments of `exocal extended`.
+#[derive(Clone, Debug)]
+pub struct ExtendedArgs<'a> {
+    /// BUILD of the extended twin dataset (ingested and synced).
+    pub build: &'a Path,
+    /// The extended twin dataset (its `exo/<phase>.csv`).
+    pub dataset: &'a Path,
+    pub pipeline: &'a Path,
+    /// The paper study's averaged optimal weights (`optimal_weights.json`).
+    pub paper_weights: &'a Path,
+}
+
+/// One subject's new phases per digit, decimated, from `DATASET/<subject>/exo/<phase>.csv`.
+fn load_phases(
+    dataset: &Path,
+    subject: &str,
+    device: &Device,
+    decimate_hz: f64,
+) -> Result<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> {
+    let mut out = BTreeMap::new();
+    for c in Candidate::ALL.into_iter().filter(|c| c.kind().is_some()) {
+        let path = dataset.join(subject).join("exo").join(format!("{}.csv", c.name()));
+        if !path.is_file() {
+            return Err(Error::bad_input(
+                &path,
+                "missing: the extended study needs the twin simulated with `--protocol extended` (docs/twin.md §5.8)",
+            ));
+        }
+        let rec = ExoRecording::read(&path, device)?;
+        for d in c.digits() {
+            if rec.digits.contains_key(*d) {
+                out.insert((d.to_string(), c), crate::calibrate::input::decimate(&rec, d, decimate_hz)?);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The MAEs of one calibration of one digit, keyed by metric.
+fn maes(model: &crate::model::DigitModel, s: &SubjectData, links: &[f64], l2: f64, scoring: &crate::settings::ScoringSettings) -> Vec<(String, f64)> {
+    let seg = evaluate::segments(s, model);
+    let e = evaluate::errors(model, links, l2, &seg, scoring, s.trials_for(&model.name));
+    let (a, b) = if model.name == "thumb" { ("mcp", "ip") } else { ("mcp", "pip") };
+    vec![
+        (format!("{}_{a}_deg", model.name), e.joint_mae_deg[0]),
+        (format!("{}_{b}_deg", model.name), e.joint_mae_deg[1]),
+        (format!("{}_tip_mm", model.name), e.tip_mae_mm),
+    ]
+}
+
+/// Solve the extended problem from the nominal links (Levenberg–Marquardt, the pipeline's tolerances).
+fn calibrate_extended(
+    input: &DigitInput<'_>,
+    pre: &PreparedData,
+    phases: &[ExtraPhase],
+    w: &[f64],
+    with_prior: bool,
+) -> Vec<f64> {
+    let m = input.model;
+    let prior = if with_prior { prior_for(m, input.hand_length_cm, w, input.settings) } else { Prior::none(m) };
+    let p = ExtendedProblem::new(m, input.data, pre, phases, w, prior, input.l2);
+    lm::solve(&p, &m.nominal_links, &input.settings.solver.clone(), false).x
+}
+
+/// `exocal extended` (module documentation).
+pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
+    let pipeline = Pipeline::load(args.pipeline)?;
+    let device = Device::load(&pipeline.device()?.to_path_buf())?;
+    let subjects = super::stages::load_subjects(args.build, &pipeline, &device)?;
+    let settings = &pipeline.study.calibration;
+    let ext = &pipeline.extended;
+    let paper_w = crate::calibrate::run::load_weights(args.paper_weights, &device)?;
+    let un = Unmodelled::from_settings(settings);
+    let phase_data: Vec<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> =
+        subjects.iter().map(|s| load_phases(args.dataset, &s.id, &device, settings.decimate_hz)).collect::<Result<_>>()?;
+    // 1. The design per subject and digit, from the exo data alone.
+    let designs: Vec<Vec<DigitDesign>> = subjects
+        .par_iter()
+        .map(|s| {
+            DIGITS
+                .iter()
+                .map(|d| {
+                    let m = &device.digits[*d];
+                    let l2 = l2_for(s, m);
+                    let x = paper_links(m, &s.calibration[*d], s.hand_length_cm, l2, settings);
+                    design_digit(m, &s.calibration[*d], &x, l2, &un, ext)
+                })
+                .collect()
+        })
+        .collect();
+    let mean_of = |digit: usize, name: &str, f: &dyn Fn(&extended::PhaseDesign) -> Option<f64>| -> Option<f64> {
+        let v: Vec<f64> = designs
+            .iter()
+            .filter_map(|ds| ds[digit].designs.iter().find(|p| p.phases == name).and_then(f))
+            .collect();
+        (v.len() == designs.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let mut candidates = Vec::new();
+    for c in Candidate::ALL {
+        let mut row = CandidateRow {
+            name: c.name().into(),
+            digits: c.digits().iter().map(|d| d.to_string()).collect(),
+            free_direction_se_mm: PerDigit::default(),
+            min_singular_value: PerDigit::default(),
+        };
+        for (k, d) in DIGITS.iter().enumerate() {
+            let applies = c.kind() == Some(device.digits[*d].kind);
+            let name = if applies { c.name() } else { "paper" };
+            let (se, sv) = if c == Candidate::Pinch {
+                (None, None)
+            } else {
+                (mean_of(k, name, &|p| p.free_direction_se_mm), mean_of(k, name, &|p| Some(p.min_singular_value)))
+            };
+            row.free_direction_se_mm.set(d, se);
+            row.min_singular_value.set(d, sv);
+        }
+        candidates.push(row);
+    }
+    // 2. Chosen, per digit: the smallest cohort-mean free-direction SE among its candidates.
+    let requested: Vec<Candidate> = ext.phases.iter().filter_map(|n| Candidate::parse(n)).collect();
+    let mut chosen_for: BTreeMap<String, Candidate> = BTreeMap::new();
+    for (k, d) in DIGITS.iter().enumerate() {
+        let kind = device.digits[*d].kind;
+        let pool: Vec<Candidate> = if requested.is_empty() {
+            Candidate::ALL.into_iter().filter(|c| c.kind() == Some(kind)).collect()
+        } else {
+            requested.iter().copied().filter(|c| c.kind() == Some(kind)).collect()
+        };
+        let best = pool
+            .into_iter()
+            .min_by(|a, b| se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm)).total_cmp(&se_key(mean_of(k, b.name(), &|p| p.free_direction_se_mm))));
+        if let Some(b) = best {
+            chosen_for.insert(d.to_string(), b);
+        }
+    }
+    let chosen: Vec<String> = DIGITS.iter().filter_map(|d| chosen_for.get(*d).map(|c| c.name().to_string())).collect();
+    let phases_of = |i: usize, d: &str| -> Vec<ExtraPhase> {
+        chosen_for
+            .get(d)
+            .and_then(|c| phase_data[i].get(&(d.to_string(), *c)).map(|data| ExtraPhase { candidate: *c, data: data.clone() }))
+            .into_iter()
+            .collect()
+    };
+    // 3. The weight search per subject and digit (with the prior), then the average.
+    let study = &pipeline.study;
+    let mut weights = BTreeMap::new();
+    let mut winners: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
+    for d in DIGITS {
+        let m = &device.digits[d];
+        let per_subject: Vec<Vec<f64>> = subjects
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let phases = phases_of(i, d);
+                let l2 = l2_for(s, m);
+                let cal = &s.calibration[d];
+                let input = DigitInput::new(m, cal, s.hand_length_cm, l2, settings);
+                let pre = PreparedData::new(m, cal);
+                let trials = PreparedTrials::new(m, s.trials_for(d));
+                let k = extended::n_weights(m, &phases);
+                let draws = draw_weights(study.seed ^ 0x23, &s.id, d, k, ext.samples, study.weight_range);
+                let scores: Vec<f64> = draws
+                    .par_iter()
+                    .map(|w| evaluate::score_prepared(m, &trials, &calibrate_extended(&input, &pre, &phases, w, true), l2))
+                    .collect();
+                let best = (0..scores.len()).fold(0, |b, i| if scores[i] < scores[b] { i } else { b });
+                draws[best].clone()
+            })
+            .collect();
+        let k = per_subject.first().map(Vec::len).unwrap_or(0);
+        let mean: Vec<f64> = (0..k).map(|j| per_subject.iter().map(|w| w[j]).sum::<f64>() / per_subject.len() as f64).collect();
+        weights.insert(d.to_string(), (extended::weight_names(m, &phases_of(0, d)), mean));
+        winners.insert(d.to_string(), per_subject);
+    }
+    // 4. Validation per subject.
+    let rows: Vec<SubjectExtended> = subjects
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let mut mae: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+            let mut recorded = PerDigit::default();
+            for (k, d) in DIGITS.iter().enumerate() {
+                let m = &device.digits[*d];
+                let phases = phases_of(i, d);
+                let l2 = l2_for(s, m);
+                let cal = &s.calibration[*d];
+                let input = DigitInput::new(m, cal, s.hand_length_cm, l2, settings);
+                let pre = PreparedData::new(m, cal);
+                let opt = &weights[*d].1;
+                let even = vec![1.0; opt.len()];
+                let paper_links = input.calibrate(&paper_w[*d]).links_mm;
+                let runs = [
+                    ("paper_opt", paper_links),
+                    ("extended_opt", calibrate_extended(&input, &pre, &phases, opt, true)),
+                    ("extended_even", calibrate_extended(&input, &pre, &phases, &even, true)),
+                    ("extended_opt_no_prior", calibrate_extended(&input, &pre, &phases, opt, false)),
+                ];
+                for (name, links) in &runs {
+                    mae.entry(name.to_string()).or_default().extend(maes(m, s, links, l2, &study.scoring));
+                }
+                // The recorded phase's information at the paper calibration, no prior.
+                let x = self::paper_links(m, cal, s.hand_length_cm, l2, settings);
+                let paper = crate::calibrate::problem::CalibrationProblem::new(m, cal, &vec![1.0; n_terms(m.kind)], Prior::none(m), l2);
+                let jd = paper.data_jacobian(&x);
+                let (ap, bp, _) = crate::calibrate::diagnostics::data_information(&paper, &x, &jd, &un);
+                let (mut a, mut b) = (ap, bp);
+                for p in &phases {
+                    let w = vec![1.0; p.candidate.terms(m).len()];
+                    let (ac, bc) = extended::phase_information(p.candidate, m, &x, l2, &p.data.sensors, &w, &extended::PhaseErrors::from_settings(ext));
+                    a += ac;
+                    b += bc;
+                }
+                let v = nalgebra::DVector::from_vec(designs[i][k].free_direction_vector.clone());
+                let se = crate::calibrate::diagnostics::covariance(a, &b).map(|c| (v.transpose() * c * &v)[(0, 0)].max(0.0).sqrt());
+                recorded.set(d, se);
+            }
+            SubjectExtended { subject: s.id.clone(), designs: designs[i].clone(), recorded_free_se_mm: recorded, mae }
+        })
+        .collect();
+    // 5. The comparison under the study's one rule.
+    let resamples = pipeline.statistics.bootstrap_resamples;
+    let cohort = |method: &str, metric: &str| -> f64 {
+        rows.iter().map(|r| r.mae[method][metric]).sum::<f64>() / rows.len().max(1) as f64
+    };
+    let mut comparison = BTreeMap::new();
+    for metric in METRICS {
+        let diffs: Vec<f64> = rows.iter().map(|r| r.mae["extended_opt"][metric] - r.mae["paper_opt"][metric]).collect();
+        let c = statistics::compare(study.seed, resamples, "extended_opt-paper_opt", metric, &diffs);
+        comparison.insert(
+            metric.to_string(),
+            MetricComparison {
+                paper_opt: cohort("paper_opt", metric),
+                extended_opt: cohort("extended_opt", metric),
+                extended_even: cohort("extended_even", metric),
+                mean_diff: c.mean_diff,
+                ci95: c.ci95,
+                wilcoxon_p: c.wilcoxon_p,
+                n: c.n,
+            },
+        );
+    }
+    let mut free = FreeSe { paper_no_prior: PerDigit::default(), extended_no_prior: PerDigit::default() };
+    for (k, d) in DIGITS.iter().enumerate() {
+        free.paper_no_prior.set(d, mean_of(k, "paper", &|p| p.free_direction_se_mm));
+        let v: Vec<f64> = rows.iter().filter_map(|r| if *d == "index" { r.recorded_free_se_mm.index } else { r.recorded_free_se_mm.thumb }).collect();
+        free.extended_no_prior.set(d, (v.len() == rows.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64));
+    }
+    let mut samples = BTreeMap::new();
+    for (i, s) in subjects.iter().enumerate() {
+        let per: BTreeMap<String, usize> = DIGITS.iter().map(|d| (d.to_string(), phases_of(i, d).iter().map(|p| p.data.sensors.len()).sum())).collect();
+        samples.insert(s.id.clone(), per);
+    }
+    let _ = winners;
+    Ok(ExtendedStudy {
+        results: ProtocolResults { candidates, chosen, free_direction_se_mm: free, comparison },
+        subjects: rows,
+        weights,
+        samples,
+    })
+}
