@@ -128,6 +128,7 @@ timings:
 	@cat $(TIMINGS)/*.txt 2>/dev/null || true
 	@cat $(TIMINGS)/*.txt 2>/dev/null | awk -v of="of$(SHARDS)$$" '$$1 ~ /^pe-/ { pe += $$2; next } \
 	  $$1 ~ /^search-/ && $$1 !~ of { next } \
+	  $$1 ~ /^ext-/ { next } \
 	  $$1 != "cohorts" && $$1 != "error-budget" { study += $$2 } \
 	  END { printf "%-28s %7.3f s\n%-28s %7.3f s\n", "default study (paper.toml)", study, "paper-exact configuration", pe }'
 
