@@ -641,3 +641,37 @@ fn pinch_tips_meet_in_truth_during_the_hold_and_leave_every_other_recording_unch
         assert!(rest > 30.0, "{}: tips only {rest} mm apart at rest", a.spec.id);
     }
 }
+
+/// docs/twin.md §5.8: the extended protocol adds its three phases from their own streams and
+/// leaves every paper trial's readings, true angles and links bit-identical; the phases move
+/// the joints they should (PIP in `pip_flexion`, thumb CMC in `opposition`) and the held joint
+/// stays near its flat angle.
+#[test]
+fn extended_protocol_adds_phases_and_leaves_the_paper_trials_unchanged() {
+    let paper = variant(|s| s.subjects.truncate(2));
+    let ext = variant(|s| {
+        s.subjects.truncate(2);
+        s.protocol = super::cohort::Protocol::Extended;
+    });
+    let (a, b) = (sim(&paper), sim(&ext));
+    for (pa, pb) in a.iter().zip(&b) {
+        assert!(pa.phases.is_empty(), "paper protocol: no new phases");
+        assert_eq!(pb.phases.len(), 3, "{}: three new phases", pb.spec.id);
+        assert_eq!(pa.redraws, pb.redraws);
+        assert_eq!(pa.trials.len(), pb.trials.len());
+        for (ta, tb) in pa.trials.iter().zip(&pb.trials) {
+            assert_eq!(ta.readings, tb.readings, "{} {}: readings", pa.spec.id, ta.plan.name);
+            assert_eq!(ta.angles, tb.angles, "{} {}: true angles", pa.spec.id, ta.plan.name);
+            assert_eq!(ta.links_mm, tb.links_mm);
+        }
+        let flat = pb.trials[0].plan.flat;
+        let peak = |ph: &str, j: usize| {
+            let p = pb.phases.iter().find(|p| p.name == ph).unwrap();
+            p.angles.iter().map(|q| (q[j] - flat[j]).abs()).fold(0.0f64, f64::max).to_degrees()
+        };
+        assert!(peak("pip_flexion", 1) > 50.0, "pip_flexion moves the index PIP: {}", peak("pip_flexion", 1));
+        assert!(peak("pip_flexion", 0) < 12.0, "the held MCP stays near flat: {}", peak("pip_flexion", 0));
+        assert!(peak("opposition", 4) > 14.0, "opposition moves the CMC: {}", peak("opposition", 4));
+        assert!(peak("opposition", 0) < 1e-12, "opposition leaves the index flat");
+    }
+}
