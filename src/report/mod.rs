@@ -301,6 +301,23 @@ pub fn run(
             files: f_budget,
         });
     }
+    // Beyond the paper (issue 23): the extended protocol, when `make extended` wrote protocol.json.
+    let protocol_path = crate::study::variants::beside(summary, "protocol.json");
+    let protocol = if protocol_path.is_file() {
+        let r: crate::study::protocol_design::ProtocolResults = crate::files::load_json(&protocol_path)?;
+        Some(protocol::comparison_table(&r))
+    } else {
+        None
+    };
+    if let Some(t) = &protocol {
+        sections.push(html::TableSection {
+            id: "protocol",
+            heading: "Beyond the paper: a calibration protocol that leaves no link free".into(),
+            text: "The paper's two phases plus the extra phase chosen per digit by information from the exo data alone (docs/protocol.md §3.3), on the twin with the new phases' pre-registered error model (docs/twin.md §5.8); a difference is resolved only if its 95 % CI excludes 0 and Wilcoxon p < 0.05, otherwise a tie. Synthetic twin subjects, a stand-in for human hands (make extended).".into(),
+            table: t,
+            files: vec!["protocol.md".into(), "protocol.json".into()],
+        });
+    }
     let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes);
     let index = out_dir.join("index.html");
     write_atomic(&index, page.as_bytes())?;

@@ -214,3 +214,47 @@ pub fn run(args: &ExtendedArgs<'_>, out: &Path) -> Result<Vec<String>> {
     crate::files::write_atomic(&out.join("protocol.md"), markdown(&s).as_bytes())?;
     Ok(targets(&s).into_iter().map(|(l, m)| format!("{l}: {}", if m { "met" } else { "not met" })).collect())
 }
+
+/// The `index.html` section's table from `protocol.json` (cohort-mean MAE per metric, the
+/// paired difference and the verdict under the one rule).
+pub fn comparison_table(r: &crate::study::protocol_design::ProtocolResults) -> crate::report::tables::Table {
+    use crate::report::tables::{Cell, Column, Table};
+    let rows = METRICS
+        .iter()
+        .filter_map(|m| r.comparison.get(*m).map(|c| (m, c)))
+        .map(|(m, c)| {
+            let verdict = if !resolved(c.ci95, c.wilcoxon_p) {
+                "tie"
+            } else if c.mean_diff < 0.0 {
+                "extended better"
+            } else {
+                "paper better"
+            };
+            vec![
+                Cell::from(*m),
+                Cell::from(c.paper_opt),
+                Cell::from(c.extended_opt),
+                Cell::from(c.extended_even),
+                Cell::from(c.mean_diff),
+                Cell::from(format!("[{:+.2}, {:+.2}]", c.ci95[0], c.ci95[1])),
+                Cell::from(c.wilcoxon_p),
+                Cell::from(verdict),
+            ]
+        })
+        .collect();
+    Table {
+        title: format!("Extended protocol ({}) vs the paper protocol, Opt. weights (twin, synthetic subjects)", r.chosen.join(" + ")),
+        columns: vec![
+            Column::text("metric", "metric"),
+            Column::num("paper Opt.", "paper_opt", 2),
+            Column::num("extended Opt.", "extended_opt", 2),
+            Column::num("extended Even", "extended_even", 2),
+            Column::num("Δ (ext − paper)", "mean_diff", 2),
+            Column::text("95 % CI", "ci95"),
+            Column::num("Wilcoxon p", "wilcoxon_p", 3),
+            Column::text("verdict", "verdict"),
+        ],
+        rows,
+        footer: vec![],
+    }
+}
