@@ -29,7 +29,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage
+.PHONY: reproduce test bench bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -137,6 +137,7 @@ timings:
 	@cat $(TIMINGS)/*.txt 2>/dev/null || true
 	@cat $(TIMINGS)/*.txt 2>/dev/null | awk -v of="of$(SHARDS)$$" '$$1 ~ /^pe-/ { pe += $$2; next } \
 	  $$1 ~ /^search-/ && $$1 !~ of { next } \
+	  $$1 ~ /^ext-/ { next } \
 	  $$1 != "cohorts" && $$1 != "error-budget" && $$1 != "adaptive-no-slippage" { study += $$2 } \
 	  END { printf "%-28s %7.3f s\n%-28s %7.3f s\n", "default study (paper.toml)", study, "paper-exact configuration", pe }'
 
@@ -152,6 +153,24 @@ bench-python: $(EXOCAL)
 	scripts/python-test.sh --co -q > /dev/null
 	target/py/bin/python python/bench/track_throughput.py
 	LSLAPICFG=python/tests/lsl_api.cfg target/py/bin/python python/bench/lsl_latency.py
+
+# Beyond the paper (issue 23, docs/protocol.md §3.3): the twin recorded with the extended
+# protocol (docs/twin.md §5.8), ingested and synced, then the design, search, average and
+# validation against the paper protocol's optimal weights → reports/protocol.{json,md}.
+EXT_BUILD := $(BUILD)/extended
+EXTENDED  := pipelines/extended.toml
+
+$(EXT_BUILD)/recordings/manifest.json: $(EXOCAL) $(COHORT) $(DEVICE)
+	$(call timed,ext-simulate,rm -rf $(EXT_BUILD)/recordings && $(EXOCAL) simulate --cohort $(COHORT) --protocol extended --out $(EXT_BUILD)/recordings)
+
+$(EXT_BUILD)/sync.stamp: $(EXT_BUILD)/recordings/manifest.json
+	$(call timed,ext-ingest,rm -rf $(EXT_BUILD)/subjects && $(EXOCAL) ingest --dataset $(EXT_BUILD)/recordings --out $(EXT_BUILD)/subjects --device $(DEVICE) && $(EXOCAL) sync --build $(EXT_BUILD)/subjects --device $(DEVICE) && touch $@)
+
+$(REPORTS)/protocol.json: $(EXT_BUILD)/sync.stamp $(EXTENDED) $(REPORTS)/optimal_weights.json
+	$(call timed,ext-study,$(EXOCAL) extended --build $(EXT_BUILD)/subjects --dataset $(EXT_BUILD)/recordings --pipeline $(EXTENDED) --paper-weights $(REPORTS)/optimal_weights.json --out $(REPORTS))
+
+extended: $(REPORTS)/protocol.json
+	@cat $(TIMINGS)/ext-*.txt
 
 bench:
 	$(CARGO) bench --locked

@@ -101,6 +101,47 @@ enum Command {
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
+    /// Beyond the paper (docs/protocol.md §3.3): rank the candidate extra calibration phases
+    /// by the information they would add to these two recordings (no motion capture).
+    DesignProtocol {
+        /// Device description (TOML).
+        #[arg(long)]
+        device: PathBuf,
+        /// Phase φ1 recording: flat hand (exo CSV).
+        #[arg(long)]
+        flat: PathBuf,
+        /// Phase φ2 recording: isolated MCP flexion (exo CSV).
+        #[arg(long)]
+        mcp: PathBuf,
+        /// Hand length [cm] (default: the device's reference hand).
+        #[arg(long)]
+        hand_length_cm: Option<f64>,
+        /// Pipeline file ([study.calibration], [extended]; default: built-in).
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
+        /// Output design (JSON).
+        #[arg(short, long, visible_alias = "output")]
+        out: PathBuf,
+    },
+    /// Beyond the paper: the extended protocol on the twin (design, search, average,
+    /// validation against the paper protocol) → reports/protocol.{json,md} and its figure.
+    Extended {
+        /// BUILD of the extended twin dataset (ingested and synced).
+        #[arg(long)]
+        build: PathBuf,
+        /// The extended twin dataset (`simulate --protocol extended`).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Pipeline file (pipelines/extended.toml).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// The paper study's averaged optimal weights (reports/optimal_weights.json).
+        #[arg(long)]
+        paper_weights: PathBuf,
+        /// Reports folder.
+        #[arg(short, long, visible_alias = "output")]
+        out: PathBuf,
+    },
     /// Write a links file.
     Links {
         /// Device description (TOML).
@@ -176,6 +217,9 @@ enum Command {
         /// Output folder.
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
+        /// Override the cohort file's `protocol` ("paper" or "extended"; docs/twin.md §5.8).
+        #[arg(long, value_parser = ["paper", "extended"])]
+        protocol: Option<String>,
     },
     /// Dataset (DIR/<subject>/subject.json, exo CSV, C3D) → checked per-trial artifacts in BUILD.
     Ingest {
@@ -434,6 +478,32 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             }
             Ok(())
         }
+        Command::DesignProtocol { device, flat, mcp, hand_length_cm, pipeline, out } => {
+            let args = exocal::study::protocol_design::DesignArgs {
+                device: &device,
+                flat: &flat,
+                mcp: &mcp,
+                pipeline: pipeline.as_deref(),
+                hand_length_cm,
+                out: &out,
+            };
+            for line in exocal::study::protocol_design::design_protocol(&args)? {
+                info!("{line}");
+            }
+            Ok(())
+        }
+        Command::Extended { build, dataset, pipeline, paper_weights, out } => {
+            let args = exocal::study::protocol_design::ExtendedArgs {
+                build: &build,
+                dataset: &dataset,
+                pipeline: &pipeline,
+                paper_weights: &paper_weights,
+            };
+            for line in exocal::report::protocol::run(&args, &out)? {
+                info!("{line}");
+            }
+            Ok(())
+        }
         Command::Links { device, nominal, hand_length_cm, out } => {
             if !nominal {
                 return Err(exocal::Error::Usage(
@@ -516,8 +586,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             }
             Ok(())
         }
-        Command::Simulate { cohort, out } => {
-            let s = exocal::twin::run(&cohort, &out)?;
+        Command::Simulate { cohort, out, protocol } => {
+            let protocol = protocol.map(|p| match p.as_str() {
+                "extended" => exocal::twin::cohort::Protocol::Extended,
+                _ => exocal::twin::cohort::Protocol::Paper,
+            });
+            let s = exocal::twin::run(&cohort, &out, protocol)?;
             let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
             info!(
                 "simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}",

@@ -25,6 +25,7 @@ pub mod adaptive;
 pub mod figures;
 pub mod html;
 pub mod paper_exact;
+pub mod protocol;
 pub mod published;
 pub mod tables;
 pub mod uncertainty;
@@ -333,6 +334,23 @@ pub fn run(
             text: "Beyond the paper: which unmodelled twin error source limits the calibration (make error-budget; pipeline [error_budget]). Synthetic twin.".into(),
             table: t,
             files: f_budget,
+        });
+    }
+    // Beyond the paper (issue 23): the extended protocol, when `make extended` wrote protocol.json.
+    let protocol_path = crate::study::variants::beside(summary, "protocol.json");
+    let protocol = if protocol_path.is_file() {
+        let r: crate::study::protocol_design::ProtocolResults = crate::files::load_json(&protocol_path)?;
+        Some(protocol::comparison_table(&r))
+    } else {
+        None
+    };
+    if let Some(t) = &protocol {
+        sections.push(html::TableSection {
+            id: "protocol",
+            heading: "Beyond the paper: a calibration protocol that leaves no link free".into(),
+            text: "The paper's two phases plus the extra phase chosen per digit by information from the exo data alone (docs/protocol.md §3.3), on the twin with the new phases' pre-registered error model (docs/twin.md §5.8); a difference is resolved only if its 95 % CI excludes 0 and Wilcoxon p < 0.05, otherwise a tie. Synthetic twin subjects, a stand-in for human hands (make extended).".into(),
+            table: t,
+            files: vec!["protocol.md".into(), "protocol.json".into()],
         });
     }
     let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes, &further_files(out_dir));

@@ -78,13 +78,13 @@ fn same_seed_gives_identical_files_other_seed_differs_thread_count_irrelevant() 
     let dir = tempfile::tempdir().unwrap();
     let (a, b, c) = (dir.path().join("a"), dir.path().join("b"), dir.path().join("c"));
     let t0 = std::time::Instant::now();
-    let s = run(Path::new(COHORT), &a).unwrap();
+    let s = run(Path::new(COHORT), &a, None).unwrap();
     eprintln!("full cohort: {:?}, {} files, {} bytes, redraws {:?}", t0.elapsed(), s.files, s.bytes, s.redraws);
     assert_eq!(s.subjects, 7);
     // subject.json + 4 files per trial: 2 calibration trials, 18 task repetitions, the pinch.
     assert_eq!(s.files, 7 * (1 + 21 * 4));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    pool.install(|| run(Path::new(COHORT), &b)).unwrap();
+    pool.install(|| run(Path::new(COHORT), &b, None)).unwrap();
     let ma = std::fs::read(a.join("manifest.json")).unwrap();
     assert_eq!(ma, std::fs::read(b.join("manifest.json")).unwrap());
     // The manifest is true: spot-check one entry against the file.
@@ -570,20 +570,20 @@ fn bad_cohort_names_file_and_key_and_writes_nothing() {
     let out = dir.path().join("out");
     // Unknown key.
     let p = write_cohort(dir.path(), &text.replace("amplitude_mm = 1.5", "amplitude_mm = 1.5\namplitude_typo = 2"));
-    let e = run(&p, &out).unwrap_err();
+    let e = run(&p, &out, None).unwrap_err();
     let msg = e.to_string();
     assert!(msg.contains(&p.display().to_string()) && msg.contains("amplitude_typo"), "{msg}");
     assert_eq!(e.exit_code(), 2);
     assert!(!out.exists());
     // Negative length.
     let p = write_cohort(dir.path(), &text.replacen("hand_length_cm = 17.2", "hand_length_cm = -17.2", 1));
-    let msg = run(&p, &out).unwrap_err().to_string();
+    let msg = run(&p, &out, None).unwrap_err().to_string();
     assert!(
         msg.contains(&p.display().to_string()) && msg.contains("subjects[1].hand_length_cm") && msg.contains("-17.2"),
         "{msg}"
     );
     let p = write_cohort(dir.path(), &text.replace("skin_offset_mm = 3.0", "skin_offset_mm = -3.0"));
-    let msg = run(&p, &out).unwrap_err().to_string();
+    let msg = run(&p, &out, None).unwrap_err().to_string();
     assert!(msg.contains("markers.skin_offset_mm"), "{msg}");
     assert!(!out.exists());
     // The unedited file runs (the device path rewrite is not the cause of the errors).
@@ -639,5 +639,39 @@ fn pinch_tips_meet_in_truth_during_the_hold_and_leave_every_other_recording_unch
         assert!(held as f64 > 0.9 * hold * c.spec.streams.exo_hz, "{held} hold samples");
         assert!(worst < 1.0, "{}: true tips {worst} mm apart in the hold", a.spec.id);
         assert!(rest > 30.0, "{}: tips only {rest} mm apart at rest", a.spec.id);
+    }
+}
+
+/// docs/twin.md §5.8: the extended protocol adds its three phases from their own streams and
+/// leaves every paper trial's readings, true angles and links bit-identical; the phases move
+/// the joints they should (PIP in `pip_flexion`, thumb CMC in `opposition`) and the held joint
+/// stays near its flat angle.
+#[test]
+fn extended_protocol_adds_phases_and_leaves_the_paper_trials_unchanged() {
+    let paper = variant(|s| s.subjects.truncate(2));
+    let ext = variant(|s| {
+        s.subjects.truncate(2);
+        s.protocol = super::cohort::Protocol::Extended;
+    });
+    let (a, b) = (sim(&paper), sim(&ext));
+    for (pa, pb) in a.iter().zip(&b) {
+        assert!(pa.phases.is_empty(), "paper protocol: no new phases");
+        assert_eq!(pb.phases.len(), 3, "{}: three new phases", pb.spec.id);
+        assert_eq!(pa.redraws, pb.redraws);
+        assert_eq!(pa.trials.len(), pb.trials.len());
+        for (ta, tb) in pa.trials.iter().zip(&pb.trials) {
+            assert_eq!(ta.readings, tb.readings, "{} {}: readings", pa.spec.id, ta.plan.name);
+            assert_eq!(ta.angles, tb.angles, "{} {}: true angles", pa.spec.id, ta.plan.name);
+            assert_eq!(ta.links_mm, tb.links_mm);
+        }
+        let flat = pb.trials[0].plan.flat;
+        let peak = |ph: &str, j: usize| {
+            let p = pb.phases.iter().find(|p| p.name == ph).unwrap();
+            p.angles.iter().map(|q| (q[j] - flat[j]).abs()).fold(0.0f64, f64::max).to_degrees()
+        };
+        assert!(peak("pip_flexion", 1) > 50.0, "pip_flexion moves the index PIP: {}", peak("pip_flexion", 1));
+        assert!(peak("pip_flexion", 0) < 12.0, "the held MCP stays near flat: {}", peak("pip_flexion", 0));
+        assert!(peak("opposition", 4) > 14.0, "opposition moves the CMC: {}", peak("opposition", 4));
+        assert!(peak("opposition", 0) < 1e-12, "opposition leaves the index flat");
     }
 }
