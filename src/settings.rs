@@ -339,7 +339,8 @@ impl MocapSettings {
 impl Default for MocapSettings {
     fn default() -> Self {
         MocapSettings { skin_offset_mm: 3.0, iterations: 3, min_plane_spread_mm: 3.0 }
-
+    }
+}
 
 /// The `[extended]` table (docs/protocol.md §3.3): the planned motions of the candidate
 /// phases, the sizes of the errors the design assumes for them, and the extended study.

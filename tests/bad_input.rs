@@ -252,19 +252,6 @@ fn dead_pid() -> u32 {
     pid
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
-}
-
 /// Temporaries left anywhere under `dir`.
 fn leftovers(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
@@ -1032,7 +1019,7 @@ fn table() -> Table_ {
     for (name, edit, want) in subject_cases {
         let d = t.dir();
         let ds = d.join("data");
-        copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+        common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
         let mut v = sj.clone();
         edit(&mut v);
         put(&ds, "S1/subject.json", v.to_string());
@@ -1048,7 +1035,7 @@ fn table() -> Table_ {
     }
     let d = t.dir();
     let ds = d.join("data");
-    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let st = read(&sj_path);
     put(&ds, "S1/subject.json", &st[..st.len() / 2]);
     t.add(
@@ -1071,7 +1058,7 @@ fn table() -> Table_ {
     for (name, bytes, want) in c3d_cases {
         let d = t.dir();
         let ds = d.join("data");
-        copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+        common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
         put(&ds, "S1/mocap/flat.c3d", bytes);
         t.add(
             "c3d",
@@ -1084,7 +1071,7 @@ fn table() -> Table_ {
     }
     let d = t.dir();
     let ds = d.join("data");
-    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let mut c = C3d::read(&ds.join("S1/mocap/flat.c3d")).unwrap();
     c.labels =
         c.labels.iter().map(|l| if l.contains("IDX_TIP") { "SOMETHING".to_string() } else { l.clone() }).collect();
@@ -1099,7 +1086,7 @@ fn table() -> Table_ {
     .absent(&d.join("build/S1"));
     let d = t.dir();
     let ds = d.join("data");
-    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     put(&ds, "S1/exo/flat.csv", row(5, 2, "-150"));
     t.add(
         "exo csv",
@@ -1111,7 +1098,7 @@ fn table() -> Table_ {
     .absent(&d.join("build/S1"));
     let d = t.dir();
     let ds = d.join("data");
-    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     put(&ds, "S1/exo/mcp_flexion.csv", row(5, 2, "NaN"));
     t.add(
         "exo csv",
@@ -1131,7 +1118,7 @@ fn table() -> Table_ {
                       want: &[&str]| {
         let d = t.dir();
         let b = d.join("build");
-        copy_dir(&t.fx.build, &b);
+        common::copy_dir(&t.fx.build, &b);
         edit(&b);
         let a = match cmd {
             "sync" => args(&["sync", "--build", &s(&b)]),
@@ -1261,7 +1248,7 @@ fn table() -> Table_ {
     }
     let d = t.dir();
     let b = d.join("build");
-    copy_dir(&t.fx.build, &b);
+    common::copy_dir(&t.fx.build, &b);
     for trial in ["index_mcp_r1", "index_mcp_r2"] {
         let p = artifacts::mocap_path(&b.join("S4"), trial);
         let mut tb = Table::read(&p).unwrap();
@@ -1471,7 +1458,7 @@ fn table() -> Table_ {
     .check(move |_, _| if live_tmp.exists() { Ok(()) } else { Err("a live process's temporary was removed".into()) });
     let d = t.dir();
     let ds = d.join("data");
-    copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let stale_dir = d.join(format!("build/.S1.tmp{pid}-3"));
     put(&stale_dir, "exo/flat.parquet", "half");
     t.add(
@@ -1507,7 +1494,7 @@ fn table() -> Table_ {
     c.absent(&d.join("data"));
     let d = t.dir();
     let b = d.join("build");
-    copy_dir(&t.fx.build, &b);
+    common::copy_dir(&t.fx.build, &b);
     let p = put(&d, "pipeline.toml", ptext.replace("\nsamples = 2\n", "\nsamples = 200\n"));
     let c = t.add(
         "kills",

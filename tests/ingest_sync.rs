@@ -301,7 +301,7 @@ fn bad_input_names_file_and_place_and_leaves_no_artifact() {
     for (what, breaker, needles) in cases {
         let case = tmp.path().join(what.replace(' ', "_"));
         let data = case.join("data");
-        copy_dir(&clean, &data);
+        common::copy_dir(&clean, &data);
         breaker(&data);
         let build = case.join("build");
         let b = build.to_str().unwrap();
@@ -325,19 +325,6 @@ fn bad_input_names_file_and_place_and_leaves_no_artifact() {
             "{what}: S2 not ingested"
         );
         assert_eq!(artifacts::list_subjects(&build), vec!["S2".to_string()]);
-    }
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
     }
 }
 

@@ -172,7 +172,7 @@ pub fn check_hand_length(hand_length_cm: Option<f64>) -> Result<()> {
 /// The weights' provenance for a weights file: its name and the SHA-256 of its bytes.
 pub fn weights_file_source(path: &Path) -> Result<WeightsSource> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Ok(WeightsSource { file: path.display().to_string(), sha256: sha256_hex(&bytes) })
+    Ok(WeightsSource { file: path.display().to_string(), sha256: crate::files::sha256_hex(&bytes) })
 }
 
 /// Run `exocal calibrate`; writes the links file atomically.

@@ -217,8 +217,8 @@ pub fn run(args: &ExtendedArgs<'_>, out: &Path) -> Result<Vec<String>> {
 
 /// The `index.html` section's table from `protocol.json` (cohort-mean MAE per metric, the
 /// paired difference and the verdict under the one rule).
-pub fn comparison_table(r: &crate::study::protocol_design::ProtocolResults) -> crate::report::tables::Table {
-    use crate::report::tables::{Cell, Column, Table};
+pub fn comparison_table(r: &crate::study::protocol_design::ProtocolResults) -> crate::report::tables::ReportTable {
+    use crate::report::tables::{Cell, Column, ReportTable};
     let rows = METRICS
         .iter()
         .filter_map(|m| r.comparison.get(*m).map(|c| (m, c)))
@@ -242,7 +242,7 @@ pub fn comparison_table(r: &crate::study::protocol_design::ProtocolResults) -> c
             ]
         })
         .collect();
-    Table {
+    ReportTable {
         title: format!("Extended protocol ({}) vs the paper protocol, Opt. weights (twin, synthetic subjects)", r.chosen.join(" + ")),
         columns: vec![
             Column::text("metric", "metric"),

@@ -19,7 +19,8 @@
 //! The twin is a synthetic stand-in for human subjects; so is every number here.
 
 use super::evaluate::{self, PreparedTrials};
-use super::search::{draw_weights, l2_for};
+use super::load::l2_for;
+use super::search::draw_weights;
 use super::statistics;
 use crate::calibrate::diagnostics::Unmodelled;
 use crate::calibrate::extended::{self, design_digit, Candidate, DigitDesign, ExtendedProblem, ExtraPhase};

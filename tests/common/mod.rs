@@ -22,3 +22,18 @@ pub fn cohort_subset(device: &Path, subjects: &[&str]) -> toml::Table {
     streams.insert("subjects_without_sync".into(), toml::Value::Array(without));
     v
 }
+
+/// Copy the folder `from` into `to`, recursively (created as needed).
+#[allow(dead_code)]
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
