@@ -426,7 +426,19 @@ struct StudyInputs {
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
     match cmd {
-        Command::Track { device, links, input, out, strict, adapt, adapt_trials, pipeline, lsl_in, lsl_out, lsl_timeout } => {
+        Command::Track {
+            device,
+            links,
+            input,
+            out,
+            strict,
+            adapt,
+            adapt_trials,
+            pipeline,
+            lsl_in,
+            lsl_out,
+            lsl_timeout,
+        } => {
             if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
                 return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
             }

@@ -704,4 +704,43 @@ mod tests {
         assert_eq!(names(&target), vec!["new.txt"]);
         assert_eq!(names(dir.path()), vec!["data"]);
     }
+
+    #[test]
+    fn timeless_hash_ignores_wall_times_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let a = write("a.json", r#"{"seed": 1, "wall_time_s": 4.3, "units": [{"x": [1, 2], "wall_time_s": 0.1}]}"#);
+        // The same content, other wall times, other layout.
+        let b = write("b.json", "{\"seed\":1,\"wall_time_s\":9.9,\n \"units\":[{\"x\":[1,2],\"wall_time_s\":7}]}");
+        let c = write("c.json", r#"{"seed": 2, "wall_time_s": 4.3, "units": [{"x": [1, 2], "wall_time_s": 0.1}]}"#);
+        let d = write("d.json", r#"{"seed": 1, "timings_s": {"search": 1.0}, "units": [{"x": [1, 2]}]}"#);
+        let h = |p: &Path| sha256_json_timeless(p).unwrap();
+        assert_eq!(h(&a), h(&b));
+        assert_eq!(h(&a), h(&d), "timings_s is a wall time too");
+        assert_ne!(h(&a), h(&c), "a changed value must change the hash");
+        assert_ne!(h(&a), sha256_file(&a).unwrap(), "not the raw bytes' hash");
+        let bad = write("bad.json", "{\"seed\": 1,\n  oops}");
+        let e = sha256_json_timeless(&bad).unwrap_err().to_string();
+        assert!(e.contains("bad.json") && e.contains("line 2"), "{e}");
+    }
+
+    #[test]
+    fn relative_to_names_a_path_below_the_folder_and_keeps_others() {
+        let dir = tempfile::tempdir().unwrap();
+        let sub = dir.path().join("pipelines/devices");
+        std::fs::create_dir_all(&sub).unwrap();
+        std::fs::write(sub.join("d.toml"), "").unwrap();
+        let base = dir.path().join("pipelines");
+        assert_eq!(relative_to(&sub.join("d.toml"), &base), "devices/d.toml");
+        // The same file reached through `..` resolves alike.
+        assert_eq!(relative_to(&base.join("devices/../devices/d.toml"), &base), "devices/d.toml");
+        // Outside the folder, or missing: as given.
+        let other = dir.path().join("x.toml");
+        assert_eq!(relative_to(&other, &sub), other.display().to_string());
+        assert_eq!(relative_to(Path::new("missing.toml"), &base), "missing.toml");
+    }
 }

@@ -269,9 +269,7 @@ fn track_columns<'py>(
     recording: &Bound<'py, PyAny>,
 ) -> PyResult<(Vec<String>, Bound<'py, PyList>, usize, Option<String>)> {
     let rec = self::recording(&links.device, recording)?;
-    let table = py
-        .detach(|| exocal::stages::track::track_table(&links.device, &links.inner, &rec))
-        .map_err(py_err)?;
+    let table = py.detach(|| exocal::stages::track::track_table(&links.device, &links.inner, &rec)).map_err(py_err)?;
     let arrays = PyList::empty(py);
     for v in table.values {
         arrays.append(v.into_pyarray(py))?;

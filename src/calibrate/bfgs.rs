@@ -54,8 +54,8 @@
 //! like any other. A line-search failure (e.g. a non-descent direction after a poor
 //! BFGS update) ends the solve as `Stalled` at the last accepted point.
 
-use super::solver::{termination_from, CostLog, LeastSquares, SolveResult, Termination};
 use super::linesearch::Interpolating;
+use super::solver::{termination_from, CostLog, LeastSquares, SolveResult, Termination};
 use crate::settings::{BfgsSettings, GradientSource, LineSearchKind};
 use argmin::core::observers::ObserverMode;
 use argmin::core::{CostFunction, Executor, Gradient, IterState, Problem, Solver, State, TerminationStatus, KV};

@@ -173,7 +173,13 @@ pub fn planned_profile(s: &ExtendedSettings, t: f64) -> f64 {
 
 /// The readings the model predicts at links `x` along a candidate's planned motion
 /// (noise-free); poses the linkage cannot close are left out, and counted.
-pub fn planned_readings(c: Candidate, model: &DigitModel, x: &[f64], l2: f64, s: &ExtendedSettings) -> (Vec<Sensors>, usize) {
+pub fn planned_readings(
+    c: Candidate,
+    model: &DigitModel,
+    x: &[f64],
+    l2: f64,
+    s: &ExtendedSettings,
+) -> (Vec<Sensors>, usize) {
     let n = (s.duration_s * s.rate_hz).round() as usize;
     let mut out = Vec::with_capacity(n);
     let mut skipped = 0;
@@ -287,7 +293,8 @@ pub fn phase_information(
         a += &gtg[t] * ck;
         let ms = resid[t].iter().map(|v| v * v).sum::<f64>() / ns as f64;
         let floor = e.sensor_sd_rad * e.sensor_sd_rad;
-        let (s2, neff) = if ms > floor { (ms, diagnostics::effective_sample_size(&resid[t])) } else { (floor, ns as f64) };
+        let (s2, neff) =
+            if ms > floor { (ms, diagnostics::effective_sample_size(&resid[t])) } else { (floor, ns as f64) };
         b += &gtg[t] * (ck * ck * s2 * ns as f64 / neff);
         if let ExtraTerm::Theta(..) = terms[t] {
             let u = &sum_g[t] * ck;
@@ -380,7 +387,8 @@ pub fn design_digit(
     let jd = paper.data_jacobian(x_hat);
     let (ap, bp, _) = diagnostics::data_information(&paper, x_hat, &jd, u);
     let eig = ap.clone().symmetric_eigen();
-    let imin = (0..eig.eigenvalues.len()).min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap_or(0);
+    let imin =
+        (0..eig.eigenvalues.len()).min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap_or(0);
     let mut v: DVector<f64> = eig.eigenvectors.column(imin).into_owned();
     let big = v.iter().fold(0.0f64, |m, c| m.max(c.abs()));
     if let Some(first) = v.iter().copied().find(|c| c.abs() >= 0.05 * big) {
@@ -594,10 +602,20 @@ mod tests {
             let paper = &d.designs[0];
             assert_eq!(paper.phases, "paper");
             let expected = if digit == "index" { "x2 − x3" } else { "x1 + x2" };
-            assert!(d.free_direction.starts_with(expected) || d.free_direction.contains(expected), "{digit}: {}", d.free_direction);
+            assert!(
+                d.free_direction.starts_with(expected) || d.free_direction.contains(expected),
+                "{digit}: {}",
+                d.free_direction
+            );
             assert!(d.designs.len() >= 2, "{digit}: candidates apply");
             for c in &d.designs[1..] {
-                assert!(c.min_singular_value > 1e3 * paper.min_singular_value.max(1e-12), "{digit} {}: {} vs {}", c.phases, c.min_singular_value, paper.min_singular_value);
+                assert!(
+                    c.min_singular_value > 1e3 * paper.min_singular_value.max(1e-12),
+                    "{digit} {}: {} vs {}",
+                    c.phases,
+                    c.min_singular_value,
+                    paper.min_singular_value
+                );
                 assert!(c.free_direction_se_mm.is_some_and(|v| v.is_finite()), "{digit} {}", c.phases);
                 assert_eq!(c.not_closed, 0, "{digit} {}: the planned motion closes with the nominal links", c.phases);
             }
@@ -616,7 +634,10 @@ mod tests {
             let pert = Perturbation { noise_rad: 0.2f64.to_radians(), seed: 3, ..Perturbation::default() };
             let data = protocol(m, &m.nominal_links, l2, &shape, &pert).unwrap();
             let (readings, _) = planned_readings(c, m, &m.nominal_links, l2, &s);
-            let phases = vec![ExtraPhase { candidate: c, data: PhaseData { time_s: vec![0.0; readings.len()], sensors: readings } }];
+            let phases = vec![ExtraPhase {
+                candidate: c,
+                data: PhaseData { time_s: vec![0.0; readings.len()], sensors: readings },
+            }];
             let pre = PreparedData::new(m, &data);
             let w: Vec<f64> = (0..n_weights(m, &phases)).map(|k| 0.5 + k as f64).collect();
             let p = ExtendedProblem::new(m, &data, &pre, &phases, &w, Prior::new(m, 18.0, &Default::default()), l2);

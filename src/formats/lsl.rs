@@ -280,7 +280,15 @@ unsafe impl Send for LslSink {}
 impl LslSink {
     /// A sink that will publish as `info.name` once it has the header.
     pub fn new(lsl: Lsl, info: OutletInfo) -> LslSink {
-        LslSink { lsl, info, outlet: std::ptr::null_mut(), pending: Vec::new(), channels: 0, sample: Vec::new(), pushed: 0 }
+        LslSink {
+            lsl,
+            info,
+            outlet: std::ptr::null_mut(),
+            pending: Vec::new(),
+            channels: 0,
+            sample: Vec::new(),
+            pushed: 0,
+        }
     }
 
     fn name(&self) -> String {
@@ -480,7 +488,11 @@ impl LslSource {
             let mut ch = (api.child)(chans, cstr("channel").as_ptr());
             while labels.len() < count && (api.empty)(ch) == 0 {
                 let l = (api.child_value_n)(ch, cstr("label").as_ptr());
-                labels.push(if l.is_null() { String::new() } else { CStr::from_ptr(l).to_string_lossy().trim().to_string() });
+                labels.push(if l.is_null() {
+                    String::new()
+                } else {
+                    CStr::from_ptr(l).to_string_lossy().trim().to_string()
+                });
                 ch = (api.next_sibling_n)(ch, cstr("channel").as_ptr());
             }
             (api.destroy_streaminfo)(info);

@@ -643,7 +643,10 @@ impl ExoRecording {
     /// already (the Python package's DataFrames and arrays).
     pub fn from_columns(name: &Path, columns: &[(String, Vec<f64>)], device: &Device) -> Result<ExoRecording> {
         if let Some((c, _)) = columns.iter().find(|(c, _)| c.contains([',', '\n', '\r'])) {
-            return Err(Error::bad_input(name, format!("column '{c}': a column name cannot hold a comma or line break")));
+            return Err(Error::bad_input(
+                name,
+                format!("column '{c}': a column name cannot hold a comma or line break"),
+            ));
         }
         let header: Vec<&str> = columns.iter().map(|(c, _)| c.as_str()).collect();
         let schema = Schema::from_header(&header.join(","), device, name)?;

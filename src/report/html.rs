@@ -44,7 +44,11 @@ pub fn page(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>exocal report: {}</title>\n<style>\n{CSS}</style>\n</head>\n<body>\n",
         html_escape(&s.settings.pipeline)
     );
-    let _ = writeln!(h, "<h1>exocal report: the study of pipeline file <code>{}</code></h1>", html_escape(&s.settings.pipeline));
+    let _ = writeln!(
+        h,
+        "<h1>exocal report: the study of pipeline file <code>{}</code></h1>",
+        html_escape(&s.settings.pipeline)
+    );
     let _ = writeln!(
         h,
         "<p>{} subjects; seed {}; {} weight draws per subject and digit; device <code>{}</code>. Every number on this page comes from {}; percent changes are <i>100·(MAE<sub>uncal</sub> − MAE<sub>method</sub>)/MAE<sub>uncal</sub></i>, positive = better, negatives in red as in the paper. The Avg rows are the percent change of the cohort-mean MAEs (docs/protocol.md §4), not the mean of the rows.</p>",

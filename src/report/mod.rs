@@ -353,7 +353,8 @@ pub fn run(
             files: vec!["protocol.md".into(), "protocol.json".into()],
         });
     }
-    let page = html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes, &further_files(out_dir));
+    let page =
+        html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes, &further_files(out_dir));
     let index = out_dir.join("index.html");
     write_atomic(&index, page.as_bytes())?;
     written.push(index);
@@ -367,7 +368,10 @@ fn further_files(out_dir: &Path) -> Vec<(String, String)> {
     [
         ("twin_check.md", "the twin self-check of the standard errors against the twin's truth, exocal twin-check"),
         ("paper_exact.md", "the paper's own configuration beside ours, exocal paper-exact-report"),
-        ("figures/adaptive_drift.svg", "the adaptive filter's v1 estimate against the twin's true slip, make twin-check"),
+        (
+            "figures/adaptive_drift.svg",
+            "the adaptive filter's v1 estimate against the twin's true slip, make twin-check",
+        ),
         ("figures/adaptive_drift.png", "the same as PNG"),
     ]
     .into_iter()

@@ -188,7 +188,9 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
 fn line_search_label(s: &Summary) -> &'static str {
     let key = &s.provenance.pipeline["study"]["calibration"]["solver"]["bfgs"]["line_search"];
     match key.as_str() {
-        Some("interpolating") => "the interpolating line search (quadratic/cubic, first step from the previous decrease)",
+        Some("interpolating") => {
+            "the interpolating line search (quadratic/cubic, first step from the previous decrease)"
+        }
         _ => "Moré–Thuente",
     }
 }

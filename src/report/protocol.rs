@@ -31,8 +31,14 @@ pub fn targets(s: &ExtendedStudy) -> Vec<(String, bool)> {
     let pip = &c["index_pip_deg"];
     let pip_cut = 100.0 * (pip.paper_opt - pip.extended_opt) / pip.paper_opt;
     let mut out = vec![
-        (format!("index free-direction SE without a prior <= 2 mm: {} mm", f(se("index"), 2)), se("index").is_some_and(|v| v <= 2.0)),
-        (format!("thumb free-direction SE without a prior <= 5 mm: {} mm", f(se("thumb"), 2)), se("thumb").is_some_and(|v| v <= 5.0)),
+        (
+            format!("index free-direction SE without a prior <= 2 mm: {} mm", f(se("index"), 2)),
+            se("index").is_some_and(|v| v <= 2.0),
+        ),
+        (
+            format!("thumb free-direction SE without a prior <= 5 mm: {} mm", f(se("thumb"), 2)),
+            se("thumb").is_some_and(|v| v <= 5.0),
+        ),
         (
             format!(
                 "index PIP MAE >= 15 % below the paper protocol's Opt.: {:.2}° vs {:.2}° ({pip_cut:+.1} %)",
@@ -73,7 +79,10 @@ planned motion added to the recorded paper phases at the paper calibration (even
         s.subjects.first().and_then(|x| x.designs.first()).map(|d| d.free_direction.as_str()).unwrap_or("?"),
         s.subjects.first().and_then(|x| x.designs.get(1)).map(|d| d.free_direction.as_str()).unwrap_or("?"),
     );
-    let _ = writeln!(o, "| candidate | digits | index SE (mm) | thumb SE (mm) | index σ_min (rad/mm) | thumb σ_min (rad/mm) |");
+    let _ = writeln!(
+        o,
+        "| candidate | digits | index SE (mm) | thumb SE (mm) | index σ_min (rad/mm) | thumb σ_min (rad/mm) |"
+    );
     let _ = writeln!(o, "|---|---|---:|---:|---:|---:|");
     let paper = &r.free_direction_se_mm.paper_no_prior;
     let _ = writeln!(o, "| paper (φ1 + φ2 only) | — | {} | {} | | |", f(paper.index, 2), f(paper.thumb, 2));
@@ -89,13 +98,17 @@ planned motion added to the recorded paper phases at the paper calibration (even
             c.min_singular_value.thumb.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "—".into()),
         );
     }
-    let _ = writeln!(o, "\nChosen (per digit, the smallest cohort-mean free-direction SE): **{}**.\n", r.chosen.join(", "));
+    let _ =
+        writeln!(o, "\nChosen (per digit, the smallest cohort-mean free-direction SE): **{}**.\n", r.chosen.join(", "));
     let _ = writeln!(o, "![Free-direction standard error per candidate](figures/protocol_design.svg)\n");
     let _ = writeln!(
         o,
         "*The figure shows, per candidate phase and digit, the cohort-mean standard error along the paper protocol's free direction without a prior (log scale, mm); lower is better-determined. Synthetic twin subjects.*\n"
     );
-    let _ = writeln!(o, "Per subject (free-direction SE without prior, mm; correlated pairs |r| > 0.95 with the candidate added):\n");
+    let _ = writeln!(
+        o,
+        "Per subject (free-direction SE without prior, mm; correlated pairs |r| > 0.95 with the candidate added):\n"
+    );
     let _ = writeln!(o, "| subject | digit | paper | candidates | pairs |");
     let _ = writeln!(o, "|---|---|---:|---|---|");
     for x in &s.subjects {
@@ -107,7 +120,11 @@ planned motion added to the recorded paper phases at the paper calibration (even
                 .designs
                 .iter()
                 .skip(1)
-                .flat_map(|p| p.correlated_pairs.iter().map(move |c| format!("{}: {}–{} ({:.3})", p.phases, c.a, c.b, c.correlation)))
+                .flat_map(|p| {
+                    p.correlated_pairs
+                        .iter()
+                        .map(move |c| format!("{}: {}–{} ({:.3})", p.phases, c.a, c.b, c.correlation))
+                })
                 .collect();
             let _ = writeln!(
                 o,
@@ -143,7 +160,8 @@ planned motion added to the recorded paper phases at the paper calibration (even
     let _ = writeln!(o, "|---|---:|---:|---:|---:|---:|---|---:|---:|---|");
     for m in METRICS {
         let c = &r.comparison[m];
-        let np = s.subjects.iter().map(|x| x.mae["extended_opt_no_prior"][m]).sum::<f64>() / s.subjects.len().max(1) as f64;
+        let np =
+            s.subjects.iter().map(|x| x.mae["extended_opt_no_prior"][m]).sum::<f64>() / s.subjects.len().max(1) as f64;
         let verdict = if resolved(c.ci95, c.wilcoxon_p) {
             if c.mean_diff < 0.0 {
                 "extended better"
@@ -243,7 +261,10 @@ pub fn comparison_table(r: &crate::study::protocol_design::ProtocolResults) -> c
         })
         .collect();
     ReportTable {
-        title: format!("Extended protocol ({}) vs the paper protocol, Opt. weights (twin, synthetic subjects)", r.chosen.join(" + ")),
+        title: format!(
+            "Extended protocol ({}) vs the paper protocol, Opt. weights (twin, synthetic subjects)",
+            r.chosen.join(" + ")
+        ),
         columns: vec![
             Column::text("metric", "metric"),
             Column::num("paper Opt.", "paper_opt", 2),

@@ -461,12 +461,16 @@ const TABLE_CHUNK_ROWS: usize = 8192;
 /// without `--adapt`, bit for bit, whatever the thread count.
 pub fn track_table(device: &Device, links: &LinksFile, rec: &ExoRecording) -> Result<TrackTable> {
     use rayon::prelude::*;
-    let mut table = TrackTable { columns: vec!["time_s".into()], values: vec![rec.time_s.clone()], ..Default::default() };
+    let mut table =
+        TrackTable { columns: vec!["time_s".into()], values: vec![rec.time_s.clone()], ..Default::default() };
     let mut open = vec![false; rec.len()];
     for (name, dl) in &links.digits {
         let model = device.digit(name).map_err(Error::Usage)?;
         let sensors = rec.digits.get(name).ok_or_else(|| {
-            Error::bad_input(&rec.path, format!("the links file has digit '{name}' but the recording has no '{name}_*' columns"))
+            Error::bad_input(
+                &rec.path,
+                format!("the links file has digit '{name}' but the recording has no '{name}_*' columns"),
+            )
         })?;
         let values = Values::new(model, &dl.links_mm, dl.segments_mm[1]);
         let names = digit_columns(model);
@@ -507,7 +511,8 @@ pub fn track_table(device: &Device, links: &LinksFile, rec: &ExoRecording) -> Re
         table.values.extend(cols);
     }
     table.rows_not_closed = open.iter().filter(|&&o| o).count();
-    let untracked: Vec<&str> = rec.digits.keys().map(String::as_str).filter(|d| !links.digits.contains_key(*d)).collect();
+    let untracked: Vec<&str> =
+        rec.digits.keys().map(String::as_str).filter(|d| !links.digits.contains_key(*d)).collect();
     table.notice = (!untracked.is_empty()).then(|| {
         format!(
             "notice: {}: digit(s) {} recorded but not in the links file: not tracked",
@@ -859,7 +864,10 @@ pub fn run(args: &TrackArgs<'_>) -> Result<TrackStats> {
     let TrackArgs { device: device_path, links: links_path, input, output, strict, adapt, lsl } = *args;
     let adapt = adapt.map(|(settings, trials)| Adaptation { settings, trials, links_name: links_path });
     if lsl.input.is_some() && !(lsl.timeout_s.is_finite() && lsl.timeout_s > 0.0) {
-        return Err(Error::Usage(format!("--lsl-timeout must be a positive number of seconds, found {}", lsl.timeout_s)));
+        return Err(Error::Usage(format!(
+            "--lsl-timeout must be a positive number of seconds, found {}",
+            lsl.timeout_s
+        )));
     }
     let device = Device::load(device_path)?;
     let links = LinksFile::load(links_path, &device)?;

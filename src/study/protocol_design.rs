@@ -120,7 +120,13 @@ pub struct ExtendedStudy {
 }
 
 /// The paper calibration the design starts from: even weights, the pipeline's prior.
-fn paper_links(model: &crate::model::DigitModel, data: &CalibrationData, hl: f64, l2: f64, s: &CalibrationSettings) -> Vec<f64> {
+fn paper_links(
+    model: &crate::model::DigitModel,
+    data: &CalibrationData,
+    hl: f64,
+    l2: f64,
+    s: &CalibrationSettings,
+) -> Vec<f64> {
     DigitInput::new(model, data, hl, l2, s).calibrate(&vec![1.0; n_terms(model.kind)]).links_mm
 }
 
@@ -166,7 +172,10 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         designs.push(design_digit(model, &data, &x, l2, &Unmodelled::from_settings(&settings), &ext));
     }
     if designs.is_empty() {
-        return Err(Error::bad_input(args.flat, format!("no digit of device '{}' has columns in both recordings", device.name)));
+        return Err(Error::bad_input(
+            args.flat,
+            format!("no digit of device '{}' has columns in both recordings", device.name),
+        ));
     }
     crate::files::write_json(args.out, &serde_json::json!({ "digits": designs }))?;
     let mut lines = Vec::new();
@@ -231,7 +240,13 @@ fn load_phases(
 }
 
 /// The MAEs of one calibration of one digit, keyed by metric.
-fn maes(model: &crate::model::DigitModel, s: &SubjectData, links: &[f64], l2: f64, scoring: &crate::settings::ScoringSettings) -> Vec<(String, f64)> {
+fn maes(
+    model: &crate::model::DigitModel,
+    s: &SubjectData,
+    links: &[f64],
+    l2: f64,
+    scoring: &crate::settings::ScoringSettings,
+) -> Vec<(String, f64)> {
     let seg = evaluate::segments(s, model);
     let e = evaluate::errors(model, links, l2, &seg, scoring, s.trials_for(&model.name));
     let (a, b) = if model.name == "thumb" { ("mcp", "ip") } else { ("mcp", "pip") };
@@ -265,8 +280,10 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let ext = &pipeline.extended;
     let paper_w = crate::calibrate::run::load_weights(args.paper_weights, &device)?;
     let un = Unmodelled::from_settings(settings);
-    let phase_data: Vec<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> =
-        subjects.iter().map(|s| load_phases(args.dataset, &s.id, &device, settings.decimate_hz)).collect::<Result<_>>()?;
+    let phase_data: Vec<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> = subjects
+        .iter()
+        .map(|s| load_phases(args.dataset, &s.id, &device, settings.decimate_hz))
+        .collect::<Result<_>>()?;
     // 1. The design per subject and digit, from the exo data alone.
     let designs: Vec<Vec<DigitDesign>> = subjects
         .par_iter()
@@ -283,10 +300,8 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         })
         .collect();
     let mean_of = |digit: usize, name: &str, f: &dyn Fn(&extended::PhaseDesign) -> Option<f64>| -> Option<f64> {
-        let v: Vec<f64> = designs
-            .iter()
-            .filter_map(|ds| ds[digit].designs.iter().find(|p| p.phases == name).and_then(f))
-            .collect();
+        let v: Vec<f64> =
+            designs.iter().filter_map(|ds| ds[digit].designs.iter().find(|p| p.phases == name).and_then(f)).collect();
         (v.len() == designs.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
     };
     let mut candidates = Vec::new();
@@ -320,9 +335,10 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         } else {
             requested.iter().copied().filter(|c| c.kind() == Some(kind)).collect()
         };
-        let best = pool
-            .into_iter()
-            .min_by(|a, b| se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm)).total_cmp(&se_key(mean_of(k, b.name(), &|p| p.free_direction_se_mm))));
+        let best = pool.into_iter().min_by(|a, b| {
+            se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm))
+                .total_cmp(&se_key(mean_of(k, b.name(), &|p| p.free_direction_se_mm)))
+        });
         if let Some(b) = best {
             chosen_for.insert(d.to_string(), b);
         }
@@ -331,7 +347,9 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let phases_of = |i: usize, d: &str| -> Vec<ExtraPhase> {
         chosen_for
             .get(d)
-            .and_then(|c| phase_data[i].get(&(d.to_string(), *c)).map(|data| ExtraPhase { candidate: *c, data: data.clone() }))
+            .and_then(|c| {
+                phase_data[i].get(&(d.to_string(), *c)).map(|data| ExtraPhase { candidate: *c, data: data.clone() })
+            })
             .into_iter()
             .collect()
     };
@@ -355,14 +373,17 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
                 let draws = draw_weights(study.seed ^ 0x23, &s.id, d, k, ext.samples, study.weight_range);
                 let scores: Vec<f64> = draws
                     .par_iter()
-                    .map(|w| evaluate::score_prepared(m, &trials, &calibrate_extended(&input, &pre, &phases, w, true), l2))
+                    .map(|w| {
+                        evaluate::score_prepared(m, &trials, &calibrate_extended(&input, &pre, &phases, w, true), l2)
+                    })
                     .collect();
                 let best = (0..scores.len()).fold(0, |b, i| if scores[i] < scores[b] { i } else { b });
                 draws[best].clone()
             })
             .collect();
         let k = per_subject.first().map(Vec::len).unwrap_or(0);
-        let mean: Vec<f64> = (0..k).map(|j| per_subject.iter().map(|w| w[j]).sum::<f64>() / per_subject.len() as f64).collect();
+        let mean: Vec<f64> =
+            (0..k).map(|j| per_subject.iter().map(|w| w[j]).sum::<f64>() / per_subject.len() as f64).collect();
         weights.insert(d.to_string(), (extended::weight_names(m, &phases_of(0, d)), mean));
         winners.insert(d.to_string(), per_subject);
     }
@@ -394,18 +415,33 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
                 }
                 // The recorded phase's information at the paper calibration, no prior.
                 let x = self::paper_links(m, cal, s.hand_length_cm, l2, settings);
-                let paper = crate::calibrate::problem::CalibrationProblem::new(m, cal, &vec![1.0; n_terms(m.kind)], Prior::none(m), l2);
+                let paper = crate::calibrate::problem::CalibrationProblem::new(
+                    m,
+                    cal,
+                    &vec![1.0; n_terms(m.kind)],
+                    Prior::none(m),
+                    l2,
+                );
                 let jd = paper.data_jacobian(&x);
                 let (ap, bp, _) = crate::calibrate::diagnostics::data_information(&paper, &x, &jd, &un);
                 let (mut a, mut b) = (ap, bp);
                 for p in &phases {
                     let w = vec![1.0; p.candidate.terms(m).len()];
-                    let (ac, bc) = extended::phase_information(p.candidate, m, &x, l2, &p.data.sensors, &w, &extended::PhaseErrors::from_settings(ext));
+                    let (ac, bc) = extended::phase_information(
+                        p.candidate,
+                        m,
+                        &x,
+                        l2,
+                        &p.data.sensors,
+                        &w,
+                        &extended::PhaseErrors::from_settings(ext),
+                    );
                     a += ac;
                     b += bc;
                 }
                 let v = nalgebra::DVector::from_vec(designs[i][k].free_direction_vector.clone());
-                let se = crate::calibrate::diagnostics::covariance(a, &b).map(|c| (v.transpose() * c * &v)[(0, 0)].max(0.0).sqrt());
+                let se = crate::calibrate::diagnostics::covariance(a, &b)
+                    .map(|c| (v.transpose() * c * &v)[(0, 0)].max(0.0).sqrt());
                 recorded.set(d, se);
             }
             SubjectExtended { subject: s.id.clone(), designs: designs[i].clone(), recorded_free_se_mm: recorded, mae }
@@ -436,12 +472,19 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let mut free = FreeSe { paper_no_prior: PerDigit::default(), extended_no_prior: PerDigit::default() };
     for (k, d) in DIGITS.iter().enumerate() {
         free.paper_no_prior.set(d, mean_of(k, "paper", &|p| p.free_direction_se_mm));
-        let v: Vec<f64> = rows.iter().filter_map(|r| if *d == "index" { r.recorded_free_se_mm.index } else { r.recorded_free_se_mm.thumb }).collect();
-        free.extended_no_prior.set(d, (v.len() == rows.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64));
+        let v: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| if *d == "index" { r.recorded_free_se_mm.index } else { r.recorded_free_se_mm.thumb })
+            .collect();
+        free.extended_no_prior
+            .set(d, (v.len() == rows.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64));
     }
     let mut samples = BTreeMap::new();
     for (i, s) in subjects.iter().enumerate() {
-        let per: BTreeMap<String, usize> = DIGITS.iter().map(|d| (d.to_string(), phases_of(i, d).iter().map(|p| p.data.sensors.len()).sum())).collect();
+        let per: BTreeMap<String, usize> = DIGITS
+            .iter()
+            .map(|d| (d.to_string(), phases_of(i, d).iter().map(|p| p.data.sensors.len()).sum()))
+            .collect();
         samples.insert(s.id.clone(), per);
     }
     let _ = winners;

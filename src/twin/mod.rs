@@ -364,7 +364,8 @@ pub fn simulate_subject(
             .collect();
         let mut out = SubjectOut { spec: s.clone(), has_sync, redraws: attempt, truth, trials, phases: vec![] };
         if spec.protocol == cohort::Protocol::Extended {
-            out.phases = extended::simulate_phases(spec, models, subject, &out).map_err(|m| format!("subject {}: {m}", s.id))?;
+            out.phases =
+                extended::simulate_phases(spec, models, subject, &out).map_err(|m| format!("subject {}: {m}", s.id))?;
         }
         return Ok(out);
     }
