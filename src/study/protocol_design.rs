@@ -152,11 +152,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
     };
     let settings = pipeline.as_ref().map(|p| p.study.calibration.clone()).unwrap_or_default();
     let ext = pipeline.as_ref().map(|p| p.extended.clone()).unwrap_or_default();
-    if let Some(hl) = args.hand_length_cm {
-        if !(hl.is_finite() && hl > 0.0) {
-            return Err(Error::Usage(format!("--hand-length-cm must be a positive number, found {hl}")));
-        }
-    }
+    crate::calibrate::run::check_hand_length(args.hand_length_cm)?;
     let flat = ExoRecording::read(args.flat, &device)?;
     let mcp = ExoRecording::read(args.mcp, &device)?;
     let mut designs = Vec::new();
