@@ -8,6 +8,7 @@
 #   make adaptive-no-slippage  the adaptive filter with slippage off → reports/adaptive_no_slippage.json
 #   make test        the test suite (what CI runs)
 #   make bench       criterion benches
+#   make solver-sweep  the study under ten solver configurations → reports/solver_sweep.{json,md} (~40 min)
 #   make slurm       the study as SLURM jobs (pipelines/slurm/cluster.conf); make test-slurm
 
 SHELL    := /bin/bash
@@ -29,7 +30,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended
+.PHONY: reproduce test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -174,6 +175,19 @@ extended: $(REPORTS)/protocol.json
 
 bench:
 	$(CARGO) bench --locked
+
+# The solver sweep (issue 22, pipelines/solver-sweep.toml): search → average → validate at
+# 500 draws under each solver configuration, and where each one stopped against the
+# minimum of its own cost → reports/solver_sweep.{json,md}, figures/solver_sweep.{svg,png}.
+# About 40 minutes on 2 cores; not part of `make reproduce`.
+SWEEP := pipelines/solver-sweep.toml
+
+$(REPORTS)/solver_sweep.json: $(BUILD)/sync.stamp $(SWEEP) $(PIPELINE) $(PAPER_EXACT)
+	$(call timed,solver-sweep,$(EXOCAL) solver-sweep --build $(BUILD)/subjects --sweep $(SWEEP) --out $@)
+
+solver-sweep: $(REPORTS)/solver_sweep.json $(PUBLISHED)
+	$(EXOCAL) solver-sweep-report --sweep $(REPORTS)/solver_sweep.json --published $(PUBLISHED) --out $(REPORTS)
+	@cat $(TIMINGS)/solver-sweep.txt
 
 # The study on a SLURM cluster (pipelines/slurm/): submit the dependency chain, print job ids.
 CLUSTER_CONF ?= pipelines/slurm/cluster.conf

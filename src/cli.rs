@@ -332,6 +332,37 @@ enum Command {
         #[arg(long, default_value = "reports/adaptive_no_slippage.json")]
         out: PathBuf,
     },
+    /// The solver sweep: search → average → validate under each solver configuration of a sweep file.
+    SolverSweep {
+        /// BUILD folder written by `ingest` and `sync`.
+        #[arg(long)]
+        build: PathBuf,
+        /// Sweep file (TOML): the configurations.
+        #[arg(long, default_value = "pipelines/solver-sweep.toml")]
+        sweep: PathBuf,
+        /// Draws per subject and digit instead of the sweep file's (a quick look; the
+        /// committed reports use the file's).
+        #[arg(long)]
+        draws: Option<usize>,
+        /// Output JSON.
+        #[arg(short, long, visible_alias = "output", default_value = "reports/solver_sweep.json")]
+        out: PathBuf,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The solver sweep's Markdown table and figure from its JSON.
+    SolverSweepReport {
+        /// `exocal solver-sweep` output.
+        #[arg(long, default_value = "reports/solver_sweep.json")]
+        sweep: PathBuf,
+        /// The paper's published numbers (TOML).
+        #[arg(long, default_value = "pipelines/paper-published.toml")]
+        published: PathBuf,
+        /// Output folder (solver_sweep.md, figures/solver_sweep.{svg,png}).
+        #[arg(long, default_value = "reports")]
+        out: PathBuf,
+    },
     /// Where the configured solver stopped vs the minimum of the same cost (paper-exact analysis).
     SolverGap {
         // pipeline: e.g. pipelines/paper-exact.toml; search and average of that pipeline.
@@ -701,6 +732,16 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                 r.overall.total,
                 100.0 * r.overall.fraction
             );
+            Ok(())
+        }
+        Command::SolverSweep { build, sweep, draws, out, quiet } => {
+            let r = exocal::study::solver_sweep::solver_sweep(&build, &sweep, draws, &out, !quiet)?;
+            eprintln!("solver-sweep: {} configuration(s) × {} draws → {}", r.configurations.len(), r.draws, out.display());
+            Ok(())
+        }
+        Command::SolverSweepReport { sweep, published, out } => {
+            let files = exocal::report::solver_sweep::run(&sweep, &published, &out)?;
+            eprintln!("solver-sweep-report: {} file(s) → {}", files.len(), out.display());
             Ok(())
         }
         Command::PaperExactReport { summary, paper_exact, gap, published, out } => {

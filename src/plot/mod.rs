@@ -67,6 +67,9 @@ pub enum LineStyle {
     Dotted,
     /// A filled circle at every point, no line.
     MarkersOnly,
+    /// An open circle (a ring) at every point, no line: a second set of markers beside
+    /// [`LineStyle::MarkersOnly`] once the palette's colours are used up.
+    RingsOnly,
     /// A continuous line with a filled circle at every point.
     LineAndMarkers,
 }
@@ -533,6 +536,7 @@ fn draw_glyph<DB: DrawingBackend>(
             area.draw(&plotters::element::DashedPathElement::new(vec![(x, y), (x + l, y)], dash, gap, stroke))
         }
         LineStyle::MarkersOnly => area.draw(&Circle::new((x + l / 2, y), r, color.filled())),
+        LineStyle::RingsOnly => area.draw(&Circle::new((x + l / 2, y), r, ring(color))),
         LineStyle::LineAndMarkers => {
             area.draw(&PathElement::new(vec![(x, y), (x + l, y)], stroke))?;
             area.draw(&Circle::new((x + l / 2, y), r, color.filled()))
@@ -547,6 +551,11 @@ fn dash_pattern(style: LineStyle, width: u32) -> (i32, i32) {
         LineStyle::Dotted => (w.max(2), 2 * w + 3),
         _ => (6 + 3 * w, 4 + 2 * w),
     }
+}
+
+/// The stroke of a [`LineStyle::RingsOnly`] marker.
+fn ring(color: RGBColor) -> ShapeStyle {
+    color.stroke_width(2)
 }
 
 /// Marker radius in pixels for a stroke of `width`.

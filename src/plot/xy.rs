@@ -53,6 +53,11 @@ impl Series {
         self.style(LineStyle::MarkersOnly)
     }
 
+    /// Open circles only, no line.
+    pub fn rings(self) -> Self {
+        self.style(LineStyle::RingsOnly)
+    }
+
     /// This series with a stroke `width` \[px\].
     pub fn width(mut self, width: u32) -> Self {
         self.width = width;
@@ -233,10 +238,11 @@ fn draw_series<DB: DrawingBackend>(chart: &mut XyChart<'_, DB>, s: &Series, clip
     let dot = s.color.filled();
     let r = marker_radius(s.width);
     let (dash, gap) = dash_pattern(s.style, s.width);
-    let with_markers = matches!(s.style, LineStyle::MarkersOnly | LineStyle::LineAndMarkers);
+    let with_markers = matches!(s.style, LineStyle::MarkersOnly | LineStyle::RingsOnly | LineStyle::LineAndMarkers);
+    let dot = if s.style == LineStyle::RingsOnly { super::ring(s.color) } else { dot };
     for run in clip.runs(&s.points) {
         match (s.style, run.len()) {
-            (LineStyle::MarkersOnly, _) => {}
+            (LineStyle::MarkersOnly | LineStyle::RingsOnly, _) => {}
             // An isolated sample, which no line would show.
             (_, 1) if !with_markers => {
                 chart.draw_series(run.into_iter().map(|p| Circle::new(p, r, dot)))?;
@@ -262,11 +268,11 @@ fn draw_series<DB: DrawingBackend>(chart: &mut XyChart<'_, DB>, s: &Series, clip
 fn series_marks<DB: DrawingBackend>(chart: &XyChart<'_, DB>, s: &Series, clip: &Rect) -> Vec<Mark> {
     let at = |p: (f64, f64)| px(chart.backend_coord(&p));
     let r = marker_radius(s.width) as f64;
-    let with_markers = matches!(s.style, LineStyle::MarkersOnly | LineStyle::LineAndMarkers);
+    let with_markers = matches!(s.style, LineStyle::MarkersOnly | LineStyle::RingsOnly | LineStyle::LineAndMarkers);
     let mut out = Vec::new();
     for run in clip.runs(&s.points) {
         match (s.style, run.len()) {
-            (LineStyle::MarkersOnly, _) => {}
+            (LineStyle::MarkersOnly | LineStyle::RingsOnly, _) => {}
             (_, 1) if !with_markers => out.push(layout::disc(at(run[0]), r)),
             (_, 1) => {}
             _ => {

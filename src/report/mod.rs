@@ -26,6 +26,7 @@ pub mod figures;
 pub mod html;
 pub mod paper_exact;
 pub mod protocol;
+pub mod solver_sweep;
 pub mod published;
 pub mod tables;
 pub mod uncertainty;

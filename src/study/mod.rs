@@ -20,6 +20,7 @@ pub mod scoring;
 pub mod search;
 pub mod shard;
 pub mod solver_gap;
+pub mod solver_sweep;
 pub mod stages;
 pub mod statistics;
 pub mod summary;

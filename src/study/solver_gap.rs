@@ -319,7 +319,8 @@ fn metric_values(m: &Metrics) -> [(&'static str, f64); 6] {
     ]
 }
 
-/// Run the analysis (module documentation) over the pipeline's subjects.
+/// Run the analysis (module documentation) over the pipeline's subjects, the reference
+/// solve with the pipeline's own LM tolerances.
 pub fn run_solver_gap(
     subjects: &[SubjectData],
     device: &Device,
@@ -328,12 +329,27 @@ pub fn run_solver_gap(
     search: &SearchResults,
     average: &AverageResults,
 ) -> Result<SolverGapResults> {
+    let reference = reference_settings(&pipeline.study.calibration);
+    run_solver_gap_against(subjects, device, pipeline, pipeline_name, search, average, &reference)
+}
+
+/// [`run_solver_gap`] with the reference solve's settings given (the solver sweep uses one
+/// reference for every configuration); `reference` must be the pipeline's calibration with
+/// another solver, the cost (weights aside) the same.
+pub fn run_solver_gap_against(
+    subjects: &[SubjectData],
+    device: &Device,
+    pipeline: &Pipeline,
+    pipeline_name: &str,
+    search: &SearchResults,
+    average: &AverageResults,
+    reference: &CalibrationSettings,
+) -> Result<SolverGapResults> {
     let start = std::time::Instant::now();
     let settings = &pipeline.study;
     settings.check().map_err(Error::Usage)?;
     let chosen = select(subjects, settings)?;
     let cal = &settings.calibration;
-    let reference = reference_settings(cal);
     let mut jobs = Vec::new();
     for s in &chosen {
         let ss = search
@@ -360,7 +376,7 @@ pub fn run_solver_gap(
         .par_iter()
         .map(|&(s, d, ds)| {
             let model = device.digit(d).map_err(Error::Usage)?;
-            let ctx = Ctx { model, subject: s, cal, reference: &reference };
+            let ctx = Ctx { model, subject: s, cal, reference };
             let draws_w =
                 draw_weights(settings.seed, &s.id, d, n_terms(model.kind), search.samples, search.weight_range);
             let draws = draws_w
