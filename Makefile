@@ -98,8 +98,11 @@ $(PE_REPORTS)/solver_gap.json: $(PE_BUILD)/average.json $(PE_BUILD)/search.json 
 	@mkdir -p $(PE_REPORTS)
 	$(call timed,pe-gap,$(EXOCAL) solver-gap --build $(BUILD)/subjects --pipeline $(PAPER_EXACT) --search $(PE_BUILD)/search.json --average $(PE_BUILD)/average.json --out $@)
 
-$(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(PE_REPORTS)/solver_gap.json $(PUBLISHED)
-	$(call timed,pe-report,$(EXOCAL) paper-exact-report --summary $(REPORTS)/summary.json --paper-exact $(PE_REPORTS)/summary.json --gap $(PE_REPORTS)/solver_gap.json --published $(PUBLISHED) --out $@)
+# The solver sweep's committed results (make solver-sweep) close the report when present.
+SWEEP_JSON := $(wildcard $(REPORTS)/solver_sweep.json)
+
+$(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(PE_REPORTS)/solver_gap.json $(PUBLISHED) $(SWEEP_JSON)
+	$(call timed,pe-report,$(EXOCAL) paper-exact-report --summary $(REPORTS)/summary.json --paper-exact $(PE_REPORTS)/summary.json --gap $(PE_REPORTS)/solver_gap.json --published $(PUBLISHED) $(if $(SWEEP_JSON),--sweep $(SWEEP_JSON)) --out $@)
 
 $(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(REPORTS)/twin_check.json
 	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)
@@ -187,6 +190,7 @@ $(REPORTS)/solver_sweep.json: $(BUILD)/sync.stamp $(SWEEP) $(PIPELINE) $(PAPER_E
 
 solver-sweep: $(REPORTS)/solver_sweep.json $(PUBLISHED)
 	$(EXOCAL) solver-sweep-report --sweep $(REPORTS)/solver_sweep.json --published $(PUBLISHED) --out $(REPORTS)
+	@$(MAKE) --no-print-directory $(REPORTS)/paper_exact.md
 	@cat $(TIMINGS)/solver-sweep.txt
 
 # The study on a SLURM cluster (pipelines/slurm/): submit the dependency chain, print job ids.

@@ -404,6 +404,10 @@ enum Command {
         /// The paper's published numbers (TOML).
         #[arg(long, default_value = "pipelines/paper-published.toml")]
         published: PathBuf,
+        /// The solver sweep's results (`exocal solver-sweep`), whose conclusion closes the
+        /// report; without it the report draws no conclusion across solver configurations.
+        #[arg(long)]
+        sweep: Option<PathBuf>,
         /// Output Markdown file.
         #[arg(short, long, visible_alias = "output", default_value = "reports/paper_exact.md")]
         out: PathBuf,
@@ -736,7 +740,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         }
         Command::SolverSweep { build, sweep, draws, out, quiet } => {
             let r = exocal::study::solver_sweep::solver_sweep(&build, &sweep, draws, &out, !quiet)?;
-            eprintln!("solver-sweep: {} configuration(s) × {} draws → {}", r.configurations.len(), r.draws, out.display());
+            eprintln!(
+                "solver-sweep: {} configuration(s) × {} draws → {}",
+                r.configurations.len(),
+                r.draws,
+                out.display()
+            );
             Ok(())
         }
         Command::SolverSweepReport { sweep, published, out } => {
@@ -744,8 +753,8 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             eprintln!("solver-sweep-report: {} file(s) → {}", files.len(), out.display());
             Ok(())
         }
-        Command::PaperExactReport { summary, paper_exact, gap, published, out } => {
-            exocal::report::paper_exact::run(&summary, &paper_exact, &gap, &published, &out)?;
+        Command::PaperExactReport { summary, paper_exact, gap, published, sweep, out } => {
+            exocal::report::paper_exact::run(&summary, &paper_exact, &gap, &published, sweep.as_deref(), &out)?;
             Ok(())
         }
         Command::Report { summary, sensitivity, published, out } => {

@@ -171,3 +171,69 @@ fn reduced_study_matches_golden_values_and_ignores_thread_count() {
     assert!(diffs.is_empty(), "{} differences from {}:\n{}", diffs.len(), golden_path.display(), diffs.join("\n"));
     assert_eq!(got["subjects"].as_array().unwrap().len(), 3);
 }
+
+/// `exocal solver-sweep` on the reduced study: two configurations (LM and the
+/// fminunc-like BFGS with a loose optimality tolerance) at 4 draws, the same bytes with 1
+/// and 2 threads, every quantity present, LM at its own minimum; then the report and the
+/// figure from it.
+#[test]
+fn solver_sweep_runs_the_reduced_study_and_ignores_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (rec, build) = (d.join("recordings"), d.join("build"));
+    let device = "pipelines/devices/maestro-twin.toml";
+    run(&["simulate", "--cohort", "datasets/maestro-twin/cohort.toml", "--out", s(&rec)], None);
+    run(&["ingest", "--dataset", s(&rec), "--out", s(&build), "--device", device], None);
+    run(&["sync", "--build", s(&build), "--device", device], None);
+    let ci = root().join("pipelines/ci.toml");
+    let sweep = d.join("sweep.toml");
+    std::fs::write(
+        &sweep,
+        format!(
+            "draws = 4\n[reference]\ngtol = 1e-12\nxtol = 1e-10\nftol = 1e-11\nmax_iter = 400\n\
+             [[configuration]]\nname = \"lm\"\ndescription = \"ci.toml as it is\"\npipeline = {ci:?}\n\
+             [[configuration]]\nname = \"bfgs-loose\"\ndescription = \"BFGS, tolerance 1e-3\"\npipeline = {ci:?}\n\
+             method = \"bfgs\"\noptimality_tolerance = 1e-3\n"
+        ),
+    )
+    .unwrap();
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = d.join(format!("sweep{threads}.json"));
+        run(&["solver-sweep", "--build", s(&build), "--sweep", s(&sweep), "--out", s(&out), "--quiet"], Some(threads));
+        outs.push(std::fs::read(&out).unwrap());
+    }
+    assert!(outs[0] == outs[1], "solver_sweep.json differs between 1 and 2 threads");
+    let v: Value = serde_json::from_slice(&outs[1]).unwrap();
+    let configs = v["configurations"].as_array().unwrap();
+    assert_eq!(configs.len(), 2);
+    let metrics = ["thumb_mcp_deg", "thumb_ip_deg", "thumb_tip_mm", "index_mcp_deg", "index_pip_deg", "index_tip_mm"];
+    for c in configs {
+        assert_eq!(c["draws"], 4);
+        for m in metrics {
+            let d = &c["opt_minus_even"][m];
+            assert_eq!(d["n"], 3, "{}: {m}", c["name"]);
+            assert!(d["mean_diff"].as_f64().unwrap().is_finite(), "{}: {m}", c["name"]);
+            assert!(c["avg_row_pct"]["optimal"][m].as_f64().unwrap().is_finite());
+        }
+        for digit in ["index", "thumb"] {
+            let f = c["stopped_short_fraction"][digit].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&f), "{}: stopped short {f}", c["name"]);
+        }
+    }
+    assert_eq!(configs[0]["solver"], "lm");
+    assert_eq!(configs[1]["solver"], "bfgs");
+    assert_eq!(configs[1]["optimality_tolerance"], 1e-3);
+    // LM with the prior stops at the minimum of its own cost.
+    for digit in ["index", "thumb"] {
+        assert_eq!(configs[0]["stopped_short_fraction"][digit], 0.0, "lm {digit}");
+        let f = configs[0]["median_fraction_to_minimum"][digit].as_f64().unwrap();
+        assert!((f - 1.0).abs() < 0.05, "lm {digit}: fraction to the minimum {f}");
+    }
+
+    let json = d.join("sweep2.json");
+    run(&["solver-sweep-report", "--sweep", s(&json), "--out", s(&d.join("reports"))], None);
+    let md = std::fs::read_to_string(d.join("reports/solver_sweep.md")).unwrap();
+    assert!(md.contains("## Conclusion") && md.contains("`bfgs-loose`"), "{md}");
+    assert!(d.join("reports/figures/solver_sweep.svg").is_file());
+}

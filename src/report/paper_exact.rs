@@ -4,7 +4,9 @@
 //! uncertainty, and the solver-gap analysis of the paper-exact run (how many draws the
 //! fminunc-like solver left short of the minimum, where along the free direction it
 //! stopped and where the minima lie, and how much of the Opt − Even gap is due to where
-//! the solver stopped). The verdict paragraph is generated from the numbers.
+//! the solver stopped). The verdict paragraph is generated from the numbers, and the
+//! conclusion across solver configurations is the solver sweep's
+//! ([`super::solver_sweep::conclusion_text`]) when its results are given.
 
 use super::published::Published;
 use super::tables::{fmt_num, table2_vs_paper};
@@ -12,6 +14,7 @@ use crate::error::Result;
 use crate::files::write_atomic;
 use crate::study::metrics::{Method, Metric};
 use crate::study::solver_gap::{PairedDiff, SolverGapResults};
+use crate::study::solver_sweep::SweepResults;
 use crate::study::summary::Summary;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -43,7 +46,13 @@ fn avg_pp(s: &Summary, m: Metric) -> f64 {
 }
 
 /// The Markdown text (deterministic for the same inputs).
-pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: &Published) -> String {
+pub fn markdown(
+    ours: &Summary,
+    exact: &Summary,
+    gap: &SolverGapResults,
+    paper: &Published,
+    sweep: Option<&SweepResults>,
+) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "# The paper's calibration configuration beside ours\n");
     let _ = writeln!(
@@ -180,6 +189,29 @@ pub fn markdown(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: 
          Wilcoxon p < 0.05; otherwise it is a tie.\n"
     );
     o.push_str(&verdict(ours, exact, gap));
+    match sweep {
+        Some(r) => {
+            let _ = writeln!(
+                o,
+                "\n## Conclusion: across solver configurations (`reports/solver_sweep.md`)\n\n\
+                 The run above is one solver configuration. The solver sweep (`make solver-sweep`, \
+                 `pipelines/solver-sweep.toml`) repeats search → average → validate at {} draws under {} \
+                 configurations (tolerances, evaluation budget, gradient, line search, the minimum of the paper's \
+                 cost, the prior under the paper's normalisation) on the same twin recordings and draws; the \
+                 conclusion is drawn from all of them:\n",
+                r.draws,
+                r.configurations.len()
+            );
+            o.push_str(&super::solver_sweep::conclusion_text(r, paper));
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "\nNo solver sweep was given (`--sweep reports/solver_sweep.json`, from `make solver-sweep`), so \
+                 this report draws no conclusion across solver configurations."
+            );
+        }
+    }
     o
 }
 
@@ -267,10 +299,20 @@ fn verdict(ours: &Summary, exact: &Summary, gap: &SolverGapResults) -> String {
 }
 
 /// `exocal paper-exact-report`: write the Markdown file atomically.
-pub fn run(summary: &Path, paper_exact: &Path, gap: &Path, published: &Path, out: &Path) -> Result<()> {
+/// `sweep`: the solver sweep's results (`reports/solver_sweep.json`), whose conclusion
+/// closes the report.
+pub fn run(
+    summary: &Path,
+    paper_exact: &Path,
+    gap: &Path,
+    published: &Path,
+    sweep: Option<&Path>,
+    out: &Path,
+) -> Result<()> {
     let ours = Summary::load(summary)?;
     let exact = Summary::load(paper_exact)?;
     let g: SolverGapResults = crate::files::load_json(gap)?;
     let paper = Published::load(published)?;
-    write_atomic(out, markdown(&ours, &exact, &g, &paper).as_bytes())
+    let sweep = sweep.map(SweepResults::load).transpose()?;
+    write_atomic(out, markdown(&ours, &exact, &g, &paper, sweep.as_ref()).as_bytes())
 }
