@@ -296,12 +296,40 @@ fn sandwich(
     (covariance(a, &b), effective)
 }
 
-/// `A⁻¹BA⁻¹` \[mm²\], or `None` where `A` is singular (σ_min ≤ 1e-12·σ_max).
+/// Iteration limit of every SVD here (nalgebra's default, 0, means none: a NaN then hangs).
+const SVD_MAX_ITERATIONS: usize = 10_000;
+
+/// `A⁻¹BA⁻¹` \[mm²\], or `None` where `A` is singular (σ_min ≤ 1e-12·σ_max) or not finite.
 pub fn covariance(a: DMatrix<f64>, b: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    let svd = a.clone().svd(false, false);
+    // nalgebra's `svd()` iterates without a limit and never returns on a NaN: refuse
+    // non-finite input, and bound the iterations.
+    if !a.iter().chain(b.iter()).all(|v| v.is_finite()) {
+        return None;
+    }
+    let svd = nalgebra::SVD::try_new(a.clone(), false, false, f64::EPSILON, SVD_MAX_ITERATIONS)?;
     let (amax, amin) = (svd.singular_values.max(), svd.singular_values.min());
     if !(amin > 1e-12 * amax) {
         return None;
     }
     a.try_inverse().map(|ai| &ai * b * &ai)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A non-finite information matrix (a sample the linkage cannot close) gives no
+    /// covariance; before, nalgebra's unbounded SVD never returned on it.
+    #[test]
+    fn covariance_refuses_non_finite_information() {
+        let mut a = DMatrix::<f64>::identity(3, 3);
+        let b = DMatrix::<f64>::identity(3, 3);
+        assert_eq!(covariance(a.clone(), &b), Some(DMatrix::identity(3, 3)));
+        a[(1, 2)] = f64::NAN;
+        assert_eq!(covariance(a.clone(), &b), None);
+        a[(1, 2)] = 0.0;
+        let mut b2 = b.clone();
+        b2[(0, 0)] = f64::INFINITY;
+        assert_eq!(covariance(a, &b2), None);
+    }
 }

@@ -278,7 +278,12 @@ pub fn phase_information(
     let mut sum_g = vec![DVector::<f64>::zeros(n); k];
     let mut sum_gq = vec![DVector::<f64>::zeros(n); k];
     let mut resid: Vec<Vec<f64>> = vec![Vec::with_capacity(ns); k];
-    for_each_row(model, x, l2, sensors, &terms, |t, v, g, theta, _| {
+    for_each_row(model, x, l2, sensors, &terms, |t, v, g, theta, closed| {
+        // A recorded sample the linkage cannot close at `x` carries no information there
+        // (its residual and gradient are not defined); planned samples all close.
+        if !closed || !v.is_finite() || g.iter().any(|q| !q.is_finite()) {
+            return;
+        }
         let gv = DVector::from_column_slice(g);
         gtg[t] += &gv * gv.transpose();
         sum_g[t] += &gv;
@@ -291,11 +296,15 @@ pub fn phase_information(
             continue;
         }
         a += &gtg[t] * ck;
-        let ms = resid[t].iter().map(|v| v * v).sum::<f64>() / ns as f64;
+        let used = resid[t].len();
+        if used == 0 {
+            continue;
+        }
+        let ms = resid[t].iter().map(|v| v * v).sum::<f64>() / used as f64;
         let floor = e.sensor_sd_rad * e.sensor_sd_rad;
         let (s2, neff) =
-            if ms > floor { (ms, diagnostics::effective_sample_size(&resid[t])) } else { (floor, ns as f64) };
-        b += &gtg[t] * (ck * ck * s2 * ns as f64 / neff);
+            if ms > floor { (ms, diagnostics::effective_sample_size(&resid[t])) } else { (floor, used as f64) };
+        b += &gtg[t] * (ck * ck * s2 * used as f64 / neff);
         if let ExtraTerm::Theta(..) = terms[t] {
             let u = &sum_g[t] * ck;
             b += &u * u.transpose() * (e.reference_sd_rad * e.reference_sd_rad);
@@ -619,6 +628,42 @@ mod tests {
                 assert!(c.free_direction_se_mm.is_some_and(|v| v.is_finite()), "{digit} {}", c.phases);
                 assert_eq!(c.not_closed, 0, "{digit} {}: the planned motion closes with the nominal links", c.phases);
             }
+        }
+    }
+
+    /// A recorded sample the linkage cannot close adds nothing to a phase's information
+    /// (it only counts in the phase's 1/N), and never a NaN.
+    #[test]
+    fn phase_information_leaves_out_samples_that_do_not_close() {
+        let dev = twin_device();
+        let s = ExtendedSettings::default();
+        let e = PhaseErrors::from_settings(&s);
+        for digit in ["index", "thumb"] {
+            let m = dev.digit(digit).unwrap();
+            let l2 = m.nominal_segments[1];
+            let c = Candidate::ALL.into_iter().find(|c| c.kind() == Some(m.kind)).unwrap();
+            let (readings, _) = planned_readings(c, m, &m.nominal_links, l2, &s);
+            let w = vec![1.0; c.terms(m).len()];
+            let (a0, _) = phase_information(c, m, &m.nominal_links, l2, &readings, &w, &e);
+            let grid = (0..13).map(|i| -3.0 + 0.5 * i as f64);
+            let open = grid
+                .clone()
+                .flat_map(|a| grid.clone().flat_map(move |b| (0..13).map(move |g| (a, b, -3.0 + 0.5 * g as f64))))
+                .map(|(alpha2, beta2, gamma2)| Sensors { alpha2, beta2, gamma2, delta1: 0.0, delta2: 0.0 })
+                .find(|q| {
+                    let mut closed = true;
+                    for_each_row(m, &m.nominal_links, l2, std::slice::from_ref(q), &c.terms(m), |_, _, _, _, k| {
+                        closed &= k
+                    });
+                    !closed
+                })
+                .expect("a reading the linkage cannot close");
+            let mut with = readings.clone();
+            with.push(open);
+            let (a1, b1) = phase_information(c, m, &m.nominal_links, l2, &with, &w, &e);
+            assert!(a1.iter().chain(b1.iter()).all(|v| v.is_finite()), "{digit}: non-finite information");
+            let scale = readings.len() as f64 / with.len() as f64;
+            assert!((&a1 - &a0 * scale).abs().max() <= 1e-9 * a0.abs().max(), "{digit}: A changed beyond 1/N");
         }
     }
 
