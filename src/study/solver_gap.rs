@@ -229,11 +229,35 @@ fn reference_settings(cal: &CalibrationSettings) -> CalibrationSettings {
     s
 }
 
+/// One reference solve: links, cost, termination, finite.
+type Minimum = (Vec<f64>, f64, String, bool);
+
+/// Reference minima already solved, shared by the analyses of several configurations
+/// whose costs are the same (the solver sweep: every paper-exact variant changes only the
+/// solver, so all of them share the minima of the paper's cost). Keyed by the reference
+/// settings with the BFGS options left out (LM does not read them), the subject, the digit
+/// and the weights' bits; the solve is deterministic, so a cached minimum is the one a new
+/// solve would find, and results do not depend on the cache.
+#[derive(Default)]
+pub struct MinimumCache {
+    solved: std::sync::Mutex<std::collections::HashMap<(String, String, String, Vec<u64>), Minimum>>,
+}
+
+impl MinimumCache {
+    /// The cache key of `reference` (its cost and its LM settings, not its BFGS options).
+    fn settings_key(reference: &CalibrationSettings) -> String {
+        let mut r = reference.clone();
+        r.solver.bfgs = Default::default();
+        serde_json::to_string(&r).unwrap_or_default()
+    }
+}
+
 struct Ctx<'a> {
     model: &'a DigitModel,
     subject: &'a SubjectData,
     cal: &'a CalibrationSettings,
     reference: &'a CalibrationSettings,
+    cache: Option<(&'a MinimumCache, &'a str)>,
 }
 
 impl Ctx<'_> {
@@ -242,7 +266,27 @@ impl Ctx<'_> {
     }
 
     /// The LM minimum of the cost of `w`: links, cost, converged.
-    fn minimum(&self, w: &[f64]) -> (Vec<f64>, f64, String, bool) {
+    fn minimum(&self, w: &[f64]) -> Minimum {
+        let Some((cache, settings)) = self.cache else {
+            return self.solve_minimum(w);
+        };
+        let key = (
+            settings.to_string(),
+            self.subject.id.clone(),
+            self.model.name.clone(),
+            w.iter().map(|v| v.to_bits()).collect(),
+        );
+        if let Some(m) = cache.solved.lock().ok().and_then(|m| m.get(&key).cloned()) {
+            return m;
+        }
+        let m = self.solve_minimum(w);
+        if let Ok(mut solved) = cache.solved.lock() {
+            solved.insert(key, m.clone());
+        }
+        m
+    }
+
+    fn solve_minimum(&self, w: &[f64]) -> Minimum {
         let data = &self.subject.calibration[&self.model.name];
         let p = DigitInput::new(self.model, data, self.subject.hand_length_cm, self.l2(), self.reference).problem(w);
         let r = crate::calibrate::solve(&p, &self.model.nominal_links, self.reference, false);
@@ -330,12 +374,14 @@ pub fn run_solver_gap(
     average: &AverageResults,
 ) -> Result<SolverGapResults> {
     let reference = reference_settings(&pipeline.study.calibration);
-    run_solver_gap_against(subjects, device, pipeline, pipeline_name, search, average, &reference)
+    run_solver_gap_against(subjects, device, pipeline, pipeline_name, search, average, &reference, None)
 }
 
 /// [`run_solver_gap`] with the reference solve's settings given (the solver sweep uses one
 /// reference for every configuration); `reference` must be the pipeline's calibration with
-/// another solver, the cost (weights aside) the same.
+/// another solver, the cost (weights aside) the same; `cache` keeps the reference minima
+/// for the next configuration of the same cost ([`MinimumCache`]).
+#[allow(clippy::too_many_arguments)]
 pub fn run_solver_gap_against(
     subjects: &[SubjectData],
     device: &Device,
@@ -344,7 +390,9 @@ pub fn run_solver_gap_against(
     search: &SearchResults,
     average: &AverageResults,
     reference: &CalibrationSettings,
+    cache: Option<&MinimumCache>,
 ) -> Result<SolverGapResults> {
+    let settings_key = cache.map(|_| MinimumCache::settings_key(reference)).unwrap_or_default();
     let start = std::time::Instant::now();
     let settings = &pipeline.study;
     settings.check().map_err(Error::Usage)?;
@@ -376,7 +424,7 @@ pub fn run_solver_gap_against(
         .par_iter()
         .map(|&(s, d, ds)| {
             let model = device.digit(d).map_err(Error::Usage)?;
-            let ctx = Ctx { model, subject: s, cal, reference };
+            let ctx = Ctx { model, subject: s, cal, reference, cache: cache.map(|c| (c, settings_key.as_str())) };
             let draws_w =
                 draw_weights(settings.seed, &s.id, d, n_terms(model.kind), search.samples, search.weight_range);
             let draws = draws_w

@@ -530,6 +530,8 @@ pub fn run(build: &Path, sweep_path: &Path, draws: Option<usize>, progress: bool
     let subjects = super::stages::load_subjects(build, &pipelines[0], &device)?;
     let ids: Vec<String> = super::load::select(&subjects, &pipelines[0].study)?.iter().map(|s| s.id.clone()).collect();
     let mut configurations = Vec::new();
+    // The paper-exact variants share the paper's cost, so they share its minima.
+    let minima = solver_gap::MinimumCache::default();
     for (c, p) in spec.configuration.iter().zip(&pipelines) {
         let start = std::time::Instant::now();
         let search = run_search(&subjects, &device, &p.study, progress)?;
@@ -538,7 +540,16 @@ pub fn run(build: &Path, sweep_path: &Path, draws: Option<usize>, progress: bool
         let mut reference = p.study.calibration.clone();
         reference.solver.method = SolverMethod::Lm;
         spec.reference.apply(&mut reference.solver);
-        let gap = solver_gap::run_solver_gap_against(&subjects, &device, p, &c.name, &search, &average, &reference)?;
+        let gap = solver_gap::run_solver_gap_against(
+            &subjects,
+            &device,
+            p,
+            &c.name,
+            &search,
+            &average,
+            &reference,
+            Some(&minima),
+        )?;
         if !validation.subjects.iter().map(|v| &v.subject).eq(gap.subjects.iter().map(|s| &s.subject)) {
             return Err(Error::Usage(format!(
                 "solver-sweep {}: validation and solver gap disagree on the subjects",
