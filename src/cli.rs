@@ -52,13 +52,22 @@ enum Command {
         /// Live input (`-`): stop at the first bad row instead of skipping it with a warning.
         #[arg(long)]
         strict: bool,
+        /// Track only these digits (comma separated, e.g. `index,middle`); each must be in
+        /// the links file and in the recording. Default: every digit of the links file, and
+        /// a recorded digit the links file lacks is an error.
+        #[arg(long, value_delimiter = ',', value_name = "DIGITS")]
+        digits: Option<Vec<String>>,
+        /// Track with links whose calibration checks failed (`checks_failed`), with a
+        /// warning; without it such links are refused (exit 2).
+        #[arg(long)]
+        allow_failed_checks: bool,
         /// Follow strap slippage online: adapt v1 from the redundant sensors (needs a links
         /// file from `calibrate`); adds the adapted links and their sd per digit.
         #[arg(long)]
         adapt: bool,
         /// With --adapt: tracking trials recorded since the calibration (each adds one
         /// slippage step to the prior's variance).
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, requires = "adapt")]
         adapt_trials: f64,
         /// With --adapt: pipeline file whose `[study.adapt]` settings the filter uses
         /// (default: the built-in defaults, those of `pipelines/paper.toml`).
@@ -463,6 +472,8 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             input,
             out,
             strict,
+            digits,
+            allow_failed_checks,
             adapt,
             adapt_trials,
             pipeline,
@@ -490,6 +501,8 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
                     output: lsl_out.as_deref(),
                     timeout_s: lsl_timeout,
                 },
+                digits: digits.as_deref(),
+                allow_failed_checks,
             };
             let stats = exocal::stages::track::run(&args)?;
             if let Some(n) = &stats.notice {
@@ -736,7 +749,12 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
         }
         Command::SolverSweep { build, sweep, draws, out, quiet } => {
             let r = exocal::study::solver_sweep::solver_sweep(&build, &sweep, draws, &out, !quiet)?;
-            eprintln!("solver-sweep: {} configuration(s) × {} draws → {}", r.configurations.len(), r.draws, out.display());
+            eprintln!(
+                "solver-sweep: {} configuration(s) × {} draws → {}",
+                r.configurations.len(),
+                r.draws,
+                out.display()
+            );
             Ok(())
         }
         Command::SolverSweepReport { sweep, published, out } => {

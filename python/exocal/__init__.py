@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from typing import Any, Mapping, Optional, Union
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -95,15 +95,36 @@ def calibrate(
     return links
 
 
-def track(links: Links, sensors: Any) -> dict:
+def track(
+    links: Links,
+    sensors: Any,
+    *,
+    digits: Optional[Sequence[str]] = None,
+    allow_failed_checks: bool = False,
+) -> dict:
     """Joint angles, fingertips, redundant-sensor residuals and closure (``exocal track``).
 
     ``sensors``: an exo recording as a path, DataFrame or dict of 1-D arrays. Returns a
     dict of float64 arrays with ``exocal track``'s output columns (``time_s``,
     ``<d>_<joint>_deg``, ``<d>_tip_x_mm``, ..., ``<d>_closed`` as 1.0/0.0), computed by
     the same four-lane kernel (the same numbers), in parallel with the GIL released.
+
+    The digits follow ``exocal track``'s policies (docs/formats.md §7.1): every digit of
+    the links, each of which the recording must have, and a recorded digit the links lack
+    is a ``ValueError`` unless ``digits`` names the digits to track (``--digits``); links
+    whose calibration checks failed are a ``ValueError`` unless ``allow_failed_checks``
+    (``--allow-failed-checks``; then a ``CalibrationWarning``).
     """
-    names, arrays, _not_closed, notice = _track(links, _columns(sensors, "<sensors>"))
+    if isinstance(digits, str):
+        digits = [d for d in digits.split(",")]
+    names, arrays, _not_closed, notice, failed = _track(
+        links,
+        _columns(sensors, "<sensors>"),
+        digits=list(digits) if digits is not None else None,
+        allow_failed_checks=bool(allow_failed_checks),
+    )
+    for w in failed:
+        warnings.warn(w, CalibrationWarning, stacklevel=2)
     if notice:
         warnings.warn(notice, stacklevel=2)
     return dict(zip(names, arrays))

@@ -1,7 +1,7 @@
 """Type stubs of the exocal package (the `_exocal` extension and its Python layer)."""
 
 import os
-from typing import Any, Mapping, Optional, Union
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -77,6 +77,12 @@ def calibrate(
     hand_length_cm: Optional[float] = None,
     pipeline: Union[None, str, os.PathLike] = None,
 ) -> Links: ...
-def track(links: Links, sensors: Recording) -> dict[str, npt.NDArray[np.float64]]: ...
+def track(
+    links: Links,
+    sensors: Recording,
+    *,
+    digits: Union[None, str, Sequence[str]] = None,
+    allow_failed_checks: bool = False,
+) -> dict[str, npt.NDArray[np.float64]]: ...
 def read_c3d(path: Union[str, os.PathLike]) -> C3dRecording: ...
 def version() -> str: ...

@@ -92,6 +92,8 @@ struct Links {
     inner: LinksFile,
     /// The device the links were checked against (what `track` needs beside them).
     device: LibDevice,
+    /// The links' name in messages: the file's path, or where they came from.
+    name: PathBuf,
 }
 
 #[pymethods]
@@ -168,13 +170,14 @@ impl Links {
     #[staticmethod]
     fn from_json(text: &str, device: &Device) -> PyResult<Links> {
         let inner = LinksFile::from_json(text, Path::new("<json>"), &device.inner).map_err(py_err)?;
-        Ok(Links { inner, device: device.inner.clone() })
+        Ok(Links { inner, device: device.inner.clone(), name: "<json>".into() })
     }
 
     /// Read and check a links file.
     #[staticmethod]
     fn load(path: PathBuf, device: &Device) -> PyResult<Links> {
-        Ok(Links { inner: LinksFile::load(&path, &device.inner).map_err(py_err)?, device: device.inner.clone() })
+        let inner = LinksFile::load(&path, &device.inner).map_err(py_err)?;
+        Ok(Links { inner, device: device.inner.clone(), name: path })
     }
 
     /// The nominal (uncalibrated) links of every digit of the device.
@@ -182,7 +185,8 @@ impl Links {
     #[pyo3(signature = (device, hand_length_cm=None))]
     fn nominal(device: &Device, hand_length_cm: Option<f64>) -> PyResult<Links> {
         cal::check_hand_length(hand_length_cm).map_err(py_err)?;
-        Ok(Links { inner: LinksFile::nominal(&device.inner, hand_length_cm), device: device.inner.clone() })
+        let inner = LinksFile::nominal(&device.inner, hand_length_cm);
+        Ok(Links { inner, device: device.inner.clone(), name: "<nominal links>".into() })
     }
 
     /// Write the links file atomically (the bytes of `to_json`).
@@ -257,24 +261,32 @@ fn calibrate_recordings(
     };
     let out = py.detach(|| cal::calibrate(&inputs)).map_err(py_err)?;
     let failed = out.check_error("the returned links").map(|e| e.to_string());
-    Ok((Links { inner: out.links, device: dev.clone() }, failed, out.notice))
+    Ok((Links { inner: out.links, device: dev.clone(), name: "<calibrated links>".into() }, failed, out.notice))
 }
 
 /// `exocal.track`'s core: the columns of a recording → the names and values of `exocal
-/// track`'s output columns, and its notice (ignored columns, untracked digits).
+/// track`'s output columns, its notice (ignored columns, untracked digits) and the
+/// warnings of the digit policy (links whose checks failed, with `allow_failed_checks`).
+/// The digits are chosen as `exocal track` chooses them (`digits` = `--digits`).
 #[pyfunction]
+#[pyo3(signature = (links, recording, digits=None, allow_failed_checks=false))]
 fn track_columns<'py>(
     py: Python<'py>,
     links: &Links,
     recording: &Bound<'py, PyAny>,
-) -> PyResult<(Vec<String>, Bound<'py, PyList>, usize, Option<String>)> {
+    digits: Option<Vec<String>>,
+    allow_failed_checks: bool,
+) -> PyResult<(Vec<String>, Bound<'py, PyList>, usize, Option<String>, Vec<String>)> {
     let rec = self::recording(&links.device, recording)?;
-    let table = py.detach(|| exocal::stages::track::track_table(&links.device, &links.inner, &rec)).map_err(py_err)?;
+    let policy =
+        exocal::stages::track::DigitPolicy { links_name: &links.name, digits: digits.as_deref(), allow_failed_checks };
+    let table =
+        py.detach(|| exocal::stages::track::track_table(&links.device, &links.inner, &rec, &policy)).map_err(py_err)?;
     let arrays = PyList::empty(py);
     for v in table.values {
         arrays.append(v.into_pyarray(py))?;
     }
-    Ok((table.columns, arrays, table.rows_not_closed, table.notice))
+    Ok((table.columns, arrays, table.rows_not_closed, table.notice, table.warnings))
 }
 
 /// A C3D recording: marker trajectories (mm, NaN in gaps) and analog channels.

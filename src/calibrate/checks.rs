@@ -17,38 +17,26 @@ use super::diagnostics::Identifiability;
 use super::problem::Prior;
 use crate::model::DigitModel;
 use crate::protocol::CalibrationData;
+use std::path::Path;
 
 /// Least span of the widest sensor over the MCP-flexion phase \[deg\].
 pub const MIN_MCP_MOTION_DEG: f64 = 10.0;
 /// Least prior curvature along a near-null direction, relative to σ_max of the data.
 pub const PIN_RATIO: f64 = 1e-2;
 
-/// The failed checks of one digit's calibration, one line each (empty: all passed).
+/// The failed checks of one digit's calibration, one line each (empty: all passed). Each
+/// names the recording and the phase it concerns: `flat` and `mcp` are the names of the
+/// flat-hand (φ1) and MCP-flexion (φ2) recordings.
 pub fn failed_checks(
     model: &DigitModel,
     data: &CalibrationData,
     prior: &Prior,
     ident: &Identifiability,
+    flat: &Path,
+    mcp: &Path,
 ) -> Vec<String> {
-    let mut out = Vec::new();
-    let n = model.sensors.len();
-    let mut span = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
-    for s in &data.mcp.sensors {
-        for (k, v) in s.to_vec(model.kind).into_iter().enumerate().take(n) {
-            span[k] = (span[k].0.min(v), span[k].1.max(v));
-        }
-    }
-    let (best, widest) = span
-        .iter()
-        .enumerate()
-        .map(|(k, (lo, hi))| (k, if hi >= lo { (hi - lo).to_degrees() } else { 0.0 }))
-        .fold((0, 0.0f64), |a, b| if b.1 > a.1 { b } else { a });
-    if !(widest >= MIN_MCP_MOTION_DEG) {
-        out.push(format!(
-            "the MCP-flexion phase has no motion: its widest sensor ({}) spans {widest:.2}°, at least {MIN_MCP_MOTION_DEG}° expected",
-            model.sensors.get(best).map(String::as_str).unwrap_or("?")
-        ));
-    }
+    let mut out: Vec<String> =
+        mcp_motion_check(model, data).map(|m| format!("{}: {m}", mcp.display())).into_iter().collect();
     let smax = ident.singular_values.first().copied().unwrap_or(0.0);
     for n in &ident.near_null {
         let norm2: f64 = n.vector.iter().map(|v| v * v).sum();
@@ -64,10 +52,36 @@ pub fn failed_checks(
             / norm2;
         if !(curv2.sqrt() >= PIN_RATIO * smax) || smax == 0.0 {
             out.push(format!(
-                "the direction {} is determined neither by the recordings nor by the prior",
-                n.description
+                "the direction {} is determined neither by the recordings ({}: flat phase, {}: MCP-flexion phase) nor by the prior",
+                n.description,
+                flat.display(),
+                mcp.display()
             ));
         }
     }
     out
+}
+
+/// The check of a phase without motion alone (also refused by `design-protocol`): a
+/// message (naming the phase, the caller names its file) when no sensor of the digit
+/// spans [`MIN_MCP_MOTION_DEG`] over the MCP-flexion phase, else None.
+pub fn mcp_motion_check(model: &DigitModel, data: &CalibrationData) -> Option<String> {
+    let n = model.sensors.len();
+    let mut span = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
+    for s in &data.mcp.sensors {
+        for (k, v) in s.to_vec(model.kind).into_iter().enumerate().take(n) {
+            span[k] = (span[k].0.min(v), span[k].1.max(v));
+        }
+    }
+    let (best, widest) = span
+        .iter()
+        .enumerate()
+        .map(|(k, (lo, hi))| (k, if hi >= lo { (hi - lo).to_degrees() } else { 0.0 }))
+        .fold((0, 0.0f64), |a, b| if b.1 > a.1 { b } else { a });
+    (!(widest >= MIN_MCP_MOTION_DEG)).then(|| {
+        format!(
+            "the MCP-flexion phase (--mcp) has no motion: its widest sensor ({}) spans {widest:.2}°, at least {MIN_MCP_MOTION_DEG}° expected",
+            model.sensors.get(best).map(String::as_str).unwrap_or("?")
+        )
+    })
 }

@@ -248,7 +248,7 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
         let prior = problem.prior().clone();
         let ident =
             diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(settings));
-        let failed = super::checks::failed_checks(model, &data, &prior, &ident);
+        let failed = super::checks::failed_checks(model, &data, &prior, &ident, &flat.path, &mcp.path);
         check_failures.extend(failed.iter().map(|m| format!("{digit}: {m}")));
         let mut extra = serde_json::Map::new();
         extra.insert("source".into(), "calibrate".into());

@@ -6,8 +6,9 @@
 //!  "digits": {"index": {"links_mm": [x1, y1, x2, y2, x3, y3], "segments_mm": [L1, L2, L3]},
 //!             "thumb": {"links_mm": [x1, y1, x2, y2, x3, y3, x4, y4], "segments_mm": [L1, L2, L3]}}}
 //! ```
-//! Extra keys (diagnostics, weights, cost) are kept and written back. A digit absent
-//! from the file is not tracked. For the thumb `segments_mm[1]` is the L2 that places J3.
+//! Extra keys (diagnostics, weights, cost) are kept and written back. A recorded digit
+//! absent from the file is an error of `track` unless `--digits` leaves it out
+//! (docs/formats.md §7.1). For the thumb `segments_mm[1]` is the L2 that places J3.
 
 use crate::error::{Error, Result};
 use crate::formats::device::Device;

@@ -121,8 +121,12 @@ pub struct ExoReader<R> {
     path: PathBuf,
     line: usize,
     last_time: f64,
-    buf: String,
+    buf: Vec<u8>,
     values: Vec<f64>,
+    /// A stream: a last line without its end of line is a cut row ([`ExoReader::set_stream`]).
+    stream: bool,
+    /// The cut row of a stream: its line number and its cells.
+    cut: Option<(usize, usize)>,
 }
 
 impl<R: BufRead> ExoReader<R> {
@@ -142,9 +146,25 @@ impl<R: BufRead> ExoReader<R> {
             path: path.to_path_buf(),
             line: 1,
             last_time: f64::NEG_INFINITY,
-            buf: String::new(),
+            buf: Vec::new(),
             values: vec![0.0; ncol],
+            stream: false,
+            cut: None,
         })
+    }
+
+    /// Read a stream (live input): a row ends with its end of line, so a last line
+    /// without one (the stream ended in the middle of a row) is not parsed: the input
+    /// ends before it and [`ExoReader::cut_row`] names it. (A file's last line may lack
+    /// its end of line.)
+    pub fn set_stream(&mut self, stream: bool) {
+        self.stream = stream;
+    }
+
+    /// The line number and cell count of the row a stream ended in the middle of, once
+    /// [`ExoReader::next_row`] has returned `None`.
+    pub fn cut_row(&self) -> Option<(usize, usize)> {
+        self.cut
     }
 
     /// The header.
@@ -160,31 +180,35 @@ impl<R: BufRead> ExoReader<R> {
     /// Next data row as values in column order (degrees as in the file; ignored
     /// columns are 0). `None` at the end of input. Blank lines are skipped.
     pub fn next_row(&mut self) -> Option<Result<&[f64]>> {
-        loop {
+        let text = loop {
             self.buf.clear();
-            match self.reader.read_line(&mut self.buf) {
+            match self.reader.read_until(b'\n', &mut self.buf) {
                 Ok(0) => return None,
                 Ok(_) => {}
-                Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
-                    // The line was consumed; it is a bad row, not a broken input.
-                    self.line += 1;
-                    return Some(Err(Error::bad_input(&self.path, format!("line {}: not UTF-8 text", self.line))));
-                }
                 Err(e) => return Some(Err(Error::io(&self.path, e))),
             }
             self.line += 1;
-            if !self.buf.trim().is_empty() {
-                break;
+            let Ok(text) = std::str::from_utf8(&self.buf) else {
+                if self.stream && self.buf.last() != Some(&b'\n') {
+                    self.cut = Some((self.line, self.buf.split(|&b| b == b',').count()));
+                    return None;
+                }
+                // The line was consumed; it is a bad row, not a broken input.
+                return Some(Err(Error::bad_input(&self.path, format!("line {}: not UTF-8 text", self.line))));
+            };
+            if !text.trim().is_empty() {
+                break text;
             }
+        };
+        if self.stream && !text.ends_with('\n') {
+            self.cut = Some((self.line, text.split(',').count()));
+            return None;
         }
-        Some(self.parse_current())
-    }
-
-    fn parse_current(&mut self) -> Result<&[f64]> {
-        let text = self.buf.trim_end_matches(['\r', '\n']);
-        let t = parse_row(text, &self.schema, &self.path, self.line, self.last_time, &mut self.values)?;
-        self.last_time = t;
-        Ok(&self.values)
+        let text = text.trim_end_matches(['\r', '\n']);
+        Some(parse_row(text, &self.schema, &self.path, self.line, self.last_time, &mut self.values).map(|t| {
+            self.last_time = t;
+            &self.values[..]
+        }))
     }
 
     /// The reader past the header and the rows read so far (for a caller that reads

@@ -36,8 +36,14 @@
 //! row's estimate used the adapted links, 0 when the guard held the calibrated ones:
 //! `crate::adapt::guard`). Constant memory, bounded work per row.
 //!
-//! A digit of the recording that the links file lacks is not tracked; the notice says so.
-//! The links file must be made for the `--device` (its `device` name).
+//! Which digits are tracked (docs/formats.md §7.1, [`select_digits`]): every digit of the
+//! links file, each of which the recording must have, and a digit of the recording that
+//! the links file lacks is an error — unless `--digits` names the digits to track (then
+//! only those, each in both files). Links whose calibration checks failed
+//! (`checks_failed`, written by `calibrate`) are refused unless `--allow-failed-checks`
+//! (then a warning). A live stream that ends in the middle of a row (its last line has
+//! no end of line) keeps the rows before it and ends with an error naming the line. The
+//! links file must be made for the `--device` (its `device` name).
 
 use crate::adapt::guard::Decision;
 use crate::adapt::{Adapter, Baseline};
@@ -128,13 +134,134 @@ pub struct TrackOptions<'a> {
     pub strict: bool,
     /// `--adapt`: follow v1 online ([`crate::adapt`]).
     pub adapt: Option<Adaptation<'a>>,
+    /// Which digits to track, and whether links whose checks failed may be used.
+    pub policy: DigitPolicy<'a>,
 }
 
 impl<'a> TrackOptions<'a> {
-    /// File-like tracking (every bad row an error, no flushing, no adaptation).
+    /// File-like tracking (every bad row an error, no flushing, no adaptation, the
+    /// default [`DigitPolicy`]).
     pub fn file(input_name: &'a Path, output_name: &'a Path) -> Self {
-        TrackOptions { input_name, output_name, live: false, strict: true, adapt: None }
+        TrackOptions { input_name, output_name, live: false, strict: true, adapt: None, policy: DigitPolicy::default() }
     }
+}
+
+/// Which digits `track` tracks and whether it may use links whose calibration checks
+/// failed (docs/formats.md §7.1; [`select_digits`]).
+#[derive(Clone, Copy, Debug)]
+pub struct DigitPolicy<'a> {
+    /// The links file's name in messages.
+    pub links_name: &'a Path,
+    /// `--digits`: the digits to track (None: every digit of the links file, and every
+    /// digit of the recording must be in it).
+    pub digits: Option<&'a [String]>,
+    /// `--allow-failed-checks`: track with links whose `checks_failed` is not empty (a
+    /// warning instead of an error).
+    pub allow_failed_checks: bool,
+}
+
+impl Default for DigitPolicy<'_> {
+    fn default() -> Self {
+        DigitPolicy { links_name: Path::new("<links>"), digits: None, allow_failed_checks: false }
+    }
+}
+
+/// The failed calibration checks of a links file's digit (`checks_failed`), as
+/// `digit: message`.
+fn failed_checks(name: &str, dl: &DigitLinks) -> Vec<String> {
+    match dl.extra.get("checks_failed") {
+        Some(serde_json::Value::Array(a)) => {
+            a.iter().map(|m| format!("{name}: {}", m.as_str().map_or_else(|| m.to_string(), str::to_string))).collect()
+        }
+        Some(serde_json::Value::Null) | None => Vec::new(),
+        Some(other) => vec![format!("{name}: {other}")],
+    }
+}
+
+/// The digits to track (links file order) and the warnings to give, under `policy`
+/// (docs/formats.md §7.1): with `--digits`, the named digits, each of which must be in
+/// the links file and in the recording (`recorded`); without it, every digit of the
+/// links file, which the recording must have, and no digit of the recording may be
+/// missing from the links file. Links whose calibration checks failed are an error
+/// naming the links file and the checks, unless `policy.allow_failed_checks` (then a
+/// warning). `input_name` and `place` (e.g. `line 1: `) name the recording's header in
+/// messages.
+pub fn select_digits<'l>(
+    links: &'l LinksFile,
+    recorded: &[&str],
+    input_name: &Path,
+    place: &str,
+    policy: &DigitPolicy<'_>,
+) -> Result<(Vec<&'l str>, Vec<String>)> {
+    let links_name = policy.links_name;
+    let list = |v: &mut dyn Iterator<Item = &str>| v.collect::<Vec<_>>().join(", ");
+    let in_links = list(&mut links.digits.keys().map(String::as_str));
+    let in_recording = list(&mut recorded.iter().copied());
+    let names: Vec<&'l str> = match policy.digits {
+        Some(named) => {
+            if named.is_empty() {
+                return Err(Error::Usage("--digits names no digit (e.g. --digits index,middle)".into()));
+            }
+            for d in named {
+                if !links.digits.contains_key(d) {
+                    return Err(Error::bad_input(
+                        links_name,
+                        format!("--digits {d}: the links file has no digit '{d}' (it has {in_links})"),
+                    ));
+                }
+                if !recorded.contains(&d.as_str()) {
+                    return Err(Error::bad_input(
+                        input_name,
+                        format!("{place}--digits {d}: the recording has no '{d}_*' columns (it has {in_recording})"),
+                    ));
+                }
+            }
+            links.digits.keys().map(String::as_str).filter(|k| named.iter().any(|d| d == k)).collect()
+        }
+        None => {
+            for r in recorded {
+                if !links.digits.contains_key(*r) {
+                    return Err(Error::bad_input(
+                        links_name,
+                        format!(
+                            "the links file has no digit '{r}', which the recording {} has (links: {in_links}; recording: {in_recording}): calibrate it, or name the digits to track with --digits",
+                            input_name.display()
+                        ),
+                    ));
+                }
+            }
+            for name in links.digits.keys() {
+                if !recorded.contains(&name.as_str()) {
+                    return Err(Error::bad_input(
+                        input_name,
+                        format!(
+                            "{place}the links file has digit '{name}' but the recording has no '{name}_*' columns (name the digits to track with --digits)"
+                        ),
+                    ));
+                }
+            }
+            links.digits.keys().map(String::as_str).collect()
+        }
+    };
+    let failed: Vec<String> = names.iter().flat_map(|d| failed_checks(d, &links.digits[*d])).collect();
+    let mut warnings = Vec::new();
+    if !failed.is_empty() {
+        if !policy.allow_failed_checks {
+            return Err(Error::bad_input(
+                links_name,
+                format!(
+                    "the calibration's checks failed ({}): these links are not determined by the recordings; recalibrate, or pass --allow-failed-checks to track with them anyway",
+                    failed.join("; ")
+                ),
+            ));
+        }
+        warnings.push(format!(
+            "warning: {}: tracking with links whose calibration checks failed (--allow-failed-checks): {}",
+            links_name.display(),
+            failed.join("; ")
+        ));
+    }
+    Ok((names, warnings))
 }
 
 /// The online adaptation of `--adapt`: the filter's settings, the tracking trials
@@ -181,17 +308,21 @@ fn adapter_for<'a>(
     Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings).map_err(Error::Usage)
 }
 
-/// The tracked digits of a recording (links file order) and the notice about ignored
-/// columns and untracked digits, if any.
+/// The tracked digits of a recording (links file order, [`select_digits`]) and the
+/// notice about ignored columns, if any; the policy's warnings are printed on stderr.
 fn prepare<'a>(
     device: &'a Device,
     links: &'a LinksFile,
     schema: &Schema,
     input_name: &Path,
     adapt: Option<Adaptation<'a>>,
+    policy: &DigitPolicy<'_>,
 ) -> Result<(Vec<Tracked<'a>>, Option<String>)> {
+    let recorded: Vec<&str> = schema.digits.iter().map(|d| d.name.as_str()).collect();
+    let (names, warnings) = select_digits(links, &recorded, input_name, "line 1: ", policy)?;
     let mut tracked = Vec::new();
-    for (name, dl) in &links.digits {
+    for name in names {
+        let dl = &links.digits[name];
         let model = device.digit(name).map_err(Error::Usage)?;
         let cols = schema.digit(name).cloned().ok_or_else(|| {
             Error::bad_input(
@@ -206,11 +337,13 @@ fn prepare<'a>(
         let values = Values::new(model, &dl.links_mm, dl.segments_mm[1]);
         tracked.push(Tracked { model, links: dl, cols, adapter, values });
     }
-    let untracked: Vec<&str> =
-        schema.digits.iter().map(|d| d.name.as_str()).filter(|d| !links.digits.contains_key(*d)).collect();
+    for w in warnings {
+        eprintln!("{w}");
+    }
+    let untracked: Vec<&str> = recorded.into_iter().filter(|d| !tracked.iter().any(|t| t.model.name == *d)).collect();
     let untracked_notice = (!untracked.is_empty()).then(|| {
         format!(
-            "notice: {}: digit(s) {} recorded but not in the links file: not tracked",
+            "notice: {}: digit(s) {} recorded but not named by --digits: not tracked",
             input_name.display(),
             untracked.join(", ")
         )
@@ -333,11 +466,13 @@ pub fn track_stream<R: BufRead, W: Write>(
     output: &mut W,
     opts: &TrackOptions<'_>,
 ) -> Result<TrackStats> {
-    let TrackOptions { input_name, output_name, live: flush_each_row, strict, adapt } = *opts;
+    let TrackOptions { input_name, output_name, live: flush_each_row, strict, adapt, policy } = *opts;
     let tolerant = flush_each_row && !strict;
     let mut reader = ExoReader::new(input, device, input_name)?;
+    // A live stream's rows end with their line: a last line without its end was cut.
+    reader.set_stream(flush_each_row);
     let schema = reader.schema().clone();
-    let (mut tracked, notice) = prepare(device, links, &schema, input_name, adapt)?;
+    let (mut tracked, notice) = prepare(device, links, &schema, input_name, adapt, &policy)?;
     let io = |e| Error::io(output_name, e);
     output.write_all(header(&tracked).as_bytes()).map_err(io)?;
     if flush_each_row {
@@ -436,6 +571,16 @@ pub fn track_stream<R: BufRead, W: Write>(
     }
     write_pending(&tracked, n, &pending, &mut scratch, &mut line, &mut stats, output)?;
     output.flush().map_err(io)?;
+    if let Some((line_no, cells)) = reader.cut_row() {
+        return Err(Error::bad_input(
+            input_name,
+            format!(
+                "line {line_no}: the stream ended in the middle of a row ({cells} of {} cells, no end of line): that row was not tracked; the {} row(s) before it were written",
+                schema.columns.len(),
+                stats.rows
+            ),
+        ));
+    }
     Ok(stats)
 }
 
@@ -450,6 +595,8 @@ pub struct TrackTable {
     pub rows_not_closed: usize,
     /// A notice about ignored input columns or untracked digits, if any.
     pub notice: Option<String>,
+    /// Warnings of the digit policy (links whose checks failed, `allow_failed_checks`).
+    pub warnings: Vec<String>,
 }
 
 /// Rows per parallel task of [`track_table`].
@@ -458,13 +605,22 @@ const TABLE_CHUNK_ROWS: usize = 8192;
 /// [`track_stream`] for a recording held in memory (the Python package's `track`): every
 /// digit of the links file through the four-lane kernel, chunks of rows in parallel on
 /// the rayon pool and gathered in row order, so the values are those of `exocal track`
-/// without `--adapt`, bit for bit, whatever the thread count.
-pub fn track_table(device: &Device, links: &LinksFile, rec: &ExoRecording) -> Result<TrackTable> {
+/// without `--adapt`, bit for bit, whatever the thread count. The digits are chosen as
+/// `exocal track` chooses them ([`select_digits`] under `policy`).
+pub fn track_table(
+    device: &Device,
+    links: &LinksFile,
+    rec: &ExoRecording,
+    policy: &DigitPolicy<'_>,
+) -> Result<TrackTable> {
     use rayon::prelude::*;
+    let recorded: Vec<&str> = rec.digits.keys().map(String::as_str).collect();
+    let (names, warnings) = select_digits(links, &recorded, &rec.path, "", policy)?;
     let mut table =
-        TrackTable { columns: vec!["time_s".into()], values: vec![rec.time_s.clone()], ..Default::default() };
+        TrackTable { columns: vec!["time_s".into()], values: vec![rec.time_s.clone()], warnings, ..Default::default() };
     let mut open = vec![false; rec.len()];
-    for (name, dl) in &links.digits {
+    for name in names {
+        let dl = &links.digits[name];
         let model = device.digit(name).map_err(Error::Usage)?;
         let sensors = rec.digits.get(name).ok_or_else(|| {
             Error::bad_input(
@@ -512,10 +668,10 @@ pub fn track_table(device: &Device, links: &LinksFile, rec: &ExoRecording) -> Re
     }
     table.rows_not_closed = open.iter().filter(|&&o| o).count();
     let untracked: Vec<&str> =
-        rec.digits.keys().map(String::as_str).filter(|d| !links.digits.contains_key(*d)).collect();
+        recorded.into_iter().filter(|d| !table.columns.iter().any(|c| c == &format!("{d}_closed"))).collect();
     table.notice = (!untracked.is_empty()).then(|| {
         format!(
-            "notice: {}: digit(s) {} recorded but not in the links file: not tracked",
+            "notice: {}: digit(s) {} recorded but not named by digits: not tracked",
             rec.path.display(),
             untracked.join(", ")
         )
@@ -725,7 +881,7 @@ fn track_chunked_on<R: BufRead, W: Write>(
     let schema = reader.schema().clone();
     let first_line = reader.line() + 1;
     let mut input = reader.into_inner();
-    let (tracked, notice) = prepare(device, links, &schema, input_name, None)?;
+    let (tracked, notice) = prepare(device, links, &schema, input_name, None, &opts.policy)?;
     let io = |e| Error::io(output_name, e);
     output.write_all(header(&tracked).as_bytes()).map_err(io)?;
     let mut stats = TrackStats { notice, ..Default::default() };
@@ -830,6 +986,10 @@ pub struct TrackArgs<'a> {
     pub strict: bool,
     pub adapt: Option<(&'a AdaptSettings, f64)>,
     pub lsl: LslArgs<'a>,
+    /// `--digits`: the digits to track (docs/formats.md §7.1).
+    pub digits: Option<&'a [String]>,
+    /// `--allow-failed-checks`: track with links whose calibration checks failed.
+    pub allow_failed_checks: bool,
 }
 
 /// `--lsl-in NAME` (read the exo stream from LSL instead of `input`), `--lsl-out NAME`
@@ -859,9 +1019,21 @@ fn outlet_provenance(links_path: &Path, links: &LinksFile) -> Result<Vec<(String
 }
 
 /// `exocal track --device FILE --links FILE [--input FILE|-] [--output FILE|-] [--strict]
-/// [--adapt …] [--lsl-in NAME] [--lsl-out NAME] [--lsl-timeout S]`.
+/// [--digits D,…] [--allow-failed-checks] [--adapt …] [--lsl-in NAME] [--lsl-out NAME]
+/// [--lsl-timeout S]`.
 pub fn run(args: &TrackArgs<'_>) -> Result<TrackStats> {
-    let TrackArgs { device: device_path, links: links_path, input, output, strict, adapt, lsl } = *args;
+    let TrackArgs {
+        device: device_path,
+        links: links_path,
+        input,
+        output,
+        strict,
+        adapt,
+        lsl,
+        digits,
+        allow_failed_checks,
+    } = *args;
+    let policy = DigitPolicy { links_name: links_path, digits, allow_failed_checks };
     let adapt = adapt.map(|(settings, trials)| Adaptation { settings, trials, links_name: links_path });
     if lsl.input.is_some() && !(lsl.timeout_s.is_finite() && lsl.timeout_s > 0.0) {
         return Err(Error::Usage(format!(
@@ -880,7 +1052,7 @@ pub fn run(args: &TrackArgs<'_>) -> Result<TrackStats> {
         _ => Some(Lsl::load()?),
     };
     let run_with = |rd: &mut dyn BufRead, nominal_rate_hz: f64| -> Result<TrackStats> {
-        let opts = |output_name| TrackOptions { input_name: in_name, output_name, live: stream, strict, adapt };
+        let opts = |output_name| TrackOptions { input_name: in_name, output_name, live: stream, strict, adapt, policy };
         if let (Some(name), Some(lib)) = (lsl.output, &lib) {
             let info = OutletInfo {
                 name: name.to_string(),

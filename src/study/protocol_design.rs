@@ -162,6 +162,13 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         }
         let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
         crate::calibrate::input::check_data(&data, digit, &flat, &mcp, &settings.checks)?;
+        // The paper calibration the design starts from is not determined without φ2's motion.
+        if let Some(m) = crate::calibrate::checks::mcp_motion_check(model, &data) {
+            return Err(Error::bad_input(
+                args.mcp,
+                format!("digit '{digit}': {m}: the paper calibration, and so the design, is not determined"),
+            ));
+        }
         let hl = args.hand_length_cm.unwrap_or(model.reference_hand_length_cm);
         let l2 = args.hand_length_cm.map(|h| model.segments_for_hand(h)).unwrap_or(model.nominal_segments)[1];
         let x = paper_links(model, &data, hl, l2, &settings);
