@@ -232,11 +232,25 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
     })
 }
 
-/// `exocal twin-check`: run and write the JSON.
+/// `exocal twin-check`: run and write the JSON and the Markdown section beside it, both
+/// or neither.
 pub fn run(build: &Path, dataset: &Path, pipeline: &Path, weights: Option<&Path>, out: &Path) -> Result<TwinCheck> {
+    let md = out.with_extension("md");
+    if crate::files::is_stdio(out) {
+        let r = twin_check(build, dataset, pipeline, weights)?;
+        crate::files::write_json(out, &r)?;
+        crate::files::write_atomic(&md, markdown_section(&r).as_bytes())?;
+        return Ok(r);
+    }
+    // Created first: a bad output path fails before the work.
+    let mut files = vec![crate::files::AtomicFile::create(out)?, crate::files::AtomicFile::create(&md)?];
     let r = twin_check(build, dataset, pipeline, weights)?;
-    crate::files::write_json(out, &r)?;
-    crate::files::write_atomic(&out.with_extension("md"), markdown_section(&r).as_bytes())?;
+    let contents = [crate::files::json_bytes(out, &r)?, markdown_section(&r).into_bytes()];
+    for (f, bytes) in files.iter_mut().zip(contents) {
+        let target = f.target().to_path_buf();
+        std::io::Write::write_all(f.writer(), &bytes).map_err(|e| crate::Error::io(&target, e))?;
+    }
+    crate::files::commit_all(files)?;
     Ok(r)
 }
 

@@ -392,7 +392,42 @@ impl Default for ExtendedSettings {
     }
 }
 
+/// The candidate phases `[extended] phases` may name beside `"chosen"` (the names of
+/// `calibrate::extended::Candidate`).
+pub const EXTENDED_PHASES: [&str; 4] = ["pip_flexion", "fist", "opposition", "pinch"];
+
 impl ExtendedSettings {
+    /// Check ranges and phase names; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        use crate::files::{check_count, check_range};
+        check_range("extended.pip_flexion_peak_deg", self.pip_flexion_peak_deg, 0.0, 180.0, "°")?;
+        for (k, v) in self.fist_peak_deg.iter().enumerate() {
+            check_range(&format!("extended.fist_peak_deg[{k}]"), *v, 0.0, 180.0, "°")?;
+        }
+        for (k, v) in self.opposition_peak_deg.iter().enumerate() {
+            check_range(&format!("extended.opposition_peak_deg[{k}]"), *v, 0.0, 180.0, "°")?;
+        }
+        check_count("extended.cycles", self.cycles as u64, 1, 1_000)?;
+        check_range("extended.duration_s", self.duration_s, 1e-3, 3_600.0, " s")?;
+        check_range("extended.rate_hz", self.rate_hz, 1e-3, 100_000.0, " Hz")?;
+        check_range("extended.reference_sd_deg", self.reference_sd_deg, 0.0, 90.0, "°")?;
+        check_range("extended.gain_sd", self.gain_sd, 0.0, 10.0, "")?;
+        check_range("extended.sensor_sd_deg", self.sensor_sd_deg, 0.0, 90.0, "°")?;
+        check_count("extended.samples", self.samples as u64, 1, MAX_SAMPLES as u64)?;
+        if self.phases.is_empty() {
+            return Err("extended.phases is empty: expected [\"chosen\"] or candidate names".into());
+        }
+        for ph in &self.phases {
+            if ph != "chosen" && !EXTENDED_PHASES.contains(&ph.as_str()) {
+                return Err(format!(
+                    "extended.phases: unknown phase '{ph}' (expected \"chosen\" or one of {})",
+                    EXTENDED_PHASES.join(", ")
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// True when every setting is its default.
     pub fn is_default(&self) -> bool {
         *self == ExtendedSettings::default()
@@ -478,6 +513,7 @@ impl Pipeline {
         resolve(&mut p.device);
         p.source = path.to_path_buf();
         p.cohorts.check().map_err(|m| Error::bad_input(path, m))?;
+        p.extended.check().map_err(|m| Error::bad_input(path, m))?;
         if p.statistics.bootstrap_resamples == 0 {
             return Err(Error::bad_input(path, "statistics.bootstrap_resamples must be >= 1"));
         }

@@ -586,6 +586,18 @@ mod tests {
     use crate::calibrate::synthetic::{protocol, Perturbation, ProtocolShape};
     use crate::model::tests::twin_device;
 
+    /// The phase names a pipeline's `[extended] phases` may hold are the candidates'.
+    #[test]
+    fn the_settings_know_every_candidate_by_its_name() {
+        let names: Vec<&str> = Candidate::ALL.iter().map(|c| c.name()).collect();
+        assert_eq!(names, crate::settings::EXTENDED_PHASES);
+        let mut s = ExtendedSettings::default();
+        assert_eq!(s.check(), Ok(()));
+        s.phases = vec!["fist".into(), "pirouette".into()];
+        let e = s.check().unwrap_err();
+        assert!(e.contains("extended.phases") && e.contains("pirouette"), "{e}");
+    }
+
     /// The paper's free directions are free on noise-free data (σ_min ≈ 0 relative to the
     /// largest), and each single-digit candidate closes its digit's: σ_min rises by orders
     /// of magnitude and the free direction gets a finite standard error without a prior.

@@ -64,22 +64,25 @@ pub fn merge_shards(parts: &[(PathBuf, SearchShard)]) -> Result<SearchResults> {
     let mut by_index: BTreeMap<usize, (&Path, &SearchShard)> = BTreeMap::new();
     for (path, s) in parts {
         if let Some((other, _)) = by_index.insert(s.shard.index, (path, s)) {
-            return Err(Error::Usage(format!(
-                "merge: shard {} is given twice ({} and {})",
-                s.shard,
-                other.display(),
-                path.display()
-            )));
+            return Err(Error::bad_input(
+                path,
+                format!("shard {} is given twice (also as {}): each shard 1/N … N/N once", s.shard, other.display()),
+            ));
         }
     }
     let missing: Vec<String> =
         (1..=count).filter(|i| !by_index.contains_key(i)).map(|i| Shard { index: i, count }.to_string()).collect();
     if !missing.is_empty() {
-        return Err(Error::Usage(format!(
-            "merge: incomplete set, missing shard(s) {} ({} of {count} given)",
-            missing.join(", "),
-            by_index.len()
-        )));
+        let given: Vec<String> = parts.iter().map(|(p, s)| format!("{} ({})", p.display(), s.shard)).collect();
+        return Err(Error::bad_input(
+            ref_path,
+            format!(
+                "incomplete set of shards: missing shard(s) {} ({} of {count} given: {})",
+                missing.join(", "),
+                by_index.len(),
+                given.join(", ")
+            ),
+        ));
     }
     for (path, s) in by_index.values() {
         let digits: Vec<&str> = s.digits.iter().map(|d| d.as_str()).collect();

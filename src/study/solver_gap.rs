@@ -478,8 +478,25 @@ pub fn solver_gap(
 ) -> Result<SolverGapResults> {
     let pipeline = Pipeline::load(pipeline_path)?;
     let device = Device::load(pipeline.device()?)?;
-    let search: SearchResults = crate::files::load_json(search_path)?;
-    let average: AverageResults = crate::files::load_json(average_path)?;
+    let range = pipeline.study.weight_range;
+    let search = super::checks::load_search(search_path, Some(&device))?;
+    let average = super::checks::load_average(average_path, Some(&device), range)?;
+    if search.seed != pipeline.study.seed {
+        return Err(Error::bad_input(
+            search_path,
+            format!(
+                "seed: the search drew with seed {}, {} says {} (rerun `exocal search` with this pipeline)",
+                search.seed,
+                pipeline_path.display(),
+                pipeline.study.seed
+            ),
+        ));
+    }
+    let validated: Vec<String> = match &pipeline.study.subjects {
+        Some(ids) => ids.clone(),
+        None => super::load::list_subjects(build),
+    };
+    super::checks::check_consistent(&search, search_path, &average, average_path, range, &validated)?;
     let subjects = super::stages::load_subjects(build, &pipeline, &device)?;
     let name = pipeline_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let r = run_solver_gap(&subjects, &device, &pipeline, &name, &search, &average)?;

@@ -132,7 +132,14 @@ impl SweepSpec {
             if spec.configuration[..i].iter().any(|o| o.name == c.name) {
                 return Err(place("the name is used twice".into()));
             }
-            let mut p = Pipeline::load(&base.join(&c.pipeline))?;
+            let pipeline_path = base.join(&c.pipeline);
+            if !pipeline_path.is_file() {
+                return Err(place(format!(
+                    "pipeline {}: no such file (relative to the sweep file's folder)",
+                    pipeline_path.display()
+                )));
+            }
+            let mut p = Pipeline::load(&pipeline_path)?;
             p.study.samples = spec.draws;
             c.apply(&mut p.study.calibration);
             p.study.check().map_err(place)?;
@@ -238,8 +245,12 @@ fn prior_versus(configurations: &[SweepConfiguration], seed: u64, resamples: usi
             let by_metric = Metric::ALL
                 .iter()
                 .map(|&m| {
-                    let d: Vec<f64> =
-                        a.subject_mae.iter().zip(&b.subject_mae).map(|(x, y)| x.even.get(m) - y.optimal.get(m)).collect();
+                    let d: Vec<f64> = a
+                        .subject_mae
+                        .iter()
+                        .zip(&b.subject_mae)
+                        .map(|(x, y)| x.even.get(m) - y.optimal.get(m))
+                        .collect();
                     (m.key().to_string(), PairedDiff::of(seed, resamples, "prior-even-vs-optimal", m, &d))
                 })
                 .collect();
@@ -524,8 +535,7 @@ pub fn run(build: &Path, sweep_path: &Path, draws: Option<usize>, progress: bool
     }
     let device = Device::load(pipelines[0].device()?)?;
     let subjects = super::stages::load_subjects(build, &pipelines[0], &device)?;
-    let ids: Vec<String> =
-        super::load::select(&subjects, &pipelines[0].study)?.iter().map(|s| s.id.clone()).collect();
+    let ids: Vec<String> = super::load::select(&subjects, &pipelines[0].study)?.iter().map(|s| s.id.clone()).collect();
     let mut configurations = Vec::new();
     for (c, p) in spec.configuration.iter().zip(&pipelines) {
         let start = std::time::Instant::now();
@@ -537,7 +547,10 @@ pub fn run(build: &Path, sweep_path: &Path, draws: Option<usize>, progress: bool
         spec.reference.apply(&mut reference.solver);
         let gap = solver_gap::run_solver_gap_against(&subjects, &device, p, &c.name, &search, &average, &reference)?;
         if !validation.subjects.iter().map(|v| &v.subject).eq(gap.subjects.iter().map(|s| &s.subject)) {
-            return Err(Error::Usage(format!("solver-sweep {}: validation and solver gap disagree on the subjects", c.name)));
+            return Err(Error::Usage(format!(
+                "solver-sweep {}: validation and solver gap disagree on the subjects",
+                c.name
+            )));
         }
         let maes: Vec<MaeByMethod> = validation.subjects.iter().map(|v| v.mae).collect();
         configurations.push(summarise(c, p, &device, &maes, &validation.cohort_percent_change, &gap)?);
@@ -612,7 +625,8 @@ mod tests {
         // A configuration on another seed would score other draws: refused, naming it.
         let dir = tempfile::tempdir().unwrap();
         let text = std::fs::read_to_string(root.join("pipelines/paper-exact.toml")).unwrap();
-        let moved = text.replace("seed = 20260201", "seed = 7").replace("../datasets", &format!("{}/datasets", root.display()));
+        let moved =
+            text.replace("seed = 20260201", "seed = 7").replace("../datasets", &format!("{}/datasets", root.display()));
         let moved = moved.replace("devices/", &format!("{}/pipelines/devices/", root.display()));
         std::fs::write(dir.path().join("other.toml"), moved).unwrap();
         let sweep = format!(

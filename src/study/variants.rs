@@ -369,7 +369,15 @@ mod tests {
 
 /// The pipeline's cohort file, or an error naming the pipeline file.
 fn cohort_of(p: &Pipeline) -> Result<&Path> {
-    p.cohort
+    let c = p
+        .cohort
         .as_deref()
-        .ok_or_else(|| Error::bad_input(&p.source, "key 'cohort' (the twin cohort TOML) is required by this stage"))
+        .ok_or_else(|| Error::bad_input(&p.source, "key 'cohort' (the twin cohort TOML) is required by this stage"))?;
+    if !c.is_file() {
+        return Err(Error::bad_input(
+            &p.source,
+            format!("key 'cohort': {} is not a file (the path is relative to the pipeline file's folder)", c.display()),
+        ));
+    }
+    Ok(c)
 }
