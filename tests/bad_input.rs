@@ -42,6 +42,14 @@ struct Fx {
     flat: PathBuf,
     mcp: PathBuf,
     c3d: PathBuf,
+    /// `calibrate` on S1's two phases: links with `adapt_baseline` and no failed check.
+    calibrated: PathBuf,
+    /// `calibrate` with the flat recording as the MCP phase: links with `checks_failed`.
+    failed_links: PathBuf,
+    /// The two shards 1/2 and 2/2 of the search.
+    shards: [PathBuf; 2],
+    /// `solver-gap` of the search and average.
+    gap: PathBuf,
     tmpfs: Option<PathBuf>,
 }
 
@@ -99,15 +107,45 @@ impl Fx {
         let links = dir.join("links.json");
         let dev = exocal::formats::device::Device::load(&device()).unwrap();
         exocal::formats::links::LinksFile::nominal(&dev, None).save(&links).unwrap();
+        let (flat, mcp) = (data.join("S1/exo/flat.csv"), data.join("S1/exo/mcp_flexion.csv"));
+        let calibrate = |m: &Path, out: &Path| {
+            let args = exocal::calibrate::run::CalibrateArgs {
+                device: &device(),
+                flat: &flat,
+                mcp: m,
+                weights: None,
+                hand_length_cm: None,
+                pipeline: None,
+                out,
+            };
+            exocal::calibrate::run::run(&args).map(|_| ())
+        };
+        let calibrated = dir.join("calibrated.json");
+        calibrate(&mcp, &calibrated).unwrap();
+        let failed_links = dir.join("failed-checks.json");
+        // The flat hand as the MCP phase: no motion, a failed check (exit 1), links written.
+        let e = calibrate(&flat, &failed_links).unwrap_err();
+        assert_eq!(e.exit_code(), 1, "{e}");
+        let shards = [dir.join("shard-1.json"), dir.join("shard-2.json")];
+        for (k, sh) in shards.iter().enumerate() {
+            let shard = exocal::study::shard::Shard { index: k + 1, count: 2 };
+            exocal::study::stages::search_shard(&build, &pipeline, shard, sh, false).unwrap();
+        }
+        let gap = dir.join("gap.json");
+        exocal::study::solver_gap::solver_gap(&build, &pipeline, &search, &average, &gap).unwrap();
         let tmpfs = mount_tmpfs(&dir);
         if let Some(m) = &tmpfs {
             // Leave about 100 kB free: every stage's output is larger.
             let _ = std::fs::write(m.join("filler"), vec![0u8; 2 * 1024 * 1024 - 100 * 1024]);
         }
         Fx {
-            flat: data.join("S1/exo/flat.csv"),
-            mcp: data.join("S1/exo/mcp_flexion.csv"),
+            flat,
+            mcp,
             c3d: data.join("S1/mocap/flat.c3d"),
+            calibrated,
+            failed_links,
+            shards,
+            gap,
             dir,
             cohort,
             data,
@@ -693,6 +731,51 @@ fn table() -> Table_ {
         &["line 7"],
     )
     .stdin(live(&nan_row));
+    // The stream ends in the middle of line 13 (its last 20 bytes and the end of line lost).
+    let cut = {
+        let mut b = lines.iter().take(13).cloned().collect::<Vec<_>>().join("\n").into_bytes();
+        b.truncate(b.len() - 20);
+        b
+    };
+    t.add(
+        "track live",
+        "stream cut mid-row: rows before it written, exit 2 naming the line",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "-"]),
+        2,
+        &["-: line 13", "middle of a row", "11 row(s) before it were written"],
+    )
+    .stdin(cut.clone())
+    .check(count_rows(12));
+    let d = t.dir();
+    let out = d.join("live.csv");
+    let out2 = out.clone();
+    t.add(
+        "track live",
+        "stream cut mid-row into --output FILE: FILE complete up to the cut",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "-", "--output", &s(&out), "--strict"]),
+        2,
+        &["line 13", "middle of a row"],
+    )
+    .stdin(cut)
+    .check(move |_, _| {
+        let text = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?;
+        let cells: Vec<usize> = text.lines().map(|l| l.split(',').count()).collect();
+        if cells.len() == 12 && text.ends_with('\n') && cells.iter().all(|&k| k == cells[0]) {
+            Ok(())
+        } else {
+            Err(format!("{} lines (expected 12), cells per line {cells:?}", cells.len()))
+        }
+    });
+    let last_unended = (lines.iter().take(12).cloned().collect::<Vec<_>>().join("\n")).into_bytes();
+    t.add(
+        "track live",
+        "stream whose last row lacks its end of line: that row is cut",
+        args(&["track", "--device", &dev, "--links", &links, "--input", "-"]),
+        2,
+        &["line 12", "no end of line"],
+    )
+    .stdin(last_unended)
+    .check(count_rows(11));
     let d = t.dir();
     let out = d.join("live.csv");
     t.add(
@@ -750,11 +833,70 @@ fn table() -> Table_ {
     let p = put(&d, "l.json", lv2.to_string());
     t.add(
         "track",
-        "recorded digit not in links: notice",
+        "recorded digit not in links: refused",
         args(&["track", "--device", &dev, "--links", &s(&p), "--input", &s(&flat), "--output", &s(&d.join("o.csv"))]),
+        2,
+        &[&format!("{}: the links file has no digit 'middle'", s(&p)), "--digits"],
+    )
+    .absent(&d.join("o.csv"));
+    let no_middle = p.clone();
+    let d = t.dir();
+    let out = d.join("o.csv");
+    let out2 = out.clone();
+    t.add(
+        "track",
+        "recorded digit not in links, --digits leaves it out",
+        args(&[
+            "track",
+            "--device",
+            &dev,
+            "--links",
+            &s(&no_middle),
+            "--input",
+            &s(&flat),
+            "--output",
+            &s(&out),
+            "--digits",
+            "thumb,index",
+        ]),
         0,
-        &["middle", "not in the links file"],
-    );
+        &["middle", "not tracked"],
+    )
+    .check(move |_, _| {
+        let text = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?;
+        let head = text.lines().next().unwrap_or_default();
+        if head.contains("index_mcp_deg") && head.contains("thumb_ip_deg") && !head.contains("middle_") {
+            Ok(())
+        } else {
+            Err(format!("output header {head:?}"))
+        }
+    });
+    for (name, links_file, digits, want) in [
+        ("--digits names a digit the links file lacks", s(&no_middle), "index,middle", s(&no_middle)),
+        ("--digits names an unknown digit", links.clone(), "index,pinky", "pinky".to_string()),
+    ] {
+        let d = t.dir();
+        t.add(
+            "track",
+            name,
+            args(&[
+                "track",
+                "--device",
+                &dev,
+                "--links",
+                &links_file,
+                "--input",
+                &s(&flat),
+                "--output",
+                &s(&d.join("o.csv")),
+                "--digits",
+                digits,
+            ]),
+            2,
+            &[&want, "--digits"],
+        )
+        .absent(&d.join("o.csv"));
+    }
     let d = t.dir();
     let p = put(
         &d,
@@ -770,6 +912,27 @@ fn table() -> Table_ {
         &["middle"],
     )
     .absent(&d.join("o.csv"));
+    let d2 = t.dir();
+    t.add(
+        "track",
+        "--digits names a digit the recording lacks",
+        args(&[
+            "track",
+            "--device",
+            &dev,
+            "--links",
+            &links,
+            "--input",
+            &s(&p),
+            "--output",
+            &s(&d2.join("o.csv")),
+            "--digits",
+            "middle",
+        ]),
+        2,
+        &[&s(&p), "--digits middle", "no 'middle_*' columns"],
+    )
+    .absent(&d2.join("o.csv"));
     let d = t.dir();
     std::fs::create_dir_all(d.join("o.csv")).unwrap();
     t.add(
@@ -804,13 +967,61 @@ fn table() -> Table_ {
         a
     };
     let d = t.dir();
+    let written = d.join("c.json");
     t.add(
         "calibrate",
-        "MCP phase without motion: check fails",
-        cal(&d.join("c.json"), &flat, &flat, &[]),
+        "MCP phase without motion: check fails naming the file and the phase, links written",
+        cal(&written, &flat, &flat, &[]),
         1,
-        &["no motion", "check failed"],
-    );
+        &[&format!("{}: the MCP-flexion phase (--mcp) has no motion", s(&flat)), "check failed", &s(&written)],
+    )
+    .check(move |_, _| {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&written).map_err(|e| e.to_string())?)
+            .map_err(|e| e.to_string())?;
+        match v["digits"]["index"]["checks_failed"].as_array() {
+            Some(a) if !a.is_empty() => Ok(()),
+            other => Err(format!("the links file's index.checks_failed is {other:?}")),
+        }
+    });
+    let failed = s(&t.fx.failed_links);
+    let d = t.dir();
+    t.add(
+        "track",
+        "links whose checks failed are refused",
+        args(&["track", "--device", &dev, "--links", &failed, "--input", &s(&mcp), "--output", &s(&d.join("o.csv"))]),
+        2,
+        &[&failed, "checks failed", "MCP-flexion phase", "--allow-failed-checks"],
+    )
+    .absent(&d.join("o.csv"));
+    let d = t.dir();
+    let out = d.join("o.csv");
+    let out2 = out.clone();
+    t.add(
+        "track",
+        "links whose checks failed, --allow-failed-checks: tracked with a warning",
+        args(&[
+            "track",
+            "--device",
+            &dev,
+            "--links",
+            &failed,
+            "--input",
+            &s(&mcp),
+            "--output",
+            &s(&out),
+            "--allow-failed-checks",
+        ]),
+        0,
+        &["warning", &failed, "checks failed"],
+    )
+    .check(move |_, _| {
+        let n = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?.lines().count();
+        if n > 100 {
+            Ok(())
+        } else {
+            Err(format!("{n} lines tracked"))
+        }
+    });
     let d = t.dir();
     let p0 = put(
         &d,
@@ -1440,6 +1651,481 @@ fn table() -> Table_ {
     let n = a.len();
     a[n - 1] = s(&d.join("v.json"));
     t.add("validate", "--summary equals --out", a, 2, &["overwrite"]).absent(&d.join("v.json"));
+
+    // ---- stages added since issue 10 (issue 25) ---------------------------------------
+    // merge: shard files.
+    let [sh1, sh2] = t.fx.shards.clone();
+    let sh1_text = read(&sh1);
+    let mut other_run: serde_json::Value = serde_json::from_str(&read(&sh2)).unwrap();
+    other_run["seed"] = 7.into();
+    let mut moved_units: serde_json::Value = serde_json::from_str(&read(&sh2)).unwrap();
+    moved_units["units"].as_array_mut().unwrap().pop();
+    let merge_cases: Vec<(&str, Vec<(&str, String)>, Vec<String>)> = vec![
+        (
+            "truncated shard",
+            vec![("a.json", sh1_text[..sh1_text.len() / 2].to_string()), ("b.json", read(&sh2))],
+            vec!["a.json".into(), "invalid JSON".into()],
+        ),
+        ("incomplete set", vec![("a.json", sh1_text.clone())], vec!["a.json".into(), "missing shard(s) 2/2".into()]),
+        (
+            "a shard given twice",
+            vec![("a.json", sh1_text.clone()), ("b.json", sh1_text.clone())],
+            vec!["b.json".into(), "given twice".into()],
+        ),
+        (
+            "shards of different runs",
+            vec![("a.json", sh1_text.clone()), ("b.json", other_run.to_string())],
+            vec!["b.json".into(), "seed".into(), "cannot be merged".into()],
+        ),
+        (
+            "a shard missing a unit of its plan",
+            vec![("a.json", sh1_text.clone()), ("b.json", moved_units.to_string())],
+            vec!["b.json".into(), "its plan".into()],
+        ),
+    ];
+    for (name, files, want) in merge_cases {
+        let d = t.dir();
+        let mut a = vec!["merge".to_string()];
+        for (f, text) in &files {
+            a.push(s(&put(&d, f, text)));
+        }
+        a.extend(args(&["--out", &s(&d.join("search.json"))]));
+        let w: Vec<&str> = want.iter().map(String::as_str).collect();
+        t.add("merge", name, a, 2, &w).absent(&d.join("search.json"));
+    }
+
+    // cohorts, error-budget, adaptive-no-slippage: the pipeline and its cohort.
+    let cohort_abs = format!("cohort = {:?}", s(&t.fx.cohort));
+    let with_cohort = |text: &str| text.replace("cohort = \"../datasets/maestro-twin/cohort.toml\"", &cohort_abs);
+    assert!(with_cohort(&ptext).contains(&cohort_abs), "the fixture pipeline names its cohort");
+    let ctext = read(&t.fx.cohort);
+    let variant_cases: Vec<(&'static str, &str, String, Option<String>, Vec<&str>)> = vec![
+        ("cohorts", "cohort file missing", ptext.clone(), None, vec!["pipeline.toml", "key 'cohort'", "not a file"]),
+        (
+            "cohorts",
+            "cohorts.count zero",
+            with_cohort(&ptext) + "\n[cohorts]\ncount = 0\n",
+            None,
+            vec!["cohorts.count"],
+        ),
+        (
+            "cohorts",
+            "cohorts.seeds of another length",
+            with_cohort(&ptext) + "\n[cohorts]\ncount = 3\nseeds = [1, 2]\n",
+            None,
+            vec!["cohorts.seeds", "pipeline.toml"],
+        ),
+        (
+            "cohorts",
+            "cohort file truncated",
+            ptext.replace("cohort = \"../datasets/maestro-twin/cohort.toml\"", "cohort = \"cohort.toml\""),
+            Some(ctext[..ctext.len() / 2].to_string()),
+            vec!["cohort.toml"],
+        ),
+        ("cohorts", "pipeline truncated", ptext[..ptext.len() / 3].to_string(), None, vec!["pipeline.toml", "TOML"]),
+        (
+            "error-budget",
+            "error_budget.samples zero",
+            with_cohort(&ptext) + "\n[error_budget]\nsamples = 0\n",
+            None,
+            vec!["error_budget.samples", "pipeline.toml"],
+        ),
+        (
+            "error-budget",
+            "unknown key in [error_budget]",
+            with_cohort(&ptext) + "\n[error_budget]\nsamples = 2\nsampels = 3\n",
+            None,
+            vec!["sampels", "pipeline.toml"],
+        ),
+        (
+            "error-budget",
+            "no cohort key",
+            ptext.replace("cohort = \"../datasets/maestro-twin/cohort.toml\"", ""),
+            None,
+            vec!["pipeline.toml", "key 'cohort'"],
+        ),
+        ("adaptive-no-slippage", "cohort file missing", ptext.clone(), None, vec!["pipeline.toml", "key 'cohort'"]),
+        (
+            "adaptive-no-slippage",
+            "cohort with an unknown error source key",
+            ptext.replace("cohort = \"../datasets/maestro-twin/cohort.toml\"", "cohort = \"cohort.toml\""),
+            Some(ctext.replacen("[errors.slippage]", "[errors.slippage]\ngravity = 1.0", 1)),
+            vec!["cohort.toml", "gravity"],
+        ),
+    ];
+    for (stage, name, pipeline_text, cohort_text, want) in variant_cases {
+        let d = t.dir();
+        let p = put(&d, "pipeline.toml", pipeline_text);
+        if let Some(c) = cohort_text {
+            put(&d, "cohort.toml", c);
+        }
+        let (work, out) = (d.join("work"), d.join("out.json"));
+        t.add(stage, name, args(&[stage, "--pipeline", &s(&p), "--work", &s(&work), "--out", &s(&out)]), 2, &want)
+            .absent(&out)
+            .absent(&work);
+    }
+
+    // solver-gap: the search and average of another run, truncated files.
+    let (fbuild, fsearch2, faverage2) = (s(&t.fx.build), s(&t.fx.search), s(&t.fx.average));
+    let mut other_seed = sv.clone();
+    other_seed["seed"] = 7.into();
+    let stext = read(&t.fx.search);
+    let atext = read(&t.fx.average);
+    let gap_cases: Vec<(&str, Option<String>, Option<String>, Option<String>, Vec<&str>)> = vec![
+        ("search truncated", Some(stext[..stext.len() / 2].to_string()), None, None, vec!["s.json", "invalid JSON"]),
+        ("average truncated", None, Some(atext[..atext.len() / 2].to_string()), None, vec!["a.json", "invalid JSON"]),
+        ("search drawn with another seed", Some(other_seed.to_string()), None, None, vec!["s.json", "seed"]),
+        (
+            "pipeline weight range differs from the search's",
+            None,
+            None,
+            Some(ptext.replace("weight_range = [0.0, 10.0]", "weight_range = [0.0, 20.0]")),
+            vec!["search.json", "weight_range"],
+        ),
+    ];
+    for (name, search_text, average_text, pipeline_text, want) in gap_cases {
+        let d = t.dir();
+        let sp = search_text.map(|x| s(&put(&d, "s.json", x))).unwrap_or_else(|| fsearch2.clone());
+        let ap = average_text.map(|x| s(&put(&d, "a.json", x))).unwrap_or_else(|| faverage2.clone());
+        let pp = pipeline_text.map(|x| s(&put(&d, "pipeline.toml", x))).unwrap_or_else(|| s(&t.fx.pipeline));
+        let out = d.join("gap.json");
+        t.add(
+            "solver-gap",
+            name,
+            args(&[
+                "solver-gap",
+                "--build",
+                &fbuild,
+                "--pipeline",
+                &pp,
+                "--search",
+                &sp,
+                "--average",
+                &ap,
+                "--out",
+                &s(&out),
+            ]),
+            2,
+            &want,
+        )
+        .absent(&out);
+    }
+
+    // paper-exact-report: each input truncated in turn (the others good).
+    let summary = Path::new(ROOT).join("reports/summary.json");
+    let published = Path::new(ROOT).join("pipelines/paper-published.toml");
+    let good = [summary.clone(), summary.clone(), t.fx.gap.clone(), published.clone()];
+    for (k, (flag, name)) in [
+        ("--summary", "summary.json"),
+        ("--paper-exact", "summary.json"),
+        ("--gap", "gap.json"),
+        ("--published", "published.toml"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let d = t.dir();
+        let text = read(&good[k]);
+        let bad = put(&d, name, &text[..text.len() / 3]);
+        let mut files: Vec<String> = good.iter().map(|p| s(p)).collect();
+        files[k] = s(&bad);
+        let out = d.join("rep/paper_exact.md");
+        t.add(
+            "paper-exact-report",
+            &format!("{flag} truncated"),
+            args(&[
+                "paper-exact-report",
+                "--summary",
+                &files[0],
+                "--paper-exact",
+                &files[1],
+                "--gap",
+                &files[2],
+                "--published",
+                &files[3],
+                "--out",
+                &s(&out),
+            ]),
+            2,
+            &[&s(&bad)],
+        )
+        .absent(&out);
+    }
+
+    // twin-check: weights, the twin's truth.
+    let d = t.dir();
+    let w = put(&d, "w.json", "{\"index\": [1, 2");
+    let out = d.join("tc.json");
+    t.add(
+        "twin-check",
+        "weights not JSON",
+        args(&[
+            "twin-check",
+            "--build",
+            &fbuild,
+            "--dataset",
+            &s(&t.fx.data),
+            "--pipeline",
+            &s(&t.fx.pipeline),
+            "--weights",
+            &s(&w),
+            "--out",
+            &s(&out),
+        ]),
+        2,
+        &["w.json", "invalid JSON"],
+    )
+    .absent(&out)
+    .absent(&d.join("tc.md"));
+    for (name, edit, want) in [
+        ("truth missing", None, "truth/flat.json"),
+        ("truth truncated", Some("{\"links_mm\": [1.0,"), "truth/flat.json"),
+    ] {
+        let d = t.dir();
+        let ds = d.join("data");
+        common::copy_dir(&t.fx.data, &ds);
+        let truth = ds.join("S1/truth/flat.json");
+        match edit {
+            None => std::fs::remove_file(&truth).unwrap(),
+            Some(text) => std::fs::write(&truth, text).unwrap(),
+        }
+        let out = d.join("tc.json");
+        t.add(
+            "twin-check",
+            name,
+            args(&[
+                "twin-check",
+                "--build",
+                &fbuild,
+                "--dataset",
+                &s(&ds),
+                "--pipeline",
+                &s(&t.fx.pipeline),
+                "--out",
+                &s(&out),
+            ]),
+            2,
+            &[want],
+        )
+        .absent(&out)
+        .absent(&d.join("tc.md"));
+    }
+
+    // track --adapt: links without or with a bad baseline, settings.
+    let calibrated = s(&t.fx.calibrated);
+    let cv: serde_json::Value = serde_json::from_str(&read(&t.fx.calibrated)).unwrap();
+    let mut bad_baseline = cv.clone();
+    bad_baseline["digits"]["index"]["adapt_baseline"] = "garbage".into();
+    let trial = s(&t.fx.data.join("S1/exo/index_mcp_r1.csv"));
+    let adapt_cases: Vec<(&str, Option<String>, Vec<&str>, Vec<&str>)> = vec![
+        ("nominal links (no baseline)", None, vec!["--adapt"], vec!["adapt_baseline", "calibrate"]),
+        ("baseline not a baseline", Some(bad_baseline.to_string()), vec!["--adapt"], vec!["l.json", "adapt_baseline"]),
+        ("--adapt-trials NaN", Some(cv.to_string()), vec!["--adapt", "--adapt-trials", "NaN"], vec!["--adapt-trials"]),
+        ("--adapt-trials without --adapt", Some(cv.to_string()), vec!["--adapt-trials", "2"], vec!["--adapt"]),
+    ];
+    for (name, links_text, extra, want) in adapt_cases {
+        let d = t.dir();
+        let l = links_text.map(|x| s(&put(&d, "l.json", x))).unwrap_or_else(|| links.clone());
+        let out = d.join("o.csv");
+        let mut a = args(&["track", "--device", &dev, "--links", &l, "--input", &trial, "--output", &s(&out)]);
+        a.extend(extra.iter().map(|x| x.to_string()));
+        t.add("track --adapt", name, a, 2, &want).absent(&out);
+    }
+    let d = t.dir();
+    let p = put(
+        &d,
+        "pipeline.toml",
+        ptext.replace("[study.calibration]", "[study.adapt]\nstep_sd_mm = -1.0\n\n[study.calibration]"),
+    );
+    let out = d.join("o.csv");
+    t.add(
+        "track --adapt",
+        "--pipeline with a negative slippage step",
+        args(&[
+            "track",
+            "--device",
+            &dev,
+            "--links",
+            &calibrated,
+            "--input",
+            &trial,
+            "--output",
+            &s(&out),
+            "--adapt",
+            "--pipeline",
+            &s(&p),
+        ]),
+        2,
+        &["pipeline.toml", "step_sd_mm"],
+    )
+    .absent(&out);
+
+    // extended and design-protocol: the [extended] table, the recordings, the weights.
+    let ext_table = "\n[extended]\nphases = [\"chosen\"]\nsamples = 2\n";
+    let pext = ptext.clone() + ext_table;
+    let weights = Path::new(ROOT).join("reports/optimal_weights.json");
+    let wtext = read(&weights);
+    let extended_cases: Vec<(&str, String, Option<String>, Vec<&str>)> = vec![
+        (
+            "a paper-protocol dataset (no extended phases)",
+            pext.clone(),
+            None,
+            vec!["pip_flexion.csv", "--protocol extended"],
+        ),
+        (
+            "paper weights truncated",
+            pext.clone(),
+            Some(wtext[..wtext.len() / 2].to_string()),
+            vec!["w.json", "invalid JSON"],
+        ),
+        (
+            "unknown phase",
+            pext.replace("phases = [\"chosen\"]", "phases = [\"pirouette\"]"),
+            None,
+            vec!["pipeline.toml", "extended.phases", "pirouette"],
+        ),
+        (
+            "samples zero",
+            ptext.clone() + &ext_table.replace("samples = 2", "samples = 0"),
+            None,
+            vec!["pipeline.toml", "extended.samples"],
+        ),
+        ("negative duration", pext.clone() + "duration_s = -8.0\n", None, vec!["pipeline.toml", "extended.duration_s"]),
+    ];
+    for (name, pipeline_text, weights_text, want) in extended_cases {
+        let d = t.dir();
+        let p = put(&d, "pipeline.toml", pipeline_text);
+        let w = weights_text.map(|x| s(&put(&d, "w.json", x))).unwrap_or_else(|| s(&weights));
+        let out = d.join("rep");
+        t.add(
+            "extended",
+            name,
+            args(&[
+                "extended",
+                "--build",
+                &fbuild,
+                "--dataset",
+                &s(&t.fx.data),
+                "--pipeline",
+                &s(&p),
+                "--paper-weights",
+                &w,
+                "--out",
+                &s(&out),
+            ]),
+            2,
+            &want,
+        )
+        .absent(&out);
+    }
+    let mcp_cut = {
+        let m = read(&mcp);
+        m[..m.len() / 2].to_string()
+    };
+    let design_cases: Vec<(&str, Option<&Path>, Option<String>, Option<String>, Vec<String>)> = vec![
+        (
+            "MCP phase without motion",
+            Some(&flat),
+            None,
+            None,
+            vec![s(&flat), "MCP-flexion phase (--mcp) has no motion".into(), "not determined".into()],
+        ),
+        ("flat phase that moves", None, None, None, vec![s(&mcp), "not static".into()]),
+        ("MCP recording cut mid-row", None, Some(mcp_cut), None, vec!["m.csv".into(), "line".into()]),
+        (
+            "pipeline with an unknown phase",
+            Some(&mcp),
+            None,
+            Some(pext.replace("phases = [\"chosen\"]", "phases = [\"pirouette\"]")),
+            vec!["pipeline.toml".into(), "pirouette".into()],
+        ),
+    ];
+    for (name, mcp_file, mcp_text, pipeline_text, want) in design_cases {
+        let d = t.dir();
+        // "flat phase that moves": the MCP recording as both phases.
+        let f = if mcp_file.is_none() && mcp_text.is_none() { s(&mcp) } else { s(&flat) };
+        let m = match (mcp_file, mcp_text) {
+            (Some(p), _) => s(p),
+            (None, Some(text)) => s(&put(&d, "m.csv", text)),
+            (None, None) => s(&mcp),
+        };
+        let out = d.join("design.json");
+        let mut a = args(&["design-protocol", "--device", &dev, "--flat", &f, "--mcp", &m, "--out", &s(&out)]);
+        if let Some(text) = pipeline_text {
+            a.extend(args(&["--pipeline", &s(&put(&d, "pipeline.toml", text))]));
+        }
+        let w: Vec<&str> = want.iter().map(String::as_str).collect();
+        t.add("design-protocol", name, a, 2, &w).absent(&out);
+    }
+
+    // solver-sweep: the sweep file and its configurations' pipelines.
+    let fpipe = s(&t.fx.pipeline);
+    let conf = |name: &str, pipeline: &str| {
+        format!("[[configuration]]\nname = {name:?}\ndescription = \"a case\"\npipeline = {pipeline:?}\n")
+    };
+    let head = "draws = 2\n\n[reference]\ngtol = 1e-12\nxtol = 1e-10\nftol = 1e-11\nmax_iter = 400\n\n";
+    let sweep_cases: Vec<(&str, String, Option<String>, Vec<&str>)> = vec![
+        ("bad TOML line", format!("{head}{}method = lm\n", conf("a", &fpipe)), None, vec!["sweep.toml", "line 13"]),
+        (
+            "configuration naming a pipeline that does not exist",
+            format!("{head}{}", conf("a", "no-such-pipeline.toml")),
+            None,
+            vec!["sweep.toml", "configuration[0] (\"a\")", "no-such-pipeline.toml"],
+        ),
+        (
+            "configuration with another seed",
+            format!("{head}{}\n{}", conf("a", &fpipe), conf("b", "other.toml")),
+            Some(ptext.replace("seed = 20260201", "seed = 7")),
+            vec!["sweep.toml", "configuration[1] (\"b\")", "seed"],
+        ),
+        (
+            "draws zero",
+            format!("{}{}", head.replace("draws = 2", "draws = 0"), conf("a", &fpipe)),
+            None,
+            vec!["sweep.toml", "draws"],
+        ),
+        ("no configuration", head.to_string(), None, vec!["sweep.toml", "configuration"]),
+    ];
+    for (name, sweep_text, other, want) in sweep_cases {
+        let d = t.dir();
+        let sw = put(&d, "sweep.toml", sweep_text);
+        if let Some(o) = other {
+            put(&d, "other.toml", o);
+        }
+        let out = d.join("sweep.json");
+        t.add(
+            "solver-sweep",
+            name,
+            args(&["solver-sweep", "--build", &fbuild, "--sweep", &s(&sw), "--out", &s(&out)]),
+            2,
+            &want,
+        )
+        .absent(&out);
+    }
+    assert!(ptext.contains("seed = 20260201"), "the fixture pipeline's seed");
+
+    // solver-sweep-report: its JSON.
+    let report_cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "truncated JSON",
+            "{\"sweep\": \"solver-sweep\", \"draws\": 500, \"configurations\": [{\"name\": \"ours\",".to_string(),
+            vec!["sweep.json", "invalid JSON", "line 1"],
+        ),
+        ("not JSON", "draws = 500\n".to_string(), vec!["sweep.json", "invalid JSON"]),
+    ];
+    for (name, text, want) in report_cases {
+        let d = t.dir();
+        let sw = put(&d, "sweep.json", text);
+        let out = d.join("rep");
+        t.add(
+            "solver-sweep-report",
+            name,
+            args(&["solver-sweep-report", "--sweep", &s(&sw), "--published", &s(&published), "--out", &s(&out)]),
+            2,
+            &want,
+        )
+        .absent(&out);
+    }
 
     // ---- kills and stale temporaries -------------------------------------------------
     let pid = dead_pid();

@@ -155,3 +155,29 @@ def test_readme_python_example_runs(sim, monkeypatch):
     angles = scope["angles"]
     assert isinstance(angles, pd.DataFrame) and len(angles) > 100
     assert {"index_mcp_deg", "index_tip_x_mm", "thumb_ip_deg"} <= set(angles.columns)
+
+
+def test_track_follows_the_cli_digit_policies(sim, device, cli_links):
+    """docs/formats.md §7.1: a recorded digit the links lack, `digits=`, links whose checks failed."""
+    index_only = {"time_s": np.arange(3.0), **{c: np.zeros(3) for c in device.sensor_columns("index")}}
+    got = exocal.track(exocal.Links.nominal(device), index_only, digits=["index"])
+    assert "index_mcp_deg" in got and not any(c.startswith("middle_") for c in got)
+    assert list(exocal.track(exocal.Links.nominal(device), index_only, digits="index")) == list(got)
+    with pytest.raises(ValueError, match="--digits middle: the recording has no 'middle_\\*' columns"):
+        exocal.track(exocal.Links.nominal(device), index_only, digits=["middle"])
+    v = json.loads(cli_links)
+    del v["digits"]["middle"]
+    no_middle = exocal.Links.from_json(json.dumps(v), device)
+    with pytest.raises(ValueError, match="the links file has no digit 'middle'"):
+        exocal.track(no_middle, sim / MCP)
+    with pytest.warns(UserWarning, match="middle"):
+        got = exocal.track(no_middle, sim / MCP, digits=["index", "thumb"])
+    assert "thumb_ip_deg" in got and not any(c.startswith("middle_") for c in got)
+    with pytest.warns(exocal.CalibrationWarning, match="MCP-flexion phase"):
+        failed = exocal.calibrate(device, sim / FLAT, sim / FLAT, hand_length_cm=18.5)
+    assert failed.checks_failed
+    with pytest.raises(ValueError, match="checks failed.*--allow-failed-checks"):
+        exocal.track(failed, sim / MCP)
+    with pytest.warns(exocal.CalibrationWarning, match="--allow-failed-checks"):
+        got = exocal.track(failed, sim / MCP, allow_failed_checks=True)
+    assert len(got["time_s"]) > 100
