@@ -115,15 +115,11 @@ fn conclusion(r: &SweepResults, paper: &Metrics) -> String {
         .flat_map(|c| Metric::ALL.iter().map(move |&m| (c, m, avg_gap_pp(c, m))))
         .filter(|x| x.2.is_finite())
         .max_by(|a, b| a.2.total_cmp(&b.2));
-    let (plo, phi) = Metric::ALL.iter().map(|&m| paper.get(m)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-        (a.min(v), b.max(v))
-    });
-    let _ = write!(
-        o,
-        "- **The paper's gaps** (Avg row Opt − Even {}–{} points): ",
-        fmt_num(plo, 0),
-        fmt_num(phi, 0)
-    );
+    let (plo, phi) = Metric::ALL
+        .iter()
+        .map(|&m| paper.get(m))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let _ = write!(o, "- **The paper's gaps** (Avg row Opt − Even {}–{} points): ", fmt_num(plo, 0), fmt_num(phi, 0));
     if reach.is_empty() {
         let _ = write!(o, "no configuration reaches {PAPER_SIZE_PP} points on any quantity");
     } else {
@@ -131,7 +127,13 @@ fn conclusion(r: &SweepResults, paper: &Metrics) -> String {
         let _ = write!(o, "reached by {}", list.join("; "));
     }
     if let Some((c, m, v)) = largest {
-        let _ = write!(o, "; the largest Avg-row gap of the sweep is {} points (`{}`, {})", fmt_num(v, 1), c.name, m.label());
+        let _ = write!(
+            o,
+            "; the largest Avg-row gap of the sweep is {} points (`{}`, {})",
+            fmt_num(v, 1),
+            c.name,
+            m.label()
+        );
     }
     let _ = writeln!(o, ".");
     // 3. At the minimum of the paper's cost.
@@ -144,7 +146,11 @@ fn conclusion(r: &SweepResults, paper: &Metrics) -> String {
             "- **At the minimum of the paper's cost** (`paper-cost-minimum`): Avg-row Opt − Even {} points; {}. \
              Its thumb solves reach links up to {} mm (the cost has no finite minimum there; stops: {}).",
             gaps.join(", "),
-            if res.is_empty() { "a tie on every quantity".to_string() } else { format!("resolved: {}", res.join(", ")) },
+            if res.is_empty() {
+                "a tie on every quantity".to_string()
+            } else {
+                format!("resolved: {}", res.join(", "))
+            },
             fmt_num(c.stops.get("thumb").map_or(f64::NAN, |s| s.max_abs_link_mm), 0),
             c.stops
                 .get("thumb")
@@ -264,7 +270,8 @@ pub fn markdown(r: &SweepResults, p: &Published) -> String {
     }
     let v: Vec<String> = Metric::ALL.iter().map(|&m| fmt_num(paper.get(m), 1)).collect();
     let _ = writeln!(o, "| paper (published Table II) | {} |", v.join(" | "));
-    for (title, at_min) in [("where each solver stopped", false), ("both weightings solved to the minimum of the same cost", true)]
+    for (title, at_min) in
+        [("where each solver stopped", false), ("both weightings solved to the minimum of the same cost", true)]
     {
         let _ = writeln!(
             o,
@@ -341,9 +348,13 @@ pub fn figure(r: &SweepResults, p: &Published) -> Figure {
             panel.x_range = Some(x_range);
             for (i, c) in r.configurations.iter().enumerate() {
                 let x = c.median_fraction_to_minimum.get(digit_of(m)).copied().unwrap_or(f64::NAN);
-                panel = panel.with(Series::line(&c.name, vec![(x, avg_gap_pp(c, m))], palette(i)).style(style(i)).width(3));
+                panel =
+                    panel.with(Series::line(&c.name, vec![(x, avg_gap_pp(c, m))], palette(i)).style(style(i)).width(3));
             }
-            panel = panel.with(Series::line("paper's gap", vec![(x_range.0, paper.get(m)), (x_range.1, paper.get(m))], palette(7)).dashed());
+            panel = panel.with(
+                Series::line("paper's gap", vec![(x_range.0, paper.get(m)), (x_range.1, paper.get(m))], palette(7))
+                    .dashed(),
+            );
             panel.with(
                 Series::line("zero", vec![(x_range.0, 0.0), (x_range.1, 0.0)], crate::plot::RGBColor(150, 150, 150))
                     .dotted()
@@ -364,7 +375,12 @@ pub fn figure(r: &SweepResults, p: &Published) -> Figure {
         .map(|(i, c)| LegendEntry { label: c.name.clone(), color: palette(i), style: style(i), width: 3 })
         .chain([
             LegendEntry { label: "paper's gap".into(), color: palette(7), style: LineStyle::Dashed, width: 2 },
-            LegendEntry { label: "zero".into(), color: crate::plot::RGBColor(150, 150, 150), style: LineStyle::Dotted, width: 1 },
+            LegendEntry {
+                label: "zero".into(),
+                color: crate::plot::RGBColor(150, 150, 150),
+                style: LineStyle::Dotted,
+                width: 1,
+            },
         ])
         .collect();
     fig
