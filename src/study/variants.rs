@@ -342,6 +342,21 @@ pub fn beside(summary: &Path, name: &str) -> PathBuf {
     summary.with_file_name(name)
 }
 
+/// The pipeline's cohort file, or an error naming the pipeline file.
+fn cohort_of(p: &Pipeline) -> Result<&Path> {
+    let c = p
+        .cohort
+        .as_deref()
+        .ok_or_else(|| Error::bad_input(&p.source, "key 'cohort' (the twin cohort TOML) is required by this stage"))?;
+    if !c.is_file() {
+        return Err(Error::bad_input(
+            &p.source,
+            format!("key 'cohort': {} is not a file (the path is relative to the pipeline file's folder)", c.display()),
+        ));
+    }
+    Ok(c)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,19 +380,4 @@ mod tests {
         assert!(c.spec.errors.sensor.enabled && !c.spec.errors.slippage.enabled && !c.spec.errors.flat_pose.enabled);
         assert!(set_source(&mut c.spec.errors, "gravity", true).is_err());
     }
-}
-
-/// The pipeline's cohort file, or an error naming the pipeline file.
-fn cohort_of(p: &Pipeline) -> Result<&Path> {
-    let c = p
-        .cohort
-        .as_deref()
-        .ok_or_else(|| Error::bad_input(&p.source, "key 'cohort' (the twin cohort TOML) is required by this stage"))?;
-    if !c.is_file() {
-        return Err(Error::bad_input(
-            &p.source,
-            format!("key 'cohort': {} is not a file (the path is relative to the pipeline file's folder)", c.display()),
-        ));
-    }
-    Ok(c)
 }
