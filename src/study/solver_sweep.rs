@@ -132,7 +132,14 @@ impl SweepSpec {
             if spec.configuration[..i].iter().any(|o| o.name == c.name) {
                 return Err(place("the name is used twice".into()));
             }
-            let mut p = Pipeline::load(&base.join(&c.pipeline))?;
+            let pipeline_path = base.join(&c.pipeline);
+            if !pipeline_path.is_file() {
+                return Err(place(format!(
+                    "pipeline {}: no such file (relative to the sweep file's folder)",
+                    pipeline_path.display()
+                )));
+            }
+            let mut p = Pipeline::load(&pipeline_path)?;
             p.study.samples = spec.draws;
             c.apply(&mut p.study.calibration);
             p.study.check().map_err(place)?;
