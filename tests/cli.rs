@@ -371,3 +371,53 @@ fn track_of_a_multi_chunk_file_is_thread_count_independent() {
     assert!(err.contains("line 12002") && err.contains("increase"), "{err}");
     assert!(!out.exists(), "no output on error");
 }
+
+/// `exocal design-protocol` on one twin subject's two phase recordings (exo data only):
+/// per digit the paper protocol's free direction is the documented one (docs/protocol.md
+/// §3.1), the paper's two phases leave it worse determined than every candidate that
+/// moves the digit, and the stderr ranking puts a candidate first.
+#[test]
+fn design_protocol_ranks_candidates_above_the_paper_protocol() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("recordings");
+    let o = exocal(&["simulate", "--cohort", "datasets/maestro-twin/cohort.toml", "--out", p(&rec), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.path().join("design.json");
+    let (flat, mcp) = (rec.join("S1/exo/flat.csv"), rec.join("S1/exo/mcp_flexion.csv"));
+    let dev = device_path();
+    let o = exocal(&[
+        "design-protocol",
+        "--device",
+        p(&dev),
+        "--flat",
+        p(&flat),
+        "--mcp",
+        p(&mcp),
+        "--hand-length-cm",
+        "17",
+        "--out",
+        p(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let digits = v["digits"].as_array().unwrap();
+    let names: Vec<&str> = digits.iter().map(|d| d["digit"].as_str().unwrap()).collect();
+    assert!(names.contains(&"index") && names.contains(&"thumb"), "{names:?}");
+    for d in digits {
+        let digit = d["digit"].as_str().unwrap();
+        let free = d["free_direction"].as_str().unwrap();
+        let expected = if digit == "thumb" { "x1 + " } else { "x2 − x3" };
+        assert!(free.contains(expected), "{digit}: free direction {free}");
+        let designs = d["designs"].as_array().unwrap();
+        assert_eq!(designs[0]["phases"], "paper");
+        let paper = designs[0]["free_direction_se_mm"].as_f64().unwrap();
+        assert!(designs.len() >= 2, "{digit}: no candidate applies");
+        for c in &designs[1..] {
+            let se = c["free_direction_se_mm"].as_f64().unwrap();
+            assert!(se < paper, "{digit} {}: SE {se} mm not below the paper protocol's {paper} mm", c["phases"]);
+        }
+    }
+    let ranking = String::from_utf8_lossy(&o.stderr);
+    let first_index = ranking.lines().find(|l| l.starts_with("index #1:")).expect("ranking of the index");
+    assert!(!first_index.contains("paper"), "{first_index}");
+}
