@@ -104,7 +104,10 @@ SWEEP_JSON := $(wildcard $(REPORTS)/solver_sweep.json)
 $(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(PE_REPORTS)/solver_gap.json $(PUBLISHED) $(SWEEP_JSON)
 	$(call timed,pe-report,$(EXOCAL) paper-exact-report --summary $(REPORTS)/summary.json --paper-exact $(PE_REPORTS)/summary.json --gap $(PE_REPORTS)/solver_gap.json --published $(PUBLISHED) $(if $(SWEEP_JSON),--sweep $(SWEEP_JSON)) --out $@)
 
-$(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(REPORTS)/twin_check.json
+# Results of the separate targets the page shows or links when present (make extended, make solver-sweep).
+BESIDE := $(wildcard $(REPORTS)/protocol.json $(REPORTS)/solver_sweep.md)
+
+$(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(REPORTS)/twin_check.json $(BESIDE)
 	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)
 
 # Beyond the paper (issue 13): the study on N twin cohorts differing only in the cohort
@@ -173,7 +176,8 @@ $(EXT_BUILD)/sync.stamp: $(EXT_BUILD)/recordings/manifest.json
 $(REPORTS)/protocol.json: $(EXT_BUILD)/sync.stamp $(EXTENDED) $(REPORTS)/optimal_weights.json
 	$(call timed,ext-study,$(EXOCAL) extended --build $(EXT_BUILD)/subjects --dataset $(EXT_BUILD)/recordings --pipeline $(EXTENDED) --paper-weights $(REPORTS)/optimal_weights.json --out $(REPORTS))
 
-extended: $(REPORTS)/protocol.json
+extended: $(REPORTS)/protocol.json $(REPORTS)/index.html
+	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html
 	@cat $(TIMINGS)/ext-*.txt
 
 bench:
@@ -191,6 +195,7 @@ $(REPORTS)/solver_sweep.json: $(BUILD)/sync.stamp $(SWEEP) $(PIPELINE) $(PAPER_E
 solver-sweep: $(REPORTS)/solver_sweep.json $(PUBLISHED)
 	$(EXOCAL) solver-sweep-report --sweep $(REPORTS)/solver_sweep.json --published $(PUBLISHED) --out $(REPORTS)
 	@$(MAKE) --no-print-directory $(REPORTS)/paper_exact.md
+	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html
 	@cat $(TIMINGS)/solver-sweep.txt
 
 # The study on a SLURM cluster (pipelines/slurm/): submit the dependency chain, print job ids.

@@ -364,11 +364,19 @@ pub fn run(
 
 /// Files other commands write beside the page, linked when present so that every
 /// generated file is reachable from `index.html`: the twin self-check, the paper-exact
-/// comparison, the adaptive filter's drift figure (`make twin-check`).
+/// comparison, the solver sweep, the extended protocol, the adaptive filter's drift figure
+/// (`make twin-check`).
 fn further_files(out_dir: &Path) -> Vec<(String, String)> {
     [
         ("twin_check.md", "the twin self-check of the standard errors against the twin's truth, exocal twin-check"),
         ("paper_exact.md", "the paper's own configuration beside ours, exocal paper-exact-report"),
+        (
+            "solver_sweep.md",
+            "does the answer hang on the solver's stopping point? ten solver configurations, make solver-sweep",
+        ),
+        ("figures/solver_sweep.svg", "the solver sweep's figure: Opt − Even against the fraction to the minimum"),
+        ("protocol.md", "beyond the paper: a calibration protocol that leaves no link free, make extended"),
+        ("figures/protocol_design.svg", "the candidate phases' free-direction standard errors, make extended"),
         (
             "figures/adaptive_drift.svg",
             "the adaptive filter's v1 estimate against the twin's true slip, make twin-check",
