@@ -167,15 +167,28 @@ fn conclusion(r: &SweepResults, paper: &Metrics) -> String {
     // 4. Weights and the free direction: with and without the prior.
     let (with_prior, without): (Vec<&SweepConfiguration>, Vec<&SweepConfiguration>) =
         r.configurations.iter().partition(|c| c.prior);
-    let any = |v: &[&SweepConfiguration]| v.iter().any(|c| !resolved_list(&c.opt_minus_even).is_empty());
+    let resolved_in = |v: &[&SweepConfiguration]| -> Vec<String> {
+        v.iter()
+            .filter(|c| !resolved_list(&c.opt_minus_even).is_empty())
+            .map(|c| format!("`{}` ({})", c.name, resolved_list(&c.opt_minus_even).join(", ")))
+            .collect()
+    };
+    let (rw, ro) = (resolved_in(&with_prior), resolved_in(&without));
+    let answer = match (rw.is_empty(), ro.is_empty()) {
+        (true, false) => {
+            "Yes on the twin: with the prior every quantity ties, without it some configuration resolves one"
+        }
+        (false, _) => "No: with the prior, where no direction is left free, a difference is resolved too",
+        (true, true) => "The sweep cannot tell: Opt − Even ties everywhere, with the prior and without it",
+    };
     let _ = writeln!(
         o,
-        "- **Do weights matter only when the cost leaves a direction free?** With the prior (no free direction: {}) \
-         Opt − Even is {}; without it (the free valley left to the solver: {}) it is {}.",
+        "- **Do weights matter only when the cost leaves a direction free?** {answer}. With the prior (no free \
+         direction: {}) resolved: {}; without it (the free valley left to the solver: {}) resolved: {}.",
         names(&with_prior),
-        if any(&with_prior) { "resolved on some quantity" } else { "a tie on every quantity" },
+        if rw.is_empty() { "none".to_string() } else { rw.join("; ") },
         names(&without),
-        if any(&without) { "resolved on some quantity in some configuration" } else { "a tie on every quantity too" },
+        if ro.is_empty() { "none".to_string() } else { ro.join("; ") },
     );
     // 5. The prior against every weighting.
     let mut beats = Vec::new();
