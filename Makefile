@@ -8,7 +8,7 @@
 #   make adaptive-no-slippage  the adaptive filter with slippage off → reports/adaptive_no_slippage.json
 #   make test        the test suite (what CI runs)
 #   make bench       criterion benches
-#   make solver-sweep  the study under ten solver configurations → reports/solver_sweep.{json,md} (~40 min)
+#   make solver-sweep  the study under ten solver configurations → reports/solver_sweep.{json,md} (~1.5 h)
 #   make slurm       the study as SLURM jobs (pipelines/slurm/cluster.conf); make test-slurm
 
 SHELL    := /bin/bash
@@ -186,7 +186,7 @@ bench:
 # The solver sweep (issue 22, pipelines/solver-sweep.toml): search → average → validate at
 # 500 draws under each solver configuration, and where each one stopped against the
 # minimum of its own cost → reports/solver_sweep.{json,md}, figures/solver_sweep.{svg,png}.
-# About 40 minutes on 2 cores; not part of `make reproduce`.
+# 99 min measured on the shared 2-core machine (a build beside it); not part of `make reproduce`.
 SWEEP := pipelines/solver-sweep.toml
 
 $(REPORTS)/solver_sweep.json: $(BUILD)/sync.stamp $(SWEEP) $(PIPELINE) $(PAPER_EXACT)
