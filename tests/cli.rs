@@ -137,7 +137,7 @@ fn track_streams_a_row_out_per_row_in() {
     let text = std::fs::read_to_string(&rec).unwrap();
     let mut lines = text.lines();
     let mut child = Command::new(env!("CARGO_BIN_EXE_exocal"))
-        .args(["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", "-"])
+        .args(["track", "--device", p(&device_path()), "--links", p(&links_path), "--input", "-", "--digits", "index"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -159,7 +159,7 @@ fn track_streams_a_row_out_per_row_in() {
         got.push(l);
     }
     assert!(got[0].starts_with("time_s,index_mcp_deg,index_pip_deg,index_tip_x_mm"));
-    assert!(!got[0].contains("thumb"), "only the links file's digits are tracked");
+    assert!(!got[0].contains("thumb"), "only the digits named by --digits are tracked");
     assert_eq!(got[3].split(',').count(), 8);
     drop(stdin);
     let status = child.wait().unwrap();
@@ -204,10 +204,11 @@ fn track_rejects_bad_recordings_naming_file_row_and_column() {
     expect_track_error(&format!("{HEADER}\n{good}0.001,0,-0.8,34.4,117.7,61.2\n"), &["line 4", "time_s", "increase"]);
     expect_track_error(&format!("{HEADER}\n{good}0.004,0,-0.8,34.4\n"), &["line 4", "cells"]);
     expect_track_error("time_s,thumb_alpha2\n0,1\n", &["missing column"]);
-    // The links file has index; the recording has only the thumb's columns.
+    // The links file has index; the recording has only the thumb's columns: the recorded
+    // digit the links lack is refused (issue 25's policy), naming both sides.
     expect_track_error(
         "time_s,thumb_alpha2,thumb_beta2,thumb_gamma2,thumb_delta1,thumb_delta2p\n0,1,2,3,4,5\n",
-        &["digit 'index'"],
+        &["links.json", "digit 'thumb'", "links: index"],
     );
 }
 
