@@ -340,7 +340,8 @@ impl Ctx<'_> {
     }
 }
 
-fn put(m: &mut Metrics, digit: &str, e: &evaluate::DigitErrors) {
+/// A digit's joint and fingertip MAEs into their per-metric fields.
+pub(super) fn put(m: &mut Metrics, digit: &str, e: &evaluate::DigitErrors) {
     if digit == "thumb" {
         m.thumb_mcp_deg = e.joint_mae_deg[0];
         m.thumb_ip_deg = e.joint_mae_deg[1];

@@ -401,25 +401,6 @@ pub fn fraction_to_minimum(stop: f64, nominal: f64, min: f64) -> f64 {
     }
 }
 
-fn put(m: &mut Metrics, digit: &str, e: &super::evaluate::DigitErrors) {
-    let keys = if digit == "thumb" {
-        [Metric::ThumbMcp, Metric::ThumbIp, Metric::ThumbTip]
-    } else {
-        [Metric::IndexMcp, Metric::IndexPip, Metric::IndexTip]
-    };
-    let mut set = |k: Metric, v: f64| match k {
-        Metric::ThumbMcp => m.thumb_mcp_deg = v,
-        Metric::ThumbIp => m.thumb_ip_deg = v,
-        Metric::ThumbTip => m.thumb_tip_mm = v,
-        Metric::IndexMcp => m.index_mcp_deg = v,
-        Metric::IndexPip => m.index_pip_deg = v,
-        Metric::IndexTip => m.index_tip_mm = v,
-    };
-    set(keys[0], e.joint_mae_deg[0]);
-    set(keys[1], e.joint_mae_deg[1]);
-    set(keys[2], e.tip_mae_mm);
-}
-
 /// The configuration's numbers from its validation MAEs and its solver gap.
 fn summarise(
     c: &ConfigurationSpec,
@@ -480,8 +461,8 @@ fn summarise(
     for s in &gap.subjects {
         let (mut e, mut o) = (Metrics::default(), Metrics::default());
         for d in super::evaluate::SCORED_DIGITS {
-            put(&mut e, d, &s.digits[d].even.errors_min);
-            put(&mut o, d, &s.digits[d].optimal.errors_min);
+            solver_gap::put(&mut e, d, &s.digits[d].even.errors_min);
+            solver_gap::put(&mut o, d, &s.digits[d].optimal.errors_min);
         }
         at_min.push((e, o));
     }
