@@ -6,7 +6,7 @@
 #   make cohorts     the study on N twin cohorts (seeds) → reports/cohorts.json (minutes)
 #   make error-budget  each twin error source off / alone → reports/error_budget.json (minutes)
 #   make adaptive-no-slippage  the adaptive filter with slippage off → reports/adaptive_no_slippage.json
-#   make test        the test suite (what CI runs)
+#   make test        the test suite (what CI runs); make test-reproducible: reports/ from two folders
 #   make bench       criterion benches
 #   make solver-sweep  the study under ten solver configurations → reports/solver_sweep.{json,md} (~1.5 h)
 #   make slurm       the study as SLURM jobs (pipelines/slurm/cluster.conf); make test-slurm
@@ -30,7 +30,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended
+.PHONY: reproduce test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -147,6 +147,13 @@ timings:
 	  $$1 ~ /^ext-/ { next } \
 	  $$1 != "cohorts" && $$1 != "error-budget" && $$1 != "adaptive-no-slippage" { study += $$2 } \
 	  END { printf "%-28s %7.3f s\n%-28s %7.3f s\n", "default study (paper.toml)", study, "paper-exact configuration", pe }'
+
+# Same inputs, same bytes from any folder (issue 25): `make reproduce` in two copies of the
+# repository, one below a folder with a space in its name, reports/ compared byte for byte
+# (timings.json aside): scripts/reproduce-elsewhere.sh (~6 min; not part of `make test`,
+# whose reduced-study test checks the same on pipelines/ci.toml).
+test-reproducible: $(EXOCAL)
+	scripts/reproduce-elsewhere.sh
 
 # The Rust suite, then the Python package and the LSL loopback tests (a venv under
 # target/ with maturin, numpy, pandas, polars, pytest and pylsl from PyPI; the wheel

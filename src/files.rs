@@ -575,6 +575,42 @@ pub fn json_bytes<T: serde::Serialize>(path: &Path, value: &T) -> Result<Vec<u8>
     Ok(text.into_bytes())
 }
 
+/// Where a stage's wall time goes: a file of its own beside its output
+/// (`search.json` → `search.timings.json`), so the output itself is a function of the
+/// inputs only and two runs write it byte for byte.
+pub fn timings_path(out: &Path) -> PathBuf {
+    let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    out.with_file_name(format!("{stem}.timings.json"))
+}
+
+/// Write `value` to `out` and `{stage: seconds}` to [`timings_path`]`(out)`, both or
+/// neither (standard output: `value` only).
+pub fn write_json_timed<T: serde::Serialize>(out: &Path, value: &T, stage: &str, seconds: f64) -> Result<()> {
+    if is_stdio(out) {
+        return write_json(out, value);
+    }
+    let side = timings_path(out);
+    let timings = std::collections::BTreeMap::from([(stage.to_string(), seconds)]);
+    let mut files = Vec::new();
+    for (path, bytes) in [(out.to_path_buf(), json_bytes(out, value)?), (side.clone(), json_bytes(&side, &timings)?)] {
+        let mut f = AtomicFile::create(&path)?;
+        f.writer().write_all(&bytes).map_err(|e| Error::io(&path, e))?;
+        files.push(f);
+    }
+    commit_all(files)
+}
+
+/// The wall times recorded beside `out` by [`write_json_timed`]; empty when there are
+/// none (an output written by hand or by an older exocal), an error naming the file when
+/// they are not a JSON object of seconds.
+pub fn read_timings(out: &Path) -> Result<std::collections::BTreeMap<String, f64>> {
+    let side = timings_path(out);
+    if is_stdio(out) || !side.exists() {
+        return Ok(Default::default());
+    }
+    load_json(&side)
+}
+
 /// Serialize `value` as pretty JSON to `path` atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, &json_bytes(path, value)?)

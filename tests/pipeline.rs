@@ -5,6 +5,8 @@
 //! Regenerate the golden file after an intended change of results with
 //! `EXOCAL_BLESS=1 cargo test --release --test pipeline` and commit it with the change.
 
+mod common;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -14,8 +16,13 @@ fn root() -> PathBuf {
 }
 
 fn run(args: &[&str], threads: Option<&str>) {
+    run_in(&root(), args, threads)
+}
+
+/// `exocal ARGS` with `cwd` as the working folder.
+fn run_in(cwd: &Path, args: &[&str], threads: Option<&str>) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_exocal"));
-    cmd.current_dir(root()).args(args);
+    cmd.current_dir(cwd).args(args);
     if let Some(t) = threads {
         cmd.env("RAYON_NUM_THREADS", t);
     }
@@ -170,6 +177,83 @@ fn reduced_study_matches_golden_values_and_ignores_thread_count() {
     compare("summary", &got, &want, 1e-6, &mut diffs);
     assert!(diffs.is_empty(), "{} differences from {}:\n{}", diffs.len(), golden_path.display(), diffs.join("\n"));
     assert_eq!(got["subjects"].as_array().unwrap().len(), 3);
+}
+
+/// Every stage of the reduced study, `make reproduce`'s chain from simulate to report, with
+/// paths relative to `cwd` and every output under `out` (relative to `cwd` too).
+fn reduced_chain(cwd: &Path, out: &str, threads: &str) {
+    let device = "pipelines/devices/maestro-twin.toml";
+    let pipeline = "pipelines/ci.toml";
+    let o = |name: &str| format!("{out}/{name}");
+    let steps: Vec<Vec<String>> = vec![
+        vec!["simulate".into(), "--cohort".into(), "datasets/maestro-twin/cohort.toml".into(), "--out".into(), o("recordings")],
+        vec!["ingest".into(), "--dataset".into(), o("recordings"), "--out".into(), o("build"), "--device".into(), device.into()],
+        vec!["sync".into(), "--build".into(), o("build"), "--device".into(), device.into()],
+        vec!["search".into(), "--build".into(), o("build"), "--pipeline".into(), pipeline.into(), "--out".into(), o("search.json"), "--quiet".into()],
+        vec!["average".into(), "--search".into(), o("search.json"), "--out".into(), o("average.json")],
+        ["validate", "--build", &o("build"), "--pipeline", pipeline, "--search", &o("search.json"), "--average", &o("average.json")]
+            .iter()
+            .map(|x| x.to_string())
+            .chain(["--out".into(), o("validate.json"), "--summary".into(), o("reports/summary.json")])
+            .collect(),
+        vec!["sensitivity".into(), "--device".into(), device.into(), "--pipeline".into(), pipeline.into(), "--out".into(), o("reports/sensitivity.json")],
+        ["report", "--summary", &o("reports/summary.json"), "--sensitivity", &o("reports/sensitivity.json")]
+            .iter()
+            .map(|x| x.to_string())
+            .chain(["--published".into(), "pipelines/paper-published.toml".into(), "--out".into(), o("reports")])
+            .collect(),
+    ];
+    for step in &steps {
+        let args: Vec<&str> = step.iter().map(|x| x.as_str()).collect();
+        run_in(cwd, &args, Some(threads));
+    }
+}
+
+/// Every file below `dir`, by its path relative to `dir`, with its bytes; the wall-time
+/// files (`timings.json`, `*.timings.json`) left out, the one thing two runs may differ in.
+fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    fn walk(base: &Path, d: &Path, out: &mut std::collections::BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else if name != "timings.json" && !name.ends_with(".timings.json") {
+                out.insert(p.strip_prefix(base).unwrap().display().to_string(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    let mut out = Default::default();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// Same inputs, same bytes (issue 25): the reduced study from the repository with 2
+/// threads, and again from a copy of its inputs in another folder whose path holds a
+/// space, with 1 thread and another output folder, writes every file (recordings, build,
+/// search, average, validation, summary, report, figures) byte for byte the same; only the
+/// wall-time files differ, and they exist.
+#[test]
+fn reduced_study_writes_the_same_bytes_from_another_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let here = tempfile::tempdir_in(root().join("target")).unwrap();
+    let copy = dir.path().join("a copy").join("exocal");
+    common::copy_dir(&root().join("pipelines"), &copy.join("pipelines"));
+    std::fs::create_dir_all(copy.join("datasets/maestro-twin")).unwrap();
+    std::fs::copy(root().join("datasets/maestro-twin/cohort.toml"), copy.join("datasets/maestro-twin/cohort.toml"))
+        .unwrap();
+    let rel = here.path().strip_prefix(root()).unwrap().display().to_string();
+    reduced_chain(&root(), &rel, "2");
+    reduced_chain(&copy, "elsewhere/study", "1");
+    let (a, b) = (tree(here.path()), tree(&copy.join("elsewhere/study")));
+    assert!(a.len() > 20 && a.contains_key("reports/index.html") && a.contains_key("build/S1/summary.json"), "{:?}", a.keys());
+    let names = |t: &std::collections::BTreeMap<String, Vec<u8>>| t.keys().cloned().collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b), "the two runs wrote different files");
+    let differ: Vec<&String> = a.iter().filter(|(k, v)| b[*k] != **v).map(|(k, _)| k).collect();
+    assert!(differ.is_empty(), "{} file(s) differ between the two folders: {differ:?}", differ.len());
+    for t in ["search.timings.json", "average.timings.json", "reports/timings.json"] {
+        assert!(here.path().join(t).is_file() && copy.join("elsewhere/study").join(t).is_file(), "{t} missing");
+    }
 }
 
 /// `exocal solver-sweep` on the reduced study: two configurations (LM and the

@@ -1,7 +1,7 @@
 //! `exocal search --shard I/N` + `exocal merge` through the binary, on a small built
 //! cohort (twin subjects S1 and S4, 5 draws per digit: 20 calibrations): any split merged
-//! in any order gives the single-process `search.json` byte for byte (its `wall_time_s`
-//! aside), and merge refuses an incomplete set, a set mixing two splits, two pipelines or
+//! in any order gives the single-process `search.json` byte for byte (wall times are in
+//! `search.timings.json` beside it), and merge refuses an incomplete set, a set mixing two splits, two pipelines or
 //! two versions of the input data — exit status 2, naming what is wrong, nothing written.
 
 use std::ffi::OsStr;
@@ -36,12 +36,14 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// The file without its `wall_time_s` line (the only field two runs may differ in).
-fn without_wall_time(p: &Path) -> String {
-    let text = std::fs::read_to_string(p).unwrap();
-    let kept: Vec<&str> = text.lines().filter(|l| !l.trim_start().starts_with("\"wall_time_s\"")).collect();
-    assert_eq!(kept.len() + 1, text.lines().count(), "{}: one wall_time_s line expected", p.display());
-    kept.join("\n")
+/// The whole file: no wall time in it (it is in the timing file beside it, which must exist).
+fn whole_file(p: &Path) -> Vec<u8> {
+    let timings = p.with_file_name(format!("{}.timings.json", p.file_stem().unwrap().to_str().unwrap()));
+    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&timings).unwrap()).unwrap();
+    assert!(t["search"].as_f64().is_some_and(|s| s >= 0.0), "{}: no search wall time", timings.display());
+    let bytes = std::fs::read(p).unwrap();
+    assert!(!String::from_utf8_lossy(&bytes).contains("wall_time_s"), "{} carries a wall time", p.display());
+    bytes
 }
 
 fn pipeline(dir: &Path, name: &str, seed: u64) -> PathBuf {
@@ -78,7 +80,7 @@ fn any_split_merged_in_any_order_equals_the_single_process_search() {
 
     let whole = d.join("whole.json");
     ok(&["search", "--build", s(&build), "--pipeline", s(&p), "--out", s(&whole), "--quiet"]);
-    let want = without_wall_time(&whole);
+    let want = whole_file(&whole);
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&whole).unwrap()).unwrap();
     assert_eq!(v["subjects"][0]["subject"], "S4");
     assert_eq!(v["subjects"][1]["digits"]["thumb"]["scores_deg"].as_array().unwrap().len(), 5);
@@ -115,7 +117,7 @@ fn any_split_merged_in_any_order_equals_the_single_process_search() {
     ] {
         let out = d.join(name);
         ok(&merge(&files, &out));
-        assert_eq!(without_wall_time(&out), want, "{name} differs from the single-process search");
+        assert_eq!(whole_file(&out), want, "{name} differs from the single-process search");
     }
     // A shard of 3 holds a cut unit: 20 calibrations → [0, 6) = S4 index 0..5 and thumb 0..1.
     let part: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&three[0]).unwrap()).unwrap();

@@ -6,8 +6,10 @@
 # slurmctld and slurmd from there (and stops exactly those processes on exit), submits
 # the reduced study (pipelines/ci.toml, 4 search shards) with `make slurm`, waits for
 # every job, then runs the same study locally in one process (`exocal search`, no
-# shards) and checks that search.json and summary.json are equal field for field
-# (timings aside). Leaves nothing behind; exit status 0 when they are equal.
+# shards) and checks that search.json, average.json, validate.json and every file of the
+# report are equal byte for byte (the wall-time files aside). The study's files live below
+# a folder whose name holds a space; run it from a clone anywhere, a path with a space
+# included. Leaves nothing behind; exit status 0 when they are equal.
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 cd "$repo"
@@ -29,7 +31,6 @@ if ((${#need[@]})); then
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurm-wlm munge > /dev/null
 fi
-command -v jq > /dev/null || { echo "test-slurm: jq is needed to compare the JSON results" >&2; exit 2; }
 [[ -x $EXOCAL ]] || { echo "test-slurm: build $EXOCAL first (make test-slurm does)" >&2; exit 2; }
 
 tmp=$(mktemp -d /tmp/exocal-test-slurm.XXXXXX)
@@ -52,7 +53,7 @@ cleanup() {
         wait "$p" 2> /dev/null
     done
     if ((rc != 0)) && [[ -d $tmp ]]; then
-        for f in "$tmp"/log/*.log "$tmp"/run/logs/*.out; do
+        for f in "$tmp"/log/*.log "$tmp/study files"/slurm/logs/*.out; do
             [[ -f $f ]] && { echo "----- $f (tail)"; tail -n 15 "$f"; }
         done
     fi
@@ -75,7 +76,7 @@ free_port() {
 ctld_port=$(free_port 16817)
 slurmd_port=$(free_port $((ctld_port + 1)))
 
-mkdir -p "$tmp"/{munge,state,spool,log,run}
+mkdir -p "$tmp"/{munge,state,spool,log}
 chmod 711 "$tmp/munge"
 head -c 1024 /dev/urandom > "$tmp/munge/munge.key"
 chmod 400 "$tmp/munge/munge.key"
@@ -131,18 +132,22 @@ done
 [[ $state == idle ]] || { echo "test-slurm: node not idle (state '$state')" >&2; exit 1; }
 log "slurmctld pid ${pids[1]} (port $ctld_port), slurmd pid ${pids[2]} (port $slurmd_port): node idle, CPUs=2"
 
-run=$tmp/run
+# The study's files below a folder whose name holds a space (the daemons' files stay in
+# $tmp: slurm.conf and munge take no quoted paths); every path in cluster.conf quoted.
+tmp_run="$tmp/study files"
+run="$tmp_run/slurm"
+q() { printf '%q' "$1"; }
 cat > "$tmp/cluster.conf" <<CONF
-WORKDIR=$repo
-EXOCAL=$EXOCAL
+WORKDIR=$(q "$repo")
+EXOCAL=$(q "$EXOCAL")
 PIPELINE=$PIPELINE
 DEVICE=$DEVICE
 COHORT=$COHORT
-DATASET=$run/recordings
-BUILD=$run/build
-REPORTS=$run/reports
+DATASET=$(q "$run/recordings")
+BUILD=$(q "$run/build")
+REPORTS=$(q "$run/reports")
 PUBLISHED=pipelines/paper-published.toml
-LOGS=$run/logs
+LOGS=$(q "$run/logs")
 SHARDS=$SHARDS
 PARTITION=exocal
 ACCOUNT=
@@ -181,24 +186,33 @@ done < "$tmp/jobs.txt"
 log "all SLURM jobs completed (study submitted → done: $slurm_s s since start)"
 
 log "the same study locally, one process"
-loc=$tmp/local
+loc="$tmp_run/local"
 unset SLURM_CONF
+mkdir -p "$loc/reports"
 "$EXOCAL" simulate --cohort "$COHORT" --out "$loc/recordings" 2> /dev/null
-"$EXOCAL" ingest --dataset "$loc/recordings" --out "$loc/build" --device "$DEVICE" 2> /dev/null
-"$EXOCAL" sync --build "$loc/build" --device "$DEVICE" 2> /dev/null
-"$EXOCAL" search --build "$loc/build" --pipeline "$PIPELINE" --out "$loc/search.json" --quiet 2> /dev/null
-"$EXOCAL" average --search "$loc/search.json" --out "$loc/average.json"
-"$EXOCAL" validate --build "$loc/build" --pipeline "$PIPELINE" --search "$loc/search.json" \
-    --average "$loc/average.json" --out "$loc/validate.json" --summary "$loc/summary.json" 2> /dev/null
+"$EXOCAL" ingest --dataset "$loc/recordings" --out "$loc/build/subjects" --device "$DEVICE" 2> /dev/null
+"$EXOCAL" sync --build "$loc/build/subjects" --device "$DEVICE" 2> /dev/null
+"$EXOCAL" search --build "$loc/build/subjects" --pipeline "$PIPELINE" --out "$loc/build/search.json" --quiet 2> /dev/null
+"$EXOCAL" average --search "$loc/build/search.json" --out "$loc/build/average.json"
+"$EXOCAL" validate --build "$loc/build/subjects" --pipeline "$PIPELINE" --search "$loc/build/search.json" \
+    --average "$loc/build/average.json" --out "$loc/build/validate.json" --summary "$loc/reports/summary.json" 2> /dev/null
+"$EXOCAL" sensitivity --device "$DEVICE" --pipeline "$PIPELINE" --out "$loc/reports/sensitivity.json" 2> /dev/null
+"$EXOCAL" report --summary "$loc/reports/summary.json" --sensitivity "$loc/reports/sensitivity.json" \
+    --published pipelines/paper-published.toml --out "$loc/reports" > /dev/null 2>&1
 
-strip() { jq -S 'del(.. | objects | .timings_s?, .wall_time_s?)' "$1"; }
-for pair in "search.json $run/build/search.json $loc/search.json" \
-    "summary.json $run/reports/summary.json $loc/summary.json"; do
-    read -r name a b <<< "$pair"
-    if ! diff <(strip "$a") <(strip "$b") > "$tmp/diff.txt"; then
+# Whole files, byte for byte: the merged search and what follows it, and every file of the
+# report; only the wall-time files (timings.json, *.timings.json) may differ.
+for name in search.json average.json validate.json; do
+    cmp -s "$run/build/$name" "$loc/build/$name" || {
         echo "test-slurm: $name from SLURM ($SHARDS shards) differs from the local run:" >&2
-        head -n 40 "$tmp/diff.txt" >&2
+        diff "$run/build/$name" "$loc/build/$name" | head -n 40 >&2
         exit 1
-    fi
-    log "$name: SLURM ($SHARDS shards, merged) = local single process, field for field (timings aside)"
+    }
+    log "$name: SLURM ($SHARDS shards, merged) = local single process, byte for byte"
 done
+if ! diff -r --exclude=timings.json "$run/reports" "$loc/reports" > "$tmp/diff.txt"; then
+    echo "test-slurm: reports/ from SLURM differ from the local run:" >&2
+    head -n 40 "$tmp/diff.txt" >&2
+    exit 1
+fi
+log "reports/: $(find "$loc/reports" -type f ! -name timings.json | wc -l) files, SLURM = local, byte for byte (timings.json aside)"

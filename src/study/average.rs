@@ -31,7 +31,8 @@ pub struct DigitWeights {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct AverageResults {
     pub weights: BTreeMap<String, DigitWeights>,
-    /// Wall time of the stage \[s\].
+    /// Wall time of the stage \[s\]: written beside the file, not into it (`average.timings.json`).
+    #[serde(skip_serializing, default)]
     pub wall_time_s: f64,
 }
 

@@ -1,6 +1,6 @@
 //! `exocal merge`: a complete set of search shards ([`super::shard`]) → the `search.json`
-//! a single-process `exocal search` writes, field for field (its `wall_time_s` is the sum
-//! of the shards' wall times).
+//! a single-process `exocal search` writes, byte for byte; its timing file
+//! (`search.timings.json`) holds the sum of the shards' wall times.
 //!
 //! The set is refused (exit status 2, nothing written) unless every shard file carries
 //! the same format, provenance (study settings and device, input data, exocal binary),
@@ -107,8 +107,14 @@ pub fn merge_files(paths: &[PathBuf], out: &Path) -> Result<SearchResults> {
     for p in paths {
         parts.push((p.clone(), SearchShard::load(p)?));
     }
-    let results = merge_shards(&parts)?;
-    crate::files::write_json(out, &results)?;
+    let mut results = merge_shards(&parts)?;
+    // The shards' wall times from their timing files (0 for a shard without one).
+    let mut total = 0.0;
+    for p in paths {
+        total += crate::files::read_timings(p)?.get("search").copied().unwrap_or(0.0);
+    }
+    results.wall_time_s = total;
+    crate::files::write_json_timed(out, &results, "search", results.wall_time_s)?;
     Ok(results)
 }
 

@@ -47,7 +47,10 @@ pub struct SearchResults {
     pub samples: usize,
     pub weight_range: [f64; 2],
     pub subjects: Vec<SubjectSearch>,
-    /// Wall time of the stage \[s\] (not part of the comparison of two runs).
+    /// Wall time of the stage \[s\]: not written into the file (it goes to
+    /// `search.timings.json`, [`crate::files::write_json_timed`]), so the file is a function of
+    /// its inputs only; read as 0 from files that still carry it.
+    #[serde(skip_serializing, default)]
     pub wall_time_s: f64,
 }
 

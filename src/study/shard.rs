@@ -228,7 +228,8 @@ pub struct SearchShard {
     pub digits: Vec<String>,
     /// This shard's units, in plan order.
     pub units: Vec<UnitResult>,
-    /// Wall time of the shard \[s\].
+    /// Wall time of the shard \[s\]: written beside the file, not into it (`search-IofN.timings.json`).
+    #[serde(skip_serializing, default)]
     pub wall_time_s: f64,
 }
 

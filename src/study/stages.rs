@@ -30,7 +30,7 @@ use crate::formats::device::Device;
 use crate::model::DigitModel;
 use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{Pipeline, ReportSettings};
-use crate::study::metrics::{ByDigit, MaeByMethod};
+use crate::study::metrics::ByDigit;
 use crate::study::summary::{
     IdentifiabilitySummary, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand, PinchPlane,
     Settings, StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
@@ -67,7 +67,7 @@ pub fn search(build: &Path, pipeline_path: &Path, out: &Path, progress: bool) ->
     let device = Device::load(pipeline.device()?)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let results = run_search(&subjects, &device, &pipeline.study, progress)?;
-    crate::files::write_json(out, &results)?;
+    crate::files::write_json_timed(out, &results, "search", results.wall_time_s)?;
     Ok(results)
 }
 
@@ -93,7 +93,7 @@ pub fn search_shard(
     let mut part = part?;
     debug_assert_eq!(part.subjects, ids);
     part.provenance = provenance?;
-    crate::files::write_json(out, &part)?;
+    crate::files::write_json_timed(out, &part, "search", part.wall_time_s)?;
     Ok(part)
 }
 
@@ -101,7 +101,7 @@ pub fn search_shard(
 pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
     let search = super::checks::load_search(search_path, None)?;
     let results = run_average(&search).map_err(|e| Error::bad_input(search_path, e.to_string()))?;
-    crate::files::write_json(out, &results)?;
+    crate::files::write_json_timed(out, &results, "average", results.wall_time_s)?;
     Ok(results)
 }
 
@@ -368,18 +368,93 @@ fn subject_scoring(v: &super::validate::SubjectValidation) -> SubjectScoring {
         index: m.get("index").copied().unwrap_or(0),
     };
     SubjectScoring {
-        mae_motion: MaeByMethod {
-            uncalibrated: v.mae_motion.uncalibrated,
-            even: v.mae_motion.even,
-            optimal: v.mae_motion.optimal,
-            loso: v.mae_motion.loso,
-            adaptive: v.mae_motion.adaptive,
-        },
+        mae_motion: v.mae_motion,
         frames: per_digit(&v.frames),
         motion_frames: per_digit(&v.motion_frames),
         frames_not_closed: v.frames_not_closed.iter().map(|(k, m)| (k.clone(), per_digit(m))).collect(),
         uncalibrated_by_thumb_l2: v.uncalibrated_by_thumb_l2.clone(),
     }
+}
+
+/// What `validate` reads beside the subjects, each file with its path for messages.
+struct Loaded<'a> {
+    pipeline: &'a Pipeline,
+    device: &'a Device,
+    search: &'a SearchResults,
+    search_path: &'a Path,
+    average: &'a AverageResults,
+    average_path: &'a Path,
+}
+
+/// One subject's part of the summary: MAEs, sync, the search's convergence and winning
+/// weights, identifiability at the optimal-weight calibration, and the links.
+fn subject_parts(inp: &Loaded, v: &super::validate::SubjectValidation, s: &SubjectData) -> Result<SubjectParts> {
+    let ss = inp
+        .search
+        .subjects
+        .iter()
+        .find(|x| x.subject == v.subject)
+        .ok_or_else(|| Error::bad_input(inp.search_path, format!("no search results for subject {}", v.subject)))?;
+    let digit_search = |d: &str| {
+        ss.digits
+            .get(d)
+            .ok_or_else(|| Error::bad_input(inp.search_path, format!("subject {}: no search for {d}", v.subject)))
+    };
+    let ident = |d: &str| -> Result<IdentifiabilitySummary> {
+        let model = inp.device.digit(d).map_err(Error::Usage)?;
+        let w = &inp
+            .average
+            .weights
+            .get(d)
+            .ok_or_else(|| Error::bad_input(inp.average_path, format!("no weights for {d}")))?
+            .mean;
+        identifiability(model, s, inp.pipeline, w, method_links(v, "optimal", d)?)
+    };
+    let thumb_ident = ident("thumb")?;
+    let index_ident = ident("index")?;
+    let links = |method: &str| -> Result<ByDigit<Vec<f64>>> {
+        Ok(ByDigit {
+            thumb: method_links(v, method, "thumb")?.to_vec(),
+            index: method_links(v, method, "index")?.to_vec(),
+        })
+    };
+    Ok(SubjectParts {
+        id: v.subject.clone(),
+        hand_length_cm: v.hand_length_cm,
+        hand_width_cm: v.hand_width_cm,
+        mae: v.mae,
+        sync: s.sync.clone(),
+        best_score_by_draw: ByDigit {
+            thumb: digit_search("thumb")?.best_so_far_deg.clone(),
+            index: digit_search("index")?.best_so_far_deg.clone(),
+        },
+        identifiability: ByDigit { thumb: thumb_ident, index: index_ident },
+        links: LinksByMethod { even: links("even")?, optimal: links("optimal")? },
+        optimal_weights: ByDigit {
+            thumb: digit_search("thumb")?.best_weights.clone(),
+            index: digit_search("index")?.best_weights.clone(),
+        },
+        scoring: subject_scoring(v),
+    })
+}
+
+/// Fig. 10's frame: each digit of the focus subject at its task's greatest mocap flexion.
+fn focus_pinch(
+    focus: &SubjectData,
+    device: &Device,
+    fv: &super::validate::SubjectValidation,
+    rs: &ReportSettings,
+) -> Result<Pinch> {
+    let thumb_plane = PinchPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg);
+    Ok(Pinch {
+        subject: focus.id.clone(),
+        note: format!(
+            "each digit at the frame of greatest mocap flexion in repetition {} of its task (thumb: thumb flexion; index: MCP+PIP flexion); calibrated = averaged optimal weights",
+            rs.trajectory_repetition
+        ),
+        index: pinch_digit(focus, device.digit("index").map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &PinchPlane::INDEX, rs)?,
+        thumb: pinch_digit(focus, device.digit("thumb").map_err(Error::Usage)?, Task::ThumbFlexion, method_links(fv, "optimal", "thumb")?, &thumb_plane, rs)?,
+    })
 }
 
 /// `exocal validate`: the validation, then `summary.json` from every study stage.
@@ -417,69 +492,19 @@ pub fn validate(
     super::checks::check_consistent(&search, search_path, &average, average_path, range, &validated)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let results = run_validate(&subjects, &device, &pipeline.study, &average)?;
+    let inputs = Loaded { pipeline: &pipeline, device: &device, search: &search, search_path, average: &average, average_path };
+    let parts = results
+        .subjects
+        .iter()
+        .map(|v| {
+            let s = subjects
+                .iter()
+                .find(|s| s.id == v.subject)
+                .ok_or_else(|| Error::Usage(format!("validated subject {} not loaded", v.subject)))?;
+            subject_parts(&inputs, v, s)
+        })
+        .collect::<Result<Vec<_>>>()?;
     let rs = &pipeline.report;
-    let mut parts = Vec::new();
-    for v in &results.subjects {
-        let s = subjects
-            .iter()
-            .find(|s| s.id == v.subject)
-            .ok_or_else(|| Error::Usage(format!("validated subject {} not loaded", v.subject)))?;
-        let ss = search
-            .subjects
-            .iter()
-            .find(|x| x.subject == v.subject)
-            .ok_or_else(|| Error::bad_input(search_path, format!("no search results for subject {}", v.subject)))?;
-        let digit_search = |d: &str| {
-            ss.digits
-                .get(d)
-                .ok_or_else(|| Error::bad_input(search_path, format!("subject {}: no search for {d}", v.subject)))
-        };
-        let mut ident = Vec::new();
-        for d in ["thumb", "index"] {
-            let model = device.digit(d).map_err(Error::Usage)?;
-            let w = &average
-                .weights
-                .get(d)
-                .ok_or_else(|| Error::bad_input(average_path, format!("no weights for {d}")))?
-                .mean;
-            ident.push(identifiability(model, s, &pipeline, w, method_links(v, "optimal", d)?)?);
-        }
-        let index_ident = ident.pop().expect("two digits");
-        let thumb_ident = ident.pop().expect("two digits");
-        parts.push(SubjectParts {
-            id: v.subject.clone(),
-            hand_length_cm: v.hand_length_cm,
-            hand_width_cm: v.hand_width_cm,
-            mae: MaeByMethod {
-                uncalibrated: v.mae.uncalibrated,
-                even: v.mae.even,
-                optimal: v.mae.optimal,
-                loso: v.mae.loso,
-                adaptive: v.mae.adaptive,
-            },
-            sync: s.sync.clone(),
-            best_score_by_draw: ByDigit {
-                thumb: digit_search("thumb")?.best_so_far_deg.clone(),
-                index: digit_search("index")?.best_so_far_deg.clone(),
-            },
-            identifiability: ByDigit { thumb: thumb_ident, index: index_ident },
-            links: LinksByMethod {
-                even: ByDigit {
-                    thumb: method_links(v, "even", "thumb")?.to_vec(),
-                    index: method_links(v, "even", "index")?.to_vec(),
-                },
-                optimal: ByDigit {
-                    thumb: method_links(v, "optimal", "thumb")?.to_vec(),
-                    index: method_links(v, "optimal", "index")?.to_vec(),
-                },
-            },
-            optimal_weights: ByDigit {
-                thumb: digit_search("thumb")?.best_weights.clone(),
-                index: digit_search("index")?.best_weights.clone(),
-            },
-            scoring: subject_scoring(v),
-        });
-    }
     let focus_id = if results.subjects.iter().any(|v| v.subject == rs.trajectory_subject) {
         rs.trajectory_subject.clone()
     } else {
@@ -487,21 +512,12 @@ pub fn validate(
     };
     let focus = subjects.iter().find(|s| s.id == focus_id).expect("validated subject is loaded");
     let fv = results.subjects.iter().find(|v| v.subject == focus_id).expect("focus subject validated");
-    let thumb_plane = PinchPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg);
-    let pinch = Pinch {
-        subject: focus_id.clone(),
-        note: format!(
-            "each digit at the frame of greatest mocap flexion in repetition {} of its task (thumb: thumb flexion; index: MCP+PIP flexion); calibrated = averaged optimal weights",
-            rs.trajectory_repetition
-        ),
-        index: pinch_digit(focus, device.digit("index").map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &PinchPlane::INDEX, rs)?,
-        thumb: pinch_digit(focus, device.digit("thumb").map_err(Error::Usage)?, Task::ThumbFlexion, method_links(fv, "optimal", "thumb")?, &thumb_plane, rs)?,
-    };
-    // Wall times go to a file of their own (`timings.json` beside the summary): every other
-    // output is a function of the inputs only.
-    let mut timings_s = BTreeMap::new();
-    timings_s.insert("search".to_string(), search.wall_time_s);
-    timings_s.insert("average".to_string(), average.wall_time_s);
+    let pinch = focus_pinch(focus, &device, fv, rs)?;
+    // Wall times go to a file of their own (`timings.json` beside the summary), gathered
+    // from the inputs' own timing files when they have them: every other output is a
+    // function of the inputs only.
+    let mut timings_s = crate::files::read_timings(search_path)?;
+    timings_s.extend(crate::files::read_timings(average_path)?);
     timings_s.insert("validate".to_string(), results.wall_time_s);
     let name = pipeline_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let summary = Summary::from_parts(StudyParts {

@@ -76,7 +76,8 @@ pub struct ValidationResults {
     /// Mean hand length and width of the subjects \[cm\].
     pub mean_hand_length_cm: f64,
     pub mean_hand_width_cm: f64,
-    /// Wall time of the stage \[s\].
+    /// Wall time of the stage \[s\]: written to `timings.json` beside the summary, not into the file.
+    #[serde(skip_serializing, default)]
     pub wall_time_s: f64,
 }
 

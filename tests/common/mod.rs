@@ -2,11 +2,13 @@
 
 use std::path::Path;
 
+#[allow(dead_code)]
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// The twin's default cohort (`datasets/maestro-twin/cohort.toml`) with the device path
 /// `device` and, when `subjects` is not empty, only those subjects (the list of subjects
 /// recorded without a sync line is filtered the same way).
+#[allow(dead_code)]
 pub fn cohort_subset(device: &Path, subjects: &[&str]) -> toml::Table {
     let text = std::fs::read_to_string(Path::new(ROOT).join("datasets/maestro-twin/cohort.toml")).unwrap();
     let mut v: toml::Table = toml::from_str(&text).unwrap();
