@@ -35,6 +35,30 @@ macro_rules! info {
 
 #[derive(Subcommand)]
 enum Command {
+    #[command(flatten)]
+    Device(DeviceCommand),
+    #[command(flatten)]
+    Stage(StageCommand),
+    #[command(flatten)]
+    Study(StudyCommand),
+    #[command(flatten)]
+    Report(ReportCommand),
+    /// Print a shell completion script to stdout (e.g. `exocal completions bash > ~/.local/share/bash-completion/completions/exocal`).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff) to stdout, or write exocal.1 and one page per subcommand into a folder.
+    Man {
+        /// Output folder for exocal.1 and exocal-<command>.1 (default: exocal.1 on stdout).
+        #[arg(short, long, visible_alias = "output")]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Commands on one device and one wearer's recordings: track, calibrate, design a protocol, draw, read C3D, sensitivity.
+#[derive(Subcommand)]
+enum DeviceCommand {
     /// Sensor angles → joint angles and fingertips, row by row (file or stdin stream).
     Track {
         /// Device description (TOML).
@@ -132,25 +156,6 @@ enum Command {
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
-    /// Beyond the paper: the extended protocol on the twin (design, search, average,
-    /// validation against the paper protocol) → reports/protocol.{json,md} and its figure.
-    Extended {
-        /// BUILD of the extended twin dataset (ingested and synced).
-        #[arg(long)]
-        build: PathBuf,
-        /// The extended twin dataset (`simulate --protocol extended`).
-        #[arg(long)]
-        dataset: PathBuf,
-        /// Pipeline file (pipelines/extended.toml).
-        #[arg(long)]
-        pipeline: PathBuf,
-        /// The paper study's averaged optimal weights (reports/optimal_weights.json).
-        #[arg(long)]
-        paper_weights: PathBuf,
-        /// Reports folder.
-        #[arg(short, long, visible_alias = "output")]
-        out: PathBuf,
-    },
     /// Write a links file.
     Links {
         /// Device description (TOML).
@@ -218,6 +223,11 @@ enum Command {
         #[arg(long)]
         figure: Option<PathBuf>,
     },
+}
+
+/// The study's stages as files in, files out (`make reproduce`): simulate → ingest → sync → search → merge → average → validate.
+#[derive(Subcommand)]
+enum StageCommand {
     /// Simulate the twin cohort: exo CSVs, mocap C3Ds, truth and manifest under DIR.
     Simulate {
         /// Cohort description (TOML).
@@ -305,6 +315,30 @@ enum Command {
         #[arg(long, default_value = "reports/summary.json")]
         summary: PathBuf,
     },
+}
+
+/// The studies beyond the paper's, each over the stages' files: the extended protocol, cohorts, the error budget, the adaptive filter without slippage, the solver sweep and gap, the twin self-check.
+#[derive(Subcommand)]
+enum StudyCommand {
+    /// Beyond the paper: the extended protocol on the twin (design, search, average,
+    /// validation against the paper protocol) → reports/protocol.{json,md} and its figure.
+    Extended {
+        /// BUILD of the extended twin dataset (ingested and synced).
+        #[arg(long)]
+        build: PathBuf,
+        /// The extended twin dataset (`simulate --protocol extended`).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Pipeline file (pipelines/extended.toml).
+        #[arg(long)]
+        pipeline: PathBuf,
+        /// The paper study's averaged optimal weights (reports/optimal_weights.json).
+        #[arg(long)]
+        paper_weights: PathBuf,
+        /// Reports folder.
+        #[arg(short, long, visible_alias = "output")]
+        out: PathBuf,
+    },
     /// The study on N twin cohorts differing only in the cohort seed (pipeline `[cohorts]`).
     Cohorts {
         /// Pipeline file (TOML).
@@ -360,18 +394,6 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// The solver sweep's Markdown table and figure from its JSON.
-    SolverSweepReport {
-        /// `exocal solver-sweep` output.
-        #[arg(long, default_value = "reports/solver_sweep.json")]
-        sweep: PathBuf,
-        /// The paper's published numbers (TOML).
-        #[arg(long, default_value = "pipelines/paper-published.toml")]
-        published: PathBuf,
-        /// Output folder (solver_sweep.md, figures/solver_sweep.{svg,png}).
-        #[arg(long, default_value = "reports")]
-        out: PathBuf,
-    },
     /// Where the configured solver stopped vs the minimum of the same cost (paper-exact analysis).
     SolverGap {
         // pipeline: e.g. pipelines/paper-exact.toml; search and average of that pipeline.
@@ -397,6 +419,23 @@ enum Command {
         weights: Option<PathBuf>,
         /// Output JSON (a Markdown section is written beside it).
         #[arg(short, long, visible_alias = "output", default_value = "reports/twin_check.json")]
+        out: PathBuf,
+    },
+}
+
+/// The report pages and files drawn from the studies' results.
+#[derive(Subcommand)]
+enum ReportCommand {
+    /// The solver sweep's Markdown table and figure from its JSON.
+    SolverSweepReport {
+        /// `exocal solver-sweep` output.
+        #[arg(long, default_value = "reports/solver_sweep.json")]
+        sweep: PathBuf,
+        /// The paper's published numbers (TOML).
+        #[arg(long, default_value = "pipelines/paper-published.toml")]
+        published: PathBuf,
+        /// Output folder (solver_sweep.md, figures/solver_sweep.{svg,png}).
+        #[arg(long, default_value = "reports")]
         out: PathBuf,
     },
     /// The paper-exact configuration beside ours: reports/paper_exact.md.
@@ -438,17 +477,6 @@ enum Command {
         #[arg(short, long, visible_alias = "output", default_value = "reports")]
         out: PathBuf,
     },
-    /// Print a shell completion script to stdout (e.g. `exocal completions bash > ~/.local/share/bash-completion/completions/exocal`).
-    Completions {
-        /// The shell.
-        shell: clap_complete::Shell,
-    },
-    /// Print the man page (roff) to stdout, or write exocal.1 and one page per subcommand into a folder.
-    Man {
-        /// Output folder for exocal.1 and exocal-<command>.1 (default: exocal.1 on stdout).
-        #[arg(short, long, visible_alias = "output")]
-        out: Option<PathBuf>,
-    },
 }
 
 /// What the study stages after the search read (`validate`, `solver-gap`).
@@ -470,321 +498,10 @@ struct StudyInputs {
 
 fn dispatch(cmd: Command) -> exocal::Result<()> {
     match cmd {
-        Command::Track {
-            device,
-            links,
-            input,
-            out,
-            strict,
-            digits,
-            allow_failed_checks,
-            adapt,
-            adapt_trials,
-            pipeline,
-            lsl_in,
-            lsl_out,
-            lsl_timeout,
-        } => {
-            if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
-                return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
-            }
-            let settings = match &pipeline {
-                Some(p) => exocal::settings::Pipeline::load(p)?.study.adapt,
-                None => exocal::settings::AdaptSettings::default(),
-            };
-            let adapt = adapt.then_some((&settings, adapt_trials));
-            let args = exocal::stages::track::TrackArgs {
-                device: &device,
-                links: &links,
-                input: &input,
-                output: &out,
-                strict,
-                adapt,
-                lsl: exocal::stages::track::LslArgs {
-                    input: lsl_in.as_deref(),
-                    output: lsl_out.as_deref(),
-                    timeout_s: lsl_timeout,
-                },
-                digits: digits.as_deref(),
-                allow_failed_checks,
-            };
-            let stats = exocal::stages::track::run(&args)?;
-            if let Some(n) = &stats.notice {
-                info!("{n}");
-            }
-            if stats.bad_rows > 0 {
-                eprintln!("warning: {} bad input row(s) skipped (use --strict to stop at the first)", stats.bad_rows);
-            }
-            if stats.rows_not_closed > 0 {
-                eprintln!(
-                    "warning: {} of {} rows had a linkage that did not close (see *_closed)",
-                    stats.rows_not_closed, stats.rows
-                );
-            }
-            Ok(())
-        }
-        Command::Calibrate { device, flat, mcp, weights, hand_length_cm, pipeline, out } => {
-            let args = exocal::calibrate::run::CalibrateArgs {
-                device: &device,
-                flat: &flat,
-                mcp: &mcp,
-                weights: weights.as_deref(),
-                hand_length_cm,
-                pipeline: pipeline.as_deref(),
-                out: &out,
-            };
-            for d in exocal::calibrate::run::run(&args)? {
-                info!("{}", d.line());
-            }
-            Ok(())
-        }
-        Command::DesignProtocol { device, flat, mcp, hand_length_cm, pipeline, out } => {
-            let args = exocal::study::protocol_design::DesignArgs {
-                device: &device,
-                flat: &flat,
-                mcp: &mcp,
-                pipeline: pipeline.as_deref(),
-                hand_length_cm,
-                out: &out,
-            };
-            for line in exocal::study::protocol_design::design_protocol(&args)? {
-                info!("{line}");
-            }
-            Ok(())
-        }
-        Command::Extended { build, dataset, pipeline, paper_weights, out } => {
-            let args = exocal::study::protocol_design::ExtendedArgs {
-                build: &build,
-                dataset: &dataset,
-                pipeline: &pipeline,
-                paper_weights: &paper_weights,
-            };
-            for line in exocal::report::protocol::run(&args, &out)? {
-                info!("{line}");
-            }
-            Ok(())
-        }
-        Command::Links { device, nominal, hand_length_cm, out } => {
-            if !nominal {
-                return Err(exocal::Error::Usage(
-                    "links: only --nominal is supported; calibrated links come from `exocal calibrate`".into(),
-                ));
-            }
-            exocal::formats::links::run_nominal(&device, hand_length_cm, &out)
-        }
-        Command::Draw { device, links, digit, joints_deg, sensors_deg, out } => {
-            let pose = match (joints_deg, sensors_deg) {
-                (Some(j), None) => exocal::stages::draw::PoseInput::JointsDeg(j),
-                (None, Some(s)) => exocal::stages::draw::PoseInput::SensorsDeg(s),
-                _ => {
-                    return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into()))
-                }
-            };
-            let files = exocal::stages::draw::run(&device, links.as_deref(), &digit, &pose, &out)?;
-            let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-            info!("draw: wrote {}", names.join(", "));
-            Ok(())
-        }
-        Command::Inspect { file, json } => {
-            let summary = exocal::formats::c3d::inspect::summarize(&file)?;
-            if json {
-                let text = serde_json::to_string_pretty(&summary)
-                    .map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
-                exocal::files::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
-            } else {
-                exocal::files::write_atomic(
-                    std::path::Path::new("-"),
-                    exocal::formats::c3d::inspect::render_text(&summary).as_bytes(),
-                )?;
-            }
-            Ok(())
-        }
-        Command::Export { file, out } => exocal::formats::c3d::export_csv(&file, &out),
-        Command::Sensitivity { device, pipeline, out, figure } => {
-            let settings = match pipeline {
-                Some(p) => exocal::stages::sensitivity::settings_from_pipeline(&p)?,
-                None => Default::default(),
-            };
-            exocal::stages::sensitivity::run(&device, &settings, &out, figure.as_deref())?;
-            Ok(())
-        }
-        Command::Ingest { dataset, out, device, keep_going, pipeline } => {
-            let mocap = pipeline
-                .map(|p| exocal::settings::Pipeline::load(&p))
-                .transpose()?
-                .map(|p| p.mocap)
-                .unwrap_or_default();
-            let r = exocal::stages::ingest::run(&dataset, &out, device.as_deref(), keep_going, &mocap)?;
-            for w in &r.warnings {
-                eprintln!("warning: {w}");
-            }
-            info!("ingested {} subject(s) into {}", r.ingested.len(), out.display());
-            if r.failed.is_empty() {
-                return Ok(());
-            }
-            for (s, e) in &r.failed {
-                eprintln!("error: subject {s}: {e}");
-            }
-            let names: Vec<&str> = r.failed.iter().map(|(s, _)| s.as_str()).collect();
-            Err(exocal::Error::Usage(format!(
-                "{} subject(s) failed and were not ingested: {}",
-                names.len(),
-                names.join(", ")
-            )))
-        }
-        Command::Sync { build, device, pipeline } => {
-            let settings =
-                pipeline.map(|p| exocal::settings::Pipeline::load(&p)).transpose()?.map(|p| p.sync).unwrap_or_default();
-            let r = exocal::stages::sync::run(&build, device.as_deref(), &settings)?;
-            r.check(settings.min_quality)?;
-            for w in &r.warnings {
-                eprintln!("warning: {w}");
-            }
-            for (s, res) in &r.subjects {
-                let n = |m: &str| res.iter().filter(|x| x.method == m).count();
-                info!("{s}: {} trial(s): ttl {}, xcorr {}, none {}", res.len(), n("ttl"), n("xcorr"), n("none"));
-            }
-            Ok(())
-        }
-        Command::Simulate { cohort, out, protocol } => {
-            let protocol = protocol.map(|p| match p.as_str() {
-                "extended" => exocal::twin::cohort::Protocol::Extended,
-                _ => exocal::twin::cohort::Protocol::Paper,
-            });
-            let s = exocal::twin::run(&cohort, &out, protocol)?;
-            let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
-            info!(
-                "simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}",
-                s.subjects,
-                s.files,
-                s.bytes,
-                out.display()
-            );
-            Ok(())
-        }
-        Command::Search { build, pipeline, out, shard: Some(shard) } => {
-            let r = exocal::study::stages::search_shard(&build, &pipeline, shard, &out, !exocal::progress::quiet())?;
-            let draws: usize = r.units.iter().map(|u| u.end - u.start).sum();
-            info!(
-                "search: shard {shard}: {} unit(s), {draws} calibrations in {:.1} s → {}",
-                r.units.len(),
-                r.wall_time_s,
-                out.display()
-            );
-            Ok(())
-        }
-        Command::Merge { shards, out } => {
-            let r = exocal::study::merge::merge_files(&shards, &out)?;
-            info!(
-                "merge: {} shard(s), {} subject(s) × {} draws → {}",
-                shards.len(),
-                r.subjects.len(),
-                r.samples,
-                out.display()
-            );
-            Ok(())
-        }
-        Command::Search { build, pipeline, out, shard: None } => {
-            let r = exocal::study::stages::search(&build, &pipeline, &out, !exocal::progress::quiet())?;
-            info!(
-                "search: {} subject(s) × {} draws in {:.1} s → {}",
-                r.subjects.len(),
-                r.samples,
-                r.wall_time_s,
-                out.display()
-            );
-            Ok(())
-        }
-        Command::Average { search, out } => {
-            exocal::study::stages::average(&search, &out)?;
-            Ok(())
-        }
-        Command::Validate { inputs: StudyInputs { build, pipeline, search, average }, out, summary } => {
-            let r = exocal::study::stages::validate(&build, &pipeline, &search, &average, &out, &summary)?;
-            info!(
-                "validate: {} subject(s) in {:.1} s → {}, {}",
-                r.subjects.len(),
-                r.wall_time_s,
-                out.display(),
-                summary.display()
-            );
-            Ok(())
-        }
-        Command::Cohorts { pipeline, work, out } => {
-            let r = exocal::study::variants::cohorts(&pipeline, &work, &out)?;
-            eprintln!("cohorts: {} cohort(s) × {} draws → {}", r.cohorts.len(), r.samples, out.display());
-            Ok(())
-        }
-        Command::ErrorBudget { pipeline, work, out } => {
-            let r = exocal::study::variants::error_budget(&pipeline, &work, &out)?;
-            eprintln!("error-budget: {} variant(s) × {} draws → {}", r.variants.len(), r.samples, out.display());
-            Ok(())
-        }
-        Command::AdaptiveNoSlippage { pipeline, work, out } => {
-            let r = exocal::study::variants::no_slippage(&pipeline, &work, &out)?;
-            eprintln!(
-                "adaptive-no-slippage: worst adaptive − Opt. {:+.3} (bound {}) over {} subject(s) → {}",
-                r.worst_change,
-                r.bound,
-                r.subjects.len(),
-                out.display()
-            );
-            Ok(())
-        }
-        Command::SolverGap { inputs: StudyInputs { build, pipeline, search, average }, out } => {
-            let r = exocal::study::solver_gap::solver_gap(&build, &pipeline, &search, &average, &out)?;
-            for (d, b) in &r.by_digit {
-                eprintln!(
-                    "{d}: {} of {} draws stopped more than 1 % above the minimum; {} minima not finite",
-                    b.stopped_short, b.draws, b.min_not_finite
-                );
-            }
-            Ok(())
-        }
-        Command::TwinCheck { build, dataset, pipeline, weights, out } => {
-            let r = exocal::selfcheck::run(&build, &dataset, &pipeline, weights.as_deref(), &out)?;
-            eprintln!(
-                "twin self-check: {} of {} links within 2 SE of the truth ({:.0} %)",
-                r.overall.covered,
-                r.overall.total,
-                100.0 * r.overall.fraction
-            );
-            Ok(())
-        }
-        Command::SolverSweep { build, sweep, draws, out, quiet } => {
-            let r = exocal::study::solver_sweep::solver_sweep(&build, &sweep, draws, &out, !quiet)?;
-            eprintln!(
-                "solver-sweep: {} configuration(s) × {} draws → {}",
-                r.configurations.len(),
-                r.draws,
-                out.display()
-            );
-            Ok(())
-        }
-        Command::SolverSweepReport { sweep, published, out } => {
-            let files = exocal::report::solver_sweep::run(&sweep, &published, &out)?;
-            eprintln!("solver-sweep-report: {} file(s) → {}", files.len(), out.display());
-            Ok(())
-        }
-        Command::PaperExactReport { summary, paper_exact, gap, published, sweep, out } => {
-            exocal::report::paper_exact::run(&summary, &paper_exact, &gap, &published, sweep.as_deref(), &out)?;
-            Ok(())
-        }
-        Command::Report { summary, sensitivity, published, out } => {
-            let or_default = |given: Option<PathBuf>, default: &str| {
-                given.or_else(|| Some(PathBuf::from(default)).filter(|p| p.is_file()))
-            };
-            let sensitivity = or_default(sensitivity, "reports/sensitivity.json");
-            let published = or_default(published, "pipelines/paper-published.toml");
-            let files = exocal::report::run(&summary, sensitivity.as_deref(), &out, published.as_deref())?;
-            if exocal::progress::verbose() > 0 {
-                for f in &files {
-                    eprintln!("{}", f.display());
-                }
-            }
-            info!("report: {} file(s) → {}", files.len(), out.join("index.html").display());
-            Ok(())
-        }
+        Command::Device(c) => c.run(),
+        Command::Stage(c) => c.run(),
+        Command::Study(c) => c.run(),
+        Command::Report(c) => c.run(),
         Command::Completions { shell } => {
             let mut cmd = Cli::command();
             let mut buf = Vec::new();
@@ -792,6 +509,349 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
             exocal::files::write_atomic(std::path::Path::new("-"), &buf)
         }
         Command::Man { out } => man_pages(out.as_deref()),
+    }
+}
+
+impl DeviceCommand {
+    fn run(self) -> exocal::Result<()> {
+        match self {
+            Self::Track {
+                device,
+                links,
+                input,
+                out,
+                strict,
+                digits,
+                allow_failed_checks,
+                adapt,
+                adapt_trials,
+                pipeline,
+                lsl_in,
+                lsl_out,
+                lsl_timeout,
+            } => {
+                if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
+                    return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
+                }
+                let settings = match &pipeline {
+                    Some(p) => exocal::settings::Pipeline::load(p)?.study.adapt,
+                    None => exocal::settings::AdaptSettings::default(),
+                };
+                let adapt = adapt.then_some((&settings, adapt_trials));
+                let args = exocal::stages::track::TrackArgs {
+                    device: &device,
+                    links: &links,
+                    input: &input,
+                    output: &out,
+                    strict,
+                    adapt,
+                    lsl: exocal::stages::track::LslArgs {
+                        input: lsl_in.as_deref(),
+                        output: lsl_out.as_deref(),
+                        timeout_s: lsl_timeout,
+                    },
+                    digits: digits.as_deref(),
+                    allow_failed_checks,
+                };
+                let stats = exocal::stages::track::run(&args)?;
+                if let Some(n) = &stats.notice {
+                    info!("{n}");
+                }
+                if stats.bad_rows > 0 {
+                    eprintln!("warning: {} bad input row(s) skipped (use --strict to stop at the first)", stats.bad_rows);
+                }
+                if stats.rows_not_closed > 0 {
+                    eprintln!(
+                        "warning: {} of {} rows had a linkage that did not close (see *_closed)",
+                        stats.rows_not_closed, stats.rows
+                    );
+                }
+                Ok(())
+            }
+            Self::Calibrate { device, flat, mcp, weights, hand_length_cm, pipeline, out } => {
+                let args = exocal::calibrate::run::CalibrateArgs {
+                    device: &device,
+                    flat: &flat,
+                    mcp: &mcp,
+                    weights: weights.as_deref(),
+                    hand_length_cm,
+                    pipeline: pipeline.as_deref(),
+                    out: &out,
+                };
+                for d in exocal::calibrate::run::run(&args)? {
+                    info!("{}", d.line());
+                }
+                Ok(())
+            }
+            Self::DesignProtocol { device, flat, mcp, hand_length_cm, pipeline, out } => {
+                let args = exocal::study::protocol_design::DesignArgs {
+                    device: &device,
+                    flat: &flat,
+                    mcp: &mcp,
+                    pipeline: pipeline.as_deref(),
+                    hand_length_cm,
+                    out: &out,
+                };
+                for line in exocal::study::protocol_design::design_protocol(&args)? {
+                    info!("{line}");
+                }
+                Ok(())
+            }
+            Self::Links { device, nominal, hand_length_cm, out } => {
+                if !nominal {
+                    return Err(exocal::Error::Usage(
+                        "links: only --nominal is supported; calibrated links come from `exocal calibrate`".into(),
+                    ));
+                }
+                exocal::formats::links::run_nominal(&device, hand_length_cm, &out)
+            }
+            Self::Draw { device, links, digit, joints_deg, sensors_deg, out } => {
+                let pose = match (joints_deg, sensors_deg) {
+                    (Some(j), None) => exocal::stages::draw::PoseInput::JointsDeg(j),
+                    (None, Some(s)) => exocal::stages::draw::PoseInput::SensorsDeg(s),
+                    _ => {
+                        return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into()))
+                    }
+                };
+                let files = exocal::stages::draw::run(&device, links.as_deref(), &digit, &pose, &out)?;
+                let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+                info!("draw: wrote {}", names.join(", "));
+                Ok(())
+            }
+            Self::Inspect { file, json } => {
+                let summary = exocal::formats::c3d::inspect::summarize(&file)?;
+                if json {
+                    let text = serde_json::to_string_pretty(&summary)
+                        .map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
+                    exocal::files::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
+                } else {
+                    exocal::files::write_atomic(
+                        std::path::Path::new("-"),
+                        exocal::formats::c3d::inspect::render_text(&summary).as_bytes(),
+                    )?;
+                }
+                Ok(())
+            }
+            Self::Export { file, out } => exocal::formats::c3d::export_csv(&file, &out),
+            Self::Sensitivity { device, pipeline, out, figure } => {
+                let settings = match pipeline {
+                    Some(p) => exocal::stages::sensitivity::settings_from_pipeline(&p)?,
+                    None => Default::default(),
+                };
+                exocal::stages::sensitivity::run(&device, &settings, &out, figure.as_deref())?;
+                Ok(())
+            }
+        }
+    }
+}
+
+impl StageCommand {
+    fn run(self) -> exocal::Result<()> {
+        match self {
+            Self::Simulate { cohort, out, protocol } => {
+                let protocol = protocol.map(|p| match p.as_str() {
+                    "extended" => exocal::twin::cohort::Protocol::Extended,
+                    _ => exocal::twin::cohort::Protocol::Paper,
+                });
+                let s = exocal::twin::run(&cohort, &out, protocol)?;
+                let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
+                info!(
+                    "simulate: {} subjects, {} files, {} bytes, {redraws} donning redraw(s) → {}",
+                    s.subjects,
+                    s.files,
+                    s.bytes,
+                    out.display()
+                );
+                Ok(())
+            }
+            Self::Ingest { dataset, out, device, keep_going, pipeline } => {
+                let mocap = pipeline
+                    .map(|p| exocal::settings::Pipeline::load(&p))
+                    .transpose()?
+                    .map(|p| p.mocap)
+                    .unwrap_or_default();
+                let r = exocal::stages::ingest::run(&dataset, &out, device.as_deref(), keep_going, &mocap)?;
+                for w in &r.warnings {
+                    eprintln!("warning: {w}");
+                }
+                info!("ingested {} subject(s) into {}", r.ingested.len(), out.display());
+                if r.failed.is_empty() {
+                    return Ok(());
+                }
+                for (s, e) in &r.failed {
+                    eprintln!("error: subject {s}: {e}");
+                }
+                let names: Vec<&str> = r.failed.iter().map(|(s, _)| s.as_str()).collect();
+                Err(exocal::Error::Usage(format!(
+                    "{} subject(s) failed and were not ingested: {}",
+                    names.len(),
+                    names.join(", ")
+                )))
+            }
+            Self::Sync { build, device, pipeline } => {
+                let settings =
+                    pipeline.map(|p| exocal::settings::Pipeline::load(&p)).transpose()?.map(|p| p.sync).unwrap_or_default();
+                let r = exocal::stages::sync::run(&build, device.as_deref(), &settings)?;
+                r.check(settings.min_quality)?;
+                for w in &r.warnings {
+                    eprintln!("warning: {w}");
+                }
+                for (s, res) in &r.subjects {
+                    let n = |m: &str| res.iter().filter(|x| x.method == m).count();
+                    info!("{s}: {} trial(s): ttl {}, xcorr {}, none {}", res.len(), n("ttl"), n("xcorr"), n("none"));
+                }
+                Ok(())
+            }
+            Self::Search { build, pipeline, out, shard: Some(shard) } => {
+                let r = exocal::study::stages::search_shard(&build, &pipeline, shard, &out, !exocal::progress::quiet())?;
+                let draws: usize = r.units.iter().map(|u| u.end - u.start).sum();
+                info!(
+                    "search: shard {shard}: {} unit(s), {draws} calibrations in {:.1} s → {}",
+                    r.units.len(),
+                    r.wall_time_s,
+                    out.display()
+                );
+                Ok(())
+            }
+            Self::Search { build, pipeline, out, shard: None } => {
+                let r = exocal::study::stages::search(&build, &pipeline, &out, !exocal::progress::quiet())?;
+                info!(
+                    "search: {} subject(s) × {} draws in {:.1} s → {}",
+                    r.subjects.len(),
+                    r.samples,
+                    r.wall_time_s,
+                    out.display()
+                );
+                Ok(())
+            }
+            Self::Merge { shards, out } => {
+                let r = exocal::study::merge::merge_files(&shards, &out)?;
+                info!(
+                    "merge: {} shard(s), {} subject(s) × {} draws → {}",
+                    shards.len(),
+                    r.subjects.len(),
+                    r.samples,
+                    out.display()
+                );
+                Ok(())
+            }
+            Self::Average { search, out } => {
+                exocal::study::stages::average(&search, &out)?;
+                Ok(())
+            }
+            Self::Validate { inputs: StudyInputs { build, pipeline, search, average }, out, summary } => {
+                let r = exocal::study::stages::validate(&build, &pipeline, &search, &average, &out, &summary)?;
+                info!(
+                    "validate: {} subject(s) in {:.1} s → {}, {}",
+                    r.subjects.len(),
+                    r.wall_time_s,
+                    out.display(),
+                    summary.display()
+                );
+                Ok(())
+            }
+        }
+    }
+}
+
+impl StudyCommand {
+    fn run(self) -> exocal::Result<()> {
+        match self {
+            Self::Extended { build, dataset, pipeline, paper_weights, out } => {
+                let args = exocal::study::protocol_design::ExtendedArgs {
+                    build: &build,
+                    dataset: &dataset,
+                    pipeline: &pipeline,
+                    paper_weights: &paper_weights,
+                };
+                for line in exocal::report::protocol::run(&args, &out)? {
+                    info!("{line}");
+                }
+                Ok(())
+            }
+            Self::Cohorts { pipeline, work, out } => {
+                let r = exocal::study::variants::cohorts(&pipeline, &work, &out)?;
+                eprintln!("cohorts: {} cohort(s) × {} draws → {}", r.cohorts.len(), r.samples, out.display());
+                Ok(())
+            }
+            Self::ErrorBudget { pipeline, work, out } => {
+                let r = exocal::study::variants::error_budget(&pipeline, &work, &out)?;
+                eprintln!("error-budget: {} variant(s) × {} draws → {}", r.variants.len(), r.samples, out.display());
+                Ok(())
+            }
+            Self::AdaptiveNoSlippage { pipeline, work, out } => {
+                let r = exocal::study::variants::no_slippage(&pipeline, &work, &out)?;
+                eprintln!(
+                    "adaptive-no-slippage: worst adaptive − Opt. {:+.3} (bound {}) over {} subject(s) → {}",
+                    r.worst_change,
+                    r.bound,
+                    r.subjects.len(),
+                    out.display()
+                );
+                Ok(())
+            }
+            Self::SolverSweep { build, sweep, draws, out, quiet } => {
+                let r = exocal::study::solver_sweep::solver_sweep(&build, &sweep, draws, &out, !quiet)?;
+                eprintln!(
+                    "solver-sweep: {} configuration(s) × {} draws → {}",
+                    r.configurations.len(),
+                    r.draws,
+                    out.display()
+                );
+                Ok(())
+            }
+            Self::SolverGap { inputs: StudyInputs { build, pipeline, search, average }, out } => {
+                let r = exocal::study::solver_gap::solver_gap(&build, &pipeline, &search, &average, &out)?;
+                for (d, b) in &r.by_digit {
+                    eprintln!(
+                        "{d}: {} of {} draws stopped more than 1 % above the minimum; {} minima not finite",
+                        b.stopped_short, b.draws, b.min_not_finite
+                    );
+                }
+                Ok(())
+            }
+            Self::TwinCheck { build, dataset, pipeline, weights, out } => {
+                let r = exocal::selfcheck::run(&build, &dataset, &pipeline, weights.as_deref(), &out)?;
+                eprintln!(
+                    "twin self-check: {} of {} links within 2 SE of the truth ({:.0} %)",
+                    r.overall.covered,
+                    r.overall.total,
+                    100.0 * r.overall.fraction
+                );
+                Ok(())
+            }
+        }
+    }
+}
+
+impl ReportCommand {
+    fn run(self) -> exocal::Result<()> {
+        match self {
+            Self::SolverSweepReport { sweep, published, out } => {
+                let files = exocal::report::solver_sweep::run(&sweep, &published, &out)?;
+                eprintln!("solver-sweep-report: {} file(s) → {}", files.len(), out.display());
+                Ok(())
+            }
+            Self::PaperExactReport { summary, paper_exact, gap, published, sweep, out } => {
+                exocal::report::paper_exact::run(&summary, &paper_exact, &gap, &published, sweep.as_deref(), &out)?;
+                Ok(())
+            }
+            Self::Report { summary, sensitivity, published, out } => {
+                let or_default = |given: Option<PathBuf>, default: &str| {
+                    given.or_else(|| Some(PathBuf::from(default)).filter(|p| p.is_file()))
+                };
+                let sensitivity = or_default(sensitivity, "reports/sensitivity.json");
+                let published = or_default(published, "pipelines/paper-published.toml");
+                let files = exocal::report::run(&summary, sensitivity.as_deref(), &out, published.as_deref())?;
+                if exocal::progress::verbose() > 0 {
+                    for f in &files {
+                        eprintln!("{}", f.display());
+                    }
+                }
+                info!("report: {} file(s) → {}", files.len(), out.join("index.html").display());
+                Ok(())
+            }
+        }
     }
 }
 

@@ -482,6 +482,19 @@ impl CohortSpec {
     pub fn check(&self) -> std::result::Result<(), String> {
         let mut c = Checker(None);
         self.check_bounds(&mut c);
+        self.check_people(&mut c);
+        self.check_errors(&mut c);
+        self.check_streams(&mut c);
+        self.check_markers_and_lab(&mut c);
+        self.check_trajectories(&mut c);
+        match c.0 {
+            Some(m) => Err(m),
+            None => Ok(()),
+        }
+    }
+
+    /// The subjects, their anthropometry and how the device is donned.
+    fn check_people(&self, c: &mut Checker) {
         if self.subjects.is_empty() {
             c.fail("subjects", "expected at least one [[subjects]] entry".into());
         }
@@ -519,6 +532,11 @@ impl CohortSpec {
         c.positive("donning.y2_base_mm", d.y2_base_mm);
         c.positive("donning.y2_reference_width_mm", d.y2_reference_width_mm);
         c.nonneg("donning.y2_sd_mm", d.y2_sd_mm);
+    }
+
+    /// The error model (docs/twin.md §5): pose errors, co-flexion, tilting, compression,
+    /// sensor and slippage.
+    fn check_errors(&self, c: &mut Checker) {
         let e = &self.errors;
         let f = &e.flat_pose;
         for (k, v) in [
@@ -550,6 +568,10 @@ impl CohortSpec {
             c.fail("errors.sensor.quantization_bits", format!("expected 0..=32, found {}", e.sensor.quantization_bits));
         }
         c.nonneg("errors.slippage.step_sd_mm", e.slippage.step_sd_mm);
+    }
+
+    /// Stream rates, delays and the sync line.
+    fn check_streams(&self, c: &mut Checker) {
         let s = &self.streams;
         c.positive("streams.exo_hz", s.exo_hz);
         c.positive("streams.mocap_hz", s.mocap_hz);
@@ -574,6 +596,10 @@ impl CohortSpec {
                 c.fail(&format!("streams.subjects_without_sync[{i}]"), format!("no subject with id '{id}'"));
             }
         }
+    }
+
+    /// The marker set, occlusion gaps and the lab frame's motion.
+    fn check_markers_and_lab(&self, c: &mut Checker) {
         let m = &self.markers;
         c.vec3("markers.hand_o_mm", m.hand_o_mm);
         c.vec3("markers.hand_x_mm", m.hand_x_mm);
@@ -613,7 +639,12 @@ impl CohortSpec {
         c.nonneg("lab.motion_rotation_deg", l.motion_rotation_deg);
         c.nonneg("lab.motion_translation_mm", l.motion_translation_mm);
         c.range("lab.motion_frequency_hz", l.motion_frequency_hz, true);
+    }
+
+    /// The trials' poses and durations; every recording outlasts the latest TTL pulse.
+    fn check_trajectories(&self, c: &mut Checker) {
         let t = &self.trajectories;
+        let s = &self.streams;
         for (k, v) in t.flat_finger_deg.iter().enumerate() {
             c.finite(&format!("trajectories.flat_finger_deg[{k}]"), *v);
         }
@@ -656,10 +687,6 @@ impl CohortSpec {
                 "trajectories.flat_s",
                 format!("the shortest trial ({shortest} s) must outlast the latest TTL pulse end (mocap delay + sync delay + pulse = {latest} s)"),
             );
-        }
-        match c.0 {
-            Some(m) => Err(m),
-            None => Ok(()),
         }
     }
 }
