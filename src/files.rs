@@ -586,13 +586,22 @@ pub fn timings_path(out: &Path) -> PathBuf {
 /// Write `value` to `out` and `{stage: seconds}` to [`timings_path`]`(out)`, both or
 /// neither (standard output: `value` only).
 pub fn write_json_timed<T: serde::Serialize>(out: &Path, value: &T, stage: &str, seconds: f64) -> Result<()> {
+    write_json_with_timings(out, value, &std::collections::BTreeMap::from([(stage.to_string(), seconds)]))
+}
+
+/// Write `value` to `out` and `timings` (seconds by stage) to [`timings_path`]`(out)`,
+/// both or neither (standard output: `value` only).
+pub fn write_json_with_timings<T: serde::Serialize>(
+    out: &Path,
+    value: &T,
+    timings: &std::collections::BTreeMap<String, f64>,
+) -> Result<()> {
     if is_stdio(out) {
         return write_json(out, value);
     }
     let side = timings_path(out);
-    let timings = std::collections::BTreeMap::from([(stage.to_string(), seconds)]);
     let mut files = Vec::new();
-    for (path, bytes) in [(out.to_path_buf(), json_bytes(out, value)?), (side.clone(), json_bytes(&side, &timings)?)] {
+    for (path, bytes) in [(out.to_path_buf(), json_bytes(out, value)?), (side.clone(), json_bytes(&side, timings)?)] {
         let mut f = AtomicFile::create(&path)?;
         f.writer().write_all(&bytes).map_err(|e| Error::io(&path, e))?;
         files.push(f);

@@ -8,6 +8,7 @@
 //! shards for a cluster ([`shard`]) and merged back exactly ([`merge`]).
 
 pub mod adaptive;
+pub mod assembly;
 pub mod average;
 pub mod checks;
 pub mod evaluate;

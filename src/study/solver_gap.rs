@@ -364,35 +364,35 @@ fn metric_values(m: &Metrics) -> [(&'static str, f64); 6] {
     ]
 }
 
+/// What the analysis reads: the subjects, the device, the pipeline (and its name for
+/// the output) and that pipeline's search and average.
+#[derive(Clone, Copy)]
+pub struct GapInputs<'a> {
+    pub subjects: &'a [SubjectData],
+    pub device: &'a Device,
+    pub pipeline: &'a Pipeline,
+    pub pipeline_name: &'a str,
+    pub search: &'a SearchResults,
+    pub average: &'a AverageResults,
+}
+
 /// Run the analysis (module documentation) over the pipeline's subjects, the reference
 /// solve with the pipeline's own LM tolerances.
-pub fn run_solver_gap(
-    subjects: &[SubjectData],
-    device: &Device,
-    pipeline: &Pipeline,
-    pipeline_name: &str,
-    search: &SearchResults,
-    average: &AverageResults,
-) -> Result<SolverGapResults> {
-    let reference = reference_settings(&pipeline.study.calibration);
-    run_solver_gap_against(subjects, device, pipeline, pipeline_name, search, average, &reference, None)
+pub fn run_solver_gap(inputs: &GapInputs) -> Result<SolverGapResults> {
+    let reference = reference_settings(&inputs.pipeline.study.calibration);
+    run_solver_gap_against(inputs, &reference, None)
 }
 
 /// [`run_solver_gap`] with the reference solve's settings given (the solver sweep uses one
 /// reference for every configuration); `reference` must be the pipeline's calibration with
 /// another solver, the cost (weights aside) the same; `cache` keeps the reference minima
 /// for the next configuration of the same cost ([`MinimumCache`]).
-#[allow(clippy::too_many_arguments)]
 pub fn run_solver_gap_against(
-    subjects: &[SubjectData],
-    device: &Device,
-    pipeline: &Pipeline,
-    pipeline_name: &str,
-    search: &SearchResults,
-    average: &AverageResults,
+    inputs: &GapInputs,
     reference: &CalibrationSettings,
     cache: Option<&MinimumCache>,
 ) -> Result<SolverGapResults> {
+    let GapInputs { subjects, device, pipeline, pipeline_name, search, average } = *inputs;
     let settings_key = cache.map(|_| MinimumCache::settings_key(reference)).unwrap_or_default();
     let start = std::time::Instant::now();
     let settings = &pipeline.study;
@@ -548,7 +548,14 @@ pub fn solver_gap(
     super::checks::check_consistent(&search, search_path, &average, average_path, range, &validated)?;
     let subjects = super::stages::load_subjects(build, &pipeline, &device)?;
     let name = pipeline_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let r = run_solver_gap(&subjects, &device, &pipeline, &name, &search, &average)?;
+    let r = run_solver_gap(&GapInputs {
+        subjects: &subjects,
+        device: &device,
+        pipeline: &pipeline,
+        pipeline_name: &name,
+        search: &search,
+        average: &average,
+    })?;
     crate::files::write_json(out, &r)?;
     Ok(r)
 }

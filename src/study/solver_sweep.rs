@@ -528,16 +528,15 @@ pub fn run(build: &Path, sweep_path: &Path, draws: Option<usize>, progress: bool
         let mut reference = p.study.calibration.clone();
         reference.solver.method = SolverMethod::Lm;
         spec.reference.apply(&mut reference.solver);
-        let gap = solver_gap::run_solver_gap_against(
-            &subjects,
-            &device,
-            p,
-            &c.name,
-            &search,
-            &average,
-            &reference,
-            Some(&minima),
-        )?;
+        let inputs = solver_gap::GapInputs {
+            subjects: &subjects,
+            device: &device,
+            pipeline: p,
+            pipeline_name: &c.name,
+            search: &search,
+            average: &average,
+        };
+        let gap = solver_gap::run_solver_gap_against(&inputs, &reference, Some(&minima))?;
         if !validation.subjects.iter().map(|v| &v.subject).eq(gap.subjects.iter().map(|s| &s.subject)) {
             return Err(Error::Usage(format!(
                 "solver-sweep {}: validation and solver gap disagree on the subjects",

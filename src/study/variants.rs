@@ -78,7 +78,9 @@ pub struct CohortResult {
     pub avg_percent_change: AvgPercent,
     /// Cohort-mean MAE per method (`uncalibrated`, `even`, `optimal`, `loso`).
     pub cohort_mean_mae: BTreeMap<String, Metrics>,
-    /// Wall time per stage (s).
+    /// Wall time per stage (s): not written into the file (it goes to the timing file
+    /// beside it, `*.timings.json`), so the file is a function of its inputs only.
+    #[serde(skip_serializing, default)]
     pub timings_s: BTreeMap<String, f64>,
 }
 
@@ -101,7 +103,9 @@ pub struct BudgetVariant {
     pub sources_enabled: Vec<String>,
     /// Cohort-mean MAE per method and metric.
     pub cohort_mean_mae: BTreeMap<String, Metrics>,
-    /// Wall time per stage (s).
+    /// Wall time per stage (s): not written into the file (it goes to the timing file
+    /// beside it, `*.timings.json`), so the file is a function of its inputs only.
+    #[serde(skip_serializing, default)]
     pub timings_s: BTreeMap<String, f64>,
 }
 
@@ -194,6 +198,11 @@ fn method_maes(s: &Summary) -> BTreeMap<String, Metrics> {
     super::metrics::Method::ALL.iter().map(|m| (m.key().to_string(), *s.cohort.mae.get(*m))).collect()
 }
 
+/// Every run's stage timings under one key each, `RUN/STAGE`.
+fn labelled_timings<'a>(runs: impl Iterator<Item = (String, &'a BTreeMap<String, f64>)>) -> BTreeMap<String, f64> {
+    runs.flat_map(|(run, t)| t.iter().map(move |(stage, s)| (format!("{run}/{stage}"), *s))).collect()
+}
+
 fn pipeline_name(path: &Path) -> String {
     path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
 }
@@ -218,7 +227,8 @@ pub fn cohorts(pipeline_path: &Path, work: &Path, out: &Path) -> Result<CohortsF
         });
     }
     let file = CohortsFile { pipeline: pipeline_name(pipeline_path), samples, cohorts: results };
-    crate::files::write_json(out, &file)?;
+    let timings = labelled_timings(file.cohorts.iter().map(|c| (format!("seed-{}", c.seed), &c.timings_s)));
+    crate::files::write_json_with_timings(out, &file, &timings)?;
     Ok(file)
 }
 
@@ -243,7 +253,8 @@ pub fn error_budget(pipeline_path: &Path, work: &Path, out: &Path) -> Result<Err
     }
     let file =
         ErrorBudgetFile { pipeline: pipeline_name(pipeline_path), cohort_seed: base.spec.seed, samples, variants };
-    crate::files::write_json(out, &file)?;
+    let timings = labelled_timings(file.variants.iter().map(|v| (v.name.clone(), &v.timings_s)));
+    crate::files::write_json_with_timings(out, &file, &timings)?;
     Ok(file)
 }
 
@@ -273,6 +284,8 @@ pub struct NoSlippageFile {
     /// The largest change over subjects and quantities, and whether it keeps the bound.
     pub worst_change: f64,
     pub within_bound: bool,
+    /// Wall time per stage (s), in the timing file beside the output, not in it.
+    #[serde(skip_serializing, default)]
     pub timings_s: BTreeMap<String, f64>,
 }
 
@@ -312,7 +325,7 @@ pub fn no_slippage(pipeline_path: &Path, work: &Path, out: &Path) -> Result<NoSl
         within_bound: worst <= NO_SLIPPAGE_BOUND,
         timings_s,
     };
-    crate::files::write_json(out, &file)?;
+    crate::files::write_json_with_timings(out, &file, &file.timings_s)?;
     if !file.within_bound {
         return Err(Error::CheckFailed(format!(
             "{}: with slippage off the adaptive method is worse than Opt. by {worst:.3} (bound {NO_SLIPPAGE_BOUND})",
