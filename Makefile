@@ -30,7 +30,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended
+.PHONY: reproduce test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage adaptive-links extended
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -99,15 +99,19 @@ $(PE_REPORTS)/solver_gap.json: $(PE_BUILD)/average.json $(PE_BUILD)/search.json 
 	$(call timed,pe-gap,$(EXOCAL) solver-gap --build $(BUILD)/subjects --pipeline $(PAPER_EXACT) --search $(PE_BUILD)/search.json --average $(PE_BUILD)/average.json --out $@)
 
 # The solver sweep's committed results (make solver-sweep) close the report when present.
+# Read when present but not a prerequisite: `make reproduce` must never remake them
+# because a stage they were computed from is newer (in a fresh clone build/ always is; the
+# sweep takes 1.5 h). `make solver-sweep` redraws the report itself.
 SWEEP_JSON := $(wildcard $(REPORTS)/solver_sweep.json)
 
-$(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(PE_REPORTS)/solver_gap.json $(PUBLISHED) $(SWEEP_JSON)
+$(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(PE_REPORTS)/solver_gap.json $(PUBLISHED)
 	$(call timed,pe-report,$(EXOCAL) paper-exact-report --summary $(REPORTS)/summary.json --paper-exact $(PE_REPORTS)/summary.json --gap $(PE_REPORTS)/solver_gap.json --published $(PUBLISHED) $(if $(SWEEP_JSON),--sweep $(SWEEP_JSON)) --out $@)
 
-# Results of the separate targets the page shows or links when present (make extended, make solver-sweep).
-BESIDE := $(wildcard $(REPORTS)/protocol.json $(REPORTS)/solver_sweep.md)
+# The page shows or links the separate targets' results when present (make extended,
+# make solver-sweep): read, not prerequisites, like the sweep's above; those targets
+# redraw the page.
 
-$(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(REPORTS)/twin_check.json $(BESIDE)
+$(REPORTS)/index.html: $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(REPORTS)/twin_check.json
 	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)
 
 # Beyond the paper (issue 13): the study on N twin cohorts differing only in the cohort
@@ -124,6 +128,13 @@ $(REPORTS)/error_budget.json: $(EXOCAL) $(COHORT) $(DEVICE) $(PIPELINE)
 # bound 0.1° / 0.1 mm (exit 1 above it) → reports/adaptive_no_slippage.json, and the report.
 $(REPORTS)/adaptive_no_slippage.json: $(EXOCAL) $(COHORT) $(DEVICE) $(PIPELINE)
 	$(call timed,adaptive-no-slippage,$(EXOCAL) adaptive-no-slippage --pipeline $(PIPELINE) --work $(BUILD)/adaptive_no_slippage --out $@)
+
+# Which links the online filter should follow (issue 27): the default study validated once
+# per choice of `[study.adapt] links` → reports/adaptive_links.md (scripts/adaptive-links.py).
+$(REPORTS)/adaptive_links.md: $(BUILD)/average.json $(BUILD)/search.json $(PIPELINE) scripts/adaptive-links.py
+	$(call timed,adaptive-links,python3 scripts/adaptive-links.py $(EXOCAL) $(BUILD) $@)
+
+adaptive-links: $(REPORTS)/adaptive_links.md
 
 adaptive-no-slippage: $(REPORTS)/adaptive_no_slippage.json $(REPORTS)/index.html
 	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html timings
@@ -145,7 +156,7 @@ timings:
 	@cat $(TIMINGS)/*.txt 2>/dev/null | awk -v of="of$(SHARDS)$$" '$$1 ~ /^pe-/ { pe += $$2; next } \
 	  $$1 ~ /^search-/ && $$1 !~ of { next } \
 	  $$1 ~ /^ext-/ { next } \
-	  $$1 != "cohorts" && $$1 != "error-budget" && $$1 != "adaptive-no-slippage" { study += $$2 } \
+	  $$1 != "cohorts" && $$1 != "error-budget" && $$1 != "adaptive-no-slippage" && $$1 != "adaptive-links" { study += $$2 } \
 	  END { printf "%-28s %7.3f s\n%-28s %7.3f s\n", "default study (paper.toml)", study, "paper-exact configuration", pe }'
 
 # Same inputs, same bytes from any folder (issue 25): `make reproduce` in two copies of the
@@ -201,7 +212,7 @@ $(REPORTS)/solver_sweep.json: $(BUILD)/sync.stamp $(SWEEP) $(PIPELINE) $(PAPER_E
 
 solver-sweep: $(REPORTS)/solver_sweep.json $(PUBLISHED)
 	$(EXOCAL) solver-sweep-report --sweep $(REPORTS)/solver_sweep.json --published $(PUBLISHED) --out $(REPORTS)
-	@$(MAKE) --no-print-directory $(REPORTS)/paper_exact.md
+	@rm -f $(REPORTS)/paper_exact.md && $(MAKE) --no-print-directory $(REPORTS)/paper_exact.md
 	@rm -f $(REPORTS)/index.html && $(MAKE) --no-print-directory $(REPORTS)/index.html
 	@cat $(TIMINGS)/solver-sweep.txt
 
