@@ -372,6 +372,65 @@ pub struct ExtendedSettings {
     pub phases: Vec<String>,
     /// Weight vectors drawn per subject and digit in the extended search.
     pub samples: usize,
+    /// The thumb–index pinch's planned holds and assumed errors (`[extended.pinch]`).
+    pub pinch: PinchSettings,
+}
+
+/// The `[extended.pinch]` table: the pinch phase's planned holds and the sizes of its errors
+/// the design assumes (docs/twin.md §5.8.1, pre-registered; docs/protocol.md §3.3).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PinchSettings {
+    /// The index MCP of each planned hold, above flat \[deg\] (the thumb CMC at its flat angle).
+    pub index_mcp_deg: Vec<f64>,
+    /// Length of each hold \[s\] (sampled at `[extended] rate_hz`).
+    pub hold_s: f64,
+    /// sd of the tips' contact offset, per axis, one draw per hold \[mm\].
+    pub contact_sd_mm: f64,
+    /// sd of the measured thumb base origin relative to the index's, per axis \[mm\].
+    pub base_origin_sd_mm: f64,
+    /// sd of the measured thumb plane orientation, about each axis \[deg\].
+    pub base_rotation_sd_deg: f64,
+    /// sd of each digit's exo base per in-plane axis, the bases not being rigid (donning,
+    /// slippage) \[mm\].
+    pub digit_base_sd_mm: f64,
+    /// sd of the segment lengths the calibration does not fit, as a fraction of each.
+    pub segment_sd_fraction: f64,
+    /// sd of the coincidence residual per axis and sample, white (tremor, sensor noise) \[mm\].
+    pub noise_sd_mm: f64,
+}
+
+impl Default for PinchSettings {
+    fn default() -> Self {
+        PinchSettings {
+            index_mcp_deg: vec![8.0, 12.0, 16.0],
+            hold_s: 2.0,
+            contact_sd_mm: 4.0,
+            base_origin_sd_mm: 1.0,
+            base_rotation_sd_deg: 1.0,
+            digit_base_sd_mm: 4.1,
+            segment_sd_fraction: 0.04,
+            noise_sd_mm: 0.5,
+        }
+    }
+}
+
+impl PinchSettings {
+    /// Check ranges; the message names the key.
+    pub fn check(&self) -> Result<(), String> {
+        use crate::files::{check_count, check_range};
+        check_count("extended.pinch.index_mcp_deg (holds)", self.index_mcp_deg.len() as u64, 1, 100)?;
+        for (k, v) in self.index_mcp_deg.iter().enumerate() {
+            check_range(&format!("extended.pinch.index_mcp_deg[{k}]"), *v, -30.0, 120.0, "°")?;
+        }
+        check_range("extended.pinch.hold_s", self.hold_s, 1e-3, 3_600.0, " s")?;
+        check_range("extended.pinch.contact_sd_mm", self.contact_sd_mm, 1e-3, 100.0, " mm")?;
+        check_range("extended.pinch.base_origin_sd_mm", self.base_origin_sd_mm, 0.0, 100.0, " mm")?;
+        check_range("extended.pinch.base_rotation_sd_deg", self.base_rotation_sd_deg, 0.0, 90.0, "°")?;
+        check_range("extended.pinch.digit_base_sd_mm", self.digit_base_sd_mm, 0.0, 100.0, " mm")?;
+        check_range("extended.pinch.segment_sd_fraction", self.segment_sd_fraction, 0.0, 1.0, "")?;
+        check_range("extended.pinch.noise_sd_mm", self.noise_sd_mm, 0.0, 100.0, " mm")
+    }
 }
 
 impl Default for ExtendedSettings {
@@ -388,6 +447,7 @@ impl Default for ExtendedSettings {
             sensor_sd_deg: 0.15,
             phases: vec!["chosen".into()],
             samples: 500,
+            pinch: PinchSettings::default(),
         }
     }
 }
@@ -414,6 +474,7 @@ impl ExtendedSettings {
         check_range("extended.gain_sd", self.gain_sd, 0.0, 10.0, "")?;
         check_range("extended.sensor_sd_deg", self.sensor_sd_deg, 0.0, 90.0, "°")?;
         check_count("extended.samples", self.samples as u64, 1, MAX_SAMPLES as u64)?;
+        self.pinch.check()?;
         if self.phases.is_empty() {
             return Err("extended.phases is empty: expected [\"chosen\"] or candidate names".into());
         }

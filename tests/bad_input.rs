@@ -553,6 +553,31 @@ fn table() -> Table_ {
             regex_replace_first(&dtext, "rom_deg = [[", "rom_deg = [[500, 0], [0, 1], ["),
             &["dev.toml"],
         ),
+        (
+            "absurd base origin",
+            dtext.replacen("origin_mm = [-93.0", "origin_mm = [1e9", 1),
+            &["dev.toml", "base_frames.thumb.origin_mm[0]", "below"],
+        ),
+        (
+            "non-finite base rotation",
+            dtext.replacen("rotation_deg = [40.0", "rotation_deg = [nan", 1),
+            &["dev.toml", "base_frames.thumb.rotation_deg[0]"],
+        ),
+        (
+            "base origin of two values",
+            dtext.replacen("origin_mm = [-38.0, 15.0, 0.0]", "origin_mm = [-38.0, 15.0]", 1),
+            &["dev.toml", "origin_mm"],
+        ),
+        (
+            "base frame of a digit the device lacks",
+            dtext.replacen("[base_frames.thumb]", "[base_frames.pinky]", 1),
+            &["dev.toml", "base_frames.pinky", "no digit"],
+        ),
+        (
+            "unknown base frame key",
+            dtext.replacen("rotation_deg = [40.0", "tilt_deg = 1.0\nrotation_deg = [40.0", 1),
+            &["dev.toml", "tilt_deg"],
+        ),
     ];
     for (name, text, want) in device_cases {
         let d = t.dir();

@@ -378,6 +378,22 @@ fn summarise(phases: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, v: &DVector<f64>,
     }
 }
 
+/// The paper phases' share `(A, B)` of the information at `x_hat`: the recordings `data`,
+/// even weights, no prior, `u` the stated sizes of their unmodelled errors (§3).
+pub fn paper_information(
+    model: &DigitModel,
+    data: &CalibrationData,
+    x_hat: &[f64],
+    l2: f64,
+    u: &Unmodelled,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let even = vec![1.0; super::problem::n_terms(model.kind)];
+    let paper = CalibrationProblem::new(model, data, &even, Prior::none(model), l2);
+    let jd = paper.data_jacobian(x_hat);
+    let (a, b, _) = diagnostics::data_information(&paper, x_hat, &jd, u);
+    (a, b)
+}
+
 /// The design of one digit (module documentation): at `x_hat` (the paper calibration), the
 /// paper's two phases from the recordings `data` with even weights and no prior, alone and
 /// with each candidate that applies to the digit, planned from `s`; `u` the stated sizes of
@@ -391,10 +407,7 @@ pub fn design_digit(
     s: &ExtendedSettings,
 ) -> DigitDesign {
     let names = model.kind.link_names();
-    let even = vec![1.0; super::problem::n_terms(model.kind)];
-    let paper = CalibrationProblem::new(model, data, &even, Prior::none(model), l2);
-    let jd = paper.data_jacobian(x_hat);
-    let (ap, bp, _) = diagnostics::data_information(&paper, x_hat, &jd, u);
+    let (ap, bp) = paper_information(model, data, x_hat, l2, u);
     let eig = ap.clone().symmetric_eigen();
     let imin =
         (0..eig.eigenvalues.len()).min_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j])).unwrap_or(0);

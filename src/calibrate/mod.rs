@@ -37,6 +37,7 @@ pub mod input;
 mod kernels;
 pub mod linesearch;
 pub mod lm;
+pub mod pinch;
 pub mod problem;
 pub mod run;
 pub mod solver;

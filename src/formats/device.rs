@@ -1,11 +1,14 @@
 //! The device description (docs/model.md §2.6, docs/formats.md §6): exo link lengths, nominal virtual links,
-//! ψ0, the DIP coupling, range of motion, sensor channel names and mechanical ranges.
+//! ψ0, the DIP coupling, range of motion, sensor channel names and mechanical ranges, and
+//! optionally the digits' exo base frames in one device frame (`[base_frames]`, what the
+//! thumb–index pinch of docs/protocol.md §3.3 needs).
 //!
 //! Loaded from TOML (`pipelines/devices/*.toml`) and checked once here ("validate at
 //! the edge"): code past [`Device::load`] relies on the invariants (link counts match
 //! the digit kind, lengths positive, ranges ordered). The code holds no device numbers.
 
 use crate::error::{Error, Result};
+use crate::model::frames::BaseFrame;
 use crate::model::{DigitKind, DigitModel};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -56,6 +59,21 @@ pub struct DeviceSpec {
     pub description: String,
     /// Digits by name (`index`, `middle`, `thumb`).
     pub digits: BTreeMap<String, DigitSpec>,
+    /// Optional: each digit's exo base frame in one device frame, by digit name.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub base_frames: BTreeMap<String, BaseFrameSpec>,
+}
+
+/// One digit's exo base frame as written in the device file (docs/formats.md §6): the exo
+/// base joint O in the device frame and the orientation of the digit's plane.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaseFrameSpec {
+    /// O in the device frame \[mm\].
+    pub origin_mm: [f64; 3],
+    /// `[a, b, c]`: the plane's axes are the device's turned by a about X, then b about Y,
+    /// then c about Z (fixed axes) \[deg\].
+    pub rotation_deg: [f64; 3],
 }
 
 /// A checked device: one [`DigitModel`] per digit.
@@ -65,6 +83,8 @@ pub struct Device {
     pub name: String,
     /// Digit models by name, in name order.
     pub digits: BTreeMap<String, DigitModel>,
+    /// Exo base frames by digit name (empty: the file has no `[base_frames]`).
+    pub base_frames: BTreeMap<String, BaseFrame>,
 }
 
 impl Device {
@@ -87,7 +107,26 @@ impl Device {
             let model = digit_model(&name, &d).map_err(|m| format!("digit '{name}': {m}"))?;
             digits.insert(name, model);
         }
-        Ok(Device { name: spec.name, digits })
+        let mut base_frames = BTreeMap::new();
+        for (name, f) in spec.base_frames {
+            if !digits.contains_key(&name) {
+                return Err(format!(
+                    "base_frames.{name}: the device has no digit '{name}' (it has: {})",
+                    digits.keys().cloned().collect::<Vec<_>>().join(", ")
+                ));
+            }
+            base_frames.insert(name.clone(), base_frame(&name, &f)?);
+        }
+        Ok(Device { name: spec.name, digits, base_frames })
+    }
+
+    /// The exo base frames of `a` and `b`, or why the device file cannot give them.
+    pub fn base_frames_of(&self, a: &str, b: &str) -> std::result::Result<(BaseFrame, BaseFrame), String> {
+        match (self.base_frames.get(a), self.base_frames.get(b)) {
+            (Some(fa), Some(fb)) => Ok((*fa, *fb)),
+            _ if self.base_frames.is_empty() => Err("the device file has no base transform ([base_frames])".into()),
+            _ => Err(format!("the device file's [base_frames] lacks '{a}' or '{b}'")),
+        }
     }
 
     /// The digit called `name`, or an error naming the device file's digits.
@@ -200,6 +239,28 @@ fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, Str
         sensors: d.sensors.clone(),
         sensor_range: d.sensor_range_deg.iter().map(rad).collect(),
     })
+}
+
+/// Most a base frame's rotation angle may be \[deg\].
+pub const MAX_ROTATION_DEG: f64 = 360.0;
+
+/// Check one `[base_frames.<digit>]` table; errors name the key.
+fn base_frame(name: &str, f: &BaseFrameSpec) -> std::result::Result<BaseFrame, String> {
+    for (k, v) in f.origin_mm.iter().enumerate() {
+        if !(v.is_finite() && v.abs() < MAX_LENGTH_MM) {
+            return Err(format!(
+                "base_frames.{name}.origin_mm[{k}] must be finite and below {MAX_LENGTH_MM} mm in magnitude, found {v}"
+            ));
+        }
+    }
+    for (k, v) in f.rotation_deg.iter().enumerate() {
+        if !(v.is_finite() && v.abs() <= MAX_ROTATION_DEG) {
+            return Err(format!(
+                "base_frames.{name}.rotation_deg[{k}] must be finite and within ±{MAX_ROTATION_DEG}°, found {v}"
+            ));
+        }
+    }
+    Ok(BaseFrame::from_deg(f.origin_mm, f.rotation_deg))
 }
 
 fn check_positive(what: &str, v: f64) -> std::result::Result<(), String> {

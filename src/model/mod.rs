@@ -7,6 +7,7 @@
 
 mod digit;
 pub mod fast;
+pub mod frames;
 pub mod jacobian;
 pub mod rrpr;
 pub mod rrrr;

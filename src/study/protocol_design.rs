@@ -24,6 +24,7 @@ use super::search::draw_weights;
 use super::statistics;
 use crate::calibrate::diagnostics::Unmodelled;
 use crate::calibrate::extended::{self, design_digit, Candidate, DigitDesign, ExtendedProblem, ExtraPhase};
+use crate::calibrate::pinch::PinchSide;
 use crate::calibrate::problem::{n_terms, PreparedData, Prior};
 use crate::calibrate::{lm, prior_for, DigitInput};
 use crate::error::{Error, Result};
@@ -156,6 +157,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
     let flat = ExoRecording::read(args.flat, &device)?;
     let mcp = ExoRecording::read(args.mcp, &device)?;
     let mut designs = Vec::new();
+    let mut inputs = BTreeMap::new();
     for (digit, model) in &device.digits {
         if !(flat.digits.contains_key(digit) && mcp.digits.contains_key(digit)) {
             continue;
@@ -173,6 +175,17 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         let l2 = args.hand_length_cm.map(|h| model.segments_for_hand(h)).unwrap_or(model.nominal_segments)[1];
         let x = paper_links(model, &data, hl, l2, &settings);
         designs.push(design_digit(model, &data, &x, l2, &Unmodelled::from_settings(&settings), &ext));
+        inputs.insert(digit.clone(), (data, x, l2, hl));
+    }
+    let mut notes = Vec::new();
+    match (inputs.get("index"), inputs.get("thumb"), device.base_frames_of("index", "thumb")) {
+        (Some(i), Some(t), Ok(frames)) => {
+            let un = Unmodelled::from_settings(&settings);
+            let [di, dt] = pick_two(&mut designs, "index", "thumb");
+            pinch_design((di, dt), (&device.digits["index"], i), (&device.digits["thumb"], t), frames, &un, &ext);
+        }
+        (Some(_), Some(_), Err(m)) => notes.push(format!("pinch: not computed: {m}")),
+        _ => {}
     }
     if designs.is_empty() {
         return Err(Error::bad_input(
@@ -181,7 +194,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         ));
     }
     crate::files::write_json(args.out, &serde_json::json!({ "digits": designs }))?;
-    let mut lines = Vec::new();
+    let mut lines = notes;
     for d in &designs {
         let mut ranked: Vec<_> = d.designs.iter().collect();
         ranked.sort_by(|a, b| se_key(a.free_direction_se_mm).total_cmp(&se_key(b.free_direction_se_mm)));
@@ -198,6 +211,42 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         }
     }
     Ok(lines)
+}
+
+/// The two designs of `a` and `b`, mutably (both present).
+fn pick_two<'a>(designs: &'a mut [DigitDesign], a: &str, b: &str) -> [&'a mut DigitDesign; 2] {
+    let ia = designs.iter().position(|d| d.digit == a).expect("present");
+    let ib = designs.iter().position(|d| d.digit == b).expect("present");
+    designs.get_disjoint_mut([ia, ib]).expect("two digits")
+}
+
+/// One digit of one wearer as the pinch's design needs it: the paper recordings, the paper
+/// calibration, L2 and the hand length.
+type Planned = (CalibrationData, Vec<f64>, f64, f64);
+
+/// One side of the pinch: the tip's L2, L3 from the hand length (the thumb's L2 its own).
+fn pinch_side<'a>(
+    m: &'a crate::model::DigitModel,
+    p: &'a Planned,
+    frame: crate::model::frames::BaseFrame,
+) -> PinchSide<'a> {
+    let (data, x, l2, hl) = p;
+    let seg = m.segments_for_hand(*hl);
+    let l2_tip = if m.kind == crate::model::DigitKind::Thumb { *l2 } else { seg[1] };
+    PinchSide { model: m, data, x_hat: x, l2: *l2, tip_segments: [l2_tip, seg[2]], frame }
+}
+
+/// The pinch's design for one wearer (`crate::calibrate::pinch::design_pinch`).
+fn pinch_design(
+    designs: (&mut DigitDesign, &mut DigitDesign),
+    index: (&crate::model::DigitModel, &Planned),
+    thumb: (&crate::model::DigitModel, &Planned),
+    frames: (crate::model::frames::BaseFrame, crate::model::frames::BaseFrame),
+    un: &Unmodelled,
+    ext: &crate::settings::ExtendedSettings,
+) {
+    let (i, t) = (pinch_side(index.0, index.1, frames.0), pinch_side(thumb.0, thumb.1, frames.1));
+    crate::calibrate::pinch::design_pinch(designs, &i, &t, un, ext);
 }
 
 fn se_key(v: Option<f64>) -> f64 {
@@ -291,15 +340,26 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let designs: Vec<Vec<DigitDesign>> = subjects
         .par_iter()
         .map(|s| {
-            DIGITS
+            let inputs: Vec<_> = DIGITS
                 .iter()
                 .map(|d| {
                     let m = &device.digits[*d];
                     let l2 = l2_for(s, m);
                     let x = paper_links(m, &s.calibration[*d], s.hand_length_cm, l2, settings);
-                    design_digit(m, &s.calibration[*d], &x, l2, &un, ext)
+                    (s.calibration[*d].clone(), x, l2, s.hand_length_cm)
                 })
-                .collect()
+                .collect();
+            let mut ds: Vec<DigitDesign> = DIGITS
+                .iter()
+                .zip(&inputs)
+                .map(|(d, (data, x, l2, _))| design_digit(&device.digits[*d], data, x, *l2, &un, ext))
+                .collect();
+            if let Ok(frames) = device.base_frames_of("index", "thumb") {
+                let [di, dt] = pick_two(&mut ds, "index", "thumb");
+                let (mi, mt) = (&device.digits["index"], &device.digits["thumb"]);
+                pinch_design((di, dt), (mi, &inputs[0]), (mt, &inputs[1]), frames, &un, ext);
+            }
+            ds
         })
         .collect();
     let mean_of = |digit: usize, name: &str, f: &dyn Fn(&extended::PhaseDesign) -> Option<f64>| -> Option<f64> {
@@ -316,13 +376,10 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
             min_singular_value: PerDigit::default(),
         };
         for (k, d) in DIGITS.iter().enumerate() {
-            let applies = c.kind() == Some(device.digits[*d].kind);
+            let applies = c.digits().contains(d);
             let name = if applies { c.name() } else { "paper" };
-            let (se, sv) = if c == Candidate::Pinch {
-                (None, None)
-            } else {
-                (mean_of(k, name, &|p| p.free_direction_se_mm), mean_of(k, name, &|p| Some(p.min_singular_value)))
-            };
+            let (se, sv) =
+                (mean_of(k, name, &|p| p.free_direction_se_mm), mean_of(k, name, &|p| Some(p.min_singular_value)));
             row.free_direction_se_mm.set(d, se);
             row.min_singular_value.set(d, sv);
         }

@@ -675,3 +675,25 @@ fn extended_protocol_adds_phases_and_leaves_the_paper_trials_unchanged() {
         assert!(peak("opposition", 0) < 1e-12, "opposition leaves the index flat");
     }
 }
+
+/// The twin device file's exo base frames (the pinch's base transform, docs/twin.md §5.8.1)
+/// are the twin's placement of index and thumb in H at the nominal donning: O = base joint +
+/// nominal v1 in the digit's plane, the plane's axes those of the placement.
+#[test]
+fn the_device_base_frames_are_the_twins_placement_at_the_nominal_donning() {
+    let c = cohort();
+    let dev = device(&c);
+    let place = mocap::Placement::new(&c.spec);
+    let v2 = |x: f64, y: f64| crate::geometry::V2::new(x, y);
+    for d in ["index", "thumb"] {
+        let m = dev.digit(d).unwrap();
+        let f = dev.base_frames[d];
+        let to_h = |p| if d == "index" { place.index_to_h(p) } else { place.thumb_to_h(p) };
+        let (x1, y1) = (m.nominal_links[0], m.nominal_links[1]);
+        assert!((f.origin_mm - to_h(v2(x1, y1))).norm() < 1e-9, "{d}: O {:?}", f.origin_mm);
+        for (u, v) in [(1.0, 0.0), (0.0, 1.0)] {
+            let want = to_h(v2(x1 + u, y1 + v)) - to_h(v2(x1, y1));
+            assert!((f.plane_vector(u, v) - want).norm() < 1e-12, "{d}: axis ({u}, {v})");
+        }
+    }
+}
