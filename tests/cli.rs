@@ -413,10 +413,20 @@ fn design_protocol_ranks_candidates_above_the_paper_protocol() {
         assert_eq!(designs[0]["phases"], "paper");
         let paper = designs[0]["free_direction_se_mm"].as_f64().unwrap();
         assert!(designs.len() >= 2, "{digit}: no candidate applies");
-        for c in &designs[1..] {
+        // The single-digit candidates beat the paper's phases; the pinch (the twin device file
+        // has its base frames) is there for index and thumb and never loses information, but
+        // its standard error need not fall (docs/protocol.md §3.3).
+        for c in designs[1..].iter().filter(|c| c["phases"] != "pinch") {
             let se = c["free_direction_se_mm"].as_f64().unwrap();
             assert!(se < paper, "{digit} {}: SE {se} mm not below the paper protocol's {paper} mm", c["phases"]);
         }
+        if digit == "middle" {
+            continue;
+        }
+        let pinch = designs.iter().find(|c| c["phases"] == "pinch").expect("the pinch's design");
+        assert!(pinch["free_direction_se_mm"].as_f64().is_some_and(f64::is_finite), "{digit}: pinch SE");
+        let sv = |c: &serde_json::Value| c["min_singular_value"].as_f64().unwrap();
+        assert!(sv(pinch) >= sv(&designs[0]), "{digit}: pinch σ_min {} < paper {}", sv(pinch), sv(&designs[0]));
     }
     let ranking = String::from_utf8_lossy(&o.stderr);
     let first_index = ranking.lines().find(|l| l.starts_with("index #1:")).expect("ranking of the index");

@@ -13,7 +13,7 @@
 //! | `pip_flexion` | index, middle | Δθ1 (MCP held at 0), Δδ1 | PIP θ2 |
 //! | `fist` | index, middle | Δδ1 | MCP θ1 |
 //! | `opposition` | thumb | Δθ3 (IP held at 0), Δδ1, Δδ2' | CMC θ1 − ψ0 |
-//! | `pinch` | thumb + index | tip coincidence (3 rows, mm) | — |
+//! | `pinch` | thumb + index | tip coincidence (3 rows, mm; [`super::pinch`]) | — (holds) |
 //!
 //! δ2 is left out of the finger phases for the reason the paper leaves it out of φ2: the
 //! finger interface tilts when the digit flexes.
@@ -38,9 +38,13 @@
 //! link pairs whose correlation exceeds 0.95 in magnitude.
 //!
 //! The pinch ties the thumb's and the index's links together through the transform between
-//! the two digits' exo base frames; the device file does not describe that transform (and
-//! the twin does not simulate one), so the pinch is documented (docs/protocol.md §3.3) but
-//! not analysed: [`design_digit`] reports it as not computed.
+//! the two digits' exo base frames (the device file's `[base_frames]`), so its information is
+//! that of the stacked 14-link problem: it lives in [`super::pinch`], which adds a design
+//! named `pinch` to each of the two digits' [`DigitDesign`]s (the SE along the digit's free
+//! direction, σ_min of the digit's Schur complement); [`design_digit`] covers the
+//! single-digit candidates. The pinch has no terms in [`ExtendedProblem`] (one digit per
+//! problem): where the pinch is chosen, the extended study calibrates with the best
+//! single-digit candidate (`crate::study::protocol_design`).
 
 use super::diagnostics::{self, CorrelatedPair, Unmodelled};
 use super::problem::{CalibrationProblem, PreparedData, Prior};

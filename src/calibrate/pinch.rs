@@ -531,4 +531,30 @@ mod tests {
             assert!(pinch.free_direction_se_mm.is_some_and(f64::is_finite), "{}", d.digit);
         }
     }
+
+    /// Why the planned pinch cannot close the thumb's free direction: with the CMC at its flat
+    /// angle the metacarpal lies along the thumb plane's X (φ1 = ψ0 − θ1 = 0), so moving v1 and
+    /// lengthening the metacarpal together (x1 + x2, the paper's free direction) leaves the
+    /// tip where it is relative to the exo base, and the rows do not change; the index's free
+    /// direction (x2 − x3, the PIP flexed) they do see.
+    #[test]
+    fn the_planned_pinch_does_not_see_the_thumbs_free_direction() {
+        let dev = twin_device();
+        let inp = sides(&dev);
+        let (i, t) = (side(&dev, "index", &inp[0]), side(&dev, "thumb", &inp[1]));
+        let holds = planned_holds(&i, &t, &ExtendedSettings::default());
+        let smp = holds[0].as_ref().unwrap()[0];
+        let (_, g, _) = pinch_rows(&i, &t, i.x_hat, t.x_hat, &smp);
+        let along = |v: &[(usize, f64)]| {
+            let mut d = DVector::<f64>::zeros(14);
+            for (k, c) in v {
+                d[*k] = *c;
+            }
+            (&g * d).norm()
+        };
+        let thumb_free = along(&[(6, 1.0), (8, 1.0)]);
+        let index_free = along(&[(2, 1.0), (4, -1.0)]);
+        assert!(thumb_free < 1e-6, "thumb x1 + x2 moves the rows by {thumb_free} mm/mm");
+        assert!(index_free > 0.1, "index x2 − x3 moves the rows by {index_free} mm/mm");
+    }
 }

@@ -74,8 +74,10 @@ Method: docs/protocol.md §3.3; `make extended`.\n"
         o,
         "Cohort means over the subjects of: the standard error along the paper protocol's free direction without any prior \
 (index {}, thumb {} on S1), and the smallest singular value of the stacked weighted data Jacobian, with each candidate's \
-planned motion added to the recorded paper phases at the paper calibration (even weights). A digit a candidate does not move keeps the paper protocol's value; \
-`—`: not analysed (the pinch needs the transform between the digits' exo base frames, which the device file does not describe).\n",
+planned motion added to the recorded paper phases at the paper calibration (even weights). A digit a candidate does not move keeps the paper protocol's value. \
+The pinch couples both digits' links through the device's base transform (`[base_frames]` of the device file) with the errors pre-registered in docs/twin.md §5.8.1; \
+its SE is along each digit's free direction of the stacked 14-link problem and its σ_min that of the digit's Schur complement (the information the other digit's links cannot take up); \
+`—`: not computed (the device file has no base transform).\n",
         s.subjects.first().and_then(|x| x.designs.first()).map(|d| d.free_direction.as_str()).unwrap_or("?"),
         s.subjects.first().and_then(|x| x.designs.get(1)).map(|d| d.free_direction.as_str()).unwrap_or("?"),
     );
@@ -100,6 +102,20 @@ planned motion added to the recorded paper phases at the paper calibration (even
     }
     let _ =
         writeln!(o, "\nChosen (per digit, the smallest cohort-mean free-direction SE): **{}**.\n", r.chosen.join(", "));
+    let fallback: Vec<String> = s
+        .calibrated_with
+        .iter()
+        .filter(|(_, c)| !r.chosen.contains(c))
+        .map(|(d, c)| format!("the {d} with {c}"))
+        .collect();
+    if !fallback.is_empty() {
+        let _ = writeln!(
+            o,
+            "The pinch has no calibration terms yet (its rows couple both digits' links, and the extended calibration solves each digit on its own), \
+so the study below calibrates {}: the best single-digit candidate.\n",
+            fallback.join(" and ")
+        );
+    }
     let _ = writeln!(o, "![Free-direction standard error per candidate](figures/protocol_design.svg)\n");
     let _ = writeln!(
         o,
@@ -195,7 +211,7 @@ fn figure(s: &ExtendedStudy, out: &Path) -> Result<()> {
     let r = &s.results;
     let mut cats = vec!["paper".to_string()];
     let mut rows = vec![r.free_direction_se_mm.paper_no_prior.clone()];
-    for c in r.candidates.iter().filter(|c| c.name != "pinch") {
+    for c in &r.candidates {
         cats.push(c.name.clone());
         rows.push(c.free_direction_se_mm.clone());
     }

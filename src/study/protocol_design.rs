@@ -118,6 +118,10 @@ pub struct ExtendedStudy {
     /// The scale factor each subject's wearer reached per new phase is not known to the
     /// pipeline; recorded here: the phases' sample counts per subject and digit.
     pub samples: BTreeMap<String, BTreeMap<String, usize>>,
+    /// The phase each digit is calibrated with: the chosen one, or where the chosen one is
+    /// the pinch (no calibration terms yet) the best single-digit candidate.
+    #[serde(default)]
+    pub calibrated_with: BTreeMap<String, String>,
 }
 
 /// The paper calibration the design starts from: even weights, the pipeline's prior.
@@ -385,25 +389,43 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         }
         candidates.push(row);
     }
-    // 2. Chosen, per digit: the smallest cohort-mean free-direction SE among its candidates.
+    // 2. Chosen, per digit: the smallest cohort-mean free-direction SE among its candidates
+    // (the pinch among them). The calibration needs a phase with terms of the digit's own
+    // links; the pinch has none yet (its rows couple both digits), so where it is chosen the
+    // digit is calibrated with the best single-digit candidate (`calibrated_with`).
     let requested: Vec<Candidate> = ext.phases.iter().filter_map(|n| Candidate::parse(n)).collect();
     let mut chosen_for: BTreeMap<String, Candidate> = BTreeMap::new();
+    let mut calibrated_for: BTreeMap<String, Candidate> = BTreeMap::new();
     for (k, d) in DIGITS.iter().enumerate() {
-        let kind = device.digits[*d].kind;
-        let pool: Vec<Candidate> = if requested.is_empty() {
-            Candidate::ALL.into_iter().filter(|c| c.kind() == Some(kind)).collect()
-        } else {
-            requested.iter().copied().filter(|c| c.kind() == Some(kind)).collect()
+        let pool: Vec<Candidate> = if requested.is_empty() { Candidate::ALL.to_vec() } else { requested.clone() }
+            .into_iter()
+            .filter(|c| c.digits().contains(d))
+            .collect();
+        let best = |pool: &mut dyn Iterator<Item = Candidate>| {
+            pool.min_by(|a, b| {
+                se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm)).total_cmp(&se_key(mean_of(
+                    k,
+                    b.name(),
+                    &|p| p.free_direction_se_mm,
+                )))
+            })
         };
-        let best = pool.into_iter().min_by(|a, b| {
-            se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm))
-                .total_cmp(&se_key(mean_of(k, b.name(), &|p| p.free_direction_se_mm)))
-        });
-        if let Some(b) = best {
+        if let Some(b) = best(&mut pool.iter().copied()) {
             chosen_for.insert(d.to_string(), b);
         }
+        if let Some(b) = best(&mut pool.iter().copied().filter(|c| c.kind().is_some())) {
+            calibrated_for.insert(d.to_string(), b);
+        }
     }
-    let chosen: Vec<String> = DIGITS.iter().filter_map(|d| chosen_for.get(*d).map(|c| c.name().to_string())).collect();
+    let mut chosen: Vec<String> = Vec::new();
+    for c in DIGITS.iter().filter_map(|d| chosen_for.get(*d)) {
+        if !chosen.iter().any(|n| n == c.name()) {
+            chosen.push(c.name().to_string());
+        }
+    }
+    let calibrated_with: BTreeMap<String, String> =
+        calibrated_for.iter().map(|(d, c)| (d.clone(), c.name().to_string())).collect();
+    let chosen_for = calibrated_for;
     let phases_of = |i: usize, d: &str| -> Vec<ExtraPhase> {
         chosen_for
             .get(d)
@@ -553,5 +575,6 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         subjects: rows,
         weights,
         samples,
+        calibrated_with,
     })
 }
