@@ -24,6 +24,7 @@ use super::search::draw_weights;
 use super::statistics;
 use crate::calibrate::diagnostics::Unmodelled;
 use crate::calibrate::extended::{self, design_digit, Candidate, DigitDesign, ExtendedProblem, ExtraPhase};
+use crate::calibrate::pinch::PinchSide;
 use crate::calibrate::problem::{n_terms, PreparedData, Prior};
 use crate::calibrate::{lm, prior_for, DigitInput};
 use crate::error::{Error, Result};
@@ -117,6 +118,10 @@ pub struct ExtendedStudy {
     /// The scale factor each subject's wearer reached per new phase is not known to the
     /// pipeline; recorded here: the phases' sample counts per subject and digit.
     pub samples: BTreeMap<String, BTreeMap<String, usize>>,
+    /// The phase each digit is calibrated with: the chosen one, or where the chosen one is
+    /// the pinch (no calibration terms yet) the best single-digit candidate.
+    #[serde(default)]
+    pub calibrated_with: BTreeMap<String, String>,
 }
 
 /// The paper calibration the design starts from: even weights, the pipeline's prior.
@@ -156,6 +161,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
     let flat = ExoRecording::read(args.flat, &device)?;
     let mcp = ExoRecording::read(args.mcp, &device)?;
     let mut designs = Vec::new();
+    let mut inputs = BTreeMap::new();
     for (digit, model) in &device.digits {
         if !(flat.digits.contains_key(digit) && mcp.digits.contains_key(digit)) {
             continue;
@@ -173,6 +179,17 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         let l2 = args.hand_length_cm.map(|h| model.segments_for_hand(h)).unwrap_or(model.nominal_segments)[1];
         let x = paper_links(model, &data, hl, l2, &settings);
         designs.push(design_digit(model, &data, &x, l2, &Unmodelled::from_settings(&settings), &ext));
+        inputs.insert(digit.clone(), (data, x, l2, hl));
+    }
+    let mut notes = Vec::new();
+    match (inputs.get("index"), inputs.get("thumb"), device.base_frames_of("index", "thumb")) {
+        (Some(i), Some(t), Ok(frames)) => {
+            let un = Unmodelled::from_settings(&settings);
+            let [di, dt] = pick_two(&mut designs, "index", "thumb");
+            pinch_design((di, dt), (&device.digits["index"], i), (&device.digits["thumb"], t), frames, &un, &ext);
+        }
+        (Some(_), Some(_), Err(m)) => notes.push(format!("pinch: not computed: {m}")),
+        _ => {}
     }
     if designs.is_empty() {
         return Err(Error::bad_input(
@@ -181,7 +198,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         ));
     }
     crate::files::write_json(args.out, &serde_json::json!({ "digits": designs }))?;
-    let mut lines = Vec::new();
+    let mut lines = notes;
     for d in &designs {
         let mut ranked: Vec<_> = d.designs.iter().collect();
         ranked.sort_by(|a, b| se_key(a.free_direction_se_mm).total_cmp(&se_key(b.free_direction_se_mm)));
@@ -198,6 +215,42 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         }
     }
     Ok(lines)
+}
+
+/// The two designs of `a` and `b`, mutably (both present).
+fn pick_two<'a>(designs: &'a mut [DigitDesign], a: &str, b: &str) -> [&'a mut DigitDesign; 2] {
+    let ia = designs.iter().position(|d| d.digit == a).expect("present");
+    let ib = designs.iter().position(|d| d.digit == b).expect("present");
+    designs.get_disjoint_mut([ia, ib]).expect("two digits")
+}
+
+/// One digit of one wearer as the pinch's design needs it: the paper recordings, the paper
+/// calibration, L2 and the hand length.
+type Planned = (CalibrationData, Vec<f64>, f64, f64);
+
+/// One side of the pinch: the tip's L2, L3 from the hand length (the thumb's L2 its own).
+fn pinch_side<'a>(
+    m: &'a crate::model::DigitModel,
+    p: &'a Planned,
+    frame: crate::model::frames::BaseFrame,
+) -> PinchSide<'a> {
+    let (data, x, l2, hl) = p;
+    let seg = m.segments_for_hand(*hl);
+    let l2_tip = if m.kind == crate::model::DigitKind::Thumb { *l2 } else { seg[1] };
+    PinchSide { model: m, data, x_hat: x, l2: *l2, tip_segments: [l2_tip, seg[2]], frame }
+}
+
+/// The pinch's design for one wearer (`crate::calibrate::pinch::design_pinch`).
+fn pinch_design(
+    designs: (&mut DigitDesign, &mut DigitDesign),
+    index: (&crate::model::DigitModel, &Planned),
+    thumb: (&crate::model::DigitModel, &Planned),
+    frames: (crate::model::frames::BaseFrame, crate::model::frames::BaseFrame),
+    un: &Unmodelled,
+    ext: &crate::settings::ExtendedSettings,
+) {
+    let (i, t) = (pinch_side(index.0, index.1, frames.0), pinch_side(thumb.0, thumb.1, frames.1));
+    crate::calibrate::pinch::design_pinch(designs, &i, &t, un, ext);
 }
 
 fn se_key(v: Option<f64>) -> f64 {
@@ -291,15 +344,26 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let designs: Vec<Vec<DigitDesign>> = subjects
         .par_iter()
         .map(|s| {
-            DIGITS
+            let inputs: Vec<_> = DIGITS
                 .iter()
                 .map(|d| {
                     let m = &device.digits[*d];
                     let l2 = l2_for(s, m);
                     let x = paper_links(m, &s.calibration[*d], s.hand_length_cm, l2, settings);
-                    design_digit(m, &s.calibration[*d], &x, l2, &un, ext)
+                    (s.calibration[*d].clone(), x, l2, s.hand_length_cm)
                 })
-                .collect()
+                .collect();
+            let mut ds: Vec<DigitDesign> = DIGITS
+                .iter()
+                .zip(&inputs)
+                .map(|(d, (data, x, l2, _))| design_digit(&device.digits[*d], data, x, *l2, &un, ext))
+                .collect();
+            if let Ok(frames) = device.base_frames_of("index", "thumb") {
+                let [di, dt] = pick_two(&mut ds, "index", "thumb");
+                let (mi, mt) = (&device.digits["index"], &device.digits["thumb"]);
+                pinch_design((di, dt), (mi, &inputs[0]), (mt, &inputs[1]), frames, &un, ext);
+            }
+            ds
         })
         .collect();
     let mean_of = |digit: usize, name: &str, f: &dyn Fn(&extended::PhaseDesign) -> Option<f64>| -> Option<f64> {
@@ -316,37 +380,52 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
             min_singular_value: PerDigit::default(),
         };
         for (k, d) in DIGITS.iter().enumerate() {
-            let applies = c.kind() == Some(device.digits[*d].kind);
+            let applies = c.digits().contains(d);
             let name = if applies { c.name() } else { "paper" };
-            let (se, sv) = if c == Candidate::Pinch {
-                (None, None)
-            } else {
-                (mean_of(k, name, &|p| p.free_direction_se_mm), mean_of(k, name, &|p| Some(p.min_singular_value)))
-            };
+            let (se, sv) =
+                (mean_of(k, name, &|p| p.free_direction_se_mm), mean_of(k, name, &|p| Some(p.min_singular_value)));
             row.free_direction_se_mm.set(d, se);
             row.min_singular_value.set(d, sv);
         }
         candidates.push(row);
     }
-    // 2. Chosen, per digit: the smallest cohort-mean free-direction SE among its candidates.
+    // 2. Chosen, per digit: the smallest cohort-mean free-direction SE among its candidates
+    // (the pinch among them). The calibration needs a phase with terms of the digit's own
+    // links; the pinch has none yet (its rows couple both digits), so where it is chosen the
+    // digit is calibrated with the best single-digit candidate (`calibrated_with`).
     let requested: Vec<Candidate> = ext.phases.iter().filter_map(|n| Candidate::parse(n)).collect();
     let mut chosen_for: BTreeMap<String, Candidate> = BTreeMap::new();
+    let mut calibrated_for: BTreeMap<String, Candidate> = BTreeMap::new();
     for (k, d) in DIGITS.iter().enumerate() {
-        let kind = device.digits[*d].kind;
-        let pool: Vec<Candidate> = if requested.is_empty() {
-            Candidate::ALL.into_iter().filter(|c| c.kind() == Some(kind)).collect()
-        } else {
-            requested.iter().copied().filter(|c| c.kind() == Some(kind)).collect()
+        let pool: Vec<Candidate> = if requested.is_empty() { Candidate::ALL.to_vec() } else { requested.clone() }
+            .into_iter()
+            .filter(|c| c.digits().contains(d))
+            .collect();
+        let best = |pool: &mut dyn Iterator<Item = Candidate>| {
+            pool.min_by(|a, b| {
+                se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm)).total_cmp(&se_key(mean_of(
+                    k,
+                    b.name(),
+                    &|p| p.free_direction_se_mm,
+                )))
+            })
         };
-        let best = pool.into_iter().min_by(|a, b| {
-            se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm))
-                .total_cmp(&se_key(mean_of(k, b.name(), &|p| p.free_direction_se_mm)))
-        });
-        if let Some(b) = best {
+        if let Some(b) = best(&mut pool.iter().copied()) {
             chosen_for.insert(d.to_string(), b);
         }
+        if let Some(b) = best(&mut pool.iter().copied().filter(|c| c.kind().is_some())) {
+            calibrated_for.insert(d.to_string(), b);
+        }
     }
-    let chosen: Vec<String> = DIGITS.iter().filter_map(|d| chosen_for.get(*d).map(|c| c.name().to_string())).collect();
+    let mut chosen: Vec<String> = Vec::new();
+    for c in DIGITS.iter().filter_map(|d| chosen_for.get(*d)) {
+        if !chosen.iter().any(|n| n == c.name()) {
+            chosen.push(c.name().to_string());
+        }
+    }
+    let calibrated_with: BTreeMap<String, String> =
+        calibrated_for.iter().map(|(d, c)| (d.clone(), c.name().to_string())).collect();
+    let chosen_for = calibrated_for;
     let phases_of = |i: usize, d: &str| -> Vec<ExtraPhase> {
         chosen_for
             .get(d)
@@ -496,5 +575,6 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         subjects: rows,
         weights,
         samples,
+        calibrated_with,
     })
 }
