@@ -59,7 +59,8 @@ impl PerDigit {
 }
 
 /// One candidate of `reports/protocol.json`: cohort means over the twin subjects (the digit
-/// a phase does not move keeps the paper protocol's value; `null`: not analysed).
+/// a phase does not move keeps the paper protocol's value; `null`: not computed, e.g. the
+/// pinch without the device file's base transform).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CandidateRow {
     pub name: String,
