@@ -94,6 +94,8 @@ pub struct FigureEntry {
     pub caption: String,
     pub paper_figure: String,
     pub files: Vec<PathBuf>,
+    /// What the figure's numbers say ([`super::reading::figure`]), set by the report.
+    pub reading: String,
 }
 
 /// [Fig. 4] The sensitivity figure of [`crate::stages::sensitivity::figure`].
@@ -407,6 +409,64 @@ pub fn pinch(s: &Summary) -> SceneRow {
     }
 }
 
+/// [Fig. 10b] The middle finger in the recorded pinch: the paper's second panel pinches
+/// the middle finger, which the twin does not record, so this draws thumb and middle
+/// finger of the same instant as Fig. 10a, in the same two views — uncalibrated red
+/// dashed, calibrated green solid, the mocap thumb black (the middle finger has no
+/// markers). `None` when the summary has no recorded pinch or no middle finger.
+pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
+    let g = s.pinch_gesture.as_ref()?;
+    type Pick = fn(&PinchGesture) -> &PinchHand;
+    let sources: [(&str, RGBColor, LineStyle, u32, Pick); 3] = [
+        ("mocap (thumb only)", MOCAP, LineStyle::Solid, 5, |g| &g.mocap),
+        ("uncalibrated", PINCH_UNCALIBRATED, LineStyle::Dashed, 3, |g| &g.uncalibrated),
+        ("calibrated (optimal weights)", PINCH_CALIBRATED, LineStyle::Solid, 3, |g| &g.calibrated),
+    ];
+    if sources.iter().skip(1).any(|(_, _, _, _, get)| !get(g).digits_mm.contains_key("middle")) {
+        return None;
+    }
+    let views: [(&str, usize, &str); 2] =
+        [("side view (x-y)", 1, "y, dorsal (mm)"), ("top view (x-z)", 2, "z, radial (mm)")];
+    let scenes = views
+        .iter()
+        .map(|&(title, axis, y_label)| {
+            let mut sc = Scene::new(title);
+            for (name, color, style, width, get) in sources {
+                for digit in ["thumb", "middle"] {
+                    let Some(pts) = get(g).digits_mm.get(digit) else { continue };
+                    let xy: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[axis])).collect();
+                    sc.polyline(&xy, color, width, style == LineStyle::Dashed);
+                    for (i, q) in xy.iter().enumerate() {
+                        let label = match (i, name, digit) {
+                            (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
+                            (3, n, "thumb") if n.starts_with("mocap") => "thumb tip".to_string(),
+                            _ => String::new(),
+                        };
+                        sc.point(*q, label, color, 4);
+                    }
+                }
+            }
+            sc.x_label = "x, distal (mm)".into();
+            sc.y_label = y_label.into();
+            sc
+        })
+        .collect();
+    let legend = sources
+        .iter()
+        .map(|&(name, color, style, width, _)| LegendEntry { label: name.into(), color, style, width })
+        .collect();
+    Some(SceneRow {
+        title: format!(
+            "Middle finger in the pinch, subject {} at {:.2} s, digital twin (synthetic)",
+            g.subject, g.time_s
+        ),
+        scenes,
+        legend,
+        notes: vec!["Hand frame H as in Fig. 10a; the twin records no thumb-middle pinch and no middle-finger markers.".into()],
+        size: (1600, 820),
+    })
+}
+
 /// The older Fig. 10 for summaries without a recorded pinch: index and thumb each at the
 /// frame of greatest flexion of its own task, projected on H's XY plane.
 pub fn pinch_from_tasks(s: &Summary) -> SceneRow {
@@ -520,13 +580,13 @@ pub fn write_all(
     use crate::plot::{save, save_bars, save_figure, save_scene};
     let mut out = Vec::new();
     // Eight figures always, the two linkage drawings with the device, Fig. 4 with the
-    // sensitivity analysis (a progress bar on a terminal only).
+    // sensitivity analysis, Fig. 10b with a recorded pinch (a progress bar on a terminal only).
     let device_path = PathBuf::from(&s.settings.device);
-    let total = 8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some());
+    let total = 8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some()) + u64::from(s.pinch_gesture.is_some());
     let bar = crate::progress::bar(total, "report", "figures");
     let mut push = |stem: &str, paper: &str, caption: String, files: Vec<PathBuf>| {
         bar.inc(1);
-        out.push(FigureEntry { stem: stem.into(), caption, paper_figure: paper.into(), files });
+        out.push(FigureEntry { stem: stem.into(), caption, paper_figure: paper.into(), files, reading: String::new() });
     };
     let stem = |name: &str| dir.join(name);
 
@@ -597,7 +657,7 @@ pub fn write_all(
     );
     push(
         "fig10_pinch",
-        "Fig. 10",
+        if s.pinch_gesture.is_some() { "Fig. 10a" } else { "Fig. 10" },
         match &s.pinch_gesture {
             Some(g) => format!(
                 "Digital twin (synthetic): the recorded pinch of subject {} (trial '{}', {:.2} s), every digit in the hand frame H (mm), side and top views: mocap (black), uncalibrated (red, dashed), calibrated with optimal weights (green); thumb-index tip distance mocap {}, uncalibrated {}, calibrated {}. The pinch is not scored. Instant and sources: {}.",
@@ -616,6 +676,17 @@ pub fn write_all(
         },
         save(&pinch(s), &stem("fig10_pinch"))?,
     );
+    if let (Some(row), Some(g)) = (pinch_middle(s), &s.pinch_gesture) {
+        push(
+            "fig10b_pinch_middle",
+            "Fig. 10b",
+            format!(
+                "Digital twin (synthetic): the middle finger and the thumb of subject {} at the instant of Fig. 10a (mm), side and top views: uncalibrated (red, dashed), calibrated with the index's optimal weights (green), the mocap thumb (black). The paper's Fig. 10b pinches the middle finger; the twin records no such gesture and has no middle-finger markers, so this panel shows estimates only.",
+                g.subject
+            ),
+            save(&row, &stem("fig10b_pinch_middle"))?,
+        );
+    }
     push(
         "convergence",
         "",

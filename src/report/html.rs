@@ -14,17 +14,19 @@ th,td{border:1px solid #bbb;padding:2px 6px}th{background:#f0f0f0}
 td.num{text-align:right;font-variant-numeric:tabular-nums}td.neg{color:#c00}
 tfoot td{font-weight:bold;border-top:2px solid #444}
 .wide{overflow-x:auto}figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}
-figcaption{font-size:0.9em;color:#444;max-width:1100px}p.files{font-size:0.85em}
+figcaption{font-size:0.9em;color:#444;max-width:1100px}p.reading{max-width:1100px}p.files{font-size:0.85em}
 ";
 
-/// A table section: heading, a sentence, the table, links to its files.
-pub struct TableSection<'a> {
-    pub id: &'a str,
+/// A table section: heading, a sentence, the table, its reading, links to its files.
+pub struct TableSection {
+    pub id: &'static str,
     pub heading: String,
     pub text: String,
-    pub table: &'a ReportTable,
+    pub table: ReportTable,
     /// File names relative to the page.
     pub files: Vec<String>,
+    /// What the table's numbers say ([`super::reading`]); empty: none under it.
+    pub reading: String,
 }
 
 /// The page. `data` lists the summary and sensitivity files as (path shown, link): an
@@ -32,7 +34,7 @@ pub struct TableSection<'a> {
 /// lists other files beside the page, written by other commands, as (name, what it is).
 pub fn page(
     s: &Summary,
-    tables: &[TableSection<'_>],
+    tables: &[TableSection],
     figures: &[FigureEntry],
     data: &[(String, String)],
     notes: &[String],
@@ -110,6 +112,7 @@ pub fn page(
         } else {
             let _ = writeln!(h, "<div class=\"wide\">\n{}</div>", t.table.to_html());
         }
+        reading(&mut h, &t.reading);
         if !t.files.is_empty() {
             let files: Vec<String> =
                 t.files.iter().map(|f| format!("<a href=\"{0}\">{0}</a>", html_escape(f))).collect();
@@ -127,12 +130,20 @@ pub fn page(
             html_escape(&f.stem),
             html_escape(&f.caption)
         );
+        reading(&mut h, &f.reading);
     }
     h.push_str(
         "<h2 id=\"timings\">Stage timings</h2>\n<p>The wall time of each study stage is in <code>timings.json</code>, written by <code>exocal validate</code> beside <code>summary.json</code>; it differs from run to run, so it is kept out of every other file of the report.</p>\n",
     );
     h.push_str("</body>\n</html>\n");
     h
+}
+
+/// The reading under a table or figure: what its numbers say, in a paragraph of its own.
+fn reading(h: &mut String, text: &str) {
+    if !text.is_empty() {
+        let _ = writeln!(h, "<p class=\"reading\"><b>Reading.</b> {}</p>", html_escape(text));
+    }
 }
 
 fn figure_heading(f: &FigureEntry) -> String {
@@ -145,6 +156,7 @@ fn figure_heading(f: &FigureEntry) -> String {
         "fig8_mae_subjects" => "Tracking error per subject",
         "fig9_trajectories" => "Joint trajectories of one subject",
         "fig10_pinch" => "The virtual hand in a pinch",
+        "fig10b_pinch_middle" => "The middle finger in the pinch",
         "convergence" => "How fast the weight search converges",
         "loso_vs_insample" => "In-sample vs leave-one-subject-out weights",
         "cohorts_avg" => "Table II Avg row on several twin cohorts",

@@ -27,6 +27,7 @@ pub mod html;
 pub mod paper_exact;
 pub mod protocol;
 pub mod published;
+pub mod reading;
 pub mod solver_sweep;
 pub mod tables;
 pub mod uncertainty;
@@ -52,33 +53,97 @@ const ALL: Formats = Formats { md: true, csv: true, tex: true };
 const MD_CSV: Formats = Formats { md: true, csv: true, tex: false };
 const MD: Formats = Formats { md: true, csv: false, tex: false };
 const CSV: Formats = Formats { md: false, csv: true, tex: false };
+const TEX: Formats = Formats { md: false, csv: false, tex: true };
 
-fn write_table(
-    out_dir: &Path,
-    stem: &str,
-    t: &ReportTable,
-    f: Formats,
-    written: &mut Vec<PathBuf>,
-) -> Result<Vec<String>> {
-    let mut names = Vec::new();
-    let mut put = |ext: &str, text: String| -> Result<()> {
-        let name = format!("{stem}.{ext}");
-        let path = out_dir.join(&name);
-        write_atomic(&path, text.as_bytes())?;
-        written.push(path);
-        names.push(name);
-        Ok(())
-    };
-    if f.md {
-        put("md", format!("# {}\n\n{}", t.title, t.to_markdown()))?;
+/// The output folder and the files written into it, in writing order.
+struct Out<'a> {
+    dir: &'a Path,
+    written: Vec<PathBuf>,
+}
+
+impl Out<'_> {
+    /// Write `t` as `STEM.{md,csv,tex}` (the formats `f` asks for; the `.md` with the
+    /// reading under the table when there is one); returns the names written.
+    fn table(&mut self, stem: &str, t: &ReportTable, f: Formats, reading: &str) -> Result<Vec<String>> {
+        let mut names = Vec::new();
+        let mut texts = Vec::new();
+        if f.md {
+            let under = if reading.is_empty() { String::new() } else { format!("\n{reading}\n") };
+            texts.push(("md", format!("# {}\n\n{}{under}", t.title, t.to_markdown())));
+        }
+        if f.csv {
+            texts.push(("csv", t.to_csv()));
+        }
+        if f.tex {
+            texts.push(("tex", t.to_latex()));
+        }
+        for (ext, text) in texts {
+            let name = format!("{stem}.{ext}");
+            let path = self.dir.join(&name);
+            write_atomic(&path, text.as_bytes())?;
+            self.written.push(path);
+            names.push(name);
+        }
+        Ok(names)
     }
-    if f.csv {
-        put("csv", t.to_csv())?;
+
+    /// A page section for `t`, written in the formats `f`, with its reading under it.
+    fn section(
+        &mut self,
+        id: &'static str,
+        heading: impl Into<String>,
+        text: impl Into<String>,
+        t: ReportTable,
+        f: Formats,
+        reading: String,
+    ) -> Result<html::TableSection> {
+        let files = self.table(id, &t, f, &reading)?;
+        Ok(html::TableSection { id, heading: heading.into(), text: text.into(), table: t, files, reading })
     }
-    if f.tex {
-        put("tex", t.to_latex())?;
+}
+
+/// What the report reads: the summary, and the optional inputs beside it.
+struct Inputs {
+    summary_path: PathBuf,
+    s: Summary,
+    sens: Option<Sensitivity>,
+    paper: Option<Published>,
+    published_path: Option<PathBuf>,
+    protocol: Option<crate::study::protocol_design::ProtocolResults>,
+    /// What the page says about missing inputs.
+    notes: Vec<String>,
+}
+
+impl Inputs {
+    /// Read and check every input before anything is written.
+    fn load(summary: &Path, sensitivity: Option<&Path>, published: Option<&Path>) -> Result<Inputs> {
+        let s = Summary::load(summary)?;
+        let sens: Option<Sensitivity> = sensitivity.map(crate::files::load_json).transpose()?;
+        let paper = published.map(Published::load).transpose()?;
+        let protocol_path = crate::study::variants::beside(summary, "protocol.json");
+        let protocol = if protocol_path.is_file() { Some(crate::files::load_json(&protocol_path)?) } else { None };
+        let mut notes = Vec::new();
+        if sens.is_none() {
+            notes.push("No sensitivity analysis was given (exocal sensitivity → --sensitivity FILE): the Fig. 4 section is omitted.".to_string());
+        }
+        if paper.is_none() {
+            notes.push("No published numbers were given (--published FILE, e.g. pipelines/paper-published.toml): the comparisons with the paper are omitted.".to_string());
+        }
+        Ok(Inputs {
+            summary_path: summary.to_path_buf(),
+            s,
+            sens,
+            paper,
+            published_path: published.map(Path::to_path_buf),
+            protocol,
+            notes,
+        })
     }
-    Ok(names)
+
+    /// A file of another command beside the summary (`cohorts.json`, …), when present.
+    fn beside(&self, name: &str) -> Option<PathBuf> {
+        Some(crate::study::variants::beside(&self.summary_path, name)).filter(|p| p.is_file())
+    }
 }
 
 /// `exocal report --summary FILE [--sensitivity FILE] [--published FILE] --out DIR`:
@@ -92,274 +157,244 @@ pub fn run(
     out_dir: &Path,
     published: Option<&Path>,
 ) -> Result<Vec<PathBuf>> {
-    let s = Summary::load(summary)?;
-    let sens: Option<Sensitivity> = sensitivity.map(crate::files::load_json).transpose()?;
-    let paper = published.map(Published::load).transpose()?;
-    let mut notes = Vec::new();
-    if sens.is_none() {
-        notes.push("No sensitivity analysis was given (exocal sensitivity → --sensitivity FILE): the Fig. 4 section is omitted.".to_string());
-    }
-    if paper.is_none() {
-        notes.push("No published numbers were given (--published FILE, e.g. pipelines/paper-published.toml): the comparisons with the paper are omitted.".to_string());
-    }
-    let mut written = Vec::new();
+    let mut inputs = Inputs::load(summary, sensitivity, published)?;
+    let mut out = Out { dir: out_dir, written: Vec::new() };
+    let mut sections = study_sections(&inputs, &mut out)?;
+    // The paper comparisons follow Table II when the published numbers were given.
+    sections.splice(1..1, paper_sections(&inputs, &mut out)?);
+    sections.extend(beyond_sections(&inputs, &mut out)?);
 
-    let t2 = tables::table2(&s);
-    let t2p = paper.as_ref().map(|paper| tables::table2_vs_paper(&s, paper));
-    let claims = match (&paper, published) {
-        (Some(paper), Some(path)) => Some(tables::claims(&s, paper, path)?),
-        _ => None,
-    };
-    let loso = tables::table2_loso(&s);
-    let cohort = tables::cohort_mae(&s);
-    let ident = tables::identifiability(&s);
-    let sync = tables::sync(&s);
-    let long = tables::mae_long(&s);
-    let adapt_obs = adaptive::observability(&s);
-    let adapt_mae = adaptive::mae(&s);
-    let adapt_guard = adaptive::guard(&s);
-
-    let f_t2 = write_table(out_dir, "table2", &t2, ALL, &mut written)?;
-    let f_t2p = match &t2p {
-        Some(t) => write_table(out_dir, "table2_vs_paper", t, ALL, &mut written)?,
-        None => Vec::new(),
-    };
-    let f_claims = match &claims {
-        Some(t) => write_table(out_dir, "paper_claims", t, MD, &mut written)?,
-        None => Vec::new(),
-    };
-    let f_loso = write_table(out_dir, "table2_loso", &loso, MD_CSV, &mut written)?;
-    let mut f_cohort = write_table(out_dir, "cohort_mae", &cohort, MD_CSV, &mut written)?;
-    f_cohort.extend(write_table(out_dir, "mae_subjects", &long, CSV, &mut written)?);
-    let f_ident = write_table(out_dir, "identifiability", &ident, MD, &mut written)?;
-    // The twin self-check (reports/twin_check.md from `exocal twin-check`), when present.
-    let twin = summary.with_file_name("twin_check.md");
-    if let Ok(section) = std::fs::read_to_string(&twin) {
-        let path = out_dir.join("identifiability.md");
-        let text = format!("# {}\n\n{}{}", ident.title, ident.to_markdown(), section);
-        write_atomic(&path, text.as_bytes())?;
-    }
-    let f_sync = write_table(out_dir, "sync", &sync, MD_CSV, &mut written)?;
-    let f_adapt_obs = write_table(out_dir, "adaptive_observability", &adapt_obs, MD_CSV, &mut written)?;
-    let f_adapt_mae = write_table(out_dir, "adaptive_mae", &adapt_mae, MD_CSV, &mut written)?;
-    let f_adapt_guard = write_table(out_dir, "adaptive_guard", &adapt_guard, MD_CSV, &mut written)?;
-    let no_slip_path = crate::study::variants::beside(summary, "adaptive_no_slippage.json");
-    let no_slip = if no_slip_path.is_file() {
-        Some(adaptive::no_slippage(&crate::study::variants::load_no_slippage(&no_slip_path)?))
-    } else {
-        None
-    };
-    let f_no_slip = match &no_slip {
-        Some(t) => write_table(out_dir, "adaptive_no_slippage", t, MD_CSV, &mut written)?,
-        None => Vec::new(),
-    };
-    let stats = uncertainty::statistics(&s);
-    let avg_ci = paper.as_ref().map(|p| uncertainty::avg_ci(&s, p));
-    let baselines = uncertainty::baselines(&s);
-    let motion = uncertainty::mae_motion(&s);
-    let not_closed = uncertainty::frames_not_closed(&s);
-    let f_stats = write_table(out_dir, "statistics", &stats, MD_CSV, &mut written)?;
-    let f_avg_ci = match &avg_ci {
-        Some(t) => write_table(out_dir, "table2_avg_ci", t, MD_CSV, &mut written)?,
-        None => Vec::new(),
-    };
-    let f_baselines = write_table(out_dir, "baselines", &baselines, MD_CSV, &mut written)?;
-    let f_motion = write_table(out_dir, "mae_motion", &motion, MD_CSV, &mut written)?;
-    let f_not_closed = write_table(out_dir, "frames_not_closed", &not_closed, MD_CSV, &mut written)?;
-
-    let mut figs = figures::write_all(&s, summary, sens.as_ref(), &out_dir.join("figures"), &mut notes)?;
-    if let Some(p) = &paper {
+    let s = &inputs.s;
+    let mut figs = figures::write_all(s, summary, inputs.sens.as_ref(), &out_dir.join("figures"), &mut inputs.notes)?;
+    if let Some(p) = &inputs.paper {
         figs.extend(variants::write_figures(summary, p, &out_dir.join("figures"))?);
     }
-    let cohorts_path = crate::study::variants::beside(summary, "cohorts.json");
-    let cohorts = match &paper {
-        Some(p) if cohorts_path.is_file() => {
-            Some(variants::cohorts_table(&crate::study::variants::load_cohorts(&cohorts_path)?, p))
-        }
-        _ => None,
+    let sources = reading::Sources {
+        summary: s,
+        sensitivity: inputs.sens.as_ref(),
+        paper: inputs.paper.as_ref(),
+        protocol: inputs.protocol.as_ref(),
     };
-    let budget_path = crate::study::variants::beside(summary, "error_budget.json");
-    let budget = if budget_path.is_file() {
-        Some(variants::budget_table(&crate::study::variants::load_error_budget(&budget_path)?))
-    } else {
-        None
-    };
-    let f_cohorts = match &cohorts {
-        Some(t) => write_table(out_dir, "cohorts", t, MD_CSV, &mut written)?,
-        None => Vec::new(),
-    };
-    let f_budget = match &budget {
-        Some(t) => write_table(out_dir, "error_budget", t, MD_CSV, &mut written)?,
-        None => Vec::new(),
-    };
+    for f in &mut figs {
+        f.reading = reading::figure(&f.stem, &sources);
+    }
+    let mut written = out.written;
     written.extend(figs.iter().flat_map(|f| f.files.iter().cloned()));
-
-    let mut sections = vec![
-        html::TableSection {
-            id: "table2",
-            heading: "Table II: MAE change relative to uncalibrated (%)".into(),
-            text: "Per subject hand length and width and the percent change of MAE with even-weighted (Even) and optimal-weighted (Opt.) calibration; Avg = percent change of the cohort-mean MAEs with the cohort-mean hand size.".into(),
-            table: &t2,
-            files: f_t2,
-        },
-        html::TableSection {
-            id: "frames_not_closed",
-            heading: "Frames that do not close".into(),
-            text: "Beside Table II: per subject and method, the scored frames whose linkage does not close; the model clamps them and they are scored as they are, which inflates mostly the uncalibrated baseline.".into(),
-            table: &not_closed,
-            files: f_not_closed,
-        },
-        html::TableSection {
-            id: "statistics",
-            heading: "Does weight optimisation matter? Paired comparisons".into(),
-            text: "Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference is resolved only when its interval excludes 0 and the Wilcoxon p is below 0.05 (with 7 subjects the percentile bootstrap is narrow); otherwise it is a tie. Twin cohort (synthetic).".into(),
-            table: &stats,
-            files: f_stats,
-        },
-        html::TableSection {
-            id: "baselines",
-            heading: "The uncalibrated baseline's thumb L2".into(),
-            text: format!("The paper does not say which thumb L2 its uncalibrated model used; the choice alone moves the thumb reductions. This study uses \"{}\" (pipeline [study.baseline] thumb_l2); the calibrated methods always use the measured L2.", s.settings.baseline_thumb_l2),
-            table: &baselines,
-            files: f_baselines,
-        },
-        html::TableSection {
-            id: "mae_motion",
-            heading: "MAE during motion only".into(),
-            text: format!("Each task trial starts with a rest; all-frames MAE mixes it in. Motion = {}.", s.settings.motion_rule),
-            table: &motion,
-            files: f_motion,
-        },
-        html::TableSection {
-            id: "table2_loso",
-            heading: "In-sample vs leave-one-subject-out weights (%)".into(),
-            text: "Beyond the paper: the in-sample Opt. column uses the mean of all subjects' optimal weights, including the subject's own; LOSO uses the mean of the other subjects' optima.".into(),
-            table: &loso,
-            files: f_loso,
-        },
-        html::TableSection {
-            id: "cohort_mae",
-            heading: "Cohort-mean absolute MAE per method".into(),
-            text: "Mean and standard deviation over subjects of the per-subject MAE (joints deg, tips mm).".into(),
-            table: &cohort,
-            files: f_cohort,
-        },
-        html::TableSection {
-            id: "identifiability",
-            heading: "Identifiability of the virtual links".into(),
-            text: "At each subject's optimal-weight calibration: singular values and condition number of the weighted data Jacobian, near-null directions (what the protocol cannot determine), strongly correlated link pairs, standard errors (docs/protocol.md §3).".into(),
-            table: &ident,
-            files: f_ident,
-        },
-        html::TableSection {
-            id: "sync",
-            heading: "Synchronisation".into(),
-            text: "Per trial: offset = mocap start minus exo start, method (ttl, xcorr or none) and its quality figure.".into(),
-            table: &sync,
-            files: f_sync,
-        },
-        html::TableSection {
-            id: "adaptive_mae",
-            heading: "Beyond the paper: following strap slippage online (Adaptive vs Opt.)".into(),
-            text: "The optimal-weight calibration with v1 = (x1, y1) re-estimated online from the redundant sensors by an extended Kalman filter (no mocap), guarded: a frame uses the adapted v1 only while following it explains the redundant residuals significantly better than the static links and consistently with their noise, else the static Opt. links; Δ % = 100·(Opt − Adaptive)/Opt, positive = Adaptive better; worst change = the subject's largest Adaptive − Opt. over the six quantities. Synthetic twin subjects, a stand-in for human ones.".into(),
-            table: &adapt_mae,
-            files: f_adapt_mae,
-        },
-        html::TableSection {
-            id: "adaptive_guard",
-            heading: "Beyond the paper: when the adaptive filter followed v1, and why it held".into(),
-            text: "Per tracking trial: the frames that updated the filter (the others lie outside the calibrated poses), the frames whose estimate used the adapted v1, and those held at the static links because following v1 explained no significantly more (no change) or because the residuals' change was not explained by v1 (unexplained); the filter's v1 offset at the trial's end. Synthetic twin subjects.".into(),
-            table: &adapt_guard,
-            files: f_adapt_guard,
-        },
-        html::TableSection {
-            id: "adaptive_observability",
-            heading: "Beyond the paper: which links the redundant residuals determine".into(),
-            text: "Standard deviation (mm) to which one 1-s window of redundant residuals determines each direction (singular values of the windowed residual Jacobian with the filter's weighting), median over subjects; rest = every driving sensor moves < 1° in the window. ∞: not determined.".into(),
-            table: &adapt_obs,
-            files: f_adapt_obs,
-        },
-    ];
-    // The paper comparisons follow Table II when the published numbers were given.
-    if let (Some(t2p), Some(claims), Some(paper_source)) = (&t2p, &claims, paper.as_ref().map(|p| &p.source)) {
-        let extra = vec![
-        html::TableSection {
-            id: "table2_vs_paper",
-            heading: "Table II beside the paper's published values".into(),
-            text: format!("Ours and the paper's ({}) side by side. The paper's Avg hand length (17.6 cm) is not the mean of its rows (17.9 cm); ours is computed.", paper_source),
-            table: t2p,
-            files: f_t2p,
-        },
-        html::TableSection {
-            id: "paper_claims",
-            heading: "Numbers in the paper's text".into(),
-            text: "Averages the paper states in its text, beside ours.".into(),
-            table: claims,
-            files: f_claims,
-        },
-        ];
-        let mut extra = extra;
-        if let Some(t) = &avg_ci {
-            extra.insert(1, html::TableSection {
-                id: "table2_avg_ci",
-                heading: "Table II Avg row with 95 % intervals".into(),
-                text: format!("The twin is a synthetic stand-in for human subjects. Each Avg cell with a subject-bootstrap 95 % interval ({} resamples of the {} subjects; seed {}): a cell whose interval is wide says one cohort of this size does not pin it down; the paper's value inside the interval means the twin does not contradict it.", s.settings.bootstrap_resamples, s.subjects.len(), s.settings.seed),
-                table: t,
-                files: f_avg_ci,
-            });
-        }
-        sections.splice(1..1, extra);
-    }
-    if let Some(t) = &cohorts {
-        sections.push(html::TableSection {
-            id: "cohorts",
-            heading: "Table II Avg row on several twin cohorts".into(),
-            text: "Beyond the paper: the study re-run on twin cohorts (synthetic) that differ only in the cohort seed (make cohorts; fewer draws than the main study, pipeline [cohorts]).".into(),
-            table: t,
-            files: f_cohorts,
-        });
-    }
-    if let Some(t) = &no_slip {
-        sections.push(html::TableSection {
-            id: "adaptive_no_slippage",
-            heading: "Beyond the paper: the adaptive method with slippage off".into(),
-            text: "The study re-run on the twin with its slippage source off (make adaptive-no-slippage): what the guarded filter does when there is nothing to follow. Every subject and quantity must stay within 0.1° / 0.1 mm of the static Opt. calibration. Synthetic twin subjects, a stand-in for human ones.".into(),
-            table: t,
-            files: f_no_slip,
-        });
-    }
-    if let Some(t) = &budget {
-        sections.push(html::TableSection {
-            id: "error_budget",
-            heading: "Error budget".into(),
-            text: "Beyond the paper: which unmodelled twin error source limits the calibration (make error-budget; pipeline [error_budget]). Synthetic twin.".into(),
-            table: t,
-            files: f_budget,
-        });
-    }
-    // Beyond the paper (issue 23): the extended protocol, when `make extended` wrote protocol.json.
-    let protocol_path = crate::study::variants::beside(summary, "protocol.json");
-    let protocol = if protocol_path.is_file() {
-        let r: crate::study::protocol_design::ProtocolResults = crate::files::load_json(&protocol_path)?;
-        Some(protocol::comparison_table(&r))
-    } else {
-        None
-    };
-    if let Some(t) = &protocol {
-        sections.push(html::TableSection {
-            id: "protocol",
-            heading: "Beyond the paper: a calibration protocol that leaves no link free".into(),
-            text: "The paper's two phases plus the extra phase chosen per digit by information from the exo data alone (docs/protocol.md §3.3), on the twin with the new phases' pre-registered error model (docs/twin.md §5.8); a difference is resolved only if its 95 % CI excludes 0 and Wilcoxon p < 0.05, otherwise a tie. Synthetic twin subjects, a stand-in for human hands (make extended).".into(),
-            table: t,
-            files: vec!["protocol.md".into(), "protocol.json".into()],
-        });
-    }
-    let page =
-        html::page(&s, &sections, &figs, &data_links(summary, sensitivity, out_dir), &notes, &further_files(out_dir));
+    let page = html::page(
+        s,
+        &sections,
+        &figs,
+        &data_links(summary, sensitivity, out_dir),
+        &inputs.notes,
+        &further_files(out_dir),
+    );
     let index = out_dir.join("index.html");
     write_atomic(&index, page.as_bytes())?;
     written.push(index);
     Ok(written)
+}
+
+/// The study's own tables, Table II first: frames not closed, the statistics, the
+/// baseline, motion only, LOSO, absolute MAEs, identifiability, sync, the adaptive method.
+fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableSection>> {
+    let s = &inputs.s;
+    let mut table2 = out.section(
+        "table2",
+        "Table II: MAE change relative to uncalibrated (%)",
+        "Per subject hand length and width and the percent change of MAE with even-weighted (Even) and optimal-weighted (Opt.) calibration; Avg = percent change of the cohort-mean MAEs with the cohort-mean hand size.",
+        tables::table2(s),
+        MD_CSV,
+        reading::table2(s),
+    )?;
+    // In LaTeX a row per subject and method: the wide layout is twice an article's text width.
+    table2.files.extend(out.table("table2", &tables::table2_long(s), TEX, "")?);
+    let mut v = vec![
+        table2,
+        out.section(
+            "frames_not_closed",
+            "Frames that do not close",
+            "Beside Table II: per subject and method, the scored frames whose linkage does not close; the model clamps them and they are scored as they are, which inflates mostly the uncalibrated baseline.",
+            uncertainty::frames_not_closed(s),
+            MD_CSV,
+            reading::frames_not_closed(s),
+        )?,
+        out.section(
+            "statistics",
+            "Does weight optimisation matter? Paired comparisons",
+            "Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference is resolved only when its interval excludes 0 and the Wilcoxon p is below 0.05 (with 7 subjects the percentile bootstrap is narrow); otherwise it is a tie. Twin cohort (synthetic).",
+            uncertainty::statistics(s),
+            MD_CSV,
+            reading::statistics(s),
+        )?,
+        out.section(
+            "baselines",
+            "The uncalibrated baseline's thumb L2",
+            format!("The paper does not say which thumb L2 its uncalibrated model used; the choice alone moves the thumb reductions. This study uses \"{}\" (pipeline [study.baseline] thumb_l2); the calibrated methods always use the measured L2.", s.settings.baseline_thumb_l2),
+            uncertainty::baselines(s),
+            MD_CSV,
+            reading::baselines(s),
+        )?,
+        out.section(
+            "mae_motion",
+            "MAE during motion only",
+            format!("Each task trial starts with a rest; all-frames MAE mixes it in. Motion = {}.", s.settings.motion_rule),
+            uncertainty::mae_motion(s),
+            MD_CSV,
+            reading::mae_motion(s),
+        )?,
+        out.section(
+            "table2_loso",
+            "In-sample vs leave-one-subject-out weights (%)",
+            "Beyond the paper: the in-sample Opt. column uses the mean of all subjects' optimal weights, including the subject's own; LOSO uses the mean of the other subjects' optima.",
+            tables::table2_loso(s),
+            MD_CSV,
+            reading::loso(s),
+        )?,
+    ];
+    let mut cohort = out.section(
+        "cohort_mae",
+        "Cohort-mean absolute MAE per method",
+        "Mean and standard deviation over subjects of the per-subject MAE (joints deg, tips mm).",
+        tables::cohort_mae(s),
+        MD_CSV,
+        reading::cohort_mae(s),
+    )?;
+    cohort.files.extend(out.table("mae_subjects", &tables::mae_long(s), CSV, "")?);
+    v.push(cohort);
+    let ident = tables::identifiability(s);
+    let ident_reading = reading::identifiability(s);
+    // The twin self-check (reports/twin_check.md from `exocal twin-check`), when present,
+    // follows the table in identifiability.md.
+    let twin = inputs.summary_path.with_file_name("twin_check.md");
+    let ident_section = out.section(
+        "identifiability",
+        "Identifiability of the virtual links",
+        "At each subject's optimal-weight calibration: singular values and condition number of the weighted data Jacobian, near-null directions (what the protocol cannot determine), strongly correlated link pairs, standard errors (docs/protocol.md §3).",
+        ident.clone(),
+        MD,
+        ident_reading.clone(),
+    )?;
+    if let Ok(check) = std::fs::read_to_string(&twin) {
+        let text = format!("# {}\n\n{}\n{ident_reading}\n{check}", ident.title, ident.to_markdown());
+        write_atomic(&out.dir.join("identifiability.md"), text.as_bytes())?;
+    }
+    v.push(ident_section);
+    v.extend([
+        out.section(
+            "sync",
+            "Synchronisation",
+            "Per trial: offset = mocap start minus exo start, method (ttl, xcorr or none) and its quality figure.",
+            tables::sync(s),
+            MD_CSV,
+            reading::sync(s),
+        )?,
+        out.section(
+            "adaptive_mae",
+            "Beyond the paper: following strap slippage online (Adaptive vs Opt.)",
+            "The optimal-weight calibration with v1 = (x1, y1) re-estimated online from the redundant sensors by an extended Kalman filter (no mocap), guarded: a frame uses the adapted v1 only while following it explains the redundant residuals significantly better than the static links and consistently with their noise, else the static Opt. links; Δ % = 100·(Opt − Adaptive)/Opt, positive = Adaptive better; worst change = the subject's largest Adaptive − Opt. over the six quantities. Synthetic twin subjects, a stand-in for human ones.",
+            adaptive::mae(s),
+            MD_CSV,
+            reading::adaptive_mae(s),
+        )?,
+        out.section(
+            "adaptive_guard",
+            "Beyond the paper: when the adaptive filter followed v1, and why it held",
+            "Per tracking trial: the frames that updated the filter (the others lie outside the calibrated poses), the frames whose estimate used the adapted v1, and those held at the static links because following v1 explained no significantly more (no change) or because the residuals' change was not explained by v1 (unexplained); the filter's v1 offset at the trial's end. Synthetic twin subjects.",
+            adaptive::guard(s),
+            MD_CSV,
+            String::new(),
+        )?,
+        out.section(
+            "adaptive_observability",
+            "Beyond the paper: which links the redundant residuals determine",
+            "Standard deviation (mm) to which one 1-s window of redundant residuals determines each direction (singular values of the windowed residual Jacobian with the filter's weighting), median over subjects; rest = every driving sensor moves < 1° in the window. ∞: not determined.",
+            adaptive::observability(s),
+            MD_CSV,
+            String::new(),
+        )?,
+    ]);
+    Ok(v)
+}
+
+/// The tables beside the paper's published numbers (none without them): Table II beside
+/// the paper's, its Avg row with intervals, the numbers of the paper's text.
+fn paper_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableSection>> {
+    let (Some(paper), Some(path)) = (&inputs.paper, &inputs.published_path) else { return Ok(Vec::new()) };
+    let s = &inputs.s;
+    Ok(vec![
+        out.section(
+            "table2_vs_paper",
+            "Table II beside the paper's published values",
+            format!("Ours and the paper's ({}) side by side. The paper's Avg hand length (17.6 cm) is not the mean of its rows (17.9 cm); ours is computed.", paper.source),
+            tables::table2_vs_paper(s, paper),
+            ALL,
+            reading::table2_vs_paper(s, paper),
+        )?,
+        out.section(
+            "table2_avg_ci",
+            "Table II Avg row with 95 % intervals",
+            format!("The twin is a synthetic stand-in for human subjects. Each Avg cell with a subject-bootstrap 95 % interval ({} resamples of the {} subjects; seed {}): a cell whose interval is wide says one cohort of this size does not pin it down; the paper's value inside the interval means the twin does not contradict it.", s.settings.bootstrap_resamples, s.subjects.len(), s.settings.seed),
+            uncertainty::avg_ci(s, paper),
+            MD_CSV,
+            reading::avg_ci(s, paper),
+        )?,
+        out.section(
+            "paper_claims",
+            "Numbers in the paper's text",
+            "Averages the paper states in its text, beside ours.",
+            tables::claims(s, paper, path)?,
+            MD,
+            String::new(),
+        )?,
+    ])
+}
+
+/// Beyond the paper, from files other commands wrote beside the summary: several twin
+/// cohorts, the error budget, the extended protocol (issue 23).
+fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableSection>> {
+    let mut v = Vec::new();
+    if let (Some(p), Some(path)) = (&inputs.paper, inputs.beside("cohorts.json")) {
+        v.push(out.section(
+            "cohorts",
+            "Table II Avg row on several twin cohorts",
+            "Beyond the paper: the study re-run on twin cohorts (synthetic) that differ only in the cohort seed (make cohorts; fewer draws than the main study, pipeline [cohorts]).",
+            variants::cohorts_table(&crate::study::variants::load_cohorts(&path)?, p),
+            MD_CSV,
+            String::new(),
+        )?);
+    }
+    if let Some(path) = inputs.beside("adaptive_no_slippage.json") {
+        let t = adaptive::no_slippage(&crate::study::variants::load_no_slippage(&path)?);
+        v.push(out.section(
+            "adaptive_no_slippage",
+            "Beyond the paper: the adaptive method with slippage off",
+            "The study re-run on the twin with its slippage source off (make adaptive-no-slippage): what the guarded filter does when there is nothing to follow. Every subject and quantity must stay within 0.1° / 0.1 mm of the static Opt. calibration. Synthetic twin subjects, a stand-in for human ones.",
+            t,
+            MD_CSV,
+            String::new(),
+        )?);
+    }
+    if let Some(path) = inputs.beside("error_budget.json") {
+        v.push(out.section(
+            "error_budget",
+            "Error budget",
+            "Beyond the paper: which unmodelled twin error source limits the calibration (make error-budget; pipeline [error_budget]). Synthetic twin.",
+            variants::budget_table(&crate::study::variants::load_error_budget(&path)?),
+            MD_CSV,
+            String::new(),
+        )?);
+    }
+    if let Some(r) = &inputs.protocol {
+        v.push(html::TableSection {
+            id: "protocol",
+            heading: "Beyond the paper: a calibration protocol that leaves no link free".into(),
+            text: "The paper's two phases plus the extra phase chosen per digit by information from the exo data alone (docs/protocol.md §3.3), on the twin with the new phases' pre-registered error model (docs/twin.md §5.8); a difference is resolved only if its 95 % CI excludes 0 and Wilcoxon p < 0.05, otherwise a tie. Synthetic twin subjects, a stand-in for human hands (make extended).".into(),
+            table: protocol::comparison_table(r),
+            files: vec!["protocol.md".into(), "protocol.json".into()],
+            reading: String::new(),
+        });
+    }
+    Ok(v)
 }
 
 /// Files other commands write beside the page, linked when present so that every

@@ -53,6 +53,33 @@ pub struct Published {
     pub table2: PublishedTable2,
     #[serde(default)]
     pub claims: Vec<Claim>,
+    /// What the paper's text says its figures show, for the report's readings.
+    #[serde(default)]
+    pub figures: PublishedFigures,
+}
+
+/// What the paper's text says its figures show (quoted in `pipelines/paper-published.toml`),
+/// which [`super::reading`] sets beside what ours show.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedFigures {
+    /// Fig. 4: the links the paper names strongest, the largest deviation it states for
+    /// them [mm] at `fig4_perturbation_pct`, and the bound it states for the distal links [mm].
+    #[serde(default)]
+    pub fig4_strongest: Vec<String>,
+    #[serde(default)]
+    pub fig4_strongest_up_to_mm: f64,
+    #[serde(default)]
+    pub fig4_perturbation_pct: f64,
+    #[serde(default)]
+    pub fig4_distal: Vec<String>,
+    #[serde(default)]
+    pub fig4_distal_below_mm: f64,
+    /// Fig. 6: the weights the paper names highest on average, per digit (w1 …).
+    #[serde(default)]
+    pub fig6_thumb_highest: Vec<String>,
+    #[serde(default)]
+    pub fig6_index_highest: Vec<String>,
 }
 
 impl Published {

@@ -211,7 +211,10 @@ impl ReportTable {
         let mut s = String::new();
         let _ = writeln!(s, "% {} (written by exocal report; needs booktabs and xcolor)", self.title);
         // booktabs: no vertical rules; groups are marked by \cmidrule under their heading.
+        // Footnote size and 3 pt column gaps, as journals set wide tables: Table II fits an
+        // article's 345 pt text width (scripts/latex-test.sh measures every table).
         let spec: String = self.columns.iter().map(|c| if c.numeric { 'r' } else { 'l' }).collect();
+        let _ = writeln!(s, "\\begingroup\\footnotesize\\setlength{{\\tabcolsep}}{{3pt}}%");
         let _ = writeln!(s, "\\begin{{tabular}}{{{spec}}}");
         let _ = writeln!(s, "\\toprule");
         let runs = self.group_runs();
@@ -259,6 +262,7 @@ impl ReportTable {
         }
         let _ = writeln!(s, "\\bottomrule");
         let _ = writeln!(s, "\\end{{tabular}}");
+        let _ = writeln!(s, "\\endgroup");
         s
     }
 
@@ -367,10 +371,25 @@ fn pct_table(s: &Summary, title: &str, methods: &[Method]) -> ReportTable {
 /// size and the six percent changes as columns (11 columns instead of one per method,
 /// quantity and source); subjects matched by id (a subject the paper lacks gets "—").
 pub fn table2_vs_paper(s: &Summary, p: &Published) -> ReportTable {
-    let mut columns =
-        vec![Column::text("Sub", "subject"), Column::text("Method", "method"), Column::text("Source", "source")];
-    columns.push(Column::num("Length (cm)", "hand_length_cm", 1));
-    columns.push(Column::num("Width (cm)", "hand_width_cm", 1));
+    table2_by_method(s, Some(p))
+}
+
+/// Table II with a row per subject and method (Even, Opt.) instead of a column pair per
+/// quantity: 10 columns, narrow enough for an article's text width (`table2.tex`).
+pub fn table2_long(s: &Summary) -> ReportTable {
+    table2_by_method(s, None)
+}
+
+/// Table II by method rows; with the paper's entries, each row of ours followed by the
+/// paper's (a `Source` column).
+fn table2_by_method(s: &Summary, p: Option<&Published>) -> ReportTable {
+    let mut columns = vec![Column::text("Sub", "subject"), Column::text("Method", "method")];
+    if p.is_some() {
+        columns.push(Column::text("Source", "source"));
+    }
+    let hand = |label: &str, key: &str| Column { group: "Hand (cm)".into(), ..Column::num(label, key, 1) };
+    columns.push(hand("Length", "hand_length_cm"));
+    columns.push(hand("Width", "hand_width_cm"));
     for m in Metric::ALL {
         let label = m.label();
         let (digit, quantity) = label.split_once(' ').unwrap_or(("", label.as_str()));
@@ -384,10 +403,17 @@ pub fn table2_vs_paper(s: &Summary, p: &Published) -> ReportTable {
         let nan = f64::NAN;
         let mut out = Vec::new();
         for meth in [Method::Even, Method::Optimal] {
-            let mut r: Vec<Cell> = vec![label.into(), meth.label().into(), "ours".into(), ours.0.into(), ours.1.into()];
+            let mut r: Vec<Cell> = vec![label.into(), meth.label().into()];
+            if p.is_some() {
+                r.push("ours".into());
+            }
+            r.extend([Cell::from(ours.0), Cell::from(ours.1)]);
             let pct = if meth == Method::Even { &ours.2.even } else { &ours.2.optimal };
             r.extend(Metric::ALL.iter().map(|&m| Cell::from(pct.get(m))));
             out.push(r);
+            if p.is_none() {
+                continue;
+            }
             let mut r: Vec<Cell> = vec![label.into(), meth.label().into(), "paper".into()];
             r.push(paper.map_or(nan, |x| x.hand_length_cm).into());
             r.push(paper.map_or(nan, |x| x.hand_width_cm).into());
@@ -398,21 +424,25 @@ pub fn table2_vs_paper(s: &Summary, p: &Published) -> ReportTable {
         }
         out
     };
-    ReportTable {
-        title: format!(
+    let title = match p {
+        Some(p) => format!(
             "Table II, ours beside the paper's ({}): MAE change relative to the uncalibrated model (%)",
             p.source
         ),
+        None => "Table II: MAE change relative to the uncalibrated model (%)".into(),
+    };
+    ReportTable {
+        title,
         columns,
         rows: s
             .subjects
             .iter()
-            .flat_map(|x| rows(&x.id, (x.hand_length_cm, x.hand_width_cm, &x.pct_change), p.row(&x.id)))
+            .flat_map(|x| rows(&x.id, (x.hand_length_cm, x.hand_width_cm, &x.pct_change), p.and_then(|p| p.row(&x.id))))
             .collect(),
         footer: rows(
             "Avg",
             (s.cohort.hand_length_cm, s.cohort.hand_width_cm, &s.cohort.pct_change),
-            Some(&p.table2.avg),
+            p.map(|p| &p.table2.avg),
         ),
     }
 }

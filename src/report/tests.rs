@@ -435,11 +435,14 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
     let s3_even_mcp: f64 = csv[3][3].parse().unwrap();
     assert!((s3_even_mcp - 100.0 * (uncal(2, 0) - even(2, 0)) / uncal(2, 0)).abs() < 1e-9);
 
-    // LaTeX: a tabular, one row per subject, the Avg row bold, the red entry.
+    // LaTeX: a tabular, a row per subject and method (Even, Opt.) so that it fits an
+    // article's text width, the Avg rows bold, the red entry.
     let tex = std::fs::read_to_string(out.join("table2.tex")).unwrap();
     assert!(tex.contains("\\begin{tabular}") && tex.contains("\\end{tabular}"));
     for id in ["S1", "S2", "S3"] {
-        assert_eq!(tex.lines().filter(|l| l.starts_with(&format!("{id} &"))).count(), 1, "{id}");
+        for method in ["Even", "Opt."] {
+            assert_eq!(tex.lines().filter(|l| l.starts_with(&format!("{id} & {method} &"))).count(), 1, "{id} {method}");
+        }
     }
     assert!(tex.contains("\\textbf{Avg}") && tex.contains("\\textcolor{red}{-"));
     let md = std::fs::read_to_string(out.join("table2.md")).unwrap();
@@ -834,7 +837,7 @@ fn every_latex_table_is_booktabs_and_compiles_in_a_minimal_document() {
     for f in &tex {
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         std::fs::copy(f, work.join(&name)).unwrap();
-        doc.push_str(&format!("\\input{{{name}}}\n\n"));
+        doc.push_str(&format!("\\noindent\\input{{{name}}}\n\n"));
     }
     doc.push_str("\\end{document}\n");
     std::fs::write(work.join("doc.tex"), doc).unwrap();
@@ -846,6 +849,8 @@ fn every_latex_table_is_booktabs_and_compiles_in_a_minimal_document() {
     let log = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success() && work.join("doc.pdf").is_file(), "pdflatex failed:\n{log}");
     assert!(!log.contains("Undefined control sequence") && !log.contains("Missing"), "{log}");
+    // Every table fits the article's text width (issue 26: table2.tex was 394 pt too wide).
+    assert!(!log.contains("Overfull \\hbox"), "a table is wider than the text:\n{log}");
 }
 
 /// A summary written before issue 16 (no adaptive trace, no clamped frames) still loads
@@ -912,6 +917,37 @@ fn fig10_shows_the_recorded_pinch_in_two_views_with_its_distances() {
     let colours: std::collections::BTreeSet<_> = row.legend.iter().map(|e| (e.color.0, e.color.1, e.color.2)).collect();
     assert_eq!(colours.len(), 3);
     assert!(row.scenes[0].lines.iter().any(|l| l.dashed) && row.scenes[0].lines.iter().any(|l| !l.dashed));
+}
+
+#[test]
+fn fig10b_draws_the_middle_finger_of_the_recorded_pinch_and_says_it_has_no_mocap() {
+    let s = synthetic();
+    let row = figures::pinch_middle(&s).expect("the synthetic pinch has a middle finger");
+    assert_eq!(row.scenes.len(), 2);
+    let labels: Vec<&str> = row.scenes[0].points.iter().map(|p| p.label.as_str()).filter(|l| !l.is_empty()).collect();
+    assert!(labels.contains(&"middle tip") && labels.contains(&"thumb tip"), "{labels:?}");
+    assert!(row.legend.iter().any(|e| e.label == "mocap (thumb only)"));
+    let text = reading::fig10b(&s);
+    assert!(text.contains("no markers") && text.contains("estimates only"), "{text}");
+    // No recorded pinch: no Fig. 10b.
+    let mut parts = synthetic_parts();
+    parts.pinch_gesture = None;
+    assert!(figures::pinch_middle(&Summary::from_parts(parts).unwrap()).is_none());
+}
+
+#[test]
+fn every_figure_of_the_paper_and_table_ii_have_a_reading_under_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, _) = run_in(dir.path());
+    let page = std::fs::read_to_string(dir.path().join("out/index.html")).unwrap();
+    for id in ["fig-fig4_sensitivity", "fig-fig6_weights", "fig-fig7_mae_average", "fig-fig8_mae_subjects", "fig-fig9_trajectories", "fig-fig10_pinch", "fig-fig10b_pinch_middle", "table2", "statistics", "table2_avg_ci"] {
+        let at = page.find(&format!("id=\"{id}\"")).unwrap_or_else(|| panic!("no section {id}"));
+        let next = page[at + 1..].find("<h2").map_or(page.len(), |n| at + 1 + n);
+        assert!(page[at..next].contains("<p class=\"reading\"><b>Reading.</b>"), "{id} has no reading");
+    }
+    // The .md of Table II carries the same reading, from the same numbers.
+    let md = std::fs::read_to_string(dir.path().join("out/table2.md")).unwrap();
+    assert!(md.trim_end().ends_with(reading::table2(&s).trim_end()), "{md}");
 }
 
 /// Every legend box of every figure the report writes, on the synthetic summary and on

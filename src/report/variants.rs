@@ -189,6 +189,7 @@ pub fn write_figures(summary: &Path, p: &Published, dir: &Path) -> Result<Vec<Fi
             caption: format!("Beyond the paper: each Table II Avg cell (Even and Opt. weights) on {} twin cohorts (synthetic) that differ only in the cohort seed ({} draws each), beside the paper's value (blue). The spread between cohorts is the uncertainty of a one-cohort Table II.", c.cohorts.len(), c.samples),
             paper_figure: String::new(),
             files,
+            reading: String::new(),
         });
     }
     let bp = crate::study::variants::beside(summary, "error_budget.json");
@@ -200,6 +201,7 @@ pub fn write_figures(summary: &Path, p: &Published, dir: &Path) -> Result<Vec<Fi
             caption: format!("Beyond the paper: cohort-mean MAE per joint and tip with every unmodelled twin error source on (all), off (none), each one off (no_*) and each alone (only_*); twin cohort seed {} (synthetic), {} draws.", b.cohort_seed, b.samples),
             paper_figure: String::new(),
             files,
+            reading: String::new(),
         });
     }
     Ok(out)
