@@ -30,7 +30,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended
+.PHONY: reproduce test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage extended test-latex test-report
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -154,6 +154,18 @@ timings:
 test:
 	$(CARGO) test --release --locked
 	scripts/python-test.sh
+	scripts/latex-test.sh
+
+# The report's LaTeX tables fit an article's text width (pdflatex, installed with apt when
+# root and missing: ~45 s once, then < 1 s): part of `make test`.
+test-latex:
+	scripts/latex-test.sh
+
+# reports/index.html in headless Chromium at 1280 px: no horizontal scroll, no text under
+# 11 px, every image loaded (chromium installed with apt when root and missing: ~1 min once,
+# ~290 MB, so not part of `make test`).
+test-report:
+	scripts/report-browser-test.sh
 
 # The Python benches: exocal.track throughput (1 M rows) and the LSL latency at 500 Hz.
 bench-python: $(EXOCAL)
