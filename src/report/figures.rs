@@ -177,7 +177,8 @@ fn indexed(v: &[f64]) -> Vec<(f64, f64)> {
     v.iter().enumerate().map(|(i, &y)| ((i + 1) as f64, y)).collect()
 }
 
-fn capital(s: &str) -> String {
+/// `s` with its first letter in upper case (`index` → `Index`).
+pub(super) fn capital(s: &str) -> String {
     let mut c = s.chars();
     c.next().map_or(String::new(), |f| f.to_uppercase().collect::<String>() + c.as_str())
 }
@@ -355,42 +356,22 @@ pub fn trajectories(s: &Summary) -> Figure {
 /// entry. Summaries without a recorded pinch get [`pinch_from_tasks`] instead.
 pub fn pinch(s: &Summary) -> SceneRow {
     let Some(g) = &s.pinch_gesture else { return pinch_from_tasks(s) };
-    type Pick = fn(&PinchGesture) -> &PinchHand;
-    let sources: [(&str, RGBColor, LineStyle, u32, Pick); 3] = [
+    let sources: [PinchSource; 3] = [
         ("mocap", MOCAP, LineStyle::Solid, 5, |g| &g.mocap),
         ("uncalibrated", PINCH_UNCALIBRATED, LineStyle::Dashed, 3, |g| &g.uncalibrated),
         ("calibrated (optimal weights)", PINCH_CALIBRATED, LineStyle::Solid, 3, |g| &g.calibrated),
     ];
-    let views: [(&str, usize, &str); 2] =
-        [("side view (x-y)", 1, "y, dorsal (mm)"), ("top view (x-z)", 2, "z, radial (mm)")];
-    let scenes = views
-        .iter()
-        .map(|&(title, axis, y_label)| {
-            let mut sc = Scene::new(title);
-            // Mocap tips that (nearly) meet get one label between them, not two on top of each other.
-            let together = g.mocap.tip_distance_mm.is_some_and(|d| d < 8.0);
-            for (name, color, style, width, get) in sources {
-                for (digit, pts) in &get(g).digits_mm {
-                    let xy: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[axis])).collect();
-                    sc.polyline(&xy, color, width, style == LineStyle::Dashed);
-                    for (i, q) in xy.iter().enumerate() {
-                        // Tip labels once per digit: on the mocap, or the calibrated middle.
-                        let label = match (i, name, digit.as_str()) {
-                            (3, "mocap", "index") if together => "thumb + index tips".to_string(),
-                            (3, "mocap", "thumb") if together => String::new(),
-                            (3, "mocap", d) => format!("{d} tip"),
-                            (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
-                            _ => String::new(),
-                        };
-                        sc.point(*q, label, color, 4);
-                    }
-                }
-            }
-            sc.x_label = "x, distal (mm)".into();
-            sc.y_label = y_label.into();
-            sc
-        })
-        .collect();
+    // Mocap tips that (nearly) meet get one label between them, not two on top of each other.
+    let together = g.mocap.tip_distance_mm.is_some_and(|d| d < 8.0);
+    // Tip labels once per digit: on the mocap, or the calibrated middle.
+    let label = |i: usize, name: &str, digit: &str| match (i, name, digit) {
+        (3, "mocap", "index") if together => "thumb + index tips".to_string(),
+        (3, "mocap", "thumb") if together => String::new(),
+        (3, "mocap", d) => format!("{d} tip"),
+        (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
+        _ => String::new(),
+    };
+    let scenes = pinch_views(g, &sources, &["index", "middle", "thumb"], &label);
     let legend = sources
         .iter()
         .map(|&(name, color, style, width, get)| {
@@ -409,40 +390,31 @@ pub fn pinch(s: &Summary) -> SceneRow {
     }
 }
 
-/// [Fig. 10b] The middle finger in the recorded pinch: the paper's second panel pinches
-/// the middle finger, which the twin does not record, so this draws thumb and middle
-/// finger of the same instant as Fig. 10a, in the same two views — uncalibrated red
-/// dashed, calibrated green solid, the mocap thumb black (the middle finger has no
-/// markers). `None` when the summary has no recorded pinch or no middle finger.
-pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
-    let g = s.pinch_gesture.as_ref()?;
-    type Pick = fn(&PinchGesture) -> &PinchHand;
-    let sources: [(&str, RGBColor, LineStyle, u32, Pick); 3] = [
-        ("mocap (thumb only)", MOCAP, LineStyle::Solid, 5, |g| &g.mocap),
-        ("uncalibrated", PINCH_UNCALIBRATED, LineStyle::Dashed, 3, |g| &g.uncalibrated),
-        ("calibrated (optimal weights)", PINCH_CALIBRATED, LineStyle::Solid, 3, |g| &g.calibrated),
-    ];
-    if sources.iter().skip(1).any(|(_, _, _, _, get)| !get(g).digits_mm.contains_key("middle")) {
-        return None;
-    }
+/// One source of the pinch figures: name, colour, line style, width, and its hand.
+type PinchSource = (&'static str, RGBColor, LineStyle, u32, fn(&PinchGesture) -> &PinchHand);
+
+/// The pinch `g` in two orthographic views of the hand frame H, side (x–y) and top (x–z):
+/// each source's `digits` (those it has) as a polyline with a point per joint, labelled by
+/// `label(joint index, source name, digit)` (empty: no label).
+fn pinch_views(
+    g: &PinchGesture,
+    sources: &[PinchSource],
+    digits: &[&str],
+    label: &dyn Fn(usize, &str, &str) -> String,
+) -> Vec<Scene> {
     let views: [(&str, usize, &str); 2] =
         [("side view (x-y)", 1, "y, dorsal (mm)"), ("top view (x-z)", 2, "z, radial (mm)")];
-    let scenes = views
+    views
         .iter()
         .map(|&(title, axis, y_label)| {
             let mut sc = Scene::new(title);
-            for (name, color, style, width, get) in sources {
-                for digit in ["thumb", "middle"] {
+            for &(name, color, style, width, get) in sources {
+                for &digit in digits {
                     let Some(pts) = get(g).digits_mm.get(digit) else { continue };
                     let xy: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[axis])).collect();
                     sc.polyline(&xy, color, width, style == LineStyle::Dashed);
                     for (i, q) in xy.iter().enumerate() {
-                        let label = match (i, name, digit) {
-                            (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
-                            (3, n, "thumb") if n.starts_with("mocap") => "thumb tip".to_string(),
-                            _ => String::new(),
-                        };
-                        sc.point(*q, label, color, 4);
+                        sc.point(*q, label(i, name, digit), color, 4);
                     }
                 }
             }
@@ -450,7 +422,30 @@ pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
             sc.y_label = y_label.into();
             sc
         })
-        .collect();
+        .collect()
+}
+
+/// [Fig. 10b] The middle finger in the recorded pinch: the paper's second panel pinches
+/// the middle finger, which the twin does not record, so this draws thumb and middle
+/// finger of the same instant as Fig. 10a, in the same two views — uncalibrated red
+/// dashed, calibrated green solid, the mocap thumb black (the middle finger has no
+/// markers). `None` when the summary has no recorded pinch or no middle finger.
+pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
+    let g = s.pinch_gesture.as_ref()?;
+    let sources: [PinchSource; 3] = [
+        ("mocap (thumb only)", MOCAP, LineStyle::Solid, 5, |g| &g.mocap),
+        ("uncalibrated", PINCH_UNCALIBRATED, LineStyle::Dashed, 3, |g| &g.uncalibrated),
+        ("calibrated (optimal weights)", PINCH_CALIBRATED, LineStyle::Solid, 3, |g| &g.calibrated),
+    ];
+    if sources.iter().skip(1).any(|s| !(s.4)(g).digits_mm.contains_key("middle")) {
+        return None;
+    }
+    let label = |i: usize, name: &str, digit: &str| match (i, name, digit) {
+        (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
+        (3, n, "thumb") if n.starts_with("mocap") => "thumb tip".to_string(),
+        _ => String::new(),
+    };
+    let scenes = pinch_views(g, &sources, &["thumb", "middle"], &label);
     let legend = sources
         .iter()
         .map(|&(name, color, style, width, _)| LegendEntry { label: name.into(), color, style, width })

@@ -9,9 +9,11 @@
 //! protocol's results or the paper's published file (`pipelines/paper-published.toml`,
 //! including what its text says its figures show); mechanisms are words, never numbers.
 
+use super::figures::capital;
 use super::published::Published;
 use super::tables::fmt_num;
 use crate::stages::sensitivity::Sensitivity;
+use crate::stages::sync::pearson;
 use crate::study::metrics::{Method, Metric};
 use crate::study::protocol_design::ProtocolResults;
 use crate::study::statistics::Comparison;
@@ -361,8 +363,8 @@ pub fn fig4(sens: &Sensitivity, p: Option<&Published>) -> String {
     out
 }
 
-/// Spearman's rank correlation of two equally long samples (no ties expected; ties get
-/// their order of appearance).
+/// Spearman's rank correlation of two equally long samples: the Pearson correlation of
+/// their ranks (ties get their order of appearance); NaN when either is constant.
 fn spearman(a: &[f64], b: &[f64]) -> f64 {
     let ranks = |v: &[f64]| {
         let mut idx: Vec<usize> = (0..v.len()).collect();
@@ -373,47 +375,16 @@ fn spearman(a: &[f64], b: &[f64]) -> f64 {
         }
         r
     };
-    let (ra, rb) = (ranks(a), ranks(b));
-    let n = a.len() as f64;
-    if n < 2.0 {
-        return f64::NAN;
-    }
-    let d2: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - y).powi(2)).sum();
-    1.0 - 6.0 * d2 / (n * (n * n - 1.0))
-}
-
-/// Pearson correlation of two equally long samples.
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
+    pearson(&ranks(a), &ranks(b)).unwrap_or(f64::NAN)
 }
 
 /// The mean over pairs of subjects of the correlation of their weight profiles: 1 = every
 /// subject's optimum has the same shape.
 pub fn profile_agreement(per_subject: &[Vec<f64>]) -> f64 {
-    let mut sum = 0.0;
-    let mut n = 0;
-    for i in 0..per_subject.len() {
-        for j in i + 1..per_subject.len() {
-            let r = pearson(&per_subject[i], &per_subject[j]);
-            if r.is_finite() {
-                sum += r;
-                n += 1;
-            }
-        }
-    }
-    if n == 0 {
-        f64::NAN
-    } else {
-        sum / n as f64
-    }
+    let pairs = (0..per_subject.len())
+        .flat_map(|i| (i + 1..per_subject.len()).map(move |j| (i, j)))
+        .filter_map(|(i, j)| pearson(&per_subject[i], &per_subject[j]));
+    crate::study::metrics::mean(pairs)
 }
 
 /// The two highest mean weights' names (`w2`, `w8`).
@@ -585,10 +556,6 @@ pub fn fig9(s: &Summary, protocol: Option<&ProtocolResults>) -> String {
     out
 }
 
-fn capital(s: &str) -> String {
-    let mut c = s.chars();
-    c.next().map_or_else(String::new, |f| f.to_uppercase().collect::<String>() + c.as_str())
-}
 
 /// [Fig. 10a] The pinch: how much of the uncalibrated tip gap calibration closes.
 pub fn fig10(s: &Summary) -> String {
