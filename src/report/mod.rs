@@ -110,6 +110,9 @@ struct Inputs {
     paper: Option<Published>,
     published_path: Option<PathBuf>,
     protocol: Option<crate::study::protocol_design::ProtocolResults>,
+    cohorts: Option<crate::study::variants::CohortsFile>,
+    budget: Option<crate::study::variants::ErrorBudgetFile>,
+    no_slippage: Option<crate::study::variants::NoSlippageFile>,
     /// What the page says about missing inputs.
     notes: Vec<String>,
 }
@@ -122,6 +125,11 @@ impl Inputs {
         let paper = published.map(Published::load).transpose()?;
         let protocol_path = crate::study::variants::beside(summary, "protocol.json");
         let protocol = if protocol_path.is_file() { Some(crate::files::load_json(&protocol_path)?) } else { None };
+        let beside = |name: &str| Some(crate::study::variants::beside(summary, name)).filter(|p| p.is_file());
+        let cohorts = beside("cohorts.json").map(|p| crate::study::variants::load_cohorts(&p)).transpose()?;
+        let budget = beside("error_budget.json").map(|p| crate::study::variants::load_error_budget(&p)).transpose()?;
+        let no_slippage =
+            beside("adaptive_no_slippage.json").map(|p| crate::study::variants::load_no_slippage(&p)).transpose()?;
         let mut notes = Vec::new();
         if sens.is_none() {
             notes.push("No sensitivity analysis was given (exocal sensitivity → --sensitivity FILE): the Fig. 4 section is omitted.".to_string());
@@ -136,13 +144,11 @@ impl Inputs {
             paper,
             published_path: published.map(Path::to_path_buf),
             protocol,
+            cohorts,
+            budget,
+            no_slippage,
             notes,
         })
-    }
-
-    /// A file of another command beside the summary (`cohorts.json`, …), when present.
-    fn beside(&self, name: &str) -> Option<PathBuf> {
-        Some(crate::study::variants::beside(&self.summary_path, name)).filter(|p| p.is_file())
     }
 }
 
@@ -174,6 +180,8 @@ pub fn run(
         sensitivity: inputs.sens.as_ref(),
         paper: inputs.paper.as_ref(),
         protocol: inputs.protocol.as_ref(),
+        cohorts: inputs.cohorts.as_ref(),
+        budget: inputs.budget.as_ref(),
     };
     for f in &mut figs {
         f.reading = reading::figure(&f.stem, &sources);
@@ -353,35 +361,35 @@ fn paper_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
 /// cohorts, the error budget, the extended protocol (issue 23).
 fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableSection>> {
     let mut v = Vec::new();
-    if let (Some(p), Some(path)) = (&inputs.paper, inputs.beside("cohorts.json")) {
+    if let (Some(p), Some(c)) = (&inputs.paper, &inputs.cohorts) {
         v.push(out.section(
             "cohorts",
             "Table II Avg row on several twin cohorts",
             "Beyond the paper: the study re-run on twin cohorts (synthetic) that differ only in the cohort seed (make cohorts; fewer draws than the main study, pipeline [cohorts]).",
-            variants::cohorts_table(&crate::study::variants::load_cohorts(&path)?, p),
+            variants::cohorts_table(c, p),
             MD_CSV,
-            String::new(),
+            reading::cohorts(c, p),
         )?);
     }
-    if let Some(path) = inputs.beside("adaptive_no_slippage.json") {
-        let t = adaptive::no_slippage(&crate::study::variants::load_no_slippage(&path)?);
+    if let Some(f) = &inputs.no_slippage {
+        let t = adaptive::no_slippage(f);
         v.push(out.section(
             "adaptive_no_slippage",
             "Beyond the paper: the adaptive method with slippage off",
             "The study re-run on the twin with its slippage source off (make adaptive-no-slippage): what the guarded filter does when there is nothing to follow. Every subject and quantity must stay within 0.1° / 0.1 mm of the static Opt. calibration. Synthetic twin subjects, a stand-in for human ones.",
             t,
             MD_CSV,
-            String::new(),
+            reading::no_slippage(f),
         )?);
     }
-    if let Some(path) = inputs.beside("error_budget.json") {
+    if let Some(b) = &inputs.budget {
         v.push(out.section(
             "error_budget",
             "Error budget",
             "Beyond the paper: which unmodelled twin error source limits the calibration (make error-budget; pipeline [error_budget]). Synthetic twin.",
-            variants::budget_table(&crate::study::variants::load_error_budget(&path)?),
+            variants::budget_table(b),
             MD_CSV,
-            String::new(),
+            reading::error_budget(b),
         )?);
     }
     if let Some(r) = &inputs.protocol {

@@ -683,12 +683,74 @@ pub fn adaptive_mae(s: &Summary) -> String {
     comparison_kind(&s.statistics, "adaptive-opt")
 }
 
+/// Several twin cohorts: per quantity the range of the Opt. Avg cell, whether the paper's
+/// value lies in it, and in how many cohorts Opt. is above Even.
+pub fn cohorts(c: &crate::study::variants::CohortsFile, p: &Published) -> String {
+    let n = c.cohorts.len();
+    let mut inside = Vec::new();
+    let per: Vec<String> = Metric::ALL
+        .iter()
+        .map(|&k| {
+            let v: Vec<f64> = c.cohorts.iter().map(|x| x.avg_percent_change.optimal.get(k)).collect();
+            let lo = v.iter().copied().fold(f64::NAN, f64::min);
+            let hi = v.iter().copied().fold(f64::NAN, f64::max);
+            let paper = p.table2.avg.optimal.get(k);
+            if lo <= paper && paper <= hi {
+                inside.push(k.label());
+            }
+            let above = c.cohorts.iter().filter(|x| x.avg_percent_change.optimal.get(k) > x.avg_percent_change.even.get(k)).count();
+            format!("{} {} to {} % (Opt. above Even in {above} of {n})", k.label(), signed(lo, 1), signed(hi, 1))
+        })
+        .collect();
+    format!(
+        "Opt. Avg cell over {n} twin cohorts (synthetic): {}. The paper's value lies within the cohorts' range for {}. A range wider than the gap to the paper says one cohort of seven cannot tell the twin from the paper there; Opt. above Even in every cohort is a consistent direction, not a resolved difference (the cohorts share the twin's error model).",
+        per.join("; "),
+        if inside.is_empty() { "no quantity".to_string() } else { and_list(&inside) }
+    )
+}
+
+/// The error budget: the floor with no unmodelled error and, per quantity, the one source
+/// whose removal lowers the Opt. MAE most.
+pub fn error_budget(b: &crate::study::variants::ErrorBudgetFile) -> String {
+    let opt = |name: &str| b.variants.iter().find(|v| v.name == name).and_then(|v| v.cohort_mean_mae.get("optimal"));
+    let (Some(all), Some(none)) = (opt("all"), opt("none")) else { return String::new() };
+    let floor: Vec<String> = Metric::ALL.iter().map(|&k| format!("{} {}{}", k.label(), fmt_num(none.get(k), 2), unit(k))).collect();
+    let limits: Vec<String> = Metric::ALL
+        .iter()
+        .filter_map(|&k| {
+            b.variants
+                .iter()
+                .filter(|v| v.name.starts_with("no_"))
+                .filter_map(|v| v.cohort_mean_mae.get("optimal").map(|m| (v.name.trim_start_matches("no_"), all.get(k) - m.get(k))))
+                .max_by(|a, c| a.1.total_cmp(&c.1))
+                .map(|(src, gain)| format!("{} {src} ({}{} lower without it)", k.label(), fmt_num(gain, 2), unit(k)))
+        })
+        .collect();
+    format!(
+        "Twin cohort (synthetic). With no unmodelled error the Opt. MAEs fall to {}: what is left is the motion capture's own error. The source whose removal helps Opt. most, per quantity: {}.",
+        floor.join(", "),
+        limits.join("; ")
+    )
+}
+
+/// The adaptive filter with slippage off: the worst change against the bound.
+pub fn no_slippage(f: &crate::study::variants::NoSlippageFile) -> String {
+    format!(
+        "Worst change of Adaptive against Opt. over every subject and quantity: {} (bound {}): {}. With nothing to follow, the guard keeps the static links, so the filter costs nothing where there is no slippage.",
+        signed(f.worst_change, 3),
+        fmt_num(f.bound, 1),
+        if f.within_bound { "within the bound" } else { "outside the bound" }
+    )
+}
+
 /// What a reading of a figure may draw on.
 pub struct Sources<'a> {
     pub summary: &'a Summary,
     pub sensitivity: Option<&'a Sensitivity>,
     pub paper: Option<&'a Published>,
     pub protocol: Option<&'a ProtocolResults>,
+    pub cohorts: Option<&'a crate::study::variants::CohortsFile>,
+    pub budget: Option<&'a crate::study::variants::ErrorBudgetFile>,
 }
 
 /// The reading under the figure `stem` of [`super::figures`], empty where its caption
@@ -707,6 +769,11 @@ pub fn figure(stem: &str, src: &Sources<'_>) -> String {
         "fig10_pinch" => fig10(s),
         "fig10b_pinch_middle" => fig10b(s),
         "loso_vs_insample" => loso(s),
+        "cohorts_avg" => match (src.cohorts, src.paper) {
+            (Some(c), Some(p)) => cohorts(c, p),
+            _ => String::new(),
+        },
+        "error_budget" => src.budget.map_or_else(String::new, error_budget),
         _ => String::new(),
     }
 }
