@@ -9,7 +9,7 @@
 # (not part of `make test`: the install alone takes minutes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-dir=${1:-reports}
+dir=$(cd "${1:-reports}" && pwd)
 width=1280
 
 browser=$(command -v chromium || command -v chromium-browser || command -v google-chrome || true)
