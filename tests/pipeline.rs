@@ -247,6 +247,10 @@ fn reduced_study_writes_the_same_bytes_from_another_folder() {
     reduced_chain(&copy, "elsewhere/study", "1");
     let (a, b) = (tree(here.path()), tree(&copy.join("elsewhere/study")));
     assert!(a.len() > 20 && a.contains_key("reports/index.html") && a.contains_key("build/S1/summary.json"), "{:?}", a.keys());
+    // Fig. 2 finds the summary's device (relative to the pipeline's folder) from either folder.
+    for digit in ["index", "thumb"] {
+        assert!(a.contains_key(&format!("reports/figures/fig2_linkage_{digit}.svg")), "no Fig. 2 ({digit})");
+    }
     let names = |t: &std::collections::BTreeMap<String, Vec<u8>>| t.keys().cloned().collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b), "the two runs wrote different files");
     let differ: Vec<&String> = a.iter().filter(|(k, v)| b[*k] != **v).map(|(k, _)| k).collect();

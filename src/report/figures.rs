@@ -563,8 +563,23 @@ pub fn loso_vs_insample(s: &Summary) -> BarChart {
 }
 
 /// Write every figure under `dir` (`dir/STEM.svg`, `dir/STEM.png`). The device for the
-/// linkage drawing is `settings.device` of the summary, resolved against the working
-/// folder; errors name the file.
+/// linkage drawing is `settings.device` of the summary ([`device_file`]); errors name the
+/// file.
+/// The summary's `settings.device`, which is relative to the pipeline file's folder
+/// (docs/formats.md §7): as given when it is a file from the working folder, else below
+/// `pipelines/` (the repository's pipelines, as `--published` defaults to
+/// `pipelines/paper-published.toml`), else as given (then not found: the drawings are
+/// omitted with a note).
+pub fn device_file(device: &str) -> PathBuf {
+    let given = PathBuf::from(device);
+    let beside = Path::new("pipelines").join(device);
+    if !given.is_file() && beside.is_file() {
+        beside
+    } else {
+        given
+    }
+}
+
 pub fn write_all(
     s: &Summary,
     summary_path: &Path,
@@ -576,7 +591,7 @@ pub fn write_all(
     let mut out = Vec::new();
     // Eight figures always, the two linkage drawings with the device, Fig. 4 with the
     // sensitivity analysis, Fig. 10b with a recorded pinch (a progress bar on a terminal only).
-    let device_path = PathBuf::from(&s.settings.device);
+    let device_path = device_file(&s.settings.device);
     let total = 8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some()) + u64::from(s.pinch_gesture.is_some());
     let bar = crate::progress::bar(total, "report", "figures");
     let mut push = |stem: &str, paper: &str, caption: String, files: Vec<PathBuf>| {
