@@ -65,12 +65,15 @@ def main():
             f.write(variant(base, links, folder))
         summary = os.path.join(folder, stem, "summary.json")
         os.makedirs(os.path.dirname(summary), exist_ok=True)
-        subprocess.run(
+        done = subprocess.run(
             [exocal, "validate", "--build", os.path.join(build, "subjects"), "--pipeline", pipeline,
              "--search", os.path.join(build, "search.json"), "--average", os.path.join(build, "average.json"),
              "--out", os.path.join(folder, stem, "validate.json"), "--summary", summary, "--quiet"],
-            check=True,
         )
+        if done.returncode != 0:
+            # exocal has said what is wrong (file and place) on stderr; keep its status.
+            print(f"adaptive-links: validate with links {links} failed ({pipeline})", file=sys.stderr)
+            sys.exit(done.returncode)
         with open(summary) as f:
             s = json.load(f)
         subjects = s["subjects"]

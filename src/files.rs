@@ -601,9 +601,9 @@ pub fn write_json_with_timings<T: serde::Serialize>(
     }
     let side = timings_path(out);
     let mut files = Vec::new();
-    for (path, bytes) in [(out.to_path_buf(), json_bytes(out, value)?), (side.clone(), json_bytes(&side, timings)?)] {
-        let mut f = AtomicFile::create(&path)?;
-        f.writer().write_all(&bytes).map_err(|e| Error::io(&path, e))?;
+    for (path, bytes) in [(out, json_bytes(out, value)?), (side.as_path(), json_bytes(&side, timings)?)] {
+        let mut f = AtomicFile::create(path)?;
+        f.writer().write_all(&bytes).map_err(|e| Error::io(path, e))?;
         files.push(f);
     }
     commit_all(files)
@@ -650,6 +650,29 @@ mod tests {
         assert_eq!(back.len(), values.len());
         let off = values.iter().zip(&back).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
         assert_eq!(off, 0, "{off} of {} values changed in the JSON round trip", values.len());
+    }
+
+    /// The wall time goes beside the output, not into it: both files or neither, read back
+    /// by `read_timings`; no timing file reads as none, a broken one is an error naming it.
+    #[test]
+    fn timings_sit_beside_the_output_and_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("search.json");
+        assert!(read_timings(&out).unwrap().is_empty(), "no timing file yet");
+        write_json_timed(&out, &[1, 2], "search", 4.25).unwrap();
+        assert_eq!(names(dir.path()), ["search.json", "search.timings.json"]);
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "[\n  1,\n  2\n]\n");
+        assert_eq!(read_timings(&out).unwrap(), std::collections::BTreeMap::from([("search".to_string(), 4.25)]));
+        std::fs::write(timings_path(&out), "{\"search\": \"slow\"}").unwrap();
+        let e = read_timings(&out).unwrap_err();
+        assert_eq!(e.exit_code(), 2, "{e}");
+        assert!(e.to_string().contains("search.timings.json"), "{e}");
+        // A timing file that cannot be put in place (a folder is in its way) leaves neither file.
+        std::fs::create_dir(dir.path().join("average.timings.json")).unwrap();
+        let avg = dir.path().join("average.json");
+        assert!(write_json_timed(&avg, &[3], "average", 1.0).is_err());
+        assert!(!avg.exists(), "average.json written without its timing file");
+        assert_eq!(names(dir.path()), ["average.timings.json", "search.json", "search.timings.json"]);
     }
 
     fn names(dir: &Path) -> Vec<String> {

@@ -236,6 +236,7 @@ fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
 #[test]
 fn reduced_study_writes_the_same_bytes_from_another_folder() {
     let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(root().join("target")).unwrap();
     let here = tempfile::tempdir_in(root().join("target")).unwrap();
     let copy = dir.path().join("a copy").join("exocal");
     common::copy_dir(&root().join("pipelines"), &copy.join("pipelines"));

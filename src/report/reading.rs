@@ -454,20 +454,17 @@ pub fn fig7(s: &Summary) -> String {
 /// [Fig. 8] Per subject: in how many subjects Opt. beats Even, per quantity.
 pub fn fig8(s: &Summary) -> String {
     let n = s.subjects.len();
-    let per: Vec<String> = Metric::ALL
-        .iter()
-        .map(|&k| {
-            let wins = s.subjects.iter().filter(|x| x.mae.optimal.get(k) < x.mae.even.get(k)).count();
-            format!("{} {wins}", k.label())
-        })
-        .collect();
-    let adaptive: Vec<String> = Metric::ALL
-        .iter()
-        .map(|&k| {
-            let wins = s.subjects.iter().filter(|x| x.mae.adaptive.get(k) < x.mae.optimal.get(k)).count();
-            format!("{} {wins}", k.label())
-        })
-        .collect();
+    // Per quantity, the subjects in whom method `a` has a lower MAE than method `b`.
+    let wins = |a: Method, b: Method| -> Vec<String> {
+        Metric::ALL
+            .iter()
+            .map(|&k| {
+                let w = s.subjects.iter().filter(|x| x.mae.get(a).get(k) < x.mae.get(b).get(k)).count();
+                format!("{} {w}", k.label())
+            })
+            .collect()
+    };
+    let (per, adaptive) = (wins(Method::Optimal, Method::Even), wins(Method::Adaptive, Method::Optimal));
     format!(
         "Subjects (of {n}) in whom Opt. has a lower MAE than Even: {}. Subjects in whom Adaptive is lower than Opt.: {}. A count near half is what a tie looks like per subject; the subjects differ more from each other than the methods do within a subject.",
         per.join(", "),

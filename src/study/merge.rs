@@ -105,15 +105,12 @@ pub fn merge_shards(parts: &[(PathBuf, SearchShard)]) -> Result<SearchResults> {
 pub fn merge_files(paths: &[PathBuf], out: &Path) -> Result<SearchResults> {
     let mut parts = Vec::new();
     for p in paths {
-        parts.push((p.clone(), SearchShard::load(p)?));
+        let mut shard = SearchShard::load(p)?;
+        // The shard's wall time from its timing file (0 for a shard without one).
+        shard.wall_time_s = crate::files::read_timings(p)?.get("search").copied().unwrap_or(0.0);
+        parts.push((p.clone(), shard));
     }
-    let mut results = merge_shards(&parts)?;
-    // The shards' wall times from their timing files (0 for a shard without one).
-    let mut total = 0.0;
-    for p in paths {
-        total += crate::files::read_timings(p)?.get("search").copied().unwrap_or(0.0);
-    }
-    results.wall_time_s = total;
+    let results = merge_shards(&parts)?;
     crate::files::write_json_timed(out, &results, "search", results.wall_time_s)?;
     Ok(results)
 }
