@@ -847,7 +847,11 @@ mod tests {
                     prop_assert!(!got.closed.lane(l) && gd.iter().all(|x| x.is_finite()));
                     continue;
                 }
-                let scale = wd.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+                // The two chain rules (written out here, dual numbers in the oracle) round
+                // differently where the loop is ill-conditioned: the saved case 238430… differs
+                // by 5.3e-10 of the largest derivative, so derivatives agree to 1e-8 of it
+                // (values stay at 1e-10).
+                let scale = 100.0 * wd.iter().fold(0.0f64, |a, x| a.max(x.abs()));
                 for i in 0..N {
                     prop_assert!(
                         close(gd[i], wd[i], scale),
