@@ -168,11 +168,13 @@ test-reproducible: $(EXOCAL)
 
 # The Rust suite, then the Python package and the LSL loopback tests (a venv under
 # target/ with maturin, numpy, pandas, polars, pytest and pylsl from PyPI; the wheel
-# built from source): scripts/python-test.sh.
+# built from source): scripts/python-test.sh; then the LaTeX tables' widths and the
+# committed report in headless Chromium.
 test:
 	$(CARGO) test --release --locked
 	scripts/python-test.sh
 	scripts/latex-test.sh
+	scripts/report-browser-test.sh
 
 # The report's LaTeX tables fit an article's text width (pdflatex, installed with apt when
 # root and missing: ~45 s once, then < 1 s): part of `make test`.
@@ -180,8 +182,8 @@ test-latex:
 	scripts/latex-test.sh
 
 # reports/index.html in headless Chromium at 1280 px: no horizontal scroll, no text under
-# 11 px, every image loaded (chromium installed with apt when root and missing: ~1 min once,
-# ~290 MB, so not part of `make test`).
+# 11 px, every image loaded (chromium installed with apt when root and missing: ~1 min and
+# ~290 MB once, then ~5 s): part of `make test`.
 test-report:
 	scripts/report-browser-test.sh
 

@@ -5,8 +5,8 @@
 # text under 11 px (computed font size of every element with text of its own) and every
 # image loaded (complete, naturalWidth > 0). Writes a screenshot to
 # target/report-1280.png. Chromium comes from apt (package `chromium`) when missing and
-# running as root; otherwise the check is skipped, loudly. `make test-report` runs it
-# (not part of `make test`: the install alone takes minutes).
+# running as root; otherwise the check is skipped, loudly. `make test` runs it on the
+# committed reports/ (the install takes about a minute once), `make test-report` alone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dir=$(cd "${1:-reports}" && pwd)

@@ -16,8 +16,74 @@ fn link_names(digit: &str) -> &'static [&'static str] {
     }
 }
 
-/// Observability per digit, task and phase: medians over subjects of the per-window
-/// standard deviations (1-s windows, the filter's weighting).
+/// One row of the observability table: medians over subjects for one digit, task and
+/// phase (what the table shows and its reading draws on).
+pub struct ObservabilityRow {
+    pub digit: String,
+    pub task: &'static str,
+    pub phase: String,
+    /// Windows over all subjects.
+    pub windows: usize,
+    /// v1's best- and worst-determined direction's sd \[mm\].
+    pub v1_sd_mm: [f64; 2],
+    /// The worst v1 direction, (x1, y1).
+    pub v1_worst_direction: Vec<f64>,
+    /// The four best-determined directions of all links \[mm\] (∞: not determined).
+    pub all_sd_mm: [f64; 4],
+    /// The best-determined direction of all links, per link.
+    pub best_direction: Vec<f64>,
+}
+
+/// Observability per digit, task and phase, medians over subjects of the per-window
+/// standard deviations (1-s windows, the filter's weighting), in the order first seen.
+pub fn observability_rows(s: &Summary) -> Vec<ObservabilityRow> {
+    let mut keys: Vec<(String, String, String)> = Vec::new();
+    for sub in &s.adaptive.subjects {
+        for o in &sub.observability {
+            let k = (o.digit.clone(), format!("{:?}", o.task), o.phase.clone());
+            if !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+    }
+    keys.into_iter()
+        .map(|(d, t, p)| {
+            let obs: Vec<&Observability> = s
+                .adaptive
+                .subjects
+                .iter()
+                .flat_map(|x| x.observability.iter())
+                .filter(|o| o.digit == d && format!("{:?}", o.task) == t && o.phase == p)
+                .collect();
+            let col = |f: &dyn Fn(&Observability) -> f64| {
+                median(obs.iter().map(|o| f(o)).filter(|x| x.is_finite()).collect())
+            };
+            let all = |k: usize| {
+                let v = col(&|o| o.all_sd_mm.get(k).copied().unwrap_or(f64::NAN));
+                if v >= UNDETERMINED_MM {
+                    f64::INFINITY
+                } else {
+                    v
+                }
+            };
+            ObservabilityRow {
+                task: task_name(&t),
+                windows: obs.iter().map(|o| o.windows).sum(),
+                v1_sd_mm: [
+                    col(&|o| o.adapted_sd_mm.first().copied().unwrap_or(f64::NAN)),
+                    col(&|o| o.adapted_sd_mm.last().copied().unwrap_or(f64::NAN)),
+                ],
+                v1_worst_direction: mean_direction(obs.iter().map(|o| o.weakest_adapted_direction.as_slice())),
+                all_sd_mm: [all(0), all(1), all(2), all(3)],
+                best_direction: mean_direction(obs.iter().map(|o| o.best_direction.as_slice())),
+                digit: d,
+                phase: p,
+            }
+        })
+        .collect()
+}
+
+/// The table of [`observability_rows`].
 pub fn observability(s: &Summary) -> ReportTable {
     let mut columns = vec![
         Column::text("Digit", "digit"),
@@ -36,44 +102,20 @@ pub fn observability(s: &Summary) -> ReportTable {
         });
     }
     columns.push(Column::text("best-determined direction (all links)", "best_direction"));
-    let mut keys: Vec<(String, String, String)> = Vec::new();
-    for sub in &s.adaptive.subjects {
-        for o in &sub.observability {
-            let k = (o.digit.clone(), format!("{:?}", o.task), o.phase.clone());
-            if !keys.contains(&k) {
-                keys.push(k);
-            }
-        }
-    }
-    let rows = keys
-        .iter()
-        .map(|(d, t, p)| {
-            let obs: Vec<&Observability> = s
-                .adaptive
-                .subjects
-                .iter()
-                .flat_map(|x| x.observability.iter())
-                .filter(|o| &o.digit == d && &format!("{:?}", o.task) == t && &o.phase == p)
-                .collect();
-            let col = |f: &dyn Fn(&Observability) -> f64| {
-                median(obs.iter().map(|o| f(o)).filter(|x| x.is_finite()).collect())
-            };
+    let rows = observability_rows(s)
+        .into_iter()
+        .map(|o| {
             let mut r: Vec<Cell> = vec![
-                d.as_str().into(),
-                task_name(t).into(),
-                p.as_str().into(),
-                (obs.iter().map(|o| o.windows).sum::<usize>() as f64).into(),
-                col(&|o| o.adapted_sd_mm.first().copied().unwrap_or(f64::NAN)).into(),
-                col(&|o| o.adapted_sd_mm.last().copied().unwrap_or(f64::NAN)).into(),
+                o.digit.as_str().into(),
+                o.task.into(),
+                o.phase.as_str().into(),
+                (o.windows as f64).into(),
+                o.v1_sd_mm[0].into(),
+                o.v1_sd_mm[1].into(),
+                describe(&o.v1_worst_direction, &["x1", "y1"]).into(),
             ];
-            let wd = mean_direction(obs.iter().map(|o| o.weakest_adapted_direction.as_slice()));
-            r.push(describe(&wd, &["x1", "y1"]).into());
-            for k in 0..4 {
-                let v = col(&|o| o.all_sd_mm.get(k).copied().unwrap_or(f64::NAN));
-                r.push(if v >= UNDETERMINED_MM { f64::INFINITY.into() } else { v.into() });
-            }
-            let bd = mean_direction(obs.iter().map(|o| o.best_direction.as_slice()));
-            r.push(describe(&bd, link_names(d)).into());
+            r.extend(o.all_sd_mm.iter().map(|&v| Cell::from(v)));
+            r.push(describe(&o.best_direction, link_names(&o.digit)).into());
             r
         })
         .collect();

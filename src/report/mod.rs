@@ -310,7 +310,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Per tracking trial: the frames that updated the filter (the others lie outside the calibrated poses), the frames whose estimate used the adapted v1, and those held at the static links because following v1 explained no significantly more (no change) or because the residuals' change was not explained by v1 (unexplained); the filter's v1 offset at the trial's end. Synthetic twin subjects.",
             adaptive::guard(s),
             MD_CSV,
-            String::new(),
+            reading::adaptive_guard(s),
         )?,
         out.section(
             "adaptive_observability",
@@ -318,7 +318,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Standard deviation (mm) to which one 1-s window of redundant residuals determines each direction (singular values of the windowed residual Jacobian with the filter's weighting), median over subjects; rest = every driving sensor moves < 1° in the window. ∞: not determined.",
             adaptive::observability(s),
             MD_CSV,
-            String::new(),
+            reading::adaptive_observability(s),
         )?,
     ]);
     Ok(v)
@@ -352,7 +352,7 @@ fn paper_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Averages the paper states in its text, beside ours.",
             tables::claims(s, paper, path)?,
             MD,
-            String::new(),
+            reading::paper_claims(s, paper, path)?,
         )?,
     ])
 }
@@ -399,7 +399,7 @@ fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::Table
             text: "The paper's two phases plus the extra phase chosen per digit by information from the exo data alone (docs/protocol.md §3.3), on the twin with the new phases' pre-registered error model (docs/twin.md §5.8); a difference is resolved only if its 95 % CI excludes 0 and Wilcoxon p < 0.05, otherwise a tie. Synthetic twin subjects, a stand-in for human hands (make extended).".into(),
             table: protocol::comparison_table(r),
             files: vec!["protocol.md".into(), "protocol.json".into()],
-            reading: String::new(),
+            reading: reading::protocol(r),
         });
     }
     Ok(v)

@@ -740,6 +740,169 @@ pub fn no_slippage(f: &crate::study::variants::NoSlippageFile) -> String {
     )
 }
 
+/// The adaptive filter's guard: per digit, the share of frames whose estimate used the
+/// adapted v1 and why the others were held, the trials held throughout, and the largest
+/// v1 offset the filter reached at a trial's end.
+pub fn adaptive_guard(s: &Summary) -> String {
+    let mut parts = Vec::new();
+    let mut largest: Option<(f64, String)> = None;
+    for digit in ["thumb", "index"] {
+        let trials: Vec<(&str, &crate::study::adaptive::TrialState)> = s
+            .adaptive
+            .subjects
+            .iter()
+            .flat_map(|x| {
+                let states = if digit == "thumb" { &x.states.thumb } else { &x.states.index };
+                states.iter().map(move |t| (x.id.as_str(), t))
+            })
+            .collect();
+        let frames: usize = trials.iter().map(|(_, t)| t.frames).sum();
+        if frames == 0 {
+            continue;
+        }
+        let share = |f: &dyn Fn(&crate::study::adaptive::TrialState) -> usize| {
+            100.0 * trials.iter().map(|(_, t)| f(t)).sum::<usize>() as f64 / frames as f64
+        };
+        let held = trials.iter().filter(|(_, t)| t.followed == 0).count();
+        parts.push(format!(
+            "{digit}: the adapted v1 in {} % of {frames} frames, held {} % for no significant change and {} % for a change v1 does not explain; {held} of {} trials held throughout",
+            fmt_num(share(&|t| t.followed), 1),
+            fmt_num(share(&|t| t.held_no_change), 1),
+            fmt_num(share(&|t| t.held_unexplained), 1),
+            trials.len()
+        ));
+        for (id, t) in &trials {
+            let r = t.offset_mm[0].hypot(t.offset_mm[1]);
+            if largest.as_ref().is_none_or(|(m, _)| r > *m) {
+                largest = Some((r, format!("{id} {digit} {}", t.trial)));
+            }
+        }
+    }
+    if parts.is_empty() {
+        return String::new();
+    }
+    let tail = largest.map_or(String::new(), |(r, at)| {
+        format!(" The largest v1 offset at a trial's end is {} mm ({at}).", fmt_num(r, 2))
+    });
+    format!(
+        "Synthetic twin subjects. {}.{tail} A trial held throughout is one where following v1 never explained the redundant residuals significantly better than the static links: there the adaptive estimate is the Opt. one.",
+        capital(&parts.join("; "))
+    )
+}
+
+/// Observability: how well one window determines v1, how many directions of all links
+/// it determines to under 1 mm, and how poorly the next one is determined, at rest and
+/// during motion.
+pub fn adaptive_observability(s: &Summary) -> String {
+    let rows = super::adaptive::observability_rows(s);
+    if rows.is_empty() {
+        return String::new();
+    }
+    let range = |v: &[f64]| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        format!("{} to {}", fmt_num(lo, 2), fmt_num(hi, 2))
+    };
+    let worst: Vec<f64> = rows.iter().map(|r| r.v1_sd_mm[1]).collect();
+    let determined: Vec<usize> = rows.iter().map(|r| r.all_sd_mm.iter().filter(|&&v| v < 1.0).count()).collect();
+    let (dmin, dmax) = (determined.iter().min().copied().unwrap_or(0), determined.iter().max().copied().unwrap_or(0));
+    let next = |phase: &str| -> Vec<f64> {
+        rows.iter()
+            .filter(|r| r.phase == phase)
+            .map(|r| r.all_sd_mm.iter().copied().find(|&v| v >= 1.0).unwrap_or(f64::INFINITY))
+            .collect()
+    };
+    let (motion, rest) = (next("motion"), next("rest"));
+    let n_dirs = if dmin == dmax { format!("{dmin}") } else { format!("{dmin} to {dmax}") };
+    let v1 = if worst.iter().all(|&v| v < 1.0) {
+        "so the filter can follow v1 from the redundant sensors alone"
+    } else {
+        "so in some windows even v1 is determined only coarsely"
+    };
+    format!(
+        "Medians over the synthetic twin subjects. One 1-s window determines v1 to {} mm along its worst direction in every digit, task and phase, {v1}. Of all the links, one window determines {n_dirs} directions to under 1 mm; the next is determined only to {} mm during motion and {} mm at rest, so following more links than v1 would follow noise there (docs/model.md §8.2, make adaptive-links).",
+        range(&worst),
+        range(&motion),
+        range(&rest)
+    )
+}
+
+/// The paper's text numbers: ours against the paper's, each with its difference.
+pub fn paper_claims(s: &Summary, p: &Published, published_path: &std::path::Path) -> crate::error::Result<String> {
+    let mut parts = Vec::new();
+    let (mut below, mut above) = (0, 0);
+    for c in &p.claims {
+        let ours = c.ours(s, published_path)?;
+        if ours < c.paper {
+            below += 1;
+        } else if ours > c.paper {
+            above += 1;
+        }
+        let unit = if c.unit == "%" { " %".to_string() } else { format!(" {}", c.unit) };
+        parts.push(format!(
+            "{}: ours {}{unit} against the paper's {}{unit} ({})",
+            c.what,
+            fmt_num(ours, 1),
+            fmt_num(c.paper, 1),
+            signed(ours - c.paper, 1)
+        ));
+    }
+    if parts.is_empty() {
+        return Ok(String::new());
+    }
+    Ok(format!(
+        "{}. Ours is below the paper's in {below} and above it in {above} of {} numbers. These are point values of one synthetic twin cohort with no interval; whether the twin can be told from the paper on them is what the Avg row's intervals say (Table II Avg row with 95 % intervals).",
+        parts.join("; "),
+        parts.len()
+    ))
+}
+
+/// The extended protocol: what the chosen phases did to the free direction's standard
+/// error, and the paired comparison with the paper protocol under the study's rule.
+pub fn protocol(r: &ProtocolResults) -> String {
+    let se = |v: Option<f64>| v.map_or("n/a".to_string(), |x| fmt_num(x, 2));
+    let f = &r.free_direction_se_mm;
+    let resolved: Vec<String> = r
+        .comparison
+        .iter()
+        .filter(|(_, c)| crate::study::statistics::resolved(c.ci95, c.wilcoxon_p))
+        .map(|(m, c)| format!("{m} {} ({})", signed(c.mean_diff, 2), if c.mean_diff < 0.0 { "extended better" } else { "paper better" }))
+        .collect();
+    let closest = r
+        .comparison
+        .iter()
+        .filter(|(_, c)| !crate::study::statistics::resolved(c.ci95, c.wilcoxon_p))
+        .min_by(|a, b| a.1.wilcoxon_p.total_cmp(&b.1.wilcoxon_p))
+        .map(|(m, c)| {
+            format!(
+                "{m} {} (95 % CI {} to {}, Wilcoxon p = {})",
+                signed(c.mean_diff, 2),
+                signed(c.ci95[0], 2),
+                signed(c.ci95[1], 2),
+                fmt_num(c.wilcoxon_p, 3)
+            )
+        });
+    let verdict = if resolved.is_empty() {
+        format!("a tie on all {} quantities", r.comparison.len())
+    } else {
+        format!("resolved on {} of {}: {}", resolved.len(), r.comparison.len(), resolved.join("; "))
+    };
+    let closest = closest.map_or(String::new(), |c| format!(" The tie closest to the rule: {c}."));
+    let meaning = if resolved.is_empty() {
+        " On these tasks, links the data determine track no better than links the anthropometric prior decided."
+    } else {
+        ""
+    };
+    format!(
+        "Synthetic twin subjects. With the chosen phases ({}) the free direction's standard error without a prior falls from {} to {} mm (index) and from {} to {} mm (thumb): the links the paper's protocol leaves free are determined by the data. Extended Opt. against paper Opt. is {verdict}.{closest}{meaning}",
+        r.chosen.join(", "),
+        se(f.paper_no_prior.index),
+        se(f.extended_no_prior.index),
+        se(f.paper_no_prior.thumb),
+        se(f.extended_no_prior.thumb)
+    )
+}
+
 /// What a reading of a figure may draw on.
 pub struct Sources<'a> {
     pub summary: &'a Summary,
@@ -819,6 +982,45 @@ mod tests {
         let t = comparison_kind(&all, "opt-even");
         assert!(t.starts_with("Opt. vs Even: a tie on all 2 quantities"), "{t}");
         assert_eq!(comparison_kind(&all, "loso-even"), "", "no comparison of that kind: no sentence");
+    }
+
+    fn protocol_results(p: f64) -> ProtocolResults {
+        use crate::study::protocol_design::{FreeSe, MetricComparison, PerDigit};
+        let c = |mean: f64, ci: [f64; 2]| MetricComparison {
+            paper_opt: 5.0,
+            extended_opt: 5.0 + mean,
+            extended_even: 5.1,
+            mean_diff: mean,
+            ci95: ci,
+            wilcoxon_p: p,
+            n: 7,
+        };
+        ProtocolResults {
+            candidates: vec![],
+            chosen: vec!["pip_flexion".into(), "opposition".into()],
+            free_direction_se_mm: FreeSe {
+                paper_no_prior: PerDigit { index: Some(22.31), thumb: Some(15.94) },
+                extended_no_prior: PerDigit { index: Some(6.13), thumb: Some(3.87) },
+            },
+            comparison: [
+                ("thumb_tip_mm".to_string(), c(-1.11, [-2.11, -0.01])),
+                ("index_mcp_deg".to_string(), c(0.18, [-0.51, 1.02])),
+            ]
+            .into_iter()
+            .collect(),
+        }
+    }
+
+    #[test]
+    fn protocol_reading_follows_the_rule_and_names_the_closest_tie() {
+        let tie = protocol(&protocol_results(0.109));
+        assert!(tie.contains("from 22.31 to 6.13 mm (index) and from 15.94 to 3.87 mm (thumb)"), "{tie}");
+        assert!(tie.contains("a tie on all 2 quantities"), "{tie}");
+        assert!(tie.contains("closest to the rule: index_mcp_deg 0.18") || tie.contains("closest to the rule: thumb_tip_mm −1.11"), "{tie}");
+        // The same interval with p < 0.05: the one whose CI excludes 0 is resolved.
+        let resolved = protocol(&protocol_results(0.016));
+        assert!(resolved.contains("resolved on 1 of 2: thumb_tip_mm −1.11 (extended better)"), "{resolved}");
+        assert!(resolved.contains("closest to the rule: index_mcp_deg 0.18"), "{resolved}");
     }
 
     #[test]

@@ -940,7 +940,7 @@ fn every_figure_of_the_paper_and_table_ii_have_a_reading_under_them() {
     let dir = tempfile::tempdir().unwrap();
     let (s, _) = run_in(dir.path());
     let page = std::fs::read_to_string(dir.path().join("out/index.html")).unwrap();
-    for id in ["fig-fig4_sensitivity", "fig-fig6_weights", "fig-fig7_mae_average", "fig-fig8_mae_subjects", "fig-fig9_trajectories", "fig-fig10_pinch", "fig-fig10b_pinch_middle", "table2", "statistics", "table2_avg_ci"] {
+    for id in ["fig-fig4_sensitivity", "fig-fig6_weights", "fig-fig7_mae_average", "fig-fig8_mae_subjects", "fig-fig9_trajectories", "fig-fig10_pinch", "fig-fig10b_pinch_middle", "table2", "statistics", "table2_avg_ci", "paper_claims"] {
         let at = page.find(&format!("id=\"{id}\"")).unwrap_or_else(|| panic!("no section {id}"));
         let next = page[at + 1..].find("<h2").map_or(page.len(), |n| at + 1 + n);
         assert!(page[at..next].contains("<p class=\"reading\"><b>Reading.</b>"), "{id} has no reading");
@@ -1019,4 +1019,31 @@ fn a_legend_over_data_is_moved_beside_the_plot_and_would_be_caught() {
         legends: vec![PixelRect { x0: 10.0, y0: 40.0, x1: 30.0, y1: 49.5 }],
     };
     assert_eq!(bad.legend_overlaps().len(), 1, "a stroke 1 px wide reaches 49");
+}
+
+#[test]
+fn guard_reading_shares_frames_by_reason_and_finds_the_largest_offset() {
+    use crate::study::adaptive::TrialState;
+    use crate::study::summary::AdaptiveSubject;
+    let state = |trial: &str, followed: usize, no_change: usize, offset: [f64; 2]| TrialState {
+        trial: trial.into(),
+        offset_mm: offset,
+        sd_mm: [0.1, 0.1],
+        frames: 100,
+        updates: 50,
+        followed,
+        held_no_change: no_change,
+        held_unexplained: 100 - followed - no_change,
+    };
+    let mut s = synthetic();
+    let empty = s.clone();
+    let mut sub = AdaptiveSubject { id: "S1".into(), ..Default::default() };
+    sub.states.thumb = vec![state("thumb_flex_r1", 0, 100, [0.3, 0.4]), state("thumb_flex_r2", 50, 40, [1.2, 1.6])];
+    sub.states.index = vec![state("index_mcp_r1", 100, 0, [0.0, 1.0])];
+    s.adaptive.subjects.push(sub);
+    let t = reading::adaptive_guard(&s);
+    assert!(t.contains("Thumb: the adapted v1 in 25.0 % of 200 frames, held 70.0 % for no significant change and 5.0 % for a change v1 does not explain; 1 of 2 trials held throughout"), "{t}");
+    assert!(t.contains("index: the adapted v1 in 100.0 % of 100 frames") && t.contains("0 of 1 trials"), "{t}");
+    assert!(t.contains("largest v1 offset at a trial's end is 2.00 mm (S1 thumb thumb_flex_r2)"), "{t}");
+    assert_eq!(reading::adaptive_guard(&empty), "", "no adaptive run: no reading");
 }
