@@ -30,7 +30,7 @@ endef
 
 SOURCES := $(shell find src -name '*.rs') Cargo.toml Cargo.lock
 
-.PHONY: reproduce test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage adaptive-links extended test-latex test-report
+.PHONY: reproduce test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage adaptive-links extended test-latex test-report lint
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -175,6 +175,10 @@ test:
 	scripts/python-test.sh
 	scripts/latex-test.sh
 	scripts/report-browser-test.sh
+
+# Clippy with warnings as errors (a check build of its own, so not part of `make test`).
+lint:
+	$(CARGO) clippy --release --locked --all-targets -- -D warnings
 
 # The report's LaTeX tables fit an article's text width (pdflatex, installed with apt when
 # root and missing: ~45 s once, then < 1 s): part of `make test`.

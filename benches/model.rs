@@ -21,7 +21,7 @@ fn hand_frames(c: &mut Criterion) {
                 .map(|i| {
                     let u = i as f64 / 999.0;
                     let theta: Vec<f64> =
-                        m.rom.iter().map(|&(lo, hi)| lo + (hi - lo) * (0.5 - 0.5 * (6.28 * u).cos())).collect();
+                        m.rom.iter().map(|&(lo, hi)| lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::TAU * u).cos())).collect();
                     m.inverse(&dl.links_mm, dl.segments_mm[1], &theta).unwrap()
                 })
                 .collect();

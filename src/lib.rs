@@ -44,6 +44,12 @@
 //!
 //! Inside a module, files import one another without circles too (also checked by
 //! `tests/layering.rs`).
+//!
+//! `make lint` (`cargo clippy --release --locked --all-targets -- -D warnings`) is clean;
+//! two lints are off on purpose: `!(x > 0.0)` is how it rejects NaN together with
+//! an out-of-range value (clippy's `partial_cmp` rewrite hides that), and numerical loops
+//! that index several arrays by one `k` read better than zipped iterators.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod adapt;
 pub mod calibrate;

@@ -8,6 +8,9 @@
 //! - `track --adapt` adds the adapted-link columns and refuses a links file without the
 //!   calibration's residual baseline.
 
+// Clippy: the per-subject tuples are read in place by small closures.
+#![allow(clippy::type_complexity)]
+
 use exocal::calibrate::{problem::n_terms, DigitInput};
 use exocal::formats::device::Device;
 use exocal::settings::AdaptSettings;
@@ -33,12 +36,8 @@ fn cohort(dir: &Path, slippage: bool, all: bool) -> (PathBuf, PathBuf) {
     let device = root().join("pipelines/devices/maestro-twin.toml");
     let mut out = String::new();
     for block in text.split("\n\n") {
-        let skip;
-        if block.starts_with("[[subjects]]") {
-            skip = !(all || block.contains("\"S1\"") || block.contains("\"S3\""));
-        } else {
-            skip = false;
-        }
+        let skip =
+            block.starts_with("[[subjects]]") && !(all || block.contains("\"S1\"") || block.contains("\"S3\""));
         if !skip {
             out.push_str(block);
             out.push_str("\n\n");

@@ -9,6 +9,9 @@
 //! (`.NAME.tmp<pid>…`) is left in its folder. All cases run; the failures are listed
 //! together.
 
+// Clippy: the case tables are tuples of a name, a mutation and the expected messages.
+#![allow(clippy::type_complexity)]
+
 mod common;
 
 use exocal::formats::artifacts::{self, Table};
@@ -183,11 +186,13 @@ struct Case {
     args: Vec<String>,
     stdin: Option<Vec<u8>>,
     stdout: Stdout,
-    /// Kill the process (SIGKILL): after this long, or (`Kill::MidRun`) as soon as one of its
-    /// temporaries exists in the case folder, so the kill lands mid-run however fast the machine.
+    /// Kill the process (SIGKILL): once it has used this much CPU time, or (`Kill::MidRun`)
+    /// as soon as one of its temporaries exists in the case folder, so the kill lands
+    /// mid-run however fast or loaded the machine.
     kill_after: Option<Kill>,
-    /// Send SIGINT after this long, stdin still open (a live stream stopped by Ctrl-C).
-    interrupt_after: Option<Duration>,
+    /// Send SIGINT once this holds, stdin still open (a live stream stopped by Ctrl-C after
+    /// it has written what the case checks).
+    interrupt_when: Option<Box<dyn Fn() -> bool + Send + Sync>>,
     code: i32,
     stderr_has: Vec<String>,
     absent: Vec<PathBuf>,
@@ -201,8 +206,21 @@ struct Case {
 /// When a killed case is killed.
 #[derive(Clone, Copy)]
 enum Kill {
-    After(Duration),
+    /// Once the process has used this much CPU time (user + system): a point inside its
+    /// work that does not move with the machine's load, unlike a wall-clock delay.
+    AfterCpu(Duration),
     MidRun,
+}
+
+/// CPU time (user + system) a running process has used, from `/proc/<pid>/stat` (fields 14
+/// and 15, in the fixed 100 Hz ticks of the proc interface); `None` once it is gone.
+fn cpu_time(pid: u32) -> Option<Duration> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name (field 2) may hold spaces; the fields after it are plain.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split(' ').collect();
+    let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    Some(Duration::from_millis(ticks * 10))
 }
 
 /// The table under construction: each case gets its own folder.
@@ -229,7 +247,7 @@ impl Table_ {
             stdin: None,
             stdout: Stdout::Capture,
             kill_after: None,
-            interrupt_after: None,
+            interrupt_when: None,
             code,
             stderr_has: stderr_has.iter().map(|x| x.to_string()).collect(),
             absent: vec![],
@@ -317,7 +335,7 @@ fn run_case(c: &Case) -> Result<(), String> {
         drop(out_pipe.take());
     }
     let (hold_tx, hold_rx) = std::sync::mpsc::channel::<()>();
-    let hold = c.interrupt_after.is_some();
+    let hold = c.interrupt_when.is_some();
     let feeder = c.stdin.clone().map(|bytes| {
         let mut w = child.stdin.take().unwrap();
         std::thread::spawn(move || {
@@ -329,8 +347,18 @@ fn run_case(c: &Case) -> Result<(), String> {
             }
         })
     });
-    if let Some(d) = c.interrupt_after {
-        std::thread::sleep(d);
+    if let Some(ready) = &c.interrupt_when {
+        let deadline = std::time::Instant::now() + Duration::from_secs(60);
+        while !ready() {
+            if child.try_wait().map_err(|e| e.to_string())?.is_some() {
+                return Err("ended before it could be interrupted".into());
+            }
+            if std::time::Instant::now() > deadline {
+                let _ = child.kill();
+                return Err("not ready to interrupt within 60 s (hang)".into());
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
         let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
     }
     let mut err_pipe = child.stderr.take().unwrap();
@@ -347,8 +375,21 @@ fn run_case(c: &Case) -> Result<(), String> {
         })
     });
     let code = match c.kill_after {
-        Some(Kill::After(d)) => {
-            std::thread::sleep(d);
+        Some(Kill::AfterCpu(d)) => {
+            let deadline = std::time::Instant::now() + Duration::from_secs(60);
+            while cpu_time(child.id()).is_some_and(|t| t < d) {
+                if child.try_wait().map_err(|e| e.to_string())?.is_some() {
+                    return Err(format!("ended within {d:?} of CPU time: the case cannot kill it mid-run"));
+                }
+                if std::time::Instant::now() > deadline {
+                    let _ = child.kill();
+                    return Err(format!("not {d:?} of CPU time within 60 s (hang)"));
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            if child.try_wait().map_err(|e| e.to_string())?.is_some() {
+                return Err(format!("ended within {d:?} of CPU time: the case cannot kill it mid-run"));
+            }
             let _ = child.kill();
             child.wait().map_err(|e| e.to_string())?;
             -9
@@ -667,7 +708,7 @@ fn table() -> Table_ {
             first40.replacen(&format!("{}\n", lines[3]), "0.1,0,1\n", 1).into_bytes(),
             vec!["line 4".into()],
         ),
-        ("truncated mid-row", first40[..first40.len() - 30].as_bytes().to_vec(), vec!["line 40".into()]),
+        ("truncated mid-row", first40.as_bytes()[..first40.len() - 30].to_vec(), vec!["line 40".into()]),
         (
             "not UTF-8",
             {
@@ -841,6 +882,8 @@ fn table() -> Table_ {
         130,
         &[],
     );
+    let out3 = out.clone();
+    c.interrupt_when = Some(Box::new(move || std::fs::read_to_string(&out3).is_ok_and(|t| t.lines().count() >= 12)));
     c.stdin(live(&nan_row)).check(move |_, _| {
         let text = std::fs::read_to_string(&out2).map_err(|e| e.to_string())?;
         let n = text.lines().count();
@@ -851,7 +894,6 @@ fn table() -> Table_ {
             Err(format!("{n} lines (expected 12), cells per line {cells:?}"))
         }
     });
-    c.interrupt_after = Some(Duration::from_millis(700));
     let d = t.dir();
     let mut lv2 = lv.clone();
     lv2["digits"].as_object_mut().unwrap().remove("middle");
@@ -1124,7 +1166,7 @@ fn table() -> Table_ {
     )
     .absent(&d.join("s.json"));
     let d = t.dir();
-    let p = put(&d, "pipeline.toml", ptext.replace("trajectory_subject", "trajectory_subject").replace("[study]", "[report]\ntrajectory_subject = \"S1\"\ntrajectory_repetition = 0\nlinkage_pose_deg = { index = [1.0, 2.0], thumb = [1.0, 2.0, 3.0] }\nthumb_plane_origin_mm = [0.0, 0.0, 0.0]\nthumb_plane_tilt_deg = 0.0\n\n[study]"));
+    let p = put(&d, "pipeline.toml", ptext.replace("[study]", "[report]\ntrajectory_subject = \"S1\"\ntrajectory_repetition = 0\nlinkage_pose_deg = { index = [1.0, 2.0], thumb = [1.0, 2.0, 3.0] }\nthumb_plane_origin_mm = [0.0, 0.0, 0.0]\nthumb_plane_tilt_deg = 0.0\n\n[study]"));
     t.add(
         "pipeline",
         "report repetition 0",
@@ -1289,7 +1331,7 @@ fn table() -> Table_ {
         ("C3D truncated to half", c3d_bytes[..c3d_bytes.len() / 2].to_vec(), "flat.c3d"),
         ("C3D empty", vec![], "flat.c3d"),
         ("C3D header only", c3d_bytes[..512].to_vec(), "flat.c3d"),
-        ("C3D garbage", (0..4096u32).map(|i| (i * 2654435761u32 >> 24) as u8).collect(), "flat.c3d"),
+        ("C3D garbage", (0..4096u32).map(|i| ((i * 2654435761u32) >> 24) as u8).collect(), "flat.c3d"),
     ];
     for (name, bytes, want) in c3d_cases {
         let d = t.dir();
@@ -2214,7 +2256,7 @@ fn table() -> Table_ {
         0,
         &[],
     );
-    c.kill_after = Some(Kill::After(Duration::from_millis(400)));
+    c.kill_after = Some(Kill::AfterCpu(Duration::from_millis(200)));
     c.absent(&d.join("s.json"));
 
     // ---- full disk (a 2 MB tmpfs) ----------------------------------------------------

@@ -896,9 +896,9 @@ fn files_we_write_read_the_same_in_c3dio() {
             match ours.point(f, m) {
                 Some(want) => {
                     assert!(p.residual >= 0.0, "frame {f} marker {m}: c3dio sees a gap");
-                    for k in 0..3 {
+                    for (&got, &want) in p.point.iter().zip(&want) {
                         assert!(
-                            (p.point[k] as f64 - want[k]).abs() <= 1e-6 * want[k].abs().max(1.0) * 8.0,
+                            (got as f64 - want).abs() <= 1e-6 * want.abs().max(1.0) * 8.0,
                             "frame {f} marker {m}"
                         );
                     }

@@ -1,6 +1,9 @@
 //! Integration tests that run the `exocal` binary (STYLE.md: a temp dir plus a command
 //! runner that checks exit codes and output).
 
+// Clippy: the case tables are tuples of a mutation and the expected message.
+#![allow(clippy::type_complexity)]
+
 use exocal::formats::device::Device;
 use exocal::formats::links::LinksFile;
 use exocal::model::{DigitKind, Sensors};
@@ -191,7 +194,7 @@ const HEADER: &str = "time_s,sync,index_alpha2,index_beta2,index_delta1,index_de
 fn track_rejects_bad_recordings_naming_file_row_and_column() {
     let good = "0.000,0,-0.87,34.37,117.70,61.20\n0.002,0,-0.80,34.40,117.70,61.20\n";
     expect_track_error(
-        &format!("time_s,sync,index_alpha2,index_beta2,index_delta1\n0,0,1,2,3\n"),
+        "time_s,sync,index_alpha2,index_beta2,index_delta1\n0,0,1,2,3\n",
         &["missing column 'index_delta2'"],
     );
     expect_track_error(&format!("{HEADER},index_beta2\n0,0,1,2,3,4,5\n"), &["line 1", "column 7", "duplicated"]);

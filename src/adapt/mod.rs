@@ -341,7 +341,7 @@ impl<'a> Adapter<'a> {
             return false;
         }
         for j in 0..self.model.kind.n_joints() {
-            let g = f.theta[j].eps.clone().unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
+            let g = f.theta[j].eps.unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
             let g = Vector2::new(g[0], g[1]);
             let sd = (g.transpose() * self.p * g)[0].max(0.0).sqrt();
             if !self.baseline.covers(j, f.theta[j].re(), self.margin + 2.0 * sd) {
@@ -354,7 +354,7 @@ impl<'a> Adapter<'a> {
         let mut h = Matrix2::zeros();
         for j in 0..2 {
             z[j] = wrap(f.delta_hat[j].re() - meas[j]) - b[j];
-            let g = f.delta_hat[j].eps.clone().unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
+            let g = f.delta_hat[j].eps.unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
             for k in 0..self.m {
                 h[(j, k)] = g[k];
             }

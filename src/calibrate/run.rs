@@ -243,7 +243,7 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
             None => model.nominal_segments,
         };
         let l2 = segments_mm[1];
-        let problem = DigitInput::new(model, &data, hl, l2, &settings).problem(&w);
+        let problem = DigitInput::new(model, &data, hl, l2, settings).problem(&w);
         let cal = solve_problem(model, &problem, settings, true);
         let prior = problem.prior().clone();
         let ident =

@@ -98,7 +98,8 @@ fn default_prior_anchors_x2_and_keeps_determined_combinations() {
         let anthro = m.segments_for_hand(HL)[0];
         assert!((x[2] - anthro).abs() < 0.5, "{digit}: x2 {} vs anthropometric {anthro}", x[2]);
         assert!(cal.solve.termination.converged(), "{digit}: {:?}", cal.solve);
-        let (det, combo): (Vec<usize>, Box<dyn Fn(&[f64]) -> f64>) = if k == 6 {
+        type Combination = Box<dyn Fn(&[f64]) -> f64>;
+        let (det, combo): (Vec<usize>, Combination) = if k == 6 {
             (vec![0, 1, 3, 5], Box::new(|v: &[f64]| v[2] + v[4]))
         } else {
             (vec![1, 3, 4, 5, 6, 7], Box::new(|v: &[f64]| v[0] - v[2]))

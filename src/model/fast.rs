@@ -927,7 +927,7 @@ mod tests {
             assert!((got.0[2] - f64::atan2(-0.7, -0.2)).abs() < 1e-15);
         }
         // (−π, π]: the negative real axis approached from above gives +π − tiny.
-        assert!(atan2_v(V4::splat(1e-300), V4::splat(-1.0)).0[0] > 3.14159);
+        assert!(atan2_v(V4::splat(1e-300), V4::splat(-1.0)).0[0] > std::f64::consts::PI - 1e-9);
     }
 
     proptest! {

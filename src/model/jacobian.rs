@@ -16,7 +16,7 @@ pub fn seed<const N: usize>(links: &[f64]) -> [DualSVec64<N>; N] {
 /// The gradient of a dual number as an array.
 #[inline]
 pub fn grad<const N: usize>(x: &DualSVec64<N>) -> [f64; N] {
-    let m = x.eps.clone().unwrap_generic(Const::<N>, U1);
+    let m = x.eps.unwrap_generic(Const::<N>, U1);
     std::array::from_fn(|i| m[i])
 }
 

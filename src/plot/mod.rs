@@ -368,6 +368,9 @@ fn free_corner(plot: PixelRect, size: (f64, f64), marks: &[Mark], preferred: Cor
     })
 }
 
+/// The result of drawing on a backend `DB`.
+type Drawn<DB, T> = std::result::Result<T, DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
 /// Where a chart and its legend go on `area`. `plan` builds the chart on an area without
 /// drawing and returns its plotting area and marks \[canvas px\]. The legend goes in a
 /// corner free of data ([`free_corner`]); when none is free, the chart is narrowed and
@@ -378,10 +381,10 @@ fn place_legend<DB, F>(
     items: &[LegendItem],
     preferred: Corner,
     plan: F,
-) -> std::result::Result<(DrawingArea<DB, Shift>, Option<PixelRect>), DrawingAreaErrorKind<DB::ErrorType>>
+) -> Drawn<DB, (DrawingArea<DB, Shift>, Option<PixelRect>)>
 where
     DB: DrawingBackend,
-    F: Fn(&DrawingArea<DB, Shift>) -> std::result::Result<(PixelRect, Vec<Mark>), DrawingAreaErrorKind<DB::ErrorType>>,
+    F: Fn(&DrawingArea<DB, Shift>) -> Drawn<DB, (PixelRect, Vec<Mark>)>,
 {
     if items.is_empty() {
         return Ok((area.clone(), None));

@@ -250,7 +250,7 @@ fn bars_with_negative_values_reach_below_zero() {
     assert_eq!(svg.matches(&fill(palette(0))).count(), 3 + 1);
     assert_eq!(svg.matches(&fill(palette(1))).count(), 2 + 1);
     // Two error bars of three strokes each (the zero error draws none).
-    assert_eq!(polylines(&svg, RGBColor(0, 0, 0)).iter().filter(|l| l.len() == 2).count() >= 6, true);
+    assert!(polylines(&svg, RGBColor(0, 0, 0)).iter().filter(|l| l.len() == 2).count() >= 6);
     assert_eq!(png_size(&std::fs::read(&written[1]).unwrap()), BarChart::SIZE);
 
     let (buf, w, _) = render_rgb(&chart);

@@ -612,7 +612,7 @@ pub fn write_all(
     let poses = [("index", &s.settings.linkage_pose_deg.index), ("thumb", &s.settings.linkage_pose_deg.thumb)];
     for (digit, pose) in poses.into_iter().filter(|_| device.is_some()) {
         let device = device.as_ref().expect("filtered on is_some");
-        let scene = linkage(&device, digit, pose)
+        let scene = linkage(device, digit, pose)
             .map_err(|m| Error::bad_input(summary_path, format!("settings.linkage_pose_deg.{digit}: {m}")))?;
         let name = format!("fig2_linkage_{digit}");
         let files = save_scene(&scene, &stem(&name))?;

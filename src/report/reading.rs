@@ -903,6 +903,42 @@ pub fn protocol(r: &ProtocolResults) -> String {
     )
 }
 
+/// The weight search's convergence: how much the last fifth of the draws lowered each
+/// digit's best score, at most and in the median over subjects.
+pub fn convergence(s: &Summary) -> String {
+    let mut parts = Vec::new();
+    let mut from = 0;
+    for (digit, curves) in [
+        ("thumb", s.subjects.iter().map(|x| &x.best_score_by_draw.thumb.0).collect::<Vec<_>>()),
+        ("index", s.subjects.iter().map(|x| &x.best_score_by_draw.index.0).collect::<Vec<_>>()),
+    ] {
+        let n = curves.iter().map(|c| c.len()).max().unwrap_or(0);
+        from = n - n / 5;
+        let drops: Vec<f64> = curves
+            .iter()
+            .filter(|c| c.len() > from && from > 0)
+            .map(|c| c[from - 1] - c[c.len() - 1])
+            .filter(|d| d.is_finite())
+            .collect();
+        if drops.is_empty() {
+            continue;
+        }
+        let max = drops.iter().copied().fold(0.0f64, f64::max);
+        parts.push(format!(
+            "{}° in the {digit} searches (median over subjects {}°)",
+            fmt_num(max, 2),
+            fmt_num(crate::study::adaptive::median(drops), 2)
+        ));
+    }
+    if parts.is_empty() {
+        return String::new();
+    }
+    format!(
+        "After draw {from} the best score (mean joint MAE) fell by at most {}. Whether the answer to the paper's question hangs on where the search stops is what the solver sweep asks (solver_sweep.md).",
+        and_list(&parts)
+    )
+}
+
 /// What a reading of a figure may draw on.
 pub struct Sources<'a> {
     pub summary: &'a Summary,
@@ -934,6 +970,7 @@ pub fn figure(stem: &str, src: &Sources<'_>) -> String {
             _ => String::new(),
         },
         "error_budget" => src.budget.map_or_else(String::new, error_budget),
+        "convergence" => convergence(s),
         _ => String::new(),
     }
 }

@@ -1047,3 +1047,49 @@ fn guard_reading_shares_frames_by_reason_and_finds_the_largest_offset() {
     assert!(t.contains("largest v1 offset at a trial's end is 2.00 mm (S1 thumb thumb_flex_r2)"), "{t}");
     assert_eq!(reading::adaptive_guard(&empty), "", "no adaptive run: no reading");
 }
+
+/// On the study's own summary, with every file the other commands write beside it, each
+/// section of the page that shows a table or a figure carries a reading (the timing lines
+/// aside, which are not a result).
+#[test]
+fn every_table_and_figure_of_the_study_page_has_a_reading() {
+    let study = tempfile::tempdir().unwrap();
+    for name in [
+        "summary.json",
+        "sensitivity.json",
+        "cohorts.json",
+        "error_budget.json",
+        "protocol.json",
+        "adaptive_no_slippage.json",
+    ] {
+        std::fs::copy(root().join("reports").join(name), study.path().join(name)).unwrap();
+    }
+    let out = study.path().join("out");
+    run(
+        &study.path().join("summary.json"),
+        Some(&study.path().join("sensitivity.json")),
+        &out,
+        Some(&root().join("pipelines/paper-published.toml")),
+    )
+    .unwrap();
+    let page = std::fs::read_to_string(out.join("index.html")).unwrap();
+    let starts: Vec<(usize, &str)> = page
+        .match_indices("<h2 id=\"")
+        .chain(page.match_indices("<h3 id=\""))
+        .map(|(at, tag)| (at, &page[at + tag.len()..]))
+        .map(|(at, rest)| (at, &rest[..rest.find('"').unwrap()]))
+        .collect();
+    let mut starts = starts;
+    starts.sort();
+    let mut shown = 0;
+    for (k, (at, id)) in starts.iter().enumerate() {
+        let end = starts.get(k + 1).map_or(page.len(), |n| n.0);
+        let section = &page[*at..end];
+        if *id == "timings" || !(section.contains("<table") || section.contains("<img")) {
+            continue;
+        }
+        shown += 1;
+        assert!(section.contains("<p class=\"reading\"><b>Reading.</b>"), "section {id} has no reading");
+    }
+    assert!(shown >= 30, "only {shown} sections with a table or figure");
+}

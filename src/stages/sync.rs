@@ -51,7 +51,9 @@ pub fn run(build: &Path, device: Option<&Path>, settings: &SyncSettings) -> Resu
     }
     let cli_device = device.map(Device::load).transpose()?;
     let bar = crate::progress::bar(subjects.len() as u64, "sync", "subjects");
-    let results: Vec<Result<(String, Vec<SyncResult>, Vec<String>)>> = subjects
+    // Per subject: its id, its trials' sync results and its warnings.
+    type Synced = (String, Vec<SyncResult>, Vec<String>);
+    let results: Vec<Result<Synced>> = subjects
         .par_iter()
         .inspect(|_| bar.inc(1))
         .map(|s| {

@@ -23,8 +23,6 @@ use crate::settings::MAX_SAMPLES;
 use std::collections::BTreeSet;
 use std::path::Path;
 
-/// Largest `samples` (draws per subject and digit) a pipeline or search file may ask for.
-
 /// Weights of one vector: `len` entries (when given), finite, inside `range`.
 fn check_vector(key: &str, w: &[f64], len: Option<usize>, range: [f64; 2]) -> std::result::Result<(), String> {
     if let Some(k) = len {

@@ -331,7 +331,7 @@ fn calibrate_extended(
 /// `exocal extended` (module documentation).
 pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let pipeline = Pipeline::load(args.pipeline)?;
-    let device = Device::load(&pipeline.device()?.to_path_buf())?;
+    let device = Device::load(pipeline.device()?)?;
     let subjects = super::stages::load_subjects(args.build, &pipeline, &device)?;
     let settings = &pipeline.study.calibration;
     let ext = &pipeline.extended;

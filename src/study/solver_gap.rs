@@ -240,8 +240,12 @@ type Minimum = (Vec<f64>, f64, String, bool);
 /// solve would find, and results do not depend on the cache.
 #[derive(Default)]
 pub struct MinimumCache {
-    solved: std::sync::Mutex<std::collections::HashMap<(String, String, String, Vec<u64>), Minimum>>,
+    solved: std::sync::Mutex<std::collections::HashMap<MinimumKey, Minimum>>,
 }
+
+/// What a reference minimum depends on: the solver configuration, subject, digit and the
+/// weights' bits.
+type MinimumKey = (String, String, String, Vec<u64>);
 
 impl MinimumCache {
     /// The cache key of `reference` (its cost and its LM settings, not its BFGS options).

@@ -38,8 +38,6 @@ mod nan_null_vec {
 #[serde(transparent)]
 pub struct Curve(#[serde(with = "nan_null_vec")] pub Vec<f64>);
 
-/// A pair of strongly correlated links at a calibration's optimum (the calibration's own type).
-
 /// The identifiability summary of one digit's calibration (docs/protocol.md §3), at the
 /// validation's optimal-weight calibration.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
@@ -374,8 +372,6 @@ pub struct StudyParts {
     /// Tool version, dataset, settings and input hashes.
     pub provenance: Provenance,
 }
-
-/// Relative agreement used by [`Summary::check`] for derived numbers.
 
 impl Summary {
     /// Write atomically as pretty JSON.

@@ -26,7 +26,7 @@ fn subject(dev: &Device, k: usize) -> SubjectData {
     for d in ["index", "thumb"] {
         let m = dev.digit(d).unwrap();
         let seg = m.segments_for_hand(hl);
-        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
         let mut links: Vec<f64> = m
             .nominal_links
             .iter()
@@ -170,7 +170,7 @@ fn validation_improves_on_uncalibrated_and_table_ii_uses_cohort_means() {
     // Results pass through JSON unchanged (stages hand them over as files).
     let back: super::validate::ValidationResults = serde_json::from_str(&serde_json::to_string(&v).unwrap()).unwrap();
     assert_eq!(back.subjects.len(), v.subjects.len());
-    let json = serde_json::to_value(&v.subjects[0].mae).unwrap();
+    let json = serde_json::to_value(v.subjects[0].mae).unwrap();
     for m in ["uncalibrated", "even", "optimal", "loso"] {
         for k in ["thumb_mcp_deg", "thumb_ip_deg", "thumb_tip_mm", "index_mcp_deg", "index_pip_deg", "index_tip_mm"] {
             assert!(json[m][k].is_number(), "{m}.{k}");

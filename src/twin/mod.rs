@@ -195,17 +195,28 @@ pub struct SubjectOut {
     pub phases: Vec<extended::PhaseOut>,
 }
 
-/// Exo stream of one trial for one donning; `Err` when the donning cannot reach a pose.
-fn exo_trial(
-    spec: &CohortSpec,
+/// Who is simulated: the cohort, the subject's index in it and the device's three digits
+/// (index, middle, thumb).
+struct Wearer<'a> {
+    spec: &'a CohortSpec,
     subject: usize,
-    models: &[&DigitModel; 3],
+    models: &'a [&'a DigitModel; 3],
+}
+
+/// One digit per stream of a trial: its readings and the poses they were taken at.
+type TrialStreams = ([Vec<Sensors>; 3], Vec<Pose>);
+
+/// Exo stream of one trial (`n` samples) for one donning (`links`, `l2` per digit); `Err`
+/// when the donning cannot reach a pose.
+fn exo_trial(
+    wearer: &Wearer<'_>,
     trial_index: usize,
     plan: &TrialPlan,
     links: &[Vec<f64>; 3],
     l2: [f64; 3],
     n: usize,
-) -> std::result::Result<([Vec<Sensors>; 3], Vec<Pose>), (String, Unreachable)> {
+) -> std::result::Result<TrialStreams, (String, Unreachable)> {
+    let Wearer { spec, subject, models } = *wearer;
     let seed = spec.seed;
     let rate = spec.streams.exo_hz;
     let mut readings: [Vec<Sensors>; 3] = Default::default();
@@ -308,7 +319,7 @@ pub fn simulate_subject(
                 l[1] += walks[d][k][1];
                 l
             });
-            match exo_trial(spec, subject, models, k, plan, &links, l2, timings[k].n) {
+            match exo_trial(&Wearer { spec, subject, models }, k, plan, &links, l2, timings[k].n) {
                 Ok((readings, angles)) => trials.push((readings, angles, links)),
                 Err(e) => {
                     failed = Some(e);
