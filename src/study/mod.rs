@@ -6,6 +6,14 @@
 //! settings of the pipeline file ([`crate::settings`]). The study owns its output schema,
 //! `reports/summary.json` ([`summary`]); `report` reads it. The search can be split into
 //! shards for a cluster ([`shard`]) and merged back exactly ([`merge`]).
+//!
+//! Each stage has one entry over files and one computation in memory, never two of either:
+//! [`stages`] holds the file-level entries the CLI calls (`stages::search`, `average`,
+//! `validate`: load the inputs, check them, call the computation, write the outputs
+//! atomically), and the computation lives in the stage's own file (`search::run_search`,
+//! `average::run_average`, `validate::run_validate`), which the studies that hold their
+//! data in memory (the solver sweep) call directly; the cohorts and the error budget run
+//! the file-level stages in a work folder per run.
 
 pub mod adaptive;
 pub mod assembly;
