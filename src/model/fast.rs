@@ -730,7 +730,7 @@ pub fn eval<const N: usize, const L1: usize, const L2: usize>(lk: &Links<N, L1, 
 /// One block's joint angles, redundant-sensor predictions and closure ([`Out`], values
 /// only) and the segments' unit vectors, for tracking ([`pose`]).
 #[derive(Clone, Copy, Debug)]
-pub struct Pose {
+pub struct BlockPose {
     /// θ, δ̂ and closure, as [`eval`] gives them with every output asked for.
     pub out: Out<0>,
     /// `e(φ1)`, `e(φ2)` and (thumb) `e(φ3)` per lane, as (cos, sin); a finger's `e(φ3)`
@@ -741,9 +741,9 @@ pub struct Pose {
 /// [`eval`] of every output on values-only links, with the segments' unit vectors
 /// (for the fingertip without `sin`/`cos`). `out` is [`eval`]'s, bit for bit.
 #[inline]
-pub fn pose(lk: &Values, s: &Block) -> Pose {
+pub fn pose(lk: &Values, s: &Block) -> BlockPose {
     let (out, e) = eval_dirs(lk, s, Need([true; 5]));
-    Pose { out, e: e.map(|c| [c.re.v, c.im.v]) }
+    BlockPose { out, e: e.map(|c| [c.re.v, c.im.v]) }
 }
 
 /// [`eval`] and the unit vectors `e(φ1)`, `e(φ2)`, `e(φ3)` (`e(φ3)` only for the thumb

@@ -54,6 +54,20 @@ pub fn markdown(
     sweep: Option<&SweepResults>,
 ) -> String {
     let mut o = String::new();
+    configurations(&mut o, ours, exact);
+    for (name, s) in [("ours", ours), ("paper-exact", exact)] {
+        let tb = table2_vs_paper(s, paper);
+        let _ = writeln!(o, "## Table II, {name}, beside the paper's\n\n{}", tb.to_markdown());
+    }
+    opt_minus_even_section(&mut o, ours, exact, paper);
+    where_it_stopped(&mut o, gap);
+    gap_split(&mut o, gap);
+    hypothesis_and_conclusion(&mut o, ours, exact, gap, paper, sweep);
+    o
+}
+
+/// The page's head and the two configurations side by side.
+fn configurations(o: &mut String, ours: &Summary, exact: &Summary) {
     let _ = writeln!(o, "# The paper's calibration configuration beside ours\n");
     let _ = writeln!(
         o,
@@ -81,12 +95,10 @@ pub fn markdown(
         o,
         "\nWall times are in `timings.json` and `paper-exact/timings.json` (they differ from run to run).\n"
     );
+}
 
-    for (name, s) in [("ours", ours), ("paper-exact", exact)] {
-        let tb = table2_vs_paper(s, paper);
-        let _ = writeln!(o, "## Table II, {name}, beside the paper's\n\n{}", tb.to_markdown());
-    }
-
+/// Opt − Even: the Avg row in points and the paired MAE differences, ours and paper-exact.
+fn opt_minus_even_section(o: &mut String, ours: &Summary, exact: &Summary, paper: &Published) {
     let _ = writeln!(o, "## Opt − Even\n");
     let _ = writeln!(
         o,
@@ -112,7 +124,10 @@ pub fn markdown(
             pd(&opt_minus_even(exact, m), 3)
         );
     }
+}
 
+/// Where the paper-exact solver stopped against the minimum of the same cost, per digit and per subject.
+fn where_it_stopped(o: &mut String, gap: &SolverGapResults) {
     let _ = writeln!(o, "\n## Where the paper-exact solver stopped\n");
     let _ = writeln!(
         o,
@@ -160,7 +175,10 @@ pub fn markdown(
             let _ = writeln!(o, "| {} | {d} | {e} | {ee} | {op} | {oe} |", s.subject);
         }
     }
+}
 
+/// The paper-exact Opt − Even gap split into the part that stays at the minima and the part due to the stopping point.
+fn gap_split(o: &mut String, gap: &SolverGapResults) {
     let _ = writeln!(o, "\n## The paper-exact Opt − Even gap, split\n");
     let _ = writeln!(
         o,
@@ -175,7 +193,10 @@ pub fn markdown(
         let label = Metric::ALL.iter().find(|m| m.key() == g.metric).map_or(g.metric.clone(), |m| m.label());
         let _ = writeln!(o, "| {label} | {} | {} | {} |", pd(&g.at_stop, 3), pd(&g.at_min, 3), pd(&g.solver_part, 3));
     }
+}
 
+/// The hypothesis, the twin's verdict on it and the conclusion across solver configurations (when the sweep is given).
+fn hypothesis_and_conclusion(o: &mut String, ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: &Published, sweep: Option<&SweepResults>) {
     let _ = writeln!(o, "\n## Hypothesis and what the twin says\n");
     let _ = writeln!(
         o,
@@ -212,7 +233,6 @@ pub fn markdown(
             );
         }
     }
-    o
 }
 
 /// The paper-exact run's line search as the summary's provenance records it (the key is

@@ -55,7 +55,7 @@ use crate::formats::recording::{
     parse_row, push_f64, row_sensors, time_order_error, DigitColumns, ExoReader, ExoRecording, Schema,
 };
 use crate::geometry::{wrap, V2};
-use crate::model::fast::{self, Block, Pose, Values, LANES};
+use crate::model::fast::{self, Block, BlockPose, Values, LANES};
 use crate::model::{DigitKind, DigitModel, Forward, Sensors};
 use crate::settings::AdaptSettings;
 use std::io::{BufRead, Read, Write};
@@ -390,21 +390,21 @@ fn push_digit(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, f: &Forward<f64>) {
     push_columns(line, t, s, &f.theta, tip, f.delta_hat, f.closed);
 }
 
-/// [`push_columns`] for lane `l` of its block's [`Pose`] and the lane's readings `s`. The
+/// [`push_columns`] for lane `l` of its block's [`BlockPose`] and the lane's readings `s`. The
 /// fingertip comes from the kernel's segment directions (a finger's distal one is `e(φ2)`
 /// turned by `−k_dip·θ2`), the same point as [`DigitModel::fingertip`] of the joint angles
 /// to rounding.
 #[inline]
-fn push_digit_lane(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, p: &Pose, l: usize) {
+fn push_digit_lane(line: &mut Vec<u8>, t: &Tracked, s: &Sensors, p: &BlockPose, l: usize) {
     let (theta, tip, delta_hat) = lane_pose(t.model, &t.links.segments_mm, p, l);
     push_columns(line, t, s, &theta, tip, delta_hat, p.out.closed.lane(l));
 }
 
-/// Lane `l` of a block's [`Pose`]: the joint angles \[rad\], the fingertip \[mm\] from the
+/// Lane `l` of a block's [`BlockPose`]: the joint angles \[rad\], the fingertip \[mm\] from the
 /// kernel's segment directions (a finger's distal one is `e(φ2)` turned by `−k_dip·θ2`)
 /// and the predicted redundant sensors \[rad\].
 #[inline]
-fn lane_pose(model: &DigitModel, seg: &[f64; 3], p: &Pose, l: usize) -> ([f64; 3], V2<f64>, [f64; 2]) {
+fn lane_pose(model: &DigitModel, seg: &[f64; 3], p: &BlockPose, l: usize) -> ([f64; 3], V2<f64>, [f64; 2]) {
     let theta = [0, 1, 2].map(|j| p.out.theta[j].v.0[l]);
     let e = |k: usize| V2::new(p.e[k][0].0[l], p.e[k][1].0[l]);
     let (e1, e2) = (e(0), e(1));
@@ -429,7 +429,7 @@ fn push_rows(
     schema: &Schema,
     rows: &[f64],
     n: usize,
-    scratch: &mut Vec<(Pose, [Sensors; LANES])>,
+    scratch: &mut Vec<(BlockPose, [Sensors; LANES])>,
     out: &mut Vec<u8>,
 ) -> usize {
     let ncol = schema.columns.len();
@@ -492,7 +492,7 @@ pub fn track_stream<R: BufRead, W: Write>(
     let write_pending = |tracked: &[Tracked],
                          n: usize,
                          pending: &[f64],
-                         scratch: &mut Vec<(Pose, [Sensors; LANES])>,
+                         scratch: &mut Vec<(BlockPose, [Sensors; LANES])>,
                          line: &mut Vec<u8>,
                          stats: &mut TrackStats,
                          out: &mut W|

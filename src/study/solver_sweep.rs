@@ -209,7 +209,7 @@ pub struct OptMinusEven {
 
 impl OptMinusEven {
     fn of(seed: u64, resamples: usize, stream: &str, metric: Metric, d: &[f64]) -> OptMinusEven {
-        let p = PairedDiff::of(seed, resamples, stream, metric, d);
+        let p = SweepDiff::of(seed, resamples, stream, metric, d);
         OptMinusEven {
             mean_diff: p.mean_diff,
             ci95: p.ci95,
@@ -221,12 +221,12 @@ impl OptMinusEven {
     }
 }
 
-impl PairedDiff {
+impl SweepDiff {
     /// From the per-subject differences `d`, with the interval of `statistics::compare`
     /// (stream `STREAM/METRIC` of the study seed).
-    pub fn of(seed: u64, resamples: usize, stream: &str, metric: Metric, d: &[f64]) -> PairedDiff {
+    pub fn of(seed: u64, resamples: usize, stream: &str, metric: Metric, d: &[f64]) -> SweepDiff {
         let c = compare(seed, resamples, stream, metric.key(), d);
-        PairedDiff {
+        SweepDiff {
             mean_diff: c.mean_diff,
             ci95: c.ci95,
             wilcoxon_p: c.wilcoxon_p,
@@ -251,7 +251,7 @@ fn prior_versus(configurations: &[SweepConfiguration], seed: u64, resamples: usi
                         .zip(&b.subject_mae)
                         .map(|(x, y)| x.even.get(m) - y.optimal.get(m))
                         .collect();
-                    (m.key().to_string(), PairedDiff::of(seed, resamples, "prior-even-vs-optimal", m, &d))
+                    (m.key().to_string(), SweepDiff::of(seed, resamples, "prior-even-vs-optimal", m, &d))
                 })
                 .collect();
             out.push(PriorVersus { prior: a.name.clone(), against: b.name.clone(), by_metric });
@@ -331,13 +331,13 @@ pub struct PriorVersus {
     pub prior: String,
     /// The configuration without it (its optimal weights).
     pub against: String,
-    pub by_metric: BTreeMap<String, PairedDiff>,
+    pub by_metric: BTreeMap<String, SweepDiff>,
 }
 
 /// A paired difference `a − b` over the subjects.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct PairedDiff {
+pub struct SweepDiff {
     pub mean_diff: f64,
     pub ci95: [f64; 2],
     pub wilcoxon_p: f64,

@@ -13,7 +13,8 @@
 
 use super::cohort::CohortSpec;
 use super::mocap::Placement;
-use super::trajectories::{uniform, Pose, Role, TrialPlan, INDEX, THUMB};
+use super::trajectories::{uniform, Pose, TrialPlan, INDEX, THUMB};
+use crate::formats::artifacts::Role;
 use crate::model::DigitModel;
 use nalgebra::{Matrix3, Vector3};
 use rand_chacha::ChaCha8Rng;

@@ -11,11 +11,11 @@
 //! at once and is back at it at the cycle's end.
 
 use super::cohort::{CohortSpec, TaskPeaks};
+use crate::formats::artifacts::Role;
 use crate::protocol::Task;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use serde::{Deserialize, Serialize};
 
 /// Joint names of a pose, in order (also the truth CSV columns, with `_deg`).
 pub const JOINTS: [&str; 7] =
@@ -29,20 +29,6 @@ pub const THUMB: [usize; 3] = [4, 5, 6];
 
 /// The seven true joint angles \[rad\].
 pub type Pose = [f64; 7];
-
-/// The role of a trial in the protocol.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Role {
-    /// Phase φ1: flat hand, static.
-    Flat,
-    /// Phase φ2: isolated MCP flexion, all digits.
-    Mcp,
-    /// A tracking task repetition.
-    Task,
-    /// The pinch gesture: thumb and index tips meet, hold, release (not scored).
-    Pinch,
-}
 
 /// One planned trial: its name, place in the protocol, length and true motion.
 #[derive(Clone, Debug)]

@@ -5,7 +5,8 @@
 
 use super::cohort::Cohort;
 use super::mocap::MARKERS;
-use super::trajectories::{Role, JOINTS};
+use super::trajectories::JOINTS;
+use crate::formats::artifacts::Role;
 use super::{SubjectOut, TrialOut, DIGITS};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
