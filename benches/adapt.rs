@@ -7,6 +7,7 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughpu
 use exocal::adapt::{Adapter, Baseline};
 use exocal::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
 use exocal::formats::device::Device;
+use exocal::model::Digit;
 use exocal::settings::AdaptSettings;
 use std::path::Path;
 
@@ -14,7 +15,7 @@ fn bench(c: &mut Criterion) {
     let dev = Device::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/devices/maestro-twin.toml")).unwrap();
     let settings = AdaptSettings::default();
     let mut g = c.benchmark_group("adapt");
-    for digit in ["index", "thumb"] {
+    for digit in [Digit::Index, Digit::Thumb] {
         let m = dev.digit(digit).unwrap();
         let seg = m.nominal_segments;
         let links = m.nominal_links.clone();

@@ -17,6 +17,7 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use exocal::calibrate::{bfgs, DigitInput};
 use exocal::formats::device::Device;
+use exocal::model::Digit;
 use exocal::settings::{LineSearchKind, Pipeline, SolverMethod};
 use exocal::study::evaluate::{segments, SCORED_DIGITS};
 use exocal::study::search::draw_weights;
@@ -48,7 +49,7 @@ fn bench(c: &mut Criterion) {
             let m = device.digit(d).unwrap();
             let k = exocal::calibrate::problem::n_terms(m.kind);
             let l2 = segments(s, m)[1];
-            let data = &s.calibration[d];
+            let data = &s.calibration[&d];
             let draw0 = draw_weights(pipeline.study.seed, &s.id, d, k, 1, pipeline.study.weight_range).remove(0);
             for (wname, w) in [("even", vec![1.0; k]), ("draw0", draw0)] {
                 let p = DigitInput::new(m, data, s.hand_length_cm, l2, cal).problem(&w);
@@ -108,9 +109,9 @@ fn bench(c: &mut Criterion) {
         }
     }
     let s = &subjects[0];
-    let m = device.digit("index").unwrap();
+    let m = device.digit(Digit::Index).unwrap();
     let l2 = segments(s, m)[1];
-    let p = DigitInput::new(m, &s.calibration["index"], s.hand_length_cm, l2, cal).problem(&[1.0; 6]);
+    let p = DigitInput::new(m, &s.calibration[&Digit::Index], s.hand_length_cm, l2, cal).problem(&[1.0; 6]);
     for ls in [LineSearchKind::MoreThuente, LineSearchKind::Interpolating] {
         let mut bs = cal.solver.bfgs.clone();
         bs.line_search = ls;

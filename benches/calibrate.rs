@@ -12,6 +12,7 @@ use exocal::calibrate::problem::PreparedData;
 use exocal::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
 use exocal::calibrate::DigitInput;
 use exocal::formats::device::Device;
+use exocal::model::Digit;
 use exocal::settings::CalibrationSettings;
 use exocal::study::evaluate::{score, score_prepared, PreparedTrials};
 use serde_json::json;
@@ -30,7 +31,7 @@ fn bench(c: &mut Criterion) {
     let hl = 18.0;
     let out_dir = root.join("target/bench-problems");
     std::fs::create_dir_all(&out_dir).unwrap();
-    for (digit, k) in [("index", 6), ("thumb", 8)] {
+    for (digit, k) in [(Digit::Index, 6), (Digit::Thumb, 8)] {
         let m = dev.digit(digit).unwrap();
         let seg = m.segments_for_hand(hl);
         let mut links = m.nominal_links.clone();
@@ -79,7 +80,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| exocal::calibrate::lm::solve(&p, black_box(&m.nominal_links), &settings.solver, false))
         });
     }
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let seg = m.segments_for_hand(hl);
     let trials = tracking_trials(m, &m.nominal_links, seg[1], &seg, 12, 4.0, 120.0).unwrap();
     let mut cand = m.nominal_links.clone();

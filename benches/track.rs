@@ -13,7 +13,7 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughpu
 use exocal::formats::device::Device;
 use exocal::formats::links::LinksFile;
 use exocal::formats::recording::write_exo_csv;
-use exocal::model::Sensors;
+use exocal::model::{Digit, Sensors};
 use exocal::stages::track::{track_chunked, track_stream, TrackOptions, TrackStats, DEFAULT_CHUNK_BYTES};
 use std::path::{Path, PathBuf};
 
@@ -23,8 +23,8 @@ fn write_input(dev: &Device, rows: usize, path: &Path) {
         return;
     }
     let time: Vec<f64> = (0..rows).map(|i| i as f64 / 120.0).collect();
-    let mut readings: Vec<(&str, exocal::model::DigitKind, Vec<Sensors>)> = Vec::new();
-    for name in ["index", "middle", "thumb"] {
+    let mut readings: Vec<(Digit, exocal::model::DigitKind, Vec<Sensors>)> = Vec::new();
+    for name in Digit::ALL {
         let m = dev.digit(name).unwrap();
         let l2 = m.nominal_segments[1];
         let v: Vec<Sensors> = time
@@ -44,7 +44,7 @@ fn write_input(dev: &Device, rows: usize, path: &Path) {
             .collect();
         readings.push((name, m.kind, v));
     }
-    let digits: Vec<(&str, exocal::model::DigitKind, &[Sensors])> =
+    let digits: Vec<(Digit, exocal::model::DigitKind, &[Sensors])> =
         readings.iter().map(|(n, k, v)| (*n, *k, v.as_slice())).collect();
     write_exo_csv(path, &time, None, &digits, dev).unwrap();
 }

@@ -22,6 +22,7 @@
 //!    tip − base joint in the digit plane \[mm\].
 
 use crate::geometry::{wrap, V2};
+use crate::model::Digit;
 use crate::settings::MocapSettings;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::BTreeMap;
@@ -34,8 +35,10 @@ pub type P3 = [f64; 3];
 pub const HAND_MARKERS: [&str; 3] = ["HAND_O", "HAND_X", "HAND_Y"];
 
 /// The joint markers of each digit with mocap (docs/twin.md §5), base joint first.
-pub const DIGIT_MARKERS: [(&str, [&str; 4]); 2] =
-    [("index", ["IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP"]), ("thumb", ["THB_CMC", "THB_MCP", "THB_IP", "THB_TIP"])];
+pub const DIGIT_MARKERS: [(Digit, [&str; 4]); 2] = [
+    (Digit::Index, ["IDX_MCP", "IDX_PIP", "IDX_DIP", "IDX_TIP"]),
+    (Digit::Thumb, ["THB_CMC", "THB_MCP", "THB_IP", "THB_TIP"]),
+];
 
 fn v3(p: P3) -> Vector3<f64> {
     Vector3::new(p[0], p[1], p[2])
@@ -317,8 +320,8 @@ pub fn joint_angles(phi: &[f64; 3], psi0: f64) -> [f64; 3] {
 /// One digit's markers and plane settings.
 #[derive(Clone, Debug)]
 pub struct DigitSetup {
-    /// Digit name (`index`, `thumb`).
-    pub name: String,
+    /// The digit (index or thumb: those with markers).
+    pub digit: Digit,
     /// Marker series (lab frame, mm; already gap-filled) of the base joint, J2, J3, tip.
     pub markers: [Vec<Option<P3>>; 4],
     /// Reference plane normal in H (orients the fit; used when the fit is undetermined).
@@ -415,15 +418,15 @@ pub fn track_digit(frames: &[Option<Rigid>], d: &DigitSetup, s: &MocapSettings) 
     t
 }
 
-/// All digits of a trial, by name.
+/// All digits of a trial.
 pub fn track_trial(
     hand_model: &[P3; 3],
     hand: &[Vec<Option<P3>>; 3],
     digits: &[DigitSetup],
     s: &MocapSettings,
-) -> BTreeMap<String, DigitTrack> {
+) -> BTreeMap<Digit, DigitTrack> {
     let frames = hand_frames(hand_model, hand);
-    digits.iter().map(|d| (d.name.clone(), track_digit(&frames, d, s))).collect()
+    digits.iter().map(|d| (d.digit, track_digit(&frames, d, s))).collect()
 }
 
 #[cfg(test)]

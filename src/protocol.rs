@@ -8,7 +8,7 @@
 //! holds types only and imports nothing above the model. No pipeline stage reads the twin's
 //! `truth/`.
 
-use crate::model::Sensors;
+use crate::model::{Digit, Sensors};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -44,10 +44,10 @@ pub enum Task {
 
 impl Task {
     /// The digit the task is scored on.
-    pub fn digit(self) -> &'static str {
+    pub fn digit(self) -> Digit {
         match self {
-            Task::ThumbFlexion => "thumb",
-            Task::IndexMcp | Task::IndexMcpPip => "index",
+            Task::ThumbFlexion => Digit::Thumb,
+            Task::IndexMcp | Task::IndexMcpPip => Digit::Index,
         }
     }
 }
@@ -81,10 +81,10 @@ pub struct PinchTrial {
     /// Mocap frame times on the mocap clock \[s\] (valid frames only).
     pub time_s: Vec<f64>,
     /// Exo readings interpolated to those frames, per digit (`index`, `middle`, `thumb`) \[rad\].
-    pub sensors: BTreeMap<String, Vec<Sensors>>,
+    pub sensors: BTreeMap<Digit, Vec<Sensors>>,
     /// Mocap joint angles at those frames per digit with markers (`index`, `thumb`) \[rad\]:
     /// finger (MCP, PIP, 0), thumb (CMC, MCP, IP).
-    pub mocap_theta: BTreeMap<String, Vec<[f64; 3]>>,
+    pub mocap_theta: BTreeMap<Digit, Vec<[f64; 3]>>,
 }
 
 /// Sync result of one trial (also written to `BUILD/<subject>/sync.json`).
@@ -110,10 +110,10 @@ pub struct SubjectData {
     /// Hand width \[cm\].
     pub hand_width_cm: f64,
     /// Calibration recordings per digit (`index`, `middle`, `thumb`).
-    pub calibration: BTreeMap<String, CalibrationData>,
+    pub calibration: BTreeMap<Digit, CalibrationData>,
     /// Segment lengths per digit from the static mocap trial (median inter-marker
     /// distance) \[mm\]; digits without markers (middle) use anthropometry.
-    pub segments_mm: BTreeMap<String, [f64; 3]>,
+    pub segments_mm: BTreeMap<Digit, [f64; 3]>,
     /// Tracking trials, all digits, in recording order.
     pub tracking: Vec<TrackingTrial>,
     /// Sync results per trial.
@@ -124,7 +124,7 @@ pub struct SubjectData {
 
 impl SubjectData {
     /// The tracking trials scored for `digit`.
-    pub fn trials_for<'a>(&'a self, digit: &'a str) -> impl Iterator<Item = &'a TrackingTrial> + 'a {
+    pub fn trials_for(&self, digit: Digit) -> impl Iterator<Item = &TrackingTrial> + '_ {
         self.tracking.iter().filter(move |t| t.task.digit() == digit)
     }
 }

@@ -13,6 +13,7 @@
 use crate::calibrate::{diagnostics, problem::n_terms, run::load_weights, DigitInput};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::settings::Pipeline;
 use crate::study::evaluate::segments;
 use crate::study::stages::load_subjects;
@@ -27,7 +28,7 @@ pub const LABEL: &str = "twin self-check against ground truth, not available for
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Case {
     pub subject: String,
-    pub digit: String,
+    pub digit: Digit,
     pub link: String,
     pub calibrated_mm: f64,
     pub truth_mm: f64,
@@ -61,7 +62,7 @@ pub struct TwinCheck {
     pub pipeline: String,
     pub weights: String,
     pub overall: Coverage,
-    pub by_digit: BTreeMap<String, Coverage>,
+    pub by_digit: BTreeMap<Digit, Coverage>,
     pub by_link: BTreeMap<String, Coverage>,
     /// Coverage under other assumed sizes of the unmodelled errors (the same calibrations,
     /// only the standard errors change): how much the coverage owes to those assumptions.
@@ -163,7 +164,7 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
     for s in &subjects {
         let truth = truth_links(dataset, &s.id)?;
         for (d, data) in &s.calibration {
-            let (Ok(model), Some(t)) = (device.digit(d), truth.get(d)) else { continue };
+            let (Ok(model), Some(t)) = (device.digit(*d), truth.get(d.as_str())) else { continue };
             let wd = w.get(d).cloned().unwrap_or_else(|| vec![1.0; n_terms(model.kind)]);
             let l2 = segments(s, model)[1];
             let c = DigitInput::new(model, data, s.hand_length_cm, l2, cal).calibrate(&wd);
@@ -188,7 +189,7 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
                 let err = (c.links_mm[j] - t[j]).abs();
                 cases.push(Case {
                     subject: s.id.clone(),
-                    digit: d.clone(),
+                    digit: *d,
                     link: name.to_string(),
                     calibrated_mm: c.links_mm[j],
                     truth_mm: t[j],
@@ -201,9 +202,9 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
     }
     let mut by_digit = BTreeMap::new();
     let mut by_link = BTreeMap::new();
-    let digits: std::collections::BTreeSet<String> = cases.iter().map(|c| c.digit.clone()).collect();
+    let digits: std::collections::BTreeSet<Digit> = cases.iter().map(|c| c.digit).collect();
     for d in digits {
-        by_digit.insert(d.clone(), coverage(cases.iter().filter(|c| c.digit == d)));
+        by_digit.insert(d, coverage(cases.iter().filter(|c| c.digit == d)));
     }
     let links: std::collections::BTreeSet<String> = cases.iter().map(|c| format!("{} {}", c.digit, c.link)).collect();
     for l in links {

@@ -927,8 +927,8 @@ impl InputChecks {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SensitivitySettings {
-    /// Digit to analyse.
-    pub digit: String,
+    /// Digit to analyse (`index`, `middle` or `thumb`).
+    pub digit: crate::model::Digit,
     /// Perturbations \[%\], e.g. −10 … 10.
     pub perturbations_pct: Vec<f64>,
     /// End of the MCP ramp \[deg\] (from 0).
@@ -960,7 +960,7 @@ impl SensitivitySettings {
 impl Default for SensitivitySettings {
     fn default() -> Self {
         SensitivitySettings {
-            digit: "index".into(),
+            digit: crate::model::Digit::Index,
             perturbations_pct: (-5..=5).map(|k| 2.0 * k as f64).collect(),
             mcp_end_deg: 70.0,
             pip_end_deg: 80.0,

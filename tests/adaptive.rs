@@ -10,6 +10,7 @@
 
 use exocal::calibrate::{problem::n_terms, DigitInput};
 use exocal::formats::device::Device;
+use exocal::model::Digit;
 use exocal::settings::AdaptSettings;
 use exocal::settings::CalibrationSettings;
 use exocal::study::{adaptive, evaluate, load::load_subject};
@@ -71,13 +72,13 @@ fn compare(build: &Path, ids: &[&str]) -> Vec<(String, String, evaluate::DigitEr
     let mut out = Vec::new();
     for &sid in ids {
         let s = load_subject(build, sid, &dev, 100.0).unwrap();
-        for d in ["index", "thumb"] {
+        for d in [Digit::Index, Digit::Thumb] {
             let m = dev.digit(d).unwrap();
             let seg = evaluate::segments(&s, m);
             let l2 = seg[1];
-            let w = weights[d].clone();
+            let w = weights[d.as_str()].clone();
             assert_eq!(w.len(), n_terms(m.kind));
-            let cal = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, l2, &CalibrationSettings::default())
+            let cal = DigitInput::new(m, &s.calibration[&d], s.hand_length_cm, l2, &CalibrationSettings::default())
                 .calibrate(&w);
             let stat = evaluate::errors(m, &cal.links_mm, l2, &seg, &Default::default(), s.trials_for(d));
             let run =

@@ -574,6 +574,16 @@ fn table() -> Table_ {
             &["dev.toml", "base_frames.pinky", "no digit"],
         ),
         (
+            "unknown digit name",
+            dtext.replacen("[digits.thumb]", "[digits.pinky]", 1),
+            &["dev.toml", "digits.pinky", "unknown digit 'pinky'", "index, middle, thumb"],
+        ),
+        (
+            "digit kind not its own",
+            dtext.replacen("kind = \"thumb\"", "kind = \"finger\"", 1),
+            &["dev.toml", "digits.thumb.kind", "\"thumb\""],
+        ),
+        (
             "unknown base frame key",
             dtext.replacen("rotation_deg = [40.0", "tilt_deg = 1.0\nrotation_deg = [40.0", 1),
             &["dev.toml", "tilt_deg"],

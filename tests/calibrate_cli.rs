@@ -5,6 +5,7 @@ use exocal::calibrate::synthetic::{protocol, Perturbation, ProtocolShape};
 use exocal::formats::device::Device;
 use exocal::formats::links::LinksFile;
 use exocal::formats::recording::write_exo_csv;
+use exocal::model::Digit;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -16,9 +17,10 @@ fn device_path() -> PathBuf {
 fn write_recordings(dir: &Path, flat_motion_deg: f64, flat_seconds: f64) -> Device {
     let dev = Device::load(&device_path()).unwrap();
     let mut phases = Vec::new();
-    for (name, off) in
-        [("index", vec![2.0, -1.5, 0.0, 0.8, 1.0, -1.0]), ("thumb", vec![1.5, -1.0, 0.0, 0.5, 0.8, -0.8, 0.6, -0.6])]
-    {
+    for (name, off) in [
+        (Digit::Index, vec![2.0, -1.5, 0.0, 0.8, 1.0, -1.0]),
+        (Digit::Thumb, vec![1.5, -1.0, 0.0, 0.5, 0.8, -0.8, 0.6, -0.6]),
+    ] {
         let m = dev.digit(name).unwrap();
         let mut links: Vec<f64> = m.nominal_links.iter().zip(&off).map(|(a, b)| a + b).collect();
         links[2] = m.segments_for_hand(18.5)[0];
@@ -61,7 +63,7 @@ fn calibrate_writes_links_with_diagnostics() {
     let links = LinksFile::load(&dir.path().join("links.json"), &dev).unwrap();
     assert_eq!(links.digits.keys().collect::<Vec<_>>(), vec!["index", "thumb"]);
     let idx = &links.digits["index"];
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     // True y1 = nominal − 1.5 mm comes back.
     assert!((idx.links_mm[1] - (m.nominal_links[1] - 1.5)).abs() < 0.05, "{:?}", idx.links_mm);
     // (to 1 ulp: serde_json without `float_roundtrip` may parse the last bit differently)
@@ -72,7 +74,7 @@ fn calibrate_writes_links_with_diagnostics() {
     }
     assert_eq!(idx.extra["samples"]["flat"], 300, "500 Hz decimated to 100 Hz");
     assert_eq!(idx.extra["weights"], serde_json::json!([1.0, 1.0, 1.0, 1.0, 1.0, 1.0]));
-    assert!(close(links.digits["thumb"].segments_mm, dev.digit("thumb").unwrap().segments_for_hand(18.5)));
+    assert!(close(links.digits["thumb"].segments_mm, dev.digit(Digit::Thumb).unwrap().segments_for_hand(18.5)));
 }
 
 #[test]
@@ -146,7 +148,7 @@ fn links_file_records_provenance_and_the_assumed_hand_length() {
     let out = c.output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    let reference = dev.digit("index").unwrap().reference_hand_length_cm;
+    let reference = dev.digit(Digit::Index).unwrap().reference_hand_length_cm;
     assert!(
         stderr.contains("assumed the device's reference hand length") && stderr.contains(&format!("{reference}")),
         "{stderr}"

@@ -3,7 +3,7 @@
 
 use exocal::formats::device::Device;
 use exocal::formats::links::LinksFile;
-use exocal::model::{DigitKind, Sensors};
+use exocal::model::{Digit, DigitKind, Sensors};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -42,9 +42,9 @@ fn index_only_links(dir: &Path, dev: &Device) -> PathBuf {
 /// with the inverse model and the given links.
 fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec<(String, Vec<[f64; 3]>)> {
     let mut poses = Vec::new();
-    let mut readings: Vec<(String, DigitKind, Vec<Sensors>)> = Vec::new();
+    let mut readings: Vec<(Digit, DigitKind, Vec<Sensors>)> = Vec::new();
     for (name, dl) in &links.digits {
-        let m = dev.digit(name).unwrap();
+        let m = dev.digit_named(name).unwrap();
         let mut th = Vec::new();
         let mut rs = Vec::new();
         for i in 0..n {
@@ -64,12 +64,11 @@ fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec
             rs.push(s);
         }
         poses.push((name.clone(), th));
-        readings.push((name.clone(), m.kind, rs));
+        readings.push((m.digit, m.kind, rs));
     }
     let time: Vec<f64> = (0..n).map(|i| i as f64 * 0.002).collect();
     let sync: Vec<f64> = (0..n).map(|i| if i > n / 2 { 1.0 } else { 0.0 }).collect();
-    let refs: Vec<(&str, DigitKind, &[Sensors])> =
-        readings.iter().map(|(a, k, r)| (a.as_str(), *k, r.as_slice())).collect();
+    let refs: Vec<(Digit, DigitKind, &[Sensors])> = readings.iter().map(|(a, k, r)| (*a, *k, r.as_slice())).collect();
     exocal::formats::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
     poses
 }
@@ -101,7 +100,7 @@ fn track_returns_the_poses_the_recording_was_built_from() {
     assert_eq!(rows.len(), 400);
     assert_eq!(header[0], "time_s");
     for (name, th) in &poses {
-        let m = dev.digit(name).unwrap();
+        let m = dev.digit_named(name).unwrap();
         let segs = links.digits[name].segments_mm;
         for (j, joint) in m.joints.iter().enumerate() {
             let col = header.iter().position(|h| *h == format!("{name}_{joint}_deg")).unwrap();

@@ -6,6 +6,7 @@
 
 use exocal::formats::device::{Device, DeviceSpec};
 use exocal::formats::recording::ExoReader;
+use exocal::model::Digit;
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -132,7 +133,7 @@ fn parse_json(text: &str) {
     let dev = device();
     if let Ok(l) = serde_json::from_str::<exocal::formats::links::LinksFile>(text) {
         for (name, d) in &l.digits {
-            if let Ok(m) = dev.digit(name) {
+            if let Ok(m) = dev.digit_named(name) {
                 let _ = d.check(m);
             }
         }
@@ -223,7 +224,7 @@ fn json_seed_is_a_valid_search() {
     let s: exocal::study::results::SearchResults = serde_json::from_str(&search_json()).unwrap();
     exocal::study::checks::check_search(&s, Some(device())).unwrap();
     let a = exocal::study::average::run_average(&s).unwrap();
-    assert_eq!(a.weights["index"].mean, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    assert_eq!(a.weights[&Digit::Index].mean, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
     exocal::study::checks::check_average(&a, Some(device()), [0.0, 10.0]).unwrap();
     // …and a mutation the checks must refuse: a negative weight.
     let bad = search_json().replacen("[1,2,3,4,5,6]", "[-1,2,3,4,5,6]", 1);

@@ -6,6 +6,7 @@ mod common;
 use exocal::formats::artifacts::{self, IngestSummary, Table};
 use exocal::formats::c3d::C3d;
 use exocal::formats::device::Device;
+use exocal::model::Digit;
 use exocal::protocol::SyncResult;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -117,9 +118,9 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
             let mp = artifacts::mocap_path(&dir, &t.name);
             let m = Table::read(&mp).unwrap();
             let mt = m.f64("time_s", &mp).unwrap();
-            for (digit, joints) in [("index", vec!["mcp", "pip"]), ("thumb", vec!["cmc", "mcp", "ip"])] {
-                let model = &dev.digits[digit];
-                let seg: Vec<f64> = tj["digits"][digit]["segments_mm"]
+            for (digit, joints) in [(Digit::Index, vec!["mcp", "pip"]), (Digit::Thumb, vec!["cmc", "mcp", "ip"])] {
+                let model = &dev.digits[&digit];
+                let seg: Vec<f64> = tj["digits"][digit.as_str()]["segments_mm"]
                     .as_array()
                     .unwrap()
                     .iter()
@@ -131,7 +132,7 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
                 for j in joints.iter() {
                     assert_eq!(m.present(&format!("{digit}_{j}_deg"), &mp).unwrap(), valid, "{digit}_{j}_deg gaps");
                 }
-                assert_eq!(valid.iter().filter(|v| **v).count(), t.valid_frames[digit]);
+                assert_eq!(valid.iter().filter(|v| **v).count(), t.valid_frames[&digit]);
                 for f in 0..mt.len() {
                     if !valid[f] {
                         continue;
@@ -169,10 +170,10 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
         eprintln!("{line}");
         // Segment lengths from the static trial against the truth.
         let tj = truth_json(&data, &s, "flat");
-        for digit in ["index", "thumb"] {
+        for digit in [Digit::Index, Digit::Thumb] {
             for k in 0..3 {
-                let want = tj["digits"][digit]["segments_mm"][k].as_f64().unwrap();
-                let got = summary.segments_mm[digit][k];
+                let want = tj["digits"][digit.as_str()]["segments_mm"][k].as_f64().unwrap();
+                let got = summary.segments_mm[&digit][k];
                 assert!((got - want).abs() < 0.5, "{s} {digit} L{}: {got} vs {want}", k + 1);
             }
         }
@@ -189,21 +190,21 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
     // The loader: calibration phases decimated to 100 Hz, tracking trials on valid frames.
     let sd = exocal::study::load::load_subject(&build, "S1", &dev, 100.0).unwrap();
     assert_eq!(sd.id, "S1");
-    for d in ["index", "middle", "thumb"] {
-        let c = &sd.calibration[d];
+    for d in Digit::ALL {
+        let c = &sd.calibration[&d];
         let dt = c.flat.time_s[1] - c.flat.time_s[0];
         assert!((dt - 0.01).abs() < 1e-9, "{d}: decimated step {dt}");
         assert!(c.mcp.time_s.len() > 700, "{d}: {} mcp samples", c.mcp.time_s.len());
     }
     assert_eq!(sd.tracking.len(), 18);
-    assert_eq!(sd.trials_for("thumb").count(), 6);
+    assert_eq!(sd.trials_for(Digit::Thumb).count(), 6);
     // The pinch is carried beside the tracking trials, never among them: every exo digit,
     // the mocap of the digits with markers, on the frames where both are valid.
     assert!(sd.tracking.iter().all(|t| t.name != "pinch"));
     assert_eq!(sd.pinch.len(), 1);
     let p = &sd.pinch[0];
-    assert_eq!(p.sensors.keys().map(String::as_str).collect::<Vec<_>>(), ["index", "middle", "thumb"]);
-    assert_eq!(p.mocap_theta.keys().map(String::as_str).collect::<Vec<_>>(), ["index", "thumb"]);
+    assert_eq!(p.sensors.keys().copied().collect::<Vec<_>>(), Digit::ALL);
+    assert_eq!(p.mocap_theta.keys().copied().collect::<Vec<_>>(), [Digit::Index, Digit::Thumb]);
     assert!(p.time_s.len() > 300, "{} pinch frames", p.time_s.len());
     assert!(p.sensors.values().all(|v| v.len() == p.time_s.len()));
     assert!(p.mocap_theta.values().all(|v| v.len() == p.time_s.len()));
@@ -391,15 +392,17 @@ fn lab_layout_with_renamed_markers_and_metres() {
         assert!(max < tol, "{col}: max difference {max}");
     }
     // The static trial named "static" gives the segments.
-    assert_eq!(summary.segments_source["index"], "static:static");
+    assert_eq!(summary.segments_source[&Digit::Index], "static:static");
     let tw: IngestSummary = exocal::files::load_json(&artifacts::summary_path(&tb.join("S3"))).unwrap();
     for k in 0..3 {
-        assert!((summary.segments_mm["index"][k] - tw.segments_mm["index"][k]).abs() < 1e-3);
+        assert!((summary.segments_mm[&Digit::Index][k] - tw.segments_mm[&Digit::Index][k]).abs() < 1e-3);
     }
     // Sync + load work on the lab layout.
     exocal::stages::sync::run(&build, None, &Default::default()).unwrap();
     let sd = exocal::study::load::load_subject(&build, "P01", &device(), 100.0).unwrap();
     assert_eq!(sd.tracking.len(), 1);
     assert_eq!(sd.tracking[0].repetition, 2);
-    assert!(sd.calibration["index"].mcp.time_s.is_empty() && !sd.calibration["index"].flat.time_s.is_empty());
+    assert!(
+        sd.calibration[&Digit::Index].mcp.time_s.is_empty() && !sd.calibration[&Digit::Index].flat.time_s.is_empty()
+    );
 }

@@ -7,6 +7,7 @@
 
 use exocal::calibrate::DigitInput;
 use exocal::formats::device::Device;
+use exocal::model::Digit;
 use exocal::plot::{save_figure, Figure, Panel, RGBColor, Series};
 use exocal::settings::AdaptSettings;
 use exocal::settings::CalibrationSettings;
@@ -25,11 +26,11 @@ fn adaptive_drift_figure_against_the_twin_truth() {
     let rec = root.join("datasets/maestro-twin/recordings").join(&sid).join("truth");
     let mut panels = Vec::new();
     let (mut inside, mut total) = (0usize, 0usize);
-    for d in ["index", "thumb"] {
+    for d in [Digit::Index, Digit::Thumb] {
         let m = dev.digit(d).unwrap();
         let seg = evaluate::segments(&s, m);
-        let cal = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, seg[1], &CalibrationSettings::default())
-            .calibrate(&weights[d]);
+        let cal = DigitInput::new(m, &s.calibration[&d], s.hand_length_cm, seg[1], &CalibrationSettings::default())
+            .calibrate(&weights[d.as_str()]);
         let run =
             adaptive::run(m, &s, &cal.links_mm, seg[1], &seg, &Default::default(), &AdaptSettings::default()).unwrap();
         for (axis, name) in [(0usize, "x1"), (1, "y1")] {
@@ -37,7 +38,7 @@ fn adaptive_drift_figure_against_the_twin_truth() {
             for (k, (trial, frames)) in run.frames.iter().enumerate() {
                 let t: serde_json::Value =
                     serde_json::from_str(&std::fs::read_to_string(rec.join(format!("{trial}.json"))).unwrap()).unwrap();
-                let at = |key: &str| t["digits"][d][key][axis].as_f64().unwrap();
+                let at = |key: &str| t["digits"][d.as_str()][key][axis].as_f64().unwrap();
                 let slip = at("links_mm") - at("donning_links_mm");
                 let n = frames.len().max(1) as f64;
                 for (i, f) in frames.iter().enumerate() {

@@ -19,6 +19,7 @@ use exocal::formats::c3d::{C3d, C3dError};
 use exocal::formats::device::Device as LibDevice;
 use exocal::formats::links::LinksFile;
 use exocal::formats::recording::ExoRecording;
+use exocal::model::Digit;
 use exocal::Error;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -65,12 +66,12 @@ impl Device {
     /// The digits the device has, in name order.
     #[getter]
     fn digits(&self) -> Vec<String> {
-        self.inner.digits.keys().cloned().collect()
+        self.inner.digits.keys().map(|d| d.to_string()).collect()
     }
 
     /// The exo CSV's sensor columns of a digit (`<digit>_<sensor>`), in the device's order.
     fn sensor_columns(&self, digit: &str) -> PyResult<Vec<String>> {
-        let m = self.inner.digit(digit).map_err(PyValueError::new_err)?;
+        let m = self.inner.digit_named(digit).map_err(PyValueError::new_err)?;
         Ok(m.sensors.iter().map(|s| format!("{digit}_{s}")).collect())
     }
 
@@ -213,7 +214,7 @@ fn recording(device: &LibDevice, rec: &Bound<'_, PyAny>) -> PyResult<ExoRecordin
 fn weights(
     device: &LibDevice,
     w: Option<&Bound<'_, PyAny>>,
-) -> PyResult<(BTreeMap<String, Vec<f64>>, Option<WeightsSource>)> {
+) -> PyResult<(BTreeMap<Digit, Vec<f64>>, Option<WeightsSource>)> {
     let Some(w) = w else { return Ok((BTreeMap::new(), None)) };
     if let Ok(path) = w.extract::<PathBuf>() {
         let map = cal::load_weights(&path, device).map_err(py_err)?;
@@ -223,11 +224,13 @@ fn weights(
     // Checked as a weights file is, under the name the provenance gives it.
     let text = serde_json::to_string(&map).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let name = "<weights dict>";
-    for (digit, v) in &map {
-        let model = device.digit(digit).map_err(|m| py_err(Error::bad_input(name, m)))?;
-        exocal::calibrate::problem::check_weights(model, v).map_err(|m| py_err(Error::bad_input(name, m)))?;
+    let mut typed = BTreeMap::new();
+    for (digit, v) in map {
+        let model = device.digit_named(&digit).map_err(|m| py_err(Error::bad_input(name, m)))?;
+        exocal::calibrate::problem::check_weights(model, &v).map_err(|m| py_err(Error::bad_input(name, m)))?;
+        typed.insert(model.digit, v);
     }
-    Ok((map, Some(WeightsSource { file: name.into(), sha256: exocal::files::sha256_hex(text.as_bytes()) })))
+    Ok((typed, Some(WeightsSource { file: name.into(), sha256: exocal::files::sha256_hex(text.as_bytes()) })))
 }
 
 /// `exocal.calibrate`'s core: see `exocal/__init__.py`. Returns the links and, when a

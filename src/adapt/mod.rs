@@ -131,7 +131,7 @@ pub fn adapted_indices(model: &DigitModel, names: &[String]) -> Result<Vec<usize
         .iter()
         .map(|n| {
             all.iter().position(|a| a == n).ok_or_else(|| {
-                format!("adapt.links: digit '{}' has no link '{n}' (links: {})", model.name, all.join(", "))
+                format!("adapt.links: digit '{}' has no link '{n}' (links: {})", model.digit, all.join(", "))
             })
         })
         .collect()

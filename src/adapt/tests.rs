@@ -3,6 +3,7 @@
 use super::*;
 use crate::calibrate::DigitInput;
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::protocol::{CalibrationData, SubjectData, TrackingTrial};
 use crate::settings::CalibrationSettings;
 use std::path::Path;
@@ -13,7 +14,7 @@ fn twin_device() -> Device {
 
 /// Noise-free synthetic donning of `digit`: the protocol at the true links, then an MCP
 /// flexion trial (task ii, inside the calibrated poses) at the true links with v1 slipped.
-fn slipped(digit: &str, slip: [f64; 2]) -> (Device, Vec<f64>, f64, CalibrationData, Vec<TrackingTrial>) {
+fn slipped(digit: Digit, slip: [f64; 2]) -> (Device, Vec<f64>, f64, CalibrationData, Vec<TrackingTrial>) {
     use crate::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
     let dev = twin_device();
     let m = dev.digit(digit).unwrap().clone();
@@ -31,9 +32,9 @@ fn slipped(digit: &str, slip: [f64; 2]) -> (Device, Vec<f64>, f64, CalibrationDa
 #[test]
 fn the_filter_finds_a_slip_of_v1_from_the_redundant_sensors_alone() {
     let settings = AdaptSettings::default();
-    for (digit, slip) in [("index", [1.5, -1.0]), ("thumb", [-1.0, 0.8])] {
+    for (digit, slip) in [(Digit::Index, [1.5, -1.0]), (Digit::Thumb, [-1.0, 0.8])] {
         let (dev, links, l2, cal, mut trials) = slipped(digit, slip);
-        if digit == "thumb" {
+        if digit == Digit::Thumb {
             // The thumb task flexes the IP beyond the calibrated poses (the gate holds the
             // state there): follow the thumb at rest, where both directions are seen.
             let m = dev.digit(digit).unwrap();
@@ -78,7 +79,7 @@ fn the_filter_finds_a_slip_of_v1_from_the_redundant_sensors_alone() {
 }
 
 /// Like [`slipped`], with arbitrary links moved: `(index, mm)` pairs.
-fn moved(digit: &str, by: &[(usize, f64)]) -> (Device, Vec<f64>, f64, CalibrationData, Vec<TrackingTrial>) {
+fn moved(digit: Digit, by: &[(usize, f64)]) -> (Device, Vec<f64>, f64, CalibrationData, Vec<TrackingTrial>) {
     use crate::calibrate::synthetic::tracking_trials;
     let (dev, links, l2, cal, _) = slipped(digit, [0.0, 0.0]);
     let m = dev.digit(digit).unwrap().clone();
@@ -130,8 +131,8 @@ fn a_change_that_v1_does_not_explain_is_not_followed() {
     // The attachment on segment 2 moved (y3 + 3 mm), v1 did not: the filter's v1 cannot
     // explain the residuals, and the guard keeps the static links on nearly every row.
     let settings = AdaptSettings::default();
-    let (dev, links, l2, cal, trials) = moved("index", &[(5, 3.0)]);
-    let m = dev.digit("index").unwrap();
+    let (dev, links, l2, cal, trials) = moved(Digit::Index, &[(5, 3.0)]);
+    let m = dev.digit(Digit::Index).unwrap();
     let base = Baseline::fit(m, &links, l2, &cal);
     let mut ad = Adapter::new(m, &links, l2, base, &[0.3, 0.3], 4.0, &settings).unwrap();
     // The 4-s trial ten times over (40 s of MCP flexions). The y3 shift moves the joint
@@ -160,8 +161,8 @@ fn a_change_that_v1_does_not_explain_is_not_followed() {
 #[test]
 fn without_slip_the_filter_stays_at_the_calibration() {
     let settings = AdaptSettings::default();
-    let (dev, links, l2, cal, trials) = slipped("index", [0.0, 0.0]);
-    let m = dev.digit("index").unwrap();
+    let (dev, links, l2, cal, trials) = slipped(Digit::Index, [0.0, 0.0]);
+    let m = dev.digit(Digit::Index).unwrap();
     let base = Baseline::fit(m, &links, l2, &cal);
     let mut ad = Adapter::new(m, &links, l2, base, &[0.3, 0.3], 4.0, &settings).unwrap();
     for (s, &time) in trials[0].sensors.iter().zip(&trials[0].time_s) {
@@ -174,8 +175,8 @@ fn without_slip_the_filter_stays_at_the_calibration() {
 #[test]
 fn the_prior_and_process_noise_follow_the_slippage_model() {
     let settings = AdaptSettings::default();
-    let (dev, links, l2, _, _) = slipped("index", [0.0, 0.0]);
-    let m = dev.digit("index").unwrap();
+    let (dev, links, l2, _, _) = slipped(Digit::Index, [0.0, 0.0]);
+    let m = dev.digit(Digit::Index).unwrap();
     let mut ad = Adapter::new(m, &links, l2, Baseline::default(), &[0.3, 0.4], 2.0, &settings).unwrap();
     let (_, sd) = ad.offset_and_sd();
     assert!((sd[0] - (0.09f64 + 2.0 * 0.49).sqrt()).abs() < 1e-12);
@@ -196,7 +197,7 @@ fn the_prior_and_process_noise_follow_the_slippage_model() {
 #[test]
 fn adapted_links_are_named_by_the_settings() {
     let dev = twin_device();
-    let m = dev.digit("thumb").unwrap();
+    let m = dev.digit(Digit::Thumb).unwrap();
     assert_eq!(adapted_indices(m, &["x1".into(), "y1".into()]).unwrap(), vec![0, 1]);
     assert_eq!(adapted_indices(m, &["y4".into()]).unwrap(), vec![7]);
     let e = adapted_indices(m, &["z9".into()]).unwrap_err();
@@ -225,7 +226,7 @@ fn mae_trial(m: &DigitModel, seg: &[f64; 3], t: &crate::protocol::TrackingTrial,
 fn explore_twin() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dev = Device::load(&root.join("pipelines/devices/maestro-twin.toml")).unwrap();
-    let w: std::collections::BTreeMap<String, Vec<f64>> =
+    let w: std::collections::BTreeMap<Digit, Vec<f64>> =
         crate::files::load_json(&root.join("reports/optimal_weights.json")).unwrap();
     let mut settings = AdaptSettings::default();
     if let Ok(v) = std::env::var("EXPLORE_MARGIN") {
@@ -242,13 +243,13 @@ fn explore_twin() {
     let mut tot = std::collections::BTreeMap::<String, [f64; 9]>::new();
     for sid in ["S1", "S2", "S3", "S4", "S5", "S6", "S7"] {
         let s: SubjectData = crate::study::load::load_subject(&build, sid, &dev, 100.0).unwrap();
-        for d in ["index", "thumb"] {
+        for d in [Digit::Index, Digit::Thumb] {
             let m = dev.digit(d).unwrap();
             let l2 = crate::study::load::l2_for(&s, m);
             let seg = crate::study::evaluate::segments(&s, m);
-            let cal = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, l2, &CalibrationSettings::default())
-                .calibrate(&w[d]);
-            let base = Baseline::fit(m, &cal.links_mm, l2, &s.calibration[d]);
+            let cal = DigitInput::new(m, &s.calibration[&d], s.hand_length_cm, l2, &CalibrationSettings::default())
+                .calibrate(&w[&d]);
+            let base = Baseline::fit(m, &cal.links_mm, l2, &s.calibration[&d]);
             let mut ad = Adapter::new(m, &cal.links_mm, l2, base, &[0.5, 0.5], 0.0, &settings).unwrap();
             let mut last_k = 1usize;
             let mut sums = [0.0; 9];
@@ -262,8 +263,9 @@ fn explore_twin() {
                 last_k = k;
                 let truth: serde_json::Value =
                     crate::files::load_json(&rec.join(format!("{sid}/truth/{}.json", t.name))).unwrap();
-                let tl: Vec<f64> = serde_json::from_value(truth["digits"][d]["links_mm"].clone()).unwrap();
-                let dl: Vec<f64> = serde_json::from_value(truth["digits"][d]["donning_links_mm"].clone()).unwrap();
+                let tl: Vec<f64> = serde_json::from_value(truth["digits"][d.as_str()]["links_mm"].clone()).unwrap();
+                let dl: Vec<f64> =
+                    serde_json::from_value(truth["digits"][d.as_str()]["donning_links_mm"].clone()).unwrap();
                 let mut oracle = cal.links_mm.clone();
                 oracle[0] += tl[0] - dl[0];
                 oracle[1] += tl[1] - dl[1];

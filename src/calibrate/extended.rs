@@ -51,7 +51,7 @@ use super::problem::{CalibrationProblem, PreparedData, Prior};
 use super::solver::LeastSquares;
 use crate::geometry::wrap;
 use crate::model::jacobian::forward_grad;
-use crate::model::{DigitKind, DigitModel, Sensors};
+use crate::model::{Digit, DigitKind, DigitModel, Sensors};
 use crate::protocol::{CalibrationData, PhaseData};
 use crate::settings::ExtendedSettings;
 use nalgebra::{DMatrix, DVector};
@@ -100,11 +100,11 @@ impl Candidate {
     }
 
     /// The digits the phase moves.
-    pub fn digits(self) -> &'static [&'static str] {
+    pub fn digits(self) -> &'static [Digit] {
         match self {
-            Candidate::PipFlexion | Candidate::Fist => &["index", "middle"],
-            Candidate::Opposition => &["thumb"],
-            Candidate::Pinch => &["thumb", "index"],
+            Candidate::PipFlexion | Candidate::Fist => &[Digit::Index, Digit::Middle],
+            Candidate::Opposition => &[Digit::Thumb],
+            Candidate::Pinch => &[Digit::Thumb, Digit::Index],
         }
     }
 
@@ -342,7 +342,7 @@ pub struct PhaseDesign {
 /// One digit's design: the paper's free direction and each phase set's information.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct DigitDesign {
-    pub digit: String,
+    pub digit: Digit,
     /// The paper protocol's free direction (unit vector, readable form).
     pub free_direction: String,
     pub free_direction_vector: Vec<f64>,
@@ -435,7 +435,7 @@ pub fn design_digit(
         designs.push(d);
     }
     DigitDesign {
-        digit: model.name.clone(),
+        digit: model.digit,
         free_direction: diagnostics::describe(&readable, names),
         free_direction_vector: v.iter().copied().collect(),
         designs,
@@ -631,7 +631,7 @@ mod tests {
     fn each_candidate_determines_its_digits_free_direction() {
         let dev = twin_device();
         let s = ExtendedSettings::default();
-        for digit in ["index", "thumb"] {
+        for digit in [Digit::Index, Digit::Thumb] {
             let m = dev.digit(digit).unwrap();
             let l2 = m.nominal_segments[1];
             let shape = ProtocolShape::for_kind(m.kind);
@@ -639,7 +639,7 @@ mod tests {
             let d = design_digit(m, &data, &m.nominal_links, l2, &Unmodelled::NONE, &s);
             let paper = &d.designs[0];
             assert_eq!(paper.phases, "paper");
-            let expected = if digit == "index" { "x2 − x3" } else { "x1 + x2" };
+            let expected = if digit == Digit::Index { "x2 − x3" } else { "x1 + x2" };
             assert!(
                 d.free_direction.starts_with(expected) || d.free_direction.contains(expected),
                 "{digit}: {}",
@@ -667,7 +667,7 @@ mod tests {
         let dev = twin_device();
         let s = ExtendedSettings::default();
         let e = PhaseErrors::from_settings(&s);
-        for digit in ["index", "thumb"] {
+        for digit in [Digit::Index, Digit::Thumb] {
             let m = dev.digit(digit).unwrap();
             let l2 = m.nominal_segments[1];
             let c = Candidate::ALL.into_iter().find(|c| c.kind() == Some(m.kind)).unwrap();
@@ -701,7 +701,7 @@ mod tests {
     fn extended_normal_equations_match_the_jacobian() {
         let dev = twin_device();
         let s = ExtendedSettings::default();
-        for (digit, c) in [("index", Candidate::PipFlexion), ("thumb", Candidate::Opposition)] {
+        for (digit, c) in [(Digit::Index, Candidate::PipFlexion), (Digit::Thumb, Candidate::Opposition)] {
             let m = dev.digit(digit).unwrap();
             let l2 = m.nominal_segments[1];
             let shape = ProtocolShape::for_kind(m.kind);

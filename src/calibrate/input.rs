@@ -4,12 +4,13 @@
 
 use crate::error::{Error, Result};
 use crate::formats::recording::ExoRecording;
+use crate::model::Digit;
 use crate::protocol::{CalibrationData, PhaseData};
 use crate::settings::InputChecks;
 
 /// Keep every k-th sample, `k = max(1, round(rate / decimate_hz))`, the rate estimated
 /// from the median sample interval.
-pub fn decimate(rec: &ExoRecording, digit: &str, decimate_hz: f64) -> Result<PhaseData> {
+pub fn decimate(rec: &ExoRecording, digit: Digit, decimate_hz: f64) -> Result<PhaseData> {
     let sensors = rec.digit(digit)?;
     let t = &rec.time_s;
     let mut dt: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
@@ -33,7 +34,7 @@ impl CalibrationData {
     pub fn from_recordings(
         flat: &ExoRecording,
         mcp: &ExoRecording,
-        digit: &str,
+        digit: Digit,
         decimate_hz: f64,
     ) -> Result<CalibrationData> {
         Ok(CalibrationData { flat: decimate(flat, digit, decimate_hz)?, mcp: decimate(mcp, digit, decimate_hz)? })
@@ -69,7 +70,7 @@ pub fn check_phase(p: &PhaseData, checks: &InputChecks, flat: bool) -> std::resu
 /// Check both phases of one digit; errors name the file and the digit.
 pub fn check_data(
     data: &CalibrationData,
-    digit: &str,
+    digit: Digit,
     flat: &ExoRecording,
     mcp: &ExoRecording,
     checks: &InputChecks,

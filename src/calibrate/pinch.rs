@@ -43,7 +43,7 @@ use super::diagnostics::{self, CorrelatedPair, Unmodelled};
 use super::extended::{paper_information, DigitDesign, PhaseDesign};
 use crate::model::frames::BaseFrame;
 use crate::model::jacobian::forward_grad;
-use crate::model::{DigitKind, DigitModel, Sensors};
+use crate::model::{Digit, DigitKind, DigitModel, Sensors};
 use crate::protocol::CalibrationData;
 use crate::settings::ExtendedSettings;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -350,7 +350,7 @@ pub fn design_pinch(
     let b = block_diagonal(&bi, &bt) + bp;
     let samples = holds.iter().map(Vec::len).sum();
     let cov = diagnostics::covariance(a.clone(), &b);
-    let names: Vec<String> = [("index", index.model), ("thumb", thumb.model)]
+    let names: Vec<String> = [(Digit::Index, index.model), (Digit::Thumb, thumb.model)]
         .iter()
         .flat_map(|(d, m)| m.kind.link_names().iter().map(move |n| format!("{d} {n}")))
         .collect();
@@ -426,10 +426,10 @@ mod tests {
 
     /// The twin device's two sides at the nominal links, with noise-free paper phases.
     fn sides(dev: &Device) -> Vec<(CalibrationData, f64, [f64; 2])> {
-        ["index", "thumb"]
+        [Digit::Index, Digit::Thumb]
             .iter()
             .map(|d| {
-                let m = dev.digit(d).unwrap();
+                let m = dev.digit(*d).unwrap();
                 let l2 = m.nominal_segments[1];
                 let shape = ProtocolShape::for_kind(m.kind);
                 let pert = Perturbation { noise_rad: 0.15f64.to_radians(), seed: 5, ..Perturbation::default() };
@@ -439,7 +439,7 @@ mod tests {
             .collect()
     }
 
-    fn side<'a>(dev: &'a Device, d: &str, inp: &'a (CalibrationData, f64, [f64; 2])) -> PinchSide<'a> {
+    fn side<'a>(dev: &'a Device, d: Digit, inp: &'a (CalibrationData, f64, [f64; 2])) -> PinchSide<'a> {
         let m = dev.digit(d).unwrap();
         PinchSide {
             model: m,
@@ -447,7 +447,7 @@ mod tests {
             x_hat: &m.nominal_links,
             l2: inp.1,
             tip_segments: inp.2,
-            frame: dev.base_frames[d],
+            frame: dev.base_frames[&d],
         }
     }
 
@@ -456,7 +456,7 @@ mod tests {
     fn the_planned_holds_meet_and_close() {
         let dev = twin_device();
         let inp = sides(&dev);
-        let (i, t) = (side(&dev, "index", &inp[0]), side(&dev, "thumb", &inp[1]));
+        let (i, t) = (side(&dev, Digit::Index, &inp[0]), side(&dev, Digit::Thumb, &inp[1]));
         let s = ExtendedSettings::default();
         let holds = planned_holds(&i, &t, &s);
         assert_eq!(holds.len(), s.pinch.index_mcp_deg.len());
@@ -473,7 +473,7 @@ mod tests {
     fn the_pinch_rows_jacobian_matches_finite_differences() {
         let dev = twin_device();
         let inp = sides(&dev);
-        let (i, t) = (side(&dev, "index", &inp[0]), side(&dev, "thumb", &inp[1]));
+        let (i, t) = (side(&dev, Digit::Index, &inp[0]), side(&dev, Digit::Thumb, &inp[1]));
         let holds = planned_holds(&i, &t, &ExtendedSettings::default());
         let smp = holds[1].as_ref().unwrap()[0];
         let mut z: Vec<f64> = i.x_hat.iter().chain(t.x_hat).copied().collect();
@@ -502,7 +502,7 @@ mod tests {
     fn the_pinch_adds_information_to_the_block_diagonal() {
         let dev = twin_device();
         let inp = sides(&dev);
-        let (i, t) = (side(&dev, "index", &inp[0]), side(&dev, "thumb", &inp[1]));
+        let (i, t) = (side(&dev, Digit::Index, &inp[0]), side(&dev, Digit::Thumb, &inp[1]));
         let s = ExtendedSettings::default();
         let holds: Vec<_> = planned_holds(&i, &t, &s).into_iter().flatten().collect();
         let (ap, _) = pinch_information(&i, &t, &holds, 1.0, &s);
@@ -541,7 +541,7 @@ mod tests {
     fn the_planned_pinch_does_not_see_the_thumbs_free_direction() {
         let dev = twin_device();
         let inp = sides(&dev);
-        let (i, t) = (side(&dev, "index", &inp[0]), side(&dev, "thumb", &inp[1]));
+        let (i, t) = (side(&dev, Digit::Index, &inp[0]), side(&dev, Digit::Thumb, &inp[1]));
         let holds = planned_holds(&i, &t, &ExtendedSettings::default());
         let smp = holds[0].as_ref().unwrap()[0];
         let (_, g, _) = pinch_rows(&i, &t, i.x_hat, t.x_hat, &smp);

@@ -680,13 +680,13 @@ pub fn check_weights(model: &DigitModel, w: &[f64]) -> Result<(), String> {
     if w.len() != k {
         return Err(format!(
             "digit '{}': expected {k} weights ({}), found {}",
-            model.name,
+            model.digit,
             term_names(model.kind).join(", "),
             w.len()
         ));
     }
     if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
-        return Err(format!("digit '{}': weight w{} must be a finite number >= 0, found {v}", model.name, i + 1));
+        return Err(format!("digit '{}': weight w{} must be a finite number >= 0, found {v}", model.digit, i + 1));
     }
     Ok(())
 }
@@ -696,6 +696,7 @@ mod tests {
     use super::*;
     use crate::calibrate::synthetic::{protocol, Perturbation, ProtocolShape};
     use crate::model::tests::twin_device;
+    use crate::model::Digit;
 
     /// The kept start rows are what the normal equations use there: with the kernel's
     /// blocks swapped for another recording's, the equations at the start are still those
@@ -703,7 +704,7 @@ mod tests {
     #[test]
     fn normal_equations_at_the_start_come_from_the_kept_rows() {
         let dev = twin_device();
-        for digit in ["index", "thumb"] {
+        for digit in [Digit::Index, Digit::Thumb] {
             let m = dev.digit(digit).unwrap();
             let l2 = m.nominal_segments[1];
             let pert = |seed| Perturbation { noise_rad: 0.2f64.to_radians(), seed, ..Perturbation::default() };
@@ -736,7 +737,7 @@ mod tests {
     #[test]
     fn batched_costs_equal_single_cost_passes_bit_for_bit() {
         let dev = twin_device();
-        for digit in ["index", "thumb"] {
+        for digit in [Digit::Index, Digit::Thumb] {
             let m = dev.digit(digit).unwrap();
             let l2 = m.nominal_segments[1];
             let pert = Perturbation { noise_rad: 0.2f64.to_radians(), seed: 5, ..Perturbation::default() };

@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 use crate::formats::device::Device;
 use crate::formats::links::{DigitLinks, LinksFile};
 use crate::formats::recording::ExoRecording;
+use crate::model::Digit;
 use crate::protocol::CalibrationData;
 use crate::settings::CalibrationSettings;
 use std::collections::BTreeMap;
@@ -41,7 +42,7 @@ pub struct CalibrateArgs<'a> {
 /// One line per calibrated digit, for the terminal.
 #[derive(Clone, Debug)]
 pub struct DigitSummary {
-    pub digit: String,
+    pub digit: Digit,
     pub cost: f64,
     pub iterations: usize,
     pub termination: super::solver::Termination,
@@ -70,7 +71,7 @@ impl DigitSummary {
 }
 
 /// Read a weights file: per digit of the device, K non-negative numbers.
-pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec<f64>>> {
+pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<Digit, Vec<f64>>> {
     let v: serde_json::Value = crate::files::load_json(path)?;
     let obj = v.as_object().ok_or_else(|| {
         Error::bad_input(
@@ -80,7 +81,7 @@ pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec
     })?;
     let mut out = BTreeMap::new();
     for (digit, val) in obj {
-        let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
+        let model = device.digit_named(digit).map_err(|m| Error::bad_input(path, m))?;
         let arr = val.as_array().ok_or_else(|| {
             Error::bad_input(path, format!("digit '{digit}': expected an array of weights, found {val}"))
         })?;
@@ -92,7 +93,7 @@ pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec
             w.push(f);
         }
         problem::check_weights(model, &w).map_err(|m| Error::bad_input(path, m))?;
-        out.insert(digit.clone(), w);
+        out.insert(model.digit, w);
     }
     Ok(out)
 }
@@ -124,7 +125,7 @@ pub struct CalibrateInputs<'a> {
     pub device: &'a Device,
     pub flat: &'a ExoRecording,
     pub mcp: &'a ExoRecording,
-    pub weights: &'a BTreeMap<String, Vec<f64>>,
+    pub weights: &'a BTreeMap<Digit, Vec<f64>>,
     pub weights_source: Option<WeightsSource>,
     pub hand_length_cm: Option<f64>,
     pub settings: &'a CalibrationSettings,
@@ -213,15 +214,15 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
     let CalibrateInputs { device, flat, mcp, weights, ref weights_source, hand_length_cm, settings, pipeline } =
         *inputs;
     check_hand_length(hand_length_cm)?;
-    let digits: Vec<&String> =
-        device.digits.keys().filter(|d| flat.digits.contains_key(*d) && mcp.digits.contains_key(*d)).collect();
+    let digits: Vec<Digit> =
+        device.digits.keys().copied().filter(|d| flat.digits.contains_key(d) && mcp.digits.contains_key(d)).collect();
     if digits.is_empty() {
         return Err(Error::bad_input(
             &flat.path,
             format!(
                 "no digit of device '{}' ({}) has columns in both {} and {}",
                 device.name,
-                device.digits.keys().cloned().collect::<Vec<_>>().join(", "),
+                device.digits.keys().map(|d| d.as_str()).collect::<Vec<_>>().join(", "),
                 flat.path.display(),
                 mcp.path.display()
             ),
@@ -232,12 +233,12 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
     let mut check_failures = Vec::new();
     let mut hand_lengths = BTreeMap::new();
     for digit in digits {
-        let model = &device.digits[digit];
+        let model = &device.digits[&digit];
         let data = CalibrationData::from_recordings(flat, mcp, digit, settings.decimate_hz)?;
         super::input::check_data(&data, digit, flat, mcp, &settings.checks)?;
-        let w = weights.get(digit).cloned().unwrap_or_else(|| vec![1.0; problem::n_terms(model.kind)]);
+        let w = weights.get(&digit).cloned().unwrap_or_else(|| vec![1.0; problem::n_terms(model.kind)]);
         let hl = hand_length_cm.unwrap_or(model.reference_hand_length_cm);
-        hand_lengths.insert(digit.clone(), hl);
+        hand_lengths.insert(digit, hl);
         let segments_mm = match hand_length_cm {
             Some(h) => model.segments_for_hand(h),
             None => model.nominal_segments,
@@ -274,14 +275,14 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
         let baseline = crate::adapt::Baseline::fit(model, &cal.links_mm, l2, &data);
         extra.insert("adapt_baseline".into(), serde_json::to_value(baseline).unwrap_or_default());
         summary.push(DigitSummary {
-            digit: digit.clone(),
+            digit,
             cost: cal.solve.cost,
             iterations: cal.solve.iterations,
             termination: cal.solve.termination,
             near_null: ident.near_null.iter().map(|d| d.description.clone()).collect(),
             not_closed: cal.not_closed,
         });
-        out.insert(digit.clone(), DigitLinks { links_mm: cal.links_mm, segments_mm, extra });
+        out.insert(digit.to_string(), DigitLinks { links_mm: cal.links_mm, segments_mm, extra });
     }
     let mut extra = serde_json::Map::new();
     extra.insert("tool".into(), serde_json::json!({"name": "exocal", "version": env!("CARGO_PKG_VERSION")}));

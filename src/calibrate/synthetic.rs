@@ -140,7 +140,7 @@ pub fn tracking_trials(
             DigitKind::Finger => (Task::IndexMcpPip, [60f64.to_radians(), 75f64.to_radians(), 0.0]),
         };
         let mut t = TrackingTrial {
-            name: format!("{}_synthetic_r{}", model.name, r + 1),
+            name: format!("{}_synthetic_r{}", model.digit, r + 1),
             task,
             repetition: r / 2 + 1,
             time_s: Vec::with_capacity(frames),

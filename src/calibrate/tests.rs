@@ -7,6 +7,7 @@ use super::synthetic::{protocol, Perturbation, ProtocolShape};
 use super::*;
 use crate::calibrate::solver::Termination;
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::model::DigitModel;
 use crate::settings::{InputChecks, PriorSettings, SolverSettings};
 use rand::{Rng, SeedableRng};
@@ -45,7 +46,7 @@ const HL: f64 = 18.5;
 #[test]
 fn index_recovery_without_prior_fixes_all_but_x2_minus_x3() {
     let dev = twin_device();
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let truth = true_links(m);
     let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
     let cal = DigitInput::new(m, &data, HL, L2, &settings(PriorSettings::none())).calibrate(&[1.0; 6]);
@@ -69,7 +70,7 @@ fn index_recovery_without_prior_fixes_all_but_x2_minus_x3() {
 #[test]
 fn thumb_recovery_without_prior_fixes_all_but_x1_plus_x2() {
     let dev = twin_device();
-    let m = dev.digit("thumb").unwrap();
+    let m = dev.digit(Digit::Thumb).unwrap();
     let truth = true_links(m);
     let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
     let cal = DigitInput::new(m, &data, HL, L2, &settings(PriorSettings::none())).calibrate(&[1.0; 8]);
@@ -88,7 +89,7 @@ fn thumb_recovery_without_prior_fixes_all_but_x1_plus_x2() {
 #[test]
 fn default_prior_anchors_x2_and_keeps_determined_combinations() {
     let dev = twin_device();
-    for (digit, k) in [("index", 6), ("thumb", 8)] {
+    for (digit, k) in [(Digit::Index, 6), (Digit::Thumb, 8)] {
         let m = dev.digit(digit).unwrap();
         let truth = true_links(m);
         let data = protocol(m, &truth, L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
@@ -134,7 +135,7 @@ fn default_prior_anchors_x2_and_keeps_determined_combinations() {
 #[test]
 fn exact_jacobian_matches_finite_differences() {
     let dev = twin_device();
-    for digit in ["index", "thumb"] {
+    for digit in [Digit::Index, Digit::Thumb] {
         let m = dev.digit(digit).unwrap();
         let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
         let k = problem::n_terms(m.kind);
@@ -190,7 +191,7 @@ fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut worst_gain: f64 = f64::NEG_INFINITY;
     for draw in 0..6 {
-        let digit = if draw % 2 == 0 { "index" } else { "thumb" };
+        let digit = if draw % 2 == 0 { Digit::Index } else { Digit::Thumb };
         let m = dev.digit(digit).unwrap();
         let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
         let w: Vec<f64> = (0..problem::n_terms(m.kind)).map(|_| rng.random_range(0.0..10.0)).collect();
@@ -216,7 +217,7 @@ fn lm_is_never_beaten_by_bfgs_from_the_same_start() {
 #[test]
 fn lm_rejects_steps_that_do_not_close_and_reports_status() {
     let dev = twin_device();
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
     let s = CalibrationSettings {
         solver: SolverSettings { max_iter: 2, ..SolverSettings::default() },
@@ -235,7 +236,7 @@ fn lm_rejects_steps_that_do_not_close_and_reports_status() {
 #[test]
 fn bad_weights_are_refused_naming_the_digit() {
     let dev = twin_device();
-    let m = dev.digit("thumb").unwrap();
+    let m = dev.digit(Digit::Thumb).unwrap();
     let e = problem::check_weights(m, &[1.0; 6]).unwrap_err();
     assert!(e.contains("thumb") && e.contains("expected 8"), "{e}");
     let e = problem::check_weights(m, &[1.0, 1.0, -0.5, 1.0, 1.0, 1.0, 1.0, 1.0]).unwrap_err();
@@ -247,13 +248,13 @@ fn bad_weights_are_refused_naming_the_digit() {
     let e = run::load_weights(&f, &dev).unwrap_err().to_string();
     assert!(e.contains("w.json") && e.contains("thumb") && e.contains("found 3"), "{e}");
     std::fs::write(&f, r#"{"index": [1, 2, 3, 4, 5, 6]}"#).unwrap();
-    assert_eq!(run::load_weights(&f, &dev).unwrap()["index"], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    assert_eq!(run::load_weights(&f, &dev).unwrap()[&Digit::Index], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
 }
 
 #[test]
 fn input_checks_refuse_short_and_moving_flat_phases() {
     let dev = twin_device();
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &Perturbation::default()).unwrap();
     let c = InputChecks::default();
     assert!(input::check_phase(&data.flat, &c, true).is_ok());
@@ -288,7 +289,7 @@ fn recovery_from_the_twins_error_free_calibration_trials() {
         let trial = |name: &str| s.trials.iter().find(|t| t.plan.name == name).unwrap();
         let (flat, mcp) = (trial("flat"), trial("mcp_flexion"));
         for (d, digit) in crate::twin::DIGITS.iter().enumerate() {
-            let m = dev.digit(digit).unwrap();
+            let m = dev.digit(*digit).unwrap();
             let phase = |t: &crate::twin::TrialOut| PhaseData {
                 time_s: t.time_s.iter().step_by(decimate).copied().collect(),
                 sensors: t.readings[d].iter().step_by(decimate).copied().collect(),
@@ -321,7 +322,7 @@ fn recovery_from_the_twins_error_free_calibration_trials() {
 fn fast_normal_equations_match_the_dual_number_oracle() {
     let dev = twin_device();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    for digit in ["index", "middle", "thumb"] {
+    for digit in [Digit::Index, Digit::Middle, Digit::Thumb] {
         let m = dev.digit(digit).unwrap();
         let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
         let k = problem::n_terms(m.kind);
@@ -387,7 +388,7 @@ fn prior_strength_does_not_depend_on_the_scale_of_the_weights() {
     // w and 5·w are the same weighting: with the prior scaled by the mean weight they give
     // the same links (before issue 12 the prior was 5× weaker against 5·w).
     let dev = twin_device();
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
     let s = CalibrationSettings::default();
     let w = vec![1.0, 2.0, 0.5, 3.0, 1.5, 0.8];
@@ -405,7 +406,7 @@ fn prior_strength_does_not_depend_on_the_scale_of_the_weights() {
 #[test]
 fn single_mean_normalisation_is_one_over_the_total_sample_count() {
     let dev = twin_device();
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
     let (nf, nm) = (data.flat.sensors.len() as f64, data.mcp.sensors.len() as f64);
     assert!(nf != nm, "the test needs phases of different length");
@@ -449,7 +450,7 @@ fn effective_sample_size_of_bias_noise_and_alternation() {
 #[test]
 fn bfgs_runs_through_argmin_with_fminunc_limits_and_lm_logs_its_costs() {
     let dev = twin_device();
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
     let w = vec![1.0; 6];
     let mut s = CalibrationSettings::default();
@@ -478,7 +479,7 @@ fn bfgs_runs_through_argmin_with_fminunc_limits_and_lm_logs_its_costs() {
 #[test]
 fn line_searches_spend_evaluations_as_documented() {
     let dev = twin_device();
-    let m = dev.digit("index").unwrap();
+    let m = dev.digit(Digit::Index).unwrap();
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();
     let s = CalibrationSettings::default();
     let p = DigitInput::new(m, &data, HL, L2, &s).problem(&[1.0, 2.0, 3.0, 1.0, 2.0, 3.0]);

@@ -25,6 +25,7 @@ pub mod parquet_kv;
 
 use crate::error::{Error, Result};
 use crate::mocap::GapStats;
+use crate::model::Digit;
 use crate::protocol::Task;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -90,9 +91,9 @@ pub struct TrialSummary {
     pub mocap_units: String,
     pub mocap_has_sync: bool,
     /// Valid frames per digit after gap filling.
-    pub valid_frames: BTreeMap<String, usize>,
+    pub valid_frames: BTreeMap<Digit, usize>,
     /// Whether each digit's plane came from the fit (false: reference plane).
-    pub plane_fitted: BTreeMap<String, bool>,
+    pub plane_fitted: BTreeMap<Digit, bool>,
     /// Gap statistics per marker (our marker names).
     pub gaps: BTreeMap<String, GapStats>,
 }
@@ -129,9 +130,9 @@ pub struct IngestSummary {
     /// Segment lengths (L1, L2, L3) per digit \[mm\]: from the static trial (median
     /// inter-joint distance after the skin-offset correction) for digits with markers,
     /// anthropometry otherwise.
-    pub segments_mm: BTreeMap<String, [f64; 3]>,
+    pub segments_mm: BTreeMap<Digit, [f64; 3]>,
     /// Where each digit's segments came from: `"static:<trial>"` or `"anthropometry"`.
-    pub segments_source: BTreeMap<String, String>,
+    pub segments_source: BTreeMap<Digit, String>,
     pub trials: Vec<TrialSummary>,
     pub warnings: Vec<String>,
 }

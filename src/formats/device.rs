@@ -9,7 +9,7 @@
 
 use crate::error::{Error, Result};
 use crate::model::frames::BaseFrame;
-use crate::model::{DigitKind, DigitModel};
+use crate::model::{Digit, DigitKind, DigitModel};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -18,7 +18,8 @@ use std::path::Path;
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct DigitSpec {
-    /// `"finger"` (index, middle: RRPR + one RRRR) or `"thumb"` (RRPR + two RRRR).
+    /// `"finger"` (index, middle: RRPR + one RRRR) or `"thumb"` (RRPR + two RRRR); must be
+    /// the digit's own ([`Digit::kind`]).
     pub kind: DigitKind,
     /// ψ0: absolute angle of segment 1 at θ1 = 0 \[deg\].
     pub psi0_deg: f64,
@@ -57,7 +58,8 @@ pub struct DeviceSpec {
     /// Free text.
     #[serde(default)]
     pub description: String,
-    /// Digits by name (`index`, `middle`, `thumb`).
+    /// Digits by name as written (`index`, `middle`, `thumb`; parsed into [`Digit`] by
+    /// [`Device::from_spec`]).
     pub digits: BTreeMap<String, DigitSpec>,
     /// Optional: each digit's exo base frame in one device frame, by digit name.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -81,10 +83,10 @@ pub struct BaseFrameSpec {
 pub struct Device {
     /// Device name.
     pub name: String,
-    /// Digit models by name, in name order.
-    pub digits: BTreeMap<String, DigitModel>,
-    /// Exo base frames by digit name (empty: the file has no `[base_frames]`).
-    pub base_frames: BTreeMap<String, BaseFrame>,
+    /// Digit models, in name order.
+    pub digits: BTreeMap<Digit, DigitModel>,
+    /// Exo base frames by digit (empty: the file has no `[base_frames]`).
+    pub base_frames: BTreeMap<Digit, BaseFrame>,
 }
 
 impl Device {
@@ -94,7 +96,9 @@ impl Device {
         Device::from_spec(spec).map_err(|m| Error::bad_input(path, m))
     }
 
-    /// Check a parsed description. Errors name the digit and key.
+    /// Check a parsed description: every `[digits.<name>]` and `[base_frames.<name>]` key
+    /// must name a [`Digit`], each digit's `kind` must be its own. Errors name the digit
+    /// and key.
     pub fn from_spec(spec: DeviceSpec) -> std::result::Result<Device, String> {
         let mut digits = BTreeMap::new();
         if spec.digits.is_empty() {
@@ -104,40 +108,68 @@ impl Device {
             return Err(format!("digits: at most {MAX_DIGITS} [digits.*] tables, found {}", spec.digits.len()));
         }
         for (name, d) in spec.digits {
-            let model = digit_model(&name, &d).map_err(|m| format!("digit '{name}': {m}"))?;
-            digits.insert(name, model);
+            let digit: Digit = name.parse().map_err(|e| format!("digits.{name}: {e}"))?;
+            if d.kind != digit.kind() {
+                return Err(format!(
+                    "digits.{name}.kind must be \"{}\" for the {digit}, found \"{}\"",
+                    kind_name(digit.kind()),
+                    kind_name(d.kind)
+                ));
+            }
+            let model = digit_model(digit, &d).map_err(|m| format!("digit '{name}': {m}"))?;
+            digits.insert(digit, model);
         }
         let mut base_frames = BTreeMap::new();
         for (name, f) in spec.base_frames {
-            if !digits.contains_key(&name) {
+            let Some(digit) = name.parse::<Digit>().ok().filter(|d| digits.contains_key(d)) else {
                 return Err(format!(
                     "base_frames.{name}: the device has no digit '{name}' (it has: {})",
-                    digits.keys().cloned().collect::<Vec<_>>().join(", ")
+                    names(digits.keys())
                 ));
-            }
-            base_frames.insert(name.clone(), base_frame(&name, &f)?);
+            };
+            base_frames.insert(digit, base_frame(&name, &f)?);
         }
         Ok(Device { name: spec.name, digits, base_frames })
     }
 
     /// The exo base frames of `a` and `b`, or why the device file cannot give them.
-    pub fn base_frames_of(&self, a: &str, b: &str) -> std::result::Result<(BaseFrame, BaseFrame), String> {
-        match (self.base_frames.get(a), self.base_frames.get(b)) {
+    pub fn base_frames_of(&self, a: Digit, b: Digit) -> std::result::Result<(BaseFrame, BaseFrame), String> {
+        match (self.base_frames.get(&a), self.base_frames.get(&b)) {
             (Some(fa), Some(fb)) => Ok((*fa, *fb)),
             _ if self.base_frames.is_empty() => Err("the device file has no base transform ([base_frames])".into()),
             _ => Err(format!("the device file's [base_frames] lacks '{a}' or '{b}'")),
         }
     }
 
-    /// The digit called `name`, or an error naming the device file's digits.
-    pub fn digit(&self, name: &str) -> std::result::Result<&DigitModel, String> {
-        self.digits.get(name).ok_or_else(|| {
-            format!(
-                "device '{}' has no digit '{name}' (it has: {})",
-                self.name,
-                self.digits.keys().cloned().collect::<Vec<_>>().join(", ")
-            )
+    /// The model of `digit`, or an error naming the device file's digits.
+    pub fn digit(&self, digit: Digit) -> std::result::Result<&DigitModel, String> {
+        self.digits.get(&digit).ok_or_else(|| {
+            format!("device '{}' has no digit '{digit}' (it has: {})", self.name, names(self.digits.keys()))
         })
+    }
+
+    /// The model of the digit called `name` (a name read from a file or the command line),
+    /// or an error naming the device file's digits.
+    pub fn digit_named(&self, name: &str) -> std::result::Result<&DigitModel, String> {
+        match name.parse::<Digit>() {
+            Ok(d) => self.digit(d),
+            Err(_) => {
+                Err(format!("device '{}' has no digit '{name}' (it has: {})", self.name, names(self.digits.keys())))
+            }
+        }
+    }
+}
+
+/// `index, thumb`: digit names joined for a message.
+fn names<'a>(digits: impl Iterator<Item = &'a Digit>) -> String {
+    digits.map(|d| d.as_str()).collect::<Vec<_>>().join(", ")
+}
+
+/// A kind as the device file writes it.
+fn kind_name(kind: DigitKind) -> &'static str {
+    match kind {
+        DigitKind::Finger => "finger",
+        DigitKind::Thumb => "thumb",
     }
 }
 
@@ -149,7 +181,7 @@ pub const MAX_LENGTH_MM: f64 = 1000.0;
 pub const HAND_LENGTH_CM: (f64, f64) = (8.0, 30.0);
 
 /// Check one digit's description and build its model.
-fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, String> {
+fn digit_model(digit: Digit, d: &DigitSpec) -> std::result::Result<DigitModel, String> {
     let kind = d.kind;
     check_positive("b1_mm", d.b1_mm)?;
     let want_loops = kind.n_joints() - 1;
@@ -223,7 +255,7 @@ fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, Str
     }
     let rad = |r: &[f64; 2]| (r[0].to_radians(), r[1].to_radians());
     Ok(DigitModel {
-        name: name.to_string(),
+        digit,
         kind,
         psi0: d.psi0_deg.to_radians(),
         b1: d.b1_mm,

@@ -34,7 +34,8 @@ pub struct DigitLinks {
 pub struct LinksFile {
     /// Name of the device these links are for.
     pub device: String,
-    /// Links per digit name.
+    /// Links per digit name, as written in the file (checked against the device's
+    /// digits by [`LinksFile::check`]).
     pub digits: BTreeMap<String, DigitLinks>,
     /// Other top-level keys.
     #[serde(flatten)]
@@ -49,7 +50,7 @@ impl DigitLinks {
         if self.links_mm.len() != n {
             return Err(format!(
                 "digit '{}': links_mm must have {n} values ({}), found {}",
-                model.name,
+                model.digit,
                 model.kind.link_names().join(", "),
                 self.links_mm.len()
             ));
@@ -57,20 +58,20 @@ impl DigitLinks {
         let names = model.kind.link_names();
         for (v, name) in self.links_mm.iter().zip(names) {
             if !v.is_finite() {
-                return Err(format!("digit '{}': link {name} is not finite ({v})", model.name));
+                return Err(format!("digit '{}': link {name} is not finite ({v})", model.digit));
             }
         }
         for (i, name) in [(2, "x2 (segment-1 length)"), (3, "y2 (track offset)")] {
             if self.links_mm[i] <= 0.0 {
                 return Err(format!(
                     "digit '{}': link {name} must be a positive length, found {}",
-                    model.name, self.links_mm[i]
+                    model.digit, self.links_mm[i]
                 ));
             }
         }
         for (i, s) in self.segments_mm.iter().enumerate() {
             if !(s.is_finite() && *s > 0.0) {
-                return Err(format!("digit '{}': segments_mm[{i}] must be a positive length, found {s}", model.name));
+                return Err(format!("digit '{}': segments_mm[{i}] must be a positive length, found {s}", model.digit));
             }
         }
         Ok(())
@@ -107,7 +108,7 @@ impl LinksFile {
             ));
         }
         for (name, d) in &self.digits {
-            let model = device.digit(name).map_err(|m| Error::bad_input(path, m))?;
+            let model = device.digit_named(name).map_err(|m| Error::bad_input(path, m))?;
             d.check(model).map_err(|m| Error::bad_input(path, m))?;
         }
         Ok(())
@@ -132,7 +133,7 @@ impl LinksFile {
                 };
                 let mut extra = serde_json::Map::new();
                 extra.insert("source".into(), "nominal".into());
-                (name.clone(), DigitLinks { links_mm: m.nominal_links.clone(), segments_mm, extra })
+                (name.to_string(), DigitLinks { links_mm: m.nominal_links.clone(), segments_mm, extra })
             })
             .collect();
         let mut extra = serde_json::Map::new();

@@ -10,7 +10,7 @@
 
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
-use crate::model::{DigitKind, Sensors};
+use crate::model::{Digit, DigitKind, Sensors};
 use std::collections::{BTreeMap, HashSet};
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 /// Where a digit's sensors sit in the row.
 #[derive(Clone, Debug)]
 pub struct DigitColumns {
-    /// Digit name.
-    pub name: String,
+    /// The digit.
+    pub digit: Digit,
     /// Digit kind.
     pub kind: DigitKind,
     /// Column index of each sensor, in the device's sensor order.
@@ -90,15 +90,15 @@ impl Schema {
                 parsed[i] = true;
                 cols.push(i);
             }
-            digits.push(DigitColumns { name: name.clone(), kind: model.kind, columns: cols });
+            digits.push(DigitColumns { digit: *name, kind: model.kind, columns: cols });
         }
         let ignored = columns.iter().zip(&parsed).filter(|(_, p)| !**p).map(|(c, _)| c.clone()).collect();
         Ok(Schema { columns, time, sync, digits, ignored, parsed })
     }
 
     /// The digit's columns, if the recording has it.
-    pub fn digit(&self, name: &str) -> Option<&DigitColumns> {
-        self.digits.iter().find(|d| d.name == name)
+    pub fn digit(&self, digit: Digit) -> Option<&DigitColumns> {
+        self.digits.iter().find(|d| d.digit == digit)
     }
 
     /// One notice line about ignored columns, if any.
@@ -629,7 +629,7 @@ pub struct ExoRecording {
     /// The sync line (0/1), if recorded.
     pub sync: Option<Vec<f64>>,
     /// Sensor readings per digit present \[rad\].
-    pub digits: BTreeMap<String, Vec<Sensors>>,
+    pub digits: BTreeMap<Digit, Vec<Sensors>>,
     /// Columns that were ignored.
     pub ignored: Vec<String>,
 }
@@ -641,8 +641,7 @@ impl ExoRecording {
         let schema = rd.schema().clone();
         let mut time_s = Vec::new();
         let mut sync = schema.sync.map(|_| Vec::new());
-        let mut digits: BTreeMap<String, Vec<Sensors>> =
-            schema.digits.iter().map(|d| (d.name.clone(), Vec::new())).collect();
+        let mut digits: BTreeMap<Digit, Vec<Sensors>> = schema.digits.iter().map(|d| (d.digit, Vec::new())).collect();
         while let Some(row) = rd.next_row() {
             let row = row?;
             time_s.push(row[schema.time]);
@@ -650,7 +649,7 @@ impl ExoRecording {
                 s.push(row[col]);
             }
             for d in &schema.digits {
-                digits.get_mut(&d.name).expect("digit listed in schema").push(row_sensors(row, d));
+                digits.get_mut(&d.digit).expect("digit listed in schema").push(row_sensors(row, d));
             }
         }
         if time_s.is_empty() {
@@ -687,8 +686,8 @@ impl ExoRecording {
         let mut row = vec![0.0; columns.len()];
         let mut time_s = Vec::with_capacity(rows);
         let mut sync = schema.sync.map(|_| Vec::with_capacity(rows));
-        let mut digits: BTreeMap<String, Vec<Sensors>> =
-            schema.digits.iter().map(|d| (d.name.clone(), Vec::with_capacity(rows))).collect();
+        let mut digits: BTreeMap<Digit, Vec<Sensors>> =
+            schema.digits.iter().map(|d| (d.digit, Vec::with_capacity(rows))).collect();
         let mut last_time = f64::NEG_INFINITY;
         for r in 0..rows {
             for (i, (c, v)) in columns.iter().enumerate() {
@@ -717,18 +716,18 @@ impl ExoRecording {
                 s.push(row[col]);
             }
             for d in &schema.digits {
-                digits.get_mut(&d.name).expect("digit listed in schema").push(row_sensors(&row, d));
+                digits.get_mut(&d.digit).expect("digit listed in schema").push(row_sensors(&row, d));
             }
         }
         Ok(ExoRecording { path: name.to_path_buf(), time_s, sync, digits, ignored: schema.ignored })
     }
 
     /// The digit's readings, or an error naming the file.
-    pub fn digit(&self, name: &str) -> Result<&[Sensors]> {
+    pub fn digit(&self, digit: Digit) -> Result<&[Sensors]> {
         self.digits
-            .get(name)
+            .get(&digit)
             .map(Vec::as_slice)
-            .ok_or_else(|| Error::bad_input(&self.path, format!("the recording has no columns for digit '{name}'")))
+            .ok_or_else(|| Error::bad_input(&self.path, format!("the recording has no columns for digit '{digit}'")))
     }
 
     /// Number of samples.
@@ -808,7 +807,7 @@ pub fn write_exo_csv(
     path: &Path,
     time_s: &[f64],
     sync: Option<&[f64]>,
-    digits: &[(&str, DigitKind, &[Sensors])],
+    digits: &[(Digit, DigitKind, &[Sensors])],
     device: &Device,
 ) -> Result<()> {
     let mut out = crate::files::AtomicFile::create(path)?;
@@ -818,7 +817,7 @@ pub fn write_exo_csv(
         line.extend_from_slice(b",sync");
     }
     for (name, _, _) in digits {
-        let model = device.digit(name).map_err(Error::Usage)?;
+        let model = device.digit(*name).map_err(Error::Usage)?;
         for s in &model.sensors {
             line.extend_from_slice(format!(",{name}_{s}").as_bytes());
         }

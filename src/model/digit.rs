@@ -10,6 +10,61 @@ use crate::geometry::{c, e, wrap, Real, V2};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
 
+/// A digit the device carries (docs/formats.md §6): the names of the device file's
+/// `[digits.<name>]` tables, parsed once when the file is loaded. The variants are in name
+/// order, so a map keyed by `Digit` iterates as one keyed by the name did; serde writes and
+/// reads the lowercase name (`"index"`, `"middle"`, `"thumb"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Digit {
+    /// Index finger.
+    Index,
+    /// Middle finger.
+    Middle,
+    /// Thumb.
+    Thumb,
+}
+
+impl Digit {
+    /// Every digit, in name order.
+    pub const ALL: [Digit; 3] = [Digit::Index, Digit::Middle, Digit::Thumb];
+
+    /// The name as written in files, columns and messages.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Digit::Index => "index",
+            Digit::Middle => "middle",
+            Digit::Thumb => "thumb",
+        }
+    }
+
+    /// The topology this digit has (docs/model.md §2): the thumb's, or a finger's.
+    pub fn kind(self) -> DigitKind {
+        match self {
+            Digit::Thumb => DigitKind::Thumb,
+            Digit::Index | Digit::Middle => DigitKind::Finger,
+        }
+    }
+}
+
+impl std::fmt::Display for Digit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A name that is not one of [`Digit::ALL`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown digit '{0}' (expected one of: index, middle, thumb)")]
+pub struct UnknownDigit(pub String);
+
+impl std::str::FromStr for Digit {
+    type Err = UnknownDigit;
+    fn from_str(s: &str) -> Result<Digit, UnknownDigit> {
+        Digit::ALL.into_iter().find(|d| d.as_str() == s).ok_or_else(|| UnknownDigit(s.to_string()))
+    }
+}
+
 /// The two digit topologies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -134,8 +189,8 @@ pub enum InverseError {
 /// A checked digit model: device constants and defaults for one digit.
 #[derive(Clone, Debug)]
 pub struct DigitModel {
-    /// Digit name (`index`, `middle`, `thumb`).
-    pub name: String,
+    /// Which digit (its name is `digit.as_str()`).
+    pub digit: Digit,
     pub kind: DigitKind,
     /// ψ0 \[rad\].
     pub psi0: f64,

@@ -806,6 +806,7 @@ mod tests {
     use super::*;
     use crate::model::jacobian::forward_grad;
     use crate::model::tests::twin_device;
+    use crate::model::Digit;
     use proptest::prelude::*;
 
     /// 1e-10 relative: the two paths round differently, and over random poses the worst
@@ -945,7 +946,7 @@ mod tests {
             noise in proptest::collection::vec(-0.05f64..0.05, 20),
         ) {
             let dev = twin_device();
-            let name = ["index", "middle", "thumb"][digit];
+            let name = [Digit::Index, Digit::Middle, Digit::Thumb][digit];
             let m = dev.digit(name).unwrap();
             let l2 = m.nominal_segments[1];
             let mut samples = Vec::new();
@@ -978,7 +979,7 @@ mod tests {
     #[test]
     fn fast_kernel_matches_dual_numbers_where_loops_do_not_close() {
         let dev = twin_device();
-        for name in ["index", "thumb"] {
+        for name in [Digit::Index, Digit::Thumb] {
             let m = dev.digit(name).unwrap();
             let n = m.nominal_links.len();
             let l2 = m.nominal_segments[1];

@@ -12,7 +12,7 @@ pub mod jacobian;
 pub mod rrpr;
 pub mod rrrr;
 
-pub use digit::{DigitKind, DigitModel, Forward, InverseError, Points, Sensors};
+pub use digit::{Digit, DigitKind, DigitModel, Forward, InverseError, Points, Sensors, UnknownDigit};
 
 #[cfg(test)]
 pub(crate) mod tests;

@@ -4,17 +4,10 @@
 
 use super::tables::{Cell, Column, ReportTable};
 use crate::calibrate::diagnostics::describe;
+use crate::model::Digit;
 use crate::study::adaptive::{median, Observability, UNDETERMINED_MM};
 use crate::study::metrics::{worst_increase, Method, Metric};
 use crate::study::summary::Summary;
-
-fn link_names(digit: &str) -> &'static [&'static str] {
-    if digit == "thumb" {
-        &["x1", "y1", "x2", "y2", "x3", "y3", "x4", "y4"]
-    } else {
-        &["x1", "y1", "x2", "y2", "x3", "y3"]
-    }
-}
 
 /// Observability per digit, task and phase: medians over subjects of the per-window
 /// standard deviations (1-s windows, the filter's weighting).
@@ -36,10 +29,10 @@ pub fn observability(s: &Summary) -> ReportTable {
         });
     }
     columns.push(Column::text("best-determined direction (all links)", "best_direction"));
-    let mut keys: Vec<(String, String, String)> = Vec::new();
+    let mut keys: Vec<(Digit, String, String)> = Vec::new();
     for sub in &s.adaptive.subjects {
         for o in &sub.observability {
-            let k = (o.digit.clone(), format!("{:?}", o.task), o.phase.clone());
+            let k = (o.digit, format!("{:?}", o.task), o.phase.clone());
             if !keys.contains(&k) {
                 keys.push(k);
             }
@@ -73,7 +66,7 @@ pub fn observability(s: &Summary) -> ReportTable {
                 r.push(if v >= UNDETERMINED_MM { f64::INFINITY.into() } else { v.into() });
             }
             let bd = mean_direction(obs.iter().map(|o| o.best_direction.as_slice()));
-            r.push(describe(&bd, link_names(d)).into());
+            r.push(describe(&bd, d.kind().link_names()).into());
             r
         })
         .collect();
@@ -170,13 +163,13 @@ pub fn guard(s: &Summary) -> ReportTable {
     ];
     let mut rows = Vec::new();
     for sub in &s.adaptive.subjects {
-        for (d, states) in [("thumb", &sub.states.thumb), ("index", &sub.states.index)] {
+        for (d, states) in sub.states.iter() {
             for t in states {
                 let n = t.frames.max(1) as f64;
                 let p = |x: usize| 100.0 * x as f64 / n;
                 rows.push(vec![
                     sub.id.as_str().into(),
-                    d.into(),
+                    d.as_str().into(),
                     t.trial.as_str().into(),
                     (t.frames as f64).into(),
                     p(t.updates).into(),

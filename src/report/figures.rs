@@ -14,6 +14,7 @@
 //!   `loso_vs_insample` (cohort MAE change, Even / Opt. / LOSO).
 
 use crate::error::{Error, Result};
+use crate::model::Digit;
 use crate::plot::{
     palette, BarChart, BarGroup, Corner, DrawResult, Figure, LegendEntry, LineStyle, Panel, RGBColor, Render, Scene,
     SceneRow, Series,
@@ -121,17 +122,15 @@ pub fn term_label(name: &str) -> String {
 /// term: subjects as points (side by side within a term, no joining lines), the mean as
 /// a black bar across the term.
 pub fn weights(s: &Summary) -> Figure {
-    use crate::model::DigitKind;
     let panels = s
         .weights
         .iter()
         .into_iter()
         .map(|(digit, w)| {
             let k = w.mean.len();
-            let kind = if digit == "thumb" { DigitKind::Thumb } else { DigitKind::Finger };
-            let names = crate::calibrate::problem::term_names(kind);
+            let names = crate::calibrate::problem::term_names(digit.kind());
             let mut p = Panel::new(
-                format!("{} weights ({} subjects)", capital(digit), w.per_subject.len()),
+                format!("{} weights ({} subjects)", capital(digit.as_str()), w.per_subject.len()),
                 format!("Cost term w1…w{k} as in the paper (flat = phase φ1; MCP = phase φ2)"),
                 "Weight w_k (-)",
             );
@@ -303,7 +302,7 @@ pub fn trajectories(s: &Summary) -> Figure {
         for j in &t.joints {
             let digit = t.task.digit();
             let mut p = Panel::new(
-                format!("{} {}, trial {}", capital(digit), j.joint.to_uppercase(), t.trial),
+                format!("{} {}, trial {}", capital(digit.as_str()), j.joint.to_uppercase(), t.trial),
                 "Time (s)",
                 format!("{} angle (deg)", j.joint.to_uppercase()),
             )
@@ -364,14 +363,14 @@ pub fn pinch(s: &Summary) -> SceneRow {
     // Mocap tips that (nearly) meet get one label between them, not two on top of each other.
     let together = g.mocap.tip_distance_mm.is_some_and(|d| d < 8.0);
     // Tip labels once per digit: on the mocap, or the calibrated middle.
-    let label = |i: usize, name: &str, digit: &str| match (i, name, digit) {
-        (3, "mocap", "index") if together => "thumb + index tips".to_string(),
-        (3, "mocap", "thumb") if together => String::new(),
+    let label = |i: usize, name: &str, digit: Digit| match (i, name, digit) {
+        (3, "mocap", Digit::Index) if together => "thumb + index tips".to_string(),
+        (3, "mocap", Digit::Thumb) if together => String::new(),
         (3, "mocap", d) => format!("{d} tip"),
-        (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
+        (3, n, Digit::Middle) if n.starts_with("calibrated") => "middle tip".to_string(),
         _ => String::new(),
     };
-    let scenes = pinch_views(g, &sources, &["index", "middle", "thumb"], &label);
+    let scenes = pinch_views(g, &sources, &[Digit::Index, Digit::Middle, Digit::Thumb], &label);
     let legend = sources
         .iter()
         .map(|&(name, color, style, width, get)| {
@@ -399,8 +398,8 @@ type PinchSource = (&'static str, RGBColor, LineStyle, u32, fn(&PinchGesture) ->
 fn pinch_views(
     g: &PinchGesture,
     sources: &[PinchSource],
-    digits: &[&str],
-    label: &dyn Fn(usize, &str, &str) -> String,
+    digits: &[Digit],
+    label: &dyn Fn(usize, &str, Digit) -> String,
 ) -> Vec<Scene> {
     let views: [(&str, usize, &str); 2] =
         [("side view (x-y)", 1, "y, dorsal (mm)"), ("top view (x-z)", 2, "z, radial (mm)")];
@@ -410,7 +409,7 @@ fn pinch_views(
             let mut sc = Scene::new(title);
             for &(name, color, style, width, get) in sources {
                 for &digit in digits {
-                    let Some(pts) = get(g).digits_mm.get(digit) else { continue };
+                    let Some(pts) = get(g).digits_mm.get(&digit) else { continue };
                     let xy: Vec<(f64, f64)> = pts.iter().map(|q| (q[0], q[axis])).collect();
                     sc.polyline(&xy, color, width, style == LineStyle::Dashed);
                     for (i, q) in xy.iter().enumerate() {
@@ -437,15 +436,15 @@ pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
         ("uncalibrated", PINCH_UNCALIBRATED, LineStyle::Dashed, 3, |g| &g.uncalibrated),
         ("calibrated (optimal weights)", PINCH_CALIBRATED, LineStyle::Solid, 3, |g| &g.calibrated),
     ];
-    if sources.iter().skip(1).any(|s| !(s.4)(g).digits_mm.contains_key("middle")) {
+    if sources.iter().skip(1).any(|s| !(s.4)(g).digits_mm.contains_key(&Digit::Middle)) {
         return None;
     }
-    let label = |i: usize, name: &str, digit: &str| match (i, name, digit) {
-        (3, n, "middle") if n.starts_with("calibrated") => "middle tip".to_string(),
-        (3, n, "thumb") if n.starts_with("mocap") => "thumb tip".to_string(),
+    let label = |i: usize, name: &str, digit: Digit| match (i, name, digit) {
+        (3, n, Digit::Middle) if n.starts_with("calibrated") => "middle tip".to_string(),
+        (3, n, Digit::Thumb) if n.starts_with("mocap") => "thumb tip".to_string(),
         _ => String::new(),
     };
-    let scenes = pinch_views(g, &sources, &["thumb", "middle"], &label);
+    let scenes = pinch_views(g, &sources, &[Digit::Thumb, Digit::Middle], &label);
     let legend = sources
         .iter()
         .map(|&(name, color, style, width, _)| LegendEntry { label: name.into(), color, style, width })
@@ -457,7 +456,9 @@ pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
         ),
         scenes,
         legend,
-        notes: vec!["Hand frame H as in Fig. 10a; the twin records no thumb-middle pinch and no middle-finger markers.".into()],
+        notes: vec![
+            "Hand frame H as in Fig. 10a; the twin records no thumb-middle pinch and no middle-finger markers.".into(),
+        ],
         size: (1600, 820),
     })
 }
@@ -467,7 +468,7 @@ pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
 pub fn pinch_from_tasks(s: &Summary) -> SceneRow {
     let p = &s.pinch;
     let mut sc = Scene::new("side view (x-y), digits from different trials");
-    let digits: [(&str, &PinchDigit); 2] = [("index", &p.index), ("thumb", &p.thumb)];
+    let digits: [(Digit, &PinchDigit); 2] = [(Digit::Index, &p.index), (Digit::Thumb, &p.thumb)];
     type Pick = fn(&PinchDigit) -> &[[f64; 2]; 4];
     let sources: [(&str, RGBColor, Pick); 3] = [
         ("mocap", MOCAP, |d| &d.mocap_mm),
@@ -500,7 +501,7 @@ pub fn pinch_from_tasks(s: &Summary) -> SceneRow {
 /// [Fig. 2] The linkage of `digit` of the device at `pose_deg` with its nominal links.
 pub fn linkage(
     device: &crate::formats::device::Device,
-    digit: &str,
+    digit: Digit,
     pose_deg: &[f64],
 ) -> std::result::Result<Scene, String> {
     let model = device.digit(digit)?;
@@ -512,23 +513,23 @@ pub fn linkage(
     )?;
     let joints: Vec<String> =
         model.joints.iter().zip(d.theta).map(|(j, t)| format!("{} {:.0}°", j.to_uppercase(), t.to_degrees())).collect();
-    let title = format!("{} linkage, nominal {} ({})", capital(digit), device.name, joints.join(", "));
+    let title = format!("{} linkage, nominal {} ({})", capital(digit.as_str()), device.name, joints.join(", "));
     Ok(crate::stages::draw::scene(model, &d, &title))
 }
 
 /// Beyond the paper: best score so far (mean joint MAE, deg) against the number of
 /// weight draws, a line per subject, a panel per digit.
 pub fn convergence(s: &Summary) -> Figure {
-    let panels = ["thumb", "index"]
+    let panels = [Digit::Thumb, Digit::Index]
         .iter()
         .map(|&digit| {
             let mut p = Panel::new(
-                format!("{} weight search", capital(digit)),
+                format!("{} weight search", capital(digit.as_str())),
                 "Weight draws (-)",
                 "Best score so far: mean joint MAE (deg)",
             );
             for (i, x) in s.subjects.iter().enumerate() {
-                let c = if digit == "thumb" { &x.best_score_by_draw.thumb } else { &x.best_score_by_draw.index };
+                let c = x.best_score_by_draw.get(digit);
                 p = p.with(Series::line(x.id.clone(), indexed(&c.0), palette(i % 7)).width(2));
             }
             p
@@ -592,7 +593,8 @@ pub fn write_all(
     // Eight figures always, the two linkage drawings with the device, Fig. 4 with the
     // sensitivity analysis, Fig. 10b with a recorded pinch (a progress bar on a terminal only).
     let device_path = device_file(&s.settings.device);
-    let total = 8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some()) + u64::from(s.pinch_gesture.is_some());
+    let total =
+        8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some()) + u64::from(s.pinch_gesture.is_some());
     let bar = crate::progress::bar(total, "report", "figures");
     let mut push = |stem: &str, paper: &str, caption: String, files: Vec<PathBuf>| {
         bar.inc(1);
@@ -609,7 +611,8 @@ pub fn write_all(
         ));
         None
     };
-    let poses = [("index", &s.settings.linkage_pose_deg.index), ("thumb", &s.settings.linkage_pose_deg.thumb)];
+    let poses =
+        [(Digit::Index, &s.settings.linkage_pose_deg.index), (Digit::Thumb, &s.settings.linkage_pose_deg.thumb)];
     for (digit, pose) in poses.into_iter().filter(|_| device.is_some()) {
         let device = device.as_ref().expect("filtered on is_some");
         let scene = linkage(&device, digit, pose)

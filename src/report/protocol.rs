@@ -4,9 +4,10 @@
 //! the 95 % CI excludes 0 and Wilcoxon p < 0.05; otherwise a tie). Synthetic twin subjects.
 
 use crate::error::Result;
+use crate::model::Digit;
 
 use crate::plot::{palette, save_bars, BarChart, BarGroup, Corner};
-use crate::study::protocol_design::{run_extended, ExtendedArgs, ExtendedStudy, PerDigit, DIGITS, METRICS};
+use crate::study::protocol_design::{run_extended, ExtendedArgs, ExtendedStudy, DIGITS, METRICS};
 use crate::study::statistics::resolved;
 use std::fmt::Write;
 use std::path::Path;
@@ -15,29 +16,21 @@ fn f(v: Option<f64>, p: usize) -> String {
     v.filter(|v| v.is_finite()).map(|v| format!("{v:.p$}")).unwrap_or_else(|| "—".into())
 }
 
-fn get(d: &PerDigit, digit: &str) -> Option<f64> {
-    if digit == "index" {
-        d.index
-    } else {
-        d.thumb
-    }
-}
-
 /// The targets on the twin and whether they are met, one line each.
 pub fn targets(s: &ExtendedStudy) -> Vec<(String, bool)> {
     let r = &s.results;
-    let se = |d| get(&r.free_direction_se_mm.extended_no_prior, d);
+    let se = |d| r.free_direction_se_mm.extended_no_prior.get(d);
     let c = &r.comparison;
     let pip = &c["index_pip_deg"];
     let pip_cut = 100.0 * (pip.paper_opt - pip.extended_opt) / pip.paper_opt;
     let mut out = vec![
         (
-            format!("index free-direction SE without a prior <= 2 mm: {} mm", f(se("index"), 2)),
-            se("index").is_some_and(|v| v <= 2.0),
+            format!("index free-direction SE without a prior <= 2 mm: {} mm", f(se(Digit::Index), 2)),
+            se(Digit::Index).is_some_and(|v| v <= 2.0),
         ),
         (
-            format!("thumb free-direction SE without a prior <= 5 mm: {} mm", f(se("thumb"), 2)),
-            se("thumb").is_some_and(|v| v <= 5.0),
+            format!("thumb free-direction SE without a prior <= 5 mm: {} mm", f(se(Digit::Thumb), 2)),
+            se(Digit::Thumb).is_some_and(|v| v <= 5.0),
         ),
         (
             format!(
@@ -93,7 +86,7 @@ its SE is along each digit's free direction of the stacked 14-link problem and i
             o,
             "| {} | {} | {} | {} | {} | {} |",
             c.name,
-            c.digits.join(", "),
+            c.digits.iter().map(|d| d.as_str()).collect::<Vec<_>>().join(", "),
             f(c.free_direction_se_mm.index, 2),
             f(c.free_direction_se_mm.thumb, 2),
             c.min_singular_value.index.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "—".into()),
@@ -220,7 +213,7 @@ fn figure(s: &ExtendedStudy, out: &Path) -> Result<()> {
         .enumerate()
         .map(|(k, d)| BarGroup {
             label: (*d).to_string(),
-            values: rows.iter().map(|p| get(p, d).map(f64::log10).unwrap_or(f64::NAN)).collect(),
+            values: rows.iter().map(|p| p.get(*d).map(f64::log10).unwrap_or(f64::NAN)).collect(),
             errors: None,
             color: palette(k),
         })

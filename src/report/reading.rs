@@ -12,6 +12,7 @@
 use super::figures::capital;
 use super::published::Published;
 use super::tables::fmt_num;
+use crate::model::Digit;
 use crate::stages::sensitivity::Sensitivity;
 use crate::stages::sync::pearson;
 use crate::study::metrics::{Method, Metric};
@@ -161,8 +162,7 @@ pub fn table2(s: &Summary) -> String {
         })
         .map(|k| k.label())
         .collect();
-    let incl: Vec<String> =
-        Metric::ALL.iter().filter(|k| !excl.contains(&k.label())).map(|k| k.label()).collect();
+    let incl: Vec<String> = Metric::ALL.iter().filter(|k| !excl.contains(&k.label())).map(|k| k.label()).collect();
     out.push_str(&format!(
         " The subject-bootstrap 95 % interval of the Opt. Avg cell excludes 0 for {} ({} of 6)",
         and_list(&excl),
@@ -226,11 +226,20 @@ pub fn avg_ci(s: &Summary, p: &Published) -> String {
             })
             .map(|&k| {
                 let c = ci.get(k);
-                format!("{} (paper {} %, twin {} to {} %)", k.label(), signed(paper.get(k), 1), signed(c[0], 1), signed(c[1], 1))
+                format!(
+                    "{} (paper {} %, twin {} to {} %)",
+                    k.label(),
+                    signed(paper.get(k), 1),
+                    signed(c[0], 1),
+                    signed(c[1], 1)
+                )
             })
             .collect();
         let inside = Metric::ALL.len() - outside.len();
-        let mut t = format!("{}: the paper's value lies inside the twin's 95 % interval for {inside} of 6 quantities", m.label());
+        let mut t = format!(
+            "{}: the paper's value lies inside the twin's 95 % interval for {inside} of 6 quantities",
+            m.label()
+        );
         if !outside.is_empty() {
             t.push_str(&format!(", outside for {}", and_list(&outside)));
         }
@@ -247,7 +256,9 @@ pub fn statistics(s: &Summary) -> String {
     let kinds = ["opt-even", "loso-opt", "loso-even", "adaptive-opt"];
     let mut out: Vec<String> =
         kinds.iter().map(|k| comparison_kind(&s.statistics, k)).filter(|t| !t.is_empty()).collect();
-    out.push("A tie is a result: the twin's seven subjects do not resolve a difference there, in either direction.".into());
+    out.push(
+        "A tie is a result: the twin's seven subjects do not resolve a difference there, in either direction.".into(),
+    );
     out.join(" ")
 }
 
@@ -316,25 +327,29 @@ pub fn fig4(sens: &Sensitivity, p: Option<&Published>) -> String {
         .map(|l| (l.link.as_str(), peak(l), l.nominal_mm.abs(), l.points.iter().map(|q| q.not_closed).sum()))
         .collect();
     ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let ranking: Vec<String> =
-        ranked.iter().map(|r| format!("{} {} mm (nominal |{}| = {} mm)", r.0, fmt_num(r.1, 1), r.0, fmt_num(r.2, 0))).collect();
+    let ranking: Vec<String> = ranked
+        .iter()
+        .map(|r| format!("{} {} mm (nominal |{}| = {} mm)", r.0, fmt_num(r.1, 1), r.0, fmt_num(r.2, 0)))
+        .collect();
     let pct = sens.settings.perturbations_pct.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
-    let mut out = format!(
-        "Largest fingertip deviation over ±{} % per link, ranked: {}.",
-        fmt_num(pct, 0),
-        ranking.join(", ")
-    );
+    let mut out =
+        format!("Largest fingertip deviation over ±{} % per link, ranked: {}.", fmt_num(pct, 0), ranking.join(", "));
     // Does the ranking follow the nominal lengths? Spearman's rank correlation.
-    let rho = spearman(&ranked.iter().map(|r| r.1).collect::<Vec<_>>(), &ranked.iter().map(|r| r.2).collect::<Vec<_>>());
+    let rho =
+        spearman(&ranked.iter().map(|r| r.1).collect::<Vec<_>>(), &ranked.iter().map(|r| r.2).collect::<Vec<_>>());
     let not_closed: usize = ranked.iter().map(|r| r.3).sum();
-    let mut at: Vec<f64> =
-        sens.links.iter().flat_map(|l| l.points.iter().filter(|q| q.not_closed > 0).map(|q| q.perturbation_pct)).collect();
+    let mut at: Vec<f64> = sens
+        .links
+        .iter()
+        .flat_map(|l| l.points.iter().filter(|q| q.not_closed > 0).map(|q| q.perturbation_pct))
+        .collect();
     at.sort_by(f64::total_cmp);
     at.dedup();
     let at: Vec<String> = at.iter().map(|p| format!("{} %", signed(*p, 0))).collect();
     if let Some(p) = p.filter(|p| !p.figures.fig4_strongest.is_empty()) {
         let f = &p.figures;
-        let rank_of = |name: &str| ranked.iter().position(|r| r.0 == name).map_or("n/a".to_string(), |i| (i + 1).to_string());
+        let rank_of =
+            |name: &str| ranked.iter().position(|r| r.0 == name).map_or("n/a".to_string(), |i| (i + 1).to_string());
         let strongest: Vec<String> = f.fig4_strongest.iter().map(|l| format!("{l} ranks {}", rank_of(l))).collect();
         let distal: Vec<String> = f
             .fig4_distal
@@ -415,7 +430,8 @@ pub fn fig6(s: &Summary, p: Option<&Published>) -> String {
             and_list(&top_two(&w.mean))
         );
         if let Some(p) = p {
-            let paper = if digit == "thumb" { &p.figures.fig6_thumb_highest } else { &p.figures.fig6_index_highest };
+            let paper =
+                if digit == Digit::Thumb { &p.figures.fig6_thumb_highest } else { &p.figures.fig6_index_highest };
             if !paper.is_empty() {
                 t.push_str(&format!(" (paper {})", and_list(paper)));
             }
@@ -434,10 +450,7 @@ pub fn fig6(s: &Summary, p: Option<&Published>) -> String {
 /// [Fig. 7] The methods' order per quantity and whether Opt. vs Even is resolved, beside
 /// the paper's "optimal consistently lowest".
 pub fn fig7(s: &Summary) -> String {
-    let lowest = Metric::ALL
-        .iter()
-        .filter(|&&k| s.cohort.mae.optimal.get(k) < s.cohort.mae.even.get(k))
-        .count();
+    let lowest = Metric::ALL.iter().filter(|&&k| s.cohort.mae.optimal.get(k) < s.cohort.mae.even.get(k)).count();
     let uncal_worst = Metric::ALL
         .iter()
         .filter(|&&k| {
@@ -513,7 +526,7 @@ pub fn fig9(s: &Summary, protocol: Option<&ProtocolResults>) -> String {
             if let Some((m, d)) = closest {
                 panels.push(format!(
                     "{} {} in {}: mocap peak {}°, Opt. peak {}°, closest {} (mean |error| {}°)",
-                    capital(t.task.digit()),
+                    capital(t.task.digit().as_str()),
                     j.joint.to_uppercase(),
                     t.trial,
                     signed(mp, 0),
@@ -532,14 +545,17 @@ pub fn fig9(s: &Summary, protocol: Option<&ProtocolResults>) -> String {
             fmt_num(mp, 0)
         ));
         if let Some(r) = protocol {
-            if let (Some(paper), Some(ext)) = (r.free_direction_se_mm.paper_no_prior.index, r.free_direction_se_mm.extended_no_prior.index) {
+            if let (Some(paper), Some(ext)) =
+                (r.free_direction_se_mm.paper_no_prior.index, r.free_direction_se_mm.extended_no_prior.index)
+            {
                 out.push_str(&format!(
                     " Adding a phase that flexes the PIP (make extended, protocol.md) shrinks the index free direction's standard error from {} to {} mm",
                     fmt_num(paper, 1),
                     fmt_num(ext, 1)
                 ));
                 if let Some(c) = r.comparison.get(Metric::IndexPip.key()) {
-                    let verdict = if crate::study::statistics::resolved(c.ci95, c.wilcoxon_p) { "resolved" } else { "a tie" };
+                    let verdict =
+                        if crate::study::statistics::resolved(c.ci95, c.wilcoxon_p) { "resolved" } else { "a tie" };
                     out.push_str(&format!(
                         " and moves the cohort's index PIP MAE from {}° to {}° ({verdict})",
                         fmt_num(c.paper_opt, 2),
@@ -552,7 +568,6 @@ pub fn fig9(s: &Summary, protocol: Option<&ProtocolResults>) -> String {
     }
     out
 }
-
 
 /// [Fig. 10a] The pinch: how much of the uncalibrated tip gap calibration closes.
 pub fn fig10(s: &Summary) -> String {
@@ -580,8 +595,8 @@ pub fn fig10(s: &Summary) -> String {
 /// [Fig. 10b] The middle finger in the recorded pinch: estimates only (no markers).
 pub fn fig10b(s: &Summary) -> String {
     let Some(g) = &s.pinch_gesture else { return String::new() };
-    let tip = |h: &crate::study::summary::PinchHand, d: &str| h.digits_mm.get(d).map(|p| p[3]);
-    let dist = |h: &crate::study::summary::PinchHand| match (tip(h, "thumb"), tip(h, "middle")) {
+    let tip = |h: &crate::study::summary::PinchHand, d: Digit| h.digits_mm.get(&d).map(|p| p[3]);
+    let dist = |h: &crate::study::summary::PinchHand| match (tip(h, Digit::Thumb), tip(h, Digit::Middle)) {
         (Some(a), Some(b)) => ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt(),
         _ => f64::NAN,
     };
@@ -618,7 +633,14 @@ pub fn mae_motion(s: &Summary) -> String {
     let flipped: Vec<String> = Metric::ALL
         .iter()
         .filter(|&&k| (motion.get(k) < 0.0) != (all.get(k) < 0.0))
-        .map(|&k| format!("{} ({} % over all frames, {} % during motion)", k.label(), signed(all.get(k), 1), signed(motion.get(k), 1)))
+        .map(|&k| {
+            format!(
+                "{} ({} % over all frames, {} % during motion)",
+                k.label(),
+                signed(all.get(k), 1),
+                signed(motion.get(k), 1)
+            )
+        })
         .collect();
     if flipped.is_empty() {
         "Every quantity keeps the sign of its Opt. reduction when the rest frames are left out: the all-frames Table II is not carried by the rests.".into()
@@ -633,12 +655,9 @@ pub fn mae_motion(s: &Summary) -> String {
 /// Identifiability: the condition numbers' range and the most frequent correlated pair.
 pub fn identifiability(s: &Summary) -> String {
     let mut parts = Vec::new();
-    for digit in ["thumb", "index"] {
-        let ids: Vec<&crate::study::summary::IdentifiabilitySummary> = s
-            .subjects
-            .iter()
-            .map(|x| if digit == "thumb" { &x.identifiability.thumb } else { &x.identifiability.index })
-            .collect();
+    for digit in [Digit::Thumb, Digit::Index] {
+        let ids: Vec<&crate::study::summary::IdentifiabilitySummary> =
+            s.subjects.iter().map(|x| x.identifiability.get(digit)).collect();
         let conds: Vec<f64> = ids.iter().filter_map(|i| i.condition_number).collect();
         let lo = conds.iter().copied().fold(f64::NAN, f64::min);
         let hi = conds.iter().copied().fold(f64::NAN, f64::max);
@@ -649,7 +668,10 @@ pub fn identifiability(s: &Summary) -> String {
                 *pairs.entry(format!("{}–{}", p.a, p.b)).or_default() += 1;
             }
         }
-        let top = pairs.iter().max_by_key(|p| *p.1).map_or("none".to_string(), |(k, n)| format!("{k} in {n} of {}", ids.len()));
+        let top = pairs
+            .iter()
+            .max_by_key(|p| *p.1)
+            .map_or("none".to_string(), |(k, n)| format!("{k} in {n} of {}", ids.len()));
         parts.push(format!(
             "{digit}: condition number {} to {}, near-null directions in {null} of {} subjects, most frequent correlated pair {top}",
             fmt_num(lo, 0),
@@ -695,7 +717,11 @@ pub fn cohorts(c: &crate::study::variants::CohortsFile, p: &Published) -> String
             if lo <= paper && paper <= hi {
                 inside.push(k.label());
             }
-            let above = c.cohorts.iter().filter(|x| x.avg_percent_change.optimal.get(k) > x.avg_percent_change.even.get(k)).count();
+            let above = c
+                .cohorts
+                .iter()
+                .filter(|x| x.avg_percent_change.optimal.get(k) > x.avg_percent_change.even.get(k))
+                .count();
             format!("{} {} to {} % (Opt. above Even in {above} of {n})", k.label(), signed(lo, 1), signed(hi, 1))
         })
         .collect();
@@ -711,14 +737,17 @@ pub fn cohorts(c: &crate::study::variants::CohortsFile, p: &Published) -> String
 pub fn error_budget(b: &crate::study::variants::ErrorBudgetFile) -> String {
     let opt = |name: &str| b.variants.iter().find(|v| v.name == name).and_then(|v| v.cohort_mean_mae.get("optimal"));
     let (Some(all), Some(none)) = (opt("all"), opt("none")) else { return String::new() };
-    let floor: Vec<String> = Metric::ALL.iter().map(|&k| format!("{} {}{}", k.label(), fmt_num(none.get(k), 2), unit(k))).collect();
+    let floor: Vec<String> =
+        Metric::ALL.iter().map(|&k| format!("{} {}{}", k.label(), fmt_num(none.get(k), 2), unit(k))).collect();
     let limits: Vec<String> = Metric::ALL
         .iter()
         .filter_map(|&k| {
             b.variants
                 .iter()
                 .filter(|v| v.name.starts_with("no_"))
-                .filter_map(|v| v.cohort_mean_mae.get("optimal").map(|m| (v.name.trim_start_matches("no_"), all.get(k) - m.get(k))))
+                .filter_map(|v| {
+                    v.cohort_mean_mae.get("optimal").map(|m| (v.name.trim_start_matches("no_"), all.get(k) - m.get(k)))
+                })
                 .max_by(|a, c| a.1.total_cmp(&c.1))
                 .map(|(src, gain)| format!("{} {src} ({}{} lower without it)", k.label(), fmt_num(gain, 2), unit(k)))
         })

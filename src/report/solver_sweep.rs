@@ -12,6 +12,7 @@
 use super::published::Published;
 use super::tables::fmt_num;
 use crate::error::{Error, Result};
+use crate::model::Digit;
 use crate::plot::{palette, Figure, LegendEntry, LineStyle, Panel, Series};
 use crate::study::metrics::{Metric, Metrics};
 use crate::study::solver_sweep::{OptMinusEven, SweepConfiguration, SweepResults};
@@ -29,10 +30,6 @@ pub fn avg_gap_pp(c: &SweepConfiguration, m: Metric) -> f64 {
 
 fn paper_gap(p: &Published) -> Metrics {
     Metrics::from_fn(|m| p.table2.avg.optimal.get(m) - p.table2.avg.even.get(m))
-}
-
-fn digit_of(m: Metric) -> &'static str {
-    m.digit()
 }
 
 fn cell(d: &OptMinusEven, dec: usize) -> String {
@@ -157,9 +154,9 @@ fn conclusion(r: &SweepResults, paper: &Metrics) -> String {
             } else {
                 format!("resolved: {}", res.join(", "))
             },
-            fmt_num(c.stops.get("thumb").map_or(f64::NAN, |s| s.max_abs_link_mm), 0),
+            fmt_num(c.stops.get(&Digit::Thumb).map_or(f64::NAN, |s| s.max_abs_link_mm), 0),
             c.stops
-                .get("thumb")
+                .get(&Digit::Thumb)
                 .map(|s| s.terminations.iter().map(|(k, v)| format!("{v}× {k}")).collect::<Vec<_>>().join(", "))
                 .unwrap_or_default()
         );
@@ -254,8 +251,8 @@ pub fn markdown(r: &SweepResults, p: &Published) -> String {
     );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|---|---|---|");
     for c in &r.configurations {
-        let g = |m: &std::collections::BTreeMap<String, f64>, d: &str| m.get(d).copied().unwrap_or(f64::NAN);
-        let ff = |d: &str| opt(c.median_fraction_to_finite_minimum.get(d).copied().flatten(), |v| fmt_num(v, 2));
+        let g = |m: &std::collections::BTreeMap<Digit, f64>, d: Digit| m.get(&d).copied().unwrap_or(f64::NAN);
+        let ff = |d: Digit| opt(c.median_fraction_to_finite_minimum.get(&d).copied().flatten(), |v| fmt_num(v, 2));
         let _ = writeln!(
             o,
             "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} % / {} % | {} ({}) / {} ({}) | {} % |",
@@ -267,13 +264,13 @@ pub fn markdown(r: &SweepResults, p: &Published) -> String {
             c.gradient.as_deref().unwrap_or("—"),
             if c.prior { "yes" } else { "no" },
             c.normalisation,
-            fmt_num(100.0 * g(&c.stopped_short_fraction, "index"), 0),
-            fmt_num(100.0 * g(&c.stopped_short_fraction, "thumb"), 0),
-            fmt_num(g(&c.median_fraction_to_minimum, "index"), 2),
-            ff("index"),
-            fmt_num(g(&c.median_fraction_to_minimum, "thumb"), 2),
-            ff("thumb"),
-            fmt_num(100.0 * g(&c.min_not_finite_fraction, "thumb"), 0),
+            fmt_num(100.0 * g(&c.stopped_short_fraction, Digit::Index), 0),
+            fmt_num(100.0 * g(&c.stopped_short_fraction, Digit::Thumb), 0),
+            fmt_num(g(&c.median_fraction_to_minimum, Digit::Index), 2),
+            ff(Digit::Index),
+            fmt_num(g(&c.median_fraction_to_minimum, Digit::Thumb), 2),
+            ff(Digit::Thumb),
+            fmt_num(100.0 * g(&c.min_not_finite_fraction, Digit::Thumb), 0),
         );
     }
     let _ = writeln!(o);
@@ -360,13 +357,13 @@ pub fn figure(r: &SweepResults, p: &Published) -> Figure {
         .map(|&m| {
             let mut panel = Panel::new(
                 m.label(),
-                format!("Median fraction to the minimum, {} (0 nominal, 1 minimum)", digit_of(m)),
+                format!("Median fraction to the minimum, {} (0 nominal, 1 minimum)", m.digit()),
                 "Opt − Even, Avg row (points)",
             );
             panel.legend = false;
             panel.x_range = Some(x_range);
             for (i, c) in r.configurations.iter().enumerate() {
-                let x = c.median_fraction_to_minimum.get(digit_of(m)).copied().unwrap_or(f64::NAN);
+                let x = c.median_fraction_to_minimum.get(&m.digit()).copied().unwrap_or(f64::NAN);
                 panel =
                     panel.with(Series::line(&c.name, vec![(x, avg_gap_pp(c, m))], palette(i)).style(style(i)).width(3));
             }

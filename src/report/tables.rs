@@ -541,7 +541,7 @@ pub fn identifiability(s: &Summary) -> ReportTable {
             };
             rows.push(vec![
                 x.id.as_str().into(),
-                digit.into(),
+                digit.as_str().into(),
                 cond.into(),
                 sv.into(),
                 null.into(),

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::calibrate::diagnostics::CorrelatedPair;
+use crate::model::Digit;
 use crate::protocol::{SyncResult, Task};
 use crate::study::metrics::{ByDigit, MaeByMethod, Method, Metric, Metrics};
 use crate::study::summary::*;
@@ -186,12 +187,12 @@ pub(crate) fn synthetic_parts() -> StudyParts {
     let to_h = |plane: &PinchPlane, pts: [[f64; 2]; 4]| plane.to_h(&pts.map(|[x, y]| crate::geometry::V2::new(x, y)));
     let hand = |index_deg: f64, thumb_deg: f64, with_middle: bool| {
         let mut digits_mm = BTreeMap::new();
-        digits_mm.insert("index".to_string(), to_h(&PinchPlane::INDEX, skeleton([0.0, 0.0], index_deg, 1.0)));
-        digits_mm.insert("thumb".to_string(), to_h(&thumb_plane, skeleton([0.0, 0.0], thumb_deg, 1.2)));
+        digits_mm.insert(Digit::Index, to_h(&PinchPlane::INDEX, skeleton([0.0, 0.0], index_deg, 1.0)));
+        digits_mm.insert(Digit::Thumb, to_h(&thumb_plane, skeleton([0.0, 0.0], thumb_deg, 1.2)));
         if with_middle {
-            digits_mm.insert("middle".to_string(), to_h(&PinchPlane::parallel(-20.0), skeleton([0.0, 0.0], 5.0, 1.1)));
+            digits_mm.insert(Digit::Middle, to_h(&PinchPlane::parallel(-20.0), skeleton([0.0, 0.0], 5.0, 1.1)));
         }
-        let (i, t) = (digits_mm["index"][3], digits_mm["thumb"][3]);
+        let (i, t) = (digits_mm[&Digit::Index][3], digits_mm[&Digit::Thumb][3]);
         let d = ((i[0] - t[0]).powi(2) + (i[1] - t[1]).powi(2) + (i[2] - t[2]).powi(2)).sqrt();
         PinchHand { digits_mm, tip_distance_mm: Some(d) }
     };
@@ -231,7 +232,7 @@ fn synthetic() -> Summary {
 fn small_sensitivity() -> Sensitivity {
     let dev = crate::model::tests::twin_device();
     let settings = crate::settings::SensitivitySettings { samples: 20, ..Default::default() };
-    crate::stages::sensitivity::analyse(&dev.name, dev.digit("index").unwrap(), &settings).unwrap()
+    crate::stages::sensitivity::analyse(&dev.name, dev.digit(Digit::Index).unwrap(), &settings).unwrap()
 }
 
 /// Write the synthetic inputs into `dir` and run the report into `dir/out`.
@@ -441,7 +442,11 @@ fn report_writes_every_table_figure_and_a_page_whose_links_resolve() {
     assert!(tex.contains("\\begin{tabular}") && tex.contains("\\end{tabular}"));
     for id in ["S1", "S2", "S3"] {
         for method in ["Even", "Opt."] {
-            assert_eq!(tex.lines().filter(|l| l.starts_with(&format!("{id} & {method} &"))).count(), 1, "{id} {method}");
+            assert_eq!(
+                tex.lines().filter(|l| l.starts_with(&format!("{id} & {method} &"))).count(),
+                1,
+                "{id} {method}"
+            );
         }
     }
     assert!(tex.contains("\\textbf{Avg}") && tex.contains("\\textcolor{red}{-"));
@@ -595,7 +600,7 @@ fn digit_plane_projects_the_thumb_plane_onto_the_hand_xy_plane() {
     assert!((q[2][1] - (-5.0 + 10.0 * 40f64.to_radians().cos())).abs() < 1e-12);
     assert_eq!(PinchPlane::INDEX.project(&[[1.0, 2.0]; 4])[3], [1.0, 2.0]);
     let dev = crate::model::tests::twin_device();
-    let m = dev.digit("thumb").unwrap();
+    let m = dev.digit(Digit::Thumb).unwrap();
     let sk = m.skeleton(&[70f64.to_radians(), 0.0, 0.0], &m.nominal_segments);
     let q = p.project_skeleton(&sk);
     assert!(
@@ -940,7 +945,18 @@ fn every_figure_of_the_paper_and_table_ii_have_a_reading_under_them() {
     let dir = tempfile::tempdir().unwrap();
     let (s, _) = run_in(dir.path());
     let page = std::fs::read_to_string(dir.path().join("out/index.html")).unwrap();
-    for id in ["fig-fig4_sensitivity", "fig-fig6_weights", "fig-fig7_mae_average", "fig-fig8_mae_subjects", "fig-fig9_trajectories", "fig-fig10_pinch", "fig-fig10b_pinch_middle", "table2", "statistics", "table2_avg_ci"] {
+    for id in [
+        "fig-fig4_sensitivity",
+        "fig-fig6_weights",
+        "fig-fig7_mae_average",
+        "fig-fig8_mae_subjects",
+        "fig-fig9_trajectories",
+        "fig-fig10_pinch",
+        "fig-fig10b_pinch_middle",
+        "table2",
+        "statistics",
+        "table2_avg_ci",
+    ] {
         let at = page.find(&format!("id=\"{id}\"")).unwrap_or_else(|| panic!("no section {id}"));
         let next = page[at + 1..].find("<h2").map_or(page.len(), |n| at + 1 + n);
         assert!(page[at..next].contains("<p class=\"reading\"><b>Reading.</b>"), "{id} has no reading");

@@ -6,6 +6,7 @@
 
 use super::published::Published;
 use super::tables::{Cell, Column, ReportTable};
+use crate::model::Digit;
 use crate::study::metrics::{Method, Metric};
 use crate::study::summary::Summary;
 
@@ -169,14 +170,10 @@ pub fn mae_motion(s: &Summary) -> ReportTable {
     }
     columns.push(Column::pct("Opt. Avg (%)", "all", "opt_pct_all"));
     columns.push(Column::pct("Opt. Avg (%)", "motion", "opt_pct_motion"));
-    let frac = |digit: &str| {
+    let frac = |digit: Digit| {
         let (mut all, mut mv) = (0usize, 0usize);
         for x in &s.subjects {
-            let (a, m) = if digit == "thumb" {
-                (x.scoring.frames.thumb, x.scoring.motion_frames.thumb)
-            } else {
-                (x.scoring.frames.index, x.scoring.motion_frames.index)
-            };
+            let (a, m) = (*x.scoring.frames.get(digit), *x.scoring.motion_frames.get(digit));
             all += a;
             mv += m;
         }
@@ -199,8 +196,8 @@ pub fn mae_motion(s: &Summary) -> ReportTable {
         title: format!(
             "Cohort-mean MAE, all frames and during motion only (twin cohort, synthetic; motion = {}; {:.0} % of thumb and {:.0} % of index frames)",
             s.settings.motion_rule,
-            frac("thumb"),
-            frac("index")
+            frac(Digit::Thumb),
+            frac(Digit::Index)
         ),
         columns,
         rows,

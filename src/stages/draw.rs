@@ -48,7 +48,7 @@ pub fn solve(
             if j.len() != model.kind.n_joints() {
                 return Err(format!(
                     "digit '{}' needs {} joint angles ({}), found {}",
-                    model.name,
+                    model.digit,
                     model.kind.n_joints(),
                     model.joints.join(", "),
                     j.len()
@@ -57,7 +57,7 @@ pub fn solve(
             let th: Vec<f64> = j.iter().map(|d| d.to_radians()).collect();
             let (_, pts) = model
                 .inverse_points(links, segments[1], &th)
-                .map_err(|e| format!("digit '{}' at {j:?}°: {e}", model.name))?;
+                .map_err(|e| format!("digit '{}' at {j:?}°: {e}", model.digit))?;
             let mut t = [0.0; 3];
             t[..th.len()].copy_from_slice(&th);
             (t, pts, true)
@@ -66,7 +66,7 @@ pub fn solve(
             if s.len() != model.kind.n_sensors() {
                 return Err(format!(
                     "digit '{}' needs {} sensor readings ({}), found {}",
-                    model.name,
+                    model.digit,
                     model.kind.n_sensors(),
                     model.sensors.join(", "),
                     s.len()
@@ -130,7 +130,7 @@ pub fn run(
     out: &Path,
 ) -> Result<Vec<PathBuf>> {
     let device = Device::load(device_path)?;
-    let model = device.digit(digit).map_err(|m| Error::bad_input(device_path, m))?;
+    let model = device.digit_named(digit).map_err(|m| Error::bad_input(device_path, m))?;
     let links = match links_path {
         Some(p) => LinksFile::load(p, &device)?,
         None => LinksFile::nominal(&device, None),
@@ -149,11 +149,12 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Digit;
 
     #[test]
     fn joint_and_sensor_poses_draw_the_same_linkage() {
         let dev = crate::model::tests::twin_device();
-        let m = dev.digit("thumb").unwrap();
+        let m = dev.digit(Digit::Thumb).unwrap();
         let seg = m.nominal_segments;
         let a = solve(m, &m.nominal_links, &seg, &PoseInput::JointsDeg(vec![70.0, 30.0, 40.0])).unwrap();
         let s = m.inverse(&m.nominal_links, seg[1], &a.theta).unwrap();
@@ -185,6 +186,6 @@ mod tests {
         {
             assert!(svg.contains(label), "missing {label}");
         }
-        assert!(dev.digits.contains_key("index"));
+        assert!(dev.digits.contains_key(&Digit::Index));
     }
 }

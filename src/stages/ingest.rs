@@ -26,6 +26,7 @@ use crate::formats::c3d::C3d;
 use crate::formats::device::Device;
 use crate::formats::recording::ExoRecording;
 use crate::mocap::{self, DigitSetup, GapStats, DIGIT_MARKERS, HAND_MARKERS, P3};
+use crate::model::Digit;
 use crate::protocol::Task;
 use crate::settings::MocapSettings;
 use nalgebra::{Rotation3, Vector3};
@@ -323,7 +324,7 @@ struct TrialOut {
     exo: Table,
     mocap: Table,
     sync: Option<Table>,
-    tracks: BTreeMap<String, mocap::DigitTrack>,
+    tracks: BTreeMap<Digit, mocap::DigitTrack>,
     warnings: Vec<String>,
 }
 
@@ -350,12 +351,12 @@ fn ingest_into(
         let from_static = flat.and_then(|o| o.tracks.get(name)).and_then(|t| t.median_segments());
         match from_static {
             Some(s) => {
-                segments.insert(name.clone(), s);
-                source.insert(name.clone(), format!("static:{}", flat.map(|o| o.summary.name.as_str()).unwrap_or("")));
+                segments.insert(*name, s);
+                source.insert(*name, format!("static:{}", flat.map(|o| o.summary.name.as_str()).unwrap_or("")));
             }
             None => {
-                segments.insert(name.clone(), model.segments_for_hand(sf.hand_length_cm));
-                source.insert(name.clone(), "anthropometry".into());
+                segments.insert(*name, model.segments_for_hand(sf.hand_length_cm));
+                source.insert(*name, "anthropometry".into());
                 if DIGIT_MARKERS.iter().any(|(d, _)| d == name) {
                     warnings.push(format!(
                         "digit '{name}': no static (flat) trial with valid markers; segment lengths from hand length"
@@ -365,7 +366,7 @@ fn ingest_into(
         }
     }
     for (digit, _) in DIGIT_MARKERS {
-        if !sf.digit_planes.contains_key(digit) {
+        if !sf.digit_planes.contains_key(digit.as_str()) {
             warnings.push(format!("digit_planes has no '{digit}': its reference plane is H's XY plane"));
         }
     }
@@ -444,7 +445,7 @@ fn dataset_description(dataset: &Path) -> String {
 /// Check every sensor against the device's mechanical range (rows are 1-based data rows).
 pub fn check_sensor_ranges(rec: &ExoRecording, device: &Device) -> Result<()> {
     for (name, readings) in &rec.digits {
-        let model = device.digit(name).map_err(|m| Error::bad_input(&rec.path, m))?;
+        let model = device.digit(*name).map_err(|m| Error::bad_input(&rec.path, m))?;
         for (i, s) in readings.iter().enumerate() {
             for (k, v) in s.to_vec(model.kind).into_iter().enumerate() {
                 let (lo, hi) = model.sensor_range[k];
@@ -491,7 +492,7 @@ fn ingest_trial(
     // One schema for every subject: `sync` is always there, null when not recorded.
     exo.push_f64("sync", rec.sync.clone().unwrap_or_else(|| vec![f64::NAN; rec.time_s.len()]));
     for (name, readings) in &rec.digits {
-        let model = device.digit(name).map_err(|m| Error::bad_input(&exo_path, m))?;
+        let model = device.digit(*name).map_err(|m| Error::bad_input(&exo_path, m))?;
         for (k, sensor) in model.sensors.iter().enumerate() {
             let deg = readings.iter().map(|s| s.to_vec(model.kind)[k].to_degrees()).collect();
             exo.push_f64(format!("{name}_{sensor}_deg"), deg);
@@ -542,8 +543,8 @@ fn ingest_trial(
     for (digit, names) in DIGIT_MARKERS {
         let psi0 = device.digit(digit).map_err(|m| Error::bad_input(&mocap_path, m))?.psi0;
         let markers = [series(names[0])?, series(names[1])?, series(names[2])?, series(names[3])?];
-        let reference_normal = sf.digit_planes.get(digit).map(PlaneEntry::normal).unwrap_or_else(Vector3::z);
-        setups.push(DigitSetup { name: digit.to_string(), markers, reference_normal, psi0 });
+        let reference_normal = sf.digit_planes.get(digit.as_str()).map(PlaneEntry::normal).unwrap_or_else(Vector3::z);
+        setups.push(DigitSetup { digit, markers, reference_normal, psi0 });
     }
     let hand_model = [sf.hand_markers_mm["HAND_O"], sf.hand_markers_mm["HAND_X"], sf.hand_markers_mm["HAND_Y"]];
     let tracks = mocap::track_trial(&hand_model, &hand, &setups, settings);
@@ -554,7 +555,7 @@ fn ingest_trial(
     let mut valid_frames = BTreeMap::new();
     let mut plane_fitted = BTreeMap::new();
     for (digit, tr) in &tracks {
-        let model = device.digit(digit).map_err(|m| Error::bad_input(&mocap_path, m))?;
+        let model = device.digit(*digit).map_err(|m| Error::bad_input(&mocap_path, m))?;
         let joints = artifacts::joint_columns(model);
         // A frame without a valid marker set is null in every column of the digit.
         let gap = |i: usize, v: f64| if tr.valid[i] { v } else { f64::NAN };
@@ -565,8 +566,8 @@ fn ingest_trial(
         mocap_t.push_f64(format!("{digit}_tip_x_mm"), tr.tip.iter().enumerate().map(|(i, p)| gap(i, p[0])).collect());
         mocap_t.push_f64(format!("{digit}_tip_y_mm"), tr.tip.iter().enumerate().map(|(i, p)| gap(i, p[1])).collect());
         let nv = tr.valid.iter().filter(|v| **v).count();
-        valid_frames.insert(digit.clone(), nv);
-        plane_fitted.insert(digit.clone(), tr.plane.map(|p| p.fitted).unwrap_or(false));
+        valid_frames.insert(*digit, nv);
+        plane_fitted.insert(*digit, tr.plane.map(|p| p.fitted).unwrap_or(false));
         if nv == 0 {
             warnings.push(format!("{}: digit '{digit}' has no valid frame", mocap_path.display()));
         }

@@ -10,7 +10,7 @@
 
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
-use crate::model::{DigitModel, Sensors};
+use crate::model::{Digit, DigitModel, Sensors};
 use crate::plot::{palette, save_figure, Figure, LegendEntry, Panel, Series};
 use crate::settings::SensitivitySettings;
 use serde::{Deserialize, Serialize};
@@ -47,7 +47,7 @@ pub struct Sensitivity {
     /// Device name.
     pub device: String,
     /// Digit analysed.
-    pub digit: String,
+    pub digit: Digit,
     /// Settings used.
     pub settings: SensitivitySettings,
     /// Segment lengths of the fingertip \[mm\].
@@ -111,7 +111,7 @@ pub fn analyse(
     bar.finish_and_clear();
     Ok(Sensitivity {
         device: device_name.to_string(),
-        digit: model.name.clone(),
+        digit: model.digit,
         settings: settings.clone(),
         segments_mm: segments,
         links: curves,
@@ -190,7 +190,7 @@ pub fn run(
     figure_stem: Option<&Path>,
 ) -> Result<Sensitivity> {
     let device = Device::load(device_path)?;
-    let model = device.digit(&settings.digit).map_err(|m| Error::bad_input(device_path, m))?;
+    let model = device.digit(settings.digit).map_err(|m| Error::bad_input(device_path, m))?;
     let result = analyse(&device.name, model, settings).map_err(|m| Error::bad_input(device_path, m))?;
     if let Some(stem) = figure_stem {
         save_figure(&figure(&result), stem)?;
@@ -206,7 +206,7 @@ mod tests {
     #[test]
     fn zero_perturbation_gives_zero_deviation_and_spec_magnitudes_hold() {
         let dev = crate::model::tests::twin_device();
-        let s = analyse(&dev.name, dev.digit("index").unwrap(), &SensitivitySettings::default()).unwrap();
+        let s = analyse(&dev.name, dev.digit(Digit::Index).unwrap(), &SensitivitySettings::default()).unwrap();
         assert_eq!(s.links.len(), 6);
         let at = |link: &str, pct: f64| {
             s.links

@@ -23,7 +23,7 @@
 use crate::error::{Error, Result};
 use crate::formats::artifacts::{self, IngestSummary, Role, Table, TrialSummary};
 use crate::formats::device::Device;
-use crate::model::Sensors;
+use crate::model::{Digit, Sensors};
 use crate::protocol::{SyncResult, Task};
 use crate::series::interp;
 use crate::settings::SyncSettings;
@@ -124,10 +124,10 @@ pub fn sync_subject(
 
 /// The digit and mocap column whose MCP angle drives the cross-correlation of a trial:
 /// thumb tasks → thumb MCP (θ2); index tasks and the MCP-flexion trial → index MCP (θ1).
-fn xcorr_signal(t: &TrialSummary) -> (&'static str, usize, &'static str, &'static str) {
+fn xcorr_signal(t: &TrialSummary) -> (Digit, usize, &'static str, &'static str) {
     match t.task {
-        Some(Task::ThumbFlexion) => ("thumb", 1, "thumb_mcp", "thumb_ip"),
-        _ => ("index", 0, "index_mcp", "index_pip"),
+        Some(Task::ThumbFlexion) => (Digit::Thumb, 1, "thumb_mcp", "thumb_ip"),
+        _ => (Digit::Index, 0, "index_mcp", "index_pip"),
     }
 }
 

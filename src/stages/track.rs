@@ -88,7 +88,7 @@ struct Tracked<'a> {
 
 /// One digit's output column names up to `<d>_closed` (module docs).
 pub fn digit_columns(model: &DigitModel) -> Vec<String> {
-    let d = &model.name;
+    let d = &model.digit;
     let mut c: Vec<String> = model.joints.iter().map(|j| format!("{d}_{j}_deg")).collect();
     c.extend([format!("{d}_tip_x_mm"), format!("{d}_tip_y_mm")]);
     c.extend(model.sensors[model.sensors.len() - 2..].iter().map(|s| format!("{d}_{s}_res_deg")));
@@ -100,7 +100,7 @@ pub fn digit_columns(model: &DigitModel) -> Vec<String> {
 fn header(tracked: &[Tracked]) -> String {
     let mut h = String::from("time_s");
     for t in tracked {
-        let d = &t.model.name;
+        let d = &t.model.digit;
         for c in digit_columns(t.model) {
             h.push(',');
             h.push_str(&c);
@@ -284,7 +284,7 @@ fn adapter_for<'a>(
     trials: f64,
     links_name: &Path,
 ) -> Result<Adapter<'a>> {
-    let d = &model.name;
+    let d = &model.digit;
     let baseline: Baseline = match dl.extra.get("adapt_baseline") {
         Some(v) => serde_json::from_value(v.clone())
             .map_err(|e| Error::bad_input(links_name, format!("digit '{d}': key adapt_baseline: {e}")))?,
@@ -318,13 +318,13 @@ fn prepare<'a>(
     adapt: Option<Adaptation<'a>>,
     policy: &DigitPolicy<'_>,
 ) -> Result<(Vec<Tracked<'a>>, Option<String>)> {
-    let recorded: Vec<&str> = schema.digits.iter().map(|d| d.name.as_str()).collect();
+    let recorded: Vec<&str> = schema.digits.iter().map(|d| d.digit.as_str()).collect();
     let (names, warnings) = select_digits(links, &recorded, input_name, "line 1: ", policy)?;
     let mut tracked = Vec::new();
     for name in names {
         let dl = &links.digits[name];
-        let model = device.digit(name).map_err(Error::Usage)?;
-        let cols = schema.digit(name).cloned().ok_or_else(|| {
+        let model = device.digit_named(name).map_err(Error::Usage)?;
+        let cols = schema.digit(model.digit).cloned().ok_or_else(|| {
             Error::bad_input(
                 input_name,
                 format!("line 1: the links file has digit '{name}' but the recording has no '{name}_*' columns"),
@@ -340,7 +340,8 @@ fn prepare<'a>(
     for w in warnings {
         eprintln!("{w}");
     }
-    let untracked: Vec<&str> = recorded.into_iter().filter(|d| !tracked.iter().any(|t| t.model.name == *d)).collect();
+    let untracked: Vec<&str> =
+        recorded.into_iter().filter(|d| !tracked.iter().any(|t| t.model.digit.as_str() == *d)).collect();
     let untracked_notice = (!untracked.is_empty()).then(|| {
         format!(
             "notice: {}: digit(s) {} recorded but not named by --digits: not tracked",
@@ -614,15 +615,15 @@ pub fn track_table(
     policy: &DigitPolicy<'_>,
 ) -> Result<TrackTable> {
     use rayon::prelude::*;
-    let recorded: Vec<&str> = rec.digits.keys().map(String::as_str).collect();
+    let recorded: Vec<&str> = rec.digits.keys().map(|d| d.as_str()).collect();
     let (names, warnings) = select_digits(links, &recorded, &rec.path, "", policy)?;
     let mut table =
         TrackTable { columns: vec!["time_s".into()], values: vec![rec.time_s.clone()], warnings, ..Default::default() };
     let mut open = vec![false; rec.len()];
     for name in names {
         let dl = &links.digits[name];
-        let model = device.digit(name).map_err(Error::Usage)?;
-        let sensors = rec.digits.get(name).ok_or_else(|| {
+        let model = device.digit_named(name).map_err(Error::Usage)?;
+        let sensors = rec.digits.get(&model.digit).ok_or_else(|| {
             Error::bad_input(
                 &rec.path,
                 format!("the links file has digit '{name}' but the recording has no '{name}_*' columns"),
@@ -1117,6 +1118,7 @@ mod tests {
     use crate::formats::links::LinksFile;
     use crate::formats::recording::{push_f64, row_sensors, ExoReader};
     use crate::geometry::wrap;
+    use crate::model::Digit;
     use std::path::Path;
 
     fn device() -> Device {
@@ -1127,7 +1129,7 @@ mod tests {
     /// over a smooth motion, some poses out of reach so that some rows do not close),
     /// one line per row, as `write_exo_csv` writes them.
     fn recording(dev: &Device, rows: usize) -> Vec<String> {
-        let digits = ["index", "middle", "thumb"];
+        let digits = [Digit::Index, Digit::Middle, Digit::Thumb];
         let mut header = String::from("time_s");
         for d in digits {
             for s in &dev.digit(d).unwrap().sensors {
@@ -1222,8 +1224,8 @@ mod tests {
             let mut k = 1;
             let mut row_open = false;
             for (name, dl) in &links.digits {
-                let m = dev.digit(name).unwrap();
-                let s = row_sensors(&row, schema.digit(name).unwrap());
+                let m = dev.digit_named(name).unwrap();
+                let s = row_sensors(&row, schema.digit(m.digit).unwrap());
                 let f = m.forward(&dl.links_mm, dl.segments_mm[1], &s);
                 let tip = m.fingertip(&f.theta, &dl.segments_mm);
                 let mut want: Vec<f64> = f.theta[..m.kind.n_joints()].iter().map(|t| t.to_degrees()).collect();

@@ -13,7 +13,7 @@
 use super::evaluate::{self, DigitErrors};
 use crate::adapt::{observability, Adapter, Baseline, GuardCounts};
 use crate::error::Result;
-use crate::model::{DigitModel, Sensors};
+use crate::model::{Digit, DigitModel, Sensors};
 use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::AdaptSettings;
 use serde::{Deserialize, Serialize};
@@ -57,7 +57,7 @@ pub struct AdaptiveRun {
     pub states: Vec<TrialState>,
 }
 
-/// Run the filter over `subject`'s trials of `model.name`, starting at `links`.
+/// Run the filter over `subject`'s trials of `model.digit`, starting at `links`.
 pub fn run(
     model: &DigitModel,
     subject: &SubjectData,
@@ -67,8 +67,8 @@ pub fn run(
     scoring: &crate::settings::ScoringSettings,
     settings: &AdaptSettings,
 ) -> Result<AdaptiveRun> {
-    let d = model.name.as_str();
-    let baseline = Baseline::fit(model, links, l2, &subject.calibration[d]);
+    let d = model.digit;
+    let baseline = Baseline::fit(model, links, l2, &subject.calibration[&d]);
     let prior = [settings.prior_sd_mm; 2];
     let mut ad = Adapter::new(model, links, l2, baseline, &prior, 0.0, settings).map_err(crate::error::Error::Usage)?;
     // Steps before each of this digit's trials.
@@ -142,7 +142,7 @@ fn at_rest(rows: &[Sensors], tol: f64) -> bool {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Observability {
-    pub digit: String,
+    pub digit: Digit,
     pub task: Task,
     /// `rest` or `motion`.
     pub phase: String,
@@ -199,7 +199,7 @@ pub fn observability_of(
     l2: f64,
     settings: &AdaptSettings,
 ) -> Vec<Observability> {
-    let d = model.name.as_str();
+    let d = model.digit;
     let adapted = crate::adapt::adapted_indices(model, &settings.links).unwrap_or_else(|_| vec![0, 1]);
     let all: Vec<usize> = (0..model.kind.n_links()).collect();
     let mut tasks: Vec<Task> = subject.trials_for(d).map(|t| t.task).collect();
@@ -244,7 +244,7 @@ pub fn observability_of(
                 v.into_iter().map(|x| x * s).collect::<Vec<_>>()
             };
             out.push(Observability {
-                digit: d.to_string(),
+                digit: d,
                 task,
                 phase: phase.to_string(),
                 windows,

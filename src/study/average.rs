@@ -4,6 +4,7 @@
 
 use super::results::SearchResults;
 use crate::error::{Error, Result};
+use crate::model::Digit;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -30,7 +31,7 @@ pub struct DigitWeights {
 /// The average stage's output: `weights.{thumb, index}.{per_subject, mean, loso}`.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct AverageResults {
-    pub weights: BTreeMap<String, DigitWeights>,
+    pub weights: BTreeMap<Digit, DigitWeights>,
     /// Wall time of the stage \[s\]: written beside the file, not into it (`average.timings.json`).
     #[serde(skip_serializing, default)]
     pub wall_time_s: f64,
@@ -58,7 +59,7 @@ pub fn run_average(search: &SearchResults) -> Result<AverageResults> {
         )));
     }
     let mut weights = BTreeMap::new();
-    let digits: Vec<String> = search.subjects[0].digits.keys().cloned().collect();
+    let digits: Vec<Digit> = search.subjects[0].digits.keys().copied().collect();
     for d in digits {
         let mut per_subject = Vec::new();
         for s in &search.subjects {

@@ -19,6 +19,7 @@ use super::results::SearchResults;
 use crate::calibrate::problem::n_terms;
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::settings::MAX_SAMPLES;
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -42,7 +43,7 @@ fn check_vector(key: &str, w: &[f64], len: Option<usize>, range: [f64; 2]) -> st
 }
 
 /// The term count of `digit` on `device`, if a device is given.
-fn terms(device: Option<&Device>, digit: &str) -> std::result::Result<Option<usize>, String> {
+fn terms(device: Option<&Device>, digit: Digit) -> std::result::Result<Option<usize>, String> {
     match device {
         None => Ok(None),
         Some(d) => d.digit(digit).map(|m| Some(n_terms(m.kind))).map_err(|m| format!("digit '{digit}': {m}")),
@@ -60,20 +61,20 @@ pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::
         return Err("subjects: empty, expected at least one subject".into());
     }
     let mut ids = BTreeSet::new();
-    let digits: Vec<&String> = s.subjects[0].digits.keys().collect();
+    let digits: Vec<&str> = s.subjects[0].digits.keys().map(|d| d.as_str()).collect();
     if digits.is_empty() {
         return Err(format!("subjects[0] ({}).digits: empty", s.subjects[0].subject));
     }
     let mut lens: Vec<Option<usize>> = Vec::new();
-    for d in &digits {
-        lens.push(terms(device, d)?);
+    for d in s.subjects[0].digits.keys() {
+        lens.push(terms(device, *d)?);
     }
     for (i, sub) in s.subjects.iter().enumerate() {
         let at = format!("subjects[{i}] ({})", sub.subject);
         if !ids.insert(sub.subject.as_str()) {
             return Err(format!("{at}.subject: duplicated subject id"));
         }
-        let here: Vec<&String> = sub.digits.keys().collect();
+        let here: Vec<&str> = sub.digits.keys().map(|d| d.as_str()).collect();
         if here != digits {
             return Err(format!(
                 "{at}.digits: has {:?}, the first subject has {:?} (every subject needs the same digits)",
@@ -82,7 +83,7 @@ pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::
         }
         for (k, (d, ds)) in sub.digits.iter().enumerate() {
             let key = format!("{at}.digits.{d}");
-            let len = lens[k].or_else(|| s.subjects[0].digits.get(d.as_str()).map(|x| x.best_weights.len()));
+            let len = lens[k].or_else(|| s.subjects[0].digits.get(d).map(|x| x.best_weights.len()));
             check_vector(&format!("{key}.best_weights"), &ds.best_weights, len, s.weight_range)?;
             if ds.scores_deg.len() != s.samples || ds.best_so_far_deg.len() != s.samples {
                 return Err(format!(
@@ -110,7 +111,7 @@ pub fn check_average(a: &AverageResults, device: Option<&Device>, range: [f64; 2
     }
     for (d, w) in &a.weights {
         let key = format!("weights.{d}");
-        let len = terms(device, d)?.unwrap_or(w.mean.len());
+        let len = terms(device, *d)?.unwrap_or(w.mean.len());
         check_vector(&format!("{key}.mean"), &w.mean, Some(len), range)?;
         if w.per_subject.is_empty() {
             return Err(format!("{key}.per_subject: empty"));
@@ -171,8 +172,8 @@ pub fn check_consistent(
             ),
         ));
     }
-    let sd: BTreeSet<&String> = search.subjects[0].digits.keys().collect();
-    let ad: BTreeSet<&String> = average.weights.keys().collect();
+    let sd: BTreeSet<&str> = search.subjects[0].digits.keys().map(|d| d.as_str()).collect();
+    let ad: BTreeSet<&str> = average.weights.keys().map(|d| d.as_str()).collect();
     if sd != ad {
         return Err(Error::bad_input(
             average_path,

@@ -8,13 +8,13 @@
 //! linkage does not close.
 
 use crate::model::fast::{self, Need, Values};
-use crate::model::{DigitKind, DigitModel, Forward, Sensors};
+use crate::model::{Digit, DigitKind, DigitModel, Forward, Sensors};
 use crate::protocol::{SubjectData, TrackingTrial};
 use crate::settings::ScoringSettings;
 use serde::{Deserialize, Serialize};
 
 /// The scored digits (docs/protocol.md §4: thumb on task (i), index on tasks (ii) and (iii)).
-pub const SCORED_DIGITS: [&str; 2] = ["index", "thumb"];
+pub const SCORED_DIGITS: [Digit; 2] = [Digit::Index, Digit::Thumb];
 
 /// Joint slots evaluated for a digit kind.
 pub fn evaluated_slots(kind: DigitKind) -> [usize; 2] {
@@ -245,5 +245,5 @@ pub fn errors_by<'a>(
 /// The subject's segment lengths for a digit (from the static mocap trial), else from
 /// the hand length.
 pub fn segments(subject: &SubjectData, model: &DigitModel) -> [f64; 3] {
-    subject.segments_mm.get(&model.name).copied().unwrap_or_else(|| model.segments_for_hand(subject.hand_length_cm))
+    subject.segments_mm.get(&model.digit).copied().unwrap_or_else(|| model.segments_for_hand(subject.hand_length_cm))
 }

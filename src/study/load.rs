@@ -15,7 +15,7 @@
 use crate::error::{Error, Result};
 use crate::formats::artifacts::{self, IngestSummary, Role, Table};
 use crate::formats::device::Device;
-use crate::model::Sensors;
+use crate::model::{Digit, Sensors};
 use crate::protocol::{CalibrationData, PhaseData, PinchTrial, SubjectData, SyncResult, TrackingTrial};
 use crate::series::interp;
 use crate::settings::StudySettings;
@@ -28,15 +28,15 @@ pub fn list_subjects(build: &Path) -> Vec<String> {
 }
 
 /// Sensor columns of a digit from an exo table \[rad\], in device channel order.
-fn sensor_columns(exo: &Table, digit: &str, device: &Device, path: &Path) -> Result<Vec<Vec<f64>>> {
+fn sensor_columns(exo: &Table, digit: Digit, device: &Device, path: &Path) -> Result<Vec<Vec<f64>>> {
     let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
     model.sensors.iter().map(|s| exo.radians(&format!("{digit}_{s}"), path)).collect()
 }
 
-fn has_digit(exo: &Table, digit: &str, device: &Device) -> bool {
+fn has_digit(exo: &Table, digit: Digit, device: &Device) -> bool {
     device
         .digits
-        .get(digit)
+        .get(&digit)
         .and_then(|m| m.sensors.first())
         .is_some_and(|s| exo.f64_opt(&format!("{digit}_{s}_deg")).is_some())
 }
@@ -57,7 +57,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
     }
     let syp = artifacts::sync_path(&dir);
     let sync: Vec<SyncResult> = artifacts::load_sync(build, &summary)?;
-    let mut calibration: BTreeMap<String, CalibrationData> = BTreeMap::new();
+    let mut calibration: BTreeMap<Digit, CalibrationData> = BTreeMap::new();
     let mut tracking = Vec::new();
     let mut pinch = Vec::new();
     for t in &summary.trials {
@@ -69,17 +69,17 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                 artifacts::check_time(time, &ep)?;
                 let step = decimation_step(time, decimate_hz);
                 for (digit, model) in &device.digits {
-                    if !has_digit(&exo, digit, device) {
+                    if !has_digit(&exo, *digit, device) {
                         continue;
                     }
-                    let cols = sensor_columns(&exo, digit, device, &ep)?;
+                    let cols = sensor_columns(&exo, *digit, device, &ep)?;
                     let mut ph = PhaseData::default();
                     for i in (0..time.len()).step_by(step) {
                         let v: Vec<f64> = cols.iter().map(|c| c[i]).collect();
                         ph.time_s.push(time[i]);
                         ph.sensors.push(Sensors::from_slice(model.kind, &v));
                     }
-                    let cd = calibration.entry(digit.clone()).or_default();
+                    let cd = calibration.entry(*digit).or_default();
                     if t.role == Role::Flat {
                         cd.flat = ph
                     } else {
@@ -182,8 +182,8 @@ fn load_pinch(
     artifacts::check_time(mtime, &mp)?;
     let mut exo_digits = Vec::new();
     for (digit, model) in &device.digits {
-        if has_digit(&exo, digit, device) {
-            exo_digits.push((digit.clone(), model, sensor_columns(&exo, digit, device, &ep)?));
+        if has_digit(&exo, *digit, device) {
+            exo_digits.push((*digit, model, sensor_columns(&exo, *digit, device, &ep)?));
         }
     }
     let mut marked = Vec::new();
@@ -199,7 +199,7 @@ fn load_pinch(
             .iter()
             .map(|j| mocap.radians(&format!("{digit}_{j}"), &mp))
             .collect::<Result<_>>()?;
-        marked.push((digit.clone(), model.kind, valid, joints));
+        marked.push((*digit, model.kind, valid, joints));
     }
     let mut out = PinchTrial { name: t.name.clone(), ..PinchTrial::default() };
     'frames: for f in 0..mtime.len() {
@@ -220,14 +220,14 @@ fn load_pinch(
         }
         out.time_s.push(mtime[f]);
         for ((digit, _, _), r) in exo_digits.iter().zip(readings) {
-            out.sensors.entry(digit.clone()).or_default().push(r);
+            out.sensors.entry(*digit).or_default().push(r);
         }
         for (digit, kind, _, joints) in &marked {
             let th = match kind {
                 crate::model::DigitKind::Finger => [joints[0][f], joints[1][f], 0.0],
                 crate::model::DigitKind::Thumb => [joints[0][f], joints[1][f], joints[2][f]],
             };
-            out.mocap_theta.entry(digit.clone()).or_default().push(th);
+            out.mocap_theta.entry(*digit).or_default().push(th);
         }
     }
     Ok(out)
@@ -261,8 +261,8 @@ pub fn select<'a>(subjects: &'a [SubjectData], settings: &StudySettings) -> Resu
 }
 
 /// Check a subject has what the study needs for a digit.
-pub fn check_subject(s: &SubjectData, digit: &str) -> Result<()> {
-    if !s.calibration.contains_key(digit) {
+pub fn check_subject(s: &SubjectData, digit: Digit) -> Result<()> {
+    if !s.calibration.contains_key(&digit) {
         return Err(Error::Usage(format!("subject {}: no calibration recordings for digit '{digit}'", s.id)));
     }
     if s.trials_for(digit).next().is_none() {

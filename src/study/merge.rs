@@ -85,8 +85,7 @@ pub fn merge_shards(parts: &[(PathBuf, SearchShard)]) -> Result<SearchResults> {
         ));
     }
     for (path, s) in by_index.values() {
-        let digits: Vec<&str> = s.digits.iter().map(|d| d.as_str()).collect();
-        let want = plan(&s.subjects, &digits, s.samples, s.shard);
+        let want = plan(&s.subjects, &s.digits, s.samples, s.shard);
         let got: Vec<(&str, &str, usize, usize)> =
             s.units.iter().map(|u| (u.subject.as_str(), u.digit.as_str(), u.start, u.end)).collect();
         let want: Vec<(&str, &str, usize, usize)> =
@@ -118,6 +117,7 @@ pub fn merge_files(paths: &[PathBuf], out: &Path) -> Result<SearchResults> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Digit;
     use crate::study::results::best_so_far;
     use crate::study::shard::{ShardProvenance, FORMAT};
 
@@ -125,7 +125,7 @@ mod tests {
     /// with ties and NaNs, cut into `n` shards exactly as the planner cuts it.
     fn shards(samples: usize, n: usize) -> Vec<(PathBuf, SearchShard)> {
         let subjects = vec!["S1".to_string(), "S2".to_string()];
-        let digits = ["index", "thumb"];
+        let digits = [Digit::Index, Digit::Thumb];
         let score = |s: usize, d: usize, k: usize| match (s + d + k) % 5 {
             0 => f64::NAN,
             _ => 3.0 + ((k * 7 + s * 3 + d) % 4) as f64,
@@ -168,7 +168,7 @@ mod tests {
                     samples,
                     weight_range: [0.0, 10.0],
                     subjects: subjects.clone(),
-                    digits: digits.iter().map(|d| d.to_string()).collect(),
+                    digits: digits.to_vec(),
                     units,
                     wall_time_s: 1.0,
                 };
@@ -188,7 +188,7 @@ mod tests {
         let samples = 9;
         let whole = merge_shards(&shards(samples, 1)).unwrap();
         // The whole: draw-by-draw best with the search's own rule.
-        let d = &whole.subjects[1].digits["thumb"];
+        let d = &whole.subjects[1].digits[&Digit::Thumb];
         let (b, curve) = best_so_far(&d.scores_deg);
         assert_eq!((d.best_draw, &d.best_so_far_deg), (b, &curve));
         assert_eq!(d.best_links_mm, vec![10.0 + b as f64]);

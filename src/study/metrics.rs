@@ -4,6 +4,7 @@
 //! [`PctByMethod`]), one value per scored digit ([`ByDigit`]). The scoring, the statistics
 //! and the summary all build on these nouns.
 
+use crate::model::Digit;
 use serde::{Deserialize, Serialize};
 
 /// Values that may be NaN: written as `null`, `null` read as NaN (a number, or each
@@ -73,11 +74,11 @@ impl Metric {
             Metric::IndexTip => "index_tip_mm",
         }
     }
-    /// `"thumb"` or `"index"`.
-    pub fn digit(self) -> &'static str {
+    /// The digit it is scored on: thumb or index.
+    pub fn digit(self) -> Digit {
         match self {
-            Metric::ThumbMcp | Metric::ThumbIp | Metric::ThumbTip => "thumb",
-            _ => "index",
+            Metric::ThumbMcp | Metric::ThumbIp | Metric::ThumbTip => Digit::Thumb,
+            _ => Digit::Index,
         }
     }
     /// The joint or tip label as the paper writes it: `MCP`, `IP`, `PIP`, `Tip`.
@@ -91,7 +92,7 @@ impl Metric {
     }
     /// `"Thumb MCP"` …
     pub fn label(self) -> String {
-        let d = if self.digit() == "thumb" { "Thumb" } else { "Index" };
+        let d = if self.digit() == Digit::Thumb { "Thumb" } else { "Index" };
         format!("{d} {}", self.part())
     }
     /// Unit of its MAE: `"deg"` for joints, `"mm"` for fingertips.
@@ -316,8 +317,15 @@ pub struct ByDigit<T> {
 }
 
 impl<T> ByDigit<T> {
-    /// `("thumb", &thumb), ("index", &index)`.
-    pub fn iter(&self) -> [(&'static str, &T); 2] {
-        [("thumb", &self.thumb), ("index", &self.index)]
+    /// The value of `digit`: the thumb's, else (a finger) the index's.
+    pub fn get(&self, digit: Digit) -> &T {
+        match digit {
+            Digit::Thumb => &self.thumb,
+            Digit::Index | Digit::Middle => &self.index,
+        }
+    }
+    /// `(Digit::Thumb, &thumb), (Digit::Index, &index)`.
+    pub fn iter(&self) -> [(Digit, &T); 2] {
+        [(Digit::Thumb, &self.thumb), (Digit::Index, &self.index)]
     }
 }

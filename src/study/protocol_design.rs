@@ -30,6 +30,7 @@ use crate::calibrate::{lm, prior_for, DigitInput};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
 use crate::formats::recording::ExoRecording;
+use crate::model::Digit;
 use crate::protocol::{CalibrationData, SubjectData};
 use crate::settings::{CalibrationSettings, Pipeline};
 use rayon::prelude::*;
@@ -38,7 +39,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The scored digits of the extended study, and the metrics of `reports/protocol.json`.
-pub const DIGITS: [&str; 2] = ["index", "thumb"];
+pub const DIGITS: [Digit; 2] = [Digit::Index, Digit::Thumb];
 pub const METRICS: [&str; 6] =
     ["thumb_mcp_deg", "thumb_ip_deg", "thumb_tip_mm", "index_mcp_deg", "index_pip_deg", "index_tip_mm"];
 
@@ -50,9 +51,17 @@ pub struct PerDigit {
 }
 
 impl PerDigit {
-    fn set(&mut self, digit: &str, v: Option<f64>) {
+    /// The number of `digit` (the thumb's for any digit but the index).
+    pub fn get(&self, digit: Digit) -> Option<f64> {
         match digit {
-            "index" => self.index = v,
+            Digit::Index => self.index,
+            _ => self.thumb,
+        }
+    }
+
+    fn set(&mut self, digit: Digit, v: Option<f64>) {
+        match digit {
+            Digit::Index => self.index = v,
             _ => self.thumb = v,
         }
     }
@@ -64,7 +73,7 @@ impl PerDigit {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CandidateRow {
     pub name: String,
-    pub digits: Vec<String>,
+    pub digits: Vec<Digit>,
     pub free_direction_se_mm: PerDigit,
     pub min_singular_value: PerDigit,
 }
@@ -115,14 +124,14 @@ pub struct ExtendedStudy {
     pub results: ProtocolResults,
     pub subjects: Vec<SubjectExtended>,
     /// Averaged optimal weights of the extended protocol per digit, with their names.
-    pub weights: BTreeMap<String, (Vec<String>, Vec<f64>)>,
+    pub weights: BTreeMap<Digit, (Vec<String>, Vec<f64>)>,
     /// The scale factor each subject's wearer reached per new phase is not known to the
     /// pipeline; recorded here: the phases' sample counts per subject and digit.
-    pub samples: BTreeMap<String, BTreeMap<String, usize>>,
+    pub samples: BTreeMap<String, BTreeMap<Digit, usize>>,
     /// The phase each digit is calibrated with: the chosen one, or where the chosen one is
     /// the pinch (no calibration terms yet) the best single-digit candidate.
     #[serde(default)]
-    pub calibrated_with: BTreeMap<String, String>,
+    pub calibrated_with: BTreeMap<Digit, String>,
 }
 
 /// The paper calibration the design starts from: even weights, the pipeline's prior.
@@ -167,8 +176,8 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         if !(flat.digits.contains_key(digit) && mcp.digits.contains_key(digit)) {
             continue;
         }
-        let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
-        crate::calibrate::input::check_data(&data, digit, &flat, &mcp, &settings.checks)?;
+        let data = CalibrationData::from_recordings(&flat, &mcp, *digit, settings.decimate_hz)?;
+        crate::calibrate::input::check_data(&data, *digit, &flat, &mcp, &settings.checks)?;
         // The paper calibration the design starts from is not determined without φ2's motion.
         if let Some(m) = crate::calibrate::checks::mcp_motion_check(model, &data) {
             return Err(Error::bad_input(
@@ -180,14 +189,15 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         let l2 = args.hand_length_cm.map(|h| model.segments_for_hand(h)).unwrap_or(model.nominal_segments)[1];
         let x = paper_links(model, &data, hl, l2, &settings);
         designs.push(design_digit(model, &data, &x, l2, &Unmodelled::from_settings(&settings), &ext));
-        inputs.insert(digit.clone(), (data, x, l2, hl));
+        inputs.insert(*digit, (data, x, l2, hl));
     }
     let mut notes = Vec::new();
-    match (inputs.get("index"), inputs.get("thumb"), device.base_frames_of("index", "thumb")) {
+    match (inputs.get(&Digit::Index), inputs.get(&Digit::Thumb), device.base_frames_of(Digit::Index, Digit::Thumb)) {
         (Some(i), Some(t), Ok(frames)) => {
             let un = Unmodelled::from_settings(&settings);
-            let [di, dt] = pick_two(&mut designs, "index", "thumb");
-            pinch_design((di, dt), (&device.digits["index"], i), (&device.digits["thumb"], t), frames, &un, &ext);
+            let [di, dt] = pick_two(&mut designs, Digit::Index, Digit::Thumb);
+            let (mi, mt) = (&device.digits[&Digit::Index], &device.digits[&Digit::Thumb]);
+            pinch_design((di, dt), (mi, i), (mt, t), frames, &un, &ext);
         }
         (Some(_), Some(_), Err(m)) => notes.push(format!("pinch: not computed: {m}")),
         _ => {}
@@ -219,7 +229,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
 }
 
 /// The two designs of `a` and `b`, mutably (both present).
-fn pick_two<'a>(designs: &'a mut [DigitDesign], a: &str, b: &str) -> [&'a mut DigitDesign; 2] {
+fn pick_two<'a>(designs: &'a mut [DigitDesign], a: Digit, b: Digit) -> [&'a mut DigitDesign; 2] {
     let ia = designs.iter().position(|d| d.digit == a).expect("present");
     let ib = designs.iter().position(|d| d.digit == b).expect("present");
     designs.get_disjoint_mut([ia, ib]).expect("two digits")
@@ -276,7 +286,7 @@ fn load_phases(
     subject: &str,
     device: &Device,
     decimate_hz: f64,
-) -> Result<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> {
+) -> Result<BTreeMap<(Digit, Candidate), crate::protocol::PhaseData>> {
     let mut out = BTreeMap::new();
     for c in Candidate::ALL.into_iter().filter(|c| c.kind().is_some()) {
         let path = dataset.join(subject).join("exo").join(format!("{}.csv", c.name()));
@@ -288,8 +298,8 @@ fn load_phases(
         }
         let rec = ExoRecording::read(&path, device)?;
         for d in c.digits() {
-            if rec.digits.contains_key(*d) {
-                out.insert((d.to_string(), c), crate::calibrate::input::decimate(&rec, d, decimate_hz)?);
+            if rec.digits.contains_key(d) {
+                out.insert((*d, c), crate::calibrate::input::decimate(&rec, *d, decimate_hz)?);
             }
         }
     }
@@ -305,12 +315,12 @@ fn maes(
     scoring: &crate::settings::ScoringSettings,
 ) -> Vec<(String, f64)> {
     let seg = evaluate::segments(s, model);
-    let e = evaluate::errors(model, links, l2, &seg, scoring, s.trials_for(&model.name));
-    let (a, b) = if model.name == "thumb" { ("mcp", "ip") } else { ("mcp", "pip") };
+    let e = evaluate::errors(model, links, l2, &seg, scoring, s.trials_for(model.digit));
+    let (a, b) = if model.digit == Digit::Thumb { ("mcp", "ip") } else { ("mcp", "pip") };
     vec![
-        (format!("{}_{a}_deg", model.name), e.joint_mae_deg[0]),
-        (format!("{}_{b}_deg", model.name), e.joint_mae_deg[1]),
-        (format!("{}_tip_mm", model.name), e.tip_mae_mm),
+        (format!("{}_{a}_deg", model.digit), e.joint_mae_deg[0]),
+        (format!("{}_{b}_deg", model.digit), e.joint_mae_deg[1]),
+        (format!("{}_tip_mm", model.digit), e.tip_mae_mm),
     ]
 }
 
@@ -337,7 +347,7 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let ext = &pipeline.extended;
     let paper_w = crate::calibrate::run::load_weights(args.paper_weights, &device)?;
     let un = Unmodelled::from_settings(settings);
-    let phase_data: Vec<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> = subjects
+    let phase_data: Vec<BTreeMap<(Digit, Candidate), crate::protocol::PhaseData>> = subjects
         .iter()
         .map(|s| load_phases(args.dataset, &s.id, &device, settings.decimate_hz))
         .collect::<Result<_>>()?;
@@ -348,20 +358,20 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
             let inputs: Vec<_> = DIGITS
                 .iter()
                 .map(|d| {
-                    let m = &device.digits[*d];
+                    let m = &device.digits[d];
                     let l2 = l2_for(s, m);
-                    let x = paper_links(m, &s.calibration[*d], s.hand_length_cm, l2, settings);
-                    (s.calibration[*d].clone(), x, l2, s.hand_length_cm)
+                    let x = paper_links(m, &s.calibration[d], s.hand_length_cm, l2, settings);
+                    (s.calibration[d].clone(), x, l2, s.hand_length_cm)
                 })
                 .collect();
             let mut ds: Vec<DigitDesign> = DIGITS
                 .iter()
                 .zip(&inputs)
-                .map(|(d, (data, x, l2, _))| design_digit(&device.digits[*d], data, x, *l2, &un, ext))
+                .map(|(d, (data, x, l2, _))| design_digit(&device.digits[d], data, x, *l2, &un, ext))
                 .collect();
-            if let Ok(frames) = device.base_frames_of("index", "thumb") {
-                let [di, dt] = pick_two(&mut ds, "index", "thumb");
-                let (mi, mt) = (&device.digits["index"], &device.digits["thumb"]);
+            if let Ok(frames) = device.base_frames_of(Digit::Index, Digit::Thumb) {
+                let [di, dt] = pick_two(&mut ds, Digit::Index, Digit::Thumb);
+                let (mi, mt) = (&device.digits[&Digit::Index], &device.digits[&Digit::Thumb]);
                 pinch_design((di, dt), (mi, &inputs[0]), (mt, &inputs[1]), frames, &un, ext);
             }
             ds
@@ -376,7 +386,7 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     for c in Candidate::ALL {
         let mut row = CandidateRow {
             name: c.name().into(),
-            digits: c.digits().iter().map(|d| d.to_string()).collect(),
+            digits: c.digits().to_vec(),
             free_direction_se_mm: PerDigit::default(),
             min_singular_value: PerDigit::default(),
         };
@@ -385,8 +395,8 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
             let name = if applies { c.name() } else { "paper" };
             let (se, sv) =
                 (mean_of(k, name, &|p| p.free_direction_se_mm), mean_of(k, name, &|p| Some(p.min_singular_value)));
-            row.free_direction_se_mm.set(d, se);
-            row.min_singular_value.set(d, sv);
+            row.free_direction_se_mm.set(*d, se);
+            row.min_singular_value.set(*d, sv);
         }
         candidates.push(row);
     }
@@ -395,8 +405,8 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     // links; the pinch has none yet (its rows couple both digits), so where it is chosen the
     // digit is calibrated with the best single-digit candidate (`calibrated_with`).
     let requested: Vec<Candidate> = ext.phases.iter().filter_map(|n| Candidate::parse(n)).collect();
-    let mut chosen_for: BTreeMap<String, Candidate> = BTreeMap::new();
-    let mut calibrated_for: BTreeMap<String, Candidate> = BTreeMap::new();
+    let mut chosen_for: BTreeMap<Digit, Candidate> = BTreeMap::new();
+    let mut calibrated_for: BTreeMap<Digit, Candidate> = BTreeMap::new();
     for (k, d) in DIGITS.iter().enumerate() {
         let pool: Vec<Candidate> = if requested.is_empty() { Candidate::ALL.to_vec() } else { requested.clone() }
             .into_iter()
@@ -412,43 +422,41 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
             })
         };
         if let Some(b) = best(&mut pool.iter().copied()) {
-            chosen_for.insert(d.to_string(), b);
+            chosen_for.insert(*d, b);
         }
         if let Some(b) = best(&mut pool.iter().copied().filter(|c| c.kind().is_some())) {
-            calibrated_for.insert(d.to_string(), b);
+            calibrated_for.insert(*d, b);
         }
     }
     let mut chosen: Vec<String> = Vec::new();
-    for c in DIGITS.iter().filter_map(|d| chosen_for.get(*d)) {
+    for c in DIGITS.iter().filter_map(|d| chosen_for.get(d)) {
         if !chosen.iter().any(|n| n == c.name()) {
             chosen.push(c.name().to_string());
         }
     }
-    let calibrated_with: BTreeMap<String, String> =
-        calibrated_for.iter().map(|(d, c)| (d.clone(), c.name().to_string())).collect();
+    let calibrated_with: BTreeMap<Digit, String> =
+        calibrated_for.iter().map(|(d, c)| (*d, c.name().to_string())).collect();
     let chosen_for = calibrated_for;
-    let phases_of = |i: usize, d: &str| -> Vec<ExtraPhase> {
+    let phases_of = |i: usize, d: Digit| -> Vec<ExtraPhase> {
         chosen_for
-            .get(d)
-            .and_then(|c| {
-                phase_data[i].get(&(d.to_string(), *c)).map(|data| ExtraPhase { candidate: *c, data: data.clone() })
-            })
+            .get(&d)
+            .and_then(|c| phase_data[i].get(&(d, *c)).map(|data| ExtraPhase { candidate: *c, data: data.clone() }))
             .into_iter()
             .collect()
     };
     // 3. The weight search per subject and digit (with the prior), then the average.
     let study = &pipeline.study;
     let mut weights = BTreeMap::new();
-    let mut winners: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
+    let mut winners: BTreeMap<Digit, Vec<Vec<f64>>> = BTreeMap::new();
     for d in DIGITS {
-        let m = &device.digits[d];
+        let m = &device.digits[&d];
         let per_subject: Vec<Vec<f64>> = subjects
             .iter()
             .enumerate()
             .map(|(i, s)| {
                 let phases = phases_of(i, d);
                 let l2 = l2_for(s, m);
-                let cal = &s.calibration[d];
+                let cal = &s.calibration[&d];
                 let input = DigitInput::new(m, cal, s.hand_length_cm, l2, settings);
                 let pre = PreparedData::new(m, cal);
                 let trials = PreparedTrials::new(m, s.trials_for(d));
@@ -467,8 +475,8 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         let k = per_subject.first().map(Vec::len).unwrap_or(0);
         let mean: Vec<f64> =
             (0..k).map(|j| per_subject.iter().map(|w| w[j]).sum::<f64>() / per_subject.len() as f64).collect();
-        weights.insert(d.to_string(), (extended::weight_names(m, &phases_of(0, d)), mean));
-        winners.insert(d.to_string(), per_subject);
+        weights.insert(d, (extended::weight_names(m, &phases_of(0, d)), mean));
+        winners.insert(d, per_subject);
     }
     // 4. Validation per subject.
     let rows: Vec<SubjectExtended> = subjects
@@ -477,16 +485,16 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         .map(|(i, s)| {
             let mut mae: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
             let mut recorded = PerDigit::default();
-            for (k, d) in DIGITS.iter().enumerate() {
-                let m = &device.digits[*d];
+            for (k, d) in DIGITS.into_iter().enumerate() {
+                let m = &device.digits[&d];
                 let phases = phases_of(i, d);
                 let l2 = l2_for(s, m);
-                let cal = &s.calibration[*d];
+                let cal = &s.calibration[&d];
                 let input = DigitInput::new(m, cal, s.hand_length_cm, l2, settings);
                 let pre = PreparedData::new(m, cal);
-                let opt = &weights[*d].1;
+                let opt = &weights[&d].1;
                 let even = vec![1.0; opt.len()];
-                let paper_links = input.calibrate(&paper_w[*d]).links_mm;
+                let paper_links = input.calibrate(&paper_w[&d]).links_mm;
                 let runs = [
                     ("paper_opt", paper_links),
                     ("extended_opt", calibrate_extended(&input, &pre, &phases, opt, true)),
@@ -553,21 +561,19 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         );
     }
     let mut free = FreeSe { paper_no_prior: PerDigit::default(), extended_no_prior: PerDigit::default() };
-    for (k, d) in DIGITS.iter().enumerate() {
+    for (k, d) in DIGITS.into_iter().enumerate() {
         free.paper_no_prior.set(d, mean_of(k, "paper", &|p| p.free_direction_se_mm));
         let v: Vec<f64> = rows
             .iter()
-            .filter_map(|r| if *d == "index" { r.recorded_free_se_mm.index } else { r.recorded_free_se_mm.thumb })
+            .filter_map(|r| if d == Digit::Index { r.recorded_free_se_mm.index } else { r.recorded_free_se_mm.thumb })
             .collect();
         free.extended_no_prior
             .set(d, (v.len() == rows.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64));
     }
     let mut samples = BTreeMap::new();
     for (i, s) in subjects.iter().enumerate() {
-        let per: BTreeMap<String, usize> = DIGITS
-            .iter()
-            .map(|d| (d.to_string(), phases_of(i, d).iter().map(|p| p.data.sensors.len()).sum()))
-            .collect();
+        let per: BTreeMap<Digit, usize> =
+            DIGITS.iter().map(|d| (*d, phases_of(i, *d).iter().map(|p| p.data.sensors.len()).sum())).collect();
         samples.insert(s.id.clone(), per);
     }
     let _ = winners;

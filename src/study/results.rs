@@ -4,6 +4,7 @@
 //! process ([`super::search`]) and for `exocal merge` ([`super::merge`]).
 
 use super::shard::{SearchShard, UnitResult};
+use crate::model::Digit;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -37,7 +38,7 @@ pub struct DigitSearch {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SubjectSearch {
     pub subject: String,
-    pub digits: BTreeMap<String, DigitSearch>,
+    pub digits: BTreeMap<Digit, DigitSearch>,
 }
 
 /// The search stage's output.

@@ -20,6 +20,7 @@ use crate::calibrate::problem::{n_terms, PreparedData};
 use crate::calibrate::DigitInput;
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::protocol::SubjectData;
 use crate::settings::StudySettings;
 use rand::distr::{Distribution, Uniform};
@@ -28,12 +29,12 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 /// The ChaCha stream of a (subject, digit).
-pub fn stream_id(subject: &str, digit: &str) -> u64 {
+pub fn stream_id(subject: &str, digit: Digit) -> u64 {
     crate::seeds::stream_of(&format!("{subject}/{digit}"))
 }
 
 /// The `n` weight vectors of (subject, digit), `k` weights each, uniform in `range`.
-pub fn draw_weights(seed: u64, subject: &str, digit: &str, k: usize, n: usize, range: [f64; 2]) -> Vec<Vec<f64>> {
+pub fn draw_weights(seed: u64, subject: &str, digit: Digit, k: usize, n: usize, range: [f64; 2]) -> Vec<Vec<f64>> {
     draw_weights_range(seed, subject, digit, k, 0..n, range)
 }
 
@@ -43,7 +44,7 @@ pub fn draw_weights(seed: u64, subject: &str, digit: &str, k: usize, n: usize, r
 pub fn draw_weights_range(
     seed: u64,
     subject: &str,
-    digit: &str,
+    digit: Digit,
     k: usize,
     draws: std::ops::Range<usize>,
     range: [f64; 2],
@@ -113,7 +114,7 @@ pub fn run_search_shard(
             draw_weights_range(
                 settings.seed,
                 &chosen[si].id,
-                &m.name,
+                m.digit,
                 n_terms(m.kind),
                 u.start..u.end,
                 settings.weight_range,
@@ -128,8 +129,8 @@ pub fn run_search_shard(
         .map(|&(si, di)| {
             let (s, m) = (chosen[si], models[di]);
             // Every draw starts from the nominal links: their unweighted rows there once.
-            let pre = PreparedData::new(m, &s.calibration[&m.name]).with_start(m, &m.nominal_links, l2_for(s, m));
-            (pre, evaluate::PreparedTrials::new(m, s.trials_for(&m.name)))
+            let pre = PreparedData::new(m, &s.calibration[&m.digit]).with_start(m, &m.nominal_links, l2_for(s, m));
+            (pre, evaluate::PreparedTrials::new(m, s.trials_for(m.digit)))
         })
         .collect();
     let bar = progress_bar(jobs.len() as u64, progress);
@@ -142,7 +143,7 @@ pub fn run_search_shard(
             let m = models[di];
             let l2 = l2_for(s, m);
             let (pre, trials) = &prepared[ui];
-            let c = DigitInput::new(m, &s.calibration[&m.name], s.hand_length_cm, l2, cal)
+            let c = DigitInput::new(m, &s.calibration[&m.digit], s.hand_length_cm, l2, cal)
                 .calibrate_prepared(pre, &draws[ui][k]);
             let score = evaluate::score_prepared(m, trials, &c.links_mm, l2);
             bar.inc(1);
@@ -159,7 +160,7 @@ pub fn run_search_shard(
         let w = draws[ui][best].clone();
         out.push(UnitResult {
             subject: u.subject.clone(),
-            digit: u.digit.clone(),
+            digit: u.digit,
             start: u.start,
             end: u.end,
             scores_deg: scores,
@@ -179,7 +180,7 @@ pub fn run_search_shard(
         samples: n,
         weight_range: settings.weight_range,
         subjects: ids,
-        digits: SCORED_DIGITS.iter().map(|d| d.to_string()).collect(),
+        digits: SCORED_DIGITS.to_vec(),
         units: out,
         wall_time_s: start.elapsed().as_secs_f64(),
     })

@@ -20,6 +20,7 @@
 //! [`SCORED_DIGITS`]: super::evaluate::SCORED_DIGITS
 
 use crate::error::{Error, Result};
+use crate::model::Digit;
 use crate::settings::Pipeline;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -74,14 +75,14 @@ impl fmt::Display for Shard {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Unit {
     pub subject: String,
-    pub digit: String,
+    pub digit: Digit,
     pub start: usize,
     pub end: usize,
 }
 
 /// The units of `shard`: its slice of the flat list (subjects × digits × `samples` draws)
 /// cut at the (subject, digit) boundaries, in list order.
-pub fn plan(subjects: &[String], digits: &[&str], samples: usize, shard: Shard) -> Vec<Unit> {
+pub fn plan(subjects: &[String], digits: &[Digit], samples: usize, shard: Shard) -> Vec<Unit> {
     let per_pair = samples;
     let total = subjects.len() * digits.len() * per_pair;
     let (lo, hi) = shard.slice(total);
@@ -96,7 +97,7 @@ pub fn plan(subjects: &[String], digits: &[&str], samples: usize, shard: Shard) 
         let end = (hi - pair * per_pair).min(per_pair);
         units.push(Unit {
             subject: subjects[pair / digits.len()].clone(),
-            digit: digits[pair % digits.len()].to_string(),
+            digit: digits[pair % digits.len()],
             start,
             end,
         });
@@ -187,7 +188,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
 #[serde(deny_unknown_fields)]
 pub struct UnitResult {
     pub subject: String,
-    pub digit: String,
+    pub digit: Digit,
     /// First draw of the unit (inclusive).
     pub start: usize,
     /// Last draw of the unit (exclusive).
@@ -225,7 +226,7 @@ pub struct SearchShard {
     /// Every subject of the whole search, in its order (not only this shard's).
     pub subjects: Vec<String>,
     /// The scored digits, in order.
-    pub digits: Vec<String>,
+    pub digits: Vec<Digit>,
     /// This shard's units, in plan order.
     pub units: Vec<UnitResult>,
     /// Wall time of the shard \[s\]: written beside the file, not into it (`search-IofN.timings.json`).
@@ -288,7 +289,7 @@ mod tests {
     #[test]
     fn every_split_covers_each_draw_exactly_once() {
         let subjects = ids(3);
-        let digits = ["index", "thumb"];
+        let digits = [Digit::Index, Digit::Thumb];
         for samples in [1, 7, 50] {
             let total = 3 * 2 * samples;
             for n in [1, 2, 3, 4, 5, 7, 13, total, total + 3] {
@@ -318,7 +319,7 @@ mod tests {
     #[test]
     fn a_slice_is_cut_at_subject_and_digit_boundaries() {
         // 2 subjects × 2 digits × 10 draws = 40; shard 2/3 is [13, 26).
-        let units = plan(&ids(2), &["index", "thumb"], 10, Shard::new(2, 3).unwrap());
+        let units = plan(&ids(2), &[Digit::Index, Digit::Thumb], 10, Shard::new(2, 3).unwrap());
         let got: Vec<(&str, &str, usize, usize)> =
             units.iter().map(|u| (u.subject.as_str(), u.digit.as_str(), u.start, u.end)).collect();
         assert_eq!(got, vec![("S1", "thumb", 3, 10), ("S2", "index", 0, 6)]);
@@ -328,22 +329,22 @@ mod tests {
     fn a_unit_seeks_to_the_same_weights_as_the_whole_stream() {
         use crate::study::search::{draw_weights, draw_weights_range};
         for k in [6, 8] {
-            let all = draw_weights(20260201, "S4", "thumb", k, 40, [0.0, 10.0]);
+            let all = draw_weights(20260201, "S4", Digit::Thumb, k, 40, [0.0, 10.0]);
             for (a, b) in [(0, 40), (1, 2), (13, 29), (39, 40), (7, 7)] {
-                let part = draw_weights_range(20260201, "S4", "thumb", k, a..b, [0.0, 10.0]);
+                let part = draw_weights_range(20260201, "S4", Digit::Thumb, k, a..b, [0.0, 10.0]);
                 assert_eq!(part, all[a..b].to_vec(), "k {k}, draws {a}..{b}");
             }
         }
         // Distinct streams and seeds give distinct draws.
-        let other = draw_weights_range(20260201, "S4", "index", 6, 3..4, [0.0, 10.0]);
-        assert_ne!(other, draw_weights(20260201, "S4", "thumb", 6, 4, [0.0, 10.0])[3..4].to_vec());
+        let other = draw_weights_range(20260201, "S4", Digit::Index, 6, 3..4, [0.0, 10.0]);
+        assert_ne!(other, draw_weights(20260201, "S4", Digit::Thumb, 6, 4, [0.0, 10.0])[3..4].to_vec());
     }
 
     #[test]
     fn nan_scores_survive_the_file() {
         let u = UnitResult {
             subject: "S1".into(),
-            digit: "index".into(),
+            digit: Digit::Index,
             start: 0,
             end: 2,
             scores_deg: vec![f64::NAN, 1.5],

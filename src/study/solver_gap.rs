@@ -34,7 +34,7 @@ use super::search::draw_weights;
 use crate::calibrate::{problem::n_terms, DigitInput};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
-use crate::model::{DigitKind, DigitModel};
+use crate::model::{Digit, DigitKind, DigitModel};
 use crate::protocol::SubjectData;
 use crate::settings::Pipeline;
 use crate::settings::{CalibrationSettings, SolverMethod};
@@ -151,7 +151,7 @@ pub struct DigitGap {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SubjectGap {
     pub subject: String,
-    pub digits: BTreeMap<String, DigitGap>,
+    pub digits: BTreeMap<Digit, DigitGap>,
 }
 
 /// Cohort summary of one digit over all draws.
@@ -194,7 +194,7 @@ pub struct SolverGapResults {
     pub solver: String,
     pub reference: String,
     pub subjects: Vec<SubjectGap>,
-    pub by_digit: BTreeMap<String, DigitDrawSummary>,
+    pub by_digit: BTreeMap<Digit, DigitDrawSummary>,
     pub gap: Vec<GapSplit>,
     /// Wall time of the stage (s); not written (the make timing line has it), so the file
     /// is a function of its inputs only.
@@ -240,7 +240,7 @@ type Minimum = (Vec<f64>, f64, String, bool);
 /// solve would find, and results do not depend on the cache.
 #[derive(Default)]
 pub struct MinimumCache {
-    solved: std::sync::Mutex<std::collections::HashMap<(String, String, String, Vec<u64>), Minimum>>,
+    solved: std::sync::Mutex<std::collections::HashMap<(String, String, Digit, Vec<u64>), Minimum>>,
 }
 
 impl MinimumCache {
@@ -270,12 +270,8 @@ impl Ctx<'_> {
         let Some((cache, settings)) = self.cache else {
             return self.solve_minimum(w);
         };
-        let key = (
-            settings.to_string(),
-            self.subject.id.clone(),
-            self.model.name.clone(),
-            w.iter().map(|v| v.to_bits()).collect(),
-        );
+        let key =
+            (settings.to_string(), self.subject.id.clone(), self.model.digit, w.iter().map(|v| v.to_bits()).collect());
         if let Some(m) = cache.solved.lock().ok().and_then(|m| m.get(&key).cloned()) {
             return m;
         }
@@ -287,7 +283,7 @@ impl Ctx<'_> {
     }
 
     fn solve_minimum(&self, w: &[f64]) -> Minimum {
-        let data = &self.subject.calibration[&self.model.name];
+        let data = &self.subject.calibration[&self.model.digit];
         let p = DigitInput::new(self.model, data, self.subject.hand_length_cm, self.l2(), self.reference).problem(w);
         let r = crate::calibrate::solve(&p, &self.model.nominal_links, self.reference, false);
         let finite = r.termination.converged() && r.x.iter().all(|v| v.is_finite() && v.abs() <= FINITE_LINK_MM);
@@ -297,7 +293,7 @@ impl Ctx<'_> {
     fn compare(&self, links_stop: &[f64], cost_stop: f64, w: &[f64]) -> (StopVsMin, Vec<f64>, String) {
         let (links_min, cost_min, term_min, min_finite) = self.minimum(w);
         let kind = self.model.kind;
-        let score = |l: &[f64]| evaluate::score(self.model, l, self.l2(), self.subject.trials_for(&self.model.name));
+        let score = |l: &[f64]| evaluate::score(self.model, l, self.l2(), self.subject.trials_for(self.model.digit));
         let at = StopVsMin {
             cost_stop,
             cost_min,
@@ -312,7 +308,7 @@ impl Ctx<'_> {
     }
 
     fn method(&self, w: Vec<f64>) -> MethodGap {
-        let data = &self.subject.calibration[&self.model.name];
+        let data = &self.subject.calibration[&self.model.digit];
         let c = crate::calibrate::DigitInput::new(self.model, data, self.subject.hand_length_cm, self.l2(), self.cal)
             .calibrate(&w);
         let (at, links_min, termination_min) = self.compare(&c.links_mm, c.solve.cost, &w);
@@ -324,7 +320,7 @@ impl Ctx<'_> {
                 self.l2(),
                 &seg,
                 &Default::default(),
-                self.subject.trials_for(&self.model.name),
+                self.subject.trials_for(self.model.digit),
             )
         };
         MethodGap {
@@ -341,8 +337,8 @@ impl Ctx<'_> {
 }
 
 /// A digit's joint and fingertip MAEs into their per-metric fields.
-pub(super) fn put(m: &mut Metrics, digit: &str, e: &evaluate::DigitErrors) {
-    if digit == "thumb" {
+pub(super) fn put(m: &mut Metrics, digit: Digit, e: &evaluate::DigitErrors) {
+    if digit == Digit::Thumb {
         m.thumb_mcp_deg = e.joint_mae_deg[0];
         m.thumb_ip_deg = e.joint_mae_deg[1];
         m.thumb_tip_mm = e.tip_mae_mm;
@@ -408,20 +404,20 @@ pub fn run_solver_gap_against(
             .ok_or_else(|| Error::Usage(format!("search results have no subject {}", s.id)))?;
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
-            let ds = ss.digits.get(d).ok_or_else(|| Error::Usage(format!("search of {}: no digit {d}", s.id)))?;
+            let ds = ss.digits.get(&d).ok_or_else(|| Error::Usage(format!("search of {}: no digit {d}", s.id)))?;
             if ds.draw_links_mm.len() != search.samples || ds.draw_costs.len() != search.samples {
                 return Err(Error::Usage(format!(
                     "search of {} ({d}) has no per-draw stopping points (draw_links_mm); rerun `exocal search`",
                     s.id
                 )));
             }
-            if !average.weights.contains_key(d) {
+            if !average.weights.contains_key(&d) {
                 return Err(Error::Usage(format!("average results have no digit '{d}'")));
             }
             jobs.push((*s, d, ds));
         }
     }
-    let rows: Vec<Result<(String, String, DigitGap)>> = jobs
+    let rows: Vec<Result<(String, Digit, DigitGap)>> = jobs
         .par_iter()
         .map(|&(s, d, ds)| {
             let model = device.digit(d).map_err(Error::Usage)?;
@@ -434,8 +430,8 @@ pub fn run_solver_gap_against(
                 .map(|(k, w)| ctx.compare(&ds.draw_links_mm[k], ds.draw_costs[k], w).0)
                 .collect();
             let even = ctx.method(vec![1.0; n_terms(model.kind)]);
-            let optimal = ctx.method(average.weights[d].mean.clone());
-            Ok((s.id.clone(), d.to_string(), DigitGap { draws, even, optimal }))
+            let optimal = ctx.method(average.weights[&d].mean.clone());
+            Ok((s.id.clone(), d, DigitGap { draws, even, optimal }))
         })
         .collect();
     let mut out: Vec<SubjectGap> =
@@ -449,14 +445,14 @@ pub fn run_solver_gap_against(
     let mut by_digit = BTreeMap::new();
     for d in SCORED_DIGITS {
         let kind = device.digit(d).map_err(Error::Usage)?.kind;
-        let all: Vec<&StopVsMin> = out.iter().flat_map(|s| s.digits[d].draws.iter()).collect();
+        let all: Vec<&StopVsMin> = out.iter().flat_map(|s| s.digits[&d].draws.iter()).collect();
         let excess: Vec<f64> = all.iter().map(|a| a.cost_stop / a.cost_min - 1.0).collect();
         let per_subject_sd = |f: &dyn Fn(&StopVsMin) -> f64| {
-            let v: Vec<f64> = out.iter().map(|s| sd(&s.digits[d].draws.iter().map(f).collect::<Vec<_>>())).collect();
+            let v: Vec<f64> = out.iter().map(|s| sd(&s.digits[&d].draws.iter().map(f).collect::<Vec<_>>())).collect();
             v.iter().sum::<f64>() / v.len().max(1) as f64
         };
         by_digit.insert(
-            d.to_string(),
+            d,
             DigitDrawSummary {
                 free_direction: free_direction(kind).into(),
                 draws: all.len(),
@@ -478,7 +474,7 @@ pub fn run_solver_gap_against(
         let (mut es, mut os, mut em, mut om) =
             (Metrics::default(), Metrics::default(), Metrics::default(), Metrics::default());
         for d in SCORED_DIGITS {
-            let g = &s.digits[d];
+            let g = &s.digits[&d];
             put(&mut es, d, &g.even.errors_stop);
             put(&mut os, d, &g.optimal.errors_stop);
             put(&mut em, d, &g.even.errors_min);

@@ -44,6 +44,7 @@ use super::statistics::{compare, resolved};
 use super::validate::run_validate;
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::settings::{
     CalibrationSettings, GradientSource, LineSearchKind, Normalisation, Pipeline, SolverMethod, SolverSettings,
 };
@@ -301,14 +302,14 @@ pub struct SweepConfiguration {
     /// `single_mean` (the paper's 1/N) or `per_phase_mean`.
     pub normalisation: String,
     pub draws: usize,
-    pub stopped_short_fraction: BTreeMap<String, f64>,
-    pub median_fraction_to_minimum: BTreeMap<String, f64>,
-    pub median_fraction_to_finite_minimum: BTreeMap<String, Option<f64>>,
-    pub min_not_finite_fraction: BTreeMap<String, f64>,
+    pub stopped_short_fraction: BTreeMap<Digit, f64>,
+    pub median_fraction_to_minimum: BTreeMap<Digit, f64>,
+    pub median_fraction_to_finite_minimum: BTreeMap<Digit, Option<f64>>,
+    pub min_not_finite_fraction: BTreeMap<Digit, f64>,
     pub avg_row_pct: AvgRow,
     pub opt_minus_even: BTreeMap<String, OptMinusEven>,
     pub opt_minus_even_at_minimum: BTreeMap<String, OptMinusEven>,
-    pub stops: BTreeMap<String, Stops>,
+    pub stops: BTreeMap<Digit, Stops>,
     /// Per subject MAE with even and optimal weights (deg, mm), in `subjects` order.
     pub subject_mae: Vec<SubjectMae>,
 }
@@ -421,7 +422,7 @@ fn summarise(
     for d in super::evaluate::SCORED_DIGITS {
         let model = device.digit(d).map_err(Error::Usage)?;
         let nominal = free_coordinate(model.kind, &model.nominal_links);
-        let draws: Vec<&solver_gap::StopVsMin> = gap.subjects.iter().flat_map(|s| s.digits[d].draws.iter()).collect();
+        let draws: Vec<&solver_gap::StopVsMin> = gap.subjects.iter().flat_map(|s| s.digits[&d].draws.iter()).collect();
         let n = draws.len().max(1) as f64;
         let fr = |keep: &dyn Fn(&solver_gap::StopVsMin) -> bool| {
             median(
@@ -432,14 +433,14 @@ fn summarise(
                     .collect(),
             )
         };
-        stopped.insert(d.to_string(), draws.iter().filter(|a| a.stopped_short).count() as f64 / n);
-        frac.insert(d.to_string(), fr(&|_| true).unwrap_or(0.0));
-        frac_finite.insert(d.to_string(), fr(&|a| a.min_finite));
-        not_finite.insert(d.to_string(), draws.iter().filter(|a| !a.min_finite).count() as f64 / n);
+        stopped.insert(d, draws.iter().filter(|a| a.stopped_short).count() as f64 / n);
+        frac.insert(d, fr(&|_| true).unwrap_or(0.0));
+        frac_finite.insert(d, fr(&|a| a.min_finite));
+        not_finite.insert(d, draws.iter().filter(|a| !a.min_finite).count() as f64 / n);
         let mut terminations = BTreeMap::new();
         let mut max_abs: f64 = 0.0;
         for s in &gap.subjects {
-            for m in [&s.digits[d].even, &s.digits[d].optimal] {
+            for m in [&s.digits[&d].even, &s.digits[&d].optimal] {
                 *terminations.entry(m.termination_stop.clone()).or_insert(0) += 1;
                 max_abs = m.links_stop_mm.iter().fold(max_abs, |a, v| a.max(v.abs()));
             }
@@ -447,7 +448,7 @@ fn summarise(
         let free: Vec<f64> = draws.iter().map(|a| a.free_stop_mm).collect();
         let (lo, hi) = free.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
         stops.insert(
-            d.to_string(),
+            d,
             Stops {
                 terminations,
                 max_abs_link_mm: max_abs,
@@ -461,8 +462,8 @@ fn summarise(
     for s in &gap.subjects {
         let (mut e, mut o) = (Metrics::default(), Metrics::default());
         for d in super::evaluate::SCORED_DIGITS {
-            solver_gap::put(&mut e, d, &s.digits[d].even.errors_min);
-            solver_gap::put(&mut o, d, &s.digits[d].optimal.errors_min);
+            solver_gap::put(&mut e, d, &s.digits[&d].even.errors_min);
+            solver_gap::put(&mut o, d, &s.digits[&d].optimal.errors_min);
         }
         at_min.push((e, o));
     }

@@ -27,7 +27,7 @@ use super::validate::{run_validate, ValidationResults};
 use crate::calibrate::diagnostics;
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
-use crate::model::DigitModel;
+use crate::model::{Digit, DigitModel};
 use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{Pipeline, ReportSettings};
 use crate::study::metrics::ByDigit;
@@ -106,10 +106,10 @@ pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
 }
 
 /// The calibrated links of `method` for `digit` in a validation row.
-fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: &str) -> Result<&'a [f64]> {
+fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: Digit) -> Result<&'a [f64]> {
     v.calibrations
         .get(method)
-        .and_then(|m| m.get(digit))
+        .and_then(|m| m.get(&digit))
         .map(|c| c.links_mm.as_slice())
         .ok_or_else(|| Error::Usage(format!("validation of {} has no '{method}' calibration for {digit}", v.subject)))
 }
@@ -124,8 +124,8 @@ fn identifiability(
 ) -> Result<IdentifiabilitySummary> {
     let data = s
         .calibration
-        .get(&model.name)
-        .ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
+        .get(&model.digit)
+        .ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.digit)))?;
     let l2 = segments(s, model)[1];
     let problem = crate::calibrate::DigitInput::new(model, data, s.hand_length_cm, l2, &pipeline.study.calibration)
         .problem(weights);
@@ -178,7 +178,7 @@ fn trajectories(
     rs: &ReportSettings,
 ) -> Result<Trajectories> {
     let mut tasks = Vec::new();
-    let mut adaptive: BTreeMap<&str, super::adaptive::AdaptiveRun> = BTreeMap::new();
+    let mut adaptive: BTreeMap<Digit, super::adaptive::AdaptiveRun> = BTreeMap::new();
     for task in [Task::ThumbFlexion, Task::IndexMcp, Task::IndexMcpPip] {
         let Some(trial) = s.tracking.iter().find(|t| t.task == task && t.repetition == rs.trajectory_repetition) else {
             continue;
@@ -187,13 +187,13 @@ fn trajectories(
         let model = device.digit(digit).map_err(Error::Usage)?;
         let l2 = segments(s, model)[1];
         let optimal = method_links(v, "optimal", digit)?;
-        if !adaptive.contains_key(digit) {
+        if !adaptive.contains_key(&digit) {
             let seg = segments(s, model);
             let run = super::adaptive::run(model, s, optimal, l2, &seg, &study.scoring, &study.adapt)?;
             adaptive.insert(digit, run);
         }
         let adaptive_frames = adaptive
-            .get(digit)
+            .get(&digit)
             .and_then(|r| r.estimates.iter().find(|(name, _)| *name == trial.name))
             .map(|(_, f)| f.clone())
             .filter(|f| f.len() == trial.sensors.len())
@@ -281,16 +281,16 @@ fn pinch_gesture(
 ) -> Result<Option<PinchGesture>> {
     let Some(trial) = s.pinch.first() else { return Ok(None) };
     let rs = &pipeline.report;
-    let plane = |d: &str| match d {
-        "thumb" => PinchPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg),
-        "middle" => PinchPlane::parallel(rs.middle_plane_z_mm),
-        _ => PinchPlane::INDEX,
+    let plane = |d: Digit| match d {
+        Digit::Thumb => PinchPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg),
+        Digit::Middle => PinchPlane::parallel(rs.middle_plane_z_mm),
+        Digit::Index => PinchPlane::INDEX,
     };
-    let (Ok(index), Ok(thumb)) = (device.digit("index"), device.digit("thumb")) else { return Ok(None) };
-    let (Some(mi), Some(mt)) = (trial.mocap_theta.get("index"), trial.mocap_theta.get("thumb")) else {
+    let (Ok(index), Ok(thumb)) = (device.digit(Digit::Index), device.digit(Digit::Thumb)) else { return Ok(None) };
+    let (Some(mi), Some(mt)) = (trial.mocap_theta.get(&Digit::Index), trial.mocap_theta.get(&Digit::Thumb)) else {
         return Ok(None);
     };
-    let skeleton = |m: &DigitModel, theta: &[f64; 3]| plane(&m.name).to_h(&m.skeleton(theta, &segments(s, m)));
+    let skeleton = |m: &DigitModel, theta: &[f64; 3]| plane(m.digit).to_h(&m.skeleton(theta, &segments(s, m)));
     let distance =
         |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
     let Some(k) = (0..mi.len().min(mt.len()))
@@ -301,8 +301,8 @@ fn pinch_gesture(
     else {
         return Ok(None);
     };
-    let hand = |digits_mm: BTreeMap<String, [[f64; 3]; 4]>| {
-        let tip_distance_mm = match (digits_mm.get("index"), digits_mm.get("thumb")) {
+    let hand = |digits_mm: BTreeMap<Digit, [[f64; 3]; 4]>| {
+        let tip_distance_mm = match (digits_mm.get(&Digit::Index), digits_mm.get(&Digit::Thumb)) {
             (Some(i), Some(t)) => Some(distance(i[3], t[3])).filter(|d| d.is_finite()),
             _ => None,
         };
@@ -312,19 +312,19 @@ fn pinch_gesture(
         trial
             .mocap_theta
             .iter()
-            .filter_map(|(d, th)| Some((d.clone(), skeleton(device.digit(d).ok()?, th.get(k)?))))
+            .filter_map(|(d, th)| Some((*d, skeleton(device.digit(*d).ok()?, th.get(k)?))))
             .collect(),
     );
     let (mut uncalibrated, mut calibrated) = (BTreeMap::new(), BTreeMap::new());
-    let index_weights = average.weights.get("index").map(|w| w.mean.clone());
-    for (d, readings) in &trial.sensors {
+    let index_weights = average.weights.get(&Digit::Index).map(|w| w.mean.clone());
+    for (&d, readings) in &trial.sensors {
         let (Ok(m), Some(r)) = (device.digit(d), readings.get(k)) else { continue };
         let l2 = super::load::l2_for(s, m);
         let base_l2 = super::validate::baseline_l2(s, m, pipeline.study.baseline.thumb_l2);
-        uncalibrated.insert(d.clone(), skeleton(m, &m.forward(&m.nominal_links, base_l2, r).theta));
+        uncalibrated.insert(d, skeleton(m, &m.forward(&m.nominal_links, base_l2, r).theta));
         let links = match method_links(v, "optimal", d) {
             Ok(l) => l.to_vec(),
-            Err(_) => match (s.calibration.get(d), &index_weights) {
+            Err(_) => match (s.calibration.get(&d), &index_weights) {
                 (Some(data), Some(w)) if m.kind == crate::model::DigitKind::Finger => {
                     crate::calibrate::DigitInput::new(m, data, s.hand_length_cm, l2, &pipeline.study.calibration)
                         .calibrate(w)
@@ -333,7 +333,7 @@ fn pinch_gesture(
                 _ => continue,
             },
         };
-        calibrated.insert(d.clone(), skeleton(m, &m.forward(&links, l2, r).theta));
+        calibrated.insert(d, skeleton(m, &m.forward(&links, l2, r).theta));
     }
     Ok(Some(PinchGesture {
         subject: s.id.clone(),
@@ -352,20 +352,19 @@ fn pinch_gesture(
 /// The averaged optimal weights in the form `exocal calibrate --weights` reads:
 /// `{"index": [6], "middle": [6], "thumb": [8]}`. The middle finger has the index's model
 /// and no mocap to search with, so it gets the index's weights.
-pub fn weights_file(average: &AverageResults) -> BTreeMap<String, Vec<f64>> {
-    let mut w: BTreeMap<String, Vec<f64>> =
-        average.weights.iter().map(|(d, dw)| (d.clone(), dw.mean.clone())).collect();
-    if let Some(index) = w.get("index").cloned() {
-        w.entry("middle".into()).or_insert(index);
+pub fn weights_file(average: &AverageResults) -> BTreeMap<Digit, Vec<f64>> {
+    let mut w: BTreeMap<Digit, Vec<f64>> = average.weights.iter().map(|(d, dw)| (*d, dw.mean.clone())).collect();
+    if let Some(index) = w.get(&Digit::Index).cloned() {
+        w.entry(Digit::Middle).or_insert(index);
     }
     w
 }
 
 /// A validation row's scoring details in the summary's form.
 fn subject_scoring(v: &super::validate::SubjectValidation) -> SubjectScoring {
-    let per_digit = |m: &BTreeMap<String, usize>| ByDigit {
-        thumb: m.get("thumb").copied().unwrap_or(0),
-        index: m.get("index").copied().unwrap_or(0),
+    let per_digit = |m: &BTreeMap<Digit, usize>| ByDigit {
+        thumb: m.get(&Digit::Thumb).copied().unwrap_or(0),
+        index: m.get(&Digit::Index).copied().unwrap_or(0),
     };
     SubjectScoring {
         mae_motion: v.mae_motion,
@@ -395,27 +394,27 @@ fn subject_parts(inp: &Loaded, v: &super::validate::SubjectValidation, s: &Subje
         .iter()
         .find(|x| x.subject == v.subject)
         .ok_or_else(|| Error::bad_input(inp.search_path, format!("no search results for subject {}", v.subject)))?;
-    let digit_search = |d: &str| {
+    let digit_search = |d: Digit| {
         ss.digits
-            .get(d)
+            .get(&d)
             .ok_or_else(|| Error::bad_input(inp.search_path, format!("subject {}: no search for {d}", v.subject)))
     };
-    let ident = |d: &str| -> Result<IdentifiabilitySummary> {
+    let ident = |d: Digit| -> Result<IdentifiabilitySummary> {
         let model = inp.device.digit(d).map_err(Error::Usage)?;
         let w = &inp
             .average
             .weights
-            .get(d)
+            .get(&d)
             .ok_or_else(|| Error::bad_input(inp.average_path, format!("no weights for {d}")))?
             .mean;
         identifiability(model, s, inp.pipeline, w, method_links(v, "optimal", d)?)
     };
-    let thumb_ident = ident("thumb")?;
-    let index_ident = ident("index")?;
+    let thumb_ident = ident(Digit::Thumb)?;
+    let index_ident = ident(Digit::Index)?;
     let links = |method: &str| -> Result<ByDigit<Vec<f64>>> {
         Ok(ByDigit {
-            thumb: method_links(v, method, "thumb")?.to_vec(),
-            index: method_links(v, method, "index")?.to_vec(),
+            thumb: method_links(v, method, Digit::Thumb)?.to_vec(),
+            index: method_links(v, method, Digit::Index)?.to_vec(),
         })
     };
     Ok(SubjectParts {
@@ -425,14 +424,14 @@ fn subject_parts(inp: &Loaded, v: &super::validate::SubjectValidation, s: &Subje
         mae: v.mae,
         sync: s.sync.clone(),
         best_score_by_draw: ByDigit {
-            thumb: digit_search("thumb")?.best_so_far_deg.clone(),
-            index: digit_search("index")?.best_so_far_deg.clone(),
+            thumb: digit_search(Digit::Thumb)?.best_so_far_deg.clone(),
+            index: digit_search(Digit::Index)?.best_so_far_deg.clone(),
         },
         identifiability: ByDigit { thumb: thumb_ident, index: index_ident },
         links: LinksByMethod { even: links("even")?, optimal: links("optimal")? },
         optimal_weights: ByDigit {
-            thumb: digit_search("thumb")?.best_weights.clone(),
-            index: digit_search("index")?.best_weights.clone(),
+            thumb: digit_search(Digit::Thumb)?.best_weights.clone(),
+            index: digit_search(Digit::Index)?.best_weights.clone(),
         },
         scoring: subject_scoring(v),
     })
@@ -452,8 +451,8 @@ fn focus_pinch(
             "each digit at the frame of greatest mocap flexion in repetition {} of its task (thumb: thumb flexion; index: MCP+PIP flexion); calibrated = averaged optimal weights",
             rs.trajectory_repetition
         ),
-        index: pinch_digit(focus, device.digit("index").map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &PinchPlane::INDEX, rs)?,
-        thumb: pinch_digit(focus, device.digit("thumb").map_err(Error::Usage)?, Task::ThumbFlexion, method_links(fv, "optimal", "thumb")?, &thumb_plane, rs)?,
+        index: pinch_digit(focus, device.digit(Digit::Index).map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", Digit::Index)?, &PinchPlane::INDEX, rs)?,
+        thumb: pinch_digit(focus, device.digit(Digit::Thumb).map_err(Error::Usage)?, Task::ThumbFlexion, method_links(fv, "optimal", Digit::Thumb)?, &thumb_plane, rs)?,
     })
 }
 
@@ -492,7 +491,8 @@ pub fn validate(
     super::checks::check_consistent(&search, search_path, &average, average_path, range, &validated)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let results = run_validate(&subjects, &device, &pipeline.study, &average)?;
-    let inputs = Loaded { pipeline: &pipeline, device: &device, search: &search, search_path, average: &average, average_path };
+    let inputs =
+        Loaded { pipeline: &pipeline, device: &device, search: &search, search_path, average: &average, average_path };
     let parts = results
         .subjects
         .iter()
@@ -547,8 +547,8 @@ pub fn validate(
                     id: v.subject.clone(),
                     observability: v.observability.clone(),
                     states: ByDigit {
-                        thumb: v.adaptive_states.get("thumb").cloned().unwrap_or_default(),
-                        index: v.adaptive_states.get("index").cloned().unwrap_or_default(),
+                        thumb: v.adaptive_states.get(&Digit::Thumb).cloned().unwrap_or_default(),
+                        index: v.adaptive_states.get(&Digit::Index).cloned().unwrap_or_default(),
                     },
                 })
                 .collect(),

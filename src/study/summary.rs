@@ -14,6 +14,7 @@ use super::scoring::{CohortScoring, SubjectScoring};
 use super::statistics::{AvgRowCi, Comparison};
 use crate::calibrate::diagnostics::CorrelatedPair;
 use crate::error::Result;
+use crate::model::Digit;
 use crate::protocol::{SyncResult, Task};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -187,7 +188,7 @@ pub struct Pinch {
 pub struct PinchHand {
     /// Per digit (`index`, `middle`, `thumb`), its base joint, J2, J3 and tip in H \[mm\];
     /// a digit the source does not have (mocap: the middle finger has no markers) is absent.
-    pub digits_mm: BTreeMap<String, [[f64; 3]; 4]>,
+    pub digits_mm: BTreeMap<Digit, [[f64; 3]; 4]>,
     /// Distance from the thumb tip to the index tip \[mm\] (absent without both).
     #[serde(default)]
     pub tip_distance_mm: Option<f64>,

@@ -7,6 +7,7 @@ use super::search::{draw_weights, run_search};
 use super::validate::run_validate;
 use crate::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::protocol::SubjectData;
 use crate::settings::CalibrationSettings;
 use crate::settings::StudySettings;
@@ -23,7 +24,7 @@ fn subject(dev: &Device, k: usize) -> SubjectData {
     let mut calibration = BTreeMap::new();
     let mut segments_mm = BTreeMap::new();
     let mut tracking = Vec::new();
-    for d in ["index", "thumb"] {
+    for d in [Digit::Index, Digit::Thumb] {
         let m = dev.digit(d).unwrap();
         let seg = m.segments_for_hand(hl);
         let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
@@ -36,7 +37,7 @@ fn subject(dev: &Device, k: usize) -> SubjectData {
         links[2] = seg[0];
         let pert = Perturbation {
             flat_offset: [
-                (-2.0 - k as f64).to_radians() * if d == "index" { 1.0 } else { 0.0 },
+                (-2.0 - k as f64).to_radians() * if d == Digit::Index { 1.0 } else { 0.0 },
                 1f64.to_radians(),
                 0.5f64.to_radians(),
             ],
@@ -44,10 +45,9 @@ fn subject(dev: &Device, k: usize) -> SubjectData {
             noise_rad: 0.1f64.to_radians(),
             seed: 100 + k as u64,
         };
-        calibration
-            .insert(d.to_string(), protocol(m, &links, seg[1], &ProtocolShape::for_kind(m.kind), &pert).unwrap());
+        calibration.insert(d, protocol(m, &links, seg[1], &ProtocolShape::for_kind(m.kind), &pert).unwrap());
         tracking.extend(tracking_trials(m, &links, seg[1], &seg, 4, 2.0, 60.0).unwrap());
-        segments_mm.insert(d.to_string(), seg);
+        segments_mm.insert(d, seg);
     }
     SubjectData {
         id: format!("S{}", k + 1),
@@ -101,7 +101,7 @@ fn search_is_independent_of_the_thread_count() {
             assert_eq!(*ds.best_so_far_deg.last().unwrap(), min);
             assert_eq!(
                 ds.best_weights,
-                draw_weights(42, &subj.subject, d, ds.best_weights.len(), 6, [0.0, 10.0])[ds.best_draw]
+                draw_weights(42, &subj.subject, *d, ds.best_weights.len(), 6, [0.0, 10.0])[ds.best_draw]
             );
             // The scores differ between draws: the weights matter with these errors.
             let max = ds.scores_deg.iter().copied().fold(0.0, f64::max);
@@ -112,12 +112,12 @@ fn search_is_independent_of_the_thread_count() {
 
 #[test]
 fn draws_depend_only_on_seed_subject_digit_and_index() {
-    let a = draw_weights(1, "S1", "index", 6, 10, [0.0, 10.0]);
-    let b = draw_weights(1, "S1", "index", 6, 20, [0.0, 10.0]);
+    let a = draw_weights(1, "S1", Digit::Index, 6, 10, [0.0, 10.0]);
+    let b = draw_weights(1, "S1", Digit::Index, 6, 20, [0.0, 10.0]);
     assert_eq!(a[..], b[..10]);
-    assert_ne!(a, draw_weights(1, "S2", "index", 6, 10, [0.0, 10.0]));
-    assert_ne!(a, draw_weights(1, "S1", "thumb", 6, 10, [0.0, 10.0]));
-    assert_ne!(a, draw_weights(2, "S1", "index", 6, 10, [0.0, 10.0]));
+    assert_ne!(a, draw_weights(1, "S2", Digit::Index, 6, 10, [0.0, 10.0]));
+    assert_ne!(a, draw_weights(1, "S1", Digit::Thumb, 6, 10, [0.0, 10.0]));
+    assert_ne!(a, draw_weights(2, "S1", Digit::Index, 6, 10, [0.0, 10.0]));
     let all: Vec<f64> = b.concat();
     assert!(all.iter().all(|w| (0.0..=10.0).contains(w)));
     let mean = all.iter().sum::<f64>() / all.len() as f64;
@@ -166,7 +166,7 @@ fn validation_improves_on_uncalibrated_and_table_ii_uses_cohort_means() {
         100.0 * (s0.mae.uncalibrated.thumb_mcp_deg - s0.mae.even.thumb_mcp_deg) / s0.mae.uncalibrated.thumb_mcp_deg;
     assert!((s0.percent_change.even.thumb_mcp_deg - want).abs() < 1e-9);
     // The even-weights calibration is the one `calibrate` makes with even weights.
-    assert_eq!(s0.calibrations["even"]["index"].weights, vec![1.0; 6]);
+    assert_eq!(s0.calibrations["even"][&Digit::Index].weights, vec![1.0; 6]);
     // Results pass through JSON unchanged (stages hand them over as files).
     let back: super::validate::ValidationResults = serde_json::from_str(&serde_json::to_string(&v).unwrap()).unwrap();
     assert_eq!(back.subjects.len(), v.subjects.len());
@@ -211,7 +211,7 @@ fn missing_data_and_unknown_subjects_are_errors() {
     st.subjects = Some(vec!["S9".into()]);
     let e = run_search(std::slice::from_ref(&s), &dev, &st, false).unwrap_err().to_string();
     assert!(e.contains("S9") && e.contains("S1"), "{e}");
-    s.calibration.remove("thumb");
+    s.calibration.remove(&Digit::Thumb);
     let e = run_search(std::slice::from_ref(&s), &dev, &settings(2), false).unwrap_err().to_string();
     assert!(e.contains("S1") && e.contains("thumb"), "{e}");
 }
@@ -222,7 +222,7 @@ fn missing_data_and_unknown_subjects_are_errors() {
 fn prepared_score_equals_score() {
     use super::evaluate::{score, score_prepared, PreparedTrials};
     let dev = device();
-    for digit in ["index", "thumb"] {
+    for digit in [Digit::Index, Digit::Thumb] {
         let m = dev.digit(digit).unwrap();
         let seg = m.segments_for_hand(18.0);
         let mut truth = m.nominal_links.clone();
@@ -254,11 +254,11 @@ fn a_pinch_trial_enters_no_search_score_or_validation() {
         .map(|s| {
             let mut s = s.clone();
             let t = &s.tracking[0];
-            let digit = t.task.digit().to_string();
+            let digit = t.task.digit();
             let mut p =
                 crate::protocol::PinchTrial { name: "pinch".into(), time_s: t.time_s.clone(), ..Default::default() };
             p.sensors.insert(
-                digit.clone(),
+                digit,
                 t.sensors.iter().map(|x| crate::model::Sensors { alpha2: x.alpha2 + 0.5, ..*x }).collect(),
             );
             p.mocap_theta.insert(digit, t.mocap_theta.iter().map(|m| [m[0] + 1.0, m[1] - 1.0, m[2]]).collect());

@@ -19,6 +19,7 @@ use crate::calibrate::solver::Termination;
 use crate::calibrate::{problem::n_terms, DigitInput};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
+use crate::model::Digit;
 use crate::protocol::SubjectData;
 use crate::settings::{StudySettings, ThumbL2};
 use rayon::prelude::*;
@@ -45,21 +46,21 @@ pub struct SubjectValidation {
     /// Table II entries \[%\].
     pub percent_change: PctByMethod,
     /// Calibrations per method (`even`, `optimal`, `loso`) and digit.
-    pub calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>>,
+    pub calibrations: BTreeMap<String, BTreeMap<Digit, MethodCalibration>>,
     /// Tracking frames whose linkage did not close, per method and digit.
-    pub frames_not_closed: BTreeMap<String, BTreeMap<String, usize>>,
+    pub frames_not_closed: BTreeMap<String, BTreeMap<Digit, usize>>,
     /// MAE per method over the frames during motion only (`[study.scoring]`).
     pub mae_motion: MaeByMethod,
     /// Tracking frames scored, per digit.
-    pub frames: BTreeMap<String, usize>,
+    pub frames: BTreeMap<Digit, usize>,
     /// Of those, frames during motion, per digit.
-    pub motion_frames: BTreeMap<String, usize>,
+    pub motion_frames: BTreeMap<Digit, usize>,
     /// The uncalibrated MAEs with each choice of the baseline's thumb L2
     /// (`measured`, `anthropometric`, `nominal`); `mae.uncalibrated` is the pipeline's choice.
     pub uncalibrated_by_thumb_l2: BTreeMap<String, Metrics>,
     /// The adaptive filter's state at the end of each trial, per digit.
     #[serde(default)]
-    pub adaptive_states: BTreeMap<String, Vec<TrialState>>,
+    pub adaptive_states: BTreeMap<Digit, Vec<TrialState>>,
     /// Observability of the links from the redundant residuals (per digit, task, phase).
     #[serde(default)]
     pub observability: Vec<Observability>,
@@ -81,9 +82,9 @@ pub struct ValidationResults {
     pub wall_time_s: f64,
 }
 
-fn put(mae: &mut Metrics, digit: &str, joints: [f64; 2], tip: f64) {
+fn put(mae: &mut Metrics, digit: Digit, joints: [f64; 2], tip: f64) {
     match digit {
-        "thumb" => {
+        Digit::Thumb => {
             mae.thumb_mcp_deg = joints[0];
             mae.thumb_ip_deg = joints[1];
             mae.thumb_tip_mm = tip;
@@ -129,7 +130,7 @@ pub fn run_validate(
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
             let w =
-                average.weights.get(d).ok_or_else(|| Error::Usage(format!("average results have no digit '{d}'")))?;
+                average.weights.get(&d).ok_or_else(|| Error::Usage(format!("average results have no digit '{d}'")))?;
             if !w.loso.contains_key(&s.id) {
                 return Err(Error::Usage(format!(
                     "average results have no leave-one-out weights for subject {} ({d})",
@@ -145,8 +146,8 @@ pub fn run_validate(
         .map(|s| {
             let mut mae = MaeByMethod::default();
             let mut mae_motion = MaeByMethod::default();
-            let mut calibrations: BTreeMap<String, BTreeMap<String, MethodCalibration>> = BTreeMap::new();
-            let mut not_closed: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
+            let mut calibrations: BTreeMap<String, BTreeMap<Digit, MethodCalibration>> = BTreeMap::new();
+            let mut not_closed: BTreeMap<String, BTreeMap<Digit, usize>> = BTreeMap::new();
             let (mut frames, mut motion_frames) = (BTreeMap::new(), BTreeMap::new());
             let mut by_l2: BTreeMap<String, Metrics> = BTreeMap::new();
             let scoring = &settings.scoring;
@@ -154,7 +155,7 @@ pub fn run_validate(
             let mut observability = Vec::new();
             for d in SCORED_DIGITS {
                 let m = device.digit(d).map_err(Error::Usage)?;
-                let aw = &average.weights[d];
+                let aw = &average.weights[&d];
                 let l2 = l2_for(s, m);
                 let seg = evaluate::segments(s, m);
                 for choice in ThumbL2::ALL {
@@ -178,10 +179,10 @@ pub fn run_validate(
                     let links = match w {
                         None => m.nominal_links.clone(),
                         Some(w) => {
-                            let c = DigitInput::new(m, &s.calibration[d], s.hand_length_cm, l2, &settings.calibration)
+                            let c = DigitInput::new(m, &s.calibration[&d], s.hand_length_cm, l2, &settings.calibration)
                                 .calibrate(&w);
                             calibrations.entry(name.to_string()).or_default().insert(
-                                d.to_string(),
+                                d,
                                 MethodCalibration {
                                     weights: w,
                                     links_mm: c.links_mm.clone(),
@@ -195,21 +196,18 @@ pub fn run_validate(
                     };
                     let l2 = if name == "uncalibrated" { baseline_l2(s, m, settings.baseline.thumb_l2) } else { l2 };
                     let e = evaluate::errors(m, &links, l2, &seg, scoring, s.trials_for(d));
-                    not_closed.entry(name.to_string()).or_default().insert(d.to_string(), e.frames_not_closed);
-                    frames.insert(d.to_string(), e.frames);
-                    motion_frames.insert(d.to_string(), e.motion_frames);
+                    not_closed.entry(name.to_string()).or_default().insert(d, e.frames_not_closed);
+                    frames.insert(d, e.frames);
+                    motion_frames.insert(d, e.motion_frames);
                     put(slot(&mut mae, name), d, e.joint_mae_deg, e.tip_mae_mm);
                     put(slot(&mut mae_motion, name), d, e.motion_joint_mae_deg, e.motion_tip_mae_mm);
                     if name == "optimal" {
                         let run = super::adaptive::run(m, s, &links, l2, &seg, scoring, &settings.adapt)?;
                         let a = &run.errors;
-                        not_closed
-                            .entry("adaptive".to_string())
-                            .or_default()
-                            .insert(d.to_string(), a.frames_not_closed);
+                        not_closed.entry("adaptive".to_string()).or_default().insert(d, a.frames_not_closed);
                         put(slot(&mut mae, "adaptive"), d, a.joint_mae_deg, a.tip_mae_mm);
                         put(slot(&mut mae_motion, "adaptive"), d, a.motion_joint_mae_deg, a.motion_tip_mae_mm);
-                        adaptive_states.insert(d.to_string(), run.states);
+                        adaptive_states.insert(d, run.states);
                         observability.extend(super::adaptive::observability_of(m, s, &links, l2, &settings.adapt));
                     }
                 }

@@ -83,7 +83,7 @@ mod tests;
 use crate::error::{Error, Result};
 use crate::formats::c3d::C3d;
 use crate::formats::device::Device;
-use crate::model::{DigitKind, DigitModel, Sensors};
+use crate::model::{Digit, DigitModel, Sensors};
 use cohort::{Cohort, CohortSpec, SubjectSpec};
 use errors::{ReadingModel, TrueDigit, Unreachable};
 use rand::SeedableRng;
@@ -95,7 +95,7 @@ use trajectories::{uniform, Pose, TrialPlan, INDEX, MIDDLE, THUMB};
 pub use writer::{ManifestEntry, SimulationSummary};
 
 /// The digits the twin simulates, in column order.
-pub const DIGITS: [&str; 3] = ["index", "middle", "thumb"];
+pub const DIGITS: [Digit; 3] = [Digit::Index, Digit::Middle, Digit::Thumb];
 
 /// One random stream per purpose (the third part of every generator seed).
 #[derive(Clone, Copy, Debug)]
@@ -136,19 +136,14 @@ pub fn stream_rng(seed: u64, subject: usize, stream: Stream, item: u32, attempt:
     ChaCha8Rng::from_seed(s)
 }
 
-/// The three digit models of the device, in [`DIGITS`] order, checked for their kinds.
+/// The three digit models of the device, in [`DIGITS`] order (their kinds are the
+/// digits' own: [`Device::from_spec`] checks them).
 pub fn digit_models<'a>(device: &'a Device, device_path: &Path) -> Result<[&'a DigitModel; 3]> {
     let mut out = Vec::new();
-    for (name, kind) in DIGITS.iter().zip([DigitKind::Finger, DigitKind::Finger, DigitKind::Thumb]) {
+    for name in DIGITS {
         let m = device
             .digit(name)
             .map_err(|m| Error::bad_input(device_path, format!("the twin needs digit '{name}': {m}")))?;
-        if m.kind != kind {
-            return Err(Error::bad_input(
-                device_path,
-                format!("digit '{name}' must be of kind {kind:?}, found {:?}", m.kind),
-            ));
-        }
         out.push(m);
     }
     Ok([out[0], out[1], out[2]])

@@ -7,6 +7,7 @@ use super::errors::{into_range, quantize_deg};
 use super::*;
 use crate::formats::c3d::C3d;
 use crate::formats::recording::ExoRecording;
+use crate::model::DigitKind;
 use std::path::{Path, PathBuf};
 
 const COHORT: &str = "datasets/maestro-twin/cohort.toml";
@@ -185,14 +186,14 @@ fn error_free_exo_is_the_inverse_and_markers_sit_at_joints_plus_skin() {
         let vec_of =
             |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
         for (d, dname) in DIGITS.iter().enumerate() {
-            let links = vec_of(&truth["digits"][dname]["links_mm"]);
-            let segs = vec_of(&truth["digits"][dname]["segments_mm"]);
+            let links = vec_of(&truth["digits"][dname.as_str()]["links_mm"]);
+            let segs = vec_of(&truth["digits"][dname.as_str()]["segments_mm"]);
             let cols: &[usize] = match d {
                 0 => &[1, 2],
                 1 => &[3, 4],
                 _ => &[5, 6, 7],
             };
-            let got = exo.digit(dname).unwrap();
+            let got = exo.digit(*dname).unwrap();
             for (i, row) in rows.iter().enumerate() {
                 let theta: Vec<f64> = cols.iter().map(|&k| row[k].to_radians()).collect();
                 let want = models[d].inverse(&links, segs[1], &theta).unwrap().to_vec(models[d].kind);
@@ -685,10 +686,10 @@ fn the_device_base_frames_are_the_twins_placement_at_the_nominal_donning() {
     let dev = device(&c);
     let place = mocap::Placement::new(&c.spec);
     let v2 = |x: f64, y: f64| crate::geometry::V2::new(x, y);
-    for d in ["index", "thumb"] {
+    for d in [Digit::Index, Digit::Thumb] {
         let m = dev.digit(d).unwrap();
-        let f = dev.base_frames[d];
-        let to_h = |p| if d == "index" { place.index_to_h(p) } else { place.thumb_to_h(p) };
+        let f = dev.base_frames[&d];
+        let to_h = |p| if d == Digit::Index { place.index_to_h(p) } else { place.thumb_to_h(p) };
         let (x1, y1) = (m.nominal_links[0], m.nominal_links[1]);
         assert!((f.origin_mm - to_h(v2(x1, y1))).norm() < 1e-9, "{d}: O {:?}", f.origin_mm);
         for (u, v) in [(1.0, 0.0), (0.0, 1.0)] {

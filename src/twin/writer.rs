@@ -10,6 +10,7 @@ use super::{SubjectOut, TrialOut, DIGITS};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
 use crate::formats::recording::{push_f64, write_exo_csv};
+use crate::model::Digit;
 use crate::protocol::Task;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -71,7 +72,7 @@ struct SubjectMeta {
     device: String,
     marker_map: BTreeMap<String, String>,
     hand_markers_mm: BTreeMap<String, [f64; 3]>,
-    digit_planes: BTreeMap<String, Plane>,
+    digit_planes: BTreeMap<Digit, Plane>,
     skin_offset_mm: f64,
     trials: Vec<TrialEntry>,
     /// The extended protocol's new phases (exo only; docs/twin.md §5.8), absent otherwise.
@@ -103,7 +104,7 @@ struct TrialTruth {
     ttl_exo_time_s: Option<f64>,
     redraws: u32,
     flat_pose_deg: [f64; 7],
-    digits: BTreeMap<String, DigitTruth>,
+    digits: BTreeMap<Digit, DigitTruth>,
 }
 
 fn json_bytes<T: Serialize>(v: &T) -> Vec<u8> {
@@ -122,10 +123,10 @@ fn subject_meta(cohort: &Cohort, device: &Device, s: &SubjectOut) -> SubjectMeta
         tilt_about_x_deg: 0.0,
     };
     let mut digit_planes = BTreeMap::new();
-    digit_planes.insert("index".to_string(), flat_plane(m.index_plane_z_mm));
-    digit_planes.insert("middle".to_string(), flat_plane(m.middle_plane_z_mm));
+    digit_planes.insert(Digit::Index, flat_plane(m.index_plane_z_mm));
+    digit_planes.insert(Digit::Middle, flat_plane(m.middle_plane_z_mm));
     digit_planes.insert(
-        "thumb".to_string(),
+        Digit::Thumb,
         Plane {
             origin_mm: m.thumb_cmc_mm,
             x_axis: [1.0, 0.0, 0.0],
@@ -179,7 +180,7 @@ fn trial_truth(device: &Device, s: &SubjectOut, t: &TrialOut, exo_hz: f64) -> Tr
             .enumerate()
             .map(|(d, name)| {
                 (
-                    name.to_string(),
+                    *name,
                     DigitTruth {
                         links_mm: t.links_mm[d].clone(),
                         segments_mm: s.truth[d].segments_mm,
@@ -226,8 +227,8 @@ fn write_subject(cohort: &Cohort, device: &Device, s: &SubjectOut, out: &Path) -
     put("subject.json".into(), &json_bytes(&subject_meta(cohort, device, s)))?;
     for t in &s.trials {
         let name = &t.plan.name;
-        let digits: Vec<(&str, crate::model::DigitKind, &[crate::model::Sensors])> =
-            DIGITS.iter().enumerate().map(|(d, n)| (*n, device.digits[*n].kind, t.readings[d].as_slice())).collect();
+        let digits: Vec<(Digit, crate::model::DigitKind, &[crate::model::Sensors])> =
+            DIGITS.iter().enumerate().map(|(d, n)| (*n, device.digits[n].kind, t.readings[d].as_slice())).collect();
         write_exo_csv(&dir.join(format!("exo/{name}.csv")), &t.time_s, t.sync.as_deref(), &digits, device)?;
         let mocap_path = dir.join(format!("mocap/{name}.c3d"));
         t.mocap.write(&mocap_path)?;
@@ -235,8 +236,8 @@ fn write_subject(cohort: &Cohort, device: &Device, s: &SubjectOut, out: &Path) -
         put(format!("truth/{name}_angles.csv"), &angles_csv(t))?;
     }
     for p in &s.phases {
-        let digits: Vec<(&str, crate::model::DigitKind, &[crate::model::Sensors])> =
-            DIGITS.iter().enumerate().map(|(d, n)| (*n, device.digits[*n].kind, p.readings[d].as_slice())).collect();
+        let digits: Vec<(Digit, crate::model::DigitKind, &[crate::model::Sensors])> =
+            DIGITS.iter().enumerate().map(|(d, n)| (*n, device.digits[n].kind, p.readings[d].as_slice())).collect();
         write_exo_csv(&dir.join(format!("exo/{}.csv", p.name)), &p.time_s, None, &digits, device)?;
         put(format!("truth/{}_angles.csv", p.name), &pose_csv(&p.time_s, &p.angles))?;
     }
