@@ -4,22 +4,15 @@
 
 use super::tables::{Cell, Column, ReportTable};
 use crate::calibrate::diagnostics::describe;
+use crate::model::Digit;
 use crate::study::adaptive::{median, Observability, UNDETERMINED_MM};
 use crate::study::metrics::{worst_increase, Method, Metric};
 use crate::study::summary::Summary;
 
-fn link_names(digit: &str) -> &'static [&'static str] {
-    if digit == "thumb" {
-        &["x1", "y1", "x2", "y2", "x3", "y3", "x4", "y4"]
-    } else {
-        &["x1", "y1", "x2", "y2", "x3", "y3"]
-    }
-}
-
 /// One row of the observability table: medians over subjects for one digit, task and
 /// phase (what the table shows and its reading draws on).
 pub struct ObservabilityRow {
-    pub digit: String,
+    pub digit: Digit,
     pub task: &'static str,
     pub phase: String,
     /// Windows over all subjects.
@@ -37,10 +30,10 @@ pub struct ObservabilityRow {
 /// Observability per digit, task and phase, medians over subjects of the per-window
 /// standard deviations (1-s windows, the filter's weighting), in the order first seen.
 pub fn observability_rows(s: &Summary) -> Vec<ObservabilityRow> {
-    let mut keys: Vec<(String, String, String)> = Vec::new();
+    let mut keys: Vec<(Digit, String, String)> = Vec::new();
     for sub in &s.adaptive.subjects {
         for o in &sub.observability {
-            let k = (o.digit.clone(), format!("{:?}", o.task), o.phase.clone());
+            let k = (o.digit, format!("{:?}", o.task), o.phase.clone());
             if !keys.contains(&k) {
                 keys.push(k);
             }
@@ -115,7 +108,7 @@ pub fn observability(s: &Summary) -> ReportTable {
                 describe(&o.v1_worst_direction, &["x1", "y1"]).into(),
             ];
             r.extend(o.all_sd_mm.iter().map(|&v| Cell::from(v)));
-            r.push(describe(&o.best_direction, link_names(&o.digit)).into());
+            r.push(describe(&o.best_direction, o.digit.kind().link_names()).into());
             r
         })
         .collect();
@@ -212,13 +205,13 @@ pub fn guard(s: &Summary) -> ReportTable {
     ];
     let mut rows = Vec::new();
     for sub in &s.adaptive.subjects {
-        for (d, states) in [("thumb", &sub.states.thumb), ("index", &sub.states.index)] {
+        for (d, states) in sub.states.iter() {
             for t in states {
                 let n = t.frames.max(1) as f64;
                 let p = |x: usize| 100.0 * x as f64 / n;
                 rows.push(vec![
                     sub.id.as_str().into(),
-                    d.into(),
+                    d.as_str().into(),
                     t.trial.as_str().into(),
                     (t.frames as f64).into(),
                     p(t.updates).into(),

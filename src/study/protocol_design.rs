@@ -30,6 +30,7 @@ use crate::calibrate::{lm, prior_for, DigitInput};
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
 use crate::formats::recording::ExoRecording;
+use crate::model::Digit;
 use crate::protocol::{CalibrationData, SubjectData};
 use crate::settings::{CalibrationSettings, Pipeline};
 use rayon::prelude::*;
@@ -38,7 +39,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The scored digits of the extended study, and the metrics of `reports/protocol.json`.
-pub const DIGITS: [&str; 2] = ["index", "thumb"];
+pub const DIGITS: [Digit; 2] = [Digit::Index, Digit::Thumb];
 pub const METRICS: [&str; 6] =
     ["thumb_mcp_deg", "thumb_ip_deg", "thumb_tip_mm", "index_mcp_deg", "index_pip_deg", "index_tip_mm"];
 
@@ -50,9 +51,17 @@ pub struct PerDigit {
 }
 
 impl PerDigit {
-    fn set(&mut self, digit: &str, v: Option<f64>) {
+    /// The number of `digit` (the thumb's for any digit but the index).
+    pub fn get(&self, digit: Digit) -> Option<f64> {
         match digit {
-            "index" => self.index = v,
+            Digit::Index => self.index,
+            _ => self.thumb,
+        }
+    }
+
+    fn set(&mut self, digit: Digit, v: Option<f64>) {
+        match digit {
+            Digit::Index => self.index = v,
             _ => self.thumb = v,
         }
     }
@@ -64,7 +73,7 @@ impl PerDigit {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CandidateRow {
     pub name: String,
-    pub digits: Vec<String>,
+    pub digits: Vec<Digit>,
     pub free_direction_se_mm: PerDigit,
     pub min_singular_value: PerDigit,
 }
@@ -115,14 +124,14 @@ pub struct ExtendedStudy {
     pub results: ProtocolResults,
     pub subjects: Vec<SubjectExtended>,
     /// Averaged optimal weights of the extended protocol per digit, with their names.
-    pub weights: BTreeMap<String, (Vec<String>, Vec<f64>)>,
+    pub weights: BTreeMap<Digit, (Vec<String>, Vec<f64>)>,
     /// The scale factor each subject's wearer reached per new phase is not known to the
     /// pipeline; recorded here: the phases' sample counts per subject and digit.
-    pub samples: BTreeMap<String, BTreeMap<String, usize>>,
+    pub samples: BTreeMap<String, BTreeMap<Digit, usize>>,
     /// The phase each digit is calibrated with: the chosen one, or where the chosen one is
     /// the pinch (no calibration terms yet) the best single-digit candidate.
     #[serde(default)]
-    pub calibrated_with: BTreeMap<String, String>,
+    pub calibrated_with: BTreeMap<Digit, String>,
 }
 
 /// The paper calibration the design starts from: even weights, the pipeline's prior.
@@ -167,8 +176,8 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         if !(flat.digits.contains_key(digit) && mcp.digits.contains_key(digit)) {
             continue;
         }
-        let data = CalibrationData::from_recordings(&flat, &mcp, digit, settings.decimate_hz)?;
-        crate::calibrate::input::check_data(&data, digit, &flat, &mcp, &settings.checks)?;
+        let data = CalibrationData::from_recordings(&flat, &mcp, *digit, settings.decimate_hz)?;
+        crate::calibrate::input::check_data(&data, *digit, &flat, &mcp, &settings.checks)?;
         // The paper calibration the design starts from is not determined without φ2's motion.
         if let Some(m) = crate::calibrate::checks::mcp_motion_check(model, &data) {
             return Err(Error::bad_input(
@@ -180,14 +189,15 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
         let l2 = args.hand_length_cm.map(|h| model.segments_for_hand(h)).unwrap_or(model.nominal_segments)[1];
         let x = paper_links(model, &data, hl, l2, &settings);
         designs.push(design_digit(model, &data, &x, l2, &Unmodelled::from_settings(&settings), &ext));
-        inputs.insert(digit.clone(), (data, x, l2, hl));
+        inputs.insert(*digit, (data, x, l2, hl));
     }
     let mut notes = Vec::new();
-    match (inputs.get("index"), inputs.get("thumb"), device.base_frames_of("index", "thumb")) {
+    match (inputs.get(&Digit::Index), inputs.get(&Digit::Thumb), device.base_frames_of(Digit::Index, Digit::Thumb)) {
         (Some(i), Some(t), Ok(frames)) => {
             let un = Unmodelled::from_settings(&settings);
-            let [di, dt] = pick_two(&mut designs, "index", "thumb");
-            pinch_design((di, dt), (&device.digits["index"], i), (&device.digits["thumb"], t), frames, &un, &ext);
+            let [di, dt] = pick_two(&mut designs, Digit::Index, Digit::Thumb);
+            let (mi, mt) = (&device.digits[&Digit::Index], &device.digits[&Digit::Thumb]);
+            pinch_design((di, dt), (mi, i), (mt, t), frames, &un, &ext);
         }
         (Some(_), Some(_), Err(m)) => notes.push(format!("pinch: not computed: {m}")),
         _ => {}
@@ -219,7 +229,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
 }
 
 /// The two designs of `a` and `b`, mutably (both present).
-fn pick_two<'a>(designs: &'a mut [DigitDesign], a: &str, b: &str) -> [&'a mut DigitDesign; 2] {
+fn pick_two<'a>(designs: &'a mut [DigitDesign], a: Digit, b: Digit) -> [&'a mut DigitDesign; 2] {
     let ia = designs.iter().position(|d| d.digit == a).expect("present");
     let ib = designs.iter().position(|d| d.digit == b).expect("present");
     designs.get_disjoint_mut([ia, ib]).expect("two digits")
@@ -276,7 +286,7 @@ fn load_phases(
     subject: &str,
     device: &Device,
     decimate_hz: f64,
-) -> Result<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> {
+) -> Result<BTreeMap<(Digit, Candidate), crate::protocol::PhaseData>> {
     let mut out = BTreeMap::new();
     for c in Candidate::ALL.into_iter().filter(|c| c.kind().is_some()) {
         let path = dataset.join(subject).join("exo").join(format!("{}.csv", c.name()));
@@ -288,8 +298,8 @@ fn load_phases(
         }
         let rec = ExoRecording::read(&path, device)?;
         for d in c.digits() {
-            if rec.digits.contains_key(*d) {
-                out.insert((d.to_string(), c), crate::calibrate::input::decimate(&rec, d, decimate_hz)?);
+            if rec.digits.contains_key(d) {
+                out.insert((*d, c), crate::calibrate::input::decimate(&rec, *d, decimate_hz)?);
             }
         }
     }
@@ -305,12 +315,12 @@ fn maes(
     scoring: &crate::settings::ScoringSettings,
 ) -> Vec<(String, f64)> {
     let seg = evaluate::segments(s, model);
-    let e = evaluate::errors(model, links, l2, &seg, scoring, s.trials_for(&model.name));
-    let (a, b) = if model.name == "thumb" { ("mcp", "ip") } else { ("mcp", "pip") };
+    let e = evaluate::errors(model, links, l2, &seg, scoring, s.trials_for(model.digit));
+    let (a, b) = if model.digit == Digit::Thumb { ("mcp", "ip") } else { ("mcp", "pip") };
     vec![
-        (format!("{}_{a}_deg", model.name), e.joint_mae_deg[0]),
-        (format!("{}_{b}_deg", model.name), e.joint_mae_deg[1]),
-        (format!("{}_tip_mm", model.name), e.tip_mae_mm),
+        (format!("{}_{a}_deg", model.digit), e.joint_mae_deg[0]),
+        (format!("{}_{b}_deg", model.digit), e.joint_mae_deg[1]),
+        (format!("{}_tip_mm", model.digit), e.tip_mae_mm),
     ]
 }
 
@@ -328,127 +338,212 @@ fn calibrate_extended(
     lm::solve(&p, &m.nominal_links, &input.settings.solver.clone(), false).x
 }
 
-/// `exocal extended` (module documentation).
+/// What every step of the extended study reads: the device, the subjects, the pipeline's
+/// calibration and extended settings, the unmodelled-error model, the paper protocol's
+/// averaged weights and each subject's recorded new phases.
+struct Study<'a> {
+    pipeline: &'a Pipeline,
+    device: &'a Device,
+    subjects: &'a [SubjectData],
+    paper_w: BTreeMap<Digit, Vec<f64>>,
+    un: Unmodelled,
+    phase_data: Vec<BTreeMap<(Digit, Candidate), crate::protocol::PhaseData>>,
+}
+
+impl Study<'_> {
+    fn settings(&self) -> &CalibrationSettings {
+        &self.pipeline.study.calibration
+    }
+    fn ext(&self) -> &crate::settings::ExtendedSettings {
+        &self.pipeline.extended
+    }
+}
+
+/// `exocal extended` (module documentation): the design per subject and digit, the
+/// candidates ranked, the phase chosen per digit, the weight search with it, the
+/// validation, and the comparison with the paper protocol under the study's rule.
 pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
     let pipeline = Pipeline::load(args.pipeline)?;
     let device = Device::load(pipeline.device()?)?;
     let subjects = super::stages::load_subjects(args.build, &pipeline, &device)?;
-    let settings = &pipeline.study.calibration;
-    let ext = &pipeline.extended;
+    // The paper's weights before the recordings, so a bad weights file is named first.
     let paper_w = crate::calibrate::run::load_weights(args.paper_weights, &device)?;
-    let un = Unmodelled::from_settings(settings);
-    let phase_data: Vec<BTreeMap<(String, Candidate), crate::protocol::PhaseData>> = subjects
+    let phase_data = subjects
         .iter()
-        .map(|s| load_phases(args.dataset, &s.id, &device, settings.decimate_hz))
+        .map(|s| load_phases(args.dataset, &s.id, &device, pipeline.study.calibration.decimate_hz))
         .collect::<Result<_>>()?;
-    // 1. The design per subject and digit, from the exo data alone.
-    let designs: Vec<Vec<DigitDesign>> = subjects
+    let cx = Study {
+        paper_w,
+        un: Unmodelled::from_settings(&pipeline.study.calibration),
+        pipeline: &pipeline,
+        device: &device,
+        subjects: &subjects,
+        phase_data,
+    };
+    let designs = design_all(&cx);
+    let candidates = rank_candidates(&designs);
+    let choice = choose(&designs, cx.ext());
+    let weights = search_weights(&cx, &choice);
+    let rows: Vec<SubjectExtended> =
+        (0..subjects.len()).into_par_iter().map(|i| validate_subject(&cx, &choice, &designs, &weights, i)).collect();
+    let st = &pipeline.study;
+    let comparison = compare(&rows, st.seed, pipeline.statistics.bootstrap_resamples);
+    let free = free_direction_se(&designs, &rows);
+    let mut samples = BTreeMap::new();
+    for (i, s) in subjects.iter().enumerate() {
+        let per: BTreeMap<Digit, usize> = DIGITS
+            .iter()
+            .map(|d| (*d, choice.phases_of(&cx, i, *d).iter().map(|p| p.data.sensors.len()).sum()))
+            .collect();
+        samples.insert(s.id.clone(), per);
+    }
+    Ok(ExtendedStudy {
+        results: ProtocolResults { candidates, chosen: choice.chosen, free_direction_se_mm: free, comparison },
+        subjects: rows,
+        weights,
+        samples,
+        calibrated_with: choice.calibrated_with,
+    })
+}
+
+/// Step 1: the design per subject and digit, from the exo data alone (the pinch's where
+/// the device file gives the base frames).
+fn design_all(cx: &Study<'_>) -> Vec<Vec<DigitDesign>> {
+    let (device, settings, ext, un) = (cx.device, cx.settings(), cx.ext(), &cx.un);
+    cx.subjects
         .par_iter()
         .map(|s| {
             let inputs: Vec<_> = DIGITS
                 .iter()
                 .map(|d| {
-                    let m = &device.digits[*d];
+                    let m = &device.digits[d];
                     let l2 = l2_for(s, m);
-                    let x = paper_links(m, &s.calibration[*d], s.hand_length_cm, l2, settings);
-                    (s.calibration[*d].clone(), x, l2, s.hand_length_cm)
+                    let x = paper_links(m, &s.calibration[d], s.hand_length_cm, l2, settings);
+                    (s.calibration[d].clone(), x, l2, s.hand_length_cm)
                 })
                 .collect();
             let mut ds: Vec<DigitDesign> = DIGITS
                 .iter()
                 .zip(&inputs)
-                .map(|(d, (data, x, l2, _))| design_digit(&device.digits[*d], data, x, *l2, &un, ext))
+                .map(|(d, (data, x, l2, _))| design_digit(&device.digits[d], data, x, *l2, un, ext))
                 .collect();
-            if let Ok(frames) = device.base_frames_of("index", "thumb") {
-                let [di, dt] = pick_two(&mut ds, "index", "thumb");
-                let (mi, mt) = (&device.digits["index"], &device.digits["thumb"]);
-                pinch_design((di, dt), (mi, &inputs[0]), (mt, &inputs[1]), frames, &un, ext);
+            if let Ok(frames) = device.base_frames_of(Digit::Index, Digit::Thumb) {
+                let [di, dt] = pick_two(&mut ds, Digit::Index, Digit::Thumb);
+                let (mi, mt) = (&device.digits[&Digit::Index], &device.digits[&Digit::Thumb]);
+                pinch_design((di, dt), (mi, &inputs[0]), (mt, &inputs[1]), frames, un, ext);
             }
             ds
         })
-        .collect();
-    let mean_of = |digit: usize, name: &str, f: &dyn Fn(&extended::PhaseDesign) -> Option<f64>| -> Option<f64> {
-        let v: Vec<f64> =
-            designs.iter().filter_map(|ds| ds[digit].designs.iter().find(|p| p.phases == name).and_then(f)).collect();
-        (v.len() == designs.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-    };
-    let mut candidates = Vec::new();
-    for c in Candidate::ALL {
-        let mut row = CandidateRow {
-            name: c.name().into(),
-            digits: c.digits().iter().map(|d| d.to_string()).collect(),
-            free_direction_se_mm: PerDigit::default(),
-            min_singular_value: PerDigit::default(),
-        };
-        for (k, d) in DIGITS.iter().enumerate() {
-            let applies = c.digits().contains(d);
-            let name = if applies { c.name() } else { "paper" };
-            let (se, sv) =
-                (mean_of(k, name, &|p| p.free_direction_se_mm), mean_of(k, name, &|p| Some(p.min_singular_value)));
-            row.free_direction_se_mm.set(d, se);
-            row.min_singular_value.set(d, sv);
-        }
-        candidates.push(row);
+        .collect()
+}
+
+/// The cohort mean of `f` over the subjects' designs of phase set `name` for the digit at
+/// `digit` in [`DIGITS`]; `None` unless every subject has a value.
+fn cohort_mean(
+    designs: &[Vec<DigitDesign>],
+    digit: usize,
+    name: &str,
+    f: &dyn Fn(&extended::PhaseDesign) -> Option<f64>,
+) -> Option<f64> {
+    let v: Vec<f64> =
+        designs.iter().filter_map(|ds| ds[digit].designs.iter().find(|p| p.phases == name).and_then(f)).collect();
+    (v.len() == designs.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// The cohort-mean free-direction SE of phase set `name` for the digit at `digit`.
+fn mean_se(designs: &[Vec<DigitDesign>], digit: usize, name: &str) -> Option<f64> {
+    cohort_mean(designs, digit, name, &|p| p.free_direction_se_mm)
+}
+
+/// Step 1's table: per candidate, the cohort means of each digit's free-direction SE and
+/// smallest singular value (a digit the candidate does not move keeps the paper's).
+fn rank_candidates(designs: &[Vec<DigitDesign>]) -> Vec<CandidateRow> {
+    Candidate::ALL
+        .iter()
+        .map(|c| {
+            let mut row = CandidateRow {
+                name: c.name().into(),
+                digits: c.digits().to_vec(),
+                free_direction_se_mm: PerDigit::default(),
+                min_singular_value: PerDigit::default(),
+            };
+            for (k, d) in DIGITS.iter().enumerate() {
+                let name = if c.digits().contains(d) { c.name() } else { "paper" };
+                row.free_direction_se_mm.set(*d, mean_se(designs, k, name));
+                row.min_singular_value.set(*d, cohort_mean(designs, k, name, &|p| Some(p.min_singular_value)));
+            }
+            row
+        })
+        .collect()
+}
+
+/// Step 2's outcome: the candidates chosen (in digit order, each once), and per digit the
+/// phase it is calibrated with.
+struct Choice {
+    chosen: Vec<String>,
+    calibrated_for: BTreeMap<Digit, Candidate>,
+    calibrated_with: BTreeMap<Digit, String>,
+}
+
+impl Choice {
+    /// Subject `i`'s recorded extra phase for `d` (none where the digit has no chosen phase).
+    fn phases_of(&self, cx: &Study<'_>, i: usize, d: Digit) -> Vec<ExtraPhase> {
+        self.calibrated_for
+            .get(&d)
+            .and_then(|c| cx.phase_data[i].get(&(d, *c)).map(|data| ExtraPhase { candidate: *c, data: data.clone() }))
+            .into_iter()
+            .collect()
     }
-    // 2. Chosen, per digit: the smallest cohort-mean free-direction SE among its candidates
-    // (the pinch among them). The calibration needs a phase with terms of the digit's own
-    // links; the pinch has none yet (its rows couple both digits), so where it is chosen the
-    // digit is calibrated with the best single-digit candidate (`calibrated_with`).
+}
+
+/// Step 2: chosen, per digit, the smallest cohort-mean free-direction SE among its
+/// candidates (the pinch among them). The calibration needs a phase with terms of the
+/// digit's own links; the pinch has none yet (its rows couple both digits), so where it is
+/// chosen the digit is calibrated with the best single-digit candidate (`calibrated_with`).
+fn choose(designs: &[Vec<DigitDesign>], ext: &crate::settings::ExtendedSettings) -> Choice {
     let requested: Vec<Candidate> = ext.phases.iter().filter_map(|n| Candidate::parse(n)).collect();
-    let mut chosen_for: BTreeMap<String, Candidate> = BTreeMap::new();
-    let mut calibrated_for: BTreeMap<String, Candidate> = BTreeMap::new();
+    let mut chosen_for: BTreeMap<Digit, Candidate> = BTreeMap::new();
+    let mut calibrated_for: BTreeMap<Digit, Candidate> = BTreeMap::new();
     for (k, d) in DIGITS.iter().enumerate() {
         let pool: Vec<Candidate> = if requested.is_empty() { Candidate::ALL.to_vec() } else { requested.clone() }
             .into_iter()
             .filter(|c| c.digits().contains(d))
             .collect();
         let best = |pool: &mut dyn Iterator<Item = Candidate>| {
-            pool.min_by(|a, b| {
-                se_key(mean_of(k, a.name(), &|p| p.free_direction_se_mm)).total_cmp(&se_key(mean_of(
-                    k,
-                    b.name(),
-                    &|p| p.free_direction_se_mm,
-                )))
-            })
+            pool.min_by(|a, b| se_key(mean_se(designs, k, a.name())).total_cmp(&se_key(mean_se(designs, k, b.name()))))
         };
         if let Some(b) = best(&mut pool.iter().copied()) {
-            chosen_for.insert(d.to_string(), b);
+            chosen_for.insert(*d, b);
         }
         if let Some(b) = best(&mut pool.iter().copied().filter(|c| c.kind().is_some())) {
-            calibrated_for.insert(d.to_string(), b);
+            calibrated_for.insert(*d, b);
         }
     }
     let mut chosen: Vec<String> = Vec::new();
-    for c in DIGITS.iter().filter_map(|d| chosen_for.get(*d)) {
+    for c in DIGITS.iter().filter_map(|d| chosen_for.get(d)) {
         if !chosen.iter().any(|n| n == c.name()) {
             chosen.push(c.name().to_string());
         }
     }
-    let calibrated_with: BTreeMap<String, String> =
-        calibrated_for.iter().map(|(d, c)| (d.clone(), c.name().to_string())).collect();
-    let chosen_for = calibrated_for;
-    let phases_of = |i: usize, d: &str| -> Vec<ExtraPhase> {
-        chosen_for
-            .get(d)
-            .and_then(|c| {
-                phase_data[i].get(&(d.to_string(), *c)).map(|data| ExtraPhase { candidate: *c, data: data.clone() })
-            })
-            .into_iter()
-            .collect()
-    };
-    // 3. The weight search per subject and digit (with the prior), then the average.
-    let study = &pipeline.study;
+    let calibrated_with = calibrated_for.iter().map(|(d, c)| (*d, c.name().to_string())).collect();
+    Choice { chosen, calibrated_for, calibrated_with }
+}
+
+/// Step 3: the weight search per subject and digit with the chosen phase (with the prior),
+/// then the average over subjects; per digit the weights' names and their means.
+fn search_weights(cx: &Study<'_>, choice: &Choice) -> BTreeMap<Digit, (Vec<String>, Vec<f64>)> {
+    let (study, settings, ext) = (&cx.pipeline.study, cx.settings(), cx.ext());
     let mut weights = BTreeMap::new();
-    let mut winners: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
     for d in DIGITS {
-        let m = &device.digits[d];
-        let per_subject: Vec<Vec<f64>> = subjects
+        let m = &cx.device.digits[&d];
+        let per_subject: Vec<Vec<f64>> = cx
+            .subjects
             .iter()
             .enumerate()
             .map(|(i, s)| {
-                let phases = phases_of(i, d);
+                let phases = choice.phases_of(cx, i, d);
                 let l2 = l2_for(s, m);
-                let cal = &s.calibration[d];
+                let cal = &s.calibration[&d];
                 let input = DigitInput::new(m, cal, s.hand_length_cm, l2, settings);
                 let pre = PreparedData::new(m, cal);
                 let trials = PreparedTrials::new(m, s.trials_for(d));
@@ -467,78 +562,85 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
         let k = per_subject.first().map(Vec::len).unwrap_or(0);
         let mean: Vec<f64> =
             (0..k).map(|j| per_subject.iter().map(|w| w[j]).sum::<f64>() / per_subject.len() as f64).collect();
-        weights.insert(d.to_string(), (extended::weight_names(m, &phases_of(0, d)), mean));
-        winners.insert(d.to_string(), per_subject);
+        weights.insert(d, (extended::weight_names(m, &choice.phases_of(cx, 0, d)), mean));
     }
-    // 4. Validation per subject.
-    let rows: Vec<SubjectExtended> = subjects
-        .par_iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let mut mae: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
-            let mut recorded = PerDigit::default();
-            for (k, d) in DIGITS.iter().enumerate() {
-                let m = &device.digits[*d];
-                let phases = phases_of(i, d);
-                let l2 = l2_for(s, m);
-                let cal = &s.calibration[*d];
-                let input = DigitInput::new(m, cal, s.hand_length_cm, l2, settings);
-                let pre = PreparedData::new(m, cal);
-                let opt = &weights[*d].1;
-                let even = vec![1.0; opt.len()];
-                let paper_links = input.calibrate(&paper_w[*d]).links_mm;
-                let runs = [
-                    ("paper_opt", paper_links),
-                    ("extended_opt", calibrate_extended(&input, &pre, &phases, opt, true)),
-                    ("extended_even", calibrate_extended(&input, &pre, &phases, &even, true)),
-                    ("extended_opt_no_prior", calibrate_extended(&input, &pre, &phases, opt, false)),
-                ];
-                for (name, links) in &runs {
-                    mae.entry(name.to_string()).or_default().extend(maes(m, s, links, l2, &study.scoring));
-                }
-                // The recorded phase's information at the paper calibration, no prior.
-                let x = self::paper_links(m, cal, s.hand_length_cm, l2, settings);
-                let paper = crate::calibrate::problem::CalibrationProblem::new(
-                    m,
-                    cal,
-                    &vec![1.0; n_terms(m.kind)],
-                    Prior::none(m),
-                    l2,
-                );
-                let jd = paper.data_jacobian(&x);
-                let (ap, bp, _) = crate::calibrate::diagnostics::data_information(&paper, &x, &jd, &un);
-                let (mut a, mut b) = (ap, bp);
-                for p in &phases {
-                    let w = vec![1.0; p.candidate.terms(m).len()];
-                    let (ac, bc) = extended::phase_information(
-                        p.candidate,
-                        m,
-                        &x,
-                        l2,
-                        &p.data.sensors,
-                        &w,
-                        &extended::PhaseErrors::from_settings(ext),
-                    );
-                    a += ac;
-                    b += bc;
-                }
-                let v = nalgebra::DVector::from_vec(designs[i][k].free_direction_vector.clone());
-                let se = crate::calibrate::diagnostics::covariance(a, &b)
-                    .map(|c| (v.transpose() * c * &v)[(0, 0)].max(0.0).sqrt());
-                recorded.set(d, se);
-            }
-            SubjectExtended { subject: s.id.clone(), designs: designs[i].clone(), recorded_free_se_mm: recorded, mae }
-        })
-        .collect();
-    // 5. The comparison under the study's one rule.
-    let resamples = pipeline.statistics.bootstrap_resamples;
+    weights
+}
+
+/// Step 4: subject `i` validated with the paper protocol's and the extended protocol's
+/// calibrations, and the free-direction SE its recorded phases reach (no prior).
+fn validate_subject(
+    cx: &Study<'_>,
+    choice: &Choice,
+    designs: &[Vec<DigitDesign>],
+    weights: &BTreeMap<Digit, (Vec<String>, Vec<f64>)>,
+    i: usize,
+) -> SubjectExtended {
+    let (s, settings, ext, study) = (&cx.subjects[i], cx.settings(), cx.ext(), &cx.pipeline.study);
+    let mut mae: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+    let mut recorded = PerDigit::default();
+    for (k, d) in DIGITS.into_iter().enumerate() {
+        let m = &cx.device.digits[&d];
+        let phases = choice.phases_of(cx, i, d);
+        let l2 = l2_for(s, m);
+        let cal = &s.calibration[&d];
+        let input = DigitInput::new(m, cal, s.hand_length_cm, l2, settings);
+        let pre = PreparedData::new(m, cal);
+        let opt = &weights[&d].1;
+        let even = vec![1.0; opt.len()];
+        let paper_links = input.calibrate(&cx.paper_w[&d]).links_mm;
+        let runs = [
+            ("paper_opt", paper_links),
+            ("extended_opt", calibrate_extended(&input, &pre, &phases, opt, true)),
+            ("extended_even", calibrate_extended(&input, &pre, &phases, &even, true)),
+            ("extended_opt_no_prior", calibrate_extended(&input, &pre, &phases, opt, false)),
+        ];
+        for (name, links) in &runs {
+            mae.entry(name.to_string()).or_default().extend(maes(m, s, links, l2, &study.scoring));
+        }
+        // The recorded phase's information at the paper calibration, no prior.
+        let x = self::paper_links(m, cal, s.hand_length_cm, l2, settings);
+        let paper = crate::calibrate::problem::CalibrationProblem::new(
+            m,
+            cal,
+            &vec![1.0; n_terms(m.kind)],
+            Prior::none(m),
+            l2,
+        );
+        let jd = paper.data_jacobian(&x);
+        let (ap, bp, _) = crate::calibrate::diagnostics::data_information(&paper, &x, &jd, &cx.un);
+        let (mut a, mut b) = (ap, bp);
+        for p in &phases {
+            let w = vec![1.0; p.candidate.terms(m).len()];
+            let (ac, bc) = extended::phase_information(
+                p.candidate,
+                m,
+                &x,
+                l2,
+                &p.data.sensors,
+                &w,
+                &extended::PhaseErrors::from_settings(ext),
+            );
+            a += ac;
+            b += bc;
+        }
+        let v = nalgebra::DVector::from_vec(designs[i][k].free_direction_vector.clone());
+        let se =
+            crate::calibrate::diagnostics::covariance(a, &b).map(|c| (v.transpose() * c * &v)[(0, 0)].max(0.0).sqrt());
+        recorded.set(d, se);
+    }
+    SubjectExtended { subject: s.id.clone(), designs: designs[i].clone(), recorded_free_se_mm: recorded, mae }
+}
+
+/// Step 5: extended Opt. against paper Opt. per metric under the study's one rule.
+fn compare(rows: &[SubjectExtended], seed: u64, resamples: usize) -> BTreeMap<String, MetricComparison> {
     let cohort = |method: &str, metric: &str| -> f64 {
         rows.iter().map(|r| r.mae[method][metric]).sum::<f64>() / rows.len().max(1) as f64
     };
     let mut comparison = BTreeMap::new();
     for metric in METRICS {
         let diffs: Vec<f64> = rows.iter().map(|r| r.mae["extended_opt"][metric] - r.mae["paper_opt"][metric]).collect();
-        let c = statistics::compare(study.seed, resamples, "extended_opt-paper_opt", metric, &diffs);
+        let c = statistics::compare(seed, resamples, "extended_opt-paper_opt", metric, &diffs);
         comparison.insert(
             metric.to_string(),
             MetricComparison {
@@ -552,30 +654,21 @@ pub fn run_extended(args: &ExtendedArgs<'_>) -> Result<ExtendedStudy> {
             },
         );
     }
+    comparison
+}
+
+/// The cohort-mean free-direction SE without a prior: the paper protocol's (from the
+/// designs) and the extended protocol's with its phases as recorded (from the validation).
+fn free_direction_se(designs: &[Vec<DigitDesign>], rows: &[SubjectExtended]) -> FreeSe {
     let mut free = FreeSe { paper_no_prior: PerDigit::default(), extended_no_prior: PerDigit::default() };
-    for (k, d) in DIGITS.iter().enumerate() {
-        free.paper_no_prior.set(d, mean_of(k, "paper", &|p| p.free_direction_se_mm));
+    for (k, d) in DIGITS.into_iter().enumerate() {
+        free.paper_no_prior.set(d, mean_se(designs, k, "paper"));
         let v: Vec<f64> = rows
             .iter()
-            .filter_map(|r| if *d == "index" { r.recorded_free_se_mm.index } else { r.recorded_free_se_mm.thumb })
+            .filter_map(|r| if d == Digit::Index { r.recorded_free_se_mm.index } else { r.recorded_free_se_mm.thumb })
             .collect();
         free.extended_no_prior
             .set(d, (v.len() == rows.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64));
     }
-    let mut samples = BTreeMap::new();
-    for (i, s) in subjects.iter().enumerate() {
-        let per: BTreeMap<String, usize> = DIGITS
-            .iter()
-            .map(|d| (d.to_string(), phases_of(i, d).iter().map(|p| p.data.sensors.len()).sum()))
-            .collect();
-        samples.insert(s.id.clone(), per);
-    }
-    let _ = winners;
-    Ok(ExtendedStudy {
-        results: ProtocolResults { candidates, chosen, free_direction_se_mm: free, comparison },
-        subjects: rows,
-        weights,
-        samples,
-        calibrated_with,
-    })
+    free
 }
