@@ -1,9 +1,20 @@
 //! The crate-wide error type and its mapping to exit statuses (docs/formats.md §7).
 //!
-//! Every area has its own `thiserror` enum; this one gathers them so the CLI can map an
-//! error to an exit status: [`Error::CheckFailed`] → 1, everything else (bad input,
-//! usage, I/O on a named file) → 2. Messages name the file and, where it applies, the
-//! row, column or C3D section, and what was expected.
+//! Every area has its own `thiserror` enum, which carries the numbers (key, value,
+//! expected range, digit, …): [`RangeError`](crate::files::RangeError) (a number read
+//! from a file), [`SettingsError`](crate::settings::SettingsError) (pipeline settings),
+//! [`DeviceError`](crate::formats::device::DeviceError) (the device file and its digits),
+//! [`SummaryError`](crate::formats::artifacts::SummaryError) (a BUILD `summary.json`),
+//! [`ResultsError`](crate::study::checks::ResultsError) (search and average results),
+//! [`ShardError`](crate::study::shard::ShardError), [`LslError`](crate::formats::lsl::LslError),
+//! [`C3dError`](crate::formats::c3d::C3dError). The area converts its error into this one at
+//! the edge where the file is known: [`Error::Invalid`] keeps the path and the area's error
+//! as the source; an error of inputs that each load but do not fit together (a digit the
+//! device lacks, a subject the search results lack) is [`Error::Inconsistent`].
+//!
+//! The CLI maps an error to an exit status: [`Error::CheckFailed`] → 1, everything else
+//! (bad input, inconsistent inputs, usage, I/O on a named file) → 2. Messages name the file
+//! and, where it applies, the row, column, key or C3D section, and what was expected.
 
 use std::path::PathBuf;
 
@@ -23,7 +34,20 @@ pub enum Error {
     /// A file's contents are not what was expected (parse error, schema, range).
     #[error("{path}: {message}")]
     BadInput { path: PathBuf, message: String },
-    /// Inconsistent or invalid arguments or settings not tied to one file.
+    /// A file's contents are not what was expected, with the area's own error (e.g.
+    /// [`SettingsError`](crate::settings::SettingsError)) as the source.
+    #[error("{path}: {source}")]
+    Invalid {
+        path: PathBuf,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
+    /// Inputs or results that each load but do not fit together (a digit the device lacks,
+    /// a subject or digit the search or average results lack, a trial without a valid frame).
+    #[error(transparent)]
+    Inconsistent(Box<dyn std::error::Error + Send + Sync + 'static>),
+    /// Invalid command-line arguments, or a request the library cannot carry out that is
+    /// tied to no input file (an output path without a name, a figure without scenes).
     #[error("{0}")]
     Usage(String),
     /// A file format's own error (e.g. [`C3dError`](crate::formats::c3d::C3dError)), converted by
@@ -40,6 +64,16 @@ impl Error {
     /// A bad-input error about `path`.
     pub fn bad_input(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         Error::BadInput { path: path.into(), message: message.into() }
+    }
+
+    /// An invalid-content error about `path` whose cause is an area's error.
+    pub fn invalid(path: impl Into<PathBuf>, source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+        Error::Invalid { path: path.into(), source: source.into() }
+    }
+
+    /// Inputs that do not fit together; `source` is an area's error or a message.
+    pub fn inconsistent(source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+        Error::Inconsistent(source.into())
     }
 
     /// An I/O error on `path`.

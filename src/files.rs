@@ -69,20 +69,44 @@ pub fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
     serde_json::from_str(&text).map_err(|e| Error::bad_input(path, format!("invalid JSON: {e}")))
 }
 
+/// A number read from a file outside its allowed range; the message names the key and the
+/// range (the caller adds the file).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RangeError {
+    /// A count outside `lo..=hi`.
+    #[error("{key} must be in {lo}..={hi}, found {found}")]
+    Count { key: String, found: u64, lo: u64, hi: u64 },
+    /// A number that is not finite or outside `[lo, hi]`; `unit` follows the numbers (e.g. `" Hz"`).
+    #[error("{key} must be in [{lo}, {hi}]{unit}, found {found}")]
+    Number { key: String, found: f64, lo: f64, hi: f64, unit: String },
+}
+
+impl RangeError {
+    /// The same error with `prefix` put before its key (`"study."` + `"samples"`).
+    pub fn within(self, prefix: &str) -> Self {
+        match self {
+            RangeError::Count { key, found, lo, hi } => RangeError::Count { key: format!("{prefix}{key}"), found, lo, hi },
+            RangeError::Number { key, found, lo, hi, unit } => {
+                RangeError::Number { key: format!("{prefix}{key}"), found, lo, hi, unit }
+            }
+        }
+    }
+}
+
 /// Check a count read from a file against its allowed range `[lo, hi]`; the message names
 /// the key and the range (the caller adds the file).
-pub fn check_count(key: &str, v: u64, lo: u64, hi: u64) -> std::result::Result<(), String> {
+pub fn check_count(key: &str, v: u64, lo: u64, hi: u64) -> std::result::Result<(), RangeError> {
     if v < lo || v > hi {
-        return Err(format!("{key} must be in {lo}..={hi}, found {v}"));
+        return Err(RangeError::Count { key: key.to_string(), found: v, lo, hi });
     }
     Ok(())
 }
 
 /// Check a number read from a file is finite and inside `[lo, hi]`; `unit` follows the
 /// numbers in the message (e.g. `" Hz"`).
-pub fn check_range(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> std::result::Result<(), String> {
+pub fn check_range(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> std::result::Result<(), RangeError> {
     if !(v.is_finite() && v >= lo && v <= hi) {
-        return Err(format!("{key} must be in [{lo}, {hi}]{unit}, found {v}"));
+        return Err(RangeError::Number { key: key.to_string(), found: v, lo, hi, unit: unit.to_string() });
     }
     Ok(())
 }

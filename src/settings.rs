@@ -28,6 +28,66 @@ use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// A pipeline setting outside its range or inconsistent with another; the message names
+/// the key (with its table, `study.calibration.solver.max_iter`) and what was expected.
+/// [`Pipeline::load`] converts it into [`Error::Invalid`] naming the file (exit status 2).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    /// A count or number outside its allowed range.
+    #[error(transparent)]
+    Range(#[from] crate::files::RangeError),
+    /// A number that breaks its bound; `expected` is e.g. `">= 0"` or `"a finite number >= 0"`.
+    #[error("{key} must be {expected}, found {found}")]
+    Bound { key: String, expected: String, found: f64 },
+    /// A value (a count, a flag) that breaks its bound; `expected` is e.g. `">= 1"`.
+    #[error("{key} must be {expected}")]
+    Unmet { key: String, expected: String },
+    /// A list of numbers with one that is not finite.
+    #[error("{key}: expected finite numbers, found {found}")]
+    NotFinite { key: String, found: f64 },
+    /// `weight_range` is not `[low, high]` with `0 <= low < high`.
+    #[error("{key} must be [low, high] with 0 <= low < high, found [{lo}, {hi}]")]
+    WeightRange { key: String, lo: f64, hi: f64 },
+    /// `adapt.links` names too few or too many links.
+    #[error("{key} must name one or two links, found {found}")]
+    LinkCount { key: String, found: usize },
+    /// `cohorts.seeds` does not list one seed per cohort.
+    #[error("cohorts.seeds has {seeds} seeds for cohorts.count = {count}")]
+    SeedCount { seeds: usize, count: usize },
+    /// `extended.phases` is empty.
+    #[error("extended.phases is empty: expected [\"chosen\"] or candidate names")]
+    NoPhases,
+    /// `extended.phases` names a phase that is not a candidate.
+    #[error("extended.phases: unknown phase '{phase}' (expected \"chosen\" or one of {})", EXTENDED_PHASES.join(", "))]
+    UnknownPhase { phase: String },
+}
+
+impl SettingsError {
+    fn bound(key: impl Into<String>, expected: impl Into<String>, found: f64) -> Self {
+        SettingsError::Bound { key: key.into(), expected: expected.into(), found }
+    }
+
+    fn unmet(key: impl Into<String>, expected: impl Into<String>) -> Self {
+        SettingsError::Unmet { key: key.into(), expected: expected.into() }
+    }
+
+    /// The same error with `prefix` put before its key (`"study.calibration."` + `"solver.max_iter"`).
+    pub fn within(self, prefix: &str) -> Self {
+        let pre = |key: String| format!("{prefix}{key}");
+        match self {
+            SettingsError::Range(e) => SettingsError::Range(e.within(prefix)),
+            SettingsError::Bound { key, expected, found } => SettingsError::Bound { key: pre(key), expected, found },
+            SettingsError::Unmet { key, expected } => SettingsError::Unmet { key: pre(key), expected },
+            SettingsError::NotFinite { key, found } => SettingsError::NotFinite { key: pre(key), found },
+            SettingsError::WeightRange { key, lo, hi } => SettingsError::WeightRange { key: pre(key), lo, hi },
+            SettingsError::LinkCount { key, found } => SettingsError::LinkCount { key: pre(key), found },
+            other @ (SettingsError::SeedCount { .. } | SettingsError::NoPhases | SettingsError::UnknownPhase { .. }) => {
+                other
+            }
+        }
+    }
+}
+
 /// Most weight vectors a study may draw per subject and digit (`study.samples`): the paper
 /// draws 500 (≈ 24 s for 7 subjects on 2 cores), so this bounds a search to about a day.
 pub const MAX_SAMPLES: usize = 100_000;
@@ -125,15 +185,12 @@ impl Default for ScoringSettings {
 
 impl ScoringSettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         if !(self.motion_threshold_deg.is_finite() && self.motion_threshold_deg >= 0.0) {
-            return Err(format!(
-                "study.scoring.motion_threshold_deg must be >= 0, found {}",
-                self.motion_threshold_deg
-            ));
+            return Err(SettingsError::bound("study.scoring.motion_threshold_deg", ">= 0", self.motion_threshold_deg));
         }
         if !(self.rest_window_s.is_finite() && self.rest_window_s > 0.0) {
-            return Err(format!("study.scoring.rest_window_s must be > 0, found {}", self.rest_window_s));
+            return Err(SettingsError::bound("study.scoring.rest_window_s", "> 0", self.rest_window_s));
         }
         Ok(())
     }
@@ -193,15 +250,15 @@ impl CohortsSettings {
         }
     }
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         if self.count == 0 {
-            return Err("cohorts.count must be >= 1".into());
+            return Err(SettingsError::unmet("cohorts.count", ">= 1"));
         }
         if !self.seeds.is_empty() && self.seeds.len() != self.count {
-            return Err(format!("cohorts.seeds has {} seeds for cohorts.count = {}", self.seeds.len(), self.count));
+            return Err(SettingsError::SeedCount { seeds: self.seeds.len(), count: self.count });
         }
         if self.samples == Some(0) {
-            return Err("cohorts.samples must be >= 1".into());
+            return Err(SettingsError::unmet("cohorts.samples", ">= 1"));
         }
         Ok(())
     }
@@ -224,9 +281,9 @@ impl Default for ErrorBudgetSettings {
 
 impl StudySettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         if self.samples == 0 {
-            return Err("study.samples must be >= 1".into());
+            return Err(SettingsError::unmet("study.samples", ">= 1"));
         }
         crate::files::check_count("study.samples", self.samples as u64, 1, MAX_SAMPLES as u64)?;
         if let Some(ids) = &self.subjects {
@@ -234,11 +291,11 @@ impl StudySettings {
         }
         let [lo, hi] = self.weight_range;
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
-            return Err(format!("study.weight_range must be [low, high] with 0 <= low < high, found [{lo}, {hi}]"));
+            return Err(SettingsError::WeightRange { key: "study.weight_range".into(), lo, hi });
         }
         self.scoring.check()?;
-        self.calibration.check().map_err(|m| format!("study.calibration.{m}"))?;
-        self.adapt.check().map_err(|m| format!("study.{m}"))
+        self.calibration.check().map_err(|e| e.within("study.calibration."))?;
+        self.adapt.check().map_err(|e| e.within("study."))
     }
 }
 
@@ -417,7 +474,7 @@ impl Default for PinchSettings {
 
 impl PinchSettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         use crate::files::{check_count, check_range};
         check_count("extended.pinch.index_mcp_deg (holds)", self.index_mcp_deg.len() as u64, 1, 100)?;
         for (k, v) in self.index_mcp_deg.iter().enumerate() {
@@ -429,7 +486,8 @@ impl PinchSettings {
         check_range("extended.pinch.base_rotation_sd_deg", self.base_rotation_sd_deg, 0.0, 90.0, "°")?;
         check_range("extended.pinch.digit_base_sd_mm", self.digit_base_sd_mm, 0.0, 100.0, " mm")?;
         check_range("extended.pinch.segment_sd_fraction", self.segment_sd_fraction, 0.0, 1.0, "")?;
-        check_range("extended.pinch.noise_sd_mm", self.noise_sd_mm, 0.0, 100.0, " mm")
+        check_range("extended.pinch.noise_sd_mm", self.noise_sd_mm, 0.0, 100.0, " mm")?;
+        Ok(())
     }
 }
 
@@ -458,7 +516,7 @@ pub const EXTENDED_PHASES: [&str; 4] = ["pip_flexion", "fist", "opposition", "pi
 
 impl ExtendedSettings {
     /// Check ranges and phase names; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         use crate::files::{check_count, check_range};
         check_range("extended.pip_flexion_peak_deg", self.pip_flexion_peak_deg, 0.0, 180.0, "°")?;
         for (k, v) in self.fist_peak_deg.iter().enumerate() {
@@ -476,14 +534,11 @@ impl ExtendedSettings {
         check_count("extended.samples", self.samples as u64, 1, MAX_SAMPLES as u64)?;
         self.pinch.check()?;
         if self.phases.is_empty() {
-            return Err("extended.phases is empty: expected [\"chosen\"] or candidate names".into());
+            return Err(SettingsError::NoPhases);
         }
         for ph in &self.phases {
             if ph != "chosen" && !EXTENDED_PHASES.contains(&ph.as_str()) {
-                return Err(format!(
-                    "extended.phases: unknown phase '{ph}' (expected \"chosen\" or one of {})",
-                    EXTENDED_PHASES.join(", ")
-                ));
+                return Err(SettingsError::UnknownPhase { phase: ph.clone() });
             }
         }
         Ok(())
@@ -543,10 +598,10 @@ impl Default for ReportSettings {
 
 impl ReportSettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         crate::files::check_count("report.trajectory_repetition", self.trajectory_repetition as u64, 1, 1_000)?;
         let finite = |key: &str, v: &[f64]| match v.iter().find(|x| !x.is_finite()) {
-            Some(x) => Err(format!("report.{key}: expected finite numbers, found {x}")),
+            Some(x) => Err(SettingsError::NotFinite { key: format!("report.{key}"), found: *x }),
             None => Ok(()),
         };
         finite("linkage_pose_deg.index", &self.linkage_pose_deg.index)?;
@@ -561,9 +616,9 @@ impl Pipeline {
     /// Load and check a pipeline file.
     pub fn load(path: &Path) -> Result<Pipeline> {
         let mut p: Pipeline = crate::files::load_toml(path)?;
-        p.study.check().map_err(|m| Error::bad_input(path, m))?;
-        p.sensitivity.check().map_err(|m| Error::bad_input(path, m))?;
-        p.report.check().map_err(|m| Error::bad_input(path, m))?;
+        p.study.check().map_err(|e| Error::invalid(path, e))?;
+        p.sensitivity.check().map_err(|e| Error::invalid(path, e))?;
+        p.report.check().map_err(|e| Error::invalid(path, e))?;
         let base = path.parent().unwrap_or(Path::new(""));
         let resolve = |f: &mut Option<PathBuf>| {
             if let Some(rel) = f.as_mut().filter(|f| f.is_relative()) {
@@ -573,13 +628,13 @@ impl Pipeline {
         resolve(&mut p.cohort);
         resolve(&mut p.device);
         p.source = path.to_path_buf();
-        p.cohorts.check().map_err(|m| Error::bad_input(path, m))?;
-        p.extended.check().map_err(|m| Error::bad_input(path, m))?;
+        p.cohorts.check().map_err(|e| Error::invalid(path, e))?;
+        p.extended.check().map_err(|e| Error::invalid(path, e))?;
         if p.statistics.bootstrap_resamples == 0 {
-            return Err(Error::bad_input(path, "statistics.bootstrap_resamples must be >= 1"));
+            return Err(Error::invalid(path, SettingsError::unmet("statistics.bootstrap_resamples", ">= 1")));
         }
         if p.error_budget.samples == 0 {
-            return Err(Error::bad_input(path, "error_budget.samples must be >= 1"));
+            return Err(Error::invalid(path, SettingsError::unmet("error_budget.samples", ">= 1")));
         }
         Ok(p)
     }
@@ -643,15 +698,15 @@ fn default_mcp_gain_sd() -> f64 {
 
 impl CalibrationSettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         if !(self.reference_sd_deg.is_finite() && self.reference_sd_deg >= 0.0) {
-            return Err(format!("reference_sd_deg must be a finite number >= 0, found {}", self.reference_sd_deg));
+            return Err(SettingsError::bound("reference_sd_deg", "a finite number >= 0", self.reference_sd_deg));
         }
         if !(self.mcp_gain_sd.is_finite() && (0.0..=10.0).contains(&self.mcp_gain_sd)) {
-            return Err(format!("mcp_gain_sd must be a finite number in [0, 10], found {}", self.mcp_gain_sd));
+            return Err(SettingsError::bound("mcp_gain_sd", "a finite number in [0, 10]", self.mcp_gain_sd));
         }
         if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0 && self.decimate_hz <= MAX_RATE_HZ) {
-            return Err(format!("decimate_hz must be a rate in (0, {MAX_RATE_HZ}] Hz, found {}", self.decimate_hz));
+            return Err(SettingsError::bound("decimate_hz", format!("a rate in (0, {MAX_RATE_HZ}] Hz"), self.decimate_hz));
         }
         self.solver.check()?;
         self.prior.check()?;
@@ -760,21 +815,21 @@ impl Default for BfgsSettings {
 
 impl BfgsSettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         for (name, v) in [
             ("optimality_tolerance", self.optimality_tolerance),
             ("step_tolerance", self.step_tolerance),
             ("function_tolerance", self.function_tolerance),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("solver.bfgs.{name} must be a finite number >= 0, found {v}"));
+                return Err(SettingsError::bound(format!("solver.bfgs.{name}"), "a finite number >= 0", v));
             }
         }
         if self.max_iterations == 0 {
-            return Err("solver.bfgs.max_iterations must be >= 1".into());
+            return Err(SettingsError::unmet("solver.bfgs.max_iterations", ">= 1"));
         }
         if self.max_function_evaluations_per_param == 0 {
-            return Err("solver.bfgs.max_function_evaluations_per_param must be >= 1".into());
+            return Err(SettingsError::unmet("solver.bfgs.max_function_evaluations_per_param", ">= 1"));
         }
         Ok(())
     }
@@ -819,19 +874,19 @@ impl Default for SolverSettings {
 
 impl SolverSettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         for (name, v) in
             [("gtol", self.gtol), ("xtol", self.xtol), ("ftol", self.ftol), ("initial_damping", self.initial_damping)]
         {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("solver.{name} must be a finite number >= 0, found {v}"));
+                return Err(SettingsError::bound(format!("solver.{name}"), "a finite number >= 0", v));
             }
         }
         if self.initial_damping == 0.0 {
-            return Err("solver.initial_damping must be > 0".into());
+            return Err(SettingsError::unmet("solver.initial_damping", "> 0"));
         }
         if self.max_iter == 0 {
-            return Err("solver.max_iter must be >= 1".into());
+            return Err(SettingsError::unmet("solver.max_iter", ">= 1"));
         }
         crate::files::check_count("solver.max_iter", self.max_iter as u64, 1, MAX_ITER as u64)?;
         self.bfgs.check()
@@ -865,19 +920,19 @@ impl PriorSettings {
     }
 
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         let pos = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("prior.{name} must be > 0, found {v}"))
+                Err(SettingsError::bound(format!("prior.{name}"), "> 0", v))
             }
         };
         let nonneg = |name: &str, v: f64| {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(format!("prior.{name} must be >= 0, found {v}"))
+                Err(SettingsError::bound(format!("prior.{name}"), ">= 0", v))
             }
         };
         pos("x2_sigma_fraction", self.x2_sigma_fraction)?;
@@ -907,17 +962,14 @@ impl Default for InputChecks {
 
 impl InputChecks {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         if !(self.min_duration_s.is_finite() && self.min_duration_s >= 0.0) {
-            return Err(format!("checks.min_duration_s must be >= 0, found {}", self.min_duration_s));
+            return Err(SettingsError::bound("checks.min_duration_s", ">= 0", self.min_duration_s));
         }
         crate::files::check_range("checks.min_duration_s", self.min_duration_s, 0.0, 86_400.0, " s")?;
         crate::files::check_count("checks.min_samples", self.min_samples as u64, 0, 100_000_000)?;
         if !(self.flat_max_alpha2_range_deg.is_finite() && self.flat_max_alpha2_range_deg > 0.0) {
-            return Err(format!(
-                "checks.flat_max_alpha2_range_deg must be > 0, found {}",
-                self.flat_max_alpha2_range_deg
-            ));
+            return Err(SettingsError::bound("checks.flat_max_alpha2_range_deg", "> 0", self.flat_max_alpha2_range_deg));
         }
         Ok(())
     }
@@ -941,7 +993,7 @@ pub struct SensitivitySettings {
 
 impl SensitivitySettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         crate::files::check_count("sensitivity.samples", self.samples as u64, 2, MAX_SENSITIVITY_SAMPLES as u64)?;
         crate::files::check_count(
             "sensitivity.perturbations_pct (their number)",
@@ -953,7 +1005,8 @@ impl SensitivitySettings {
             crate::files::check_range(&format!("sensitivity.perturbations_pct[{i}]"), *v, -99.0, 1000.0, " %")?;
         }
         crate::files::check_range("sensitivity.mcp_end_deg", self.mcp_end_deg, -360.0, 360.0, "°")?;
-        crate::files::check_range("sensitivity.pip_end_deg", self.pip_end_deg, -360.0, 360.0, "°")
+        crate::files::check_range("sensitivity.pip_end_deg", self.pip_end_deg, -360.0, 360.0, "°")?;
+        Ok(())
     }
 }
 
@@ -1061,9 +1114,9 @@ impl Default for AdaptSettings {
 
 impl AdaptSettings {
     /// Check ranges; the message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), SettingsError> {
         if self.links.is_empty() || self.links.len() > 2 {
-            return Err(format!("adapt.links must name one or two links, found {}", self.links.len()));
+            return Err(SettingsError::LinkCount { key: "adapt.links".into(), found: self.links.len() });
         }
         for (name, v) in [
             ("step_sd_mm", self.step_sd_mm),
@@ -1073,7 +1126,7 @@ impl AdaptSettings {
             ("pose_margin_deg", self.pose_margin_deg),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("adapt.{name} must be a finite number >= 0, found {v}"));
+                return Err(SettingsError::bound(format!("adapt.{name}"), "a finite number >= 0", v));
             }
         }
         for (name, v) in [
@@ -1085,7 +1138,7 @@ impl AdaptSettings {
             ("residual_sd_deg (smallest)", self.residual_sd_deg[0].min(self.residual_sd_deg[1])),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("adapt.{name} must be > 0, found {v}"));
+                return Err(SettingsError::bound(format!("adapt.{name}"), "> 0", v));
             }
         }
         Ok(())

@@ -228,6 +228,6 @@ fn json_seed_is_a_valid_search() {
     // …and a mutation the checks must refuse: a negative weight.
     let bad = search_json().replacen("[1,2,3,4,5,6]", "[-1,2,3,4,5,6]", 1);
     let s: exocal::study::results::SearchResults = serde_json::from_str(&bad).unwrap();
-    let e = exocal::study::checks::check_search(&s, Some(device())).unwrap_err();
+    let e = exocal::study::checks::check_search(&s, Some(device())).unwrap_err().to_string();
     assert!(e.contains("best_weights[0]") && e.contains("outside the weight range"), "{e}");
 }

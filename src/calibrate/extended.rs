@@ -620,7 +620,7 @@ mod tests {
         let mut s = ExtendedSettings::default();
         assert_eq!(s.check(), Ok(()));
         s.phases = vec!["fist".into(), "pirouette".into()];
-        let e = s.check().unwrap_err();
+        let e = s.check().unwrap_err().to_string();
         assert!(e.contains("extended.phases") && e.contains("pirouette"), "{e}");
     }
 

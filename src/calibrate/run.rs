@@ -80,7 +80,7 @@ pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec
     })?;
     let mut out = BTreeMap::new();
     for (digit, val) in obj {
-        let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
+        let model = device.digit(digit).map_err(|e| Error::invalid(path, e))?;
         let arr = val.as_array().ok_or_else(|| {
             Error::bad_input(path, format!("digit '{digit}': expected an array of weights, found {val}"))
         })?;

@@ -153,6 +153,24 @@ pub fn valid_trial_name(name: &str) -> bool {
     !name.is_empty() && !name.contains(['/', '\\', '\0']) && !name.starts_with('.')
 }
 
+/// A `summary.json` whose content breaks a check of [`IngestSummary::check`]; the message
+/// names the field. [`IngestSummary::load`] converts it into [`Error::Invalid`] naming the file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SummaryError {
+    /// A count or number outside its allowed range.
+    #[error(transparent)]
+    Range(#[from] crate::files::RangeError),
+    /// A field (`subject`, `trials[3].name`, …) whose value is not what was expected.
+    #[error("{field}: {message}")]
+    Field { field: String, message: String },
+}
+
+impl SummaryError {
+    fn field(field: impl Into<String>, message: impl Into<String>) -> Self {
+        SummaryError::Field { field: field.into(), message: message.into() }
+    }
+}
+
 impl IngestSummary {
     /// Load `BUILD/<subject>/summary.json` and check it like user input: the subject id
     /// matches its folder, hand size plausible, segment lengths finite and positive, trial
@@ -160,36 +178,39 @@ impl IngestSummary {
     pub fn load(build: &Path, subject: &str) -> Result<IngestSummary> {
         let path = summary_path(&subject_dir(build, subject));
         let s: IngestSummary = crate::files::load_json(&path)?;
-        s.check(subject).map_err(|m| Error::bad_input(&path, m))?;
+        s.check(subject).map_err(|e| Error::invalid(&path, e))?;
         Ok(s)
     }
 
     /// The checks of [`IngestSummary::load`]; the message names the field.
-    pub fn check(&self, folder: &str) -> std::result::Result<(), String> {
+    pub fn check(&self, folder: &str) -> std::result::Result<(), SummaryError> {
         use crate::files::{check_count, check_range};
         if self.subject != folder {
-            return Err(format!("subject: \"{}\" differs from its folder \"{folder}\"", self.subject));
+            return Err(SummaryError::field("subject", format!("\"{}\" differs from its folder \"{folder}\"", self.subject)));
         }
         check_range("hand_length_cm", self.hand_length_cm, HAND_LENGTH_CM.0, HAND_LENGTH_CM.1, " cm")?;
         check_range("hand_width_cm", self.hand_width_cm, HAND_WIDTH_CM.0, HAND_WIDTH_CM.1, " cm")?;
         for (d, seg) in &self.segments_mm {
             if !seg.iter().all(|v| v.is_finite() && *v > 0.0 && *v < 1000.0) {
-                return Err(format!("segments_mm.{d}: expected three lengths in (0, 1000) mm, found {seg:?}"));
+                return Err(SummaryError::field(
+                    format!("segments_mm.{d}"),
+                    format!("expected three lengths in (0, 1000) mm, found {seg:?}"),
+                ));
             }
         }
         check_count("trials (their number)", self.trials.len() as u64, 1, MAX_TRIALS as u64)?;
         let mut names = std::collections::HashSet::new();
         for (i, t) in self.trials.iter().enumerate() {
             if !valid_trial_name(&t.name) {
-                return Err(format!("trials[{i}].name: '{}' cannot be a file name", t.name));
+                return Err(SummaryError::field(format!("trials[{i}].name"), format!("'{}' cannot be a file name", t.name)));
             }
             if !names.insert(t.name.as_str()) {
-                return Err(format!("trials[{i}].name: duplicated trial '{}'", t.name));
+                return Err(SummaryError::field(format!("trials[{i}].name"), format!("duplicated trial '{}'", t.name)));
             }
             check_count(&format!("trials[{i}].repetition"), t.repetition as u64, 1, MAX_REPETITION as u64)?;
             check_range(&format!("trials[{i}].mocap_rate_hz"), t.mocap_rate_hz, 1e-3, 1e5, " Hz")?;
             if t.role == Role::Task && t.task.is_none() {
-                return Err(format!("trials[{i}] '{}': role \"task\" needs a 'task'", t.name));
+                return Err(SummaryError::field(format!("trials[{i}] '{}'", t.name), "role \"task\" needs a 'task'"));
             }
         }
         Ok(())
@@ -211,8 +232,9 @@ pub fn load_sync(build: &Path, summary: &IngestSummary) -> Result<Vec<crate::pro
         if !seen.insert(r.trial.as_str()) {
             return Err(bad("trial: listed twice".into()));
         }
-        crate::files::check_range("offset_s", r.offset_s, -MAX_OFFSET_S, MAX_OFFSET_S, " s").map_err(bad)?;
-        crate::files::check_range("quality", r.quality, -1.0, 1.0, "").map_err(bad)?;
+        crate::files::check_range("offset_s", r.offset_s, -MAX_OFFSET_S, MAX_OFFSET_S, " s")
+            .map_err(|e| bad(e.to_string()))?;
+        crate::files::check_range("quality", r.quality, -1.0, 1.0, "").map_err(|e| bad(e.to_string()))?;
         if !matches!(r.method.as_str(), "ttl" | "xcorr" | "none") {
             return Err(bad(format!("method: expected \"ttl\", \"xcorr\" or \"none\", found \"{}\"", r.method)));
         }

@@ -14,6 +14,48 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// A device description that breaks a check, or a digit or base frame the device lacks;
+/// the message names the digit and the key. [`Device::load`] converts it into
+/// [`Error::Invalid`] naming the file; a lookup that fails later (a digit a stage needs) is
+/// [`Error::Inconsistent`] (exit status 2 either way).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DeviceError {
+    /// The file has no `[digits.*]` table.
+    #[error("no [digits.*] table")]
+    NoDigits,
+    /// More than [`MAX_DIGITS`] digit tables.
+    #[error("digits: at most {MAX_DIGITS} [digits.*] tables, found {found}")]
+    TooManyDigits { found: usize },
+    /// A length of a digit's table that is not a positive finite number.
+    #[error("digit '{digit}': {key} must be a positive length, found {found}")]
+    NotPositive { digit: String, key: String, found: f64 },
+    /// Another check of a digit's table (counts, sensor names, ranges).
+    #[error("digit '{digit}': {message}")]
+    Digit { digit: String, message: String },
+    /// A `[base_frames.<digit>]` table for a digit the device does not describe.
+    #[error("base_frames.{digit}: the device has no digit '{digit}' (it has: {})", has.join(", "))]
+    BaseFrameDigit { digit: String, has: Vec<String> },
+    /// A base frame's origin or rotation outside its bound.
+    #[error("base_frames.{digit}.{key} must be {expected}, found {found}")]
+    BaseFrame { digit: String, key: String, expected: String, found: f64 },
+    /// The device does not describe the digit asked for.
+    #[error("device '{device}' has no digit '{digit}' (it has: {})", has.join(", "))]
+    NoDigit { device: String, digit: String, has: Vec<String> },
+    /// The device file has no `[base_frames]`.
+    #[error("the device file has no base transform ([base_frames])")]
+    NoBaseFrames,
+    /// The device file's `[base_frames]` lacks one of the two digits asked for.
+    #[error("the device file's [base_frames] lacks '{a}' or '{b}'")]
+    BaseFramesLack { a: String, b: String },
+}
+
+/// A digit or base frame looked up after loading: the inputs do not fit together.
+impl From<DeviceError> for Error {
+    fn from(e: DeviceError) -> Self {
+        Error::Inconsistent(Box::new(e))
+    }
+}
+
 /// One digit as written in the TOML file (degrees, millimetres).
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -91,29 +133,26 @@ impl Device {
     /// Load and check a device TOML file.
     pub fn load(path: &Path) -> Result<Device> {
         let spec: DeviceSpec = crate::files::load_toml(path)?;
-        Device::from_spec(spec).map_err(|m| Error::bad_input(path, m))
+        Device::from_spec(spec).map_err(|e| Error::invalid(path, e))
     }
 
     /// Check a parsed description. Errors name the digit and key.
-    pub fn from_spec(spec: DeviceSpec) -> std::result::Result<Device, String> {
+    pub fn from_spec(spec: DeviceSpec) -> std::result::Result<Device, DeviceError> {
         let mut digits = BTreeMap::new();
         if spec.digits.is_empty() {
-            return Err("no [digits.*] table".into());
+            return Err(DeviceError::NoDigits);
         }
         if spec.digits.len() > MAX_DIGITS {
-            return Err(format!("digits: at most {MAX_DIGITS} [digits.*] tables, found {}", spec.digits.len()));
+            return Err(DeviceError::TooManyDigits { found: spec.digits.len() });
         }
         for (name, d) in spec.digits {
-            let model = digit_model(&name, &d).map_err(|m| format!("digit '{name}': {m}"))?;
+            let model = digit_model(&name, &d)?;
             digits.insert(name, model);
         }
         let mut base_frames = BTreeMap::new();
         for (name, f) in spec.base_frames {
             if !digits.contains_key(&name) {
-                return Err(format!(
-                    "base_frames.{name}: the device has no digit '{name}' (it has: {})",
-                    digits.keys().cloned().collect::<Vec<_>>().join(", ")
-                ));
+                return Err(DeviceError::BaseFrameDigit { digit: name, has: digits.keys().cloned().collect() });
             }
             base_frames.insert(name.clone(), base_frame(&name, &f)?);
         }
@@ -121,22 +160,20 @@ impl Device {
     }
 
     /// The exo base frames of `a` and `b`, or why the device file cannot give them.
-    pub fn base_frames_of(&self, a: &str, b: &str) -> std::result::Result<(BaseFrame, BaseFrame), String> {
+    pub fn base_frames_of(&self, a: &str, b: &str) -> std::result::Result<(BaseFrame, BaseFrame), DeviceError> {
         match (self.base_frames.get(a), self.base_frames.get(b)) {
             (Some(fa), Some(fb)) => Ok((*fa, *fb)),
-            _ if self.base_frames.is_empty() => Err("the device file has no base transform ([base_frames])".into()),
-            _ => Err(format!("the device file's [base_frames] lacks '{a}' or '{b}'")),
+            _ if self.base_frames.is_empty() => Err(DeviceError::NoBaseFrames),
+            _ => Err(DeviceError::BaseFramesLack { a: a.to_string(), b: b.to_string() }),
         }
     }
 
     /// The digit called `name`, or an error naming the device file's digits.
-    pub fn digit(&self, name: &str) -> std::result::Result<&DigitModel, String> {
-        self.digits.get(name).ok_or_else(|| {
-            format!(
-                "device '{}' has no digit '{name}' (it has: {})",
-                self.name,
-                self.digits.keys().cloned().collect::<Vec<_>>().join(", ")
-            )
+    pub fn digit(&self, name: &str) -> std::result::Result<&DigitModel, DeviceError> {
+        self.digits.get(name).ok_or_else(|| DeviceError::NoDigit {
+            device: self.name.clone(),
+            digit: name.to_string(),
+            has: self.digits.keys().cloned().collect(),
         })
     }
 }
@@ -149,54 +186,56 @@ pub const MAX_LENGTH_MM: f64 = 1000.0;
 pub const HAND_LENGTH_CM: (f64, f64) = (8.0, 30.0);
 
 /// Check one digit's description and build its model.
-fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, String> {
+fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, DeviceError> {
+    let bad = |message: String| DeviceError::Digit { digit: name.to_string(), message };
+    let positive = |key: &str, found: f64| check_positive(name, key, found);
     let kind = d.kind;
-    check_positive("b1_mm", d.b1_mm)?;
+    positive("b1_mm", d.b1_mm)?;
     let want_loops = kind.n_joints() - 1;
     if d.loops_mm.len() != want_loops {
-        return Err(format!(
+        return Err(bad(format!(
             "loops_mm must list {want_loops} (d, a) pair(s) for a {kind:?}, found {}",
             d.loops_mm.len()
-        ));
+        )));
     }
     for (k, l) in d.loops_mm.iter().enumerate() {
-        check_positive(&format!("loops_mm[{k}] d"), l[0])?;
-        check_positive(&format!("loops_mm[{k}] a"), l[1])?;
+        positive(&format!("loops_mm[{k}] d"), l[0])?;
+        positive(&format!("loops_mm[{k}] a"), l[1])?;
     }
     if d.nominal_links_mm.len() != kind.n_links() {
-        return Err(format!(
+        return Err(bad(format!(
             "nominal_links_mm must have {} values for a {kind:?}, found {}",
             kind.n_links(),
             d.nominal_links_mm.len()
-        ));
+        )));
     }
     if d.nominal_links_mm.iter().any(|v| !v.is_finite()) {
-        return Err("nominal_links_mm has a non-finite value".into());
+        return Err(bad("nominal_links_mm has a non-finite value".into()));
     }
-    check_positive("nominal_links_mm x2 (segment-1 length)", d.nominal_links_mm[2])?;
+    positive("nominal_links_mm x2 (segment-1 length)", d.nominal_links_mm[2])?;
     for (i, s) in d.nominal_segments_mm.iter().enumerate() {
-        check_positive(&format!("nominal_segments_mm[{i}]"), *s)?;
+        positive(&format!("nominal_segments_mm[{i}]"), *s)?;
     }
     for (i, s) in d.segment_ratios.iter().enumerate() {
-        check_positive(&format!("segment_ratios[{i}]"), *s)?;
+        positive(&format!("segment_ratios[{i}]"), *s)?;
     }
-    check_positive("reference_hand_length_cm", d.reference_hand_length_cm)?;
+    positive("reference_hand_length_cm", d.reference_hand_length_cm)?;
     if d.joints.len() != kind.n_joints() || d.rom_deg.len() != kind.n_joints() {
-        return Err(format!("joints and rom_deg must have {} entries", kind.n_joints()));
+        return Err(bad(format!("joints and rom_deg must have {} entries", kind.n_joints())));
     }
     let want = kind.sensor_names();
     if d.sensors.iter().map(String::as_str).ne(want.iter().copied()) {
-        return Err(format!("sensors must be {want:?}, found {:?}", d.sensors));
+        return Err(bad(format!("sensors must be {want:?}, found {:?}", d.sensors)));
     }
     if d.sensor_range_deg.len() != want.len() {
-        return Err(format!("sensor_range_deg must have {} entries", want.len()));
+        return Err(bad(format!("sensor_range_deg must have {} entries", want.len())));
     }
     let ordered = |r: &[f64; 2]| r[0].is_finite() && r[1].is_finite() && r[0] < r[1];
     if !d.rom_deg.iter().all(ordered) || !d.sensor_range_deg.iter().all(ordered) {
-        return Err("every range must be [low, high] with low < high".into());
+        return Err(bad("every range must be [low, high] with low < high".into()));
     }
     if kind == DigitKind::Finger && !(d.k_dip.is_finite() && d.k_dip >= 0.0) {
-        return Err(format!("k_dip must be >= 0, found {}", d.k_dip));
+        return Err(bad(format!("k_dip must be >= 0, found {}", d.k_dip)));
     }
     let lengths = std::iter::once(("b1_mm", d.b1_mm))
         .chain(d.loops_mm.iter().flatten().map(|v| ("loops_mm", *v)))
@@ -204,22 +243,22 @@ fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, Str
         .chain(d.nominal_segments_mm.iter().map(|v| ("nominal_segments_mm", *v)));
     for (key, v) in lengths {
         if v.abs() >= MAX_LENGTH_MM {
-            return Err(format!("{key}: every length must be below {MAX_LENGTH_MM} mm, found {v}"));
+            return Err(bad(format!("{key}: every length must be below {MAX_LENGTH_MM} mm, found {v}")));
         }
     }
     let (lo, hi) = HAND_LENGTH_CM;
     if !(d.reference_hand_length_cm >= lo && d.reference_hand_length_cm <= hi) {
-        return Err(format!(
+        return Err(bad(format!(
             "reference_hand_length_cm must be in [{lo}, {hi}] cm, found {}",
             d.reference_hand_length_cm
-        ));
+        )));
     }
     if !d.psi0_deg.is_finite() || !(d.k_dip.abs() <= 10.0) && kind == DigitKind::Finger {
-        return Err(format!("psi0_deg must be finite and k_dip in [0, 10], found {} and {}", d.psi0_deg, d.k_dip));
+        return Err(bad(format!("psi0_deg must be finite and k_dip in [0, 10], found {} and {}", d.psi0_deg, d.k_dip)));
     }
     let in_turn = |r: &[f64; 2]| r[0] >= -720.0 && r[1] <= 720.0;
     if !d.rom_deg.iter().all(in_turn) || !d.sensor_range_deg.iter().all(in_turn) {
-        return Err("rom_deg and sensor_range_deg must lie within [-720°, 720°]".into());
+        return Err(bad("rom_deg and sensor_range_deg must lie within [-720°, 720°]".into()));
     }
     let rad = |r: &[f64; 2]| (r[0].to_radians(), r[1].to_radians());
     Ok(DigitModel {
@@ -245,28 +284,34 @@ fn digit_model(name: &str, d: &DigitSpec) -> std::result::Result<DigitModel, Str
 pub const MAX_ROTATION_DEG: f64 = 360.0;
 
 /// Check one `[base_frames.<digit>]` table; errors name the key.
-fn base_frame(name: &str, f: &BaseFrameSpec) -> std::result::Result<BaseFrame, String> {
+fn base_frame(name: &str, f: &BaseFrameSpec) -> std::result::Result<BaseFrame, DeviceError> {
     for (k, v) in f.origin_mm.iter().enumerate() {
         if !(v.is_finite() && v.abs() < MAX_LENGTH_MM) {
-            return Err(format!(
-                "base_frames.{name}.origin_mm[{k}] must be finite and below {MAX_LENGTH_MM} mm in magnitude, found {v}"
-            ));
+            return Err(DeviceError::BaseFrame {
+                digit: name.to_string(),
+                key: format!("origin_mm[{k}]"),
+                expected: format!("finite and below {MAX_LENGTH_MM} mm in magnitude"),
+                found: *v,
+            });
         }
     }
     for (k, v) in f.rotation_deg.iter().enumerate() {
         if !(v.is_finite() && v.abs() <= MAX_ROTATION_DEG) {
-            return Err(format!(
-                "base_frames.{name}.rotation_deg[{k}] must be finite and within ±{MAX_ROTATION_DEG}°, found {v}"
-            ));
+            return Err(DeviceError::BaseFrame {
+                digit: name.to_string(),
+                key: format!("rotation_deg[{k}]"),
+                expected: format!("finite and within ±{MAX_ROTATION_DEG}°"),
+                found: *v,
+            });
         }
     }
     Ok(BaseFrame::from_deg(f.origin_mm, f.rotation_deg))
 }
 
-fn check_positive(what: &str, v: f64) -> std::result::Result<(), String> {
-    if v.is_finite() && v > 0.0 {
+fn check_positive(digit: &str, key: &str, found: f64) -> std::result::Result<(), DeviceError> {
+    if found.is_finite() && found > 0.0 {
         Ok(())
     } else {
-        Err(format!("{what} must be a positive length, found {v}"))
+        Err(DeviceError::NotPositive { digit: digit.to_string(), key: key.to_string(), found })
     }
 }

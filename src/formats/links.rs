@@ -107,7 +107,7 @@ impl LinksFile {
             ));
         }
         for (name, d) in &self.digits {
-            let model = device.digit(name).map_err(|m| Error::bad_input(path, m))?;
+            let model = device.digit(name).map_err(|e| Error::invalid(path, e))?;
             d.check(model).map_err(|m| Error::bad_input(path, m))?;
         }
         Ok(())

@@ -112,43 +112,43 @@ fn candidates() -> Vec<String> {
 }
 
 #[cfg(unix)]
-fn open_library(path: &str) -> std::result::Result<Ptr, String> {
-    let c = CString::new(path).map_err(|_| "a NUL byte in the path".to_string())?;
+fn open_library(path: &str) -> std::result::Result<Ptr, LslError> {
+    let c = CString::new(path).map_err(|_| LslError::Open("a NUL byte in the path".into()))?;
     // SAFETY: a NUL-terminated path; dlopen has no other precondition.
     let h = unsafe { libc::dlopen(c.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
     if h.is_null() {
         // SAFETY: dlerror returns a NUL-terminated message or null.
         let e = unsafe { libc::dlerror() };
         let msg = if e.is_null() { "not found".into() } else { unsafe { CStr::from_ptr(e) }.to_string_lossy().into() };
-        return Err(msg);
+        return Err(LslError::Open(msg));
     }
     Ok(h)
 }
 
 #[cfg(unix)]
-fn symbol(h: Ptr, name: &str) -> std::result::Result<Ptr, String> {
+fn symbol(h: Ptr, name: &str) -> std::result::Result<Ptr, LslError> {
     let c = CString::new(name).expect("symbol names have no NUL");
     // SAFETY: a handle from dlopen and a NUL-terminated name.
     let p = unsafe { libc::dlsym(h, c.as_ptr()) };
     if p.is_null() {
-        Err(format!("no symbol {name}"))
+        Err(LslError::NoSymbol { name: name.to_string() })
     } else {
         Ok(p)
     }
 }
 
 #[cfg(not(unix))]
-fn open_library(_path: &str) -> std::result::Result<Ptr, String> {
-    Err("loading liblsl is implemented for Unix-like systems only".into())
+fn open_library(_path: &str) -> std::result::Result<Ptr, LslError> {
+    Err(LslError::Open("loading liblsl is implemented for Unix-like systems only".into()))
 }
 
 #[cfg(not(unix))]
-fn symbol(_h: Ptr, name: &str) -> std::result::Result<Ptr, String> {
-    Err(format!("no symbol {name}"))
+fn symbol(_h: Ptr, name: &str) -> std::result::Result<Ptr, LslError> {
+    Err(LslError::NoSymbol { name: name.to_string() })
 }
 
 impl Api {
-    fn from_handle(h: Ptr) -> std::result::Result<Api, String> {
+    fn from_handle(h: Ptr) -> std::result::Result<Api, LslError> {
         macro_rules! f {
             ($name:literal) => {
                 // SAFETY: the symbol is liblsl's function of that name, whose C signature
@@ -185,6 +185,23 @@ impl Api {
     }
 }
 
+/// Why liblsl could not be loaded.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum LslError {
+    /// The library at one path could not be opened (the loader's message).
+    #[error("{0}")]
+    Open(String),
+    /// The library lacks a function exocal calls.
+    #[error("no symbol {name}")]
+    NoSymbol { name: String },
+    /// No candidate path held a usable liblsl; `tried` is `"<path>: <why>"` per candidate.
+    #[error(
+        "LSL: liblsl not found (install pylsl, `pip install pylsl`, whose wheel carries it, or set EXOCAL_LIBLSL to the library's path); tried {}",
+        tried.join("; ")
+    )]
+    NotFound { tried: Vec<String> },
+}
+
 /// A C string for liblsl (interior NULs cut off: names and labels never hold one).
 fn cstr(s: &str) -> CString {
     CString::new(s.split('\0').next().unwrap_or_default()).expect("no NUL left")
@@ -193,7 +210,7 @@ fn cstr(s: &str) -> CString {
 impl Lsl {
     /// Load liblsl (module docs); the first successful load is kept for the process.
     pub fn load() -> Result<Lsl> {
-        static LOADED: OnceLock<std::result::Result<Lsl, String>> = OnceLock::new();
+        static LOADED: OnceLock<std::result::Result<Lsl, LslError>> = OnceLock::new();
         LOADED
             .get_or_init(|| {
                 let mut tried = Vec::new();
@@ -203,13 +220,10 @@ impl Lsl {
                         Err(e) => tried.push(format!("{path}: {e}")),
                     }
                 }
-                Err(format!(
-                    "LSL: liblsl not found (install pylsl, `pip install pylsl`, whose wheel carries it, or set EXOCAL_LIBLSL to the library's path); tried {}",
-                    tried.join("; ")
-                ))
+                Err(LslError::NotFound { tried })
             })
             .clone()
-            .map_err(Error::Usage)
+            .map_err(|e| Error::Usage(e.to_string()))
     }
 
     /// liblsl's version (e.g. 118 for 1.18).
@@ -440,14 +454,15 @@ impl LslSource {
     pub fn open(lsl: Lsl, name: &str, timeout_s: f64) -> Result<LslSource> {
         let api = lsl.api.clone();
         let what = format!("lsl:{name}");
-        let usage = |m: String| Error::Usage(format!("{what}: {m}"));
+        // The stream is the input, named like a file (`lsl:NAME`).
+        let bad = |m: String| Error::bad_input(&what, m);
         let mut found: [Ptr; 1] = [std::ptr::null_mut()];
         // SAFETY: a buffer of one element, valid C strings.
         let n = unsafe {
             (api.resolve_byprop)(found.as_mut_ptr(), 1, cstr("name").as_ptr(), cstr(name).as_ptr(), 1, timeout_s)
         };
         if n < 1 || found[0].is_null() {
-            return Err(usage(format!(
+            return Err(bad(format!(
                 "no LSL stream named '{name}' found within {timeout_s} s (is the exoskeleton streaming? is discovery allowed between the machines, lsl_api.cfg?)"
             )));
         }
@@ -456,13 +471,13 @@ impl LslSource {
             let inlet = (api.create_inlet)(found[0], 360, 0, 1);
             (api.destroy_streaminfo)(found[0]);
             if inlet.is_null() {
-                return Err(usage("liblsl could not make an inlet".into()));
+                return Err(bad("liblsl could not make an inlet".into()));
             }
             let mut ec = 0;
             let info = (api.get_fullinfo)(inlet, timeout_s, &mut ec);
             if info.is_null() || ec != 0 {
                 (api.destroy_inlet)(inlet);
-                return Err(usage(format!("the stream's description did not arrive within {timeout_s} s")));
+                return Err(bad(format!("the stream's description did not arrive within {timeout_s} s")));
             }
             (inlet, info)
         };
@@ -499,10 +514,10 @@ impl LslSource {
             (labels, format, rate, count)
         };
         if format == CFT_STRING {
-            return Err(usage("the stream carries strings; exocal reads numeric channels".into()));
+            return Err(bad("the stream carries strings; exocal reads numeric channels".into()));
         }
         if count == 0 || labels.len() != count || labels.iter().any(String::is_empty) {
-            return Err(usage(format!(
+            return Err(bad(format!(
                 "the stream's {count} channel(s) need labels (desc/channels/channel/label) naming the exo CSV's columns, e.g. index_alpha2; found {labels:?}"
             )));
         }
@@ -514,7 +529,7 @@ impl LslSource {
         let mut ec = 0;
         unsafe { (source.lsl.api.open_stream)(source.inlet, timeout_s, &mut ec) };
         if ec != 0 {
-            return Err(usage(format!("the stream did not open within {timeout_s} s")));
+            return Err(bad(format!("the stream did not open within {timeout_s} s")));
         }
         Ok(source)
     }

@@ -818,7 +818,7 @@ pub fn write_exo_csv(
         line.extend_from_slice(b",sync");
     }
     for (name, _, _) in digits {
-        let model = device.digit(name).map_err(Error::Usage)?;
+        let model = device.digit(name)?;
         for s in &model.sensors {
             line.extend_from_slice(format!(",{name}_{s}").as_bytes());
         }

@@ -503,7 +503,7 @@ pub fn linkage(
     digit: &str,
     pose_deg: &[f64],
 ) -> std::result::Result<Scene, String> {
-    let model = device.digit(digit)?;
+    let model = device.digit(digit).map_err(|e| e.to_string())?;
     let d = crate::stages::draw::solve(
         model,
         &model.nominal_links,

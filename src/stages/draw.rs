@@ -130,7 +130,7 @@ pub fn run(
     out: &Path,
 ) -> Result<Vec<PathBuf>> {
     let device = Device::load(device_path)?;
-    let model = device.digit(digit).map_err(|m| Error::bad_input(device_path, m))?;
+    let model = device.digit(digit).map_err(|e| Error::invalid(device_path, e))?;
     let links = match links_path {
         Some(p) => LinksFile::load(p, &device)?,
         None => LinksFile::nominal(&device, None),

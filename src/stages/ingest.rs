@@ -230,6 +230,7 @@ pub fn run(
 fn prefix_error(e: Error, pre: &str, post: &str) -> Error {
     match e {
         Error::BadInput { path, message } => Error::BadInput { path, message: format!("{pre}: {message}{post}") },
+        Error::Invalid { path, source } => Error::BadInput { path, message: format!("{pre}: {source}{post}") },
         other if post.is_empty() => other,
         other => Error::Usage(format!("{pre}: {other}{post}")),
     }
@@ -273,9 +274,9 @@ fn check_subject_file(sf: &SubjectFile, sj: &Path, folder: &str) -> Result<()> {
         )));
     }
     let (lo, hi) = HAND_LENGTH_CM;
-    crate::files::check_range("hand_length_cm", sf.hand_length_cm, lo, hi, " cm").map_err(bad)?;
+    crate::files::check_range("hand_length_cm", sf.hand_length_cm, lo, hi, " cm").map_err(|e| Error::invalid(sj, e))?;
     let (lo, hi) = HAND_WIDTH_CM;
-    crate::files::check_range("hand_width_cm", sf.hand_width_cm, lo, hi, " cm").map_err(bad)?;
+    crate::files::check_range("hand_width_cm", sf.hand_width_cm, lo, hi, " cm").map_err(|e| Error::invalid(sj, e))?;
     for h in HAND_MARKERS {
         match sf.hand_markers_mm.get(h) {
             None => {
@@ -295,11 +296,13 @@ fn check_subject_file(sf: &SubjectFile, sj: &Path, folder: &str) -> Result<()> {
             return Err(bad(format!("digit_planes.{d}: expected finite numbers")));
         }
     }
-    crate::files::check_range("skin_offset_mm", sf.skin_offset_mm, 0.0, MAX_SKIN_OFFSET_MM, " mm").map_err(bad)?;
+    crate::files::check_range("skin_offset_mm", sf.skin_offset_mm, 0.0, MAX_SKIN_OFFSET_MM, " mm")
+        .map_err(|e| Error::invalid(sj, e))?;
     if sf.trials.is_empty() {
         return Err(Error::bad_input(sj, "trials: empty list"));
     }
-    crate::files::check_count("trials (their number)", sf.trials.len() as u64, 1, MAX_TRIALS as u64).map_err(bad)?;
+    crate::files::check_count("trials (their number)", sf.trials.len() as u64, 1, MAX_TRIALS as u64)
+        .map_err(|e| Error::invalid(sj, e))?;
     let mut seen = std::collections::HashSet::new();
     for (i, t) in sf.trials.iter().enumerate() {
         if !seen.insert(&t.name) {
@@ -309,7 +312,7 @@ fn check_subject_file(sf: &SubjectFile, sj: &Path, folder: &str) -> Result<()> {
             return Err(Error::bad_input(sj, format!("trials[{i}]: trial name '{}' cannot be a file name", t.name)));
         }
         crate::files::check_count(&format!("trials[{i}].repetition"), t.repetition as u64, 1, MAX_REPETITION as u64)
-            .map_err(bad)?;
+            .map_err(|e| Error::invalid(sj, e))?;
         if t.role == Role::Task && t.task.is_none() {
             return Err(Error::bad_input(sj, format!("trials[{i}] '{}': role \"task\" needs a 'task'", t.name)));
         }
@@ -444,7 +447,7 @@ fn dataset_description(dataset: &Path) -> String {
 /// Check every sensor against the device's mechanical range (rows are 1-based data rows).
 pub fn check_sensor_ranges(rec: &ExoRecording, device: &Device) -> Result<()> {
     for (name, readings) in &rec.digits {
-        let model = device.digit(name).map_err(|m| Error::bad_input(&rec.path, m))?;
+        let model = device.digit(name).map_err(|e| Error::invalid(&rec.path, e))?;
         for (i, s) in readings.iter().enumerate() {
             for (k, v) in s.to_vec(model.kind).into_iter().enumerate() {
                 let (lo, hi) = model.sensor_range[k];
@@ -491,7 +494,7 @@ fn ingest_trial(
     // One schema for every subject: `sync` is always there, null when not recorded.
     exo.push_f64("sync", rec.sync.clone().unwrap_or_else(|| vec![f64::NAN; rec.time_s.len()]));
     for (name, readings) in &rec.digits {
-        let model = device.digit(name).map_err(|m| Error::bad_input(&exo_path, m))?;
+        let model = device.digit(name).map_err(|e| Error::invalid(&exo_path, e))?;
         for (k, sensor) in model.sensors.iter().enumerate() {
             let deg = readings.iter().map(|s| s.to_vec(model.kind)[k].to_degrees()).collect();
             exo.push_f64(format!("{name}_{sensor}_deg"), deg);
@@ -540,7 +543,7 @@ fn ingest_trial(
     let hand: [Vec<Option<P3>>; 3] = [series(HAND_MARKERS[0])?, series(HAND_MARKERS[1])?, series(HAND_MARKERS[2])?];
     let mut setups = Vec::new();
     for (digit, names) in DIGIT_MARKERS {
-        let psi0 = device.digit(digit).map_err(|m| Error::bad_input(&mocap_path, m))?.psi0;
+        let psi0 = device.digit(digit).map_err(|e| Error::invalid(&mocap_path, e))?.psi0;
         let markers = [series(names[0])?, series(names[1])?, series(names[2])?, series(names[3])?];
         let reference_normal = sf.digit_planes.get(digit).map(PlaneEntry::normal).unwrap_or_else(Vector3::z);
         setups.push(DigitSetup { name: digit.to_string(), markers, reference_normal, psi0 });
@@ -554,7 +557,7 @@ fn ingest_trial(
     let mut valid_frames = BTreeMap::new();
     let mut plane_fitted = BTreeMap::new();
     for (digit, tr) in &tracks {
-        let model = device.digit(digit).map_err(|m| Error::bad_input(&mocap_path, m))?;
+        let model = device.digit(digit).map_err(|e| Error::invalid(&mocap_path, e))?;
         let joints = artifacts::joint_columns(model);
         // A frame without a valid marker set is null in every column of the digit.
         let gap = |i: usize, v: f64| if tr.valid[i] { v } else { f64::NAN };

@@ -190,7 +190,7 @@ pub fn run(
     figure_stem: Option<&Path>,
 ) -> Result<Sensitivity> {
     let device = Device::load(device_path)?;
-    let model = device.digit(&settings.digit).map_err(|m| Error::bad_input(device_path, m))?;
+    let model = device.digit(&settings.digit).map_err(|e| Error::invalid(device_path, e))?;
     let result = analyse(&device.name, model, settings).map_err(|m| Error::bad_input(device_path, m))?;
     if let Some(stem) = figure_stem {
         save_figure(&figure(&result), stem)?;

@@ -176,7 +176,7 @@ pub fn sync_trial(
         ));
     }
     let (digit, joint, col, distal) = xcorr_signal(t);
-    let model = device.digit(digit).map_err(|m| Error::bad_input(&exo_p, m))?;
+    let model = device.digit(digit).map_err(|e| Error::invalid(&exo_p, e))?;
     let prefix = format!("{digit}_");
     let cols: Vec<Vec<f64>> =
         model.sensors.iter().map(|s| exo.radians(&format!("{prefix}{s}"), &exo_p)).collect::<Result<_>>()?;

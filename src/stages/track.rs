@@ -323,7 +323,7 @@ fn prepare<'a>(
     let mut tracked = Vec::new();
     for name in names {
         let dl = &links.digits[name];
-        let model = device.digit(name).map_err(Error::Usage)?;
+        let model = device.digit(name)?;
         let cols = schema.digit(name).cloned().ok_or_else(|| {
             Error::bad_input(
                 input_name,
@@ -621,7 +621,7 @@ pub fn track_table(
     let mut open = vec![false; rec.len()];
     for name in names {
         let dl = &links.digits[name];
-        let model = device.digit(name).map_err(Error::Usage)?;
+        let model = device.digit(name)?;
         let sensors = rec.digits.get(name).ok_or_else(|| {
             Error::bad_input(
                 &rec.path,

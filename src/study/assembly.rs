@@ -80,7 +80,7 @@ impl Summary {
             cohort_scoring,
             adaptive: parts.adaptive,
         };
-        summary.check().map_err(|m| Error::Usage(format!("summary from the study stages: {m}")))?;
+        summary.check().map_err(|m| Error::inconsistent(format!("summary from the study stages: {m}")))?;
         Ok(summary)
     }
 

@@ -52,7 +52,7 @@ fn mean_of<'a>(rows: impl Iterator<Item = &'a Vec<f64>>, k: usize) -> Vec<f64> {
 pub fn run_average(search: &SearchResults) -> Result<AverageResults> {
     let start = std::time::Instant::now();
     if search.subjects.len() < 2 {
-        return Err(Error::Usage(format!(
+        return Err(Error::inconsistent(format!(
             "averaging needs at least 2 subjects for the leave-one-subject-out weights, the search has {}",
             search.subjects.len()
         )));
@@ -65,7 +65,7 @@ pub fn run_average(search: &SearchResults) -> Result<AverageResults> {
             let ds = s
                 .digits
                 .get(&d)
-                .ok_or_else(|| Error::Usage(format!("search results: subject {} has no digit '{d}'", s.subject)))?;
+                .ok_or_else(|| Error::inconsistent(format!("search results: subject {} has no digit '{d}'", s.subject)))?;
             per_subject.push(SubjectWeights {
                 subject: s.subject.clone(),
                 weights: ds.best_weights.clone(),

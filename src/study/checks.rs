@@ -23,46 +23,75 @@ use crate::settings::MAX_SAMPLES;
 use std::collections::BTreeSet;
 use std::path::Path;
 
-/// Largest `samples` (draws per subject and digit) a pipeline or search file may ask for.
+/// A search or average result that breaks a check; the message names the field.
+/// [`load_search`] and [`load_average`] convert it into [`Error::Invalid`] naming the file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ResultsError {
+    /// A count outside its allowed range (`samples`).
+    #[error(transparent)]
+    Range(#[from] crate::files::RangeError),
+    /// A weight outside the weight range (or not finite).
+    #[error("{key}[{index}]: weight {found} is outside the weight range [{lo}, {hi}]")]
+    Weight { key: String, index: usize, found: f64, lo: f64, hi: f64 },
+    /// A digit the device does not describe.
+    #[error("digit '{digit}': {source}")]
+    Device {
+        digit: String,
+        #[source]
+        source: crate::formats::device::DeviceError,
+    },
+    /// Another field whose value is not what was expected (empty, duplicated, wrong count).
+    #[error("{field}: {message}")]
+    Field { field: String, message: String },
+}
+
+impl ResultsError {
+    fn field(field: impl Into<String>, message: impl Into<String>) -> Self {
+        ResultsError::Field { field: field.into(), message: message.into() }
+    }
+}
 
 /// Weights of one vector: `len` entries (when given), finite, inside `range`.
-fn check_vector(key: &str, w: &[f64], len: Option<usize>, range: [f64; 2]) -> std::result::Result<(), String> {
+fn check_vector(key: &str, w: &[f64], len: Option<usize>, range: [f64; 2]) -> std::result::Result<(), ResultsError> {
     if let Some(k) = len {
         if w.len() != k {
-            return Err(format!("{key}: expected {k} weights, found {}", w.len()));
+            return Err(ResultsError::field(key, format!("expected {k} weights, found {}", w.len())));
         }
     }
     if w.is_empty() {
-        return Err(format!("{key}: empty weight vector"));
+        return Err(ResultsError::field(key, "empty weight vector"));
     }
     if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= range[0] && **v <= range[1])) {
-        return Err(format!("{key}[{i}]: weight {v} is outside the weight range [{}, {}]", range[0], range[1]));
+        return Err(ResultsError::Weight { key: key.to_string(), index: i, found: *v, lo: range[0], hi: range[1] });
     }
     Ok(())
 }
 
 /// The term count of `digit` on `device`, if a device is given.
-fn terms(device: Option<&Device>, digit: &str) -> std::result::Result<Option<usize>, String> {
+fn terms(device: Option<&Device>, digit: &str) -> std::result::Result<Option<usize>, ResultsError> {
     match device {
         None => Ok(None),
-        Some(d) => d.digit(digit).map(|m| Some(n_terms(m.kind))).map_err(|m| format!("digit '{digit}': {m}")),
+        Some(d) => d.digit(digit).map(|m| Some(n_terms(m.kind))).map_err(|source| ResultsError::Device { digit: digit.to_string(), source }),
     }
 }
 
 /// Check a search result (see the module docs). `device` fixes the term counts.
-pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::Result<(), String> {
+pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::Result<(), ResultsError> {
     crate::files::check_count("samples", s.samples as u64, 1, MAX_SAMPLES as u64)?;
     let [lo, hi] = s.weight_range;
     if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
-        return Err(format!("weight_range: expected [low, high] with 0 <= low < high, found [{lo}, {hi}]"));
+        return Err(ResultsError::field(
+            "weight_range",
+            format!("expected [low, high] with 0 <= low < high, found [{lo}, {hi}]"),
+        ));
     }
     if s.subjects.is_empty() {
-        return Err("subjects: empty, expected at least one subject".into());
+        return Err(ResultsError::field("subjects", "empty, expected at least one subject"));
     }
     let mut ids = BTreeSet::new();
     let digits: Vec<&String> = s.subjects[0].digits.keys().collect();
     if digits.is_empty() {
-        return Err(format!("subjects[0] ({}).digits: empty", s.subjects[0].subject));
+        return Err(ResultsError::field(format!("subjects[0] ({}).digits", s.subjects[0].subject), "empty"));
     }
     let mut lens: Vec<Option<usize>> = Vec::new();
     for d in &digits {
@@ -71,13 +100,13 @@ pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::
     for (i, sub) in s.subjects.iter().enumerate() {
         let at = format!("subjects[{i}] ({})", sub.subject);
         if !ids.insert(sub.subject.as_str()) {
-            return Err(format!("{at}.subject: duplicated subject id"));
+            return Err(ResultsError::field(format!("{at}.subject"), "duplicated subject id"));
         }
         let here: Vec<&String> = sub.digits.keys().collect();
         if here != digits {
-            return Err(format!(
-                "{at}.digits: has {:?}, the first subject has {:?} (every subject needs the same digits)",
-                here, digits
+            return Err(ResultsError::field(
+                format!("{at}.digits"),
+                format!("has {:?}, the first subject has {:?} (every subject needs the same digits)", here, digits),
             ));
         }
         for (k, (d, ds)) in sub.digits.iter().enumerate() {
@@ -85,18 +114,24 @@ pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::
             let len = lens[k].or_else(|| s.subjects[0].digits.get(d.as_str()).map(|x| x.best_weights.len()));
             check_vector(&format!("{key}.best_weights"), &ds.best_weights, len, s.weight_range)?;
             if ds.scores_deg.len() != s.samples || ds.best_so_far_deg.len() != s.samples {
-                return Err(format!(
-                    "{key}: expected {} scores (samples), found scores_deg {} and best_so_far_deg {}",
-                    s.samples,
-                    ds.scores_deg.len(),
-                    ds.best_so_far_deg.len()
+                return Err(ResultsError::field(
+                    &key,
+                    format!(
+                        "expected {} scores (samples), found scores_deg {} and best_so_far_deg {}",
+                        s.samples,
+                        ds.scores_deg.len(),
+                        ds.best_so_far_deg.len()
+                    ),
                 ));
             }
             if ds.best_draw >= s.samples {
-                return Err(format!("{key}.best_draw: {} is not a draw index (0..{})", ds.best_draw, s.samples));
+                return Err(ResultsError::field(
+                    format!("{key}.best_draw"),
+                    format!("{} is not a draw index (0..{})", ds.best_draw, s.samples),
+                ));
             }
             if !ds.best_links_mm.iter().all(|v| v.is_finite()) || ds.best_links_mm.is_empty() {
-                return Err(format!("{key}.best_links_mm: expected finite links"));
+                return Err(ResultsError::field(format!("{key}.best_links_mm"), "expected finite links"));
             }
         }
     }
@@ -104,32 +139,38 @@ pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::
 }
 
 /// Check an average result (see the module docs) against the weight `range`.
-pub fn check_average(a: &AverageResults, device: Option<&Device>, range: [f64; 2]) -> std::result::Result<(), String> {
+pub fn check_average(a: &AverageResults, device: Option<&Device>, range: [f64; 2]) -> std::result::Result<(), ResultsError> {
     if a.weights.is_empty() {
-        return Err("weights: empty, expected one entry per digit".into());
+        return Err(ResultsError::field("weights", "empty, expected one entry per digit"));
     }
     for (d, w) in &a.weights {
         let key = format!("weights.{d}");
         let len = terms(device, d)?.unwrap_or(w.mean.len());
         check_vector(&format!("{key}.mean"), &w.mean, Some(len), range)?;
         if w.per_subject.is_empty() {
-            return Err(format!("{key}.per_subject: empty"));
+            return Err(ResultsError::field(format!("{key}.per_subject"), "empty"));
         }
         let mut ids = BTreeSet::new();
         for (i, p) in w.per_subject.iter().enumerate() {
             check_vector(&format!("{key}.per_subject[{i}] ({}).weights", p.subject), &p.weights, Some(len), range)?;
             if !ids.insert(p.subject.as_str()) {
-                return Err(format!("{key}.per_subject[{i}]: duplicated subject '{}'", p.subject));
+                return Err(ResultsError::field(
+                    format!("{key}.per_subject[{i}]"),
+                    format!("duplicated subject '{}'", p.subject),
+                ));
             }
         }
         for id in &ids {
             if !w.loso.contains_key(*id) {
-                return Err(format!("{key}.loso: no leave-one-subject-out weights for subject {id}"));
+                return Err(ResultsError::field(
+                    format!("{key}.loso"),
+                    format!("no leave-one-subject-out weights for subject {id}"),
+                ));
             }
         }
         for (id, v) in &w.loso {
             if !ids.contains(id.as_str()) {
-                return Err(format!("{key}.loso.{id}: not a subject of {key}.per_subject"));
+                return Err(ResultsError::field(format!("{key}.loso.{id}"), format!("not a subject of {key}.per_subject")));
             }
             check_vector(&format!("{key}.loso.{id}"), v, Some(len), range)?;
         }
@@ -140,14 +181,14 @@ pub fn check_average(a: &AverageResults, device: Option<&Device>, range: [f64; 2
 /// Load and check `search.json`.
 pub fn load_search(path: &Path, device: Option<&Device>) -> Result<SearchResults> {
     let s: SearchResults = crate::files::load_json(path)?;
-    check_search(&s, device).map_err(|m| Error::bad_input(path, m))?;
+    check_search(&s, device).map_err(|e| Error::invalid(path, e))?;
     Ok(s)
 }
 
 /// Load and check `average.json` against the weight range.
 pub fn load_average(path: &Path, device: Option<&Device>, range: [f64; 2]) -> Result<AverageResults> {
     let a: AverageResults = crate::files::load_json(path)?;
-    check_average(&a, device, range).map_err(|m| Error::bad_input(path, m))?;
+    check_average(&a, device, range).map_err(|e| Error::invalid(path, e))?;
     Ok(a)
 }
 

@@ -29,7 +29,7 @@ pub fn list_subjects(build: &Path) -> Vec<String> {
 
 /// Sensor columns of a digit from an exo table \[rad\], in device channel order.
 fn sensor_columns(exo: &Table, digit: &str, device: &Device, path: &Path) -> Result<Vec<Vec<f64>>> {
-    let model = device.digit(digit).map_err(|m| Error::bad_input(path, m))?;
+    let model = device.digit(digit).map_err(|e| Error::invalid(path, e))?;
     model.sensors.iter().map(|s| exo.radians(&format!("{digit}_{s}"), path)).collect()
 }
 
@@ -95,7 +95,7 @@ pub fn load_subject(build: &Path, subject: &str, device: &Device, decimate_hz: f
                     Error::bad_input(&syp, format!("no sync result for trial '{}' (run `exocal sync`)", t.name))
                 })?;
                 let digit = task.digit();
-                let model = device.digit(digit).map_err(|m| Error::bad_input(&ep, m))?;
+                let model = device.digit(digit).map_err(|e| Error::invalid(&ep, e))?;
                 let exo = Table::read(&ep)?;
                 let etime = exo.f64("time_s", &ep)?;
                 artifacts::check_time(etime, &ep)?;
@@ -250,7 +250,7 @@ pub fn select<'a>(subjects: &'a [SubjectData], settings: &StudySettings) -> Resu
             .iter()
             .map(|id| {
                 subjects.iter().find(|s| &s.id == id).ok_or_else(|| {
-                    Error::Usage(format!(
+                    Error::inconsistent(format!(
                         "the pipeline selects subject '{id}', the data have {}",
                         subjects.iter().map(|s| s.id.as_str()).collect::<Vec<_>>().join(", ")
                     ))
@@ -263,10 +263,10 @@ pub fn select<'a>(subjects: &'a [SubjectData], settings: &StudySettings) -> Resu
 /// Check a subject has what the study needs for a digit.
 pub fn check_subject(s: &SubjectData, digit: &str) -> Result<()> {
     if !s.calibration.contains_key(digit) {
-        return Err(Error::Usage(format!("subject {}: no calibration recordings for digit '{digit}'", s.id)));
+        return Err(Error::inconsistent(format!("subject {}: no calibration recordings for digit '{digit}'", s.id)));
     }
     if s.trials_for(digit).next().is_none() {
-        return Err(Error::Usage(format!("subject {}: no tracking trials scored on digit '{digit}'", s.id)));
+        return Err(Error::inconsistent(format!("subject {}: no tracking trials scored on digit '{digit}'", s.id)));
     }
     Ok(())
 }

@@ -96,7 +96,7 @@ pub fn merge_shards(parts: &[(PathBuf, SearchShard)]) -> Result<SearchResults> {
         }
     }
     let units: Vec<&UnitResult> = by_index.values().flat_map(|(_, s)| s.units.iter()).collect();
-    let mut results = assemble(first, &units).map_err(|m| Error::Usage(format!("merge: {m}")))?;
+    let mut results = assemble(first, &units).map_err(|m| Error::inconsistent(format!("merge: {m}")))?;
     results.wall_time_s = by_index.values().map(|(_, s)| s.wall_time_s).sum();
     Ok(results)
 }

@@ -66,7 +66,7 @@ pub fn run_search(
     let start = std::time::Instant::now();
     let part = run_search_shard(subjects, device, settings, Shard::WHOLE, progress)?;
     let units: Vec<&UnitResult> = part.units.iter().collect();
-    let mut results = assemble(&part, &units).map_err(Error::Usage)?;
+    let mut results = assemble(&part, &units).map_err(Error::inconsistent)?;
     results.wall_time_s = start.elapsed().as_secs_f64();
     Ok(results)
 }
@@ -81,11 +81,11 @@ pub fn run_search_shard(
     progress: bool,
 ) -> Result<SearchShard> {
     let start = std::time::Instant::now();
-    settings.check().map_err(Error::Usage)?;
+    settings.check().map_err(|e| Error::Usage(e.to_string()))?;
     let chosen = select(subjects, settings)?;
     let mut models = Vec::new();
     for d in SCORED_DIGITS {
-        models.push(device.digit(d).map_err(Error::Usage)?);
+        models.push(device.digit(d)?);
     }
     for s in &chosen {
         for d in SCORED_DIGITS {

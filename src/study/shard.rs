@@ -29,6 +29,17 @@ use std::path::{Path, PathBuf};
 /// The format tag written into every shard file.
 pub const FORMAT: &str = "exocal-search-shard/1";
 
+/// A shard that is not `I/N` with `1 <= I <= N`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ShardError {
+    /// `index` or `count` out of range.
+    #[error("shard {index}/{count}: need 1 <= I <= N")]
+    Range { index: usize, count: usize },
+    /// `--shard` text that does not parse as `I/N` in range.
+    #[error("--shard '{text}': expected I/N with 1 <= I <= N, e.g. 3/8")]
+    Syntax { text: String },
+}
+
 /// Shard `index` of `count` (1-based: `1/4` … `4/4`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct Shard {
@@ -41,16 +52,16 @@ impl Shard {
     pub const WHOLE: Shard = Shard { index: 1, count: 1 };
 
     /// A checked shard; `index` is 1-based.
-    pub fn new(index: usize, count: usize) -> std::result::Result<Shard, String> {
+    pub fn new(index: usize, count: usize) -> std::result::Result<Shard, ShardError> {
         if count == 0 || index == 0 || index > count {
-            return Err(format!("shard {index}/{count}: need 1 <= I <= N"));
+            return Err(ShardError::Range { index, count });
         }
         Ok(Shard { index, count })
     }
 
     /// Parse `I/N`, e.g. `3/8`.
-    pub fn parse(text: &str) -> std::result::Result<Shard, String> {
-        let bad = || format!("--shard '{text}': expected I/N with 1 <= I <= N, e.g. 3/8");
+    pub fn parse(text: &str) -> std::result::Result<Shard, ShardError> {
+        let bad = || ShardError::Syntax { text: text.to_string() };
         let (i, n) = text.split_once('/').ok_or_else(bad)?;
         let i: usize = i.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;

@@ -396,7 +396,7 @@ pub fn run_solver_gap_against(
     let settings_key = cache.map(|_| MinimumCache::settings_key(reference)).unwrap_or_default();
     let start = std::time::Instant::now();
     let settings = &pipeline.study;
-    settings.check().map_err(Error::Usage)?;
+    settings.check().map_err(|e| Error::Usage(e.to_string()))?;
     let chosen = select(subjects, settings)?;
     let cal = &settings.calibration;
     let mut jobs = Vec::new();
@@ -405,18 +405,18 @@ pub fn run_solver_gap_against(
             .subjects
             .iter()
             .find(|x| x.subject == s.id)
-            .ok_or_else(|| Error::Usage(format!("search results have no subject {}", s.id)))?;
+            .ok_or_else(|| Error::inconsistent(format!("search results have no subject {}", s.id)))?;
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
-            let ds = ss.digits.get(d).ok_or_else(|| Error::Usage(format!("search of {}: no digit {d}", s.id)))?;
+            let ds = ss.digits.get(d).ok_or_else(|| Error::inconsistent(format!("search of {}: no digit {d}", s.id)))?;
             if ds.draw_links_mm.len() != search.samples || ds.draw_costs.len() != search.samples {
-                return Err(Error::Usage(format!(
+                return Err(Error::inconsistent(format!(
                     "search of {} ({d}) has no per-draw stopping points (draw_links_mm); rerun `exocal search`",
                     s.id
                 )));
             }
             if !average.weights.contains_key(d) {
-                return Err(Error::Usage(format!("average results have no digit '{d}'")));
+                return Err(Error::inconsistent(format!("average results have no digit '{d}'")));
             }
             jobs.push((*s, d, ds));
         }
@@ -424,7 +424,7 @@ pub fn run_solver_gap_against(
     let rows: Vec<Result<(String, String, DigitGap)>> = jobs
         .par_iter()
         .map(|&(s, d, ds)| {
-            let model = device.digit(d).map_err(Error::Usage)?;
+            let model = device.digit(d)?;
             let ctx = Ctx { model, subject: s, cal, reference, cache: cache.map(|c| (c, settings_key.as_str())) };
             let draws_w =
                 draw_weights(settings.seed, &s.id, d, n_terms(model.kind), search.samples, search.weight_range);
@@ -448,7 +448,7 @@ pub fn run_solver_gap_against(
     }
     let mut by_digit = BTreeMap::new();
     for d in SCORED_DIGITS {
-        let kind = device.digit(d).map_err(Error::Usage)?.kind;
+        let kind = device.digit(d)?.kind;
         let all: Vec<&StopVsMin> = out.iter().flat_map(|s| s.digits[d].draws.iter()).collect();
         let excess: Vec<f64> = all.iter().map(|a| a.cost_stop / a.cost_min - 1.0).collect();
         let per_subject_sd = |f: &dyn Fn(&StopVsMin) -> f64| {

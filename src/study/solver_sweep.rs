@@ -142,7 +142,7 @@ impl SweepSpec {
             let mut p = Pipeline::load(&pipeline_path)?;
             p.study.samples = spec.draws;
             c.apply(&mut p.study.calibration);
-            p.study.check().map_err(place)?;
+            p.study.check().map_err(|e| place(e.to_string()))?;
             if let Some(first) = pipelines.first() {
                 let f: &Pipeline = first;
                 let same = f.study.seed == p.study.seed
@@ -419,7 +419,7 @@ fn summarise(
     let mut not_finite = BTreeMap::new();
     let mut stops = BTreeMap::new();
     for d in super::evaluate::SCORED_DIGITS {
-        let model = device.digit(d).map_err(Error::Usage)?;
+        let model = device.digit(d)?;
         let nominal = free_coordinate(model.kind, &model.nominal_links);
         let draws: Vec<&solver_gap::StopVsMin> = gap.subjects.iter().flat_map(|s| s.digits[d].draws.iter()).collect();
         let n = draws.len().max(1) as f64;
@@ -538,7 +538,7 @@ pub fn run(build: &Path, sweep_path: &Path, draws: Option<usize>, progress: bool
         };
         let gap = solver_gap::run_solver_gap_against(&inputs, &reference, Some(&minima))?;
         if !validation.subjects.iter().map(|v| &v.subject).eq(gap.subjects.iter().map(|s| &s.subject)) {
-            return Err(Error::Usage(format!(
+            return Err(Error::inconsistent(format!(
                 "solver-sweep {}: validation and solver gap disagree on the subjects",
                 c.name
             )));

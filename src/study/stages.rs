@@ -111,7 +111,7 @@ fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, dig
         .get(method)
         .and_then(|m| m.get(digit))
         .map(|c| c.links_mm.as_slice())
-        .ok_or_else(|| Error::Usage(format!("validation of {} has no '{method}' calibration for {digit}", v.subject)))
+        .ok_or_else(|| Error::inconsistent(format!("validation of {} has no '{method}' calibration for {digit}", v.subject)))
 }
 
 /// IdentifiabilitySummary at the optimal-weight calibration, in the summary's form.
@@ -125,7 +125,7 @@ fn identifiability(
     let data = s
         .calibration
         .get(&model.name)
-        .ok_or_else(|| Error::Usage(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
+        .ok_or_else(|| Error::inconsistent(format!("subject {}: no calibration data for {}", s.id, model.name)))?;
     let l2 = segments(s, model)[1];
     let problem = crate::calibrate::DigitInput::new(model, data, s.hand_length_cm, l2, &pipeline.study.calibration)
         .problem(weights);
@@ -184,7 +184,7 @@ fn trajectories(
             continue;
         };
         let digit = task.digit();
-        let model = device.digit(digit).map_err(Error::Usage)?;
+        let model = device.digit(digit)?;
         let l2 = segments(s, model)[1];
         let optimal = method_links(v, "optimal", digit)?;
         if !adaptive.contains_key(digit) {
@@ -244,7 +244,7 @@ fn pinch_digit(
 ) -> Result<PinchDigit> {
     let trial =
         s.tracking.iter().find(|t| t.task == task && t.repetition == rs.trajectory_repetition).ok_or_else(|| {
-            Error::Usage(format!(
+            Error::inconsistent(format!(
                 "subject {}: no {task:?} trial repetition {} for the pinch figure",
                 s.id, rs.trajectory_repetition
             ))
@@ -253,7 +253,7 @@ fn pinch_digit(
         |t: &[f64; 3]| t.iter().sum::<f64>() - if model.kind == crate::model::DigitKind::Thumb { t[0] } else { 0.0 };
     let k = (0..trial.mocap_theta.len())
         .max_by(|&a, &b| flexion(&trial.mocap_theta[a]).total_cmp(&flexion(&trial.mocap_theta[b])))
-        .ok_or_else(|| Error::Usage(format!("subject {}: trial {} has no valid frame", s.id, trial.name)))?;
+        .ok_or_else(|| Error::inconsistent(format!("subject {}: trial {} has no valid frame", s.id, trial.name)))?;
     let seg = segments(s, model);
     let sk = |theta: &[f64; 3]| plane.project_skeleton(&model.skeleton(theta, &seg));
     let est = |links: &[f64]| model.forward(links, seg[1], &trial.sensors[k]).theta;
@@ -401,7 +401,7 @@ fn subject_parts(inp: &Loaded, v: &super::validate::SubjectValidation, s: &Subje
             .ok_or_else(|| Error::bad_input(inp.search_path, format!("subject {}: no search for {d}", v.subject)))
     };
     let ident = |d: &str| -> Result<IdentifiabilitySummary> {
-        let model = inp.device.digit(d).map_err(Error::Usage)?;
+        let model = inp.device.digit(d)?;
         let w = &inp
             .average
             .weights
@@ -452,8 +452,8 @@ fn focus_pinch(
             "each digit at the frame of greatest mocap flexion in repetition {} of its task (thumb: thumb flexion; index: MCP+PIP flexion); calibrated = averaged optimal weights",
             rs.trajectory_repetition
         ),
-        index: pinch_digit(focus, device.digit("index").map_err(Error::Usage)?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &PinchPlane::INDEX, rs)?,
-        thumb: pinch_digit(focus, device.digit("thumb").map_err(Error::Usage)?, Task::ThumbFlexion, method_links(fv, "optimal", "thumb")?, &thumb_plane, rs)?,
+        index: pinch_digit(focus, device.digit("index")?, Task::IndexMcpPip, method_links(fv, "optimal", "index")?, &PinchPlane::INDEX, rs)?,
+        thumb: pinch_digit(focus, device.digit("thumb")?, Task::ThumbFlexion, method_links(fv, "optimal", "thumb")?, &thumb_plane, rs)?,
     })
 }
 
@@ -500,7 +500,7 @@ pub fn validate(
             let s = subjects
                 .iter()
                 .find(|s| s.id == v.subject)
-                .ok_or_else(|| Error::Usage(format!("validated subject {} not loaded", v.subject)))?;
+                .ok_or_else(|| Error::inconsistent(format!("validated subject {} not loaded", v.subject)))?;
             subject_parts(&inputs, v, s)
         })
         .collect::<Result<Vec<_>>>()?;

@@ -123,15 +123,15 @@ pub fn run_validate(
     average: &AverageResults,
 ) -> Result<ValidationResults> {
     let start = std::time::Instant::now();
-    settings.check().map_err(Error::Usage)?;
+    settings.check().map_err(|e| Error::Usage(e.to_string()))?;
     let chosen = select(subjects, settings)?;
     for s in &chosen {
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
             let w =
-                average.weights.get(d).ok_or_else(|| Error::Usage(format!("average results have no digit '{d}'")))?;
+                average.weights.get(d).ok_or_else(|| Error::inconsistent(format!("average results have no digit '{d}'")))?;
             if !w.loso.contains_key(&s.id) {
-                return Err(Error::Usage(format!(
+                return Err(Error::inconsistent(format!(
                     "average results have no leave-one-out weights for subject {} ({d})",
                     s.id
                 )));
@@ -153,7 +153,7 @@ pub fn run_validate(
             let mut adaptive_states = BTreeMap::new();
             let mut observability = Vec::new();
             for d in SCORED_DIGITS {
-                let m = device.digit(d).map_err(Error::Usage)?;
+                let m = device.digit(d)?;
                 let aw = &average.weights[d];
                 let l2 = l2_for(s, m);
                 let seg = evaluate::segments(s, m);

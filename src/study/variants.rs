@@ -174,7 +174,7 @@ pub fn run_study(
         if r.failed.is_empty() {
             Ok(())
         } else {
-            Err(Error::Usage(format!("{label}: ingest failed for {:?}", r.failed)))
+            Err(Error::inconsistent(format!("{label}: ingest failed for {:?}", r.failed)))
         }
     })?;
     timed(label, "sync", &mut times, || crate::stages::sync::run(&build, device, &pipeline.sync).map(|_| ()))?;
