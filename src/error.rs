@@ -67,7 +67,10 @@ impl Error {
     }
 
     /// An invalid-content error about `path` whose cause is an area's error.
-    pub fn invalid(path: impl Into<PathBuf>, source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+    pub fn invalid(
+        path: impl Into<PathBuf>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
+    ) -> Self {
         Error::Invalid { path: path.into(), source: source.into() }
     }
 
@@ -87,5 +90,28 @@ impl Error {
             Error::CheckFailed(_) => 1,
             _ => 2,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Only a failed check exits with 1; bad, invalid or inconsistent input and usage exit
+    /// with 2. `Invalid` names the file before its source's message, `Inconsistent` shows its
+    /// source's message alone.
+    #[test]
+    fn exit_statuses_and_messages_of_the_variants() {
+        let invalid = Error::invalid("p.toml", "study.samples must be >= 1");
+        assert_eq!((invalid.exit_code(), invalid.to_string()), (2, "p.toml: study.samples must be >= 1".to_string()));
+        assert!(std::error::Error::source(&invalid).is_some());
+        let inconsistent = Error::inconsistent("average results have no digit 'thumb'");
+        assert_eq!(
+            (inconsistent.exit_code(), inconsistent.to_string()),
+            (2, "average results have no digit 'thumb'".to_string())
+        );
+        assert_eq!(Error::bad_input("a.csv", "row 3").exit_code(), 2);
+        assert_eq!(Error::Usage("--draws must be >= 1".into()).exit_code(), 2);
+        assert_eq!(Error::CheckFailed("sync".into()).exit_code(), 1);
     }
 }

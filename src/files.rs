@@ -85,7 +85,9 @@ impl RangeError {
     /// The same error with `prefix` put before its key (`"study."` + `"samples"`).
     pub fn within(self, prefix: &str) -> Self {
         match self {
-            RangeError::Count { key, found, lo, hi } => RangeError::Count { key: format!("{prefix}{key}"), found, lo, hi },
+            RangeError::Count { key, found, lo, hi } => {
+                RangeError::Count { key: format!("{prefix}{key}"), found, lo, hi }
+            }
             RangeError::Number { key, found, lo, hi, unit } => {
                 RangeError::Number { key: format!("{prefix}{key}"), found, lo, hi, unit }
             }

@@ -81,9 +81,8 @@ impl SettingsError {
             SettingsError::NotFinite { key, found } => SettingsError::NotFinite { key: pre(key), found },
             SettingsError::WeightRange { key, lo, hi } => SettingsError::WeightRange { key: pre(key), lo, hi },
             SettingsError::LinkCount { key, found } => SettingsError::LinkCount { key: pre(key), found },
-            other @ (SettingsError::SeedCount { .. } | SettingsError::NoPhases | SettingsError::UnknownPhase { .. }) => {
-                other
-            }
+            other
+            @ (SettingsError::SeedCount { .. } | SettingsError::NoPhases | SettingsError::UnknownPhase { .. }) => other,
         }
     }
 }
@@ -706,7 +705,11 @@ impl CalibrationSettings {
             return Err(SettingsError::bound("mcp_gain_sd", "a finite number in [0, 10]", self.mcp_gain_sd));
         }
         if !(self.decimate_hz.is_finite() && self.decimate_hz > 0.0 && self.decimate_hz <= MAX_RATE_HZ) {
-            return Err(SettingsError::bound("decimate_hz", format!("a rate in (0, {MAX_RATE_HZ}] Hz"), self.decimate_hz));
+            return Err(SettingsError::bound(
+                "decimate_hz",
+                format!("a rate in (0, {MAX_RATE_HZ}] Hz"),
+                self.decimate_hz,
+            ));
         }
         self.solver.check()?;
         self.prior.check()?;
@@ -969,7 +972,11 @@ impl InputChecks {
         crate::files::check_range("checks.min_duration_s", self.min_duration_s, 0.0, 86_400.0, " s")?;
         crate::files::check_count("checks.min_samples", self.min_samples as u64, 0, 100_000_000)?;
         if !(self.flat_max_alpha2_range_deg.is_finite() && self.flat_max_alpha2_range_deg > 0.0) {
-            return Err(SettingsError::bound("checks.flat_max_alpha2_range_deg", "> 0", self.flat_max_alpha2_range_deg));
+            return Err(SettingsError::bound(
+                "checks.flat_max_alpha2_range_deg",
+                "> 0",
+                self.flat_max_alpha2_range_deg,
+            ));
         }
         Ok(())
     }
@@ -1059,6 +1066,37 @@ mod tests {
         std::fs::write(&f, text.replace("max_iter = 200", "max_iter = 0")).unwrap();
         let e = Pipeline::load(&f).unwrap_err().to_string();
         assert!(e.contains("solver.max_iter"), "{e}");
+    }
+
+    /// A setting out of range is a `SettingsError` carrying the full key (the table the
+    /// check ran in prefixed), kept as the source of an error that names the file and
+    /// exits with status 2; the message is the one the string errors had.
+    #[test]
+    fn a_settings_error_names_the_file_and_the_full_key_and_exits_2() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = std::fs::read_to_string(repo("pipelines/paper.toml")).unwrap();
+        let f = dir.path().join("p.toml");
+        std::fs::write(&f, text.replace("max_iter = 200", "max_iter = 0")).unwrap();
+        let e = Pipeline::load(&f).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert_eq!(e.to_string(), format!("{}: study.calibration.solver.max_iter must be >= 1", f.display()));
+        let Error::Invalid { path, source } = &e else { panic!("not Error::Invalid: {e:?}") };
+        assert_eq!(path, &f);
+        assert_eq!(
+            source.downcast_ref::<SettingsError>(),
+            Some(&SettingsError::Unmet { key: "study.calibration.solver.max_iter".into(), expected: ">= 1".into() })
+        );
+        // A range check's numbers travel too, and `within` prefixes its key.
+        let mut s = Pipeline::load(&repo("pipelines/paper.toml")).unwrap().study;
+        s.calibration.solver.max_iter = MAX_ITER + 1;
+        let e = s.check().unwrap_err();
+        let key = "study.calibration.solver.max_iter".to_string();
+        let (found, hi) = (MAX_ITER as u64 + 1, MAX_ITER as u64);
+        assert_eq!(e, SettingsError::Range(crate::files::RangeError::Count { key, found, lo: 1, hi }));
+        assert_eq!(
+            e.to_string(),
+            format!("study.calibration.solver.max_iter must be in 1..={MAX_ITER}, found {}", MAX_ITER + 1)
+        );
     }
 }
 

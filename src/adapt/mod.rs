@@ -121,17 +121,30 @@ impl Baseline {
     }
 }
 
+/// Adaptation settings that do not fit the digit (`adapt.links`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AdaptError {
+    /// Not one or two links named.
+    #[error("adapt.links must name one or two links, found {found}")]
+    LinkCount { found: usize },
+    /// A link name the digit's kind does not have.
+    #[error("adapt.links: digit '{digit}' has no link '{link}' (links: {})", kind.link_names().join(", "))]
+    UnknownLink { digit: String, link: String, kind: DigitKind },
+}
+
 /// Indices of the adapted links (names from [`AdaptSettings::links`]).
-pub fn adapted_indices(model: &DigitModel, names: &[String]) -> Result<Vec<usize>, String> {
+pub fn adapted_indices(model: &DigitModel, names: &[String]) -> Result<Vec<usize>, AdaptError> {
     if names.is_empty() || names.len() > 2 {
-        return Err(format!("adapt.links must name one or two links, found {}", names.len()));
+        return Err(AdaptError::LinkCount { found: names.len() });
     }
     let all = model.kind.link_names();
     names
         .iter()
         .map(|n| {
-            all.iter().position(|a| a == n).ok_or_else(|| {
-                format!("adapt.links: digit '{}' has no link '{n}' (links: {})", model.name, all.join(", "))
+            all.iter().position(|a| a == n).ok_or_else(|| AdaptError::UnknownLink {
+                digit: model.name.clone(),
+                link: n.clone(),
+                kind: model.kind,
             })
         })
         .collect()
@@ -196,7 +209,7 @@ impl<'a> Adapter<'a> {
         prior_sd_mm: &[f64],
         trials_since_calibration: f64,
         settings: &AdaptSettings,
-    ) -> Result<Adapter<'a>, String> {
+    ) -> Result<Adapter<'a>, AdaptError> {
         let ix = adapted_indices(model, &settings.links)?;
         let m = ix.len();
         let idx = [ix[0], *ix.get(1).unwrap_or(&ix[0])];

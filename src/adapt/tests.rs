@@ -199,7 +199,7 @@ fn adapted_links_are_named_by_the_settings() {
     let m = dev.digit("thumb").unwrap();
     assert_eq!(adapted_indices(m, &["x1".into(), "y1".into()]).unwrap(), vec![0, 1]);
     assert_eq!(adapted_indices(m, &["y4".into()]).unwrap(), vec![7]);
-    let e = adapted_indices(m, &["z9".into()]).unwrap_err();
+    let e = adapted_indices(m, &["z9".into()]).unwrap_err().to_string();
     assert!(e.contains("no link 'z9'"), "{e}");
     assert!(adapted_indices(m, &[]).is_err());
 }

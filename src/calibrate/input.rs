@@ -40,15 +40,44 @@ impl CalibrationData {
     }
 }
 
-/// Check one phase: long enough, and (flat phase) static. `what` names the phase.
-pub fn check_phase(p: &PhaseData, checks: &InputChecks, flat: bool) -> std::result::Result<(), String> {
+/// A calibration phase that fails the input checks (`[study.calibration.checks]`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PhaseError {
+    /// Fewer samples or a shorter span than the checks ask for (after decimation).
+    #[error(
+        "too short for a calibration: {samples} samples over {duration_s:.2} s after decimation, need at least {min_samples} samples and {min_duration_s} s"
+    )]
+    TooShort { samples: usize, duration_s: f64, min_samples: usize, min_duration_s: f64 },
+    /// The flat-hand phase moves: alpha2 spans more than the checks allow.
+    #[error(
+        "the flat-hand phase is not static: alpha2 spans {range_deg:.2}° over the trial, at most {max_deg}° expected"
+    )]
+    NotStatic { range_deg: f64, max_deg: f64 },
+}
+
+/// A phase of one digit's calibration data that fails its check; [`check_data`] converts it
+/// into [`Error::Invalid`] naming the recording.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("digit '{digit}', {phase} phase: {reason}")]
+pub struct CalibrationInputError {
+    pub digit: String,
+    /// `"flat"` or `"MCP-flexion"`.
+    pub phase: &'static str,
+    #[source]
+    pub reason: PhaseError,
+}
+
+/// Check one phase: long enough, and (flat phase) static.
+pub fn check_phase(p: &PhaseData, checks: &InputChecks, flat: bool) -> std::result::Result<(), PhaseError> {
     let n = p.time_s.len();
     let dur = if n > 1 { p.time_s[n - 1] - p.time_s[0] } else { 0.0 };
     if n < checks.min_samples || dur < checks.min_duration_s {
-        return Err(format!(
-            "too short for a calibration: {n} samples over {dur:.2} s after decimation, need at least {} samples and {} s",
-            checks.min_samples, checks.min_duration_s
-        ));
+        return Err(PhaseError::TooShort {
+            samples: n,
+            duration_s: dur,
+            min_samples: checks.min_samples,
+            min_duration_s: checks.min_duration_s,
+        });
     }
     if flat {
         let (lo, hi) = p
@@ -57,10 +86,7 @@ pub fn check_phase(p: &PhaseData, checks: &InputChecks, flat: bool) -> std::resu
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| (lo.min(s.alpha2), hi.max(s.alpha2)));
         let range = (hi - lo).to_degrees();
         if range > checks.flat_max_alpha2_range_deg {
-            return Err(format!(
-                "the flat-hand phase is not static: alpha2 spans {range:.2}° over the trial, at most {}° expected",
-                checks.flat_max_alpha2_range_deg
-            ));
+            return Err(PhaseError::NotStatic { range_deg: range, max_deg: checks.flat_max_alpha2_range_deg });
         }
     }
     Ok(())
@@ -74,8 +100,7 @@ pub fn check_data(
     mcp: &ExoRecording,
     checks: &InputChecks,
 ) -> Result<()> {
-    check_phase(&data.flat, checks, true)
-        .map_err(|m| Error::bad_input(&flat.path, format!("digit '{digit}', flat phase: {m}")))?;
-    check_phase(&data.mcp, checks, false)
-        .map_err(|m| Error::bad_input(&mcp.path, format!("digit '{digit}', MCP-flexion phase: {m}")))
+    let err = |phase, reason| CalibrationInputError { digit: digit.to_string(), phase, reason };
+    check_phase(&data.flat, checks, true).map_err(|r| Error::invalid(&flat.path, err("flat", r)))?;
+    check_phase(&data.mcp, checks, false).map_err(|r| Error::invalid(&mcp.path, err("MCP-flexion", r)))
 }

@@ -674,19 +674,24 @@ impl LeastSquares for CalibrationProblem<'_> {
     }
 }
 
+/// A weight vector that does not fit its digit; the message names the digit.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum WeightsError {
+    /// Not one weight per cost term of the digit's kind.
+    #[error("digit '{digit}': expected {} weights ({}), found {found}", n_terms(*kind), term_names(*kind).join(", "))]
+    Count { digit: String, kind: DigitKind, found: usize },
+    /// A weight (`index` from 0, shown as `w1`, `w2`, …) that is negative or not finite.
+    #[error("digit '{digit}': weight w{} must be a finite number >= 0, found {found}", index + 1)]
+    Negative { digit: String, index: usize, found: f64 },
+}
+
 /// Check a weight vector for a digit: K entries, finite, ≥ 0. The message names the digit.
-pub fn check_weights(model: &DigitModel, w: &[f64]) -> Result<(), String> {
-    let k = n_terms(model.kind);
-    if w.len() != k {
-        return Err(format!(
-            "digit '{}': expected {k} weights ({}), found {}",
-            model.name,
-            term_names(model.kind).join(", "),
-            w.len()
-        ));
+pub fn check_weights(model: &DigitModel, w: &[f64]) -> Result<(), WeightsError> {
+    if w.len() != n_terms(model.kind) {
+        return Err(WeightsError::Count { digit: model.name.clone(), kind: model.kind, found: w.len() });
     }
-    if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
-        return Err(format!("digit '{}': weight w{} must be a finite number >= 0, found {v}", model.name, i + 1));
+    if let Some((index, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0)) {
+        return Err(WeightsError::Negative { digit: model.name.clone(), index, found: *v });
     }
     Ok(())
 }

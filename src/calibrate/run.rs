@@ -91,7 +91,7 @@ pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<String, Vec
             })?;
             w.push(f);
         }
-        problem::check_weights(model, &w).map_err(|m| Error::bad_input(path, m))?;
+        problem::check_weights(model, &w).map_err(|e| Error::invalid(path, e))?;
         out.insert(digit.clone(), w);
     }
     Ok(out)

@@ -236,9 +236,9 @@ fn lm_rejects_steps_that_do_not_close_and_reports_status() {
 fn bad_weights_are_refused_naming_the_digit() {
     let dev = twin_device();
     let m = dev.digit("thumb").unwrap();
-    let e = problem::check_weights(m, &[1.0; 6]).unwrap_err();
+    let e = problem::check_weights(m, &[1.0; 6]).unwrap_err().to_string();
     assert!(e.contains("thumb") && e.contains("expected 8"), "{e}");
-    let e = problem::check_weights(m, &[1.0, 1.0, -0.5, 1.0, 1.0, 1.0, 1.0, 1.0]).unwrap_err();
+    let e = problem::check_weights(m, &[1.0, 1.0, -0.5, 1.0, 1.0, 1.0, 1.0, 1.0]).unwrap_err().to_string();
     assert!(e.contains("w3") && e.contains("-0.5"), "{e}");
     assert!(problem::check_weights(m, &[0.0; 8]).is_ok());
     let dir = tempfile::tempdir().unwrap();
@@ -258,12 +258,12 @@ fn input_checks_refuse_short_and_moving_flat_phases() {
     let c = InputChecks::default();
     assert!(input::check_phase(&data.flat, &c, true).is_ok());
     assert!(input::check_phase(&data.mcp, &c, false).is_ok());
-    let e = input::check_phase(&data.mcp, &c, true).unwrap_err();
+    let e = input::check_phase(&data.mcp, &c, true).unwrap_err().to_string();
     assert!(e.contains("not static"), "{e}");
     let mut short = data.flat.clone();
     short.time_s.truncate(40);
     short.sensors.truncate(40);
-    let e = input::check_phase(&short, &c, true).unwrap_err();
+    let e = input::check_phase(&short, &c, true).unwrap_err().to_string();
     assert!(e.contains("too short") && e.contains("40 samples"), "{e}");
 }
 

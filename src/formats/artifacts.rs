@@ -186,7 +186,10 @@ impl IngestSummary {
     pub fn check(&self, folder: &str) -> std::result::Result<(), SummaryError> {
         use crate::files::{check_count, check_range};
         if self.subject != folder {
-            return Err(SummaryError::field("subject", format!("\"{}\" differs from its folder \"{folder}\"", self.subject)));
+            return Err(SummaryError::field(
+                "subject",
+                format!("\"{}\" differs from its folder \"{folder}\"", self.subject),
+            ));
         }
         check_range("hand_length_cm", self.hand_length_cm, HAND_LENGTH_CM.0, HAND_LENGTH_CM.1, " cm")?;
         check_range("hand_width_cm", self.hand_width_cm, HAND_WIDTH_CM.0, HAND_WIDTH_CM.1, " cm")?;
@@ -202,7 +205,10 @@ impl IngestSummary {
         let mut names = std::collections::HashSet::new();
         for (i, t) in self.trials.iter().enumerate() {
             if !valid_trial_name(&t.name) {
-                return Err(SummaryError::field(format!("trials[{i}].name"), format!("'{}' cannot be a file name", t.name)));
+                return Err(SummaryError::field(
+                    format!("trials[{i}].name"),
+                    format!("'{}' cannot be a file name", t.name),
+                ));
             }
             if !names.insert(t.name.as_str()) {
                 return Err(SummaryError::field(format!("trials[{i}].name"), format!("duplicated trial '{}'", t.name)));

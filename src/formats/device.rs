@@ -315,3 +315,54 @@ fn check_positive(digit: &str, key: &str, found: f64) -> std::result::Result<(),
         Err(DeviceError::NotPositive { digit: digit.to_string(), key: key.to_string(), found })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn twin_text() -> String {
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/devices/maestro-twin.toml"))
+            .unwrap()
+    }
+
+    /// A bad length names the digit and the key, with the value found; loading keeps the
+    /// `DeviceError` as the source of an error that names the file (exit status 2).
+    #[test]
+    fn a_bad_length_names_the_file_digit_and_key_and_exits_2() {
+        let text = twin_text();
+        let first = text.find("b1_mm = ").expect("the twin device has b1_mm");
+        let end = first + text[first..].find('\n').unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("dev.toml");
+        std::fs::write(&f, format!("{}b1_mm = -1.5{}", &text[..first], &text[end..])).unwrap();
+        let e = Device::load(&f).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let Error::Invalid { path, source } = &e else { panic!("not Error::Invalid: {e:?}") };
+        assert_eq!(path, &f);
+        let Some(DeviceError::NotPositive { digit, key, found }) = source.downcast_ref::<DeviceError>() else {
+            panic!("not a NotPositive device error: {e:?}")
+        };
+        assert_eq!((key.as_str(), *found), ("b1_mm", -1.5));
+        assert_eq!(
+            e.to_string(),
+            format!("{}: digit '{digit}': b1_mm must be a positive length, found -1.5", f.display())
+        );
+    }
+
+    /// A digit the device lacks, asked for later, is an inconsistency (exit status 2) whose
+    /// message lists the device's digits, as the string error did.
+    #[test]
+    fn a_missing_digit_is_inconsistent_and_lists_the_digits() {
+        let device = Device::from_spec(toml::from_str(&twin_text()).unwrap()).unwrap();
+        let d = device.digit("pinky").unwrap_err();
+        let has: Vec<String> = device.digits.keys().cloned().collect();
+        assert_eq!(d, DeviceError::NoDigit { device: device.name.clone(), digit: "pinky".into(), has: has.clone() });
+        let e = Error::from(d);
+        assert!(matches!(e, Error::Inconsistent(_)), "{e:?}");
+        assert_eq!(e.exit_code(), 2);
+        assert_eq!(
+            e.to_string(),
+            format!("device '{}' has no digit 'pinky' (it has: {})", device.name, has.join(", "))
+        );
+    }
+}

@@ -12,7 +12,7 @@
 
 use crate::error::{Error, Result};
 use crate::formats::device::Device;
-use crate::model::DigitModel;
+use crate::model::{DigitKind, DigitModel};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -41,36 +41,46 @@ pub struct LinksFile {
     pub extra: serde_json::Map<String, serde_json::Value>,
 }
 
+/// A digit's links that do not fit its model; the message names the digit and the link.
+/// [`LinksFile::check`] converts it into [`Error::Invalid`] naming the file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LinksError {
+    /// Not one value per link of the digit's kind.
+    #[error("digit '{digit}': links_mm must have {} values ({}), found {found}", kind.n_links(), kind.link_names().join(", "))]
+    Count { digit: String, kind: DigitKind, found: usize },
+    /// A link that is not a finite number.
+    #[error("digit '{digit}': link {link} is not finite ({found})")]
+    NotFinite { digit: String, link: &'static str, found: f64 },
+    /// A link that is a length (x2, y2) and not positive.
+    #[error("digit '{digit}': link {link} must be a positive length, found {found}")]
+    NotPositive { digit: String, link: &'static str, found: f64 },
+    /// A segment length that is not a positive finite number.
+    #[error("digit '{digit}': segments_mm[{index}] must be a positive length, found {found}")]
+    Segment { digit: String, index: usize, found: f64 },
+}
+
 impl DigitLinks {
     /// Check against the digit model: link count, finite values, positive lengths
     /// (x2 = L1, y2 = c1, segments).
-    pub fn check(&self, model: &DigitModel) -> std::result::Result<(), String> {
-        let n = model.kind.n_links();
-        if self.links_mm.len() != n {
-            return Err(format!(
-                "digit '{}': links_mm must have {n} values ({}), found {}",
-                model.name,
-                model.kind.link_names().join(", "),
-                self.links_mm.len()
-            ));
+    pub fn check(&self, model: &DigitModel) -> std::result::Result<(), LinksError> {
+        let digit = || model.name.clone();
+        if self.links_mm.len() != model.kind.n_links() {
+            return Err(LinksError::Count { digit: digit(), kind: model.kind, found: self.links_mm.len() });
         }
         let names = model.kind.link_names();
         for (v, name) in self.links_mm.iter().zip(names) {
             if !v.is_finite() {
-                return Err(format!("digit '{}': link {name} is not finite ({v})", model.name));
+                return Err(LinksError::NotFinite { digit: digit(), link: *name, found: *v });
             }
         }
         for (i, name) in [(2, "x2 (segment-1 length)"), (3, "y2 (track offset)")] {
             if self.links_mm[i] <= 0.0 {
-                return Err(format!(
-                    "digit '{}': link {name} must be a positive length, found {}",
-                    model.name, self.links_mm[i]
-                ));
+                return Err(LinksError::NotPositive { digit: digit(), link: name, found: self.links_mm[i] });
             }
         }
-        for (i, s) in self.segments_mm.iter().enumerate() {
+        for (index, s) in self.segments_mm.iter().enumerate() {
             if !(s.is_finite() && *s > 0.0) {
-                return Err(format!("digit '{}': segments_mm[{i}] must be a positive length, found {s}", model.name));
+                return Err(LinksError::Segment { digit: digit(), index, found: *s });
             }
         }
         Ok(())
@@ -108,7 +118,7 @@ impl LinksFile {
         }
         for (name, d) in &self.digits {
             let model = device.digit(name).map_err(|e| Error::invalid(path, e))?;
-            d.check(model).map_err(|m| Error::bad_input(path, m))?;
+            d.check(model).map_err(|e| Error::invalid(path, e))?;
         }
         Ok(())
     }

@@ -457,7 +457,9 @@ pub fn pinch_middle(s: &Summary) -> Option<SceneRow> {
         ),
         scenes,
         legend,
-        notes: vec!["Hand frame H as in Fig. 10a; the twin records no thumb-middle pinch and no middle-finger markers.".into()],
+        notes: vec![
+            "Hand frame H as in Fig. 10a; the twin records no thumb-middle pinch and no middle-finger markers.".into(),
+        ],
         size: (1600, 820),
     })
 }
@@ -502,8 +504,8 @@ pub fn linkage(
     device: &crate::formats::device::Device,
     digit: &str,
     pose_deg: &[f64],
-) -> std::result::Result<Scene, String> {
-    let model = device.digit(digit).map_err(|e| e.to_string())?;
+) -> std::result::Result<Scene, crate::stages::draw::DrawError> {
+    let model = device.digit(digit)?;
     let d = crate::stages::draw::solve(
         model,
         &model.nominal_links,
@@ -592,7 +594,8 @@ pub fn write_all(
     // Eight figures always, the two linkage drawings with the device, Fig. 4 with the
     // sensitivity analysis, Fig. 10b with a recorded pinch (a progress bar on a terminal only).
     let device_path = device_file(&s.settings.device);
-    let total = 8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some()) + u64::from(s.pinch_gesture.is_some());
+    let total =
+        8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some()) + u64::from(s.pinch_gesture.is_some());
     let bar = crate::progress::bar(total, "report", "figures");
     let mut push = |stem: &str, paper: &str, caption: String, files: Vec<PathBuf>| {
         bar.inc(1);

@@ -36,47 +36,67 @@ pub struct Drawing {
     pub skeleton: [V2<f64>; 4],
 }
 
+/// A pose that cannot be drawn for a digit: the wrong number of angles, or one the
+/// linkage cannot reach. `draw` reports it as a usage error (the pose is an argument).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DrawError {
+    /// The digit of the device asked for does not exist.
+    #[error(transparent)]
+    Device(#[from] crate::formats::device::DeviceError),
+    /// Not one joint angle per joint of the digit.
+    #[error("digit '{digit}' needs {} joint angles ({}), found {found}", joints.len(), joints.join(", "))]
+    JointCount { digit: String, joints: Vec<String>, found: usize },
+    /// Not one reading per sensor of the digit.
+    #[error("digit '{digit}' needs {} sensor readings ({}), found {found}", sensors.len(), sensors.join(", "))]
+    SensorCount { digit: String, sensors: Vec<String>, found: usize },
+    /// The linkage cannot reach the joint angles.
+    #[error("digit '{digit}' at {joints_deg:?}°: {source}")]
+    Unreachable {
+        digit: String,
+        joints_deg: Vec<f64>,
+        #[source]
+        source: crate::model::InverseError,
+    },
+}
+
 /// Solve the pose for drawing.
 pub fn solve(
     model: &DigitModel,
     links: &[f64],
     segments: &[f64; 3],
     pose: &PoseInput,
-) -> std::result::Result<Drawing, String> {
-    let (theta, points, closed) = match pose {
-        PoseInput::JointsDeg(j) => {
-            if j.len() != model.kind.n_joints() {
-                return Err(format!(
-                    "digit '{}' needs {} joint angles ({}), found {}",
-                    model.name,
-                    model.kind.n_joints(),
-                    model.joints.join(", "),
-                    j.len()
-                ));
+) -> std::result::Result<Drawing, DrawError> {
+    let (theta, points, closed) =
+        match pose {
+            PoseInput::JointsDeg(j) => {
+                if j.len() != model.kind.n_joints() {
+                    return Err(DrawError::JointCount {
+                        digit: model.name.clone(),
+                        joints: model.joints.clone(),
+                        found: j.len(),
+                    });
+                }
+                let th: Vec<f64> = j.iter().map(|d| d.to_radians()).collect();
+                let (_, pts) = model.inverse_points(links, segments[1], &th).map_err(|source| {
+                    DrawError::Unreachable { digit: model.name.clone(), joints_deg: j.clone(), source }
+                })?;
+                let mut t = [0.0; 3];
+                t[..th.len()].copy_from_slice(&th);
+                (t, pts, true)
             }
-            let th: Vec<f64> = j.iter().map(|d| d.to_radians()).collect();
-            let (_, pts) = model
-                .inverse_points(links, segments[1], &th)
-                .map_err(|e| format!("digit '{}' at {j:?}°: {e}", model.name))?;
-            let mut t = [0.0; 3];
-            t[..th.len()].copy_from_slice(&th);
-            (t, pts, true)
-        }
-        PoseInput::SensorsDeg(s) => {
-            if s.len() != model.kind.n_sensors() {
-                return Err(format!(
-                    "digit '{}' needs {} sensor readings ({}), found {}",
-                    model.name,
-                    model.kind.n_sensors(),
-                    model.sensors.join(", "),
-                    s.len()
-                ));
+            PoseInput::SensorsDeg(s) => {
+                if s.len() != model.kind.n_sensors() {
+                    return Err(DrawError::SensorCount {
+                        digit: model.name.clone(),
+                        sensors: model.sensors.clone(),
+                        found: s.len(),
+                    });
+                }
+                let rad: Vec<f64> = s.iter().map(|d| d.to_radians()).collect();
+                let f = model.forward(links, segments[1], &Sensors::from_slice(model.kind, &rad));
+                (f.theta, f.points, f.closed)
             }
-            let rad: Vec<f64> = s.iter().map(|d| d.to_radians()).collect();
-            let f = model.forward(links, segments[1], &Sensors::from_slice(model.kind, &rad));
-            (f.theta, f.points, f.closed)
-        }
-    };
+        };
     Ok(Drawing { theta, points, closed, skeleton: model.skeleton(&theta, segments) })
 }
 
@@ -139,7 +159,7 @@ pub fn run(
         .digits
         .get(digit)
         .ok_or_else(|| Error::bad_input(links_path.unwrap_or(device_path), format!("no links for digit '{digit}'")))?;
-    let d = solve(model, &dl.links_mm, &dl.segments_mm, pose).map_err(Error::Usage)?;
+    let d = solve(model, &dl.links_mm, &dl.segments_mm, pose).map_err(|e| Error::Usage(e.to_string()))?;
     let joints: Vec<String> =
         model.joints.iter().zip(d.theta).map(|(j, t)| format!("{} {:.1}°", j.to_uppercase(), t.to_degrees())).collect();
     let title = format!("{} linkage ({}){}", digit, joints.join(", "), if d.closed { "" } else { ", NOT CLOSED" });

@@ -56,14 +56,29 @@ pub struct Sensitivity {
     pub links: Vec<LinkCurve>,
 }
 
+/// Why the sensitivity analysis cannot run on a digit.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SensitivityError {
+    /// Fewer than two samples along the motion.
+    #[error("sensitivity: samples must be >= 2, found {found}")]
+    TooFewSamples { found: usize },
+    /// The nominal model cannot reach a pose of the motion.
+    #[error("nominal model at pose {pose}: {source}")]
+    Nominal {
+        pose: usize,
+        #[source]
+        source: crate::model::InverseError,
+    },
+}
+
 /// Run the analysis on `model`.
 pub fn analyse(
     device_name: &str,
     model: &DigitModel,
     settings: &SensitivitySettings,
-) -> std::result::Result<Sensitivity, String> {
+) -> std::result::Result<Sensitivity, SensitivityError> {
     if settings.samples < 2 {
-        return Err(format!("sensitivity: samples must be >= 2, found {}", settings.samples));
+        return Err(SensitivityError::TooFewSamples { found: settings.samples });
     }
     let nominal = &model.nominal_links;
     let l2 = model.nominal_segments[1];
@@ -80,7 +95,7 @@ pub fn analyse(
         } else {
             theta[1] = (u * settings.pip_end_deg).to_radians();
         }
-        let s = model.inverse(nominal, l2, &theta).map_err(|e| format!("nominal model at pose {i}: {e}"))?;
+        let s = model.inverse(nominal, l2, &theta).map_err(|source| SensitivityError::Nominal { pose: i, source })?;
         let f = model.forward(nominal, l2, &s);
         let tip = model.fingertip(&f.theta, &segments);
         readings.push((s, [tip.x, tip.y]));
@@ -191,7 +206,7 @@ pub fn run(
 ) -> Result<Sensitivity> {
     let device = Device::load(device_path)?;
     let model = device.digit(&settings.digit).map_err(|e| Error::invalid(device_path, e))?;
-    let result = analyse(&device.name, model, settings).map_err(|m| Error::bad_input(device_path, m))?;
+    let result = analyse(&device.name, model, settings).map_err(|e| Error::invalid(device_path, e))?;
     if let Some(stem) = figure_stem {
         save_figure(&figure(&result), stem)?;
     }

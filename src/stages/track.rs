@@ -295,7 +295,7 @@ fn adapter_for<'a>(
             ))
         }
     };
-    let idx = crate::adapt::adapted_indices(model, &settings.links).map_err(Error::Usage)?;
+    let idx = crate::adapt::adapted_indices(model, &settings.links).map_err(Error::inconsistent)?;
     let se: Option<Vec<f64>> = dl
         .extra
         .get("identifiability")
@@ -305,7 +305,8 @@ fn adapter_for<'a>(
         .iter()
         .map(|&i| se.as_ref().and_then(|s| s.get(i).copied()).filter(|x| x.is_finite()).unwrap_or(settings.prior_sd_mm))
         .collect();
-    Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings).map_err(Error::Usage)
+    Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings)
+        .map_err(Error::inconsistent)
 }
 
 /// The tracked digits of a recording (links file order, [`select_digits`]) and the

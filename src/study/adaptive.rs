@@ -70,7 +70,8 @@ pub fn run(
     let d = model.name.as_str();
     let baseline = Baseline::fit(model, links, l2, &subject.calibration[d]);
     let prior = [settings.prior_sd_mm; 2];
-    let mut ad = Adapter::new(model, links, l2, baseline, &prior, 0.0, settings).map_err(crate::error::Error::Usage)?;
+    let mut ad =
+        Adapter::new(model, links, l2, baseline, &prior, 0.0, settings).map_err(crate::error::Error::inconsistent)?;
     // Steps before each of this digit's trials.
     let mut steps = Vec::new();
     let mut last: isize = -1;

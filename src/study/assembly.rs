@@ -17,6 +17,34 @@ use std::path::Path;
 
 const TOL: f64 = 1e-6;
 
+/// A study summary that is not consistent in itself; the message names the key and what
+/// was expected. [`Summary::load`] converts it into [`Error::Invalid`] naming the file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StudySummaryError {
+    /// Another schema than this version's.
+    #[error("schema is \"{found}\", expected \"{SCHEMA}\"")]
+    Schema { found: String },
+    /// No subjects.
+    #[error("subjects: empty, expected at least one subject")]
+    NoSubjects,
+    /// A value that is not the one recomputed from the rest of the summary.
+    #[error("{key} is {found}, expected {expected}")]
+    Mismatch { key: String, found: String, expected: String },
+    /// A key whose value breaks a rule (a count, a duplicate); `message` says how.
+    #[error("{key} {message}")]
+    At { key: String, message: String },
+}
+
+impl StudySummaryError {
+    fn mismatch(key: impl Into<String>, found: impl ToString, expected: impl Into<String>) -> Self {
+        StudySummaryError::Mismatch { key: key.into(), found: found.to_string(), expected: expected.into() }
+    }
+
+    fn at(key: impl Into<String>, message: impl Into<String>) -> Self {
+        StudySummaryError::At { key: key.into(), message: message.into() }
+    }
+}
+
 fn close(a: f64, b: f64) -> bool {
     (a.is_nan() && b.is_nan()) || (a - b).abs() <= TOL * (1.0 + a.abs().max(b.abs()))
 }
@@ -25,7 +53,7 @@ impl Summary {
     /// Assemble a summary: per-subject percent changes, the cohort means and their
     /// percent changes, and the mean weights are computed here. The result passes
     /// [`Summary::check`]; inconsistent inputs (no subjects, weight vectors of unequal
-    /// length, …) are [`Error::Usage`].
+    /// length, …) are [`Error::Inconsistent`].
     pub fn from_parts(parts: StudyParts) -> Result<Summary> {
         let mean_weights = |get: fn(&ByDigit<Vec<f64>>) -> &Vec<f64>| -> Vec<f64> {
             let k = parts.subjects.first().map_or(0, |s| get(&s.optimal_weights).len());
@@ -87,22 +115,22 @@ impl Summary {
     /// Read and check `reports/summary.json`; every error names the file.
     pub fn load(path: &Path) -> Result<Summary> {
         let s: Summary = crate::files::load_json(path)?;
-        s.check().map_err(|m| Error::bad_input(path, m))?;
+        s.check().map_err(|e| Error::invalid(path, e))?;
         Ok(s)
     }
 
     /// Internal consistency; the message says which key and what was expected.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> std::result::Result<(), StudySummaryError> {
         if self.schema != SCHEMA {
-            return Err(format!("schema is \"{}\", expected \"{SCHEMA}\"", self.schema));
+            return Err(StudySummaryError::Schema { found: self.schema.clone() });
         }
         if self.subjects.is_empty() {
-            return Err("subjects: empty, expected at least one subject".into());
+            return Err(StudySummaryError::NoSubjects);
         }
         let mut ids = std::collections::BTreeSet::new();
         for (i, s) in self.subjects.iter().enumerate() {
             if !ids.insert(&s.id) {
-                return Err(format!("subjects[{i}].id \"{}\" appears twice", s.id));
+                return Err(StudySummaryError::at(format!("subjects[{i}].id"), format!("\"{}\" appears twice", s.id)));
             }
             check_pct(&s.mae, &s.pct_change, &format!("subjects[{i}] ({})", s.id))?;
         }
@@ -112,14 +140,22 @@ impl Summary {
             ("hand_width_cm", self.cohort.hand_width_cm, expected.hand_width_cm),
         ] {
             if !close(a, b) {
-                return Err(format!("cohort.{name} is {a}, expected the subjects' mean {b}"));
+                return Err(StudySummaryError::mismatch(
+                    format!("cohort.{name}"),
+                    a,
+                    format!("the subjects' mean {b}"),
+                ));
             }
         }
         for m in Method::ALL {
             for k in Metric::ALL {
                 let (a, b) = (self.cohort.mae.get(m).get(k), expected.mae.get(m).get(k));
                 if !close(a, b) {
-                    return Err(format!("cohort.mae.{}.{} is {a}, expected the subjects' mean {b}", m.key(), k.key()));
+                    return Err(StudySummaryError::mismatch(
+                        format!("cohort.mae.{}.{}", m.key(), k.key()),
+                        a,
+                        format!("the subjects' mean {b}"),
+                    ));
                 }
             }
         }
@@ -127,21 +163,27 @@ impl Summary {
         let n = self.subjects.len();
         for (digit, w) in self.weights.iter() {
             if w.per_subject.len() != n {
-                return Err(format!("weights.{digit}.per_subject has {} rows for {n} subjects", w.per_subject.len()));
+                return Err(StudySummaryError::at(
+                    format!("weights.{digit}.per_subject"),
+                    format!("has {} rows for {n} subjects", w.per_subject.len()),
+                ));
             }
             for (i, row) in w.per_subject.iter().enumerate() {
                 if row.len() != w.mean.len() {
-                    return Err(format!(
-                        "weights.{digit}.per_subject[{i}] has {} weights, mean has {}",
-                        row.len(),
-                        w.mean.len()
+                    return Err(StudySummaryError::at(
+                        format!("weights.{digit}.per_subject[{i}]"),
+                        format!("has {} weights, mean has {}", row.len(), w.mean.len()),
                     ));
                 }
             }
             for (k, &m) in w.mean.iter().enumerate() {
                 let e = mean(w.per_subject.iter().map(|r| r[k]));
                 if !close(m, e) {
-                    return Err(format!("weights.{digit}.mean[{k}] is {m}, expected the per-subject mean {e}"));
+                    return Err(StudySummaryError::mismatch(
+                        format!("weights.{digit}.mean[{k}]"),
+                        m,
+                        format!("the per-subject mean {e}"),
+                    ));
                 }
             }
         }
@@ -157,20 +199,18 @@ impl Summary {
                     ("adaptive_deg", &j.adaptive_deg),
                 ] {
                     if v.len() != n && !(name == "adaptive_deg" && v.is_empty()) {
-                        return Err(format!(
-                            "trajectories.tasks[{t}] ({}) joint {} {name} has {} samples for {n} times",
-                            task.trial,
-                            j.joint,
-                            v.len()
+                        return Err(StudySummaryError::at(
+                            format!("trajectories.tasks[{t}] ({}) joint {} {name}", task.trial, j.joint),
+                            format!("has {} samples for {n} times", v.len()),
                         ));
                     }
                 }
             }
             for (method, frames) in &task.frames_not_closed {
                 if let Some(&k) = frames.iter().find(|&&k| k >= n) {
-                    return Err(format!(
-                        "trajectories.tasks[{t}] ({}) frames_not_closed.{method} names frame {k} of {n}",
-                        task.trial
+                    return Err(StudySummaryError::at(
+                        format!("trajectories.tasks[{t}] ({}) frames_not_closed.{method}", task.trial),
+                        format!("names frame {k} of {n}"),
                     ));
                 }
             }
@@ -195,10 +235,13 @@ impl Summary {
     /// `statistics`, `table2_avg_ci95` and `cohort_scoring` must be those of the subjects
     /// (recomputed with the recorded seed and resamples), and each subject's uncalibrated
     /// MAEs those of the recorded baseline choice.
-    fn check_statistics(&self) -> std::result::Result<(), String> {
+    fn check_statistics(&self) -> std::result::Result<(), StudySummaryError> {
         let (stats, ci, scoring) = derived_statistics(&self.settings, &self.subjects);
         if stats.len() != self.statistics.len() {
-            return Err(format!("statistics has {} entries, expected {}", self.statistics.len(), stats.len()));
+            return Err(StudySummaryError::at(
+                "statistics",
+                format!("has {} entries, expected {}", self.statistics.len(), stats.len()),
+            ));
         }
         for (i, (a, b)) in self.statistics.iter().zip(&stats).enumerate() {
             let same = a.comparison == b.comparison
@@ -209,9 +252,10 @@ impl Summary {
                     .chain(&[(a.sign_test_p, b.sign_test_p), (a.wilcoxon_p, b.wilcoxon_p)])
                     .all(|(x, y)| close(*x, *y));
             if !same {
-                return Err(format!(
-                    "statistics[{i}] ({} {}) is {a:?}, expected from the subjects {b:?}",
-                    a.comparison, a.metric
+                return Err(StudySummaryError::mismatch(
+                    format!("statistics[{i}] ({} {})", a.comparison, a.metric),
+                    format!("{a:?}"),
+                    format!("from the subjects {b:?}"),
                 ));
             }
         }
@@ -224,7 +268,11 @@ impl Summary {
                     _ => false,
                 };
                 if !ok {
-                    return Err(format!("table2_avg_ci95.{}.{} is {a:?}, expected {b:?}", m.key(), k.key()));
+                    return Err(StudySummaryError::mismatch(
+                        format!("table2_avg_ci95.{}.{}", m.key(), k.key()),
+                        format!("{a:?}"),
+                        format!("{b:?}"),
+                    ));
                 }
             }
         }
@@ -238,15 +286,19 @@ impl Summary {
             && maps_same(&c.optimal_pct_change_by_thumb_l2, &scoring.optimal_pct_change_by_thumb_l2)
             && same_metrics(&c.optimal_pct_change_motion, &scoring.optimal_pct_change_motion);
         if !ok {
-            return Err("cohort_scoring is not the subjects' means (recomputed)".into());
+            return Err(StudySummaryError::at("cohort_scoring", "is not the subjects' means (recomputed)"));
         }
         for (i, s) in self.subjects.iter().enumerate() {
             match s.scoring.uncalibrated_by_thumb_l2.get(&self.settings.baseline_thumb_l2) {
                 Some(u) if same_metrics(u, &s.mae.uncalibrated) => {}
                 other => {
-                    return Err(format!(
-                        "subjects[{i}] ({}).scoring.uncalibrated_by_thumb_l2.{} is {other:?}, expected mae.uncalibrated (the baseline the settings name)",
-                        s.id, self.settings.baseline_thumb_l2
+                    return Err(StudySummaryError::mismatch(
+                        format!(
+                            "subjects[{i}] ({}).scoring.uncalibrated_by_thumb_l2.{}",
+                            s.id, self.settings.baseline_thumb_l2
+                        ),
+                        format!("{other:?}"),
+                        "mae.uncalibrated (the baseline the settings name)",
                     ))
                 }
             }
@@ -255,17 +307,16 @@ impl Summary {
     }
 }
 
-fn check_pct(mae: &MaeByMethod, pct: &PctByMethod, place: &str) -> std::result::Result<(), String> {
+fn check_pct(mae: &MaeByMethod, pct: &PctByMethod, place: &str) -> std::result::Result<(), StudySummaryError> {
     let expected = mae.pct_change();
     for m in Method::CALIBRATED {
         for k in Metric::ALL {
             let (a, b) = (pct.get(m).map_or(f64::NAN, |p| p.get(k)), expected.get(m).map_or(f64::NAN, |p| p.get(k)));
             if !close(a, b) {
-                return Err(format!(
-                    "{place}.pct_change.{}.{} is {a}, expected 100·(uncal − {})/uncal of its MAEs = {b}",
-                    m.key(),
-                    k.key(),
-                    m.key()
+                return Err(StudySummaryError::mismatch(
+                    format!("{place}.pct_change.{}.{}", m.key(), k.key()),
+                    a,
+                    format!("100·(uncal − {})/uncal of its MAEs = {b}", m.key()),
                 ));
             }
         }

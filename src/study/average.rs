@@ -62,10 +62,9 @@ pub fn run_average(search: &SearchResults) -> Result<AverageResults> {
     for d in digits {
         let mut per_subject = Vec::new();
         for s in &search.subjects {
-            let ds = s
-                .digits
-                .get(&d)
-                .ok_or_else(|| Error::inconsistent(format!("search results: subject {} has no digit '{d}'", s.subject)))?;
+            let ds = s.digits.get(&d).ok_or_else(|| {
+                Error::inconsistent(format!("search results: subject {} has no digit '{d}'", s.subject))
+            })?;
             per_subject.push(SubjectWeights {
                 subject: s.subject.clone(),
                 weights: ds.best_weights.clone(),

@@ -71,7 +71,10 @@ fn check_vector(key: &str, w: &[f64], len: Option<usize>, range: [f64; 2]) -> st
 fn terms(device: Option<&Device>, digit: &str) -> std::result::Result<Option<usize>, ResultsError> {
     match device {
         None => Ok(None),
-        Some(d) => d.digit(digit).map(|m| Some(n_terms(m.kind))).map_err(|source| ResultsError::Device { digit: digit.to_string(), source }),
+        Some(d) => d
+            .digit(digit)
+            .map(|m| Some(n_terms(m.kind)))
+            .map_err(|source| ResultsError::Device { digit: digit.to_string(), source }),
     }
 }
 
@@ -139,7 +142,11 @@ pub fn check_search(s: &SearchResults, device: Option<&Device>) -> std::result::
 }
 
 /// Check an average result (see the module docs) against the weight `range`.
-pub fn check_average(a: &AverageResults, device: Option<&Device>, range: [f64; 2]) -> std::result::Result<(), ResultsError> {
+pub fn check_average(
+    a: &AverageResults,
+    device: Option<&Device>,
+    range: [f64; 2],
+) -> std::result::Result<(), ResultsError> {
     if a.weights.is_empty() {
         return Err(ResultsError::field("weights", "empty, expected one entry per digit"));
     }
@@ -170,7 +177,10 @@ pub fn check_average(a: &AverageResults, device: Option<&Device>, range: [f64; 2
         }
         for (id, v) in &w.loso {
             if !ids.contains(id.as_str()) {
-                return Err(ResultsError::field(format!("{key}.loso.{id}"), format!("not a subject of {key}.per_subject")));
+                return Err(ResultsError::field(
+                    format!("{key}.loso.{id}"),
+                    format!("not a subject of {key}.per_subject"),
+                ));
             }
             check_vector(&format!("{key}.loso.{id}"), v, Some(len), range)?;
         }

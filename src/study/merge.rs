@@ -243,6 +243,7 @@ mod tests {
         let parts = shards(9, 3);
         let units: Vec<&UnitResult> = parts[0].1.units.iter().chain(&parts[2].1.units).collect();
         let e = assemble(&parts[0].1, &units).unwrap_err();
-        assert!(e.contains("are in no shard"), "{e}");
+        assert!(matches!(e, crate::study::results::TilingError::Missing { .. }), "{e:?}");
+        assert!(e.to_string().contains("are in no shard"), "{e}");
     }
 }

@@ -68,9 +68,23 @@ pub fn best_so_far(scores: &[f64]) -> (usize, Vec<f64>) {
     (best, curve)
 }
 
+/// Units that do not tile a (subject, digit)'s draws `0..samples` exactly once.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum TilingError {
+    /// Draws `start..end` are in no unit.
+    #[error("subject {subject}, {digit}: draws {start}..{end} are in no shard")]
+    Missing { subject: String, digit: String, start: usize, end: usize },
+    /// Draws `start..end` are in two units.
+    #[error("subject {subject}, {digit}: draws {start}..{end} are in two shards")]
+    Overlap { subject: String, digit: String, start: usize, end: usize },
+    /// A unit's best draw is not the one its scores give.
+    #[error("subject {subject}, {digit}: the unit of draws {start}..{end} names draw {named} its best, the scores say {best}")]
+    BestDraw { subject: String, digit: String, start: usize, end: usize, named: usize, best: usize },
+}
+
 /// Assemble units that tile every (subject, digit) of `meta` (draws `0..samples`, no
 /// gap, no overlap) into the search results; `wall_time_s` is left at 0.
-pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Result<SearchResults, String> {
+pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Result<SearchResults, TilingError> {
     let n = meta.samples;
     let mut subjects = Vec::new();
     for sid in &meta.subjects {
@@ -82,26 +96,30 @@ pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Resul
             let mut next = 0;
             for u in &mine {
                 if u.start != next {
-                    return Err(format!(
-                        "subject {sid}, {d}: draws {}..{} {}",
-                        next.min(u.start),
-                        next.max(u.start),
-                        if u.start > next { "are in no shard" } else { "are in two shards" }
-                    ));
+                    let (subject, digit, start, end) = (sid.clone(), d.clone(), next.min(u.start), next.max(u.start));
+                    return Err(if u.start > next {
+                        TilingError::Missing { subject, digit, start, end }
+                    } else {
+                        TilingError::Overlap { subject, digit, start, end }
+                    });
                 }
                 next = u.end;
             }
             if next != n {
-                return Err(format!("subject {sid}, {d}: draws {next}..{n} are in no shard"));
+                return Err(TilingError::Missing { subject: sid.clone(), digit: d.clone(), start: next, end: n });
             }
             let scores: Vec<f64> = mine.iter().flat_map(|u| u.scores_deg.iter().copied()).collect();
             let (best, curve) = best_so_far(&scores);
             let owner = mine.iter().find(|u| (u.start..u.end).contains(&best)).expect("tiled above");
             if owner.best_draw != best {
-                return Err(format!(
-                    "subject {sid}, {d}: the unit of draws {}..{} names draw {} its best, the scores say {best}",
-                    owner.start, owner.end, owner.best_draw
-                ));
+                return Err(TilingError::BestDraw {
+                    subject: sid.clone(),
+                    digit: d.clone(),
+                    start: owner.start,
+                    end: owner.end,
+                    named: owner.best_draw,
+                    best,
+                });
             }
             digits.insert(
                 d.clone(),

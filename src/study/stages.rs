@@ -107,11 +107,9 @@ pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
 
 /// The calibrated links of `method` for `digit` in a validation row.
 fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: &str) -> Result<&'a [f64]> {
-    v.calibrations
-        .get(method)
-        .and_then(|m| m.get(digit))
-        .map(|c| c.links_mm.as_slice())
-        .ok_or_else(|| Error::inconsistent(format!("validation of {} has no '{method}' calibration for {digit}", v.subject)))
+    v.calibrations.get(method).and_then(|m| m.get(digit)).map(|c| c.links_mm.as_slice()).ok_or_else(|| {
+        Error::inconsistent(format!("validation of {} has no '{method}' calibration for {digit}", v.subject))
+    })
 }
 
 /// IdentifiabilitySummary at the optimal-weight calibration, in the summary's form.
@@ -492,7 +490,8 @@ pub fn validate(
     super::checks::check_consistent(&search, search_path, &average, average_path, range, &validated)?;
     let subjects = load_subjects(build, &pipeline, &device)?;
     let results = run_validate(&subjects, &device, &pipeline.study, &average)?;
-    let inputs = Loaded { pipeline: &pipeline, device: &device, search: &search, search_path, average: &average, average_path };
+    let inputs =
+        Loaded { pipeline: &pipeline, device: &device, search: &search, search_path, average: &average, average_path };
     let parts = results
         .subjects
         .iter()

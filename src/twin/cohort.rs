@@ -407,13 +407,22 @@ pub struct Cohort {
     pub spec: CohortSpec,
 }
 
-/// Collects the first failed check as "key: message".
-struct Checker(Option<String>);
+/// A cohort value that breaks its check: the key and what was found and expected.
+/// [`Cohort::load`] converts it into [`Error::Invalid`] naming the file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("key `{key}`: {message}")]
+pub struct CohortError {
+    pub key: String,
+    pub message: String,
+}
+
+/// Collects the first failed check.
+struct Checker(Option<CohortError>);
 
 impl Checker {
-    fn fail(&mut self, key: &str, msg: String) {
+    fn fail(&mut self, key: &str, message: String) {
         if self.0.is_none() {
-            self.0 = Some(format!("key `{key}`: {msg}"));
+            self.0 = Some(CohortError { key: key.to_string(), message });
         }
     }
     fn finite(&mut self, key: &str, v: f64) {
@@ -479,7 +488,7 @@ pub mod bounds {
 
 impl CohortSpec {
     /// Check every value; the error names the key and what was expected.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> std::result::Result<(), CohortError> {
         let mut c = Checker(None);
         self.check_bounds(&mut c);
         self.check_people(&mut c);
@@ -752,7 +761,7 @@ impl Cohort {
     /// Load and check a cohort file; the device path is resolved against its folder.
     pub fn load(path: &Path) -> Result<Cohort> {
         let spec: CohortSpec = crate::files::load_toml(path)?;
-        spec.check().map_err(|m| Error::bad_input(path, m))?;
+        spec.check().map_err(|e| Error::invalid(path, e))?;
         let dir = path.parent().unwrap_or(Path::new(""));
         let device_path = dir.join(&spec.device);
         Ok(Cohort { path: path.to_path_buf(), device_path, spec })

@@ -79,7 +79,7 @@ pub fn simulate_phases(
     models: &[&DigitModel; 3],
     subject: usize,
     out: &SubjectOut,
-) -> Result<Vec<PhaseOut>, String> {
+) -> Result<Vec<PhaseOut>, super::TwinError> {
     let e = &spec.extended;
     let seed = spec.seed;
     let rate = spec.streams.exo_hz;
@@ -168,8 +168,9 @@ pub fn simulate_phases(
                 }
                 k *= e.shortfall_factor;
             }
-            let (rs, poses) = done.ok_or_else(|| {
-                format!("phase {} digit {}: the donning cannot close even at the flat pose", PHASES[p], DIGITS[d])
+            let (rs, poses) = done.ok_or_else(|| super::TwinError::PhaseUnreachable {
+                phase: PHASES[p].to_string(),
+                digit: DIGITS[d].to_string(),
             })?;
             readings[d] = rs;
             reached[d] = k;

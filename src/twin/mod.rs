@@ -233,12 +233,38 @@ fn exo_trial(
     Ok((readings, angles))
 }
 
+/// Why one subject of a cohort cannot be simulated; [`simulate_cohort`] converts it into
+/// [`Error::Invalid`] naming the cohort file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("subject {subject}: {reason}")]
+pub struct SimulationError {
+    pub subject: String,
+    #[source]
+    pub reason: TwinError,
+}
+
+/// What in a subject's draw makes the protocol impossible.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TwinError {
+    /// The pinch trial's tips cannot meet for any index MCP tried (docs/twin.md §5).
+    #[error(
+        "the pinch: the true thumb and index tips cannot meet (index segments {index_segments_mm:?} mm, thumb {thumb_segments_mm:?} mm) for an index MCP in {index_mcp_deg:?}° or 0–40° above flat"
+    )]
+    PinchUnreachable { index_segments_mm: [f64; 3], thumb_segments_mm: [f64; 3], index_mcp_deg: [f64; 2] },
+    /// Every donning redraw leaves some protocol pose out of reach.
+    #[error("none of {donnings} donnings reaches every protocol pose (last: {last_failure}); check [donning] and the device")]
+    NoDonning { donnings: u32, last_failure: String },
+    /// An extended-protocol phase cannot be reached by a digit even at the flat pose.
+    #[error("phase {phase} digit {digit}: the donning cannot close even at the flat pose")]
+    PhaseUnreachable { phase: String, digit: String },
+}
+
 /// Simulate one subject (index into the cohort's subject list) in memory.
 pub fn simulate_subject(
     cohort: &Cohort,
     models: &[&DigitModel; 3],
     subject: usize,
-) -> std::result::Result<SubjectOut, String> {
+) -> std::result::Result<SubjectOut, SimulationError> {
     let spec = &cohort.spec;
     let seed = spec.seed;
     let s = &spec.subjects[subject];
@@ -264,7 +290,7 @@ pub fn simulate_subject(
                 (&segments[0], &segments[2]),
                 &mut stream_rng(seed, subject, Stream::Pinch, 0, 0),
             )
-            .map_err(|m| format!("subject {}: {m}", s.id))?,
+            .map_err(|reason| SimulationError { subject: s.id.clone(), reason })?,
         );
     }
     let st = &spec.streams;
@@ -364,25 +390,25 @@ pub fn simulate_subject(
             .collect();
         let mut out = SubjectOut { spec: s.clone(), has_sync, redraws: attempt, truth, trials, phases: vec![] };
         if spec.protocol == cohort::Protocol::Extended {
-            out.phases =
-                extended::simulate_phases(spec, models, subject, &out).map_err(|m| format!("subject {}: {m}", s.id))?;
+            out.phases = extended::simulate_phases(spec, models, subject, &out)
+                .map_err(|reason| SimulationError { subject: s.id.clone(), reason })?;
         }
         return Ok(out);
     }
-    Err(format!("subject {}: none of {} donnings reaches every protocol pose (last: {last_failure}); check [donning] and the device", s.id, max + 1))
+    Err(SimulationError { subject: s.id.clone(), reason: TwinError::NoDonning { donnings: max + 1, last_failure } })
 }
 
 /// Simulate every subject of a checked cohort in memory (parallel, in subject order).
 pub fn simulate_cohort(cohort: &Cohort, device: &Device) -> Result<Vec<SubjectOut>> {
     let models = digit_models(device, &cohort.device_path)?;
     let bar = crate::progress::bar(cohort.spec.subjects.len() as u64, "simulate", "subjects");
-    let out: Vec<std::result::Result<SubjectOut, String>> = (0..cohort.spec.subjects.len())
+    let out: Vec<std::result::Result<SubjectOut, SimulationError>> = (0..cohort.spec.subjects.len())
         .into_par_iter()
         .inspect(|_| bar.inc(1))
         .map(|k| simulate_subject(cohort, &models, k))
         .collect();
     bar.finish_and_clear();
-    out.into_iter().map(|r| r.map_err(|m| Error::bad_input(&cohort.path, m))).collect()
+    out.into_iter().map(|r| r.map_err(|e| Error::invalid(&cohort.path, e))).collect()
 }
 
 /// `exocal simulate --cohort FILE --out DIR`: load and check the cohort and its device,
@@ -406,7 +432,7 @@ pub fn run(cohort_path: &Path, out: &Path, protocol: Option<cohort::Protocol>) -
 /// other error sources enabled), e.g. by the multi-cohort study and the error budget.
 /// The dataset is written into a temporary folder renamed into place at the end.
 pub fn run_cohort(cohort: &Cohort, out: &Path) -> Result<SimulationSummary> {
-    cohort.spec.check().map_err(|m| Error::bad_input(&cohort.path, m))?;
+    cohort.spec.check().map_err(|e| Error::invalid(&cohort.path, e))?;
     let device = Device::load(&cohort.device_path)?;
     let subjects = simulate_cohort(cohort, &device)?;
     let dir = crate::files::AtomicDir::create(out)?;

@@ -106,7 +106,7 @@ pub fn plan(
     models: (&DigitModel, &DigitModel),
     segments: (&[f64; 3], &[f64; 3]),
     rng: &mut ChaCha8Rng,
-) -> std::result::Result<TrialPlan, String> {
+) -> std::result::Result<TrialPlan, super::TwinError> {
     let t = &spec.trajectories;
     let p = &t.pinch;
     let place = Placement::new(spec);
@@ -117,11 +117,10 @@ pub fn plan(
             solve(&place, models.0, models.1, &flat, flat[INDEX[0]] + mcp_deg.to_radians(), segments.0, segments.1)
         })
         .next()
-        .ok_or_else(|| {
-            format!(
-                "the pinch: the true thumb and index tips cannot meet (index segments {:?} mm, thumb {:?} mm) for an index MCP in {:?}° or 0–40° above flat",
-                segments.0, segments.1, p.index_mcp_deg
-            )
+        .ok_or(super::TwinError::PinchUnreachable {
+            index_segments_mm: *segments.0,
+            thumb_segments_mm: *segments.1,
+            index_mcp_deg: p.index_mcp_deg,
         })?;
     let mut a = [0.0; 7];
     for (k, ak) in a.iter_mut().enumerate() {

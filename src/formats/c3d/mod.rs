@@ -153,7 +153,7 @@ impl C3d {
     /// MANUFACTURER:COMPANY is `manufacturer` when set; SOFTWARE is `exocal`.
     pub fn write(&self, path: &Path) -> Result<(), C3dError> {
         let name = path.display().to_string();
-        writer::check(self).map_err(|m| C3dError::write(&name, m))?;
+        writer::check(self, &name)?;
         crate::files::write_atomic(path, &self.to_bytes()).map_err(|e| match e {
             crate::Error::Io { source, .. } => C3dError::Io { file: name.clone(), source },
             other => C3dError::write(&name, other.to_string()),

@@ -122,7 +122,25 @@ pub(crate) enum NumKind {
 /// caller needs this parameter).
 #[derive(Debug, Clone)]
 pub(crate) struct Param {
-    pub value: Result<Value, String>,
+    pub value: Result<Value, DecodeError>,
+}
+
+/// Why a parameter record could not be decoded; it becomes the message of a
+/// [`C3dError::Parameter`] naming the file, group and parameter.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum DecodeError {
+    #[error("record runs past the end of the file")]
+    PastEnd,
+    #[error("record ends before its type and dimensions")]
+    NoTypeAndDims,
+    #[error("dimensions run past the end of the record")]
+    DimsPastEnd,
+    #[error("unknown data type {0} (expected -1 char, 1 byte, 2 int16 or 4 float)")]
+    UnknownType(i8),
+    #[error("dimensions overflow")]
+    Overflow,
+    #[error("dimensions {dims:?} need {need} data bytes, the record holds {holds}")]
+    Short { dims: Vec<usize>, need: usize, holds: usize },
 }
 
 /// All groups and parameters of a file.
@@ -223,7 +241,7 @@ impl Params {
         match self.get(group, name) {
             None => Ok(None),
             Some(Param { value: Ok(v), .. }) => Ok(Some(v)),
-            Some(Param { value: Err(e), .. }) => Err(C3dError::param(file, group, name, e.clone())),
+            Some(Param { value: Err(e), .. }) => Err(C3dError::param(file, group, name, e.to_string())),
         }
     }
 
@@ -299,31 +317,26 @@ impl Params {
 
 /// Decode one parameter body that starts at `at` and must end before `end`.
 fn parse_param(bytes: &[u8], at: usize, end: usize, p: Processor) -> Param {
-    let value = (|| {
-        let window = bytes.get(at..end).ok_or("record runs past the end of the file")?;
-        let &[ty, ndims, ..] = window else { return Err("record ends before its type and dimensions".to_string()) };
+    let value = (|| -> Result<Value, DecodeError> {
+        let window = bytes.get(at..end).ok_or(DecodeError::PastEnd)?;
+        let &[ty, ndims, ..] = window else { return Err(DecodeError::NoTypeAndDims) };
         let ty = ty as i8;
         let ndims = ndims as usize;
-        let dims: Vec<usize> = window
-            .get(2..2 + ndims)
-            .ok_or("dimensions run past the end of the record")?
-            .iter()
-            .map(|&d| d as usize)
-            .collect();
+        let dims: Vec<usize> =
+            window.get(2..2 + ndims).ok_or(DecodeError::DimsPastEnd)?.iter().map(|&d| d as usize).collect();
         let elem = match ty {
             -1 | 1 => 1,
             2 => 2,
             4 => 4,
-            t => return Err(format!("unknown data type {t} (expected -1 char, 1 byte, 2 int16 or 4 float)")),
+            t => return Err(DecodeError::UnknownType(t)),
         };
         // At most 7 dimensions of at most 255: the product fits in u64 without overflow.
         let count: usize = dims.iter().product();
-        let data_len = count.checked_mul(elem).ok_or("dimensions overflow")?;
-        let data = window.get(2 + ndims..2 + ndims + data_len).ok_or_else(|| {
-            format!(
-                "dimensions {dims:?} need {data_len} data bytes, the record holds {}",
-                window.len().saturating_sub(2 + ndims)
-            )
+        let data_len = count.checked_mul(elem).ok_or(DecodeError::Overflow)?;
+        let data = window.get(2 + ndims..2 + ndims + data_len).ok_or_else(|| DecodeError::Short {
+            dims: dims.clone(),
+            need: data_len,
+            holds: window.len().saturating_sub(2 + ndims),
         })?;
         Ok(match ty {
             -1 => {

@@ -7,6 +7,7 @@
 //! −1 invalid with coordinates 0), then the analog samples (sample-major, channel-minor) as
 //! f32 with ANALOG:SCALE 1, OFFSET 0, GEN_SCALE 1.
 
+use super::error::C3dError;
 use super::reader::{mm_per_unit, BLOCK};
 use super::C3d;
 
@@ -162,53 +163,68 @@ fn point_scale(mm_per_unit: f64) -> f32 {
 }
 
 /// Why `c` cannot be written faithfully, if it cannot.
-pub(crate) fn check(c: &C3d) -> Result<(), String> {
+pub(crate) fn check(c: &C3d, file: &str) -> Result<(), C3dError> {
     let n = c.labels.len();
     if !c.units.trim().is_empty() && mm_per_unit(&c.units).is_none() {
-        return Err(format!("units \"{}\", expected mm, cm or m", c.units));
+        return Err(C3dError::write(file, format!("units \"{}\", expected mm, cm or m", c.units)));
     }
     if c.points.len() != c.frames * n {
-        return Err(format!(
-            "{} point samples for {} frames × {n} markers (expected {})",
-            c.points.len(),
-            c.frames,
-            c.frames * n
+        return Err(C3dError::write(
+            file,
+            format!(
+                "{} point samples for {} frames × {n} markers (expected {})",
+                c.points.len(),
+                c.frames,
+                c.frames * n
+            ),
         ));
     }
     if n > u16::MAX as usize {
-        return Err(format!("{n} markers, at most 65535 fit in a C3D header"));
+        return Err(C3dError::write(file, format!("{n} markers, at most 65535 fit in a C3D header")));
     }
     if !(c.point_rate_hz.is_finite() && c.point_rate_hz > 0.0) {
-        return Err(format!("point rate {} Hz, expected a positive rate", c.point_rate_hz));
+        return Err(C3dError::write(file, format!("point rate {} Hz, expected a positive rate", c.point_rate_hz)));
     }
     if c.analog.len() != c.analog_labels.len() {
-        return Err(format!("{} analog channels but {} analog labels", c.analog.len(), c.analog_labels.len()));
+        return Err(C3dError::write(
+            file,
+            format!("{} analog channels but {} analog labels", c.analog.len(), c.analog_labels.len()),
+        ));
     }
     if !c.analog.is_empty() {
         let ratio = c.analog_rate_hz / c.point_rate_hz;
         if !(ratio.is_finite() && ratio >= 0.5 && (ratio - ratio.round()).abs() < 1e-6) {
-            return Err(format!(
-                "analog rate {} Hz is not a whole multiple of the point rate {} Hz",
-                c.analog_rate_hz, c.point_rate_hz
+            return Err(C3dError::write(
+                file,
+                format!(
+                    "analog rate {} Hz is not a whole multiple of the point rate {} Hz",
+                    c.analog_rate_hz, c.point_rate_hz
+                ),
             ));
         }
         let spf = analog_per_frame(c);
         if c.analog.len() * spf > u16::MAX as usize {
-            return Err(format!("{} analog channels × {spf} samples per frame exceed 65535", c.analog.len()));
+            return Err(C3dError::write(
+                file,
+                format!("{} analog channels × {spf} samples per frame exceed 65535", c.analog.len()),
+            ));
         }
         for (label, ch) in c.analog_labels.iter().zip(&c.analog) {
             if ch.len() != c.frames * spf {
-                return Err(format!(
-                    "analog channel {label} has {} samples, expected {} ({} frames × {spf})",
-                    ch.len(),
-                    c.frames,
-                    c.frames * spf
+                return Err(C3dError::write(
+                    file,
+                    format!(
+                        "analog channel {label} has {} samples, expected {} ({} frames × {spf})",
+                        ch.len(),
+                        c.frames,
+                        c.frames * spf
+                    ),
                 ));
             }
         }
     }
     if parameter_section(c, 1).1 > 255 {
-        return Err("the parameter section would exceed 255 blocks".to_string());
+        return Err(C3dError::write(file, "the parameter section would exceed 255 blocks".to_string()));
     }
     Ok(())
 }
