@@ -1,16 +1,31 @@
 //! The crate-wide error type and its mapping to exit statuses (docs/formats.md §7).
 //!
 //! Every area has its own `thiserror` enum, which carries the numbers (key, value,
-//! expected range, digit, …): [`RangeError`](crate::files::RangeError) (a number read
-//! from a file), [`SettingsError`](crate::settings::SettingsError) (pipeline settings),
-//! [`DeviceError`](crate::formats::device::DeviceError) (the device file and its digits),
-//! [`SummaryError`](crate::formats::artifacts::SummaryError) (a BUILD `summary.json`),
-//! [`ResultsError`](crate::study::checks::ResultsError) (search and average results),
-//! [`ShardError`](crate::study::shard::ShardError), [`LslError`](crate::formats::lsl::LslError),
-//! [`C3dError`](crate::formats::c3d::C3dError). The area converts its error into this one at
-//! the edge where the file is known: [`Error::Invalid`] keeps the path and the area's error
-//! as the source; an error of inputs that each load but do not fit together (a digit the
-//! device lacks, a subject the search results lack) is [`Error::Inconsistent`].
+//! expected range, digit, …):
+//!
+//! - files read: [`RangeError`](crate::files::RangeError) (a number out of its range),
+//!   [`SettingsError`](crate::settings::SettingsError) (the pipeline file),
+//!   [`DeviceError`](crate::formats::device::DeviceError) (the device file and its digits),
+//!   [`LinksError`](crate::formats::links::LinksError) (a links file),
+//!   [`CohortError`](crate::twin::cohort::CohortError) (a cohort file),
+//!   [`SummaryError`](crate::formats::artifacts::SummaryError) (a BUILD `summary.json`),
+//!   [`ResultsError`](crate::study::checks::ResultsError) (search and average results),
+//!   [`StudySummaryError`](crate::study::assembly::StudySummaryError) (`reports/summary.json`),
+//!   [`WeightsError`](crate::calibrate::problem::WeightsError) (a weights file),
+//!   [`C3dError`](crate::formats::c3d::C3dError);
+//! - work on them: [`CalibrationInputError`](crate::calibrate::input::CalibrationInputError),
+//!   [`SimulationError`](crate::twin::SimulationError) (the twin),
+//!   [`SensitivityError`](crate::stages::sensitivity::SensitivityError),
+//!   [`DrawError`](crate::stages::draw::DrawError), [`AdaptError`](crate::adapt::AdaptError),
+//!   [`TilingError`](crate::study::results::TilingError) (shards), and the command-line
+//!   values [`ShardError`](crate::study::shard::ShardError) and
+//!   [`LslError`](crate::formats::lsl::LslError) (liblsl).
+//!
+//! The area converts its error into this one at the edge where the file is known:
+//! [`Error::Invalid`] keeps the path and the area's error as the source. An error of inputs
+//! that each load but do not fit together (a digit the device lacks, a subject the search
+//! results lack, shards that do not tile the draws) is [`Error::Inconsistent`];
+//! [`Error::Usage`] is left to arguments and to requests tied to no input file.
 //!
 //! The CLI maps an error to an exit status: [`Error::CheckFailed`] → 1, everything else
 //! (bad input, inconsistent inputs, usage, I/O on a named file) → 2. Messages name the file
