@@ -81,7 +81,7 @@ pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<Digit, Vec<
     })?;
     let mut out = BTreeMap::new();
     for (digit, val) in obj {
-        let model = device.digit_named(digit).map_err(|m| Error::bad_input(path, m))?;
+        let model = device.digit_named(digit).map_err(|e| Error::invalid(path, e))?;
         let arr = val.as_array().ok_or_else(|| {
             Error::bad_input(path, format!("digit '{digit}': expected an array of weights, found {val}"))
         })?;
@@ -92,7 +92,7 @@ pub fn load_weights(path: &Path, device: &Device) -> Result<BTreeMap<Digit, Vec<
             })?;
             w.push(f);
         }
-        problem::check_weights(model, &w).map_err(|m| Error::bad_input(path, m))?;
+        problem::check_weights(model, &w).map_err(|e| Error::invalid(path, e))?;
         out.insert(model.digit, w);
     }
     Ok(out)

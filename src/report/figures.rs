@@ -503,7 +503,7 @@ pub fn linkage(
     device: &crate::formats::device::Device,
     digit: Digit,
     pose_deg: &[f64],
-) -> std::result::Result<Scene, String> {
+) -> std::result::Result<Scene, crate::stages::draw::DrawError> {
     let model = device.digit(digit)?;
     let d = crate::stages::draw::solve(
         model,

@@ -295,7 +295,7 @@ fn adapter_for<'a>(
             ))
         }
     };
-    let idx = crate::adapt::adapted_indices(model, &settings.links).map_err(Error::Usage)?;
+    let idx = crate::adapt::adapted_indices(model, &settings.links).map_err(Error::inconsistent)?;
     let se: Option<Vec<f64>> = dl
         .extra
         .get("identifiability")
@@ -305,7 +305,8 @@ fn adapter_for<'a>(
         .iter()
         .map(|&i| se.as_ref().and_then(|s| s.get(i).copied()).filter(|x| x.is_finite()).unwrap_or(settings.prior_sd_mm))
         .collect();
-    Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings).map_err(Error::Usage)
+    Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings)
+        .map_err(Error::inconsistent)
 }
 
 /// The tracked digits of a recording (links file order, [`select_digits`]) and the
@@ -323,7 +324,7 @@ fn prepare<'a>(
     let mut tracked = Vec::new();
     for name in names {
         let dl = &links.digits[name];
-        let model = device.digit_named(name).map_err(Error::Usage)?;
+        let model = device.digit_named(name)?;
         let cols = schema.digit(model.digit).cloned().ok_or_else(|| {
             Error::bad_input(
                 input_name,
@@ -622,7 +623,7 @@ pub fn track_table(
     let mut open = vec![false; rec.len()];
     for name in names {
         let dl = &links.digits[name];
-        let model = device.digit_named(name).map_err(Error::Usage)?;
+        let model = device.digit_named(name)?;
         let sensors = rec.digits.get(&model.digit).ok_or_else(|| {
             Error::bad_input(
                 &rec.path,

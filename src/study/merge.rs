@@ -95,7 +95,7 @@ pub fn merge_shards(parts: &[(PathBuf, SearchShard)]) -> Result<SearchResults> {
         }
     }
     let units: Vec<&UnitResult> = by_index.values().flat_map(|(_, s)| s.units.iter()).collect();
-    let mut results = assemble(first, &units).map_err(|m| Error::Usage(format!("merge: {m}")))?;
+    let mut results = assemble(first, &units).map_err(|m| Error::inconsistent(format!("merge: {m}")))?;
     results.wall_time_s = by_index.values().map(|(_, s)| s.wall_time_s).sum();
     Ok(results)
 }
@@ -243,6 +243,7 @@ mod tests {
         let parts = shards(9, 3);
         let units: Vec<&UnitResult> = parts[0].1.units.iter().chain(&parts[2].1.units).collect();
         let e = assemble(&parts[0].1, &units).unwrap_err();
-        assert!(e.contains("are in no shard"), "{e}");
+        assert!(matches!(e, crate::study::results::TilingError::Missing { .. }), "{e:?}");
+        assert!(e.to_string().contains("are in no shard"), "{e}");
     }
 }
