@@ -20,8 +20,11 @@ fn hand_frames(c: &mut Criterion) {
             let frames: Vec<Sensors> = (0..1000)
                 .map(|i| {
                     let u = i as f64 / 999.0;
-                    let theta: Vec<f64> =
-                        m.rom.iter().map(|&(lo, hi)| lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::TAU * u).cos())).collect();
+                    let theta: Vec<f64> = m
+                        .rom
+                        .iter()
+                        .map(|&(lo, hi)| lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::TAU * u).cos()))
+                        .collect();
                     m.inverse(&dl.links_mm, dl.segments_mm[1], &theta).unwrap()
                 })
                 .collect();

@@ -558,7 +558,10 @@ impl DeviceCommand {
                     info!("{n}");
                 }
                 if stats.bad_rows > 0 {
-                    eprintln!("warning: {} bad input row(s) skipped (use --strict to stop at the first)", stats.bad_rows);
+                    eprintln!(
+                        "warning: {} bad input row(s) skipped (use --strict to stop at the first)",
+                        stats.bad_rows
+                    );
                 }
                 if stats.rows_not_closed > 0 {
                     eprintln!(
@@ -610,7 +613,9 @@ impl DeviceCommand {
                     (Some(j), None) => exocal::stages::draw::PoseInput::JointsDeg(j),
                     (None, Some(s)) => exocal::stages::draw::PoseInput::SensorsDeg(s),
                     _ => {
-                        return Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into()))
+                        return Err(exocal::Error::Usage(
+                            "draw: give exactly one of --joints-deg or --sensors-deg".into(),
+                        ))
                     }
                 };
                 let files = exocal::stages::draw::run(&device, links.as_deref(), &digit, &pose, &out)?;
@@ -689,8 +694,11 @@ impl StageCommand {
                 )))
             }
             Self::Sync { build, device, pipeline } => {
-                let settings =
-                    pipeline.map(|p| exocal::settings::Pipeline::load(&p)).transpose()?.map(|p| p.sync).unwrap_or_default();
+                let settings = pipeline
+                    .map(|p| exocal::settings::Pipeline::load(&p))
+                    .transpose()?
+                    .map(|p| p.sync)
+                    .unwrap_or_default();
                 let r = exocal::stages::sync::run(&build, device.as_deref(), &settings)?;
                 r.check(settings.min_quality)?;
                 for w in &r.warnings {
@@ -703,7 +711,8 @@ impl StageCommand {
                 Ok(())
             }
             Self::Search { build, pipeline, out, shard: Some(shard) } => {
-                let r = exocal::study::stages::search_shard(&build, &pipeline, shard, &out, !exocal::progress::quiet())?;
+                let r =
+                    exocal::study::stages::search_shard(&build, &pipeline, shard, &out, !exocal::progress::quiet())?;
                 let draws: usize = r.units.iter().map(|u| u.end - u.start).sum();
                 info!(
                     "search: shard {shard}: {} unit(s), {draws} calibrations in {:.1} s → {}",

@@ -37,8 +37,7 @@ fn cohort(dir: &Path, slippage: bool, all: bool) -> (PathBuf, PathBuf) {
     let device = root().join("pipelines/devices/maestro-twin.toml");
     let mut out = String::new();
     for block in text.split("\n\n") {
-        let skip =
-            block.starts_with("[[subjects]]") && !(all || block.contains("\"S1\"") || block.contains("\"S3\""));
+        let skip = block.starts_with("[[subjects]]") && !(all || block.contains("\"S1\"") || block.contains("\"S3\""));
         if !skip {
             out.push_str(block);
             out.push_str("\n\n");

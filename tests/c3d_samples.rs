@@ -897,10 +897,7 @@ fn files_we_write_read_the_same_in_c3dio() {
                 Some(want) => {
                     assert!(p.residual >= 0.0, "frame {f} marker {m}: c3dio sees a gap");
                     for (&got, &want) in p.point.iter().zip(&want) {
-                        assert!(
-                            (got as f64 - want).abs() <= 1e-6 * want.abs().max(1.0) * 8.0,
-                            "frame {f} marker {m}"
-                        );
+                        assert!((got as f64 - want).abs() <= 1e-6 * want.abs().max(1.0) * 8.0, "frame {f} marker {m}");
                     }
                 }
                 None => {

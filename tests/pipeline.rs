@@ -186,17 +186,58 @@ fn reduced_chain(cwd: &Path, out: &str, threads: &str) {
     let pipeline = "pipelines/ci.toml";
     let o = |name: &str| format!("{out}/{name}");
     let steps: Vec<Vec<String>> = vec![
-        vec!["simulate".into(), "--cohort".into(), "datasets/maestro-twin/cohort.toml".into(), "--out".into(), o("recordings")],
-        vec!["ingest".into(), "--dataset".into(), o("recordings"), "--out".into(), o("build"), "--device".into(), device.into()],
+        vec![
+            "simulate".into(),
+            "--cohort".into(),
+            "datasets/maestro-twin/cohort.toml".into(),
+            "--out".into(),
+            o("recordings"),
+        ],
+        vec![
+            "ingest".into(),
+            "--dataset".into(),
+            o("recordings"),
+            "--out".into(),
+            o("build"),
+            "--device".into(),
+            device.into(),
+        ],
         vec!["sync".into(), "--build".into(), o("build"), "--device".into(), device.into()],
-        vec!["search".into(), "--build".into(), o("build"), "--pipeline".into(), pipeline.into(), "--out".into(), o("search.json"), "--quiet".into()],
+        vec![
+            "search".into(),
+            "--build".into(),
+            o("build"),
+            "--pipeline".into(),
+            pipeline.into(),
+            "--out".into(),
+            o("search.json"),
+            "--quiet".into(),
+        ],
         vec!["average".into(), "--search".into(), o("search.json"), "--out".into(), o("average.json")],
-        ["validate", "--build", &o("build"), "--pipeline", pipeline, "--search", &o("search.json"), "--average", &o("average.json")]
-            .iter()
-            .map(|x| x.to_string())
-            .chain(["--out".into(), o("validate.json"), "--summary".into(), o("reports/summary.json")])
-            .collect(),
-        vec!["sensitivity".into(), "--device".into(), device.into(), "--pipeline".into(), pipeline.into(), "--out".into(), o("reports/sensitivity.json")],
+        [
+            "validate",
+            "--build",
+            &o("build"),
+            "--pipeline",
+            pipeline,
+            "--search",
+            &o("search.json"),
+            "--average",
+            &o("average.json"),
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .chain(["--out".into(), o("validate.json"), "--summary".into(), o("reports/summary.json")])
+        .collect(),
+        vec![
+            "sensitivity".into(),
+            "--device".into(),
+            device.into(),
+            "--pipeline".into(),
+            pipeline.into(),
+            "--out".into(),
+            o("reports/sensitivity.json"),
+        ],
         ["report", "--summary", &o("reports/summary.json"), "--sensitivity", &o("reports/sensitivity.json")]
             .iter()
             .map(|x| x.to_string())
@@ -247,7 +288,11 @@ fn reduced_study_writes_the_same_bytes_from_another_folder() {
     reduced_chain(&root(), &rel, "2");
     reduced_chain(&copy, "elsewhere/study", "1");
     let (a, b) = (tree(here.path()), tree(&copy.join("elsewhere/study")));
-    assert!(a.len() > 20 && a.contains_key("reports/index.html") && a.contains_key("build/S1/summary.json"), "{:?}", a.keys());
+    assert!(
+        a.len() > 20 && a.contains_key("reports/index.html") && a.contains_key("build/S1/summary.json"),
+        "{:?}",
+        a.keys()
+    );
     // Fig. 2 finds the summary's device (relative to the pipeline's folder) from either folder.
     for digit in ["index", "thumb"] {
         assert!(a.contains_key(&format!("reports/figures/fig2_linkage_{digit}.svg")), "no Fig. 2 ({digit})");

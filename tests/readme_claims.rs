@@ -75,14 +75,16 @@ fn numbers(text: &str) -> Vec<String> {
         while i < c.len()
             && (c[i].is_ascii_digit()
                 || (c[i] == '.' && c.get(i + 1).is_some_and(|d| d.is_ascii_digit()))
-                || (c[i] == ',' && c.get(i + 1..i + 4).is_some_and(|d| d.len() == 3 && d.iter().all(|x| x.is_ascii_digit()))))
+                || (c[i] == ','
+                    && c.get(i + 1..i + 4).is_some_and(|d| d.len() == 3 && d.iter().all(|x| x.is_ascii_digit()))))
         {
             i += 1;
         }
         if i < c.len() && (c[i].is_alphanumeric() || c[i] == '_') {
             continue;
         }
-        let minus = start > 0 && (c[start - 1] == '−' || c[start - 1] == '-') && !(start > 1 && c[start - 2].is_alphanumeric());
+        let minus =
+            start > 0 && (c[start - 1] == '−' || c[start - 1] == '-') && !(start > 1 && c[start - 2].is_alphanumeric());
         let digits: String = c[start..i].iter().filter(|&&x| x != ',').collect();
         out.push(if minus { format!("-{digits}") } else { digits });
     }
@@ -118,7 +120,9 @@ fn results_drift(readme: &str, read: &dyn Fn(&str) -> Option<String>) -> Vec<Str
     }
     let mut problems = Vec::new();
     let mut before: Vec<String> = Vec::new();
-    for block in blocks.iter().map(|b| b.trim()).filter(|b| !b.is_empty() && !b.starts_with('#') && !b.starts_with("![")) {
+    for block in
+        blocks.iter().map(|b| b.trim()).filter(|b| !b.is_empty() && !b.starts_with('#') && !b.starts_with("!["))
+    {
         // Code spans name commands and settings, not results; the files they cite count.
         let mut cites = Vec::new();
         let mut prose = String::new();
@@ -198,8 +202,9 @@ fn a_readme_number_that_drifts_from_its_report_is_caught() {
 
 #[test]
 fn numbers_are_told_from_names_and_keep_their_sign() {
-    assert_eq!(numbers("S7 333, x2 − x3, §3.1, w1…w8, −0.34° (CI 41 to 64 %), 1,122 of 7035"), vec![
-        "333", "-0.34", "41", "64", "1122", "7035"
-    ]);
+    assert_eq!(
+        numbers("S7 333, x2 − x3, §3.1, w1…w8, −0.34° (CI 41 to 64 %), 1,122 of 7035"),
+        vec!["333", "-0.34", "41", "64", "1122", "7035"]
+    );
     assert_eq!(numbers("0.6–1.8°, thumb-2"), vec!["0.6", "1.8", "2"]);
 }

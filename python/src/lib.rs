@@ -71,7 +71,7 @@ impl Device {
 
     /// The exo CSV's sensor columns of a digit (`<digit>_<sensor>`), in the device's order.
     fn sensor_columns(&self, digit: &str) -> PyResult<Vec<String>> {
-        let m = self.inner.digit_named(digit).map_err(PyValueError::new_err)?;
+        let m = self.inner.digit_named(digit).map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(m.sensors.iter().map(|s| format!("{digit}_{s}")).collect())
     }
 
@@ -226,8 +226,8 @@ fn weights(
     let name = "<weights dict>";
     let mut typed = BTreeMap::new();
     for (digit, v) in map {
-        let model = device.digit_named(&digit).map_err(|m| py_err(Error::bad_input(name, m)))?;
-        exocal::calibrate::problem::check_weights(model, &v).map_err(|m| py_err(Error::bad_input(name, m)))?;
+        let model = device.digit_named(&digit).map_err(|e| py_err(Error::invalid(name, e)))?;
+        exocal::calibrate::problem::check_weights(model, &v).map_err(|e| py_err(Error::invalid(name, e)))?;
         typed.insert(model.digit, v);
     }
     Ok((typed, Some(WeightsSource { file: name.into(), sha256: exocal::files::sha256_hex(text.as_bytes()) })))

@@ -156,8 +156,10 @@ impl Device {
             return Err(DeviceError::TooManyDigits { found: spec.digits.len() });
         }
         for (name, d) in spec.digits {
-            let digit: Digit =
-                name.parse().map_err(|e: String| DeviceError::UnknownDigit { name: name.clone(), message: e })?;
+            let digit: Digit = name.parse().map_err(|e: crate::model::UnknownDigit| DeviceError::UnknownDigit {
+                name: name.clone(),
+                message: e.to_string(),
+            })?;
             if d.kind != digit.kind() {
                 return Err(DeviceError::WrongKind {
                     name,

@@ -71,7 +71,7 @@ impl DigitLinks {
         let names = model.kind.link_names();
         for (v, name) in self.links_mm.iter().zip(names) {
             if !v.is_finite() {
-                return Err(LinksError::NotFinite { digit: digit(), link: *name, found: *v });
+                return Err(LinksError::NotFinite { digit: digit(), link: name, found: *v });
             }
         }
         for (i, name) in [(2, "x2 (segment-1 length)"), (3, "y2 (track offset)")] {

@@ -148,6 +148,9 @@ fn symbol(_h: Ptr, name: &str) -> std::result::Result<Ptr, LslError> {
 }
 
 impl Api {
+    // Each transmute's target is the field it fills (a function pointer type written out
+    // once, in `Api`); annotating it again at every symbol would repeat 24 signatures.
+    #[allow(clippy::missing_transmute_annotations)]
     fn from_handle(h: Ptr) -> std::result::Result<Api, LslError> {
         macro_rules! f {
             ($name:literal) => {

@@ -196,7 +196,14 @@ fn gap_split(o: &mut String, gap: &SolverGapResults) {
 }
 
 /// The hypothesis, the twin's verdict on it and the conclusion across solver configurations (when the sweep is given).
-fn hypothesis_and_conclusion(o: &mut String, ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: &Published, sweep: Option<&SweepResults>) {
+fn hypothesis_and_conclusion(
+    o: &mut String,
+    ours: &Summary,
+    exact: &Summary,
+    gap: &SolverGapResults,
+    paper: &Published,
+    sweep: Option<&SweepResults>,
+) {
     let _ = writeln!(o, "\n## Hypothesis and what the twin says\n");
     let _ = writeln!(
         o,

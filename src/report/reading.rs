@@ -892,7 +892,13 @@ pub fn protocol(r: &ProtocolResults) -> String {
         .comparison
         .iter()
         .filter(|(_, c)| crate::study::statistics::resolved(c.ci95, c.wilcoxon_p))
-        .map(|(m, c)| format!("{m} {} ({})", signed(c.mean_diff, 2), if c.mean_diff < 0.0 { "extended better" } else { "paper better" }))
+        .map(|(m, c)| {
+            format!(
+                "{m} {} ({})",
+                signed(c.mean_diff, 2),
+                if c.mean_diff < 0.0 { "extended better" } else { "paper better" }
+            )
+        })
         .collect();
     let closest = r
         .comparison
@@ -1077,7 +1083,11 @@ mod tests {
         let tie = protocol(&protocol_results(0.109));
         assert!(tie.contains("from 22.31 to 6.13 mm (index) and from 15.94 to 3.87 mm (thumb)"), "{tie}");
         assert!(tie.contains("a tie on all 2 quantities"), "{tie}");
-        assert!(tie.contains("closest to the rule: index_mcp_deg 0.18") || tie.contains("closest to the rule: thumb_tip_mm −1.11"), "{tie}");
+        assert!(
+            tie.contains("closest to the rule: index_mcp_deg 0.18")
+                || tie.contains("closest to the rule: thumb_tip_mm −1.11"),
+            "{tie}"
+        );
         // The same interval with p < 0.05: the one whose CI excludes 0 is resolved.
         let resolved = protocol(&protocol_results(0.016));
         assert!(resolved.contains("resolved on 1 of 2: thumb_tip_mm −1.11 (extended better)"), "{resolved}");

@@ -945,7 +945,19 @@ fn every_figure_of_the_paper_and_table_ii_have_a_reading_under_them() {
     let dir = tempfile::tempdir().unwrap();
     let (s, _) = run_in(dir.path());
     let page = std::fs::read_to_string(dir.path().join("out/index.html")).unwrap();
-    for id in ["fig-fig4_sensitivity", "fig-fig6_weights", "fig-fig7_mae_average", "fig-fig8_mae_subjects", "fig-fig9_trajectories", "fig-fig10_pinch", "fig-fig10b_pinch_middle", "table2", "statistics", "table2_avg_ci", "paper_claims"] {
+    for id in [
+        "fig-fig4_sensitivity",
+        "fig-fig6_weights",
+        "fig-fig7_mae_average",
+        "fig-fig8_mae_subjects",
+        "fig-fig9_trajectories",
+        "fig-fig10_pinch",
+        "fig-fig10b_pinch_middle",
+        "table2",
+        "statistics",
+        "table2_avg_ci",
+        "paper_claims",
+    ] {
         let at = page.find(&format!("id=\"{id}\"")).unwrap_or_else(|| panic!("no section {id}"));
         let next = page[at + 1..].find("<h2").map_or(page.len(), |n| at + 1 + n);
         assert!(page[at..next].contains("<p class=\"reading\"><b>Reading.</b>"), "{id} has no reading");

@@ -229,7 +229,7 @@ pub fn design_protocol(args: &DesignArgs<'_>) -> Result<Vec<String>> {
 }
 
 /// The two designs of `a` and `b`, mutably (both present).
-fn pick_two<'a>(designs: &'a mut [DigitDesign], a: Digit, b: Digit) -> [&'a mut DigitDesign; 2] {
+fn pick_two(designs: &mut [DigitDesign], a: Digit, b: Digit) -> [&mut DigitDesign; 2] {
     let ia = designs.iter().position(|d| d.digit == a).expect("present");
     let ib = designs.iter().position(|d| d.digit == b).expect("present");
     designs.get_disjoint_mut([ia, ib]).expect("two digits")
@@ -600,13 +600,8 @@ fn validate_subject(
         }
         // The recorded phase's information at the paper calibration, no prior.
         let x = self::paper_links(m, cal, s.hand_length_cm, l2, settings);
-        let paper = crate::calibrate::problem::CalibrationProblem::new(
-            m,
-            cal,
-            &vec![1.0; n_terms(m.kind)],
-            Prior::none(m),
-            l2,
-        );
+        let paper =
+            crate::calibrate::problem::CalibrationProblem::new(m, cal, &vec![1.0; n_terms(m.kind)], Prior::none(m), l2);
         let jd = paper.data_jacobian(&x);
         let (ap, bp, _) = crate::calibrate::diagnostics::data_information(&paper, &x, &jd, &cx.un);
         let (mut a, mut b) = (ap, bp);

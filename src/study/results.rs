@@ -74,13 +74,13 @@ pub fn best_so_far(scores: &[f64]) -> (usize, Vec<f64>) {
 pub enum TilingError {
     /// Draws `start..end` are in no unit.
     #[error("subject {subject}, {digit}: draws {start}..{end} are in no shard")]
-    Missing { subject: String, digit: String, start: usize, end: usize },
+    Missing { subject: String, digit: Digit, start: usize, end: usize },
     /// Draws `start..end` are in two units.
     #[error("subject {subject}, {digit}: draws {start}..{end} are in two shards")]
-    Overlap { subject: String, digit: String, start: usize, end: usize },
+    Overlap { subject: String, digit: Digit, start: usize, end: usize },
     /// A unit's best draw is not the one its scores give.
     #[error("subject {subject}, {digit}: the unit of draws {start}..{end} names draw {named} its best, the scores say {best}")]
-    BestDraw { subject: String, digit: String, start: usize, end: usize, named: usize, best: usize },
+    BestDraw { subject: String, digit: Digit, start: usize, end: usize, named: usize, best: usize },
 }
 
 /// Assemble units that tile every (subject, digit) of `meta` (draws `0..samples`, no
@@ -97,7 +97,7 @@ pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Resul
             let mut next = 0;
             for u in &mine {
                 if u.start != next {
-                    let (subject, digit, start, end) = (sid.clone(), d.clone(), next.min(u.start), next.max(u.start));
+                    let (subject, digit, start, end) = (sid.clone(), *d, next.min(u.start), next.max(u.start));
                     return Err(if u.start > next {
                         TilingError::Missing { subject, digit, start, end }
                     } else {
@@ -107,7 +107,7 @@ pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Resul
                 next = u.end;
             }
             if next != n {
-                return Err(TilingError::Missing { subject: sid.clone(), digit: d.clone(), start: next, end: n });
+                return Err(TilingError::Missing { subject: sid.clone(), digit: *d, start: next, end: n });
             }
             let scores: Vec<f64> = mine.iter().flat_map(|u| u.scores_deg.iter().copied()).collect();
             let (best, curve) = best_so_far(&scores);
@@ -115,7 +115,7 @@ pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Resul
             if owner.best_draw != best {
                 return Err(TilingError::BestDraw {
                     subject: sid.clone(),
-                    digit: d.clone(),
+                    digit: *d,
                     start: owner.start,
                     end: owner.end,
                     named: owner.best_draw,
@@ -123,7 +123,7 @@ pub fn assemble(meta: &SearchShard, units: &[&UnitResult]) -> std::result::Resul
                 });
             }
             digits.insert(
-                d.clone(),
+                *d,
                 DigitSearch {
                     best_draw: best,
                     best_score_deg: scores[best],

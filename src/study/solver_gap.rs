@@ -408,7 +408,8 @@ pub fn run_solver_gap_against(
             .ok_or_else(|| Error::inconsistent(format!("search results have no subject {}", s.id)))?;
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
-            let ds = ss.digits.get(&d).ok_or_else(|| Error::inconsistent(format!("search of {}: no digit {d}", s.id)))?;
+            let ds =
+                ss.digits.get(&d).ok_or_else(|| Error::inconsistent(format!("search of {}: no digit {d}", s.id)))?;
             if ds.draw_links_mm.len() != search.samples || ds.draw_costs.len() != search.samples {
                 return Err(Error::inconsistent(format!(
                     "search of {} ({d}) has no per-draw stopping points (draw_links_mm); rerun `exocal search`",

@@ -107,11 +107,9 @@ pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
 
 /// The calibrated links of `method` for `digit` in a validation row.
 fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: Digit) -> Result<&'a [f64]> {
-    v.calibrations
-        .get(method)
-        .and_then(|m| m.get(&digit))
-        .map(|c| c.links_mm.as_slice())
-        .ok_or_else(|| Error::inconsistent(format!("validation of {} has no '{method}' calibration for {digit}", v.subject)))
+    v.calibrations.get(method).and_then(|m| m.get(&digit)).map(|c| c.links_mm.as_slice()).ok_or_else(|| {
+        Error::inconsistent(format!("validation of {} has no '{method}' calibration for {digit}", v.subject))
+    })
 }
 
 /// IdentifiabilitySummary at the optimal-weight calibration, in the summary's form.
@@ -187,10 +185,9 @@ fn trajectories(
         let model = device.digit(digit)?;
         let l2 = segments(s, model)[1];
         let optimal = method_links(v, "optimal", digit)?;
-        if !adaptive.contains_key(&digit) {
+        if let std::collections::btree_map::Entry::Vacant(slot) = adaptive.entry(digit) {
             let seg = segments(s, model);
-            let run = super::adaptive::run(model, s, optimal, l2, &seg, &study.scoring, &study.adapt)?;
-            adaptive.insert(digit, run);
+            slot.insert(super::adaptive::run(model, s, optimal, l2, &seg, &study.scoring, &study.adapt)?);
         }
         let adaptive_frames = adaptive
             .get(&digit)

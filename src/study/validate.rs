@@ -129,8 +129,10 @@ pub fn run_validate(
     for s in &chosen {
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
-            let w =
-                average.weights.get(&d).ok_or_else(|| Error::inconsistent(format!("average results have no digit '{d}'")))?;
+            let w = average
+                .weights
+                .get(&d)
+                .ok_or_else(|| Error::inconsistent(format!("average results have no digit '{d}'")))?;
             if !w.loso.contains_key(&s.id) {
                 return Err(Error::inconsistent(format!(
                     "average results have no leave-one-out weights for subject {} ({d})",

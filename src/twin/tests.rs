@@ -619,7 +619,10 @@ fn pinch_tips_meet_in_truth_during_the_hold_and_leave_every_other_recording_unch
             }
         }
         let p = a.trials.last().unwrap();
-        assert_eq!((p.plan.name.as_str(), p.plan.role, p.plan.task), (pinch::TRIAL, crate::formats::artifacts::Role::Pinch, None));
+        assert_eq!(
+            (p.plan.name.as_str(), p.plan.role, p.plan.task),
+            (pinch::TRIAL, crate::formats::artifacts::Role::Pinch, None)
+        );
         let seg = |d: usize| a.truth[d].segments_mm;
         let gap = |pose: &trajectories::Pose| {
             let [i, th] = pinch::tips_in_h(&place, models[0], models[2], pose, &seg(0), &seg(2));

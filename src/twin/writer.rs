@@ -6,9 +6,9 @@
 use super::cohort::Cohort;
 use super::mocap::MARKERS;
 use super::trajectories::JOINTS;
-use crate::formats::artifacts::Role;
 use super::{SubjectOut, TrialOut, DIGITS};
 use crate::error::{Error, Result};
+use crate::formats::artifacts::Role;
 use crate::formats::device::Device;
 use crate::formats::recording::{push_f64, write_exo_csv};
 use crate::model::Digit;

@@ -64,7 +64,10 @@ impl Header {
             return Err(C3dError::header(file, format!("file has {} bytes, a C3D header needs {BLOCK}", bytes.len())));
         }
         if bytes[1] != 0x50 {
-            return Err(C3dError::header(file, format!("byte 2 is 0x{:02X}, expected 0x50 (not a C3D file)", bytes[1])));
+            return Err(C3dError::header(
+                file,
+                format!("byte 2 is 0x{:02X}, expected 0x50 (not a C3D file)", bytes[1]),
+            ));
         }
         let param_block = bytes[0] as usize;
         if param_block == 0 {
@@ -277,8 +280,11 @@ impl AnalogLayout {
         } else {
             analog_rate_param.filter(|r| r.is_finite() && *r > 0.0).unwrap_or(rate * spf as f64)
         };
-        let mut labels =
-            if n_analog > 0 { params.strings_continued("ANALOG", "LABELS", file)?.unwrap_or_default() } else { Vec::new() };
+        let mut labels = if n_analog > 0 {
+            params.strings_continued("ANALOG", "LABELS", file)?.unwrap_or_default()
+        } else {
+            Vec::new()
+        };
         labels.truncate(n_analog);
         while labels.len() < n_analog {
             labels.push(format!("ANALOG{}", labels.len() + 1));
