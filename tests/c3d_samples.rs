@@ -611,6 +611,11 @@ fn write_rejects_inconsistent_values() {
     let mut c = synthetic();
     c.points.pop();
     assert!(c.write(&dir.path().join("y.c3d")).is_err());
+    // A short analog channel: the message gives what was found, then what was expected.
+    let mut c = synthetic();
+    c.analog[1].pop();
+    let err = c.write(&dir.path().join("z.c3d")).unwrap_err().to_string();
+    assert!(err.contains("analog channel EMG1 has 499 samples, expected 500 (50 frames × 10)"), "{err}");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
 

@@ -216,8 +216,8 @@ pub(crate) fn check(c: &C3d, file: &str) -> Result<(), C3dError> {
                     format!(
                         "analog channel {label} has {} samples, expected {} ({} frames × {spf})",
                         ch.len(),
-                        c.frames,
-                        c.frames * spf
+                        c.frames * spf,
+                        c.frames
                     ),
                 ));
             }
