@@ -82,7 +82,7 @@ pub fn run_search_shard(
     progress: bool,
 ) -> Result<SearchShard> {
     let start = std::time::Instant::now();
-    settings.check().map_err(|e| Error::Usage(e.to_string()))?;
+    settings.check().map_err(Error::inconsistent)?;
     let chosen = select(subjects, settings)?;
     let mut models = Vec::new();
     for d in SCORED_DIGITS {

@@ -396,7 +396,7 @@ pub fn run_solver_gap_against(
     let settings_key = cache.map(|_| MinimumCache::settings_key(reference)).unwrap_or_default();
     let start = std::time::Instant::now();
     let settings = &pipeline.study;
-    settings.check().map_err(|e| Error::Usage(e.to_string()))?;
+    settings.check().map_err(Error::inconsistent)?;
     let chosen = select(subjects, settings)?;
     let cal = &settings.calibration;
     let mut jobs = Vec::new();

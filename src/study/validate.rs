@@ -124,7 +124,7 @@ pub fn run_validate(
     average: &AverageResults,
 ) -> Result<ValidationResults> {
     let start = std::time::Instant::now();
-    settings.check().map_err(|e| Error::Usage(e.to_string()))?;
+    settings.check().map_err(Error::inconsistent)?;
     let chosen = select(subjects, settings)?;
     for s in &chosen {
         for d in SCORED_DIGITS {
