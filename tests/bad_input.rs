@@ -325,6 +325,30 @@ fn leftovers(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// Poll every `poll` until `ready()` holds while the child runs. The child ending first
+/// is the error `ended`; not ready within 60 s kills it and is the error "`hang` within
+/// 60 s (hang)".
+fn wait_until(
+    child: &mut std::process::Child,
+    poll: Duration,
+    ready: impl Fn() -> bool,
+    ended: &str,
+    hang: &str,
+) -> Result<(), String> {
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while !ready() {
+        if child.try_wait().map_err(|e| e.to_string())?.is_some() {
+            return Err(ended.to_string());
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            return Err(format!("{hang} within 60 s (hang)"));
+        }
+        std::thread::sleep(poll);
+    }
+    Ok(())
+}
+
 fn run_case(c: &Case) -> Result<(), String> {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_exocal"));
     cmd.args(&c.args).current_dir(ROOT).stdin(if c.stdin.is_some() { Stdio::piped() } else { Stdio::null() });
@@ -348,17 +372,13 @@ fn run_case(c: &Case) -> Result<(), String> {
         })
     });
     if let Some(ready) = &c.interrupt_when {
-        let deadline = std::time::Instant::now() + Duration::from_secs(60);
-        while !ready() {
-            if child.try_wait().map_err(|e| e.to_string())?.is_some() {
-                return Err("ended before it could be interrupted".into());
-            }
-            if std::time::Instant::now() > deadline {
-                let _ = child.kill();
-                return Err("not ready to interrupt within 60 s (hang)".into());
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        wait_until(
+            &mut child,
+            Duration::from_millis(5),
+            || ready(),
+            "ended before it could be interrupted",
+            "not ready to interrupt",
+        )?;
         let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
     }
     let mut err_pipe = child.stderr.take().unwrap();
@@ -376,17 +396,10 @@ fn run_case(c: &Case) -> Result<(), String> {
     });
     let code = match c.kill_after {
         Some(Kill::AfterCpu(d)) => {
-            let deadline = std::time::Instant::now() + Duration::from_secs(60);
-            while cpu_time(child.id()).is_some_and(|t| t < d) {
-                if child.try_wait().map_err(|e| e.to_string())?.is_some() {
-                    return Err(format!("ended within {d:?} of CPU time: the case cannot kill it mid-run"));
-                }
-                if std::time::Instant::now() > deadline {
-                    let _ = child.kill();
-                    return Err(format!("not {d:?} of CPU time within 60 s (hang)"));
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
+            let pid = child.id();
+            let ended = format!("ended within {d:?} of CPU time: the case cannot kill it mid-run");
+            let ready = || cpu_time(pid).is_none_or(|t| t >= d);
+            wait_until(&mut child, Duration::from_millis(5), ready, &ended, &format!("not {d:?} of CPU time"))?;
             if child.try_wait().map_err(|e| e.to_string())?.is_some() {
                 return Err(format!("ended within {d:?} of CPU time: the case cannot kill it mid-run"));
             }
@@ -395,17 +408,9 @@ fn run_case(c: &Case) -> Result<(), String> {
             -9
         }
         Some(Kill::MidRun) => {
-            let deadline = std::time::Instant::now() + Duration::from_secs(60);
-            while leftovers(&c.dir).is_empty() {
-                if child.try_wait().map_err(|e| e.to_string())?.is_some() {
-                    return Err("ended before any temporary appeared: the case cannot kill it mid-run".into());
-                }
-                if std::time::Instant::now() > deadline {
-                    let _ = child.kill();
-                    return Err("no temporary within 60 s (hang)".into());
-                }
-                std::thread::sleep(Duration::from_millis(1));
-            }
+            let ready = || !leftovers(&c.dir).is_empty();
+            let ended = "ended before any temporary appeared: the case cannot kill it mid-run";
+            wait_until(&mut child, Duration::from_millis(1), ready, ended, "no temporary")?;
             let _ = child.kill();
             child.wait().map_err(|e| e.to_string())?;
             -9
