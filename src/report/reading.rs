@@ -864,13 +864,13 @@ pub fn paper_claims(s: &Summary, p: &Published, published_path: &std::path::Path
         } else if ours > c.paper {
             above += 1;
         }
-        let unit = if c.unit == "%" { " %".to_string() } else { format!(" {}", c.unit) };
         parts.push(format!(
-            "{}: ours {}{unit} against the paper's {}{unit} ({})",
+            "{}: ours {} {unit} against the paper's {} {unit} ({})",
             c.what,
             fmt_num(ours, 1),
             fmt_num(c.paper, 1),
-            signed(ours - c.paper, 1)
+            signed(ours - c.paper, 1),
+            unit = c.unit
         ));
     }
     if parts.is_empty() {
@@ -1083,11 +1083,8 @@ mod tests {
         let tie = protocol(&protocol_results(0.109));
         assert!(tie.contains("from 22.31 to 6.13 mm (index) and from 15.94 to 3.87 mm (thumb)"), "{tie}");
         assert!(tie.contains("a tie on all 2 quantities"), "{tie}");
-        assert!(
-            tie.contains("closest to the rule: index_mcp_deg 0.18")
-                || tie.contains("closest to the rule: thumb_tip_mm −1.11"),
-            "{tie}"
-        );
+        // Equal p: the first in metric order is the closest.
+        assert!(tie.contains("closest to the rule: index_mcp_deg 0.18 (95 % CI −0.51 to 1.02"), "{tie}");
         // The same interval with p < 0.05: the one whose CI excludes 0 is resolved.
         let resolved = protocol(&protocol_results(0.016));
         assert!(resolved.contains("resolved on 1 of 2: thumb_tip_mm −1.11 (extended better)"), "{resolved}");
