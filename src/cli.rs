@@ -327,8 +327,8 @@ enum StageCommand {
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
         /// Override the cohort file's `protocol` ("paper" or "extended"; docs/twin.md §5.8).
-        #[arg(long, value_parser = ["paper", "extended"])]
-        protocol: Option<String>,
+        #[arg(long, value_enum)]
+        protocol: Option<ProtocolArg>,
         /// File format of the recordings: native (exo CSV and C3D), a lab system's mocap
         /// export beside the exo CSV, or one LabRecorder XDF session per subject
         /// (docs/formats.md §6.2).
@@ -751,10 +751,7 @@ impl StageCommand {
     fn run(self) -> exocal::Result<()> {
         match self {
             Self::Simulate { cohort, out, protocol, format } => {
-                let protocol = protocol.map(|p| match p.as_str() {
-                    "extended" => exocal::twin::cohort::Protocol::Extended,
-                    _ => exocal::twin::cohort::Protocol::Paper,
-                });
+                let protocol = protocol.map(exocal::twin::cohort::Protocol::from);
                 let options = exocal::twin::SimulateOptions { protocol, format: format.into() };
                 let s = exocal::twin::run(&cohort, &out, &options)?;
                 let redraws: u32 = s.redraws.iter().map(|(_, n)| n).sum();
@@ -1020,6 +1017,25 @@ pub fn main() -> i32 {
             // Library messages already carry their causes (file, place, what was expected).
             eprintln!("error: {e}");
             e.exit_code()
+        }
+    }
+}
+
+/// `simulate --protocol`: the twin's [`exocal::twin::cohort::Protocol`] on the command line
+/// (the twin's crate has no clap).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProtocolArg {
+    /// φ1 flat hand and φ2 MCP flexion only.
+    Paper,
+    /// Also `pip_flexion`, `fist` and `opposition`.
+    Extended,
+}
+
+impl From<ProtocolArg> for exocal::twin::cohort::Protocol {
+    fn from(p: ProtocolArg) -> Self {
+        match p {
+            ProtocolArg::Paper => exocal::twin::cohort::Protocol::Paper,
+            ProtocolArg::Extended => exocal::twin::cohort::Protocol::Extended,
         }
     }
 }

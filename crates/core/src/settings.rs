@@ -129,7 +129,9 @@ pub struct StudySettings {
 
 /// Which thumb L2 (segment 2, which places J3) the uncalibrated baseline is given
 /// (`[study.baseline] thumb_l2`). The calibrated methods always use the measured one.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq, Default)]
+/// It orders by its name ([`ThumbL2::key`], not in declaration order), so a map keyed by
+/// `ThumbL2` is written as one keyed by the name was.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq, Hash, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ThumbL2 {
     /// The subject's L2 from the static mocap trial (the default: what every method knows).
@@ -151,6 +153,24 @@ impl ThumbL2 {
             ThumbL2::Anthropometric => "anthropometric",
             ThumbL2::Nominal => "nominal",
         }
+    }
+}
+
+impl Ord for ThumbL2 {
+    fn cmp(&self, other: &ThumbL2) -> std::cmp::Ordering {
+        self.key().cmp(other.key())
+    }
+}
+
+impl PartialOrd for ThumbL2 {
+    fn partial_cmp(&self, other: &ThumbL2) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl std::fmt::Display for ThumbL2 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
     }
 }
 

@@ -317,7 +317,7 @@ pub fn trajectories(s: &Summary) -> Figure {
                 if v.is_empty() {
                     continue;
                 }
-                let clamped = t.frames_not_closed.get(m.key()).map_or(&[][..], |f| f.as_slice());
+                let clamped = t.frames_not_closed.get(&m).map_or(&[][..], |f| f.as_slice());
                 note(&mut shown, m, !clamped.is_empty());
                 p = p.with(
                     Series::line(m.label(), points_with_gaps(&t.time_s, v), method_color(m)).style(style).width(width),

@@ -12,6 +12,7 @@ use super::published::Published;
 use super::tables::{fmt_num, table2_vs_paper};
 use crate::error::Result;
 use crate::files::write_atomic;
+use crate::settings::LineSearchKind;
 use crate::study::metrics::{Method, Metric};
 use crate::study::solver_gap::{PairedDiff, SolverGapResults};
 use crate::study::solver_sweep::SweepResults;
@@ -190,7 +191,7 @@ fn gap_split(o: &mut String, gap: &SolverGapResults) {
         writeln!(o, "| quantity | at the stops (paper-exact) | at the minima (stays) | due to the stopping point |");
     let _ = writeln!(o, "|---|---|---|---|");
     for g in &gap.gap {
-        let label = Metric::ALL.iter().find(|m| m.key() == g.metric).map_or(g.metric.clone(), |m| m.label());
+        let label = g.metric.label();
         let _ = writeln!(o, "| {label} | {} | {} | {} |", pd(&g.at_stop, 3), pd(&g.at_min, 3), pd(&g.solver_part, 3));
     }
 }
@@ -245,12 +246,12 @@ fn hypothesis_and_conclusion(
 /// The paper-exact run's line search as the summary's provenance records it (the key is
 /// absent for the default, Moré–Thuente).
 fn line_search_label(s: &Summary) -> &'static str {
-    let key = &s.provenance.pipeline["study"]["calibration"]["solver"]["bfgs"]["line_search"];
-    match key.as_str() {
-        Some("interpolating") => {
+    match s.provenance.pipeline_settings().map(|p| p.study.calibration.solver.bfgs.line_search) {
+        Ok(LineSearchKind::Interpolating) => {
             "the interpolating line search (quadratic/cubic, first step from the previous decrease)"
         }
-        _ => "Moré–Thuente",
+        Ok(LineSearchKind::MoreThuente) => "Moré–Thuente",
+        Err(_) => "the line search of its pipeline (its provenance does not record readable settings)",
     }
 }
 
@@ -292,7 +293,7 @@ fn verdict(ours: &Summary, exact: &Summary, gap: &SolverGapResults) -> String {
             .iter()
             .filter(|g| !f(g).tie)
             .map(|g| {
-                let label = Metric::ALL.iter().find(|m| m.key() == g.metric).map_or(g.metric.clone(), |m| m.label());
+                let label = g.metric.label();
                 format!("{label} {}", fmt_num(f(g).mean, 3))
             })
             .collect()

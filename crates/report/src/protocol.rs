@@ -7,7 +7,8 @@ use crate::error::Result;
 use crate::model::Digit;
 
 use crate::plot::{palette, save_bars, BarChart, BarGroup, Corner};
-use crate::study::protocol_design::{run_extended, ExtendedArgs, ExtendedStudy, DIGITS, METRICS};
+use crate::study::metrics::Metric;
+use crate::study::protocol_design::{run_extended, ExtendedArgs, ExtendedStudy, DIGITS};
 use crate::study::statistics::resolved;
 use std::fmt::Write;
 use std::path::Path;
@@ -24,7 +25,7 @@ pub fn measured(s: &ExtendedStudy) -> Vec<String> {
     let se = |d| r.free_direction_se_mm.extended_no_prior.get(d);
     let paper = |d| r.free_direction_se_mm.paper_no_prior.get(d);
     let c = &r.comparison;
-    let pip = &c["index_pip_deg"];
+    let pip = &c[&Metric::IndexPip];
     let pip_cut = 100.0 * (pip.paper_opt - pip.extended_opt) / pip.paper_opt;
     let mut out = vec![
         format!(
@@ -42,10 +43,10 @@ pub fn measured(s: &ExtendedStudy) -> Vec<String> {
             pip.extended_opt, pip.paper_opt
         ),
     ];
-    let worst = METRICS
+    let worst = Metric::ALL
         .iter()
-        .map(|m| (m, c[*m].extended_opt - c[*m].paper_opt))
-        .fold((&"", f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        .map(|m| (m.key(), c[m].extended_opt - c[m].paper_opt))
+        .fold(("", f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
     out.push(format!("the quantity that changes most for the worse: {} {:+.2}", worst.0, worst.1));
     out
 }
@@ -186,10 +187,10 @@ fn extended_section(o: &mut String, s: &ExtendedStudy) {
     );
     let _ = writeln!(o, "| metric | paper Opt. | extended Opt. | extended Even | extended Opt., no prior | Δ | 95 % CI | Wilcoxon p | n | verdict |");
     let _ = writeln!(o, "|---|---:|---:|---:|---:|---:|---|---:|---:|---|");
-    for m in METRICS {
-        let c = &r.comparison[m];
+    for m in Metric::ALL {
+        let c = &r.comparison[&m];
         let np =
-            s.subjects.iter().map(|x| x.mae["extended_opt_no_prior"][m]).sum::<f64>() / s.subjects.len().max(1) as f64;
+            s.subjects.iter().map(|x| x.mae["extended_opt_no_prior"][&m]).sum::<f64>() / s.subjects.len().max(1) as f64;
         let verdict = if resolved(c.ci95, c.wilcoxon_p) {
             if c.mean_diff < 0.0 {
                 "extended better"
@@ -268,9 +269,9 @@ pub fn run(args: &ExtendedArgs<'_>, out: &Path) -> Result<Vec<String>> {
 /// paired difference and the verdict under the one rule).
 pub fn comparison_table(r: &crate::study::protocol_design::ProtocolResults) -> crate::tables::ReportTable {
     use crate::tables::{Cell, Column, ReportTable};
-    let rows = METRICS
+    let rows = Metric::ALL
         .iter()
-        .filter_map(|m| r.comparison.get(*m).map(|c| (m, c)))
+        .filter_map(|m| r.comparison.get(m).map(|c| (m, c)))
         .map(|(m, c)| {
             let verdict = if !resolved(c.ci95, c.wilcoxon_p) {
                 "tie"
@@ -280,7 +281,7 @@ pub fn comparison_table(r: &crate::study::protocol_design::ProtocolResults) -> c
                 "paper better"
             };
             vec![
-                Cell::from(*m),
+                Cell::from(m.key()),
                 Cell::from(c.paper_opt),
                 Cell::from(c.extended_opt),
                 Cell::from(c.extended_even),

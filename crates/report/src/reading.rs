@@ -17,7 +17,7 @@ use crate::stages::sensitivity::Sensitivity;
 use crate::stats::pearson;
 use crate::study::metrics::{Method, Metric};
 use crate::study::protocol_design::ProtocolResults;
-use crate::study::statistics::Comparison;
+use crate::study::statistics::{Comparison, ComparisonKind};
 use crate::study::summary::Summary;
 
 /// `v` with `d` decimals and a typographic minus (`−0.34`); "n/a" for NaN.
@@ -41,24 +41,10 @@ fn unit(m: Metric) -> &'static str {
     }
 }
 
-/// The metric whose JSON key is `key`.
-fn metric(key: &str) -> Option<Metric> {
-    Metric::ALL.into_iter().find(|m| m.key() == key)
-}
-
-/// The reader's names of the two sides of a comparison key (`"opt-even"` → Opt., Even).
-fn sides(comparison: &str) -> (&'static str, &'static str) {
-    let name = |k: &str| match k {
-        "opt" => "Opt.",
-        "even" => "Even",
-        "loso" => "LOSO",
-        "adaptive" => "Adaptive",
-        _ => "the other",
-    };
-    match comparison.split_once('-') {
-        Some((a, b)) => (name(a), name(b)),
-        None => (name(comparison), "the other"),
-    }
+/// The reader's names of the two sides of a comparison (`opt-even` → Opt., Even).
+fn sides(comparison: ComparisonKind) -> (&'static str, &'static str) {
+    let (a, b) = comparison.sides();
+    (a.label(), b.label())
 }
 
 /// One paired comparison in words: "Opt. − Even thumb MCP −0.34° (95 % CI −0.54 to
@@ -66,9 +52,8 @@ fn sides(comparison: &str) -> (&'static str, &'static str) {
 /// [`Comparison::resolved`], the direction the sign of the mean difference (a − b < 0:
 /// a has the smaller MAE).
 pub fn comparison(c: &Comparison) -> String {
-    let (a, b) = sides(&c.comparison);
-    let m = metric(&c.metric);
-    let (label, u) = m.map_or((c.metric.clone(), ""), |m| (m.label(), unit(m)));
+    let (a, b) = sides(c.comparison);
+    let (label, u) = (c.metric.label(), unit(c.metric));
     let numbers = format!(
         "{a} − {b} {label} {}{u} (95 % CI {} to {}, Wilcoxon p = {})",
         signed(c.mean_diff, 2),
@@ -86,7 +71,7 @@ pub fn comparison(c: &Comparison) -> String {
 
 /// A comparison kind over the six quantities: "Opt. vs Even is resolved on 1 of 6
 /// quantities: … ; a tie on the other 5 (largest |difference| …)".
-pub fn comparison_kind(all: &[Comparison], kind: &str) -> String {
+pub fn comparison_kind(all: &[Comparison], kind: ComparisonKind) -> String {
     let cs: Vec<&Comparison> = all.iter().filter(|c| c.comparison == kind).collect();
     if cs.is_empty() {
         return String::new();
@@ -178,7 +163,7 @@ pub fn table2(s: &Summary) -> String {
         " {negative} of {} per-subject Opt. entries are negative (red: worse than uncalibrated), as the paper's table has red entries. ",
         entries.len()
     ));
-    out.push_str(&comparison_kind(&s.statistics, "opt-even"));
+    out.push_str(&comparison_kind(&s.statistics, ComparisonKind::OptEven));
     out
 }
 
@@ -253,9 +238,8 @@ pub fn avg_ci(s: &Summary, p: &Published) -> String {
 
 /// The paired statistics: each comparison kind's verdicts.
 pub fn statistics(s: &Summary) -> String {
-    let kinds = ["opt-even", "loso-opt", "loso-even", "adaptive-opt"];
     let mut out: Vec<String> =
-        kinds.iter().map(|k| comparison_kind(&s.statistics, k)).filter(|t| !t.is_empty()).collect();
+        ComparisonKind::ALL.into_iter().map(|k| comparison_kind(&s.statistics, k)).filter(|t| !t.is_empty()).collect();
     out.push(
         "A tie is a result: the twin's seven subjects do not resolve a difference there, in either direction.".into(),
     );
@@ -270,7 +254,7 @@ pub fn frames_not_closed(s: &Summary) -> String {
             .subjects
             .iter()
             .map(|x| {
-                let c = x.scoring.frames_not_closed.get(m.key());
+                let c = x.scoring.frames_not_closed.get(&m);
                 (x.id.as_str(), c.map_or(0, |c| c.thumb + c.index))
             })
             .collect();
@@ -292,8 +276,8 @@ pub fn frames_not_closed(s: &Summary) -> String {
 pub fn loso(s: &Summary) -> String {
     format!(
         "{} {} The in-sample Opt. weights include the subject's own optimum, so a resolved LOSO − Opt. difference measures how optimistic the in-sample figure is; LOSO − Even says whether averaged weights help a new wearer at all.",
-        comparison_kind(&s.statistics, "loso-opt"),
-        comparison_kind(&s.statistics, "loso-even")
+        comparison_kind(&s.statistics, ComparisonKind::LosoOpt),
+        comparison_kind(&s.statistics, ComparisonKind::LosoEven)
     )
 }
 
@@ -438,8 +422,8 @@ pub fn fig6(s: &Summary, p: Option<&Published>) -> String {
         }
         parts.push(t);
     }
-    let ties = s.statistics.iter().filter(|c| c.comparison == "opt-even" && !c.resolved()).count();
-    let total = s.statistics.iter().filter(|c| c.comparison == "opt-even").count();
+    let ties = s.statistics.iter().filter(|c| c.comparison == ComparisonKind::OptEven && !c.resolved()).count();
+    let total = s.statistics.iter().filter(|c| c.comparison == ComparisonKind::OptEven).count();
     format!(
         "{}. The paper reports broadly consistent contours; {}. Most likely reason, the search: each subject's optimum is the best of random draws on a score that barely depends on the weights (Opt. − Even is a tie on {ties} of {total} quantities), so which draw wins is decided by small differences between draws rather than by the subject, and the mean of such optima is close to flat.",
         parts.join("; "),
@@ -460,7 +444,7 @@ pub fn fig7(s: &Summary) -> String {
         .count();
     format!(
         "Both calibrations lie below the uncalibrated model on {uncal_worst} of 6 quantities. The Opt. bar is below the Even bar on {lowest} of 6, but the difference is small against the whiskers: {} The paper reports the optimal weights consistently lowest; on the twin the weights matter far less than the calibration itself (see Fig. 6's reading for why).",
-        comparison_kind(&s.statistics, "opt-even")
+        comparison_kind(&s.statistics, ComparisonKind::OptEven)
     )
 }
 
@@ -553,7 +537,7 @@ pub fn fig9(s: &Summary, protocol: Option<&ProtocolResults>) -> String {
                     fmt_num(paper, 1),
                     fmt_num(ext, 1)
                 ));
-                if let Some(c) = r.comparison.get(Metric::IndexPip.key()) {
+                if let Some(c) = r.comparison.get(&Metric::IndexPip) {
                     let verdict =
                         if crate::study::statistics::resolved(c.ci95, c.wilcoxon_p) { "resolved" } else { "a tie" };
                     out.push_str(&format!(
@@ -699,7 +683,7 @@ pub fn sync(s: &Summary) -> String {
 
 /// Adaptive vs Opt.: the paired statistics.
 pub fn adaptive_mae(s: &Summary) -> String {
-    comparison_kind(&s.statistics, "adaptive-opt")
+    comparison_kind(&s.statistics, ComparisonKind::AdaptiveOpt)
 }
 
 /// Several twin cohorts: per quantity the range of the Opt. Avg cell, whether the paper's
@@ -1009,10 +993,10 @@ pub fn figure(stem: &str, src: &Sources<'_>) -> String {
 mod tests {
     use super::*;
 
-    fn cmp(kind: &str, mean: f64, ci: [f64; 2], p: f64) -> Comparison {
+    fn cmp(kind: ComparisonKind, mean: f64, ci: [f64; 2], p: f64) -> Comparison {
         Comparison {
-            comparison: kind.into(),
-            metric: "thumb_mcp_deg".into(),
+            comparison: kind,
+            metric: Metric::ThumbMcp,
             mean_diff: mean,
             ci95: ci,
             sign_test_p: 0.125,
@@ -1023,32 +1007,32 @@ mod tests {
 
     #[test]
     fn comparison_wording_flips_with_the_sign_and_the_rule() {
-        let better_a = comparison(&cmp("opt-even", -0.34, [-0.54, -0.13], 0.047));
+        let better_a = comparison(&cmp(ComparisonKind::OptEven, -0.34, [-0.54, -0.13], 0.047));
         assert!(better_a.ends_with("resolved, Opt. better"), "{better_a}");
         assert!(better_a.contains("−0.34°") && better_a.contains("−0.54 to −0.13"), "{better_a}");
-        let better_b = comparison(&cmp("opt-even", 0.34, [0.13, 0.54], 0.047));
+        let better_b = comparison(&cmp(ComparisonKind::OptEven, 0.34, [0.13, 0.54], 0.047));
         assert!(better_b.ends_with("resolved, Even better"), "{better_b}");
         // The interval contains 0: a tie, whatever p says.
-        let tie_ci = comparison(&cmp("opt-even", -0.34, [-0.54, 0.02], 0.016));
+        let tie_ci = comparison(&cmp(ComparisonKind::OptEven, -0.34, [-0.54, 0.02], 0.016));
         assert!(tie_ci.ends_with(": a tie"), "{tie_ci}");
         // The interval excludes 0 but Wilcoxon p ≥ 0.05: a tie too.
-        let tie_p = comparison(&cmp("loso-opt", 0.15, [0.03, 0.30], 0.078));
+        let tie_p = comparison(&cmp(ComparisonKind::LosoOpt, 0.15, [0.03, 0.30], 0.078));
         assert!(tie_p.ends_with(": a tie") && tie_p.starts_with("LOSO − Opt."), "{tie_p}");
     }
 
     #[test]
     fn comparison_kind_counts_resolved_quantities_and_names_the_closest_tie() {
-        let mut all = vec![cmp("opt-even", -0.34, [-0.54, -0.13], 0.047)];
-        all.push(Comparison { metric: "index_tip_mm".into(), ..cmp("opt-even", -0.1, [-0.3, 0.1], 0.3) });
-        let t = comparison_kind(&all, "opt-even");
+        let mut all = vec![cmp(ComparisonKind::OptEven, -0.34, [-0.54, -0.13], 0.047)];
+        all.push(Comparison { metric: Metric::IndexTip, ..cmp(ComparisonKind::OptEven, -0.1, [-0.3, 0.1], 0.3) });
+        let t = comparison_kind(&all, ComparisonKind::OptEven);
         assert!(t.starts_with("Opt. vs Even: resolved on 1 of 2 quantities"), "{t}");
         assert!(t.contains("the closest: Opt. − Even Index Tip −0.10 mm"), "{t}");
         for c in &mut all {
             c.wilcoxon_p = 0.5;
         }
-        let t = comparison_kind(&all, "opt-even");
+        let t = comparison_kind(&all, ComparisonKind::OptEven);
         assert!(t.starts_with("Opt. vs Even: a tie on all 2 quantities"), "{t}");
-        assert_eq!(comparison_kind(&all, "loso-even"), "", "no comparison of that kind: no sentence");
+        assert_eq!(comparison_kind(&all, ComparisonKind::LosoEven), "", "no comparison of that kind: no sentence");
     }
 
     fn protocol_results(p: f64) -> ProtocolResults {
@@ -1069,12 +1053,9 @@ mod tests {
                 paper_no_prior: PerDigit { index: Some(22.31), thumb: Some(15.94) },
                 extended_no_prior: PerDigit { index: Some(6.13), thumb: Some(3.87) },
             },
-            comparison: [
-                ("thumb_tip_mm".to_string(), c(-1.11, [-2.11, -0.01])),
-                ("index_mcp_deg".to_string(), c(0.18, [-0.51, 1.02])),
-            ]
-            .into_iter()
-            .collect(),
+            comparison: [(Metric::ThumbTip, c(-1.11, [-2.11, -0.01])), (Metric::IndexMcp, c(0.18, [-0.51, 1.02]))]
+                .into_iter()
+                .collect(),
         }
     }
 

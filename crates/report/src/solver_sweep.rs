@@ -58,11 +58,11 @@ fn budget(c: &SweepConfiguration) -> String {
 }
 
 /// Resolved differences of one configuration as words (`"index PIP: optimal better"`).
-fn resolved_list(by: &std::collections::BTreeMap<String, OptMinusEven>) -> Vec<String> {
+fn resolved_list(by: &std::collections::BTreeMap<Metric, OptMinusEven>) -> Vec<String> {
     Metric::ALL
         .iter()
         .filter_map(|m| {
-            let d = by.get(m.key())?;
+            let d = by.get(m)?;
             d.resolved.then(|| {
                 format!("{} ({})", m.label(), if d.mean_diff < 0.0 { "optimal better" } else { "even better" })
             })
@@ -218,7 +218,7 @@ fn prior_against_weightings(o: &mut String, r: &SweepResults) {
     let mut tie = 0usize;
     for v in &r.prior_versus_weightings {
         for m in Metric::ALL {
-            if let Some(d) = v.by_metric.get(m.key()) {
+            if let Some(d) = v.by_metric.get(&m) {
                 if d.resolved && d.mean_diff < 0.0 {
                     beats.push(format!("{} vs `{}` {}", v.prior, v.against, m.label()));
                 } else if d.resolved {
@@ -321,8 +321,7 @@ pub fn markdown(r: &SweepResults, p: &Published) -> String {
         let _ = writeln!(o, "|---{}|", "|---".repeat(6));
         for c in &r.configurations {
             let by = if at_min { &c.opt_minus_even_at_minimum } else { &c.opt_minus_even };
-            let v: Vec<String> =
-                Metric::ALL.iter().map(|m| by.get(m.key()).map_or("—".into(), |d| cell(d, 2))).collect();
+            let v: Vec<String> = Metric::ALL.iter().map(|m| by.get(m).map_or("—".into(), |d| cell(d, 2))).collect();
             let _ = writeln!(o, "| `{}` | {} |", c.name, v.join(" | "));
         }
     }
@@ -336,7 +335,7 @@ pub fn markdown(r: &SweepResults, p: &Published) -> String {
         let cells: Vec<String> = Metric::ALL
             .iter()
             .map(|m| {
-                v.by_metric.get(m.key()).map_or("—".into(), |d| {
+                v.by_metric.get(m).map_or("—".into(), |d| {
                     format!(
                         "{} [{}, {}] p {}{}",
                         fmt_num(d.mean_diff, 2),

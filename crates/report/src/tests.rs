@@ -3,6 +3,7 @@
 use super::*;
 use crate::calibrate::diagnostics::CorrelatedPair;
 use crate::model::Digit;
+use crate::settings::ThumbL2;
 use crate::study::metrics::{ByDigit, MaeByMethod, Method, Metric, Metrics};
 use crate::study::summary::*;
 use exocal_core::protocol::{SyncResult, Task};
@@ -75,14 +76,19 @@ pub(crate) fn synthetic_scoring(i: usize) -> crate::study::scoring::SubjectScori
         },
         frames: ByDigit { thumb: 2000, index: 4000 },
         motion_frames: ByDigit { thumb: 1500, index: 3000 },
-        frames_not_closed: [("uncalibrated", 100 * i), ("even", 0), ("optimal", i), ("loso", 0)]
-            .into_iter()
-            .map(|(k, n)| (k.to_string(), ByDigit { thumb: n, index: n / 2 }))
-            .collect(),
+        frames_not_closed: [
+            (Method::Uncalibrated, 100 * i),
+            (Method::Even, 0),
+            (Method::Optimal, i),
+            (Method::Loso, 0),
+        ]
+        .into_iter()
+        .map(|(k, n)| (k, ByDigit { thumb: n, index: n / 2 }))
+        .collect(),
         uncalibrated_by_thumb_l2: BTreeMap::from([
-            ("measured".to_string(), thumb_worse(1.0)),
-            ("anthropometric".to_string(), thumb_worse(1.2)),
-            ("nominal".to_string(), thumb_worse(1.5)),
+            (ThumbL2::Measured, thumb_worse(1.0)),
+            (ThumbL2::Anthropometric, thumb_worse(1.2)),
+            (ThumbL2::Nominal, thumb_worse(1.5)),
         ]),
     }
 }
@@ -160,7 +166,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
                 time_s: time_s.clone(),
                 joints: vec![trace("mcp", 60.0), trace("pip", 75.0)],
                 // The uncalibrated linkage opens at the peak (frames 300–339).
-                frames_not_closed: BTreeMap::from([("uncalibrated".to_string(), (300..340).collect())]),
+                frames_not_closed: BTreeMap::from([(Method::Uncalibrated, (300..340).collect())]),
             },
         ],
     };
@@ -214,7 +220,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
             device: root().join("pipelines/devices/maestro-twin.toml").display().to_string(),
             linkage_pose_deg: ByDigit { thumb: vec![70.0, 30.0, 40.0], index: vec![40.0, 50.0] },
             bootstrap_resamples: 200,
-            baseline_thumb_l2: "measured".into(),
+            baseline_thumb_l2: ThumbL2::Measured,
             motion_rule: "synthetic".into(),
         },
         subjects,
@@ -317,7 +323,7 @@ fn summary_round_trips_and_keeps_the_contract_keys() {
 fn nan_is_written_as_null_and_read_back() {
     let mut parts = synthetic_parts();
     parts.subjects[0].mae.uncalibrated.thumb_ip_deg = 0.0; // percent change undefined
-    parts.subjects[0].scoring.uncalibrated_by_thumb_l2.get_mut("measured").unwrap().thumb_ip_deg = 0.0;
+    parts.subjects[0].scoring.uncalibrated_by_thumb_l2.get_mut(&ThumbL2::Measured).unwrap().thumb_ip_deg = 0.0;
     parts.subjects[0].best_score_by_draw.index[0] = f64::INFINITY;
     let s = Summary::from_parts(parts).unwrap();
     assert!(s.subjects[0].pct_change.even.thumb_ip_deg.is_nan());
@@ -633,8 +639,12 @@ fn latex_tables_have_no_vertical_rules_and_rows_fill_the_columns() {
 #[test]
 fn statistics_are_in_the_summary_and_recomputed_on_load() {
     let s = synthetic();
-    assert_eq!(s.statistics.len(), crate::study::statistics::COMPARISONS.len() * 6);
-    let oe = s.statistics.iter().find(|c| c.comparison == "opt-even" && c.metric == "index_pip_deg").unwrap();
+    assert_eq!(s.statistics.len(), crate::study::statistics::ComparisonKind::ALL.len() * 6);
+    let oe = s
+        .statistics
+        .iter()
+        .find(|c| c.comparison == crate::study::statistics::ComparisonKind::OptEven && c.metric == Metric::IndexPip)
+        .unwrap();
     let want: f64 = (0..3).map(|i| optimal(i, 4) - even(i, 4)).sum::<f64>() / 3.0;
     assert!((oe.mean_diff - want).abs() < 1e-12, "{} vs {want}", oe.mean_diff);
     assert_eq!(oe.n, 3);
@@ -642,7 +652,7 @@ fn statistics_are_in_the_summary_and_recomputed_on_load() {
     // The measured baseline is the default, the nominal one the worst (1.5 × uncal).
     let b = super::uncertainty::baselines(&s);
     assert_eq!(b.rows[0][1], super::tables::Cell::from("default"));
-    let nominal_ip = s.cohort_scoring.uncalibrated_by_thumb_l2["nominal"].thumb_ip_deg;
+    let nominal_ip = s.cohort_scoring.uncalibrated_by_thumb_l2[&ThumbL2::Nominal].thumb_ip_deg;
     assert!((nominal_ip - 1.5 * s.cohort.mae.uncalibrated.thumb_ip_deg).abs() < 1e-9);
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("summary.json");

@@ -13,10 +13,7 @@ use crate::study::summary::Summary;
 /// The reading of one comparison: "tie" when the 95 % interval contains 0 or the
 /// Wilcoxon test does not resolve it (`Comparison::resolved`).
 pub fn verdict(c: &crate::study::statistics::Comparison) -> String {
-    let (a, b) = match c.comparison.split_once('-') {
-        Some((a, b)) => (a, b),
-        None => (c.comparison.as_str(), "other"),
-    };
+    let (a, b) = c.comparison.side_keys();
     if c.ci95[0] <= 0.0 && c.ci95[1] >= 0.0 {
         "tie (CI contains 0)".into()
     } else if !c.resolved() {
@@ -46,11 +43,10 @@ pub fn statistics(s: &Summary) -> ReportTable {
         .statistics
         .iter()
         .map(|c| {
-            let unit = if c.metric.ends_with("_mm") { "mm" } else { "deg" };
             vec![
-                c.comparison.as_str().into(),
-                c.metric.as_str().into(),
-                unit.into(),
+                c.comparison.key().into(),
+                c.metric.key().into(),
+                c.metric.unit().into(),
                 c.mean_diff.into(),
                 c.ci95[0].into(),
                 c.ci95[1].into(),
@@ -139,16 +135,15 @@ pub fn baselines(s: &Summary) -> ReportTable {
     }
     let c = &s.cohort_scoring;
     let rows = crate::settings::ThumbL2::ALL
-        .iter()
+        .into_iter()
         .map(|choice| {
-            let key = choice.key();
-            let used = if key == s.settings.baseline_thumb_l2 { "default" } else { "" };
-            let mut r: Vec<Cell> = vec![key.into(), used.into()];
+            let used = if choice == s.settings.baseline_thumb_l2 { "default" } else { "" };
+            let mut r: Vec<Cell> = vec![choice.key().into(), used.into()];
             for k in thumb {
-                r.push(c.uncalibrated_by_thumb_l2.get(key).map_or(f64::NAN, |m| m.get(k)).into());
+                r.push(c.uncalibrated_by_thumb_l2.get(&choice).map_or(f64::NAN, |m| m.get(k)).into());
             }
             for k in thumb {
-                r.push(c.optimal_pct_change_by_thumb_l2.get(key).map_or(f64::NAN, |m| m.get(k)).into());
+                r.push(c.optimal_pct_change_by_thumb_l2.get(&choice).map_or(f64::NAN, |m| m.get(k)).into());
             }
             r
         })
@@ -222,7 +217,7 @@ pub fn frames_not_closed(s: &Summary) -> ReportTable {
     for x in &s.subjects {
         let mut v = vec![x.scoring.frames.thumb as f64, x.scoring.frames.index as f64];
         for m in Method::ALL {
-            let c = x.scoring.frames_not_closed.get(m.key());
+            let c = x.scoring.frames_not_closed.get(&m);
             v.push(c.map_or(f64::NAN, |c| c.thumb as f64));
             v.push(c.map_or(f64::NAN, |c| c.index as f64));
         }

@@ -12,6 +12,7 @@ use super::scoring::{CohortScoring, SubjectScoring};
 use super::statistics::{AvgRowCi, Comparison};
 use super::summary::{CohortSummary, Curve, Settings, StudyParts, SubjectSummary, Summary, WeightSet, SCHEMA};
 use crate::error::{Error, Result};
+use crate::settings::ThumbL2;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -277,7 +278,7 @@ impl Summary {
             }
         }
         let same_metrics = |a: &Metrics, b: &Metrics| Metric::ALL.iter().all(|&k| close(a.get(k), b.get(k)));
-        let maps_same = |a: &BTreeMap<String, Metrics>, b: &BTreeMap<String, Metrics>| {
+        let maps_same = |a: &BTreeMap<ThumbL2, Metrics>, b: &BTreeMap<ThumbL2, Metrics>| {
             a.len() == b.len() && a.iter().zip(b).all(|((ka, va), (kb, vb))| ka == kb && same_metrics(va, vb))
         };
         let c = &self.cohort_scoring;

@@ -48,14 +48,40 @@ pub(crate) mod nan_null {
 }
 
 /// One of the six evaluated quantities of docs/protocol.md §4, in Table II's column order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+/// serde writes and reads its key ([`Metric::key`]); it orders by that key (not in
+/// declaration order), so a map keyed by `Metric` is written as one keyed by the name was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Metric {
+    #[serde(rename = "thumb_mcp_deg")]
     ThumbMcp,
+    #[serde(rename = "thumb_ip_deg")]
     ThumbIp,
+    #[serde(rename = "thumb_tip_mm")]
     ThumbTip,
+    #[serde(rename = "index_mcp_deg")]
     IndexMcp,
+    #[serde(rename = "index_pip_deg")]
     IndexPip,
+    #[serde(rename = "index_tip_mm")]
     IndexTip,
+}
+
+impl Ord for Metric {
+    fn cmp(&self, other: &Metric) -> std::cmp::Ordering {
+        self.key().cmp(other.key())
+    }
+}
+
+impl PartialOrd for Metric {
+    fn partial_cmp(&self, other: &Metric) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl std::fmt::Display for Metric {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
 }
 
 impl Metric {
@@ -209,8 +235,11 @@ pub fn mean(values: impl IntoIterator<Item = f64>) -> f64 {
     }
 }
 
-/// A calibration method compared in the study (docs/protocol.md §4).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+/// A calibration method compared in the study (docs/protocol.md §4). serde writes and
+/// reads its key ([`Method::key`]); it orders by that key (not in declaration order), so a
+/// map keyed by `Method` is written as one keyed by the name was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Method {
     /// The nominal virtual links, unchanged.
     Uncalibrated,
@@ -252,6 +281,24 @@ impl Method {
     }
 }
 
+impl Ord for Method {
+    fn cmp(&self, other: &Method) -> std::cmp::Ordering {
+        self.key().cmp(other.key())
+    }
+}
+
+impl PartialOrd for Method {
+    fn partial_cmp(&self, other: &Method) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
 /// MAEs per method: `mae.{uncalibrated, even, optimal, loso, adaptive}`.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -272,6 +319,16 @@ impl MaeByMethod {
             Method::Optimal => &self.optimal,
             Method::Loso => &self.loso,
             Method::Adaptive => &self.adaptive,
+        }
+    }
+    /// The MAEs of `m`, to fill.
+    pub fn get_mut(&mut self, m: Method) -> &mut Metrics {
+        match m {
+            Method::Uncalibrated => &mut self.uncalibrated,
+            Method::Even => &mut self.even,
+            Method::Optimal => &mut self.optimal,
+            Method::Loso => &mut self.loso,
+            Method::Adaptive => &mut self.adaptive,
         }
     }
     /// Percent changes of the calibrated methods against the uncalibrated MAEs.

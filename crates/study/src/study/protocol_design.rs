@@ -20,6 +20,7 @@
 
 use super::evaluate::{self, PreparedTrials};
 use super::load::l2_for;
+use super::metrics::Metric;
 use super::search::draw_weights;
 use super::statistics;
 use crate::calibrate::diagnostics::Unmodelled;
@@ -38,10 +39,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The scored digits of the extended study, and the metrics of `reports/protocol.json`.
+/// The scored digits of the extended study (its metrics are [`Metric::ALL`]).
 pub const DIGITS: [Digit; 2] = [Digit::Index, Digit::Thumb];
-pub const METRICS: [&str; 6] =
-    ["thumb_mcp_deg", "thumb_ip_deg", "thumb_tip_mm", "index_mcp_deg", "index_pip_deg", "index_tip_mm"];
 
 /// Per scored digit a number.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
@@ -104,7 +103,7 @@ pub struct ProtocolResults {
     pub candidates: Vec<CandidateRow>,
     pub chosen: Vec<String>,
     pub free_direction_se_mm: FreeSe,
-    pub comparison: BTreeMap<String, MetricComparison>,
+    pub comparison: BTreeMap<Metric, MetricComparison>,
 }
 
 /// Per subject: its designs and MAEs per method (what `reports/protocol.md` shows beyond the JSON).
@@ -115,7 +114,7 @@ pub struct SubjectExtended {
     /// Recorded phases: the free-direction SE without a prior per digit \[mm\].
     pub recorded_free_se_mm: PerDigit,
     /// method (`paper_opt`, `extended_opt`, `extended_even`, `extended_opt_no_prior`) → metric → MAE.
-    pub mae: BTreeMap<String, BTreeMap<String, f64>>,
+    pub mae: BTreeMap<String, BTreeMap<Metric, f64>>,
 }
 
 /// Everything the extended study computed: the JSON and the details.
@@ -306,22 +305,22 @@ fn load_phases(
     Ok(out)
 }
 
-/// The MAEs of one calibration of one digit, keyed by metric.
+/// The MAEs of one calibration of one digit (the thumb's or the index's metrics).
 fn maes(
     model: &crate::model::DigitModel,
     s: &SubjectData,
     links: &[f64],
     l2: f64,
     scoring: &crate::settings::ScoringSettings,
-) -> Vec<(String, f64)> {
+) -> [(Metric, f64); 3] {
     let seg = evaluate::segments(s, model);
     let e = evaluate::errors(model, links, l2, &seg, scoring, s.trials_for(model.digit));
-    let (a, b) = if model.digit == Digit::Thumb { ("mcp", "ip") } else { ("mcp", "pip") };
-    vec![
-        (format!("{}_{a}_deg", model.digit), e.joint_mae_deg[0]),
-        (format!("{}_{b}_deg", model.digit), e.joint_mae_deg[1]),
-        (format!("{}_tip_mm", model.digit), e.tip_mae_mm),
-    ]
+    let [mcp, second, tip] = if model.digit == Digit::Thumb {
+        [Metric::ThumbMcp, Metric::ThumbIp, Metric::ThumbTip]
+    } else {
+        [Metric::IndexMcp, Metric::IndexPip, Metric::IndexTip]
+    };
+    [(mcp, e.joint_mae_deg[0]), (second, e.joint_mae_deg[1]), (tip, e.tip_mae_mm)]
 }
 
 /// Solve the extended problem from the nominal links (Levenberg–Marquardt, the pipeline's tolerances).
@@ -577,7 +576,7 @@ fn validate_subject(
     i: usize,
 ) -> SubjectExtended {
     let (s, settings, ext, study) = (&cx.subjects[i], cx.settings(), cx.ext(), &cx.pipeline.study);
-    let mut mae: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+    let mut mae: BTreeMap<String, BTreeMap<Metric, f64>> = BTreeMap::new();
     let mut recorded = PerDigit::default();
     for (k, d) in DIGITS.into_iter().enumerate() {
         let m = &cx.device.digits[&d];
@@ -628,16 +627,17 @@ fn validate_subject(
 }
 
 /// Step 5: extended Opt. against paper Opt. per metric under the study's one rule.
-fn compare(rows: &[SubjectExtended], seed: u64, resamples: usize) -> BTreeMap<String, MetricComparison> {
-    let cohort = |method: &str, metric: &str| -> f64 {
-        rows.iter().map(|r| r.mae[method][metric]).sum::<f64>() / rows.len().max(1) as f64
+fn compare(rows: &[SubjectExtended], seed: u64, resamples: usize) -> BTreeMap<Metric, MetricComparison> {
+    let cohort = |method: &str, metric: Metric| -> f64 {
+        rows.iter().map(|r| r.mae[method][&metric]).sum::<f64>() / rows.len().max(1) as f64
     };
     let mut comparison = BTreeMap::new();
-    for metric in METRICS {
-        let diffs: Vec<f64> = rows.iter().map(|r| r.mae["extended_opt"][metric] - r.mae["paper_opt"][metric]).collect();
-        let c = statistics::compare(seed, resamples, "extended_opt-paper_opt", metric, &diffs);
+    for metric in Metric::ALL {
+        let diffs: Vec<f64> =
+            rows.iter().map(|r| r.mae["extended_opt"][&metric] - r.mae["paper_opt"][&metric]).collect();
+        let c = statistics::PairedTest::of(seed, resamples, &format!("extended_opt-paper_opt/{metric}"), &diffs);
         comparison.insert(
-            metric.to_string(),
+            metric,
             MetricComparison {
                 paper_opt: cohort("paper_opt", metric),
                 extended_opt: cohort("extended_opt", metric),

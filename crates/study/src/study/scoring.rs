@@ -3,7 +3,8 @@
 //! frames whose linkage does not close per method, and the uncalibrated MAEs with each
 //! choice of the baseline's thumb L2; per cohort their means ([`CohortScoring::of`]).
 
-use super::metrics::{ByDigit, MaeByMethod, Metrics};
+use super::metrics::{ByDigit, MaeByMethod, Method, Metrics};
+use crate::settings::ThumbL2;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -19,10 +20,10 @@ pub struct SubjectScoring {
     pub motion_frames: ByDigit<usize>,
     /// Frames whose linkage does not close, per method (`uncalibrated`, `even`, …) and
     /// digit; their clamped estimates are scored.
-    pub frames_not_closed: BTreeMap<String, ByDigit<usize>>,
+    pub frames_not_closed: BTreeMap<Method, ByDigit<usize>>,
     /// Uncalibrated MAEs with the baseline's thumb L2 `measured`, `anthropometric`,
     /// `nominal` (the index does not use L2).
-    pub uncalibrated_by_thumb_l2: BTreeMap<String, Metrics>,
+    pub uncalibrated_by_thumb_l2: BTreeMap<ThumbL2, Metrics>,
 }
 
 /// Cohort means of the scoring details.
@@ -32,9 +33,9 @@ pub struct CohortScoring {
     /// Cohort-mean MAE during motion per method.
     pub mae_motion: MaeByMethod,
     /// Cohort-mean uncalibrated MAE per thumb-L2 choice.
-    pub uncalibrated_by_thumb_l2: BTreeMap<String, Metrics>,
+    pub uncalibrated_by_thumb_l2: BTreeMap<ThumbL2, Metrics>,
     /// Table II Avg row of the Opt. method against each baseline choice (%).
-    pub optimal_pct_change_by_thumb_l2: BTreeMap<String, Metrics>,
+    pub optimal_pct_change_by_thumb_l2: BTreeMap<ThumbL2, Metrics>,
     /// Table II Avg row of the Opt. method during motion only (%).
     pub optimal_pct_change_motion: Metrics,
 }
@@ -52,14 +53,14 @@ impl CohortScoring {
             adaptive: mean_of(&|m| &m.adaptive),
         };
         let optimal = Metrics::mean(subjects.iter().map(|(m, _)| &m.optimal));
-        let keys: Vec<String> =
-            subjects.first().map(|(_, s)| s.uncalibrated_by_thumb_l2.keys().cloned().collect()).unwrap_or_default();
+        let keys: Vec<ThumbL2> =
+            subjects.first().map(|(_, s)| s.uncalibrated_by_thumb_l2.keys().copied().collect()).unwrap_or_default();
         let mut by_l2 = BTreeMap::new();
         let mut pct = BTreeMap::new();
         for k in keys {
             let nan = Metrics::from_fn(|_| f64::NAN);
             let u = Metrics::mean(subjects.iter().map(|(_, s)| s.uncalibrated_by_thumb_l2.get(&k).unwrap_or(&nan)));
-            pct.insert(k.clone(), Metrics::pct_change(&u, &optimal));
+            pct.insert(k, Metrics::pct_change(&u, &optimal));
             by_l2.insert(k, u);
         }
         CohortScoring {

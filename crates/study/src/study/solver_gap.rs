@@ -28,7 +28,7 @@
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
 use super::load::{check_subject, l2_for, select};
-use super::metrics::Metrics;
+use super::metrics::{Metric, Metrics};
 use super::results::SearchResults;
 use super::search::draw_weights;
 use crate::calibrate::{problem::n_terms, DigitInput};
@@ -177,8 +177,8 @@ pub struct DigitDrawSummary {
 /// solver's part, per subject paired (negative = optimal weights better).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct GapSplit {
-    /// Metric key (`thumb_mcp_deg` …).
-    pub metric: String,
+    /// The quantity (written as its key, `thumb_mcp_deg` …).
+    pub metric: Metric,
     /// Opt − Even where the solver stopped (the paper-exact run's gap).
     pub at_stop: PairedDiff,
     /// Opt − Even with the same weights solved to the minimum.
@@ -347,17 +347,6 @@ pub(super) fn put(m: &mut Metrics, digit: Digit, e: &evaluate::DigitErrors) {
     }
 }
 
-fn metric_values(m: &Metrics) -> [(&'static str, f64); 6] {
-    [
-        ("thumb_mcp_deg", m.thumb_mcp_deg),
-        ("thumb_ip_deg", m.thumb_ip_deg),
-        ("thumb_tip_mm", m.thumb_tip_mm),
-        ("index_mcp_deg", m.index_mcp_deg),
-        ("index_pip_deg", m.index_pip_deg),
-        ("index_tip_mm", m.index_tip_mm),
-    ]
-}
-
 /// What the analysis reads: the subjects, the device, the pipeline (and its name for
 /// the output) and that pipeline's search and average.
 #[derive(Clone, Copy)]
@@ -482,12 +471,12 @@ pub fn run_solver_gap_against(
         stop_gap.push(super::statistics::diff(&os, &es));
         min_gap.push(super::statistics::diff(&om, &em));
     }
-    let gap = (0..6)
-        .map(|i| {
-            let at_stop: Vec<f64> = stop_gap.iter().map(|m| metric_values(m)[i].1).collect();
-            let at_min: Vec<f64> = min_gap.iter().map(|m| metric_values(m)[i].1).collect();
+    let gap = Metric::ALL
+        .into_iter()
+        .map(|metric| {
+            let at_stop: Vec<f64> = stop_gap.iter().map(|m| m.get(metric)).collect();
+            let at_min: Vec<f64> = min_gap.iter().map(|m| m.get(metric)).collect();
             let part: Vec<f64> = at_stop.iter().zip(&at_min).map(|(a, b)| a - b).collect();
-            let metric = metric_values(&Metrics::default())[i].0.to_string();
             let paired =
                 |what: &str, d: &[f64]| PairedDiff::of(seed, resamples, &format!("solver-gap/{what}/{metric}"), d);
             GapSplit {

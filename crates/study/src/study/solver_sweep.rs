@@ -40,7 +40,7 @@ use super::average::run_average;
 use super::metrics::{MaeByMethod, Metric, Metrics};
 use super::search::run_search;
 use super::solver_gap::{self, free_coordinate, SolverGapResults};
-use super::statistics::{compare, resolved};
+use super::statistics::{resolved, PairedTest};
 use super::validate::run_validate;
 use crate::device::Device;
 use crate::error::{Error, Result};
@@ -226,7 +226,7 @@ impl SweepDiff {
     /// From the per-subject differences `d`, with the interval of `statistics::compare`
     /// (stream `STREAM/METRIC` of the study seed).
     pub fn of(seed: u64, resamples: usize, stream: &str, metric: Metric, d: &[f64]) -> SweepDiff {
-        let c = compare(seed, resamples, stream, metric.key(), d);
+        let c = PairedTest::of(seed, resamples, &format!("{stream}/{}", metric.key()), d);
         SweepDiff {
             mean_diff: c.mean_diff,
             ci95: c.ci95,
@@ -252,7 +252,7 @@ fn prior_versus(configurations: &[SweepConfiguration], seed: u64, resamples: usi
                         .zip(&b.subject_mae)
                         .map(|(x, y)| x.even.get(m) - y.optimal.get(m))
                         .collect();
-                    (m.key().to_string(), SweepDiff::of(seed, resamples, "prior-even-vs-optimal", m, &d))
+                    (m, SweepDiff::of(seed, resamples, "prior-even-vs-optimal", m, &d))
                 })
                 .collect();
             out.push(PriorVersus { prior: a.name.clone(), against: b.name.clone(), by_metric });
@@ -307,8 +307,8 @@ pub struct SweepConfiguration {
     pub median_fraction_to_finite_minimum: BTreeMap<Digit, Option<f64>>,
     pub min_not_finite_fraction: BTreeMap<Digit, f64>,
     pub avg_row_pct: AvgRow,
-    pub opt_minus_even: BTreeMap<String, OptMinusEven>,
-    pub opt_minus_even_at_minimum: BTreeMap<String, OptMinusEven>,
+    pub opt_minus_even: BTreeMap<Metric, OptMinusEven>,
+    pub opt_minus_even_at_minimum: BTreeMap<Metric, OptMinusEven>,
     pub stops: BTreeMap<Digit, Stops>,
     /// Per subject MAE with even and optimal weights (deg, mm), in `subjects` order.
     pub subject_mae: Vec<SubjectMae>,
@@ -332,7 +332,7 @@ pub struct PriorVersus {
     pub prior: String,
     /// The configuration without it (its optimal weights).
     pub against: String,
-    pub by_metric: BTreeMap<String, SweepDiff>,
+    pub by_metric: BTreeMap<Metric, SweepDiff>,
 }
 
 /// A paired difference `a − b` over the subjects.
@@ -465,9 +465,9 @@ fn summarise(
     let mut ome_min = BTreeMap::new();
     for m in Metric::ALL {
         let d: Vec<f64> = maes.iter().map(|x| x.optimal.get(m) - x.even.get(m)).collect();
-        ome.insert(m.key().to_string(), OptMinusEven::of(seed, resamples, "opt-even", m, &d));
+        ome.insert(m, OptMinusEven::of(seed, resamples, "opt-even", m, &d));
         let d: Vec<f64> = at_min.iter().map(|(e, o)| o.get(m) - e.get(m)).collect();
-        ome_min.insert(m.key().to_string(), OptMinusEven::of(seed, resamples, "opt-even-at-minimum", m, &d));
+        ome_min.insert(m, OptMinusEven::of(seed, resamples, "opt-even-at-minimum", m, &d));
     }
     let prior = cal.prior.x2_lambda > 0.0 || cal.prior.other_lambda > 0.0;
     Ok(SweepConfiguration {

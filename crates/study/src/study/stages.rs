@@ -30,7 +30,7 @@ use crate::error::{Error, Result};
 use crate::model::{Digit, DigitModel};
 use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{Pipeline, ReportSettings};
-use crate::study::metrics::ByDigit;
+use crate::study::metrics::{ByDigit, Method};
 use crate::study::summary::{
     IdentifiabilitySummary, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand, PinchPlane,
     Settings, StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
@@ -106,8 +106,8 @@ pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
 }
 
 /// The calibrated links of `method` for `digit` in a validation row.
-fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: &str, digit: Digit) -> Result<&'a [f64]> {
-    v.calibrations.get(method).and_then(|m| m.get(&digit)).map(|c| c.links_mm.as_slice()).ok_or_else(|| {
+fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: Method, digit: Digit) -> Result<&'a [f64]> {
+    v.calibrations.get(&method).and_then(|m| m.get(&digit)).map(|c| c.links_mm.as_slice()).ok_or_else(|| {
         Error::inconsistent(format!("validation of {} has no '{method}' calibration for {digit}", v.subject))
     })
 }
@@ -184,7 +184,7 @@ fn trajectories(
         let digit = task.digit();
         let model = device.digit(digit)?;
         let l2 = segments(s, model)[1];
-        let optimal = method_links(v, "optimal", digit)?;
+        let optimal = method_links(v, Method::Optimal, digit)?;
         if let std::collections::btree_map::Entry::Vacant(slot) = adaptive.entry(digit) {
             let seg = segments(s, model);
             slot.insert(super::adaptive::run(model, s, optimal, l2, &seg, &study.scoring, &study.adapt)?);
@@ -197,15 +197,15 @@ fn trajectories(
             .unwrap_or_default();
         let baseline = super::validate::baseline_l2(s, model, study.baseline.thumb_l2);
         let methods = [
-            ("uncalibrated", solve_frames(model, &model.nominal_links, baseline, trial)),
-            ("even", solve_frames(model, method_links(v, "even", digit)?, l2, trial)),
-            ("optimal", solve_frames(model, optimal, l2, trial)),
-            ("adaptive", adaptive_frames),
+            (Method::Uncalibrated, solve_frames(model, &model.nominal_links, baseline, trial)),
+            (Method::Even, solve_frames(model, method_links(v, Method::Even, digit)?, l2, trial)),
+            (Method::Optimal, solve_frames(model, optimal, l2, trial)),
+            (Method::Adaptive, adaptive_frames),
         ];
         let frames_not_closed = methods
             .iter()
-            .map(|(name, f)| (name.to_string(), f.iter().enumerate().filter(|(_, x)| !x.1).map(|(k, _)| k).collect()))
-            .filter(|(_, k): &(String, Vec<usize>)| !k.is_empty())
+            .map(|(method, f)| (*method, f.iter().enumerate().filter(|(_, x)| !x.1).map(|(k, _)| k).collect()))
+            .filter(|(_, k): &(Method, Vec<usize>)| !k.is_empty())
             .collect();
         let joints = super::evaluate::evaluated_slots(model.kind)
             .iter()
@@ -319,7 +319,7 @@ fn pinch_gesture(
         let l2 = super::load::l2_for(s, m);
         let base_l2 = super::validate::baseline_l2(s, m, pipeline.study.baseline.thumb_l2);
         uncalibrated.insert(d, skeleton(m, &m.forward(&m.nominal_links, base_l2, r).theta));
-        let links = match method_links(v, "optimal", d) {
+        let links = match method_links(v, Method::Optimal, d) {
             Ok(l) => l.to_vec(),
             Err(_) => match (s.calibration.get(&d), &index_weights) {
                 (Some(data), Some(w)) if m.kind == crate::model::DigitKind::Finger => {
@@ -367,7 +367,7 @@ fn subject_scoring(v: &super::validate::SubjectValidation) -> SubjectScoring {
         mae_motion: v.mae_motion,
         frames: per_digit(&v.frames),
         motion_frames: per_digit(&v.motion_frames),
-        frames_not_closed: v.frames_not_closed.iter().map(|(k, m)| (k.clone(), per_digit(m))).collect(),
+        frames_not_closed: v.frames_not_closed.iter().map(|(k, m)| (*k, per_digit(m))).collect(),
         uncalibrated_by_thumb_l2: v.uncalibrated_by_thumb_l2.clone(),
     }
 }
@@ -404,11 +404,11 @@ fn subject_parts(inp: &Loaded, v: &super::validate::SubjectValidation, s: &Subje
             .get(&d)
             .ok_or_else(|| Error::bad_input(inp.average_path, format!("no weights for {d}")))?
             .mean;
-        identifiability(model, s, inp.pipeline, w, method_links(v, "optimal", d)?)
+        identifiability(model, s, inp.pipeline, w, method_links(v, Method::Optimal, d)?)
     };
     let thumb_ident = ident(Digit::Thumb)?;
     let index_ident = ident(Digit::Index)?;
-    let links = |method: &str| -> Result<ByDigit<Vec<f64>>> {
+    let links = |method: Method| -> Result<ByDigit<Vec<f64>>> {
         Ok(ByDigit {
             thumb: method_links(v, method, Digit::Thumb)?.to_vec(),
             index: method_links(v, method, Digit::Index)?.to_vec(),
@@ -425,7 +425,7 @@ fn subject_parts(inp: &Loaded, v: &super::validate::SubjectValidation, s: &Subje
             index: digit_search(Digit::Index)?.best_so_far_deg.clone(),
         },
         identifiability: ByDigit { thumb: thumb_ident, index: index_ident },
-        links: LinksByMethod { even: links("even")?, optimal: links("optimal")? },
+        links: LinksByMethod { even: links(Method::Even)?, optimal: links(Method::Optimal)? },
         optimal_weights: ByDigit {
             thumb: digit_search(Digit::Thumb)?.best_weights.clone(),
             index: digit_search(Digit::Index)?.best_weights.clone(),
@@ -448,8 +448,8 @@ fn focus_pinch(
             "each digit at the frame of greatest mocap flexion in repetition {} of its task (thumb: thumb flexion; index: MCP+PIP flexion); calibrated = averaged optimal weights",
             rs.trajectory_repetition
         ),
-        index: pinch_digit(focus, device.digit(Digit::Index)?, Task::IndexMcpPip, method_links(fv, "optimal", Digit::Index)?, &PinchPlane::INDEX, rs)?,
-        thumb: pinch_digit(focus, device.digit(Digit::Thumb)?, Task::ThumbFlexion, method_links(fv, "optimal", Digit::Thumb)?, &thumb_plane, rs)?,
+        index: pinch_digit(focus, device.digit(Digit::Index)?, Task::IndexMcpPip, method_links(fv, Method::Optimal, Digit::Index)?, &PinchPlane::INDEX, rs)?,
+        thumb: pinch_digit(focus, device.digit(Digit::Thumb)?, Task::ThumbFlexion, method_links(fv, Method::Optimal, Digit::Thumb)?, &thumb_plane, rs)?,
     })
 }
 
@@ -528,7 +528,7 @@ pub fn validate(
                 index: rs.linkage_pose_deg.index.clone(),
             },
             bootstrap_resamples: pipeline.statistics.bootstrap_resamples,
-            baseline_thumb_l2: pipeline.study.baseline.thumb_l2.key().to_string(),
+            baseline_thumb_l2: pipeline.study.baseline.thumb_l2,
             motion_rule: pipeline.study.scoring.describe(),
         },
         subjects: parts,

@@ -7,8 +7,8 @@
 //! Conventions:
 //! - A difference `a − b` is per subject `MAE_a − MAE_b` (deg or mm); negative means
 //!   method `a` tracks better. Comparisons: `opt-even` (Optimal − Even), `loso-opt`
-//!   (LOSO − Optimal), `loso-even` (LOSO − Even); [`COMPARISONS`] is the list, so a new
-//!   method adds a row there.
+//!   (LOSO − Optimal), `loso-even` (LOSO − Even), `adaptive-opt` (Adaptive − Optimal);
+//!   [`ComparisonKind::ALL`] is the list, so a new method adds a variant there.
 //! - Bootstrap: `resamples` resamples of the subjects with replacement (percentile
 //!   interval, linear interpolation between order statistics, the 2.5 % and 97.5 %
 //!   quantiles). Each interval has its own ChaCha8 stream,
@@ -34,24 +34,103 @@ use serde::{Deserialize, Serialize};
 /// Largest number of non-zero differences for which the Wilcoxon p-value is exact.
 pub const WILCOXON_EXACT_MAX_N: usize = 50;
 
-/// The paired comparisons reported, as (name, a, b): the difference is `a − b`.
-pub const COMPARISONS: [(&str, Method, Method); 4] = [
-    ("opt-even", Method::Optimal, Method::Even),
-    ("loso-opt", Method::Loso, Method::Optimal),
-    ("loso-even", Method::Loso, Method::Even),
-    // Beyond the paper: the slippage-following tracker against the static Opt. links.
-    ("adaptive-opt", Method::Adaptive, Method::Optimal),
-];
+/// A paired comparison reported: two methods `a` and `b`, the difference `a − b`. serde
+/// writes and reads its key ([`ComparisonKind::key`]: `"opt-even"` …).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ComparisonKind {
+    /// Optimal − Even.
+    #[serde(rename = "opt-even")]
+    OptEven,
+    /// LOSO − Optimal.
+    #[serde(rename = "loso-opt")]
+    LosoOpt,
+    /// LOSO − Even.
+    #[serde(rename = "loso-even")]
+    LosoEven,
+    /// Beyond the paper: the slippage-following tracker against the static Opt. links.
+    #[serde(rename = "adaptive-opt")]
+    AdaptiveOpt,
+}
+
+impl ComparisonKind {
+    /// All four, in report order.
+    pub const ALL: [ComparisonKind; 4] =
+        [ComparisonKind::OptEven, ComparisonKind::LosoOpt, ComparisonKind::LosoEven, ComparisonKind::AdaptiveOpt];
+    /// The JSON key, also the name of its random streams (`<key>/<metric key>`).
+    pub fn key(self) -> &'static str {
+        match self {
+            ComparisonKind::OptEven => "opt-even",
+            ComparisonKind::LosoOpt => "loso-opt",
+            ComparisonKind::LosoEven => "loso-even",
+            ComparisonKind::AdaptiveOpt => "adaptive-opt",
+        }
+    }
+    /// The two halves of the key, `("opt", "even")` …: the short names of `a` and `b`.
+    pub fn side_keys(self) -> (&'static str, &'static str) {
+        match self {
+            ComparisonKind::OptEven => ("opt", "even"),
+            ComparisonKind::LosoOpt => ("loso", "opt"),
+            ComparisonKind::LosoEven => ("loso", "even"),
+            ComparisonKind::AdaptiveOpt => ("adaptive", "opt"),
+        }
+    }
+    /// The two methods `(a, b)`: the difference is `a − b`.
+    pub fn sides(self) -> (Method, Method) {
+        match self {
+            ComparisonKind::OptEven => (Method::Optimal, Method::Even),
+            ComparisonKind::LosoOpt => (Method::Loso, Method::Optimal),
+            ComparisonKind::LosoEven => (Method::Loso, Method::Even),
+            ComparisonKind::AdaptiveOpt => (Method::Adaptive, Method::Optimal),
+        }
+    }
+}
+
+impl std::fmt::Display for ComparisonKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+/// A paired difference over the subjects: its mean, the bootstrap interval of the mean
+/// and the two tests.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairedTest {
+    /// Mean over subjects of the differences (deg | mm).
+    pub mean_diff: f64,
+    /// Subject-bootstrap 95 % interval of the mean difference.
+    pub ci95: [f64; 2],
+    /// Exact two-sided sign test.
+    pub sign_test_p: f64,
+    /// Wilcoxon signed-rank test, two-sided (exact for small n).
+    pub wilcoxon_p: f64,
+    /// Subjects.
+    pub n: usize,
+}
+
+impl PairedTest {
+    /// From the per-subject differences `diffs` (subject order), the interval drawn from
+    /// the stream `name` of `seed`.
+    pub fn of(seed: u64, resamples: usize, name: &str, diffs: &[f64]) -> PairedTest {
+        let n = diffs.len();
+        PairedTest {
+            mean_diff: if n == 0 { f64::NAN } else { diffs.iter().sum::<f64>() / n as f64 },
+            ci95: bootstrap_ci(seed, name, n, resamples, |idx| mean_at(diffs, idx)),
+            sign_test_p: sign_test_p(diffs),
+            wilcoxon_p: wilcoxon_p(diffs),
+            n,
+        }
+    }
+}
 
 /// One comparison on one metric (`reports/summary.json` → `statistics[]`; the field names
 /// are a contract other tools read).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Comparison {
-    /// `"opt-even"`, `"loso-opt"` or `"loso-even"`.
-    pub comparison: String,
+    /// `"opt-even"`, `"loso-opt"`, `"loso-even"` or `"adaptive-opt"`.
+    pub comparison: ComparisonKind,
     /// `<digit>_<joint>_deg` or `<digit>_tip_mm`.
-    pub metric: String,
+    pub metric: Metric,
     /// Mean over subjects of `MAE_a − MAE_b` (deg | mm).
     pub mean_diff: f64,
     /// Subject-bootstrap 95 % interval of the mean difference.
@@ -282,29 +361,30 @@ fn mean_at(v: &[f64], idx: &[usize]) -> f64 {
     idx.iter().map(|&i| v[i]).sum::<f64>() / idx.len() as f64
 }
 
-/// One comparison of one metric from the per-subject differences `diffs` (subject order).
-pub fn compare(seed: u64, resamples: usize, comparison: &str, metric: &str, diffs: &[f64]) -> Comparison {
-    let n = diffs.len();
-    let mean_diff = if n == 0 { f64::NAN } else { diffs.iter().sum::<f64>() / n as f64 };
+/// One comparison of one metric from the per-subject differences `diffs` (subject order),
+/// its interval from the stream `<comparison key>/<metric key>`.
+pub fn compare(seed: u64, resamples: usize, comparison: ComparisonKind, metric: Metric, diffs: &[f64]) -> Comparison {
+    let t = PairedTest::of(seed, resamples, &format!("{}/{}", comparison.key(), metric.key()), diffs);
     Comparison {
-        comparison: comparison.into(),
-        metric: metric.into(),
-        mean_diff,
-        ci95: bootstrap_ci(seed, &format!("{comparison}/{metric}"), n, resamples, |idx| mean_at(diffs, idx)),
-        sign_test_p: sign_test_p(diffs),
-        wilcoxon_p: wilcoxon_p(diffs),
-        n,
+        comparison,
+        metric,
+        mean_diff: t.mean_diff,
+        ci95: t.ci95,
+        sign_test_p: t.sign_test_p,
+        wilcoxon_p: t.wilcoxon_p,
+        n: t.n,
     }
 }
 
-/// Every comparison of [`COMPARISONS`] on every metric, from the per-subject MAEs
+/// Every comparison of [`ComparisonKind::ALL`] on every metric, from the per-subject MAEs
 /// (comparison-major, metrics in Table II's order).
 pub fn comparisons(seed: u64, resamples: usize, maes: &[&MaeByMethod]) -> Vec<Comparison> {
     let mut out = Vec::new();
-    for (name, a, b) in COMPARISONS {
+    for kind in ComparisonKind::ALL {
+        let (a, b) = kind.sides();
         for m in Metric::ALL {
             let diffs: Vec<f64> = maes.iter().map(|x| x.get(a).get(m) - x.get(b).get(m)).collect();
-            out.push(compare(seed, resamples, name, m.key(), &diffs));
+            out.push(compare(seed, resamples, kind, m, &diffs));
         }
     }
     out
@@ -458,19 +538,19 @@ mod tests {
         let rows = [mk(5.0, 4.0, 4.5), mk(6.0, 5.5, 6.0), mk(7.0, 6.0, 6.2)];
         let refs: Vec<&MaeByMethod> = rows.iter().collect();
         let c = comparisons(1, 500, &refs);
-        assert_eq!(c.len(), COMPARISONS.len() * 6);
+        assert_eq!(c.len(), ComparisonKind::ALL.len() * 6);
         let oe = &c[0];
-        assert_eq!((oe.comparison.as_str(), oe.metric.as_str(), oe.n), ("opt-even", "thumb_mcp_deg", 3));
+        assert_eq!((oe.comparison, oe.metric, oe.n), (ComparisonKind::OptEven, Metric::ThumbMcp, 3));
         // Opt − Even: −1, −0.5, −1 → mean −5/6; all negative: sign p = 2/8, Wilcoxon p = 2/8.
         assert!(close(oe.mean_diff, -5.0 / 6.0, 1e-12));
         assert!(close(oe.sign_test_p, 0.25, 1e-15) && close(oe.wilcoxon_p, 0.25, 1e-15));
         assert!(oe.ci95[0] >= -1.0 - 1e-12 && oe.ci95[1] <= -0.5 + 1e-12);
         // The interval excludes 0, but three subjects cannot resolve a rank test: a tie.
         assert!(!oe.resolved());
-        let lo = c.iter().find(|x| x.comparison == "loso-opt" && x.metric == "index_tip_mm").unwrap();
+        let lo = c.iter().find(|x| x.comparison == ComparisonKind::LosoOpt && x.metric == Metric::IndexTip).unwrap();
         // LOSO − Opt: 0.5, 0.5, 0.2.
         assert!(close(lo.mean_diff, 0.4, 1e-12));
-        let le = c.iter().find(|x| x.comparison == "loso-even").unwrap();
+        let le = c.iter().find(|x| x.comparison == ComparisonKind::LosoEven).unwrap();
         // LOSO − Even: −0.5, 0, −0.8 → the zero is dropped from both tests (n = 2 left).
         assert!(close(le.sign_test_p, 0.5, 1e-15) && close(le.wilcoxon_p, 0.5, 1e-15));
         // Avg row: percent change of the means; its interval brackets the point value.

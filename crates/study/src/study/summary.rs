@@ -9,13 +9,14 @@
 //! Numbers that are not finite (a percent change against a zero baseline, a draw that
 //! could not be scored) are written as JSON `null` and read back as NaN.
 
-use super::metrics::{nan_null, ByDigit, MaeByMethod, PctByMethod};
+use super::metrics::{nan_null, ByDigit, MaeByMethod, Method, PctByMethod};
 use super::scoring::{CohortScoring, SubjectScoring};
 use super::statistics::{AvgRowCi, Comparison};
 use crate::calibrate::diagnostics::CorrelatedPair;
 use crate::error::Result;
 use crate::model::Digit;
 use crate::protocol::{SyncResult, Task};
+use crate::settings::{Pipeline, ThumbL2};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -143,7 +144,7 @@ pub struct TaskTrajectory {
     /// frames whose linkage did not close (the model clamped the estimate); methods with
     /// none are absent. Empty in summaries written before it.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub frames_not_closed: BTreeMap<String, Vec<usize>>,
+    pub frames_not_closed: BTreeMap<Method, Vec<usize>>,
 }
 
 /// The trajectories of one subject (default S6), one repetition per task.
@@ -273,7 +274,7 @@ pub struct Settings {
     /// Subject-bootstrap resamples of every interval in `statistics` and `table2_avg_ci95`.
     pub bootstrap_resamples: usize,
     /// The uncalibrated baseline's thumb L2: `measured`, `anthropometric` or `nominal`.
-    pub baseline_thumb_l2: String,
+    pub baseline_thumb_l2: ThumbL2,
     /// The rule that selects the frames during motion.
     pub motion_rule: String,
 }
@@ -291,6 +292,14 @@ pub struct Provenance {
     /// Input file → sha256: the pipeline file, the device, the search and average results
     /// and every subject's BUILD summary (which holds its own inputs' hashes).
     pub inputs_sha256: BTreeMap<String, String>,
+}
+
+impl Provenance {
+    /// The pipeline settings it records, read back as the typed [`Pipeline`] (paths as
+    /// the pipeline file has them).
+    pub fn pipeline_settings(&self) -> serde_json::Result<Pipeline> {
+        Pipeline::deserialize(&self.pipeline)
+    }
 }
 
 /// The whole summary (docs/formats.md §7).

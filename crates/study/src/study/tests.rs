@@ -166,7 +166,7 @@ fn validation_improves_on_uncalibrated_and_table_ii_uses_cohort_means() {
         100.0 * (s0.mae.uncalibrated.thumb_mcp_deg - s0.mae.even.thumb_mcp_deg) / s0.mae.uncalibrated.thumb_mcp_deg;
     assert!((s0.percent_change.even.thumb_mcp_deg - want).abs() < 1e-9);
     // The even-weights calibration is the one `calibrate` makes with even weights.
-    assert_eq!(s0.calibrations["even"][&Digit::Index].weights, vec![1.0; 6]);
+    assert_eq!(s0.calibrations[&crate::study::metrics::Method::Even][&Digit::Index].weights, vec![1.0; 6]);
     // Results pass through JSON unchanged (stages hand them over as files).
     let back: super::validate::ValidationResults = serde_json::from_str(&serde_json::to_string(&v).unwrap()).unwrap();
     assert_eq!(back.subjects.len(), v.subjects.len());

@@ -14,7 +14,7 @@ use super::adaptive::{Observability, TrialState};
 use super::average::AverageResults;
 use super::evaluate::{self, SCORED_DIGITS};
 use super::load::{check_subject, l2_for, select};
-use super::metrics::{MaeByMethod, Metrics, PctByMethod};
+use super::metrics::{MaeByMethod, Method, Metrics, PctByMethod};
 use crate::calibrate::solver::Termination;
 use crate::calibrate::{problem::n_terms, DigitInput};
 use crate::device::Device;
@@ -46,9 +46,9 @@ pub struct SubjectValidation {
     /// Table II entries \[%\].
     pub percent_change: PctByMethod,
     /// Calibrations per method (`even`, `optimal`, `loso`) and digit.
-    pub calibrations: BTreeMap<String, BTreeMap<Digit, MethodCalibration>>,
+    pub calibrations: BTreeMap<Method, BTreeMap<Digit, MethodCalibration>>,
     /// Tracking frames whose linkage did not close, per method and digit.
-    pub frames_not_closed: BTreeMap<String, BTreeMap<Digit, usize>>,
+    pub frames_not_closed: BTreeMap<Method, BTreeMap<Digit, usize>>,
     /// MAE per method over the frames during motion only (`[study.scoring]`).
     pub mae_motion: MaeByMethod,
     /// Tracking frames scored, per digit.
@@ -57,7 +57,7 @@ pub struct SubjectValidation {
     pub motion_frames: BTreeMap<Digit, usize>,
     /// The uncalibrated MAEs with each choice of the baseline's thumb L2
     /// (`measured`, `anthropometric`, `nominal`); `mae.uncalibrated` is the pipeline's choice.
-    pub uncalibrated_by_thumb_l2: BTreeMap<String, Metrics>,
+    pub uncalibrated_by_thumb_l2: BTreeMap<ThumbL2, Metrics>,
     /// The adaptive filter's state at the end of each trial, per digit.
     #[serde(default)]
     pub adaptive_states: BTreeMap<Digit, Vec<TrialState>>,
@@ -106,16 +106,6 @@ pub fn baseline_l2(s: &SubjectData, m: &crate::model::DigitModel, choice: ThumbL
     }
 }
 
-fn slot<'a>(mae: &'a mut MaeByMethod, name: &str) -> &'a mut Metrics {
-    match name {
-        "uncalibrated" => &mut mae.uncalibrated,
-        "even" => &mut mae.even,
-        "optimal" => &mut mae.optimal,
-        "adaptive" => &mut mae.adaptive,
-        _ => &mut mae.loso,
-    }
-}
-
 /// Validate every selected subject with even, optimal (averaged) and LOSO weights.
 pub fn run_validate(
     subjects: &[SubjectData],
@@ -148,10 +138,10 @@ pub fn run_validate(
         .map(|s| {
             let mut mae = MaeByMethod::default();
             let mut mae_motion = MaeByMethod::default();
-            let mut calibrations: BTreeMap<String, BTreeMap<Digit, MethodCalibration>> = BTreeMap::new();
-            let mut not_closed: BTreeMap<String, BTreeMap<Digit, usize>> = BTreeMap::new();
+            let mut calibrations: BTreeMap<Method, BTreeMap<Digit, MethodCalibration>> = BTreeMap::new();
+            let mut not_closed: BTreeMap<Method, BTreeMap<Digit, usize>> = BTreeMap::new();
             let (mut frames, mut motion_frames) = (BTreeMap::new(), BTreeMap::new());
-            let mut by_l2: BTreeMap<String, Metrics> = BTreeMap::new();
+            let mut by_l2: BTreeMap<ThumbL2, Metrics> = BTreeMap::new();
             let scoring = &settings.scoring;
             let mut adaptive_states = BTreeMap::new();
             let mut observability = Vec::new();
@@ -169,21 +159,21 @@ pub fn run_validate(
                         scoring,
                         s.trials_for(d),
                     );
-                    put(by_l2.entry(choice.key().to_string()).or_default(), d, e.joint_mae_deg, e.tip_mae_mm);
+                    put(by_l2.entry(choice).or_default(), d, e.joint_mae_deg, e.tip_mae_mm);
                 }
-                let methods: [(&str, Option<Vec<f64>>); 4] = [
-                    ("uncalibrated", None),
-                    ("even", Some(vec![1.0; n_terms(m.kind)])),
-                    ("optimal", Some(aw.mean.clone())),
-                    ("loso", Some(aw.loso[&s.id].clone())),
+                let methods: [(Method, Option<Vec<f64>>); 4] = [
+                    (Method::Uncalibrated, None),
+                    (Method::Even, Some(vec![1.0; n_terms(m.kind)])),
+                    (Method::Optimal, Some(aw.mean.clone())),
+                    (Method::Loso, Some(aw.loso[&s.id].clone())),
                 ];
-                for (name, w) in methods {
+                for (method, w) in methods {
                     let links = match w {
                         None => m.nominal_links.clone(),
                         Some(w) => {
                             let c = DigitInput::new(m, &s.calibration[&d], s.hand_length_cm, l2, &settings.calibration)
                                 .calibrate(&w);
-                            calibrations.entry(name.to_string()).or_default().insert(
+                            calibrations.entry(method).or_default().insert(
                                 d,
                                 MethodCalibration {
                                     weights: w,
@@ -196,19 +186,20 @@ pub fn run_validate(
                             c.links_mm
                         }
                     };
-                    let l2 = if name == "uncalibrated" { baseline_l2(s, m, settings.baseline.thumb_l2) } else { l2 };
+                    let l2 =
+                        if method == Method::Uncalibrated { baseline_l2(s, m, settings.baseline.thumb_l2) } else { l2 };
                     let e = evaluate::errors(m, &links, l2, &seg, scoring, s.trials_for(d));
-                    not_closed.entry(name.to_string()).or_default().insert(d, e.frames_not_closed);
+                    not_closed.entry(method).or_default().insert(d, e.frames_not_closed);
                     frames.insert(d, e.frames);
                     motion_frames.insert(d, e.motion_frames);
-                    put(slot(&mut mae, name), d, e.joint_mae_deg, e.tip_mae_mm);
-                    put(slot(&mut mae_motion, name), d, e.motion_joint_mae_deg, e.motion_tip_mae_mm);
-                    if name == "optimal" {
+                    put(mae.get_mut(method), d, e.joint_mae_deg, e.tip_mae_mm);
+                    put(mae_motion.get_mut(method), d, e.motion_joint_mae_deg, e.motion_tip_mae_mm);
+                    if method == Method::Optimal {
                         let run = super::adaptive::run(m, s, &links, l2, &seg, scoring, &settings.adapt)?;
                         let a = &run.errors;
-                        not_closed.entry("adaptive".to_string()).or_default().insert(d, a.frames_not_closed);
-                        put(slot(&mut mae, "adaptive"), d, a.joint_mae_deg, a.tip_mae_mm);
-                        put(slot(&mut mae_motion, "adaptive"), d, a.motion_joint_mae_deg, a.motion_tip_mae_mm);
+                        not_closed.entry(Method::Adaptive).or_default().insert(d, a.frames_not_closed);
+                        put(mae.get_mut(Method::Adaptive), d, a.joint_mae_deg, a.tip_mae_mm);
+                        put(mae_motion.get_mut(Method::Adaptive), d, a.motion_joint_mae_deg, a.motion_tip_mae_mm);
                         adaptive_states.insert(d, run.states);
                         observability.extend(super::adaptive::observability_of(m, s, &links, l2, &settings.adapt));
                     }
