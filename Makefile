@@ -45,9 +45,9 @@ define timed
 	  printf '%-12s %5d.%03d s\n' "$(1)" $$((ms / 1000)) $$((ms % 1000)) > $(TIMINGS)/$(1).txt
 endef
 
-SOURCES := $(shell find src crates -name '*.rs') Cargo.toml Cargo.lock $(wildcard crates/*/Cargo.toml)
+SOURCES := $(shell find src crates -name '*.rs') Cargo.toml Cargo.lock $(wildcard crates/*/Cargo.toml) $(wildcard crates/view/assets/*.* crates/view/assets/three/*.js)
 
-.PHONY: lab-formats lab-formats-counts lab-formats-xdf bench-xdf reproduce example-lab test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage adaptive-links extended test-latex test-report lint
+.PHONY: lab-formats lab-formats-counts lab-formats-xdf bench-xdf reproduce example-lab test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage adaptive-links extended test-latex test-report lint test-view
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -137,8 +137,26 @@ $(REPORTS)/paper_exact.md: $(REPORTS)/summary.json $(PE_REPORTS)/summary.json $(
 # make solver-sweep): read, not prerequisites, like the sweep's above; those targets
 # redraw the page.
 
-# A lab's dataset has no truth to check against: no twin-check.
-REPORT_INPUTS := $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(if $(DATASET),,$(REPORTS)/twin_check.json)
+# The report's 3-D replays (exocal view, docs/formats.md §7): S6, the subject of Figs. 9 and
+# 10, calibrated with the averaged optimal weights as `exocal calibrate` does; its pinch and
+# one task trial under reports/replay/, linked from index.html.
+REPLAY_SUBJECT := S6
+REPLAY_TRIALS  := pinch index_mcp_pip_r1
+REPLAYS := $(foreach t,$(REPLAY_TRIALS),$(REPORTS)/replay/$(REPLAY_SUBJECT)-$(t).html)
+REPLAY_LINKS := $(BUILD)/replay/$(REPLAY_SUBJECT)-optimal.json
+
+$(REPLAY_LINKS): $(REPORTS)/summary.json $(RECORDINGS)/manifest.json
+	@mkdir -p $(@D)
+	$(EXOCAL) -q calibrate --device $(DEVICE) --flat $(RECORDINGS)/$(REPLAY_SUBJECT)/exo/flat.csv --mcp $(RECORDINGS)/$(REPLAY_SUBJECT)/exo/mcp_flexion.csv \
+	  --weights $(REPORTS)/optimal_weights.json --pipeline $(PIPELINE) \
+	  --hand-length-cm $$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["hand_length_cm"])' $(RECORDINGS)/$(REPLAY_SUBJECT)/subject.json) -o $@
+
+$(REPORTS)/replay/$(REPLAY_SUBJECT)-%.html: $(REPLAY_LINKS) $(BUILD)/sync.stamp
+	@mkdir -p $(@D)
+	$(call timed,replay-$*,$(EXOCAL) -q view --device $(DEVICE) --links $< --build $(BUILD)/subjects --subject $(REPLAY_SUBJECT) --trial $* --compare nominal adaptive --pipeline $(PIPELINE) -o $@)
+
+# A lab's dataset has no truth to check against: no twin-check; the replays are the twin's S6.
+REPORT_INPUTS := $(REPORTS)/summary.json $(REPORTS)/sensitivity.json $(PUBLISHED) $(if $(DATASET),,$(REPORTS)/twin_check.json $(REPLAYS))
 
 $(REPORTS)/index.html: $(REPORT_INPUTS)
 	$(call timed,report,$(EXOCAL) report --summary $(REPORTS)/summary.json --sensitivity $(REPORTS)/sensitivity.json --published $(PUBLISHED) --out $(REPORTS) > /dev/null)
@@ -212,6 +230,7 @@ test:
 	scripts/python-test.sh
 	scripts/latex-test.sh
 	scripts/report-browser-test.sh
+	scripts/view-browser-test.sh
 
 # Clippy with warnings as errors (a check build of its own, so not part of `make test`).
 lint:
@@ -227,6 +246,12 @@ test-latex:
 # ~290 MB once, then ~5 s): part of `make test`.
 test-report:
 	scripts/report-browser-test.sh
+
+# Replay pages of exocal view in headless Chromium: no console error, no network request,
+# WebGL, deep links, play, slider, toggles; frames per second while playing (~1 min):
+# part of `make test`.
+test-view:
+	scripts/view-browser-test.sh
 
 # The Python benches: exocal.track throughput (1 M rows) and the LSL latency at 500 Hz.
 bench-python: $(EXOCAL)

@@ -5,25 +5,15 @@
 # text under 11 px (computed font size of every element with text of its own) and every
 # image loaded (complete, naturalWidth > 0). Writes a screenshot to
 # target/report-1280.png. Chromium comes from apt (package `chromium`) when missing and
-# running as root; otherwise the check is skipped, loudly. `make test` runs it on the
+# running as root (scripts/chromium.sh); otherwise the check is skipped, loudly. `make test` runs it on the
 # committed reports/ (the install takes about a minute once), `make test-report` alone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 dir=$(cd "${1:-reports}" && pwd)
 width=1280
 
-browser=$(command -v chromium || command -v chromium-browser || command -v google-chrome || true)
-if [ -z "$browser" ]; then
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-    echo "report-browser-test: installing chromium with apt"
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium >/dev/null \
-      || { apt-get update -qq >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium >/dev/null; }
-    browser=$(command -v chromium)
-  else
-    echo "report-browser-test: SKIPPED: no chromium and not root (apt-get install chromium)"
-    exit 0
-  fi
-fi
+name=report-browser-test
+source scripts/chromium.sh
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

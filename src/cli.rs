@@ -254,6 +254,48 @@ enum DeviceCommand {
         #[arg(short, long, visible_alias = "output")]
         out: PathBuf,
     },
+    /// Replay a trial in 3-D in the browser: one self-contained HTML page (docs/formats.md §7).
+    View {
+        /// Device description (TOML).
+        #[arg(long)]
+        device: PathBuf,
+        /// The calibration to replay (links JSON); the linkage is drawn with it.
+        #[arg(long)]
+        links: PathBuf,
+        /// Exo recording (CSV).
+        #[arg(long, required_unless_present = "build", conflicts_with = "build")]
+        exo: Option<PathBuf>,
+        /// With --exo: a mocap table of the BUILD form (BUILD/<subject>/mocap/<trial>.parquet).
+        #[arg(long, requires = "exo")]
+        mocap: Option<PathBuf>,
+        /// With --mocap: exo time minus mocap time [s] (the trial's `offset_s` in sync.json).
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, requires = "mocap")]
+        mocap_offset_s: f64,
+        /// BUILD folder (ingested and synced) holding the trial.
+        #[arg(long, requires_all = ["subject", "trial"])]
+        build: Option<PathBuf>,
+        /// With --build: the subject.
+        #[arg(long, requires = "build")]
+        subject: Option<String>,
+        /// With --build: the trial (e.g. pinch, index_mcp_pip_r1).
+        #[arg(long, requires = "build")]
+        trial: Option<String>,
+        /// Methods to show beside the calibrated one (even, optimal: with --build).
+        #[arg(long, value_enum, num_args = 1.., default_values_t = [CompareMethod::Nominal])]
+        compare: Vec<CompareMethod>,
+        /// The weights of `optimal` (the file `calibrate --weights` reads).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Pipeline file: `[report]` digit planes, `[study.adapt]`, `[study.calibration]`.
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
+        /// Frames per second of the page (the exo rows are decimated to it).
+        #[arg(long, default_value_t = exocal::view::DISPLAY_HZ)]
+        display_hz: f64,
+        /// Output page (HTML).
+        #[arg(short, long, visible_alias = "output")]
+        out: PathBuf,
+    },
     /// Describe a recording (C3D or CSV): markers, frames, rates, analog channels, units, gaps.
     Inspect {
         /// The recording (`-`: stdin).
@@ -720,6 +762,46 @@ impl DeviceCommand {
                 info!("draw: wrote {}", names.join(", "));
                 Ok(())
             }
+            Self::View {
+                device,
+                links,
+                exo,
+                mocap,
+                mocap_offset_s,
+                build,
+                subject,
+                trial,
+                compare,
+                weights,
+                pipeline,
+                display_hz,
+                out,
+            } => {
+                let source = match (&exo, &build, &subject, &trial) {
+                    (Some(exo), _, _, _) => exocal::view::command::TrialSource::Files {
+                        exo,
+                        mocap: mocap.as_deref().map(|m| (m, mocap_offset_s)),
+                    },
+                    (None, Some(build), Some(subject), Some(trial)) => {
+                        exocal::view::command::TrialSource::Build { build, subject, trial }
+                    }
+                    _ => return Err(exocal::Error::Usage("view: give --exo, or --build with --subject and --trial".into())),
+                };
+                let compare: Vec<exocal::view::Method> = compare.iter().map(|c| c.method()).collect();
+                let args = exocal::view::command::ViewArgs {
+                    device: &device,
+                    links: &links,
+                    source,
+                    compare: &compare,
+                    weights: weights.as_deref(),
+                    pipeline: pipeline.as_deref(),
+                    display_hz,
+                    out: &out,
+                };
+                let v = exocal::view::command::run(&args)?;
+                info!("view: {} frames, methods {}, {} bytes → {}", v.frames, v.methods.join(", "), v.bytes, out.display());
+                Ok(())
+            }
             Self::Inspect { file, json } => {
                 let summary = exocal::formats::c3d::inspect::summarize(&file)?;
                 if json {
@@ -1036,6 +1118,30 @@ impl From<ProtocolArg> for exocal::twin::cohort::Protocol {
         match p {
             ProtocolArg::Paper => exocal::twin::cohort::Protocol::Paper,
             ProtocolArg::Extended => exocal::twin::cohort::Protocol::Extended,
+        }
+    }
+}
+
+/// A method `exocal view --compare` shows beside the calibrated one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum CompareMethod {
+    /// The device's nominal links: the uncalibrated hand.
+    Nominal,
+    /// The subject's calibration trials calibrated with even weights (needs --build).
+    Even,
+    /// The subject's calibration trials calibrated with --weights (needs --build).
+    Optimal,
+    /// The calibrated links followed online (track --adapt).
+    Adaptive,
+}
+
+impl CompareMethod {
+    fn method(self) -> exocal::view::Method {
+        match self {
+            CompareMethod::Nominal => exocal::view::Method::Nominal,
+            CompareMethod::Even => exocal::view::Method::Even,
+            CompareMethod::Optimal => exocal::view::Method::Optimal,
+            CompareMethod::Adaptive => exocal::view::Method::Adaptive,
         }
     }
 }

@@ -10,7 +10,7 @@
 //! | 1 | `exocal-plot`, `exocal-formats`, `exocal-artifacts` | figure primitives; links JSON, exo CSV, C3D, LSL; BUILD artifacts (Parquet) |
 //! | 2 | `exocal-calibrate`, `exocal-twin` | the calibration and the online filter; the digital twin |
 //! | 3 | `exocal-track`, `exocal-stages` | `track`; ingest (files or XDF sessions), sync, draw, sensitivity |
-//! | 4 | `exocal-study` | weight search, averaging, validation, the summary, the twin self-check |
+//! | 4 | `exocal-study`, `exocal-view` | weight search, averaging, validation, the summary, the twin self-check; the 3-D replay page |
 //! | 5 | `exocal-report` | tables, figures, readings, `index.html` |
 //!
 //! This library names them under one roof, as the modules the CLI and the integration
@@ -29,6 +29,7 @@ pub use exocal_plot as plot;
 pub use exocal_report as report;
 pub use exocal_study::{selfcheck, study};
 pub use exocal_twin as twin;
+pub use exocal_view as view;
 
 /// The stages over one device, recording or dataset, and `track`.
 pub mod stages {

@@ -4,6 +4,8 @@
 // Clippy: the case tables are tuples of a mutation and the expected message.
 #![allow(clippy::type_complexity)]
 
+mod common;
+
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
 use exocal::model::{Digit, DigitKind, Sensors};
@@ -41,41 +43,6 @@ fn index_only_links(dir: &Path, dev: &Device) -> PathBuf {
     path
 }
 
-/// Poses along a flex–extend path for every digit, and the recording built from them
-/// with the inverse model and the given links.
-fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec<(String, Vec<[f64; 3]>)> {
-    let mut poses = Vec::new();
-    let mut readings: Vec<(Digit, DigitKind, Vec<Sensors>)> = Vec::new();
-    for (name, dl) in &links.digits {
-        let m = dev.digit_named(name).unwrap();
-        let mut th = Vec::new();
-        let mut rs = Vec::new();
-        for i in 0..n {
-            let u = i as f64 / (n - 1) as f64;
-            let theta: Vec<f64> = m
-                .rom
-                .iter()
-                .enumerate()
-                .map(|(j, &(lo, hi))| {
-                    lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::PI * (u * (1.0 + j as f64))).cos())
-                })
-                .collect();
-            let s = m.inverse(&dl.links_mm, dl.segments_mm[1], &theta).unwrap();
-            let mut t3 = [0.0; 3];
-            t3[..theta.len()].copy_from_slice(&theta);
-            th.push(t3);
-            rs.push(s);
-        }
-        poses.push((name.clone(), th));
-        readings.push((m.digit, m.kind, rs));
-    }
-    let time: Vec<f64> = (0..n).map(|i| i as f64 * 0.002).collect();
-    let sync: Vec<f64> = (0..n).map(|i| if i > n / 2 { 1.0 } else { 0.0 }).collect();
-    let refs: Vec<(Digit, DigitKind, &[Sensors])> = readings.iter().map(|(a, k, r)| (*a, *k, r.as_slice())).collect();
-    exocal::formats::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
-    poses
-}
-
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
@@ -95,7 +62,7 @@ fn track_returns_the_poses_the_recording_was_built_from() {
     let links_path = dir.path().join("links.json");
     links.save(&links_path).unwrap();
     let rec = dir.path().join("rec.csv");
-    let poses = build_recording(&dev, &links, 400, &rec);
+    let poses = common::build_recording(&dev, &links, 400, &rec);
     let out = dir.path().join("out.csv");
     let o = track(&links_path, &rec, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -135,7 +102,7 @@ fn track_streams_a_row_out_per_row_in() {
     let dev = Device::load(&device_path()).unwrap();
     let links_path = index_only_links(dir.path(), &dev);
     let rec = dir.path().join("rec.csv");
-    build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
+    common::build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
     let text = std::fs::read_to_string(&rec).unwrap();
     let mut lines = text.lines();
     let mut child = Command::new(env!("CARGO_BIN_EXE_exocal"))
@@ -219,7 +186,7 @@ fn track_rejects_bad_links_files() {
     let dir = tempfile::tempdir().unwrap();
     let dev = Device::load(&device_path()).unwrap();
     let rec = dir.path().join("rec.csv");
-    build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
+    common::build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
     let cases: Vec<(Box<dyn Fn(&mut LinksFile)>, &str)> = vec![
         (
             Box::new(|l| {
@@ -347,7 +314,7 @@ fn track_of_a_multi_chunk_file_is_thread_count_independent() {
     let links_path = dir.path().join("links.json");
     links.save(&links_path).unwrap();
     let rec = dir.path().join("rec.csv");
-    build_recording(&dev, &links, 12_000, &rec);
+    common::build_recording(&dev, &links, 12_000, &rec);
     assert!(std::fs::metadata(&rec).unwrap().len() > 2 << 20, "at least three chunks");
     let d = device_path();
     let run = |threads: &str, out: &str| {

@@ -26,8 +26,9 @@ from ._exocal import C3dRecording, Device, Links, version
 from ._exocal import calibrate_recordings as _calibrate
 from ._exocal import read_c3d as _read_c3d
 from ._exocal import track_columns as _track
+from ._exocal import view_page as _view
 
-__all__ = ["Device", "Links", "C3dRecording", "calibrate", "track", "read_c3d", "CalibrationWarning", "__version__"]
+__all__ = ["Device", "Links", "C3dRecording", "calibrate", "track", "view", "read_c3d", "CalibrationWarning", "__version__"]
 __version__ = version()
 
 class CalibrationWarning(UserWarning):
@@ -128,6 +129,45 @@ def track(
     if notice:
         warnings.warn(notice, stacklevel=2)
     return dict(zip(names, arrays))
+
+
+def view(
+    links: Links,
+    sensors: Any,
+    mocap: Any = None,
+    path: Union[None, str, os.PathLike] = None,
+    *,
+    mocap_offset_s: float = 0.0,
+    compare: Sequence[str] = ("nominal",),
+    display_hz: float = 60.0,
+    title: Optional[str] = None,
+) -> str:
+    """The 3-D replay page of a recording (``exocal view``): one self-contained HTML page.
+
+    ``sensors``: the exo recording (a path, DataFrame or dict of 1-D arrays, as for
+    ``track``). ``mocap``: optionally a mocap table of the BUILD form (``time_s``,
+    ``<digit>_<joint>_deg``, ``<digit>_tip_x_mm``, ``<digit>_tip_y_mm``; NaN in gaps), on
+    the exo clock after adding ``mocap_offset_s``. ``compare``: methods beside the links,
+    ``"nominal"`` (the device's nominal links) and/or ``"adaptive"`` (``track --adapt``).
+    Writes the page to ``path`` when given; returns its HTML either way.
+    """
+    if isinstance(compare, str):
+        compare = [compare]
+    html = _view(
+        links,
+        _columns(sensors, "<sensors>"),
+        mocap=_columns(mocap, "<mocap>") if mocap is not None else None,
+        mocap_offset_s=float(mocap_offset_s),
+        compare=[str(c) for c in compare],
+        display_hz=float(display_hz),
+        title=title,
+    )
+    if path is not None:
+        tmp = os.fspath(path) + ".tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(html)
+        os.replace(tmp, os.fspath(path))
+    return html
 
 
 def _c3d_to_pandas(self: C3dRecording):

@@ -84,5 +84,16 @@ def track(
     digits: Union[None, str, Sequence[str]] = None,
     allow_failed_checks: bool = False,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
+def view(
+    links: Links,
+    sensors: Recording,
+    mocap: Optional[Recording] = None,
+    path: Union[None, str, os.PathLike] = None,
+    *,
+    mocap_offset_s: float = 0.0,
+    compare: Sequence[str] = ("nominal",),
+    display_hz: float = 60.0,
+    title: Optional[str] = None,
+) -> str: ...
 def read_c3d(path: Union[str, os.PathLike]) -> C3dRecording: ...
 def version() -> str: ...

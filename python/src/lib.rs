@@ -8,6 +8,8 @@
 //! - `Links` → [`LinksFile`] (its JSON is [`exocal_core::files::json_bytes`], the CLI's bytes);
 //! - `track` → [`exocal_track::track_table`] (the four-lane kernel), the GIL
 //!   released while it runs;
+//! - `view` → [`exocal_view::replay`] and [`exocal_view::page`] (the page of `exocal
+//!   view`), the GIL released while the methods are tracked;
 //! - `read_c3d` → [`exocal_formats::c3d::C3d::read`].
 //!
 //! Errors: an I/O error on a named file is `OSError`, anything else about the input is
@@ -299,6 +301,90 @@ fn track_columns<'py>(
     Ok((table.columns, arrays, table.rows_not_closed, table.notice, table.warnings))
 }
 
+/// Columns given as `(name, [(column, float64 array), …])`.
+fn columns(rec: &Bound<'_, PyAny>) -> PyResult<(String, Vec<(String, Vec<f64>)>)> {
+    let (name, cols): (String, Vec<(String, PyReadonlyArray1<'_, f64>)>) = rec.extract()?;
+    Ok((name, cols.into_iter().map(|(c, a)| (c, a.as_array().to_vec())).collect()))
+}
+
+/// `exocal.view`'s core: the replay page (HTML) of a recording with these links and, for
+/// `compare`, `nominal` or `adaptive` beside them; `mocap` a mocap table of the BUILD form
+/// on the exo clock (exo time = mocap time + `mocap_offset_s`), drawn with the links'
+/// segment lengths (docs/formats.md §7, `exocal view`).
+#[pyfunction]
+#[pyo3(signature = (links, recording, mocap=None, mocap_offset_s=0.0, compare=None, display_hz=exocal_view::DISPLAY_HZ, title=None))]
+#[allow(clippy::too_many_arguments)]
+fn view_page(
+    py: Python<'_>,
+    links: &Links,
+    recording: &Bound<'_, PyAny>,
+    mocap: Option<&Bound<'_, PyAny>>,
+    mocap_offset_s: f64,
+    compare: Option<Vec<String>>,
+    display_hz: f64,
+    title: Option<String>,
+) -> PyResult<String> {
+    use exocal_view::{Method, MethodInput, PageText, Replay};
+    let (name, csv) = match recording.extract::<PathBuf>() {
+        Ok(path) => (path.clone(), exocal_core::files::read_bytes(&path).map_err(py_err)?),
+        Err(_) => {
+            let (name, cols) = columns(recording)?;
+            (PathBuf::from(name), exocal_view::csv_from_columns(&cols))
+        }
+    };
+    let segments = |d: Digit, m: &exocal_core::model::DigitModel| {
+        links.inner.digits.get(d.as_str()).map_or(m.nominal_segments, |l| l.segments_mm)
+    };
+    let mocap = match mocap {
+        Some(m) => {
+            let (mname, cols) = columns(m)?;
+            Some(
+                exocal_view::mocap_from_columns(Path::new(&mname), &cols, mocap_offset_s, &links.device, &segments)
+                    .map_err(py_err)?,
+            )
+        }
+        None => None,
+    };
+    let nominal = exocal_view::nominal_links(&links.device, &links.inner);
+    let adapt = exocal_core::settings::AdaptSettings::default();
+    let nominal_name = PathBuf::from(format!("{} (nominal)", links.device.name));
+    let mut methods =
+        vec![MethodInput { method: Method::Calibrated, links: &links.inner, links_name: &links.name, adapt: None }];
+    for c in compare.unwrap_or_else(|| vec!["nominal".into()]) {
+        methods.push(match c.as_str() {
+            "nominal" => MethodInput { method: Method::Nominal, links: &nominal, links_name: &nominal_name, adapt: None },
+            "adaptive" => MethodInput {
+                method: Method::Adaptive,
+                links: &links.inner,
+                links_name: &links.name,
+                adapt: Some((&adapt, 1.0)),
+            },
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "compare: expected 'nominal' or 'adaptive', found '{other}' (even and optimal need the command line's --build)"
+                )))
+            }
+        });
+    }
+    let report = exocal_core::settings::ReportSettings::default();
+    let r = Replay {
+        device: &links.device,
+        exo_csv: &csv,
+        exo_name: &name,
+        methods,
+        mocap: mocap.as_ref(),
+        placement: &report,
+        display_hz,
+    };
+    let data = py.detach(|| exocal_view::replay(&r)).map_err(py_err)?;
+    let text = PageText {
+        title: title.unwrap_or_else(|| format!("Replay: {}", name.display())),
+        subtitle: format!("device {}, {} frames; hand frame H: x distal, y dorsal, z radial (mm)", links.device.name, data.time_s.len()),
+        notes: vec!["Each method's angles and fingertips are exocal track's output for its links.".into()],
+    };
+    exocal_view::page(&data, &text).map_err(py_err)
+}
+
 /// A C3D recording: marker trajectories (mm, NaN in gaps) and analog channels.
 #[pyclass(module = "exocal", frozen)]
 struct C3dRecording {
@@ -399,6 +485,7 @@ fn _exocal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<C3dRecording>()?;
     m.add_function(wrap_pyfunction!(calibrate_recordings, m)?)?;
     m.add_function(wrap_pyfunction!(track_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(view_page, m)?)?;
     m.add_function(wrap_pyfunction!(read_c3d, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     Ok(())

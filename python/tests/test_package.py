@@ -208,3 +208,36 @@ def test_raw_counts_through_the_device_channels_give_the_degree_links(sim, devic
     bad.loc[5, "POT_02"] = 1871.5
     with pytest.raises(ValueError, match=r"row 6, column 4 'POT_02' \(exo_channels.index_beta2\): expected a whole number"):
         exocal.calibrate(lab, bad, mcp, hand_length_cm=18.5)
+
+
+def test_view_writes_the_page_of_exocal_view(sim, device, cli_links, tmp_path):
+    """`exocal.view` from a path and from a DataFrame embeds the data `exocal view` embeds."""
+    links = exocal.Links.from_json(cli_links, device)
+    rec = sim / "S1/exo/index_mcp_pip_r1.csv"
+    (tmp_path / "links.json").write_text(cli_links)
+    run_exocal("--quiet", "view", "--device", DEVICE, "--links", tmp_path / "links.json", "--exo", rec,
+               "--compare", "nominal", "-o", tmp_path / "cli.html")
+
+    def data(html):
+        m = re.search(r'<script type="application/json" id="exocal-data">(.*?)</script>', html, re.S)
+        return json.loads(m.group(1))
+
+    cli = data((tmp_path / "cli.html").read_text())
+    df = pd.read_csv(rec, float_precision="round_trip")
+    out = tmp_path / "py.html"
+    for sensors in [rec, df]:
+        html = exocal.view(links, sensors, path=out)
+        assert out.read_text() == html and "<canvas" in html
+        got = data(html)
+        assert [m["key"] for m in got["methods"]] == ["calibrated", "nominal"]
+        assert got["time_s"] == cli["time_s"] and got["rows"] == cli["rows"]
+        for g, c in zip(got["methods"], cli["methods"]):
+            assert g["columns"] == c["columns"]
+            np.testing.assert_allclose(np.array(g["rows"]), np.array(c["rows"]), rtol=0, atol=1e-6)
+    tracked = exocal.track(links, df)
+    first = got["methods"][0]
+    for c in ("index_mcp_deg", "index_tip_x_mm"):
+        k = first["columns"].index(c)
+        np.testing.assert_allclose([r[k] for r in first["rows"]], tracked[c][got["rows"]], rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match="compare: expected 'nominal' or 'adaptive', found 'even'"):
+        exocal.view(links, rec, compare=["even"])

@@ -1,5 +1,8 @@
 //! Helpers shared by the integration tests (`mod common;` in each test file that uses them).
 
+use exocal::device::Device;
+use exocal::formats::links::LinksFile;
+use exocal::model::{Digit, DigitKind, Sensors};
 use std::path::Path;
 
 #[allow(dead_code)]
@@ -38,4 +41,40 @@ pub fn copy_dir(from: &Path, to: &Path) {
             std::fs::copy(&p, to.join(e.file_name())).unwrap();
         }
     }
+}
+
+/// Poses along a flex–extend path for every digit, and the recording built from them
+/// with the inverse model and the given links.
+#[allow(dead_code)]
+pub fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) -> Vec<(String, Vec<[f64; 3]>)> {
+    let mut poses = Vec::new();
+    let mut readings: Vec<(Digit, DigitKind, Vec<Sensors>)> = Vec::new();
+    for (name, dl) in &links.digits {
+        let m = dev.digit_named(name).unwrap();
+        let mut th = Vec::new();
+        let mut rs = Vec::new();
+        for i in 0..n {
+            let u = i as f64 / (n - 1) as f64;
+            let theta: Vec<f64> = m
+                .rom
+                .iter()
+                .enumerate()
+                .map(|(j, &(lo, hi))| {
+                    lo + (hi - lo) * (0.5 - 0.5 * (std::f64::consts::PI * (u * (1.0 + j as f64))).cos())
+                })
+                .collect();
+            let s = m.inverse(&dl.links_mm, dl.segments_mm[1], &theta).unwrap();
+            let mut t3 = [0.0; 3];
+            t3[..theta.len()].copy_from_slice(&theta);
+            th.push(t3);
+            rs.push(s);
+        }
+        poses.push((name.clone(), th));
+        readings.push((m.digit, m.kind, rs));
+    }
+    let time: Vec<f64> = (0..n).map(|i| i as f64 * 0.002).collect();
+    let sync: Vec<f64> = (0..n).map(|i| if i > n / 2 { 1.0 } else { 0.0 }).collect();
+    let refs: Vec<(Digit, DigitKind, &[Sensors])> = readings.iter().map(|(a, k, r)| (*a, *k, r.as_slice())).collect();
+    exocal::formats::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
+    poses
 }

@@ -210,7 +210,7 @@ pub fn run(
         &figs,
         &data_links(summary, sensitivity, out_dir),
         &inputs.notes,
-        &further_files(out_dir),
+        &[further_files(out_dir), replays(s, out_dir)].concat(),
     );
     let index = out_dir.join("index.html");
     write_atomic(&index, page.as_bytes())?;
@@ -446,6 +446,38 @@ fn further_files(out_dir: &Path) -> Vec<(String, String)> {
     .filter(|(f, _)| out_dir.join(f).is_file())
     .map(|(f, w)| (f.to_string(), w.to_string()))
     .collect()
+}
+
+/// The trial replays `make reproduce` writes with `exocal view` (`replay/<subject>-<trial>.html`),
+/// linked when present; the pinch's opens at the instant of Fig. 10 (`#t=`, the exo clock:
+/// the figure's mocap time plus the trial's sync offset).
+fn replays(s: &Summary, out_dir: &Path) -> Vec<(String, String)> {
+    let Ok(dir) = std::fs::read_dir(out_dir.join("replay")) else { return Vec::new() };
+    let mut names: Vec<String> = dir
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|n| n.ends_with(".html"))
+        .collect();
+    names.sort();
+    names
+        .into_iter()
+        .map(|n| {
+            let stem = n.trim_end_matches(".html");
+            let pinch = s.pinch_gesture.as_ref().filter(|g| stem == format!("{}-{}", g.subject, g.trial));
+            let at = pinch.and_then(|g| {
+                let subject = s.subjects.iter().find(|x| x.id == g.subject)?;
+                let offset = subject.sync.iter().find(|x| x.trial == g.trial)?.offset_s;
+                Some(g.time_s + offset)
+            });
+            match at {
+                Some(t) => (
+                    format!("replay/{n}#t={t:.2}"),
+                    "the pinch trial in 3-D, opened at the instant of Fig. 10 (exocal view; drag to orbit, play to watch)".into(),
+                ),
+                None => (format!("replay/{n}"), format!("trial {stem} in 3-D (exocal view)")),
+            }
+        })
+        .collect()
 }
 
 /// The data files the page can link to: a file is linked (by its name) only where it

@@ -5,6 +5,7 @@ use crate::calibrate::diagnostics::CorrelatedPair;
 use crate::model::Digit;
 use crate::settings::ThumbL2;
 use crate::study::metrics::{ByDigit, MaeByMethod, Method, Metric, Metrics};
+use crate::settings::PinchPlane;
 use crate::study::summary::*;
 use exocal_core::protocol::{SyncResult, Task};
 use std::collections::BTreeMap;

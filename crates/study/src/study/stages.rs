@@ -29,10 +29,10 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::{Digit, DigitModel};
 use crate::protocol::{SubjectData, Task, TrackingTrial};
-use crate::settings::{Pipeline, ReportSettings};
+use crate::settings::{PinchPlane, Pipeline, ReportSettings};
 use crate::study::metrics::{ByDigit, Method};
 use crate::study::summary::{
-    IdentifiabilitySummary, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand, PinchPlane,
+    IdentifiabilitySummary, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand,
     Settings, StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
@@ -278,11 +278,7 @@ fn pinch_gesture(
 ) -> Result<Option<PinchGesture>> {
     let Some(trial) = s.pinch.first() else { return Ok(None) };
     let rs = &pipeline.report;
-    let plane = |d: Digit| match d {
-        Digit::Thumb => PinchPlane::tilted(rs.thumb_plane_origin_mm, rs.thumb_plane_tilt_deg),
-        Digit::Middle => PinchPlane::parallel(rs.middle_plane_z_mm),
-        Digit::Index => PinchPlane::INDEX,
-    };
+    let plane = |d: Digit| rs.digit_plane(d);
     let (Ok(index), Ok(thumb)) = (device.digit(Digit::Index), device.digit(Digit::Thumb)) else { return Ok(None) };
     let (Some(mi), Some(mt)) = (trial.mocap_theta.get(&Digit::Index), trial.mocap_theta.get(&Digit::Thumb)) else {
         return Ok(None);

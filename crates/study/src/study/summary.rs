@@ -211,53 +211,6 @@ pub struct PinchGesture {
     pub calibrated: PinchHand,
 }
 
-/// A digit plane placed in the hand frame H: points `(x, y)` of the digit frame map to
-/// `origin + x·x_axis + y·y_axis` in H (mm) (docs/twin.md §5 "Default placement").
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PinchPlane {
-    pub origin_mm: [f64; 3],
-    pub x_axis: [f64; 3],
-    pub y_axis: [f64; 3],
-}
-
-impl PinchPlane {
-    /// The index plane: H's XY plane through the index MCP (the origin of H).
-    pub const INDEX: PinchPlane = PinchPlane { origin_mm: [0.0; 3], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] };
-
-    /// A plane through `origin_mm` whose X axis is H's X and whose Y axis is H's Y turned
-    /// by `tilt_deg` about H's X axis (the thumb: CMC (−55, −5, 25), 40°).
-    pub fn tilted(origin_mm: [f64; 3], tilt_deg: f64) -> PinchPlane {
-        let t = tilt_deg.to_radians();
-        PinchPlane { origin_mm, x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, t.cos(), t.sin()] }
-    }
-
-    /// A plane parallel to the index plane at height `z_mm` along H's Z (the middle finger).
-    pub fn parallel(z_mm: f64) -> PinchPlane {
-        PinchPlane { origin_mm: [0.0, 0.0, z_mm], x_axis: [1.0, 0.0, 0.0], y_axis: [0.0, 1.0, 0.0] }
-    }
-
-    /// Digit-frame points → H, in 3-D \[mm\].
-    pub fn to_h(&self, skeleton: &[crate::geometry::V2<f64>; 4]) -> [[f64; 3]; 4] {
-        skeleton.map(|v| std::array::from_fn(|k| self.origin_mm[k] + v.x * self.x_axis[k] + v.y * self.y_axis[k]))
-    }
-
-    /// [`PinchPlane::project`] for the output of `DigitModel::skeleton`.
-    pub fn project_skeleton(&self, skeleton: &[crate::geometry::V2<f64>; 4]) -> [[f64; 2]; 4] {
-        self.project(&skeleton.map(|v| [v.x, v.y]))
-    }
-
-    /// Digit-frame points (base, J2, J3, tip) → their orthogonal projection on H's XY
-    /// plane (mm), as drawn in Fig. 10.
-    pub fn project(&self, points: &[[f64; 2]; 4]) -> [[f64; 2]; 4] {
-        points.map(|[x, y]| {
-            [
-                self.origin_mm[0] + x * self.x_axis[0] + y * self.y_axis[0],
-                self.origin_mm[1] + x * self.x_axis[1] + y * self.y_axis[1],
-            ]
-        })
-    }
-}
-
 /// Study settings the report states.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
