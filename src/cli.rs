@@ -785,7 +785,11 @@ impl DeviceCommand {
                     (None, Some(build), Some(subject), Some(trial)) => {
                         exocal::view::command::TrialSource::Build { build, subject, trial }
                     }
-                    _ => return Err(exocal::Error::Usage("view: give --exo, or --build with --subject and --trial".into())),
+                    _ => {
+                        return Err(exocal::Error::Usage(
+                            "view: give --exo, or --build with --subject and --trial".into(),
+                        ))
+                    }
                 };
                 let compare: Vec<exocal::view::Method> = compare.iter().map(|c| c.method()).collect();
                 let args = exocal::view::command::ViewArgs {
@@ -799,7 +803,13 @@ impl DeviceCommand {
                     out: &out,
                 };
                 let v = exocal::view::command::run(&args)?;
-                info!("view: {} frames, methods {}, {} bytes → {}", v.frames, v.methods.join(", "), v.bytes, out.display());
+                info!(
+                    "view: {} frames, methods {}, {} bytes → {}",
+                    v.frames,
+                    v.methods.join(", "),
+                    v.bytes,
+                    out.display()
+                );
                 Ok(())
             }
             Self::Inspect { file, json } => {

@@ -532,6 +532,49 @@ fn table() -> Table_ {
         &["/nonexistent/in.csv"],
     );
     t.add("usage", "inspect missing file", args(&["inspect", "/nonexistent/a.c3d"]), 2, &["/nonexistent/a.c3d"]);
+    // view: what the page cannot show is refused before anything is written.
+    let (cal, build) = (s(&t.fx.calibrated), s(&t.fx.build));
+    let d = t.dir();
+    let page = s(&d.join("v.html"));
+    let view = |extra: &[&str]| {
+        let mut a = args(&["view", "--device", &dev, "--links", &cal, "-o", &page]);
+        a.extend(extra.iter().map(|x| x.to_string()));
+        a
+    };
+    t.add("view", "view missing exo file", view(&["--exo", "/nonexistent/in.csv"]), 2, &["/nonexistent/in.csv"])
+        .absent(&d.join("v.html"));
+    t.add(
+        "view",
+        "view --compare even without the calibration trials",
+        view(&["--exo", &s(&flat), "--compare", "even"]),
+        2,
+        &["--compare even: needs the subject's calibration trials"],
+    )
+    .absent(&d.join("v.html"));
+    t.add(
+        "view",
+        "view --compare optimal without --weights",
+        view(&["--build", &build, "--subject", "S1", "--trial", "index_mcp_r1", "--compare", "optimal"]),
+        2,
+        &["--compare optimal needs --weights"],
+    )
+    .absent(&d.join("v.html"));
+    t.add(
+        "view",
+        "view of a trial the subject lacks",
+        view(&["--build", &build, "--subject", "S1", "--trial", "nope"]),
+        2,
+        &["S1", "summary.json", "no trial 'nope'", "index_mcp_r1"],
+    )
+    .absent(&d.join("v.html"));
+    t.add(
+        "view",
+        "view --display-hz 0",
+        view(&["--exo", &s(&flat), "--display-hz", "0"]),
+        2,
+        &["display rate", "found 0"],
+    )
+    .absent(&d.join("v.html"));
     let d = t.dir();
     std::fs::create_dir_all(d.join("isdir.json")).unwrap();
     t.add(

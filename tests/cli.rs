@@ -8,7 +8,6 @@ mod common;
 
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
-use exocal::model::{Digit, DigitKind, Sensors};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

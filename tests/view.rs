@@ -48,8 +48,17 @@ fn the_page_embeds_track_output_for_each_method_to_1e_6() {
     common::build_recording(&dev, &links, 1500, &rec);
     let html = dir.path().join("view.html");
     ok(&exocal(&[
-        "view", "--device", p(&device), "--links", p(&links_path), "--exo", p(&rec), "--compare", "nominal",
-        "-o", p(&html),
+        "view",
+        "--device",
+        p(&device),
+        "--links",
+        p(&links_path),
+        "--exo",
+        p(&rec),
+        "--compare",
+        "nominal",
+        "-o",
+        p(&html),
     ]));
     // The nominal method is track with the nominal links and the calibrated segments.
     let mut nominal = LinksFile::nominal(&dev, None);
@@ -78,24 +87,4 @@ fn the_page_embeds_track_output_for_each_method_to_1e_6() {
     let tip = data.methods[0].columns.iter().position(|c| c == "index_tip_x_mm").unwrap();
     let gap = data.methods[0].rows.iter().zip(&data.methods[1].rows).map(|(a, b)| (a[tip] - b[tip]).abs());
     assert!(gap.fold(0.0, f64::max) > 0.5);
-}
-
-#[test]
-fn view_refuses_what_it_cannot_show() {
-    let dir = tempfile::tempdir().unwrap();
-    let device = root().join("pipelines/devices/maestro-twin.toml");
-    let dev = Device::load(&device).unwrap();
-    let links = LinksFile::nominal(&dev, None);
-    let links_path = dir.path().join("links.json");
-    links.save(&links_path).unwrap();
-    let rec = dir.path().join("trial.csv");
-    common::build_recording(&dev, &links, 20, &rec);
-    let html = dir.path().join("view.html");
-    let base = ["view", "--device", p(&device), "--links", p(&links_path), "--exo", p(&rec), "-o", p(&html)];
-    let o = exocal(&[&base[..], &["--compare", "even"]].concat());
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--compare even: needs the subject's calibration trials"));
-    let o = exocal(&[&base[..], &["--display-hz", "0"]].concat());
-    assert_eq!(o.status.code(), Some(2));
-    assert!(!html.exists(), "nothing written");
 }

@@ -379,7 +379,11 @@ fn view_page(
     let data = py.detach(|| exocal_view::replay(&r)).map_err(py_err)?;
     let text = PageText {
         title: title.unwrap_or_else(|| format!("Replay: {}", name.display())),
-        subtitle: format!("device {}, {} frames; hand frame H: x distal, y dorsal, z radial (mm)", links.device.name, data.time_s.len()),
+        subtitle: format!(
+            "device {}, {} frames; hand frame H: x distal, y dorsal, z radial (mm)",
+            links.device.name,
+            data.time_s.len()
+        ),
         notes: vec!["Each method's angles and fingertips are exocal track's output for its links.".into()],
     };
     exocal_view::page(&data, &text).map_err(py_err)

@@ -13,7 +13,6 @@ use exocal_calibrate::calibrate;
 use exocal_core::device;
 use exocal_core::error;
 use exocal_core::files;
-use exocal_core::geometry;
 use exocal_core::model;
 use exocal_core::progress;
 use exocal_core::protocol;

@@ -114,13 +114,16 @@ pub fn run(args: &ViewArgs<'_>) -> Result<ViewOutcome> {
         };
         derived.insert(m, made);
     }
-    let mut methods = vec![MethodInput { method: Method::Calibrated, links: &links, links_name: args.links, adapt: None }];
+    let mut methods =
+        vec![MethodInput { method: Method::Calibrated, links: &links, links_name: args.links, adapt: None }];
     for &m in args.compare {
         if methods.iter().any(|x| x.method == m) {
             continue;
         }
         methods.push(match m {
-            Method::Adaptive => MethodInput { method: m, links: &links, links_name: args.links, adapt: Some((&adapt, 1.0)) },
+            Method::Adaptive => {
+                MethodInput { method: m, links: &links, links_name: args.links, adapt: Some((&adapt, 1.0)) }
+            }
             _ => {
                 let (l, name) = &derived[&m];
                 MethodInput { method: m, links: l, links_name: name, adapt: None }

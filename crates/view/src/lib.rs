@@ -186,9 +186,8 @@ fn track(r: &Replay<'_>, m: &MethodInput<'_>) -> Result<(Vec<String>, Vec<Vec<f6
     let text = String::from_utf8(out).map_err(|e| Error::Usage(format!("track output is not UTF-8: {e}")))?;
     let mut lines = text.lines();
     let columns: Vec<String> = lines.next().unwrap_or_default().split(',').map(str::to_string).collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap_or(f64::NAN)).collect::<Vec<f64>>())
-        .collect();
+    let rows =
+        lines.map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap_or(f64::NAN)).collect::<Vec<f64>>()).collect();
     Ok((columns, rows))
 }
 
@@ -210,7 +209,10 @@ fn readings(r: &Replay<'_>) -> Result<(Vec<f64>, BTreeMap<Digit, Vec<Sensors>>)>
 
 /// A digit's linkage points (docs/model.md §2) in drawing order, and its exo and virtual
 /// links as index pairs: B, O, P, J2, R2, A2 (+ J3, R3, A3 for the thumb).
-fn linkage_points(kind: DigitKind, p: &Points<f64>) -> (Vec<(&'static str, V2<f64>)>, Vec<[usize; 2]>, Vec<[usize; 2]>) {
+fn linkage_points(
+    kind: DigitKind,
+    p: &Points<f64>,
+) -> (Vec<(&'static str, V2<f64>)>, Vec<[usize; 2]>, Vec<[usize; 2]>) {
     let mut pts = vec![("B", V2::new(0.0, 0.0)), ("O", p.o), ("P", p.p), ("J2", p.j2), ("R2", p.r2), ("A2", p.a2)];
     let mut exo = vec![[1, 2], [2, 4], [4, 5]];
     let mut virt = vec![[0, 1], [3, 5]];
@@ -364,7 +366,10 @@ pub fn mocap_from_columns(
         }
     }
     if let Some((c, v)) = columns.iter().find(|(_, v)| v.len() != time.len()) {
-        return Err(Error::bad_input(name, format!("column '{c}': {} values, column 'time_s' has {}", v.len(), time.len())));
+        return Err(Error::bad_input(
+            name,
+            format!("column '{c}': {} values, column 'time_s' has {}", v.len(), time.len()),
+        ));
     }
     let mut digits = BTreeMap::new();
     for (digit, model) in &device.digits {
@@ -376,8 +381,9 @@ pub fn mocap_from_columns(
         }
         let joints: Vec<&[f64]> =
             model.joints.iter().map(|j| need(&format!("{digit}_{j}_deg"))).collect::<Result<_>>()?;
-        let joints_rad =
-            (0..time.len()).map(|f| std::array::from_fn(|k| joints.get(k).map_or(0.0, |c| c[f].to_radians()))).collect();
+        let joints_rad = (0..time.len())
+            .map(|f| std::array::from_fn(|k| joints.get(k).map_or(0.0, |c| c[f].to_radians())))
+            .collect();
         let tip_mm = tx.iter().zip(ty).map(|(x, y)| [*x, *y]).collect();
         digits.insert(*digit, MocapDigit { joints_rad, tip_mm, segments_mm: segments(*digit, model) });
     }

@@ -32,8 +32,8 @@ use crate::protocol::{SubjectData, Task, TrackingTrial};
 use crate::settings::{PinchPlane, Pipeline, ReportSettings};
 use crate::study::metrics::{ByDigit, Method};
 use crate::study::summary::{
-    IdentifiabilitySummary, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand,
-    Settings, StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
+    IdentifiabilitySummary, JointTrace, LinksByMethod, Pinch, PinchDigit, PinchGesture, PinchHand, Settings,
+    StudyParts, SubjectParts, Summary, TaskTrajectory, Trajectories,
 };
 use rayon::prelude::*;
 use std::collections::BTreeMap;
