@@ -84,14 +84,17 @@ fn the_replay_places_each_digit_at_its_pose_in_the_hand_frame() {
             for (a, b) in m.skeleton[digit.as_str()][k].iter().zip(&want) {
                 assert!((a - b).abs() <= 0.006, "{digit} frame {k}: {a} vs {b}");
             }
-            // The linkage closes: B–J2 is segment 1 and J2 is the skeleton's.
+            // The linkage's J2 is the link L1 = x2 from B along the skeleton's segment 1.
             let lk = &data.linkage.as_ref().unwrap().digits[digit.as_str()];
             let p = |i: usize| -> [f64; 3] { std::array::from_fn(|c| lk.points[k][3 * i + c].unwrap()) };
             let (b, j2) = (p(0), p(lk.names.iter().position(|n| n == "J2").unwrap()));
-            let l1 = ((0..3).map(|c| (j2[c] - b[c]).powi(2)).sum::<f64>()).sqrt();
+            let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let (u, w) = (std::array::from_fn(|c| j2[c] - b[c]), std::array::from_fn(|c| want[3 + c] - want[c]));
+            let l1 = norm(u);
             assert!((l1 - dl.links_mm[2]).abs() < 0.02, "{digit}: |B J2| {l1} vs L1 {}", dl.links_mm[2]);
+            let (nw, nu) = (norm(w), l1);
             for c in 0..3 {
-                assert!((j2[c] - want[3 + c]).abs() < 0.02);
+                assert!((u[c] / nu - w[c] / nw).abs() < 1e-3, "{digit} frame {k}: J2 off segment 1");
             }
         }
     }
