@@ -19,6 +19,8 @@
 //!
 //! [`replay`] assembles the data, [`page`] writes the HTML; [`build`] (feature `build`)
 //! loads a trial of a BUILD folder (docs/formats.md §6.4).
+// NaN-aware checks read `!(x > y)`, as in exocal-track.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 #[cfg(feature = "build")]
 pub mod build;
@@ -192,7 +194,10 @@ fn track(r: &Replay<'_>, m: &MethodInput<'_>) -> Result<(Vec<String>, Vec<Vec<f6
 }
 
 /// The exo recording's time and per-digit readings \[rad\], parsed as `track` parses it.
-fn readings(r: &Replay<'_>) -> Result<(Vec<f64>, BTreeMap<Digit, Vec<Sensors>>)> {
+/// A recording's time and per-digit readings.
+type Readings = (Vec<f64>, BTreeMap<Digit, Vec<Sensors>>);
+
+fn readings(r: &Replay<'_>) -> Result<Readings> {
     let mut reader = ExoReader::new(r.exo_csv, r.device, r.exo_name)?;
     let schema = reader.schema().clone();
     let mut time = Vec::new();
@@ -207,12 +212,12 @@ fn readings(r: &Replay<'_>) -> Result<(Vec<f64>, BTreeMap<Digit, Vec<Sensors>>)>
     Ok((time, digits))
 }
 
+/// Named points, exo links and virtual links of a digit's linkage.
+type LinkagePoints = (Vec<(&'static str, V2<f64>)>, Vec<[usize; 2]>, Vec<[usize; 2]>);
+
 /// A digit's linkage points (docs/model.md §2) in drawing order, and its exo and virtual
 /// links as index pairs: B, O, P, J2, R2, A2 (+ J3, R3, A3 for the thumb).
-fn linkage_points(
-    kind: DigitKind,
-    p: &Points<f64>,
-) -> (Vec<(&'static str, V2<f64>)>, Vec<[usize; 2]>, Vec<[usize; 2]>) {
+fn linkage_points(kind: DigitKind, p: &Points<f64>) -> LinkagePoints {
     let mut pts = vec![("B", V2::new(0.0, 0.0)), ("O", p.o), ("P", p.p), ("J2", p.j2), ("R2", p.r2), ("A2", p.a2)];
     let mut exo = vec![[1, 2], [2, 4], [4, 5]];
     let mut virt = vec![[0, 1], [3, 5]];
@@ -240,7 +245,7 @@ pub fn replay(r: &Replay<'_>) -> Result<ViewData> {
         let (columns, rows) = track(r, m)?;
         let mut skeleton = BTreeMap::new();
         for (name, dl) in &m.links.digits {
-            let model = r.device.digit_named(name).map_err(|e| Error::inconsistent(e))?;
+            let model = r.device.digit_named(name).map_err(Error::inconsistent)?;
             if methods.is_empty() {
                 digits.push(DigitInfo { name: name.clone(), joints: model.joints.clone() });
             }
@@ -283,7 +288,7 @@ fn linkage(
 ) -> Result<Option<LinkageData>> {
     let mut digits = BTreeMap::new();
     for (name, dl) in &m.links.digits {
-        let model: &DigitModel = r.device.digit_named(name).map_err(|e| Error::inconsistent(e))?;
+        let model: &DigitModel = r.device.digit_named(name).map_err(Error::inconsistent)?;
         let Some(s) = sensors.get(&model.digit) else { continue };
         let plane = r.placement.digit_plane(model.digit);
         let mut names = Vec::new();
@@ -315,7 +320,7 @@ fn mocap(r: &Replay<'_>, m: &MocapTrial, shown_time: &[f64]) -> Result<MocapData
     let mut digits = BTreeMap::new();
     let mut skeleton = BTreeMap::new();
     for (digit, md) in &m.digits {
-        let model = r.device.digit(*digit).map_err(|e| Error::inconsistent(e))?;
+        let model = r.device.digit(*digit).map_err(Error::inconsistent)?;
         let plane = r.placement.digit_plane(*digit);
         let nj = model.kind.n_joints();
         let col = |k: usize| md.joints_rad.iter().map(|t| t[k]).collect::<Vec<f64>>();

@@ -9,7 +9,10 @@ fn device() -> Device {
 
 /// A recording at `rate_hz` of every digit along a flex–extend path, built with the
 /// inverse model and the nominal links, as exo CSV columns; and its poses \[rad\].
-fn recording(dev: &Device, rate_hz: f64, n: usize) -> (Vec<(String, Vec<f64>)>, BTreeMap<Digit, Vec<[f64; 3]>>) {
+/// Exo CSV columns and the poses they were built from.
+type Recording = (Vec<(String, Vec<f64>)>, BTreeMap<Digit, Vec<[f64; 3]>>);
+
+fn recording(dev: &Device, rate_hz: f64, n: usize) -> Recording {
     let mut cols = vec![("time_s".to_string(), (0..n).map(|i| i as f64 / rate_hz).collect::<Vec<f64>>())];
     let mut poses = BTreeMap::new();
     for (digit, m) in &dev.digits {
