@@ -1,4 +1,4 @@
-# Sourced by the browser tests: sets `browser` to a Chromium on this machine, installing
+# Sourced by the browser tests: sets `browser` to the installed Chromium, installing
 # Debian's `chromium` with apt when it is missing and we are root (about a minute and
 # ~290 MB once); otherwise prints "<name>: SKIPPED: …" and exits the test with status 0.
 # The caller sets `name` (its prefix in messages).
