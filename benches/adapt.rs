@@ -4,8 +4,9 @@
 //! `forward` alongside for comparison. Throughput is reported in rows (elements).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use exocal::adapt::{Adapter, Baseline};
+use exocal::adapt::Adapter;
 use exocal::calibrate::synthetic::{protocol, tracking_trials, Perturbation, ProtocolShape};
+use exocal::calibration::Baseline;
 use exocal::device::Device;
 use exocal::model::Digit;
 use exocal::settings::AdaptSettings;

@@ -16,7 +16,7 @@ fn hand_frames(c: &mut Criterion) {
         .digits
         .iter()
         .map(|(name, dl)| {
-            let m = dev.digit_named(name).unwrap().clone();
+            let m = dev.digit(*name).unwrap().clone();
             let frames: Vec<Sensors> = (0..1000)
                 .map(|i| {
                     let u = i as f64 / 999.0;

@@ -142,7 +142,7 @@ enum DeviceCommand {
         /// the links file and in the recording. Default: every digit of the links file, and
         /// a recorded digit the links file lacks is an error.
         #[arg(long, value_delimiter = ',', value_name = "DIGITS")]
-        digits: Option<Vec<String>>,
+        digits: Option<Vec<exocal::model::Digit>>,
         /// Track with links whose calibration checks failed (`checks_failed`), with a
         /// warning; without it such links are refused (exit 2).
         #[arg(long)]

@@ -20,8 +20,8 @@
 pub use exocal_artifacts as artifacts;
 pub use exocal_calibrate::{adapt, calibrate};
 pub use exocal_core::{
-    device, error, exo_channels, files, geometry, hand_geometry, mocap, model, progress, protocol, seeds, series,
-    settings,
+    calibration, device, error, exo_channels, files, geometry, hand_geometry, mocap, model, progress, protocol, seeds,
+    series, settings,
 };
 pub use exocal_core::{Error, Result};
 pub use exocal_formats as formats;

@@ -765,7 +765,40 @@ fn table() -> Table_ {
         ("no digits", none.to_string(), &["no digits"]),
         ("NaN literal", ltext.replacen("[", "[NaN, ", 1), &["invalid JSON"]),
     ];
-    for (name, text, want) in links_cases {
+    // The calibration record of a digit, read once by the links file's reader: a bad
+    // entry names the digit and the key.
+    let cv: serde_json::Value = serde_json::from_str(&read(&t.fx.calibrated)).unwrap();
+    let record = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = cv.clone();
+        edit(&mut v["digits"]["index"]);
+        v.to_string()
+    };
+    let record_cases: Vec<(&str, String, &[&str])> = vec![
+        (
+            "standard errors not numbers",
+            record(&|d| d["identifiability"]["standard_errors_mm"] = "small".into()),
+            &["l.json", "digit 'index'", "key identifiability", "invalid type"],
+        ),
+        (
+            "checks_failed not a list",
+            record(&|d| d["checks_failed"] = 3.into()),
+            &["l.json", "digit 'index'", "key checks_failed"],
+        ),
+        (
+            "record without its cost",
+            record(&|d| {
+                d.as_object_mut().unwrap().remove("cost");
+            }),
+            &["l.json", "digit 'index'", "key cost: missing"],
+        ),
+        (
+            "adapt_baseline not a baseline",
+            record(&|d| d["adapt_baseline"]["slope"] = serde_json::json!([1.0])),
+            &["l.json", "digit 'index'", "key adapt_baseline"],
+        ),
+        ("source unknown", record(&|d| d["source"] = "guess".into()), &["l.json", "digit 'index'", "key source"]),
+    ];
+    for (name, text, want) in links_cases.into_iter().chain(record_cases) {
         let d = t.dir();
         let p = put(&d, "l.json", text);
         let out = d.join("out.csv");

@@ -61,20 +61,20 @@ fn calibrate_writes_links_with_diagnostics() {
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("index:") && stderr.contains("x2 − x3"), "{stderr}");
     let links = LinksFile::load(&dir.path().join("links.json"), &dev).unwrap();
-    assert_eq!(links.digits.keys().collect::<Vec<_>>(), vec!["index", "thumb"]);
-    let idx = &links.digits["index"];
+    assert_eq!(links.digits.keys().copied().collect::<Vec<_>>(), vec![Digit::Index, Digit::Thumb]);
+    let idx = &links.digits[&Digit::Index];
     let m = dev.digit(Digit::Index).unwrap();
     // True y1 = nominal − 1.5 mm comes back.
     assert!((idx.links_mm[1] - (m.nominal_links[1] - 1.5)).abs() < 0.05, "{:?}", idx.links_mm);
     // (to 1 ulp: serde_json without `float_roundtrip` may parse the last bit differently)
     let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * y.abs());
     assert!(close(idx.segments_mm, m.segments_for_hand(18.5)), "{:?}", idx.segments_mm);
-    for key in ["cost", "iterations", "termination", "identifiability", "weights", "data_cost"] {
-        assert!(idx.extra.contains_key(key), "missing {key}: {:?}", idx.extra.keys());
-    }
-    assert_eq!(idx.extra["samples"]["flat"], 300, "500 Hz decimated to 100 Hz");
-    assert_eq!(idx.extra["weights"], serde_json::json!([1.0, 1.0, 1.0, 1.0, 1.0, 1.0]));
-    assert!(close(links.digits["thumb"].segments_mm, dev.digit(Digit::Thumb).unwrap().segments_for_hand(18.5)));
+    let record = idx.calibration.as_ref().expect("calibrate writes the calibration record");
+    assert!(record.cost.is_finite() && record.data_cost <= record.cost && record.iterations > 0, "{record:?}");
+    assert!(record.identifiability.standard_errors_mm.is_some(), "{:?}", record.identifiability);
+    assert_eq!(record.samples.flat, 300, "500 Hz decimated to 100 Hz");
+    assert_eq!(record.weights, vec![1.0; 6]);
+    assert!(close(links.digits[&Digit::Thumb].segments_mm, dev.digit(Digit::Thumb).unwrap().segments_for_hand(18.5)));
 }
 
 #[test]

@@ -8,6 +8,7 @@ mod common;
 
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
+use exocal::model::Digit;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -37,7 +38,7 @@ fn track(links: &Path, input: &Path, output: &Path) -> std::process::Output {
 fn index_only_links(dir: &Path, dev: &Device) -> PathBuf {
     let path = dir.join("links.json");
     let mut links = LinksFile::nominal(dev, None);
-    links.digits.retain(|k, _| k == "index");
+    links.digits.retain(|k, _| *k == Digit::Index);
     links.save(&path).unwrap();
     path
 }
@@ -56,8 +57,8 @@ fn track_returns_the_poses_the_recording_was_built_from() {
     let dev = Device::load(&device_path()).unwrap();
     let mut links = LinksFile::nominal(&dev, Some(18.5));
     // Not the nominal links: track must use the file's links.
-    links.digits.get_mut("index").unwrap().links_mm[0] += 2.0;
-    links.digits.get_mut("thumb").unwrap().links_mm[5] -= 1.0;
+    links.digits.get_mut(&Digit::Index).unwrap().links_mm[0] += 2.0;
+    links.digits.get_mut(&Digit::Thumb).unwrap().links_mm[5] -= 1.0;
     let links_path = dir.path().join("links.json");
     links.save(&links_path).unwrap();
     let rec = dir.path().join("rec.csv");
@@ -70,7 +71,7 @@ fn track_returns_the_poses_the_recording_was_built_from() {
     assert_eq!(header[0], "time_s");
     for (name, th) in &poses {
         let m = dev.digit_named(name).unwrap();
-        let segs = links.digits[name].segments_mm;
+        let segs = links.digits[&m.digit].segments_mm;
         for (j, joint) in m.joints.iter().enumerate() {
             let col = header.iter().position(|h| *h == format!("{name}_{joint}_deg")).unwrap();
             for (r, row) in rows.iter().enumerate() {
@@ -189,24 +190,17 @@ fn track_rejects_bad_links_files() {
     let cases: Vec<(Box<dyn Fn(&mut LinksFile)>, &str)> = vec![
         (
             Box::new(|l| {
-                l.digits.get_mut("index").unwrap().links_mm.pop();
+                l.digits.get_mut(&Digit::Index).unwrap().links_mm.pop();
             }),
             "links_mm must have 6 values",
         ),
         (
-            Box::new(|l| l.digits.get_mut("thumb").unwrap().links_mm[2] = -4.0),
+            Box::new(|l| l.digits.get_mut(&Digit::Thumb).unwrap().links_mm[2] = -4.0),
             "x2 (segment-1 length) must be a positive length",
         ),
         (
-            Box::new(|l| l.digits.get_mut("index").unwrap().segments_mm[1] = -1.0),
+            Box::new(|l| l.digits.get_mut(&Digit::Index).unwrap().segments_mm[1] = -1.0),
             "segments_mm[1] must be a positive length",
-        ),
-        (
-            Box::new(|l| {
-                let d = l.digits["index"].clone();
-                l.digits.insert("pinky".into(), d);
-            }),
-            "no digit 'pinky'",
         ),
     ];
     for (i, (edit, want)) in cases.iter().enumerate() {
@@ -221,6 +215,18 @@ fn track_rejects_bad_links_files() {
         assert!(err.contains(&format!("links{i}.json")) && err.contains(want), "case {i}: {err}");
         assert!(!out.exists());
     }
+    // A digit the links file cannot name: the file and the digit.
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&LinksFile::nominal(&dev, None).to_json_bytes().unwrap()).unwrap();
+    v["digits"]["pinky"] = v["digits"]["index"].clone();
+    let lp = dir.path().join("pinky.json");
+    std::fs::write(&lp, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let out = dir.path().join("out.csv");
+    let o = track(&lp, &rec, &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("pinky.json") && err.contains("unknown variant `pinky`"), "{err}");
+    assert!(!out.exists());
 }
 
 #[test]

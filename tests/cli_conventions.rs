@@ -50,7 +50,7 @@ fn dash_is_stdout_for_links_and_no_file_named_dash_appears() {
     assert_eq!(std::fs::read(dir.path().join("n.json")).unwrap(), o.stdout);
     let dev = exocal::device::Device::load(Path::new(&device())).unwrap();
     let nominal = exocal::formats::links::LinksFile::nominal(&dev, None);
-    assert_eq!(x1, nominal.digits["index"].links_mm[0], "index x1 on stdout");
+    assert_eq!(x1, nominal.digits[&exocal::model::Digit::Index].links_mm[0], "index x1 on stdout");
 }
 
 #[test]

@@ -133,7 +133,7 @@ fn parse_json(text: &str) {
     let dev = device();
     if let Ok(l) = serde_json::from_str::<exocal::formats::links::LinksFile>(text) {
         for (name, d) in &l.digits {
-            if let Ok(m) = dev.digit_named(name) {
+            if let Ok(m) = dev.digit(*name) {
                 let _ = d.check(m);
             }
         }

@@ -119,13 +119,13 @@ impl Links {
     /// Per digit, the virtual links x1, y1, x2, y2, x3, y3[, x4, y4] [mm].
     #[getter]
     fn links(&self) -> BTreeMap<String, Vec<f64>> {
-        self.inner.digits.iter().map(|(d, l)| (d.clone(), l.links_mm.clone())).collect()
+        self.inner.digits.iter().map(|(d, l)| (d.to_string(), l.links_mm.clone())).collect()
     }
 
     /// Per digit, the segment lengths L1, L2, L3 [mm].
     #[getter]
     fn segments(&self) -> BTreeMap<String, Vec<f64>> {
-        self.inner.digits.iter().map(|(d, l)| (d.clone(), l.segments_mm.to_vec())).collect()
+        self.inner.digits.iter().map(|(d, l)| (d.to_string(), l.segments_mm.to_vec())).collect()
     }
 
     /// Per digit, the standard errors of the links [mm] (NaN where not identifiable);
@@ -136,8 +136,7 @@ impl Links {
             .digits
             .iter()
             .filter_map(|(d, l)| {
-                let se = l.extra.get("identifiability")?.get("standard_errors_mm")?.as_array()?;
-                Some((d.clone(), se.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect()))
+                Some((d.to_string(), l.calibration.as_ref()?.identifiability.standard_errors_mm.clone()?))
             })
             .collect()
     }
@@ -147,8 +146,15 @@ impl Links {
     #[getter]
     fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        for (name, l) in &self.inner.digits {
-            d.set_item(name, json_to_py(py, &serde_json::Value::Object(l.extra.clone()))?)?;
+        for (digit, l) in &self.inner.digits {
+            let mut keys = match serde_json::to_value(l) {
+                Ok(serde_json::Value::Object(keys)) => keys,
+                Ok(other) => return Err(PyRuntimeError::new_err(format!("digit '{digit}': not an object: {other}"))),
+                Err(e) => return Err(PyRuntimeError::new_err(format!("digit '{digit}': {e}"))),
+            };
+            keys.remove("links_mm");
+            keys.remove("segments_mm");
+            d.set_item(digit.as_str(), json_to_py(py, &serde_json::Value::Object(keys))?)?;
         }
         Ok(d)
     }
@@ -165,9 +171,7 @@ impl Links {
     fn checks_failed(&self) -> Vec<String> {
         let mut out = Vec::new();
         for (d, l) in &self.inner.digits {
-            if let Some(a) = l.extra.get("checks_failed").and_then(|v| v.as_array()) {
-                out.extend(a.iter().map(|m| format!("{d}: {}", m.as_str().unwrap_or_default())));
-            }
+            out.extend(l.checks_failed().iter().map(|m| format!("{d}: {m}")));
         }
         out
     }
@@ -291,6 +295,10 @@ fn track_columns<'py>(
     digits: Option<Vec<String>>,
     allow_failed_checks: bool,
 ) -> PyResult<(Vec<String>, Bound<'py, PyList>, usize, Option<String>, Vec<String>)> {
+    let digits: Option<Vec<Digit>> = digits
+        .map(|v| v.iter().map(|d| d.parse::<Digit>()).collect::<Result<_, _>>())
+        .transpose()
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let rec = self::recording(&links.device, recording)?;
     let policy = exocal_track::DigitPolicy { links_name: &links.name, digits: digits.as_deref(), allow_failed_checks };
     let table = py.detach(|| exocal_track::track_table(&links.device, &links.inner, &rec, &policy)).map_err(py_err)?;
@@ -333,7 +341,7 @@ fn view_page(
         }
     };
     let segments = |d: Digit, m: &exocal_core::model::DigitModel| {
-        links.inner.digits.get(d.as_str()).map_or(m.nominal_segments, |l| l.segments_mm)
+        links.inner.digits.get(&d).map_or(m.nominal_segments, |l| l.segments_mm)
     };
     let mocap = match mocap {
         Some(m) => {

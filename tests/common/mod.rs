@@ -50,7 +50,7 @@ pub fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) ->
     let mut poses = Vec::new();
     let mut readings: Vec<(Digit, DigitKind, Vec<Sensors>)> = Vec::new();
     for (name, dl) in &links.digits {
-        let m = dev.digit_named(name).unwrap();
+        let m = dev.digit(*name).unwrap();
         let mut th = Vec::new();
         let mut rs = Vec::new();
         for i in 0..n {
@@ -69,7 +69,7 @@ pub fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) ->
             th.push(t3);
             rs.push(s);
         }
-        poses.push((name.clone(), th));
+        poses.push((name.to_string(), th));
         readings.push((m.digit, m.kind, rs));
     }
     let time: Vec<f64> = (0..n).map(|i| i as f64 * 0.002).collect();

@@ -23,6 +23,10 @@
 //! report, sync, mocap, adaptive filter (§6); [`protocol`]: tasks, calibration phases and
 //! data, tracking trials, sync results, one subject's study data (§3–§5).
 //!
+//! Floor 3 — [`calibration`]: what a calibration found, as the links file records it per
+//! digit (the solver's termination, the prior, the identifiability summary, the adaptive
+//! residual baseline; §7).
+//!
 //! Floor 3 — [`mocap`]: markers → hand frame, digit planes, joint angles, fingertips.
 //!
 //! Floor 4 — [`hand_geometry`]: the hand geometry (cluster placement, digit planes, skin
@@ -34,6 +38,7 @@
 //! zipped iterators.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+pub mod calibration;
 pub mod device;
 pub mod error;
 pub mod exo_channels;

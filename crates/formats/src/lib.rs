@@ -13,6 +13,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 // The lower floors, as paths inside this crate (`crate::model`, …).
+use exocal_core::calibration;
 use exocal_core::device;
 use exocal_core::error;
 use exocal_core::exo_channels;

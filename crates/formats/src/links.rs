@@ -6,42 +6,222 @@
 //!  "digits": {"index": {"links_mm": [x1, y1, x2, y2, x3, y3], "segments_mm": [L1, L2, L3]},
 //!             "thumb": {"links_mm": [x1, y1, x2, y2, x3, y3, x4, y4], "segments_mm": [L1, L2, L3]}}}
 //! ```
-//! Extra keys (diagnostics, weights, cost) are kept and written back. A recorded digit
-//! absent from the file is an error of `track` unless `--digits` leaves it out
-//! (docs/formats.md §7.1). For the thumb `segments_mm[1]` is the L2 that places J3.
+//! The digits are keyed by [`Digit`]. Beside its links a digit records what produced them
+//! (`source`: `"calibrate"` or `"nominal"`) and, from `calibrate`, the calibration's record
+//! ([`CalibrationRecord`]: cost, solver, identifiability, weights, prior, checks, adaptive
+//! baseline), read once here: a record key that is missing or not of its type is an error
+//! naming the digit and the key. Keys nobody knows yet, per digit and at the top level
+//! (provenance), are kept and written back. A digit's keys are written `links_mm`,
+//! `segments_mm`, then every other key in name order, whichever of them are known. A
+//! recorded digit absent from the file is an error of `track` unless `--digits` leaves it
+//! out (docs/formats.md §7.1). For the thumb `segments_mm[1]` is the L2 that places J3.
 
+use crate::calibration::{null_as_nan, Baseline, Identifiability, Prior, Termination};
 use crate::device::Device;
 use crate::error::{Error, Result};
-use crate::model::{DigitKind, DigitModel};
+use crate::model::{Digit, DigitKind, DigitModel};
+use serde::de::DeserializeOwned;
+use serde::ser::SerializeMap;
 use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// What produced a digit's links (`source`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinksSource {
+    /// `exocal calibrate`: the digit carries its [`CalibrationRecord`].
+    Calibrate,
+    /// The device's nominal links (`exocal links --nominal`).
+    Nominal,
+}
+
+/// Samples of each calibration phase the calibration used, after decimation (`samples`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+pub struct PhaseSamples {
+    /// Flat-hand phase (φ1).
+    pub flat: usize,
+    /// MCP-flexion phase (φ2).
+    pub mcp: usize,
+}
+
+/// What `exocal calibrate` records beside a digit's links (docs/formats.md §7), one key
+/// per field, written by serde and read back key by key ([`DigitLinks`]' reader, so a
+/// message names the key). Costs that are not numbers are written `null` and read back
+/// as NaN.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CalibrationRecord {
+    /// The residual the calibrated links leave on the calibration recordings, which
+    /// `track --adapt` follows the change from (absent in files that predate it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapt_baseline: Option<Baseline>,
+    /// The identifiability checks that failed (empty: the links can be trusted).
+    pub checks_failed: Vec<String>,
+    /// Final cost (data + prior).
+    pub cost: f64,
+    /// Cost after each iteration.
+    pub cost_by_iteration: Vec<f64>,
+    /// Final cost of the data terms alone.
+    pub data_cost: f64,
+    /// Cost evaluations.
+    pub evaluations: u64,
+    /// Identifiability summary: singular values, standard errors, correlated pairs.
+    pub identifiability: Identifiability,
+    /// Cost at the start.
+    pub initial_cost: f64,
+    /// Trial steps taken.
+    pub iterations: usize,
+    /// Calibration samples whose linkage did not close at the calibrated links.
+    pub not_closed_samples: usize,
+    /// The resolved prior.
+    pub prior: Prior,
+    /// Samples per phase.
+    pub samples: PhaseSamples,
+    /// Why the solver stopped.
+    pub termination: Termination,
+    /// [`CalibrationRecord::termination`] in words.
+    pub termination_text: String,
+    /// The cost terms' weights.
+    pub weights: Vec<f64>,
+}
+
 /// One digit's links.
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct DigitLinks {
     /// Virtual links (x1, y1, x2, y2, x3, y3[, x4, y4]) \[mm\].
     pub links_mm: Vec<f64>,
     /// Segment lengths (L1, L2, L3) \[mm\], for the fingertip (and the thumb's J3).
     pub segments_mm: [f64; 3],
-    /// Anything else (diagnostics, weights, cost, …).
-    #[serde(flatten)]
-    pub extra: serde_json::Map<String, serde_json::Value>,
+    /// What produced the links (`source`; absent in a file written by hand).
+    pub source: Option<LinksSource>,
+    /// The calibration's record: present when `source` is `"calibrate"` (read from that
+    /// digit's keys then, and only then).
+    pub calibration: Option<CalibrationRecord>,
+    /// Keys nobody knows yet, kept and written back.
+    pub unknown: Map<String, Value>,
 }
 
 /// The links file.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(try_from = "RawLinksFile")]
 pub struct LinksFile {
     /// Name of the device these links are for.
     pub device: String,
-    /// Links per digit name, as written in the file (checked against the device's
-    /// digits by [`LinksFile::check`]).
-    pub digits: BTreeMap<String, DigitLinks>,
-    /// Other top-level keys.
+    /// Links per digit (checked against the device's digits by [`LinksFile::check`]).
+    pub digits: BTreeMap<Digit, DigitLinks>,
+    /// Other top-level keys (provenance).
     #[serde(flatten)]
-    pub extra: serde_json::Map<String, serde_json::Value>,
+    pub extra: Map<String, Value>,
 }
 
+/// The links file as JSON gives it, before each digit's keys are read.
+#[derive(Deserialize)]
+struct RawLinksFile {
+    device: String,
+    digits: BTreeMap<Digit, Map<String, Value>>,
+    #[serde(flatten)]
+    extra: Map<String, Value>,
+}
+
+impl TryFrom<RawLinksFile> for LinksFile {
+    type Error = LinksError;
+    fn try_from(raw: RawLinksFile) -> std::result::Result<LinksFile, LinksError> {
+        let digits = raw
+            .digits
+            .into_iter()
+            .map(|(d, m)| Ok((d, DigitLinks::from_map(d, m)?)))
+            .collect::<std::result::Result<_, _>>()?;
+        Ok(LinksFile { device: raw.device, digits, extra: raw.extra })
+    }
+}
+
+/// Take `key` out of a digit's keys as a `T`: `None` when absent.
+fn take<T: DeserializeOwned>(
+    digit: Digit,
+    keys: &mut Map<String, Value>,
+    key: &str,
+) -> std::result::Result<Option<T>, LinksError> {
+    keys.remove(key)
+        .map(|v| {
+            serde_json::from_value(v).map_err(|e| LinksError::Key {
+                digit,
+                key: key.to_string(),
+                message: e.to_string(),
+            })
+        })
+        .transpose()
+}
+
+/// [`take`] of a key that must be there.
+fn require<T: DeserializeOwned>(
+    digit: Digit,
+    keys: &mut Map<String, Value>,
+    key: &str,
+) -> std::result::Result<T, LinksError> {
+    take(digit, keys, key)?.ok_or_else(|| LinksError::Key { digit, key: key.to_string(), message: "missing".into() })
+}
+
+/// A number, `null` (NaN or infinite when written) as NaN.
+#[derive(Deserialize)]
+struct MaybeNan(#[serde(deserialize_with = "null_as_nan::f64")] f64);
+
+/// Numbers, each `null` as NaN.
+#[derive(Deserialize)]
+struct MaybeNans(#[serde(deserialize_with = "null_as_nan::vec")] Vec<f64>);
+
+impl DigitLinks {
+    /// A digit's links with no record (nominal links, or links made in code).
+    pub fn new(links_mm: Vec<f64>, segments_mm: [f64; 3], source: Option<LinksSource>) -> DigitLinks {
+        DigitLinks { links_mm, segments_mm, source, calibration: None, unknown: Map::new() }
+    }
+
+    /// The links `exocal calibrate` found, with its record.
+    pub fn calibrated(links_mm: Vec<f64>, segments_mm: [f64; 3], record: CalibrationRecord) -> DigitLinks {
+        DigitLinks {
+            links_mm,
+            segments_mm,
+            source: Some(LinksSource::Calibrate),
+            calibration: Some(record),
+            unknown: Map::new(),
+        }
+    }
+
+    /// The calibration checks that failed (none for links without a record).
+    pub fn checks_failed(&self) -> &[String] {
+        self.calibration.as_ref().map_or(&[], |c| c.checks_failed.as_slice())
+    }
+
+    /// Read one digit's keys (module documentation): a key that is missing or not of its
+    /// type is a [`LinksError::Key`].
+    fn from_map(digit: Digit, mut keys: Map<String, Value>) -> std::result::Result<DigitLinks, LinksError> {
+        let links_mm = require(digit, &mut keys, "links_mm")?;
+        let segments_mm = require(digit, &mut keys, "segments_mm")?;
+        let source = take(digit, &mut keys, "source")?;
+        let calibration = if source == Some(LinksSource::Calibrate) {
+            Some(CalibrationRecord {
+                adapt_baseline: take(digit, &mut keys, "adapt_baseline")?,
+                checks_failed: require(digit, &mut keys, "checks_failed")?,
+                cost: require::<MaybeNan>(digit, &mut keys, "cost")?.0,
+                cost_by_iteration: require::<MaybeNans>(digit, &mut keys, "cost_by_iteration")?.0,
+                data_cost: require::<MaybeNan>(digit, &mut keys, "data_cost")?.0,
+                evaluations: require(digit, &mut keys, "evaluations")?,
+                identifiability: require(digit, &mut keys, "identifiability")?,
+                initial_cost: require::<MaybeNan>(digit, &mut keys, "initial_cost")?.0,
+                iterations: require(digit, &mut keys, "iterations")?,
+                not_closed_samples: require(digit, &mut keys, "not_closed_samples")?,
+                prior: require(digit, &mut keys, "prior")?,
+                samples: require(digit, &mut keys, "samples")?,
+                termination: require(digit, &mut keys, "termination")?,
+                termination_text: require(digit, &mut keys, "termination_text")?,
+                weights: require(digit, &mut keys, "weights")?,
+            })
+        } else {
+            None
+        };
+        Ok(DigitLinks { links_mm, segments_mm, source, calibration, unknown: keys })
+    }
+}
 /// A digit's links that do not fit its model; the message names the digit and the link.
 /// [`LinksFile::check`] converts it into [`Error::Invalid`] naming the file.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -58,6 +238,35 @@ pub enum LinksError {
     /// A segment length that is not a positive finite number.
     #[error("digit '{digit}': segments_mm[{index}] must be a positive length, found {found}")]
     Segment { digit: String, index: usize, found: f64 },
+    /// A key of a digit's entry that is missing or not of its type.
+    #[error("digit '{digit}': key {key}: {message}")]
+    Key { digit: Digit, key: String, message: String },
+}
+
+impl Serialize for DigitLinks {
+    /// `links_mm`, `segments_mm`, then `source`, the record's keys and the unknown keys
+    /// in name order (module documentation).
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut rest = self.unknown.clone();
+        if let Some(source) = self.source {
+            rest.insert("source".into(), serde_json::to_value(source).map_err(serde::ser::Error::custom)?);
+        }
+        if let Some(record) = &self.calibration {
+            match serde_json::to_value(record).map_err(serde::ser::Error::custom)? {
+                Value::Object(keys) => rest.extend(keys),
+                other => {
+                    return Err(serde::ser::Error::custom(format!("calibration record is not an object: {other}")))
+                }
+            }
+        }
+        let mut map = s.serialize_map(Some(2 + rest.len()))?;
+        map.serialize_entry("links_mm", &self.links_mm)?;
+        map.serialize_entry("segments_mm", &self.segments_mm)?;
+        for (k, v) in &rest {
+            map.serialize_entry(k, v)?;
+        }
+        map.end()
+    }
 }
 
 impl DigitLinks {
@@ -117,8 +326,8 @@ impl LinksFile {
                 format!("device: the links are for device '{}', the device file is '{}'", self.device, device.name),
             ));
         }
-        for (name, d) in &self.digits {
-            let model = device.digit_named(name).map_err(|e| Error::invalid(path, e))?;
+        for (digit, d) in &self.digits {
+            let model = device.digit(*digit).map_err(|e| Error::invalid(path, e))?;
             d.check(model).map_err(|e| Error::invalid(path, e))?;
         }
         Ok(())
@@ -136,17 +345,15 @@ impl LinksFile {
         let digits = device
             .digits
             .iter()
-            .map(|(name, m)| {
+            .map(|(digit, m)| {
                 let segments_mm = match hand_length_cm {
                     Some(hl) => m.segments_for_hand(hl),
                     None => m.nominal_segments,
                 };
-                let mut extra = serde_json::Map::new();
-                extra.insert("source".into(), "nominal".into());
-                (name.to_string(), DigitLinks { links_mm: m.nominal_links.clone(), segments_mm, extra })
+                (*digit, DigitLinks::new(m.nominal_links.clone(), segments_mm, Some(LinksSource::Nominal)))
             })
             .collect();
-        let mut extra = serde_json::Map::new();
+        let mut extra = Map::new();
         if let Some(hl) = hand_length_cm {
             extra.insert("hand_length_cm".into(), hl.into());
         }

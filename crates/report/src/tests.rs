@@ -1,12 +1,12 @@
 //! Report tests on a small synthetic summary whose numbers come from simple formulas.
 
 use super::*;
-use crate::calibrate::diagnostics::CorrelatedPair;
 use crate::model::Digit;
-use crate::settings::ThumbL2;
 use crate::settings::PinchPlane;
+use crate::settings::ThumbL2;
 use crate::study::metrics::{ByDigit, MaeByMethod, Method, Metric, Metrics};
 use crate::study::summary::*;
+use exocal_core::calibration::CorrelatedPair;
 use exocal_core::protocol::{SyncResult, Task};
 use std::collections::BTreeMap;
 

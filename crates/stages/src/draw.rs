@@ -157,7 +157,7 @@ pub fn run(
     };
     let dl = links
         .digits
-        .get(digit)
+        .get(&model.digit)
         .ok_or_else(|| Error::bad_input(links_path.unwrap_or(device_path), format!("no links for digit '{digit}'")))?;
     let d = solve(model, &dl.links_mm, &dl.segments_mm, pose).map_err(|e| Error::Usage(e.to_string()))?;
     let joints: Vec<String> =

@@ -10,6 +10,7 @@
 use exocal_artifacts as artifacts;
 use exocal_calibrate::adapt;
 use exocal_calibrate::calibrate;
+use exocal_core::calibration;
 use exocal_core::device;
 use exocal_core::error;
 use exocal_core::files;

@@ -49,6 +49,7 @@
 
 // The lower floors, as paths inside this crate (`crate::model`, …).
 use exocal_calibrate::adapt;
+use exocal_core::calibration;
 use exocal_core::device;
 use exocal_core::error;
 use exocal_core::files;
@@ -59,7 +60,8 @@ use exocal_core::settings;
 use exocal_formats as formats;
 
 use crate::adapt::guard::Decision;
-use crate::adapt::{Adapter, Baseline};
+use crate::adapt::Adapter;
+use crate::calibration::Baseline;
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::formats::links::{DigitLinks, LinksFile};
@@ -69,7 +71,7 @@ use crate::formats::recording::{
 };
 use crate::geometry::{wrap, V2};
 use crate::model::fast::{self, Block, BlockPose, Values, LANES};
-use crate::model::{DigitKind, DigitModel, Forward, Sensors};
+use crate::model::{Digit, DigitKind, DigitModel, Forward, Sensors};
 use crate::settings::AdaptSettings;
 use std::io::{BufRead, Read, Write};
 use std::path::Path;
@@ -167,7 +169,7 @@ pub struct DigitPolicy<'a> {
     pub links_name: &'a Path,
     /// `--digits`: the digits to track (None: every digit of the links file, and every
     /// digit of the recording must be in it).
-    pub digits: Option<&'a [String]>,
+    pub digits: Option<&'a [Digit]>,
     /// `--allow-failed-checks`: track with links whose `checks_failed` is not empty (a
     /// warning instead of an error).
     pub allow_failed_checks: bool,
@@ -181,14 +183,8 @@ impl Default for DigitPolicy<'_> {
 
 /// The failed calibration checks of a links file's digit (`checks_failed`), as
 /// `digit: message`.
-fn failed_checks(name: &str, dl: &DigitLinks) -> Vec<String> {
-    match dl.extra.get("checks_failed") {
-        Some(serde_json::Value::Array(a)) => {
-            a.iter().map(|m| format!("{name}: {}", m.as_str().map_or_else(|| m.to_string(), str::to_string))).collect()
-        }
-        Some(serde_json::Value::Null) | None => Vec::new(),
-        Some(other) => vec![format!("{name}: {other}")],
-    }
+fn failed_checks(digit: Digit, dl: &DigitLinks) -> Vec<String> {
+    dl.checks_failed().iter().map(|m| format!("{digit}: {m}")).collect()
 }
 
 /// The digits to track (links file order) and the warnings to give, under `policy`
@@ -199,18 +195,18 @@ fn failed_checks(name: &str, dl: &DigitLinks) -> Vec<String> {
 /// naming the links file and the checks, unless `policy.allow_failed_checks` (then a
 /// warning). `input_name` and `place` (e.g. `line 1: `) name the recording's header in
 /// messages.
-pub fn select_digits<'l>(
-    links: &'l LinksFile,
-    recorded: &[&str],
+pub fn select_digits(
+    links: &LinksFile,
+    recorded: &[Digit],
     input_name: &Path,
     place: &str,
     policy: &DigitPolicy<'_>,
-) -> Result<(Vec<&'l str>, Vec<String>)> {
+) -> Result<(Vec<Digit>, Vec<String>)> {
     let links_name = policy.links_name;
-    let list = |v: &mut dyn Iterator<Item = &str>| v.collect::<Vec<_>>().join(", ");
-    let in_links = list(&mut links.digits.keys().map(String::as_str));
-    let in_recording = list(&mut recorded.iter().copied());
-    let names: Vec<&'l str> = match policy.digits {
+    let list = |v: &mut dyn Iterator<Item = &Digit>| v.map(|d| d.as_str()).collect::<Vec<_>>().join(", ");
+    let in_links = list(&mut links.digits.keys());
+    let in_recording = list(&mut recorded.iter());
+    let names: Vec<Digit> = match policy.digits {
         Some(named) => {
             if named.is_empty() {
                 return Err(Error::Usage("--digits names no digit (e.g. --digits index,middle)".into()));
@@ -222,18 +218,18 @@ pub fn select_digits<'l>(
                         format!("--digits {d}: the links file has no digit '{d}' (it has {in_links})"),
                     ));
                 }
-                if !recorded.contains(&d.as_str()) {
+                if !recorded.contains(d) {
                     return Err(Error::bad_input(
                         input_name,
                         format!("{place}--digits {d}: the recording has no '{d}_*' columns (it has {in_recording})"),
                     ));
                 }
             }
-            links.digits.keys().map(String::as_str).filter(|k| named.iter().any(|d| d == k)).collect()
+            links.digits.keys().copied().filter(|k| named.contains(k)).collect()
         }
         None => {
             for r in recorded {
-                if !links.digits.contains_key(*r) {
+                if !links.digits.contains_key(r) {
                     return Err(Error::bad_input(
                         links_name,
                         format!(
@@ -244,7 +240,7 @@ pub fn select_digits<'l>(
                 }
             }
             for name in links.digits.keys() {
-                if !recorded.contains(&name.as_str()) {
+                if !recorded.contains(name) {
                     return Err(Error::bad_input(
                         input_name,
                         format!(
@@ -253,10 +249,10 @@ pub fn select_digits<'l>(
                     ));
                 }
             }
-            links.digits.keys().map(String::as_str).collect()
+            links.digits.keys().copied().collect()
         }
     };
-    let failed: Vec<String> = names.iter().flat_map(|d| failed_checks(d, &links.digits[*d])).collect();
+    let failed: Vec<String> = names.iter().flat_map(|d| failed_checks(*d, &links.digits[d])).collect();
     let mut warnings = Vec::new();
     if !failed.is_empty() {
         if !policy.allow_failed_checks {
@@ -298,25 +294,18 @@ fn adapter_for<'a>(
     links_name: &Path,
 ) -> Result<Adapter<'a>> {
     let d = &model.digit;
-    let baseline: Baseline = match dl.extra.get("adapt_baseline") {
-        Some(v) => serde_json::from_value(v.clone())
-            .map_err(|e| Error::bad_input(links_name, format!("digit '{d}': key adapt_baseline: {e}")))?,
-        None => {
-            return Err(Error::bad_input(
-                links_name,
-                format!("digit '{d}': --adapt needs the key adapt_baseline, which `exocal calibrate` writes"),
-            ))
-        }
-    };
+    let record = dl.calibration.as_ref();
+    let baseline: Baseline = record.and_then(|c| c.adapt_baseline).ok_or_else(|| {
+        Error::bad_input(
+            links_name,
+            format!("digit '{d}': --adapt needs the key adapt_baseline, which `exocal calibrate` writes"),
+        )
+    })?;
     let idx = crate::adapt::adapted_indices(model, &settings.links).map_err(Error::inconsistent)?;
-    let se: Option<Vec<f64>> = dl
-        .extra
-        .get("identifiability")
-        .and_then(|i| i.get("standard_errors_mm"))
-        .and_then(|v| serde_json::from_value(v.clone()).ok());
+    let se = record.and_then(|c| c.identifiability.standard_errors_mm.as_ref());
     let prior: Vec<f64> = idx
         .iter()
-        .map(|&i| se.as_ref().and_then(|s| s.get(i).copied()).filter(|x| x.is_finite()).unwrap_or(settings.prior_sd_mm))
+        .map(|&i| se.and_then(|s| s.get(i).copied()).filter(|x| x.is_finite()).unwrap_or(settings.prior_sd_mm))
         .collect();
     Adapter::new(model, &dl.links_mm, dl.segments_mm[1], baseline, &prior, trials, settings)
         .map_err(Error::inconsistent)
@@ -332,12 +321,12 @@ fn prepare<'a>(
     adapt: Option<Adaptation<'a>>,
     policy: &DigitPolicy<'_>,
 ) -> Result<(Vec<Tracked<'a>>, Option<String>)> {
-    let recorded: Vec<&str> = schema.digits.iter().map(|d| d.digit.as_str()).collect();
+    let recorded: Vec<Digit> = schema.digits.iter().map(|d| d.digit).collect();
     let (names, warnings) = select_digits(links, &recorded, input_name, "line 1: ", policy)?;
     let mut tracked = Vec::new();
     for name in names {
-        let dl = &links.digits[name];
-        let model = device.digit_named(name)?;
+        let dl = &links.digits[&name];
+        let model = device.digit(name)?;
         let cols = schema.digit(model.digit).cloned().ok_or_else(|| {
             Error::bad_input(
                 input_name,
@@ -355,7 +344,7 @@ fn prepare<'a>(
         eprintln!("{w}");
     }
     let untracked: Vec<&str> =
-        recorded.into_iter().filter(|d| !tracked.iter().any(|t| t.model.digit.as_str() == *d)).collect();
+        recorded.into_iter().filter(|d| !tracked.iter().any(|t| t.model.digit == *d)).map(Digit::as_str).collect();
     let untracked_notice = (!untracked.is_empty()).then(|| {
         format!(
             "notice: {}: digit(s) {} recorded but not named by --digits: not tracked",
@@ -629,14 +618,14 @@ pub fn track_table(
     policy: &DigitPolicy<'_>,
 ) -> Result<TrackTable> {
     use rayon::prelude::*;
-    let recorded: Vec<&str> = rec.digits.keys().map(|d| d.as_str()).collect();
+    let recorded: Vec<Digit> = rec.digits.keys().copied().collect();
     let (names, warnings) = select_digits(links, &recorded, &rec.path, "", policy)?;
     let mut table =
         TrackTable { columns: vec!["time_s".into()], values: vec![rec.time_s.clone()], warnings, ..Default::default() };
     let mut open = vec![false; rec.len()];
     for name in names {
-        let dl = &links.digits[name];
-        let model = device.digit_named(name)?;
+        let dl = &links.digits[&name];
+        let model = device.digit(name)?;
         let sensors = rec.digits.get(&model.digit).ok_or_else(|| {
             Error::bad_input(
                 &rec.path,
@@ -682,8 +671,11 @@ pub fn track_table(
         table.values.extend(cols);
     }
     table.rows_not_closed = open.iter().filter(|&&o| o).count();
-    let untracked: Vec<&str> =
-        recorded.into_iter().filter(|d| !table.columns.iter().any(|c| c == &format!("{d}_closed"))).collect();
+    let untracked: Vec<&str> = recorded
+        .into_iter()
+        .filter(|d| !table.columns.iter().any(|c| c == &format!("{d}_closed")))
+        .map(Digit::as_str)
+        .collect();
     table.notice = (!untracked.is_empty()).then(|| {
         format!(
             "notice: {}: digit(s) {} recorded but not named by digits: not tracked",
@@ -1002,7 +994,7 @@ pub struct TrackArgs<'a> {
     pub adapt: Option<(&'a AdaptSettings, f64)>,
     pub lsl: LslArgs<'a>,
     /// `--digits`: the digits to track (docs/formats.md §7.1).
-    pub digits: Option<&'a [String]>,
+    pub digits: Option<&'a [Digit]>,
     /// `--allow-failed-checks`: track with links whose calibration checks failed.
     pub allow_failed_checks: bool,
 }
@@ -1028,7 +1020,7 @@ fn outlet_provenance(links_path: &Path, links: &LinksFile) -> Result<Vec<(String
         ("device".into(), links.device.clone()),
         ("links_file".into(), links_path.display().to_string()),
         ("links_sha256".into(), crate::files::sha256_hex(&bytes)),
-        ("links_digits".into(), links.digits.keys().cloned().collect::<Vec<_>>().join(",")),
+        ("links_digits".into(), links.digits.keys().map(|d| d.as_str()).collect::<Vec<_>>().join(",")),
         ("links_provenance".into(), serde_json::Value::Object(links.extra.clone()).to_string()),
     ])
 }
@@ -1221,8 +1213,8 @@ mod tests {
         let dev = device();
         let mut links = LinksFile::nominal(&dev, None);
         // Not only the nominal links.
-        links.digits.get_mut("index").unwrap().links_mm[0] += 1.5;
-        links.digits.get_mut("thumb").unwrap().links_mm[4] -= 0.7;
+        links.digits.get_mut(&Digit::Index).unwrap().links_mm[0] += 1.5;
+        links.digits.get_mut(&Digit::Thumb).unwrap().links_mm[4] -= 0.7;
         let lines = recording(&dev, 3000);
         let mut text = lines.join("\n");
         text.push('\n');
@@ -1241,7 +1233,7 @@ mod tests {
             let mut k = 1;
             let mut row_open = false;
             for (name, dl) in &links.digits {
-                let m = dev.digit_named(name).unwrap();
+                let m = dev.digit(*name).unwrap();
                 let s = row_sensors(&row, schema.digit(m.digit).unwrap());
                 let f = m.forward(&dl.links_mm, dl.segments_mm[1], &s);
                 let tip = m.fingertip(&f.theta, &dl.segments_mm);

@@ -175,7 +175,7 @@ fn display_rate(t: &[f64]) -> f64 {
 /// segment lengths.
 fn mocap_file(path: &Path, offset_s: f64, device: &Device, links: &LinksFile) -> Result<MocapTrial> {
     let segments = |d: exocal_core::model::Digit, m: &exocal_core::model::DigitModel| {
-        links.digits.get(d.as_str()).map_or(m.nominal_segments, |l| l.segments_mm)
+        links.digits.get(&d).map_or(m.nominal_segments, |l| l.segments_mm)
     };
     mocap_table(&Table::read(path)?, path, offset_s, device, &segments)
 }

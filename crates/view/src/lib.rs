@@ -245,9 +245,9 @@ pub fn replay(r: &Replay<'_>) -> Result<ViewData> {
         let (columns, rows) = track(r, m)?;
         let mut skeleton = BTreeMap::new();
         for (name, dl) in &m.links.digits {
-            let model = r.device.digit_named(name).map_err(Error::inconsistent)?;
+            let model = r.device.digit(*name).map_err(Error::inconsistent)?;
             if methods.is_empty() {
-                digits.push(DigitInfo { name: name.clone(), joints: model.joints.clone() });
+                digits.push(DigitInfo { name: name.to_string(), joints: model.joints.clone() });
             }
             let at = |j: &str| columns.iter().position(|c| *c == format!("{name}_{j}_deg"));
             let cols: Vec<usize> = model.joints.iter().filter_map(|j| at(j)).collect();
@@ -262,7 +262,7 @@ pub fn replay(r: &Replay<'_>) -> Result<ViewData> {
                     model.skeleton(&theta, &dl.segments_mm).iter().flat_map(|v| to_h(&plane, *v)).collect()
                 })
                 .collect();
-            skeleton.insert(name.clone(), frames);
+            skeleton.insert(name.to_string(), frames);
         }
         methods.push(MethodData {
             key: m.method.key().into(),
@@ -288,7 +288,7 @@ fn linkage(
 ) -> Result<Option<LinkageData>> {
     let mut digits = BTreeMap::new();
     for (name, dl) in &m.links.digits {
-        let model: &DigitModel = r.device.digit_named(name).map_err(Error::inconsistent)?;
+        let model: &DigitModel = r.device.digit(*name).map_err(Error::inconsistent)?;
         let Some(s) = sensors.get(&model.digit) else { continue };
         let plane = r.placement.digit_plane(model.digit);
         let mut names = Vec::new();
@@ -305,7 +305,7 @@ fn linkage(
                 pts.iter().flat_map(|(_, p)| to_h(&plane, *p)).map(|c| f.closed.then_some(c)).collect()
             })
             .collect();
-        digits.insert(name.clone(), LinkageDigit { names, exo, virtual_links, points });
+        digits.insert(name.to_string(), LinkageDigit { names, exo, virtual_links, points });
     }
     Ok((!digits.is_empty()).then(|| LinkageData {
         label: format!("exoskeleton linkage ({})", m.method.label()),

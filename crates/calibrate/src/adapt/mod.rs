@@ -1,8 +1,9 @@
 //! Online adaptation of the links that strap slippage moves (beyond the paper): an
 //! extended Kalman filter on the base attachment v1 = (x1, y1), fed one row at a time
 //! with the redundant-sensor residuals (δ1, δ2 or δ2'); no mocap. It owns the filter
-//! ([`Adapter`]), the residual baseline learnt at calibration ([`Baseline`]) and the
-//! observability of the links from the residuals ([`observability`]).
+//! ([`Adapter`]) and the observability of the links from the residuals
+//! ([`observability`]); the filter follows the change from the residual baseline learnt at
+//! calibration ([`Baseline`], recorded in the links file).
 //!
 //! # The estimator (derivation)
 //! State: the offset `a` of the adapted links from the calibrated ones, links = L̂ + U·a
@@ -36,90 +37,12 @@ pub mod guard;
 
 use guard::{Decision, Guard};
 
+use crate::calibration::{mcp_slot, Baseline};
 use crate::geometry::wrap;
 use crate::model::{DigitKind, DigitModel, Forward, Sensors};
-use crate::protocol::CalibrationData;
 use crate::settings::AdaptSettings;
 use nalgebra::{DMatrix, Matrix2, Vector2};
 use num_dual::{Derivative, DualNum, DualSVec64};
-use serde::{Deserialize, Serialize};
-
-/// The residual the calibrated links leave at calibration, per redundant sensor:
-/// `b_j(θ) = c0_j + c1_j·θ_MCP` \[rad, rad/rad\] (θ_MCP = θ1 finger, θ2 thumb).
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct Baseline {
-    pub offset_rad: [f64; 2],
-    pub slope: [f64; 2],
-    /// Range of each modelled joint's estimate over the calibration recordings \[rad\]:
-    /// the poses the baseline was learnt on. A row updates only where every joint
-    /// estimate lies within its range widened by the margin and by two standard
-    /// deviations of the estimate due to the adapted links' uncertainty (slippage shifts
-    /// the estimates too).
-    pub joint_range_rad: [[f64; 2]; 3],
-}
-
-/// The joint slot whose angle the baseline depends on (the MCP).
-fn mcp_slot(kind: DigitKind) -> usize {
-    match kind {
-        DigitKind::Finger => 0,
-        DigitKind::Thumb => 1,
-    }
-}
-
-impl Baseline {
-    /// Least-squares fit over both calibration phases at the calibrated links.
-    pub fn fit(model: &DigitModel, links: &[f64], l2: f64, data: &CalibrationData) -> Baseline {
-        let slot = mcp_slot(model.kind);
-        // Normal equations of [1 θ] per sensor.
-        let (mut n, mut st, mut stt) = (0.0, 0.0, 0.0);
-        let mut sr = [0.0; 2];
-        let mut str_ = [0.0; 2];
-        let mut range = [[f64::INFINITY, f64::NEG_INFINITY]; 3];
-        for s in data.flat.sensors.iter().chain(&data.mcp.sensors) {
-            let f = model.forward(links, l2, s);
-            if !f.closed {
-                continue;
-            }
-            for (r, x) in range.iter_mut().zip(f.theta) {
-                r[0] = r[0].min(x);
-                r[1] = r[1].max(x);
-            }
-            let t = f.theta[slot];
-            let r = [wrap(f.delta_hat[0] - s.delta1), wrap(f.delta_hat[1] - s.delta2)];
-            n += 1.0;
-            st += t;
-            stt += t * t;
-            for j in 0..2 {
-                sr[j] += r[j];
-                str_[j] += t * r[j];
-            }
-        }
-        let det = n * stt - st * st;
-        if n < 2.0 || det.abs() < 1e-12 * n * n {
-            let mean = if n > 0.0 { [sr[0] / n, sr[1] / n] } else { [0.0; 2] };
-            return Baseline { offset_rad: mean, slope: [0.0; 2], joint_range_rad: range };
-        }
-        let mut b = Baseline { joint_range_rad: range, ..Default::default() };
-        for j in 0..2 {
-            b.offset_rad[j] = (stt * sr[j] - st * str_[j]) / det;
-            b.slope[j] = (n * str_[j] - st * sr[j]) / det;
-        }
-        b
-    }
-
-    /// Whether joint `j`'s estimate lies within its calibrated range widened by `margin` \[rad\].
-    #[inline]
-    pub fn covers(&self, j: usize, theta: f64, margin: f64) -> bool {
-        let [lo, hi] = self.joint_range_rad[j];
-        theta >= lo - margin && theta <= hi + margin
-    }
-
-    /// The baseline residual at a pose.
-    #[inline]
-    pub fn at(&self, theta_mcp: f64) -> [f64; 2] {
-        [self.offset_rad[0] + self.slope[0] * theta_mcp, self.offset_rad[1] + self.slope[1] * theta_mcp]
-    }
-}
 
 /// Adaptation settings that do not fit the digit (`adapt.links`).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]

@@ -55,7 +55,8 @@
 //! BFGS update) ends the solve as `Stalled` at the last accepted point.
 
 use super::linesearch::Interpolating;
-use super::solver::{termination_from, CostLog, LeastSquares, SolveResult, Termination};
+use super::solver::{termination_from, CostLog, LeastSquares, SolveResult};
+use crate::calibration::Termination;
 use crate::settings::{BfgsSettings, GradientSource, LineSearchKind};
 use argmin::core::observers::ObserverMode;
 use argmin::core::{CostFunction, Executor, Gradient, IterState, Problem, Solver, State, TerminationStatus, KV};
@@ -218,7 +219,7 @@ where
     }
 
     fn terminate(&mut self, state: &BfgsState) -> TerminationStatus {
-        use super::solver::Criterion;
+        use crate::calibration::Criterion;
         if self.status.is_none() {
             let s = &self.settings;
             if let Some(g) = state.get_gradient() {

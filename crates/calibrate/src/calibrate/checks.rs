@@ -13,8 +13,7 @@
 //!   regulariser on the other links is too weak to count, so with both λ at 0 (the
 //!   paper's cost) or a direction the x2 prior does not touch, the check fails.
 
-use super::diagnostics::Identifiability;
-use super::problem::Prior;
+use crate::calibration::{Identifiability, Prior};
 use crate::model::DigitModel;
 use crate::protocol::CalibrationData;
 use std::path::Path;

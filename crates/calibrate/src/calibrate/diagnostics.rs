@@ -38,50 +38,8 @@
 
 use super::problem::CalibrationProblem;
 use super::solver::LeastSquares;
+use crate::calibration::{CorrelatedPair, Identifiability, NullDirection};
 use nalgebra::DMatrix;
-use serde::{Deserialize, Serialize};
-
-/// A near-null direction of the data Jacobian.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct NullDirection {
-    /// Its singular value, relative to the largest.
-    pub relative_singular_value: f64,
-    /// The right singular vector per link, scaled so its largest |component| is 1 and its
-    /// first significant component is positive.
-    pub vector: Vec<f64>,
-    /// Readable form with link names, e.g. `x2 − x3` (components below 0.05 omitted).
-    pub description: String,
-}
-
-/// A pair of strongly correlated links.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct CorrelatedPair {
-    pub a: String,
-    pub b: String,
-    pub correlation: f64,
-}
-
-/// The identifiability summary of one calibration.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct Identifiability {
-    /// Link names in parameter order.
-    pub links: Vec<String>,
-    /// Singular values of the weighted data Jacobian, descending.
-    pub singular_values: Vec<f64>,
-    /// `σ_max/σ_min` of the data Jacobian (+∞ as `None` when σ_min = 0).
-    pub condition_number: Option<f64>,
-    /// Standard errors \[mm\] from `s²(JᵀJ)⁻¹` with the prior rows; `None` if singular.
-    pub standard_errors_mm: Option<Vec<f64>>,
-    /// What the standard errors were computed from.
-    pub standard_errors_basis: String,
-    /// Effective sample size `N_eff,k` per cost term (weight order; 0 for a zero weight).
-    #[serde(default)]
-    pub effective_samples: Vec<f64>,
-    /// Pairs with |correlation| > 0.95 (from the same covariance).
-    pub correlated_pairs: Vec<CorrelatedPair>,
-    /// Right singular vectors with σ < 1e-6·σ_max.
-    pub near_null: Vec<NullDirection>,
-}
 
 /// Format a direction with link names: `x2 − x3`, `x1 + x2`, `0.52·y1 + x3`.
 pub fn describe(vector: &[f64], names: &[&str]) -> String {

@@ -46,9 +46,10 @@
 //! problem): where the pinch is chosen, the extended study calibrates with the best
 //! single-digit candidate (`crate::study::protocol_design`).
 
-use super::diagnostics::{self, CorrelatedPair, Unmodelled};
-use super::problem::{CalibrationProblem, PreparedData, Prior};
+use super::diagnostics::{self, Unmodelled};
+use super::problem::{CalibrationProblem, PreparedData};
 use super::solver::LeastSquares;
+use crate::calibration::{CorrelatedPair, Prior};
 use crate::geometry::wrap;
 use crate::model::jacobian::forward_grad;
 use crate::model::{Digit, DigitKind, DigitModel, Sensors};

@@ -25,7 +25,8 @@
 //! - `MaxIterations`: `max_iter` accepted-or-rejected trial steps;
 //! - `Stalled`: the damping blew up (μ > 1e30) without an acceptable step, or F is not finite.
 
-use super::solver::{reason, termination_from, CostLog, Criterion, LeastSquares, SolveResult, Termination};
+use super::solver::{reason, termination_from, CostLog, LeastSquares, SolveResult};
+use crate::calibration::{Criterion, Termination};
 use crate::settings::SolverSettings;
 use argmin::core::observers::ObserverMode;
 use argmin::core::{Executor, IterState, Problem, Solver, State, TerminationStatus, KV};

@@ -43,10 +43,11 @@ pub mod run;
 pub mod solver;
 pub mod synthetic;
 
+use crate::calibration::Prior;
 use crate::model::DigitModel;
 use crate::protocol::CalibrationData;
 use crate::settings::{CalibrationSettings, Normalisation, SolverMethod};
-use problem::{CalibrationProblem, PreparedData, Prior};
+use problem::{CalibrationProblem, PreparedData};
 use serde::{Deserialize, Serialize};
 use solver::SolveResult;
 

@@ -39,7 +39,8 @@
 //! the other digit's links cannot take up. Without a pinch S is the digit's paper A, so the
 //! numbers compare with the single-digit candidates'.
 
-use super::diagnostics::{self, CorrelatedPair, Unmodelled};
+use super::diagnostics::{self, Unmodelled};
+use crate::calibration::CorrelatedPair;
 use super::extended::{paper_information, DigitDesign, PhaseDesign};
 use crate::model::frames::BaseFrame;
 use crate::model::jacobian::forward_grad;

@@ -23,50 +23,14 @@
 
 use super::kernels::add_row;
 use super::solver::LeastSquares;
+use crate::calibration::Prior;
 use crate::geometry::wrap;
 use crate::model::fast::{self, Block, FingerJets, Links, Need, ThumbJets, Values};
 use crate::model::jacobian::forward_grad;
 use crate::model::{DigitKind, DigitModel, Sensors};
 use crate::protocol::CalibrationData;
-use crate::settings::PriorSettings;
 use nalgebra::{DMatrix, DVector};
-use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
-
-/// The resolved prior of one digit: per link mean p̄ \[mm\], σ \[mm\] and λ.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct Prior {
-    pub mean_mm: Vec<f64>,
-    pub sigma_mm: Vec<f64>,
-    pub lambda: Vec<f64>,
-}
-
-impl Prior {
-    /// x2: p̄ = Buchholz ratio × hand length (`segments_for_hand(hl)[0]`), σ = fraction of
-    /// it; every other link: p̄ = nominal, σ = `other_sigma_mm`.
-    pub fn new(model: &DigitModel, hand_length_cm: f64, s: &PriorSettings) -> Prior {
-        let n = model.kind.n_links();
-        let mut mean_mm = model.nominal_links.clone();
-        let mut sigma_mm = vec![s.other_sigma_mm; n];
-        let mut lambda = vec![s.other_lambda; n];
-        let l1 = model.segments_for_hand(hand_length_cm)[0];
-        mean_mm[2] = l1;
-        sigma_mm[2] = s.x2_sigma_fraction * l1;
-        lambda[2] = s.x2_lambda;
-        Prior { mean_mm, sigma_mm, lambda }
-    }
-
-    /// No prior rows at all (λ = 0): the paper's cost.
-    pub fn none(model: &DigitModel) -> Prior {
-        let n = model.kind.n_links();
-        Prior { mean_mm: model.nominal_links.clone(), sigma_mm: vec![1.0; n], lambda: vec![0.0; n] }
-    }
-
-    /// Row scale `sqrt(λ_j)/σ_j` \[1/mm\].
-    fn scale(&self, j: usize) -> f64 {
-        self.lambda[j].sqrt() / self.sigma_mm[j]
-    }
-}
 
 /// What a cost term compares.
 #[derive(Clone, Copy, Debug, PartialEq)]

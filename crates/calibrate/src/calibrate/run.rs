@@ -19,7 +19,7 @@
 use super::{diagnostics, problem, solve_problem, DigitInput};
 use crate::device::Device;
 use crate::error::{Error, Result};
-use crate::formats::links::{DigitLinks, LinksFile};
+use crate::formats::links::{CalibrationRecord, DigitLinks, LinksFile, PhaseSamples};
 use crate::formats::recording::ExoRecording;
 use crate::model::Digit;
 use crate::settings::CalibrationSettings;
@@ -44,7 +44,7 @@ pub struct DigitSummary {
     pub digit: Digit,
     pub cost: f64,
     pub iterations: usize,
-    pub termination: super::solver::Termination,
+    pub termination: crate::calibration::Termination,
     pub near_null: Vec<String>,
     pub not_closed: usize,
 }
@@ -257,29 +257,6 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
             diagnostics::identifiability(&problem, &cal.links_mm, &diagnostics::Unmodelled::from_settings(settings));
         let failed = super::checks::failed_checks(model, &data, &prior, &ident, &flat.path, &mcp.path);
         check_failures.extend(failed.iter().map(|m| format!("{digit}: {m}")));
-        let mut extra = serde_json::Map::new();
-        extra.insert("source".into(), "calibrate".into());
-        extra.insert("cost".into(), cal.solve.cost.into());
-        extra.insert("data_cost".into(), cal.data_cost.into());
-        extra.insert("initial_cost".into(), cal.solve.initial_cost.into());
-        extra.insert("iterations".into(), cal.solve.iterations.into());
-        extra.insert("evaluations".into(), cal.solve.evaluations.into());
-        extra.insert("cost_by_iteration".into(), serde_json::to_value(&cal.solve.cost_trace).unwrap_or_default());
-        extra.insert("termination".into(), serde_json::to_value(cal.solve.termination).unwrap_or_default());
-        extra.insert("termination_text".into(), cal.solve.termination.to_string().into());
-        extra.insert("not_closed_samples".into(), cal.not_closed.into());
-        extra.insert(
-            "samples".into(),
-            serde_json::json!({"flat": data.flat.sensors.len(), "mcp": data.mcp.sensors.len()}),
-        );
-        extra.insert("weights".into(), serde_json::to_value(&w).unwrap_or_default());
-        extra.insert("prior".into(), serde_json::to_value(&prior).unwrap_or_default());
-        extra.insert("identifiability".into(), serde_json::to_value(&ident).unwrap_or_default());
-        extra.insert("checks_failed".into(), serde_json::to_value(&failed).unwrap_or_default());
-        // The residual the calibrated links leave on these recordings: `track --adapt` follows
-        // only the change from it (crate::adapt).
-        let baseline = crate::adapt::Baseline::fit(model, &cal.links_mm, l2, &data);
-        extra.insert("adapt_baseline".into(), serde_json::to_value(baseline).unwrap_or_default());
         summary.push(DigitSummary {
             digit,
             cost: cal.solve.cost,
@@ -288,7 +265,27 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
             near_null: ident.near_null.iter().map(|d| d.description.clone()).collect(),
             not_closed: cal.not_closed,
         });
-        out.insert(digit.to_string(), DigitLinks { links_mm: cal.links_mm, segments_mm, extra });
+        // The residual the calibrated links leave on these recordings: `track --adapt` follows
+        // only the change from it (crate::adapt).
+        let baseline = crate::calibration::Baseline::fit(model, &cal.links_mm, l2, &data);
+        let record = CalibrationRecord {
+            adapt_baseline: Some(baseline),
+            checks_failed: failed,
+            cost: cal.solve.cost,
+            cost_by_iteration: cal.solve.cost_trace.clone(),
+            data_cost: cal.data_cost,
+            evaluations: cal.solve.evaluations,
+            identifiability: ident,
+            initial_cost: cal.solve.initial_cost,
+            iterations: cal.solve.iterations,
+            not_closed_samples: cal.not_closed,
+            prior,
+            samples: PhaseSamples { flat: data.flat.sensors.len(), mcp: data.mcp.sensors.len() },
+            termination: cal.solve.termination,
+            termination_text: cal.solve.termination.to_string(),
+            weights: w,
+        };
+        out.insert(digit, DigitLinks::calibrated(cal.links_mm, segments_mm, record));
     }
     let mut extra = serde_json::Map::new();
     extra.insert("tool".into(), serde_json::json!({"name": "exocal", "version": env!("CARGO_PKG_VERSION")}));
@@ -296,7 +293,7 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
     let hl_used: serde_json::Value = match hand_length_cm {
         Some(hl) => hl.into(),
         None if used.windows(2).all(|p| p[0] == p[1]) => used.first().copied().unwrap_or(f64::NAN).into(),
-        None => serde_json::to_value(&hand_lengths).unwrap_or_default(),
+        None => serde_json::Value::Object(hand_lengths.iter().map(|(d, hl)| (d.to_string(), (*hl).into())).collect()),
     };
     let notice = hand_length_cm.is_none().then(|| {
         format!(

@@ -4,6 +4,7 @@
 //! ([`super::lm`]) and BFGS ([`super::bfgs`]) both speak it, so a caller can swap one for
 //! the other without caring which ran.
 
+use crate::calibration::{Criterion, Termination};
 use argmin::core::observers::Observe;
 use argmin::core::{State, TerminationReason, KV};
 use nalgebra::{DMatrix, DVector};
@@ -57,46 +58,6 @@ impl<T: LeastSquares + ?Sized> LeastSquares for &T {
     }
     fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {
         (**self).jacobian(x)
-    }
-}
-
-/// Which convergence test fired.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Criterion {
-    Gradient,
-    Step,
-    Cost,
-}
-
-/// Why the solver stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Termination {
-    Converged {
-        criterion: Criterion,
-    },
-    MaxIterations,
-    /// The function-evaluation limit was reached (BFGS: fminunc's `MaxFunctionEvaluations`).
-    MaxEvaluations,
-    Stalled,
-}
-
-impl Termination {
-    /// True for `Converged{…}`.
-    pub fn converged(&self) -> bool {
-        matches!(self, Termination::Converged { .. })
-    }
-}
-
-impl std::fmt::Display for Termination {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Termination::Converged { criterion } => write!(f, "converged ({criterion:?} tolerance)"),
-            Termination::MaxIterations => write!(f, "maximum iterations reached"),
-            Termination::MaxEvaluations => write!(f, "maximum function evaluations reached"),
-            Termination::Stalled => write!(f, "stalled (no acceptable step)"),
-        }
     }
 }
 

@@ -5,7 +5,7 @@
 use super::solver::LeastSquares;
 use super::synthetic::{protocol, Perturbation, ProtocolShape};
 use super::*;
-use crate::calibrate::solver::Termination;
+use crate::calibration::Termination;
 use crate::device::Device;
 use crate::model::Digit;
 use crate::model::DigitModel;

@@ -11,7 +11,8 @@
 //! trial's [`TrialState`] says how often and why it held.
 
 use super::evaluate::{self, DigitErrors};
-use crate::adapt::{observability, Adapter, Baseline, GuardCounts};
+use crate::adapt::{observability, Adapter, GuardCounts};
+use crate::calibration::Baseline;
 use crate::error::Result;
 use crate::model::{Digit, DigitModel, Sensors};
 use crate::protocol::{SubjectData, Task, TrackingTrial};

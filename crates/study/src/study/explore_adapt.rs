@@ -4,8 +4,9 @@
 //! and the windowed observability. It reads the twin's `truth/`, so it is a test, never a
 //! stage.
 
-use crate::adapt::{observability, Adapter, Baseline};
+use crate::adapt::{observability, Adapter};
 use crate::calibrate::DigitInput;
+use crate::calibration::Baseline;
 use crate::device::Device;
 use crate::model::{Digit, DigitModel, Forward};
 use crate::protocol::SubjectData;

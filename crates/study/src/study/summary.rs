@@ -12,7 +12,7 @@
 use super::metrics::{nan_null, ByDigit, MaeByMethod, Method, PctByMethod};
 use super::scoring::{CohortScoring, SubjectScoring};
 use super::statistics::{AvgRowCi, Comparison};
-use crate::calibrate::diagnostics::CorrelatedPair;
+use crate::calibration::CorrelatedPair;
 use crate::error::Result;
 use crate::model::Digit;
 use crate::protocol::{SyncResult, Task};
