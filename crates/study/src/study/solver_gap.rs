@@ -243,10 +243,10 @@ type MinimumKey = (String, String, Digit, Vec<u64>);
 
 impl MinimumCache {
     /// The cache key of `reference` (its cost and its LM settings, not its BFGS options).
-    fn settings_key(reference: &CalibrationSettings) -> String {
+    fn settings_key(reference: &CalibrationSettings) -> Result<String> {
         let mut r = reference.clone();
         r.solver.bfgs = Default::default();
-        serde_json::to_string(&r).unwrap_or_default()
+        serde_json::to_string(&r).map_err(|e| Error::internal(format!("the reference settings as a cache key: {e}")))
     }
 }
 
@@ -376,7 +376,7 @@ pub fn run_solver_gap_against(
     cache: Option<&MinimumCache>,
 ) -> Result<SolverGapResults> {
     let GapInputs { subjects, device, pipeline, pipeline_name, search, average } = *inputs;
-    let settings_key = cache.map(|_| MinimumCache::settings_key(reference)).unwrap_or_default();
+    let settings_key = cache.map(|_| MinimumCache::settings_key(reference)).transpose()?.unwrap_or_default();
     let start = std::time::Instant::now();
     let settings = &pipeline.study;
     settings.check().map_err(Error::inconsistent)?;

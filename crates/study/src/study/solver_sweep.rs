@@ -377,8 +377,13 @@ impl SweepResults {
     }
 }
 
-fn snake<T: Serialize>(v: &T) -> String {
-    serde_json::to_value(v).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+/// A setting's name as the pipeline file writes it (its serde name).
+fn snake<T: Serialize + std::fmt::Debug>(v: &T) -> Result<String> {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => Ok(s),
+        Ok(other) => Err(Error::internal(format!("setting {v:?} is written {other}, not a name"))),
+        Err(e) => Err(Error::internal(format!("setting {v:?}: {e}"))),
+    }
 }
 
 fn median(v: Vec<f64>) -> Option<f64> {
@@ -473,14 +478,14 @@ fn summarise(
     Ok(SweepConfiguration {
         name: c.name.clone(),
         description: c.description.clone(),
-        solver: snake(&cal.solver.method),
-        line_search: bfgs.then(|| snake(&cal.solver.bfgs.line_search)),
+        solver: snake(&cal.solver.method)?,
+        line_search: bfgs.then(|| snake(&cal.solver.bfgs.line_search)).transpose()?,
         optimality_tolerance: bfgs.then_some(cal.solver.bfgs.optimality_tolerance),
         max_evaluations_per_param: (bfgs && !c.unlimited_evaluations)
             .then_some(cal.solver.bfgs.max_function_evaluations_per_param),
-        gradient: bfgs.then(|| snake(&cal.solver.bfgs.gradient)),
+        gradient: bfgs.then(|| snake(&cal.solver.bfgs.gradient)).transpose()?,
         prior,
-        normalisation: snake(&cal.normalisation),
+        normalisation: snake(&cal.normalisation)?,
         draws: p.study.samples,
         stopped_short_fraction: stopped,
         median_fraction_to_minimum: frac,
