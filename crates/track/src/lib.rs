@@ -71,7 +71,7 @@ use crate::formats::recording::{
 };
 use crate::geometry::{wrap, V2};
 use crate::model::fast::{self, Block, BlockPose, Values, LANES};
-use crate::model::{Digit, DigitKind, DigitModel, Forward, Sensors};
+use crate::model::{tip_from_directions, Digit, DigitKind, DigitModel, Forward, Sensors};
 use crate::settings::AdaptSettings;
 use std::io::{BufRead, Read, Write};
 use std::path::Path;
@@ -419,7 +419,7 @@ fn lane_pose(model: &DigitModel, seg: &[f64; 3], p: &BlockPose, l: usize) -> ([f
             V2::new(e2.x * cs + e2.y * sn, e2.y * cs - e2.x * sn)
         }
     };
-    let tip = e1.scale(seg[0]) + e2.scale(seg[1]) + e3.scale(seg[2]);
+    let tip = tip_from_directions(&[e1, e2, e3], seg);
     (theta, tip, [p.out.delta[0].v.0[l], p.out.delta[1].v.0[l]])
 }
 

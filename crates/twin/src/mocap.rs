@@ -133,10 +133,7 @@ impl Placement {
 /// The four joint markers of a digit in its plane \[mm\]: base, J2, J3 and tip, each
 /// `skin` along `e(φ + π/2)` of the segment starting there (tip: the distal phalanx).
 pub fn digit_markers(model: &DigitModel, theta: &[f64; 3], segments: &[f64; 3], skin: f64) -> [V2<f64>; 4] {
-    let j = model.full_joints(theta);
-    let phi1 = model.psi0 - j[0];
-    let phi2 = phi1 - j[1];
-    let phi3 = phi2 - j[2];
+    let [phi1, phi2, phi3] = model.segment_angles(theta);
     let sk = model.skeleton(theta, segments);
     let n = |phi: f64| e(phi + FRAC_PI_2).scale(skin);
     [sk[0] + n(phi1), sk[1] + n(phi2), sk[2] + n(phi3), sk[3] + n(phi3)]

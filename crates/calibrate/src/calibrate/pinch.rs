@@ -40,11 +40,11 @@
 //! numbers compare with the single-digit candidates'.
 
 use super::diagnostics::{self, Unmodelled};
-use crate::calibration::CorrelatedPair;
 use super::extended::{paper_information, DigitDesign, PhaseDesign};
+use crate::calibration::CorrelatedPair;
 use crate::model::frames::BaseFrame;
-use crate::model::jacobian::forward_grad;
-use crate::model::{Digit, DigitKind, DigitModel, Sensors};
+use crate::model::jacobian::fingertip_grad;
+use crate::model::{Digit, DigitModel, Sensors};
 use crate::protocol::CalibrationData;
 use crate::settings::ExtendedSettings;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
@@ -78,7 +78,9 @@ impl PinchSide<'_> {
 }
 
 /// The tip of a digit in the device frame at links `x` from readings `s`, its gradient
-/// with respect to the links (3 × n, row-major per axis) and whether the linkage closed.
+/// with respect to the links (3 × n, row-major per axis) and whether the linkage closed:
+/// the model's fingertip and its derivative ([`fingertip_grad`], L1 = x2) placed by the
+/// base frame, `P = O + R·(tip − v1, 0)` with v1 = (x1, y1).
 fn tip<const N: usize>(
     model: &DigitModel,
     x: &[f64],
@@ -87,36 +89,12 @@ fn tip<const N: usize>(
     frame: &BaseFrame,
     s: &Sensors,
 ) -> (Vector3<f64>, [[f64; N]; 3], bool) {
-    let fg = forward_grad::<N>(model, x, l2, s);
-    let th = fg.value.theta;
-    let dth = &fg.d_theta;
-    let phi1 = model.psi0 - th[0];
-    let phi2 = phi1 - th[1];
-    let (phi3, k3) = match model.kind {
-        DigitKind::Finger => (phi2 - model.k_dip * th[1], (1, model.k_dip)),
-        DigitKind::Thumb => (phi2 - th[2], (2, 1.0)),
-    };
-    let e = |a: f64| [a.cos(), a.sin()];
-    let en = |a: f64| [-a.sin(), a.cos()];
-    let (l1, l2t, l3) = (x[2], seg23[0], seg23[1]);
-    let t =
-        [l1 * e(phi1)[0] + l2t * e(phi2)[0] + l3 * e(phi3)[0], l1 * e(phi1)[1] + l2t * e(phi2)[1] + l3 * e(phi3)[1]];
-    // dφ1 = −dθ1, dφ2 = dφ1 − dθ2, dφ3 = dφ2 − k·dθ_j (finger: k_dip·θ2; thumb: θ3).
-    let mut dplane = [[0.0; N]; 2];
-    for c in 0..N {
-        let d1 = -dth[0][c];
-        let d2 = d1 - dth[1][c];
-        let d3 = d2 - k3.1 * dth[k3.0][c];
-        for a in 0..2 {
-            dplane[a][c] = l1 * en(phi1)[a] * d1 + l2t * en(phi2)[a] * d2 + l3 * en(phi3)[a] * d3;
-        }
-        dplane[0][c] += if c == 2 { e(phi1)[0] } else { 0.0 };
-        dplane[1][c] += if c == 2 { e(phi1)[1] } else { 0.0 };
-    }
+    let tg = fingertip_grad::<N>(model, x, l2, seg23, s);
+    let mut dplane = tg.d_tip;
     // − v1: x1, y1 are links 0 and 1.
     dplane[0][0] -= 1.0;
     dplane[1][1] -= 1.0;
-    let p = frame.point(t, [x[0], x[1]]);
+    let p = frame.point([tg.tip.x, tg.tip.y], [x[0], x[1]]);
     let (cx, cy) = (frame.rotation.column(0), frame.rotation.column(1));
     let mut g = [[0.0; N]; 3];
     for r in 0..3 {
@@ -124,7 +102,7 @@ fn tip<const N: usize>(
             g[r][c] = cx[r] * dplane[0][c] + cy[r] * dplane[1][c];
         }
     }
-    (p, g, fg.value.closed)
+    (p, g, tg.closed)
 }
 
 /// One pinch sample: the index's and the thumb's readings at the same instant.

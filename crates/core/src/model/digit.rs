@@ -366,36 +366,52 @@ impl DigitModel {
     /// Full joint angles (θ1, θ2, θ3) \[rad\] from the modelled ones: a finger's DIP is
     /// `k_dip·θ2` (docs/model.md §2.5).
     #[inline]
-    pub fn full_joints(&self, theta: &[f64; 3]) -> [f64; 3] {
+    pub fn full_joints<T: Real>(&self, theta: &[T; 3]) -> [T; 3] {
         match self.kind {
-            DigitKind::Finger => [theta[0], theta[1], self.k_dip * theta[1]],
+            DigitKind::Finger => [theta[0], theta[1], theta[1] * self.k_dip],
             DigitKind::Thumb => *theta,
         }
     }
 
+    /// Absolute angles of the three segments (docs/model.md §2.5) \[rad\]: `φ1 = ψ0 − θ1`,
+    /// `φ2 = φ1 − θ2`, `φ3 = φ2 − θ3` (thumb) or `φ2 − k_dip·θ2` (finger), from the modelled
+    /// joint angles `theta` \[rad\].
+    #[inline]
+    pub fn segment_angles<T: Real>(&self, theta: &[T; 3]) -> [T; 3] {
+        let j = self.full_joints(theta);
+        let phi1 = c::<T>(self.psi0) - j[0];
+        let phi2 = phi1 - j[1];
+        [phi1, phi2, phi2 - j[2]]
+    }
+
     /// Fingertip in the digit plane relative to the base joint (docs/model.md §2.5) \[mm\]:
-    /// `tip = L1·e(φ1) + L2·e(φ2) + L3·e(φ3)`, `φ1 = ψ0 − θ1`, `φ2 = φ1 − θ2`,
-    /// `φ3 = φ2 − θ3` (thumb) or `φ2 − k_dip·θ2` (finger).
+    /// `tip = L1·e(φ1) + L2·e(φ2) + L3·e(φ3)` with the angles of
+    /// [`DigitModel::segment_angles`]. Generic in the scalar, so that dual numbers carry its
+    /// derivative ([`super::jacobian::fingertip_grad`]).
     ///
     /// * `theta` — modelled joint angles \[rad\]; `segments` — (L1, L2, L3) \[mm\]
     #[inline]
-    pub fn fingertip(&self, theta: &[f64; 3], segments: &[f64; 3]) -> V2<f64> {
-        let j = self.full_joints(theta);
-        let phi1 = self.psi0 - j[0];
-        let phi2 = phi1 - j[1];
-        let phi3 = phi2 - j[2];
-        e(phi1).scale(segments[0]) + e(phi2).scale(segments[1]) + e(phi3).scale(segments[2])
+    pub fn fingertip<T: Real>(&self, theta: &[T; 3], segments: &[T; 3]) -> V2<T> {
+        let [phi1, phi2, phi3] = self.segment_angles(theta);
+        tip_from_directions(&[e(phi1), e(phi2), e(phi3)], segments)
     }
 
     /// Positions of the digit's joints and tip (base, J2, J3, tip) for drawing \[mm\].
+    /// The tip is [`DigitModel::fingertip`]'s, to the bit.
     pub fn skeleton(&self, theta: &[f64; 3], segments: &[f64; 3]) -> [V2<f64>; 4] {
-        let j = self.full_joints(theta);
-        let phi1 = self.psi0 - j[0];
-        let phi2 = phi1 - j[1];
-        let phi3 = phi2 - j[2];
+        let [phi1, phi2, _] = self.segment_angles(theta);
         let base = V2::new(0.0, 0.0);
         let j2 = e(phi1).scale(segments[0]);
         let j3 = j2 + e(phi2).scale(segments[1]);
-        [base, j2, j3, j3 + e(phi3).scale(segments[2])]
+        [base, j2, j3, self.fingertip(theta, segments)]
     }
+}
+
+/// The fingertip from the unit directions of the three segments (docs/model.md §2.5)
+/// \[mm\]: `tip = L1·u1 + L2·u2 + L3·u3`, `u_k = e(φ_k)`, `segments` = (L1, L2, L3) \[mm\]. For
+/// callers that hold the directions already (the vectorised kernel's lanes);
+/// [`DigitModel::fingertip`] computes them from the joint angles.
+#[inline]
+pub fn tip_from_directions<T: Real>(u: &[V2<T>; 3], segments: &[T; 3]) -> V2<T> {
+    u[0].scale(segments[0]) + u[1].scale(segments[1]) + u[2].scale(segments[2])
 }

@@ -60,3 +60,31 @@ pub fn forward_grad<const N: usize>(model: &DigitModel, links: &[f64], l2: f64, 
         d_delta: [grad(&f.delta_hat[0]), grad(&f.delta_hat[1])],
     }
 }
+
+/// The fingertip of one forward solve and its derivative with respect to the links.
+#[derive(Clone, Copy, Debug)]
+pub struct FingertipGrad<const N: usize> {
+    /// [`DigitModel::fingertip`] at the solved joints \[mm\].
+    pub tip: crate::geometry::V2<f64>,
+    /// ∂tip/∂links per axis (x, y) \[mm/mm\].
+    pub d_tip: [[f64; N]; 2],
+    /// Whether every loop closed.
+    pub closed: bool,
+}
+
+/// The fingertip (docs/model.md §2.5) at links `links` from readings `s`, with segment 1 the
+/// link x2 (the segment-1 length the calibration finds) and `l23` = (L2, L3) \[mm\] fixed, and
+/// its exact derivative with respect to the N links: through the joint angles of the forward
+/// model and through L1 = x2. The same [`DigitModel::fingertip`] evaluated in dual numbers.
+pub fn fingertip_grad<const N: usize>(
+    model: &DigitModel,
+    links: &[f64],
+    l2: f64,
+    l23: [f64; 2],
+    s: &Sensors,
+) -> FingertipGrad<N> {
+    let x = seed::<N>(links);
+    let f = model.forward(&x, l2, s);
+    let tip = model.fingertip(&f.theta, &[x[2], DualSVec64::from(l23[0]), DualSVec64::from(l23[1])]);
+    FingertipGrad { tip: tip.re(), d_tip: [grad(&tip.x), grad(&tip.y)], closed: f.closed }
+}

@@ -12,7 +12,9 @@ pub mod jacobian;
 pub mod rrpr;
 pub mod rrrr;
 
-pub use digit::{Digit, DigitKind, DigitModel, Forward, InverseError, Points, Sensors, UnknownDigit};
+pub use digit::{
+    tip_from_directions, Digit, DigitKind, DigitModel, Forward, InverseError, Points, Sensors, UnknownDigit,
+};
 
 #[cfg(test)]
 pub(crate) mod tests;

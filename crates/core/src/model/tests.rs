@@ -3,6 +3,7 @@
 use super::jacobian::forward_grad;
 use super::*;
 use crate::device::Device;
+use crate::geometry::V2;
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -209,4 +210,91 @@ fn digit_names_order_and_serde_match_the_strings() {
     let text = serde_json::to_string_pretty(&typed).unwrap();
     assert_eq!(text, serde_json::to_string_pretty(&named).unwrap());
     assert_eq!(serde_json::from_str::<std::collections::BTreeMap<Digit, u32>>(&text).unwrap(), typed);
+}
+
+/// The fingertip is the end of the joint chain: segment k starts where segment k − 1 ends,
+/// is L_k long and points along φ_k = φ(k−1) − θk (φ0 = ψ0, a finger's DIP k_dip·θ2); the
+/// skeleton ends on it to the bit.
+#[test]
+fn the_fingertip_ends_the_joint_chain() {
+    let dev = twin_device();
+    let segments = [41.0, 24.0, 17.5];
+    for m in dev.digits.values() {
+        for theta in rom_grid(m, 7) {
+            let theta = [theta[0], theta[1], theta.get(2).copied().unwrap_or(0.0)];
+            let dip = match m.kind {
+                DigitKind::Finger => m.k_dip * theta[1],
+                DigitKind::Thumb => theta[2],
+            };
+            let (mut phi, mut p) = (m.psi0, V2::new(0.0, 0.0));
+            let mut joints = vec![p];
+            for (l, t) in segments.iter().zip([theta[0], theta[1], dip]) {
+                phi -= t;
+                p = V2::new(p.x + l * phi.cos(), p.y + l * phi.sin());
+                joints.push(p);
+            }
+            let tip = m.fingertip(&theta, &segments);
+            assert!(
+                (tip.x - p.x).abs() < 1e-12 && (tip.y - p.y).abs() < 1e-12,
+                "{} {theta:?}: {tip:?} vs {p:?}",
+                m.digit
+            );
+            let sk = m.skeleton(&theta, &segments);
+            assert_eq!((sk[3].x.to_bits(), sk[3].y.to_bits()), (tip.x.to_bits(), tip.y.to_bits()));
+            for (a, b) in sk.iter().zip(&joints) {
+                assert!((a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12, "{} {theta:?}", m.digit);
+            }
+            let from_u = tip_from_directions(&m.segment_angles(&theta).map(crate::geometry::e), &segments);
+            assert_eq!((from_u.x.to_bits(), from_u.y.to_bits()), (tip.x.to_bits(), tip.y.to_bits()));
+        }
+    }
+}
+
+/// ∂tip/∂links of [`jacobian::fingertip_grad`] (through the joints and L1 = x2) against
+/// central differences of the forward model and the fingertip, to 1e-6 relative.
+fn tip_fd_check<const N: usize>(m: &DigitModel, links: &[f64], l2: f64, theta: &[f64]) {
+    let Ok(s) = m.inverse(links, l2, theta) else { return };
+    let l23 = [24.0, 17.5];
+    let g = jacobian::fingertip_grad::<N>(m, links, l2, l23, &s);
+    let tip_at = |x: &[f64]| {
+        let f = m.forward(x, l2, &s);
+        (m.fingertip(&f.theta, &[x[2], l23[0], l23[1]]), f.closed)
+    };
+    let (t0, closed) = tip_at(links);
+    assert_eq!(closed, g.closed);
+    // The dual solve's real part is the real solve to rounding.
+    assert!((t0.x - g.tip.x).abs() < 1e-12 && (t0.y - g.tip.y).abs() < 1e-12, "value: {t0:?} vs {:?}", g.tip);
+    let h = 1e-6;
+    for i in 0..N {
+        let (mut lp, mut lm) = (links.to_vec(), links.to_vec());
+        lp[i] += h;
+        lm[i] -= h;
+        let ((tp, cp), (tm, cm)) = (tip_at(&lp), tip_at(&lm));
+        if !(cp && cm) {
+            continue;
+        }
+        for (a, fd) in [(tp.x - tm.x) / (2.0 * h), (tp.y - tm.y) / (2.0 * h)].into_iter().enumerate() {
+            let ad = g.d_tip[a][i];
+            assert!((fd - ad).abs() < 1e-6 * (1.0 + fd.abs()), "{} dtip{a}/dlink{i}: ad {ad} fd {fd}", m.digit);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(100))]
+    #[test]
+    fn fingertip_derivatives_match_central_differences(
+        u in proptest::collection::vec(0.0f64..1.0, 3),
+        dl in proptest::collection::vec(-2.0f64..2.0, 8),
+        which in 0usize..2,
+    ) {
+        let dev = twin_device();
+        let m = dev.digit([Digit::Index, Digit::Thumb][which]).unwrap();
+        let theta: Vec<f64> = m.rom.iter().zip(&u).map(|(&(lo, hi), t)| lo + (hi - lo) * t).collect();
+        let links: Vec<f64> = m.nominal_links.iter().zip(&dl).map(|(l, d)| l + d).collect();
+        match m.kind {
+            DigitKind::Finger => tip_fd_check::<6>(m, &links, 35.0, &theta),
+            DigitKind::Thumb => tip_fd_check::<8>(m, &links, 35.0, &theta),
+        }
+    }
 }
