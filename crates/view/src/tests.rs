@@ -73,7 +73,7 @@ fn the_replay_places_each_digit_at_its_pose_in_the_hand_frame() {
     let m = &data.methods[0];
     for (digit, model) in &dev.digits {
         let plane = report.digit_plane(*digit);
-        let dl = &links.digits[&digit];
+        let dl = &links.digits[digit];
         for (k, &row) in data.rows.iter().enumerate() {
             let truth = poses[digit][row];
             // The rows are track's: the joint angles the recording was built from.
