@@ -14,7 +14,10 @@ message a JSON text ending in NUL). Checks, on PAGE (a path):
   box where the hand is at either time and match outside it;
 - toggling a method off removes its pixels (its flat colour) from the view;
 - the frames drawn per second while playing (Chromium's own frame timing: the
-  requestAnimationFrame timestamps), written with the other measures to OUT/measures.json.
+  requestAnimationFrame timestamps), beside its peer in the same run, the frame rate of the
+  paused page (what the machine's load leaves to any page), and the page's own work per
+  frame (median and 95th percentile, ms), written with the other measures to
+  OUT/measures.json.
 
 Screenshots go to OUT (default target/view-browser/). Exit status 1 on a failed check.
 """
@@ -258,8 +261,19 @@ def main():
             requestAnimationFrame(step); })""", await_promise=True)
         clock1 = b.evaluate("document.getElementById('clock').textContent")
         b.evaluate("exocalView.pause()")
-        measures["play"] = {"readout_before": clock0, "readout_after": clock1, **fps,
-                            "fps": fps["frames"] / fps["seconds"] if fps["seconds"] > 0 else None}
+        work = b.evaluate("exocalView.workMs.slice().sort((a, b) => a - b)")
+        # The peer in the same run: the browser's own frame rate with nothing to draw (the
+        # page paused), the ceiling that the machine's load leaves to any page.
+        idle = b.evaluate("""new Promise((done) => {
+            const stamps = [];
+            const step = (t) => { stamps.push(t); if (stamps.length < 121) requestAnimationFrame(step);
+              else done({frames: stamps.length - 1, seconds: (stamps[stamps.length - 1] - stamps[0]) / 1000}); };
+            requestAnimationFrame(step); })""", await_promise=True)
+        rate = lambda r: r["frames"] / r["seconds"] if r["seconds"] > 0 else None
+        measures["play"] = {"readout_before": clock0, "readout_after": clock1, **fps, "fps": rate(fps),
+                            "idle_fps": rate(idle),
+                            "work_ms_median": work[len(work) // 2] if work else None,
+                            "work_ms_p95": work[int(0.95 * (len(work) - 1))] if work else None}
         if clock0 == clock1:
             problems.append(f"play did not advance the frame readout ({clock0!r})")
         screenshot("view-playing")

@@ -7,7 +7,7 @@
   const data = JSON.parse(document.getElementById('exocal-data').textContent);
   const n = data.time_s.length;
   const $ = (id) => document.getElementById(id);
-  const view = { ready: false, frame: 0, playing: false, speed: 1, framesDrawn: 0, data };
+  const view = { ready: false, frame: 0, playing: false, speed: 1, framesDrawn: 0, workMs: [], data };
   window.exocalView = view;
 
   // ---- scene -------------------------------------------------------------------------
@@ -270,8 +270,11 @@
     view.t += ((now - clock) / 1000) * view.speed;
     clock = now;
     const f = frameAt(view.t);
+    const started = performance.now();
     if (f !== view.frame) setFrame(f);
     else draw();
+    // The page's own work per displayed frame (a measure for the browser test).
+    if (view.workMs.length < 1000) view.workMs.push(performance.now() - started);
     if (view.t >= data.time_s[n - 1]) { pause(); return; }
     requestAnimationFrame(tick);
   }
