@@ -31,6 +31,7 @@
   const rodSlot = (color, r) => slots.rods.push({ color, r }) - 1;
   const ballSlot = (color, r) => slots.balls.push({ color, r }) - 1;
   const pt = (flat, k) => [flat[3 * k], flat[3 * k + 1], flat[3 * k + 2]];
+  const PATH_STEP_MM = 0.25;
   const finite = (flat) => flat && flat.every((v) => v !== null && Number.isFinite(v));
 
   // One hand source (a method or the mocap): per digit 3 rods, 4 balls and the tip path.
@@ -41,8 +42,16 @@
     for (const [digit, frames] of Object.entries(skeleton)) {
       const rods = [0, 1, 2].map(() => rodSlot(color, radius));
       const balls = [0, 1, 2, 3].map(() => ballSlot(color, radius * 1.5));
+      // The tip path as drawn: a point closer than PATH_STEP_MM to the last one drawn is
+      // left out (about a pixel at the opening zoom): fewer segments for software WebGL to
+      // rasterise each frame; the data and the readout keep every frame.
       const path = [];
-      for (const f of frames) if (finite(f)) path.push(f[9], f[10], f[11]);
+      for (const f of frames) {
+        if (!finite(f)) continue;
+        const n = path.length;
+        const near = n > 0 && Math.hypot(f[9] - path[n - 3], f[10] - path[n - 2], f[11] - path[n - 1]) < PATH_STEP_MM;
+        if (!near) path.push(f[9], f[10], f[11]);
+      }
       const geom = new THREE.BufferGeometry();
       geom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(path), 3));
       group.add(new THREE.Line(geom, new THREE.LineBasicMaterial({ color })));
