@@ -424,11 +424,26 @@ fn omitted_geometry(sf: &SubjectFile) -> Vec<String> {
     v
 }
 
-/// The three markers of a trial's marker set, by our names (`HAND_*`, index, thumb).
-fn trial_markers(sf: &SubjectFile, t: &TrialEntry, sdir: &Path) -> Result<hand_geometry::TrialMarkers> {
-    let c3d = read_mocap(t, sdir)?;
-    let path = sdir.join(t.mocap.as_deref().unwrap_or(Path::new("")));
-    let get = |ours: &str| marker_series(&sf.marker_map, &c3d, &path, ours).map(|(s, _)| s);
+/// The markers a hand geometry is derived from, by our names (`HAND_*`, index, thumb), in
+/// a trial's mocap file or, with a session, its mocap samples cut between its events.
+fn trial_markers(
+    sf: &SubjectFile,
+    t: &TrialEntry,
+    sdir: &Path,
+    session: Option<&Session>,
+) -> Result<hand_geometry::TrialMarkers> {
+    let (rec, path, labels_key) = match session {
+        Some(s) => {
+            let cut = cut_trial(s, t, "time_s")?;
+            (session_mocap(s, t, cut.mocap)?, s.mocap_name(&t.name), SESSION_LABELS)
+        }
+        None => {
+            let rec = read_mocap(t, sdir)?;
+            let key = labels_place(rec.format);
+            (rec, sdir.join(t.mocap.as_deref().unwrap_or(Path::new(""))), key)
+        }
+    };
+    let get = |ours: &str| marker_series_in(&sf.marker_map, &rec, &path, labels_key, ours).map(|(s, _)| s);
     let [(_, index), (_, thumb)] = &DIGIT_MARKERS;
     Ok(hand_geometry::TrialMarkers {
         hand: [get(HAND_MARKERS[0])?, get(HAND_MARKERS[1])?, get(HAND_MARKERS[2])?],
@@ -440,8 +455,15 @@ fn trial_markers(sf: &SubjectFile, t: &TrialEntry, sdir: &Path) -> Result<hand_g
 /// The subject's hand geometry (docs/hand_geometry.md): what `subject.json` gives is used as
 /// given; what it omits (`hand_markers_mm`, `digit_planes`, `skin_offset_mm`) is derived from
 /// the markers of its first flat-hand and first MCP-flexion trial
-/// ([`hand_geometry::derive`]). Nothing is derived, and nothing more read, when it gives all three.
-pub fn resolve_geometry(sf: &SubjectFile, sdir: &Path, mocap: &MocapSettings) -> Result<Geometry> {
+/// ([`hand_geometry::derive`]): their mocap files, or with a `session` (opened by the
+/// caller) their mocap samples cut between their events. Nothing is derived, and nothing
+/// more read, when it gives all three.
+pub fn resolve_geometry(
+    sf: &SubjectFile,
+    sdir: &Path,
+    session: Option<&Session>,
+    mocap: &MocapSettings,
+) -> Result<Geometry> {
     let given_normals = |planes: &BTreeMap<String, PlaneEntry>| -> BTreeMap<Digit, Vector3<f64>> {
         DIGIT_MARKERS.iter().filter_map(|(d, _)| planes.get(d.as_str()).map(|p| (*d, p.normal()))).collect()
     };
@@ -471,7 +493,7 @@ pub fn resolve_geometry(sf: &SubjectFile, sdir: &Path, mocap: &MocapSettings) ->
         digit_normals: sf.digit_planes.as_ref().map(given_normals),
         skin_offset_mm: sf.skin_offset_mm,
     };
-    let (fm, mm) = (trial_markers(sf, flat, sdir)?, trial_markers(sf, mcp, sdir)?);
+    let (fm, mm) = (trial_markers(sf, flat, sdir, session)?, trial_markers(sf, mcp, sdir, session)?);
     let g = hand_geometry::derive(&given, &fm, &mm, mocap.min_plane_spread_mm).map_err(|e| {
         Error::bad_input(
             &sj,
@@ -524,9 +546,9 @@ fn ingest_into(
     tmp: &Path,
     mocap: &MocapSettings,
 ) -> Result<IngestSummary> {
-    let geometry = resolve_geometry(sf, sdir, mocap)?;
-    let settings = MocapSettings { skin_offset_mm: geometry.skin_offset_mm, ..*mocap };
     let session = sf.session.as_ref().map(|e| Session::open(sdir, e)).transpose()?;
+    let geometry = resolve_geometry(sf, sdir, session.as_ref(), mocap)?;
+    let settings = MocapSettings { skin_offset_mm: geometry.skin_offset_mm, ..*mocap };
     let trials: Vec<Result<TrialOut>> = sf
         .trials
         .par_iter()
@@ -748,7 +770,7 @@ pub fn marker_series(
 }
 
 /// [`marker_series`] with the place the labels are kept named by the caller.
-fn marker_series_in(
+pub fn marker_series_in(
     marker_map: &BTreeMap<String, String>,
     rec: &MocapRecording,
     mocap_path: &Path,
@@ -829,31 +851,56 @@ fn trial_from_files(t: &TrialEntry, sdir: &Path, device: &Device) -> Result<Tria
     })
 }
 
-fn trial_from_session(s: &Session, t: &TrialEntry, device: &Device) -> Result<TrialRecordings> {
+/// Where a session keeps its marker labels, for messages.
+pub const SESSION_LABELS: &str = "desc/channels (<marker>_X|Y|Z)";
+
+/// Trial `t` cut from session `s` between its `start_event` and `end_event`, the exo time
+/// column labelled `time_label`.
+pub fn cut_trial(s: &Session, t: &TrialEntry, time_label: &str) -> Result<SessionTrial> {
     let (Some(start), Some(end)) = (&t.start_event, &t.end_event) else {
         return Err(Error::bad_input(
             s.file(),
             format!("trial '{}': needs `start_event` and `end_event` in a session", t.name),
         ));
     };
-    let SessionTrial { exo_columns, mocap, mocap_time_s, lsl_offset_s } = s.trial(&t.name, start, end)?;
-    let exo_path = s.exo_name(&t.name);
-    let exo = ExoRecording::from_columns(&exo_path, &exo_columns, device)?;
+    s.trial(&t.name, start, end, time_label)
+}
+
+/// A trial's exo samples cut from its session, read and checked as a exo CSV is
+/// ([`read_exo`]): schema, strictly increasing time, finite values, mechanical ranges.
+pub fn session_exo(
+    s: &Session,
+    t: &TrialEntry,
+    columns: &[(String, Vec<f64>)],
+    device: &Device,
+) -> Result<ExoRecording> {
+    let exo = ExoRecording::from_columns(&s.exo_name(&t.name), columns, device)?;
     check_sensor_ranges(&exo, device)?;
-    let mocap_path = s.mocap_name(&t.name);
-    let mocap = MocapRecording::from_c3d(mocap);
-    check_mocap(&mocap, &mocap_path, "nominal_srate")?;
+    Ok(exo)
+}
+
+/// A trial's mocap samples cut from its session, checked as a file is ([`read_mocap`]).
+pub fn session_mocap(s: &Session, t: &TrialEntry, mocap: crate::formats::c3d::C3d) -> Result<MocapRecording> {
+    let rec = MocapRecording::from_c3d(mocap);
+    check_mocap(&rec, &s.mocap_name(&t.name), "nominal_srate")?;
+    Ok(rec)
+}
+
+fn trial_from_session(s: &Session, t: &TrialEntry, device: &Device) -> Result<TrialRecordings> {
+    let SessionTrial { exo_columns, mocap, mocap_time_s, lsl_offset_s } = cut_trial(s, t, device.time_label())?;
+    let exo = session_exo(s, t, &exo_columns, device)?;
+    let mocap = session_mocap(s, t, mocap)?;
     let file = s.file().to_path_buf();
     Ok(TrialRecordings {
         exo_file: file.clone(),
         mocap_file: file,
-        exo_path,
-        mocap_path,
+        exo_path: s.exo_name(&t.name),
+        mocap_path: s.mocap_name(&t.name),
         exo,
         mocap,
         mocap_time_s,
         lsl_offset_s: Some(lsl_offset_s),
-        labels_key: "desc/channels (<marker>_X|Y|Z)",
+        labels_key: SESSION_LABELS,
         mocap_sidecars: Vec::new(),
     })
 }
@@ -967,7 +1014,7 @@ fn ingest_trial(
 }
 
 /// Where a format keeps its marker labels, for messages.
-fn labels_place(f: MocapFormat) -> &'static str {
+pub fn labels_place(f: MocapFormat) -> &'static str {
     match f {
         MocapFormat::C3d => "POINT:LABELS",
         MocapFormat::QtmTsv => "MARKER_NAMES",

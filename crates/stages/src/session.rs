@@ -2,7 +2,8 @@
 //! §6.2 "XDF sessions").
 //!
 //! `subject.json`'s `session` names one XDF file and three of its streams: the exo stream
-//! (its channels labelled as the exo CSV's columns, `time_s` aside), the mocap stream
+//! (its channels labelled as the exo CSV's columns, the time column aside: with a device's
+//! `[exo_channels]` the lab's labels, in counts or degrees), the mocap stream
 //! (channels `<marker>_X`, `_Y`, `_Z`, each with its unit in `desc/channels/channel/unit`:
 //! `m`/`meters`/`metres`, `cm`/`centimeters`, `mm`/`millimeters`; a missing coordinate,
 //! NaN, is a gap) and the event stream (strings). A trial is the samples of each stream
@@ -51,7 +52,7 @@ pub struct Session {
 
 /// One trial cut from a session.
 pub struct SessionTrial {
-    /// Exo columns: `time_s` (0 at the trial's first exo sample), then the channels.
+    /// Exo columns: the time column (0 at the trial's first exo sample), then the channels.
     pub exo_columns: Vec<(String, Vec<f64>)>,
     /// The mocap samples as a motion-capture recording (markers in mm).
     pub mocap: C3d,
@@ -222,8 +223,9 @@ impl Session {
         a..b.max(a)
     }
 
-    /// Cuts trial `name` between its events.
-    pub fn trial(&self, name: &str, start_event: &str, end_event: &str) -> Result<SessionTrial> {
+    /// Cuts trial `name` between its events; the exo time column is labelled `time_label`
+    /// (the device's, so the columns read as its exo CSV would).
+    pub fn trial(&self, name: &str, start_event: &str, end_event: &str, time_label: &str) -> Result<SessionTrial> {
         let t0 = self.event_time(start_event, f64::NEG_INFINITY, "start_event", name)?;
         let t1 = self.event_time(end_event, t0, "end_event", name)?;
         let (es, ms) = (&self.xdf.streams[self.exo], &self.xdf.streams[self.mocap]);
@@ -248,7 +250,7 @@ impl Session {
         };
         let e0 = es.time_stamps[ew.start];
         let mut exo_columns = Vec::with_capacity(1 + es.channel_count);
-        exo_columns.push(("time_s".to_string(), es.time_stamps[ew.clone()].iter().map(|t| t - e0).collect()));
+        exo_columns.push((time_label.to_string(), es.time_stamps[ew.clone()].iter().map(|t| t - e0).collect()));
         for (c, label) in self.exo_labels.iter().enumerate() {
             exo_columns.push((label.clone(), ew.clone().map(|k| ev[k * es.channel_count + c]).collect()));
         }
@@ -285,6 +287,24 @@ impl Session {
             manufacturer: None,
         };
         Ok(SessionTrial { exo_columns, mocap, mocap_time_s, lsl_offset_s: m0 - e0 })
+    }
+
+    /// One line on what the session holds, for `dataset check`: each stream's name, its
+    /// channels or markers and rate, and the number of events.
+    pub fn describe(&self) -> String {
+        let (es, ms, ev) = (&self.xdf.streams[self.exo], &self.xdf.streams[self.mocap], &self.xdf.streams[self.events]);
+        format!(
+            "{}: exo stream '{}' ({} channels, {} Hz), mocap stream '{}' ({} markers, {} Hz), events stream '{}' ({} events)",
+            self.file.display(),
+            es.name,
+            es.channel_count,
+            es.nominal_srate_hz,
+            ms.name,
+            self.markers.len(),
+            ms.nominal_srate_hz,
+            ev.name,
+            ev.time_stamps.len()
+        )
     }
 
     /// The session file as `subject.json` names it (relative to the subject folder).
