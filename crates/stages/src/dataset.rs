@@ -19,9 +19,12 @@
 use crate::artifacts::Role;
 use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::formats::mocap_recording::{MocapFormat, MocapRecording};
+use crate::formats::recording::ExoRecording;
 use crate::ingest::{self, SubjectFile, TrialEntry};
 use crate::mocap::{DIGIT_MARKERS, HAND_MARKERS};
 use crate::protocol::Task;
+use crate::session::Session;
 use crate::settings::MocapSettings;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -53,7 +56,10 @@ pub struct TrialCheck {
     pub gap_pct: Option<f64>,
     /// Exo channels mapped per digit (sensors of the device found in the recording).
     pub exo_channels: Vec<(String, usize)>,
-    /// Synchronisation available: `ttl` (sync line in both streams), `xcorr` (always).
+    /// Where the trial's samples lie: its two files, or its session events.
+    pub source: String,
+    /// Synchronisation available: `lsl` (a session's shared clock), `ttl` (sync line in
+    /// both streams), `xcorr` (always).
     pub sync: Vec<&'static str>,
 }
 
@@ -67,6 +73,8 @@ pub struct SubjectCheck {
     pub device: Option<PathBuf>,
     /// How the hand geometry is obtained: "given", or "derived from …".
     pub geometry: String,
+    /// The session, when the subject has one: what its streams hold ([`Session::describe`]).
+    pub session: Option<String>,
     pub trials: Vec<TrialCheck>,
 }
 
@@ -121,8 +129,22 @@ fn check_subject(
             None
         }
     };
+    let session = match &sf.session {
+        Some(e) => match Session::open(&sdir, e) {
+            Ok(s) => {
+                sc.session = Some(s.describe());
+                Some(s)
+            }
+            Err(e) => {
+                sc.session = Some(format!("{}: not readable", session_path(&sdir, &sf)));
+                problems.push(e);
+                None
+            }
+        },
+        None => None,
+    };
     for t in &sf.trials {
-        sc.trials.push(check_trial(&sf, t, &sdir, device.as_ref(), &mut problems));
+        sc.trials.push(check_trial(&sf, t, &sdir, device.as_ref(), session.as_ref(), &mut problems));
     }
     for (role, what) in [(Role::Flat, "flat"), (Role::Mcp, "mcp")] {
         if !sf.trials.iter().any(|t| t.role == role) {
@@ -134,7 +156,12 @@ fn check_subject(
             ));
         }
     }
-    sc.geometry = match ingest::resolve_geometry(&sf, &sdir, mocap) {
+    // A session that cannot be read is reported already; its trials cannot be checked.
+    if sf.session.is_some() && session.is_none() {
+        sc.geometry = "not available".into();
+        return (sc, problems);
+    }
+    sc.geometry = match ingest::resolve_geometry(&sf, &sdir, session.as_ref(), mocap) {
         Ok(g) => match g.derived {
             None => "given".into(),
             Some(d) => format!("{} derived from '{}' and '{}'", d.derived.join(", "), d.flat_trial, d.mcp_trial),
@@ -150,45 +177,85 @@ fn check_subject(
     (sc, problems)
 }
 
+/// The session file as `subject.json` names it.
+fn session_path(sdir: &Path, sf: &SubjectFile) -> String {
+    sf.session.as_ref().map(|e| sdir.join(&e.xdf).display().to_string()).unwrap_or_default()
+}
+
 fn check_trial(
     sf: &SubjectFile,
     t: &TrialEntry,
     sdir: &Path,
     device: Option<&Device>,
+    session: Option<&Session>,
     problems: &mut Vec<Error>,
 ) -> TrialCheck {
     let mut tc = TrialCheck { name: t.name.clone(), role: Some(t.role), task: t.task, ..Default::default() };
-    let mut exo_sync = false;
-    if let Some(device) = device {
-        match ingest::read_exo(t, sdir, device) {
-            Ok(rec) => {
-                let n = rec.time_s.len();
-                let dur = if n > 1 { rec.time_s[n - 1] - rec.time_s[0] } else { 0.0 };
-                tc.exo = Some((dur, if dur > 0.0 { (n - 1) as f64 / dur } else { 0.0 }));
-                for d in rec.digits.keys() {
-                    let sensors = device.digit(*d).map(|m| m.sensors.len()).unwrap_or(0);
-                    tc.exo_channels.push((d.to_string(), sensors));
+    // The trial's exo recording (None without a device) and mocap, as ingest reads them,
+    // and the name and label place messages use for the mocap.
+    let (exo, mocap): (Option<Result<ExoRecording>>, Result<(MocapRecording, PathBuf, &str)>) = match session {
+        Some(s) => {
+            tc.source = match (&t.start_event, &t.end_event) {
+                (Some(a), Some(b)) => format!("events '{a}' … '{b}'"),
+                _ => "events ?".into(),
+            };
+            let time_label = device.map_or("time_s", Device::time_label);
+            match ingest::cut_trial(s, t, time_label) {
+                Ok(cut) => {
+                    tc.sync.push("lsl");
+                    let exo = device.map(|d| ingest::session_exo(s, t, &cut.exo_columns, d));
+                    let mocap = ingest::session_mocap(s, t, cut.mocap)
+                        .map(|r| (r, s.mocap_name(&t.name), ingest::SESSION_LABELS));
+                    (exo, mocap)
                 }
-                exo_sync = rec.sync.is_some();
-                if let Some(task) = t.task {
-                    if !rec.digits.contains_key(&task.digit()) {
-                        problems.push(Error::bad_input(
-                            &rec.path,
-                            format!("trial '{}' ({task:?}): no {} channels", t.name, task.digit()),
-                        ));
-                    }
+                Err(e) => {
+                    problems.push(e);
+                    tc.sync.push("xcorr");
+                    return tc;
                 }
             }
-            Err(e) => problems.push(e),
         }
+        None => {
+            let file = |f: &Option<PathBuf>| f.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "?".into());
+            tc.source = format!("{} + {}", file(&t.exo), file(&t.mocap));
+            let exo = device.map(|d| ingest::read_exo(t, sdir, d));
+            let path = sdir.join(t.mocap.as_deref().unwrap_or(Path::new("")));
+            let mocap = ingest::read_mocap(t, sdir).map(|r| {
+                let key = ingest::labels_place(r.format);
+                (r, path, key)
+            });
+            (exo, mocap)
+        }
+    };
+    let mut exo_sync = false;
+    match exo {
+        Some(Ok(rec)) => {
+            let n = rec.time_s.len();
+            let dur = if n > 1 { rec.time_s[n - 1] - rec.time_s[0] } else { 0.0 };
+            tc.exo = Some((dur, if dur > 0.0 { (n - 1) as f64 / dur } else { 0.0 }));
+            for d in rec.digits.keys() {
+                let sensors = device.and_then(|dev| dev.digit(*d).ok()).map(|m| m.sensors.len()).unwrap_or(0);
+                tc.exo_channels.push((d.to_string(), sensors));
+            }
+            exo_sync = rec.sync.is_some();
+            if let Some(task) = t.task {
+                if !rec.digits.contains_key(&task.digit()) {
+                    problems.push(Error::bad_input(
+                        &rec.path,
+                        format!("trial '{}' ({task:?}): no {} channels", t.name, task.digit()),
+                    ));
+                }
+            }
+        }
+        Some(Err(e)) => problems.push(e),
+        None => {}
     }
-    let path = sdir.join(t.mocap.as_deref().unwrap_or(Path::new("")));
-    match ingest::read_mocap(t, sdir) {
-        Ok(rec) => {
+    match mocap {
+        Ok((rec, path, labels_key)) => {
             tc.mocap = Some((rec.frames as f64 / rec.rate_hz, rec.rate_hz));
             let (mut missing, mut samples) = (0usize, 0usize);
             for ours in our_markers() {
-                match ingest::marker_series(&sf.marker_map, &rec, &path, ours) {
+                match ingest::marker_series_in(&sf.marker_map, &rec, &path, labels_key, ours) {
                     Ok((_, st)) => {
                         tc.markers_found += 1;
                         missing += st.missing_frames;
@@ -225,6 +292,9 @@ pub fn render(c: &DatasetCheck) -> String {
         let hand = s.hand_cm.map(|(l, w)| format!("hand {} × {} cm", cm(l), cm(w))).unwrap_or_else(|| "hand ?".into());
         let dev = s.device.as_ref().map(|d| d.display().to_string()).unwrap_or_else(|| "?".into());
         let _ = writeln!(o, "subject {}: {hand}, device {dev}, geometry {}", s.id, s.geometry);
+        if let Some(session) = &s.session {
+            let _ = writeln!(o, "  session {session}");
+        }
         let _ = writeln!(
             o,
             "  {:<18} {:<6} {:<14} {:>6} {:>6} {:>8} {:>8} {:>8} {:>6}  {:<22} sync",
@@ -253,6 +323,7 @@ pub fn render(c: &DatasetCheck) -> String {
                 ch.join(", "),
                 t.sync.join(", ")
             );
+            let _ = writeln!(o, "    from {}", t.source);
             if !t.markers_missing.is_empty() {
                 let _ = writeln!(o, "    missing markers: {}", t.markers_missing.join(", "));
             }
@@ -392,12 +463,27 @@ pub struct InitSubject {
     pub id: String,
     /// The draft's path; `None` when the folder already has a `subject.json` (kept).
     pub written: Option<PathBuf>,
+    /// The session guessed, when the folder holds an XDF file.
+    pub session: Option<SessionGuess>,
     pub trials: Vec<TrialGuess>,
     pub marker_map: BTreeMap<String, String>,
     /// Our markers no label was found for.
     pub markers_not_found: Vec<String>,
-    /// Recordings without a partner (an exo file with no mocap file or the reverse).
+    /// Recordings without a partner (an exo file with no mocap file or the reverse), or
+    /// session events without their other half.
     pub unpaired: Vec<String>,
+}
+
+/// The streams of an XDF session as `init` guessed them, each with why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SessionGuess {
+    /// The file, relative to the subject folder.
+    pub xdf: String,
+    pub exo_stream: (String, String),
+    pub mocap_stream: (String, String),
+    pub events_stream: (String, String),
+    /// The trials found: name, start event, end event, in the order recorded.
+    pub trials: Vec<(String, String, String)>,
 }
 
 /// The `subject.json` draft `init` writes (`null` hand size: measure it).
@@ -407,7 +493,17 @@ struct Draft<'a> {
     hand_length_cm: Option<f64>,
     hand_width_cm: Option<f64>,
     marker_map: &'a BTreeMap<String, String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    session: Option<DraftSession>,
     trials: Vec<DraftTrial>,
+}
+
+#[derive(serde::Serialize)]
+struct DraftSession {
+    xdf: String,
+    exo_stream: String,
+    mocap_stream: String,
+    events_stream: String,
 }
 
 #[derive(serde::Serialize)]
@@ -417,50 +513,253 @@ struct DraftTrial {
     #[serde(skip_serializing_if = "Option::is_none")]
     task: Option<Task>,
     repetition: usize,
-    exo: String,
-    mocap: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    exo: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mocap: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    start_event: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    end_event: Option<String>,
 }
 
-/// File stems under `dir` with extension `ext`, sorted.
-fn stems(dir: &Path, ext: &str) -> Result<Vec<String>> {
-    let Ok(rd) = std::fs::read_dir(dir) else { return Ok(Vec::new()) };
+/// File names under `dir` whose extension is one of `exts` (ASCII case ignored), sorted.
+fn files_with(dir: &Path, exts: &[&str]) -> Vec<String> {
+    let Ok(rd) = std::fs::read_dir(dir) else { return Vec::new() };
     let mut v: Vec<String> = rd
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext)))
-        .filter_map(|p| p.file_stem().and_then(|s| s.to_str()).map(str::to_string))
+        .filter(|p| p.is_file())
+        .filter(|p| {
+            p.extension().and_then(|e| e.to_str()).is_some_and(|e| exts.iter().any(|x| e.eq_ignore_ascii_case(x)))
+        })
+        .filter_map(|p| p.file_name().and_then(|s| s.to_str()).map(str::to_string))
         .collect();
     v.sort();
-    Ok(v)
+    v
 }
 
+fn stem(file: &str) -> &str {
+    Path::new(file).file_stem().and_then(|s| s.to_str()).unwrap_or(file)
+}
+
+/// The mocap recordings under `mocap/`, by trial stem: every format exocal reads
+/// (`.c3d`, `.tsv`, `.trc`, Nexus `.csv`), a QTM export's analog file (`<stem>_a.tsv`,
+/// `<stem>_a_1.tsv` beside `<stem>.tsv`) left out. A stem with files in two formats
+/// keeps the first in that order.
+fn mocap_files(dir: &Path) -> BTreeMap<String, String> {
+    let exts: Vec<&str> = MocapFormat::ALL.iter().map(|f| f.extension()).collect();
+    let names = files_with(dir, &exts);
+    let tsv: Vec<&str> = names
+        .iter()
+        .filter(|n| MocapFormat::from_path(Path::new(n)) == Some(MocapFormat::QtmTsv))
+        .map(|n| stem(n))
+        .collect();
+    let is_analog = |n: &str| {
+        let s = stem(n);
+        MocapFormat::from_path(Path::new(n)) == Some(MocapFormat::QtmTsv)
+            && [s.strip_suffix("_a"), s.strip_suffix("_a_1")].into_iter().flatten().any(|base| tsv.contains(&base))
+    };
+    let mut out: BTreeMap<String, String> = BTreeMap::new();
+    for f in MocapFormat::ALL {
+        for n in names.iter().filter(|n| MocapFormat::from_path(Path::new(n)) == Some(f) && !is_analog(n)) {
+            out.entry(stem(n).to_string()).or_insert_with(|| n.clone());
+        }
+    }
+    out
+}
+
+/// An event name split into a trial name and whether it starts (`true`) or ends it:
+/// `<trial> start|begin|on` and `<trial> end|stop|off`, or those words first, separated
+/// by a space, `_`, `-` or `:`, any case.
+fn split_event(event: &str) -> Option<(String, bool)> {
+    const START: [&str; 3] = ["start", "begin", "on"];
+    const END: [&str; 3] = ["end", "stop", "off"];
+    let e = event.trim();
+    let sep = |c: char| c == ' ' || c == '_' || c == '-' || c == ':';
+    let kind = |w: &str| {
+        let w = w.to_ascii_lowercase();
+        if START.contains(&w.as_str()) {
+            Some(true)
+        } else if END.contains(&w.as_str()) {
+            Some(false)
+        } else {
+            None
+        }
+    };
+    if let Some(i) = e.rfind(sep) {
+        if let Some(k) = kind(&e[i + 1..]) {
+            let name = e[..i].trim_end_matches(sep);
+            return (!name.is_empty()).then(|| (name.to_string(), k));
+        }
+    }
+    if let Some(i) = e.find(sep) {
+        if let Some(k) = kind(&e[..i]) {
+            let name = e[i + 1..].trim_start_matches(sep);
+            return (!name.is_empty()).then(|| (name.to_string(), k));
+        }
+    }
+    None
+}
+
+/// An XDF session's streams and trials guessed: the events stream is the string stream
+/// (type `Markers` first); the mocap stream the numeric one whose channels are all
+/// `<marker>_X|Y|Z` (type `Mocap` first); the exo stream another numeric one (type or
+/// name with `exo` first). Trials are the start/end event pairs ([`split_event`]) in the
+/// order they were recorded; returns the guess, the mocap marker labels and the events
+/// left unpaired.
+fn guess_session(sdir: &Path, file: &str) -> Result<(SessionGuess, Vec<String>, Vec<String>)> {
+    use crate::formats::xdf::{Values, Xdf};
+    let path = sdir.join(file);
+    let x = Xdf::read(&path)?;
+    let has = |s: &crate::formats::xdf::Stream, w: &str| {
+        s.kind.to_ascii_lowercase().contains(w) || s.name.to_ascii_lowercase().contains(w)
+    };
+    let pick = |cands: Vec<usize>, word: &str, why_word: &str, why_any: &str| -> Option<(usize, String)> {
+        cands
+            .iter()
+            .find(|&&k| has(&x.streams[k], word))
+            .map(|&k| (k, why_word.to_string()))
+            .or_else(|| cands.first().map(|&k| (k, why_any.to_string())))
+    };
+    let missing = |what: &str| {
+        Error::bad_input(
+            &path,
+            format!("no {what} stream to guess; the file's streams: {}", x.stream_names().join(", ")),
+        )
+    };
+    let text: Vec<usize> = (0..x.streams.len()).filter(|&k| matches!(x.streams[k].values, Values::Text(_))).collect();
+    let (ev, ev_why) = pick(text, "marker", "string stream of type Markers", "the string stream")
+        .ok_or_else(|| missing("events (string)"))?;
+    let numeric: Vec<usize> =
+        (0..x.streams.len()).filter(|&k| matches!(x.streams[k].values, Values::Numeric(_))).collect();
+    let xyz = |k: usize| {
+        let l = x.streams[k].channel_labels();
+        !l.is_empty() && l.iter().all(|c| ["_X", "_Y", "_Z", "_x", "_y", "_z"].iter().any(|a| c.trim().ends_with(a)))
+    };
+    let (mo, mo_why) = pick(
+        numeric.iter().copied().filter(|&k| xyz(k)).collect(),
+        "mocap",
+        "channels <marker>_X|Y|Z, type Mocap",
+        "channels <marker>_X|Y|Z",
+    )
+    .ok_or_else(|| missing("mocap (channels <marker>_X|Y|Z)"))?;
+    let (ex, ex_why) = pick(
+        numeric.iter().copied().filter(|&k| k != mo).collect(),
+        "exo",
+        "numeric stream with exo in its type or name",
+        "the other numeric stream",
+    )
+    .ok_or_else(|| missing("exo (numeric)"))?;
+    let mut labels: Vec<String> = Vec::new();
+    for c in x.streams[mo].channel_labels() {
+        let m = c.trim().rsplit_once('_').map_or(c.trim(), |(m, _)| m).to_string();
+        if !labels.contains(&m) {
+            labels.push(m);
+        }
+    }
+    let Values::Text(events) = &x.streams[ev].values else { unreachable!("a string stream") };
+    let mut order: Vec<String> = Vec::new();
+    let mut found: BTreeMap<String, (Option<String>, Option<String>)> = BTreeMap::new();
+    let mut unpaired = Vec::new();
+    for e in events.iter().step_by(x.streams[ev].channel_count.max(1)) {
+        match split_event(e) {
+            Some((name, start)) => {
+                if !found.contains_key(&name) {
+                    order.push(name.clone());
+                }
+                let slot = found.entry(name).or_default();
+                let side = if start { &mut slot.0 } else { &mut slot.1 };
+                side.get_or_insert_with(|| e.clone());
+            }
+            None => unpaired.push(format!("event '{e}': not a trial's start or end, not listed")),
+        }
+    }
+    let mut trials = Vec::new();
+    for name in order {
+        match &found[&name] {
+            (Some(a), Some(b)) => trials.push((name.clone(), a.clone(), b.clone())),
+            (a, b) => unpaired.push(format!(
+                "event '{}': no {} event, not listed",
+                a.as_ref().or(b.as_ref()).cloned().unwrap_or_default(),
+                if a.is_some() { "end" } else { "start" }
+            )),
+        }
+    }
+    let stream = |k: usize, why: String| (x.streams[k].name.clone(), why);
+    let guess = SessionGuess {
+        xdf: file.to_string(),
+        exo_stream: stream(ex, ex_why),
+        mocap_stream: stream(mo, mo_why),
+        events_stream: stream(ev, ev_why),
+        trials,
+    };
+    Ok((guess, labels, unpaired))
+}
 /// `exocal dataset init`: a `subject.json` draft in every subject folder of `dataset`
-/// (a folder holding `exo/` or `mocap/`) that has none, written under `out` (the dataset
-/// itself by default) as `out/<subject>/subject.json`. Returns every guess.
+/// (a folder holding `exo/`, `mocap/` or an `.xdf` file) that has none, written under
+/// `out` (the dataset itself by default) as `out/<subject>/subject.json`. A folder with
+/// an XDF file is drafted as a session ([`guess_session`]), else from the file pairs
+/// `exo/<trial>.csv` + `mocap/<trial>.<c3d|tsv|trc|csv>`. Returns every guess.
 pub fn init(dataset: &Path, out: &Path) -> Result<Vec<InitSubject>> {
     let rd = std::fs::read_dir(dataset).map_err(|e| Error::io(dataset, e))?;
     let mut ids: Vec<String> = rd
         .flatten()
-        .filter(|e| e.path().join("exo").is_dir() || e.path().join("mocap").is_dir())
+        .filter(|e| {
+            let p = e.path();
+            p.join("exo").is_dir() || p.join("mocap").is_dir() || !files_with(&p, &["xdf"]).is_empty()
+        })
         .filter_map(|e| e.file_name().to_str().map(str::to_string))
         .collect();
     ids.sort();
     if ids.is_empty() {
-        return Err(Error::bad_input(dataset, "no subject folders: expected DIR/<subject>/exo/ and mocap/"));
+        return Err(Error::bad_input(
+            dataset,
+            "no subject folders: expected DIR/<subject>/exo/ and mocap/, or DIR/<subject>/<session>.xdf",
+        ));
     }
     let mut result = Vec::new();
     for id in ids {
         let sdir = dataset.join(&id);
-        let (exo, mocap) = (stems(&sdir.join("exo"), "csv")?, stems(&sdir.join("mocap"), "c3d")?);
-        let mut unpaired: Vec<String> =
-            exo.iter().filter(|s| !mocap.contains(s)).map(|s| format!("exo/{s}.csv")).collect();
-        unpaired.extend(mocap.iter().filter(|s| !exo.contains(s)).map(|s| format!("mocap/{s}.c3d")));
-        let paired: Vec<&String> = exo.iter().filter(|s| mocap.contains(s)).collect();
-        let trials: Vec<TrialGuess> = paired.iter().map(|s| guess_trial(s)).collect();
-        let labels = match paired.first() {
-            Some(s) => crate::formats::c3d::C3d::read(&sdir.join("mocap").join(format!("{s}.c3d")))?.labels,
-            None => Vec::new(),
+        let xdf = files_with(&sdir, &["xdf"]);
+        let (session, trials, draft_trials, labels, mut unpaired) = match xdf.first() {
+            Some(file) => {
+                let (g, labels, unpaired) = guess_session(&sdir, file)?;
+                let guesses: Vec<TrialGuess> = g.trials.iter().map(|(n, _, _)| guess_trial(n)).collect();
+                let drafts = guesses
+                    .iter()
+                    .zip(&g.trials)
+                    .map(|(t, (_, a, b))| draft_trial(t, None, None, Some(a.clone()), Some(b.clone())))
+                    .collect();
+                (Some(g), guesses, drafts, labels, unpaired)
+            }
+            None => {
+                let exo: Vec<String> = files_with(&sdir.join("exo"), &["csv"]);
+                let mocap = mocap_files(&sdir.join("mocap"));
+                let exo_stems: Vec<&str> = exo.iter().map(|f| stem(f)).collect();
+                let mut unpaired: Vec<String> =
+                    exo.iter().filter(|f| !mocap.contains_key(stem(f))).map(|f| format!("exo/{f}")).collect();
+                unpaired.extend(
+                    mocap.iter().filter(|(s, _)| !exo_stems.contains(&s.as_str())).map(|(_, f)| format!("mocap/{f}")),
+                );
+                let paired: Vec<(&String, &String)> =
+                    exo.iter().filter_map(|f| mocap.get(stem(f)).map(|m| (f, m))).collect();
+                let guesses: Vec<TrialGuess> = paired.iter().map(|(f, _)| guess_trial(stem(f))).collect();
+                let drafts = guesses
+                    .iter()
+                    .zip(&paired)
+                    .map(|(t, (e, m))| draft_trial(t, Some(format!("exo/{e}")), Some(format!("mocap/{m}")), None, None))
+                    .collect();
+                let labels = match paired.first() {
+                    Some((_, m)) => MocapRecording::read(&sdir.join("mocap").join(m))?.labels,
+                    None => Vec::new(),
+                };
+                (None, guesses, drafts, labels, unpaired)
+            }
         };
+        if xdf.len() > 1 {
+            unpaired.extend(xdf[1..].iter().map(|f| format!("{f}: a second XDF file, not used")));
+        }
         let (marker_map, markers_not_found) = guess_marker_map(&labels);
         let target = out.join(&id).join("subject.json");
         let written = if sdir.join("subject.json").is_file() || target.is_file() {
@@ -471,24 +770,39 @@ pub fn init(dataset: &Path, out: &Path) -> Result<Vec<InitSubject>> {
                 hand_length_cm: None,
                 hand_width_cm: None,
                 marker_map: &marker_map,
-                trials: trials
-                    .iter()
-                    .map(|g| DraftTrial {
-                        name: g.name.clone(),
-                        role: g.role,
-                        task: g.task,
-                        repetition: g.repetition,
-                        exo: format!("exo/{}.csv", g.name),
-                        mocap: format!("mocap/{}.c3d", g.name),
-                    })
-                    .collect(),
+                session: session.as_ref().map(|g| DraftSession {
+                    xdf: g.xdf.clone(),
+                    exo_stream: g.exo_stream.0.clone(),
+                    mocap_stream: g.mocap_stream.0.clone(),
+                    events_stream: g.events_stream.0.clone(),
+                }),
+                trials: draft_trials,
             };
             crate::files::write_json(&target, &draft)?;
             Some(target)
         };
-        result.push(InitSubject { id, written, trials, marker_map, markers_not_found, unpaired });
+        result.push(InitSubject { id, written, session, trials, marker_map, markers_not_found, unpaired });
     }
     Ok(result)
+}
+
+fn draft_trial(
+    g: &TrialGuess,
+    exo: Option<String>,
+    mocap: Option<String>,
+    start_event: Option<String>,
+    end_event: Option<String>,
+) -> DraftTrial {
+    DraftTrial {
+        name: g.name.clone(),
+        role: g.role,
+        task: g.task,
+        repetition: g.repetition,
+        exo,
+        mocap,
+        start_event,
+        end_event,
+    }
 }
 
 /// What `init` did and guessed, as text for the user to confirm.
@@ -500,6 +814,17 @@ pub fn render_init(subjects: &[InitSubject]) -> String {
             None => writeln!(o, "{}: has a subject.json already (kept); the guesses, to compare:", s.id),
         }
         .ok();
+        if let Some(g) = &s.session {
+            let _ = writeln!(o, "  session {}", g.xdf);
+            for (key, (name, why)) in
+                [("exo_stream", &g.exo_stream), ("mocap_stream", &g.mocap_stream), ("events_stream", &g.events_stream)]
+            {
+                let _ = writeln!(o, "  {key} '{name}' ({why})");
+            }
+            for (name, a, b) in &g.trials {
+                let _ = writeln!(o, "  trial {name}: between events '{a}' and '{b}'");
+            }
+        }
         for g in &s.trials {
             let task = g.task.map(|t| format!(", task {}", task_name(t))).unwrap_or_default();
             let _ = writeln!(
@@ -518,7 +843,11 @@ pub fn render_init(subjects: &[InitSubject]) -> String {
             let _ = writeln!(o, "  markers not found (set marker_map): {}", s.markers_not_found.join(", "));
         }
         for u in &s.unpaired {
-            let _ = writeln!(o, "  {u}: no partner recording, not listed");
+            if u.contains(": ") {
+                let _ = writeln!(o, "  {u}");
+            } else {
+                let _ = writeln!(o, "  {u}: no partner recording, not listed");
+            }
         }
         let _ = writeln!(o, "  hand_length_cm, hand_width_cm: not in the recordings; measure the hand and set them");
     }
