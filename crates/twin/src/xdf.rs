@@ -5,8 +5,10 @@
 //! session timeline, each on its own machine's clock with ClockOffset chunks every
 //! [`CLOCK_OFFSET_PERIOD_S`] (so a reader has to correct the timestamps to line the
 //! streams up):
-//! - [`EXO_STREAM`] (type `Exo`, the exo rate, `double64`): the exo CSV's columns after
-//!   `time_s`, labelled as in the CSV, with their units (`deg`, or the sync line's `V`);
+//! - [`EXO_STREAM`] (type `Exo`, the exo rate, `double64`; `int16` or `int32` for raw
+//!   counts): the exo CSV's columns after its time column, labelled as in the CSV, with
+//!   their units (`deg`, or `counts` for a device whose `[exo_channels]` records raw
+//!   counts; the sync line's `V`);
 //! - [`MOCAP_STREAM`] (type `Mocap`, the mocap rate, `float32`): every marker of the C3D
 //!   as `<label>_X`, `_Y`, `_Z` in metres (unit `m`, as LSL motion-capture apps write it),
 //!   NaN in a gap;
@@ -22,6 +24,7 @@
 use super::{SubjectOut, TrialOut, DIGITS};
 use crate::device::Device;
 use crate::error::{Error, Result};
+use crate::exo_channels::{counts_per_turn, ChannelUnit};
 use crate::formats::xdf::{Element, StreamSpec, XdfError, XdfWriter};
 
 /// The session file in a subject folder.
@@ -84,23 +87,47 @@ fn stream_info(name: &str, kind: &str, channels: &[(String, &str)], rate_hz: f64
     )
 }
 
-/// The exo columns of a trial as the exo CSV has them after `time_s`: `sync` when
-/// recorded, then `<digit>_<sensor>` per digit in degrees.
-// The single place where the XDF exo stream's channels are named and filled: a device
-// whose exo file carries other columns (raw counts) maps them here as the CSV writer does.
+/// The exo columns of a trial as the exo CSV has them after its time column: the sync
+/// line when recorded, then each digit's sensors under the device's labels, in degrees or,
+/// for a device whose `[exo_channels]` records raw counts, in counts
+/// ([`crate::exo_channels::SensorChannel::value_for`], as the CSV writer does).
 fn exo_channels(t: &TrialOut, device: &Device) -> Result<Vec<(String, &'static str, Vec<f64>)>> {
     let mut out = Vec::new();
     if let Some(s) = &t.sync {
-        out.push(("sync".to_string(), "V", s.clone()));
+        out.push((device.sync_label().to_string(), "V", s.clone()));
     }
+    let unit = match device.exo_channels.as_ref().map(|c| c.unit) {
+        Some(ChannelUnit::Counts { .. }) => "counts",
+        _ => "deg",
+    };
     for (d, name) in DIGITS.iter().enumerate() {
         let model = device.digit(*name)?;
-        for (k, sensor) in model.sensors.iter().enumerate() {
-            let deg = t.readings[d].iter().map(|s| s.to_vec(model.kind)[k].to_degrees()).collect();
-            out.push((format!("{name}_{sensor}"), "deg", deg));
+        let channels = device.sensor_channels(*name);
+        for (k, label) in device.sensor_labels(*name)?.into_iter().enumerate() {
+            let values = t.readings[d]
+                .iter()
+                .map(|s| {
+                    let deg = s.to_vec(model.kind)[k].to_degrees();
+                    channels.map_or(deg, |ch| ch[k].value_for(deg))
+                })
+                .collect();
+            out.push((label, unit, values));
         }
     }
     Ok(out)
+}
+
+/// The exo stream's `channel_format`: `double64` for degrees; for raw counts the integer
+/// an ADC stream carries, `int16` when a turn is at most 32768 counts (a 12-bit
+/// potentiometer's 4096), else `int32`.
+fn exo_format(device: &Device) -> &'static str {
+    match device.exo_channels.as_ref().map(|c| c.unit) {
+        Some(ChannelUnit::Counts { degrees_per_count }) => match counts_per_turn(degrees_per_count) {
+            Some(n) if n <= 32768.0 => "int16",
+            _ => "int32",
+        },
+        _ => "double64",
+    }
 }
 
 /// Recorder-time windows per trial: (trial start T_k, start event, end event).
@@ -137,7 +164,7 @@ pub fn session_bytes(s: &SubjectOut, device: &Device, file: &str) -> Result<Vec<
     let mocap_rate = first.mocap.point_rate_hz;
     w.stream_header(&StreamSpec {
         id: EXO_ID,
-        info: stream_info(EXO_STREAM, "Exo", &exo_labels, exo_rate, "double64"),
+        info: stream_info(EXO_STREAM, "Exo", &exo_labels, exo_rate, exo_format(device)),
     })
     .map_err(wr)?;
     w.stream_header(&StreamSpec {
