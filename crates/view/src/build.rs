@@ -24,15 +24,26 @@ pub struct BuildTrial {
     pub calibration: Option<(ExoRecording, ExoRecording)>,
 }
 
-/// The exo CSV columns (`time_s`, then `<digit>_<sensor>` in degrees) of an exo table.
+/// The columns of an exo table as the device's exo recording has them: its time column,
+/// then each sensor under its label, `<digit>_<sensor>` in degrees or, with an
+/// `[exo_channels]` table, the lab's label in its unit (the ingested angle turned back by
+/// [`SensorChannel::value_for`](exocal_core::exo_channels::SensorChannel::value_for), the
+/// very count it was read from), so the device's readers take them as they take its CSV.
 fn exo_columns(exo: &Table, device: &Device, path: &Path) -> Result<Vec<(String, Vec<f64>)>> {
-    let mut cols = vec![("time_s".to_string(), exo.f64("time_s", path)?.to_vec())];
+    let mut cols = vec![(device.time_label().to_string(), exo.f64("time_s", path)?.to_vec())];
     for (digit, model) in &device.digits {
         if model.sensors.iter().all(|s| exo.f64_opt(&format!("{digit}_{s}_deg")).is_none()) {
             continue;
         }
-        for s in &model.sensors {
-            cols.push((format!("{digit}_{s}"), exo.f64(&format!("{digit}_{s}_deg"), path)?.to_vec()));
+        let labels = device.sensor_labels(*digit).map_err(|e| Error::invalid(path, e))?;
+        let channels = device.sensor_channels(*digit);
+        for (k, s) in model.sensors.iter().enumerate() {
+            let deg = exo.f64(&format!("{digit}_{s}_deg"), path)?;
+            let values = match channels {
+                Some(ch) => deg.iter().map(|d| ch[k].value_for(*d)).collect(),
+                None => deg.to_vec(),
+            };
+            cols.push((labels[k].clone(), values));
         }
     }
     Ok(cols)
