@@ -1590,6 +1590,36 @@ fn table() -> Table_ {
         &["session.xdf", &at],
     )
     .absent(&d.join("build/S1"));
+    // `dataset check` on a session subject lists every problem at once, each with its
+    // file and field: an event the stream lacks, a marker label the stream lacks (in
+    // every trial it can cut), an unmeasured hand.
+    let d = t.dir();
+    let ds = d.join("data");
+    common::copy_dir(&xdf_data.join("S1"), &ds.join("S1"));
+    let three: String = {
+        let mut v: serde_json::Value = serde_json::from_str(&subject_json).unwrap();
+        v["hand_width_cm"] = serde_json::Value::Null;
+        v["marker_map"]["IDX_TIP"] = "INDEX_TIP".into();
+        let trials = v["trials"].as_array_mut().unwrap();
+        let t = trials.iter_mut().find(|t| t["name"] == "index_mcp_r1").unwrap();
+        t["end_event"] = "index_mcp_r1 stop".into();
+        serde_json::to_string_pretty(&v).unwrap()
+    };
+    assert_ne!(three, subject_json);
+    put(&ds, "S1/subject.json", three);
+    t.add("xdf", "dataset check of a session: every problem at once", args(&["dataset", "check", &s(&ds), "--device", &dev]), 2, &["problem(s): ingest would refuse this dataset"])
+        .check(|stdout, _| {
+            let want = [
+                "session.xdf: trial 'index_mcp_r1': end_event 'index_mcp_r1 stop' not found in stream 'TrialEvents' after the start event",
+                "stream 'MocapMarkers', trial 'flat': desc/channels (<marker>_X|Y|Z): required marker 'IDX_TIP' (label 'INDEX_TIP' via marker_map) not found",
+                "subject.json: hand_width_cm: not set",
+                "session session.xdf: exo stream 'ExoSensors'",
+            ];
+            match want.iter().find(|w| !stdout.contains(*w)) {
+                Some(w) => Err(format!("stdout lacks {w:?}:\n{stdout}")),
+                None => Ok(()),
+            }
+        });
     let d = t.dir();
     let ds = d.join("data");
     common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));

@@ -348,7 +348,8 @@ fn example_lab_dataset_checks_clean_and_reproduces_into_its_own_folder() {
 
 /// `exocal dataset init` on P01 and P02 without their `subject.json`: the drafts equal the
 /// committed files but for the hand size (null until measured), and it prints every
-/// guess it drafted (streams, trials with their events, roles, tasks, repetitions, markers).
+/// guess it drafted (streams, trials with their events or files, roles, tasks,
+/// repetitions, markers).
 #[test]
 fn dataset_init_drafts_the_example_from_its_session_and_its_exports() {
     let tmp = tempfile::tempdir().unwrap();
@@ -373,15 +374,17 @@ fn dataset_init_drafts_the_example_from_its_session_and_its_exports() {
         }
         assert_eq!(draft, committed, "{id}: the draft differs from the committed subject.json beyond the hand size");
         let block = &text[text.find(&format!("{id}: wrote")).unwrap()..];
+        let block = &block[..block[1..].find("\nP0").map_or(block.len(), |k| k + 1)];
         for t in committed["trials"].as_array().unwrap() {
             let (name, role) = (t["name"].as_str().unwrap(), t["role"].as_str().unwrap());
             let task = t.get("task").and_then(|v| v.as_str()).map(|t| format!(", task {t}")).unwrap_or_default();
             let line = format!("trial {name}: role {role}{task}, repetition {}", t["repetition"]);
             assert!(block.contains(&line), "{id}: no guess '{line}' in:\n{block}");
-            if let Some(a) = t.get("start_event").and_then(|v| v.as_str()) {
-                let ev = format!("trial {name}: between events '{a}' and '{}'", t["end_event"].as_str().unwrap());
-                assert!(block.contains(&ev), "{id}: no '{ev}' in:\n{block}");
-            }
+            let source = match t.get("start_event").and_then(|v| v.as_str()) {
+                Some(a) => format!("trial {name}: between events '{a}' and '{}'", t["end_event"].as_str().unwrap()),
+                None => format!("trial {name}: {} with {}", t["exo"].as_str().unwrap(), t["mocap"].as_str().unwrap()),
+            };
+            assert!(block.contains(&source), "{id}: no '{source}' in:\n{block}");
         }
         for (ours, label) in committed["marker_map"].as_object().unwrap() {
             assert!(block.contains(&format!("marker {ours} = '{}'", label.as_str().unwrap())), "{id}: {ours}");

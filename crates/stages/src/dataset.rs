@@ -466,6 +466,9 @@ pub struct InitSubject {
     /// The session guessed, when the folder holds an XDF file.
     pub session: Option<SessionGuess>,
     pub trials: Vec<TrialGuess>,
+    /// Without a session, each trial's recordings paired by name: (trial, exo file, mocap
+    /// file), relative to the subject folder.
+    pub pairs: Vec<(String, String, String)>,
     pub marker_map: BTreeMap<String, String>,
     /// Our markers no label was found for.
     pub markers_not_found: Vec<String>,
@@ -722,6 +725,7 @@ pub fn init(dataset: &Path, out: &Path) -> Result<Vec<InitSubject>> {
     for id in ids {
         let sdir = dataset.join(&id);
         let xdf = files_with(&sdir, &["xdf"]);
+        let mut pairs = Vec::new();
         let (session, trials, draft_trials, labels, mut unpaired) = match xdf.first() {
             Some(file) => {
                 let (g, labels, unpaired) = guess_session(&sdir, file)?;
@@ -745,6 +749,10 @@ pub fn init(dataset: &Path, out: &Path) -> Result<Vec<InitSubject>> {
                 let paired: Vec<(&String, &String)> =
                     exo.iter().filter_map(|f| mocap.get(stem(f)).map(|m| (f, m))).collect();
                 let guesses: Vec<TrialGuess> = paired.iter().map(|(f, _)| guess_trial(stem(f))).collect();
+                pairs = paired
+                    .iter()
+                    .map(|(e, m)| (stem(e).to_string(), format!("exo/{e}"), format!("mocap/{m}")))
+                    .collect();
                 let drafts = guesses
                     .iter()
                     .zip(&paired)
@@ -781,7 +789,7 @@ pub fn init(dataset: &Path, out: &Path) -> Result<Vec<InitSubject>> {
             crate::files::write_json(&target, &draft)?;
             Some(target)
         };
-        result.push(InitSubject { id, written, session, trials, marker_map, markers_not_found, unpaired });
+        result.push(InitSubject { id, written, session, trials, pairs, marker_map, markers_not_found, unpaired });
     }
     Ok(result)
 }
@@ -824,6 +832,9 @@ pub fn render_init(subjects: &[InitSubject]) -> String {
             for (name, a, b) in &g.trials {
                 let _ = writeln!(o, "  trial {name}: between events '{a}' and '{b}'");
             }
+        }
+        for (name, exo, mocap) in &s.pairs {
+            let _ = writeln!(o, "  trial {name}: {exo} with {mocap}");
         }
         for g in &s.trials {
             let task = g.task.map(|t| format!(", task {}", task_name(t))).unwrap_or_default();
