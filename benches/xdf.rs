@@ -100,7 +100,8 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let s = Session::open(&dir, &entry).unwrap();
             for k in 0..MINUTES * 60 / TRIAL_S {
-                black_box(s.trial(&format!("trial{k}"), &format!("trial{k} start"), &format!("trial{k} end")).unwrap());
+                let (name, start, end) = (format!("trial{k}"), format!("trial{k} start"), format!("trial{k} end"));
+                black_box(s.trial(&name, &start, &end, "time_s").unwrap());
             }
         })
     });

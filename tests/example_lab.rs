@@ -240,6 +240,11 @@ fn example_lab_dataset_is_what_the_generator_writes() {
     // no hand geometry in either subject.json.
     assert!(want.contains(&PathBuf::from("P01/session.xdf")) && !want.iter().any(|f| f.starts_with("P01/exo")));
     assert!(want.iter().any(|f| f.starts_with("P02/mocap") && f.extension().is_some_and(|e| e == "tsv")));
+    let xdf = exocal::formats::xdf::Xdf::read(&committed.join("P01/session.xdf")).unwrap();
+    let exo = xdf.stream("ExoSensors").unwrap();
+    assert_eq!(exo.format.name(), "int16");
+    assert_eq!(&exo.channel_labels()[..3], ["TTL", "POT_01", "POT_02"]);
+    assert_eq!(exo.channel_field("unit")[1], "counts");
     let p02_flat = std::fs::read_to_string(committed.join("P02/exo/flat.csv")).unwrap();
     assert!(p02_flat.starts_with("TIME,POT_01,POT_02,POT_03,POT_04,"), "{}", &p02_flat[..80]);
     for id in ["P01", "P02"] {

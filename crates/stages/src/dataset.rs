@@ -9,12 +9,18 @@
 //! ingest it does not stop at the first problem: it lists per subject what it found and
 //! then every problem, each naming its file and field.
 //!
+//! `check` shows a session subject (docs/formats.md §6.2 "XDF sessions") as ingest reads
+//! it: a line on its session's streams, each trial cut between its events, `lsl` among
+//! the synchronisations available.
+//!
 //! `init` guesses what a `subject.json` holds from what the folder has: the trials from
-//! the recordings' file names (`exo/<trial>.csv` beside `mocap/<trial>.c3d`), each
-//! trial's role, task and repetition from the words of its name ([`guess_trial`]), and
-//! `marker_map` from the motion capture's labels ([`guess_marker_map`]). Every guess is
-//! returned, to be shown to the user for confirmation; the hand's length and width cannot
-//! be guessed and are left empty (`null`), which `check` reports until they are measured.
+//! the recordings' file names (`exo/<trial>.csv` beside `mocap/<trial>.<ext>`, every
+//! motion-capture format exocal reads) or from an XDF session's start and end events
+//! (`guess_session`, its streams from their headers), each trial's role, task and
+//! repetition from the words of its name ([`guess_trial`]), and `marker_map` from the
+//! motion capture's labels ([`guess_marker_map`]). Every guess is returned, to be shown to
+//! the user for confirmation; the hand's length and width cannot be guessed and are left
+//! empty (`null`), which `check` reports until they are measured.
 
 use crate::artifacts::Role;
 use crate::device::Device;
@@ -177,10 +183,15 @@ fn check_subject(
     (sc, problems)
 }
 
-/// The session file as `subject.json` names it.
+/// The path of the session file `subject.json` names, for the line on a session that
+/// cannot be read.
 fn session_path(sdir: &Path, sf: &SubjectFile) -> String {
     sf.session.as_ref().map(|e| sdir.join(&e.xdf).display().to_string()).unwrap_or_default()
 }
+
+/// A trial's motion capture as ingest reads it, with the name its messages use and where
+/// the recording keeps its labels.
+type MocapRead = (MocapRecording, PathBuf, &'static str);
 
 fn check_trial(
     sf: &SubjectFile,
@@ -193,7 +204,7 @@ fn check_trial(
     let mut tc = TrialCheck { name: t.name.clone(), role: Some(t.role), task: t.task, ..Default::default() };
     // The trial's exo recording (None without a device) and mocap, as ingest reads them,
     // and the name and label place messages use for the mocap.
-    let (exo, mocap): (Option<Result<ExoRecording>>, Result<(MocapRecording, PathBuf, &str)>) = match session {
+    let (exo, mocap): (Option<Result<ExoRecording>>, Result<MocapRead>) = match session {
         Some(s) => {
             tc.source = match (&t.start_event, &t.end_event) {
                 (Some(a), Some(b)) => format!("events '{a}' … '{b}'"),
@@ -886,6 +897,32 @@ mod tests {
         let unknown = guess_trial("session7");
         assert_eq!((unknown.role, unknown.task, unknown.repetition), (Role::Task, None, 7));
         assert!(unknown.because.contains("set role and task"));
+    }
+
+    #[test]
+    fn session_events_split_into_trial_names() {
+        let ev = |n: &str, start: bool| Some((n.to_string(), start));
+        assert_eq!(split_event("flat start"), ev("flat", true));
+        assert_eq!(split_event("index_mcp_r1 end"), ev("index_mcp_r1", false));
+        assert_eq!(split_event("mcp_flexion_STOP"), ev("mcp_flexion", false));
+        assert_eq!(split_event("Begin: thumb flex 2"), ev("thumb flex 2", true));
+        assert_eq!(split_event("start"), None);
+        assert_eq!(split_event("beep"), None);
+    }
+
+    #[test]
+    fn mocap_files_of_every_format_pair_by_stem_without_qtm_analog_files() {
+        let dir = tempfile::tempdir().unwrap();
+        for f in ["flat.tsv", "flat_a.tsv", "mcp.C3D", "mcp.trc", "task_r1.csv", "task_r2.trc", "notes.txt"] {
+            std::fs::write(dir.path().join(f), "").unwrap();
+        }
+        let got = mocap_files(dir.path());
+        let want: BTreeMap<String, String> =
+            [("flat", "flat.tsv"), ("mcp", "mcp.C3D"), ("task_r1", "task_r1.csv"), ("task_r2", "task_r2.trc")]
+                .iter()
+                .map(|(a, b)| (a.to_string(), b.to_string()))
+                .collect();
+        assert_eq!(got, want);
     }
 
     #[test]
