@@ -328,7 +328,9 @@ twin-check: $(REPORTS)/summary.json
 	$(CARGO) test --release --locked --test twin_check -- --ignored --nocapture
 
 # The example lab dataset, regenerated from the twin (tests/example_lab.rs writes it when
-# blessed and checks it byte for byte otherwise).
+# blessed and checks it byte for byte otherwise): P01 one XDF session, P02 exo CSVs beside
+# QTM TSV exports, both in raw counts with pipelines/devices/maestro-lab.toml; one
+# `simulate --format` run per format (docs/formats.md §6.2).
 example-lab:
 	EXOCAL_BLESS=1 $(CARGO) test --release --locked --test example_lab
 
