@@ -866,7 +866,7 @@ pub fn cut_trial(s: &Session, t: &TrialEntry, time_label: &str) -> Result<Sessio
     s.trial(&t.name, start, end, time_label)
 }
 
-/// A trial's exo samples cut from its session, read and checked as a exo CSV is
+/// A trial's exo samples cut from its session, read and checked as an exo CSV is
 /// ([`read_exo`]): schema, strictly increasing time, finite values, mechanical ranges.
 pub fn session_exo(
     s: &Session,
