@@ -582,25 +582,7 @@ fn ingest_into(
     for o in &outs {
         warnings.extend(o.warnings.iter().cloned());
     }
-    for o in &outs {
-        let n = &o.summary.name;
-        let meta = |kind: &str, units: &str| -> Vec<(String, String)> {
-            vec![
-                ("exocal.tool".into(), format!("exocal {}", env!("CARGO_PKG_VERSION"))),
-                ("exocal.table".into(), kind.into()),
-                ("exocal.subject".into(), sf.subject.clone()),
-                ("exocal.trial".into(), n.clone()),
-                ("exocal.units".into(), units.into()),
-                ("exocal.nulls".into(), "null = not recorded (exo sync) or a mocap gap".into()),
-            ]
-        };
-        o.exo.write(&artifacts::exo_path(tmp, n), &meta("exo", "time_s s; sync 0/1; *_deg degrees"))?;
-        let mocap_units = "time_s s (mocap clock); *_deg degrees; *_mm millimetres (digit plane, from the base joint)";
-        o.mocap.write(&artifacts::mocap_path(tmp, n), &meta("mocap", mocap_units))?;
-        if let Some(s) = &o.sync {
-            s.write(&artifacts::mocap_sync_path(tmp, n), &meta("mocap_sync", "time_s s (mocap clock); sync_v volts"))?;
-        }
-    }
+    write_trial_tables(sf, tmp, &outs)?;
     // The device travels with the artifacts, so `sync` and the study find it from anywhere.
     let device_text = crate::files::read_to_string(device_file)?;
     crate::files::write_atomic(&tmp.join(artifacts::DEVICE_FILE), device_text.as_bytes())?;
@@ -636,6 +618,30 @@ fn ingest_into(
     }
     crate::files::write_json(&artifacts::summary_path(tmp), &summary)?;
     Ok(summary)
+}
+
+/// The exo, mocap and (when recorded) mocap sync tables of each ingested trial, into `tmp`.
+fn write_trial_tables(sf: &SubjectFile, tmp: &Path, outs: &[TrialOut]) -> Result<()> {
+    for o in outs {
+        let n = &o.summary.name;
+        let meta = |kind: &str, units: &str| -> Vec<(String, String)> {
+            vec![
+                ("exocal.tool".into(), format!("exocal {}", env!("CARGO_PKG_VERSION"))),
+                ("exocal.table".into(), kind.into()),
+                ("exocal.subject".into(), sf.subject.clone()),
+                ("exocal.trial".into(), n.clone()),
+                ("exocal.units".into(), units.into()),
+                ("exocal.nulls".into(), "null = not recorded (exo sync) or a mocap gap".into()),
+            ]
+        };
+        o.exo.write(&artifacts::exo_path(tmp, n), &meta("exo", "time_s s; sync 0/1; *_deg degrees"))?;
+        let mocap_units = "time_s s (mocap clock); *_deg degrees; *_mm millimetres (digit plane, from the base joint)";
+        o.mocap.write(&artifacts::mocap_path(tmp, n), &meta("mocap", mocap_units))?;
+        if let Some(s) = &o.sync {
+            s.write(&artifacts::mocap_sync_path(tmp, n), &meta("mocap_sync", "time_s s (mocap clock); sync_v volts"))?;
+        }
+    }
+    Ok(())
 }
 
 /// What a dataset is, for the report: its folder name, and for the digital twin (whose
