@@ -122,56 +122,7 @@ impl DatasetCommand {
 #[derive(Subcommand)]
 enum DeviceCommand {
     /// Sensor angles → joint angles and fingertips, row by row (file or stdin stream).
-    Track {
-        /// Device description (TOML).
-        #[arg(long)]
-        device: PathBuf,
-        /// Links file (JSON) from `calibrate` or `links --nominal`.
-        #[arg(long)]
-        links: PathBuf,
-        /// Exo recording CSV, or `-` for stdin (streams: a row out per row in).
-        #[arg(short, long, default_value = "-")]
-        input: String,
-        /// Output CSV, or `-` for stdout.
-        #[arg(short, long, visible_alias = "output", default_value = "-")]
-        out: String,
-        /// Live input (`-`): stop at the first bad row instead of skipping it with a warning.
-        #[arg(long)]
-        strict: bool,
-        /// Track only these digits (comma separated, e.g. `index,middle`); each must be in
-        /// the links file and in the recording. Default: every digit of the links file, and
-        /// a recorded digit the links file lacks is an error.
-        #[arg(long, value_delimiter = ',', value_name = "DIGITS")]
-        digits: Option<Vec<String>>,
-        /// Track with links whose calibration checks failed (`checks_failed`), with a
-        /// warning; without it such links are refused (exit 2).
-        #[arg(long)]
-        allow_failed_checks: bool,
-        /// Follow strap slippage online: adapt v1 from the redundant sensors (needs a links
-        /// file from `calibrate`); adds the adapted links and their sd per digit.
-        #[arg(long)]
-        adapt: bool,
-        /// With --adapt: tracking trials recorded since the calibration (each adds one
-        /// slippage step to the prior's variance).
-        #[arg(long, default_value_t = 1.0, requires = "adapt")]
-        adapt_trials: f64,
-        /// With --adapt: pipeline file whose `[study.adapt]` settings the filter uses
-        /// (default: the built-in defaults, those of `pipelines/paper.toml`).
-        #[arg(long, requires = "adapt")]
-        pipeline: Option<PathBuf>,
-        /// Read the exo stream from the LSL stream of this name instead of --input (channel
-        /// labels = the exo CSV's columns; time_s = the sample's LSL timestamp).
-        #[arg(long, value_name = "NAME", conflicts_with = "input")]
-        lsl_in: Option<String>,
-        /// Publish joint angles and fingertips as an LSL outlet of this name instead of
-        /// writing --out (the exo sample's timestamp carried over with --lsl-in).
-        #[arg(long, value_name = "NAME", conflicts_with = "out")]
-        lsl_out: Option<String>,
-        /// With --lsl-in: seconds to wait for the stream and for each sample before
-        /// stopping with an error.
-        #[arg(long, value_name = "S", default_value_t = 5.0)]
-        lsl_timeout: f64,
-    },
+    Track(TrackCommand),
     /// Calibrate the virtual links from the two protocol recordings of one donning (docs/protocol.md §3).
     Calibrate {
         /// Device description (TOML).
@@ -327,6 +278,59 @@ enum DeviceCommand {
         #[arg(long)]
         figure: Option<PathBuf>,
     },
+}
+
+// `exocal track`'s options (its help text is the variant's, above).
+#[derive(Args)]
+struct TrackCommand {
+    /// Device description (TOML).
+    #[arg(long)]
+    device: PathBuf,
+    /// Links file (JSON) from `calibrate` or `links --nominal`.
+    #[arg(long)]
+    links: PathBuf,
+    /// Exo recording CSV, or `-` for stdin (streams: a row out per row in).
+    #[arg(short, long, default_value = "-")]
+    input: String,
+    /// Output CSV, or `-` for stdout.
+    #[arg(short, long, visible_alias = "output", default_value = "-")]
+    out: String,
+    /// Live input (`-`): stop at the first bad row instead of skipping it with a warning.
+    #[arg(long)]
+    strict: bool,
+    /// Track only these digits (comma separated, e.g. `index,middle`); each must be in
+    /// the links file and in the recording. Default: every digit of the links file, and
+    /// a recorded digit the links file lacks is an error.
+    #[arg(long, value_delimiter = ',', value_name = "DIGITS")]
+    digits: Option<Vec<String>>,
+    /// Track with links whose calibration checks failed (`checks_failed`), with a
+    /// warning; without it such links are refused (exit 2).
+    #[arg(long)]
+    allow_failed_checks: bool,
+    /// Follow strap slippage online: adapt v1 from the redundant sensors (needs a links
+    /// file from `calibrate`); adds the adapted links and their sd per digit.
+    #[arg(long)]
+    adapt: bool,
+    /// With --adapt: tracking trials recorded since the calibration (each adds one
+    /// slippage step to the prior's variance).
+    #[arg(long, default_value_t = 1.0, requires = "adapt")]
+    adapt_trials: f64,
+    /// With --adapt: pipeline file whose `[study.adapt]` settings the filter uses
+    /// (default: the built-in defaults, those of `pipelines/paper.toml`).
+    #[arg(long, requires = "adapt")]
+    pipeline: Option<PathBuf>,
+    /// Read the exo stream from the LSL stream of this name instead of --input (channel
+    /// labels = the exo CSV's columns; time_s = the sample's LSL timestamp).
+    #[arg(long, value_name = "NAME", conflicts_with = "input")]
+    lsl_in: Option<String>,
+    /// Publish joint angles and fingertips as an LSL outlet of this name instead of
+    /// writing --out (the exo sample's timestamp carried over with --lsl-in).
+    #[arg(long, value_name = "NAME", conflicts_with = "out")]
+    lsl_out: Option<String>,
+    /// With --lsl-in: seconds to wait for the stream and for each sample before
+    /// stopping with an error.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    lsl_timeout: f64,
 }
 
 /// `simulate --format`: how the twin writes its mocap recordings
@@ -650,62 +654,7 @@ fn dispatch(cmd: Command) -> exocal::Result<()> {
 impl DeviceCommand {
     fn run(self) -> exocal::Result<()> {
         match self {
-            Self::Track {
-                device,
-                links,
-                input,
-                out,
-                strict,
-                digits,
-                allow_failed_checks,
-                adapt,
-                adapt_trials,
-                pipeline,
-                lsl_in,
-                lsl_out,
-                lsl_timeout,
-            } => {
-                if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
-                    return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
-                }
-                let settings = match &pipeline {
-                    Some(p) => exocal::settings::Pipeline::load(p)?.study.adapt,
-                    None => exocal::settings::AdaptSettings::default(),
-                };
-                let adapt = adapt.then_some((&settings, adapt_trials));
-                let args = exocal::stages::track::TrackArgs {
-                    device: &device,
-                    links: &links,
-                    input: &input,
-                    output: &out,
-                    strict,
-                    adapt,
-                    lsl: exocal::stages::track::LslArgs {
-                        input: lsl_in.as_deref(),
-                        output: lsl_out.as_deref(),
-                        timeout_s: lsl_timeout,
-                    },
-                    digits: digits.as_deref(),
-                    allow_failed_checks,
-                };
-                let stats = exocal::stages::track::run(&args)?;
-                if let Some(n) = &stats.notice {
-                    info!("{n}");
-                }
-                if stats.bad_rows > 0 {
-                    eprintln!(
-                        "warning: {} bad input row(s) skipped (use --strict to stop at the first)",
-                        stats.bad_rows
-                    );
-                }
-                if stats.rows_not_closed > 0 {
-                    eprintln!(
-                        "warning: {} of {} rows had a linkage that did not close (see *_closed)",
-                        stats.rows_not_closed, stats.rows
-                    );
-                }
-                Ok(())
-            }
+            Self::Track(t) => t.run(),
             Self::Calibrate { device, flat, mcp, weights, hand_length_cm, pipeline, out } => {
                 let args = exocal::calibrate::run::CalibrateArgs {
                     device: &device,
@@ -748,15 +697,7 @@ impl DeviceCommand {
                 exocal::formats::links::run_nominal(&device, hand_length_cm, &out)
             }
             Self::Draw { device, links, digit, joints_deg, sensors_deg, out } => {
-                let pose = match (joints_deg, sensors_deg) {
-                    (Some(j), None) => exocal::stages::draw::PoseInput::JointsDeg(j),
-                    (None, Some(s)) => exocal::stages::draw::PoseInput::SensorsDeg(s),
-                    _ => {
-                        return Err(exocal::Error::Usage(
-                            "draw: give exactly one of --joints-deg or --sensors-deg".into(),
-                        ))
-                    }
-                };
+                let pose = draw_pose(joints_deg, sensors_deg)?;
                 let files = exocal::stages::draw::run(&device, links.as_deref(), &digit, &pose, &out)?;
                 let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
                 info!("draw: wrote {}", names.join(", "));
@@ -812,20 +753,7 @@ impl DeviceCommand {
                 );
                 Ok(())
             }
-            Self::Inspect { file, json } => {
-                let summary = exocal::formats::c3d::inspect::summarize(&file)?;
-                if json {
-                    let text = serde_json::to_string_pretty(&summary)
-                        .map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
-                    exocal::files::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
-                } else {
-                    exocal::files::write_atomic(
-                        std::path::Path::new("-"),
-                        exocal::formats::c3d::inspect::render_text(&summary).as_bytes(),
-                    )?;
-                }
-                Ok(())
-            }
+            Self::Inspect { file, json } => inspect(&file, json),
             Self::Export { file, out } => exocal::formats::mocap_recording::export_csv(&file, &out),
             Self::Sensitivity { device, pipeline, out, figure } => {
                 let settings = match pipeline {
@@ -837,6 +765,100 @@ impl DeviceCommand {
             }
         }
     }
+}
+
+impl TrackCommand {
+    fn run(self) -> exocal::Result<()> {
+        let TrackCommand {
+            device,
+            links,
+            input,
+            out,
+            strict,
+            digits,
+            allow_failed_checks,
+            adapt,
+            adapt_trials,
+            pipeline,
+            lsl_in,
+            lsl_out,
+            lsl_timeout,
+        } = self;
+        if !(adapt_trials.is_finite() && adapt_trials >= 0.0) {
+            return Err(exocal::Error::Usage(format!("--adapt-trials must be >= 0, found {adapt_trials}")));
+        }
+        let settings = match &pipeline {
+            Some(p) => exocal::settings::Pipeline::load(p)?.study.adapt,
+            None => exocal::settings::AdaptSettings::default(),
+        };
+        let adapt = adapt.then_some((&settings, adapt_trials));
+        use exocal::stages::track::{Input, Output, TrackArgs, WarningSink};
+        // `-` is stdin or stdout; an LSL stream stands in for either.
+        let input = match lsl_in {
+            Some(name) => Input::Lsl(name),
+            None if input == "-" => Input::Stdin,
+            None => Input::File(input.into()),
+        };
+        let output = match lsl_out {
+            Some(name) => Output::Lsl(name),
+            None if out == "-" => Output::Stdout,
+            None => Output::File(out.into()),
+        };
+        let warn = |w: &str| eprintln!("{w}");
+        let args = TrackArgs {
+            device: &device,
+            links: &links,
+            input: &input,
+            output: &output,
+            strict,
+            adapt,
+            lsl_timeout_s: lsl_timeout,
+            digits: digits.as_deref(),
+            allow_failed_checks,
+            warnings: WarningSink::new(&warn),
+        };
+        let stats = exocal::stages::track::run(&args)?;
+        if let Some(n) = &stats.notice {
+            info!("{n}");
+        }
+        if stats.bad_rows > 0 {
+            eprintln!("warning: {} bad input row(s) skipped (use --strict to stop at the first)", stats.bad_rows);
+        }
+        if stats.rows_not_closed > 0 {
+            eprintln!(
+                "warning: {} of {} rows had a linkage that did not close (see *_closed)",
+                stats.rows_not_closed, stats.rows
+            );
+        }
+        Ok(())
+    }
+}
+
+/// `exocal draw`'s pose: exactly one of `--joints-deg` or `--sensors-deg`.
+fn draw_pose(
+    joints_deg: Option<Vec<f64>>,
+    sensors_deg: Option<Vec<f64>>,
+) -> exocal::Result<exocal::stages::draw::PoseInput> {
+    match (joints_deg, sensors_deg) {
+        (Some(j), None) => Ok(exocal::stages::draw::PoseInput::JointsDeg(j)),
+        (None, Some(s)) => Ok(exocal::stages::draw::PoseInput::SensorsDeg(s)),
+        _ => Err(exocal::Error::Usage("draw: give exactly one of --joints-deg or --sensors-deg".into())),
+    }
+}
+
+/// `exocal inspect`: a C3D file's summary on stdout, as text or JSON.
+fn inspect(file: &std::path::Path, json: bool) -> exocal::Result<()> {
+    let summary = exocal::formats::c3d::inspect::summarize(file)?;
+    if json {
+        let text = serde_json::to_string_pretty(&summary).map_err(|e| exocal::Error::Usage(format!("inspect: {e}")))?;
+        exocal::files::write_atomic(std::path::Path::new("-"), format!("{text}\n").as_bytes())?;
+    } else {
+        exocal::files::write_atomic(
+            std::path::Path::new("-"),
+            exocal::formats::c3d::inspect::render_text(&summary).as_bytes(),
+        )?;
+    }
+    Ok(())
 }
 
 impl StageCommand {
