@@ -996,17 +996,17 @@ impl StudyCommand {
             }
             Self::Cohorts { pipeline, work, out } => {
                 let r = exocal::study::variants::cohorts(&pipeline, &work, &out)?;
-                eprintln!("cohorts: {} cohort(s) × {} draws → {}", r.cohorts.len(), r.samples, out.display());
+                info!("cohorts: {} cohort(s) × {} draws → {}", r.cohorts.len(), r.samples, out.display());
                 Ok(())
             }
             Self::ErrorBudget { pipeline, work, out } => {
                 let r = exocal::study::variants::error_budget(&pipeline, &work, &out)?;
-                eprintln!("error-budget: {} variant(s) × {} draws → {}", r.variants.len(), r.samples, out.display());
+                info!("error-budget: {} variant(s) × {} draws → {}", r.variants.len(), r.samples, out.display());
                 Ok(())
             }
             Self::AdaptiveNoSlippage { pipeline, work, out } => {
                 let r = exocal::study::variants::no_slippage(&pipeline, &work, &out)?;
-                eprintln!(
+                info!(
                     "adaptive-no-slippage: worst adaptive − Opt. {:+.3} (bound {}) over {} subject(s) → {}",
                     r.worst_change,
                     r.bound,
@@ -1018,7 +1018,7 @@ impl StudyCommand {
             Self::SolverSweep { build, sweep, draws, out } => {
                 let r =
                     exocal::study::solver_sweep::solver_sweep(&build, &sweep, draws, &out, !exocal::progress::quiet())?;
-                eprintln!(
+                info!(
                     "solver-sweep: {} configuration(s) × {} draws → {}",
                     r.configurations.len(),
                     r.draws,
@@ -1029,7 +1029,7 @@ impl StudyCommand {
             Self::SolverGap { inputs: StudyInputs { build, pipeline, search, average }, out } => {
                 let r = exocal::study::solver_gap::solver_gap(&build, &pipeline, &search, &average, &out)?;
                 for (d, b) in &r.by_digit {
-                    eprintln!(
+                    info!(
                         "{d}: {} of {} draws stopped more than 1 % above the minimum; {} minima not finite",
                         b.stopped_short, b.draws, b.min_not_finite
                     );
@@ -1038,7 +1038,7 @@ impl StudyCommand {
             }
             Self::TwinCheck { build, dataset, pipeline, weights, out } => {
                 let r = exocal::selfcheck::run(&build, &dataset, &pipeline, weights.as_deref(), &out)?;
-                eprintln!(
+                info!(
                     "twin self-check: {} of {} links within 2 SE of the truth ({:.0} %)",
                     r.overall.covered,
                     r.overall.total,
@@ -1055,7 +1055,7 @@ impl ReportCommand {
         match self {
             Self::SolverSweepReport { sweep, published, out } => {
                 let files = exocal::report::solver_sweep::run(&sweep, &published, &out)?;
-                eprintln!("solver-sweep-report: {} file(s) → {}", files.len(), out.display());
+                info!("solver-sweep-report: {} file(s) → {}", files.len(), out.display());
                 Ok(())
             }
             Self::PaperExactReport { summary, paper_exact, gap, published, sweep, out } => {
