@@ -296,6 +296,54 @@ pub enum TwinError {
     PhaseUnreachable { phase: String, digit: String },
 }
 
+/// The clocks of each planned trial (docs/twin.md): its exo rows, the mocap's start
+/// offset and, when the subject records sync, the TTL pulse's first row and length.
+fn trial_timings(spec: &CohortSpec, subject: usize, has_sync: bool, plans: &[TrialPlan]) -> Vec<Timing> {
+    let (seed, st) = (spec.seed, &spec.streams);
+    plans
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let mut r = stream_rng(seed, subject, Stream::Timing, k as u32, 0);
+            let n = (p.duration_s * st.exo_hz).round() as usize;
+            let offset_s = uniform(&mut r, st.mocap_delay_s);
+            let target = offset_s + uniform(&mut r, st.sync_after_mocap_s);
+            let row = (target * st.exo_hz - 1e-9).ceil().max(0.0) as usize;
+            let len = ((st.sync_pulse_s * st.exo_hz).round() as usize).max(1);
+            Timing { n, offset_s, ttl: has_sync.then_some((row, len)) }
+        })
+        .collect()
+}
+
+/// Donning `attempt` of a subject (docs/twin.md): each digit's true links (drawn for
+/// its segments and the hand width) and its strap slippage walk over the planned trials.
+fn draw_donning(
+    spec: &CohortSpec,
+    models: &[&DigitModel; 3],
+    segments: &[[f64; 3]; 3],
+    hand_width_cm: f64,
+    subject: usize,
+    attempt: u32,
+    plans: &[TrialPlan],
+) -> ([TrueDigit; 3], Vec<Vec<[f64; 2]>>) {
+    let seed = spec.seed;
+    let mut rd = stream_rng(seed, subject, Stream::Donning, 0, attempt);
+    let truth: [TrueDigit; 3] = std::array::from_fn(|d| TrueDigit {
+        segments_mm: segments[d],
+        links_mm: errors::draw_links(spec, models[d], &segments[d], hand_width_cm, &mut rd),
+    });
+    let walks: Vec<Vec<[f64; 2]>> = (0..3)
+        .map(|d| {
+            errors::slippage_walk(
+                spec,
+                &plans.iter().map(|p| p.task).collect::<Vec<_>>(),
+                &mut stream_rng(seed, subject, Stream::Slippage, d as u32, attempt),
+            )
+        })
+        .collect();
+    (truth, walks)
+}
+
 /// Simulate one subject (index into the cohort's subject list) in memory.
 ///
 /// `count_step_deg`: the device's count step when it records raw counts
@@ -335,37 +383,12 @@ pub fn simulate_subject(
         );
     }
     let st = &spec.streams;
-    let timings: Vec<Timing> = plans
-        .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            let mut r = stream_rng(seed, subject, Stream::Timing, k as u32, 0);
-            let n = (p.duration_s * st.exo_hz).round() as usize;
-            let offset_s = uniform(&mut r, st.mocap_delay_s);
-            let target = offset_s + uniform(&mut r, st.sync_after_mocap_s);
-            let row = (target * st.exo_hz - 1e-9).ceil().max(0.0) as usize;
-            let len = ((st.sync_pulse_s * st.exo_hz).round() as usize).max(1);
-            Timing { n, offset_s, ttl: has_sync.then_some((row, len)) }
-        })
-        .collect();
+    let timings = trial_timings(spec, subject, has_sync, &plans);
     let l2 = [segments[0][1], segments[1][1], segments[2][1]];
     let max = spec.donning.max_redraws;
     let mut last_failure = String::new();
     for attempt in 0..=max {
-        let mut rd = stream_rng(seed, subject, Stream::Donning, 0, attempt);
-        let truth: [TrueDigit; 3] = std::array::from_fn(|d| TrueDigit {
-            segments_mm: segments[d],
-            links_mm: errors::draw_links(spec, models[d], &segments[d], s.hand_width_cm, &mut rd),
-        });
-        let walks: Vec<Vec<[f64; 2]>> = (0..3)
-            .map(|d| {
-                errors::slippage_walk(
-                    spec,
-                    &plans.iter().map(|p| p.task).collect::<Vec<_>>(),
-                    &mut stream_rng(seed, subject, Stream::Slippage, d as u32, attempt),
-                )
-            })
-            .collect();
+        let (truth, walks) = draw_donning(spec, models, &segments, s.hand_width_cm, subject, attempt, &plans);
         let mut trials = Vec::with_capacity(plans.len());
         let mut failed = None;
         for (k, plan) in plans.iter().enumerate() {

@@ -103,6 +103,40 @@ fn sections<'a>(text: &'a str, name: &str) -> Result<Vec<Section<'a>>, MocapErro
     Ok(out)
 }
 
+/// The analog channels of the Devices section `d` into `r` (labels, rate, one value per
+/// channel and row; every cell a number).
+fn read_devices(d: &Section, name: &str, r: &mut MocapRecording) -> Result<(), MocapError> {
+    let width = d.columns.len();
+    r.analog_labels = d.columns[2..].iter().map(|s| s.to_string()).collect();
+    r.analog_rate_hz = d.rate;
+    r.analog = vec![Vec::with_capacity(d.rows.len()); width - 2];
+    for (n, row) in &d.rows {
+        if row.len() != width {
+            return Err(MocapError::line(name, *n, format!("Devices: {} columns, expected {width}", row.len())));
+        }
+        for (k, ch) in r.analog.iter_mut().enumerate() {
+            match cell(row[2 + k]) {
+                Ok(Some(v)) => ch.push(v),
+                Ok(None) => {
+                    return Err(MocapError::line(
+                        name,
+                        *n,
+                        format!("Devices: column {} ({}) is empty", k + 3, d.columns[2 + k]),
+                    ))
+                }
+                Err(bad) => {
+                    return Err(MocapError::line(
+                        name,
+                        *n,
+                        format!("Devices: column {} ({}): '{bad}' is not a number", k + 3, d.columns[2 + k]),
+                    ))
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Parse the text of a Nexus CSV export; `name` is the file name used in messages.
 pub(crate) fn parse(text: &str, name: &str) -> Result<MocapRecording, MocapError> {
     let secs = sections(text, name)?;
@@ -123,34 +157,7 @@ pub(crate) fn parse(text: &str, name: &str) -> Result<MocapRecording, MocapError
         sidecars: Vec::new(),
     };
     if let Some(d) = find("Devices") {
-        let width = d.columns.len();
-        r.analog_labels = d.columns[2..].iter().map(|s| s.to_string()).collect();
-        r.analog_rate_hz = d.rate;
-        r.analog = vec![Vec::with_capacity(d.rows.len()); width - 2];
-        for (n, row) in &d.rows {
-            if row.len() != width {
-                return Err(MocapError::line(name, *n, format!("Devices: {} columns, expected {width}", row.len())));
-            }
-            for (k, ch) in r.analog.iter_mut().enumerate() {
-                match cell(row[2 + k]) {
-                    Ok(Some(v)) => ch.push(v),
-                    Ok(None) => {
-                        return Err(MocapError::line(
-                            name,
-                            *n,
-                            format!("Devices: column {} ({}) is empty", k + 3, d.columns[2 + k]),
-                        ))
-                    }
-                    Err(bad) => {
-                        return Err(MocapError::line(
-                            name,
-                            *n,
-                            format!("Devices: column {} ({}): '{bad}' is not a number", k + 3, d.columns[2 + k]),
-                        ))
-                    }
-                }
-            }
-        }
+        read_devices(d, name, &mut r)?;
     }
     match find("Trajectories") {
         Some(t) => {

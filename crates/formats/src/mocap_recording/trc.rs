@@ -76,23 +76,7 @@ pub(crate) fn parse(text: &str, name: &str) -> Result<MocapRecording, MocapError
     })?;
 
     let (n4, label_line) = next("label line (Frame#, Time, marker names)")?;
-    let cells: Vec<&str> = label_line.split('\t').collect();
-    let labels: Vec<String> =
-        (0..n_markers).map(|m| cells.get(2 + 3 * m).map(|s| s.trim().to_string()).unwrap_or_default()).collect();
-    if let Some(m) = labels.iter().position(String::is_empty) {
-        return Err(MocapError::line(
-            name,
-            n4,
-            format!("marker {} of NumMarkers = {n_markers} has no label in column {}", m + 1, 3 + 3 * m),
-        ));
-    }
-    if let Some((k, extra)) = cells.iter().enumerate().skip(2 + 3 * n_markers).find(|(_, c)| !c.trim().is_empty()) {
-        return Err(MocapError::line(
-            name,
-            n4,
-            format!("column {}: label '{}' beyond the NumMarkers = {n_markers} markers", k + 1, extra.trim()),
-        ));
-    }
+    let labels = marker_labels(name, n4, label_line, n_markers)?;
     next("line of axis names (X1, Y1, Z1, …)")?;
 
     let width = 2 + 3 * n_markers;
@@ -155,6 +139,29 @@ pub(crate) fn parse(text: &str, name: &str) -> Result<MocapRecording, MocapError
         analog: Vec::new(),
         sidecars: Vec::new(),
     })
+}
+
+/// The marker names of the label line (`n4`, `Frame#`, `Time`, then each name above its
+/// three columns): one for each of the `NumMarkers` markers, none beyond.
+fn marker_labels(name: &str, n4: usize, label_line: &str, n_markers: usize) -> Result<Vec<String>, MocapError> {
+    let cells: Vec<&str> = label_line.split('\t').collect();
+    let labels: Vec<String> =
+        (0..n_markers).map(|m| cells.get(2 + 3 * m).map(|s| s.trim().to_string()).unwrap_or_default()).collect();
+    if let Some(m) = labels.iter().position(String::is_empty) {
+        return Err(MocapError::line(
+            name,
+            n4,
+            format!("marker {} of NumMarkers = {n_markers} has no label in column {}", m + 1, 3 + 3 * m),
+        ));
+    }
+    if let Some((k, extra)) = cells.iter().enumerate().skip(2 + 3 * n_markers).find(|(_, c)| !c.trim().is_empty()) {
+        return Err(MocapError::line(
+            name,
+            n4,
+            format!("column {}: label '{}' beyond the NumMarkers = {n_markers} markers", k + 1, extra.trim()),
+        ));
+    }
+    Ok(labels)
 }
 
 /// The TRC text of `r` (module docs); `name`'s file name goes on line 1.

@@ -430,30 +430,7 @@ pub fn run_solver_gap_against(
             sg.digits.insert(d, g);
         }
     }
-    let mut by_digit = BTreeMap::new();
-    for d in SCORED_DIGITS {
-        let kind = device.digit(d)?.kind;
-        let all: Vec<&StopVsMin> = out.iter().flat_map(|s| s.digits[&d].draws.iter()).collect();
-        let excess: Vec<f64> = all.iter().map(|a| a.cost_stop / a.cost_min - 1.0).collect();
-        let per_subject_sd = |f: &dyn Fn(&StopVsMin) -> f64| {
-            let v: Vec<f64> = out.iter().map(|s| sd(&s.digits[&d].draws.iter().map(f).collect::<Vec<_>>())).collect();
-            v.iter().sum::<f64>() / v.len().max(1) as f64
-        };
-        by_digit.insert(
-            d,
-            DigitDrawSummary {
-                free_direction: free_direction(kind).into(),
-                draws: all.len(),
-                stopped_short: all.iter().filter(|a| a.stopped_short).count(),
-                median_excess: median_range(excess)[0],
-                min_not_finite: all.iter().filter(|a| !a.min_finite).count(),
-                free_stop_mm: median_range(all.iter().map(|a| a.free_stop_mm).collect()),
-                free_min_mm: median_range(all.iter().filter(|a| a.min_finite).map(|a| a.free_min_mm).collect()),
-                score_sd_stop_deg: per_subject_sd(&|a| a.score_stop_deg),
-                score_sd_min_deg: per_subject_sd(&|a| a.score_min_deg),
-            },
-        );
-    }
+    let by_digit = draw_summaries(device, &out)?;
     // Per subject Opt − Even at the stop and at the minimum, per metric.
     let mut stop_gap: Vec<Metrics> = Vec::new();
     let mut min_gap: Vec<Metrics> = Vec::new();
@@ -499,6 +476,36 @@ pub fn run_solver_gap_against(
         gap,
         wall_time_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// Per scored digit, where the draws of every subject stopped against their minima
+/// ([`DigitDrawSummary`]).
+fn draw_summaries(device: &Device, out: &[SubjectGap]) -> Result<BTreeMap<Digit, DigitDrawSummary>> {
+    let mut by_digit = BTreeMap::new();
+    for d in SCORED_DIGITS {
+        let kind = device.digit(d)?.kind;
+        let all: Vec<&StopVsMin> = out.iter().flat_map(|s| s.digits[&d].draws.iter()).collect();
+        let excess: Vec<f64> = all.iter().map(|a| a.cost_stop / a.cost_min - 1.0).collect();
+        let per_subject_sd = |f: &dyn Fn(&StopVsMin) -> f64| {
+            let v: Vec<f64> = out.iter().map(|s| sd(&s.digits[&d].draws.iter().map(f).collect::<Vec<_>>())).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
+        by_digit.insert(
+            d,
+            DigitDrawSummary {
+                free_direction: free_direction(kind).into(),
+                draws: all.len(),
+                stopped_short: all.iter().filter(|a| a.stopped_short).count(),
+                median_excess: median_range(excess)[0],
+                min_not_finite: all.iter().filter(|a| !a.min_finite).count(),
+                free_stop_mm: median_range(all.iter().map(|a| a.free_stop_mm).collect()),
+                free_min_mm: median_range(all.iter().filter(|a| a.min_finite).map(|a| a.free_min_mm).collect()),
+                score_sd_stop_deg: per_subject_sd(&|a| a.score_stop_deg),
+                score_sd_min_deg: per_subject_sd(&|a| a.score_min_deg),
+            },
+        );
+    }
+    Ok(by_digit)
 }
 
 /// `exocal solver-gap`.

@@ -106,17 +106,10 @@ pub fn baseline_l2(s: &SubjectData, m: &crate::model::DigitModel, choice: ThumbL
     }
 }
 
-/// Validate every selected subject with even, optimal (averaged) and LOSO weights.
-pub fn run_validate(
-    subjects: &[SubjectData],
-    device: &Device,
-    settings: &StudySettings,
-    average: &AverageResults,
-) -> Result<ValidationResults> {
-    let start = std::time::Instant::now();
-    settings.check().map_err(Error::inconsistent)?;
-    let chosen = select(subjects, settings)?;
-    for s in &chosen {
+/// Every chosen subject has the recordings each scored digit needs and leave-one-out
+/// weights in `average`.
+fn check_average(chosen: &[&SubjectData], average: &AverageResults) -> Result<()> {
+    for s in chosen {
         for d in SCORED_DIGITS {
             check_subject(s, d)?;
             let w = average
@@ -131,97 +124,110 @@ pub fn run_validate(
             }
         }
     }
-    let bar = crate::progress::bar(chosen.len() as u64, "validate", "subjects");
-    let rows: Vec<Result<SubjectValidation>> = chosen
-        .par_iter()
-        .inspect(|_| bar.inc(1))
-        .map(|s| {
-            let mut mae = MaeByMethod::default();
-            let mut mae_motion = MaeByMethod::default();
-            let mut calibrations: BTreeMap<Method, BTreeMap<Digit, MethodCalibration>> = BTreeMap::new();
-            let mut not_closed: BTreeMap<Method, BTreeMap<Digit, usize>> = BTreeMap::new();
-            let (mut frames, mut motion_frames) = (BTreeMap::new(), BTreeMap::new());
-            let mut by_l2: BTreeMap<ThumbL2, Metrics> = BTreeMap::new();
-            let scoring = &settings.scoring;
-            let mut adaptive_states = BTreeMap::new();
-            let mut observability = Vec::new();
-            for d in SCORED_DIGITS {
-                let m = device.digit(d)?;
-                let aw = &average.weights[&d];
-                let l2 = l2_for(s, m);
-                let seg = evaluate::segments(s, m);
-                for choice in ThumbL2::ALL {
-                    let e = evaluate::errors(
-                        m,
-                        &m.nominal_links,
-                        baseline_l2(s, m, choice),
-                        &seg,
-                        scoring,
-                        s.trials_for(d),
+    Ok(())
+}
+
+/// One subject's validation: the uncalibrated model under each thumb L2 baseline, then
+/// each method's links (calibrated with its weights) scored on the subject's trials, and
+/// the adaptive filter from the optimal links.
+fn validate_subject(
+    s: &SubjectData,
+    device: &Device,
+    settings: &StudySettings,
+    average: &AverageResults,
+) -> Result<SubjectValidation> {
+    let mut mae = MaeByMethod::default();
+    let mut mae_motion = MaeByMethod::default();
+    let mut calibrations: BTreeMap<Method, BTreeMap<Digit, MethodCalibration>> = BTreeMap::new();
+    let mut not_closed: BTreeMap<Method, BTreeMap<Digit, usize>> = BTreeMap::new();
+    let (mut frames, mut motion_frames) = (BTreeMap::new(), BTreeMap::new());
+    let mut by_l2: BTreeMap<ThumbL2, Metrics> = BTreeMap::new();
+    let scoring = &settings.scoring;
+    let mut adaptive_states = BTreeMap::new();
+    let mut observability = Vec::new();
+    for d in SCORED_DIGITS {
+        let m = device.digit(d)?;
+        let aw = &average.weights[&d];
+        let l2 = l2_for(s, m);
+        let seg = evaluate::segments(s, m);
+        for choice in ThumbL2::ALL {
+            let e = evaluate::errors(m, &m.nominal_links, baseline_l2(s, m, choice), &seg, scoring, s.trials_for(d));
+            put(by_l2.entry(choice).or_default(), d, e.joint_mae_deg, e.tip_mae_mm);
+        }
+        let methods: [(Method, Option<Vec<f64>>); 4] = [
+            (Method::Uncalibrated, None),
+            (Method::Even, Some(vec![1.0; n_terms(m.kind)])),
+            (Method::Optimal, Some(aw.mean.clone())),
+            (Method::Loso, Some(aw.loso[&s.id].clone())),
+        ];
+        for (method, w) in methods {
+            let links = match w {
+                None => m.nominal_links.clone(),
+                Some(w) => {
+                    let c = DigitInput::new(m, &s.calibration[&d], s.hand_length_cm, l2, &settings.calibration)
+                        .calibrate(&w);
+                    calibrations.entry(method).or_default().insert(
+                        d,
+                        MethodCalibration {
+                            weights: w,
+                            links_mm: c.links_mm.clone(),
+                            cost: c.solve.cost,
+                            iterations: c.solve.iterations,
+                            termination: c.solve.termination,
+                        },
                     );
-                    put(by_l2.entry(choice).or_default(), d, e.joint_mae_deg, e.tip_mae_mm);
+                    c.links_mm
                 }
-                let methods: [(Method, Option<Vec<f64>>); 4] = [
-                    (Method::Uncalibrated, None),
-                    (Method::Even, Some(vec![1.0; n_terms(m.kind)])),
-                    (Method::Optimal, Some(aw.mean.clone())),
-                    (Method::Loso, Some(aw.loso[&s.id].clone())),
-                ];
-                for (method, w) in methods {
-                    let links = match w {
-                        None => m.nominal_links.clone(),
-                        Some(w) => {
-                            let c = DigitInput::new(m, &s.calibration[&d], s.hand_length_cm, l2, &settings.calibration)
-                                .calibrate(&w);
-                            calibrations.entry(method).or_default().insert(
-                                d,
-                                MethodCalibration {
-                                    weights: w,
-                                    links_mm: c.links_mm.clone(),
-                                    cost: c.solve.cost,
-                                    iterations: c.solve.iterations,
-                                    termination: c.solve.termination,
-                                },
-                            );
-                            c.links_mm
-                        }
-                    };
-                    let l2 =
-                        if method == Method::Uncalibrated { baseline_l2(s, m, settings.baseline.thumb_l2) } else { l2 };
-                    let e = evaluate::errors(m, &links, l2, &seg, scoring, s.trials_for(d));
-                    not_closed.entry(method).or_default().insert(d, e.frames_not_closed);
-                    frames.insert(d, e.frames);
-                    motion_frames.insert(d, e.motion_frames);
-                    put(mae.get_mut(method), d, e.joint_mae_deg, e.tip_mae_mm);
-                    put(mae_motion.get_mut(method), d, e.motion_joint_mae_deg, e.motion_tip_mae_mm);
-                    if method == Method::Optimal {
-                        let run = super::adaptive::run(m, s, &links, l2, &seg, scoring, &settings.adapt)?;
-                        let a = &run.errors;
-                        not_closed.entry(Method::Adaptive).or_default().insert(d, a.frames_not_closed);
-                        put(mae.get_mut(Method::Adaptive), d, a.joint_mae_deg, a.tip_mae_mm);
-                        put(mae_motion.get_mut(Method::Adaptive), d, a.motion_joint_mae_deg, a.motion_tip_mae_mm);
-                        adaptive_states.insert(d, run.states);
-                        observability.extend(super::adaptive::observability_of(m, s, &links, l2, &settings.adapt));
-                    }
-                }
+            };
+            let l2 = if method == Method::Uncalibrated { baseline_l2(s, m, settings.baseline.thumb_l2) } else { l2 };
+            let e = evaluate::errors(m, &links, l2, &seg, scoring, s.trials_for(d));
+            not_closed.entry(method).or_default().insert(d, e.frames_not_closed);
+            frames.insert(d, e.frames);
+            motion_frames.insert(d, e.motion_frames);
+            put(mae.get_mut(method), d, e.joint_mae_deg, e.tip_mae_mm);
+            put(mae_motion.get_mut(method), d, e.motion_joint_mae_deg, e.motion_tip_mae_mm);
+            if method == Method::Optimal {
+                let run = super::adaptive::run(m, s, &links, l2, &seg, scoring, &settings.adapt)?;
+                let a = &run.errors;
+                not_closed.entry(Method::Adaptive).or_default().insert(d, a.frames_not_closed);
+                put(mae.get_mut(Method::Adaptive), d, a.joint_mae_deg, a.tip_mae_mm);
+                put(mae_motion.get_mut(Method::Adaptive), d, a.motion_joint_mae_deg, a.motion_tip_mae_mm);
+                adaptive_states.insert(d, run.states);
+                observability.extend(super::adaptive::observability_of(m, s, &links, l2, &settings.adapt));
             }
-            Ok(SubjectValidation {
-                subject: s.id.clone(),
-                hand_length_cm: s.hand_length_cm,
-                hand_width_cm: s.hand_width_cm,
-                percent_change: mae.pct_change(),
-                mae,
-                calibrations,
-                frames_not_closed: not_closed,
-                adaptive_states,
-                observability,
-                mae_motion,
-                frames,
-                motion_frames,
-                uncalibrated_by_thumb_l2: by_l2,
-            })
-        })
-        .collect();
+        }
+    }
+    Ok(SubjectValidation {
+        subject: s.id.clone(),
+        hand_length_cm: s.hand_length_cm,
+        hand_width_cm: s.hand_width_cm,
+        percent_change: mae.pct_change(),
+        mae,
+        calibrations,
+        frames_not_closed: not_closed,
+        adaptive_states,
+        observability,
+        mae_motion,
+        frames,
+        motion_frames,
+        uncalibrated_by_thumb_l2: by_l2,
+    })
+}
+
+/// Validate every selected subject with even, optimal (averaged) and LOSO weights.
+pub fn run_validate(
+    subjects: &[SubjectData],
+    device: &Device,
+    settings: &StudySettings,
+    average: &AverageResults,
+) -> Result<ValidationResults> {
+    let start = std::time::Instant::now();
+    settings.check().map_err(Error::inconsistent)?;
+    let chosen = select(subjects, settings)?;
+    check_average(&chosen, average)?;
+    let bar = crate::progress::bar(chosen.len() as u64, "validate", "subjects");
+    let rows: Vec<Result<SubjectValidation>> =
+        chosen.par_iter().inspect(|_| bar.inc(1)).map(|s| validate_subject(s, device, settings, average)).collect();
     bar.finish_and_clear();
     let subjects_out = rows.into_iter().collect::<Result<Vec<_>>>()?;
     let cohort = MaeByMethod {
