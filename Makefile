@@ -12,6 +12,7 @@
 #   make adaptive-no-slippage  the adaptive filter with slippage off → reports/adaptive_no_slippage.json
 #   make test        the test suite (what CI runs); make test-reproducible: reports/ from two folders
 #   make bench       criterion benches
+#   make bench-exo-csv  the exo CSV reader on 1 M rows: its number parser beside the hand-written one
 #   make bench-xdf   a 30-minute XDF session: exocal's reader beside pyxdf's load_xdf, and the ratio
 #   make lab-formats-xdf  the study from the twin's XDF sessions against its native files (minutes)
 #   make solver-sweep  the study under ten solver configurations → reports/solver_sweep.{json,md} (~1.5 h)
@@ -47,7 +48,7 @@ endef
 
 SOURCES := $(shell find src crates -name '*.rs') Cargo.toml Cargo.lock $(wildcard crates/*/Cargo.toml) $(wildcard crates/view/assets/*.* crates/view/assets/three/*.js)
 
-.PHONY: lab-formats lab-formats-counts lab-formats-xdf bench-xdf reproduce example-lab test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage adaptive-links extended test-latex test-report lint test-view
+.PHONY: lab-formats lab-formats-counts lab-formats-xdf bench-xdf bench-exo-csv reproduce example-lab test-reproducible test bench solver-sweep bench-python timings clean-build twin-check slurm test-slurm cohorts error-budget adaptive-no-slippage adaptive-links extended test-latex test-report lint test-view
 
 # Built by `cargo test --no-run`, not `cargo build`: one feature resolution (dev-dependencies
 # included) for the binary and the tests, so `make reproduce` and `make test` share one build
@@ -284,6 +285,11 @@ extended: $(REPORTS)/protocol.json $(REPORTS)/index.html
 
 bench:
 	$(CARGO) bench --locked
+
+# The exo CSV reader on 1,000,000 rows (the example lab's recorded rows and the twin's),
+# its number parser (fast_float2) beside the hand-written decimal parser it replaced.
+bench-exo-csv:
+	$(CARGO) bench --locked --bench exo_csv
 
 # The XDF reader on a 30-minute session (exo 500 Hz × 13 channels, mocap 120 Hz × 11
 # markers, events, ClockOffset chunks): criterion for exocal (benches/xdf.rs writes the

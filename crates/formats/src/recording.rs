@@ -139,6 +139,8 @@ pub struct ExoReader<R> {
     stream: bool,
     /// The cut row of a stream: its line number and its cells.
     cut: Option<(usize, usize)>,
+    /// The cells' number parser ([`parse_row_with`]).
+    number: NumberPrefix,
 }
 
 impl<R: BufRead> ExoReader<R> {
@@ -162,6 +164,7 @@ impl<R: BufRead> ExoReader<R> {
             values: vec![0.0; ncol],
             stream: false,
             cut: None,
+            number: parse_plain_prefix,
         })
     }
 
@@ -171,6 +174,12 @@ impl<R: BufRead> ExoReader<R> {
     /// its end of line.)
     pub fn set_stream(&mut self, stream: bool) {
         self.stream = stream;
+    }
+
+    /// Read the cells' numbers with `number` instead of [`parse_plain_prefix`] (benches
+    /// compare cell parsers end to end with it; [`parse_row_with`]).
+    pub fn set_number_parser(&mut self, number: NumberPrefix) {
+        self.number = number;
     }
 
     /// The line number and cell count of the row a stream ended in the middle of, once
@@ -218,10 +227,13 @@ impl<R: BufRead> ExoReader<R> {
             return None;
         }
         let text = text.trim_end_matches(['\r', '\n']);
-        Some(parse_row(text, &self.schema, &self.path, self.line, self.last_time, &mut self.values).map(|t| {
-            self.last_time = t;
-            &self.values[..]
-        }))
+        let number = self.number;
+        Some(parse_row_with(text, &self.schema, &self.path, self.line, self.last_time, &mut self.values, number).map(
+            |t| {
+                self.last_time = t;
+                &self.values[..]
+            },
+        ))
     }
 
     /// The reader past the header and the rows read so far (for a caller that reads
@@ -244,6 +256,22 @@ pub fn parse_row(
     last_time: f64,
     values: &mut [f64],
 ) -> Result<f64> {
+    parse_row_with(text, schema, path, line, last_time, values, parse_plain_prefix)
+}
+
+/// [`parse_row`] with the cells' numbers read by `number` (what the error messages say
+/// and which cells are accepted stay those of the general path wherever `number` gives
+/// up): benches compare cell parsers through it.
+#[inline]
+pub fn parse_row_with(
+    text: &str,
+    schema: &Schema,
+    path: &Path,
+    line: usize,
+    last_time: f64,
+    values: &mut [f64],
+    number: NumberPrefix,
+) -> Result<f64> {
     let ncol = schema.columns.len();
     let b = text.as_bytes();
     // The cells are those of `text.split(',')`, found in the same pass as their numbers.
@@ -262,7 +290,7 @@ pub fn parse_row(
         let end = if !schema.parsed[i] {
             comma(pos)
         } else {
-            match parse_plain_prefix(&b[pos..]) {
+            match number(&b[pos..]) {
                 Some((v, len)) if b.get(pos + len).is_none_or(|&c| c == b',') => {
                     values[i] = v;
                     pos + len
@@ -270,12 +298,11 @@ pub fn parse_row(
                 _ => {
                     let end = comma(pos);
                     let cell = &b[pos..end];
-                    values[i] = match parse_plain_f64(cell) {
-                        Some(v) => v,
+                    values[i] = match number(cell) {
+                        Some((v, k)) if k == cell.len() => v,
                         // Anything else (spaces, `inf`, `1e999`, text) takes the general path
-                        // and its messages; `parse_plain_f64` accepts only what it would
-                        // accept alike.
-                        None => parse_cell_general(cell, path, line, i, &schema.columns[i])?,
+                        // and its messages; `number` accepts only what it would accept alike.
+                        _ => parse_cell_general(cell, path, line, i, &schema.columns[i])?,
                     };
                     end
                 }
@@ -352,303 +379,29 @@ fn parse_cell_general(cell: &[u8], path: &Path, line: usize, i: usize, column: &
     Ok(v)
 }
 
-/// Exact powers of ten as `f64` (10^0 … 10^22 are all representable).
-const POW10: [f64; 23] = [
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
-    1e21, 1e22,
-];
+/// A cell parser of the reader ([`parse_row_with`]): the value and the length of the
+/// longest number prefix of a cell's bytes, or `None` where the general path must answer
+/// (its messages name the problem). [`parse_plain_prefix`] is the reader's.
+pub type NumberPrefix = fn(&[u8]) -> Option<(f64, usize)>;
 
-/// The fast path of the recording's number parser: a plain decimal
-/// `[+-]?digits[.digits][(e|E)[+-]?digits]` (at least one mantissa digit), as the
-/// recorders and [`push_f64`] write them, to the same correctly rounded `f64` that
-/// `f64::from_str` gives. `None` for anything else (spaces, `inf`, `nan`, an empty cell,
-/// text) and for a non-finite result: the caller then takes the general path, so the
-/// accepted inputs and the error messages are those of `f64::from_str`.
-///
-/// Short mantissas (≤ 2^53, |exponent| ≤ 22) are exact by Clinger's fast path (one
-/// correctly rounded multiplication or division of two exact values); longer exact ones
-/// (up to 19 digits, at most 19 fraction digits) by an exact comparison with the
-/// neighbouring midpoints ([`div_pow10_exact`]); the rest go to `fast_float2`
-/// (Eisel–Lemire with a correct fallback), given the validated text.
+/// The fast path of the recording's number parser: a decimal
+/// `[+-]?digits[.digits][(e|E)[+-]?digits]`, as the recorders and [`push_f64`] write them,
+/// to the correctly rounded `f64` that `f64::from_str` gives (`fast_float2`: Eisel–Lemire
+/// with a correct fallback). `None` for anything else (spaces, an empty cell, text) and for
+/// a non-finite value (`inf`, `nan`, `1e999`): the caller then takes the general path, so
+/// the accepted inputs and the error messages are those of `f64::from_str`.
 #[inline]
 pub fn parse_plain_f64(cell: &[u8]) -> Option<f64> {
-    match parse_plain_prefix(cell) {
-        Some((v, k)) if k == cell.len() => Some(v),
-        _ => None,
-    }
+    fast_float2::parse::<f64, _>(cell).ok().filter(|v| v.is_finite())
 }
 
-/// The mantissa of a decimal being parsed ([`parse_plain_prefix`]).
-struct Mantissa {
-    /// The significant digits kept.
-    mant: u64,
-    /// Significant digits kept (leading zeros skipped).
-    digits: usize,
-    /// Mantissa digits seen, zeros included.
-    seen: usize,
-    /// The decimal exponent of `mant`'s last digit.
-    exp10: i64,
-    /// Whether `mant` holds every significant digit.
-    exact: bool,
-}
-
-impl Mantissa {
-    /// One mantissa digit. Leading zeros are not significant (a fraction one lowers the
-    /// exponent); a significant digit is kept while 19 fit (a fraction one lowers the
-    /// exponent), else dropped (an integer one raises it).
-    #[inline]
-    fn digit(&mut self, d: u64, fraction: bool) {
-        let significant = self.mant != 0 || d != 0;
-        if significant && self.digits < 19 {
-            self.mant = self.mant * 10 + d;
-            self.digits += 1;
-            if fraction {
-                self.exp10 -= 1;
-            }
-        } else if significant {
-            self.exact = false;
-            if !fraction {
-                self.exp10 += 1;
-            }
-        } else if fraction {
-            self.exp10 -= 1;
-        }
-        self.seen += 1;
-    }
-
-    /// The run of digits of `s` from `k` (integer or fraction part); returns where it
-    /// ends. Eight digits go at once while they all fit in 19: each is then kept or a
-    /// leading zero, so the digit step would move the exponent by one per digit in the
-    /// fraction and not at all before it, and `digits` is `mant`'s decimal length.
-    #[inline]
-    fn run(&mut self, s: &[u8], mut k: usize, fraction: bool) -> usize {
-        while self.digits <= 11 {
-            let Some(v) = eight_digits(s, k) else { break };
-            self.mant = self.mant * 100_000_000 + v;
-            self.digits = decimal_len(self.mant);
-            self.seen += 8;
-            if fraction {
-                self.exp10 -= 8;
-            }
-            k += 8;
-        }
-        // Past the first significant digit, while they fit, every digit is kept.
-        if self.mant != 0 {
-            while self.digits < 19 && k < s.len() && s[k].is_ascii_digit() {
-                self.mant = self.mant * 10 + u64::from(s[k] - b'0');
-                self.digits += 1;
-                self.seen += 1;
-                if fraction {
-                    self.exp10 -= 1;
-                }
-                k += 1;
-            }
-        }
-        while k < s.len() && s[k].is_ascii_digit() {
-            self.digit(u64::from(s[k] - b'0'), fraction);
-            k += 1;
-        }
-        k
-    }
-}
-
-/// The value of the eight ASCII digits at `s[k..k + 8]`, if they are eight digits.
-#[inline]
-fn eight_digits(s: &[u8], k: usize) -> Option<u64> {
-    let b: [u8; 8] = s.get(k..k + 8)?.try_into().ok()?;
-    let v = u64::from_le_bytes(b);
-    // Every byte in b'0'..=b'9': no byte borrows below '0' or carries past '9'.
-    let lo = v.wrapping_sub(0x3030_3030_3030_3030);
-    let hi = v.wrapping_add(0x4646_4646_4646_4646);
-    if (lo | hi) & 0x8080_8080_8080_8080 != 0 {
-        return None;
-    }
-    // Pairs, then quads, then the eight (most significant digit first in the text).
-    let v = lo.wrapping_mul(10).wrapping_add(lo >> 8);
-    let v1 = (v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32));
-    let v2 = ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32));
-    Some(u64::from((v1.wrapping_add(v2) >> 32) as u32))
-}
-
-/// `10^k` as `u128`, k ≤ 22 ([`div_pow10_exact`]).
-const POW10_U128: [u128; 23] = {
-    let mut t = [1u128; 23];
-    let mut k = 1;
-    while k < 23 {
-        t[k] = t[k - 1] * 10;
-        k += 1;
-    }
-    t
-};
-
-/// Decimal digits of `m` (0 for 0).
-#[inline]
-fn decimal_len(m: u64) -> usize {
-    m.checked_ilog10().map_or(0, |l| l as usize + 1)
-}
-
-/// `mant / 10^k` correctly rounded (ties to even) for `2^53 < mant < 2^64` and
-/// `k ≤ 22`, where one floating division is not exact: the quotient of the rounded
-/// operands is within a few units in the last place, and the exact comparison of
-/// `mant / 10^k` with the midpoints next to the candidate (integers in 128 bits) moves
-/// it to the right one. `None` in the rare cases this does not cover (a candidate at
-/// the edge of its binade, a comparison that would not fit in 128 bits).
-#[inline]
-fn div_pow10_exact(mant: u64, k: usize) -> Option<f64> {
-    let q = mant as f64 / POW10[k];
-    let bits = q.to_bits();
-    let be = ((bits >> 52) & 0x7ff) as i64;
-    if be == 0 || be == 0x7ff {
-        return None;
-    }
-    let e = be - 1075; // q = m · 2^e
-    let mut m = (bits & ((1 << 52) - 1)) | (1 << 52);
-    // x = mant / P against (2m ± 1) · 2^(e−1): mant · 2^(1−e) against (2m ± 1) · P.
-    let sh = 1 - e;
-    let x = u128::from(mant);
-    if !(0..128).contains(&sh) || x.leading_zeros() < sh as u32 {
-        return None;
-    }
-    let x = x << sh;
-    let p = POW10_U128[k];
-    for _ in 0..4 {
-        // No overflow: 2^52 ≤ m < 2^53 here and p ≤ 10^22 < 2^74, so (2m + 1)·p < 2^128
-        // (a checked 128-bit product is a library call).
-        let up = (2 * u128::from(m) + 1) * p;
-        let down = up - 2 * p;
-        if x > up || (x == up && m & 1 == 1) {
-            m += 1;
-        } else if x < down || (x == down && m & 1 == 1) {
-            m -= 1;
-        } else {
-            return (m > 1 << 52 && m < (1 << 53) - 1)
-                .then(|| f64::from_bits(((be as u64) << 52) | (m & ((1 << 52) - 1))));
-        }
-        if m <= 1 << 52 || m >= (1 << 53) - 1 {
-            return None;
-        }
-    }
-    None
-}
-
-/// [`parse_plain_f64`] of the longest plain-decimal prefix of `s`: the value and the
-/// prefix's length, or `None` where [`parse_plain_f64`] of that prefix would be `None`
-/// (no mantissa digit, an exponent without digits, a non-finite value). For a cell
-/// that ends where the prefix does, this is [`parse_plain_f64`] of the cell.
+/// [`parse_plain_f64`] of the longest number prefix of `s`: the value and the prefix's
+/// length, or `None` (no number at the start, a non-finite value). For a cell that ends
+/// where the prefix does, this is [`parse_plain_f64`] of the cell.
 #[inline]
 pub fn parse_plain_prefix(s: &[u8]) -> Option<(f64, usize)> {
-    if let Some(r) = parse_short_decimal(s) {
-        return Some(r);
-    }
-    let mut k = 0;
-    let neg = match s.first() {
-        Some(b'-') => {
-            k = 1;
-            true
-        }
-        Some(b'+') => {
-            k = 1;
-            false
-        }
-        _ => false,
-    };
-    let mut m = Mantissa { mant: 0, digits: 0, seen: 0, exp10: 0, exact: true };
-    k = m.run(s, k, false);
-    if k < s.len() && s[k] == b'.' {
-        k = m.run(s, k + 1, true);
-    }
-    if m.seen == 0 {
-        return None;
-    }
-    let mut exp10 = m.exp10;
-    if k < s.len() && (s[k] == b'e' || s[k] == b'E') {
-        k += 1;
-        let eneg = match s.get(k) {
-            Some(b'-') => {
-                k += 1;
-                true
-            }
-            Some(b'+') => {
-                k += 1;
-                false
-            }
-            _ => false,
-        };
-        let start = k;
-        let mut e: i64 = 0;
-        while k < s.len() && s[k].is_ascii_digit() {
-            e = (e * 10 + i64::from(s[k] - b'0')).min(1 << 40);
-            k += 1;
-        }
-        if k == start {
-            return None;
-        }
-        exp10 += if eneg { -e } else { e };
-    }
-    let mant = m.mant;
-    let sign = |v: f64| if neg { -v } else { v };
-    let v = if m.exact && mant <= 1 << 53 && (-22..=22).contains(&exp10) {
-        let f = mant as f64;
-        sign(if exp10 < 0 { f / POW10[(-exp10) as usize] } else { f * POW10[exp10 as usize] })
-    } else if let Some(v) =
-        (m.exact && (-22..=0).contains(&exp10)).then(|| div_pow10_exact(mant, (-exp10) as usize)).flatten()
-    {
-        sign(v)
-    } else {
-        fast_float2::parse::<f64, _>(&s[..k]).ok()?
-    };
+    let (v, k) = fast_float2::parse_partial::<f64, _>(s).ok()?;
     v.is_finite().then_some((v, k))
-}
-
-/// [`parse_plain_prefix`] of the common short form, `[+-]?digits[.digits]` of at most 19
-/// digits (leading zeros included) not followed by a digit, `.`, `e` or `E`: the digits
-/// as one integer (eight at a time where they can) over the power of ten of the fraction
-/// digits, by Clinger's fast path or [`div_pow10_exact`]. `None` where the general parser
-/// must answer (it gives the same value: both are the correctly rounded quotient).
-#[inline(always)]
-fn parse_short_decimal(s: &[u8]) -> Option<(f64, usize)> {
-    let neg = s.first() == Some(&b'-');
-    let mut k = usize::from(neg || s.first() == Some(&b'+'));
-    let digit = |k: usize| s.get(k).map(|c| c.wrapping_sub(b'0')).filter(|&d| d < 10);
-    let int_start = k;
-    let mut mant: u64 = 0;
-    while let Some(d) = digit(k) {
-        if k - int_start >= 19 {
-            return None;
-        }
-        mant = mant * 10 + u64::from(d);
-        k += 1;
-    }
-    let int_digits = k - int_start;
-    if int_digits == 0 {
-        return None;
-    }
-    let mut frac = 0;
-    if s.get(k) == Some(&b'.') {
-        k += 1;
-        let frac_start = k;
-        while int_digits + (k - frac_start) + 8 <= 19 {
-            let Some(v) = eight_digits(s, k) else { break };
-            mant = mant * 100_000_000 + v;
-            k += 8;
-        }
-        while let Some(d) = digit(k) {
-            if int_digits + (k - frac_start) >= 19 {
-                return None;
-            }
-            mant = mant * 10 + u64::from(d);
-            k += 1;
-        }
-        frac = k - frac_start;
-        if frac == 0 || frac > 22 {
-            return None;
-        }
-    }
-    if matches!(s.get(k), Some(b'e' | b'E' | b'.')) {
-        return None;
-    }
-    let v = if mant <= 1 << 53 { mant as f64 / POW10[frac] } else { div_pow10_exact(mant, frac)? };
-    Some((if neg { -v } else { v }, k))
 }
 
 /// Sensor readings of one digit from a row, degrees → radians.
@@ -967,8 +720,8 @@ mod tests {
     }
 
     /// Long mantissas (2^53 … 2^64, the 17-digit shortest decimals of most angles) with
-    /// up to 22 fraction digits take the exact-division path: every one is from_str's,
-    /// ties (odd integers above 2^53) included; and a prefix ends where the cell does.
+    /// up to 22 fraction digits: every one is from_str's, ties (odd integers above 2^53)
+    /// included; and a prefix ends where the cell does.
     #[test]
     fn long_mantissas_are_from_str() {
         use super::parse_plain_prefix;
@@ -995,16 +748,6 @@ mod tests {
                 );
             }
         }
-        // The exact division itself answers right, and always up to 19 fraction digits
-        // below 2^52 (beyond, the comparison may not fit in 128 bits: fast_float2 answers).
-        for _ in 0..100_000 {
-            let m: u64 = rng.random_range((1u64 << 53) + 1..u64::MAX);
-            let k = rng.random_range(0..=22);
-            match super::div_pow10_exact(m, k) {
-                Some(v) => assert_eq!(v.to_bits(), format!("{m}e-{k}").parse::<f64>().unwrap().to_bits(), "{m}e-{k}"),
-                None => assert!(k > 19 || m / 10u64.pow(k as u32) >= 1 << 52, "{m}e-{k} not answered"),
-            }
-        }
         // Exact halves between doubles: odd multiples of 2^(e-1) written as integers.
         for _ in 0..100_000 {
             let e = rng.random_range(1..11u32);
@@ -1013,6 +756,27 @@ mod tests {
             check_parse(&half.to_string());
             check_parse(&format!("{half}.000"));
         }
+    }
+
+    /// Every cell of the committed exo recordings (datasets/example-lab) reads to the bits
+    /// `f64::from_str` gives.
+    #[test]
+    fn committed_recordings_parse_as_from_str() {
+        let lab = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets/example-lab");
+        let mut cells = 0;
+        for subject in std::fs::read_dir(&lab).unwrap() {
+            let exo = subject.unwrap().path().join("exo");
+            let Ok(files) = std::fs::read_dir(&exo) else { continue };
+            for f in files {
+                let text = std::fs::read_to_string(f.unwrap().path()).unwrap();
+                for c in text.lines().skip(1).flat_map(|l| l.split(',')) {
+                    let want: f64 = c.parse().unwrap();
+                    assert_eq!(parse_plain_f64(c.as_bytes()).map(f64::to_bits), Some(want.to_bits()), "'{c}'");
+                    cells += 1;
+                }
+            }
+        }
+        assert!(cells > 100_000, "{cells} cells");
     }
 
     #[test]
