@@ -233,12 +233,13 @@ test:
 	scripts/report-browser-test.sh
 	scripts/view-browser-test.sh
 
-# Clippy with warnings as errors over every crate, the Python binding's too (a check
-# build of its own, so not part of `make test`; the binding has no polars, so the
-# workspace's polars is checked once), and no function over 120 lines outside tests
-# (scripts/fn-length.py).
+# Clippy with warnings as errors (a check build of its own, so not part of `make test`):
+# the default members, then the Python binding on its own (its tree has no polars, so
+# polars is checked once, in the first run); and no function over 120 lines outside
+# tests (scripts/fn-length.py).
 lint:
-	$(CARGO) clippy --release --locked --workspace --all-targets -- -D warnings
+	$(CARGO) clippy --release --locked --all-targets -- -D warnings
+	$(CARGO) clippy --release --locked -p exocal-python --all-targets -- -D warnings
 	python3 scripts/fn-length.py --self-test && python3 scripts/fn-length.py
 
 # The report's LaTeX tables fit an article's text width (pdflatex, installed with apt when

@@ -107,9 +107,9 @@ fn bench(c: &mut Criterion) {
 criterion_group!(benches, bench);
 criterion_main!(benches);
 
-/// The hand-written decimal parser the reader used before `fast_float2` alone, kept here
-/// as the peer of the comparison (same contract as [`parse_plain_prefix`]).
 mod hand {
+    //! The hand-written decimal parser the reader used before `fast_float2` alone, kept
+    //! here as the peer of the comparison (same contract as [`super::parse_plain_prefix`]).
     //! Plain decimals `[+-]?digits[.digits][(e|E)[+-]?digits]` to the correctly rounded
     //! `f64`: short mantissas (≤ 2^53, |exponent| ≤ 22) by Clinger's fast path, longer exact
     //! ones by an exact comparison with the neighbouring midpoints ([`div_pow10_exact`]),

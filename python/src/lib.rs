@@ -221,11 +221,11 @@ fn recording(device: &LibDevice, rec: &Bound<'_, PyAny>) -> PyResult<ExoRecordin
     ExoRecording::from_columns(Path::new(&name), &columns, device).map_err(py_err)
 }
 
+/// Each digit's weights and where they came from ([`weights`]).
+type DigitWeights = (BTreeMap<Digit, Vec<f64>>, Option<WeightsSource>);
+
 /// The weights as a path to a weights file or a dict digit → weights.
-fn weights(
-    device: &LibDevice,
-    w: Option<&Bound<'_, PyAny>>,
-) -> PyResult<(BTreeMap<Digit, Vec<f64>>, Option<WeightsSource>)> {
+fn weights(device: &LibDevice, w: Option<&Bound<'_, PyAny>>) -> PyResult<DigitWeights> {
     let Some(w) = w else { return Ok((BTreeMap::new(), None)) };
     if let Ok(path) = w.extract::<PathBuf>() {
         let map = cal::load_weights(&path, device).map_err(py_err)?;
@@ -278,6 +278,10 @@ fn calibrate_recordings(
     Ok((Links { inner: out.links, device: dev.clone(), name: "<calibrated links>".into() }, failed, out.notice))
 }
 
+/// What [`track_columns`] returns: the output column names, one array per column, the
+/// rows in which some linkage did not close, the notice and the policy's warnings.
+type TrackColumns<'py> = (Vec<String>, Bound<'py, PyList>, usize, Option<String>, Vec<String>);
+
 /// `exocal.track`'s core: the columns of a recording → the names and values of `exocal
 /// track`'s output columns, its notice (ignored columns, untracked digits) and the
 /// warnings of the digit policy (links whose checks failed, with `allow_failed_checks`).
@@ -290,7 +294,7 @@ fn track_columns<'py>(
     recording: &Bound<'py, PyAny>,
     digits: Option<Vec<String>>,
     allow_failed_checks: bool,
-) -> PyResult<(Vec<String>, Bound<'py, PyList>, usize, Option<String>, Vec<String>)> {
+) -> PyResult<TrackColumns<'py>> {
     let rec = self::recording(&links.device, recording)?;
     let policy = exocal_track::DigitPolicy { links_name: &links.name, digits: digits.as_deref(), allow_failed_checks };
     let table = py.detach(|| exocal_track::track_table(&links.device, &links.inner, &rec, &policy)).map_err(py_err)?;
@@ -301,8 +305,11 @@ fn track_columns<'py>(
     Ok((table.columns, arrays, table.rows_not_closed, table.notice, table.warnings))
 }
 
+/// A table's name and its named columns of values.
+type NamedColumns = (String, Vec<(String, Vec<f64>)>);
+
 /// Columns given as `(name, [(column, float64 array), …])`.
-fn columns(rec: &Bound<'_, PyAny>) -> PyResult<(String, Vec<(String, Vec<f64>)>)> {
+fn columns(rec: &Bound<'_, PyAny>) -> PyResult<NamedColumns> {
     let (name, cols): (String, Vec<(String, PyReadonlyArray1<'_, f64>)>) = rec.extract()?;
     Ok((name, cols.into_iter().map(|(c, a)| (c, a.as_array().to_vec())).collect()))
 }

@@ -106,7 +106,7 @@ pub fn average(search_path: &Path, out: &Path) -> Result<AverageResults> {
 }
 
 /// The calibrated links of `method` for `digit` in a validation row.
-fn method_links<'a>(v: &'a super::validate::SubjectValidation, method: Method, digit: Digit) -> Result<&'a [f64]> {
+fn method_links(v: &super::validate::SubjectValidation, method: Method, digit: Digit) -> Result<&[f64]> {
     v.calibrations.get(&method).and_then(|m| m.get(&digit)).map(|c| c.links_mm.as_slice()).ok_or_else(|| {
         Error::inconsistent(format!("validation of {} has no '{method}' calibration for {digit}", v.subject))
     })
