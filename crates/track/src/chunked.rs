@@ -38,7 +38,7 @@ struct ChunkOut {
 }
 
 /// Track one chunk of whole lines, the first being line `first_line`, into `out`
-/// (cleared): the rows up to the first bad one, as [`track_stream`] writes them, with
+/// (cleared): the rows up to the first bad one, as [`crate::track_stream`] writes them, with
 /// the time checked from the chunk's first row on.
 fn track_chunk(
     tracked: &[Tracked],
@@ -174,10 +174,10 @@ pub(crate) fn count_newlines(b: &[u8]) -> usize {
     n + blocks.remainder().iter().filter(|&&x| x == b'\n').count()
 }
 
-/// [`track_stream`] for file input, in parallel: the rows are read in chunks of whole
+/// [`crate::track_stream`] for file input, in parallel: the rows are read in chunks of whole
 /// lines (`chunk_bytes` each, at least), tracked on the rayon pool and written strictly
 /// in input order, so the output and the error (the first bad row in file order, with
-/// its line) are those of [`track_stream`] whatever the thread count or chunk size.
+/// its line) are those of [`crate::track_stream`] whatever the thread count or chunk size.
 /// Without flushing row by row and without adaptation (both are sequential).
 pub fn track_chunked<R: BufRead, W: Write>(
     device: &Device,

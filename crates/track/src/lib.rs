@@ -11,9 +11,9 @@
 //! predicted minus the measured redundant sensor, wrapped to (−180°, 180°]. Numbers are
 //! shortest round-trip decimals. Without `--adapt` the numbers come from the four-lane
 //! kernel ([`crate::model::fast`], rows four at a time; each row's values are those of
-//! the row alone), within 1e-12 (degrees, mm) of [`DigitModel::forward`] and
-//! [`DigitModel::fingertip`] but not always their last bits; `--adapt` tracks through
-//! `forward`.
+//! the row alone), within 1e-12 (degrees, mm) of [`crate::model::DigitModel::forward`]
+//! and [`crate::model::DigitModel::fingertip`] but not always their last bits; `--adapt`
+//! tracks through `forward`.
 //!
 //! File input is all or nothing: a bad row is an error (exit 2) and the output file
 //! appears only when the whole input was good. Without `--adapt` a file is tracked in
@@ -148,7 +148,7 @@ pub struct Adaptation<'a> {
 }
 
 /// Where a tracking run's warnings go, as they arise: the digit policy's before the first
-/// row, a live stream's skipped rows as they are skipped (the first [`MAX_ROW_WARNINGS`]).
+/// row, a live stream's skipped rows as they are skipped (the first `MAX_ROW_WARNINGS`, 20).
 /// The library prints nothing itself; the binary prints them on stderr. Each warning is
 /// one line starting with `warning: `. The default drops them.
 #[derive(Clone, Copy, Default)]

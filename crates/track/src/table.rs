@@ -28,7 +28,7 @@ pub struct TrackTable {
 /// Rows per parallel task of [`track_table`].
 const TABLE_CHUNK_ROWS: usize = 8192;
 
-/// [`track_stream`] for a recording held in memory (the Python package's `track`): every
+/// [`crate::track_stream`] for a recording held in memory (the Python package's `track`): every
 /// digit of the links file through the four-lane kernel, chunks of rows in parallel on
 /// the rayon pool and gathered in row order, so the values are those of `exocal track`
 /// without `--adapt`, bit for bit, whatever the thread count. The digits are chosen as
