@@ -1,4 +1,4 @@
-//! Integration tests that run the `exocal` binary (STYLE.md: a temp dir plus a command
+//! Integration tests that run the `exocal` binary (a temp dir plus a command
 //! runner that checks exit codes and output).
 
 // Clippy: the case tables are tuples of a mutation and the expected message.

@@ -18,7 +18,7 @@
 //! [`Termination`] (`SolverConverged` → `Converged{criterion}`, `MaxItersReached` →
 //! `MaxIterations`, `SolverExit` → `Stalled`).
 //!
-//! Termination (non-convergence is a result, not an error, STYLE.md):
+//! Termination (non-convergence is a result, not an error):
 //! - `Converged{Gradient}`: `‖Jᵀr‖∞ ≤ gtol`;
 //! - `Converged{Step}`: `‖h‖ ≤ xtol·(‖x‖ + xtol)`;
 //! - `Converged{Cost}`: an accepted step lowered F by ≤ `ftol·F`;

@@ -17,7 +17,7 @@
 //!   and benches.
 //! - [`run`]: the `exocal calibrate` command; [`checks`]: its identifiability checks (exit 1).
 //!
-//! The problem is apart from the solver (STYLE.md): [`problem_for`] builds the problem
+//! The problem is apart from the solver: [`problem_for`] builds the problem
 //! from the settings of the pipeline file (normalisation, prior scaled to the weights) and
 //! [`calibrate_digit`] solves it with the chosen solver.
 //!

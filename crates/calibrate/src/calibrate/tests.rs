@@ -1,5 +1,5 @@
 //! Tier-2 (exact Jacobian vs finite differences) and tier-3 (recovery) tests of the
-//! calibration (STYLE.md "Tests"), plus a comparison with a quasi-Newton solve (the
+//! calibration, plus a comparison with a quasi-Newton solve (the
 //! paper's fminunc) and the input checks.
 
 use super::solver::LeastSquares;

@@ -1,4 +1,4 @@
-//! Tier-1 identities and tier-2 derivative checks of the model (STYLE.md "Tests").
+//! Tier-1 identities and tier-2 derivative checks of the model.
 
 use super::jacobian::forward_grad;
 use super::*;
