@@ -87,11 +87,92 @@ impl Render for ChartGrid {
     }
 }
 
-/// One written figure: file stem (under `figures/`), caption, the paper figure it
-/// reproduces (empty when beyond the paper), the files written.
+/// Which figure of the report: names its files (`figures/STEM.svg`), its heading and its
+/// reading ([`super::reading::figure`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FigureKind {
+    /// Fig. 2: one digit's linkage at a pose.
+    Linkage(Digit),
+    /// Fig. 4.
+    Sensitivity,
+    /// Fig. 6.
+    Weights,
+    /// Fig. 7.
+    MaeAverage,
+    /// Fig. 8.
+    MaeSubjects,
+    /// Fig. 9.
+    Trajectories,
+    /// Fig. 10 (10a with a recorded pinch).
+    Pinch,
+    /// Fig. 10b.
+    PinchMiddle,
+    Convergence,
+    LosoVsInsample,
+    CohortsAvg,
+    ErrorBudget,
+}
+
+impl FigureKind {
+    /// Every figure the report can draw, in no particular order.
+    pub const ALL: [FigureKind; 13] = [
+        FigureKind::Linkage(Digit::Index),
+        FigureKind::Linkage(Digit::Thumb),
+        FigureKind::Sensitivity,
+        FigureKind::Weights,
+        FigureKind::MaeAverage,
+        FigureKind::MaeSubjects,
+        FigureKind::Trajectories,
+        FigureKind::Pinch,
+        FigureKind::PinchMiddle,
+        FigureKind::Convergence,
+        FigureKind::LosoVsInsample,
+        FigureKind::CohortsAvg,
+        FigureKind::ErrorBudget,
+    ];
+
+    /// The file stem under `figures/`.
+    pub fn stem(self) -> String {
+        match self {
+            FigureKind::Linkage(d) => format!("fig2_linkage_{d}"),
+            FigureKind::Sensitivity => "fig4_sensitivity".into(),
+            FigureKind::Weights => "fig6_weights".into(),
+            FigureKind::MaeAverage => "fig7_mae_average".into(),
+            FigureKind::MaeSubjects => "fig8_mae_subjects".into(),
+            FigureKind::Trajectories => "fig9_trajectories".into(),
+            FigureKind::Pinch => "fig10_pinch".into(),
+            FigureKind::PinchMiddle => "fig10b_pinch_middle".into(),
+            FigureKind::Convergence => "convergence".into(),
+            FigureKind::LosoVsInsample => "loso_vs_insample".into(),
+            FigureKind::CohortsAvg => "cohorts_avg".into(),
+            FigureKind::ErrorBudget => "error_budget".into(),
+        }
+    }
+
+    /// The heading's words on the page.
+    pub fn heading(self) -> String {
+        match self {
+            FigureKind::Linkage(d) => format!("The {d} linkage at a pose"),
+            FigureKind::Sensitivity => "Fingertip sensitivity to each virtual link".into(),
+            FigureKind::Weights => "Optimal cost weights per subject".into(),
+            FigureKind::MaeAverage => "Tracking error averaged over subjects".into(),
+            FigureKind::MaeSubjects => "Tracking error per subject".into(),
+            FigureKind::Trajectories => "Joint trajectories of one subject".into(),
+            FigureKind::Pinch => "The virtual hand in a pinch".into(),
+            FigureKind::PinchMiddle => "The middle finger in the pinch".into(),
+            FigureKind::Convergence => "How fast the weight search converges".into(),
+            FigureKind::LosoVsInsample => "In-sample vs leave-one-subject-out weights".into(),
+            FigureKind::CohortsAvg => "Table II Avg row on several twin cohorts".into(),
+            FigureKind::ErrorBudget => "Which twin error source limits the calibration".into(),
+        }
+    }
+}
+
+/// One written figure: which figure, caption, the paper figure it reproduces (empty when
+/// beyond the paper), the files written.
 #[derive(Clone, Debug)]
 pub struct FigureEntry {
-    pub stem: String,
+    pub kind: FigureKind,
     pub caption: String,
     pub paper_figure: String,
     pub files: Vec<PathBuf>,
@@ -596,11 +677,11 @@ pub fn write_all(
     let total =
         8 + 2 * u64::from(device_path.is_file()) + u64::from(sens.is_some()) + u64::from(s.pinch_gesture.is_some());
     let bar = crate::progress::bar(total, "report", "figures");
-    let mut push = |stem: &str, paper: &str, caption: String, files: Vec<PathBuf>| {
+    let mut push = |kind: FigureKind, paper: &str, caption: String, files: Vec<PathBuf>| {
         bar.inc(1);
-        out.push(entry(stem, paper, caption, files));
+        out.push(entry(kind, paper, caption, files));
     };
-    let stem = |name: &str| dir.join(name);
+    let stem = |kind: FigureKind| dir.join(kind.stem());
 
     let device = if device_path.is_file() {
         Some(crate::device::Device::load(&device_path)?)
@@ -613,65 +694,65 @@ pub fn write_all(
     };
     if let Some(device) = &device {
         for e in linkage_figures(s, summary_path, device, dir)? {
-            push(&e.stem, &e.paper_figure, e.caption, e.files);
+            push(e.kind, &e.paper_figure, e.caption, e.files);
         }
     }
     if let Some(sens) = sens {
         push(
-            "fig4_sensitivity",
+            FigureKind::Sensitivity,
             "Fig. 4",
             format!(
                 "Fingertip deviation (mean and max over an MCP 0–{:.0}°, PIP 0–{:.0}° motion, mm) when one virtual link of the {} model is perturbed by the given percentage of its nominal length (in each panel title); all panels share one y-scale, so the panels compare directly.",
                 sens.settings.mcp_end_deg, sens.settings.pip_end_deg, sens.digit
             ),
-            save_figure(&sensitivity(sens), &stem("fig4_sensitivity"))?,
+            save_figure(&sensitivity(sens), &stem(FigureKind::Sensitivity))?,
         );
     }
     push(
-        "fig6_weights",
+        FigureKind::Weights,
         "Fig. 6",
         "Each subject's optimal weights (the best of the random draws), one point per subject and cost term (θ = joint angle, δ = redundant sensor; flat = phase φ1, flat hand; MCP = phase φ2, MCP flexion), thumb w1…w8 and index w1…w6; the black bar is their mean, the weights used for validation.".into(),
-        save_figure(&weights(s), &stem("fig6_weights"))?,
+        save_figure(&weights(s), &stem(FigureKind::Weights))?,
     );
     push(
-        "fig7_mae_average",
+        FigureKind::MaeAverage,
         "Fig. 7",
         "Hand-tracking error averaged over subjects and tasks: joint angle MAE (left, deg) and fingertip position MAE (right, mm) per method; whiskers ± one standard deviation across subjects.".into(),
-        save(&mae_average(s), &stem("fig7_mae_average"))?,
+        save(&mae_average(s), &stem(FigureKind::MaeAverage))?,
     );
     push(
-        "fig8_mae_subjects",
+        FigureKind::MaeSubjects,
         "Fig. 8",
         "Per-subject MAE of each evaluated joint (deg) and fingertip (mm): uncalibrated, even weights, optimal weights and Adaptive (optimal weights with v1 followed online)."
             .into(),
-        save(&mae_subjects(s), &stem("fig8_mae_subjects"))?,
+        save(&mae_subjects(s), &stem(FigureKind::MaeSubjects))?,
     );
     push(
-        "fig9_trajectories",
+        FigureKind::Trajectories,
         "Fig. 9",
         format!(
             "Subject {}: motion-capture joint angles (black) against the uncalibrated, even-weight, optimal-weight and adaptive estimates, one repetition per task. Lines break where frames were dropped (mocap gaps); dots mark frames whose linkage did not close, where the model clamps the estimate.",
             s.trajectories.subject
         ),
-        save_figure(&trajectories(s), &stem("fig9_trajectories"))?,
+        save_figure(&trajectories(s), &stem(FigureKind::Trajectories))?,
     );
     for e in pinch_figures(s, dir)? {
-        push(&e.stem, &e.paper_figure, e.caption, e.files);
+        push(e.kind, &e.paper_figure, e.caption, e.files);
     }
     push(
-        "convergence",
+        FigureKind::Convergence,
         "",
         {
             let late = late_drops(s);
             format!("Beyond the paper: the weight search's best score (mean joint MAE over the evaluated joints, deg) after each draw, per subject. The curves are not flat at the end: {late}, so more draws could still lower some subjects' scores.")
         },
-        save_figure(&convergence(s), &stem("convergence"))?,
+        save_figure(&convergence(s), &stem(FigureKind::Convergence))?,
     );
     push(
-        "loso_vs_insample",
+        FigureKind::LosoVsInsample,
         "",
         "Beyond the paper: cohort MAE change relative to uncalibrated with even weights, the in-sample mean optimal weights, leave-one-subject-out weights (each subject validated with the mean of the other subjects' optima) and Adaptive (the optimal weights with v1 followed online).".into(),
-        save_bars(&loso_vs_insample(s), &stem("loso_vs_insample"))?,
+        save_bars(&loso_vs_insample(s), &stem(FigureKind::LosoVsInsample))?,
     );
     bar.finish_and_clear();
     Ok(out)
@@ -691,10 +772,10 @@ fn linkage_figures(
     for (digit, pose) in poses {
         let scene = linkage(device, digit, pose)
             .map_err(|m| Error::bad_input(summary_path, format!("settings.linkage_pose_deg.{digit}: {m}")))?;
-        let name = format!("fig2_linkage_{digit}");
-        let files = save_scene(&scene, &dir.join(&name))?;
+        let kind = FigureKind::Linkage(digit);
+        let files = save_scene(&scene, &dir.join(kind.stem()))?;
         out.push(entry(
-            &name,
+            kind,
             "Fig. 2",
             format!(
                 "Kinematic model of the {digit}: exoskeleton links (solid blue), virtual links (dashed), finger segments (black), at {pose:?}° with the nominal links of {}.",
@@ -712,7 +793,7 @@ fn pinch_figures(s: &Summary, dir: &Path) -> Result<Vec<FigureEntry>> {
     use crate::plot::save;
     let mut out = Vec::new();
     out.push(entry(
-        "fig10_pinch",
+        FigureKind::Pinch,
         if s.pinch_gesture.is_some() { "Fig. 10a" } else { "Fig. 10" },
         match &s.pinch_gesture {
             Some(g) => format!(
@@ -730,25 +811,25 @@ fn pinch_figures(s: &Summary, dir: &Path) -> Result<Vec<FigureEntry>> {
                 s.pinch.subject, s.pinch.note
             ),
         },
-        save(&pinch(s), &dir.join("fig10_pinch"))?,
+        save(&pinch(s), &dir.join(FigureKind::Pinch.stem()))?,
     ));
     if let (Some(row), Some(g)) = (pinch_middle(s), &s.pinch_gesture) {
         out.push(entry(
-            "fig10b_pinch_middle",
+            FigureKind::PinchMiddle,
             "Fig. 10b",
             format!(
                 "Digital twin (synthetic): the middle finger and the thumb of subject {} at the instant of Fig. 10a (mm), side and top views: uncalibrated (red, dashed), calibrated with the index's optimal weights (green), the mocap thumb (black). The paper's Fig. 10b pinches the middle finger; the twin records no such gesture and has no middle-finger markers, so this panel shows estimates only.",
                 g.subject
             ),
-            save(&row, &dir.join("fig10b_pinch_middle"))?,
+            save(&row, &dir.join(FigureKind::PinchMiddle.stem()))?,
         ));
     }
     Ok(out)
 }
 
 /// One figure's entry, its reading filled in later.
-fn entry(stem: &str, paper: &str, caption: String, files: Vec<PathBuf>) -> FigureEntry {
-    FigureEntry { stem: stem.into(), caption, paper_figure: paper.into(), files, reading: String::new() }
+fn entry(kind: FigureKind, paper: &str, caption: String, files: Vec<PathBuf>) -> FigureEntry {
+    FigureEntry { kind, caption, paper_figure: paper.into(), files, reading: String::new() }
 }
 
 /// Where the weight searches still improved in their last fifth: "the best score still

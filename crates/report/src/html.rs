@@ -120,14 +120,15 @@ pub fn page(
         }
     }
     for f in figures {
-        let svg = format!("figures/{}.svg", f.stem);
-        let png = format!("figures/{}.png", f.stem);
+        let stem = f.kind.stem();
+        let svg = format!("figures/{stem}.svg");
+        let png = format!("figures/{stem}.png");
         let _ = writeln!(
             h,
             "<h2 id=\"{}\">{}</h2>\n<figure>\n<img src=\"{svg}\" alt=\"{}\">\n<figcaption>{} <a href=\"{png}\">PNG</a></figcaption>\n</figure>",
             figure_id(f),
             html_escape(&figure_heading(f)),
-            html_escape(&f.stem),
+            html_escape(&stem),
             html_escape(&f.caption)
         );
         reading(&mut h, &f.reading);
@@ -147,24 +148,7 @@ fn reading(h: &mut String, text: &str) {
 }
 
 fn figure_heading(f: &FigureEntry) -> String {
-    let words = match f.stem.as_str() {
-        "fig2_linkage_index" => "The index linkage at a pose",
-        "fig2_linkage_thumb" => "The thumb linkage at a pose",
-        "fig4_sensitivity" => "Fingertip sensitivity to each virtual link",
-        "fig6_weights" => "Optimal cost weights per subject",
-        "fig7_mae_average" => "Tracking error averaged over subjects",
-        "fig8_mae_subjects" => "Tracking error per subject",
-        "fig9_trajectories" => "Joint trajectories of one subject",
-        "fig10_pinch" => "The virtual hand in a pinch",
-        "fig10b_pinch_middle" => "The middle finger in the pinch",
-        "convergence" => "How fast the weight search converges",
-        "loso_vs_insample" => "In-sample vs leave-one-subject-out weights",
-        "cohorts_avg" => "Table II Avg row on several twin cohorts",
-        "error_budget" => "Which twin error source limits the calibration",
-        "adaptive_drift" => "The adaptive filter following strap slippage",
-        other => other,
-    };
-    let name = words.to_string();
+    let name = f.kind.heading();
     if f.paper_figure.is_empty() {
         format!("{name} (beyond the paper)")
     } else {
@@ -175,5 +159,5 @@ fn figure_heading(f: &FigureEntry) -> String {
 /// A figure's anchor on the page: `fig-STEM`, apart from the tables' ids (a table and a
 /// figure may share a stem, as `error_budget` does).
 fn figure_id(f: &FigureEntry) -> String {
-    format!("fig-{}", f.stem)
+    format!("fig-{}", f.kind.stem())
 }

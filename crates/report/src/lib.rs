@@ -19,7 +19,9 @@
 //!   (`.md`, `.csv`; [`uncertainty`]): what the study can claim;
 //! - (separately, `exocal paper-exact-report`, [`paper_exact`]) `paper_exact.md`: the
 //!   paper's configuration beside ours;
-//! - `figures/*.svg|png` ([`figures`]) and `index.html` ([`html`]).
+//! - `figures/*.svg|png` ([`figures`]) and `index.html` ([`html`]);
+//! - under every table and figure its reading ([`reading::Reading`]), rendered from the
+//!   numbers its [`finding`] computes.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 // The lower floors, as paths inside this crate (`crate::model`, …).
@@ -39,6 +41,7 @@ use exocal_study::study;
 
 pub mod adaptive;
 pub mod figures;
+pub mod finding;
 pub mod html;
 pub mod paper_exact;
 pub mod protocol;
@@ -52,8 +55,11 @@ pub mod variants;
 use crate::error::Result;
 use crate::files::write_atomic;
 use crate::stages::sensitivity::Sensitivity;
+use crate::study::statistics::ComparisonKind;
 use crate::study::summary::Summary;
+use finding::*;
 use published::Published;
+use reading::Reading;
 use std::path::{Path, PathBuf};
 use tables::ReportTable;
 
@@ -200,7 +206,7 @@ pub fn run(
         budget: inputs.budget.as_ref(),
     };
     for f in &mut figs {
-        f.reading = reading::figure(&f.stem, &sources);
+        f.reading = reading::text(reading::figure(f.kind, &f.paper_figure, &sources));
     }
     let mut written = out.written;
     written.extend(figs.iter().flat_map(|f| f.files.iter().cloned()));
@@ -228,7 +234,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
         "Per subject hand length and width and the percent change of MAE with even-weighted (Even) and optimal-weighted (Opt.) calibration; Avg = percent change of the cohort-mean MAEs with the cohort-mean hand size.",
         tables::table2(s),
         MD_CSV,
-        reading::table2(s),
+        Reading::Table2(Table2::of(s)).render(),
     )?;
     // In LaTeX a row per subject and method: the wide layout is twice an article's text width.
     table2.files.extend(out.table("table2", &tables::table2_long(s), TEX, "")?);
@@ -240,15 +246,15 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Beside Table II: per subject and method, the scored frames whose linkage does not close; the model clamps them and they are scored as they are, which inflates mostly the uncalibrated baseline.",
             uncertainty::frames_not_closed(s),
             MD_CSV,
-            reading::frames_not_closed(s),
+            Reading::FramesNotClosed(FramesNotClosed::of(s)).render(),
         )?,
         out.section(
             "statistics",
             "Does weight optimisation matter? Paired comparisons",
-            "Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference is resolved only when its interval excludes 0 and the Wilcoxon p is below 0.05 (with 7 subjects the percentile bootstrap is narrow); otherwise it is a tie. Twin cohort (synthetic).",
+            format!("Per subject and quantity, the MAE difference of two methods (a − b; negative = a better), the mean over subjects with a subject-bootstrap 95 % interval, the exact sign test and the Wilcoxon signed-rank test (exact for small n). A difference is resolved only when its interval excludes 0 and the Wilcoxon p is below 0.05 (with {} subjects the percentile bootstrap is narrow); otherwise it is a tie. Twin cohort (synthetic).", s.subjects.len()),
             uncertainty::statistics(s),
             MD_CSV,
-            reading::statistics(s),
+            Reading::Statistics(Statistics::of(s)).render(),
         )?,
         out.section(
             "baselines",
@@ -256,7 +262,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             format!("The paper does not say which thumb L2 its uncalibrated model used; the choice alone moves the thumb reductions. This study uses \"{}\" (pipeline [study.baseline] thumb_l2); the calibrated methods always use the measured L2.", s.settings.baseline_thumb_l2),
             uncertainty::baselines(s),
             MD_CSV,
-            reading::baselines(s),
+            Reading::Baselines(Baselines::of(s)).render(),
         )?,
         out.section(
             "mae_motion",
@@ -264,7 +270,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             format!("Each task trial starts with a rest; all-frames MAE mixes it in. Motion = {}.", s.settings.motion_rule),
             uncertainty::mae_motion(s),
             MD_CSV,
-            reading::mae_motion(s),
+            Reading::MaeMotion(MaeMotion::of(s)).render(),
         )?,
         out.section(
             "table2_loso",
@@ -272,7 +278,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Beyond the paper: the in-sample Opt. column uses the mean of all subjects' optimal weights, including the subject's own; LOSO uses the mean of the other subjects' optima.",
             tables::table2_loso(s),
             MD_CSV,
-            reading::loso(s),
+            Reading::Loso(Loso::of(s)).render(),
         )?,
     ];
     let mut cohort = out.section(
@@ -281,12 +287,12 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
         "Mean and standard deviation over subjects of the per-subject MAE (joints deg, tips mm).",
         tables::cohort_mae(s),
         MD_CSV,
-        reading::cohort_mae(s),
+        Reading::CohortMae(CohortMae::of(s)).render(),
     )?;
     cohort.files.extend(out.table("mae_subjects", &tables::mae_long(s), CSV, "")?);
     v.push(cohort);
     let ident = tables::identifiability(s);
-    let ident_reading = reading::identifiability(s);
+    let ident_reading = Reading::Identifiability(Identifiability::of(s)).render();
     // The twin self-check (reports/twin_check.md from `exocal twin-check`), when present,
     // follows the table in identifiability.md.
     let twin = inputs.summary_path.with_file_name("twin_check.md");
@@ -310,15 +316,15 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Per trial: offset = mocap start minus exo start, method (ttl, xcorr or none) and its quality figure.",
             tables::sync(s),
             MD_CSV,
-            reading::sync(s),
+            Reading::Sync(Sync::of(s)).render(),
         )?,
         out.section(
             "adaptive_mae",
             "Beyond the paper: following strap slippage online (Adaptive vs Opt.)",
-            "The optimal-weight calibration with v1 = (x1, y1) re-estimated online from the redundant sensors by an extended Kalman filter (no mocap), guarded: a frame uses the adapted v1 only while following it explains the redundant residuals significantly better than the static links and consistently with their noise, else the static Opt. links; Δ % = 100·(Opt − Adaptive)/Opt, positive = Adaptive better; worst change = the subject's largest Adaptive − Opt. over the six quantities. Synthetic twin subjects, a stand-in for human ones.",
+            format!("The optimal-weight calibration with v1 = (x1, y1) re-estimated online from the redundant sensors by an extended Kalman filter (no mocap), guarded: a frame uses the adapted v1 only while following it explains the redundant residuals significantly better than the static links and consistently with their noise, else the static Opt. links; Δ % = 100·(Opt − Adaptive)/Opt, positive = Adaptive better; worst change = the subject's largest Adaptive − Opt. over the {} quantities. Synthetic twin subjects, a stand-in for human ones.", reading::count_word(crate::study::metrics::Metric::ALL.len())),
             adaptive::mae(s),
             MD_CSV,
-            reading::adaptive_mae(s),
+            reading::text(KindFinding::of(&s.statistics, ComparisonKind::AdaptiveOpt).map(Reading::AdaptiveMae)),
         )?,
         out.section(
             "adaptive_guard",
@@ -326,7 +332,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Per tracking trial: the frames that updated the filter (the others lie outside the calibrated poses), the frames whose estimate used the adapted v1, and those held at the static links because following v1 explained no significantly more (no change) or because the residuals' change was not explained by v1 (unexplained); the filter's v1 offset at the trial's end. Synthetic twin subjects.",
             adaptive::guard(s),
             MD_CSV,
-            reading::adaptive_guard(s),
+            reading::text(AdaptiveGuard::of(s).map(Reading::AdaptiveGuard)),
         )?,
         out.section(
             "adaptive_observability",
@@ -334,7 +340,7 @@ fn study_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Standard deviation (mm) to which one 1-s window of redundant residuals determines each direction (singular values of the windowed residual Jacobian with the filter's weighting), median over subjects; rest = every driving sensor moves < 1° in the window. ∞: not determined.",
             adaptive::observability(s),
             MD_CSV,
-            reading::adaptive_observability(s),
+            reading::text(AdaptiveObservability::of(s).map(Reading::AdaptiveObservability)),
         )?,
     ]);
     Ok(v)
@@ -349,10 +355,10 @@ fn paper_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
         out.section(
             "table2_vs_paper",
             "Table II beside the paper's published values",
-            format!("Ours and the paper's ({}) side by side. The paper's Avg hand length (17.6 cm) is not the mean of its rows (17.9 cm); ours is computed.", paper.source),
+            format!("Ours and the paper's ({}) side by side. The paper's Avg hand length ({} cm) is not the mean of its rows ({} cm); ours is computed.", paper.source, tables::fmt_num(paper.table2.avg.hand_length_cm, 1), tables::fmt_num(paper.mean_row_hand_length_cm(), 1)),
             tables::table2_vs_paper(s, paper),
             ALL,
-            reading::table2_vs_paper(s, paper),
+            Reading::Table2VsPaper(Table2VsPaper::of(s, paper)).render(),
         )?,
         out.section(
             "table2_avg_ci",
@@ -360,7 +366,7 @@ fn paper_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             format!("The twin is a synthetic stand-in for human subjects. Each Avg cell with a subject-bootstrap 95 % interval ({} resamples of the {} subjects; seed {}): a cell whose interval is wide says one cohort of this size does not pin it down; the paper's value inside the interval means the twin does not contradict it.", s.settings.bootstrap_resamples, s.subjects.len(), s.settings.seed),
             uncertainty::avg_ci(s, paper),
             MD_CSV,
-            reading::avg_ci(s, paper),
+            Reading::AvgCi(AvgCi::of(s, paper)).render(),
         )?,
         out.section(
             "paper_claims",
@@ -368,13 +374,13 @@ fn paper_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableS
             "Averages the paper states in its text, beside ours.",
             tables::claims(s, paper, path)?,
             MD,
-            reading::paper_claims(s, paper, path)?,
+            Reading::PaperClaims(PaperClaims::of(s, paper, path)?).render(),
         )?,
     ])
 }
 
 /// Beyond the paper, from files other commands wrote beside the summary: several twin
-/// cohorts, the error budget, the extended protocol (issue 23).
+/// cohorts, the error budget, the extended protocol.
 fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::TableSection>> {
     let mut v = Vec::new();
     if let (Some(p), Some(c)) = (&inputs.paper, &inputs.cohorts) {
@@ -384,7 +390,7 @@ fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::Table
             "Beyond the paper: the study re-run on twin cohorts (synthetic) that differ only in the cohort seed (make cohorts; fewer draws than the main study, pipeline [cohorts]).",
             variants::cohorts_table(c, p),
             MD_CSV,
-            reading::cohorts(c, p),
+            Reading::Cohorts(Cohorts::of(c, p, &inputs.s)).render(),
         )?);
     }
     if let Some(f) = &inputs.no_slippage {
@@ -392,10 +398,10 @@ fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::Table
         v.push(out.section(
             "adaptive_no_slippage",
             "Beyond the paper: the adaptive method with slippage off",
-            "The study re-run on the twin with its slippage source off (make adaptive-no-slippage): what the guarded filter does when there is nothing to follow. Every subject and quantity must stay within 0.1° / 0.1 mm of the static Opt. calibration. Synthetic twin subjects, a stand-in for human ones.",
+            format!("The study re-run on the twin with its slippage source off (make adaptive-no-slippage): what the guarded filter does when there is nothing to follow. Every subject and quantity must stay within {b}° / {b} mm of the static Opt. calibration. Synthetic twin subjects, a stand-in for human ones.", b = tables::fmt_num(f.bound, 1)),
             t,
             MD_CSV,
-            reading::no_slippage(f),
+            Reading::NoSlippage(NoSlippage::of(f)).render(),
         )?);
     }
     if let Some(b) = &inputs.budget {
@@ -405,7 +411,7 @@ fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::Table
             "Beyond the paper: which unmodelled twin error source limits the calibration (make error-budget; pipeline [error_budget]). Synthetic twin.",
             variants::budget_table(b),
             MD_CSV,
-            reading::error_budget(b),
+            reading::text(ErrorBudget::of(b).map(Reading::ErrorBudget)),
         )?);
     }
     if let Some(r) = &inputs.protocol {
@@ -415,7 +421,7 @@ fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::Table
             text: "The paper's two phases plus the extra phase chosen per digit by information from the exo data alone (docs/protocol.md §3.3), on the twin with the new phases' pre-registered error model (docs/twin.md §5.8); a difference is resolved only if its 95 % CI excludes 0 and Wilcoxon p < 0.05, otherwise a tie. Synthetic twin subjects, a stand-in for human hands (make extended).".into(),
             table: protocol::comparison_table(r),
             files: vec!["protocol.md".into(), "protocol.json".into()],
-            reading: reading::protocol(r),
+            reading: Reading::Protocol(Protocol::of(r)).render(),
         });
     }
     Ok(v)
@@ -426,13 +432,15 @@ fn beyond_sections(inputs: &Inputs, out: &mut Out<'_>) -> Result<Vec<html::Table
 /// comparison, the solver sweep, the extended protocol, the adaptive filter's drift figure
 /// (`make twin-check`).
 fn further_files(out_dir: &Path) -> Vec<(String, String)> {
+    // How many configurations the sweep beside the page ran.
+    let configurations =
+        crate::files::load_json::<crate::study::solver_sweep::SweepResults>(&out_dir.join("solver_sweep.json"))
+            .map_or_else(|_| "its".to_string(), |r| reading::count_word(r.configurations.len()));
+    let sweep = format!("does the answer hang on the solver's stopping point? {configurations} solver configurations, make solver-sweep");
     [
         ("twin_check.md", "the twin self-check of the standard errors against the twin's truth, exocal twin-check"),
         ("paper_exact.md", "the paper's own configuration beside ours, exocal paper-exact-report"),
-        (
-            "solver_sweep.md",
-            "does the answer hang on the solver's stopping point? ten solver configurations, make solver-sweep",
-        ),
+        ("solver_sweep.md", sweep.as_str()),
         ("figures/solver_sweep.svg", "the solver sweep's figure: Opt − Even against the fraction to the minimum"),
         ("protocol.md", "beyond the paper: a calibration protocol that leaves no link free, make extended"),
         ("figures/protocol_design.svg", "the candidate phases' free-direction standard errors, make extended"),

@@ -13,7 +13,7 @@ use super::tables::{fmt_num, table2_vs_paper};
 use crate::error::Result;
 use crate::files::write_atomic;
 use crate::settings::LineSearchKind;
-use crate::study::metrics::{Method, Metric};
+use crate::study::metrics::{Method, Metric, Metrics};
 use crate::study::solver_gap::{PairedDiff, SolverGapResults};
 use crate::study::solver_sweep::SweepResults;
 use crate::study::summary::Summary;
@@ -206,18 +206,22 @@ fn hypothesis_and_conclusion(
     sweep: Option<&SweepResults>,
 ) {
     let _ = writeln!(o, "\n## Hypothesis and what the twin says\n");
+    let paper_gaps = super::solver_sweep::paper_gap(paper);
+    let range = super::solver_sweep::paper_gap_range(&paper_gaps);
     let _ = writeln!(
         o,
         "Hypothesis: a quasi-Newton solver with fminunc's default tolerances stops ≈ 3 % above the minimum in the \
          free valley, so under the paper's configuration the weights act through where the solver stops, not only \
-         through the cost — which could explain why the paper's Opt. beats Even by 10–24 points while on the twin, \
-         with our configuration, they tie. Where a BFGS solve stops depends on its line search, which fminunc \
+         through the cost — which could explain why the paper's Opt. beats Even by {lo}–{hi} points while on the \
+         twin, with our configuration, they tie. Where a BFGS solve stops depends on its line search, which fminunc \
          documents only loosely; the run above uses the line search named in the configuration table, and \
          `benches/scipy_bfgs_peer.md` compares both of exocal's line searches with SciPy's BFGS under the same \
          rules (docs/protocol.md §3). A difference counts as resolved only when its 95 % interval excludes 0 and \
-         Wilcoxon p < 0.05; otherwise it is a tie.\n"
+         Wilcoxon p < 0.05; otherwise it is a tie.\n",
+        lo = fmt_num(range[0], 0),
+        hi = fmt_num(range[1], 0)
     );
-    o.push_str(&verdict(ours, exact, gap));
+    o.push_str(&verdict(ours, exact, gap, &paper_gaps));
     match sweep {
         Some(r) => {
             let _ = writeln!(
@@ -256,7 +260,7 @@ fn line_search_label(s: &Summary) -> &'static str {
 }
 
 /// The generated verdict paragraph.
-fn verdict(ours: &Summary, exact: &Summary, gap: &SolverGapResults) -> String {
+fn verdict(ours: &Summary, exact: &Summary, gap: &SolverGapResults, paper: &Metrics) -> String {
     let mut o = String::new();
     let (short, draws): (usize, usize) =
         gap.by_digit.values().fold((0, 0), |a, b| (a.0 + b.stopped_short, a.1 + b.draws));
@@ -309,16 +313,20 @@ fn verdict(ours: &Summary, exact: &Summary, gap: &SolverGapResults) -> String {
         .map(|m| format!("{} {}", m.label(), fmt_num(opt_minus_even(ours, *m).mean, 3)))
         .collect();
     let _ = writeln!(o, "- Our configuration's Opt − Even, not a tie: {}.", list(ours_dec));
+    let range = super::solver_sweep::paper_gap_range(paper);
+    let size = super::solver_sweep::paper_size_pp(paper);
     let big: Vec<String> = Metric::ALL
         .iter()
-        .filter(|m| avg_pp(exact, **m) >= 10.0)
+        .filter(|m| avg_pp(exact, **m) >= size)
         .map(|m| format!("{} {:.1} pp", m.label(), avg_pp(exact, *m)))
         .collect();
     let _ = writeln!(
         o,
-        "- Does the paper-exact configuration reproduce the paper's 10–24 point Opt. advantage on the twin? {}.",
+        "- Does the paper-exact configuration reproduce the paper's {}–{} point Opt. advantage on the twin? {}.",
+        fmt_num(range[0], 0),
+        fmt_num(range[1], 0),
         if big.is_empty() {
-            "No: no Avg entry of the paper-exact run has Opt. ahead of Even by ≥ 10 points".to_string()
+            format!("No: no Avg entry of the paper-exact run has Opt. ahead of Even by ≥ {size} points")
         } else {
             format!("In part: {}", big.join(", "))
         }

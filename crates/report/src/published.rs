@@ -58,6 +58,14 @@ pub struct Published {
     pub figures: PublishedFigures,
 }
 
+impl Published {
+    /// The mean hand length of the published Table II's subject rows \[cm\] (NaN without rows).
+    pub fn mean_row_hand_length_cm(&self) -> f64 {
+        let rows = &self.table2.subjects;
+        rows.iter().map(|r| r.hand_length_cm).sum::<f64>() / rows.len() as f64
+    }
+}
+
 /// What the paper's text says its figures show (quoted in `pipelines/paper-published.toml`),
 /// which [`super::reading`] sets beside what ours show.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]

@@ -19,16 +19,28 @@ use crate::study::solver_sweep::{OptMinusEven, SweepConfiguration, SweepResults}
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// A gap of the Avg row is "of the paper's size" from this many percentage points (the
-/// paper's smallest Opt − Even gap, index tip, is 10 points; its largest 24).
-pub const PAPER_SIZE_PP: f64 = 10.0;
+/// A gap of the Avg row is "of the paper's size" from the paper's smallest Opt − Even Avg
+/// gap in whole percentage points (rounded down) \[pp\].
+pub fn paper_size_pp(paper: &Metrics) -> f64 {
+    paper_gap_range(paper)[0].floor()
+}
+
+/// The smallest and the largest of the paper's Opt − Even Avg gaps \[pp\].
+pub fn paper_gap_range(paper: &Metrics) -> [f64; 2] {
+    let (lo, hi) = Metric::ALL
+        .iter()
+        .map(|&m| paper.get(m))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    [lo, hi]
+}
 
 /// Opt − Even of the Avg row of `c` for `m` \[percentage points\] (positive = optimal better).
 pub fn avg_gap_pp(c: &SweepConfiguration, m: Metric) -> f64 {
     c.avg_row_pct.optimal.get(m) - c.avg_row_pct.even.get(m)
 }
 
-fn paper_gap(p: &Published) -> Metrics {
+/// The paper's Opt − Even Avg gaps \[pp\].
+pub fn paper_gap(p: &Published) -> Metrics {
     Metrics::from_fn(|m| p.table2.avg.optimal.get(m) - p.table2.avg.even.get(m))
 }
 
@@ -109,19 +121,25 @@ fn resolving(o: &mut String, r: &SweepResults) {
         for c in &with {
             let _ = writeln!(o, "  `{}` resolves {};", c.name, resolved_list(&c.opt_minus_even).join(", "));
         }
-        let _ = writeln!(o, "  every other configuration ({}) ties on all six quantities.", names(&ties));
+        let _ = writeln!(
+            o,
+            "  every other configuration ({}) ties on all {} quantities.",
+            names(&ties),
+            super::reading::count_word(Metric::ALL.len())
+        );
     }
 }
 
 /// Which configurations reach the paper's gaps, and the largest gap of the sweep.
 fn paper_gaps(o: &mut String, r: &SweepResults, paper: &Metrics) {
+    let size = paper_size_pp(paper);
     let reach: Vec<(&SweepConfiguration, Vec<String>)> = r
         .configurations
         .iter()
         .map(|c| {
             let ms: Vec<String> = Metric::ALL
                 .iter()
-                .filter(|&&m| avg_gap_pp(c, m) >= PAPER_SIZE_PP)
+                .filter(|&&m| avg_gap_pp(c, m) >= size)
                 .map(|&m| format!("{} {} points", m.label(), fmt_num(avg_gap_pp(c, m), 1)))
                 .collect();
             (c, ms)
@@ -134,13 +152,10 @@ fn paper_gaps(o: &mut String, r: &SweepResults, paper: &Metrics) {
         .flat_map(|c| Metric::ALL.iter().map(move |&m| (c, m, avg_gap_pp(c, m))))
         .filter(|x| x.2.is_finite())
         .max_by(|a, b| a.2.total_cmp(&b.2));
-    let (plo, phi) = Metric::ALL
-        .iter()
-        .map(|&m| paper.get(m))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let [plo, phi] = paper_gap_range(paper);
     let _ = write!(o, "- **The paper's gaps** (Avg row Opt − Even {}–{} points): ", fmt_num(plo, 0), fmt_num(phi, 0));
     if reach.is_empty() {
-        let _ = write!(o, "no configuration reaches {PAPER_SIZE_PP} points on any quantity");
+        let _ = write!(o, "no configuration reaches {size} points on any quantity");
     } else {
         let list: Vec<String> = reach.iter().map(|(c, ms)| format!("`{}` ({})", c.name, ms.join(", "))).collect();
         let _ = write!(o, "reached by {}", list.join("; "));

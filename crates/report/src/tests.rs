@@ -3,8 +3,8 @@
 use super::*;
 use crate::calibrate::diagnostics::CorrelatedPair;
 use crate::model::Digit;
-use crate::settings::ThumbL2;
 use crate::settings::PinchPlane;
+use crate::settings::ThumbL2;
 use crate::study::metrics::{ByDigit, MaeByMethod, Method, Metric, Metrics};
 use crate::study::summary::*;
 use exocal_core::protocol::{SyncResult, Task};
@@ -944,7 +944,7 @@ fn fig10b_draws_the_middle_finger_of_the_recorded_pinch_and_says_it_has_no_mocap
     let labels: Vec<&str> = row.scenes[0].points.iter().map(|p| p.label.as_str()).filter(|l| !l.is_empty()).collect();
     assert!(labels.contains(&"middle tip") && labels.contains(&"thumb tip"), "{labels:?}");
     assert!(row.legend.iter().any(|e| e.label == "mocap (thumb only)"));
-    let text = reading::fig10b(&s);
+    let text = reading::text(finding::Fig10b::of(&s).map(reading::Reading::Fig10b));
     assert!(text.contains("no markers") && text.contains("estimates only"), "{text}");
     // No recorded pinch: no Fig. 10b.
     let mut parts = synthetic_parts();
@@ -976,7 +976,7 @@ fn every_figure_of_the_paper_and_table_ii_have_a_reading_under_them() {
     }
     // The .md of Table II carries the same reading, from the same numbers.
     let md = std::fs::read_to_string(dir.path().join("out/table2.md")).unwrap();
-    assert!(md.trim_end().ends_with(reading::table2(&s).trim_end()), "{md}");
+    assert!(md.trim_end().ends_with(reading::Reading::Table2(finding::Table2::of(&s)).render().trim_end()), "{md}");
 }
 
 /// Every legend box of every figure the report writes, on the synthetic summary and on
@@ -1070,11 +1070,15 @@ fn guard_reading_shares_frames_by_reason_and_finds_the_largest_offset() {
     sub.states.thumb = vec![state("thumb_flex_r1", 0, 100, [0.3, 0.4]), state("thumb_flex_r2", 50, 40, [1.2, 1.6])];
     sub.states.index = vec![state("index_mcp_r1", 100, 0, [0.0, 1.0])];
     s.adaptive.subjects.push(sub);
-    let t = reading::adaptive_guard(&s);
+    let t = reading::text(finding::AdaptiveGuard::of(&s).map(reading::Reading::AdaptiveGuard));
     assert!(t.contains("Thumb: the adapted v1 in 25.0 % of 200 frames, held 70.0 % for no significant change and 5.0 % for a change v1 does not explain; 1 of 2 trials held throughout"), "{t}");
     assert!(t.contains("index: the adapted v1 in 100.0 % of 100 frames") && t.contains("0 of 1 trials"), "{t}");
     assert!(t.contains("largest v1 offset at a trial's end is 2.00 mm (S1 thumb thumb_flex_r2)"), "{t}");
-    assert_eq!(reading::adaptive_guard(&empty), "", "no adaptive run: no reading");
+    assert_eq!(
+        reading::text(finding::AdaptiveGuard::of(&empty).map(reading::Reading::AdaptiveGuard)),
+        "",
+        "no adaptive run: no reading"
+    );
 }
 
 /// On the study's own summary, with every file the other commands write beside it, each

@@ -7,7 +7,7 @@
 //! - `error_budget.{md,csv}` and `figures/error_budget`: cohort-mean MAE per digit and joint
 //!   for every variant (each error source off, each alone), per method.
 
-use super::figures::{method_color, ChartGrid, FigureEntry};
+use super::figures::{method_color, ChartGrid, FigureEntry, FigureKind};
 use super::published::Published;
 use super::tables::{Cell, Column, ReportTable};
 use crate::error::Result;
@@ -183,9 +183,9 @@ pub fn write_figures(summary: &Path, p: &Published, dir: &Path) -> Result<Vec<Fi
     let cp = crate::study::variants::beside(summary, "cohorts.json");
     if cp.is_file() {
         let c = crate::study::variants::load_cohorts(&cp)?;
-        let files = crate::plot::save(&cohorts_figure(&c, p), &dir.join("cohorts_avg"))?;
+        let files = crate::plot::save(&cohorts_figure(&c, p), &dir.join(FigureKind::CohortsAvg.stem()))?;
         out.push(FigureEntry {
-            stem: "cohorts_avg".into(),
+            kind: FigureKind::CohortsAvg,
             caption: format!("Beyond the paper: each Table II Avg cell (Even and Opt. weights) on {} twin cohorts (synthetic) that differ only in the cohort seed ({} draws each), beside the paper's value (blue). The spread between cohorts is the uncertainty of a one-cohort Table II.", c.cohorts.len(), c.samples),
             paper_figure: String::new(),
             files,
@@ -195,9 +195,9 @@ pub fn write_figures(summary: &Path, p: &Published, dir: &Path) -> Result<Vec<Fi
     let bp = crate::study::variants::beside(summary, "error_budget.json");
     if bp.is_file() {
         let b = crate::study::variants::load_error_budget(&bp)?;
-        let files = crate::plot::save(&budget_figure(&b), &dir.join("error_budget"))?;
+        let files = crate::plot::save(&budget_figure(&b), &dir.join(FigureKind::ErrorBudget.stem()))?;
         out.push(FigureEntry {
-            stem: "error_budget".into(),
+            kind: FigureKind::ErrorBudget,
             caption: format!("Beyond the paper: cohort-mean MAE per joint and tip with every unmodelled twin error source on (all), off (none), each one off (no_*) and each alone (only_*); twin cohort seed {} (synthetic), {} draws.", b.cohort_seed, b.samples),
             paper_figure: String::new(),
             files,
