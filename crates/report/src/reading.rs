@@ -1141,7 +1141,7 @@ mod tests {
                 }
                 *entry += 1;
                 let (old, new) = ((SENTINEL + i).to_string(), (SENTINEL + i + CHANGED).to_string());
-                if !(t1.contains(&new) && !t1.contains(&old)) || t1.replace(&new, &old) != t0 {
+                if !t1.contains(&new) || t1.contains(&old) || t1.replace(&new, &old) != t0 {
                     failures.push(format!("{name}{at}: more than the number changes: {t1}"));
                 }
             }
