@@ -5,10 +5,11 @@
 # (the hand moves, nothing else does) and a method's toggle, and measures the frames drawn
 # per second while playing. The pages: the twin's S6 simulated alone (its pinch trial with
 # mocap, calibrated, uncalibrated and adaptive), a 30-s recording (a task trial of S6
-# repeated to 30 s, no mocap: the page size and frame rate of a 30-s trial), and the
-# report's committed replays (reports/replay/*.html). Screenshots and measures.json per
-# page go to target/view-browser/<page>/. Needs target/release/exocal (`make test` builds
-# it first); Chromium as scripts/report-browser-test.sh finds or installs it. ~1 min.
+# repeated to 30 s, no mocap: the page size and frame rate of a 30-s trial), a task trial
+# of the example lab dataset's session subject P01, and the report's committed replays
+# (reports/replay/*.html). Screenshots and measures.json per page go to
+# target/view-browser/<page>/. Needs target/release/exocal (`make test` builds it first);
+# Chromium as scripts/report-browser-test.sh finds or installs it. ~1 min.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 name=view-browser-test
@@ -68,7 +69,18 @@ PY
 "$exocal" -q view --device "$device" --links "$work/S6-links.json" --exo "$work/long.csv" --compare nominal adaptive \
   -o "$work/30s.html"
 
-pages=("$work/S6-pinch.html" "$work/30s.html")
+# The example lab dataset's session subject P01 (one XDF session, raw counts): ingested,
+# synced on the LSL clock, calibrated from its own flat-hand and MCP-flexion trials, one
+# task trial replayed beside the uncalibrated hand and the mocap.
+lab=datasets/example-lab
+lab_device=$lab/maestro-lab.toml
+"$exocal" -q ingest --dataset "$lab" --device "$lab_device" -o "$work/lab-build"
+"$exocal" -q sync --build "$work/lab-build" --device "$lab_device"
+"$exocal" -q calibrate --device "$lab_device" --build "$work/lab-build" --subject P01 -o "$work/P01-links.json"
+"$exocal" -q view --device "$lab_device" --links "$work/P01-links.json" --build "$work/lab-build" --subject P01 \
+  --trial index_mcp_pip_r1 --compare nominal -o "$work/example-lab-P01.html"
+
+pages=("$work/S6-pinch.html" "$work/30s.html" "$work/example-lab-P01.html")
 for p in reports/replay/*.html; do [ -e "$p" ] && pages+=("$p"); done
 status=0
 for p in "${pages[@]}"; do

@@ -129,11 +129,19 @@ enum DeviceCommand {
         #[arg(long)]
         device: PathBuf,
         /// Phase φ1 recording: flat hand, static (exo CSV; `-`: stdin).
-        #[arg(long)]
-        flat: PathBuf,
+        #[arg(long, required_unless_present = "build", conflicts_with = "build", requires = "mcp")]
+        flat: Option<PathBuf>,
         /// Phase φ2 recording: isolated MCP flexion (exo CSV; `-`: stdin).
-        #[arg(long)]
-        mcp: PathBuf,
+        #[arg(long, required_unless_present = "build", conflicts_with = "build", requires = "flat")]
+        mcp: Option<PathBuf>,
+        /// Instead of --flat and --mcp: a BUILD folder (`exocal ingest`) whose subject's
+        /// flat-hand and MCP-flexion trials are the phases (e.g. an XDF session's, cut
+        /// between their events); the hand length is the subject's unless given.
+        #[arg(long, requires = "subject")]
+        build: Option<PathBuf>,
+        /// With --build: the subject.
+        #[arg(long, requires = "build")]
+        subject: Option<String>,
         /// Weights JSON {"index": [6], "middle": [6], "thumb": [8]}; missing digit: all 1.
         #[arg(long)]
         weights: Option<PathBuf>,
@@ -655,11 +663,28 @@ impl DeviceCommand {
     fn run(self) -> exocal::Result<()> {
         match self {
             Self::Track(t) => t.run(),
-            Self::Calibrate { device, flat, mcp, weights, hand_length_cm, pipeline, out } => {
-                let args = exocal::calibrate::run::CalibrateArgs {
+            Self::Calibrate { device, flat, mcp, build, subject, weights, hand_length_cm, pipeline, out } => {
+                use exocal::calibrate::run::{CalibrateArgs, Phases};
+                let ingested = match (&build, &subject) {
+                    (Some(b), Some(s)) => {
+                        Some(exocal::view::build::calibration(b, s, &exocal::device::Device::load(&device)?)?)
+                    }
+                    _ => None,
+                };
+                let (phases, hand_length_cm) = match (&ingested, &flat, &mcp) {
+                    (Some(c), _, _) => {
+                        (Phases::Read { flat: &c.flat, mcp: &c.mcp }, hand_length_cm.or(Some(c.hand_length_cm)))
+                    }
+                    (None, Some(flat), Some(mcp)) => (Phases::Files { flat, mcp }, hand_length_cm),
+                    _ => {
+                        return Err(exocal::Error::Usage(
+                            "calibrate: give --flat and --mcp, or --build and --subject".into(),
+                        ))
+                    }
+                };
+                let args = CalibrateArgs {
                     device: &device,
-                    flat: &flat,
-                    mcp: &mcp,
+                    phases,
                     weights: weights.as_deref(),
                     hand_length_cm,
                     pipeline: pipeline.as_deref(),

@@ -115,8 +115,7 @@ impl Fx {
         let calibrate = |m: &Path, out: &Path| {
             let args = exocal::calibrate::run::CalibrateArgs {
                 device: &device(),
-                flat: &flat,
-                mcp: m,
+                phases: exocal::calibrate::run::Phases::Files { flat: &flat, mcp: m },
                 weights: None,
                 hand_length_cm: None,
                 pipeline: None,

@@ -322,12 +322,27 @@ fn example_lab_dataset_checks_clean_and_reproduces_into_its_own_folder() {
     assert!(out.join("build/subjects/P01/geometry.json").is_file());
     assert!(!root().join("build/subjects/P01").exists() || !out.starts_with(root()), "wrote into the twin's build/");
 
-    // The replay page of a task trial of the session subject, from the build.
+    // The session subject calibrated from its ingested flat-hand and MCP-flexion trials,
+    // with the subject's hand length, then the replay page of one of its task trials.
     let links = tmp.path().join("links.json");
-    let dev = exocal::device::Device::load(&device).unwrap();
-    exocal::formats::links::LinksFile::nominal(&dev, None).save(&links).unwrap();
-    let html = tmp.path().join("P01.html");
     let build = out.join("build/subjects");
+    ok(
+        &exocal(&["-q", "calibrate", "--device", s(&device), "--build", s(&build), "--subject", "P01", "-o", s(&links)]),
+        "exocal calibrate --build … --subject P01",
+    );
+    let cal: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&links).unwrap()).unwrap();
+    let p01: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("P01/subject.json")).unwrap()).unwrap();
+    assert_eq!(cal["hand_length_cm"], p01["hand_length_cm"], "the subject's hand length");
+    let dev = exocal::device::Device::load(&device).unwrap();
+    let nominal = exocal::formats::links::LinksFile::nominal(&dev, None);
+    let calibrated = exocal::formats::links::LinksFile::load(&links, &dev).unwrap();
+    assert_ne!(
+        serde_json::to_value(&calibrated.digits).unwrap(),
+        serde_json::to_value(&nominal.digits).unwrap(),
+        "calibrated links differ from the nominal ones"
+    );
+    let html = tmp.path().join("P01.html");
     ok(
         &exocal(&[
             "view",

@@ -54,12 +54,7 @@ pub fn load_trial(build: &Path, subject: &str, trial: &str, device: &Device) -> 
     let dir = artifacts::subject_dir(build, subject);
     let summary = IngestSummary::load(build, subject)?;
     let sp = artifacts::summary_path(&dir);
-    if summary.device != device.name {
-        return Err(Error::bad_input(
-            &sp,
-            format!("device: ingested with device '{}', the given device is '{}'", summary.device, device.name),
-        ));
-    }
+    check_device(build, subject, &summary, device)?;
     let Some(t) = summary.trials.iter().find(|t| t.name == trial) else {
         let names: Vec<&str> = summary.trials.iter().map(|t| t.name.as_str()).collect();
         return Err(Error::bad_input(&sp, format!("no trial '{trial}' (trials: {})", names.join(", "))));
@@ -71,17 +66,60 @@ pub fn load_trial(build: &Path, subject: &str, trial: &str, device: &Device) -> 
         Role::Flat | Role::Mcp => None,
         _ => Some(load_mocap(build, &summary, &dir, &t.name, device)?),
     };
+    let calibration = calibration_phases(&summary, &dir, device)?;
+    Ok(BuildTrial { exo_name, exo_csv, mocap, hand_length_cm: summary.hand_length_cm, calibration })
+}
+
+/// A subject's calibration phases in a BUILD folder: its flat-hand and MCP-flexion trials
+/// (roles `flat` and `mcp`) as exo recordings, and its hand length.
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    pub flat: ExoRecording,
+    pub mcp: ExoRecording,
+    pub hand_length_cm: f64,
+}
+
+/// The calibration phases of `subject` in `build` (`exocal calibrate --build --subject`).
+pub fn calibration(build: &Path, subject: &str, device: &Device) -> Result<Calibration> {
+    let summary = IngestSummary::load(build, subject)?;
+    check_device(build, subject, &summary, device)?;
+    let dir = artifacts::subject_dir(build, subject);
+    match calibration_phases(&summary, &dir, device)? {
+        Some((flat, mcp)) => Ok(Calibration { flat, mcp, hand_length_cm: summary.hand_length_cm }),
+        None => Err(Error::bad_input(
+            artifacts::summary_path(&dir),
+            "trials: no trial with role 'flat' and one with role 'mcp' (the calibration phases)",
+        )),
+    }
+}
+
+fn check_device(build: &Path, subject: &str, summary: &IngestSummary, device: &Device) -> Result<()> {
+    if summary.device != device.name {
+        let sp = artifacts::summary_path(&artifacts::subject_dir(build, subject));
+        return Err(Error::bad_input(
+            &sp,
+            format!("device: ingested with device '{}', the given device is '{}'", summary.device, device.name),
+        ));
+    }
+    Ok(())
+}
+
+/// The flat-hand and MCP-flexion recordings of an ingested subject, when it has both.
+fn calibration_phases(
+    summary: &IngestSummary,
+    dir: &Path,
+    device: &Device,
+) -> Result<Option<(ExoRecording, ExoRecording)>> {
     let phase = |role: Role| -> Result<Option<ExoRecording>> {
         let Some(t) = summary.trials.iter().find(|t| t.role == role) else { return Ok(None) };
-        let p = artifacts::exo_path(&dir, &t.name);
+        let p = artifacts::exo_path(dir, &t.name);
         let table = Table::read(&p)?;
         ExoRecording::from_columns(&p, &exo_columns(&table, device, &p)?, device).map(Some)
     };
-    let calibration = match (phase(Role::Flat)?, phase(Role::Mcp)?) {
+    Ok(match (phase(Role::Flat)?, phase(Role::Mcp)?) {
         (Some(f), Some(m)) => Some((f, m)),
         _ => None,
-    };
-    Ok(BuildTrial { exo_name, exo_csv, mocap, hand_length_cm: summary.hand_length_cm, calibration })
+    })
 }
 
 /// The mocap table of `trial` on the exo clock, every digit whose tip column has a value.

@@ -30,12 +30,20 @@ use std::path::Path;
 #[derive(Clone, Debug)]
 pub struct CalibrateArgs<'a> {
     pub device: &'a Path,
-    pub flat: &'a Path,
-    pub mcp: &'a Path,
+    pub phases: Phases<'a>,
     pub weights: Option<&'a Path>,
     pub hand_length_cm: Option<f64>,
     pub pipeline: Option<&'a Path>,
     pub out: &'a Path,
+}
+
+/// The two phase recordings of `exocal calibrate`: exo CSV files (`--flat`, `--mcp`), or
+/// recordings already read, e.g. a subject's ingested flat-hand and MCP-flexion trials
+/// (`--build`, `--subject`: an XDF session's trials, cut between their events).
+#[derive(Clone, Copy, Debug)]
+pub enum Phases<'a> {
+    Files { flat: &'a Path, mcp: &'a Path },
+    Read { flat: &'a ExoRecording, mcp: &'a ExoRecording },
 }
 
 /// One line per calibrated digit, for the terminal.
@@ -196,12 +204,18 @@ pub fn run(args: &CalibrateArgs<'_>) -> Result<CalibrateRun> {
         Some(p) => (load_weights(p, &device)?, Some(weights_file_source(p)?)),
         None => (BTreeMap::new(), None),
     };
-    let flat = ExoRecording::read(args.flat, &device)?;
-    let mcp = ExoRecording::read(args.mcp, &device)?;
+    let read;
+    let (flat, mcp) = match args.phases {
+        Phases::Files { flat, mcp } => {
+            read = (ExoRecording::read(flat, &device)?, ExoRecording::read(mcp, &device)?);
+            (&read.0, &read.1)
+        }
+        Phases::Read { flat, mcp } => (flat, mcp),
+    };
     let inputs = CalibrateInputs {
         device: &device,
-        flat: &flat,
-        mcp: &mcp,
+        flat,
+        mcp,
         weights: &weights,
         weights_source,
         hand_length_cm: args.hand_length_cm,
