@@ -3,6 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::formats::links::{DigitLinks, LinksFile};
+use crate::model::Digit;
 use std::path::Path;
 
 /// Which digits `track` tracks and whether it may use links whose calibration checks
