@@ -85,7 +85,7 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
             match (s.as_str(), r.trial.as_str()) {
                 ("S4", "flat") => assert_eq!((r.method.as_str(), r.offset_s), ("none", 0.0)),
                 ("S4", _) => {
-                    assert_eq!(r.method, "xcorr", "{s} {}", r.trial);
+                    assert_eq!(r.method.as_str(), "xcorr", "{s} {}", r.trial);
                     eprintln!("{s} {}: xcorr error {:.3} ms r {:.5}", r.trial, err * 1e3, r.quality);
                     // Issue 4: within 5 ms by cross-correlation (the tasks' rest lead-in lets
                     // the mocap see every motion whole).
@@ -98,7 +98,7 @@ fn twin_cohort_sync_and_mocap_angles_match_truth() {
                     max_xcorr = max_xcorr.max(err);
                 }
                 _ => {
-                    assert_eq!(r.method, "ttl", "{s} {}", r.trial);
+                    assert_eq!(r.method.as_str(), "ttl", "{s} {}", r.trial);
                     assert!(err < 1e-3, "{s} {}: TTL offset {} vs truth {truth}", r.trial, r.offset_s);
                     max_ttl = max_ttl.max(err);
                 }

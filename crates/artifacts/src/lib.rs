@@ -298,12 +298,6 @@ pub fn load_sync(build: &Path, summary: &IngestSummary) -> Result<Vec<crate::pro
         crate::files::check_range("offset_s", r.offset_s, -MAX_OFFSET_S, MAX_OFFSET_S, " s")
             .map_err(|e| bad(e.to_string()))?;
         crate::files::check_range("quality", r.quality, -1.0, 1.0, "").map_err(|e| bad(e.to_string()))?;
-        if !matches!(r.method.as_str(), "lsl" | "ttl" | "xcorr" | "none") {
-            return Err(bad(format!(
-                "method: expected \"lsl\", \"ttl\", \"xcorr\" or \"none\", found \"{}\"",
-                r.method
-            )));
-        }
     }
     Ok(v)
 }

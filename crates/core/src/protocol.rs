@@ -87,6 +87,39 @@ pub struct PinchTrial {
     pub mocap_theta: BTreeMap<Digit, Vec<[f64; 3]>>,
 }
 
+/// How a trial's mocap clock was put on the exo clock (docs/protocol.md, sync), as
+/// `sync.json` names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SyncMethod {
+    /// The shared clock of an XDF session.
+    Lsl,
+    /// The TTL pulse in both recordings.
+    Ttl,
+    /// Cross-correlation of the exo and mocap angle traces.
+    Xcorr,
+    /// A static trial without TTL: offset 0.
+    None,
+}
+
+impl SyncMethod {
+    /// The name in `sync.json` and in messages.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SyncMethod::Lsl => "lsl",
+            SyncMethod::Ttl => "ttl",
+            SyncMethod::Xcorr => "xcorr",
+            SyncMethod::None => "none",
+        }
+    }
+}
+
+impl std::fmt::Display for SyncMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Sync result of one trial (also written to `BUILD/<subject>/sync.json`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SyncResult {
@@ -96,7 +129,7 @@ pub struct SyncResult {
     pub offset_s: f64,
     /// `"lsl"` (the shared clock of an XDF session), `"ttl"`, `"xcorr"` or `"none"`
     /// (static trial without TTL: offset 0).
-    pub method: String,
+    pub method: SyncMethod,
     /// Quality figure: TTL edge count agreement (1.0) or peak normalised correlation
     /// (1.0 for `lsl`).
     pub quality: f64,
@@ -110,7 +143,7 @@ pub struct SyncResult {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SyncCheck {
     /// `"ttl"` or `"xcorr"`.
-    pub method: String,
+    pub method: SyncMethod,
     /// Its offset \[s\] and quality, as a `SyncResult` of that method has them.
     pub offset_s: f64,
     pub quality: f64,

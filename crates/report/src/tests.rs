@@ -7,7 +7,7 @@ use crate::settings::ThumbL2;
 use crate::study::metrics::{ByDigit, MaeByMethod, Method, Metric, Metrics};
 use crate::study::summary::*;
 use exocal_core::calibration::CorrelatedPair;
-use exocal_core::protocol::{SyncResult, Task};
+use exocal_core::protocol::{SyncMethod, SyncResult, Task};
 use std::collections::BTreeMap;
 
 fn root() -> PathBuf {
@@ -112,7 +112,7 @@ pub(crate) fn synthetic_parts() -> StudyParts {
                 .map(|r| SyncResult {
                     trial: format!("index_mcp_r{r}"),
                     offset_s: 0.5 + 0.1 * i as f64 + 0.01 * r as f64,
-                    method: if i == 1 { "xcorr".into() } else { "ttl".into() },
+                    method: if i == 1 { SyncMethod::Xcorr } else { SyncMethod::Ttl },
                     quality: if i == 1 { 0.9 } else { 1.0 },
                     check: None,
                 })

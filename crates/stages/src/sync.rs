@@ -28,7 +28,7 @@ use crate::artifacts::{self, IngestSummary, Role, Table, TrialSummary};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::{Digit, Sensors};
-use crate::protocol::{SyncCheck, SyncResult, Task};
+use crate::protocol::{SyncCheck, SyncMethod, SyncResult, Task};
 use crate::series::interp;
 use crate::settings::SyncSettings;
 use crate::stats::pearson;
@@ -87,7 +87,7 @@ pub fn run(build: &Path, device: Option<&Path>, settings: &SyncSettings) -> Resu
 pub fn low_quality(report: &SyncReport, min_quality: f64) -> Vec<String> {
     let mut out = Vec::new();
     for (s, res) in &report.subjects {
-        for r in res.iter().filter(|r| r.method == "xcorr" && !(r.quality >= min_quality)) {
+        for r in res.iter().filter(|r| r.method == SyncMethod::Xcorr && !(r.quality >= min_quality)) {
             out.push(format!("{s}/{} (r = {:.3})", r.trial, r.quality));
         }
     }
@@ -149,7 +149,7 @@ pub fn sync_trial(
         return estimate(dir, t, device, st);
     };
     let (check, mut warnings) = match estimate(dir, t, device, st) {
-        Ok((r, w)) if r.method != "none" => {
+        Ok((r, w)) if r.method != SyncMethod::None => {
             let difference_s = r.offset_s - offset_s;
             (Some(SyncCheck { method: r.method, offset_s: r.offset_s, quality: r.quality, difference_s }), w)
         }
@@ -160,7 +160,7 @@ pub fn sync_trial(
     };
     // A static trial has nothing to check against: that is no warning here.
     warnings.retain(|w| !w.contains("(method \"none\")"));
-    Ok((SyncResult { trial: t.name.clone(), offset_s, method: "lsl".into(), quality: 1.0, check }, warnings))
+    Ok((SyncResult { trial: t.name.clone(), offset_s, method: SyncMethod::Lsl, quality: 1.0, check }, warnings))
 }
 
 /// The streams' own estimate: TTL, else cross-correlation, else none.
@@ -185,7 +185,7 @@ fn estimate(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettings) ->
                     SyncResult {
                         trial: t.name.clone(),
                         offset_s: te - tm,
-                        method: "ttl".into(),
+                        method: SyncMethod::Ttl,
                         quality: 1.0,
                         check: None,
                     },
@@ -204,7 +204,7 @@ fn estimate(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettings) ->
     if t.role == Role::Flat {
         warnings.push(format!("trial '{}': static trial without TTL sync: offset 0 (method \"none\")", t.name));
         return Ok((
-            SyncResult { trial: t.name.clone(), offset_s: 0.0, method: "none".into(), quality: 0.0, check: None },
+            SyncResult { trial: t.name.clone(), offset_s: 0.0, method: SyncMethod::None, quality: 0.0, check: None },
             warnings,
         ));
     }
@@ -250,14 +250,14 @@ fn estimate(dir: &Path, t: &TrialSummary, device: &Device, st: &SyncSettings) ->
     let refs: Vec<&[f64]> = mv.iter().map(Vec::as_slice).collect();
     let step = 1.0 / t.mocap_rate_hz;
     match xcorr_offset_multi(exo_time, &exo_y, &mt, &refs, step, st.lag_min_s, st.lag_max_s) {
-        Some(p) => Ok((SyncResult { trial: t.name.clone(), offset_s: p.offset_s, method: "xcorr".into(), quality: p.r, check: None }, warnings)),
+        Some(p) => Ok((SyncResult { trial: t.name.clone(), offset_s: p.offset_s, method: SyncMethod::Xcorr, quality: p.r, check: None }, warnings)),
         None if matches!(t.role, Role::Task | Role::Pinch) => Err(Error::bad_input(
             &mp,
             format!("trial '{}': no TTL sync and cross-correlation impossible ({} valid '{digit}' frames, or a constant signal)", t.name, mt.len()),
         )),
         None => {
             warnings.push(format!("trial '{}': no TTL and cross-correlation impossible: offset 0 (method \"none\")", t.name));
-            Ok((SyncResult { trial: t.name.clone(), offset_s: 0.0, method: "none".into(), quality: 0.0, check: None }, warnings))
+            Ok((SyncResult { trial: t.name.clone(), offset_s: 0.0, method: SyncMethod::None, quality: 0.0, check: None }, warnings))
         }
     }
 }
