@@ -124,37 +124,7 @@ enum DeviceCommand {
     /// Sensor angles → joint angles and fingertips, row by row (file or stdin stream).
     Track(TrackCommand),
     /// Calibrate the virtual links from the two protocol recordings of one donning (docs/protocol.md §3).
-    Calibrate {
-        /// Device description (TOML).
-        #[arg(long)]
-        device: PathBuf,
-        /// Phase φ1 recording: flat hand, static (exo CSV; `-`: stdin).
-        #[arg(long, required_unless_present = "build", conflicts_with = "build", requires = "mcp")]
-        flat: Option<PathBuf>,
-        /// Phase φ2 recording: isolated MCP flexion (exo CSV; `-`: stdin).
-        #[arg(long, required_unless_present = "build", conflicts_with = "build", requires = "flat")]
-        mcp: Option<PathBuf>,
-        /// Instead of --flat and --mcp: a BUILD folder (`exocal ingest`) whose subject's
-        /// flat-hand and MCP-flexion trials are the phases (e.g. an XDF session's, cut
-        /// between their events); the hand length is the subject's unless given.
-        #[arg(long, requires = "subject")]
-        build: Option<PathBuf>,
-        /// With --build: the subject.
-        #[arg(long, requires = "build")]
-        subject: Option<String>,
-        /// Weights JSON {"index": [6], "middle": [6], "thumb": [8]}; missing digit: all 1.
-        #[arg(long)]
-        weights: Option<PathBuf>,
-        /// Hand length [cm]: segment lengths and the x2 prior (default: the device's reference hand).
-        #[arg(long)]
-        hand_length_cm: Option<f64>,
-        /// Pipeline file whose [study.calibration] settings to use (default: built-in = paper.toml).
-        #[arg(long)]
-        pipeline: Option<PathBuf>,
-        /// Output links file (JSON) with diagnostics (`-`: stdout).
-        #[arg(short, long, visible_alias = "output")]
-        out: PathBuf,
-    },
+    Calibrate(CalibrateCommand),
     /// Beyond the paper (docs/protocol.md §3.3): rank the candidate extra calibration phases
     /// by the information they would add to these two recordings (no motion capture).
     DesignProtocol {
@@ -286,6 +256,40 @@ enum DeviceCommand {
         #[arg(long)]
         figure: Option<PathBuf>,
     },
+}
+
+// `exocal calibrate`'s options (its help text is the variant's, above).
+#[derive(Args)]
+struct CalibrateCommand {
+    /// Device description (TOML).
+    #[arg(long)]
+    device: PathBuf,
+    /// Phase φ1 recording: flat hand, static (exo CSV; `-`: stdin).
+    #[arg(long, required_unless_present = "build", conflicts_with = "build", requires = "mcp")]
+    flat: Option<PathBuf>,
+    /// Phase φ2 recording: isolated MCP flexion (exo CSV; `-`: stdin).
+    #[arg(long, required_unless_present = "build", conflicts_with = "build", requires = "flat")]
+    mcp: Option<PathBuf>,
+    /// Instead of --flat and --mcp: a BUILD folder (`exocal ingest`) whose subject's
+    /// flat-hand and MCP-flexion trials are the phases (e.g. an XDF session's, cut
+    /// between their events); the hand length is the subject's unless given.
+    #[arg(long, requires = "subject")]
+    build: Option<PathBuf>,
+    /// With --build: the subject.
+    #[arg(long, requires = "build")]
+    subject: Option<String>,
+    /// Weights JSON {"index": [6], "middle": [6], "thumb": [8]}; missing digit: all 1.
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Hand length [cm]: segment lengths and the x2 prior (default: the device's reference hand).
+    #[arg(long)]
+    hand_length_cm: Option<f64>,
+    /// Pipeline file whose [study.calibration] settings to use (default: built-in = paper.toml).
+    #[arg(long)]
+    pipeline: Option<PathBuf>,
+    /// Output links file (JSON) with diagnostics (`-`: stdout).
+    #[arg(short, long, visible_alias = "output")]
+    out: PathBuf,
 }
 
 // `exocal track`'s options (its help text is the variant's, above).
@@ -663,42 +667,7 @@ impl DeviceCommand {
     fn run(self) -> exocal::Result<()> {
         match self {
             Self::Track(t) => t.run(),
-            Self::Calibrate { device, flat, mcp, build, subject, weights, hand_length_cm, pipeline, out } => {
-                use exocal::calibrate::run::{CalibrateArgs, Phases};
-                let ingested = match (&build, &subject) {
-                    (Some(b), Some(s)) => {
-                        Some(exocal::view::build::calibration(b, s, &exocal::device::Device::load(&device)?)?)
-                    }
-                    _ => None,
-                };
-                let (phases, hand_length_cm) = match (&ingested, &flat, &mcp) {
-                    (Some(c), _, _) => {
-                        (Phases::Read { flat: &c.flat, mcp: &c.mcp }, hand_length_cm.or(Some(c.hand_length_cm)))
-                    }
-                    (None, Some(flat), Some(mcp)) => (Phases::Files { flat, mcp }, hand_length_cm),
-                    _ => {
-                        return Err(exocal::Error::Usage(
-                            "calibrate: give --flat and --mcp, or --build and --subject".into(),
-                        ))
-                    }
-                };
-                let args = CalibrateArgs {
-                    device: &device,
-                    phases,
-                    weights: weights.as_deref(),
-                    hand_length_cm,
-                    pipeline: pipeline.as_deref(),
-                    out: &out,
-                };
-                let run = exocal::calibrate::run::run(&args)?;
-                if let Some(n) = &run.notice {
-                    info!("{n}");
-                }
-                for d in &run.summary {
-                    info!("{}", d.line());
-                }
-                run.failed_checks.map_or(Ok(()), Err)
-            }
+            Self::Calibrate(c) => c.run(),
             Self::DesignProtocol { device, flat, mcp, hand_length_cm, pipeline, out } => {
                 let args = exocal::study::protocol_design::DesignArgs {
                     device: &device,
@@ -789,6 +758,40 @@ impl DeviceCommand {
                 Ok(())
             }
         }
+    }
+}
+
+impl CalibrateCommand {
+    fn run(self) -> exocal::Result<()> {
+        use exocal::calibrate::run::{CalibrateArgs, Phases};
+        let CalibrateCommand { device, flat, mcp, build, subject, weights, hand_length_cm, pipeline, out } = self;
+        let ingested = match (&build, &subject) {
+            (Some(b), Some(s)) => {
+                Some(exocal::view::build::calibration(b, s, &exocal::device::Device::load(&device)?)?)
+            }
+            _ => None,
+        };
+        let (phases, hand_length_cm) = match (&ingested, &flat, &mcp) {
+            (Some(c), _, _) => (Phases::Read { flat: &c.flat, mcp: &c.mcp }, hand_length_cm.or(Some(c.hand_length_cm))),
+            (None, Some(flat), Some(mcp)) => (Phases::Files { flat, mcp }, hand_length_cm),
+            _ => return Err(exocal::Error::Usage("calibrate: give --flat and --mcp, or --build and --subject".into())),
+        };
+        let args = CalibrateArgs {
+            device: &device,
+            phases,
+            weights: weights.as_deref(),
+            hand_length_cm,
+            pipeline: pipeline.as_deref(),
+            out: &out,
+        };
+        let run = exocal::calibrate::run::run(&args)?;
+        if let Some(n) = &run.notice {
+            info!("{n}");
+        }
+        for d in &run.summary {
+            info!("{}", d.line());
+        }
+        run.failed_checks.map_or(Ok(()), Err)
     }
 }
 
@@ -939,14 +942,16 @@ impl StageCommand {
                     eprintln!("warning: {w}");
                 }
                 for (s, res) in &r.subjects {
-                    let n = |m: &str| res.iter().filter(|x| x.method == m).count();
-                    let lsl = if n("lsl") > 0 { format!("lsl {}, ", n("lsl")) } else { String::new() };
+                    use exocal::protocol::SyncMethod;
+                    let n = |m: SyncMethod| res.iter().filter(|x| x.method == m).count();
+                    let lsl = n(SyncMethod::Lsl);
+                    let lsl = if lsl > 0 { format!("lsl {lsl}, ") } else { String::new() };
                     info!(
                         "{s}: {} trial(s): {lsl}ttl {}, xcorr {}, none {}",
                         res.len(),
-                        n("ttl"),
-                        n("xcorr"),
-                        n("none")
+                        n(SyncMethod::Ttl),
+                        n(SyncMethod::Xcorr),
+                        n(SyncMethod::None)
                     );
                 }
                 Ok(())

@@ -1316,6 +1316,50 @@ fn table() -> Table_ {
     let ho = put(&d, "h.csv", format!("{header}\n"));
     t.add("calibrate", "header only", cal(&d.join("c.json"), &ho, &mcp, &[]), 2, &["no data rows"])
         .absent(&d.join("c.json"));
+    // --build: a subject the BUILD folder does not have; a subject without the two phases
+    // is the same message's other branch (summary.json names its trials).
+    let d = t.dir();
+    t.add(
+        "calibrate",
+        "--build subject not ingested",
+        args(&[
+            "calibrate",
+            "--device",
+            &s(&device()),
+            "--build",
+            &s(&t.fx.build),
+            "--subject",
+            "S99",
+            "-o",
+            &s(&d.join("c.json")),
+        ]),
+        2,
+        &["S99"],
+    )
+    .absent(&d.join("c.json"));
+    let d = t.dir();
+    t.add(
+        "calibrate",
+        "--build with --flat",
+        args(&[
+            "calibrate",
+            "--device",
+            &s(&device()),
+            "--build",
+            &s(&t.fx.build),
+            "--subject",
+            "S1",
+            "--flat",
+            &s(&flat),
+            "--mcp",
+            &s(&mcp),
+            "-o",
+            &s(&d.join("c.json")),
+        ]),
+        2,
+        &["cannot be used with"],
+    )
+    .absent(&d.join("c.json"));
     for (name, text, want) in [
         ("weights wrong length", r#"{"index": [1, 2]}"#, "expected 6 weights"),
         ("weights negative", r#"{"index": [1, 1, 1, -1, 1, 1]}"#, "w4"),
@@ -1817,6 +1861,13 @@ fn table() -> Table_ {
             json_edit("S1/sync.json", |v| v[3]["trial"] = "nope".into()),
             "search",
             vec!["sync.json", "nope"],
+        ),
+        (
+            "sync.json unknown method",
+            "build",
+            json_edit("S1/sync.json", |v| v[3]["method"] = "gps".into()),
+            "search",
+            vec!["sync.json", "unknown variant `gps`", "lsl", "xcorr"],
         ),
         (
             "sync.json missing",
