@@ -148,25 +148,49 @@ pub fn read(bytes: &[u8], file: &str) -> Result<Xdf, XdfError> {
     Ok(Xdf { header, streams })
 }
 
-fn parse_xml(bytes: &[u8]) -> Result<Element, String> {
+fn parse_xml(bytes: &[u8]) -> Result<Element, xml::XmlError> {
     xml::parse(&String::from_utf8_lossy(bytes))
 }
 
-fn new_stream(id: u32, info: Element) -> Result<Stream, String> {
-    let field = |name: &str| info.child_text(name).map(str::trim).ok_or_else(|| format!("the header has no <{name}>"));
+/// What is wrong inside a StreamHeader's stream info or a Samples chunk; the reader wraps
+/// it into [`XdfError::Chunk`] with the file, the chunk's offset and the stream.
+#[derive(Debug, thiserror::Error)]
+enum ContentError {
+    #[error("the header has no <{0}>")]
+    MissingField(&'static str),
+    #[error("channel_count {0:?} is not a count")]
+    ChannelCount(String),
+    #[error("nominal_srate {0:?} is not a number")]
+    RateNotNumber(String),
+    #[error("nominal_srate {0:?} is not a rate ≥ 0")]
+    RateNegative(String),
+    #[error("channel_format {0:?}, expected int8, int16, int32, int64, float32, double64 or string")]
+    ChannelFormat(String),
+    #[error("the chunk ends inside its sample count")]
+    CountCut,
+    #[error("the sample count's byte count is {0}, expected 1, 4 or 8")]
+    CountWidth(u8),
+    #[error("{samples} samples of {channels} channels declared in {bytes} bytes")]
+    TooManySamples { samples: u64, channels: usize, bytes: usize },
+    #[error("the chunk ends inside sample {0}")]
+    SampleCut(u64),
+    #[error("sample {sample}: a string length's byte count is {width}")]
+    StringLengthWidth { sample: u64, width: u8 },
+}
+
+fn new_stream(id: u32, info: Element) -> Result<Stream, ContentError> {
+    let field =
+        |name: &'static str| info.child_text(name).map(str::trim).ok_or(ContentError::MissingField(name));
     let name = field("name")?.to_string();
-    let channel_count: usize = field("channel_count")?
-        .parse()
-        .map_err(|_| format!("channel_count {:?} is not a count", field("channel_count").unwrap()))?;
+    let count = field("channel_count")?;
+    let channel_count: usize = count.parse().map_err(|_| ContentError::ChannelCount(count.to_string()))?;
     let srate = field("nominal_srate")?;
-    let nominal_srate_hz: f64 = srate.parse().map_err(|_| format!("nominal_srate {srate:?} is not a number"))?;
+    let nominal_srate_hz: f64 = srate.parse().map_err(|_| ContentError::RateNotNumber(srate.to_string()))?;
     if !(nominal_srate_hz.is_finite() && nominal_srate_hz >= 0.0) {
-        return Err(format!("nominal_srate {srate:?} is not a rate ≥ 0"));
+        return Err(ContentError::RateNegative(srate.to_string()));
     }
     let fmt = field("channel_format")?;
-    let format = ChannelFormat::parse(fmt).ok_or_else(|| {
-        format!("channel_format {fmt:?}, expected int8, int16, int32, int64, float32, double64 or string")
-    })?;
+    let format = ChannelFormat::parse(fmt).ok_or_else(|| ContentError::ChannelFormat(fmt.to_string()))?;
     let kind = info.child_text("type").unwrap_or("").trim().to_string();
     let values = if format == ChannelFormat::String { Values::Text(Vec::new()) } else { Values::Numeric(Vec::new()) };
     Ok(Stream {
@@ -186,11 +210,11 @@ fn new_stream(id: u32, info: Element) -> Result<Stream, String> {
     })
 }
 
-fn read_samples(c: &mut Cursor, s: &mut Stream, last: &mut f64) -> Result<(), String> {
-    let short = |k: u64| format!("the chunk ends inside sample {k}");
+fn read_samples(c: &mut Cursor, s: &mut Stream, last: &mut f64) -> Result<(), ContentError> {
+    let short = ContentError::SampleCut;
     let n = match c.varlen() {
-        None => return Err("the chunk ends inside its sample count".into()),
-        Some(Err(b)) => return Err(format!("the sample count's byte count is {b}, expected 1, 4 or 8")),
+        None => return Err(ContentError::CountCut),
+        Some(Err(b)) => return Err(ContentError::CountWidth(b)),
         Some(Ok(n)) => n,
     };
     let tdiff = if s.nominal_srate_hz > 0.0 { 1.0 / s.nominal_srate_hz } else { 0.0 };
@@ -200,7 +224,7 @@ fn read_samples(c: &mut Cursor, s: &mut Stream, last: &mut f64) -> Result<(), St
     // a count beyond what the bytes left can hold is refused before anything is allocated.
     let per_sample = (nch as u64).checked_mul(size.max(1) as u64).and_then(|b| b.checked_add(1));
     if per_sample.and_then(|b| b.checked_mul(n)).is_none_or(|b| b > c.rest() as u64) {
-        return Err(format!("{n} samples of {nch} channels declared in {} bytes", c.rest()));
+        return Err(ContentError::TooManySamples { samples: n, channels: nch, bytes: c.rest() });
     }
     s.time_stamps.reserve(n as usize);
     match &mut s.values {
@@ -223,7 +247,7 @@ fn read_samples(c: &mut Cursor, s: &mut Stream, last: &mut f64) -> Result<(), St
                 for _ in 0..nch {
                     let len = match c.varlen() {
                         Some(Ok(len)) => len,
-                        Some(Err(b)) => return Err(format!("sample {k}: a string length's byte count is {b}")),
+                        Some(Err(width)) => return Err(ContentError::StringLengthWidth { sample: k, width }),
                         None => return Err(short(k)),
                     };
                     let bytes = c.take(usize::try_from(len).map_err(|_| short(k))?).ok_or_else(|| short(k))?;

@@ -91,18 +91,55 @@ fn escape_into(s: &str, out: &mut String) {
     }
 }
 
+/// What is wrong with an XML text, and where: the byte offset inside the text at which the
+/// parser stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{problem} at character offset {offset}")]
+pub struct XmlError {
+    pub problem: XmlProblem,
+    pub offset: usize,
+}
+
+/// The kinds of malformed XML the parser names.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum XmlProblem {
+    #[error("expected the root element")]
+    NoRoot,
+    #[error("text after the root element")]
+    TextAfterRoot,
+    #[error("unterminated {0}")]
+    Unterminated(&'static str),
+    #[error("expected a name")]
+    NoName,
+    /// A token the grammar requires at this place (`'/>'`, `'>'`, a quoted value).
+    #[error("expected {0}")]
+    Expected(&'static str),
+    #[error("expected '=' after attribute {0}")]
+    NoEquals(String),
+    #[error("unterminated start tag <{0}>")]
+    UnterminatedStartTag(String),
+    #[error("element <{0}> is not closed")]
+    NotClosed(String),
+    #[error("</{close}> closes <{open}>")]
+    Mismatched { close: String, open: String },
+    #[error("an '&' without ';'")]
+    EntityNotEnded,
+    #[error("unknown entity &{0};")]
+    UnknownEntity(String),
+}
+
 /// Parses one XML document into its root element. The error says what was found where
 /// (a byte offset inside the text).
-pub fn parse(text: &str) -> Result<Element, String> {
+pub fn parse(text: &str) -> Result<Element, XmlError> {
     let mut p = Parser { s: text.as_bytes(), text, i: 0 };
     p.skip_misc()?;
     if p.peek() != Some(b'<') {
-        return Err(p.err("expected the root element"));
+        return Err(p.err(XmlProblem::NoRoot));
     }
     let root = p.element()?;
     p.skip_misc()?;
     if p.i < p.s.len() {
-        return Err(p.err("text after the root element"));
+        return Err(p.err(XmlProblem::TextAfterRoot));
     }
     Ok(root)
 }
@@ -114,8 +151,8 @@ struct Parser<'a> {
 }
 
 impl Parser<'_> {
-    fn err(&self, what: &str) -> String {
-        format!("{what} at character offset {}", self.i)
+    fn err(&self, problem: XmlProblem) -> XmlError {
+        XmlError { problem, offset: self.i }
     }
 
     fn peek(&self) -> Option<u8> {
@@ -132,18 +169,18 @@ impl Parser<'_> {
         }
     }
 
-    fn skip_past(&mut self, end: &str, what: &str) -> Result<(), String> {
+    fn skip_past(&mut self, end: &str, what: &'static str) -> Result<(), XmlError> {
         match self.text[self.i..].find(end) {
             Some(k) => {
                 self.i += k + end.len();
                 Ok(())
             }
-            None => Err(self.err(&format!("unterminated {what}"))),
+            None => Err(self.err(XmlProblem::Unterminated(what))),
         }
     }
 
     /// Whitespace, the declaration, processing instructions, comments and a doctype.
-    fn skip_misc(&mut self) -> Result<(), String> {
+    fn skip_misc(&mut self) -> Result<(), XmlError> {
         loop {
             self.skip_ws();
             if self.starts("<?") {
@@ -158,7 +195,7 @@ impl Parser<'_> {
         }
     }
 
-    fn name(&mut self) -> Result<String, String> {
+    fn name(&mut self) -> Result<String, XmlError> {
         let start = self.i;
         while let Some(c) = self.peek() {
             if c.is_ascii_whitespace() || matches!(c, b'>' | b'/' | b'=' | b'<') {
@@ -167,12 +204,12 @@ impl Parser<'_> {
             self.i += 1;
         }
         if self.i == start {
-            return Err(self.err("expected a name"));
+            return Err(self.err(XmlProblem::NoName));
         }
         Ok(self.text[start..self.i].to_string())
     }
 
-    fn element(&mut self) -> Result<Element, String> {
+    fn element(&mut self) -> Result<Element, XmlError> {
         self.i += 1; // '<'
         let mut e = Element { name: self.name()?, ..Element::default() };
         loop {
@@ -180,7 +217,7 @@ impl Parser<'_> {
             match self.peek() {
                 Some(b'/') => {
                     if !self.starts("/>") {
-                        return Err(self.err("expected '/>'"));
+                        return Err(self.err(XmlProblem::Expected("'/>'")));
                     }
                     self.i += 2;
                     return Ok(e);
@@ -193,13 +230,13 @@ impl Parser<'_> {
                     let key = self.name()?;
                     self.skip_ws();
                     if self.peek() != Some(b'=') {
-                        return Err(self.err(&format!("expected '=' after attribute {key}")));
+                        return Err(self.err(XmlProblem::NoEquals(key)));
                     }
                     self.i += 1;
                     self.skip_ws();
                     let quote = match self.peek() {
                         Some(q @ (b'"' | b'\'')) => q,
-                        _ => return Err(self.err("expected a quoted attribute value")),
+                        _ => return Err(self.err(XmlProblem::Expected("a quoted attribute value"))),
                     };
                     self.i += 1;
                     let start = self.i;
@@ -207,14 +244,14 @@ impl Parser<'_> {
                         self.i += 1;
                     }
                     if self.peek().is_none() {
-                        return Err(self.err("unterminated attribute value"));
+                        return Err(self.err(XmlProblem::Unterminated("attribute value")));
                     }
                     let raw = &self.text[start..self.i];
                     self.i += 1;
-                    let value = unescape(raw).map_err(|m| self.err(&m))?;
+                    let value = unescape(raw).map_err(|m| self.err(m))?;
                     e.attributes.push((key, value));
                 }
-                None => return Err(self.err(&format!("unterminated start tag <{}>", e.name))),
+                None => return Err(self.err(XmlProblem::UnterminatedStartTag(e.name))),
             }
         }
         // content
@@ -224,20 +261,20 @@ impl Parser<'_> {
                 self.i += 1;
             }
             if self.i > start {
-                e.text.push_str(&unescape(&self.text[start..self.i]).map_err(|m| self.err(&m))?);
+                e.text.push_str(&unescape(&self.text[start..self.i]).map_err(|m| self.err(m))?);
             }
             if self.peek().is_none() {
-                return Err(self.err(&format!("element <{}> is not closed", e.name)));
+                return Err(self.err(XmlProblem::NotClosed(e.name)));
             }
             if self.starts("</") {
                 self.i += 2;
                 let name = self.name()?;
                 if name != e.name {
-                    return Err(self.err(&format!("</{name}> closes <{}>", e.name)));
+                    return Err(self.err(XmlProblem::Mismatched { close: name, open: e.name }));
                 }
                 self.skip_ws();
                 if self.peek() != Some(b'>') {
-                    return Err(self.err("expected '>'"));
+                    return Err(self.err(XmlProblem::Expected("'>'")));
                 }
                 self.i += 1;
                 return Ok(e);
@@ -258,7 +295,7 @@ impl Parser<'_> {
     }
 }
 
-fn unescape(raw: &str) -> Result<String, String> {
+fn unescape(raw: &str) -> Result<String, XmlProblem> {
     if !raw.contains('&') {
         return Ok(raw.to_string());
     }
@@ -267,7 +304,7 @@ fn unescape(raw: &str) -> Result<String, String> {
     while let Some(k) = rest.find('&') {
         out.push_str(&rest[..k]);
         rest = &rest[k + 1..];
-        let end = rest.find(';').ok_or_else(|| "an '&' without ';'".to_string())?;
+        let end = rest.find(';').ok_or(XmlProblem::EntityNotEnded)?;
         let entity = &rest[..end];
         let ch = match entity {
             "lt" => '<',
@@ -283,7 +320,7 @@ fn unescape(raw: &str) -> Result<String, String> {
                 } else {
                     None
                 };
-                code.and_then(char::from_u32).ok_or_else(|| format!("unknown entity &{entity};"))?
+                code.and_then(char::from_u32).ok_or_else(|| XmlProblem::UnknownEntity(entity.to_string()))?
             }
         };
         out.push(ch);
@@ -309,7 +346,12 @@ mod tests {
 
     #[test]
     fn unclosed_element_is_an_error() {
-        assert!(parse("<info><name>x</name>").unwrap_err().contains("not closed"));
-        assert!(parse("<info><name>x</nam></info>").unwrap_err().contains("closes"));
+        let open = parse("<info><name>x</name>").unwrap_err();
+        assert_eq!(open.problem, XmlProblem::NotClosed("info".into()));
+        assert_eq!(open.to_string(), "element <info> is not closed at character offset 20");
+        let crossed = parse("<info><name>x</nam></info>").unwrap_err();
+        assert_eq!(crossed.problem, XmlProblem::Mismatched { close: "nam".into(), open: "name".into() });
+        assert!(crossed.to_string().starts_with("</nam> closes <name>"));
+        assert_eq!(parse("<a>&bogus;</a>").unwrap_err().problem, XmlProblem::UnknownEntity("bogus".into()));
     }
 }
