@@ -225,7 +225,7 @@ impl ScoringSettings {
     }
 }
 
-/// The statistics of the study (`[statistics]`, issue 13); defaults when absent.
+/// The statistics of the study (`[statistics]`); defaults when absent.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StatisticsSettings {
@@ -343,13 +343,13 @@ pub struct Pipeline {
     /// What the report shows (subject of Fig. 9/10, poses, planes); defaults when absent.
     #[serde(default)]
     pub report: ReportSettings,
-    /// Bootstrap and tests (issue 13); defaults when absent.
+    /// Bootstrap and tests; defaults when absent.
     #[serde(default)]
     pub statistics: StatisticsSettings,
-    /// Several twin cohorts (issue 13); defaults when absent.
+    /// Several twin cohorts; defaults when absent.
     #[serde(default)]
     pub cohorts: CohortsSettings,
-    /// The error budget (issue 13); defaults when absent.
+    /// The error budget; defaults when absent.
     #[serde(default)]
     pub error_budget: ErrorBudgetSettings,
     /// The sync stage; defaults when absent (and not written when default).
@@ -358,7 +358,7 @@ pub struct Pipeline {
     /// The ingest stage's marker processing; defaults when absent (and not written when default).
     #[serde(default, skip_serializing_if = "MocapSettings::is_default")]
     pub mocap: MocapSettings,
-    /// The extended protocol's design and study (issue 23, docs/protocol.md §3.3); defaults
+    /// The extended protocol's design and study (docs/protocol.md §3.3); defaults
     /// when absent, and then not written into a summary's provenance (so files without the
     /// table keep their bytes).
     #[serde(default, skip_serializing_if = "ExtendedSettings::is_default")]
@@ -857,6 +857,37 @@ pub enum LineSearchKind {
     Interpolating,
 }
 
+/// `as_str` (the serde name, as the pipeline file and the outputs write it) and `Display`
+/// for a setting's enum; a test checks every name against serde.
+macro_rules! setting_names {
+    ($($ty:ident { $($variant:ident => $name:literal),+ $(,)? })+) => {$(
+        impl $ty {
+            /// Every value, in declaration order.
+            pub const ALL: &'static [$ty] = &[$($ty::$variant),+];
+
+            /// The name in the pipeline file and in outputs.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $name),+
+                }
+            }
+        }
+
+        impl std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+    )+};
+}
+
+setting_names! {
+    Normalisation { PerPhaseMean => "per_phase_mean", SingleMean => "single_mean" }
+    SolverMethod { Lm => "lm", Bfgs => "bfgs" }
+    GradientSource { Exact => "exact", ForwardDifference => "forward_difference" }
+    LineSearchKind { MoreThuente => "more_thuente", Interpolating => "interpolating" }
+}
+
 impl LineSearchKind {
     /// True for the default (kept out of serialized settings, so outputs written before
     /// the key existed keep their bytes).
@@ -1122,6 +1153,20 @@ mod tests {
 
     fn repo(p: &str) -> PathBuf {
         Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../..")).join(p)
+    }
+
+    #[test]
+    fn setting_names_are_their_serde_names() {
+        fn check<T: Serialize + Copy + std::fmt::Display>(all: &[T]) {
+            assert!(all.len() >= 2);
+            for v in all {
+                assert_eq!(serde_json::to_value(v).unwrap(), serde_json::Value::String(v.to_string()));
+            }
+        }
+        check(Normalisation::ALL);
+        check(SolverMethod::ALL);
+        check(GradientSource::ALL);
+        check(LineSearchKind::ALL);
     }
 
     #[test]

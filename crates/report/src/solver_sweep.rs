@@ -1,4 +1,4 @@
-//! The solver sweep's report (issue 22): `exocal solver-sweep-report` reads
+//! The solver sweep's report: `exocal solver-sweep-report` reads
 //! `reports/solver_sweep.json` (module [`crate::study::solver_sweep`]) and the paper's
 //! published Table II, and writes `solver_sweep.md` (the configurations, Opt − Even at the
 //! stops and at the minimum under the study's one rule, the prior against every weighting,
@@ -14,6 +14,7 @@ use super::tables::fmt_num;
 use crate::error::{Error, Result};
 use crate::model::Digit;
 use crate::plot::{palette, Figure, LegendEntry, LineStyle, Panel, Series};
+use crate::settings::{GradientSource, LineSearchKind, SolverMethod};
 use crate::study::metrics::{Metric, Metrics};
 use crate::study::solver_sweep::{OptMinusEven, SweepConfiguration, SweepResults};
 use std::fmt::Write as _;
@@ -62,10 +63,10 @@ fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
 }
 
 fn budget(c: &SweepConfiguration) -> String {
-    match (c.solver.as_str(), c.max_evaluations_per_param) {
-        ("bfgs", Some(k)) => format!("{k}·n"),
-        ("bfgs", None) => "unlimited".into(),
-        _ => "—".into(),
+    match (c.solver, c.max_evaluations_per_param) {
+        (SolverMethod::Bfgs, Some(k)) => format!("{k}·n"),
+        (SolverMethod::Bfgs, None) => "unlimited".into(),
+        (SolverMethod::Lm, _) => "—".into(),
     }
 }
 
@@ -297,10 +298,10 @@ pub fn markdown(r: &SweepResults, p: &Published) -> String {
             "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} % / {} % | {} ({}) / {} ({}) | {} % |",
             c.name,
             c.solver,
-            c.line_search.as_deref().unwrap_or("—"),
+            c.line_search.map_or("—", LineSearchKind::as_str),
             opt(c.optimality_tolerance, |v| format!("{v:e}")),
             budget(c),
-            c.gradient.as_deref().unwrap_or("—"),
+            c.gradient.map_or("—", GradientSource::as_str),
             if c.prior { "yes" } else { "no" },
             c.normalisation,
             fmt_num(100.0 * g(&c.stopped_short_fraction, Digit::Index), 0),

@@ -1,4 +1,4 @@
-//! The solver sweep (issue 22): does the study's answer — optimal weights against even
+//! The solver sweep: does the study's answer — optimal weights against even
 //! weights — depend on where one solver stops?
 //!
 //! `exocal solver-sweep --build B --sweep pipelines/solver-sweep.toml --out reports/solver_sweep.json`
@@ -290,17 +290,17 @@ pub struct SweepConfiguration {
     pub name: String,
     pub description: String,
     /// `lm` or `bfgs`.
-    pub solver: String,
+    pub solver: SolverMethod,
     /// BFGS only (null for LM): the line search, `OptimalityTolerance`, the evaluation
     /// limit per parameter (null: unlimited) and the gradient.
-    pub line_search: Option<String>,
+    pub line_search: Option<LineSearchKind>,
     pub optimality_tolerance: Option<f64>,
     pub max_evaluations_per_param: Option<usize>,
-    pub gradient: Option<String>,
+    pub gradient: Option<GradientSource>,
     /// Whether the cost has the link prior (any λ > 0).
     pub prior: bool,
     /// `single_mean` (the paper's 1/N) or `per_phase_mean`.
-    pub normalisation: String,
+    pub normalisation: Normalisation,
     pub draws: usize,
     pub stopped_short_fraction: BTreeMap<Digit, f64>,
     pub median_fraction_to_minimum: BTreeMap<Digit, f64>,
@@ -374,15 +374,6 @@ impl SweepResults {
     /// The configuration called `name`.
     pub fn get(&self, name: &str) -> Option<&SweepConfiguration> {
         self.configurations.iter().find(|c| c.name == name)
-    }
-}
-
-/// A setting's name as the pipeline file writes it (its serde name).
-fn snake<T: Serialize + std::fmt::Debug>(v: &T) -> Result<String> {
-    match serde_json::to_value(v) {
-        Ok(serde_json::Value::String(s)) => Ok(s),
-        Ok(other) => Err(Error::internal(format!("setting {v:?} is written {other}, not a name"))),
-        Err(e) => Err(Error::internal(format!("setting {v:?}: {e}"))),
     }
 }
 
@@ -478,14 +469,14 @@ fn summarise(
     Ok(SweepConfiguration {
         name: c.name.clone(),
         description: c.description.clone(),
-        solver: snake(&cal.solver.method)?,
-        line_search: bfgs.then(|| snake(&cal.solver.bfgs.line_search)).transpose()?,
+        solver: cal.solver.method,
+        line_search: bfgs.then_some(cal.solver.bfgs.line_search),
         optimality_tolerance: bfgs.then_some(cal.solver.bfgs.optimality_tolerance),
         max_evaluations_per_param: (bfgs && !c.unlimited_evaluations)
             .then_some(cal.solver.bfgs.max_function_evaluations_per_param),
-        gradient: bfgs.then(|| snake(&cal.solver.bfgs.gradient)).transpose()?,
+        gradient: bfgs.then_some(cal.solver.bfgs.gradient),
         prior,
-        normalisation: snake(&cal.normalisation)?,
+        normalisation: cal.normalisation,
         draws: p.study.samples,
         stopped_short_fraction: stopped,
         median_fraction_to_minimum: frac,
