@@ -899,7 +899,7 @@ pub struct ErrorBudget {
 impl ErrorBudget {
     pub fn of(b: &ErrorBudgetFile) -> Option<ErrorBudget> {
         let opt =
-            |name: &str| b.variants.iter().find(|v| v.name == name).and_then(|v| v.cohort_mean_mae.get("optimal"));
+            |name: &str| b.variants.iter().find(|v| v.name == name).and_then(|v| v.cohort_mean_mae.get(&Method::Optimal));
         let (Some(all), Some(none)) = (opt("all"), opt("none")) else { return None };
         let limits = Metric::ALL
             .iter()
@@ -909,7 +909,7 @@ impl ErrorBudget {
                     .filter(|v| v.name.starts_with("no_"))
                     .filter_map(|v| {
                         v.cohort_mean_mae
-                            .get("optimal")
+                            .get(&Method::Optimal)
                             .map(|m| (v.name.trim_start_matches("no_"), all.get(k) - m.get(k)))
                     })
                     .max_by(|a, c| a.1.total_cmp(&c.1))

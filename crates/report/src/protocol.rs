@@ -8,7 +8,7 @@ use crate::model::Digit;
 
 use crate::plot::{palette, save_bars, BarChart, BarGroup, Corner};
 use crate::study::metrics::Metric;
-use crate::study::protocol_design::{run_extended, ExtendedArgs, ExtendedStudy, DIGITS};
+use crate::study::protocol_design::{run_extended, ExtendedArgs, ExtendedMethod, ExtendedStudy, DIGITS};
 use crate::study::statistics::resolved;
 use std::fmt::Write;
 use std::path::Path;
@@ -190,7 +190,7 @@ fn extended_section(o: &mut String, s: &ExtendedStudy) {
     for m in Metric::ALL {
         let c = &r.comparison[&m];
         let np =
-            s.subjects.iter().map(|x| x.mae["extended_opt_no_prior"][&m]).sum::<f64>() / s.subjects.len().max(1) as f64;
+            s.subjects.iter().map(|x| x.mae[&ExtendedMethod::ExtendedOptNoPrior][&m]).sum::<f64>() / s.subjects.len().max(1) as f64;
         let verdict = if resolved(c.ci95, c.wilcoxon_p) {
             if c.mean_diff < 0.0 {
                 "extended better"

@@ -1,4 +1,4 @@
-//! Tables and figures of the multi-cohort study and the error budget (issue 13), drawn
+//! Tables and figures of the multi-cohort study and the error budget, drawn
 //! from `reports/cohorts.json` and `reports/error_budget.json` when they sit beside the
 //! summary (`make cohorts`, `make error-budget`):
 //!
@@ -128,7 +128,7 @@ pub fn budget_table(b: &ErrorBudgetFile) -> ReportTable {
     let mut rows = Vec::new();
     for v in &b.variants {
         for m in Method::ALL {
-            let Some(mae) = v.cohort_mean_mae.get(m.key()) else { continue };
+            let Some(mae) = v.cohort_mean_mae.get(&m) else { continue };
             let mut row: Vec<Cell> = vec![v.name.as_str().into(), v.sources_enabled.join(" ").into(), m.label().into()];
             row.extend(Metric::ALL.iter().map(|&k| Cell::from(mae.get(k))));
             rows.push(row);
@@ -162,7 +162,7 @@ pub fn budget_figure(b: &ErrorBudgetFile) -> ChartGrid {
                         values: b
                             .variants
                             .iter()
-                            .map(|v| v.cohort_mean_mae.get(m.key()).map_or(f64::NAN, |x| x.get(k)))
+                            .map(|v| v.cohort_mean_mae.get(&m).map_or(f64::NAN, |x| x.get(k)))
                             .collect(),
                         errors: None,
                         color: method_color(m),

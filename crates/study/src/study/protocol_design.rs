@@ -1,4 +1,4 @@
-//! Beyond the paper (issue 23, docs/protocol.md §3.3): choosing the extra calibration phase
+//! Beyond the paper (docs/protocol.md §3.3): choosing the extra calibration phase
 //! by information, and the study of the extended protocol on the twin.
 //!
 //! - [`design_protocol`] (`exocal design-protocol`): a lab's device file and its two phase
@@ -107,6 +107,40 @@ pub struct ProtocolResults {
     pub comparison: BTreeMap<Metric, MetricComparison>,
 }
 
+/// A calibration compared in the extended study: the paper protocol with its optimal
+/// weights, and the extended protocol with its optimal weights, all weights 1, or its
+/// optimal weights without the link prior. serde writes its key ([`ExtendedMethod::key`]);
+/// the variants are declared in their keys' alphabetical order, so a map keyed by it is
+/// written as one keyed by the name was (a test checks the order).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExtendedMethod {
+    ExtendedEven,
+    ExtendedOpt,
+    ExtendedOptNoPrior,
+    PaperOpt,
+}
+
+impl ExtendedMethod {
+    /// All four, in key order.
+    pub const ALL: [ExtendedMethod; 4] = [
+        ExtendedMethod::ExtendedEven,
+        ExtendedMethod::ExtendedOpt,
+        ExtendedMethod::ExtendedOptNoPrior,
+        ExtendedMethod::PaperOpt,
+    ];
+
+    /// JSON key.
+    pub fn key(self) -> &'static str {
+        match self {
+            ExtendedMethod::ExtendedEven => "extended_even",
+            ExtendedMethod::ExtendedOpt => "extended_opt",
+            ExtendedMethod::ExtendedOptNoPrior => "extended_opt_no_prior",
+            ExtendedMethod::PaperOpt => "paper_opt",
+        }
+    }
+}
+
 /// Per subject: its designs and MAEs per method (what `reports/protocol.md` shows beyond the JSON).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SubjectExtended {
@@ -114,8 +148,8 @@ pub struct SubjectExtended {
     pub designs: Vec<DigitDesign>,
     /// Recorded phases: the free-direction SE without a prior per digit \[mm\].
     pub recorded_free_se_mm: PerDigit,
-    /// method (`paper_opt`, `extended_opt`, `extended_even`, `extended_opt_no_prior`) → metric → MAE.
-    pub mae: BTreeMap<String, BTreeMap<Metric, f64>>,
+    /// method → metric → MAE.
+    pub mae: BTreeMap<ExtendedMethod, BTreeMap<Metric, f64>>,
 }
 
 /// Everything the extended study computed: the JSON and the details.
@@ -577,7 +611,7 @@ fn validate_subject(
     i: usize,
 ) -> SubjectExtended {
     let (s, settings, ext, study) = (&cx.subjects[i], cx.settings(), cx.ext(), &cx.pipeline.study);
-    let mut mae: BTreeMap<String, BTreeMap<Metric, f64>> = BTreeMap::new();
+    let mut mae: BTreeMap<ExtendedMethod, BTreeMap<Metric, f64>> = BTreeMap::new();
     let mut recorded = PerDigit::default();
     for (k, d) in DIGITS.into_iter().enumerate() {
         let m = &cx.device.digits[&d];
@@ -590,13 +624,13 @@ fn validate_subject(
         let even = vec![1.0; opt.len()];
         let paper_links = input.calibrate(&cx.paper_w[&d]).links_mm;
         let runs = [
-            ("paper_opt", paper_links),
-            ("extended_opt", calibrate_extended(&input, &pre, &phases, opt, true)),
-            ("extended_even", calibrate_extended(&input, &pre, &phases, &even, true)),
-            ("extended_opt_no_prior", calibrate_extended(&input, &pre, &phases, opt, false)),
+            (ExtendedMethod::PaperOpt, paper_links),
+            (ExtendedMethod::ExtendedOpt, calibrate_extended(&input, &pre, &phases, opt, true)),
+            (ExtendedMethod::ExtendedEven, calibrate_extended(&input, &pre, &phases, &even, true)),
+            (ExtendedMethod::ExtendedOptNoPrior, calibrate_extended(&input, &pre, &phases, opt, false)),
         ];
-        for (name, links) in &runs {
-            mae.entry(name.to_string()).or_default().extend(maes(m, s, links, l2, &study.scoring));
+        for (method, links) in &runs {
+            mae.entry(*method).or_default().extend(maes(m, s, links, l2, &study.scoring));
         }
         // The recorded phase's information at the paper calibration, no prior.
         let x = self::paper_links(m, cal, s.hand_length_cm, l2, settings);
@@ -629,20 +663,20 @@ fn validate_subject(
 
 /// Step 5: extended Opt. against paper Opt. per metric under the study's one rule.
 fn compare(rows: &[SubjectExtended], seed: u64, resamples: usize) -> BTreeMap<Metric, MetricComparison> {
-    let cohort = |method: &str, metric: Metric| -> f64 {
-        rows.iter().map(|r| r.mae[method][&metric]).sum::<f64>() / rows.len().max(1) as f64
+    let cohort = |method: ExtendedMethod, metric: Metric| -> f64 {
+        rows.iter().map(|r| r.mae[&method][&metric]).sum::<f64>() / rows.len().max(1) as f64
     };
     let mut comparison = BTreeMap::new();
     for metric in Metric::ALL {
         let diffs: Vec<f64> =
-            rows.iter().map(|r| r.mae["extended_opt"][&metric] - r.mae["paper_opt"][&metric]).collect();
+            rows.iter().map(|r| r.mae[&ExtendedMethod::ExtendedOpt][&metric] - r.mae[&ExtendedMethod::PaperOpt][&metric]).collect();
         let c = statistics::PairedTest::of(seed, resamples, &format!("extended_opt-paper_opt/{metric}"), &diffs);
         comparison.insert(
             metric,
             MetricComparison {
-                paper_opt: cohort("paper_opt", metric),
-                extended_opt: cohort("extended_opt", metric),
-                extended_even: cohort("extended_even", metric),
+                paper_opt: cohort(ExtendedMethod::PaperOpt, metric),
+                extended_opt: cohort(ExtendedMethod::ExtendedOpt, metric),
+                extended_even: cohort(ExtendedMethod::ExtendedEven, metric),
                 mean_diff: c.mean_diff,
                 ci95: c.ci95,
                 wilcoxon_p: c.wilcoxon_p,
@@ -667,4 +701,19 @@ fn free_direction_se(designs: &[Vec<DigitDesign>], rows: &[SubjectExtended]) -> 
             .set(d, (v.len() == rows.len() && !v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64));
     }
     free
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ExtendedMethod;
+
+    #[test]
+    fn extended_methods_order_and_serialise_as_their_keys() {
+        for w in ExtendedMethod::ALL.windows(2) {
+            assert!(w[0] < w[1] && w[0].key() < w[1].key(), "{:?} {:?}", w[0], w[1]);
+        }
+        for m in ExtendedMethod::ALL {
+            assert_eq!(serde_json::to_value(m).unwrap(), serde_json::Value::String(m.key().into()));
+        }
+    }
 }

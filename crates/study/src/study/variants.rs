@@ -1,4 +1,4 @@
-//! The study on several twin cohorts and the error budget (issue 13), each a loop over the
+//! The study on several twin cohorts and the error budget, each a loop over the
 //! existing stages — `simulate → ingest → sync → search → average → validate`, the same
 //! library functions the stage commands call — on a cohort varied in memory, one work
 //! folder per run under `--work` (recordings, BUILD, stage files, its `summary.json`):
@@ -11,7 +11,7 @@
 //!   `reports/error_budget.json` `{variants: [{name, sources_enabled, cohort_mean_mae:
 //!   {method: {metric: value}}}]}`;
 //! - `exocal adaptive-no-slippage`: the cohort with the slippage source off, the adaptive
-//!   method against the static Opt. per subject (issue 27: no drift of its own) →
+//!   method against the static Opt. per subject (no drift of its own) →
 //!   `reports/adaptive_no_slippage.json` `{bound, worst_change, within_bound, subjects:
 //!   [{id, optimal, adaptive, worst_change, worst_metric}]}`.
 //!
@@ -20,7 +20,7 @@
 
 use super::summary::Summary;
 
-use super::metrics::Metrics;
+use super::metrics::{Method, Metrics};
 use crate::error::{Error, Result};
 use crate::settings::Pipeline;
 use crate::twin::cohort::{Cohort, Errors};
@@ -77,7 +77,7 @@ pub struct CohortResult {
     /// Table II Avg row per method (%).
     pub avg_percent_change: AvgPercent,
     /// Cohort-mean MAE per method (`uncalibrated`, `even`, `optimal`, `loso`).
-    pub cohort_mean_mae: BTreeMap<String, Metrics>,
+    pub cohort_mean_mae: BTreeMap<Method, Metrics>,
     /// Wall time per stage (s): not written into the file (it goes to the timing file
     /// beside it, `*.timings.json`), so the file is a function of its inputs only.
     #[serde(skip_serializing, default)]
@@ -102,7 +102,7 @@ pub struct BudgetVariant {
     pub name: String,
     pub sources_enabled: Vec<String>,
     /// Cohort-mean MAE per method and metric.
-    pub cohort_mean_mae: BTreeMap<String, Metrics>,
+    pub cohort_mean_mae: BTreeMap<Method, Metrics>,
     /// Wall time per stage (s): not written into the file (it goes to the timing file
     /// beside it, `*.timings.json`), so the file is a function of its inputs only.
     #[serde(skip_serializing, default)]
@@ -194,8 +194,8 @@ pub fn run_study(
     Ok((Summary::load(&summary)?, times))
 }
 
-fn method_maes(s: &Summary) -> BTreeMap<String, Metrics> {
-    super::metrics::Method::ALL.iter().map(|m| (m.key().to_string(), *s.cohort.mae.get(*m))).collect()
+fn method_maes(s: &Summary) -> BTreeMap<Method, Metrics> {
+    Method::ALL.iter().map(|&m| (m, *s.cohort.mae.get(m))).collect()
 }
 
 /// Every run's stage timings under one key each, `RUN/STAGE`.
@@ -278,7 +278,7 @@ pub struct NoSlippageFile {
     pub pipeline: String,
     pub cohort_seed: u64,
     pub samples: usize,
-    /// The bound every subject and quantity must keep (issue 27) \[° or mm\].
+    /// The bound every subject and quantity must keep \[° or mm\].
     pub bound: f64,
     pub subjects: Vec<NoSlippageSubject>,
     /// The largest change over subjects and quantities, and whether it keeps the bound.
@@ -290,7 +290,7 @@ pub struct NoSlippageFile {
 }
 
 /// The bound of the no-slippage check: adaptive − Opt. at most this on every subject and
-/// quantity \[° or mm\] (issue 27: the filter must not drift on its own).
+/// quantity \[° or mm\] (the filter must not drift on its own).
 pub const NO_SLIPPAGE_BOUND: f64 = 0.1;
 
 /// `exocal adaptive-no-slippage --pipeline P --work DIR --out reports/adaptive_no_slippage.json`:
