@@ -37,6 +37,7 @@ pub mod parquet_kv;
 use crate::error::{Error, Result};
 use crate::mocap::GapStats;
 use crate::model::Digit;
+pub use crate::protocol::Role;
 use crate::protocol::Task;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -107,20 +108,6 @@ impl GeometryFile {
     pub fn load(path: &Path) -> Result<GeometryFile> {
         crate::files::load_json(path)
     }
-}
-
-/// Role of a trial in the protocol.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Role {
-    /// Phase φ1: flat hand, static (also the static trial for segment lengths).
-    Flat,
-    /// Phase φ2: isolated MCP flexion.
-    Mcp,
-    /// A tracking task.
-    Task,
-    /// A pinch gesture (thumb and index tips meet): carried for the figures, never scored.
-    Pinch,
 }
 
 /// One trial in `summary.json`.

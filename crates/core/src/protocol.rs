@@ -30,6 +30,20 @@ pub struct CalibrationData {
     pub mcp: PhaseData,
 }
 
+/// Role of a trial in the protocol.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Phase φ1: flat hand, static (also the static trial for segment lengths).
+    Flat,
+    /// Phase φ2: isolated MCP flexion.
+    Mcp,
+    /// A tracking task.
+    Task,
+    /// A pinch gesture (thumb and index tips meet): carried for the figures, never scored.
+    Pinch,
+}
+
 /// Which tracking task a trial is (docs/protocol.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]

@@ -19,10 +19,13 @@ use exocal_core::error;
 use exocal_core::exo_channels;
 use exocal_core::files;
 use exocal_core::model;
+use exocal_core::protocol;
+use exocal_core::settings;
 
 pub mod c3d;
 pub mod links;
 pub mod lsl;
 pub mod mocap_recording;
 pub mod recording;
+pub mod subject_file;
 pub mod xdf;

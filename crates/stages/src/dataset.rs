@@ -27,7 +27,7 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::formats::mocap_recording::{MocapFormat, MocapRecording};
 use crate::formats::recording::ExoRecording;
-use crate::ingest::{self, SubjectFile, TrialEntry};
+use crate::ingest::{self, SessionEntry, SubjectFile, TrialEntry};
 use crate::mocap::{DIGIT_MARKERS, HAND_MARKERS};
 use crate::protocol::Task;
 use crate::session::Session;
@@ -508,33 +508,8 @@ struct Draft<'a> {
     hand_width_cm: Option<f64>,
     marker_map: &'a BTreeMap<String, String>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    session: Option<DraftSession>,
-    trials: Vec<DraftTrial>,
-}
-
-#[derive(serde::Serialize)]
-struct DraftSession {
-    xdf: String,
-    exo_stream: String,
-    mocap_stream: String,
-    events_stream: String,
-}
-
-#[derive(serde::Serialize)]
-struct DraftTrial {
-    name: String,
-    role: Role,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    task: Option<Task>,
-    repetition: usize,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    exo: Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    mocap: Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    start_event: Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    end_event: Option<String>,
+    session: Option<SessionEntry>,
+    trials: Vec<TrialEntry>,
 }
 
 /// File names under `dir` whose extension is one of `exts` (ASCII case ignored), sorted.
@@ -789,8 +764,8 @@ pub fn init(dataset: &Path, out: &Path) -> Result<Vec<InitSubject>> {
                 hand_length_cm: None,
                 hand_width_cm: None,
                 marker_map: &marker_map,
-                session: session.as_ref().map(|g| DraftSession {
-                    xdf: g.xdf.clone(),
+                session: session.as_ref().map(|g| SessionEntry {
+                    xdf: g.xdf.clone().into(),
                     exo_stream: g.exo_stream.0.clone(),
                     mocap_stream: g.mocap_stream.0.clone(),
                     events_stream: g.events_stream.0.clone(),
@@ -811,14 +786,14 @@ fn draft_trial(
     mocap: Option<String>,
     start_event: Option<String>,
     end_event: Option<String>,
-) -> DraftTrial {
-    DraftTrial {
+) -> TrialEntry {
+    TrialEntry {
         name: g.name.clone(),
         role: g.role,
         task: g.task,
         repetition: g.repetition,
-        exo,
-        mocap,
+        exo: exo.map(PathBuf::from),
+        mocap: mocap.map(PathBuf::from),
         start_event,
         end_event,
     }

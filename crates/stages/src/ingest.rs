@@ -33,8 +33,8 @@ use crate::formats::recording::ExoRecording;
 use crate::hand_geometry;
 use crate::mocap::{self, DigitSetup, GapStats, DIGIT_MARKERS, HAND_MARKERS, P3};
 use crate::model::Digit;
-use crate::protocol::Task;
-use crate::session::{Session, SessionEntry, SessionTrial};
+use crate::session::{Session, SessionTrial};
+pub use crate::formats::subject_file::{SessionEntry, TrialEntry};
 use crate::settings::MocapSettings;
 use nalgebra::{Rotation3, Vector3};
 use rayon::prelude::*;
@@ -46,34 +46,6 @@ use std::path::{Path, PathBuf};
 pub const MAX_FILL_FRAMES: usize = 10;
 /// Name of the analog sync channel in the mocap files unless `subject.json` says otherwise.
 pub const DEFAULT_SYNC_CHANNEL: &str = "SYNC";
-
-/// A trial entry of `subject.json`: its files (`exo`, `mocap`), or with a `session` its
-/// two events.
-#[derive(Clone, Debug, Deserialize)]
-pub struct TrialEntry {
-    pub name: String,
-    pub role: Role,
-    #[serde(default)]
-    pub task: Option<Task>,
-    #[serde(default = "one")]
-    pub repetition: usize,
-    /// Exo CSV, relative to the subject folder (without a session).
-    #[serde(default)]
-    pub exo: Option<PathBuf>,
-    /// Mocap recording (`.c3d`, `.tsv`, `.trc` or `.csv`), relative to the subject folder
-    /// (without a session).
-    #[serde(default)]
-    pub mocap: Option<PathBuf>,
-    /// The session's events the trial lies between (with a session).
-    #[serde(default)]
-    pub start_event: Option<String>,
-    #[serde(default)]
-    pub end_event: Option<String>,
-}
-
-fn one() -> usize {
-    1
-}
 
 /// A digit plane entry of `subject.json` (hand frame H). The normal is, in order of
 /// precedence: `normal`; `x_axis × y_axis` (the twin writes these); the H XY plane

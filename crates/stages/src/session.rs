@@ -18,21 +18,9 @@
 
 use crate::error::{Error, Result};
 use crate::formats::c3d::{C3d, Processor};
+use crate::formats::subject_file::SessionEntry;
 use crate::formats::xdf::{Stream, Values, Xdf};
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
-
-/// `subject.json`'s `session`.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SessionEntry {
-    /// The XDF file, relative to the subject folder.
-    pub xdf: PathBuf,
-    /// Stream names (`info/name`).
-    pub exo_stream: String,
-    pub mocap_stream: String,
-    pub events_stream: String,
-}
 
 /// A session read: the file and its three streams (checked: numeric exo and mocap
 /// streams, a string event stream, mocap channels in X/Y/Z triplets with known units).

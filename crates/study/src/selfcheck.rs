@@ -12,7 +12,7 @@
 
 use crate::calibrate::{diagnostics, problem::n_terms, run::load_weights, DigitInput};
 use crate::device::Device;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::model::Digit;
 use crate::settings::Pipeline;
 use crate::study::evaluate::segments;
@@ -118,23 +118,9 @@ fn coverage<'a>(cases: impl Iterator<Item = &'a Case> + Clone) -> Coverage {
 }
 
 /// The true links of a subject's calibration donning, per digit, from `truth/flat.json`.
-fn truth_links(dataset: &Path, subject: &str) -> Result<BTreeMap<String, Vec<f64>>> {
-    let path = dataset.join(subject).join("truth").join("flat.json");
-    let v: serde_json::Value = crate::files::load_json(&path)?;
-    let digits = v["digits"].as_object().ok_or_else(|| Error::bad_input(&path, "no 'digits' object"))?;
-    let mut out = BTreeMap::new();
-    for (d, x) in digits {
-        let links = x["donning_links_mm"]
-            .as_array()
-            .ok_or_else(|| Error::bad_input(&path, format!("digits.{d}: no 'donning_links_mm' array")))?
-            .iter()
-            .map(|n| {
-                n.as_f64().ok_or_else(|| Error::bad_input(&path, format!("digits.{d}.donning_links_mm: not a number")))
-            })
-            .collect::<Result<Vec<f64>>>()?;
-        out.insert(d.clone(), links);
-    }
-    Ok(out)
+fn truth_links(dataset: &Path, subject: &str) -> Result<BTreeMap<Digit, Vec<f64>>> {
+    let truth = crate::twin::TrialTruth::load(dataset, subject, "flat")?;
+    Ok(truth.digits.into_iter().map(|(d, t)| (d, t.donning_links_mm)).collect())
 }
 
 /// Run the self-check over every ingested subject of `build` whose truth is in `dataset`.
@@ -155,7 +141,7 @@ pub fn twin_check(build: &Path, dataset: &Path, pipeline_path: &Path, weights: O
     for s in &subjects {
         let truth = truth_links(dataset, &s.id)?;
         for (d, data) in &s.calibration {
-            let (Ok(model), Some(t)) = (device.digit(*d), truth.get(d.as_str())) else { continue };
+            let (Ok(model), Some(t)) = (device.digit(*d), truth.get(d)) else { continue };
             let wd = w.get(d).cloned().unwrap_or_else(|| vec![1.0; n_terms(model.kind)]);
             let l2 = segments(s, model)[1];
             let c = DigitInput::new(model, data, s.hand_length_cm, l2, cal).calibrate(&wd);

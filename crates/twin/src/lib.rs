@@ -112,7 +112,7 @@ use rayon::prelude::*;
 use std::path::Path;
 use trajectories::{uniform, Pose, TrialPlan, INDEX, MIDDLE, THUMB};
 
-pub use writer::{ManifestEntry, SimulationSummary};
+pub use writer::{DigitTruth, ManifestEntry, SimulationSummary, TrialTruth};
 
 /// The digits the twin simulates, in column order.
 pub const DIGITS: [Digit; 3] = [Digit::Index, Digit::Middle, Digit::Thumb];

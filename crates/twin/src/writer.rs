@@ -9,14 +9,13 @@ use super::exports::{write_mocap, DatasetFormat};
 use super::mocap::MARKERS;
 use super::trajectories::JOINTS;
 use super::{xdf, SubjectOut, TrialOut, DIGITS};
-use crate::artifacts::Role;
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::formats::recording::{push_f64, write_exo_csv};
+use crate::formats::subject_file::{SessionEntry, TrialEntry};
 use crate::model::Digit;
-use crate::protocol::Task;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -49,31 +48,6 @@ pub struct SimulationSummary {
 }
 
 #[derive(Serialize)]
-struct TrialEntry {
-    name: String,
-    role: Role,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    task: Option<Task>,
-    repetition: u32,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    exo: Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    mocap: Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    start_event: Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    end_event: Option<String>,
-}
-
-#[derive(Serialize)]
-struct SessionMeta {
-    xdf: String,
-    exo_stream: String,
-    mocap_stream: String,
-    events_stream: String,
-}
-
-#[derive(Serialize)]
 struct Plane {
     origin_mm: [f64; 3],
     x_axis: [f64; 3],
@@ -92,7 +66,7 @@ struct SubjectMeta {
     digit_planes: BTreeMap<Digit, Plane>,
     skin_offset_mm: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
-    session: Option<SessionMeta>,
+    session: Option<SessionEntry>,
     trials: Vec<TrialEntry>,
     /// The extended protocol's new phases (exo only; docs/twin.md §5.8), absent otherwise.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -106,24 +80,35 @@ struct PhaseEntry {
     exo: String,
 }
 
-#[derive(Serialize)]
-struct DigitTruth {
-    links_mm: Vec<f64>,
-    segments_mm: [f64; 3],
+/// One digit in a trial's `truth/<trial>.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DigitTruth {
+    /// The true virtual links during the trial \[mm\].
+    pub links_mm: Vec<f64>,
+    pub segments_mm: [f64; 3],
     /// Links at donning, before slippage \[mm\].
-    donning_links_mm: Vec<f64>,
+    pub donning_links_mm: Vec<f64>,
 }
 
-#[derive(Serialize)]
-struct TrialTruth {
-    device: String,
-    subject: String,
-    trial: String,
-    mocap_offset_s: f64,
-    ttl_exo_time_s: Option<f64>,
-    redraws: u32,
-    flat_pose_deg: [f64; 7],
-    digits: BTreeMap<Digit, DigitTruth>,
+/// A trial's `truth/<trial>.json`: what the twin drew for it. For tests and the labelled
+/// self-check (`exocal twin-check`) only; no pipeline stage reads it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrialTruth {
+    pub device: String,
+    pub subject: String,
+    pub trial: String,
+    pub mocap_offset_s: f64,
+    pub ttl_exo_time_s: Option<f64>,
+    pub redraws: u32,
+    pub flat_pose_deg: [f64; 7],
+    pub digits: BTreeMap<Digit, DigitTruth>,
+}
+
+impl TrialTruth {
+    /// Reads `DATASET/<subject>/truth/<trial>.json`; errors name the file.
+    pub fn load(dataset: &Path, subject: &str, trial: &str) -> Result<TrialTruth> {
+        crate::files::load_json(&dataset.join(subject).join("truth").join(format!("{trial}.json")))
+    }
 }
 
 fn json_bytes<T: Serialize>(v: &T) -> Vec<u8> {
@@ -169,7 +154,7 @@ fn subject_meta(cohort: &Cohort, device: &Device, s: &SubjectOut, format: Datase
             .collect(),
         digit_planes,
         skin_offset_mm: m.skin_offset_mm,
-        session: xdf.then(|| SessionMeta {
+        session: xdf.then(|| SessionEntry {
             xdf: xdf::SESSION_FILE.into(),
             exo_stream: xdf::EXO_STREAM.into(),
             mocap_stream: xdf::MOCAP_STREAM.into(),
@@ -184,9 +169,9 @@ fn subject_meta(cohort: &Cohort, device: &Device, s: &SubjectOut, format: Datase
                     name: n.clone(),
                     role: t.plan.role,
                     task: t.plan.task,
-                    repetition: t.plan.repetition,
-                    exo: (!xdf).then(|| format!("exo/{n}.csv")),
-                    mocap: format.mocap().map(|m| format!("mocap/{n}.{}", m.extension())),
+                    repetition: t.plan.repetition as usize,
+                    exo: (!xdf).then(|| format!("exo/{n}.csv").into()),
+                    mocap: format.mocap().map(|m| format!("mocap/{n}.{}", m.extension()).into()),
                     start_event: xdf.then(|| xdf::start_event(n)),
                     end_event: xdf.then(|| xdf::end_event(n)),
                 }

@@ -68,11 +68,8 @@ fn explore_twin() {
                 let k = pos + 2;
                 ad.new_recording((k - last_k) as f64, &settings);
                 last_k = k;
-                let truth: serde_json::Value =
-                    crate::files::load_json(&rec.join(format!("{sid}/truth/{}.json", t.name))).unwrap();
-                let tl: Vec<f64> = serde_json::from_value(truth["digits"][d.as_str()]["links_mm"].clone()).unwrap();
-                let dl: Vec<f64> =
-                    serde_json::from_value(truth["digits"][d.as_str()]["donning_links_mm"].clone()).unwrap();
+                let truth = crate::twin::TrialTruth::load(&rec, sid, &t.name).unwrap();
+                let (tl, dl) = (&truth.digits[&d].links_mm, &truth.digits[&d].donning_links_mm);
                 let mut oracle = cal.links_mm.clone();
                 oracle[0] += tl[0] - dl[0];
                 oracle[1] += tl[1] - dl[1];
