@@ -1,4 +1,4 @@
-//! The bad-input suite (issue 10): one table of cases over every subcommand — usage, every
+//! The bad-input suite: one table of cases over every subcommand — usage, every
 //! file type (device and cohort and pipeline TOML, links/weights/subject/BUILD/search/
 //! average JSON, exo CSV, C3D, the mocap text exports, Parquet), truncations, live streams, closed pipes, kills,
 //! stale temporaries and a full disk (a 2 MB tmpfs when the test can mount one as root,
@@ -797,7 +797,36 @@ fn table() -> Table_ {
         ),
         ("source unknown", record(&|d| d["source"] = "guess".into()), &["l.json", "digit 'index'", "key source"]),
     ];
-    for (name, text, want) in links_cases.into_iter().chain(record_cases) {
+    // What calibrate recorded at the top of the file, read the same way.
+    let top = |edit: &dyn Fn(&mut serde_json::Map<String, serde_json::Value>)| {
+        let mut v = cv.clone();
+        edit(v.as_object_mut().unwrap());
+        v.to_string()
+    };
+    let provenance_cases: Vec<(&str, String, &[&str])> = vec![
+        (
+            "provenance without its weights file",
+            top(&|m| {
+                m.remove("weights_file");
+            }),
+            &["l.json", "key weights_file: missing"],
+        ),
+        (
+            "hand length not a number",
+            top(&|m| {
+                m.insert("hand_length_cm".into(), "tall".into());
+            }),
+            &["l.json", "key hand_length_cm"],
+        ),
+        (
+            "unknown normalisation",
+            top(&|m| {
+                m["calibration_settings"]["normalisation"] = "median".into();
+            }),
+            &["l.json", "key calibration_settings", "median"],
+        ),
+    ];
+    for (name, text, want) in links_cases.into_iter().chain(record_cases).chain(provenance_cases) {
         let d = t.dir();
         let p = put(&d, "l.json", text);
         let out = d.join("out.csv");
@@ -2120,7 +2149,7 @@ fn table() -> Table_ {
     a[n - 1] = s(&d.join("v.json"));
     t.add("validate", "--summary equals --out", a, 2, &["overwrite"]).absent(&d.join("v.json"));
 
-    // ---- stages added since issue 10 (issue 25) ---------------------------------------
+    // ---- the later stages ----
     // merge: shard files.
     let [sh1, sh2] = t.fx.shards.clone();
     let sh1_text = read(&sh1);

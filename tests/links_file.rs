@@ -66,7 +66,7 @@ fn keys_nobody_knows_are_kept() {
     let index = &links.digits[&Digit::Index];
     assert_eq!(index.unknown.keys().collect::<Vec<_>>(), ["comment"]);
     assert!(index.calibration.is_some());
-    assert_eq!(links.extra["lab_note"], "session 2, left hand");
+    assert_eq!(links.unknown["lab_note"], "session 2, left hand");
 }
 
 /// A standard error written `null` (not a number) reads back as NaN and is written `null`
@@ -82,4 +82,20 @@ fn a_null_standard_error_reads_as_nan() {
     assert!(se[1].is_nan() && se[0].is_finite(), "{se:?}");
     let back: serde_json::Value = serde_json::from_slice(&links.to_json_bytes().unwrap()).unwrap();
     assert_eq!(back, v);
+}
+
+/// What calibrate recorded about its run, read as typed provenance; links made by
+/// `links --nominal --hand-length-cm` record that hand length.
+#[test]
+fn provenance_is_typed() {
+    let dev = device();
+    let calibrated = LinksFile::load(&data("calibrated.json"), &dev).unwrap();
+    let exocal::formats::links::Provenance::Calibrate(p) = &calibrated.provenance else {
+        panic!("calibrated.json has calibrate's provenance: {:?}", calibrated.provenance)
+    };
+    assert_eq!(p.tool.name, "exocal");
+    assert!(p.calibration_settings.prior_lambda_scaled_by_mean_weight);
+    assert!(calibrated.unknown.is_empty(), "{:?}", calibrated.unknown.keys());
+    let nominal = LinksFile::load(&data("nominal.json"), &dev).unwrap();
+    assert_eq!(nominal.provenance, exocal::formats::links::Provenance::Nominal { hand_length_cm: 18.5 });
 }

@@ -1,4 +1,4 @@
-//! `exocal._exocal`: the Python extension over the exocal library (PyO3, abi3; issue 24,
+//! `exocal._exocal`: the Python extension over the exocal library (PyO3, abi3;
 //! README "Use from Python"). Nothing here computes: each function converts Python
 //! values to the library's types, calls one library entry point and converts back.
 //!
@@ -163,7 +163,8 @@ impl Links {
     /// settings, recordings).
     #[getter]
     fn provenance(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        json_to_py(py, &serde_json::Value::Object(self.inner.extra.clone()))
+        let keys = self.inner.top_level_keys().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        json_to_py(py, &serde_json::Value::Object(keys))
     }
 
     /// The checks that failed, `digit: message` (empty when the links can be trusted).

@@ -10,8 +10,9 @@
 //! (`source`: `"calibrate"` or `"nominal"`) and, from `calibrate`, the calibration's record
 //! ([`CalibrationRecord`]: cost, solver, identifiability, weights, prior, checks, adaptive
 //! baseline), read once here: a record key that is missing or not of its type is an error
-//! naming the digit and the key. Keys nobody knows yet, per digit and at the top level
-//! (provenance), are kept and written back. A digit's keys are written `links_mm`,
+//! naming the digit and the key. At the top level the file records what wrote it
+//! ([`Provenance`]: calibrate's run, or the hand length of nominal links), read the same
+//! way. Keys nobody knows yet, per digit and at the top level, are kept and written back. A digit's keys are written `links_mm`,
 //! `segments_mm`, then every other key in name order, whichever of them are known. A
 //! recorded digit absent from the file is an error of `track` unless `--digits` leaves it
 //! out (docs/formats.md §7.1). For the thumb `segments_mm[1]` is the L2 that places J3.
@@ -20,6 +21,7 @@ use crate::calibration::{null_as_nan, Baseline, Identifiability, Prior, Terminat
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::model::{Digit, DigitKind, DigitModel};
+use crate::settings::{Normalisation, PriorSettings, SolverSettings};
 use serde::de::DeserializeOwned;
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Serialize};
@@ -102,17 +104,128 @@ pub struct DigitLinks {
     pub unknown: Map<String, Value>,
 }
 
+/// What wrote a links file: its top-level keys beside `device` and `digits`, written in
+/// name order with the unknown keys.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Provenance {
+    /// A file written by hand, or one whose writer is not known.
+    #[default]
+    None,
+    /// `exocal links --nominal --hand-length-cm X`: the hand length the segments are for.
+    Nominal { hand_length_cm: f64 },
+    /// `exocal calibrate` (recognised by its `tool` key).
+    Calibrate(CalibrateProvenance),
+}
+
+/// The tool that wrote a file (`tool`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tool {
+    pub name: String,
+    pub version: String,
+}
+
+/// The hand length the calibration used (`hand_length_cm`): one for every digit, or,
+/// when the subjects' digits were given different ones, one per digit \[cm\].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum HandLength {
+    One(#[serde(deserialize_with = "null_as_nan::f64")] f64),
+    PerDigit(BTreeMap<Digit, f64>),
+}
+
+/// The calibration settings a calibrated file records (`calibration_settings`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationSettingsRecord {
+    pub decimate_hz: f64,
+    pub normalisation: Normalisation,
+    pub prior: PriorSettings,
+    /// Always true: the prior's λ is scaled by the mean weight (docs/model.md §4).
+    pub prior_lambda_scaled_by_mean_weight: bool,
+    pub solver: SolverSettings,
+}
+
+/// What `exocal calibrate` records about its run at the top of the links file
+/// (docs/formats.md §7): the tool, the hand length and whether it was the device's
+/// default, the weights file and its hash (null: even weights), the pipeline file, the
+/// settings and the two recordings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CalibrateProvenance {
+    pub calibration_settings: CalibrationSettingsRecord,
+    pub flat_recording: String,
+    pub hand_length_cm: HandLength,
+    pub hand_length_default: bool,
+    pub mcp_recording: String,
+    pub pipeline: Option<String>,
+    pub tool: Tool,
+    pub weights_file: Option<String>,
+    pub weights_sha256: Option<String>,
+}
+
+impl Provenance {
+    /// The provenance's keys as JSON (name order).
+    fn to_map(&self) -> std::result::Result<Map<String, Value>, serde_json::Error> {
+        let mut keys = Map::new();
+        match self {
+            Provenance::None => {}
+            Provenance::Nominal { hand_length_cm } => {
+                keys.insert("hand_length_cm".into(), serde_json::to_value(hand_length_cm)?);
+            }
+            Provenance::Calibrate(c) => {
+                if let Value::Object(m) = serde_json::to_value(c)? {
+                    keys = m;
+                }
+            }
+        }
+        Ok(keys)
+    }
+
+    /// Read the provenance out of the top-level keys (taking them out of `keys`): a file
+    /// with a `tool` key must carry every key of [`CalibrateProvenance`], each of its type.
+    fn take(keys: &mut Map<String, Value>) -> std::result::Result<Provenance, LinksError> {
+        if keys.contains_key("tool") {
+            fn get<T: DeserializeOwned>(keys: &mut Map<String, Value>, key: &str) -> std::result::Result<T, LinksError> {
+                let v = keys.remove(key).ok_or_else(|| LinksError::Provenance {
+                    key: key.to_string(),
+                    message: "missing (the file has calibrate's `tool` key)".into(),
+                })?;
+                serde_json::from_value(v)
+                    .map_err(|e| LinksError::Provenance { key: key.to_string(), message: e.to_string() })
+            }
+            return Ok(Provenance::Calibrate(CalibrateProvenance {
+                calibration_settings: get(keys, "calibration_settings")?,
+                flat_recording: get(keys, "flat_recording")?,
+                hand_length_cm: get(keys, "hand_length_cm")?,
+                hand_length_default: get(keys, "hand_length_default")?,
+                mcp_recording: get(keys, "mcp_recording")?,
+                pipeline: get(keys, "pipeline")?,
+                tool: get(keys, "tool")?,
+                weights_file: get(keys, "weights_file")?,
+                weights_sha256: get(keys, "weights_sha256")?,
+            }));
+        }
+        match keys.get("hand_length_cm") {
+            Some(Value::Number(n)) => {
+                let hand_length_cm = n.as_f64().unwrap_or(f64::NAN);
+                keys.remove("hand_length_cm");
+                Ok(Provenance::Nominal { hand_length_cm })
+            }
+            _ => Ok(Provenance::None),
+        }
+    }
+}
+
 /// The links file.
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(try_from = "RawLinksFile")]
 pub struct LinksFile {
     /// Name of the device these links are for.
     pub device: String,
     /// Links per digit (checked against the device's digits by [`LinksFile::check`]).
     pub digits: BTreeMap<Digit, DigitLinks>,
-    /// Other top-level keys (provenance).
-    #[serde(flatten)]
-    pub extra: Map<String, Value>,
+    /// What wrote the file.
+    pub provenance: Provenance,
+    /// Other top-level keys, kept and written back.
+    pub unknown: Map<String, Value>,
 }
 
 /// The links file as JSON gives it, before each digit's keys are read.
@@ -132,7 +245,23 @@ impl TryFrom<RawLinksFile> for LinksFile {
             .into_iter()
             .map(|(d, m)| Ok((d, DigitLinks::from_map(d, m)?)))
             .collect::<std::result::Result<_, _>>()?;
-        Ok(LinksFile { device: raw.device, digits, extra: raw.extra })
+        let mut unknown = raw.extra;
+        let provenance = Provenance::take(&mut unknown)?;
+        Ok(LinksFile { device: raw.device, digits, provenance, unknown })
+    }
+}
+
+impl Serialize for LinksFile {
+    /// `device`, `digits`, then the provenance's and the unknown keys in name order.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let rest = self.top_level_keys().map_err(serde::ser::Error::custom)?;
+        let mut map = s.serialize_map(Some(2 + rest.len()))?;
+        map.serialize_entry("device", &self.device)?;
+        map.serialize_entry("digits", &self.digits)?;
+        for (k, v) in &rest {
+            map.serialize_entry(k, v)?;
+        }
+        map.end()
     }
 }
 
@@ -241,6 +370,9 @@ pub enum LinksError {
     /// A key of a digit's entry that is missing or not of its type.
     #[error("digit '{digit}': key {key}: {message}")]
     Key { digit: Digit, key: String, message: String },
+    /// A top-level provenance key that is missing or not of its type.
+    #[error("key {key}: {message}")]
+    Provenance { key: String, message: String },
 }
 
 impl Serialize for DigitLinks {
@@ -333,6 +465,14 @@ impl LinksFile {
         Ok(())
     }
 
+    /// The top-level keys beside `device` and `digits` (the provenance's and the unknown
+    /// ones) as JSON, in name order: what `track` and the Python package pass on.
+    pub fn top_level_keys(&self) -> std::result::Result<Map<String, Value>, serde_json::Error> {
+        let mut keys = self.unknown.clone();
+        keys.extend(self.provenance.to_map()?);
+        Ok(keys)
+    }
+
     /// The file's bytes as [`LinksFile::save`] writes them (pretty JSON, final newline).
     pub fn to_json_bytes(&self) -> Result<Vec<u8>> {
         crate::files::json_bytes(Path::new("links"), self)
@@ -353,11 +493,11 @@ impl LinksFile {
                 (*digit, DigitLinks::new(m.nominal_links.clone(), segments_mm, Some(LinksSource::Nominal)))
             })
             .collect();
-        let mut extra = Map::new();
-        if let Some(hl) = hand_length_cm {
-            extra.insert("hand_length_cm".into(), hl.into());
-        }
-        LinksFile { device: device.name.clone(), digits, extra }
+        let provenance = match hand_length_cm {
+            Some(hand_length_cm) => Provenance::Nominal { hand_length_cm },
+            None => Provenance::None,
+        };
+        LinksFile { device: device.name.clone(), digits, provenance, unknown: Map::new() }
     }
 
     /// Write atomically as pretty JSON.

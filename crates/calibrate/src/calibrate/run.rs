@@ -19,7 +19,10 @@
 use super::{diagnostics, problem, solve_problem, DigitInput};
 use crate::device::Device;
 use crate::error::{Error, Result};
-use crate::formats::links::{CalibrationRecord, DigitLinks, LinksFile, PhaseSamples};
+use crate::formats::links::{
+    CalibrateProvenance, CalibrationRecord, CalibrationSettingsRecord, DigitLinks, HandLength, LinksFile, PhaseSamples,
+    Provenance, Tool,
+};
 use crate::formats::recording::ExoRecording;
 use crate::model::Digit;
 use crate::settings::CalibrationSettings;
@@ -301,45 +304,43 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
         };
         out.insert(digit, DigitLinks::calibrated(cal.links_mm, segments_mm, record));
     }
-    let mut extra = serde_json::Map::new();
-    extra.insert("tool".into(), serde_json::json!({"name": "exocal", "version": env!("CARGO_PKG_VERSION")}));
     let used: Vec<f64> = hand_lengths.values().copied().collect();
-    let hl_used: serde_json::Value = match hand_length_cm {
-        Some(hl) => hl.into(),
-        None if used.windows(2).all(|p| p[0] == p[1]) => used.first().copied().unwrap_or(f64::NAN).into(),
-        None => serde_json::Value::Object(hand_lengths.iter().map(|(d, hl)| (d.to_string(), (*hl).into())).collect()),
+    let hand_length_used = match hand_length_cm {
+        Some(hl) => HandLength::One(hl),
+        None if used.windows(2).all(|p| p[0] == p[1]) => HandLength::One(used.first().copied().unwrap_or(f64::NAN)),
+        None => HandLength::PerDigit(hand_lengths),
     };
     let notice = hand_length_cm.is_none().then(|| {
+        let shown = match &hand_length_used {
+            HandLength::One(hl) => serde_json::Value::from(*hl).to_string(),
+            HandLength::PerDigit(m) => m.iter().map(|(d, hl)| format!("{d} {hl}")).collect::<Vec<_>>().join(", "),
+        };
         format!(
-            "calibrate: no --hand-length-cm given; assumed the device's reference hand length {} cm (segments and x2 prior)",
-            hl_used
+            "calibrate: no --hand-length-cm given; assumed the device's reference hand length {shown} cm (segments and x2 prior)"
         )
     });
-    extra.insert("hand_length_cm".into(), hl_used);
-    extra.insert("hand_length_default".into(), hand_length_cm.is_none().into());
-    match weights_source {
-        Some(w) => {
-            extra.insert("weights_file".into(), w.file.clone().into());
-            extra.insert("weights_sha256".into(), w.sha256.clone().into());
-        }
-        None => {
-            extra.insert("weights_file".into(), serde_json::Value::Null);
-            extra.insert("weights_sha256".into(), serde_json::Value::Null);
-        }
-    }
-    extra.insert("pipeline".into(), pipeline.map(|p| p.display().to_string()).into());
-    extra.insert(
-        "calibration_settings".into(),
-        serde_json::json!({
-            "normalisation": settings.normalisation,
-            "solver": settings.solver,
-            "prior": settings.prior,
-            "prior_lambda_scaled_by_mean_weight": true,
-            "decimate_hz": settings.decimate_hz,
-        }),
-    );
-    extra.insert("flat_recording".into(), flat.path.display().to_string().into());
-    extra.insert("mcp_recording".into(), mcp.path.display().to_string().into());
-    let links = LinksFile { device: device.name.clone(), digits: out, extra };
+    let provenance = CalibrateProvenance {
+        calibration_settings: CalibrationSettingsRecord {
+            decimate_hz: settings.decimate_hz,
+            normalisation: settings.normalisation,
+            prior: settings.prior.clone(),
+            prior_lambda_scaled_by_mean_weight: true,
+            solver: settings.solver.clone(),
+        },
+        flat_recording: flat.path.display().to_string(),
+        hand_length_cm: hand_length_used,
+        hand_length_default: hand_length_cm.is_none(),
+        mcp_recording: mcp.path.display().to_string(),
+        pipeline: pipeline.map(|p| p.display().to_string()),
+        tool: Tool { name: "exocal".into(), version: env!("CARGO_PKG_VERSION").into() },
+        weights_file: weights_source.as_ref().map(|w| w.file.clone()),
+        weights_sha256: weights_source.as_ref().map(|w| w.sha256.clone()),
+    };
+    let links = LinksFile {
+        device: device.name.clone(),
+        digits: out,
+        provenance: Provenance::Calibrate(provenance),
+        unknown: serde_json::Map::new(),
+    };
     Ok(CalibrateOutput { links, summary, check_failures, notice })
 }
