@@ -1,4 +1,4 @@
-//! The paper-exact BFGS on the twin (issue 22): how each line search spends its
+//! The paper-exact BFGS on the twin: how each line search spends its
 //! evaluation budget, and the problem files of the SciPy cross-check.
 //!
 //! Needs the ingested twin (`make reproduce`, or at least `build/subjects`). For every

@@ -1,4 +1,4 @@
-//! Calibration benches (issue 11 targets: one index calibration ≤ 0.75 ms, one thumb
+//! Calibration benches (targets: one index calibration ≤ 0.75 ms, one thumb
 //! ≤ 1.5 ms; scoring one candidate on a subject's tracking trials). Synthetic data from
 //! the inverse model: flat 3 s, MCP flexion 3 cycles over 8 s, 100 Hz (index 300 + 800
 //! samples); tracking 12 trials × 4 s × 120 Hz.

@@ -1,5 +1,5 @@
 //! Forward-model throughput: one whole hand (index + middle + thumb: joint angles,
-//! redundant-sensor predictions and fingertips) per iteration. Target (issue 2):
+//! redundant-sensor predictions and fingertips) per iteration. Target:
 //! ≥ 1,000,000 hand-frames/s on one core.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};

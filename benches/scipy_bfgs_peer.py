@@ -1,4 +1,4 @@
-"""SciPy cross-check of exocal's paper-exact BFGS (issue 22): solves the problems that
+"""SciPy cross-check of exocal's paper-exact BFGS: solves the problems that
 `cargo bench --bench bfgs` writes to target/bench-problems/bfgs/*.json with
 scipy.optimize.minimize(method="BFGS") on the NumPy model of benches/scipy_peer.py (same
 residual rows, the paper's single 1/N, no prior, nominal start), under the stopping rules

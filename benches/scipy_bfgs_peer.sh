@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# SciPy cross-check of the paper-exact BFGS (issue 22): SciPy's minimize(method="BFGS")
+# SciPy cross-check of the paper-exact BFGS: SciPy's minimize(method="BFGS")
 # under exocal's stopping rules on the problems `cargo bench --bench bfgs` wrote to
 # target/bench-problems/bfgs/. The venv is benches/scipy_peer.sh's (target/scipy-venv).
 #

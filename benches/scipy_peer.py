@@ -1,4 +1,4 @@
-"""SciPy peer of exocal's calibration (issue 11): solves the problems that
+"""SciPy peer of exocal's calibration: solves the problems that
 `cargo bench --bench calibrate` writes to target/bench-problems/*.json with
 scipy.optimize.least_squares(method="lm") on a vectorised NumPy model of docs/model.md §2-§3
 (same residual rows and scales, same prior rows, same start, same tolerances), and prints

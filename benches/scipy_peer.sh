@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# SciPy peer of the calibration benches (issue 11). Makes its own venv under target/,
+# SciPy peer of the calibration benches. Makes its own venv under target/,
 # installs numpy and scipy with pip, and times scipy.optimize.least_squares(method="lm")
 # on the problems `cargo bench --bench calibrate` wrote to target/bench-problems/.
 #

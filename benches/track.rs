@@ -1,4 +1,4 @@
-//! `track` throughput (issue 11 target: ≥ 1,000,000 rows/s of 3 digits from a file):
+//! `track` throughput (target: ≥ 1,000,000 rows/s of 3 digits from a file):
 //! index, middle and thumb readings (inverse model over a smooth motion, written by
 //! `write_exo_csv` as the twin writes them), tracked from memory to a sink — sequential
 //! ([`track_stream`], the live-input path) and chunked in parallel ([`track_chunked`], the

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The report's LaTeX tables fit an article's text width (issue 26): every `*.tex` of the
+# The report's LaTeX tables fit an article's text width: every `*.tex` of the
 # report folder (default reports/) is set alone in a minimal article (10 pt, letter paper,
 # the standard classes' 345 pt text width) by pdflatex; the log must show no
 # "Overfull \hbox" and the table's measured width must not exceed \textwidth.

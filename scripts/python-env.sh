@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The Python test environment under target/ (issue 24): a venv with maturin, numpy,
+# The Python test environment under target/: a venv with maturin, numpy,
 # pandas, polars, pytest and pylsl (whose wheel carries liblsl, the LSL library that
 # `exocal track --lsl-in/--lsl-out` loads). Idempotent: a venv whose stamp matches the
 # requirements is reused. Prints nothing on reuse.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The Python package's tests (issue 24), run by `make test` after `cargo test`: the venv
+# The Python package's tests, run by `make test` after `cargo test`: the venv
 # under target/ (scripts/python-env.sh), the wheel built from source by maturin into
 # target/wheels (same target dir and profile as cargo's, so the library's dependencies
 # are shared with the test build where their features agree), installed into the venv,

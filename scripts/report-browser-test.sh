@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# reports/index.html as a reviewer's browser shows it (issue 26): headless Chromium at
+# reports/index.html as a reviewer's browser shows it: headless Chromium at
 # 1280 px wide loads a copy of the report folder with a small measuring script appended to
 # the page, and the page must have no horizontal scroll (scrollWidth ≤ clientWidth), no
 # text under 11 px (computed font size of every element with text of its own) and every

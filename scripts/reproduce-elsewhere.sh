@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `make test-reproducible`: same inputs, same bytes, from any folder (issue 25).
+# `make test-reproducible`: same inputs, same bytes, from any folder.
 #
 # Copies the repository's tracked files (as they are in the working tree) twice into a
 # temp dir, the second time below a folder whose name holds a space, runs every stage of

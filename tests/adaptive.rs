@@ -2,7 +2,7 @@
 //! simulate/ingest/sync and the library for calibration and tracking:
 //! - with the slippage error source disabled (`[errors.slippage] enabled = false`), the
 //!   adaptive MAE is no worse than the static calibration's by more than 0.1° (0.1 mm) on
-//!   every subject, evaluated joint and tip (no drift of its own, issue 27);
+//!   every subject, evaluated joint and tip (no drift of its own);
 //! - with slippage on (S1, S3), the filter's v1 follows the twin's true slip (truth read
 //!   here, in a test) to within 60 % of the slip's size (MAE changes printed, not bounded);
 //! - `track --adapt` adds the adapted-link columns and refuses a links file without the

@@ -879,7 +879,7 @@ fn more_than_65535_frames_round_trip_through_trial_fields() {
     assert_eq!(back.gaps_per_marker(), vec![70]);
 }
 
-/// The files we write load the same in c3dio, an independent reader (issue 3): labels,
+/// The files we write load the same in c3dio, an independent reader: labels,
 /// counts, rates, every coordinate to f32 precision, gaps as invalid points (negative
 /// residual) and the analog channels. The synthetic file has the twin's shape (markers
 /// at 120 Hz with gaps, a `SYNC` channel at 1200 Hz).

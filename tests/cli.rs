@@ -174,7 +174,7 @@ fn track_rejects_bad_recordings_naming_file_row_and_column() {
     expect_track_error(&format!("{HEADER}\n{good}0.004,0,-0.8,34.4\n"), &["line 4", "cells"]);
     expect_track_error("time_s,thumb_alpha2\n0,1\n", &["missing column"]);
     // The links file has index; the recording has only the thumb's columns: the recorded
-    // digit the links lack is refused (issue 25's policy), naming both sides.
+    // digit the links lack is refused (policy), naming both sides.
     expect_track_error(
         "time_s,thumb_alpha2,thumb_beta2,thumb_gamma2,thumb_delta1,thumb_delta2p\n0,1,2,3,4,5\n",
         &["links.json", "digit 'thumb'", "links: index"],

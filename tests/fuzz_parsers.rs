@@ -1,4 +1,4 @@
-//! Property tests (issue 10): random bytes and mutations of real files fed to every parser
+//! Property tests: random bytes and mutations of real files fed to every parser
 //! — the exo CSV reader, the C3D reader, the TOML files (device, pipeline, cohort), the
 //! JSON files (links, subject.json, BUILD summary, search, average) and the Parquet
 //! tables — must give a value or an error, never a panic. proptest reports the shrunk

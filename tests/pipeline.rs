@@ -269,7 +269,7 @@ fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     out
 }
 
-/// Same inputs, same bytes (issue 25): the reduced study from the repository with 2
+/// Same inputs, same bytes: the reduced study from the repository with 2
 /// threads, and again from a copy of its inputs in another folder whose path holds a
 /// space, with 1 thread and another output folder, writes every file (recordings, build,
 /// search, average, validation, summary, report, figures) byte for byte the same; only the

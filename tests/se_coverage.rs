@@ -1,4 +1,4 @@
-//! The twin self-check (issue 12): standard errors that mean what they say. On the twin's
+//! The twin self-check: standard errors that mean what they say. On the twin's
 //! own recordings (tests may read `truth/`), the calibrated links of every subject and
 //! digit against the true links. Issue 12's target is ≥ 80 % within 2 standard errors;
 //! the sandwich standard errors with the stated unmodelled errors (reference and

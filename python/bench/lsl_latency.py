@@ -1,4 +1,4 @@
-"""Latency through LSL at 500 Hz (issue 24): an exo outlet (pylsl) → `exocal track
+"""Latency through LSL at 500 Hz: an exo outlet (pylsl) → `exocal track
 --lsl-in exo --lsl-out cal` → a consumer inlet (pylsl), on this machine. A sample's
 latency is the consumer's liblsl clock when the calibrated sample arrives minus the
 exo sample's timestamp, which exocal carries over (both on the same clock). Beside it,

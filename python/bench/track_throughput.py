@@ -1,5 +1,5 @@
 """exocal.track throughput: 1 M rows of one digit (index) and of three digits, from a
-dict of numpy arrays, best of 5 runs. Target (issue 24): >= 3 M rows/s per digit.
+dict of numpy arrays, best of 5 runs. Target: >= 3 M rows/s per digit.
 
     make bench-python      (or: target/py/bin/python python/bench/track_throughput.py)
 """

@@ -1,4 +1,4 @@
-//! `reports/paper_exact.md` (issue 12): the paper's own calibration configuration
+//! `reports/paper_exact.md`: the paper's own calibration configuration
 //! (`pipelines/paper-exact.toml`) beside ours (`pipelines/paper.toml`) on the twin cohort:
 //! Table II of each beside the paper's, the Opt − Even gap of each with per-subject paired
 //! uncertainty, and the solver-gap analysis of the paper-exact run (how many draws the

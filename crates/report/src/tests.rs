@@ -671,7 +671,7 @@ fn statistics_are_in_the_summary_and_recomputed_on_load() {
     assert!(msg.contains("table2_avg_ci95.optimal.index_tip_mm"), "{msg}");
 }
 
-/// Fig. 9 (issue 14): dropped frames break every trace, clamped frames are marked and
+/// Fig. 9: dropped frames break every trace, clamped frames are marked and
 /// named in the legend, all four methods are drawn (Opt. under Even and Adaptive, in
 /// different strokes) and the legend sits in a band of its own, off the panels.
 #[test]
@@ -736,7 +736,7 @@ fn points_with_gaps_breaks_at_dropped_frames_only() {
     assert_eq!(figures::points_with_gaps(&[1.0], &[2.0]), [(1.0, 2.0)]);
 }
 
-/// Fig. 6 (issue 14): a category per named cost term, subjects as points (no line joins
+/// Fig. 6: a category per named cost term, subjects as points (no line joins
 /// two categories), the mean as a bar within each category; the legend off the panels.
 #[test]
 fn fig6_draws_named_terms_as_categories_without_joining_lines() {
@@ -773,7 +773,7 @@ fn fig6_draws_named_terms_as_categories_without_joining_lines() {
     assert_eq!(figures::term_label("phi2 delta2p"), "δ2′ MCP");
 }
 
-/// Fig. 4 (issue 14): one y-scale for all six panels, holding every value, and the
+/// Fig. 4: one y-scale for all six panels, holding every value, and the
 /// nominal link length in each panel title.
 #[test]
 fn fig4_panels_share_one_axis_range_and_state_the_nominal_links() {
@@ -866,11 +866,11 @@ fn every_latex_table_is_booktabs_and_compiles_in_a_minimal_document() {
     let log = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success() && work.join("doc.pdf").is_file(), "pdflatex failed:\n{log}");
     assert!(!log.contains("Undefined control sequence") && !log.contains("Missing"), "{log}");
-    // Every table fits the article's text width (issue 26: table2.tex was 394 pt too wide).
+    // Every table fits the article's text width (table2.tex was 394 pt too wide).
     assert!(!log.contains("Overfull \\hbox"), "a table is wider than the text:\n{log}");
 }
 
-/// A summary written before issue 16 (no adaptive trace, no clamped frames) still loads
+/// A summary written before the adaptive method existed (no adaptive trace, no clamped frames) still loads
 /// and draws Fig. 9 without the adaptive method; inconsistent new fields are refused.
 #[test]
 fn fig9_fields_are_optional_and_checked() {

@@ -1,4 +1,4 @@
-//! What the study can claim (issue 13), as tables drawn from the summary: the paired
+//! What the study can claim, as tables drawn from the summary: the paired
 //! comparisons with their bootstrap intervals and tests, the Table II Avg row with its
 //! subject-bootstrap interval beside the paper's value, the uncalibrated baseline under
 //! each thumb-L2 choice, the MAEs during motion beside all frames, and the frames that do

@@ -18,7 +18,7 @@
 //!
 //! | (line search) | quadratic/cubic interpolation | `line_search` | `more_thuente` (default) or `interpolating` (below) |
 //!
-//! **Two line searches, and why argmin's BFGS spends its budget fast** (issue 22). With
+//! **Two line searches, and why argmin's BFGS spends its budget fast**. With
 //! `more_thuente`, argmin's Moré–Thuente (c1 = 1e-4, c2 = 0.9) evaluates cost *and*
 //! gradient at every trial point, starts every search at α = 1 (argmin's BFGS clones the
 //! line search each iteration, so nothing carries over), and argmin's BFGS then evaluates

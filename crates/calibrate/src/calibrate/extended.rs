@@ -1,4 +1,4 @@
-//! Beyond the paper (issue 23, docs/protocol.md §3.3): calibration phases that leave no link
+//! Beyond the paper (docs/protocol.md §3.3): calibration phases that leave no link
 //! free. This file owns the candidate phases ([`Candidate`]) and their cost terms, the
 //! information a phase adds to the paper's two ([`design_digit`]: planned from the model at
 //! the paper calibration, so a lab can choose before recording anything), and the

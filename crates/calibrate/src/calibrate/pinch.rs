@@ -1,4 +1,4 @@
-//! Beyond the paper (issue 23, docs/protocol.md §3.3): the thumb–index pinch as a candidate
+//! Beyond the paper (docs/protocol.md §3.3): the thumb–index pinch as a candidate
 //! calibration phase, the one that ties two digits together. This file owns the pinch's rows,
 //! its planned holds and its information; the single-digit candidates are in
 //! [`super::extended`].

@@ -388,7 +388,7 @@ fn fast_normal_equations_match_the_dual_number_oracle() {
 #[test]
 fn prior_strength_does_not_depend_on_the_scale_of_the_weights() {
     // w and 5·w are the same weighting: with the prior scaled by the mean weight they give
-    // the same links (before issue 12 the prior was 5× weaker against 5·w).
+    // the same links.
     let dev = twin_device();
     let m = dev.digit(Digit::Index).unwrap();
     let data = protocol(m, &true_links(m), L2, &ProtocolShape::for_kind(m.kind), &noisy()).unwrap();

@@ -220,7 +220,7 @@ impl Summary {
     }
 }
 
-/// The statistics, Avg-row intervals and cohort scoring of `subjects` (issue 13).
+/// The statistics, Avg-row intervals and cohort scoring of `subjects`.
 fn derived_statistics(settings: &Settings, subjects: &[SubjectSummary]) -> (Vec<Comparison>, AvgRowCi, CohortScoring) {
     let maes: Vec<&MaeByMethod> = subjects.iter().map(|s| &s.mae).collect();
     let (seed, n) = (settings.seed, settings.bootstrap_resamples);

@@ -54,7 +54,7 @@ pub fn motion_slot(kind: DigitKind) -> usize {
     }
 }
 
-/// Which frames of a trial are during motion (issue 13): the digit's mocap MCP differs by
+/// Which frames of a trial are during motion: the digit's mocap MCP differs by
 /// more than `motion_threshold_deg` from its median over the first `rest_window_s` of the
 /// trial's mocap frames (the rest before the task's motion).
 pub fn in_motion(kind: DigitKind, trial: &TrackingTrial, scoring: &ScoringSettings) -> Vec<bool> {

@@ -1,4 +1,4 @@
-//! Honest scoring beside Table II (issue 13), in `reports/summary.json`: per subject the
+//! Honest scoring beside Table II, in `reports/summary.json`: per subject the
 //! MAEs over the frames during motion only, the frames scored and during motion, the
 //! frames whose linkage does not close per method, and the uncalibrated MAEs with each
 //! choice of the baseline's thumb L2; per cohort their means ([`CohortScoring::of`]).

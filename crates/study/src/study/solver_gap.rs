@@ -1,4 +1,4 @@
-//! Where the solver stopped versus where the minimum is (issue 12): the paper's
+//! Where the solver stopped versus where the minimum is: the paper's
 //! configuration (`pipelines/paper-exact.toml`: fminunc-like BFGS, no prior, one 1/N)
 //! beside the minimum of the *same* cost, found by the Levenberg–Marquardt solver with
 //! the pipeline's LM tolerances from the same nominal start.

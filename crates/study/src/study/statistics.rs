@@ -1,4 +1,4 @@
-//! What the study can claim about its comparisons (issue 13): per metric, the per-subject
+//! What the study can claim about its comparisons: per metric, the per-subject
 //! paired differences of two methods' MAEs with a seeded subject-bootstrap 95 % confidence
 //! interval of their mean, the exact two-sided sign test and the Wilcoxon signed-rank test;
 //! and a subject-bootstrap 95 % interval on every Avg-row cell of Table II (the percent
@@ -436,9 +436,9 @@ mod tests {
     // p = 2·Σ_{i≤k} C(n, i)/2ⁿ.
     #[test]
     fn sign_test_matches_hand_computed_binomial_tails() {
-        // 7 of 7 positive: 2·1/128 = 0.015625 (the LOSO − Opt case of issue 13).
+        // 7 of 7 positive: 2·1/128 = 0.015625 (the LOSO − Opt case).
         assert!(close(sign_test_p(&[1.0, 2.0, 0.5, 0.1, 3.0, 0.2, 0.9]), 0.015625, 1e-15));
-        // 2 of 7 negative: 2·(1 + 7 + 21)/128 = 58/128 = 0.453125 (issue 13's 0.45).
+        // 2 of 7 negative: 2·(1 + 7 + 21)/128 = 58/128 = 0.453125 (0.45).
         assert!(close(sign_test_p(&[1.0, -2.0, 0.5, 0.1, -3.0, 0.2, 0.9]), 0.453125, 1e-15));
         // 3 of 6, plus a zero that is dropped: 2·(1 + 6 + 15 + 20)/64 = 84/64 → 1.
         assert_eq!(sign_test_p(&[1.0, -1.0, 2.0, -2.0, 3.0, -3.0, 0.0]), 1.0);

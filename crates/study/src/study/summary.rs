@@ -84,7 +84,7 @@ pub struct SubjectSummary {
     pub best_score_by_draw: ByDigit<Curve>,
     pub identifiability: ByDigit<IdentifiabilitySummary>,
     pub links: LinksByMethod,
-    /// Motion-only MAEs, frame counts, baselines (issue 13).
+    /// Motion-only MAEs, frame counts, baselines.
     pub scoring: SubjectScoring,
 }
 
@@ -125,7 +125,7 @@ pub struct JointTrace {
     pub even_deg: Vec<f64>,
     #[serde(with = "nan_null_vec")]
     pub optimal_deg: Vec<f64>,
-    /// The adaptive method's estimate (issue 16); empty in summaries written before it.
+    /// The adaptive method's estimate; empty in summaries written before it.
     #[serde(default, with = "nan_null_vec", skip_serializing_if = "Vec::is_empty")]
     pub adaptive_deg: Vec<f64>,
 }
@@ -274,7 +274,7 @@ pub struct Summary {
     /// older summaries).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pinch_gesture: Option<PinchGesture>,
-    /// Paired comparisons per metric (issue 13; field names are a contract):
+    /// Paired comparisons per metric (field names are a contract):
     /// `{comparison, metric, mean_diff, ci95, sign_test_p, wilcoxon_p, n}`.
     pub statistics: Vec<Comparison>,
     /// Subject-bootstrap 95 % intervals of every Table II Avg-row cell (%).
@@ -318,7 +318,7 @@ pub struct SubjectParts {
     pub links: LinksByMethod,
     /// This subject's optimal weights per digit (the weight-search winner).
     pub optimal_weights: ByDigit<Vec<f64>>,
-    /// Motion-only MAEs, frame counts, baselines (issue 13).
+    /// Motion-only MAEs, frame counts, baselines.
     pub scoring: SubjectScoring,
 }
 
