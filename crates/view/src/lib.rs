@@ -185,7 +185,7 @@ fn track(r: &Replay<'_>, m: &MethodInput<'_>) -> Result<(Vec<String>, Vec<Vec<f6
     let opts = TrackOptions { adapt, policy, ..TrackOptions::file(r.exo_name, Path::new("<view>")) };
     let mut out = Vec::new();
     track_stream(r.device, m.links, r.exo_csv, &mut out, &opts)?;
-    let text = String::from_utf8(out).map_err(|e| Error::Usage(format!("track output is not UTF-8: {e}")))?;
+    let text = String::from_utf8(out).map_err(|e| Error::internal(format!("track output is not UTF-8: {e}")))?;
     let mut lines = text.lines();
     let columns: Vec<String> = lines.next().unwrap_or_default().split(',').map(str::to_string).collect();
     let rows =
@@ -411,7 +411,7 @@ pub struct PageText {
 /// The self-contained HTML page of `data` (module docs). The JSON is written with `<`
 /// escaped (`\u003c`), so no string in it can end the script element that holds it.
 pub fn page(data: &ViewData, text: &PageText) -> Result<String> {
-    let json = serde_json::to_string(data).map_err(|e| Error::Usage(format!("the replay's data: {e}")))?;
+    let json = serde_json::to_string(data).map_err(|e| Error::internal(format!("the replay's data: {e}")))?;
     let json = json.replace('<', "\\u003c");
     let notes: Vec<String> = text.notes.iter().map(|n| html_escape(n)).collect();
     let mut out = String::with_capacity(json.len() + THREE_JS.len() + VIEW_JS.len() + TEMPLATE.len());
