@@ -114,7 +114,7 @@ pub enum Provenance {
     /// `exocal links --nominal --hand-length-cm X`: the hand length the segments are for.
     Nominal { hand_length_cm: f64 },
     /// `exocal calibrate` (recognised by its `tool` key).
-    Calibrate(CalibrateProvenance),
+    Calibrate(Box<CalibrateProvenance>),
 }
 
 /// The tool that wrote a file (`tool`).
@@ -191,7 +191,7 @@ impl Provenance {
                 serde_json::from_value(v)
                     .map_err(|e| LinksError::Provenance { key: key.to_string(), message: e.to_string() })
             }
-            return Ok(Provenance::Calibrate(CalibrateProvenance {
+            return Ok(Provenance::Calibrate(Box::new(CalibrateProvenance {
                 calibration_settings: get(keys, "calibration_settings")?,
                 flat_recording: get(keys, "flat_recording")?,
                 hand_length_cm: get(keys, "hand_length_cm")?,
@@ -201,7 +201,7 @@ impl Provenance {
                 tool: get(keys, "tool")?,
                 weights_file: get(keys, "weights_file")?,
                 weights_sha256: get(keys, "weights_sha256")?,
-            }));
+            })));
         }
         match keys.get("hand_length_cm") {
             Some(Value::Number(n)) => {

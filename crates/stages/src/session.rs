@@ -18,7 +18,7 @@
 
 use crate::error::{Error, Result};
 use crate::formats::c3d::{C3d, Processor};
-use crate::formats::subject_file::SessionEntry;
+pub use crate::formats::subject_file::SessionEntry;
 use crate::formats::xdf::{Stream, Values, Xdf};
 use std::path::{Path, PathBuf};
 

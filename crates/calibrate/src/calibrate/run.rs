@@ -339,7 +339,7 @@ pub fn calibrate(inputs: &CalibrateInputs<'_>) -> Result<CalibrateOutput> {
     let links = LinksFile {
         device: device.name.clone(),
         digits: out,
-        provenance: Provenance::Calibrate(provenance),
+        provenance: Provenance::Calibrate(Box::new(provenance)),
         unknown: serde_json::Map::new(),
     };
     Ok(CalibrateOutput { links, summary, check_failures, notice })
