@@ -6,7 +6,7 @@
 #   make reproduce DATASET=dir DEVICE=file PIPELINE=file OUT=dir
 #                    a lab's dataset: ingest → sync → search → average → validate → sensitivity → report
 #                    into OUT/build and OUT/reports (OUT default: out/<dataset folder's name>)
-#   make example-lab datasets/example-lab/ regenerated from the twin (tests/example_lab.rs checks it)
+#   make example-lab datasets/example-lab/ regenerated from the twin (tests/suite/example_lab.rs checks it)
 #   make cohorts     the study on N twin cohorts (seeds) → reports/cohorts.json (minutes)
 #   make error-budget  each twin error source off / alone → reports/error_budget.json (minutes)
 #   make adaptive-no-slippage  the adaptive filter with slippage off → reports/adaptive_no_slippage.json
@@ -302,10 +302,10 @@ bench-xdf:
 
 # The twin's seven subjects as XDF sessions through ingest → sync → search → average →
 # validate (pipelines/paper.toml), against the same twin as exo CSV + C3D files: the MAE
-# differences and the clock's sync offsets against the twin's truth (tests/lab_xdf.rs;
+# differences and the clock's sync offsets against the twin's truth (tests/suite/lab_xdf.rs;
 # CI runs the reduced study of the same test).
 lab-formats-xdf:
-	$(CARGO) test --release --locked --test lab_xdf -- --ignored --nocapture
+	$(CARGO) test --release --locked --test suite -- lab_xdf:: --ignored --nocapture
 
 # The solver sweep (pipelines/solver-sweep.toml): search → average → validate at
 # 500 draws under each solver configuration, and where each one stopped against the
@@ -336,14 +336,14 @@ test-slurm: $(EXOCAL)
 # Twin validation (reads the twin's truth/, so it is no pipeline stage): the adaptive
 # filter's v1 estimate against the true slip → reports/figures/adaptive_drift.{svg,png}.
 twin-check: $(REPORTS)/summary.json
-	$(CARGO) test --release --locked --test twin_check -- --ignored --nocapture
+	$(CARGO) test --release --locked --test suite -- twin_check:: --ignored --nocapture
 
-# The example lab dataset, regenerated from the twin (tests/example_lab.rs writes it when
+# The example lab dataset, regenerated from the twin (tests/suite/example_lab.rs writes it when
 # blessed and checks it byte for byte otherwise): P01 one XDF session, P02 exo CSVs beside
 # QTM TSV exports, both in raw counts with pipelines/devices/maestro-lab.toml; one
 # `simulate --format` run per format (docs/formats.md §6.2).
 example-lab:
-	EXOCAL_BLESS=1 $(CARGO) test --release --locked --test example_lab
+	EXOCAL_BLESS=1 $(CARGO) test --release --locked --test suite -- example_lab::
 
 clean-build:
 	rm -rf $(BUILD)

@@ -84,7 +84,7 @@ fn resolved_list(by: &std::collections::BTreeMap<Metric, OptMinusEven>) -> Vec<S
 }
 
 /// The conclusion as Markdown bullets, every sentence computed from the sweep's numbers;
-/// `solver_sweep.md`, `paper_exact.md` and the README (tests/readme_claims.rs) show it.
+/// `solver_sweep.md`, `paper_exact.md` and the README (tests/suite/readme_claims.rs) show it.
 pub fn conclusion_text(r: &SweepResults, p: &Published) -> String {
     conclusion(r, &paper_gap(p))
 }

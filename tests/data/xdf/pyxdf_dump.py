@@ -1,5 +1,5 @@
 """pyxdf's reading of the XDF files beside this script, as the golden file the Rust
-reader is tested against (tests/xdf_pyxdf.rs):
+reader is tested against (tests/suite/xdf_pyxdf.rs):
 
     python tests/data/xdf/pyxdf_dump.py > tests/golden/xdf_pyxdf.json
 

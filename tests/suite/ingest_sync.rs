@@ -1,7 +1,6 @@
 //! `ingest` → `sync` → `study::load` against the digital twin's truth (read here only,
 //! never by a stage), a lab's own dataset layout, and bad input through the binary.
 
-mod common;
 
 use exocal::artifacts::{self, IngestSummary, Table};
 use exocal::device::Device;
@@ -25,7 +24,7 @@ fn device() -> Device {
 /// Write the twin's default cohort (device path made absolute) and simulate it into `dir`.
 /// `subjects`: keep only these ids (all when empty).
 fn simulate(dir: &Path, subjects: &[&str]) -> PathBuf {
-    let v = common::cohort_subset(&device_path(), subjects);
+    let v = crate::common::cohort_subset(&device_path(), subjects);
     let cohort = dir.join("cohort.toml");
     std::fs::write(&cohort, toml::to_string(&v).unwrap()).unwrap();
     let data = dir.join("data");
@@ -302,7 +301,7 @@ fn bad_input_names_file_and_place_and_leaves_no_artifact() {
     for (what, breaker, needles) in cases {
         let case = tmp.path().join(what.replace(' ', "_"));
         let data = case.join("data");
-        common::copy_dir(&clean, &data);
+        crate::common::copy_dir(&clean, &data);
         breaker(&data);
         let build = case.join("build");
         let b = build.to_str().unwrap();

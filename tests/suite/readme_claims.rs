@@ -5,7 +5,7 @@
 //! conclusion in docs/results.md (between `<!-- solver-sweep-conclusion -->` and
 //! `<!-- /solver-sweep-conclusion -->`) is exactly what
 //! `exocal::report::solver_sweep::conclusion_text` draws from `reports/solver_sweep.json`.
-//! After `make solver-sweep`, `EXOCAL_BLESS=1 cargo test --release --test readme_claims`
+//! After `make solver-sweep`, `EXOCAL_BLESS=1 cargo test --release --test suite -- readme_claims::`
 //! writes the new conclusion into docs/results.md.
 
 use exocal::report::published::Published;
@@ -40,7 +40,7 @@ fn results_sweep_conclusion_follows_from_solver_sweep_json() {
     assert_eq!(
         have, want,
         "docs/results.md's solver-sweep conclusion differs from reports/solver_sweep.json; \
-         rerun `make solver-sweep` and bless (EXOCAL_BLESS=1 cargo test --release --test readme_claims)"
+         rerun `make solver-sweep` and bless (EXOCAL_BLESS=1 cargo test --release --test suite -- readme_claims::)"
     );
 }
 

@@ -1,6 +1,6 @@
 //! The example lab dataset, `datasets/example-lab/`: two twin subjects as a lab would hand
 //! them over, generated here from the twin and checked byte for byte against the committed
-//! copy (`make example-lab`, i.e. `EXOCAL_BLESS=1 cargo test --release --test example_lab`,
+//! copy (`make example-lab`, i.e. `EXOCAL_BLESS=1 cargo test --release --test suite -- example_lab::`,
 //! writes it anew), then run as the README says: `exocal dataset check`, the study through
 //! `make reproduce DATASET=… OUT=…` with few draws, and `exocal view` on its build.
 //!

@@ -3,9 +3,8 @@
 //! values produced by this code and committed in `tests/golden/ci_summary.json`.
 //!
 //! Regenerate the golden file after an intended change of results with
-//! `EXOCAL_BLESS=1 cargo test --release --test pipeline` and commit it with the change.
+//! `EXOCAL_BLESS=1 cargo test --release --test suite -- pipeline::` and commit it with the change.
 
-mod common;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -280,7 +279,7 @@ fn reduced_study_writes_the_same_bytes_from_another_folder() {
     std::fs::create_dir_all(root().join("target")).unwrap();
     let here = tempfile::tempdir_in(root().join("target")).unwrap();
     let copy = dir.path().join("a copy").join("exocal");
-    common::copy_dir(&root().join("pipelines"), &copy.join("pipelines"));
+    crate::common::copy_dir(&root().join("pipelines"), &copy.join("pipelines"));
     std::fs::create_dir_all(copy.join("datasets/maestro-twin")).unwrap();
     std::fs::copy(root().join("datasets/maestro-twin/cohort.toml"), copy.join("datasets/maestro-twin/cohort.toml"))
         .unwrap();

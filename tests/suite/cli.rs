@@ -4,7 +4,6 @@
 // Clippy: the case tables are tuples of a mutation and the expected message.
 #![allow(clippy::type_complexity)]
 
-mod common;
 
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
@@ -62,7 +61,7 @@ fn track_returns_the_poses_the_recording_was_built_from() {
     let links_path = dir.path().join("links.json");
     links.save(&links_path).unwrap();
     let rec = dir.path().join("rec.csv");
-    let poses = common::build_recording(&dev, &links, 400, &rec);
+    let poses = crate::common::build_recording(&dev, &links, 400, &rec);
     let out = dir.path().join("out.csv");
     let o = track(&links_path, &rec, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -102,7 +101,7 @@ fn track_streams_a_row_out_per_row_in() {
     let dev = Device::load(&device_path()).unwrap();
     let links_path = index_only_links(dir.path(), &dev);
     let rec = dir.path().join("rec.csv");
-    common::build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
+    crate::common::build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
     let text = std::fs::read_to_string(&rec).unwrap();
     let mut lines = text.lines();
     let mut child = Command::new(env!("CARGO_BIN_EXE_exocal"))
@@ -186,7 +185,7 @@ fn track_rejects_bad_links_files() {
     let dir = tempfile::tempdir().unwrap();
     let dev = Device::load(&device_path()).unwrap();
     let rec = dir.path().join("rec.csv");
-    common::build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
+    crate::common::build_recording(&dev, &LinksFile::nominal(&dev, None), 5, &rec);
     let cases: Vec<(Box<dyn Fn(&mut LinksFile)>, &str)> = vec![
         (
             Box::new(|l| {
@@ -319,7 +318,7 @@ fn track_of_a_multi_chunk_file_is_thread_count_independent() {
     let links_path = dir.path().join("links.json");
     links.save(&links_path).unwrap();
     let rec = dir.path().join("rec.csv");
-    common::build_recording(&dev, &links, 12_000, &rec);
+    crate::common::build_recording(&dev, &links, 12_000, &rec);
     assert!(std::fs::metadata(&rec).unwrap().len() > 2 << 20, "at least three chunks");
     let d = device_path();
     let run = |threads: &str, out: &str| {

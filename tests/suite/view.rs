@@ -1,7 +1,6 @@
 //! `exocal view` against `exocal track`: the data a replay page embeds is track's output
 //! for the same links, read back from the page (docs/formats.md §7, "exocal view").
 
-mod common;
 
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
@@ -45,7 +44,7 @@ fn the_page_embeds_track_output_for_each_method_to_1e_6() {
     let links_path = dir.path().join("links.json");
     links.save(&links_path).unwrap();
     let rec = dir.path().join("trial.csv");
-    common::build_recording(&dev, &links, 1500, &rec);
+    crate::common::build_recording(&dev, &links, 1500, &rec);
     let html = dir.path().join("view.html");
     ok(&exocal(&[
         "view",

@@ -12,7 +12,6 @@
 // Clippy: the case tables are tuples of a name, a mutation and the expected messages.
 #![allow(clippy::type_complexity)]
 
-mod common;
 
 use exocal::artifacts::{self, Table};
 use exocal::formats::c3d::C3d;
@@ -58,7 +57,7 @@ struct Fx {
 }
 
 fn cohort_text(subjects: &[&str], edit: impl FnOnce(&mut toml::Table)) -> String {
-    let mut v = common::cohort_subset(&device(), subjects);
+    let mut v = crate::common::cohort_subset(&device(), subjects);
     edit(&mut v);
     toml::to_string(&v).unwrap()
 }
@@ -1580,7 +1579,7 @@ fn table() -> Table_ {
     for (name, edit, want) in subject_cases {
         let d = t.dir();
         let ds = d.join("data");
-        common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+        crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
         let mut v = sj.clone();
         edit(&mut v);
         put(&ds, "S1/subject.json", v.to_string());
@@ -1596,7 +1595,7 @@ fn table() -> Table_ {
     }
     let d = t.dir();
     let ds = d.join("data");
-    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let st = read(&sj_path);
     put(&ds, "S1/subject.json", &st[..st.len() / 2]);
     t.add(
@@ -1619,7 +1618,7 @@ fn table() -> Table_ {
     for (name, bytes, want) in c3d_cases {
         let d = t.dir();
         let ds = d.join("data");
-        common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+        crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
         put(&ds, "S1/mocap/flat.c3d", bytes);
         t.add(
             "c3d",
@@ -1657,7 +1656,7 @@ fn table() -> Table_ {
         assert_ne!(text, subject_json, "{name}: the edit applies");
         let d = t.dir();
         let ds = d.join("data");
-        common::copy_dir(&xdf_data.join("S1"), &ds.join("S1"));
+        crate::common::copy_dir(&xdf_data.join("S1"), &ds.join("S1"));
         put(&ds, "S1/subject.json", text);
         t.add(
             "xdf",
@@ -1684,7 +1683,7 @@ fn table() -> Table_ {
     }
     let d = t.dir();
     let ds = d.join("data");
-    common::copy_dir(&xdf_data.join("S1"), &ds.join("S1"));
+    crate::common::copy_dir(&xdf_data.join("S1"), &ds.join("S1"));
     put(&ds, "S1/session.xdf", &xdf_bytes[..cut]);
     let at = format!("XDF chunk at byte {chunk} is truncated");
     t.add(
@@ -1700,7 +1699,7 @@ fn table() -> Table_ {
     // every trial it can cut), an unmeasured hand.
     let d = t.dir();
     let ds = d.join("data");
-    common::copy_dir(&xdf_data.join("S1"), &ds.join("S1"));
+    crate::common::copy_dir(&xdf_data.join("S1"), &ds.join("S1"));
     let three: String = {
         let mut v: serde_json::Value = serde_json::from_str(&subject_json).unwrap();
         v["hand_width_cm"] = serde_json::Value::Null;
@@ -1727,7 +1726,7 @@ fn table() -> Table_ {
         });
     let d = t.dir();
     let ds = d.join("data");
-    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let mut c = C3d::read(&ds.join("S1/mocap/flat.c3d")).unwrap();
     c.labels =
         c.labels.iter().map(|l| if l.contains("IDX_TIP") { "SOMETHING".to_string() } else { l.clone() }).collect();
@@ -1768,7 +1767,7 @@ fn table() -> Table_ {
     for (name, format, edit, want) in exports {
         let d = t.dir();
         let ds = d.join("data");
-        common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+        crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
         let c = C3d::read(&ds.join("S1/mocap/flat.c3d")).unwrap();
         let file = ds.join(format!("S1/mocap/flat.{}", format.extension()));
         MocapRecording::from_c3d(c).write(&file, format).unwrap();
@@ -1788,7 +1787,7 @@ fn table() -> Table_ {
     }
     let d = t.dir();
     let ds = d.join("data");
-    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     put(&ds, "S1/exo/flat.csv", row(5, 2, "-150"));
     t.add(
         "exo csv",
@@ -1800,7 +1799,7 @@ fn table() -> Table_ {
     .absent(&d.join("build/S1"));
     let d = t.dir();
     let ds = d.join("data");
-    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     put(&ds, "S1/exo/mcp_flexion.csv", row(5, 2, "NaN"));
     t.add(
         "exo csv",
@@ -1820,7 +1819,7 @@ fn table() -> Table_ {
                       want: &[&str]| {
         let d = t.dir();
         let b = d.join("build");
-        common::copy_dir(&t.fx.build, &b);
+        crate::common::copy_dir(&t.fx.build, &b);
         edit(&b);
         let a = match cmd {
             "sync" => args(&["sync", "--build", &s(&b)]),
@@ -1957,7 +1956,7 @@ fn table() -> Table_ {
     }
     let d = t.dir();
     let b = d.join("build");
-    common::copy_dir(&t.fx.build, &b);
+    crate::common::copy_dir(&t.fx.build, &b);
     for trial in ["index_mcp_r1", "index_mcp_r2"] {
         let p = artifacts::mocap_path(&b.join("S4"), trial);
         let mut tb = Table::read(&p).unwrap();
@@ -2380,7 +2379,7 @@ fn table() -> Table_ {
     ] {
         let d = t.dir();
         let ds = d.join("data");
-        common::copy_dir(&t.fx.data, &ds);
+        crate::common::copy_dir(&t.fx.data, &ds);
         let truth = ds.join("S1/truth/flat.json");
         match edit {
             None => std::fs::remove_file(&truth).unwrap(),
@@ -2641,7 +2640,7 @@ fn table() -> Table_ {
     .check(move |_, _| if live_tmp.exists() { Ok(()) } else { Err("a live process's temporary was removed".into()) });
     let d = t.dir();
     let ds = d.join("data");
-    common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
+    crate::common::copy_dir(&t.fx.data.join("S1"), &ds.join("S1"));
     let stale_dir = d.join(format!("build/.S1.tmp{pid}-3"));
     put(&stale_dir, "exo/flat.parquet", "half");
     t.add(
@@ -2677,7 +2676,7 @@ fn table() -> Table_ {
     c.absent(&d.join("data"));
     let d = t.dir();
     let b = d.join("build");
-    common::copy_dir(&t.fx.build, &b);
+    crate::common::copy_dir(&t.fx.build, &b);
     let p = put(&d, "pipeline.toml", ptext.replace("\nsamples = 2\n", "\nsamples = 200\n"));
     let c = t.add(
         "kills",

@@ -8,7 +8,6 @@
 //! the last bit of their decimal text. `make lab-formats-counts` runs the same comparison
 //! on the seven subjects and the paper's pipeline.
 
-mod common;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -37,7 +36,7 @@ fn study(dir: &Path, device: &str) -> (Value, Value) {
     let dev = root().join(device);
     let cohort = dir.join("cohort.toml");
     std::fs::create_dir_all(dir).unwrap();
-    std::fs::write(&cohort, toml::to_string(&common::cohort_subset(&dev, &["S1", "S4", "S6"])).unwrap()).unwrap();
+    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&dev, &["S1", "S4", "S6"])).unwrap()).unwrap();
     let (rec, build) = (dir.join("recordings"), dir.join("build"));
     let (search, average, summary) = (dir.join("search.json"), dir.join("average.json"), dir.join("summary.json"));
     // The reduced study's pipeline for this device (the build's device must be the
@@ -175,7 +174,7 @@ fn track_from_stdin_reads_counts_as_the_degree_file_reads() {
     let (twin_path, lab_path) =
         (root().join("pipelines/devices/maestro-twin.toml"), root().join("pipelines/devices/maestro-lab.toml"));
     let cohort = d.join("cohort.toml");
-    std::fs::write(&cohort, toml::to_string(&common::cohort_subset(&twin_path, &["S1"])).unwrap()).unwrap();
+    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&twin_path, &["S1"])).unwrap()).unwrap();
     run(&["simulate", "--cohort", s(&cohort), "--out", s(&d.join("rec"))]);
     let (twin, lab) = (Device::load(&twin_path).unwrap(), Device::load(&lab_path).unwrap());
     let degrees = d.join("rec/S1/exo/index_mcp_pip_r1.csv");

@@ -9,7 +9,6 @@
 //! runs the full study (`pipelines/paper.toml`, 7 subjects) through the ignored test
 //! below and prints the numbers.
 
-mod common;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -160,7 +159,7 @@ fn reduced_study_from_xdf_sessions_matches_the_native_files() {
     let dir = tempfile::tempdir().unwrap();
     let cohort = dir.path().join("cohort.toml");
     let device = root().join("pipelines/devices/maestro-twin.toml");
-    std::fs::write(&cohort, toml::to_string(&common::cohort_subset(&device, &["S1", "S4", "S6"])).unwrap()).unwrap();
+    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&device, &["S1", "S4", "S6"])).unwrap()).unwrap();
     let c = compare(dir.path(), &cohort, "pipelines/ci.toml");
     report(&c);
     assert_within(&c);

@@ -2,7 +2,7 @@
 //! recordings of one subject, the true v1 slip against the adaptive filter's estimate and
 //! its ±2 sd band, per tracking trial in recording order → `reports/figures/adaptive_drift.{svg,png}`.
 //! Needs the generated twin (`make reproduce`); run by `make twin-check`
-//! (`cargo test --release --test twin_check -- --ignored`). Subject: `EXOCAL_TWIN_SUBJECT`
+//! (`cargo test --release --test suite -- twin_check:: --ignored`). Subject: `EXOCAL_TWIN_SUBJECT`
 //! (default S6).
 
 use exocal::calibrate::DigitInput;

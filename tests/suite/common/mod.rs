@@ -1,4 +1,4 @@
-//! Helpers shared by the integration tests (`mod common;` in each test file that uses them).
+//! Helpers shared by the integration tests (`crate::common` in the modules that use them).
 
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;

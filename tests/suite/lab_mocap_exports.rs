@@ -10,7 +10,6 @@
 //! on two subjects (S1 with a sync line, S4 without), few draws. `make lab-formats` runs
 //! the same comparison on all seven subjects.
 
-mod common;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -106,7 +105,7 @@ fn every_lab_format_gives_the_native_links_and_maes() {
     let d = dir.path();
     let device = PathBuf::from(ROOT).join("pipelines/devices/maestro-twin.toml");
     let cohort = d.join("cohort.toml");
-    std::fs::write(&cohort, toml::to_string(&common::cohort_subset(&device, &["S1", "S4"])).unwrap()).unwrap();
+    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&device, &["S1", "S4"])).unwrap()).unwrap();
     let text = std::fs::read_to_string(Path::new(ROOT).join("pipelines/ci.toml")).unwrap();
     let text = text
         .replace("\nsamples = 50\n", "\nsamples = 4\n")
