@@ -183,7 +183,10 @@ impl Provenance {
     /// with a `tool` key must carry every key of [`CalibrateProvenance`], each of its type.
     fn take(keys: &mut Map<String, Value>) -> std::result::Result<Provenance, LinksError> {
         if keys.contains_key("tool") {
-            fn get<T: DeserializeOwned>(keys: &mut Map<String, Value>, key: &str) -> std::result::Result<T, LinksError> {
+            fn get<T: DeserializeOwned>(
+                keys: &mut Map<String, Value>,
+                key: &str,
+            ) -> std::result::Result<T, LinksError> {
                 let v = keys.remove(key).ok_or_else(|| LinksError::Provenance {
                     key: key.to_string(),
                     message: "missing (the file has calibrate's `tool` key)".into(),

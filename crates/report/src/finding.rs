@@ -898,8 +898,9 @@ pub struct ErrorBudget {
 
 impl ErrorBudget {
     pub fn of(b: &ErrorBudgetFile) -> Option<ErrorBudget> {
-        let opt =
-            |name: &str| b.variants.iter().find(|v| v.name == name).and_then(|v| v.cohort_mean_mae.get(&Method::Optimal));
+        let opt = |name: &str| {
+            b.variants.iter().find(|v| v.name == name).and_then(|v| v.cohort_mean_mae.get(&Method::Optimal))
+        };
         let (Some(all), Some(none)) = (opt("all"), opt("none")) else { return None };
         let limits = Metric::ALL
             .iter()

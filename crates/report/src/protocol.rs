@@ -189,8 +189,8 @@ fn extended_section(o: &mut String, s: &ExtendedStudy) {
     let _ = writeln!(o, "|---|---:|---:|---:|---:|---:|---|---:|---:|---|");
     for m in Metric::ALL {
         let c = &r.comparison[&m];
-        let np =
-            s.subjects.iter().map(|x| x.mae[&ExtendedMethod::ExtendedOptNoPrior][&m]).sum::<f64>() / s.subjects.len().max(1) as f64;
+        let np = s.subjects.iter().map(|x| x.mae[&ExtendedMethod::ExtendedOptNoPrior][&m]).sum::<f64>()
+            / s.subjects.len().max(1) as f64;
         let verdict = if resolved(c.ci95, c.wilcoxon_p) {
             if c.mean_diff < 0.0 {
                 "extended better"

@@ -96,7 +96,13 @@ fn outlet_provenance(links_path: &Path, links: &LinksFile) -> Result<Vec<(String
         ("links_file".into(), links_path.display().to_string()),
         ("links_sha256".into(), crate::files::sha256_hex(&bytes)),
         ("links_digits".into(), links.digits.keys().map(|d| d.as_str()).collect::<Vec<_>>().join(",")),
-        ("links_provenance".into(), serde_json::Value::Object(links.top_level_keys().map_err(|e| Error::internal(format!("links provenance as JSON: {e}")))?).to_string()),
+        (
+            "links_provenance".into(),
+            serde_json::Value::Object(
+                links.top_level_keys().map_err(|e| Error::internal(format!("links provenance as JSON: {e}")))?,
+            )
+            .to_string(),
+        ),
     ])
 }
 

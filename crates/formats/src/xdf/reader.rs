@@ -179,8 +179,7 @@ enum ContentError {
 }
 
 fn new_stream(id: u32, info: Element) -> Result<Stream, ContentError> {
-    let field =
-        |name: &'static str| info.child_text(name).map(str::trim).ok_or(ContentError::MissingField(name));
+    let field = |name: &'static str| info.child_text(name).map(str::trim).ok_or(ContentError::MissingField(name));
     let name = field("name")?.to_string();
     let count = field("channel_count")?;
     let channel_count: usize = count.parse().map_err(|_| ContentError::ChannelCount(count.to_string()))?;

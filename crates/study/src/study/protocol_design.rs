@@ -668,8 +668,10 @@ fn compare(rows: &[SubjectExtended], seed: u64, resamples: usize) -> BTreeMap<Me
     };
     let mut comparison = BTreeMap::new();
     for metric in Metric::ALL {
-        let diffs: Vec<f64> =
-            rows.iter().map(|r| r.mae[&ExtendedMethod::ExtendedOpt][&metric] - r.mae[&ExtendedMethod::PaperOpt][&metric]).collect();
+        let diffs: Vec<f64> = rows
+            .iter()
+            .map(|r| r.mae[&ExtendedMethod::ExtendedOpt][&metric] - r.mae[&ExtendedMethod::PaperOpt][&metric])
+            .collect();
         let c = statistics::PairedTest::of(seed, resamples, &format!("extended_opt-paper_opt/{metric}"), &diffs);
         comparison.insert(
             metric,
