@@ -12,7 +12,6 @@
 // Clippy: the case tables are tuples of a name, a mutation and the expected messages.
 #![allow(clippy::type_complexity)]
 
-
 use exocal::artifacts::{self, Table};
 use exocal::formats::c3d::C3d;
 use exocal::formats::mocap_recording::{MocapFormat, MocapRecording};

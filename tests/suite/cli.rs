@@ -4,7 +4,6 @@
 // Clippy: the case tables are tuples of a mutation and the expected message.
 #![allow(clippy::type_complexity)]
 
-
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
 use exocal::model::Digit;

@@ -21,7 +21,8 @@ fn round_trip<T: DeserializeOwned + Serialize>(rel: &str) {
     let back = exocal::files::json_bytes(&path, &value).unwrap();
     if back != bytes {
         let (a, b) = (String::from_utf8_lossy(&bytes), String::from_utf8_lossy(&back));
-        let line = a.lines().zip(b.lines()).position(|(x, y)| x != y).unwrap_or(a.lines().count().min(b.lines().count()));
+        let line =
+            a.lines().zip(b.lines()).position(|(x, y)| x != y).unwrap_or(a.lines().count().min(b.lines().count()));
         panic!(
             "{rel}: written back differs from line {}:\n  file: {:?}\n  back: {:?}",
             line + 1,

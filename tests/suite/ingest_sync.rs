@@ -1,7 +1,6 @@
 //! `ingest` → `sync` → `study::load` against the digital twin's truth (read here only,
 //! never by a stage), a lab's own dataset layout, and bad input through the binary.
 
-
 use exocal::artifacts::{self, IngestSummary, Table};
 use exocal::device::Device;
 use exocal::formats::c3d::C3d;

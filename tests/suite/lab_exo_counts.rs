@@ -8,7 +8,7 @@
 //! the last bit of their decimal text. `make lab-formats-counts` runs the same comparison
 //! on the seven subjects and the paper's pipeline.
 
-
+use crate::common::{exocal as run, load_json as load, path_str as s};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -17,28 +17,14 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn run(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_exocal")).current_dir(root()).args(args).output().expect("run exocal");
-    assert!(o.status.success(), "exocal {args:?} failed:\n{}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn load(p: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
-
 /// simulate → ingest → sync → search → average → validate with `device` in `dir`;
 /// returns the search results and the summary.
 fn study(dir: &Path, device: &str) -> (Value, Value) {
     let dev = root().join(device);
     let cohort = dir.join("cohort.toml");
     std::fs::create_dir_all(dir).unwrap();
-    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&dev, &["S1", "S4", "S6"])).unwrap()).unwrap();
-    let (rec, build) = (dir.join("recordings"), dir.join("build"));
-    let (search, average, summary) = (dir.join("search.json"), dir.join("average.json"), dir.join("summary.json"));
+    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&dev, &["S1", "S4", "S6"])).unwrap())
+        .unwrap();
     // The reduced study's pipeline for this device (the build's device must be the
     // pipeline's), its paths made absolute for the copy's folder.
     let text = std::fs::read_to_string(root().join("pipelines/ci.toml")).unwrap();
@@ -48,29 +34,8 @@ fn study(dir: &Path, device: &str) -> (Value, Value) {
     assert!(text.contains(s(&dev)), "ci.toml names its device as expected");
     let pipeline = dir.join("pipeline.toml");
     std::fs::write(&pipeline, text).unwrap();
-    let pipeline = s(&pipeline);
-    run(&["simulate", "--cohort", s(&cohort), "--out", s(&rec)]);
-    run(&["ingest", "--dataset", s(&rec), "--out", s(&build), "--device", device]);
-    run(&["sync", "--build", s(&build), "--device", device]);
-    run(&["search", "--build", s(&build), "--pipeline", pipeline, "--out", s(&search), "--quiet"]);
-    run(&["average", "--search", s(&search), "--out", s(&average)]);
-    let validate = dir.join("validate.json");
-    run(&[
-        "validate",
-        "--build",
-        s(&build),
-        "--pipeline",
-        pipeline,
-        "--search",
-        s(&search),
-        "--average",
-        s(&average),
-        "--out",
-        s(&validate),
-        "--summary",
-        s(&summary),
-    ]);
-    (load(&search), load(&summary))
+    let run = crate::common::reduced_study(dir, &cohort, device, s(&pipeline), None);
+    (load(&run.search), load(&run.summary))
 }
 
 /// The largest differences found, by what the number is.

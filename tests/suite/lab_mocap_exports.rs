@@ -10,50 +10,17 @@
 //! on two subjects (S1 with a sync line, S4 without), few draws. `make lab-formats` runs
 //! the same comparison on all seven subjects.
 
-
+use crate::common::path_str as s;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-fn exocal(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_exocal")).current_dir(ROOT).args(args).output().expect("run exocal");
-    assert!(o.status.success(), "exocal {args:?} failed:\n{}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// The study on the twin written in `format`; returns its summary.
 fn study(dir: &Path, cohort: &Path, pipeline: &Path, format: &str) -> Value {
-    let d = dir.join(format);
-    let (rec, build) = (d.join("recordings"), d.join("build"));
     let device = format!("{ROOT}/pipelines/devices/maestro-twin.toml");
-    exocal(&["simulate", "--cohort", s(cohort), "--format", format, "--out", s(&rec)]);
-    exocal(&["ingest", "--dataset", s(&rec), "--out", s(&build), "--device", &device]);
-    exocal(&["sync", "--build", s(&build), "--device", &device]);
-    let (search, average) = (d.join("search.json"), d.join("average.json"));
-    exocal(&["search", "--build", s(&build), "--pipeline", s(pipeline), "--out", s(&search), "--quiet"]);
-    exocal(&["average", "--search", s(&search), "--out", s(&average)]);
-    let summary = d.join("summary.json");
-    exocal(&[
-        "validate",
-        "--build",
-        s(&build),
-        "--pipeline",
-        s(pipeline),
-        "--search",
-        s(&search),
-        "--average",
-        s(&average),
-        "--out",
-        s(&d.join("validate.json")),
-        "--summary",
-        s(&summary),
-    ]);
-    serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap()
+    let run = crate::common::reduced_study(&dir.join(format), cohort, &device, s(pipeline), Some(format));
+    crate::common::load_json(&run.summary)
 }
 
 /// The largest |a − b| over the numbers of two JSON values of the same shape, and where.

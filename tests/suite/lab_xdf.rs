@@ -9,55 +9,25 @@
 //! runs the full study (`pipelines/paper.toml`, 7 subjects) through the ignored test
 //! below and prints the numbers.
 
-
+use crate::common::load_json as load;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn run(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_exocal")).current_dir(root()).args(args).output().expect("run exocal");
-    assert!(o.status.success(), "exocal {args:?} failed:\n{}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn load(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
-}
-
-/// simulate (in `format`) → ingest → sync → search → average → validate; the summary.
+/// simulate (in `format`) → ingest → sync → search → average → validate in `d/<format>`;
+/// the recordings, the BUILD folder and the summary.
 fn study(d: &Path, cohort: &Path, pipeline: &str, format: &str) -> (PathBuf, PathBuf, Value) {
-    let device = "pipelines/devices/maestro-twin.toml";
-    let rec = d.join(format!("recordings-{format}"));
-    let build = d.join(format!("build-{format}"));
-    let o = |n: &str| d.join(format!("{n}-{format}.json"));
-    run(&["simulate", "--cohort", s(cohort), "--format", format, "--out", s(&rec)]);
-    run(&["ingest", "--dataset", s(&rec), "--out", s(&build), "--device", device]);
-    run(&["sync", "--build", s(&build), "--device", device]);
-    run(&["search", "--build", s(&build), "--pipeline", pipeline, "--out", s(&o("search")), "--quiet"]);
-    run(&["average", "--search", s(&o("search")), "--out", s(&o("average"))]);
-    run(&[
-        "validate",
-        "--build",
-        s(&build),
-        "--pipeline",
+    let run = crate::common::reduced_study(
+        &d.join(format),
+        cohort,
+        "pipelines/devices/maestro-twin.toml",
         pipeline,
-        "--search",
-        s(&o("search")),
-        "--average",
-        s(&o("average")),
-        "--out",
-        s(&o("validate")),
-        "--summary",
-        s(&o("summary")),
-    ]);
-    (rec, build, load(&o("summary")))
+        Some(format),
+    );
+    (run.recordings, run.build, load(&run.summary))
 }
 
 /// Every number under `mae` of every subject: (path, value).
@@ -159,7 +129,8 @@ fn reduced_study_from_xdf_sessions_matches_the_native_files() {
     let dir = tempfile::tempdir().unwrap();
     let cohort = dir.path().join("cohort.toml");
     let device = root().join("pipelines/devices/maestro-twin.toml");
-    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&device, &["S1", "S4", "S6"])).unwrap()).unwrap();
+    std::fs::write(&cohort, toml::to_string(&crate::common::cohort_subset(&device, &["S1", "S4", "S6"])).unwrap())
+        .unwrap();
     let c = compare(dir.path(), &cohort, "pipelines/ci.toml");
     report(&c);
     assert_within(&c);

@@ -5,7 +5,6 @@
 //! Regenerate the golden file after an intended change of results with
 //! `EXOCAL_BLESS=1 cargo test --release --test suite -- pipeline::` and commit it with the change.
 
-
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;

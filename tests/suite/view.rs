@@ -1,7 +1,6 @@
 //! `exocal view` against `exocal track`: the data a replay page embeds is track's output
 //! for the same links, read back from the page (docs/formats.md §7, "exocal view").
 
-
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
 use std::path::{Path, PathBuf};

@@ -3,7 +3,8 @@
 use exocal::device::Device;
 use exocal::formats::links::LinksFile;
 use exocal::model::{Digit, DigitKind, Sensors};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 #[allow(dead_code)]
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
@@ -77,4 +78,64 @@ pub fn build_recording(dev: &Device, links: &LinksFile, n: usize, out: &Path) ->
     let refs: Vec<(Digit, DigitKind, &[Sensors])> = readings.iter().map(|(a, k, r)| (*a, *k, r.as_slice())).collect();
     exocal::formats::recording::write_exo_csv(out, &time, Some(&sync), &refs, dev).unwrap();
     poses
+}
+
+/// A path as the `&str` a command line takes.
+pub fn path_str(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// `exocal ARGS` from the repository root; a failure fails the test with exocal's stderr.
+pub fn exocal(args: &[&str]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_exocal")).current_dir(ROOT).args(args).output().expect("run exocal");
+    assert!(o.status.success(), "exocal {args:?} failed:\n{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// A JSON file, read whole.
+pub fn load_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Where [`reduced_study`] put its recordings, BUILD folder and results.
+pub struct StudyRun {
+    pub recordings: PathBuf,
+    pub build: PathBuf,
+    pub search: PathBuf,
+    pub summary: PathBuf,
+}
+
+/// The study stage by stage through the binary, into `dir`: simulate `cohort` (in
+/// `format` when given) → ingest → sync with `device` → search → average → validate with
+/// `pipeline`.
+pub fn reduced_study(dir: &Path, cohort: &Path, device: &str, pipeline: &str, format: Option<&str>) -> StudyRun {
+    let s = path_str;
+    let (recordings, build) = (dir.join("recordings"), dir.join("build"));
+    let (search, average, summary) = (dir.join("search.json"), dir.join("average.json"), dir.join("summary.json"));
+    let mut simulate = vec!["simulate", "--cohort", s(cohort), "--out", s(&recordings)];
+    if let Some(f) = format {
+        simulate.extend(["--format", f]);
+    }
+    exocal(&simulate);
+    exocal(&["ingest", "--dataset", s(&recordings), "--out", s(&build), "--device", device]);
+    exocal(&["sync", "--build", s(&build), "--device", device]);
+    exocal(&["search", "--build", s(&build), "--pipeline", pipeline, "--out", s(&search), "--quiet"]);
+    exocal(&["average", "--search", s(&search), "--out", s(&average)]);
+    let validate = dir.join("validate.json");
+    exocal(&[
+        "validate",
+        "--build",
+        s(&build),
+        "--pipeline",
+        pipeline,
+        "--search",
+        s(&search),
+        "--average",
+        s(&average),
+        "--out",
+        s(&validate),
+        "--summary",
+        s(&summary),
+    ]);
+    StudyRun { recordings, build, search, summary }
 }
